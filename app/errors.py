@@ -1,0 +1,81 @@
+"""The one exception hierarchy: modules raise these, the worker turns them into failed steps with
+their `reason`, and the API maps them to HTTP statuses."""
+
+from __future__ import annotations
+
+
+class ActFlexError(Exception):
+    """Base class; `reason` is the short machine-readable code stored on a step or job."""
+
+    reason = "error"
+
+    def __init__(self, message: str = "", *, reason: str | None = None):
+        super().__init__(message or self.reason)
+        if reason:
+            self.reason = reason
+
+
+class BadInput(ActFlexError):
+    """A request the user can fix (400/422)."""
+
+    reason = "bad_input"
+
+
+class NotFound(ActFlexError):
+    """An unknown id or name (404)."""
+
+    reason = "not_found"
+
+
+class Conflict(ActFlexError):
+    """The resource is in the wrong state for this request (409)."""
+
+    reason = "conflict"
+
+
+class TooLarge(ActFlexError):
+    """An upload over the size or pixel limits (413)."""
+
+    reason = "too_large"
+
+
+class UnsupportedMedia(ActFlexError):
+    """An upload that is not a PNG or JPEG by content (415)."""
+
+    reason = "unsupported_media_type"
+
+
+class PartNotFound(ActFlexError):
+    """Perception or matching could not find the part in the camera image."""
+
+    reason = "part_not_found"
+
+
+class MarkerNotFound(ActFlexError):
+    """The ArUco marker is not visible, so pixels cannot be turned into robot coordinates."""
+
+    reason = "marker_not_found"
+
+
+class InvalidModelOutput(ActFlexError):
+    """A module's answer failed validation on every attempt."""
+
+    reason = "invalid_model_output"
+
+
+class DecodeFailed(ActFlexError):
+    """The drawing decoder found no parts to remove."""
+
+    reason = "decode_failed"
+
+
+class MotionFailed(ActFlexError):
+    """Execution failed; reason is one of unreachable, no_path, grip_failed, dropped."""
+
+    reason = "motion_failed"
+
+
+class Cancelled(ActFlexError):
+    """The job was cancelled while running."""
+
+    reason = "cancelled"

@@ -1,0 +1,70 @@
+"""The work-cell interface the pipeline drives; the simulator implements it, a robot driver could too.
+
+The pipeline owns this interface (it is the consumer), so `app.sim` imports it, never the reverse.
+Nothing here gives access to ground truth: a frame is what a camera delivers, a description is
+what an engineer would write on the cell's data sheet.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from app.pipeline.schemas import Action
+
+
+@dataclass
+class Frame:
+    """One RGB-D capture: colour, metric depth along the optical axis, and intrinsics."""
+
+    rgb: np.ndarray  # (H, W, 3) uint8
+    depth: np.ndarray  # (H, W) float32, metres along the camera z axis; inf where nothing
+    K: np.ndarray  # (3, 3) float64 pinhole intrinsics
+    dist: np.ndarray = field(default_factory=lambda: np.zeros(5))  # OpenCV distortion coeffs
+
+
+@dataclass
+class CellInfo:
+    """Static facts about the cell that the pipeline may use."""
+
+    robot: str
+    robot_card: str  # plain-text morphology card, included in the action prompt
+    primitives: list[str]
+    marker_dictionary: str  # OpenCV ArUco dictionary name, e.g. "DICT_4X4_50"
+    marker_id: int
+    marker_length: float  # side of the black square, metres
+    # Translation from the marker frame to the robot base frame (axes parallel):
+    # p_base.xy = p_marker.xy + marker_to_base.xy. z is the tool height above the detected
+    # surface at which the pick starts (paper Table 4); the descent then stops on contact.
+    marker_to_base: tuple[float, float, float]
+    deposit: tuple[float, float, float]  # robot base frame, metres
+    reach: float  # metres from the base
+
+
+@dataclass
+class ActionResult:
+    """What executing one action did; `reason` is a short code when `ok` is False."""
+
+    ok: bool
+    reason: str | None = None
+    message: str = ""
+    sim_time: float = 0.0  # simulated seconds the motion took
+    segments: list[dict[str, Any]] = field(default_factory=list)  # per motion segment figures
+
+
+class Cell(Protocol):
+    """A work cell: sense, act, describe, and save/restore its state for resumed jobs."""
+
+    def describe(self) -> CellInfo: ...
+
+    def sense(self) -> Frame: ...
+
+    def execute(self, action: Action) -> ActionResult: ...
+
+    def snapshot(self) -> dict[str, Any]: ...
+
+    def restore(self, state: dict[str, Any]) -> None: ...
+
+    def close(self) -> None: ...
