@@ -1,0 +1,98 @@
+"""Jobs: submit, list, read, cancel, stream events, read the trace."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from collections.abc import AsyncIterator
+
+from fastapi import APIRouter, File, Form, Header, Query, UploadFile
+from fastapi.responses import StreamingResponse
+from starlette.concurrency import run_in_threadpool
+
+from app.api.deps import DbDep, RegistryDep, SettingsDep
+from app.api.schemas import JobCreated, JobPublic, TraceRow
+from app.jobs.intake import submit_job
+from app.store import queries as q
+from app.store.tables import TERMINAL_STATES
+
+router = APIRouter(prefix="/jobs", tags=["jobs"])
+
+
+@router.post("", status_code=202, response_model=JobCreated)
+async def create_job(db: DbDep, settings: SettingsDep, registry: RegistryDep,
+                     cad_image: UploadFile = File(..., description="PNG or JPEG drawing"),
+                     task: str = Form(..., description="one sentence, e.g. 'Disassemble the battery pack'"),
+                     robot: str = Form("panda"), scene: str = Form("SB"),
+                     placement: str | None = Form(None, description='JSON {"x","y","z","yaw"}'),
+                     models: str | None = Form(None, description='JSON {module: "provider:model"}'),
+                     ) -> JobCreated:
+    """Queue a disassembly job for an uploaded exploded-view drawing."""
+    data = await cad_image.read()
+    job = await run_in_threadpool(submit_job, db, settings, registry, data=data, task=task,
+                                  robot=robot, scene=scene, placement=placement, models=models)
+    return JobCreated(id=job.id, status=job.status)
+
+
+@router.get("", response_model=list[JobPublic])
+def list_jobs(db: DbDep, limit: int = Query(50, ge=1, le=500),
+              status: str | None = None) -> list[JobPublic]:
+    """The newest jobs first, without their steps."""
+    return [JobPublic.of(j) for j in q.list_jobs(db, limit=limit, status=status)]
+
+
+@router.get("/{job_id}", response_model=JobPublic)
+def get_job(job_id: str, db: DbDep) -> JobPublic:
+    """One job with its steps and result."""
+    job, steps = q.job_with_steps(db, job_id)
+    return JobPublic.of(job, steps)
+
+
+@router.post("/{job_id}/cancel", response_model=JobPublic)
+def cancel_job(job_id: str, db: DbDep) -> JobPublic:
+    """Cancel a queued or paused job at once; a running one stops at its next step."""
+    return JobPublic.of(q.request_cancel(db, job_id))
+
+
+@router.get("/{job_id}/trace", response_model=list[TraceRow])
+def job_trace(job_id: str, db: DbDep) -> list[TraceRow]:
+    """Every model call of the job, in order."""
+    q.get_job(db, job_id)
+    return [TraceRow.of(c) for c in q.job_trace(db, job_id)]
+
+
+@router.get("/{job_id}/events")
+async def job_events(job_id: str, db: DbDep, after: int = Query(0, ge=0),
+                     last_event_id: str | None = Header(None)) -> StreamingResponse:
+    """Server-sent events from seq `after` (or Last-Event-ID); ends once the job has ended."""
+    await run_in_threadpool(q.get_job, db, job_id)
+    if last_event_id and last_event_id.isdigit():
+        after = max(after, int(last_event_id))
+    return StreamingResponse(_event_stream(db, job_id, after), media_type="text/event-stream",
+                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+
+
+async def _event_stream(db: DbDep, job_id: str, after: int) -> AsyncIterator[str]:
+    idle = 0.0
+    while True:
+        events = await run_in_threadpool(q.events_after, db, job_id, after)
+        for e in events:
+            after = e.seq
+            payload = json.dumps({"seq": e.seq, "type": e.type, "data": e.data,
+                                  "created_at": e.created_at})
+            yield f"id: {e.seq}\nevent: {e.type}\ndata: {payload}\n\n"
+        if events:
+            idle = 0.0
+            continue
+        job = await run_in_threadpool(q.get_job, db, job_id)
+        if job.status in TERMINAL_STATES:
+            # Re-read once: the terminal event is written in the same transaction as the status.
+            if not await run_in_threadpool(q.events_after, db, job_id, after):
+                yield "event: end\ndata: {}\n\n"
+                return
+            continue
+        await asyncio.sleep(0.25)
+        idle += 0.25
+        if idle >= 15:
+            idle = 0.0
+            yield ": keep-alive\n\n"

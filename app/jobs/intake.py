@@ -1,0 +1,114 @@
+"""Checks a job submission and queues it; nothing is stored unless every check passes."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import warnings
+from typing import Any
+
+from PIL import Image
+
+from app.config import Settings
+from app.errors import BadInput, TooLarge, UnsupportedMedia
+from app.llm.registry import Registry
+from app.pipeline.loop import MODULES
+from app.sim.products import PRODUCTS
+from app.sim.robot import list_templates
+from app.store import queries as q
+from app.store.db import Database
+from app.store.tables import Job
+
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+JPEG_MAGIC = b"\xff\xd8\xff"
+
+
+def check_image(data: bytes, settings: Settings) -> str:
+    """The media type of a PNG or JPEG upload, judged by content; raises on anything else.
+
+    The pixel limit is checked on the header before any pixel is decoded, so a decompression
+    bomb costs a few bytes of reading, not gigabytes of memory.
+    """
+    if len(data) > settings.max_upload_bytes:
+        raise TooLarge(f"upload is {len(data)} bytes; the limit is {settings.max_upload_bytes}")
+    if data.startswith(PNG_MAGIC):
+        media_type, fmt = "image/png", "PNG"
+    elif data.startswith(JPEG_MAGIC):
+        media_type, fmt = "image/jpeg", "JPEG"
+    else:
+        raise UnsupportedMedia("cad_image must be a PNG or JPEG image (judged by its content)")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", Image.DecompressionBombWarning)
+            image = Image.open(io.BytesIO(data), formats=[fmt])
+            width, height = image.size
+            if width * height > settings.max_image_pixels:
+                raise TooLarge(f"image is {width}x{height} = {width * height} pixels; "
+                               f"the limit is {settings.max_image_pixels}")
+            image.load()  # a truncated or corrupt file fails here, within the pixel cap
+    except (Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:
+        raise TooLarge(f"image has too many pixels: {exc}") from exc
+    except (OSError, SyntaxError, ValueError) as exc:
+        raise UnsupportedMedia(f"cad_image is not a readable {fmt}: {exc}") from exc
+    return media_type
+
+
+def parse_placement(raw: str | None) -> dict[str, float]:
+    """`{x, y, z, yaw}` from the form field; missing keys are 0."""
+    if not raw:
+        return {"x": 0.0, "y": 0.0, "z": 0.0, "yaw": 0.0}
+    value = _json_object(raw, "placement")
+    unknown = set(value) - {"x", "y", "z", "yaw"}
+    if unknown:
+        raise BadInput(f"placement has unknown keys {sorted(unknown)}; use x, y, z, yaw")
+    out: dict[str, float] = {}
+    for key in ("x", "y", "z", "yaw"):
+        v = value.get(key, 0.0)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise BadInput(f"placement.{key} must be a finite number")
+        out[key] = float(v)
+    if not (-0.3 <= out["x"] <= 0.3 and -0.3 <= out["y"] <= 0.3 and 0.0 <= out["z"] <= 0.3):
+        raise BadInput("placement must keep x and y within ±0.3 m and z within 0..0.3 m")
+    return out
+
+
+def parse_models(raw: str | None, settings: Settings, registry: Registry) -> dict[str, str]:
+    """The model id per module: given ones checked, the rest the server default."""
+    given = _json_object(raw, "models") if raw else {}
+    unknown = set(given) - set(MODULES)
+    if unknown:
+        raise BadInput(f"models has unknown modules {sorted(unknown)}; modules are "
+                       f"{', '.join(MODULES)}")
+    models = {m: str(given.get(m, settings.default_model)) for m in MODULES}
+    for model_id in set(models.values()):
+        registry.resolve(model_id)
+    return models
+
+
+def _json_object(raw: str, field: str) -> dict[str, Any]:
+    try:
+        value = json.loads(raw)
+    except json.JSONDecodeError as exc:
+        raise BadInput(f"{field} is not valid JSON: {exc.msg}") from exc
+    if not isinstance(value, dict):
+        raise BadInput(f"{field} must be a JSON object")
+    return value
+
+
+def submit_job(db: Database, settings: Settings, registry: Registry, *, data: bytes, task: str,
+               robot: str, scene: str, placement: str | None, models: str | None) -> Job:
+    """Validate everything, then store the drawing and the queued job in one transaction."""
+    task = task.strip()
+    if not task:
+        raise BadInput("task must not be empty")
+    robots = list_templates()
+    if robot not in robots:
+        raise BadInput(f"unknown robot {robot!r}; available: {', '.join(robots)}")
+    if scene not in PRODUCTS:
+        raise BadInput(f"unknown scene {scene!r}; available: {', '.join(PRODUCTS)}")
+    where = parse_placement(placement)
+    chosen = parse_models(models, settings, registry)
+    media_type = check_image(data, settings)
+    return q.create_job(db, cad_bytes=data, media_type=media_type, task=task, robot=robot,
+                        scene=scene, placement=where, models=chosen)

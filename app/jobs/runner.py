@@ -1,0 +1,159 @@
+"""Runs one claimed job: builds the cell, wires the loop to the store, scores, finishes.
+
+Resumption: after every step the cell's snapshot is stored with the step's outcome, so a job
+whose worker died is rebuilt from that snapshot and continues at its first unfinished step.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from app.config import Settings
+from app.errors import ActFlexError, Cancelled
+from app.llm.base import ImageInput
+from app.llm.recorder import ModuleCaller
+from app.llm.registry import Registry
+from app.pipeline import loop
+from app.pipeline.schemas import Plan
+from app.sim.cell import SimCell
+from app.sim.products import get_product
+from app.sim.robot import load_template
+from app.store import queries as q
+from app.store.db import Database
+from app.store.tables import Job
+
+log = logging.getLogger(__name__)
+
+
+class WorkerStopping(Exception):
+    """The worker was asked to shut down; the job goes back to the queue at a step boundary."""
+
+
+class Heartbeat(threading.Thread):
+    """Renews the job's lease in the background and notices cancellation or a lost lease."""
+
+    def __init__(self, db: Database, job_id: str, owner: str, settings: Settings):
+        super().__init__(name=f"heartbeat-{job_id[:8]}", daemon=True)
+        self.db, self.job_id, self.owner, self.settings = db, job_id, owner, settings
+        self.cancel_requested = False
+        self.lease_lost = False
+        self._stop_event = threading.Event()
+
+    def run(self) -> None:
+        while not self._stop_event.wait(self.settings.heartbeat_seconds):
+            try:
+                self.cancel_requested = q.renew_lease(self.db, self.job_id, self.owner,
+                                                      self.settings.lease_seconds)
+            except q.LeaseLost:
+                self.lease_lost = True
+                return
+            except Exception:  # a busy database must not kill the heartbeat; retry next beat
+                log.exception("lease renewal failed for %s", self.job_id)
+
+    def stop(self) -> None:
+        self._stop_event.set()
+
+
+@dataclass
+class StoreHooks:
+    """The loop's hooks: every report becomes rows and events in the store."""
+
+    db: Database
+    job_id: str
+    owner: str
+    cell: SimCell
+    heartbeat: Heartbeat
+    stopping: threading.Event
+    sim_time: float = 0.0
+    _step_fields: dict[str, Any] = field(default_factory=dict)
+
+    def plan_decoded(self, plan: Plan) -> None:
+        q.record_plan(self.db, self.job_id, self.owner, plan.model_dump(mode="json"),
+                      plan.disassembly_steps)
+
+    def step_started(self, index: int, text: str) -> None:
+        q.update_step(self.db, self.job_id, self.owner, index, status="running",
+                      started_at=time.time(), reason=None, error=None,
+                      event=("step.started", {"text": text}))
+
+    def step_progress(self, index: int, event: str, **fields: Any) -> None:
+        q.update_step(self.db, self.job_id, self.owner, index,
+                      event=(f"step.{event}", fields), **fields)
+
+    def step_finished(self, index: int, status: str, **fields: Any) -> None:
+        outcome = fields.get("outcome") or {}
+        self.sim_time += outcome.get("sim_time", 0.0)
+        summary = {k: fields[k] for k in ("reason", "error") if k in fields}
+        if outcome:
+            summary["sim_time"] = outcome.get("sim_time")
+        q.finish_step(self.db, self.job_id, self.owner, index, status=status,
+                      cell_state=self.cell.snapshot(), sim_time=self.sim_time,
+                      event_data=summary, **fields)
+
+    def save_image(self, png: bytes) -> str:
+        return q.save_blob(self.db, png, "image/png")
+
+    def check_cancel(self) -> None:
+        if self.heartbeat.lease_lost:
+            raise q.LeaseLost(self.job_id)
+        if self.heartbeat.cancel_requested:
+            raise Cancelled("cancelled by request")
+        if self.stopping.is_set():
+            raise WorkerStopping()
+
+
+def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owner: str,
+            stopping: threading.Event) -> str:
+    """Run a job this worker has claimed to a terminal state (or requeue it); returns status."""
+    heartbeat = Heartbeat(db, job.id, owner, settings)
+    heartbeat.start()
+    cell: SimCell | None = None
+    try:
+        cell = SimCell(get_product(job.scene), load_template(job.robot), job.placement or {})
+        if job.cell_state:
+            cell.restore(job.cell_state)
+        steps = q.job_steps(db, job.id)
+        start = next((s.index for s in steps if s.status != "succeeded"), len(steps))
+        cad = q.get_blob(db, job.cad_sha256)
+        job_input = loop.JobInput(
+            task=job.task, cad=ImageInput(png=cad.data, sha256=cad.sha256),
+            models=job.models or {}, plan=Plan(**job.plan) if job.plan else None,
+            start_step=start)
+        caller = ModuleCaller(registry=registry, sink=lambda row: q.add_model_call(db, row),
+                              retries=settings.model_retries, job_id=job.id)
+        hooks = StoreHooks(db, job.id, owner, cell, heartbeat, stopping, sim_time=job.sim_time)
+        loop.run(job_input, cell, caller, hooks)
+        return _finish(db, job, owner, "succeeded", cell)
+    except q.LeaseLost:
+        log.warning("job %s: lease lost, another worker owns it now", job.id)
+        return "lost"
+    except WorkerStopping:
+        q.requeue_job(db, job.id, owner)
+        return "queued"
+    except Cancelled:
+        return _finish(db, job, owner, "cancelled", cell, reason="cancelled")
+    except ActFlexError as exc:
+        return _finish(db, job, owner, "failed", cell, reason=exc.reason, error=str(exc))
+    except Exception as exc:  # a bug must still end the job, with the error kept
+        log.exception("job %s crashed", job.id)
+        return _finish(db, job, owner, "failed", cell, reason="internal_error",
+                       error=f"{type(exc).__name__}: {exc}")
+    finally:
+        heartbeat.stop()
+        if cell is not None:
+            cell.close()
+
+
+def _finish(db: Database, job: Job, owner: str, status: str, cell: SimCell | None,
+            reason: str | None = None, error: str | None = None) -> str:
+    """Score the cell (ground truth, for the result only) and close the job."""
+    result = cell.score() if cell is not None else None
+    try:
+        q.finish_job(db, job.id, owner, status=status, result=result, reason=reason, error=error)
+    except q.LeaseLost:
+        return "lost"
+    return status

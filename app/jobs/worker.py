@@ -1,0 +1,60 @@
+"""A worker process: claims queued jobs one at a time and runs them.
+
+Each worker owns one pybullet client at a time (threads would gain nothing under the GIL).
+SIGTERM asks it to stop: the running job is handed back to the queue at the next step boundary.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import signal
+import socket
+import threading
+import uuid
+
+from app.config import Settings
+from app.jobs.runner import run_job
+from app.llm.registry import Registry
+from app.store import queries as q
+from app.store.db import open_database
+
+log = logging.getLogger(__name__)
+
+
+def worker_id() -> str:
+    """A name unique to this process, shown as the lease owner."""
+    return f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:6]}"
+
+
+def serve_forever(settings: Settings, stopping: threading.Event | None = None,
+                  max_jobs: int | None = None) -> int:
+    """Claim and run jobs until `stopping` is set (or `max_jobs` ran); returns jobs run."""
+    stopping = stopping or threading.Event()
+    db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
+    registry = Registry()
+    owner = worker_id()
+    done = 0
+    log.info("worker %s polling %s", owner, settings.database_url)
+    try:
+        while not stopping.is_set() and (max_jobs is None or done < max_jobs):
+            job = q.claim_job(db, owner, settings.lease_seconds, settings.max_job_attempts)
+            if job is None:
+                stopping.wait(settings.poll_seconds)
+                continue
+            status = run_job(db, settings, registry, job, owner, stopping)
+            log.info("job %s -> %s", job.id, status)
+            done += 1
+    finally:
+        db.dispose()
+    return done
+
+
+def process_main(settings_json: str) -> None:
+    """Entry point of a worker process started by the API (settings passed as JSON)."""
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s worker %(message)s")
+    settings = Settings.model_validate_json(settings_json)
+    stopping = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stopping.set())
+    signal.signal(signal.SIGINT, lambda *_: stopping.set())
+    serve_forever(settings, stopping)

@@ -1,0 +1,109 @@
+"""The trace recorder: every module call goes through `ModuleCaller.call`, which asks the
+provider, extracts and validates the JSON answer, re-asks with the error on failure, and hands
+one trace row per attempt to a sink (the jobs layer stores it)."""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+from app.errors import ActFlexError, InvalidModelOutput
+from app.llm.base import ImageInput, ModuleRequest, ModuleResponse
+from app.llm.registry import Registry
+
+T = TypeVar("T", bound=BaseModel)
+TraceSink = Callable[[dict[str, Any]], int]
+WorldCheck = Callable[[Any], str | None]  # returns an error message, or None if plausible
+
+_FENCE = re.compile(r"```(?:json)?\s*(.*?)```", re.DOTALL)
+
+
+def extract_json(text: str) -> Any:
+    """The JSON value in a model's answer, ignoring code fences and prose around it."""
+    fenced = _FENCE.search(text)
+    if fenced:
+        text = fenced.group(1)
+    text = text.strip()
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        pass
+    # Prose around the JSON: take the outermost object or array.
+    for open_, close in (("{", "}"), ("[", "]")):
+        start, end = text.find(open_), text.rfind(close)
+        if 0 <= start < end:
+            return json.loads(text[start:end + 1])
+    raise ValueError("no JSON object found in the answer")
+
+
+@dataclass
+class Prompt:
+    """A rendered prompt and where it came from."""
+
+    template: str
+    version: str
+    text: str
+
+
+@dataclass
+class ModuleCaller:
+    """Calls modules for one job and records each attempt through `sink`."""
+
+    registry: Registry
+    sink: TraceSink
+    retries: int = 2
+    job_id: str | None = None
+
+    def call(self, *, module: str, model_id: str, prompt: Prompt, schema: type[T],
+             images: list[ImageInput] | None = None, context: dict[str, Any] | None = None,
+             step_index: int | None = None, check: WorldCheck | None = None) -> T:
+        """Ask `model_id` for module `module`'s answer and return it validated as `schema`."""
+        provider, model = self.registry.resolve(model_id)
+        images = images or []
+        text = prompt.text
+        for attempt in range(1, self.retries + 2):
+            request = ModuleRequest(module=module, prompt=text, images=images,
+                                    schema=schema.model_json_schema(), context=context or {})
+            row: dict[str, Any] = {
+                "job_id": self.job_id, "step_index": step_index, "module": module,
+                "provider": provider.name, "model": model, "template": prompt.template,
+                "template_version": prompt.version, "prompt": text,
+                "image_hashes": [i.sha256 for i in images], "attempt": attempt}
+            start = time.perf_counter()
+            try:
+                response: ModuleResponse = provider.execute(request, model)
+            except ActFlexError as exc:
+                # A deterministic refusal (e.g. the part is not in the image): asking again
+                # would give the same answer, so record it and let the loop fail the step.
+                self.sink({**row, "ok": False, "validation_errors": [f"{exc.reason}: {exc}"],
+                           "latency_ms": (time.perf_counter() - start) * 1000})
+                raise
+            row.update(raw_response=response.text, latency_ms=response.latency_ms,
+                       tokens_in=response.tokens_in, tokens_out=response.tokens_out)
+            try:
+                parsed = schema.model_validate(extract_json(response.text))
+                problem = check(parsed) if check else None
+            except (ValueError, ValidationError) as exc:
+                parsed, problem = None, _short(exc)
+            if problem is None:
+                self.sink({**row, "ok": True, "parsed": parsed.model_dump(mode="json")})
+                return parsed
+            self.sink({**row, "ok": False, "validation_errors": [problem],
+                       "parsed": parsed.model_dump(mode="json") if parsed else None})
+            text = (f"{prompt.text}\n\nYour previous answer was rejected: {problem}\n"
+                    "Answer again with JSON only, matching the schema.")
+        raise InvalidModelOutput(f"{module}: no valid answer after {self.retries + 1} attempts; "
+                                 f"last error: {problem}")
+
+
+def _short(exc: Exception) -> str:
+    """A validation error in one line."""
+    if isinstance(exc, ValidationError):
+        return "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors())
+    return str(exc)

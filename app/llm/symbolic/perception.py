@@ -1,0 +1,72 @@
+"""Symbolic perception (module 5): find the target's colour blob and a grip point deep inside it."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from app.errors import PartNotFound
+from app.llm.symbolic.entity import shape_type
+from app.vision.colors import HSV_RANGES, canonical
+from app.vision.segment import Blob, blobs, color_mask, foreground_mask
+
+# Flat box-like parts: the camera sees a (perspective) rectangle, so a ragged region of the same
+# colour (a robot link, a shadowed side face, a cable) should lose against a clean rectangle.
+RECTANGULAR_TYPES = {"lid", "case", "board", "cell"}
+
+
+def _score(blob: Blob, kind: str | None) -> float:
+    """How well a blob fits the target's shape class; larger is better."""
+    if kind in RECTANGULAR_TYPES:
+        return blob.pixels * blob.rectangularity ** 2
+    return blob.pixels * blob.solidity
+
+
+def grip_point(blob: Blob) -> tuple[float, float]:
+    """The centroid if it lies well inside the blob, else the point farthest from its outline."""
+    u0, v0, u1, v1 = blob.bbox
+    crop = np.pad(blob.mask[v0:v1, u0:u1].astype(np.uint8), 1)
+    # Small holes (specular highlights, labels) are still the part's surface, so fill them; a
+    # large hole is another part lying on this one (the lid inside the case's rim): keep it.
+    contours, hier = cv2.findContours(crop, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    if hier is not None:
+        small = [c for c, hh in zip(contours, hier[0], strict=True)
+                 if hh[3] >= 0 and cv2.contourArea(c) < 0.05 * blob.pixels]
+        cv2.drawContours(crop, small, -1, 1, thickness=cv2.FILLED)
+    dist = cv2.distanceTransform(crop, cv2.DIST_L2, 5)
+    cu, cv_ = blob.centroid
+    iu, iv = int(round(cu)) - u0 + 1, int(round(cv_)) - v0 + 1
+    inside = 0 <= iv < dist.shape[0] and 0 <= iu < dist.shape[1]
+    # A centroid on a thin rim (e.g. of an L-shaped, partly covered part) is a poor suction point.
+    if inside and dist[iv, iu] >= 0.5 * float(dist.max()):
+        return (float(cu), float(cv_))
+    jv, ju = np.unravel_index(int(np.argmax(dist)), dist.shape)
+    return (float(ju + u0 - 1), float(jv + v0 - 1))
+
+
+def target_mask(rgb: np.ndarray, color: str | None) -> tuple[np.ndarray, str]:
+    """The segmentation mask for a target colour and a word for messages; no colour: saturation."""
+    if color and canonical(color) in HSV_RANGES:
+        name = canonical(color)
+        return color_mask(rgb, name), name
+    return foreground_mask(rgb), "saturated (no usable colour given)"
+
+
+def locate(rgb: np.ndarray, target: dict, *, min_area: int = 150) -> dict:
+    """Keypoint {point_2d, label, bbox_2d} of the best-fitting blob; PartNotFound if none."""
+    mask, what = target_mask(rgb, target.get("color"))
+    found = blobs(mask, min_area)
+    label = str(target.get("name") or target.get("type") or "part")
+    if not found:
+        raise PartNotFound(
+            f"no {what} region of at least {min_area} px for {label!r}: "
+            f"saw {int(mask.sum())} {what} pixels in total"
+        )
+    kind = target.get("type") or shape_type(str(target.get("name") or ""))
+    best = max(found, key=lambda b: _score(b, kind))
+    u0, v0, u1, v1 = best.bbox
+    return {
+        "point_2d": list(grip_point(best)),
+        "label": label,
+        "bbox_2d": [float(u0), float(v0), float(u1), float(v1)],
+    }

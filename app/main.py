@@ -1,0 +1,59 @@
+"""The web application: routes, error mapping, and a lifespan that opens the store and starts
+the worker processes."""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import FastAPI, Request
+from fastapi.responses import JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from app.api import blobs, health, jobs, robots, scenes, traces
+from app.api.limits import BodySizeLimit
+from app.config import Settings, get_settings
+from app.errors import ActFlexError, BadInput, Conflict, NotFound, TooLarge, UnsupportedMedia
+from app.jobs.executor import LocalExecutor
+from app.llm.registry import Registry
+from app.store.db import open_database
+
+STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
+STATUS = {BadInput: 422, NotFound: 404, Conflict: 409, TooLarge: 413, UnsupportedMedia: 415}
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Build the app; workers start with it unless `settings.workers` is 0."""
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        app.state.db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
+        app.state.executor = None
+        if settings.workers > 0:
+            app.state.executor = LocalExecutor(settings)
+            app.state.executor.start()
+        try:
+            yield
+        finally:
+            if app.state.executor:
+                app.state.executor.stop()
+            app.state.db.dispose()
+
+    app = FastAPI(title="ACT-FLEX", version="0.1.0", lifespan=lifespan)
+    app.state.settings = settings
+    app.state.registry = Registry()
+
+    @app.exception_handler(ActFlexError)
+    async def _actflex_error(_request: Request, exc: ActFlexError) -> JSONResponse:
+        status = next((code for cls, code in STATUS.items() if isinstance(exc, cls)), 500)
+        return JSONResponse({"detail": str(exc), "reason": exc.reason}, status_code=status)
+
+    for module in (health, jobs, traces, scenes, robots, blobs):
+        app.include_router(module.router, prefix="/api")
+    if STATIC_DIR.is_dir():
+        app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
+    # The limit wraps everything, so an oversized body is refused before any parsing.
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_upload_bytes + 64 * 1024)
+    return app

@@ -1,0 +1,173 @@
+"""Pixels to robot coordinates: camera pose from the ArUco marker, depth back-projection, offsets.
+
+Frames: the camera frame is OpenCV's (x right, y down, z forward). The marker frame has its
+origin at the marker centre, x to the marker's right, y to its top and z out of its face, so for
+a marker lying face up on the table z is the height above the table. The robot base frame is
+the marker frame shifted by the template's `marker_to_base` offset (axes parallel).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from app.errors import MarkerNotFound, PartNotFound
+from app.pipeline.cell import CellInfo, Frame
+
+
+def _detector(dictionary_name: str) -> cv2.aruco.ArucoDetector:
+    """An ArUco detector with sub-pixel corner refinement (pose accuracy hinges on the corners)."""
+    try:
+        dict_id = getattr(cv2.aruco, dictionary_name)
+    except AttributeError as exc:
+        raise MarkerNotFound(f"unknown ArUco dictionary {dictionary_name!r}") from exc
+    params = cv2.aruco.DetectorParameters()
+    params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
+    params.cornerRefinementWinSize = 5
+    params.cornerRefinementMinAccuracy = 0.01
+    params.cornerRefinementMaxIterations = 50
+    return cv2.aruco.ArucoDetector(cv2.aruco.getPredefinedDictionary(dict_id), params)
+
+
+def _edge_points(gray: np.ndarray, a: np.ndarray, b: np.ndarray, outward: np.ndarray,
+                 reach: float, n: int = 24) -> np.ndarray:
+    """Sub-pixel points of the dark-to-light step along the side a-b (half-level crossings)."""
+    offs = np.arange(-reach, reach + 1e-9, 0.25)
+    fr = np.linspace(0.15, 0.85, n)  # away from the corners, where the two sides' blur mixes
+    base = a[None, :] + fr[:, None] * (b - a)[None, :]
+    xy = base[:, None, :] + offs[None, :, None] * outward[None, None, :]
+    prof = cv2.remap(gray, xy[..., 0].astype(np.float32), xy[..., 1].astype(np.float32),
+                     cv2.INTER_LINEAR)
+    pts = []
+    for i in range(n):
+        row = prof[i]
+        lo, hi = float(row[:3].mean()), float(row[-3:].mean())
+        if hi - lo < 20:  # no clear black border against a lighter surround here
+            continue
+        level = 0.5 * (lo + hi)
+        k = np.flatnonzero((row[:-1] < level) & (row[1:] >= level))
+        if k.size != 1:
+            continue
+        j = int(k[0])
+        s = offs[j] + (level - row[j]) / (row[j + 1] - row[j]) * (offs[j + 1] - offs[j])
+        pts.append(base[i] + s * outward)
+    return np.asarray(pts, np.float64)
+
+
+def refine_corners(gray: np.ndarray, corners: np.ndarray, bits: int) -> np.ndarray:
+    """Corners as intersections of lines fitted to the four sides' sub-pixel edge points.
+
+    cornerSubPix is built for checkerboard (X) corners and pulls the L-shaped outer corners of a
+    marker inwards by a few tenths of a pixel, which is centimetres of depth for a small marker;
+    fitting the straight sides and intersecting them removes that bias.
+    """
+    g = gray.astype(np.float32)
+    centre = corners.mean(axis=0)
+    side = float(np.mean(np.linalg.norm(corners - np.roll(corners, -1, axis=0), axis=1)))
+    reach = float(np.clip(0.4 * side / (bits + 2), 1.0, 4.0))  # stay inside the border bit
+    lines = []
+    for i in range(4):
+        a, b = corners[i], corners[(i + 1) % 4]
+        d = (b - a) / np.linalg.norm(b - a)
+        out = np.array([d[1], -d[0]])
+        if out @ (a - centre) < 0:
+            out = -out
+        pts = _edge_points(g, a, b, out, reach)
+        if len(pts) < 5:
+            return corners
+        vx, vy, x0, y0 = cv2.fitLine(pts.astype(np.float32), cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
+        lines.append(np.cross([x0, y0, 1.0], [x0 + vx, y0 + vy, 1.0]))
+    refined = []
+    for i in range(4):
+        x = np.cross(lines[i - 1], lines[i])  # side (i-1, i) meets side (i, i+1) at corner i
+        if abs(x[2]) < 1e-12:
+            return corners
+        refined.append(x[:2] / x[2])
+    out_c = np.asarray(refined)
+    # A refinement that moved a corner by more than a bit is a failure, not an improvement.
+    if np.abs(out_c - corners).max() > max(2.0, side / (bits + 2)):
+        return corners
+    return out_c
+
+
+def marker_corners(rgb: np.ndarray, dictionary_name: str, marker_id: int) -> np.ndarray:
+    """The (4, 2) image corners of the marker (TL, TR, BR, BL of the marker face)."""
+    gray = cv2.cvtColor(np.ascontiguousarray(rgb[..., :3], dtype=np.uint8), cv2.COLOR_RGB2GRAY)
+    detector = _detector(dictionary_name)
+    corners, ids, _ = detector.detectMarkers(gray)
+    if ids is None or marker_id not in ids.ravel():
+        seen = [] if ids is None else sorted(int(i) for i in ids.ravel())
+        raise MarkerNotFound(
+            f"ArUco marker {marker_id} ({dictionary_name}) not visible; saw ids {seen}")
+    k = int(np.flatnonzero(ids.ravel() == marker_id)[0])
+    found = np.asarray(corners[k], np.float64).reshape(4, 2)
+    return refine_corners(gray, found, detector.getDictionary().markerSize)
+
+
+def marker_pose(
+    rgb: np.ndarray,
+    K: np.ndarray,
+    dist: np.ndarray | None,
+    dictionary_name: str,
+    marker_id: int,
+    length: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Camera-from-marker rotation (3, 3) and translation (3,) in metres; MarkerNotFound."""
+    img = marker_corners(rgb, dictionary_name, marker_id)
+    h = length / 2.0
+    obj = np.array([(-h, h, 0.0), (h, h, 0.0), (h, -h, 0.0), (-h, -h, 0.0)], np.float64)
+    dist = np.zeros(5) if dist is None else np.asarray(dist, np.float64)
+    ok, rvec, tvec = cv2.solvePnP(obj, img, np.asarray(K, np.float64), dist,
+                                  flags=cv2.SOLVEPNP_IPPE_SQUARE)
+    if not ok:
+        raise MarkerNotFound(f"solvePnP failed for ArUco marker {marker_id}")
+    R, _ = cv2.Rodrigues(rvec)
+    return R, tvec.reshape(3)
+
+
+def depth_at(
+    depth: np.ndarray, u: float, v: float, *, radius: int = 2, max_radius: int = 8
+) -> float:
+    """Median of the valid depths in a window around (u, v), growing it until one is valid."""
+    h, w = depth.shape
+    iu, iv = int(round(u)), int(round(v))
+    if not (0 <= iu < w and 0 <= iv < h):
+        raise PartNotFound(f"pixel ({u:.1f}, {v:.1f}) is outside the {w}x{h} depth image")
+    r = radius
+    while r <= max_radius:
+        win = depth[max(iv - r, 0):iv + r + 1, max(iu - r, 0):iu + r + 1]
+        good = win[np.isfinite(win) & (win > 0)]
+        if good.size:
+            return float(np.median(good))
+        r *= 2
+    raise PartNotFound(f"no valid depth within {max_radius} px of ({u:.1f}, {v:.1f})")
+
+
+def backproject(
+    u: float, v: float, depth: np.ndarray, K: np.ndarray, *, radius: int = 2
+) -> np.ndarray:
+    """The camera-frame point (3,) seen at pixel (u, v), using a robust (median) depth."""
+    z = depth_at(depth, u, v, radius=radius)
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    return np.array([(u - cx) * z / fx, (v - cy) * z / fy, z], np.float64)
+
+
+def camera_to_marker(p_cam: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """A camera-frame point in the marker frame: R^T (p_cam - t)."""
+    return R.T @ (np.asarray(p_cam, np.float64).reshape(3) - np.asarray(t, np.float64).reshape(3))
+
+
+def to_base(
+    p_marker: np.ndarray, marker_to_base: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """Marker frame to robot base: shift x, y by the offset; z stays the surface height."""
+    return (float(p_marker[0] + marker_to_base[0]), float(p_marker[1] + marker_to_base[1]),
+            float(p_marker[2]))
+
+
+def pixel_to_base(u: float, v: float, frame: Frame, info: CellInfo) -> tuple[float, float, float]:
+    """The robot-base point of the surface seen at pixel (u, v) of a frame."""
+    R, t = marker_pose(frame.rgb, frame.K, frame.dist, info.marker_dictionary, info.marker_id,
+                       info.marker_length)
+    p_cam = backproject(u, v, frame.depth, frame.K)
+    return to_base(camera_to_marker(p_cam, R, t), info.marker_to_base)

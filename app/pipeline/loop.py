@@ -1,0 +1,199 @@
+"""The ACT-FLEX loop (DESIGN.md section 2): decode the drawing once, then for each step extract
+the entity, sense, check the part is there, locate it, map it to the robot base frame, generate
+the action and execute it.
+
+The loop knows nothing of databases or simulators: it gets a `Cell`, a `ModuleCaller` and a
+`JobHooks` object through which the jobs layer persists progress and can stop it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import cv2
+import numpy as np
+
+from app.errors import ActFlexError, MotionFailed, PartNotFound
+from app.llm.base import ImageInput
+from app.llm.recorder import ModuleCaller
+from app.pipeline import geometry, prompting
+from app.pipeline.cell import ActionResult, Cell, CellInfo, Frame
+from app.pipeline.refine import refine_keypoint
+from app.pipeline.schemas import Action, Entity, Keypoint, Matching, Plan
+
+MODULES = ("goal", "entity", "perception", "matching", "action")
+
+
+class JobHooks(Protocol):
+    """How the loop reports to (and is stopped by) whoever runs it."""
+
+    def plan_decoded(self, plan: Plan) -> None: ...
+
+    def step_started(self, index: int, text: str) -> None: ...
+
+    def step_progress(self, index: int, event: str, **fields: Any) -> None: ...
+
+    def step_finished(self, index: int, status: str, **fields: Any) -> None: ...
+
+    def save_image(self, png: bytes) -> str: ...
+
+    def check_cancel(self) -> None: ...
+
+
+@dataclass
+class JobInput:
+    """What one run of the loop needs."""
+
+    task: str
+    cad: ImageInput
+    models: dict[str, str]  # module -> model id
+    plan: Plan | None = None  # set when resuming: the plan is not decoded twice
+    start_step: int = 0
+    knowledge: list[str] = field(default_factory=list)
+
+
+def encode_png(rgb: np.ndarray) -> bytes:
+    """PNG bytes of an RGB image."""
+    ok, buf = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise ValueError("could not encode frame")
+    return buf.tobytes()
+
+
+def image_input(rgb: np.ndarray) -> ImageInput:
+    """An image ready to send to a module, with its hash."""
+    png = encode_png(rgb)
+    return ImageInput(png=png, sha256=hashlib.sha256(png).hexdigest(), rgb=rgb)
+
+
+def decode_plan(job: JobInput, caller: ModuleCaller) -> Plan:
+    """Module 2: the drawing and the task become a plan."""
+    prompt = prompting.render("goal", task=job.task)
+
+    def check(plan: Plan) -> str | None:
+        if not plan.disassembly_steps:
+            return "the plan has no disassembly steps"
+        if len(plan.colors) != len(plan.components):
+            return "components and colors must have the same length"
+        return None
+
+    return caller.call(module="goal", model_id=job.models["goal"], prompt=prompt, schema=Plan,
+                       images=[job.cad], context={"task": job.task}, check=check)
+
+
+def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Plan:
+    """Run the loop from `job.start_step`; raises an ActFlexError when a step fails."""
+    plan = job.plan or decode_plan(job, caller)
+    if job.plan is None:
+        hooks.plan_decoded(plan)
+    info = cell.describe()
+    for index in range(job.start_step, len(plan.disassembly_steps)):
+        hooks.check_cancel()
+        text = plan.disassembly_steps[index]
+        hooks.step_started(index, text)
+        try:
+            fields = run_step(index, text, job, info, cell, caller, hooks)
+        except ActFlexError as exc:
+            hooks.step_finished(index, "failed", reason=exc.reason, error=str(exc))
+            raise
+        hooks.step_finished(index, "succeeded", **fields)
+    return plan
+
+
+def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
+             caller: ModuleCaller, hooks: JobHooks) -> dict[str, Any]:
+    """One pass of the loop for one step; returns the step's recorded fields."""
+    entity = caller.call(module="entity", model_id=job.models["entity"],
+                         prompt=prompting.render("entity", step=text), schema=Entity,
+                         context={"step": text}, step_index=index)
+    hooks.step_progress(index, "entity", entity=entity.model_dump())
+
+    frame = cell.sense()
+    image = image_input(frame.rgb)
+    frame_sha = hooks.save_image(image.png)
+    hooks.step_progress(index, "frame", frame_sha256=frame_sha)
+
+    target = {"name": entity.name, "color": entity.color, "type": entity.type}
+    matching = caller.call(
+        module="matching", model_id=job.models["matching"], schema=Matching,
+        prompt=prompting.render("matching", components=json_list([entity.name])),
+        images=[image], context={"components": [target]}, step_index=index)
+    if entity.name in matching.missing:
+        raise PartNotFound(f"the {entity.color or ''} {entity.name} is not in the camera image"
+                           .replace("  ", " "))
+
+    keypoint = locate(index, entity, frame, image, job, caller)
+    refined = refine_keypoint(frame.rgb, keypoint.point_2d, entity.color or "",
+                              bbox=keypoint.bbox_2d)
+    point = geometry.pixel_to_base(refined[0], refined[1], frame, info)
+    hooks.step_progress(index, "keypoint", keypoint={**keypoint.model_dump(mode="json"),
+                                                     "refined_2d": list(refined)},
+                        point_3d=list(point))
+
+    action = generate_action(index, text, entity, point, info, job, caller)
+    hooks.step_progress(index, "action", action=action.model_dump(mode="json"))
+
+    hooks.check_cancel()
+    result: ActionResult = cell.execute(action)
+    outcome = {"ok": result.ok, "reason": result.reason, "message": result.message,
+               "sim_time": result.sim_time, "segments": result.segments}
+    if not result.ok:
+        hooks.step_progress(index, "outcome", outcome=outcome)
+        raise MotionFailed(result.message or f"{action.type} failed",
+                           reason=result.reason or "motion_failed")
+    return {"outcome": outcome}
+
+
+def locate(index: int, entity: Entity, frame: Frame, image: ImageInput, job: JobInput,
+           caller: ModuleCaller) -> Keypoint:
+    """Module 5: where the part is in the image; the answer must lie inside the image."""
+    height, width = frame.rgb.shape[:2]
+
+    def check(kp: Keypoint) -> str | None:
+        u, v = kp.point_2d
+        if not (0 <= u < width and 0 <= v < height):
+            return f"point_2d {kp.point_2d} is outside the {width}x{height} image"
+        return None
+
+    prompt = prompting.render("perception", name=entity.name, color=entity.color or "",
+                              type=entity.type or "part", width=width, height=height)
+    target = {"name": entity.name, "color": entity.color, "type": entity.type}
+    return caller.call(module="perception", model_id=job.models["perception"], prompt=prompt,
+                       schema=Keypoint, images=[image], context={"target": target},
+                       step_index=index, check=check)
+
+
+def generate_action(index: int, text: str, entity: Entity, point: tuple[float, float, float],
+                    info: CellInfo, job: JobInput, caller: ModuleCaller) -> Action:
+    """Module 7: the primitive to run, checked against the robot's reach and the perceived part."""
+    tool_height = info.marker_to_base[2]
+
+    def check(action: Action) -> str | None:
+        if action.type not in info.primitives:
+            return f"{info.robot} does not support {action.type}"
+        if math.dist(action.move_from[:2], point[:2]) > 0.05:
+            return (f"move_from {action.move_from} is more than 5 cm from the perceived part at "
+                    f"{tuple(round(c, 3) for c in point)}")
+        for name, p in (("move_from", action.move_from), ("move_to", action.move_to)):
+            if math.hypot(*p) > info.reach + 0.1:
+                return f"{name} {p} is outside the robot's reach of {info.reach} m"
+        return None
+
+    x, y, z = (round(c, 4) for c in point)
+    dx, dy, dz = info.deposit
+    prompt = prompting.render(
+        "action", robot_card=info.robot_card, primitives=", ".join(info.primitives), step=text,
+        entity=entity.model_dump_json(), x=x, y=y, z=z, tool_height=tool_height, dx=dx, dy=dy,
+        dz=dz, knowledge="\n".join(job.knowledge) or "(none)")
+    context = {"entity": entity.model_dump(), "point_base": [x, y, z], "deposit": info.deposit,
+               "tool_height": tool_height, "primitives": info.primitives}
+    return caller.call(module="action", model_id=job.models["action"], prompt=prompt,
+                       schema=Action, context=context, step_index=index, check=check)
+
+
+def json_list(items: list[str]) -> str:
+    """A list written the way prompts show it."""
+    return ", ".join(items)

@@ -1,0 +1,97 @@
+"""HSV gradient search (the paper's Algorithm 2): move a keypoint uphill on a colour-match map.
+
+The score map is the target colour's mask, limited to the connected region the keypoint belongs
+to, blurred with a Gaussian about a quarter of the region's size. A blurred indicator of a convex
+part has a single maximum at its centre and a gradient that points inward even a little outside
+the outline, so a point on the contour or just off the part climbs into the part's middle.
+The climb is a pattern search: try the 8 neighbours at step s (bilinear samples), move to the
+best if it improves, else halve s; it stops below a tenth of a pixel or after `steps` moves.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from app.errors import PartNotFound
+from app.vision.segment import color_mask
+
+_DIRS = np.array([(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)], float)
+_DIRS /= np.linalg.norm(_DIRS, axis=1, keepdims=True)
+
+
+def _sample(img: np.ndarray, u: float, v: float) -> float:
+    """Bilinear sample with clamping at the border."""
+    h, w = img.shape
+    u = min(max(u, 0.0), w - 1.0)
+    v = min(max(v, 0.0), h - 1.0)
+    u0, v0 = int(u), int(v)
+    u1, v1 = min(u0 + 1, w - 1), min(v0 + 1, h - 1)
+    a, b = u - u0, v - v0
+    top = img[v0, u0] * (1 - a) + img[v0, u1] * a
+    bot = img[v1, u0] * (1 - a) + img[v1, u1] * a
+    return float(top * (1 - b) + bot * b)
+
+
+def _nearest_on(mask: np.ndarray, u: float, v: float) -> tuple[float, float]:
+    """The mask pixel nearest to (u, v)."""
+    vs, us = np.nonzero(mask)
+    k = int(np.argmin((us - u) ** 2 + (vs - v) ** 2))
+    return float(us[k]), float(vs[k])
+
+
+def score_map(mask: np.ndarray, u: float, v: float) -> tuple[np.ndarray, float]:
+    """Blurred indicator of the mask region at/nearest (u, v), and the region's size in pixels."""
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    iu, iv = int(round(u)), int(round(v))
+    lab = int(labels[iv, iu])
+    if lab == 0:
+        nu, nv = _nearest_on(mask, u, v)
+        lab = int(labels[int(nv), int(nu)])
+    region = (labels == lab).astype(np.float32)
+    size = float(min(stats[lab, cv2.CC_STAT_WIDTH], stats[lab, cv2.CC_STAT_HEIGHT]))
+    sigma = max(1.5, 0.25 * size)
+    return cv2.GaussianBlur(region, (0, 0), sigma), size
+
+
+def refine_keypoint(
+    rgb: np.ndarray,
+    point: tuple[float, float],
+    color: str,
+    *,
+    bbox: tuple[float, float, float, float] | None = None,
+    steps: int = 50,
+) -> tuple[float, float]:
+    """Climb from `point` to the local maximum of the colour-match map (inside `bbox` if given)."""
+    mask = color_mask(rgb, color)
+    h, w = mask.shape
+    lo_u, lo_v, hi_u, hi_v = 0.0, 0.0, w - 1.0, h - 1.0
+    if bbox is not None:
+        lo_u, lo_v = max(lo_u, float(bbox[0])), max(lo_v, float(bbox[1]))
+        hi_u, hi_v = min(hi_u, float(bbox[2])), min(hi_v, float(bbox[3]))
+        keep = np.zeros_like(mask)
+        keep[int(np.ceil(lo_v)):int(hi_v) + 1, int(np.ceil(lo_u)):int(hi_u) + 1] = True
+        mask &= keep
+    if not mask.any():
+        raise PartNotFound(f"no {color} pixels to refine the keypoint on")
+    u = min(max(float(point[0]), lo_u), hi_u)
+    v = min(max(float(point[1]), lo_v), hi_v)
+    score, size = score_map(mask, u, v)
+    # Far outside the part the blurred map is flat (or belongs to nothing): start from the
+    # nearest matching pixel instead, as the paper's search starts from the nearest hue match.
+    if _sample(score, u, v) < 1e-3:
+        u, v = _nearest_on(mask, u, v)
+    step = max(1.0, size / 8.0)
+    best = _sample(score, u, v)
+    for _ in range(steps):
+        cands = [(min(max(u + du * step, lo_u), hi_u), min(max(v + dv * step, lo_v), hi_v))
+                 for du, dv in _DIRS]
+        vals = [_sample(score, cu, cv_) for cu, cv_ in cands]
+        k = int(np.argmax(vals))
+        if vals[k] > best + 1e-9:
+            (u, v), best = cands[k], vals[k]
+            continue
+        step /= 2.0
+        if step < 0.1:
+            break
+    return (float(u), float(v))

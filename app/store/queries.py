@@ -1,0 +1,320 @@
+"""Every read and write of the store. Callers pass a `Database`; nothing else issues SQL."""
+
+from __future__ import annotations
+
+import hashlib
+import time
+import uuid
+from typing import Any
+
+from sqlalchemy import func, or_
+from sqlmodel import Session, select
+
+from app.errors import Conflict, NotFound
+from app.store.db import Database
+from app.store.tables import TERMINAL_STATES, Blob, Event, Job, ModelCall, Step
+
+
+class LeaseLost(Exception):
+    """The worker no longer owns the job (its lease expired and another worker took it)."""
+
+
+# ---- blobs -------------------------------------------------------------------------------
+
+
+def put_blob(s: Session, data: bytes, media_type: str) -> str:
+    """Store `data` under its SHA-256 (once) inside the caller's transaction; return the hash."""
+    sha = hashlib.sha256(data).hexdigest()
+    if s.get(Blob, sha) is None:
+        s.add(Blob(sha256=sha, media_type=media_type, size=len(data), data=data,
+                   created_at=time.time()))
+    return sha
+
+
+def save_blob(db: Database, data: bytes, media_type: str) -> str:
+    """Store one blob in its own transaction."""
+    with db.write() as s:
+        return put_blob(s, data, media_type)
+
+
+def get_blob(db: Database, sha: str) -> Blob:
+    """The blob with this hash, or NotFound."""
+    with db.read() as s:
+        blob = s.get(Blob, sha)
+    if blob is None:
+        raise NotFound(f"no blob {sha}")
+    return blob
+
+
+def count_rows(db: Database) -> dict[str, int]:
+    """Row counts per table (for tests and health)."""
+    with db.read() as s:
+        return {t.__name__.lower(): s.exec(select(func.count()).select_from(t)).one()
+                for t in (Job, Step, ModelCall, Event, Blob)}
+
+
+# ---- events ------------------------------------------------------------------------------
+
+
+def add_event(s: Session, job_id: str, type_: str, data: dict | None = None) -> int:
+    """Append an event inside the caller's write transaction; returns its per-job seq."""
+    last = s.exec(select(func.max(Event.seq)).where(Event.job_id == job_id)).one()
+    seq = (last or 0) + 1
+    s.add(Event(job_id=job_id, seq=seq, type=type_, data=data or {}, created_at=time.time()))
+    return seq
+
+
+def events_after(db: Database, job_id: str, after: int = 0, limit: int = 500) -> list[Event]:
+    """The job's events with seq > after, in order."""
+    with db.read() as s:
+        stmt = (select(Event).where(Event.job_id == job_id, Event.seq > after)
+                .order_by(Event.seq).limit(limit))
+        return list(s.exec(stmt))
+
+
+# ---- jobs: API side ----------------------------------------------------------------------
+
+
+def create_job(db: Database, *, cad_bytes: bytes, media_type: str, task: str, robot: str,
+               scene: str, placement: dict, models: dict) -> Job:
+    """Store the drawing and a queued job in one transaction."""
+    now = time.time()
+    with db.write() as s:
+        sha = put_blob(s, cad_bytes, media_type)
+        job = Job(id=uuid.uuid4().hex, task=task, robot=robot, scene=scene, placement=placement,
+                  models=models, cad_sha256=sha, created_at=now, updated_at=now)
+        s.add(job)
+        s.flush()
+        add_event(s, job.id, "job.queued", {"status": "queued"})
+    return job
+
+
+def get_job(db: Database, job_id: str) -> Job:
+    """The job, or NotFound."""
+    with db.read() as s:
+        job = s.get(Job, job_id)
+    if job is None:
+        raise NotFound(f"no job {job_id}")
+    return job
+
+
+def list_jobs(db: Database, *, limit: int = 50, status: str | None = None) -> list[Job]:
+    """The newest jobs first."""
+    with db.read() as s:
+        stmt = select(Job).order_by(Job.created_at.desc()).limit(limit)  # type: ignore[attr-defined]
+        if status:
+            stmt = stmt.where(Job.status == status)
+        return list(s.exec(stmt))
+
+
+def job_steps(db: Database, job_id: str) -> list[Step]:
+    """The job's steps in plan order."""
+    with db.read() as s:
+        return list(s.exec(select(Step).where(Step.job_id == job_id).order_by(Step.index)))
+
+
+def job_with_steps(db: Database, job_id: str) -> tuple[Job, list[Step]]:
+    """The job and its steps from one snapshot."""
+    with db.read() as s:
+        job = s.get(Job, job_id)
+        if job is None:
+            raise NotFound(f"no job {job_id}")
+        steps = list(s.exec(select(Step).where(Step.job_id == job_id).order_by(Step.index)))
+    return job, steps
+
+
+def request_cancel(db: Database, job_id: str) -> Job:
+    """Cancel a queued or paused job now; ask the worker to stop a running one."""
+    now = time.time()
+    with db.write() as s:
+        job = s.get(Job, job_id)
+        if job is None:
+            raise NotFound(f"no job {job_id}")
+        if job.status in TERMINAL_STATES:
+            raise Conflict(f"job {job_id} is already {job.status}")
+        if job.status == "running":
+            job.cancel_requested = True
+            add_event(s, job_id, "job.cancel_requested", {})
+        else:
+            job.status, job.reason, job.finished_at = "cancelled", "cancelled", now
+            job.lease_owner = job.lease_expires_at = None
+            add_event(s, job_id, "job.cancelled", {"status": "cancelled"})
+        job.updated_at = now
+        s.add(job)
+    return job
+
+
+# ---- jobs: worker side -------------------------------------------------------------------
+
+
+def claim_job(db: Database, owner: str, lease_seconds: float, max_attempts: int) -> Job | None:
+    """Take the oldest queued job, or a running one whose lease expired; None if there is none.
+
+    A reclaimed job that has already used `max_attempts` claims is failed with `worker_lost`
+    instead, so a job that kills its worker cannot loop forever.
+    """
+    now = time.time()
+    with db.write() as s:
+        while True:
+            stmt = (select(Job)
+                    .where(or_(Job.status == "queued",
+                               (Job.status == "running") & (Job.lease_expires_at < now)))
+                    .order_by(Job.created_at).limit(1))
+            job = s.exec(stmt).first()
+            if job is None:
+                return None
+            reclaimed = job.status == "running"
+            if reclaimed and (job.attempts >= max_attempts or job.cancel_requested):
+                lost = not job.cancel_requested
+                job.status = "failed" if lost else "cancelled"
+                job.reason = "worker_lost" if lost else "cancelled"
+                job.error = (f"worker {job.lease_owner} stopped renewing its lease "
+                             f"after {job.attempts} attempt(s)") if lost else None
+                job.finished_at = job.updated_at = now
+                job.lease_owner = job.lease_expires_at = None
+                s.add(job)
+                add_event(s, job.id, f"job.{job.status}", {"status": job.status,
+                                                           "reason": job.reason})
+                continue
+            if reclaimed:
+                add_event(s, job.id, "job.reclaimed", {"previous_owner": job.lease_owner,
+                                                       "attempt": job.attempts + 1})
+            job.status = "running"
+            job.lease_owner, job.lease_expires_at = owner, now + lease_seconds
+            job.attempts += 1
+            job.started_at = job.started_at or now
+            job.updated_at = now
+            s.add(job)
+            add_event(s, job.id, "job.running", {"status": "running", "worker": owner,
+                                                 "attempt": job.attempts})
+            return job
+
+
+def _owned(s: Session, job_id: str, owner: str) -> Job:
+    """The job, if `owner` still holds its lease; else LeaseLost."""
+    job = s.get(Job, job_id)
+    if job is None or job.lease_owner != owner or job.status != "running":
+        raise LeaseLost(job_id)
+    return job
+
+
+def renew_lease(db: Database, job_id: str, owner: str, lease_seconds: float) -> bool:
+    """Extend the lease; returns whether cancellation was requested. LeaseLost if not ours."""
+    with db.write() as s:
+        job = _owned(s, job_id, owner)
+        job.lease_expires_at = time.time() + lease_seconds
+        s.add(job)
+        return job.cancel_requested
+
+
+def record_plan(db: Database, job_id: str, owner: str, plan: dict, steps: list[str]) -> None:
+    """Store the decoded plan and create one pending step row per step."""
+    with db.write() as s:
+        job = _owned(s, job_id, owner)
+        job.plan, job.steps_planned, job.updated_at = plan, len(steps), time.time()
+        s.add(job)
+        for i, text in enumerate(steps):
+            s.add(Step(job_id=job_id, index=i, text=text))
+        add_event(s, job_id, "plan.decoded", {"steps": steps, "components": plan["components"]})
+
+
+def update_step(db: Database, job_id: str, owner: str, index: int, *,
+                event: tuple[str, dict] | None = None, **fields: Any) -> None:
+    """Set fields of one step (and append an event) in one transaction."""
+    with db.write() as s:
+        _owned(s, job_id, owner)
+        step = s.exec(select(Step).where(Step.job_id == job_id, Step.index == index)).one()
+        for key, value in fields.items():
+            setattr(step, key, value)
+        s.add(step)
+        if event:
+            add_event(s, job_id, event[0], {"step": index, **event[1]})
+
+
+def finish_step(db: Database, job_id: str, owner: str, index: int, *, status: str,
+                cell_state: dict, sim_time: float, event_data: dict, **fields: Any) -> None:
+    """Close a step, save the cell snapshot resumption needs, and count progress, atomically."""
+    now = time.time()
+    with db.write() as s:
+        job = _owned(s, job_id, owner)
+        step = s.exec(select(Step).where(Step.job_id == job_id, Step.index == index)).one()
+        step.status, step.finished_at = status, now
+        for key, value in fields.items():
+            setattr(step, key, value)
+        s.add(step)
+        job.cell_state, job.sim_time, job.updated_at = cell_state, sim_time, now
+        job.steps_done = index + 1
+        s.add(job)
+        add_event(s, job_id, f"step.{status}", {"step": index, **event_data})
+
+
+def add_job_event(db: Database, job_id: str, type_: str, data: dict | None = None) -> int:
+    """Append one event in its own transaction."""
+    with db.write() as s:
+        return add_event(s, job_id, type_, data)
+
+
+def finish_job(db: Database, job_id: str, owner: str, *, status: str, result: dict | None = None,
+               reason: str | None = None, error: str | None = None) -> None:
+    """Move the job to a terminal state and release its lease."""
+    now = time.time()
+    with db.write() as s:
+        job = _owned(s, job_id, owner)
+        job.status, job.result, job.reason, job.error = status, result, reason, error
+        job.finished_at = job.updated_at = now
+        job.lease_owner = job.lease_expires_at = None
+        s.add(job)
+        add_event(s, job_id, f"job.{status}", {"status": status, "reason": reason,
+                                                "error": error, "result": result})
+
+
+# ---- trace -------------------------------------------------------------------------------
+
+
+def add_model_call(db: Database, row: dict[str, Any]) -> int:
+    """Store one trace row (and a `model_call` event when it belongs to a job)."""
+    with db.write() as s:
+        call = ModelCall(created_at=time.time(), **row)
+        s.add(call)
+        s.flush()
+        if call.job_id:
+            add_event(s, call.job_id, "model_call", {
+                "call_id": call.id, "step": call.step_index, "module": call.module,
+                "provider": call.provider, "model": call.model, "ok": call.ok,
+                "attempt": call.attempt, "latency_ms": call.latency_ms})
+        assert call.id is not None
+        return call.id
+
+
+def job_trace(db: Database, job_id: str) -> list[ModelCall]:
+    """Every model call of a job, in the order they were made."""
+    with db.read() as s:
+        return list(s.exec(select(ModelCall).where(ModelCall.job_id == job_id)
+                           .order_by(ModelCall.id)))
+
+
+def get_model_call(db: Database, call_id: int) -> ModelCall:
+    """One trace row, or NotFound."""
+    with db.read() as s:
+        call = s.get(ModelCall, call_id)
+    if call is None:
+        raise NotFound(f"no model call {call_id}")
+    return call
+
+
+def requeue_job(db: Database, job_id: str, owner: str) -> None:
+    """Give a job back to the queue (its worker is shutting down); progress is kept."""
+    with db.write() as s:
+        job = _owned(s, job_id, owner)
+        job.status, job.updated_at = "queued", time.time()
+        job.attempts -= 1  # a clean hand-back is not a lost worker
+        job.lease_owner = job.lease_expires_at = None
+        s.add(job)
+        add_event(s, job_id, "job.requeued", {"status": "queued", "reason": "worker_stopping"})
+
+
+def count_jobs_by_status(db: Database) -> dict[str, int]:
+    """How many jobs are in each state."""
+    with db.read() as s:
+        rows = s.exec(select(Job.status, func.count()).group_by(Job.status)).all()
+    return {status: n for status, n in rows}

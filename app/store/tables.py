@@ -1,0 +1,113 @@
+"""The tables. Times are Unix seconds (float); JSON columns hold pydantic dumps."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from sqlalchemy import JSON, Column, Index, LargeBinary, UniqueConstraint
+from sqlmodel import Field, SQLModel
+
+JOB_STATES = ("queued", "running", "paused", "succeeded", "failed", "cancelled")
+TERMINAL_STATES = ("succeeded", "failed", "cancelled")
+
+
+def _json(**kw: Any) -> Any:
+    return Field(default=None, sa_column=Column(JSON, **kw))
+
+
+class Job(SQLModel, table=True):
+    """One disassembly job: its inputs, state, lease and outcome."""
+
+    id: str = Field(primary_key=True)
+    status: str = Field(default="queued", index=True)
+    task: str
+    robot: str
+    scene: str
+    placement: dict | None = _json()
+    models: dict | None = _json()  # module -> model id actually used
+    cad_sha256: str = Field(foreign_key="blob.sha256")
+    plan: dict | None = _json()  # the goal module's output, once decoded
+    result: dict | None = _json()  # metrics and per-part distances
+    reason: str | None = None  # machine-readable failure or pause reason
+    error: str | None = None  # human-readable message
+    steps_planned: int = 0
+    steps_done: int = 0
+    created_at: float
+    started_at: float | None = None
+    finished_at: float | None = None
+    updated_at: float
+    lease_owner: str | None = None
+    lease_expires_at: float | None = None
+    attempts: int = 0  # how many times a worker has claimed it
+    cancel_requested: bool = False
+    cell_state: dict | None = _json()  # cell snapshot after the last finished step
+    sim_time: float = 0.0
+
+
+class Step(SQLModel, table=True):
+    """One step of a job's plan and what the loop did for it."""
+
+    __table_args__ = (UniqueConstraint("job_id", "index"),)
+
+    id: int | None = Field(default=None, primary_key=True)
+    job_id: str = Field(foreign_key="job.id", index=True)
+    index: int
+    text: str
+    status: str = "pending"  # pending, running, succeeded, failed, skipped
+    entity: dict | None = _json()
+    keypoint: dict | None = _json()  # Keypoint from perception, plus the refined point
+    point_3d: list | None = _json()  # robot base frame, metres
+    action: dict | None = _json()
+    outcome: dict | None = _json()  # ActionResult: segments, sim time
+    reason: str | None = None
+    error: str | None = None
+    frame_sha256: str | None = None
+    started_at: float | None = None
+    finished_at: float | None = None
+
+
+class ModelCall(SQLModel, table=True):
+    """One attempt of one module call, symbolic or neural: the trace row."""
+
+    id: int | None = Field(default=None, primary_key=True)
+    job_id: str | None = Field(default=None, foreign_key="job.id", index=True)
+    step_index: int | None = None  # None for job-level calls (goal)
+    module: str
+    provider: str
+    model: str
+    template: str
+    template_version: str
+    prompt: str
+    image_hashes: list | None = _json()
+    raw_response: str | None = None
+    parsed: dict | None = _json()
+    validation_errors: list | None = _json()
+    ok: bool = False
+    latency_ms: float = 0.0
+    tokens_in: int | None = None
+    tokens_out: int | None = None
+    attempt: int = 1
+    created_at: float
+
+
+class Event(SQLModel, table=True):
+    """An append-only log entry of a job; `seq` counts from 1 per job."""
+
+    __table_args__ = (UniqueConstraint("job_id", "seq"), Index("ix_event_job_seq", "job_id", "seq"))
+
+    id: int | None = Field(default=None, primary_key=True)
+    job_id: str = Field(foreign_key="job.id")
+    seq: int
+    type: str
+    data: dict | None = _json()
+    created_at: float
+
+
+class Blob(SQLModel, table=True):
+    """A content-addressed image: uploads and camera frames."""
+
+    sha256: str = Field(primary_key=True)
+    media_type: str
+    size: int
+    data: bytes = Field(sa_column=Column(LargeBinary, nullable=False))
+    created_at: float

@@ -1,0 +1,95 @@
+"""Colour segmentation: named-colour masks and connected blobs with simple shape measures."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from app.vision.colors import HSV_RANGES, canonical
+
+# A 3x3 opening removes speckle noise and a closing fills one-pixel holes (e.g. specular dots)
+# without moving the outline of a part by more than a pixel.
+_KERNEL = cv2.getStructuringElement(cv2.MORPH_RECT, (3, 3))
+
+
+@dataclass
+class Blob:
+    """One connected region of a mask."""
+
+    area: float  # contour area in px^2 (what the outline encloses)
+    bbox: tuple[int, int, int, int]  # (u0, v0, u1, v1), u1/v1 exclusive
+    centroid: tuple[float, float]  # (u, v) mean of the region's pixels
+    solidity: float  # pixel count / convex hull area, 1.0 for convex shapes
+    rectangularity: float  # pixel count / minimum-area rectangle area, 1.0 for a rectangle
+    pixels: int  # number of pixels in the region
+    mask: np.ndarray = field(repr=False)  # (H, W) bool, this region only
+
+
+def hsv_image(rgb: np.ndarray) -> np.ndarray:
+    """The OpenCV HSV image (H 0-179) of an RGB uint8 image."""
+    return cv2.cvtColor(np.ascontiguousarray(rgb[..., :3], dtype=np.uint8), cv2.COLOR_RGB2HSV)
+
+
+def raw_color_mask(rgb: np.ndarray, color: str) -> np.ndarray:
+    """Pixels whose HSV lies in any range of the named colour, with no cleanup."""
+    name = canonical(color)
+    if name not in HSV_RANGES:
+        raise KeyError(f"unknown colour {color!r}; known: {', '.join(HSV_RANGES)}")
+    hsv = hsv_image(rgb)
+    out = np.zeros(hsv.shape[:2], np.uint8)
+    for h0, h1, s0, s1, v0, v1 in HSV_RANGES[name]:
+        out |= cv2.inRange(hsv, (h0, s0, v0), (h1, s1, v1))
+    return out > 0
+
+
+def clean(mask: np.ndarray) -> np.ndarray:
+    """Light morphological cleanup of a boolean mask (open then close, 3x3)."""
+    m = mask.astype(np.uint8)
+    m = cv2.morphologyEx(m, cv2.MORPH_OPEN, _KERNEL)
+    m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, _KERNEL)
+    return m > 0
+
+
+def color_mask(rgb: np.ndarray, color: str) -> np.ndarray:
+    """Boolean mask of the named colour (synonyms allowed) in an RGB image, lightly cleaned."""
+    return clean(raw_color_mask(rgb, color))
+
+
+def foreground_mask(rgb: np.ndarray, *, s_min: int = 80, v_min: int = 40) -> np.ndarray:
+    """Saturated pixels: the fallback when a target has no colour (tables and walls are dull)."""
+    hsv = hsv_image(rgb)
+    return clean((hsv[..., 1] >= s_min) & (hsv[..., 2] >= v_min))
+
+
+def blobs(mask: np.ndarray, min_area: int = 150) -> list[Blob]:
+    """Connected regions (8-connected) with at least `min_area` pixels, largest first."""
+    n, labels, stats, cents = cv2.connectedComponentsWithStats(
+        mask.astype(np.uint8), connectivity=8)
+    out: list[Blob] = []
+    for i in range(1, n):
+        x, y, w, h, count = (int(s) for s in stats[i])
+        if count < min_area:
+            continue
+        region = labels == i
+        crop = region[y:y + h, x:x + w].astype(np.uint8)
+        contours, _ = cv2.findContours(crop, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        pts = np.vstack(contours)
+        hull_area = max(cv2.contourArea(cv2.convexHull(pts)), 1.0)
+        (_, _), (rw, rh), _ = cv2.minAreaRect(pts)
+        # Pixel counts include the outline's pixels while contour areas run through their
+        # centres, so both ratios use the pixel count against areas grown by half a pixel.
+        rect_area = max((rw + 1.0) * (rh + 1.0), 1.0)
+        hull_px = hull_area + 0.5 * cv2.arcLength(cv2.convexHull(pts), True) + 1.0
+        out.append(Blob(
+            area=float(sum(cv2.contourArea(c) for c in contours)),
+            bbox=(x, y, x + w, y + h),
+            centroid=(float(cents[i][0]), float(cents[i][1])),
+            solidity=min(count / hull_px, 1.0),
+            rectangularity=min(count / rect_area, 1.0),
+            pixels=count,
+            mask=region,
+        ))
+    out.sort(key=lambda b: -b.pixels)
+    return out

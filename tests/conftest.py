@@ -1,0 +1,109 @@
+"""Shared fixtures: real uvicorn servers on 127.0.0.1 with their own SQLite file and TMPDIR."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class Server:
+    """A running `actflex serve` subprocess and where its files live."""
+
+    url: str
+    db_path: Path
+    tmp_dir: Path
+    proc: subprocess.Popen
+
+    def client(self, **kw) -> httpx.Client:
+        return httpx.Client(base_url=self.url, timeout=30, **kw)
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(20)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5)
+
+
+def start_server(base: Path, **env: str) -> Server:
+    """Start the service on a free loopback port and wait until /api/health answers."""
+    base.mkdir(parents=True, exist_ok=True)
+    tmp_dir = base / "tmp"
+    tmp_dir.mkdir(exist_ok=True)
+    db_path = base / "actflex.db"
+    port = free_port()
+    full_env = {**os.environ, "ACTFLEX_DATABASE_URL": f"sqlite:///{db_path}",
+                "ACTFLEX_PORT": str(port), "ACTFLEX_HOST": "127.0.0.1", "TMPDIR": str(tmp_dir),
+                "ACTFLEX_LEASE_SECONDS": "4", "ACTFLEX_HEARTBEAT_SECONDS": "1", **env}
+    log = open(base / "server.log", "wb")
+    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve"], cwd=ROOT, env=full_env,
+                            stdout=log, stderr=subprocess.STDOUT)
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if proc.poll() is not None:
+            raise RuntimeError(f"server exited: {(base / 'server.log').read_text()[-2000:]}")
+        try:
+            if httpx.get(f"{url}/api/health", timeout=1).status_code == 200:
+                return Server(url, db_path, tmp_dir, proc)
+        except httpx.HTTPError:
+            pass
+        time.sleep(0.2)
+    proc.kill()
+    raise RuntimeError("server did not start in 60 s")
+
+
+@pytest.fixture(scope="module")
+def server_factory(tmp_path_factory) -> Iterator[Callable[..., Server]]:
+    """Start servers with custom settings; all are stopped at the end of the module."""
+    servers: list[Server] = []
+
+    def make(**env: str) -> Server:
+        server = start_server(tmp_path_factory.mktemp("server"), **env)
+        servers.append(server)
+        return server
+
+    yield make
+    for server in servers:
+        server.stop()
+
+
+@pytest.fixture(scope="session")
+def sb_drawing() -> bytes:
+    """The SB product's exploded-view drawing, as the API serves it."""
+    from app.sim.cad import render_exploded
+    from app.sim.products import SB
+
+    return render_exploded(SB)
+
+
+def wait_for_job(client: httpx.Client, job_id: str, timeout: float = 120,
+                 states: tuple[str, ...] = ("succeeded", "failed", "cancelled")) -> dict:
+    """Poll the job until it reaches one of `states`."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        job = client.get(f"/api/jobs/{job_id}").json()
+        if job["status"] in states:
+            return job
+        time.sleep(0.2)
+    raise AssertionError(f"job {job_id} still {job['status']} after {timeout} s")

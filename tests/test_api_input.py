@@ -1,0 +1,116 @@
+"""Bad input through the real API: the right status, and no job, blob or file left behind."""
+
+from __future__ import annotations
+
+import io
+import sqlite3
+import struct
+import zlib
+
+import pytest
+from PIL import Image
+
+
+def png_header_only(width: int, height: int) -> bytes:
+    """A tiny PNG whose header claims a huge image (a decompression bomb's opening)."""
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (struct.pack(">I", len(data)) + kind + data
+                + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    idat = zlib.compress(b"\x00" * 64)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", idat) + chunk(b"IEND", b"")
+
+
+def image_bytes(fmt: str, size=(64, 48)) -> bytes:
+    buf = io.BytesIO()
+    Image.new("RGB", size, (200, 100, 50)).save(buf, format=fmt)
+    return buf.getvalue()
+
+
+@pytest.fixture(scope="module")
+def server(server_factory):
+    # No workers: these tests are about intake; 1 MiB upload and 4 MP limits keep them fast.
+    return server_factory(ACTFLEX_WORKERS="0", ACTFLEX_MAX_UPLOAD_BYTES=str(1024 * 1024),
+                          ACTFLEX_MAX_IMAGE_PIXELS="4000000")
+
+
+def counts(server) -> dict[str, int]:
+    con = sqlite3.connect(server.db_path)
+    try:
+        return {t: con.execute(f"select count(*) from {t}").fetchone()[0]
+                for t in ("job", "blob", "step", "event", "modelcall")}
+    finally:
+        con.close()
+
+
+def submit(server, data: bytes, filename="drawing.png", content_type="image/png", **form):
+    fields = {"task": "Disassemble the battery pack", "robot": "panda", "scene": "SB", **form}
+    fields = {k: v for k, v in fields.items() if v is not None}
+    with server.client() as c:
+        return c.post("/api/jobs", data=fields,
+                      files={"cad_image": (filename, data, content_type)})
+
+
+CASES = [
+    ("oversized body", dict(data=b"\x89PNG\r\n\x1a\n" + b"\0" * (2 * 1024 * 1024)), 413, "exceeds"),
+    ("text named .png", dict(data=b"hello, not an image at all"), 415, "PNG or JPEG"),
+    ("GIF", dict(data=image_bytes("GIF"), filename="x.gif", content_type="image/gif"), 415,
+     "PNG or JPEG"),
+    ("truncated PNG", dict(data=image_bytes("PNG")[:60]), 415, "not a readable"),
+    ("bomb header", dict(data=png_header_only(30000, 30000)), 413, "pixels"),
+    ("over pixel cap", dict(data=png_header_only(2500, 2000)), 413, "limit"),
+    ("unknown robot", dict(data=image_bytes("PNG"), robot="r2d2"), 422, "panda"),
+    ("unknown scene", dict(data=image_bytes("PNG"), scene="XYZ"), 422, "SB"),
+    ("missing task", dict(data=image_bytes("PNG"), task=None), 422, "task"),
+    ("blank task", dict(data=image_bytes("PNG"), task="   "), 422, "task"),
+    ("placement not JSON", dict(data=image_bytes("PNG"), placement="{x:1"), 422, "placement"),
+    ("placement off the table", dict(data=image_bytes("PNG"), placement='{"x": 5}'), 422,
+     "placement"),
+    ("unknown model provider", dict(data=image_bytes("PNG"), models='{"goal": "nope:x"}'), 422,
+     "nope"),
+    ("unknown module", dict(data=image_bytes("PNG"), models='{"wings": "symbolic"}'), 422,
+     "wings"),
+]
+
+
+@pytest.mark.parametrize("name,kwargs,status,needle", CASES, ids=[c[0] for c in CASES])
+def test_bad_input_is_refused_and_leaves_nothing(server, name, kwargs, status, needle):
+    before = counts(server)
+    response = submit(server, **kwargs)
+    assert response.status_code == status, response.text
+    assert needle.lower() in response.text.lower()
+    assert counts(server) == before
+    assert list(server.tmp_dir.iterdir()) == []  # no spooled upload left on disk
+
+
+def test_chunked_oversized_body_is_cut_off(server):
+    def body():
+        for _ in range(40):
+            yield b"\0" * 65536
+    with server.client() as c:
+        response = c.post("/api/jobs", content=body(),
+                          headers={"content-type": "multipart/form-data; boundary=x"})
+    assert response.status_code == 413
+    assert counts(server)["blob"] == 0
+
+
+def test_valid_jpeg_is_accepted_and_queued(server):
+    response = submit(server, image_bytes("JPEG"), filename="d.jpg", content_type="image/jpeg")
+    assert response.status_code == 202, response.text
+    body = response.json()
+    assert body["status"] == "queued"
+    with server.client() as c:
+        job = c.get(f"/api/jobs/{body['id']}").json()
+        assert job["models"] == {m: "symbolic" for m in
+                                 ("goal", "entity", "perception", "matching", "action")}
+        assert c.get(f"/api/blobs/{job['cad_sha256']}").headers["content-type"] == "image/jpeg"
+        assert c.post(f"/api/jobs/{body['id']}/cancel").json()["status"] == "cancelled"
+        assert c.post(f"/api/jobs/{body['id']}/cancel").status_code == 409
+
+
+def test_unknown_ids_are_404(server):
+    with server.client() as c:
+        assert c.get("/api/jobs/nope").status_code == 404
+        assert c.get("/api/traces/999999").status_code == 404
+        assert c.get("/api/blobs/" + "0" * 64).status_code == 404
+        assert c.get("/api/scenes/NOPE/cad").status_code == 404

@@ -1,0 +1,78 @@
+"""The queue on a real SQLite file: claiming, leases, reclaiming, cancellation."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from app.errors import Conflict
+from app.store import queries as q
+from app.store.db import open_database
+
+
+@pytest.fixture
+def db(tmp_path):
+    database = open_database(f"sqlite:///{tmp_path / 'store.db'}")
+    yield database
+    database.dispose()
+
+
+def new_job(db, task="Disassemble the battery pack"):
+    return q.create_job(db, cad_bytes=b"\x89PNG fake", media_type="image/png", task=task,
+                        robot="panda", scene="SB", placement={}, models={})
+
+
+def test_wal_mode_and_busy_timeout(db):
+    with db.writer.connect() as conn:
+        assert conn.exec_driver_sql("PRAGMA journal_mode").scalar() == "wal"
+        assert conn.exec_driver_sql("PRAGMA busy_timeout").scalar() == 10_000
+
+
+def test_a_job_is_claimed_once_and_oldest_first(db):
+    first, second = new_job(db), new_job(db)
+    a = q.claim_job(db, "a", lease_seconds=30, max_attempts=2)
+    b = q.claim_job(db, "b", lease_seconds=30, max_attempts=2)
+    assert (a.id, b.id) == (first.id, second.id)
+    assert q.claim_job(db, "c", lease_seconds=30, max_attempts=2) is None
+    assert q.get_job(db, first.id).lease_owner == "a"
+
+
+def test_expired_lease_is_reclaimed_then_failed_as_worker_lost(db):
+    job = new_job(db)
+    q.claim_job(db, "dead-1", lease_seconds=0.05, max_attempts=2)
+    time.sleep(0.1)
+    again = q.claim_job(db, "alive", lease_seconds=0.05, max_attempts=2)
+    assert again.id == job.id and again.attempts == 2
+    with pytest.raises(q.LeaseLost):  # the first worker, back from the dead, may not write
+        q.renew_lease(db, job.id, "dead-1", 30)
+    time.sleep(0.1)
+    assert q.claim_job(db, "third", lease_seconds=30, max_attempts=2) is None
+    failed = q.get_job(db, job.id)
+    assert (failed.status, failed.reason) == ("failed", "worker_lost")
+    types = [e.type for e in q.events_after(db, job.id)]
+    assert types == ["job.queued", "job.running", "job.reclaimed", "job.running", "job.failed"]
+
+
+def test_cancel_queued_running_and_finished(db):
+    queued, running = new_job(db), new_job(db)
+    assert q.request_cancel(db, queued.id).status == "cancelled"
+    q.claim_job(db, "w", lease_seconds=30, max_attempts=2)
+    assert q.request_cancel(db, running.id).cancel_requested
+    assert q.renew_lease(db, running.id, "w", 30) is True  # the worker learns of it
+    with pytest.raises(Conflict):
+        q.request_cancel(db, queued.id)
+
+
+def test_events_are_sequenced_per_job(db):
+    a, b = new_job(db), new_job(db)
+    q.add_job_event(db, a.id, "x")
+    q.add_job_event(db, b.id, "y")
+    assert [e.seq for e in q.events_after(db, a.id)] == [1, 2]
+    assert [e.type for e in q.events_after(db, a.id, after=1)] == ["x"]
+
+
+def test_blobs_are_content_addressed(db):
+    sha = q.save_blob(db, b"same bytes", "image/png")
+    assert q.save_blob(db, b"same bytes", "image/png") == sha
+    assert q.count_rows(db)["blob"] == 1
