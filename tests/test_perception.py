@@ -138,3 +138,9 @@ def test_match_reports_visible_and_missing_parts() -> None:
                                      {"name": "board", "color": "purple"},
                                      {"name": "case", "color": "grey"}]))
     assert out.present == ["lid", "cell", "case"] and out.missing == ["board"]
+
+
+def test_refine_without_colour_uses_saturation_and_keeps_point_when_nothing_matches() -> None:
+    u, v = refine_keypoint(scene(), (LID[0], LID_CENTRE[1]), "")
+    assert np.hypot(u - LID_CENTRE[0], v - LID_CENTRE[1]) < 6
+    assert refine_keypoint(scene(), (10.0, 20.0), "purple") == (10.0, 20.0)

@@ -13,8 +13,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from app.errors import PartNotFound
-from app.vision.segment import color_mask
+from app.vision.segment import target_mask
 
 _DIRS = np.array([(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)], float)
 _DIRS /= np.linalg.norm(_DIRS, axis=1, keepdims=True)
@@ -57,13 +56,17 @@ def score_map(mask: np.ndarray, u: float, v: float) -> tuple[np.ndarray, float]:
 def refine_keypoint(
     rgb: np.ndarray,
     point: tuple[float, float],
-    color: str,
+    color: str | None,
     *,
     bbox: tuple[float, float, float, float] | None = None,
     steps: int = 50,
 ) -> tuple[float, float]:
-    """Climb from `point` to the local maximum of the colour-match map (inside `bbox` if given)."""
-    mask = color_mask(rgb, color)
+    """Climb from `point` to the local maximum of the colour-match map (inside `bbox` if given).
+
+    No or an unknown colour uses saturated pixels. With no matching pixel at all the point is
+    returned unchanged: there is nothing to refine on, and matching reports absent parts.
+    """
+    mask, _ = target_mask(rgb, color)
     h, w = mask.shape
     lo_u, lo_v, hi_u, hi_v = 0.0, 0.0, w - 1.0, h - 1.0
     if bbox is not None:
@@ -72,10 +75,10 @@ def refine_keypoint(
         keep = np.zeros_like(mask)
         keep[int(np.ceil(lo_v)):int(hi_v) + 1, int(np.ceil(lo_u)):int(hi_u) + 1] = True
         mask &= keep
-    if not mask.any():
-        raise PartNotFound(f"no {color} pixels to refine the keypoint on")
     u = min(max(float(point[0]), lo_u), hi_u)
     v = min(max(float(point[1]), lo_v), hi_v)
+    if not mask.any():
+        return (float(point[0]), float(point[1]))
     score, size = score_map(mask, u, v)
     # Far outside the part the blurred map is flat (or belongs to nothing): start from the
     # nearest matching pixel instead, as the paper's search starts from the nearest hue match.

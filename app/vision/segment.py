@@ -63,6 +63,14 @@ def foreground_mask(rgb: np.ndarray, *, s_min: int = 80, v_min: int = 40) -> np.
     return clean((hsv[..., 1] >= s_min) & (hsv[..., 2] >= v_min))
 
 
+def target_mask(rgb: np.ndarray, color: str | None) -> tuple[np.ndarray, str]:
+    """The mask for a target colour and a word for messages; no or unknown colour: saturation."""
+    if color and canonical(color) in HSV_RANGES:
+        name = canonical(color)
+        return color_mask(rgb, name), name
+    return foreground_mask(rgb), "saturated (no usable colour given)"
+
+
 def blobs(mask: np.ndarray, min_area: int = 150) -> list[Blob]:
     """Connected regions (8-connected) with at least `min_area` pixels, largest first."""
     n, labels, stats, cents = cv2.connectedComponentsWithStats(

@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.llm.symbolic.perception import target_mask
-from app.vision.segment import blobs
+from app.vision.segment import blobs, target_mask
 
 
 def match(rgb: np.ndarray, components: list[dict], *, min_area: int = 150) -> dict:

@@ -7,8 +7,7 @@ import numpy as np
 
 from app.errors import PartNotFound
 from app.llm.symbolic.entity import shape_type
-from app.vision.colors import HSV_RANGES, canonical
-from app.vision.segment import Blob, blobs, color_mask, foreground_mask
+from app.vision.segment import Blob, blobs, target_mask
 
 # Flat box-like parts: the camera sees a (perspective) rectangle, so a ragged region of the same
 # colour (a robot link, a shadowed side face, a cable) should lose against a clean rectangle.
@@ -42,14 +41,6 @@ def grip_point(blob: Blob) -> tuple[float, float]:
         return (float(cu), float(cv_))
     jv, ju = np.unravel_index(int(np.argmax(dist)), dist.shape)
     return (float(ju + u0 - 1), float(jv + v0 - 1))
-
-
-def target_mask(rgb: np.ndarray, color: str | None) -> tuple[np.ndarray, str]:
-    """The segmentation mask for a target colour and a word for messages; no colour: saturation."""
-    if color and canonical(color) in HSV_RANGES:
-        name = canonical(color)
-        return color_mask(rgb, name), name
-    return foreground_mask(rgb), "saturated (no usable colour given)"
 
 
 def locate(rgb: np.ndarray, target: dict, *, min_area: int = 150) -> dict:
