@@ -84,7 +84,9 @@ def test_bad_input_is_refused_and_leaves_nothing(server, name, kwargs, status, n
 
 
 def test_chunked_oversized_body_is_cut_off(server):
-    def body():
+    def body():  # a well-formed multipart upload that just keeps going, without Content-Length
+        yield (b'--x\r\nContent-Disposition: form-data; name="cad_image"; filename="a.png"\r\n'
+               b"Content-Type: image/png\r\n\r\n\x89PNG\r\n\x1a\n")
         for _ in range(40):
             yield b"\0" * 65536
     with server.client() as c:
@@ -92,6 +94,7 @@ def test_chunked_oversized_body_is_cut_off(server):
                           headers={"content-type": "multipart/form-data; boundary=x"})
     assert response.status_code == 413
     assert counts(server)["blob"] == 0
+    assert list(server.tmp_dir.iterdir()) == []
 
 
 def test_valid_jpeg_is_accepted_and_queued(server):

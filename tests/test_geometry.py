@@ -77,11 +77,14 @@ POSES = [
 ]
 
 
+@pytest.mark.parametrize("use_depth", [False, True])
 @pytest.mark.parametrize(("eye", "target"), POSES)
-def test_marker_pose_recovers_the_camera_within_5mm(eye: np.ndarray, target: np.ndarray) -> None:
+def test_marker_pose_recovers_the_camera_within_5mm(eye: np.ndarray, target: np.ndarray,
+                                                    use_depth: bool) -> None:
     R, t = look_at(eye, target)
     frame = render(R, t)
-    R_est, t_est = marker_pose(frame.rgb, K, frame.dist, "DICT_4X4_50", 7, L)
+    R_est, t_est = marker_pose(frame.rgb, K, frame.dist, "DICT_4X4_50", 7, L,
+                               depth=frame.depth if use_depth else None)
     assert np.linalg.norm(t_est - t) < 0.005
     angle = np.degrees(np.arccos(np.clip((np.trace(R_est.T @ R) - 1) / 2, -1, 1)))
     assert angle < 1.0
@@ -89,12 +92,14 @@ def test_marker_pose_recovers_the_camera_within_5mm(eye: np.ndarray, target: np.
     assert np.linalg.norm(-R_est.T @ t_est - eye) < 0.01
 
 
+@pytest.mark.parametrize("use_depth", [False, True])
 @pytest.mark.parametrize(("eye", "target"), POSES)
-def test_backproject_and_camera_to_marker_recover_a_point(eye: np.ndarray,
-                                                          target: np.ndarray) -> None:
+def test_backproject_and_camera_to_marker_recover_a_point(eye: np.ndarray, target: np.ndarray,
+                                                          use_depth: bool) -> None:
     R, t = look_at(eye, target)
     frame = render(R, t, box_h=0.12)
-    R_est, t_est = marker_pose(frame.rgb, K, frame.dist, "DICT_4X4_50", 7, L)
+    R_est, t_est = marker_pose(frame.rgb, K, frame.dist, "DICT_4X4_50", 7, L,
+                               depth=frame.depth if use_depth else None)
     for p in (np.array([0.2, 0.12, 0.12]), np.array([0.15, -0.1, 0.0])):
         u, v = project(p, R, t)
         p_est = camera_to_marker(backproject(u, v, frame.depth, K), R_est, t_est)
@@ -110,6 +115,14 @@ def test_pixel_to_base_applies_the_template_offset() -> None:
     u, v = project(np.array([0.2, 0.12, 0.12]), R, t)
     x, y, z = pixel_to_base(u, v, frame, info)
     assert np.allclose((x, y, z), (0.2 - 0.4, 0.12 - 0.8, 0.12), atol=0.005)
+
+
+def test_marker_pose_falls_back_to_pnp_without_valid_depth_on_the_marker() -> None:
+    R, t = look_at(*POSES[1])
+    frame = render(R, t)
+    blind = np.full_like(frame.depth, np.inf)
+    R_est, t_est = marker_pose(frame.rgb, K, None, "DICT_4X4_50", 7, L, depth=blind)
+    assert np.linalg.norm(t_est - t) < 0.005
 
 
 def test_backproject_ignores_invalid_depth_around_the_pixel() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 
@@ -68,6 +69,33 @@ def test_locate_lid_gives_its_centre_and_box() -> None:
     assert kp.label == "lid"
     assert np.hypot(kp.point_2d[0] - LID_CENTRE[0], kp.point_2d[1] - LID_CENTRE[1]) < 3
     assert kp.bbox_2d == tuple(float(c) for c in LID)
+
+
+def _perspective_lid() -> tuple[np.ndarray, np.ndarray]:
+    """A lid seen obliquely: a trapezoid top face and a darker front face; and its true centre."""
+    rng = np.random.default_rng(3)
+    img = np.zeros((H, W, 3), float)
+    _paint(img, (0, 0, W, H), (215, 200, 170), (0.9, 1.0))
+    top = np.array([(200, 150), (430, 158), (480, 330), (170, 318)], np.int32)
+    front = np.array([(170, 318), (480, 330), (480, 352), (170, 338)], np.int32)
+    cv2.fillConvexPoly(img, front, (26, 52, 130))
+    cv2.fillConvexPoly(img, top, (40, 80, 200))
+    img = np.clip(img + rng.normal(0, 3, img.shape), 0, 255).astype(np.uint8)
+    a, b, c, d = (np.append(q, 1.0) for q in top.astype(float))
+    x = np.cross(np.cross(a, c), np.cross(b, d))
+    return img, x[:2] / x[2]
+
+
+def test_locate_and_refine_use_the_perspective_centre_of_the_top_face() -> None:
+    img, centre = _perspective_lid()
+    kp = locate(img, {"name": "lid", "color": "blue", "type": "lid"})
+    assert np.hypot(*(np.array(kp["point_2d"]) - centre)) < 1.5
+    m = color_mask(img, "blue")
+    vs, us = np.nonzero(m)
+    assert np.hypot(us.mean() - centre[0], vs.mean() - centre[1]) > 5  # what a centroid gives
+    for start in [(185.0, 250.0), (320.0, 345.0), kp["point_2d"]]:  # left edge, front face
+        got = refine_keypoint(img, start, "blue", bbox=kp["bbox_2d"])
+        assert np.hypot(*(np.array(got) - centre)) < 1.5, start
 
 
 def test_locate_case_around_the_lid_lands_on_the_visible_rim() -> None:

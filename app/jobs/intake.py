@@ -102,7 +102,7 @@ def submit_job(db: Database, settings: Settings, registry: Registry, *, data: by
     task = task.strip()
     if not task:
         raise BadInput("task must not be empty")
-    robots = list_templates()
+    robots = [t.name for t in list_templates()]
     if robot not in robots:
         raise BadInput(f"unknown robot {robot!r}; available: {', '.join(robots)}")
     if scene not in PRODUCTS:

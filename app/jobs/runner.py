@@ -151,7 +151,11 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
 def _finish(db: Database, job: Job, owner: str, status: str, cell: SimCell | None,
             reason: str | None = None, error: str | None = None) -> str:
     """Score the cell (ground truth, for the result only) and close the job."""
-    result = cell.score() if cell is not None else None
+    result = None
+    if cell is not None:
+        scores = cell.score()
+        result = {"metrics": {k: round(scores.pop(k), 4) for k in ("cells", "cells_and_case", "all")},
+                  **scores}
     try:
         q.finish_job(db, job.id, owner, status=status, result=result, reason=reason, error=error)
     except q.LeaseLost:

@@ -104,6 +104,53 @@ def marker_corners(rgb: np.ndarray, dictionary_name: str, marker_id: int) -> np.
     return refine_corners(gray, found, detector.getDictionary().markerSize)
 
 
+def _object_points(length: float) -> np.ndarray:
+    h = length / 2.0
+    return np.array([(-h, h, 0.0), (h, h, 0.0), (h, -h, 0.0), (-h, -h, 0.0)], np.float64)
+
+
+def _rays(uv: np.ndarray, K: np.ndarray, dist: np.ndarray) -> np.ndarray:
+    """Viewing rays (N, 3) with z = 1 through undistorted pixel positions."""
+    norm = cv2.undistortPoints(uv.reshape(-1, 1, 2).astype(np.float64), K, dist).reshape(-1, 2)
+    return np.column_stack([norm, np.ones(len(norm))])
+
+
+def _plane_pose(corners: np.ndarray, depth: np.ndarray, K: np.ndarray, dist: np.ndarray,
+                length: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """Pose from the depth of the marker's own pixels (its plane) and its corners' rays.
+
+    A marker a few tens of pixels wide gives PnP a tilt that is off by a degree or more, which
+    is centimetres half a metre away; the depth of its ~1000 pixels fixes the plane far better,
+    and the corners then only need to give the position and the turn within that plane.
+    """
+    centre = corners.mean(axis=0)
+    poly = np.zeros(depth.shape, np.uint8)
+    cv2.fillConvexPoly(poly, np.round(centre + 0.85 * (corners - centre)).astype(np.int32), 1)
+    vs, us = np.nonzero(poly)
+    z = depth[vs, us].astype(np.float64)
+    ok = np.isfinite(z) & (z > 0)
+    if ok.sum() < 30:
+        return None
+    pts = _rays(np.column_stack([us[ok], vs[ok]]), K, dist) * z[ok, None]
+    for _ in range(2):  # drop what is not the plane (an occluding cable, a depth dropout)
+        mean = pts.mean(axis=0)
+        normal = np.linalg.svd(pts - mean)[2][2]
+        res = np.abs((pts - mean) @ normal)
+        pts = pts[res <= max(3.0 * 1.4826 * float(np.median(res)), 1e-4)]
+    if len(pts) < 30:
+        return None
+    mean = pts.mean(axis=0)
+    normal = np.linalg.svd(pts - mean)[2][2]
+    rays = _rays(corners, K, dist)
+    q = rays * ((normal @ mean) / (rays @ normal))[:, None]  # the corners on that plane
+    obj = _object_points(length)
+    # Kabsch: the rotation that best turns the marker's corner layout into the measured one.
+    u, _, vt = np.linalg.svd((obj - obj.mean(axis=0)).T @ (q - q.mean(axis=0)))
+    d = np.diag([1.0, 1.0, float(np.sign(np.linalg.det(vt.T @ u.T)))])
+    R = vt.T @ d @ u.T
+    return R, q.mean(axis=0) - R @ obj.mean(axis=0)
+
+
 def marker_pose(
     rgb: np.ndarray,
     K: np.ndarray,
@@ -111,13 +158,22 @@ def marker_pose(
     dictionary_name: str,
     marker_id: int,
     length: float,
+    *,
+    depth: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Camera-from-marker rotation (3, 3) and translation (3,) in metres; MarkerNotFound."""
+    """Camera-from-marker rotation (3, 3) and translation (3,) in metres; MarkerNotFound.
+
+    With a depth image the marker's plane comes from its pixels' depth (much more accurate for
+    a small marker); without one, or with too little valid depth on it, from solvePnP alone.
+    """
     img = marker_corners(rgb, dictionary_name, marker_id)
-    h = length / 2.0
-    obj = np.array([(-h, h, 0.0), (h, h, 0.0), (h, -h, 0.0), (-h, -h, 0.0)], np.float64)
+    K = np.asarray(K, np.float64)
     dist = np.zeros(5) if dist is None else np.asarray(dist, np.float64)
-    ok, rvec, tvec = cv2.solvePnP(obj, img, np.asarray(K, np.float64), dist,
+    if depth is not None:
+        pose = _plane_pose(img, depth, K, dist, length)
+        if pose is not None:
+            return pose
+    ok, rvec, tvec = cv2.solvePnP(_object_points(length), img, K, dist,
                                   flags=cv2.SOLVEPNP_IPPE_SQUARE)
     if not ok:
         raise MarkerNotFound(f"solvePnP failed for ArUco marker {marker_id}")
@@ -168,6 +224,6 @@ def to_base(
 def pixel_to_base(u: float, v: float, frame: Frame, info: CellInfo) -> tuple[float, float, float]:
     """The robot-base point of the surface seen at pixel (u, v) of a frame."""
     R, t = marker_pose(frame.rgb, frame.K, frame.dist, info.marker_dictionary, info.marker_id,
-                       info.marker_length)
+                       info.marker_length, depth=frame.depth)
     p_cam = backproject(u, v, frame.depth, frame.K)
     return to_base(camera_to_marker(p_cam, R, t), info.marker_to_base)

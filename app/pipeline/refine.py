@@ -1,11 +1,13 @@
 """HSV gradient search (the paper's Algorithm 2): move a keypoint uphill on a colour-match map.
 
 The score map is the target colour's mask, limited to the connected region the keypoint belongs
-to, blurred with a Gaussian about a quarter of the region's size. A blurred indicator of a convex
-part has a single maximum at its centre and a gradient that points inward even a little outside
-the outline, so a point on the contour or just off the part climbs into the part's middle.
-The climb is a pattern search: try the 8 neighbours at step s (bilinear samples), move to the
-best if it improves, else halve s; it stops below a tenth of a pixel or after `steps` moves.
+to and, within it, to the largest evenly shaded face (the top face, not the sides), blurred with
+a Gaussian about a quarter of the face's size. A blurred indicator of a convex face has a single
+maximum at its centre and a gradient that points inward even a little outside the outline, so a
+point on the contour or just off the part climbs into the part's middle. The climb is a pattern
+search: try the 8 neighbours at step s (bilinear samples), move to the best if it improves, else
+halve s; it stops below a tenth of a pixel or after `steps` moves. A face with a quadrilateral
+outline then snaps to where its diagonals cross: the perspective-correct centre.
 """
 
 from __future__ import annotations
@@ -13,7 +15,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from app.vision.segment import target_mask
+from app.vision.segment import largest_face, quad_centre, target_mask
 
 _DIRS = np.array([(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)], float)
 _DIRS /= np.linalg.norm(_DIRS, axis=1, keepdims=True)
@@ -39,18 +41,22 @@ def _nearest_on(mask: np.ndarray, u: float, v: float) -> tuple[float, float]:
     return float(us[k]), float(vs[k])
 
 
-def score_map(mask: np.ndarray, u: float, v: float) -> tuple[np.ndarray, float]:
-    """Blurred indicator of the mask region at/nearest (u, v), and the region's size in pixels."""
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
-    iu, iv = int(round(u)), int(round(v))
-    lab = int(labels[iv, iu])
+def region_at(mask: np.ndarray, u: float, v: float) -> np.ndarray:
+    """The connected region of the mask that contains (u, v), or the one nearest to it."""
+    _, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
+    lab = int(labels[int(round(v)), int(round(u))])
     if lab == 0:
         nu, nv = _nearest_on(mask, u, v)
         lab = int(labels[int(nv), int(nu)])
-    region = (labels == lab).astype(np.float32)
-    size = float(min(stats[lab, cv2.CC_STAT_WIDTH], stats[lab, cv2.CC_STAT_HEIGHT]))
+    return labels == lab
+
+
+def score_map(region: np.ndarray) -> tuple[np.ndarray, float]:
+    """The blurred indicator of a region and the region's size (short side of its box, px)."""
+    vs, us = np.nonzero(region)
+    size = float(min(us.max() - us.min(), vs.max() - vs.min()) + 1)
     sigma = max(1.5, 0.25 * size)
-    return cv2.GaussianBlur(region, (0, 0), sigma), size
+    return cv2.GaussianBlur(region.astype(np.float32), (0, 0), sigma), size
 
 
 def refine_keypoint(
@@ -79,11 +85,13 @@ def refine_keypoint(
     v = min(max(float(point[1]), lo_v), hi_v)
     if not mask.any():
         return (float(point[0]), float(point[1]))
-    score, size = score_map(mask, u, v)
+    # Climb on the part's top face: its side faces share the hue but are not where to grip.
+    face = largest_face(rgb, region_at(mask, u, v))
+    score, size = score_map(face)
     # Far outside the part the blurred map is flat (or belongs to nothing): start from the
     # nearest matching pixel instead, as the paper's search starts from the nearest hue match.
     if _sample(score, u, v) < 1e-3:
-        u, v = _nearest_on(mask, u, v)
+        u, v = _nearest_on(face, u, v)
     step = max(1.0, size / 8.0)
     best = _sample(score, u, v)
     for _ in range(steps):
@@ -97,4 +105,10 @@ def refine_keypoint(
         step /= 2.0
         if step < 0.1:
             break
+    # The blurred map peaks at the face's 2D middle, which perspective shifts off the part's
+    # real centre; a face with a clean quadrilateral outline has its true centre where the
+    # diagonals cross, so finish there (the climb has already chosen the face).
+    centre = quad_centre(face)
+    if centre is not None and lo_u <= centre[0] <= hi_u and lo_v <= centre[1] <= hi_v:
+        return centre
     return (float(u), float(v))

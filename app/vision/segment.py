@@ -71,6 +71,69 @@ def target_mask(rgb: np.ndarray, color: str | None) -> tuple[np.ndarray, str]:
     return foreground_mask(rgb), "saturated (no usable colour given)"
 
 
+def shading_edges(rgb: np.ndarray, *, step: int = 20) -> np.ndarray:
+    """Pixels next to a brightness step of at least `step` (V, 0-255): borders between faces.
+
+    A box seen from above shows its top and one or two side faces in the same hue but a
+    different shade; a smooth lighting gradient or sensor noise never steps that much between
+    neighbouring pixels, a fold between two faces does. No blur: it would spread a step of 30
+    over three pixels and hide it.
+    """
+    v = hsv_image(rgb)[..., 2]
+    return cv2.morphologyEx(v, cv2.MORPH_GRADIENT, _KERNEL) >= step
+
+
+def largest_face(rgb: np.ndarray, mask: np.ndarray, *, min_fraction: float = 0.3) -> np.ndarray:
+    """The biggest evenly shaded piece of a part's mask (its top face); the mask if none is big."""
+    pieces = (mask & ~shading_edges(rgb)).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(pieces, connectivity=4)
+    if n < 2:
+        return mask
+    k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    if stats[k, cv2.CC_STAT_AREA] < min_fraction * int(mask.sum()):
+        return mask  # textured or noisy: no face dominates, keep the whole part
+    return labels == k
+
+
+def quad_centre(mask: np.ndarray, *, fill: float = 0.92) -> tuple[float, float] | None:
+    """Where the diagonals of the region's quadrilateral outline cross; None if not a quad.
+
+    That crossing is the image of a rectangle's true centre under any perspective, while the
+    centroid of the region leans towards its nearer, larger half by a few pixels.
+    """
+    contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL,
+                                   cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        return None
+    hull = cv2.convexHull(max(contours, key=cv2.contourArea))
+    perimeter = cv2.arcLength(hull, True)
+    quad = None
+    for eps in np.linspace(0.005, 0.08, 16):
+        approx = cv2.approxPolyDP(hull, eps * perimeter, True)
+        if len(approx) == 4:
+            quad = approx.reshape(4, 2).astype(np.float64)
+            break
+        if len(approx) < 4:
+            return None
+    if quad is None:
+        return None
+    area = cv2.contourArea(quad.astype(np.float32))
+    # The region must fill its quad (no L-shape, no bite taken by an occluder) and vice versa.
+    if area <= 0 or not (fill <= cv2.contourArea(hull) / area <= 1.0 / fill):
+        return None
+    if int(mask.sum()) < fill * area:
+        return None
+    a, b, c, d = (np.append(q, 1.0) for q in quad)
+    x = np.cross(np.cross(a, c), np.cross(b, d))
+    if abs(x[2]) < 1e-9:
+        return None
+    u, v = x[0] / x[2], x[1] / x[2]
+    iu, iv = int(round(u)), int(round(v))
+    if not (0 <= iv < mask.shape[0] and 0 <= iu < mask.shape[1] and mask[iv, iu]):
+        return None
+    return (float(u), float(v))
+
+
 def blobs(mask: np.ndarray, min_area: int = 150) -> list[Blob]:
     """Connected regions (8-connected) with at least `min_area` pixels, largest first."""
     n, labels, stats, cents = cv2.connectedComponentsWithStats(

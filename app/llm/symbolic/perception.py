@@ -7,7 +7,7 @@ import numpy as np
 
 from app.errors import PartNotFound
 from app.llm.symbolic.entity import shape_type
-from app.vision.segment import Blob, blobs, target_mask
+from app.vision.segment import Blob, blobs, largest_face, quad_centre, target_mask
 
 # Flat box-like parts: the camera sees a (perspective) rectangle, so a ragged region of the same
 # colour (a robot link, a shadowed side face, a cable) should lose against a clean rectangle.
@@ -21,19 +21,20 @@ def _score(blob: Blob, kind: str | None) -> float:
     return blob.pixels * blob.solidity
 
 
-def grip_point(blob: Blob) -> tuple[float, float]:
-    """The centroid if it lies well inside the blob, else the point farthest from its outline."""
-    u0, v0, u1, v1 = blob.bbox
-    crop = np.pad(blob.mask[v0:v1, u0:u1].astype(np.uint8), 1)
+def grip_point(mask: np.ndarray) -> tuple[float, float]:
+    """The centroid if it lies well inside the region, else the point farthest from its outline."""
+    vs, us = np.nonzero(mask)
+    u0, v0, u1, v1 = int(us.min()), int(vs.min()), int(us.max()) + 1, int(vs.max()) + 1
+    crop = np.pad(mask[v0:v1, u0:u1].astype(np.uint8), 1)
     # Small holes (specular highlights, labels) are still the part's surface, so fill them; a
     # large hole is another part lying on this one (the lid inside the case's rim): keep it.
     contours, hier = cv2.findContours(crop, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
     if hier is not None:
         small = [c for c, hh in zip(contours, hier[0], strict=True)
-                 if hh[3] >= 0 and cv2.contourArea(c) < 0.05 * blob.pixels]
+                 if hh[3] >= 0 and cv2.contourArea(c) < 0.05 * us.size]
         cv2.drawContours(crop, small, -1, 1, thickness=cv2.FILLED)
     dist = cv2.distanceTransform(crop, cv2.DIST_L2, 5)
-    cu, cv_ = blob.centroid
+    cu, cv_ = float(us.mean()), float(vs.mean())
     iu, iv = int(round(cu)) - u0 + 1, int(round(cv_)) - v0 + 1
     inside = 0 <= iv < dist.shape[0] and 0 <= iu < dist.shape[1]
     # A centroid on a thin rim (e.g. of an L-shaped, partly covered part) is a poor suction point.
@@ -56,8 +57,11 @@ def locate(rgb: np.ndarray, target: dict, *, min_area: int = 150) -> dict:
     kind = target.get("type") or shape_type(str(target.get("name") or ""))
     best = max(found, key=lambda b: _score(b, kind))
     u0, v0, u1, v1 = best.bbox
+    # Grip the top face: the visible side faces would pull the centroid towards the camera.
+    face = largest_face(rgb, best.mask)
+    point = quad_centre(face) if kind in RECTANGULAR_TYPES else None
     return {
-        "point_2d": list(grip_point(best)),
+        "point_2d": list(point or grip_point(face)),
         "label": label,
         "bbox_2d": [float(u0), float(v0), float(u1), float(v1)],
     }

@@ -1,0 +1,318 @@
+"""Symbolic goal module (2): decode an exploded-view drawing into a disassembly plan, from pixels.
+
+The decoder never sees the product spec. It models the background from the image border (a
+robust quadratic fit per channel, so white, tinted and gradient backgrounds all work), keeps the
+pixels that differ from it, and splits them into colour families: a hue band for chromatic pixels
+and one family for grey/black/white. The shaded faces of one box share a hue (shading scales RGB,
+which keeps hue and saturation), so they fall into one family; within a family, regions closer
+than a few pixels (the faces, split only by a thin outline) are joined, while parts separated by
+the explosion gap stay apart. Outlines, guide lines and text are thin and vanish under a
+morphological opening, so they neither count as parts nor glue parts together.
+
+Each part is then named: its colour from its brightest large face (the top in an isometric view);
+its shape from how thick its side faces are relative to its width (thin plates are lids, plates or
+boards; boxy parts are cells or blocks); the lowest part is the base. Steps go top first.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from io import BytesIO
+
+import cv2
+import numpy as np
+from PIL import Image, UnidentifiedImageError
+
+from app.errors import BadInput, DecodeFailed
+from app.pipeline.schemas import Plan
+from app.vision.colors import name_of_rgb
+
+WORK_SIZE = (1024, 768)  # drawings are resized to cover this; kernels are tuned for this scale
+MAX_WORK_PIXELS = 2_400_000  # keeps extreme aspect ratios fast
+# Hue band edges in degrees, the same as name_of_rgb's: red wraps around 0.
+HUE_EDGES = np.array([15, 40, 70, 170, 200, 258, 310, 340], np.float32)
+ACHROMATIC = 10  # family id for grey, black, white and silver pixels
+PLATE_RATIO = 0.09  # side-face thickness / width below which a part is a plate
+MIN_SOLIDITY = 0.5  # parts are convex-ish; outline rings and text clusters are not
+MIN_HALF_THICKNESS = 4.0  # px: a part holds an 8-px disc somewhere; strokes of text do not
+# Foreground: difference from the background above this (grey levels). High enough to ignore
+# compression halos around text; faint faces (white on white) come back by hole filling.
+FG_THRESHOLD = 24.0
+
+_BATTERY = re.compile(r"batter|\bcells?\b|\bev\b|\bpack\b", re.I)
+_ELECTRONIC = re.compile(r"electr|device|phone|circuit|\bboard|pcb|raspberry|laptop|tablet", re.I)
+_CASED = re.compile(r"\bcase\b|housing|enclosure", re.I)
+
+
+@dataclass
+class Blob:
+    """One part found in the drawing, in pixel coordinates of the (possibly downscaled) image."""
+
+    bbox: tuple[int, int, int, int]  # x0, y0, x1, y1 (exclusive)
+    area: int
+    cy: float  # centroid row
+    color: str
+    thickness: float  # side-face thickness / width; ~0 for plates
+
+    @property
+    def width(self) -> int:
+        return self.bbox[2] - self.bbox[0]
+
+
+def load_rgb(image: bytes) -> np.ndarray:
+    """PNG/JPEG bytes as an RGB uint8 array; transparency is composited on white."""
+    try:
+        img = Image.open(BytesIO(image))
+        img.load()
+    except (UnidentifiedImageError, OSError) as exc:
+        raise BadInput(f"not a readable image: {exc}") from exc
+    if img.mode in ("RGBA", "LA", "PA") or "transparency" in img.info:
+        rgba = img.convert("RGBA")
+        white = Image.new("RGBA", rgba.size, (255, 255, 255, 255))
+        img = Image.alpha_composite(white, rgba)
+    return np.asarray(img.convert("RGB"))
+
+
+def estimate_background(rgb: np.ndarray, border: int = 6) -> tuple[np.ndarray, float]:
+    """Background per pixel (a quadratic surface per channel, fitted robustly to the border) and
+    the noise level around it (robust spread of the border residuals, in grey levels)."""
+    h, w = rgb.shape[:2]
+    # Sample the border ring: all rows of the top and bottom strips, all columns of the sides.
+    ys = np.concatenate([np.repeat(np.r_[0:border, h - border:h], w),
+                         np.tile(np.arange(h), 2 * border)])
+    xs = np.concatenate([np.tile(np.arange(w), 2 * border),
+                         np.repeat(np.r_[0:border, w - border:w], h)])
+    yn, xn = ys / h - 0.5, xs / w - 0.5
+    design = np.stack([np.ones_like(xn), xn, yn, xn * xn, yn * yn, xn * yn], axis=1)
+    values = rgb[ys, xs].astype(np.float64)
+    keep = np.ones(len(values), bool)
+    # Trim outliers (a part touching the border, a title running into it) and refit.
+    for _ in range(3):
+        coef, *_ = np.linalg.lstsq(design[keep], values[keep], rcond=None)
+        resid = np.abs(values - design @ coef).max(axis=1)
+        spread = 1.4826 * np.median(resid[keep]) + 1e-6
+        keep = resid <= max(3.0 * spread, 6.0)
+    # The surface is smooth: evaluate it on a coarse grid and let cv2 interpolate (fast).
+    gh, gw = max(2, h // 8), max(2, w // 8)
+    yy = ((np.arange(gh, dtype=np.float32) + 0.5) / gh - 0.5)[:, None, None]
+    xx = ((np.arange(gw, dtype=np.float32) + 0.5) / gw - 0.5)[None, :, None]
+    c = coef.astype(np.float32)
+    grid = c[0] + xx * c[1] + yy * c[2] + xx * xx * c[3] + yy * yy * c[4] + xx * yy * c[5]
+    return cv2.resize(grid, (w, h), interpolation=cv2.INTER_LINEAR), float(spread)
+
+
+def _fill_large_holes(fg: np.ndarray, min_area: int) -> np.ndarray:
+    """Foreground plus the large regions it encloses: a white face is found by its closed outline
+    even when it barely differs from a light background (letter counters are too small)."""
+    holes = (~fg).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(holes, connectivity=4)
+    h, w = fg.shape
+    x, y, bw, bh, area = (stats[:, i] for i in range(5))
+    touches = (x == 0) | (y == 0) | (x + bw == w) | (y + bh == h)
+    fill = ~touches & (area >= min_area)
+    fill[0] = False  # label 0 is the foreground itself
+    return fg | fill[labels]
+
+
+def colour_families(rgb: np.ndarray) -> np.ndarray:
+    """Per-pixel colour family: 1-8 for hue bands, ACHROMATIC for low saturation or value."""
+    hsv = cv2.cvtColor(rgb.astype(np.float32) / 255.0, cv2.COLOR_RGB2HSV)
+    hue, sat, val = hsv[..., 0], hsv[..., 1], hsv[..., 2]
+    chroma = sat * val  # (max - min) / 255: unlike saturation, stable for dark pixels
+    band = np.digitize(hue, HUE_EDGES).astype(np.uint8)  # 0..8, where 8 is red again
+    band[band == 8] = 0
+    family = band + 1
+    family[(sat < 0.18) | (chroma < 0.07) | (val < 0.2)] = ACHROMATIC
+    return family
+
+
+def find_parts(rgb: np.ndarray, line_scale: float = 1.0) -> list[Blob]:
+    """Every part-sized region of uniform colour family, separated by background gaps.
+
+    `line_scale` is how much thicker than drawn the lines are (an upscaled drawing's factor)."""
+    h, w = rgb.shape[:2]
+    rgb = cv2.medianBlur(np.ascontiguousarray(rgb), 3)  # pixel noise would fragment the masks
+    bg, noise = estimate_background(rgb)
+    d = cv2.absdiff(rgb.astype(np.float32), bg)
+    diff = np.maximum(np.maximum(d[..., 0], d[..., 1]), d[..., 2])  # 10x faster than max(axis)
+    min_area = max(80, int(0.0008 * h * w))
+    # Faint parts (white on white) need a low threshold; noisy images a higher one.
+    fg = _fill_large_holes(diff > max(FG_THRESHOLD, 4.0 * noise), min_area)
+    family = colour_families(rgb)
+    k = 2 * round(2.5 * max(1.0, line_scale) - 0.5) + 1  # odd: 5 at scale 1, 9 at scale 2
+    open_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    join_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k + 2, k + 2))
+    min_half = MIN_HALF_THICKNESS * max(1.0, line_scale)
+    present = np.bincount(family[fg].ravel(), minlength=ACHROMATIC + 1)
+    found: list[tuple[int, int, int, np.ndarray]] = []  # (family, x, y, mask crop)
+    for fam in np.nonzero(present >= min_area)[0]:
+        mask = cv2.morphologyEx(((family == fam) & fg).astype(np.uint8), cv2.MORPH_OPEN, open_k)
+        # Join faces split by an outline: dilate for connectivity, keep the undilated pixels.
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(cv2.dilate(mask, join_k), 8)
+        for i in range(1, n):
+            x, y, bw, bh, _ = stats[i]
+            sub = (labels[y:y + bh, x:x + bw] == i) & (mask[y:y + bh, x:x + bw] > 0)
+            if sub.sum() >= min_area and _is_solid(sub, min_half):
+                found.append((int(fam), int(x), int(y), sub))
+    found = _drop_outline_remnants(found, (h, w), k + 2)
+    return [_describe(rgb[y:y + m.shape[0], x:x + m.shape[1]], m, (x, y)) for _, x, y, m in found]
+
+
+def _drop_outline_remnants(found: list[tuple[int, int, int, np.ndarray]], shape: tuple[int, int],
+                           reach: int) -> list[tuple[int, int, int, np.ndarray]]:
+    """Drop grey regions touching a larger coloured part: where a plate is thinner than its
+    outlines, the outlines merge into a dark strip that belongs to the part, not a part of its own.
+    Real parts in an exploded view are separated from their neighbours by a gap."""
+    owner = np.zeros(shape, np.int32)
+    for idx, (fam, x, y, m) in enumerate(found):
+        if fam != ACHROMATIC:
+            owner[y:y + m.shape[0], x:x + m.shape[1]][m] = idx + 1
+    kept = []
+    for fam, x, y, m in found:
+        if fam == ACHROMATIC:
+            y0, x0 = max(0, y - reach), max(0, x - reach)
+            y1, x1 = min(shape[0], y + m.shape[0] + reach), min(shape[1], x + m.shape[1] + reach)
+            grown = np.zeros((y1 - y0, x1 - x0), np.uint8)
+            grown[y - y0:y - y0 + m.shape[0], x - x0:x - x0 + m.shape[1]] = m
+            grown = cv2.dilate(grown, np.ones((2 * reach + 1, 2 * reach + 1), np.uint8)) > 0
+            neighbours = np.unique(owner[y0:y1, x0:x1][grown])
+            if any(found[j - 1][3].sum() > m.sum() for j in neighbours if j):
+                continue
+        kept.append((fam, x, y, m))
+    return kept
+
+
+def _is_solid(mask: np.ndarray, min_half: float) -> bool:
+    """Parts are convex-ish and somewhere thick; outline rings, guide lines and text are not."""
+    pts = cv2.findNonZero(mask.astype(np.uint8))
+    solidity = float(mask.sum()) / max(cv2.contourArea(cv2.convexHull(pts)), 1.0)
+    padded = np.pad(mask.astype(np.uint8), 1)
+    thickest = float(cv2.distanceTransform(padded, cv2.DIST_L2, 3).max())
+    return solidity >= MIN_SOLIDITY and thickest >= min_half
+
+
+def _describe(crop: np.ndarray, mask: np.ndarray, offset: tuple[int, int]) -> Blob:
+    """Colour and shape figures of one part from its pixels."""
+    ys, xs = np.nonzero(mask)
+    x0, y0 = offset[0] + int(xs.min()), offset[1] + int(ys.min())
+    bbox = (x0, y0, offset[0] + int(xs.max()) + 1, offset[1] + int(ys.max()) + 1)
+    m8 = mask.astype(np.uint8)
+    # A median filter first, so sensor-like noise does not read as a darker side face.
+    smooth = cv2.medianBlur(np.ascontiguousarray(crop), 5)
+    val = smooth.max(axis=2).astype(np.int32)
+    # The colour is read away from the rim (antialiasing, outline).
+    inner = cv2.erode(m8, np.ones((7, 7), np.uint8)) > 0
+    if inner.sum() < 20:
+        inner = mask
+    top, tol = _brightest_face(val, inner)
+    bright = inner & (np.abs(val - top) <= tol)
+    colour = name_of_rgb(tuple(int(c) for c in np.median(smooth[bright], axis=0)))
+    # Side faces are darker regions; one-pixel rims left by antialiasing are opened away.
+    side_px = (mask & (val < top - tol) & (val >= 0.45 * top)).astype(np.uint8)
+    side = cv2.morphologyEx(side_px, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
+    bw, bh = bbox[2] - bbox[0], bbox[3] - bbox[1]
+    area = int(mask.sum())
+    if area / float(bw * bh) > 0.85:
+        # A rectangle is a front view, where height is thickness (or a tall box: boxy anyway).
+        thickness = bh / bw
+    elif side.sum() < 0.04 * area:
+        # A top face alone: its side faces are too thin to survive the opening, i.e. a plate.
+        thickness = 0.0
+    else:
+        thickness = float(side.sum()) / float(bw * bw)  # (side area / width) / width
+    return Blob(bbox, area, float(ys.mean() + offset[1]), colour, float(thickness))
+
+
+def _brightest_face(val: np.ndarray, region: np.ndarray) -> tuple[float, float]:
+    """Tone (max channel) and tolerance of the brightest face: the brightest tone whose pixels
+    form a solid region of at least 12% of the part (light outlines are lines, not regions)."""
+    values = val[region]
+    hist = np.bincount(np.clip(values, 0, 255), minlength=256)
+    cum = np.concatenate([[0], np.cumsum(hist)])
+    need = 0.12 * len(values)
+    kernel = np.ones((5, 5), np.uint8)
+    t = 255
+    while t >= 0:
+        tol = max(4, int(0.06 * t))
+        lo, hi = max(0, t - tol), min(255, t + tol)
+        if cum[hi + 1] - cum[lo] >= need:
+            window = np.arange(lo, hi + 1)
+            centre = float((hist[lo:hi + 1] * window).sum() / max(1, hist[lo:hi + 1].sum()))
+            tol_c = max(4.0, 0.06 * centre)
+            face = (region & (np.abs(val - centre) <= tol_c)).astype(np.uint8)
+            if cv2.morphologyEx(face, cv2.MORPH_OPEN, kernel).sum() >= need:
+                return centre, tol_c
+            t -= tol  # a line-like tone: skip past it
+        else:
+            t -= 1
+    return float(np.median(values)), 8.0
+
+
+def name_parts(blobs: list[Blob], task: str) -> list[tuple[str, str]]:
+    """(name, colour) per part, top first, with the base last."""
+    battery = bool(_BATTERY.search(task))
+    electronic = bool(_ELECTRONIC.search(task)) and not battery
+    lowest = max(b.bbox[3] for b in blobs)
+    # The base is the lowest part; among parts ending within a few pixels of it, the largest.
+    base = max((b for b in blobs if b.bbox[3] >= lowest - 8), key=lambda b: b.area)
+    others = sorted((b for b in blobs if b is not base), key=lambda b: b.cy)
+    named = []
+    for b in others:
+        if b.thickness < PLATE_RATIO:
+            above = any(o.cy < b.cy and _overlap_x(o, b) for o in others if o is not b)
+            name = "board" if electronic else "plate"
+            name = name if above else "lid"
+        else:
+            name = "cell" if battery else "block"
+        named.append((name, b.color))
+    base_name = "case" if battery or electronic or _CASED.search(task) else "base"
+    named.append((base_name, base.color))
+    return named
+
+
+def _overlap_x(a: Blob, b: Blob) -> bool:
+    """Whether two parts share some columns of the drawing."""
+    return min(a.bbox[2], b.bbox[2]) > max(a.bbox[0], b.bbox[0])
+
+
+def _safety_notes(task: str, base_name: str) -> list[str]:
+    """Short safety reminders that fit the product kind."""
+    notes = [f"Leave the {base_name} in place; only the parts resting on it are lifted.",
+             "Keep people clear of the robot's workspace while it moves."]
+    if _BATTERY.search(task):
+        notes.insert(0, "Treat every cell as charged: do not short, drop or puncture it.")
+    return notes
+
+
+def _working_size(rgb: np.ndarray) -> tuple[np.ndarray, float]:
+    """Resize to cover WORK_SIZE (long x short side): kernels and areas are tuned for that scale."""
+    h, w = rgb.shape[:2]
+    f = max(WORK_SIZE[0] / max(h, w), WORK_SIZE[1] / min(h, w))
+    f = min(f, (MAX_WORK_PIXELS / (h * w)) ** 0.5)
+    if abs(f - 1.0) < 0.05:
+        return rgb, 1.0
+    # Nearest-neighbour upscaling keeps thin strokes thin (linear blurs them into fat halos).
+    interp = cv2.INTER_AREA if f < 1 else cv2.INTER_NEAREST
+    size = (max(1, round(w * f)), max(1, round(h * f)))
+    return cv2.resize(rgb, size, interpolation=interp), f
+
+
+def decode_drawing(image_png: bytes, task: str) -> dict:
+    """The plan (module 2 schema) read from an exploded-view drawing; raises DecodeFailed."""
+    rgb = load_rgb(image_png)
+    rgb, factor = _working_size(rgb)
+    blobs = find_parts(rgb, line_scale=factor)
+    if len(blobs) < 2:
+        raise DecodeFailed(f"found {len(blobs)} part(s) in the drawing; nothing to remove")
+    named = name_parts(blobs, task)
+    task_text = task.strip().rstrip(".")
+    plan = Plan(
+        title=f"Disassembly plan: {task_text}" if task_text else "Disassembly plan",
+        components=[n for n, _ in named],
+        colors=[c for _, c in named],
+        pre_disassembly_checklist=[],
+        disassembly_steps=[f"Remove the {c} {n}" for n, c in named[:-1]],
+        safety_notes=_safety_notes(task, named[-1][0]),
+    )
+    return plan.model_dump()

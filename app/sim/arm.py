@@ -1,0 +1,144 @@
+"""The arm: a fixed-base URDF multibody driven kinematically, with FK and iterative IK."""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+from typing import Iterator
+
+import numpy as np
+import pybullet as p
+
+from app.sim.robot import RobotTemplate
+
+# The tool's z axis pointing straight down, x along world +x.
+DOWN = p.getQuaternionFromEuler((np.pi, 0.0, 0.0))
+MOTOR_FORCE = 1e4  # N m: far beyond any load, so commanded motion is exact
+
+
+class Arm:
+    """One robot from its template: joint state, tool point pose and inverse kinematics."""
+
+    def __init__(self, cid: int, template: RobotTemplate):
+        self.cid = cid
+        self.template = template
+        base = template.base_pose
+        self.body = p.loadURDF(template.urdf_path(), basePosition=base.xyz,
+                               baseOrientation=p.getQuaternionFromEuler(base.rpy),
+                               useFixedBase=True, physicsClientId=cid)
+        self.joints = list(template.arm_joints)
+        self.tool_link = template.tool_link
+        self.tool_offset = template.tool_offset
+        info = [p.getJointInfo(self.body, j, physicsClientId=cid)
+                for j in range(p.getNumJoints(self.body, physicsClientId=cid))]
+        # pybullet's IK works on every movable joint, in joint-index order.
+        self._movable = [i[0] for i in info if i[2] != p.JOINT_FIXED]
+        self._lo = np.array([i[8] for i in info if i[2] != p.JOINT_FIXED])
+        self._hi = np.array([i[9] for i in info if i[2] != p.JOINT_FIXED])
+        self._arm_idx = [self._movable.index(j) for j in self.joints]
+        self.lower = self._lo[self._arm_idx]
+        self.upper = self._hi[self._arm_idx]
+        self.home = np.asarray(template.home, float)
+        self.num_links = len(info)
+        for j, q in template.fixed_joints.items():  # set once, then held by stiff motors
+            p.resetJointState(self.body, j, q, physicsClientId=cid)
+            p.setJointMotorControl2(self.body, j, p.POSITION_CONTROL, targetPosition=q,
+                                    force=MOTOR_FORCE, physicsClientId=cid)
+        self.set(self.home)
+        self.drive(self.home)
+
+    def set(self, q: np.ndarray) -> None:
+        """Put the arm joints at q (kinematics only: IK, collision checks, restoring)."""
+        self._q = np.array(q, dtype=float)
+        p.resetJointStatesMultiDof(self.body, self.joints, [[v] for v in self._q],
+                                   physicsClientId=self.cid)
+
+    def drive(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
+        """Command one control tick: joints at q moving at qd through the next physics step.
+
+        Stiff velocity motors carry the joints along qd during the step (and hold them still
+        when qd is 0), so the solver sees the arm move and a carried part follows without lag.
+        """
+        qd = np.zeros(len(self.joints)) if qd is None else np.asarray(qd, float)
+        self._q = np.array(q, dtype=float)
+        p.resetJointStatesMultiDof(self.body, self.joints, [[v] for v in self._q],
+                                   targetVelocities=[[v] for v in qd], physicsClientId=self.cid)
+        p.setJointMotorControlArray(self.body, self.joints, p.VELOCITY_CONTROL,
+                                    targetVelocities=qd.tolist(), forces=[MOTOR_FORCE] * len(qd),
+                                    physicsClientId=self.cid)
+
+    def q(self) -> np.ndarray:
+        """The commanded arm joint positions (the arm is kinematic: they are where it is)."""
+        return self._q.copy()
+
+    @contextmanager
+    def probing(self) -> Iterator[None]:
+        """Move the arm freely inside the block (IK, collision checks); restore it afterwards."""
+        saved = self.q()
+        try:
+            yield
+        finally:
+            self.set(saved)
+
+    def link_pose(self, link: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """World position and 3x3 rotation of a link frame (the tool link by default)."""
+        s = p.getLinkState(self.body, self.tool_link if link is None else link,
+                           computeForwardKinematics=True, physicsClientId=self.cid)
+        rot = np.asarray(p.getMatrixFromQuaternion(s[5])).reshape(3, 3)
+        return np.asarray(s[4]), rot
+
+    def tool_point(self) -> np.ndarray:
+        """World position of the cup tip: the tool link moved tool_offset along its z axis."""
+        pos, rot = self.link_pose()
+        return pos + rot[:, 2] * self.tool_offset
+
+    def ik(self, target: np.ndarray, orn: tuple[float, ...] | None = DOWN,
+           seed: np.ndarray | None = None, *, nullspace: bool = True,
+           iters: int = 12) -> tuple[np.ndarray, float]:
+        """Joint positions putting the cup tip at target (tool orientation orn, or free if None).
+
+        Returns (q, residual): metres of tip error plus 0.1 m per radian of pointing error when
+        orn is given. With nullspace, the first solve is pulled towards seed (or home) to pick a
+        sensible arm posture; plain solves from there converge precisely, which pybullet's
+        null-space solver alone does not (it settles millimetres off).
+        """
+        target = np.asarray(target, float)
+        rest = self.home if seed is None else np.asarray(seed, float)
+        want_z = None if orn is None else np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)[:, 2]
+        best_q, best_err = rest, float("inf")
+        with self.probing():
+            self.set(rest)
+            for k in range(iters):
+                _, rot = self.link_pose()
+                tool_z = rot[:, 2] if want_z is None else want_z
+                q = self._solve(target - tool_z * self.tool_offset, orn, rest if
+                                (nullspace and k == 0) else None)
+                self.set(q)
+                err = self._residual(target, want_z)
+                if err < best_err:
+                    best_q, best_err = q, err
+                if err < 2e-4:
+                    break
+        return best_q, best_err
+
+    def _solve(self, link_target: np.ndarray, orn: tuple[float, ...] | None,
+               rest: np.ndarray | None) -> np.ndarray:
+        """One pybullet IK solve for the tool link, from the current joints; clipped to limits."""
+        kwargs: dict = dict(maxNumIterations=100, residualThreshold=1e-5, physicsClientId=self.cid)
+        if rest is not None:
+            full_rest = [0.0] * len(self._movable)
+            for k, idx in enumerate(self._arm_idx):
+                full_rest[idx] = float(rest[k])
+            kwargs.update(lowerLimits=list(self._lo), upperLimits=list(self._hi),
+                          jointRanges=list(self._hi - self._lo), restPoses=full_rest)
+        args = (self.body, self.tool_link, link_target.tolist()) + ((orn,) if orn else ())
+        sol = p.calculateInverseKinematics(*args, **kwargs)
+        return np.clip(np.asarray(sol)[self._arm_idx], self.lower, self.upper)
+
+    def _residual(self, target: np.ndarray, want_z: np.ndarray | None) -> float:
+        """Position error of the cup tip, plus pointing error (0.1 m per radian)."""
+        err = float(np.linalg.norm(self.tool_point() - target))
+        if want_z is not None:
+            _, rot = self.link_pose()
+            cos = np.clip(float(rot[:, 2] @ want_z), -1.0, 1.0)
+            err += 0.1 * float(np.arccos(cos))  # only the pointing direction matters for a cup
+        return err

@@ -1,0 +1,84 @@
+"""The RGB-D camera: a fixed pinhole view rendered by TinyRenderer, depth made metric."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import pybullet as p
+
+from app.pipeline.cell import Frame
+
+
+@dataclass(frozen=True)
+class CameraSpec:
+    """Camera pose (eye, target, up in the world) and optics."""
+
+    # Above and to the marker's side, tilted ~18 degrees: the marker is near the image centre
+    # (about 41 px wide, for a good PnP) and the product at every placement of the paper's grid,
+    # raised 0.2 m and yawed +-0.5 rad, stays >= 40 px inside the image; the arm at home is
+    # behind the product as seen from here, so it occludes nothing.
+    eye: tuple[float, float, float] = (-0.3, -0.8, 1.0)
+    target: tuple[float, float, float] = (-0.1, -0.55, 0.0)
+    up: tuple[float, float, float] = (0.0, 1.0, 0.0)  # image up = world +y (towards the robot)
+    width: int = 640
+    height: int = 480
+    fov_deg: float = 60.0  # vertical
+    near: float = 0.05
+    far: float = 4.0
+    # Render this many times larger and average down: anti-aliased edges let ArUco find marker
+    # corners to ~0.1 px instead of ~0.5 px, which is what makes PnP from a 0.1 m marker usable.
+    supersample: int = 2
+
+
+class Camera:
+    """Renders frames from a CameraSpec in one pybullet client."""
+
+    def __init__(self, cid: int, spec: CameraSpec | None = None):
+        self.cid = cid
+        self.spec = spec or CameraSpec()
+        s = self.spec
+        self.view = p.computeViewMatrix(s.eye, s.target, s.up, physicsClientId=cid)
+        self.proj = p.computeProjectionMatrixFOV(s.fov_deg, s.width / s.height, s.near, s.far,
+                                                 physicsClientId=cid)
+
+    def intrinsics(self) -> np.ndarray:
+        """K from the projection matrix; v points down the image."""
+        s, n = self.spec, self.spec.supersample
+        proj = np.asarray(self.proj).reshape(4, 4).T  # pybullet gives column-major
+        fx = proj[0, 0] * s.width / 2
+        fy = proj[1, 1] * s.height / 2
+        # TinyRenderer puts the optical axis on column W/2 but one row above H/2 (it flips rows
+        # as H-1-y); averaging n x n blocks then shifts both by (n-1)/2 fine pixels. Measured
+        # to 0.01 px with point targets: n=1 (0, -1), n=2 (-0.25, -0.75), n=3 (-0.33, -0.67).
+        cx = s.width / 2 - (n - 1) / (2 * n)
+        cy = s.height / 2 - (n + 1) / (2 * n)
+        return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+
+    def pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Camera rotation (OpenCV axes: x right, y down, z forward) and position in the world."""
+        view = np.asarray(self.view).reshape(4, 4).T
+        r_gl = view[:3, :3].T  # OpenGL camera axes: x right, y up, z backwards
+        return r_gl @ np.diag([1.0, -1.0, -1.0]), np.asarray(self.spec.eye, float)
+
+    def render(self) -> Frame:
+        """One RGB-D frame: uint8 colour, float32 metric depth along the optical axis (inf = none)."""
+        s, n = self.spec, self.spec.supersample
+        w, h = s.width * n, s.height * n
+        _, _, rgba, zbuf, _ = p.getCameraImage(
+            w, h, self.view, self.proj, renderer=p.ER_TINY_RENDERER,
+            flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=self.cid)
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
+        zbuf = np.asarray(zbuf, dtype=np.float64).reshape(h, w)
+        # Invert the OpenGL perspective depth mapping to distance along the optical axis.
+        depth = s.far * s.near / (s.far - (s.far - s.near) * zbuf)
+        depth[zbuf >= 1.0] = math.inf
+        if n > 1:
+            rgb = cv2.resize(rgb, (s.width, s.height), interpolation=cv2.INTER_AREA)
+            # Depth is not averaged (that would invent surfaces at edges): the nearest of the
+            # block's samples, like a real sensor's first return.
+            depth = depth.reshape(s.height, n, s.width, n).min(axis=(1, 3))
+        return Frame(rgb=np.ascontiguousarray(rgb), depth=depth.astype(np.float32),
+                     K=self.intrinsics())

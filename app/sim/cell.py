@@ -1,0 +1,153 @@
+"""SimCell: the pybullet work cell behind the pipeline's Cell interface (one DIRECT client each)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pybullet as p
+
+from app.errors import MotionFailed
+from app.pipeline.cell import ActionResult, CellInfo, Frame
+from app.pipeline.schemas import Action
+from app.sim.arm import Arm
+from app.sim.camera import Camera, CameraSpec
+from app.sim.collision import CollisionChecker
+from app.sim.gripper import VacuumCup
+from app.sim.marker import MARKER_DICTIONARY, MARKER_ID, MARKER_LENGTH, add_marker
+from app.sim.primitives import DT, Motion
+from app.sim.products import ProductSpec
+from app.sim.robot import RobotTemplate
+from app.sim.world import (DEPOSIT_WORLD, Placement, Scene, add_parts, add_support, add_table,
+                           add_tray)
+
+SETTLE_TIME = 0.5  # s of physics after spawning, before the clock starts, so parts rest
+
+
+class SimCell:
+    """A table, a robot from its template, a product at a placement, a marker and a camera."""
+
+    def __init__(self, product: ProductSpec, template: RobotTemplate,
+                 placement: dict[str, float] | None = None, *, seed: int = 0,
+                 plan_time: float = 1.0, camera: CameraSpec | None = None):
+        self.product = product
+        self.template = template
+        self.placement = Placement.from_dict(placement)
+        self.cid = p.connect(p.DIRECT)
+        cid = self.cid
+        try:
+            p.setGravity(0.0, 0.0, -9.81, physicsClientId=cid)
+            p.setTimeStep(DT, physicsClientId=cid)
+            table = add_table(cid)
+            self.scene = Scene(table=table, tray=add_tray(cid, DEPOSIT_WORLD[:2]),
+                               support=add_support(cid, product, self.placement))
+            self.scene.parts = add_parts(cid, product, self.placement)
+            self.marker = add_marker(cid, self._marker_xy(), template.base_pose.rpy[2])
+            self.arm = Arm(cid, template)
+            self.cup = VacuumCup(cid, self.arm)
+            for link in range(-1, self.arm.num_links):  # the cup is bolted to the hand
+                p.setCollisionFilterPair(self.cup.body, self.arm.body, -1, link, 0,
+                                         physicsClientId=cid)
+            self.checker = CollisionChecker(self.arm, self.cup, table)
+            self.camera = Camera(cid, camera)
+            self.motion = Motion(self.arm, self.cup, self.checker, self.scene, template,
+                                 plan_time=plan_time, seed=seed)
+            self.arm.drive(self.arm.home)
+            for _ in range(round(SETTLE_TIME / DT)):
+                p.stepSimulation(physicsClientId=cid)
+            self.initial_poses = self._part_poses()
+            self.motion.record_frame()
+        except BaseException:
+            p.disconnect(physicsClientId=cid)
+            raise
+
+    def _marker_xy(self) -> tuple[float, float]:
+        """Where the marker lies: at marker_to_base's xy in the base frame, so the template holds."""
+        mx, my, _ = self.template.marker_to_base
+        x, y, _ = self.template.to_world((mx, my, -self.template.base_pose.xyz[2]))
+        return float(x), float(y)
+
+    def _part_poses(self) -> dict[str, dict[str, list[float]]]:
+        out = {}
+        for pid, body in self.scene.parts.items():
+            pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=self.cid)
+            out[pid] = {"pos": list(pos), "quat": list(quat)}
+        return out
+
+    # --- the Cell interface ----------------------------------------------------------------
+
+    def describe(self) -> CellInfo:
+        """The cell's data sheet: robot card, marker, offsets, deposit in the base frame."""
+        t = self.template
+        deposit = tuple(float(v) for v in t.to_base(DEPOSIT_WORLD))
+        return CellInfo(robot=t.name, robot_card=t.card, primitives=list(t.primitives),
+                        marker_dictionary=MARKER_DICTIONARY, marker_id=MARKER_ID,
+                        marker_length=MARKER_LENGTH, marker_to_base=tuple(t.marker_to_base),
+                        deposit=deposit, reach=t.reach)
+
+    def sense(self) -> Frame:
+        """Render one RGB-D frame from the fixed camera; nothing moves."""
+        return self.camera.render()
+
+    def execute(self, action: Action) -> ActionResult:
+        """Run one primitive; a failure is an ActionResult with a reason, the arm back home."""
+        motion = self.motion
+        motion.segments = []
+        t0 = motion.time
+        try:
+            if action.type not in self.template.primitives:
+                raise MotionFailed(f"{self.template.name} has no {action.type} primitive",
+                                   reason="unsupported")
+            if action.type == "pick_and_place":
+                motion.pick_and_place(action)
+            else:
+                motion.drag(action)
+            ok, reason, message = True, None, action.description
+        except MotionFailed as exc:
+            motion.recover()
+            ok, reason, message = False, exc.reason, str(exc)
+        return ActionResult(ok=ok, reason=reason, message=message, sim_time=motion.time - t0,
+                            segments=list(motion.segments))
+
+    def snapshot(self) -> dict[str, Any]:
+        """JSON-able state: part poses, arm joints, clock, and the initial poses for scoring."""
+        return {"time": self.motion.time, "joints": self.arm.q().tolist(),
+                "parts": self._part_poses(), "initial": self.initial_poses}
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Put parts and arm back as a snapshot had them (a resumed job after a worker crash)."""
+        self.cup.release()
+        for pid, pose in state["parts"].items():
+            body = self.scene.parts[pid]
+            p.resetBasePositionAndOrientation(body, pose["pos"], pose["quat"],
+                                              physicsClientId=self.cid)
+            p.resetBaseVelocity(body, (0, 0, 0), (0, 0, 0), physicsClientId=self.cid)
+        self.arm.drive(state.get("joints", self.arm.home))
+        self.cup.follow()
+        self.motion.time = float(state.get("time", self.motion.time))
+        if "initial" in state:
+            self.initial_poses = state["initial"]
+
+    def close(self) -> None:
+        """Disconnect the physics client; the cell is unusable afterwards."""
+        if self.cid >= 0:
+            p.disconnect(physicsClientId=self.cid)
+            self.cid = -1
+
+    # --- beyond the interface --------------------------------------------------------------
+
+    def drain_scene_frames(self) -> list[dict[str, Any]]:
+        """The scene frames recorded since the last call (about 10 per simulated second)."""
+        frames, self.motion.frames = self.motion.frames, []
+        return frames
+
+    def score(self) -> dict[str, Any]:
+        """Paper Eq. 2 scores from ground truth (see app.sim.scoring)."""
+        from app.sim.scoring import score
+
+        return score(self)
+
+    def __enter__(self) -> SimCell:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,87 @@
+"""Joint-space motion planning with OMPL's RRTConnect, then path simplification."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from ompl import base as ob
+from ompl import geometric as og
+from ompl import util as ou
+
+from app.errors import MotionFailed
+
+ou.setLogLevel(ou.LOG_ERROR)  # OMPL is chatty at INFO; failures are reported as MotionFailed
+
+# Collision checks along an edge every this fraction of the space's extent: ~0.05 rad for a
+# 7-joint arm, i.e. a few centimetres at the hand.
+CHECK_RESOLUTION = 0.004
+
+
+_seeded = False
+
+
+def _seed_once(seed: int) -> None:
+    """Seed OMPL's global RNG once per process; later seeds would not be honoured anyway."""
+    global _seeded
+    if not _seeded:
+        ou.RNG.setSeed(seed)
+        _seeded = True
+
+
+@dataclass
+class JointPath:
+    """A planned path: waypoints in joint space and the planning figures."""
+
+    waypoints: list[np.ndarray]
+    planner: str
+    planning_time_s: float
+
+    @property
+    def length_rad(self) -> float:
+        """Sum of Euclidean joint-space distances between waypoints."""
+        return float(sum(np.linalg.norm(b - a) for a, b in zip(self.waypoints, self.waypoints[1:])))
+
+
+def plan_joint_path(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                    is_valid: Callable[[np.ndarray], bool], *, time_limit: float = 1.0,
+                    seed: int = 0) -> JointPath:
+    """A collision-free path from start to goal; MotionFailed('no_path') when none in time."""
+    n = len(start)
+    t0 = time.perf_counter()
+    if not is_valid(np.asarray(goal, float)):
+        raise MotionFailed("the goal configuration is in collision", reason="no_path")
+    if not is_valid(np.asarray(start, float)):
+        raise MotionFailed("the start configuration is in collision", reason="no_path")
+    _seed_once(seed)
+    space = ob.RealVectorStateSpace(n)
+    bounds = ob.RealVectorBounds(n)
+    for i in range(n):
+        bounds.setLow(i, float(lower[i]))
+        bounds.setHigh(i, float(upper[i]))
+    space.setBounds(bounds)
+    space.setup()
+    setup = og.SimpleSetup(space)
+    setup.setStateValidityChecker(lambda s: is_valid(np.array([s[i] for i in range(n)])))
+    setup.getSpaceInformation().setStateValidityCheckingResolution(CHECK_RESOLUTION)
+    setup.setPlanner(og.RRTConnect(setup.getSpaceInformation()))
+    a, b = space.allocState(), space.allocState()
+    for i in range(n):
+        a[i], b[i] = float(start[i]), float(goal[i])
+    setup.setStartAndGoalStates(a, b)
+    remaining = max(0.01, time_limit - (time.perf_counter() - t0))
+    solved = setup.solve(remaining)
+    if not (solved and setup.haveExactSolutionPath()):
+        raise MotionFailed(f"no collision-free path found in {time_limit:.2f} s", reason="no_path")
+    # Shortcutting only: SimpleSetup.simplifySolution adds B-spline smoothing, which costs
+    # hundreds of collision checks for no gain on a path that is then time-parameterised.
+    path = setup.getSolutionPath()
+    simplifier = og.PathSimplifier(setup.getSpaceInformation())
+    simplifier.reduceVertices(path)
+    simplifier.ropeShortcutPath(path)
+    waypoints = [np.array([path.getState(k)[i] for i in range(n)])
+                 for k in range(path.getStateCount())]
+    return JointPath(waypoints=waypoints, planner="RRTConnect",
+                     planning_time_s=time.perf_counter() - t0)

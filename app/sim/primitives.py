@@ -1,0 +1,231 @@
+"""TAMP primitives: pick-and-place and drag, as planned joint moves and straight Cartesian moves.
+
+The arm is driven kinematically (joint positions and velocities set every 240 Hz tick) while
+physics steps, so carried parts hang on the suction constraint and released parts fall and pile
+up physically. Positions in actions are in the robot base frame; everything here is world frame.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any
+
+import numpy as np
+import pybullet as p
+
+from app.errors import MotionFailed
+from app.pipeline.schemas import Action
+from app.sim.arm import DOWN, Arm
+from app.sim.collision import CollisionChecker
+from app.sim.gripper import VacuumCup
+from app.sim.motion import path_duration, sample_path, trapezoid_duration, trapezoid_position
+from app.sim.planner import plan_joint_path
+from app.sim.robot import RobotTemplate
+from app.sim.world import Scene
+
+DT = 1.0 / 240.0
+FRAME_EVERY = 24  # ticks: 10 scene frames per simulated second
+APPROACH_HEIGHT = 0.12  # above move_from, where the straight descent starts
+MAX_DESCENT = 0.10  # below move_from before giving up on contact
+CART_STEP = 0.01  # IK waypoint spacing along straight moves, metres
+CART_SPEED, CART_ACC = 0.20, 1.0  # m/s, m/s^2 for straight tool moves
+IK_TOL = 0.01  # metres: worse than this is unreachable
+DROP_TOL = 0.02  # metres the held part may slip before it counts as dropped
+RELEASE_TIME = 0.25  # s the arm waits after releasing, for the part to fall clear
+TILTS = (0.0, 20.0, 40.0, 60.0)  # degrees from vertical allowed at the release point
+
+
+def _tilted_down(radial: np.ndarray, deg: float) -> tuple[float, ...]:
+    """The DOWN orientation tipped by deg towards the horizontal direction radial."""
+    if deg == 0.0 or np.linalg.norm(radial) < 1e-9:
+        return DOWN
+    axis = np.cross([0.0, 0.0, -1.0], radial / np.linalg.norm(radial))
+    tip = p.getQuaternionFromAxisAngle(axis.tolist(), math.radians(deg))
+    return p.multiplyTransforms((0, 0, 0), tip, (0, 0, 0), DOWN)[1]
+
+
+class Motion:
+    """Executes actions on one cell: owns the simulated clock and the recorded scene frames."""
+
+    def __init__(self, arm: Arm, cup: VacuumCup, checker: CollisionChecker, scene: Scene,
+                 template: RobotTemplate, *, plan_time: float = 1.0, seed: int = 0):
+        self.arm, self.cup, self.checker, self.scene, self.template = arm, cup, checker, scene, template
+        self.cid = arm.cid
+        self.plan_time = plan_time
+        self.seed = seed
+        self.time = 0.0
+        self._ticks = 0
+        self.frames: list[dict[str, Any]] = []
+        self.segments: list[dict[str, Any]] = []
+        scale = template.speed_scale
+        self.vmax = np.asarray(template.max_velocity) * scale
+        self.amax = np.asarray(template.max_acceleration) * scale
+
+    # --- the clock -------------------------------------------------------------------------
+
+    def tick(self, q: np.ndarray | None = None, qd: np.ndarray | None = None) -> None:
+        """One 240 Hz control tick: set the arm (if q is given), step physics, maybe record."""
+        if q is not None:
+            self.arm.drive(q, qd)
+        self.cup.follow()
+        p.stepSimulation(physicsClientId=self.cid)
+        self.time += DT
+        self._ticks += 1
+        if self._ticks % FRAME_EVERY == 0:
+            self.record_frame()
+
+    def idle(self, seconds: float) -> None:
+        """Hold the arm still while physics runs."""
+        q = self.arm.q()
+        for _ in range(max(1, round(seconds / DT))):
+            self.tick(q)
+
+    def record_frame(self) -> None:
+        """Append a scene frame: sim time, arm joints, every part's world pose."""
+        parts = {}
+        for pid, body in self.scene.parts.items():
+            pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=self.cid)
+            parts[pid] = {"pos": [round(v, 5) for v in pos], "quat": [round(v, 5) for v in quat]}
+        self.frames.append({"t": round(self.time, 4), "joints": [round(v, 5) for v in self.arm.q()],
+                            "parts": parts})
+
+    # --- building blocks -------------------------------------------------------------------
+
+    def _obstacles(self, *exclude: int | None) -> list[int]:
+        skip = {b for b in exclude if b is not None} | {self.cup.held, self.scene.table}
+        bodies = self.scene.fixtures + list(self.scene.parts.values())
+        return [b for b in bodies if b not in skip]
+
+    def _ik(self, target: np.ndarray, seed: np.ndarray | None = None, *,
+            nullspace: bool = True) -> np.ndarray:
+        q, err = self.arm.ik(target, DOWN, seed=seed, nullspace=nullspace)
+        if err > IK_TOL:
+            raise MotionFailed(f"cannot reach {np.round(target, 3).tolist()} (IK error "
+                               f"{err * 100:.1f} cm)", reason="unreachable")
+        return q
+
+    def move_joint(self, goal: np.ndarray, name: str, *exclude: int | None) -> None:
+        """Plan with RRTConnect to goal (clear of the scene) and follow the timed path."""
+        self.checker.obstacles = self._obstacles(*exclude)
+        with self.checker.checking():
+            path = plan_joint_path(self.arm.q(), goal, self.arm.lower, self.arm.upper,
+                                   self.checker.valid, time_limit=self.plan_time,
+                                   seed=self.seed)
+        t0 = self.time
+        for q, qd in sample_path(path.waypoints, self.vmax, self.amax, DT):
+            self.tick(q, qd)
+        self.segments.append({"name": name, "planner": path.planner,
+                              "planning_time_s": round(path.planning_time_s, 4),
+                              "path_length_rad": round(path.length_rad, 4),
+                              "waypoints": len(path.waypoints),
+                              "duration_s": round(self.time - t0, 4)})
+
+    def cartesian(self, target: np.ndarray, name: str,
+                  stop_on: list[int] | None = None) -> int | None:
+        """Move the cup tip in a straight line, tool down; with stop_on, stop at first contact.
+
+        Returns the body touched (None if the line was completed without contact).
+        """
+        t_plan = time.perf_counter()
+        start = self.arm.tool_point()
+        dist = float(np.linalg.norm(target - start))
+        n = max(1, math.ceil(dist / CART_STEP))
+        qs = [self.arm.q()]
+        for k in range(1, n + 1):
+            # Seeded from the previous waypoint, without null-space pull: continuous joints.
+            qs.append(self._ik(start + (target - start) * k / n, seed=qs[-1], nullspace=False))
+        planning = time.perf_counter() - t_plan
+        total = trapezoid_duration(dist, CART_SPEED, CART_ACC)
+        t0, touched, length = self.time, None, 0.0
+        steps = max(1, math.ceil(total / DT))
+        prev = qs[0]
+        for k in range(1, steps + 1):
+            s, _ = trapezoid_position(min(k * DT, total), dist, CART_SPEED, CART_ACC)
+            x = (s / dist) * n if dist > 0 else n
+            i = min(int(x), n - 1)
+            q = qs[i] + (qs[i + 1] - qs[i]) * (x - i)
+            self.tick(q, (q - prev) / DT)
+            length += float(np.linalg.norm(q - prev))
+            prev = q
+            if stop_on is not None:
+                touched = self.cup.touching(stop_on)
+                if touched is not None:
+                    break
+        self.arm.drive(prev)  # come to rest where the line stopped
+        self.segments.append({"name": name, "planner": "cartesian",
+                              "planning_time_s": round(planning, 4),
+                              "path_length_rad": round(length, 4), "waypoints": n + 1,
+                              "duration_s": round(self.time - t0, 4)})
+        return touched
+
+    def release_config(self, place: np.ndarray) -> np.ndarray:
+        """A collision-free joint goal with the cup tip at place: down if possible, else tilted."""
+        radial = (place - np.asarray(self.template.base_pose.xyz))[:2]
+        radial = np.array([radial[0], radial[1], 0.0])
+        self.checker.obstacles = self._obstacles()
+        best_err = math.inf
+        for deg in TILTS:
+            q, err = self.arm.ik(place, _tilted_down(radial, deg))
+            best_err = min(best_err, err)
+            if err <= IK_TOL:
+                with self.checker.checking():
+                    if self.checker.valid(q):
+                        return q
+        raise MotionFailed(f"cannot reach the release point {np.round(place, 3).tolist()} "
+                           f"(IK error {best_err * 100:.1f} cm)", reason="unreachable")
+
+    # --- primitives ------------------------------------------------------------------------
+
+    def pick_and_place(self, action: Action) -> None:
+        """Approach above move_from, descend to contact, suck, lift, carry to move_to, release."""
+        pick = self.template.to_world(action.move_from)
+        place = self.template.to_world(action.move_to)
+        above = pick + np.array([0.0, 0.0, APPROACH_HEIGHT])
+        bottom = pick - np.array([0.0, 0.0, MAX_DESCENT])
+        q_above = self._ik(above)
+        self._ik(pick, seed=q_above)  # fail early, before moving, if the part is out of reach
+        q_place = self.release_config(place)
+        self.move_joint(q_above, "approach")
+        touched = self.cartesian(bottom, "descend",
+                                 stop_on=list(self.scene.parts.values()) + self.scene.fixtures)
+        if touched is None or touched not in self.scene.parts.values():
+            raise MotionFailed("the cup found no part to seal on", reason="grip_failed")
+        self.cup.attach(touched)
+        self.checker.on_attach()
+        self.cartesian(np.array([pick[0], pick[1], above[2]]), "lift")
+        self.move_joint(q_place, "transit")
+        if self.cup.slip() > DROP_TOL:
+            raise MotionFailed("the part came off the cup on the way", reason="dropped")
+        released = self.cup.release()
+        t0 = self.time
+        self.idle(RELEASE_TIME)
+        self.segments.append({"name": "release", "planner": "none", "planning_time_s": 0.0,
+                              "path_length_rad": 0.0, "waypoints": 1,
+                              "duration_s": round(self.time - t0, 4)})
+        self.move_joint(self.arm.home, "retreat", released)
+
+    def drag(self, action: Action) -> None:
+        """Lower the cup at move_from, push in a straight line to move_to, lift, go home."""
+        start = self.template.to_world(action.move_from)
+        end = self.template.to_world(action.move_to)
+        end[2] = start[2]  # a push stays at one height
+        above = start + np.array([0.0, 0.0, APPROACH_HEIGHT])
+        self.move_joint(self._ik(above), "approach")
+        self.cartesian(start, "descend", stop_on=self.scene.fixtures)
+        self.cartesian(end, "push", stop_on=[self.scene.table])
+        self.cartesian(self.arm.tool_point() + np.array([0.0, 0.0, APPROACH_HEIGHT]), "lift")
+        self.move_joint(self.arm.home, "retreat")
+
+    def recover(self) -> None:
+        """After a failure: drop anything held, back off upwards, and return home (teleport last)."""
+        released = self.cup.release()
+        if np.linalg.norm(self.arm.q() - self.arm.home) < 1e-3:
+            return
+        try:
+            self.cartesian(self.arm.tool_point() + np.array([0.0, 0.0, 0.05]), "recover_lift")
+            self.move_joint(self.arm.home, "recover_home", released)
+        except MotionFailed:
+            # A real cell would need an operator here; the simulator puts the arm back home.
+            self.arm.drive(self.arm.home)
+            self.cup.follow()

@@ -1,0 +1,132 @@
+"""The static work cell: table, deposit tray, product support, and the product's parts as boxes."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import pybullet as p
+
+from app.sim.products import ProductSpec
+from app.vision.colors import COLOR_RGB
+
+# World frame: table top at z = 0, z up, metres.
+DEPOSIT_WORLD = (0.0, 0.7, 0.5)  # parts are released here and fall into the tray below
+PRODUCT_ORIGIN = (0.0, -0.5, 0.0)  # nominal product frame origin; a placement offsets it
+TABLE_SIZE = (2.4, 2.4, 0.05)
+TRAY_INNER = 0.40  # square inside, metres: larger than any part so a dropped part stays in
+TRAY_WALL = (0.01, 0.04)  # thickness, height
+
+# Neutral colours chosen outside every HSV range of app.vision.colors, so that perception never
+# mistakes the table, the support or the tray for a part.
+TABLE_RGB = (225, 215, 190)
+WOOD_RGB = (170, 150, 120)
+
+FRICTION = 0.8
+
+
+def rgba(rgb: tuple[int, int, int]) -> list[float]:
+    """An 8-bit RGB colour as pybullet's RGBA floats."""
+    return [c / 255.0 for c in rgb] + [1.0]
+
+
+def add_box(cid: int, half: tuple[float, float, float], pos: tuple[float, float, float],
+            rgb: tuple[int, int, int], *, mass: float = 0.0,
+            quat: tuple[float, float, float, float] = (0, 0, 0, 1)) -> int:
+    """A box body (static when mass is 0) with a sensible friction."""
+    col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
+    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=rgba(rgb), physicsClientId=cid)
+    body = p.createMultiBody(mass, col, vis, basePosition=pos, baseOrientation=quat,
+                             physicsClientId=cid)
+    p.changeDynamics(body, -1, lateralFriction=FRICTION, restitution=0.0, physicsClientId=cid)
+    return body
+
+
+@dataclass
+class Placement:
+    """Where the product stands: offset from PRODUCT_ORIGIN, support height z, yaw about its centre."""
+
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    yaw: float = 0.0
+
+    @classmethod
+    def from_dict(cls, data: dict | None) -> Placement:
+        """From the job's placement JSON {x, y, z, yaw}; missing keys are 0."""
+        data = data or {}
+        return cls(**{k: float(data.get(k, 0.0)) for k in ("x", "y", "z", "yaw")})
+
+
+@dataclass
+class Scene:
+    """Body ids of everything in the cell except the robot."""
+
+    table: int
+    tray: int
+    support: int | None
+    parts: dict[str, int] = field(default_factory=dict)  # part id -> body id
+
+    @property
+    def fixtures(self) -> list[int]:
+        """Static obstacles: table, tray walls, support."""
+        return [self.table, self.tray] + ([self.support] if self.support is not None else [])
+
+
+def add_table(cid: int) -> int:
+    """A large static box whose top face is z = 0."""
+    hx, hy, hz = (s / 2 for s in TABLE_SIZE)
+    return add_box(cid, (hx, hy, hz), (0.0, -0.2, -hz), TABLE_RGB)
+
+
+def add_tray(cid: int, xy: tuple[float, float]) -> int:
+    """Four low walls around the deposit, as one static body; the table is its floor."""
+    t, h = TRAY_WALL
+    half_len = TRAY_INNER / 2 + t
+    off = TRAY_INNER / 2 + t / 2
+    halves = [(t / 2, half_len, h / 2)] * 2 + [(half_len, t / 2, h / 2)] * 2
+    offsets = [(-off, 0.0, h / 2), (off, 0.0, h / 2), (0.0, -off, h / 2), (0.0, off, h / 2)]
+    n = len(halves)
+    col = p.createCollisionShapeArray([p.GEOM_BOX] * n, halfExtents=halves,
+                                      collisionFramePositions=offsets, physicsClientId=cid)
+    vis = p.createVisualShapeArray([p.GEOM_BOX] * n, halfExtents=halves,
+                                   visualFramePositions=offsets, rgbaColors=[rgba(WOOD_RGB)] * n,
+                                   physicsClientId=cid)
+    body = p.createMultiBody(0.0, col, vis, basePosition=(xy[0], xy[1], 0.0), physicsClientId=cid)
+    p.changeDynamics(body, -1, lateralFriction=FRICTION, restitution=0.0, physicsClientId=cid)
+    return body
+
+
+def product_frame(placement: Placement) -> tuple[tuple[float, float, float], float]:
+    """The product frame origin in the world (on top of the support) and its yaw."""
+    ox, oy, oz = PRODUCT_ORIGIN
+    return (ox + placement.x, oy + placement.y, oz + placement.z), placement.yaw
+
+
+def add_support(cid: int, product: ProductSpec, placement: Placement) -> int | None:
+    """A wooden block under the base part when the placement raises the product."""
+    if placement.z <= 0.0:
+        return None
+    base = product.base
+    (x, y, _), yaw = product_frame(placement)
+    margin = 0.02
+    c, s = math.cos(yaw), math.sin(yaw)
+    cx = x + c * base.position[0] - s * base.position[1]
+    cy = y + s * base.position[0] + c * base.position[1]
+    half = (base.size[0] / 2 + margin, base.size[1] / 2 + margin, placement.z / 2)
+    quat = p.getQuaternionFromEuler((0, 0, yaw))
+    return add_box(cid, half, (cx, cy, placement.z / 2), WOOD_RGB, quat=quat)
+
+
+def add_parts(cid: int, product: ProductSpec, placement: Placement) -> dict[str, int]:
+    """Every part as a dynamic box at its nominal pose, painted with its named colour."""
+    (x, y, z), yaw = product_frame(placement)
+    c, s = math.cos(yaw), math.sin(yaw)
+    quat = p.getQuaternionFromEuler((0, 0, yaw))
+    bodies: dict[str, int] = {}
+    for part in product.parts:
+        px, py, pz = part.position
+        pos = (x + c * px - s * py, y + s * px + c * py, z + pz)
+        half = tuple(d / 2 for d in part.size)
+        bodies[part.id] = add_box(cid, half, pos, COLOR_RGB[part.color], mass=part.mass, quat=quat)
+    return bodies

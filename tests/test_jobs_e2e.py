@@ -1,0 +1,117 @@
+"""End to end through the real API and real worker processes: the SB job on the Panda."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+
+import pytest
+
+from tests.conftest import wait_for_job
+
+TASK = "Disassemble the battery pack"
+
+
+@pytest.fixture(scope="module")
+def server(server_factory):
+    return server_factory(ACTFLEX_WORKERS="1")
+
+
+def submit(client, drawing: bytes, placement: dict | None = None) -> str:
+    form = {"task": TASK, "robot": "panda", "scene": "SB"}
+    if placement is not None:
+        form["placement"] = json.dumps(placement)
+    response = client.post("/api/jobs", data=form,
+                           files={"cad_image": ("sb.png", drawing, "image/png")})
+    assert response.status_code == 202, response.text
+    return response.json()["id"]
+
+
+def test_the_served_drawing_is_the_drawing_a_user_uploads(server, sb_drawing):
+    with server.client() as c:
+        served = c.get("/api/scenes/SB/cad")
+    assert served.status_code == 200 and served.headers["content-type"] == "image/png"
+    assert served.content == sb_drawing
+
+
+@pytest.mark.parametrize("placement", [None, {"x": 0.1, "y": -0.1, "z": 0},
+                                       {"x": -0.1, "y": 0, "z": 0.2}],
+                         ids=["origin", "x0.1_y-0.1", "x-0.1_z0.2"])
+def test_sb_job_succeeds_with_parts_at_the_deposit(server, sb_drawing, placement):
+    with server.client() as c:
+        sb_cad = c.get("/api/scenes/SB/cad").content
+        job_id = submit(c, sb_cad, placement)
+        job = wait_for_job(c, job_id)
+        assert job["status"] == "succeeded", (job["reason"], job["error"])
+        assert [s["component"] for s in job["steps"]] == ["lid", "cell"]
+        assert all(s["status"] == "succeeded" for s in job["steps"])
+        for step in job["steps"]:
+            assert len(step["keypoint"]["point_2d"]) == 2 and len(step["point_3d"]) == 3
+            assert step["action"]["type"] == "pick_and_place"
+            assert step["outcome"]["ok"] and step["outcome"]["segments"]
+            assert c.get(f"/api/blobs/{step['frame_sha256']}").status_code == 200
+        metrics = job["result"]["metrics"]
+        assert metrics["all"] >= 0.9 and metrics["cells"] >= 0.9, job["result"]
+        assert job["progress"] == 1.0
+
+        trace = c.get(f"/api/jobs/{job_id}/trace").json()
+        order = [(t["step_index"], t["module"]) for t in trace]
+        assert order == [(None, "goal"),
+                         (0, "entity"), (0, "matching"), (0, "perception"), (0, "action"),
+                         (1, "entity"), (1, "matching"), (1, "perception"), (1, "action")]
+        for row in trace:
+            assert row["prompt"] and row["raw_response"] and row["ok"]
+            assert row["provider"] == "symbolic" and row["template_version"]
+        one = c.get(f"/api/traces/{trace[0]['id']}").json()
+        assert one["image_hashes"] == [job["cad_sha256"]]
+        assert one["parsed"]["disassembly_steps"] == ["Remove the blue lid",
+                                                       "Remove the green cell"]
+
+
+def test_events_stream_replays_from_any_point(server, sb_drawing):
+    with server.client() as c:
+        job_id = submit(c, sb_drawing)
+        wait_for_job(c, job_id)
+        full = c.get(f"/api/jobs/{job_id}/events").text
+        seqs = [int(line[4:]) for line in full.splitlines() if line.startswith("id: ")]
+        assert seqs == list(range(1, len(seqs) + 1))
+        assert "event: job.succeeded" in full and full.rstrip().endswith("data: {}")
+        tail = c.get(f"/api/jobs/{job_id}/events", params={"after": seqs[-3]}).text
+        assert [int(x[4:]) for x in tail.splitlines() if x.startswith("id: ")] == seqs[-2:]
+        resumed = c.get(f"/api/jobs/{job_id}/events",
+                        headers={"Last-Event-ID": str(seqs[-2])}).text
+        assert [int(x[4:]) for x in resumed.splitlines() if x.startswith("id: ")] == seqs[-1:]
+
+
+def test_killed_worker_job_is_reclaimed_and_resumed(server_factory, sb_drawing):
+    # Paced at real time so the kill lands between steps; a 3 s lease makes reclaiming quick.
+    server = server_factory(ACTFLEX_WORKERS="1", ACTFLEX_LEASE_SECONDS="3",
+                            ACTFLEX_SIM_PACE="1.0")
+    with server.client() as c:
+        job_id = submit(c, sb_drawing)
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:
+            job = c.get(f"/api/jobs/{job_id}").json()
+            if job["steps_done"] >= 1:
+                break
+            time.sleep(0.05)
+        assert job["status"] == "running" and job["steps_done"] == 1, job
+        trace_before = c.get(f"/api/jobs/{job_id}/trace").json()
+        [pid] = c.get("/api/health").json()["workers"]
+        os.kill(pid, signal.SIGKILL)
+
+        job = wait_for_job(c, job_id, timeout=120)
+        assert job["status"] == "succeeded", (job["reason"], job["error"])
+        assert job["attempts"] == 2
+        assert job["result"]["metrics"]["all"] >= 0.9
+        health = c.get("/api/health").json()
+        assert health["worker_restarts"] >= 1 and pid not in health["workers"]
+        events = c.get(f"/api/jobs/{job_id}/events").text
+        assert "event: job.reclaimed" in events
+        trace_after = c.get(f"/api/jobs/{job_id}/trace").json()
+        # Step 0's rows survive untouched; the plan was not decoded again.
+        step0_before = [t for t in trace_before if t["step_index"] in (None, 0)]
+        assert [t for t in trace_after if t["step_index"] in (None, 0)] == step0_before
+        assert [t["module"] for t in trace_after].count("goal") == 1
