@@ -95,15 +95,3 @@ def sb_drawing() -> bytes:
     from app.sim.products import SB
 
     return render_exploded(SB)
-
-
-def wait_for_job(client: httpx.Client, job_id: str, timeout: float = 120,
-                 states: tuple[str, ...] = ("succeeded", "failed", "cancelled")) -> dict:
-    """Poll the job until it reaches one of `states`."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        job = client.get(f"/api/jobs/{job_id}").json()
-        if job["status"] in states:
-            return job
-        time.sleep(0.2)
-    raise AssertionError(f"job {job_id} still {job['status']} after {timeout} s")

@@ -8,8 +8,7 @@ import signal
 import time
 
 import pytest
-
-from tests.conftest import wait_for_job
+from support import wait_for_job
 
 TASK = "Disassemble the battery pack"
 

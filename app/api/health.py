@@ -16,4 +16,5 @@ def health(request: Request, db: DbDep) -> dict:
     executor = request.app.state.executor
     return {"status": "ok", "database": db.url,
             "workers": executor.pids() if executor else [],
-            "worker_restarts": executor.restarts if executor else 0, "jobs": q.count_jobs_by_status(db)}
+            "worker_restarts": executor.restarts if executor else 0,
+            "jobs": q.count_jobs_by_status(db)}

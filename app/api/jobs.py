@@ -22,7 +22,7 @@ router = APIRouter(prefix="/jobs", tags=["jobs"])
 @router.post("", status_code=202, response_model=JobCreated)
 async def create_job(db: DbDep, settings: SettingsDep, registry: RegistryDep,
                      cad_image: UploadFile = File(..., description="PNG or JPEG drawing"),
-                     task: str = Form(..., description="one sentence, e.g. 'Disassemble the battery pack'"),
+                     task: str = Form(..., description="e.g. 'Disassemble the battery pack'"),
                      robot: str = Form("panda"), scene: str = Form("SB"),
                      placement: str | None = Form(None, description='JSON {"x","y","z","yaw"}'),
                      models: str | None = Form(None, description='JSON {module: "provider:model"}'),

@@ -154,8 +154,8 @@ def _finish(db: Database, job: Job, owner: str, status: str, cell: SimCell | Non
     result = None
     if cell is not None:
         scores = cell.score()
-        result = {"metrics": {k: round(scores.pop(k), 4) for k in ("cells", "cells_and_case", "all")},
-                  **scores}
+        metrics = {k: round(scores.pop(k), 4) for k in ("cells", "cells_and_case", "all")}
+        result = {"metrics": metrics, **scores}
     try:
         q.finish_job(db, job.id, owner, status=status, result=result, reason=reason, error=error)
     except q.LeaseLost:

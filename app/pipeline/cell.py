@@ -1,4 +1,4 @@
-"""The work-cell interface the pipeline drives; the simulator implements it, a robot driver could too.
+"""The work-cell interface the pipeline drives; the simulator implements it, a robot driver could.
 
 The pipeline owns this interface (it is the consumer), so `app.sim` imports it, never the reverse.
 Nothing here gives access to ground truth: a frame is what a camera delivers, a description is

@@ -47,7 +47,7 @@ SYNONYMS = {"grey": "gray", "dark gray": "gray", "dark grey": "gray", "violet": 
 
 
 def canonical(name: str) -> str:
-    """The canonical colour name for a user's word ('grey' -> 'gray'); unknown names pass through."""
+    """The canonical name for a colour word ('grey' -> 'gray'); unknown names pass through."""
     key = name.strip().lower()
     return SYNONYMS.get(key, key)
 

@@ -100,10 +100,8 @@ def extract_entity(step: str) -> dict:
     vi = _verb_index(tokens)
     action = tokens[vi] if vi is not None else None
     start = 0 if vi is None else vi + 1
-    if start < len(tokens) and tokens[start] in PARTICLES and action is not None:
-        start += 1
-    # The phrase ends at a preposition or trailing particle ("pull the case away"), but only
-    # once it holds a noun: "remove the loose bolt" keeps going past "loose".
+    # The phrase ends at a preposition or particle ("pull the case away"), but only once it
+    # holds a noun: "take out the cell" and "remove the loose bolt" keep going.
     phrase: list[str] = []
     nouns: list[str] = []
     for t in tokens[start:]:
