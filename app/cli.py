@@ -45,6 +45,37 @@ def _render_cad(args: argparse.Namespace) -> None:
         print(f"wrote {Path(args.out) / name}.png and .json")
 
 
+def _demo(args: argparse.Namespace) -> None:
+    """Submit the SB demo job to a running server `runs` times and print what happened."""
+    import json
+    import statistics
+    import time
+
+    import httpx
+
+    with httpx.Client(base_url=args.url, timeout=30) as client:
+        drawing = client.get(f"/api/scenes/{args.scene}/cad").raise_for_status().content
+        walls = []
+        for run in range(args.runs):
+            start = time.perf_counter()
+            response = client.post("/api/jobs", files={"cad_image": ("cad.png", drawing,
+                                                                     "image/png")},
+                                   data={"task": args.task, "robot": args.robot,
+                                         "scene": args.scene, "placement": args.placement})
+            if response.status_code != 202:
+                raise SystemExit(f"submit failed: {response.status_code} {response.text}")
+            job_id = response.json()["id"]
+            while (job := client.get(f"/api/jobs/{job_id}").json())["status"] not in (
+                    "succeeded", "failed", "cancelled"):
+                time.sleep(0.05)
+            walls.append(time.perf_counter() - start)
+            metrics = (job.get("result") or {}).get("metrics")
+            print(f"run {run + 1}: {job['status']} in {walls[-1]:.2f} s wall, "
+                  f"{job['sim_time']:.2f} s simulated, metrics {json.dumps(metrics)}"
+                  + (f", {job['reason']}: {job['error']}" if job["reason"] else ""))
+        print(f"median wall time of {len(walls)}: {statistics.median(walls):.2f} s")
+
+
 def main(argv: list[str] | None = None) -> None:
     """Parse the command line and run the chosen subcommand."""
     parser = argparse.ArgumentParser(prog="actflex", description=__doc__)
@@ -60,6 +91,14 @@ def main(argv: list[str] | None = None) -> None:
     render.add_argument("product", help="product name, or 'all'")
     render.add_argument("--out", default=".", help="output directory")
     render.set_defaults(func=_render_cad)
+    demo = sub.add_parser("demo", help="run the demo job against a running server")
+    demo.add_argument("--url", default="http://127.0.0.1:8000")
+    demo.add_argument("--runs", type=int, default=1)
+    demo.add_argument("--robot", default="panda")
+    demo.add_argument("--scene", default="SB")
+    demo.add_argument("--task", default="Disassemble the battery pack")
+    demo.add_argument("--placement", default='{"x": 0, "y": 0, "z": 0}')
+    demo.set_defaults(func=_demo)
     args = parser.parse_args(argv)
     args.func(args)
 

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Iterator
 
 import numpy as np
 import pybullet as p
@@ -103,7 +103,9 @@ class Arm:
         """
         target = np.asarray(target, float)
         rest = self.home if seed is None else np.asarray(seed, float)
-        want_z = None if orn is None else np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)[:, 2]
+        want_z = None
+        if orn is not None:
+            want_z = np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)[:, 2]
         best_q, best_err = rest, float("inf")
         with self.probing():
             self.set(rest)

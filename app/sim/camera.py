@@ -16,21 +16,23 @@ from app.pipeline.cell import Frame
 class CameraSpec:
     """Camera pose (eye, target, up in the world) and optics."""
 
-    # Above and to the marker's side, tilted ~18 degrees: the marker is near the image centre
-    # (about 41 px wide, for a good PnP) and the product at every placement of the paper's grid,
-    # raised 0.2 m and yawed +-0.5 rad, stays >= 40 px inside the image; the arm at home is
-    # behind the product as seen from here, so it occludes nothing.
-    eye: tuple[float, float, float] = (-0.3, -0.8, 1.0)
-    target: tuple[float, float, float] = (-0.1, -0.55, 0.0)
+    # In front of the product (the robot is behind it), 1 m up, looking down ~31 degrees. The
+    # oblique view of the marker is what makes PnP's rotation well conditioned (seen square-on,
+    # a 0.1 m marker at 1 m leaves its tilt ambiguous by degrees, centimetres at the product);
+    # fov 45 rather than 60 gives the marker ~52 px. Every placement of the paper's grid, raised
+    # 0.2 m and yawed +-0.5 rad, stays >= 40 px inside the image and never hides the marker; the
+    # arm at home is behind the product, so it occludes nothing.
+    eye: tuple[float, float, float] = (0.0, -1.1, 1.0)
+    target: tuple[float, float, float] = (0.0, -0.5, 0.0)
     up: tuple[float, float, float] = (0.0, 1.0, 0.0)  # image up = world +y (towards the robot)
     width: int = 640
     height: int = 480
-    fov_deg: float = 60.0  # vertical
+    fov_deg: float = 45.0  # vertical
     near: float = 0.05
     far: float = 4.0
-    # Render this many times larger and average down: anti-aliased edges let ArUco find marker
-    # corners to ~0.1 px instead of ~0.5 px, which is what makes PnP from a 0.1 m marker usable.
-    supersample: int = 2
+    # Render n times larger and average n x n blocks (anti-aliasing). Off by default: it costs
+    # 3-4x the render time and did not reliably improve marker corners in our measurements.
+    supersample: int = 1
 
 
 class Camera:
@@ -64,7 +66,7 @@ class Camera:
         return r_gl @ np.diag([1.0, -1.0, -1.0]), np.asarray(self.spec.eye, float)
 
     def render(self) -> Frame:
-        """One RGB-D frame: uint8 colour, float32 metric depth along the optical axis (inf = none)."""
+        """One RGB-D frame: uint8 colour, float32 metric depth along the optical axis."""
         s, n = self.spec, self.spec.supersample
         w, h = s.width * n, s.height * n
         _, _, rgba, zbuf, _ = p.getCameraImage(

@@ -17,8 +17,15 @@ from app.sim.marker import MARKER_DICTIONARY, MARKER_ID, MARKER_LENGTH, add_mark
 from app.sim.primitives import DT, Motion
 from app.sim.products import ProductSpec
 from app.sim.robot import RobotTemplate
-from app.sim.world import (DEPOSIT_WORLD, Placement, Scene, add_parts, add_support, add_table,
-                           add_tray)
+from app.sim.world import (
+    DEPOSIT_WORLD,
+    Placement,
+    Scene,
+    add_parts,
+    add_support,
+    add_table,
+    add_tray,
+)
 
 SETTLE_TIME = 0.5  # s of physics after spawning, before the clock starts, so parts rest
 
@@ -61,7 +68,7 @@ class SimCell:
             raise
 
     def _marker_xy(self) -> tuple[float, float]:
-        """Where the marker lies: at marker_to_base's xy in the base frame, so the template holds."""
+        """Where the marker lies: marker_to_base's xy in the base frame, so the template holds."""
         mx, my, _ = self.template.marker_to_base
         x, y, _ = self.template.to_world((mx, my, -self.template.base_pose.xyz[2]))
         return float(x), float(y)

@@ -49,7 +49,7 @@ def sample_path(waypoints: list[np.ndarray], vmax: np.ndarray, amax: np.ndarray,
     straight joint-space line that the planner checked for collisions.
     """
     samples: list[tuple[np.ndarray, np.ndarray]] = []
-    for q0, q1 in zip(waypoints, waypoints[1:]):
+    for q0, q1 in zip(waypoints, waypoints[1:], strict=False):
         vs, as_ = segment_limits(q0, q1, vmax, amax)
         if math.isinf(vs):
             continue
@@ -60,12 +60,3 @@ def sample_path(waypoints: list[np.ndarray], vmax: np.ndarray, amax: np.ndarray,
             samples.append((q0 + s * (q1 - q0), sd * (q1 - q0)))
     return samples
 
-
-def path_duration(waypoints: list[np.ndarray], vmax: np.ndarray, amax: np.ndarray) -> float:
-    """Total time of sample_path's motion."""
-    total = 0.0
-    for q0, q1 in zip(waypoints, waypoints[1:]):
-        vs, as_ = segment_limits(q0, q1, vmax, amax)
-        if not math.isinf(vs):
-            total += trapezoid_duration(1.0, vs, as_)
-    return total

@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 from ompl import base as ob
@@ -42,7 +42,8 @@ class JointPath:
     @property
     def length_rad(self) -> float:
         """Sum of Euclidean joint-space distances between waypoints."""
-        return float(sum(np.linalg.norm(b - a) for a, b in zip(self.waypoints, self.waypoints[1:])))
+        steps = np.diff(np.asarray(self.waypoints), axis=0)
+        return float(np.linalg.norm(steps, axis=1).sum()) if len(steps) else 0.0
 
 
 def plan_joint_path(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,

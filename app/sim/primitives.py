@@ -19,7 +19,7 @@ from app.pipeline.schemas import Action
 from app.sim.arm import DOWN, Arm
 from app.sim.collision import CollisionChecker
 from app.sim.gripper import VacuumCup
-from app.sim.motion import path_duration, sample_path, trapezoid_duration, trapezoid_position
+from app.sim.motion import sample_path, trapezoid_duration, trapezoid_position
 from app.sim.planner import plan_joint_path
 from app.sim.robot import RobotTemplate
 from app.sim.world import Scene
@@ -50,7 +50,8 @@ class Motion:
 
     def __init__(self, arm: Arm, cup: VacuumCup, checker: CollisionChecker, scene: Scene,
                  template: RobotTemplate, *, plan_time: float = 1.0, seed: int = 0):
-        self.arm, self.cup, self.checker, self.scene, self.template = arm, cup, checker, scene, template
+        self.arm, self.cup, self.checker = arm, cup, checker
+        self.scene, self.template = scene, template
         self.cid = arm.cid
         self.plan_time = plan_time
         self.seed = seed
@@ -134,7 +135,15 @@ class Motion:
         qs = [self.arm.q()]
         for k in range(1, n + 1):
             # Seeded from the previous waypoint, without null-space pull: continuous joints.
-            qs.append(self._ik(start + (target - start) * k / n, seed=qs[-1], nullspace=False))
+            try:
+                qs.append(self._ik(start + (target - start) * k / n, seed=qs[-1],
+                                   nullspace=False))
+            except MotionFailed:
+                if stop_on is None or k == 1:
+                    raise
+                # A search for contact may end where the arm runs out of reach.
+                dist, n = dist * (k - 1) / n, k - 1
+                break
         planning = time.perf_counter() - t_plan
         total = trapezoid_duration(dist, CART_SPEED, CART_ACC)
         t0, touched, length = self.time, None, 0.0
@@ -164,16 +173,20 @@ class Motion:
         radial = (place - np.asarray(self.template.base_pose.xyz))[:2]
         radial = np.array([radial[0], radial[1], 0.0])
         self.checker.obstacles = self._obstacles()
-        best_err = math.inf
+        best_err, reached = math.inf, False
         for deg in TILTS:
             q, err = self.arm.ik(place, _tilted_down(radial, deg))
             best_err = min(best_err, err)
             if err <= IK_TOL:
+                reached = True
                 with self.checker.checking():
                     if self.checker.valid(q):
                         return q
-        raise MotionFailed(f"cannot reach the release point {np.round(place, 3).tolist()} "
-                           f"(IK error {best_err * 100:.1f} cm)", reason="unreachable")
+        where = np.round(place, 3).tolist()
+        if reached:
+            raise MotionFailed(f"the arm collides at the release point {where}", reason="no_path")
+        raise MotionFailed(f"cannot reach the release point {where} (IK error "
+                           f"{best_err * 100:.1f} cm)", reason="unreachable")
 
     # --- primitives ------------------------------------------------------------------------
 
@@ -218,7 +231,7 @@ class Motion:
         self.move_joint(self.arm.home, "retreat")
 
     def recover(self) -> None:
-        """After a failure: drop anything held, back off upwards, and return home (teleport last)."""
+        """After a failure: drop anything held, back off upwards, return home (teleport last)."""
         released = self.cup.release()
         if np.linalg.norm(self.arm.q() - self.arm.home) < 1e-3:
             return

@@ -1,4 +1,5 @@
-"""Products as data: parts with size, colour and pose in the product frame, and what each rests on."""
+"""Products as data: parts with size, colour and pose in the product frame, and what each
+rests on."""
 
 from __future__ import annotations
 

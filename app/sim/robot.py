@@ -73,7 +73,8 @@ class RobotTemplate(BaseModel):
 
     def to_world(self, p_base: tuple[float, float, float] | np.ndarray) -> np.ndarray:
         """A point in the robot base frame expressed in the world frame."""
-        return self.base_pose.rotation() @ np.asarray(p_base, float) + np.asarray(self.base_pose.xyz)
+        rot, origin = self.base_pose.rotation(), np.asarray(self.base_pose.xyz)
+        return rot @ np.asarray(p_base, float) + origin
 
     def to_base(self, p_world: tuple[float, float, float] | np.ndarray) -> np.ndarray:
         """A point in the world frame expressed in the robot base frame."""

@@ -35,7 +35,8 @@ def add_box(cid: int, half: tuple[float, float, float], pos: tuple[float, float,
             quat: tuple[float, float, float, float] = (0, 0, 0, 1)) -> int:
     """A box body (static when mass is 0) with a sensible friction."""
     col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
-    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=rgba(rgb), physicsClientId=cid)
+    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=rgba(rgb),
+                              physicsClientId=cid)
     body = p.createMultiBody(mass, col, vis, basePosition=pos, baseOrientation=quat,
                              physicsClientId=cid)
     p.changeDynamics(body, -1, lateralFriction=FRICTION, restitution=0.0, physicsClientId=cid)
@@ -44,7 +45,7 @@ def add_box(cid: int, half: tuple[float, float, float], pos: tuple[float, float,
 
 @dataclass
 class Placement:
-    """Where the product stands: offset from PRODUCT_ORIGIN, support height z, yaw about its centre."""
+    """Where the product stands: offset from PRODUCT_ORIGIN, support height z, yaw (rad)."""
 
     x: float = 0.0
     y: float = 0.0

@@ -24,15 +24,17 @@ import cv2
 import numpy as np
 from PIL import Image, UnidentifiedImageError
 
-from app.errors import BadInput, DecodeFailed
-from app.pipeline.schemas import Plan
+from app.errors import BadInput, DecodeFailed, TooLarge
 from app.vision.colors import name_of_rgb
 
-WORK_SIZE = (1024, 768)  # drawings are resized to cover this; kernels are tuned for this scale
+WORK_SIZE = (1024, 768)  # larger drawings are downscaled to cover this (speed)
+LINE_KERNEL = 5  # px: the opening that removes outlines, guide lines and text strokes
 MAX_WORK_PIXELS = 2_400_000  # keeps extreme aspect ratios fast
 # Hue band edges in degrees, the same as name_of_rgb's: red wraps around 0.
 HUE_EDGES = np.array([15, 40, 70, 170, 200, 258, 310, 340], np.float32)
 ACHROMATIC = 10  # family id for grey, black, white and silver pixels
+# OpenCV hue (0-179, 2 degrees a step) -> family 1-8; band 8 (340 degrees and up) is red again.
+_HUE_FAMILY = (np.digitize(np.arange(180) * 2.0, HUE_EDGES) % 8 + 1).astype(np.uint8)
 PLATE_RATIO = 0.09  # side-face thickness / width below which a part is a plate
 MIN_SOLIDITY = 0.5  # parts are convex-ish; outline rings and text clusters are not
 MIN_HALF_THICKNESS = 4.0  # px: a part holds an 8-px disc somewhere; strokes of text do not
@@ -55,16 +57,14 @@ class Blob:
     color: str
     thickness: float  # side-face thickness / width; ~0 for plates
 
-    @property
-    def width(self) -> int:
-        return self.bbox[2] - self.bbox[0]
-
 
 def load_rgb(image: bytes) -> np.ndarray:
     """PNG/JPEG bytes as an RGB uint8 array; transparency is composited on white."""
     try:
         img = Image.open(BytesIO(image))
         img.load()
+    except Image.DecompressionBombError as exc:
+        raise TooLarge(str(exc)) from exc
     except (UnidentifiedImageError, OSError) as exc:
         raise BadInput(f"not a readable image: {exc}") from exc
     if img.mode in ("RGBA", "LA", "PA") or "transparency" in img.info:
@@ -89,7 +89,8 @@ def estimate_background(rgb: np.ndarray, border: int = 6) -> tuple[np.ndarray, f
     keep = np.ones(len(values), bool)
     # Trim outliers (a part touching the border, a title running into it) and refit.
     for _ in range(3):
-        coef, *_ = np.linalg.lstsq(design[keep], values[keep], rcond=None)
+        a = design[keep]
+        coef = np.linalg.solve(a.T @ a + 1e-9 * np.eye(6), a.T @ values[keep])
         resid = np.abs(values - design @ coef).max(axis=1)
         spread = 1.4826 * np.median(resid[keep]) + 1e-6
         keep = resid <= max(3.0 * spread, 6.0)
@@ -117,20 +118,17 @@ def _fill_large_holes(fg: np.ndarray, min_area: int) -> np.ndarray:
 
 def colour_families(rgb: np.ndarray) -> np.ndarray:
     """Per-pixel colour family: 1-8 for hue bands, ACHROMATIC for low saturation or value."""
-    hsv = cv2.cvtColor(rgb.astype(np.float32) / 255.0, cv2.COLOR_RGB2HSV)
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)  # uint8: H in 2-degree steps, S and V 0-255
     hue, sat, val = hsv[..., 0], hsv[..., 1], hsv[..., 2]
-    chroma = sat * val  # (max - min) / 255: unlike saturation, stable for dark pixels
-    band = np.digitize(hue, HUE_EDGES).astype(np.uint8)  # 0..8, where 8 is red again
-    band[band == 8] = 0
-    family = band + 1
-    family[(sat < 0.18) | (chroma < 0.07) | (val < 0.2)] = ACHROMATIC
+    family = _HUE_FAMILY[hue]
+    # Chroma (max - min) rather than saturation alone: saturation is unstable for dark pixels.
+    chroma = sat.astype(np.uint16) * val // 255
+    family[(sat < 46) | (chroma < 18) | (val < 51)] = ACHROMATIC
     return family
 
 
-def find_parts(rgb: np.ndarray, line_scale: float = 1.0) -> list[Blob]:
-    """Every part-sized region of uniform colour family, separated by background gaps.
-
-    `line_scale` is how much thicker than drawn the lines are (an upscaled drawing's factor)."""
+def find_parts(rgb: np.ndarray) -> list[Blob]:
+    """Every part-sized region of uniform colour family, separated by background gaps."""
     h, w = rgb.shape[:2]
     rgb = cv2.medianBlur(np.ascontiguousarray(rgb), 3)  # pixel noise would fragment the masks
     bg, noise = estimate_background(rgb)
@@ -140,21 +138,27 @@ def find_parts(rgb: np.ndarray, line_scale: float = 1.0) -> list[Blob]:
     # Faint parts (white on white) need a low threshold; noisy images a higher one.
     fg = _fill_large_holes(diff > max(FG_THRESHOLD, 4.0 * noise), min_area)
     family = colour_families(rgb)
-    k = 2 * round(2.5 * max(1.0, line_scale) - 0.5) + 1  # odd: 5 at scale 1, 9 at scale 2
+    k = LINE_KERNEL if min(h, w) >= 500 else 3  # small drawings: thinner faces, same lines
     open_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
     join_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k + 2, k + 2))
-    min_half = MIN_HALF_THICKNESS * max(1.0, line_scale)
     present = np.bincount(family[fg].ravel(), minlength=ACHROMATIC + 1)
     found: list[tuple[int, int, int, np.ndarray]] = []  # (family, x, y, mask crop)
     for fam in np.nonzero(present >= min_area)[0]:
-        mask = cv2.morphologyEx(((family == fam) & fg).astype(np.uint8), cv2.MORPH_OPEN, open_k)
+        full = ((family == fam) & fg).astype(np.uint8)
+        fx, fy, fw, fh = cv2.boundingRect(full)  # work on the family's extent only (speed)
+        fx0, fy0 = max(0, fx - k), max(0, fy - k)
+        raw = full[fy0:fy + fh + k, fx0:fx + fw + k]
+        mask = cv2.morphologyEx(raw, cv2.MORPH_OPEN, open_k)
         # Join faces split by an outline: dilate for connectivity, keep the undilated pixels.
         n, labels, stats, _ = cv2.connectedComponentsWithStats(cv2.dilate(mask, join_k), 8)
         for i in range(1, n):
             x, y, bw, bh, _ = stats[i]
-            sub = (labels[y:y + bh, x:x + bw] == i) & (mask[y:y + bh, x:x + bw] > 0)
-            if sub.sum() >= min_area and _is_solid(sub, min_half):
-                found.append((int(fam), int(x), int(y), sub))
+            region = labels[y:y + bh, x:x + bw] == i
+            sub = region & (mask[y:y + bh, x:x + bw] > 0)
+            if sub.sum() >= min_area and _is_solid(sub):
+                # Describe the unopened pixels of the part: thin side faces count too.
+                part = region & (raw[y:y + bh, x:x + bw] > 0)
+                found.append((int(fam), int(x) + fx0, int(y) + fy0, part))
     found = _drop_outline_remnants(found, (h, w), k + 2)
     return [_describe(rgb[y:y + m.shape[0], x:x + m.shape[1]], m, (x, y)) for _, x, y, m in found]
 
@@ -183,13 +187,13 @@ def _drop_outline_remnants(found: list[tuple[int, int, int, np.ndarray]], shape:
     return kept
 
 
-def _is_solid(mask: np.ndarray, min_half: float) -> bool:
+def _is_solid(mask: np.ndarray) -> bool:
     """Parts are convex-ish and somewhere thick; outline rings, guide lines and text are not."""
     pts = cv2.findNonZero(mask.astype(np.uint8))
     solidity = float(mask.sum()) / max(cv2.contourArea(cv2.convexHull(pts)), 1.0)
     padded = np.pad(mask.astype(np.uint8), 1)
     thickest = float(cv2.distanceTransform(padded, cv2.DIST_L2, 3).max())
-    return solidity >= MIN_SOLIDITY and thickest >= min_half
+    return solidity >= MIN_SOLIDITY and thickest >= MIN_HALF_THICKNESS
 
 
 def _describe(crop: np.ndarray, mask: np.ndarray, offset: tuple[int, int]) -> Blob:
@@ -285,34 +289,34 @@ def _safety_notes(task: str, base_name: str) -> list[str]:
     return notes
 
 
-def _working_size(rgb: np.ndarray) -> tuple[np.ndarray, float]:
-    """Resize to cover WORK_SIZE (long x short side): kernels and areas are tuned for that scale."""
+def _working_size(rgb: np.ndarray) -> np.ndarray:
+    """Downscale large drawings to cover WORK_SIZE (long x short side), for speed.
+
+    Small drawings are kept as they are: their outlines and text are as thin as in large ones,
+    and upscaling would thicken them into part-sized strokes."""
     h, w = rgb.shape[:2]
-    f = max(WORK_SIZE[0] / max(h, w), WORK_SIZE[1] / min(h, w))
+    f = min(1.0, max(WORK_SIZE[0] / max(h, w), WORK_SIZE[1] / min(h, w)))
     f = min(f, (MAX_WORK_PIXELS / (h * w)) ** 0.5)
-    if abs(f - 1.0) < 0.05:
-        return rgb, 1.0
-    # Nearest-neighbour upscaling keeps thin strokes thin (linear blurs them into fat halos).
-    interp = cv2.INTER_AREA if f < 1 else cv2.INTER_NEAREST
+    if f > 0.95:
+        return rgb
     size = (max(1, round(w * f)), max(1, round(h * f)))
-    return cv2.resize(rgb, size, interpolation=interp), f
+    return cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
 
 
 def decode_drawing(image_png: bytes, task: str) -> dict:
-    """The plan (module 2 schema) read from an exploded-view drawing; raises DecodeFailed."""
+    """The plan (module 2 schema) read from a drawing; DecodeFailed if nothing can be removed."""
     rgb = load_rgb(image_png)
-    rgb, factor = _working_size(rgb)
-    blobs = find_parts(rgb, line_scale=factor)
+    blobs = find_parts(_working_size(rgb))
     if len(blobs) < 2:
         raise DecodeFailed(f"found {len(blobs)} part(s) in the drawing; nothing to remove")
     named = name_parts(blobs, task)
     task_text = task.strip().rstrip(".")
-    plan = Plan(
-        title=f"Disassembly plan: {task_text}" if task_text else "Disassembly plan",
-        components=[n for n, _ in named],
-        colors=[c for _, c in named],
-        pre_disassembly_checklist=[],
-        disassembly_steps=[f"Remove the {c} {n}" for n, c in named[:-1]],
-        safety_notes=_safety_notes(task, named[-1][0]),
-    )
-    return plan.model_dump()
+    # The answer follows the goal module's schema; the recorder validates it like any model's.
+    return {
+        "title": f"Disassembly plan: {task_text}" if task_text else "Disassembly plan",
+        "components": [n for n, _ in named],
+        "colors": [c for _, c in named],
+        "pre_disassembly_checklist": [],
+        "disassembly_steps": [f"Remove the {c} {n}" for n, c in named[:-1]],
+        "safety_notes": _safety_notes(task, named[-1][0]),
+    }
