@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import Any
 
+from pydantic import SecretStr, field_serializer
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -16,6 +18,7 @@ class Settings(BaseSettings):
     host: str = "127.0.0.1"
     port: int = 8000
     workers: int = 1  # worker processes the API starts; 0 runs none (use `actflex worker`)
+    viser_port: int = 8080  # the 3D view (viser), hosted by the API on `host`; 0 turns it off
 
     # Uploads.
     max_upload_bytes: int = 20 * 1024 * 1024
@@ -29,12 +32,35 @@ class Settings(BaseSettings):
 
     # Modules.
     default_model: str = "symbolic"
+    default_models: dict[str, str] = {}  # per-module defaults, e.g. {"perception": "ollama:..."}
     model_retries: int = 2  # re-asks after an invalid answer
+
+    # Model servers. Keys come from the environment only and never enter the trace.
+    ollama_base_url: str = "http://127.0.0.1:11434"
+    openai_base_url: str | None = None  # e.g. http://127.0.0.1:8001/v1 (vLLM, LM Studio, cloud)
+    openai_api_key: SecretStr | None = None
+    # Per model id ("ollama:qwen2.5vl:7b") or provider ("ollama"): see app.llm.base.ModelOptions.
+    model_options: dict[str, dict[str, Any]] = {}
+    model_connect_timeout_s: float = 5.0
+    model_read_timeout_s: float = 120.0  # longest silence while waiting for an answer
+    model_deadline_s: float = 300.0  # one module call, HTTP retries and backoff included
+    model_http_retries: int = 3  # on 429, 5xx and connection errors; never on other 4xx
+    model_backoff_s: float = 0.5  # first backoff; doubles per retry, with jitter
+    model_backoff_max_s: float = 10.0
+    model_max_response_bytes: int = 2 * 1024 * 1024
+    model_probe_timeout_s: float = 2.0  # GET /api/models asks each endpoint this long
     sqlite_busy_timeout_ms: int = 10_000
 
     # Motion.
     planner: str = "RRTConnect"
     planning_time_s: float = 1.0
+    sim_pace: float = 0.0  # wall seconds per simulated second; 1.0 runs the cell in real time
+
+    @field_serializer("openai_api_key", when_used="json")
+    def _reveal_key(self, key: SecretStr | None) -> str | None:
+        # The executor hands settings to worker processes as JSON; a masked key would break
+        # them. repr() and str() still mask it.
+        return key.get_secret_value() if key else None
 
 
 @lru_cache

@@ -79,3 +79,19 @@ class Cancelled(ActFlexError):
     """The job was cancelled while running."""
 
     reason = "cancelled"
+
+
+class ModelUnavailable(ActFlexError):
+    """A model server could not deliver an answer: down, hung past the deadline, refusing the
+    request, rate limiting beyond the deadline, or sending an oversized or malformed reply.
+
+    `attempts` lists each HTTP attempt ({"error", "latency_ms", "body"}) so the recorder can
+    put every one of them in the trace.
+    """
+
+    reason = "model_unavailable"
+
+    def __init__(self, message: str = "", *, reason: str | None = None,
+                 attempts: list[dict] | None = None):
+        super().__init__(message, reason=reason)
+        self.attempts = attempts or []

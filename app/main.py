@@ -11,16 +11,26 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from app.api import blobs, health, jobs, robots, scenes, traces
+from app.api import blobs, health, jobs, models, robots, scenes, traces
 from app.api.limits import BodySizeLimit
 from app.config import Settings, get_settings
-from app.errors import ActFlexError, BadInput, Conflict, NotFound, TooLarge, UnsupportedMedia
+from app.errors import (
+    ActFlexError,
+    BadInput,
+    Conflict,
+    ModelUnavailable,
+    NotFound,
+    TooLarge,
+    UnsupportedMedia,
+)
 from app.jobs.executor import LocalExecutor
-from app.llm.registry import Registry
+from app.llm.registry import build_registry
+from app.store import queries as q
 from app.store.db import open_database
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
-STATUS = {BadInput: 422, NotFound: 404, Conflict: 409, TooLarge: 413, UnsupportedMedia: 415}
+STATUS = {BadInput: 422, NotFound: 404, Conflict: 409, TooLarge: 413, UnsupportedMedia: 415,
+          ModelUnavailable: 502}
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -43,14 +53,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     app = FastAPI(title="ACT-FLEX", version="0.1.0", lifespan=lifespan)
     app.state.settings = settings
-    app.state.registry = Registry()
+    # The store opens in the lifespan, so replay looks it up on app.state at call time.
+    app.state.registry = build_registry(
+        settings, recorded=lambda job_id: q.recorded_calls(app.state.db, job_id))
 
     @app.exception_handler(ActFlexError)
     async def _actflex_error(_request: Request, exc: ActFlexError) -> JSONResponse:
         status = next((code for cls, code in STATUS.items() if isinstance(exc, cls)), 500)
         return JSONResponse({"detail": str(exc), "reason": exc.reason}, status_code=status)
 
-    for module in (health, jobs, traces, scenes, robots, blobs):
+    for module in (health, jobs, traces, scenes, robots, blobs, models):
         app.include_router(module.router, prefix="/api")
     if STATIC_DIR.is_dir():
         app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")

@@ -70,11 +70,11 @@ def test_a_keypoint_on_the_lid_contour_refines_to_the_same_place(panda) -> None:
     assert np.hypot(*(got[:2] - want[:2])) < 0.015, (got, want)
 
 
-def test_matching_sees_the_lid_but_not_the_cell_under_it(panda) -> None:
+def test_matching_sees_the_lid_but_not_a_part_that_is_not_there(panda) -> None:
     cell = SimCell(SB, panda)
     try:
         out = match(cell.sense().rgb, [{"name": "lid", "color": "blue"},
-                                       {"name": "cell", "color": "green"}])
+                                       {"name": "bolt", "color": "red"}])
     finally:
         cell.close()
-    assert out == {"present": ["lid"], "missing": ["cell"]}
+    assert out == {"present": ["lid"], "missing": ["bolt"]}

@@ -1,18 +1,21 @@
-"""Jobs: submit, list, read, cancel, stream events, read the trace."""
+"""Jobs: submit, list, read, cancel, re-run, stream events, read the trace."""
 
 from __future__ import annotations
 
 import asyncio
 import json
 from collections.abc import AsyncIterator
+from typing import Any, Literal
 
 from fastapi import APIRouter, File, Form, Header, Query, UploadFile
 from fastapi.responses import StreamingResponse
+from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import DbDep, RegistryDep, SettingsDep
 from app.api.schemas import JobCreated, JobPublic, TraceRow
-from app.jobs.intake import submit_job
+from app.jobs.intake import rerun_job, submit_job
+from app.jobs.otel import otel_trace
 from app.store import queries as q
 from app.store.tables import TERMINAL_STATES
 
@@ -54,11 +57,33 @@ def cancel_job(job_id: str, db: DbDep) -> JobPublic:
     return JobPublic.of(q.request_cancel(db, job_id))
 
 
-@router.get("/{job_id}/trace", response_model=list[TraceRow])
-def job_trace(job_id: str, db: DbDep) -> list[TraceRow]:
-    """Every model call of the job, in order."""
-    q.get_job(db, job_id)
-    return [TraceRow.of(c) for c in q.job_trace(db, job_id)]
+class RerunRequest(BaseModel):
+    models: dict[str, str] | None = Field(
+        None, description='modules to swap, e.g. {"perception": "ollama:qwen2.5vl:7b"}; the '
+                          "others replay the job's recorded answers")
+
+
+@router.post("/{job_id}/rerun", status_code=202, response_model=JobCreated)
+def rerun(job_id: str, db: DbDep, settings: SettingsDep, registry: RegistryDep,
+          body: RerunRequest | None = None) -> JobCreated:
+    """Re-run an ended job from its recorded answers (`replay:<id>`), optionally swapping
+    some modules to other models; 409 while the job is still going."""
+    job = rerun_job(db, settings, registry, job_id, body.models if body else None)
+    return JobCreated(id=job.id, status=job.status)
+
+
+@router.get("/{job_id}/trace", response_model=list[TraceRow] | dict[str, Any])
+def job_trace(job_id: str, db: DbDep,
+              fmt: Literal["json", "otel"] = Query(
+                  "json", alias="format",
+                  description="otel: OpenTelemetry GenAI spans as OTLP/JSON"),
+              ) -> list[TraceRow] | dict[str, Any]:
+    """Every model call of the job, in order (or as one OpenTelemetry trace)."""
+    job, steps = q.job_with_steps(db, job_id)
+    calls = q.job_trace(db, job_id)
+    if fmt == "otel":
+        return otel_trace(job, steps, calls)
+    return [TraceRow.of(c) for c in calls]
 
 
 @router.get("/{job_id}/events")

@@ -11,14 +11,14 @@ from typing import Any
 from PIL import Image
 
 from app.config import Settings
-from app.errors import BadInput, TooLarge, UnsupportedMedia
+from app.errors import BadInput, Conflict, TooLarge, UnsupportedMedia
 from app.llm.registry import Registry
 from app.pipeline.loop import MODULES
 from app.sim.products import PRODUCTS
 from app.sim.robot import list_templates
 from app.store import queries as q
 from app.store.db import Database
-from app.store.tables import Job
+from app.store.tables import TERMINAL_STATES, Job
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 JPEG_MAGIC = b"\xff\xd8\xff"
@@ -73,14 +73,23 @@ def parse_placement(raw: str | None) -> dict[str, float]:
     return out
 
 
-def parse_models(raw: str | None, settings: Settings, registry: Registry) -> dict[str, str]:
-    """The model id per module: given ones checked, the rest the server default."""
-    given = _json_object(raw, "models") if raw else {}
-    unknown = set(given) - set(MODULES)
+def parse_models(raw: str | dict | None, settings: Settings, registry: Registry,
+                 base: dict[str, str] | None = None) -> dict[str, str]:
+    """The model id per module: given ones checked, the rest from `base` or the server default.
+
+    A `"default"` key sets every module the request does not name.
+    """
+    given = (_json_object(raw, "models") if isinstance(raw, str) else dict(raw)) if raw else {}
+    unknown = set(given) - set(MODULES) - {"default"}
     if unknown:
         raise BadInput(f"models has unknown modules {sorted(unknown)}; modules are "
-                       f"{', '.join(MODULES)}")
-    models = {m: str(given.get(m, settings.default_model)) for m in MODULES}
+                       f"{', '.join(MODULES)} (or default)")
+    if not all(isinstance(v, str) and v.strip() for v in given.values()):
+        raise BadInput('models maps module names to model ids such as "ollama:qwen2.5vl:7b"')
+    rest = base or {m: settings.default_models.get(m, settings.default_model) for m in MODULES}
+    if "default" in given:
+        rest = dict.fromkeys(MODULES, given["default"].strip())
+    models = {m: given[m].strip() if m in given else rest[m] for m in MODULES}
     for model_id in set(models.values()):
         registry.resolve(model_id)
     return models
@@ -112,3 +121,19 @@ def submit_job(db: Database, settings: Settings, registry: Registry, *, data: by
     media_type = check_image(data, settings)
     return q.create_job(db, cad_bytes=data, media_type=media_type, task=task, robot=robot,
                         scene=scene, placement=where, models=chosen)
+
+
+def rerun_job(db: Database, settings: Settings, registry: Registry, job_id: str,
+              models: dict[str, str] | None = None) -> Job:
+    """A new job with the same inputs, every module replaying `job_id`'s answers except those
+    `models` swaps; 409 until the job has ended (its trace is still growing)."""
+    source = q.get_job(db, job_id)
+    if source.status not in TERMINAL_STATES:
+        raise Conflict(f"job {job_id} is {source.status}; re-run it once it has ended")
+    replay = dict.fromkeys(MODULES, f"replay:{job_id}")
+    chosen = parse_models(models, settings, registry, base=replay)
+    cad = q.get_blob(db, source.cad_sha256)
+    return q.create_job(db, cad_bytes=cad.data, media_type=cad.media_type, task=source.task,
+                        robot=source.robot, scene=source.scene,
+                        placement=source.placement or {}, models=chosen,
+                        origin={"rerun_of": job_id})

@@ -75,12 +75,20 @@ class StoreHooks:
         q.record_plan(self.db, self.job_id, self.owner, plan.model_dump(mode="json"),
                       plan.disassembly_steps)
 
+    def store_frames(self, step_index: int | None) -> None:
+        """Move the cell's recorded scene frames into the store (one batch, for the 3D view)."""
+        frames = self.cell.drain_scene_frames()
+        if frames:
+            q.add_scene_frames(self.db, self.job_id, self.owner, step_index, frames)
+
     def step_started(self, index: int, text: str) -> None:
+        self.store_frames(index)
         q.update_step(self.db, self.job_id, self.owner, index, status="running",
                       started_at=time.time(), reason=None, error=None,
                       event=("step.started", {"text": text}))
 
     def step_progress(self, index: int, event: str, **fields: Any) -> None:
+        self.store_frames(index)
         q.update_step(self.db, self.job_id, self.owner, index,
                       event=(f"step.{event}", fields), **fields)
 
@@ -90,6 +98,7 @@ class StoreHooks:
         summary = {k: fields[k] for k in ("reason", "error") if k in fields}
         if outcome:
             summary["sim_time"] = outcome.get("sim_time")
+        self.store_frames(index)
         q.finish_step(self.db, self.job_id, self.owner, index, status=status,
                       cell_state=self.cell.snapshot(), sim_time=self.sim_time,
                       event_data=summary, **fields)
@@ -113,9 +122,12 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
     heartbeat.start()
     cell: SimCell | None = None
     try:
-        cell = SimCell(get_product(job.scene), load_template(job.robot), job.placement or {})
+        cell = SimCell(get_product(job.scene), load_template(job.robot), job.placement or {},
+                       plan_time=settings.planning_time_s, pace=settings.sim_pace)
         if job.cell_state:
             cell.restore(job.cell_state)
+            cell.drain_scene_frames()  # the pose before restoring would flash in the 3D view
+            cell.motion.record_frame()
         steps = q.job_steps(db, job.id)
         start = next((s.index for s in steps if s.status != "succeeded"), len(steps))
         cad = q.get_blob(db, job.cad_sha256)
@@ -126,6 +138,7 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         caller = ModuleCaller(registry=registry, sink=lambda row: q.add_model_call(db, row),
                               retries=settings.model_retries, job_id=job.id)
         hooks = StoreHooks(db, job.id, owner, cell, heartbeat, stopping, sim_time=job.sim_time)
+        hooks.store_frames(None)  # the cell at rest, so the 3D view has something to draw
         loop.run(job_input, cell, caller, hooks)
         return _finish(db, job, owner, "succeeded", cell)
     except q.LeaseLost:

@@ -15,7 +15,7 @@ import uuid
 
 from app.config import Settings
 from app.jobs.runner import run_job
-from app.llm.registry import Registry
+from app.llm.registry import build_registry
 from app.store import queries as q
 from app.store.db import open_database
 
@@ -32,7 +32,7 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
     """Claim and run jobs until `stopping` is set (or `max_jobs` ran); returns jobs run."""
     stopping = stopping or threading.Event()
     db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
-    registry = Registry()
+    registry = build_registry(settings, recorded=lambda job_id: q.recorded_calls(db, job_id))
     owner = worker_id()
     done = 0
     log.info("worker %s polling %s", owner, settings.database_url)

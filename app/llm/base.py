@@ -3,16 +3,41 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+Coords = Literal["pixels", "norm1000", "norm1"]
+JsonMode = Literal["schema", "json_object", "text"]
+
+
+class ModelOptions(BaseModel):
+    """Per-model settings (ACTFLEX_MODEL_OPTIONS); unknown keys are refused to catch typos."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    # How the model reports image coordinates: pixels of the image it was sent, or normalised
+    # to 0-1000 or 0-1 of its width and height. Answers are mapped back to original pixels.
+    coords: Coords = "pixels"
+    max_side: int | None = Field(default=None, ge=32)  # resize larger images before sending
+    temperature: float | None = None
+    seed: int | None = None
+    max_tokens: int | None = Field(default=None, ge=1)
+    # How the answer's JSON schema is sent: as a schema, as "some JSON", or only in the prompt.
+    json_mode: JsonMode = "schema"
+    base_url: str | None = None  # overrides the provider's endpoint for this model
+    api_key_env: str | None = None  # name of the environment variable holding its API key
+    deadline_s: float | None = Field(default=None, gt=0)  # overrides ACTFLEX_MODEL_DEADLINE_S
+    read_timeout_s: float | None = Field(default=None, gt=0)
+    extra_body: dict[str, Any] = Field(default_factory=dict)  # merged into the request body
 
 
 @dataclass
 class ImageInput:
     """An image sent with a request: PNG bytes, their hash, and the pixels when at hand."""
 
-    png: bytes
+    png: bytes  # the encoded image (PNG, or the JPEG a user uploaded)
     sha256: str
     rgb: np.ndarray | None = None  # (H, W, 3) uint8, spares symbolic code a decode
 
@@ -28,17 +53,25 @@ class ModuleRequest:
     # The module's structured inputs. Symbolic implementations compute from these; neural
     # providers see them only through the rendered prompt.
     context: dict[str, Any] = field(default_factory=dict)
-    options: dict[str, Any] = field(default_factory=dict)
+    options: ModelOptions = field(default_factory=ModelOptions)
+    # Where the call sits in its job: replay looks answers up by (module, step, occurrence).
+    step_index: int | None = None
+    occurrence: int = 0
 
 
 @dataclass
 class ModuleResponse:
-    """A provider's answer: raw text (JSON expected), token usage if known, and latency."""
+    """A provider's answer: raw text (JSON expected), token usage if known, and latency.
+
+    `failed_attempts` holds HTTP attempts that failed before this answer came (e.g. a 500 that
+    was retried), as {"error", "latency_ms", "body"}, so the trace shows them too.
+    """
 
     text: str
     latency_ms: float
     tokens_in: int | None = None
     tokens_out: int | None = None
+    failed_attempts: list[dict[str, Any]] = field(default_factory=list)
 
 
 class Provider(Protocol):

@@ -1,6 +1,7 @@
-"""The trace recorder: every module call goes through `ModuleCaller.call`, which asks the
-provider, extracts and validates the JSON answer, re-asks with the error on failure, and hands
-one trace row per attempt to a sink (the jobs layer stores it)."""
+"""The trace recorder: every module call goes through `ModuleCaller.call`, which prepares the
+images for the model (resizing, coordinate convention), asks the provider, extracts the JSON,
+maps its coordinates back to original pixels, validates it, re-asks with the error on failure,
+and hands one trace row per attempt to a sink (the jobs layer stores it)."""
 
 from __future__ import annotations
 
@@ -8,13 +9,14 @@ import json
 import re
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
-from app.errors import ActFlexError, InvalidModelOutput
+from app.errors import ActFlexError, InvalidModelOutput, ModelUnavailable
 from app.llm.base import ImageInput, ModuleRequest, ModuleResponse
+from app.llm.images import POINT_FIELDS, prepare
 from app.llm.registry import Registry
 
 T = TypeVar("T", bound=BaseModel)
@@ -53,53 +55,92 @@ class Prompt:
 
 @dataclass
 class ModuleCaller:
-    """Calls modules for one job and records each attempt through `sink`."""
+    """Calls modules for one job and records each attempt through `sink`.
+
+    `attempt` in the trace counts every exchange of one module call: HTTP attempts that failed
+    (a 500 that was retried, a timeout) and re-asks after an invalid answer alike.
+    """
 
     registry: Registry
     sink: TraceSink
     retries: int = 2
     job_id: str | None = None
+    _occurrences: dict[tuple[str, int | None], int] = field(default_factory=dict)
 
     def call(self, *, module: str, model_id: str, prompt: Prompt, schema: type[T],
              images: list[ImageInput] | None = None, context: dict[str, Any] | None = None,
              step_index: int | None = None, check: WorldCheck | None = None) -> T:
         """Ask `model_id` for module `module`'s answer and return it validated as `schema`."""
         provider, model = self.registry.resolve(model_id)
+        options = self.registry.options(model_id)
         images = images or []
-        text = prompt.text
-        for attempt in range(1, self.retries + 2):
-            request = ModuleRequest(module=module, prompt=text, images=images,
-                                    schema=schema.model_json_schema(), context=context or {})
+        occurrence = self._occurrences.get((module, step_index), 0)
+        self._occurrences[(module, step_index)] = occurrence + 1
+        json_schema = schema.model_json_schema()
+        sent = prepare(images, options, wants_points=bool(
+            POINT_FIELDS.keys() & json_schema.get("properties", {}).keys()))
+        base_text = prompt.text + sent.note
+        text, attempt, problem = base_text, 0, None
+        for _ask in range(self.retries + 1):
+            request = ModuleRequest(module=module, prompt=text, images=sent.images,
+                                    schema=json_schema, context=context or {}, options=options,
+                                    step_index=step_index, occurrence=occurrence)
+            # Image hashes are the originals': those are the blobs the trace can serve.
             row: dict[str, Any] = {
                 "job_id": self.job_id, "step_index": step_index, "module": module,
                 "provider": provider.name, "model": model, "template": prompt.template,
                 "template_version": prompt.version, "prompt": text,
-                "image_hashes": [i.sha256 for i in images], "attempt": attempt}
+                "image_hashes": [i.sha256 for i in images]}
             start = time.perf_counter()
             try:
                 response: ModuleResponse = provider.execute(request, model)
+            except ModelUnavailable as exc:
+                failures = exc.attempts or [{"error": str(exc), "latency_ms": _ms(start)}]
+                self._record_failures(row, failures, attempt, exc.reason)
+                raise
             except ActFlexError as exc:
                 # A deterministic refusal (e.g. the part is not in the image): asking again
                 # would give the same answer, so record it and let the loop fail the step.
-                self.sink({**row, "ok": False, "validation_errors": [f"{exc.reason}: {exc}"],
-                           "latency_ms": (time.perf_counter() - start) * 1000})
+                self.sink({**row, "attempt": attempt + 1, "ok": False,
+                           "validation_errors": [f"{exc.reason}: {exc}"],
+                           "latency_ms": _ms(start)})
                 raise
-            row.update(raw_response=response.text, latency_ms=response.latency_ms,
-                       tokens_in=response.tokens_in, tokens_out=response.tokens_out)
+            attempt = self._record_failures(row, response.failed_attempts, attempt,
+                                            ModelUnavailable.reason)
+            attempt += 1
+            row.update(attempt=attempt, raw_response=response.text,
+                       latency_ms=response.latency_ms, tokens_in=response.tokens_in,
+                       tokens_out=response.tokens_out)
             try:
-                parsed = schema.model_validate(extract_json(response.text))
+                parsed = schema.model_validate(sent.to_original(extract_json(response.text)))
                 problem = check(parsed) if check else None
-            except (ValueError, ValidationError) as exc:
+            except (ValueError, ValidationError, RecursionError) as exc:  # deep nesting
                 parsed, problem = None, _short(exc)
             if problem is None:
                 self.sink({**row, "ok": True, "parsed": parsed.model_dump(mode="json")})
                 return parsed
             self.sink({**row, "ok": False, "validation_errors": [problem],
                        "parsed": parsed.model_dump(mode="json") if parsed else None})
-            text = (f"{prompt.text}\n\nYour previous answer was rejected: {problem}\n"
+            text = (f"{base_text}\n\nYour previous answer was rejected: {problem}\n"
                     "Answer again with JSON only, matching the schema.")
         raise InvalidModelOutput(f"{module}: no valid answer after {self.retries + 1} attempts; "
                                  f"last error: {problem}")
+
+    def _record_failures(self, row: dict[str, Any], failures: list[dict[str, Any]],
+                         attempt: int, reason: str) -> int:
+        """One trace row per failed HTTP attempt; returns the last attempt number used."""
+        for failure in failures:
+            attempt += 1
+            errors = [f"{reason}: {failure['error']}"]
+            if failure.get("body"):
+                errors.append(f"response body: {failure['body']}")
+            self.sink({**row, "attempt": attempt, "ok": False, "validation_errors": errors,
+                       "latency_ms": failure.get("latency_ms") or 0.0})
+        return attempt
+
+
+def _ms(start: float) -> float:
+    return (time.perf_counter() - start) * 1000
 
 
 def _short(exc: Exception) -> str:

@@ -1,19 +1,43 @@
-"""Resolves model ids of the form "provider:model" (or a bare provider name) to a provider."""
+"""Resolves model ids of the form "provider:model" (or a bare provider name) to a provider, and
+holds each model's options (ACTFLEX_MODEL_OPTIONS)."""
 
 from __future__ import annotations
 
-from app.errors import BadInput
-from app.llm.base import Provider
+import time
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import httpx
+from pydantic import ValidationError
+
+from app.config import Settings
+from app.errors import ActFlexError, BadInput
+from app.llm.base import ModelOptions, Provider
 from app.llm.symbolic.provider import SymbolicProvider
 
 
 class Registry:
-    """The providers this process knows, by name."""
+    """The providers this process knows, by name, and the options of configured models.
 
-    def __init__(self, providers: list[Provider] | None = None):
+    A provider may also offer `validate_model(model, options)` (raise BadInput for an id it
+    cannot serve) and `probe(options)` (the models its endpoint serves, for GET /api/models).
+    """
+
+    def __init__(self, providers: list[Provider] | None = None,
+                 options: dict[str, dict[str, Any]] | None = None):
         self._providers: dict[str, Provider] = {}
         for provider in providers if providers is not None else [SymbolicProvider()]:
             self.register(provider)
+        self._options: dict[str, ModelOptions] = {}
+        for key, raw in (options or {}).items():
+            name = key.partition(":")[0]
+            if name not in self._providers:
+                raise ValueError(f"model options for {key!r}: unknown provider {name!r}")
+            merged = {**(options or {}).get(name, {}), **raw} if key != name else raw
+            try:
+                self._options[key] = ModelOptions.model_validate(merged)
+            except ValidationError as exc:
+                raise ValueError(f"model options for {key!r} are invalid: {exc}") from exc
 
     def register(self, provider: Provider) -> None:
         """Add or replace a provider (tests register fakes this way)."""
@@ -23,11 +47,91 @@ class Registry:
         """Known provider names."""
         return sorted(self._providers)
 
+    def configured_ids(self) -> list[str]:
+        """Model ids named in the options (provider-wide entries excluded)."""
+        return sorted(k for k in self._options if ":" in k)
+
+    def options(self, model_id: str) -> ModelOptions:
+        """The model's options: its own entry, else its provider's, else the defaults."""
+        name = model_id.partition(":")[0]
+        return self._options.get(model_id) or self._options.get(name) or ModelOptions()
+
     def resolve(self, model_id: str) -> tuple[Provider, str]:
-        """The provider and model name for `model_id`; BadInput if the provider is unknown."""
+        """The provider and model name for `model_id`; BadInput if it cannot be served."""
         name, _, model = model_id.partition(":")
         provider = self._providers.get(name)
         if provider is None:
             raise BadInput(f"unknown model provider {name!r} in {model_id!r}; "
                            f"known: {', '.join(self.names())}")
+        validate = getattr(provider, "validate_model", None)
+        if validate is not None:
+            validate(model, self.options(model_id))
         return provider, model or name
+
+    def catalog(self, model_ids: list[str]) -> dict[str, Any]:
+        """The given and configured ids with their options, and whether each endpoint answers
+        (probed in parallel, so a dead endpoint costs one probe timeout, not one per model)."""
+        ids = sorted(set(model_ids) | set(self.configured_ids()))
+        probes: dict[tuple[str, str | None], tuple[Provider, ModelOptions]] = {}
+        entries = []
+        for model_id in ids:
+            name = model_id.partition(":")[0]
+            provider, options = self._providers.get(name), self.options(model_id)
+            base = getattr(provider, "base_url", None)
+            url = base(options) if base else None
+            entry: dict[str, Any] = {"id": model_id, "provider": name, "endpoint": url,
+                                     "options": options.model_dump(exclude_defaults=True)}
+            try:
+                self.resolve(model_id)
+            except BadInput as exc:
+                entry["error"] = str(exc)
+            if hasattr(provider, "probe") and url:
+                probes.setdefault((name, url), (provider, options))
+            entries.append(entry)
+        for name, provider in self._providers.items():  # each endpoint, even if no id uses it
+            base, probe = getattr(provider, "base_url", None), hasattr(provider, "probe")
+            if base and probe and base(ModelOptions()):
+                probes.setdefault((name, base(ModelOptions())), (provider, ModelOptions()))
+        with ThreadPoolExecutor(max_workers=max(1, min(8, len(probes)))) as pool:
+            results = dict(zip(probes, pool.map(lambda p: _probe(*p), probes.values()),
+                               strict=True))
+        endpoints = [{"provider": name, "url": url, **result}
+                     for (name, url), result in results.items()]
+        for entry in entries:
+            result = results.get((entry["provider"], entry["endpoint"]))
+            if entry.get("error"):
+                entry["reachable"] = False
+            elif result is None:  # in-process providers (symbolic, replay) are always there
+                entry["reachable"] = True
+            else:
+                model = entry["id"].partition(":")[2]
+                entry["reachable"] = result["reachable"]
+                entry["served"] = model in result["models"] if result["reachable"] else None
+        return {"models": entries, "endpoints": endpoints}
+
+
+def _probe(provider: Any, options: ModelOptions) -> dict[str, Any]:
+    """Whether the endpoint answers, what it serves, and how fast."""
+    start = time.perf_counter()
+    try:
+        models = provider.probe(options)
+    except ActFlexError as exc:
+        return {"reachable": False, "models": [], "error": str(exc),
+                "latency_ms": round((time.perf_counter() - start) * 1000, 1)}
+    return {"reachable": True, "models": models, "error": None,
+            "latency_ms": round((time.perf_counter() - start) * 1000, 1)}
+
+
+def build_registry(settings: Settings, *, recorded: Any = None,
+                   transport: httpx.BaseTransport | None = None) -> Registry:
+    """Every provider the settings configure; `replay` only when `recorded` (a job id -> trace
+    rows lookup, see app.llm.replay) is given, since the store lives above this layer."""
+    from app.llm.ollama import OllamaProvider
+    from app.llm.openai_compat import OpenAICompatProvider
+    from app.llm.replay import ReplayProvider
+
+    providers: list[Any] = [SymbolicProvider(), OllamaProvider(settings, transport),
+                            OpenAICompatProvider(settings, transport)]
+    if recorded is not None:
+        providers.append(ReplayProvider(recorded))
+    return Registry(providers, options=settings.model_options)

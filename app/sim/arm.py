@@ -34,6 +34,9 @@ class Arm:
         self._movable = [i[0] for i in info if i[2] != p.JOINT_FIXED]
         self._lo = np.array([i[8] for i in info if i[2] != p.JOINT_FIXED])
         self._hi = np.array([i[9] for i in info if i[2] != p.JOINT_FIXED])
+        # URDF continuous joints come as lower >= upper; a planner needs finite bounds.
+        free = self._hi <= self._lo
+        self._lo[free], self._hi[free] = -2 * np.pi, 2 * np.pi
         self._arm_idx = [self._movable.index(j) for j in self.joints]
         self.lower = self._lo[self._arm_idx]
         self.upper = self._hi[self._arm_idx]

@@ -17,11 +17,14 @@ class CameraSpec:
     """Camera pose (eye, target, up in the world) and optics."""
 
     # In front of the product (the robot is behind it), 1 m up, looking down ~31 degrees. The
-    # oblique view of the marker is what makes PnP's rotation well conditioned (seen square-on,
-    # a 0.1 m marker at 1 m leaves its tilt ambiguous by degrees, centimetres at the product);
-    # fov 45 rather than 60 gives the marker ~52 px. Every placement of the paper's grid, raised
-    # 0.2 m and yawed +-0.5 rad, stays >= 40 px inside the image and never hides the marker; the
-    # arm at home is behind the product, so it occludes nothing.
+    # oblique view of the marker is what makes PnP's rotation well conditioned: seen nearly
+    # square-on (as from straight above the product), a 0.1 m marker at 1 m leaves its tilt
+    # uncertain by a degree or more, i.e. 1-2 cm at the product, and by 5-10 degrees with plain
+    # ArUco corners; from here solvePnP (sub-pixel corners) is good to ~3 mm at the product.
+    # fov 45 rather than 60 gives the marker ~52 px. Every placement of the paper's grid,
+    # raised 0.2 m and yawed +-0.5 rad, stays >= 60 px inside the image and never hides the
+    # marker; the arm at home is behind the product, so it occludes nothing. The price of the
+    # oblique view: side faces show, e.g. a strip of the cell under the lid's 2 cm overhang.
     eye: tuple[float, float, float] = (0.0, -1.1, 1.0)
     target: tuple[float, float, float] = (0.0, -0.5, 0.0)
     up: tuple[float, float, float] = (0.0, 1.0, 0.0)  # image up = world +y (towards the robot)
@@ -33,6 +36,12 @@ class CameraSpec:
     # Render n times larger and average n x n blocks (anti-aliasing). Off by default: it costs
     # 3-4x the render time and did not reliably improve marker corners in our measurements.
     supersample: int = 1
+
+
+# Nearly straight above the product (tilt ~14 deg, fov 60): parts under an overhang stay hidden
+# and only top faces show, but PnP alone is off by 1-2 cm at the product; use it with a
+# depth-based marker pose (a plane fitted to the marker's depth pixels).
+TOP_DOWN = CameraSpec(eye=(0.0, -0.7, 1.1), target=(-0.25, -0.6, 0.0), fov_deg=60.0)
 
 
 class Camera:

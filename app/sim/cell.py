@@ -6,7 +6,7 @@ from typing import Any
 
 import pybullet as p
 
-from app.errors import MotionFailed
+from app.errors import BadInput, MotionFailed
 from app.pipeline.cell import ActionResult, CellInfo, Frame
 from app.pipeline.schemas import Action
 from app.sim.arm import Arm
@@ -35,7 +35,7 @@ class SimCell:
 
     def __init__(self, product: ProductSpec, template: RobotTemplate,
                  placement: dict[str, float] | None = None, *, seed: int = 0,
-                 plan_time: float = 1.0, camera: CameraSpec | None = None):
+                 plan_time: float = 1.0, camera: CameraSpec | None = None, pace: float = 0.0):
         self.product = product
         self.template = template
         self.placement = Placement.from_dict(placement)
@@ -57,7 +57,7 @@ class SimCell:
             self.checker = CollisionChecker(self.arm, self.cup, table)
             self.camera = Camera(cid, camera)
             self.motion = Motion(self.arm, self.cup, self.checker, self.scene, template,
-                                 plan_time=plan_time, seed=seed)
+                                 plan_time=plan_time, seed=seed, pace=pace)
             self.arm.drive(self.arm.home)
             for _ in range(round(SETTLE_TIME / DT)):
                 p.stepSimulation(physicsClientId=cid)
@@ -123,6 +123,9 @@ class SimCell:
     def restore(self, state: dict[str, Any]) -> None:
         """Put parts and arm back as a snapshot had them (a resumed job after a worker crash)."""
         self.cup.release()
+        unknown = set(state["parts"]) - set(self.scene.parts)
+        if unknown:
+            raise BadInput(f"snapshot has parts this cell does not: {sorted(unknown)}")
         for pid, pose in state["parts"].items():
             body = self.scene.parts[pid]
             p.resetBasePositionAndOrientation(body, pose["pos"], pose["quat"],

@@ -49,7 +49,8 @@ class Motion:
     """Executes actions on one cell: owns the simulated clock and the recorded scene frames."""
 
     def __init__(self, arm: Arm, cup: VacuumCup, checker: CollisionChecker, scene: Scene,
-                 template: RobotTemplate, *, plan_time: float = 1.0, seed: int = 0):
+                 template: RobotTemplate, *, plan_time: float = 1.0, seed: int = 0,
+                 pace: float = 0.0):
         self.arm, self.cup, self.checker = arm, cup, checker
         self.scene, self.template = scene, template
         self.cid = arm.cid
@@ -57,6 +58,10 @@ class Motion:
         self.seed = seed
         self.time = 0.0
         self._ticks = 0
+        # Wall seconds per simulated second (0: as fast as possible). Pacing lets a person
+        # watch the robot live and gives tests time to act between steps.
+        self.pace = pace
+        self._pace_ref = (time.monotonic(), 0.0)
         self.frames: list[dict[str, Any]] = []
         self.segments: list[dict[str, Any]] = []
         scale = template.speed_scale
@@ -75,6 +80,17 @@ class Motion:
         self._ticks += 1
         if self._ticks % FRAME_EVERY == 0:
             self.record_frame()
+            if self.pace > 0:
+                self._keep_pace()
+
+    def _keep_pace(self) -> None:
+        """Sleep so simulated time runs no faster than `pace` allows; never catch up in bursts."""
+        wall0, sim0 = self._pace_ref
+        ahead = wall0 + (self.time - sim0) * self.pace - time.monotonic()
+        if ahead > 0:
+            time.sleep(ahead)
+        elif ahead < -0.5:
+            self._pace_ref = (time.monotonic(), self.time)
 
     def idle(self, seconds: float) -> None:
         """Hold the arm still while physics runs."""

@@ -12,7 +12,7 @@ from sqlmodel import Session, select
 
 from app.errors import Conflict, NotFound
 from app.store.db import Database
-from app.store.tables import TERMINAL_STATES, Blob, Event, Job, ModelCall, Step
+from app.store.tables import TERMINAL_STATES, Blob, Event, Job, ModelCall, SceneFrame, Step
 
 
 class LeaseLost(Exception):
@@ -76,8 +76,9 @@ def events_after(db: Database, job_id: str, after: int = 0, limit: int = 500) ->
 
 
 def create_job(db: Database, *, cad_bytes: bytes, media_type: str, task: str, robot: str,
-               scene: str, placement: dict, models: dict) -> Job:
-    """Store the drawing and a queued job in one transaction."""
+               scene: str, placement: dict, models: dict, origin: dict | None = None) -> Job:
+    """Store the drawing and a queued job in one transaction; `origin` (e.g. the job it
+    re-runs) goes into the job.queued event."""
     now = time.time()
     with db.write() as s:
         sha = put_blob(s, cad_bytes, media_type)
@@ -85,7 +86,7 @@ def create_job(db: Database, *, cad_bytes: bytes, media_type: str, task: str, ro
                   models=models, cad_sha256=sha, created_at=now, updated_at=now)
         s.add(job)
         s.flush()
-        add_event(s, job.id, "job.queued", {"status": "queued"})
+        add_event(s, job.id, "job.queued", {"status": "queued", **(origin or {})})
     return job
 
 
@@ -293,6 +294,16 @@ def job_trace(db: Database, job_id: str) -> list[ModelCall]:
                            .order_by(ModelCall.id)))
 
 
+def recorded_calls(db: Database, job_id: str) -> list[dict[str, Any]]:
+    """A job's trace rows as dicts, in order (what replay answers from); NotFound if no job."""
+    with db.read() as s:
+        if s.get(Job, job_id) is None:
+            raise NotFound(f"no job {job_id}")
+        calls = s.exec(select(ModelCall).where(ModelCall.job_id == job_id)
+                       .order_by(ModelCall.id))
+        return [c.model_dump() for c in calls]
+
+
 def get_model_call(db: Database, call_id: int) -> ModelCall:
     """One trace row, or NotFound."""
     with db.read() as s:
@@ -318,3 +329,31 @@ def count_jobs_by_status(db: Database) -> dict[str, int]:
     with db.read() as s:
         rows = s.exec(select(Job.status, func.count()).group_by(Job.status)).all()
     return {status: n for status, n in rows}
+
+
+# ---- scene frames (the 3D view) ----------------------------------------------------------
+
+
+def add_scene_frames(db: Database, job_id: str, owner: str, step_index: int | None,
+                     frames: list[dict[str, Any]]) -> int:
+    """Append a batch of the cell's scene frames ({"t", ...}) in one transaction; returns the
+    last seq (0 if the job has none)."""
+    with db.write() as s:
+        _owned(s, job_id, owner)
+        last = s.exec(select(func.max(SceneFrame.seq)).where(SceneFrame.job_id == job_id)).one()
+        seq = last or 0
+        for frame in frames:
+            seq += 1
+            data = {k: v for k, v in frame.items() if k != "t"}
+            s.add(SceneFrame(job_id=job_id, step_index=step_index, seq=seq,
+                             sim_time=float(frame["t"]), data=data))
+        return seq
+
+
+def scene_frames_after(db: Database, job_id: str, after: int = 0,
+                       limit: int = 1000) -> list[SceneFrame]:
+    """The job's scene frames with seq > after, in order."""
+    with db.read() as s:
+        stmt = (select(SceneFrame).where(SceneFrame.job_id == job_id, SceneFrame.seq > after)
+                .order_by(SceneFrame.seq).limit(limit))
+        return list(s.exec(stmt))

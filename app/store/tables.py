@@ -111,3 +111,20 @@ class Blob(SQLModel, table=True):
     size: int
     data: bytes = Field(sa_column=Column(LargeBinary, nullable=False))
     created_at: float
+
+
+class SceneFrame(SQLModel, table=True):
+    """One recorded cell state for the 3D view: arm joints and part poses at a sim time.
+
+    `seq` counts from 1 per job; `step_index` is None for the frames before the first step.
+    """
+
+    __table_args__ = (UniqueConstraint("job_id", "seq"),
+                      Index("ix_sceneframe_job_seq", "job_id", "seq"))
+
+    id: int | None = Field(default=None, primary_key=True)
+    job_id: str = Field(foreign_key="job.id")
+    step_index: int | None = None
+    seq: int
+    sim_time: float
+    data: dict | None = _json()  # {"joints": [...], "parts": {id: {"pos", "quat"}}}

@@ -1,0 +1,107 @@
+"""Forward kinematics for the 3D view: the robot's URDF in a private pybullet DIRECT client.
+
+The worker stores only joint positions; the viewer turns them into link poses with the same URDF
+loader the simulator uses (so base pose, fixed joints and link frames agree exactly). The client
+never steps physics: joints are reset and link states read, nothing else.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+
+from app.sim.robot import RobotTemplate
+
+Pose = tuple[tuple[float, float, float], tuple[float, float, float, float]]  # pos, wxyz
+
+
+@dataclass(frozen=True)
+class Visual:
+    """One visual shape of a link: a mesh file or a primitive, placed in the link frame."""
+
+    link: int  # -1 for the base
+    geometry: int  # pybullet GEOM_* constant
+    dimensions: tuple[float, ...]  # box: full extents; sphere: (r,); cylinder/capsule: (h, r)
+    mesh_file: str | None
+    mesh_scale: tuple[float, float, float]
+    position: tuple[float, float, float]
+    wxyz: tuple[float, float, float, float]
+    rgba: tuple[float, float, float, float]
+
+
+def wxyz(xyzw: tuple[float, ...] | list[float]) -> tuple[float, float, float, float]:
+    """pybullet's (x, y, z, w) quaternion as viser's (w, x, y, z)."""
+    x, y, z, w = xyzw
+    return (float(w), float(x), float(y), float(z))
+
+
+class RobotModel:
+    """A robot template's URDF for forward kinematics only; thread-safe."""
+
+    def __init__(self, template: RobotTemplate):
+        self.template = template
+        self._lock = threading.Lock()
+        self.cid = p.connect(p.DIRECT)
+        base = template.base_pose
+        self._base_quat = p.getQuaternionFromEuler(base.rpy)
+        self.body = p.loadURDF(template.urdf_path(), basePosition=base.xyz,
+                               baseOrientation=self._base_quat, useFixedBase=True,
+                               physicsClientId=self.cid)
+        for joint, q in template.fixed_joints.items():
+            p.resetJointState(self.body, joint, q, physicsClientId=self.cid)
+        self.visuals = [self._visual(v) for v in
+                        p.getVisualShapeData(self.body, physicsClientId=self.cid)]
+        self.links = sorted({v.link for v in self.visuals})
+
+    def _visual(self, row: tuple) -> Visual:
+        mesh = row[4].decode() if row[2] == p.GEOM_MESH and row[4] else None
+        return Visual(link=row[1], geometry=row[2], dimensions=tuple(row[3]), mesh_file=mesh,
+                      mesh_scale=tuple(row[3]) if mesh else (1.0, 1.0, 1.0),
+                      position=tuple(row[5]), wxyz=wxyz(row[6]), rgba=tuple(row[7]))
+
+    def link_poses(self, joints: list[float]) -> dict[int, Pose]:
+        """World pose of every link frame that carries a visual, for these arm joint values."""
+        with self._lock:
+            self._set(joints)
+            out: dict[int, Pose] = {}
+            for link in self.links:
+                if link == -1:
+                    # The base is fixed where the template puts it; pybullet's base pose would
+                    # be its inertial frame, not the URDF link frame the visuals hang from.
+                    out[link] = (tuple(self.template.base_pose.xyz), wxyz(self._base_quat))
+                    continue
+                s = p.getLinkState(self.body, link, computeForwardKinematics=True,
+                                   physicsClientId=self.cid)
+                out[link] = (tuple(s[4]), wxyz(s[5]))
+            return out
+
+    def tool_pose(self, joints: list[float]) -> Pose:
+        """World pose of the tool link frame (the vacuum cup hangs from it)."""
+        with self._lock:
+            self._set(joints)
+            s = p.getLinkState(self.body, self.template.tool_link,
+                               computeForwardKinematics=True, physicsClientId=self.cid)
+            return tuple(s[4]), wxyz(s[5])
+
+    def tool_point(self, joints: list[float]) -> np.ndarray:
+        """World position of the cup tip: tool link moved tool_offset along its z axis."""
+        with self._lock:
+            self._set(joints)
+            s = p.getLinkState(self.body, self.template.tool_link,
+                               computeForwardKinematics=True, physicsClientId=self.cid)
+            rot = np.asarray(p.getMatrixFromQuaternion(s[5])).reshape(3, 3)
+            return np.asarray(s[4]) + rot[:, 2] * self.template.tool_offset
+
+    def _set(self, joints: list[float]) -> None:
+        for joint, q in zip(self.template.arm_joints, joints, strict=False):
+            p.resetJointState(self.body, joint, q, physicsClientId=self.cid)
+
+    def close(self) -> None:
+        """Disconnect the pybullet client."""
+        with self._lock:
+            if self.cid >= 0:
+                p.disconnect(physicsClientId=self.cid)
+                self.cid = -1

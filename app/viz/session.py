@@ -1,0 +1,335 @@
+"""One browser tab of the 3D view: the job it shows, that job's cell in its scene, and the
+playback controls (job selector, time slider, play/pause, speed, layers).
+
+Everything is drawn in the client's own scene (`client.scene`), so two tabs can show two jobs.
+The viewer's loop calls `poll` (new frames and step results from the store) and `tick` (advance
+the playback clock, redraw the robot and parts when the shown frame changes).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import threading
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pybullet as p
+import viser
+from PIL import Image
+
+from app.sim.gripper import CUP_RADIUS
+from app.sim.products import get_product
+from app.sim.robot import load_template
+from app.sim.world import Placement, product_frame
+from app.store import queries as q
+from app.store.tables import TERMINAL_STATES, Job, Step
+from app.viz import cell
+from app.viz.kinematics import RobotModel, Visual
+from app.viz.timeline import Timeline
+
+if TYPE_CHECKING:
+    from app.viz.viewer import Viewer
+
+ROOT = "/job"
+SPEEDS = {"0.5x": 0.5, "1x": 1.0, "2x": 2.0, "4x": 4.0}
+KEYPOINT_RGB = (230, 0, 230)
+# One colour per step for the tool path (step None: before the first step).
+PATH_RGB = [(20, 110, 230), (230, 120, 20), (30, 160, 80), (200, 40, 160), (120, 80, 200),
+            (20, 170, 180), (180, 150, 20)]
+JOB_REFRESH_S = 1.0  # how often the job row and its steps are re-read
+
+
+def short(job_id: str) -> str:
+    """The first 8 characters of a job id: what the monitor shows too."""
+    return job_id[:8]
+
+
+class Session:
+    """The 3D view of one job for one connected client."""
+
+    def __init__(self, client: viser.ClientHandle, viewer: Viewer, job_id: str | None):
+        self.client = client
+        self.viewer = viewer
+        self._lock = threading.RLock()
+        self.job: Job | None = None
+        self.steps: list[Step] = []
+        self.model: RobotModel | None = None
+        self.timeline = Timeline()
+        self.cursor = 0.0  # playback time, s
+        self.playing = False
+        self._shown = -1  # index of the frame drawn
+        self._job_checked = 0.0
+        self._seek_end = False  # a finished job opens on its last frame
+        self._links: dict[int, Any] = {}
+        self._parts: dict[str, Any] = {}
+        self._keypoints: set[int] = set()
+        self._path_counts: dict[int | None, int] = {}
+        self._frame_sha: str | None = None
+        self._frustum: Any = None
+        self._root: Any = None
+        self._layers: dict[str, Any] = {}  # "path", "keypoints": frames that group them
+        self._ids: dict[str, str] = {}  # dropdown option -> job id
+        self._build_gui()
+        client.camera.position = (1.25, -1.55, 1.05)
+        client.camera.look_at = (0.0, -0.15, 0.15)
+        if job_id:
+            self.load(job_id)
+
+    # --- GUI ---------------------------------------------------------------------------------
+
+    def _build_gui(self) -> None:
+        gui = self.client.gui
+        self.gui_title = gui.add_markdown("**ACT-FLEX** 3D view: no job selected")
+        self.gui_job = gui.add_dropdown("Job", ("(none)",), initial_value="(none)",
+                                        hint="jobs, newest first")
+        self.gui_status = gui.add_markdown("waiting for scene frames")
+        self.gui_time = gui.add_slider("Time (s)", min=0.0, max=0.1, step=0.1, initial_value=0.0)
+        self.gui_play = gui.add_button("Play", hint="replay from the start when at the end")
+        self.gui_speed = gui.add_dropdown("Speed", tuple(SPEEDS), initial_value="1x")
+        self.gui_path = gui.add_checkbox("Tool path", True)
+        self.gui_keypoints = gui.add_checkbox("Keypoints", True)
+
+        @self.gui_job.on_update
+        def _(event: viser.GuiEvent) -> None:
+            job_id = self._ids.get(self.gui_job.value)
+            if event.client is not None and job_id and (not self.job or job_id != self.job.id):
+                self.load(job_id)
+
+        @self.gui_time.on_update
+        def _(event: viser.GuiEvent) -> None:
+            if event.client is not None:  # a person dragged it; our own updates have no client
+                with self._lock:
+                    self.playing = False
+                    self.cursor = float(self.gui_time.value)
+                    self._show(self.timeline.index_at(self.cursor))
+
+        @self.gui_play.on_click
+        def _(_event: viser.GuiEvent) -> None:
+            with self._lock:
+                self.playing = not self.playing
+                if self.playing and self.cursor >= self.timeline.duration - 1e-6:
+                    self.cursor = 0.0
+
+        for layer, box in (("path", self.gui_path), ("keypoints", self.gui_keypoints)):
+            box.on_update(lambda _event, layer=layer, box=box: self._toggle(layer, box.value))
+
+    def _toggle(self, layer: str, visible: bool) -> None:
+        with self._lock:
+            if layer in self._layers:
+                self._layers[layer].visible = visible
+
+    def set_jobs(self, jobs: list[Job]) -> None:
+        """Offer these jobs in the selector (the shown one stays selected)."""
+        ids = {short(j.id): j.id for j in jobs}
+        if self.job and short(self.job.id) not in ids:
+            ids[short(self.job.id)] = self.job.id
+        options = tuple(ids) or ("(none)",)
+        if options != tuple(self.gui_job.options):
+            self._ids = ids
+            self.gui_job.options = options
+        if self.job:
+            self.gui_job.value = short(self.job.id)
+
+    # --- loading a job -----------------------------------------------------------------------
+
+    def load(self, job_id: str) -> None:
+        """Show this job: build its cell, robot and parts; frames follow in `poll`."""
+        job = q.get_job(self.viewer.db, job_id)
+        with self._lock:
+            if self._root is not None:
+                self._root.remove()  # removes the previous job's whole tree
+            scene = self.client.scene
+            self._root = scene.add_frame(ROOT, show_axes=False)
+            self._layers = {name: scene.add_frame(f"{ROOT}/{name}", show_axes=False,
+                                                  visible=box.value)
+                            for name, box in (("path", self.gui_path),
+                                              ("keypoints", self.gui_keypoints))}
+            self.job, self.steps = job, []
+            self.model = self.viewer.robot_model(job.robot)
+            self.timeline = Timeline()
+            self.cursor, self._shown, self._job_checked = 0.0, -1, 0.0
+            self.playing = job.status not in TERMINAL_STATES  # follow a live job as it runs
+            self._seek_end = not self.playing
+            self._links, self._parts, self._keypoints = {}, {}, set()
+            self._path_counts, self._frame_sha = {}, None
+            self._ids.setdefault(short(job.id), job.id)
+            self._draw_cell(job)
+            self._draw_robot()
+            self._draw_parts(job)
+            self.gui_title.content = self._title()
+            if short(job.id) in self.gui_job.options:
+                self.gui_job.value = short(job.id)
+
+    def _title(self) -> str:
+        job = self.job
+        if job is None:
+            return "**ACT-FLEX** 3D view: no job selected"
+        return (f"**Job `{short(job.id)}`**: {job.scene} on {job.robot}, "
+                f"**{job.status}**{f' ({job.reason})' if job.reason else ''}")
+
+    def _draw_cell(self, job: Job) -> None:
+        scene = self.client.scene
+        product = get_product(job.scene)
+        for box in cell.fixtures(product, Placement.from_dict(job.placement)):
+            scene.add_box(f"{ROOT}/cell/{box.name}", color=box.rgb, dimensions=box.size,
+                          position=box.position, wxyz=box.wxyz, cast_shadow=False)
+        pos, quat = cell.marker_pose(load_template(job.robot))
+        scene.add_image(f"{ROOT}/cell/marker", cell.marker_image(), cell.MARKER_SIDE,
+                        cell.MARKER_SIDE, position=pos, wxyz=quat, cast_shadow=False)
+        eye, rot = cell.camera_pose()
+        self._frustum = scene.add_camera_frustum(
+            f"{ROOT}/cell/camera", fov=math.radians(45.0), aspect=640 / 480, scale=0.15,
+            color=(40, 40, 40), position=eye, wxyz=cell.matrix_wxyz(rot))
+        scene.add_label(f"{ROOT}/cell/camera/label", "camera", position=(0.0, -0.05, 0.0))
+        scene.add_label(f"{ROOT}/cell/deposit", "deposit", position=(0.0, 0.9, 0.06))
+
+    def _draw_robot(self) -> None:
+        assert self.model is not None
+        scene = self.client.scene
+        template = self.model.template
+        for link in self.model.links:
+            self._links[link] = scene.add_frame(f"{ROOT}/robot/link{link}", show_axes=False)
+        for k, visual in enumerate(self.model.visuals):
+            self._add_visual(f"{ROOT}/robot/link{visual.link}/v{k}", visual)
+        # The vacuum cup: a cylinder from the tool link to the tool point, as the gripper has it.
+        scene.add_cylinder(f"{ROOT}/robot/link{template.tool_link}/cup", radius=CUP_RADIUS,
+                           height=template.tool_offset, color=(50, 50, 56),
+                           position=(0.0, 0.0, template.tool_offset / 2))
+
+    def _add_visual(self, name: str, v: Visual) -> None:
+        scene = self.client.scene
+        rgb = tuple(int(255 * c) for c in v.rgba[:3])
+        kw: dict[str, Any] = {"position": v.position, "wxyz": v.wxyz}
+        if v.mesh_file:
+            try:
+                scene.add_glb(name, cell.mesh_glb(v.mesh_file, v.mesh_scale), **kw)
+                return
+            except Exception:  # a mesh trimesh cannot read still gets a stand-in below
+                self.viewer.log.exception("cannot load mesh %s", v.mesh_file)
+            scene.add_icosphere(name, radius=0.03, color=rgb, **kw)
+        elif v.geometry == p.GEOM_BOX:
+            scene.add_box(name, color=rgb, dimensions=v.dimensions[:3], **kw)
+        elif v.geometry == p.GEOM_SPHERE:
+            scene.add_icosphere(name, radius=v.dimensions[0], color=rgb, **kw)
+        elif v.geometry in (p.GEOM_CYLINDER, p.GEOM_CAPSULE):
+            scene.add_cylinder(name, radius=v.dimensions[1], height=v.dimensions[0], color=rgb,
+                               **kw)
+
+    def _draw_parts(self, job: Job) -> None:
+        product = get_product(job.scene)
+        colors = cell.part_colors(product)
+        # Until the first frame arrives, parts stand where the product spec puts them.
+        (x, y, z), yaw = product_frame(Placement.from_dict(job.placement))
+        c, s = math.cos(yaw), math.sin(yaw)
+        for part in product.parts:
+            px, py, pz = part.position
+            self._parts[part.id] = self.client.scene.add_box(
+                f"{ROOT}/parts/{part.id}", color=colors[part.id], dimensions=part.size,
+                position=(x + c * px - s * py, y + s * px + c * py, z + pz),
+                wxyz=cell.yaw_wxyz(yaw))
+
+    # --- from the store ----------------------------------------------------------------------
+
+    def poll(self, now: float) -> None:
+        """Read new frames (and, every second, the job and its steps) from the store."""
+        with self._lock:
+            if self.job is None or self.model is None:
+                return
+            rows = q.scene_frames_after(self.viewer.db, self.job.id, self.timeline.last_seq)
+            if rows and self.timeline.extend(rows, self.model.tool_point):
+                self._draw_path()
+                if self._seek_end:
+                    self.cursor = self.timeline.duration
+            if now - self._job_checked >= JOB_REFRESH_S or rows:
+                self._job_checked = now
+                self.job, self.steps = q.job_with_steps(self.viewer.db, self.job.id)
+                self.gui_title.content = self._title()
+                self._draw_keypoints()
+                self._update_frustum()
+
+    def _draw_keypoints(self) -> None:
+        if self.model is None:
+            return
+        template = self.model.template
+        for step in self.steps:
+            if step.point_3d is None or step.index in self._keypoints:
+                continue
+            self._keypoints.add(step.index)
+            world = template.to_world(step.point_3d)
+            name = f"{ROOT}/keypoints/k{step.index}"
+            self.client.scene.add_icosphere(name, radius=0.012, color=KEYPOINT_RGB,
+                                            position=tuple(world.tolist()))
+            label = (step.entity or {}).get("name") or step.text
+            self.client.scene.add_label(f"{name}/label", f"{step.index + 1}. {label}",
+                                        position=(0.0, 0.0, 0.03))
+
+    def _draw_path(self) -> None:
+        scene = self.client.scene
+        for step, segments in self.timeline.path_segments().items():
+            if self._path_counts.get(step) == len(segments):
+                continue
+            self._path_counts[step] = len(segments)
+            rgb = PATH_RGB[(step + 1 if step is not None else 0) % len(PATH_RGB)]
+            scene.add_line_segments(f"{ROOT}/path/s{step}", points=segments.astype(np.float32),
+                                    colors=rgb, thickness=0.004)
+
+    def _update_frustum(self) -> None:
+        """Put the newest camera frame the pipeline saw into the camera frustum."""
+        shas = [s.frame_sha256 for s in self.steps if s.frame_sha256]
+        if not shas or shas[-1] == self._frame_sha or self._frustum is None:
+            return
+        self._frame_sha = shas[-1]
+        blob = q.get_blob(self.viewer.db, self._frame_sha)
+        image = Image.open(io.BytesIO(blob.data)).convert("RGB").resize((160, 120))
+        self._frustum.image = np.asarray(image)
+
+    # --- playback ----------------------------------------------------------------------------
+
+    def tick(self, dt: float) -> None:
+        """Advance the playback clock by dt wall seconds and redraw what changed."""
+        with self._lock:
+            tl = self.timeline
+            if not tl.frames:
+                self._set_status("waiting for scene frames" if self.job else "no job selected")
+                return
+            ended = self.job is not None and self.job.status in TERMINAL_STATES
+            if self.playing:
+                self.cursor = min(self.cursor + dt * SPEEDS.get(self.gui_speed.value, 1.0),
+                                  tl.duration)
+                if self.cursor >= tl.duration and ended:
+                    self.playing = False
+            if self.cursor >= tl.duration - 1e-9:
+                self._seek_end = ended and not self.playing
+            self._show(tl.index_at(self.cursor))
+            self.gui_play.label = "Pause" if self.playing else "Play"
+            self.gui_time.max = max(0.1, round(tl.duration + 0.05, 1))
+            self.gui_time.value = round(self.cursor, 1)
+            mode = ("live" if not ended else "replay") if self.playing else "paused"
+            frame = tl.frames[self._shown]
+            step = "before the first step" if frame.step_index is None \
+                else f"step {frame.step_index + 1}"
+            self._set_status(f"frame {self._shown + 1} of {len(tl.frames)} · {step} · "
+                             f"t = {tl.times[self._shown]:.1f} s of {tl.duration:.1f} s · {mode}")
+
+    def _set_status(self, text: str) -> None:
+        if self.gui_status.content != text:
+            self.gui_status.content = text
+
+    def _show(self, index: int) -> None:
+        """Pose the robot and the parts as frame `index` has them."""
+        if index == self._shown or self.model is None or not self.timeline.frames:
+            return
+        self._shown = index
+        frame = self.timeline.frames[index]
+        poses = self.model.link_poses(frame.joints)
+        with self.client.atomic():
+            for link, (pos, quat) in poses.items():
+                handle = self._links.get(link)
+                if handle is not None:
+                    handle.position, handle.wxyz = pos, quat
+            for pid, pose in frame.parts.items():
+                handle = self._parts.get(pid)
+                if handle is not None:
+                    x, y, z, w = pose["quat"]
+                    handle.position, handle.wxyz = tuple(pose["pos"]), (w, x, y, z)

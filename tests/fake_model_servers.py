@@ -1,0 +1,287 @@
+"""Model servers for tests: real HTTP servers on 127.0.0.1 speaking the Ollama (/api/chat) or
+OpenAI (/v1/chat/completions) wire format.
+
+They answer like a model would, from the request alone: the module is read from the schema
+sent, the inputs from the prompt text, and the pixels from the image attached (decoded from
+base64 or a data URL), then the symbolic solvers compute the answer, which is written in the
+model's coordinate convention for the image it was sent and, if asked, wrapped in a code fence
+or prose. A `script` of faults (status codes, Retry-After, hangs, oversized or given answers)
+is played first, one item per chat request. Requests that lack what the protocol needs (images
+for vision modules, a schema) are refused with 400 and listed in `problems`.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import threading
+import time
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from typing import Any
+
+import cv2
+import numpy as np
+
+from app.llm.images import from_original_point
+from app.llm.symbolic.action import generate_action
+from app.llm.symbolic.entity import extract_entity
+from app.llm.symbolic.goal import decode_drawing
+from app.llm.symbolic.matching import match
+from app.llm.symbolic.perception import locate
+from app.vision.colors import HSV_RANGES, canonical
+
+NUM = r"(-?\d+(?:\.\d+)?(?:e-?\d+)?)"
+VISION = {"goal", "perception", "matching"}
+
+
+def infer_module(schema: dict | None, prompt: str) -> str:
+    """Which module is asking, from the schema's fields (or the prompt when none was sent)."""
+    props = set((schema or {}).get("properties", {}))
+    text = prompt.lower()
+    for module, field, phrase in (("goal", "disassembly_steps", "disassembly_steps"),
+                                  ("perception", "point_2d", "point_2d"),
+                                  ("matching", "missing", '"missing"'),
+                                  ("action", "move_from", "move_from"),
+                                  ("entity", "name", "name the one physical object")):
+        if field in props or (not props and phrase in text):
+            return module
+    raise ValueError("cannot tell which module this request is for")
+
+
+def decode(data: bytes) -> np.ndarray:
+    """RGB pixels of an encoded image."""
+    bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
+def solve(module: str, prompt: str, images: list[bytes], coords: str) -> dict[str, Any]:
+    """The answer a good model would give, computed from the request."""
+    def grab(pattern: str) -> re.Match:
+        found = re.search(pattern, prompt)
+        if not found:
+            raise ValueError(f"prompt lacks {pattern!r}")
+        return found
+
+    if module == "goal":
+        return decode_drawing(images[0], grab(r"Task from the operator: (.+)").group(1))
+    if module == "entity":
+        return extract_entity(grab(r"Instruction: (.+)").group(1).strip())
+    if module == "matching":
+        names = [n.strip() for n in grab(r"Parts the next step needs: (.+)").group(1).split(",")]
+        return match(decode(images[0]), [{"name": n, "color": None} for n in names])
+    if module == "perception":
+        found = grab(r"remove the (.+?) \(([^)]*)\)\.")
+        words, kind = found.group(1).split(), found.group(2)
+        color = words[0] if len(words) > 1 and canonical(words[0]) in HSV_RANGES else None
+        name = " ".join(words[1:] if color else words)
+        rgb = decode(images[0])
+        answer = locate(rgb, {"name": name, "color": color, "type": kind})
+        size = (rgb.shape[1], rgb.shape[0])
+        u, v = from_original_point(*answer["point_2d"], coords, size, size)
+        u0, v0 = from_original_point(*answer["bbox_2d"][:2], coords, size, size)
+        u1, v1 = from_original_point(*answer["bbox_2d"][2:], coords, size, size)
+        return {**answer, "point_2d": [u, v], "bbox_2d": [u0, v0, u1, v1]}
+    if module == "action":
+        x, y, z = map(float, grab(rf"x {NUM}, y {NUM}, z {NUM} \(top surface\)").groups())
+        deposit = tuple(map(float, grab(rf"goes to x {NUM}, y {NUM}, z {NUM}").groups()))
+        tool = float(grab(rf"Start the pick {NUM} m above").group(1))
+        primitives = [p.strip() for p in grab(r"Primitives it supports: (.+)").group(1)
+                      .split(",")]
+        entity = json.loads(grab(r"Object: (\{.*\})").group(1))
+        return generate_action(entity, (x, y, z), deposit, tool, primitives)
+    raise ValueError(module)
+
+
+def wrap(module: str, answer: dict, style: str | None) -> str:
+    """The answer as a chatty model might write it."""
+    text = json.dumps(answer)
+    if style == "mixed":  # vary by module, so one job exercises every extraction path
+        style = {"goal": "fence", "perception": "prose", "action": "fence"}.get(module)
+    if style == "fence":
+        return f"Here is the plan.\n```json\n{text}\n```"
+    if style == "prose":
+        return f"The answer is {text}. Let me know if you need anything else."
+    return text
+
+
+class _QuietServer(ThreadingHTTPServer):
+    daemon_threads = True
+    block_on_close = False
+
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        pass  # clients that hang up mid-reply (size cap, deadline) are part of the tests
+
+
+class FakeModelServer:
+    """One fake model endpoint; `url` is what ACTFLEX_*_BASE_URL should be set to."""
+
+    def __init__(self, protocol: str, *, coords: str = "pixels", style: str | None = None,
+                 api_key: str | None = None, served: tuple[str, ...] = (),
+                 hang: bool = False, refuse_schema: bool = False):
+        assert protocol in ("ollama", "openai")
+        self.protocol, self.coords, self.style, self.api_key = protocol, coords, style, api_key
+        self.served, self.hang, self.refuse_schema = served, hang, refuse_schema
+        self.script: list[dict[str, Any]] = []
+        self.requests: list[dict[str, Any]] = []
+        self.problems: list[str] = []
+        self._release = threading.Event()
+        self._lock = threading.Lock()
+        self._httpd = _QuietServer(("127.0.0.1", 0), self._handler())
+        self._thread = threading.Thread(target=self._httpd.serve_forever, args=(0.05,),
+                                        daemon=True)
+
+    @property
+    def url(self) -> str:
+        port = self._httpd.server_address[1]
+        return f"http://127.0.0.1:{port}" + ("/v1" if self.protocol == "openai" else "")
+
+    def start(self) -> FakeModelServer:
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._release.set()  # free hung handlers
+        self._httpd.shutdown()
+        self._httpd.server_close()
+
+    def chat_requests(self) -> list[dict[str, Any]]:
+        """The chat requests received so far."""
+        with self._lock:
+            return [r for r in self.requests if r["path"].endswith(("/api/chat",
+                                                                     "/chat/completions"))]
+
+    # ---- request handling -------------------------------------------------------------
+
+    def _handler(self) -> type[BaseHTTPRequestHandler]:
+        server = self
+
+        class Handler(BaseHTTPRequestHandler):
+            protocol_version = "HTTP/1.1"
+
+            def log_message(self, *_args: Any) -> None:
+                pass
+
+            def do_GET(self) -> None:  # noqa: N802 (http.server's naming)
+                server._record(self, None)
+                if server.hang:
+                    server._release.wait(60)
+                    return
+                if self.path == "/api/tags":
+                    self._json(200, {"models": [{"name": m} for m in server.served]})
+                elif self.path == "/v1/models":
+                    self._json(200, {"object": "list", "data": [
+                        {"id": m, "object": "model"} for m in server.served]})
+                else:
+                    self._json(404, {"error": "not found"})
+
+            def do_POST(self) -> None:  # noqa: N802
+                length = int(self.headers.get("content-length") or 0)
+                body = json.loads(self.rfile.read(length) or b"{}")
+                server._record(self, body)
+                status, payload, headers = server._chat(self.path, dict(self.headers), body)
+                if status == -1:  # hang: accept, then never answer
+                    server._release.wait(60)
+                    return
+                self._json(status, payload, headers)
+
+            def _json(self, status: int, payload: Any,
+                      headers: dict[str, str] | None = None) -> None:
+                data = payload if isinstance(payload, bytes) else json.dumps(payload).encode()
+                self.send_response(status)
+                self.send_header("Content-Type", "application/json")
+                self.send_header("Content-Length", str(len(data)))
+                for key, value in (headers or {}).items():
+                    self.send_header(key, value)
+                self.end_headers()
+                self.wfile.write(data)
+
+        return Handler
+
+    def _record(self, handler: BaseHTTPRequestHandler, body: Any) -> None:
+        with self._lock:
+            self.requests.append({"path": handler.path, "headers": dict(handler.headers),
+                                  "body": body, "at": time.monotonic()})
+
+    def _chat(self, path: str, headers: dict[str, str],
+              body: dict[str, Any]) -> tuple[int, Any, dict[str, str]]:
+        """(status, payload, headers) for one chat request; status -1 means hang."""
+        expected = "/api/chat" if self.protocol == "ollama" else "/v1/chat/completions"
+        if path != expected:
+            return 404, {"error": f"no route {path}"}, {}
+        if self.hang:
+            return -1, None, {}
+        if self.api_key and headers.get("Authorization") != f"Bearer {self.api_key}":
+            return 401, {"error": {"message": "invalid API key"}}, {}
+        with self._lock:
+            step = self.script.pop(0) if self.script else None
+        if step and "status" in step:
+            extra = {"Retry-After": str(step["retry_after"])} if "retry_after" in step else {}
+            return step["status"], {"error": step.get("error", "scripted failure")}, extra
+        if step and step.get("hang"):
+            return -1, None, {}
+        fmt = body.get("response_format") or {}
+        if self.refuse_schema and fmt.get("type") == "json_schema":
+            return 400, {"error": {"message": "response_format json_schema is not supported"}}, {}
+        if step and "oversize" in step:
+            return 200, self._reply(body, "x" * step["oversize"]), {}
+        try:
+            prompt, images, schema = self._unpack(body)
+        except ValueError as exc:
+            self.problems.append(str(exc))
+            return 400, {"error": str(exc)}, {}
+        if step and "text" in step:
+            return 200, self._reply(body, step["text"]), {}
+        module = infer_module(schema, prompt)
+        if module in VISION and not images:
+            self.problems.append(f"{module} request without an image")
+            return 400, {"error": f"{module} needs an image"}, {}
+        try:
+            answer = wrap(module, solve(module, prompt, images, self.coords), self.style)
+        except Exception as exc:  # a confused model still answers something
+            answer = f"Sorry, I could not do that ({type(exc).__name__}: {exc})."
+        return 200, self._reply(body, answer), {}
+
+    def _unpack(self, body: dict[str, Any]) -> tuple[str, list[bytes], dict | None]:
+        """Prompt, decoded images and schema from a request in this server's protocol."""
+        [message] = body["messages"]
+        if self.protocol == "ollama":
+            if body.get("stream") is not False:
+                raise ValueError("stream must be false")
+            images = [base64.b64decode(i) for i in message.get("images", [])]
+            schema = body.get("format") if isinstance(body.get("format"), dict) else None
+            if "format" not in body:
+                raise ValueError("no format (JSON schema) in the request")
+            return message["content"], images, schema
+        content = message["content"]
+        parts = content if isinstance(content, list) else [{"type": "text", "text": content}]
+        prompt = "".join(p["text"] for p in parts if p["type"] == "text")
+        images = []
+        for part in parts:
+            if part["type"] == "image_url":
+                url = part["image_url"]["url"]
+                head, _, data = url.partition(",")
+                if not head.startswith("data:image/") or not head.endswith(";base64"):
+                    raise ValueError(f"image_url is not a base64 data URL: {head[:40]}")
+                images.append(base64.b64decode(data))
+        fmt = body.get("response_format")
+        if fmt is None:
+            raise ValueError("no response_format in the request")
+        if fmt.get("type") == "json_schema":
+            return prompt, images, fmt["json_schema"]["schema"]
+        return prompt, images, None
+
+    def _reply(self, body: dict[str, Any], text: str) -> dict[str, Any]:
+        """The wire-format reply carrying `text` as the assistant's answer."""
+        tokens_in, tokens_out = len(json.dumps(body)) // 4, max(1, len(text) // 4)
+        if self.protocol == "ollama":
+            return {"model": body.get("model"), "created_at": "2025-01-01T00:00:00Z",
+                    "message": {"role": "assistant", "content": text}, "done": True,
+                    "done_reason": "stop", "prompt_eval_count": tokens_in,
+                    "eval_count": tokens_out}
+        return {"id": "chatcmpl-fake", "object": "chat.completion", "created": int(time.time()),
+                "model": body.get("model"),
+                "choices": [{"index": 0, "finish_reason": "stop",
+                             "message": {"role": "assistant", "content": text}}],
+                "usage": {"prompt_tokens": tokens_in, "completion_tokens": tokens_out,
+                          "total_tokens": tokens_in + tokens_out}}
