@@ -6,12 +6,13 @@ from __future__ import annotations
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
+from typing import Any
 
 from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from app.api import blobs, health, jobs, models, robots, scenes, traces
+from app.api import blobs, frames, health, jobs, models, robots, scenes, traces, viewer
 from app.api.limits import BodySizeLimit
 from app.config import Settings, get_settings
 from app.errors import (
@@ -26,7 +27,7 @@ from app.errors import (
 from app.jobs.executor import LocalExecutor
 from app.llm.registry import build_registry
 from app.store import queries as q
-from app.store.db import open_database
+from app.store.db import Database, open_database
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 STATUS = {BadInput: 422, NotFound: 404, Conflict: 409, TooLarge: 413, UnsupportedMedia: 415,
@@ -44,9 +45,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         if settings.workers > 0:
             app.state.executor = LocalExecutor(settings)
             app.state.executor.start()
+        app.state.viewer = _start_viewer(app.state.db, settings)
         try:
             yield
         finally:
+            if app.state.viewer:
+                app.state.viewer.stop()
             if app.state.executor:
                 app.state.executor.stop()
             app.state.db.dispose()
@@ -62,10 +66,21 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         status = next((code for cls, code in STATUS.items() if isinstance(exc, cls)), 500)
         return JSONResponse({"detail": str(exc), "reason": exc.reason}, status_code=status)
 
-    for module in (health, jobs, traces, scenes, robots, blobs, models):
+    for module in (health, jobs, traces, scenes, robots, blobs, models, frames, viewer):
         app.include_router(module.router, prefix="/api")
     if STATIC_DIR.is_dir():
         app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
     # The limit wraps everything, so an oversized body is refused before any parsing.
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_upload_bytes + 64 * 1024)
     return app
+
+
+def _start_viewer(db: Database, settings: Settings) -> Any:
+    """The viser 3D view on settings.host:viser_port, or None when the port setting is 0."""
+    if settings.viser_port <= 0:
+        return None
+    from app.viz.viewer import Viewer  # viser and trimesh load only when the view is on
+
+    viewer = Viewer(db, settings)
+    viewer.start()
+    return viewer

@@ -54,7 +54,9 @@ def start_server(base: Path, **env: str) -> Server:
     port = free_port()
     full_env = {**os.environ, "ACTFLEX_DATABASE_URL": f"sqlite:///{db_path}",
                 "ACTFLEX_PORT": str(port), "ACTFLEX_HOST": "127.0.0.1", "TMPDIR": str(tmp_dir),
-                "ACTFLEX_LEASE_SECONDS": "4", "ACTFLEX_HEARTBEAT_SECONDS": "1", **env}
+                "ACTFLEX_LEASE_SECONDS": "4", "ACTFLEX_HEARTBEAT_SECONDS": "1",
+                # Each server's 3D view on its own port, so parallel servers never share 8080.
+                "ACTFLEX_VISER_PORT": str(free_port()), **env}
     log = open(base / "server.log", "wb")
     proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve"], cwd=ROOT, env=full_env,
                             stdout=log, stderr=subprocess.STDOUT)

@@ -29,11 +29,14 @@ async def create_job(db: DbDep, settings: SettingsDep, registry: RegistryDep,
                      robot: str = Form("panda"), scene: str = Form("SB"),
                      placement: str | None = Form(None, description='JSON {"x","y","z","yaw"}'),
                      models: str | None = Form(None, description='JSON {module: "provider:model"}'),
+                     scene_options: str | None = Form(
+                         None, description='JSON {"disturb": {"after_step", "dx", "dy"}}'),
                      ) -> JobCreated:
     """Queue a disassembly job for an uploaded exploded-view drawing."""
     data = await cad_image.read()
     job = await run_in_threadpool(submit_job, db, settings, registry, data=data, task=task,
-                                  robot=robot, scene=scene, placement=placement, models=models)
+                                  robot=robot, scene=scene, placement=placement, models=models,
+                                  scene_options=scene_options)
     return JobCreated(id=job.id, status=job.status)
 
 

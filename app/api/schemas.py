@@ -38,6 +38,7 @@ class JobPublic(BaseModel):
     robot: str
     scene: str
     placement: dict | None
+    scene_options: dict | None = None
     models: dict | None
     cad_sha256: str
     plan: dict | None

@@ -73,6 +73,31 @@ def parse_placement(raw: str | None) -> dict[str, float]:
     return out
 
 
+def parse_scene_options(raw: str | None) -> dict[str, Any] | None:
+    """`{"disturb": {"after_step", "dx", "dy"}}`: the product is moved by (dx, dy) m once that
+    step has finished, as a person bumping it would (tests continuous sensing)."""
+    if not raw:
+        return None
+    value = _json_object(raw, "scene_options")
+    unknown = set(value) - {"disturb"}
+    if unknown:
+        raise BadInput(f"scene_options has unknown keys {sorted(unknown)}; known: disturb")
+    disturb = value.get("disturb")
+    if disturb is not None:
+        if not isinstance(disturb, dict) or set(disturb) - {"after_step", "dx", "dy"}:
+            raise BadInput('scene_options.disturb is {"after_step": int, "dx": m, "dy": m}')
+        step = disturb.get("after_step", 0)
+        if isinstance(step, bool) or not isinstance(step, int) or step < 0:
+            raise BadInput("scene_options.disturb.after_step must be a step index >= 0")
+        for key in ("dx", "dy"):
+            v = disturb.get(key, 0.0)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not abs(v) <= 0.2:
+                raise BadInput(f"scene_options.disturb.{key} must be a number within ±0.2 m")
+        value["disturb"] = {"after_step": step, "dx": float(disturb.get("dx", 0.0)),
+                            "dy": float(disturb.get("dy", 0.0))}
+    return value
+
+
 def parse_models(raw: str | dict | None, settings: Settings, registry: Registry,
                  base: dict[str, str] | None = None) -> dict[str, str]:
     """The model id per module: given ones checked, the rest from `base` or the server default.
@@ -106,7 +131,8 @@ def _json_object(raw: str, field: str) -> dict[str, Any]:
 
 
 def submit_job(db: Database, settings: Settings, registry: Registry, *, data: bytes, task: str,
-               robot: str, scene: str, placement: str | None, models: str | None) -> Job:
+               robot: str, scene: str, placement: str | None, models: str | None,
+               scene_options: str | None = None) -> Job:
     """Validate everything, then store the drawing and the queued job in one transaction."""
     task = task.strip()
     if not task:
@@ -117,10 +143,11 @@ def submit_job(db: Database, settings: Settings, registry: Registry, *, data: by
     if scene not in PRODUCTS:
         raise BadInput(f"unknown scene {scene!r}; available: {', '.join(PRODUCTS)}")
     where = parse_placement(placement)
+    options = parse_scene_options(scene_options)
     chosen = parse_models(models, settings, registry)
     media_type = check_image(data, settings)
     return q.create_job(db, cad_bytes=data, media_type=media_type, task=task, robot=robot,
-                        scene=scene, placement=where, models=chosen)
+                        scene=scene, placement=where, models=chosen, scene_options=options)
 
 
 def rerun_job(db: Database, settings: Settings, registry: Registry, job_id: str,
@@ -136,4 +163,5 @@ def rerun_job(db: Database, settings: Settings, registry: Registry, job_id: str,
     return q.create_job(db, cad_bytes=cad.data, media_type=cad.media_type, task=source.task,
                         robot=source.robot, scene=source.scene,
                         placement=source.placement or {}, models=chosen,
+                        scene_options=source.scene_options,
                         origin={"rerun_of": job_id})

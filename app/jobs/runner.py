@@ -22,6 +22,7 @@ from app.pipeline.schemas import Plan
 from app.sim.cell import SimCell
 from app.sim.products import get_product
 from app.sim.robot import load_template
+from app.sim.scoring import perception_error
 from app.store import queries as q
 from app.store.db import Database
 from app.store.tables import Job
@@ -69,6 +70,7 @@ class StoreHooks:
     heartbeat: Heartbeat
     stopping: threading.Event
     sim_time: float = 0.0
+    scene_options: dict[str, Any] | None = None
     _step_fields: dict[str, Any] = field(default_factory=dict)
 
     def plan_decoded(self, plan: Plan) -> None:
@@ -89,10 +91,32 @@ class StoreHooks:
 
     def step_progress(self, index: int, event: str, **fields: Any) -> None:
         self.store_frames(index)
+        if event == "entity":
+            self._step_fields["entity"] = fields.get("entity") or {}
+        if event == "keypoint" and fields.get("point_3d") is not None:
+            fields["keypoint"] = {**(fields.get("keypoint") or {}),
+                                  **self._perception_record(fields["point_3d"])}
         q.update_step(self.db, self.job_id, self.owner, index,
                       event=(f"step.{event}", fields), **fields)
 
+    def _perception_record(self, point_base: list[float]) -> dict[str, Any]:
+        """The perceived point in the world frame and its error against ground truth (mm).
+
+        Ground truth is read here only to score perception; nothing flows back to the loop."""
+        world = self.cell.template.to_world(point_base)
+        colour = (self._step_fields.get("entity") or {}).get("color")
+        record = perception_error(self.cell, tuple(world), colour)
+        return {"point_world": [round(float(c), 4) for c in world], **record}
+
+    def _apply_disturbance(self, index: int) -> None:
+        """Move the product between steps as scene_options.disturb asks (a bumped product)."""
+        disturb = (self.scene_options or {}).get("disturb")
+        if disturb and int(disturb.get("after_step", -1)) == index:
+            self.cell.disturb(float(disturb.get("dx", 0.0)), float(disturb.get("dy", 0.0)))
+
     def step_finished(self, index: int, status: str, **fields: Any) -> None:
+        if status == "succeeded":
+            self._apply_disturbance(index)
         outcome = fields.get("outcome") or {}
         self.sim_time += outcome.get("sim_time", 0.0)
         summary = {k: fields[k] for k in ("reason", "error") if k in fields}
@@ -137,7 +161,8 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
             start_step=start)
         caller = ModuleCaller(registry=registry, sink=lambda row: q.add_model_call(db, row),
                               retries=settings.model_retries, job_id=job.id)
-        hooks = StoreHooks(db, job.id, owner, cell, heartbeat, stopping, sim_time=job.sim_time)
+        hooks = StoreHooks(db, job.id, owner, cell, heartbeat, stopping, sim_time=job.sim_time,
+                           scene_options=job.scene_options)
         hooks.store_frames(None)  # the cell at rest, so the 3D view has something to draw
         loop.run(job_input, cell, caller, hooks)
         return _finish(db, job, owner, "succeeded", cell)

@@ -52,6 +52,7 @@ class ActionResult:
     message: str = ""
     sim_time: float = 0.0  # simulated seconds the motion took
     segments: list[dict[str, Any]] = field(default_factory=list)  # per motion segment figures
+    max_penetration_mm: float = 0.0  # deepest robot/cup contact with the scene while executing
 
 
 class Cell(Protocol):

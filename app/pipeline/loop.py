@@ -119,11 +119,10 @@ def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
     target = {"name": entity.name, "color": entity.color, "type": entity.type}
     matching = caller.call(
         module="matching", model_id=job.models["matching"], schema=Matching,
-        prompt=prompting.render("matching", components=json_list([entity.name])),
+        prompt=prompting.render("matching", components=describe_part(entity)),
         images=[image], context={"components": [target]}, step_index=index)
     if entity.name in matching.missing:
-        raise PartNotFound(f"the {entity.color or ''} {entity.name} is not in the camera image"
-                           .replace("  ", " "))
+        raise PartNotFound(f"{describe_part(entity)} is not in the camera image")
 
     keypoint = locate(index, entity, frame, image, job, caller)
     refined = refine_keypoint(frame.rgb, keypoint.point_2d, entity.color or "",
@@ -139,7 +138,8 @@ def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
     hooks.check_cancel()
     result: ActionResult = cell.execute(action)
     outcome = {"ok": result.ok, "reason": result.reason, "message": result.message,
-               "sim_time": result.sim_time, "segments": result.segments}
+               "sim_time": result.sim_time, "segments": result.segments,
+               "max_penetration_mm": result.max_penetration_mm}
     if not result.ok:
         hooks.step_progress(index, "outcome", outcome=outcome)
         raise MotionFailed(result.message or f"{action.type} failed",
@@ -194,6 +194,6 @@ def generate_action(index: int, text: str, entity: Entity, point: tuple[float, f
                        schema=Action, context=context, step_index=index, check=check)
 
 
-def json_list(items: list[str]) -> str:
-    """A list written the way prompts show it."""
-    return ", ".join(items)
+def describe_part(entity: Entity) -> str:
+    """The part in words for a prompt: 'the blue lid'."""
+    return " ".join(w for w in ("the", entity.color, entity.name) if w)

@@ -105,7 +105,14 @@ class Arm:
         null-space solver alone does not (it settles millimetres off).
         """
         target = np.asarray(target, float)
-        rest = self.home if seed is None else np.asarray(seed, float)
+        if seed is None:
+            # From home first; a target behind the home pose may need the arm swung round.
+            q, err = self.ik(target, orn, self.home, nullspace=nullspace, iters=iters)
+            if err < 2e-3:
+                return q, err
+            q2, err2 = self.ik(target, orn, self.facing(target), nullspace=nullspace, iters=iters)
+            return (q, err) if err <= err2 else (q2, err2)
+        rest = np.asarray(seed, float)
         want_z = None
         if orn is not None:
             want_z = np.asarray(p.getMatrixFromQuaternion(orn)).reshape(3, 3)[:, 2]
@@ -124,6 +131,22 @@ class Arm:
                 if err < 2e-4:
                     break
         return best_q, best_err
+
+    def facing(self, target: np.ndarray) -> np.ndarray:
+        """Home with the first joint turned by the target's azimuth from the home tool point.
+
+        Every arm here has a vertical base joint first; for one that has not, this is merely
+        another starting posture for IK.
+        """
+        base = np.asarray(self.template.base_pose.xyz)
+        with self.probing():
+            self.set(self.home)
+            at_home = self.tool_point() - base
+        to = np.asarray(target, float) - base
+        turn = np.arctan2(to[1], to[0]) - np.arctan2(at_home[1], at_home[0])
+        q = self.home.copy()
+        q[0] = (q[0] + turn + np.pi) % (2 * np.pi) - np.pi
+        return np.clip(q, self.lower, self.upper)
 
     def _solve(self, link_target: np.ndarray, orn: tuple[float, ...] | None,
                rest: np.ndarray | None) -> np.ndarray:

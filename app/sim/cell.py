@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import pybullet as p
@@ -99,6 +100,7 @@ class SimCell:
         """Run one primitive; a failure is an ActionResult with a reason, the arm back home."""
         motion = self.motion
         motion.segments = []
+        motion.max_penetration = 0.0
         t0 = motion.time
         try:
             if action.type not in self.template.primitives:
@@ -113,7 +115,8 @@ class SimCell:
             motion.recover()
             ok, reason, message = False, exc.reason, str(exc)
         return ActionResult(ok=ok, reason=reason, message=message, sim_time=motion.time - t0,
-                            segments=list(motion.segments))
+                            segments=list(motion.segments),
+                            max_penetration_mm=round(motion.max_penetration * 1000.0, 2))
 
     def snapshot(self) -> dict[str, Any]:
         """JSON-able state: part poses, arm joints, clock, and the initial poses for scoring."""
@@ -144,6 +147,28 @@ class SimCell:
             self.cid = -1
 
     # --- beyond the interface --------------------------------------------------------------
+
+    def disturb(self, dx: float, dy: float) -> None:
+        """Shift the product (and its support) on the table, as a person bumping it would.
+
+        Parts already in the deposit tray stay; the base's scoring goal moves with it, since
+        where the robot should leave the base is where the product now stands."""
+        cid = self.cid
+        bodies = [b for b in self.scene.parts.values()
+                  if math.dist(p.getBasePositionAndOrientation(b, physicsClientId=cid)[0][:2],
+                               DEPOSIT_WORLD[:2]) > 0.3]
+        if self.scene.support is not None:
+            bodies.append(self.scene.support)
+        for body in bodies:
+            pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=cid)
+            p.resetBasePositionAndOrientation(body, (pos[0] + dx, pos[1] + dy, pos[2]), quat,
+                                              physicsClientId=cid)
+            p.resetBaseVelocity(body, (0, 0, 0), (0, 0, 0), physicsClientId=cid)
+        base = self.initial_poses[self.product.base.id]["pos"]
+        self.initial_poses[self.product.base.id]["pos"] = [base[0] + dx, base[1] + dy, base[2]]
+        for _ in range(round(SETTLE_TIME / DT)):
+            p.stepSimulation(physicsClientId=cid)
+        self.motion.record_frame()
 
     def drain_scene_frames(self) -> list[dict[str, Any]]:
         """The scene frames recorded since the last call (about 10 per simulated second)."""

@@ -25,7 +25,8 @@ class CollisionChecker:
         with arm.probing():
             arm.set(arm.home)
             # The links standing on the table at home are the base: their contact is no collision.
-            self._table_ok = {pt[3] for pt in p.getClosestPoints(
+            # Public: the penetration monitor skips them too.
+            self.table_ok = {pt[3] for pt in p.getClosestPoints(
                 arm.body, table, clearance, physicsClientId=self.cid)}
             # Distal links (wrist, hand) against proximal ones (base, shoulder): the pairs an RRT
             # can bring together. Pairs already close at home are neighbours, never checked.
@@ -83,7 +84,7 @@ class CollisionChecker:
             pos, quat = cup.held_pose_at(s[4], s[5])
             p.resetBasePositionAndOrientation(held, pos, quat, physicsClientId=cid)
         movers = [cup.body] + ([held] if held is not None else [])
-        if any(pt[3] not in self._table_ok for pt in self._near(arm.body, self.table)):
+        if any(pt[3] not in self.table_ok for pt in self._near(arm.body, self.table)):
             return False
         for body in movers:
             if self._near(body, self.table):

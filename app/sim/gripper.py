@@ -60,10 +60,13 @@ class VacuumCup:
                            physicsClientId=self.cid)
         pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=self.cid)
         rel_p, rel_q = _relative(np.asarray(s[4]), s[5], np.asarray(pos), quat)
+        # Constraint frames are relative to the link's centre of mass, not its URDF frame; the
+        # two differ on most URDFs (the iiwa's flange, for one).
+        com_p, com_q = _relative(np.asarray(s[0]), s[1], np.asarray(pos), quat)
         self._constraint = p.createConstraint(
             self.arm.body, self.arm.tool_link, body, -1, p.JOINT_FIXED, (0, 0, 0),
-            parentFramePosition=rel_p, childFramePosition=(0, 0, 0),
-            parentFrameOrientation=rel_q, childFrameOrientation=(0, 0, 0, 1),
+            parentFramePosition=com_p, childFramePosition=(0, 0, 0),
+            parentFrameOrientation=com_q, childFrameOrientation=(0, 0, 0, 1),
             physicsClientId=self.cid)
         p.changeConstraint(self._constraint, maxForce=SUCTION_FORCE, physicsClientId=self.cid)
         # The held part touches the cup by construction; that contact would fight the constraint.

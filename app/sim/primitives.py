@@ -64,6 +64,7 @@ class Motion:
         self._pace_ref = (time.monotonic(), 0.0)
         self.frames: list[dict[str, Any]] = []
         self.segments: list[dict[str, Any]] = []
+        self.max_penetration = 0.0  # metres, deepest robot/cup contact since the last reset
         scale = template.speed_scale
         self.vmax = np.asarray(template.max_velocity) * scale
         self.amax = np.asarray(template.max_acceleration) * scale
@@ -76,12 +77,31 @@ class Motion:
             self.arm.drive(q, qd)
         self.cup.follow()
         p.stepSimulation(physicsClientId=self.cid)
+        self._track_penetration()
         self.time += DT
         self._ticks += 1
         if self._ticks % FRAME_EVERY == 0:
             self.record_frame()
             if self.pace > 0:
                 self._keep_pace()
+
+    def _track_penetration(self) -> None:
+        """Deepest overlap of a robot link or the cup with the scene (the held part excluded).
+
+        Closest points at distance 0 rather than contact points: the arm is kinematic and the
+        cup static, and Bullet makes no contacts between two static bodies.
+        """
+        others = self.scene.fixtures + [b for b in self.scene.parts.values()
+                                        if b != self.cup.held]
+        table_ok = self.checker.table_ok
+        deepest = self.max_penetration
+        for robot in (self.arm.body, self.cup.body):
+            for body in others:
+                for pt in p.getClosestPoints(robot, body, 0.0, physicsClientId=self.cid):
+                    if robot == self.arm.body and body == self.scene.table and pt[3] in table_ok:
+                        continue  # the base standing on the table
+                    deepest = max(deepest, -pt[8])
+        self.max_penetration = deepest
 
     def _keep_pace(self) -> None:
         """Sleep so simulated time runs no faster than `pace` allows; never catch up in bursts."""

@@ -54,20 +54,92 @@ CASE_H = 0.06
 CELL_H = 0.05
 LID_H = 0.015
 
-SB = ProductSpec(
-    name="SB",
-    title="Single-battery EV pack",
-    parts=[
-        PartSpec(id="case", name="case", type="case", color="gray", size=(0.30, 0.20, CASE_H),
-                 position=(0.0, 0.0, CASE_H / 2), mass=2.0),
-        PartSpec(id="cell", name="cell", type="cell", color="green", size=(0.20, 0.12, CELL_H),
-                 position=(0.0, 0.0, CASE_H + CELL_H / 2), mass=0.5, rests_on=["case"]),
-        PartSpec(id="lid", name="lid", type="lid", color="blue", size=(0.26, 0.16, LID_H),
-                 position=(0.0, 0.0, CASE_H + CELL_H + LID_H / 2), mass=0.2, rests_on=["cell"]),
-    ],
-)
 
-PRODUCTS: dict[str, ProductSpec] = {SB.name: SB}
+def _case(size_xy: tuple[float, float], color: str = "gray", name: str = "case",
+          h: float = CASE_H, mass: float = 2.0) -> PartSpec:
+    return PartSpec(id="case", name=name, type="case", color=color, size=(*size_xy, h),
+                    position=(0.0, 0.0, h / 2), mass=mass)
+
+
+def _cell(pid: str, xy: tuple[float, float], size_xy: tuple[float, float], layer: int,
+          rests_on: list[str], base_h: float = CASE_H) -> PartSpec:
+    z = base_h + CELL_H * layer + CELL_H / 2
+    return PartSpec(id=pid, name="cell", type="cell", color="green", size=(*size_xy, CELL_H),
+                    position=(*xy, z), mass=0.5, rests_on=rests_on)
+
+
+def _lid(size_xy: tuple[float, float], layers: int, rests_on: list[str]) -> PartSpec:
+    z = CASE_H + CELL_H * layers + LID_H / 2
+    return PartSpec(id="lid", name="lid", type="lid", color="blue", size=(*size_xy, LID_H),
+                    position=(0.0, 0.0, z), mass=0.2, rests_on=rests_on)
+
+
+# Side-by-side cells keep a gap of at least 2 cm so the oblique camera sees them apart, and
+# every top face is at least 10 x 10 cm so the 3 cm suction cup always lands on a flat area.
+SB = ProductSpec(name="SB", title="Single-battery EV pack", parts=[
+    _case((0.30, 0.20)),
+    _cell("cell", (0.0, 0.0), (0.20, 0.12), 0, ["case"]),
+    _lid((0.26, 0.16), 1, ["cell"]),
+])
+
+_DB_CELL = (0.12, 0.16)
+_DB_X = 0.075  # 3 cm gap between the two cells
+
+DB = ProductSpec(name="DB", title="Double-battery EV pack", parts=[
+    _case((0.34, 0.22)),
+    _cell("cell_1", (-_DB_X, 0.0), _DB_CELL, 0, ["case"]),
+    _cell("cell_2", (_DB_X, 0.0), _DB_CELL, 0, ["case"]),
+    _lid((0.31, 0.19), 1, ["cell_1", "cell_2"]),
+])
+
+# Double stack: the second layer rests directly on the first cells.
+SBDS = ProductSpec(name="SBDS", title="Single-battery double-stack EV pack", parts=[
+    _case((0.30, 0.20)),
+    _cell("cell_1", (0.0, 0.0), (0.20, 0.12), 0, ["case"]),
+    _cell("cell_2", (0.0, 0.0), (0.20, 0.12), 1, ["cell_1"]),
+    _lid((0.26, 0.16), 2, ["cell_2"]),
+])
+
+DBDS = ProductSpec(name="DBDS", title="Double-battery double-stack EV pack", parts=[
+    _case((0.34, 0.22)),
+    _cell("cell_1", (-_DB_X, 0.0), _DB_CELL, 0, ["case"]),
+    _cell("cell_2", (_DB_X, 0.0), _DB_CELL, 0, ["case"]),
+    _cell("cell_3", (-_DB_X, 0.0), _DB_CELL, 1, ["cell_1"]),
+    _cell("cell_4", (_DB_X, 0.0), _DB_CELL, 1, ["cell_2"]),
+    _lid((0.31, 0.19), 2, ["cell_3", "cell_4"]),
+])
+
+_FB_CELL = (0.12, 0.10)
+_FB_XY = (0.075, 0.0625)  # gaps of 3 cm (x) and 2.5 cm (y)
+
+FB = ProductSpec(name="FB", title="Four-battery EV pack", parts=[
+    _case((0.34, 0.28)),
+    *[_cell(f"cell_{i + 1}", (sx * _FB_XY[0], sy * _FB_XY[1]), _FB_CELL, 0, ["case"])
+      for i, (sx, sy) in enumerate([(-1, 1), (1, 1), (-1, -1), (1, -1)])],
+    _lid((0.31, 0.25), 1, ["cell_1", "cell_2", "cell_3", "cell_4"]),
+])
+
+_DEV_CASE_H = 0.04
+_BOARD_H = 0.012
+_BATT_H = 0.03
+
+# The paper's physical demo: a Raspberry Pi board on a black case, a silver battery on the board
+# and a lid on top. The knowledge library will later forbid touching the board and the case;
+# until then the ground-truth order removes the board too.
+DEVICE = ProductSpec(name="DEVICE", title="Small electronic device", parts=[
+    _case((0.22, 0.16), color="black", h=_DEV_CASE_H, mass=1.0),
+    PartSpec(id="board", name="board", type="board", color="green", size=(0.17, 0.11, _BOARD_H),
+             position=(0.0, 0.0, _DEV_CASE_H + _BOARD_H / 2), mass=0.1, rests_on=["case"]),
+    PartSpec(id="battery", name="battery", type="cell", color="silver",
+             size=(0.11, 0.07, _BATT_H),
+             position=(0.0, 0.0, _DEV_CASE_H + _BOARD_H + _BATT_H / 2), mass=0.2,
+             rests_on=["board"]),
+    PartSpec(id="lid", name="lid", type="lid", color="orange", size=(0.15, 0.10, LID_H),
+             position=(0.0, 0.0, _DEV_CASE_H + _BOARD_H + _BATT_H + LID_H / 2), mass=0.1,
+             rests_on=["battery"]),
+])
+
+PRODUCTS: dict[str, ProductSpec] = {p.name: p for p in (SB, DB, SBDS, DBDS, FB, DEVICE)}
 
 
 def get_product(name: str) -> ProductSpec:

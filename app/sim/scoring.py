@@ -50,3 +50,35 @@ def score(cell: SimCell) -> dict[str, Any]:
         "distances": {k: round(v, 4) for k, v in dist.items()},
         "r": {k: round(v, 4) for k, v in r.items()},
     }
+
+
+def top_centre(cell: SimCell, part_id: str) -> np.ndarray:
+    """World position of the centre of a part's top face (where a grip point should be)."""
+    pos, quat = p.getBasePositionAndOrientation(cell.scene.parts[part_id],
+                                                physicsClientId=cell.cid)
+    rot = np.array(p.getMatrixFromQuaternion(quat)).reshape(3, 3)
+    half = np.array(cell.product.part(part_id).size) / 2
+    # The face whose normal points most upward is the top, whatever way the box has turned.
+    axis = int(np.argmax(np.abs(rot[2])))
+    offset = rot[:, axis] * half[axis] * np.sign(rot[2, axis])
+    return np.asarray(pos) + offset
+
+
+def perception_error(cell: SimCell, point_world: tuple[float, float, float],
+                     color: str | None) -> dict[str, Any]:
+    """Distance (mm) from a perceived 3D point to the nearest top-face centre of a part of the
+    target's colour still on the product (ground truth, for the step's record only)."""
+    from app.vision.colors import canonical
+
+    want = canonical(color) if color else None
+    candidates = [part.id for part in cell.product.parts
+                  if (want is None or part.color == want)
+                  and np.linalg.norm(np.subtract(top_centre(cell, part.id)[:2],
+                                                 DEPOSIT_WORLD[:2])) > 0.3]
+    if not candidates:
+        return {"error_mm": None, "truth_part": None}
+    truths = {pid: top_centre(cell, pid) for pid in candidates}
+    best = min(truths, key=lambda pid: float(np.linalg.norm(truths[pid] - point_world)))
+    err = float(np.linalg.norm(truths[best] - np.asarray(point_world)))
+    return {"error_mm": round(1000 * err, 1), "truth_part": best,
+            "truth_world": [round(float(c), 4) for c in truths[best]]}

@@ -76,14 +76,16 @@ def events_after(db: Database, job_id: str, after: int = 0, limit: int = 500) ->
 
 
 def create_job(db: Database, *, cad_bytes: bytes, media_type: str, task: str, robot: str,
-               scene: str, placement: dict, models: dict, origin: dict | None = None) -> Job:
+               scene: str, placement: dict, models: dict, origin: dict | None = None,
+               scene_options: dict | None = None) -> Job:
     """Store the drawing and a queued job in one transaction; `origin` (e.g. the job it
     re-runs) goes into the job.queued event."""
     now = time.time()
     with db.write() as s:
         sha = put_blob(s, cad_bytes, media_type)
         job = Job(id=uuid.uuid4().hex, task=task, robot=robot, scene=scene, placement=placement,
-                  models=models, cad_sha256=sha, created_at=now, updated_at=now)
+                  scene_options=scene_options, models=models, cad_sha256=sha, created_at=now,
+                  updated_at=now)
         s.add(job)
         s.flush()
         add_event(s, job.id, "job.queued", {"status": "queued", **(origin or {})})

@@ -24,6 +24,7 @@ class Job(SQLModel, table=True):
     robot: str
     scene: str
     placement: dict | None = _json()
+    scene_options: dict | None = _json()  # e.g. {"disturb": {"after_step": 0, "dx": 0.05}}
     models: dict | None = _json()  # module -> model id actually used
     cad_sha256: str = Field(foreign_key="blob.sha256")
     plan: dict | None = _json()  # the goal module's output, once decoded

@@ -54,7 +54,8 @@ class RobotModel:
             p.resetJointState(self.body, joint, q, physicsClientId=self.cid)
         self.visuals = [self._visual(v) for v in
                         p.getVisualShapeData(self.body, physicsClientId=self.cid)]
-        self.links = sorted({v.link for v in self.visuals})
+        # The tool link carries the vacuum cup even when the URDF gives it no visual.
+        self.links = sorted({v.link for v in self.visuals} | {template.tool_link})
 
     def _visual(self, row: tuple) -> Visual:
         mesh = row[4].decode() if row[2] == p.GEOM_MESH and row[4] else None

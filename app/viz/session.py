@@ -71,8 +71,9 @@ class Session:
         self._layers: dict[str, Any] = {}  # "path", "keypoints": frames that group them
         self._ids: dict[str, str] = {}  # dropdown option -> job id
         self._build_gui()
-        client.camera.position = (1.25, -1.55, 1.05)
-        client.camera.look_at = (0.0, -0.15, 0.15)
+        # From the side, so the product (y -0.5), the robot (0, 0) and the deposit (y 0.7) all show.
+        client.camera.position = (1.55, -0.55, 0.95)
+        client.camera.look_at = (0.0, 0.05, 0.2)
         if job_id:
             self.load(job_id)
 

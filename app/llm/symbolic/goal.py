@@ -268,7 +268,9 @@ def name_parts(blobs: list[Blob], task: str) -> list[tuple[str, str]]:
             name = "board" if electronic else "plate"
             name = name if above else "lid"
         else:
-            name = "cell" if battery else "block"
+            # A device's boxy metal part is its battery pack (the paper's silver block).
+            metal = b.color in ("silver", "gray", "white", "black")
+            name = "cell" if battery else ("battery" if electronic and metal else "block")
         named.append((name, b.color))
     base_name = "case" if battery or electronic or _CASED.search(task) else "base"
     named.append((base_name, base.color))

@@ -11,7 +11,7 @@ from app.vision.segment import Blob, blobs, largest_face, quad_centre, target_ma
 
 # Flat box-like parts: the camera sees a (perspective) rectangle, so a ragged region of the same
 # colour (a robot link, a shadowed side face, a cable) should lose against a clean rectangle.
-RECTANGULAR_TYPES = {"lid", "case", "board", "cell"}
+RECTANGULAR_TYPES = {"lid", "case", "board", "cell", "block", "plate", "tray", "battery", "cover"}
 
 
 def _score(blob: Blob, kind: str | None) -> float:

@@ -1,0 +1,30 @@
+"""Scene frames: the cell states the worker recorded for the 3D view."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Query
+from pydantic import BaseModel
+
+from app.api.deps import DbDep
+from app.store import queries as q
+
+router = APIRouter(prefix="/jobs", tags=["frames"])
+
+
+class SceneFramePublic(BaseModel):
+    seq: int
+    step_index: int | None
+    sim_time: float
+    joints: list[float]
+    parts: dict[str, dict[str, list[float]]]
+
+
+@router.get("/{job_id}/frames", response_model=list[SceneFramePublic])
+def job_frames(job_id: str, db: DbDep, after: int = Query(0, ge=0),
+               limit: int = Query(1000, ge=1, le=5000)) -> list[SceneFramePublic]:
+    """The job's scene frames with seq > `after` (arm joints, part poses), in order."""
+    q.get_job(db, job_id)
+    return [SceneFramePublic(seq=f.seq, step_index=f.step_index, sim_time=f.sim_time,
+                             joints=(f.data or {}).get("joints", []),
+                             parts=(f.data or {}).get("parts", {}))
+            for f in q.scene_frames_after(db, job_id, after, limit)]

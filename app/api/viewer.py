@@ -1,0 +1,18 @@
+"""Where the 3D view (viser) listens, so the monitor can embed it."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, Request
+
+from app.viz.urls import JOB_PATH
+
+router = APIRouter(tags=["viewer"])
+
+
+@router.get("/viewer")
+def viewer_info(request: Request) -> dict:
+    """`{"enabled", "port", "job_path"}`: the page for job X is
+    `http://HOST:PORT/?websocket=ws://HOST:PORT{job_path}X` (HOST: the one you reached us on)."""
+    viewer = getattr(request.app.state, "viewer", None)
+    return {"enabled": viewer is not None, "port": viewer.port if viewer else None,
+            "job_path": JOB_PATH}

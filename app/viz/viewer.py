@@ -1,0 +1,136 @@
+"""The 3D view: a viser server hosted by the API process, drawing jobs from their stored frames.
+
+A browser picks its job with the websocket path: the monitor embeds
+`http://HOST:PORT/?websocket=ws://HOST:PORT/job/<job id>` (app.viz.urls.viewer_url); without a
+job in the path a tab opens on the newest job. Each tab can switch jobs with its own selector.
+One background thread polls the store for every tab and advances their playback clocks.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+
+import viser
+
+from app.config import Settings
+from app.sim.robot import load_template
+from app.store import queries as q
+from app.store.db import Database
+from app.viz.kinematics import RobotModel
+from app.viz.session import Session
+from app.viz.urls import JOB_PATH
+
+TICK_S = 0.1  # playback and redraw period
+POLL_S = 0.25  # how often each tab looks for new frames
+JOBS_S = 2.0  # how often the job selectors are refreshed
+
+
+class Viewer:
+    """Owns the viser server, one Session per connected tab, and the loop that feeds them."""
+
+    def __init__(self, db: Database, settings: Settings):
+        self.db = db
+        self.settings = settings
+        self.log = logging.getLogger(__name__)
+        self.server: viser.ViserServer | None = None
+        self.sessions: dict[int, Session] = {}
+        self._models: dict[str, RobotModel] = {}
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    @property
+    def port(self) -> int:
+        """The port the server listens on (viser moves up when the setting's port is taken)."""
+        assert self.server is not None
+        return self.server.get_port()
+
+    def start(self) -> None:
+        """Start the viser server on the configured host and port, and the feeding loop."""
+        self.server = viser.ViserServer(host=self.settings.host, port=self.settings.viser_port,
+                                        label="ACT-FLEX", verbose=False)
+        self.server.scene.set_up_direction("+z")
+        self.server.on_client_connect(self._connect)
+        self.server.on_client_disconnect(self._disconnect)
+        self._thread = threading.Thread(target=self._run, name="viewer", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop the loop and the server; release the kinematics clients."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(5)
+        if self.server is not None:
+            self.server.stop()
+        with self._lock:
+            for model in self._models.values():
+                model.close()
+            self._models.clear()
+
+    def robot_model(self, robot: str) -> RobotModel:
+        """The forward-kinematics model of a robot template, built once."""
+        with self._lock:
+            if robot not in self._models:
+                self._models[robot] = RobotModel(load_template(robot))
+            return self._models[robot]
+
+    # --- clients -----------------------------------------------------------------------------
+
+    def _connect(self, client: viser.ClientHandle) -> None:
+        job_id = self._requested_job(client)
+        if job_id is None:
+            newest = q.list_jobs(self.db, limit=1)
+            job_id = newest[0].id if newest else None
+        try:
+            session = Session(client, self, job_id)
+        except Exception:  # an unknown job id in the path: open with none rather than fail
+            self.log.exception("viewer: cannot open job %s", job_id)
+            session = Session(client, self, None)
+        session.set_jobs(q.list_jobs(self.db, limit=30))
+        with self._lock:
+            self.sessions[client.client_id] = session
+
+    def _disconnect(self, client: viser.ClientHandle) -> None:
+        with self._lock:
+            self.sessions.pop(client.client_id, None)
+
+    def _requested_job(self, client: viser.ClientHandle) -> str | None:
+        """The job id in the client's websocket path (`/job/<id>`), if it gave one."""
+        try:
+            # viser does not expose the handshake; its connection object keeps the request.
+            live = self.server._websock_server._live_connections  # type: ignore[union-attr]
+            conn = live[client.client_id]
+            path = conn.request.path.partition("?")[0]
+        except (AttributeError, KeyError):
+            return None
+        if not path.startswith(JOB_PATH):
+            return None
+        job_id = path[len(JOB_PATH):].strip("/")
+        return job_id or None
+
+    # --- the loop ----------------------------------------------------------------------------
+
+    def _run(self) -> None:
+        last_tick = last_poll = last_jobs = time.monotonic()
+        while not self._stop.wait(TICK_S):
+            now = time.monotonic()
+            with self._lock:
+                sessions = list(self.sessions.values())
+            jobs = None
+            if now - last_jobs >= JOBS_S and sessions:
+                jobs, last_jobs = q.list_jobs(self.db, limit=30), now
+            poll = now - last_poll >= POLL_S
+            if poll:
+                last_poll = now
+            for session in sessions:
+                try:
+                    if jobs is not None:
+                        session.set_jobs(jobs)
+                    if poll:
+                        session.poll(now)
+                    session.tick(now - last_tick)
+                except Exception:  # one broken tab (or a closed socket) must not stop the others
+                    self.log.exception("viewer: session %s failed", session.client.client_id)
+            last_tick = now
