@@ -1,9 +1,10 @@
-"""The `actflex` command: serve the API, run a standalone worker, render drawings."""
+"""The `actflex` command: serve the API, run a standalone worker, render and evaluate drawings."""
 
 from __future__ import annotations
 
 import argparse
 import logging
+import re
 import signal
 import threading
 from pathlib import Path
@@ -41,8 +42,20 @@ def _render_cad(args: argparse.Namespace) -> None:
     for name in names:
         if name not in PRODUCTS:
             raise SystemExit(f"unknown product {name!r}; available: {', '.join(PRODUCTS)}")
-        write_drawing(PRODUCTS[name], Path(args.out))
-        print(f"wrote {Path(args.out) / name}.png and .json")
+        kw = {k: v for k, v in (("view", args.view), ("background", args.background)) if v}
+        stem = "_".join([name, *(re.sub(r"[^A-Za-z0-9]+", "-", v) for v in kw.values())])
+        png, truth = write_drawing(PRODUCTS[name], Path(args.out), stem=stem, **kw)
+        print(f"wrote {png} and {truth.name}")
+
+
+def _eval_cad(args: argparse.Namespace) -> None:
+    """Score every drawing with ground truth in a folder with the paper's rubric."""
+    from app.sim.cad_eval import evaluate_dir, format_table
+
+    rows = evaluate_dir(args.dir)
+    if not rows:
+        raise SystemExit(f"no drawing with a ground-truth .json next to it in {args.dir}")
+    print(format_table(rows))
 
 
 def _demo(args: argparse.Namespace) -> None:
@@ -90,7 +103,13 @@ def main(argv: list[str] | None = None) -> None:
     render = sub.add_parser("render-cad", help="write a product's exploded-view drawing")
     render.add_argument("product", help="product name, or 'all'")
     render.add_argument("--out", default=".", help="output directory")
+    render.add_argument("--view", help="isometric (default), front or perspective")
+    render.add_argument("--background", help="a colour, or gradient[:top,bottom]")
     render.set_defaults(func=_render_cad)
+    evaluate = sub.add_parser("eval-cad", help="score the drawing decoder on a folder of "
+                              "drawings with ground-truth JSON (the paper's rubric)")
+    evaluate.add_argument("dir", help="folder of X.png/X.jpg + X.json pairs")
+    evaluate.set_defaults(func=_eval_cad)
     demo = sub.add_parser("demo", help="run the demo job against a running server")
     demo.add_argument("--url", default="http://127.0.0.1:8000")
     demo.add_argument("--runs", type=int, default=1)

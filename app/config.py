@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import SecretStr, field_serializer
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -51,9 +51,19 @@ class Settings(BaseSettings):
     model_probe_timeout_s: float = 2.0  # GET /api/models asks each endpoint this long
     sqlite_busy_timeout_ms: int = 10_000
 
+    # Robots: uploaded templates (POST /api/robots) and their URDFs go here; empty means
+    # robot_templates/. Built-in templates are always found in robot_templates/ too.
+    robot_dir: str = ""
+    max_urdf_bytes: int = 2 * 1024 * 1024
+
     # Motion.
     planner: str = "RRTConnect"
     planning_time_s: float = 1.0
+    # A step whose motion fails (unreachable, no_path, grip_failed, dropped): "fail" ends the
+    # job, "continue" records the failed step and goes on with the next one.
+    step_failure_policy: Literal["fail", "continue"] = "fail"
+    prompt_timeout_s: float = 3600.0  # an unanswered human prompt then follows the policy
+    prompt_timeout_policy: Literal["skip", "fail"] = "fail"
     sim_pace: float = 0.0  # wall seconds per simulated second; 1.0 runs the cell in real time
 
     @field_serializer("openai_api_key", when_used="json")

@@ -51,6 +51,16 @@ class PartNotFound(ActFlexError):
     reason = "part_not_found"
 
 
+class PartMissing(PartNotFound):
+    """Matching found the step's part absent: the job pauses and asks a person."""
+
+    reason = "missing_part"
+
+    def __init__(self, message: str, *, part: dict, frame_sha256: str | None):
+        super().__init__(message)
+        self.part, self.frame_sha256 = part, frame_sha256
+
+
 class MarkerNotFound(ActFlexError):
     """The ArUco marker is not visible, so pixels cannot be turned into robot coordinates."""
 

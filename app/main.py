@@ -12,7 +12,20 @@ from fastapi import FastAPI, Request
 from fastapi.responses import JSONResponse
 from fastapi.staticfiles import StaticFiles
 
-from app.api import blobs, frames, health, jobs, models, robots, scenes, traces, viewer
+from app.api import (
+    blobs,
+    cad,
+    control,
+    frames,
+    health,
+    jobs,
+    knowledge,
+    models,
+    robots,
+    scenes,
+    traces,
+    viewer,
+)
 from app.api.limits import BodySizeLimit
 from app.config import Settings, get_settings
 from app.errors import (
@@ -66,7 +79,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         status = next((code for cls, code in STATUS.items() if isinstance(exc, cls)), 500)
         return JSONResponse({"detail": str(exc), "reason": exc.reason}, status_code=status)
 
-    for module in (health, jobs, traces, scenes, robots, blobs, models, frames, viewer):
+    for module in (health, jobs, traces, scenes, robots, blobs, models, frames, viewer,
+                   knowledge, cad, control):
         app.include_router(module.router, prefix="/api")
     if STATIC_DIR.is_dir():
         app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")

@@ -13,9 +13,11 @@ max_velocity: [3.14, 3.14, 3.14, 3.14, 3.14, 3.14]           # rad/s (180 deg/s)
 max_acceleration: [20.0, 20.0, 20.0, 20.0, 20.0, 20.0]       # rad/s^2 (1145 deg/s^2)
 speed_scale: 0.5
 primitives: [pick_and_place, drag]
-reach: 0.7
+# Data sheet: 0.7 m from the base axis to the flange at shoulder height (0.267 m). The loop
+# measures reach from the base origin to the cup tip: sqrt(0.7^2 + 0.267^2) + 0.05 = 0.8.
+reach: 0.8
 card: >-
-  UFactory xArm6: a 6-joint arm on a fixed base at the origin of its base frame, 0.7 m reach,
+  UFactory xArm6: a 6-joint arm on a fixed base at the origin of its base frame, 0.7 m reach from its shoulder,
   with a 5 cm vacuum cup on its flange pointing down. It picks a part by touching the centre
   of its top face and lifting it straight up; it cannot pick a part that something else
   rests on. With six joints it has no spare degree of freedom: far or high targets may

@@ -1,138 +1,516 @@
-// ACT-FLEX monitor: plain JS, no build step. Lists jobs, submits one, follows a job over SSE.
+// ACT-FLEX monitor: plain JS, no build step, no external assets (works offline).
+// Submits jobs, keeps the job list live, and follows one job over server-sent events.
+"use strict";
+
 const $ = (id) => document.getElementById(id);
-let current = null;   // {id, source, lastSeq}
+const TERMINAL = ["succeeded", "failed", "cancelled"];
+// Every event type the service writes; EventSource only delivers named events we listen for.
+const EVENT_TYPES = [
+  "job.queued", "job.running", "job.succeeded", "job.failed", "job.cancelled", "job.reclaimed",
+  "job.requeued", "job.cancel_requested", "job.paused", "job.resumed", "job.stopped",
+  "plan.decoded", "step.started", "step.entity", "step.frame", "step.keypoint", "step.matching",
+  "step.action", "step.outcome", "step.succeeded", "step.failed", "step.skipped",
+  "step.verified", "step.retry", "model_call", "prompt", "prompt.created", "prompt.opened",
+  "prompt.answered", "prompt.timed_out", "knowledge.retrieved"];
+
+// The job being watched. lastSeq is the newest event seen: a reconnect resumes after it.
+let current = null;
+let viewerInfo = null;
+
+// ---- small helpers ------------------------------------------------------------------------
+
+/** Build an element: el("td", {class: "x"}, "text", child). Text is never parsed as HTML. */
+function el(tag, attrs = {}, ...children) {
+  const node = document.createElement(tag);
+  for (const [key, value] of Object.entries(attrs || {})) {
+    if (value === null || value === undefined || value === false) continue;
+    if (key.startsWith("on")) node.addEventListener(key.slice(2), value);
+    else if (key === "class") node.className = value;
+    else node.setAttribute(key, value === true ? "" : value);
+  }
+  for (const child of children.flat()) {
+    if (child === null || child === undefined || child === false) continue;
+    node.append(child instanceof Node ? child : String(child));
+  }
+  return node;
+}
 
 async function api(path, options) {
   const response = await fetch(`/api${path}`, options);
-  if (!response.ok) throw new Error(`${response.status}: ${(await response.json()).detail}`);
+  if (!response.ok) {
+    let detail = response.statusText;
+    try { detail = (await response.json()).detail; } catch (_) { /* not JSON */ }
+    const err = new Error(`${response.status}: ${typeof detail === "string" ? detail : JSON.stringify(detail)}`);
+    err.status = response.status;
+    throw err;
+  }
   return response;
 }
+const getJSON = async (path) => (await api(path)).json();
+
+const num = (x, digits = 3) => (typeof x === "number" ? x.toFixed(digits) : "–");
+const vec = (v, digits = 3) => (Array.isArray(v) ? `(${v.map((c) => num(c, digits)).join(", ")})` : "–");
+const short = (id) => id.slice(0, 8);
+const when = (t) => (t ? new Date(t * 1000).toLocaleTimeString() : "–");
+
+// ---- the submit form ----------------------------------------------------------------------
 
 async function loadChoices() {
-  const [robots, scenes] = await Promise.all([api("/robots"), api("/scenes")]);
-  for (const r of await robots.json()) $("robot").add(new Option(r.name, r.name));
-  for (const s of await scenes.json()) $("scene").add(new Option(`${s.name}: ${s.title}`, s.name));
-  const health = await (await api("/health")).json();
-  $("health").textContent = `workers: ${health.workers.length}`;
+  const [robots, scenes, health] = await Promise.all([
+    getJSON("/robots"), getJSON("/scenes"), getJSON("/health")]);
+  for (const r of robots) $("robot").add(new Option(r.name, r.name));
+  for (const s of scenes) $("scene").add(new Option(`${s.name}: ${s.title}`, s.name));
+  showHealth(health);
+  showDrawing();
+  try {
+    viewerInfo = await getJSON("/viewer");
+  } catch (_) {
+    viewerInfo = { enabled: false };
+  }
+  try {
+    const models = await getJSON("/models");
+    const ids = [...new Set([...(models.models || []).map((m) => m.id),
+      ...Object.values(models.defaults || {})])];
+    for (const [module, def] of Object.entries(models.defaults || {})) {
+      const select = el("select", { name: `model.${module}` },
+        el("option", { value: "" }, `default (${def})`),
+        ids.map((id) => el("option", { value: id }, id)));
+      $("models").append(el("label", {}, `${module} `, select));
+    }
+  } catch (err) {
+    $("models").append(el("small", { class: "muted" }, `models unavailable: ${err.message}`));
+  }
 }
+
+function showHealth(health) {
+  const jobs = Object.entries(health.jobs || {}).map(([k, v]) => `${v} ${k}`).join(", ");
+  $("health").textContent = `workers: ${health.workers.length}${jobs ? ` · jobs: ${jobs}` : ""}`;
+}
+
+function showDrawing() {
+  $("cad-preview").src = `/api/scenes/${encodeURIComponent($("scene").value)}/cad`;
+}
+$("scene").addEventListener("change", showDrawing);
+$("cad-file").addEventListener("change", () => {
+  const file = $("cad-file").files[0];
+  if (file) $("cad-preview").src = URL.createObjectURL(file);
+  else showDrawing();
+});
 
 $("job-form").addEventListener("submit", async (event) => {
   event.preventDefault();
-  const form = new FormData(event.target);
-  if (!form.get("cad_image") || form.get("cad_image").size === 0) {
-    const drawing = await (await api(`/scenes/${form.get("scene")}/cad`)).blob();
-    form.set("cad_image", drawing, `${form.get("scene")}.png`);
-  }
-  for (const key of ["placement", "models"]) if (!form.get(key)) form.delete(key);
+  const f = event.target;
+  const form = new FormData();
+  $("start").disabled = true;
+  $("submit-status").textContent = "submitting…";
   try {
+    let drawing = f.cad_image.files[0];
+    if (!drawing) {  // no file given: upload the product's own exploded-view drawing
+      const blob = await (await api(`/scenes/${encodeURIComponent(f.scene.value)}/cad`)).blob();
+      drawing = new File([blob], `${f.scene.value}.png`, { type: "image/png" });
+    }
+    form.set("cad_image", drawing);
+    form.set("task", f.task.value);
+    form.set("robot", f.robot.value);
+    form.set("scene", f.scene.value);
+    const placement = { x: +f.px.value || 0, y: +f.py.value || 0, z: +f.pz.value || 0, yaw: +f.pyaw.value || 0 };
+    form.set("placement", JSON.stringify(placement));
+    const models = {};
+    for (const select of f.querySelectorAll("select[name^='model.']")) {
+      if (select.value) models[select.name.slice(6)] = select.value;
+    }
+    if (Object.keys(models).length) form.set("models", JSON.stringify(models));
     const job = await (await api("/jobs", { method: "POST", body: form })).json();
-    $("submit-status").textContent = `queued ${job.id.slice(0, 8)}`;
-    await refreshJobs();
+    $("submit-status").textContent = `queued ${short(job.id)}`;
     openJob(job.id);
+    refreshJobs();
   } catch (err) {
     $("submit-status").textContent = err.message;
+  } finally {
+    $("start").disabled = false;
   }
 });
 
+// ---- the job list (live: polled quickly while any job is active) --------------------------
+
+let jobsTimer = null;
 async function refreshJobs() {
-  const jobs = await (await api("/jobs?limit=30")).json();
-  $("job-rows").replaceChildren(...jobs.map((j) => {
-    const row = document.createElement("tr");
-    row.className = "job-row";
-    row.dataset.id = j.id;
-    row.innerHTML = `<td><code>${j.id.slice(0, 8)}</code></td><td>${j.robot}</td><td>${j.scene}</td>
-      <td class="status-${j.status}">${j.status}</td>
-      <td><progress max="${j.steps_planned || 1}" value="${j.steps_done}"></progress></td>`;
-    row.onclick = () => openJob(j.id);
-    return row;
-  }));
+  clearTimeout(jobsTimer);
+  let active = false;
+  try {
+    const jobs = await getJSON("/jobs?limit=30");
+    active = jobs.some((j) => !TERMINAL.includes(j.status));
+    const rows = jobs.map((j) => {
+      const row = el("tr", { class: `job-row${current && current.id === j.id ? " selected" : ""}`,
+        "data-id": j.id, onclick: () => openJob(j.id) },
+      el("td", {}, el("code", {}, short(j.id))), el("td", {}, j.robot), el("td", {}, j.scene),
+      el("td", { class: `status status-${j.status}` }, j.status),
+      el("td", {}, el("progress", { max: j.steps_planned || 1, value: j.steps_done }),
+        ` ${j.steps_done}/${j.steps_planned || "?"}`));
+      return row;
+    });
+    $("job-rows").replaceChildren(...rows);
+    if (!jobs.length) $("job-rows").append(el("tr", {}, el("td", { colspan: 5, class: "muted" }, "no jobs yet")));
+    getJSON("/health").then(showHealth).catch(() => {});
+  } catch (err) {
+    $("health").textContent = `server unreachable (${err.message})`;
+  }
+  jobsTimer = setTimeout(refreshJobs, active ? 1500 : 6000);
 }
+
+// ---- following one job ---------------------------------------------------------------------
 
 function openJob(id) {
-  if (current && current.source) current.source.close();
-  current = { id, lastSeq: 0 };
+  if (current && current.id === id) return;
+  if (current) closeStream(current);
+  current = { id, lastSeq: 0, source: null, retries: 0, ended: false, traceIds: new Set(),
+    stepSigs: new Map(), stepNodes: new Map(), prompts: true, promptSig: "", events: 0,
+    traceDirty: true };
+  history.replaceState(null, "", `#job=${id}`);
   $("job").hidden = false;
   $("job-id").textContent = id;
-  renderJob();
-  const source = new EventSource(`/api/jobs/${id}/events`);
-  current.source = source;
-  source.onmessage = source.onerror = null;
-  // Every named event triggers a re-render; the browser resumes with Last-Event-ID itself.
-  const onEvent = (e) => { current.lastSeq = Number(e.lastEventId) || current.lastSeq; schedule(); };
-  for (const type of ["job.queued", "job.running", "job.succeeded", "job.failed", "job.cancelled",
-    "job.reclaimed", "plan.decoded", "step.started", "step.entity", "step.frame", "step.keypoint",
-    "step.action", "step.succeeded", "step.failed", "model_call"]) source.addEventListener(type, onEvent);
-  source.addEventListener("end", () => { source.close(); renderJob(); refreshJobs(); });
+  for (const box of ["steps", "trace", "timeline", "event-log"]) $(box).replaceChildren();
+  $("prompts").hidden = true;
+  $("event-count").textContent = "";
+  for (const row of document.querySelectorAll(".job-row")) row.classList.toggle("selected", row.dataset.id === id);
+  showViewer(id);
+  connect();
+  refreshJob();
 }
 
-let pending = null;
-function schedule() { if (!pending) pending = setTimeout(() => { pending = null; renderJob(); refreshJobs(); }, 200); }
-
-async function renderJob() {
-  const id = current.id;
-  const [job, trace] = await Promise.all([
-    api(`/jobs/${id}`).then((r) => r.json()), api(`/jobs/${id}/trace`).then((r) => r.json())]);
-  if (current.id !== id) return;
-  $("job-status").textContent = job.status;
-  $("job-status").className = `status-${job.status}`;
-  $("job-error").textContent = job.error ? `${job.reason}: ${job.error}` : "";
-  const metrics = job.result && job.result.metrics;
-  $("metrics").innerHTML = metrics ? `<table><tr>${Object.keys(metrics).map((k) => `<th>${k}</th>`).join("")}</tr>
-    <tr>${Object.values(metrics).map((v) => `<td>${v.toFixed(3)}</td>`).join("")}</tr></table>` : "";
-  $("plan").replaceChildren(...((job.plan && job.plan.disassembly_steps) || []).map((s) => {
-    const li = document.createElement("li"); li.textContent = s; return li; }));
-  $("steps").replaceChildren(...(job.steps || []).map(stepView));
-  $("trace").replaceChildren(...trace.map(traceView));
+function showViewer(id) {
+  const on = viewerInfo && viewerInfo.enabled;
+  $("viewer").hidden = !on;
+  $("viewer-link").hidden = !on;
+  $("viewer-off").hidden = !!on;
+  if (!on) return;
+  // The viewer is another port on the host this page came from; the websocket path picks the job.
+  const host = location.hostname.includes(":") ? `[${location.hostname}]` : location.hostname;
+  const base = `${host}:${viewerInfo.port}`;
+  const url = `http://${base}/?websocket=ws://${base}${viewerInfo.job_path}${id}`;
+  $("viewer").src = url;
+  $("viewer-link").href = url;
 }
 
-function stepView(step) {
-  const box = document.createElement("div");
-  box.className = "step";
-  const canvas = document.createElement("canvas");
-  canvas.width = 640; canvas.height = 480;
-  if (step.frame_sha256) {
-    const img = new Image();
-    img.onload = () => {
-      const g = canvas.getContext("2d");
-      g.drawImage(img, 0, 0);
-      const kp = step.keypoint;
-      if (kp && kp.bbox_2d) {
-        const [u0, v0, u1, v1] = kp.bbox_2d;
-        g.strokeStyle = "#f0f"; g.lineWidth = 2; g.strokeRect(u0, v0, u1 - u0, v1 - v0);
-      }
-      if (kp) {
-        const [u, v] = kp.refined_2d || kp.point_2d;
-        g.fillStyle = "#f0f"; g.beginPath(); g.arc(u, v, 6, 0, 7); g.fill();
-      }
-    };
-    img.src = `/api/blobs/${step.frame_sha256}`;
+function setConn(text, cls) {
+  $("conn").textContent = text;
+  $("conn").className = `conn ${cls}`;
+}
+
+function closeStream(job) {
+  if (job.source) job.source.close();
+  job.source = null;
+  clearTimeout(job.reconnectTimer);
+}
+
+/** Open the event stream after the last event seen (so a reconnect misses nothing). */
+function connect() {
+  const job = current;
+  closeStream(job);
+  const source = new EventSource(`/api/jobs/${job.id}/events?after=${job.lastSeq}`);
+  job.source = source;
+  source.onopen = () => { job.retries = 0; setConn("live", "live"); };
+  const onEvent = (e) => {
+    if (current !== job) return;
+    const seq = Number(e.lastEventId);
+    if (seq && seq <= job.lastSeq) return;  // already seen (a replay after reconnecting)
+    job.lastSeq = seq || job.lastSeq;
+    let data = {};
+    try { data = JSON.parse(e.data); } catch (_) { /* keep-alive or malformed */ }
+    logEvent(e.type, data);
+    if (e.type === "model_call") job.traceDirty = true;
+    scheduleRefresh();
+  };
+  for (const type of EVENT_TYPES) source.addEventListener(type, onEvent);
+  source.addEventListener("end", () => {
+    job.ended = true;
+    closeStream(job);
+    setConn(`ended · ${job.lastSeq} events`, "ended");
+    job.traceDirty = true;
+    refreshJob();
+    refreshJobs();
+  });
+  source.onerror = () => {
+    if (current !== job || job.ended) return;
+    // The browser retries by itself (sending Last-Event-ID) unless the stream is closed for
+    // good (e.g. the server answered with an error while restarting): then we reopen it.
+    if (source.readyState === EventSource.CLOSED) {
+      job.retries += 1;
+      const delay = Math.min(10000, 500 * 2 ** Math.min(job.retries, 5));
+      setConn(`reconnecting in ${(delay / 1000).toFixed(1)} s (after event ${job.lastSeq})`, "retry");
+      job.reconnectTimer = setTimeout(() => { if (current === job) connect(); }, delay);
+    } else {
+      setConn(`reconnecting (after event ${job.lastSeq})`, "retry");
+    }
+  };
+}
+
+function logEvent(type, payload) {
+  const data = payload.data || {};
+  const bits = [];
+  if (data.step !== undefined && data.step !== null) bits.push(`step ${data.step + 1}`);
+  for (const key of ["status", "module", "reason", "text"]) if (data[key]) bits.push(`${data[key]}`);
+  current.events += 1;
+  $("event-count").textContent = `(${current.events}, last #${current.lastSeq})`;
+  $("event-log").prepend(el("li", {}, el("code", {}, `#${payload.seq ?? "?"}`), ` ${type} `,
+    el("span", { class: "muted" }, bits.join(" · "))));
+  while ($("event-log").children.length > 200) $("event-log").lastChild.remove();
+}
+
+let refreshTimer = null;
+function scheduleRefresh() {
+  if (!refreshTimer) refreshTimer = setTimeout(() => { refreshTimer = null; refreshJob(); }, 250);
+}
+
+async function refreshJob() {
+  const job = current;
+  if (!job) return;
+  try {
+    const data = await getJSON(`/jobs/${job.id}`);
+    if (current !== job) return;
+    renderJob(data);
+    if (job.traceDirty) {
+      job.traceDirty = false;
+      const trace = await getJSON(`/jobs/${job.id}/trace`);
+      if (current === job) renderTrace(trace);
+    }
+    await refreshPrompts(job, data);
+  } catch (err) {
+    if (current === job) setConn(`error: ${err.message}`, "retry");
   }
-  const text = document.createElement("pre");
-  const p = step.point_3d ? step.point_3d.map((c) => c.toFixed(3)).join(", ") : "–";
-  const segments = (step.outcome && step.outcome.segments) || [];
-  text.textContent = [`${step.index + 1}. ${step.text}: ${step.status}`,
-    step.reason ? `reason: ${step.reason} ${step.error || ""}` : "",
-    `component: ${step.component || "–"}   3D point (base): ${p}`,
-    step.action ? `action: ${step.action.type} ${step.action.description}` : "",
-    ...segments.map((s) => `  ${s.name}: ${s.planner || ""} ${fmt(s.planning_time_s)} s plan, ${fmt(s.duration_s)} s motion`),
-  ].filter(Boolean).join("\n");
-  box.append(canvas, text);
-  return box;
 }
 
-const fmt = (x) => (typeof x === "number" ? x.toFixed(3) : "–");
+// ---- rendering the job ---------------------------------------------------------------------
 
-function traceView(call) {
-  const d = document.createElement("details");
-  const summary = document.createElement("summary");
-  summary.textContent = `#${call.id} step ${call.step_index ?? "–"} · ${call.module} · ${call.provider}:${call.model} · ${call.latency_ms.toFixed(1)} ms · attempt ${call.attempt}${call.ok ? "" : " · REJECTED"}`;
-  const body = document.createElement("pre");
-  body.textContent = `template: ${call.template} v${call.template_version}\nimages: ${(call.image_hashes || []).join(", ")}\n\n--- prompt ---\n${call.prompt}\n\n--- response ---\n${call.raw_response}\n\n--- parsed ---\n${JSON.stringify(call.parsed, null, 2)}${call.validation_errors ? `\n\n--- errors ---\n${call.validation_errors.join("\n")}` : ""}`;
-  const link = document.createElement("a");
-  link.href = `/api/traces/${call.id}`; link.textContent = "raw JSON";
-  d.append(summary, link, body);
+function renderJob(job) {
+  $("job-status").textContent = job.status;
+  $("job-status").className = `badge status-${job.status}`;
+  const placement = job.placement ? Object.entries(job.placement).map(([k, v]) => `${k} ${v}`).join(", ") : "default";
+  const models = job.models ? Object.entries(job.models).map(([k, v]) => `${k}: ${v}`).join(", ") : "";
+  $("job-meta").replaceChildren(
+    el("b", {}, job.task), ` · ${job.scene} on ${job.robot} · placement ${placement}`,
+    el("br"), `models: ${models || "defaults"} · attempt ${job.attempts} · `,
+    `created ${when(job.created_at)}, started ${when(job.started_at)}, finished ${when(job.finished_at)}`,
+    ` · ${num(job.sim_time, 1)} s simulated`);
+  $("job-error").hidden = !(job.error || job.reason);
+  $("job-error").textContent = job.reason ? `${job.reason}${job.error ? `: ${job.error}` : ""}` : (job.error || "");
+  $("job-progress").max = job.steps_planned || 1;
+  $("job-progress").value = job.steps_done;
+  renderPlan(job.plan);
+  renderScores(job.result);
+  renderTimeline(job.steps || []);
+  for (const step of job.steps || []) renderStep(step);
+}
+
+function renderPlan(plan) {
+  if (!plan) { $("plan").replaceChildren("not decoded yet"); return; }
+  const list = (title, items) => (items && items.length
+    ? [el("h4", {}, title), el("ul", {}, items.map((s) => el("li", {}, s)))] : []);
+  $("plan").className = "";
+  $("plan").replaceChildren(
+    el("p", {}, el("b", {}, plan.title || "Plan")),
+    el("p", {}, "components: ", (plan.components || []).map((c, i) =>
+      el("span", { class: "chip" }, c, plan.colors && plan.colors[i] ? ` (${plan.colors[i]})` : ""))),
+    ...list("Checklist", plan.pre_disassembly_checklist),
+    el("h4", {}, "Disassembly steps"),
+    el("ol", {}, (plan.disassembly_steps || []).map((s) => el("li", {}, s))),
+    ...list("Safety notes", plan.safety_notes));
+}
+
+function renderScores(result) {
+  if (!result || !result.metrics) { $("scores").className = "muted"; $("scores").replaceChildren("when the job has finished"); return; }
+  const labels = { cells: "cells only", cells_and_case: "cells + case", all: "all parts" };
+  $("scores").className = "";
+  const parts = Object.keys(result.distances || {});
+  $("scores").replaceChildren(
+    el("table", { class: "scores" },
+      el("tr", {}, el("th", {}, "metric (Eq. 2)"), el("th", {}, "score")),
+      Object.entries(result.metrics).map(([k, v]) => el("tr", {}, el("td", {}, labels[k] || k), el("td", { class: "num" }, num(v))))),
+    parts.length ? el("table", { class: "scores" },
+      el("tr", {}, el("th", {}, "part"), el("th", {}, "distance to goal (m)"), el("th", {}, "r = exp(-d)")),
+      parts.map((p) => el("tr", {}, el("td", {}, p), el("td", { class: "num" }, num(result.distances[p])),
+        el("td", { class: "num" }, num((result.r || {})[p]))))) : null);
+}
+
+function renderTimeline(steps) {
+  $("timeline").replaceChildren(...steps.map((s) => el("li", {
+    class: `status-${s.status}`, title: s.reason ? `${s.reason}: ${s.error || ""}` : s.status,
+    onclick: () => { const n = current.stepNodes.get(s.index); if (n) n.scrollIntoView({ behavior: "smooth" }); },
+  }, el("b", {}, `${s.index + 1}`), ` ${s.component || s.text}`, el("small", {}, ` ${s.status}`),
+  s.reason ? el("small", { class: "error" }, ` · ${s.reason}`) : null)));
+}
+
+/** Render one step card, only when something in it changed (keeps open panels open). */
+function renderStep(step) {
+  const sig = JSON.stringify(step);
+  if (current.stepSigs.get(step.index) === sig) return;
+  current.stepSigs.set(step.index, sig);
+  const card = el("article", { class: `step status-border-${step.status}`, id: `step-${step.index}` },
+    el("header", {}, el("b", {}, `Step ${step.index + 1}: ${step.text}`), " ",
+      el("span", { class: `badge status-${step.status}` }, step.status),
+      step.outcome ? el("span", { class: "muted" }, ` · ${num(step.outcome.sim_time, 1)} s simulated`) : null,
+      step.started_at && step.finished_at ? el("span", { class: "muted" }, ` · ${num(step.finished_at - step.started_at, 2)} s wall`) : null),
+    step.reason || step.error ? el("p", { class: "error" }, `failed: ${step.reason || ""}${step.error ? ` — ${step.error}` : ""}`) : null,
+    el("div", { class: "step-body" }, frameCanvas(step), stepFacts(step)));
+  const old = current.stepNodes.get(step.index);
+  if (old) old.replaceWith(card); else $("steps").append(card);
+  current.stepNodes.set(step.index, card);
+}
+
+function frameCanvas(step) {
+  const canvas = el("canvas", { width: 640, height: 480, title: "camera frame: bbox and keypoint" });
+  const g = canvas.getContext("2d");
+  g.fillStyle = "#eee"; g.fillRect(0, 0, 640, 480);
+  g.fillStyle = "#888"; g.font = "20px sans-serif"; g.fillText(step.frame_sha256 ? "loading frame…" : "no camera frame yet", 20, 40);
+  if (!step.frame_sha256) return canvas;
+  const img = new Image();
+  img.onload = () => {
+    canvas.width = img.naturalWidth; canvas.height = img.naturalHeight;
+    g.drawImage(img, 0, 0);
+    const kp = step.keypoint;
+    if (!kp) return;
+    g.lineWidth = 2; g.strokeStyle = "#f0f"; g.fillStyle = "#f0f"; g.font = "bold 15px sans-serif";
+    if (kp.bbox_2d) {
+      const [u0, v0, u1, v1] = kp.bbox_2d;
+      g.strokeRect(u0, v0, u1 - u0, v1 - v0);
+      g.fillText(kp.label || step.component || "", u0 + 3, Math.max(15, v0 - 5));
+    }
+    if (kp.point_2d) {  // the module's keypoint: a ring
+      const [u, v] = kp.point_2d;
+      g.beginPath(); g.arc(u, v, 8, 0, 2 * Math.PI); g.stroke();
+    }
+    const [u, v] = kp.refined_2d || kp.point_2d || [];
+    if (u !== undefined) {  // after the HSV refinement: a dot
+      g.fillStyle = "#0ff"; g.beginPath(); g.arc(u, v, 4, 0, 2 * Math.PI); g.fill();
+    }
+  };
+  img.src = `/api/blobs/${step.frame_sha256}`;
+  return canvas;
+}
+
+function stepFacts(step) {
+  const rows = [];
+  const row = (k, ...v) => rows.push(el("tr", {}, el("th", {}, k), el("td", {}, ...v)));
+  const e = step.entity;
+  row("component", e ? `${e.name}${e.color ? ` · ${e.color}` : ""}${e.type ? ` · ${e.type}` : ""}${e.action ? ` · ${e.action}` : ""}` : "–");
+  const kp = step.keypoint;
+  row("keypoint (px)", kp ? `${vec(kp.point_2d, 1)}${kp.refined_2d ? ` → refined ${vec(kp.refined_2d, 1)}` : ""}` : "–");
+  row("3D point (base, m)", vec(step.point_3d));
+  const a = step.action;
+  row("action", a ? el("span", {}, el("b", {}, a.type), ` ${a.object_id}: ${vec(a.move_from)} → ${vec(a.move_to)}`, el("br"),
+    el("small", { class: "muted" }, a.description)) : "–");
+  const o = step.outcome;
+  if (o) row("outcome", o.ok ? "ok" : `failed: ${o.reason || ""}`, o.message && !o.ok ? ` — ${o.message}` : "");
+  const table = el("table", { class: "facts" }, rows);
+  const segments = (o && o.segments) || [];
+  if (!segments.length) return el("div", {}, table);
+  const total = (key) => segments.reduce((s, x) => s + (x[key] || 0), 0);
+  const path = el("table", { class: "path" },
+    el("caption", {}, "planned path"),
+    el("tr", {}, ["segment", "planner", "planning (s)", "path (rad)", "waypoints", "motion (s)"].map((h) => el("th", {}, h))),
+    segments.map((s) => el("tr", {}, el("td", {}, s.name), el("td", {}, s.planner || "–"),
+      el("td", { class: "num" }, num(s.planning_time_s)), el("td", { class: "num" }, num(s.path_length_rad, 2)),
+      el("td", { class: "num" }, s.waypoints ?? "–"), el("td", { class: "num" }, num(s.duration_s, 2)))),
+    el("tr", { class: "total" }, el("td", {}, "total"), el("td", {}), el("td", { class: "num" }, num(total("planning_time_s"))),
+      el("td", { class: "num" }, num(total("path_length_rad"), 2)), el("td", { class: "num" }, total("waypoints")),
+      el("td", { class: "num" }, num(total("duration_s"), 2))));
+  return el("div", {}, table, path);
+}
+
+// ---- the trace: appended, never re-rendered (an open entry stays open) --------------------
+
+function renderTrace(trace) {
+  for (const call of trace) {
+    if (current.traceIds.has(call.id)) continue;
+    current.traceIds.add(call.id);
+    $("trace").append(traceEntry(call));
+  }
+}
+
+function traceEntry(call) {
+  const where = call.step_index === null || call.step_index === undefined ? "job" : `step ${call.step_index + 1}`;
+  const summary = el("summary", {},
+    el("code", {}, `#${call.id}`), ` ${where} · `, el("b", {}, call.module), ` · ${call.provider}:${call.model} · `,
+    `${num(call.latency_ms, 1)} ms · attempt ${call.attempt}`,
+    call.tokens_in || call.tokens_out ? ` · tokens ${call.tokens_in ?? "?"}/${call.tokens_out ?? "?"}` : "",
+    call.ok ? "" : el("span", { class: "error" }, " · REJECTED"));
+  const d = el("details", { class: "trace-entry", "data-id": call.id }, summary);
+  d.addEventListener("toggle", () => {  // build the (large) body only when opened
+    if (!d.open || d.dataset.filled) return;
+    d.dataset.filled = "1";
+    const block = (title, text) => [el("h5", {}, title), el("pre", {}, text ?? "–")];
+    d.append(el("div", { class: "trace-body" },
+      el("p", {}, el("a", { href: `/api/traces/${call.id}`, target: "_blank", rel: "noopener" }, `GET /api/traces/${call.id}`),
+        ` · template ${call.template} v${call.template_version} · ${new Date(call.created_at * 1000).toLocaleTimeString()}`),
+      (call.image_hashes || []).length ? el("p", {}, "images: ", call.image_hashes.map((h) =>
+        el("a", { href: `/api/blobs/${h}`, target: "_blank", rel: "noopener" },
+          el("img", { class: "thumb", src: `/api/blobs/${h}`, alt: h.slice(0, 12), loading: "lazy" })))) : null,
+      block("prompt", call.prompt),
+      block("raw response", call.raw_response),
+      block("parsed JSON", JSON.stringify(call.parsed, null, 2)),
+      call.validation_errors && call.validation_errors.length ? block("validation errors", call.validation_errors.join("\n")) : null));
+  });
   return d;
 }
 
-loadChoices().then(refreshJobs);
-setInterval(refreshJobs, 5000);
+// ---- human prompts (GET /api/jobs/{id}/prompts, when the server has it) -------------------
+
+async function refreshPrompts(job, data) {
+  if (!job.prompts) return;
+  let prompts;
+  try {
+    const response = await fetch(`/api/jobs/${job.id}/prompts`);
+    if (response.status !== 200) {  // no such endpoint on this server: no banner, stop asking
+      if (response.status === 404 || response.status === 405) job.prompts = false;
+      return;
+    }
+    const body = await response.json();
+    prompts = Array.isArray(body) ? body : (body.prompts || []);
+  } catch (_) {
+    return;
+  }
+  if (current !== job) return;
+  const open = prompts.filter((p) => (p.status ? p.status === "open" : !(p.answer || p.choice || p.answered_at)));
+  const sig = JSON.stringify(open.map((p) => p.id));
+  if (sig === job.promptSig) return;
+  job.promptSig = sig;
+  $("prompts").hidden = open.length === 0;
+  $("prompts").replaceChildren(...open.map((p) => promptBanner(job, p, data)));
+}
+
+function promptBanner(job, prompt, data) {
+  const choices = prompt.choices || prompt.options || ["placed", "skip", "abort"];
+  const out = el("output", {});
+  const buttons = choices.map((choice) => el("button", { type: "button", onclick: async () => {
+    for (const b of buttons) b.disabled = true;
+    try {
+      await api(`/jobs/${job.id}/prompts/${prompt.id}`, { method: "POST",
+        headers: { "Content-Type": "application/json" }, body: JSON.stringify({ choice }) });
+      out.textContent = `answered: ${choice}`;
+      job.promptSig = "";
+      scheduleRefresh();
+    } catch (err) {
+      out.textContent = err.message;
+      for (const b of buttons) b.disabled = false;
+    }
+  } }, choice));
+  const frame = prompt.frame_sha256 || prompt.image_sha256;
+  const step = prompt.step_index ?? prompt.step;
+  return el("div", { class: "prompt" },
+    el("p", {}, el("b", {}, "The robot asks: "), prompt.question || prompt.text || prompt.message || "(no question)"),
+    el("p", { class: "muted" }, [prompt.part ? `part: ${prompt.part}` : "", step !== undefined && step !== null ? `step ${step + 1}` : "",
+      data && data.status ? `job ${data.status}` : ""].filter(Boolean).join(" · ")),
+    frame ? el("img", { class: "thumb", src: `/api/blobs/${frame}`, alt: "what the camera saw" }) : null,
+    el("div", { class: "choices" }, buttons, out));
+}
+
+// ---- start ---------------------------------------------------------------------------------
+
+// A safety net for event types this page does not know yet: re-read a job still going.
+setInterval(() => { if (current && !current.ended) refreshJob(); }, 5000);
+
+loadChoices().catch((err) => { $("health").textContent = err.message; }).finally(() => {
+  refreshJobs();
+  const match = location.hash.match(/job=([0-9a-f]+)/);
+  if (match) openJob(match[1]);
+});

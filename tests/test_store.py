@@ -59,7 +59,7 @@ def test_cancel_queued_running_and_finished(db):
     assert q.request_cancel(db, queued.id).status == "cancelled"
     q.claim_job(db, "w", lease_seconds=30, max_attempts=2)
     assert q.request_cancel(db, running.id).cancel_requested
-    assert q.renew_lease(db, running.id, "w", 30) is True  # the worker learns of it
+    assert q.renew_lease(db, running.id, "w", 30).cancel  # the worker learns of it
     with pytest.raises(Conflict):
         q.request_cancel(db, queued.id)
 

@@ -1,46 +1,62 @@
-"""Products (scenes) and their exploded-view drawings."""
+"""Products (scenes): the built-in ones and uploaded specs, and their exploded-view drawings."""
 
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import Any
 
-from fastapi import APIRouter, Response
+from fastapi import APIRouter, Body, Response
+from starlette.concurrency import run_in_threadpool
 
-from app.errors import NotFound
-from app.sim.cad import render_exploded
+from app.api.deps import DbDep
+from app.jobs.intake import add_product, find_product, scene_names
+from app.sim.cad import cad_ground_truth, render_exploded
 from app.sim.products import PRODUCTS, ProductSpec
 
 router = APIRouter(prefix="/scenes", tags=["scenes"])
 
 
-def _product(name: str) -> ProductSpec:
-    if name not in PRODUCTS:
-        raise NotFound(f"unknown scene {name!r}; available: {', '.join(PRODUCTS)}")
-    return PRODUCTS[name]
+def _public(p: ProductSpec) -> dict[str, Any]:
+    truth = cad_ground_truth(p)
+    return {"name": p.name, "title": p.title, "task": p.task,
+            "builtin": p.name in PRODUCTS, "parts": [part.model_dump() for part in p.parts],
+            "base": p.base.id, "order": p.removal_order(),
+            "ground_truth": {"components": truth["components"], "colors": truth["colors"],
+                             "order": truth["order"]}}
 
 
 @lru_cache(maxsize=32)
-def _drawing(name: str) -> bytes:
-    return render_exploded(PRODUCTS[name])
+def _drawing(spec_json: str) -> bytes:
+    return render_exploded(ProductSpec.model_validate_json(spec_json))
 
 
 @router.get("")
-def list_scenes() -> list[dict]:
+def list_scenes(db: DbDep) -> list[dict]:
     """Every product with its parts and ground-truth removal order."""
-    return [{"name": p.name, "title": p.title, "parts": [part.model_dump() for part in p.parts],
-             "order": p.removal_order()} for p in PRODUCTS.values()]
+    return [_public(find_product(db, name)) for name in scene_names(db)]
+
+
+@router.post("", status_code=201)
+def create_scene(db: DbDep, spec: dict[str, Any] = Body(..., examples=[{
+        "name": "BOX", "title": "A lid on a case", "task": "Disassemble the box",
+        "parts": [{"id": "case", "name": "case", "type": "case", "color": "gray",
+                   "size": [0.3, 0.2, 0.06], "position": [0, 0, 0.03]},
+                  {"id": "lid", "name": "lid", "type": "lid", "color": "blue",
+                   "size": [0.26, 0.16, 0.015], "position": [0, 0, 0.0675],
+                   "rests_on": ["case"]}]}])) -> dict:
+    """Add a product spec: 422 unless its parts fit and nothing floats; 409 if the name exists."""
+    return _public(add_product(db, spec))
 
 
 @router.get("/{name}")
-def get_scene(name: str) -> dict:
-    """One product's spec, parts and ground-truth removal order."""
-    p = _product(name)
-    return {"name": p.name, "title": p.title, "parts": [part.model_dump() for part in p.parts],
-            "order": p.removal_order()}
+def get_scene(db: DbDep, name: str) -> dict:
+    """One product's spec, parts and ground-truth removal order (components top first)."""
+    return _public(find_product(db, name))
 
 
 @router.get("/{name}/cad", response_class=Response)
-def get_cad(name: str) -> Response:
+async def get_cad(db: DbDep, name: str) -> Response:
     """The product's exploded-view drawing as PNG, ready to upload as a job's cad_image."""
-    _product(name)
-    return Response(_drawing(name), media_type="image/png")
+    spec = find_product(db, name)
+    png = await run_in_threadpool(_drawing, spec.model_dump_json())
+    return Response(png, media_type="image/png")

@@ -6,7 +6,7 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from app.store.tables import Job, ModelCall, Step
+from app.store.tables import HumanPrompt, Job, ModelCall, Step
 
 
 class StepPublic(BaseModel):
@@ -22,6 +22,7 @@ class StepPublic(BaseModel):
     reason: str | None = None
     error: str | None = None
     frame_sha256: str | None = None
+    knowledge: list | None = None
     started_at: float | None = None
     finished_at: float | None = None
 
@@ -58,6 +59,7 @@ class JobPublic(BaseModel):
     @classmethod
     def of(cls, job: Job, steps: list[Step] | None = None) -> JobPublic:
         data = job.model_dump(exclude={"lease_owner", "lease_expires_at", "cell_state",
+                                       "pause_requested",
                                        "cancel_requested", "updated_at"})
         progress = job.steps_done / job.steps_planned if job.steps_planned else 0.0
         return cls(**data, progress=round(progress, 3),
@@ -93,3 +95,28 @@ class TraceRow(BaseModel):
     @classmethod
     def of(cls, call: ModelCall) -> TraceRow:
         return cls(**call.model_dump())
+
+
+class PromptPublic(BaseModel):
+    id: int
+    job_id: str
+    step_index: int
+    kind: str
+    question: str
+    part: dict | None
+    frame_sha256: str | None
+    choices: list[str]
+    status: str
+    answer: dict | None
+    created_at: float
+    expires_at: float
+    answered_at: float | None
+
+    @classmethod
+    def of(cls, prompt: HumanPrompt) -> PromptPublic:
+        return cls(**prompt.model_dump(exclude={"applied"}))
+
+
+class PromptAnswer(BaseModel):
+    choice: str
+    simulate: bool = False  # in the simulated cell, 'placed' first puts the part back

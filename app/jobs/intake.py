@@ -5,16 +5,18 @@ from __future__ import annotations
 import io
 import json
 import math
+import re
 import warnings
 from typing import Any
 
 from PIL import Image
+from pydantic import ValidationError
 
 from app.config import Settings
-from app.errors import BadInput, Conflict, TooLarge, UnsupportedMedia
+from app.errors import BadInput, Conflict, NotFound, TooLarge, UnsupportedMedia
 from app.llm.registry import Registry
 from app.pipeline.loop import MODULES
-from app.sim.products import PRODUCTS
+from app.sim.products import PRODUCTS, ProductSpec, validate_product
 from app.sim.robot import list_templates
 from app.store import queries as q
 from app.store.db import Database
@@ -73,15 +75,61 @@ def parse_placement(raw: str | None) -> dict[str, float]:
     return out
 
 
+def scene_names(db: Database) -> list[str]:
+    """The built-in products and the uploaded ones."""
+    return [*PRODUCTS, *(n for n in q.product_specs(db) if n not in PRODUCTS)]
+
+
+def find_product(db: Database, name: str) -> ProductSpec:
+    """A built-in or uploaded product by name; NotFound lists the valid names."""
+    if name in PRODUCTS:
+        return PRODUCTS[name]
+    spec = q.product_spec(db, name)
+    if spec is None:
+        raise NotFound(f"unknown scene {name!r}; available: {', '.join(scene_names(db))}")
+    return ProductSpec(**spec)
+
+
+def add_product(db: Database, raw: dict[str, Any]) -> ProductSpec:
+    """Validate an uploaded product spec (schema, parts fit, nothing floats) and store it."""
+    try:
+        spec = ProductSpec(**raw)
+    except (TypeError, ValidationError) as exc:
+        raise BadInput(f"not a product spec: {exc}") from exc
+    if not re.fullmatch(r"[A-Za-z0-9_-]{1,40}", spec.name):
+        raise BadInput("name must be 1-40 letters, digits, '_' or '-'")
+    if spec.name in PRODUCTS:
+        raise Conflict(f"{spec.name!r} is a built-in product")
+    if len(spec.parts) > 40:
+        raise BadInput("a product has at most 40 parts")
+    try:
+        validate_product(spec)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from exc
+    q.save_product(db, spec.name, spec.model_dump(mode="json"))
+    return spec
+
+
 def parse_scene_options(raw: str | None) -> dict[str, Any] | None:
-    """`{"disturb": {"after_step", "dx", "dy"}}`: the product is moved by (dx, dy) m once that
-    step has finished, as a person bumping it would (tests continuous sensing)."""
+    """Simulated-world options.
+
+    `{"disturb": {"after_step", "dx", "dy"}}`: the product is moved by (dx, dy) m once that step
+    has finished, as a person bumping it would (tests continuous sensing).
+    `{"missing": ["cell"]}`: the product starts without those parts (by part type, name or id),
+    so the robot has to ask a person (tests the human in the loop).
+    """
     if not raw:
         return None
     value = _json_object(raw, "scene_options")
-    unknown = set(value) - {"disturb"}
+    unknown = set(value) - {"disturb", "missing"}
     if unknown:
-        raise BadInput(f"scene_options has unknown keys {sorted(unknown)}; known: disturb")
+        raise BadInput(f"scene_options has unknown keys {sorted(unknown)}; "
+                       "known: disturb, missing")
+    missing = value.get("missing")
+    if missing is not None and (not isinstance(missing, list) or len(missing) > 20
+                                or not all(isinstance(m, str) and m.strip() for m in missing)):
+        raise BadInput('scene_options.missing is a list of part types, names or ids, '
+                       'e.g. ["cell"]')
     disturb = value.get("disturb")
     if disturb is not None:
         if not isinstance(disturb, dict) or set(disturb) - {"after_step", "dx", "dy"}:
@@ -140,8 +188,10 @@ def submit_job(db: Database, settings: Settings, registry: Registry, *, data: by
     robots = [t.name for t in list_templates()]
     if robot not in robots:
         raise BadInput(f"unknown robot {robot!r}; available: {', '.join(robots)}")
-    if scene not in PRODUCTS:
-        raise BadInput(f"unknown scene {scene!r}; available: {', '.join(PRODUCTS)}")
+    try:
+        find_product(db, scene)
+    except NotFound as exc:
+        raise BadInput(str(exc)) from exc
     where = parse_placement(placement)
     options = parse_scene_options(scene_options)
     chosen = parse_models(models, settings, registry)

@@ -13,21 +13,28 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from app.config import Settings
-from app.errors import ActFlexError, Cancelled
+from app.errors import ActFlexError, Cancelled, PartMissing
+from app.jobs.intake import find_product
 from app.llm.base import ImageInput
 from app.llm.recorder import ModuleCaller
 from app.llm.registry import Registry
 from app.pipeline import loop
+from app.pipeline.knowledge import Reference, Retriever
 from app.pipeline.schemas import Plan
 from app.sim.cell import SimCell
-from app.sim.products import get_product
 from app.sim.robot import load_template
 from app.sim.scoring import perception_error
+from app.store import knowledge as kb
+from app.store import prompts
 from app.store import queries as q
 from app.store.db import Database
 from app.store.tables import Job
 
 log = logging.getLogger(__name__)
+
+
+class PauseRequested(Exception):
+    """A user asked to pause the job; it parks at the next step boundary."""
 
 
 class WorkerStopping(Exception):
@@ -41,14 +48,16 @@ class Heartbeat(threading.Thread):
         super().__init__(name=f"heartbeat-{job_id[:8]}", daemon=True)
         self.db, self.job_id, self.owner, self.settings = db, job_id, owner, settings
         self.cancel_requested = False
+        self.pause_requested = False
         self.lease_lost = False
         self._stop_event = threading.Event()
 
     def run(self) -> None:
         while not self._stop_event.wait(self.settings.heartbeat_seconds):
             try:
-                self.cancel_requested = q.renew_lease(self.db, self.job_id, self.owner,
-                                                      self.settings.lease_seconds)
+                requests = q.renew_lease(self.db, self.job_id, self.owner,
+                                         self.settings.lease_seconds)
+                self.cancel_requested, self.pause_requested = requests
             except q.LeaseLost:
                 self.lease_lost = True
                 return
@@ -135,8 +144,46 @@ class StoreHooks:
             raise q.LeaseLost(self.job_id)
         if self.heartbeat.cancel_requested:
             raise Cancelled("cancelled by request")
+        if self.heartbeat.pause_requested:
+            raise PauseRequested()
         if self.stopping.is_set():
             raise WorkerStopping()
+
+
+def missing_question(part: dict) -> str:
+    """The question a missing part raises, in plain words."""
+    what = " ".join(w for w in ("the", part.get("color"), part.get("name")) if w)
+    return (f"I cannot see {what} in the work cell. Please put it in its place and answer "
+            "'placed' so I look again, 'skip' to go on without this step, or 'abort' to stop "
+            "the job.")
+
+
+def _waiting_step(db: Database, job_id: str) -> int:
+    """The step the loop stopped at (the one marked waiting)."""
+    return next(s.index for s in q.job_steps(db, job_id) if s.status == "waiting")
+
+
+def apply_answer(db: Database, job: Job, owner: str, cell: SimCell, hooks: StoreHooks) -> None:
+    """Act on a person's answer that resumed this job: skip the step, or (in the simulated
+    cell, when asked to) put the missing part back as the person would have."""
+    prompt = prompts.take_answer(db, job.id, owner)
+    if prompt is None or prompt.answer is None:
+        return
+    if prompt.answer["choice"] == "skip":
+        hooks.step_finished(prompt.step_index, "skipped", reason="skipped_by_human",
+                            error=f"skipped on answer to prompt {prompt.id}")
+    elif prompt.answer["choice"] == "placed" and prompt.answer.get("simulate"):
+        part = prompt.part or {}
+        placed = cell.place_missing([k for k in (part.get("name"), part.get("type")) if k])
+        q.add_job_event(db, job.id, "scene.part_placed", {"prompt_id": prompt.id,
+                                                          "parts": placed})
+
+
+def library(db: Database) -> Retriever:
+    """The knowledge library as the loop's retriever."""
+    def retrieve(query: str, limit: int) -> list[Reference]:
+        return [Reference(**hit.__dict__) for hit in kb.search(db, query, limit)]
+    return retrieve
 
 
 def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owner: str,
@@ -146,23 +193,29 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
     heartbeat.start()
     cell: SimCell | None = None
     try:
-        cell = SimCell(get_product(job.scene), load_template(job.robot), job.placement or {},
-                       plan_time=settings.planning_time_s, pace=settings.sim_pace)
+        cell = SimCell(find_product(db, job.scene), load_template(job.robot), job.placement or {},
+                       plan_time=settings.planning_time_s, pace=settings.sim_pace,
+                       planner=settings.planner)
+        if (job.scene_options or {}).get("missing"):
+            cell.withhold(job.scene_options["missing"])
         if job.cell_state:
             cell.restore(job.cell_state)
             cell.drain_scene_frames()  # the pose before restoring would flash in the 3D view
             cell.motion.record_frame()
+        hooks = StoreHooks(db, job.id, owner, cell, heartbeat, stopping, sim_time=job.sim_time,
+                           scene_options=job.scene_options)
+        apply_answer(db, job, owner, cell, hooks)
         steps = q.job_steps(db, job.id)
-        start = next((s.index for s in steps if s.status != "succeeded"), len(steps))
+        start = next((s.index for s in steps if s.status not in ("succeeded", "skipped")),
+                     len(steps))
         cad = q.get_blob(db, job.cad_sha256)
         job_input = loop.JobInput(
             task=job.task, cad=ImageInput(png=cad.data, sha256=cad.sha256),
             models=job.models or {}, plan=Plan(**job.plan) if job.plan else None,
-            start_step=start)
+            start_step=start, retriever=library(db),
+            on_motion_failure=settings.step_failure_policy)
         caller = ModuleCaller(registry=registry, sink=lambda row: q.add_model_call(db, row),
                               retries=settings.model_retries, job_id=job.id)
-        hooks = StoreHooks(db, job.id, owner, cell, heartbeat, stopping, sim_time=job.sim_time,
-                           scene_options=job.scene_options)
         hooks.store_frames(None)  # the cell at rest, so the 3D view has something to draw
         loop.run(job_input, cell, caller, hooks)
         return _finish(db, job, owner, "succeeded", cell)
@@ -172,6 +225,15 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
     except WorkerStopping:
         q.requeue_job(db, job.id, owner)
         return "queued"
+    except PauseRequested:
+        prompts.pause_job(db, job.id, owner, "paused_by_user")
+        return "paused"
+    except PartMissing as exc:
+        prompts.ask_human(db, job.id, owner, step_index=_waiting_step(db, job.id),
+                          kind="missing_part", question=missing_question(exc.part),
+                          part=exc.part, frame_sha256=exc.frame_sha256,
+                          timeout_s=settings.prompt_timeout_s)
+        return "paused"
     except Cancelled:
         return _finish(db, job, owner, "cancelled", cell, reason="cancelled")
     except ActFlexError as exc:

@@ -11,11 +11,13 @@ import os
 import signal
 import socket
 import threading
+import time
 import uuid
 
 from app.config import Settings
 from app.jobs.runner import run_job
 from app.llm.registry import build_registry
+from app.store import prompts
 from app.store import queries as q
 from app.store.db import open_database
 
@@ -37,7 +39,11 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
     done = 0
     log.info("worker %s polling %s", owner, settings.database_url)
     try:
+        next_expiry_check = 0.0
         while not stopping.is_set() and (max_jobs is None or done < max_jobs):
+            if time.monotonic() >= next_expiry_check:  # unanswered prompts follow the policy
+                prompts.expire_prompts(db, settings.prompt_timeout_policy)
+                next_expiry_check = time.monotonic() + 5.0
             job = q.claim_job(db, owner, settings.lease_seconds, settings.max_job_attempts)
             if job is None:
                 stopping.wait(settings.poll_seconds)

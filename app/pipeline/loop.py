@@ -10,17 +10,18 @@ from __future__ import annotations
 
 import hashlib
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Protocol
 
 import cv2
 import numpy as np
 
-from app.errors import ActFlexError, MotionFailed, PartNotFound
+from app.errors import ActFlexError, MotionFailed, PartMissing
 from app.llm.base import ImageInput
 from app.llm.recorder import ModuleCaller
 from app.pipeline import geometry, prompting
 from app.pipeline.cell import ActionResult, Cell, CellInfo, Frame
+from app.pipeline.knowledge import Reference, Retriever, as_prompt_text, forbidding_rule
 from app.pipeline.refine import refine_keypoint
 from app.pipeline.schemas import Action, Entity, Keypoint, Matching, Plan
 
@@ -43,6 +44,12 @@ class JobHooks(Protocol):
     def check_cancel(self) -> None: ...
 
 
+class StepSkipped(ActFlexError):
+    """A rule from the knowledge library forbids the step's part; the step is skipped."""
+
+    reason = "rule"
+
+
 @dataclass
 class JobInput:
     """What one run of the loop needs."""
@@ -52,7 +59,11 @@ class JobInput:
     models: dict[str, str]  # module -> model id
     plan: Plan | None = None  # set when resuming: the plan is not decoded twice
     start_step: int = 0
-    knowledge: list[str] = field(default_factory=list)
+    retriever: Retriever | None = None  # the knowledge library; None: no documents
+    references_per_step: int = 3
+    # What a failed motion (unreachable, no_path, grip_failed, dropped) does: "fail" ends the
+    # job, "continue" records the step as failed and goes on (setting step_failure_policy).
+    on_motion_failure: str = "fail"
 
 
 def encode_png(rgb: np.ndarray) -> bytes:
@@ -96,8 +107,17 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
         hooks.step_started(index, text)
         try:
             fields = run_step(index, text, job, info, cell, caller, hooks)
+        except StepSkipped as exc:
+            hooks.step_finished(index, "skipped", reason=exc.reason, error=str(exc))
+            continue
+        except PartMissing as exc:
+            hooks.step_progress(index, "waiting", status="waiting", reason=exc.reason,
+                                error=str(exc))
+            raise
         except ActFlexError as exc:
             hooks.step_finished(index, "failed", reason=exc.reason, error=str(exc))
+            if isinstance(exc, MotionFailed) and job.on_motion_failure == "continue":
+                continue
             raise
         hooks.step_finished(index, "succeeded", **fields)
     return plan
@@ -111,6 +131,14 @@ def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
                          context={"step": text}, step_index=index)
     hooks.step_progress(index, "entity", entity=entity.model_dump())
 
+    references = retrieve(job, text, entity)
+    hooks.step_progress(index, "knowledge", knowledge=[
+        {"chunk_id": r.chunk_id, "doc_id": r.doc_id, "title": r.title, "score": r.score}
+        for r in references])
+    rule = forbidding_rule(references, entity)
+    if rule:
+        raise StepSkipped(f"skipped: {rule.cite()}")
+
     frame = cell.sense()
     image = image_input(frame.rgb)
     frame_sha = hooks.save_image(image.png)
@@ -122,7 +150,8 @@ def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
         prompt=prompting.render("matching", components=describe_part(entity)),
         images=[image], context={"components": [target]}, step_index=index)
     if entity.name in matching.missing:
-        raise PartNotFound(f"{describe_part(entity)} is not in the camera image")
+        raise PartMissing(f"{describe_part(entity)} is not in the camera image",
+                          part=entity.model_dump(), frame_sha256=frame_sha)
 
     keypoint = locate(index, entity, frame, image, job, caller)
     refined = refine_keypoint(frame.rgb, keypoint.point_2d, entity.color or "",
@@ -132,7 +161,7 @@ def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
                                                      "refined_2d": list(refined)},
                         point_3d=list(point))
 
-    action = generate_action(index, text, entity, point, info, job, caller)
+    action = generate_action(index, text, entity, point, info, references, job, caller)
     hooks.step_progress(index, "action", action=action.model_dump(mode="json"))
 
     hooks.check_cancel()
@@ -166,8 +195,17 @@ def locate(index: int, entity: Entity, frame: Frame, image: ImageInput, job: Job
                        step_index=index, check=check)
 
 
+def retrieve(job: JobInput, text: str, entity: Entity) -> list[Reference]:
+    """Module 3: the library's best chunks for the task, the step and its part."""
+    if job.retriever is None:
+        return []
+    query = " ".join(w for w in (job.task, text, entity.color, entity.name) if w)
+    return job.retriever(query, job.references_per_step)
+
+
 def generate_action(index: int, text: str, entity: Entity, point: tuple[float, float, float],
-                    info: CellInfo, job: JobInput, caller: ModuleCaller) -> Action:
+                    info: CellInfo, references: list[Reference], job: JobInput,
+                    caller: ModuleCaller) -> Action:
     """Module 7: the primitive to run, checked against the robot's reach and the perceived part."""
     tool_height = info.marker_to_base[2]
 
@@ -187,7 +225,7 @@ def generate_action(index: int, text: str, entity: Entity, point: tuple[float, f
     prompt = prompting.render(
         "action", robot_card=info.robot_card, primitives=", ".join(info.primitives), step=text,
         entity=entity.model_dump_json(), x=x, y=y, z=z, tool_height=tool_height, dx=dx, dy=dy,
-        dz=dz, knowledge="\n".join(job.knowledge) or "(none)")
+        dz=dz, knowledge=as_prompt_text(references) or "(none)")
     context = {"entity": entity.model_dump(), "point_base": [x, y, z], "deposit": info.deposit,
                "tool_height": tool_height, "primitives": info.primitives}
     return caller.call(module="action", model_id=job.models["action"], prompt=prompt,

@@ -41,6 +41,11 @@ class Arm:
         self.lower = self._lo[self._arm_idx]
         self.upper = self._hi[self._arm_idx]
         self.home = np.asarray(template.home, float)
+        # Linkage-driven joints as a matrix: q_coupled = C @ q_arm.
+        self._coupled = list(template.coupled_joints)
+        self._coupling = np.array([[template.coupled_joints[c].get(j, 0.0) for j in self.joints]
+                                   for c in self._coupled]).reshape(len(self._coupled),
+                                                                    len(self.joints))
         self.num_links = len(info)
         for j, q in template.fixed_joints.items():  # set once, then held by stiff motors
             p.resetJointState(self.body, j, q, physicsClientId=cid)
@@ -52,8 +57,16 @@ class Arm:
     def set(self, q: np.ndarray) -> None:
         """Put the arm joints at q (kinematics only: IK, collision checks, restoring)."""
         self._q = np.array(q, dtype=float)
-        p.resetJointStatesMultiDof(self.body, self.joints, [[v] for v in self._q],
+        joints, values, _ = self._with_coupled(self._q, np.zeros(len(self.joints)))
+        p.resetJointStatesMultiDof(self.body, joints, [[v] for v in values],
                                    physicsClientId=self.cid)
+
+    def _with_coupled(self, q: np.ndarray, qd: np.ndarray) -> tuple[list[int], list, list]:
+        """Arm joints plus the linkage-driven ones, with their positions and velocities."""
+        if not self._coupled:
+            return self.joints, list(q), list(qd)
+        return (self.joints + self._coupled, list(q) + list(self._coupling @ q),
+                list(qd) + list(self._coupling @ qd))
 
     def drive(self, q: np.ndarray, qd: np.ndarray | None = None) -> None:
         """Command one control tick: joints at q moving at qd through the next physics step.
@@ -63,11 +76,13 @@ class Arm:
         """
         qd = np.zeros(len(self.joints)) if qd is None else np.asarray(qd, float)
         self._q = np.array(q, dtype=float)
-        p.resetJointStatesMultiDof(self.body, self.joints, [[v] for v in self._q],
-                                   targetVelocities=[[v] for v in qd], physicsClientId=self.cid)
-        p.setJointMotorControlArray(self.body, self.joints, p.VELOCITY_CONTROL,
-                                    targetVelocities=qd.tolist(), forces=[MOTOR_FORCE] * len(qd),
-                                    physicsClientId=self.cid)
+        joints, values, speeds = self._with_coupled(self._q, qd)
+        p.resetJointStatesMultiDof(self.body, joints, [[v] for v in values],
+                                   targetVelocities=[[v] for v in speeds],
+                                   physicsClientId=self.cid)
+        p.setJointMotorControlArray(self.body, joints, p.VELOCITY_CONTROL,
+                                    targetVelocities=[float(v) for v in speeds],
+                                    forces=[MOTOR_FORCE] * len(joints), physicsClientId=self.cid)
 
     def q(self) -> np.ndarray:
         """The commanded arm joint positions (the arm is kinematic: they are where it is)."""

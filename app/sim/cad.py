@@ -321,6 +321,7 @@ def cad_ground_truth(product: ProductSpec) -> dict:
     return {
         "product": product.name,
         "title": product.title,
+        "task": product.task,
         "components": [product.part(i).name for i in ids],
         "colors": [product.part(i).color for i in ids],
         "ids": ids,
@@ -329,11 +330,14 @@ def cad_ground_truth(product: ProductSpec) -> dict:
     }
 
 
-def write_drawing(product: ProductSpec, out_dir: str | Path, **render_kw) -> tuple[Path, Path]:
-    """Write `<name>.png` (the drawing) and `<name>.json` (its ground truth) into out_dir."""
+def write_drawing(product: ProductSpec, out_dir: str | Path, *, stem: str | None = None,
+                  **render_kw) -> tuple[Path, Path]:
+    """Write `<stem>.png` (the drawing) and `<stem>.json` (its ground truth) into out_dir;
+    the stem defaults to the product's name."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    png_path, json_path = out / f"{product.name}.png", out / f"{product.name}.json"
+    stem = stem or product.name
+    png_path, json_path = out / f"{stem}.png", out / f"{stem}.json"
     png_path.write_bytes(render_exploded(product, **render_kw))
     truth = {**cad_ground_truth(product), "render": render_kw}
     json_path.write_text(json.dumps(truth, indent=2) + "\n")

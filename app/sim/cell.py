@@ -20,13 +20,16 @@ from app.sim.products import ProductSpec
 from app.sim.robot import RobotTemplate
 from app.sim.world import (
     DEPOSIT_WORLD,
+    PRODUCT_ORIGIN,
     Placement,
     Scene,
+    add_box,
     add_parts,
     add_support,
     add_table,
     add_tray,
 )
+from app.vision.colors import COLOR_RGB
 
 SETTLE_TIME = 0.5  # s of physics after spawning, before the clock starts, so parts rest
 
@@ -36,19 +39,28 @@ class SimCell:
 
     def __init__(self, product: ProductSpec, template: RobotTemplate,
                  placement: dict[str, float] | None = None, *, seed: int = 0,
-                 plan_time: float = 1.0, camera: CameraSpec | None = None, pace: float = 0.0):
+                 plan_time: float = 1.0, camera: CameraSpec | None = None, pace: float = 0.0,
+                 planner: str = "RRTConnect"):
         self.product = product
         self.template = template
         self.placement = Placement.from_dict(placement)
+        # A template may bring its own deposit (base frame) and product origin (small robots).
+        self.deposit_world: tuple[float, float, float] = DEPOSIT_WORLD
+        if template.deposit is not None:
+            self.deposit_world = tuple(float(v) for v in template.to_world(template.deposit))
+        ox, oy, oz = self.product_origin()
+        built = Placement(x=self.placement.x + ox - PRODUCT_ORIGIN[0],
+                          y=self.placement.y + oy - PRODUCT_ORIGIN[1],
+                          z=self.placement.z + oz - PRODUCT_ORIGIN[2], yaw=self.placement.yaw)
         self.cid = p.connect(p.DIRECT)
         cid = self.cid
         try:
             p.setGravity(0.0, 0.0, -9.81, physicsClientId=cid)
             p.setTimeStep(DT, physicsClientId=cid)
             table = add_table(cid)
-            self.scene = Scene(table=table, tray=add_tray(cid, DEPOSIT_WORLD[:2]),
-                               support=add_support(cid, product, self.placement))
-            self.scene.parts = add_parts(cid, product, self.placement)
+            tray = add_tray(cid, self.deposit_world[:2], template.tray_size)
+            self.scene = Scene(table=table, tray=tray, support=add_support(cid, product, built))
+            self.scene.parts = add_parts(cid, product, built)
             self.marker = add_marker(cid, self._marker_xy(), template.base_pose.rpy[2])
             self.arm = Arm(cid, template)
             self.cup = VacuumCup(cid, self.arm)
@@ -58,15 +70,20 @@ class SimCell:
             self.checker = CollisionChecker(self.arm, self.cup, table)
             self.camera = Camera(cid, camera)
             self.motion = Motion(self.arm, self.cup, self.checker, self.scene, template,
-                                 plan_time=plan_time, seed=seed, pace=pace)
+                                 plan_time=plan_time, seed=seed, pace=pace, planner=planner)
             self.arm.drive(self.arm.home)
             for _ in range(round(SETTLE_TIME / DT)):
                 p.stepSimulation(physicsClientId=cid)
             self.initial_poses = self._part_poses()
+            self.withheld: list[str] = []  # parts left out of the scene (scene_options.missing)
             self.motion.record_frame()
         except BaseException:
             p.disconnect(physicsClientId=cid)
             raise
+
+    def product_origin(self) -> tuple[float, float, float]:
+        """The nominal product frame origin in the world (before the placement offsets it)."""
+        return tuple(self.template.product_origin or PRODUCT_ORIGIN)  # type: ignore[return-value]
 
     def _marker_xy(self) -> tuple[float, float]:
         """Where the marker lies: marker_to_base's xy in the base frame, so the template holds."""
@@ -86,7 +103,7 @@ class SimCell:
     def describe(self) -> CellInfo:
         """The cell's data sheet: robot card, marker, offsets, deposit in the base frame."""
         t = self.template
-        deposit = tuple(float(v) for v in t.to_base(DEPOSIT_WORLD))
+        deposit = tuple(float(v) for v in t.to_base(self.deposit_world))
         return CellInfo(robot=t.name, robot_card=t.card, primitives=list(t.primitives),
                         marker_dictionary=MARKER_DICTIONARY, marker_id=MARKER_ID,
                         marker_length=MARKER_LENGTH, marker_to_base=tuple(t.marker_to_base),
@@ -121,11 +138,14 @@ class SimCell:
     def snapshot(self) -> dict[str, Any]:
         """JSON-able state: part poses, arm joints, clock, and the initial poses for scoring."""
         return {"time": self.motion.time, "joints": self.arm.q().tolist(),
-                "parts": self._part_poses(), "initial": self.initial_poses}
+                "parts": self._part_poses(), "initial": self.initial_poses,
+                "withheld": list(self.withheld)}
 
     def restore(self, state: dict[str, Any]) -> None:
         """Put parts and arm back as a snapshot had them (a resumed job after a worker crash)."""
         self.cup.release()
+        for pid in [w for w in self.withheld if w not in state.get("withheld", [])]:
+            self._spawn_withheld(pid)  # placed by a person after this cell's snapshot
         unknown = set(state["parts"]) - set(self.scene.parts)
         if unknown:
             raise BadInput(f"snapshot has parts this cell does not: {sorted(unknown)}")
@@ -147,6 +167,51 @@ class SimCell:
             self.cid = -1
 
     # --- beyond the interface --------------------------------------------------------------
+
+    def _matching_parts(self, keys: list[str]) -> list[str]:
+        """Ids of removable parts named by id, name or type."""
+        wanted = {k.lower() for k in keys}
+        return [s.id for s in self.product.parts
+                if s.rests_on and wanted & {s.id.lower(), s.name.lower(), s.type.lower()}]
+
+    def withhold(self, keys: list[str]) -> list[str]:
+        """Leave parts out of the product, as if never delivered; what rested on them settles."""
+        ids = [pid for pid in self._matching_parts(keys) if pid in self.scene.parts]
+        for pid in ids:
+            p.removeBody(self.scene.parts.pop(pid), physicsClientId=self.cid)
+        self.withheld += ids
+        if ids:
+            self.motion.idle(0.5)
+        return ids
+
+    def _spawn_withheld(self, pid: str) -> None:
+        """Create a withheld part's body at its assembled pose."""
+        spec = self.product.part(pid)
+        pose = self.initial_poses[pid]
+        self.scene.parts[pid] = add_box(self.cid, tuple(d / 2 for d in spec.size), pose["pos"],
+                                        COLOR_RGB[spec.color], mass=spec.mass, quat=pose["quat"])
+        self.withheld.remove(pid)
+
+    def place_missing(self, keys: list[str]) -> list[str]:
+        """Do what a person asked to fetch a part would: put it where it belongs, and put back
+        on top of it whatever of the product (not yet in the deposit) had slumped into its place."""
+        ids = [pid for pid in self._matching_parts(keys) if pid in self.withheld]
+        for pid in ids:
+            above = [s.id for s in self.product.parts if pid in s.rests_on]
+            self._spawn_withheld(pid)
+            while above:
+                part = above.pop()
+                body = self.scene.parts.get(part)
+                pos = p.getBasePositionAndOrientation(body, physicsClientId=self.cid)[0] \
+                    if body is not None else None
+                if pos is not None and math.dist(pos[:2], self.deposit_world[:2]) > 0.3:
+                    pose = self.initial_poses[part]
+                    p.resetBasePositionAndOrientation(body, pose["pos"], pose["quat"],
+                                                      physicsClientId=self.cid)
+                    above += [s.id for s in self.product.parts if part in s.rests_on]
+        if ids:
+            self.motion.idle(0.5)
+        return ids
 
     def disturb(self, dx: float, dy: float) -> None:
         """Shift the product (and its support) on the table, as a person bumping it would.

@@ -1,4 +1,4 @@
-"""Joint-space motion planning with OMPL's RRTConnect, then path simplification."""
+"""Joint-space motion planning with OMPL (RRTConnect by default), then path simplification."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from app.errors import MotionFailed
+from app.errors import BadInput, MotionFailed
 
 ou.setLogLevel(ou.LOG_ERROR)  # OMPL is chatty at INFO; failures are reported as MotionFailed
 
@@ -48,7 +48,7 @@ class JointPath:
 
 def plan_joint_path(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                     is_valid: Callable[[np.ndarray], bool], *, time_limit: float = 1.0,
-                    seed: int = 0) -> JointPath:
+                    seed: int = 0, planner: str = "RRTConnect") -> JointPath:
     """A collision-free path from start to goal; MotionFailed('no_path') when none in time."""
     n = len(start)
     t0 = time.perf_counter()
@@ -67,7 +67,10 @@ def plan_joint_path(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, uppe
     setup = og.SimpleSetup(space)
     setup.setStateValidityChecker(lambda s: is_valid(np.array([s[i] for i in range(n)])))
     setup.getSpaceInformation().setStateValidityCheckingResolution(CHECK_RESOLUTION)
-    setup.setPlanner(og.RRTConnect(setup.getSpaceInformation()))
+    planner_class = getattr(og, planner, None)
+    if planner_class is None:
+        raise BadInput(f"unknown OMPL planner {planner!r} (try RRTConnect, RRT, PRM, KPIECE1)")
+    setup.setPlanner(planner_class(setup.getSpaceInformation()))
     a, b = space.allocState(), space.allocState()
     for i in range(n):
         a[i], b[i] = float(start[i]), float(goal[i])
@@ -84,5 +87,5 @@ def plan_joint_path(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, uppe
     simplifier.ropeShortcutPath(path)
     waypoints = [np.array([path.getState(k)[i] for i in range(n)])
                  for k in range(path.getStateCount())]
-    return JointPath(waypoints=waypoints, planner="RRTConnect",
+    return JointPath(waypoints=waypoints, planner=planner,
                      planning_time_s=time.perf_counter() - t0)

@@ -50,11 +50,12 @@ class Motion:
 
     def __init__(self, arm: Arm, cup: VacuumCup, checker: CollisionChecker, scene: Scene,
                  template: RobotTemplate, *, plan_time: float = 1.0, seed: int = 0,
-                 pace: float = 0.0):
+                 pace: float = 0.0, planner: str = "RRTConnect"):
         self.arm, self.cup, self.checker = arm, cup, checker
         self.scene, self.template = scene, template
         self.cid = arm.cid
         self.plan_time = plan_time
+        self.planner = planner
         self.seed = seed
         self.time = 0.0
         self._ticks = 0
@@ -148,7 +149,7 @@ class Motion:
         with self.checker.checking():
             path = plan_joint_path(self.arm.q(), goal, self.arm.lower, self.arm.upper,
                                    self.checker.valid, time_limit=self.plan_time,
-                                   seed=self.seed)
+                                   seed=self.seed, planner=self.planner)
         t0 = self.time
         for q, qd in sample_path(path.waypoints, self.vmax, self.amax, DT):
             self.tick(q, qd)

@@ -29,13 +29,12 @@ from app.store.db import open_database
 GRID = [{"x": x, "y": y, "z": z}
         for x, y, z in itertools.product((-0.1, 0.0, 0.1), (-0.1, 0.0), (0.0, 0.1, 0.2))]
 EV_PRODUCTS = ("SB", "DB", "SBDS", "DBDS", "FB")
-TASKS = {"DEVICE": "Disassemble the electronic device"}
 
 
 def run_one(db, settings: Settings, registry, product: str, placement: dict, *,
             robot: str = "panda", scene_options: dict | None = None) -> dict:
     """Queue, claim and run one job in this process; its status, metrics and step errors."""
-    task = TASKS.get(product, "Disassemble the battery pack")
+    task = PRODUCTS[product].task
     kw = {"scene_options": scene_options} if scene_options else {}
     q.create_job(db, cad_bytes=render_exploded(PRODUCTS[product]), media_type="image/png",
                  task=task, robot=robot, scene=product, placement=placement,

@@ -25,6 +25,7 @@ class ProductSpec(BaseModel):
     name: str
     title: str
     parts: list[PartSpec]
+    task: str = "Disassemble the battery pack"  # the one-sentence task its jobs usually get
 
     def part(self, part_id: str) -> PartSpec:
         """The part with this id."""
@@ -44,10 +45,67 @@ class ProductSpec(BaseModel):
         order: list[str] = []
         while remaining:
             free = [p for p in remaining if not any(p.id in q.rests_on for q in remaining)]
+            if not free:
+                raise ValueError("rests_on has a cycle: no part can come off first")
             free.sort(key=lambda p: -(p.position[2] + p.size[2] / 2))
             order.append(free[0].id)
             remaining.remove(free[0])
         return order
+
+
+TOUCH_TOL = 0.002  # m: how far a part's bottom may be from the top of what it rests on
+
+
+def _bounds(part: PartSpec) -> tuple[list[float], list[float]]:
+    lo = [c - d / 2 for c, d in zip(part.position, part.size, strict=True)]
+    hi = [c + d / 2 for c, d in zip(part.position, part.size, strict=True)]
+    return lo, hi
+
+
+def validate_product(spec: ProductSpec) -> None:
+    """Raise ValueError unless the spec is buildable: one base on the table, every other part
+    sitting on the parts it names (nothing floats), no two parts overlapping (parts fit)."""
+    from app.vision.colors import COLOR_RGB
+
+    ids = [p.id for p in spec.parts]
+    if len(set(ids)) != len(ids):
+        raise ValueError(f"part ids must be unique: {ids}")
+    bases = [p.id for p in spec.parts if not p.rests_on]
+    if len(bases) != 1:
+        raise ValueError(f"exactly one part must rest on nothing (the base); got {bases}")
+    for part in spec.parts:
+        if part.color not in COLOR_RGB:
+            raise ValueError(f"{part.id}: unknown colour {part.color!r}; known: "
+                             f"{', '.join(COLOR_RGB)}")
+        if min(part.size) <= 0 or part.mass <= 0:
+            raise ValueError(f"{part.id}: sizes and mass must be positive")
+        lo, hi = _bounds(part)
+        if not part.rests_on and abs(lo[2]) > TOUCH_TOL:
+            raise ValueError(f"{part.id}: the base must stand on the table (bottom at z = 0, "
+                             f"not {lo[2]:.3f})")
+        for sid in part.rests_on:
+            if sid not in ids or sid == part.id:
+                raise ValueError(f"{part.id} rests on unknown part {sid!r}")
+            slo, shi = _bounds(spec.part(sid))
+            if abs(lo[2] - shi[2]) > TOUCH_TOL:
+                raise ValueError(f"{part.id} floats: its bottom is at z = {lo[2]:.3f} but the "
+                                 f"top of {sid} is at z = {shi[2]:.3f}")
+            if any(min(hi[k], shi[k]) - max(lo[k], slo[k]) <= 0 for k in (0, 1)):
+                raise ValueError(f"{part.id} does not overlap {sid} in plan view")
+        if part.rests_on:  # the centre of mass must lie over what carries it, or it tips
+            sups = [_bounds(spec.part(sid)) for sid in part.rests_on]
+            for k in (0, 1):
+                if not (min(b[0][k] for b in sups) <= part.position[k]
+                        <= max(b[1][k] for b in sups)):
+                    raise ValueError(f"{part.id} would tip: its centre is not over "
+                                     f"{', '.join(part.rests_on)}")
+    for i, a in enumerate(spec.parts):
+        alo, ahi = _bounds(a)
+        for b in spec.parts[i + 1:]:
+            blo, bhi = _bounds(b)
+            if all(min(ahi[k], bhi[k]) - max(alo[k], blo[k]) > TOUCH_TOL for k in range(3)):
+                raise ValueError(f"{a.id} and {b.id} overlap: parts must not intersect")
+    spec.removal_order()  # a cycle in rests_on would never finish; removal_order checks it
 
 
 CASE_H = 0.06
@@ -122,11 +180,13 @@ FB = ProductSpec(name="FB", title="Four-battery EV pack", parts=[
 _DEV_CASE_H = 0.04
 _BOARD_H = 0.012
 _BATT_H = 0.03
+_DEV_LID_H = 0.012
 
 # The paper's physical demo: a Raspberry Pi board on a black case, a silver battery on the board
 # and a lid on top. The knowledge library will later forbid touching the board and the case;
 # until then the ground-truth order removes the board too.
-DEVICE = ProductSpec(name="DEVICE", title="Small electronic device", parts=[
+DEVICE = ProductSpec(name="DEVICE", title="Small electronic device",
+                     task="Disassemble the electronic device", parts=[
     _case((0.22, 0.16), color="black", h=_DEV_CASE_H, mass=1.0),
     PartSpec(id="board", name="board", type="board", color="green", size=(0.17, 0.11, _BOARD_H),
              position=(0.0, 0.0, _DEV_CASE_H + _BOARD_H / 2), mass=0.1, rests_on=["case"]),
@@ -134,8 +194,8 @@ DEVICE = ProductSpec(name="DEVICE", title="Small electronic device", parts=[
              size=(0.11, 0.07, _BATT_H),
              position=(0.0, 0.0, _DEV_CASE_H + _BOARD_H + _BATT_H / 2), mass=0.2,
              rests_on=["board"]),
-    PartSpec(id="lid", name="lid", type="lid", color="orange", size=(0.15, 0.10, LID_H),
-             position=(0.0, 0.0, _DEV_CASE_H + _BOARD_H + _BATT_H + LID_H / 2), mass=0.1,
+    PartSpec(id="lid", name="lid", type="lid", color="orange", size=(0.18, 0.12, _DEV_LID_H),
+             position=(0.0, 0.0, _DEV_CASE_H + _BOARD_H + _BATT_H + _DEV_LID_H / 2), mass=0.1,
              rests_on=["battery"]),
 ])
 

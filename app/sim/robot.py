@@ -13,6 +13,21 @@ from pydantic import BaseModel, Field, ValidationError, model_validator
 from app.errors import BadInput, NotFound
 
 TEMPLATES_DIR = Path(__file__).resolve().parents[2] / "robot_templates"
+NAME_PATTERN = r"^[a-z][a-z0-9_]{0,39}$"  # a template name is also its file name
+
+
+def robot_dirs() -> list[Path]:
+    """Where templates live: the upload directory (setting robot_dir), then robot_templates/."""
+    from app.config import get_settings
+
+    upload = get_settings().robot_dir
+    dirs = [Path(upload).resolve()] if upload else []
+    return dirs + [TEMPLATES_DIR] if TEMPLATES_DIR not in dirs else dirs
+
+
+def upload_dir() -> Path:
+    """Where POST /api/robots stores templates and their URDFs (robot_templates/ by default)."""
+    return robot_dirs()[0]
 
 
 class Pose(BaseModel):
@@ -36,11 +51,14 @@ class Pose(BaseModel):
 class RobotTemplate(BaseModel):
     """One robot: its URDF, where it stands, its arm joints, tool and limits, and its card."""
 
-    name: str
-    urdf: str  # relative to pybullet_data or robot_templates/urdf/, or absolute
+    name: str = Field(pattern=NAME_PATTERN)
+    urdf: str  # relative to <robot dir>/urdf/ or pybullet_data, or absolute
     base_pose: Pose = Field(default_factory=Pose)  # base frame in the world (table-top) frame
     arm_joints: list[int]
     fixed_joints: dict[int, float] = Field(default_factory=dict)
+    # Passive joints driven by a linkage: joint -> {arm joint: coefficient}, q = sum(c * q_arm).
+    # The uArm's parallel linkage keeps its head level: wrist_pitch = -(shoulder + elbow).
+    coupled_joints: dict[int, dict[int, float]] = Field(default_factory=dict)
     tool_link: int
     tool_offset: float  # vacuum cup length along the tool link's z axis
     marker_to_base: tuple[float, float, float]
@@ -51,6 +69,12 @@ class RobotTemplate(BaseModel):
     primitives: list[str]
     reach: float = Field(gt=0.0)
     card: str
+    # A robot too small for the standard cell brings its own: the deposit in its base frame
+    # (default: the world deposit (0, 0.7, 0.5)), the tray's inner size and where the product
+    # frame stands in the world (default (0, -0.5, 0)); placements offset it as usual.
+    deposit: tuple[float, float, float] | None = None
+    tray_size: float = Field(0.40, gt=0.0)
+    product_origin: tuple[float, float, float] | None = None
 
     @model_validator(mode="after")
     def _per_joint_lists(self) -> RobotTemplate:
@@ -60,11 +84,14 @@ class RobotTemplate(BaseModel):
                 raise ValueError(f"{field} needs {n} values, one per arm joint")
         if any(v <= 0 for v in self.max_velocity + self.max_acceleration):
             raise ValueError("velocity and acceleration limits must be positive")
+        for joint, terms in self.coupled_joints.items():
+            if joint in self.arm_joints or not set(terms) <= set(self.arm_joints):
+                raise ValueError(f"coupled joint {joint} must be driven by arm joints only")
         return self
 
     def urdf_path(self) -> str:
         """The URDF file: absolute, else robot_templates/urdf/, else pybullet_data."""
-        candidates = [Path(self.urdf), TEMPLATES_DIR / "urdf" / self.urdf,
+        candidates = [Path(self.urdf), *(d / "urdf" / self.urdf for d in robot_dirs()),
                       Path(pybullet_data.getDataPath()) / self.urdf]
         for path in candidates:
             if path.is_file():
@@ -94,15 +121,20 @@ def parse_template(text: str) -> RobotTemplate:
 
 
 def load_template(name_or_path: str | Path) -> RobotTemplate:
-    """A template by name (robot_templates/<name>.yaml) or by path to a YAML file."""
+    """A template by name (<robot dir>/<name>.yaml, uploads first) or by path to a YAML file."""
     path = Path(name_or_path)
     if path.suffix not in (".yaml", ".yml"):
-        path = TEMPLATES_DIR / f"{name_or_path}.yaml"
+        found = [d / f"{name_or_path}.yaml" for d in robot_dirs()
+                 if (d / f"{name_or_path}.yaml").is_file()]
+        path = found[0] if found else TEMPLATES_DIR / f"{name_or_path}.yaml"
     if not path.is_file():
         raise NotFound(f"robot template {str(name_or_path)!r} not found")
     return parse_template(path.read_text())
 
 
 def list_templates() -> list[RobotTemplate]:
-    """Every template in robot_templates/, sorted by name."""
-    return sorted((load_template(p) for p in TEMPLATES_DIR.glob("*.yaml")), key=lambda t: t.name)
+    """Every template in the robot directories, sorted by name; _*.yaml are not robots."""
+    paths: dict[str, Path] = {}
+    for d in reversed(robot_dirs()):  # uploads last, so that they win
+        paths.update({p.stem: p for p in d.glob("*.yaml") if not p.name.startswith("_")})
+    return sorted((load_template(p) for p in paths.values()), key=lambda t: t.name)

@@ -22,13 +22,16 @@ ALPHA0 = 1.0
 
 
 def part_distances(cell: SimCell) -> dict[str, float]:
-    """Per part: xy distance (m) from where it should be."""
+    """Per part in the cell: xy distance (m) from where it should be (withheld parts, never
+    delivered, are not scored)."""
     base_id = cell.product.base.id
     out: dict[str, float] = {}
     for part in cell.product.parts:
+        if part.id not in cell.scene.parts:
+            continue
         pos, _ = p.getBasePositionAndOrientation(cell.scene.parts[part.id],
                                                  physicsClientId=cell.cid)
-        goal = cell.initial_poses[part.id]["pos"] if part.id == base_id else DEPOSIT_WORLD
+        goal = cell.initial_poses[part.id]["pos"] if part.id == base_id else cell.deposit_world
         out[part.id] = float(np.linalg.norm(np.subtract(pos[:2], goal[:2])))
     return out
 
@@ -41,7 +44,7 @@ def score(cell: SimCell) -> dict[str, Any]:
     """Scores 'cells', 'cells_and_case', 'all' (means of r) plus per-part 'distances' and 'r'."""
     dist = part_distances(cell)
     r = {pid: LAMBDA * math.exp(-ALPHA0 * d) for pid, d in dist.items()}
-    cells = [p_.id for p_ in cell.product.parts if p_.type == "cell"]
+    cells = [p_.id for p_ in cell.product.parts if p_.type == "cell" and p_.id in r]
     base = cell.product.base.id
     return {
         "cells": _mean([r[i] for i in cells]),

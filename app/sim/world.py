@@ -80,11 +80,11 @@ def add_table(cid: int) -> int:
     return add_box(cid, (hx, hy, hz), (0.0, -0.2, -hz), TABLE_RGB)
 
 
-def add_tray(cid: int, xy: tuple[float, float]) -> int:
+def add_tray(cid: int, xy: tuple[float, float], inner: float = TRAY_INNER) -> int:
     """Four low walls around the deposit, as one static body; the table is its floor."""
     t, h = TRAY_WALL
-    half_len = TRAY_INNER / 2 + t
-    off = TRAY_INNER / 2 + t / 2
+    half_len = inner / 2 + t
+    off = inner / 2 + t / 2
     halves = [(t / 2, half_len, h / 2)] * 2 + [(half_len, t / 2, h / 2)] * 2
     offsets = [(-off, 0.0, h / 2), (off, 0.0, h / 2), (0.0, -off, h / 2), (0.0, off, h / 2)]
     n = len(halves)

@@ -68,6 +68,27 @@ class Database:
         self.reader.dispose()
 
 
+def _add_missing_columns(engine: Engine) -> None:
+    """Add columns that newer versions of the tables have to an older database file.
+
+    create_all makes missing tables but never alters existing ones; new columns are always
+    nullable or defaulted, so adding them in place keeps old jobs readable.
+    """
+    with engine.begin() as conn:
+        for table in SQLModel.metadata.sorted_tables:
+            info = conn.exec_driver_sql(f'PRAGMA table_info("{table.name}")')
+            existing = {row[1] for row in info}
+            for column in table.columns:
+                if column.name in existing:
+                    continue
+                kind = column.type.compile(engine.dialect)
+                default = column.default.arg if column.default is not None and \
+                    column.default.is_scalar else None
+                clause = f" DEFAULT {default!r}" if isinstance(default, int | float | str) else ""
+                conn.exec_driver_sql(f'ALTER TABLE "{table.name}" ADD COLUMN "{column.name}" '
+                                     f"{kind}{clause}")
+
+
 def open_database(url: str, busy_timeout_ms: int = 10_000) -> Database:
     """Open (and create if needed) the database at `url`; only sqlite URLs are supported today."""
     if not url.startswith("sqlite:///"):
@@ -79,4 +100,9 @@ def open_database(url: str, busy_timeout_ms: int = 10_000) -> Database:
                   writer=_sqlite_engine(url, busy_timeout_ms, "BEGIN IMMEDIATE"),
                   reader=_sqlite_engine(url, busy_timeout_ms, "BEGIN"))
     SQLModel.metadata.create_all(db.writer)
+    _add_missing_columns(db.writer)
+    with db.writer.begin() as conn:
+        # BM25 search over knowledge chunks; rowid is the chunk id.
+        conn.exec_driver_sql("CREATE VIRTUAL TABLE IF NOT EXISTS chunk_fts USING fts5("
+                             "text, title, tokenize='porter unicode61')")
     return db

@@ -5,14 +5,23 @@ from __future__ import annotations
 import hashlib
 import time
 import uuid
-from typing import Any
+from typing import Any, NamedTuple
 
 from sqlalchemy import func, or_
 from sqlmodel import Session, select
 
 from app.errors import Conflict, NotFound
 from app.store.db import Database
-from app.store.tables import TERMINAL_STATES, Blob, Event, Job, ModelCall, SceneFrame, Step
+from app.store.tables import (
+    TERMINAL_STATES,
+    Blob,
+    Event,
+    Job,
+    ModelCall,
+    Product,
+    SceneFrame,
+    Step,
+)
 
 
 class LeaseLost(Exception):
@@ -201,13 +210,20 @@ def _owned(s: Session, job_id: str, owner: str) -> Job:
     return job
 
 
-def renew_lease(db: Database, job_id: str, owner: str, lease_seconds: float) -> bool:
-    """Extend the lease; returns whether cancellation was requested. LeaseLost if not ours."""
+class Requests(NamedTuple):
+    """What users asked of a running job since it started."""
+
+    cancel: bool
+    pause: bool
+
+
+def renew_lease(db: Database, job_id: str, owner: str, lease_seconds: float) -> Requests:
+    """Extend the lease and report cancel/pause requests. LeaseLost if not ours."""
     with db.write() as s:
         job = _owned(s, job_id, owner)
         job.lease_expires_at = time.time() + lease_seconds
         s.add(job)
-        return job.cancel_requested
+        return Requests(cancel=job.cancel_requested, pause=job.pause_requested)
 
 
 def record_plan(db: Database, job_id: str, owner: str, plan: dict, steps: list[str]) -> None:
@@ -359,3 +375,28 @@ def scene_frames_after(db: Database, job_id: str, after: int = 0,
         stmt = (select(SceneFrame).where(SceneFrame.job_id == job_id, SceneFrame.seq > after)
                 .order_by(SceneFrame.seq).limit(limit))
         return list(s.exec(stmt))
+
+
+# ---- uploaded products -------------------------------------------------------------------
+
+
+def save_product(db: Database, name: str, spec: dict) -> None:
+    """Store an uploaded product spec; Conflict if the name is taken."""
+    with db.write() as s:
+        if s.get(Product, name) is not None:
+            raise Conflict(f"a scene named {name!r} already exists")
+        s.add(Product(name=name, spec=spec, created_at=time.time()))
+
+
+def product_specs(db: Database) -> dict[str, dict]:
+    """Every uploaded product spec by name, oldest first."""
+    with db.read() as s:
+        rows = s.exec(select(Product).order_by(Product.created_at))  # type: ignore[arg-type]
+        return {r.name: r.spec for r in rows}
+
+
+def product_spec(db: Database, name: str) -> dict | None:
+    """One uploaded product spec, or None when no product of that name was uploaded."""
+    with db.read() as s:
+        row = s.get(Product, name)
+    return row.spec if row else None

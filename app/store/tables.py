@@ -41,6 +41,7 @@ class Job(SQLModel, table=True):
     lease_expires_at: float | None = None
     attempts: int = 0  # how many times a worker has claimed it
     cancel_requested: bool = False
+    pause_requested: bool = False
     cell_state: dict | None = _json()  # cell snapshot after the last finished step
     sim_time: float = 0.0
 
@@ -63,6 +64,7 @@ class Step(SQLModel, table=True):
     reason: str | None = None
     error: str | None = None
     frame_sha256: str | None = None
+    knowledge: list | None = _json()  # retrieved chunks: chunk_id, doc_id, title, score
     started_at: float | None = None
     finished_at: float | None = None
 
@@ -104,6 +106,14 @@ class Event(SQLModel, table=True):
     created_at: float
 
 
+class Product(SQLModel, table=True):
+    """A product spec uploaded through POST /api/scenes (the built-in ones live in code)."""
+
+    name: str = Field(primary_key=True)
+    spec: dict = Field(sa_column=Column(JSON, nullable=False))
+    created_at: float
+
+
 class Blob(SQLModel, table=True):
     """A content-addressed image: uploads and camera frames."""
 
@@ -129,3 +139,42 @@ class SceneFrame(SQLModel, table=True):
     seq: int
     sim_time: float
     data: dict | None = _json()  # {"joints": [...], "parts": {id: {"pos", "quat"}}}
+
+
+class KnowledgeDoc(SQLModel, table=True):
+    """A document in the knowledge library: a wiki-how, a regulation, a shop-floor rule."""
+
+    id: int | None = Field(default=None, primary_key=True)
+    title: str
+    tags: list | None = _json()
+    format: str = "markdown"  # markdown or text
+    text: str
+    created_at: float
+
+
+class KnowledgeChunk(SQLModel, table=True):
+    """A retrievable piece of a document; its text is indexed in the FTS5 table `chunk_fts`."""
+
+    id: int | None = Field(default=None, primary_key=True)
+    doc_id: int = Field(foreign_key="knowledgedoc.id", index=True)
+    seq: int
+    text: str
+
+
+class HumanPrompt(SQLModel, table=True):
+    """A question the robot asks a person; the job waits paused, holding no worker."""
+
+    id: int | None = Field(default=None, primary_key=True)
+    job_id: str = Field(foreign_key="job.id", index=True)
+    step_index: int
+    kind: str  # missing_part
+    question: str
+    part: dict | None = _json()  # the entity the step needs
+    frame_sha256: str | None = None
+    choices: list | None = _json()
+    status: str = "open"  # open, answered, expired
+    answer: dict | None = _json()  # {"choice": ..., "simulate": ...}
+    applied: bool = False  # the worker has acted on the answer
+    created_at: float
+    expires_at: float
+    answered_at: float | None = None

@@ -52,6 +52,7 @@ class Viewer:
         self.server = viser.ViserServer(host=self.settings.host, port=self.settings.viser_port,
                                         label="ACT-FLEX", verbose=False)
         self.server.scene.set_up_direction("+z")
+        self.server.scene.configure_default_lights(cast_shadow=False)
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
         self._thread = threading.Thread(target=self._run, name="viewer", daemon=True)

@@ -44,6 +44,7 @@ FG_THRESHOLD = 24.0
 
 _BATTERY = re.compile(r"batter|\bcells?\b|\bev\b|\bpack\b", re.I)
 _ELECTRONIC = re.compile(r"electr|device|phone|circuit|\bboard|pcb|raspberry|laptop|tablet", re.I)
+_SEATED = re.compile(r"stool|chair|bench|seat|sofa", re.I)
 _CASED = re.compile(r"\bcase\b|housing|enclosure", re.I)
 
 
@@ -103,16 +104,36 @@ def estimate_background(rgb: np.ndarray, border: int = 6) -> tuple[np.ndarray, f
     return cv2.resize(grid, (w, h), interpolation=cv2.INTER_LINEAR), float(spread)
 
 
-def _fill_large_holes(fg: np.ndarray, min_area: int) -> np.ndarray:
+def _fill_large_holes(fg: np.ndarray, diff: np.ndarray, min_area: int,
+                      kernel: int) -> np.ndarray:
     """Foreground plus the large regions it encloses: a white face is found by its closed outline
-    even when it barely differs from a light background (letter counters are too small)."""
+    even when it barely differs from a light background (letter counters are too small).
+
+    Only holes next to solid foreground are faces: a white top face borders its own shaded side
+    faces, while the inside of a drawing frame, a title-block cell or a callout balloon is
+    bounded by thin lines alone (which an opening removes), or is most of the sheet. Paper seen
+    through a gap that parts close all around has exactly the background's colour, a white face
+    is a few grey levels off it."""
     holes = (~fg).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(holes, connectivity=4)
     h, w = fg.shape
     x, y, bw, bh, area = (stats[:, i] for i in range(5))
     touches = (x == 0) | (y == 0) | (x + bw == w) | (y + bh == h)
-    fill = ~touches & (area >= min_area)
+    fill = ~touches & (area >= min_area) & (area <= 0.25 * h * w)
     fill[0] = False  # label 0 is the foreground itself
+    if not fill.any():
+        return fg
+    solid = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN,
+                             np.ones((kernel, kernel), np.uint8)) > 0
+    ring_k = np.ones((2 * kernel + 1, 2 * kernel + 1), np.uint8)
+    for i in np.nonzero(fill)[0]:
+        x0, y0 = max(0, x[i] - 2 * kernel), max(0, y[i] - 2 * kernel)
+        x1, y1 = min(w, x[i] + bw[i] + 2 * kernel), min(h, y[i] + bh[i] + 2 * kernel)
+        hole = (labels[y0:y1, x0:x1] == i).astype(np.uint8)
+        ring = (cv2.dilate(hole, ring_k) > 0) & (hole == 0)
+        if (solid[y0:y1, x0:x1][ring].mean() < 0.2
+                or np.median(diff[y0:y1, x0:x1][hole > 0]) < 3.0):
+            fill[i] = False
     return fg | fill[labels]
 
 
@@ -136,9 +157,9 @@ def find_parts(rgb: np.ndarray) -> list[Blob]:
     diff = np.maximum(np.maximum(d[..., 0], d[..., 1]), d[..., 2])  # 10x faster than max(axis)
     min_area = max(80, int(0.0008 * h * w))
     # Faint parts (white on white) need a low threshold; noisy images a higher one.
-    fg = _fill_large_holes(diff > max(FG_THRESHOLD, 4.0 * noise), min_area)
-    family = colour_families(rgb)
     k = LINE_KERNEL if min(h, w) >= 500 else 3  # small drawings: thinner faces, same lines
+    fg = _fill_large_holes(diff > max(FG_THRESHOLD, 4.0 * noise), diff, min_area, k)
+    family = colour_families(rgb)
     open_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
     join_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k + 2, k + 2))
     present = np.bincount(family[fg].ravel(), minlength=ACHROMATIC + 1)
@@ -174,7 +195,9 @@ def _drop_outline_remnants(found: list[tuple[int, int, int, np.ndarray]], shape:
             owner[y:y + m.shape[0], x:x + m.shape[1]][m] = idx + 1
     kept = []
     for fam, x, y, m in found:
-        if fam == ACHROMATIC:
+        # Merged outlines are strips a few line widths thick; a grey leg or block is thicker.
+        strip = cv2.distanceTransform(np.pad(m.astype(np.uint8), 1), cv2.DIST_L2, 3).max()
+        if fam == ACHROMATIC and strip <= 2.0 * reach:
             y0, x0 = max(0, y - reach), max(0, x - reach)
             y1, x1 = min(shape[0], y + m.shape[0] + reach), min(shape[1], x + m.shape[1] + reach)
             grown = np.zeros((y1 - y0, x1 - x0), np.uint8)
@@ -257,6 +280,7 @@ def name_parts(blobs: list[Blob], task: str) -> list[tuple[str, str]]:
     """(name, colour) per part, top first, with the base last."""
     battery = bool(_BATTERY.search(task))
     electronic = bool(_ELECTRONIC.search(task)) and not battery
+    furniture = bool(_SEATED.search(task))
     lowest = max(b.bbox[3] for b in blobs)
     # The base is the lowest part; among parts ending within a few pixels of it, the largest.
     base = max((b for b in blobs if b.bbox[3] >= lowest - 8), key=lambda b: b.area)
@@ -266,11 +290,14 @@ def name_parts(blobs: list[Blob], task: str) -> list[tuple[str, str]]:
         if b.thickness < PLATE_RATIO:
             above = any(o.cy < b.cy and _overlap_x(o, b) for o in others if o is not b)
             name = "board" if electronic else "plate"
-            name = name if above else "lid"
+            name = name if above else ("seat" if furniture else "lid")
         else:
             # A device's boxy metal part is its battery pack (the paper's silver block).
             metal = b.color in ("silver", "gray", "white", "black")
             name = "cell" if battery else ("battery" if electronic and metal else "block")
+            bw, bh = b.bbox[2] - b.bbox[0], b.bbox[3] - b.bbox[1]
+            if not battery and bh > 2.5 * bw:
+                name = "leg"  # a tall, slender part: a leg, post or column
         named.append((name, b.color))
     base_name = "case" if battery or electronic or _CASED.search(task) else "base"
     named.append((base_name, base.color))

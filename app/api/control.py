@@ -1,0 +1,36 @@
+"""Steering a job: pause, resume, and the human prompts a job asks."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter
+
+from app.api.deps import DbDep
+from app.api.schemas import JobPublic, PromptAnswer, PromptPublic
+from app.store import prompts
+
+router = APIRouter(prefix="/jobs", tags=["control"])
+
+
+@router.post("/{job_id}/pause", response_model=JobPublic)
+def pause(job_id: str, db: DbDep) -> JobPublic:
+    """Pause a queued job now, a running one at its next step; it keeps its progress."""
+    return JobPublic.of(prompts.request_pause(db, job_id))
+
+
+@router.post("/{job_id}/resume", response_model=JobPublic)
+def resume(job_id: str, db: DbDep) -> JobPublic:
+    """Queue a paused job again; 409 while a prompt waits for its answer."""
+    return JobPublic.of(prompts.resume_job(db, job_id))
+
+
+@router.get("/{job_id}/prompts", response_model=list[PromptPublic])
+def list_prompts(job_id: str, db: DbDep) -> list[PromptPublic]:
+    """The questions the job asked, open and answered."""
+    return [PromptPublic.of(p) for p in prompts.list_prompts(db, job_id)]
+
+
+@router.post("/{job_id}/prompts/{prompt_id}", response_model=PromptPublic)
+def answer(job_id: str, prompt_id: int, body: PromptAnswer, db: DbDep) -> PromptPublic:
+    """Answer a prompt: placed, skip or abort. The first valid answer wins; later ones get 409."""
+    return PromptPublic.of(prompts.answer_prompt(db, job_id, prompt_id, body.choice,
+                                                 body.simulate))

@@ -1,0 +1,94 @@
+"""The knowledge library's store: documents, their chunks, and BM25 search with SQLite FTS5."""
+
+from __future__ import annotations
+
+import re
+import time
+from dataclasses import dataclass
+
+from sqlalchemy import text as sql
+from sqlmodel import select
+
+from app.errors import NotFound
+from app.store.db import Database
+from app.store.tables import KnowledgeChunk, KnowledgeDoc
+
+CHUNK_CHARS = 600
+_WORD = re.compile(r"[A-Za-z0-9]{3,}")
+
+
+@dataclass
+class ChunkHit:
+    """One retrieved chunk and how well it matched (higher is better)."""
+
+    chunk_id: int
+    doc_id: int
+    title: str
+    text: str
+    score: float
+
+
+def split_chunks(text: str, limit: int = CHUNK_CHARS) -> list[str]:
+    """Paragraphs (and Markdown sections) packed into chunks of at most about `limit` chars."""
+    paragraphs = [p.strip() for p in re.split(r"\n\s*\n|\n(?=#)", text) if p.strip()]
+    chunks: list[str] = []
+    for para in paragraphs:
+        if chunks and len(chunks[-1]) + len(para) + 2 <= limit and not para.startswith("#"):
+            chunks[-1] += "\n\n" + para
+        else:
+            chunks.append(para)
+    return chunks
+
+
+def add_document(db: Database, *, title: str, text: str, tags: list[str],
+                 format: str = "markdown") -> KnowledgeDoc:
+    """Store a document and index its chunks."""
+    with db.write() as s:
+        doc = KnowledgeDoc(title=title, text=text, tags=tags, format=format,
+                           created_at=time.time())
+        s.add(doc)
+        s.flush()
+        for seq, chunk_text in enumerate(split_chunks(text)):
+            chunk = KnowledgeChunk(doc_id=doc.id, seq=seq, text=chunk_text)
+            s.add(chunk)
+            s.flush()
+            s.execute(sql("INSERT INTO chunk_fts(rowid, text, title) VALUES (:id, :t, :title)"),
+                      {"id": chunk.id, "t": chunk_text, "title": title})
+    return doc
+
+
+def list_documents(db: Database) -> list[tuple[KnowledgeDoc, int]]:
+    """Every document with its chunk count, newest first."""
+    with db.read() as s:
+        docs = list(s.exec(select(KnowledgeDoc).order_by(KnowledgeDoc.id.desc())))  # type: ignore[union-attr]
+        counts = {d.id: len(list(s.exec(select(KnowledgeChunk.id)
+                                        .where(KnowledgeChunk.doc_id == d.id)))) for d in docs}
+    return [(d, counts[d.id]) for d in docs]
+
+
+def delete_document(db: Database, doc_id: int) -> None:
+    """Remove a document, its chunks and their index entries; NotFound if absent."""
+    with db.write() as s:
+        doc = s.get(KnowledgeDoc, doc_id)
+        if doc is None:
+            raise NotFound(f"no knowledge document {doc_id}")
+        for chunk in s.exec(select(KnowledgeChunk).where(KnowledgeChunk.doc_id == doc_id)):
+            s.execute(sql("DELETE FROM chunk_fts WHERE rowid = :id"), {"id": chunk.id})
+            s.delete(chunk)
+        s.delete(doc)
+
+
+def search(db: Database, query: str, limit: int = 5) -> list[ChunkHit]:
+    """The chunks that best match any word of `query`, by BM25."""
+    words = sorted({w.lower() for w in _WORD.findall(query)})
+    if not words:
+        return []
+    match = " OR ".join(f'"{w}"' for w in words)  # quoted: user words never become FTS syntax
+    with db.read() as s:
+        rows = s.execute(sql(
+            "SELECT c.id, c.doc_id, d.title, c.text, bm25(chunk_fts) AS rank "
+            "FROM chunk_fts JOIN knowledgechunk c ON c.id = chunk_fts.rowid "
+            "JOIN knowledgedoc d ON d.id = c.doc_id "
+            "WHERE chunk_fts MATCH :q ORDER BY rank LIMIT :n"), {"q": match, "n": limit}).all()
+    return [ChunkHit(chunk_id=r[0], doc_id=r[1], title=r[2], text=r[3], score=-r[4])
+            for r in rows]

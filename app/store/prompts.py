@@ -1,0 +1,165 @@
+"""Pausing and resuming jobs, and the human prompts that pause them."""
+
+from __future__ import annotations
+
+import time
+
+from sqlmodel import Session, select
+
+from app.errors import BadInput, Conflict, NotFound
+from app.store.db import Database
+from app.store.queries import _owned, add_event
+from app.store.tables import TERMINAL_STATES, HumanPrompt, Job
+
+CHOICES = ["placed", "skip", "abort"]
+
+
+def _job(s: Session, job_id: str) -> Job:
+    job = s.get(Job, job_id)
+    if job is None:
+        raise NotFound(f"no job {job_id}")
+    return job
+
+
+def _park(s: Session, job: Job, reason: str, now: float) -> None:
+    """Put a job in `paused`, releasing its worker."""
+    job.status, job.reason, job.updated_at = "paused", reason, now
+    job.lease_owner = job.lease_expires_at = None
+    job.pause_requested = False
+    job.attempts = max(0, job.attempts - 1)  # a pause is not a lost worker
+    s.add(job)
+    add_event(s, job.id, "job.paused", {"status": "paused", "reason": reason})
+
+
+def request_pause(db: Database, job_id: str) -> Job:
+    """Pause a queued job now, a running one at its next step boundary."""
+    now = time.time()
+    with db.write() as s:
+        job = _job(s, job_id)
+        if job.status == "queued":
+            _park(s, job, "paused_by_user", now)
+        elif job.status == "running":
+            job.pause_requested, job.updated_at = True, now
+            s.add(job)
+            add_event(s, job_id, "job.pause_requested", {})
+        else:
+            raise Conflict(f"job {job_id} is {job.status}; only queued or running jobs pause")
+    return job
+
+
+def pause_job(db: Database, job_id: str, owner: str, reason: str) -> None:
+    """The worker parks its own job (a pause request reached it)."""
+    with db.write() as s:
+        _park(s, _owned(s, job_id, owner), reason, time.time())
+
+
+def resume_job(db: Database, job_id: str) -> Job:
+    """Queue a paused job again; 409 if it waits for an answer to a prompt."""
+    with db.write() as s:
+        job = _job(s, job_id)
+        if job.status != "paused":
+            raise Conflict(f"job {job_id} is {job.status}, not paused")
+        open_prompt = s.exec(select(HumanPrompt).where(HumanPrompt.job_id == job_id,
+                                                       HumanPrompt.status == "open")).first()
+        if open_prompt is not None:
+            raise Conflict(f"job {job_id} waits for an answer to prompt {open_prompt.id}")
+        job.status, job.reason, job.updated_at = "queued", None, time.time()
+        s.add(job)
+        add_event(s, job_id, "job.resumed", {"status": "queued"})
+    return job
+
+
+def ask_human(db: Database, job_id: str, owner: str, *, step_index: int, kind: str,
+              question: str, part: dict, frame_sha256: str | None, timeout_s: float) -> int:
+    """Open a prompt and park the job until someone answers; returns the prompt id."""
+    now = time.time()
+    with db.write() as s:
+        job = _owned(s, job_id, owner)
+        prompt = HumanPrompt(job_id=job_id, step_index=step_index, kind=kind, question=question,
+                             part=part, frame_sha256=frame_sha256, choices=CHOICES,
+                             created_at=now, expires_at=now + timeout_s)
+        s.add(prompt)
+        s.flush()
+        add_event(s, job_id, "prompt.opened", {"prompt_id": prompt.id, "step": step_index,
+                                               "question": question, "choices": CHOICES})
+        _park(s, job, kind, now)
+        assert prompt.id is not None
+        return prompt.id
+
+
+def list_prompts(db: Database, job_id: str) -> list[HumanPrompt]:
+    """The job's prompts, oldest first."""
+    with db.read() as s:
+        _job(s, job_id)
+        return list(s.exec(select(HumanPrompt).where(HumanPrompt.job_id == job_id)
+                           .order_by(HumanPrompt.id)))
+
+
+def _settle(s: Session, prompt: HumanPrompt, job: Job, answer: dict, now: float,
+            status: str = "answered") -> None:
+    """Record the answer and move the job on: abort cancels, anything else queues it."""
+    prompt.status, prompt.answer, prompt.answered_at = status, answer, now
+    s.add(prompt)
+    add_event(s, job.id, f"prompt.{status}", {"prompt_id": prompt.id, **answer})
+    if answer["choice"] == "abort":
+        job.status, job.reason, job.finished_at = "cancelled", "aborted_by_human", now
+        prompt.applied = True
+        add_event(s, job.id, "job.cancelled", {"status": "cancelled", "reason": job.reason})
+    else:
+        job.status, job.reason = "queued", None
+        add_event(s, job.id, "job.resumed", {"status": "queued", "answer": answer["choice"]})
+    job.updated_at = now
+    s.add(job)
+
+
+def answer_prompt(db: Database, job_id: str, prompt_id: int, choice: str,
+                  simulate: bool = False) -> HumanPrompt:
+    """The first valid answer wins (409 after that); an unknown choice is 422."""
+    now = time.time()
+    with db.write() as s:
+        job = _job(s, job_id)
+        prompt = s.get(HumanPrompt, prompt_id)
+        if prompt is None or prompt.job_id != job_id:
+            raise NotFound(f"no prompt {prompt_id} on job {job_id}")
+        if choice not in (prompt.choices or []):
+            raise BadInput(f"choice must be one of {', '.join(prompt.choices or [])}")
+        if prompt.status != "open" or job.status in TERMINAL_STATES:
+            raise Conflict(f"prompt {prompt_id} is already {prompt.status}")
+        _settle(s, prompt, job, {"choice": choice, "simulate": simulate}, now)
+    return prompt
+
+
+def expire_prompts(db: Database, policy: str) -> int:
+    """Apply the timeout policy (skip or fail) to prompts nobody answered in time."""
+    now = time.time()
+    with db.write() as s:
+        stale = list(s.exec(select(HumanPrompt).where(HumanPrompt.status == "open",
+                                                      HumanPrompt.expires_at < now)))
+        for prompt in stale:
+            job = _job(s, prompt.job_id)
+            if policy == "skip":
+                _settle(s, prompt, job, {"choice": "skip", "simulate": False}, now, "expired")
+            else:
+                prompt.status, prompt.applied = "expired", True
+                s.add(prompt)
+                job.status, job.reason, job.finished_at = "failed", "prompt_timeout", now
+                job.error = f"nobody answered prompt {prompt.id} within the timeout"
+                job.updated_at = now
+                s.add(job)
+                add_event(s, job.id, "prompt.expired", {"prompt_id": prompt.id})
+                add_event(s, job.id, "job.failed", {"status": "failed",
+                                                    "reason": "prompt_timeout"})
+        return len(stale)
+
+
+def take_answer(db: Database, job_id: str, owner: str) -> HumanPrompt | None:
+    """The answered prompt the worker has not acted on yet (marking it acted on)."""
+    with db.write() as s:
+        _owned(s, job_id, owner)
+        prompt = s.exec(select(HumanPrompt).where(
+            HumanPrompt.job_id == job_id, HumanPrompt.applied == False,  # noqa: E712
+            HumanPrompt.status != "open")).first()
+        if prompt is not None:
+            prompt.applied = True
+            s.add(prompt)
+        return prompt

@@ -1,0 +1,86 @@
+"""Every robot template: it validates, and it takes SB apart at the paper's placements without
+pushing any link into the scene. Ground truth picks (the simulator, not the pipeline)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+import pytest
+
+from app.errors import BadInput
+from app.pipeline.schemas import Action
+from app.sim.cell import SimCell
+from app.sim.products import SB
+from app.sim.robot import list_templates, load_template
+from app.sim.validate import validate_template
+
+BIG_ARMS = ["panda", "kuka_iiwa", "ur10", "xarm6"]
+PLACEMENTS = [{"x": 0.0, "y": 0.0, "z": 0.0}, {"x": 0.1, "y": -0.1, "z": 0.1},
+              {"x": -0.1, "y": 0.0, "z": 0.2}]
+MAX_PENETRATION_MM = 5.0
+
+
+def ground_truth_pick(cell: SimCell, part_id: str) -> Action:
+    """Pick the part's top centre from 5 cm above and drop it at the cell's deposit."""
+    pos, _ = p.getBasePositionAndOrientation(cell.scene.parts[part_id], physicsClientId=cell.cid)
+    top = np.asarray(pos) + [0.0, 0.0, cell.product.part(part_id).size[2] / 2 + 0.05]
+    return Action(type="pick_and_place", object_id=part_id,
+                  move_from=tuple(cell.template.to_base(top)), move_to=cell.describe().deposit,
+                  description=f"remove the {part_id}")
+
+
+def test_every_template_passes_validation() -> None:
+    names = [t.name for t in list_templates()]
+    assert set(BIG_ARMS) <= set(names) and "_template" not in names
+    for name in BIG_ARMS:
+        report = validate_template(load_template(name))
+        assert report["home_collision_free"] and report["deposit_reachable"], name
+
+
+def test_validation_names_what_is_wrong() -> None:
+    iiwa = load_template("kuka_iiwa")
+    with pytest.raises(BadInput, match="tool_link 9"):
+        validate_template(iiwa.model_copy(update={"tool_link": 9}))
+    with pytest.raises(BadInput, match="deposit"):  # standing 2 m away from the deposit
+        validate_template(iiwa.model_copy(update={"base_pose": iiwa.base_pose.model_copy(
+            update={"xyz": (0.0, -1.5, 0.0)})}))
+    with SimCell(SB, iiwa, {}) as cell:  # a home with the cup inside the case
+        inside, _ = cell.arm.ik(np.array([0.0, -0.5, 0.03]))
+    with pytest.raises(BadInput, match="home"):
+        validate_template(iiwa.model_copy(update={"home": inside.tolist()}))
+
+
+@pytest.mark.parametrize("robot", BIG_ARMS)
+def test_sb_comes_apart_at_three_placements_without_penetration(robot: str) -> None:
+    template = load_template(robot)
+    for placement in PLACEMENTS:
+        with SimCell(SB, template, placement) as cell:
+            for part_id in SB.removal_order():
+                res = cell.execute(ground_truth_pick(cell, part_id))
+                assert res.ok, (robot, placement, part_id, res.reason, res.message)
+                assert res.max_penetration_mm < MAX_PENETRATION_MM, (robot, placement, part_id)
+                names = [s["name"] for s in res.segments]
+                assert names == ["approach", "descend", "lift", "transit", "release", "retreat"]
+            assert cell.score()["all"] >= 0.9, (robot, placement, cell.score())
+
+
+def test_penetration_is_measured_while_executing() -> None:
+    with SimCell(SB, load_template("panda"), {}) as cell:
+        q, err = cell.arm.ik(np.array([0.3, 0.3, -0.01]))  # the cup tip 1 cm into the table
+        assert err < 1e-3
+        cell.motion.tick(q)
+        assert cell.motion.max_penetration == pytest.approx(0.01, abs=0.002)
+
+
+def test_ur10_urdf_matches_its_dh_parameters() -> None:
+    """With every joint at zero the flange is where the UR10's DH table puts it."""
+    with SimCell(SB, load_template("ur10"), {}) as cell:
+        arm = cell.arm
+        arm.set(np.zeros(6))
+        flange, _ = arm.link_pose()
+        base = np.asarray(cell.template.base_pose.xyz)
+        # DH at q = 0: x = a2 + a3 = -1.1843 (ours points the other way round: +x up the arm
+        # becomes the upper arm's z), y = d4 + d6 side offsets, z = d1 - d5.
+        d1, a2, a3, d4, d5, d6 = 0.1273, -0.612, -0.5723, 0.163941, 0.1157, 0.0922
+        assert np.linalg.norm(flange - base) == pytest.approx(
+            np.linalg.norm([a2 + a3, d4 + d6, d1 - d5]), abs=1e-3)

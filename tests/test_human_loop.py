@@ -1,0 +1,93 @@
+"""A missing part pauses the job and asks a person; every answer, through the real API."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+from support import wait_for_job
+
+TASK = "Disassemble the battery pack"
+
+
+@pytest.fixture(scope="module")
+def server(server_factory):
+    return server_factory(ACTFLEX_WORKERS="1")
+
+
+def submit(c, drawing: bytes, **form) -> str:
+    response = c.post("/api/jobs", data={"task": TASK, **form},
+                      files={"cad_image": ("sb.png", drawing, "image/png")})
+    assert response.status_code == 202, response.text
+    return response.json()["id"]
+
+
+def paused_with_prompt(c, job_id: str) -> dict:
+    job = wait_for_job(c, job_id, states=("paused", "succeeded", "failed", "cancelled"))
+    assert job["status"] == "paused" and job["reason"] == "missing_part", job
+    [prompt] = [p for p in c.get(f"/api/jobs/{job_id}/prompts").json() if p["status"] == "open"]
+    return prompt
+
+
+def test_missing_cell_pauses_and_placed_lets_it_finish(server, sb_drawing):
+    with server.client() as c:
+        job_id = submit(c, sb_drawing, scene_options=json.dumps({"missing": ["cell"]}))
+        prompt = paused_with_prompt(c, job_id)
+        assert prompt["part"]["name"] == "cell" and prompt["step_index"] == 1
+        assert "green cell" in prompt["question"]
+        assert prompt["choices"] == ["placed", "skip", "abort"]
+        assert c.get(f"/api/blobs/{prompt['frame_sha256']}").status_code == 200
+        job = c.get(f"/api/jobs/{job_id}").json()
+        assert [s["status"] for s in job["steps"]] == ["succeeded", "waiting"]
+        assert c.post(f"/api/jobs/{job_id}/resume").status_code == 409  # answer first
+        url = f"/api/jobs/{job_id}/prompts/{prompt['id']}"
+        assert c.post(url, json={"choice": "maybe"}).status_code == 422
+        assert c.post(url, json={"choice": "placed", "simulate": True}).status_code == 200
+        assert c.post(url, json={"choice": "skip"}).status_code == 409  # first answer won
+        job = wait_for_job(c, job_id)
+        assert job["status"] == "succeeded", job
+        assert [s["status"] for s in job["steps"]] == ["succeeded", "succeeded"]
+        assert job["result"]["metrics"]["all"] >= 0.9
+        events = c.get(f"/api/jobs/{job_id}/events").text
+        for kind in ("prompt.opened", "job.paused", "prompt.answered", "scene.part_placed"):
+            assert f"event: {kind}" in events
+
+
+def test_skip_goes_on_without_the_step(server, sb_drawing):
+    with server.client() as c:
+        job_id = submit(c, sb_drawing, scene_options=json.dumps({"missing": ["cell"]}))
+        prompt = paused_with_prompt(c, job_id)
+        c.post(f"/api/jobs/{job_id}/prompts/{prompt['id']}", json={"choice": "skip"})
+        job = wait_for_job(c, job_id)
+        assert job["status"] == "succeeded"
+        lid, cell = job["steps"]
+        assert (lid["status"], cell["status"], cell["reason"]) == (
+            "succeeded", "skipped", "skipped_by_human")
+
+
+def test_abort_cancels_the_job(server, sb_drawing):
+    with server.client() as c:
+        job_id = submit(c, sb_drawing, scene_options=json.dumps({"missing": ["lid"]}))
+        prompt = paused_with_prompt(c, job_id)
+        assert prompt["step_index"] == 0
+        c.post(f"/api/jobs/{job_id}/prompts/{prompt['id']}", json={"choice": "abort"})
+        job = c.get(f"/api/jobs/{job_id}").json()
+        assert (job["status"], job["reason"]) == ("cancelled", "aborted_by_human")
+
+
+def test_a_running_job_pauses_at_a_step_boundary_and_resumes(server_factory, sb_drawing):
+    server = server_factory(ACTFLEX_WORKERS="1", ACTFLEX_SIM_PACE="1.0",
+                            ACTFLEX_HEARTBEAT_SECONDS="0.5")
+    with server.client() as c:
+        job_id = submit(c, sb_drawing)
+        wait_for_job(c, job_id, states=("running",))
+        time.sleep(0.5)
+        assert c.post(f"/api/jobs/{job_id}/pause").status_code == 200
+        job = wait_for_job(c, job_id, states=("paused", "succeeded"))
+        assert (job["status"], job["reason"]) == ("paused", "paused_by_user")
+        assert c.get("/api/health").json()["jobs"].get("running", 0) == 0  # no worker held
+        assert c.post(f"/api/jobs/{job_id}/resume").json()["status"] == "queued"
+        job = wait_for_job(c, job_id)
+        assert job["status"] == "succeeded" and job["result"]["metrics"]["all"] >= 0.9
+        assert c.post(f"/api/jobs/{job_id}/pause").status_code == 409

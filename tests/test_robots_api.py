@@ -1,0 +1,91 @@
+"""Robots over HTTP: list and read templates, upload a sixth robot nobody wrote code for, and
+run an SB job on it through the real server and worker."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+from support import wait_for_job
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# The KUKA iiwa moved 5 cm and turned 0.4 rad on the table; the marker offset is in its base
+# frame, chosen so the marker stays where the camera sees it.
+MOUNTED_IIWA = {
+    "name": "iiwa_mounted", "urdf": "kuka_iiwa/model.urdf",
+    "base_pose": {"xyz": [0.05, 0.05, 0.0], "rpy": [0.0, 0.0, 0.4]},
+    "arm_joints": [0, 1, 2, 3, 4, 5, 6], "tool_link": 6, "tool_offset": 0.05,
+    "marker_to_base": [-0.7455, -0.6077, 0.05],
+    "home": [-1.971, 0.5, 0.0, -1.6, 0.0, 1.0, 0.0],
+    "max_velocity": [1.71, 1.71, 1.75, 2.27, 2.44, 3.14, 3.14],
+    "max_acceleration": [10.0, 10.0, 10.0, 10.0, 15.0, 15.0, 15.0],
+    "speed_scale": 0.5, "primitives": ["pick_and_place", "drag"], "reach": 0.8,
+    "card": "A KUKA iiwa mounted 5 cm off the origin, turned 0.4 rad, with a 5 cm vacuum cup.",
+}
+
+
+@pytest.fixture(scope="module")
+def server(server_factory, tmp_path_factory):
+    robot_dir = tmp_path_factory.mktemp("robots")
+    return server_factory(ACTFLEX_WORKERS="1", ACTFLEX_ROBOT_DIR=str(robot_dir))
+
+
+def upload(client, template: dict | str, urdf: bytes | None = None):
+    body = template if isinstance(template, str) else json.dumps(template)
+    files = {"template": ("robot.json", body.encode(), "application/json")}
+    if urdf is not None:
+        files["urdf"] = ("robot.urdf", urdf, "application/xml")
+    return client.post("/api/robots", files=files)
+
+
+def test_robots_are_listed_and_read(server):
+    with server.client() as c:
+        names = [r["name"] for r in c.get("/api/robots").json()]
+        assert {"panda", "kuka_iiwa", "ur10", "xarm6"} <= set(names)
+        ur10 = c.get("/api/robots/ur10").json()
+        assert ur10["marker_to_base"] == [-0.4, -0.9, 0.02] and ur10["urdf"] == "ur10.urdf"
+        assert c.get("/api/robots/nope").status_code == 404
+
+
+def test_bad_uploads_get_422_with_the_reason(server):
+    with server.client() as c:
+        assert upload(c, "name: [unclosed").status_code == 422
+        wrong_tool = upload(c, {**MOUNTED_IIWA, "name": "bad_tool", "tool_link": 12})
+        assert wrong_tool.status_code == 422 and "tool_link 12" in wrong_tool.json()["detail"]
+        far = upload(c, {**MOUNTED_IIWA, "name": "far",
+                         "base_pose": {"xyz": [0.0, -1.5, 0.0], "rpy": [0, 0, 0]}})
+        assert far.status_code == 422 and "deposit" in far.json()["detail"]
+        broken = upload(c, {**MOUNTED_IIWA, "name": "broken", "urdf": "x.urdf"}, b"<robot")
+        assert broken.status_code == 422 and "does not load" in broken.json()["detail"]
+        assert upload(c, {**MOUNTED_IIWA, "name": "panda"}).status_code == 409
+        names = [r["name"] for r in c.get("/api/robots").json()]
+        assert not {"bad_tool", "far", "broken"} & set(names)
+
+
+def test_an_uploaded_urdf_is_stored_with_its_template(server):
+    ur10 = yaml.safe_load((ROOT / "robot_templates" / "ur10.yaml").read_text())
+    urdf = (ROOT / "robot_templates" / "urdf" / "ur10.urdf").read_bytes()
+    with server.client() as c:
+        r = upload(c, {**ur10, "name": "ur10_copy", "urdf": "anything.urdf"}, urdf)
+        assert r.status_code == 201, r.text
+        assert r.json()["validation"]["tool_link"] == "tool0"
+        assert c.get("/api/robots/ur10_copy").json()["urdf"] == "ur10_copy.urdf"
+
+
+def test_a_sixth_robot_uploaded_through_the_api_runs_an_sb_job(server):
+    with server.client() as c:
+        r = upload(c, MOUNTED_IIWA)
+        assert r.status_code == 201, r.text
+        assert "iiwa_mounted" in [x["name"] for x in c.get("/api/robots").json()]
+        cad = c.get("/api/scenes/SB/cad").content
+        job = c.post("/api/jobs", data={"task": "Disassemble the battery pack",
+                                        "robot": "iiwa_mounted", "scene": "SB"},
+                     files={"cad_image": ("sb.png", cad, "image/png")})
+        assert job.status_code == 202, job.text
+        done = wait_for_job(c, job.json()["id"])
+        assert done["status"] == "succeeded", (done["reason"], done["error"])
+        assert done["result"]["metrics"]["all"] >= 0.9
+        assert all(s["outcome"]["max_penetration_mm"] < 5.0 for s in done["steps"])
