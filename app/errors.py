@@ -56,9 +56,10 @@ class PartMissing(PartNotFound):
 
     reason = "missing_part"
 
-    def __init__(self, message: str, *, part: dict, frame_sha256: str | None):
-        super().__init__(message)
-        self.part, self.frame_sha256 = part, frame_sha256
+    def __init__(self, message: str, *, part: dict, frame_sha256: str | None,
+                 kind: str = "missing_part"):
+        super().__init__(message, reason=kind)
+        self.part, self.frame_sha256, self.kind = part, frame_sha256, kind
 
 
 class MarkerNotFound(ActFlexError):

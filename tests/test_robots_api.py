@@ -89,3 +89,38 @@ def test_a_sixth_robot_uploaded_through_the_api_runs_an_sb_job(server):
         assert done["status"] == "succeeded", (done["reason"], done["error"])
         assert done["result"]["metrics"]["all"] >= 0.9
         assert all(s["outcome"]["max_penetration_mm"] < 5.0 for s in done["steps"])
+
+
+def run_in_process(tmp_path: Path, policy: str) -> tuple[str, list]:
+    """The uArm asked to take SB apart 12 cm beyond its workspace, under a failure policy."""
+    import threading
+
+    from app.config import Settings
+    from app.jobs.runner import run_job
+    from app.llm.registry import build_registry
+    from app.sim.cad import render_exploded
+    from app.sim.products import SB
+    from app.store import queries as q
+    from app.store.db import open_database
+
+    settings = Settings(database_url=f"sqlite:///{tmp_path}/{policy}.db",
+                        step_failure_policy=policy)
+    db = open_database(settings.database_url)
+    modules = ("goal", "entity", "matching", "perception", "action")
+    job = q.create_job(db, cad_bytes=render_exploded(SB), media_type="image/png",
+                       task="Disassemble the battery pack", robot="uarm_swift_pro", scene="SB",
+                       placement={"x": 0.12}, models={m: "symbolic" for m in modules})
+    claimed = q.claim_job(db, "test", 60, 2)
+    status = run_job(db, settings, build_registry(settings), claimed, "test", threading.Event())
+    return status, q.job_steps(db, job.id)
+
+
+def test_a_failed_motion_fails_the_job_or_goes_on_as_the_policy_says(tmp_path):
+    status, steps = run_in_process(tmp_path, "fail")
+    assert status == "failed" and steps[0].status == "failed"
+    assert steps[0].reason in ("unreachable", "no_path") and steps[0].outcome["message"]
+    assert steps[1].status == "pending"
+    status, steps = run_in_process(tmp_path, "continue")
+    assert status == "succeeded"
+    assert [s.status for s in steps] == ["failed", "failed"]
+    assert all(s.reason in ("unreachable", "no_path") for s in steps)

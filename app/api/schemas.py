@@ -23,6 +23,7 @@ class StepPublic(BaseModel):
     error: str | None = None
     frame_sha256: str | None = None
     knowledge: list | None = None
+    verification: list | None = None
     started_at: float | None = None
     finished_at: float | None = None
 

@@ -117,14 +117,25 @@ def parse_scene_options(raw: str | None) -> dict[str, Any] | None:
     has finished, as a person bumping it would (tests continuous sensing).
     `{"missing": ["cell"]}`: the product starts without those parts (by part type, name or id),
     so the robot has to ask a person (tests the human in the loop).
+    `{"knock_off": {"step": 0, "after_s": 0.3}}`: on that step's first try the part comes off
+    the cup this long into the transit (tests step verification).
     """
     if not raw:
         return None
     value = _json_object(raw, "scene_options")
-    unknown = set(value) - {"disturb", "missing"}
+    unknown = set(value) - {"disturb", "missing", "knock_off"}
     if unknown:
         raise BadInput(f"scene_options has unknown keys {sorted(unknown)}; "
-                       "known: disturb, missing")
+                       "known: disturb, missing, knock_off")
+    knock = value.get("knock_off")
+    if knock is not None:
+        step, after = (knock.get("step"), knock.get("after_s", 0.3)) if isinstance(knock, dict) \
+            else (None, None)
+        if (isinstance(step, bool) or not isinstance(step, int) or step < 0
+                or isinstance(after, bool) or not isinstance(after, int | float)
+                or not 0 <= after <= 10):
+            raise BadInput('scene_options.knock_off is {"step": int, "after_s": 0..10}')
+        value["knock_off"] = {"step": step, "after_s": float(after)}
     missing = value.get("missing")
     if missing is not None and (not isinstance(missing, list) or len(missing) > 20
                                 or not all(isinstance(m, str) and m.strip() for m in missing)):

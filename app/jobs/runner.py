@@ -81,6 +81,7 @@ class StoreHooks:
     sim_time: float = 0.0
     scene_options: dict[str, Any] | None = None
     _step_fields: dict[str, Any] = field(default_factory=dict)
+    _knocked: bool = False  # the knock_off test hook fires once per run
 
     def plan_decoded(self, plan: Plan) -> None:
         q.record_plan(self.db, self.job_id, self.owner, plan.model_dump(mode="json"),
@@ -102,6 +103,10 @@ class StoreHooks:
         self.store_frames(index)
         if event == "entity":
             self._step_fields["entity"] = fields.get("entity") or {}
+        knock = (self.scene_options or {}).get("knock_off")
+        if event == "action" and knock and knock["step"] == index and not self._knocked:
+            self._knocked = True
+            self.cell.knock_off(knock["after_s"])
         if event == "keypoint" and fields.get("point_3d") is not None:
             fields["keypoint"] = {**(fields.get("keypoint") or {}),
                                   **self._perception_record(fields["point_3d"])}
@@ -150,12 +155,13 @@ class StoreHooks:
             raise WorkerStopping()
 
 
-def missing_question(part: dict) -> str:
-    """The question a missing part raises, in plain words."""
+def missing_question(part: dict, kind: str = "missing_part") -> str:
+    """The question a missing (or lost) part raises, in plain words."""
     what = " ".join(w for w in ("the", part.get("color"), part.get("name")) if w)
-    return (f"I cannot see {what} in the work cell. Please put it in its place and answer "
-            "'placed' so I look again, 'skip' to go on without this step, or 'abort' to stop "
-            "the job.")
+    problem = (f"I cannot see {what} in the work cell." if kind == "missing_part" else
+               f"I tried twice, but {what} did not end up in the deposit.")
+    return (f"{problem} Please put it in its place and answer 'placed' so I look again, "
+            "'skip' to go on without this step, or 'abort' to stop the job.")
 
 
 def _waiting_step(db: Database, job_id: str) -> int:
@@ -230,7 +236,7 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         return "paused"
     except PartMissing as exc:
         prompts.ask_human(db, job.id, owner, step_index=_waiting_step(db, job.id),
-                          kind="missing_part", question=missing_question(exc.part),
+                          kind=exc.kind, question=missing_question(exc.part, exc.kind),
                           part=exc.part, frame_sha256=exc.frame_sha256,
                           timeout_s=settings.prompt_timeout_s)
         return "paused"

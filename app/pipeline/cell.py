@@ -41,6 +41,7 @@ class CellInfo:
     marker_to_base: tuple[float, float, float]
     deposit: tuple[float, float, float]  # robot base frame, metres
     reach: float  # metres from the base
+    views: list[str] = field(default_factory=lambda: ["work"])  # "deposit" if it has that view
 
 
 @dataclass
@@ -60,7 +61,7 @@ class Cell(Protocol):
 
     def describe(self) -> CellInfo: ...
 
-    def sense(self) -> Frame: ...
+    def sense(self, view: str = "work") -> Frame: ...
 
     def execute(self, action: Action) -> ActionResult: ...
 

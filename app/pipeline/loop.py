@@ -24,8 +24,10 @@ from app.pipeline.cell import ActionResult, Cell, CellInfo, Frame
 from app.pipeline.knowledge import Reference, Retriever, as_prompt_text, forbidding_rule
 from app.pipeline.refine import refine_keypoint
 from app.pipeline.schemas import Action, Entity, Keypoint, Matching, Plan
+from app.pipeline.verify import Verdict, verify
 
 MODULES = ("goal", "entity", "perception", "matching", "action")
+VERIFY_ATTEMPTS = 2  # the first try and one retry (perceive and plan again), then ask a person
 
 
 class JobHooks(Protocol):
@@ -139,6 +141,23 @@ def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
     if rule:
         raise StepSkipped(f"skipped: {rule.cite()}")
 
+    checks: list[dict[str, Any]] = []
+    for attempt in range(1, VERIFY_ATTEMPTS + 1):
+        fields, verdict = act_once(index, text, entity, references, job, info, cell, caller,
+                                   hooks)
+        checks.append({"attempt": attempt, **verdict.as_dict()})
+        hooks.step_progress(index, "verified", verification=checks)
+        if verdict.ok:
+            return {**fields, "verification": checks}
+    raise PartMissing(f"{describe_part(entity)} did not reach the deposit after "
+                      f"{VERIFY_ATTEMPTS} attempts", part=entity.model_dump(),
+                      frame_sha256=fields.get("frame_sha256"), kind="verify_failed")
+
+
+def act_once(index: int, text: str, entity: Entity, references: list[Reference],
+             job: JobInput, info: CellInfo, cell: Cell, caller: ModuleCaller,
+             hooks: JobHooks) -> tuple[dict[str, Any], Verdict]:
+    """Sense, find the part, act, and check the result from new images."""
     frame = cell.sense()
     image = image_input(frame.rgb)
     frame_sha = hooks.save_image(image.png)
@@ -165,15 +184,20 @@ def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
     hooks.step_progress(index, "action", action=action.model_dump(mode="json"))
 
     hooks.check_cancel()
+    deposit_before = cell.sense("deposit") if "deposit" in info.views else None
     result: ActionResult = cell.execute(action)
     outcome = {"ok": result.ok, "reason": result.reason, "message": result.message,
                "sim_time": result.sim_time, "segments": result.segments,
                "max_penetration_mm": result.max_penetration_mm}
-    if not result.ok:
-        hooks.step_progress(index, "outcome", outcome=outcome)
+    hooks.step_progress(index, "outcome", outcome=outcome)
+    # A part lost on the way is for verification to judge (and the step to retry); any other
+    # motion failure ends the step.
+    if not result.ok and result.reason != "dropped":
         raise MotionFailed(result.message or f"{action.type} failed",
                            reason=result.reason or "motion_failed")
-    return {"outcome": outcome}
+    verdict = verify(refined, entity.color, frame, cell.sense(),
+                     deposit_before, cell.sense("deposit") if deposit_before else None)
+    return {"outcome": outcome, "frame_sha256": frame_sha}, verdict
 
 
 def locate(index: int, entity: Entity, frame: Frame, image: ImageInput, job: JobInput,

@@ -2,7 +2,9 @@
 
 `python -m app.sim.bench [n_placements]` scripts ground-truth pick-and-places (lid, then cell)
 over the paper's placement grid and prints medians; it reads ground truth, so it measures the
-simulator, never the pipeline.
+simulator, never the pipeline. `python -m app.sim.bench --robots` prints, per robot, the
+median planning time per OMPL query and the simulated time per pick-and-place over the
+issue's placements (SB for the big arms, the small device in the uArm's own cell).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import pybullet as p
 
 from app.pipeline.schemas import Action
 from app.sim.cell import SimCell
-from app.sim.products import SB, ProductSpec
+from app.sim.products import SB, ProductSpec, get_product
 from app.sim.robot import load_template
 
 GRID = [{"x": x, "y": y, "z": z}
@@ -34,11 +36,25 @@ def _ground_truth_pick(cell: SimCell, part_id: str) -> Action:
                   description=f"remove the {part_id}")
 
 
-def run(n_placements: int = 6, robot: str = "panda", product: ProductSpec = SB) -> dict:
-    """Median and max figures over the first n placements of the grid."""
+# Per robot: the product and placements of the issue's done-when list.
+ROBOT_RUNS = [
+    *[(robot, "SB", [{"x": 0.0, "y": 0.0, "z": 0.0}, {"x": 0.1, "y": -0.1, "z": 0.1},
+                     {"x": -0.1, "y": 0.0, "z": 0.2}])
+      for robot in ("panda", "kuka_iiwa", "ur10", "xarm6")],
+    ("uarm_swift_pro", "DEVICE", [{"x": 0.0, "y": 0.0, "z": 0.0}, {"x": 0.05, "y": -0.03, "z": 0.0},
+                                  {"x": -0.05, "y": 0.0, "z": 0.03}]),
+]
+
+
+def run(n_placements: int = 6, robot: str = "panda", product: ProductSpec = SB,
+        placements: list[dict] | None = None) -> dict:
+    """Median and max figures over the first n placements of the grid (or the given ones)."""
     template = load_template(robot)
+    placements = GRID[:n_placements] if placements is None else placements
+    n_placements = len(placements)
     build, sense, pnp, sim, plan, scores, failures = [], [], [], [], [], [], []
-    for placement in GRID[:n_placements]:
+    penetration: list[float] = []
+    for placement in placements:
         t0 = time.perf_counter()
         cell = SimCell(product, template, placement)
         build.append(time.perf_counter() - t0)
@@ -51,7 +67,9 @@ def run(n_placements: int = 6, robot: str = "panda", product: ProductSpec = SB) 
                 res = cell.execute(_ground_truth_pick(cell, part_id))
                 pnp.append(time.perf_counter() - t0)
                 sim.append(res.sim_time)
-                plan += [s["planning_time_s"] for s in res.segments if s["planner"] == "RRTConnect"]
+                plan += [s["planning_time_s"] for s in res.segments
+                         if s["planner"] not in ("cartesian", "none")]
+                penetration.append(res.max_penetration_mm)
                 if not res.ok:
                     failures.append({"placement": placement, "part": part_id, "reason": res.reason})
             scores.append(cell.score()["all"])
@@ -63,8 +81,28 @@ def run(n_placements: int = 6, robot: str = "panda", product: ProductSpec = SB) 
 
     return {"placements": n_placements, "build_s": stats(build), "sense_s": stats(sense),
             "pick_and_place_wall_s": stats(pnp), "pick_and_place_sim_s": stats(sim),
-            "ompl_query_s": stats(plan), "score_all": stats(scores), "failures": failures}
+            "ompl_query_s": stats(plan), "score_all": stats(scores),
+            "max_penetration_mm": stats(penetration), "failures": failures}
+
+
+def robots_table() -> list[dict]:
+    """One row per robot: median OMPL query time and simulated time per pick-and-place."""
+    rows = []
+    for robot, product, placements in ROBOT_RUNS:
+        r = run(robot=robot, product=get_product(product), placements=placements)
+        rows.append({"robot": robot, "product": product, "placements": len(placements),
+                     "ompl_query_median_s": r["ompl_query_s"]["median"],
+                     "pick_and_place_sim_median_s": r["pick_and_place_sim_s"]["median"],
+                     "pick_and_place_wall_median_s": r["pick_and_place_wall_s"]["median"],
+                     "score_all_min": min(r["score_all"].values()),
+                     "max_penetration_mm": r["max_penetration_mm"]["max"],
+                     "failures": len(r["failures"])})
+    return rows
 
 
 if __name__ == "__main__":
-    print(json.dumps(run(int(sys.argv[1]) if len(sys.argv) > 1 else 6), indent=2))
+    if sys.argv[1:] == ["--robots"]:
+        for row in robots_table():
+            print(json.dumps(row))
+    else:
+        print(json.dumps(run(int(sys.argv[1]) if len(sys.argv) > 1 else 6), indent=2))

@@ -69,6 +69,11 @@ class SimCell:
                                          physicsClientId=cid)
             self.checker = CollisionChecker(self.arm, self.cup, table)
             self.camera = Camera(cid, camera)
+            dx, dy, _ = self.deposit_world
+            # A small second camera over the tray lets verification see parts arrive.
+            self.deposit_camera = Camera(cid, CameraSpec(
+                eye=(dx, dy - 0.25, 0.9), target=(dx, dy, 0.0), width=240, height=180,
+                fov_deg=45.0))
             self.motion = Motion(self.arm, self.cup, self.checker, self.scene, template,
                                  plan_time=plan_time, seed=seed, pace=pace, planner=planner)
             self.arm.drive(self.arm.home)
@@ -107,10 +112,14 @@ class SimCell:
         return CellInfo(robot=t.name, robot_card=t.card, primitives=list(t.primitives),
                         marker_dictionary=MARKER_DICTIONARY, marker_id=MARKER_ID,
                         marker_length=MARKER_LENGTH, marker_to_base=tuple(t.marker_to_base),
-                        deposit=deposit, reach=t.reach)
+                        deposit=deposit, reach=t.reach, views=["work", "deposit"])
 
-    def sense(self) -> Frame:
-        """Render one RGB-D frame from the fixed camera; nothing moves."""
+    def sense(self, view: str = "work") -> Frame:
+        """Render one RGB-D frame from the work camera or the camera over the deposit tray."""
+        if view == "deposit":
+            return self.deposit_camera.render()
+        if view != "work":
+            raise BadInput(f"unknown view {view!r}; this cell has work and deposit")
         return self.camera.render()
 
     def execute(self, action: Action) -> ActionResult:
@@ -173,6 +182,10 @@ class SimCell:
         wanted = {k.lower() for k in keys}
         return [s.id for s in self.product.parts
                 if s.rests_on and wanted & {s.id.lower(), s.name.lower(), s.type.lower()}]
+
+    def knock_off(self, after_s: float = 0.3) -> None:
+        """Test hook: the next transit loses its part this many seconds in, as after a bump."""
+        self.motion.knock_off_after_s = after_s
 
     def withhold(self, keys: list[str]) -> list[str]:
         """Leave parts out of the product, as if never delivered; what rested on them settles."""

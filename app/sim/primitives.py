@@ -62,6 +62,7 @@ class Motion:
         # Wall seconds per simulated second (0: as fast as possible). Pacing lets a person
         # watch the robot live and gives tests time to act between steps.
         self.pace = pace
+        self.knock_off_after_s: float | None = None  # test hook, see SimCell.knock_off
         self._pace_ref = (time.monotonic(), 0.0)
         self.frames: list[dict[str, Any]] = []
         self.segments: list[dict[str, Any]] = []
@@ -153,6 +154,10 @@ class Motion:
         t0 = self.time
         for q, qd in sample_path(path.waypoints, self.vmax, self.amax, DT):
             self.tick(q, qd)
+            if (name == "transit" and self.knock_off_after_s is not None
+                    and self.time - t0 >= self.knock_off_after_s):
+                self.knock_off_after_s = None
+                self.cup.release()  # the test hook's bump: the seal breaks mid-transit
         self.segments.append({"name": name, "planner": path.planner,
                               "planning_time_s": round(path.planning_time_s, 4),
                               "path_length_rad": round(path.length_rad, 4),

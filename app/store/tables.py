@@ -61,6 +61,7 @@ class Step(SQLModel, table=True):
     point_3d: list | None = _json()  # robot base frame, metres
     action: dict | None = _json()
     outcome: dict | None = _json()  # ActionResult: segments, sim time
+    verification: list | None = _json()  # per attempt: left its place? arrived? the numbers
     reason: str | None = None
     error: str | None = None
     frame_sha256: str | None = None

@@ -119,7 +119,7 @@ def mesh_glb(path: str, scale: tuple[float, float, float]) -> bytes:
 
     Loading the Panda's textured OBJs takes seconds, so every viewer session shares the result.
     """
-    mesh = trimesh.load(path.replace("/visual/", "/collision/"), force="mesh")  # EXPERIMENT
+    mesh = trimesh.load(path, force="mesh")
     if scale != (1.0, 1.0, 1.0):
         mesh.apply_scale(scale)
     with io.BytesIO() as buf:

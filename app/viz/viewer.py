@@ -52,7 +52,11 @@ class Viewer:
         self.server = viser.ViserServer(host=self.settings.host, port=self.settings.viser_port,
                                         label="ACT-FLEX", verbose=False)
         self.server.scene.set_up_direction("+z")
+        # Software WebGL (no GPU) is the common case here: an environment map keeps it busy even
+        # when nothing moves, and shadows double the cost of each frame. Plain lights instead.
+        self.server.scene.configure_environment_map(None)
         self.server.scene.configure_default_lights(cast_shadow=False)
+        self.server.scene.add_light_hemisphere("/lights/sky", intensity=1.2)
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
         self._thread = threading.Thread(target=self._run, name="viewer", daemon=True)

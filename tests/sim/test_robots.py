@@ -10,7 +10,7 @@ import pytest
 from app.errors import BadInput
 from app.pipeline.schemas import Action
 from app.sim.cell import SimCell
-from app.sim.products import SB
+from app.sim.products import SB, get_product
 from app.sim.robot import list_templates, load_template
 from app.sim.validate import validate_template
 
@@ -31,7 +31,7 @@ def ground_truth_pick(cell: SimCell, part_id: str) -> Action:
 
 def test_every_template_passes_validation() -> None:
     names = [t.name for t in list_templates()]
-    assert set(BIG_ARMS) <= set(names) and "_template" not in names
+    assert set(BIG_ARMS) | {"uarm_swift_pro"} <= set(names) and "_template" not in names
     for name in BIG_ARMS:
         report = validate_template(load_template(name))
         assert report["home_collision_free"] and report["deposit_reachable"], name
@@ -84,3 +84,26 @@ def test_ur10_urdf_matches_its_dh_parameters() -> None:
         d1, a2, a3, d4, d5, d6 = 0.1273, -0.612, -0.5723, 0.163941, 0.1157, 0.0922
         assert np.linalg.norm(flange - base) == pytest.approx(
             np.linalg.norm([a2 + a3, d4 + d6, d1 - d5]), abs=1e-3)
+
+
+UARM_PLACEMENTS = [{"x": 0.0, "y": 0.0, "z": 0.0}, {"x": 0.05, "y": -0.03, "z": 0.0},
+                   {"x": -0.05, "y": 0.0, "z": 0.03}]
+
+
+def test_uarm_takes_the_device_apart_in_its_small_cell() -> None:
+    """The desktop arm's own deposit and product origin come from its template, not code."""
+    template = load_template("uarm_swift_pro")
+    device = get_product("DEVICE")
+    assert validate_template(template, device)["deposit_reachable"]
+    for placement in UARM_PLACEMENTS:
+        with SimCell(device, template, placement) as cell:
+            assert np.allclose(cell.describe().deposit, template.deposit)
+            for part_id in device.removal_order():
+                res = cell.execute(ground_truth_pick(cell, part_id))
+                assert res.ok, (placement, part_id, res.reason, res.message)
+                assert res.max_penetration_mm < MAX_PENETRATION_MM, (placement, part_id)
+            with cell.arm.probing():  # the linkage kept the cup pointing down all the way
+                for frame in cell.drain_scene_frames():
+                    cell.arm.set(np.asarray(frame["joints"]))
+                    assert cell.arm.link_pose()[1][2, 2] == pytest.approx(-1.0, abs=1e-3)
+            assert cell.score()["all"] >= 0.9, (placement, cell.score())

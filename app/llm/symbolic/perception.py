@@ -14,11 +14,15 @@ from app.vision.segment import Blob, blobs, largest_face, quad_centre, target_ma
 RECTANGULAR_TYPES = {"lid", "case", "board", "cell", "block", "plate", "tray", "battery", "cover"}
 
 
-def _score(blob: Blob, kind: str | None) -> float:
+def _score(blob: Blob, kind: str | None, shape: tuple[int, ...]) -> float:
     """How well a blob fits the target's shape class; larger is better."""
-    if kind in RECTANGULAR_TYPES:
-        return blob.pixels * blob.rectangularity ** 2
-    return blob.pixels * blob.solidity
+    fit = blob.rectangularity ** 2 if kind in RECTANGULAR_TYPES else blob.solidity
+    # The product stands inside the view; a region cut by the image edge is something else
+    # (the robot's silver links reach in from the top), or a part too far out to grip.
+    u0, v0, u1, v1 = blob.bbox
+    if u0 <= 0 or v0 <= 0 or u1 >= shape[1] or v1 >= shape[0]:
+        fit *= 0.1
+    return blob.pixels * fit
 
 
 def grip_point(mask: np.ndarray) -> tuple[float, float]:
@@ -55,7 +59,7 @@ def locate(rgb: np.ndarray, target: dict, *, min_area: int = 150) -> dict:
             f"saw {int(mask.sum())} {what} pixels in total"
         )
     kind = target.get("type") or shape_type(str(target.get("name") or ""))
-    best = max(found, key=lambda b: _score(b, kind))
+    best = max(found, key=lambda b: _score(b, kind, rgb.shape))
     u0, v0, u1, v1 = best.bbox
     # Grip the top face: the visible side faces would pull the centroid towards the camera.
     face = largest_face(rgb, best.mask)
