@@ -43,14 +43,15 @@ def _render_cad(args: argparse.Namespace) -> None:
         if name not in PRODUCTS:
             raise SystemExit(f"unknown product {name!r}; available: {', '.join(PRODUCTS)}")
         kw = {k: v for k, v in (("view", args.view), ("background", args.background)) if v}
-        stem = "_".join([name, *(re.sub(r"[^A-Za-z0-9]+", "-", v) for v in kw.values())])
+        tags = [re.sub(r"[^A-Za-z0-9]+", "-", v).strip("-") for v in kw.values()]
+        stem = "_".join([name, *tags])
         png, truth = write_drawing(PRODUCTS[name], Path(args.out), stem=stem, **kw)
         print(f"wrote {png} and {truth.name}")
 
 
 def _eval_cad(args: argparse.Namespace) -> None:
     """Score every drawing with ground truth in a folder with the paper's rubric."""
-    from app.sim.cad_eval import evaluate_dir, format_table
+    from app.jobs.cad_eval import evaluate_dir, format_table
 
     rows = evaluate_dir(args.dir)
     if not rows:

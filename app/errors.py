@@ -86,6 +86,12 @@ class MotionFailed(ActFlexError):
     reason = "motion_failed"
 
 
+class SafetyStop(ActFlexError):
+    """A person pressed stop: motion halted mid-action; the job parks until resumed."""
+
+    reason = "safety_stop"
+
+
 class Cancelled(ActFlexError):
     """The job was cancelled while running."""
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import pytest
 
 from app.cli import main
+from app.jobs.cad_eval import evaluate_dir
 from app.sim.cad import write_drawing
-from app.sim.cad_eval import evaluate_dir
 from app.sim.products import PRODUCTS
 
 STYLE2 = Path(__file__).parent / "cad_style2"

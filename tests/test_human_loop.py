@@ -91,3 +91,26 @@ def test_a_running_job_pauses_at_a_step_boundary_and_resumes(server_factory, sb_
         job = wait_for_job(c, job_id)
         assert job["status"] == "succeeded" and job["result"]["metrics"]["all"] >= 0.9
         assert c.post(f"/api/jobs/{job_id}/pause").status_code == 409
+
+
+def test_a_safety_stop_parks_the_job_mid_motion_and_resume_completes_it(server_factory,
+                                                                        sb_drawing):
+    server = server_factory(ACTFLEX_WORKERS="1", ACTFLEX_SIM_PACE="1.0")
+    with server.client() as c:
+        job_id = submit(c, sb_drawing)
+        deadline = time.monotonic() + 60
+        while not (c.get(f"/api/jobs/{job_id}").json()["steps"] or [{}])[0].get("action"):
+            assert time.monotonic() < deadline
+            time.sleep(0.1)
+        time.sleep(2.0)  # into the first pick-and-place, paced at real time
+        assert c.post(f"/api/jobs/{job_id}/stop").status_code == 200
+        job = wait_for_job(c, job_id, states=("paused", "succeeded", "failed"))
+        assert (job["status"], job["reason"]) == ("paused", "safety_stop"), job
+        assert job["steps"][0]["status"] == "stopped"
+        assert c.post(f"/api/jobs/{job_id}/resume").json()["status"] == "queued"
+        job = wait_for_job(c, job_id)
+        assert job["status"] == "succeeded", job
+        assert [s["status"] for s in job["steps"]] == ["succeeded", "succeeded"]
+        assert job["result"]["metrics"]["all"] >= 0.9
+        events = c.get(f"/api/jobs/{job_id}/events").text
+        assert "event: job.stop_requested" in events and "event: job.resumed" in events

@@ -63,7 +63,8 @@ def test_documents_can_be_added_searched_and_deleted(server):
 
 def test_a_rule_in_the_library_skips_its_step_and_is_cited(server, sb_drawing):
     with server.client() as c:
-        doc_id = c.post("/api/knowledge", json={"title": "Shop rules", "text": RULE_DOC}).json()["id"]
+        doc = {"title": "Shop rules", "text": RULE_DOC}
+        doc_id = c.post("/api/knowledge", json=doc).json()["id"]
         try:
             job_id = c.post("/api/jobs", data={"task": "Disassemble the battery pack"},
                             files={"cad_image": ("sb.png", sb_drawing, "image/png")}).json()["id"]

@@ -117,6 +117,16 @@ def test_locate_prefers_the_rectangular_part_over_clutter() -> None:
     assert inside(CELL, kp["point_2d"], margin=10)
 
 
+def test_locate_ignores_a_same_colour_region_cut_by_the_image_edge() -> None:
+    """The robot's silver links reach into the top of the view; the silver battery is whole."""
+    img = scene()
+    _paint(img, (260, 0, 360, 100), (180, 180, 185), (0.95, 1.0))  # larger, and rectangular
+    battery = (40, 380, 120, 430)
+    _paint(img, battery, (180, 180, 185), (0.95, 1.0))
+    kp = locate(img, {"name": "battery", "color": "silver", "type": "cell"})
+    assert inside(battery, kp["point_2d"], margin=5)
+
+
 def test_locate_missing_colour_raises_with_what_it_saw() -> None:
     with pytest.raises(PartNotFound) as err:
         locate(scene(), {"name": "cover", "color": "purple"})

@@ -9,8 +9,8 @@ import math
 import pytest
 
 from app.config import Settings
+from app.jobs.product_bench import run_one
 from app.llm.registry import build_registry
-from app.sim.product_bench import run_one
 from app.sim.products import PRODUCTS, SB, PartSpec, ProductSpec, validate_product
 from app.store.db import open_database
 
@@ -67,14 +67,14 @@ def test_two_parts_in_the_same_place_do_not_fit():
         validate_product(SB.model_copy(update={"parts": [*SB.parts, twin]}))
 
 
-@pytest.mark.parametrize("product", ["SBDS", "DBDS", "FB"])
-def test_stacked_and_four_cell_jobs_succeed_on_the_panda(bench, product):
+@pytest.mark.parametrize("product", ["SBDS", "DBDS", "FB", "DEVICE"])
+def test_stacked_four_cell_and_device_jobs_succeed_on_the_panda(bench, product):
     row = run_one(*bench, product, {"x": 0.0, "y": 0.0, "z": 0.0})
     assert row["status"] == "succeeded", (row["reason"], row["error"])
     assert row["metrics"]["all"] >= 0.9, row["metrics"]
-    n_cells = sum(p.type == "cell" for p in PRODUCTS[product].parts)
-    assert row["components"] == ["lid"] + ["cell"] * n_cells
-    assert len(row["errors_mm"]) == n_cells + 1 and max(row["errors_mm"]) <= 10.0, row
+    spec = PRODUCTS[product]
+    assert row["components"] == [spec.part(i).name for i in spec.removal_order()]
+    assert len(row["errors_mm"]) == len(spec.parts) - 1 and max(row["errors_mm"]) <= 10.0, row
 
 
 def test_a_product_moved_5cm_between_steps_is_found_again(bench):

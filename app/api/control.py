@@ -17,6 +17,13 @@ def pause(job_id: str, db: DbDep) -> JobPublic:
     return JobPublic.of(prompts.request_pause(db, job_id))
 
 
+@router.post("/{job_id}/stop", response_model=JobPublic)
+def stop(job_id: str, db: DbDep) -> JobPublic:
+    """Safety stop: motion halts within one control tick, the cup keeps what it holds, and
+    the job becomes paused with reason safety_stop; resume carries on from there."""
+    return JobPublic.of(prompts.request_stop(db, job_id))
+
+
 @router.post("/{job_id}/resume", response_model=JobPublic)
 def resume(job_id: str, db: DbDep) -> JobPublic:
     """Queue a paused job again; 409 while a prompt waits for its answer."""

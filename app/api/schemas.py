@@ -60,7 +60,7 @@ class JobPublic(BaseModel):
     @classmethod
     def of(cls, job: Job, steps: list[Step] | None = None) -> JobPublic:
         data = job.model_dump(exclude={"lease_owner", "lease_expires_at", "cell_state",
-                                       "pause_requested",
+                                       "pause_requested", "stop_requested",
                                        "cancel_requested", "updated_at"})
         progress = job.steps_done / job.steps_planned if job.steps_planned else 0.0
         return cls(**data, progress=round(progress, 3),

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from app.config import Settings
-from app.errors import ActFlexError, Cancelled, PartMissing
+from app.errors import ActFlexError, Cancelled, MotionFailed, PartMissing, SafetyStop
 from app.jobs.intake import find_product
 from app.llm.base import ImageInput
 from app.llm.recorder import ModuleCaller
@@ -42,7 +42,14 @@ class WorkerStopping(Exception):
 
 
 class Heartbeat(threading.Thread):
-    """Renews the job's lease in the background and notices cancellation or a lost lease."""
+    """Renews the job's lease in the background and notices requests or a lost lease.
+
+    Requests are read every `POLL_S` (a cheap snapshot read) so a safety stop reaches the
+    motion loop, through `halt`, within a fraction of a second; the lease is renewed (a write)
+    only every heartbeat.
+    """
+
+    POLL_S = 0.1
 
     def __init__(self, db: Database, job_id: str, owner: str, settings: Settings):
         super().__init__(name=f"heartbeat-{job_id[:8]}", daemon=True)
@@ -50,14 +57,22 @@ class Heartbeat(threading.Thread):
         self.cancel_requested = False
         self.pause_requested = False
         self.lease_lost = False
+        self.halt = threading.Event()  # safety stop, shared with the cell's control loop
         self._stop_event = threading.Event()
 
     def run(self) -> None:
-        while not self._stop_event.wait(self.settings.heartbeat_seconds):
+        next_renewal = time.monotonic() + self.settings.heartbeat_seconds
+        while not self._stop_event.wait(self.POLL_S):
             try:
-                requests = q.renew_lease(self.db, self.job_id, self.owner,
-                                         self.settings.lease_seconds)
-                self.cancel_requested, self.pause_requested = requests
+                if time.monotonic() >= next_renewal:
+                    requests = q.renew_lease(self.db, self.job_id, self.owner,
+                                             self.settings.lease_seconds)
+                    next_renewal = time.monotonic() + self.settings.heartbeat_seconds
+                else:
+                    requests = q.job_requests(self.db, self.job_id)
+                self.cancel_requested, self.pause_requested = requests.cancel, requests.pause
+                if requests.stop:
+                    self.halt.set()
             except q.LeaseLost:
                 self.lease_lost = True
                 return
@@ -185,6 +200,18 @@ def apply_answer(db: Database, job: Job, owner: str, cell: SimCell, hooks: Store
                                                           "parts": placed})
 
 
+def finish_stopped_step(cell: SimCell, hooks: StoreHooks, index: int) -> None:
+    """After a safety stop the cup still holds the step's part: carry it on to the deposit."""
+    result = cell.finish_held()
+    outcome = {"ok": result.ok, "reason": result.reason, "message": result.message,
+               "sim_time": result.sim_time, "segments": result.segments, "resumed": True}
+    if not result.ok:
+        hooks.step_finished(index, "failed", outcome=outcome, reason=result.reason,
+                            error=result.message)
+        raise MotionFailed(result.message, reason=result.reason or "motion_failed")
+    hooks.step_finished(index, "succeeded", outcome=outcome)
+
+
 def library(db: Database) -> Retriever:
     """The knowledge library as the loop's retriever."""
     def retrieve(query: str, limit: int) -> list[Reference]:
@@ -211,9 +238,13 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         hooks = StoreHooks(db, job.id, owner, cell, heartbeat, stopping, sim_time=job.sim_time,
                            scene_options=job.scene_options)
         apply_answer(db, job, owner, cell, hooks)
+        cell.set_halt(heartbeat.halt)
         steps = q.job_steps(db, job.id)
         start = next((s.index for s in steps if s.status not in ("succeeded", "skipped")),
                      len(steps))
+        if cell.holding() and start < len(steps):
+            finish_stopped_step(cell, hooks, start)
+            start += 1
         cad = q.get_blob(db, job.cad_sha256)
         job_input = loop.JobInput(
             task=job.task, cad=ImageInput(png=cad.data, sha256=cad.sha256),
@@ -233,6 +264,10 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         return "queued"
     except PauseRequested:
         prompts.pause_job(db, job.id, owner, "paused_by_user")
+        return "paused"
+    except SafetyStop:
+        assert cell is not None
+        prompts.pause_job(db, job.id, owner, "safety_stop", cell_state=cell.snapshot())
         return "paused"
     except PartMissing as exc:
         prompts.ask_human(db, job.id, owner, step_index=_waiting_step(db, job.id),

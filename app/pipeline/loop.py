@@ -16,7 +16,7 @@ from typing import Any, Protocol
 import cv2
 import numpy as np
 
-from app.errors import ActFlexError, MotionFailed, PartMissing
+from app.errors import ActFlexError, MotionFailed, PartMissing, SafetyStop
 from app.llm.base import ImageInput
 from app.llm.recorder import ModuleCaller
 from app.pipeline import geometry, prompting
@@ -112,6 +112,9 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
         except StepSkipped as exc:
             hooks.step_finished(index, "skipped", reason=exc.reason, error=str(exc))
             continue
+        except SafetyStop:
+            hooks.step_progress(index, "stopped", status="stopped", reason="safety_stop")
+            raise
         except PartMissing as exc:
             hooks.step_progress(index, "waiting", status="waiting", reason=exc.reason,
                                 error=str(exc))
@@ -190,6 +193,8 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
                "sim_time": result.sim_time, "segments": result.segments,
                "max_penetration_mm": result.max_penetration_mm}
     hooks.step_progress(index, "outcome", outcome=outcome)
+    if result.reason == "safety_stop":
+        raise SafetyStop("stopped by request during the motion")
     # A part lost on the way is for verification to judge (and the step to retry); any other
     # motion failure ends the step.
     if not result.ok and result.reason != "dropped":

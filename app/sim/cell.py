@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+import threading
 from typing import Any
 
+import numpy as np
 import pybullet as p
 
 from app.errors import BadInput, MotionFailed
@@ -138,7 +140,8 @@ class SimCell:
                 motion.drag(action)
             ok, reason, message = True, None, action.description
         except MotionFailed as exc:
-            motion.recover()
+            if exc.reason != "safety_stop":  # a stopped arm stays put, holding what it holds
+                motion.recover()
             ok, reason, message = False, exc.reason, str(exc)
         return ActionResult(ok=ok, reason=reason, message=message, sim_time=motion.time - t0,
                             segments=list(motion.segments),
@@ -148,7 +151,12 @@ class SimCell:
         """JSON-able state: part poses, arm joints, clock, and the initial poses for scoring."""
         return {"time": self.motion.time, "joints": self.arm.q().tolist(),
                 "parts": self._part_poses(), "initial": self.initial_poses,
-                "withheld": list(self.withheld)}
+                "withheld": list(self.withheld), "held": self._held_part()}
+
+    def _held_part(self) -> str | None:
+        """The id of the part on the cup, if any."""
+        return next((pid for pid, body in self.scene.parts.items() if body == self.cup.held),
+                    None)
 
     def restore(self, state: dict[str, Any]) -> None:
         """Put parts and arm back as a snapshot had them (a resumed job after a worker crash)."""
@@ -166,6 +174,8 @@ class SimCell:
         self.arm.drive(state.get("joints", self.arm.home))
         self.cup.follow()
         self.motion.time = float(state.get("time", self.motion.time))
+        if state.get("held"):
+            self.cup.attach(self.scene.parts[state["held"]])  # poses restored together
         if "initial" in state:
             self.initial_poses = state["initial"]
 
@@ -182,6 +192,27 @@ class SimCell:
         wanted = {k.lower() for k in keys}
         return [s.id for s in self.product.parts
                 if s.rests_on and wanted & {s.id.lower(), s.name.lower(), s.type.lower()}]
+
+    def holding(self) -> str | None:
+        """The part on the cup (after a safety stop), or None."""
+        return self._held_part()
+
+    def finish_held(self) -> ActionResult:
+        """Resume after a safety stop: carry the held part to the deposit and go home."""
+        motion = self.motion
+        motion.segments, t0 = [], motion.time
+        try:
+            motion.finish_held(np.asarray(self.deposit_world, float))
+        except MotionFailed as exc:
+            motion.recover()
+            return ActionResult(ok=False, reason=exc.reason, message=str(exc),
+                                sim_time=motion.time - t0, segments=list(motion.segments))
+        return ActionResult(ok=True, message="carried the held part to the deposit",
+                            sim_time=motion.time - t0, segments=list(motion.segments))
+
+    def set_halt(self, halt: threading.Event) -> None:
+        """Share the safety-stop signal with the motion loop."""
+        self.motion.halt = halt
 
     def knock_off(self, after_s: float = 0.3) -> None:
         """Test hook: the next transit loses its part this many seconds in, as after a bump."""

@@ -8,6 +8,7 @@ up physically. Positions in actions are in the robot base frame; everything here
 from __future__ import annotations
 
 import math
+import threading
 import time
 from typing import Any
 
@@ -45,6 +46,11 @@ def _tilted_down(radial: np.ndarray, deg: float) -> tuple[float, ...]:
     return p.multiplyTransforms((0, 0, 0), tip, (0, 0, 0), DOWN)[1]
 
 
+def _rounded(qs: list[np.ndarray]) -> list[list[float]]:
+    """Joint waypoints as JSON-able lists (0.1 mrad is far below any tolerance here)."""
+    return [[round(float(v), 4) for v in q] for q in qs]
+
+
 class Motion:
     """Executes actions on one cell: owns the simulated clock and the recorded scene frames."""
 
@@ -63,6 +69,8 @@ class Motion:
         # watch the robot live and gives tests time to act between steps.
         self.pace = pace
         self.knock_off_after_s: float | None = None  # test hook, see SimCell.knock_off
+        self.halt: threading.Event | None = None  # set = safety stop, checked every tick
+        self.halted_q: np.ndarray | None = None
         self._pace_ref = (time.monotonic(), 0.0)
         self.frames: list[dict[str, Any]] = []
         self.segments: list[dict[str, Any]] = []
@@ -75,6 +83,11 @@ class Motion:
 
     def tick(self, q: np.ndarray | None = None, qd: np.ndarray | None = None) -> None:
         """One 240 Hz control tick: set the arm (if q is given), step physics, maybe record."""
+        if self.halt is not None and self.halt.is_set():
+            # Safety stop: this tick commands nothing new, so the arm stands where the last
+            # one left it; the cup keeps its seal.
+            self.halted_q = self.arm.q()
+            raise MotionFailed("safety stop", reason="safety_stop")
         if q is not None:
             self.arm.drive(q, qd)
         self.cup.follow()
@@ -162,6 +175,7 @@ class Motion:
                               "planning_time_s": round(path.planning_time_s, 4),
                               "path_length_rad": round(path.length_rad, 4),
                               "waypoints": len(path.waypoints),
+                              "trajectory": _rounded(path.waypoints),
                               "duration_s": round(self.time - t0, 4)})
 
     def cartesian(self, target: np.ndarray, name: str,
@@ -190,7 +204,7 @@ class Motion:
         total = trapezoid_duration(dist, CART_SPEED, CART_ACC)
         t0, touched, length = self.time, None, 0.0
         steps = max(1, math.ceil(total / DT))
-        prev = qs[0]
+        prev, i = qs[0], 0
         for k in range(1, steps + 1):
             s, _ = trapezoid_position(min(k * DT, total), dist, CART_SPEED, CART_ACC)
             x = (s / dist) * n if dist > 0 else n
@@ -207,6 +221,8 @@ class Motion:
         self.segments.append({"name": name, "planner": "cartesian",
                               "planning_time_s": round(planning, 4),
                               "path_length_rad": round(length, 4), "waypoints": n + 1,
+                              # The waypoints passed, and where the line stopped.
+                              "trajectory": _rounded([*qs[:i + 1], prev]),
                               "duration_s": round(self.time - t0, 4)})
         return touched
 
@@ -257,7 +273,24 @@ class Motion:
         self.idle(RELEASE_TIME)
         self.segments.append({"name": "release", "planner": "none", "planning_time_s": 0.0,
                               "path_length_rad": 0.0, "waypoints": 1,
+                              "trajectory": _rounded([self.arm.q()]),
                               "duration_s": round(self.time - t0, 4)})
+        self.move_joint(self.arm.home, "retreat", released)
+
+    def finish_held(self, place: np.ndarray) -> None:
+        """Carry what the cup still holds to `place` and release it (resuming a safety stop)."""
+        self.checker.on_attach()
+        # Solve the release pose from home, as a pick does, so the drop is the usual one (IK
+        # seeded from wherever the arm stopped can settle on a steeper tilt).
+        q_stopped = self.arm.q()
+        self.arm.drive(self.arm.home)
+        try:
+            q_place = self.release_config(place)
+        finally:
+            self.arm.drive(q_stopped)
+        self.move_joint(q_place, "transit")
+        released = self.cup.release()
+        self.idle(RELEASE_TIME)
         self.move_joint(self.arm.home, "retreat", released)
 
     def drag(self, action: Action) -> None:

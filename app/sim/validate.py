@@ -79,7 +79,8 @@ def validate_template(template: RobotTemplate, product: ProductSpec = SB) -> dic
             raise BadInput(f"the point {np.round(above, 3).tolist()} above the product is not "
                            f"reachable (IK error {err * 100:.1f} cm)")
         report.update(home_collision_free=True, deposit_reachable=True,
-                      above_product_reachable=True, deposit_base=list(cell.describe().deposit))
+                      above_product_reachable=True,
+                      deposit_base=[round(v, 4) for v in cell.describe().deposit])
         return report
     finally:
         cell.close()

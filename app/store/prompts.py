@@ -25,7 +25,7 @@ def _park(s: Session, job: Job, reason: str, now: float) -> None:
     """Put a job in `paused`, releasing its worker."""
     job.status, job.reason, job.updated_at = "paused", reason, now
     job.lease_owner = job.lease_expires_at = None
-    job.pause_requested = False
+    job.pause_requested = job.stop_requested = False
     job.attempts = max(0, job.attempts - 1)  # a pause is not a lost worker
     s.add(job)
     add_event(s, job.id, "job.paused", {"status": "paused", "reason": reason})
@@ -47,10 +47,31 @@ def request_pause(db: Database, job_id: str) -> Job:
     return job
 
 
-def pause_job(db: Database, job_id: str, owner: str, reason: str) -> None:
-    """The worker parks its own job (a pause request reached it)."""
+def request_stop(db: Database, job_id: str) -> Job:
+    """Safety stop: a running job halts its motion at once and parks `paused`."""
+    now = time.time()
     with db.write() as s:
-        _park(s, _owned(s, job_id, owner), reason, time.time())
+        job = _job(s, job_id)
+        if job.status == "queued":
+            _park(s, job, "safety_stop", now)
+        elif job.status == "running":
+            job.stop_requested, job.updated_at = True, now
+            s.add(job)
+            add_event(s, job_id, "job.stop_requested", {})
+        else:
+            raise Conflict(f"job {job_id} is {job.status}; only queued or running jobs stop")
+    return job
+
+
+def pause_job(db: Database, job_id: str, owner: str, reason: str,
+              cell_state: dict | None = None) -> None:
+    """The worker parks its own job (a pause or stop request reached it); a cell state taken
+    mid-action (safety stop) replaces the one saved at the last step boundary."""
+    with db.write() as s:
+        job = _owned(s, job_id, owner)
+        if cell_state is not None:
+            job.cell_state = cell_state
+        _park(s, job, reason, time.time())
 
 
 def resume_job(db: Database, job_id: str) -> Job:

@@ -215,6 +215,7 @@ class Requests(NamedTuple):
 
     cancel: bool
     pause: bool
+    stop: bool
 
 
 def renew_lease(db: Database, job_id: str, owner: str, lease_seconds: float) -> Requests:
@@ -223,7 +224,16 @@ def renew_lease(db: Database, job_id: str, owner: str, lease_seconds: float) -> 
         job = _owned(s, job_id, owner)
         job.lease_expires_at = time.time() + lease_seconds
         s.add(job)
-        return Requests(cancel=job.cancel_requested, pause=job.pause_requested)
+        return Requests(job.cancel_requested, job.pause_requested, job.stop_requested)
+
+
+def job_requests(db: Database, job_id: str) -> Requests:
+    """The job's pending requests, read without taking the write lock (polled often)."""
+    with db.read() as s:
+        job = s.get(Job, job_id)
+        if job is None:
+            raise NotFound(f"no job {job_id}")
+        return Requests(job.cancel_requested, job.pause_requested, job.stop_requested)
 
 
 def record_plan(db: Database, job_id: str, owner: str, plan: dict, steps: list[str]) -> None:

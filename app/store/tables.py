@@ -42,6 +42,7 @@ class Job(SQLModel, table=True):
     attempts: int = 0  # how many times a worker has claimed it
     cancel_requested: bool = False
     pause_requested: bool = False
+    stop_requested: bool = False  # safety stop: halt motion at the next control tick
     cell_state: dict | None = _json()  # cell snapshot after the last finished step
     sim_time: float = 0.0
 

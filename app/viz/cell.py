@@ -113,15 +113,46 @@ def matrix_wxyz(rot: np.ndarray) -> Wxyz:
     return tuple(float(v) for v in q)  # trimesh already orders it w, x, y, z
 
 
+KEEP_FACES = 0.15  # fraction of a visual mesh's triangles the view keeps
+MIN_FACES = 400  # meshes this small are drawn as they are
+
+
 @lru_cache(maxsize=64)
 def mesh_glb(path: str, scale: tuple[float, float, float]) -> bytes:
-    """A URDF mesh file (OBJ, STL, DAE...) as GLB bytes, loaded once per process.
+    """A URDF mesh file (OBJ, STL, DAE...) as GLB bytes, simplified, loaded once per process.
 
     Loading the Panda's textured OBJs takes seconds, so every viewer session shares the result.
     """
     mesh = trimesh.load(path, force="mesh")
     if scale != (1.0, 1.0, 1.0):
         mesh.apply_scale(scale)
+    mesh = simplify(mesh)
     with io.BytesIO() as buf:
         mesh.export(buf, file_type="glb")
         return buf.getvalue()
+
+
+def simplify(mesh: trimesh.Trimesh, keep: float = KEEP_FACES) -> trimesh.Trimesh:
+    """Fewer triangles with the same colours: each colour region is decimated on its own.
+
+    Without a GPU the browser renders in software, where the Panda's 100k visual triangles cost
+    a core even while nothing moves; 15% of them look the same at the view's scale.
+    """
+    if len(mesh.faces) < MIN_FACES:
+        return mesh
+    visual = mesh.visual.to_color() if hasattr(mesh.visual, "to_color") else mesh.visual
+    # Colours quantised to 16 levels per channel, so texture noise does not split regions.
+    face_rgba = np.asarray(visual.vertex_colors, dtype=np.int64)[mesh.faces[:, 0]] // 16 * 16
+    vertices, faces, colors = [], [], []
+    offset = 0
+    for color in np.unique(face_rgba, axis=0):
+        part = mesh.submesh([np.flatnonzero((face_rgba == color).all(axis=1))], append=True)
+        if len(part.faces) >= MIN_FACES:
+            part = part.simplify_quadric_decimation(percent=1.0 - keep)
+        # One colour per region as vertex colours (face colours would need scipy to export).
+        vertices.append(part.vertices)
+        faces.append(part.faces + offset)
+        colors.append(np.tile(np.clip(color + 8, 0, 255), (len(part.vertices), 1)))
+        offset += len(part.vertices)
+    return trimesh.Trimesh(np.vstack(vertices), np.vstack(faces),
+                           vertex_colors=np.vstack(colors).astype(np.uint8), process=False)

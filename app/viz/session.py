@@ -11,6 +11,7 @@ from __future__ import annotations
 import io
 import math
 import threading
+import time
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -38,6 +39,9 @@ KEYPOINT_RGB = (230, 0, 230)
 PATH_RGB = [(20, 110, 230), (230, 120, 20), (30, 160, 80), (200, 40, 160), (120, 80, 200),
             (20, 170, 180), (180, 150, 20)]
 JOB_REFRESH_S = 1.0  # how often the job row and its steps are re-read
+# While playing, the robot moves every tick but the panel (status, slider) only this often:
+# re-rendering the panel costs a software-WebGL browser more than moving the meshes.
+GUI_S = 0.5
 
 
 def short(job_id: str) -> str:
@@ -59,6 +63,7 @@ class Session:
         self.cursor = 0.0  # playback time, s
         self.playing = False
         self._shown = -1  # index of the frame drawn
+        self._gui_at = 0.0  # when the panel was last updated (monotonic s)
         self._job_checked = 0.0
         self._seek_end = False  # a finished job opens on its last frame
         self._links: dict[int, Any] = {}
@@ -303,8 +308,16 @@ class Session:
             if self.cursor >= tl.duration - 1e-9:
                 self._seek_end = ended and not self.playing
             self._show(tl.index_at(self.cursor))
-            self.gui_play.label = "Pause" if self.playing else "Play"
-            self.gui_time.max = max(0.1, round(tl.duration + 0.05, 1))
+            now = time.monotonic()
+            if self.playing and now - self._gui_at < GUI_S:
+                return
+            self._gui_at = now
+            label = "Pause" if self.playing else "Play"
+            if self.gui_play.label != label:
+                self.gui_play.label = label
+            top = max(0.1, round(tl.duration + 0.05, 1))
+            if self.gui_time.max != top:
+                self.gui_time.max = top
             self.gui_time.value = round(self.cursor, 1)
             mode = ("live" if not ended else "replay") if self.playing else "paused"
             frame = tl.frames[self._shown]

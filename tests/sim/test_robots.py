@@ -32,7 +32,7 @@ def ground_truth_pick(cell: SimCell, part_id: str) -> Action:
 def test_every_template_passes_validation() -> None:
     names = [t.name for t in list_templates()]
     assert set(BIG_ARMS) | {"uarm_swift_pro"} <= set(names) and "_template" not in names
-    for name in BIG_ARMS:
+    for name in [*BIG_ARMS, "uarm_swift_pro"]:
         report = validate_template(load_template(name))
         assert report["home_collision_free"] and report["deposit_reachable"], name
 
@@ -61,6 +61,8 @@ def test_sb_comes_apart_at_three_placements_without_penetration(robot: str) -> N
                 assert res.max_penetration_mm < MAX_PENETRATION_MM, (robot, placement, part_id)
                 names = [s["name"] for s in res.segments]
                 assert names == ["approach", "descend", "lift", "transit", "release", "retreat"]
+                moves = [s for s in res.segments if s["planner"] != "none"]
+                assert all(len(s["trajectory"]) >= 2 for s in moves)
             assert cell.score()["all"] >= 0.9, (robot, placement, cell.score())
 
 
@@ -107,3 +109,12 @@ def test_uarm_takes_the_device_apart_in_its_small_cell() -> None:
                     cell.arm.set(np.asarray(frame["joints"]))
                     assert cell.arm.link_pose()[1][2, 2] == pytest.approx(-1.0, abs=1e-3)
             assert cell.score()["all"] >= 0.9, (placement, cell.score())
+
+
+def test_a_part_too_heavy_for_the_suction_is_reported_dropped() -> None:
+    heavy = SB.model_copy(update={"parts": [
+        pt.model_copy(update={"mass": 60.0}) if pt.id == "lid" else pt for pt in SB.parts]})
+    with SimCell(heavy, load_template("kuka_iiwa"), {}) as cell:
+        res = cell.execute(ground_truth_pick(cell, "lid"))
+        assert not res.ok and res.reason == "dropped", (res.reason, res.message)
+        assert np.allclose(cell.arm.q(), cell.arm.home, atol=1e-3)  # recovered, back home

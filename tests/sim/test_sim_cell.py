@@ -131,7 +131,7 @@ def test_pick_and_place_lid_then_cell_reaches_the_deposit(panda: RobotTemplate) 
         assert names == ["approach", "descend", "lift", "transit", "release", "retreat"]
         for seg in res.segments:
             assert set(seg) == {"name", "planner", "planning_time_s", "path_length_rad",
-                                "waypoints", "duration_s"}
+                                "waypoints", "trajectory", "duration_s"}
         assert {s["planner"] for s in res.segments} >= {"RRTConnect", "cartesian"}
         assert res.sim_time == pytest.approx(sum(s["duration_s"] for s in res.segments), abs=0.02)
     assert score["all"] >= 0.9, score

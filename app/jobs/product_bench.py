@@ -1,6 +1,6 @@
 """Whole jobs in-process over products and placements: metrics and per-step perception error.
 
-`python -m app.sim.product_bench [PRODUCTS] [--grid] [--robot panda]` runs each product's own
+`python -m app.jobs.product_bench [PRODUCTS] [--grid] [--robot panda]` runs each product's own
 drawing through the real runner (symbolic modules, a throwaway SQLite file) and prints one row
 per job plus, per product, the median and 95th percentile of the perception error (mm).
 """
