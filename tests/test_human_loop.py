@@ -114,3 +114,36 @@ def test_a_safety_stop_parks_the_job_mid_motion_and_resume_completes_it(server_f
         assert job["result"]["metrics"]["all"] >= 0.9
         events = c.get(f"/api/jobs/{job_id}/events").text
         assert "event: job.stop_requested" in events and "event: job.resumed" in events
+
+
+def test_a_paused_job_survives_a_server_restart(tmp_path, sb_drawing):
+    from conftest import start_server
+
+    first = start_server(tmp_path / "svc", ACTFLEX_WORKERS="1")
+    try:
+        with first.client() as c:
+            job_id = submit(c, sb_drawing, scene_options=json.dumps({"missing": ["cell"]}))
+            prompt = paused_with_prompt(c, job_id)
+    finally:
+        first.stop()
+    second = start_server(tmp_path / "svc", ACTFLEX_WORKERS="1")  # same database file
+    try:
+        with second.client() as c:
+            c.post(f"/api/jobs/{job_id}/prompts/{prompt['id']}",
+                   json={"choice": "placed", "simulate": True})
+            job = wait_for_job(c, job_id)
+            assert job["status"] == "succeeded", job
+    finally:
+        second.stop()
+
+
+def test_an_unanswered_prompt_times_out_into_the_policy(server_factory, sb_drawing):
+    server = server_factory(ACTFLEX_WORKERS="1", ACTFLEX_PROMPT_TIMEOUT_S="1",
+                            ACTFLEX_PROMPT_TIMEOUT_POLICY="skip")
+    with server.client() as c:
+        job_id = submit(c, sb_drawing, scene_options=json.dumps({"missing": ["cell"]}))
+        job = wait_for_job(c, job_id, timeout=60)
+        assert job["status"] == "succeeded"
+        assert job["steps"][1]["status"] == "skipped"
+        [prompt] = c.get(f"/api/jobs/{job_id}/prompts").json()
+        assert prompt["status"] == "expired" and prompt["answer"]["choice"] == "skip"
