@@ -91,36 +91,55 @@ def test_a_sixth_robot_uploaded_through_the_api_runs_an_sb_job(server):
         assert all(s["outcome"]["max_penetration_mm"] < 5.0 for s in done["steps"])
 
 
-def run_in_process(tmp_path: Path, policy: str) -> tuple[str, list]:
-    """The uArm asked to take SB apart 12 cm beyond its workspace, under a failure policy."""
+def run_in_process(tmp_path: Path, robot: str, scene: str, placement: dict,
+                   policy: str = "fail") -> tuple[str, dict, list]:
+    """Queue, claim and run one job in this process (symbolic modules); status, result, steps."""
     import threading
 
     from app.config import Settings
     from app.jobs.runner import run_job
     from app.llm.registry import build_registry
     from app.sim.cad import render_exploded
-    from app.sim.products import SB
+    from app.sim.products import get_product
     from app.store import queries as q
     from app.store.db import open_database
 
-    settings = Settings(database_url=f"sqlite:///{tmp_path}/{policy}.db",
-                        step_failure_policy=policy)
+    settings = Settings(database_url=f"sqlite:///{tmp_path}/{robot}_{policy}.db",
+                        step_failure_policy=policy, workers=0)
     db = open_database(settings.database_url)
     modules = ("goal", "entity", "matching", "perception", "action")
-    job = q.create_job(db, cad_bytes=render_exploded(SB), media_type="image/png",
-                       task="Disassemble the battery pack", robot="uarm_swift_pro", scene="SB",
-                       placement={"x": 0.12}, models={m: "symbolic" for m in modules})
+    product = get_product(scene)
+    job = q.create_job(db, cad_bytes=render_exploded(product), media_type="image/png",
+                       task=product.task, robot=robot, scene=scene, placement=placement,
+                       models={m: "symbolic" for m in modules})
     claimed = q.claim_job(db, "test", 60, 2)
     status = run_job(db, settings, build_registry(settings), claimed, "test", threading.Event())
-    return status, q.job_steps(db, job.id)
+    return status, q.get_job(db, job.id).result or {}, q.job_steps(db, job.id)
+
+
+# Each robot once through the whole loop (the Panda has tests/test_jobs_e2e.py); the other
+# placements of the issue's list are covered by `python -m app.sim.bench --robots`.
+@pytest.mark.parametrize("robot, scene, placement", [
+    ("kuka_iiwa", "SB", {"x": -0.1, "y": 0.0, "z": 0.2}),
+    ("ur10", "SB", {"x": 0.1, "y": -0.1, "z": 0.1}),
+    ("xarm6", "SB", {"x": 0.0, "y": 0.0, "z": 0.0}),
+    ("uarm_swift_pro", "DEVICE", {"x": 0.05, "y": -0.03, "z": 0.0}),
+])
+def test_each_robot_runs_a_whole_job(tmp_path, robot, scene, placement):
+    status, result, steps = run_in_process(tmp_path, robot, scene, placement)
+    assert status == "succeeded", [(s.status, s.reason, s.error) for s in steps]
+    assert result["metrics"]["all"] >= 0.9
+    assert all(s.outcome["max_penetration_mm"] < 5.0 for s in steps)
 
 
 def test_a_failed_motion_fails_the_job_or_goes_on_as_the_policy_says(tmp_path):
-    status, steps = run_in_process(tmp_path, "fail")
+    """The uArm asked to take SB apart 12 cm beyond its workspace."""
+    beyond = {"x": 0.12}
+    status, _, steps = run_in_process(tmp_path, "uarm_swift_pro", "SB", beyond, "fail")
     assert status == "failed" and steps[0].status == "failed"
     assert steps[0].reason in ("unreachable", "no_path") and steps[0].outcome["message"]
     assert steps[1].status == "pending"
-    status, steps = run_in_process(tmp_path, "continue")
+    status, _, steps = run_in_process(tmp_path, "uarm_swift_pro", "SB", beyond, "continue")
     assert status == "succeeded"
     assert [s.status for s in steps] == ["failed", "failed"]
     assert all(s.reason in ("unreachable", "no_path") for s in steps)

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import cv2
+import fast_simplification
 import numpy as np
 import trimesh
 
@@ -133,7 +134,8 @@ def mesh_glb(path: str, scale: tuple[float, float, float]) -> bytes:
 
 
 def simplify(mesh: trimesh.Trimesh, keep: float = KEEP_FACES) -> trimesh.Trimesh:
-    """Fewer triangles with the same colours: each colour region is decimated on its own.
+    """Fewer triangles, same look: quadric decimation, each kept vertex coloured by the mean
+    of the original vertices merged into it (the texture sampled at those vertices).
 
     Without a GPU the browser renders in software, where the Panda's 100k visual triangles cost
     a core even while nothing moves; 15% of them look the same at the view's scale.
@@ -141,18 +143,16 @@ def simplify(mesh: trimesh.Trimesh, keep: float = KEEP_FACES) -> trimesh.Trimesh
     if len(mesh.faces) < MIN_FACES:
         return mesh
     visual = mesh.visual.to_color() if hasattr(mesh.visual, "to_color") else mesh.visual
-    # Colours quantised to 16 levels per channel, so texture noise does not split regions.
-    face_rgba = np.asarray(visual.vertex_colors, dtype=np.int64)[mesh.faces[:, 0]] // 16 * 16
-    vertices, faces, colors = [], [], []
-    offset = 0
-    for color in np.unique(face_rgba, axis=0):
-        part = mesh.submesh([np.flatnonzero((face_rgba == color).all(axis=1))], append=True)
-        if len(part.faces) >= MIN_FACES:
-            part = part.simplify_quadric_decimation(percent=1.0 - keep)
-        # One colour per region as vertex colours (face colours would need scipy to export).
-        vertices.append(part.vertices)
-        faces.append(part.faces + offset)
-        colors.append(np.tile(np.clip(color + 8, 0, 255), (len(part.vertices), 1)))
-        offset += len(part.vertices)
-    return trimesh.Trimesh(np.vstack(vertices), np.vstack(faces),
-                           vertex_colors=np.vstack(colors).astype(np.uint8), process=False)
+    colors = np.asarray(visual.vertex_colors, dtype=float)
+    vertices, faces = np.asarray(mesh.vertices), np.asarray(mesh.faces)
+    *_, collapses = fast_simplification.simplify(vertices, faces, target_reduction=1.0 - keep,
+                                                 return_collapses=True)
+    points, triangles, mapping = fast_simplification.replay_simplification(vertices, faces,
+                                                                           collapses)
+    kept = mapping >= 0  # -1: a vertex no face used
+    sums = np.zeros((len(points), 4))
+    counts = np.zeros(len(points))
+    np.add.at(sums, mapping[kept], colors[kept])
+    np.add.at(counts, mapping[kept], 1.0)
+    rgba = (sums / np.maximum(counts, 1.0)[:, None]).round().astype(np.uint8)
+    return trimesh.Trimesh(points, triangles, vertex_colors=rgba, process=False)
