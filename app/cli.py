@@ -1,4 +1,5 @@
-"""The `actflex` command: serve the API, run a standalone worker, render and evaluate drawings."""
+"""The `actflex` command: serve the API, run a standalone worker, render and evaluate drawings,
+benchmark."""
 
 from __future__ import annotations
 
@@ -119,6 +120,9 @@ def main(argv: list[str] | None = None) -> None:
     demo.add_argument("--task", default="Disassemble the battery pack")
     demo.add_argument("--placement", default='{"x": 0, "y": 0, "z": 0}')
     demo.set_defaults(func=_demo)
+    from app.bench.cli import add_bench_parser  # light: its handlers import lazily
+
+    add_bench_parser(sub)
     args = parser.parse_args(argv)
     args.func(args)
 

@@ -7,11 +7,11 @@ const TERMINAL = ["succeeded", "failed", "cancelled"];
 // Every event type the service writes; EventSource only delivers named events we listen for.
 const EVENT_TYPES = [
   "job.queued", "job.running", "job.succeeded", "job.failed", "job.cancelled", "job.reclaimed",
-  "job.requeued", "job.cancel_requested", "job.paused", "job.resumed", "job.stopped",
-  "plan.decoded", "step.started", "step.entity", "step.frame", "step.keypoint", "step.matching",
-  "step.action", "step.outcome", "step.succeeded", "step.failed", "step.skipped",
-  "step.verified", "step.retry", "model_call", "prompt", "prompt.created", "prompt.opened",
-  "prompt.answered", "prompt.timed_out", "knowledge.retrieved"];
+  "job.requeued", "job.cancel_requested", "job.pause_requested", "job.stop_requested",
+  "job.paused", "job.resumed", "plan.decoded", "step.started", "step.entity", "step.knowledge",
+  "step.frame", "step.keypoint", "step.action", "step.outcome", "step.verified", "step.waiting",
+  "step.stopped", "step.succeeded", "step.failed", "step.skipped", "model_call", "prompt.opened",
+  "prompt.answered", "prompt.expired", "scene.part_placed"];
 
 // The job being watched. lastSeq is the newest event seen: a reconnect resumes after it.
 let current = null;
@@ -58,7 +58,7 @@ const when = (t) => (t ? new Date(t * 1000).toLocaleTimeString() : "–");
 async function loadChoices() {
   const [robots, scenes, health] = await Promise.all([
     getJSON("/robots"), getJSON("/scenes"), getJSON("/health")]);
-  for (const r of robots) $("robot").add(new Option(r.name, r.name));
+  for (const r of robots) $("robot").add(new Option(r.name, r.name, r.name === "panda", r.name === "panda"));
   for (const s of scenes) $("scene").add(new Option(`${s.name}: ${s.title}`, s.name));
   showHealth(health);
   showDrawing();
@@ -280,9 +280,30 @@ async function refreshJob() {
   }
 }
 
+// ---- goal control: pause, resume, safety stop, cancel -------------------------------------
+
+const CONTROL_STATES = { pause: ["queued", "running"], resume: ["paused"], stop: ["running"],
+  cancel: ["queued", "running", "paused"] };
+for (const button of document.querySelectorAll("#controls button")) {
+  button.addEventListener("click", async () => {
+    const job = current;
+    $("control-status").textContent = `${button.dataset.action}…`;
+    try {
+      await api(`/jobs/${job.id}/${button.dataset.action}`, { method: "POST" });
+      $("control-status").textContent = `${button.dataset.action}: requested`;
+    } catch (err) {
+      $("control-status").textContent = err.message;
+    }
+    scheduleRefresh();
+  });
+}
+
 // ---- rendering the job ---------------------------------------------------------------------
 
 function renderJob(job) {
+  for (const button of document.querySelectorAll("#controls button")) {
+    button.disabled = !CONTROL_STATES[button.dataset.action].includes(job.status);
+  }
   $("job-status").textContent = job.status;
   $("job-status").className = `badge status-${job.status}`;
   const placement = job.placement ? Object.entries(job.placement).map(([k, v]) => `${k} ${v}`).join(", ") : "default";
@@ -399,6 +420,14 @@ function stepFacts(step) {
   const a = step.action;
   row("action", a ? el("span", {}, el("b", {}, a.type), ` ${a.object_id}: ${vec(a.move_from)} → ${vec(a.move_to)}`, el("br"),
     el("small", { class: "muted" }, a.description)) : "–");
+  if (step.knowledge && step.knowledge.length) {
+    row("knowledge", el("ul", { class: "plain" }, step.knowledge.map((k) =>
+      el("li", {}, `${k.title || `doc ${k.doc_id}`} (chunk ${k.chunk_id}, score ${num(k.score, 2)})`))));
+  }
+  if (step.verification && step.verification.length) {
+    row("verification", el("ul", { class: "plain" }, step.verification.map((v) => el("li", {},
+      Object.entries(v).map(([k, x]) => `${k}: ${typeof x === "number" ? num(x) : JSON.stringify(x)}`).join(" · ")))));
+  }
   const o = step.outcome;
   if (o) row("outcome", o.ok ? "ok" : `failed: ${o.reason || ""}`, o.message && !o.ok ? ` — ${o.message}` : "");
   const table = el("table", { class: "facts" }, rows);
@@ -481,11 +510,14 @@ async function refreshPrompts(job, data) {
 function promptBanner(job, prompt, data) {
   const choices = prompt.choices || prompt.options || ["placed", "skip", "abort"];
   const out = el("output", {});
+  // In the simulated cell nobody can put a part back by hand: the server does it on request.
+  const simulate = el("input", { type: "checkbox", checked: true });
   const buttons = choices.map((choice) => el("button", { type: "button", onclick: async () => {
     for (const b of buttons) b.disabled = true;
     try {
       await api(`/jobs/${job.id}/prompts/${prompt.id}`, { method: "POST",
-        headers: { "Content-Type": "application/json" }, body: JSON.stringify({ choice }) });
+        headers: { "Content-Type": "application/json" },
+        body: JSON.stringify({ choice, simulate: choice === "placed" && simulate.checked }) });
       out.textContent = `answered: ${choice}`;
       job.promptSig = "";
       scheduleRefresh();
@@ -496,12 +528,17 @@ function promptBanner(job, prompt, data) {
   } }, choice));
   const frame = prompt.frame_sha256 || prompt.image_sha256;
   const step = prompt.step_index ?? prompt.step;
-  return el("div", { class: "prompt" },
+  const part = prompt.part && typeof prompt.part === "object"
+    ? [prompt.part.color, prompt.part.name].filter(Boolean).join(" ") : prompt.part;
+  const expires = prompt.expires_at ? `expires at ${when(prompt.expires_at)}` : "";
+  return el("div", { class: "prompt", "data-id": prompt.id },
     el("p", {}, el("b", {}, "The robot asks: "), prompt.question || prompt.text || prompt.message || "(no question)"),
-    el("p", { class: "muted" }, [prompt.part ? `part: ${prompt.part}` : "", step !== undefined && step !== null ? `step ${step + 1}` : "",
-      data && data.status ? `job ${data.status}` : ""].filter(Boolean).join(" · ")),
+    el("p", { class: "muted" }, [part ? `part: ${part}` : "", step !== undefined && step !== null ? `step ${step + 1}` : "",
+      prompt.kind || "", data && data.status ? `job ${data.status}` : "", expires].filter(Boolean).join(" · ")),
     frame ? el("img", { class: "thumb", src: `/api/blobs/${frame}`, alt: "what the camera saw" }) : null,
-    el("div", { class: "choices" }, buttons, out));
+    el("div", { class: "choices" }, buttons,
+      choices.includes("placed") ? el("label", { class: "muted" }, simulate, " simulated cell: put the part back for me") : null,
+      out));
 }
 
 // ---- start ---------------------------------------------------------------------------------

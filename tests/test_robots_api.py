@@ -118,7 +118,7 @@ def run_in_process(tmp_path: Path, robot: str, scene: str, placement: dict,
 
 
 # Each robot once through the whole loop (the Panda has tests/test_jobs_e2e.py); the other
-# placements of the list are covered by `python -m app.sim.bench --robots`.
+# placements of the list run at the cell level in tests/sim/test_robots.py.
 @pytest.mark.parametrize("robot, scene, placement", [
     ("kuka_iiwa", "SB", {"x": -0.1, "y": 0.0, "z": 0.2}),
     ("ur10", "SB", {"x": 0.1, "y": -0.1, "z": 0.1}),

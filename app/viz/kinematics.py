@@ -1,8 +1,8 @@
 """Forward kinematics for the 3D view: the robot's URDF in a private pybullet DIRECT client.
 
-The worker stores only joint positions; the viewer turns them into link poses with the same URDF
-loader the simulator uses (so base pose, fixed joints and link frames agree exactly). The client
-never steps physics: joints are reset and link states read, nothing else.
+The worker stores only arm joint positions; the viewer turns them into link poses with the
+simulator's own `Arm` (same URDF loader, base pose, fixed and linkage-coupled joints), so link
+frames agree exactly. The client never steps physics: joints are set and link states read.
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import pybullet as p
 
+from app.sim.arm import Arm
 from app.sim.robot import RobotTemplate
 
 Pose = tuple[tuple[float, float, float], tuple[float, float, float, float]]  # pos, wxyz
@@ -45,13 +46,13 @@ class RobotModel:
         self.template = template
         self._lock = threading.Lock()
         self.cid = p.connect(p.DIRECT)
-        base = template.base_pose
-        self._base_quat = p.getQuaternionFromEuler(base.rpy)
-        self.body = p.loadURDF(template.urdf_path(), basePosition=base.xyz,
-                               baseOrientation=self._base_quat, useFixedBase=True,
-                               physicsClientId=self.cid)
-        for joint, q in template.fixed_joints.items():
-            p.resetJointState(self.body, joint, q, physicsClientId=self.cid)
+        try:
+            self.arm = Arm(self.cid, template)
+        except BaseException:
+            p.disconnect(physicsClientId=self.cid)
+            raise
+        self.body = self.arm.body
+        self._base_quat = p.getQuaternionFromEuler(template.base_pose.rpy)
         self.visuals = [self._visual(v) for v in
                         p.getVisualShapeData(self.body, physicsClientId=self.cid)]
         # The tool link carries the vacuum cup even when the URDF gives it no visual.
@@ -79,26 +80,15 @@ class RobotModel:
                 out[link] = (tuple(s[4]), wxyz(s[5]))
             return out
 
-    def tool_pose(self, joints: list[float]) -> Pose:
-        """World pose of the tool link frame (the vacuum cup hangs from it)."""
-        with self._lock:
-            self._set(joints)
-            s = p.getLinkState(self.body, self.template.tool_link,
-                               computeForwardKinematics=True, physicsClientId=self.cid)
-            return tuple(s[4]), wxyz(s[5])
-
     def tool_point(self, joints: list[float]) -> np.ndarray:
         """World position of the cup tip: tool link moved tool_offset along its z axis."""
         with self._lock:
             self._set(joints)
-            s = p.getLinkState(self.body, self.template.tool_link,
-                               computeForwardKinematics=True, physicsClientId=self.cid)
-            rot = np.asarray(p.getMatrixFromQuaternion(s[5])).reshape(3, 3)
-            return np.asarray(s[4]) + rot[:, 2] * self.template.tool_offset
+            return self.arm.tool_point()
 
     def _set(self, joints: list[float]) -> None:
-        for joint, q in zip(self.template.arm_joints, joints, strict=False):
-            p.resetJointState(self.body, joint, q, physicsClientId=self.cid)
+        if len(joints) == len(self.template.arm_joints):  # a malformed frame leaves the pose
+            self.arm.set(np.asarray(joints, dtype=float))
 
     def close(self) -> None:
         """Disconnect the pybullet client."""

@@ -9,7 +9,6 @@ the playback clock, redraw the robot and parts when the shown frame changes).
 from __future__ import annotations
 
 import io
-import math
 import threading
 import time
 from typing import TYPE_CHECKING, Any
@@ -20,13 +19,11 @@ import viser
 from PIL import Image
 
 from app.sim.gripper import CUP_RADIUS
-from app.sim.products import get_product
-from app.sim.robot import load_template
-from app.sim.world import Placement, product_frame
 from app.store import queries as q
 from app.store.tables import TERMINAL_STATES, Job, Step
 from app.viz import cell
 from app.viz.kinematics import RobotModel, Visual
+from app.viz.meshes import mesh_glb
 from app.viz.timeline import Timeline
 
 if TYPE_CHECKING:
@@ -76,9 +73,10 @@ class Session:
         self._layers: dict[str, Any] = {}  # "path", "keypoints": frames that group them
         self._ids: dict[str, str] = {}  # dropdown option -> job id
         self._build_gui()
-        # From the side, so the product (y -0.5), the robot (0, 0) and the deposit (y 0.7) all show.
-        client.camera.position = (1.55, -0.55, 0.95)
-        client.camera.look_at = (0.0, 0.05, 0.2)
+        # From the front right, so the product (y -0.5), the robot (0, 0) and the deposit (y 0.7)
+        # all show, left of the control panel.
+        client.camera.position = (1.15, -1.0, 0.85)
+        client.camera.look_at = (0.25, 0.15, 0.2)
         if job_id:
             self.load(job_id)
 
@@ -92,9 +90,10 @@ class Session:
         self.gui_status = gui.add_markdown("waiting for scene frames")
         self.gui_time = gui.add_slider("Time (s)", min=0.0, max=0.1, step=0.1, initial_value=0.0)
         self.gui_play = gui.add_button("Play", hint="replay from the start when at the end")
-        self.gui_speed = gui.add_dropdown("Speed", tuple(SPEEDS), initial_value="1x")
-        self.gui_path = gui.add_checkbox("Tool path", True)
-        self.gui_keypoints = gui.add_checkbox("Keypoints", True)
+        with gui.add_folder("Options", expand_by_default=False):
+            self.gui_speed = gui.add_dropdown("Speed", tuple(SPEEDS), initial_value="1x")
+            self.gui_path = gui.add_checkbox("Tool path", True)
+            self.gui_keypoints = gui.add_checkbox("Keypoints", True)
 
         @self.gui_job.on_update
         def _(event: viser.GuiEvent) -> None:
@@ -142,6 +141,7 @@ class Session:
     def load(self, job_id: str) -> None:
         """Show this job: build its cell, robot and parts; frames follow in `poll`."""
         job = q.get_job(self.viewer.db, job_id)
+        layout = self.viewer.layout(job)
         with self._lock:
             if self._root is not None:
                 self._root.remove()  # removes the previous job's whole tree
@@ -160,9 +160,9 @@ class Session:
             self._links, self._parts, self._keypoints = {}, {}, set()
             self._path_counts, self._frame_sha = {}, None
             self._ids.setdefault(short(job.id), job.id)
-            self._draw_cell(job)
+            self._draw_cell(layout)
             self._draw_robot()
-            self._draw_parts(job)
+            self._draw_parts(layout)
             self.gui_title.content = self._title()
             if short(job.id) in self.gui_job.options:
                 self.gui_job.value = short(job.id)
@@ -174,21 +174,21 @@ class Session:
         return (f"**Job `{short(job.id)}`**: {job.scene} on {job.robot}, "
                 f"**{job.status}**{f' ({job.reason})' if job.reason else ''}")
 
-    def _draw_cell(self, job: Job) -> None:
+    def _draw_cell(self, layout: cell.Layout) -> None:
         scene = self.client.scene
-        product = get_product(job.scene)
-        for box in cell.fixtures(product, Placement.from_dict(job.placement)):
+        for box in layout.fixtures:
             scene.add_box(f"{ROOT}/cell/{box.name}", color=box.rgb, dimensions=box.size,
                           position=box.position, wxyz=box.wxyz, cast_shadow=False)
-        pos, quat = cell.marker_pose(load_template(job.robot))
+        pos, quat = layout.marker
         scene.add_image(f"{ROOT}/cell/marker", cell.marker_image(), cell.MARKER_SIDE,
                         cell.MARKER_SIDE, position=pos, wxyz=quat, cast_shadow=False)
-        eye, rot = cell.camera_pose()
+        eye, quat = layout.camera
         self._frustum = scene.add_camera_frustum(
-            f"{ROOT}/cell/camera", fov=math.radians(45.0), aspect=640 / 480, scale=0.15,
-            color=(40, 40, 40), position=eye, wxyz=cell.matrix_wxyz(rot))
+            f"{ROOT}/cell/camera", fov=layout.camera_fov, aspect=layout.camera_aspect,
+            scale=0.12, thickness=0.006, color=(40, 40, 40), position=eye, wxyz=quat)
         scene.add_label(f"{ROOT}/cell/camera/label", "camera", position=(0.0, -0.05, 0.0))
-        scene.add_label(f"{ROOT}/cell/deposit", "deposit", position=(0.0, 0.9, 0.06))
+        dx, dy, _ = layout.deposit
+        scene.add_label(f"{ROOT}/cell/deposit", "deposit", position=(dx, dy + 0.15, 0.06))
 
     def _draw_robot(self) -> None:
         assert self.model is not None
@@ -209,7 +209,7 @@ class Session:
         kw: dict[str, Any] = {"position": v.position, "wxyz": v.wxyz}
         if v.mesh_file:
             try:
-                scene.add_glb(name, cell.mesh_glb(v.mesh_file, v.mesh_scale), **kw)
+                scene.add_glb(name, mesh_glb(v.mesh_file, v.mesh_scale), **kw)
                 return
             except Exception:  # a mesh trimesh cannot read still gets a stand-in below
                 self.viewer.log.exception("cannot load mesh %s", v.mesh_file)
@@ -222,18 +222,12 @@ class Session:
             scene.add_cylinder(name, radius=v.dimensions[1], height=v.dimensions[0], color=rgb,
                                **kw)
 
-    def _draw_parts(self, job: Job) -> None:
-        product = get_product(job.scene)
-        colors = cell.part_colors(product)
-        # Until the first frame arrives, parts stand where the product spec puts them.
-        (x, y, z), yaw = product_frame(Placement.from_dict(job.placement))
-        c, s = math.cos(yaw), math.sin(yaw)
-        for part in product.parts:
-            px, py, pz = part.position
-            self._parts[part.id] = self.client.scene.add_box(
-                f"{ROOT}/parts/{part.id}", color=colors[part.id], dimensions=part.size,
-                position=(x + c * px - s * py, y + s * px + c * py, z + pz),
-                wxyz=cell.yaw_wxyz(yaw))
+    def _draw_parts(self, layout: cell.Layout) -> None:
+        # Until the first frame arrives, parts rest where the cell put them.
+        for box in layout.parts:
+            self._parts[box.name] = self.client.scene.add_box(
+                f"{ROOT}/parts/{box.name}", color=box.rgb, dimensions=box.size,
+                position=box.position, wxyz=box.wxyz)
 
     # --- from the store ----------------------------------------------------------------------
 

@@ -8,6 +8,7 @@ One background thread polls the store for every tab and advances their playback 
 
 from __future__ import annotations
 
+import json
 import logging
 import threading
 import time
@@ -15,9 +16,12 @@ import time
 import viser
 
 from app.config import Settings
+from app.sim.products import get_product
 from app.sim.robot import load_template
 from app.store import queries as q
 from app.store.db import Database
+from app.store.tables import Job
+from app.viz.cell import Layout, layout
 from app.viz.kinematics import RobotModel
 from app.viz.session import Session
 from app.viz.urls import JOB_PATH
@@ -37,6 +41,7 @@ class Viewer:
         self.server: viser.ViserServer | None = None
         self.sessions: dict[int, Session] = {}
         self._models: dict[str, RobotModel] = {}
+        self._layouts: dict[tuple[str, str, str], Layout] = {}
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -52,6 +57,9 @@ class Viewer:
         self.server = viser.ViserServer(host=self.settings.host, port=self.settings.viser_port,
                                         label="ACT-FLEX", verbose=False)
         self.server.scene.set_up_direction("+z")
+        # No share button: sharing would reach out to a public relay; this view stays local.
+        self.server.gui.configure_theme(control_width="small", show_share_button=False,
+                                        show_logo=False)
         # Software WebGL (no GPU) is the common case here: an environment map keeps it busy even
         # when nothing moves, and shadows double the cost of each frame. Plain lights instead.
         self.server.scene.configure_environment_map(None)
@@ -73,6 +81,17 @@ class Viewer:
             for model in self._models.values():
                 model.close()
             self._models.clear()
+
+    def layout(self, job: Job) -> Layout:
+        """The static cell of a job (robot, product, placement), built once per combination."""
+        key = (job.robot, job.scene, json.dumps(job.placement or {}, sort_keys=True))
+        with self._lock:
+            cached = self._layouts.get(key)
+        if cached is None:
+            cached = layout(get_product(job.scene), load_template(job.robot), job.placement)
+            with self._lock:
+                self._layouts[key] = cached
+        return cached
 
     def robot_model(self, robot: str) -> RobotModel:
         """The forward-kinematics model of a robot template, built once."""

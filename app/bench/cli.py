@@ -1,0 +1,86 @@
+"""The `actflex bench` subcommands: `grid` and `service`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+
+def _grid(args: argparse.Namespace) -> None:
+    from app.bench.grid import GridSpec, parse_placements, run_grid
+    from app.errors import ActFlexError
+
+    spec = GridSpec(robots=_names(args.robots), products=_names(args.products),
+                    placements=parse_placements(args.placements, args.seed),
+                    out=Path(args.out), models=args.models, workers=args.workers,
+                    on_prompt=args.on_prompt, report_only=args.report_only)
+    try:
+        report = run_grid(spec)
+    except ActFlexError as exc:
+        raise SystemExit(f"bench grid: {exc}") from exc
+    ok = sum(int(r["success"]) for r in report.rows)
+    print(f"{len(report.rows)} runs ({report.submitted} new, {report.skipped} already "
+          f"finished), {ok} went through, {report.wall_s:.1f} s wall", file=sys.stderr)
+    if report.peak_rss_mb:
+        print("peak RSS per worker: " + ", ".join(f"{mb:.0f} MiB"
+                                                  for mb in report.peak_rss_mb.values()),
+              file=sys.stderr)
+    print(f"wrote {spec.out / 'runs.csv'}, {spec.out / 'tables.md'}, {spec.out / 'grid.png'}")
+
+
+def _service(args: argparse.Namespace) -> None:
+    from app.bench.service import ServiceSpec, format_report, run_service_bench
+
+    spec = ServiceSpec(url=args.url, jobs=args.jobs, concurrency=args.concurrency,
+                       start=args.start, workers=args.workers, robot=args.robot,
+                       scene=args.scene, placement=args.placement, models=args.models,
+                       sample_s=args.sample_s)
+    report = run_service_bench(spec)
+    print(format_report(report))
+    if args.json:
+        import json
+
+        Path(args.json).write_text(json.dumps(report, indent=2))
+
+
+def _names(raw: str) -> list[str]:
+    return [n.strip() for n in raw.split(",") if n.strip()]
+
+
+def add_bench_parser(sub: argparse._SubParsersAction) -> None:
+    """Register `bench grid` and `bench service` on the top-level subparsers."""
+    bench = sub.add_parser("bench", help="benchmarks: the evaluation grid, the service")
+    kinds = bench.add_subparsers(dest="bench", required=True)
+    grid = kinds.add_parser("grid", help="run robots x products x placements as jobs and "
+                            "write runs.csv, tables.md and grid.png")
+    grid.add_argument("--robots", default="panda,ur10,kuka_iiwa")
+    grid.add_argument("--products", default="SB,DB,SBDS,DBDS,FB")
+    grid.add_argument("--placements", default="paper",
+                      help="paper (the 18), random:N, or a JSON list of {x, y, z}")
+    grid.add_argument("--seed", type=int, default=0, help="seed for random:N")
+    grid.add_argument("--models", help='JSON {module: model id}, e.g. {"goal": "symbolic"}')
+    grid.add_argument("--workers", type=int, default=2, help="worker processes")
+    grid.add_argument("--on-prompt", choices=("skip", "fail"), default="skip",
+                      help="what a question to the (absent) human does to its job")
+    grid.add_argument("--out", default="bench-grid", help="run directory (resumable)")
+    grid.add_argument("--report-only", action="store_true",
+                      help="rewrite the outputs from the runs finished so far; run nothing")
+    grid.set_defaults(func=_grid)
+    service = kinds.add_parser("service", help="submit jobs over HTTP at a concurrency and "
+                               "report job wall time and read latency")
+    service.add_argument("--url", default="http://127.0.0.1:8000")
+    service.add_argument("--start", action="store_true",
+                         help="start a server of our own on a free port with a temporary DB")
+    service.add_argument("--workers", type=int, help="worker processes of --start's server "
+                         "(default: the concurrency)")
+    service.add_argument("--jobs", type=int, default=10)
+    service.add_argument("--concurrency", type=int, default=1)
+    service.add_argument("--robot", default="panda")
+    service.add_argument("--scene", default="SB")
+    service.add_argument("--placement", default='{"x": 0, "y": 0, "z": 0}')
+    service.add_argument("--models", help="JSON {module: model id}")
+    service.add_argument("--sample-s", type=float, default=0.1,
+                         help="interval of the job and trace reads sampled while jobs run")
+    service.add_argument("--json", help="also write the report as JSON to this file")
+    service.set_defaults(func=_service)

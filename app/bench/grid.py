@@ -1,0 +1,216 @@
+"""`actflex bench grid`: the paper's evaluation grid, every run a real job.
+
+Each robot x product x placement becomes a job in DIR/bench.db through the same intake
+validation as `POST /api/jobs`, and spawned worker processes run them with the service's own
+worker loop. Nobody answers the robot's questions in a benchmark, so prompts expire at once
+and follow `--on-prompt` (skip the step, or fail the job). A re-run of the same command skips
+every combination whose job has already finished, and waits for any still queued.
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import random
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from app.bench.plots import plot_grid
+from app.bench.progress import ProgressBar
+from app.bench.rows import run_row, write_csv
+from app.bench.tables import render_tables
+from app.bench.workers import WorkerPool
+from app.config import Settings
+from app.errors import ActFlexError
+from app.jobs.intake import parse_models, submit_job
+from app.llm.registry import build_registry
+from app.sim.cad import render_exploded
+from app.sim.products import PRODUCTS
+from app.store import queries as q
+from app.store.db import Database, open_database
+from app.store.tables import TERMINAL_STATES
+
+PAPER_PLACEMENTS = [{"x": x, "y": y, "z": z} for x, y, z in
+                    itertools.product((-0.1, 0.0, 0.1), (-0.1, 0.0), (0.0, 0.1, 0.2))]
+PENDING = ("queued", "running", "paused")
+
+
+def parse_placements(spec: str, seed: int = 0) -> list[dict[str, float]]:
+    """`paper` (the 18), `random:N` (uniform over the paper's box, seeded), or a JSON list."""
+    if spec == "paper":
+        return [dict(p) for p in PAPER_PLACEMENTS]
+    if spec.startswith("random:"):
+        n = int(spec.split(":", 1)[1])
+        rng = random.Random(seed)
+        # Rounded to the millimetre so a re-run with the same seed finds its jobs again.
+        return [{"x": round(rng.uniform(-0.1, 0.1), 3), "y": round(rng.uniform(-0.1, 0.0), 3),
+                 "z": round(rng.uniform(0.0, 0.2), 3)} for _ in range(n)]
+    if spec.startswith("["):
+        return [{k: float(p.get(k, 0.0)) for k in ("x", "y", "z")} for p in json.loads(spec)]
+    raise ValueError(f"placements must be paper, random:N or a JSON list, not {spec!r}")
+
+
+@dataclass(frozen=True)
+class Combo:
+    """One run of the grid."""
+
+    robot: str
+    product: str
+    x: float
+    y: float
+    z: float
+
+    @property
+    def placement(self) -> dict[str, float]:
+        return {"x": self.x, "y": self.y, "z": self.z}
+
+
+@dataclass
+class GridSpec:
+    """What to run and where."""
+
+    robots: list[str]
+    products: list[str]
+    placements: list[dict[str, float]]
+    out: Path
+    models: str | None = None  # JSON {module: model id}, as the API takes it
+    workers: int = 2
+    on_prompt: Literal["skip", "fail"] = "skip"
+    report_only: bool = False  # write the outputs from the runs already finished; run nothing
+
+    def combos(self) -> list[Combo]:
+        return [Combo(r, p, pl["x"], pl["y"], pl["z"])
+                for r, p, pl in itertools.product(self.robots, self.products, self.placements)]
+
+
+@dataclass
+class GridReport:
+    """What a grid invocation did."""
+
+    rows: list[dict[str, Any]]
+    submitted: int
+    skipped: int
+    wall_s: float
+    peak_rss_mb: dict[int, float]
+
+
+def bench_settings(out: Path, workers: int, on_prompt: str) -> Settings:
+    """The service's settings (environment included) pointed at DIR/bench.db."""
+    return Settings(database_url=f"sqlite:///{(out / 'bench.db').resolve()}", workers=workers,
+                    viser_port=0, prompt_timeout_s=0.0, prompt_timeout_policy=on_prompt)
+
+
+def _key(robot: str, product: str, placement: dict, models: dict) -> tuple:
+    return (robot, product, *(round(float(placement.get(k, 0.0)), 4) for k in "xyz"),
+            json.dumps(models, sort_keys=True))
+
+
+def existing_jobs(db: Database, models: dict[str, str]) -> dict[tuple, Any]:
+    """The store's jobs by combination; a finished job wins over an unfinished one."""
+    found: dict[tuple, Any] = {}
+    for job in reversed(q.list_jobs(db, limit=1_000_000)):  # oldest first, newest wins
+        key = _key(job.robot, job.scene, job.placement or {}, job.models or {})
+        old = found.get(key)
+        if old is None or job.status in TERMINAL_STATES or old.status not in TERMINAL_STATES:
+            found[key] = job
+    return {k: v for k, v in found.items() if k[-1] == json.dumps(models, sort_keys=True)}
+
+
+def queue_missing(db: Database, settings: Settings, spec: GridSpec) -> tuple[dict, int, int]:
+    """Job id per combination, submitting the ones the store lacks; (ids, submitted, skipped)."""
+    registry = build_registry(settings)
+    models = parse_models(spec.models, settings, registry)
+    have = existing_jobs(db, models)
+    drawings: dict[str, bytes] = {}
+    ids: dict[Combo, str] = {}
+    submitted = skipped = 0
+    for combo in spec.combos():
+        job = have.get(_key(combo.robot, combo.product, combo.placement, models))
+        if job is not None:
+            ids[combo] = job.id
+            skipped += job.status in TERMINAL_STATES
+            continue
+        if combo.product not in drawings:
+            drawings[combo.product] = render_exploded(PRODUCTS[combo.product])
+        job = submit_job(db, settings, registry, data=drawings[combo.product],
+                         task=PRODUCTS[combo.product].task, robot=combo.robot,
+                         scene=combo.product, placement=json.dumps(combo.placement),
+                         models=json.dumps(models))
+        ids[combo] = job.id
+        submitted += 1
+    return ids, submitted, skipped
+
+
+def finished_ids(db: Database, settings: Settings, spec: GridSpec) -> dict[Combo, str]:
+    """Job id per combination whose job has finished (nothing is submitted)."""
+    models = parse_models(spec.models, settings, build_registry(settings))
+    have = existing_jobs(db, models)
+    found = {c: have.get(_key(c.robot, c.product, c.placement, models)) for c in spec.combos()}
+    return {c: job.id for c, job in found.items()
+            if job is not None and job.status in TERMINAL_STATES}
+
+
+def wait_for_jobs(db: Database, pool: WorkerPool, total: int, poll_s: float = 0.5) -> None:
+    """Block until no job in the store is queued, running or paused, drawing the progress."""
+    bar = ProgressBar(total)
+    failed_before = q.count_jobs_by_status(db).get("failed", 0)
+    try:
+        while True:
+            counts = q.count_jobs_by_status(db)
+            pending = sum(counts.get(s, 0) for s in PENDING)
+            bar.update(max(0, total - pending), counts.get("failed", 0) - failed_before,
+                       counts.get("running", 0))
+            if pending == 0:
+                return
+            pool.check()
+            time.sleep(poll_s)
+    finally:
+        bar.close()
+
+
+def run_grid(spec: GridSpec) -> GridReport:
+    """Queue what is missing, run it with `spec.workers` processes, write the three outputs."""
+    unknown = sorted(set(spec.products) - set(PRODUCTS))
+    if unknown:
+        raise ActFlexError(f"unknown products {unknown}; available: {', '.join(PRODUCTS)}")
+    spec.out.mkdir(parents=True, exist_ok=True)
+    settings = bench_settings(spec.out, spec.workers, spec.on_prompt)
+    db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
+    start = time.perf_counter()
+    peaks: dict[int, float] = {}
+    try:
+        if spec.report_only:
+            ids, submitted, skipped = finished_ids(db, settings, spec), 0, 0
+        else:
+            ids, submitted, skipped = queue_missing(db, settings, spec)
+        pending = 0 if spec.report_only else len(ids) - skipped
+        if pending:
+            pool = WorkerPool(settings, spec.workers)
+            pool.start()
+            try:
+                wait_for_jobs(db, pool, pending)
+            finally:
+                pool.stop()
+                peaks = pool.peaks_mb
+        wall = time.perf_counter() - start
+        rows = [run_row(db, ids[c]) for c in spec.combos() if c in ids]
+    finally:
+        db.dispose()
+    write_outputs(rows, spec, wall if pending else None, peaks)
+    return GridReport(rows, submitted, skipped, wall, peaks)
+
+
+def write_outputs(rows: list[dict[str, Any]], spec: GridSpec, wall_s: float | None,
+                  peaks: dict[int, float]) -> None:
+    """runs.csv, tables.md and grid.png in the run directory."""
+    write_csv(rows, spec.out / "runs.csv")
+    header = (f"Robots {', '.join(spec.robots)}; products {', '.join(spec.products)}; "
+              f"{len(spec.placements)} placements; models {spec.models or 'server default'}; "
+              f"{spec.workers} worker process(es).")
+    if peaks:
+        header += (" Peak resident memory per worker: "
+                   + ", ".join(f"{mb:.0f} MiB" for mb in peaks.values()) + ".")
+    (spec.out / "tables.md").write_text(render_tables(rows, wall_s=wall_s, header=header))
+    plot_grid(rows, spec.out / "grid.png")

@@ -1,0 +1,71 @@
+"""One flat row per finished run, read back from the store, and the runs.csv file."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import Any
+
+from app.store import queries as q
+from app.store.db import Database
+
+METRICS = ("cells", "cells_and_case", "all")
+BASE_COLUMNS = ("robot", "product", "x", "y", "z", "job_id", "status", "success",
+                "failure_reason", "failure_step", "error", *METRICS, "wall_s", "queue_s",
+                "sim_time_s", "sim_speedup", "model_calls", "steps_planned", "steps_done",
+                "planning_time_s")
+
+
+def _failure(job: Any, steps: list[Any]) -> tuple[str, str]:
+    """The run's failure reason and the step it happened at ('' if the run went through).
+
+    A job can succeed with a step skipped (an unanswered prompt under the skip policy), so
+    the first step that did not succeed is reported too."""
+    bad = next((s for s in steps if s.status in ("failed", "skipped")), None)
+    step = str(bad.index) if bad is not None else ""
+    if job.status != "succeeded":
+        return job.reason or job.status, step
+    if bad is not None:
+        return f"step_{bad.status}:{bad.reason or '?'}", step
+    return "", ""
+
+
+def run_row(db: Database, job_id: str) -> dict[str, Any]:
+    """Everything the benchmark reports about one job."""
+    job, steps = q.job_with_steps(db, job_id)
+    calls = q.job_trace(db, job_id)
+    result = job.result or {}
+    metrics = result.get("metrics") or {}
+    placement = job.placement or {}
+    reason, step = _failure(job, steps)
+    wall = (job.finished_at - job.started_at) if job.finished_at and job.started_at else None
+    planning = sum(seg.get("planning_time_s") or 0.0
+                   for s in steps for seg in ((s.outcome or {}).get("segments") or []))
+    row: dict[str, Any] = {
+        "robot": job.robot, "product": job.scene, "x": placement.get("x"),
+        "y": placement.get("y"), "z": placement.get("z"), "job_id": job.id,
+        "status": job.status, "success": int(job.status == "succeeded" and not reason),
+        "failure_reason": reason, "failure_step": step, "error": (job.error or "")[:200],
+        **{m: metrics.get(m) for m in METRICS},
+        "wall_s": round(wall, 3) if wall is not None else None,
+        "queue_s": round(job.started_at - job.created_at, 3) if job.started_at else None,
+        "sim_time_s": round(job.sim_time, 3),
+        "sim_speedup": round(job.sim_time / wall, 2) if wall else None,
+        "model_calls": len(calls), "steps_planned": job.steps_planned,
+        "steps_done": job.steps_done, "planning_time_s": round(planning, 3),
+    }
+    for part, dist in sorted((result.get("distances") or {}).items()):
+        row[f"d_{part}"] = dist
+    return row
+
+
+def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
+    """runs.csv: the base columns, then one d_<part> column per part seen in any run."""
+    parts = sorted({k for r in rows for k in r if k.startswith("d_")})
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=[*BASE_COLUMNS, *parts], restval="")
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: "" if v is None or (isinstance(v, float) and math.isnan(v))
+                             else v for k, v in row.items()})

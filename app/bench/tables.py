@@ -1,0 +1,134 @@
+"""tables.md: robot x product means of the three metrics next to the paper's Tables 6-8."""
+
+from __future__ import annotations
+
+import statistics
+from collections import Counter
+from typing import Any
+
+from app.bench.rows import METRICS
+
+# The paper's Tables 6-8 (mean Eq. 2 score over 18 placements), columns SB DB SBDS DBDS FB.
+PAPER_PRODUCTS = ("SB", "DB", "SBDS", "DBDS", "FB")
+PAPER: dict[str, dict[str, tuple[float, ...]]] = {
+    "cells": {"panda": (0.459, 0.429, 0.689, 0.463, 0.366),
+              "ur10": (0.508, 0.414, 0.686, 0.523, 0.285),
+              "kuka_iiwa": (0.509, 0.647, 0.789, 0.720, 0.284)},
+    "cells_and_case": {"panda": (0.727, 0.618, 0.730, 0.537, 0.470),
+                       "ur10": (0.664, 0.542, 0.676, 0.543, 0.398),
+                       "kuka_iiwa": (0.713, 0.734, 0.736, 0.745, 0.400)},
+    "all": {"panda": (0.688, 0.648, 0.757, 0.578, 0.489),
+            "ur10": (0.646, 0.546, 0.686, 0.572, 0.409),
+            "kuka_iiwa": (0.654, 0.765, 0.756, 0.755, 0.416)},
+}
+TITLES = {"cells": "Cells only (paper Table 6)",
+          "cells_and_case": "Cells and case (paper Table 7)",
+          "all": "All parts (paper Table 8)"}
+TARGET_ALL = 0.95  # the issue's bar for every cell of the all-parts table
+
+
+def paper_value(metric: str, robot: str, product: str) -> float | None:
+    """The paper's mean for this cell, if it reports one."""
+    row = PAPER[metric].get(robot)
+    if row is None or product not in PAPER_PRODUCTS:
+        return None
+    return row[PAPER_PRODUCTS.index(product)]
+
+
+def _order(values: list[str]) -> list[str]:
+    return list(dict.fromkeys(values))
+
+
+def cell_means(rows: list[dict[str, Any]], metric: str) -> dict[tuple[str, str], float]:
+    """Mean of `metric` per (robot, product); a run without a score counts as 0 (as a run
+    that moved nothing would score little, and it must not vanish from the mean)."""
+    groups: dict[tuple[str, str], list[float]] = {}
+    for r in rows:
+        value = r.get(metric)
+        groups.setdefault((r["robot"], r["product"]), []).append(
+            float(value) if value is not None else 0.0)
+    return {k: statistics.fmean(v) for k, v in groups.items()}
+
+
+def metric_table(rows: list[dict[str, Any]], metric: str) -> str:
+    """One Markdown table: robots as rows, products as columns, 'ours (paper)' in each cell."""
+    robots, products = _order([r["robot"] for r in rows]), _order([r["product"] for r in rows])
+    means = cell_means(rows, metric)
+    lines = [f"### {TITLES[metric]}", "",
+             "| robot | " + " | ".join(products) + " | mean |",
+             "|---|" + "---:|" * (len(products) + 1)]
+    for robot in robots:
+        cells, mine = [], []
+        for product in products:
+            if (robot, product) not in means:
+                cells.append("")
+                continue
+            value = means[(robot, product)]
+            mine.append(value)
+            paper = paper_value(metric, robot, product)
+            cells.append(f"{value:.3f}" + (f" ({paper:.3f})" if paper is not None else ""))
+        mean = f"{statistics.fmean(mine):.3f}" if mine else ""
+        lines.append(f"| {robot} | " + " | ".join(cells) + f" | {mean} |")
+    return "\n".join(lines)
+
+
+def failure_table(rows: list[dict[str, Any]]) -> str:
+    """Runs per failure reason, overall and per robot x product cell."""
+    counts = Counter(r["failure_reason"] or "none (succeeded)" for r in rows)
+    lines = ["### Failure reasons", "", "| reason | runs |", "|---|---:|"]
+    lines += [f"| {reason} | {n} |" for reason, n in counts.most_common()]
+    per_cell: dict[tuple[str, str], Counter[str]] = {}
+    for r in rows:
+        if r["failure_reason"]:
+            per_cell.setdefault((r["robot"], r["product"]), Counter())[r["failure_reason"]] += 1
+    if per_cell:
+        lines += ["", "| robot | product | failed runs | reasons |", "|---|---|---:|---|"]
+        for (robot, product), c in sorted(per_cell.items()):
+            reasons = ", ".join(f"{k} x{n}" for k, n in c.most_common())
+            lines.append(f"| {robot} | {product} | {sum(c.values())} | {reasons} |")
+    return "\n".join(lines)
+
+
+def shortfall_table(rows: list[dict[str, Any]]) -> str:
+    """Cells of the all-parts table under the target, with what went wrong in them."""
+    means = cell_means(rows, "all")
+    short = sorted((k, v) for k, v in means.items() if v < TARGET_ALL)
+    lines = [f"### Cells under {TARGET_ALL} (all parts)", ""]
+    if not short:
+        return "\n".join(lines + [f"Every robot x product cell is at least {TARGET_ALL}."])
+    lines += ["| robot | product | mean | runs under target | their reasons |",
+              "|---|---|---:|---:|---|"]
+    for (robot, product), mean in short:
+        mine = [r for r in rows if (r["robot"], r["product"]) == (robot, product)]
+        low = [r for r in mine if (r.get("all") or 0.0) < TARGET_ALL]
+        reasons = Counter(r["failure_reason"] or "low score, no failure" for r in low)
+        lines.append(f"| {robot} | {product} | {mean:.3f} | {len(low)}/{len(mine)} | "
+                     + ", ".join(f"{k} x{n}" for k, n in reasons.most_common()) + " |")
+    return "\n".join(lines)
+
+
+def summary_lines(rows: list[dict[str, Any]], wall_s: float | None) -> str:
+    """Run counts and timings in one paragraph."""
+    ok = sum(int(r["success"]) for r in rows)
+    walls = [r["wall_s"] for r in rows if r["wall_s"] is not None]
+    sims = [r["sim_time_s"] for r in rows if r["sim_time_s"]]
+    parts = [f"{len(rows)} runs, {ok} went through every step."]
+    if wall_s is not None:
+        parts.append(f"This invocation took {wall_s:.0f} s wall.")
+    if walls:
+        parts.append(f"Job wall time median {statistics.median(walls):.2f} s "
+                     f"(sum {sum(walls):.0f} s), simulated time median "
+                     f"{statistics.median(sims) if sims else 0:.1f} s.")
+    return " ".join(parts)
+
+
+def render_tables(rows: list[dict[str, Any]], *, wall_s: float | None = None,
+                  header: str = "") -> str:
+    """The whole tables.md text."""
+    blocks = ["# Benchmark grid", "", header, summary_lines(rows, wall_s), "",
+              "Each cell: our mean over the placements (the paper's mean in brackets, where it "
+              "has one).", ""]
+    for metric in METRICS:
+        blocks += [metric_table(rows, metric), ""]
+    blocks += [shortfall_table(rows), "", failure_table(rows), ""]
+    return "\n".join(b for b in blocks if b is not None)
