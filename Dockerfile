@@ -14,5 +14,5 @@ ENV ACTFLEX_HOST=0.0.0.0 \
     ACTFLEX_PORT=8000 \
     ACTFLEX_DATABASE_URL=sqlite:////data/actflex.db
 VOLUME ["/data"]
-EXPOSE 8000
+EXPOSE 8000 8080
 CMD ["actflex", "serve"]

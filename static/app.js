@@ -120,6 +120,8 @@ $("job-form").addEventListener("submit", async (event) => {
       if (select.value) models[select.name.slice(6)] = select.value;
     }
     if (Object.keys(models).length) form.set("models", JSON.stringify(models));
+    const missing = f.missing.value.split(",").map((x) => x.trim()).filter(Boolean);
+    if (missing.length) form.set("scene_options", JSON.stringify({ missing }));
     const job = await (await api("/jobs", { method: "POST", body: form })).json();
     $("submit-status").textContent = `queued ${short(job.id)}`;
     openJob(job.id);

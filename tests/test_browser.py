@@ -69,6 +69,11 @@ def test_a_job_submitted_from_the_form_succeeds_on_the_page(server, page):
     assert page.locator("#timeline li.status-succeeded").count() == 2
     assert "lid" in page.text_content("#steps .step:first-child")
     assert "cells + case" in page.text_content("#scores")
+    # Every event arrived once: as many received as the last seq (seqs count from 1).
+    page.wait_for_selector("#conn.ended")
+    received, last = re.search(r"\((\d+), last #(\d+)\)",
+                               page.text_content("#event-count")).groups()
+    assert received == last and int(last) > 10
     # The job list follows on its own: the new job is listed as succeeded.
     page.wait_for_selector(f"tr.job-row[data-id='{job_id}'] .status-succeeded")
 

@@ -13,6 +13,7 @@ from support import wait_for_job
 from app.sim.cell import SimCell
 from app.sim.products import SB
 from app.sim.robot import list_templates
+from app.viz.cell import layout
 from app.viz.kinematics import RobotModel
 from app.viz.meshes import mesh_glb
 from app.viz.timeline import Timeline
@@ -110,3 +111,17 @@ def test_a_job_stores_its_scene_frames_and_serves_them(server, sb_drawing):
     assert [f["seq"] for f in tail] == [f["seq"] for f in frames[-5:]]
     assert missing.status_code == 404
 
+
+
+@pytest.mark.parametrize("template", list_templates(), ids=lambda t: t.name)
+def test_the_drawn_cell_is_the_simulated_cell(template):
+    drawn = layout(SB, template, {"z": 0.05})
+    names = [b.name.rsplit("_", 1)[0] for b in drawn.fixtures]
+    assert names.count("table") == 1 and names.count("tray") == 4 and "support" in names
+    dx, dy, _ = drawn.deposit
+    for wall in (b for b in drawn.fixtures if b.name.startswith("tray")):
+        assert np.hypot(wall.position[0] - dx, wall.position[1] - dy) < 0.5
+    assert {b.name for b in drawn.parts} == {"case", "cell", "lid"}
+    lid = next(b for b in drawn.parts if b.name == "lid")
+    assert lid.position[2] > 0.05 + 0.1  # on the raised product, not on the table
+    assert abs(drawn.marker[0][2]) < 0.01  # the marker lies on the table

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import os
 import random
 import time
 from dataclasses import dataclass
@@ -179,6 +180,7 @@ def run_grid(spec: GridSpec) -> GridReport:
     settings = bench_settings(spec.out, spec.workers, spec.on_prompt)
     db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
     start = time.perf_counter()
+    load = os.getloadavg()[0]  # other work on the machine skews every wall time reported
     peaks: dict[int, float] = {}
     try:
         if spec.report_only:
@@ -198,17 +200,18 @@ def run_grid(spec: GridSpec) -> GridReport:
         rows = [run_row(db, ids[c]) for c in spec.combos() if c in ids]
     finally:
         db.dispose()
-    write_outputs(rows, spec, wall if pending else None, peaks)
+    write_outputs(rows, spec, wall if pending else None, peaks, load)
     return GridReport(rows, submitted, skipped, wall, peaks)
 
 
 def write_outputs(rows: list[dict[str, Any]], spec: GridSpec, wall_s: float | None,
-                  peaks: dict[int, float]) -> None:
+                  peaks: dict[int, float], load: float | None = None) -> None:
     """runs.csv, tables.md and grid.png in the run directory."""
     write_csv(rows, spec.out / "runs.csv")
     header = (f"Robots {', '.join(spec.robots)}; products {', '.join(spec.products)}; "
               f"{len(spec.placements)} placements; models {spec.models or 'server default'}; "
-              f"{spec.workers} worker process(es).")
+              f"{spec.workers} worker process(es) on {os.cpu_count()} cores"
+              + (f", load average {load:.1f} at the start." if load is not None else "."))
     if peaks:
         header += (" Peak resident memory per worker: "
                    + ", ".join(f"{mb:.0f} MiB" for mb in peaks.values()) + ".")

@@ -160,6 +160,7 @@ def _measure(url: str, spec: ServiceSpec) -> dict[str, Any]:
     in_flight: dict[str, float] = {}
     sampler = Sampler(url, in_flight, spec.sample_s)
     sampler.start()
+    load = os.getloadavg()[0]
     t0 = time.perf_counter()
     with ThreadPoolExecutor(spec.concurrency) as pool:
         done = list(pool.map(lambda _: _one_job(url, spec, drawing, in_flight),
@@ -167,7 +168,8 @@ def _measure(url: str, spec: ServiceSpec) -> dict[str, Any]:
     total = time.perf_counter() - t0
     sampler.stop.set()
     sampler.join()
-    return summarise(done, sampler, total, spec)
+    return {**summarise(done, sampler, total, spec), "load_average_at_start": load,
+            "load_average_at_end": os.getloadavg()[0]}
 
 
 def summarise(done: list[dict[str, Any]], sampler: Sampler, total_s: float,
@@ -218,7 +220,8 @@ def run_service_bench(spec: ServiceSpec) -> dict[str, Any]:
 
 
 def _fmt(stats: dict[str, float | None], unit: str, scale: float = 1.0) -> str:
-    return ", ".join(f"{k} {v * scale:.1f} {unit}" if v is not None else f"{k} -"
+    suffix = f" {unit}" if unit else ""
+    return ", ".join(f"{k} {v * scale:.1f}{suffix}" if v is not None else f"{k} -"
                      for k, v in stats.items())
 
 
@@ -226,7 +229,9 @@ def format_report(r: dict[str, Any]) -> str:
     """The report as a few plain lines."""
     lines = [
         f"{r['jobs']} {r['scene']} jobs on {r['robot']} at concurrency {r['concurrency']}: "
-        f"{json.dumps(r['statuses'])} in {r['total_wall_s']:.1f} s",
+        f"{json.dumps(r['statuses'])} in {r['total_wall_s']:.1f} s (load average "
+        f"{r['load_average_at_start']:.1f} -> {r['load_average_at_end']:.1f}, "
+        f"{os.cpu_count()} cores)",
         f"job wall time, submit to end (client): {_fmt(r['job_wall_s'], 's')}",
         f"job wall time, created to finished (server): {_fmt(r['server_wall_s'], 's')}",
         f"simulated time per job: {_fmt(r['sim_time_s'], 's')}; simulated / wall (median) "

@@ -89,6 +89,14 @@ def failure_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def _farthest_part(row: dict[str, Any]) -> str:
+    """The part left farthest from its goal in a run (its name without the index)."""
+    dists = {k[2:]: float(v) for k, v in row.items() if k.startswith("d_") and v not in (None, "")}
+    if not dists:
+        return "no score"
+    return max(dists, key=dists.__getitem__).rstrip("0123456789").rstrip("_")
+
+
 def shortfall_table(rows: list[dict[str, Any]]) -> str:
     """Cells of the all-parts table under the target, with what went wrong in them."""
     means = cell_means(rows, "all")
@@ -96,14 +104,16 @@ def shortfall_table(rows: list[dict[str, Any]]) -> str:
     lines = [f"### Cells under {TARGET_ALL} (all parts)", ""]
     if not short:
         return "\n".join(lines + [f"Every robot x product cell is at least {TARGET_ALL}."])
-    lines += ["| robot | product | mean | runs under target | their reasons |",
-              "|---|---|---:|---:|---|"]
+    lines += ["| robot | product | mean | runs under target | their reasons | farthest part "
+              "in those runs |", "|---|---|---:|---:|---|---|"]
     for (robot, product), mean in short:
         mine = [r for r in rows if (r["robot"], r["product"]) == (robot, product)]
         low = [r for r in mine if (r.get("all") or 0.0) < TARGET_ALL]
         reasons = Counter(r["failure_reason"] or "low score, no failure" for r in low)
+        far = Counter(_farthest_part(r) for r in low)
         lines.append(f"| {robot} | {product} | {mean:.3f} | {len(low)}/{len(mine)} | "
-                     + ", ".join(f"{k} x{n}" for k, n in reasons.most_common()) + " |")
+                     + ", ".join(f"{k} x{n}" for k, n in reasons.most_common()) + " | "
+                     + ", ".join(f"{k} x{n}" for k, n in far.most_common()) + " |")
     return "\n".join(lines)
 
 

@@ -218,9 +218,14 @@ class Session:
             scene.add_box(name, color=rgb, dimensions=v.dimensions[:3], **kw)
         elif v.geometry == p.GEOM_SPHERE:
             scene.add_icosphere(name, radius=v.dimensions[0], color=rgb, **kw)
-        elif v.geometry in (p.GEOM_CYLINDER, p.GEOM_CAPSULE):
-            scene.add_cylinder(name, radius=v.dimensions[1], height=v.dimensions[0], color=rgb,
-                               **kw)
+        elif v.geometry in (p.GEOM_CYLINDER, p.GEOM_CAPSULE):  # along z, as URDF and viser
+            length, radius = v.dimensions[0], v.dimensions[1]
+            scene.add_frame(name, show_axes=False, **kw)
+            scene.add_cylinder(f"{name}/body", radius=radius, height=length, color=rgb)
+            if v.geometry == p.GEOM_CAPSULE:
+                for end in (-1, 1):
+                    scene.add_icosphere(f"{name}/end{end}", radius=radius, color=rgb,
+                                        position=(0.0, 0.0, end * length / 2))
 
     def _draw_parts(self, layout: cell.Layout) -> None:
         # Until the first frame arrives, parts rest where the cell put them.
@@ -336,8 +341,10 @@ class Session:
                 handle = self._links.get(link)
                 if handle is not None:
                     handle.position, handle.wxyz = pos, quat
-            for pid, pose in frame.parts.items():
-                handle = self._parts.get(pid)
-                if handle is not None:
+            for pid, handle in self._parts.items():
+                pose = frame.parts.get(pid)
+                if handle.visible != (pose is not None):  # a part left out (and later placed)
+                    handle.visible = pose is not None
+                if pose is not None:
                     x, y, z, w = pose["quat"]
                     handle.position, handle.wxyz = tuple(pose["pos"]), (w, x, y, z)
