@@ -27,7 +27,7 @@ from typing import Any
 
 import httpx
 
-from app.bench.workers import peak_rss_mb
+from app.bench.memory import peak_rss_mb
 
 TERMINAL = ("succeeded", "failed", "cancelled")
 
@@ -41,6 +41,7 @@ class ServiceSpec:
     concurrency: int = 1
     start: bool = False
     workers: int | None = None
+    nice_workers: int = 0  # with start: lower the workers' priority by this (an experiment)
     robot: str = "panda"
     scene: str = "SB"
     placement: str = '{"x": 0, "y": 0, "z": 0}'
@@ -212,8 +213,12 @@ def run_service_bench(spec: ServiceSpec) -> dict[str, Any]:
         return _measure(spec.url, spec)
     workers = spec.workers or spec.concurrency
     with own_server(workers) as (url, _proc):
-        report = _measure(url, spec)
         pids = httpx.get(f"{url}/api/health", timeout=10).json().get("workers", [])
+        for pid in pids:  # lets the API preempt the workers: does read latency follow?
+            if spec.nice_workers:
+                os.setpriority(os.PRIO_PROCESS, pid, spec.nice_workers)
+        report = _measure(url, spec)
+        report["worker_nice"] = spec.nice_workers
         report["workers"] = workers
         report["worker_peak_rss_mb"] = {str(pid): peak_rss_mb(pid) for pid in pids}
     return report

@@ -13,8 +13,8 @@ import os
 import signal
 import threading
 from multiprocessing.process import BaseProcess
-from pathlib import Path
 
+from app.bench.memory import peak_rss_mb
 from app.config import Settings
 from app.jobs.worker import serve_forever
 
@@ -33,17 +33,6 @@ def bench_worker_main(settings_json: str) -> None:
     signal.signal(signal.SIGTERM, lambda *_: stopping.set())
     signal.signal(signal.SIGINT, lambda *_: stopping.set())
     serve_forever(settings, stopping)
-
-
-def peak_rss_mb(pid: int) -> float | None:
-    """A live process's peak resident set size (VmHWM) in MiB; None if it is gone."""
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmHWM:"):
-                return int(line.split()[1]) / 1024
-    except OSError:
-        return None
-    return None
 
 
 class WorkerPool:
