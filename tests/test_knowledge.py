@@ -82,3 +82,33 @@ def test_a_rule_in_the_library_skips_its_step_and_is_cited(server, sb_drawing):
         lid_action = next(t for t in trace if t["module"] == "action" and t["step_index"] == 0)
         assert "[chunk " in lid_action["prompt"] and "Shop rules" in lid_action["prompt"]
         assert not any(t["module"] == "action" and t["step_index"] == 1 for t in trace)
+
+
+def test_the_device_keeps_its_circuit_board_when_a_rule_says_so(server):
+    from app.sim.cad import render_exploded
+    from app.sim.products import PRODUCTS
+
+    with server.client() as c:
+        doc = {"title": "Electronics handling", "tags": ["device"],
+               "text": "Do not touch the green circuit board: it is glued to the case."}
+        doc_id = c.post("/api/knowledge", json=doc).json()["id"]
+        try:
+            drawing = render_exploded(PRODUCTS["DEVICE"])
+            job_id = c.post("/api/jobs", data={"task": "Disassemble the electronic device",
+                                               "scene": "DEVICE"},
+                            files={"cad_image": ("d.png", drawing, "image/png")}).json()["id"]
+            job = wait_for_job(c, job_id)
+        finally:
+            c.delete(f"/api/knowledge/{doc_id}")
+        assert job["status"] == "succeeded", job["error"]
+        steps = {s["component"]: s for s in job["steps"]}
+        assert [s["status"] for s in job["steps"]] == ["succeeded", "succeeded", "skipped"]
+        board = steps["board"]
+        assert board["reason"] == "rule" and "Do not touch the green circuit board" in board["error"]
+        distances = job["result"]["distances"]
+        assert distances["lid"] < 0.1 and distances["battery"] < 0.1
+        assert distances["board"] > 0.5 and distances["case"] < 0.01  # both left in place
+        trace = c.get(f"/api/jobs/{job_id}/trace").json()
+        battery_action = next(t for t in trace if t["module"] == "action" and t["step_index"] == 1)
+        assert "Electronics handling" in battery_action["prompt"]
+        assert board["knowledge"][0]["title"] == "Electronics handling"
