@@ -182,3 +182,15 @@ def test_refine_without_colour_uses_saturation_and_keeps_point_when_nothing_matc
     u, v = refine_keypoint(scene(), (LID[0], LID_CENTRE[1]), "")
     assert np.hypot(u - LID_CENTRE[0], v - LID_CENTRE[1]) < 6
     assert refine_keypoint(scene(), (10.0, 20.0), "purple") == (10.0, 20.0)
+
+
+def test_with_heights_the_part_on_top_wins_over_a_larger_one_below():
+    rgb = np.full((120, 200, 3), (225, 215, 195), np.uint8)
+    rgb[20:90, 10:90] = (40, 170, 60)  # a bigger green cell, low
+    rgb[30:85, 130:190] = (40, 170, 60)  # a smaller green cell, stacked higher
+    heights = np.zeros((120, 200), np.float32)
+    heights[20:90, 10:90] = 0.06
+    heights[30:85, 130:190] = 0.11
+    target = {"name": "cell", "color": "green", "type": "cell"}
+    assert locate(rgb, target)["point_2d"][0] < 90  # by fit alone: the bigger one
+    assert locate(rgb, target, heights=heights)["point_2d"][0] > 130  # on top

@@ -40,6 +40,9 @@ class ImageInput:
     png: bytes  # the encoded image (PNG, or the JPEG a user uploaded)
     sha256: str
     rgb: np.ndarray | None = None  # (H, W, 3) uint8, spares symbolic code a decode
+    # Per-pixel surface height above the table (m) for camera frames: symbolic perception uses
+    # it to prefer the part on top; models see only the image.
+    heights: np.ndarray | None = None
 
 
 @dataclass

@@ -227,3 +227,21 @@ def pixel_to_base(u: float, v: float, frame: Frame, info: CellInfo) -> tuple[flo
                        info.marker_length, depth=frame.depth)
     p_cam = backproject(u, v, frame.depth, frame.K)
     return to_base(camera_to_marker(p_cam, R, t), info.marker_to_base)
+
+
+def surface_heights(frame: Frame, info: CellInfo) -> np.ndarray:
+    """Height (m) above the marker plane of the surface seen at every pixel; NaN where no depth.
+
+    Raw depth is a poor "which part is on top" cue for an oblique camera (a far part is deeper
+    than a near one at the same height); height in the marker frame is the right one.
+    """
+    R, t = marker_pose(frame.rgb, frame.K, frame.dist, info.marker_dictionary, info.marker_id,
+                       info.marker_length, depth=frame.depth)
+    h, w = frame.depth.shape
+    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+    z = np.where(np.isfinite(frame.depth), frame.depth, np.nan).astype(np.float64)
+    fx, fy, cx, cy = frame.K[0, 0], frame.K[1, 1], frame.K[0, 2], frame.K[1, 2]
+    # z of R^T (p - t): the marker's normal (R's third column) dotted with p - t.
+    n = R[:, 2]
+    return (n[0] * ((u - cx) / fx * z - t[0]) + n[1] * ((v - cy) / fy * z - t[1])
+            + n[2] * (z - t[2])).astype(np.float32)

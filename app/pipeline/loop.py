@@ -163,6 +163,7 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     """Sense, find the part, act, and check the result from new images."""
     frame = cell.sense()
     image = image_input(frame.rgb)
+    image.heights = geometry.surface_heights(frame, info)
     frame_sha = hooks.save_image(image.png)
     hooks.step_progress(index, "frame", frame_sha256=frame_sha)
 

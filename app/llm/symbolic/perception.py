@@ -48,8 +48,27 @@ def grip_point(mask: np.ndarray) -> tuple[float, float]:
     return (float(ju + u0 - 1), float(jv + v0 - 1))
 
 
-def locate(rgb: np.ndarray, target: dict, *, min_area: int = 150) -> dict:
-    """Keypoint {point_2d, label, bbox_2d} of the best-fitting blob; PartNotFound if none."""
+ON_TOP_M = 0.015  # blobs within this of the highest count as "on top"
+STRONG = 0.5  # candidates scoring at least this fraction of the best fit are considered
+
+
+def _on_top(found: list[Blob], scores: list[float], heights: np.ndarray) -> Blob:
+    """Among well-fitting blobs, the best fit of those whose surface is highest: of a stack's
+    layers, or a part and a same-coloured strip of one below it, grip the one on top."""
+    strong = [(b, s) for b, s in zip(found, scores, strict=True) if s >= STRONG * max(scores)]
+    tops = [float(np.nanmedian(np.where(b.mask, heights, np.nan))) for b, _ in strong]
+    highest = max((t for t in tops if np.isfinite(t)), default=np.nan)
+    if not np.isfinite(highest):
+        return max(strong, key=lambda bs: bs[1])[0]
+    on_top = [bs for bs, t in zip(strong, tops, strict=True) if t >= highest - ON_TOP_M]
+    return max(on_top, key=lambda bs: bs[1])[0]
+
+
+def locate(rgb: np.ndarray, target: dict, *, min_area: int = 150,
+           heights: np.ndarray | None = None) -> dict:
+    """Keypoint {point_2d, label, bbox_2d} of the best-fitting blob; PartNotFound if none.
+
+    With `heights` (surface height per pixel) the part on top wins among good fits."""
     mask, what = target_mask(rgb, target.get("color"))
     found = blobs(mask, min_area)
     label = str(target.get("name") or target.get("type") or "part")
@@ -59,7 +78,11 @@ def locate(rgb: np.ndarray, target: dict, *, min_area: int = 150) -> dict:
             f"saw {int(mask.sum())} {what} pixels in total"
         )
     kind = target.get("type") or shape_type(str(target.get("name") or ""))
-    best = max(found, key=lambda b: _score(b, kind, rgb.shape))
+    scores = [_score(b, kind, rgb.shape) for b in found]
+    if heights is not None:
+        best = _on_top(found, scores, heights)
+    else:
+        best = found[int(np.argmax(scores))]
     u0, v0, u1, v1 = best.bbox
     # Grip the top face: the visible side faces would pull the centroid towards the camera.
     face = largest_face(rgb, best.mask)

@@ -47,7 +47,8 @@ def _entity(request: ModuleRequest) -> dict[str, Any]:
 def _perception(request: ModuleRequest) -> dict[str, Any]:
     from app.llm.symbolic.perception import locate
 
-    return locate(_rgb(request), request.context["target"])
+    return locate(_rgb(request), request.context["target"],
+                  heights=request.images[0].heights if request.images else None)
 
 
 def _matching(request: ModuleRequest) -> dict[str, Any]:
