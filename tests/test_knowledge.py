@@ -104,7 +104,8 @@ def test_the_device_keeps_its_circuit_board_when_a_rule_says_so(server):
         steps = {s["component"]: s for s in job["steps"]}
         assert [s["status"] for s in job["steps"]] == ["succeeded", "succeeded", "skipped"]
         board = steps["board"]
-        assert board["reason"] == "rule" and "Do not touch the green circuit board" in board["error"]
+        assert board["reason"] == "rule"
+        assert "Do not touch the green circuit board" in board["error"]
         distances = job["result"]["distances"]
         assert distances["lid"] < 0.1 and distances["battery"] < 0.1
         assert distances["board"] > 0.5 and distances["case"] < 0.01  # both left in place
