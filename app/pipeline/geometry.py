@@ -134,13 +134,13 @@ def _plane_pose(corners: np.ndarray, depth: np.ndarray, K: np.ndarray, dist: np.
     pts = _rays(np.column_stack([us[ok], vs[ok]]), K, dist) * z[ok, None]
     for _ in range(2):  # drop what is not the plane (an occluding cable, a depth dropout)
         mean = pts.mean(axis=0)
-        normal = np.linalg.svd(pts - mean)[2][2]
+        normal = np.linalg.svd(pts - mean, full_matrices=False)[2][2]
         res = np.abs((pts - mean) @ normal)
         pts = pts[res <= max(3.0 * 1.4826 * float(np.median(res)), 1e-4)]
     if len(pts) < 30:
         return None
     mean = pts.mean(axis=0)
-    normal = np.linalg.svd(pts - mean)[2][2]
+    normal = np.linalg.svd(pts - mean, full_matrices=False)[2][2]
     rays = _rays(corners, K, dist)
     q = rays * ((normal @ mean) / (rays @ normal))[:, None]  # the corners on that plane
     obj = _object_points(length)
@@ -221,22 +221,30 @@ def to_base(
             float(p_marker[2]))
 
 
-def pixel_to_base(u: float, v: float, frame: Frame, info: CellInfo) -> tuple[float, float, float]:
-    """The robot-base point of the surface seen at pixel (u, v) of a frame."""
-    R, t = marker_pose(frame.rgb, frame.K, frame.dist, info.marker_dictionary, info.marker_id,
+Pose = tuple[np.ndarray, np.ndarray]
+
+
+def frame_pose(frame: Frame, info: CellInfo) -> Pose:
+    """Camera-from-marker pose of this frame (found anew in every frame: the camera may move)."""
+    return marker_pose(frame.rgb, frame.K, frame.dist, info.marker_dictionary, info.marker_id,
                        info.marker_length, depth=frame.depth)
+
+
+def pixel_to_base(u: float, v: float, frame: Frame, info: CellInfo,
+                  pose: Pose | None = None) -> tuple[float, float, float]:
+    """The robot-base point of the surface seen at pixel (u, v) of a frame."""
+    R, t = pose or frame_pose(frame, info)
     p_cam = backproject(u, v, frame.depth, frame.K)
     return to_base(camera_to_marker(p_cam, R, t), info.marker_to_base)
 
 
-def surface_heights(frame: Frame, info: CellInfo) -> np.ndarray:
+def surface_heights(frame: Frame, info: CellInfo, pose: Pose | None = None) -> np.ndarray:
     """Height (m) above the marker plane of the surface seen at every pixel; NaN where no depth.
 
     Raw depth is a poor "which part is on top" cue for an oblique camera (a far part is deeper
     than a near one at the same height); height in the marker frame is the right one.
     """
-    R, t = marker_pose(frame.rgb, frame.K, frame.dist, info.marker_dictionary, info.marker_id,
-                       info.marker_length, depth=frame.depth)
+    R, t = pose or frame_pose(frame, info)
     h, w = frame.depth.shape
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
     z = np.where(np.isfinite(frame.depth), frame.depth, np.nan).astype(np.float64)

@@ -163,7 +163,8 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     """Sense, find the part, act, and check the result from new images."""
     frame = cell.sense()
     image = image_input(frame.rgb)
-    image.heights = geometry.surface_heights(frame, info)
+    pose = geometry.frame_pose(frame, info)
+    image.heights = geometry.surface_heights(frame, info, pose)
     frame_sha = hooks.save_image(image.png)
     hooks.step_progress(index, "frame", frame_sha256=frame_sha)
 
@@ -179,7 +180,7 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     keypoint = locate(index, entity, frame, image, job, caller)
     refined = refine_keypoint(frame.rgb, keypoint.point_2d, entity.color or "",
                               bbox=keypoint.bbox_2d)
-    point = geometry.pixel_to_base(refined[0], refined[1], frame, info)
+    point = geometry.pixel_to_base(refined[0], refined[1], frame, info, pose)
     hooks.step_progress(index, "keypoint", keypoint={**keypoint.model_dump(mode="json"),
                                                      "refined_2d": list(refined)},
                         point_3d=list(point))
