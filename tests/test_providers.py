@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 from conftest import free_port
 from fake_model_servers import FakeModelServer
-from fastapi.testclient import TestClient
 from PIL import Image
 
 from app.config import Settings
@@ -312,19 +311,18 @@ def test_replay_answers_by_module_step_and_occurrence_and_repeats_failures():
     assert missing.value.reason == "replay_missing"
 
 
-# ---- the API, in process (no workers) -----------------------------------------------------------
+# ---- the API on a real server (no workers) -----------------------------------------------------
 
 
 def test_models_endpoint_says_which_endpoints_answer_and_bad_ids_are_refused(
-        tmp_path, openai, sb_drawing):
+        server_factory, openai, sb_drawing):
     down = f"http://127.0.0.1:{free_port()}/v1"
-    settings = Settings(database_url=f"sqlite:///{tmp_path / 'a.db'}", workers=0,
-                        openai_base_url=openai.url, openai_api_key=KEY,
-                        ollama_base_url=f"http://127.0.0.1:{free_port()}",
-                        model_options={MODEL: {"seed": 1}, "openai:gone": {"base_url": down}})
-    from app.main import create_app
-
-    with TestClient(create_app(settings)) as client:
+    ollama_url = f"http://127.0.0.1:{free_port()}"
+    server = server_factory(
+        ACTFLEX_WORKERS="0", ACTFLEX_OPENAI_BASE_URL=openai.url, ACTFLEX_OPENAI_API_KEY=KEY,
+        ACTFLEX_OLLAMA_BASE_URL=ollama_url,
+        ACTFLEX_MODEL_OPTIONS=json.dumps({MODEL: {"seed": 1}, "openai:gone": {"base_url": down}}))
+    with server.client() as client:
         listing = client.get("/api/models").json()
         by_id = {m["id"]: m for m in listing["models"]}
         assert by_id[MODEL]["reachable"] and by_id[MODEL]["served"]
@@ -332,7 +330,7 @@ def test_models_endpoint_says_which_endpoints_answer_and_bad_ids_are_refused(
         assert by_id["openai:gone"]["reachable"] is False and by_id["symbolic"]["reachable"]
         endpoints = {(e["provider"], e["url"]): e for e in listing["endpoints"]}
         assert endpoints[("openai", openai.url)]["models"] == ["vl-test"]
-        assert not endpoints[("ollama", settings.ollama_base_url)]["reachable"]
+        assert not endpoints[("ollama", ollama_url)]["reachable"]
         assert listing["defaults"]["perception"] == "symbolic"
         assert KEY not in json.dumps(listing)
 
