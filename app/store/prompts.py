@@ -31,36 +31,32 @@ def _park(s: Session, job: Job, reason: str, now: float) -> None:
     add_event(s, job.id, "job.paused", {"status": "paused", "reason": reason})
 
 
-def request_pause(db: Database, job_id: str) -> Job:
-    """Pause a queued job now, a running one at its next step boundary."""
+def _request(db: Database, job_id: str, flag: str, reason: str) -> Job:
+    """Park a queued job now; raise `flag` on a running one for its worker to act on."""
     now = time.time()
     with db.write() as s:
         job = _job(s, job_id)
         if job.status == "queued":
-            _park(s, job, "paused_by_user", now)
+            _park(s, job, reason, now)
         elif job.status == "running":
-            job.pause_requested, job.updated_at = True, now
+            setattr(job, flag, True)
+            job.updated_at = now
             s.add(job)
-            add_event(s, job_id, "job.pause_requested", {})
+            add_event(s, job_id, f"job.{flag}", {})
         else:
-            raise Conflict(f"job {job_id} is {job.status}; only queued or running jobs pause")
+            raise Conflict(f"job {job_id} is {job.status}; only queued or running jobs can "
+                           "be paused or stopped")
     return job
+
+
+def request_pause(db: Database, job_id: str) -> Job:
+    """Pause a queued job now, a running one at its next step boundary."""
+    return _request(db, job_id, "pause_requested", "paused_by_user")
 
 
 def request_stop(db: Database, job_id: str) -> Job:
     """Safety stop: a running job halts its motion at once and parks `paused`."""
-    now = time.time()
-    with db.write() as s:
-        job = _job(s, job_id)
-        if job.status == "queued":
-            _park(s, job, "safety_stop", now)
-        elif job.status == "running":
-            job.stop_requested, job.updated_at = True, now
-            s.add(job)
-            add_event(s, job_id, "job.stop_requested", {})
-        else:
-            raise Conflict(f"job {job_id} is {job.status}; only queued or running jobs stop")
-    return job
+    return _request(db, job_id, "stop_requested", "safety_stop")
 
 
 def pause_job(db: Database, job_id: str, owner: str, reason: str,
