@@ -18,6 +18,7 @@ class Settings(BaseSettings):
     host: str = "127.0.0.1"
     port: int = 8000
     workers: int = 1  # worker processes the API starts; 0 runs none (use `actflex worker`)
+    worker_nice: int = 10  # scheduling niceness added to worker processes
     viser_port: int = 8080  # the 3D view (viser), hosted by the API on `host`; 0 turns it off
 
     # Uploads.

@@ -9,7 +9,9 @@ from __future__ import annotations
 
 import logging
 import multiprocessing as mp
+import os
 import threading
+from collections.abc import Callable
 from multiprocessing.process import BaseProcess
 
 from app.config import Settings
@@ -17,38 +19,63 @@ from app.jobs.worker import process_main
 
 log = logging.getLogger(__name__)
 
+# One BLAS thread per worker: there is already one worker process per core, and a BLAS pool
+# per worker spins threads against the other workers (measured: 17% more CPU per SB job).
+# Children inherit the environment at start, before they import numpy; a value the user set
+# wins.
+SINGLE_THREAD_ENV = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
 
 class LocalExecutor:
-    """Keeps `settings.workers` worker processes alive until `stop()`."""
+    """Keeps `workers` worker processes alive until `stop()`.
 
-    def __init__(self, settings: Settings):
+    `supervise` runs a thread that restarts dead workers every second; without it the owner
+    calls `check()` itself (the benchmark does, between progress updates).
+    """
+
+    def __init__(self, settings: Settings, *, workers: int | None = None,
+                 entry: Callable[[str], None] = process_main, name: str = "actflex-worker",
+                 supervise: bool = True):
         self.settings = settings
+        self.workers = settings.workers if workers is None else workers
+        self._entry, self._name = entry, name
         self._ctx = mp.get_context("spawn")
         self._procs: list[BaseProcess] = []
         self._stop = threading.Event()
-        self._monitor = threading.Thread(target=self._supervise, name="executor", daemon=True)
+        self._monitor = (threading.Thread(target=self._supervise, name="executor", daemon=True)
+                         if supervise else None)
         self.restarts = 0
 
     def start(self) -> None:
-        """Start the workers and the supervisor thread."""
-        self._procs = [self._spawn() for _ in range(self.settings.workers)]
-        self._monitor.start()
+        """Start the workers (and the supervisor thread)."""
+        self._procs = [self._spawn() for _ in range(self.workers)]
+        if self._monitor:
+            self._monitor.start()
 
     def _spawn(self) -> BaseProcess:
-        proc = self._ctx.Process(target=process_main, args=(self.settings.model_dump_json(),),
-                                 name="actflex-worker", daemon=True)
-        proc.start()
+        proc = self._ctx.Process(target=self._entry, args=(self.settings.model_dump_json(),),
+                                 name=self._name, daemon=True)
+        added = [name for name in SINGLE_THREAD_ENV if name not in os.environ]
+        os.environ.update(dict.fromkeys(added, "1"))
+        try:
+            proc.start()
+        finally:  # only the child gets them; this process's environment stays as it was
+            for name in added:
+                os.environ.pop(name, None)
         return proc
 
+    def check(self) -> None:
+        """Replace any worker that died; its job is reclaimed when its lease expires."""
+        for i, proc in enumerate(self._procs):
+            if not proc.is_alive() and not self._stop.is_set():
+                log.warning("worker pid %s exited with %s; starting another",
+                            proc.pid, proc.exitcode)
+                self._procs[i] = self._spawn()
+                self.restarts += 1
+
     def _supervise(self) -> None:
-        # A killed worker leaves its job with an expiring lease; a new worker reclaims it.
         while not self._stop.wait(1.0):
-            for i, proc in enumerate(self._procs):
-                if not proc.is_alive() and not self._stop.is_set():
-                    log.warning("worker pid %s exited with %s; starting another",
-                                proc.pid, proc.exitcode)
-                    self._procs[i] = self._spawn()
-                    self.restarts += 1
+            self.check()
 
     def pids(self) -> list[int]:
         """Process ids of the live workers."""
