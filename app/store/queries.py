@@ -5,7 +5,7 @@ from __future__ import annotations
 import hashlib
 import time
 import uuid
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, TypeVar
 
 from sqlalchemy import func, or_
 from sqlmodel import Session, select
@@ -22,6 +22,8 @@ from app.store.tables import (
     SceneFrame,
     Step,
 )
+
+T = TypeVar("T")
 
 
 class LeaseLost(Exception):
@@ -46,13 +48,18 @@ def save_blob(db: Database, data: bytes, media_type: str) -> str:
         return put_blob(s, data, media_type)
 
 
+def _get(db: Database, table: type[T], key: object, what: str) -> T:
+    """One row by primary key, or NotFound naming it."""
+    with db.read() as s:
+        row = s.get(table, key)
+    if row is None:
+        raise NotFound(f"no {what} {key}")
+    return row
+
+
 def get_blob(db: Database, sha: str) -> Blob:
     """The blob with this hash, or NotFound."""
-    with db.read() as s:
-        blob = s.get(Blob, sha)
-    if blob is None:
-        raise NotFound(f"no blob {sha}")
-    return blob
+    return _get(db, Blob, sha, "blob")
 
 
 def count_rows(db: Database) -> dict[str, int]:
@@ -103,11 +110,7 @@ def create_job(db: Database, *, cad_bytes: bytes, media_type: str, task: str, ro
 
 def get_job(db: Database, job_id: str) -> Job:
     """The job, or NotFound."""
-    with db.read() as s:
-        job = s.get(Job, job_id)
-    if job is None:
-        raise NotFound(f"no job {job_id}")
-    return job
+    return _get(db, Job, job_id, "job")
 
 
 def list_jobs(db: Database, *, limit: int = 50, status: str | None = None) -> list[Job]:
@@ -334,11 +337,7 @@ def recorded_calls(db: Database, job_id: str) -> list[dict[str, Any]]:
 
 def get_model_call(db: Database, call_id: int) -> ModelCall:
     """One trace row, or NotFound."""
-    with db.read() as s:
-        call = s.get(ModelCall, call_id)
-    if call is None:
-        raise NotFound(f"no model call {call_id}")
-    return call
+    return _get(db, ModelCall, call_id, "model call")
 
 
 def requeue_job(db: Database, job_id: str, owner: str) -> None:
