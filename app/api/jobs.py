@@ -86,7 +86,7 @@ def job_trace(job_id: str, db: DbDep,
     calls = q.job_trace(db, job_id)
     if fmt == "otel":
         return otel_trace(job, steps, calls)
-    return [TraceRow.of(c) for c in calls]
+    return [c for c in calls]
 
 
 @router.get("/{job_id}/events")

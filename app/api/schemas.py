@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from pydantic import BaseModel
 
 from app.store.tables import HumanPrompt, Job, ModelCall, Step
@@ -72,30 +70,8 @@ class JobCreated(BaseModel):
     status: str
 
 
-class TraceRow(BaseModel):
-    id: int
-    job_id: str | None
-    step_index: int | None
-    module: str
-    provider: str
-    model: str
-    template: str
-    template_version: str
-    prompt: str
-    image_hashes: list | None
-    raw_response: str | None
-    parsed: Any
-    validation_errors: list | None
-    ok: bool
-    latency_ms: float
-    tokens_in: int | None
-    tokens_out: int | None
-    attempt: int
-    created_at: float
-
-    @classmethod
-    def of(cls, call: ModelCall) -> TraceRow:
-        return cls(**call.model_dump())
+# Every field of a trace row is public (API keys never reach it), so the row is its own view.
+TraceRow = ModelCall
 
 
 class PromptPublic(BaseModel):

@@ -14,4 +14,4 @@ router = APIRouter(prefix="/traces", tags=["trace"])
 @router.get("/{call_id}", response_model=TraceRow)
 def get_trace(call_id: int, db: DbDep) -> TraceRow:
     """One model call: prompt, images, raw answer, parsed JSON, validation errors, latency."""
-    return TraceRow.of(q.get_model_call(db, call_id))
+    return q.get_model_call(db, call_id)
