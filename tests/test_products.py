@@ -8,8 +8,8 @@ import math
 
 import pytest
 
+from app.bench.inprocess import run_one
 from app.config import Settings
-from app.jobs.product_bench import run_one
 from app.llm.registry import build_registry
 from app.sim.products import PRODUCTS, SB, PartSpec, ProductSpec, validate_product
 from app.store.db import open_database

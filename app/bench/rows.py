@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import math
+import statistics
 from pathlib import Path
 from typing import Any
 
@@ -11,10 +12,12 @@ from app.store import queries as q
 from app.store.db import Database
 
 METRICS = ("cells", "cells_and_case", "all")
+PERCEPTION_COLUMNS = ("perception_error_median_mm", "perception_error_max_mm",
+                      "perception_errors_mm")
 BASE_COLUMNS = ("robot", "product", "x", "y", "z", "job_id", "status", "success",
                 "failure_reason", "failure_step", "error", *METRICS, "wall_s", "queue_s",
                 "sim_time_s", "sim_speedup", "model_calls", "steps_planned", "steps_done",
-                "planning_time_s")
+                "planning_time_s", *PERCEPTION_COLUMNS)
 
 
 def _failure(job: Any, steps: list[Any]) -> tuple[str, str]:
@@ -29,6 +32,30 @@ def _failure(job: Any, steps: list[Any]) -> tuple[str, str]:
     if bad is not None:
         return f"step_{bad.status}:{bad.reason or '?'}", step
     return "", ""
+
+
+def step_error_mm(step: Any) -> float | None:
+    """The step's perception error against ground truth (mm), if it recorded one."""
+    value = (step.keypoint or {}).get("error_mm")
+    return float(value) if value is not None else None
+
+
+def perception_columns(steps: list[Any]) -> dict[str, Any]:
+    """Median and max of the run's step errors, and every step's error joined by ';'.
+
+    The list keeps one slot per step, in step order, left empty where a step has no error,
+    so the n-th value belongs to step n."""
+    per_step = [step_error_mm(s) for s in steps]
+    errors = [e for e in per_step if e is not None]
+    return {"perception_error_median_mm": round(statistics.median(errors), 2) if errors else None,
+            "perception_error_max_mm": max(errors, default=None),
+            "perception_errors_mm": ";".join("" if e is None else f"{e:g}" for e in per_step)}
+
+
+def parse_errors(row: dict[str, Any]) -> list[float]:
+    """The step errors of a row (from run_row or runs.csv); none for rows written without them."""
+    raw = row.get("perception_errors_mm") or ""
+    return [float(v) for v in str(raw).split(";") if v.strip()]
 
 
 def run_row(db: Database, job_id: str) -> dict[str, Any]:
@@ -54,6 +81,7 @@ def run_row(db: Database, job_id: str) -> dict[str, Any]:
         "sim_speedup": round(job.sim_time / wall, 2) if wall else None,
         "model_calls": len(calls), "steps_planned": job.steps_planned,
         "steps_done": job.steps_done, "planning_time_s": round(planning, 3),
+        **perception_columns(steps),
     }
     for part, dist in sorted((result.get("distances") or {}).items()):
         row[f"d_{part}"] = dist

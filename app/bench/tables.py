@@ -1,4 +1,5 @@
-"""tables.md: robot x product means of the three metrics next to the paper's Tables 6-8."""
+"""tables.md: robot x product means of the three metrics next to the paper's Tables 6-8,
+and the perception error per cell."""
 
 from __future__ import annotations
 
@@ -6,7 +7,9 @@ import statistics
 from collections import Counter
 from typing import Any
 
-from app.bench.rows import METRICS
+import numpy as np
+
+from app.bench.rows import METRICS, parse_errors
 
 # The paper's Tables 6-8 (mean Eq. 2 score over 18 placements), columns SB DB SBDS DBDS FB.
 PAPER_PRODUCTS = ("SB", "DB", "SBDS", "DBDS", "FB")
@@ -117,6 +120,25 @@ def shortfall_table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def perception_table(rows: list[dict[str, Any]]) -> str:
+    """Per robot x product: median, 95th percentile and max of every step's error (mm)."""
+    errors: dict[tuple[str, str], list[float]] = {}
+    for r in rows:
+        errors.setdefault((r["robot"], r["product"]), []).extend(parse_errors(r))
+    lines = ["### Perception error", "",
+             "Distance from each step's perceived point to the ground-truth top-face centre of "
+             "the nearest part of the target's colour, over the steps that recorded one.", "",
+             "| robot | product | steps | median (mm) | p95 (mm) | max (mm) |",
+             "|---|---|---:|---:|---:|---:|"]
+    for (robot, product), errs in errors.items():
+        if not errs:
+            lines.append(f"| {robot} | {product} | 0 | | | |")
+            continue
+        lines.append(f"| {robot} | {product} | {len(errs)} | {statistics.median(errs):.1f} | "
+                     f"{float(np.percentile(errs, 95)):.1f} | {max(errs):.1f} |")
+    return "\n".join(lines)
+
+
 def summary_lines(rows: list[dict[str, Any]], wall_s: float | None) -> str:
     """Run counts and timings in one paragraph."""
     ok = sum(int(r["success"]) for r in rows)
@@ -140,5 +162,5 @@ def render_tables(rows: list[dict[str, Any]], *, wall_s: float | None = None,
               "has one).", ""]
     for metric in METRICS:
         blocks += [metric_table(rows, metric), ""]
-    blocks += [shortfall_table(rows), "", failure_table(rows), ""]
+    blocks += [shortfall_table(rows), "", perception_table(rows), "", failure_table(rows), ""]
     return "\n".join(b for b in blocks if b is not None)
