@@ -30,6 +30,7 @@ from app.sim.world import (
     add_support,
     add_table,
     add_tray,
+    wake,
 )
 from app.vision.colors import COLOR_RGB
 
@@ -83,6 +84,7 @@ class SimCell:
                 p.stepSimulation(physicsClientId=cid)
             self.initial_poses = self._part_poses()
             self.withheld: list[str] = []  # parts left out of the scene (scene_options.missing)
+            self._last_frames: dict[str, tuple[tuple, Frame]] = {}  # view -> (scene, frame)
             self.motion.record_frame()
         except BaseException:
             p.disconnect(physicsClientId=cid)
@@ -117,12 +119,34 @@ class SimCell:
                         deposit=deposit, reach=t.reach, views=["work", "deposit"])
 
     def sense(self, view: str = "work") -> Frame:
-        """Render one RGB-D frame from the work camera or the camera over the deposit tray."""
-        if view == "deposit":
-            return self.deposit_camera.render()
-        if view != "work":
+        """One RGB-D frame from the work camera or the camera over the deposit tray.
+
+        A camera whose scene has not moved since its last frame returns that frame again (the
+        frame that verified one step is the one the next step perceives): a render costs
+        ~0.1 s, comparing every body's pose a few microseconds.
+        """
+        cameras = {"work": self.camera, "deposit": self.deposit_camera}
+        if view not in cameras:
             raise BadInput(f"unknown view {view!r}; this cell has work and deposit")
-        return self.camera.render()
+        state = self._scene_state()
+        cached = self._last_frames.get(view)
+        if cached is not None and cached[0] == state:
+            return cached[1]
+        frame = cameras[view].render()
+        for array in (frame.rgb, frame.depth):
+            array.flags.writeable = False  # shared by every reader of this frame
+        self._last_frames[view] = (state, frame)
+        return frame
+
+    def _scene_state(self) -> tuple:
+        """Everything a camera sees, exactly: every body's pose and the arm's joint angles."""
+        cid = self.cid
+        bodies = [p.getBodyUniqueId(i, physicsClientId=cid)
+                  for i in range(p.getNumBodies(physicsClientId=cid))]
+        poses = tuple((b, p.getBasePositionAndOrientation(b, physicsClientId=cid))
+                      for b in bodies)
+        joints = p.getJointStates(self.arm.body, range(self.arm.num_links), physicsClientId=cid)
+        return poses, tuple(j[0] for j in joints)
 
     def execute(self, action: Action) -> ActionResult:
         """Run one primitive; a failure is an ActionResult with a reason, the arm back home."""
@@ -171,6 +195,7 @@ class SimCell:
             p.resetBasePositionAndOrientation(body, pose["pos"], pose["quat"],
                                               physicsClientId=self.cid)
             p.resetBaseVelocity(body, (0, 0, 0), (0, 0, 0), physicsClientId=self.cid)
+        wake(self.cid, list(self.scene.parts.values()))
         self.arm.drive(state.get("joints", self.arm.home))
         self.cup.follow()
         self.motion.time = float(state.get("time", self.motion.time))
@@ -225,6 +250,7 @@ class SimCell:
             p.removeBody(self.scene.parts.pop(pid), physicsClientId=self.cid)
         self.withheld += ids
         if ids:
+            wake(self.cid, list(self.scene.parts.values()))  # what rested on them falls
             self.motion.idle(0.5)
         return ids
 
@@ -254,6 +280,7 @@ class SimCell:
                                                       physicsClientId=self.cid)
                     above += [s.id for s in self.product.parts if part in s.rests_on]
         if ids:
+            wake(self.cid, list(self.scene.parts.values()))
             self.motion.idle(0.5)
         return ids
 
@@ -273,6 +300,7 @@ class SimCell:
             p.resetBasePositionAndOrientation(body, (pos[0] + dx, pos[1] + dy, pos[2]), quat,
                                               physicsClientId=cid)
             p.resetBaseVelocity(body, (0, 0, 0), (0, 0, 0), physicsClientId=cid)
+        wake(cid, list(self.scene.parts.values()))
         base = self.initial_poses[self.product.base.id]["pos"]
         self.initial_poses[self.product.base.id]["pos"] = [base[0] + dx, base[1] + dy, base[2]]
         for _ in range(round(SETTLE_TIME / DT)):

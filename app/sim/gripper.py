@@ -6,6 +6,7 @@ import numpy as np
 import pybullet as p
 
 from app.sim.arm import Arm
+from app.sim.world import wake
 
 CUP_RADIUS = 0.015
 CONTACT_DIST = 0.003  # suction seals only if the cup is this close to the part
@@ -56,6 +57,7 @@ class VacuumCup:
 
     def attach(self, body: int) -> None:
         """Seal on the body: a fixed constraint keeping its pose relative to the tool link."""
+        wake(self.cid, [body])  # a sleeping part would stay put under the constraint
         s = p.getLinkState(self.arm.body, self.arm.tool_link, computeForwardKinematics=True,
                            physicsClientId=self.cid)
         pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=self.cid)

@@ -75,6 +75,10 @@ class Motion:
         self.frames: list[dict[str, Any]] = []
         self.segments: list[dict[str, Any]] = []
         self.max_penetration = 0.0  # metres, deepest robot/cup contact since the last reset
+        # (body, link) of everything on the robot that can collide: arm links and the cup.
+        self._solid_links = [(arm.body, k) for k in range(-1, arm.num_links)
+                             if p.getCollisionShapeData(arm.body, k, physicsClientId=self.cid)]
+        self._solid_links.append((cup.body, -1))
         scale = template.speed_scale
         self.vmax = np.asarray(template.max_velocity) * scale
         self.amax = np.asarray(template.max_acceleration) * scale
@@ -104,17 +108,25 @@ class Motion:
         """Deepest overlap of a robot link or the cup with the scene (the held part excluded).
 
         Closest points at distance 0 rather than contact points: the arm is kinematic and the
-        cup static, and Bullet makes no contacts between two static bodies.
+        cup static, and Bullet makes no contacts between two static bodies. Only the link/body
+        pairs whose bounding boxes overlap are queried exactly: a bounding box costs a fifth of
+        a closest-point query, and most pairs are far apart on most ticks.
         """
-        others = self.scene.fixtures + [b for b in self.scene.parts.values()
-                                        if b != self.cup.held]
-        table_ok = self.checker.table_ok
+        cid, table = self.cid, self.scene.table
+        others = [b for b in self.scene.fixtures + list(self.scene.parts.values())
+                  if b != self.cup.held]
+        boxes = [p.getAABB(b, physicsClientId=cid) for b in others]
         deepest = self.max_penetration
-        for robot in (self.arm.body, self.cup.body):
-            for body in others:
-                for pt in p.getClosestPoints(robot, body, 0.0, physicsClientId=self.cid):
-                    if robot == self.arm.body and body == self.scene.table and pt[3] in table_ok:
-                        continue  # the base standing on the table
+        for robot, link in self._solid_links:
+            lo, hi = p.getAABB(robot, link, physicsClientId=cid)
+            for body, (blo, bhi) in zip(others, boxes, strict=True):
+                if (lo[0] > bhi[0] or blo[0] > hi[0] or lo[1] > bhi[1] or blo[1] > hi[1]
+                        or lo[2] > bhi[2] or blo[2] > hi[2]):
+                    continue
+                if body == table and robot == self.arm.body and link in self.checker.table_ok:
+                    continue  # the base standing on the table
+                for pt in p.getClosestPoints(robot, body, 0.0, linkIndexA=link,
+                                             physicsClientId=cid):
                     deepest = max(deepest, -pt[8])
         self.max_penetration = deepest
 

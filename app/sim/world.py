@@ -40,7 +40,19 @@ def add_box(cid: int, half: tuple[float, float, float], pos: tuple[float, float,
     body = p.createMultiBody(mass, col, vis, basePosition=pos, baseOrientation=quat,
                              physicsClientId=cid)
     p.changeDynamics(body, -1, lateralFriction=FRICTION, restitution=0.0, physicsClientId=cid)
+    if mass > 0.0:
+        # A part at rest sleeps: stepping a sleeping stack is 3-4x cheaper. Contact with
+        # anything moving (the arm, a falling part) wakes it; teleports call wake().
+        p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING,
+                         physicsClientId=cid)
     return body
+
+
+def wake(cid: int, bodies: list[int]) -> None:
+    """Wake sleeping parts that were moved by hand (a reset pose does not wake a body)."""
+    for body in bodies:
+        p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_WAKE_UP,
+                         physicsClientId=cid)
 
 
 @dataclass

@@ -202,3 +202,27 @@ def test_score_follows_equation_2(panda: RobotTemplate) -> None:
     assert score["cells_and_case"] == pytest.approx((np.exp(-d["cell"]) + 1.0) / 2, abs=1e-3)
     assert score["all"] == pytest.approx(
         (1.0 + np.exp(-d["cell"]) + np.exp(-d["lid"])) / 3, abs=1e-3)
+
+
+def test_a_camera_renders_again_only_when_its_scene_moved(panda: RobotTemplate) -> None:
+    """The verification frame of one step is the perception frame of the next, if unchanged."""
+    with SimCell(SB, panda, {}) as cell:
+        first = cell.sense()
+        assert cell.sense() is first and cell.sense("deposit") is not first
+        with pytest.raises(ValueError):
+            first.rgb[0, 0] = 0  # shared frames are read-only
+        cell.arm.drive(cell.arm.home + 0.3)  # the arm swings into a new pose
+        moved = cell.sense()
+        assert moved is not first
+        assert np.abs(moved.rgb.astype(int) - first.rgb.astype(int)).max() > 0
+
+
+def test_parts_asleep_wake_when_what_they_rest_on_is_withheld(panda: RobotTemplate) -> None:
+    """Resting parts sleep (cheaper physics); removing their support still drops them."""
+    with SimCell(SB, panda, {}) as cell:
+        cell.motion.idle(3.0)  # longer than Bullet's 2 s before a resting body sleeps
+        lid = next(s for s in SB.parts if s.type == "lid")
+        z0 = pose(cell, lid.id)[0][2]
+        below = [pid for pid in lid.rests_on if pid != SB.base.id]
+        cell.withhold(below)
+        assert pose(cell, lid.id)[0][2] < z0 - 0.005
