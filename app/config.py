@@ -28,7 +28,7 @@ class Settings(BaseSettings):
     # Jobs: a worker holds a lease it renews every heartbeat; an expired lease means it died.
     lease_seconds: float = 15.0
     heartbeat_seconds: float = 3.0
-    poll_seconds: float = 0.2  # how often an idle worker looks for a queued job
+    poll_seconds: float = 0.05  # how often an idle worker looks for a queued job (a read)
     max_job_attempts: int = 2  # after this many lost workers the job fails with worker_lost
 
     # Modules.

@@ -292,7 +292,7 @@ class SimCell:
         cid = self.cid
         bodies = [b for b in self.scene.parts.values()
                   if math.dist(p.getBasePositionAndOrientation(b, physicsClientId=cid)[0][:2],
-                               DEPOSIT_WORLD[:2]) > 0.3]
+                               self.deposit_world[:2]) > 0.3]
         if self.scene.support is not None:
             bodies.append(self.scene.support)
         for body in bodies:

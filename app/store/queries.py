@@ -169,13 +169,15 @@ def claim_job(db: Database, owner: str, lease_seconds: float, max_attempts: int)
     instead, so a job that kills its worker cannot loop forever.
     """
     now = time.time()
+    claimable = or_(Job.status == "queued",
+                    (Job.status == "running") & (Job.lease_expires_at < now))
+    # Idle workers poll often; a snapshot read first keeps them off the write lock.
+    with db.read() as s:
+        if s.exec(select(Job.id).where(claimable).limit(1)).first() is None:
+            return None
     with db.write() as s:
         while True:
-            stmt = (select(Job)
-                    .where(or_(Job.status == "queued",
-                               (Job.status == "running") & (Job.lease_expires_at < now)))
-                    .order_by(Job.created_at).limit(1))
-            job = s.exec(stmt).first()
+            job = s.exec(select(Job).where(claimable).order_by(Job.created_at).limit(1)).first()
             if job is None:
                 return None
             reclaimed = job.status == "running"
