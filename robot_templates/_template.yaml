@@ -36,6 +36,9 @@ reach: 0.8                              # metres from the base origin; the actio
 # deposit: [0.0, 0.2, 0.1]
 # tray_size: 0.2
 # product_origin: [0.0, -0.45, 0.0]
+# Optional: `collision` makes the simulated cameras draw the robot's collision shapes instead
+# of its visual meshes (faster frames for robots with heavy meshes; the 3D view is unchanged).
+# sim_visuals: visual
 # The morphology card the action module's prompt includes (paper Proposal 8): plain text.
 card: >-
   My robot: a 7-joint arm on a fixed base at the origin of its base frame, 0.8 m reach, with a

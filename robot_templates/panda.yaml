@@ -15,6 +15,8 @@ max_acceleration: [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]         # rad/s^2
 speed_scale: 0.5                        # cobot speed: fraction of the limits above
 primitives: [pick_and_place, drag]
 reach: 0.855
+# The cameras render its collision meshes: ~9 MB of visual OBJ cost ~20 ms a frame.
+sim_visuals: collision
 card: >-
   Franka Emika Panda: a 7-joint redundant arm on a fixed base at the origin of its base frame,
   0.855 m reach, with a 4 cm vacuum cup pointing down from the hand. It picks a part by

@@ -8,6 +8,7 @@ from contextlib import contextmanager
 import numpy as np
 import pybullet as p
 
+from app.sim.light_urdf import light_urdf
 from app.sim.robot import RobotTemplate
 
 # The tool's z axis pointing straight down, x along world +x.
@@ -18,11 +19,14 @@ MOTOR_FORCE = 1e4  # N m: far beyond any load, so commanded motion is exact
 class Arm:
     """One robot from its template: joint state, tool point pose and inverse kinematics."""
 
-    def __init__(self, cid: int, template: RobotTemplate):
+    def __init__(self, cid: int, template: RobotTemplate, *, full_visuals: bool = False):
         self.cid = cid
         self.template = template
         base = template.base_pose
-        self.body = p.loadURDF(template.urdf_path(), basePosition=base.xyz,
+        urdf = template.urdf_path()
+        if template.sim_visuals == "collision" and not full_visuals:  # see light_urdf
+            urdf = light_urdf(urdf)
+        self.body = p.loadURDF(urdf, basePosition=base.xyz,
                                baseOrientation=p.getQuaternionFromEuler(base.rpy),
                                useFixedBase=True, physicsClientId=cid)
         self.joints = list(template.arm_joints)

@@ -1,4 +1,5 @@
-"""Joint-space motion planning with OMPL (RRTConnect by default), then path simplification."""
+"""Joint-space motion planning: the straight line if it is clear, else OMPL (RRTConnect by default)
+and path simplification."""
 
 from __future__ import annotations
 
@@ -75,6 +76,11 @@ def plan_joint_path(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, uppe
     for i in range(n):
         a[i], b[i] = float(start[i]), float(goal[i])
     setup.setStartAndGoalStates(a, b)
+    # Most moves between the home pose and a pose above the product are clear in a straight
+    # joint-space line; checking that line first costs a few dozen checks, a search hundreds.
+    if setup.getSpaceInformation().checkMotion(a, b):
+        return JointPath(waypoints=[np.asarray(start, float), np.asarray(goal, float)],
+                         planner="direct", planning_time_s=time.perf_counter() - t0)
     remaining = max(0.01, time_limit - (time.perf_counter() - t0))
     solved = setup.solve(remaining)
     if not (solved and setup.haveExactSolutionPath()):

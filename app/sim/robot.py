@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 import pybullet_data
@@ -75,6 +76,9 @@ class RobotTemplate(BaseModel):
     deposit: tuple[float, float, float] | None = None
     tray_size: float = Field(0.40, gt=0.0)
     product_origin: tuple[float, float, float] | None = None
+    # What the simulated cameras see of the robot: its visual meshes, or its collision shapes
+    # (same silhouette, far fewer triangles: each frame renders faster).
+    sim_visuals: Literal["visual", "collision"] = "visual"
 
     @model_validator(mode="after")
     def _per_joint_lists(self) -> RobotTemplate:

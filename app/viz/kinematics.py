@@ -47,7 +47,7 @@ class RobotModel:
         self._lock = threading.Lock()
         self.cid = p.connect(p.DIRECT)
         try:
-            self.arm = Arm(self.cid, template)
+            self.arm = Arm(self.cid, template, full_visuals=True)  # the meshes people see
         except BaseException:
             p.disconnect(physicsClientId=self.cid)
             raise

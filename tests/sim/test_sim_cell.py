@@ -132,7 +132,8 @@ def test_pick_and_place_lid_then_cell_reaches_the_deposit(panda: RobotTemplate) 
         for seg in res.segments:
             assert set(seg) == {"name", "planner", "planning_time_s", "path_length_rad",
                                 "waypoints", "trajectory", "duration_s"}
-        assert {s["planner"] for s in res.segments} >= {"RRTConnect", "cartesian"}
+        planners = {s["planner"] for s in res.segments}
+        assert "cartesian" in planners and planners & {"direct", "RRTConnect"}
         assert res.sim_time == pytest.approx(sum(s["duration_s"] for s in res.segments), abs=0.02)
     assert score["all"] >= 0.9, score
     assert score["distances"]["lid"] < 0.1 and score["distances"]["cell"] < 0.1

@@ -1,4 +1,4 @@
-"""Time parameterisation: limits respected, the path followed, the goal reached at rest."""
+"""Time parameterisation and planning: limits respected, paths followed, goals reached at rest."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from app.sim.motion import sample_path, trapezoid_duration, trapezoid_position
+from app.sim.planner import plan_joint_path
 
 DT = 1.0 / 240.0
 
@@ -32,3 +33,26 @@ def test_sampled_path_respects_joint_limits_and_visits_waypoints() -> None:
     assert (np.abs(qds) <= vmax + 1e-9).all()
     acc = np.diff(np.vstack([np.zeros(3), qds]), axis=0) / DT
     assert (np.abs(acc) <= amax * 1.05 + 1e-6).all()
+
+
+def _wall(q: np.ndarray) -> bool:
+    """A 2-D toy space: a wall at x in (-0.2, 0.2) below y = 0.8."""
+    return not (abs(q[0]) < 0.2 and q[1] < 0.8)
+
+
+def test_a_clear_straight_line_needs_no_search() -> None:
+    lo, hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    path = plan_joint_path(np.array([-0.5, -0.5]), np.array([0.5, 0.9]), lo, hi,
+                           lambda q: True)
+    assert path.planner == "direct" and len(path.waypoints) == 2
+
+
+def test_a_blocked_straight_line_falls_back_to_the_planner() -> None:
+    lo, hi = np.array([-1.0, -1.0]), np.array([1.0, 1.0])
+    start, goal = np.array([-0.5, 0.0]), np.array([0.5, 0.0])
+    path = plan_joint_path(start, goal, lo, hi, _wall, time_limit=2.0)
+    assert path.planner == "RRTConnect"
+    assert np.allclose(path.waypoints[0], start) and np.allclose(path.waypoints[-1], goal)
+    for a, b in zip(path.waypoints, path.waypoints[1:], strict=False):
+        for t in np.linspace(0.0, 1.0, 200):
+            assert _wall(a + t * (b - a))  # every edge stays clear of the wall

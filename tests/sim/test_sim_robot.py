@@ -5,9 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pybullet as p
 import pytest
 
 from app.errors import BadInput, NotFound
+from app.sim.light_urdf import light_urdf
 from app.sim.robot import Pose, list_templates, load_template, parse_template
 
 
@@ -23,8 +25,8 @@ def test_panda_template_loads_with_its_urdf() -> None:
 def test_base_frame_round_trip() -> None:
     t = load_template("panda").model_copy(
         update={"base_pose": Pose(xyz=(0.1, 0.2, 0.0), rpy=(0.0, 0.0, np.pi / 2))})
-    p = np.array([0.3, -0.4, 0.5])
-    assert np.allclose(t.to_base(t.to_world(p)), p)
+    point = np.array([0.3, -0.4, 0.5])
+    assert np.allclose(t.to_base(t.to_world(point)), point)
     assert np.allclose(t.to_world((1.0, 0.0, 0.0)), (0.1, 1.2, 0.0))
 
 
@@ -36,3 +38,28 @@ def test_bad_templates_are_rejected() -> None:
         parse_template("name: [unclosed")
     with pytest.raises(NotFound):
         load_template("no_such_robot")
+
+
+def test_the_light_urdf_draws_collision_shapes_with_the_same_kinematics() -> None:
+    """Panda's cameras see its collision meshes; links and joints are those of the original."""
+    original = load_template("panda").urdf_path()
+    cid = p.connect(p.DIRECT)
+    try:
+        full = p.loadURDF(original, useFixedBase=True, physicsClientId=cid)
+        light = p.loadURDF(light_urdf(original), useFixedBase=True, physicsClientId=cid)
+        n = p.getNumJoints(full, physicsClientId=cid)
+        assert p.getNumJoints(light, physicsClientId=cid) == n
+        for j in range(n):
+            p.resetJointState(full, j, 0.3, physicsClientId=cid)
+            p.resetJointState(light, j, 0.3, physicsClientId=cid)
+        for link in range(n):
+            a = p.getLinkState(full, link, computeForwardKinematics=True, physicsClientId=cid)
+            b = p.getLinkState(light, link, computeForwardKinematics=True, physicsClientId=cid)
+            assert np.allclose(a[4], b[4], atol=1e-9)
+        meshes = {v[4].decode() for v in p.getVisualShapeData(light, physicsClientId=cid)
+                  if v[2] == p.GEOM_MESH}
+        assert meshes and all("/collision/" in m for m in meshes)
+        assert any("/visual/" in v[4].decode()
+                   for v in p.getVisualShapeData(full, physicsClientId=cid))
+    finally:
+        p.disconnect(physicsClientId=cid)
