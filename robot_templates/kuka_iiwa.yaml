@@ -6,7 +6,9 @@ arm_joints: [0, 1, 2, 3, 4, 5, 6]
 tool_link: 6                            # lbr_iiwa_link_7, the flange
 tool_offset: 0.05                       # vacuum cup length, metres
 marker_to_base: [-0.4, -0.8, 0.05]      # paper Table 4
-home: [-1.571, 0.5, 0.0, -1.6, 0.0, 1.0, 0.0]
+# Facing the product with the upper arm upright: the hand stays above the camera's view. (Leaning
+# 0.5 rad further forward it hung in front of a raised product and perception was 4-10 cm off.)
+home: [-1.571, 0.0, 0.0, -1.6, 0.0, 1.0, 0.0]
 max_velocity: [1.71, 1.71, 1.75, 2.27, 2.44, 3.14, 3.14]     # rad/s, KUKA data sheet
 max_acceleration: [10.0, 10.0, 10.0, 10.0, 15.0, 15.0, 15.0]  # rad/s^2
 speed_scale: 0.5

@@ -238,25 +238,40 @@ class Motion:
                               "duration_s": round(self.time - t0, 4)})
         return touched
 
-    def release_config(self, place: np.ndarray) -> np.ndarray:
-        """A collision-free joint goal with the cup tip at place: down if possible, else tilted."""
+    def release_config(self, place: np.ndarray, *seeds: np.ndarray) -> np.ndarray:
+        """A collision-free joint goal with the cup tip at place: down if possible, else tilted.
+
+        IK starts from home (and home turned towards place), then from each of seeds. Whatever
+        the cup holds is part of the check.
+        """
         radial = (place - np.asarray(self.template.base_pose.xyz))[:2]
         radial = np.array([radial[0], radial[1], 0.0])
         self.checker.obstacles = self._obstacles()
         best_err, reached = math.inf, False
         for deg in TILTS:
-            q, err = self.arm.ik(place, _tilted_down(radial, deg))
-            best_err = min(best_err, err)
-            if err <= IK_TOL:
-                reached = True
-                with self.checker.checking():
-                    if self.checker.valid(q):
-                        return q
+            orn = _tilted_down(radial, deg)
+            for seed in (None, *seeds):
+                q, err = self.arm.ik(place, orn, seed=seed)
+                best_err = min(best_err, err)
+                if err <= IK_TOL:
+                    reached = True
+                    with self.checker.checking():
+                        if self.checker.valid(q):
+                            return q
         where = np.round(place, 3).tolist()
         if reached:
             raise MotionFailed(f"the arm collides at the release point {where}", reason="no_path")
         raise MotionFailed(f"cannot reach the release point {where} (IK error "
                            f"{best_err * 100:.1f} cm)", reason="unreachable")
+
+    def _release_config_holding(self, place: np.ndarray, planned: np.ndarray) -> np.ndarray:
+        """The release goal found before the pick, unless the part now on the cup hits something
+        there (a wide lid against the arm or the tray): then solved again, also from here."""
+        self.checker.obstacles = self._obstacles()
+        with self.checker.checking():
+            if self.checker.valid(planned):
+                return planned
+        return self.release_config(place, self.arm.q())
 
     # --- primitives ------------------------------------------------------------------------
 
@@ -277,7 +292,7 @@ class Motion:
         self.cup.attach(touched)
         self.checker.on_attach()
         self.cartesian(np.array([pick[0], pick[1], above[2]]), "lift")
-        self.move_joint(q_place, "transit")
+        self.move_joint(self._release_config_holding(place, q_place), "transit")
         if self.cup.slip() > DROP_TOL:
             raise MotionFailed("the part came off the cup on the way", reason="dropped")
         released = self.cup.release()

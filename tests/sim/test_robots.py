@@ -118,3 +118,39 @@ def test_a_part_too_heavy_for_the_suction_is_reported_dropped() -> None:
         res = cell.execute(ground_truth_pick(cell, "lid"))
         assert not res.ok and res.reason == "dropped", (res.reason, res.message)
         assert np.allclose(cell.arm.q(), cell.arm.home, atol=1e-3)  # recovered, back home
+
+
+def _segmentation(cell: SimCell) -> np.ndarray:
+    """Body id per pixel of the work camera (-1: nothing)."""
+    cam = cell.camera
+    seg = p.getCameraImage(cam.spec.width, cam.spec.height, cam.view, cam.proj,
+                           renderer=p.ER_TINY_RENDERER, physicsClientId=cell.cid)[4]
+    return np.asarray(seg).reshape(cam.spec.height, cam.spec.width) & ((1 << 24) - 1)
+
+
+@pytest.mark.parametrize("robot", BIG_ARMS)
+def test_the_arm_at_home_hides_no_part_from_the_camera(robot: str) -> None:
+    """Perception looks while the arm is at home: no link may stand in front of the product
+    (the iiwa's old home hung its hand over a raised product: keypoints 4-10 cm off)."""
+    for product, placement in (("SBDS", {"x": 0.0, "y": 0.0, "z": 0.2}),
+                               ("FB", {"x": 0.1, "y": 0.0, "z": 0.2})):
+        with SimCell(get_product(product), load_template(robot), placement) as cell:
+            parts = list(cell.scene.parts.values())
+            seen = _segmentation(cell)
+            p.resetBasePositionAndOrientation(cell.arm.body, (5, 5, -5), (0, 0, 0, 1),
+                                              physicsClientId=cell.cid)
+            cell.cup.follow()
+            unobstructed = _segmentation(cell)
+            product_px = np.isin(unobstructed, parts)
+            hidden = product_px & ~np.isin(seen, parts)
+            assert product_px.sum() > 5000 and hidden.sum() == 0, (robot, product, hidden.sum())
+
+
+def test_a_wide_lid_on_the_cup_gets_a_release_pose_of_its_own() -> None:
+    """The release pose solved before the pick collides once FB's wide lid hangs on the iiwa's
+    cup; the transit then solves it again with the lid held."""
+    with SimCell(get_product("FB"), load_template("kuka_iiwa"),
+                 {"x": -0.1, "y": -0.1, "z": 0.0}) as cell:
+        res = cell.execute(ground_truth_pick(cell, "lid"))
+        assert res.ok, (res.reason, res.message)
+        assert cell.score()["distances"]["lid"] < 0.05
