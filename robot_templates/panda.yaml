@@ -15,6 +15,9 @@ max_acceleration: [15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0]         # rad/s^2
 speed_scale: 0.5                        # cobot speed: fraction of the limits above
 primitives: [pick_and_place, drag]
 reach: 0.855
+# Its own deposit (base frame), 10 cm nearer and 10 cm lower than the cell's (0, 0.7, 0.5): there
+# the cup reached only tilted 20 degrees, and parts released from a tilted cup landed 1-3 cm off.
+deposit: [0.0, 0.6, 0.4]
 # The cameras render its collision meshes: ~9 MB of visual OBJ cost ~20 ms a frame.
 sim_visuals: collision
 card: >-

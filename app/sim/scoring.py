@@ -12,8 +12,6 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pybullet as p
 
-from app.sim.world import DEPOSIT_WORLD
-
 if TYPE_CHECKING:
     from app.sim.cell import SimCell
 
@@ -77,7 +75,7 @@ def perception_error(cell: SimCell, point_world: tuple[float, float, float],
     candidates = [part.id for part in cell.product.parts
                   if (want is None or part.color == want)
                   and np.linalg.norm(np.subtract(top_centre(cell, part.id)[:2],
-                                                 DEPOSIT_WORLD[:2])) > 0.3]
+                                                 cell.deposit_world[:2])) > 0.3]
     if not candidates:
         return {"error_mm": None, "truth_part": None}
     truths = {pid: top_centre(cell, pid) for pid in candidates}

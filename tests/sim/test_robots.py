@@ -154,3 +154,15 @@ def test_a_wide_lid_on_the_cup_gets_a_release_pose_of_its_own() -> None:
         res = cell.execute(ground_truth_pick(cell, "lid"))
         assert res.ok, (res.reason, res.message)
         assert cell.score()["distances"]["lid"] < 0.05
+
+
+@pytest.mark.parametrize("robot", BIG_ARMS)
+def test_the_cup_points_straight_down_over_the_deposit(robot: str) -> None:
+    """A part let go from a tilted cup lands centimetres off (the Panda's and the xArm's did at
+    the cell's default deposit): every arm's deposit is within its straight-down reach."""
+    with SimCell(SB, load_template(robot), {}) as cell:
+        q = cell.motion.release_config(np.asarray(cell.deposit_world, float))
+        with cell.arm.probing():
+            cell.arm.set(q)
+            _, rot = cell.arm.link_pose()
+        assert rot[:, 2] @ np.array([0.0, 0.0, -1.0]) > np.cos(np.radians(1.0)), robot
