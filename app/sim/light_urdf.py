@@ -13,7 +13,6 @@ import hashlib
 import os
 import tempfile
 import xml.etree.ElementTree as ET
-from functools import cache
 from pathlib import Path
 
 
@@ -43,17 +42,24 @@ def _as_collision(link: ET.Element) -> None:
             visual.append(copy.deepcopy(material))
 
 
-@cache
 def light_urdf(urdf_path: str) -> str:
-    """Path of the light copy of urdf_path (written once per process, in a temp directory)."""
+    """Path of the light copy of urdf_path, written once into the temp directory.
+
+    Mesh paths are taken relative to the URDF's folder (`package://` included), as pybullet
+    resolves the pybullet_data models.
+    """
     source = Path(urdf_path)
-    tree = ET.parse(source)
+    text = source.read_bytes()
+    # Keyed by content and location: the copy points at the meshes next to this very file.
+    key = hashlib.sha256(str(source.resolve()).encode() + b"\0" + text).hexdigest()[:12]
+    out = Path(tempfile.gettempdir()) / f"actflex-light-{source.stem}-{key}.urdf"
+    if out.is_file():
+        return str(out)
+    tree = ET.ElementTree(ET.fromstring(text))
     for link in tree.getroot().iter("link"):
         _as_collision(link)
     for mesh in tree.getroot().iter("mesh"):
         mesh.set("filename", _absolute(mesh.get("filename", ""), source.parent))
-    digest = hashlib.sha256(source.read_bytes()).hexdigest()[:12]
-    out = Path(tempfile.gettempdir()) / f"actflex-light-{source.stem}-{digest}.urdf"
     # Written under a unique name and renamed: worker processes may do this at the same time.
     with tempfile.NamedTemporaryFile("wb", dir=out.parent, suffix=".tmp", delete=False) as tmp:
         tree.write(tmp)

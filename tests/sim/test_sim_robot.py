@@ -58,7 +58,7 @@ def test_the_light_urdf_draws_collision_shapes_with_the_same_kinematics() -> Non
             assert np.allclose(a[4], b[4], atol=1e-9)
         meshes = {v[4].decode() for v in p.getVisualShapeData(light, physicsClientId=cid)
                   if v[2] == p.GEOM_MESH}
-        assert meshes and all("/collision/" in m for m in meshes)
+        assert meshes and all("/collision/" in m and Path(m).is_file() for m in meshes)
         assert any("/visual/" in v[4].decode()
                    for v in p.getVisualShapeData(full, physicsClientId=cid))
     finally:
