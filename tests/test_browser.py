@@ -6,6 +6,7 @@ Makefile installs it when missing). The screenshot lands in tests/artifacts/ (gi
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -22,6 +23,10 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
 ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
 FRAME_STATUS = re.compile(r"frame (\d+) of (\d+)")
 
+# `make test` installs chromium and sets ACTFLEX_REQUIRE_BROWSER=1, so there a missing browser
+# fails the suite instead of skipping these tests; a bare `pytest` elsewhere skips them.
+if os.environ.get("ACTFLEX_REQUIRE_BROWSER") == "1" and not CHROMIUM.exists():
+    raise RuntimeError(f"ACTFLEX_REQUIRE_BROWSER=1 but {CHROMIUM} is missing")
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(),
                                 reason="needs Debian's chromium (make test installs it)")
 
