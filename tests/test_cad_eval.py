@@ -29,13 +29,13 @@ def test_the_six_products_decode_in_every_view_and_background(tmp_path):
     assert mean >= 0.95, [(r["image"], r["score"], r["components"]) for r in rows]
 
 
-def test_the_second_style_set_scores_at_least_085():
+def test_the_second_style_set_scores_at_least_095():
     rows = evaluate_dir(STYLE2)
     assert len(rows) >= 9
     assert len({json.loads((STYLE2 / r["image"]).with_suffix(".json").read_text())["title"]
                 for r in rows}) >= 5  # several products, not one drawn nine times
     mean = sum(r["score"] for r in rows) / len(rows)
-    assert mean >= 0.85, [(r["image"], r["score"], r["components"]) for r in rows]
+    assert mean >= 0.95, [(r["image"], r["score"], r["components"]) for r in rows]
 
 
 def test_the_committed_second_set_is_what_its_generator_makes():

@@ -240,8 +240,9 @@ def _describe(crop: np.ndarray, mask: np.ndarray, offset: tuple[int, int]) -> Bl
     side = cv2.morphologyEx(side_px, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
     bw, bh = bbox[2] - bbox[0], bbox[3] - bbox[1]
     area = int(mask.sum())
-    if area / float(bw * bh) > 0.85:
+    if area / float(bw * bh) > 0.93:
         # A rectangle is a front view, where height is thickness (or a tall box: boxy anyway).
+        # Not lower: a wide thin plate drawn in cabinet oblique fills ~86 % of its box.
         thickness = bh / bw
     elif side.sum() < 0.04 * area:
         # A top face alone: its side faces are too thin to survive the opening, i.e. a plate.
