@@ -18,7 +18,6 @@ from app.pipeline.schemas import Action
 from app.sim.cell import SimCell
 from app.sim.products import SB
 from app.sim.robot import RobotTemplate, load_template
-from app.sim.world import DEPOSIT_WORLD
 
 PLACEMENTS = [{"x": 0.0, "y": 0.0, "z": 0.0}, {"x": 0.1, "y": -0.1, "z": 0.0},
               {"x": -0.1, "y": 0.0, "z": 0.2}]
@@ -72,7 +71,9 @@ def test_product_rests_at_its_placement(panda: RobotTemplate, placement: dict) -
     assert info.marker_dictionary == "DICT_4X4_50" and info.marker_id == 0
     assert info.marker_length == 0.10
     assert info.marker_to_base == tuple(panda.marker_to_base)
-    assert np.allclose(info.deposit, DEPOSIT_WORLD)  # the Panda's base is the world origin
+    # The Panda brings its own deposit (its template); its base is the world origin.
+    assert np.allclose(info.deposit, panda.deposit) and np.allclose(cell.deposit_world,
+                                                                    panda.deposit)
     assert info.robot_card == panda.card and "pick_and_place" in info.primitives
 
 
@@ -195,10 +196,12 @@ def test_snapshot_restores_parts_after_a_move(panda: RobotTemplate) -> None:
 def test_score_follows_equation_2(panda: RobotTemplate) -> None:
     with SimCell(SB, panda) as cell:
         score = cell.score()
-    # Nothing removed yet: the case is home (r = 1), lid and cell are ~1.2 m from the deposit.
+        dx, dy, _ = cell.deposit_world
+    # Nothing removed yet: the case is home (r = 1), lid and cell stand at (0, -0.5), 1.1 m
+    # from the Panda's deposit (distances in the table plane).
     d = score["distances"]
     assert d["case"] < 1e-3
-    assert d["lid"] == pytest.approx(np.hypot(0.0, 1.2), abs=0.01)
+    assert d["lid"] == pytest.approx(np.hypot(dx, dy + 0.5), abs=0.01)
     assert score["cells"] == pytest.approx(np.exp(-d["cell"]), abs=1e-3)
     assert score["cells_and_case"] == pytest.approx((np.exp(-d["cell"]) + 1.0) / 2, abs=1e-3)
     assert score["all"] == pytest.approx(
