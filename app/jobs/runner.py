@@ -245,6 +245,8 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         if cell.holding() and start < len(steps):
             finish_stopped_step(cell, hooks, start)
             start += 1
+        elif cell.return_home():  # stopped before the grip: that step starts over, from home
+            q.add_job_event(db, job.id, "arm.returned_home", {"step": start})
         cad = q.get_blob(db, job.cad_sha256)
         job_input = loop.JobInput(
             task=job.task, cad=ImageInput(png=cad.data, sha256=cad.sha256),

@@ -222,6 +222,15 @@ class SimCell:
         """The part on the cup (after a safety stop), or None."""
         return self._held_part()
 
+    def return_home(self) -> bool:
+        """After a safety stop with nothing on the cup: back off upwards and go home, so the
+        step starts again from where it would have (True if the arm had to move)."""
+        if np.linalg.norm(self.arm.q() - self.arm.home) < 1e-3:
+            return False
+        self.motion.segments = []
+        self.motion.recover()
+        return True
+
     def finish_held(self) -> ActionResult:
         """Resume after a safety stop: carry the held part to the deposit and go home."""
         motion = self.motion

@@ -57,3 +57,44 @@ def test_stop_during_transit_freezes_the_arm_and_keeps_the_part_then_resumes():
             resumed.close()
     finally:
         cell.close()
+
+
+class _StopWhen:
+    """A halt signal that trips when its condition on the motion first holds."""
+
+    def __init__(self, motion, condition):
+        self.motion, self.condition = motion, condition
+
+    def is_set(self) -> bool:
+        return self.condition(self.motion)
+
+
+def _visible_px(cell: SimCell, body: int) -> int:
+    """Pixels of body in the work camera's image (segmentation mask)."""
+    cam = cell.camera
+    seg = p.getCameraImage(cam.spec.width, cam.spec.height, cam.view, cam.proj,
+                           renderer=p.ER_TINY_RENDERER, physicsClientId=cell.cid)[4]
+    return int((np.asarray(seg) & ((1 << 24) - 1) == body).sum())
+
+
+def test_stop_before_the_grip_then_home_and_the_step_runs_again():
+    """Stopped in the descent with nothing on the cup, the arm hides the lid from the camera
+    the step would sense with again; the resumed job goes home first, and the pick succeeds."""
+    with SimCell(SB, load_template("panda")) as cell:
+        lid = p.getBasePositionAndOrientation(cell.scene.parts["lid"], physicsClientId=cell.cid)[0]
+        base = cell.template.to_base(lid)
+        action = Action(type="pick_and_place", object_id="lid",
+                        move_from=(base[0], base[1], base[2] + 0.0075 + 0.05),
+                        move_to=cell.describe().deposit, description="lid to the deposit")
+        body = cell.scene.parts["lid"]
+        in_view = _visible_px(cell, body)
+        cell.motion.halt = _StopWhen(cell.motion, lambda m: m.arm.tool_point()[2] < lid[2] + 0.02)
+        stopped = cell.execute(action)
+        assert (stopped.ok, stopped.reason, cell.holding()) == (False, "safety_stop", None)
+        assert _visible_px(cell, body) < 0.9 * in_view  # the hand is over the lid
+        cell.motion.halt = None
+        assert cell.return_home() and np.allclose(cell.arm.q(), cell.arm.home, atol=1e-6)
+        assert _visible_px(cell, body) >= 0.99 * in_view  # (the cup may nudge it a pixel)
+        again = cell.execute(action)
+        assert again.ok, (again.reason, again.message)
+        assert not cell.return_home()  # already home: nothing to do
