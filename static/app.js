@@ -472,7 +472,8 @@ function traceEntry(call) {
     const block = (title, text) => [el("h5", {}, title), el("pre", {}, text ?? "–")];
     d.append(el("div", { class: "trace-body" },
       el("p", {}, el("a", { href: `/api/traces/${call.id}`, target: "_blank", rel: "noopener" }, `GET /api/traces/${call.id}`),
-        ` · template ${call.template} v${call.template_version} · ${new Date(call.created_at * 1000).toLocaleTimeString()}`),
+        ` · template ${call.template} v${call.template_version} · ${new Date(call.created_at * 1000).toLocaleTimeString()}`,
+        call.options && Object.keys(call.options).length ? ` · options ${JSON.stringify(call.options)}` : ""),
       (call.image_hashes || []).length ? el("p", {}, "images: ", call.image_hashes.map((h) =>
         el("a", { href: `/api/blobs/${h}`, target: "_blank", rel: "noopener" },
           el("img", { class: "thumb", src: `/api/blobs/${h}`, alt: h.slice(0, 12), loading: "lazy" })))) : null,

@@ -96,6 +96,7 @@ def test_a_job_runs_on_an_openai_compatible_server(server, models, openai_job):
         body = request["body"]
         assert body["response_format"]["type"] == "json_schema" and body["seed"] == 7
         assert request["headers"]["Authorization"] == f"Bearer {KEY}"
+    assert all(row["options"] == {"temperature": 0, "seed": 7} for row in trace)
     # Fenced and prose answers came back and were read (the fake wraps goal, perception, action).
     assert any("```json" in t["raw_response"] for t in trace if t["module"] == "goal")
     assert any(t["raw_response"].startswith("The answer is") for t in trace
@@ -111,6 +112,8 @@ def test_a_job_runs_on_an_ollama_server_with_normalised_coordinates(server, mode
     job, trace = run_on(server, sb_drawing, OLLAMA)
     assert_good_sb_run(job, trace, "ollama")
     assert models["ollama"].problems == []
+    assert all(row["options"] == {"coords": "norm1000", "max_side": 512, "temperature": 0,
+                                  "seed": 1} for row in trace)
     perception = [t for t in trace if t["module"] == "perception" and t["ok"]]
     for row in perception:
         raw = json.loads(row["raw_response"])["point_2d"]
@@ -233,6 +236,8 @@ def test_the_trace_exports_as_opentelemetry_genai_spans(server, openai_job):
         assert int(attrs["gen_ai.usage.input_tokens"]) == row["tokens_in"] > 0
         assert int(attrs["gen_ai.usage.output_tokens"]) == row["tokens_out"] > 0
         assert attrs["actflex.module"] == row["module"]
+        assert int(attrs["gen_ai.request.seed"]) == 7
+        assert float(attrs["gen_ai.request.temperature"]) == 0.0
         parent_is_step = span["parentSpanId"] in step_ids
         assert parent_is_step == (row["step_index"] is not None)
         assert int(span["endTimeUnixNano"]) >= int(span["startTimeUnixNano"])

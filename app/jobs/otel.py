@@ -75,6 +75,12 @@ def _call_span(trace_id: str, job_id: str, parent: str, call: ModelCall) -> dict
         "actflex.image_hashes": list(call.image_hashes or []),
         "actflex.validation_errors": list(errors),
     }
+    options = call.options or {}
+    for key, attr in (("temperature", "gen_ai.request.temperature"),
+                      ("seed", "gen_ai.request.seed"),
+                      ("max_tokens", "gen_ai.request.max_tokens")):
+        if options.get(key) is not None:
+            attrs[attr] = options[key]
     if call.raw_response is not None:
         attrs["gen_ai.output.messages"] = json.dumps([{"role": "assistant", "parts": [
             {"type": "text", "content": call.raw_response}]}])

@@ -90,7 +90,8 @@ class ModuleCaller:
                 "job_id": self.job_id, "step_index": step_index, "module": module,
                 "provider": provider.name, "model": model, "template": prompt.template,
                 "template_version": prompt.version, "prompt": text,
-                "image_hashes": [i.sha256 for i in images]}
+                "image_hashes": [i.sha256 for i in images],
+                "options": options.model_dump(mode="json", exclude_defaults=True)}
             start = time.perf_counter()
             try:
                 response: ModuleResponse = provider.execute(request, model)

@@ -84,6 +84,9 @@ class ModelCall(SQLModel, table=True):
     template_version: str
     prompt: str
     image_hashes: list | None = _json()
+    # The model options in force (ACTFLEX_MODEL_OPTIONS, non-default entries only): coords,
+    # image size, temperature, seed... what a reader needs to reproduce the call.
+    options: dict | None = _json()
     raw_response: str | None = None
     parsed: dict | None = _json()
     validation_errors: list | None = _json()
