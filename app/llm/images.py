@@ -67,24 +67,27 @@ def resized(image: ImageInput, max_side: int) -> ImageInput:
     return ImageInput(png=png, sha256=hashlib.sha256(png).hexdigest(), rgb=small)
 
 
+def _factors(coords: Coords, sent: tuple[int, int],
+             original: tuple[int, int]) -> tuple[float, float]:
+    """Original pixels per unit of the model's convention, along u and v."""
+    (sw, sh), (ow, oh) = sent, original
+    if coords == "pixels":
+        return ow / sw, oh / sh
+    return ow / SCALE[coords], oh / SCALE[coords]
+
+
 def to_original_point(u: float, v: float, coords: Coords, sent: tuple[int, int],
                       original: tuple[int, int]) -> tuple[float, float]:
     """A point in the model's convention -> pixels of the original image."""
-    (sw, sh), (ow, oh) = sent, original
-    if coords == "pixels":
-        return u * ow / sw, v * oh / sh
-    scale = SCALE[coords]
-    return u / scale * ow, v / scale * oh
+    fu, fv = _factors(coords, sent, original)
+    return u * fu, v * fv
 
 
 def from_original_point(u: float, v: float, coords: Coords, sent: tuple[int, int],
                         original: tuple[int, int]) -> tuple[float, float]:
     """The inverse of `to_original_point` (what a model should answer for an original pixel)."""
-    (sw, sh), (ow, oh) = sent, original
-    if coords == "pixels":
-        return u * sw / ow, v * sh / oh
-    scale = SCALE[coords]
-    return u / ow * scale, v / oh * scale
+    fu, fv = _factors(coords, sent, original)
+    return u / fu, v / fv
 
 
 @dataclass
