@@ -76,3 +76,22 @@ def test_blobs_are_content_addressed(db):
     sha = q.save_blob(db, b"same bytes", "image/png")
     assert q.save_blob(db, b"same bytes", "image/png") == sha
     assert q.count_rows(db)["blob"] == 1
+
+
+@pytest.mark.parametrize("policy", ["skip", "fail"])
+def test_a_job_cancelled_while_asking_stays_cancelled_when_its_prompt_expires(db, policy):
+    from app.store import prompts
+
+    job = new_job(db)
+    q.claim_job(db, "w1", 60, 2)
+    pid = prompts.ask_human(db, job.id, "w1", step_index=0, kind="missing_part",
+                            question="Where is the cell?", part={"name": "cell"},
+                            frame_sha256=None, timeout_s=0.2)
+    assert q.request_cancel(db, job.id).status == "cancelled"
+    time.sleep(0.3)
+    prompts.expire_prompts(db, policy)
+    assert q.get_job(db, job.id).status == "cancelled"
+    assert q.claim_job(db, "w2", 60, 2) is None  # nothing to run again
+    with pytest.raises(Conflict, match="already"):
+        prompts.answer_prompt(db, job.id, pid, "skip")
+    assert prompts.expire_prompts(db, policy) == 0  # nothing open is left to expire

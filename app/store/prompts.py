@@ -140,8 +140,10 @@ def answer_prompt(db: Database, job_id: str, prompt_id: int, choice: str,
             raise NotFound(f"no prompt {prompt_id} on job {job_id}")
         if choice not in (prompt.choices or []):
             raise BadInput(f"choice must be one of {', '.join(prompt.choices or [])}")
-        if prompt.status != "open" or job.status in TERMINAL_STATES:
+        if prompt.status != "open":
             raise Conflict(f"prompt {prompt_id} is already {prompt.status}")
+        if job.status in TERMINAL_STATES:
+            raise Conflict(f"job {job_id} has already ended ({job.status})")
         _settle(s, prompt, job, {"choice": choice, "simulate": simulate}, now)
     return prompt
 
@@ -149,11 +151,19 @@ def answer_prompt(db: Database, job_id: str, prompt_id: int, choice: str,
 def expire_prompts(db: Database, policy: str) -> int:
     """Apply the timeout policy (skip or fail) to prompts nobody answered in time."""
     now = time.time()
+    expired = (HumanPrompt.status == "open") & (HumanPrompt.expires_at < now)
+    # Every idle worker calls this; a snapshot read first keeps them off the write lock.
+    with db.read() as s:
+        if s.exec(select(HumanPrompt.id).where(expired).limit(1)).first() is None:
+            return 0
     with db.write() as s:
-        stale = list(s.exec(select(HumanPrompt).where(HumanPrompt.status == "open",
-                                                      HumanPrompt.expires_at < now)))
+        stale = list(s.exec(select(HumanPrompt).where(expired)))
         for prompt in stale:
             job = _job(s, prompt.job_id)
+            if job.status in TERMINAL_STATES:  # cancelled while waiting: just close the prompt
+                prompt.status = "expired"
+                s.add(prompt)
+                continue
             if policy == "skip":
                 _settle(s, prompt, job, {"choice": "skip", "simulate": False}, now, "expired")
             else:
