@@ -11,7 +11,7 @@ const EVENT_TYPES = [
   "job.paused", "job.resumed", "plan.decoded", "step.started", "step.entity", "step.knowledge",
   "step.frame", "step.keypoint", "step.action", "step.outcome", "step.verified", "step.waiting",
   "step.stopped", "step.succeeded", "step.failed", "step.skipped", "model_call", "prompt.opened",
-  "prompt.answered", "prompt.expired", "scene.part_placed"];
+  "prompt.answered", "prompt.expired", "scene.part_placed", "arm.returned_home"];
 
 // The job being watched. lastSeq is the newest event seen: a reconnect resumes after it.
 let current = null;

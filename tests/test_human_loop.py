@@ -46,7 +46,7 @@ def test_missing_cell_pauses_and_placed_lets_it_finish(server, sb_drawing):
         assert c.post(url, json={"choice": "placed", "simulate": True}).status_code == 200
         assert c.post(url, json={"choice": "skip"}).status_code == 409  # first answer won
         job = wait_for_job(c, job_id)
-        assert job["status"] == "succeeded", job
+        assert job["status"] == "succeeded", (job["reason"], job["error"], job["steps"])
         assert [s["status"] for s in job["steps"]] == ["succeeded", "succeeded"]
         assert job["result"]["metrics"]["all"] >= 0.9
         events = c.get(f"/api/jobs/{job_id}/events").text
@@ -109,7 +109,7 @@ def test_a_safety_stop_parks_the_job_mid_motion_and_resume_completes_it(server_f
         assert job["steps"][0]["status"] == "stopped"
         assert c.post(f"/api/jobs/{job_id}/resume").json()["status"] == "queued"
         job = wait_for_job(c, job_id)
-        assert job["status"] == "succeeded", job
+        assert job["status"] == "succeeded", (job["reason"], job["error"], job["steps"])
         assert [s["status"] for s in job["steps"]] == ["succeeded", "succeeded"]
         assert job["result"]["metrics"]["all"] >= 0.9
         events = c.get(f"/api/jobs/{job_id}/events").text
@@ -132,7 +132,7 @@ def test_a_paused_job_survives_a_server_restart(tmp_path, sb_drawing):
             c.post(f"/api/jobs/{job_id}/prompts/{prompt['id']}",
                    json={"choice": "placed", "simulate": True})
             job = wait_for_job(c, job_id)
-            assert job["status"] == "succeeded", job
+            assert job["status"] == "succeeded", (job["reason"], job["error"], job["steps"])
     finally:
         second.stop()
 

@@ -200,15 +200,21 @@ def apply_answer(db: Database, job: Job, owner: str, cell: SimCell, hooks: Store
                                                           "parts": placed})
 
 
-def finish_stopped_step(cell: SimCell, hooks: StoreHooks, index: int) -> None:
-    """After a safety stop the cup still holds the step's part: carry it on to the deposit."""
+def finish_stopped_step(cell: SimCell, hooks: StoreHooks, index: int, policy: str) -> None:
+    """After a safety stop the cup still holds the step's part: carry it on to the deposit.
+
+    Stopped again, the job parks again; a failed hand-off follows the step failure policy."""
     result = cell.finish_held()
+    if result.reason == "safety_stop":
+        raise SafetyStop("stopped by request while carrying the part on")
     outcome = {"ok": result.ok, "reason": result.reason, "message": result.message,
                "sim_time": result.sim_time, "segments": result.segments, "resumed": True}
     if not result.ok:
         hooks.step_finished(index, "failed", outcome=outcome, reason=result.reason,
                             error=result.message)
-        raise MotionFailed(result.message, reason=result.reason or "motion_failed")
+        if policy == "fail":
+            raise MotionFailed(result.message, reason=result.reason or "motion_failed")
+        return
     hooks.step_finished(index, "succeeded", outcome=outcome)
 
 
@@ -243,7 +249,7 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         start = next((s.index for s in steps if s.status not in ("succeeded", "skipped")),
                      len(steps))
         if cell.holding() and start < len(steps):
-            finish_stopped_step(cell, hooks, start)
+            finish_stopped_step(cell, hooks, start, settings.step_failure_policy)
             start += 1
         elif cell.return_home():  # stopped before the grip: that step starts over, from home
             q.add_job_event(db, job.id, "arm.returned_home", {"step": start})

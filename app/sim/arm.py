@@ -88,6 +88,12 @@ class Arm:
                                     targetVelocities=[float(v) for v in speeds],
                                     forces=[MOTOR_FORCE] * len(joints), physicsClientId=self.cid)
 
+    def brake(self) -> None:
+        """Stop where the joints are now: zero speed for the motors, which otherwise keep the
+        last tick's velocity through every later physics step."""
+        states = p.getJointStates(self.body, self.joints, physicsClientId=self.cid)
+        self.drive(np.array([s[0] for s in states]))
+
     def q(self) -> np.ndarray:
         """The commanded arm joint positions (the arm is kinematic: they are where it is)."""
         return self._q.copy()

@@ -68,7 +68,7 @@ def run(n_placements: int = 6, robot: str = "panda", product: ProductSpec = SB,
                 pnp.append(time.perf_counter() - t0)
                 sim.append(res.sim_time)
                 plan += [s["planning_time_s"] for s in res.segments
-                         if s["planner"] not in ("cartesian", "none")]
+                         if s["planner"] not in ("cartesian", "none", "direct")]  # OMPL only
                 penetration.append(res.max_penetration_mm)
                 if not res.ok:
                     failures.append({"placement": placement, "part": part_id, "reason": res.reason})

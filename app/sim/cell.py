@@ -238,7 +238,8 @@ class SimCell:
         try:
             motion.finish_held(np.asarray(self.deposit_world, float))
         except MotionFailed as exc:
-            motion.recover()
+            if exc.reason != "safety_stop":  # stopped again: the cup keeps its part, as in execute
+                motion.recover()
             return ActionResult(ok=False, reason=exc.reason, message=str(exc),
                                 sim_time=motion.time - t0, segments=list(motion.segments))
         return ActionResult(ok=True, message="carried the held part to the deposit",

@@ -70,7 +70,6 @@ class Motion:
         self.pace = pace
         self.knock_off_after_s: float | None = None  # test hook, see SimCell.knock_off
         self.halt: threading.Event | None = None  # set = safety stop, checked every tick
-        self.halted_q: np.ndarray | None = None
         self._pace_ref = (time.monotonic(), 0.0)
         self.frames: list[dict[str, Any]] = []
         self.segments: list[dict[str, Any]] = []
@@ -88,9 +87,8 @@ class Motion:
     def tick(self, q: np.ndarray | None = None, qd: np.ndarray | None = None) -> None:
         """One 240 Hz control tick: set the arm (if q is given), step physics, maybe record."""
         if self.halt is not None and self.halt.is_set():
-            # Safety stop: this tick commands nothing new, so the arm stands where the last
-            # one left it; the cup keeps its seal.
-            self.halted_q = self.arm.q()
+            # Safety stop: the arm brakes where the last tick left it; the cup keeps its seal.
+            self.arm.brake()
             raise MotionFailed("safety stop", reason="safety_stop")
         if q is not None:
             self.arm.drive(q, qd)
@@ -170,7 +168,7 @@ class Motion:
         return q
 
     def move_joint(self, goal: np.ndarray, name: str, *exclude: int | None) -> None:
-        """Plan with RRTConnect to goal (clear of the scene) and follow the timed path."""
+        """Plan to goal (straight line or OMPL, clear of the scene) and follow the timed path."""
         self.checker.obstacles = self._obstacles(*exclude)
         with self.checker.checking():
             path = plan_joint_path(self.arm.q(), goal, self.arm.lower, self.arm.upper,
@@ -307,15 +305,13 @@ class Motion:
     def finish_held(self, place: np.ndarray) -> None:
         """Carry what the cup still holds to `place` and release it (resuming a safety stop)."""
         self.checker.on_attach()
-        # Solve the release pose from home, as a pick does, so the drop is the usual one (IK
-        # seeded from wherever the arm stopped can settle on a steeper tilt).
-        q_stopped = self.arm.q()
-        self.arm.drive(self.arm.home)
-        try:
-            q_place = self.release_config(place)
-        finally:
-            self.arm.drive(q_stopped)
-        self.move_joint(q_place, "transit")
+        self.checker.obstacles = self._obstacles()
+        with self.checker.checking():
+            clear = self.checker.valid(self.arm.q())
+        if not clear:  # stopped in the grip or the lift, part still near the product
+            self.cartesian(self.arm.tool_point() + np.array([0.0, 0.0, APPROACH_HEIGHT]), "lift")
+        # IK starts from home whatever the arm's pose, so the drop is the one a pick makes.
+        self.move_joint(self.release_config(place), "transit")
         released = self.cup.release()
         self.idle(RELEASE_TIME)
         self.move_joint(self.arm.home, "retreat", released)

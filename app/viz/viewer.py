@@ -16,7 +16,7 @@ import time
 import viser
 
 from app.config import Settings
-from app.sim.products import get_product
+from app.jobs.intake import find_product
 from app.sim.robot import load_template
 from app.store import queries as q
 from app.store.db import Database
@@ -88,7 +88,8 @@ class Viewer:
         with self._lock:
             cached = self._layouts.get(key)
         if cached is None:
-            cached = layout(get_product(job.scene), load_template(job.robot), job.placement)
+            cached = layout(find_product(self.db, job.scene), load_template(job.robot),
+                            job.placement)
             with self._lock:
                 self._layouts[key] = cached
         return cached

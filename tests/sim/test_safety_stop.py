@@ -37,11 +37,15 @@ def test_stop_during_transit_freezes_the_arm_and_keeps_the_part_then_resumes():
         [result] = results
         assert (result.ok, result.reason) == (False, "safety_stop")
         assert [s["name"] for s in result.segments][-1] == "lift"  # transit never finished
-        halted = cell.motion.halted_q
-        assert np.allclose(cell.arm.q(), halted, atol=1e-9)  # no tick moved it after the stop
+        def measured() -> np.ndarray:  # the simulator's joint angles, not the last command
+            states = p.getJointStates(cell.arm.body, cell.arm.joints, physicsClientId=cell.cid)
+            return np.array([s[0] for s in states])
+
+        halted = measured()
+        assert np.allclose(halted, cell.arm.q(), atol=0.02)  # within the last tick of motion
         for _ in range(48):  # 0.2 s of physics with nothing commanded
             p.stepSimulation(physicsClientId=cell.cid)
-        drift = np.abs(cell.arm.q() - halted).max()
+        drift = np.abs(measured() - halted).max()
         assert drift / 0.2 < 0.01  # joint speed after the stop, rad/s
         assert cell.holding() == "lid"
 
@@ -98,3 +102,23 @@ def test_stop_before_the_grip_then_home_and_the_step_runs_again():
         again = cell.execute(action)
         assert again.ok, (again.reason, again.message)
         assert not cell.return_home()  # already home: nothing to do
+
+
+def test_stop_right_after_the_grip_then_the_resume_lifts_clear_first():
+    """Stopped with the lid just sealed (still within the planner's clearance of the case):
+    carrying it on starts with the rest of the lift, not a plan from inside the clearance."""
+    with SimCell(SB, load_template("panda")) as cell:
+        lid = p.getBasePositionAndOrientation(cell.scene.parts["lid"], physicsClientId=cell.cid)[0]
+        base = cell.template.to_base(lid)
+        action = Action(type="pick_and_place", object_id="lid",
+                        move_from=(base[0], base[1], base[2] + 0.0075 + 0.05),
+                        move_to=cell.describe().deposit, description="lid to the deposit")
+        lifted = lambda m: m.cup.held is not None and m.arm.tool_point()[2] > lid[2] + 0.012  # noqa: E731
+        cell.motion.halt = _StopWhen(cell.motion, lifted)
+        stopped = cell.execute(action)
+        assert (stopped.reason, cell.holding()) == ("safety_stop", "lid")
+        cell.motion.halt = None
+        result = cell.finish_held()
+        assert result.ok, (result.reason, result.message)
+        assert [s["name"] for s in result.segments][:2] == ["lift", "transit"]
+        assert cell.score()["distances"]["lid"] < 0.05
