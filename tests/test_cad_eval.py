@@ -25,17 +25,19 @@ def test_the_six_products_decode_in_every_view_and_background(tmp_path):
             write_drawing(product, tmp_path, stem=f"{name}_{view}", view=view, background=bg)
     rows = evaluate_dir(tmp_path)
     assert len(rows) == 18
-    mean = sum(r["score"] for r in rows) / len(rows)
-    assert mean >= 0.95, [(r["image"], r["score"], r["components"]) for r in rows]
+    assert all(r["score"] == 1.0 for r in rows), [(r["image"], r["score"], r["components"])
+                                                   for r in rows if r["score"] < 1.0]
 
 
-def test_the_second_style_set_scores_at_least_095():
+def test_the_second_style_set_decodes_every_drawing():
     rows = evaluate_dir(STYLE2)
     assert len(rows) >= 9
     assert len({json.loads((STYLE2 / r["image"]).with_suffix(".json").read_text())["title"]
                 for r in rows}) >= 5  # several products, not one drawn nine times
-    mean = sum(r["score"] for r in rows) / len(rows)
-    assert mean >= 0.95, [(r["image"], r["score"], r["components"]) for r in rows]
+    # bank_cabinet.png's white plate in cabinet oblique was read as a boxy cell while any part
+    # filling 85 % of its box counted as a front view.
+    assert all(r["score"] == 1.0 for r in rows), [(r["image"], r["score"], r["components"])
+                                                   for r in rows if r["score"] < 1.0]
 
 
 def test_the_committed_second_set_is_what_its_generator_makes():

@@ -62,3 +62,14 @@ def test_drag_only_when_asked_and_available() -> None:
 def test_no_usable_primitive_is_bad_input() -> None:
     with pytest.raises(BadInput):
         generate_action({"name": "lid"}, (0.3, 0.0, 0.1), (0.0, 0.7, 0.5), 0.05, ["screw"])
+
+
+def test_a_missing_part_is_recognised_however_the_model_names_it():
+    """The matching prompt describes the part ('the blue lid'); a model may echo that."""
+    from app.pipeline.loop import _names_part
+    from app.pipeline.schemas import Entity
+
+    lid = Entity(name="lid", color="blue", type="lid")
+    for said in (["lid"], ["the blue lid"], ["Blue  lid"], ["cell", "The Blue Lid"]):
+        assert _names_part(said, lid), said
+    assert not _names_part(["cell", "the green cell"], lid)

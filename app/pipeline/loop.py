@@ -173,7 +173,7 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
         module="matching", model_id=job.models["matching"], schema=Matching,
         prompt=prompting.render("matching", components=describe_part(entity)),
         images=[image], context={"components": [target]}, step_index=index)
-    if entity.name in matching.missing:
+    if _names_part(matching.missing, entity):
         raise PartMissing(f"{describe_part(entity)} is not in the camera image",
                           part=entity.model_dump(), frame_sha256=frame_sha)
 
@@ -261,6 +261,14 @@ def generate_action(index: int, text: str, entity: Entity, point: tuple[float, f
                "tool_height": tool_height, "primitives": info.primitives}
     return caller.call(module="action", model_id=job.models["action"], prompt=prompt,
                        schema=Action, context=context, step_index=index, check=check)
+
+
+def _names_part(names: list[str], entity: Entity) -> bool:
+    """Whether a model's list names the part, as we named it or as the prompt described it
+    ('lid', 'the blue lid', 'Blue lid')."""
+    wanted = {entity.name.lower(), describe_part(entity).lower(),
+              describe_part(entity).lower().removeprefix("the ")}
+    return any(" ".join(n.lower().split()) in wanted for n in names)
 
 
 def describe_part(entity: Entity) -> str:
