@@ -10,6 +10,7 @@ replays as it failed: its last raw answer (to be rejected again) or its error.
 
 from __future__ import annotations
 
+import functools
 import json
 import re
 import time
@@ -43,21 +44,24 @@ class ReplayProvider:
     name = "replay"
 
     def __init__(self, recorded: RecordedCalls):
-        self.recorded = recorded
+        # Every module call of a replay validates and then executes: read and group a job's
+        # trace once, not twice a call (an ended job's trace no longer changes; a few jobs are
+        # kept, as workers live long).
+        self._grouped = functools.lru_cache(maxsize=4)(lambda job: group_calls(recorded(job)))
 
     def validate_model(self, model: str, options: ModelOptions) -> None:
         """The job to replay must exist."""
         if not model or model == self.name:
             raise BadInput("replay model ids name the job to replay: replay:<job id>")
         try:
-            self.recorded(model)
+            self._grouped(model)
         except NotFound:
             raise BadInput(f"no job {model} to replay") from None
 
     def execute(self, request: ModuleRequest, model: str) -> ModuleResponse:
         """The recorded answer of the matching call."""
         start = time.perf_counter()
-        runs = group_calls(self.recorded(model)).get((request.module, request.step_index), [])
+        runs = self._grouped(model).get((request.module, request.step_index), [])
         where = (f"{request.module} call #{request.occurrence + 1}"
                  + (f" of step {request.step_index}" if request.step_index is not None else ""))
         if request.occurrence >= len(runs):
