@@ -35,7 +35,7 @@ def _service(args: argparse.Namespace) -> None:
     spec = ServiceSpec(url=args.url, jobs=args.jobs, concurrency=args.concurrency,
                        start=args.start, workers=args.workers, robot=args.robot,
                        scene=args.scene, placement=args.placement, models=args.models,
-                       sample_s=args.sample_s, nice_workers=args.nice_workers)
+                       sample_s=args.sample_s)
     report = run_service_bench(spec)
     print(format_report(report))
     if args.json:
@@ -74,9 +74,6 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
                          help="start a server of our own on a free port with a temporary DB")
     service.add_argument("--workers", type=int, help="worker processes of --start's server "
                          "(default: the concurrency)")
-    service.add_argument("--nice-workers", type=int, default=0,
-                         help="with --start: renice its workers by this much (an experiment: "
-                         "does read latency follow CPU priority?)")
     service.add_argument("--jobs", type=int, default=10)
     service.add_argument("--concurrency", type=int, default=1)
     service.add_argument("--robot", default="panda")

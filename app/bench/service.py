@@ -41,7 +41,6 @@ class ServiceSpec:
     concurrency: int = 1
     start: bool = False
     workers: int | None = None
-    nice_workers: int = 0  # with start: lower the workers' priority by this (an experiment)
     robot: str = "panda"
     scene: str = "SB"
     placement: str = '{"x": 0, "y": 0, "z": 0}'
@@ -214,11 +213,10 @@ def run_service_bench(spec: ServiceSpec) -> dict[str, Any]:
     workers = spec.workers or spec.concurrency
     with own_server(workers) as (url, _proc):
         pids = httpx.get(f"{url}/api/health", timeout=10).json().get("workers", [])
-        for pid in pids:  # lets the API preempt the workers: does read latency follow?
-            if spec.nice_workers:
-                os.setpriority(os.PRIO_PROCESS, pid, spec.nice_workers)
         report = _measure(url, spec)
-        report["worker_nice"] = spec.nice_workers
+        # What the workers ran at (ACTFLEX_WORKER_NICE, 10 unless set), read once they had
+        # started for sure (a spawned worker renices itself after its imports).
+        report["worker_nice"] = {str(pid): os.getpriority(os.PRIO_PROCESS, pid) for pid in pids}
         report["workers"] = workers
         report["worker_peak_rss_mb"] = {str(pid): peak_rss_mb(pid) for pid in pids}
     return report
@@ -252,4 +250,7 @@ def format_report(r: dict[str, Any]) -> str:
         lines.append("peak RSS per worker: " + ", ".join(
             f"pid {pid} {mb:.0f} MiB" if mb else f"pid {pid} -"
             for pid, mb in r["worker_peak_rss_mb"].items()))
+    if r.get("worker_nice"):
+        lines.append("worker niceness: " + ", ".join(sorted({str(n) for n in
+                                                              r["worker_nice"].values()})))
     return "\n".join(lines)

@@ -4,23 +4,18 @@ a memory probe."""
 from __future__ import annotations
 
 import logging
-import signal
-import threading
 
 from app.bench.memory import peak_rss_mb
 from app.config import Settings
 from app.jobs.executor import LocalExecutor
-from app.jobs.worker import serve_forever
+from app.jobs.worker import process_main
 
 
 def bench_worker_main(settings_json: str) -> None:
-    """A worker that logs warnings only, so its lines do not break the progress bar."""
+    """The service's worker, logging warnings only so its lines do not break the progress bar
+    (the first logging setup wins)."""
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s worker %(message)s")
-    settings = Settings.model_validate_json(settings_json)
-    stopping = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stopping.set())
-    signal.signal(signal.SIGINT, lambda *_: stopping.set())
-    serve_forever(settings, stopping)
+    process_main(settings_json)
 
 
 class WorkerPool(LocalExecutor):
