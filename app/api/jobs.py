@@ -82,11 +82,11 @@ def job_trace(job_id: str, db: DbDep,
                   description="otel: OpenTelemetry GenAI spans as OTLP/JSON"),
               ) -> list[TraceRow] | dict[str, Any]:
     """Every model call of the job, in order (or as one OpenTelemetry trace)."""
-    job, steps = q.job_with_steps(db, job_id)
-    calls = q.job_trace(db, job_id)
     if fmt == "otel":
-        return otel_trace(job, steps, calls)
-    return [c for c in calls]
+        job, steps = q.job_with_steps(db, job_id)
+        return otel_trace(job, steps, q.job_trace(db, job_id))
+    q.get_job(db, job_id)  # 404 for an unknown job
+    return q.job_trace(db, job_id)
 
 
 @router.get("/{job_id}/events")
