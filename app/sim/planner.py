@@ -47,6 +47,14 @@ class JointPath:
         return float(np.linalg.norm(steps, axis=1).sum()) if len(steps) else 0.0
 
 
+def planner_class(name: str) -> type:
+    """The OMPL geometric planner class of that name; BadInput for an unknown one."""
+    found = getattr(og, name, None)
+    if not isinstance(found, type):
+        raise BadInput(f"unknown OMPL planner {name!r} (try RRTConnect, RRT, PRM, KPIECE1)")
+    return found
+
+
 def plan_joint_path(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                     is_valid: Callable[[np.ndarray], bool], *, time_limit: float = 1.0,
                     seed: int = 0, planner: str = "RRTConnect") -> JointPath:
@@ -68,10 +76,7 @@ def plan_joint_path(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, uppe
     setup = og.SimpleSetup(space)
     setup.setStateValidityChecker(lambda s: is_valid(np.array([s[i] for i in range(n)])))
     setup.getSpaceInformation().setStateValidityCheckingResolution(CHECK_RESOLUTION)
-    planner_class = getattr(og, planner, None)
-    if planner_class is None:
-        raise BadInput(f"unknown OMPL planner {planner!r} (try RRTConnect, RRT, PRM, KPIECE1)")
-    setup.setPlanner(planner_class(setup.getSpaceInformation()))
+    setup.setPlanner(planner_class(planner)(setup.getSpaceInformation()))
     a, b = space.allocState(), space.allocState()
     for i in range(n):
         a[i], b[i] = float(start[i]), float(goal[i])

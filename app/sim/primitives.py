@@ -21,7 +21,7 @@ from app.sim.arm import DOWN, Arm
 from app.sim.collision import CollisionChecker
 from app.sim.gripper import VacuumCup
 from app.sim.motion import sample_path, trapezoid_duration, trapezoid_position
-from app.sim.planner import plan_joint_path
+from app.sim.planner import plan_joint_path, planner_class
 from app.sim.robot import RobotTemplate
 from app.sim.world import Scene
 
@@ -61,6 +61,7 @@ class Motion:
         self.scene, self.template = scene, template
         self.cid = arm.cid
         self.plan_time = plan_time
+        planner_class(planner)  # an unknown planner fails the cell, not a move half-way
         self.planner = planner
         self.seed = seed
         self.time = 0.0

@@ -56,3 +56,13 @@ def test_a_blocked_straight_line_falls_back_to_the_planner() -> None:
     for a, b in zip(path.waypoints, path.waypoints[1:], strict=False):
         for t in np.linspace(0.0, 1.0, 200):
             assert _wall(a + t * (b - a))  # every edge stays clear of the wall
+
+
+def test_an_unknown_planner_fails_when_the_cell_is_built():
+    from app.errors import BadInput
+    from app.sim.cell import SimCell
+    from app.sim.products import SB
+    from app.sim.robot import load_template
+
+    with pytest.raises(BadInput, match="unknown OMPL planner 'Nope'"):
+        SimCell(SB, load_template("panda"), planner="Nope")
