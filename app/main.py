@@ -26,6 +26,7 @@ from app.api import (
     traces,
     viewer,
 )
+from app.api.docs import add_docs
 from app.api.limits import BodySizeLimit
 from app.config import Settings, get_settings
 from app.errors import (
@@ -68,7 +69,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 app.state.executor.stop()
             app.state.db.dispose()
 
-    app = FastAPI(title="ACT-FLEX", version="0.1.0", lifespan=lifespan)
+    # The docs pages are added by add_docs, with their assets served locally (no CDN).
+    app = FastAPI(title="ACT-FLEX", version="0.1.0", lifespan=lifespan, docs_url=None,
+                  redoc_url=None)
     app.state.settings = settings
     # The store opens in the lifespan, so replay looks it up on app.state at call time.
     app.state.registry = build_registry(
@@ -82,6 +85,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for module in (health, jobs, traces, scenes, robots, blobs, models, frames, viewer,
                    knowledge, cad, control):
         app.include_router(module.router, prefix="/api")
+    add_docs(app)
     if STATIC_DIR.is_dir():
         app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
     # The limit wraps everything, so an oversized body is refused before any parsing.
