@@ -156,11 +156,18 @@ def test_refine_jumps_from_far_off_to_the_nearest_part_of_that_colour() -> None:
     assert np.hypot(u - LID_CENTRE[0], v - LID_CENTRE[1]) < 6
 
 
-def test_refine_stays_in_the_given_box() -> None:
-    box = (LID[0], LID[1], LID[0] + 60, LID[1] + 60)
+def test_refine_uses_a_box_that_cuts_the_part_as_a_hint_not_a_fence() -> None:
+    box = (LID[0], LID[1], LID[0] + 60, LID[1] + 60)  # a model's box over one corner only
     u, v = refine_keypoint(scene(), (LID[0], LID[1]), "blue", bbox=box)
-    assert box[0] <= u <= box[2] and box[1] <= v <= box[3]
-    assert u > LID[0] + 20 and v > LID[1] + 20  # moved inward, to the middle of what it can see
+    assert np.hypot(u - LID_CENTRE[0], v - LID_CENTRE[1]) < 6  # the centre of the whole lid
+
+
+def test_refine_off_the_colour_takes_the_region_inside_the_box() -> None:
+    img = scene()
+    box = (CELL[0] - 5, CELL[1] - 5, CELL[2] + 5, CELL[3] + 5)
+    # A point on the table between lid and cell, nearer the lid: the box says it is the cell.
+    u, v = refine_keypoint(img, (170.0, 360.0), "green", bbox=box)
+    assert inside(CELL, (u, v), margin=0)
 
 
 def test_refine_picks_the_part_it_started_on_among_two() -> None:

@@ -72,7 +72,7 @@ def entity(caller, model_id=MODEL):
 
 
 def perceive(caller, frame, model_id=MODEL):
-    def inside(kp: Keypoint):
+    def inside(kp: Keypoint, _view):
         u, v = kp.point_2d
         return None if 0 <= u < 640 and 0 <= v < 480 else f"{kp.point_2d} is outside the image"
 

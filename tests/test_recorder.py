@@ -62,7 +62,7 @@ def test_invalid_answer_is_re_asked_with_the_error_and_every_attempt_recorded():
 def test_world_check_failures_count_as_invalid_and_end_in_invalid_model_output():
     caller, _, rows = caller_with(['{"name": "robot"}'] * 3)
     with pytest.raises(InvalidModelOutput):
-        call(caller, check=lambda e: "that is the robot" if e.name == "robot" else None)
+        call(caller, check=lambda e, _view: "that is the robot" if e.name == "robot" else None)
     assert len(rows) == 3 and all(r["parsed"] == {"name": "robot", "color": None, "type": None,
                                                   "action": None} for r in rows)
     assert rows[-1]["raw_response"] == '{"name": "robot"}'

@@ -104,6 +104,22 @@ class Prepared:
     def identity(self) -> bool:
         return self.coords == "pixels" and self.sent_size == self.original_size
 
+    def model_point(self, u: float, v: float) -> tuple[float, float]:
+        """An original pixel in the model's own convention (for messages back to it)."""
+        if self.identity or self.sent_size is None:
+            return u, v
+        return from_original_point(u, v, self.coords, self.sent_size, self.original_size)
+
+    def extent(self) -> str:
+        """The range the model's coordinates run over, in words."""
+        if self.coords == "norm1000":
+            return "0-1000 on both axes"
+        if self.coords == "norm1":
+            return "0-1 on both axes"
+        if self.sent_size is None:
+            return "pixels of the attached image"
+        return f"pixels of the attached {self.sent_size[0]}x{self.sent_size[1]} image"
+
     def to_original(self, data: Any) -> Any:
         """The answer with its point fields in original pixels; anything malformed is left
         alone for schema validation to reject."""
@@ -131,8 +147,11 @@ def prepare(images: list[ImageInput], options: ModelOptions, *,
     Points refer to the first image (perception sends one); `wants_points` says whether the
     answer's schema has point fields, and only then does the prompt get a coordinate note.
     """
-    if not images or (options.max_side is None and options.coords == "pixels"):
+    if not images:
         return Prepared(images=images)
+    if options.max_side is None and options.coords == "pixels":
+        size = image_size(images[0])
+        return Prepared(images=images, sent_size=size, original_size=size)
     sent = [resized(i, options.max_side) if options.max_side else i for i in images]
     original_size, sent_size = image_size(images[0]), image_size(sent[0])
     prepared = Prepared(images=sent, coords=options.coords, sent_size=sent_size,
@@ -153,3 +172,39 @@ def _note(coords: Coords, size: tuple[int, int], *, resized: bool) -> str:
     return (f"\n\nNote: give point_2d and bbox_2d normalised to 0-{top.split(',')[0]} of the "
             f"attached image's width and height ([0, 0] is the top-left corner, [{top}] the "
             "bottom-right), not in pixels.")
+
+
+MARK_RGB = (255, 0, 255)  # magenta: a colour no part of ours has
+
+
+def marked(image: ImageInput, point: tuple[float, float]) -> ImageInput:
+    """A copy of `image` with a ring and a cross at `point` (pixels of this image).
+
+    The lines are 2 px wide: plain for a model to see, and gone after the 3x3 opening that
+    colour segmentation applies, so symbolic code reading the copy is not misled by the mark.
+    """
+    rgb = image.rgb
+    if rgb is None:
+        bgr = cv2.imdecode(np.frombuffer(image.png, np.uint8), cv2.IMREAD_COLOR)
+        rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    out = np.ascontiguousarray(rgb.copy())
+    u, v = int(round(point[0])), int(round(point[1]))
+    radius = max(8, min(out.shape[:2]) // 40)
+    cv2.circle(out, (u, v), radius, MARK_RGB, 2, cv2.LINE_8)
+    cv2.line(out, (u - radius, v), (u + radius, v), MARK_RGB, 2, cv2.LINE_8)
+    cv2.line(out, (u, v - radius), (u, v + radius), MARK_RGB, 2, cv2.LINE_8)
+    ok, buf = cv2.imencode(".png", cv2.cvtColor(out, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise ValueError("could not encode the marked image")
+    png = buf.tobytes()
+    same_size = image.rgb is None or image.rgb.shape == out.shape
+    return ImageInput(png=png, sha256=hashlib.sha256(png).hexdigest(), rgb=out,
+                      heights=image.heights if same_size else None)
+
+
+def to_sent_point(prepared_sent: tuple[int, int] | None, original: tuple[int, int] | None,
+                  u: float, v: float) -> tuple[float, float]:
+    """An original pixel in pixels of the (possibly resized) image that was sent."""
+    if not prepared_sent or not original:
+        return u, v
+    return u * prepared_sent[0] / original[0], v * prepared_sent[1] / original[1]

@@ -1,12 +1,12 @@
 """The trace recorder: every module call goes through `ModuleCaller.call`, which prepares the
-images for the model (resizing, coordinate convention), asks the provider, extracts the JSON,
-maps its coordinates back to original pixels, validates it, re-asks with the error on failure,
-and hands one trace row per attempt to a sink (the jobs layer stores it)."""
+images for the model (resizing, coordinate convention), asks the provider, reads the JSON
+leniently (`app.llm.answers`: each repair is named in the row), maps its coordinates back to
+original pixels, validates it against the schema and the world, re-asks with the reason in the
+model's own coordinates on failure (with the refused point marked on the image, when the check
+names one), and hands one trace row per attempt to a sink (the jobs layer stores it)."""
 
 from __future__ import annotations
 
-import json
-import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -15,33 +15,32 @@ from typing import Any, TypeVar
 from pydantic import BaseModel, ValidationError
 
 from app.errors import ActFlexError, InvalidModelOutput, ModelUnavailable
+from app.llm.answers import parse_answer
 from app.llm.base import ImageInput, ModuleRequest, ModuleResponse
-from app.llm.images import POINT_FIELDS, prepare
+from app.llm.images import POINT_FIELDS, Prepared, marked, prepare, to_sent_point
 from app.llm.registry import Registry
 
 T = TypeVar("T", bound=BaseModel)
 TraceSink = Callable[[dict[str, Any]], int]
-WorldCheck = Callable[[Any], str | None]  # returns an error message, or None if plausible
+ImageSink = Callable[[bytes], str]  # stores an image, returns its sha256
 
-_FENCE = re.compile(r"```(?:json)?\s*(.*?)```", re.DOTALL)
+
+@dataclass
+class Rejection:
+    """Why an answer was refused, and the point (original pixels) to mark on the re-asked image."""
+
+    message: str
+    mark: tuple[float, float] | None = None
+
+
+# A world check gets the parsed answer and the model's view of the image (`Prepared`: it
+# formats pixels in the model's own convention) and returns None if the answer is plausible.
+WorldCheck = Callable[[Any, Prepared], "str | Rejection | None"]
 
 
 def extract_json(text: str) -> Any:
-    """The JSON value in a model's answer, ignoring code fences and prose around it."""
-    fenced = _FENCE.search(text)
-    if fenced:
-        text = fenced.group(1)
-    text = text.strip()
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        pass
-    # Prose around the JSON: take the outermost object or array.
-    for open_, close in (("{", "}"), ("[", "]")):
-        start, end = text.find(open_), text.rfind(close)
-        if 0 <= start < end:
-            return json.loads(text[start:end + 1])
-    raise ValueError("no JSON object found in the answer")
+    """The JSON value in a model's answer (fences, prose and broken JSON repaired)."""
+    return parse_answer(text)[0]
 
 
 @dataclass
@@ -65,6 +64,7 @@ class ModuleCaller:
     sink: TraceSink
     retries: int = 2
     job_id: str | None = None
+    save_image: ImageSink | None = None  # where marked re-ask images are stored
     _occurrences: dict[tuple[str, int | None], int] = field(default_factory=dict)
 
     def call(self, *, module: str, model_id: str, prompt: Prompt, schema: type[T],
@@ -81,16 +81,21 @@ class ModuleCaller:
             POINT_FIELDS.keys() & json_schema.get("properties", {}).keys()))
         base_text = prompt.text + sent.note
         text, attempt, problem = base_text, 0, None
+        to_send = sent.images
         for _ask in range(self.retries + 1):
-            request = ModuleRequest(module=module, prompt=text, images=sent.images,
+            request = ModuleRequest(module=module, prompt=text, images=to_send,
                                     schema=json_schema, context=context or {}, options=options,
                                     step_index=step_index, occurrence=occurrence)
-            # Image hashes are the originals': those are the blobs the trace can serve.
+            # Image hashes are the originals' (the blobs the trace can serve), or the marked
+            # copy's when a re-ask sent one (stored through `save_image`).
+            hashes = [i.sha256 for i in images]
+            if to_send is not sent.images and to_send:
+                hashes[0] = to_send[0].sha256
             row: dict[str, Any] = {
                 "job_id": self.job_id, "step_index": step_index, "module": module,
                 "provider": provider.name, "model": model, "template": prompt.template,
                 "template_version": prompt.version, "prompt": text,
-                "image_hashes": [i.sha256 for i in images],
+                "image_hashes": hashes,
                 "options": options.model_dump(mode="json", exclude_defaults=True)}
             start = time.perf_counter()
             try:
@@ -112,20 +117,39 @@ class ModuleCaller:
             row.update(attempt=attempt, raw_response=response.text,
                        latency_ms=response.latency_ms, tokens_in=response.tokens_in,
                        tokens_out=response.tokens_out)
+            repairs: list[str] = []
             try:
-                parsed = schema.model_validate(sent.to_original(extract_json(response.text)))
-                problem = check(parsed) if check else None
+                value, repairs = parse_answer(response.text, json_schema)
+                parsed = schema.model_validate(sent.to_original(value))
+                problem = check(parsed, sent) if check else None
             except (ValueError, ValidationError, RecursionError) as exc:  # deep nesting
                 parsed, problem = None, _short(exc)
+            if repairs:
+                row["repairs"] = repairs
             if problem is None:
                 self.sink({**row, "ok": True, "parsed": parsed.model_dump(mode="json")})
                 return parsed
-            self.sink({**row, "ok": False, "validation_errors": [problem],
+            reason = problem.message if isinstance(problem, Rejection) else str(problem)
+            self.sink({**row, "ok": False, "validation_errors": [reason],
                        "parsed": parsed.model_dump(mode="json") if parsed else None})
-            text = (f"{base_text}\n\nYour previous answer was rejected: {problem}\n"
+            to_send, note = self._marked_images(sent, problem)
+            text = (f"{base_text}\n\nYour previous answer was rejected: {reason}\n{note}"
                     "Answer again with JSON only, matching the schema.")
+        reason = problem.message if isinstance(problem, Rejection) else problem
         raise InvalidModelOutput(f"{module}: no valid answer after {self.retries + 1} attempts; "
-                                 f"last error: {problem}")
+                                 f"last error: {reason}")
+
+    def _marked_images(self, sent: Prepared, problem: Any) -> tuple[list[ImageInput], str]:
+        """The images for a re-ask: the first marked where the refused answer pointed."""
+        if not (isinstance(problem, Rejection) and problem.mark and sent.images):
+            return sent.images, ""
+        point = to_sent_point(sent.sent_size, sent.original_size, *problem.mark)
+        copy = marked(sent.images[0], point)
+        if self.save_image is not None:
+            self.save_image(copy.png)
+        note = ("The attached image marks your previous point with a magenta ring and cross; "
+                "look again.\n")
+        return [copy, *sent.images[1:]], note
 
     def _record_failures(self, row: dict[str, Any], failures: list[dict[str, Any]],
                          attempt: int, reason: str) -> int:

@@ -42,6 +42,10 @@ class CellInfo:
     deposit: tuple[float, float, float]  # robot base frame, metres
     reach: float  # metres from the base
     views: list[str] = field(default_factory=lambda: ["work"])  # "deposit" if it has that view
+    # The table top in the base frame: its height and its corners (x, y), for the action rules
+    # (nothing below the table, no drag off it). None/empty: not known, not checked.
+    table_z: float | None = None
+    table_xy: list[tuple[float, float]] = field(default_factory=list)
 
 
 @dataclass

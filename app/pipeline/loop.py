@@ -9,25 +9,40 @@ The loop knows nothing of databases or simulators: it gets a `Cell`, a `ModuleCa
 from __future__ import annotations
 
 import hashlib
-import math
 from dataclasses import dataclass
 from typing import Any, Protocol
 
 import cv2
 import numpy as np
 
-from app.errors import ActFlexError, MotionFailed, PartMissing, SafetyStop
+from app.errors import (
+    ActFlexError,
+    InvalidModelOutput,
+    MotionFailed,
+    PartMissing,
+    PartNotFound,
+    SafetyStop,
+)
 from app.llm.base import ImageInput
 from app.llm.recorder import ModuleCaller
 from app.pipeline import geometry, prompting
 from app.pipeline.cell import ActionResult, Cell, CellInfo, Frame
+from app.pipeline.keypoint_check import MIN_REGION_PX, KeypointCheck, marker_quad
 from app.pipeline.knowledge import Reference, Retriever, as_prompt_text, forbidding_rule
-from app.pipeline.refine import refine_keypoint
+from app.pipeline.plan_entities import entity_from_plan
+from app.pipeline.rules import action_problem, enforce
 from app.pipeline.schemas import Action, Entity, Keypoint, Matching, Plan
 from app.pipeline.verify import Verdict, verify
+from app.vision.segment import blobs, target_mask
 
 MODULES = ("goal", "entity", "perception", "matching", "action")
-VERIFY_ATTEMPTS = 2  # the first try and one retry (perceive and plan again), then ask a person
+# Attempts of one step: the first try and one more (sense, perceive and plan again), then the
+# step policy or a person. A retry follows a failed verification, a perception answer that
+# never passed the image check, and a motion that failed because of the perceived point.
+VERIFY_ATTEMPTS = 2
+# Motion failures that a wrong perceived point causes (the grip pose out of reach or blocked);
+# grip_failed and dropped are the cup's, and verification judges those.
+POINT_FAILURES = {"unreachable", "no_path"}
 
 
 class JobHooks(Protocol):
@@ -66,6 +81,11 @@ class JobInput:
     # What a failed motion (unreachable, no_path, grip_failed, dropped) does: "fail" ends the
     # job, "continue" records the step as failed and goes on (setting step_failure_policy).
     on_motion_failure: str = "fail"
+    # Fewer model calls (job option `pipeline`): "plan" takes each step's entity from the
+    # decoded plan instead of the entity module; "perception" judges presence by the
+    # perception answer (and the image) instead of a separate matching call.
+    entities: str = "per_step"
+    presence: str = "matching"
 
 
 def encode_png(rgb: np.ndarray) -> bytes:
@@ -86,7 +106,7 @@ def decode_plan(job: JobInput, caller: ModuleCaller) -> Plan:
     """Module 2: the drawing and the task become a plan."""
     prompt = prompting.render("goal", task=job.task)
 
-    def check(plan: Plan) -> str | None:
+    def check(plan: Plan, _view: Any) -> str | None:
         if not plan.disassembly_steps:
             return "the plan has no disassembly steps"
         if len(plan.colors) != len(plan.components):
@@ -108,7 +128,7 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
         text = plan.disassembly_steps[index]
         hooks.step_started(index, text)
         try:
-            fields = run_step(index, text, job, info, cell, caller, hooks)
+            fields = run_step(index, text, job, info, cell, caller, hooks, plan)
         except StepSkipped as exc:
             hooks.step_finished(index, "skipped", reason=exc.reason, error=str(exc))
             continue
@@ -129,11 +149,9 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
 
 
 def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
-             caller: ModuleCaller, hooks: JobHooks) -> dict[str, Any]:
+             caller: ModuleCaller, hooks: JobHooks, plan: Plan | None = None) -> dict[str, Any]:
     """One pass of the loop for one step; returns the step's recorded fields."""
-    entity = caller.call(module="entity", model_id=job.models["entity"],
-                         prompt=prompting.render("entity", step=text), schema=Entity,
-                         context={"step": text}, step_index=index)
+    entity = step_entity(index, text, job, caller, plan)
     hooks.step_progress(index, "entity", entity=entity.model_dump())
 
     references = retrieve(job, text, entity)
@@ -145,9 +163,28 @@ def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
         raise StepSkipped(f"skipped: {rule.cite()}")
 
     checks: list[dict[str, Any]] = []
+    fields: dict[str, Any] = {}
     for attempt in range(1, VERIFY_ATTEMPTS + 1):
-        fields, verdict = act_once(index, text, entity, references, job, info, cell, caller,
-                                   hooks)
+        last = attempt == VERIFY_ATTEMPTS
+        try:
+            fields, verdict = act_once(index, text, entity, references, job, info, cell, caller,
+                                       hooks)
+        except InvalidModelOutput as exc:
+            # Perception (or the action) never gave an answer the checks accept: look again
+            # from a new frame once before the step policy applies.
+            if last:
+                raise
+            checks.append({"attempt": attempt, "ok": False, "retry": "model_output",
+                           "error": str(exc)})
+            hooks.step_progress(index, "verified", verification=checks)
+            continue
+        except MotionFailed as exc:
+            if last or exc.reason not in POINT_FAILURES:
+                raise
+            checks.append({"attempt": attempt, "ok": False, "retry": exc.reason,
+                           "error": str(exc)})
+            hooks.step_progress(index, "verified", verification=checks)
+            continue
         checks.append({"attempt": attempt, **verdict.as_dict()})
         hooks.step_progress(index, "verified", verification=checks)
         if verdict.ok:
@@ -155,6 +192,18 @@ def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
     raise PartMissing(f"{describe_part(entity)} did not reach the deposit after "
                       f"{VERIFY_ATTEMPTS} attempts", part=entity.model_dump(),
                       frame_sha256=fields.get("frame_sha256"), kind="verify_failed")
+
+
+def step_entity(index: int, text: str, job: JobInput, caller: ModuleCaller,
+                plan: Plan | None) -> Entity:
+    """Module 4: the step's object, from the plan when the job says so, else from the module."""
+    if job.entities == "plan" and plan is not None:
+        entity = entity_from_plan(plan, text)
+        if entity is not None:
+            return entity
+    return caller.call(module="entity", model_id=job.models["entity"],
+                       prompt=prompting.render("entity", step=text), schema=Entity,
+                       context={"step": text}, step_index=index)
 
 
 def act_once(index: int, text: str, entity: Entity, references: list[Reference],
@@ -168,18 +217,23 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     frame_sha = hooks.save_image(image.png)
     hooks.step_progress(index, "frame", frame_sha256=frame_sha)
 
-    target = {"name": entity.name, "color": entity.color, "type": entity.type}
-    matching = caller.call(
-        module="matching", model_id=job.models["matching"], schema=Matching,
-        prompt=prompting.render("matching", components=describe_part(entity)),
-        images=[image], context={"components": [target]}, step_index=index)
-    if _names_part(matching.missing, entity):
-        raise PartMissing(f"{describe_part(entity)} is not in the camera image",
-                          part=entity.model_dump(), frame_sha256=frame_sha)
+    if job.presence == "perception":
+        if not _colour_in_view(frame.rgb, entity):
+            raise PartMissing(f"{describe_part(entity)} is not in the camera image",
+                              part=entity.model_dump(), frame_sha256=frame_sha)
+    else:
+        check_presence(index, entity, image, frame_sha, job, caller)
 
-    keypoint = locate(index, entity, frame, image, job, caller)
-    refined = refine_keypoint(frame.rgb, keypoint.point_2d, entity.color or "",
-                              bbox=keypoint.bbox_2d)
+    try:
+        keypoint, refined = locate(index, entity, frame, image, info, job, caller)
+    except PartNotFound as exc:
+        if job.presence != "perception":
+            raise
+        raise PartMissing(f"{describe_part(entity)} is not in the camera image: {exc}",
+                          part=entity.model_dump(), frame_sha256=frame_sha) from exc
+    if keypoint.visible is False and job.presence == "perception":
+        raise PartMissing(f"{describe_part(entity)} is not in the camera image (perception)",
+                          part=entity.model_dump(), frame_sha256=frame_sha)
     point = geometry.pixel_to_base(refined[0], refined[1], frame, info, pose)
     hooks.step_progress(index, "keypoint", keypoint={**keypoint.model_dump(mode="json"),
                                                      "refined_2d": list(refined)},
@@ -189,6 +243,7 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     hooks.step_progress(index, "action", action=action.model_dump(mode="json"))
 
     hooks.check_cancel()
+    enforce(action, entity, point, info)  # the last gate: nothing else reaches the cell
     deposit_before = cell.sense("deposit") if "deposit" in info.views else None
     result: ActionResult = cell.execute(action)
     outcome = {"ok": result.ok, "reason": result.reason, "message": result.message,
@@ -198,7 +253,7 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     if result.reason == "safety_stop":
         raise SafetyStop("stopped by request during the motion")
     # A part lost on the way is for verification to judge (and the step to retry); any other
-    # motion failure ends the step.
+    # motion failure ends the attempt.
     if not result.ok and result.reason != "dropped":
         raise MotionFailed(result.message or f"{action.type} failed",
                            reason=result.reason or "motion_failed")
@@ -207,23 +262,40 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     return {"outcome": outcome, "frame_sha256": frame_sha}, verdict
 
 
-def locate(index: int, entity: Entity, frame: Frame, image: ImageInput, job: JobInput,
-           caller: ModuleCaller) -> Keypoint:
-    """Module 5: where the part is in the image; the answer must lie inside the image."""
+def check_presence(index: int, entity: Entity, image: ImageInput, frame_sha: str,
+                   job: JobInput, caller: ModuleCaller) -> None:
+    """Module 6: ask whether the step's part is in the image; PartMissing if it is not."""
+    target = {"name": entity.name, "color": entity.color, "type": entity.type}
+    matching = caller.call(
+        module="matching", model_id=job.models["matching"], schema=Matching,
+        prompt=prompting.render("matching", components=describe_part(entity)),
+        images=[image], context={"components": [target]}, step_index=index)
+    if _names_part(matching.missing, entity):
+        raise PartMissing(f"{describe_part(entity)} is not in the camera image",
+                          part=entity.model_dump(), frame_sha256=frame_sha)
+
+
+def _colour_in_view(rgb: np.ndarray, entity: Entity) -> bool:
+    """Whether the frame shows a region of the part's colour big enough to be a part."""
+    mask, _ = target_mask(rgb, entity.color)
+    return bool(blobs(mask, MIN_REGION_PX))
+
+
+def locate(index: int, entity: Entity, frame: Frame, image: ImageInput, info: CellInfo,
+           job: JobInput, caller: ModuleCaller) -> tuple[Keypoint, tuple[float, float]]:
+    """Module 5: where the part is in the image, checked against the image, and its refinement."""
     height, width = frame.rgb.shape[:2]
-
-    def check(kp: Keypoint) -> str | None:
-        u, v = kp.point_2d
-        if not (0 <= u < width and 0 <= v < height):
-            return f"point_2d {kp.point_2d} is outside the {width}x{height} image"
-        return None
-
+    check = KeypointCheck(rgb=frame.rgb, heights=image.heights, color=entity.color,
+                          name=entity.name,
+                          marker=marker_quad(frame.rgb, info.marker_dictionary, info.marker_id))
     prompt = prompting.render("perception", name=entity.name, color=entity.color or "",
                               type=entity.type or "part", width=width, height=height)
     target = {"name": entity.name, "color": entity.color, "type": entity.type}
-    return caller.call(module="perception", model_id=job.models["perception"], prompt=prompt,
-                       schema=Keypoint, images=[image], context={"target": target},
-                       step_index=index, check=check)
+    keypoint = caller.call(module="perception", model_id=job.models["perception"],
+                           prompt=prompt, schema=Keypoint, images=[image],
+                           context={"target": target}, step_index=index, check=check)
+    assert check.refined is not None  # the check refined the answer it accepted
+    return keypoint, check.refined
 
 
 def retrieve(job: JobInput, text: str, entity: Entity) -> list[Reference]:
@@ -237,20 +309,8 @@ def retrieve(job: JobInput, text: str, entity: Entity) -> list[Reference]:
 def generate_action(index: int, text: str, entity: Entity, point: tuple[float, float, float],
                     info: CellInfo, references: list[Reference], job: JobInput,
                     caller: ModuleCaller) -> Action:
-    """Module 7: the primitive to run, checked against the robot's reach and the perceived part."""
+    """Module 7: the primitive to run, checked against the cell's rules (`app.pipeline.rules`)."""
     tool_height = info.marker_to_base[2]
-
-    def check(action: Action) -> str | None:
-        if action.type not in info.primitives:
-            return f"{info.robot} does not support {action.type}"
-        if math.dist(action.move_from[:2], point[:2]) > 0.05:
-            return (f"move_from {action.move_from} is more than 5 cm from the perceived part at "
-                    f"{tuple(round(c, 3) for c in point)}")
-        for name, p in (("move_from", action.move_from), ("move_to", action.move_to)):
-            if math.hypot(*p) > info.reach + 0.1:
-                return f"{name} {p} is outside the robot's reach of {info.reach} m"
-        return None
-
     x, y, z = (round(c, 4) for c in point)
     dx, dy, dz = info.deposit
     prompt = prompting.render(
@@ -260,7 +320,8 @@ def generate_action(index: int, text: str, entity: Entity, point: tuple[float, f
     context = {"entity": entity.model_dump(), "point_base": [x, y, z], "deposit": info.deposit,
                "tool_height": tool_height, "primitives": info.primitives}
     return caller.call(module="action", model_id=job.models["action"], prompt=prompt,
-                       schema=Action, context=context, step_index=index, check=check)
+                       schema=Action, context=context, step_index=index,
+                       check=lambda action, _view: action_problem(action, entity, point, info))
 
 
 def _names_part(names: list[str], entity: Entity) -> bool:

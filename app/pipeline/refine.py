@@ -1,9 +1,9 @@
 """HSV gradient search (the paper's Algorithm 2): move a keypoint uphill on a colour-match map.
 
-The score map is the target colour's mask, limited to the connected region the keypoint belongs
-to and, within it, to the largest evenly shaded face (the top face, not the sides), blurred with
-a Gaussian about a quarter of the face's size. A blurred indicator of a convex face has a single
-maximum at its centre and a gradient that points inward even a little outside the outline, so a
+The score map is the target colour's mask, limited to the whole connected region the keypoint
+(or, failing that, its box) points at and, within it, to the largest evenly shaded face (the top
+face, not the sides), blurred with a Gaussian about a quarter of the face's size. A blurred
+indicator of a convex face has a single maximum at its centre and a gradient that points inward even a little outside the outline, so a
 point on the contour or just off the part climbs into the part's middle. The climb is a pattern
 search: try the 8 neighbours at step s (bilinear samples), move to the best if it improves, else
 halve s; it stops below a tenth of a pixel or after `steps` moves. A face with a quadrilateral
@@ -41,22 +41,35 @@ def _nearest_on(mask: np.ndarray, u: float, v: float) -> tuple[float, float]:
     return float(us[k]), float(vs[k])
 
 
-def region_at(mask: np.ndarray, u: float, v: float) -> np.ndarray:
-    """The connected region of the mask that contains (u, v), or the one nearest to it."""
-    _, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
-    lab = int(labels[int(round(v)), int(round(u))])
-    if lab == 0:
-        nu, nv = _nearest_on(mask, u, v)
-        lab = int(labels[int(nv), int(nu)])
-    return labels == lab
-
-
 def score_map(region: np.ndarray) -> tuple[np.ndarray, float]:
     """The blurred indicator of a region and the region's size (short side of its box, px)."""
     vs, us = np.nonzero(region)
     size = float(min(us.max() - us.min(), vs.max() - vs.min()) + 1)
     sigma = max(1.5, 0.25 * size)
     return cv2.GaussianBlur(region.astype(np.float32), (0, 0), sigma), size
+
+
+def _region_for(mask: np.ndarray, u: float, v: float,
+                bbox: tuple[float, float, float, float] | None) -> np.ndarray:
+    """The whole connected region of the colour the answer points at.
+
+    The box is a hint, not a fence: a model's box often cuts the part, and the part's centre is
+    the centre of all of it. The region under the point wins; else the region with most pixels
+    inside the box; else the region nearest the point.
+    """
+    _, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
+    lab = int(labels[int(round(v)), int(round(u))])
+    if lab == 0 and bbox is not None:
+        u0, v0, u1, v1 = (int(round(c)) for c in bbox)
+        inside = labels[max(0, v0):v1 + 1, max(0, u0):u1 + 1]
+        counts = np.bincount(inside.ravel(), minlength=2)
+        counts[0] = 0
+        if counts.max() > 0:
+            lab = int(np.argmax(counts))
+    if lab == 0:
+        nu, nv = _nearest_on(mask, u, v)
+        lab = int(labels[int(nv), int(nu)])
+    return labels == lab
 
 
 def refine_keypoint(
@@ -67,26 +80,19 @@ def refine_keypoint(
     bbox: tuple[float, float, float, float] | None = None,
     steps: int = 50,
 ) -> tuple[float, float]:
-    """Climb from `point` to the local maximum of the colour-match map (inside `bbox` if given).
+    """Climb from `point` to the centre of the top face of the colour region it points at.
 
     No or an unknown colour uses saturated pixels. With no matching pixel at all the point is
     returned unchanged: there is nothing to refine on, and matching reports absent parts.
     """
     mask, _ = target_mask(rgb, color)
     h, w = mask.shape
-    lo_u, lo_v, hi_u, hi_v = 0.0, 0.0, w - 1.0, h - 1.0
-    if bbox is not None:
-        lo_u, lo_v = max(lo_u, float(bbox[0])), max(lo_v, float(bbox[1]))
-        hi_u, hi_v = min(hi_u, float(bbox[2])), min(hi_v, float(bbox[3]))
-        keep = np.zeros_like(mask)
-        keep[int(np.ceil(lo_v)):int(hi_v) + 1, int(np.ceil(lo_u)):int(hi_u) + 1] = True
-        mask &= keep
-    u = min(max(float(point[0]), lo_u), hi_u)
-    v = min(max(float(point[1]), lo_v), hi_v)
+    u = min(max(float(point[0]), 0.0), w - 1.0)
+    v = min(max(float(point[1]), 0.0), h - 1.0)
     if not mask.any():
         return (float(point[0]), float(point[1]))
     # Climb on the part's top face: its side faces share the hue but are not where to grip.
-    face = largest_face(rgb, region_at(mask, u, v))
+    face = largest_face(rgb, _region_for(mask, u, v, bbox))
     score, size = score_map(face)
     # Far outside the part the blurred map is flat (or belongs to nothing): start from the
     # nearest matching pixel instead, as the paper's search starts from the nearest hue match.
@@ -95,7 +101,7 @@ def refine_keypoint(
     step = max(1.0, size / 8.0)
     best = _sample(score, u, v)
     for _ in range(steps):
-        cands = [(min(max(u + du * step, lo_u), hi_u), min(max(v + dv * step, lo_v), hi_v))
+        cands = [(min(max(u + du * step, 0.0), w - 1.0), min(max(v + dv * step, 0.0), h - 1.0))
                  for du, dv in _DIRS]
         vals = [_sample(score, cu, cv_) for cu, cv_ in cands]
         k = int(np.argmax(vals))
@@ -109,6 +115,4 @@ def refine_keypoint(
     # real centre; a face with a clean quadrilateral outline has its true centre where the
     # diagonals cross, so finish there (the climb has already chosen the face).
     centre = quad_centre(face)
-    if centre is not None and lo_u <= centre[0] <= hi_u and lo_v <= centre[1] <= hi_v:
-        return centre
-    return (float(u), float(v))
+    return centre if centre is not None else (float(u), float(v))

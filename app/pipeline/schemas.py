@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
 
 class Plan(BaseModel):
@@ -33,6 +33,8 @@ class Keypoint(BaseModel):
     point_2d: tuple[float, float]
     label: str
     bbox_2d: tuple[float, float, float, float] | None = None
+    # False when the model says the object is not in the image (presence judged by perception).
+    visible: bool | None = None
 
 
 class Action(BaseModel):
@@ -43,6 +45,21 @@ class Action(BaseModel):
     move_from: tuple[float, float, float]
     move_to: tuple[float, float, float]
     description: str
+
+
+class PipelineOptions(BaseModel):
+    """How many model calls a step makes (job option `pipeline`); the paper's layout by default.
+
+    entities: "per_step" asks the entity module each step; "plan" reads the step's part off the
+    decoded plan (its components carry name and colour) and asks only when a step names none.
+    presence: "matching" asks the matching module whether the part is in view; "perception"
+    lets the perception answer (and the image) say so, saving that call.
+    """
+
+    model_config = ConfigDict(extra="forbid")
+
+    entities: Literal["per_step", "plan"] = "per_step"
+    presence: Literal["matching", "perception"] = "matching"
 
 
 class Matching(BaseModel):

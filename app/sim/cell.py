@@ -30,6 +30,7 @@ from app.sim.world import (
     add_support,
     add_table,
     add_tray,
+    table_corners,
     wake,
 )
 from app.vision.colors import COLOR_RGB
@@ -113,10 +114,12 @@ class SimCell:
         """The cell's data sheet: robot card, marker, offsets, deposit in the base frame."""
         t = self.template
         deposit = tuple(float(v) for v in t.to_base(self.deposit_world))
+        corners = [tuple(float(c) for c in t.to_base(xyz)[:2]) for xyz in table_corners()]
         return CellInfo(robot=t.name, robot_card=t.card, primitives=list(t.primitives),
                         marker_dictionary=MARKER_DICTIONARY, marker_id=MARKER_ID,
                         marker_length=MARKER_LENGTH, marker_to_base=tuple(t.marker_to_base),
-                        deposit=deposit, reach=t.reach, views=["work", "deposit"])
+                        deposit=deposit, reach=t.reach, views=["work", "deposit"],
+                        table_z=float(t.to_base((0.0, 0.0, 0.0))[2]), table_xy=corners)
 
     def sense(self, view: str = "work") -> Frame:
         """One RGB-D frame from the work camera or the camera over the deposit tray.

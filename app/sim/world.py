@@ -86,10 +86,20 @@ class Scene:
         return [self.table, self.tray] + ([self.support] if self.support is not None else [])
 
 
+TABLE_CENTRE_XY = (0.0, -0.2)
+
+
 def add_table(cid: int) -> int:
     """A large static box whose top face is z = 0."""
     hx, hy, hz = (s / 2 for s in TABLE_SIZE)
-    return add_box(cid, (hx, hy, hz), (0.0, -0.2, -hz), TABLE_RGB)
+    return add_box(cid, (hx, hy, hz), (*TABLE_CENTRE_XY, -hz), TABLE_RGB)
+
+
+def table_corners() -> list[tuple[float, float, float]]:
+    """The four corners of the table top in the world frame, counter-clockwise."""
+    (cx, cy), hx, hy = TABLE_CENTRE_XY, TABLE_SIZE[0] / 2, TABLE_SIZE[1] / 2
+    return [(cx - hx, cy - hy, 0.0), (cx + hx, cy - hy, 0.0), (cx + hx, cy + hy, 0.0),
+            (cx - hx, cy + hy, 0.0)]
 
 
 def add_tray(cid: int, xy: tuple[float, float], inner: float = TRAY_INNER) -> int:
