@@ -64,6 +64,20 @@ def test_skip_goes_on_without_the_step(server, sb_drawing):
         lid, cell = job["steps"]
         assert (lid["status"], cell["status"], cell["reason"]) == (
             "succeeded", "skipped", "skipped_by_human")
+        # Not a plain success: the outcome names the skipped step and why, and the cells-only
+        # score (no cell was in the cell) is not applicable rather than 0.
+        outcome = job["outcome"]
+        assert outcome["partial"] and outcome["label"] == "succeeded (partial)"
+        assert [(s["step"], s["label"], s["reason"]) for s in outcome["skipped"]] == [
+            (1, cell["label"], "skipped_by_human")]
+        assert "cell" in cell["label"]
+        assert set(job["result"]["not_applicable"]) == {"cells"}
+        assert job["result"]["left_out"] == ["cell"]
+        [listed] = [j for j in c.get("/api/jobs").json() if j["id"] == job_id]
+        assert listed["outcome"]["partial"] and listed["outcome"]["skipped"] == 1
+        events = c.get(f"/api/jobs/{job_id}/events").text
+        final = json.loads(events.split("event: job.succeeded\ndata: ")[1].split("\n")[0])
+        assert final["data"]["outcome"]["partial"] is True
 
 
 def test_abort_cancels_the_job(server, sb_drawing):
@@ -74,6 +88,33 @@ def test_abort_cancels_the_job(server, sb_drawing):
         c.post(f"/api/jobs/{job_id}/prompts/{prompt['id']}", json={"choice": "abort"})
         job = c.get(f"/api/jobs/{job_id}").json()
         assert (job["status"], job["reason"]) == ("cancelled", "aborted_by_human")
+        # The steps it never ran say so (not "pending", not "waiting").
+        assert [s["status"] for s in job["steps"]] == ["not_run", "not_run"]
+        assert [s["step"] for s in job["outcome"]["not_run"]] == [0, 1]
+
+
+def test_an_unknown_name_to_leave_out_is_refused_with_the_valid_names(server, sb_drawing):
+    with server.client() as c:
+        response = c.post("/api/jobs", data={"task": TASK, "scene_options": json.dumps(
+            {"missing": ["cell", "sandwich"]})},
+                          files={"cad_image": ("sb.png", sb_drawing, "image/png")})
+        assert response.status_code == 422, response.text
+        detail = response.json()["detail"]
+        assert "sandwich" in detail and "valid names: cell, lid" in detail
+
+
+def test_placed_while_still_missing_asks_again_saying_so(server, sb_drawing):
+    with server.client() as c:
+        job_id = submit(c, sb_drawing, scene_options=json.dumps({"missing": ["lid"]}))
+        first = paused_with_prompt(c, job_id)
+        assert not first["question"].startswith("Still missing")
+        # "placed" without putting it back: the part is still not there.
+        c.post(f"/api/jobs/{job_id}/prompts/{first['id']}", json={"choice": "placed"})
+        wait_for_job(c, job_id, states=("running",), timeout=30)
+        second = paused_with_prompt(c, job_id)
+        assert second["id"] != first["id"] and second["step_index"] == first["step_index"]
+        assert second["question"].startswith("Still missing: you answered 'placed' once")
+        c.post(f"/api/jobs/{job_id}/prompts/{second['id']}", json={"choice": "abort"})
 
 
 def test_a_running_job_pauses_at_a_step_boundary_and_resumes(server_factory, sb_drawing):

@@ -54,6 +54,9 @@ def test_sb_job_succeeds_with_parts_at_the_deposit(server, sb_drawing, placement
         metrics = job["result"]["metrics"]
         assert metrics["all"] >= 0.9 and metrics["cells"] >= 0.9, job["result"]
         assert job["progress"] == 1.0
+        assert not job["outcome"]["partial"] and job["outcome"]["label"] == "succeeded"
+        assert job["result"]["not_applicable"] == {} and job["plan"]["warnings"] == []
+        assert [s["label"] for s in job["steps"]] == ["blue lid", "green cell"]
 
         trace = c.get(f"/api/jobs/{job_id}/trace").json()
         order = [(t["step_index"], t["module"]) for t in trace]
@@ -67,6 +70,37 @@ def test_sb_job_succeeds_with_parts_at_the_deposit(server, sb_drawing, placement
         assert one["image_hashes"] == [job["cad_sha256"]]
         assert one["parsed"]["disassembly_steps"] == ["Remove the blue lid",
                                                        "Remove the green cell"]
+
+
+def test_a_task_that_names_nothing_in_the_drawing_gets_a_warning(server, sb_drawing):
+    with server.client() as c:
+        response = c.post("/api/jobs", data={"task": "Make me a sandwich"},
+                          files={"cad_image": ("sb.png", sb_drawing, "image/png")})
+        job = wait_for_job(c, response.json()["id"])
+        [warning] = job["plan"]["warnings"]
+        assert "sandwich" in warning
+        assert "event: plan.warning" in c.get(f"/api/jobs/{job['id']}/events").text
+
+
+def test_steps_that_share_a_part_name_get_numbered_labels():
+    from types import SimpleNamespace
+
+    from app.store.outcome import job_outcome, step_labels
+
+    def step(i, text, name=None, status="succeeded"):
+        entity = {"name": name, "color": "green"} if name else None
+        return SimpleNamespace(index=i, text=text, status=status, entity=entity, reason=None,
+                               error=None)
+
+    steps = [step(0, "Remove the blue lid"), step(1, "Remove the green cell", "cell"),
+             step(2, "Remove the green cell", status="failed"),
+             step(3, "Remove the green cell", status="pending")]
+    assert step_labels(steps) == ["Remove the blue lid", "green cell 1",
+                                  "Remove the green cell 2", "Remove the green cell 3"]
+    outcome = job_outcome("succeeded", steps)
+    assert outcome["partial"] and [f["step"] for f in outcome["failed"]] == [2]
+    assert not job_outcome("succeeded", steps[:2])["partial"]
+    assert job_outcome("failed", steps)["label"] == "failed"
 
 
 def test_events_stream_replays_from_any_point(server, sb_drawing):

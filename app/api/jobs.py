@@ -31,20 +31,26 @@ async def create_job(db: DbDep, settings: SettingsDep, registry: RegistryDep,
                      models: str | None = Form(None, description='JSON {module: "provider:model"}'),
                      scene_options: str | None = Form(
                          None, description='JSON {"disturb": {"after_step", "dx", "dy"}}'),
+                     pipeline: str | None = Form(
+                         None, description='JSON {"entities": "per_step"|"plan", '
+                                           '"presence": "matching"|"perception"}: fewer model '
+                                           'calls per step'),
                      ) -> JobCreated:
     """Queue a disassembly job for an uploaded exploded-view drawing."""
     data = await cad_image.read()
     job = await run_in_threadpool(submit_job, db, settings, registry, data=data, task=task,
                                   robot=robot, scene=scene, placement=placement, models=models,
-                                  scene_options=scene_options)
+                                  scene_options=scene_options, pipeline=pipeline)
     return JobCreated(id=job.id, status=job.status)
 
 
 @router.get("", response_model=list[JobPublic])
 def list_jobs(db: DbDep, limit: int = Query(50, ge=1, le=500),
               status: str | None = None) -> list[JobPublic]:
-    """The newest jobs first, without their steps."""
-    return [JobPublic.of(j) for j in q.list_jobs(db, limit=limit, status=status)]
+    """The newest jobs first, without their steps (their outcome from step counts)."""
+    jobs = q.list_jobs(db, limit=limit, status=status)
+    counts = q.step_status_counts(db, [j.id for j in jobs])
+    return [JobPublic.of(j, counts=counts.get(j.id, {})) for j in jobs]
 
 
 @router.get("/{job_id}", response_model=JobPublic)

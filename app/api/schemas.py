@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from pydantic import BaseModel
 
-from app.store.tables import HumanPrompt, Job, ModelCall, Step
+from app.store.outcome import job_outcome, outcome_from_counts, step_labels
+from app.store.tables import TERMINAL_STATES, HumanPrompt, Job, ModelCall, Step
 
 
 class StepPublic(BaseModel):
     index: int
     text: str
+    label: str = ""  # the part, numbered when steps share a name: "green cell 2"
     status: str
     component: str | None = None
     entity: dict | None = None
@@ -26,9 +28,9 @@ class StepPublic(BaseModel):
     finished_at: float | None = None
 
     @classmethod
-    def of(cls, step: Step) -> StepPublic:
+    def of(cls, step: Step, label: str = "") -> StepPublic:
         data = step.model_dump(exclude={"id", "job_id"})
-        return cls(**data, component=(step.entity or {}).get("name"))
+        return cls(**data, label=label or step.text, component=(step.entity or {}).get("name"))
 
 
 class JobPublic(BaseModel):
@@ -40,6 +42,7 @@ class JobPublic(BaseModel):
     placement: dict | None
     scene_options: dict | None = None
     models: dict | None
+    pipeline: dict | None = None  # fewer-calls options, None for the paper's layout
     cad_sha256: str
     plan: dict | None
     steps_planned: int
@@ -48,6 +51,11 @@ class JobPublic(BaseModel):
     reason: str | None
     error: str | None
     result: dict | None
+    # What the job achieved beyond its status: partial (succeeded with steps skipped or
+    # failed), and the skipped, failed and not_run steps with their reasons.
+    outcome: dict
+    # Requests made but not yet acted on: "pause", "stop", "cancel".
+    requests: list[str]
     attempts: int
     sim_time: float
     created_at: float
@@ -56,13 +64,24 @@ class JobPublic(BaseModel):
     steps: list[StepPublic] | None = None
 
     @classmethod
-    def of(cls, job: Job, steps: list[Step] | None = None) -> JobPublic:
+    def of(cls, job: Job, steps: list[Step] | None = None,
+           counts: dict[str, int] | None = None) -> JobPublic:
+        """The job; its outcome from `steps` (in full) or from step status `counts`."""
         data = job.model_dump(exclude={"lease_owner", "lease_expires_at", "cell_state",
                                        "pause_requested", "stop_requested",
                                        "cancel_requested", "updated_at"})
         progress = job.steps_done / job.steps_planned if job.steps_planned else 0.0
-        return cls(**data, progress=round(progress, 3),
-                   steps=[StepPublic.of(s) for s in steps] if steps is not None else None)
+        if steps is not None:
+            outcome = job_outcome(job.status, steps)
+            labels = step_labels(steps)
+            public = [StepPublic.of(s, label) for s, label in zip(steps, labels, strict=True)]
+        else:
+            outcome, public = outcome_from_counts(job.status, counts or {}), None
+        requests = [] if job.status in TERMINAL_STATES else [
+            name for name, asked in (("pause", job.pause_requested), ("stop", job.stop_requested),
+                                     ("cancel", job.cancel_requested)) if asked]
+        return cls(**data, progress=round(progress, 3), outcome=outcome, requests=requests,
+                   steps=public)
 
 
 class JobCreated(BaseModel):

@@ -16,6 +16,7 @@ from app.config import Settings
 from app.errors import BadInput, Conflict, NotFound, TooLarge, UnsupportedMedia
 from app.llm.registry import Registry
 from app.pipeline.loop import MODULES
+from app.pipeline.schemas import PipelineOptions
 from app.sim.products import PRODUCTS, ProductSpec, validate_product
 from app.sim.robot import list_templates
 from app.store import queries as q
@@ -157,6 +158,32 @@ def parse_scene_options(raw: str | None) -> dict[str, Any] | None:
     return value
 
 
+def check_missing(options: dict[str, Any] | None, product: ProductSpec) -> None:
+    """Refuse a scene_options.missing name that matches no removable part of the product
+    (it would be ignored, and the job would run as if nothing were left out)."""
+    missing = (options or {}).get("missing") or []
+    removable = [p for p in product.parts if p.rests_on]
+    valid = sorted({k for p in removable for k in (p.id, p.name, p.type)})
+    known = {k.lower() for k in valid}
+    unknown = [m for m in missing if m.strip().lower() not in known]
+    if unknown:
+        raise BadInput(f"scene_options.missing names no removable part of {product.name}: "
+                       f"{', '.join(unknown)}; valid names: {', '.join(valid)}")
+
+
+def parse_pipeline(raw: str | dict | None) -> dict[str, str] | None:
+    """The `pipeline` job option (fewer model calls per step), validated; None: the default."""
+    if not raw:
+        return None
+    value = _json_object(raw, "pipeline") if isinstance(raw, str) else dict(raw)
+    try:
+        options = PipelineOptions.model_validate(value)
+    except ValidationError as exc:
+        problems = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors())
+        raise BadInput(f"pipeline: {problems}") from None
+    return options.model_dump()
+
+
 def parse_models(raw: str | dict | None, settings: Settings, registry: Registry,
                  base: dict[str, str] | None = None) -> dict[str, str]:
     """The model id per module: given ones checked, the rest from `base` or the server default.
@@ -191,7 +218,7 @@ def _json_object(raw: str, field: str) -> dict[str, Any]:
 
 def submit_job(db: Database, settings: Settings, registry: Registry, *, data: bytes, task: str,
                robot: str, scene: str, placement: str | None, models: str | None,
-               scene_options: str | None = None) -> Job:
+               scene_options: str | None = None, pipeline: str | None = None) -> Job:
     """Validate everything, then store the drawing and the queued job in one transaction."""
     task = task.strip()
     if not task:
@@ -200,15 +227,18 @@ def submit_job(db: Database, settings: Settings, registry: Registry, *, data: by
     if robot not in robots:
         raise BadInput(f"unknown robot {robot!r}; available: {', '.join(robots)}")
     try:
-        find_product(db, scene)
+        product = find_product(db, scene)
     except NotFound as exc:
         raise BadInput(str(exc)) from exc
     where = parse_placement(placement)
     options = parse_scene_options(scene_options)
+    check_missing(options, product)
     chosen = parse_models(models, settings, registry)
+    layout = parse_pipeline(pipeline)
     media_type = check_image(data, settings)
     return q.create_job(db, cad_bytes=data, media_type=media_type, task=task, robot=robot,
-                        scene=scene, placement=where, models=chosen, scene_options=options)
+                        scene=scene, placement=where, models=chosen, scene_options=options,
+                        pipeline=layout)
 
 
 def rerun_job(db: Database, settings: Settings, registry: Registry, job_id: str,
@@ -224,5 +254,5 @@ def rerun_job(db: Database, settings: Settings, registry: Registry, job_id: str,
     return q.create_job(db, cad_bytes=cad.data, media_type=cad.media_type, task=source.task,
                         robot=source.robot, scene=source.scene,
                         placement=source.placement or {}, models=chosen,
-                        scene_options=source.scene_options,
+                        scene_options=source.scene_options, pipeline=source.pipeline,
                         origin={"rerun_of": job_id})

@@ -28,6 +28,7 @@ from app.store import knowledge as kb
 from app.store import prompts
 from app.store import queries as q
 from app.store.db import Database
+from app.store.outcome import task_warnings
 from app.store.tables import Job
 
 log = logging.getLogger(__name__)
@@ -95,12 +96,19 @@ class StoreHooks:
     stopping: threading.Event
     sim_time: float = 0.0
     scene_options: dict[str, Any] | None = None
+    task: str = ""
+    step: int | None = None  # the step running now (None before the first)
     _step_fields: dict[str, Any] = field(default_factory=dict)
     _knocked: bool = False  # the knock_off test hook fires once per run
 
     def plan_decoded(self, plan: Plan) -> None:
-        q.record_plan(self.db, self.job_id, self.owner, plan.model_dump(mode="json"),
-                      plan.disassembly_steps)
+        record = plan.model_dump(mode="json")
+        # A task that names nothing the plan or the product shows still runs (the drawing
+        # decides the steps), but the plan says so; Plan ignores the extra key on resume.
+        record["warnings"] = task_warnings(self.task, _vocabulary(plan, self.cell))
+        q.record_plan(self.db, self.job_id, self.owner, record, plan.disassembly_steps)
+        for warning in record["warnings"]:
+            q.add_job_event(self.db, self.job_id, "plan.warning", {"warning": warning})
 
     def store_frames(self, step_index: int | None) -> None:
         """Move the cell's recorded scene frames into the store (one batch, for the 3D view)."""
@@ -108,8 +116,16 @@ class StoreHooks:
         if frames:
             q.add_scene_frames(self.db, self.job_id, self.owner, step_index, frames)
 
+    def flush_frames(self) -> None:
+        """Store the frames recorded so far mid-motion (the cell calls this every ~0.25 s)."""
+        try:
+            self.store_frames(self.step)
+        except q.LeaseLost:
+            pass  # the heartbeat has seen it too; check_cancel ends the job at the next step
+
     def step_started(self, index: int, text: str) -> None:
         self.store_frames(index)
+        self.step = index
         q.update_step(self.db, self.job_id, self.owner, index, status="running",
                       started_at=time.time(), reason=None, error=None,
                       event=("step.started", {"text": text}))
@@ -170,6 +186,24 @@ class StoreHooks:
             raise WorkerStopping()
 
 
+def _vocabulary(plan: Plan, cell: SimCell) -> list[str]:
+    """The words a task may use for what this job works on: the plan's and the product's."""
+    product = cell.product
+    return [*plan.components, *plan.colors, *plan.disassembly_steps, product.title,
+            product.task, *(f"{p.name} {p.type}" for p in product.parts)]
+
+
+def _not_applicable(cell: SimCell, scores: dict[str, Any]) -> dict[str, str]:
+    """Metrics that average over no part (shown as n/a, not as a score of 0), and why."""
+    scored = set(scores.get("r") or {})
+    cells = [p.id for p in cell.product.parts if p.type == "cell"]
+    if not cells:
+        return {"cells": "the product has no cells"}
+    if not scored & set(cells):
+        return {"cells": "every cell was left out of the work cell"}
+    return {}
+
+
 def missing_question(part: dict, kind: str = "missing_part") -> str:
     """The question a missing (or lost) part raises, in plain words."""
     what = " ".join(w for w in ("the", part.get("color"), part.get("name")) if w)
@@ -177,6 +211,17 @@ def missing_question(part: dict, kind: str = "missing_part") -> str:
                f"I tried twice, but {what} did not end up in the deposit.")
     return (f"{problem} Please put it in its place and answer 'placed' so I look again, "
             "'skip' to go on without this step, or 'abort' to stop the job.")
+
+
+def _still(db: Database, job_id: str, step: int) -> str:
+    """'Still missing' when a person answered 'placed' for this step and the part is not
+    there: the same question again would read as if the answer was lost."""
+    placed = sum(1 for p in prompts.list_prompts(db, job_id)
+                 if p.step_index == step and (p.answer or {}).get("choice") == "placed")
+    if not placed:
+        return ""
+    times = "once" if placed == 1 else f"{placed} times"
+    return f"Still missing: you answered 'placed' {times}, but I still cannot find it. "
 
 
 def _waiting_step(db: Database, job_id: str) -> int:
@@ -231,6 +276,7 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
     heartbeat = Heartbeat(db, job.id, owner, settings)
     heartbeat.start()
     cell: SimCell | None = None
+    hooks: StoreHooks | None = None
     try:
         cell = SimCell(find_product(db, job.scene), load_template(job.robot), job.placement or {},
                        plan_time=settings.planning_time_s, pace=settings.sim_pace,
@@ -242,9 +288,10 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
             cell.drain_scene_frames()  # the pose before restoring would flash in the 3D view
             cell.motion.record_frame()
         hooks = StoreHooks(db, job.id, owner, cell, heartbeat, stopping, sim_time=job.sim_time,
-                           scene_options=job.scene_options)
+                           scene_options=job.scene_options, task=job.task)
         apply_answer(db, job, owner, cell, hooks)
         cell.set_halt(heartbeat.halt)
+        cell.motion.on_frames = hooks.flush_frames  # the live 3D view: frames during motion
         steps = q.job_steps(db, job.id)
         start = next((s.index for s in steps if s.status not in ("succeeded", "skipped")),
                      len(steps))
@@ -258,9 +305,10 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
             task=job.task, cad=ImageInput(png=cad.data, sha256=cad.sha256),
             models=job.models or {}, plan=Plan(**job.plan) if job.plan else None,
             start_step=start, retriever=library(db),
-            on_motion_failure=settings.step_failure_policy)
+            on_motion_failure=settings.step_failure_policy, **(job.pipeline or {}))
         caller = ModuleCaller(registry=registry, sink=lambda row: q.add_model_call(db, row),
-                              retries=settings.model_retries, job_id=job.id)
+                              retries=settings.model_retries, job_id=job.id,
+                              save_image=hooks.save_image)
         hooks.store_frames(None)  # the cell at rest, so the 3D view has something to draw
         loop.run(job_input, cell, caller, hooks)
         return _finish(db, job, owner, "succeeded", cell)
@@ -275,15 +323,18 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         return "paused"
     except SafetyStop:
         assert cell is not None
+        _last_frame(cell, hooks)  # the view shows the arm where it halted, not mid-motion
         prompts.pause_job(db, job.id, owner, "safety_stop", cell_state=cell.snapshot())
         return "paused"
     except PartMissing as exc:
-        prompts.ask_human(db, job.id, owner, step_index=_waiting_step(db, job.id),
-                          kind=exc.kind, question=missing_question(exc.part, exc.kind),
+        step = _waiting_step(db, job.id)
+        prompts.ask_human(db, job.id, owner, step_index=step, kind=exc.kind,
+                          question=_still(db, job.id, step) + missing_question(exc.part, exc.kind),
                           part=exc.part, frame_sha256=exc.frame_sha256,
                           timeout_s=settings.prompt_timeout_s)
         return "paused"
     except Cancelled:
+        _last_frame(cell, hooks)
         return _finish(db, job, owner, "cancelled", cell, reason="cancelled")
     except ActFlexError as exc:
         return _finish(db, job, owner, "failed", cell, reason=exc.reason, error=str(exc))
@@ -297,6 +348,15 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
             cell.close()
 
 
+def _last_frame(cell: SimCell | None, hooks: StoreHooks | None) -> None:
+    """Record the cell as it is now and store every frame not stored yet."""
+    if cell is None or hooks is None:
+        return
+    cell.motion.on_frames = None
+    cell.motion.record_frame()
+    hooks.flush_frames()
+
+
 def _finish(db: Database, job: Job, owner: str, status: str, cell: SimCell | None,
             reason: str | None = None, error: str | None = None) -> str:
     """Score the cell (ground truth, for the result only) and close the job."""
@@ -304,7 +364,8 @@ def _finish(db: Database, job: Job, owner: str, status: str, cell: SimCell | Non
     if cell is not None:
         scores = cell.score()
         metrics = {k: round(scores.pop(k), 4) for k in ("cells", "cells_and_case", "all")}
-        result = {"metrics": metrics, **scores}
+        result = {"metrics": metrics, **scores, "not_applicable": _not_applicable(cell, scores),
+                  "left_out": sorted(cell.withheld)}
     try:
         q.finish_job(db, job.id, owner, status=status, result=result, reason=reason, error=error)
     except q.LeaseLost:

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -27,6 +28,9 @@ from app.sim.world import Scene
 
 DT = 1.0 / 240.0
 FRAME_EVERY = 24  # ticks: 10 scene frames per simulated second
+# Wall seconds between hand-offs of recorded frames to `on_frames` (the store, for the live
+# 3D view): small batches keep the view close behind the arm without a write per frame.
+FLUSH_S = 0.25
 APPROACH_HEIGHT = 0.12  # above move_from, where the straight descent starts
 MAX_DESCENT = 0.10  # below move_from before giving up on contact
 CART_STEP = 0.01  # IK waypoint spacing along straight moves, metres
@@ -73,6 +77,8 @@ class Motion:
         self.halt: threading.Event | None = None  # set = safety stop, checked every tick
         self._pace_ref = (time.monotonic(), 0.0)
         self.frames: list[dict[str, Any]] = []
+        self.on_frames: Callable[[], None] | None = None  # called about every FLUSH_S
+        self._flushed_at = time.monotonic()
         self.segments: list[dict[str, Any]] = []
         self.max_penetration = 0.0  # metres, deepest robot/cup contact since the last reset
         # (body, link) of everything on the robot that can collide: arm links and the cup.
@@ -150,8 +156,12 @@ class Motion:
         for pid, body in self.scene.parts.items():
             pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=self.cid)
             parts[pid] = {"pos": [round(v, 5) for v in pos], "quat": [round(v, 5) for v in quat]}
+        # Wall time too, so a viewer can tell how far behind the worker it shows the cell.
         self.frames.append({"t": round(self.time, 4), "joints": [round(v, 5) for v in self.arm.q()],
-                            "parts": parts})
+                            "parts": parts, "wall": round(time.time(), 3)})
+        if self.on_frames is not None and time.monotonic() - self._flushed_at >= FLUSH_S:
+            self._flushed_at = time.monotonic()
+            self.on_frames()
 
     # --- building blocks -------------------------------------------------------------------
 

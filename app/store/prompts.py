@@ -8,7 +8,7 @@ from sqlmodel import Session, select
 
 from app.errors import BadInput, Conflict, NotFound
 from app.store.db import Database
-from app.store.queries import _owned, add_event
+from app.store.queries import _owned, add_event, close_unrun_steps
 from app.store.tables import TERMINAL_STATES, HumanPrompt, Job
 
 CHOICES = ["placed", "skip", "abort"]
@@ -121,7 +121,8 @@ def _settle(s: Session, prompt: HumanPrompt, job: Job, answer: dict, now: float,
     if answer["choice"] == "abort":
         job.status, job.reason, job.finished_at = "cancelled", "aborted_by_human", now
         prompt.applied = True
-        add_event(s, job.id, "job.cancelled", {"status": "cancelled", "reason": job.reason})
+        add_event(s, job.id, "job.cancelled", {"status": "cancelled", "reason": job.reason,
+                                               "not_run": close_unrun_steps(s, job.id)})
     else:
         job.status, job.reason = "queued", None
         add_event(s, job.id, "job.resumed", {"status": "queued", "answer": answer["choice"]})
@@ -175,7 +176,8 @@ def expire_prompts(db: Database, policy: str) -> int:
                 s.add(job)
                 add_event(s, job.id, "prompt.expired", {"prompt_id": prompt.id})
                 add_event(s, job.id, "job.failed", {"status": "failed",
-                                                    "reason": "prompt_timeout"})
+                                                    "reason": "prompt_timeout",
+                                                    "not_run": close_unrun_steps(s, job.id)})
         return len(stale)
 
 

@@ -12,6 +12,7 @@ from sqlmodel import Session, select
 
 from app.errors import Conflict, NotFound
 from app.store.db import Database
+from app.store.outcome import NOT_RUN, UNFINISHED, job_outcome
 from app.store.tables import (
     TERMINAL_STATES,
     Blob,
@@ -93,14 +94,15 @@ def events_after(db: Database, job_id: str, after: int = 0, limit: int = 500) ->
 
 def create_job(db: Database, *, cad_bytes: bytes, media_type: str, task: str, robot: str,
                scene: str, placement: dict, models: dict, origin: dict | None = None,
-               scene_options: dict | None = None) -> Job:
+               scene_options: dict | None = None, pipeline: dict | None = None) -> Job:
     """Store the drawing and a queued job in one transaction; `origin` (e.g. the job it
     re-runs) goes into the job.queued event."""
     now = time.time()
     with db.write() as s:
         sha = put_blob(s, cad_bytes, media_type)
         job = Job(id=uuid.uuid4().hex, task=task, robot=robot, scene=scene, placement=placement,
-                  scene_options=scene_options, models=models, cad_sha256=sha, created_at=now,
+                  scene_options=scene_options, models=models, pipeline=pipeline,
+                  cad_sha256=sha, created_at=now,
                   updated_at=now)
         s.add(job)
         s.flush()
@@ -153,7 +155,8 @@ def request_cancel(db: Database, job_id: str) -> Job:
         else:
             job.status, job.reason, job.finished_at = "cancelled", "cancelled", now
             job.lease_owner = job.lease_expires_at = None
-            add_event(s, job_id, "job.cancelled", {"status": "cancelled"})
+            not_run = close_unrun_steps(s, job_id)
+            add_event(s, job_id, "job.cancelled", {"status": "cancelled", "not_run": not_run})
         job.updated_at = now
         s.add(job)
     return job
@@ -191,7 +194,8 @@ def claim_job(db: Database, owner: str, lease_seconds: float, max_attempts: int)
                 job.lease_owner = job.lease_expires_at = None
                 s.add(job)
                 add_event(s, job.id, f"job.{job.status}", {"status": job.status,
-                                                           "reason": job.reason})
+                                                           "reason": job.reason,
+                                                           "not_run": close_unrun_steps(s, job.id)})
                 continue
             if reclaimed:
                 add_event(s, job.id, "job.reclaimed", {"previous_owner": job.lease_owner,
@@ -298,8 +302,45 @@ def finish_job(db: Database, job_id: str, owner: str, *, status: str, result: di
         job.finished_at = job.updated_at = now
         job.lease_owner = job.lease_expires_at = None
         s.add(job)
+        if status != "succeeded":
+            close_unrun_steps(s, job_id)
+        outcome = job_outcome(status, _steps(s, job_id))
         add_event(s, job_id, f"job.{status}", {"status": status, "reason": reason,
-                                                "error": error, "result": result})
+                                                "error": error, "result": result,
+                                                "outcome": outcome})
+
+
+def _steps(s: Session, job_id: str) -> list[Step]:
+    return list(s.exec(select(Step).where(Step.job_id == job_id).order_by(Step.index)))
+
+
+def close_unrun_steps(s: Session, job_id: str) -> list[int]:
+    """Mark the steps an ended job never ran as not_run (one cut short by a crash as failed);
+    returns the indices of those not run."""
+    closed = []
+    for step in _steps(s, job_id):
+        if step.status == "running":
+            step.status, step.reason = "failed", step.reason or "interrupted"
+            s.add(step)
+        elif step.status in UNFINISHED:
+            step.status = NOT_RUN
+            s.add(step)
+            closed.append(step.index)
+    return closed
+
+
+def step_status_counts(db: Database, job_ids: list[str]) -> dict[str, dict[str, int]]:
+    """Per job, how many of its steps are in each status (one query for a job list)."""
+    if not job_ids:
+        return {}
+    with db.read() as s:
+        rows = s.exec(select(Step.job_id, Step.status, func.count())
+                      .where(Step.job_id.in_(job_ids))  # type: ignore[attr-defined]
+                      .group_by(Step.job_id, Step.status)).all()
+    out: dict[str, dict[str, int]] = {}
+    for job_id, status, n in rows:
+        out.setdefault(job_id, {})[status] = n
+    return out
 
 
 # ---- trace -------------------------------------------------------------------------------

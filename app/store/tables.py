@@ -26,6 +26,7 @@ class Job(SQLModel, table=True):
     placement: dict | None = _json()
     scene_options: dict | None = _json()  # e.g. {"disturb": {"after_step": 0, "dx": 0.05}}
     models: dict | None = _json()  # module -> model id actually used
+    pipeline: dict | None = _json()  # PipelineOptions: fewer model calls per step, if chosen
     cad_sha256: str = Field(foreign_key="blob.sha256")
     plan: dict | None = _json()  # the goal module's output, once decoded
     result: dict | None = _json()  # metrics and per-part distances
@@ -56,7 +57,9 @@ class Step(SQLModel, table=True):
     job_id: str = Field(foreign_key="job.id", index=True)
     index: int
     text: str
-    status: str = "pending"  # pending, running, succeeded, failed, skipped
+    # pending, running, waiting, stopped, succeeded, failed, skipped; not_run once the job
+    # ended without running it (cancelled, failed)
+    status: str = "pending"
     entity: dict | None = _json()
     keypoint: dict | None = _json()  # Keypoint from perception, plus the refined point
     point_3d: list | None = _json()  # robot base frame, metres
@@ -90,6 +93,9 @@ class ModelCall(SQLModel, table=True):
     raw_response: str | None = None
     parsed: dict | None = _json()
     validation_errors: list | None = _json()
+    # What was mended in the answer before it was checked (prose, broken JSON, a list around
+    # the object, quoted numbers), one sentence each; None when it was read as it came.
+    repairs: list | None = _json()
     ok: bool = False
     latency_ms: float = 0.0
     tokens_in: int | None = None

@@ -1,0 +1,105 @@
+"""How a job's stored rows read to a person: its outcome, step labels, and task warnings.
+
+Pure functions over rows (no SQL), shared by the store's writers, the API and the 3D view so
+that every place tells the same story.
+"""
+
+from __future__ import annotations
+
+import re
+from collections import Counter
+from collections.abc import Iterable, Sequence
+from typing import Any, Protocol
+
+# Steps that never ran because the job ended first (cancelled, failed) are closed as not_run.
+UNFINISHED = ("pending", "waiting", "stopped")
+NOT_RUN = "not_run"
+# Step outcomes that make a finished job partial: something the plan asked for was not done.
+SHORTFALLS = ("skipped", "failed", NOT_RUN)
+
+
+class StepLike(Protocol):
+    index: int
+    text: str
+    status: str
+    entity: dict | None
+    reason: str | None
+    error: str | None
+
+
+def part_name(step: StepLike) -> str:
+    """What a person calls the step's part: 'green cell', else the step's text."""
+    entity = step.entity or {}
+    name = (entity.get("name") or "").strip()
+    if not name:
+        return step.text
+    colour = (entity.get("color") or "").strip()
+    return f"{colour} {name}" if colour and colour.lower() not in name.lower() else name
+
+
+def step_labels(steps: Sequence[StepLike]) -> list[str]:
+    """One label per step; steps whose text repeats (FB's four 'Remove the green cell') are
+    numbered in plan order, so 'green cell 1' and 'green cell 2' can be told apart."""
+    repeats = Counter(s.text for s in steps)
+    seen: Counter[str] = Counter()
+    labels = []
+    for s in steps:
+        label = part_name(s)
+        if repeats[s.text] > 1:
+            seen[s.text] += 1
+            label = f"{label} {seen[s.text]}"
+        labels.append(label)
+    return labels
+
+
+def job_outcome(status: str, steps: Sequence[StepLike]) -> dict[str, Any]:
+    """What the job achieved: `partial` when it succeeded with steps skipped or failed, and
+    per shortfall the step, its label and its reason."""
+    labels = step_labels(steps)
+    shortfalls = {kind: [{"step": s.index, "label": labels[i], "reason": s.reason,
+                          "error": s.error}
+                         for i, s in enumerate(steps) if s.status == kind]
+                  for kind in SHORTFALLS}
+    done = sum(s.status == "succeeded" for s in steps)
+    partial = status == "succeeded" and any(shortfalls.values())
+    return {"partial": partial, "label": "succeeded (partial)" if partial else status,
+            "steps_succeeded": done, "steps_total": len(steps), **shortfalls}
+
+
+def outcome_from_counts(status: str, counts: dict[str, int]) -> dict[str, Any]:
+    """The outcome from step status counts alone (the job list reads no step rows)."""
+    partial = status == "succeeded" and any(counts.get(k, 0) for k in SHORTFALLS)
+    return {"partial": partial, "label": "succeeded (partial)" if partial else status,
+            "steps_succeeded": counts.get("succeeded", 0),
+            "steps_total": sum(counts.values()),
+            **{kind: counts.get(kind, 0) for kind in SHORTFALLS}}
+
+
+# Words of a task that name no object: verbs of taking apart, articles, politeness.
+_FILLER = set("""a an the this that these those it its all every everything whole entire
+please me my us our you your i we to of for from in on at into out off up down with and or
+apart away disassemble dismantle take remove unscrew unmount detach separate open strip
+pull lift pick place put carefully safely then first next now can could would make do get
+one two three four five each both part parts piece pieces product item thing things""".split())
+
+
+def _stem(word: str) -> str:
+    return word[:-1] if len(word) > 3 and word.endswith("s") else word
+
+
+def task_words(task: str) -> set[str]:
+    """The words of a task that could name something (fillers dropped, plurals folded)."""
+    return {_stem(w) for w in re.findall(r"[a-z]+", task.lower()) if w not in _FILLER}
+
+
+def task_warnings(task: str, vocabulary: Iterable[str]) -> list[str]:
+    """A warning when the task names things but none of them is in `vocabulary` (the words
+    of the plan and the product): e.g. 'Make me a sandwich' on a battery pack."""
+    words = task_words(task)
+    if not words:
+        return []  # "Take it apart": names nothing, so it cannot name the wrong thing
+    known = {_stem(w) for text in vocabulary for w in re.findall(r"[a-z]+", text.lower())}
+    if words & known:
+        return []
+    return [f"the task names nothing the drawing shows ({', '.join(sorted(words))}); the "
+            "plan was decoded from the drawing alone"]
