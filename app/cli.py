@@ -51,13 +51,16 @@ def _render_cad(args: argparse.Namespace) -> None:
 
 
 def _eval_cad(args: argparse.Namespace) -> None:
-    """Score every drawing with ground truth in a folder with the paper's rubric."""
-    from app.jobs.cad_eval import evaluate_dir, format_table
+    """Score every drawing with ground truth in a folder with the paper's rubric, per model."""
+    from app.jobs.cad_eval import evaluate_dir, format_comparison, format_table
 
-    rows = evaluate_dir(args.dir)
-    if not rows:
+    models = args.model or ["symbolic"]
+    results = {m: evaluate_dir(args.dir, m) for m in models}
+    if not results[models[0]]:
         raise SystemExit(f"no drawing with a ground-truth .json next to it in {args.dir}")
-    print(format_table(rows))
+    if len(models) == 1:
+        print(format_table(results[models[0]]))
+    print(format_comparison(results))
 
 
 def _demo(args: argparse.Namespace) -> None:
@@ -111,6 +114,8 @@ def main(argv: list[str] | None = None) -> None:
     evaluate = sub.add_parser("eval-cad", help="score the drawing decoder on a folder of "
                               "drawings with ground-truth JSON (the paper's rubric)")
     evaluate.add_argument("dir", help="folder of X.png/X.jpg + X.json pairs")
+    evaluate.add_argument("--model", action="append", help="model id for the goal module "
+                          "(repeat to compare models side by side; default symbolic)")
     evaluate.set_defaults(func=_eval_cad)
     demo = sub.add_parser("demo", help="run the demo job against a running server")
     demo.add_argument("--url", default="http://127.0.0.1:8000")

@@ -1,30 +1,42 @@
-"""Drawing decoding on its own (module 2), synchronously, for evaluating decoders."""
+"""Drawing decoding on its own (module 2), synchronously, for evaluating decoders and models."""
 
 from __future__ import annotations
+
+import hashlib
 
 from fastapi import APIRouter, File, Form, UploadFile
 from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
-from app.api.deps import SettingsDep
-from app.errors import DecodeFailed
+from app.api.deps import RegistryDep, SettingsDep
+from app.errors import DecodeFailed, InvalidModelOutput
 from app.jobs.intake import check_image
-from app.llm.symbolic.goal import decode_drawing
+from app.llm.base import ImageInput
+from app.llm.recorder import ModuleCaller
+from app.pipeline.loop import JobInput, decode_plan
 from app.pipeline.schemas import Plan
 
 router = APIRouter(prefix="/cad", tags=["cad"])
 
 
 @router.post("/decode", response_model=Plan)
-async def decode(settings: SettingsDep,
+async def decode(settings: SettingsDep, registry: RegistryDep,
                  image: UploadFile = File(..., description="PNG or JPEG exploded-view drawing"),
                  task: str = Form("Disassemble the product", description="the one-sentence task"),
+                 model: str | None = Form(None, description="model id for the goal module, e.g. "
+                                          "ollama:qwen2.5vl:7b (default: the server's)"),
                  ) -> Plan | JSONResponse:
     """The goal module's plan (components, colours, steps) for one drawing; nothing is stored."""
     data = await image.read()
     check_image(data, settings)  # 413/415 exactly as a job upload would get them
+    model_id = (model or "").strip() or settings.default_models.get("goal",
+                                                                    settings.default_model)
+    registry.resolve(model_id)  # an unknown provider is a 422 naming the known ones
+    job = JobInput(task=task, cad=ImageInput(png=data, sha256=hashlib.sha256(data).hexdigest()),
+                   models={"goal": model_id})
+    caller = ModuleCaller(registry=registry, sink=lambda _row: 0,
+                          retries=settings.model_retries)
     try:
-        plan = await run_in_threadpool(decode_drawing, data, task)
-    except DecodeFailed as exc:  # a readable image with nothing to remove: the input's fault
+        return await run_in_threadpool(decode_plan, job, caller)
+    except (DecodeFailed, InvalidModelOutput) as exc:  # the drawing (or answer) is unusable
         return JSONResponse({"detail": str(exc), "reason": exc.reason}, status_code=422)
-    return Plan(**plan)

@@ -1,8 +1,9 @@
-"""The `actflex bench` subcommands: `grid` and `service`."""
+"""The `actflex bench` subcommands: `grid`, `service` and `noisy`."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
 
@@ -44,6 +45,24 @@ def _service(args: argparse.Namespace) -> None:
         Path(args.json).write_text(json.dumps(report, indent=2))
 
 
+def _noisy(args: argparse.Namespace) -> None:
+    from dataclasses import replace
+
+    from app.bench.grid import parse_placements
+    from app.bench.noisy import NOISY, NoisySpec, format_summary, run_noisy, summarise
+
+    faults = replace(NOISY, **json.loads(args.faults)) if args.faults else NOISY
+    spec = NoisySpec(products=_names(args.products), robot=args.robot,
+                     placements=parse_placements(args.placements, args.seed),
+                     layouts=_names(args.layouts), faults=faults, out=Path(args.out))
+    rows = run_noisy(spec)
+    summary = summarise(rows)
+    text = format_summary(summary, faults)
+    print(text)
+    (spec.out / "noisy_summary.txt").write_text(text + "\n")
+    (spec.out / "noisy_summary.json").write_text(json.dumps(summary, indent=2))
+
+
 def _names(raw: str) -> list[str]:
     return [n.strip() for n in raw.split(",") if n.strip()]
 
@@ -67,6 +86,19 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     grid.add_argument("--report-only", action="store_true",
                       help="rewrite the outputs from the runs finished so far; run nothing")
     grid.set_defaults(func=_grid)
+    noisy = kinds.add_parser("noisy", help="whole jobs against a perfect and an imperfect "
+                             "fake model server, per call layout")
+    noisy.add_argument("--products", default="SB,DB")
+    noisy.add_argument("--robot", default="panda")
+    noisy.add_argument("--placements", default="paper",
+                       help="paper (the 18), random:N, or a JSON list of {x, y, z}")
+    noisy.add_argument("--seed", type=int, default=0, help="seed for random:N")
+    noisy.add_argument("--layouts", default="paper,plan-entities,two-calls",
+                       help="paper (4 calls a step), plan-entities, two-calls")
+    noisy.add_argument("--faults", help='JSON overrides of the noisy server\'s faults, e.g. '
+                       '{"seed": 2, "keypoint_noise_px": 30}')
+    noisy.add_argument("--out", default="bench-noisy")
+    noisy.set_defaults(func=_noisy)
     service = kinds.add_parser("service", help="submit jobs over HTTP at a concurrency and "
                                "report job wall time and read latency")
     service.add_argument("--url", default="http://127.0.0.1:8000")

@@ -54,18 +54,21 @@ def _strict(text: str) -> Any:
 
 def _outermost(text: str) -> Any:
     """The outermost object (or array) in surrounding prose, if it parses as it is."""
-    for open_, close in (("{", "}"), ("[", "]")):
-        start, end = text.find(open_), text.rfind(close)
-        if 0 <= start < end:
-            value = _strict(text[start:end + 1])
-            if value is not _MISSING:
-                return value
-    return _MISSING
+    start = _first_bracket(text)
+    if start < 0:
+        return _MISSING
+    end = text.rfind("}" if text[start] == "{" else "]")
+    return _strict(text[start:end + 1]) if end > start else _MISSING
+
+
+def _first_bracket(text: str) -> int:
+    """Where the first object or array opens; -1 if none does."""
+    return min((i for i in (text.find("{"), text.find("[")) if i >= 0), default=-1)
 
 
 def _repaired(text: str) -> Any:
     """What json-repair makes of broken JSON; ValueError when nothing JSON-like is there."""
-    start = min((i for i in (text.find("{"), text.find("[")) if i >= 0), default=-1)
+    start = _first_bracket(text)
     if start < 0:
         raise ValueError("no JSON object found in the answer")
     value = json_repair.loads(text[start:])
@@ -76,7 +79,7 @@ def _repaired(text: str) -> Any:
 
 def _describe_breakage(text: str) -> str:
     """What was wrong with the JSON, in words (the parser's own first complaint)."""
-    start = min((i for i in (text.find("{"), text.find("[")) if i >= 0), default=0)
+    start = max(0, _first_bracket(text))
     try:
         json.loads(text[start:])
     except json.JSONDecodeError as exc:

@@ -180,8 +180,8 @@ MARK_RGB = (255, 0, 255)  # magenta: a colour no part of ours has
 def marked(image: ImageInput, point: tuple[float, float]) -> ImageInput:
     """A copy of `image` with a ring and a cross at `point` (pixels of this image).
 
-    The lines are 2 px wide: plain for a model to see, and gone after the 3x3 opening that
-    colour segmentation applies, so symbolic code reading the copy is not misled by the mark.
+    The lines are 1 px wide (two rings, for a model to see them): gone after the 3x3 opening
+    that colour segmentation applies, so symbolic code reading the copy is not misled.
     """
     rgb = image.rgb
     if rgb is None:
@@ -190,9 +190,10 @@ def marked(image: ImageInput, point: tuple[float, float]) -> ImageInput:
     out = np.ascontiguousarray(rgb.copy())
     u, v = int(round(point[0])), int(round(point[1]))
     radius = max(8, min(out.shape[:2]) // 40)
-    cv2.circle(out, (u, v), radius, MARK_RGB, 2, cv2.LINE_8)
-    cv2.line(out, (u - radius, v), (u + radius, v), MARK_RGB, 2, cv2.LINE_8)
-    cv2.line(out, (u, v - radius), (u, v + radius), MARK_RGB, 2, cv2.LINE_8)
+    for r in (radius, radius + 3):
+        cv2.circle(out, (u, v), r, MARK_RGB, 1, cv2.LINE_8)
+    cv2.line(out, (u - radius, v), (u + radius, v), MARK_RGB, 1, cv2.LINE_8)
+    cv2.line(out, (u, v - radius), (u, v + radius), MARK_RGB, 1, cv2.LINE_8)
     ok, buf = cv2.imencode(".png", cv2.cvtColor(out, cv2.COLOR_RGB2BGR))
     if not ok:
         raise ValueError("could not encode the marked image")

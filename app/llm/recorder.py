@@ -32,6 +32,9 @@ class Rejection:
     message: str
     mark: tuple[float, float] | None = None
 
+    def __str__(self) -> str:
+        return self.message
+
 
 # A world check gets the parsed answer and the model's view of the image (`Prepared`: it
 # formats pixels in the model's own convention) and returns None if the answer is plausible.

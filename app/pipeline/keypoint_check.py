@@ -145,4 +145,7 @@ def _height_at(heights: np.ndarray, u: float, v: float, radius: int = 2) -> floa
 
 
 def _fmt(point: tuple[float, float]) -> str:
-    return f"({point[0]:.4g}, {point[1]:.4g})"
+    """A point as the model would write it: whole units, or three decimals below 2 (0-1)."""
+    if max(abs(point[0]), abs(point[1])) < 2:
+        return f"({point[0]:.3f}, {point[1]:.3f})"
+    return f"({point[0]:.0f}, {point[1]:.0f})"

@@ -3,11 +3,12 @@
 The score map is the target colour's mask, limited to the whole connected region the keypoint
 (or, failing that, its box) points at and, within it, to the largest evenly shaded face (the top
 face, not the sides), blurred with a Gaussian about a quarter of the face's size. A blurred
-indicator of a convex face has a single maximum at its centre and a gradient that points inward even a little outside the outline, so a
-point on the contour or just off the part climbs into the part's middle. The climb is a pattern
-search: try the 8 neighbours at step s (bilinear samples), move to the best if it improves, else
-halve s; it stops below a tenth of a pixel or after `steps` moves. A face with a quadrilateral
-outline then snaps to where its diagonals cross: the perspective-correct centre.
+indicator of a convex face has a single maximum at its centre and a gradient that points inward
+even a little outside the outline, so a point on the contour or just off the part climbs into
+the part's middle. The climb is a pattern search: try the 8 neighbours at step s (bilinear
+samples), move to the best if it improves, else halve s; it stops below a tenth of a pixel or
+after `steps` moves. A face with a quadrilateral outline then snaps to where its diagonals
+cross: the perspective-correct centre.
 """
 
 from __future__ import annotations

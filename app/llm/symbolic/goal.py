@@ -7,11 +7,18 @@ and one family for grey/black/white. The shaded faces of one box share a hue (sh
 which keeps hue and saturation), so they fall into one family; within a family, regions closer
 than a few pixels (the faces, split only by a thin outline) are joined, while parts separated by
 the explosion gap stay apart. Outlines, guide lines and text are thin and vanish under a
-morphological opening, so they neither count as parts nor glue parts together.
+morphological opening, so they neither count as parts nor glue parts together. Identical parts
+drawn touching join into one region; drawing/instances.py splits it again by face structure
+(one bright top face per box). Balloons and text tables are not parts.
 
-Each part is then named: its colour from its brightest large face (the top in an isometric view);
-its shape from how thick its side faces are relative to its width (thin plates are lids, plates or
-boards; boxy parts are cells or blocks); the lowest part is the base. Steps go top first.
+Each part is then named (drawing/vocab.py and vocabulary.yaml): its colour from its brightest
+large face; its role from its shape and place (a thin plate on top is the cover, one below
+something a plate, boxy parts boxes, tall thin ones slender); the base is the part the others
+rest on: the widest part at the bottom, unless the bottom holds several equal parts (legs), in
+which case there is none. The task's product word picks the family vocabulary that names roles,
+and text in the drawing (drawing/text.py: a parts list, callout balloons and labels, read with
+Tesseract when it is installed) overrides it. Steps go top first. A drawing that cannot be read
+(too small, blank, a photo, line art without fills) is a DecodeFailed that says why.
 """
 
 from __future__ import annotations

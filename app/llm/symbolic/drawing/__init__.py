@@ -1,0 +1,1 @@
+"""Pieces of the symbolic drawing decoder: instances, vocabulary, text reading, readability."""

@@ -1,0 +1,96 @@
+"""Split one colour region of a drawing into the boxes it shows, by outlines and face structure.
+
+Identical parts drawn touching or overlapping join into one region of their colour. What still
+tells them apart is how a box is drawn: each is up to three shaded faces inside one outline, the
+top the brightest. Outline strokes cut the region into face pieces; every bright piece is the top
+of its own box, and the darker pieces (side faces) belong to the top they share the longest
+border with. Two bright pieces are one face after all when a side face runs along both of them
+(a leader line cut the top in two) or when the stroke between them is much thinner than the
+outlines of the part (a leader line, not an outline).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+TOP_RATIO = 0.87  # a piece this bright relative to the brightest is a top face
+MIN_PIECE = 0.015  # of the region's pixels: smaller pieces are specks between strokes
+THIN_STROKE = 0.55  # a separating stroke under this fraction of the outline width is a leader
+MAX_GAP = 7.0  # px: pieces farther apart than this do not touch across a stroke
+
+
+def split_instances(val: np.ndarray, region: np.ndarray, top_tone: float) -> list[np.ndarray]:
+    """Masks (same shape as region) of the boxes in one region; [region] when it is one box.
+
+    `val` is the max-channel tone of the crop, `top_tone` the tone of the region's brightest face.
+    """
+    stroke = (val < 0.5 * top_tone) if top_tone >= 90 else (val > top_tone + 45)
+    free = (region & ~stroke).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(free, connectivity=4)
+    total = int(region.sum())
+    keep = [i for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] >= max(12, MIN_PIECE * total)]
+    if len(keep) < 2:
+        return [region]
+    tones = {i: float(np.median(val[labels == i])) for i in keep}
+    largest = max(stats[i, cv2.CC_STAT_AREA] for i in keep)
+    bright = max(tones[i] for i in keep if stats[i, cv2.CC_STAT_AREA] >= 0.1 * largest)
+    tops = [i for i in keep if tones[i] >= TOP_RATIO * bright]
+    sides = [i for i in keep if i not in tops and tones[i] >= 0.35 * bright]
+    if len(tops) < 2:
+        return [region]
+    # Distance from every piece, to measure gaps (stroke widths) and shared borders.
+    dist = {i: cv2.distanceTransform((labels != i).astype(np.uint8), cv2.DIST_L2, 3)
+            for i in tops + sides}
+    gap = {(a, b): float(dist[a][labels == b].min()) for a in tops for b in tops + sides
+           if a != b}
+    outline = [gap[(t, s)] for t in tops for s in sides if gap[(t, s)] <= MAX_GAP]
+    ref = float(np.median(outline)) if outline else _outer_stroke(region, free)
+    parent = {t: t for t in tops}
+
+    def find(t: int) -> int:
+        while parent[t] != t:
+            t = parent[t]
+        return t
+
+    for i, a in enumerate(tops):
+        for b in tops[i + 1:]:
+            if gap[(a, b)] < THIN_STROKE * ref:
+                parent[find(a)] = find(b)
+    owner: dict[int, int] = {}
+    for s in sides:
+        border = {t: int((dist[t][labels == s] <= ref + 1.5).sum()) for t in tops}
+        best = max(border, key=border.get)
+        if border[best] == 0:
+            continue
+        owner[s] = best
+        for t, b in border.items():  # a side face along two tops: they are one face
+            if t != best and b >= 0.3 * border[best] and b >= 6:
+                parent[find(t)] = find(best)
+    groups: dict[int, list[int]] = {}
+    for t in tops:
+        groups.setdefault(find(t), []).append(t)
+    for s, t in owner.items():
+        groups[find(t)].append(s)
+    if len(groups) < 2:
+        return [region]
+    return _voronoi(region, labels, list(groups.values()))
+
+
+def _outer_stroke(region: np.ndarray, free: np.ndarray) -> float:
+    """Width of the outline around the region: region pixels outside every face piece, per
+    pixel of perimeter (used when no side face shows, as in a front view)."""
+    contours, _ = cv2.findContours(region.astype(np.uint8), cv2.RETR_EXTERNAL,
+                                   cv2.CHAIN_APPROX_NONE)
+    perimeter = sum(cv2.arcLength(c, True) for c in contours)
+    return max(1.0, float((region & (free == 0)).sum()) / max(perimeter, 1.0))
+
+
+def _voronoi(region: np.ndarray, labels: np.ndarray, groups: list[list[int]]) -> list[np.ndarray]:
+    """Give every region pixel (strokes and specks too) to the nearest group of pieces."""
+    dists = []
+    for pieces in groups:
+        mine = np.isin(labels, pieces)
+        dists.append(cv2.distanceTransform((~mine).astype(np.uint8), cv2.DIST_L2, 3))
+    nearest = np.argmin(np.stack(dists), axis=0)
+    return [region & (nearest == k) for k in range(len(groups))]

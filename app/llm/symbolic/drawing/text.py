@@ -1,0 +1,217 @@
+"""Words in a drawing as evidence for part names: a parts list, callout numbers, labels.
+
+Text is found without OCR (small dark glyphs outside the parts, joined into lines), read with
+Tesseract (ocr.py), and sorted into parts-list rows (item number, part word, quantity), callouts
+(a number alone, usually in a balloon) and labels (a part word alone). A callout or a label names
+the part its leader line ends on: the leader is the straight dark line that starts next to the
+text and ends on a part.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from app.llm.symbolic.drawing import ocr
+from app.llm.symbolic.drawing.vocab import part_words
+
+MAX_LINES = 48  # more text than this is not a drawing's labels (a page of prose): read none
+_QTY = re.compile(r"^(?:[x×]\s?(\d{1,2})|\((\d{1,2})\)|(\d{1,2})\s?[x×])$", re.I)
+_ONE = {"l": "1", "i": "1", "|": "1", "!": "1", "o": "0"}
+
+
+@dataclass
+class PartsText:
+    """What the drawing's text says: list rows, callouts, labels, all words; per-part names."""
+
+    rows: dict[int, tuple[str, int]] = field(default_factory=dict)  # item -> (name, qty)
+    listed: list[tuple[str, int]] = field(default_factory=list)  # names in reading order
+    names: dict[int, str] = field(default_factory=dict)  # part index -> name from its leader
+    words: str = ""
+    note: str | None = None
+
+
+@dataclass
+class _Text:
+    box: tuple[int, int, int, int]
+    text: str
+    kind: str = "other"  # row, callout, label, other
+    name: str = ""
+    number: int = 0
+
+
+def text_lines(gray: np.ndarray, occupied: np.ndarray) -> list[ocr.TextLine]:
+    """Boxes of text lines: glyph-sized dark components outside the parts, joined sideways."""
+    dark = ((gray < 110) & ~occupied).astype(np.uint8)
+    n, _, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
+    h_img = gray.shape[0]
+    glyphs = []
+    for x, y, w, h, area in stats[1:]:
+        if 5 <= h <= min(60, 0.08 * h_img) and w <= 1.6 * h + 4 and area >= 8:
+            glyphs.append((x, y, w, h))
+    if not glyphs:
+        return []
+    median_h = float(np.median([g[3] for g in glyphs]))
+    glyphs = [g for g in glyphs if g[3] <= 2.2 * median_h]  # balloon rings hold the digits
+    mask = np.zeros(gray.shape, np.uint8)
+    for x, y, w, h in glyphs:
+        mask[y:y + h, x:x + w] = 1
+    reach = max(3, int(0.9 * median_h))
+    joined = cv2.dilate(mask, np.ones((1, reach), np.uint8))
+    n, _, stats, _ = cv2.connectedComponentsWithStats(joined, connectivity=8)
+    lines = [ocr.TextLine((int(x), int(y), int(x + w), int(y + h)))
+             for x, y, w, h, _ in stats[1:] if h >= 0.6 * median_h]
+    return lines if len(lines) <= MAX_LINES else []
+
+
+def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
+    """The parts evidence in a drawing's text; `parts` are full-size masks of the found parts."""
+    result = PartsText()
+    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    occupied = np.zeros(gray.shape, bool)
+    for m in parts:
+        occupied |= m
+    occupied = cv2.dilate(occupied.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+    boxes = text_lines(gray, occupied)
+    if boxes and not ocr.available():
+        result.note = ("The drawing has text, but no OCR engine (tesseract) is installed: "
+                       "parts are named from shape, place and the task alone.")
+        return result
+    lines = [ln for ln in ocr.read_lines(gray, boxes) if ln.text.strip()]
+    texts = _classify(_rows(lines))
+    result.words = " ".join(t.text for t in texts)
+    for t in texts:
+        if t.kind == "row":
+            result.rows[t.number] = (t.name, max(1, _qty(t.text)))
+    listed = [result.rows[k] for k in sorted(result.rows)]
+    listed += [(t.name, max(1, _qty(t.text))) for t in texts if t.kind == "label"]
+    result.listed = listed
+    if any(t.kind in ("callout", "label") for t in texts):
+        dark = (gray < 120).astype(np.uint8)
+        for t in texts:
+            name = t.name if t.kind == "label" else result.rows.get(t.number, ("", 0))[0]
+            if t.kind not in ("callout", "label") or not name:
+                continue
+            target = _leader_target(dark, t.box, parts, occupied)
+            if target is not None:
+                result.names.setdefault(target, name)
+    return result
+
+
+def _rows(lines: list[ocr.TextLine]) -> list[_Text]:
+    """Lines on one baseline and near each other (cells of a table row) as one row of text."""
+    lines = sorted(lines, key=lambda ln: (ln.box[1] + ln.box[3]) / 2)
+    rows: list[list[ocr.TextLine]] = []
+    for ln in lines:
+        cy, h = (ln.box[1] + ln.box[3]) / 2, ln.box[3] - ln.box[1]
+        for row in rows:
+            last = max(row, key=lambda r: r.box[2])
+            ry = (row[0].box[1] + row[0].box[3]) / 2
+            near = min(abs(ln.box[0] - r.box[2]) for r in row) < 14 * h or \
+                min(abs(r.box[0] - ln.box[2]) for r in row) < 14 * h
+            if abs(cy - ry) < 0.5 * h and near and last is not None:
+                row.append(ln)
+                break
+        else:
+            rows.append([ln])
+    out = []
+    for row in rows:
+        row.sort(key=lambda r: r.box[0])
+        box = (min(r.box[0] for r in row), min(r.box[1] for r in row),
+               max(r.box[2] for r in row), max(r.box[3] for r in row))
+        out.append(_Text(box, " ".join(r.text for r in row)))
+    return out
+
+
+def _tokens(text: str) -> list[str]:
+    """Lower-case tokens; a lone l, I or | is the digit one (balloons read that way)."""
+    raw = re.findall(r"\(\d{1,2}\)|[x×]\d{1,2}|\d{1,2}[x×]|[A-Za-z|!]+|\d+", text)
+    return [_ONE.get(t.lower(), t.lower()) if len(t) == 1 else t.lower() for t in raw]
+
+
+def _singular(word: str) -> str:
+    """'cells' -> 'cell', 'keys' -> 'key'; words the vocabulary knows as they are stay."""
+    known = part_words()
+    if word in known:
+        return word
+    for cut in (1, 2):
+        if word[:-cut] in known and word.endswith("s"):
+            return word[:-cut]
+    return ""
+
+
+def _classify(texts: list[_Text]) -> list[_Text]:
+    """Decide per row of text whether it is a parts-list row, a callout, a label or other."""
+    for t in texts:
+        tokens = _tokens(t.text)
+        names = [w for w in (_singular(tok) for tok in tokens) if w]
+        if not tokens:
+            continue
+        if names and tokens[0].isdigit() and len(tokens) >= 2:
+            t.kind, t.name, t.number = "row", names[0], int(tokens[0])
+        elif names:
+            t.kind, t.name = "label", names[0]
+        elif len(tokens) == 1 and tokens[0].isdigit() and int(tokens[0]) < 100:
+            t.kind, t.number = "callout", int(tokens[0])
+    return texts
+
+
+def _qty(text: str) -> int:
+    """The quantity in a row or label: 'x4', '(4)', '4x', or a number after the part word."""
+    tokens = _tokens(text)
+    for tok in tokens:
+        m = _QTY.match(tok)
+        if m:
+            return int(next(g for g in m.groups() if g))
+    named = [i for i, tok in enumerate(tokens) if _singular(tok)]
+    after = [tok for tok in tokens[named[0] + 1:] if tok.isdigit()] if named else []
+    return int(after[-1]) if after else 1
+
+
+def _leader_target(dark: np.ndarray, box: tuple[int, int, int, int], parts: list[np.ndarray],
+                   occupied: np.ndarray) -> int | None:
+    """Index of the part the leader line from a text box ends on, or None."""
+    x0, y0, x1, y1 = box
+    h = max(4, y1 - y0)
+    reach = int(2.2 * h)  # a balloon's ring, or the gap between a label and its leader
+    X0, Y0 = max(0, x0 - reach), max(0, y0 - reach)
+    X1, Y1 = min(dark.shape[1], x1 + reach), min(dark.shape[0], y1 + reach)
+    segs = cv2.HoughLinesP(dark, 1, np.pi / 180, threshold=max(20, 2 * h),
+                           minLineLength=max(20, 3 * h), maxLineGap=3)
+    if segs is None:
+        return None
+    best, best_len = None, 0.0
+    for sx, sy, ex, ey in segs[:, 0]:
+        for (ax, ay), (bx, by) in (((sx, sy), (ex, ey)), ((ex, ey), (sx, sy))):
+            if X0 <= ax <= X1 and Y0 <= ay <= Y1 and not (X0 <= bx <= X1 and Y0 <= by <= Y1):
+                length = float(np.hypot(bx - ax, by - ay))
+                if length > best_len:
+                    best, best_len = ((ax, ay), (bx, by)), length
+    if best is None:
+        return None
+    end = _follow(dark, np.array(best[0], float), np.array(best[1], float))
+    ex, ey = int(round(end[0])), int(round(end[1]))
+    hits = []
+    for i, m in enumerate(parts):
+        ys, xs = np.nonzero(m[max(0, ey - 6):ey + 7, max(0, ex - 6):ex + 7])
+        if len(ys):
+            hits.append((i, len(ys)))
+    return max(hits, key=lambda t: t[1])[0] if hits else None
+
+
+def _follow(dark: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    """Walk on from a segment's far end along its direction while the line stays dark."""
+    d = (end - start) / max(np.linalg.norm(end - start), 1e-6)
+    p, miss = end.copy(), 0
+    h, w = dark.shape
+    while miss <= 3:
+        q = p + d
+        x, y = int(round(q[0])), int(round(q[1]))
+        if not (0 <= x < w and 0 <= y < h):
+            break
+        p = q
+        miss = 0 if dark[y, x] else miss + 1
+    return p - d * miss

@@ -1,0 +1,61 @@
+"""The product-family vocabulary (vocabulary.yaml beside this file): which words a task uses for a
+family, and what that family calls a part in each role."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+
+import yaml
+
+VOCABULARY = Path(__file__).with_name("vocabulary.yaml")
+ROLES = ("cover", "plate", "box", "metal", "slender", "base")
+
+
+@dataclass(frozen=True)
+class Family:
+    """One product family: its name and its word per role."""
+
+    name: str
+    roles: dict[str, str]
+
+    def word(self, role: str) -> str:
+        """The family's name for a role (`metal` falls back to `box`)."""
+        if role == "metal" and "metal" not in self.roles:
+            role = "box"
+        return self.roles[role]
+
+
+@lru_cache(maxsize=1)
+def _load() -> tuple[Family, list[tuple[Family, re.Pattern]], frozenset[str]]:
+    """The default family, the families with their task patterns, and every part word."""
+    data = yaml.safe_load(VOCABULARY.read_text())
+    default_roles = data["default"]["roles"]
+    default = Family("default", dict(default_roles))
+    families, words = [], set(default_roles.values())
+    for name, spec in data["families"].items():
+        roles = {**default_roles, **spec.get("roles", {})}
+        unknown = set(roles) - set(ROLES)
+        if unknown:
+            raise ValueError(f"{VOCABULARY.name}: family {name} has unknown roles {unknown}")
+        alternatives = "|".join(re.escape(w).replace(r"\ ", r"\s+") for w in spec["words"])
+        families.append((Family(name, roles), re.compile(rf"\b(?:{alternatives})s?\b", re.I)))
+        words |= set(roles.values()) | set(spec.get("parts", []))
+    return default, families, frozenset(w.lower() for w in words)
+
+
+def family_for(*texts: str) -> Family:
+    """The family of the first text that names one (task first, then the drawing's own text)."""
+    default, families, _ = _load()
+    for text in texts:
+        for family, pattern in families:
+            if text and pattern.search(text):
+                return family
+    return default
+
+
+def part_words() -> frozenset[str]:
+    """Every word the vocabulary knows as a part name."""
+    return _load()[2]

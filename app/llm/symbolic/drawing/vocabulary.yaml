@@ -1,0 +1,56 @@
+# Part names per product family, for the symbolic drawing decoder (app/llm/symbolic/goal.py).
+#
+# A family is chosen by the first of its `words` found in the task sentence (or, when the task
+# names no family, in the drawing's own text). The decoder sorts every part it finds into a role
+# from its shape and place, and names it with the family's word for that role:
+#   cover    a thin plate with nothing above it (the part that comes off first)
+#   plate    a thin plate with something above it
+#   box      a boxy part
+#   metal    a boxy part in a metal tone (silver, gray, white, black); `box` when not given
+#   slender  a tall, thin part
+#   base     the part all the others rest on (only when the drawing shows one)
+# `parts` lists further part words a parts list or a label in the drawing may use; any word of
+# any family counts as a part name when the drawing's text says it.
+default:
+  roles: {cover: lid, plate: plate, box: block, slender: leg, base: base}
+families:
+  battery:
+    words: [battery, batteries, cell, cells, pack, power bank, accumulator, ev]
+    roles: {cover: lid, plate: plate, box: cell, slender: cell, base: case}
+    parts: [cover, tray, spacer, module, busbar]
+  laptop:
+    words: [laptop, notebook, netbook]
+    roles: {cover: keyboard, plate: board, box: battery, base: case}
+    parts: [screen, display, palmrest, fan, drive, ssd]
+  phone:
+    words: [phone, smartphone, handset, tablet]
+    roles: {cover: lid, plate: board, box: battery, base: case}
+    parts: [screen, display, cover, frame, camera]
+  electronics:
+    words: [electronic, device, circuit, pcb, router, keypad, remote, console, speaker,
+            power supply, controller, raspberry, modem, charger]
+    roles: {cover: lid, plate: board, box: block, metal: battery, base: case}
+    parts: [key, keycap, button, fan, heatsink, transformer, capacitor, shield, cover]
+  seating:
+    words: [stool, chair, bench, seat, sofa]
+    roles: {cover: seat, plate: shelf, box: block, slender: leg, base: base}
+    parts: [rail, backrest, cushion, footrest, rung]
+  table:
+    words: [table, desk]
+    roles: {cover: top, plate: shelf, box: drawer, slender: leg, base: base}
+    parts: [apron, rail]
+  cabinet:
+    words: [cabinet, drawer, dresser, shelf, shelving, bookcase, cupboard]
+    roles: {cover: top, plate: shelf, box: drawer, slender: post, base: frame}
+    parts: [door, panel, plinth]
+  tools:
+    words: [toolbox, tool box, tool case, tool chest, toolkit, tool]
+    roles: {cover: lid, plate: tray, box: tray, slender: handle, base: case}
+    parts: [insert, divider, bin, latch]
+  toy:
+    words: [toy, tower, blocks]
+    roles: {cover: lid, plate: plate, box: block, slender: peg, base: base}
+  gearbox:
+    words: [gearbox, gear box, housing, transmission]
+    roles: {cover: lid, plate: plate, box: block, base: case}
+    parts: [gear, shaft, bearing, seal]
