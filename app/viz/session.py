@@ -17,14 +17,16 @@ import numpy as np
 import pybullet as p
 import viser
 from PIL import Image
+from viser._messages import RemoveNotificationMessage
 
 from app.sim.gripper import CUP_RADIUS
 from app.store import queries as q
+from app.store.outcome import step_labels
 from app.store.tables import TERMINAL_STATES, Job, Step
 from app.viz import cell
 from app.viz.kinematics import RobotModel, Visual
 from app.viz.meshes import mesh_glb
-from app.viz.timeline import Timeline
+from app.viz.timeline import Frame, Timeline
 
 if TYPE_CHECKING:
     from app.viz.viewer import Viewer
@@ -35,10 +37,15 @@ KEYPOINT_RGB = (230, 0, 230)
 # One colour per step for the tool path (step None: before the first step).
 PATH_RGB = [(20, 110, 230), (230, 120, 20), (30, 160, 80), (200, 40, 160), (120, 80, 200),
             (20, 170, 180), (180, 150, 20)]
-JOB_REFRESH_S = 1.0  # how often the job row and its steps are re-read
+JOB_REFRESH_S = 0.5  # how often the job row and its steps are re-read (pause, stop, cancel)
 # While playing, the robot moves every tick but the panel (status, slider) only this often:
 # re-rendering the panel costs a software-WebGL browser more than moving the meshes.
 GUI_S = 0.5
+# Viser's notice that WebGL runs in software: true on most machines here, and it covers the
+# top left of the embedded view; hidden a few times in the first seconds (it shows on mount).
+SOFTWARE_NOTICE = "webgl-software-rendering"
+NOTICE_HIDES_S = (0.5, 1.5, 3.0, 6.0)
+LIVE_STATES = ("queued", "running")
 
 
 def short(job_id: str) -> str:
@@ -59,6 +66,10 @@ class Session:
         self.timeline = Timeline()
         self.cursor = 0.0  # playback time, s
         self.playing = False
+        # Following: a job still going shows its newest frame as soon as it is stored.
+        self.following = False
+        self._opened = time.monotonic()
+        self._notice_hides = list(NOTICE_HIDES_S)
         self._shown = -1  # index of the frame drawn
         self._gui_at = 0.0  # when the panel was last updated (monotonic s)
         self._job_checked = 0.0
@@ -105,15 +116,19 @@ class Session:
         def _(event: viser.GuiEvent) -> None:
             if event.client is not None:  # a person dragged it; our own updates have no client
                 with self._lock:
-                    self.playing = False
+                    self.playing = self.following = False
                     self.cursor = float(self.gui_time.value)
                     self._show(self.timeline.index_at(self.cursor))
 
         @self.gui_play.on_click
         def _(_event: viser.GuiEvent) -> None:
             with self._lock:
+                if self.following:  # Pause on a live job: hold this frame, the job goes on
+                    self.playing = self.following = False
+                    return
                 self.playing = not self.playing
-                if self.playing and self.cursor >= self.timeline.duration - 1e-6:
+                live = self.job is not None and self.job.status in LIVE_STATES
+                if self.playing and self.cursor >= self.timeline.duration - 1e-6 and not live:
                     self.cursor = 0.0
 
         for layer, box in (("path", self.gui_path), ("keypoints", self.gui_keypoints)):
@@ -156,6 +171,7 @@ class Session:
             self.timeline = Timeline()
             self.cursor, self._shown, self._job_checked = 0.0, -1, 0.0
             self.playing = job.status not in TERMINAL_STATES  # follow a live job as it runs
+            self.following = self.playing
             self._seek_end = not self.playing
             self._links, self._parts, self._keypoints = {}, {}, set()
             self._path_counts, self._frame_sha = {}, None
@@ -244,7 +260,7 @@ class Session:
             rows = q.scene_frames_after(self.viewer.db, self.job.id, self.timeline.last_seq)
             if rows and self.timeline.extend(rows, self.model.tool_point):
                 self._draw_path()
-                if self._seek_end:
+                if self._seek_end or self.following:
                     self.cursor = self.timeline.duration
             if now - self._job_checked >= JOB_REFRESH_S or rows:
                 self._job_checked = now
@@ -257,7 +273,8 @@ class Session:
         if self.model is None:
             return
         template = self.model.template
-        for step in self.steps:
+        labels = step_labels(self.steps)  # "green cell 2": the monitor's names
+        for step, label in zip(self.steps, labels, strict=True):
             if step.point_3d is None or step.index in self._keypoints:
                 continue
             self._keypoints.add(step.index)
@@ -265,9 +282,10 @@ class Session:
             name = f"{ROOT}/keypoints/k{step.index}"
             self.client.scene.add_icosphere(name, radius=0.012, color=KEYPOINT_RGB,
                                             position=tuple(world.tolist()))
-            label = (step.entity or {}).get("name") or step.text
+            # Stacked parts have keypoints a few cm apart: stagger the labels in height so
+            # neighbouring steps' labels do not print over each other.
             self.client.scene.add_label(f"{name}/label", f"{step.index + 1}. {label}",
-                                        position=(0.0, 0.0, 0.03))
+                                        position=(0.0, 0.0, 0.03 + 0.045 * (step.index % 4)))
 
     def _draw_path(self) -> None:
         scene = self.client.scene
@@ -294,21 +312,33 @@ class Session:
     def tick(self, dt: float) -> None:
         """Advance the playback clock by dt wall seconds and redraw what changed."""
         with self._lock:
+            self._hide_software_notice()
             tl = self.timeline
             if not tl.frames:
                 self._set_status("waiting for scene frames" if self.job else "no job selected")
                 return
-            ended = self.job is not None and self.job.status in TERMINAL_STATES
-            if self.playing:
+            status = self.job.status if self.job is not None else ""
+            ended = status in TERMINAL_STATES
+            if self.following:
+                self.cursor = tl.duration
+                if ended:  # the job ended while we followed it: stay on its last frame
+                    self.playing = self.following = False
+            elif self.playing:
                 self.cursor = min(self.cursor + dt * SPEEDS.get(self.gui_speed.value, 1.0),
                                   tl.duration)
-                if self.cursor >= tl.duration and ended:
-                    self.playing = False
+                if self.cursor >= tl.duration - 1e-9:
+                    # Caught up: a job still going is followed live again; an ended one stops.
+                    self.following = not ended
+                    self.playing = not ended
             if self.cursor >= tl.duration - 1e-9:
                 self._seek_end = ended and not self.playing
+            before = self._shown
             self._show(tl.index_at(self.cursor))
             now = time.monotonic()
-            if self.playing and now - self._gui_at < GUI_S:
+            # Following, the panel changes with every new frame (a few a second); while
+            # replaying, it changes only every GUI_S (software WebGL pays for each update).
+            due = self._shown != before if self.following else now - self._gui_at >= GUI_S
+            if self.playing and not due:
                 return
             self._gui_at = now
             label = "Pause" if self.playing else "Play"
@@ -318,12 +348,40 @@ class Session:
             if self.gui_time.max != top:
                 self.gui_time.max = top
             self.gui_time.value = round(self.cursor, 1)
-            mode = ("live" if not ended else "replay") if self.playing else "paused"
             frame = tl.frames[self._shown]
             step = "before the first step" if frame.step_index is None \
                 else f"step {frame.step_index + 1}"
             self._set_status(f"frame {self._shown + 1} of {len(tl.frames)} · {step} · "
-                             f"t = {tl.times[self._shown]:.1f} s of {tl.duration:.1f} s · {mode}")
+                             f"t = {tl.times[self._shown]:.1f} s of {tl.duration:.1f} s · "
+                             f"{self._mode(frame, tl.duration - tl.times[self._shown])}")
+
+    def _mode(self, frame: Frame, behind_s: float) -> str:
+        """What the shown frame is: live (and how far behind the worker), held, or a replay."""
+        job = self.job
+        status = job.status if job is not None else ""
+        if status in TERMINAL_STATES:
+            return f"replay ({status})" if self.playing else f"job {status}"
+        if status == "paused":
+            why = f", {job.reason}" if job is not None and job.reason else ""
+            return f"job paused{why}: the arm holds still"
+        if self.following:
+            if status == "queued":
+                return "live · queued"
+            lag = f" · {max(0.0, time.time() - frame.wall):.1f} s behind the worker" \
+                if frame.wall else ""
+            return f"live{lag}"
+        return f"{behind_s:.1f} s behind live · Play catches up"
+
+    def _hide_software_notice(self) -> None:
+        """Hide viser's software-WebGL notice (sent a few times, as it shows on mount)."""
+        if not self._notice_hides or time.monotonic() - self._opened < self._notice_hides[0]:
+            return
+        self._notice_hides.pop(0)
+        try:
+            self.client._websock_connection.queue_message(  # no public API for a client's own
+                RemoveNotificationMessage(SOFTWARE_NOTICE))
+        except AttributeError:  # another viser version: the notice stays, nothing breaks
+            self._notice_hides.clear()
 
     def _set_status(self, text: str) -> None:
         if self.gui_status.content != text:

@@ -27,7 +27,7 @@ from app.viz.session import Session
 from app.viz.urls import JOB_PATH
 
 TICK_S = 0.1  # playback and redraw period
-POLL_S = 0.25  # how often each tab looks for new frames
+POLL_S = 0.1  # how often each tab looks for new frames (a live view lags by at most this)
 JOBS_S = 2.0  # how often the job selectors are refreshed
 
 
@@ -58,7 +58,8 @@ class Viewer:
                                         label="ACT-FLEX", verbose=False)
         self.server.scene.set_up_direction("+z")
         # No share button: sharing would reach out to a public relay; this view stays local.
-        self.server.gui.configure_theme(control_width="small", show_share_button=False,
+        # A medium panel: with "small" the time slider was about 76 px wide.
+        self.server.gui.configure_theme(control_width="medium", show_share_button=False,
                                         show_logo=False)
         # Software WebGL (no GPU) is the common case here: an environment map keeps it busy even
         # when nothing moves, and shadows double the cost of each frame. Plain lights instead.
