@@ -312,7 +312,7 @@ def render(sheet: Sheet, prod: Product, rng: random.Random) -> tuple[Image.Image
                                                          centres[i][2]))
     anchors: dict[int, np.ndarray] = {}
     for i in order:
-        part, c = prod.parts[i], centres[i]
+        part = prod.parts[i]
         rgb = np.array(PALETTE[part.color], float)
         if part.color == "black":
             rgb = np.array([52.0, 52.0, 56.0])

@@ -23,8 +23,7 @@ Tesseract when it is installed) overrides it. Steps go top first. A drawing that
 
 from __future__ import annotations
 
-import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from io import BytesIO
 
 import cv2
@@ -32,6 +31,9 @@ import numpy as np
 from PIL import Image, UnidentifiedImageError
 
 from app.errors import BadInput, DecodeFailed, TooLarge
+from app.llm.symbolic.drawing.instances import split_instances
+from app.llm.symbolic.drawing.text import PartsText, read_parts_text
+from app.llm.symbolic.drawing.vocab import Family, family_for
 from app.vision.colors import name_of_rgb
 
 WORK_SIZE = (1024, 768)  # larger drawings are downscaled to cover this (speed)
@@ -49,10 +51,8 @@ MIN_HALF_THICKNESS = 4.0  # px: a part holds an 8-px disc somewhere; strokes of 
 # compression halos around text; faint faces (white on white) come back by hole filling.
 FG_THRESHOLD = 24.0
 
-_BATTERY = re.compile(r"batter|\bcells?\b|\bev\b|\bpack\b", re.I)
-_ELECTRONIC = re.compile(r"electr|device|phone|circuit|\bboard|pcb|raspberry|laptop|tablet", re.I)
-_SEATED = re.compile(r"stool|chair|bench|seat|sofa", re.I)
-_CASED = re.compile(r"\bcase\b|housing|enclosure", re.I)
+MIN_SIDE = 64  # px: a smaller image cannot show parts with faces and outlines
+METAL = ("silver", "gray", "white", "black")
 
 
 @dataclass
@@ -64,6 +64,24 @@ class Blob:
     cy: float  # centroid row
     color: str
     thickness: float  # side-face thickness / width; ~0 for plates
+    mask: np.ndarray | None = field(default=None, repr=False)  # bbox crop of the part's pixels
+
+    def full_mask(self, shape: tuple[int, int]) -> np.ndarray:
+        """The part's pixels in an image of the given shape."""
+        out = np.zeros(shape, bool)
+        x0, y0, x1, y1 = self.bbox
+        out[y0:y1, x0:x1] = self.mask
+        return out
+
+
+@dataclass
+class Found:
+    """The parts in a drawing and the figures that say whether it was a drawing at all."""
+
+    blobs: list[Blob]
+    noise: float  # spread of the paper around its fitted background, grey levels
+    ink: float  # fraction of the image that differs from the paper
+    solid: float  # fraction of that ink left after the opening that removes lines
 
 
 def load_rgb(image: bytes) -> np.ndarray:
@@ -155,8 +173,9 @@ def colour_families(rgb: np.ndarray) -> np.ndarray:
     return family
 
 
-def find_parts(rgb: np.ndarray) -> list[Blob]:
-    """Every part-sized region of uniform colour family, separated by background gaps."""
+def find_parts(rgb: np.ndarray) -> Found:
+    """Every part-sized region of uniform colour family, separated by background gaps, with
+    touching copies of one part split apart."""
     h, w = rgb.shape[:2]
     rgb = cv2.medianBlur(np.ascontiguousarray(rgb), 3)  # pixel noise would fragment the masks
     bg, noise = estimate_background(rgb)
@@ -165,18 +184,22 @@ def find_parts(rgb: np.ndarray) -> list[Blob]:
     min_area = max(80, int(0.0008 * h * w))
     # Faint parts (white on white) need a low threshold; noisy images a higher one.
     k = LINE_KERNEL if min(h, w) >= 500 else 3  # small drawings: thinner faces, same lines
-    fg = _fill_large_holes(diff > max(FG_THRESHOLD, 4.0 * noise), diff, min_area, k)
+    ink = diff > max(FG_THRESHOLD, 4.0 * noise)
+    fg = _fill_large_holes(ink, diff, min_area, k)
     family = colour_families(rgb)
+    val_all = rgb.max(axis=2)
     open_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
     join_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k + 2, k + 2))
     present = np.bincount(family[fg].ravel(), minlength=ACHROMATIC + 1)
     found: list[tuple[int, int, int, np.ndarray]] = []  # (family, x, y, mask crop)
+    solid_px = 0
     for fam in np.nonzero(present >= min_area)[0]:
         full = ((family == fam) & fg).astype(np.uint8)
         fx, fy, fw, fh = cv2.boundingRect(full)  # work on the family's extent only (speed)
         fx0, fy0 = max(0, fx - k), max(0, fy - k)
         raw = full[fy0:fy + fh + k, fx0:fx + fw + k]
         mask = cv2.morphologyEx(raw, cv2.MORPH_OPEN, open_k)
+        solid_px += int(mask.sum())
         # Join faces split by an outline: dilate for connectivity, keep the undilated pixels.
         n, labels, stats, _ = cv2.connectedComponentsWithStats(cv2.dilate(mask, join_k), 8)
         for i in range(1, n):
@@ -186,9 +209,46 @@ def find_parts(rgb: np.ndarray) -> list[Blob]:
             if sub.sum() >= min_area and _is_solid(sub):
                 # Describe the unopened pixels of the part: thin side faces count too.
                 part = region & (raw[y:y + bh, x:x + bw] > 0)
-                found.append((int(fam), int(x) + fx0, int(y) + fy0, part))
+                ox, oy = int(x) + fx0, int(y) + fy0
+                for piece in _instances(val_all[oy:oy + bh, ox:ox + bw], part, min_area):
+                    found.append((int(fam), ox, oy, piece))
     found = _drop_outline_remnants(found, (h, w), k + 2)
-    return [_describe(rgb[y:y + m.shape[0], x:x + m.shape[1]], m, (x, y)) for _, x, y, m in found]
+    blobs = [_describe(rgb[y:y + m.shape[0], x:x + m.shape[1]], m, (x, y)) for _, x, y, m in found]
+    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    blobs = [b for b in blobs if not _is_annotation(b, gray)]
+    inked = int(ink.sum())
+    return Found(blobs, noise, inked / float(h * w), solid_px / max(1.0, float(inked)))
+
+
+def _instances(val: np.ndarray, part: np.ndarray, min_area: int) -> list[np.ndarray]:
+    """The part's region split into its boxes (each cropped to itself is not needed: same crop)."""
+    inner = cv2.erode(part.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    if inner.sum() < 2 * min_area:
+        return [part]
+    top, _ = _brightest_face(val.astype(np.int32), inner)
+    pieces = split_instances(val, part, top)
+    sizes = [int(p.sum()) for p in pieces]
+    # Copies of one part are alike in size; a tiny "copy" is a face of the part itself.
+    if len(pieces) < 2 or min(sizes) < max(0.5 * min_area, 0.25 * max(sizes)):
+        return [part]
+    return pieces
+
+
+def _is_annotation(blob: Blob, gray: np.ndarray) -> bool:
+    """Callout balloons (round) and parts-list tables (glyphs inside) are not parts."""
+    m = blob.mask.astype(np.uint8)
+    contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    c = max(contours, key=cv2.contourArea)
+    area, perimeter = cv2.contourArea(c), cv2.arcLength(c, True)
+    approx = cv2.approxPolyDP(c, 0.02 * perimeter, True)
+    if perimeter > 0 and 4 * np.pi * area / perimeter ** 2 > 0.8 and len(approx) > 7:
+        return True
+    x0, y0, x1, y1 = blob.bbox
+    dark = ((gray[y0:y1, x0:x1] < 110) & (cv2.dilate(m, np.ones((3, 3), np.uint8)) > 0))
+    n, _, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), connectivity=8)
+    glyphs = sum(1 for x, y, w, h, a in stats[1:] if 5 <= h <= 40 and w <= 1.6 * h + 4
+                 and a >= 8 and x > 0 and y > 0 and x + w < m.shape[1] and y + h < m.shape[0])
+    return glyphs >= 3
 
 
 def _drop_outline_remnants(found: list[tuple[int, int, int, np.ndarray]], shape: tuple[int, int],
@@ -256,7 +316,8 @@ def _describe(crop: np.ndarray, mask: np.ndarray, offset: tuple[int, int]) -> Bl
         thickness = 0.0
     else:
         thickness = float(side.sum()) / float(bw * bw)  # (side area / width) / width
-    return Blob(bbox, area, float(ys.mean() + offset[1]), colour, float(thickness))
+    crop_mask = mask[ys.min():ys.max() + 1, xs.min():xs.max() + 1]
+    return Blob(bbox, area, float(ys.mean() + offset[1]), colour, float(thickness), crop_mask)
 
 
 def _brightest_face(val: np.ndarray, region: np.ndarray) -> tuple[float, float]:
@@ -284,32 +345,87 @@ def _brightest_face(val: np.ndarray, region: np.ndarray) -> tuple[float, float]:
     return float(np.median(values)), 8.0
 
 
-def name_parts(blobs: list[Blob], task: str) -> list[tuple[str, str]]:
-    """(name, colour) per part, top first, with the base last."""
-    battery = bool(_BATTERY.search(task))
-    electronic = bool(_ELECTRONIC.search(task)) and not battery
-    furniture = bool(_SEATED.search(task))
-    lowest = max(b.bbox[3] for b in blobs)
-    # The base is the lowest part; among parts ending within a few pixels of it, the largest.
-    base = max((b for b in blobs if b.bbox[3] >= lowest - 8), key=lambda b: b.area)
+def choose_base(blobs: list[Blob]) -> Blob | None:
+    """The part the others rest on: the widest part of the bottom level, unless that level holds
+    several equal parts (a stool's legs) or something wider stands on it (then there is none)."""
+    lowest = max(blobs, key=lambda b: b.bbox[3])
+    bottom = [b for b in blobs if _same_level(b, lowest)]
+    cand = max(bottom, key=lambda b: b.area)
+    if any(o is not cand and _alike(o, cand) for o in bottom):
+        return None
+    others = [b for b in blobs if b is not cand]
+    widest = max((b.bbox[2] - b.bbox[0] for b in others), default=0)
+    return cand if cand.bbox[2] - cand.bbox[0] >= 0.6 * widest else None
+
+
+def _same_level(a: Blob, b: Blob) -> bool:
+    """Whether two parts share most of their rows (one layer of the explosion)."""
+    overlap = min(a.bbox[3], b.bbox[3]) - max(a.bbox[1], b.bbox[1])
+    return overlap >= 0.5 * min(a.bbox[3] - a.bbox[1], b.bbox[3] - b.bbox[1])
+
+
+def _alike(a: Blob, b: Blob) -> bool:
+    """Copies of one part: same colour and level, similar size."""
+    return (a.color == b.color and _same_level(a, b) and 0.5 <= a.area / max(b.area, 1) <= 2.0)
+
+
+def role_of(b: Blob, others: list[Blob]) -> str:
+    """A part's role from its shape and place (see vocabulary.yaml)."""
+    bw, bh = b.bbox[2] - b.bbox[0], b.bbox[3] - b.bbox[1]
+    if b.thickness < PLATE_RATIO:
+        above = any(o.cy < b.cy and _overlap_x(o, b) for o in others if o is not b)
+        return "plate" if above else "cover"
+    if bh > 2.5 * bw:
+        return "slender"  # a tall, slender part: a leg, post or column
+    return "metal" if b.color in METAL else "box"
+
+
+def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
+               ) -> tuple[list[tuple[str, str]], bool, Family]:
+    """(name, colour) per part, top first with the base (if any) last; whether there is a base;
+    the family whose vocabulary named them."""
+    text = text or PartsText()
+    family = family_for(task, text.words)
+    base = choose_base(blobs)
+    index = {id(b): i for i, b in enumerate(blobs)}
     others = sorted((b for b in blobs if b is not base), key=lambda b: b.cy)
-    named = []
-    for b in others:
-        if b.thickness < PLATE_RATIO:
-            above = any(o.cy < b.cy and _overlap_x(o, b) for o in others if o is not b)
-            name = "board" if electronic else "plate"
-            name = name if above else ("seat" if furniture else "lid")
+    names = {id(b): family.word(role_of(b, others)) for b in others}
+    if base is not None:
+        names[id(base)] = family.word("base")
+    # Text evidence: a leader from a callout or label names its part and that part's copies.
+    told = {id(b): text.names[index[id(b)]] for b in blobs if index[id(b)] in text.names}
+    for b in blobs:
+        for o in blobs:
+            if id(o) in told and id(b) not in told and _alike(b, o):
+                told[id(b)] = told[id(o)]
+    names.update(told)
+    _names_from_list(blobs, names, told, text, base)
+    order = others + ([base] if base is not None else [])
+    return [(names[id(b)], b.color) for b in order], base is not None, family
+
+
+def _names_from_list(blobs: list[Blob], names: dict[int, str], told: dict[int, str],
+                     text: PartsText, base: Blob | None) -> None:
+    """Parts no leader named and whose vocabulary word the parts list does not use take the
+    list's unused words, top first, one word per group of copies."""
+    listed = [n for n, _ in text.listed]
+    if not listed:
+        return
+    used = {names[id(b)] for b in blobs if names[id(b)] in listed}
+    spare = [n for n in dict.fromkeys(listed) if n not in used]
+    groups: list[list[Blob]] = []
+    for b in sorted(blobs, key=lambda b: (b is base, b.cy)):
+        if id(b) in told or names[id(b)] in listed:
+            continue
+        for g in groups:
+            if _alike(g[0], b):
+                g.append(b)
+                break
         else:
-            # A device's boxy metal part is its battery pack (the paper's silver block).
-            metal = b.color in ("silver", "gray", "white", "black")
-            name = "cell" if battery else ("battery" if electronic and metal else "block")
-            bw, bh = b.bbox[2] - b.bbox[0], b.bbox[3] - b.bbox[1]
-            if not battery and bh > 2.5 * bw:
-                name = "leg"  # a tall, slender part: a leg, post or column
-        named.append((name, b.color))
-    base_name = "case" if battery or electronic or _CASED.search(task) else "base"
-    named.append((base_name, base.color))
-    return named
+            groups.append([b])
+    for g, word in zip(groups, spare, strict=False):
+        for b in g:
+            names[id(b)] = word
 
 
 def _overlap_x(a: Blob, b: Blob) -> bool:
@@ -317,11 +433,14 @@ def _overlap_x(a: Blob, b: Blob) -> bool:
     return min(a.bbox[2], b.bbox[2]) > max(a.bbox[0], b.bbox[0])
 
 
-def _safety_notes(task: str, base_name: str) -> list[str]:
+def _safety_notes(family: Family, base_name: str | None) -> list[str]:
     """Short safety reminders that fit the product kind."""
-    notes = [f"Leave the {base_name} in place; only the parts resting on it are lifted.",
-             "Keep people clear of the robot's workspace while it moves."]
-    if _BATTERY.search(task):
+    notes = ["Keep people clear of the robot's workspace while it moves."]
+    if base_name:
+        notes.insert(0, f"Leave the {base_name} in place; only the parts resting on it are lifted.")
+    else:
+        notes.insert(0, "Nothing holds the last parts down: lift them one at a time.")
+    if family.name == "battery":
         notes.insert(0, "Treat every cell as charged: do not short, drop or puncture it.")
     return notes
 
@@ -340,20 +459,46 @@ def _working_size(rgb: np.ndarray) -> np.ndarray:
     return cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
 
 
+def unreadable(rgb: np.ndarray, found: Found) -> str | None:
+    """Why a picture is not a drawing the decoder can read, or None if it is one."""
+    h, w = rgb.shape[:2]
+    if found.ink < 0.002:
+        return "the page is blank: nothing differs from the paper"
+    if found.noise > 14.0 or found.ink > 0.7:
+        return ("the image has no plain paper around the drawing (a photo or a textured "
+                "background?); upload a drawing on white or tinted paper")
+    if not found.blobs and found.solid < 0.25:
+        return "line art without colour fills: no filled part faces to tell parts apart"
+    if not found.blobs:
+        return f"no part-sized filled shapes in the {w}x{h} image"
+    return None
+
+
 def decode_drawing(image_png: bytes, task: str) -> dict:
-    """The plan (module 2 schema) read from a drawing; DecodeFailed if nothing can be removed."""
+    """The plan (module 2 schema) read from a drawing; DecodeFailed says why one cannot be."""
     rgb = load_rgb(image_png)
-    blobs = find_parts(_working_size(rgb))
+    h, w = rgb.shape[:2]
+    if min(h, w) < MIN_SIDE:
+        raise DecodeFailed(f"the image is {w}x{h} px; a drawing needs at least {MIN_SIDE} px "
+                           "on each side")
+    work = _working_size(rgb)
+    found = find_parts(work)
+    reason = unreadable(work, found)
+    if reason:
+        raise DecodeFailed(f"cannot read the drawing: {reason}")
+    blobs = found.blobs
+    text = read_parts_text(work, [b.full_mask(work.shape[:2]) for b in blobs])
     if len(blobs) < 2:
         raise DecodeFailed(f"found {len(blobs)} part(s) in the drawing; nothing to remove")
-    named = name_parts(blobs, task)
+    named, has_base, family = name_parts(blobs, task, text)
+    steps = named[:-1] if has_base else named
     task_text = task.strip().rstrip(".")
     # The answer follows the goal module's schema; the recorder validates it like any model's.
     return {
         "title": f"Disassembly plan: {task_text}" if task_text else "Disassembly plan",
         "components": [n for n, _ in named],
         "colors": [c for _, c in named],
-        "pre_disassembly_checklist": [],
-        "disassembly_steps": [f"Remove the {c} {n}" for n, c in named[:-1]],
-        "safety_notes": _safety_notes(task, named[-1][0]),
+        "pre_disassembly_checklist": [text.note] if text.note else [],
+        "disassembly_steps": [f"Remove the {c} {n}" for n, c in steps],
+        "safety_notes": _safety_notes(family, named[-1][0] if has_base else None),
     }

@@ -33,8 +33,7 @@ def split_instances(val: np.ndarray, region: np.ndarray, top_tone: float) -> lis
     if len(keep) < 2:
         return [region]
     tones = {i: float(np.median(val[labels == i])) for i in keep}
-    largest = max(stats[i, cv2.CC_STAT_AREA] for i in keep)
-    bright = max(tones[i] for i in keep if stats[i, cv2.CC_STAT_AREA] >= 0.1 * largest)
+    bright = max(tones.values())
     tops = [i for i in keep if tones[i] >= TOP_RATIO * bright]
     sides = [i for i in keep if i not in tops and tones[i] >= 0.35 * bright]
     if len(tops) < 2:

@@ -20,7 +20,7 @@ from app.llm.symbolic.drawing.vocab import part_words
 
 MAX_LINES = 48  # more text than this is not a drawing's labels (a page of prose): read none
 _QTY = re.compile(r"^(?:[x×]\s?(\d{1,2})|\((\d{1,2})\)|(\d{1,2})\s?[x×])$", re.I)
-_ONE = {"l": "1", "i": "1", "|": "1", "!": "1", "o": "0"}
+_ONE = {"l": "1", "i": "1", "o": "0"}
 
 
 @dataclass
@@ -43,8 +43,9 @@ class _Text:
     number: int = 0
 
 
-def text_lines(gray: np.ndarray, occupied: np.ndarray) -> list[ocr.TextLine]:
-    """Boxes of text lines: glyph-sized dark components outside the parts, joined sideways."""
+def text_lines(gray: np.ndarray, occupied: np.ndarray) -> tuple[list[ocr.TextLine], np.ndarray]:
+    """Boxes of text lines (glyph-sized dark components outside the parts, joined sideways) and
+    the glyph boxes' mask, so that balloon rings and table rules stay out of the crops."""
     dark = ((gray < 110) & ~occupied).astype(np.uint8)
     n, _, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
     h_img = gray.shape[0]
@@ -53,7 +54,7 @@ def text_lines(gray: np.ndarray, occupied: np.ndarray) -> list[ocr.TextLine]:
         if 5 <= h <= min(60, 0.08 * h_img) and w <= 1.6 * h + 4 and area >= 8:
             glyphs.append((x, y, w, h))
     if not glyphs:
-        return []
+        return [], np.zeros(gray.shape, bool)
     median_h = float(np.median([g[3] for g in glyphs]))
     glyphs = [g for g in glyphs if g[3] <= 2.2 * median_h]  # balloon rings hold the digits
     mask = np.zeros(gray.shape, np.uint8)
@@ -64,7 +65,8 @@ def text_lines(gray: np.ndarray, occupied: np.ndarray) -> list[ocr.TextLine]:
     n, _, stats, _ = cv2.connectedComponentsWithStats(joined, connectivity=8)
     lines = [ocr.TextLine((int(x), int(y), int(x + w), int(y + h)))
              for x, y, w, h, _ in stats[1:] if h >= 0.6 * median_h]
-    return lines if len(lines) <= MAX_LINES else []
+    keep = cv2.dilate(mask, np.ones((3, 3), np.uint8)) > 0
+    return (lines if len(lines) <= MAX_LINES else []), keep
 
 
 def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
@@ -75,12 +77,13 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
     for m in parts:
         occupied |= m
     occupied = cv2.dilate(occupied.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
-    boxes = text_lines(gray, occupied)
+    boxes, glyphs = text_lines(gray, occupied)
     if boxes and not ocr.available():
         result.note = ("The drawing has text, but no OCR engine (tesseract) is installed: "
                        "parts are named from shape, place and the task alone.")
         return result
-    lines = [ln for ln in ocr.read_lines(gray, boxes) if ln.text.strip()]
+    clean = np.where(glyphs, gray, 255).astype(np.uint8)
+    lines = [ln for ln in ocr.read_lines(clean, boxes) if ln.text.strip()]
     texts = _classify(_rows(lines))
     result.words = " ".join(t.text for t in texts)
     for t in texts:
@@ -91,11 +94,16 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
     result.listed = listed
     if any(t.kind in ("callout", "label") for t in texts):
         dark = (gray < 120).astype(np.uint8)
+        heights = [t.box[3] - t.box[1] for t in texts if t.kind in ("callout", "label")]
+        h = max(4, int(np.median(heights)))
+        segs = cv2.HoughLinesP(dark, 1, np.pi / 180, threshold=max(20, 2 * h),
+                               minLineLength=max(20, 3 * h), maxLineGap=3)
+        segs = np.zeros((0, 4), np.int32) if segs is None else segs.reshape(-1, 4)
         for t in texts:
             name = t.name if t.kind == "label" else result.rows.get(t.number, ("", 0))[0]
             if t.kind not in ("callout", "label") or not name:
                 continue
-            target = _leader_target(dark, t.box, parts, occupied)
+            target = _leader_target(dark, segs, t.box, parts)
             if target is not None:
                 result.names.setdefault(target, name)
     return result
@@ -128,7 +136,7 @@ def _rows(lines: list[ocr.TextLine]) -> list[_Text]:
 
 def _tokens(text: str) -> list[str]:
     """Lower-case tokens; a lone l, I or | is the digit one (balloons read that way)."""
-    raw = re.findall(r"\(\d{1,2}\)|[x×]\d{1,2}|\d{1,2}[x×]|[A-Za-z|!]+|\d+", text)
+    raw = re.findall(r"\(\d{1,2}\)|[x×]\d{1,2}|\d{1,2}[x×]|[A-Za-z]+|\d+", text)
     return [_ONE.get(t.lower(), t.lower()) if len(t) == 1 else t.lower() for t in raw]
 
 
@@ -150,12 +158,15 @@ def _classify(texts: list[_Text]) -> list[_Text]:
         names = [w for w in (_singular(tok) for tok in tokens) if w]
         if not tokens:
             continue
-        if names and tokens[0].isdigit() and len(tokens) >= 2:
+        others = [tok for tok in tokens if not _singular(tok) and not tok.isdigit()
+                  and not _QTY.match(tok)]
+        if names and tokens[0].isdigit() and len(tokens) >= 2 and len(others) <= 2:
             t.kind, t.name, t.number = "row", names[0], int(tokens[0])
-        elif names:
+        elif names and len(others) == 0 and len(names) == 1:
             t.kind, t.name = "label", names[0]
-        elif len(tokens) == 1 and tokens[0].isdigit() and int(tokens[0]) < 100:
-            t.kind, t.number = "callout", int(tokens[0])
+        elif len(tokens) == 1 and tokens[0].strip("()").isdigit() and \
+                int(tokens[0].strip("()")) < 100:
+            t.kind, t.number = "callout", int(tokens[0].strip("()"))
     return texts
 
 
@@ -171,20 +182,16 @@ def _qty(text: str) -> int:
     return int(after[-1]) if after else 1
 
 
-def _leader_target(dark: np.ndarray, box: tuple[int, int, int, int], parts: list[np.ndarray],
-                   occupied: np.ndarray) -> int | None:
+def _leader_target(dark: np.ndarray, segs: np.ndarray, box: tuple[int, int, int, int],
+                   parts: list[np.ndarray]) -> int | None:
     """Index of the part the leader line from a text box ends on, or None."""
     x0, y0, x1, y1 = box
     h = max(4, y1 - y0)
     reach = int(2.2 * h)  # a balloon's ring, or the gap between a label and its leader
     X0, Y0 = max(0, x0 - reach), max(0, y0 - reach)
     X1, Y1 = min(dark.shape[1], x1 + reach), min(dark.shape[0], y1 + reach)
-    segs = cv2.HoughLinesP(dark, 1, np.pi / 180, threshold=max(20, 2 * h),
-                           minLineLength=max(20, 3 * h), maxLineGap=3)
-    if segs is None:
-        return None
     best, best_len = None, 0.0
-    for sx, sy, ex, ey in segs[:, 0]:
+    for sx, sy, ex, ey in segs:
         for (ax, ay), (bx, by) in (((sx, sy), (ex, ey)), ((ex, ey), (sx, sy))):
             if X0 <= ax <= X1 and Y0 <= ay <= Y1 and not (X0 <= bx <= X1 and Y0 <= by <= Y1):
                 length = float(np.hypot(bx - ax, by - ay))
