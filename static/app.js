@@ -11,7 +11,7 @@ const EVENT_TYPES = [
   "job.paused", "job.resumed", "plan.decoded", "step.started", "step.entity", "step.knowledge",
   "step.frame", "step.keypoint", "step.action", "step.outcome", "step.verified", "step.waiting",
   "step.stopped", "step.succeeded", "step.failed", "step.skipped", "model_call", "prompt.opened",
-  "prompt.answered", "prompt.expired", "scene.part_placed", "arm.returned_home"];
+  "prompt.answered", "prompt.expired", "scene.part_placed", "arm.returned_home", "plan.warning"];
 
 // The job being watched. lastSeq is the newest event seen: a reconnect resumes after it.
 let current = null;
@@ -40,7 +40,7 @@ async function api(path, options) {
   if (!response.ok) {
     let detail = response.statusText;
     try { detail = (await response.json()).detail; } catch (_) { /* not JSON */ }
-    const err = new Error(`${response.status}: ${typeof detail === "string" ? detail : JSON.stringify(detail)}`);
+    const err = new Error(readable(detail) || `the server answered ${response.status}`);
     err.status = response.status;
     throw err;
   }
@@ -48,7 +48,25 @@ async function api(path, options) {
 }
 const getJSON = async (path) => (await api(path)).json();
 
+/** replaceChildren without its habit of printing null as "null". */
+function fill(node, ...children) {
+  node.replaceChildren(...children.flat().filter((c) => c !== null && c !== undefined && c !== false));
+}
+
+/** An error detail as a sentence: FastAPI's validation lists become "field: message; ...". */
+function readable(detail) {
+  if (typeof detail === "string") return detail;
+  if (Array.isArray(detail)) {
+    return detail.map((d) => `${(d.loc || []).filter((x) => x !== "body").join(".")}: ${d.msg}`).join("; ");
+  }
+  return detail ? JSON.stringify(detail) : "";
+}
+
 const num = (x, digits = 3) => (typeof x === "number" ? x.toFixed(digits) : "–");
+// Counts (attempts, pixels, waypoints) print as integers, measurements with digits.
+const fmt = (x, digits = 3) => (Number.isInteger(x) ? String(x) : num(x, digits));
+// "symbolic" rather than "symbolic:symbolic": the model id as a person would write it.
+const modelName = (provider, model) => (!model || provider === model ? provider : `${provider}:${model}`);
 const vec = (v, digits = 3) => (Array.isArray(v) ? `(${v.map((c) => num(c, digits)).join(", ")})` : "–");
 const short = (id) => id.slice(0, 8);
 const when = (t) => (t ? new Date(t * 1000).toLocaleTimeString() : "–");
@@ -59,9 +77,14 @@ async function loadChoices() {
   const [robots, scenes, health] = await Promise.all([
     getJSON("/robots"), getJSON("/scenes"), getJSON("/health")]);
   for (const r of robots) $("robot").add(new Option(r.name, r.name, r.name === "panda", r.name === "panda"));
-  for (const s of scenes) $("scene").add(new Option(`${s.name}: ${s.title}`, s.name));
+  for (const s of scenes) {
+    $("scene").add(new Option(`${s.name}: ${s.title}`, s.name));
+    scenesByName.set(s.name, s);
+  }
+  if (health.limits) limits = health.limits;
   showHealth(health);
   showDrawing();
+  showLeaveOutHint();
   try {
     viewerInfo = await getJSON("/viewer");
   } catch (_) {
@@ -97,13 +120,95 @@ $("cad-file").addEventListener("change", () => {
   else showDrawing();
 });
 
+// ---- checks before anything is uploaded (the server checks again) ------------------------
+
+let limits = { max_upload_bytes: 20 * 1024 * 1024, max_image_pixels: 40e6,
+  placement: { x: [-0.3, 0.3], y: [-0.3, 0.3], z: [0, 0.3] } };
+const scenesByName = new Map();
+
+/** The names "Leave out" accepts for a product: ids, names and types of its removable parts. */
+function leaveOutNames(scene) {
+  const spec = scenesByName.get(scene);
+  if (!spec) return null;
+  const names = new Set();
+  for (const part of spec.parts || []) {
+    if (part.rests_on && part.rests_on.length) for (const k of [part.id, part.name, part.type]) names.add(k);
+  }
+  return [...names].sort();
+}
+
+/** PNG or JPEG by content (the first bytes), as the server decides, not by the file name. */
+async function isPngOrJpeg(file) {
+  const b = new Uint8Array(await file.slice(0, 4).arrayBuffer());
+  const png = b[0] === 0x89 && b[1] === 0x50 && b[2] === 0x4e && b[3] === 0x47;
+  const jpeg = b[0] === 0xff && b[1] === 0xd8 && b[2] === 0xff;
+  return png || jpeg;
+}
+
+async function pixelsOf(file) {
+  const bitmap = await createImageBitmap(file);
+  const n = bitmap.width * bitmap.height;
+  bitmap.close();
+  return n;
+}
+
+/** Problems with the form, in words; an empty list when it can be sent. */
+async function formProblems(f) {
+  const problems = [];
+  const file = f.cad_image.files[0];
+  if (file) {
+    const mb = (b) => `${(b / 1024 / 1024).toFixed(1)} MiB`;
+    if (!(await isPngOrJpeg(file))) {
+      problems.push(`the drawing must be a PNG or JPEG image (${file.name} is not one)`);
+    } else if (file.size > limits.max_upload_bytes) {
+      problems.push(`the drawing is ${mb(file.size)}; at most ${mb(limits.max_upload_bytes)} can be uploaded`);
+    } else {
+      try {
+        const pixels = await pixelsOf(file);
+        if (pixels > limits.max_image_pixels) {
+          problems.push(`the drawing has ${(pixels / 1e6).toFixed(1)} million pixels; at most ${(limits.max_image_pixels / 1e6).toFixed(0)} million`);
+        }
+      } catch (_) {
+        problems.push(`${file.name} cannot be read as an image`);
+      }
+    }
+  }
+  if (!f.task.value.trim()) problems.push("the task must not be empty");
+  for (const [axis, input] of [["x", f.px], ["y", f.py], ["z", f.pz]]) {
+    const [lo, hi] = limits.placement[axis];
+    const v = Number(input.value || 0);
+    if (!Number.isFinite(v) || v < lo || v > hi) problems.push(`placement ${axis} must be within ${lo} .. ${hi} m (is ${input.value})`);
+  }
+  if (!Number.isFinite(Number(f.pyaw.value || 0))) problems.push("yaw must be a number");
+  const valid = leaveOutNames(f.scene.value);
+  const unknown = missingNames(f).filter((m) => valid && !valid.includes(m));
+  if (unknown.length) problems.push(`"Leave out" names no removable part of ${f.scene.value}: ${unknown.join(", ")}; valid: ${valid.join(", ")}`);
+  return problems;
+}
+
+const missingNames = (f) => f.missing.value.split(",").map((x) => x.trim()).filter(Boolean);
+
+function showLeaveOutHint() {
+  const valid = leaveOutNames($("scene").value);
+  $("missing-hint").textContent = valid ? `valid: ${valid.join(", ")}` : "";
+}
+$("scene").addEventListener("change", showLeaveOutHint);
+
+function setSubmitStatus(text, error = false) {
+  $("submit-status").textContent = text;
+  $("submit-status").className = error ? "error" : "muted";
+}
+
 $("job-form").addEventListener("submit", async (event) => {
   event.preventDefault();
   const f = event.target;
   const form = new FormData();
   $("start").disabled = true;
-  $("submit-status").textContent = "submitting…";
+  setSubmitStatus("checking…");
   try {
+    const problems = await formProblems(f);
+    if (problems.length) { setSubmitStatus(`Not sent: ${problems.join("; ")}.`, true); return; }
+    setSubmitStatus("submitting…");
     let drawing = f.cad_image.files[0];
     if (!drawing) {  // no file given: upload the product's own exploded-view drawing
       const blob = await (await api(`/scenes/${encodeURIComponent(f.scene.value)}/cad`)).blob();
@@ -120,14 +225,15 @@ $("job-form").addEventListener("submit", async (event) => {
       if (select.value) models[select.name.slice(6)] = select.value;
     }
     if (Object.keys(models).length) form.set("models", JSON.stringify(models));
-    const missing = f.missing.value.split(",").map((x) => x.trim()).filter(Boolean);
+    const missing = missingNames(f);
     if (missing.length) form.set("scene_options", JSON.stringify({ missing }));
     const job = await (await api("/jobs", { method: "POST", body: form })).json();
-    $("submit-status").textContent = `queued ${short(job.id)}`;
-    openJob(job.id);
+    setSubmitStatus(`queued ${short(job.id)}`);
+    f.missing.value = "";  // one job's missing parts are not the next one's
+    openJob(job.id, true);
     refreshJobs();
   } catch (err) {
-    $("submit-status").textContent = err.message;
+    setSubmitStatus(`Not started: ${err.message}`, true);
   } finally {
     $("start").disabled = false;
   }
@@ -144,9 +250,9 @@ async function refreshJobs() {
     active = jobs.some((j) => !TERMINAL.includes(j.status));
     const rows = jobs.map((j) => {
       const row = el("tr", { class: `job-row${current && current.id === j.id ? " selected" : ""}`,
-        "data-id": j.id, onclick: () => openJob(j.id) },
+        "data-id": j.id, onclick: () => openJob(j.id, true) },
       el("td", {}, el("code", {}, short(j.id))), el("td", {}, j.robot), el("td", {}, j.scene),
-      el("td", { class: `status status-${j.status}` }, j.status),
+      statusCell(j),
       el("td", {}, el("progress", { max: j.steps_planned || 1, value: j.steps_done }),
         ` ${j.steps_done}/${j.steps_planned || "?"}`));
       return row;
@@ -160,10 +266,25 @@ async function refreshJobs() {
   jobsTimer = setTimeout(refreshJobs, active ? 1500 : 6000);
 }
 
+/** A job's status as it should read: "succeeded (partial)" when steps were skipped or failed. */
+function statusClass(job) {
+  return job.outcome && job.outcome.partial ? "partial" : job.status;
+}
+
+function statusCell(job) {
+  const o = job.outcome || {};
+  const short = (kind) => (Array.isArray(o[kind]) ? o[kind].length : o[kind] || 0);
+  const title = o.partial ? ["skipped", "failed", "not_run"].filter((k) => short(k))
+    .map((k) => `${short(k)} ${k.replace("_", " ")}`).join(", ") : null;
+  return el("td", { class: `status status-${statusClass(job)}`, title }, o.label || job.status);
+}
+
 // ---- following one job ---------------------------------------------------------------------
 
-function openJob(id) {
-  if (current && current.id === id) return;
+function openJob(id, scroll = false) {
+  // On a narrow screen the job sits below the form and the list: bring it into view.
+  const reveal = () => { if (scroll) $("job").scrollIntoView({ block: "start" }); };
+  if (current && current.id === id) { reveal(); return; }
   if (current) closeStream(current);
   current = { id, lastSeq: 0, source: null, retries: 0, ended: false, traceIds: new Set(),
     stepSigs: new Map(), stepNodes: new Map(), prompts: true, promptSig: "", events: 0,
@@ -172,12 +293,16 @@ function openJob(id) {
   $("job").hidden = false;
   $("job-id").textContent = id;
   for (const box of ["steps", "trace", "timeline", "event-log"]) $(box).replaceChildren();
+  for (const name of TRACE_FILTERS) $(`trace-${name}`).length = 1;  // only "all" until calls arrive
+  $("control-status").textContent = "";
+  $("outcome").hidden = true;
   $("prompts").hidden = true;
   $("event-count").textContent = "";
   for (const row of document.querySelectorAll(".job-row")) row.classList.toggle("selected", row.dataset.id === id);
   showViewer(id);
   connect();
   refreshJob();
+  reveal();
 }
 
 function showViewer(id) {
@@ -286,28 +411,73 @@ async function refreshJob() {
 
 const CONTROL_STATES = { pause: ["queued", "running"], resume: ["paused"], stop: ["running"],
   cancel: ["queued", "running", "paused"] };
+// What a request waits for before it takes effect, said at once when the button is pressed.
+const PENDING_TEXT = {
+  pause: "pause requested: waits for the current step to end",
+  stop: "safety stop requested: the arm halts within a control tick",
+  cancel: "cancel requested: waits for the current step to end",
+};
+const DONE_TEXT = { pause: "paused", resume: "resumed: queued for a worker", stop: "stopped",
+  cancel: "cancelled" };
+
 for (const button of document.querySelectorAll("#controls button")) {
   button.addEventListener("click", async () => {
     const job = current;
-    $("control-status").textContent = `${button.dataset.action}…`;
+    const action = button.dataset.action;
+    job.ack = { action, text: PENDING_TEXT[action] || `${action}…` };
+    showControlStatus(job, job.data);
     try {
-      await api(`/jobs/${job.id}/${button.dataset.action}`, { method: "POST" });
-      $("control-status").textContent = `${button.dataset.action}: requested`;
+      const data = await (await api(`/jobs/${job.id}/${action}`, { method: "POST" })).json();
+      // A queued job pauses or cancels at once; a running one reports the pending request.
+      if (action === "resume" || !(data.requests || []).includes(action)) {
+        job.ack = { action, text: DONE_TEXT[action], done: true };
+      }
+      if (current === job) renderJob(data);
     } catch (err) {
-      $("control-status").textContent = err.message;
+      job.ack = { action, text: `${action} refused: ${err.message}`, error: true };
+      showControlStatus(job, job.data);
     }
     scheduleRefresh();
   });
 }
 
+/** The controls' note: pending requests from the server, else the last button's answer.
+ *  Cleared once the job has ended (a pause the job never reached says nothing then). */
+function showControlStatus(job, data) {
+  const out = $("control-status");
+  const pending = (data && data.requests) || [];
+  let text = "";
+  let error = false;
+  if (data && TERMINAL.includes(data.status)) {
+    job.ack = null;
+  } else if (pending.length) {
+    text = pending.map((r) => PENDING_TEXT[r] || `${r} requested`).join(" · ");
+  } else if (job.ack) {
+    // The job has acted on the request (it is no longer running): say what it did.
+    if (!job.ack.done && !job.ack.error && data && data.status !== "running") {
+      job.ack = { action: job.ack.action, text: DONE_TEXT[job.ack.action], done: true };
+    }
+    text = job.ack.text;
+    error = !!job.ack.error;
+  }
+  out.textContent = text;
+  out.className = error ? "error" : "note";
+}
+
 // ---- rendering the job ---------------------------------------------------------------------
 
 function renderJob(job) {
+  current.data = job;
   for (const button of document.querySelectorAll("#controls button")) {
     button.disabled = !CONTROL_STATES[button.dataset.action].includes(job.status);
   }
-  $("job-status").textContent = job.status;
-  $("job-status").className = `badge status-${job.status}`;
+  const requests = job.requests || [];
+  // A requested stop or cancel shows on the badge until the worker acts on it.
+  const pending = requests.includes("stop") ? " · stopping" : requests.includes("cancel") ? " · cancelling"
+    : requests.includes("pause") ? " · pausing" : "";
+  $("job-status").textContent = `${(job.outcome && job.outcome.label) || job.status}${pending}`;
+  $("job-status").className = `badge status-${statusClass(job)}`;
+  showControlStatus(current, job);
   const placement = job.placement ? Object.entries(job.placement).map(([k, v]) => `${k} ${v}`).join(", ") : "default";
   const models = job.models ? Object.entries(job.models).map(([k, v]) => `${k}: ${v}`).join(", ") : "";
   $("job-meta").replaceChildren(
@@ -315,52 +485,97 @@ function renderJob(job) {
     el("br"), `models: ${models || "defaults"} · attempt ${job.attempts} · `,
     `created ${when(job.created_at)}, started ${when(job.started_at)}, finished ${when(job.finished_at)}`,
     ` · ${num(job.sim_time, 1)} s simulated`);
-  $("job-error").hidden = !(job.error || job.reason);
-  $("job-error").textContent = job.reason ? `${job.reason}${job.error ? `: ${job.error}` : ""}` : (job.error || "");
+  renderReason(job);
+  renderOutcome(job);
   $("job-progress").max = job.steps_planned || 1;
   $("job-progress").value = job.steps_done;
-  renderPlan(job.plan);
-  renderScores(job.result);
+  const labels = new Map((job.steps || []).map((st) => [st.index, st.label]));
+  renderPlan(job.plan, labels);
+  renderScores(job.result, job.steps || []);
   renderTimeline(job.steps || []);
   for (const step of job.steps || []) renderStep(step);
 }
 
-function renderPlan(plan) {
+/** Why the job is where it is: an error in red only when it failed; a pause or a cancel is
+ *  information, in neutral colours. */
+function renderReason(job) {
+  const text = job.reason ? `${job.reason.replaceAll("_", " ")}${job.error ? `: ${job.error}` : ""}` : (job.error || "");
+  const failed = job.status === "failed";
+  $("job-error").hidden = !text;
+  $("job-error").className = failed ? "error" : "note";
+  $("job-error").textContent = failed ? `failed: ${text}` : `${job.status}: ${text}`;
+}
+
+/** A partial success lists what was not done and why. */
+function renderOutcome(job) {
+  const o = job.outcome || {};
+  const items = [];
+  for (const [kind, verb] of [["skipped", "skipped"], ["failed", "failed"], ["not_run", "not run"]]) {
+    for (const x of Array.isArray(o[kind]) ? o[kind] : []) {
+      items.push(el("li", {}, `step ${x.step + 1} (${x.label}) ${verb}`,
+        x.reason ? el("span", { class: "muted" }, ` · ${x.reason.replaceAll("_", " ")}${x.error ? ` — ${x.error}` : ""}`) : null));
+    }
+  }
+  const show = (o.partial || (TERMINAL.includes(job.status) && job.status !== "succeeded")) && items.length;
+  $("outcome").hidden = !show;
+  if (show) {
+    fill($("outcome"), el("b", {}, o.partial
+      ? `Partial: ${o.steps_succeeded} of ${o.steps_total} steps done` : `${o.steps_succeeded} of ${o.steps_total} steps done`),
+    el("ul", { class: "plain" }, items));
+  }
+}
+
+function renderPlan(plan, labels) {
   if (!plan) { $("plan").replaceChildren("not decoded yet"); return; }
   const list = (title, items) => (items && items.length
     ? [el("h4", {}, title), el("ul", {}, items.map((s) => el("li", {}, s)))] : []);
   $("plan").className = "";
-  $("plan").replaceChildren(
+  fill($("plan"), 
+    ...(plan.warnings || []).map((w) => el("p", { class: "warning" }, `Warning: ${w}`)),
     el("p", {}, el("b", {}, plan.title || "Plan")),
     el("p", {}, "components: ", (plan.components || []).map((c, i) =>
       el("span", { class: "chip" }, c, plan.colors && plan.colors[i] ? ` (${plan.colors[i]})` : ""))),
     ...list("Checklist", plan.pre_disassembly_checklist),
     el("h4", {}, "Disassembly steps"),
-    el("ol", {}, (plan.disassembly_steps || []).map((s) => el("li", {}, s))),
+    el("ol", {}, (plan.disassembly_steps || []).map((s, i) => {
+      const label = labels.get(i);
+      return el("li", {}, s, label && label !== s && /\d$/.test(label) ? el("span", { class: "muted" }, ` · ${label}`) : null);
+    })),
     ...list("Safety notes", plan.safety_notes));
 }
 
-function renderScores(result) {
+function renderScores(result, steps) {
   if (!result || !result.metrics) { $("scores").className = "muted"; $("scores").replaceChildren("when the job has finished"); return; }
   const labels = { cells: "cells only", cells_and_case: "cells + case", all: "all parts" };
+  const na = result.not_applicable || {};
   $("scores").className = "";
+  // Per part, whether its step removed it: a skipped part's r is a distance, not a success.
+  const stepOf = new Map(steps.filter((st) => st.action).map((st) => [st.action.object_id, st]));
+  const note = (part) => {
+    const st = stepOf.get(part);
+    return st && st.status !== "succeeded" ? `not removed (${st.status.replace("_", " ")})` : "";
+  };
   const parts = Object.keys(result.distances || {});
-  $("scores").replaceChildren(
+  const left = result.left_out || [];
+  fill($("scores"), 
     el("table", { class: "scores" },
       el("tr", {}, el("th", {}, "metric (Eq. 2)"), el("th", {}, "score")),
-      Object.entries(result.metrics).map(([k, v]) => el("tr", {}, el("td", {}, labels[k] || k), el("td", { class: "num" }, num(v))))),
-    parts.length ? el("table", { class: "scores" },
-      el("tr", {}, el("th", {}, "part"), el("th", {}, "distance to goal (m)"), el("th", {}, "r = exp(-d)")),
+      Object.entries(result.metrics).map(([k, v]) => el("tr", {}, el("td", {}, labels[k] || k),
+        na[k] ? el("td", { class: "num muted", title: na[k] }, "n/a") : el("td", { class: "num" }, num(v))))),
+    Object.keys(na).length ? el("p", { class: "muted" }, Object.entries(na).map(([k, why]) => `${labels[k] || k}: n/a, ${why}`).join("; ")) : null,
+    parts.length ? el("div", { class: "wide" }, el("table", { class: "scores" },
+      el("tr", {}, el("th", {}, "part"), el("th", {}, "distance to goal (m)"), el("th", {}, "r = exp(-d)"), el("th", {}, "")),
       parts.map((p) => el("tr", {}, el("td", {}, p), el("td", { class: "num" }, num(result.distances[p])),
-        el("td", { class: "num" }, num((result.r || {})[p]))))) : null);
+        el("td", { class: "num" }, num((result.r || {})[p])), el("td", { class: "muted" }, note(p)))))) : null,
+    left.length ? el("p", { class: "muted" }, `left out of the cell (not scored): ${left.join(", ")}`) : null);
 }
 
 function renderTimeline(steps) {
   $("timeline").replaceChildren(...steps.map((s) => el("li", {
     class: `status-${s.status}`, title: s.reason ? `${s.reason}: ${s.error || ""}` : s.status,
     onclick: () => { const n = current.stepNodes.get(s.index); if (n) n.scrollIntoView({ behavior: "smooth" }); },
-  }, el("b", {}, `${s.index + 1}`), ` ${s.component || s.text}`, el("small", {}, ` ${s.status}`),
-  s.reason ? el("small", { class: "error" }, ` · ${s.reason}`) : null)));
+  }, el("b", {}, `${s.index + 1}`), ` ${s.label || s.component || s.text}`, el("small", {}, ` ${s.status.replace("_", " ")}`),
+  s.reason ? el("small", { class: s.status === "failed" ? "error" : "muted" }, ` · ${s.reason.replaceAll("_", " ")}`) : null)));
 }
 
 /** Render one step card, only when something in it changed (keeps open panels open). */
@@ -369,11 +584,13 @@ function renderStep(step) {
   if (current.stepSigs.get(step.index) === sig) return;
   current.stepSigs.set(step.index, sig);
   const card = el("article", { class: `step status-border-${step.status}`, id: `step-${step.index}` },
-    el("header", {}, el("b", {}, `Step ${step.index + 1}: ${step.text}`), " ",
-      el("span", { class: `badge status-${step.status}` }, step.status),
+    el("header", {}, el("b", {}, `Step ${step.index + 1}: ${step.text}`),
+      step.label && step.label !== step.text ? el("span", { class: "chip" }, step.label) : null, " ",
+      el("span", { class: `badge status-${step.status}` }, step.status.replace("_", " ")),
       step.outcome ? el("span", { class: "muted" }, ` · ${num(step.outcome.sim_time, 1)} s simulated`) : null,
       step.started_at && step.finished_at ? el("span", { class: "muted" }, ` · ${num(step.finished_at - step.started_at, 2)} s wall`) : null),
-    step.reason || step.error ? el("p", { class: "error" }, `failed: ${step.reason || ""}${step.error ? ` — ${step.error}` : ""}`) : null,
+    step.reason || step.error ? el("p", { class: step.status === "failed" ? "error" : "note" },
+      `${step.status.replace("_", " ")}: ${(step.reason || "").replaceAll("_", " ")}${step.error ? ` — ${step.error}` : ""}`) : null,
     el("div", { class: "step-body" }, frameCanvas(step), stepFacts(step)));
   const old = current.stepNodes.get(step.index);
   if (old) old.replaceWith(card); else $("steps").append(card);
@@ -428,7 +645,7 @@ function stepFacts(step) {
   }
   if (step.verification && step.verification.length) {
     row("verification", el("ul", { class: "plain" }, step.verification.map((v) => el("li", {},
-      Object.entries(v).map(([k, x]) => `${k}: ${typeof x === "number" ? num(x) : JSON.stringify(x)}`).join(" · ")))));
+      Object.entries(v).map(([k, x]) => `${k}: ${typeof x === "number" ? fmt(x) : JSON.stringify(x)}`).join(" · ")))));
   }
   const o = step.outcome;
   if (o) row("outcome", o.ok ? "ok" : `failed: ${o.reason || ""}`, o.message && !o.ok ? ` — ${o.message}` : "");
@@ -445,44 +662,7 @@ function stepFacts(step) {
     el("tr", { class: "total" }, el("td", {}, "total"), el("td", {}), el("td", { class: "num" }, num(total("planning_time_s"))),
       el("td", { class: "num" }, num(total("path_length_rad"), 2)), el("td", { class: "num" }, total("waypoints")),
       el("td", { class: "num" }, num(total("duration_s"), 2))));
-  return el("div", {}, table, path);
-}
-
-// ---- the trace: appended, never re-rendered (an open entry stays open) --------------------
-
-function renderTrace(trace) {
-  for (const call of trace) {
-    if (current.traceIds.has(call.id)) continue;
-    current.traceIds.add(call.id);
-    $("trace").append(traceEntry(call));
-  }
-}
-
-function traceEntry(call) {
-  const where = call.step_index === null || call.step_index === undefined ? "job" : `step ${call.step_index + 1}`;
-  const summary = el("summary", {},
-    el("code", {}, `#${call.id}`), ` ${where} · `, el("b", {}, call.module), ` · ${call.provider}:${call.model} · `,
-    `${num(call.latency_ms, 1)} ms · attempt ${call.attempt}`,
-    call.tokens_in || call.tokens_out ? ` · tokens ${call.tokens_in ?? "?"}/${call.tokens_out ?? "?"}` : "",
-    call.ok ? "" : el("span", { class: "error" }, " · REJECTED"));
-  const d = el("details", { class: "trace-entry", "data-id": call.id }, summary);
-  d.addEventListener("toggle", () => {  // build the (large) body only when opened
-    if (!d.open || d.dataset.filled) return;
-    d.dataset.filled = "1";
-    const block = (title, text) => [el("h5", {}, title), el("pre", {}, text ?? "–")];
-    d.append(el("div", { class: "trace-body" },
-      el("p", {}, el("a", { href: `/api/traces/${call.id}`, target: "_blank", rel: "noopener" }, `GET /api/traces/${call.id}`),
-        ` · template ${call.template} v${call.template_version} · ${new Date(call.created_at * 1000).toLocaleTimeString()}`,
-        call.options && Object.keys(call.options).length ? ` · options ${JSON.stringify(call.options)}` : ""),
-      (call.image_hashes || []).length ? el("p", {}, "images: ", call.image_hashes.map((h) =>
-        el("a", { href: `/api/blobs/${h}`, target: "_blank", rel: "noopener" },
-          el("img", { class: "thumb", src: `/api/blobs/${h}`, alt: h.slice(0, 12), loading: "lazy" })))) : null,
-      block("prompt", call.prompt),
-      block("raw response", call.raw_response),
-      block("parsed JSON", JSON.stringify(call.parsed, null, 2)),
-      call.validation_errors && call.validation_errors.length ? block("validation errors", call.validation_errors.join("\n")) : null));
-  });
-  return d;
+  return el("div", {}, table, el("div", { class: "wide" }, path));
 }
 
 // ---- human prompts (GET /api/jobs/{id}/prompts, when the server has it) -------------------
@@ -510,6 +690,13 @@ async function refreshPrompts(job, data) {
   $("prompts").replaceChildren(...open.map((p) => promptBanner(job, p, data)));
 }
 
+// What happens after each answer, said at once (the banner goes when the job moves on).
+const ANSWERED = {
+  placed: "answered placed: the robot looks for the part again",
+  skip: "answered skip: the job goes on without this step",
+  abort: "answered abort: the job is cancelled",
+};
+
 function promptBanner(job, prompt, data) {
   const choices = prompt.choices || prompt.options || ["placed", "skip", "abort"];
   const out = el("output", {});
@@ -521,7 +708,7 @@ function promptBanner(job, prompt, data) {
       await api(`/jobs/${job.id}/prompts/${prompt.id}`, { method: "POST",
         headers: { "Content-Type": "application/json" },
         body: JSON.stringify({ choice, simulate: choice === "placed" && simulate.checked }) });
-      out.textContent = `answered: ${choice}`;
+      out.textContent = ANSWERED[choice] || `answered: ${choice}`;
       job.promptSig = "";
       scheduleRefresh();
     } catch (err) {
@@ -535,7 +722,8 @@ function promptBanner(job, prompt, data) {
     ? [prompt.part.color, prompt.part.name].filter(Boolean).join(" ") : prompt.part;
   const expires = prompt.expires_at ? `expires at ${when(prompt.expires_at)}` : "";
   return el("div", { class: "prompt", "data-id": prompt.id },
-    el("p", {}, el("b", {}, "The robot asks: "), prompt.question || prompt.text || prompt.message || "(no question)"),
+    el("p", { class: /^still missing/i.test(prompt.question || "") ? "again" : null },
+      el("b", {}, "The robot asks: "), prompt.question || prompt.text || prompt.message || "(no question)"),
     el("p", { class: "muted" }, [part ? `part: ${part}` : "", step !== undefined && step !== null ? `step ${step + 1}` : "",
       prompt.kind || "", data && data.status ? `job ${data.status}` : "", expires].filter(Boolean).join(" · ")),
     frame ? el("img", { class: "thumb", src: `/api/blobs/${frame}`, alt: "what the camera saw" }) : null,
@@ -552,5 +740,5 @@ setInterval(() => { if (current && !current.ended) refreshJob(); }, 5000);
 loadChoices().catch((err) => { $("health").textContent = err.message; }).finally(() => {
   refreshJobs();
   const match = location.hash.match(/job=([0-9a-f]+)/);
-  if (match) openJob(match[1]);
+  if (match) openJob(match[1], true);
 });

@@ -17,6 +17,7 @@ class SceneFramePublic(BaseModel):
     sim_time: float
     joints: list[float]
     parts: dict[str, dict[str, list[float]]]
+    wall: float | None = None  # Unix time the worker recorded it: how live a view is
 
 
 @router.get("/{job_id}/frames", response_model=list[SceneFramePublic])
@@ -26,5 +27,6 @@ def job_frames(job_id: str, db: DbDep, after: int = Query(0, ge=0),
     q.get_job(db, job_id)
     return [SceneFramePublic(seq=f.seq, step_index=f.step_index, sim_time=f.sim_time,
                              joints=(f.data or {}).get("joints", []),
-                             parts=(f.data or {}).get("parts", {}))
+                             parts=(f.data or {}).get("parts", {}),
+                             wall=(f.data or {}).get("wall"))
             for f in q.scene_frames_after(db, job_id, after, limit)]
