@@ -7,6 +7,7 @@ import json
 
 import numpy as np
 import pytest
+from ocr_support import require_ocr  # noqa: F401  (a fixture, used by name)
 from PIL import Image
 
 from app.errors import BadInput, DecodeFailed
@@ -100,9 +101,17 @@ def test_side_by_side_cells_become_two_steps(view):
 
 
 def test_names_follow_the_task():
-    plan = decode_drawing(render_exploded(SB), "take the toy apart")
+    # Without labels in the drawing, the task's product word picks the vocabulary.
+    plan = decode_drawing(render_exploded(SB, labels=False), "take the toy apart")
     assert plan["components"] == ["lid", "block", "base"]
     assert plan["disassembly_steps"] == ["Remove the blue lid", "Remove the green block"]
+
+
+@pytest.mark.usefixtures("require_ocr")
+def test_labels_in_the_drawing_outrank_the_task():
+    # The drawing says "cell" and "case" next to its parts; that beats the toy vocabulary.
+    plan = decode_drawing(render_exploded(SB), "take the toy apart")
+    assert plan["components"] == ["lid", "cell", "case"]
 
 
 @pytest.mark.parametrize("colour", [(255, 255, 255), (232, 240, 255)])

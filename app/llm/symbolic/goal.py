@@ -84,10 +84,17 @@ class Found:
     solid: float  # fraction of that ink left after the opening that removes lines
 
 
-def load_rgb(image: bytes) -> np.ndarray:
-    """PNG/JPEG bytes as an RGB uint8 array; transparency is composited on white."""
+def load_rgb(image: bytes, at_least: tuple[int, int] | None = None) -> np.ndarray:
+    """PNG/JPEG bytes as an RGB uint8 array; transparency is composited on white. With
+    `at_least` (long, short side), a large JPEG is decoded at a reduced scale no smaller than
+    that (its DCT decodes 1/2, 1/4 or 1/8 directly: several times faster than decode+resize)."""
     try:
         img = Image.open(BytesIO(image))
+        if at_least and img.format == "JPEG":
+            w, h = img.size
+            f = max(at_least[0] / max(w, h), at_least[1] / min(w, h))
+            if f < 0.5:
+                img.draft("RGB", (int(w * f) + 1, int(h * f) + 1))
         img.load()
     except Image.DecompressionBombError as exc:
         raise TooLarge(str(exc)) from exc
@@ -235,31 +242,35 @@ def _instances(val: np.ndarray, part: np.ndarray, min_area: int) -> list[np.ndar
 
 
 def _is_annotation(blob: Blob, gray: np.ndarray) -> bool:
-    """Callout balloons (round) and parts-list tables (glyphs inside) are not parts."""
+    """Callout balloons (round, a number inside), parts-list cells (upright rectangles with text
+    inside) and text blocks (many glyphs) are not parts."""
     m = blob.mask.astype(np.uint8)
-    contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    c = max(contours, key=cv2.contourArea)
-    area, perimeter = cv2.contourArea(c), cv2.arcLength(c, True)
-    approx = cv2.approxPolyDP(c, 0.02 * perimeter, True)
-    if perimeter > 0 and 4 * np.pi * area / perimeter ** 2 > 0.8 and len(approx) > 7:
-        return True
     x0, y0, x1, y1 = blob.bbox
     dark = ((gray[y0:y1, x0:x1] < 110) & (cv2.dilate(m, np.ones((3, 3), np.uint8)) > 0))
     n, _, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), connectivity=8)
     glyphs = sum(1 for x, y, w, h, a in stats[1:] if 5 <= h <= 40 and w <= 1.6 * h + 4
                  and a >= 8 and x > 0 and y > 0 and x + w < m.shape[1] and y + h < m.shape[0])
-    return glyphs >= 3
+    if glyphs >= 3:
+        return True
+    if glyphs == 0 or blob.color != "white":  # balloons and list cells are white inside
+        return False
+    contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    c = max(contours, key=cv2.contourArea)
+    _, radius = cv2.minEnclosingCircle(c)
+    round_ = cv2.contourArea(c) >= 0.86 * np.pi * radius ** 2
+    upright = blob.area >= 0.95 * (x1 - x0) * (y1 - y0)
+    return round_ or upright
 
 
 def _drop_outline_remnants(found: list[tuple[int, int, int, np.ndarray]], shape: tuple[int, int],
                            reach: int) -> list[tuple[int, int, int, np.ndarray]]:
-    """Drop grey regions touching a larger coloured part: where a plate is thinner than its
-    outlines, the outlines merge into a dark strip that belongs to the part, not a part of its own.
-    Real parts in an exploded view are separated from their neighbours by a gap."""
+    """Drop grey strips touching a larger part: where a plate is thinner than its outlines, the
+    outlines merge into a dark (or, round a black part, light) strip that belongs to the part,
+    not a part of its own. Real parts in an exploded view are separated from their neighbours
+    by a gap; touching copies are alike in size."""
     owner = np.zeros(shape, np.int32)
-    for idx, (fam, x, y, m) in enumerate(found):
-        if fam != ACHROMATIC:
-            owner[y:y + m.shape[0], x:x + m.shape[1]][m] = idx + 1
+    for idx, (_, x, y, m) in enumerate(found):
+        owner[y:y + m.shape[0], x:x + m.shape[1]][m] = idx + 1
     kept = []
     for fam, x, y, m in found:
         # Merged outlines are strips a few line widths thick; a grey leg or block is thicker.
@@ -271,7 +282,9 @@ def _drop_outline_remnants(found: list[tuple[int, int, int, np.ndarray]], shape:
             grown[y - y0:y - y0 + m.shape[0], x - x0:x - x0 + m.shape[1]] = m
             grown = cv2.dilate(grown, np.ones((2 * reach + 1, 2 * reach + 1), np.uint8)) > 0
             neighbours = np.unique(owner[y0:y1, x0:x1][grown])
-            if any(found[j - 1][3].sum() > m.sum() for j in neighbours if j):
+            # A larger neighbour of another family (a black plate's light outline is grey).
+            if any(found[j - 1][3].sum() > m.sum() and found[j - 1][0] != fam
+                   or found[j - 1][3].sum() > 4 * m.sum() for j in neighbours if j):
                 continue
         kept.append((fam, x, y, m))
     return kept
@@ -301,7 +314,7 @@ def _describe(crop: np.ndarray, mask: np.ndarray, offset: tuple[int, int]) -> Bl
         inner = mask
     top, tol = _brightest_face(val, inner)
     bright = inner & (np.abs(val - top) <= tol)
-    colour = name_of_rgb(tuple(int(c) for c in np.median(smooth[bright], axis=0)))
+    colour = _colour_name(np.median(smooth[bright], axis=0))
     # Side faces are darker regions; one-pixel rims left by antialiasing are opened away.
     side_px = (mask & (val < top - tol) & (val >= 0.45 * top)).astype(np.uint8)
     side = cv2.morphologyEx(side_px, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
@@ -318,6 +331,13 @@ def _describe(crop: np.ndarray, mask: np.ndarray, offset: tuple[int, int]) -> Bl
         thickness = float(side.sum()) / float(bw * bw)  # (side area / width) / width
     crop_mask = mask[ys.min():ys.max() + 1, xs.min():xs.max() + 1]
     return Blob(bbox, area, float(ys.mean() + offset[1]), colour, float(thickness), crop_mask)
+
+
+def _colour_name(rgb: np.ndarray) -> str:
+    """name_of_rgb, with charcoal (a grey darker than any drawing's mid grey) called black:
+    drawings lift black faces off pure black so that their shading still shows."""
+    name = name_of_rgb(tuple(int(c) for c in rgb))
+    return "black" if name == "gray" and float(np.max(rgb)) < 80 else name
 
 
 def _brightest_face(val: np.ndarray, region: np.ndarray) -> tuple[float, float]:
@@ -365,8 +385,11 @@ def _same_level(a: Blob, b: Blob) -> bool:
 
 
 def _alike(a: Blob, b: Blob) -> bool:
-    """Copies of one part: same colour and level, similar size."""
-    return (a.color == b.color and _same_level(a, b) and 0.5 <= a.area / max(b.area, 1) <= 2.0)
+    """Copies of one part: same colour, similar size, side by side (a back row of copies sits a
+    little higher than the front row)."""
+    rows = min(a.bbox[3], b.bbox[3]) - max(a.bbox[1], b.bbox[1])
+    return (a.color == b.color and 0.4 <= a.area / max(b.area, 1) <= 2.5
+            and rows >= 0.25 * min(a.bbox[3] - a.bbox[1], b.bbox[3] - b.bbox[1]))
 
 
 def role_of(b: Blob, others: list[Blob]) -> str:
@@ -389,7 +412,13 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
     base = choose_base(blobs)
     index = {id(b): i for i, b in enumerate(blobs)}
     others = sorted((b for b in blobs if b is not base), key=lambda b: b.cy)
-    names = {id(b): family.word(role_of(b, others)) for b in others}
+    roles = {id(b): role_of(b, others) for b in others}
+    for b in others:  # copies share a role: a back-row copy shows its top face only
+        kin = [roles[id(o)] for o in others if _alike(o, b)]
+        for boxy in ("box", "metal", "slender"):
+            if boxy in kin and roles[id(b)] in ("cover", "plate"):
+                roles[id(b)] = boxy
+    names = {id(b): family.word(roles[id(b)]) for b in others}
     if base is not None:
         names[id(base)] = family.word("base")
     # Text evidence: a leader from a callout or label names its part and that part's copies.
@@ -476,12 +505,15 @@ def unreadable(rgb: np.ndarray, found: Found) -> str | None:
 
 def decode_drawing(image_png: bytes, task: str) -> dict:
     """The plan (module 2 schema) read from a drawing; DecodeFailed says why one cannot be."""
-    rgb = load_rgb(image_png)
-    h, w = rgb.shape[:2]
+    try:
+        with Image.open(BytesIO(image_png)) as probe:
+            w, h = probe.size
+    except (UnidentifiedImageError, OSError) as exc:
+        raise BadInput(f"not a readable image: {exc}") from exc
     if min(h, w) < MIN_SIDE:
         raise DecodeFailed(f"the image is {w}x{h} px; a drawing needs at least {MIN_SIDE} px "
                            "on each side")
-    work = _working_size(rgb)
+    work = _working_size(load_rgb(image_png, at_least=WORK_SIZE))
     found = find_parts(work)
     reason = unreadable(work, found)
     if reason:
