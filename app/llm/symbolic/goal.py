@@ -246,15 +246,23 @@ def _is_annotation(blob: Blob, gray: np.ndarray) -> bool:
     inside) and text blocks (many glyphs) are not parts."""
     m = blob.mask.astype(np.uint8)
     x0, y0, x1, y1 = blob.bbox
-    dark = ((gray[y0:y1, x0:x1] < 110) & (cv2.dilate(m, np.ones((3, 3), np.uint8)) > 0))
+    # Bold lettering survives the opening as a row of letter-sized pieces.
+    n, _, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    letters = [a for x, y, w, h, a in stats[1:] if h <= 48 and w <= 1.6 * h + 4 and a >= 30]
+    if len(letters) >= 4 and sum(letters) >= 0.6 * blob.area:
+        return True
+    if blob.color not in ("white", "silver"):  # balloons and list cells are white inside
+        return False
+    contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    filled = cv2.drawContours(np.zeros_like(m), contours, -1, 1, cv2.FILLED)
+    dark = (gray[y0:y1, x0:x1] < 110) & (filled > 0)
     n, _, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), connectivity=8)
     glyphs = sum(1 for x, y, w, h, a in stats[1:] if 5 <= h <= 40 and w <= 1.6 * h + 4
                  and a >= 8 and x > 0 and y > 0 and x + w < m.shape[1] and y + h < m.shape[0])
     if glyphs >= 3:
         return True
-    if glyphs == 0 or blob.color != "white":  # balloons and list cells are white inside
+    if glyphs == 0:
         return False
-    contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     c = max(contours, key=cv2.contourArea)
     _, radius = cv2.minEnclosingCircle(c)
     round_ = cv2.contourArea(c) >= 0.86 * np.pi * radius ** 2
@@ -316,8 +324,10 @@ def _describe(crop: np.ndarray, mask: np.ndarray, offset: tuple[int, int]) -> Bl
     bright = inner & (np.abs(val - top) <= tol)
     colour = _colour_name(np.median(smooth[bright], axis=0))
     # Side faces are darker regions; one-pixel rims left by antialiasing are opened away.
-    side_px = (mask & (val < top - tol) & (val >= 0.45 * top)).astype(np.uint8)
-    side = cv2.morphologyEx(side_px, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
+    side = _side_faces(val, mask)
+    if side is None:  # no outlines between the faces: tell them by tone alone
+        side_px = (mask & (val < top - tol) & (val >= 0.45 * top)).astype(np.uint8)
+        side = cv2.morphologyEx(side_px, cv2.MORPH_OPEN, np.ones((3, 3), np.uint8)) > 0
     bw, bh = bbox[2] - bbox[0], bbox[3] - bbox[1]
     area = int(mask.sum())
     if area / float(bw * bh) > 0.93:
@@ -331,6 +341,23 @@ def _describe(crop: np.ndarray, mask: np.ndarray, offset: tuple[int, int]) -> Bl
         thickness = float(side.sum()) / float(bw * bw)  # (side area / width) / width
     crop_mask = mask[ys.min():ys.max() + 1, xs.min():xs.max() + 1]
     return Blob(bbox, area, float(ys.mean() + offset[1]), colour, float(thickness), crop_mask)
+
+
+def _side_faces(val: np.ndarray, mask: np.ndarray) -> np.ndarray | None:
+    """The side faces as whole pieces between outline strokes: the pieces darker than the
+    brightest one. By pieces rather than by tone, so that a top face filled with a gradient
+    does not count its darker end as a side. None when the outlines do not cut out faces."""
+    tone = float(np.percentile(val[mask], 90))
+    stroke = (val < 0.5 * tone) if tone >= 90 else (val > tone + 45)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats((mask & ~stroke).astype(np.uint8), 4)
+    area = int(mask.sum())
+    big = [i for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] >= max(12, 0.015 * area)]
+    if len(big) < 2:
+        return None
+    medians = {i: float(np.median(val[labels == i])) for i in big}
+    top = max(medians.values())
+    sides = [i for i in big if 0.35 * top <= medians[i] < 0.9 * top]
+    return np.isin(labels, sides) if sides else np.zeros_like(mask)
 
 
 def _colour_name(rgb: np.ndarray) -> str:
