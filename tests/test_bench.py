@@ -27,9 +27,11 @@ def test_grid_writes_runs_tables_and_plot_and_resumes(tmp_path, capsys):
         assert 0.0 <= float(row["all"]) <= 1.0
         assert {"d_lid", "d_cell", "d_case"} <= set(row)
         assert int(row["model_calls"]) > 0 and float(row["sim_time_s"]) > 0
+        assert row["models"] == "symbolic"
         _assert_perception_columns(row)
     tables = (out / "tables.md").read_text()
     assert "All parts (paper Table 8)" in tables and "(0.688)" in tables  # Panda SB, paper
+    assert "Models: symbolic" in tables
     _assert_perception_table(tables, rows)
     assert (out / "grid.png").read_bytes().startswith(b"\x89PNG")
     capsys.readouterr()

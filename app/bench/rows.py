@@ -16,7 +16,7 @@ PERCEPTION_COLUMNS = ("perception_error_median_mm", "perception_error_max_mm",
                       "perception_errors_mm")
 BASE_COLUMNS = ("robot", "product", "x", "y", "z", "job_id", "status", "success",
                 "failure_reason", "failure_step", "error", *METRICS, "wall_s", "queue_s",
-                "sim_time_s", "sim_speedup", "model_calls", "steps_planned", "steps_done",
+                "sim_time_s", "sim_speedup", "models", "model_calls", "steps_planned", "steps_done",
                 "planning_time_s", *PERCEPTION_COLUMNS)
 
 
@@ -79,13 +79,22 @@ def run_row(db: Database, job_id: str) -> dict[str, Any]:
         "queue_s": round(job.started_at - job.created_at, 3) if job.started_at else None,
         "sim_time_s": round(job.sim_time, 3),
         "sim_speedup": round(job.sim_time / wall, 2) if wall else None,
-        "model_calls": len(calls), "steps_planned": job.steps_planned,
+        "models": models_label(job.models or {}), "model_calls": len(calls),
+        "steps_planned": job.steps_planned,
         "steps_done": job.steps_done, "planning_time_s": round(planning, 3),
         **perception_columns(steps),
     }
     for part, dist in sorted((result.get("distances") or {}).items()):
         row[f"d_{part}"] = dist
     return row
+
+
+def models_label(models: dict[str, str]) -> str:
+    """The models a job ran on, short: one id when every module used it, else module=id pairs."""
+    ids = set(models.values())
+    if len(ids) == 1:
+        return ids.pop()
+    return " ".join(f"{module}={model}" for module, model in sorted(models.items()))
 
 
 def write_csv(rows: list[dict[str, Any]], path: Path) -> None:

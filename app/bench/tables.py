@@ -157,7 +157,9 @@ def summary_lines(rows: list[dict[str, Any]], wall_s: float | None) -> str:
 def render_tables(rows: list[dict[str, Any]], *, wall_s: float | None = None,
                   header: str = "") -> str:
     """The whole tables.md text."""
-    blocks = ["# Benchmark grid", "", header, summary_lines(rows, wall_s), "",
+    models = _order([r.get("models") or "symbolic" for r in rows])
+    blocks = ["# Benchmark grid", "", header, f"Models: {'; '.join(models)}", "",
+              summary_lines(rows, wall_s), "",
               "Each cell: our mean over the placements (the paper's mean in brackets, where it "
               "has one).", ""]
     for metric in METRICS:
