@@ -67,17 +67,22 @@ def _names(raw: str) -> list[str]:
     return [n.strip() for n in raw.split(",") if n.strip()]
 
 
+def _add_scene_arguments(parser: argparse.ArgumentParser, products: str) -> None:
+    """--products, --placements and --seed, as grid and noisy take them."""
+    parser.add_argument("--products", default=products)
+    parser.add_argument("--placements", default="paper",
+                        help="paper (the 18), random:N, or a JSON list of {x, y, z}")
+    parser.add_argument("--seed", type=int, default=0, help="seed for random:N")
+
+
 def add_bench_parser(sub: argparse._SubParsersAction) -> None:
-    """Register `bench grid` and `bench service` on the top-level subparsers."""
+    """Register `bench grid`, `bench service` and `bench noisy` on the top-level subparsers."""
     bench = sub.add_parser("bench", help="benchmarks: the evaluation grid, the service")
     kinds = bench.add_subparsers(dest="bench", required=True)
     grid = kinds.add_parser("grid", help="run robots x products x placements as jobs and "
                             "write runs.csv, tables.md and grid.png")
     grid.add_argument("--robots", default="panda,ur10,kuka_iiwa")
-    grid.add_argument("--products", default="SB,DB,SBDS,DBDS,FB")
-    grid.add_argument("--placements", default="paper",
-                      help="paper (the 18), random:N, or a JSON list of {x, y, z}")
-    grid.add_argument("--seed", type=int, default=0, help="seed for random:N")
+    _add_scene_arguments(grid, "SB,DB,SBDS,DBDS,FB")
     grid.add_argument("--models", help='JSON {module: model id}, e.g. {"goal": "symbolic"}')
     grid.add_argument("--workers", type=int, default=2, help="worker processes")
     grid.add_argument("--on-prompt", choices=("skip", "fail"), default="skip",
@@ -88,11 +93,8 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     grid.set_defaults(func=_grid)
     noisy = kinds.add_parser("noisy", help="whole jobs against a perfect and an imperfect "
                              "fake model server, per call layout")
-    noisy.add_argument("--products", default="SB,DB")
     noisy.add_argument("--robot", default="panda")
-    noisy.add_argument("--placements", default="paper",
-                       help="paper (the 18), random:N, or a JSON list of {x, y, z}")
-    noisy.add_argument("--seed", type=int, default=0, help="seed for random:N")
+    _add_scene_arguments(noisy, "SB,DB")
     noisy.add_argument("--layouts", default="paper,plan-entities,two-calls",
                        help="paper (4 calls a step), plan-entities, two-calls")
     noisy.add_argument("--faults", help='JSON overrides of the noisy server\'s faults, e.g. '

@@ -16,6 +16,7 @@ import csv
 import json
 import math
 import statistics
+import sys
 import tempfile
 import threading
 import time
@@ -114,6 +115,10 @@ def _run_config(spec: NoisySpec, settings: Settings, layout: str,
                 "repairs": sum(1 for t in trace if t.repairs),
                 "rejected": sum(1 for t in trace if not t.ok),
                 "forbidden_actions": _forbidden(steps, deposit)})
+            row = rows[-1]
+            print(f"{layout} {server} {product} {row['placement']}: {row['status']} "
+                  f"{row['reason']} all={row['all']} calls={row['calls_per_step']} "
+                  f"{row['wall_s']} s", file=sys.stderr, flush=True)
     db.dispose()
     return rows
 
