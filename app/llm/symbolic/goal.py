@@ -419,11 +419,15 @@ def _alike(a: Blob, b: Blob) -> bool:
             and rows >= 0.25 * min(a.bbox[3] - a.bbox[1], b.bbox[3] - b.bbox[1]))
 
 
-def role_of(b: Blob, others: list[Blob]) -> str:
+def role_of(b: Blob, others: list[Blob], family: Family) -> str:
     """A part's role from its shape and place (see vocabulary.yaml)."""
     bw, bh = b.bbox[2] - b.bbox[0], b.bbox[3] - b.bbox[1]
     if b.thickness < PLATE_RATIO:
         above = any(o.cy < b.cy and _overlap_x(o, b) for o in others if o is not b)
+        widest = max(o.bbox[2] - o.bbox[0] for o in others)
+        # A small metal slab inside a device is its battery or shield, not a board.
+        if above and family.has("metal") and b.color in METAL and bw < 0.7 * widest:
+            return "metal"
         return "plate" if above else "cover"
     if bh > 2.5 * bw:
         return "slender"  # a tall, slender part: a leg, post or column
@@ -439,7 +443,7 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
     base = choose_base(blobs)
     index = {id(b): i for i, b in enumerate(blobs)}
     others = sorted((b for b in blobs if b is not base), key=lambda b: b.cy)
-    roles = {id(b): role_of(b, others) for b in others}
+    roles = {id(b): role_of(b, others, family) for b in others}
     for b in others:  # copies share a role: a back-row copy shows its top face only
         kin = [roles[id(o)] for o in others if _alike(o, b)]
         for boxy in ("box", "metal", "slender"):

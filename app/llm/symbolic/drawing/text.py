@@ -86,9 +86,13 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
     lines = [ln for ln in ocr.read_lines(clean, boxes) if ln.text.strip()]
     texts = _classify(_rows(lines))
     result.words = " ".join(t.text for t in texts)
-    for t in texts:
-        if t.kind == "row":
-            result.rows[t.number] = (t.name, max(1, _qty(t.text)))
+    rows = sorted((t for t in texts if t.kind == "row"), key=lambda t: t.box[1])
+    if len({t.number for t in rows}) < len(rows):
+        # A misread item number: a parts list counts down its rows 1, 2, 3, ...
+        for k, t in enumerate(rows, start=1):
+            t.number = k
+    for t in rows:
+        result.rows[t.number] = (t.name, max(1, _qty(t.text)))
     listed = [result.rows[k] for k in sorted(result.rows)]
     listed += [(t.name, max(1, _qty(t.text))) for t in texts if t.kind == "label"]
     result.listed = listed
@@ -187,7 +191,7 @@ def _leader_target(dark: np.ndarray, segs: np.ndarray, box: tuple[int, int, int,
     """Index of the part the leader line from a text box ends on, or None."""
     x0, y0, x1, y1 = box
     h = max(4, y1 - y0)
-    reach = int(2.2 * h)  # a balloon's ring, or the gap between a label and its leader
+    reach = int(3.5 * h)  # a balloon's ring, or the gap between a label and its leader
     X0, Y0 = max(0, x0 - reach), max(0, y0 - reach)
     X1, Y1 = min(dark.shape[1], x1 + reach), min(dark.shape[0], y1 + reach)
     best, best_len = None, 0.0

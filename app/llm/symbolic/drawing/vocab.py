@@ -20,6 +20,11 @@ class Family:
 
     name: str
     roles: dict[str, str]
+    own: frozenset[str] = frozenset()  # the roles the family's own entry names
+
+    def has(self, role: str) -> bool:
+        """Whether the family names this role itself (rather than falling back)."""
+        return role in self.own
 
     def word(self, role: str) -> str:
         """The family's name for a role (`metal` falls back to `box`)."""
@@ -41,7 +46,8 @@ def _load() -> tuple[Family, list[tuple[Family, re.Pattern]], frozenset[str]]:
         if unknown:
             raise ValueError(f"{VOCABULARY.name}: family {name} has unknown roles {unknown}")
         alternatives = "|".join(re.escape(w).replace(r"\ ", r"\s+") for w in spec["words"])
-        families.append((Family(name, roles), re.compile(rf"\b(?:{alternatives})s?\b", re.I)))
+        own = frozenset(spec.get("roles", {}))
+        families.append((Family(name, roles, own), re.compile(rf"\b(?:{alternatives})s?\b", re.I)))
         words |= set(roles.values()) | set(spec.get("parts", []))
     return default, families, frozenset(w.lower() for w in words)
 

@@ -20,14 +20,18 @@ families:
     parts: [cover, tray, spacer, module, busbar]
   laptop:
     words: [laptop, notebook, netbook]
-    roles: {cover: keyboard, plate: board, box: battery, base: case}
+    roles: {cover: keyboard, plate: board, box: battery, metal: battery, base: case}
     parts: [screen, display, palmrest, fan, drive, ssd]
   phone:
     words: [phone, smartphone, handset, tablet]
-    roles: {cover: lid, plate: board, box: battery, base: case}
+    roles: {cover: lid, plate: board, box: battery, metal: battery, base: case}
     parts: [screen, display, cover, frame, camera]
+  keypad:
+    words: [keypad, numpad, keyboard, calculator, remote control]
+    roles: {cover: lid, plate: board, box: key, metal: key, base: case}
+    parts: [keycap, button, membrane]
   electronics:
-    words: [electronic, device, circuit, pcb, router, keypad, remote, console, speaker,
+    words: [electronic, device, circuit, pcb, router, remote, console, speaker,
             power supply, controller, raspberry, modem, charger]
     roles: {cover: lid, plate: board, box: block, metal: battery, base: case}
     parts: [key, keycap, button, fan, heatsink, transformer, capacitor, shield, cover]
