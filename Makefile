@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test install lint clean browser
+.PHONY: run test install lint clean browser ocr
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
@@ -15,7 +15,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
 	touch $(STAMP)
 
-install: $(STAMP)
+install: $(STAMP) ocr
 
 run: $(STAMP)
 	$(BIN)/actflex serve
@@ -29,8 +29,16 @@ browser:
 	@[ -x $(CHROMIUM) ] || { $(SUDO) apt-get update -qq && \
 		DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq chromium >/dev/null; }
 
-test: $(STAMP) browser
-	ACTFLEX_REQUIRE_BROWSER=1 $(BIN)/python -m pytest
+# The drawing decoder reads parts lists and labels with Debian's tesseract-ocr (optional at run
+# time: without it parts are named from shape, place and the task); the tests need it.
+TESSERACT := /usr/bin/tesseract
+
+ocr:
+	@[ -x $(TESSERACT) ] || { $(SUDO) apt-get update -qq && \
+		DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq tesseract-ocr >/dev/null; }
+
+test: $(STAMP) browser ocr
+	ACTFLEX_REQUIRE_BROWSER=1 ACTFLEX_REQUIRE_OCR=1 $(BIN)/python -m pytest
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

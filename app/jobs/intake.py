@@ -31,8 +31,10 @@ def check_image(data: bytes, settings: Settings) -> str:
     """The media type of a PNG or JPEG upload, judged by content; raises on anything else.
 
     The pixel limit is checked on the header before any pixel is decoded, so a decompression
-    bomb costs a few bytes of reading, not gigabytes of memory.
+    bomb costs a few bytes of reading, not gigabytes of memory; so is the smallest size a
+    drawing can have (smaller is a 422).
     """
+    min_side = 32  # px; the decoder itself needs 64 (goal.MIN_SIDE) and says so if it gets less
     if len(data) > settings.max_upload_bytes:
         raise TooLarge(f"upload is {len(data)} bytes; the limit is {settings.max_upload_bytes}")
     if data.startswith(PNG_MAGIC):
@@ -49,6 +51,10 @@ def check_image(data: bytes, settings: Settings) -> str:
             if width * height > settings.max_image_pixels:
                 raise TooLarge(f"image is {width}x{height} = {width * height} pixels; "
                                f"the limit is {settings.max_image_pixels}")
+            if min(width, height) < min_side:
+                # Too small to show parts at all (a 1x1 pixel, an icon): the uploader's fault.
+                raise BadInput(f"image is {width}x{height} px, too small to be a drawing; "
+                               f"it needs at least {min_side} px on each side")
             image.load()  # a truncated or corrupt file fails here, within the pixel cap
     except (Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:
         raise TooLarge(f"image has too many pixels: {exc}") from exc
