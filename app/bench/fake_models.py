@@ -153,9 +153,10 @@ class Faults:
 def _other_objects(rgb: np.ndarray, color: str | None) -> list[tuple[list[float], list[float]]]:
     """(point, box) of things a confused model points at: the marker, other colours' blobs."""
     found = []
+    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
     corners, ids, _ = cv2.aruco.ArucoDetector(
-        cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)).detectMarkers(rgb)
-    if ids is not None:
+        cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)).detectMarkers(gray)
+    if ids is not None and len(ids) and len(corners):
         quad = corners[0].reshape(4, 2)
         (u0, v0), (u1, v1) = quad.min(axis=0), quad.max(axis=0)
         found.append(([float(quad[:, 0].mean()), float(quad[:, 1].mean())],

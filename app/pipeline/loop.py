@@ -9,7 +9,7 @@ The loop knows nothing of databases or simulators: it gets a `Cell`, a `ModuleCa
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
 import cv2
@@ -164,31 +164,28 @@ def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
 
     checks: list[dict[str, Any]] = []
     fields: dict[str, Any] = {}
+    previous: str | None = None  # why the last attempt failed, told to perception next time
     for attempt in range(1, VERIFY_ATTEMPTS + 1):
         last = attempt == VERIFY_ATTEMPTS
         try:
             fields, verdict = act_once(index, text, entity, references, job, info, cell, caller,
-                                       hooks)
-        except InvalidModelOutput as exc:
-            # Perception (or the action) never gave an answer the checks accept: look again
-            # from a new frame once before the step policy applies.
-            if last:
+                                       hooks, previous)
+        except (InvalidModelOutput, MotionFailed) as exc:
+            # Perception (or the action) never gave an answer the checks accept, or the arm
+            # could not reach the perceived point: look again from a new frame once before
+            # the step policy applies. Other motion failures are the cup's, not the point's.
+            if last or (isinstance(exc, MotionFailed) and exc.reason not in POINT_FAILURES):
                 raise
-            checks.append({"attempt": attempt, "ok": False, "retry": "model_output",
-                           "error": str(exc)})
-            hooks.step_progress(index, "verified", verification=checks)
-            continue
-        except MotionFailed as exc:
-            if last or exc.reason not in POINT_FAILURES:
-                raise
+            previous = str(exc)
             checks.append({"attempt": attempt, "ok": False, "retry": exc.reason,
-                           "error": str(exc)})
+                           "error": previous})
             hooks.step_progress(index, "verified", verification=checks)
             continue
         checks.append({"attempt": attempt, **verdict.as_dict()})
         hooks.step_progress(index, "verified", verification=checks)
         if verdict.ok:
             return {**fields, "verification": checks}
+        previous = "the part did not leave its place or did not reach the deposit"
     raise PartMissing(f"{describe_part(entity)} did not reach the deposit after "
                       f"{VERIFY_ATTEMPTS} attempts", part=entity.model_dump(),
                       frame_sha256=fields.get("frame_sha256"), kind="verify_failed")
@@ -208,7 +205,7 @@ def step_entity(index: int, text: str, job: JobInput, caller: ModuleCaller,
 
 def act_once(index: int, text: str, entity: Entity, references: list[Reference],
              job: JobInput, info: CellInfo, cell: Cell, caller: ModuleCaller,
-             hooks: JobHooks) -> tuple[dict[str, Any], Verdict]:
+             hooks: JobHooks, previous: str | None = None) -> tuple[dict[str, Any], Verdict]:
     """Sense, find the part, act, and check the result from new images."""
     frame = cell.sense()
     image = image_input(frame.rgb)
@@ -225,7 +222,7 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
         check_presence(index, entity, image, frame_sha, job, caller)
 
     try:
-        keypoint, refined = locate(index, entity, frame, image, info, job, caller)
+        keypoint, refined = locate(index, entity, frame, image, info, job, caller, previous)
     except PartNotFound as exc:
         if job.presence != "perception":
             raise
@@ -282,14 +279,21 @@ def _colour_in_view(rgb: np.ndarray, entity: Entity) -> bool:
 
 
 def locate(index: int, entity: Entity, frame: Frame, image: ImageInput, info: CellInfo,
-           job: JobInput, caller: ModuleCaller) -> tuple[Keypoint, tuple[float, float]]:
-    """Module 5: where the part is in the image, checked against the image, and its refinement."""
+           job: JobInput, caller: ModuleCaller,
+           previous: str | None = None) -> tuple[Keypoint, tuple[float, float]]:
+    """Module 5: where the part is in the image, checked against the image, and its refinement.
+
+    On a step's second attempt the prompt says why the first failed: a model asked the same
+    question twice (temperature 0) would otherwise give the same wrong answer again."""
     height, width = frame.rgb.shape[:2]
     check = KeypointCheck(rgb=frame.rgb, heights=image.heights, color=entity.color,
                           name=entity.name,
                           marker=marker_quad(frame.rgb, info.marker_dictionary, info.marker_id))
     prompt = prompting.render("perception", name=entity.name, color=entity.color or "",
                               type=entity.type or "part", width=width, height=height)
+    if previous:
+        prompt = replace(prompt, text=f"{prompt.text}\nThis is a second look: the first attempt "
+                         f"at this step failed ({previous}).\n")
     target = {"name": entity.name, "color": entity.color, "type": entity.type}
     keypoint = caller.call(module="perception", model_id=job.models["perception"],
                            prompt=prompt, schema=Keypoint, images=[image],
