@@ -97,3 +97,40 @@ def test_an_unknown_pipeline_option_is_refused(service, sb_drawing):
         response = c.post("/api/jobs", data={"task": TASK, "pipeline": '{"entities": "one"}'},
                           files={"cad_image": ("d.png", sb_drawing, "image/png")})
         assert response.status_code == 422 and "entities" in response.json()["detail"]
+
+
+def test_cad_decode_takes_a_model(service, sb_drawing):
+    with service.client() as c:
+        files = {"image": ("sb.png", sb_drawing, "image/png")}
+        plan = c.post("/api/cad/decode", data={"task": TASK, "model": "openai:perfect"},
+                      files=files)
+        assert plan.status_code == 200, plan.text
+        assert plan.json()["components"] == ["lid", "cell", "case"]
+        unknown = c.post("/api/cad/decode", data={"task": TASK, "model": "nosuch:model"},
+                         files=files)
+        assert unknown.status_code == 422 and "nosuch" in unknown.json()["detail"]
+
+
+def test_eval_cad_compares_models_side_by_side(servers, tmp_path):
+    from pathlib import Path
+
+    from app.config import Settings
+    from app.jobs.cad_eval import evaluate_dir, format_comparison
+
+    folder = Path(__file__).parent / "cad_style2"
+    noisy = Faults(seed=5, broken_json=0.5, list_wrapped=0.5, quoted_numbers=0.5)
+    server = FakeModelServer("openai", faults=noisy).start()
+    try:
+        settings = Settings(openai_base_url=server.url, database_url=f"sqlite:///{tmp_path}/x")
+        results = {m: evaluate_dir(folder, m, settings=settings)
+                   for m in ("symbolic", "openai:fake")}
+    finally:
+        server.stop()
+    symbolic, fake = results["symbolic"], results["openai:fake"]
+    assert [r["image"] for r in fake] == [r["image"] for r in symbolic] and len(fake) >= 9
+    # The fake model reads drawings as the symbolic decoder does; its broken JSON is mended.
+    assert [r["score"] for r in fake] == [r["score"] for r in symbolic]
+    assert all(r["error"] is None and r["latency_ms"] > 0 for r in fake)
+    table = format_comparison(results)
+    assert table.splitlines()[0].split()[1:] == ["symbolic", "openai:fake"]
+    assert "mean" in table and "failures" in table
