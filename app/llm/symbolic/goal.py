@@ -522,11 +522,11 @@ def _working_size(rgb: np.ndarray) -> np.ndarray:
 def unreadable(rgb: np.ndarray, found: Found) -> str | None:
     """Why a picture is not a drawing the decoder can read, or None if it is one."""
     h, w = rgb.shape[:2]
-    if found.ink < 0.002:
-        return "the page is blank: nothing differs from the paper"
     if found.noise > 14.0 or found.ink > 0.7:
         return ("the image has no plain paper around the drawing (a photo or a textured "
                 "background?); upload a drawing on white or tinted paper")
+    if found.ink < 0.002:
+        return "the page is blank: nothing differs from the paper"
     if not found.blobs and found.solid < 0.25:
         return "line art without colour fills: no filled part faces to tell parts apart"
     if not found.blobs:

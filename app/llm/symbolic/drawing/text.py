@@ -28,7 +28,7 @@ class PartsText:
     """What the drawing's text says: list rows, callouts, labels, all words; per-part names."""
 
     rows: dict[int, tuple[str, int]] = field(default_factory=dict)  # item -> (name, qty)
-    listed: list[tuple[str, int]] = field(default_factory=list)  # names in reading order
+    listed: list[tuple[str, int]] = field(default_factory=list)  # parts-list names in order
     names: dict[int, str] = field(default_factory=dict)  # part index -> name from its leader
     words: str = ""
     note: str | None = None
@@ -93,9 +93,8 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
             t.number = k
     for t in rows:
         result.rows[t.number] = (t.name, max(1, _qty(t.text)))
-    listed = [result.rows[k] for k in sorted(result.rows)]
-    listed += [(t.name, max(1, _qty(t.text))) for t in texts if t.kind == "label"]
-    result.listed = listed
+    # Only a parts list says which names the drawing uses; a lone word may be a title ("TRAY").
+    result.listed = [result.rows[k] for k in sorted(result.rows)]
     if any(t.kind in ("callout", "label") for t in texts):
         dark = (gray < 120).astype(np.uint8)
         heights = [t.box[3] - t.box[1] for t in texts if t.kind in ("callout", "label")]
