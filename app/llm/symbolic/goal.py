@@ -158,15 +158,28 @@ def _fill_large_holes(fg: np.ndarray, diff: np.ndarray, min_area: int,
     solid = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN,
                              np.ones((kernel, kernel), np.uint8)) > 0
     ring_k = np.ones((2 * kernel + 1, 2 * kernel + 1), np.uint8)
-    for i in np.nonzero(fill)[0]:
-        x0, y0 = max(0, x[i] - 2 * kernel), max(0, y[i] - 2 * kernel)
-        x1, y1 = min(w, x[i] + bw[i] + 2 * kernel), min(h, y[i] + bh[i] + 2 * kernel)
-        hole = (labels[y0:y1, x0:x1] == i).astype(np.uint8)
-        ring = (cv2.dilate(hole, ring_k) > 0) & (hole == 0)
-        if (solid[y0:y1, x0:x1][ring].mean() < 0.2
-                or np.median(diff[y0:y1, x0:x1][hole > 0]) < 3.0):
-            fill[i] = False
-    return fg | fill[labels]
+    accepted = np.zeros_like(fill)
+    pending = list(np.nonzero(fill)[0])
+    # A white face may border only other white faces (a grid of white keys): a face accepted in
+    # one pass is solid for its neighbours in the next.
+    for _ in range(4):
+        later = []
+        for i in pending:
+            x0, y0 = max(0, x[i] - 2 * kernel), max(0, y[i] - 2 * kernel)
+            x1, y1 = min(w, x[i] + bw[i] + 2 * kernel), min(h, y[i] + bh[i] + 2 * kernel)
+            hole = (labels[y0:y1, x0:x1] == i).astype(np.uint8)
+            if np.median(diff[y0:y1, x0:x1][hole > 0]) < 3.0:
+                continue  # paper seen through a gap
+            ring = (cv2.dilate(hole, ring_k) > 0) & (hole == 0)
+            near = solid[y0:y1, x0:x1] | accepted[labels[y0:y1, x0:x1]]
+            if near[ring].mean() >= 0.2:
+                accepted[i] = True
+            else:
+                later.append(i)
+        if len(later) == len(pending):
+            break
+        pending = later
+    return fg | accepted[labels]
 
 
 def colour_families(rgb: np.ndarray) -> np.ndarray:

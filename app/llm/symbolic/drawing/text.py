@@ -102,11 +102,14 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
         segs = cv2.HoughLinesP(dark, 1, np.pi / 180, threshold=max(20, 2 * h),
                                minLineLength=max(20, 3 * h), maxLineGap=3)
         segs = np.zeros((0, 4), np.int32) if segs is None else segs.reshape(-1, 4)
+        boxes_of = [cv2.boundingRect(m.astype(np.uint8)) for m in parts]
         for t in texts:
             name = t.name if t.kind == "label" else result.rows.get(t.number, ("", 0))[0]
             if t.kind not in ("callout", "label") or not name:
                 continue
             target = _leader_target(dark, segs, t.box, parts)
+            if target is None and t.kind == "label":
+                target = _beside(t.box, boxes_of, gray.shape[1])
             if target is not None:
                 result.names.setdefault(target, name)
     return result
@@ -210,6 +213,20 @@ def _leader_target(dark: np.ndarray, segs: np.ndarray, box: tuple[int, int, int,
         if len(ys):
             hits.append((i, len(ys)))
     return max(hits, key=lambda t: t[1])[0] if hits else None
+
+
+def _beside(box: tuple[int, int, int, int], parts: list[tuple[int, int, int, int]],
+            width: int) -> int | None:
+    """The part level with a label (its rows hold the label's middle), nearest sideways: where
+    a label's leader could not be traced, it names the part it stands beside."""
+    cy = (box[1] + box[3]) / 2
+    best, best_d = None, 0.5 * width
+    for i, (x, y, w, h) in enumerate(parts):
+        if y <= cy <= y + h:
+            d = max(x - box[2], box[0] - (x + w), 0)
+            if d < best_d:
+                best, best_d = i, d
+    return best
 
 
 def _follow(dark: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
