@@ -1,4 +1,4 @@
-"""The one-way import rules of DESIGN.md section 5, checked on the source."""
+"""The one-way import rules of docs/ARCHITECTURE.md ("Layers"), checked on the source."""
 
 from __future__ import annotations
 

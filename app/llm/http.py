@@ -1,6 +1,6 @@
 """The HTTP client model providers share: timeouts, a per-call deadline, retries and a size cap.
 
-Policy (DESIGN.md section 7, limits are settings):
+Policy (limits are settings):
 - connect timeout and read timeout (the longest silence), both cut to what is left of the
   call's deadline, so a hung server fails the call at the deadline, not later;
 - retries with exponential backoff and jitter on connection errors, timeouts, 408, 429 and 5xx;

@@ -1,4 +1,4 @@
-"""The ACT-FLEX loop (DESIGN.md section 2): decode the drawing once, then for each step extract
+"""The ACT-FLEX loop (docs/ARCHITECTURE.md): decode the drawing once, then for each step extract
 the entity, sense, check the part is there, locate it, map it to the robot base frame, generate
 the action and execute it.
 
