@@ -296,6 +296,7 @@ function openJob(id, scroll = false) {
   for (const name of TRACE_FILTERS) $(`trace-${name}`).length = 1;  // only "all" until calls arrive
   $("control-status").textContent = "";
   $("outcome").hidden = true;
+  $("prompt-note").hidden = true;
   $("prompts").hidden = true;
   $("event-count").textContent = "";
   for (const row of document.querySelectorAll(".job-row")) row.classList.toggle("selected", row.dataset.id === id);
@@ -687,6 +688,7 @@ async function refreshPrompts(job, data) {
   if (sig === job.promptSig) return;
   job.promptSig = sig;
   $("prompts").hidden = open.length === 0;
+  if (open.length) $("prompt-note").hidden = true;  // a new question replaces the old answer
   $("prompts").replaceChildren(...open.map((p) => promptBanner(job, p, data)));
 }
 
@@ -709,6 +711,9 @@ function promptBanner(job, prompt, data) {
         headers: { "Content-Type": "application/json" },
         body: JSON.stringify({ choice, simulate: choice === "placed" && simulate.checked }) });
       out.textContent = ANSWERED[choice] || `answered: ${choice}`;
+      // The banner goes once the job moves on; the note stays until the next question.
+      $("prompt-note").textContent = `${out.textContent} (step ${(prompt.step_index ?? 0) + 1})`;
+      $("prompt-note").hidden = false;
       job.promptSig = "";
       scheduleRefresh();
     } catch (err) {

@@ -6,9 +6,14 @@ Makefile installs it when missing). The screenshot lands in tests/artifacts/ (gi
 
 from __future__ import annotations
 
+import io
+import json
 import os
 import re
+import statistics
+import time
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import pytest
 
@@ -22,6 +27,9 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
                  "--disable-component-update", "--disable-sync"]
 ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
 FRAME_STATUS = re.compile(r"frame (\d+) of (\d+)")
+LOCAL_HOSTS = {"127.0.0.1", "localhost", "[::1]", "::1"}
+WIDE, NARROW = {"width": 1920, "height": 1080}, {"width": 400, "height": 900}
+TERMINAL = ("succeeded", "failed", "cancelled")
 
 # `make test` installs chromium and sets ACTFLEX_REQUIRE_BROWSER=1, so there a missing browser
 # fails the suite instead of skipping these tests; a bare `pytest` elsewhere skips them.
@@ -154,3 +162,268 @@ def test_the_3d_view_receives_the_scene_frames_of_a_job(server, browser, sb_draw
             assert seen == sorted(seen)
         finally:
             page.close()
+
+
+# ---- every page stays on this machine ------------------------------------------------------
+
+
+def test_no_page_requests_another_host(server, browser):
+    """The monitor, both API docs pages and the 3D view load nothing from another host."""
+    context = browser.new_context(viewport=WIDE)
+    requested: list[str] = []
+    context.on("request", lambda request: requested.append(request.url))
+    page = context.new_page()
+    try:
+        page.goto(server.url)
+        page.wait_for_selector("#robot option[value=panda]", state="attached")
+        page.goto(f"{server.url}/docs")
+        page.get_by_text("ACT-FLEX").first.wait_for(timeout=30_000)  # Swagger UI rendered
+        assert page.locator(".swagger-ui .opblock").count() > 10
+        page.goto(f"{server.url}/redoc")
+        page.locator(".api-content h1:has-text('ACT-FLEX')").wait_for(timeout=30_000)  # ReDoc
+        assert page.locator(".menu-content li").count() > 10
+        with server.client() as c:
+            info = c.get("/api/viewer").json()
+        page.goto(f"http://127.0.0.1:{info['port']}/")
+        page.locator("canvas").first.wait_for(timeout=30_000)
+        page.wait_for_timeout(1500)
+    finally:
+        context.close()
+    hosts = {urlsplit(url).hostname for url in requested if urlsplit(url).scheme in
+             ("http", "https", "ws", "wss")}
+    assert requested and hosts <= LOCAL_HOSTS, sorted(
+        url for url in requested if urlsplit(url).hostname not in LOCAL_HOSTS)
+
+
+# ---- every state of a job, as a person sees it (real-time pace) ------------------------------
+
+
+@pytest.fixture(scope="module")
+def live_server(server_factory):
+    """A cell that runs in real time, as someone watching it would have it."""
+    return server_factory(ACTFLEX_WORKERS="1", ACTFLEX_SIM_PACE="1")
+
+
+# The elements that stick out past the right edge (for the message when the layout overflows).
+WIDEST = """() => [...document.querySelectorAll('body *')]
+  .filter((e) => e.getBoundingClientRect().right > window.innerWidth + 1)
+  .filter((e) => { for (let a = e.parentElement; a; a = a.parentElement) {
+    if (getComputedStyle(a).overflowX !== "visible") return false; } return true; })
+  .slice(0, 6)
+  .map((e) => `${e.tagName}#${e.id}.${e.className}: ${e.getBoundingClientRect().right}`)"""
+
+
+def snap(page, name: str) -> None:
+    """Screenshots of the job as it is now, wide (1920 px) and narrow (400 px)."""
+    ARTIFACTS.mkdir(exist_ok=True)
+    for tag, size in (("wide", WIDE), ("narrow", NARROW)):
+        page.set_viewport_size(size)
+        page.locator("#job").scroll_into_view_if_needed()
+        page.evaluate("document.getElementById('job').scrollIntoView()")
+        page.wait_for_timeout(400)
+        page.screenshot(path=str(ARTIFACTS / f"{name}-{tag}.png"))
+        if tag == "narrow":  # nothing wider than the screen: no sideways scrolling
+            width = page.evaluate("document.documentElement.scrollWidth")
+            assert width <= size["width"] + 1, (name, width, page.evaluate(WIDEST))
+    page.set_viewport_size(WIDE)
+
+
+def open_job(page, server, job_id: str) -> None:
+    page.goto(f"{server.url}/#job={job_id}")
+    page.wait_for_selector(f"#job-id:text('{job_id}')")
+
+
+def badge(page) -> str:
+    return page.text_content("#job-status") or ""
+
+
+def wait_badge(page, pattern: str, timeout: float = 60_000) -> None:
+    page.wait_for_function(
+        "re => new RegExp(re).test(document.getElementById('job-status').textContent)",
+        arg=pattern, timeout=timeout)
+
+
+def submit_api(c, drawing: bytes, **form) -> str:
+    response = c.post("/api/jobs", data={"task": "Disassemble the battery pack", **form},
+                      files={"cad_image": ("sb.png", drawing, "image/png")})
+    assert response.status_code == 202, response.text
+    return response.json()["id"]
+
+
+# Read in the 3D view's own page: the status line and the browser's clock at that instant.
+READ_STATUS = """() => {
+  const m = document.body.innerText.match(/frame (\\d+) of \\d+[^\\n]*/);
+  return [m ? m[0] : "", Date.now() / 1000];
+}"""
+
+
+def measure_lag(page, c, job_id: str, samples: int = 15, timeout: float = 40) -> list[float]:
+    """How far behind the worker the embedded 3D view is while the arm moves: for the frame it
+    shows, the time since the worker recorded it (both clocks are this machine's)."""
+    page.frame_locator("#viewer").get_by_text(FRAME_STATUS).first.wait_for(timeout=60_000)
+    viewer = page.query_selector("#viewer").content_frame()
+    lags: list[float] = []
+    end = time.monotonic() + timeout
+    while len(lags) < samples and time.monotonic() < end:
+        text, seen = viewer.evaluate(READ_STATUS)
+        match = FRAME_STATUS.search(text)
+        if match and "live" in text:
+            seq = int(match.group(1))
+            rows = c.get(f"/api/jobs/{job_id}/frames", params={"after": seq - 1}).json()
+            # Sampled only while the worker records frames (the arm moves): while it decodes
+            # or perceives nothing new exists to show.
+            if rows and rows[0]["seq"] == seq and time.time() - rows[-1]["wall"] < 0.6:
+                lags.append(seen - rows[0]["wall"])
+        page.wait_for_timeout(100)
+    return lags
+
+
+def test_running_stopped_paused_cancelled_and_a_live_view_that_keeps_up(live_server, browser):
+    page = browser.new_page(viewport=WIDE)
+    page.set_default_timeout(60_000)
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    try:
+        with live_server.client() as c:
+            # FB: five steps (four green cells), long enough at real-time pace to act on.
+            job_id = submit_api(c, c.get("/api/scenes/FB/cad").content, scene="FB")
+            open_job(page, live_server, job_id)
+            wait_badge(page, "^running")
+            lags = measure_lag(page, c, job_id)
+            assert len(lags) >= 10, lags
+            median, worst = statistics.median(lags), max(lags)
+            ARTIFACTS.mkdir(exist_ok=True)
+            load = os.getloadavg()[0] / (os.cpu_count() or 1)
+            (ARTIFACTS / "live-lag.json").write_text(json.dumps(
+                {"samples": len(lags), "median_s": round(median, 3), "max_s": round(worst, 3),
+                 "p90_s": round(sorted(lags)[int(0.9 * (len(lags) - 1))], 3),
+                 "load_per_core": round(load, 2)}))
+            print(f"live view lag at pace 1: median {median:.3f} s, max {worst:.3f} s "
+                  f"over {len(lags)} samples (load {load:.1f} per core)")
+            # The target is 0.5 s. Software WebGL needs CPU for every frame it draws, so on a
+            # machine loaded several times over (shared CI, parallel suites) the browser alone
+            # adds most of a second; there the bound is looser, but a view seconds behind (as
+            # before frames were stored during motion) still fails.
+            assert median <= (0.5 if load < 2 else 1.5), (load, lags)
+            # Parts that share a name are told apart: "green cell 1" ... "green cell 4".
+            page.wait_for_selector("#timeline li:has-text('green cell 2')")
+            snap(page, "running")
+
+            # Safety stop: acknowledged at once, saying what it waits for.
+            page.click("#controls button[data-action=stop]")
+            assert "safety stop requested" in page.text_content("#control-status")
+            wait_badge(page, "^paused")
+            page.wait_for_selector("#job-error.note:has-text('safety stop')")
+            assert page.locator("#job-error.error").count() == 0  # a pause is not an error
+            viewer = page.frame_locator("#viewer")
+            viewer.get_by_text("job paused, safety_stop").first.wait_for(timeout=10_000)
+            snap(page, "stopped")
+
+            page.click("#controls button[data-action=resume]")
+            wait_badge(page, "^(queued|running)")
+            wait_badge(page, "^running")
+            page.click("#controls button[data-action=pause]")
+            assert "pause requested: waits for the current step to end" in page.text_content(
+                "#control-status")
+            wait_badge(page, "^paused")
+            page.wait_for_selector("#job-error.note:has-text('paused by user')")
+            job = c.get(f"/api/jobs/{job_id}").json()
+            assert job["status"] == "paused" and job["requests"] == []
+            snap(page, "paused")
+
+            page.click("#controls button[data-action=cancel]")
+            wait_badge(page, "^cancelled")
+            job = c.get(f"/api/jobs/{job_id}").json()
+            unrun = [s for s in job["steps"] if s["status"] == "not_run"]
+            assert unrun and all(s["status"] in ("succeeded", "not_run") for s in job["steps"])
+            page.wait_for_selector("#timeline li.status-not_run")
+            assert "pending" not in page.text_content("#timeline")
+            page.wait_for_function("!document.getElementById('control-status').textContent")
+            snap(page, "cancelled")
+        assert errors == []
+    finally:
+        page.close()
+
+
+def test_prompt_then_skip_reads_as_a_partial_success(live_server, browser):
+    page = browser.new_page(viewport=WIDE)
+    page.set_default_timeout(60_000)
+    try:
+        page.goto(live_server.url)
+        page.wait_for_selector("#scene option[value=SB]", state="attached")
+        page.select_option("#scene", "SB")
+        page.fill("input[name=missing]", "cell")
+        page.click("#start")
+        page.wait_for_selector("#job-id:not(:empty)")
+        assert page.input_value("input[name=missing]") == ""  # cleared for the next job
+        page.wait_for_selector(".prompt button:has-text('skip')", timeout=90_000)
+        assert "green cell" in page.text_content(".prompt")
+        snap(page, "prompt")
+        page.click(".prompt button:has-text('skip')")
+        page.wait_for_selector("#prompt-note:has-text('the job goes on without this step')")
+        wait_badge(page, r"^succeeded \(partial\)", timeout=90_000)
+        assert page.locator("#job-status.status-partial").count() == 1
+        assert page.locator("#job-status.status-succeeded").count() == 0
+        page.wait_for_selector("#outcome:has-text('skipped')")
+        assert "skipped by human" in page.text_content("#outcome")
+        page.wait_for_selector("#scores td:has-text('n/a')")
+        job_id = page.text_content("#job-id")
+        page.wait_for_selector(f"tr.job-row[data-id='{job_id}'] .status-partial")
+        snap(page, "partial")
+    finally:
+        page.close()
+
+
+def test_a_failed_job_shows_its_error_in_red(live_server, browser):
+    from PIL import Image
+
+    blank = io.BytesIO()
+    Image.new("RGB", (320, 240), "white").save(blank, "PNG")  # no parts to decode
+    page = browser.new_page(viewport=WIDE)
+    page.set_default_timeout(60_000)
+    try:
+        with live_server.client() as c:
+            job_id = submit_api(c, blank.getvalue())
+            open_job(page, live_server, job_id)
+            wait_badge(page, "^failed", timeout=90_000)
+        page.wait_for_selector("#job-error.error:has-text('failed')")
+        snap(page, "failed")
+    finally:
+        page.close()
+
+
+def test_the_form_refuses_bad_input_before_uploading(server, page, tmp_path):
+    page.goto(server.url)
+    page.wait_for_selector("#scene option[value=SB]", state="attached")
+    page.select_option("#scene", "SB")
+    with server.client() as c:
+        before = len(c.get("/api/jobs").json())
+    not_an_image = tmp_path / "drawing.png"
+    not_an_image.write_text("not a drawing")
+    page.set_input_files("#cad-file", str(not_an_image))
+    page.click("#start")
+    page.wait_for_selector("#submit-status.error")
+    assert "must be a PNG or JPEG" in page.text_content("#submit-status")
+    page.set_input_files("#cad-file", [])
+    page.fill("input[name=px]", "0.5")
+    page.fill("input[name=missing]", "sandwich")
+    page.click("#start")
+    page.wait_for_selector("#submit-status.error:has-text('placement x')")
+    message = page.text_content("#submit-status")
+    assert "within -0.3 .. 0.3 m" in message and "valid: cell, lid" in message
+    assert not re.search(r"\b4\d\d:", message)  # words, not a raw status code
+    with server.client() as c:
+        assert len(c.get("/api/jobs").json()) == before  # nothing was sent
+
+
+def test_a_job_link_opens_scrolled_to_the_job_on_a_narrow_screen(server, browser, sb_drawing):
+    with server.client() as c:
+        job_id = submit_api(c, sb_drawing)
+    page = browser.new_page(viewport=NARROW)
+    try:
+        open_job(page, server, job_id)
+        page.wait_for_timeout(500)
+        top = page.evaluate("document.getElementById('job').getBoundingClientRect().top")
+        assert -5 <= top <= 60, top
+    finally:
+        page.close()

@@ -17,15 +17,27 @@ from fastapi.openapi.docs import (
     get_swagger_ui_html,
     get_swagger_ui_oauth2_redirect_html,
 )
-from fastapi.responses import HTMLResponse
+from fastapi.responses import HTMLResponse, Response
 from fastapi.staticfiles import StaticFiles
 
 ASSETS = Path(fastapi_offline.__file__).resolve().parent / "static"
 PREFIX = "/docs-assets"
+# ReDoc's menu always shows a "by Redocly" logo loaded from its CDN; its bundle is served with
+# that one address swapped for an empty local image, so the page makes no outside request.
+REDOC_LOGO = "https://cdn.redoc.ly/redoc/logo-mini.svg"
+EMPTY_SVG = "data:image/svg+xml,%3Csvg xmlns='http://www.w3.org/2000/svg'/%3E"
 
 
 def add_docs(app: FastAPI) -> None:
     """Serve /docs and /redoc from local assets; the app must be built with docs_url=None."""
+    redoc_js = (ASSETS / "redoc.standalone.js").read_text(encoding="utf-8").replace(
+        REDOC_LOGO, EMPTY_SVG)
+
+    @app.get(f"{PREFIX}/redoc.standalone.js", include_in_schema=False)
+    def redoc_bundle() -> Response:  # registered before the mount, so it wins
+        return Response(redoc_js, media_type="text/javascript",
+                        headers={"Cache-Control": "public, max-age=3600"})
+
     app.mount(PREFIX, StaticFiles(directory=ASSETS), name="docs-assets")
     title = f"{app.title} API"
 

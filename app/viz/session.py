@@ -46,6 +46,7 @@ GUI_S = 0.5
 SOFTWARE_NOTICE = "webgl-software-rendering"
 NOTICE_HIDES_S = (0.5, 1.5, 3.0, 6.0)
 LIVE_STATES = ("queued", "running")
+STILL_S = 1.0  # a newest frame older than this: the worker is not moving anything
 
 
 def short(job_id: str) -> str:
@@ -367,9 +368,14 @@ class Session:
         if self.following:
             if status == "queued":
                 return "live · queued"
-            lag = f" · {max(0.0, time.time() - frame.wall):.1f} s behind the worker" \
-                if frame.wall else ""
-            return f"live{lag}"
+            if not frame.wall:
+                return "live"
+            age = max(0.0, time.time() - frame.wall)
+            # The worker records frames only while something moves: an old newest frame
+            # means the arm is still (perceiving, planning), not that the view fell behind.
+            if age > STILL_S:
+                return f"live · no motion for {age:.0f} s"
+            return f"live · {age:.1f} s behind the worker"
         return f"{behind_s:.1f} s behind live · Play catches up"
 
     def _hide_software_notice(self) -> None:
