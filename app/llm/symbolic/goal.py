@@ -235,7 +235,7 @@ def find_parts(rgb: np.ndarray) -> Found:
     found = _drop_outline_remnants(found, (h, w), k + 2)
     blobs = [_describe(rgb[y:y + m.shape[0], x:x + m.shape[1]], m, (x, y)) for _, x, y, m in found]
     gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
-    blobs = [b for b in blobs if not _is_annotation(b, gray)]
+    blobs = _drop_tables([b for b in blobs if not _is_annotation(b, gray)])
     inked = int(ink.sum())
     return Found(blobs, noise, inked / float(h * w), solid_px / max(1.0, float(inked)))
 
@@ -281,6 +281,21 @@ def _is_annotation(blob: Blob, gray: np.ndarray) -> bool:
     round_ = cv2.contourArea(c) >= 0.86 * np.pi * radius ** 2
     upright = blob.area >= 0.95 * (x1 - x0) * (y1 - y0)
     return round_ or upright
+
+
+def _drop_tables(blobs: list[Blob]) -> list[Blob]:
+    """Drop the cells of a ruled table: light upright rectangles, three or more in a row or a
+    column with the same edges (a parts list). Parts in an exploded view are not laid out so."""
+    cells = [b for b in blobs if b.color in ("white", "silver")
+             and b.area >= 0.93 * (b.bbox[2] - b.bbox[0]) * (b.bbox[3] - b.bbox[1])]
+
+    def lined_up(a: Blob, b: Blob) -> bool:
+        same_row = abs(a.bbox[1] - b.bbox[1]) <= 3 and abs(a.bbox[3] - b.bbox[3]) <= 3
+        same_col = abs(a.bbox[0] - b.bbox[0]) <= 3 and abs(a.bbox[2] - b.bbox[2]) <= 3
+        return same_row or same_col
+
+    table = {id(a) for a in cells if sum(lined_up(a, b) for b in cells if b is not a) >= 2}
+    return [b for b in blobs if id(b) not in table]
 
 
 def _drop_outline_remnants(found: list[tuple[int, int, int, np.ndarray]], shape: tuple[int, int],
