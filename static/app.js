@@ -253,11 +253,12 @@ async function refreshJobs() {
         "data-id": j.id, onclick: () => openJob(j.id, true) },
       el("td", {}, el("code", {}, short(j.id))), el("td", {}, j.robot), el("td", {}, j.scene),
       statusCell(j),
-      el("td", {}, el("progress", { max: j.steps_planned || 1, value: j.steps_done }),
-        ` ${j.steps_done}/${j.steps_planned || "?"}`));
+      el("td", {}, el("progress", { max: j.steps_planned || 1, value: doneSteps(j) }),
+        ` ${doneSteps(j)}/${j.steps_planned || "?"}`));
       return row;
     });
     $("job-rows").replaceChildren(...rows);
+    keepRevealed();
     if (!jobs.length) $("job-rows").append(el("tr", {}, el("td", { colspan: 5, class: "muted" }, "no jobs yet")));
     getJSON("/health").then(showHealth).catch(() => {});
   } catch (err) {
@@ -270,6 +271,9 @@ async function refreshJobs() {
 function statusClass(job) {
   return job.outcome && job.outcome.partial ? "partial" : job.status;
 }
+
+const doneSteps = (job) => (TERMINAL.includes(job.status) && job.outcome
+  ? job.outcome.steps_succeeded : job.steps_done);
 
 function statusCell(job) {
   const o = job.outcome || {};
@@ -304,6 +308,16 @@ function openJob(id, scroll = false) {
   connect();
   refreshJob();
   reveal();
+  // The job list and the job's own content arrive after this: keep the job in view as
+  // they do, for a moment (not for good: the person may scroll away).
+  if (scroll) {
+    current.reveal = true;
+    setTimeout(() => { if (current) current.reveal = false; }, 3000);
+  }
+}
+
+function keepRevealed() {
+  if (current && current.reveal) $("job").scrollIntoView({ block: "start" });
 }
 
 function showViewer(id) {
@@ -489,12 +503,14 @@ function renderJob(job) {
   renderReason(job);
   renderOutcome(job);
   $("job-progress").max = job.steps_planned || 1;
-  $("job-progress").value = job.steps_done;
+  // An ended job's bar counts the steps it did, not the ones it went past (skipped, failed).
+  $("job-progress").value = doneSteps(job);
   const labels = new Map((job.steps || []).map((st) => [st.index, st.label]));
   renderPlan(job.plan, labels);
   renderScores(job.result, job.steps || []);
   renderTimeline(job.steps || []);
   for (const step of job.steps || []) renderStep(step);
+  keepRevealed();
 }
 
 /** Why the job is where it is: an error in red only when it failed; a pause or a cancel is
@@ -527,7 +543,11 @@ function renderOutcome(job) {
 }
 
 function renderPlan(plan, labels) {
-  if (!plan) { $("plan").replaceChildren("not decoded yet"); return; }
+  if (!plan) {
+    const ended = current.data && TERMINAL.includes(current.data.status);
+    $("plan").replaceChildren(ended ? `not decoded: the job ${current.data.status} first` : "not decoded yet");
+    return;
+  }
   const list = (title, items) => (items && items.length
     ? [el("h4", {}, title), el("ul", {}, items.map((s) => el("li", {}, s)))] : []);
   $("plan").className = "";

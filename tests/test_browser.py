@@ -270,9 +270,10 @@ def measure_lag(page, c, job_id: str, samples: int = 15, timeout: float = 40) ->
         if match and "live" in text:
             seq = int(match.group(1))
             rows = c.get(f"/api/jobs/{job_id}/frames", params={"after": seq - 1}).json()
-            # Sampled only while the worker records frames (the arm moves): while it decodes
-            # or perceives nothing new exists to show.
-            if rows and rows[0]["seq"] == seq and time.time() - rows[-1]["wall"] < 0.6:
+            # Sampled only while the worker was recording frames (the arm moved) when the view
+            # was read: while it decodes or perceives there is nothing newer to show.
+            before = [r["wall"] for r in rows if r["wall"] <= seen]
+            if rows and rows[0]["seq"] == seq and before and seen - max(before) < 0.3:
                 lags.append(seen - rows[0]["wall"])
         page.wait_for_timeout(100)
     return lags

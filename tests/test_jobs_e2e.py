@@ -95,8 +95,7 @@ def test_steps_that_share_a_part_name_get_numbered_labels():
     steps = [step(0, "Remove the blue lid"), step(1, "Remove the green cell", "cell"),
              step(2, "Remove the green cell", status="failed"),
              step(3, "Remove the green cell", status="pending")]
-    assert step_labels(steps) == ["Remove the blue lid", "green cell 1",
-                                  "Remove the green cell 2", "Remove the green cell 3"]
+    assert step_labels(steps) == ["blue lid", "green cell 1", "green cell 2", "green cell 3"]
     outcome = job_outcome("succeeded", steps)
     assert outcome["partial"] and [f["step"] for f in outcome["failed"]] == [2]
     assert not job_outcome("succeeded", steps[:2])["partial"]

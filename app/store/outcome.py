@@ -27,12 +27,18 @@ class StepLike(Protocol):
     error: str | None
 
 
+# "Remove the green cell" names "green cell": the step's part before the entity module ran.
+_VERB = re.compile(r"^\s*(remove|take (off|out)|lift( off)?|unscrew|detach|pick( up)?)\s+(the\s+)?",
+                   re.IGNORECASE)
+
+
 def part_name(step: StepLike) -> str:
-    """What a person calls the step's part: 'green cell', else the step's text."""
+    """What a person calls the step's part: 'green cell', else what the step's text names."""
     entity = step.entity or {}
     name = (entity.get("name") or "").strip()
     if not name:
-        return step.text
+        rest = _VERB.sub("", step.text, count=1).strip()
+        return rest if rest and rest != step.text.strip() else step.text
     colour = (entity.get("color") or "").strip()
     return f"{colour} {name}" if colour and colour.lower() not in name.lower() else name
 

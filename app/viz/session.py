@@ -21,7 +21,7 @@ from viser._messages import RemoveNotificationMessage
 
 from app.sim.gripper import CUP_RADIUS
 from app.store import queries as q
-from app.store.outcome import step_labels
+from app.store.outcome import job_outcome, step_labels
 from app.store.tables import TERMINAL_STATES, Job, Step
 from app.viz import cell
 from app.viz.kinematics import RobotModel, Visual
@@ -188,8 +188,9 @@ class Session:
         job = self.job
         if job is None:
             return "**ACT-FLEX** 3D view: no job selected"
+        status = job_outcome(job.status, self.steps)["label"]  # "succeeded (partial)"
         return (f"**Job `{short(job.id)}`**: {job.scene} on {job.robot}, "
-                f"**{job.status}**{f' ({job.reason})' if job.reason else ''}")
+                f"**{status}**{f' ({job.reason})' if job.reason else ''}")
 
     def _draw_cell(self, layout: cell.Layout) -> None:
         scene = self.client.scene
@@ -336,9 +337,9 @@ class Session:
             before = self._shown
             self._show(tl.index_at(self.cursor))
             now = time.monotonic()
-            # Following, the panel changes with every new frame (a few a second); while
-            # replaying, it changes only every GUI_S (software WebGL pays for each update).
-            due = self._shown != before if self.following else now - self._gui_at >= GUI_S
+            # Following, the panel changes with every new frame (a few a second); else, and
+            # when nothing new arrives (a pause), every GUI_S (software WebGL pays for each).
+            due = (self.following and self._shown != before) or now - self._gui_at >= GUI_S
             if self.playing and not due:
                 return
             self._gui_at = now
