@@ -206,6 +206,8 @@ def find_parts(rgb: np.ndarray) -> Found:
     k = LINE_KERNEL if min(h, w) >= 500 else 3  # small drawings: thinner faces, same lines
     ink = diff > max(FG_THRESHOLD, 4.0 * noise)
     fg = _fill_large_holes(ink, diff, min_area, k)
+    for x0, y0, x1, y1 in ruled_tables(rgb):  # a parts list drawn against a part
+        fg[y0:y1, x0:x1] = False
     family = colour_families(rgb)
     val_all = rgb.max(axis=2)
     open_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
@@ -281,6 +283,47 @@ def _is_annotation(blob: Blob, gray: np.ndarray) -> bool:
     round_ = cv2.contourArea(c) >= 0.86 * np.pi * radius ** 2
     upright = blob.area >= 0.95 * (x1 - x0) * (y1 - y0)
     return round_ or upright
+
+
+def ruled_tables(rgb: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """Boxes of ruled tables (parts lists): at least four horizontal rules with the same ends,
+    crossed by at least two vertical rules from the first to the last. Part outlines never rule
+    a grid like that."""
+    dark = (cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) < 100).astype(np.uint8)
+    long_ = max(40, dark.shape[1] // 25)
+    horiz = cv2.morphologyEx(dark, cv2.MORPH_OPEN, np.ones((1, long_), np.uint8))
+    vert = cv2.morphologyEx(dark, cv2.MORPH_OPEN, np.ones((max(12, long_ // 3), 1), np.uint8))
+    n, _, stats, _ = cv2.connectedComponentsWithStats(horiz, connectivity=8)
+    rules = sorted((int(x), int(y), int(x + w), int(y + h)) for x, y, w, h, _ in stats[1:])
+    out, used = [], set()
+    for i, (x0, _, x1, _) in enumerate(rules):
+        if i in used:
+            continue
+        same = [j for j, r in enumerate(rules) if abs(r[0] - x0) <= 4 and abs(r[2] - x1) <= 4]
+        if len(same) < 4:
+            continue
+        used.update(same)
+        y0, y1 = min(rules[j][1] for j in same), max(rules[j][3] for j in same)
+        cols = vert[y0:y1, x0:x1].sum(axis=0) >= 0.9 * (y1 - y0)
+        if _runs(cols) >= 2:
+            out.append((x0, y0, x1, y1))
+    # A table whose rules run into a part's outline: the whole joined grid, checked the same way.
+    rules_mask = cv2.dilate(horiz | vert, np.ones((3, 3), np.uint8))
+    n, _, stats, _ = cv2.connectedComponentsWithStats(rules_mask, connectivity=8)
+    for x, y, w, h, _ in stats[1:]:
+        if w < long_ or h < 12:
+            continue
+        rows = horiz[y:y + h, x:x + w].sum(axis=1) >= 0.95 * w
+        cols = vert[y:y + h, x:x + w].sum(axis=0) >= 0.95 * h
+        if _runs(rows) >= 4 and _runs(cols) >= 2:
+            out.append((int(x), int(y), int(x + w), int(y + h)))
+    return out
+
+
+def _runs(flags: np.ndarray) -> int:
+    """How many separate runs of True a 1-D array holds (one rule may be several px thick)."""
+    f = flags.astype(np.int8)
+    return int(((f[1:] - f[:-1]) == 1).sum() + f[0])
 
 
 def _drop_tables(blobs: list[Blob]) -> list[Blob]:
