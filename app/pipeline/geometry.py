@@ -104,7 +104,8 @@ def marker_corners(rgb: np.ndarray, dictionary_name: str, marker_id: int) -> np.
     return refine_corners(gray, found, detector.getDictionary().markerSize)
 
 
-def _object_points(length: float) -> np.ndarray:
+def marker_object_points(length: float) -> np.ndarray:
+    """The marker face's corners in its own frame (TL, TR, BR, BL), metres."""
     h = length / 2.0
     return np.array([(-h, h, 0.0), (h, h, 0.0), (h, -h, 0.0), (-h, -h, 0.0)], np.float64)
 
@@ -143,7 +144,7 @@ def _plane_pose(corners: np.ndarray, depth: np.ndarray, K: np.ndarray, dist: np.
     normal = np.linalg.svd(pts - mean, full_matrices=False)[2][2]
     rays = _rays(corners, K, dist)
     q = rays * ((normal @ mean) / (rays @ normal))[:, None]  # the corners on that plane
-    obj = _object_points(length)
+    obj = marker_object_points(length)
     # Kabsch: the rotation that best turns the marker's corner layout into the measured one.
     u, _, vt = np.linalg.svd((obj - obj.mean(axis=0)).T @ (q - q.mean(axis=0)))
     d = np.diag([1.0, 1.0, float(np.sign(np.linalg.det(vt.T @ u.T)))])
@@ -173,7 +174,7 @@ def marker_pose(
         pose = _plane_pose(img, depth, K, dist, length)
         if pose is not None:
             return pose
-    ok, rvec, tvec = cv2.solvePnP(_object_points(length), img, K, dist,
+    ok, rvec, tvec = cv2.solvePnP(marker_object_points(length), img, K, dist,
                                   flags=cv2.SOLVEPNP_IPPE_SQUARE)
     if not ok:
         raise MarkerNotFound(f"solvePnP failed for ArUco marker {marker_id}")

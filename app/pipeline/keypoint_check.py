@@ -15,9 +15,9 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from app.errors import MarkerNotFound
 from app.llm.images import Prepared
 from app.llm.recorder import Rejection
+from app.pipeline.geometry import marker_object_points
 from app.pipeline.refine import refine_keypoint
 from app.pipeline.schemas import Keypoint
 from app.vision.segment import target_mask
@@ -68,7 +68,7 @@ class KeypointCheck:
                 return Rejection(f"there is no {word} surface at or near point_2d {here}; "
                                  f"that is not the {what}", mark=(u, v))
             self.refined = refine_keypoint(self.rgb, (u, v), self.color,
-                                           bbox=self.clipped_bbox)
+                                           bbox=self.clipped_bbox, mask=mask)
         return self._check_height(here, what, (u, v))
 
     def _check_box(self, kp: Keypoint, view: Prepared) -> str | None:
@@ -105,14 +105,16 @@ class KeypointCheck:
         return None
 
 
-def marker_quad(rgb: np.ndarray, dictionary: str, marker_id: int) -> np.ndarray | None:
-    """The marker's corners in a frame, or None where it cannot be seen."""
-    from app.pipeline.geometry import marker_corners
-
-    try:
-        return marker_corners(rgb, dictionary, marker_id)
-    except MarkerNotFound:
-        return None
+def marker_quad(pose: tuple[np.ndarray, np.ndarray], K: np.ndarray, dist: np.ndarray,
+                length: float) -> np.ndarray:
+    """The marker's corners in the frame, projected from the pose found for that frame (no
+    second detection)."""
+    R, t = pose
+    rvec, _ = cv2.Rodrigues(np.asarray(R, np.float64))
+    points, _ = cv2.projectPoints(marker_object_points(length), rvec,
+                                  np.asarray(t, np.float64), np.asarray(K, np.float64),
+                                  np.asarray(dist, np.float64))
+    return points.reshape(4, 2)
 
 
 def _inside_marker(corners: np.ndarray, u: float, v: float) -> bool:

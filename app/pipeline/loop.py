@@ -222,7 +222,8 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
         check_presence(index, entity, image, frame_sha, job, caller)
 
     try:
-        keypoint, refined = locate(index, entity, frame, image, info, job, caller, previous)
+        keypoint, refined = locate(index, entity, frame, image, info, pose, job, caller,
+                                   previous)
     except PartNotFound as exc:
         if job.presence != "perception":
             raise
@@ -279,7 +280,7 @@ def _colour_in_view(rgb: np.ndarray, entity: Entity) -> bool:
 
 
 def locate(index: int, entity: Entity, frame: Frame, image: ImageInput, info: CellInfo,
-           job: JobInput, caller: ModuleCaller,
+           pose: geometry.Pose, job: JobInput, caller: ModuleCaller,
            previous: str | None = None) -> tuple[Keypoint, tuple[float, float]]:
     """Module 5: where the part is in the image, checked against the image, and its refinement.
 
@@ -288,7 +289,7 @@ def locate(index: int, entity: Entity, frame: Frame, image: ImageInput, info: Ce
     height, width = frame.rgb.shape[:2]
     check = KeypointCheck(rgb=frame.rgb, heights=image.heights, color=entity.color,
                           name=entity.name,
-                          marker=marker_quad(frame.rgb, info.marker_dictionary, info.marker_id))
+                          marker=marker_quad(pose, frame.K, frame.dist, info.marker_length))
     prompt = prompting.render("perception", name=entity.name, color=entity.color or "",
                               type=entity.type or "part", width=width, height=height)
     if previous:

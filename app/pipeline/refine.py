@@ -80,13 +80,15 @@ def refine_keypoint(
     *,
     bbox: tuple[float, float, float, float] | None = None,
     steps: int = 50,
+    mask: np.ndarray | None = None,
 ) -> tuple[float, float]:
     """Climb from `point` to the centre of the top face of the colour region it points at.
 
     No or an unknown colour uses saturated pixels. With no matching pixel at all the point is
     returned unchanged: there is nothing to refine on, and matching reports absent parts.
     """
-    mask, _ = target_mask(rgb, color)
+    if mask is None:  # the caller may have it already (the keypoint check does)
+        mask, _ = target_mask(rgb, color)
     h, w = mask.shape
     u = min(max(float(point[0]), 0.0), w - 1.0)
     v = min(max(float(point[1]), 0.0), h - 1.0)
