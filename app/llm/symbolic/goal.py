@@ -274,13 +274,13 @@ def _is_annotation(blob: Blob, gray: np.ndarray) -> bool:
     n, _, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), connectivity=8)
     glyphs = sum(1 for x, y, w, h, a in stats[1:] if 5 <= h <= 40 and w <= 1.6 * h + 4
                  and a >= 8 and x > 0 and y > 0 and x + w < m.shape[1] and y + h < m.shape[0])
-    if glyphs >= 3:
-        return True
-    if glyphs == 0:
-        return False
     c = max(contours, key=cv2.contourArea)
     _, radius = cv2.minEnclosingCircle(c)
     round_ = cv2.contourArea(c) >= 0.86 * np.pi * radius ** 2
+    if glyphs >= 3 or (round_ and blob.area < 0.01 * gray.size):  # a small white disc: a balloon
+        return True
+    if glyphs == 0:
+        return False
     upright = blob.area >= 0.95 * (x1 - x0) * (y1 - y0)
     return round_ or upright
 
@@ -289,10 +289,15 @@ def ruled_tables(rgb: np.ndarray) -> list[tuple[int, int, int, int]]:
     """Boxes of ruled tables (parts lists): at least four horizontal rules with the same ends,
     crossed by at least two vertical rules from the first to the last. Part outlines never rule
     a grid like that."""
-    dark = (cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY) < 100).astype(np.uint8)
+    # Rules thinner than a pixel after downscaling are grey, not black: a generous threshold,
+    # and only thin strokes count (a dark face is not a stack of rules).
+    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    dark = (gray < 160).astype(np.uint8)
     long_ = max(40, dark.shape[1] // 25)
     horiz = cv2.morphologyEx(dark, cv2.MORPH_OPEN, np.ones((1, long_), np.uint8))
+    horiz &= 1 - cv2.morphologyEx(horiz, cv2.MORPH_OPEN, np.ones((6, 1), np.uint8))
     vert = cv2.morphologyEx(dark, cv2.MORPH_OPEN, np.ones((max(12, long_ // 3), 1), np.uint8))
+    vert &= 1 - cv2.morphologyEx(vert, cv2.MORPH_OPEN, np.ones((1, 6), np.uint8))
     n, _, stats, _ = cv2.connectedComponentsWithStats(horiz, connectivity=8)
     rules = sorted((int(x), int(y), int(x + w), int(y + h)) for x, y, w, h, _ in stats[1:])
     out, used = [], set()
@@ -305,7 +310,7 @@ def ruled_tables(rgb: np.ndarray) -> list[tuple[int, int, int, int]]:
         used.update(same)
         y0, y1 = min(rules[j][1] for j in same), max(rules[j][3] for j in same)
         cols = vert[y0:y1, x0:x1].sum(axis=0) >= 0.9 * (y1 - y0)
-        if _runs(cols) >= 2:
+        if _runs(cols) >= 2 and _paper_inside(gray, (x0, y0, x1, y1)):
             out.append((x0, y0, x1, y1))
     # A table whose rules run into a part's outline: the whole joined grid, checked the same way.
     rules_mask = cv2.dilate(horiz | vert, np.ones((3, 3), np.uint8))
@@ -315,9 +320,16 @@ def ruled_tables(rgb: np.ndarray) -> list[tuple[int, int, int, int]]:
             continue
         rows = horiz[y:y + h, x:x + w].sum(axis=1) >= 0.95 * w
         cols = vert[y:y + h, x:x + w].sum(axis=0) >= 0.95 * h
-        if _runs(rows) >= 4 and _runs(cols) >= 2:
-            out.append((int(x), int(y), int(x + w), int(y + h)))
+        box = (int(x), int(y), int(x + w), int(y + h))
+        if _runs(rows) >= 4 and _runs(cols) >= 2 and _paper_inside(gray, box):
+            out.append(box)
     return out
+
+
+def _paper_inside(gray: np.ndarray, box: tuple[int, int, int, int]) -> bool:
+    """Whether a box is mostly light: a table's cells are paper with a little text in them."""
+    x0, y0, x1, y1 = box
+    return float((gray[y0:y1, x0:x1] > 190).mean()) >= 0.6
 
 
 def _runs(flags: np.ndarray) -> int:
@@ -490,6 +502,24 @@ def _alike(a: Blob, b: Blob) -> bool:
             and rows >= 0.25 * min(a.bbox[3] - a.bbox[1], b.bbox[3] - b.bbox[1]))
 
 
+def _copies(blobs: list[Blob]) -> list[list[Blob]]:
+    """Groups of copies of one part: chains of alike neighbours (a staggered row of cells)."""
+    groups: list[list[Blob]] = []
+    left = list(blobs)
+    while left:
+        group = [left.pop(0)]
+        frontier = list(group)
+        while frontier:
+            b = frontier.pop()
+            near = [o for o in left if _alike(o, b)]
+            for o in near:
+                left.remove(o)
+            group += near
+            frontier += near
+        groups.append(group)
+    return groups
+
+
 def role_of(b: Blob, others: list[Blob], family: Family) -> str:
     """A part's role from its shape and place (see vocabulary.yaml)."""
     bw, bh = b.bbox[2] - b.bbox[0], b.bbox[3] - b.bbox[1]
@@ -515,11 +545,14 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
     index = {id(b): i for i, b in enumerate(blobs)}
     others = sorted((b for b in blobs if b is not base), key=lambda b: b.cy)
     roles = {id(b): role_of(b, others, family) for b in others}
-    for b in others:  # copies share a role: a back-row copy shows its top face only
-        kin = [roles[id(o)] for o in others if _alike(o, b)]
+    for group in _copies(others):  # copies share a role: a back-row copy shows its top only
+        kin = [roles[id(o)] for o in group]
         for boxy in ("box", "metal", "slender"):
-            if boxy in kin and roles[id(b)] in ("cover", "plate"):
-                roles[id(b)] = boxy
+            if boxy in kin:
+                for o in group:
+                    if roles[id(o)] in ("cover", "plate"):
+                        roles[id(o)] = boxy
+                break
     names = {id(b): family.word(roles[id(b)]) for b in others}
     if base is not None:
         names[id(base)] = family.word("base")

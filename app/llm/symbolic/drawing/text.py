@@ -103,7 +103,14 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
                                minLineLength=max(20, 3 * h), maxLineGap=3)
         segs = np.zeros((0, 4), np.int32) if segs is None else segs.reshape(-1, 4)
         boxes_of = [cv2.boundingRect(m.astype(np.uint8)) for m in parts]
+        for t in texts:  # a number on a parts-list row's baseline is a cell (QTY), not a balloon
+            if t.kind == "callout" and any(abs(_mid(t.box) - _mid(r.box)) < 0.5 * (
+                    r.box[3] - r.box[1]) for r in rows):
+                t.kind = "other"
+        seen = [t.number for t in texts if t.kind == "callout"]
         for t in texts:
+            if t.kind == "callout" and seen.count(t.number) > 1:
+                continue  # two balloons read as one number: at least one is misread
             name = t.name if t.kind == "label" else result.rows.get(t.number, ("", 0))[0]
             if t.kind not in ("callout", "label") or not name:
                 continue
@@ -113,6 +120,11 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
             if target is not None:
                 result.names.setdefault(target, name)
     return result
+
+
+def _mid(box: tuple[int, int, int, int]) -> float:
+    """The vertical middle of a box."""
+    return (box[1] + box[3]) / 2
 
 
 def _rows(lines: list[ocr.TextLine]) -> list[_Text]:
