@@ -96,7 +96,7 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
     # Only a parts list says which names the drawing uses; a lone word may be a title ("TRAY").
     result.listed = [result.rows[k] for k in sorted(result.rows)]
     if any(t.kind in ("callout", "label") for t in texts):
-        dark = (gray < 120).astype(np.uint8)
+        dark = (gray < 160).astype(np.uint8)  # leaders are thin: grey once antialiased
         heights = [t.box[3] - t.box[1] for t in texts if t.kind in ("callout", "label")]
         h = max(4, int(np.median(heights)))
         segs = cv2.HoughLinesP(dark, 1, np.pi / 180, threshold=max(20, 2 * h),
@@ -159,20 +159,46 @@ def _tokens(text: str) -> list[str]:
 
 
 def _singular(word: str) -> str:
-    """'cells' -> 'cell', 'keys' -> 'key'; words the vocabulary knows as they are stay."""
+    """The vocabulary's part word a token stands for, or '': 'cells' -> 'cell', and one letter
+    misread in a long word is forgiven ('baitery' -> 'battery')."""
     known = part_words()
     if word in known:
         return word
     for cut in (1, 2):
         if word[:-cut] in known and word.endswith("s"):
             return word[:-cut]
+    if len(word) >= 5 and word.isalpha():
+        close = [k for k in known if abs(len(k) - len(word)) <= 1 and _one_edit(k, word)]
+        if len(close) == 1:
+            return close[0]
     return ""
+
+
+def _one_edit(a: str, b: str) -> bool:
+    """Whether two words differ by at most one substituted, inserted or dropped letter."""
+    if len(a) == len(b):
+        return sum(x != y for x, y in zip(a, b, strict=True)) <= 1
+    if len(a) > len(b):
+        a, b = b, a
+    return any(b[:i] + b[i + 1:] == a for i in range(len(b)))
+
+
+def _merged(tokens: list[str]) -> list[str]:
+    """Tokens with a word OCR split in two put back together ('sc reen' -> 'screen')."""
+    out: list[str] = []
+    for tok in tokens:
+        if out and tok.isalpha() and out[-1].isalpha() and not _singular(out[-1]) \
+                and not _singular(tok) and _singular(out[-1] + tok):
+            out[-1] = out[-1] + tok
+        else:
+            out.append(tok)
+    return out
 
 
 def _classify(texts: list[_Text]) -> list[_Text]:
     """Decide per row of text whether it is a parts-list row, a callout, a label or other."""
     for t in texts:
-        tokens = _tokens(t.text)
+        tokens = _merged(_tokens(t.text))
         names = [w for w in (_singular(tok) for tok in tokens) if w]
         if not tokens:
             continue
