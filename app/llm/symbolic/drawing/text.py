@@ -65,7 +65,16 @@ def text_lines(gray: np.ndarray, occupied: np.ndarray) -> tuple[list[ocr.TextLin
     n, _, stats, _ = cv2.connectedComponentsWithStats(joined, connectivity=8)
     lines = [ocr.TextLine((int(x), int(y), int(x + w), int(y + h)))
              for x, y, w, h, _ in stats[1:] if h >= 0.6 * median_h]
-    keep = cv2.dilate(mask, np.ones((3, 3), np.uint8)) > 0
+    # The crops keep everything inside a line's box except rules and rings (dark components
+    # much taller or much flatter than a letter): faint letter strokes stay whole.
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
+    junk_ids = [i for i in range(1, n) if stats[i, 3] > 2.2 * median_h
+                or (stats[i, 2] > 3 * median_h and stats[i, 3] < 0.5 * median_h)]
+    keep = np.zeros(gray.shape, bool)
+    for ln in lines:
+        x0, y0, x1, y1 = ln.box
+        keep[max(0, y0 - 2):y1 + 2, max(0, x0 - 2):x1 + 2] = True
+    keep &= ~np.isin(labels, junk_ids)
     return (lines if len(lines) <= MAX_LINES else []), keep
 
 
