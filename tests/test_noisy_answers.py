@@ -230,3 +230,16 @@ def test_entities_come_from_the_plan_components() -> None:
         name="lid", color="blue", type="lid", action="remove")
     assert entity_from_plan(plan, "Remove the green cells").name == "cell"
     assert entity_from_plan(plan, "Take out the screws") is None
+
+
+def test_a_re_ask_lists_every_rejection_so_far() -> None:
+    # A deterministic model asked the same question twice answers the same; the history
+    # makes each re-ask a new question.
+    provider = OneShot(['{"name": "robot"}', '{"name": "table"}', '{"name": "lid"}'])
+    caller = ModuleCaller(registry=Registry([provider]), sink=lambda r: 1)
+    entity = caller.call(module="entity", model_id="fake:m", schema=Entity,
+                         prompt=Prompt("e.md", "1", "name it"),
+                         check=lambda e, _view: None if e.name == "lid" else f"not {e.name}")
+    assert entity.name == "lid"
+    third = provider.requests[2].prompt
+    assert "1. not robot\n2. not table" in third

@@ -85,6 +85,7 @@ class ModuleCaller:
         base_text = prompt.text + sent.note
         text, attempt, problem = base_text, 0, None
         to_send = sent.images
+        rejections: list[str] = []
         for _ask in range(self.retries + 1):
             request = ModuleRequest(module=module, prompt=text, images=to_send,
                                     schema=json_schema, context=context or {}, options=options,
@@ -135,9 +136,10 @@ class ModuleCaller:
             reason = problem.message if isinstance(problem, Rejection) else str(problem)
             self.sink({**row, "ok": False, "validation_errors": [reason],
                        "parsed": parsed.model_dump(mode="json") if parsed else None})
+            rejections.append(reason)
             to_send, note = self._marked_images(sent, problem)
-            text = (f"{base_text}\n\nYour previous answer was rejected: {reason}\n{note}"
-                    "Answer again with JSON only, matching the schema.")
+            text = f"{base_text}\n\n{_rejected(rejections)}{note}" \
+                "Answer again with JSON only, matching the schema."
         reason = problem.message if isinstance(problem, Rejection) else problem
         raise InvalidModelOutput(f"{module}: no valid answer after {self.retries + 1} attempts; "
                                  f"last error: {reason}")
@@ -165,6 +167,15 @@ class ModuleCaller:
             self.sink({**row, "attempt": attempt, "ok": False, "validation_errors": errors,
                        "latency_ms": failure.get("latency_ms") or 0.0})
         return attempt
+
+
+def _rejected(reasons: list[str]) -> str:
+    """Every rejection so far, for the re-ask: with only the last one, a model that answers
+    deterministically would be asked the same question twice and repeat itself."""
+    if len(reasons) == 1:
+        return f"Your previous answer was rejected: {reasons[0]}\n"
+    listed = "".join(f"{i}. {r}\n" for i, r in enumerate(reasons, 1))
+    return f"Your previous answers were rejected, in order:\n{listed}"
 
 
 def _ms(start: float) -> float:

@@ -24,7 +24,7 @@ from app.errors import (
     SafetyStop,
 )
 from app.llm.base import ImageInput
-from app.llm.recorder import ModuleCaller
+from app.llm.recorder import ModuleCaller, Prompt
 from app.pipeline import geometry, prompting
 from app.pipeline.cell import ActionResult, Cell, CellInfo, Frame
 from app.pipeline.keypoint_check import MIN_REGION_PX, KeypointCheck, marker_quad
@@ -237,7 +237,8 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
                                                      "refined_2d": list(refined)},
                         point_3d=list(point))
 
-    action = generate_action(index, text, entity, point, info, references, job, caller)
+    action = generate_action(index, text, entity, point, info, references, job, caller,
+                             previous)
     hooks.step_progress(index, "action", action=action.model_dump(mode="json"))
 
     hooks.check_cancel()
@@ -292,15 +293,21 @@ def locate(index: int, entity: Entity, frame: Frame, image: ImageInput, info: Ce
                           marker=marker_quad(pose, frame.K, frame.dist, info.marker_length))
     prompt = prompting.render("perception", name=entity.name, color=entity.color or "",
                               type=entity.type or "part", width=width, height=height)
-    if previous:
-        prompt = replace(prompt, text=f"{prompt.text}\nThis is a second look: the first attempt "
-                         f"at this step failed ({previous}).\n")
+    prompt = second_look(prompt, previous)
     target = {"name": entity.name, "color": entity.color, "type": entity.type}
     keypoint = caller.call(module="perception", model_id=job.models["perception"],
                            prompt=prompt, schema=Keypoint, images=[image],
                            context={"target": target}, step_index=index, check=check)
     assert check.refined is not None  # the check refined the answer it accepted
     return keypoint, check.refined
+
+
+def second_look(prompt: Prompt, previous: str | None) -> Prompt:
+    """The prompt of a step's second attempt, saying why the first failed."""
+    if not previous:
+        return prompt
+    return replace(prompt, text=f"{prompt.text}\nThis is a second look: the first attempt at "
+                   f"this step failed ({previous}).\n")
 
 
 def retrieve(job: JobInput, text: str, entity: Entity) -> list[Reference]:
@@ -313,7 +320,7 @@ def retrieve(job: JobInput, text: str, entity: Entity) -> list[Reference]:
 
 def generate_action(index: int, text: str, entity: Entity, point: tuple[float, float, float],
                     info: CellInfo, references: list[Reference], job: JobInput,
-                    caller: ModuleCaller) -> Action:
+                    caller: ModuleCaller, previous: str | None = None) -> Action:
     """Module 7: the primitive to run, checked against the cell's rules (`app.pipeline.rules`)."""
     tool_height = info.marker_to_base[2]
     x, y, z = (round(c, 4) for c in point)
@@ -322,6 +329,7 @@ def generate_action(index: int, text: str, entity: Entity, point: tuple[float, f
         "action", robot_card=info.robot_card, primitives=", ".join(info.primitives), step=text,
         entity=entity.model_dump_json(), x=x, y=y, z=z, tool_height=tool_height, dx=dx, dy=dy,
         dz=dz, knowledge=as_prompt_text(references) or "(none)")
+    prompt = second_look(prompt, previous)
     context = {"entity": entity.model_dump(), "point_base": [x, y, z], "deposit": info.deposit,
                "tool_height": tool_height, "primitives": info.primitives}
     return caller.call(module="action", model_id=job.models["action"], prompt=prompt,
