@@ -214,13 +214,7 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     frame_sha = hooks.save_image(image.png)
     hooks.step_progress(index, "frame", frame_sha256=frame_sha)
 
-    if job.presence == "perception":
-        if not _colour_in_view(frame.rgb, entity):
-            raise PartMissing(f"{describe_part(entity)} is not in the camera image",
-                              part=entity.model_dump(), frame_sha256=frame_sha)
-    else:
-        check_presence(index, entity, image, frame_sha, job, caller)
-
+    check_presence(index, entity, image, frame_sha, job, caller)
     try:
         keypoint, refined = locate(index, entity, frame, image, info, pose, job, caller,
                                    previous)
@@ -263,7 +257,14 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
 
 def check_presence(index: int, entity: Entity, image: ImageInput, frame_sha: str,
                    job: JobInput, caller: ModuleCaller) -> None:
-    """Module 6: ask whether the step's part is in the image; PartMissing if it is not."""
+    """Module 6: is the step's part in the image? PartMissing if not. With presence judged by
+    perception no model is asked here: only a frame without the part's colour is missing."""
+    if job.presence == "perception":
+        assert image.rgb is not None
+        if not _colour_in_view(image.rgb, entity):
+            raise PartMissing(f"{describe_part(entity)} is not in the camera image",
+                              part=entity.model_dump(), frame_sha256=frame_sha)
+        return
     target = {"name": entity.name, "color": entity.color, "type": entity.type}
     matching = caller.call(
         module="matching", model_id=job.models["matching"], schema=Matching,
