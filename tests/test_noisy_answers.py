@@ -243,3 +243,33 @@ def test_a_re_ask_lists_every_rejection_so_far() -> None:
     assert entity.name == "lid"
     third = provider.requests[2].prompt
     assert "1. not robot\n2. not table" in third
+
+
+# ---- the fake servers' faults ----------------------------------------------------------
+
+
+def test_fault_modes_are_seeded_and_do_what_they_say() -> None:
+    import json
+
+    from app.bench.fake_models import Faults, garble, perturb_keypoint
+
+    rgb, _, _ = _scene()
+    good = {"point_2d": [320.0, 240.0], "label": "lid", "bbox_2d": [200.0, 170.0, 440.0, 310.0]}
+    wrong = Faults(seed=1, wrong_object=1.0)
+    first = perturb_keypoint(good, rgb, "blue", wrong, wrong.rng("p", []))
+    again = perturb_keypoint(good, rgb, "blue", wrong, wrong.rng("p", []))
+    assert first == again  # seeded by the request
+    u, v = (int(c) for c in first["point_2d"])
+    assert not (200 <= u < 440 and 170 <= v < 310)  # off the lid: another colour or the edge
+    noisy = Faults(seed=1, keypoint_noise_px=20)
+    moved = [perturb_keypoint(good, rgb, "blue", noisy, noisy.rng(f"p{i}", []))["point_2d"]
+             for i in range(200)]
+    spread = np.std(np.array(moved) - good["point_2d"], axis=0)
+    assert np.all((spread > 16) & (spread < 24))  # sigma 20 px per axis
+    broken = garble("perception", good, Faults(broken_json=1.0), Faults().rng("b", []))
+    with pytest.raises(json.JSONDecodeError):
+        json.loads(broken)
+    assert parse_answer(broken, KEYPOINT_SCHEMA)[0] == good
+    quoted = garble("perception", good, Faults(quoted_numbers=1.0, list_wrapped=1.0),
+                    Faults().rng("q", []))
+    assert json.loads(quoted)[0]["point_2d"] == ["320.0", "240.0"]

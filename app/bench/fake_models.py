@@ -38,7 +38,7 @@ from app.llm.symbolic.action import generate_action
 from app.llm.symbolic.entity import extract_entity
 from app.llm.symbolic.goal import decode_drawing
 from app.llm.symbolic.matching import match
-from app.llm.symbolic.perception import locate
+from app.llm.symbolic.perception import grip_point, locate
 from app.vision.colors import HSV_RANGES, canonical
 from app.vision.segment import blobs, color_mask
 
@@ -166,7 +166,8 @@ def _other_objects(rgb: np.ndarray, color: str | None) -> list[tuple[list[float]
         if name == target or name in ("black", "white"):  # the marker's colours, the table
             continue
         for blob in blobs(color_mask(rgb, name), 150)[:2]:
-            found.append(([float(c) for c in blob.centroid], [float(c) for c in blob.bbox]))
+            # A point on the blob itself (a ring's centroid would lie on what it surrounds).
+            found.append((list(grip_point(blob.mask)), [float(c) for c in blob.bbox]))
     return found
 
 
