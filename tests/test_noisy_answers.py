@@ -154,6 +154,8 @@ def test_points_on_the_wrong_object_are_rejected_with_a_mark(point, words) -> No
 def test_out_of_image_is_told_in_the_models_convention() -> None:
     problem = _check()(kp(700, 100), NORM)
     assert "(1094, 208)" in problem and "0-1000 on both axes" in problem
+    elsewhere = _check()(kp(600, 60), NORM)  # a pixel answer read as 0-1000 lands off the lid
+    assert "(938, 125)" in elsewhere.message and "0-1000 on both axes" in elsewhere.message
 
 
 def test_a_grey_point_on_the_bare_table_is_rejected_by_depth() -> None:

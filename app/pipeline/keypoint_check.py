@@ -43,7 +43,14 @@ class KeypointCheck:
     clipped_bbox: tuple[float, float, float, float] | None = field(default=None, init=False)
 
     def __call__(self, kp: Keypoint, view: Prepared) -> str | Rejection | None:
-        """None if the answer is on the target; else why not."""
+        """None if the answer is on the target; else why not, reminding a model that does not
+        answer in pixels of its convention (answering in the wrong one is a common slip)."""
+        problem = self._judge(kp, view)
+        if isinstance(problem, Rejection) and view.coords != "pixels":
+            problem.message += f" (coordinates run {view.extent()})"
+        return problem
+
+    def _judge(self, kp: Keypoint, view: Prepared) -> str | Rejection | None:
         h, w = self.rgb.shape[:2]
         u, v = kp.point_2d
         here = _fmt(view.model_point(u, v))
