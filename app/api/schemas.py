@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pydantic import BaseModel
 
-from app.store.outcome import job_outcome, outcome_from_counts, step_labels
+from app.store.outcome import job_outcome, outcome_from_counts, shown_status, step_labels
 from app.store.tables import TERMINAL_STATES, HumanPrompt, Job, ModelCall, Step
 
 
@@ -28,8 +28,9 @@ class StepPublic(BaseModel):
     finished_at: float | None = None
 
     @classmethod
-    def of(cls, step: Step, label: str = "") -> StepPublic:
+    def of(cls, step: Step, label: str = "", job_status: str = "") -> StepPublic:
         data = step.model_dump(exclude={"id", "job_id"})
+        data["status"] = shown_status(job_status, step.status)  # not_run once the job ended
         return cls(**data, label=label or step.text, component=(step.entity or {}).get("name"))
 
 
@@ -74,7 +75,8 @@ class JobPublic(BaseModel):
         if steps is not None:
             outcome = job_outcome(job.status, steps)
             labels = step_labels(steps)
-            public = [StepPublic.of(s, label) for s, label in zip(steps, labels, strict=True)]
+            public = [StepPublic.of(s, label, job.status)
+                      for s, label in zip(steps, labels, strict=True)]
         else:
             outcome, public = outcome_from_counts(job.status, counts or {}), None
         requests = [] if job.status in TERMINAL_STATES else [

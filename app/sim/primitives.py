@@ -55,6 +55,17 @@ def _rounded(qs: list[np.ndarray]) -> list[list[float]]:
     return [[round(float(v), 4) for v in q] for q in qs]
 
 
+class SceneFrame(dict):
+    """A recorded frame ({"t", "joints", "parts"}) that also knows the wall time it was taken,
+    so a viewer can tell how far behind the worker it shows the cell."""
+
+    __slots__ = ("wall",)
+
+    def __init__(self, **fields: Any):
+        super().__init__(**fields)
+        self.wall: float | None = None
+
+
 class Motion:
     """Executes actions on one cell: owns the simulated clock and the recorded scene frames."""
 
@@ -156,9 +167,10 @@ class Motion:
         for pid, body in self.scene.parts.items():
             pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=self.cid)
             parts[pid] = {"pos": [round(v, 5) for v in pos], "quat": [round(v, 5) for v in quat]}
-        # Wall time too, so a viewer can tell how far behind the worker it shows the cell.
-        self.frames.append({"t": round(self.time, 4), "joints": [round(v, 5) for v in self.arm.q()],
-                            "parts": parts, "wall": round(time.time(), 3)})
+        frame = SceneFrame(t=round(self.time, 4), joints=[round(v, 5) for v in self.arm.q()],
+                           parts=parts)
+        frame.wall = round(time.time(), 3)
+        self.frames.append(frame)
         if self.on_frames is not None and time.monotonic() - self._flushed_at >= FLUSH_S:
             self._flushed_at = time.monotonic()
             self.on_frames()

@@ -11,9 +11,11 @@ from collections import Counter
 from collections.abc import Iterable, Sequence
 from typing import Any, Protocol
 
-# Steps that never ran because the job ended first (cancelled, failed) are closed as not_run.
+# Steps still in one of these states when the job ended (cancelled, failed) never ran: they
+# read as not_run.
 UNFINISHED = ("pending", "waiting", "stopped")
 NOT_RUN = "not_run"
+ENDED_SHORT = ("failed", "cancelled")
 # Step outcomes that make a finished job partial: something the plan asked for was not done.
 SHORTFALLS = ("skipped", "failed", NOT_RUN)
 
@@ -30,6 +32,11 @@ class StepLike(Protocol):
 # "Remove the green cell" names "green cell": the step's part before the entity module ran.
 _VERB = re.compile(r"^\s*(remove|take (off|out)|lift( off)?|unscrew|detach|pick( up)?)\s+(the\s+)?",
                    re.IGNORECASE)
+
+
+def shown_status(job_status: str, step_status: str) -> str:
+    """A step's status as it should read: not_run for one an ended job never got to."""
+    return NOT_RUN if job_status in ENDED_SHORT and step_status in UNFINISHED else step_status
 
 
 def part_name(step: StepLike) -> str:
@@ -62,9 +69,10 @@ def job_outcome(status: str, steps: Sequence[StepLike]) -> dict[str, Any]:
     """What the job achieved: `partial` when it succeeded with steps skipped or failed, and
     per shortfall the step, its label and its reason."""
     labels = step_labels(steps)
+    shown = [shown_status(status, s.status) for s in steps]
     shortfalls = {kind: [{"step": s.index, "label": labels[i], "reason": s.reason,
                           "error": s.error}
-                         for i, s in enumerate(steps) if s.status == kind]
+                         for i, s in enumerate(steps) if shown[i] == kind]
                   for kind in SHORTFALLS}
     done = sum(s.status == "succeeded" for s in steps)
     partial = status == "succeeded" and any(shortfalls.values())
@@ -74,6 +82,11 @@ def job_outcome(status: str, steps: Sequence[StepLike]) -> dict[str, Any]:
 
 def outcome_from_counts(status: str, counts: dict[str, int]) -> dict[str, Any]:
     """The outcome from step status counts alone (the job list reads no step rows)."""
+    shown: dict[str, int] = {}
+    for step_status, n in counts.items():
+        key = shown_status(status, step_status)
+        shown[key] = shown.get(key, 0) + n
+    counts = shown
     partial = status == "succeeded" and any(counts.get(k, 0) for k in SHORTFALLS)
     return {"partial": partial, "label": "succeeded (partial)" if partial else status,
             "steps_succeeded": counts.get("succeeded", 0),

@@ -8,7 +8,7 @@ from sqlmodel import Session, select
 
 from app.errors import BadInput, Conflict, NotFound
 from app.store.db import Database
-from app.store.queries import _owned, add_event, close_unrun_steps
+from app.store.queries import _owned, add_event, unrun_steps
 from app.store.tables import TERMINAL_STATES, HumanPrompt, Job
 
 CHOICES = ["placed", "skip", "abort"]
@@ -122,7 +122,7 @@ def _settle(s: Session, prompt: HumanPrompt, job: Job, answer: dict, now: float,
         job.status, job.reason, job.finished_at = "cancelled", "aborted_by_human", now
         prompt.applied = True
         add_event(s, job.id, "job.cancelled", {"status": "cancelled", "reason": job.reason,
-                                               "not_run": close_unrun_steps(s, job.id)})
+                                               "not_run": unrun_steps(s, job.id)})
     else:
         job.status, job.reason = "queued", None
         add_event(s, job.id, "job.resumed", {"status": "queued", "answer": answer["choice"]})
@@ -177,7 +177,7 @@ def expire_prompts(db: Database, policy: str) -> int:
                 add_event(s, job.id, "prompt.expired", {"prompt_id": prompt.id})
                 add_event(s, job.id, "job.failed", {"status": "failed",
                                                     "reason": "prompt_timeout",
-                                                    "not_run": close_unrun_steps(s, job.id)})
+                                                    "not_run": unrun_steps(s, job.id)})
         return len(stale)
 
 

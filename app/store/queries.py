@@ -12,7 +12,7 @@ from sqlmodel import Session, select
 
 from app.errors import Conflict, NotFound
 from app.store.db import Database
-from app.store.outcome import NOT_RUN, UNFINISHED, job_outcome
+from app.store.outcome import UNFINISHED, job_outcome
 from app.store.tables import (
     TERMINAL_STATES,
     Blob,
@@ -155,7 +155,7 @@ def request_cancel(db: Database, job_id: str) -> Job:
         else:
             job.status, job.reason, job.finished_at = "cancelled", "cancelled", now
             job.lease_owner = job.lease_expires_at = None
-            not_run = close_unrun_steps(s, job_id)
+            not_run = unrun_steps(s, job_id)
             add_event(s, job_id, "job.cancelled", {"status": "cancelled", "not_run": not_run})
         job.updated_at = now
         s.add(job)
@@ -195,7 +195,7 @@ def claim_job(db: Database, owner: str, lease_seconds: float, max_attempts: int)
                 s.add(job)
                 add_event(s, job.id, f"job.{job.status}", {"status": job.status,
                                                            "reason": job.reason,
-                                                           "not_run": close_unrun_steps(s, job.id)})
+                                                           "not_run": unrun_steps(s, job.id)})
                 continue
             if reclaimed:
                 add_event(s, job.id, "job.reclaimed", {"previous_owner": job.lease_owner,
@@ -302,8 +302,6 @@ def finish_job(db: Database, job_id: str, owner: str, *, status: str, result: di
         job.finished_at = job.updated_at = now
         job.lease_owner = job.lease_expires_at = None
         s.add(job)
-        if status != "succeeded":
-            close_unrun_steps(s, job_id)
         outcome = job_outcome(status, _steps(s, job_id))
         add_event(s, job_id, f"job.{status}", {"status": status, "reason": reason,
                                                 "error": error, "result": result,
@@ -314,19 +312,10 @@ def _steps(s: Session, job_id: str) -> list[Step]:
     return list(s.exec(select(Step).where(Step.job_id == job_id).order_by(Step.index)))
 
 
-def close_unrun_steps(s: Session, job_id: str) -> list[int]:
-    """Mark the steps an ended job never ran as not_run (one cut short by a crash as failed);
-    returns the indices of those not run."""
-    closed = []
-    for step in _steps(s, job_id):
-        if step.status == "running":
-            step.status, step.reason = "failed", step.reason or "interrupted"
-            s.add(step)
-        elif step.status in UNFINISHED:
-            step.status = NOT_RUN
-            s.add(step)
-            closed.append(step.index)
-    return closed
+def unrun_steps(s: Session, job_id: str) -> list[int]:
+    """The steps an ended job never ran (the API shows them as not_run; the rows keep their
+    last state, so resumption and older readers see what they always saw)."""
+    return [step.index for step in _steps(s, job_id) if step.status in UNFINISHED]
 
 
 def step_status_counts(db: Database, job_ids: list[str]) -> dict[str, dict[str, int]]:
@@ -415,6 +404,9 @@ def add_scene_frames(db: Database, job_id: str, owner: str, step_index: int | No
         for frame in frames:
             seq += 1
             data = {k: v for k, v in frame.items() if k != "t"}
+            wall = getattr(frame, "wall", None)  # app.sim.primitives.SceneFrame
+            if wall is not None:
+                data["wall"] = wall
             s.add(SceneFrame(job_id=job_id, step_index=step_index, seq=seq,
                              sim_time=float(frame["t"]), data=data))
         return seq
