@@ -95,6 +95,13 @@ def load_rgb(image: bytes, at_least: tuple[int, int] | None = None) -> np.ndarra
             f = max(at_least[0] / max(w, h), at_least[1] / min(w, h))
             if f < 0.5:
                 img.draft("RGB", (int(w * f) + 1, int(h * f) + 1))
+        opaque = img.mode in ("RGB", "L") and "transparency" not in img.info
+        if opaque and img.format == "PNG" and img.size[0] * img.size[1] > 4_000_000:
+            # A large opaque PNG: OpenCV decodes straight into an array, without Pillow's
+            # decode-convert-copy chain (a third of the time at 4000 px).
+            bgr = cv2.imdecode(np.frombuffer(image, np.uint8), cv2.IMREAD_COLOR)
+            if bgr is not None:
+                return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
         img.load()
     except Image.DecompressionBombError as exc:
         raise TooLarge(str(exc)) from exc
@@ -209,7 +216,7 @@ def find_parts(rgb: np.ndarray) -> Found:
     for x0, y0, x1, y1 in ruled_tables(rgb):  # a parts list drawn against a part
         fg[y0:y1, x0:x1] = False
     family = colour_families(rgb)
-    val_all = rgb.max(axis=2)
+    val_all = _max_channel(rgb)
     open_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
     join_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k + 2, k + 2))
     present = np.bincount(family[fg].ravel(), minlength=ACHROMATIC + 1)
@@ -398,7 +405,7 @@ def _describe(crop: np.ndarray, mask: np.ndarray, offset: tuple[int, int]) -> Bl
     m8 = mask.astype(np.uint8)
     # A median filter first, so sensor-like noise does not read as a darker side face.
     smooth = cv2.medianBlur(np.ascontiguousarray(crop), 5)
-    val = smooth.max(axis=2).astype(np.int32)
+    val = _max_channel(smooth).astype(np.int32)
     # The colour is read away from the rim (antialiasing, outline).
     inner = cv2.erode(m8, np.ones((7, 7), np.uint8)) > 0
     if inner.sum() < 20:
@@ -424,6 +431,12 @@ def _describe(crop: np.ndarray, mask: np.ndarray, offset: tuple[int, int]) -> Bl
         thickness = float(side.sum()) / float(bw * bw)  # (side area / width) / width
     crop_mask = mask[ys.min():ys.max() + 1, xs.min():xs.max() + 1]
     return Blob(bbox, area, float(ys.mean() + offset[1]), colour, float(thickness), crop_mask)
+
+
+def _max_channel(rgb: np.ndarray) -> np.ndarray:
+    """The brightest channel per pixel (a face's tone); numpy's max over the last axis of an
+    interleaved image is ten times slower than two elementwise maxima."""
+    return np.maximum(np.maximum(rgb[..., 0], rgb[..., 1]), rgb[..., 2])
 
 
 def _side_faces(val: np.ndarray, mask: np.ndarray) -> np.ndarray | None:
@@ -619,6 +632,10 @@ def _working_size(rgb: np.ndarray) -> np.ndarray:
     f = min(f, (MAX_WORK_PIXELS / (h * w)) ** 0.5)
     if f > 0.95:
         return rgb
+    while f < 0.5:  # halve with pyrDown first: five times faster than area-averaging 12 MP
+        rgb = cv2.pyrDown(rgb)
+        f *= w / rgb.shape[1]
+        h, w = rgb.shape[:2]
     size = (max(1, round(w * f)), max(1, round(h * f)))
     return cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
 

@@ -32,7 +32,8 @@ def split_instances(val: np.ndarray, region: np.ndarray, top_tone: float) -> lis
     keep = [i for i in range(1, n) if stats[i, cv2.CC_STAT_AREA] >= max(12, MIN_PIECE * total)]
     if len(keep) < 2:
         return [region]
-    tones = {i: float(np.median(val[labels == i])) for i in keep}
+    where = {i: np.nonzero(labels == i) for i in keep}  # each piece's pixels, found once
+    tones = {i: float(np.median(val[where[i]])) for i in keep}
     bright = max(tones.values())
     tops = [i for i in keep if tones[i] >= TOP_RATIO * bright]
     sides = [i for i in keep if i not in tops and tones[i] >= 0.35 * bright]
@@ -41,7 +42,7 @@ def split_instances(val: np.ndarray, region: np.ndarray, top_tone: float) -> lis
     # Distance from every piece, to measure gaps (stroke widths) and shared borders.
     dist = {i: cv2.distanceTransform((labels != i).astype(np.uint8), cv2.DIST_L2, 3)
             for i in tops + sides}
-    gap = {(a, b): float(dist[a][labels == b].min()) for a in tops for b in tops + sides
+    gap = {(a, b): float(dist[a][where[b]].min()) for a in tops for b in tops + sides
            if a != b}
     outline = [gap[(t, s)] for t in tops for s in sides if gap[(t, s)] <= MAX_GAP]
     ref = float(np.median(outline)) if outline else _outer_stroke(region, free)
@@ -58,7 +59,7 @@ def split_instances(val: np.ndarray, region: np.ndarray, top_tone: float) -> lis
                 parent[find(a)] = find(b)
     owner: dict[int, int] = {}
     for s in sides:
-        border = {t: int((dist[t][labels == s] <= ref + 1.5).sum()) for t in tops}
+        border = {t: int((dist[t][where[s]] <= ref + 1.5).sum()) for t in tops}
         best = max(border, key=border.get)
         if border[best] == 0:
             continue

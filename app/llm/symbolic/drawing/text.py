@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -167,6 +168,7 @@ def _tokens(text: str) -> list[str]:
     return [_ONE.get(t.lower(), t.lower()) if len(t) == 1 else t.lower() for t in raw]
 
 
+@lru_cache(maxsize=4096)
 def _singular(word: str) -> str:
     """The vocabulary's part word a token stands for, or '': 'cells' -> 'cell', and one letter
     misread in a long word is forgiven ('baitery' -> 'battery')."""
