@@ -518,6 +518,8 @@ function renderJob(job) {
 function renderReason(job) {
   const text = job.reason ? `${job.reason.replaceAll("_", " ")}${job.error ? `: ${job.error}` : ""}` : (job.error || "");
   const failed = job.status === "failed";
+  // "cancelled: cancelled" says nothing twice: a reason that is the status itself is dropped.
+  if (job.reason === job.status && !job.error) { $("job-error").hidden = true; return; }
   $("job-error").hidden = !text;
   $("job-error").className = failed ? "error" : "note";
   $("job-error").textContent = failed ? `failed: ${text}` : `${job.status}: ${text}`;
