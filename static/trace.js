@@ -110,6 +110,7 @@ function traceEntry(call) {
     el("code", {}, `#${call.id}`), " ", el("b", {}, call.module), ` · ${model} · `,
     `${fmtMs(call.latency_ms || 0)}`, call.attempt > 1 ? ` · attempt ${call.attempt}` : "",
     call.tokens_in || call.tokens_out ? ` · tokens ${call.tokens_in ?? "?"}/${call.tokens_out ?? "?"}` : "",
+    call.repairs && call.repairs.length ? ` · ${call.repairs.length} repaired` : "",
     call.ok ? "" : el("span", { class: "error" }, " · REJECTED"));
   const d = el("details", { class: `trace-entry${call.ok ? "" : " rejected"}`, "data-id": call.id,
     "data-module": call.module, "data-status": call.ok ? "ok" : "rejected", "data-model": model }, summary);
@@ -127,6 +128,7 @@ function traceEntry(call) {
       block("prompt", call.prompt),
       block("raw response", call.raw_response),
       block("parsed JSON", JSON.stringify(call.parsed, null, 2)),
+      call.repairs && call.repairs.length ? block("repairs made before checking", call.repairs.join("\n")) : null,
       call.validation_errors && call.validation_errors.length ? block("validation errors", call.validation_errors.join("\n")) : null));
   });
   return d;
