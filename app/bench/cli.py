@@ -63,6 +63,22 @@ def _noisy(args: argparse.Namespace) -> None:
     (spec.out / "noisy_summary.json").write_text(json.dumps(summary, indent=2))
 
 
+def _fake_server(args: argparse.Namespace) -> None:
+    import time
+
+    from app.bench.fake_models import FakeModelServer, Faults
+
+    faults = Faults(**json.loads(args.faults)) if args.faults else None
+    server = FakeModelServer(args.protocol, coords=args.coords, faults=faults,
+                             port=args.port).start()
+    print(f"fake {args.protocol} model server at {server.url} (faults: {faults})", flush=True)
+    try:
+        while True:
+            time.sleep(3600)
+    except KeyboardInterrupt:
+        server.stop()
+
+
 def _names(raw: str) -> list[str]:
     return [n.strip() for n in raw.split(",") if n.strip()]
 
@@ -101,6 +117,14 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
                        '{"seed": 2, "keypoint_noise_px": 30}')
     noisy.add_argument("--out", default="bench-noisy")
     noisy.set_defaults(func=_noisy)
+    fake = kinds.add_parser("fake-server", help="serve a fake vision model on 127.0.0.1 "
+                            "(answers like a good model, plus the faults you ask for)")
+    fake.add_argument("--protocol", choices=("openai", "ollama"), default="openai")
+    fake.add_argument("--port", type=int, default=8001)
+    fake.add_argument("--coords", choices=("pixels", "norm1000", "norm1"), default="pixels")
+    fake.add_argument("--faults", help='JSON Faults, e.g. {"seed": 1, "keypoint_noise_px": 20, '
+                      '"wrong_object": 0.25, "broken_json": 0.15}')
+    fake.set_defaults(func=_fake_server)
     service = kinds.add_parser("service", help="submit jobs over HTTP at a concurrency and "
                                "report job wall time and read latency")
     service.add_argument("--url", default="http://127.0.0.1:8000")

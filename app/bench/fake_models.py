@@ -234,7 +234,8 @@ class FakeModelServer:
 
     def __init__(self, protocol: str, *, coords: str = "pixels", style: str | None = None,
                  api_key: str | None = None, served: tuple[str, ...] = (),
-                 hang: bool = False, refuse_schema: bool = False, faults: Faults | None = None):
+                 hang: bool = False, refuse_schema: bool = False, faults: Faults | None = None,
+                 port: int = 0):
         assert protocol in ("ollama", "openai")
         self.protocol, self.coords, self.style, self.api_key = protocol, coords, style, api_key
         self.served, self.hang, self.refuse_schema = served, hang, refuse_schema
@@ -244,7 +245,7 @@ class FakeModelServer:
         self.problems: list[str] = []
         self._release = threading.Event()
         self._lock = threading.Lock()
-        self._httpd = _QuietServer(("127.0.0.1", 0), self._handler())
+        self._httpd = _QuietServer(("127.0.0.1", port), self._handler())
         self._thread = threading.Thread(target=self._httpd.serve_forever, args=(0.05,),
                                         daemon=True)
 
