@@ -133,16 +133,15 @@ class ModuleCaller:
             if problem is None:
                 self.sink({**row, "ok": True, "parsed": parsed.model_dump(mode="json")})
                 return parsed
-            reason = problem.message if isinstance(problem, Rejection) else str(problem)
+            reason = str(problem)
             self.sink({**row, "ok": False, "validation_errors": [reason],
                        "parsed": parsed.model_dump(mode="json") if parsed else None})
             rejections.append(reason)
             to_send, note = self._marked_images(sent, problem)
             text = f"{base_text}\n\n{_rejected(rejections)}{note}" \
                 "Answer again with JSON only, matching the schema."
-        reason = problem.message if isinstance(problem, Rejection) else problem
         raise InvalidModelOutput(f"{module}: no valid answer after {self.retries + 1} attempts; "
-                                 f"last error: {reason}")
+                                 f"last error: {problem}")
 
     def _marked_images(self, sent: Prepared, problem: Any) -> tuple[list[ImageInput], str]:
         """The images for a re-ask: the first marked where the refused answer pointed."""
