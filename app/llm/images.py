@@ -48,15 +48,20 @@ def image_size(image: ImageInput) -> tuple[int, int]:
         return im.size
 
 
+def pixels(image: ImageInput) -> np.ndarray:
+    """The image's RGB pixels, decoding its bytes if the caller did not pass them."""
+    if image.rgb is not None:
+        return image.rgb
+    bgr = cv2.imdecode(np.frombuffer(image.png, np.uint8), cv2.IMREAD_COLOR)
+    return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+
+
 def resized(image: ImageInput, max_side: int) -> ImageInput:
     """A copy whose longer side is `max_side` (area averaging), as PNG; smaller images as is."""
     width, height = image_size(image)
     if max(width, height) <= max_side:
         return image
-    rgb = image.rgb
-    if rgb is None:
-        bgr = cv2.imdecode(np.frombuffer(image.png, np.uint8), cv2.IMREAD_COLOR)
-        rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
+    rgb = pixels(image)
     scale = max_side / max(width, height)
     size = (max(1, round(width * scale)), max(1, round(height * scale)))
     small = cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
@@ -109,6 +114,13 @@ class Prepared:
         if self.identity or self.sent_size is None:
             return u, v
         return from_original_point(u, v, self.coords, self.sent_size, self.original_size)
+
+    def sent_point(self, u: float, v: float) -> tuple[float, float]:
+        """An original pixel in pixels of the (possibly resized) image that was sent."""
+        if self.sent_size is None or self.original_size is None:
+            return u, v
+        return (u * self.sent_size[0] / self.original_size[0],
+                v * self.sent_size[1] / self.original_size[1])
 
     def extent(self) -> str:
         """The range the model's coordinates run over, in words."""
@@ -183,11 +195,7 @@ def marked(image: ImageInput, point: tuple[float, float]) -> ImageInput:
     The lines are 1 px wide (two rings, for a model to see them): gone after the 3x3 opening
     that colour segmentation applies, so symbolic code reading the copy is not misled.
     """
-    rgb = image.rgb
-    if rgb is None:
-        bgr = cv2.imdecode(np.frombuffer(image.png, np.uint8), cv2.IMREAD_COLOR)
-        rgb = cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
-    out = np.ascontiguousarray(rgb.copy())
+    out = np.ascontiguousarray(pixels(image).copy())
     u, v = int(round(point[0])), int(round(point[1]))
     radius = max(8, min(out.shape[:2]) // 40)
     for r in (radius, radius + 3):
@@ -198,14 +206,5 @@ def marked(image: ImageInput, point: tuple[float, float]) -> ImageInput:
     if not ok:
         raise ValueError("could not encode the marked image")
     png = buf.tobytes()
-    same_size = image.rgb is None or image.rgb.shape == out.shape
     return ImageInput(png=png, sha256=hashlib.sha256(png).hexdigest(), rgb=out,
-                      heights=image.heights if same_size else None)
-
-
-def to_sent_point(prepared_sent: tuple[int, int] | None, original: tuple[int, int] | None,
-                  u: float, v: float) -> tuple[float, float]:
-    """An original pixel in pixels of the (possibly resized) image that was sent."""
-    if not prepared_sent or not original:
-        return u, v
-    return u * prepared_sent[0] / original[0], v * prepared_sent[1] / original[1]
+                      heights=image.heights)

@@ -17,7 +17,7 @@ from pydantic import BaseModel, ValidationError
 from app.errors import ActFlexError, InvalidModelOutput, ModelUnavailable
 from app.llm.answers import parse_answer
 from app.llm.base import ImageInput, ModuleRequest, ModuleResponse
-from app.llm.images import POINT_FIELDS, Prepared, marked, prepare, to_sent_point
+from app.llm.images import POINT_FIELDS, Prepared, marked, prepare
 from app.llm.registry import Registry
 
 T = TypeVar("T", bound=BaseModel)
@@ -147,7 +147,7 @@ class ModuleCaller:
         """The images for a re-ask: the first marked where the refused answer pointed."""
         if not (isinstance(problem, Rejection) and problem.mark and sent.images):
             return sent.images, ""
-        point = to_sent_point(sent.sent_size, sent.original_size, *problem.mark)
+        point = sent.sent_point(*problem.mark)
         copy = marked(sent.images[0], point)
         if self.save_image is not None:
             self.save_image(copy.png)
