@@ -86,6 +86,12 @@ class MotionFailed(ActFlexError):
     reason = "motion_failed"
 
 
+class RuleViolation(ActFlexError):
+    """An action broke the cell's rules (app/pipeline/rules.py) and was not executed."""
+
+    reason = "rule_violation"
+
+
 class SafetyStop(ActFlexError):
     """A person pressed stop: motion halted mid-action; the job parks until resumed."""
 

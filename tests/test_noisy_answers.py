@@ -8,6 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from app.errors import RuleViolation
 from app.llm.answers import parse_answer
 from app.llm.base import ImageInput, ModelOptions, ModuleResponse
 from app.llm.images import MARK_RGB, Prepared
@@ -16,7 +17,7 @@ from app.llm.registry import Registry
 from app.pipeline.cell import CellInfo
 from app.pipeline.keypoint_check import KeypointCheck
 from app.pipeline.plan_entities import entity_from_plan
-from app.pipeline.rules import RuleViolation, action_problem, enforce
+from app.pipeline.rules import action_problem, enforce
 from app.pipeline.schemas import Action, Entity, Keypoint, Plan
 from app.vision.segment import color_mask
 

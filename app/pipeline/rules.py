@@ -13,7 +13,7 @@ import math
 import cv2
 import numpy as np
 
-from app.errors import ActFlexError
+from app.errors import RuleViolation
 from app.pipeline.cell import CellInfo
 from app.pipeline.schemas import Action, Entity
 
@@ -23,12 +23,6 @@ MAX_DRAG_M = 0.15  # the longest push a drag may make
 TABLE_MARGIN_M = 0.05  # a drag ends at least this far inside the table's edge
 ABOVE_PICK_M = 0.15  # move_from may start at most this much above the tool height
 DRAG_VERBS = {"drag", "push", "slide", "shove"}
-
-
-class RuleViolation(ActFlexError):
-    """An action broke the cell's rules and was not executed."""
-
-    reason = "rule_violation"
 
 
 def action_problem(action: Action, entity: Entity, point: tuple[float, float, float],
