@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from app.api.deps import DbDep
+from app.api.deps import DbDep, RowId
 from app.api.schemas import JobPublic, PromptAnswer, PromptPublic
 from app.store import prompts
 
@@ -37,7 +37,7 @@ def list_prompts(job_id: str, db: DbDep) -> list[PromptPublic]:
 
 
 @router.post("/{job_id}/prompts/{prompt_id}", response_model=PromptPublic)
-def answer(job_id: str, prompt_id: int, body: PromptAnswer, db: DbDep) -> PromptPublic:
+def answer(job_id: str, prompt_id: RowId, body: PromptAnswer, db: DbDep) -> PromptPublic:
     """Answer a prompt: placed, skip or abort. The first valid answer wins; later ones get 409."""
     return PromptPublic.of(prompts.answer_prompt(db, job_id, prompt_id, body.choice,
                                                  body.simulate))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import Depends, Request
+from fastapi import Depends, Path, Query, Request
 
 from app.config import Settings
 from app.llm.registry import Registry
@@ -26,3 +26,10 @@ def get_registry(request: Request) -> Registry:
 DbDep = Annotated[Database, Depends(get_db)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 RegistryDep = Annotated[Registry, Depends(get_registry)]
+
+# SQLite (and PostgreSQL's bigint) hold signed 64-bit integers: a larger id or sequence number
+# is refused with a 422 here instead of overflowing in the driver (a 500).
+MAX_ROW_ID = 2**63 - 1
+RowId = Annotated[int, Path(ge=0, le=MAX_ROW_ID)]
+AfterSeq = Annotated[int, Query(ge=0, le=MAX_ROW_ID, description="resume after this sequence "
+                                "number")]

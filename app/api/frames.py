@@ -5,7 +5,7 @@ from __future__ import annotations
 from fastapi import APIRouter, Query
 from pydantic import BaseModel
 
-from app.api.deps import DbDep
+from app.api.deps import AfterSeq, DbDep
 from app.store import queries as q
 
 router = APIRouter(prefix="/jobs", tags=["frames"])
@@ -21,7 +21,7 @@ class SceneFramePublic(BaseModel):
 
 
 @router.get("/{job_id}/frames", response_model=list[SceneFramePublic])
-def job_frames(job_id: str, db: DbDep, after: int = Query(0, ge=0),
+def job_frames(job_id: str, db: DbDep, after: AfterSeq = 0,
                limit: int = Query(1000, ge=1, le=5000)) -> list[SceneFramePublic]:
     """The job's scene frames with seq > `after` (arm joints, part poses), in order."""
     q.get_job(db, job_id)

@@ -12,7 +12,7 @@ from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
-from app.api.deps import DbDep, RegistryDep, SettingsDep
+from app.api.deps import MAX_ROW_ID, AfterSeq, DbDep, RegistryDep, SettingsDep
 from app.api.schemas import JobCreated, JobPublic, TraceRow
 from app.jobs.intake import rerun_job, submit_job
 from app.jobs.otel import otel_trace
@@ -96,11 +96,11 @@ def job_trace(job_id: str, db: DbDep,
 
 
 @router.get("/{job_id}/events")
-async def job_events(job_id: str, db: DbDep, after: int = Query(0, ge=0),
+async def job_events(job_id: str, db: DbDep, after: AfterSeq = 0,
                      last_event_id: str | None = Header(None)) -> StreamingResponse:
     """Server-sent events from seq `after` (or Last-Event-ID); ends once the job has ended."""
     await run_in_threadpool(q.get_job, db, job_id)
-    if last_event_id and last_event_id.isdigit():
+    if last_event_id and last_event_id.isdigit() and int(last_event_id) <= MAX_ROW_ID:
         after = max(after, int(last_event_id))
     return StreamingResponse(_event_stream(db, job_id, after), media_type="text/event-stream",
                              headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})

@@ -7,7 +7,7 @@ from typing import Literal
 from fastapi import APIRouter, Query, Response
 from pydantic import BaseModel, Field
 
-from app.api.deps import DbDep
+from app.api.deps import DbDep, RowId
 from app.store import knowledge as kb
 
 router = APIRouter(prefix="/knowledge", tags=["knowledge"])
@@ -54,7 +54,7 @@ def search(db: DbDep, q: str = Query(..., min_length=1, max_length=500),
 
 
 @router.delete("/{doc_id}", status_code=204)
-def delete_document(doc_id: int, db: DbDep) -> Response:
+def delete_document(doc_id: RowId, db: DbDep) -> Response:
     """Remove a document and its index entries."""
     kb.delete_document(db, doc_id)
     return Response(status_code=204)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 
-from app.api.deps import DbDep
+from app.api.deps import DbDep, RowId
 from app.api.schemas import TraceRow
 from app.store import queries as q
 
@@ -12,6 +12,6 @@ router = APIRouter(prefix="/traces", tags=["trace"])
 
 
 @router.get("/{call_id}", response_model=TraceRow)
-def get_trace(call_id: int, db: DbDep) -> TraceRow:
+def get_trace(call_id: RowId, db: DbDep) -> TraceRow:
     """One model call: prompt, images, raw answer, parsed JSON, validation errors, latency."""
     return q.get_model_call(db, call_id)

@@ -212,11 +212,20 @@ def parse_models(raw: str | dict | None, settings: Settings, registry: Registry,
     return models
 
 
+MAX_FIELD_CHARS = 100_000  # a JSON form field longer than this is not a real request
+MAX_TASK_CHARS = 2_000
+
+
 def _json_object(raw: str, field: str) -> dict[str, Any]:
+    """A form field's JSON object; BadInput (422) for anything else, however malformed."""
+    if len(raw) > MAX_FIELD_CHARS:
+        raise BadInput(f"{field} is longer than {MAX_FIELD_CHARS} characters")
     try:
         value = json.loads(raw)
     except json.JSONDecodeError as exc:
         raise BadInput(f"{field} is not valid JSON: {exc.msg}") from exc
+    except RecursionError:  # e.g. 100 000 nested brackets
+        raise BadInput(f"{field} is nested too deeply") from None
     if not isinstance(value, dict):
         raise BadInput(f"{field} must be a JSON object")
     return value
@@ -229,6 +238,9 @@ def submit_job(db: Database, settings: Settings, registry: Registry, *, data: by
     task = task.strip()
     if not task:
         raise BadInput("task must not be empty")
+    if len(task) > MAX_TASK_CHARS:
+        raise BadInput(f"task is {len(task)} characters; a task is one sentence of at most "
+                       f"{MAX_TASK_CHARS}")
     robots = [t.name for t in list_templates()]
     if robot not in robots:
         raise BadInput(f"unknown robot {robot!r}; available: {', '.join(robots)}")
