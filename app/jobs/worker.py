@@ -66,4 +66,33 @@ def process_main(settings_json: str) -> None:
     stopping = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stopping.set())
     signal.signal(signal.SIGINT, lambda *_: stopping.set())
+    die_with_parent(stopping)
     serve_forever(settings, stopping)
+
+
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
+
+
+def die_with_parent(stopping: threading.Event, every_s: float = 0.5) -> None:
+    """Stop this worker when the process that started it (the API) dies, even by SIGKILL:
+    a worker nobody supervises would go on claiming jobs unseen. The kernel sends SIGTERM on
+    the parent's death where it can (Linux); a thread watching the parent pid covers the rest
+    (and a parent that died before this line ran: multiprocessing knows its pid)."""
+    import multiprocessing
+
+    started_by = multiprocessing.parent_process()
+    parent = started_by.pid if started_by is not None and started_by.pid else os.getppid()
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass  # not Linux: the watcher alone
+
+    def watch() -> None:
+        while not stopping.wait(every_s):
+            if os.getppid() != parent:
+                log.warning("the process that started this worker is gone; stopping")
+                stopping.set()
+
+    threading.Thread(target=watch, name="parent-watch", daemon=True).start()
