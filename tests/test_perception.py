@@ -164,10 +164,13 @@ def test_refine_uses_a_box_that_cuts_the_part_as_a_hint_not_a_fence() -> None:
 
 def test_refine_off_the_colour_takes_the_region_inside_the_box() -> None:
     img = scene()
+    img[355:375, 170:230] = (40, 170, 60)  # a green strip nearer the point than the cell
     box = (CELL[0] - 5, CELL[1] - 5, CELL[2] + 5, CELL[3] + 5)
-    # A point on the table between lid and cell, nearer the lid: the box says it is the cell.
-    u, v = refine_keypoint(img, (170.0, 360.0), "green", bbox=box)
+    # A point on the table off every green: the box says the cell, not the nearer strip.
+    u, v = refine_keypoint(img, (160.0, 365.0), "green", bbox=box)
     assert inside(CELL, (u, v), margin=0)
+    u, v = refine_keypoint(img, (160.0, 365.0), "green")  # without the box: the nearest
+    assert 170 <= u < 230 and 355 <= v < 375
 
 
 def test_refine_picks_the_part_it_started_on_among_two() -> None:

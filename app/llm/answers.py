@@ -121,11 +121,8 @@ def _coerce(item: Any, prop: dict[str, Any]) -> tuple[Any, bool]:
             return item, False
         return (int(number) if kind == "integer" and number.is_integer() else number), True
     if kind == "array" and isinstance(item, list):
-        items = prop.get("prefixItems") or [prop.get("items") or {}] * len(item)
-        out, changed = [], False
-        for element, sub in zip(item, list(items) + [{}] * len(item), strict=False):
-            fixed, did = _coerce(element, sub)
-            out.append(fixed)
-            changed |= did
-        return out, changed
+        fixed_items = prop.get("prefixItems") or []  # tuples: one schema per position
+        out = [_coerce(element, fixed_items[i] if i < len(fixed_items) else
+                       prop.get("items") or {}) for i, element in enumerate(item)]
+        return [v for v, _ in out], any(did for _, did in out)
     return item, False

@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from app.errors import RuleViolation
+from app.llm.symbolic.action import DRAG_VERBS  # the verbs that ask for a push
 from app.pipeline.cell import CellInfo
 from app.pipeline.schemas import Action, Entity
 
@@ -22,7 +23,6 @@ DEPOSIT_TOLERANCE_M = 0.05  # move_to's distance from the robot's deposit, for p
 MAX_DRAG_M = 0.15  # the longest push a drag may make
 TABLE_MARGIN_M = 0.05  # a drag ends at least this far inside the table's edge
 ABOVE_PICK_M = 0.15  # move_from may start at most this much above the tool height
-DRAG_VERBS = {"drag", "push", "slide", "shove"}
 
 
 def action_problem(action: Action, entity: Entity, point: tuple[float, float, float],
