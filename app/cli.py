@@ -7,6 +7,7 @@ import argparse
 import logging
 import re
 import signal
+import sys
 import threading
 from pathlib import Path
 
@@ -20,8 +21,53 @@ def _serve(args: argparse.Namespace) -> None:
     overrides = {k: v for k, v in (("host", args.host), ("port", args.port),
                                    ("workers", args.workers)) if v is not None}
     settings = Settings(**overrides)
+    _check_bind(settings)
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
                 log_level="info")
+
+
+def _check_bind(settings) -> None:  # type: ignore[no-untyped-def]
+    """Exit with the reason before serving an open API on a non-loopback address."""
+    from app.store.db import open_database
+    from app.store.keys import any_live_key
+    from app.trust import check_bind
+
+    db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
+    try:
+        check_bind(settings, has_keys=any_live_key(db))
+    finally:
+        db.dispose()
+
+
+def _keys(args: argparse.Namespace) -> None:
+    """Create, list and revoke API keys in the configured store."""
+    import time
+
+    from app.config import Settings
+    from app.errors import ActFlexError
+    from app.store import keys
+    from app.store.db import open_database
+
+    settings = Settings()
+    db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
+    try:
+        if args.keys_command == "create":
+            key = keys.create_key(db, args.name, args.role)
+            print(key)
+            print(f"# key {args.name!r} ({args.role}): shown once, only its hash is stored",
+                  file=sys.stderr)
+        elif args.keys_command == "revoke":
+            keys.revoke_key(db, args.name)
+            print(f"revoked {args.name}")
+        else:
+            for row in keys.list_keys(db):
+                made = time.strftime("%Y-%m-%d %H:%M", time.localtime(row.created_at))
+                state = "revoked" if row.revoked_at else "live"
+                print(f"{row.name}\t{row.role}\t{row.prefix}...\t{made}\t{state}")
+    except ActFlexError as exc:
+        raise SystemExit(f"actflex keys: {exc}") from None
+    finally:
+        db.dispose()
 
 
 def _worker(_args: argparse.Namespace) -> None:
@@ -105,6 +151,17 @@ def main(argv: list[str] | None = None) -> None:
     serve.set_defaults(func=_serve)
     worker = sub.add_parser("worker", help="run one standalone worker process")
     worker.set_defaults(func=_worker)
+    keys = sub.add_parser("keys", help="API keys: create (printed once), list, revoke")
+    keys_sub = keys.add_subparsers(dest="keys_command", required=True)
+    create = keys_sub.add_parser("create", help="print a new key; only its hash is stored")
+    create.add_argument("name", help="who or what uses it, e.g. alice or sweep-runner")
+    create.add_argument("--role", choices=["operator", "admin"], required=True,
+                        help="operator: submit and steer jobs, answer prompts; admin: also "
+                             "add robots, products and knowledge")
+    keys_sub.add_parser("list", help="every key: name, role, prefix, created, state")
+    revoke = keys_sub.add_parser("revoke", help="revoke a key at once")
+    revoke.add_argument("name")
+    keys.set_defaults(func=_keys)
     render = sub.add_parser("render-cad", help="write a product's exploded-view drawing")
     render.add_argument("product", help="product name, or 'all'")
     render.add_argument("--out", default=".", help="output directory")

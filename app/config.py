@@ -21,6 +21,17 @@ class Settings(BaseSettings):
     worker_nice: int = 10  # scheduling niceness added to worker processes
     viser_port: int = 8080  # the 3D view (viser), hosted by the API on `host`; 0 turns it off
 
+    # Who may reach the API (see app/trust.py). With no API key in the store the service is
+    # open, and then only on a loopback address. Host names (besides the loopback ones, this
+    # machine's name and the bound address) the Host header may carry; "*" turns the check
+    # off. Origins (besides the service's own) that may send state-changing requests.
+    allowed_hosts: list[str] = []
+    allowed_origins: list[str] = []
+    # Admission control: queued jobs in all, and queued or running jobs per API key; past
+    # either limit a submission gets a 429 with Retry-After.
+    max_queued_jobs: int = 200
+    max_jobs_per_key: int = 50
+
     # Uploads.
     max_upload_bytes: int = 20 * 1024 * 1024
     max_image_pixels: int = 40_000_000

@@ -45,6 +45,28 @@ class UnsupportedMedia(ActFlexError):
     reason = "unsupported_media_type"
 
 
+class Unauthorized(ActFlexError):
+    """No key, or a key that is unknown or revoked, while the service has keys (401)."""
+
+    reason = "unauthorized"
+
+
+class Forbidden(ActFlexError):
+    """A key whose role may not do this, or a request from a foreign origin or host (403)."""
+
+    reason = "forbidden"
+
+
+class QueueFull(ActFlexError):
+    """Admission control: the queue, or this key's share of it, is full (429)."""
+
+    reason = "queue_full"
+
+    def __init__(self, message: str, *, retry_after_s: int):
+        super().__init__(message)
+        self.retry_after_s = retry_after_s
+
+
 class PartNotFound(ActFlexError):
     """Perception or matching could not find the part in the camera image."""
 

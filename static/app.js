@@ -35,8 +35,54 @@ function el(tag, attrs = {}, ...children) {
   return node;
 }
 
+// Once the service has keys, the first 401 opens the sign-in dialog; the key goes into an
+// HttpOnly session cookie (POST /api/session), which EventSource, images and the 3D view
+// send too. Every request waiting on the dialog is retried once it closes.
+let signingIn = null;
+
+function signIn() {
+  if (signingIn) return signingIn;
+  signingIn = new Promise((resolve) => {
+    const dialog = $("login");
+    $("login-error").textContent = "";
+    $("login-form").onsubmit = async (event) => {
+      event.preventDefault();
+      const response = await fetch("/api/session", {
+        method: "POST", headers: { "Content-Type": "application/json" },
+        body: JSON.stringify({ key: $("login-key").value.trim() }) });
+      if (!response.ok) {
+        $("login-error").textContent = "That key is unknown or revoked.";
+        return;
+      }
+      const who = await response.json();
+      $("login-key").value = "";
+      dialog.close();
+      showWho(who);
+      signingIn = null;
+      resolve();
+    };
+    dialog.showModal();
+  });
+  return signingIn;
+}
+
+/** Who is signed in, with a way out (nothing while the service is open). */
+function showWho(who) {
+  if (!who || who.mode !== "keys" || !who.name) { fill($("who")); return; }
+  const out = el("a", { href: "#", onclick: async (event) => {
+    event.preventDefault();
+    await fetch("/api/session", { method: "DELETE" });
+    location.reload();
+  } }, "sign out");
+  fill($("who"), `${who.name} (${who.role}) `, out);
+}
+
 async function api(path, options) {
-  const response = await fetch(`/api${path}`, options);
+  let response = await fetch(`/api${path}`, options);
+  if (response.status === 401) {
+    await signIn();
+    response = await fetch(`/api${path}`, options);
+  }
   if (!response.ok) {
     let detail = response.statusText;
     try { detail = (await response.json()).detail; } catch (_) { /* not JSON */ }
@@ -74,6 +120,7 @@ const when = (t) => (t ? new Date(t * 1000).toLocaleTimeString() : "–");
 // ---- the submit form ----------------------------------------------------------------------
 
 async function loadChoices() {
+  showWho(await getJSON("/session"));  // signs in first when the service needs a key
   const [robots, scenes, health] = await Promise.all([
     getJSON("/robots"), getJSON("/scenes"), getJSON("/health")]);
   for (const r of robots) $("robot").add(new Option(r.name, r.name, r.name === "panda", r.name === "panda"));
@@ -107,7 +154,7 @@ async function loadChoices() {
 
 function showHealth(health) {
   const jobs = Object.entries(health.jobs || {}).map(([k, v]) => `${v} ${k}`).join(", ");
-  $("health").textContent = `workers: ${health.workers.length}${jobs ? ` · jobs: ${jobs}` : ""}`;
+  $("health").textContent = `workers: ${(health.workers || []).length}${jobs ? ` · jobs: ${jobs}` : ""}`;
 }
 
 function showDrawing() {

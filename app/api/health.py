@@ -4,18 +4,27 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request
 
+from app.api.access import BearerDep, caller, presented_key
 from app.api.deps import DbDep, SettingsDep
+from app.errors import Unauthorized
+from app.store import keys
 from app.store import queries as q
 
 router = APIRouter(tags=["health"])
 
 
 @router.get("/health")
-def health(request: Request, db: DbDep, settings: SettingsDep) -> dict:
-    """`{"status": "ok"}` plus the worker processes, job counts and the upload limits (so the
-    monitor checks a drawing before sending it)."""
+def health(request: Request, db: DbDep, settings: SettingsDep, credentials: BearerDep) -> dict:
+    """`{"status": "ok"}` and whether a key is needed, for everyone; with a key (or while the
+    service is open) also the workers, job counts and upload limits (so the monitor checks a
+    drawing before sending it)."""
+    auth = "keys" if keys.any_live_key(db) else "open"
+    try:
+        caller(db, presented_key(request, credentials))
+    except Unauthorized:
+        return {"status": "ok", "auth": auth}
     executor = request.app.state.executor
-    return {"status": "ok", "database": db.url,
+    return {"status": "ok", "auth": auth, "database": db.url,
             "workers": executor.pids() if executor else [],
             "worker_restarts": executor.restarts if executor else 0,
             "jobs": q.count_jobs_by_status(db),

@@ -233,8 +233,10 @@ def _json_object(raw: str, field: str) -> dict[str, Any]:
 
 def submit_job(db: Database, settings: Settings, registry: Registry, *, data: bytes, task: str,
                robot: str, scene: str, placement: str | None, models: str | None,
-               scene_options: str | None = None, pipeline: str | None = None) -> Job:
-    """Validate everything, then store the drawing and the queued job in one transaction."""
+               scene_options: str | None = None, pipeline: str | None = None,
+               submitted_by: str | None = None) -> Job:
+    """Validate everything, then store the drawing and the queued job in one transaction
+    (unless the queue is full: QueueFull)."""
     task = task.strip()
     if not task:
         raise BadInput("task must not be empty")
@@ -256,11 +258,18 @@ def submit_job(db: Database, settings: Settings, registry: Registry, *, data: by
     media_type = check_image(data, settings)
     return q.create_job(db, cad_bytes=data, media_type=media_type, task=task, robot=robot,
                         scene=scene, placement=where, models=chosen, scene_options=options,
-                        pipeline=layout)
+                        pipeline=layout, submitted_by=submitted_by,
+                        admission=admission(settings))
+
+
+def admission(settings: Settings) -> q.Admission:
+    """The queue limits a new job must fit in."""
+    return q.Admission(max_queued=settings.max_queued_jobs,
+                       max_per_key=settings.max_jobs_per_key)
 
 
 def rerun_job(db: Database, settings: Settings, registry: Registry, job_id: str,
-              models: dict[str, str] | None = None) -> Job:
+              models: dict[str, str] | None = None, submitted_by: str | None = None) -> Job:
     """A new job with the same inputs, every module replaying `job_id`'s answers except those
     `models` swaps; 409 until the job has ended (its trace is still growing)."""
     source = q.get_job(db, job_id)
@@ -273,4 +282,5 @@ def rerun_job(db: Database, settings: Settings, registry: Registry, job_id: str,
                         robot=source.robot, scene=source.scene,
                         placement=source.placement or {}, models=chosen,
                         scene_options=source.scene_options, pipeline=source.pipeline,
-                        origin={"rerun_of": job_id})
+                        origin={"rerun_of": job_id}, submitted_by=submitted_by,
+                        admission=admission(settings))

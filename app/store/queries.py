@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import math
 import time
 import uuid
 from typing import Any, NamedTuple, TypeVar
@@ -10,7 +11,7 @@ from typing import Any, NamedTuple, TypeVar
 from sqlalchemy import func, or_
 from sqlmodel import Session, select
 
-from app.errors import Conflict, NotFound
+from app.errors import Conflict, NotFound, QueueFull
 from app.store.db import Database
 from app.store.outcome import UNFINISHED, job_outcome
 from app.store.tables import (
@@ -92,22 +93,60 @@ def events_after(db: Database, job_id: str, after: int = 0, limit: int = 500) ->
 # ---- jobs: API side ----------------------------------------------------------------------
 
 
+class Admission(NamedTuple):
+    """How many jobs may wait: in the whole queue, and per API key (queued or running)."""
+
+    max_queued: int
+    max_per_key: int
+
+
 def create_job(db: Database, *, cad_bytes: bytes, media_type: str, task: str, robot: str,
                scene: str, placement: dict, models: dict, origin: dict | None = None,
-               scene_options: dict | None = None, pipeline: dict | None = None) -> Job:
+               scene_options: dict | None = None, pipeline: dict | None = None,
+               submitted_by: str | None = None, admission: Admission | None = None) -> Job:
     """Store the drawing and a queued job in one transaction; `origin` (e.g. the job it
-    re-runs) goes into the job.queued event."""
+    re-runs) goes into the job.queued event. With `admission`, a full queue raises QueueFull
+    (counted in the same write transaction, so concurrent submissions cannot overshoot)."""
     now = time.time()
     with db.write() as s:
+        if admission is not None:
+            _admit(s, admission, submitted_by)
         sha = put_blob(s, cad_bytes, media_type)
         job = Job(id=uuid.uuid4().hex, task=task, robot=robot, scene=scene, placement=placement,
                   scene_options=scene_options, models=models, pipeline=pipeline,
-                  cad_sha256=sha, created_at=now,
-                  updated_at=now)
+                  cad_sha256=sha, created_at=now, updated_at=now, submitted_by=submitted_by)
         s.add(job)
         s.flush()
         add_event(s, job.id, "job.queued", {"status": "queued", **(origin or {})})
     return job
+
+
+def _admit(s: Session, admission: Admission, submitted_by: str | None) -> None:
+    """Raise QueueFull when the queue or this key's share of it is full."""
+    queued = s.exec(select(func.count()).select_from(Job)
+                    .where(Job.status == "queued")).one()
+    if queued >= admission.max_queued:
+        raise QueueFull(f"{queued} jobs are queued, the limit is {admission.max_queued}; "
+                        "try again later", retry_after_s=_retry_after(s))
+    if submitted_by is None:
+        return
+    mine = s.exec(select(func.count()).select_from(Job).where(
+        Job.submitted_by == submitted_by,
+        Job.status.in_(("queued", "running")))).one()  # type: ignore[attr-defined]
+    if mine >= admission.max_per_key:
+        raise QueueFull(f"key {submitted_by!r} has {mine} jobs queued or running, the limit "
+                        f"is {admission.max_per_key}; try again when one ends",
+                        retry_after_s=_retry_after(s))
+
+
+def _retry_after(s: Session) -> int:
+    """Seconds until a slot is likely free: the median run time of the last 20 jobs, 1-300."""
+    rows = s.exec(select(Job.started_at, Job.finished_at)
+                  .where(Job.finished_at.is_not(None), Job.started_at.is_not(None))  # type: ignore
+                  .order_by(Job.finished_at.desc()).limit(20)).all()  # type: ignore[union-attr]
+    spans = sorted(end - start for start, end in rows)
+    median = spans[len(spans) // 2] if spans else 10.0
+    return int(min(300, max(1, math.ceil(median))))
 
 
 def get_job(db: Database, job_id: str) -> Job:

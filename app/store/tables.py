@@ -44,8 +44,10 @@ class Job(SQLModel, table=True):
     cancel_requested: bool = False
     pause_requested: bool = False
     stop_requested: bool = False  # safety stop: halt motion at the next control tick
+    stop_requested_at: float | None = None  # when the last safety stop was asked for
     cell_state: dict | None = _json()  # cell snapshot after the last finished step
     sim_time: float = 0.0
+    submitted_by: str | None = Field(default=None, index=True)  # API key name; None when open
 
 
 class Step(SQLModel, table=True):
@@ -189,3 +191,14 @@ class HumanPrompt(SQLModel, table=True):
     created_at: float
     expires_at: float
     answered_at: float | None = None
+
+
+class ApiKey(SQLModel, table=True):
+    """A credential for the API: only the SHA-256 of the key is kept, never the key."""
+
+    name: str = Field(primary_key=True)
+    role: str  # operator or admin
+    key_hash: str = Field(index=True, unique=True)
+    prefix: str  # the key's first characters, so a person can tell keys apart in a list
+    created_at: float
+    revoked_at: float | None = None

@@ -8,16 +8,21 @@ One background thread polls the store for every tab and advances their playback 
 
 from __future__ import annotations
 
+import asyncio
 import json
 import logging
 import threading
 import time
+from http.cookies import SimpleCookie
+from typing import Any
 
 import viser
 
+from app import trust
 from app.config import Settings
 from app.jobs.intake import find_product
 from app.sim.robot import load_template
+from app.store import keys
 from app.store import queries as q
 from app.store.db import Database
 from app.store.tables import Job
@@ -66,6 +71,9 @@ class Viewer:
         self.server.scene.configure_environment_map(None)
         self.server.scene.configure_default_lights(cast_shadow=False)
         self.server.scene.add_light_hemisphere("/lights/sky", intensity=1.2)
+        # viser's own connect callbacks run only after the tab's first camera message; the
+        # transport's run at the handshake, before any scene data goes out.
+        self.server._websock_server.on_client_connect(self._screen)  # type: ignore[union-attr]
         self.server.on_client_connect(self._connect)
         self.server.on_client_disconnect(self._disconnect)
         self._thread = threading.Thread(target=self._run, name="viewer", daemon=True)
@@ -104,6 +112,17 @@ class Viewer:
 
     # --- clients -----------------------------------------------------------------------------
 
+    async def _screen(self, conn: Any) -> None:
+        """Close a websocket the API's rules refuse (1008) before viser sends it anything."""
+        socket = self.server._websock_server._live_connections.get(  # type: ignore[union-attr]
+            conn.client_id)
+        if socket is None:
+            return
+        refused = await asyncio.to_thread(self._refusal, socket.request)
+        if refused:
+            self.log.warning("viewer: refused a websocket: %s", refused)
+            await socket.close(1008, refused[:120])
+
     def _connect(self, client: viser.ClientHandle) -> None:
         job_id = self._requested_job(client)
         if job_id is None:
@@ -122,15 +141,35 @@ class Viewer:
         with self._lock:
             self.sessions.pop(client.client_id, None)
 
-    def _requested_job(self, client: viser.ClientHandle) -> str | None:
-        """The job id in the client's websocket path (`/job/<id>`), if it gave one."""
+    def _handshake(self, client: viser.ClientHandle) -> Any:
+        """The websocket's opening request (path and headers), or None if it is gone."""
         try:
             # viser does not expose the handshake; its connection object keeps the request.
             live = self.server._websock_server._live_connections  # type: ignore[union-attr]
-            conn = live[client.client_id]
-            path = conn.request.path.partition("?")[0]
+            return live[client.client_id].request
         except (AttributeError, KeyError):
             return None
+
+    def _refusal(self, request: Any) -> str | None:
+        """Why this websocket may not see jobs (the API's Host, Origin and key rules), or None."""
+        headers = request.headers
+        if not trust.host_allowed(headers.get("Host"), self.settings, None):
+            return f"Host {headers.get('Host')!r} is not this service"
+        if not trust.viewer_origin_allowed(headers.get("Origin"), self.settings):
+            return f"Origin {headers.get('Origin')!r} is not this service"
+        if keys.any_live_key(self.db):
+            cookie = SimpleCookie(headers.get("Cookie") or "")
+            morsel = cookie.get(trust.KEY_COOKIE)
+            if morsel is None or keys.find_key(self.db, morsel.value) is None:
+                return "no valid API key in the session cookie"
+        return None
+
+    def _requested_job(self, client: viser.ClientHandle) -> str | None:
+        """The job id in the client's websocket path (`/job/<id>`), if it gave one."""
+        request = self._handshake(client)
+        if request is None:
+            return None
+        path = request.path.partition("?")[0]
         if not path.startswith(JOB_PATH):
             return None
         job_id = path[len(JOB_PATH):].strip("/")

@@ -1,0 +1,181 @@
+"""Access to the API: API keys and roles on every route, Host and Origin checks, the
+monitor's session cookie, and the answers for refused and throttled requests.
+
+A request carries its key as `Authorization: Bearer <key>` or, from the browser monitor, in
+the `actflex_key` cookie set by `POST /api/session` (EventSource, <img> and the 3D view's
+websocket cannot send headers). With no live key in the store the service is open, and then
+it only listens on loopback (app.trust.check_bind).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, FastAPI, Request, Response
+from fastapi.responses import JSONResponse
+from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+from pydantic import BaseModel, Field
+from starlette.types import ASGIApp, Receive, Scope, Send
+
+from app.api.deps import DbDep
+from app.config import Settings
+from app.errors import Forbidden, QueueFull, Unauthorized
+from app.store import keys
+from app.store.db import Database
+from app.store.tables import ApiKey
+from app.trust import KEY_COOKIE, SAFE_METHODS, host_allowed, may, origin_allowed
+
+
+class Refusal(BaseModel):
+    """The body of a 401, 403 or 429."""
+
+    detail: str
+    reason: str
+
+
+REFUSALS: dict[int | str, dict[str, Any]] = {
+    401: {"model": Refusal, "description": "no key, or an unknown or revoked one"},
+    403: {"model": Refusal, "description": "the key's role may not do this, or a foreign "
+                                            "Host or Origin"},
+}
+THROTTLED: dict[int | str, dict[str, Any]] = {
+    429: {"model": Refusal, "description": "the queue or this key's share of it is full; "
+                                           "see Retry-After"},
+}
+
+bearer = HTTPBearer(auto_error=False, description="an API key from `actflex keys create`")
+BearerDep = Annotated[HTTPAuthorizationCredentials | None, Depends(bearer)]
+
+
+def presented_key(request: Request, credentials: HTTPAuthorizationCredentials | None) -> str:
+    """The key a request carries: the bearer token, else the monitor's cookie, else ''."""
+    if credentials is not None:
+        return credentials.credentials
+    return request.cookies.get(KEY_COOKIE, "")
+
+
+def caller(db: Database, key: str) -> ApiKey | None:
+    """The key's row; None while the service is open (no live keys). Unauthorized if the
+    service has keys and this is not one of them."""
+    if key:
+        row = keys.find_key(db, key)
+        if row is not None:
+            return row
+    if not keys.any_live_key(db):
+        return None
+    raise Unauthorized("this service needs an API key: send 'Authorization: Bearer <key>'"
+                       if not key else "unknown or revoked API key")
+
+
+def require(write_role: str) -> Callable[..., Any]:
+    """A dependency: reads need any key, other methods need `write_role` (operator/admin)."""
+
+    def check(request: Request, db: DbDep, credentials: BearerDep) -> ApiKey | None:
+        row = caller(db, presented_key(request, credentials))
+        needed = "read" if request.method in SAFE_METHODS else write_role
+        if row is not None and not may(row.role, needed):
+            raise Forbidden(f"key {row.name!r} is {row.role}; this needs {needed}")
+        request.state.key = row
+        return row
+
+    return check
+
+
+def submitter(request: Request) -> str | None:
+    """The name of the key that made this request (None when the service is open)."""
+    row = getattr(request.state, "key", None)
+    return row.name if row is not None else None
+
+
+class HostOriginCheck:
+    """Refuse requests whose Host names another site (DNS rebinding) and state-changing
+    requests from pages of other origins (cross-site forms and fetches)."""
+
+    def __init__(self, app: ASGIApp, settings: Settings):
+        self.app, self.settings = app, settings
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        headers = {k.decode("latin-1"): v.decode("latin-1") for k, v in scope["headers"]}
+        host = headers.get("host")
+        local = (scope.get("server") or (None,))[0]
+        problem = None
+        if not host_allowed(host, self.settings, local):
+            problem = (f"Host {host!r} is not this service; add it to ACTFLEX_ALLOWED_HOSTS "
+                       "if it is")
+        elif scope["method"] not in SAFE_METHODS and (
+                not origin_allowed(headers.get("origin"), host, self.settings)
+                or headers.get("sec-fetch-site") == "cross-site"):
+            problem = (f"cross-origin request from {headers.get('origin')!r} refused; add the "
+                       "origin to ACTFLEX_ALLOWED_ORIGINS if it is yours")
+        if problem is None:
+            await self.app(scope, receive, send)
+            return
+        response = JSONResponse({"detail": problem, "reason": "forbidden"}, status_code=403)
+        await response(scope, receive, send)
+
+
+class SessionLogin(BaseModel):
+    key: str = Field(min_length=1, max_length=200)
+
+
+class SessionPublic(BaseModel):
+    mode: str  # "open" (no keys configured) or "keys"
+    name: str | None = None
+    role: str | None = None
+
+
+session_router = APIRouter(prefix="/session", tags=["session"])
+
+
+@session_router.get("", response_model=SessionPublic)
+def who_am_i(request: Request, db: DbDep, credentials: BearerDep) -> SessionPublic:
+    """Whether the service needs a key, and whose key this request carries."""
+    if not keys.any_live_key(db):
+        return SessionPublic(mode="open")
+    row = caller(db, presented_key(request, credentials))
+    assert row is not None
+    return SessionPublic(mode="keys", name=row.name, role=row.role)
+
+
+@session_router.post("", response_model=SessionPublic)
+def log_in(body: SessionLogin, response: Response, db: DbDep) -> SessionPublic:
+    """Check a key and keep it in an HttpOnly session cookie (the browser monitor's login)."""
+    row = keys.find_key(db, body.key)
+    if row is None:
+        raise Unauthorized("unknown or revoked API key")
+    # No Max-Age: the cookie lasts as long as the browser session. Strict: never sent with
+    # a request another site starts.
+    response.set_cookie(KEY_COOKIE, body.key, httponly=True, samesite="strict", path="/")
+    return SessionPublic(mode="keys", name=row.name, role=row.role)
+
+
+@session_router.delete("", response_model=SessionPublic)
+def log_out(response: Response, db: DbDep) -> SessionPublic:
+    """Forget the session cookie."""
+    response.delete_cookie(KEY_COOKIE, path="/")
+    return SessionPublic(mode="keys" if keys.any_live_key(db) else "open")
+
+
+def install(app: FastAPI, settings: Settings) -> None:
+    """Add the session routes, the Host/Origin check and the answers for refused requests."""
+    app.include_router(session_router, prefix="/api")
+    app.add_middleware(HostOriginCheck, settings=settings)
+
+    @app.exception_handler(Unauthorized)
+    async def _unauthorized(_request: Request, exc: Unauthorized) -> JSONResponse:
+        return JSONResponse({"detail": str(exc), "reason": exc.reason}, status_code=401,
+                            headers={"WWW-Authenticate": "Bearer"})
+
+    @app.exception_handler(Forbidden)
+    async def _forbidden(_request: Request, exc: Forbidden) -> JSONResponse:
+        return JSONResponse({"detail": str(exc), "reason": exc.reason}, status_code=403)
+
+    @app.exception_handler(QueueFull)
+    async def _queue_full(_request: Request, exc: QueueFull) -> JSONResponse:
+        return JSONResponse({"detail": str(exc), "reason": exc.reason}, status_code=429,
+                            headers={"Retry-After": str(exc.retry_after_s)})
+
