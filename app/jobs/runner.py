@@ -29,7 +29,7 @@ from app.store import prompts
 from app.store import queries as q
 from app.store.db import Database
 from app.store.outcome import task_warnings
-from app.store.tables import Job
+from app.store.tables import Job, Step
 
 log = logging.getLogger(__name__)
 
@@ -45,12 +45,15 @@ class WorkerStopping(Exception):
 class Heartbeat(threading.Thread):
     """Renews the job's lease in the background and notices requests or a lost lease.
 
-    Requests are read every `POLL_S` (a cheap snapshot read) so a safety stop reaches the
-    motion loop, through `halt`, within a fraction of a second; the lease is renewed (a write)
-    only every heartbeat.
+    Requests are read every `POLL_S` (a cheap snapshot read); the lease is renewed (a write)
+    only every heartbeat. A safety stop is the halt: the moment this thread sees it, it sets
+    `halt`, after which nothing commands the arm (the control loop brakes at its next tick,
+    IK, planning, model calls and renders give up), and records `job.halted` with the latency
+    from the request and what the job was doing (`phase`, kept up to date by the cell and the
+    module caller).
     """
 
-    POLL_S = 0.1
+    POLL_S = 0.05
 
     def __init__(self, db: Database, job_id: str, owner: str, settings: Settings):
         super().__init__(name=f"heartbeat-{job_id[:8]}", daemon=True)
@@ -58,8 +61,15 @@ class Heartbeat(threading.Thread):
         self.cancel_requested = False
         self.pause_requested = False
         self.lease_lost = False
-        self.halt = threading.Event()  # safety stop, shared with the cell's control loop
+        self.halt = threading.Event()  # safety stop, shared with the cell and the caller
+        self.halt_recorded = threading.Event()  # the job.halted event is in the store
+        self.phase = "setup"  # what the job is doing: model:<module>, ik, planning, ...
+        self.step: int | None = None
         self._stop_event = threading.Event()
+
+    def set_phase(self, phase: str) -> None:
+        """What the job is doing now (for the record of a halt)."""
+        self.phase = phase
 
     def run(self) -> None:
         next_renewal = time.monotonic() + self.settings.heartbeat_seconds
@@ -72,13 +82,24 @@ class Heartbeat(threading.Thread):
                 else:
                     requests = q.job_requests(self.db, self.job_id)
                 self.cancel_requested, self.pause_requested = requests.cancel, requests.pause
-                if requests.stop:
-                    self.halt.set()
+                if requests.stop and not self.halt.is_set():
+                    self._halt()
             except q.LeaseLost:
                 self.lease_lost = True
                 return
             except Exception:  # a busy database must not kill the heartbeat; retry next beat
                 log.exception("lease renewal failed for %s", self.job_id)
+
+    def _halt(self) -> None:
+        """Halt now, then record it: the store's write lock may keep the record waiting."""
+        seen, phase = time.time(), self.phase
+        self.halt.set()
+        try:
+            latency = prompts.record_halt(self.db, self.job_id, seen, phase, self.step)
+            log.info("job %s halted %s ms after the stop request, during %s", self.job_id,
+                     latency, phase)
+        finally:
+            self.halt_recorded.set()
 
     def stop(self) -> None:
         self._stop_event.set()
@@ -125,7 +146,7 @@ class StoreHooks:
 
     def step_started(self, index: int, text: str) -> None:
         self.store_frames(index)
-        self.step = index
+        self.step = self.heartbeat.step = index
         q.update_step(self.db, self.job_id, self.owner, index, status="running",
                       started_at=time.time(), reason=None, error=None,
                       event=("step.started", {"text": text}))
@@ -175,7 +196,12 @@ class StoreHooks:
     def save_image(self, png: bytes) -> str:
         return q.save_blob(self.db, png, "image/png")
 
+    def check_halt(self) -> None:
+        if self.heartbeat.halt.is_set():
+            raise SafetyStop("stopped by request")
+
     def check_cancel(self) -> None:
+        self.check_halt()  # a safety stop comes before any other request
         if self.heartbeat.lease_lost:
             raise q.LeaseLost(self.job_id)
         if self.heartbeat.cancel_requested:
@@ -263,6 +289,30 @@ def finish_stopped_step(cell: SimCell, hooks: StoreHooks, index: int, policy: st
     hooks.step_finished(index, "succeeded", outcome=outcome)
 
 
+# The motion segment after which a primitive has done its work and only the way home is left:
+# the part released over the deposit (pick_and_place) or pushed (drag).
+WORK_DONE_SEGMENTS = {"transit", "push"}
+
+
+def stopped_on_the_way_home(step: Step) -> bool:
+    """Whether a safety stop caught the step after its primitive had done its work."""
+    outcome = step.outcome or {}
+    names = {s.get("name") for s in outcome.get("segments") or []}
+    return (step.status == "stopped" and outcome.get("reason") == "safety_stop"
+            and bool(names & WORK_DONE_SEGMENTS))
+
+
+def finish_step_stopped_on_the_way_home(cell: SimCell, hooks: StoreHooks, index: int) -> None:
+    """Go home and count the step done, as a part carried on after a stop is: started over,
+    it would look for a part that is already in the deposit. Stopped again, it parks again."""
+    t0 = cell.motion.time
+    cell.return_home()
+    hooks.step_finished(index, "succeeded", outcome={
+        "ok": True, "reason": None, "message": "stopped on the way home; went home on resume",
+        "sim_time": cell.motion.time - t0, "segments": list(cell.motion.segments),
+        "resumed": True})
+
+
 def library(db: Database) -> Retriever:
     """The knowledge library as the loop's retriever."""
     def retrieve(query: str, limit: int) -> list[Reference]:
@@ -289,8 +339,8 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
             cell.motion.record_frame()
         hooks = StoreHooks(db, job.id, owner, cell, heartbeat, stopping, sim_time=job.sim_time,
                            scene_options=job.scene_options, task=job.task)
+        cell.set_halt(heartbeat.halt, heartbeat.set_phase)
         apply_answer(db, job, owner, cell, hooks)
-        cell.set_halt(heartbeat.halt)
         cell.motion.on_frames = hooks.flush_frames  # the live 3D view: frames during motion
         steps = q.job_steps(db, job.id)
         start = next((s.index for s in steps if s.status not in ("succeeded", "skipped")),
@@ -298,6 +348,9 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         hooks.step = start if start < len(steps) else None  # a resumed job's frames
         if cell.holding() and start < len(steps):
             finish_stopped_step(cell, hooks, start, settings.step_failure_policy)
+            start += 1
+        elif start < len(steps) and stopped_on_the_way_home(steps[start]):
+            finish_step_stopped_on_the_way_home(cell, hooks, start)
             start += 1
         elif cell.return_home():  # stopped before the grip: that step starts over, from home
             q.add_job_event(db, job.id, "arm.returned_home", {"step": start})
@@ -307,10 +360,12 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
             models=job.models or {}, plan=Plan(**job.plan) if job.plan else None,
             start_step=start, retriever=library(db),
             on_motion_failure=settings.step_failure_policy, **(job.pipeline or {}))
-        caller = ModuleCaller(registry=registry, sink=lambda row: q.add_model_call(db, row),
+        caller = ModuleCaller(registry=registry, sink=lambda row: q.add_model_call(db, row, owner),
                               retries=settings.model_retries, job_id=job.id,
                               save_image=hooks.save_image)
+        caller.halt, caller.on_phase = heartbeat.halt, heartbeat.set_phase
         hooks.store_frames(None)  # the cell at rest, so the 3D view has something to draw
+        heartbeat.set_phase("loop")
         loop.run(job_input, cell, caller, hooks)
         return _finish(db, job, owner, "succeeded", cell)
     except q.LeaseLost:
@@ -323,10 +378,7 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         prompts.pause_job(db, job.id, owner, "paused_by_user")
         return "paused"
     except SafetyStop:
-        assert cell is not None
-        _last_frame(cell, hooks)  # the view shows the arm where it halted, not mid-motion
-        prompts.pause_job(db, job.id, owner, "safety_stop", cell_state=cell.snapshot())
-        return "paused"
+        return _park_halted(db, job, owner, cell, hooks, heartbeat)
     except PartMissing as exc:
         step = _waiting_step(db, job.id)
         prompts.ask_human(db, job.id, owner, step_index=step, kind=exc.kind,
@@ -338,6 +390,8 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         _last_frame(cell, hooks)
         return _finish(db, job, owner, "cancelled", cell, reason="cancelled")
     except ActFlexError as exc:
+        if exc.reason == "safety_stop":  # a halted tick outside the loop (setup, going home)
+            return _park_halted(db, job, owner, cell, hooks, heartbeat)
         return _finish(db, job, owner, "failed", cell, reason=exc.reason, error=str(exc))
     except Exception as exc:  # a bug must still end the job, with the error kept
         log.exception("job %s crashed", job.id)
@@ -347,6 +401,18 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         heartbeat.stop()
         if cell is not None:
             cell.close()
+
+
+def _park_halted(db: Database, job: Job, owner: str, cell: SimCell | None,
+                 hooks: StoreHooks | None, heartbeat: Heartbeat) -> str:
+    """Park a job its safety stop halted, with the cell as it stopped (mid-action, maybe
+    holding a part), so the resumed job carries on from there."""
+    if heartbeat.halt.is_set():
+        heartbeat.halt_recorded.wait(1.0)  # job.halted before job.paused in the log
+    _last_frame(cell, hooks)  # the view shows the arm where it halted, not mid-motion
+    prompts.pause_job(db, job.id, owner, "safety_stop",
+                      cell_state=cell.snapshot() if cell is not None else None)
+    return "paused"
 
 
 def _last_frame(cell: SimCell | None, hooks: StoreHooks | None) -> None:

@@ -7,22 +7,32 @@ names one), and hands one trace row per attempt to a sink (the jobs layer stores
 
 from __future__ import annotations
 
+import threading
 import time
 from collections.abc import Callable
+from concurrent.futures import Future, wait
 from dataclasses import dataclass, field
-from typing import Any, TypeVar
+from typing import Any, Protocol, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
-from app.errors import ActFlexError, InvalidModelOutput, ModelUnavailable
+from app.errors import ActFlexError, InvalidModelOutput, ModelUnavailable, SafetyStop
 from app.llm.answers import parse_answer
-from app.llm.base import ImageInput, ModuleRequest, ModuleResponse
+from app.llm.base import ImageInput, ModuleRequest, ModuleResponse, Provider
 from app.llm.images import POINT_FIELDS, Prepared, marked, prepare
 from app.llm.registry import Registry
 
 T = TypeVar("T", bound=BaseModel)
 TraceSink = Callable[[dict[str, Any]], int]
 ImageSink = Callable[[bytes], str]  # stores an image, returns its sha256
+# How often a call waiting for its provider looks at the safety-stop signal.
+HALT_POLL_S = 0.01
+
+
+class Halt(Protocol):
+    """A safety-stop signal (a threading.Event, or anything that says whether it is set)."""
+
+    def is_set(self) -> bool: ...
 
 
 @dataclass
@@ -68,6 +78,9 @@ class ModuleCaller:
     retries: int = 2
     job_id: str | None = None
     save_image: ImageSink | None = None  # where marked re-ask images are stored
+    # A safety stop: with it set, a call in flight is abandoned (SafetyStop) and none starts.
+    halt: Halt | None = None
+    on_phase: Callable[[str], None] | None = None  # told "model:<module>", then "loop"
     _occurrences: dict[tuple[str, int | None], int] = field(default_factory=dict)
 
     def call(self, *, module: str, model_id: str, prompt: Prompt, schema: type[T],
@@ -87,6 +100,8 @@ class ModuleCaller:
         to_send = sent.images
         rejections: list[str] = []
         for _ask in range(self.retries + 1):
+            if self.halt is not None and self.halt.is_set():
+                raise SafetyStop(f"stopped by request before the {module} call")
             request = ModuleRequest(module=module, prompt=text, images=to_send,
                                     schema=json_schema, context=context or {}, options=options,
                                     step_index=step_index, occurrence=occurrence)
@@ -103,7 +118,12 @@ class ModuleCaller:
                 "options": options.model_dump(mode="json", exclude_defaults=True)}
             start = time.perf_counter()
             try:
-                response: ModuleResponse = provider.execute(request, model)
+                response: ModuleResponse = self._execute(provider, request, model)
+            except SafetyStop as exc:
+                self.sink({**row, "attempt": attempt + 1, "ok": False,
+                           "validation_errors": [f"{exc.reason}: {exc}"],
+                           "latency_ms": _ms(start)})
+                raise
             except ModelUnavailable as exc:
                 failures = exc.attempts or [{"error": str(exc), "latency_ms": _ms(start)}]
                 self._record_failures(row, failures, attempt, exc.reason)
@@ -142,6 +162,35 @@ class ModuleCaller:
                 "Answer again with JSON only, matching the schema."
         raise InvalidModelOutput(f"{module}: no valid answer after {self.retries + 1} attempts; "
                                  f"last error: {problem}")
+
+    def _execute(self, provider: Provider, request: ModuleRequest, model: str) -> ModuleResponse:
+        """The provider's answer. With a halt signal the provider runs on a side thread, so a
+        safety stop abandons the call at once (SafetyStop); its answer, if it ever comes, is
+        dropped with the thread and never acted on."""
+        self._phase(f"model:{request.module}")
+        try:
+            if self.halt is None:
+                return provider.execute(request, model)
+            answer: Future[ModuleResponse] = Future()
+
+            def ask() -> None:
+                try:
+                    answer.set_result(provider.execute(request, model))
+                except BaseException as exc:  # handed to the caller, re-raised there
+                    answer.set_exception(exc)
+
+            threading.Thread(target=ask, name=f"model-{request.module}", daemon=True).start()
+            while not wait([answer], timeout=HALT_POLL_S).done:
+                if self.halt.is_set():
+                    raise SafetyStop(f"stopped by request during the {request.module} call; "
+                                     "its answer is ignored")
+            return answer.result()
+        finally:
+            self._phase("loop")
+
+    def _phase(self, name: str) -> None:
+        if self.on_phase is not None:
+            self.on_phase(name)
 
     def _marked_images(self, sent: Prepared, problem: Any) -> tuple[list[ImageInput], str]:
         """The images for a re-ask: the first marked where the refused answer pointed."""

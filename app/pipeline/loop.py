@@ -60,6 +60,9 @@ class JobHooks(Protocol):
 
     def check_cancel(self) -> None: ...
 
+    def check_halt(self) -> None:
+        """SafetyStop once a safety stop has been asked for (called at every phase boundary)."""
+
 
 class StepSkipped(ActFlexError):
     """A rule from the knowledge library forbids the step's part; the step is skipped."""
@@ -124,6 +127,7 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
         hooks.plan_decoded(plan)
     info = cell.describe()
     for index in range(job.start_step, len(plan.disassembly_steps)):
+        hooks.check_halt()
         hooks.check_cancel()
         text = plan.disassembly_steps[index]
         hooks.step_started(index, text)
@@ -153,11 +157,13 @@ def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
     """One pass of the loop for one step; returns the step's recorded fields."""
     entity = step_entity(index, text, job, caller, plan)
     hooks.step_progress(index, "entity", entity=entity.model_dump())
+    hooks.check_halt()
 
     references = retrieve(job, text, entity)
     hooks.step_progress(index, "knowledge", knowledge=[
         {"chunk_id": r.chunk_id, "doc_id": r.doc_id, "title": r.title, "score": r.score}
         for r in references])
+    hooks.check_halt()
     rule = forbidding_rule(references, entity)
     if rule:
         raise StepSkipped(f"skipped: {rule.cite()}")
@@ -207,14 +213,17 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
              job: JobInput, info: CellInfo, cell: Cell, caller: ModuleCaller,
              hooks: JobHooks, previous: str | None = None) -> tuple[dict[str, Any], Verdict]:
     """Sense, find the part, act, and check the result from new images."""
+    hooks.check_halt()  # a render cannot be cut short: none starts after a stop
     frame = cell.sense()
     image = image_input(frame.rgb)
     pose = geometry.frame_pose(frame, info)
     image.heights = geometry.surface_heights(frame, info, pose)
     frame_sha = hooks.save_image(image.png)
     hooks.step_progress(index, "frame", frame_sha256=frame_sha)
+    hooks.check_halt()
 
     check_presence(index, entity, image, frame_sha, job, caller)
+    hooks.check_halt()
     try:
         keypoint, refined = locate(index, entity, frame, image, info, pose, job, caller,
                                    previous)
@@ -230,11 +239,13 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     hooks.step_progress(index, "keypoint", keypoint={**keypoint.model_dump(mode="json"),
                                                      "refined_2d": list(refined)},
                         point_3d=list(point))
+    hooks.check_halt()
 
     action = generate_action(index, text, entity, point, info, references, job, caller,
                              previous)
     hooks.step_progress(index, "action", action=action.model_dump(mode="json"))
 
+    hooks.check_halt()
     hooks.check_cancel()
     enforce(action, entity, point, info)  # the last gate: nothing else reaches the cell
     deposit_before = cell.sense("deposit") if "deposit" in info.views else None
@@ -245,6 +256,9 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     hooks.step_progress(index, "outcome", outcome=outcome)
     if result.reason == "safety_stop":
         raise SafetyStop("stopped by request during the motion")
+    # A stop from here on waits for the verification renders (the arm is home and is not
+    # commanded again): a step stopped after its motion would run again on resume and look
+    # for a part that is already in the deposit. The job parks at the step's end.
     # A part lost on the way is for verification to judge (and the step to retry); any other
     # motion failure ends the attempt.
     if not result.ok and result.reason != "dropped":

@@ -89,10 +89,11 @@ class Arm:
                                     forces=[MOTOR_FORCE] * len(joints), physicsClientId=self.cid)
 
     def brake(self) -> None:
-        """Stop where the joints are now: zero speed for the motors, which otherwise keep the
-        last tick's velocity through every later physics step."""
-        states = p.getJointStates(self.body, self.joints, physicsClientId=self.cid)
-        self.drive(np.array([s[0] for s in states]))
+        """Stop at the last commanded pose with zero speed for the motors, which otherwise keep
+        the last tick's velocity through every later physics step. The commanded pose, not the
+        one physics stepped to since: it is the pose the last scene frame and the snapshot
+        show, so nothing seen after a stop differs from where the arm stopped."""
+        self.drive(self._q)
 
     def q(self) -> np.ndarray:
         """The commanded arm joint positions (the arm is kinematic: they are where it is)."""

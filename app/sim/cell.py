@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import threading
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -135,7 +136,9 @@ class SimCell:
         cached = self._last_frames.get(view)
         if cached is not None and cached[0] == state:
             return cached[1]
+        self.motion.phase("render")
         frame = cameras[view].render()
+        self.motion.phase("loop")
         for array in (frame.rgb, frame.depth):
             array.flags.writeable = False  # shared by every reader of this frame
         self._last_frames[view] = (state, frame)
@@ -167,12 +170,23 @@ class SimCell:
                 motion.drag(action)
             ok, reason, message = True, None, action.description
         except MotionFailed as exc:
-            if exc.reason != "safety_stop":  # a stopped arm stays put, holding what it holds
-                motion.recover()
-            ok, reason, message = False, exc.reason, str(exc)
+            failure = self._after_failure(exc)
+            ok, reason, message = False, failure.reason, str(failure)
+        motion.phase("loop")
         return ActionResult(ok=ok, reason=reason, message=message, sim_time=motion.time - t0,
                             segments=list(motion.segments),
                             max_penetration_mm=round(motion.max_penetration * 1000.0, 2))
+
+    def _after_failure(self, exc: MotionFailed) -> MotionFailed:
+        """Back home with the cup empty after a failed motion, unless the arm was stopped: a
+        stopped arm stays put, holding what it holds. Returns the failure to report."""
+        if exc.reason == "safety_stop":
+            return exc
+        try:
+            self.motion.recover()
+        except MotionFailed as stopped:  # stopped on the way home: it stays there
+            return stopped
+        return exc
 
     def snapshot(self) -> dict[str, Any]:
         """JSON-able state: part poses, arm joints, clock, and the initial poses for scoring."""
@@ -241,16 +255,18 @@ class SimCell:
         try:
             motion.finish_held(np.asarray(self.deposit_world, float))
         except MotionFailed as exc:
-            if exc.reason != "safety_stop":  # stopped again: the cup keeps its part, as in execute
-                motion.recover()
-            return ActionResult(ok=False, reason=exc.reason, message=str(exc),
+            failure = self._after_failure(exc)
+            return ActionResult(ok=False, reason=failure.reason, message=str(failure),
                                 sim_time=motion.time - t0, segments=list(motion.segments))
         return ActionResult(ok=True, message="carried the held part to the deposit",
                             sim_time=motion.time - t0, segments=list(motion.segments))
 
-    def set_halt(self, halt: threading.Event) -> None:
-        """Share the safety-stop signal with the motion loop."""
+    def set_halt(self, halt: threading.Event,
+                 on_phase: Callable[[str], None] | None = None) -> None:
+        """Share the safety-stop signal with the motion loop (and, with on_phase, say what
+        the cell is doing: ik, planning, motion, render, loop)."""
         self.motion.halt = halt
+        self.motion.on_phase = on_phase
 
     def knock_off(self, after_s: float = 0.3) -> None:
         """Test hook: the next transit loses its part this many seconds in, as after a bump."""

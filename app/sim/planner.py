@@ -6,6 +6,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 from ompl import base as ob
@@ -32,6 +33,15 @@ def _seed_once(seed: int) -> None:
         _seeded = True
 
 
+def _termination(seconds: float, halt: Halt | None) -> ob.PlannerTerminationCondition:
+    """Stop the search after `seconds`, or at once when a safety stop is set (the planner
+    asks before every iteration, so a stop ends a search within milliseconds)."""
+    timed = ob.timedPlannerTerminationCondition(seconds)
+    if halt is None:
+        return timed
+    return ob.plannerOrTerminationCondition(timed, ob.PlannerTerminationCondition(halt.is_set))
+
+
 @dataclass
 class JointPath:
     """A planned path: waypoints in joint space and the planning figures."""
@@ -55,10 +65,18 @@ def planner_class(name: str) -> type:
     return found
 
 
+class Halt(Protocol):
+    """A safety-stop signal (a threading.Event, or anything that says whether it is set)."""
+
+    def is_set(self) -> bool: ...
+
+
 def plan_joint_path(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                     is_valid: Callable[[np.ndarray], bool], *, time_limit: float = 1.0,
-                    seed: int = 0, planner: str = "RRTConnect") -> JointPath:
-    """A collision-free path from start to goal; MotionFailed('no_path') when none in time."""
+                    seed: int = 0, planner: str = "RRTConnect",
+                    halt: Halt | None = None) -> JointPath:
+    """A collision-free path from start to goal; MotionFailed('no_path') when none in time,
+    MotionFailed('safety_stop') as soon as `halt` is set during the search."""
     n = len(start)
     t0 = time.perf_counter()
     if not is_valid(np.asarray(goal, float)):
@@ -87,7 +105,9 @@ def plan_joint_path(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, uppe
         return JointPath(waypoints=[np.asarray(start, float), np.asarray(goal, float)],
                          planner="direct", planning_time_s=time.perf_counter() - t0)
     remaining = max(0.01, time_limit - (time.perf_counter() - t0))
-    solved = setup.solve(remaining)
+    solved = setup.solve(_termination(remaining, halt))
+    if halt is not None and halt.is_set():
+        raise MotionFailed("safety stop while planning", reason="safety_stop")
     if not (solved and setup.haveExactSolutionPath()):
         raise MotionFailed(f"no collision-free path found in {time_limit:.2f} s", reason="no_path")
     # Shortcutting only: SimpleSetup.simplifySolution adds B-spline smoothing, which costs

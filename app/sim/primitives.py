@@ -22,12 +22,15 @@ from app.sim.arm import DOWN, Arm
 from app.sim.collision import CollisionChecker
 from app.sim.gripper import VacuumCup
 from app.sim.motion import sample_path, trapezoid_duration, trapezoid_position
-from app.sim.planner import plan_joint_path, planner_class
+from app.sim.planner import Halt, plan_joint_path, planner_class
 from app.sim.robot import RobotTemplate
 from app.sim.world import Scene
 
 DT = 1.0 / 240.0
 FRAME_EVERY = 24  # ticks: 10 scene frames per simulated second
+# Ticks between pacing sleeps: the simulated arm runs at most 25 ms ahead of the wall clock,
+# so a safety stop during a sleep finds it where a real arm would be.
+PACE_EVERY = 6
 # Wall seconds between hand-offs of recorded frames to `on_frames` (the store, for the live
 # 3D view): small batches keep the view close behind the arm without a write per frame.
 FLUSH_S = 0.25
@@ -85,7 +88,10 @@ class Motion:
         # watch the robot live and gives tests time to act between steps.
         self.pace = pace
         self.knock_off_after_s: float | None = None  # test hook, see SimCell.knock_off
-        self.halt: threading.Event | None = None  # set = safety stop, checked every tick
+        # Set = safety stop: checked every tick, before every IK solve and during planning.
+        self.halt: Halt | None = None
+        # Told what the motion is doing ("ik", "planning", "motion"), for the halt's record.
+        self.on_phase: Callable[[str], None] | None = None
         self._pace_ref = (time.monotonic(), 0.0)
         self.frames: list[dict[str, Any]] = []
         self.on_frames: Callable[[], None] | None = None  # called about every FLUSH_S
@@ -102,9 +108,23 @@ class Motion:
 
     # --- the clock -------------------------------------------------------------------------
 
+    def halted(self) -> bool:
+        """Whether a safety stop has been asked for."""
+        return self.halt is not None and self.halt.is_set()
+
+    def check_halt(self) -> None:
+        """MotionFailed('safety_stop') once a stop is asked for: nothing commands the arm after."""
+        if self.halted():
+            raise MotionFailed("safety stop", reason="safety_stop")
+
+    def phase(self, name: str) -> None:
+        """Say what the motion is doing now (for the record of a halt)."""
+        if self.on_phase is not None:
+            self.on_phase(name)
+
     def tick(self, q: np.ndarray | None = None, qd: np.ndarray | None = None) -> None:
         """One 240 Hz control tick: set the arm (if q is given), step physics, maybe record."""
-        if self.halt is not None and self.halt.is_set():
+        if self.halted():
             # Safety stop: the arm brakes where the last tick left it; the cup keeps its seal.
             self.arm.brake()
             raise MotionFailed("safety stop", reason="safety_stop")
@@ -117,8 +137,8 @@ class Motion:
         self._ticks += 1
         if self._ticks % FRAME_EVERY == 0:
             self.record_frame()
-            if self.pace > 0:
-                self._keep_pace()
+        if self.pace > 0 and self._ticks % PACE_EVERY == 0:
+            self._keep_pace()
 
     def _track_penetration(self) -> None:
         """Deepest overlap of a robot link or the cup with the scene (the held part excluded).
@@ -151,12 +171,16 @@ class Motion:
         wall0, sim0 = self._pace_ref
         ahead = wall0 + (self.time - sim0) * self.pace - time.monotonic()
         if ahead > 0:
-            time.sleep(ahead)
+            if isinstance(self.halt, threading.Event):
+                self.halt.wait(ahead)  # a stop wakes the arm's loop at once, to brake
+            else:
+                time.sleep(ahead)
         elif ahead < -0.5:
             self._pace_ref = (time.monotonic(), self.time)
 
     def idle(self, seconds: float) -> None:
         """Hold the arm still while physics runs."""
+        self.phase("motion")
         q = self.arm.q()
         for _ in range(max(1, round(seconds / DT))):
             self.tick(q)
@@ -184,6 +208,8 @@ class Motion:
 
     def _ik(self, target: np.ndarray, seed: np.ndarray | None = None, *,
             nullspace: bool = True) -> np.ndarray:
+        self.check_halt()
+        self.phase("ik")
         q, err = self.arm.ik(target, DOWN, seed=seed, nullspace=nullspace)
         if err > IK_TOL:
             raise MotionFailed(f"cannot reach {np.round(target, 3).tolist()} (IK error "
@@ -192,11 +218,14 @@ class Motion:
 
     def move_joint(self, goal: np.ndarray, name: str, *exclude: int | None) -> None:
         """Plan to goal (straight line or OMPL, clear of the scene) and follow the timed path."""
+        self.check_halt()
+        self.phase("planning")
         self.checker.obstacles = self._obstacles(*exclude)
         with self.checker.checking():
             path = plan_joint_path(self.arm.q(), goal, self.arm.lower, self.arm.upper,
                                    self.checker.valid, time_limit=self.plan_time,
-                                   seed=self.seed, planner=self.planner)
+                                   seed=self.seed, planner=self.planner, halt=self.halt)
+        self.phase("motion")
         t0 = self.time
         for q, qd in sample_path(path.waypoints, self.vmax, self.amax, DT):
             self.tick(q, qd)
@@ -227,13 +256,14 @@ class Motion:
             try:
                 qs.append(self._ik(start + (target - start) * k / n, seed=qs[-1],
                                    nullspace=False))
-            except MotionFailed:
-                if stop_on is None or k == 1:
+            except MotionFailed as exc:
+                if exc.reason == "safety_stop" or stop_on is None or k == 1:
                     raise
                 # A search for contact may end where the arm runs out of reach.
                 dist, n = dist * (k - 1) / n, k - 1
                 break
         planning = time.perf_counter() - t_plan
+        self.phase("motion")
         total = trapezoid_duration(dist, CART_SPEED, CART_ACC)
         t0, touched, length = self.time, None, 0.0
         steps = max(1, math.ceil(total / DT))
@@ -269,9 +299,11 @@ class Motion:
         radial = np.array([radial[0], radial[1], 0.0])
         self.checker.obstacles = self._obstacles()
         best_err, reached = math.inf, False
+        self.phase("ik")
         for deg in TILTS:
             orn = _tilted_down(radial, deg)
             for seed in (None, *seeds):
+                self.check_halt()
                 q, err = self.arm.ik(place, orn, seed=seed)
                 best_err = min(best_err, err)
                 if err <= IK_TOL:
@@ -359,7 +391,9 @@ class Motion:
         try:
             self.cartesian(self.arm.tool_point() + np.array([0.0, 0.0, 0.05]), "recover_lift")
             self.move_joint(self.arm.home, "recover_home", released)
-        except MotionFailed:
+        except MotionFailed as exc:
+            if exc.reason == "safety_stop":
+                raise  # a stopped arm stays where it braked, even half-way home
             # A real cell would need an operator here; the simulator puts the arm back home.
             self.arm.drive(self.arm.home)
             self.cup.follow()

@@ -8,7 +8,7 @@ from sqlmodel import Session, select
 
 from app.errors import BadInput, Conflict, NotFound
 from app.store.db import Database
-from app.store.queries import _owned, add_event, unrun_steps
+from app.store.queries import _owned, add_event, end_steps
 from app.store.tables import TERMINAL_STATES, HumanPrompt, Job
 
 CHOICES = ["placed", "skip", "abort"]
@@ -31,32 +31,57 @@ def _park(s: Session, job: Job, reason: str, now: float) -> None:
     add_event(s, job.id, "job.paused", {"status": "paused", "reason": reason})
 
 
-def _request(db: Database, job_id: str, flag: str, reason: str) -> Job:
-    """Park a queued job now; raise `flag` on a running one for its worker to act on."""
+def request_pause(db: Database, job_id: str) -> Job:
+    """Pause a queued job now, a running one at its next step boundary."""
     now = time.time()
     with db.write() as s:
         job = _job(s, job_id)
         if job.status == "queued":
-            _park(s, job, reason, now)
+            _park(s, job, "paused_by_user", now)
         elif job.status == "running":
-            setattr(job, flag, True)
-            job.updated_at = now
+            job.pause_requested, job.updated_at = True, now
             s.add(job)
-            add_event(s, job_id, f"job.{flag}", {})
+            add_event(s, job_id, "job.pause_requested", {})
         else:
             raise Conflict(f"job {job_id} is {job.status}; only queued or running jobs can "
-                           "be paused or stopped")
+                           "be paused")
     return job
 
 
-def request_pause(db: Database, job_id: str) -> Job:
-    """Pause a queued job now, a running one at its next step boundary."""
-    return _request(db, job_id, "pause_requested", "paused_by_user")
-
-
 def request_stop(db: Database, job_id: str) -> Job:
-    """Safety stop: a running job halts its motion at once and parks `paused`."""
-    return _request(db, job_id, "stop_requested", "safety_stop")
+    """Safety stop: a running job's worker halts the arm and parks it `paused`; a queued job
+    parks at once and a paused one stays parked. The request's time is kept for the halt's
+    latency (`record_halt`)."""
+    now = time.time()
+    with db.write() as s:
+        job = _job(s, job_id)
+        if job.status in TERMINAL_STATES:
+            raise Conflict(f"job {job_id} is {job.status}; it has ended and holds no arm")
+        if not job.stop_requested:  # a second press while halting keeps the first's time
+            job.stop_requested_at = now
+        add_event(s, job_id, "job.stop_requested", {})
+        if job.status == "running":
+            job.stop_requested, job.updated_at = True, now
+        else:  # no worker holds it, so nothing moves: the halt is now
+            add_event(s, job_id, "job.halted", {"latency_ms": 0.0, "phase": job.status,
+                                                "halted_at": now})
+            if job.status == "queued":
+                _park(s, job, "safety_stop", now)
+        s.add(job)
+    return job
+
+
+def record_halt(db: Database, job_id: str, seen_at: float, phase: str,
+                step: int | None) -> float | None:
+    """The worker saw the stop at `seen_at` and the arm is braked: a `job.halted` event with
+    the latency from the stored request (ms; None if the request's time is unknown)."""
+    with db.write() as s:
+        job = _job(s, job_id)
+        requested = job.stop_requested_at
+        latency = None if requested is None else round((seen_at - requested) * 1000.0, 1)
+        add_event(s, job_id, "job.halted", {"latency_ms": latency, "phase": phase,
+                                            "step": step, "halted_at": seen_at})
+    return latency
 
 
 def pause_job(db: Database, job_id: str, owner: str, reason: str,
@@ -122,7 +147,7 @@ def _settle(s: Session, prompt: HumanPrompt, job: Job, answer: dict, now: float,
         job.status, job.reason, job.finished_at = "cancelled", "aborted_by_human", now
         prompt.applied = True
         add_event(s, job.id, "job.cancelled", {"status": "cancelled", "reason": job.reason,
-                                               "not_run": unrun_steps(s, job.id)})
+                                               "not_run": end_steps(s, job.id, job.reason)})
     else:
         job.status, job.reason = "queued", None
         add_event(s, job.id, "job.resumed", {"status": "queued", "answer": answer["choice"]})
@@ -177,7 +202,7 @@ def expire_prompts(db: Database, policy: str) -> int:
                 add_event(s, job.id, "prompt.expired", {"prompt_id": prompt.id})
                 add_event(s, job.id, "job.failed", {"status": "failed",
                                                     "reason": "prompt_timeout",
-                                                    "not_run": unrun_steps(s, job.id)})
+                                                    "not_run": end_steps(s, job.id, job.reason)})
         return len(stale)
 
 
