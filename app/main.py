@@ -8,8 +8,7 @@ from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
 
-from fastapi import FastAPI, Request
-from fastapi.responses import JSONResponse
+from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
 from app.api import (
@@ -28,11 +27,13 @@ from app.api import (
 )
 from app.api.docs import add_docs
 from app.api.limits import BodySizeLimit
+from app.api.problems import add_error_handlers
 from app.config import Settings, get_settings
 from app.errors import (
-    ActFlexError,
     BadInput,
     Conflict,
+    DecodeFailed,
+    InvalidModelOutput,
     ModelUnavailable,
     NotFound,
     TooLarge,
@@ -45,7 +46,7 @@ from app.store.db import Database, open_database
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 STATUS = {BadInput: 422, NotFound: 404, Conflict: 409, TooLarge: 413, UnsupportedMedia: 415,
-          ModelUnavailable: 502}
+          DecodeFailed: 422, InvalidModelOutput: 422, ModelUnavailable: 502}
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -77,10 +78,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.registry = build_registry(
         settings, recorded=lambda job_id: q.recorded_calls(app.state.db, job_id))
 
-    @app.exception_handler(ActFlexError)
-    async def _actflex_error(_request: Request, exc: ActFlexError) -> JSONResponse:
-        status = next((code for cls, code in STATUS.items() if isinstance(exc, cls)), 500)
-        return JSONResponse({"detail": str(exc), "reason": exc.reason}, status_code=status)
+    add_error_handlers(app, STATUS)  # every error answers with an ErrorBody
 
     for module in (health, jobs, traces, scenes, robots, blobs, models, frames, viewer,
                    knowledge, cad, control):

@@ -5,11 +5,10 @@ from __future__ import annotations
 import hashlib
 
 from fastapi import APIRouter, File, Form, UploadFile
-from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import RegistryDep, SettingsDep
-from app.errors import DecodeFailed, InvalidModelOutput
+from app.api.schemas import error_responses
 from app.jobs.intake import check_image
 from app.llm.base import ImageInput
 from app.llm.recorder import ModuleCaller
@@ -19,14 +18,16 @@ from app.pipeline.schemas import Plan
 router = APIRouter(prefix="/cad", tags=["cad"])
 
 
-@router.post("/decode", response_model=Plan)
+@router.post("/decode", response_model=Plan,
+             responses=error_responses(400, 413, 415, 422, 502))
 async def decode(settings: SettingsDep, registry: RegistryDep,
                  image: UploadFile = File(..., description="PNG or JPEG exploded-view drawing"),
                  task: str = Form("Disassemble the product", description="the one-sentence task"),
                  model: str | None = Form(None, description="model id for the goal module, e.g. "
                                           "ollama:qwen2.5vl:7b (default: the server's)"),
-                 ) -> Plan | JSONResponse:
-    """The goal module's plan (components, colours, steps) for one drawing; nothing is stored."""
+                 ) -> Plan:
+    """The goal module's plan (components, colours, steps) for one drawing; nothing is stored.
+    A drawing the decoder finds no parts in (or a model whose answers all fail) is a 422."""
     data = await image.read()
     check_image(data, settings)  # 413/415 exactly as a job upload would get them
     model_id = (model or "").strip() or settings.default_models.get("goal",
@@ -36,7 +37,4 @@ async def decode(settings: SettingsDep, registry: RegistryDep,
                    models={"goal": model_id})
     caller = ModuleCaller(registry=registry, sink=lambda _row: 0,
                           retries=settings.model_retries)
-    try:
-        return await run_in_threadpool(decode_plan, job, caller)
-    except (DecodeFailed, InvalidModelOutput) as exc:  # the drawing (or answer) is unusable
-        return JSONResponse({"detail": str(exc), "reason": exc.reason}, status_code=422)
+    return await run_in_threadpool(decode_plan, job, caller)

@@ -5,26 +5,26 @@ from __future__ import annotations
 from fastapi import APIRouter
 
 from app.api.deps import DbDep, RowId
-from app.api.schemas import JobPublic, PromptAnswer, PromptPublic
+from app.api.schemas import JobPublic, PromptAnswer, PromptPublic, error_responses
 from app.store import prompts
 
-router = APIRouter(prefix="/jobs", tags=["control"])
+router = APIRouter(prefix="/jobs", tags=["control"], responses=error_responses(404, 422))
 
 
-@router.post("/{job_id}/pause", response_model=JobPublic)
+@router.post("/{job_id}/pause", response_model=JobPublic, responses=error_responses(409))
 def pause(job_id: str, db: DbDep) -> JobPublic:
     """Pause a queued job now, a running one at its next step; it keeps its progress."""
     return JobPublic.of(prompts.request_pause(db, job_id))
 
 
-@router.post("/{job_id}/stop", response_model=JobPublic)
+@router.post("/{job_id}/stop", response_model=JobPublic, responses=error_responses(409))
 def stop(job_id: str, db: DbDep) -> JobPublic:
     """Safety stop: motion halts within one control tick, the cup keeps what it holds, and
     the job becomes paused with reason safety_stop; resume carries on from there."""
     return JobPublic.of(prompts.request_stop(db, job_id))
 
 
-@router.post("/{job_id}/resume", response_model=JobPublic)
+@router.post("/{job_id}/resume", response_model=JobPublic, responses=error_responses(409))
 def resume(job_id: str, db: DbDep) -> JobPublic:
     """Queue a paused job again; 409 while a prompt waits for its answer."""
     return JobPublic.of(prompts.resume_job(db, job_id))
@@ -36,7 +36,8 @@ def list_prompts(job_id: str, db: DbDep) -> list[PromptPublic]:
     return [PromptPublic.of(p) for p in prompts.list_prompts(db, job_id)]
 
 
-@router.post("/{job_id}/prompts/{prompt_id}", response_model=PromptPublic)
+@router.post("/{job_id}/prompts/{prompt_id}", response_model=PromptPublic,
+             responses=error_responses(400, 409, 413))
 def answer(job_id: str, prompt_id: RowId, body: PromptAnswer, db: DbDep) -> PromptPublic:
     """Answer a prompt: placed, skip or abort. The first valid answer wins; later ones get 409."""
     return PromptPublic.of(prompts.answer_prompt(db, job_id, prompt_id, body.choice,

@@ -6,6 +6,7 @@ from fastapi import APIRouter, Query
 from pydantic import BaseModel
 
 from app.api.deps import AfterSeq, DbDep
+from app.api.schemas import error_responses
 from app.store import queries as q
 
 router = APIRouter(prefix="/jobs", tags=["frames"])
@@ -20,7 +21,8 @@ class SceneFramePublic(BaseModel):
     wall: float | None = None  # Unix time the worker recorded it: how live a view is
 
 
-@router.get("/{job_id}/frames", response_model=list[SceneFramePublic])
+@router.get("/{job_id}/frames", response_model=list[SceneFramePublic],
+            responses=error_responses(404, 422))
 def job_frames(job_id: str, db: DbDep, after: AfterSeq = 0,
                limit: int = Query(1000, ge=1, le=5000)) -> list[SceneFramePublic]:
     """The job's scene frames with seq > `after` (arm joints, part poses), in order."""

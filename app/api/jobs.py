@@ -13,16 +13,17 @@ from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import MAX_ROW_ID, AfterSeq, DbDep, RegistryDep, SettingsDep
-from app.api.schemas import JobCreated, JobPublic, TraceRow
+from app.api.schemas import JobCreated, JobPublic, TraceRow, error_responses
 from app.jobs.intake import rerun_job, submit_job
 from app.jobs.otel import otel_trace
 from app.store import queries as q
 from app.store.tables import TERMINAL_STATES
 
-router = APIRouter(prefix="/jobs", tags=["jobs"])
+router = APIRouter(prefix="/jobs", tags=["jobs"], responses=error_responses(422))
 
 
-@router.post("", status_code=202, response_model=JobCreated)
+@router.post("", status_code=202, response_model=JobCreated,
+             responses=error_responses(400, 413, 415))
 async def create_job(db: DbDep, settings: SettingsDep, registry: RegistryDep,
                      cad_image: UploadFile = File(..., description="PNG or JPEG drawing"),
                      task: str = Form(..., description="e.g. 'Disassemble the battery pack'"),
@@ -53,14 +54,15 @@ def list_jobs(db: DbDep, limit: int = Query(50, ge=1, le=500),
     return [JobPublic.of(j, counts=counts.get(j.id, {})) for j in jobs]
 
 
-@router.get("/{job_id}", response_model=JobPublic)
+@router.get("/{job_id}", response_model=JobPublic, responses=error_responses(404))
 def get_job(job_id: str, db: DbDep) -> JobPublic:
     """One job with its steps and result."""
     job, steps = q.job_with_steps(db, job_id)
     return JobPublic.of(job, steps)
 
 
-@router.post("/{job_id}/cancel", response_model=JobPublic)
+@router.post("/{job_id}/cancel", response_model=JobPublic,
+             responses=error_responses(404, 409))
 def cancel_job(job_id: str, db: DbDep) -> JobPublic:
     """Cancel a queued or paused job at once; a running one stops at its next step."""
     return JobPublic.of(q.request_cancel(db, job_id))
@@ -72,7 +74,8 @@ class RerunRequest(BaseModel):
                           "others replay the job's recorded answers")
 
 
-@router.post("/{job_id}/rerun", status_code=202, response_model=JobCreated)
+@router.post("/{job_id}/rerun", status_code=202, response_model=JobCreated,
+             responses=error_responses(400, 404, 409, 413))
 def rerun(job_id: str, db: DbDep, settings: SettingsDep, registry: RegistryDep,
           body: RerunRequest | None = None) -> JobCreated:
     """Re-run an ended job from its recorded answers (`replay:<id>`), optionally swapping
@@ -81,7 +84,8 @@ def rerun(job_id: str, db: DbDep, settings: SettingsDep, registry: RegistryDep,
     return JobCreated(id=job.id, status=job.status)
 
 
-@router.get("/{job_id}/trace", response_model=list[TraceRow] | dict[str, Any])
+@router.get("/{job_id}/trace", response_model=list[TraceRow] | dict[str, Any],
+            responses=error_responses(404))
 def job_trace(job_id: str, db: DbDep,
               fmt: Literal["json", "otel"] = Query(
                   "json", alias="format",
@@ -95,7 +99,10 @@ def job_trace(job_id: str, db: DbDep,
     return q.job_trace(db, job_id)
 
 
-@router.get("/{job_id}/events")
+@router.get("/{job_id}/events", response_class=StreamingResponse, responses={
+    200: {"description": "server-sent events, one per line group; `event: end` closes it",
+          "content": {"text/event-stream": {"schema": {"type": "string"}}}},
+    **error_responses(404)})
 async def job_events(job_id: str, db: DbDep, after: AfterSeq = 0,
                      last_event_id: str | None = Header(None)) -> StreamingResponse:
     """Server-sent events from seq `after` (or Last-Event-ID); ends once the job has ended."""

@@ -8,6 +8,7 @@ from fastapi import APIRouter, Query, Response
 from pydantic import BaseModel, Field
 
 from app.api.deps import DbDep, RowId
+from app.api.schemas import error_responses
 from app.store import knowledge as kb
 
 router = APIRouter(prefix="/knowledge", tags=["knowledge"])
@@ -29,7 +30,8 @@ class DocumentOut(BaseModel):
     created_at: float
 
 
-@router.post("", status_code=201, response_model=DocumentOut)
+@router.post("", status_code=201, response_model=DocumentOut,
+             responses=error_responses(400, 413, 422))
 def add_document(doc: DocumentIn, db: DbDep) -> DocumentOut:
     """Add a Markdown or plain-text document; it is chunked and indexed for retrieval."""
     stored = kb.add_document(db, title=doc.title.strip(), text=doc.text, tags=doc.tags,
@@ -46,14 +48,15 @@ def list_documents(db: DbDep) -> list[DocumentOut]:
                         created_at=d.created_at) for d, n in kb.list_documents(db)]
 
 
-@router.get("/search")
+@router.get("/search", responses=error_responses(422))
 def search(db: DbDep, q: str = Query(..., min_length=1, max_length=500),
            limit: int = Query(5, ge=1, le=50)) -> list[dict]:
     """The best-matching chunks (BM25; higher score is better)."""
     return [hit.__dict__ for hit in kb.search(db, q, limit)]
 
 
-@router.delete("/{doc_id}", status_code=204)
+@router.delete("/{doc_id}", status_code=204, response_class=Response,
+               responses=error_responses(404, 422))
 def delete_document(doc_id: RowId, db: DbDep) -> Response:
     """Remove a document and its index entries."""
     kb.delete_document(db, doc_id)

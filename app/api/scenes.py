@@ -9,6 +9,7 @@ from fastapi import APIRouter, Body, Response
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import DbDep
+from app.api.schemas import error_responses
 from app.jobs.intake import add_product, find_product, scene_names
 from app.sim.cad import cad_ground_truth, render_exploded
 from app.sim.products import PRODUCTS, ProductSpec
@@ -36,7 +37,7 @@ def list_scenes(db: DbDep) -> list[dict]:
     return [_public(find_product(db, name)) for name in scene_names(db)]
 
 
-@router.post("", status_code=201)
+@router.post("", status_code=201, responses=error_responses(400, 409, 413, 422))
 def create_scene(db: DbDep, spec: dict[str, Any] = Body(..., examples=[{
         "name": "BOX", "title": "A lid on a case", "task": "Disassemble the box",
         "parts": [{"id": "case", "name": "case", "type": "case", "color": "gray",
@@ -48,13 +49,15 @@ def create_scene(db: DbDep, spec: dict[str, Any] = Body(..., examples=[{
     return _public(add_product(db, spec))
 
 
-@router.get("/{name}")
+@router.get("/{name}", responses=error_responses(404, 422))
 def get_scene(db: DbDep, name: str) -> dict:
     """One product's spec, parts and ground-truth removal order (components top first)."""
     return _public(find_product(db, name))
 
 
-@router.get("/{name}/cad", response_class=Response)
+@router.get("/{name}/cad", response_class=Response, responses={
+    200: {"description": "the drawing", "content": {"image/png": {}}},
+    **error_responses(404, 422)})
 async def get_cad(db: DbDep, name: str) -> Response:
     """The product's exploded-view drawing as PNG, ready to upload as a job's cad_image."""
     spec = find_product(db, name)

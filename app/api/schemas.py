@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from pydantic import BaseModel
+from typing import Any
+
+from pydantic import BaseModel, Field
 
 from app.store.outcome import job_outcome, outcome_from_counts, shown_status, step_labels
 from app.store.tables import TERMINAL_STATES, HumanPrompt, Job, ModelCall, Step
@@ -118,3 +120,41 @@ class PromptPublic(BaseModel):
 class PromptAnswer(BaseModel):
     choice: str
     simulate: bool = False  # in the simulated cell, 'placed' first puts the part back
+
+
+class FieldError(BaseModel):
+    """One invalid request field, as FastAPI's validation found it (without the input)."""
+
+    loc: list[str | int]  # e.g. ["query", "limit"] or ["body", "title"]
+    msg: str
+    type: str
+
+
+class ErrorBody(BaseModel):
+    """The body of every 4xx and 5xx answer the app itself sends."""
+
+    detail: str = Field(description="what is wrong, in words")
+    reason: str = Field(description="a short code: invalid_request, bad_input, not_found, "
+                                    "conflict, too_large, unsupported_media_type, ...")
+    errors: list[FieldError] | None = Field(
+        None, description="request validation only (reason invalid_request): one entry per "
+                          "invalid field")
+
+
+# What each error status means on this API; routes list the ones they can answer.
+ERROR_DESCRIPTIONS = {
+    400: "the body could not be parsed (malformed multipart form or JSON encoding)",
+    404: "no such job, trace, prompt, document, blob, scene or robot",
+    409: "the resource is in the wrong state for this request, or the name is taken",
+    413: "the body, an upload or the image's pixel count is over the server's limit",
+    415: "the upload is not a PNG or JPEG by its content, or it is truncated or corrupt",
+    422: "a field is missing or invalid (reason invalid_request, with errors), or the "
+         "request cannot be carried out as given (reason says why)",
+    502: "the model server did not deliver an answer",
+}
+
+
+def error_responses(*codes: int) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI `responses=` entries for these error statuses, all with ErrorBody."""
+    return {code: {"model": ErrorBody, "description": ERROR_DESCRIPTIONS[code]}
+            for code in codes}

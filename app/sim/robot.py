@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from pathlib import Path
+import re
+from pathlib import Path, PurePosixPath
 from typing import Literal
 
 import numpy as np
@@ -29,6 +30,56 @@ def robot_dirs() -> list[Path]:
 def upload_dir() -> Path:
     """Where POST /api/robots stores templates and their URDFs (robot_templates/ by default)."""
     return robot_dirs()[0]
+
+
+def library_roots() -> list[Path]:
+    """The robot library, where a relative `urdf` is looked up: each robot directory's urdf/,
+    then pybullet_data."""
+    return [*(d / "urdf" for d in robot_dirs()), Path(pybullet_data.getDataPath())]
+
+
+def library_urdf(name: str) -> Path | None:
+    """The library file a relative `urdf` names, or None: absolute, climbing out with '..',
+    resolving outside the library (a symlink) or missing all look the same."""
+    rel = PurePosixPath(name)
+    if not name or "\\" in name or "\0" in name or rel.is_absolute() or ".." in rel.parts:
+        return None
+    for root in library_roots():
+        try:
+            base = root.resolve()
+            path = (base / rel).resolve()
+            if path.is_relative_to(base) and path.is_file():
+                return path
+        except OSError:  # e.g. a name too long for the file system
+            continue
+    return None
+
+
+# One answer whether the named file exists elsewhere on the server or not at all, so an
+# upload cannot probe the server's files.
+NOT_IN_LIBRARY = ("urdf {name!r} is not a URDF of the robot library: upload the URDF with the "
+                  "template, or name one relative to robot_templates/urdf/ or pybullet_data "
+                  "(e.g. kuka_iiwa/model.urdf)")
+# A file an uploaded URDF refers to (a mesh): quoted filename="..." attributes.
+FILENAME_ATTR = re.compile(rb"""filename\s*=\s*(["'])(.*?)\1""", re.DOTALL)
+
+
+def require_library_urdf(template: RobotTemplate) -> None:
+    """Refuse an uploaded template (sent without its URDF) whose urdf is not in the library."""
+    if library_urdf(template.urdf) is None:
+        raise BadInput(NOT_IN_LIBRARY.format(name=template.urdf))
+
+
+def check_uploaded_urdf(data: bytes) -> None:
+    """Refuse an uploaded URDF that refers to files by absolute path, URL or '..': whatever
+    such a file is on the server, the upload is refused alike."""
+    for match in FILENAME_ATTR.finditer(data):
+        ref = match.group(2).decode("utf-8", "replace").strip()
+        rel = PurePosixPath(ref)
+        if (not ref or "://" in ref or "\\" in ref or rel.is_absolute()
+                or ".." in rel.parts):
+            raise BadInput(f"the URDF refers to {ref!r}: an uploaded URDF may only refer to "
+                           "files by a relative path without '..'")
 
 
 class Pose(BaseModel):
@@ -94,13 +145,13 @@ class RobotTemplate(BaseModel):
         return self
 
     def urdf_path(self) -> str:
-        """The URDF file: absolute, else robot_templates/urdf/, else pybullet_data."""
-        candidates = [Path(self.urdf), *(d / "urdf" / self.urdf for d in robot_dirs()),
-                      Path(pybullet_data.getDataPath()) / self.urdf]
-        for path in candidates:
-            if path.is_file():
-                return str(path)
-        raise NotFound(f"URDF {self.urdf!r} of robot {self.name!r} not found")
+        """The URDF file: absolute (a template written on the server), else in the library
+        (robot_templates/urdf/, the upload directory's urdf/, pybullet_data)."""
+        given = Path(self.urdf)
+        path = library_urdf(self.urdf) if not given.is_absolute() else given
+        if path is None or not path.is_file():
+            raise NotFound(f"URDF {self.urdf!r} of robot {self.name!r} not found")
+        return str(path)
 
     def to_world(self, p_base: tuple[float, float, float] | np.ndarray) -> np.ndarray:
         """A point in the robot base frame expressed in the world frame."""
@@ -132,7 +183,7 @@ def load_template(name_or_path: str | Path) -> RobotTemplate:
                  if (d / f"{name_or_path}.yaml").is_file()]
         path = found[0] if found else TEMPLATES_DIR / f"{name_or_path}.yaml"
     if not path.is_file():
-        raise NotFound(f"robot template {str(name_or_path)!r} not found")
+        raise NotFound(f"robot template {path.stem!r} not found")  # the name, not where
     return parse_template(path.read_text())
 
 

@@ -1,0 +1,110 @@
+"""Error answers in one shape (schemas.ErrorBody): the app's own errors, FastAPI's request
+validation, Starlette's HTTP errors and anything unexpected."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from http import HTTPStatus
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse, Response
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from app.api.schemas import ERROR_DESCRIPTIONS, ErrorBody
+from app.errors import ActFlexError
+
+MAX_LISTED = 10  # field problems spelled out in `detail`; `errors` has them all
+
+
+def error_response(status: int, detail: str, reason: str, *, errors: list | None = None,
+                   headers: Mapping[str, str] | None = None) -> JSONResponse:
+    """An ErrorBody as a JSON response."""
+    body: dict[str, Any] = {"detail": detail, "reason": reason}
+    if errors is not None:
+        body["errors"] = errors
+    return JSONResponse(body, status_code=status, headers=dict(headers or {}))
+
+
+def field_errors(exc: RequestValidationError) -> list[dict[str, Any]]:
+    """FastAPI's validation errors without their `input` and `ctx` (which echo the request)."""
+    return [{"loc": [p if isinstance(p, int) else str(p) for p in e.get("loc", ())],
+             "msg": str(e.get("msg", "")), "type": str(e.get("type", ""))}
+            for e in exc.errors()]
+
+
+def validation_detail(errors: list[dict[str, Any]]) -> str:
+    """'query.limit: Input should be ...; title: ...' as the monitor shows it ('body' left out)."""
+    parts = [f"{'.'.join(str(p) for p in e['loc'] if p != 'body') or 'request'}: {e['msg']}"
+             for e in errors[:MAX_LISTED]]
+    if len(errors) > MAX_LISTED:
+        parts.append(f"and {len(errors) - MAX_LISTED} more")
+    return "; ".join(parts) or "invalid request"
+
+
+def add_error_handlers(app: FastAPI, statuses: Mapping[type[ActFlexError], int]) -> None:
+    """Answer every error with an ErrorBody; `statuses` maps ActFlexError classes to codes.
+
+    FastAPI documents its validation 422 as HTTPValidationError on every route that does not
+    say otherwise; the answer is an ErrorBody now, so the schema is corrected to say so.
+    """
+    _document_validation_errors(app)
+
+    @app.exception_handler(ActFlexError)
+    async def _actflex_error(_request: Request, exc: ActFlexError) -> JSONResponse:
+        status = next((code for cls, code in statuses.items() if isinstance(exc, cls)), 500)
+        return error_response(status, str(exc), exc.reason)
+
+    @app.exception_handler(RequestValidationError)
+    async def _invalid_request(_request: Request, exc: RequestValidationError) -> JSONResponse:
+        errors = field_errors(exc)
+        return error_response(422, validation_detail(errors), "invalid_request", errors=errors)
+
+    @app.exception_handler(StarletteHTTPException)
+    async def _http_error(_request: Request, exc: StarletteHTTPException) -> Response:
+        if exc.status_code in (204, 304) or exc.status_code < 200:
+            return Response(status_code=exc.status_code, headers=exc.headers)
+        detail = exc.detail if isinstance(exc.detail, str) else json.dumps(exc.detail)
+        try:
+            reason = HTTPStatus(exc.status_code).name.lower()  # "not_found", "bad_request"
+        except ValueError:
+            reason = "error"
+        return error_response(exc.status_code, detail, reason, headers=exc.headers)
+
+    @app.exception_handler(Exception)
+    async def _unexpected(_request: Request, exc: Exception) -> JSONResponse:
+        # The server still logs the traceback; the caller learns nothing of the internals.
+        return error_response(500, "internal server error", "internal_error")
+
+
+REF = "#/components/schemas/"
+
+
+def _document_validation_errors(app: FastAPI) -> None:
+    """Make app.openapi() name ErrorBody wherever FastAPI put HTTPValidationError."""
+    generate = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema:
+            return app.openapi_schema
+        schema = generate()
+        for operations in schema.get("paths", {}).values():
+            for operation in operations.values():
+                answer = operation.get("responses", {}).get("422")
+                media = (answer or {}).get("content", {}).get("application/json", {})
+                if media.get("schema", {}).get("$ref") == REF + "HTTPValidationError":
+                    media["schema"] = {"$ref": REF + "ErrorBody"}
+                    answer["description"] = ERROR_DESCRIPTIONS[422]
+        components = schema.setdefault("components", {}).setdefault("schemas", {})
+        for name in ("HTTPValidationError", "ValidationError"):
+            components.pop(name, None)
+        if "ErrorBody" not in components:
+            body = ErrorBody.model_json_schema(ref_template=REF + "{model}")
+            components.update(body.pop("$defs", {}))
+            components["ErrorBody"] = body
+        app.openapi_schema = schema
+        return schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
