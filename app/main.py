@@ -8,10 +8,11 @@ from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
 
-from fastapi import FastAPI
+from fastapi import Depends, FastAPI
 from fastapi.staticfiles import StaticFiles
 
 from app.api import (
+    access,
     blobs,
     cad,
     control,
@@ -43,6 +44,8 @@ from app.jobs.executor import LocalExecutor
 from app.llm.registry import build_registry
 from app.store import queries as q
 from app.store.db import Database, open_database
+from app.store.keys import any_live_key
+from app.trust import check_bind
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 STATUS = {BadInput: 422, NotFound: 404, Conflict: 409, TooLarge: 413, UnsupportedMedia: 415,
@@ -56,6 +59,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         app.state.db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
+        check_bind(settings, has_keys=any_live_key(app.state.db))
         app.state.executor = None
         if settings.workers > 0:
             app.state.executor = LocalExecutor(settings)
@@ -80,9 +84,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     add_error_handlers(app, STATUS)  # every error answers with an ErrorBody
 
-    for module in (health, jobs, traces, scenes, robots, blobs, models, frames, viewer,
-                   knowledge, cad, control):
-        app.include_router(module.router, prefix="/api")
+    # Reads need any key (once keys exist); writes need the role each router names. Health
+    # answers everyone, with its details for callers with a key only.
+    app.include_router(health.router, prefix="/api")
+    for module, write_role in ((jobs, "operator"), (control, "operator"), (cad, "operator"),
+                               (traces, "operator"), (frames, "operator"), (blobs, "operator"),
+                               (models, "operator"), (viewer, "operator"), (robots, "admin"),
+                               (scenes, "admin"), (knowledge, "admin")):
+        app.include_router(module.router, prefix="/api",
+                           dependencies=[Depends(access.require(write_role))],
+                           responses={**access.REFUSALS,
+                                      **(access.THROTTLED if module is jobs else {})})
+    access.install(app, settings)
     add_docs(app)
     if STATIC_DIR.is_dir():
         app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")

@@ -111,8 +111,10 @@ function traceEntry(call) {
     `${fmtMs(call.latency_ms || 0)}`, call.attempt > 1 ? ` · attempt ${call.attempt}` : "",
     call.tokens_in || call.tokens_out ? ` · tokens ${call.tokens_in ?? "?"}/${call.tokens_out ?? "?"}` : "",
     call.repairs && call.repairs.length ? ` · ${call.repairs.length} repaired` : "",
-    call.ok ? "" : el("span", { class: "error" }, " · REJECTED"));
-  const d = el("details", { class: `trace-entry${call.ok ? "" : " rejected"}`, "data-id": call.id,
+    call.ok ? "" : el("span", { class: "error" }, " · REJECTED"),
+    // A worker that died left this row; a later claim of the job redid its step.
+    call.superseded ? el("span", { class: "muted", title: `made by claim ${call.claim} of the job, whose worker was lost; replay ignores it` }, ` · superseded (claim ${call.claim})`) : "");
+  const d = el("details", { class: `trace-entry${call.ok ? "" : " rejected"}${call.superseded ? " superseded" : ""}`, "data-id": call.id,
     "data-module": call.module, "data-status": call.ok ? "ok" : "rejected", "data-model": model }, summary);
   d.addEventListener("toggle", () => {  // build the (large) body only when opened
     if (!d.open || d.dataset.filled) return;

@@ -131,7 +131,7 @@ def test_killed_worker_job_is_reclaimed_and_resumed(server_factory, sb_drawing):
             time.sleep(0.05)
         assert job["status"] == "running" and job["steps_done"] == 1, job
         trace_before = c.get(f"/api/jobs/{job_id}/trace").json()
-        [pid] = c.get("/api/health").json()["workers"]
+        [pid] = c.get("/api/health").json()["local_worker_pids"]
         os.kill(pid, signal.SIGKILL)
 
         job = wait_for_job(c, job_id, timeout=120)
@@ -139,7 +139,7 @@ def test_killed_worker_job_is_reclaimed_and_resumed(server_factory, sb_drawing):
         assert job["attempts"] == 2
         assert job["result"]["metrics"]["all"] >= 0.9
         health = c.get("/api/health").json()
-        assert health["worker_restarts"] >= 1 and pid not in health["workers"]
+        assert health["worker_restarts"] >= 1 and pid not in health["local_worker_pids"]
         events = c.get(f"/api/jobs/{job_id}/events").text
         assert "event: job.reclaimed" in events
         trace_after = c.get(f"/api/jobs/{job_id}/trace").json()
@@ -147,3 +147,12 @@ def test_killed_worker_job_is_reclaimed_and_resumed(server_factory, sb_drawing):
         step0_before = [t for t in trace_before if t["step_index"] in (None, 0)]
         assert [t for t in trace_after if t["step_index"] in (None, 0)] == step0_before
         assert [t["module"] for t in trace_after].count("goal") == 1
+        # Fencing: each row names the claim that made it; what the dead claim left for the
+        # steps the second claim redid is marked superseded, and replay leaves it out.
+        assert {t["claim"] for t in trace_after} <= {1, 2}
+        assert all(not t["superseded"] for t in step0_before)
+        for t in trace_after:
+            redone = t["claim"] == 1 and t["step_index"] is not None and t["step_index"] >= 1
+            assert t["superseded"] == redone, t
+        job_after, steps_after = job, job["steps"]
+        assert all(s["status"] == "succeeded" for s in steps_after), job_after

@@ -54,6 +54,39 @@ def test_expired_lease_is_reclaimed_then_failed_as_worker_lost(db):
     assert types == ["job.queued", "job.running", "job.reclaimed", "job.running", "job.failed"]
 
 
+def _call(job_id: str, step: int | None, module: str = "perception") -> dict:
+    return {"job_id": job_id, "step_index": step, "module": module, "provider": "symbolic",
+            "model": "symbolic", "template": module, "template_version": "1", "prompt": "p",
+            "ok": True}
+
+
+def test_a_lost_worker_leaves_fenced_rows_and_no_step_that_looks_alive(db):
+    job = new_job(db)
+    q.claim_job(db, "dead-1", lease_seconds=0.05, max_attempts=2)
+    q.record_plan(db, job.id, "dead-1", {"components": []}, ["Remove the lid", "Remove cell"])
+    first_goal = q.add_model_call(db, _call(job.id, None, "goal"), "dead-1")
+    first_step = q.add_model_call(db, _call(job.id, 0), "dead-1")
+    q.update_step(db, job.id, "dead-1", 0, status="running")
+    time.sleep(0.1)
+    q.claim_job(db, "alive", lease_seconds=0.05, max_attempts=2)
+    with pytest.raises(q.LeaseLost):  # the dead worker's late answer is not written
+        q.add_model_call(db, _call(job.id, 0), "dead-1")
+    second_step = q.add_model_call(db, _call(job.id, 0), "alive")
+    rows = {r.id: r for r in q.job_trace(db, job.id)}
+    assert (rows[first_goal].claim, rows[first_goal].superseded) == (1, False)  # plan kept
+    assert (rows[first_step].claim, rows[first_step].superseded) == (1, True)  # step redone
+    assert (rows[second_step].claim, rows[second_step].superseded) == (2, False)
+    assert [r["id"] for r in q.recorded_calls(db, job.id)] == [first_goal, second_step]
+    q.update_step(db, job.id, "alive", 0, status="running")
+    time.sleep(0.1)
+    assert q.claim_job(db, "third", lease_seconds=30, max_attempts=2) is None  # worker_lost
+    steps = q.job_steps(db, job.id)
+    assert [(s.status, s.reason) for s in steps] == [("failed", "worker_lost"),
+                                                     ("not_run", None)]
+    ended = q.events_after(db, job.id)[-1]
+    assert ended.type == "job.failed" and ended.data["not_run"] == [1]
+
+
 def test_cancel_queued_running_and_finished(db):
     queued, running = new_job(db), new_job(db)
     assert q.request_cancel(db, queued.id).status == "cancelled"

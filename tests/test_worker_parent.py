@@ -24,7 +24,7 @@ def test_workers_stop_when_their_api_is_killed(tmp_path):
             deadline = time.monotonic() + 30
             pids: list[int] = []
             while time.monotonic() < deadline and len(pids) < 2:
-                pids = c.get("/api/health").json()["workers"]
+                pids = c.get("/api/health").json()["local_worker_pids"]
                 time.sleep(0.2)
         assert len(pids) == 2 and all(_alive(p) for p in pids)
         server.proc.kill()  # the API process alone, not its process group

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 from fastapi import APIRouter, Request
 
 from app.api.access import BearerDep, caller, presented_key
@@ -16,16 +18,25 @@ router = APIRouter(tags=["health"])
 @router.get("/health")
 def health(request: Request, db: DbDep, settings: SettingsDep, credentials: BearerDep) -> dict:
     """`{"status": "ok"}` and whether a key is needed, for everyone; with a key (or while the
-    service is open) also the workers, job counts and upload limits (so the monitor checks a
-    drawing before sending it)."""
+    service is open) also every live worker of this store on any host (by heartbeat), the
+    API's own worker processes, job counts and upload limits (so the monitor checks a drawing
+    before sending it)."""
     auth = "keys" if keys.any_live_key(db) else "open"
     try:
         caller(db, presented_key(request, credentials))
     except Unauthorized:
         return {"status": "ok", "auth": auth}
     executor = request.app.state.executor
+    # A worker counts as live while its heartbeat is younger than a lease: one that died
+    # drops out of the list when its jobs become claimable by others.
+    beats = q.live_workers(db, within_s=max(settings.lease_seconds,
+                                            3 * settings.heartbeat_seconds))
+    now = time.time()
     return {"status": "ok", "auth": auth, "database": db.url,
-            "workers": executor.pids() if executor else [],
+            "workers": [{"id": w.id, "host": w.host, "pid": w.pid, "job_id": w.job_id,
+                         "jobs_done": w.jobs_done, "beat_age_s": round(now - w.beat_at, 2),
+                         "started_at": w.started_at} for w in beats],
+            "local_worker_pids": executor.pids() if executor else [],
             "worker_restarts": executor.restarts if executor else 0,
             "jobs": q.count_jobs_by_status(db),
             "limits": {"max_upload_bytes": settings.max_upload_bytes,

@@ -7,11 +7,12 @@ import json
 from collections.abc import AsyncIterator
 from typing import Any, Literal
 
-from fastapi import APIRouter, File, Form, Header, Query, UploadFile
+from fastapi import APIRouter, Depends, File, Form, Header, Query, UploadFile
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
+from app.api.access import submitter
 from app.api.deps import MAX_ROW_ID, AfterSeq, DbDep, RegistryDep, SettingsDep
 from app.api.schemas import JobCreated, JobPublic, TraceRow, error_responses
 from app.jobs.intake import rerun_job, submit_job
@@ -36,12 +37,14 @@ async def create_job(db: DbDep, settings: SettingsDep, registry: RegistryDep,
                          None, description='JSON {"entities": "per_step"|"plan", '
                                            '"presence": "matching"|"perception"}: fewer model '
                                            'calls per step'),
+                     who: str | None = Depends(submitter),
                      ) -> JobCreated:
     """Queue a disassembly job for an uploaded exploded-view drawing."""
     data = await cad_image.read()
     job = await run_in_threadpool(submit_job, db, settings, registry, data=data, task=task,
                                   robot=robot, scene=scene, placement=placement, models=models,
-                                  scene_options=scene_options, pipeline=pipeline)
+                                  scene_options=scene_options, pipeline=pipeline,
+                                  submitted_by=who)
     return JobCreated(id=job.id, status=job.status)
 
 
@@ -77,10 +80,11 @@ class RerunRequest(BaseModel):
 @router.post("/{job_id}/rerun", status_code=202, response_model=JobCreated,
              responses=error_responses(400, 404, 409, 413))
 def rerun(job_id: str, db: DbDep, settings: SettingsDep, registry: RegistryDep,
-          body: RerunRequest | None = None) -> JobCreated:
+          body: RerunRequest | None = None,
+          who: str | None = Depends(submitter)) -> JobCreated:
     """Re-run an ended job from its recorded answers (`replay:<id>`), optionally swapping
     some modules to other models; 409 while the job is still going."""
-    job = rerun_job(db, settings, registry, job_id, body.models if body else None)
+    job = rerun_job(db, settings, registry, job_id, body.models if body else None, who)
     return JobCreated(id=job.id, status=job.status)
 
 

@@ -19,7 +19,7 @@ from app.jobs.runner import run_job
 from app.llm.registry import build_registry
 from app.store import prompts
 from app.store import queries as q
-from app.store.db import open_database
+from app.store.db import Database, open_database
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +38,8 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
     owner = worker_id()
     done = 0
     log.info("worker %s polling %s", owner, settings.database_url)
+    beat = WorkerHeartbeat(db, owner, settings.heartbeat_seconds)
+    beat.start()
     try:
         next_expiry_check = 0.0
         while not stopping.is_set() and (max_jobs is None or done < max_jobs):
@@ -48,12 +50,46 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
             if job is None:
                 stopping.wait(settings.poll_seconds)
                 continue
+            beat.job_id = job.id
             status = run_job(db, settings, registry, job, owner, stopping)
             log.info("job %s -> %s", job.id, status)
             done += 1
+            beat.job_id, beat.jobs_done = None, done
     finally:
+        beat.stop()
         db.dispose()
     return done
+
+
+class WorkerHeartbeat(threading.Thread):
+    """Tells the store this worker is alive every heartbeat, so /api/health can list the
+    workers of every host, not only the API's own children."""
+
+    def __init__(self, db: Database, owner: str, every_s: float):
+        super().__init__(name="worker-heartbeat", daemon=True)
+        self.db, self.owner, self.every_s = db, owner, every_s
+        self.job_id: str | None = None
+        self.jobs_done = 0
+        self._stop_event = threading.Event()
+
+    def run(self) -> None:
+        while True:
+            try:
+                q.worker_beat(self.db, self.owner, host=socket.gethostname(), pid=os.getpid(),
+                              job_id=self.job_id, jobs_done=self.jobs_done)
+            except Exception:  # a busy store must not stop the beat; try again next time
+                log.exception("worker heartbeat failed")
+            if self._stop_event.wait(self.every_s):
+                return
+
+    def stop(self) -> None:
+        """Stop beating and remove this worker's row (it stopped cleanly)."""
+        self._stop_event.set()
+        self.join(5)
+        try:
+            q.worker_gone(self.db, self.owner)
+        except Exception:
+            log.exception("could not remove the worker row")
 
 
 def process_main(settings_json: str) -> None:

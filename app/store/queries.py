@@ -8,12 +8,12 @@ import time
 import uuid
 from typing import Any, NamedTuple, TypeVar
 
-from sqlalchemy import func, or_
+from sqlalchemy import func, or_, update
 from sqlmodel import Session, select
 
 from app.errors import Conflict, NotFound, QueueFull
 from app.store.db import Database
-from app.store.outcome import UNFINISHED, job_outcome
+from app.store.outcome import NOT_RUN, UNFINISHED, job_outcome
 from app.store.tables import (
     TERMINAL_STATES,
     Blob,
@@ -23,6 +23,7 @@ from app.store.tables import (
     Product,
     SceneFrame,
     Step,
+    WorkerBeat,
 )
 
 T = TypeVar("T")
@@ -194,7 +195,7 @@ def request_cancel(db: Database, job_id: str) -> Job:
         else:
             job.status, job.reason, job.finished_at = "cancelled", "cancelled", now
             job.lease_owner = job.lease_expires_at = None
-            not_run = unrun_steps(s, job_id)
+            not_run = end_steps(s, job_id, "cancelled")
             add_event(s, job_id, "job.cancelled", {"status": "cancelled", "not_run": not_run})
         job.updated_at = now
         s.add(job)
@@ -232,9 +233,10 @@ def claim_job(db: Database, owner: str, lease_seconds: float, max_attempts: int)
                 job.finished_at = job.updated_at = now
                 job.lease_owner = job.lease_expires_at = None
                 s.add(job)
+                not_run = end_steps(s, job.id, job.reason)
                 add_event(s, job.id, f"job.{job.status}", {"status": job.status,
                                                            "reason": job.reason,
-                                                           "not_run": unrun_steps(s, job.id)})
+                                                           "not_run": not_run})
                 continue
             if reclaimed:
                 add_event(s, job.id, "job.reclaimed", {"previous_owner": job.lease_owner,
@@ -341,20 +343,32 @@ def finish_job(db: Database, job_id: str, owner: str, *, status: str, result: di
         job.finished_at = job.updated_at = now
         job.lease_owner = job.lease_expires_at = None
         s.add(job)
+        not_run = end_steps(s, job_id, reason)
         outcome = job_outcome(status, _steps(s, job_id))
         add_event(s, job_id, f"job.{status}", {"status": status, "reason": reason,
                                                 "error": error, "result": result,
-                                                "outcome": outcome})
+                                                "outcome": outcome, "not_run": not_run})
 
 
 def _steps(s: Session, job_id: str) -> list[Step]:
     return list(s.exec(select(Step).where(Step.job_id == job_id).order_by(Step.index)))
 
 
-def unrun_steps(s: Session, job_id: str) -> list[int]:
-    """The steps an ended job never ran (the API shows them as not_run; the rows keep their
-    last state, so resumption and older readers see what they always saw)."""
-    return [step.index for step in _steps(s, job_id) if step.status in UNFINISHED]
+def end_steps(s: Session, job_id: str, reason: str | None) -> list[int]:
+    """Close the steps of a job that is ending: one still `running` (its worker died, or
+    the job was cancelled under it) fails with the job's reason, the ones it never got to
+    become `not_run`. Returns the not_run indices. No ended job keeps a step that looks alive."""
+    not_run = []
+    for step in _steps(s, job_id):
+        if step.status == "running":
+            step.status, step.reason = "failed", step.reason or reason
+            step.finished_at = step.finished_at or time.time()
+            s.add(step)
+        elif step.status in UNFINISHED:
+            step.status = NOT_RUN
+            s.add(step)
+            not_run.append(step.index)
+    return not_run
 
 
 def step_status_counts(db: Database, job_ids: list[str]) -> dict[str, dict[str, int]]:
@@ -374,17 +388,31 @@ def step_status_counts(db: Database, job_ids: list[str]) -> dict[str, dict[str, 
 # ---- trace -------------------------------------------------------------------------------
 
 
-def add_model_call(db: Database, row: dict[str, Any]) -> int:
-    """Store one trace row (and a `model_call` event when it belongs to a job)."""
+def add_model_call(db: Database, row: dict[str, Any], owner: str | None = None) -> int:
+    """Store one trace row (and a `model_call` event when it belongs to a job).
+
+    With `owner` the row is fenced: written only while that worker holds the job's lease
+    (else LeaseLost), stamped with the claim it belongs to, and the first row of a claim for
+    a step marks the rows earlier claims left for that step as superseded.
+    """
     with db.write() as s:
         call = ModelCall(created_at=time.time(), **row)
+        if owner is not None and call.job_id:
+            call.claim = _owned(s, call.job_id, owner).attempts
+            s.exec(update(ModelCall)  # type: ignore[call-overload]
+                   .where(ModelCall.job_id == call.job_id,
+                          ModelCall.step_index.is_(None) if call.step_index is None  # type: ignore
+                          else ModelCall.step_index == call.step_index,
+                          ModelCall.claim < call.claim,  # type: ignore[operator]
+                          ModelCall.superseded.is_(False))  # type: ignore[attr-defined]
+                   .values(superseded=True))
         s.add(call)
         s.flush()
         if call.job_id:
             add_event(s, call.job_id, "model_call", {
                 "call_id": call.id, "step": call.step_index, "module": call.module,
                 "provider": call.provider, "model": call.model, "ok": call.ok,
-                "attempt": call.attempt, "latency_ms": call.latency_ms})
+                "attempt": call.attempt, "claim": call.claim, "latency_ms": call.latency_ms})
         assert call.id is not None
         return call.id
 
@@ -397,11 +425,13 @@ def job_trace(db: Database, job_id: str) -> list[ModelCall]:
 
 
 def recorded_calls(db: Database, job_id: str) -> list[dict[str, Any]]:
-    """A job's trace rows as dicts, in order (what replay answers from); NotFound if no job."""
+    """A job's live trace rows as dicts, in order (what replay answers from: rows a later
+    claim superseded are left out); NotFound if no job."""
     with db.read() as s:
         if s.get(Job, job_id) is None:
             raise NotFound(f"no job {job_id}")
-        calls = s.exec(select(ModelCall).where(ModelCall.job_id == job_id)
+        calls = s.exec(select(ModelCall).where(ModelCall.job_id == job_id,
+                                               ModelCall.superseded.is_(False))  # type: ignore
                        .order_by(ModelCall.id))
         return [c.model_dump() for c in calls]
 
@@ -483,3 +513,32 @@ def product_spec(db: Database, name: str) -> dict | None:
     with db.read() as s:
         row = s.get(Product, name)
     return row.spec if row else None
+
+
+# ---- workers -----------------------------------------------------------------------------
+
+
+def worker_beat(db: Database, worker: str, *, host: str, pid: int, job_id: str | None,
+                jobs_done: int) -> None:
+    """Record that a worker is alive (upsert), with the job it runs now."""
+    now = time.time()
+    with db.write() as s:
+        row = s.get(WorkerBeat, worker) or WorkerBeat(id=worker, host=host, pid=pid,
+                                                       started_at=now, beat_at=now)
+        row.beat_at, row.job_id, row.jobs_done = now, job_id, jobs_done
+        s.add(row)
+
+
+def worker_gone(db: Database, worker: str) -> None:
+    """Forget a worker that stopped cleanly (a dead one just stops beating)."""
+    with db.write() as s:
+        row = s.get(WorkerBeat, worker)
+        if row is not None:
+            s.delete(row)
+
+
+def live_workers(db: Database, within_s: float) -> list[WorkerBeat]:
+    """Every worker, on any host, whose last heartbeat is at most `within_s` old."""
+    with db.read() as s:
+        return list(s.exec(select(WorkerBeat).where(WorkerBeat.beat_at >= time.time() - within_s)
+                           .order_by(WorkerBeat.started_at)))

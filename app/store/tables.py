@@ -103,6 +103,10 @@ class ModelCall(SQLModel, table=True):
     tokens_in: int | None = None
     tokens_out: int | None = None
     attempt: int = 1
+    # Fencing: the job's claim (Job.attempts) whose worker made the call, and whether a later
+    # claim redid its step (a dead worker's rows stay readable; replay skips them).
+    claim: int | None = None
+    superseded: bool = False
     created_at: float
 
 
@@ -202,3 +206,15 @@ class ApiKey(SQLModel, table=True):
     prefix: str  # the key's first characters, so a person can tell keys apart in a list
     created_at: float
     revoked_at: float | None = None
+
+
+class WorkerBeat(SQLModel, table=True):
+    """A worker process on any host that polls this store: its last heartbeat and job."""
+
+    id: str = Field(primary_key=True)  # host:pid:random, also the lease owner of its jobs
+    host: str
+    pid: int
+    started_at: float
+    beat_at: float = Field(index=True)
+    job_id: str | None = None  # the job it runs now
+    jobs_done: int = 0
