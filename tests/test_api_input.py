@@ -7,8 +7,13 @@ import sqlite3
 import struct
 import zlib
 
+import numpy as np
 import pytest
-from PIL import Image
+from PIL import Image, ImageFile
+
+from app.config import Settings
+from app.errors import UnsupportedMedia
+from app.jobs.intake import check_image
 
 
 def png_header_only(width: int, height: int) -> bytes:
@@ -25,6 +30,37 @@ def image_bytes(fmt: str, size=(64, 48)) -> bytes:
     buf = io.BytesIO()
     Image.new("RGB", size, (200, 100, 50)).save(buf, format=fmt)
     return buf.getvalue()
+
+
+def noisy(fmt: str, size=(160, 120)) -> bytes:
+    """An image whose pixel data is most of the file, so a cut lands inside it."""
+    pixels = np.random.default_rng(7).integers(0, 256, (size[1], size[0], 3), dtype=np.uint8)
+    buf = io.BytesIO()
+    Image.fromarray(pixels).save(buf, format=fmt)
+    return buf.getvalue()
+
+
+def cut(data: bytes, at: float) -> bytes:
+    """The first `at` of `data`, as an interrupted upload or copy leaves it."""
+    return data[:int(len(data) * at)]
+
+
+def flipped(data: bytes, at: float) -> bytes:
+    """`data` with one byte inverted at this fraction of its length."""
+    out = bytearray(data)
+    out[int(len(out) * at)] ^= 0xFF
+    return bytes(out)
+
+
+def png_with_short_stream() -> bytes:
+    """A PNG whose checksums are all right but whose image data stops 10 rows early."""
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return (struct.pack(">I", len(data)) + kind + data
+                + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
+    rows = b"".join(b"\x00" + bytes([y]) * 64 * 3 for y in range(38))  # 38 of 48 rows
+    ihdr = struct.pack(">IIBBBBB", 64, 48, 8, 2, 0, 0, 0)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(rows))
+            + chunk(b"IEND", b""))
 
 
 @pytest.fixture(scope="module")
@@ -57,6 +93,18 @@ CASES = [
     ("GIF", dict(data=image_bytes("GIF"), filename="x.gif", content_type="image/gif"), 415,
      "PNG or JPEG"),
     ("truncated PNG", dict(data=image_bytes("PNG")[:60]), 415, "not a readable"),
+    # Broken files are refused at upload, without decoding their pixels, not by a failed job.
+    ("PNG cut inside its image data", dict(data=cut(noisy("PNG"), 0.6)), 415, "not a readable"),
+    ("PNG without IEND", dict(data=noisy("PNG")[:-12]), 415, "not a readable"),
+    ("PNG with a flipped byte", dict(data=flipped(noisy("PNG"), 0.6)), 415, "checksum"),
+    ("PNG stream short, checksums right", dict(data=png_with_short_stream()), 415,
+     "truncated or corrupt"),
+    ("JPEG cut inside its image data",
+     dict(data=cut(noisy("JPEG"), 0.6), content_type="image/jpeg"), 415, "truncated"),
+    ("JPEG without EOI", dict(data=noisy("JPEG")[:-2], content_type="image/jpeg"), 415,
+     "truncated"),
+    ("JPEG cut in its headers", dict(data=noisy("JPEG")[:200], content_type="image/jpeg"), 415,
+     "not a readable"),
     ("bomb header", dict(data=png_header_only(30000, 30000)), 413, "pixels"),
     ("over pixel cap", dict(data=png_header_only(2500, 2000)), 413, "limit"),
     ("unknown robot", dict(data=image_bytes("PNG"), robot="r2d2"), 422, "panda"),
@@ -117,3 +165,18 @@ def test_unknown_ids_are_404(server):
         assert c.get("/api/traces/999999").status_code == 404
         assert c.get("/api/blobs/" + "0" * 64).status_code == 404
         assert c.get("/api/scenes/NOPE/cad").status_code == 404
+
+
+@pytest.mark.parametrize("fmt", ["PNG", "JPEG"])
+def test_a_valid_image_is_checked_without_decoding_its_pixels(monkeypatch, fmt):
+    """The API process only reads headers and structure: Pillow's pixel decoder never runs."""
+    data = image_bytes(fmt, size=(2000, 1500))
+
+    def no_decoding(self):
+        raise AssertionError("check_image decoded the pixels")
+
+    monkeypatch.setattr(ImageFile.ImageFile, "load", no_decoding)
+    settings = Settings(workers=0)
+    assert check_image(data, settings) == f"image/{fmt.lower()}"
+    with pytest.raises(UnsupportedMedia):  # and the same path still refuses a cut file
+        check_image(cut(noisy(fmt), 0.5), settings)

@@ -29,7 +29,9 @@ async def decode(settings: SettingsDep, registry: RegistryDep,
     """The goal module's plan (components, colours, steps) for one drawing; nothing is stored.
     A drawing the decoder finds no parts in (or a model whose answers all fail) is a 422."""
     data = await image.read()
-    check_image(data, settings)  # 413/415 exactly as a job upload would get them
+    # 413/415 exactly as a job upload would get them; off the event loop (a large PNG's
+    # stream check takes a fraction of a second)
+    await run_in_threadpool(check_image, data, settings)
     model_id = (model or "").strip() or settings.default_models.get("goal",
                                                                     settings.default_model)
     registry.resolve(model_id)  # an unknown provider is a 422 naming the known ones

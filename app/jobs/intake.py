@@ -6,10 +6,13 @@ import io
 import json
 import math
 import re
+import struct
 import warnings
+import zlib
+from collections.abc import Iterator
 from typing import Any
 
-from PIL import Image
+from PIL import Image, UnidentifiedImageError
 from pydantic import ValidationError
 
 from app.config import Settings
@@ -32,7 +35,10 @@ def check_image(data: bytes, settings: Settings) -> str:
 
     The pixel limit is checked on the header before any pixel is decoded, so a decompression
     bomb costs a few bytes of reading, not gigabytes of memory; so is the smallest size a
-    drawing can have (smaller is a 422).
+    drawing can have (smaller is a 422). The file's integrity is checked without decoding its
+    pixels (the worker decodes the drawing, once): a PNG's chunk checksums and its compressed
+    stream, a JPEG's marker structure up to its end marker. A 40-megapixel drawing thus costs
+    the API process no more memory than its bytes.
     """
     min_side = 32  # px; the decoder itself needs 64 (goal.MIN_SIDE) and says so if it gets less
     if len(data) > settings.max_upload_bytes:
@@ -55,12 +61,115 @@ def check_image(data: bytes, settings: Settings) -> str:
                 # Too small to show parts at all (a 1x1 pixel, an icon): the uploader's fault.
                 raise BadInput(f"image is {width}x{height} px, too small to be a drawing; "
                                f"it needs at least {min_side} px on each side")
-            image.load()  # a truncated or corrupt file fails here, within the pixel cap
+            if fmt == "PNG":
+                image.verify()  # every chunk's CRC, up to IEND, without decompressing
+                _check_png_stream(data)
+            else:
+                _check_jpeg_markers(data)
     except (Image.DecompressionBombError, Image.DecompressionBombWarning) as exc:
         raise TooLarge(f"image has too many pixels: {exc}") from exc
-    except (OSError, SyntaxError, ValueError) as exc:
+    except UnidentifiedImageError:
+        raise UnsupportedMedia(f"cad_image is not a readable {fmt}: its header is broken") \
+            from None
+    except (OSError, SyntaxError, ValueError, struct.error, zlib.error) as exc:
         raise UnsupportedMedia(f"cad_image is not a readable {fmt}: {exc}") from exc
     return media_type
+
+
+# Bytes per pixel sample group by PNG colour type: grey, RGB, palette, grey+alpha, RGBA.
+PNG_CHANNELS = {0: 1, 2: 3, 3: 1, 4: 2, 6: 4}
+# Adam7 interlacing: each pass's first column and row and its steps.
+ADAM7 = ((0, 0, 8, 8), (4, 0, 8, 8), (0, 4, 4, 8), (2, 0, 4, 4), (0, 2, 2, 4), (1, 0, 2, 2),
+         (0, 1, 1, 2))
+
+
+def _png_chunks(data: bytes) -> Iterator[tuple[bytes, memoryview]]:
+    """(type, payload) of each chunk; PIL's verify() has checked their lengths and CRCs."""
+    view, pos = memoryview(data), len(PNG_MAGIC)
+    while pos + 8 <= len(data):
+        length, kind = struct.unpack(">I4s", data[pos:pos + 8])
+        yield kind, view[pos + 8:pos + 8 + length]
+        if kind == b"IEND":
+            return
+        pos += 12 + length
+
+
+def _check_png_stream(data: bytes) -> None:
+    """Inflate the image data without keeping it and check that it is exactly as long as the
+    header says: a broken or short stream is refused here, not found by the worker later."""
+    chunks = _png_chunks(data)
+    kind, header = next(chunks)
+    if kind != b"IHDR" or len(header) != 13:
+        raise ValueError("the first chunk is not a valid IHDR")
+    width, height, depth, colour, _, _, interlace = struct.unpack(">IIBBBBB", header)
+    bits = PNG_CHANNELS.get(colour, 0) * depth
+    if not bits:
+        raise ValueError(f"unknown colour type {colour}")
+    passes = ADAM7 if interlace else ((0, 0, 1, 1),)
+    expected = 0
+    for x0, y0, dx, dy in passes:
+        cols, rows = -(-(width - x0) // dx), -(-(height - y0) // dy)
+        if cols > 0 and rows > 0:
+            expected += rows * (1 + -(-cols * bits // 8))  # a filter byte starts each row
+    inflate, produced = zlib.decompressobj(), 0
+    for kind, payload in chunks:
+        if kind != b"IDAT":
+            continue
+        # 64 KiB in, at most 1 MiB out at a time: memory stays flat however large the image.
+        for start in range(0, len(payload), 1 << 16):
+            pending = payload[start:start + (1 << 16)]
+            while pending and not inflate.eof:
+                produced += len(inflate.decompress(pending, 1 << 20))
+                pending = inflate.unconsumed_tail
+                if produced > expected:
+                    raise ValueError("the image data is longer than the header says")
+    produced += len(inflate.flush())
+    if not inflate.eof or produced != expected:
+        raise ValueError(f"the image data is truncated or corrupt ({produced} of {expected} "
+                         "bytes)")
+
+
+# JPEG markers without a length field: TEM, RST0-7, SOI, EOI.
+JPEG_STANDALONE = {0x01, *range(0xD0, 0xD8), 0xD8, 0xD9}
+# In entropy-coded data a marker is 0xFF followed by anything but 0x00 (a stuffed byte),
+# 0xFF (fill) or a restart marker.
+JPEG_SCAN_END = re.compile(rb"\xff[^\x00\xff\xd0-\xd7]")
+
+
+def _check_jpeg_markers(data: bytes) -> None:
+    """Walk the JPEG's segments and scans up to the end-of-image marker, without decoding:
+    a file cut short or with a broken segment is refused."""
+    pos, frame = 2, False  # after SOI
+    while True:
+        if pos + 2 > len(data) or data[pos] != 0xFF:
+            raise ValueError("the file ends before its end-of-image marker (truncated?)"
+                             if pos + 2 > len(data) else f"no marker at byte {pos}")
+        marker = data[pos + 1]
+        if marker == 0xFF:  # fill byte before a marker
+            pos += 1
+            continue
+        if marker == 0xD9:  # EOI
+            if not frame:
+                raise ValueError("the image has no frame header")
+            return
+        if marker in JPEG_STANDALONE:
+            pos += 2
+            continue
+        if pos + 4 > len(data):
+            raise ValueError("the file ends inside a segment header (truncated?)")
+        (length,) = struct.unpack(">H", data[pos + 2:pos + 4])
+        if length < 2 or pos + 2 + length > len(data):
+            raise ValueError("a segment runs past the end of the file (truncated?)")
+        frame |= marker in (0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD,
+                            0xCE, 0xCF)  # SOFn
+        pos += 2 + length
+        if marker == 0xDA:  # SOS: the entropy-coded data runs to the next real marker
+            if not frame:
+                raise ValueError("a scan comes before the frame header")
+            end = JPEG_SCAN_END.search(data, pos)
+            if end is None:
+                raise ValueError("the file ends inside the image data (truncated?)")
+            pos = end.start()
 
 
 def parse_placement(raw: str | None) -> dict[str, float]:
