@@ -429,3 +429,34 @@ def test_a_job_link_opens_scrolled_to_the_job_on_a_narrow_screen(server, browser
         assert -5 <= top <= 60, top
     finally:
         page.close()
+
+
+def test_the_monitor_asks_for_a_key_and_keeps_it_for_the_session(server_factory, browser):
+    from app.store import keys
+    from app.store.db import open_database
+
+    keyed = server_factory(ACTFLEX_WORKERS="0")
+    db = open_database(f"sqlite:///{keyed.db_path}")
+    key = keys.create_key(db, "browser-op", "operator")
+    db.dispose()
+    context = browser.new_context(viewport={"width": 1400, "height": 1000})
+    page = context.new_page()
+    page.set_default_timeout(60_000)
+    try:
+        page.goto(keyed.url)
+        page.wait_for_selector("#login[open]")
+        page.fill("#login-key", "afx_not-a-key")
+        page.click("#login-form button[type=submit]")
+        page.wait_for_selector("#login-error:has-text('unknown')")
+        page.fill("#login-key", key)
+        page.click("#login-form button[type=submit]")
+        page.wait_for_selector("#robot option[value=panda]", state="attached")
+        assert "browser-op (operator)" in page.text_content("#who")
+        assert not page.is_visible("#login")
+        # The key lives in an HttpOnly cookie: scripts cannot read it, a reload keeps it.
+        assert key not in page.evaluate("document.cookie + JSON.stringify(sessionStorage)")
+        page.reload()
+        page.wait_for_selector("#robot option[value=panda]", state="attached")
+        assert not page.is_visible("#login")
+    finally:
+        context.close()

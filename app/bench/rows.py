@@ -10,11 +10,12 @@ from typing import Any
 
 from app.store import queries as q
 from app.store.db import Database
+from app.store.outcome import job_outcome
 
 METRICS = ("cells", "cells_and_case", "all")
 PERCEPTION_COLUMNS = ("perception_error_median_mm", "perception_error_max_mm",
                       "perception_errors_mm")
-BASE_COLUMNS = ("robot", "product", "x", "y", "z", "job_id", "status", "success",
+BASE_COLUMNS = ("robot", "product", "x", "y", "z", "job_id", "status", "outcome", "success",
                 "failure_reason", "failure_step", "error", *METRICS, "wall_s", "queue_s",
                 "sim_time_s", "sim_speedup", "models", "model_calls", "steps_planned", "steps_done",
                 "planning_time_s", *PERCEPTION_COLUMNS)
@@ -72,7 +73,9 @@ def run_row(db: Database, job_id: str) -> dict[str, Any]:
     row: dict[str, Any] = {
         "robot": job.robot, "product": job.scene, "x": placement.get("x"),
         "y": placement.get("y"), "z": placement.get("z"), "job_id": job.id,
-        "status": job.status, "success": int(job.status == "succeeded" and not reason),
+        # "succeeded (partial)" when a rule, a person or the step policy skipped a step.
+        "status": job.status, "outcome": job_outcome(job.status, steps)["label"],
+        "success": int(job.status == "succeeded" and not reason),
         "failure_reason": reason, "failure_step": step, "error": (job.error or "")[:200],
         **{m: metrics.get(m) for m in METRICS},
         "wall_s": round(wall, 3) if wall is not None else None,
