@@ -1,4 +1,5 @@
 # ACT-FLEX service image: the same pinned install as `make run`, serving on 0.0.0.0:8000.
+# Listening beyond loopback needs an API key in /data first (see the README, Docker).
 FROM python:3.11-slim
 
 WORKDIR /srv/actflex
