@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import re
 import signal
 import sys
@@ -117,7 +118,9 @@ def _demo(args: argparse.Namespace) -> None:
 
     import httpx
 
-    with httpx.Client(base_url=args.url, timeout=30) as client:
+    key = args.key or os.environ.get("ACTFLEX_API_KEY")
+    headers = {"Authorization": f"Bearer {key}"} if key else {}
+    with httpx.Client(base_url=args.url, timeout=30, headers=headers) as client:
         drawing = client.get(f"/api/scenes/{args.scene}/cad").raise_for_status().content
         walls = []
         for run in range(args.runs):
@@ -176,6 +179,8 @@ def main(argv: list[str] | None = None) -> None:
     evaluate.set_defaults(func=_eval_cad)
     demo = sub.add_parser("demo", help="run the demo job against a running server")
     demo.add_argument("--url", default="http://127.0.0.1:8000")
+    demo.add_argument("--key", help="API key of a server that has keys (default "
+                      "ACTFLEX_API_KEY)")
     demo.add_argument("--runs", type=int, default=1)
     demo.add_argument("--robot", default="panda")
     demo.add_argument("--scene", default="SB")
