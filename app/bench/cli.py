@@ -1,4 +1,4 @@
-"""The `actflex bench` subcommands: `grid`, `service` and `noisy`."""
+"""The `actflex bench` subcommands: `grid`, `service`, `noisy`, `fake-server` and `stops`."""
 
 from __future__ import annotations
 
@@ -79,6 +79,16 @@ def _fake_server(args: argparse.Namespace) -> None:
         server.stop()
 
 
+def _stops(args: argparse.Namespace) -> None:
+    from app.bench.stops import StopsSpec, run_stops
+
+    spec = StopsSpec(stops=args.stops, paces=tuple(float(p) for p in _names(args.paces)),
+                     seed=args.seed, budget_s=args.budget_s, out=Path(args.out))
+    _, summary = run_stops(spec)
+    print("\n".join(summary))
+    print(f"wrote {spec.out / 'stops.csv'} and {spec.out / 'summary.md'}")
+
+
 def _names(raw: str) -> list[str]:
     return [n.strip() for n in raw.split(",") if n.strip()]
 
@@ -92,7 +102,7 @@ def _add_scene_arguments(parser: argparse.ArgumentParser, products: str) -> None
 
 
 def add_bench_parser(sub: argparse._SubParsersAction) -> None:
-    """Register `bench grid`, `bench service` and `bench noisy` on the top-level subparsers."""
+    """Register the `bench` subcommands on the top-level subparsers."""
     bench = sub.add_parser("bench", help="benchmarks: the evaluation grid, the service")
     kinds = bench.add_subparsers(dest="bench", required=True)
     grid = kinds.add_parser("grid", help="run robots x products x placements as jobs and "
@@ -142,3 +152,13 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
                          help="interval of the job and trace reads sampled while jobs run")
     service.add_argument("--json", help="also write the report as JSON to this file")
     service.set_defaults(func=_service)
+    stops = kinds.add_parser("stops", help="safety stops at random moments of SB jobs: "
+                             "request-to-halt and request-to-parked latency per pace and phase")
+    stops.add_argument("--stops", type=int, default=60, help="stops per pace")
+    stops.add_argument("--paces", default="1,0",
+                       help="wall seconds per simulated second: 1 real time, 0 full speed")
+    stops.add_argument("--seed", type=int, default=0, help="seed for the moments of the stops")
+    stops.add_argument("--budget-s", type=float, default=240.0,
+                       help="per pace: no new stop after this many seconds")
+    stops.add_argument("--out", default="docs/results/stops", help="where stops.csv goes")
+    stops.set_defaults(func=_stops)

@@ -345,7 +345,8 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         steps = q.job_steps(db, job.id)
         start = next((s.index for s in steps if s.status not in ("succeeded", "skipped")),
                      len(steps))
-        hooks.step = start if start < len(steps) else None  # a resumed job's frames
+        # A resumed job's frames and halts belong to the step it resumes.
+        hooks.step = heartbeat.step = start if start < len(steps) else None
         if cell.holding() and start < len(steps):
             finish_stopped_step(cell, hooks, start, settings.step_failure_policy)
             start += 1

@@ -215,6 +215,7 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     """Sense, find the part, act, and check the result from new images."""
     hooks.check_halt()  # a render cannot be cut short: none starts after a stop
     frame = cell.sense()
+    hooks.check_halt()
     image = image_input(frame.rgb)
     pose = geometry.frame_pose(frame, info)
     image.heights = geometry.surface_heights(frame, info, pose)
