@@ -8,7 +8,7 @@ const TERMINAL = ["succeeded", "failed", "cancelled"];
 const EVENT_TYPES = [
   "job.queued", "job.running", "job.succeeded", "job.failed", "job.cancelled", "job.reclaimed",
   "job.requeued", "job.cancel_requested", "job.pause_requested", "job.stop_requested",
-  "job.paused", "job.resumed", "plan.decoded", "step.started", "step.entity", "step.knowledge",
+  "job.halted", "job.paused", "job.resumed", "plan.decoded", "step.started", "step.entity", "step.knowledge",
   "step.frame", "step.keypoint", "step.action", "step.outcome", "step.verified", "step.waiting",
   "step.stopped", "step.succeeded", "step.failed", "step.skipped", "model_call", "prompt.opened",
   "prompt.answered", "prompt.expired", "scene.part_placed", "arm.returned_home", "plan.warning"];
@@ -314,8 +314,18 @@ async function refreshJobs() {
   jobsTimer = setTimeout(refreshJobs, active ? 1500 : 6000);
 }
 
-/** A job's status as it should read: "succeeded (partial)" when steps were skipped or failed. */
+/** Whether a safety stop was asked of this running job and it has not parked yet. */
+const stopping = (job) => job.status === "running" && (job.requests || []).includes("stop");
+
+/** A job's status in words: "stopping" from the stop request until the job parks, else its
+ *  outcome's label ("succeeded (partial)" when steps were skipped or failed). */
+function statusText(job) {
+  return stopping(job) ? "stopping" : (job.outcome && job.outcome.label) || job.status;
+}
+
+/** The colour class of a job's status; a stopping job already wears its parked colour. */
 function statusClass(job) {
+  if (stopping(job)) return "paused";
   return job.outcome && job.outcome.partial ? "partial" : job.status;
 }
 
@@ -327,7 +337,7 @@ function statusCell(job) {
   const short = (kind) => (Array.isArray(o[kind]) ? o[kind].length : o[kind] || 0);
   const title = o.partial ? ["skipped", "failed", "not_run"].filter((k) => short(k))
     .map((k) => `${short(k)} ${k.replace("_", " ")}`).join(", ") : null;
-  return el("td", { class: `status status-${statusClass(job)}`, title }, o.label || job.status);
+  return el("td", { class: `status status-${statusClass(job)}`, title }, statusText(job));
 }
 
 // ---- following one job ---------------------------------------------------------------------
@@ -439,6 +449,9 @@ function logEvent(type, payload) {
   const bits = [];
   if (data.step !== undefined && data.step !== null) bits.push(`step ${data.step + 1}`);
   for (const key of ["status", "module", "reason", "text"]) if (data[key]) bits.push(`${data[key]}`);
+  if (type === "job.halted" && data.latency_ms !== null && data.latency_ms !== undefined) {
+    bits.push(`${Math.round(data.latency_ms)} ms after the request, during ${data.phase}`);
+  }
   current.events += 1;
   $("event-count").textContent = `(${current.events}, last #${current.lastSeq})`;
   $("event-log").prepend(el("li", {}, el("code", {}, `#${payload.seq ?? "?"}`), ` ${type} `,
@@ -488,6 +501,11 @@ for (const button of document.querySelectorAll("#controls button")) {
     const action = button.dataset.action;
     job.ack = { action, text: PENDING_TEXT[action] || `${action}…` };
     showControlStatus(job, job.data);
+    if (action === "stop" && job.data && job.data.status === "running") {
+      // "stopping" the moment the button is pressed, not once the answer is back.
+      $("job-status").textContent = "stopping";
+      $("job-status").className = "badge status-paused";
+    }
     try {
       const data = await (await api(`/jobs/${job.id}/${action}`, { method: "POST" })).json();
       // A queued job pauses or cancels at once; a running one reports the pending request.
@@ -534,10 +552,11 @@ function renderJob(job) {
     button.disabled = !CONTROL_STATES[button.dataset.action].includes(job.status);
   }
   const requests = job.requests || [];
-  // A requested stop or cancel shows on the badge until the worker acts on it.
-  const pending = requests.includes("stop") ? " · stopping" : requests.includes("cancel") ? " · cancelling"
+  // A requested cancel or pause shows on the badge until the worker acts on it (a stop says
+  // "stopping" instead of the status).
+  const pending = stopping(job) ? "" : requests.includes("cancel") ? " · cancelling"
     : requests.includes("pause") ? " · pausing" : "";
-  $("job-status").textContent = `${(job.outcome && job.outcome.label) || job.status}${pending}`;
+  $("job-status").textContent = `${statusText(job)}${pending}`;
   $("job-status").className = `badge status-${statusClass(job)}`;
   showControlStatus(current, job);
   const placement = job.placement ? Object.entries(job.placement).map(([k, v]) => `${k} ${v}`).join(", ") : "default";

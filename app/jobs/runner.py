@@ -152,6 +152,8 @@ class StoreHooks:
                       event=("step.started", {"text": text}))
 
     def step_progress(self, index: int, event: str, **fields: Any) -> None:
+        if event == "stopped" and self.heartbeat.halt.is_set():
+            self.heartbeat.halt_recorded.wait(1.0)  # the log reads job.halted first
         self.store_frames(index)
         if event == "entity":
             self._step_fields["entity"] = fields.get("entity") or {}
