@@ -45,15 +45,16 @@ class WorkerStopping(Exception):
 class Heartbeat(threading.Thread):
     """Renews the job's lease in the background and notices requests or a lost lease.
 
-    Requests are read every `POLL_S` (a cheap snapshot read); the lease is renewed (a write)
-    only every heartbeat. A safety stop is the halt: the moment this thread sees it, it sets
-    `halt`, after which nothing commands the arm (the control loop brakes at its next tick,
-    IK, planning, model calls and renders give up), and records `job.halted` with the latency
-    from the request and what the job was doing (`phase`, kept up to date by the cell and the
-    module caller).
+    The stop flag is read every `STOP_POLL_S`, the other requests every `POLL_S` (snapshot
+    reads); the lease is renewed (a write) only every heartbeat. A safety stop is the halt:
+    the moment this thread sees it, it sets `halt`, after which nothing commands the arm (the
+    control loop brakes at its next tick; IK, planning, model calls and the loop give up), and
+    records `job.halted` with the latency from the request and what the job was doing
+    (`phase`, kept up to date by the cell and the module caller).
     """
 
-    POLL_S = 0.05
+    STOP_POLL_S = 0.02
+    POLL_S = 0.1
 
     def __init__(self, db: Database, job_id: str, owner: str, settings: Settings):
         super().__init__(name=f"heartbeat-{job_id[:8]}", daemon=True)
@@ -73,14 +74,21 @@ class Heartbeat(threading.Thread):
 
     def run(self) -> None:
         next_renewal = time.monotonic() + self.settings.heartbeat_seconds
-        while not self._stop_event.wait(self.POLL_S):
+        next_poll = time.monotonic()
+        while not self._stop_event.wait(self.STOP_POLL_S):
             try:
-                if time.monotonic() >= next_renewal:
+                if not self.halt.is_set() and prompts.stop_requested(self.db, self.job_id):
+                    self._halt()
+                now = time.monotonic()
+                if now >= next_renewal:
                     requests = q.renew_lease(self.db, self.job_id, self.owner,
                                              self.settings.lease_seconds)
                     next_renewal = time.monotonic() + self.settings.heartbeat_seconds
-                else:
+                elif now >= next_poll:
                     requests = q.job_requests(self.db, self.job_id)
+                else:
+                    continue
+                next_poll = now + self.POLL_S
                 self.cancel_requested, self.pause_requested = requests.cancel, requests.pause
                 if requests.stop and not self.halt.is_set():
                     self._halt()

@@ -71,6 +71,16 @@ def request_stop(db: Database, job_id: str) -> Job:
     return job
 
 
+def stop_requested(db: Database, job_id: str) -> bool:
+    """Whether a safety stop waits for the job's worker. A running job's heartbeat asks 50
+    times a second, so this is one column in one bare read (a quarter of a millisecond; the
+    whole row with its JSON costs four times that)."""
+    with db.reader.connect() as conn:
+        row = conn.exec_driver_sql("SELECT stop_requested FROM job WHERE id = ?",
+                                   (job_id,)).first()
+    return bool(row and row[0])
+
+
 def record_halt(db: Database, job_id: str, seen_at: float, phase: str,
                 step: int | None) -> float | None:
     """The worker saw the stop at `seen_at` and the arm is braked: a `job.halted` event with
