@@ -19,7 +19,7 @@ router = APIRouter(prefix="/cad", tags=["cad"])
 
 
 @router.post("/decode", response_model=Plan,
-             responses=error_responses(400, 413, 415, 422, 502))
+             responses=error_responses(415, 422, 502))
 async def decode(settings: SettingsDep, registry: RegistryDep,
                  image: UploadFile = File(..., description="PNG or JPEG exploded-view drawing"),
                  task: str = Form("Disassemble the product", description="the one-sentence task"),

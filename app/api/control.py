@@ -37,7 +37,7 @@ def list_prompts(job_id: str, db: DbDep) -> list[PromptPublic]:
 
 
 @router.post("/{job_id}/prompts/{prompt_id}", response_model=PromptPublic,
-             responses=error_responses(400, 409, 413))
+             responses=error_responses(409))
 def answer(job_id: str, prompt_id: RowId, body: PromptAnswer, db: DbDep) -> PromptPublic:
     """Answer a prompt: placed, skip or abort. The first valid answer wins; later ones get 409."""
     return PromptPublic.of(prompts.answer_prompt(db, job_id, prompt_id, body.choice,

@@ -24,7 +24,7 @@ router = APIRouter(prefix="/jobs", tags=["jobs"], responses=error_responses(422)
 
 
 @router.post("", status_code=202, response_model=JobCreated,
-             responses=error_responses(400, 413, 415))
+             responses=error_responses(415))
 async def create_job(db: DbDep, settings: SettingsDep, registry: RegistryDep,
                      cad_image: UploadFile = File(..., description="PNG or JPEG drawing"),
                      task: str = Form(..., description="e.g. 'Disassemble the battery pack'"),
@@ -78,7 +78,7 @@ class RerunRequest(BaseModel):
 
 
 @router.post("/{job_id}/rerun", status_code=202, response_model=JobCreated,
-             responses=error_responses(400, 404, 409, 413))
+             responses=error_responses(404, 409))
 def rerun(job_id: str, db: DbDep, settings: SettingsDep, registry: RegistryDep,
           body: RerunRequest | None = None,
           who: str | None = Depends(submitter)) -> JobCreated:

@@ -31,7 +31,7 @@ class DocumentOut(BaseModel):
 
 
 @router.post("", status_code=201, response_model=DocumentOut,
-             responses=error_responses(400, 413, 422))
+             responses=error_responses(422))
 def add_document(doc: DocumentIn, db: DbDep) -> DocumentOut:
     """Add a Markdown or plain-text document; it is chunked and indexed for retrieval."""
     stored = kb.add_document(db, title=doc.title.strip(), text=doc.text, tags=doc.tags,

@@ -47,10 +47,11 @@ def validation_detail(errors: list[dict[str, Any]]) -> str:
 def add_error_handlers(app: FastAPI, statuses: Mapping[type[ActFlexError], int]) -> None:
     """Answer every error with an ErrorBody; `statuses` maps ActFlexError classes to codes.
 
-    FastAPI documents its validation 422 as HTTPValidationError on every route that does not
-    say otherwise; the answer is an ErrorBody now, so the schema is corrected to say so.
+    Some errors come from the framework, not a route: FastAPI's validation 422 (documented as
+    HTTPValidationError, answered as an ErrorBody now), the 400 for a body that cannot be
+    parsed and the 413 of the body-size limit. The schema says so for every route.
     """
-    _document_validation_errors(app)
+    _document_framework_errors(app)
 
     @app.exception_handler(ActFlexError)
     async def _actflex_error(_request: Request, exc: ActFlexError) -> JSONResponse:
@@ -82,8 +83,9 @@ def add_error_handlers(app: FastAPI, statuses: Mapping[type[ActFlexError], int])
 REF = "#/components/schemas/"
 
 
-def _document_validation_errors(app: FastAPI) -> None:
-    """Make app.openapi() name ErrorBody wherever FastAPI put HTTPValidationError."""
+def _document_framework_errors(app: FastAPI) -> None:
+    """Make app.openapi() name ErrorBody wherever FastAPI put HTTPValidationError, and list
+    400 and 413 on every operation that takes a body."""
     generate = app.openapi
 
     def openapi() -> dict[str, Any]:
@@ -97,6 +99,12 @@ def _document_validation_errors(app: FastAPI) -> None:
                 if media.get("schema", {}).get("$ref") == REF + "HTTPValidationError":
                     media["schema"] = {"$ref": REF + "ErrorBody"}
                     answer["description"] = ERROR_DESCRIPTIONS[422]
+                if "requestBody" in operation:
+                    for code in ("400", "413"):
+                        operation["responses"].setdefault(code, {
+                            "description": ERROR_DESCRIPTIONS[int(code)],
+                            "content": {"application/json": {
+                                "schema": {"$ref": REF + "ErrorBody"}}}})
         components = schema.setdefault("components", {}).setdefault("schemas", {})
         for name in ("HTTPValidationError", "ValidationError"):
             components.pop(name, None)

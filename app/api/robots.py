@@ -5,9 +5,11 @@ from __future__ import annotations
 import os
 import tempfile
 from pathlib import Path
+from typing import Annotated
 
 import yaml
 from fastapi import APIRouter, File, UploadFile
+from fastapi import Path as PathParam
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import SettingsDep
@@ -36,7 +38,7 @@ def list_robots() -> list[dict]:
 
 
 @router.get("/{name}", responses=error_responses(404, 422))
-def get_robot(name: str) -> dict:
+def get_robot(name: Annotated[str, PathParam(examples=["panda"])]) -> dict:
     """One robot template in full."""
     names = [t.name for t in list_templates()]
     if name not in names:
@@ -44,7 +46,7 @@ def get_robot(name: str) -> dict:
     return load_template(name).model_dump()
 
 
-@router.post("", status_code=201, responses=error_responses(400, 409, 413, 422))
+@router.post("", status_code=201, responses=error_responses(409, 422))
 async def upload_robot(settings: SettingsDep,
                        template: UploadFile = File(..., description="template, YAML or JSON"),
                        urdf: UploadFile | None = File(None, description="the robot's URDF"),

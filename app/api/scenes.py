@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from functools import lru_cache
-from typing import Any
+from typing import Annotated, Any
 
-from fastapi import APIRouter, Body, Response
+from fastapi import APIRouter, Body, Path, Response
 from starlette.concurrency import run_in_threadpool
 
 from app.api.deps import DbDep
@@ -15,6 +15,7 @@ from app.sim.cad import cad_ground_truth, render_exploded
 from app.sim.products import PRODUCTS, ProductSpec
 
 router = APIRouter(prefix="/scenes", tags=["scenes"])
+SceneName = Annotated[str, Path(description="a product's name", examples=["SB"])]
 
 
 def _public(p: ProductSpec) -> dict[str, Any]:
@@ -37,7 +38,7 @@ def list_scenes(db: DbDep) -> list[dict]:
     return [_public(find_product(db, name)) for name in scene_names(db)]
 
 
-@router.post("", status_code=201, responses=error_responses(400, 409, 413, 422))
+@router.post("", status_code=201, responses=error_responses(409, 422))
 def create_scene(db: DbDep, spec: dict[str, Any] = Body(..., examples=[{
         "name": "BOX", "title": "A lid on a case", "task": "Disassemble the box",
         "parts": [{"id": "case", "name": "case", "type": "case", "color": "gray",
@@ -50,7 +51,7 @@ def create_scene(db: DbDep, spec: dict[str, Any] = Body(..., examples=[{
 
 
 @router.get("/{name}", responses=error_responses(404, 422))
-def get_scene(db: DbDep, name: str) -> dict:
+def get_scene(db: DbDep, name: SceneName) -> dict:
     """One product's spec, parts and ground-truth removal order (components top first)."""
     return _public(find_product(db, name))
 
@@ -58,7 +59,7 @@ def get_scene(db: DbDep, name: str) -> dict:
 @router.get("/{name}/cad", response_class=Response, responses={
     200: {"description": "the drawing", "content": {"image/png": {}}},
     **error_responses(404, 422)})
-async def get_cad(db: DbDep, name: str) -> Response:
+async def get_cad(db: DbDep, name: SceneName) -> Response:
     """The product's exploded-view drawing as PNG, ready to upload as a job's cad_image."""
     spec = find_product(db, name)
     png = await run_in_threadpool(_drawing, spec.model_dump_json())
