@@ -158,7 +158,7 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     stops.add_argument("--paces", default="1,0",
                        help="wall seconds per simulated second: 1 real time, 0 full speed")
     stops.add_argument("--seed", type=int, default=0, help="seed for the moments of the stops")
-    stops.add_argument("--budget-s", type=float, default=240.0,
+    stops.add_argument("--budget-s", type=float, default=300.0,
                        help="per pace: no new stop after this many seconds")
     stops.add_argument("--out", default="docs/results/stops", help="where stops.csv goes")
     stops.set_defaults(func=_stops)

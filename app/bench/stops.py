@@ -4,8 +4,9 @@ Per pace (wall seconds per simulated second; 1 is real time, 0 as fast as the ma
 worker process runs SB jobs from a fresh store while this process stops them, the way
 `POST /api/jobs/{id}/stop` does (`app.store.prompts.request_stop`, which stores the request's
 time), at a seeded random moment after the job was claimed; once the job has parked it is
-resumed, and stopped again later, until it finishes and the next job starts. Now and then a
-second job is submitted while the worker is busy and stopped while still queued.
+resumed and stopped again, up to `STOPS_PER_JOB` times, after which it runs to its end and the
+next job starts (so resumed jobs are seen to finish). Now and then a second job is submitted
+while the worker is busy and stopped while still queued.
 
 For each stop the store says everything measured: request to halt is the worker's
 `job.halted` event (the moment its heartbeat saw the stop and the arm was braked) against the
@@ -43,7 +44,7 @@ SYMBOLIC = dict.fromkeys(("goal", "entity", "perception", "matching", "action"),
 COLUMNS = ["pace", "stop", "job", "phase", "module", "step", "outcome", "halt_ms", "parked_ms",
            "held_still"]
 QUEUED_SHARE = 0.1  # of the stops, on a job still waiting for the worker
-STOPS_PER_JOB = 6  # then the job runs to its end: resumed jobs must finish too
+STOPS_PER_JOB = 10  # then the job runs to its end: resumed jobs must finish too
 
 
 @dataclass
@@ -53,7 +54,7 @@ class StopsSpec:
     stops: int = 60
     paces: tuple[float, ...] = (1.0, 0.0)
     seed: int = 0
-    budget_s: float = 240.0  # per pace: no new stop after this many seconds
+    budget_s: float = 300.0  # per pace: no new stop after this many seconds
     product: str = "SB"
     out: Path = Path("docs/results/stops")
 
@@ -104,9 +105,10 @@ class StopRun:
         self.drawing = render_exploded(PRODUCTS[spec.product])
         self.rows: list[dict[str, Any]] = []
         self.finished: list[str] = []  # jobs that ran to their end, with their status
-        # A stop lands anywhere in a job (about 12 s of wall time at real time, 6 s at full
-        # speed on this machine) when it comes up to this long after the claim.
-        self.max_delay_s = 4.0 if pace > 0 else 2.0
+        # Stops come up to this long after each claim; a job resumed from its stopped step
+        # gets a little further each time, so they land all over it (an SB job takes about
+        # 20 s of wall time at real time, 12 s at full speed on this machine).
+        self.max_delay_s = 3.0 if pace > 0 else 1.5
 
     def submit(self) -> str:
         product = PRODUCTS[self.spec.product]

@@ -350,6 +350,7 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         hooks = StoreHooks(db, job.id, owner, cell, heartbeat, stopping, sim_time=job.sim_time,
                            scene_options=job.scene_options, task=job.task)
         cell.set_halt(heartbeat.halt, heartbeat.set_phase)
+        hooks.check_halt()  # stopped while the cell was built: nothing has moved yet
         apply_answer(db, job, owner, cell, hooks)
         cell.motion.on_frames = hooks.flush_frames  # the live 3D view: frames during motion
         steps = q.job_steps(db, job.id)
