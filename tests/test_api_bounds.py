@@ -47,3 +47,28 @@ def test_deep_and_long_json_fields_and_huge_tasks_are_refused(service, sb_drawin
         huge = _submit(c, sb_drawing, task="Disassemble the pack. " * 50_000)  # over 1 MB
         assert huge.status_code == 400  # the form parser's own part limit, not a crash
         assert c.get("/api/jobs").json() == []  # nothing was stored
+
+
+def test_every_error_has_one_body(service):
+    """detail (a sentence) and reason (a code), from the app, FastAPI's validation, Starlette's
+    routing and the body-size limit alike; validation adds the fields in `errors`."""
+    with service.client() as c:
+        invalid = c.get("/api/jobs?limit=0")
+        assert invalid.status_code == 422
+        body = invalid.json()
+        assert body["reason"] == "invalid_request" and "query.limit" in body["detail"]
+        assert body["errors"][0]["loc"] == ["query", "limit"]
+        answers = {
+            404: c.get("/api/jobs/nope"),
+            405: c.delete("/api/health"),
+            400: c.post("/api/knowledge", content=b"\x80 not UTF-8", headers={
+                "content-type": "application/json"}),
+            413: c.post("/api/knowledge", content=b"x" * (21 * 2**20),  # the limit is 20 MiB
+                        headers={"content-type": "application/json"}),
+        }
+        for status, response in answers.items():
+            assert response.status_code == status, response.text
+            assert set(response.json()) == {"detail", "reason"}, response.text
+            assert isinstance(response.json()["detail"], str)
+        assert answers[404].json()["reason"] == "not_found"
+        assert answers[413].json()["reason"] == "too_large"

@@ -65,6 +65,43 @@ def test_bad_uploads_get_422_with_the_reason(server):
         assert not {"bad_tool", "far", "broken"} & set(names)
 
 
+def test_an_uploaded_template_names_only_a_urdf_of_the_library(server):
+    """A path outside robot_templates/urdf/ and pybullet_data gets one 422, whether a file is
+    there on the server or not: an upload cannot probe the server's files."""
+    outside = ["/etc/hostname", "/nonexistent/robot.urdf", "../../../../../../etc/hostname",
+               "../../../../../../nonexistent.urdf", "../robot_templates/urdf/ur10.urdf",
+               "kuka_iiwa/no_such_model.urdf", str(ROOT / "robot_templates" / "urdf" / "ur10.urdf")]
+    with server.client() as c:
+        answers = {}
+        for urdf in outside:
+            r = upload(c, {**MOUNTED_IIWA, "name": "probe", "urdf": urdf})
+            assert r.status_code == 422, (urdf, r.text)
+            answers[urdf] = r.json()["detail"].replace(repr(urdf), "URDF")
+        assert len(set(answers.values())) == 1, answers
+        assert "robot library" in answers[outside[0]]
+        assert "probe" not in [x["name"] for x in c.get("/api/robots").json()]
+
+
+def test_an_uploaded_urdf_may_not_refer_to_server_files(server):
+    urdf = (b'<robot name="r"><link name="base"><visual><geometry>'
+            b'<mesh filename="/etc/hostname"/></geometry></visual></link></robot>')
+    with server.client() as c:
+        r = upload(c, {**MOUNTED_IIWA, "name": "mesh_probe"}, urdf)
+        assert r.status_code == 422 and "relative path" in r.json()["detail"], r.text
+
+
+def test_answers_show_no_server_paths(server):
+    """Validation reports and messages name the URDF as the uploader knows it."""
+    with server.client() as c:
+        broken = upload(c, {**MOUNTED_IIWA, "name": "broken_again"}, b"<robot")
+        assert broken.status_code == 422 and "broken_again.urdf" in broken.json()["detail"]
+        for shown in (str(ROOT), str(server.tmp_dir), "/tmp/"):
+            assert shown not in broken.text
+        copy = upload(c, {**MOUNTED_IIWA, "name": "iiwa_report"})
+        assert copy.status_code == 201, copy.text
+        assert copy.json()["validation"]["urdf"] == "kuka_iiwa/model.urdf"
+
+
 def test_an_uploaded_urdf_is_stored_with_its_template(server):
     ur10 = yaml.safe_load((ROOT / "robot_templates" / "ur10.yaml").read_text())
     urdf = (ROOT / "robot_templates" / "urdf" / "ur10.urdf").read_bytes()
