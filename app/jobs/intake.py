@@ -21,6 +21,7 @@ from app.llm.registry import Registry
 from app.pipeline.loop import MODULES
 from app.pipeline.schemas import PipelineOptions
 from app.sim.products import PRODUCTS, ProductSpec, validate_product
+from app.sim.realism import parse_realism
 from app.sim.robot import list_templates
 from app.store import queries as q
 from app.store.db import Database
@@ -235,14 +236,21 @@ def parse_scene_options(raw: str | None) -> dict[str, Any] | None:
     so the robot has to ask a person (tests the human in the loop).
     `{"knock_off": {"step": 0, "after_s": 0.3}}`: on that step's first try the part comes off
     the cup this long into the transit (tests step verification).
+    `{"realism": {"level": "realistic", "seed": 1, ...knobs}}`: a randomised, seeded cell
+    (light, sensor, depth, camera pose, table, tints, clutter; app.sim.realism.KNOBS).
     """
     if not raw:
         return None
     value = _json_object(raw, "scene_options")
-    unknown = set(value) - {"disturb", "missing", "knock_off"}
+    unknown = set(value) - {"disturb", "missing", "knock_off", "realism"}
     if unknown:
         raise BadInput(f"scene_options has unknown keys {sorted(unknown)}; "
-                       "known: disturb, missing, knock_off")
+                       "known: disturb, missing, knock_off, realism")
+    if "realism" in value:
+        try:
+            value["realism"] = parse_realism(value["realism"])
+        except ValueError as exc:
+            raise BadInput(str(exc)) from None
     knock = value.get("knock_off")
     if knock is not None:
         step, after = (knock.get("step"), knock.get("after_s", 0.3)) if isinstance(knock, dict) \

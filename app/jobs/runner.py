@@ -340,7 +340,7 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
     try:
         cell = SimCell(find_product(db, job.scene), load_template(job.robot), job.placement or {},
                        plan_time=settings.planning_time_s, pace=settings.sim_pace,
-                       planner=settings.planner)
+                       planner=settings.planner, realism=(job.scene_options or {}).get("realism"))
         if (job.scene_options or {}).get("missing"):
             cell.withhold(job.scene_options["missing"])
         if job.cell_state:

@@ -1,4 +1,5 @@
-"""The RGB-D camera: a fixed pinhole view rendered by TinyRenderer, depth made metric."""
+"""The RGB-D camera: a fixed pinhole view rendered by TinyRenderer, depth made metric, and
+optionally a sensor model (app.sim.realism) between the render and the frame."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import numpy as np
 import pybullet as p
 
 from app.pipeline.cell import Frame
+from app.sim.realism import Sensor
 
 
 @dataclass(frozen=True)
@@ -45,13 +47,31 @@ TOP_DOWN = CameraSpec(eye=(0.0, -0.7, 1.1), target=(-0.25, -0.6, 0.0), fov_deg=6
 
 
 class Camera:
-    """Renders frames from a CameraSpec in one pybullet client."""
+    """Renders frames from a CameraSpec in one pybullet client.
 
-    def __init__(self, cid: int, spec: CameraSpec | None = None):
+    `pose_error` (a shift in metres, a rotation vector in radians) puts the camera off its
+    nominal pose, as a real mount is; `sensor` adds light, colour and depth effects. Neither
+    is told to the pipeline, which finds the camera's pose from the marker.
+    """
+
+    def __init__(self, cid: int, spec: CameraSpec | None = None, *, sensor: Sensor | None = None,
+                 pose_error: tuple[np.ndarray, np.ndarray] | None = None):
         self.cid = cid
         self.spec = spec or CameraSpec()
+        self.sensor = sensor
+        self.renders = 0  # frames rendered so far: the sensor's noise stream per frame
         s = self.spec
-        self.view = p.computeViewMatrix(s.eye, s.target, s.up, physicsClientId=cid)
+        self.eye = np.asarray(s.eye, float)
+        if pose_error is None:
+            self.view = p.computeViewMatrix(s.eye, s.target, s.up, physicsClientId=cid)
+        else:
+            shift, rotvec = pose_error
+            rot = cv2.Rodrigues(np.asarray(rotvec, float).reshape(3, 1))[0]
+            self.eye = self.eye + np.asarray(shift, float)
+            forward = rot @ np.subtract(s.target, s.eye)
+            self.view = p.computeViewMatrix(self.eye.tolist(), (self.eye + forward).tolist(),
+                                            (rot @ np.asarray(s.up, float)).tolist(),
+                                            physicsClientId=cid)
         self.proj = p.computeProjectionMatrixFOV(s.fov_deg, s.width / s.height, s.near, s.far,
                                                  physicsClientId=cid)
 
@@ -72,15 +92,27 @@ class Camera:
         """Camera rotation (OpenCV axes: x right, y down, z forward) and position in the world."""
         view = np.asarray(self.view).reshape(4, 4).T
         r_gl = view[:3, :3].T  # OpenGL camera axes: x right, y up, z backwards
-        return r_gl @ np.diag([1.0, -1.0, -1.0]), np.asarray(self.spec.eye, float)
+        return r_gl @ np.diag([1.0, -1.0, -1.0]), self.eye.copy()
+
+    def project(self, point: tuple[float, float, float]) -> tuple[float, float] | None:
+        """The pixel (u, v) a world point is seen at, or None behind the camera."""
+        rot, eye = self.pose()
+        cam = rot.T @ (np.asarray(point, float) - eye)
+        if cam[2] <= 1e-6:
+            return None
+        uvw = self.intrinsics() @ cam
+        return float(uvw[0] / uvw[2]), float(uvw[1] / uvw[2])
 
     def render(self) -> Frame:
         """One RGB-D frame: uint8 colour, float32 metric depth along the optical axis."""
         s, n = self.spec, self.spec.supersample
         w, h = s.width * n, s.height * n
+        # The light is passed only when it differs from the renderer's default: TinyRenderer
+        # keeps the last light a client was given, so a default cell never sets one.
+        light = self.sensor.light if self.sensor is not None and self.sensor.light else {}
         _, _, rgba, zbuf, _ = p.getCameraImage(
             w, h, self.view, self.proj, renderer=p.ER_TINY_RENDERER,
-            flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=self.cid)
+            flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=self.cid, **light)
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
         zbuf = np.asarray(zbuf, dtype=np.float64).reshape(h, w)
         # Invert the OpenGL perspective depth mapping to distance along the optical axis.
@@ -91,5 +123,8 @@ class Camera:
             # Depth is not averaged (that would invent surfaces at edges): the nearest of the
             # block's samples, like a real sensor's first return.
             depth = depth.reshape(s.height, n, s.width, n).min(axis=(1, 3))
-        return Frame(rgb=np.ascontiguousarray(rgb), depth=depth.astype(np.float32),
-                     K=self.intrinsics())
+        depth = depth.astype(np.float32)
+        if self.sensor is not None:
+            rgb, depth = self.sensor.apply(rgb, depth, self.renders)
+        self.renders += 1
+        return Frame(rgb=np.ascontiguousarray(rgb), depth=depth, K=self.intrinsics())

@@ -17,38 +17,56 @@ from app.sim.arm import Arm
 from app.sim.camera import Camera, CameraSpec
 from app.sim.collision import CollisionChecker
 from app.sim.gripper import VacuumCup
-from app.sim.marker import MARKER_DICTIONARY, MARKER_ID, MARKER_LENGTH, add_marker
+from app.sim.marker import BORDER_LENGTH, MARKER_DICTIONARY, MARKER_ID, MARKER_LENGTH, add_marker
 from app.sim.primitives import DT, Motion
 from app.sim.products import ProductSpec
+from app.sim.realism import ClutterItem, ClutterZone, Realism
 from app.sim.robot import RobotTemplate
 from app.sim.world import (
     DEPOSIT_WORLD,
     PRODUCT_ORIGIN,
+    TRAY_WALL,
     Placement,
     Scene,
     add_box,
+    add_clutter,
     add_parts,
     add_support,
     add_table,
     add_tray,
+    dress_table,
+    footprint,
+    product_frame,
     table_corners,
     wake,
 )
-from app.vision.colors import COLOR_RGB
 
 SETTLE_TIME = 0.5  # s of physics after spawning, before the clock starts, so parts rest
 
 
+ARM_PATH_HALF_WIDTH = 0.12  # m either side of the arm's paths that clutter keeps clear of
+BASE_KEEP_OUT = 0.25  # m around the robot's base
+
+
 class SimCell:
-    """A table, a robot from its template, a product at a placement, a marker and a camera."""
+    """A table, a robot from its template, a product at a placement, a marker and a camera.
+
+    `realism` (scene_options.realism, see app.sim.realism) randomises the light, the camera
+    and its sensor, the table, the parts' tints and puts distractors on the table; None (or
+    level none) builds the cell exactly as without it.
+    """
 
     def __init__(self, product: ProductSpec, template: RobotTemplate,
                  placement: dict[str, float] | None = None, *, seed: int = 0,
                  plan_time: float = 1.0, camera: CameraSpec | None = None, pace: float = 0.0,
-                 planner: str = "RRTConnect"):
+                 planner: str = "RRTConnect", realism: dict[str, Any] | Realism | None = None):
         self.product = product
         self.template = template
         self.placement = Placement.from_dict(placement)
+        self.realism = Realism.from_options(realism)
+        self.part_rgb = {part.id: self.realism.part_rgb(i, part.color)
+                         for i, part in enumerate(product.parts)}
+        self.clutter: list[ClutterItem] = []
         # A template may bring its own deposit (base frame) and product origin (small robots).
         self.deposit_world: tuple[float, float, float] = DEPOSIT_WORLD
         if template.deposit is not None:
@@ -65,7 +83,8 @@ class SimCell:
             table = add_table(cid)
             tray = add_tray(cid, self.deposit_world[:2], template.tray_size)
             self.scene = Scene(table=table, tray=tray, support=add_support(cid, product, built))
-            self.scene.parts = add_parts(cid, product, built)
+            self.scene.parts = add_parts(cid, product, built, self.part_rgb)
+            self.table_top = dress_table(cid, table, self.realism.table_look())
             self.marker = add_marker(cid, self._marker_xy(), template.base_pose.rpy[2])
             self.arm = Arm(cid, template)
             self.cup = VacuumCup(cid, self.arm)
@@ -73,12 +92,17 @@ class SimCell:
                 p.setCollisionFilterPair(self.cup.body, self.arm.body, -1, link, 0,
                                          physicsClientId=cid)
             self.checker = CollisionChecker(self.arm, self.cup, table)
-            self.camera = Camera(cid, camera)
+            real = self.realism
+            self.camera = Camera(cid, camera, sensor=real.sensor("work"),
+                                 pose_error=real.camera_error("work"))
             dx, dy, _ = self.deposit_world
             # A small second camera over the tray lets verification see parts arrive.
             self.deposit_camera = Camera(cid, CameraSpec(
                 eye=(dx, dy - 0.25, 0.9), target=(dx, dy, 0.0), width=240, height=180,
-                fov_deg=45.0))
+                fov_deg=45.0), sensor=real.sensor("deposit"),
+                pose_error=real.camera_error("deposit"))
+            self.clutter = real.clutter(self._clutter_zone(built))
+            self.scene.clutter = add_clutter(cid, self.clutter)
             self.motion = Motion(self.arm, self.cup, self.checker, self.scene, template,
                                  plan_time=plan_time, seed=seed, pace=pace, planner=planner)
             self.arm.drive(self.arm.home)
@@ -101,6 +125,36 @@ class SimCell:
         mx, my, _ = self.template.marker_to_base
         x, y, _ = self.template.to_world((mx, my, -self.template.base_pose.xyz[2]))
         return float(x), float(y)
+
+    def _clutter_zone(self, built: Placement) -> ClutterZone:
+        """Where distractors may stand: in the work camera's view, clear of the product, the
+        deposit, the marker, the robot's base and the arm's paths between them."""
+        centre, half = footprint(self.product, built)
+        origin, yaw = product_frame(built)
+        top = origin[2] + max(pt.position[2] + pt.size[2] / 2 for pt in self.product.parts)
+        cam, spec = self.camera, self.camera.spec
+
+        def visible(point: tuple[float, float, float]) -> bool:
+            uv = cam.project(point)
+            return uv is not None and 15 <= uv[0] <= spec.width - 15 \
+                and 15 <= uv[1] <= spec.height - 15
+
+        base = tuple(float(v) for v in self.template.base_pose.xyz[:2])
+        deposit = tuple(float(v) for v in self.deposit_world[:2])
+        product_xy = (float(centre[0]), float(centre[1]))
+        tray = (self.template.tray_size / 2 + TRAY_WALL[0]) * math.sqrt(2) + 0.05
+        paths = [(base, product_xy), (base, deposit), (product_xy, deposit)]
+        colours = [pt.color for pt in self.product.parts]
+        return ClutterZone(
+            product_xy=product_xy, product_half=(float(half[0]), float(half[1])),
+            product_yaw=yaw, product_top=float(top), camera_xy=(float(cam.eye[0]),
+                                                                 float(cam.eye[1])),
+            visible=visible,
+            keep_out=[(base, BASE_KEEP_OUT), (deposit, tray),
+                      (self._marker_xy(), BORDER_LENGTH / math.sqrt(2) + 0.05)],
+            corridors=[(a, b, ARM_PATH_HALF_WIDTH) for a, b in paths],
+            target_colours=sorted({pt.color for pt in self.product.parts if pt.rests_on}),
+            product_colours=sorted(set(colours)))
 
     def _part_poses(self) -> dict[str, dict[str, list[float]]]:
         out = {}
@@ -288,7 +342,7 @@ class SimCell:
         spec = self.product.part(pid)
         pose = self.initial_poses[pid]
         self.scene.parts[pid] = add_box(self.cid, tuple(d / 2 for d in spec.size), pose["pos"],
-                                        COLOR_RGB[spec.color], mass=spec.mass, quat=pose["quat"])
+                                        self.part_rgb[pid], mass=spec.mass, quat=pose["quat"])
         self.withheld.remove(pid)
 
     def place_missing(self, keys: list[str]) -> list[str]:

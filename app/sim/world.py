@@ -1,13 +1,19 @@
-"""The static work cell: table, deposit tray, product support, and the product's parts as boxes."""
+"""The static work cell: table, deposit tray, product support, the product's parts as boxes,
+and a randomised cell's table texture and distractors (drawn in app.sim.realism)."""
 
 from __future__ import annotations
 
+import hashlib
 import math
 from dataclasses import dataclass, field
 
+import cv2
+import numpy as np
 import pybullet as p
 
+from app.sim.marker import CACHE_DIR, _write_atomic
 from app.sim.products import ProductSpec
+from app.sim.realism import ClutterItem, TableLook
 from app.vision.colors import COLOR_RGB
 
 # World frame: table top at z = 0, z up, metres.
@@ -79,11 +85,13 @@ class Scene:
     tray: int
     support: int | None
     parts: dict[str, int] = field(default_factory=dict)  # part id -> body id
+    clutter: list[int] = field(default_factory=list)  # distractors: obstacles, never parts
 
     @property
     def fixtures(self) -> list[int]:
-        """Static obstacles: table, tray walls, support."""
-        return [self.table, self.tray] + ([self.support] if self.support is not None else [])
+        """Static obstacles: table, tray walls, support, clutter."""
+        return ([self.table, self.tray] + ([self.support] if self.support is not None else [])
+                + self.clutter)
 
 
 TABLE_CENTRE_XY = (0.0, -0.2)
@@ -141,8 +149,11 @@ def add_support(cid: int, product: ProductSpec, placement: Placement) -> int | N
     return add_box(cid, half, (cx, cy, placement.z / 2), WOOD_RGB, quat=quat)
 
 
-def add_parts(cid: int, product: ProductSpec, placement: Placement) -> dict[str, int]:
-    """Every part as a dynamic box at its nominal pose, painted with its named colour."""
+def add_parts(cid: int, product: ProductSpec, placement: Placement,
+              colours: dict[str, tuple[int, int, int]] | None = None) -> dict[str, int]:
+    """Every part as a dynamic box at its nominal pose, painted with its named colour (or the
+    colour `colours` gives its id)."""
+    colours = colours or {}
     (x, y, z), yaw = product_frame(placement)
     c, s = math.cos(yaw), math.sin(yaw)
     quat = p.getQuaternionFromEuler((0, 0, yaw))
@@ -151,5 +162,74 @@ def add_parts(cid: int, product: ProductSpec, placement: Placement) -> dict[str,
         px, py, pz = part.position
         pos = (x + c * px - s * py, y + s * px + c * py, z + pz)
         half = tuple(d / 2 for d in part.size)
-        bodies[part.id] = add_box(cid, half, pos, COLOR_RGB[part.color], mass=part.mass, quat=quat)
+        rgb = colours.get(part.id, COLOR_RGB[part.color])
+        bodies[part.id] = add_box(cid, half, pos, rgb, mass=part.mass, quat=quat)
     return bodies
+
+
+_TOP_LIFT = 0.0002  # the textured table top above the table box, below the marker (0.5 mm)
+_TOP_GRID = 24  # cells per side: TinyRenderer's affine UVs stay true on 10 cm cells
+
+
+def _plane_obj(sx: float, sy: float, cells: int) -> str:
+    """A rectangle sx x sy metres facing +z as cells x cells quads, UVs 0..1 over it."""
+    n = cells + 1
+    lines = [f"# table top {sx} x {sy} m, {cells}x{cells} cells"]
+    lines += [f"v {sx * (i / cells - 0.5):.6f} {sy * (j / cells - 0.5):.6f} 0"
+              for j in range(n) for i in range(n)]
+    lines += [f"vt {i / cells:.6f} {j / cells:.6f}" for j in range(n) for i in range(n)]
+    lines.append("vn 0 0 1")
+    for j in range(cells):
+        for i in range(cells):
+            a, b = j * n + i + 1, j * n + i + 2
+            c, d = a + n, b + n
+            lines += [f"f {a}/{a}/1 {b}/{b}/1 {d}/{d}/1", f"f {a}/{a}/1 {d}/{d}/1 {c}/{c}/1"]
+    return "\n".join(lines) + "\n"
+
+
+def dress_table(cid: int, table: int, look: TableLook | None) -> int | None:
+    """Tint the table and, with a texture, lay a textured top on it (visual only); returns
+    that top's body id. The table box keeps the tint, so its sides and the 3D view show it."""
+    if look is None:
+        return None
+    p.changeVisualShape(table, -1, rgbaColor=rgba(look.rgb), physicsClientId=cid)
+    if look.texture is None:
+        return None
+    CACHE_DIR.mkdir(parents=True, exist_ok=True)
+    ok, png = cv2.imencode(".png", cv2.cvtColor(look.texture, cv2.COLOR_RGB2BGR))
+    assert ok, "PNG encoding of the table texture failed"
+    data = png.tobytes()
+    tex_path = CACHE_DIR / f"table_{hashlib.sha256(data).hexdigest()[:16]}.png"
+    if not tex_path.is_file():  # one file per distinct texture, shared by the workers
+        _write_atomic(tex_path, data)
+    obj = CACHE_DIR / f"table_top_{TABLE_SIZE[0]:.2f}x{TABLE_SIZE[1]:.2f}_{_TOP_GRID}.obj"
+    if not obj.is_file():
+        _write_atomic(obj, _plane_obj(TABLE_SIZE[0], TABLE_SIZE[1], _TOP_GRID).encode())
+    vis = p.createVisualShape(p.GEOM_MESH, fileName=str(obj), physicsClientId=cid)
+    top = p.createMultiBody(0.0, -1, vis, basePosition=(*TABLE_CENTRE_XY, _TOP_LIFT),
+                            physicsClientId=cid)
+    texture = p.loadTexture(str(tex_path), physicsClientId=cid)
+    p.changeVisualShape(top, -1, textureUniqueId=texture, rgbaColor=(1, 1, 1, 1),
+                        physicsClientId=cid)
+    return top
+
+
+def add_clutter(cid: int, items: list[ClutterItem]) -> list[int]:
+    """The distractors as static boxes (obstacles for the planner, never parts)."""
+    return [add_box(cid, tuple(d / 2 for d in item.size), item.position, item.rgb,
+                    quat=p.getQuaternionFromEuler((0.0, 0.0, item.yaw)))
+            for item in items]
+
+
+def footprint(product: ProductSpec, placement: Placement) -> tuple[np.ndarray, np.ndarray]:
+    """The product's plan-view footprint: centre (x, y) in the world and half extents along
+    its own axes (every part's outline, and the support's margin when raised)."""
+    lo = np.min([np.subtract(pt.position[:2], np.divide(pt.size[:2], 2)) for pt in product.parts],
+                axis=0)
+    hi = np.max([np.add(pt.position[:2], np.divide(pt.size[:2], 2)) for pt in product.parts],
+                axis=0)
+    (x, y, _), yaw = product_frame(placement)
+    c, s = math.cos(yaw), math.sin(yaw)
+    mx, my = (lo + hi) / 2
+    centre = np.array([x + c * mx - s * my, y + s * mx + c * my])
+    return centre, (hi - lo) / 2 + (0.02 if placement.z > 0 else 0.0)
