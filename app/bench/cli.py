@@ -1,4 +1,5 @@
-"""The `actflex bench` subcommands: `grid`, `service`, `noisy`, `fake-server` and `stops`."""
+"""The `actflex bench` subcommands: `grid`, `service`, `noisy`, `fake-server`, `stops` and
+`access`."""
 
 from __future__ import annotations
 
@@ -89,6 +90,17 @@ def _stops(args: argparse.Namespace) -> None:
     print(f"wrote {spec.out / 'stops.csv'} and {spec.out / 'summary.md'}")
 
 
+def _access(args: argparse.Namespace) -> None:
+    from app.bench.access import AccessSpec, run_access_bench, write_report
+
+    spec = AccessSpec(burst=args.burst, concurrency=args.concurrency,
+                      max_queued=args.max_queued, per_key=args.per_key, out=Path(args.out))
+    rows = run_access_bench(spec)
+    for row in rows:
+        print(f"{row['figure']}: {row['value']} {row['unit']}")
+    print(f"wrote {write_report(rows, spec.out)}")
+
+
 def _names(raw: str) -> list[str]:
     return [n.strip() for n in raw.split(",") if n.strip()]
 
@@ -162,3 +174,11 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
                        help="per pace: no new stop after this many seconds")
     stops.add_argument("--out", default="docs/results/stops", help="where stops.csv goes")
     stops.set_defaults(func=_stops)
+    access = kinds.add_parser("access", help="admission control under a burst of submissions "
+                              "(429s), per-key shares, and what a key costs a read")
+    access.add_argument("--burst", type=int, default=100, help="concurrent submissions")
+    access.add_argument("--concurrency", type=int, default=16)
+    access.add_argument("--max-queued", type=int, default=50, help="the server's queue limit")
+    access.add_argument("--per-key", type=int, default=30, help="the server's per-key share")
+    access.add_argument("--out", default="docs/results/access", help="where access.csv goes")
+    access.set_defaults(func=_access)

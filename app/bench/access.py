@@ -1,0 +1,142 @@
+"""`actflex bench access`: admission control under a burst, and what a key costs a read.
+
+Starts its own server (no workers, so nothing leaves the queue) on 127.0.0.1 with a small
+queue, fires concurrent submissions with no key, then with two keys, and times reads of one job
+without and with a key. Prints the figures and writes them to a CSV.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import socket
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+
+from app.sim.cad import render_exploded
+from app.sim.products import SB
+from app.store import keys
+from app.store.db import open_database
+
+
+@dataclass
+class AccessSpec:
+    """The burst: how many submissions, how many at once, and the limits they meet."""
+
+    burst: int = 100
+    concurrency: int = 16
+    max_queued: int = 50
+    per_key: int = 30
+    reads: int = 200
+    out: Path = Path("docs/results/access")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _serve(db_path: Path, spec: AccessSpec) -> tuple[subprocess.Popen, str]:
+    """`actflex serve` with no workers and the spec's limits; waits until it answers."""
+    port = _free_port()
+    env = {**os.environ, "ACTFLEX_DATABASE_URL": f"sqlite:///{db_path}", "ACTFLEX_PORT": str(port),
+           "ACTFLEX_HOST": "127.0.0.1", "ACTFLEX_WORKERS": "0", "ACTFLEX_VISER_PORT": "0",
+           "ACTFLEX_MAX_QUEUED_JOBS": str(spec.max_queued),
+           "ACTFLEX_MAX_JOBS_PER_KEY": str(spec.per_key)}
+    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}"
+    for _ in range(300):
+        try:
+            if httpx.get(f"{url}/api/health", timeout=1).status_code == 200:
+                return proc, url
+        except httpx.HTTPError:
+            time.sleep(0.2)
+    proc.kill()
+    raise SystemExit("bench access: the server did not start")
+
+
+def _burst(url: str, drawing: bytes, n: int, concurrency: int, key: str | None) -> list[int]:
+    """The status codes of n concurrent submissions."""
+    headers = {"Authorization": f"Bearer {key}"} if key else {}
+
+    def submit(_: int) -> int:
+        return httpx.post(f"{url}/api/jobs", headers=headers, timeout=120,
+                          files={"cad_image": ("cad.png", drawing, "image/png")},
+                          data={"task": "Disassemble the battery pack"}).status_code
+
+    with ThreadPoolExecutor(concurrency) as pool:
+        return list(pool.map(submit, range(n)))
+
+
+def _read_ms(url: str, job_id: str, n: int, key: str | None) -> float:
+    """Median wall time of n reads of one job, in ms."""
+    headers = {"Authorization": f"Bearer {key}"} if key else {}
+    times = []
+    with httpx.Client(base_url=url, headers=headers) as client:
+        for _ in range(n):
+            start = time.perf_counter()
+            client.get(f"/api/jobs/{job_id}").raise_for_status()
+            times.append((time.perf_counter() - start) * 1000)
+    return statistics.median(times)
+
+
+def run_access_bench(spec: AccessSpec) -> list[dict[str, object]]:
+    """Every figure as one row: what was measured, its value, and its unit."""
+    drawing = render_exploded(SB)
+    with tempfile.TemporaryDirectory() as scratch:
+        db_path = Path(scratch) / "access.db"
+        proc, url = _serve(db_path, spec)
+        try:
+            codes = _burst(url, drawing, spec.burst, spec.concurrency, None)
+            job_id = httpx.get(f"{url}/api/jobs", params={"limit": 1}).json()[0]["id"]
+            open_ms = _read_ms(url, job_id, spec.reads, None)
+            db = open_database(f"sqlite:///{db_path}")
+            first, second = (keys.create_key(db, "bench-a", "operator"),
+                             keys.create_key(db, "bench-b", "operator"))
+            keyed_ms = _read_ms(url, job_id, spec.reads, first)
+            # Empty the queue (cancel everything) so the per-key share is what binds next.
+            with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {first}"}) as c:
+                for job in c.get("/api/jobs", params={"limit": 500}).json():
+                    c.post(f"/api/jobs/{job['id']}/cancel")
+            db.dispose()
+            mine = _burst(url, drawing, spec.per_key + 10, spec.concurrency, first)
+            other = _burst(url, drawing, 10, spec.concurrency, second)
+        finally:
+            proc.terminate()
+            proc.wait(30)
+    return [
+        {"figure": f"open burst accepted (queue limit {spec.max_queued})",
+         "value": codes.count(202), "unit": f"of {spec.burst}"},
+        {"figure": "open burst refused with 429", "value": codes.count(429),
+         "unit": f"of {spec.burst}"},
+        {"figure": "other statuses in the burst", "value": len(codes) - codes.count(202)
+         - codes.count(429), "unit": "requests"},
+        {"figure": f"one key's burst accepted (share {spec.per_key})", "value": mine.count(202),
+         "unit": f"of {len(mine)}"},
+        {"figure": "a second key's submissions accepted meanwhile", "value": other.count(202),
+         "unit": f"of {len(other)}"},
+        {"figure": "GET /api/jobs/{id} median, open", "value": round(open_ms, 2), "unit": "ms"},
+        {"figure": "GET /api/jobs/{id} median, with a key", "value": round(keyed_ms, 2),
+         "unit": "ms"},
+    ]
+
+
+def write_report(rows: list[dict[str, object]], out: Path) -> Path:
+    """access.csv in `out`; returns its path."""
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "access.csv"
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=["figure", "value", "unit"])
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
