@@ -128,7 +128,7 @@ class SessionPublic(BaseModel):
     role: str | None = None
 
 
-session_router = APIRouter(prefix="/session", tags=["session"])
+session_router = APIRouter(prefix="/session", tags=["session"], responses=REFUSALS)
 
 
 @session_router.get("", response_model=SessionPublic)
