@@ -16,7 +16,8 @@ def _grid(args: argparse.Namespace) -> None:
     spec = GridSpec(robots=_names(args.robots), products=_names(args.products),
                     placements=parse_placements(args.placements, args.seed),
                     out=Path(args.out), models=args.models, workers=args.workers,
-                    on_prompt=args.on_prompt, report_only=args.report_only)
+                    on_prompt=args.on_prompt, report_only=args.report_only,
+                    realism=args.realism, seed=args.seed)
     try:
         report = run_grid(spec)
     except ActFlexError as exc:
@@ -84,7 +85,8 @@ def _stops(args: argparse.Namespace) -> None:
     from app.bench.stops import StopsSpec, run_stops
 
     spec = StopsSpec(stops=args.stops, paces=tuple(float(p) for p in _names(args.paces)),
-                     seed=args.seed, budget_s=args.budget_s, out=Path(args.out))
+                     seed=args.seed, budget_s=args.budget_s, out=Path(args.out),
+                     worker_nice=args.worker_nice)
     _, summary = run_stops(spec)
     print("\n".join(summary))
     print(f"wrote {spec.out / 'stops.csv'} and {spec.out / 'summary.md'}")
@@ -128,6 +130,9 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     grid.add_argument("--out", default="bench-grid", help="run directory (resumable)")
     grid.add_argument("--report-only", action="store_true",
                       help="rewrite the outputs from the runs finished so far; run nothing")
+    grid.add_argument("--realism", choices=("none", "mild", "realistic", "harsh"),
+                      help="randomised cell of every job (scene_options.realism); its seeds "
+                      "derive from --seed and the combination")
     grid.set_defaults(func=_grid)
     noisy = kinds.add_parser("noisy", help="whole jobs against a perfect and an imperfect "
                              "fake model server, per call layout")
@@ -170,8 +175,10 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     stops.add_argument("--paces", default="1,0",
                        help="wall seconds per simulated second: 1 real time, 0 full speed")
     stops.add_argument("--seed", type=int, default=0, help="seed for the moments of the stops")
-    stops.add_argument("--budget-s", type=float, default=300.0,
+    stops.add_argument("--budget-s", type=float, default=360.0,
                        help="per pace: no new stop after this many seconds")
+    stops.add_argument("--worker-nice", type=int,
+                       help="the worker's niceness (default: the service's, ACTFLEX_WORKER_NICE)")
     stops.add_argument("--out", default="docs/results/stops", help="where stops.csv goes")
     stops.set_defaults(func=_stops)
     access = kinds.add_parser("access", help="admission control under a burst of submissions "

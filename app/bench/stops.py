@@ -54,9 +54,12 @@ class StopsSpec:
     stops: int = 60
     paces: tuple[float, ...] = (1.0, 0.0)
     seed: int = 0
-    budget_s: float = 300.0  # per pace: no new stop after this many seconds
+    budget_s: float = 360.0  # per pace: no new stop after this many seconds
     product: str = "SB"
     out: Path = Path("docs/results/stops")
+    # The worker's niceness (None: the service's). Niced, it yields to everything else on a
+    # shared machine, which then shows in every latency.
+    worker_nice: int | None = None
 
 
 def _wait(condition: Any, timeout: float, poll_s: float = 0.02) -> Any:
@@ -97,18 +100,20 @@ class StopRun:
 
     def __init__(self, spec: StopsSpec, pace: float, folder: Path):
         self.spec, self.pace = spec, pace
+        nice = {} if spec.worker_nice is None else {"worker_nice": spec.worker_nice}
         self.settings = Settings(database_url=f"sqlite:///{folder / f'stops-{pace:g}.db'}",
                                  workers=1, viser_port=0, sim_pace=pace, prompt_timeout_s=0.0,
-                                 prompt_timeout_policy="skip")
+                                 prompt_timeout_policy="skip", **nice)
         self.db = open_database(self.settings.database_url)
         self.rng = random.Random(f"{spec.seed}:{pace}")
         self.drawing = render_exploded(PRODUCTS[spec.product])
         self.rows: list[dict[str, Any]] = []
         self.finished: list[str] = []  # jobs that ran to their end, with their status
-        # Stops come up to this long after each claim; a job resumed from its stopped step
-        # gets a little further each time, so they land all over it (an SB job takes about
-        # 20 s of wall time at real time, 12 s at full speed on this machine).
-        self.max_delay_s = 3.0 if pace > 0 else 1.5
+        # Stops come up to this long after each claim: past the cell's setup and the plan's
+        # decoding into the motions, and a job resumed from its stopped step gets further
+        # each time (an SB job takes about 20 s of wall time at real time, 12 s at full
+        # speed on this machine).
+        self.max_delay_s = 8.0 if pace > 0 else 5.0
 
     def submit(self) -> str:
         product = PRODUCTS[self.spec.product]
@@ -273,8 +278,10 @@ def run_stops(spec: StopsSpec) -> tuple[list[dict[str, Any]], list[str]]:
         writer = csv.DictWriter(out, fieldnames=COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
+    nice = Settings().worker_nice if spec.worker_nice is None else spec.worker_nice
     header = (f"{spec.stops} stops per pace (seed {spec.seed}), {spec.product} jobs, one worker "
-              f"process on {os.cpu_count()} cores, load average {load:.1f} at the start.")
+              f"process (nice {nice}) on {os.cpu_count()} cores, load average {load:.1f} at "
+              "the start.")
     summary = [header, "", *summary_lines(rows), "", *notes]
     (spec.out / "summary.md").write_text("\n".join(summary) + "\n")
     return rows, summary
