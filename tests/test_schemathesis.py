@@ -39,7 +39,8 @@ CONFIG = {
 }
 CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance,
           response_schema_conformance, response_headers_conformance]
-RUN = {"cases": Counter(), "statuses": Counter(), "seconds": Counter(), "started": 0.0}
+RUN = {"cases": Counter(), "statuses": Counter(), "by_operation": Counter(),
+       "seconds": Counter(), "started": 0.0}
 # Found by this test in a router another change owns, to be documented there; each entry skips
 # only the status-code check for that one operation and status.
 UNDOCUMENTED = {("POST /api/session", 401)}
@@ -77,6 +78,7 @@ def record_run():
         "seconds": round(time.monotonic() - RUN["started"], 1),
         "statuses": dict(sorted(RUN["statuses"].items())),
         "cases_per_operation": dict(sorted(RUN["cases"].items())),
+        "statuses_per_operation": dict(sorted(RUN["by_operation"].items())),
         "server_seconds_per_operation": {k: round(v, 2) for k, v in sorted(
             RUN["seconds"].items(), key=lambda kv: -kv[1])},
     }, indent=1))
@@ -105,6 +107,7 @@ def test_every_answer_matches_the_schema(case, service):
     RUN["seconds"][case.operation.label] += time.monotonic() - start
     RUN["cases"][case.operation.label] += 1
     RUN["statuses"][str(response.status_code)] += 1
+    RUN["by_operation"][f"{case.operation.label} {response.status_code}"] += 1
     known = (case.operation.label, response.status_code) in UNDOCUMENTED
     case.validate_response(response, checks=CHECKS,
                            excluded_checks=[status_code_conformance] if known else None)
