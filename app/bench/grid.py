@@ -5,6 +5,10 @@ validation as `POST /api/jobs`, and spawned worker processes run them with the s
 worker loop. Nobody answers the robot's questions in a benchmark, so prompts expire at once
 and follow `--on-prompt` (skip the step, or fail the job). A re-run of the same command skips
 every combination whose job has already finished, and waits for any still queued.
+
+`--realism LEVEL --seed N` runs every job in a randomised cell (scene_options.realism): each
+combination gets its own realism seed, derived from N and the combination, so one grid covers
+many draws of the cell and a re-run with the same N finds the same jobs again.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import json
 import os
 import random
 import time
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -80,6 +85,15 @@ class GridSpec:
     workers: int = 2
     on_prompt: Literal["skip", "fail"] = "skip"
     report_only: bool = False  # write the outputs from the runs already finished; run nothing
+    realism: str | None = None  # scene_options.realism level of every job (None, none: plain)
+    seed: int = 0  # the realism seeds derive from it
+
+    def realism_of(self, combo: Combo) -> dict[str, Any] | None:
+        """The scene_options.realism a combination's job gets (None: the plain cell)."""
+        if self.realism in (None, "none"):
+            return None
+        key = f"{self.seed}:{combo.robot}:{combo.product}:{combo.x:.4f}:{combo.y:.4f}:{combo.z:.4f}"
+        return {"level": self.realism, "seed": zlib.crc32(key.encode())}
 
     def combos(self) -> list[Combo]:
         return [Combo(r, p, pl["x"], pl["y"], pl["z"])
@@ -103,16 +117,24 @@ def bench_settings(out: Path, workers: int, on_prompt: str) -> Settings:
                     viser_port=0, prompt_timeout_s=0.0, prompt_timeout_policy=on_prompt)
 
 
-def _key(robot: str, product: str, placement: dict, models: dict) -> tuple:
+def _key(robot: str, product: str, placement: dict, models: dict,
+         realism: dict | None = None) -> tuple:
     return (robot, product, *(round(float(placement.get(k, 0.0)), 4) for k in "xyz"),
-            json.dumps(models, sort_keys=True))
+            json.dumps(realism, sort_keys=True), json.dumps(models, sort_keys=True))
+
+
+def _job_realism(job: Any) -> dict | None:
+    """A stored job's realism options, None for the plain cell (level none included)."""
+    realism = (job.scene_options or {}).get("realism")
+    return None if not realism or realism.get("level") == "none" else realism
 
 
 def existing_jobs(db: Database, models: dict[str, str]) -> dict[tuple, Any]:
     """The store's jobs by combination; a finished job wins over an unfinished one."""
     found: dict[tuple, Any] = {}
     for job in reversed(q.list_jobs(db, limit=1_000_000)):  # oldest first, newest wins
-        key = _key(job.robot, job.scene, job.placement or {}, job.models or {})
+        key = _key(job.robot, job.scene, job.placement or {}, job.models or {},
+                   _job_realism(job))
         old = found.get(key)
         if old is None or job.status in TERMINAL_STATES or old.status not in TERMINAL_STATES:
             found[key] = job
@@ -128,7 +150,8 @@ def queue_missing(db: Database, settings: Settings, spec: GridSpec) -> tuple[dic
     ids: dict[Combo, str] = {}
     submitted = skipped = 0
     for combo in spec.combos():
-        job = have.get(_key(combo.robot, combo.product, combo.placement, models))
+        realism = spec.realism_of(combo)
+        job = have.get(_key(combo.robot, combo.product, combo.placement, models, realism))
         if job is not None:
             ids[combo] = job.id
             skipped += job.status in TERMINAL_STATES
@@ -138,7 +161,8 @@ def queue_missing(db: Database, settings: Settings, spec: GridSpec) -> tuple[dic
         job = submit_job(db, settings, registry, data=drawings[combo.product],
                          task=PRODUCTS[combo.product].task, robot=combo.robot,
                          scene=combo.product, placement=json.dumps(combo.placement),
-                         models=json.dumps(models))
+                         models=json.dumps(models),
+                         scene_options=json.dumps({"realism": realism}) if realism else None)
         ids[combo] = job.id
         submitted += 1
     return ids, submitted, skipped
@@ -148,7 +172,8 @@ def finished_ids(db: Database, settings: Settings, spec: GridSpec) -> dict[Combo
     """Job id per combination whose job has finished (nothing is submitted)."""
     models = parse_models(spec.models, settings, build_registry(settings))
     have = existing_jobs(db, models)
-    found = {c: have.get(_key(c.robot, c.product, c.placement, models)) for c in spec.combos()}
+    found = {c: have.get(_key(c.robot, c.product, c.placement, models, spec.realism_of(c)))
+             for c in spec.combos()}
     return {c: job.id for c, job in found.items()
             if job is not None and job.status in TERMINAL_STATES}
 
@@ -210,6 +235,8 @@ def write_outputs(rows: list[dict[str, Any]], spec: GridSpec, wall_s: float | No
     write_csv(rows, spec.out / "runs.csv")
     header = (f"Robots {', '.join(spec.robots)}; products {', '.join(spec.products)}; "
               f"{len(spec.placements)} placements; models {spec.models or 'server default'}; "
+              f"realism {spec.realism or 'none'}"
+              + (f" (seed {spec.seed})" if spec.realism not in (None, "none") else "") + "; "
               f"{spec.workers} worker process(es) on {os.cpu_count()} cores"
               + (f", load average {load:.1f} at the start." if load is not None else "."))
     if peaks:

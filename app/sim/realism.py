@@ -71,7 +71,8 @@ KNOBS: dict[str, Knob] = {
     # depth (post-processing of the metric depth; missing pixels are NaN, inf stays 'nothing')
     "depth_noise_m": Knob("depth", "depth noise sigma at 1 m, growing with z**2 (exact)",
                           (0, 0.0005, 0.0015, 0.004), 0.05),
-    "depth_step_m": Knob("depth", "depth quantisation step at 1 m, growing with z**2 (exact)",
+    "depth_step_m": Knob("depth", "depth quantisation step at 1 m (in disparity, so it grows "
+                         "with z**2; exact)",
                          (0, 0.0005, 0.001, 0.002), 0.05),
     "depth_edge_px": Knob("depth", "width of the band around depth jumps where returns go "
                           "missing (exact)", (0, 1, 2, 3), 10),
@@ -204,6 +205,11 @@ def in_any_range(hsv_img: np.ndarray) -> np.ndarray:
 # band below keeps a tint neutral and warm, and outside every colour name's range.
 TABLE_HSV = np.array([21, 40, 225])
 TABLE_SPAN = (4, 14, 25)
+
+
+# Degrees above the horizon the light stays within: TinyRenderer casts no shadows at all from a
+# light below about 40 degrees (measured over the azimuths), so lower lights are not drawn.
+LIGHT_ELEVATION = (45.0, 88.0)
 
 
 def kelvin_rgb(kelvin: float) -> tuple[float, float, float]:
@@ -401,7 +407,7 @@ class Realism:
         azimuth = math.radians(math.degrees(math.atan2(30, -50)) + d[0] * k["light_direction_deg"])
         elevation = math.radians(float(np.clip(
             math.degrees(math.atan2(100, math.hypot(50, 30))) + d[1] * k["light_direction_deg"] / 2,
-            20.0, 88.0)))
+            LIGHT_ELEVATION[0], LIGHT_ELEVATION[1])))
         gain = 1.0 + d[2] * k["light_intensity"]
         moved = (d[3] + 1) / 2 * k["light_contrast"]
         return {"lightDirection": [math.cos(elevation) * math.cos(azimuth),
@@ -557,9 +563,11 @@ class Sensor:
         z2 = np.where(finite, z, 0.0) ** 2
         if k["depth_noise_m"]:
             z = z + rng.standard_normal(z.shape, dtype=np.float32) * (k["depth_noise_m"] * z2)
-        if k["depth_step_m"]:
-            step = np.maximum(k["depth_step_m"] * z2, 1e-6)
-            z = np.where(finite, np.rint(z / step) * step, z).astype(np.float32)
+        if k["depth_step_m"]:  # in disparity (1/z), as stereo and structured light do
+            q = k["depth_step_m"]
+            with np.errstate(divide="ignore"):
+                levels = np.maximum(np.rint(1.0 / (z * q)), 1.0)
+            z = np.where(finite, 1.0 / (levels * q), z).astype(np.float32)
         missing = np.zeros(z.shape, bool)
         if k["depth_edge_px"] and k["depth_edge_drop"]:
             missing |= depth_edges(depth, int(k["depth_edge_px"])) \

@@ -1,8 +1,10 @@
 """What the 3D view draws of the work cell besides the robot: fixtures, parts, marker, camera.
 
-The layout is read from a `SimCell` built for the job's robot, product and placement, so the
-picture is the simulator's own geometry (template deposits, tray sizes, supports and all) and
-never a second copy of its rules. The cell is closed again at once; only numbers are kept.
+The layout is read from a `SimCell` built for the job's robot, product, placement and realism
+options, so the picture is the simulator's own geometry (template deposits, tray sizes,
+supports, a randomised cell's clutter, tints and camera pose) and never a second copy of its
+rules: the same seed rebuilds the same cell, so nothing extra is stored. The cell is closed
+again at once; only numbers are kept. (The table's texture is not drawn, only its tint.)
 """
 
 from __future__ import annotations
@@ -20,7 +22,6 @@ from app.sim.cell import SimCell
 from app.sim.marker import BORDER_LENGTH, marker_files
 from app.sim.products import ProductSpec
 from app.sim.robot import RobotTemplate
-from app.vision.colors import COLOR_RGB
 from app.viz.kinematics import wxyz
 
 Vec3 = tuple[float, float, float]
@@ -48,7 +49,7 @@ class Box:
 class Layout:
     """The static cell of one job and where its parts start."""
 
-    fixtures: list[Box] = field(default_factory=list)  # table, tray walls, support
+    fixtures: list[Box] = field(default_factory=list)  # table, tray walls, support, clutter
     parts: list[Box] = field(default_factory=list)  # at rest, before the first frame
     marker: tuple[Vec3, Wxyz] = ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0))
     camera: tuple[Vec3, Wxyz] = ((0.0, 0.0, 1.0), (1.0, 0.0, 0.0, 0.0))
@@ -71,9 +72,9 @@ def _boxes(cid: int, body: int, name: str) -> list[Box]:
 
 
 def layout(product: ProductSpec, template: RobotTemplate,
-           placement: dict[str, float] | None) -> Layout:
+           placement: dict[str, float] | None, *, realism: dict | None = None) -> Layout:
     """Build the job's cell once in a private pybullet client and read off what to draw."""
-    cell = SimCell(product, template, placement or {})
+    cell = SimCell(product, template, placement or {}, realism=realism)
     try:
         cid, scene = cell.cid, cell.scene
         out = Layout(deposit=tuple(float(v) for v in cell.deposit_world))
@@ -81,13 +82,15 @@ def layout(product: ProductSpec, template: RobotTemplate,
         out.fixtures += _boxes(cid, scene.tray, "tray")
         if scene.support is not None:
             out.fixtures += _boxes(cid, scene.support, "support")
+        for item, body in zip(cell.clutter, scene.clutter, strict=True):
+            out.fixtures += _boxes(cid, body, f"clutter_{item.name}")
         for part in product.parts:
             body = scene.parts.get(part.id)
             if body is None:
                 continue
             pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=cid)
             out.parts.append(Box(part.id, tuple(part.size), tuple(pos), wxyz(quat),
-                                 COLOR_RGB[part.color]))
+                                 cell.part_rgb[part.id]))
         pos, quat = p.getBasePositionAndOrientation(cell.marker, physicsClientId=cid)
         out.marker = (tuple(pos), wxyz(quat))
         rot, eye = cell.camera.pose()  # OpenCV axes, as viser's frustums use

@@ -92,13 +92,16 @@ class Viewer:
             self._models.clear()
 
     def layout(self, job: Job) -> Layout:
-        """The static cell of a job (robot, product, placement), built once per combination."""
-        key = (job.robot, job.scene, json.dumps(job.placement or {}, sort_keys=True))
+        """The static cell of a job (robot, product, placement, realism), built once per
+        combination."""
+        realism = (job.scene_options or {}).get("realism")
+        key = (job.robot, job.scene, json.dumps(job.placement or {}, sort_keys=True),
+               json.dumps(realism, sort_keys=True))
         with self._lock:
             cached = self._layouts.get(key)
         if cached is None:
             cached = layout(find_product(self.db, job.scene), load_template(job.robot),
-                            job.placement)
+                            job.placement, realism=realism)
             with self._lock:
                 self._layouts[key] = cached
         return cached
