@@ -41,9 +41,6 @@ CHECKS = [not_a_server_error, status_code_conformance, content_type_conformance,
           response_schema_conformance, response_headers_conformance]
 RUN = {"cases": Counter(), "statuses": Counter(), "by_operation": Counter(),
        "seconds": Counter(), "started": 0.0}
-# Found by this test in a router another change owns, to be documented there; each entry skips
-# only the status-code check for that one operation and status.
-UNDOCUMENTED = {("POST /api/session", 401)}
 
 
 @pytest.fixture(scope="module")
@@ -108,9 +105,7 @@ def test_every_answer_matches_the_schema(case, service):
     RUN["cases"][case.operation.label] += 1
     RUN["statuses"][str(response.status_code)] += 1
     RUN["by_operation"][f"{case.operation.label} {response.status_code}"] += 1
-    known = (case.operation.label, response.status_code) in UNDOCUMENTED
-    case.validate_response(response, checks=CHECKS,
-                           excluded_checks=[status_code_conformance] if known else None)
+    case.validate_response(response, checks=CHECKS)
     # Health names its database file for operators; everything else must not show a path.
     kind = response.headers.get("content-type", [""])[0]
     if case.operation.path != "/api/health" and kind.startswith(("application/json", "text/")):
