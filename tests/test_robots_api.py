@@ -175,7 +175,7 @@ def test_a_failed_motion_fails_the_job_or_goes_on_as_the_policy_says(tmp_path):
     status, _, steps = run_in_process(tmp_path, "uarm_swift_pro", "SB", beyond, "fail")
     assert status == "failed" and steps[0].status == "failed"
     assert steps[0].reason in ("unreachable", "no_path") and steps[0].outcome["message"]
-    assert steps[1].status == "pending"
+    assert steps[1].status == "not_run"  # an ended job keeps no pending step (bde2db2)
     status, _, steps = run_in_process(tmp_path, "uarm_swift_pro", "SB", beyond, "continue")
     assert status == "succeeded"
     assert [s.status for s in steps] == ["failed", "failed"]
