@@ -2,8 +2,9 @@
 request gets a 5xx, and every answer is what the schema says (status documented, content type,
 body schema, headers), with no server path in it.
 
-Reproducible: generation is derandomized (fixed seed), so CI sends the same requests every run.
-The number of examples per operation bounds the run (about a minute on the 2-core machine);
+Reproducible: generation is derandomized (Hypothesis derives every example from the test, not
+from a clock), so CI sends the same requests every run. The number of examples per operation
+bounds the run (about a minute on the 2-core machine, two while other work loads it);
 tests/artifacts/schemathesis.json records the operations, cases and statuses of the last run.
 """
 
@@ -31,7 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 ARTIFACT = ROOT / "tests" / "artifacts" / "schemathesis.json"
 EXAMPLES = 25  # per operation and generation mode (positive, negative) in the fuzzing phase
 CONFIG = {
-    "seed": 15,
+    "seed": 15,  # used only if `deterministic` is ever turned off
     "generation": {"deterministic": True, "max-examples": EXAMPLES},
     # Stateful runs follow OpenAPI links, which this schema does not declare.
     "phases": {"stateful": {"enabled": False}},
