@@ -19,6 +19,7 @@ from pydantic import BaseModel, Field
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 from app.api.deps import DbDep
+from app.api.schemas import ErrorBody
 from app.config import Settings
 from app.errors import Forbidden, QueueFull, Unauthorized
 from app.store import keys
@@ -26,21 +27,13 @@ from app.store.db import Database
 from app.store.tables import ApiKey
 from app.trust import KEY_COOKIE, SAFE_METHODS, host_allowed, may, origin_allowed
 
-
-class Refusal(BaseModel):
-    """The body of a 401, 403 or 429."""
-
-    detail: str
-    reason: str
-
-
 REFUSALS: dict[int | str, dict[str, Any]] = {
-    401: {"model": Refusal, "description": "no key, or an unknown or revoked one"},
-    403: {"model": Refusal, "description": "the key's role may not do this, or a foreign "
+    401: {"model": ErrorBody, "description": "no key, or an unknown or revoked one"},
+    403: {"model": ErrorBody, "description": "the key's role may not do this, or a foreign "
                                             "Host or Origin"},
 }
 THROTTLED: dict[int | str, dict[str, Any]] = {
-    429: {"model": Refusal, "description": "the queue or this key's share of it is full; "
+    429: {"model": ErrorBody, "description": "the queue or this key's share of it is full; "
                                            "see Retry-After"},
 }
 
