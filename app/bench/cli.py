@@ -86,7 +86,8 @@ def _stops(args: argparse.Namespace) -> None:
 
     spec = StopsSpec(stops=args.stops, paces=tuple(float(p) for p in _names(args.paces)),
                      seed=args.seed, budget_s=args.budget_s, out=Path(args.out),
-                     worker_nice=args.worker_nice)
+                     worker_nice=args.worker_nice,
+                     store=Path(args.store) if args.store else None)
     _, summary = run_stops(spec)
     print("\n".join(summary))
     print(f"wrote {spec.out / 'stops.csv'} and {spec.out / 'summary.md'}")
@@ -175,11 +176,13 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     stops.add_argument("--paces", default="1,0",
                        help="wall seconds per simulated second: 1 real time, 0 full speed")
     stops.add_argument("--seed", type=int, default=0, help="seed for the moments of the stops")
-    stops.add_argument("--budget-s", type=float, default=360.0,
+    stops.add_argument("--budget-s", type=float, default=420.0,
                        help="per pace: no new stop after this many seconds")
     stops.add_argument("--worker-nice", type=int,
                        help="the worker's niceness (default: the service's, ACTFLEX_WORKER_NICE)")
     stops.add_argument("--out", default="docs/results/stops", help="where stops.csv goes")
+    stops.add_argument("--store", help="keep the stores (one SQLite file per pace) here "
+                       "instead of a temporary folder")
     stops.set_defaults(func=_stops)
     access = kinds.add_parser("access", help="admission control under a burst of submissions "
                               "(429s), per-key shares, and what a key costs a read")

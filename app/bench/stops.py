@@ -23,6 +23,7 @@ import random
 import statistics
 import tempfile
 import time
+from collections import Counter
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
@@ -38,6 +39,7 @@ from app.sim.products import PRODUCTS
 from app.store import prompts
 from app.store import queries as q
 from app.store.db import Database, open_database
+from app.store.outcome import job_outcome
 from app.store.tables import TERMINAL_STATES
 
 SYMBOLIC = dict.fromkeys(("goal", "entity", "perception", "matching", "action"), "symbolic")
@@ -54,12 +56,13 @@ class StopsSpec:
     stops: int = 60
     paces: tuple[float, ...] = (1.0, 0.0)
     seed: int = 0
-    budget_s: float = 360.0  # per pace: no new stop after this many seconds
+    budget_s: float = 420.0  # per pace: no new stop after this many seconds
     product: str = "SB"
     out: Path = Path("docs/results/stops")
     # The worker's niceness (None: the service's). Niced, it yields to everything else on a
     # shared machine, which then shows in every latency.
     worker_nice: int | None = None
+    store: Path | None = None  # where the stores go (kept); None: a temporary folder
 
 
 def _wait(condition: Any, timeout: float, poll_s: float = 0.02) -> Any:
@@ -108,12 +111,12 @@ class StopRun:
         self.rng = random.Random(f"{spec.seed}:{pace}")
         self.drawing = render_exploded(PRODUCTS[spec.product])
         self.rows: list[dict[str, Any]] = []
-        self.finished: list[str] = []  # jobs that ran to their end, with their status
+        self.finished: list[str] = []  # how each job that ran to its end ended
         # Stops come up to this long after each claim: past the cell's setup and the plan's
         # decoding into the motions, and a job resumed from its stopped step gets further
         # each time (an SB job takes about 20 s of wall time at real time, 12 s at full
         # speed on this machine).
-        self.max_delay_s = 8.0 if pace > 0 else 5.0
+        self.max_delay_s = 6.0 if pace > 0 else 5.0
 
     def submit(self) -> str:
         product = PRODUCTS[self.spec.product]
@@ -145,7 +148,7 @@ class StopRun:
             if state == "paused" and q.get_job(self.db, job_id).reason == "safety_stop":
                 prompts.resume_job(self.db, job_id)  # parked by the stop: carry on
             elif state in TERMINAL_STATES:
-                self.finished.append(state)
+                self.finished.append(self.ending(job_id))
                 job_id = waiting.pop(0) if waiting else self.submit()
                 if self.status(job_id) == "paused":
                     prompts.resume_job(self.db, job_id)
@@ -161,7 +164,15 @@ class StopRun:
         while time.monotonic() < deadline and not all(map(self.ended, jobs)):
             pool.check()
             time.sleep(0.2)
-        self.finished += [self.status(j) for j in jobs]
+        self.finished += [self.ending(j) for j in jobs]
+
+    def ending(self, job_id: str) -> str:
+        """How a job ended, in words: its outcome's label and the questions it asked."""
+        job, steps = q.job_with_steps(self.db, job_id)
+        label = job_outcome(job.status, steps)["label"] if job.status in TERMINAL_STATES \
+            else f"still {job.status}"
+        kinds = sorted({p.kind for p in prompts.list_prompts(self.db, job_id)})
+        return label + (f" after asking ({', '.join(kinds)})" if kinds else "")
 
     def stops_on(self, job_id: str) -> int:
         return sum(r["job"] == job_id[:8] for r in self.rows)
@@ -249,15 +260,21 @@ def summary_lines(rows: list[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def _counted(counts: Counter) -> str:
+    return ", ".join(f"{n} {what}" for what, n in sorted(counts.items()))
+
+
 def run_stops(spec: StopsSpec) -> tuple[list[dict[str, Any]], list[str]]:
     """Every pace in turn; writes stops.csv and summary.md to spec.out; (rows, summary)."""
     spec.out.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     notes: list[str] = []
     load = os.getloadavg()[0]
-    with tempfile.TemporaryDirectory(prefix="actflex-stops-") as folder:
+    with tempfile.TemporaryDirectory(prefix="actflex-stops-") as scratch:
+        folder = spec.store or Path(scratch)
+        folder.mkdir(parents=True, exist_ok=True)
         for pace in spec.paces:
-            run = StopRun(spec, pace, Path(folder))
+            run = StopRun(spec, pace, folder)
             pool = WorkerPool(run.settings, 1)
             pool.start()
             started = time.monotonic()
@@ -268,12 +285,12 @@ def run_stops(spec: StopsSpec) -> tuple[list[dict[str, Any]], list[str]]:
                 run.db.dispose()
             rows += run.rows
             moved = sum(r["held_still"] is False for r in run.rows)
-            ended = sum(r["outcome"] not in ("parked",) for r in run.rows)
-            ends = ", ".join(f"{run.finished.count(s)} {s}" for s in sorted(set(run.finished)))
+            outcomes = Counter(r["outcome"] for r in run.rows)
+            ends = Counter(run.finished)
             notes.append(f"pace {pace:g}: {len(run.rows)} stops in "
-                         f"{time.monotonic() - started:.0f} s; {ended} on jobs that ended before "
-                         f"the stop took effect; arm moved after a halt: {moved}; jobs run to "
-                         f"their end after their stops: {ends or 'none'}")
+                         f"{time.monotonic() - started:.0f} s ({_counted(outcomes)}; a paused "
+                         f"job stays paused); arm moved after a halt: {moved}; jobs run to their "
+                         f"end after their stops: {_counted(ends) or 'none'}")
     with (spec.out / "stops.csv").open("w", newline="") as out:
         writer = csv.DictWriter(out, fieldnames=COLUMNS)
         writer.writeheader()
