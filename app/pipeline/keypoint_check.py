@@ -20,7 +20,8 @@ from app.llm.recorder import Rejection
 from app.pipeline.geometry import marker_object_points
 from app.pipeline.refine import refine_keypoint
 from app.pipeline.schemas import Keypoint
-from app.vision.segment import target_mask
+from app.vision.scene import SceneView
+from app.vision.scene import view as scene_view
 
 NEAR_FRACTION = 0.05  # a point this fraction of the image's longer side from the colour is near
 MIN_NEAR_PX = 12
@@ -63,20 +64,27 @@ class KeypointCheck:
         if self.marker is not None and _inside_marker(self.marker, u, v):
             return Rejection(f"point_2d {here} is on the black-and-white ArUco marker, not on "
                              f"the {what}", mark=(u, v))
-        mask, word = target_mask(self.rgb, self.color)
-        if not mask.any():
+        scene = scene_view(self.rgb, self.heights)
+        _, word = scene.mask(self.color)
+        mask = scene.part_mask(self.color)
+        near = max(MIN_NEAR_PX, NEAR_FRACTION * max(h, w))
+        if mask.any() and _distance_to_regions(mask, u, v) <= near:
+            self.refined = refine_keypoint(self.rgb, (u, v), self.color,
+                                           bbox=self.clipped_bbox, mask=mask, scene=scene)
+        elif _distance_to_regions(scene.apart(self.color), u, v) <= near:
+            return Rejection(f"point_2d {here} is on a {word} thing standing apart from the "
+                             f"product, not on the {what}", mark=(u, v))
+        elif _distance_to_regions(scene.flat(self.color), u, v) <= near:
+            return Rejection(f"point_2d {here} is on the bare table, not on the {what}",
+                             mark=(u, v))
+        elif mask.any() or scene.elsewhere(self.color):
+            return Rejection(f"there is no {word} surface at or near point_2d {here}; "
+                             f"that is not the {what}", mark=(u, v))
+        else:
             # Nothing of the colour at all: colour cannot judge this answer (matching said the
             # part is there); the depth tests below still can.
             self.refined = (float(u), float(v))
-        else:
-            distance = _distance_to_regions(mask, u, v)
-            near = max(MIN_NEAR_PX, NEAR_FRACTION * max(h, w))
-            if distance > near:
-                return Rejection(f"there is no {word} surface at or near point_2d {here}; "
-                                 f"that is not the {what}", mark=(u, v))
-            self.refined = refine_keypoint(self.rgb, (u, v), self.color,
-                                           bbox=self.clipped_bbox, mask=mask)
-        return self._check_height(here, what, (u, v))
+        return self._check_height(scene, here, what, (u, v))
 
     def _check_box(self, kp: Keypoint, view: Prepared) -> str | None:
         """A box must be a real box that overlaps the image; it is clipped to the image."""
@@ -93,13 +101,13 @@ class KeypointCheck:
         self.clipped_bbox = (max(0.0, u0), max(0.0, v0), min(w - 1.0, u1), min(h - 1.0, v1))
         return None
 
-    def _check_height(self, here: str, what: str,
+    def _check_height(self, scene: SceneView, here: str, what: str,
                       point: tuple[float, float]) -> str | Rejection | None:
         """The refined point must be on something standing on the table, below the arm."""
         if self.heights is None or self.refined is None:
             return None
         ru, rv = self.refined
-        height = _height_at(self.heights, ru, rv)
+        height = scene.height_at(ru, rv)
         if height is None:
             return None
         if height < ON_TABLE_M:
@@ -141,16 +149,6 @@ def _distance_to_regions(mask: np.ndarray, u: float, v: float) -> float:
         return float("inf")
     vs, us = np.nonzero(big)
     return float(np.sqrt(((us - u) ** 2 + (vs - v) ** 2).min()))
-
-
-def _height_at(heights: np.ndarray, u: float, v: float, radius: int = 2) -> float | None:
-    """Median height in a small window, None where depth is missing."""
-    h, w = heights.shape
-    iu, iv = int(round(u)), int(round(v))
-    win = heights[max(0, iv - radius):min(h, iv + radius + 1),
-                  max(0, iu - radius):min(w, iu + radius + 1)]
-    good = win[np.isfinite(win)]
-    return float(np.median(good)) if good.size else None
 
 
 def _fmt(point: tuple[float, float]) -> str:

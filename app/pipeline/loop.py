@@ -27,13 +27,14 @@ from app.llm.base import ImageInput
 from app.llm.recorder import ModuleCaller, Prompt
 from app.pipeline import geometry, prompting
 from app.pipeline.cell import ActionResult, Cell, CellInfo, Frame
-from app.pipeline.keypoint_check import MIN_REGION_PX, KeypointCheck, marker_quad
+from app.pipeline.keypoint_check import MIN_REGION_PX, KeypointCheck
 from app.pipeline.knowledge import Reference, Retriever, as_prompt_text, forbidding_rule
 from app.pipeline.plan_entities import entity_from_plan
 from app.pipeline.rules import action_problem, enforce
 from app.pipeline.schemas import Action, Entity, Keypoint, Matching, Plan
+from app.pipeline.sensing import prepare
 from app.pipeline.verify import Verdict, verify
-from app.vision.segment import blobs, target_mask
+from app.vision.scene import view as scene_view
 
 MODULES = ("goal", "entity", "perception", "matching", "action")
 # Attempts of one step: the first try and one more (sense, perceive and plan again), then the
@@ -214,11 +215,11 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
              hooks: JobHooks, previous: str | None = None) -> tuple[dict[str, Any], Verdict]:
     """Sense, find the part, act, and check the result from new images."""
     hooks.check_halt()  # a render cannot be cut short: none starts after a stop
-    frame = cell.sense()
+    sensed = prepare(cell.sense(), info)  # colour constancy and heights: see sensing.py
+    frame, pose = sensed.frame, sensed.pose
     hooks.check_halt()
     image = image_input(frame.rgb)
-    pose = geometry.frame_pose(frame, info)
-    image.heights = geometry.surface_heights(frame, info, pose)
+    image.heights = sensed.heights
     frame_sha = hooks.save_image(image.png)
     hooks.step_progress(index, "frame", frame_sha256=frame_sha)
     hooks.check_halt()
@@ -226,8 +227,8 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     check_presence(index, entity, image, frame_sha, job, caller)
     hooks.check_halt()
     try:
-        keypoint, refined = locate(index, entity, frame, image, info, pose, job, caller,
-                                   previous)
+        keypoint, refined = locate(index, entity, frame, image, info, sensed.marker, job,
+                                   caller, previous)
     except PartNotFound as exc:
         if job.presence != "perception":
             raise
@@ -276,7 +277,7 @@ def check_presence(index: int, entity: Entity, image: ImageInput, frame_sha: str
     perception no model is asked here: only a frame without the part's colour is missing."""
     if job.presence == "perception":
         assert image.rgb is not None
-        if not _colour_in_view(image.rgb, entity):
+        if not _colour_in_view(image.rgb, image.heights, entity):
             raise PartMissing(f"{describe_part(entity)} is not in the camera image",
                               part=entity.model_dump(), frame_sha256=frame_sha)
         return
@@ -290,14 +291,13 @@ def check_presence(index: int, entity: Entity, image: ImageInput, frame_sha: str
                           part=entity.model_dump(), frame_sha256=frame_sha)
 
 
-def _colour_in_view(rgb: np.ndarray, entity: Entity) -> bool:
-    """Whether the frame shows a region of the part's colour big enough to be a part."""
-    mask, _ = target_mask(rgb, entity.color)
-    return bool(blobs(mask, MIN_REGION_PX))
+def _colour_in_view(rgb: np.ndarray, heights: np.ndarray | None, entity: Entity) -> bool:
+    """Whether the product shows a region of the part's colour big enough to be a part."""
+    return bool(scene_view(rgb, heights).candidates(entity.color, MIN_REGION_PX))
 
 
 def locate(index: int, entity: Entity, frame: Frame, image: ImageInput, info: CellInfo,
-           pose: geometry.Pose, job: JobInput, caller: ModuleCaller,
+           marker: np.ndarray, job: JobInput, caller: ModuleCaller,
            previous: str | None = None) -> tuple[Keypoint, tuple[float, float]]:
     """Module 5: where the part is in the image, checked against the image, and its refinement.
 
@@ -305,8 +305,7 @@ def locate(index: int, entity: Entity, frame: Frame, image: ImageInput, info: Ce
     question twice (temperature 0) would otherwise give the same wrong answer again."""
     height, width = frame.rgb.shape[:2]
     check = KeypointCheck(rgb=frame.rgb, heights=image.heights, color=entity.color,
-                          name=entity.name,
-                          marker=marker_quad(pose, frame.K, frame.dist, info.marker_length))
+                          name=entity.name, marker=marker)
     prompt = prompting.render("perception", name=entity.name, color=entity.color or "",
                               type=entity.type or "part", width=width, height=height)
     prompt = second_look(prompt, previous)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from app.vision.scene import SceneView
 from app.vision.segment import largest_face, quad_centre, target_mask
 
 _DIRS = np.array([(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1)], float)
@@ -81,11 +82,13 @@ def refine_keypoint(
     bbox: tuple[float, float, float, float] | None = None,
     steps: int = 50,
     mask: np.ndarray | None = None,
+    scene: SceneView | None = None,
 ) -> tuple[float, float]:
     """Climb from `point` to the centre of the top face of the colour region it points at.
 
     No or an unknown colour uses saturated pixels. With no matching pixel at all the point is
-    returned unchanged: there is nothing to refine on, and matching reports absent parts.
+    returned unchanged: there is nothing to refine on, and matching reports absent parts. With
+    the frame's `scene` (depth at hand) the top face is found by height as well as shading.
     """
     if mask is None:  # the caller may have it already (the keypoint check does)
         mask, _ = target_mask(rgb, color)
@@ -95,7 +98,8 @@ def refine_keypoint(
     if not mask.any():
         return (float(point[0]), float(point[1]))
     # Climb on the part's top face: its side faces share the hue but are not where to grip.
-    face = largest_face(rgb, _region_for(mask, u, v, bbox))
+    region = _region_for(mask, u, v, bbox)
+    face = scene.top_face(region) if scene is not None else largest_face(rgb, region)
     score, size = score_map(face)
     # Far outside the part the blurred map is flat (or belongs to nothing): start from the
     # nearest matching pixel instead, as the paper's search starts from the nearest hue match.

@@ -83,9 +83,12 @@ def shading_edges(rgb: np.ndarray, *, step: int = 20) -> np.ndarray:
     return cv2.morphologyEx(v, cv2.MORPH_GRADIENT, _KERNEL) >= step
 
 
-def largest_face(rgb: np.ndarray, mask: np.ndarray, *, min_fraction: float = 0.3) -> np.ndarray:
-    """The biggest evenly shaded piece of a part's mask (its top face); the mask if none is big."""
-    pieces = (mask & ~shading_edges(rgb)).astype(np.uint8)
+def largest_face(rgb: np.ndarray, mask: np.ndarray, *, min_fraction: float = 0.3,
+                 step: int = 20) -> np.ndarray:
+    """The biggest evenly shaded piece of a part's mask (its top face); the mask if none is big.
+
+    `step` is the brightness step that parts two faces (see `shading_edges`)."""
+    pieces = (mask & ~shading_edges(rgb, step=step)).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(pieces, connectivity=4)
     if n < 2:
         return mask

@@ -7,7 +7,8 @@ import numpy as np
 
 from app.errors import PartNotFound
 from app.llm.symbolic.entity import shape_type
-from app.vision.segment import Blob, blobs, largest_face, quad_centre, target_mask
+from app.vision.scene import view
+from app.vision.segment import Blob, quad_centre
 
 # Flat box-like parts: the camera sees a (perspective) rectangle, so a ragged region of the same
 # colour (a robot link, a shadowed side face, a cable) should lose against a clean rectangle.
@@ -56,10 +57,8 @@ def _on_top(found: list[Blob], scores: list[float], heights: np.ndarray) -> Blob
     """Among well-fitting blobs, the best fit of those whose surface is highest: of a stack's
     layers, or a part and a same-coloured strip of one below it, grip the one on top."""
     strong = [(b, s) for b, s in zip(found, scores, strict=True) if s >= STRONG * max(scores)]
-    tops = [float(np.nanmedian(np.where(b.mask, heights, np.nan))) for b, _ in strong]
-    highest = max((t for t in tops if np.isfinite(t)), default=np.nan)
-    if not np.isfinite(highest):
-        return max(strong, key=lambda bs: bs[1])[0]
+    tops = [float(np.median(heights[b.mask])) for b, _ in strong]
+    highest = max(tops)
     on_top = [bs for bs, t in zip(strong, tops, strict=True) if t >= highest - ON_TOP_M]
     return max(on_top, key=lambda bs: bs[1])[0]
 
@@ -68,24 +67,30 @@ def locate(rgb: np.ndarray, target: dict, *, min_area: int = 150,
            heights: np.ndarray | None = None) -> dict:
     """Keypoint {point_2d, label, bbox_2d} of the best-fitting blob; PartNotFound if none.
 
-    With `heights` (surface height per pixel) the part on top wins among good fits."""
-    mask, what = target_mask(rgb, target.get("color"))
-    found = blobs(mask, min_area)
+    With `heights` (surface height per pixel) only what stands on the product counts, and the
+    part on top wins among good fits."""
+    scene = view(rgb, heights)
+    color = target.get("color")
+    found = scene.candidates(color, min_area)
+    mask, what = scene.mask(color)
     label = str(target.get("name") or target.get("type") or "part")
     if not found:
+        apart = scene.elsewhere(color)
+        where = (f", {apart} of them standing apart from the product (not the part)"
+                 if apart else "")
         raise PartNotFound(
-            f"no {what} region of at least {min_area} px for {label!r}: "
-            f"saw {int(mask.sum())} {what} pixels in total"
+            f"no {what} region of at least {min_area} px for {label!r} on the product: "
+            f"saw {int(mask.sum())} {what} pixels in total{where}"
         )
     kind = target.get("type") or shape_type(str(target.get("name") or ""))
     scores = [_score(b, kind, rgb.shape) for b in found]
-    if heights is not None:
-        best = _on_top(found, scores, heights)
+    if scene.heights is not None:
+        best = _on_top(found, scores, scene.heights.h)
     else:
         best = found[int(np.argmax(scores))]
     u0, v0, u1, v1 = best.bbox
     # Grip the top face: the visible side faces would pull the centroid towards the camera.
-    face = largest_face(rgb, best.mask)
+    face = scene.top_face(best.mask)
     point = quad_centre(face) if kind in RECTANGULAR_TYPES else None
     return {
         "point_2d": list(point or grip_point(face)),

@@ -54,7 +54,8 @@ def _perception(request: ModuleRequest) -> dict[str, Any]:
 def _matching(request: ModuleRequest) -> dict[str, Any]:
     from app.llm.symbolic.matching import match
 
-    return match(_rgb(request), request.context["components"])
+    return match(_rgb(request), request.context["components"],
+                 heights=request.images[0].heights if request.images else None)
 
 
 def _action(request: ModuleRequest) -> dict[str, Any]:

@@ -1,0 +1,65 @@
+"""A camera frame made ready for perception: the marker's pose, colour constancy, heights.
+
+Every module of a step looks at the same prepared frame: the marker's black border and white
+margin give this frame's black level and white point (`app.vision.constancy`), the bare table
+gives its brightness field, and the depth gives the height of every pixel above the marker
+plane. The model, symbolic or neural, the keypoint check and the stored step frame all get
+the corrected colours; on a frame that already reads nominal nothing changes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from app.pipeline import geometry
+from app.pipeline.cell import CellInfo, Frame
+from app.pipeline.keypoint_check import marker_quad
+from app.vision.constancy import Balance, flat_field, marker_balance
+from app.vision.depth import clean_heights
+
+TABLE_M = 0.003  # a pixel this close to the marker plane is bare table (for the flat field)
+MARKER_CLEAR = 1.6  # of the marker's half-size: the table's pixels keep this far from it
+
+
+@dataclass
+class Sensed:
+    """One prepared frame: the corrected frame, the raw one, and what was read off it."""
+
+    frame: Frame  # colours corrected; depth as the sensor gave it
+    raw: Frame
+    pose: geometry.Pose
+    heights: np.ndarray  # (H, W) float32 height above the marker plane, NaN without depth
+    marker: np.ndarray  # (4, 2) the marker's corners in the frame
+    balance: Balance | None  # None: the marker's squares could not be read
+
+
+def _table_pixels(heights: np.ndarray, marker: np.ndarray) -> np.ndarray:
+    """Bare-table pixels: on the table plane (noise and holes dealt with), clear of the marker."""
+    cleaned = clean_heights(heights)
+    table = (np.abs(cleaned.h) < TABLE_M) & ~cleaned.missing
+    centre = marker.mean(axis=0)
+    reach = MARKER_CLEAR * float(np.abs(marker - centre).max())
+    h, w = heights.shape
+    u0, u1 = int(max(centre[0] - reach, 0)), int(min(centre[0] + reach + 1, w))
+    v0, v1 = int(max(centre[1] - reach, 0)), int(min(centre[1] + reach + 1, h))
+    table[v0:v1, u0:u1] = False
+    return table
+
+
+def prepare(frame: Frame, info: CellInfo, pose: geometry.Pose | None = None) -> Sensed:
+    """The frame's pose, heights and colour-corrected pixels (read-only arrays)."""
+    pose = pose or geometry.frame_pose(frame, info)
+    marker = marker_quad(pose, frame.K, frame.dist, info.marker_length)
+    heights = geometry.surface_heights(frame, info, pose)
+    balance = marker_balance(frame.rgb, marker)
+    rgb = frame.rgb if balance is None else balance.apply(frame.rgb)
+    rgb = flat_field(rgb, _table_pixels(heights, marker), anchor=tuple(marker.mean(axis=0)))
+    if rgb is not frame.rgb:
+        rgb = np.ascontiguousarray(rgb)
+        rgb.flags.writeable = False  # shared by every module of the step, like the frame
+    heights.flags.writeable = False
+    corrected = frame if rgb is frame.rgb else replace(frame, rgb=rgb)
+    return Sensed(frame=corrected, raw=frame, pose=pose, heights=heights, marker=marker,
+                  balance=balance)

@@ -1,0 +1,113 @@
+"""What stands above the table, from a height map (metres above the table per pixel).
+
+A real depth sensor is noisy (more so far away), loses pixels at edges and on dark or shiny
+surfaces, and steps in quantised levels; the height map computed from it inherits all three.
+`clean_heights` fills the holes from their nearest neighbours, takes a 5x5 median and refits
+the table plane (a slightly wrong marker tilt leaves the table sloping by millimetres across
+the frame). `standing` and `footprint` then give what stands on the table and the one large
+structure that is the product.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+TABLE_BAND_M = 0.015  # pixels this close to the table plane take part in refitting it
+STANDING_M = 0.005  # a surface this high above the table stands on it
+ROBOT_M = 0.40  # nothing of a product on the table reaches this high: it is the robot
+MIN_PRODUCT_PX = 400
+
+
+@dataclass
+class Heights:
+    """A cleaned height map and what cleaning measured."""
+
+    h: np.ndarray  # (H, W) float32, metres above the refitted table plane, 5x5 median, no NaN
+    raw: np.ndarray  # the same before the median: sharp outlines, the sensor's noise
+    missing: np.ndarray  # (H, W) bool, pixels that had no depth
+    noise_m: float  # sigma of the raw heights on the bare table, after the refit
+
+
+def _fill(h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Missing pixels take the value of their nearest valid neighbour."""
+    missing = ~np.isfinite(h)
+    if not missing.any():
+        return h.astype(np.float32), missing
+    if missing.all():
+        return np.zeros(h.shape, np.float32), missing
+    _, labels = cv2.distanceTransformWithLabels(missing.astype(np.uint8), cv2.DIST_L2, 3,
+                                                labelType=cv2.DIST_LABEL_PIXEL)
+    # Labels number the zero (valid) pixels in scan order; map each label to its value.
+    values = np.zeros(int(labels.max()) + 1, np.float32)
+    valid_labels = labels[~missing]
+    values[valid_labels] = h[~missing]
+    return values[labels].astype(np.float32), missing
+
+
+def _table_plane(h: np.ndarray, missing: np.ndarray, step: int = 4) -> np.ndarray | None:
+    """(a, b, c) of the plane a*u + b*v + c that the table's pixels lie on, robustly."""
+    sub = h[::step, ::step]
+    ok = (~missing[::step, ::step]) & (np.abs(sub) < TABLE_BAND_M)
+    vs, us = np.nonzero(ok)
+    if len(vs) < 500:
+        return None
+    a = np.column_stack([us * step, vs * step, np.ones(len(us))]).astype(np.float64)
+    y = sub[vs, us].astype(np.float64)
+    keep = np.ones(len(y), bool)
+    for _ in range(3):
+        coef, *_ = np.linalg.lstsq(a[keep], y[keep], rcond=None)
+        res = np.abs(y - a @ coef)
+        keep = res <= max(3.0 * 1.4826 * float(np.median(res[keep])), 5e-4)
+    return coef
+
+
+def clean_heights(heights: np.ndarray) -> Heights:
+    """Holes filled, a 5x5 median, the table refitted to height 0; the raw noise measured."""
+    filled, missing = _fill(heights)
+    coef = _table_plane(filled, missing)
+    if coef is not None:
+        hh, ww = filled.shape
+        v, u = np.mgrid[0:hh, 0:ww].astype(np.float32)
+        filled = filled - (coef[0] * u + coef[1] * v + coef[2]).astype(np.float32)
+    smooth = cv2.medianBlur(filled, 5)
+    table = (~missing) & (np.abs(smooth) < 0.5 * TABLE_BAND_M)
+    res = (filled - smooth)[table]
+    noise = 1.4826 * float(np.median(np.abs(res))) if res.size > 100 else 0.0
+    return Heights(h=smooth, raw=filled, missing=missing, noise_m=noise)
+
+
+def standing(h: np.ndarray, *, low: float = STANDING_M, high: float = ROBOT_M) -> np.ndarray:
+    """Pixels whose surface stands on the table, below the robot's height."""
+    return (h > low) & (h < high)
+
+
+PART_OF_PRODUCT = 0.3  # a structure this large against the largest is the product's, too
+
+
+def footprint(stand: np.ndarray, *, min_px: int = MIN_PRODUCT_PX) -> np.ndarray | None:
+    """The product's silhouette: the largest standing structure clear of the image border,
+    with any other of at least `PART_OF_PRODUCT` its size (a product may show apart in two).
+
+    The robot's links reach in from the border; what stands apart from the product (a tool, a
+    cup, a loose box) is a much smaller structure. None when nothing is big enough.
+    """
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(stand.astype(np.uint8),
+                                                           connectivity=8)
+    if n < 2:
+        return None
+    h, w = stand.shape
+    x, y, bw, bh, area = (stats[1:, k] for k in range(5))
+    inside = (x > 0) & (y > 0) & (x + bw < w) & (y + bh < h)
+    big = area >= min_px
+    pick = np.flatnonzero(big & inside)
+    if not pick.size:
+        pick = np.flatnonzero(big)
+    if not pick.size:
+        return None
+    largest = int(area[pick].max())
+    keep = np.zeros(n, bool)
+    keep[1 + pick[area[pick] >= PART_OF_PRODUCT * largest]] = True
+    return keep[labels]

@@ -1,0 +1,197 @@
+"""One frame as perception reads it: colour masks that hold on a real camera's frames.
+
+`SceneView` joins colour and depth. The colour image is smoothed first when the sensor is
+noisy (a 5x5 median keeps edges where they are); with a height map, a part's mask keeps only
+what stands on the table (the bare table, its shadows, the flat marker and a tint of the
+table can never be a part) and the product's footprint tells a part from a thing of the same
+colour standing elsewhere on the table. Without heights (a plain photo) it is the colour mask
+alone, as before.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from app.vision.colors import HSV_RANGES, canonical
+from app.vision.depth import ROBOT_M, Heights, clean_heights, footprint, standing
+from app.vision.segment import (
+    Blob,
+    blobs,
+    hsv_image,
+    largest_face,
+    shading_edges,
+    target_mask,
+)
+
+# Grain: the 90th percentile of the brightness step between neighbouring pixels over the frame
+# (on a clean render the flat table and faces make it 0; sensor noise and JPEG blocks raise it).
+SMOOTH_ABOVE = 8.0  # grain from which masks are taken on a 5x5 median of the frame
+EDGE_STEP = 20  # a brightness step this large between neighbours is a fold between faces
+EDGE_GRAIN = 2.0  # ... or this many times the grain left after smoothing, if that is more
+ACHROMATIC = {"black", "gray", "silver", "white"}
+TOP_BAND_M = 0.006  # a top face's pixels lie this close to its height (plus the depth noise)
+PIECE_SHARE = 0.1  # an evenly shaded piece this large (of the top band) may be the top face
+FACE_STEP_M = 0.003  # pieces whose heights differ less than this (plus noise) are one face
+_SQUARE3 = np.ones((3, 3), np.uint8)
+_SQUARE5 = np.ones((5, 5), np.uint8)
+
+
+@dataclass
+class SceneView:
+    """Masks and depth structure of one frame; build with `view`, which caches the last one."""
+
+    rgb: np.ndarray  # what masks are taken on (smoothed if the frame was noisy)
+    grain: float  # of the frame as given (see SMOOTH_ABOVE)
+    edge_step: int  # the brightness step that parts faces on `rgb`
+    heights: Heights | None
+    stand: np.ndarray | None = None  # standing on the table, below the robot
+    product: np.ndarray | None = None  # the product's footprint (grown by a few pixels)
+    _masks: dict = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def build(cls, rgb: np.ndarray, heights: np.ndarray | None = None) -> SceneView:
+        g = grain(rgb)
+        img, step = rgb, EDGE_STEP
+        if g > SMOOTH_ABOVE:
+            img = cv2.medianBlur(np.ascontiguousarray(rgb[..., :3]), 5)
+            step = max(EDGE_STEP, int(round(EDGE_GRAIN * grain(img))))
+        if heights is None:
+            return cls(rgb=img, grain=g, edge_step=step, heights=None)
+        hm = clean_heights(heights)
+        stand = standing(hm.h)
+        prod = footprint(stand)
+        if prod is not None:
+            prod = cv2.dilate(prod.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+        return cls(rgb=img, grain=g, edge_step=step, heights=hm, stand=stand, product=prod)
+
+    def colour(self, color: str | None) -> tuple[np.ndarray, str]:
+        """The colour's mask by colour alone, and a word for it."""
+        key = canonical(color) if color else None
+        if key not in self._masks:
+            self._masks[key] = target_mask(self.rgb, color)
+        return self._masks[key]
+
+    def mask(self, color: str | None) -> tuple[np.ndarray, str]:
+        """The target colour's mask (standing pixels only, with heights) and a word for it."""
+        m, word = self.colour(color)
+        if self.stand is None:
+            return m, word
+        return m & self._grown_stand(), word
+
+    def _grown_stand(self) -> np.ndarray:
+        # A part's outline may sit a pixel off its depth edge: grow the standing mask by a
+        # pixel so no side of a part is shaved.
+        if "_grown" not in self._masks:
+            assert self.stand is not None
+            self._masks["_grown"] = cv2.dilate(self.stand.astype(np.uint8), _SQUARE3) > 0
+        return self._masks["_grown"]
+
+    def flat(self, color: str | None) -> np.ndarray:
+        """Pixels of the colour lying flat on the table (a print, a tint, a shadow)."""
+        m, _ = self.colour(color)
+        return m & ~self._grown_stand() if self.stand is not None else np.zeros_like(m)
+
+    def part_mask(self, color: str | None) -> np.ndarray:
+        """The colour's mask on the product only (all of it when no product was found)."""
+        m, _ = self.mask(color)
+        return m if self.product is None else m & self.product
+
+    def apart(self, color: str | None) -> np.ndarray:
+        """Pixels of the colour standing on the table apart from the product."""
+        m, _ = self.mask(color)
+        return m & ~self.product if self.product is not None else np.zeros_like(m)
+
+    def elsewhere(self, color: str | None) -> int:
+        """How many pixels of the colour stand on the table apart from the product."""
+        return int(self.apart(color).sum())
+
+    def candidates(self, color: str | None, min_area: int) -> list[Blob]:
+        """Regions of the colour on the product, largest first."""
+        return blobs(self.part_mask(color), min_area)
+
+    def height_at(self, u: float, v: float, radius: int = 2) -> float | None:
+        """Median cleaned height around a pixel; None without heights or where depth is lost."""
+        if self.heights is None:
+            return None
+        hh, ww = self.heights.h.shape
+        iu, iv = int(round(u)), int(round(v))
+        win = (slice(max(0, iv - radius), min(hh, iv + radius + 1)),
+               slice(max(0, iu - radius), min(ww, iu + radius + 1)))
+        good = ~self.heights.missing[win]
+        if not good.any():
+            return None
+        return float(np.median(self.heights.h[win][good]))
+
+    def top_face(self, region: np.ndarray) -> np.ndarray:
+        """The region's top face: by height when there is depth, then by even shading.
+
+        A box seen obliquely shows its top and one or two side faces in the same colour; under
+        a light from the camera's side they are shaded alike and shading cannot part them, but
+        the top face is the region's highest flat surface and the side faces fall away from it.
+        Shading may also split one face (a highlight; the renderer lights a box face as two
+        triangles): every large evenly shaded piece at the top's height belongs to it.
+        """
+        if self.heights is None or not region.any():
+            return largest_face(self.rgb, region, step=self.edge_step)
+        hs = self.heights
+        # The top's height from the median map (robust); which pixels lie on it from the
+        # unfiltered one, whose outline keeps the corners a median rounds off.
+        top = float(np.percentile(hs.h[region], 90))
+        band = TOP_BAND_M + 3.0 * hs.noise_m
+        near = (np.abs(hs.raw - top) <= band).astype(np.uint8)
+        near = region & (cv2.morphologyEx(near, cv2.MORPH_CLOSE, _SQUARE3) > 0)
+        total = int(near.sum())
+        if total < 0.3 * int(region.sum()):
+            return largest_face(self.rgb, region, step=self.edge_step)
+        pieces = (near & ~shading_edges(self.rgb, step=self.edge_step)).astype(np.uint8)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(pieces, connectivity=4)
+        big = [k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] >= PIECE_SHARE * total]
+        if not big:
+            return near  # textured or noisy: no piece dominates, keep all at the top's height
+        level = {k: float(np.median(hs.h[labels == k])) for k in big}
+        highest = max(level.values())
+        keep = [k for k in big if level[k] >= highest - (FACE_STEP_M + 2.0 * hs.noise_m)]
+        face = np.isin(labels, keep)
+        # Close the one-pixel seams that shading edges left between the pieces of the face.
+        face = near & (cv2.morphologyEx(face.astype(np.uint8), cv2.MORPH_CLOSE, _SQUARE5) > 0)
+        return face if int(face.sum()) >= 0.3 * total else near
+
+
+def grain(rgb: np.ndarray) -> float:
+    """The 90th percentile of the 3x3 brightness range over the frame (every other pixel)."""
+    v = hsv_image(rgb)[..., 2]
+    return float(np.percentile(cv2.morphologyEx(v, cv2.MORPH_GRADIENT, _SQUARE3)[::2, ::2], 90))
+
+
+def is_achromatic(color: str | None) -> bool:
+    """Whether a colour name is one of the greys (hue says nothing about them)."""
+    return bool(color) and canonical(color) in ACHROMATIC
+
+
+def known(color: str | None) -> bool:
+    """Whether the colour has a range in the HSV table."""
+    return bool(color) and canonical(color) in HSV_RANGES
+
+
+_LAST: list = []  # (rgb, heights, view) of the last call: one frame is asked about many times
+
+
+def _frozen(a: np.ndarray | None) -> bool:
+    return a is None or not a.flags.writeable
+
+
+def view(rgb: np.ndarray, heights: np.ndarray | None = None) -> SceneView:
+    """The SceneView of a frame, reusing the last one when asked about the same read-only
+    arrays again (matching, perception and the keypoint check all look at one frame)."""
+    if _LAST and _LAST[0] is rgb and _LAST[1] is heights:
+        return _LAST[2]
+    out = SceneView.build(rgb, heights)
+    if _frozen(rgb) and _frozen(heights):
+        _LAST[:] = [rgb, heights, out]
+    return out
+
+
+__all__ = ["ROBOT_M", "SceneView", "is_achromatic", "known", "view"]
