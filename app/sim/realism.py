@@ -51,8 +51,10 @@ KNOBS: dict[str, Knob] = {
                            (0, 0.02, 0.08, 0.2), 0.5),
     "light_kelvin": Knob("light", "colour temperature change from 6500 K", (0, 700, 1800, 3000),
                          4000),
-    "shadows": Knob("light", "the light casts shadows (a second render pass)",
-                    (False, False, True, True)),
+    # Hard shadows of one directional light are harsh; a cell under ceiling lights has soft
+    # ones. TinyRenderer's shadow pass also costs as much as the frame itself.
+    "shadows": Knob("light", "the light casts hard shadows (a second render pass: twice the "
+                    "render time)", (False, False, False, True)),
     # colour sensor (post-processing of the rendered RGB)
     "read_noise": Knob("colour", "sensor read noise, sigma in grey levels", (0, 1.0, 2.0, 4.0),
                        30),
@@ -499,9 +501,18 @@ def _texture(rng: np.random.Generator, hsv: np.ndarray, amplitude: float,
     return cv2.cvtColor(img, cv2.COLOR_HSV2RGB)
 
 
+BANK_PAD = 64  # noise banks are this many pixels larger than the frame, each way
+
+
 class Sensor:
     """One camera's light, colour and depth model; per-job draws fixed at construction, the
-    noise of frame n drawn from the seed, the view and n."""
+    noise of frame n drawn from the seed, the view and n.
+
+    Per-pixel Gaussian noise costs more than the rest of the model together (a million draws
+    a frame), so each camera draws one bank of it per job, BANK_PAD pixels larger than its
+    frames, and frame n reads it at an offset drawn for n: 4096 distinct noise fields, each
+    white, none read at the same place twice in a row.
+    """
 
     def __init__(self, realism: Realism, view: str):
         self.realism, self.view = realism, view
@@ -512,16 +523,36 @@ class Sensor:
         self.white = np.array([1.0 + d[1] * k["white_balance"], 1.0,
                                1.0 + d[2] * k["white_balance"]], np.float32)
         self.blur = k["blur_px"] * (0.75 + d[3] / 4)  # half..all of the knob
-        self._vignette: dict[tuple[int, int], np.ndarray] = {}
+        self._cache: dict[tuple, np.ndarray] = {}
 
     def vignette(self, h: int, w: int) -> np.ndarray:
-        """Per-pixel gain: 1 at the centre, 1 - vignetting at the corners (cos^4-like)."""
-        if (h, w) not in self._vignette:
-            yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
-            r2 = ((xx - (w - 1) / 2) ** 2 + (yy - (h - 1) / 2) ** 2) / (((w - 1) / 2) ** 2
-                                                                           + ((h - 1) / 2) ** 2)
-            self._vignette[(h, w)] = (1.0 - self.knobs["vignetting"] * r2)[..., None]
-        return self._vignette[(h, w)]
+        """Per-pixel gain: 1 at the centre, 1 - vignetting at the corners (radius squared)."""
+        yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
+        r2 = ((xx - (w - 1) / 2) ** 2 + (yy - (h - 1) / 2) ** 2) / (((w - 1) / 2) ** 2
+                                                                       + ((h - 1) / 2) ** 2)
+        return 1.0 - self.knobs["vignetting"] * r2
+
+    def _gains(self, h: int, w: int) -> np.ndarray:
+        """Vignetting x exposure x white balance per pixel and channel, made once per size.
+        (White balance before the noise rather than after: the noise then misses a gain
+        error of a few percent, which no test of a frame could tell.)"""
+        key = ("gains", h, w)
+        if key not in self._cache:
+            gains = np.ones((h, w, 3), np.float32) * (self.white * np.float32(self.gain))
+            if self.knobs["vignetting"]:
+                gains *= self.vignette(h, w)[..., None]
+            self._cache[key] = gains
+        return self._cache[key]
+
+    def _noise(self, shape: tuple[int, ...], name: str, rng: np.random.Generator) -> np.ndarray:
+        """Standard normal noise of `shape` for one frame, read from this camera's bank."""
+        key = ("bank", name, shape)
+        if key not in self._cache:
+            big = (shape[0] + BANK_PAD, shape[1] + BANK_PAD, *shape[2:])
+            self._cache[key] = self.realism.rng("bank", self.view, name).standard_normal(
+                big, dtype=np.float32)
+        dy, dx = rng.integers(0, BANK_PAD, size=2)
+        return self._cache[key][dy:dy + shape[0], dx:dx + shape[1]]
 
     def apply(self, rgb: np.ndarray, depth: np.ndarray, index: int) -> tuple[np.ndarray,
                                                                              np.ndarray]:
@@ -530,27 +561,24 @@ class Sensor:
         return self.colour(rgb, rng), self.depth(depth, rng)
 
     def colour(self, rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Optics (vignetting, blur), exposure, shot and read noise, white balance, JPEG."""
+        """Optics (blur, vignetting), exposure, white balance, shot and read noise, JPEG."""
         k = self.knobs
         if not self.realism.any("colour"):
             return rgb
-        img = rgb.astype(np.float32)
-        if k["vignetting"]:
-            img *= self.vignette(*img.shape[:2])
         if self.blur > 0:
-            img = cv2.GaussianBlur(img, (0, 0), self.blur)
-        img *= self.gain
+            rgb = cv2.GaussianBlur(rgb, (0, 0), self.blur)
+        img = cv2.multiply(rgb.astype(np.float32), self._gains(*rgb.shape[:2]))
         if k["read_noise"] or k["shot_noise"]:
             sigma = np.sqrt(k["read_noise"] ** 2 + k["shot_noise"] ** 2 * np.maximum(img, 0.0))
-            img += rng.standard_normal(img.shape, dtype=np.float32) * sigma
-        img *= self.white
+            img += self._noise(img.shape, "colour", rng) * sigma
         out = np.clip(np.rint(img), 0, 255).astype(np.uint8)
         if k["jpeg_loss"]:
             quality = int(round(100 - k["jpeg_loss"]))
-            ok, buf = cv2.imencode(".jpg", out[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, quality])
+            ok, buf = cv2.imencode(".jpg", cv2.cvtColor(out, cv2.COLOR_RGB2BGR),
+                                   [cv2.IMWRITE_JPEG_QUALITY, quality])
             assert ok, "JPEG encoding of a camera frame failed"
-            out = cv2.imdecode(buf, cv2.IMREAD_COLOR)[:, :, ::-1]
-        return np.ascontiguousarray(out)
+            out = cv2.cvtColor(cv2.imdecode(buf, cv2.IMREAD_COLOR), cv2.COLOR_BGR2RGB)
+        return out
 
     def depth(self, depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Noise and quantisation growing with z**2, missing returns at depth jumps and at
@@ -562,7 +590,7 @@ class Sensor:
         finite = np.isfinite(z)
         z2 = np.where(finite, z, 0.0) ** 2
         if k["depth_noise_m"]:
-            z = z + rng.standard_normal(z.shape, dtype=np.float32) * (k["depth_noise_m"] * z2)
+            z = z + self._noise(z.shape, "depth", rng) * (k["depth_noise_m"] * z2)
         if k["depth_step_m"]:  # in disparity (1/z), as stereo and structured light do
             q = k["depth_step_m"]
             with np.errstate(divide="ignore"):

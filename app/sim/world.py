@@ -188,26 +188,31 @@ def _plane_obj(sx: float, sy: float, cells: int) -> str:
 
 
 def dress_table(cid: int, table: int, look: TableLook | None) -> int | None:
-    """Tint the table and, with a texture, lay a textured top on it (visual only); returns
-    that top's body id. The table box keeps the tint, so its sides and the 3D view show it."""
+    """Lay a tinted (and maybe textured) top on the table, visual only; returns its body id.
+
+    The top replaces the box's top face, so the box is no longer drawn (alpha 0; it keeps
+    the tint's colour, which the 3D view reads): the table fills most of the image and is
+    about two thirds of a frame's render time, which drawing both would double.
+    """
     if look is None:
         return None
-    p.changeVisualShape(table, -1, rgbaColor=rgba(look.rgb), physicsClientId=cid)
+    p.changeVisualShape(table, -1, rgbaColor=[*rgba(look.rgb)[:3], 0.0], physicsClientId=cid)
+    obj = CACHE_DIR / f"table_top_{TABLE_SIZE[0]:.2f}x{TABLE_SIZE[1]:.2f}_{_TOP_GRID}.obj"
+    if not obj.is_file():
+        CACHE_DIR.mkdir(parents=True, exist_ok=True)
+        _write_atomic(obj, _plane_obj(TABLE_SIZE[0], TABLE_SIZE[1], _TOP_GRID).encode())
+    vis = p.createVisualShape(p.GEOM_MESH, fileName=str(obj), physicsClientId=cid)
+    top = p.createMultiBody(0.0, -1, vis, basePosition=(*TABLE_CENTRE_XY, _TOP_LIFT),
+                            physicsClientId=cid)
     if look.texture is None:
-        return None
-    CACHE_DIR.mkdir(parents=True, exist_ok=True)
+        p.changeVisualShape(top, -1, rgbaColor=rgba(look.rgb), physicsClientId=cid)
+        return top
     ok, png = cv2.imencode(".png", cv2.cvtColor(look.texture, cv2.COLOR_RGB2BGR))
     assert ok, "PNG encoding of the table texture failed"
     data = png.tobytes()
     tex_path = CACHE_DIR / f"table_{hashlib.sha256(data).hexdigest()[:16]}.png"
     if not tex_path.is_file():  # one file per distinct texture, shared by the workers
         _write_atomic(tex_path, data)
-    obj = CACHE_DIR / f"table_top_{TABLE_SIZE[0]:.2f}x{TABLE_SIZE[1]:.2f}_{_TOP_GRID}.obj"
-    if not obj.is_file():
-        _write_atomic(obj, _plane_obj(TABLE_SIZE[0], TABLE_SIZE[1], _TOP_GRID).encode())
-    vis = p.createVisualShape(p.GEOM_MESH, fileName=str(obj), physicsClientId=cid)
-    top = p.createMultiBody(0.0, -1, vis, basePosition=(*TABLE_CENTRE_XY, _TOP_LIFT),
-                            physicsClientId=cid)
     texture = p.loadTexture(str(tex_path), physicsClientId=cid)
     p.changeVisualShape(top, -1, textureUniqueId=texture, rgbaColor=(1, 1, 1, 1),
                         physicsClientId=cid)
