@@ -347,10 +347,9 @@ def test_clutter_stands_outside_the_product_and_is_an_obstacle_not_a_part(panda,
         assert roles.count("occluder") == (level == "harsh")
         target = next(it for it in items if it.role == "target_colour")
         assert R.names_of_hsv(R._hsv(target.rgb)) & {pt.color for pt in DB.parts if pt.rests_on}
-        centre, half = footprint(DB, cell.placement)
-        zone = cell._clutter_zone(cell.placement)
+        centre, half = footprint(DB, cell._built)
         for item in items:
-            gap = R._footprint_distance(zone, np.asarray(item.position[:2]))
+            gap = R.footprint_distance(item.position, centre, half, cell._built.yaw)
             assert gap >= (R.OCCLUDER_GAP if item.role == "occluder" else R.FOOTPRINT_MARGIN)
             assert math.dist(item.position[:2], cell.deposit_world[:2]) > 0.3
             uv = cell.camera.project(item.position)
@@ -385,6 +384,20 @@ def test_the_harsh_occluder_hides_part_of_the_product(panda):
     finally:
         cell.close()
     assert 300 < shown - hidden < 0.5 * shown
+
+
+def test_a_bumped_product_pushes_the_clutter_it_runs_into(panda):
+    cell = SimCell(SB, panda, {}, realism={"level": "none", "seed": 2, "clutter_occluder": True})
+    try:
+        body = cell.scene.clutter[0]
+        before = p.getBasePositionAndOrientation(body, physicsClientId=cell.cid)[0]
+        cell.disturb(0.0, -0.05)  # towards the camera, into the occluder
+        after = p.getBasePositionAndOrientation(body, physicsClientId=cell.cid)[0]
+        lid = p.getBasePositionAndOrientation(cell.scene.parts["lid"], physicsClientId=cell.cid)
+    finally:
+        cell.close()
+    assert after[1] == pytest.approx(before[1] - 0.05)
+    assert lid[0][2] == pytest.approx(cell.initial_poses["lid"]["pos"][2], abs=0.002)
 
 
 def test_the_3d_view_shows_the_clutter_and_the_tints(panda):

@@ -24,6 +24,7 @@ def render_costs(levels: list[str], frames: int = 20, product: str = "SB",
                  robot: str = "panda", seed: int = 1) -> dict[str, dict[str, float]]:
     """Per level: median and 90th-percentile ms per frame, and the cell's build time in ms."""
     cells, build = {}, {}
+    SimCell(PRODUCTS[product], load_template(robot), {}).close()  # warm the caches first
     try:
         for level in levels:
             t0 = time.perf_counter()

@@ -20,7 +20,7 @@ from app.sim.gripper import VacuumCup
 from app.sim.marker import BORDER_LENGTH, MARKER_DICTIONARY, MARKER_ID, MARKER_LENGTH, add_marker
 from app.sim.primitives import DT, Motion
 from app.sim.products import ProductSpec
-from app.sim.realism import ClutterItem, ClutterZone, Realism
+from app.sim.realism import ClutterItem, ClutterZone, Realism, footprint_distance
 from app.sim.robot import RobotTemplate
 from app.sim.world import (
     DEPOSIT_WORLD,
@@ -101,6 +101,7 @@ class SimCell:
                 eye=(dx, dy - 0.25, 0.9), target=(dx, dy, 0.0), width=240, height=180,
                 fov_deg=45.0), sensor=real.sensor("deposit"),
                 pose_error=real.camera_error("deposit"))
+            self._built, self._shifted = built, np.zeros(2)  # where the product is (disturb)
             self.clutter = real.clutter(self._clutter_zone(built))
             self.scene.clutter = add_clutter(cid, self.clutter)
             self.motion = Motion(self.arm, self.cup, self.checker, self.scene, template,
@@ -371,13 +372,16 @@ class SimCell:
         """Shift the product (and its support) on the table, as a person bumping it would.
 
         Parts already in the deposit tray stay; the base's scoring goal moves with it, since
-        where the robot should leave the base is where the product now stands."""
+        where the robot should leave the base is where the product now stands. Clutter the
+        product would run into is pushed along with it (the 3D view keeps it where it stood)."""
         cid = self.cid
         bodies = [b for b in self.scene.parts.values()
                   if math.dist(p.getBasePositionAndOrientation(b, physicsClientId=cid)[0][:2],
                                self.deposit_world[:2]) > 0.3]
         if self.scene.support is not None:
             bodies.append(self.scene.support)
+        self._shifted += (dx, dy)
+        bodies += self._clutter_in_the_way()
         for body in bodies:
             pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=cid)
             p.resetBasePositionAndOrientation(body, (pos[0] + dx, pos[1] + dy, pos[2]), quat,
@@ -389,6 +393,18 @@ class SimCell:
         for _ in range(round(SETTLE_TIME / DT)):
             p.stepSimulation(physicsClientId=cid)
         self.motion.record_frame()
+
+    def _clutter_in_the_way(self) -> list[int]:
+        """The clutter bodies the product's footprint overlaps, shifted as disturbs moved it."""
+        centre, half = footprint(self.product, self._built)
+        out = []
+        for item, body in zip(self.clutter, self.scene.clutter, strict=True):
+            pos = p.getBasePositionAndOrientation(body, physicsClientId=self.cid)[0]
+            gap = footprint_distance(pos, tuple(centre + self._shifted), tuple(half),
+                                     self._built.yaw)
+            if gap < math.hypot(*item.size[:2]) / 2 + 0.005:
+                out.append(body)
+        return out
 
     def drain_scene_frames(self) -> list[dict[str, Any]]:
         """The scene frames recorded since the last call (about 10 per simulated second)."""

@@ -269,11 +269,12 @@ class ClutterZone:
     product_colours: list[str] = field(default_factory=list)
 
 
-def _footprint_distance(zone: ClutterZone, xy: np.ndarray) -> float:
-    """Distance (m) from a point to the product's footprint rectangle (0 inside)."""
-    c, s = math.cos(zone.product_yaw), math.sin(zone.product_yaw)
-    d = xy - np.asarray(zone.product_xy)
-    local = np.abs([c * d[0] + s * d[1], -s * d[0] + c * d[1]]) - np.asarray(zone.product_half)
+def footprint_distance(xy: np.ndarray, centre: tuple[float, float],
+                       half: tuple[float, float], yaw: float) -> float:
+    """Distance (m) from a point to a footprint rectangle (centre, half extents, yaw); 0 inside."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    d = np.asarray(xy, float)[:2] - np.asarray(centre, float)
+    local = np.abs([c * d[0] + s * d[1], -s * d[0] + c * d[1]]) - np.asarray(half, float)
     return float(np.linalg.norm(np.maximum(local, 0.0)))
 
 
@@ -342,7 +343,8 @@ def plan_clutter(zone: ClutterZone, rng: np.random.Generator, count: int, *,
         for _ in range(300):
             xy = np.asarray(zone.product_xy) + draw.uniform([-0.65, -0.45], [0.65, 0.45])
             yaw = float(draw.uniform(-math.pi, math.pi))
-            if _footprint_distance(zone, xy) < FOOTPRINT_MARGIN + radius:
+            gap = footprint_distance(xy, zone.product_xy, zone.product_half, zone.product_yaw)
+            if gap < FOOTPRINT_MARGIN + radius:
                 continue
             if any(math.dist(xy, c) < r + radius for c, r in zone.keep_out):
                 continue
