@@ -297,10 +297,11 @@ def _corners(xy: np.ndarray, size: tuple[float, float, float],
     return out
 
 
-def _occluder(zone: ClutterZone, rng: np.random.Generator,
+def _occluder(zone: ClutterZone, side_sign: float, offset: float,
               rgb: tuple[int, int, int]) -> ClutterItem:
-    """A tall box just in front of the product (towards the camera), off its centre line, so
-    it hides a front corner of the product while the top centres stay clear for the cup."""
+    """A tall box just in front of the product (towards the camera), `offset` of its half
+    width off the centre line to one side, so it hides a front corner of the product while
+    the top centres stay clear for the cup."""
     towards = np.subtract(zone.camera_xy, zone.product_xy)
     towards /= max(float(np.linalg.norm(towards)), 1e-9)
     side = np.array([-towards[1], towards[0]])
@@ -311,7 +312,7 @@ def _occluder(zone: ClutterZone, rng: np.random.Generator,
     width = sum(abs(float(np.dot(side, ax))) * h for ax, h in zip(axes, zone.product_half,
                                                                      strict=True))
     size = (0.06, 0.06, zone.product_top + OCCLUDER_RISE)
-    lateral = rng.choice([-1.0, 1.0]) * rng.uniform(0.45, 0.75) * width
+    lateral = side_sign * offset * width
     xy = np.asarray(zone.product_xy) + towards * (reach + OCCLUDER_GAP + size[1] / 2) \
         + side * lateral
     yaw = math.atan2(towards[1], towards[0]) - math.pi / 2  # square on to the camera
@@ -334,7 +335,14 @@ def plan_clutter(zone: ClutterZone, rng: np.random.Generator, count: int, *,
                   else str(draw.choice(spare)))
         rgb = tint_within(colour, draw, tint)
         if role == "occluder":
-            items.append(_occluder(zone, draw, rgb))
+            side = float(draw.choice([-1.0, 1.0]))
+            for flip in (side, -side):  # the other front corner if the first is not free
+                item = _occluder(zone, flip, float(draw.uniform(0.45, 0.75)), rgb)
+                if (not any(math.dist(item.position[:2], c) < r + 0.05 for c, r in zone.keep_out)
+                        and all(zone.visible(x) for x in _corners(np.asarray(item.position[:2]),
+                                                                  item.size, item.yaw))):
+                    items.append(item)
+                    break
             continue
         kind = ("carton" if role == "target_colour"
                 else str(draw.choice([n for n in CLUTTER_KINDS if n != "carton"])))
@@ -392,7 +400,7 @@ class Realism:
         level, seed = clean.pop("level"), clean.pop("seed")
         return cls(level, seed, clean)
 
-    def any(self, group: str) -> bool:
+    def active(self, group: str) -> bool:
         """Whether any knob of a group is on (non-zero or True)."""
         return any(self.knobs[n] for n, k in KNOBS.items() if k.group == group)
 
@@ -405,7 +413,7 @@ class Realism:
     def light(self) -> dict[str, Any] | None:
         """getCameraImage's light arguments, or None for the renderer's own defaults (which
         must then never be passed: TinyRenderer keeps the last light a client was given)."""
-        if not self.any("light"):
+        if not self.active("light"):
             return None
         k, d = self.knobs, self.rng("light").uniform(-1.0, 1.0, size=6)
         azimuth = math.radians(math.degrees(math.atan2(30, -50)) + d[0] * k["light_direction_deg"])
@@ -426,7 +434,7 @@ class Realism:
 
     def camera_error(self, view: str) -> tuple[np.ndarray, np.ndarray] | None:
         """(position shift in m, rotation vector in rad) of a camera against its nominal pose."""
-        if not self.any("camera"):
+        if not self.active("camera"):
             return None
         rng = self.rng("camera", view)
         u = rng.normal(size=(2, 3))
@@ -437,7 +445,7 @@ class Realism:
 
     def sensor(self, view: str) -> Sensor | None:
         """The camera model of one view (light, colour and depth effects), or None."""
-        if not (self.any("light") or self.any("colour") or self.any("depth")):
+        if not (self.active("light") or self.active("colour") or self.active("depth")):
             return None
         return Sensor(self, view)
 
@@ -449,7 +457,7 @@ class Realism:
 
     def table_look(self, size: int = 512) -> TableLook | None:
         """The table's tint and texture, or None for the plain nominal table."""
-        if not self.any("table"):
+        if not self.active("table"):
             return None
         rng = self.rng("table")
         d = rng.uniform(-1.0, 1.0, size=3)
@@ -565,7 +573,7 @@ class Sensor:
     def colour(self, rgb: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Optics (blur, vignetting), exposure, white balance, shot and read noise, JPEG."""
         k = self.knobs
-        if not self.realism.any("colour"):
+        if not self.realism.active("colour"):
             return rgb
         if self.blur > 0:
             rgb = cv2.GaussianBlur(rgb, (0, 0), self.blur)
@@ -586,7 +594,7 @@ class Sensor:
         """Noise and quantisation growing with z**2, missing returns at depth jumps and at
         random (NaN; inf stays 'nothing within range')."""
         k = self.knobs
-        if not self.realism.any("depth"):
+        if not self.realism.active("depth"):
             return depth
         z = depth.astype(np.float32)
         finite = np.isfinite(z)
