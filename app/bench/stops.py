@@ -288,9 +288,9 @@ def run_stops(spec: StopsSpec) -> tuple[list[dict[str, Any]], list[str]]:
             outcomes = Counter(r["outcome"] for r in run.rows)
             ends = Counter(run.finished)
             notes.append(f"pace {pace:g}: {len(run.rows)} stops in "
-                         f"{time.monotonic() - started:.0f} s ({_counted(outcomes)}; a paused "
-                         f"job stays paused); arm moved after a halt: {moved}; jobs run to their "
-                         f"end after their stops: {_counted(ends) or 'none'}")
+                         f"{time.monotonic() - started:.0f} s ({_counted(outcomes)}); arm moved "
+                         f"after a halt: {moved}; jobs run to their end after their stops: "
+                         f"{_counted(ends) or 'none'}")
     with (spec.out / "stops.csv").open("w", newline="") as out:
         writer = csv.DictWriter(out, fieldnames=COLUMNS)
         writer.writeheader()

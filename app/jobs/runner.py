@@ -379,6 +379,7 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         hooks.store_frames(None)  # the cell at rest, so the 3D view has something to draw
         heartbeat.set_phase("loop")
         loop.run(job_input, cell, caller, hooks)
+        hooks.check_halt()  # stopped in the last step's verification: it parks all the same
         return _finish(db, job, owner, "succeeded", cell)
     except q.LeaseLost:
         log.warning("job %s: lease lost, another worker owns it now", job.id)
