@@ -93,9 +93,10 @@ def sample(level: str, seed: int) -> Faults:
         missing_value=[math.inf, 0.0, math.nan][int(rng.integers(0, 3))])
 
 
-def render(cell: SimCell, light: Light = Light()) -> Frame:
-    """A work-camera frame of the cell under a light (bypasses the cell's frame cache)."""
-    cam = cell.camera
+def render(cell: SimCell, light: Light = Light(), view: str = "work") -> Frame:
+    """A frame of the cell's work (or deposit) camera under a light (bypasses the cell's
+    frame cache)."""
+    cam = cell.camera if view == "work" else cell.deposit_camera
     if light == Light():
         return cam.render()
     s = cam.spec
@@ -261,11 +262,34 @@ def steps_errors(cell: SimCell, faults: Faults, seed: int,
     return out
 
 
+def distractors(cell: SimCell, rng: np.random.Generator, occluder: bool = False
+                ) -> list[tuple[str, tuple[float, float], tuple[float, float, float]]]:
+    """A carton of a removable part's colour beside the product, and a tall box hiding a front
+    corner of it if asked (offsets from the product's centre, in the world)."""
+    colours = sorted({q.color for q in cell.product.parts if q.rests_on})
+    half = max(q.size[0] for q in cell.product.parts) / 2
+    x, y, _ = product_xy(cell)
+    marker = cell._marker_xy()
+    while True:  # clear of the marker, which the camera must see
+        side = float(rng.choice([-1.0, 1.0]))
+        offset = (side * (half + rng.uniform(0.15, 0.3)), float(rng.uniform(-0.15, 0.1)))
+        if math.dist((x + offset[0], y + offset[1]), marker) > 0.22:
+            break
+    out = [(colours[int(rng.integers(len(colours)))], offset, (0.12, 0.08, 0.06))]
+    if occluder:
+        depth = max(q.size[1] for q in cell.product.parts) / 2
+        top = max(q.position[2] + q.size[2] / 2 for q in cell.product.parts)
+        out.append(("red", (-side * half * rng.uniform(0.45, 0.75), -(depth + 0.04)),
+                    (0.06, 0.06, top + (cell.placement.z or 0.0) + 0.05)))
+    return out
+
+
 PROBE_PLACEMENTS = [None, {"x": 0.1, "y": -0.1, "z": 0.2}, {"x": -0.1, "y": 0.0, "z": 0.1}]
 
 
 def probe(level: str, products: list[str], seeds: range, robot: str = "panda",
-          placements: list = PROBE_PLACEMENTS, distract: bool = False, show: bool = True
+          placements: list = PROBE_PLACEMENTS, distract: bool = False, occlude: bool = False,
+          show: bool = True
           ) -> np.ndarray:
     """Perception error over products x placements x seeds at a level; prints the misses."""
     from app.sim.products import PRODUCTS
@@ -278,14 +302,7 @@ def probe(level: str, products: list[str], seeds: range, robot: str = "panda",
             for seed in seeds:
                 cell = SimCell(PRODUCTS[name], template, placement)
                 rng = np.random.default_rng(seed + 5000)
-                extra = []
-                if distract:
-                    colours = sorted({q.color for q in cell.product.parts if q.rests_on})
-                    side = float(rng.choice([-1.0, 1.0]))
-                    extra.append((colours[int(rng.integers(len(colours)))],
-                                  (side * rng.uniform(0.28, 0.4), rng.uniform(-0.15, 0.1)),
-                                  (rng.uniform(0.04, 0.1), rng.uniform(0.04, 0.1),
-                                   rng.uniform(0.02, 0.08))))
+                extra = distractors(cell, rng, occlude) if distract or occlude else []
                 try:
                     rows = steps_errors(cell, sample(level, seed), seed, extra)
                 finally:
@@ -298,7 +315,8 @@ def probe(level: str, products: list[str], seeds: range, robot: str = "panda",
     a = np.asarray(errors)
     lost = int(np.sum(~np.isfinite(a)))
     print(f"{level} {','.join(products)} seeds {seeds.start}-{seeds.stop - 1}"
-          f"{' +distractor' if distract else ''}: {len(a)} steps, lost {lost}, "
+          f"{' +distractor' if distract else ''}{' +occluder' if occlude else ''}: "
+          f"{len(a)} steps, lost {lost}, "
           f"median {np.median(a):.1f} mm, p95 {np.percentile(a, 95):.1f} mm, "
           f"over 15 mm {np.mean(a > 15):.1%}")
     return a
@@ -312,8 +330,9 @@ if __name__ == "__main__":
     ap.add_argument("--products", default="SB,DB")
     ap.add_argument("--seeds", default="0-19")
     ap.add_argument("--robot", default="panda")
-    ap.add_argument("--distract", action="store_true")
+    ap.add_argument("--distract", action="store_true", help="a carton of a target's colour")
+    ap.add_argument("--occlude", action="store_true", help="and a tall box in front")
     args = ap.parse_args()
     lo, hi = (int(x) for x in args.seeds.split("-"))
     probe(args.level, args.products.split(","), range(lo, hi + 1), args.robot,
-          distract=args.distract)
+          distract=args.distract, occlude=args.occlude)

@@ -248,7 +248,9 @@ def surface_heights(frame: Frame, info: CellInfo, pose: Pose | None = None) -> n
     R, t = pose or frame_pose(frame, info)
     h, w = frame.depth.shape
     v, u = np.mgrid[0:h, 0:w].astype(np.float64)
-    z = np.where(np.isfinite(frame.depth), frame.depth, np.nan).astype(np.float64)
+    # A sensor marks a pixel without depth as 0, NaN or inf: all of them are no surface here.
+    z = np.where(np.isfinite(frame.depth) & (frame.depth > 0), frame.depth, np.nan)
+    z = z.astype(np.float64)
     fx, fy, cx, cy = frame.K[0, 0], frame.K[1, 1], frame.K[0, 2], frame.K[1, 2]
     # z of R^T (p - t): the marker's normal (R's third column) dotted with p - t.
     n = R[:, 2]

@@ -267,7 +267,8 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
         raise MotionFailed(result.message or f"{action.type} failed",
                            reason=result.reason or "motion_failed")
     verdict = verify(refined, entity.color, frame, cell.sense(),
-                     deposit_before, cell.sense("deposit") if deposit_before else None)
+                     deposit_before, cell.sense("deposit") if deposit_before else None,
+                     table_rgb=sensed.table_rgb)
     return {"outcome": outcome, "frame_sha256": frame_sha}, verdict
 
 

@@ -121,5 +121,5 @@ def refine_keypoint(
     # The blurred map peaks at the face's 2D middle, which perspective shifts off the part's
     # real centre; a face with a clean quadrilateral outline has its true centre where the
     # diagonals cross, so finish there (the climb has already chosen the face).
-    centre = quad_centre(face)
+    centre = scene.face_centre(face) if scene is not None else quad_centre(face)
     return centre if centre is not None else (float(u), float(v))

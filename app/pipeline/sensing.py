@@ -33,6 +33,7 @@ class Sensed:
     heights: np.ndarray  # (H, W) float32 height above the marker plane, NaN without depth
     marker: np.ndarray  # (4, 2) the marker's corners in the frame
     balance: Balance | None  # None: the marker's squares could not be read
+    table_rgb: tuple[float, float, float] | None  # the bare table's median colour, corrected
 
 
 def _table_pixels(heights: np.ndarray, marker: np.ndarray) -> np.ndarray:
@@ -55,11 +56,14 @@ def prepare(frame: Frame, info: CellInfo, pose: geometry.Pose | None = None) -> 
     heights = geometry.surface_heights(frame, info, pose)
     balance = marker_balance(frame.rgb, marker)
     rgb = frame.rgb if balance is None else balance.apply(frame.rgb)
-    rgb = flat_field(rgb, _table_pixels(heights, marker), anchor=tuple(marker.mean(axis=0)))
+    table = _table_pixels(heights, marker)
+    rgb = flat_field(rgb, table, anchor=tuple(marker.mean(axis=0)))
+    sample = rgb[::4, ::4][table[::4, ::4]]  # every 16th pixel: plenty for a median
+    table_rgb = tuple(float(c) for c in np.median(sample, axis=0)) if len(sample) else None
     if rgb is not frame.rgb:
         rgb = np.ascontiguousarray(rgb)
         rgb.flags.writeable = False  # shared by every module of the step, like the frame
     heights.flags.writeable = False
     corrected = frame if rgb is frame.rgb else replace(frame, rgb=rgb)
     return Sensed(frame=corrected, raw=frame, pose=pose, heights=heights, marker=marker,
-                  balance=balance)
+                  balance=balance, table_rgb=table_rgb)  # type: ignore[arg-type]

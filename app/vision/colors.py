@@ -9,6 +9,9 @@ from __future__ import annotations
 
 import colorsys
 
+import cv2
+import numpy as np
+
 COLOR_RGB: dict[str, tuple[int, int, int]] = {
     "red": (200, 40, 40),
     "orange": (235, 130, 30),
@@ -41,6 +44,14 @@ HSV_RANGES: dict[str, list[tuple[int, int, int, int, int, int]]] = {
     "silver": [(0, 179, 0, 35, 151, 215)],
     "white": [(0, 179, 0, 30, 216, 255)],
 }
+
+# Greys by value alone, for surfaces known to stand on the product (app.vision.scene): light,
+# exposure and a lifted black move a grey part's value by a third and tint it, which the narrow
+# ranges above do not survive. These overlap; what keeps them apart is that a product seldom
+# has two neighbouring greys, and the table, which they would all match, does not stand.
+ACHROMATIC_S = 60
+ACHROMATIC_V: dict[str, tuple[int, int]] = {
+    "black": (0, 90), "gray": (40, 190), "silver": (120, 255), "white": (165, 255)}
 
 SYNONYMS = {"grey": "gray", "dark gray": "gray", "dark grey": "gray", "violet": "purple",
             "magenta": "pink", "teal": "cyan", "light gray": "silver", "light grey": "silver"}
@@ -78,3 +89,20 @@ def name_of_rgb(rgb: tuple[int, int, int]) -> str:
     if deg < 310:
         return "purple"
     return "pink"
+
+
+def _lab(rgb: np.ndarray) -> np.ndarray:
+    """CIE Lab (OpenCV's 8-bit scaling) of (N, 3) RGB colours."""
+    px = np.clip(np.asarray(rgb, np.float64), 0, 255).astype(np.uint8).reshape(-1, 1, 3)
+    return cv2.cvtColor(px, cv2.COLOR_RGB2LAB).reshape(-1, 3).astype(np.float64)
+
+
+_PALETTE = list(COLOR_RGB)
+_PALETTE_LAB = _lab(np.array([COLOR_RGB[n] for n in _PALETTE]))
+
+
+def nearest_name(rgb: tuple[float, float, float]) -> str:
+    """The colour name whose painted colour lies nearest in Lab: a forgiving judge of one
+    region's (median) colour where the HSV ranges, built for pixels, are too strict."""
+    d = np.linalg.norm(_PALETTE_LAB - _lab(np.array([rgb]))[0], axis=1)
+    return _PALETTE[int(np.argmin(d))]

@@ -64,6 +64,13 @@ def _table_plane(h: np.ndarray, missing: np.ndarray, step: int = 4) -> np.ndarra
     return coef
 
 
+def smoothed(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A map with its holes (NaN, inf) filled from their nearest neighbours and a 5x5 median
+    taken, and where it had holes."""
+    filled, missing = _fill(values)
+    return cv2.medianBlur(filled, 5), missing
+
+
 def clean_heights(heights: np.ndarray) -> Heights:
     """Holes filled, a 5x5 median, the table refitted to height 0; the raw noise measured."""
     filled, missing = _fill(heights)
@@ -84,7 +91,7 @@ def standing(h: np.ndarray, *, low: float = STANDING_M, high: float = ROBOT_M) -
     return (h > low) & (h < high)
 
 
-PART_OF_PRODUCT = 0.3  # a structure this large against the largest is the product's, too
+PART_OF_PRODUCT = 0.5  # a structure at least half as large as the largest is the product too
 
 
 def footprint(stand: np.ndarray, *, min_px: int = MIN_PRODUCT_PX) -> np.ndarray | None:

@@ -15,13 +15,15 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from app.vision.colors import HSV_RANGES, canonical
+from app.vision.colors import ACHROMATIC_S, ACHROMATIC_V, HSV_RANGES, canonical
 from app.vision.depth import ROBOT_M, Heights, clean_heights, footprint, standing
 from app.vision.segment import (
     Blob,
     blobs,
+    clean,
     hsv_image,
     largest_face,
+    quad_centre,
     shading_edges,
     target_mask,
 )
@@ -35,6 +37,8 @@ ACHROMATIC = {"black", "gray", "silver", "white"}
 TOP_BAND_M = 0.006  # a top face's pixels lie this close to its height (plus the depth noise)
 PIECE_SHARE = 0.1  # an evenly shaded piece this large (of the top band) may be the top face
 FACE_STEP_M = 0.003  # pieces whose heights differ less than this (plus noise) are one face
+OCCLUDER_M = 0.01  # a neighbour this much higher than a face hides part of it
+OCCLUDER_PX = 20  # ... when there are at least this many such neighbours
 _SQUARE3 = np.ones((3, 3), np.uint8)
 _SQUARE5 = np.ones((5, 5), np.uint8)
 
@@ -68,10 +72,18 @@ class SceneView:
         return cls(rgb=img, grain=g, edge_step=step, heights=hm, stand=stand, product=prod)
 
     def colour(self, color: str | None) -> tuple[np.ndarray, str]:
-        """The colour's mask by colour alone, and a word for it."""
+        """The colour's mask by colour alone, and a word for it (greys by their wide ranges
+        when depth tells standing surfaces from the table)."""
         key = canonical(color) if color else None
         if key not in self._masks:
-            self._masks[key] = target_mask(self.rgb, color)
+            if key in ACHROMATIC_V and self.stand is not None:
+                hsv = hsv_image(self.rgb)
+                lo, hi = ACHROMATIC_V[key]
+                m = clean((hsv[..., 1] <= ACHROMATIC_S) & (hsv[..., 2] >= lo)
+                          & (hsv[..., 2] <= hi))
+                self._masks[key] = (m, key)
+            else:
+                self._masks[key] = target_mask(self.rgb, color)
         return self._masks[key]
 
     def mask(self, color: str | None) -> tuple[np.ndarray, str]:
@@ -158,6 +170,36 @@ class SceneView:
         # Close the one-pixel seams that shading edges left between the pieces of the face.
         face = near & (cv2.morphologyEx(face.astype(np.uint8), cv2.MORPH_CLOSE, _SQUARE5) > 0)
         return face if int(face.sum()) >= 0.3 * total else near
+
+    def occluded(self, face: np.ndarray) -> bool:
+        """Whether something in front hides part of a top face.
+
+        Along a ray that falls from the camera, what is nearer is higher: whatever hides part
+        of a face from the camera stands, where it borders the face in the image, higher than
+        the face's top. Parts above it on the product count as well as things in front.
+        """
+        if self.heights is None or not face.any():
+            return False
+        top = float(np.median(self.heights.h[face]))
+        ring = (cv2.dilate(face.astype(np.uint8), _SQUARE5, iterations=2) > 0) & ~face
+        higher = ring & (self.heights.h > top + OCCLUDER_M)
+        return int(higher.sum()) >= OCCLUDER_PX
+
+    def face_centre(self, face: np.ndarray) -> tuple[float, float] | None:
+        """The centre of a rectangular top face: where its quadrilateral's diagonals cross, or,
+        when something hides part of it, the middle of the smallest rectangle around what
+        shows (a hidden corner leaves two whole sides, which fix that rectangle)."""
+        centre = quad_centre(face)
+        if centre is not None or not self.occluded(face):
+            return centre
+        contours, _ = cv2.findContours(face.astype(np.uint8), cv2.RETR_EXTERNAL,
+                                       cv2.CHAIN_APPROX_NONE)
+        if not contours:
+            return None
+        (u, v), _, _ = cv2.minAreaRect(np.vstack(contours))
+        iu, iv = int(round(u)), int(round(v))
+        inside = 0 <= iv < face.shape[0] and 0 <= iu < face.shape[1] and face[iv, iu]
+        return (float(u), float(v)) if inside else None
 
 
 def grain(rgb: np.ndarray) -> float:

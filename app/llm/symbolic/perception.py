@@ -8,7 +8,7 @@ import numpy as np
 from app.errors import PartNotFound
 from app.llm.symbolic.entity import shape_type
 from app.vision.scene import view
-from app.vision.segment import Blob, quad_centre
+from app.vision.segment import Blob
 
 # Flat box-like parts: the camera sees a (perspective) rectangle, so a ragged region of the same
 # colour (a robot link, a shadowed side face, a cable) should lose against a clean rectangle.
@@ -91,7 +91,7 @@ def locate(rgb: np.ndarray, target: dict, *, min_area: int = 150,
     u0, v0, u1, v1 = best.bbox
     # Grip the top face: the visible side faces would pull the centroid towards the camera.
     face = scene.top_face(best.mask)
-    point = quad_centre(face) if kind in RECTANGULAR_TYPES else None
+    point = scene.face_centre(face) if kind in RECTANGULAR_TYPES else None
     return {
         "point_2d": list(point or grip_point(face)),
         "label": label,
