@@ -484,12 +484,12 @@ async function refreshJob() {
 
 // ---- goal control: pause, resume, safety stop, cancel -------------------------------------
 
-const CONTROL_STATES = { pause: ["queued", "running"], resume: ["paused"], stop: ["running"],
+const CONTROL_STATES = { pause: ["queued", "running"], resume: ["paused"], stop: ["queued", "running", "paused"],
   cancel: ["queued", "running", "paused"] };
 // What a request waits for before it takes effect, said at once when the button is pressed.
 const PENDING_TEXT = {
   pause: "pause requested: waits for the current step to end",
-  stop: "safety stop requested: the arm halts within a control tick",
+  stop: "safety stop requested: the arm halts at once, the job then parks",
   cancel: "cancel requested: waits for the current step to end",
 };
 const DONE_TEXT = { pause: "paused", resume: "resumed: queued for a worker", stop: "stopped",

@@ -19,8 +19,10 @@ def pause(job_id: str, db: DbDep) -> JobPublic:
 
 @router.post("/{job_id}/stop", response_model=JobPublic, responses=error_responses(409))
 def stop(job_id: str, db: DbDep) -> JobPublic:
-    """Safety stop: motion halts within one control tick, the cup keeps what it holds, and
-    the job becomes paused with reason safety_stop; resume carries on from there."""
+    """Safety stop: the arm halts wherever the job is (a motion at its next control tick, a
+    model call, IK or planning given up; event job.halted), the cup keeps what it holds and
+    the job parks paused with reason safety_stop; a queued job parks at once, a paused one
+    stays. Resume carries on from there; 409 once the job has ended."""
     return JobPublic.of(prompts.request_stop(db, job_id))
 
 
