@@ -237,11 +237,12 @@ def perceive(frame: Frame, info, target: dict) -> tuple[np.ndarray | None, str |
         return None, f"{type(exc).__name__}: {exc}"
 
 
-def steps_errors(cell: SimCell, faults: Faults, seed: int,
-                 distractors: list[tuple[str, tuple[float, float], tuple[float, float, float]]]
-                 = ()) -> list[dict]:
+def steps_errors(cell: SimCell, shoot, distractors: list[tuple[str, tuple[float, float],
+                                                              tuple[float, float, float]]] = ()
+                 ) -> list[dict]:
     """Perceive every part of the product in removal order, taking each away after its step;
-    per step the error (mm) to the nearest part of the target's colour still there."""
+    per step the error (mm) to the nearest part of the target's colour still there.
+    `shoot(cell, k)` gives the frame of step k."""
     info = cell.describe()
     for color, offset, size in distractors:
         add_distractor(cell, color, offset, size)
@@ -251,7 +252,7 @@ def steps_errors(cell: SimCell, faults: Faults, seed: int,
         same = [q.id for q in cell.product.parts
                 if q.rests_on and q.color == spec.color and q.id in cell.scene.parts]
         target = {"name": spec.name, "color": spec.color, "type": spec.type}
-        got, why = perceive(capture(cell, faults, seed * 101 + k), info, target)
+        got, why = perceive(shoot(cell, k), info, target)
         truths = {q: top_centre_base(cell, q) for q in same}
         pid = planned if planned in truths else same[0]
         if got is not None:
@@ -288,10 +289,12 @@ PROBE_PLACEMENTS = [None, {"x": 0.1, "y": -0.1, "z": 0.2}, {"x": -0.1, "y": 0.0,
 
 
 def probe(level: str, products: list[str], seeds: range, robot: str = "panda",
-          placements: list = PROBE_PLACEMENTS, distract: bool = False, occlude: bool = False,
-          show: bool = True
-          ) -> np.ndarray:
-    """Perception error over products x placements x seeds at a level; prints the misses."""
+          placements: list = PROBE_PLACEMENTS, *, source: str = "realism",
+          distract: bool = False, occlude: bool = False, show: bool = True) -> np.ndarray:
+    """Perception error over products x placements x seeds at a level; prints the misses.
+
+    `source` "realism": the cell's own randomisation (app.sim.realism, its clutter included);
+    "faults": a clean cell spoiled here (`sample`), with `distract`/`occlude` boxes."""
     from app.sim.products import PRODUCTS
     from app.sim.robot import load_template
 
@@ -300,11 +303,23 @@ def probe(level: str, products: list[str], seeds: range, robot: str = "panda",
     for name in products:
         for placement in placements:
             for seed in seeds:
-                cell = SimCell(PRODUCTS[name], template, placement)
-                rng = np.random.default_rng(seed + 5000)
-                extra = distractors(cell, rng, occlude) if distract or occlude else []
+                extra: list = []
+                if source == "realism":
+                    cell = SimCell(PRODUCTS[name], template, placement,
+                                   realism={"level": level, "seed": seed})
+
+                    def shoot(c: SimCell, k: int) -> Frame:
+                        return c.camera.render()
+                else:
+                    cell = SimCell(PRODUCTS[name], template, placement)
+                    faults = sample(level, seed)
+                    if distract or occlude:
+                        extra = distractors(cell, np.random.default_rng(seed + 5000), occlude)
+
+                    def shoot(c: SimCell, k: int, f: Faults = faults, s: int = seed) -> Frame:
+                        return capture(c, f, s * 101 + k)
                 try:
-                    rows = steps_errors(cell, sample(level, seed), seed, extra)
+                    rows = steps_errors(cell, shoot, extra)
                 finally:
                     cell.close()
                 for r in rows:
@@ -314,10 +329,10 @@ def probe(level: str, products: list[str], seeds: range, robot: str = "panda",
                               f"{r['error_mm']:.0f} mm {r['why'] or ''}"[:220])
     a = np.asarray(errors)
     lost = int(np.sum(~np.isfinite(a)))
-    print(f"{level} {','.join(products)} seeds {seeds.start}-{seeds.stop - 1}"
-          f"{' +distractor' if distract else ''}{' +occluder' if occlude else ''}: "
-          f"{len(a)} steps, lost {lost}, "
-          f"median {np.median(a):.1f} mm, p95 {np.percentile(a, 95):.1f} mm, "
+    extras = (" +distractor" if distract else "") + (" +occluder" if occlude else "")
+    print(f"{source} {level} {robot} {','.join(products)} seeds {seeds.start}-{seeds.stop - 1}"
+          f"{extras}: {len(a)} steps, lost {lost}, median {np.median(a):.1f} mm, "
+          f"p95 {np.percentile(a, 95):.1f} mm, max {np.max(a):.1f} mm, "
           f"over 15 mm {np.mean(a > 15):.1%}")
     return a
 
@@ -330,9 +345,10 @@ if __name__ == "__main__":
     ap.add_argument("--products", default="SB,DB")
     ap.add_argument("--seeds", default="0-19")
     ap.add_argument("--robot", default="panda")
+    ap.add_argument("--source", choices=["realism", "faults"], default="realism")
     ap.add_argument("--distract", action="store_true", help="a carton of a target's colour")
     ap.add_argument("--occlude", action="store_true", help="and a tall box in front")
     args = ap.parse_args()
     lo, hi = (int(x) for x in args.seeds.split("-"))
     probe(args.level, args.products.split(","), range(lo, hi + 1), args.robot,
-          distract=args.distract, occlude=args.occlude)
+          source=args.source, distract=args.distract, occlude=args.occlude)

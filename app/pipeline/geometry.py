@@ -116,24 +116,35 @@ def _rays(uv: np.ndarray, K: np.ndarray, dist: np.ndarray) -> np.ndarray:
     return np.column_stack([norm, np.ones(len(norm))])
 
 
+# The plane is fitted to the marker and the bare table around it (the marker lies on it): at
+# 2.5 times the marker's size a sensor's depth noise and disparity steps tilt it five times less
+# than on the marker alone. What stands there is no plane and is trimmed.
+PLANE_REACH = 2.5
+PLANE_SAMPLES = 6000
+
+
 def _plane_pose(corners: np.ndarray, depth: np.ndarray, K: np.ndarray, dist: np.ndarray,
                 length: float) -> tuple[np.ndarray, np.ndarray] | None:
-    """Pose from the depth of the marker's own pixels (its plane) and its corners' rays.
+    """Pose from the depth of the marker's plane (its pixels and the table's around it) and
+    its corners' rays.
 
     A marker a few tens of pixels wide gives PnP a tilt that is off by a degree or more, which
-    is centimetres half a metre away; the depth of its ~1000 pixels fixes the plane far better,
-    and the corners then only need to give the position and the turn within that plane.
+    is centimetres half a metre away; the depth of thousands of pixels fixes the plane far
+    better, and the corners then only need to give the position and the turn within it.
     """
     centre = corners.mean(axis=0)
     poly = np.zeros(depth.shape, np.uint8)
-    cv2.fillConvexPoly(poly, np.round(centre + 0.85 * (corners - centre)).astype(np.int32), 1)
+    cv2.fillConvexPoly(poly, np.round(centre + PLANE_REACH * (corners - centre)).astype(np.int32),
+                       1)
     vs, us = np.nonzero(poly)
+    step = max(1, int(np.sqrt(len(vs) / PLANE_SAMPLES)))  # enough pixels, not all of them
+    vs, us = vs[::step * step], us[::step * step]
     z = depth[vs, us].astype(np.float64)
     ok = np.isfinite(z) & (z > 0)
     if ok.sum() < 30:
         return None
     pts = _rays(np.column_stack([us[ok], vs[ok]]), K, dist) * z[ok, None]
-    for _ in range(2):  # drop what is not the plane (an occluding cable, a depth dropout)
+    for _ in range(3):  # drop what is not the plane (a cable, a box, a depth dropout)
         mean = pts.mean(axis=0)
         normal = np.linalg.svd(pts - mean, full_matrices=False)[2][2]
         res = np.abs((pts - mean) @ normal)

@@ -18,7 +18,7 @@ import numpy as np
 # The marker's white margin and black border as the nominal cell renders them (grey levels).
 REF_WHITE = 239.0
 REF_BLACK = 0.0
-CLIPPED = 250.0  # a white channel this bright may be clipped: its true level is unknown
+CLIPPED = 250  # a channel this bright may be clipped: its true level is unknown
 # Rings of the marker, as fractions of the black square's half-diagonal from its centre. The
 # black border bit spans 4/6-6/6 of the square and the white margin 1.0-1.4; the rings keep
 # clear of the edges between them, which blur and JPEG smear.
@@ -54,6 +54,7 @@ class Balance:
         for c in range(3):
             mapped = (levels - self.black[c]) * self.gain[c] + REF_BLACK
             lut[c] = np.clip(np.round(mapped), 0, 255).astype(np.uint8)
+            lut[c, int(CLIPPED):] = 255  # a clipped value stays clipped: its level is unknown
         out = np.empty_like(rgb[..., :3])
         for c in range(3):
             out[..., c] = lut[c][rgb[..., c]]
@@ -102,7 +103,11 @@ def marker_balance(rgb: np.ndarray, corners: np.ndarray) -> Balance | None:
     if np.any(white - black < 20):
         return None  # no contrast: the marker is in deep shadow or not where we think
     clipped = white >= CLIPPED
-    if clipped.any() and not clipped.all():
+    if clipped.all():
+        # Overexposed: the marker says only that the frame is at least this bright, so no gain
+        # is taken from it (dimming would hide what clipped); the black level still holds.
+        white = black + (REF_WHITE - REF_BLACK)
+    elif clipped.any():
         # Keep the colour of the unclipped channels; a clipped one gets their mean gain.
         gain = (REF_WHITE - REF_BLACK) / (white[~clipped] - black[~clipped])
         white[clipped] = black[clipped] + (REF_WHITE - REF_BLACK) / float(gain.mean())
@@ -157,4 +162,6 @@ def flat_field(rgb: np.ndarray, table: np.ndarray, anchor: tuple[float, float] |
     if float(np.abs(field[vs, us]).max()) <= FLAT_TOL:
         return rgb
     out = rgb[..., :3].astype(np.float32) * np.exp(-field)[..., None].astype(np.float32)
-    return np.clip(np.round(out), 0, 255).astype(np.uint8)
+    out = np.clip(np.round(out), 0, 255).astype(np.uint8)
+    out[rgb[..., :3] >= CLIPPED] = 255  # a clipped value stays clipped: its level is unknown
+    return out

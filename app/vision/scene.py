@@ -16,6 +16,7 @@ import cv2
 import numpy as np
 
 from app.vision.colors import ACHROMATIC_S, ACHROMATIC_V, HSV_RANGES, canonical
+from app.vision.constancy import CLIPPED
 from app.vision.depth import ROBOT_M, Heights, clean_heights, footprint, standing
 from app.vision.segment import (
     Blob,
@@ -83,8 +84,39 @@ class SceneView:
                           & (hsv[..., 2] <= hi))
                 self._masks[key] = (m, key)
             else:
-                self._masks[key] = target_mask(self.rgb, color)
+                m, word = target_mask(self.rgb, color)
+                if key in HSV_RANGES and self.stand is not None:
+                    m = m | clean(self._clipped_match(key))
+                self._masks[key] = (m, word)
         return self._masks[key]
+
+    def _clipped_match(self, key: str) -> np.ndarray:
+        """Pixels with a clipped channel whose true hue may be the colour's.
+
+        Overexposure clips the strongest channel; its true value is higher, which would move
+        the hue towards that channel's primary (a clipped orange reads yellow). So a clipped
+        pixel matches every colour whose hue range meets the arc from its hue to that primary.
+        """
+        clipped = self.rgb.max(axis=2) >= CLIPPED
+        out = np.zeros(clipped.shape, bool)
+        if not clipped.any():
+            return out
+        px = self.rgb[clipped]
+        hsv = hsv_image(px.reshape(-1, 1, 3)).reshape(-1, 3).astype(int)
+        h, sat, val = hsv[:, 0], hsv[:, 1], hsv[:, 2]
+        primary = np.array([0, 60, 120])[px.argmax(axis=1)]
+        d = (primary - h + 90) % 180 - 90  # the shorter way round the hue circle
+        lo, hi = np.minimum(h, h + d), np.maximum(h, h + d)
+        hit = np.zeros(len(h), bool)
+        # The true saturation and value are at least what shows: the ranges' lower bounds on
+        # saturation and upper bounds on value still apply.
+        for h0, h1, s0, _, _, v1 in HSV_RANGES[key]:
+            meets = np.zeros(len(h), bool)
+            for turn in (-180, 0, 180):
+                meets |= (lo <= h1 + turn) & (hi >= h0 + turn)
+            hit |= meets & (sat >= s0) & (val <= v1)
+        out[clipped] = hit
+        return out
 
     def mask(self, color: str | None) -> tuple[np.ndarray, str]:
         """The target colour's mask (standing pixels only, with heights) and a word for it."""

@@ -120,6 +120,7 @@ def quad_centre(mask: np.ndarray, *, fill: float = 0.92) -> tuple[float, float] 
             return None
     if quad is None:
         return None
+    quad = _fit_sides(quad, hull.reshape(-1, 2).astype(np.float64))
     area = cv2.contourArea(quad.astype(np.float32))
     # The region must fill its quad (no L-shape, no bite taken by an occluder) and vice versa.
     if area <= 0 or not (fill <= cv2.contourArea(hull) / area <= 1.0 / fill):
@@ -135,6 +136,44 @@ def quad_centre(mask: np.ndarray, *, fill: float = 0.92) -> tuple[float, float] 
     if not (0 <= iv < mask.shape[0] and 0 <= iu < mask.shape[1] and mask[iv, iu]):
         return None
     return (float(u), float(v))
+
+
+def _fit_sides(quad: np.ndarray, outline: np.ndarray) -> np.ndarray:
+    """The quad's corners as intersections of lines fitted to the middle of each side.
+
+    The polygon approximation puts its corners on the outline, so a corner that noise, blur or
+    a median filter has rounded off pulls the quad inwards; the straight middles of the sides
+    still meet where the corner really is."""
+    dense = []
+    for a, b in zip(outline, np.roll(outline, -1, axis=0), strict=True):  # hull: sparse points
+        n = max(2, int(np.ceil(np.linalg.norm(b - a))))
+        dense.append(a + np.linspace(0.0, 1.0, n, endpoint=False)[:, None] * (b - a))
+    pts = np.vstack(dense)
+    lines = []
+    for i in range(4):
+        a, b = quad[i], quad[(i + 1) % 4]
+        length = float(np.linalg.norm(b - a))
+        if length < 8:
+            return quad
+        d = (b - a) / length
+        rel = pts - a
+        along = rel @ d / length
+        off = np.abs(rel[:, 0] * d[1] - rel[:, 1] * d[0])
+        near = (along > 0.15) & (along < 0.85) & (off <= max(1.5, 0.03 * length))
+        if near.sum() < 5:
+            return quad
+        vx, vy, x0, y0 = cv2.fitLine(pts[near].astype(np.float32), cv2.DIST_HUBER, 0, 0.01,
+                                     0.01).ravel()
+        lines.append(np.cross([x0, y0, 1.0], [x0 + vx, y0 + vy, 1.0]))
+    corners = []
+    for i in range(4):  # corner i joins side i-1 and side i
+        x = np.cross(lines[i - 1], lines[i])
+        if abs(x[2]) < 1e-9:
+            return quad
+        corners.append(x[:2] / x[2])
+    out = np.asarray(corners)
+    side = float(np.mean(np.linalg.norm(quad - np.roll(quad, -1, axis=0), axis=1)))
+    return out if np.abs(out - quad).max() <= 0.1 * side else quad
 
 
 def blobs(mask: np.ndarray, min_area: int = 150) -> list[Blob]:
