@@ -258,12 +258,14 @@ def surface_heights(frame: Frame, info: CellInfo, pose: Pose | None = None) -> n
     """
     R, t = pose or frame_pose(frame, info)
     h, w = frame.depth.shape
-    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
     # A sensor marks a pixel without depth as 0, NaN or inf: all of them are no surface here.
     z = np.where(np.isfinite(frame.depth) & (frame.depth > 0), frame.depth, np.nan)
-    z = z.astype(np.float64)
+    z = z.astype(np.float32)
     fx, fy, cx, cy = frame.K[0, 0], frame.K[1, 1], frame.K[0, 2], frame.K[1, 2]
-    # z of R^T (p - t): the marker's normal (R's third column) dotted with p - t.
+    # z of R^T (p - t): the marker's normal (R's third column) dotted with p - t; a row of u
+    # against a column of v (float32 is ample for millimetres at a few metres).
     n = R[:, 2]
-    return (n[0] * ((u - cx) / fx * z - t[0]) + n[1] * ((v - cy) / fy * z - t[1])
-            + n[2] * (z - t[2])).astype(np.float32)
+    ray = (n[0] * ((np.arange(w, dtype=np.float32) - cx) / fx)[None, :]
+           + n[1] * ((np.arange(h, dtype=np.float32) - cy) / fy)[:, None] + n[2])
+    return (ray.astype(np.float32) * z - np.float32(n @ np.asarray(t, np.float64))
+            ).astype(np.float32)

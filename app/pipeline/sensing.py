@@ -54,6 +54,7 @@ def prepare(frame: Frame, info: CellInfo, pose: geometry.Pose | None = None) -> 
     pose = pose or geometry.frame_pose(frame, info)
     marker = marker_quad(pose, frame.K, frame.dist, info.marker_length)
     heights = geometry.surface_heights(frame, info, pose)
+    heights.flags.writeable = False  # read-only: its cleaned map is computed once (vision.depth)
     balance = marker_balance(frame.rgb, marker)
     rgb = frame.rgb if balance is None else balance.apply(frame.rgb)
     table = _table_pixels(heights, marker)
@@ -63,7 +64,6 @@ def prepare(frame: Frame, info: CellInfo, pose: geometry.Pose | None = None) -> 
     if rgb is not frame.rgb:
         rgb = np.ascontiguousarray(rgb)
         rgb.flags.writeable = False  # shared by every module of the step, like the frame
-    heights.flags.writeable = False
     corrected = frame if rgb is frame.rgb else replace(frame, rgb=rgb)
     return Sensed(frame=corrected, raw=frame, pose=pose, heights=heights, marker=marker,
                   balance=balance, table_rgb=table_rgb)  # type: ignore[arg-type]

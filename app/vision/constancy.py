@@ -49,16 +49,13 @@ class Balance:
         """The frame with this balance undone; the same array when nothing would change."""
         if self.identity:
             return rgb
-        lut = np.empty((3, 256), np.uint8)
+        lut = np.empty((256, 1, 3), np.uint8)
         levels = np.arange(256, dtype=np.float64)
         for c in range(3):
             mapped = (levels - self.black[c]) * self.gain[c] + REF_BLACK
-            lut[c] = np.clip(np.round(mapped), 0, 255).astype(np.uint8)
-            lut[c, int(CLIPPED):] = 255  # a clipped value stays clipped: its level is unknown
-        out = np.empty_like(rgb[..., :3])
-        for c in range(3):
-            out[..., c] = lut[c][rgb[..., c]]
-        return out
+            lut[:, 0, c] = np.clip(np.round(mapped), 0, 255).astype(np.uint8)
+            lut[int(CLIPPED):, 0, c] = 255  # a clipped value stays clipped: its level is unknown
+        return cv2.LUT(np.ascontiguousarray(rgb[..., :3]), lut)
 
     def as_dict(self) -> dict:
         return {"black": [round(float(b), 1) for b in self.black],
@@ -149,19 +146,22 @@ def flat_field(rgb: np.ndarray, table: np.ndarray, anchor: tuple[float, float] |
         res = y - a @ coef
         mad = 1.4826 * float(np.median(np.abs(res[keep] - np.median(res[keep]))))
         keep = np.abs(res - np.median(res[keep])) <= max(2.5 * mad, 0.02)
-    vv, uu = np.mgrid[0:h, 0:w].astype(np.float64)
-    field = (design(uu.ravel(), vv.ravel()) @ coef).reshape(h, w)
+    # Evaluated by broadcasting a row of x against a column of z: no (H*W, 6) design matrix.
+    x = ((np.arange(w, dtype=np.float32) - w / 2) / (w / 2))[None, :]
+    z = ((np.arange(h, dtype=np.float32) - h / 2) / (h / 2))[:, None]
+    c = coef.astype(np.float32)
+    field = c[0] + c[1] * x + c[2] * z + c[3] * x * x + c[4] * x * z + c[5] * z * z
     if anchor is not None:
         au = min(max(anchor[0], 0.0), w - 1.0)
         av = min(max(anchor[1], 0.0), h - 1.0)
         ref = float((design(np.array([au]), np.array([av])) @ coef)[0])
     else:
         ref = float(np.median(a[keep] @ coef))
-    field -= ref
     # Only where it matters: the field over the table's own extent, not its extrapolation.
-    if float(np.abs(field[vs, us]).max()) <= FLAT_TOL:
+    if float(np.abs(a @ coef - ref).max()) <= FLAT_TOL:
         return rgb
-    out = rgb[..., :3].astype(np.float32) * np.exp(-field)[..., None].astype(np.float32)
-    out = np.clip(np.round(out), 0, 255).astype(np.uint8)
+    gain = np.exp(np.float32(ref) - field)
+    out = cv2.multiply(np.ascontiguousarray(rgb[..., :3]), cv2.merge([gain, gain, gain]),
+                       dtype=cv2.CV_8U)
     out[rgb[..., :3] >= CLIPPED] = 255  # a clipped value stays clipped: its level is unknown
     return out

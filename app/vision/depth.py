@@ -47,7 +47,7 @@ def _fill(h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return values[labels].astype(np.float32), missing
 
 
-def _table_plane(h: np.ndarray, missing: np.ndarray, step: int = 4) -> np.ndarray | None:
+def _table_plane(h: np.ndarray, missing: np.ndarray, step: int = 6) -> np.ndarray | None:
     """(a, b, c) of the plane a*u + b*v + c that the table's pixels lie on, robustly."""
     sub = h[::step, ::step]
     ok = (~missing[::step, ::step]) & (np.abs(sub) < TABLE_BAND_M)
@@ -71,19 +71,31 @@ def smoothed(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return cv2.medianBlur(filled, 5), missing
 
 
+_LAST: list = []  # (heights, Heights): one frame's map is cleaned once however often asked
+
+
 def clean_heights(heights: np.ndarray) -> Heights:
-    """Holes filled, a 5x5 median, the table refitted to height 0; the raw noise measured."""
+    """Holes filled, a 5x5 median, the table refitted to height 0; the raw noise measured.
+
+    The result for a read-only map is kept for the next call with the same array."""
+    if _LAST and _LAST[0] is heights:
+        return _LAST[1]
     filled, missing = _fill(heights)
     coef = _table_plane(filled, missing)
     if coef is not None:
         hh, ww = filled.shape
-        v, u = np.mgrid[0:hh, 0:ww].astype(np.float32)
-        filled = filled - (coef[0] * u + coef[1] * v + coef[2]).astype(np.float32)
+        plane = (coef[0] * np.arange(ww, dtype=np.float32)[None, :]
+                 + coef[1] * np.arange(hh, dtype=np.float32)[:, None] + coef[2])
+        filled = filled - plane.astype(np.float32)
     smooth = cv2.medianBlur(filled, 5)
-    table = (~missing) & (np.abs(smooth) < 0.5 * TABLE_BAND_M)
-    res = (filled - smooth)[table]
+    sub = (slice(None, None, 2), slice(None, None, 2))  # every 4th pixel: enough for a median
+    table = (~missing[sub]) & (np.abs(smooth[sub]) < 0.5 * TABLE_BAND_M)
+    res = (filled[sub] - smooth[sub])[table]
     noise = 1.4826 * float(np.median(np.abs(res))) if res.size > 100 else 0.0
-    return Heights(h=smooth, raw=filled, missing=missing, noise_m=noise)
+    out = Heights(h=smooth, raw=filled, missing=missing, noise_m=noise)
+    if not heights.flags.writeable:
+        _LAST[:] = [heights, out]
+    return out
 
 
 def standing(h: np.ndarray, *, low: float = STANDING_M, high: float = ROBOT_M) -> np.ndarray:

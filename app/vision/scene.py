@@ -97,7 +97,8 @@ class SceneView:
         the hue towards that channel's primary (a clipped orange reads yellow). So a clipped
         pixel matches every colour whose hue range meets the arc from its hue to that primary.
         """
-        clipped = self.rgb.max(axis=2) >= CLIPPED
+        r, g, b = cv2.split(np.ascontiguousarray(self.rgb[..., :3]))
+        clipped = cv2.max(cv2.max(r, g), b) >= CLIPPED  # numpy's max over axis 2 is slow
         out = np.zeros(clipped.shape, bool)
         if not clipped.any():
             return out
