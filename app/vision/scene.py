@@ -36,6 +36,8 @@ EDGE_STEP = 20  # a brightness step this large between neighbours is a fold betw
 EDGE_GRAIN = 2.0  # ... or this many times the grain left after smoothing, if that is more
 ACHROMATIC = {"black", "gray", "silver", "white"}
 TOP_BAND_M = 0.006  # a top face's pixels lie this close to its height (plus the depth noise)
+NOISY_DEPTH_M = 0.0015  # raw heights noisier than this: top faces from the median map
+MEDIAN_BAND_M = 0.004  # ... within this (and half the raw noise) of the top
 PIECE_SHARE = 0.1  # an evenly shaded piece this large (of the top band) may be the top face
 FACE_STEP_M = 0.003  # pieces whose heights differ less than this (plus noise) are one face
 OCCLUDER_M = 0.01  # a neighbour this much higher than a face hides part of it
@@ -177,20 +179,26 @@ class SceneView:
         a light from the camera's side they are shaded alike and shading cannot part them, but
         the top face is the region's highest flat surface and the side faces fall away from it.
         Shading may also split one face (a highlight; the renderer lights a box face as two
-        triangles): every large evenly shaded piece at the top's height belongs to it.
+        triangles): every large evenly shaded piece at the top's height belongs to it. On a
+        grainy frame shading says nothing and the height alone decides.
         """
         if self.heights is None or not region.any():
             return largest_face(self.rgb, region, step=self.edge_step)
         hs = self.heights
-        # The top's height from the median map (robust); which pixels lie on it from the
-        # unfiltered one, whose outline keeps the corners a median rounds off.
-        top = float(np.percentile(hs.h[region], 90))
-        band = TOP_BAND_M + 3.0 * hs.noise_m
-        near = (np.abs(hs.raw - top) <= band).astype(np.uint8)
-        near = region & (cv2.morphologyEx(near, cv2.MORPH_CLOSE, _SQUARE3) > 0)
+        top = float(np.percentile(hs.h[region], 90))  # from the median map: robust
+        # Which pixels lie at the top's height: on the unfiltered map, whose outline keeps the
+        # corners a median rounds off, unless the depth is so noisy that only the median map
+        # can tell a thin part's side from its top.
+        if hs.noise_m > NOISY_DEPTH_M:
+            near = np.abs(hs.h - top) <= MEDIAN_BAND_M + 0.5 * hs.noise_m
+        else:
+            near = np.abs(hs.raw - top) <= TOP_BAND_M + 3.0 * hs.noise_m
+        near = region & (cv2.morphologyEx(near.astype(np.uint8), cv2.MORPH_CLOSE, _SQUARE3) > 0)
         total = int(near.sum())
         if total < 0.3 * int(region.sum()):
             return largest_face(self.rgb, region, step=self.edge_step)
+        if self.edge_step > EDGE_STEP:
+            return fill_small_holes(near)
         pieces = (near & ~shading_edges(self.rgb, step=self.edge_step)).astype(np.uint8)
         n, labels, stats, _ = cv2.connectedComponentsWithStats(pieces, connectivity=4)
         big = [k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] >= PIECE_SHARE * total]
@@ -202,7 +210,7 @@ class SceneView:
         face = np.isin(labels, keep)
         # Close the one-pixel seams that shading edges left between the pieces of the face.
         face = near & (cv2.morphologyEx(face.astype(np.uint8), cv2.MORPH_CLOSE, _SQUARE5) > 0)
-        return face if int(face.sum()) >= 0.3 * total else near
+        return fill_small_holes(face) if int(face.sum()) >= 0.3 * total else near
 
     def occluded(self, face: np.ndarray) -> bool:
         """Whether something in front hides part of a top face.
@@ -233,6 +241,22 @@ class SceneView:
         iu, iv = int(round(u)), int(round(v))
         inside = 0 <= iv < face.shape[0] and 0 <= iu < face.shape[1] and face[iv, iu]
         return (float(u), float(v)) if inside else None
+
+
+def fill_small_holes(mask: np.ndarray, share: float = 0.05) -> np.ndarray:
+    """The mask with its holes below `share` of its area filled (glints, noise, a label); a
+    large hole is something else (the lid inside a case's rim) and stays."""
+    m = mask.astype(np.uint8)
+    contours, hier = cv2.findContours(m, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    if hier is None:
+        return mask
+    limit = share * int(mask.sum())
+    small = [c for c, hh in zip(contours, hier[0], strict=True)
+             if hh[3] >= 0 and cv2.contourArea(c) < limit]
+    if not small:
+        return mask
+    cv2.drawContours(m, small, -1, 1, thickness=cv2.FILLED)
+    return m > 0
 
 
 def grain(rgb: np.ndarray) -> float:
