@@ -285,6 +285,7 @@ def distractors(cell: SimCell, rng: np.random.Generator, occluder: bool = False
     return out
 
 
+SHOW_MM = 15.0  # steps off by more than this are listed
 PROBE_PLACEMENTS = [None, {"x": 0.1, "y": -0.1, "z": 0.2}, {"x": -0.1, "y": 0.0, "z": 0.1}]
 
 
@@ -324,7 +325,7 @@ def probe(level: str, products: list[str], seeds: range, robot: str = "panda",
                     cell.close()
                 for r in rows:
                     errors.append(r["error_mm"])
-                    if show and r["error_mm"] > 15:
+                    if show and r["error_mm"] > SHOW_MM:
                         print(f"  {name} {placement} seed {seed} {r['part']}: "
                               f"{r['error_mm']:.0f} mm {r['why'] or ''}"[:220])
     a = np.asarray(errors)

@@ -77,7 +77,7 @@ class KeypointCheck:
         elif _distance_to_regions(scene.flat(self.color), u, v) <= near:
             return Rejection(f"point_2d {here} is on the bare table, not on the {what}",
                              mark=(u, v))
-        elif mask.any() or scene.elsewhere(self.color):
+        elif scene.colour(self.color)[0].any():
             return Rejection(f"there is no {word} surface at or near point_2d {here}; "
                              f"that is not the {what}", mark=(u, v))
         else:

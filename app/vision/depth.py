@@ -107,11 +107,13 @@ PART_OF_PRODUCT = 0.5  # a structure at least half as large as the largest is th
 
 
 def footprint(stand: np.ndarray, *, min_px: int = MIN_PRODUCT_PX) -> np.ndarray | None:
-    """The product's silhouette: the largest standing structure clear of the image border,
-    with any other of at least `PART_OF_PRODUCT` its size (a product may show apart in two).
+    """The product's silhouette: the largest standing structure, with any other clear of the
+    image border of at least `PART_OF_PRODUCT` its size (a product may show apart in two).
 
-    The robot's links reach in from the border; what stands apart from the product (a tool, a
-    cup, a loose box) is a much smaller structure. None when nothing is big enough.
+    The robot's links reach in from the border: a structure cut by the border is the product
+    only if nothing clear of it is half as large (an arm hanging over the product joins it in
+    the image). What stands apart from the product (a tool, a cup, a loose box) is a much
+    smaller structure. None when nothing is big enough.
     """
     n, labels, stats, _ = cv2.connectedComponentsWithStats(stand.astype(np.uint8),
                                                            connectivity=8)
@@ -120,13 +122,14 @@ def footprint(stand: np.ndarray, *, min_px: int = MIN_PRODUCT_PX) -> np.ndarray 
     h, w = stand.shape
     x, y, bw, bh, area = (stats[1:, k] for k in range(5))
     inside = (x > 0) & (y > 0) & (x + bw < w) & (y + bh < h)
-    big = area >= min_px
-    pick = np.flatnonzero(big & inside)
-    if not pick.size:
-        pick = np.flatnonzero(big)
-    if not pick.size:
+    big = np.flatnonzero(area >= min_px)
+    if not big.size:
         return None
-    largest = int(area[pick].max())
+    main = int(big[np.argmax(area[big])])
+    clear = big[inside[big]]
+    if not inside[main] and clear.size and area[clear].max() >= PART_OF_PRODUCT * area[main]:
+        main = int(clear[np.argmax(area[clear])])
     keep = np.zeros(n, bool)
-    keep[1 + pick[area[pick] >= PART_OF_PRODUCT * largest]] = True
+    keep[1 + main] = True
+    keep[1 + clear[area[clear] >= PART_OF_PRODUCT * area[main]]] = True
     return keep[labels]

@@ -17,7 +17,7 @@ import numpy as np
 
 from app.vision.colors import ACHROMATIC_S, ACHROMATIC_V, HSV_RANGES, canonical
 from app.vision.constancy import CLIPPED
-from app.vision.depth import ROBOT_M, Heights, clean_heights, footprint, standing
+from app.vision.depth import Heights, clean_heights, footprint, standing
 from app.vision.segment import (
     Blob,
     blobs,
@@ -34,10 +34,10 @@ from app.vision.segment import (
 SMOOTH_ABOVE = 8.0  # grain from which masks are taken on a 5x5 median of the frame
 EDGE_STEP = 20  # a brightness step this large between neighbours is a fold between faces
 EDGE_GRAIN = 2.0  # ... or this many times the grain left after smoothing, if that is more
-ACHROMATIC = {"black", "gray", "silver", "white"}
 TOP_BAND_M = 0.006  # a top face's pixels lie this close to its height (plus the depth noise)
 NOISY_DEPTH_M = 0.0015  # raw heights noisier than this: top faces from the median map
 MEDIAN_BAND_M = 0.004  # ... within this (and half the raw noise) of the top
+FACE_SHARE_GRAINY = 0.75  # on a grainy frame the shaded top face must keep this of the band
 PIECE_SHARE = 0.1  # an evenly shaded piece this large (of the top band) may be the top face
 FACE_STEP_M = 0.003  # pieces whose heights differ less than this (plus noise) are one face
 OCCLUDER_M = 0.01  # a neighbour this much higher than a face hides part of it
@@ -197,8 +197,6 @@ class SceneView:
         total = int(near.sum())
         if total < 0.3 * int(region.sum()):
             return largest_face(self.rgb, region, step=self.edge_step)
-        if self.edge_step > EDGE_STEP:
-            return fill_small_holes(near)
         pieces = (near & ~shading_edges(self.rgb, step=self.edge_step)).astype(np.uint8)
         n, labels, stats, _ = cv2.connectedComponentsWithStats(pieces, connectivity=4)
         big = [k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] >= PIECE_SHARE * total]
@@ -210,7 +208,10 @@ class SceneView:
         face = np.isin(labels, keep)
         # Close the one-pixel seams that shading edges left between the pieces of the face.
         face = near & (cv2.morphologyEx(face.astype(np.uint8), cv2.MORPH_CLOSE, _SQUARE5) > 0)
-        return fill_small_holes(face) if int(face.sum()) >= 0.3 * total else near
+        # On a grainy frame shading edges also break up the top face itself: what they keep
+        # must then be most of the top's height band, or the band alone is the face.
+        enough = FACE_SHARE_GRAINY if self.grain > SMOOTH_ABOVE else 0.3
+        return fill_small_holes(face if int(face.sum()) >= enough * total else near)
 
     def occluded(self, face: np.ndarray) -> bool:
         """Whether something in front hides part of a top face.
@@ -265,16 +266,6 @@ def grain(rgb: np.ndarray) -> float:
     return float(np.percentile(cv2.morphologyEx(v, cv2.MORPH_GRADIENT, _SQUARE3)[::2, ::2], 90))
 
 
-def is_achromatic(color: str | None) -> bool:
-    """Whether a colour name is one of the greys (hue says nothing about them)."""
-    return bool(color) and canonical(color) in ACHROMATIC
-
-
-def known(color: str | None) -> bool:
-    """Whether the colour has a range in the HSV table."""
-    return bool(color) and canonical(color) in HSV_RANGES
-
-
 _LAST: list = []  # (rgb, heights, view) of the last call: one frame is asked about many times
 
 
@@ -292,5 +283,3 @@ def view(rgb: np.ndarray, heights: np.ndarray | None = None) -> SceneView:
         _LAST[:] = [rgb, heights, out]
     return out
 
-
-__all__ = ["ROBOT_M", "SceneView", "is_achromatic", "known", "view"]

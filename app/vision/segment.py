@@ -109,15 +109,7 @@ def quad_centre(mask: np.ndarray, *, fill: float = 0.92) -> tuple[float, float] 
     if not contours:
         return None
     hull = cv2.convexHull(max(contours, key=cv2.contourArea))
-    perimeter = cv2.arcLength(hull, True)
-    quad = None
-    for eps in np.linspace(0.005, 0.08, 16):
-        approx = cv2.approxPolyDP(hull, eps * perimeter, True)
-        if len(approx) == 4:
-            quad = approx.reshape(4, 2).astype(np.float64)
-            break
-        if len(approx) < 4:
-            return None
+    quad = _quad_around(hull)
     if quad is None:
         return None
     quad = _fit_sides(quad, hull.reshape(-1, 2).astype(np.float64))
@@ -136,6 +128,26 @@ def quad_centre(mask: np.ndarray, *, fill: float = 0.92) -> tuple[float, float] 
     if not (0 <= iv < mask.shape[0] and 0 <= iu < mask.shape[1] and mask[iv, iu]):
         return None
     return (float(u), float(v))
+
+
+def _quad_around(hull: np.ndarray) -> np.ndarray | None:
+    """Four corners for a convex outline: the smallest quadrilateral that holds it, or, where
+    OpenCV cannot give one, the first polygon approximation that has four corners."""
+    if len(hull) >= 4 and hasattr(cv2, "approxPolyN"):
+        try:
+            quad = cv2.approxPolyN(hull, 4).reshape(-1, 2).astype(np.float64)
+            if len(quad) == 4:
+                return quad
+        except cv2.error:
+            pass
+    perimeter = cv2.arcLength(hull, True)
+    for eps in np.linspace(0.005, 0.08, 16):
+        approx = cv2.approxPolyDP(hull, eps * perimeter, True)
+        if len(approx) == 4:
+            return approx.reshape(4, 2).astype(np.float64)
+        if len(approx) < 4:
+            return None
+    return None
 
 
 def _fit_sides(quad: np.ndarray, outline: np.ndarray) -> np.ndarray:
