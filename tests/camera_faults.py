@@ -338,11 +338,55 @@ def probe(level: str, products: list[str], seeds: range, robot: str = "panda",
     return a
 
 
+def probe_verification(level: str, products: list[str], seeds: range, robot: str = "panda"
+                       ) -> tuple[int, int]:
+    """Verification against the randomised cell's deposit camera: each part of each product
+    dropped into the tray must count as arrived, and a second frame of an unchanged tray (new
+    noise only) must not. Returns (wrong verdicts, parts); prints the wrong ones."""
+    from app.pipeline.sensing import prepare
+    from app.pipeline.verify import verify
+    from app.sim.products import PRODUCTS
+    from app.sim.robot import load_template
+
+    template, wrong, parts = load_template(robot), 0, 0
+    for name in products:
+        for seed in seeds:
+            cell = SimCell(PRODUCTS[name], template, realism={"level": level, "seed": seed})
+            try:
+                work = prepare(cell.camera.render(), cell.describe())
+                dx, dy, _ = cell.deposit_world
+                for k, pid in enumerate(cell.product.removal_order()):
+                    color = cell.product.part(pid).color
+                    before, still = cell.deposit_camera.render(), cell.deposit_camera.render()
+                    p.resetBasePositionAndOrientation(
+                        cell.scene.parts[pid], (dx + 0.04 * (k % 3 - 1), dy + 0.03 * (k % 2),
+                                                0.1 + 0.05 * k), (0, 0, 0, 1),
+                        physicsClientId=cell.cid)
+                    for _ in range(240):  # let it fall and settle in the tray
+                        p.stepSimulation(physicsClientId=cell.cid)
+                    after = cell.deposit_camera.render()
+                    args = ((320.0, 200.0), color, work.frame, work.frame, before)
+                    same = verify(*args, still, table_rgb=work.table_rgb)
+                    came = verify(*args, after, table_rgb=work.table_rgb)
+                    parts += 1
+                    if same.arrived or not came.arrived:
+                        wrong += 1
+                        print(f"  {name} seed {seed} {pid}: unchanged tray {same.new_pixels} px,"
+                              f" after the drop {came.new_pixels} px")
+            finally:
+                cell.close()
+    print(f"verification {level} {robot} {','.join(products)} seeds {seeds.start}-"
+          f"{seeds.stop - 1}: {wrong} wrong verdicts of {2 * parts} ({parts} parts)")
+    return wrong, parts
+
+
 if __name__ == "__main__":
     import argparse
 
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("level")
+    ap.add_argument("--verification", action="store_true",
+                    help="probe verification (deposit view) instead of perception")
     ap.add_argument("--products", default="SB,DB")
     ap.add_argument("--seeds", default="0-19")
     ap.add_argument("--robot", default="panda")
@@ -351,5 +395,8 @@ if __name__ == "__main__":
     ap.add_argument("--occlude", action="store_true", help="and a tall box in front")
     args = ap.parse_args()
     lo, hi = (int(x) for x in args.seeds.split("-"))
-    probe(args.level, args.products.split(","), range(lo, hi + 1), args.robot,
-          source=args.source, distract=args.distract, occlude=args.occlude)
+    if args.verification:
+        probe_verification(args.level, args.products.split(","), range(lo, hi + 1), args.robot)
+    else:
+        probe(args.level, args.products.split(","), range(lo, hi + 1), args.robot,
+              source=args.source, distract=args.distract, occlude=args.occlude)

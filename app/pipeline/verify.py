@@ -18,6 +18,7 @@ import numpy as np
 
 from app.pipeline.cell import Frame
 from app.vision.colors import ACHROMATIC_S, ACHROMATIC_V, canonical, nearest_name
+from app.vision.constancy import CLIPPED
 from app.vision.depth import smoothed
 from app.vision.scene import SceneView
 
@@ -70,14 +71,22 @@ def _smooth_depth(frame: Frame) -> tuple[np.ndarray, np.ndarray]:
 
 def balanced(rgb: np.ndarray, reference: np.ndarray, table_rgb: tuple[float, ...] | None
              ) -> np.ndarray:
-    """`rgb` with per-channel gains that make `reference`'s median read as `table_rgb`."""
+    """`rgb` with per-channel gains that make `reference`'s median read as `table_rgb`.
+
+    Where either view's table reads clipped the gains cannot be known (an overexposed table
+    says only that it is at least that bright): the frame is left as it is."""
     if table_rgb is None:
         return rgb
     seen = np.median(reference[..., :3].reshape(-1, 3), axis=0).astype(np.float64)
-    gains = np.clip(np.asarray(table_rgb, np.float64) / np.maximum(seen, 1.0), *GAIN_RANGE)
+    want = np.asarray(table_rgb, np.float64)
+    if (seen >= CLIPPED).any() or (want >= CLIPPED).any():
+        return rgb
+    gains = np.clip(want / np.maximum(seen, 1.0), *GAIN_RANGE)
     if np.all(np.abs(gains - 1.0) < 0.01):
         return rgb
-    return np.clip(np.round(rgb[..., :3] * gains), 0, 255).astype(np.uint8)
+    out = np.clip(np.round(rgb[..., :3] * gains), 0, 255).astype(np.uint8)
+    out[rgb[..., :3] >= CLIPPED] = 255
+    return out
 
 
 def new_surface(color: str | None, before: Frame, after: Frame,
