@@ -6,6 +6,7 @@ both apply the same rules. The keys themselves live in the store (app/store/keys
 
 from __future__ import annotations
 
+import functools
 import ipaddress
 import socket
 from urllib.parse import urlsplit
@@ -47,8 +48,14 @@ def allowed_hosts(settings: Settings) -> set[str]:
     names = {*LOOPBACK_NAMES, *(h.lower() for h in settings.allowed_hosts)}
     if settings.host not in ("0.0.0.0", "::", ""):
         names.add(settings.host.strip("[]").lower())
-    names.update({socket.gethostname().lower(), socket.getfqdn().lower()})
+    names.update(_machine_names())
     return names
+
+
+@functools.cache
+def _machine_names() -> frozenset[str]:
+    """This machine's name and fully qualified name, looked up once (getfqdn may ask DNS)."""
+    return frozenset({socket.gethostname().lower(), socket.getfqdn().lower()})
 
 
 def host_allowed(host_header: str | None, settings: Settings, local_addr: str | None) -> bool:
