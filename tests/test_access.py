@@ -145,7 +145,7 @@ def test_the_whole_queue_is_bounded(server_factory, sb_drawing):
     with server.client() as c:
         codes = [_submit(c, sb_drawing).status_code for _ in range(5)]
         assert codes == [202, 202, 202, 429, 429]
-        assert c.get("/api/jobs", params={"status": "queued"}).json().__len__() == 3
+        assert len(c.get("/api/jobs", params={"status": "queued"}).json()) == 3
 
 
 def test_an_open_service_will_not_listen_beyond_loopback(tmp_path):
