@@ -38,12 +38,14 @@ TOP_BAND_M = 0.006  # a top face's pixels lie this close to its height (plus the
 NOISY_DEPTH_M = 0.0015  # raw heights noisier than this: top faces from the median map
 MEDIAN_BAND_M = 0.004  # ... within this (and half the raw noise) of the top
 FACE_SHARE_GRAINY = 0.75  # on a grainy frame the shaded top face must keep this of the band
+LOST_CHUNK = 0.03  # shading may take no compact chunk over this share of the band off a face
 PIECE_SHARE = 0.1  # an evenly shaded piece this large (of the top band) may be the top face
 FACE_STEP_M = 0.003  # pieces whose heights differ less than this (plus noise) are one face
 OCCLUDER_M = 0.01  # a neighbour this much higher than a face hides part of it
 OCCLUDER_PX = 20  # ... when there are at least this many such neighbours
 _SQUARE3 = np.ones((3, 3), np.uint8)
 _SQUARE5 = np.ones((5, 5), np.uint8)
+_SQUARE7 = np.ones((7, 7), np.uint8)
 
 
 @dataclass
@@ -206,12 +208,19 @@ class SceneView:
         highest = max(level.values())
         keep = [k for k in big if level[k] >= highest - (FACE_STEP_M + 2.0 * hs.noise_m)]
         face = np.isin(labels, keep)
-        # Close the one-pixel seams that shading edges left between the pieces of the face.
+        # Close the one-pixel seams that shading edges left between the pieces of the face,
+        # and fill its holes at the top's height: a side face is never inside the top face.
         face = near & (cv2.morphologyEx(face.astype(np.uint8), cv2.MORPH_CLOSE, _SQUARE5) > 0)
-        # On a grainy frame shading edges also break up the top face itself: what they keep
-        # must then be most of the top's height band, or the band alone is the face.
+        face = near & fill_small_holes(face, share=1.0)
+        # Shading should take only thin strips of side face off the height band; a compact
+        # chunk of it gone means a glint, a clipped patch or noise split the top face itself
+        # (and on a grainy frame what shading keeps must be most of the band): then the band
+        # alone is the face.
+        lost = cv2.morphologyEx((near & ~face).astype(np.uint8), cv2.MORPH_OPEN, _SQUARE7)
         enough = FACE_SHARE_GRAINY if self.grain > SMOOTH_ABOVE else 0.3
-        return fill_small_holes(face if int(face.sum()) >= enough * total else near)
+        if int(face.sum()) < enough * total or int(lost.sum()) > LOST_CHUNK * total:
+            return fill_small_holes(near)
+        return face
 
     def occluded(self, face: np.ndarray) -> bool:
         """Whether something in front hides part of a top face.
