@@ -14,7 +14,9 @@ from app.cli import main
 PLACEMENTS = json.dumps([{"x": 0.0, "y": 0.0, "z": 0.0}, {"x": 0.1, "y": -0.1, "z": 0.1}])
 
 
-def test_grid_writes_runs_tables_and_plot_and_resumes(tmp_path, capsys):
+def test_grid_writes_runs_tables_and_plot_and_resumes(tmp_path, capsys, monkeypatch):
+    # The service's queue limit is for its clients; a grid larger than it still runs whole.
+    monkeypatch.setenv("ACTFLEX_MAX_QUEUED_JOBS", "1")
     out = tmp_path / "grid"
     args = ["bench", "grid", "--robots", "panda", "--products", "SB", "--placements",
             PLACEMENTS, "--models", '{"goal": "symbolic"}', "--workers", "1", "--out", str(out)]

@@ -111,10 +111,15 @@ class GridReport:
     peak_rss_mb: dict[int, float]
 
 
-def bench_settings(out: Path, workers: int, on_prompt: str) -> Settings:
-    """The service's settings (environment included) pointed at DIR/bench.db."""
+def bench_settings(out: Path, workers: int, on_prompt: str, jobs: int = 0) -> Settings:
+    """The service's settings (environment included) pointed at DIR/bench.db.
+
+    The queue limit guards a shared service against its clients; the grid's store is its own,
+    so it admits the whole grid (`jobs`) at once."""
+    room = max(jobs, Settings().max_queued_jobs)
     return Settings(database_url=f"sqlite:///{(out / 'bench.db').resolve()}", workers=workers,
-                    viser_port=0, prompt_timeout_s=0.0, prompt_timeout_policy=on_prompt)
+                    viser_port=0, prompt_timeout_s=0.0, prompt_timeout_policy=on_prompt,
+                    max_queued_jobs=room)
 
 
 def _key(robot: str, product: str, placement: dict, models: dict,
@@ -202,7 +207,7 @@ def run_grid(spec: GridSpec) -> GridReport:
     if unknown:
         raise ActFlexError(f"unknown products {unknown}; available: {', '.join(PRODUCTS)}")
     spec.out.mkdir(parents=True, exist_ok=True)
-    settings = bench_settings(spec.out, spec.workers, spec.on_prompt)
+    settings = bench_settings(spec.out, spec.workers, spec.on_prompt, len(spec.combos()))
     db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
     start = time.perf_counter()
     load = os.getloadavg()[0]  # other work on the machine skews every wall time reported
