@@ -7,6 +7,8 @@ import json
 import math
 import re
 
+import pytest
+
 from app.bench.rows import write_csv
 from app.bench.tables import render_tables
 from app.cli import main
@@ -74,3 +76,29 @@ def test_rows_written_before_the_perception_columns_still_report(tmp_path):
     (row,) = csv.DictReader((tmp_path / "runs.csv").open())
     assert row["perception_errors_mm"] == row["perception_error_max_mm"] == ""
     assert "| panda | SB | 0 | | | |" in render_tables([old])
+
+
+def test_grid_runs_several_realism_levels_side_by_side(tmp_path, capsys):
+    out = tmp_path / "levels"
+    main(["bench", "grid", "--robots", "panda", "--products", "SB", "--placements",
+          json.dumps([{"x": 0.0, "y": 0.0, "z": 0.0}]), "--realism", "none,mild", "--seed", "4",
+          "--models", '{"goal": "symbolic"}', "--workers", "1", "--out", str(out)])
+    rows = list(csv.DictReader((out / "runs.csv").open()))
+    assert [r["realism"] for r in rows] == ["none", "mild"]  # alternating, in the order given
+    assert all(r["status"] == "succeeded" for r in rows), rows
+    tables = (out / "tables.md").read_text()
+    assert "### All parts by realism level" in tables and "| panda | SB | " in tables
+    side = tables.split("### Levels side by side")[1].split("## Realism none")[0]
+    level_rows = [line for line in side.splitlines() if line.startswith(("| none", "| mild"))]
+    assert [line.split("|")[1].strip() for line in level_rows] == ["none", "mild"]
+    assert level_rows[0].rstrip(" |").endswith("1.00")  # the first level is the yardstick
+    assert "## Realism none" in tables and "## Realism mild" in tables
+    for level in ("none", "mild"):
+        assert (out / f"grid-{level}.png").read_bytes().startswith(b"\x89PNG")
+    assert "grid-none.png, grid-mild.png" in capsys.readouterr().out
+
+
+def test_unknown_realism_levels_are_refused(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["bench", "grid", "--realism", "none,foggy", "--out", str(tmp_path)])
+    assert "realism levels are none, mild, realistic, harsh" in capsys.readouterr().err

@@ -29,7 +29,21 @@ def _grid(args: argparse.Namespace) -> None:
         print("peak RSS per worker: " + ", ".join(f"{mb:.0f} MiB"
                                                   for mb in report.peak_rss_mb.values()),
               file=sys.stderr)
-    print(f"wrote {spec.out / 'runs.csv'}, {spec.out / 'tables.md'}, {spec.out / 'grid.png'}")
+    plots = ("grid.png" if len(spec.levels) == 1
+             else ", ".join(f"grid-{level}.png" for level in spec.levels))
+    print(f"wrote runs.csv, tables.md and {plots} in {spec.out}")
+
+
+def _levels(text: str) -> str:
+    """A comma-separated list of realism levels, checked against the levels table."""
+    from app.sim.realism import LEVELS
+
+    levels = [v.strip() for v in text.split(",") if v.strip()]
+    unknown = [v for v in levels if v not in LEVELS]
+    if not levels or unknown:
+        raise argparse.ArgumentTypeError(f"realism levels are {', '.join(LEVELS)}; "
+                                         f"got {text!r}")
+    return ",".join(levels)
 
 
 def _service(args: argparse.Namespace) -> None:
@@ -131,9 +145,10 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     grid.add_argument("--out", default="bench-grid", help="run directory (resumable)")
     grid.add_argument("--report-only", action="store_true",
                       help="rewrite the outputs from the runs finished so far; run nothing")
-    grid.add_argument("--realism", choices=("none", "mild", "realistic", "harsh"),
-                      help="randomised cell of every job (scene_options.realism); its seeds "
-                      "derive from --seed and the combination")
+    grid.add_argument("--realism", type=_levels, metavar="LEVEL[,LEVEL...]",
+                      help="randomised cell of every job (scene_options.realism: none, mild, "
+                      "realistic, harsh); its seeds derive from --seed and the combination; "
+                      "several levels alternate job by job and are reported side by side")
     grid.set_defaults(func=_grid)
     noisy = kinds.add_parser("noisy", help="whole jobs against a perfect and an imperfect "
                              "fake model server, per call layout")

@@ -8,7 +8,10 @@ every combination whose job has already finished, and waits for any still queued
 
 `--realism LEVEL --seed N` runs every job in a randomised cell (scene_options.realism): each
 combination gets its own realism seed, derived from N and the combination, so one grid covers
-many draws of the cell and a re-run with the same N finds the same jobs again.
+many draws of the cell and a re-run with the same N finds the same jobs again. Several levels
+(`--realism none,realistic`) run as one grid whose levels alternate job by job, so the machine's
+load falls on each level alike and their costs can be compared within one run; every level of
+a combination shares its seed (the same draw of the cell, at another strength).
 """
 
 from __future__ import annotations
@@ -67,6 +70,7 @@ class Combo:
     x: float
     y: float
     z: float
+    level: str = "none"  # realism level of the run's cell
 
     @property
     def placement(self) -> dict[str, float]:
@@ -85,19 +89,26 @@ class GridSpec:
     workers: int = 2
     on_prompt: Literal["skip", "fail"] = "skip"
     report_only: bool = False  # write the outputs from the runs already finished; run nothing
-    realism: str | None = None  # scene_options.realism level of every job (None, none: plain)
+    realism: str | None = None  # realism level(s) of the jobs, comma-separated (None: plain)
     seed: int = 0  # the realism seeds derive from it
+
+    @property
+    def levels(self) -> list[str]:
+        """The realism levels this grid runs, in the order given ("none" when unset)."""
+        return list(dict.fromkeys(v.strip() for v in (self.realism or "none").split(",")))
 
     def realism_of(self, combo: Combo) -> dict[str, Any] | None:
         """The scene_options.realism a combination's job gets (None: the plain cell)."""
-        if self.realism in (None, "none"):
+        if combo.level == "none":
             return None
         key = f"{self.seed}:{combo.robot}:{combo.product}:{combo.x:.4f}:{combo.y:.4f}:{combo.z:.4f}"
-        return {"level": self.realism, "seed": zlib.crc32(key.encode())}
+        return {"level": combo.level, "seed": zlib.crc32(key.encode())}
 
     def combos(self) -> list[Combo]:
-        return [Combo(r, p, pl["x"], pl["y"], pl["z"])
-                for r, p, pl in itertools.product(self.robots, self.products, self.placements)]
+        """Every run; the levels vary fastest, so consecutive jobs alternate between them."""
+        return [Combo(r, p, pl["x"], pl["y"], pl["z"], level)
+                for r, p, pl, level in itertools.product(self.robots, self.products,
+                                                         self.placements, self.levels)]
 
 
 @dataclass
@@ -236,16 +247,21 @@ def run_grid(spec: GridSpec) -> GridReport:
 
 def write_outputs(rows: list[dict[str, Any]], spec: GridSpec, wall_s: float | None,
                   peaks: dict[int, float], load: float | None = None) -> None:
-    """runs.csv, tables.md and grid.png in the run directory."""
+    """runs.csv, tables.md and grid.png (one grid-LEVEL.png per level of several)."""
     write_csv(rows, spec.out / "runs.csv")
+    levels = spec.levels
     header = (f"Robots {', '.join(spec.robots)}; products {', '.join(spec.products)}; "
               f"{len(spec.placements)} placements; models {spec.models or 'server default'}; "
-              f"realism {spec.realism or 'none'}"
-              + (f" (seed {spec.seed})" if spec.realism not in (None, "none") else "") + "; "
+              f"realism {', '.join(levels)}"
+              + (f" (seed {spec.seed})" if levels != ["none"] else "") + "; "
               f"{spec.workers} worker process(es) on {os.cpu_count()} cores"
               + (f", load average {load:.1f} at the start." if load is not None else "."))
     if peaks:
         header += (" Peak resident memory per worker: "
                    + ", ".join(f"{mb:.0f} MiB" for mb in peaks.values()) + ".")
     (spec.out / "tables.md").write_text(render_tables(rows, wall_s=wall_s, header=header))
-    plot_grid(rows, spec.out / "grid.png")
+    if len(levels) == 1:
+        plot_grid(rows, spec.out / "grid.png")
+        return
+    for level in levels:
+        plot_grid([r for r in rows if r["realism"] == level], spec.out / f"grid-{level}.png")

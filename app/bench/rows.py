@@ -15,8 +15,8 @@ from app.store.outcome import job_outcome
 METRICS = ("cells", "cells_and_case", "all")
 PERCEPTION_COLUMNS = ("perception_error_median_mm", "perception_error_max_mm",
                       "perception_errors_mm")
-BASE_COLUMNS = ("robot", "product", "x", "y", "z", "job_id", "status", "outcome", "success",
-                "failure_reason", "failure_step", "error", *METRICS, "wall_s", "queue_s",
+BASE_COLUMNS = ("robot", "product", "x", "y", "z", "realism", "job_id", "status", "outcome",
+                "success", "failure_reason", "failure_step", "error", *METRICS, "wall_s", "queue_s",
                 "sim_time_s", "sim_speedup", "models", "model_calls", "steps_planned", "steps_done",
                 "planning_time_s", *PERCEPTION_COLUMNS)
 
@@ -72,7 +72,9 @@ def run_row(db: Database, job_id: str) -> dict[str, Any]:
                    for s in steps for seg in ((s.outcome or {}).get("segments") or []))
     row: dict[str, Any] = {
         "robot": job.robot, "product": job.scene, "x": placement.get("x"),
-        "y": placement.get("y"), "z": placement.get("z"), "job_id": job.id,
+        "y": placement.get("y"), "z": placement.get("z"),
+        "realism": ((job.scene_options or {}).get("realism") or {}).get("level", "none"),
+        "job_id": job.id,
         # "succeeded (partial)" when a rule, a person or the step policy skipped a step.
         "status": job.status, "outcome": job_outcome(job.status, steps)["label"],
         "success": int(job.status == "succeeded" and not reason),

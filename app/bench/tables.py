@@ -28,6 +28,7 @@ TITLES = {"cells": "Cells only (paper Table 6)",
           "cells_and_case": "Cells and case (paper Table 7)",
           "all": "All parts (paper Table 8)"}
 TARGET_ALL = 0.95  # the issue's bar for every cell of the all-parts table
+FAR_OFF_MM = 15.0  # a perceived point this far from every part of the target's colour
 
 
 def paper_value(metric: str, robot: str, product: str) -> float | None:
@@ -154,15 +155,79 @@ def summary_lines(rows: list[dict[str, Any]], wall_s: float | None) -> str:
     return " ".join(parts)
 
 
-def render_tables(rows: list[dict[str, Any]], *, wall_s: float | None = None,
-                  header: str = "") -> str:
-    """The whole tables.md text."""
-    models = _order([r.get("models") or "symbolic" for r in rows])
-    blocks = ["# Benchmark grid", "", header, f"Models: {'; '.join(models)}", "",
-              summary_lines(rows, wall_s), "",
-              "Each cell: our mean over the placements (the paper's mean in brackets, where it "
+def _level(row: dict[str, Any]) -> str:
+    return row.get("realism") or "none"
+
+
+def robustness_table(rows: list[dict[str, Any]]) -> str:
+    """All-parts mean per robot x product (rows) and realism level (columns)."""
+    levels = _order([_level(r) for r in rows])
+    means = {level: cell_means([r for r in rows if _level(r) == level], "all")
+             for level in levels}
+    cells = _order([(r["robot"], r["product"]) for r in rows])
+    lines = ["### All parts by realism level", "",
+             "| robot | product | " + " | ".join(levels) + " |",
+             "|---|---|" + "---:|" * len(levels)]
+    for robot, product in cells:
+        values = [means[lv].get((robot, product)) for lv in levels]
+        lines.append(f"| {robot} | {product} | "
+                     + " | ".join("" if v is None else f"{v:.3f}" for v in values) + " |")
+    return "\n".join(lines)
+
+
+def cost_table(rows: list[dict[str, Any]]) -> str:
+    """Per level: runs, scores, perception error and the job wall time against the first level.
+
+    The levels' jobs alternate in one run, so load on the machine falls on each alike and the
+    ratio of their summed wall times is the cost of one level's grid against the other's."""
+    levels = _order([_level(r) for r in rows])
+    lines = ["### Levels side by side", "",
+             f"Steps far off: perception error over {FAR_OFF_MM:g} mm (a wrong object or a bad "
+             "point). Wall: job run time (start to end) summed over the level's runs.", "",
+             "| level | runs | went through | all parts mean | min run | perception median (mm) "
+             "| p95 (mm) | steps far off | job wall median (s) | wall sum (s) | x first |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    base = None
+    for level in levels:
+        mine = [r for r in rows if _level(r) == level]
+        scores = [float(r["all"]) if r.get("all") is not None else 0.0 for r in mine]
+        errs = [e for r in mine for e in parse_errors(r)]
+        walls = [float(r["wall_s"]) for r in mine if r.get("wall_s") is not None]
+        total = sum(walls)
+        base = total if base is None else base
+        err = (f"{statistics.median(errs):.1f} | {float(np.percentile(errs, 95)):.1f}"
+               if errs else " | ")
+        lines.append(
+            f"| {level} | {len(mine)} | {sum(int(r['success']) for r in mine)} | "
+            f"{statistics.fmean(scores):.3f} | {min(scores):.3f} | {err} | "
+            f"{sum(e > FAR_OFF_MM for e in errs)} | "
+            f"{statistics.median(walls) if walls else 0:.2f} | {total:.0f} | "
+            f"{total / base if base else 0:.2f} |")
+    return "\n".join(lines)
+
+
+def _grid_blocks(rows: list[dict[str, Any]]) -> list[str]:
+    """The paper's three tables, the shortfall, perception and failure tables of some runs."""
+    blocks = ["Each cell: our mean over the placements (the paper's mean in brackets, where it "
               "has one).", ""]
     for metric in METRICS:
         blocks += [metric_table(rows, metric), ""]
-    blocks += [shortfall_table(rows), "", perception_table(rows), "", failure_table(rows), ""]
-    return "\n".join(b for b in blocks if b is not None)
+    return blocks + [shortfall_table(rows), "", perception_table(rows), "",
+                     failure_table(rows), ""]
+
+
+def render_tables(rows: list[dict[str, Any]], *, wall_s: float | None = None,
+                  header: str = "") -> str:
+    """The whole tables.md text; with several realism levels, them side by side, then each."""
+    models = _order([r.get("models") or "symbolic" for r in rows])
+    blocks = ["# Benchmark grid", "", header, f"Models: {'; '.join(models)}", "",
+              summary_lines(rows, wall_s), ""]
+    levels = _order([_level(r) for r in rows])
+    if len(levels) == 1:
+        return "\n".join(blocks + _grid_blocks(rows))
+    blocks += ["## Realism levels side by side", "", robustness_table(rows), "",
+               cost_table(rows), ""]
+    for level in levels:
+        mine = [r for r in rows if _level(r) == level]
+        blocks += [f"## Realism {level}", "", summary_lines(mine, None), "", *_grid_blocks(mine)]
+    return "\n".join(blocks)
