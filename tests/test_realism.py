@@ -455,11 +455,13 @@ def server(server_factory):
     return server_factory(ACTFLEX_WORKERS="1")
 
 
-def test_a_realistic_sb_job_runs_end_to_end(server, sb_drawing):
-    options = {"realism": {"level": "realistic", "seed": 1}}
+@pytest.mark.parametrize("robot, seed", [("panda", 1), ("ur10", 2)])
+def test_a_realistic_sb_job_runs_end_to_end(server, sb_drawing, robot, seed):
+    """A short job in a randomised cell on two robots: it must go through, and land well."""
+    options = {"realism": {"level": "realistic", "seed": seed}}
     with server.client() as c:
         response = c.post("/api/jobs", data={"task": "Disassemble the battery pack",
-                                             "robot": "panda", "scene": "SB",
+                                             "robot": robot, "scene": "SB",
                                              "scene_options": json.dumps(options)},
                           files={"cad_image": ("sb.png", sb_drawing, "image/png")})
         assert response.status_code == 202, response.text
@@ -468,14 +470,15 @@ def test_a_realistic_sb_job_runs_end_to_end(server, sb_drawing):
                                             "scene_options": '{"realism": {"level": "x"}}'},
                          files={"cad_image": ("sb.png", sb_drawing, "image/png")})
     assert refused.status_code == 422 and "level must be one of" in refused.text
-    assert job["scene_options"]["realism"] == {"level": "realistic", "seed": 1}
-    assert job["status"] in ("succeeded", "failed"), job["status"]
-    assert job["steps"] and job["steps"][0]["frame_sha256"]
+    assert job["scene_options"]["realism"] == {"level": "realistic", "seed": seed}
     metrics = (job.get("result") or {}).get("metrics")
     errors = [s["keypoint"].get("error_mm") for s in job["steps"] if s.get("keypoint")]
     ARTIFACTS.mkdir(exist_ok=True)
-    (ARTIFACTS / "realism-sb-realistic.json").write_text(json.dumps(
+    (ARTIFACTS / f"realism-sb-realistic-{robot}.json").write_text(json.dumps(
         {"status": job["status"], "reason": job["reason"], "metrics": metrics,
          "errors_mm": errors}, indent=2))
-    if job["status"] == "succeeded":
-        assert metrics is not None and 0.0 <= metrics["all"] <= 1.0
+    assert job["status"] == "succeeded", (job["status"], job["reason"])
+    assert [s["status"] for s in job["steps"]] == ["succeeded", "succeeded"]
+    assert job["steps"][0]["frame_sha256"]
+    assert metrics["all"] >= 0.95, metrics
+    assert len(errors) == 2 and all(e is not None and e <= 15.0 for e in errors), errors
