@@ -97,3 +97,44 @@ def sb_drawing() -> bytes:
     from app.sim.products import SB
 
     return render_exploded(SB)
+
+
+# ---- PostgreSQL: a throw-away cluster for the tests that run on both backends -------------
+
+BACKENDS = ["sqlite", "postgresql"]
+
+
+@pytest.fixture(scope="session")
+def pg_cluster():
+    """A PostgreSQL server of our own (initdb + pg_ctl in a temp dir, on 127.0.0.1 and a unix
+    socket there), stopped at the end of the session. Skipped when PostgreSQL is not installed,
+    unless ACTFLEX_REQUIRE_POSTGRES=1 (`make test`), which makes that a failure."""
+    from app.bench.store import TempCluster, pg_bin
+
+    if pg_bin("initdb") is None:
+        if os.environ.get("ACTFLEX_REQUIRE_POSTGRES") == "1":
+            pytest.fail("PostgreSQL's initdb is missing (make test installs postgresql)")
+        pytest.skip("PostgreSQL is not installed")
+    # Not under pytest's temp dir: that is private to root, and the server runs as postgres.
+    cluster = TempCluster().init().start()
+    yield cluster
+    cluster.remove()
+
+
+_pg_databases = iter(range(1, 1_000_000))
+
+
+@pytest.fixture
+def pg_url(pg_cluster) -> str:
+    """The URL of a new, empty PostgreSQL database (one per test)."""
+    return pg_cluster.create_database(f"t{next(_pg_databases)}")
+
+
+@pytest.fixture
+def store_url(request, tmp_path) -> str:
+    """A new store's URL on the backend the test is parametrised with (`backend`), SQLite when
+    it is not."""
+    backend = getattr(request, "param", None) or "sqlite"
+    if backend == "postgresql":
+        return request.getfixturevalue("pg_url")
+    return f"sqlite:///{tmp_path / 'store.db'}"

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 from fastapi import APIRouter, Request
 
 from app.api.access import BearerDep, caller, presented_key
@@ -29,10 +27,12 @@ def health(request: Request, db: DbDep, settings: SettingsDep, credentials: Bear
     executor = request.app.state.executor
     # A worker counts as live while its heartbeat is younger than a lease: one that died
     # drops out of the list when its jobs become claimable by others.
-    beats = q.live_workers(db, within_s=max(settings.lease_seconds,
-                                            3 * settings.heartbeat_seconds))
-    now = time.time()
-    return {"status": "ok", "auth": auth, "database": db.url,
+    # Ages are told by the store's clock (the database server's on PostgreSQL), the one the
+    # workers beat with, whatever this host's clock says.
+    beats, now = q.live_workers(db, within_s=max(settings.lease_seconds,
+                                                 3 * settings.heartbeat_seconds))
+    return {"status": "ok", "auth": auth, "database": _without_password(db.url),
+            "backend": db.backend,
             "workers": [{"id": w.id, "host": w.host, "pid": w.pid, "job_id": w.job_id,
                          "jobs_done": w.jobs_done, "beat_age_s": round(now - w.beat_at, 2),
                          "started_at": w.started_at} for w in beats],
@@ -43,3 +43,13 @@ def health(request: Request, db: DbDep, settings: SettingsDep, credentials: Bear
                        "max_image_pixels": settings.max_image_pixels,
                        "media_types": ["image/png", "image/jpeg"],
                        "placement": {"x": [-0.3, 0.3], "y": [-0.3, 0.3], "z": [0.0, 0.3]}}}
+
+
+def _without_password(url: str) -> str:
+    """The database URL as it may be shown: a PostgreSQL password is masked."""
+    from sqlalchemy.engine import make_url
+
+    try:
+        return make_url(url).render_as_string(hide_password=True)
+    except Exception:  # not a URL SQLAlchemy reads; show only its scheme
+        return url.split("://")[0] + "://..."

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import time
 from collections.abc import AsyncIterator
 from typing import Any, Literal
 
@@ -118,8 +119,23 @@ async def job_events(job_id: str, db: DbDep, after: AfterSeq = 0,
 
 
 async def _event_stream(db: DbDep, job_id: str, after: int) -> AsyncIterator[str]:
+    # On PostgreSQL a NOTIFY wakes the stream when the job's events change; it still re-reads
+    # every second in case one was lost. SQLite has no such signal: the stream polls.
+    wake = db.event_wake()
+    sub = wake.subscribe(job_id) if wake is not None else None
+    try:
+        async for chunk in _events(db, job_id, after, sub):
+            yield chunk
+    finally:
+        if sub is not None:
+            sub.close()
+
+
+async def _events(db: DbDep, job_id: str, after: int, sub) -> AsyncIterator[str]:  # type: ignore[no-untyped-def]
     idle = 0.0
     while True:
+        if sub is not None:
+            sub.clear()  # before the read: an event committed after it wakes the wait below
         events = await run_in_threadpool(q.events_after, db, job_id, after)
         for e in events:
             after = e.seq
@@ -136,8 +152,12 @@ async def _event_stream(db: DbDep, job_id: str, after: int) -> AsyncIterator[str
                 yield "event: end\ndata: {}\n\n"
                 return
             continue
-        await asyncio.sleep(0.25)
-        idle += 0.25
+        started = time.monotonic()
+        if sub is not None:
+            await sub.wait(1.0)
+        else:
+            await asyncio.sleep(0.25)
+        idle += time.monotonic() - started
         if idle >= 15:
             idle = 0.0
             yield ": keep-alive\n\n"

@@ -1,21 +1,49 @@
-"""SQLite engines: WAL mode, a busy timeout, and write transactions that start with BEGIN IMMEDIATE.
+"""The store's engines: SQLite (embedded, the default) or PostgreSQL (shared by many hosts).
 
-Two engines share one file. Writers take the write lock when their transaction begins (BEGIN
-IMMEDIATE), so two processes never deadlock upgrading a read lock. Readers use plain deferred
-transactions, which in WAL mode read a consistent snapshot without waiting for writers.
+SQLite: two engines share one file in WAL mode. Writers take the write lock when their
+transaction begins (BEGIN IMMEDIATE), so two processes never deadlock upgrading a read lock.
+Readers use plain deferred transactions, which in WAL mode read a consistent snapshot without
+waiting for writers.
+
+PostgreSQL (`postgresql+psycopg://...`): one pooled engine at READ COMMITTED serves readers
+and writers. Writers that change a job lock its row first (`SELECT ... FOR UPDATE`, see
+`queries.lock_job`), claims skip rows another worker holds (`FOR UPDATE SKIP LOCKED`), and
+every time a lease or heartbeat is compared with is the database's clock (`Database.now`), so
+workers on hosts whose clocks disagree still agree on who holds a job.
+
+The schema is Alembic's (`app/store/migrations/`): `open_database` upgrades the database to
+the newest revision (under a lock, so processes starting together do it once).
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from sqlalchemy import Engine, event
-from sqlmodel import Session, SQLModel, create_engine
+from sqlalchemy import Engine, event, text
+from sqlmodel import Session, create_engine
 
 from app.store import tables  # noqa: F401  (registers the tables on SQLModel.metadata)
+
+if TYPE_CHECKING:
+    from app.store.notify import EventWake
+
+SQLITE = "sqlite"
+POSTGRESQL = "postgresql"
+
+
+def backend_of(url: str) -> str:
+    """`sqlite` or `postgresql`; ValueError names what is supported for anything else."""
+    if url.startswith("sqlite:///"):
+        return SQLITE
+    if url.startswith(("postgresql+psycopg://", "postgresql://")):
+        return POSTGRESQL
+    raise ValueError("the database URL must be sqlite:///PATH or postgresql+psycopg://..., "
+                     f"got {url.split('://')[0]!r}")
 
 
 def _sqlite_engine(url: str, busy_timeout_ms: int, begin: str) -> Engine:
@@ -40,17 +68,41 @@ def _sqlite_engine(url: str, busy_timeout_ms: int, begin: str) -> Engine:
     return engine
 
 
+def psycopg_url(url: str) -> str:
+    """The SQLAlchemy URL with the psycopg (3) driver named."""
+    return url.replace("postgresql://", "postgresql+psycopg://", 1) \
+        if url.startswith("postgresql://") else url
+
+
+def _postgres_engine(url: str, lock_timeout_ms: int) -> Engine:
+    """A pooled READ COMMITTED engine; a dropped connection (a server restart) is replaced
+    on checkout instead of failing the next query."""
+    return create_engine(psycopg_url(url), pool_size=10, max_overflow=20, pool_pre_ping=True,
+                         isolation_level="READ COMMITTED",
+                         connect_args={"options": f"-c lock_timeout={int(lock_timeout_ms)}",
+                                       "connect_timeout": 10})
+
+
 @dataclass
 class Database:
-    """The store's two engines over one SQLite file."""
+    """The store: a writer and a reader engine (the same one on PostgreSQL)."""
 
     url: str
     writer: Engine
     reader: Engine
+    backend: str = SQLITE
+    # Wakes event-stream readers when a job's events change (PostgreSQL LISTEN/NOTIFY); None
+    # means they poll. Started on demand by `event_wake()`.
+    _wake: EventWake | None = field(default=None, repr=False)
+
+    @property
+    def is_postgres(self) -> bool:
+        return self.backend == POSTGRESQL
 
     @contextmanager
     def write(self) -> Iterator[Session]:
-        """A session in a BEGIN IMMEDIATE transaction, committed on success."""
+        """A session in a write transaction (BEGIN IMMEDIATE on SQLite), committed on
+        success."""
         with Session(self.writer, expire_on_commit=False) as session:
             with session.begin():
                 yield session
@@ -62,47 +114,66 @@ class Database:
             with session.begin():
                 yield session
 
+    def now(self, s: Session | None = None) -> float:
+        """The store's clock in Unix seconds: the database server's on PostgreSQL (so every
+        host compares leases and heartbeats against one clock), this machine's on SQLite
+        (every process of a SQLite store shares one machine)."""
+        if not self.is_postgres:
+            return time.time()
+        query = text("SELECT extract(epoch FROM clock_timestamp())")
+        if s is not None:
+            return float(s.execute(query).scalar_one())
+        with self.reader.connect() as conn:
+            return float(conn.execute(query).scalar_one())
+
+    def event_wake(self) -> EventWake | None:
+        """The LISTEN/NOTIFY listener of this store (started on first use), or None on
+        SQLite, whose readers poll."""
+        if not self.is_postgres:
+            return None
+        if self._wake is None:
+            from app.store.notify import EventWake
+
+            self._wake = EventWake(self.url)
+            self._wake.start()
+        return self._wake
+
     def dispose(self) -> None:
         """Close all pooled connections (before forking, and at shutdown)."""
+        if self._wake is not None:
+            self._wake.stop()
+            self._wake = None
         self.writer.dispose()
-        self.reader.dispose()
+        if self.reader is not self.writer:
+            self.reader.dispose()
 
 
-def _add_missing_columns(engine: Engine) -> None:
-    """Add columns that newer versions of the tables have to an older database file.
-
-    create_all makes missing tables but never alters existing ones; new columns are always
-    nullable or defaulted, so adding them in place keeps old jobs readable.
-    """
-    with engine.begin() as conn:
-        for table in SQLModel.metadata.sorted_tables:
-            info = conn.exec_driver_sql(f'PRAGMA table_info("{table.name}")')
-            existing = {row[1] for row in info}
-            for column in table.columns:
-                if column.name in existing:
-                    continue
-                kind = column.type.compile(engine.dialect)
-                default = column.default.arg if column.default is not None and \
-                    column.default.is_scalar else None
-                clause = f" DEFAULT {default!r}" if isinstance(default, int | float | str) else ""
-                conn.exec_driver_sql(f'ALTER TABLE "{table.name}" ADD COLUMN "{column.name}" '
-                                     f"{kind}{clause}")
-
-
-def open_database(url: str, busy_timeout_ms: int = 10_000) -> Database:
-    """Open (and create if needed) the database at `url`; only sqlite URLs are supported today."""
-    if not url.startswith("sqlite:///"):
-        raise ValueError(f"only sqlite:/// database URLs are supported, got {url!r}")
+def connect(url: str, busy_timeout_ms: int = 10_000) -> Database:
+    """Engines for `url` without touching the schema (see `open_database`)."""
+    backend = backend_of(url)
+    if backend == POSTGRESQL:
+        engine = _postgres_engine(url, busy_timeout_ms)
+        return Database(url=url, writer=engine, reader=engine, backend=POSTGRESQL)
     path = url.removeprefix("sqlite:///")
     if path and path != ":memory:":
         Path(path).parent.mkdir(parents=True, exist_ok=True)
-    db = Database(url=url,
-                  writer=_sqlite_engine(url, busy_timeout_ms, "BEGIN IMMEDIATE"),
-                  reader=_sqlite_engine(url, busy_timeout_ms, "BEGIN"))
-    SQLModel.metadata.create_all(db.writer)
-    _add_missing_columns(db.writer)
-    with db.writer.begin() as conn:
-        # BM25 search over knowledge chunks; rowid is the chunk id.
-        conn.exec_driver_sql("CREATE VIRTUAL TABLE IF NOT EXISTS chunk_fts USING fts5("
-                             "text, title, tokenize='porter unicode61')")
+    return Database(url=url, writer=_sqlite_engine(url, busy_timeout_ms, "BEGIN IMMEDIATE"),
+                    reader=_sqlite_engine(url, busy_timeout_ms, "BEGIN"))
+
+
+def open_database(url: str, busy_timeout_ms: int = 10_000, upgrade: bool = True) -> Database:
+    """Open the store at `url`, creating it or bringing its schema to the newest revision
+    (`upgrade=False` only checks that it is there: a worker of an older release must not
+    run on a newer schema it does not know)."""
+    from app.store.migrate import check_current, upgrade_database
+
+    db = connect(url, busy_timeout_ms)
+    try:
+        if upgrade:
+            upgrade_database(db)
+        else:
+            check_current(db)
+    except Exception:
+        db.dispose()
+        raise
     return db

@@ -1,4 +1,8 @@
-"""The knowledge library's store: documents, their chunks, and BM25 search with SQLite FTS5."""
+"""The knowledge library's store: documents, their chunks, and full-text search.
+
+SQLite ranks with FTS5's BM25 over the `chunk_fts` table; PostgreSQL with `ts_rank_cd` over
+`to_tsvector('english', ...)` of the chunk and its document's title (a GIN index on the chunk
+text, revision 0001). Both stem English words, so "screws" finds "screw"."""
 
 from __future__ import annotations
 
@@ -52,6 +56,8 @@ def add_document(db: Database, *, title: str, text: str, tags: list[str],
             chunk = KnowledgeChunk(doc_id=doc.id, seq=seq, text=chunk_text)
             s.add(chunk)
             s.flush()
+            if db.is_postgres:
+                continue  # the chunk table is its own index there
             s.execute(sql("INSERT INTO chunk_fts(rowid, text, title) VALUES (:id, :t, :title)"),
                       {"id": chunk.id, "t": chunk_text, "title": title})
     return doc
@@ -73,7 +79,8 @@ def delete_document(db: Database, doc_id: int) -> None:
         if doc is None:
             raise NotFound(f"no knowledge document {doc_id}")
         for chunk in s.exec(select(KnowledgeChunk).where(KnowledgeChunk.doc_id == doc_id)):
-            s.execute(sql("DELETE FROM chunk_fts WHERE rowid = :id"), {"id": chunk.id})
+            if not db.is_postgres:
+                s.execute(sql("DELETE FROM chunk_fts WHERE rowid = :id"), {"id": chunk.id})
             s.delete(chunk)
         s.delete(doc)
 
@@ -83,6 +90,8 @@ def search(db: Database, query: str, limit: int = 5) -> list[ChunkHit]:
     words = sorted({w.lower() for w in _WORD.findall(query)})
     if not words:
         return []
+    if db.is_postgres:
+        return _search_postgres(db, words, limit)
     match = " OR ".join(f'"{w}"' for w in words)  # quoted: user words never become FTS syntax
     with db.read() as s:
         rows = s.execute(sql(
@@ -91,4 +100,25 @@ def search(db: Database, query: str, limit: int = 5) -> list[ChunkHit]:
             "JOIN knowledgedoc d ON d.id = c.doc_id "
             "WHERE chunk_fts MATCH :q ORDER BY rank LIMIT :n"), {"q": match, "n": limit}).all()
     return [ChunkHit(chunk_id=r[0], doc_id=r[1], title=r[2], text=r[3], score=-r[4])
+            for r in rows]
+
+
+# The document's title counts as part of each of its chunks, weighted above the text.
+_PG_VECTOR = ("setweight(to_tsvector('english', d.title), 'A') || "
+              "to_tsvector('english', c.text)")
+
+
+def _search_postgres(db: Database, words: list[str], limit: int) -> list[ChunkHit]:
+    """Any of `words`, ranked by cover density; each word goes through plainto_tsquery, so
+    none becomes query syntax (and a stop word matches nothing, as FTS5 would score it)."""
+    params: dict[str, object] = {f"w{i}": w for i, w in enumerate(words)}
+    query = " || ".join(f"plainto_tsquery('english', :w{i})" for i in range(len(words)))
+    params["n"] = limit
+    with db.read() as s:
+        rows = s.execute(sql(
+            f"SELECT c.id, c.doc_id, d.title, c.text, ts_rank_cd({_PG_VECTOR}, w.q) AS rank "
+            f"FROM knowledgechunk c JOIN knowledgedoc d ON d.id = c.doc_id, "
+            f"(SELECT {query} AS q) AS w WHERE {_PG_VECTOR} @@ w.q "
+            "ORDER BY rank DESC, c.id LIMIT :n"), params).all()
+    return [ChunkHit(chunk_id=r[0], doc_id=r[1], title=r[2], text=r[3], score=float(r[4]))
             for r in rows]

@@ -4,18 +4,19 @@ from __future__ import annotations
 
 import time
 
+from sqlalchemy import text
 from sqlmodel import Session, select
 
 from app.errors import BadInput, Conflict, NotFound
 from app.store.db import Database
-from app.store.queries import _owned, add_event, end_steps
+from app.store.queries import _clock, _owned, add_event, end_steps, lock_job
 from app.store.tables import TERMINAL_STATES, HumanPrompt, Job
 
 CHOICES = ["placed", "skip", "abort"]
 
 
 def _job(s: Session, job_id: str) -> Job:
-    job = s.get(Job, job_id)
+    job = lock_job(s, job_id)
     if job is None:
         raise NotFound(f"no job {job_id}")
     return job
@@ -71,13 +72,15 @@ def request_stop(db: Database, job_id: str) -> Job:
     return job
 
 
+STOP_QUERY = text("SELECT stop_requested FROM job WHERE id = :id")
+
+
 def stop_requested(db: Database, job_id: str) -> bool:
     """Whether a safety stop waits for the job's worker. A running job's heartbeat asks 50
     times a second, so this is one column in one bare read (a quarter of a millisecond; the
     whole row with its JSON costs four times that)."""
     with db.reader.connect() as conn:
-        row = conn.exec_driver_sql("SELECT stop_requested FROM job WHERE id = ?",
-                                   (job_id,)).first()
+        row = conn.execute(STOP_QUERY, {"id": job_id}).first()
     return bool(row and row[0])
 
 
@@ -124,9 +127,9 @@ def resume_job(db: Database, job_id: str) -> Job:
 def ask_human(db: Database, job_id: str, owner: str, *, step_index: int, kind: str,
               question: str, part: dict, frame_sha256: str | None, timeout_s: float) -> int:
     """Open a prompt and park the job until someone answers; returns the prompt id."""
-    now = time.time()
     with db.write() as s:
         job = _owned(s, job_id, owner)
+        now = _clock(s)
         prompt = HumanPrompt(job_id=job_id, step_index=step_index, kind=kind, question=question,
                              part=part, frame_sha256=frame_sha256, choices=CHOICES,
                              created_at=now, expires_at=now + timeout_s)
@@ -171,7 +174,7 @@ def answer_prompt(db: Database, job_id: str, prompt_id: int, choice: str,
     now = time.time()
     with db.write() as s:
         job = _job(s, job_id)
-        prompt = s.get(HumanPrompt, prompt_id)
+        prompt = s.get(HumanPrompt, prompt_id, populate_existing=True)
         if prompt is None or prompt.job_id != job_id:
             raise NotFound(f"no prompt {prompt_id} on job {job_id}")
         if choice not in (prompt.choices or []):
@@ -186,16 +189,21 @@ def answer_prompt(db: Database, job_id: str, prompt_id: int, choice: str,
 
 def expire_prompts(db: Database, policy: str) -> int:
     """Apply the timeout policy (skip or fail) to prompts nobody answered in time."""
-    now = time.time()
-    expired = (HumanPrompt.status == "open") & (HumanPrompt.expires_at < now)
+    def expired(now: float):  # type: ignore[no-untyped-def]
+        return (HumanPrompt.status == "open") & (HumanPrompt.expires_at < now)
+
     # Every idle worker calls this; a snapshot read first keeps them off the write lock.
     with db.read() as s:
-        if s.exec(select(HumanPrompt.id).where(expired).limit(1)).first() is None:
+        if s.exec(select(HumanPrompt.id).where(expired(_clock(s))).limit(1)).first() is None:
             return 0
     with db.write() as s:
-        stale = list(s.exec(select(HumanPrompt).where(expired)))
+        now = _clock(s)
+        stale = list(s.exec(select(HumanPrompt).where(expired(now))))
         for prompt in stale:
             job = _job(s, prompt.job_id)
+            s.refresh(prompt)  # an answer may have come in before the job's row was ours
+            if prompt.status != "open":
+                continue
             if job.status in TERMINAL_STATES:  # cancelled while waiting: just close the prompt
                 prompt.status = "expired"
                 s.add(prompt)

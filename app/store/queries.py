@@ -9,6 +9,8 @@ import uuid
 from typing import Any, NamedTuple, TypeVar
 
 from sqlalchemy import func, or_, update
+from sqlalchemy import text as sql
+from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlmodel import Session, select
 
 from app.errors import Conflict, NotFound, QueueFull
@@ -27,6 +29,27 @@ from app.store.tables import (
 )
 
 T = TypeVar("T")
+# The channel PostgreSQL notifies (payload: the job id) when a job's events change.
+EVENTS_CHANNEL = "actflex_events"
+
+
+def _postgres(s: Session) -> bool:
+    bind = s.get_bind()
+    return bind.dialect.name == "postgresql"
+
+
+def _clock(s: Session) -> float:
+    """The store's clock inside a transaction: the database server's on PostgreSQL."""
+    if not _postgres(s):
+        return time.time()
+    return float(s.execute(sql("SELECT extract(epoch FROM clock_timestamp())")).scalar_one())
+
+
+def lock_job(s: Session, job_id: str) -> Job | None:
+    """The job row, locked for this write transaction on PostgreSQL (FOR UPDATE), so writers
+    of one job (its worker, the API, a reclaiming worker) take turns; on SQLite the write
+    transaction already holds the whole file."""
+    return s.get(Job, job_id, with_for_update=_postgres(s) or None)
 
 
 class LeaseLost(Exception):
@@ -39,7 +62,13 @@ class LeaseLost(Exception):
 def put_blob(s: Session, data: bytes, media_type: str) -> str:
     """Store `data` under its SHA-256 (once) inside the caller's transaction; return the hash."""
     sha = hashlib.sha256(data).hexdigest()
-    if s.get(Blob, sha) is None:
+    if s.get(Blob, sha) is not None:
+        return sha
+    if _postgres(s):  # two workers storing the same camera frame at once: one row wins
+        s.execute(pg_insert(Blob).values(sha256=sha, media_type=media_type, size=len(data),
+                                         data=data, created_at=time.time())
+                  .on_conflict_do_nothing(index_elements=["sha256"]))
+    else:
         s.add(Blob(sha256=sha, media_type=media_type, size=len(data), data=data,
                    created_at=time.time()))
     return sha
@@ -77,6 +106,9 @@ def count_rows(db: Database) -> dict[str, int]:
 
 def add_event(s: Session, job_id: str, type_: str, data: dict | None = None) -> int:
     """Append an event inside the caller's write transaction; returns its per-job seq."""
+    if _postgres(s):  # seq = max + 1 is safe only while one writer of the job holds its row
+        s.execute(sql("SELECT 1 FROM job WHERE id = :j FOR UPDATE"), {"j": job_id})
+        s.execute(sql("SELECT pg_notify(:c, :j)"), {"c": EVENTS_CHANNEL, "j": job_id})
     last = s.exec(select(func.max(Event.seq)).where(Event.job_id == job_id)).one()
     seq = (last or 0) + 1
     s.add(Event(job_id=job_id, seq=seq, type=type_, data=data or {}, created_at=time.time()))
@@ -108,8 +140,8 @@ def create_job(db: Database, *, cad_bytes: bytes, media_type: str, task: str, ro
     """Store the drawing and a queued job in one transaction; `origin` (e.g. the job it
     re-runs) goes into the job.queued event. With `admission`, a full queue raises QueueFull
     (counted in the same write transaction, so concurrent submissions cannot overshoot)."""
-    now = time.time()
     with db.write() as s:
+        now = _clock(s)
         if admission is not None:
             _admit(s, admission, submitted_by)
         sha = put_blob(s, cad_bytes, media_type)
@@ -184,7 +216,7 @@ def request_cancel(db: Database, job_id: str) -> Job:
     """Cancel a queued or paused job now; ask the worker to stop a running one."""
     now = time.time()
     with db.write() as s:
-        job = s.get(Job, job_id)
+        job = lock_job(s, job_id)
         if job is None:
             raise NotFound(f"no job {job_id}")
         if job.status in TERMINAL_STATES:
@@ -209,18 +241,27 @@ def claim_job(db: Database, owner: str, lease_seconds: float, max_attempts: int)
     """Take the oldest queued job, or a running one whose lease expired; None if there is none.
 
     A reclaimed job that has already used `max_attempts` claims is failed with `worker_lost`
-    instead, so a job that kills its worker cannot loop forever.
+    instead, so a job that kills its worker cannot loop forever. Leases are compared with the
+    store's clock (the database server's on PostgreSQL). On PostgreSQL the candidate row is
+    locked with FOR UPDATE SKIP LOCKED: workers claiming at once each get another job and
+    none waits for another's transaction.
     """
-    now = time.time()
-    claimable = or_(Job.status == "queued",
-                    (Job.status == "running") & (Job.lease_expires_at < now))
+    def claimable(now: float):  # type: ignore[no-untyped-def]
+        return or_(Job.status == "queued",
+                   (Job.status == "running") & (Job.lease_expires_at < now))
+
     # Idle workers poll often; a snapshot read first keeps them off the write lock.
     with db.read() as s:
-        if s.exec(select(Job.id).where(claimable).limit(1)).first() is None:
+        if s.exec(select(Job.id).where(claimable(_clock(s))).limit(1)).first() is None:
             return None
     with db.write() as s:
+        postgres = _postgres(s)
         while True:
-            job = s.exec(select(Job).where(claimable).order_by(Job.created_at).limit(1)).first()
+            now = _clock(s)
+            stmt = select(Job).where(claimable(now)).order_by(Job.created_at).limit(1)
+            if postgres:
+                stmt = stmt.with_for_update(skip_locked=True)
+            job = s.exec(stmt).first()
             if job is None:
                 return None
             reclaimed = job.status == "running"
@@ -254,7 +295,7 @@ def claim_job(db: Database, owner: str, lease_seconds: float, max_attempts: int)
 
 def _owned(s: Session, job_id: str, owner: str) -> Job:
     """The job, if `owner` still holds its lease; else LeaseLost."""
-    job = s.get(Job, job_id)
+    job = lock_job(s, job_id)
     if job is None or job.lease_owner != owner or job.status != "running":
         raise LeaseLost(job_id)
     return job
@@ -272,7 +313,7 @@ def renew_lease(db: Database, job_id: str, owner: str, lease_seconds: float) -> 
     """Extend the lease and report cancel/pause requests. LeaseLost if not ours."""
     with db.write() as s:
         job = _owned(s, job_id, owner)
-        job.lease_expires_at = time.time() + lease_seconds
+        job.lease_expires_at = _clock(s) + lease_seconds
         s.add(job)
         return Requests(job.cancel_requested, job.pause_requested, job.stop_requested)
 
@@ -520,9 +561,10 @@ def product_spec(db: Database, name: str) -> dict | None:
 
 def worker_beat(db: Database, worker: str, *, host: str, pid: int, job_id: str | None,
                 jobs_done: int) -> None:
-    """Record that a worker is alive (upsert), with the job it runs now."""
-    now = time.time()
+    """Record that a worker is alive (upsert), with the job it runs now, at the store's
+    clock."""
     with db.write() as s:
+        now = _clock(s)
         row = s.get(WorkerBeat, worker) or WorkerBeat(id=worker, host=host, pid=pid,
                                                        started_at=now, beat_at=now)
         row.beat_at, row.job_id, row.jobs_done = now, job_id, jobs_done
@@ -537,8 +579,11 @@ def worker_gone(db: Database, worker: str) -> None:
             s.delete(row)
 
 
-def live_workers(db: Database, within_s: float) -> list[WorkerBeat]:
-    """Every worker, on any host, whose last heartbeat is at most `within_s` old."""
+def live_workers(db: Database, within_s: float) -> tuple[list[WorkerBeat], float]:
+    """Every worker, on any host, whose last heartbeat is at most `within_s` old by the
+    store's clock, and that clock's time (to tell each beat's age)."""
     with db.read() as s:
-        return list(s.exec(select(WorkerBeat).where(WorkerBeat.beat_at >= time.time() - within_s)
+        now = _clock(s)
+        rows = list(s.exec(select(WorkerBeat).where(WorkerBeat.beat_at >= now - within_s)
                            .order_by(WorkerBeat.started_at)))
+    return rows, now

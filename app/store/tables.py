@@ -218,3 +218,15 @@ class WorkerBeat(SQLModel, table=True):
     beat_at: float = Field(index=True)
     job_id: str | None = None  # the job it runs now
     jobs_done: int = 0
+
+
+class RobotTemplate(SQLModel, table=True):
+    """A robot template uploaded through POST /api/robots (the built-in ones are files in
+    robot_templates/). Its URDF and the files the URDF refers to are blobs, so a worker on
+    another host loads the robot from the store alone."""
+
+    name: str = Field(primary_key=True)
+    template: str  # the template's YAML, its `urdf` naming the uploaded file when there is one
+    urdf_sha256: str | None = Field(default=None, foreign_key="blob.sha256")
+    files: dict | None = _json()  # path relative to the URDF -> blob sha256 (meshes)
+    created_at: float
