@@ -22,9 +22,54 @@ def _serve(args: argparse.Namespace) -> None:
     overrides = {k: v for k, v in (("host", args.host), ("port", args.port),
                                    ("workers", args.workers)) if v is not None}
     settings = Settings(**overrides)
+    _db_upgrade_quietly(settings)
     _check_bind(settings)
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
                 log_level="info")
+
+
+def _db_upgrade_quietly(settings) -> None:  # type: ignore[no-untyped-def]
+    """Bring the store's schema to this release's revision before serving (a no-op when it
+    is there already)."""
+    from app.store.db import connect
+    from app.store.migrate import upgrade_database
+
+    db = connect(settings.database_url, settings.sqlite_busy_timeout_ms)
+    try:
+        print(f"actflex: store at revision {upgrade_database(db)}", file=sys.stderr)
+    finally:
+        db.dispose()
+
+
+def _db(args: argparse.Namespace) -> None:
+    """Schema migrations of the configured store (ACTFLEX_DATABASE_URL)."""
+    from app.config import Settings
+    from app.store.db import connect
+    from app.store.migrate import (
+        current_revision,
+        downgrade_database,
+        head,
+        made_before_migrations,
+        upgrade_database,
+    )
+
+    settings = Settings()
+    db = connect(settings.database_url, settings.sqlite_busy_timeout_ms)
+    try:
+        if args.db_command == "upgrade":
+            legacy = made_before_migrations(db)
+            rev = upgrade_database(db, args.revision)
+            note = " (a store of the release before migrations, kept as it was)" if legacy \
+                else ""
+            print(f"at revision {rev}{note}")
+        elif args.db_command == "downgrade":
+            downgrade_database(db, args.revision)
+            print(f"at revision {current_revision(db) or 'base'}")
+        else:
+            rev = current_revision(db)
+            print(f"{rev or 'none'} (this release: {head()})")
+    finally:
+        db.dispose()
 
 
 def _check_bind(settings) -> None:  # type: ignore[no-untyped-def]
@@ -71,15 +116,18 @@ def _keys(args: argparse.Namespace) -> None:
         db.dispose()
 
 
-def _worker(_args: argparse.Namespace) -> None:
+def _worker(args: argparse.Namespace) -> None:
     from app.config import Settings
-    from app.jobs.worker import serve_forever
+    from app.jobs.worker import serve_forever, serve_processes
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s worker %(message)s")
     stopping = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stopping.set())
     signal.signal(signal.SIGINT, lambda *_: stopping.set())
-    serve_forever(Settings(), stopping)
+    if args.concurrency > 1:
+        serve_processes(Settings(), args.concurrency, stopping)
+    else:
+        serve_forever(Settings(), stopping)
 
 
 def _render_cad(args: argparse.Namespace) -> None:
@@ -152,8 +200,21 @@ def main(argv: list[str] | None = None) -> None:
     serve.add_argument("--port", type=int, help="port (default ACTFLEX_PORT or 8000)")
     serve.add_argument("--workers", type=int, help="worker processes (default ACTFLEX_WORKERS)")
     serve.set_defaults(func=_serve)
-    worker = sub.add_parser("worker", help="run one standalone worker process")
+    worker = sub.add_parser("worker", help="run standalone workers on this host (any host that "
+                            "reaches the store: ACTFLEX_DATABASE_URL)")
+    worker.add_argument("--concurrency", type=int, default=1, metavar="N",
+                        help="worker processes (each runs one job at a time; default 1)")
     worker.set_defaults(func=_worker)
+    db = sub.add_parser("db", help="schema migrations of the store (ACTFLEX_DATABASE_URL)")
+    db_sub = db.add_subparsers(dest="db_command", required=True)
+    up = db_sub.add_parser("upgrade", help="bring the schema to this release (serve does it "
+                           "on start); a store of the release before migrations keeps its rows")
+    up.add_argument("revision", nargs="?", default="head")
+    down = db_sub.add_parser("downgrade", help="take the schema back to a revision (drops "
+                             "what came after it)")
+    down.add_argument("revision")
+    db_sub.add_parser("current", help="the store's revision and this release's")
+    db.set_defaults(func=_db)
     keys = sub.add_parser("keys", help="API keys: create (printed once), list, revoke")
     keys_sub = keys.add_subparsers(dest="keys_command", required=True)
     create = keys_sub.add_parser("create", help="print a new key; only its hash is stored")

@@ -1,4 +1,7 @@
-"""Robot templates: list, read, and upload a new robot (validated in a scratch pybullet client)."""
+"""Robot templates: list, read, and upload a new robot (validated in a scratch pybullet client).
+
+An upload is stored in the database (template, URDF as a blob), so the workers of every host
+that share the store can run it; the built-in templates stay files in robot_templates/."""
 
 from __future__ import annotations
 
@@ -7,17 +10,15 @@ import tempfile
 from pathlib import Path
 from typing import Annotated
 
-import yaml
 from fastapi import APIRouter, File, UploadFile
 from fastapi import Path as PathParam
 from starlette.concurrency import run_in_threadpool
 
-from app.api.deps import SettingsDep
+from app.api.deps import DbDep, SettingsDep
 from app.api.schemas import error_responses
-from app.config import Settings
 from app.errors import ActFlexError, BadInput, Conflict, NotFound, TooLarge
+from app.jobs.intake import use_store_robots
 from app.sim.robot import (
-    TEMPLATES_DIR,
     RobotTemplate,
     check_uploaded_urdf,
     library_roots,
@@ -27,19 +28,23 @@ from app.sim.robot import (
     require_library_urdf,
 )
 from app.sim.validate import validate_template
+from app.store import robots as stored_robots
+from app.store.db import Database
 
 router = APIRouter(prefix="/robots", tags=["robots"])
 
 
 @router.get("")
-def list_robots() -> list[dict]:
+def list_robots(db: DbDep) -> list[dict]:
     """Every robot template, summarised."""
+    use_store_robots(db)
     return [_summary(t) for t in list_templates()]
 
 
 @router.get("/{name}", responses=error_responses(404, 422))
-def get_robot(name: Annotated[str, PathParam(examples=["panda"])]) -> dict:
+def get_robot(name: Annotated[str, PathParam(examples=["panda"])], db: DbDep) -> dict:
     """One robot template in full."""
+    use_store_robots(db)
     names = [t.name for t in list_templates()]
     if name not in names:
         raise NotFound(f"unknown robot {name!r}; available: {', '.join(names)}")
@@ -47,7 +52,7 @@ def get_robot(name: Annotated[str, PathParam(examples=["panda"])]) -> dict:
 
 
 @router.post("", status_code=201, responses=error_responses(409, 422))
-async def upload_robot(settings: SettingsDep,
+async def upload_robot(settings: SettingsDep, db: DbDep,
                        template: UploadFile = File(..., description="template, YAML or JSON"),
                        urdf: UploadFile | None = File(None, description="the robot's URDF"),
                        ) -> dict:
@@ -62,7 +67,7 @@ async def upload_robot(settings: SettingsDep,
         parsed = parse_template(text.decode("utf-8"))
     except UnicodeDecodeError as exc:
         raise BadInput("the template is not UTF-8 text") from exc
-    return await run_in_threadpool(_validate_and_store, settings, parsed, urdf_bytes)
+    return await run_in_threadpool(_validate_and_store, db, parsed, urdf_bytes)
 
 
 async def _read(upload: UploadFile, limit: int) -> bytes:
@@ -72,12 +77,12 @@ async def _read(upload: UploadFile, limit: int) -> bytes:
     return data
 
 
-def _validate_and_store(settings: Settings, template: RobotTemplate,
+def _validate_and_store(db: Database, template: RobotTemplate,
                         urdf_bytes: bytes | None) -> dict:
     """Validate with the URDF in a scratch directory; store both only if every check passes."""
+    use_store_robots(db)
     if template.name in {t.name for t in list_templates()}:
         raise Conflict(f"a robot named {template.name!r} exists already")
-    target = Path(settings.robot_dir).resolve() if settings.robot_dir else TEMPLATES_DIR
     if urdf_bytes is None:
         require_library_urdf(template)
     else:
@@ -99,9 +104,7 @@ def _validate_and_store(settings: Settings, template: RobotTemplate,
         report["urdf"] = public
         if urdf_bytes is not None:
             template = template.model_copy(update={"urdf": f"{template.name}.urdf"})
-            _write_atomic(target / "urdf" / f"{template.name}.urdf", urdf_bytes)
-    body = yaml.safe_dump(template.model_dump(mode="json"), sort_keys=False)
-    _write_atomic(target / f"{template.name}.yaml", body.encode())
+    stored_robots.save_robot(db, template.name, template.model_dump(mode="json"), urdf_bytes)
     return {"name": template.name, "validation": report, "template": template.model_dump()}
 
 
@@ -110,15 +113,6 @@ def _without(text: str, names: dict[str, str]) -> str:
     for path, name in names.items():
         text = text.replace(path, name)
     return text
-
-
-def _write_atomic(path: Path, data: bytes) -> None:
-    """Write via a temporary file and rename, so a reader never sees half a template."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".part")
-    with os.fdopen(fd, "wb") as f:
-        f.write(data)
-    os.replace(tmp, path)
 
 
 def _summary(t: RobotTemplate) -> dict:

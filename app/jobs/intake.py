@@ -22,8 +22,9 @@ from app.pipeline.loop import MODULES
 from app.pipeline.schemas import PipelineOptions
 from app.sim.products import PRODUCTS, ProductSpec, validate_product
 from app.sim.realism import parse_realism
-from app.sim.robot import list_templates
+from app.sim.robot import list_templates, use_template_source
 from app.store import queries as q
+from app.store import robots as stored_robots
 from app.store.db import Database
 from app.store.tables import TERMINAL_STATES, Job
 
@@ -190,6 +191,12 @@ def parse_placement(raw: str | None) -> dict[str, float]:
     if not (-0.3 <= out["x"] <= 0.3 and -0.3 <= out["y"] <= 0.3 and 0.0 <= out["z"] <= 0.3):
         raise BadInput("placement must keep x and y within ±0.3 m and z within 0..0.3 m")
     return out
+
+
+def use_store_robots(db: Database) -> None:
+    """Let this process find the robot templates uploaded to `db` (any host's uploads), as
+    well as the files in the robot directories."""
+    use_template_source(lambda: stored_robots.stored_templates(db))
 
 
 def scene_names(db: Database) -> list[str]:
@@ -360,6 +367,7 @@ def submit_job(db: Database, settings: Settings, registry: Registry, *, data: by
     if len(task) > MAX_TASK_CHARS:
         raise BadInput(f"task is {len(task)} characters; a task is one sentence of at most "
                        f"{MAX_TASK_CHARS}")
+    use_store_robots(db)
     robots = [t.name for t in list_templates()]
     if robot not in robots:
         raise BadInput(f"unknown robot {robot!r}; available: {', '.join(robots)}")

@@ -15,6 +15,7 @@ import time
 import uuid
 
 from app.config import Settings
+from app.jobs.intake import use_store_robots
 from app.jobs.runner import run_job
 from app.llm.registry import build_registry
 from app.store import prompts
@@ -34,6 +35,7 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
     """Claim and run jobs until `stopping` is set (or `max_jobs` ran); returns jobs run."""
     stopping = stopping or threading.Event()
     db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
+    use_store_robots(db)  # uploaded robots come from the store, whichever host took them
     registry = build_registry(settings, recorded=lambda job_id: q.recorded_calls(db, job_id))
     owner = worker_id()
     done = 0
@@ -90,6 +92,21 @@ class WorkerHeartbeat(threading.Thread):
             q.worker_gone(self.db, self.owner)
         except Exception:
             log.exception("could not remove the worker row")
+
+
+def serve_processes(settings: Settings, concurrency: int, stopping: threading.Event) -> None:
+    """`actflex worker --concurrency N`: N worker processes on this host, each claiming one
+    job at a time, restarted if one dies, until `stopping` is set (then each hands its job
+    back at its next step boundary)."""
+    from app.jobs.executor import LocalExecutor  # it imports this module
+
+    executor = LocalExecutor(settings, workers=concurrency)
+    executor.start()
+    log.info("%d workers on %s: pids %s", concurrency, socket.gethostname(), executor.pids())
+    try:
+        stopping.wait()
+    finally:
+        executor.stop(timeout=settings.lease_seconds)
 
 
 def process_main(settings_json: str) -> None:

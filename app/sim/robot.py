@@ -2,20 +2,52 @@
 
 from __future__ import annotations
 
+import logging
 import math
 import re
+from collections.abc import Callable
 from pathlib import Path, PurePosixPath
 from typing import Literal
 
 import numpy as np
 import pybullet_data
 import yaml
-from pydantic import BaseModel, Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, PrivateAttr, ValidationError, model_validator
 
 from app.errors import BadInput, NotFound
 
 TEMPLATES_DIR = Path(__file__).resolve().parents[2] / "robot_templates"
 NAME_PATTERN = r"^[a-z][a-z0-9_]{0,39}$"  # a template name is also its file name
+log = logging.getLogger(__name__)
+
+# Templates kept outside the robot directories: the uploads in the store, which a worker on
+# any host reads (app/store/robots.py). A function giving, per name, the template's fields
+# and the local path of its URDF (None: the template names a URDF of the library). Set by
+# whoever holds the store (`use_template_source`); this package never imports the store.
+TemplateSource = Callable[[], dict[str, tuple[dict, str | None]]]
+_source: TemplateSource | None = None
+
+
+def use_template_source(source: TemplateSource | None) -> None:
+    """Where uploaded templates come from, besides the robot directories (None: nowhere)."""
+    global _source
+    _source = source
+
+
+def stored_templates() -> dict[str, RobotTemplate]:
+    """The templates of the template source, by name (an invalid one is left out, logged)."""
+    if _source is None:
+        return {}
+    out = {}
+    for name, (data, urdf_file) in _source().items():
+        try:
+            template = RobotTemplate.model_validate(data)
+        except ValidationError as exc:
+            log.warning("stored robot template %r is invalid: %s", name, exc)
+            continue
+        template._urdf_file = urdf_file
+        out[name] = template
+    return out
 
 
 def robot_dirs() -> list[Path]:
@@ -130,6 +162,9 @@ class RobotTemplate(BaseModel):
     # What the simulated cameras see of the robot: its visual meshes, or its collision shapes
     # (same silhouette, far fewer triangles: each frame renders faster).
     sim_visuals: Literal["visual", "collision"] = "visual"
+    # Where this process keeps the URDF of a template uploaded to the store (not shown: the
+    # public `urdf` stays the name it was stored under).
+    _urdf_file: str | None = PrivateAttr(default=None)
 
     @model_validator(mode="after")
     def _per_joint_lists(self) -> RobotTemplate:
@@ -147,6 +182,10 @@ class RobotTemplate(BaseModel):
     def urdf_path(self) -> str:
         """The URDF file: absolute (a template written on the server), else in the library
         (robot_templates/urdf/, the upload directory's urdf/, pybullet_data)."""
+        if self._urdf_file is not None:
+            if not Path(self._urdf_file).is_file():
+                raise NotFound(f"URDF {self.urdf!r} of robot {self.name!r} not found")
+            return self._urdf_file
         given = Path(self.urdf)
         path = library_urdf(self.urdf) if not given.is_absolute() else given
         if path is None or not path.is_file():
@@ -179,6 +218,9 @@ def load_template(name_or_path: str | Path) -> RobotTemplate:
     """A template by name (<robot dir>/<name>.yaml, uploads first) or by path to a YAML file."""
     path = Path(name_or_path)
     if path.suffix not in (".yaml", ".yml"):
+        stored = stored_templates().get(str(name_or_path))
+        if stored is not None:
+            return stored
         found = [d / f"{name_or_path}.yaml" for d in robot_dirs()
                  if (d / f"{name_or_path}.yaml").is_file()]
         path = found[0] if found else TEMPLATES_DIR / f"{name_or_path}.yaml"
@@ -192,4 +234,6 @@ def list_templates() -> list[RobotTemplate]:
     paths: dict[str, Path] = {}
     for d in reversed(robot_dirs()):  # uploads last, so that they win
         paths.update({p.stem: p for p in d.glob("*.yaml") if not p.name.startswith("_")})
-    return sorted((load_template(p) for p in paths.values()), key=lambda t: t.name)
+    found = {name: load_template(p) for name, p in paths.items()}
+    found.update(stored_templates())  # uploads in the store win too
+    return sorted(found.values(), key=lambda t: t.name)

@@ -69,6 +69,16 @@ def upgrade_database(db: Database, target: str = "head") -> str:
     return current_revision(db) or ""
 
 
+def downgrade_database(db: Database, target: str) -> None:
+    """Take the schema back to `target` ("base": nothing; a revision drops what came after).
+    Rows in dropped tables are gone."""
+    with db.writer.connect() as conn:
+        with conn.begin():
+            if db.is_postgres:
+                conn.execute(text("SELECT pg_advisory_xact_lock(:k)"), {"k": ADVISORY_KEY})
+            command.downgrade(_config(conn), target)
+
+
 def check_current(db: Database) -> None:
     """SchemaMismatch unless the database is at this code's newest revision."""
     rev = current_revision(db)
