@@ -5,7 +5,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: run test install lint clean browser ocr
+.PHONY: run test install lint clean browser ocr postgres
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
@@ -37,8 +37,16 @@ ocr:
 	@[ -x $(TESSERACT) ] || { $(SUDO) apt-get update -qq && \
 		DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq tesseract-ocr >/dev/null; }
 
-test: $(STAMP) browser ocr
-	ACTFLEX_REQUIRE_BROWSER=1 ACTFLEX_REQUIRE_OCR=1 $(BIN)/python -m pytest
+# The store's tests also run on PostgreSQL: the suite starts a throw-away cluster of its own
+# with Debian's server programs (initdb, pg_ctl), installed here when they are missing.
+postgres:
+	@ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1 || command -v initdb >/dev/null || { \
+		$(SUDO) apt-get update -qq && \
+		DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq postgresql >/dev/null; }
+
+test: $(STAMP) browser ocr postgres
+	ACTFLEX_REQUIRE_BROWSER=1 ACTFLEX_REQUIRE_OCR=1 ACTFLEX_REQUIRE_POSTGRES=1 \
+		$(BIN)/python -m pytest
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
