@@ -87,19 +87,23 @@ class Found:
 def load_rgb(image: bytes, at_least: tuple[int, int] | None = None) -> np.ndarray:
     """PNG/JPEG bytes as an RGB uint8 array; transparency is composited on white. With
     `at_least` (long, short side), a large JPEG is decoded at a reduced scale no smaller than
-    that (its DCT decodes 1/2, 1/4 or 1/8 directly: several times faster than decode+resize)."""
+    that (its DCT decodes 1/2, 1/4 or 1/8 directly: several times faster than decode+resize),
+    and a large PNG is halved (or quartered) as it is read."""
     try:
         img = Image.open(BytesIO(image))
-        if at_least and img.format == "JPEG":
-            w, h = img.size
-            f = max(at_least[0] / max(w, h), at_least[1] / min(w, h))
-            if f < 0.5:
-                img.draft("RGB", (int(w * f) + 1, int(h * f) + 1))
+        w, h = img.size
+        f = max(at_least[0] / max(w, h), at_least[1] / min(w, h)) if at_least else 1.0
+        if f < 0.5 and img.format == "JPEG":
+            img.draft("RGB", (int(w * f) + 1, int(h * f) + 1))
         opaque = img.mode in ("RGB", "L") and "transparency" not in img.info
-        if opaque and img.format == "PNG" and img.size[0] * img.size[1] > 4_000_000:
+        if opaque and img.format == "PNG" and w * h > 4_000_000:
             # A large opaque PNG: OpenCV decodes straight into an array, without Pillow's
-            # decode-convert-copy chain (a third of the time at 4000 px).
-            bgr = cv2.imdecode(np.frombuffer(image, np.uint8), cv2.IMREAD_COLOR)
+            # decode-convert-copy chain (a third of the time at 4000 px). Its reduced read
+            # halves the image (2x2 means) when the working size allows, in place of the first
+            # pyrDown, and the colour conversion then runs on a quarter of the pixels.
+            flag = (cv2.IMREAD_REDUCED_COLOR_4 if f < 0.25 else
+                    cv2.IMREAD_REDUCED_COLOR_2 if f < 0.5 else cv2.IMREAD_COLOR)
+            bgr = cv2.imdecode(np.frombuffer(image, np.uint8), flag)
             if bgr is not None:
                 return cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB)
         img.load()
