@@ -130,6 +130,17 @@ def _add_scene_arguments(parser: argparse.ArgumentParser, products: str) -> None
     parser.add_argument("--seed", type=int, default=0, help="seed for random:N")
 
 
+def _store(args: argparse.Namespace) -> None:
+    from app.bench.store import run_store_bench
+
+    backends = ["sqlite", "postgresql"] if args.backend == "both" else [args.backend]
+    results = run_store_bench(backends, args.scenarios.split(","), args.url,
+                              args.claim_workers, args.claims, args.writers, args.seconds,
+                              args.chaos_jobs, args.chaos_workers)
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2))
+
+
 def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `bench` subcommands on the top-level subparsers."""
     bench = sub.add_parser("bench", help="benchmarks: the evaluation grid, the service")
@@ -207,3 +218,19 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     access.add_argument("--per-key", type=int, default=30, help="the server's per-key share")
     access.add_argument("--out", default="docs/results/access", help="where access.csv goes")
     access.set_defaults(func=_access)
+    store = kinds.add_parser("store", help="the shared store under load: contending claims, "
+                             "API reads while workers write, a killed worker and a database "
+                             "restart mid-run; on PostgreSQL and/or SQLite")
+    store.add_argument("--backend", default="postgresql",
+                       choices=["postgresql", "sqlite", "both"])
+    store.add_argument("--scenarios", default="claims,reads,chaos")
+    store.add_argument("--url", help="a PostgreSQL server to make the databases on (default: "
+                       "a throw-away cluster; the restart needs one)")
+    store.add_argument("--claim-workers", type=int, default=16)
+    store.add_argument("--claims", type=int, default=2000)
+    store.add_argument("--writers", type=int, default=8)
+    store.add_argument("--seconds", type=float, default=20.0, help="how long reads are timed")
+    store.add_argument("--chaos-jobs", type=int, default=8)
+    store.add_argument("--chaos-workers", type=int, default=2)
+    store.add_argument("--json", help="also write the results as JSON to this file")
+    store.set_defaults(func=_store)

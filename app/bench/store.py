@@ -103,3 +103,383 @@ class TempCluster:
     def remove(self) -> None:
         self.stop("immediate")
         shutil.rmtree(self.base, ignore_errors=True)
+
+
+# ---- the benchmarks ----------------------------------------------------------------------
+
+def _percentile(values: list[float], p: float) -> float:
+    ordered = sorted(values)
+    if not ordered:
+        return float("nan")
+    return ordered[min(len(ordered) - 1, int(round(p / 100 * (len(ordered) - 1))))]
+
+
+class Stores:
+    """New, empty stores on one backend: SQLite files in a temp dir, or databases of a
+    PostgreSQL cluster (the given URL's server, or a throw-away cluster of our own)."""
+
+    def __init__(self, backend: str, url: str | None = None, base: Path | None = None):
+        self.backend, self.base_url = backend, url
+        self.base = Path(base or tempfile.mkdtemp(prefix="actflex-bench-store-"))
+        self.cluster: TempCluster | None = None
+        self._n = 0
+        if backend == "postgresql" and url is None:
+            self.cluster = TempCluster().init().start()
+
+    def new(self, name: str) -> str:
+        self._n += 1
+        if self.backend == "sqlite":
+            return f"sqlite:///{self.base / f'{name}-{self._n}.db'}"
+        if self.cluster is not None:
+            return self.cluster.create_database(f"{name}_{self._n}")
+        from sqlalchemy import create_engine, text
+
+        admin = create_engine(self.base_url, isolation_level="AUTOCOMMIT")  # type: ignore[arg-type]
+        db = f"actflex_bench_{name}_{self._n}_{os.getpid()}"
+        with admin.connect() as conn:
+            conn.execute(text(f'CREATE DATABASE "{db}"'))
+        admin.dispose()
+        from sqlalchemy.engine import make_url
+
+        return make_url(self.base_url).set(database=db).render_as_string(hide_password=False)
+
+    def close(self) -> None:
+        if self.cluster is not None:
+            self.cluster.remove()
+
+
+def _queue(db, n: int, data: bytes = b"\x89PNG bench") -> list[str]:  # type: ignore[no-untyped-def]
+    from app.store import queries as q
+
+    return [q.create_job(db, cad_bytes=data, media_type="image/png", task="bench",
+                         robot="panda", scene="SB", placement={}, models={}).id
+            for _ in range(n)]
+
+
+def _claimer(url: str, ready, go, results, index: int) -> None:  # type: ignore[no-untyped-def]
+    """One contending worker: claim and finish short jobs until the queue is empty."""
+    from app.store import queries as q
+    from app.store.db import open_database
+
+    db = open_database(url, upgrade=False)
+    owner = f"{os.uname().nodename}:{os.getpid()}:claims{index}"
+    db.now()  # connected before the start
+    ready.put(index)
+    go.wait()
+    mine, empty = [], 0
+    while empty < 3:
+        job = q.claim_job(db, owner, 30, 2)
+        if job is None:
+            empty += 1
+            time.sleep(0.01)
+            continue
+        empty = 0
+        q.finish_job(db, job.id, owner, status="succeeded", result={})
+        mine.append(job.id)
+    results.put((index, mine))
+    db.dispose()
+
+
+def bench_claims(url: str, workers: int, jobs: int) -> dict:
+    """`workers` processes contend for `jobs` queued jobs: each claims one, ends it, and
+    claims the next. Every job must be claimed exactly once and end succeeded."""
+    import multiprocessing as mp
+
+    from sqlmodel import func, select
+
+    from app.store.db import open_database
+    from app.store.tables import Event, Job
+
+    db = open_database(url)
+    ids = set(_queue(db, jobs))
+    ctx = mp.get_context("spawn")
+    ready, go, results = ctx.Queue(), ctx.Event(), ctx.Queue()
+    procs = [ctx.Process(target=_claimer, args=(url, ready, go, results, i))
+             for i in range(workers)]
+    for p in procs:
+        p.start()
+    for _ in procs:  # every process imported and connected: the start is a real burst
+        ready.get(timeout=300)
+    start = time.perf_counter()
+    go.set()
+    per_worker = dict(results.get(timeout=600) for _ in procs)
+    wall = time.perf_counter() - start - 0.03  # the last worker's three empty polls
+    for p in procs:
+        p.join(10)
+    claimed = [j for mine in per_worker.values() for j in mine]
+    with db.read() as s:
+        statuses = dict(s.exec(select(Job.status, func.count()).group_by(Job.status)).all())
+        running_events = s.exec(select(Event.job_id, func.count()).where(
+            Event.type == "job.running").group_by(Event.job_id)).all()
+        attempts = set(s.exec(select(Job.attempts)).all())
+    db.dispose()
+    twice = [j for j, n in running_events if n > 1]
+    return {"scenario": "claims", "url_backend": url.split(":")[0], "workers": workers,
+            "jobs": jobs, "claimed": len(claimed), "distinct": len(set(claimed)),
+            "claimed_twice": len(twice) + len(claimed) - len(set(claimed)),
+            "lost": len(ids - set(claimed)), "statuses": statuses,
+            "attempts": sorted(attempts), "wall_s": round(wall, 3),
+            "claims_per_s": round(len(claimed) / wall, 1),
+            "per_worker": sorted(len(v) for v in per_worker.values())}
+
+
+PROMPT = "Find the green cell in the camera frame and answer its pixel. " * 30  # ~2 KB
+
+
+def _writer(url: str, stop_at: float, results, index: int) -> None:  # type: ignore[no-untyped-def]
+    """A worker's writes without the simulation: claim, plan, per step three trace rows,
+    the step's progress and a batch of scene frames, then the job's end."""
+    from app.store import queries as q
+    from app.store.db import open_database
+
+    db = open_database(url, upgrade=False)
+    owner = f"{os.uname().nodename}:{os.getpid()}:writer{index}"
+    writes = 0
+    while time.time() < stop_at:
+        [job_id] = _queue(db, 1)
+        job = q.claim_job(db, owner, 30, 2)
+        if job is None:
+            continue
+        q.record_plan(db, job.id, owner, {"components": ["lid", "cell"]},
+                      ["Remove the lid", "Remove the cell", "Remove the case", "Done"])
+        writes += 2
+        for step in range(4):
+            q.update_step(db, job.id, owner, step, status="running",
+                          event=("step.started", {}))
+            for module in ("entity", "perception", "action"):
+                q.add_model_call(db, {"job_id": job.id, "step_index": step, "module": module,
+                                      "provider": "symbolic", "model": "symbolic",
+                                      "template": module, "template_version": "1",
+                                      "prompt": PROMPT, "raw_response": '{"x": 1, "y": 2}',
+                                      "parsed": {"x": 1, "y": 2}, "ok": True,
+                                      "latency_ms": 1.0}, owner)
+            q.add_scene_frames(db, job.id, owner, step,
+                               [{"t": i * 0.1, "joints": [0.1] * 7,
+                                 "parts": {"p": {"pos": [0, 0, 0], "quat": [0, 0, 0, 1]}}}
+                                for i in range(10)])
+            q.renew_lease(db, job.id, owner, 30)
+            q.finish_step(db, job.id, owner, step, status="succeeded", cell_state={"s": step},
+                          sim_time=step, event_data={})
+            writes += 7
+        q.finish_job(db, job.id, owner, status="succeeded", result={"metrics": {"all": 1}})
+        writes += 2
+    results.put((index, writes))
+    db.dispose()
+
+
+def _serve(url: str, base: Path) -> tuple[subprocess.Popen, str]:
+    """`actflex serve` on a free loopback port with no workers of its own."""
+    import sys
+
+    import httpx
+
+    port = _free_port()
+    env = {**os.environ, "ACTFLEX_DATABASE_URL": url, "ACTFLEX_PORT": str(port),
+           "ACTFLEX_HOST": "127.0.0.1", "ACTFLEX_WORKERS": "0", "ACTFLEX_VISER_PORT": "0"}
+    log = open(base / f"api-{port}.log", "wb")
+    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve"], env=env, stdout=log,
+                            stderr=subprocess.STDOUT)
+    api = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            if httpx.get(f"{api}/api/health", timeout=1).status_code == 200:
+                return proc, api
+        except httpx.HTTPError:
+            time.sleep(0.2)
+    proc.kill()
+    raise RuntimeError("the API did not start")
+
+
+def bench_reads(url: str, base: Path, writers: int, seconds: float) -> dict:
+    """API reads (GET a job with its steps, GET its trace) while `writers` processes write
+    what workers write; latency percentiles per endpoint and the writes achieved."""
+    import multiprocessing as mp
+
+    import httpx
+
+    from app.store.db import open_database
+
+    db = open_database(url)
+    db.dispose()
+    proc, api = _serve(url, base)
+    ctx = mp.get_context("spawn")
+    results = ctx.Queue()
+    try:
+        # Seed: finished jobs to read (the same shape the writers make), then the writers.
+        seed_stop = time.time() + 3
+        _writer(url, seed_stop, results, -1)
+        results.get()
+        stop_at = time.time() + seconds + 3
+        procs = [ctx.Process(target=_writer, args=(url, stop_at, results, i))
+                 for i in range(writers)]
+        for p in procs:
+            p.start()
+        time.sleep(3)
+        lat: dict[str, list[float]] = {"job": [], "trace": []}
+        with httpx.Client(base_url=api, timeout=30) as c:
+            ids = [j["id"] for j in c.get("/api/jobs", params={"limit": 20}).json()]
+            i = 0
+            while time.time() < stop_at:
+                job_id = ids[i % len(ids)]
+                for kind, path in (("job", f"/api/jobs/{job_id}"),
+                                   ("trace", f"/api/jobs/{job_id}/trace")):
+                    t = time.perf_counter()
+                    c.get(path).raise_for_status()
+                    lat[kind].append((time.perf_counter() - t) * 1000)
+                i += 1
+        writes = sum(results.get(timeout=120)[1] for _ in procs)
+        for p in procs:
+            p.join(10)
+    finally:
+        proc.terminate()
+        proc.wait(20)
+    return {"scenario": "reads", "writers": writers, "seconds": seconds,
+            "writes_per_s": round(writes / (seconds + 3), 1),  # writers run 3 s before reads
+            **{f"{k}_ms": {"n": len(v), "p50": round(_percentile(v, 50), 2),
+                           "p99": round(_percentile(v, 99), 2),
+                           "max": round(max(v), 2)} for k, v in lat.items()}}
+
+
+def _worker_proc(url: str, base: Path, name: str, **env: str) -> subprocess.Popen:
+    import sys
+
+    full = {**os.environ, "ACTFLEX_DATABASE_URL": url, "ACTFLEX_LEASE_SECONDS": "5",
+            "ACTFLEX_HEARTBEAT_SECONDS": "1", **env}
+    log = open(base / f"worker-{name}.log", "ab")
+    return subprocess.Popen([sys.executable, "-m", "app.cli", "worker"], env=full, stdout=log,
+                            stderr=subprocess.STDOUT)
+
+
+def bench_chaos(url: str, base: Path, cluster: TempCluster | None, jobs: int,
+                workers: int, timeout_s: float = 900) -> dict:
+    """Real SB jobs on separate `actflex worker` processes; one worker is killed with -9
+    while it runs a job (a new one is started, as a supervisor would), and, on a cluster of
+    our own, PostgreSQL is restarted (immediate stop: a crash) while jobs run. Every job must
+    end, succeeded or failed with its reason, with its event log unbroken."""
+    from sqlmodel import select
+
+    from app.sim.cad import render_exploded
+    from app.sim.products import SB
+    from app.store import queries as q
+    from app.store.db import open_database
+    from app.store.tables import TERMINAL_STATES, Event, Job
+
+    db = open_database(url)
+    drawing = render_exploded(SB)
+    modules = ("goal", "entity", "matching", "perception", "action")
+    ids = [q.create_job(db, cad_bytes=drawing, media_type="image/png", task=SB.task,
+                        robot="panda", scene="SB",
+                        placement={"x": round(-0.1 + 0.2 * i / max(1, jobs - 1), 3),
+                                   "y": 0.0, "z": 0.0},
+                        models=dict.fromkeys(modules, "symbolic")).id for i in range(jobs)]
+    procs = {f"w{i}": _worker_proc(url, base, f"w{i}") for i in range(workers)}
+    log: list[str] = []
+    start = time.monotonic()
+
+    def jobs_now() -> list[Job]:
+        with db.read() as s:
+            return list(s.exec(select(Job).where(Job.id.in_(ids))))  # type: ignore[attr-defined]
+
+    killed = restarted = False
+    down_s = None
+    try:
+        while time.monotonic() - start < timeout_s:
+            now = jobs_now()
+            ended = sum(j.status in TERMINAL_STATES for j in now)
+            if ended == jobs:
+                break
+            if not killed:
+                victim = next((j for j in now if j.status == "running" and j.steps_done >= 1
+                               and j.lease_owner), None)
+                pid = int(victim.lease_owner.split(":")[1]) if victim else None
+                name = next((n for n, p in procs.items() if p.pid == pid), None)
+                if victim and name:
+                    procs[name].kill()
+                    procs[name].wait(10)
+                    log.append(f"{time.monotonic() - start:.1f} s: killed worker pid {pid} "
+                               f"(-9) in step {victim.steps_done} of job {victim.id[:8]}")
+                    procs[name + "b"] = _worker_proc(url, base, name + "b")
+                    killed = True
+            elif cluster is not None and not restarted and ended >= max(1, jobs // 3) and \
+                    any(j.status == "running" for j in now):
+                down_s = cluster.restart("immediate")
+                log.append(f"{time.monotonic() - start:.1f} s: PostgreSQL restarted "
+                           f"(immediate stop, {down_s:.1f} s down) with "
+                           f"{sum(j.status == 'running' for j in now)} job(s) running")
+                restarted = True
+            time.sleep(0.2)
+        wall = time.monotonic() - start
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.terminate()
+        for p in procs.values():
+            try:
+                p.wait(30)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    final = jobs_now()
+    broken = []
+    with db.read() as s:
+        for j in final:
+            seqs = list(s.exec(select(Event.seq).where(Event.job_id == j.id)
+                               .order_by(Event.seq)))
+            if seqs != list(range(1, len(seqs) + 1)):
+                broken.append(j.id)
+        reclaimed = len(list(s.exec(select(Event.id).where(Event.type == "job.reclaimed"))))
+    db.dispose()
+    return {"scenario": "chaos", "jobs": jobs, "workers": workers, "wall_s": round(wall, 1),
+            "log": log, "statuses": {st: sum(j.status == st for j in final)
+                                     for st in sorted({j.status for j in final})},
+            "failed": [{"job": j.id[:8], "reason": j.reason, "error": (j.error or "")[:160]}
+                       for j in final if j.status == "failed"],
+            "not_ended": [j.id[:8] for j in final if j.status not in TERMINAL_STATES],
+            "attempts": sorted(j.attempts for j in final), "reclaimed_events": reclaimed,
+            "event_logs_broken": len(broken),
+            "mean_all": round(sum((j.result or {}).get("metrics", {}).get("all", 0)
+                                  for j in final) / max(1, len(final)), 4)}
+
+
+def run_store_bench(backends: list[str], scenarios: list[str], url: str | None,
+                    claim_workers: int, claims: int, writers: int, seconds: float,
+                    chaos_jobs: int, chaos_workers: int) -> list[dict]:
+    """Each scenario on each backend, on new stores; the results as dicts."""
+    out = []
+    for backend in backends:
+        stores = Stores(backend, url if backend == "postgresql" else None)
+        try:
+            if "claims" in scenarios:
+                out.append({"backend": backend, **bench_claims(stores.new("claims"),
+                                                               claim_workers, claims)})
+                print(_line(out[-1]), flush=True)
+            if "reads" in scenarios:
+                out.append({"backend": backend, **bench_reads(stores.new("reads"), stores.base,
+                                                              writers, seconds)})
+                print(_line(out[-1]), flush=True)
+            if "chaos" in scenarios:
+                out.append({"backend": backend, **bench_chaos(
+                    stores.new("chaos"), stores.base, stores.cluster, chaos_jobs,
+                    chaos_workers)})
+                print(_line(out[-1]), flush=True)
+        finally:
+            stores.close()
+    return out
+
+
+def _line(r: dict) -> str:
+    if r["scenario"] == "claims":
+        return (f"[{r['backend']}] claims: {r['workers']} processes, {r['jobs']} jobs: "
+                f"{r['claimed']} claimed ({r['distinct']} distinct, {r['claimed_twice']} "
+                f"twice, {r['lost']} lost), {r['claims_per_s']} claims/s, "
+                f"{r['wall_s']} s; per worker {min(r['per_worker'])}-{max(r['per_worker'])}")
+    if r["scenario"] == "reads":
+        j, t = r["job_ms"], r["trace_ms"]
+        return (f"[{r['backend']}] reads while {r['writers']} writers write "
+                f"({r['writes_per_s']} writes/s): GET job p50 {j['p50']} p99 {j['p99']} ms "
+                f"(n={j['n']}), GET trace p50 {t['p50']} p99 {t['p99']} ms")
+    return (f"[{r['backend']}] chaos: {r['jobs']} SB jobs on {r['workers']} workers, "
+            f"{r['wall_s']} s: {r['statuses']}, not ended {len(r['not_ended'])}, "
+            f"reclaimed {r['reclaimed_events']}, broken event logs {r['event_logs_broken']}, "
+            f"mean all {r['mean_all']}; " + "; ".join(r["log"])
+            + "".join(f"; failed {f['job']}: {f['reason']} ({f['error']})" for f in r["failed"]))

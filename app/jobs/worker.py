@@ -14,6 +14,8 @@ import threading
 import time
 import uuid
 
+from sqlalchemy.exc import DBAPIError
+
 from app.config import Settings
 from app.jobs.intake import use_store_robots
 from app.jobs.runner import run_job
@@ -45,15 +47,28 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
     try:
         next_expiry_check = 0.0
         while not stopping.is_set() and (max_jobs is None or done < max_jobs):
-            if time.monotonic() >= next_expiry_check:  # unanswered prompts follow the policy
-                prompts.expire_prompts(db, settings.prompt_timeout_policy)
-                next_expiry_check = time.monotonic() + 5.0
-            job = q.claim_job(db, owner, settings.lease_seconds, settings.max_job_attempts)
+            try:
+                if time.monotonic() >= next_expiry_check:  # unanswered prompts: the policy
+                    prompts.expire_prompts(db, settings.prompt_timeout_policy)
+                    next_expiry_check = time.monotonic() + 5.0
+                job = q.claim_job(db, owner, settings.lease_seconds, settings.max_job_attempts)
+            except DBAPIError as exc:  # the store is away (a restart): keep polling, gently
+                log.warning("store unavailable (%s); polling again in 1 s",
+                            str(exc).splitlines()[0])
+                stopping.wait(1.0)
+                continue
             if job is None:
                 stopping.wait(settings.poll_seconds)
                 continue
             beat.job_id = job.id
-            status = run_job(db, settings, registry, job, owner, stopping)
+            try:
+                status = run_job(db, settings, registry, job, owner, stopping)
+            except DBAPIError as exc:
+                # The store went away while the job ended: its lease runs out and a worker
+                # (maybe this one) claims it again and resumes from its last finished step.
+                log.warning("job %s: store unavailable while ending it (%s); it will be "
+                            "reclaimed", job.id, str(exc).splitlines()[0])
+                status = "lost"
             log.info("job %s -> %s", job.id, status)
             done += 1
             beat.job_id, beat.jobs_done = None, done

@@ -17,12 +17,14 @@ the newest revision (under a lock, so processes starting together do it once).
 
 from __future__ import annotations
 
+import functools
+import inspect
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from sqlalchemy import Engine, event, text
 from sqlmodel import Session, create_engine
@@ -32,6 +34,7 @@ from app.store import tables  # noqa: F401  (registers the tables on SQLModel.me
 if TYPE_CHECKING:
     from app.store.notify import EventWake
 
+T = TypeVar("T")
 SQLITE = "sqlite"
 POSTGRESQL = "postgresql"
 
@@ -74,13 +77,35 @@ def psycopg_url(url: str) -> str:
         if url.startswith("postgresql://") else url
 
 
+# How long a new connection waits for a PostgreSQL server that does not answer (restarting,
+# failing over) before the error reaches the caller.
+OUTAGE_WAIT_S = 30.0
+
+
 def _postgres_engine(url: str, lock_timeout_ms: int) -> Engine:
-    """A pooled READ COMMITTED engine; a dropped connection (a server restart) is replaced
-    on checkout instead of failing the next query."""
-    return create_engine(psycopg_url(url), pool_size=10, max_overflow=20, pool_pre_ping=True,
-                         isolation_level="READ COMMITTED",
-                         connect_args={"options": f"-c lock_timeout={int(lock_timeout_ms)}",
-                                       "connect_timeout": 10})
+    """A pooled READ COMMITTED engine. A pooled connection the server dropped (a restart) is
+    replaced on checkout instead of failing the next query, and a new connection waits up to
+    OUTAGE_WAIT_S for the server to come back; only a transaction in flight at the moment the
+    server went away fails."""
+    engine = create_engine(psycopg_url(url), pool_size=10, max_overflow=20,
+                           pool_pre_ping=True, isolation_level="READ COMMITTED",
+                           connect_args={"options": f"-c lock_timeout={int(lock_timeout_ms)}",
+                                         "connect_timeout": 5})
+
+    @event.listens_for(engine, "do_connect")
+    def _wait_for_server(dialect, _record, cargs, cparams):  # type: ignore[no-untyped-def]
+        import psycopg
+
+        deadline = time.monotonic() + OUTAGE_WAIT_S
+        while True:
+            try:
+                return dialect.connect(*cargs, **cparams)
+            except psycopg.OperationalError:
+                if time.monotonic() >= deadline:
+                    raise
+                time.sleep(0.5)
+
+    return engine
 
 
 @dataclass
@@ -146,6 +171,56 @@ class Database:
         self.writer.dispose()
         if self.reader is not self.writer:
             self.reader.dispose()
+
+
+def _server_gone(exc: BaseException) -> bool:
+    """Whether `exc` says the PostgreSQL server went away (a restart, a failover), not that
+    the statement was wrong."""
+    from sqlalchemy.exc import DBAPIError
+
+    if not isinstance(exc, DBAPIError):
+        return False
+    if exc.connection_invalidated:
+        return True
+    try:
+        import psycopg
+    except ImportError:
+        return False
+    orig = exc.orig
+    return isinstance(orig, psycopg.OperationalError) and not isinstance(
+        orig, psycopg.errors.LockNotAvailable | psycopg.errors.QueryCanceled)
+
+
+def survive_restarts(fn: Callable[..., T]) -> Callable[..., T]:
+    """Run a store function (first argument a `Database`, one transaction per call) again
+    when a PostgreSQL server restart broke its transaction: the transaction was rolled back,
+    so trying again is safe, and the engine waits for the server to come back
+    (OUTAGE_WAIT_S). SQLite calls run once, as before."""
+
+    @functools.wraps(fn)
+    def call(db: Database, *args: Any, **kwargs: Any) -> T:
+        deadline = time.monotonic() + OUTAGE_WAIT_S
+        while True:
+            try:
+                return fn(db, *args, **kwargs)
+            except Exception as exc:
+                if not (db.is_postgres and _server_gone(exc)) or time.monotonic() > deadline:
+                    raise
+                time.sleep(0.5)
+
+    return call
+
+
+def make_restart_safe(namespace: dict[str, Any]) -> None:
+    """Wrap every public function of a store module whose first parameter is `db`."""
+    for name, value in list(namespace.items()):
+        if name.startswith("_") or not inspect.isfunction(value):
+            continue
+        if value.__module__ != namespace["__name__"]:
+            continue
+        params = list(inspect.signature(value).parameters)
+        if params and params[0] == "db":
+            namespace[name] = survive_restarts(value)
 
 
 def connect(url: str, busy_timeout_ms: int = 10_000) -> Database:

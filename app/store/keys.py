@@ -14,7 +14,7 @@ import time
 from sqlmodel import select
 
 from app.errors import BadInput, Conflict, NotFound
-from app.store.db import Database
+from app.store.db import Database, make_restart_safe
 from app.store.tables import ApiKey
 
 ROLES = ("operator", "admin")
@@ -74,3 +74,6 @@ def revoke_key(db: Database, name: str) -> ApiKey:
             row.revoked_at = time.time()
             s.add(row)
         return row
+
+
+make_restart_safe(globals())  # a PostgreSQL restart costs a retry, not an error

@@ -14,7 +14,7 @@ from sqlalchemy import text as sql
 from sqlmodel import select
 
 from app.errors import NotFound
-from app.store.db import Database
+from app.store.db import Database, make_restart_safe
 from app.store.tables import KnowledgeChunk, KnowledgeDoc
 
 CHUNK_CHARS = 600
@@ -122,3 +122,6 @@ def _search_postgres(db: Database, words: list[str], limit: int) -> list[ChunkHi
             "ORDER BY rank DESC, c.id LIMIT :n"), params).all()
     return [ChunkHit(chunk_id=r[0], doc_id=r[1], title=r[2], text=r[3], score=float(r[4]))
             for r in rows]
+
+
+make_restart_safe(globals())  # a PostgreSQL restart costs a retry, not an error

@@ -8,7 +8,7 @@ from sqlalchemy import text
 from sqlmodel import Session, select
 
 from app.errors import BadInput, Conflict, NotFound
-from app.store.db import Database
+from app.store.db import Database, make_restart_safe
 from app.store.queries import _clock, _owned, add_event, end_steps, lock_job
 from app.store.tables import TERMINAL_STATES, HumanPrompt, Job
 
@@ -235,3 +235,6 @@ def take_answer(db: Database, job_id: str, owner: str) -> HumanPrompt | None:
             prompt.applied = True
             s.add(prompt)
         return prompt
+
+
+make_restart_safe(globals())  # a PostgreSQL restart costs a retry, not an error

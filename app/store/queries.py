@@ -14,7 +14,7 @@ from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlmodel import Session, select
 
 from app.errors import Conflict, NotFound, QueueFull
-from app.store.db import Database
+from app.store.db import Database, make_restart_safe
 from app.store.outcome import NOT_RUN, UNFINISHED, job_outcome
 from app.store.tables import (
     TERMINAL_STATES,
@@ -587,3 +587,6 @@ def live_workers(db: Database, within_s: float) -> tuple[list[WorkerBeat], float
         rows = list(s.exec(select(WorkerBeat).where(WorkerBeat.beat_at >= now - within_s)
                            .order_by(WorkerBeat.started_at)))
     return rows, now
+
+
+make_restart_safe(globals())  # a PostgreSQL restart costs a retry, not an error

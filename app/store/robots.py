@@ -19,7 +19,7 @@ from sqlmodel import select
 
 from app.errors import Conflict
 from app.store import queries as q
-from app.store.db import Database
+from app.store.db import Database, make_restart_safe
 from app.store.tables import Blob, RobotTemplate
 
 
@@ -88,3 +88,6 @@ def _write_atomic(path: Path, data: bytes) -> None:
     with os.fdopen(fd, "wb") as f:
         f.write(data)
     os.replace(tmp, path)
+
+
+make_restart_safe(globals())  # a PostgreSQL restart costs a retry, not an error
