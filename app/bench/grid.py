@@ -20,6 +20,7 @@ import itertools
 import json
 import os
 import random
+import sys
 import time
 import zlib
 from dataclasses import dataclass
@@ -128,7 +129,7 @@ def bench_settings(out: Path, workers: int, on_prompt: str, jobs: int = 0) -> Se
     The queue limit guards a shared service against its clients; the grid's store is its own,
     so it admits the whole grid (`jobs`) at once."""
     room = max(jobs, Settings().max_queued_jobs)
-    return Settings(database_url=f"sqlite:///{(out / 'bench.db').resolve()}", workers=workers,
+    return Settings(database_url=grid_store_url(out), workers=workers,
                     viser_port=0, prompt_timeout_s=0.0, prompt_timeout_policy=on_prompt,
                     max_queued_jobs=room)
 
@@ -230,7 +231,7 @@ def run_grid(spec: GridSpec) -> GridReport:
             ids, submitted, skipped = queue_missing(db, settings, spec)
         pending = 0 if spec.report_only else len(ids) - skipped
         if pending:
-            pool = WorkerPool(settings, spec.workers)
+            pool = grid_pool(settings, spec.workers)
             pool.start()
             try:
                 wait_for_jobs(db, pool, pending)
@@ -265,3 +266,38 @@ def write_outputs(rows: list[dict[str, Any]], spec: GridSpec, wall_s: float | No
         return
     for level in levels:
         plot_grid([r for r in rows if r["realism"] == level], spec.out / f"grid-{level}.png")
+
+
+# ---- a grid run by workers started apart (--workers 0), on a shared store ----------------
+
+
+def grid_store_url(out: Path) -> str:
+    """The grid's store: DIR/bench.db, or the PostgreSQL database ACTFLEX_DATABASE_URL names
+    (shared with workers on other hosts)."""
+    url = os.environ.get("ACTFLEX_DATABASE_URL", "")
+    if url.startswith("postgresql"):
+        return url
+    return f"sqlite:///{(out / 'bench.db').resolve()}"
+
+
+class RemoteWorkers:
+    """--workers 0: the grid's jobs are run by `actflex worker` processes started apart, on
+    this host or any other that reaches the store; there is nothing to start or stop here,
+    and the grid waits until the queue is empty."""
+
+    peaks_mb: dict[int, float] = {}
+
+    def start(self) -> None:
+        print("bench grid: jobs queued; waiting for workers started apart (actflex worker "
+              "--concurrency N, on any host with ACTFLEX_DATABASE_URL)", file=sys.stderr)
+
+    def check(self) -> None:
+        pass
+
+    def stop(self, timeout: float = 10.0) -> None:
+        pass
+
+
+def grid_pool(settings: Settings, workers: int) -> WorkerPool | RemoteWorkers:
+    """The grid's own worker processes, or none with --workers 0."""
+    return WorkerPool(settings, workers) if workers > 0 else RemoteWorkers()
