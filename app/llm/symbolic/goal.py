@@ -277,6 +277,8 @@ def _is_annotation(blob: Blob, gray: np.ndarray) -> bool:
     letters = [a for x, y, w, h, a in stats[1:] if h <= 48 and w <= 1.6 * h + 4 and a >= 30]
     if len(letters) >= 4 and sum(letters) >= 0.6 * blob.area:
         return True
+    if y1 - y0 <= 48 and blob.color in ("black", "gray") and _a_word(gray[y0:y1, x0:x1], m):
+        return True
     if blob.color not in ("white", "silver"):  # balloons and list cells are white inside
         return False
     contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
@@ -294,6 +296,17 @@ def _is_annotation(blob: Blob, gray: np.ndarray) -> bool:
         return False
     upright = blob.area >= 0.95 * (x1 - x0) * (y1 - y0)
     return round_ or upright
+
+
+def _a_word(gray: np.ndarray, mask: np.ndarray) -> bool:
+    """Whether a short dark region is a bold word whose letters the opening merged (a title
+    set tight, "TRAY" in a wide bold face): in the unopened ink it is still three or more
+    letter-high pieces side by side, none of them most of the region; a part is one piece."""
+    ink = ((gray < 110) & (cv2.dilate(mask, np.ones((3, 3), np.uint8)) > 0)).astype(np.uint8)
+    n, _, stats, _ = cv2.connectedComponentsWithStats(ink, connectivity=8)
+    h = mask.shape[0]
+    pieces = [a for _, _, _, ph, a in stats[1:] if ph >= 0.6 * h and a >= 8]
+    return len(pieces) >= 3 and max(pieces) <= 0.7 * sum(pieces)
 
 
 def ruled_tables(rgb: np.ndarray) -> list[tuple[int, int, int, int]]:
