@@ -1,70 +1,90 @@
 """The one exception hierarchy: modules raise these, the worker turns them into failed steps with
-their `reason`, and the API maps them to HTTP statuses."""
+their `reason`, and the API answers them with their `http_status` (app/api/problems.py)."""
 
 from __future__ import annotations
 
 
 class ActFlexError(Exception):
-    """Base class; `reason` is the short machine-readable code stored on a step or job."""
+    """Base class; `reason` is the short machine-readable code stored on a step or job, and
+    `http_status` the status the API answers with when a request raises it."""
 
     reason = "error"
+    http_status = 500
 
     def __init__(self, message: str = "", *, reason: str | None = None):
         super().__init__(message or self.reason)
         if reason:
             self.reason = reason
 
+    def http_headers(self) -> dict[str, str]:
+        """Headers the API's answer carries besides the ErrorBody (none by default)."""
+        return {}
+
 
 class BadInput(ActFlexError):
-    """A request the user can fix (400/422)."""
+    """A request the user can fix (422)."""
 
     reason = "bad_input"
+    http_status = 422
 
 
 class NotFound(ActFlexError):
     """An unknown id or name (404)."""
 
     reason = "not_found"
+    http_status = 404
 
 
 class Conflict(ActFlexError):
     """The resource is in the wrong state for this request (409)."""
 
     reason = "conflict"
+    http_status = 409
 
 
 class TooLarge(ActFlexError):
     """An upload over the size or pixel limits (413)."""
 
     reason = "too_large"
+    http_status = 413
 
 
 class UnsupportedMedia(ActFlexError):
     """An upload that is not a PNG or JPEG by content (415)."""
 
     reason = "unsupported_media_type"
+    http_status = 415
 
 
 class Unauthorized(ActFlexError):
     """No key, or a key that is unknown or revoked, while the service has keys (401)."""
 
     reason = "unauthorized"
+    http_status = 401
+
+    def http_headers(self) -> dict[str, str]:
+        return {"WWW-Authenticate": "Bearer"}
 
 
 class Forbidden(ActFlexError):
     """A key whose role may not do this, or a request from a foreign origin or host (403)."""
 
     reason = "forbidden"
+    http_status = 403
 
 
 class QueueFull(ActFlexError):
     """Admission control: the queue, or this key's share of it, is full (429)."""
 
     reason = "queue_full"
+    http_status = 429
 
     def __init__(self, message: str, *, retry_after_s: int):
         super().__init__(message)
         self.retry_after_s = retry_after_s
+
+    def http_headers(self) -> dict[str, str]:
+        return {"Retry-After": str(self.retry_after_s)}
 
 
 class PartNotFound(ActFlexError):
@@ -94,12 +114,14 @@ class InvalidModelOutput(ActFlexError):
     """A module's answer failed validation on every attempt."""
 
     reason = "invalid_model_output"
+    http_status = 422
 
 
 class DecodeFailed(ActFlexError):
     """The drawing decoder found no parts to remove."""
 
     reason = "decode_failed"
+    http_status = 422
 
 
 class MotionFailed(ActFlexError):
@@ -135,6 +157,7 @@ class ModelUnavailable(ActFlexError):
     """
 
     reason = "model_unavailable"
+    http_status = 502
 
     def __init__(self, message: str = "", *, reason: str | None = None,
                  attempts: list[dict] | None = None):

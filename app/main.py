@@ -30,16 +30,6 @@ from app.api.docs import add_docs
 from app.api.limits import BodySizeLimit
 from app.api.problems import add_error_handlers
 from app.config import Settings, get_settings
-from app.errors import (
-    BadInput,
-    Conflict,
-    DecodeFailed,
-    InvalidModelOutput,
-    ModelUnavailable,
-    NotFound,
-    TooLarge,
-    UnsupportedMedia,
-)
 from app.jobs.executor import LocalExecutor
 from app.llm.registry import build_registry
 from app.store import queries as q
@@ -48,8 +38,6 @@ from app.store.keys import any_live_key
 from app.trust import check_bind
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
-STATUS = {BadInput: 422, NotFound: 404, Conflict: 409, TooLarge: 413, UnsupportedMedia: 415,
-          DecodeFailed: 422, InvalidModelOutput: 422, ModelUnavailable: 502}
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -82,7 +70,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.registry = build_registry(
         settings, recorded=lambda job_id: q.recorded_calls(app.state.db, job_id))
 
-    add_error_handlers(app, STATUS)  # every error answers with an ErrorBody
+    add_error_handlers(app)  # every error answers with an ErrorBody
 
     # Reads need any key (once keys exist); writes need the role each router names. Health
     # answers everyone, with its details for callers with a key only.

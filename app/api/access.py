@@ -21,7 +21,7 @@ from starlette.types import ASGIApp, Receive, Scope, Send
 from app.api.deps import DbDep
 from app.api.schemas import ErrorBody
 from app.config import Settings
-from app.errors import Forbidden, QueueFull, Unauthorized
+from app.errors import Forbidden, Unauthorized
 from app.store import keys
 from app.store.db import Database
 from app.store.tables import ApiKey
@@ -154,21 +154,6 @@ def log_out(response: Response, db: DbDep) -> SessionPublic:
 
 
 def install(app: FastAPI, settings: Settings) -> None:
-    """Add the session routes, the Host/Origin check and the answers for refused requests."""
+    """Add the session routes and the Host/Origin check."""
     app.include_router(session_router, prefix="/api")
     app.add_middleware(HostOriginCheck, settings=settings)
-
-    @app.exception_handler(Unauthorized)
-    async def _unauthorized(_request: Request, exc: Unauthorized) -> JSONResponse:
-        return JSONResponse({"detail": str(exc), "reason": exc.reason}, status_code=401,
-                            headers={"WWW-Authenticate": "Bearer"})
-
-    @app.exception_handler(Forbidden)
-    async def _forbidden(_request: Request, exc: Forbidden) -> JSONResponse:
-        return JSONResponse({"detail": str(exc), "reason": exc.reason}, status_code=403)
-
-    @app.exception_handler(QueueFull)
-    async def _queue_full(_request: Request, exc: QueueFull) -> JSONResponse:
-        return JSONResponse({"detail": str(exc), "reason": exc.reason}, status_code=429,
-                            headers={"Retry-After": str(exc.retry_after_s)})
-

@@ -44,8 +44,8 @@ def validation_detail(errors: list[dict[str, Any]]) -> str:
     return "; ".join(parts) or "invalid request"
 
 
-def add_error_handlers(app: FastAPI, statuses: Mapping[type[ActFlexError], int]) -> None:
-    """Answer every error with an ErrorBody; `statuses` maps ActFlexError classes to codes.
+def add_error_handlers(app: FastAPI) -> None:
+    """Answer every error with an ErrorBody; an ActFlexError with its class's http_status.
 
     Some errors come from the framework, not a route: FastAPI's validation 422 (documented as
     HTTPValidationError, answered as an ErrorBody now), the 400 for a body that cannot be
@@ -55,8 +55,7 @@ def add_error_handlers(app: FastAPI, statuses: Mapping[type[ActFlexError], int])
 
     @app.exception_handler(ActFlexError)
     async def _actflex_error(_request: Request, exc: ActFlexError) -> JSONResponse:
-        status = next((code for cls, code in statuses.items() if isinstance(exc, cls)), 500)
-        return error_response(status, str(exc), exc.reason)
+        return error_response(exc.http_status, str(exc), exc.reason, headers=exc.http_headers())
 
     @app.exception_handler(RequestValidationError)
     async def _invalid_request(_request: Request, exc: RequestValidationError) -> JSONResponse:
