@@ -1,5 +1,7 @@
 # ACT-FLEX service image: the same pinned install as `make run`, serving on 0.0.0.0:8000.
-# Listening beyond loopback needs an API key in /data first (see the README, Docker).
+# Listening beyond loopback needs an API key in the store first (see the README, Docker).
+# The same image runs workers (`actflex worker --concurrency N`) against a shared PostgreSQL
+# store: compose.yaml, and the README's "Running on several machines".
 FROM python:3.11-slim
 
 WORKDIR /srv/actflex

@@ -166,9 +166,15 @@ def _claimer(url: str, ready, go, results, index: int) -> None:  # type: ignore[
     db.now()  # connected before the start
     ready.put(index)
     go.wait()
-    mine, empty = [], 0
+    from sqlalchemy.exc import OperationalError
+
+    mine, empty, timeouts = [], 0, 0
     while empty < 3:
-        job = q.claim_job(db, owner, 30, 2)
+        try:
+            job = q.claim_job(db, owner, 30, 2)
+        except OperationalError:  # SQLite: the busy timeout ran out waiting for the lock
+            timeouts += 1
+            continue
         if job is None:
             empty += 1
             time.sleep(0.01)
@@ -176,7 +182,7 @@ def _claimer(url: str, ready, go, results, index: int) -> None:  # type: ignore[
         empty = 0
         q.finish_job(db, job.id, owner, status="succeeded", result={})
         mine.append(job.id)
-    results.put((index, mine))
+    results.put((index, mine, timeouts))
     db.dispose()
 
 
@@ -202,7 +208,9 @@ def bench_claims(url: str, workers: int, jobs: int) -> dict:
         ready.get(timeout=300)
     start = time.perf_counter()
     go.set()
-    per_worker = dict(results.get(timeout=600) for _ in procs)
+    done = [results.get(timeout=900) for _ in procs]
+    per_worker = {i: mine for i, mine, _ in done}
+    lock_timeouts = sum(n for _, _, n in done)
     wall = time.perf_counter() - start - 0.03  # the last worker's three empty polls
     for p in procs:
         p.join(10)
@@ -219,7 +227,7 @@ def bench_claims(url: str, workers: int, jobs: int) -> dict:
             "claimed_twice": len(twice) + len(claimed) - len(set(claimed)),
             "lost": len(ids - set(claimed)), "statuses": statuses,
             "attempts": sorted(attempts), "wall_s": round(wall, 3),
-            "claims_per_s": round(len(claimed) / wall, 1),
+            "claims_per_s": round(len(claimed) / wall, 1), "lock_timeouts": lock_timeouts,
             "per_worker": sorted(len(v) for v in per_worker.values())}
 
 
@@ -472,7 +480,8 @@ def _line(r: dict) -> str:
         return (f"[{r['backend']}] claims: {r['workers']} processes, {r['jobs']} jobs: "
                 f"{r['claimed']} claimed ({r['distinct']} distinct, {r['claimed_twice']} "
                 f"twice, {r['lost']} lost), {r['claims_per_s']} claims/s, "
-                f"{r['wall_s']} s; per worker {min(r['per_worker'])}-{max(r['per_worker'])}")
+                f"{r['wall_s']} s; per worker {min(r['per_worker'])}-{max(r['per_worker'])}; "
+                f"{r['lock_timeouts']} claims gave up waiting for the lock")
     if r["scenario"] == "reads":
         j, t = r["job_ms"], r["trace_ms"]
         return (f"[{r['backend']}] reads while {r['writers']} writers write "

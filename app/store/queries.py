@@ -45,6 +45,9 @@ def _clock(s: Session) -> float:
     return float(s.execute(sql("SELECT extract(epoch FROM clock_timestamp())")).scalar_one())
 
 
+_DB_EPOCH = func.extract("epoch", func.clock_timestamp())  # the server's clock, in SQL
+
+
 def lock_job(s: Session, job_id: str) -> Job | None:
     """The job row, locked for this write transaction on PostgreSQL (FOR UPDATE), so writers
     of one job (its worker, the API, a reclaiming worker) take turns; on SQLite the write
@@ -104,12 +107,20 @@ def count_rows(db: Database) -> dict[str, int]:
 # ---- events ------------------------------------------------------------------------------
 
 
+_LOCK_LAST_NOTIFY = sql("SELECT (SELECT max(seq) FROM event WHERE job_id = :j), "
+                        "pg_notify(:c, :j) FROM job WHERE id = :j FOR UPDATE")
+
+
 def add_event(s: Session, job_id: str, type_: str, data: dict | None = None) -> int:
     """Append an event inside the caller's write transaction; returns its per-job seq."""
-    if _postgres(s):  # seq = max + 1 is safe only while one writer of the job holds its row
-        s.execute(sql("SELECT 1 FROM job WHERE id = :j FOR UPDATE"), {"j": job_id})
-        s.execute(sql("SELECT pg_notify(:c, :j)"), {"c": EVENTS_CHANNEL, "j": job_id})
-    last = s.exec(select(func.max(Event.seq)).where(Event.job_id == job_id)).one()
+    if _postgres(s):
+        # seq = max + 1 is safe only while one writer of the job holds its row: lock it, read
+        # the last seq and notify the event streams (delivered at commit) in one round trip.
+        s.flush()  # events added earlier in this transaction count
+        row = s.execute(_LOCK_LAST_NOTIFY, {"c": EVENTS_CHANNEL, "j": job_id}).first()
+        last = row[0] if row else None
+    else:
+        last = s.exec(select(func.max(Event.seq)).where(Event.job_id == job_id)).one()
     seq = (last or 0) + 1
     s.add(Event(job_id=job_id, seq=seq, type=type_, data=data or {}, created_at=time.time()))
     return seq
@@ -252,7 +263,8 @@ def claim_job(db: Database, owner: str, lease_seconds: float, max_attempts: int)
 
     # Idle workers poll often; a snapshot read first keeps them off the write lock.
     with db.read() as s:
-        if s.exec(select(Job.id).where(claimable(_clock(s))).limit(1)).first() is None:
+        now_expr = _DB_EPOCH if _postgres(s) else time.time()
+        if s.exec(select(Job.id).where(claimable(now_expr)).limit(1)).first() is None:
             return None
     with db.write() as s:
         postgres = _postgres(s)
