@@ -288,8 +288,7 @@ def finish_stopped_step(cell: SimCell, hooks: StoreHooks, index: int, policy: st
     result = cell.finish_held()
     if result.reason == "safety_stop":
         raise SafetyStop("stopped by request while carrying the part on")
-    outcome = {"ok": result.ok, "reason": result.reason, "message": result.message,
-               "sim_time": result.sim_time, "segments": result.segments, "resumed": True}
+    outcome = result.record(resumed=True)
     if not result.ok:
         hooks.step_finished(index, "failed", outcome=outcome, reason=result.reason,
                             error=result.message)

@@ -59,6 +59,12 @@ class ActionResult:
     segments: list[dict[str, Any]] = field(default_factory=list)  # per motion segment figures
     max_penetration_mm: float = 0.0  # deepest robot/cup contact with the scene while executing
 
+    def record(self, **extra: Any) -> dict[str, Any]:
+        """The step's stored `outcome`: these fields and any `extra` ones."""
+        return {"ok": self.ok, "reason": self.reason, "message": self.message,
+                "sim_time": self.sim_time, "segments": self.segments,
+                "max_penetration_mm": self.max_penetration_mm, **extra}
+
 
 class Cell(Protocol):
     """A work cell: sense, act, describe, and save/restore its state for resumed jobs."""

@@ -252,9 +252,7 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     enforce(action, entity, point, info)  # the last gate: nothing else reaches the cell
     deposit_before = cell.sense("deposit") if "deposit" in info.views else None
     result: ActionResult = cell.execute(action)
-    outcome = {"ok": result.ok, "reason": result.reason, "message": result.message,
-               "sim_time": result.sim_time, "segments": result.segments,
-               "max_penetration_mm": result.max_penetration_mm}
+    outcome = result.record()
     hooks.step_progress(index, "outcome", outcome=outcome)
     if result.reason == "safety_stop":
         raise SafetyStop("stopped by request during the motion")

@@ -36,6 +36,7 @@ from app.sim.world import (
     add_tray,
     dress_table,
     footprint,
+    in_deposit,
     product_frame,
     table_corners,
     wake,
@@ -358,7 +359,7 @@ class SimCell:
                 body = self.scene.parts.get(part)
                 pos = p.getBasePositionAndOrientation(body, physicsClientId=self.cid)[0] \
                     if body is not None else None
-                if pos is not None and math.dist(pos[:2], self.deposit_world[:2]) > 0.3:
+                if pos is not None and not in_deposit(pos, self.deposit_world):
                     pose = self.initial_poses[part]
                     p.resetBasePositionAndOrientation(body, pose["pos"], pose["quat"],
                                                       physicsClientId=self.cid)
@@ -376,8 +377,8 @@ class SimCell:
         product would run into is pushed along with it (the 3D view keeps it where it stood)."""
         cid = self.cid
         bodies = [b for b in self.scene.parts.values()
-                  if math.dist(p.getBasePositionAndOrientation(b, physicsClientId=cid)[0][:2],
-                               self.deposit_world[:2]) > 0.3]
+                  if not in_deposit(p.getBasePositionAndOrientation(b, physicsClientId=cid)[0],
+                                    self.deposit_world)]
         if self.scene.support is not None:
             bodies.append(self.scene.support)
         self._shifted += (dx, dy)

@@ -12,6 +12,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pybullet as p
 
+from app.sim.world import in_deposit
+
 if TYPE_CHECKING:
     from app.sim.cell import SimCell
 
@@ -74,8 +76,7 @@ def perception_error(cell: SimCell, point_world: tuple[float, float, float],
     want = canonical(color) if color else None
     candidates = [part.id for part in cell.product.parts
                   if (want is None or part.color == want)
-                  and np.linalg.norm(np.subtract(top_centre(cell, part.id)[:2],
-                                                 cell.deposit_world[:2])) > 0.3]
+                  and not in_deposit(top_centre(cell, part.id), cell.deposit_world)]
     if not candidates:
         return {"error_mm": None, "truth_part": None}
     truths = {pid: top_centre(cell, pid) for pid in candidates}

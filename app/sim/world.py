@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import cv2
@@ -18,6 +19,12 @@ from app.vision.colors import COLOR_RGB
 
 # World frame: table top at z = 0, z up, metres.
 DEPOSIT_WORLD = (0.0, 0.7, 0.5)  # parts are released here and fall into the tray below
+DEPOSIT_RADIUS_M = 0.3  # a part this near the deposit (in x, y) has been taken off the product
+
+
+def in_deposit(xy: Sequence[float], deposit_world: Sequence[float]) -> bool:
+    """Whether a point on the table (x, y) is in the deposit's reach, off the product."""
+    return math.dist(xy[:2], deposit_world[:2]) <= DEPOSIT_RADIUS_M
 PRODUCT_ORIGIN = (0.0, -0.5, 0.0)  # nominal product frame origin; a placement offsets it
 TABLE_SIZE = (2.4, 2.4, 0.05)
 TRAY_INNER = 0.40  # square inside, metres: larger than any part so a dropped part stays in
