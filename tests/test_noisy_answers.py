@@ -10,7 +10,7 @@ import pytest
 
 from app.errors import RuleViolation
 from app.llm.answers import parse_answer
-from app.llm.base import ImageInput, ModelOptions, ModuleResponse
+from app.llm.base import BaseProvider, ImageInput, ModelOptions, ModuleResponse
 from app.llm.images import MARK_RGB, Prepared
 from app.llm.recorder import ModuleCaller, Prompt, Rejection
 from app.llm.registry import Registry
@@ -46,7 +46,7 @@ def test_a_clean_answer_needs_no_repair_and_garbage_is_refused() -> None:
         parse_answer("I cannot see any lid in this picture.")
 
 
-class OneShot:
+class OneShot(BaseProvider):
     """A provider answering from a list, remembering what it was sent."""
 
     name = "fake"

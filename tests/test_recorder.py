@@ -5,13 +5,13 @@ from __future__ import annotations
 import pytest
 
 from app.errors import InvalidModelOutput, PartNotFound
-from app.llm.base import ModuleRequest, ModuleResponse
+from app.llm.base import BaseProvider, ModuleRequest, ModuleResponse
 from app.llm.recorder import ModuleCaller, Prompt, extract_json
 from app.llm.registry import Registry
 from app.pipeline.schemas import Entity
 
 
-class QueueProvider:
+class QueueProvider(BaseProvider):
     """Answers each request with the next queued text (or raises a queued exception)."""
 
     name = "queue"

@@ -18,12 +18,14 @@ SYMBOLIC = {m: "symbolic" for m in ("goal", "entity", "perception", "matching", 
 
 
 def run_one(db: Database, settings: Settings, registry: Any, product: str, placement: dict, *,
-            robot: str = "panda", scene_options: dict | None = None) -> dict:
-    """Queue, claim and run one job in this process; its status, metrics and step errors."""
+            robot: str = "panda", scene_options: dict | None = None,
+            models: dict[str, str] | None = None) -> dict:
+    """Queue, claim and run one job in this process (every module symbolic unless `models`
+    says otherwise); its status, metrics and step errors."""
     extra = {"scene_options": scene_options} if scene_options else {}
     q.create_job(db, cad_bytes=render_exploded(PRODUCTS[product]), media_type="image/png",
                  task=PRODUCTS[product].task, robot=robot, scene=product, placement=placement,
-                 models=dict(SYMBOLIC), **extra)
+                 models={**SYMBOLIC, **(models or {})}, **extra)
     job = q.claim_job(db, "bench", 600, 3)
     started = time.perf_counter()
     status = run_job(db, settings, registry, job, "bench", threading.Event())

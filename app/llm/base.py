@@ -77,9 +77,54 @@ class ModuleResponse:
     failed_attempts: list[dict[str, Any]] = field(default_factory=list)
 
 
+ABILITIES = frozenset({"validate", "probe"})  # what a provider may declare beyond execute
+
+
 class Provider(Protocol):
-    """Something that answers module requests; `name` is the part before ':' in a model id."""
+    """Something that answers module requests; `name` is the part before ':' in a model id.
+
+    `abilities` declares which optional methods mean something: "validate" (validate_model
+    refuses ids it cannot serve) and "probe" (base_url and probe describe a remote endpoint,
+    for GET /api/models). BaseProvider gives the methods their do-nothing defaults."""
 
     name: str
+    abilities: frozenset[str]
 
     def execute(self, request: ModuleRequest, model: str) -> ModuleResponse: ...
+
+    def validate_model(self, model: str, options: ModelOptions) -> None: ...
+
+    def base_url(self, options: ModelOptions) -> str | None: ...
+
+    def probe(self, options: ModelOptions) -> list[str]: ...
+
+
+class BaseProvider:
+    """The optional part of a provider, doing nothing: subclass it and declare what you add."""
+
+    name = ""
+    abilities: frozenset[str] = frozenset()
+
+    def validate_model(self, model: str, options: ModelOptions) -> None:
+        """Every id is accepted."""
+
+    def base_url(self, options: ModelOptions) -> str | None:
+        """No endpoint: the provider answers in this process."""
+        return None
+
+    def probe(self, options: ModelOptions) -> list[str]:
+        """No endpoint to ask what it serves."""
+        return []
+
+
+@dataclass(frozen=True)
+class ProviderContext:
+    """What a provider factory (an `actflex.providers` entry point) is given to build one.
+
+    `settings` is the service's app.config.Settings; `transport` an httpx transport tests
+    substitute; `recorded` the job id -> trace rows lookup the replay provider reads (None
+    where no store is at hand). A factory returns None when it has nothing to offer here."""
+
+    settings: Any
+    transport: Any = None
+    recorded: Any = None

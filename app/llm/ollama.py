@@ -10,14 +10,15 @@ import httpx
 from app.config import Settings
 from app.errors import BadInput
 from app.llm import images as img
-from app.llm.base import ModelOptions, ModuleRequest, ModuleResponse
+from app.llm.base import BaseProvider, ModelOptions, ModuleRequest, ModuleResponse, ProviderContext
 from app.llm.http import HttpPolicy, JsonHttp, bad_reply
 
 
-class OllamaProvider:
+class OllamaProvider(BaseProvider):
     """Answers module requests with a model served by Ollama (or anything speaking its API)."""
 
     name = "ollama"
+    abilities = frozenset({"validate", "probe"})
 
     def __init__(self, settings: Settings, transport: httpx.BaseTransport | None = None):
         self.settings = settings
@@ -82,3 +83,8 @@ class OllamaProvider:
 
 def _int(value: Any) -> int | None:
     return value if isinstance(value, int) and not isinstance(value, bool) else None
+
+
+def create(context: ProviderContext) -> OllamaProvider:
+    """The `actflex.providers` entry point."""
+    return OllamaProvider(context.settings, context.transport)

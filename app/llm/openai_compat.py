@@ -19,17 +19,25 @@ import httpx
 from app.config import Settings
 from app.errors import BadInput, ModelUnavailable
 from app.llm import images as img
-from app.llm.base import JsonMode, ModelOptions, ModuleRequest, ModuleResponse
+from app.llm.base import (
+    BaseProvider,
+    JsonMode,
+    ModelOptions,
+    ModuleRequest,
+    ModuleResponse,
+    ProviderContext,
+)
 from app.llm.http import HttpPolicy, HttpResult, JsonHttp, bad_reply
 
 FALLBACK: dict[JsonMode, JsonMode] = {"schema": "json_object", "json_object": "text"}
 _REFUSED_FORMAT = re.compile(r"response_format|json_schema|json_object|structured", re.I)
 
 
-class OpenAICompatProvider:
+class OpenAICompatProvider(BaseProvider):
     """Answers module requests with a model behind an OpenAI-compatible endpoint."""
 
     name = "openai"
+    abilities = frozenset({"validate", "probe"})
 
     def __init__(self, settings: Settings, transport: httpx.BaseTransport | None = None):
         self.settings = settings
@@ -145,3 +153,8 @@ def _answer(result: HttpResult, label: str) -> tuple[str, dict]:
 
 def _int(value: Any) -> int | None:
     return value if isinstance(value, int) and not isinstance(value, bool) else None
+
+
+def create(context: ProviderContext) -> OpenAICompatProvider:
+    """The `actflex.providers` entry point."""
+    return OpenAICompatProvider(context.settings, context.transport)

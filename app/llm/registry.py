@@ -3,8 +3,10 @@ holds each model's options (ACTFLEX_MODEL_OPTIONS)."""
 
 from __future__ import annotations
 
+import logging
 import time
 from concurrent.futures import ThreadPoolExecutor
+from importlib.metadata import EntryPoint, entry_points
 from typing import Any
 
 import httpx
@@ -12,15 +14,17 @@ from pydantic import ValidationError
 
 from app.config import Settings
 from app.errors import ActFlexError, BadInput
-from app.llm.base import ModelOptions, Provider
+from app.llm.base import ABILITIES, ModelOptions, Provider, ProviderContext
 from app.llm.symbolic.provider import SymbolicProvider
+
+log = logging.getLogger(__name__)
 
 
 class Registry:
     """The providers this process knows, by name, and the options of configured models.
 
-    A provider may also offer `validate_model(model, options)` (raise BadInput for an id it
-    cannot serve) and `probe(options)` (the models its endpoint serves, for GET /api/models).
+    A provider's declared abilities (app.llm.base.Provider) say whether the registry asks it
+    to validate ids ("validate") and to describe its endpoint ("probe", for GET /api/models).
     """
 
     def __init__(self, providers: list[Provider] | None = None,
@@ -63,9 +67,8 @@ class Registry:
         if provider is None:
             raise BadInput(f"unknown model provider {name!r} in {model_id!r}; "
                            f"known: {', '.join(self.names())}")
-        validate = getattr(provider, "validate_model", None)
-        if validate is not None:
-            validate(model, self.options(model_id))
+        if "validate" in provider.abilities:
+            provider.validate_model(model, self.options(model_id))
         return provider, model or name
 
     def catalog(self, model_ids: list[str]) -> dict[str, Any]:
@@ -77,21 +80,21 @@ class Registry:
         for model_id in ids:
             name = model_id.partition(":")[0]
             provider, options = self._providers.get(name), self.options(model_id)
-            base = getattr(provider, "base_url", None)
-            url = base(options) if base else None
+            remote = provider is not None and "probe" in provider.abilities
+            url = provider.base_url(options) if remote else None
             entry: dict[str, Any] = {"id": model_id, "provider": name, "endpoint": url,
                                      "options": options.model_dump(exclude_defaults=True)}
             try:
                 self.resolve(model_id)
             except BadInput as exc:
                 entry["error"] = str(exc)
-            if hasattr(provider, "probe") and url:
+            if remote and url:
                 probes.setdefault((name, url), (provider, options))
             entries.append(entry)
         for name, provider in self._providers.items():  # each endpoint, even if no id uses it
-            base, probe = getattr(provider, "base_url", None), hasattr(provider, "probe")
-            if base and probe and base(ModelOptions()):
-                probes.setdefault((name, base(ModelOptions())), (provider, ModelOptions()))
+            url = provider.base_url(ModelOptions()) if "probe" in provider.abilities else None
+            if url:
+                probes.setdefault((name, url), (provider, ModelOptions()))
         with ThreadPoolExecutor(max_workers=max(1, min(8, len(probes)))) as pool:
             results = dict(zip(probes, pool.map(lambda p: _probe(*p), probes.values()),
                                strict=True))
@@ -122,16 +125,40 @@ def _probe(provider: Any, options: ModelOptions) -> dict[str, Any]:
             "latency_ms": round((time.perf_counter() - start) * 1000, 1)}
 
 
+PROVIDER_GROUP = "actflex.providers"  # entry points: name = "module:factory"
+# The built-in providers, as pyproject.toml registers them; used where the package's metadata
+# lacks the group (run from a source tree that was never installed).
+BUILT_IN = {"symbolic": "app.llm.symbolic.provider:create", "ollama": "app.llm.ollama:create",
+            "openai": "app.llm.openai_compat:create", "replay": "app.llm.replay:create"}
+
+
+def provider_factories() -> dict[str, EntryPoint]:
+    """Every registered provider factory by entry-point name; an installed package may add
+    providers or replace a built-in one by registering its name."""
+    found = {ep.name: ep for ep in entry_points(group=PROVIDER_GROUP)}
+    for name, value in BUILT_IN.items():
+        found.setdefault(name, EntryPoint(name, value, PROVIDER_GROUP))
+    return found
+
+
 def build_registry(settings: Settings, *, recorded: Any = None,
                    transport: httpx.BaseTransport | None = None) -> Registry:
-    """Every provider the settings configure; `replay` only when `recorded` (a job id -> trace
-    rows lookup, see app.llm.replay) is given, since the store lives above this layer."""
-    from app.llm.ollama import OllamaProvider
-    from app.llm.openai_compat import OpenAICompatProvider
-    from app.llm.replay import ReplayProvider
-
-    providers: list[Any] = [SymbolicProvider(), OllamaProvider(settings, transport),
-                            OpenAICompatProvider(settings, transport)]
-    if recorded is not None:
-        providers.append(ReplayProvider(recorded))
+    """Every provider the entry points offer; `replay` only when `recorded` (a job id -> trace
+    rows lookup, see app.llm.replay) is given, since the store lives above this layer. A
+    plugin that fails to load is left out with a warning, not a service that cannot start."""
+    context = ProviderContext(settings=settings, transport=transport, recorded=recorded)
+    providers: list[Any] = []
+    for name, entry in provider_factories().items():
+        try:
+            provider = entry.load()(context)
+        except Exception as exc:  # noqa: BLE001 - any failure of a third party's code
+            log.warning("model provider %r (%s) failed to load: %s", name, entry.value, exc)
+            continue
+        if provider is None:
+            continue
+        unknown = set(provider.abilities) - ABILITIES
+        if unknown:
+            log.warning("model provider %r declares unknown abilities %s; they are ignored",
+                        name, sorted(unknown))
+        providers.append(provider)
     return Registry(providers, options=settings.model_options)

@@ -18,7 +18,7 @@ from collections.abc import Callable
 from typing import Any
 
 from app.errors import ActFlexError, BadInput, ModelUnavailable, NotFound
-from app.llm.base import ModelOptions, ModuleRequest, ModuleResponse
+from app.llm.base import BaseProvider, ModelOptions, ModuleRequest, ModuleResponse, ProviderContext
 
 # job id -> that job's trace rows in order, as dicts; raises NotFound for an unknown job.
 RecordedCalls = Callable[[str], list[dict[str, Any]]]
@@ -38,10 +38,11 @@ def group_calls(rows: list[dict[str, Any]]) -> dict[tuple[str, int | None],
     return calls
 
 
-class ReplayProvider:
+class ReplayProvider(BaseProvider):
     """Answers from a finished job's trace; the model name is the job id."""
 
     name = "replay"
+    abilities = frozenset({"validate"})
 
     def __init__(self, recorded: RecordedCalls):
         # Every module call of a replay validates and then executes: read and group a job's
@@ -79,3 +80,8 @@ class ReplayProvider:
             reason, message = match.groups() if match else ("replay_missing", errors[0])
             raise ActFlexError(f"replayed from job {model}: {message}", reason=reason)
         return ModuleResponse(text=text, latency_ms=(time.perf_counter() - start) * 1000)
+
+
+def create(context: ProviderContext) -> ReplayProvider | None:
+    """The `actflex.providers` entry point: only where the store's traces can be read."""
+    return ReplayProvider(context.recorded) if context.recorded is not None else None

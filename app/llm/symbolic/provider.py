@@ -16,7 +16,7 @@ import cv2
 import numpy as np
 
 from app.errors import BadInput
-from app.llm.base import ModuleRequest, ModuleResponse
+from app.llm.base import BaseProvider, ModuleRequest, ModuleResponse, ProviderContext
 
 
 def _rgb(request: ModuleRequest) -> np.ndarray:
@@ -72,7 +72,7 @@ SOLVERS: dict[str, Callable[[ModuleRequest], dict[str, Any]]] = {
 }
 
 
-class SymbolicProvider:
+class SymbolicProvider(BaseProvider):
     """Answers every module with its deterministic algorithm; the model name is ignored."""
 
     name = "symbolic"
@@ -86,3 +86,8 @@ class SymbolicProvider:
         answer = solver(request)
         return ModuleResponse(text=json.dumps(answer),
                               latency_ms=(time.perf_counter() - start) * 1000)
+
+
+def create(context: ProviderContext) -> SymbolicProvider:
+    """The `actflex.providers` entry point."""
+    return SymbolicProvider()
