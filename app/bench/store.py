@@ -69,9 +69,13 @@ class TempCluster:
         conf = self.data / "postgresql.conf"
         with conf.open("a") as f:
             f.write(f"\nlisten_addresses = '127.0.0.1'\nport = {self.port}\n"
-                    f"unix_socket_directories = '{self.sock}'\nfsync = off\n"
-                    "synchronous_commit = off\nfull_page_writes = off\nmax_connections = 300\n"
-                    "shared_buffers = 64MB\n")
+                    f"unix_socket_directories = '{self.sock}'\nmax_connections = 300\n"
+                    "shared_buffers = 64MB\n"
+                    # Fast, and still durable across a crash of the server (an immediate stop):
+                    # what it wrote is in the OS's cache. Commits stay synchronous: with
+                    # synchronous_commit off a crash loses the last commits (measured: a
+                    # finished job came back as running after a restart).
+                    "fsync = off\nfull_page_writes = off\n")
         return self
 
     def start(self) -> TempCluster:
@@ -240,6 +244,8 @@ def _writer(url: str, stop_at: float, results, index: int) -> None:  # type: ign
     from app.store import queries as q
     from app.store.db import open_database
 
+    if index >= 0:  # as the service's workers are (ACTFLEX_WORKER_NICE), so the API stays quick
+        os.nice(10)
     db = open_database(url, upgrade=False)
     owner = f"{os.uname().nodename}:{os.getpid()}:writer{index}"
     writes = 0
@@ -428,6 +434,16 @@ def bench_chaos(url: str, base: Path, cluster: TempCluster | None, jobs: int,
             except subprocess.TimeoutExpired:
                 p.kill()
     final = jobs_now()
+    # What the workers logged as the end of each job must be what the store kept.
+    said = {}
+    for log_file in base.glob("worker-*.log"):
+        for line in log_file.read_text(errors="replace").splitlines():
+            if " -> " in line and line.split(" job ")[-1:]:
+                job_part = line.split(" job ")[-1]
+                job_id, _, status = job_part.partition(" -> ")
+                said[job_id.strip()] = status.strip()
+    mismatched = [j.id[:8] for j in final
+                  if said.get(j.id) in TERMINAL_STATES and said[j.id] != j.status]
     broken = []
     with db.read() as s:
         for j in final:
@@ -444,7 +460,7 @@ def bench_chaos(url: str, base: Path, cluster: TempCluster | None, jobs: int,
                        for j in final if j.status == "failed"],
             "not_ended": [j.id[:8] for j in final if j.status not in TERMINAL_STATES],
             "attempts": sorted(j.attempts for j in final), "reclaimed_events": reclaimed,
-            "event_logs_broken": len(broken),
+            "event_logs_broken": len(broken), "worker_said_otherwise": mismatched,
             "mean_all": round(sum((j.result or {}).get("metrics", {}).get("all", 0)
                                   for j in final) / max(1, len(final)), 4)}
 
@@ -490,5 +506,6 @@ def _line(r: dict) -> str:
     return (f"[{r['backend']}] chaos: {r['jobs']} SB jobs on {r['workers']} workers, "
             f"{r['wall_s']} s: {r['statuses']}, not ended {len(r['not_ended'])}, "
             f"reclaimed {r['reclaimed_events']}, broken event logs {r['event_logs_broken']}, "
+            f"ends the store lost {len(r['worker_said_otherwise'])}, "
             f"mean all {r['mean_all']}; " + "; ".join(r["log"])
             + "".join(f"; failed {f['job']}: {f['reason']} ({f['error']})" for f in r["failed"]))
