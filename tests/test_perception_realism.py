@@ -33,7 +33,7 @@ from app.pipeline.schemas import Keypoint
 from app.pipeline.sensing import prepare
 from app.pipeline.verify import verify
 from app.sim.cell import SimCell
-from app.sim.products import DB, SB
+from app.sim.products import DB, PRODUCTS, SB
 from app.sim.robot import load_template
 from app.vision.constancy import marker_balance
 from app.vision.depth import clean_heights, footprint, standing
@@ -187,3 +187,64 @@ def test_verification_is_not_fooled_by_sensor_noise(panda) -> None:
     assert came.arrived, came
     assert verify(point, "blue", work.frame, work.frame, before, arrived,
                   table_rgb=work.table_rgb).arrived is False
+
+
+# --- two harsh cells of the benchmark grid (seed 1) where the marker was lost or tilted -----
+
+def test_the_marker_is_found_when_a_dark_box_touches_it(panda) -> None:
+    """The harsh occluder's dark side touches the marker's border: at the detector's default
+    threshold the two are one blob and no marker is seen."""
+    from app.pipeline import geometry as G
+
+    cell = SimCell(PRODUCTS["FB"], panda, {"x": -0.1, "y": -0.1, "z": 0.2},
+                   realism={"level": "harsh", "seed": 885510890})
+    try:
+        frame, info = cell.camera.render(), cell.describe()
+        corners = G.marker_corners(frame.rgb, info.marker_dictionary, info.marker_id)
+        side = np.linalg.norm(corners - np.roll(corners, -1, axis=0), axis=1)
+        assert 40 < side.min() and side.max() < 80, side  # the marker's own outline
+        R, _ = G.frame_pose(frame, info)
+        assert _tilt_from_table_deg(R, frame) < 1.5
+    finally:
+        cell.close()
+
+
+def test_the_marker_plane_holds_with_a_box_in_its_reach(panda) -> None:
+    """A box beside the marker held a third of the depth pixels the plane is fitted to; the
+    table then sloped 16 cm across the frame and the product was lost."""
+    cell = SimCell(SB, panda, {"x": -0.1, "y": -0.1, "z": 0.2},
+                   realism={"level": "harsh", "seed": 853946225})
+    try:
+        frame, info = cell.camera.render(), cell.describe()
+        sensed = prepare(frame, info)
+        assert _tilt_from_table_deg(sensed.pose[0], frame) < 1.5
+        got = match(sensed.frame.rgb, [{"name": "lid", "color": "blue"},
+                                       {"name": "cell", "color": "green"}],
+                    heights=sensed.heights)
+        assert got == {"present": ["lid", "cell"], "missing": []}
+    finally:
+        cell.close()
+
+
+def _tilt_from_table_deg(R: np.ndarray, frame: Frame) -> float:
+    """Angle between the pose's marker normal and the table's normal fitted to the whole
+    frame's depth (most of the frame is table; ground truth is not needed)."""
+    d = frame.depth
+    vs, us = np.mgrid[0:d.shape[0]:4, 0:d.shape[1]:4]
+    z = d[vs, us]
+    ok = np.isfinite(z) & (z > 0)
+    K = frame.K
+    pts = np.column_stack([(us[ok] - K[0, 2]) / K[0, 0] * z[ok],
+                           (vs[ok] - K[1, 2]) / K[1, 1] * z[ok], z[ok]])
+    rng, best, normal = np.random.default_rng(1), 0, None
+    for _ in range(200):
+        a, b, c = pts[rng.choice(len(pts), 3, replace=False)]
+        n = np.cross(b - a, c - a)
+        if np.linalg.norm(n) < 1e-12:
+            continue
+        n = n / np.linalg.norm(n)
+        count = int((np.abs((pts - a) @ n) < 0.006).sum())
+        if count > best:
+            best, normal = count, n
+    cos = abs(float(normal @ R[:, 2]))
+    return math.degrees(math.acos(min(1.0, cos)))

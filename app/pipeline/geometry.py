@@ -8,20 +8,30 @@ the marker frame shifted by the template's `marker_to_base` offset (axes paralle
 
 from __future__ import annotations
 
+import functools
+
 import cv2
 import numpy as np
 
 from app.errors import MarkerNotFound, PartNotFound
 from app.pipeline.cell import CellInfo, Frame
 
+# The detector thresholds each pixel against its neighbourhood's mean minus a constant (7 by
+# default). A dark thing touching the marker (a box's shadow, its dark side) then joins the
+# black border into one blob that is no square; a larger constant keeps only the near-black
+# border, so a frame without the marker at the default is searched again with these.
+THRESHOLD_CONSTANTS = (7.0, 30.0, 45.0)
 
-def _detector(dictionary_name: str) -> cv2.aruco.ArucoDetector:
+
+@functools.lru_cache(maxsize=8)
+def _detector(dictionary_name: str, threshold_constant: float = 7.0) -> cv2.aruco.ArucoDetector:
     """An ArUco detector with sub-pixel corner refinement (pose accuracy hinges on the corners)."""
     try:
         dict_id = getattr(cv2.aruco, dictionary_name)
     except AttributeError as exc:
         raise MarkerNotFound(f"unknown ArUco dictionary {dictionary_name!r}") from exc
     params = cv2.aruco.DetectorParameters()
+    params.adaptiveThreshConstant = threshold_constant
     params.cornerRefinementMethod = cv2.aruco.CORNER_REFINE_SUBPIX
     params.cornerRefinementWinSize = 5
     params.cornerRefinementMinAccuracy = 0.01
@@ -93,15 +103,17 @@ def refine_corners(gray: np.ndarray, corners: np.ndarray, bits: int) -> np.ndarr
 def marker_corners(rgb: np.ndarray, dictionary_name: str, marker_id: int) -> np.ndarray:
     """The (4, 2) image corners of the marker (TL, TR, BR, BL of the marker face)."""
     gray = cv2.cvtColor(np.ascontiguousarray(rgb[..., :3], dtype=np.uint8), cv2.COLOR_RGB2GRAY)
-    detector = _detector(dictionary_name)
-    corners, ids, _ = detector.detectMarkers(gray)
-    if ids is None or marker_id not in ids.ravel():
-        seen = [] if ids is None else sorted(int(i) for i in ids.ravel())
-        raise MarkerNotFound(
-            f"ArUco marker {marker_id} ({dictionary_name}) not visible; saw ids {seen}")
-    k = int(np.flatnonzero(ids.ravel() == marker_id)[0])
-    found = np.asarray(corners[k], np.float64).reshape(4, 2)
-    return refine_corners(gray, found, detector.getDictionary().markerSize)
+    seen: set[int] = set()
+    for constant in THRESHOLD_CONSTANTS:
+        detector = _detector(dictionary_name, constant)
+        corners, ids, _ = detector.detectMarkers(gray)
+        if ids is not None and marker_id in ids.ravel():
+            k = int(np.flatnonzero(ids.ravel() == marker_id)[0])
+            found = np.asarray(corners[k], np.float64).reshape(4, 2)
+            return refine_corners(gray, found, detector.getDictionary().markerSize)
+        seen |= set() if ids is None else {int(i) for i in ids.ravel()}
+    raise MarkerNotFound(
+        f"ArUco marker {marker_id} ({dictionary_name}) not visible; saw ids {sorted(seen)}")
 
 
 def marker_object_points(length: float) -> np.ndarray:
@@ -121,6 +133,32 @@ def _rays(uv: np.ndarray, K: np.ndarray, dist: np.ndarray) -> np.ndarray:
 # than on the marker alone. What stands there is no plane and is trimmed.
 PLANE_REACH = 2.5
 PLANE_SAMPLES = 6000
+# Something standing in that reach (a box beside the marker) can hold a third of its pixels:
+# a least-squares start would tilt towards it, so the plane is first found by sampling
+# (RANSAC), with inliers this close to it, then refined on them.
+PLANE_TRIES = 60
+PLANE_INLIER_M = 0.006
+# A marker a few tens of pixels wide still gives PnP a tilt within a few degrees; a depth plane
+# further off than this from it is some other surface (depth lost on the marker, a box filling
+# the reach), and PnP's pose is kept.
+PLANE_PNP_AGREE_DEG = 12.0
+
+
+def _dominant_plane(pts: np.ndarray) -> np.ndarray:
+    """The points on the plane most of them share (seeded sampling, so frames repeat)."""
+    rng = np.random.default_rng(0)
+    best, best_count = pts, 0
+    for _ in range(PLANE_TRIES):
+        a, b, c = pts[rng.choice(len(pts), 3, replace=False)]
+        normal = np.cross(b - a, c - a)
+        norm = float(np.linalg.norm(normal))
+        if norm < 1e-12:
+            continue
+        inliers = np.abs((pts - a) @ (normal / norm)) <= PLANE_INLIER_M
+        count = int(inliers.sum())
+        if count > best_count:
+            best, best_count = pts[inliers], count
+    return best
 
 
 def _plane_pose(corners: np.ndarray, depth: np.ndarray, K: np.ndarray, dist: np.ndarray,
@@ -143,8 +181,8 @@ def _plane_pose(corners: np.ndarray, depth: np.ndarray, K: np.ndarray, dist: np.
     ok = np.isfinite(z) & (z > 0)
     if ok.sum() < 30:
         return None
-    pts = _rays(np.column_stack([us[ok], vs[ok]]), K, dist) * z[ok, None]
-    for _ in range(3):  # drop what is not the plane (a cable, a box, a depth dropout)
+    pts = _dominant_plane(_rays(np.column_stack([us[ok], vs[ok]]), K, dist) * z[ok, None])
+    for _ in range(3):  # trim what is still not the plane (a cable, a depth dropout)
         mean = pts.mean(axis=0)
         normal = np.linalg.svd(pts - mean, full_matrices=False)[2][2]
         res = np.abs((pts - mean) @ normal)
@@ -176,21 +214,28 @@ def marker_pose(
     """Camera-from-marker rotation (3, 3) and translation (3,) in metres; MarkerNotFound.
 
     With a depth image the marker's plane comes from its pixels' depth (much more accurate for
-    a small marker); without one, or with too little valid depth on it, from solvePnP alone.
+    a small marker); without one, with too little valid depth on it, or with a depth plane
+    that disagrees with PnP's by more than PLANE_PNP_AGREE_DEG, from solvePnP alone.
     """
     img = marker_corners(rgb, dictionary_name, marker_id)
     K = np.asarray(K, np.float64)
     dist = np.zeros(5) if dist is None else np.asarray(dist, np.float64)
-    if depth is not None:
-        pose = _plane_pose(img, depth, K, dist, length)
-        if pose is not None:
-            return pose
     ok, rvec, tvec = cv2.solvePnP(marker_object_points(length), img, K, dist,
                                   flags=cv2.SOLVEPNP_IPPE_SQUARE)
     if not ok:
         raise MarkerNotFound(f"solvePnP failed for ArUco marker {marker_id}")
     R, _ = cv2.Rodrigues(rvec)
+    if depth is not None:
+        pose = _plane_pose(img, depth, K, dist, length)
+        if pose is not None and _angle_deg(pose[0][:, 2], R[:, 2]) <= PLANE_PNP_AGREE_DEG:
+            return pose
     return R, tvec.reshape(3)
+
+
+def _angle_deg(a: np.ndarray, b: np.ndarray) -> float:
+    """The angle between two directions, in degrees."""
+    cos = float(np.dot(a, b) / (np.linalg.norm(a) * np.linalg.norm(b)))
+    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
 
 
 def depth_at(
