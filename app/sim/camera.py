@@ -40,11 +40,6 @@ class CameraSpec:
     supersample: int = 1
 
 
-# Nearly straight above the product (tilt ~14 deg, fov 60): parts under an overhang stay hidden
-# and only top faces show, but PnP alone is off by 1-2 cm at the product; use it with a
-# depth-based marker pose (a plane fitted to the marker's depth pixels).
-TOP_DOWN = CameraSpec(eye=(0.0, -0.7, 1.1), target=(-0.25, -0.6, 0.0), fov_deg=60.0)
-
 
 class Camera:
     """Renders frames from a CameraSpec in one pybullet client.
