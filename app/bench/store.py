@@ -376,7 +376,7 @@ def bench_chaos(url: str, base: Path, cluster: TempCluster | None, jobs: int,
     from app.sim.cad import render_exploded
     from app.sim.products import SB
     from app.store import queries as q
-    from app.store.db import open_database
+    from app.store.db import open_database, survive_restarts
     from app.store.tables import TERMINAL_STATES, Event, Job
 
     db = open_database(url)
@@ -391,7 +391,8 @@ def bench_chaos(url: str, base: Path, cluster: TempCluster | None, jobs: int,
     log: list[str] = []
     start = time.monotonic()
 
-    def jobs_now() -> list[Job]:
+    @survive_restarts
+    def jobs_now(db) -> list[Job]:  # type: ignore[no-untyped-def]
         with db.read() as s:
             return list(s.exec(select(Job).where(Job.id.in_(ids))))  # type: ignore[attr-defined]
 
@@ -399,7 +400,7 @@ def bench_chaos(url: str, base: Path, cluster: TempCluster | None, jobs: int,
     down_s = None
     try:
         while time.monotonic() - start < timeout_s:
-            now = jobs_now()
+            now = jobs_now(db)
             ended = sum(j.status in TERMINAL_STATES for j in now)
             if ended == jobs:
                 break
@@ -433,7 +434,7 @@ def bench_chaos(url: str, base: Path, cluster: TempCluster | None, jobs: int,
                 p.wait(30)
             except subprocess.TimeoutExpired:
                 p.kill()
-    final = jobs_now()
+    final = jobs_now(db)
     # What the workers logged as the end of each job must be what the store kept.
     said = {}
     for log_file in base.glob("worker-*.log"):

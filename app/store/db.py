@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import logging
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -35,6 +36,7 @@ if TYPE_CHECKING:
     from app.store.notify import EventWake
 
 T = TypeVar("T")
+log = logging.getLogger(__name__)
 SQLITE = "sqlite"
 POSTGRESQL = "postgresql"
 
@@ -83,12 +85,13 @@ OUTAGE_WAIT_S = 30.0
 
 
 def _postgres_engine(url: str, lock_timeout_ms: int) -> Engine:
-    """A pooled READ COMMITTED engine. A pooled connection the server dropped (a restart) is
-    replaced on checkout instead of failing the next query, and a new connection waits up to
-    OUTAGE_WAIT_S for the server to come back; only a transaction in flight at the moment the
-    server went away fails."""
+    """A pooled READ COMMITTED engine. After a server restart the first statement on a
+    pooled connection fails and the whole pool is discarded (SQLAlchemy's disconnect
+    handling); the store function is run again (`survive_restarts`), and a new connection
+    waits up to OUTAGE_WAIT_S for the server to come back. No ping before each checkout: it
+    would double the round trips of the short transactions the heartbeats make."""
     engine = create_engine(psycopg_url(url), pool_size=10, max_overflow=20,
-                           pool_pre_ping=True, isolation_level="READ COMMITTED",
+                           isolation_level="READ COMMITTED",
                            connect_args={"options": f"-c lock_timeout={int(lock_timeout_ms)}",
                                          "connect_timeout": 5})
 
@@ -206,6 +209,8 @@ def survive_restarts(fn: Callable[..., T]) -> Callable[..., T]:
             except Exception as exc:
                 if not (db.is_postgres and _server_gone(exc)) or time.monotonic() > deadline:
                     raise
+                log.warning("%s: the database went away (%s); trying again", fn.__name__,
+                            str(exc).splitlines()[0][:120])
                 time.sleep(0.5)
 
     return call
