@@ -32,8 +32,10 @@ FRAME_EVERY = 24  # ticks: 10 scene frames per simulated second
 # so a safety stop during a sleep finds it where a real arm would be.
 PACE_EVERY = 6
 # Wall seconds between hand-offs of recorded frames to `on_frames` (the store, for the live
-# 3D view): small batches keep the view close behind the arm without a write per frame.
-FLUSH_S = 0.25
+# 3D view). Below the 0.1 s between frames at real-time pace, so there each frame is stored as
+# it is recorded: with 0.25 s batches a frame waited 0.12 s on average before anyone could see
+# it, the largest term of the live view's lag. Faster than real time it still batches.
+FLUSH_S = 0.075
 APPROACH_HEIGHT = 0.12  # above move_from, where the straight descent starts
 MAX_DESCENT = 0.10  # below move_from before giving up on contact
 CART_STEP = 0.01  # IK waypoint spacing along straight moves, metres

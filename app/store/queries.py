@@ -601,4 +601,12 @@ def live_workers(db: Database, within_s: float) -> tuple[list[WorkerBeat], float
     return rows, now
 
 
+def newest_scene_frame_seq(db: Database, job_id: str) -> int:
+    """The seq of the job's newest scene frame (0 if none): one index lookup, cheap enough
+    for the live 3D view to ask many times a second."""
+    with db.read() as s:
+        return s.exec(select(func.max(SceneFrame.seq))
+                      .where(SceneFrame.job_id == job_id)).one() or 0
+
+
 make_restart_safe(globals())  # a PostgreSQL restart costs a retry, not an error

@@ -254,22 +254,31 @@ class Session:
 
     # --- from the store ----------------------------------------------------------------------
 
-    def poll(self, now: float) -> None:
-        """Read new frames (and, every second, the job and its steps) from the store."""
+    def poll(self, now: float) -> bool:
+        """Read new frames (and, every JOB_REFRESH_S or at a new step, the job and its steps)
+        from the store; returns whether new frames arrived. The viewer calls this every
+        POLL_S: a look at the newest seq, rows only when there are new ones."""
         with self._lock:
             if self.job is None or self.model is None:
-                return
-            rows = q.scene_frames_after(self.viewer.db, self.job.id, self.timeline.last_seq)
-            if rows and self.timeline.extend(rows, self.model.tool_point):
+                return False
+            tl = self.timeline
+            rows: list = []
+            if q.newest_scene_frame_seq(self.viewer.db, self.job.id) > tl.last_seq:
+                rows = q.scene_frames_after(self.viewer.db, self.job.id, tl.last_seq)
+            step = tl.frames[-1].step_index if tl.frames else None
+            added = bool(rows) and tl.extend(rows, self.model.tool_point) > 0
+            if added:
                 self._draw_path()
                 if self._seek_end or self.following:
-                    self.cursor = self.timeline.duration
-            if now - self._job_checked >= JOB_REFRESH_S or rows:
+                    self.cursor = tl.duration
+            if now - self._job_checked >= JOB_REFRESH_S or (
+                    added and tl.frames[-1].step_index != step):
                 self._job_checked = now
                 self.job, self.steps = q.job_with_steps(self.viewer.db, self.job.id)
                 self.gui_title.content = self._title()
                 self._draw_keypoints()
                 self._update_frustum()
+            return added
 
     def _draw_keypoints(self) -> None:
         if self.model is None:
@@ -312,8 +321,9 @@ class Session:
     # --- playback ----------------------------------------------------------------------------
 
     def tick(self, dt: float) -> None:
-        """Advance the playback clock by dt wall seconds and redraw what changed."""
-        with self._lock:
+        """Advance the playback clock by dt wall seconds and redraw what changed (poses and
+        panel in one websocket message, so the browser applies them in one draw)."""
+        with self._lock, self.client.atomic():
             self._hide_software_notice()
             tl = self.timeline
             if not tl.frames:
@@ -337,7 +347,7 @@ class Session:
             before = self._shown
             self._show(tl.index_at(self.cursor))
             now = time.monotonic()
-            # Following, the panel changes with every new frame (a few a second); else, and
+            # Following, the panel changes with every new frame (up to 10 a second); else, and
             # when nothing new arrives (a pause), every GUI_S (software WebGL pays for each).
             due = (self.following and self._shown != before) or now - self._gui_at >= GUI_S
             if self.playing and not due:

@@ -3,7 +3,8 @@
 A browser picks its job with the websocket path: the monitor embeds
 `http://HOST:PORT/?websocket=ws://HOST:PORT/job/<job id>` (app.viz.urls.viewer_url); without a
 job in the path a tab opens on the newest job. Each tab can switch jobs with its own selector.
-One background thread polls the store for every tab and advances their playback clocks.
+One background thread polls the store for every tab (every POLL_S) and advances their playback
+clocks (every TICK_S, and at once when a followed job has a new frame).
 """
 
 from __future__ import annotations
@@ -32,7 +33,9 @@ from app.viz.session import Session
 from app.viz.urls import JOB_PATH
 
 TICK_S = 0.1  # playback and redraw period
-POLL_S = 0.1  # how often each tab looks for new frames (a live view lags by at most this)
+# How often each tab looks for new frames: a look at the newest seq (one index lookup), rows
+# only when there are new ones, and a followed tab redraws at once instead of at its next tick.
+POLL_S = 0.025
 JOBS_S = 2.0  # how often the job selectors are refreshed
 
 
@@ -181,24 +184,26 @@ class Viewer:
     # --- the loop ----------------------------------------------------------------------------
 
     def _run(self) -> None:
-        last_tick = last_poll = last_jobs = time.monotonic()
-        while not self._stop.wait(TICK_S):
+        last_jobs = time.monotonic()
+        ticked: dict[int, float] = {}  # client id -> when its session last ticked
+        while not self._stop.wait(POLL_S):
             now = time.monotonic()
             with self._lock:
                 sessions = list(self.sessions.values())
             jobs = None
             if now - last_jobs >= JOBS_S and sessions:
                 jobs, last_jobs = q.list_jobs(self.db, limit=30), now
-            poll = now - last_poll >= POLL_S
-            if poll:
-                last_poll = now
             for session in sessions:
+                key = session.client.client_id
                 try:
                     if jobs is not None:
                         session.set_jobs(jobs)
-                    if poll:
-                        session.poll(now)
-                    session.tick(now - last_tick)
+                    fresh = session.poll(now)
+                    last = ticked.setdefault(key, now)
+                    if (fresh and session.following) or now - last >= TICK_S:
+                        session.tick(now - last)
+                        ticked[key] = now
                 except Exception:  # one broken tab (or a closed socket) must not stop the others
-                    self.log.exception("viewer: session %s failed", session.client.client_id)
-            last_tick = now
+                    self.log.exception("viewer: session %s failed", key)
+            for key in set(ticked) - {s.client.client_id for s in sessions}:
+                del ticked[key]
