@@ -377,6 +377,38 @@ function keepRevealed() {
   if (current && current.reveal) $("job").scrollIntoView({ block: "start" });
 }
 
+// A browser that draws WebGL in software (no GPU: SwiftShader, llvmpipe) pays per pixel for each
+// frame of the 3D view, and the live view is as late as a frame takes to draw: at 1450 x 520 px
+// about 0.13 s on two shared cores, at a quarter of the pixels 0.07 s. Such a browser renders
+// the view at most SOFTWARE_PIXELS pixels (viser's fixedDpr); with a GPU it stays sharp.
+const SOFTWARE_PIXELS = 200000;
+let softwareGL = null;
+
+function drawsInSoftware() {
+  if (softwareGL === null) {
+    softwareGL = false;
+    try {
+      const gl = document.createElement("canvas").getContext("webgl");
+      const info = gl && gl.getExtension("WEBGL_debug_renderer_info");
+      const renderer = info ? String(gl.getParameter(info.UNMASKED_RENDERER_WEBGL)) : "";
+      softwareGL = /swiftshader|llvmpipe|softpipe|software/i.test(renderer);
+      const lose = gl && gl.getExtension("WEBGL_lose_context");
+      if (lose) lose.loseContext();  // a probe only: give the context back at once
+    } catch (e) {
+      softwareGL = false;
+    }
+  }
+  return softwareGL;
+}
+
+/** "&fixedDpr=..." for the 3D view when this browser draws in software and the view is large. */
+function viewerResolution(frame) {
+  if (!drawsInSoftware()) return "";
+  const pixels = Math.max(1, frame.clientWidth * frame.clientHeight);
+  const dpr = Math.min(window.devicePixelRatio || 1, Math.sqrt(SOFTWARE_PIXELS / pixels));
+  return dpr < (window.devicePixelRatio || 1) ? `&fixedDpr=${dpr.toFixed(2)}` : "";
+}
+
 function showViewer(id) {
   const on = viewerInfo && viewerInfo.enabled;
   $("viewer").hidden = !on;
@@ -387,7 +419,7 @@ function showViewer(id) {
   const host = location.hostname.includes(":") ? `[${location.hostname}]` : location.hostname;
   const base = `${host}:${viewerInfo.port}`;
   const url = `http://${base}/?websocket=ws://${base}${viewerInfo.job_path}${id}`;
-  $("viewer").src = url;
+  $("viewer").src = url + viewerResolution($("viewer"));
   $("viewer-link").href = url;
 }
 

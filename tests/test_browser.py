@@ -257,9 +257,16 @@ READ_STATUS = """() => {
 }"""
 
 
-def measure_lag(page, c, job_id: str, samples: int = 15, timeout: float = 40) -> list[float]:
+MOVING_GAP_S = 0.3  # frames closer than this in wall time: the worker was recording (moving)
+
+
+def measure_lag(page, c, job_id: str, samples: int = 25, timeout: float = 40) -> list[float]:
     """How far behind the worker the embedded 3D view is while the arm moves: for the frame it
-    shows, the time since the worker recorded it (both clocks are this machine's)."""
+    shows, the time since the worker recorded it (both clocks are this machine's).
+
+    A reading counts only if the worker recorded frames without a pause from the frame shown
+    up to the reading: while it decodes or perceives there is nothing newer to show, and the
+    first reading after such a pause would charge the view with the pause itself."""
     page.frame_locator("#viewer").get_by_text(FRAME_STATUS).first.wait_for(timeout=60_000)
     viewer = page.query_selector("#viewer").content_frame()
     lags: list[float] = []
@@ -270,11 +277,12 @@ def measure_lag(page, c, job_id: str, samples: int = 15, timeout: float = 40) ->
         if match and "live" in text:
             seq = int(match.group(1))
             rows = c.get(f"/api/jobs/{job_id}/frames", params={"after": seq - 1}).json()
-            # Sampled only while the worker was recording frames (the arm moved) when the view
-            # was read: while it decodes or perceives there is nothing newer to show.
-            before = [r["wall"] for r in rows if r["wall"] <= seen]
-            if rows and rows[0]["seq"] == seq and before and seen - max(before) < 0.3:
-                lags.append(seen - rows[0]["wall"])
+            # The frame shown and every frame the worker recorded after it, up to the reading.
+            walls = [r["wall"] for r in rows if r["wall"] <= seen]
+            if rows and rows[0]["seq"] == seq and walls and walls[0] == rows[0]["wall"]:
+                gaps = [b - a for a, b in zip(walls, walls[1:], strict=False)]
+                if max([seen - walls[-1], *gaps]) < MOVING_GAP_S:
+                    lags.append(seen - walls[0])
         page.wait_for_timeout(100)
     return lags
 
@@ -291,22 +299,23 @@ def test_running_stopped_paused_cancelled_and_a_live_view_that_keeps_up(live_ser
             open_job(page, live_server, job_id)
             wait_badge(page, "^running")
             lags = measure_lag(page, c, job_id)
-            assert len(lags) >= 10, lags
-            median, worst = statistics.median(lags), max(lags)
+            assert len(lags) >= 15, lags
+            ordered = sorted(lags)
+            median, p90 = statistics.median(lags), ordered[int(0.9 * (len(lags) - 1))]
             ARTIFACTS.mkdir(exist_ok=True)
             load = os.getloadavg()[0] / (os.cpu_count() or 1)
             (ARTIFACTS / "live-lag.json").write_text(json.dumps(
-                {"samples": len(lags), "median_s": round(median, 3), "max_s": round(worst, 3),
-                 "p90_s": round(sorted(lags)[int(0.9 * (len(lags) - 1))], 3),
-                 "load_per_core": round(load, 2)}))
-            print(f"live view lag at pace 1: median {median:.3f} s, max {worst:.3f} s "
-                  f"over {len(lags)} samples (load {load:.1f} per core)")
-            # The target is 0.5 s, and it is not met reliably: software WebGL needs CPU for
-            # every frame it draws, and measured medians were 0.55-0.78 s at a load of 2-5 per
-            # core (live-lag.json keeps each run's figure). The test holds what this machine
-            # can guarantee whatever its load: a view seconds behind (as before frames were
-            # stored during motion) fails.
-            assert median <= 1.5, (load, lags)
+                {"samples": len(lags), "median_s": round(median, 3), "p90_s": round(p90, 3),
+                 "max_s": round(ordered[-1], 3), "load_per_core": round(load, 2),
+                 "viewer": page.get_attribute("#viewer", "src"),
+                 "lags_s": [round(v, 3) for v in lags]}))
+            print(f"live view lag at pace 1: median {median:.3f} s, p90 {p90:.3f} s, "
+                  f"max {ordered[-1]:.3f} s over {len(lags)} samples (load {load:.1f} per core)")
+            # The issue's target. Measured medians were 0.19-0.23 s at a load of 5-6 per core
+            # on two cores with software WebGL (live-lag.json keeps each run's figures): each
+            # frame is stored as it is recorded, the viewer sees it within 25 ms, and a
+            # software-rendering browser draws the view at a quarter of its pixels.
+            assert median <= 0.5, (load, lags)
             # Parts that share a name are told apart: "green cell 1" ... "green cell 4".
             page.wait_for_selector("#timeline li:has-text('green cell 2')")
             snap(page, "running")
