@@ -121,6 +121,30 @@ def decode_plan(job: JobInput, caller: ModuleCaller) -> Plan:
                        images=[job.cad], context={"task": job.task}, check=check)
 
 
+@dataclass
+class Step:
+    """One step of a job and everything its modules reach for: the job's inputs, the cell,
+    the model caller and the job's hooks (one object instead of nine parameters)."""
+
+    index: int
+    text: str
+    job: JobInput
+    info: CellInfo
+    cell: Cell
+    caller: ModuleCaller
+    hooks: JobHooks
+    plan: Plan | None = None
+
+    def progress(self, event: str, **fields: Any) -> None:
+        """Record a progress point of this step."""
+        self.hooks.step_progress(self.index, event, **fields)
+
+    def call(self, module: str, **request: Any) -> Any:
+        """Ask this job's model for `module`, filed under this step."""
+        return self.caller.call(module=module, model_id=self.job.models[module],
+                                step_index=self.index, **request)
+
+
 def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Plan:
     """Run the loop from `job.start_step`; raises an ActFlexError when a step fails."""
     plan = job.plan or decode_plan(job, caller)
@@ -133,7 +157,7 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
         text = plan.disassembly_steps[index]
         hooks.step_started(index, text)
         try:
-            fields = run_step(index, text, job, info, cell, caller, hooks, plan)
+            fields = run_step(Step(index, text, job, info, cell, caller, hooks, plan))
         except StepSkipped as exc:
             hooks.step_finished(index, "skipped", reason=exc.reason, error=str(exc))
             continue
@@ -153,15 +177,15 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
     return plan
 
 
-def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
-             caller: ModuleCaller, hooks: JobHooks, plan: Plan | None = None) -> dict[str, Any]:
+def run_step(step: Step) -> dict[str, Any]:
     """One pass of the loop for one step; returns the step's recorded fields."""
-    entity = step_entity(index, text, job, caller, plan)
-    hooks.step_progress(index, "entity", entity=entity.model_dump())
+    hooks = step.hooks
+    entity = step_entity(step)
+    step.progress("entity", entity=entity.model_dump())
     hooks.check_halt()
 
-    references = retrieve(job, text, entity)
-    hooks.step_progress(index, "knowledge", knowledge=[
+    references = retrieve(step.job, step.text, entity)
+    step.progress("knowledge", knowledge=[
         {"chunk_id": r.chunk_id, "doc_id": r.doc_id, "title": r.title, "score": r.score}
         for r in references])
     hooks.check_halt()
@@ -175,8 +199,7 @@ def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
     for attempt in range(1, VERIFY_ATTEMPTS + 1):
         last = attempt == VERIFY_ATTEMPTS
         try:
-            fields, verdict = act_once(index, text, entity, references, job, info, cell, caller,
-                                       hooks, previous)
+            fields, verdict = act_once(step, entity, references, previous)
         except (InvalidModelOutput, MotionFailed) as exc:
             # Perception (or the action) never gave an answer the checks accept, or the arm
             # could not reach the perceived point: look again from a new frame once before
@@ -186,10 +209,10 @@ def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
             previous = str(exc)
             checks.append({"attempt": attempt, "ok": False, "retry": exc.reason,
                            "error": previous})
-            hooks.step_progress(index, "verified", verification=checks)
+            step.progress("verified", verification=checks)
             continue
         checks.append({"attempt": attempt, **verdict.as_dict()})
-        hooks.step_progress(index, "verified", verification=checks)
+        step.progress("verified", verification=checks)
         if verdict.ok:
             return {**fields, "verification": checks}
         previous = "the part did not leave its place or did not reach the deposit"
@@ -198,22 +221,20 @@ def run_step(index: int, text: str, job: JobInput, info: CellInfo, cell: Cell,
                       frame_sha256=fields.get("frame_sha256"), kind="verify_failed")
 
 
-def step_entity(index: int, text: str, job: JobInput, caller: ModuleCaller,
-                plan: Plan | None) -> Entity:
+def step_entity(step: Step) -> Entity:
     """Module 4: the step's object, from the plan when the job says so, else from the module."""
-    if job.entities == "plan" and plan is not None:
-        entity = entity_from_plan(plan, text)
+    if step.job.entities == "plan" and step.plan is not None:
+        entity = entity_from_plan(step.plan, step.text)
         if entity is not None:
             return entity
-    return caller.call(module="entity", model_id=job.models["entity"],
-                       prompt=prompting.render("entity", step=text), schema=Entity,
-                       context={"step": text}, step_index=index)
+    return step.call("entity", prompt=prompting.render("entity", step=step.text), schema=Entity,
+                     context={"step": step.text})
 
 
-def act_once(index: int, text: str, entity: Entity, references: list[Reference],
-             job: JobInput, info: CellInfo, cell: Cell, caller: ModuleCaller,
-             hooks: JobHooks, previous: str | None = None) -> tuple[dict[str, Any], Verdict]:
+def act_once(step: Step, entity: Entity, references: list[Reference],
+             previous: str | None = None) -> tuple[dict[str, Any], Verdict]:
     """Sense, find the part, act, and check the result from new images."""
+    job, info, cell, hooks = step.job, step.info, step.cell, step.hooks
     hooks.check_halt()  # a render cannot be cut short: none starts after a stop
     sensed = prepare(cell.sense(), info)  # colour constancy and heights: see sensing.py
     frame, pose = sensed.frame, sensed.pose
@@ -221,14 +242,13 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     image = image_input(frame.rgb)
     image.heights = sensed.heights
     frame_sha = hooks.save_image(image.png)
-    hooks.step_progress(index, "frame", frame_sha256=frame_sha)
+    step.progress("frame", frame_sha256=frame_sha)
     hooks.check_halt()
 
-    check_presence(index, entity, image, frame_sha, job, caller)
+    check_presence(step, entity, image, frame_sha)
     hooks.check_halt()
     try:
-        keypoint, refined = locate(index, entity, frame, image, info, sensed.marker, job,
-                                   caller, previous)
+        keypoint, refined = locate(step, entity, frame, image, sensed.marker, previous)
     except PartNotFound as exc:
         if job.presence != "perception":
             raise
@@ -238,14 +258,12 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
         raise PartMissing(f"{describe_part(entity)} is not in the camera image (perception)",
                           part=entity.model_dump(), frame_sha256=frame_sha)
     point = geometry.pixel_to_base(refined[0], refined[1], frame, info, pose)
-    hooks.step_progress(index, "keypoint", keypoint={**keypoint.model_dump(mode="json"),
-                                                     "refined_2d": list(refined)},
-                        point_3d=list(point))
+    step.progress("keypoint", keypoint={**keypoint.model_dump(mode="json"),
+                                        "refined_2d": list(refined)}, point_3d=list(point))
     hooks.check_halt()
 
-    action = generate_action(index, text, entity, point, info, references, job, caller,
-                             previous)
-    hooks.step_progress(index, "action", action=action.model_dump(mode="json"))
+    action = generate_action(step, entity, point, references, previous)
+    step.progress("action", action=action.model_dump(mode="json"))
 
     hooks.check_halt()
     hooks.check_cancel()
@@ -253,7 +271,7 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     deposit_before = cell.sense("deposit") if "deposit" in info.views else None
     result: ActionResult = cell.execute(action)
     outcome = result.record()
-    hooks.step_progress(index, "outcome", outcome=outcome)
+    step.progress("outcome", outcome=outcome)
     if result.reason == "safety_stop":
         raise SafetyStop("stopped by request during the motion")
     # A stop from here on waits for the verification renders (the arm is home and is not
@@ -270,21 +288,19 @@ def act_once(index: int, text: str, entity: Entity, references: list[Reference],
     return {"outcome": outcome, "frame_sha256": frame_sha}, verdict
 
 
-def check_presence(index: int, entity: Entity, image: ImageInput, frame_sha: str,
-                   job: JobInput, caller: ModuleCaller) -> None:
+def check_presence(step: Step, entity: Entity, image: ImageInput, frame_sha: str) -> None:
     """Module 6: is the step's part in the image? PartMissing if not. With presence judged by
     perception no model is asked here: only a frame without the part's colour is missing."""
-    if job.presence == "perception":
+    if step.job.presence == "perception":
         assert image.rgb is not None
         if not _colour_in_view(image.rgb, image.heights, entity):
             raise PartMissing(f"{describe_part(entity)} is not in the camera image",
                               part=entity.model_dump(), frame_sha256=frame_sha)
         return
     target = {"name": entity.name, "color": entity.color, "type": entity.type}
-    matching = caller.call(
-        module="matching", model_id=job.models["matching"], schema=Matching,
-        prompt=prompting.render("matching", components=describe_part(entity)),
-        images=[image], context={"components": [target]}, step_index=index)
+    matching = step.call("matching", schema=Matching,
+                         prompt=prompting.render("matching", components=describe_part(entity)),
+                         images=[image], context={"components": [target]})
     if _names_part(matching.missing, entity):
         raise PartMissing(f"{describe_part(entity)} is not in the camera image",
                           part=entity.model_dump(), frame_sha256=frame_sha)
@@ -295,8 +311,7 @@ def _colour_in_view(rgb: np.ndarray, heights: np.ndarray | None, entity: Entity)
     return bool(scene_view(rgb, heights).candidates(entity.color, MIN_REGION_PX))
 
 
-def locate(index: int, entity: Entity, frame: Frame, image: ImageInput, info: CellInfo,
-           marker: np.ndarray, job: JobInput, caller: ModuleCaller,
+def locate(step: Step, entity: Entity, frame: Frame, image: ImageInput, marker: np.ndarray,
            previous: str | None = None) -> tuple[Keypoint, tuple[float, float]]:
     """Module 5: where the part is in the image, checked against the image, and its refinement.
 
@@ -309,9 +324,8 @@ def locate(index: int, entity: Entity, frame: Frame, image: ImageInput, info: Ce
                               type=entity.type or "part", width=width, height=height)
     prompt = second_look(prompt, previous)
     target = {"name": entity.name, "color": entity.color, "type": entity.type}
-    keypoint = caller.call(module="perception", model_id=job.models["perception"],
-                           prompt=prompt, schema=Keypoint, images=[image],
-                           context={"target": target}, step_index=index, check=check)
+    keypoint = step.call("perception", prompt=prompt, schema=Keypoint, images=[image],
+                         context={"target": target}, check=check)
     assert check.refined is not None  # the check refined the answer it accepted
     return keypoint, check.refined
 
@@ -332,23 +346,23 @@ def retrieve(job: JobInput, text: str, entity: Entity) -> list[Reference]:
     return job.retriever(query, job.references_per_step)
 
 
-def generate_action(index: int, text: str, entity: Entity, point: tuple[float, float, float],
-                    info: CellInfo, references: list[Reference], job: JobInput,
-                    caller: ModuleCaller, previous: str | None = None) -> Action:
+def generate_action(step: Step, entity: Entity, point: tuple[float, float, float],
+                    references: list[Reference], previous: str | None = None) -> Action:
     """Module 7: the primitive to run, checked against the cell's rules (`app.pipeline.rules`)."""
+    info = step.info
     tool_height = info.marker_to_base[2]
     x, y, z = (round(c, 4) for c in point)
     dx, dy, dz = info.deposit
     prompt = prompting.render(
-        "action", robot_card=info.robot_card, primitives=", ".join(info.primitives), step=text,
+        "action", robot_card=info.robot_card, primitives=", ".join(info.primitives),
+        step=step.text,
         entity=entity.model_dump_json(), x=x, y=y, z=z, tool_height=tool_height, dx=dx, dy=dy,
         dz=dz, knowledge=as_prompt_text(references) or "(none)")
     prompt = second_look(prompt, previous)
     context = {"entity": entity.model_dump(), "point_base": [x, y, z], "deposit": info.deposit,
                "tool_height": tool_height, "primitives": info.primitives}
-    return caller.call(module="action", model_id=job.models["action"], prompt=prompt,
-                       schema=Action, context=context, step_index=index,
-                       check=lambda action, _view: action_problem(action, entity, point, info))
+    return step.call("action", prompt=prompt, schema=Action, context=context,
+                     check=lambda action, _view: action_problem(action, entity, point, info))
 
 
 def _names_part(names: list[str], entity: Entity) -> bool:
