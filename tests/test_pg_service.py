@@ -11,12 +11,12 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 
 import pytest
 import yaml
 from conftest import BACKENDS, ROOT
 from support import wait_for_job
+from test_safety_stop_jobs import wait_until
 
 TASK = "Disassemble the battery pack"
 
@@ -41,16 +41,6 @@ def _stop(proc: subprocess.Popen) -> None:
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(5)
-
-
-def _wait(predicate, timeout: float):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        time.sleep(0.2)
-    raise AssertionError(f"not within {timeout} s")
 
 
 def _submit(client, drawing: bytes, robot: str = "panda", placement: dict | None = None):
@@ -82,7 +72,7 @@ def test_remote_workers_run_an_uploaded_robot_from_the_store(server_factory, req
         assert c.get("/api/health").json()["backend"] == backend
         workers = _workers(url, tmp_path / "host-b", concurrency=2)
         try:
-            live = _wait(lambda: [w for w in c.get("/api/health").json()["workers"]
+            live = wait_until(lambda: [w for w in c.get("/api/health").json()["workers"]
                                   if w["host"] == socket.gethostname()][1:] and
                          c.get("/api/health").json()["workers"], 90)
             assert len(live) == 2 and len({w["pid"] for w in live}) == 2
@@ -117,9 +107,9 @@ def test_a_remote_worker_killed_mid_job_loses_nothing(server_factory, request, b
     a, b = (_workers(url, tmp_path / "a", **paced), _workers(url, tmp_path / "b", **paced))
     try:
         with server.client() as c:
-            _wait(lambda: len(c.get("/api/health").json()["workers"]) >= 2, 90)
+            wait_until(lambda: len(c.get("/api/health").json()["workers"]) >= 2, 90)
             job_id = _submit(c, sb_drawing)
-            job = _wait(lambda: (j := c.get(f"/api/jobs/{job_id}").json())["steps_done"] >= 1
+            job = wait_until(lambda: (j := c.get(f"/api/jobs/{job_id}").json())["steps_done"] >= 1
                         and j, 120)
             assert job["status"] == "running", job
             [runner] = [w for w in c.get("/api/health").json()["workers"]
@@ -132,7 +122,7 @@ def test_a_remote_worker_killed_mid_job_loses_nothing(server_factory, request, b
             assert "event: job.reclaimed" in events
             trace = c.get(f"/api/jobs/{job_id}/trace").json()
             assert [t["module"] for t in trace].count("goal") == 1
-            _wait(lambda: runner["id"] not in
+            wait_until(lambda: runner["id"] not in
                   {w["id"] for w in c.get("/api/health").json()["workers"]}, 20)
     finally:
         for proc in (a, b):
