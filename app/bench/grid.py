@@ -242,7 +242,8 @@ def run_grid(spec: GridSpec) -> GridReport:
         rows = [run_row(db, ids[c]) for c in spec.combos() if c in ids]
     finally:
         db.dispose()
-    write_outputs(rows, spec, wall if pending else None, peaks, load)
+    # A report of earlier runs says nothing of the load they ran under.
+    write_outputs(rows, spec, wall if pending else None, peaks, load if pending else None)
     return GridReport(rows, submitted, skipped, wall, peaks)
 
 
