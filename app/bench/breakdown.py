@@ -20,7 +20,7 @@ import pybullet as p
 
 from app.bench.inprocess import run_one
 from app.config import Settings
-from app.jobs import runner
+from app.jobs import hooks
 from app.llm import recorder
 from app.llm.registry import build_registry
 from app.pipeline import loop
@@ -52,7 +52,7 @@ TIMED = [
     (primitives.Motion, "_track_penetration", "penetration monitor"),
     (recorder.ModuleCaller, "call", "model calls (with the trace recorder)"),
     (arm.Arm, "drive", "arm drive"),
-    (runner.StoreHooks, "step_progress", "store writes of step progress"),
+    (hooks.StoreHooks, "step_progress", "store writes of step progress"),
     (cell.SimCell, "__init__", "building the cell"),
     (p, "calculateInverseKinematics", "IK (calculateInverseKinematics)"),
     (gripper.VacuumCup, "follow", "cup placement"),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -303,6 +303,26 @@ class SimCell:
         self.motion.segments = []
         self.motion.recover()
         return True
+
+    def go_home(self, message: str) -> ActionResult:
+        """Go home from wherever the arm is (a step stopped on its way home), as a result."""
+        motion = self.motion
+        t0 = motion.time
+        self.return_home()
+        return ActionResult(ok=True, message=message, sim_time=motion.time - t0,
+                            segments=list(motion.segments))
+
+    def record_frame(self) -> None:
+        """Record the scene as it is now for the 3D view (drained with drain_scene_frames)."""
+        self.motion.record_frame()
+
+    def stream_frames(self, sink: Callable[[], None] | None) -> None:
+        """Have `sink` called every few recorded frames while the arm moves (the live view)."""
+        self.motion.on_frames = sink
+
+    def to_world(self, point_base: Sequence[float]) -> np.ndarray:
+        """A point of the robot's base frame in the world frame."""
+        return self.template.to_world(point_base)
 
     def finish_held(self) -> ActionResult:
         """Resume after a safety stop: carry the held part to the deposit and go home."""

@@ -1,0 +1,62 @@
+"""A person's part in a job: the question a missing part raises, and acting on the answer."""
+
+from __future__ import annotations
+
+from app.errors import PartMissing
+from app.jobs.hooks import StoreHooks
+from app.sim.cell import SimCell
+from app.store import prompts
+from app.store import queries as q
+from app.store.db import Database
+from app.store.tables import Job
+
+
+def missing_question(part: dict, kind: str = "missing_part") -> str:
+    """The question a missing (or lost) part raises, in plain words."""
+    what = " ".join(w for w in ("the", part.get("color"), part.get("name")) if w)
+    problem = (f"I cannot see {what} in the work cell." if kind == "missing_part" else
+               f"I tried twice, but {what} did not end up in the deposit.")
+    return (f"{problem} Please put it in its place and answer 'placed' so I look again, "
+            "'skip' to go on without this step, or 'abort' to stop the job.")
+
+
+def still_missing(db: Database, job_id: str, step: int) -> str:
+    """'Still missing' when a person answered 'placed' for this step and the part is not
+    there: the same question again would read as if the answer was lost."""
+    placed = sum(1 for p in prompts.list_prompts(db, job_id)
+                 if p.step_index == step and (p.answer or {}).get("choice") == "placed")
+    if not placed:
+        return ""
+    times = "once" if placed == 1 else f"{placed} times"
+    return f"Still missing: you answered 'placed' {times}, but I still cannot find it. "
+
+
+def waiting_step(db: Database, job_id: str) -> int:
+    """The step the loop stopped at (the one marked waiting)."""
+    return next(s.index for s in q.job_steps(db, job_id) if s.status == "waiting")
+
+
+def apply_answer(db: Database, job: Job, owner: str, cell: SimCell, hooks: StoreHooks) -> None:
+    """Act on a person's answer that resumed this job: skip the step, or (in the simulated
+    cell, when asked to) put the missing part back as the person would have."""
+    prompt = prompts.take_answer(db, job.id, owner)
+    if prompt is None or prompt.answer is None:
+        return
+    if prompt.answer["choice"] == "skip":
+        hooks.step_finished(prompt.step_index, "skipped", reason="skipped_by_human",
+                            error=f"skipped on answer to prompt {prompt.id}")
+    elif prompt.answer["choice"] == "placed" and prompt.answer.get("simulate"):
+        part = prompt.part or {}
+        placed = cell.place_missing([k for k in (part.get("name"), part.get("type")) if k])
+        q.add_job_event(db, job.id, "scene.part_placed", {"prompt_id": prompt.id,
+                                                          "parts": placed})
+
+
+def ask_about(db: Database, job_id: str, owner: str, exc: PartMissing, timeout_s: float) -> None:
+    """Park the job with a question about the part the loop could not find or deposit."""
+    step = waiting_step(db, job_id)
+    prompts.ask_human(db, job_id, owner, step_index=step, kind=exc.kind,
+                      question=still_missing(db, job_id, step) + missing_question(exc.part,
+                                                                                  exc.kind),
+                      part=exc.part, frame_sha256=exc.frame_sha256, timeout_s=timeout_s)
+

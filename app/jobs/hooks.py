@@ -1,0 +1,127 @@
+"""The loop's hooks as a worker runs a job: progress into the store, requests out of it."""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from app.errors import Cancelled, SafetyStop
+from app.jobs.heartbeat import Heartbeat
+from app.pipeline.schemas import Plan
+from app.sim.cell import SimCell
+from app.sim.scoring import perception_error
+from app.store import queries as q
+from app.store.db import Database
+from app.store.outcome import task_warnings
+
+
+class PauseRequested(Exception):
+    """A user asked to pause the job; it parks at the next step boundary."""
+
+
+class WorkerStopping(Exception):
+    """The worker was asked to shut down; the job goes back to the queue at a step boundary."""
+
+
+@dataclass
+class StoreHooks:
+    """The loop's hooks: every report becomes rows and events in the store, nothing else."""
+
+    db: Database
+    job_id: str
+    owner: str
+    cell: SimCell
+    heartbeat: Heartbeat
+    stopping: threading.Event
+    sim_time: float = 0.0
+    task: str = ""
+    step: int | None = None  # the step running now (None before the first)
+    _step_fields: dict[str, Any] = field(default_factory=dict)
+
+    def plan_decoded(self, plan: Plan) -> None:
+        record = plan.model_dump(mode="json")
+        # A task that names nothing the plan or the product shows still runs (the drawing
+        # decides the steps), but the plan says so; Plan ignores the extra key on resume.
+        record["warnings"] = task_warnings(self.task, _vocabulary(plan, self.cell))
+        q.record_plan(self.db, self.job_id, self.owner, record, plan.disassembly_steps)
+        for warning in record["warnings"]:
+            q.add_job_event(self.db, self.job_id, "plan.warning", {"warning": warning})
+
+    def store_frames(self, step_index: int | None) -> None:
+        """Move the cell's recorded scene frames into the store (one batch, for the 3D view)."""
+        frames = self.cell.drain_scene_frames()
+        if frames:
+            q.add_scene_frames(self.db, self.job_id, self.owner, step_index, frames)
+
+    def flush_frames(self) -> None:
+        """Store the frames recorded so far mid-motion (the cell calls this every ~0.25 s)."""
+        try:
+            self.store_frames(self.step)
+        except q.LeaseLost:
+            pass  # the heartbeat has seen it too; check_cancel ends the job at the next step
+
+    def step_started(self, index: int, text: str) -> None:
+        self.store_frames(index)
+        self.step = self.heartbeat.step = index
+        q.update_step(self.db, self.job_id, self.owner, index, status="running",
+                      started_at=time.time(), reason=None, error=None,
+                      event=("step.started", {"text": text}))
+
+    def step_progress(self, index: int, event: str, **fields: Any) -> None:
+        if event == "stopped" and self.heartbeat.halt.is_set():
+            self.heartbeat.halt_recorded.wait(1.0)  # the log reads job.halted first
+        self.store_frames(index)
+        if event == "entity":
+            self._step_fields["entity"] = fields.get("entity") or {}
+        if event == "keypoint" and fields.get("point_3d") is not None:
+            fields["keypoint"] = {**(fields.get("keypoint") or {}),
+                                  **self._perception_record(fields["point_3d"])}
+        q.update_step(self.db, self.job_id, self.owner, index,
+                      event=(f"step.{event}", fields), **fields)
+
+    def _perception_record(self, point_base: list[float]) -> dict[str, Any]:
+        """The perceived point in the world frame and its error against ground truth (mm).
+
+        Ground truth is read here only to score perception; nothing flows back to the loop."""
+        world = self.cell.to_world(point_base)
+        colour = (self._step_fields.get("entity") or {}).get("color")
+        record = perception_error(self.cell, tuple(world), colour)
+        return {"point_world": [round(float(c), 4) for c in world], **record}
+
+    def step_finished(self, index: int, status: str, **fields: Any) -> None:
+        outcome = fields.get("outcome") or {}
+        self.sim_time += outcome.get("sim_time", 0.0)
+        summary = {k: fields[k] for k in ("reason", "error") if k in fields}
+        if outcome:
+            summary["sim_time"] = outcome.get("sim_time")
+        self.store_frames(index)
+        q.finish_step(self.db, self.job_id, self.owner, index, status=status,
+                      cell_state=self.cell.snapshot(), sim_time=self.sim_time,
+                      event_data=summary, **fields)
+
+    def save_image(self, png: bytes) -> str:
+        return q.save_blob(self.db, png, "image/png")
+
+    def check_halt(self) -> None:
+        if self.heartbeat.halt.is_set():
+            raise SafetyStop("stopped by request")
+
+    def check_cancel(self) -> None:
+        self.check_halt()  # a safety stop comes before any other request
+        if self.heartbeat.lease_lost:
+            raise q.LeaseLost(self.job_id)
+        if self.heartbeat.cancel_requested:
+            raise Cancelled("cancelled by request")
+        if self.heartbeat.pause_requested:
+            raise PauseRequested()
+        if self.stopping.is_set():
+            raise WorkerStopping()
+
+
+def _vocabulary(plan: Plan, cell: SimCell) -> list[str]:
+    """The words a task may use for what this job works on: the plan's and the product's."""
+    product = cell.product
+    return [*plan.components, *plan.colors, *plan.disassembly_steps, product.title,
+            product.task, *(f"{p.name} {p.type}" for p in product.parts)]

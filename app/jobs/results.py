@@ -1,0 +1,37 @@
+"""The end of a job: the cell scored against ground truth (for the result only) and stored."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from app.sim.cell import SimCell
+from app.store import queries as q
+from app.store.db import Database
+from app.store.tables import Job
+
+
+def not_applicable(cell: SimCell, scores: dict[str, Any]) -> dict[str, str]:
+    """Metrics that average over no part (shown as n/a, not as a score of 0), and why."""
+    scored = set(scores.get("r") or {})
+    cells = [p.id for p in cell.product.parts if p.type == "cell"]
+    if not cells:
+        return {"cells": "the product has no cells"}
+    if not scored & set(cells):
+        return {"cells": "every cell was left out of the work cell"}
+    return {}
+
+
+def finish_scored(db: Database, job: Job, owner: str, status: str, cell: SimCell | None,
+            reason: str | None = None, error: str | None = None) -> str:
+    """Score the cell (ground truth, for the result only) and close the job."""
+    result = None
+    if cell is not None:
+        scores = cell.score()
+        metrics = {k: round(scores.pop(k), 4) for k in ("cells", "cells_and_case", "all")}
+        result = {"metrics": metrics, **scores, "not_applicable": not_applicable(cell, scores),
+                  "left_out": sorted(cell.withheld)}
+    try:
+        q.finish_job(db, job.id, owner, status=status, result=result, reason=reason, error=error)
+    except q.LeaseLost:
+        return "lost"
+    return status

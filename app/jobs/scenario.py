@@ -1,0 +1,82 @@
+"""Test-only scene faults a job's scene_options ask for, as one object beside the store hooks.
+
+`knock_off` ({"step", "after_s"}) has the cup lose its part that long into the step's action;
+`disturb` ({"after_step", "dx", "dy"}) bumps the product once that step has succeeded. They
+act on the simulated cell only; the store sees what follows from them, as from a real bump.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from app.pipeline.loop import JobHooks
+from app.pipeline.schemas import Plan
+from app.sim.cell import SimCell
+
+
+@dataclass
+class Scenario:
+    """The faults of one run; `knock_off` fires at most once per run."""
+
+    knock_off: dict[str, Any] | None = None
+    disturb: dict[str, Any] | None = None
+    knocked: bool = False
+
+    @classmethod
+    def from_options(cls, options: dict[str, Any] | None) -> Scenario:
+        options = options or {}
+        return cls(knock_off=options.get("knock_off"), disturb=options.get("disturb"))
+
+    def __bool__(self) -> bool:
+        return bool(self.knock_off or self.disturb)
+
+    def on_progress(self, cell: SimCell, index: int, event: str) -> None:
+        """Before the step's action runs: arm the knock-off it asks for."""
+        knock = self.knock_off
+        if event == "action" and knock and knock["step"] == index and not self.knocked:
+            self.knocked = True
+            cell.knock_off(knock["after_s"])
+
+    def after_step(self, cell: SimCell, index: int) -> None:
+        """Once the step has succeeded (before its cell state is kept): bump the product."""
+        disturb = self.disturb
+        if disturb and int(disturb.get("after_step", -1)) == index:
+            cell.disturb(float(disturb.get("dx", 0.0)), float(disturb.get("dy", 0.0)))
+
+
+class ScenarioHooks:
+    """Job hooks that play a scenario on the cell and pass every report on unchanged."""
+
+    def __init__(self, inner: JobHooks, scenario: Scenario, cell: SimCell):
+        self.inner, self.scenario, self.cell = inner, scenario, cell
+
+    def plan_decoded(self, plan: Plan) -> None:
+        self.inner.plan_decoded(plan)
+
+    def step_started(self, index: int, text: str) -> None:
+        self.inner.step_started(index, text)
+
+    def step_progress(self, index: int, event: str, **fields: Any) -> None:
+        self.scenario.on_progress(self.cell, index, event)
+        self.inner.step_progress(index, event, **fields)
+
+    def step_finished(self, index: int, status: str, **fields: Any) -> None:
+        if status == "succeeded":
+            self.scenario.after_step(self.cell, index)
+        self.inner.step_finished(index, status, **fields)
+
+    def save_image(self, png: bytes) -> str:
+        return self.inner.save_image(png)
+
+    def check_cancel(self) -> None:
+        self.inner.check_cancel()
+
+    def check_halt(self) -> None:
+        self.inner.check_halt()
+
+
+def with_scenario(hooks: JobHooks, options: dict[str, Any] | None, cell: SimCell) -> JobHooks:
+    """The hooks the loop gets: `hooks` itself, or wrapped to play the options' faults."""
+    scenario = Scenario.from_options(options)
+    return ScenarioHooks(hooks, scenario, cell) if scenario else hooks
