@@ -241,19 +241,32 @@ PROMPT = "Find the green cell in the camera frame and answer its pixel. " * 30  
 def _writer(url: str, stop_at: float, results, index: int) -> None:  # type: ignore[no-untyped-def]
     """A worker's writes without the simulation: claim, plan, per step three trace rows,
     the step's progress and a batch of scene frames, then the job's end."""
-    from app.store import queries as q
+    from sqlalchemy.exc import OperationalError
+
     from app.store.db import open_database
 
     if index >= 0:  # as the service's workers are (ACTFLEX_WORKER_NICE), so the API stays quick
         os.nice(10)
     db = open_database(url, upgrade=False)
     owner = f"{os.uname().nodename}:{os.getpid()}:writer{index}"
-    writes = 0
+    writes = timeouts = 0
     while time.time() < stop_at:
-        [job_id] = _queue(db, 1)
-        job = q.claim_job(db, owner, 30, 2)
-        if job is None:
-            continue
+        try:
+            writes += _write_one_job(db, owner)
+        except OperationalError:  # SQLite: the busy timeout ran out waiting for the lock
+            timeouts += 1
+    results.put((index, writes, timeouts))
+    db.dispose()
+
+
+def _write_one_job(db, owner: str) -> int:  # type: ignore[no-untyped-def]
+    """One job's writes; how many write transactions it took."""
+    from app.store import queries as q
+
+    writes = 0
+    _queue(db, 1)
+    job = q.claim_job(db, owner, 30, 2)
+    if job is not None:
         q.record_plan(db, job.id, owner, {"components": ["lid", "cell"]},
                       ["Remove the lid", "Remove the cell", "Remove the case", "Done"])
         writes += 2
@@ -277,8 +290,7 @@ def _writer(url: str, stop_at: float, results, index: int) -> None:  # type: ign
             writes += 7
         q.finish_job(db, job.id, owner, status="succeeded", result={"metrics": {"all": 1}})
         writes += 2
-    results.put((index, writes))
-    db.dispose()
+    return writes
 
 
 def _serve(url: str, base: Path) -> tuple[subprocess.Popen, str]:
@@ -342,14 +354,17 @@ def bench_reads(url: str, base: Path, writers: int, seconds: float) -> dict:
                     c.get(path).raise_for_status()
                     lat[kind].append((time.perf_counter() - t) * 1000)
                 i += 1
-        writes = sum(results.get(timeout=120)[1] for _ in procs)
+        done = [results.get(timeout=120) for _ in procs]
+        writes = sum(n for _, n, _ in done)
+        timeouts = sum(n for _, _, n in done)
         for p in procs:
             p.join(10)
     finally:
         proc.terminate()
         proc.wait(20)
     return {"scenario": "reads", "writers": writers, "seconds": seconds,
-            "writes_per_s": round(writes / (seconds + 3), 1),  # writers run 3 s before reads
+            # the writers start 3 s before the reads are timed
+            "writes_per_s": round(writes / (seconds + 3), 1), "lock_timeouts": timeouts,
             **{f"{k}_ms": {"n": len(v), "p50": round(_percentile(v, 50), 2),
                            "p99": round(_percentile(v, 99), 2),
                            "max": round(max(v), 2)} for k, v in lat.items()}}
@@ -502,7 +517,8 @@ def _line(r: dict) -> str:
     if r["scenario"] == "reads":
         j, t = r["job_ms"], r["trace_ms"]
         return (f"[{r['backend']}] reads while {r['writers']} writers write "
-                f"({r['writes_per_s']} writes/s): GET job p50 {j['p50']} p99 {j['p99']} ms "
+                f"({r['writes_per_s']} writes/s, {r['lock_timeouts']} gave up on the lock): "
+                f"GET job p50 {j['p50']} p99 {j['p99']} ms "
                 f"(n={j['n']}), GET trace p50 {t['p50']} p99 {t['p99']} ms")
     return (f"[{r['backend']}] chaos: {r['jobs']} SB jobs on {r['workers']} workers, "
             f"{r['wall_s']} s: {r['statuses']}, not ended {len(r['not_ended'])}, "
