@@ -346,7 +346,8 @@ def test_running_stopped_paused_cancelled_and_a_live_view_that_keeps_up(live_ser
             wait_badge(page, "^cancelled")
             job = c.get(f"/api/jobs/{job_id}").json()
             unrun = [s for s in job["steps"] if s["status"] == "not_run"]
-            assert unrun and all(s["status"] in ("succeeded", "not_run") for s in job["steps"])
+            assert unrun and all(s["status"] in ("succeeded", "not_run") for s in job["steps"]), \
+                [(s["index"], s["status"], s.get("reason")) for s in job["steps"]]
             page.wait_for_selector("#timeline li.status-not_run")
             assert "pending" not in page.text_content("#timeline")
             page.wait_for_function("!document.getElementById('control-status').textContent")
