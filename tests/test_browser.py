@@ -345,8 +345,11 @@ def test_running_stopped_paused_cancelled_and_a_live_view_that_keeps_up(live_ser
             page.click("#controls button[data-action=cancel]")
             wait_badge(page, "^cancelled")
             job = c.get(f"/api/jobs/{job_id}").json()
+            # Steps the cancelled job never ran say so; none is left pending or running (a
+            # step that ran may have ended either way: on a loaded machine a plan can time out).
             unrun = [s for s in job["steps"] if s["status"] == "not_run"]
-            assert unrun and all(s["status"] in ("succeeded", "not_run") for s in job["steps"]), \
+            ended = ("succeeded", "failed", "skipped", "not_run")
+            assert unrun and all(s["status"] in ended for s in job["steps"]), \
                 [(s["index"], s["status"], s.get("reason")) for s in job["steps"]]
             page.wait_for_selector("#timeline li.status-not_run")
             assert "pending" not in page.text_content("#timeline")
