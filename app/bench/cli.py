@@ -136,7 +136,9 @@ def _store(args: argparse.Namespace) -> None:
     backends = ["sqlite", "postgresql"] if args.backend == "both" else [args.backend]
     results = run_store_bench(backends, args.scenarios.split(","), args.url,
                               args.claim_workers, args.claims, args.writers, args.seconds,
-                              args.chaos_jobs, args.chaos_workers)
+                              args.chaos_jobs, args.chaos_workers,
+                              ["--robots", args.robots, "--products", args.products,
+                               "--placements", args.placements], args.rounds)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2))
 
@@ -223,7 +225,9 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
                              "restart mid-run; on PostgreSQL and/or SQLite")
     store.add_argument("--backend", default="postgresql",
                        choices=["postgresql", "sqlite", "both"])
-    store.add_argument("--scenarios", default="claims,reads,chaos")
+    store.add_argument("--scenarios", default="claims,reads,chaos",
+                       help="any of claims, reads, chaos and grid (a small grid run by two "
+                            "separate actflex worker processes)")
     store.add_argument("--url", help="a PostgreSQL server to make the databases on (default: "
                        "a throw-away cluster; the restart needs one)")
     store.add_argument("--claim-workers", type=int, default=16)
@@ -232,5 +236,10 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     store.add_argument("--seconds", type=float, default=20.0, help="how long reads are timed")
     store.add_argument("--chaos-jobs", type=int, default=8)
     store.add_argument("--chaos-workers", type=int, default=2)
+    store.add_argument("--robots", default="panda", help="grid: as bench grid takes them")
+    store.add_argument("--products", default="SB,DB", help="grid")
+    store.add_argument("--placements", default="random:4", help="grid")
+    store.add_argument("--rounds", type=int, default=2,
+                       help="grid: runs per backend, alternating which goes first")
     store.add_argument("--json", help="also write the results as JSON to this file")
     store.set_defaults(func=_store)
