@@ -206,3 +206,19 @@ def test_db_upgrade_on_the_command_line(store_url, monkeypatch, capsys):
     assert f"at revision {head()}" in capsys.readouterr().out
     main(["db", "current"])
     assert head() in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("store_url", BACKENDS, indirect=True)
+def test_the_revisions_make_exactly_the_tables_the_models_describe(store_url):
+    """Alembic's check compares the migrated database with app/store/tables.py: a model
+    changed without a revision (or a revision that drifted from the models) fails here."""
+    from alembic import command
+
+    from app.store.migrate import _config
+
+    db = open_database(store_url)
+    try:
+        with db.writer.connect() as conn:
+            command.check(_config(conn))  # raises when an operation would be generated
+    finally:
+        db.dispose()

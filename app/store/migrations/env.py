@@ -14,11 +14,17 @@ config = context.config
 connection = config.attributes.get("connection")
 
 
+def _ours(obj, name, type_, reflected, compare_to) -> bool:  # type: ignore[no-untyped-def]
+    """What autogenerate compares: not the search index, which no model describes (SQLite's
+    FTS5 tables, PostgreSQL's expression index; both made by revision 0001)."""
+    return not (name or "").startswith(("chunk_fts", "ix_knowledgechunk_fts"))
+
+
 def _run(conn) -> None:  # type: ignore[no-untyped-def]
     # SQLite cannot ALTER most things in place: batch mode copies the table instead.
     context.configure(connection=conn, target_metadata=SQLModel.metadata,
                       render_as_batch=conn.dialect.name == "sqlite",
-                      transaction_per_migration=False)
+                      transaction_per_migration=False, include_object=_ours)
     with context.begin_transaction():
         context.run_migrations()
 
