@@ -16,6 +16,7 @@ from app.api import (
     blobs,
     cad,
     control,
+    events,
     frames,
     health,
     jobs,
@@ -75,7 +76,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # Reads need any key (once keys exist); writes need the role each router names. Health
     # answers everyone, with its details for callers with a key only.
     app.include_router(health.router, prefix="/api")
-    for module, write_role in ((jobs, "operator"), (control, "operator"), (cad, "operator"),
+    for module, write_role in ((jobs, "operator"), (events, "operator"), (control, "operator"),
+                               (cad, "operator"),
                                (traces, "operator"), (frames, "operator"), (blobs, "operator"),
                                (models, "operator"), (viewer, "operator"), (robots, "admin"),
                                (scenes, "admin"), (knowledge, "admin")):

@@ -4,14 +4,13 @@
 
 const $ = (id) => document.getElementById(id);
 const TERMINAL = ["succeeded", "failed", "cancelled"];
-// Every event type the service writes; EventSource only delivers named events we listen for.
-const EVENT_TYPES = [
-  "job.queued", "job.running", "job.succeeded", "job.failed", "job.cancelled", "job.reclaimed",
-  "job.requeued", "job.cancel_requested", "job.pause_requested", "job.stop_requested",
-  "job.halted", "job.paused", "job.resumed", "plan.decoded", "step.started", "step.entity", "step.knowledge",
-  "step.frame", "step.keypoint", "step.action", "step.outcome", "step.verified", "step.waiting",
-  "step.stopped", "step.succeeded", "step.failed", "step.skipped", "model_call", "prompt.opened",
-  "prompt.answered", "prompt.expired", "scene.part_placed", "arm.returned_home", "plan.warning"];
+// EventSource delivers only the named events we listen for: the service lists every type it
+// writes (GET /api/events/types, from app/store/events.py), read once before the first stream.
+let eventTypes = null;
+async function listenedTypes() {
+  if (!eventTypes) eventTypes = (await getJSON("/events/types")).map((e) => e.type);
+  return eventTypes;
+}
 
 // The job being watched. lastSeq is the newest event seen: a reconnect resumes after it.
 let current = null;
@@ -435,8 +434,19 @@ function closeStream(job) {
 }
 
 /** Open the event stream after the last event seen (so a reconnect misses nothing). */
-function connect() {
+async function connect() {
   const job = current;
+  let types;
+  try {
+    types = await listenedTypes();
+  } catch (err) {
+    if (current !== job) return;
+    setConn(`error: ${err.message}; retrying`, "retry");
+    clearTimeout(job.reconnectTimer);
+    job.reconnectTimer = setTimeout(() => { if (current === job) connect(); }, 2000);
+    return;
+  }
+  if (current !== job) return;  // another job was opened meanwhile
   closeStream(job);
   const source = new EventSource(`/api/jobs/${job.id}/events?after=${job.lastSeq}`);
   job.source = source;
@@ -452,7 +462,7 @@ function connect() {
     if (e.type === "model_call") job.traceDirty = true;
     scheduleRefresh();
   };
-  for (const type of EVENT_TYPES) source.addEventListener(type, onEvent);
+  for (const type of types) source.addEventListener(type, onEvent);
   source.addEventListener("end", () => {
     job.ended = true;
     closeStream(job);

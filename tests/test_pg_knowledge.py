@@ -56,7 +56,7 @@ def test_a_notify_wakes_the_event_stream(pg_db):
         sub.clear()
         start = time.monotonic()
         loop = asyncio.get_running_loop()
-        loop.run_in_executor(None, q.add_job_event, pg_db, job.id, "x")
+        loop.run_in_executor(None, q.add_job_event, pg_db, job.id, "plan.warning")
         woken = await sub.wait(5.0)
         sub.close()
         return idle, time.monotonic() - start, woken

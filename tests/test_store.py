@@ -99,10 +99,10 @@ def test_cancel_queued_running_and_finished(db):
 
 def test_events_are_sequenced_per_job(db):
     a, b = new_job(db), new_job(db)
-    q.add_job_event(db, a.id, "x")
-    q.add_job_event(db, b.id, "y")
+    q.add_job_event(db, a.id, "plan.warning")
+    q.add_job_event(db, b.id, "arm.returned_home")
     assert [e.seq for e in q.events_after(db, a.id)] == [1, 2]
-    assert [e.type for e in q.events_after(db, a.id, after=1)] == ["x"]
+    assert [e.type for e in q.events_after(db, a.id, after=1)] == ["plan.warning"]
 
 
 def test_blobs_are_content_addressed(db):

@@ -15,6 +15,7 @@ from sqlmodel import Session, select
 
 from app.errors import Conflict, NotFound, QueueFull
 from app.store.db import Database, make_restart_safe
+from app.store.events import EVENT_TYPES
 from app.store.outcome import NOT_RUN, UNFINISHED, job_outcome
 from app.store.tables import (
     TERMINAL_STATES,
@@ -113,6 +114,8 @@ _LOCK_LAST_NOTIFY = sql("SELECT (SELECT max(seq) FROM event WHERE job_id = :j), 
 
 def add_event(s: Session, job_id: str, type_: str, data: dict | None = None) -> int:
     """Append an event inside the caller's write transaction; returns its per-job seq."""
+    if type_ not in EVENT_TYPES:  # clients subscribe by type: an unlisted one would be lost
+        raise ValueError(f"unknown event type {type_!r}: add it to app/store/events.py")
     if _postgres(s):
         # seq = max + 1 is safe only while one writer of the job holds its row: lock it, read
         # the last seq and notify the event streams (delivered at commit) in one round trip.
