@@ -29,11 +29,6 @@ Wxyz = tuple[float, float, float, float]
 MARKER_SIDE = BORDER_LENGTH
 
 
-def yaw_wxyz(yaw: float) -> Wxyz:
-    """A rotation about world z as a (w, x, y, z) quaternion."""
-    return (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
-
-
 @dataclass(frozen=True)
 class Box:
     """A box to draw: name, full extents, centre, orientation, colour."""
