@@ -19,6 +19,15 @@ from support import wait_for_job
 from test_safety_stop_jobs import wait_until
 
 TASK = "Disassemble the battery pack"
+# A cube of 0.18 m, for the UR10's base visual (the cylinder it replaces is 0.18 m across).
+BOX_OBJ = b"".join(b"v %g %g %g\n" % (x, y, z) for x in (-0.09, 0.09) for y in (-0.09, 0.09)
+                   for z in (0.0, 0.08)) + b"""f 1 2 4 3
+f 5 7 8 6
+f 1 5 6 2
+f 3 4 8 7
+f 1 3 7 5
+f 2 6 8 4
+"""
 
 
 def _workers(url: str, base, concurrency: int = 1, **env: str) -> subprocess.Popen:
@@ -63,11 +72,25 @@ def test_remote_workers_run_an_uploaded_robot_from_the_store(server_factory, req
                                                               sb_drawing, tmp_path):
     server, url = _server(server_factory, request, backend)
     ur10 = yaml.safe_load((ROOT / "robot_templates" / "ur10.yaml").read_text())
-    urdf = (ROOT / "robot_templates" / "urdf" / "ur10.urdf").read_bytes()
+    # The base's visual is a mesh uploaded with the URDF: it too must reach the other host.
+    urdf = (ROOT / "robot_templates" / "urdf" / "ur10.urdf").read_bytes().replace(
+        b'<cylinder radius="0.09" length="0.08"/></geometry>\n      <material name="grey">',
+        b'<mesh filename="meshes/base.obj"/></geometry>\n      <material name="grey">', 1)
+    assert b"meshes/base.obj" in urdf
     with server.client() as c:
         body = json.dumps({**ur10, "name": "ur10_shared", "urdf": "mine.urdf"}).encode()
-        up = c.post("/api/robots", files={"template": ("t.json", body, "application/json"),
-                                          "urdf": ("mine.urdf", urdf, "application/xml")})
+
+        def upload(*meshes):
+            return c.post("/api/robots", files=[
+                ("template", ("t.json", body, "application/json")),
+                ("urdf", ("mine.urdf", urdf, "application/xml")),
+                *(("meshes", (name, data, "application/octet-stream")) for name, data in meshes)])
+
+        for name, why in (("../base.obj", "relative path"), ("/etc/base.obj", "relative path"),
+                          ("meshes/other.obj", "does not refer")):
+            refused = upload((name, BOX_OBJ))
+            assert refused.status_code == 422 and why in refused.json()["detail"], refused.text
+        up = upload(("meshes/base.obj", BOX_OBJ))
         assert up.status_code == 201, up.text
         assert c.get("/api/health").json()["backend"] == backend
         workers = _workers(url, tmp_path / "host-b", concurrency=2)
@@ -96,7 +119,9 @@ def test_remote_workers_run_an_uploaded_robot_from_the_store(server_factory, req
         # A clean stop removes both rows at once.
         assert not [w for w in c.get("/api/health").json()["workers"]
                     if w["id"] in {x["id"] for x in live}]
-    assert (tmp_path / "host-b" / "robots").is_dir()  # the URDF came from the store
+    # The URDF and its mesh came from the store, into the other host's own cache.
+    [mesh] = (tmp_path / "host-b" / "robots").glob("*/meshes/base.obj")
+    assert mesh.read_bytes() == BOX_OBJ and (mesh.parent.parent / "ur10_shared.urdf").is_file()
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -8,6 +8,8 @@ the simulator the path.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import tempfile
 import time
@@ -67,7 +69,9 @@ def stored_templates(db: Database, cache: Path | None = None) -> dict[str, tuple
 def _materialise(db: Database, row: RobotTemplate, cache: Path) -> str:
     """The URDF of `row` and its files in the cache (written once per content); its path."""
     assert row.urdf_sha256 is not None
-    folder = cache / row.urdf_sha256[:24]
+    # One folder per URDF and set of files: two robots sharing a URDF may differ in meshes.
+    key = json.dumps([row.urdf_sha256, sorted((row.files or {}).items())])
+    folder = cache / hashlib.sha256(key.encode()).hexdigest()[:24]
     urdf = folder / f"{row.name}.urdf"
     wanted = {PurePosixPath(p): sha for p, sha in (row.files or {}).items()}
     missing = [(urdf, row.urdf_sha256)] if not urdf.is_file() else []
