@@ -138,3 +138,13 @@ def store_url(request, tmp_path) -> str:
     if backend == "postgresql":
         return request.getfixturevalue("pg_url")
     return f"sqlite:///{tmp_path / 'store.db'}"
+
+
+@pytest.fixture
+def pg_db(pg_url):
+    """An opened store on a new PostgreSQL database (migrated), disposed after the test."""
+    from app.store.db import open_database
+
+    database = open_database(pg_url)
+    yield database
+    database.dispose()

@@ -15,20 +15,12 @@ from test_knowledge import (  # noqa: F401  (collected again here, with this mod
 
 from app.store import knowledge
 from app.store import queries as q
-from app.store.db import open_database
 
 
 @pytest.fixture(scope="module")
 def server(server_factory, pg_cluster):
     return server_factory(ACTFLEX_WORKERS="1", ACTFLEX_VISER_PORT="0",
                           ACTFLEX_DATABASE_URL=pg_cluster.create_database("knowledge"))
-
-
-@pytest.fixture
-def pg_db(pg_url):
-    db = open_database(pg_url)
-    yield db
-    db.dispose()
 
 
 def test_search_stems_ranks_and_ignores_query_syntax(pg_db):

@@ -14,14 +14,10 @@ from test_store import (  # noqa: F401  (collected again here, with this module'
     test_expired_lease_is_reclaimed_then_failed_as_worker_lost,
 )
 
-from app.store.db import open_database
-
 
 @pytest.fixture
-def db(pg_url):
-    database = open_database(pg_url)
-    yield database
-    database.dispose()
+def db(pg_db):
+    return pg_db
 
 
 def test_contending_workers_claim_each_job_once(pg_url):
