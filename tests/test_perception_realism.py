@@ -210,7 +210,7 @@ def test_the_marker_is_found_when_a_dark_box_touches_it(panda) -> None:
 
 
 def test_the_marker_plane_holds_with_a_box_in_its_reach(panda) -> None:
-    """A box beside the marker held a third of the depth pixels the plane is fitted to; the
+    """A box beside the marker held part of the depth pixels the plane is fitted to; the
     table then sloped 16 cm across the frame and the product was lost."""
     cell = SimCell(SB, panda, {"x": -0.1, "y": -0.1, "z": 0.2},
                    realism={"level": "harsh", "seed": 853946225})

@@ -133,7 +133,7 @@ def _rays(uv: np.ndarray, K: np.ndarray, dist: np.ndarray) -> np.ndarray:
 # than on the marker alone. What stands there is no plane and is trimmed.
 PLANE_REACH = 2.5
 PLANE_SAMPLES = 6000
-# Something standing in that reach (a box beside the marker) can hold a third of its pixels:
+# Something standing in that reach (a box beside the marker) can hold many of its pixels:
 # a least-squares start would tilt towards it, so the plane is first found by sampling
 # (RANSAC), with inliers this close to it, then refined on them.
 PLANE_TRIES = 60
