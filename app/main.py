@@ -32,6 +32,7 @@ from app.api.limits import BodySizeLimit
 from app.api.problems import add_error_handlers
 from app.config import Settings, get_settings
 from app.jobs.executor import LocalExecutor
+from app.jobs.intake import use_store_robots
 from app.llm.registry import build_registry
 from app.store import queries as q
 from app.store.db import Database, open_database
@@ -49,6 +50,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         app.state.db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
         check_bind(settings, has_keys=any_live_key(app.state.db))
+        use_store_robots(app.state.db)  # uploaded robots (the 3D view draws their jobs too)
         app.state.executor = None
         if settings.workers > 0:
             app.state.executor = LocalExecutor(settings)
