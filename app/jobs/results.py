@@ -22,7 +22,7 @@ def not_applicable(cell: SimCell, scores: dict[str, Any]) -> dict[str, str]:
 
 
 def finish_scored(db: Database, job: Job, owner: str, status: str, cell: SimCell | None,
-            reason: str | None = None, error: str | None = None) -> str:
+                  reason: str | None = None, error: str | None = None) -> str:
     """Score the cell (ground truth, for the result only) and close the job."""
     result = None
     if cell is not None:
