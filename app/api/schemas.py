@@ -7,14 +7,23 @@ from typing import Any
 from pydantic import BaseModel, Field
 
 from app.store.outcome import job_outcome, outcome_from_counts, shown_status, step_labels
-from app.store.tables import TERMINAL_STATES, HumanPrompt, Job, ModelCall, Step
+from app.store.tables import (
+    TERMINAL_STATES,
+    HumanPrompt,
+    Job,
+    JobStatus,
+    ModelCall,
+    PromptStatus,
+    Step,
+    StepStatus,
+)
 
 
 class StepPublic(BaseModel):
     index: int
     text: str
     label: str = ""  # the part, numbered when steps share a name: "green cell 2"
-    status: str
+    status: StepStatus
     component: str | None = None
     entity: dict | None = None
     keypoint: dict | None = None
@@ -38,7 +47,7 @@ class StepPublic(BaseModel):
 
 class JobPublic(BaseModel):
     id: str
-    status: str
+    status: JobStatus
     task: str
     robot: str
     scene: str
@@ -90,7 +99,7 @@ class JobPublic(BaseModel):
 
 class JobCreated(BaseModel):
     id: str
-    status: str
+    status: JobStatus
 
 
 # Every field of a trace row is public (API keys never reach it), so the row is its own view.
@@ -106,7 +115,7 @@ class PromptPublic(BaseModel):
     part: dict | None
     frame_sha256: str | None
     choices: list[str]
-    status: str
+    status: PromptStatus
     answer: dict | None
     created_at: float
     expires_at: float

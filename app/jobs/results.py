@@ -9,6 +9,9 @@ from app.store import queries as q
 from app.store.db import Database
 from app.store.tables import Job
 
+# What a run answers when the job is no longer this worker's (its lease went to another): not
+# a status the job has, only what this worker knows of it.
+LOST = "lost"
 
 def not_applicable(cell: SimCell, scores: dict[str, Any]) -> dict[str, str]:
     """Metrics that average over no part (shown as n/a, not as a score of 0), and why."""
@@ -33,5 +36,5 @@ def finish_scored(db: Database, job: Job, owner: str, status: str, cell: SimCell
     try:
         q.finish_job(db, job.id, owner, status=status, result=result, reason=reason, error=error)
     except q.LeaseLost:
-        return "lost"
+        return LOST
     return status

@@ -16,7 +16,7 @@ from app.jobs.answers import apply_answer, ask_about
 from app.jobs.heartbeat import Heartbeat
 from app.jobs.hooks import PauseRequested, StoreHooks, WorkerStopping
 from app.jobs.intake import find_product
-from app.jobs.results import finish_scored
+from app.jobs.results import LOST, finish_scored
 from app.jobs.resume import resume_at
 from app.jobs.scenario import with_scenario
 from app.llm.base import ImageInput
@@ -84,7 +84,7 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         return finish_scored(db, job, owner, "succeeded", cell)
     except q.LeaseLost:
         log.warning("job %s: lease lost, another worker owns it now", job.id)
-        return "lost"
+        return LOST
     except WorkerStopping:
         q.requeue_job(db, job.id, owner)
         return "queued"

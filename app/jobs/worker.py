@@ -18,6 +18,7 @@ from sqlalchemy.exc import DBAPIError
 
 from app.config import Settings
 from app.jobs.intake import use_store_robots
+from app.jobs.results import LOST
 from app.jobs.runner import run_job
 from app.llm.registry import build_registry
 from app.store import prompts
@@ -68,7 +69,7 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
                 # (maybe this one) claims it again and resumes from its last finished step.
                 log.warning("job %s: store unavailable while ending it (%s); it will be "
                             "reclaimed", job.id, str(exc).splitlines()[0])
-                status = "lost"
+                status = LOST
             log.info("job %s -> %s", job.id, status)
             done += 1
             beat.job_id, beat.jobs_done = None, done

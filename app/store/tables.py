@@ -2,12 +2,21 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal, get_args
 
 from sqlalchemy import JSON, Column, Index, LargeBinary, UniqueConstraint
 from sqlmodel import Field, SQLModel
 
-JOB_STATES = ("queued", "running", "paused", "succeeded", "failed", "cancelled")
+# The statuses, defined once: the columns hold these strings, the API's schemas declare them
+# (so the OpenAPI document lists them) and a test checks that the code writes no other.
+JobStatus = Literal["queued", "running", "paused", "succeeded", "failed", "cancelled"]
+# A step is not_run once its job ended without running it (cancelled, failed).
+StepStatus = Literal["pending", "running", "waiting", "stopped", "succeeded", "failed",
+                     "skipped", "not_run"]
+PromptStatus = Literal["open", "answered", "expired"]
+JOB_STATES: tuple[str, ...] = get_args(JobStatus)
+STEP_STATES: tuple[str, ...] = get_args(StepStatus)
+PROMPT_STATES: tuple[str, ...] = get_args(PromptStatus)
 TERMINAL_STATES = ("succeeded", "failed", "cancelled")
 
 
@@ -19,7 +28,7 @@ class Job(SQLModel, table=True):
     """One disassembly job: its inputs, state, lease and outcome."""
 
     id: str = Field(primary_key=True)
-    status: str = Field(default="queued", index=True)
+    status: str = Field(default="queued", index=True)  # a JobStatus
     task: str
     robot: str
     scene: str
@@ -59,9 +68,7 @@ class Step(SQLModel, table=True):
     job_id: str = Field(foreign_key="job.id", index=True)
     index: int
     text: str
-    # pending, running, waiting, stopped, succeeded, failed, skipped; not_run once the job
-    # ended without running it (cancelled, failed)
-    status: str = "pending"
+    status: str = "pending"  # a StepStatus
     entity: dict | None = _json()
     keypoint: dict | None = _json()  # Keypoint from perception, plus the refined point
     point_3d: list | None = _json()  # robot base frame, metres
@@ -189,7 +196,7 @@ class HumanPrompt(SQLModel, table=True):
     part: dict | None = _json()  # the entity the step needs
     frame_sha256: str | None = None
     choices: list | None = _json()
-    status: str = "open"  # open, answered, expired
+    status: str = "open"  # a PromptStatus
     answer: dict | None = _json()  # {"choice": ..., "simulate": ...}
     applied: bool = False  # the worker has acted on the answer
     created_at: float
