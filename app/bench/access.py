@@ -8,11 +8,8 @@ without and with a key. Prints the figures and writes them to a CSV.
 from __future__ import annotations
 
 import csv
-import os
-import socket
 import statistics
 import subprocess
-import sys
 import tempfile
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -21,6 +18,7 @@ from pathlib import Path
 
 import httpx
 
+from app.bench.serve import start_api
 from app.sim.cad import render_exploded
 from app.sim.products import SB
 from app.store import keys
@@ -39,30 +37,14 @@ class AccessSpec:
     out: Path = Path("docs/results/access")
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _serve(db_path: Path, spec: AccessSpec) -> tuple[subprocess.Popen, str]:
     """`actflex serve` with no workers and the spec's limits; waits until it answers."""
-    port = _free_port()
-    env = {**os.environ, "ACTFLEX_DATABASE_URL": f"sqlite:///{db_path}", "ACTFLEX_PORT": str(port),
-           "ACTFLEX_HOST": "127.0.0.1", "ACTFLEX_WORKERS": "0", "ACTFLEX_VISER_PORT": "0",
-           "ACTFLEX_MAX_QUEUED_JOBS": str(spec.max_queued),
-           "ACTFLEX_MAX_JOBS_PER_KEY": str(spec.per_key)}
-    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve"], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    url = f"http://127.0.0.1:{port}"
-    for _ in range(300):
-        try:
-            if httpx.get(f"{url}/api/health", timeout=1).status_code == 200:
-                return proc, url
-        except httpx.HTTPError:
-            time.sleep(0.2)
-    proc.kill()
-    raise SystemExit("bench access: the server did not start")
+    try:
+        return start_api({"ACTFLEX_DATABASE_URL": f"sqlite:///{db_path}",
+                          "ACTFLEX_MAX_QUEUED_JOBS": str(spec.max_queued),
+                          "ACTFLEX_MAX_JOBS_PER_KEY": str(spec.per_key)})
+    except RuntimeError as exc:
+        raise SystemExit(f"bench access: {exc}") from None
 
 
 def _burst(url: str, drawing: bytes, n: int, concurrency: int, key: str | None) -> list[int]:

@@ -10,10 +10,8 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import statistics
 import subprocess
-import sys
 import tempfile
 import threading
 import time
@@ -28,6 +26,7 @@ from typing import Any
 import httpx
 
 from app.bench.memory import peak_rss_mb
+from app.bench.serve import start_api
 
 TERMINAL = ("succeeded", "failed", "cancelled")
 
@@ -60,37 +59,18 @@ def percentile(values: list[float], pct: float) -> float | None:
     return ordered[lo] + (ordered[hi] - ordered[lo]) * (rank - lo)
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 @contextmanager
 def own_server(workers: int) -> Iterator[tuple[str, subprocess.Popen]]:
     """`actflex serve` on a free port with a temporary database; yields (url, process)."""
     with tempfile.TemporaryDirectory(prefix="actflex-bench-") as tmp:
-        port = _free_port()
-        env = {**os.environ, "ACTFLEX_DATABASE_URL": f"sqlite:///{Path(tmp) / 'bench.db'}",
-               "ACTFLEX_VISER_PORT": "0", "ACTFLEX_WORKERS": str(workers)}
         log = open(Path(tmp) / "server.log", "wb")  # noqa: SIM115 (closed below)
-        proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--port", str(port),
-                                 "--workers", str(workers)], env=env, stdout=log,
-                                stderr=subprocess.STDOUT)
-        url = f"http://127.0.0.1:{port}"
         try:
-            deadline = time.monotonic() + 60
-            while True:
-                try:
-                    health = httpx.get(f"{url}/api/health", timeout=2).json()
-                    if len(health.get("workers", [])) >= workers:
-                        break
-                except httpx.HTTPError:
-                    pass
-                if proc.poll() is not None or time.monotonic() > deadline:
-                    raise RuntimeError("the server did not start: "
-                                       + (Path(tmp) / "server.log").read_text()[-2000:])
-                time.sleep(0.3)
+            proc, url = start_api({"ACTFLEX_DATABASE_URL": f"sqlite:///{Path(tmp) / 'bench.db'}"},
+                                  log=log, workers=workers)
+        except RuntimeError as exc:
+            log.close()
+            raise RuntimeError(f"{exc}: {(Path(tmp) / 'server.log').read_text()[-2000:]}") from None
+        try:
             yield url, proc
         finally:
             proc.terminate()
@@ -212,7 +192,7 @@ def run_service_bench(spec: ServiceSpec) -> dict[str, Any]:
         return _measure(spec.url, spec)
     workers = spec.workers or spec.concurrency
     with own_server(workers) as (url, _proc):
-        pids = httpx.get(f"{url}/api/health", timeout=10).json().get("workers", [])
+        pids = httpx.get(f"{url}/api/health", timeout=10).json().get("local_worker_pids", [])
         report = _measure(url, spec)
         # What the workers ran at (ACTFLEX_WORKER_NICE, 10 unless set), read once they had
         # started for sure (a spawned worker renices itself after its imports).

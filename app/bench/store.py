@@ -13,6 +13,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from app.bench.serve import free_port, start_api
+
 PG_BIN_DIRS = ("/usr/lib/postgresql/15/bin", "/usr/lib/postgresql/16/bin",
                "/usr/lib/postgresql/17/bin")
 
@@ -23,14 +25,6 @@ def pg_bin(name: str) -> str | None:
         if (Path(d) / name).is_file():
             return str(Path(d) / name)
     return shutil.which(name)
-
-
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class TempCluster:
@@ -44,7 +38,7 @@ class TempCluster:
         self.data = self.base / "data"
         self.sock = self.base / "sock"
         self.log = self.base / "server.log"
-        self.port = port or _free_port()
+        self.port = port or free_port()
         self.user = "actflex"
 
     def _run(self, *argv: str, check: bool = True) -> subprocess.CompletedProcess:
@@ -295,26 +289,8 @@ def _write_one_job(db, owner: str) -> int:  # type: ignore[no-untyped-def]
 
 def _serve(url: str, base: Path) -> tuple[subprocess.Popen, str]:
     """`actflex serve` on a free loopback port with no workers of its own."""
-    import sys
-
-    import httpx
-
-    port = _free_port()
-    env = {**os.environ, "ACTFLEX_DATABASE_URL": url, "ACTFLEX_PORT": str(port),
-           "ACTFLEX_HOST": "127.0.0.1", "ACTFLEX_WORKERS": "0", "ACTFLEX_VISER_PORT": "0"}
-    log = open(base / f"api-{port}.log", "wb")
-    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve"], env=env, stdout=log,
-                            stderr=subprocess.STDOUT)
-    api = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(f"{api}/api/health", timeout=1).status_code == 200:
-                return proc, api
-        except httpx.HTTPError:
-            time.sleep(0.2)
-    proc.kill()
-    raise RuntimeError("the API did not start")
+    log = open(base / "api.log", "ab")  # noqa: SIM115 (the server writes it as long as it runs)
+    return start_api({"ACTFLEX_DATABASE_URL": url}, log=log)
 
 
 def bench_reads(url: str, base: Path, writers: int, seconds: float) -> dict:
