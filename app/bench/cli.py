@@ -147,6 +147,17 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `bench` subcommands on the top-level subparsers."""
     bench = sub.add_parser("bench", help="benchmarks: the evaluation grid, the service")
     kinds = bench.add_subparsers(dest="bench", required=True)
+    _grid_parser(kinds)
+    _noisy_parser(kinds)
+    _fake_server_parser(kinds)
+    _service_parser(kinds)
+    _stops_parser(kinds)
+    _access_parser(kinds)
+    _store_parser(kinds)
+
+
+def _grid_parser(kinds: argparse._SubParsersAction) -> None:
+    """`actflex bench grid`."""
     grid = kinds.add_parser("grid", help="run robots x products x placements as jobs and "
                             "write runs.csv, tables.md and grid.png")
     grid.add_argument("--robots", default="panda,ur10,kuka_iiwa")
@@ -163,6 +174,10 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
                       "realistic, harsh); its seeds derive from --seed and the combination; "
                       "several levels alternate job by job and are reported side by side")
     grid.set_defaults(func=_grid)
+
+
+def _noisy_parser(kinds: argparse._SubParsersAction) -> None:
+    """`actflex bench noisy`."""
     noisy = kinds.add_parser("noisy", help="whole jobs against a perfect and an imperfect "
                              "fake model server, per call layout")
     noisy.add_argument("--robot", default="panda")
@@ -173,6 +188,10 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
                        '{"seed": 2, "keypoint_noise_px": 30}')
     noisy.add_argument("--out", default="bench-noisy")
     noisy.set_defaults(func=_noisy)
+
+
+def _fake_server_parser(kinds: argparse._SubParsersAction) -> None:
+    """`actflex bench fake-server`."""
     fake = kinds.add_parser("fake-server", help="serve a fake vision model on 127.0.0.1 "
                             "(answers like a good model, plus the faults you ask for)")
     fake.add_argument("--protocol", choices=("openai", "ollama"), default="openai")
@@ -181,6 +200,10 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     fake.add_argument("--faults", help='JSON Faults, e.g. {"seed": 1, "keypoint_noise_px": 20, '
                       '"wrong_object": 0.25, "broken_json": 0.15}')
     fake.set_defaults(func=_fake_server)
+
+
+def _service_parser(kinds: argparse._SubParsersAction) -> None:
+    """`actflex bench service`."""
     service = kinds.add_parser("service", help="submit jobs over HTTP at a concurrency and "
                                "report job wall time and read latency")
     service.add_argument("--url", default="http://127.0.0.1:8000")
@@ -198,6 +221,10 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
                          help="interval of the job and trace reads sampled while jobs run")
     service.add_argument("--json", help="also write the report as JSON to this file")
     service.set_defaults(func=_service)
+
+
+def _stops_parser(kinds: argparse._SubParsersAction) -> None:
+    """`actflex bench stops`."""
     stops = kinds.add_parser("stops", help="safety stops at random moments of SB jobs: "
                              "request-to-halt and request-to-parked latency per pace and phase")
     stops.add_argument("--stops", type=int, default=60, help="stops per pace")
@@ -212,6 +239,10 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     stops.add_argument("--store", help="keep the stores (one SQLite file per pace) here "
                        "instead of a temporary folder")
     stops.set_defaults(func=_stops)
+
+
+def _access_parser(kinds: argparse._SubParsersAction) -> None:
+    """`actflex bench access`."""
     access = kinds.add_parser("access", help="admission control under a burst of submissions "
                               "(429s), per-key shares, and what a key costs a read")
     access.add_argument("--burst", type=int, default=100, help="concurrent submissions")
@@ -220,6 +251,10 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     access.add_argument("--per-key", type=int, default=30, help="the server's per-key share")
     access.add_argument("--out", default="docs/results/access", help="where access.csv goes")
     access.set_defaults(func=_access)
+
+
+def _store_parser(kinds: argparse._SubParsersAction) -> None:
+    """`actflex bench store`."""
     store = kinds.add_parser("store", help="the shared store under load: contending claims, "
                              "API reads while workers write, a killed worker and a database "
                              "restart mid-run; on PostgreSQL and/or SQLite")
@@ -243,3 +278,4 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
                        help="grid: runs per backend, alternating which goes first")
     store.add_argument("--json", help="also write the results as JSON to this file")
     store.set_defaults(func=_store)
+
