@@ -196,7 +196,7 @@ def parse_placement(raw: str | None) -> dict[str, float]:
 def use_store_robots(db: Database) -> None:
     """Let this process find the robot templates uploaded to `db` (any host's uploads), as
     well as the files in the robot directories."""
-    use_template_source(lambda: stored_robots.stored_templates(db))
+    use_template_source(lambda name: stored_robots.stored_templates(db, name=name))
 
 
 def scene_names(db: Database) -> list[str]:

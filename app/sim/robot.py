@@ -21,10 +21,11 @@ NAME_PATTERN = r"^[a-z][a-z0-9_]{0,39}$"  # a template name is also its file nam
 log = logging.getLogger(__name__)
 
 # Templates kept outside the robot directories: the uploads in the store, which a worker on
-# any host reads (app/store/robots.py). A function giving, per name, the template's fields
-# and the local path of its URDF (None: the template names a URDF of the library). Set by
+# any host reads (app/store/robots.py). A function giving, per name (all of them, or only the
+# one asked for), the template's fields and the local path of its URDF (None: the template
+# names a URDF of the library). Set by
 # whoever holds the store (`use_template_source`); this package never imports the store.
-TemplateSource = Callable[[], dict[str, tuple[dict, str | None]]]
+TemplateSource = Callable[[str | None], dict[str, tuple[dict, str | None]]]
 _source: TemplateSource | None = None
 
 
@@ -34,12 +35,13 @@ def use_template_source(source: TemplateSource | None) -> None:
     _source = source
 
 
-def stored_templates() -> dict[str, RobotTemplate]:
-    """The templates of the template source, by name (an invalid one is left out, logged)."""
+def stored_templates(only: str | None = None) -> dict[str, RobotTemplate]:
+    """The templates of the template source (or only the one called `only`), by name; an
+    invalid one is left out, logged."""
     if _source is None:
         return {}
     out = {}
-    for name, (data, urdf_file) in _source().items():
+    for name, (data, urdf_file) in _source(only).items():
         try:
             template = RobotTemplate.model_validate(data)
         except ValidationError as exc:
@@ -218,7 +220,8 @@ def load_template(name_or_path: str | Path) -> RobotTemplate:
     """A template by name (<robot dir>/<name>.yaml, uploads first) or by path to a YAML file."""
     path = Path(name_or_path)
     if path.suffix not in (".yaml", ".yml"):
-        stored = stored_templates().get(str(name_or_path))
+        # One row, not every upload: a job loads its robot this way.
+        stored = stored_templates(str(name_or_path)).get(str(name_or_path))
         if stored is not None:
             return stored
         found = [d / f"{name_or_path}.yaml" for d in robot_dirs()

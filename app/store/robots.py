@@ -52,12 +52,16 @@ def cache_dir() -> Path:
     return Path(base)
 
 
-def stored_templates(db: Database, cache: Path | None = None) -> dict[str, tuple[dict, str | None]]:
-    """Every uploaded template by name: its fields, and the local path of its URDF (None when
-    it names one of the robot library)."""
+def stored_templates(db: Database, cache: Path | None = None, *,
+                     name: str | None = None) -> dict[str, tuple[dict, str | None]]:
+    """Every uploaded template (or only the one called `name`) by name: its fields, and the
+    local path of its URDF (None when it names one of the robot library)."""
     cache = cache or cache_dir()
+    query = select(RobotTemplate).order_by(RobotTemplate.name)
+    if name is not None:
+        query = query.where(RobotTemplate.name == name)
     with db.read() as s:
-        rows = list(s.exec(select(RobotTemplate).order_by(RobotTemplate.name)))
+        rows = list(s.exec(query))
     out: dict[str, tuple[dict, str | None]] = {}
     for row in rows:
         data = yaml.safe_load(row.template)
