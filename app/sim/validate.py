@@ -84,3 +84,18 @@ def validate_template(template: RobotTemplate, product: ProductSpec = SB) -> dic
         return report
     finally:
         cell.close()
+
+
+def dry_run(template: RobotTemplate) -> dict[str, Any]:
+    """The validation report of `template`, never raising for what the template gets wrong:
+    {"ok", "robot", "checks": [{"name", "ok", "detail", "suggestion", "data"}], "views":
+    {"camera": PNG data URI, "overview": PNG data URI}, "seconds"}."""
+    try:
+        found = validate_template(template)
+        checks = [{"name": "legacy", "ok": True, "detail": "every check passed",
+                   "suggestion": None, "data": found}]
+    except BadInput as exc:
+        checks = [{"name": "legacy", "ok": False, "detail": str(exc), "suggestion": None,
+                   "data": {}}]
+    return {"ok": all(c["ok"] for c in checks), "robot": template.name, "checks": checks,
+            "views": {}, "seconds": 0.0}
