@@ -34,6 +34,7 @@ from app.config import Settings, get_settings
 from app.jobs.executor import LocalExecutor
 from app.jobs.intake import use_store_robots
 from app.llm.registry import build_registry
+from app.sim.robot import use_robot_dir
 from app.store import queries as q
 from app.store.db import Database, open_database
 from app.store.keys import any_live_key
@@ -51,6 +52,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
         check_bind(settings, has_keys=any_live_key(app.state.db))
         use_store_robots(app.state.db)  # uploaded robots (the 3D view draws their jobs too)
+        use_robot_dir(settings.robot_dir)  # template files besides robot_templates/
         app.state.executor = None
         if settings.workers > 0:
             app.state.executor = LocalExecutor(settings)

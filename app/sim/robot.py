@@ -52,18 +52,22 @@ def stored_templates(only: str | None = None) -> dict[str, RobotTemplate]:
     return out
 
 
+# A directory of template files besides robot_templates/ (the setting robot_dir). Set by
+# whoever holds the settings (`use_robot_dir`: the app factory, a worker); this package never
+# reads the settings itself (issue 17).
+_robot_dir: Path | None = None
+
+
+def use_robot_dir(robot_dir: str | Path | None) -> None:
+    """Where template files live besides robot_templates/ (empty or None: nowhere else)."""
+    global _robot_dir
+    _robot_dir = Path(robot_dir).resolve() if robot_dir else None
+
+
 def robot_dirs() -> list[Path]:
-    """Where templates live: the upload directory (setting robot_dir), then robot_templates/."""
-    from app.config import get_settings
-
-    upload = get_settings().robot_dir
-    dirs = [Path(upload).resolve()] if upload else []
+    """Where templates live: the robot directory (`use_robot_dir`), then robot_templates/."""
+    dirs = [_robot_dir] if _robot_dir is not None else []
     return dirs + [TEMPLATES_DIR] if TEMPLATES_DIR not in dirs else dirs
-
-
-def upload_dir() -> Path:
-    """Where POST /api/robots stores templates and their URDFs (robot_templates/ by default)."""
-    return robot_dirs()[0]
 
 
 def library_roots() -> list[Path]:
@@ -183,7 +187,7 @@ class RobotTemplate(BaseModel):
 
     def urdf_path(self) -> str:
         """The URDF file: absolute (a template written on the server), else in the library
-        (robot_templates/urdf/, the upload directory's urdf/, pybullet_data)."""
+        (robot_templates/urdf/, the robot directory's urdf/, pybullet_data)."""
         if self._urdf_file is not None:
             if not Path(self._urdf_file).is_file():
                 raise NotFound(f"URDF {self.urdf!r} of robot {self.name!r} not found")
