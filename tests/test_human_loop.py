@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import threading
 import time
 
 import pytest
@@ -178,13 +179,58 @@ def test_a_paused_job_survives_a_server_restart(tmp_path, sb_drawing):
         second.stop()
 
 
+# What an expired prompt says, up to what the policy then does.
+TIMED_OUT = ("step 2: the green cell was not seen in the work cell and nobody answered within "
+             "1 s (ACTFLEX_PROMPT_TIMEOUT_S); ")
+
+
 def test_an_unanswered_prompt_times_out_into_the_policy(server_factory, sb_drawing):
+    """Skip: the job goes on without the step, whose reason and error say why. The API process
+    expires nothing; the job's own worker applies the policy once it is idle."""
     server = server_factory(ACTFLEX_WORKERS="1", ACTFLEX_PROMPT_TIMEOUT_S="1",
                             ACTFLEX_PROMPT_TIMEOUT_POLICY="skip")
     with server.client() as c:
         job_id = submit(c, sb_drawing, scene_options=json.dumps({"missing": ["cell"]}))
         job = wait_for_job(c, job_id, timeout=60)
         assert job["status"] == "succeeded"
-        assert job["steps"][1]["status"] == "skipped"
+        cell = job["steps"][1]
+        assert (cell["status"], cell["reason"]) == ("skipped", "prompt_timeout")
+        assert cell["error"] == (TIMED_OUT + "the step is skipped "
+                                 "(ACTFLEX_PROMPT_TIMEOUT_POLICY=skip)")
+        assert [s["reason"] for s in job["outcome"]["skipped"]] == ["prompt_timeout"]
         [prompt] = c.get(f"/api/jobs/{job_id}/prompts").json()
         assert prompt["status"] == "expired" and prompt["answer"]["choice"] == "skip"
+
+
+def test_a_lone_worker_fails_a_job_whose_prompt_nobody_answers(tmp_path):
+    """Fail, with no API process at all: the worker loop alone expires the prompt, and the
+    job's error names the question, the timeout and both settings."""
+    from app.config import Settings
+    from app.jobs.worker import serve_forever
+    from app.sim.cad import render_exploded
+    from app.sim.products import SB
+    from app.store import queries as q
+    from app.store.db import open_database
+
+    settings = Settings(database_url=f"sqlite:///{tmp_path / 'store.db'}", viser_port=0,
+                        prompt_timeout_s=1.0, prompt_timeout_policy="fail")
+    db = open_database(settings.database_url)
+    job = q.create_job(db, cad_bytes=render_exploded(SB), media_type="image/png", task=SB.task,
+                       robot="panda", scene="SB", placement={},
+                       models=dict.fromkeys(("goal", "entity", "perception", "matching",
+                                             "action"), "symbolic"),
+                       scene_options={"missing": ["cell"]})
+    stopping = threading.Event()
+    worker = threading.Thread(target=serve_forever, args=(settings, stopping), daemon=True)
+    worker.start()
+    try:
+        deadline = time.monotonic() + 90
+        while (ended := q.get_job(db, job.id)).status not in ("succeeded", "failed", "cancelled"):
+            assert time.monotonic() < deadline, ended.status
+            time.sleep(0.2)
+    finally:
+        stopping.set()
+        worker.join(60)
+        db.dispose()
+    assert (ended.status, ended.reason) == ("failed", "prompt_timeout")
+    assert ended.error == TIMED_OUT + "the job fails (ACTFLEX_PROMPT_TIMEOUT_POLICY=fail)"

@@ -17,7 +17,7 @@ from app.config import Settings
 from app.jobs.worker import serve_forever
 from app.sim.cad import render_exploded
 from app.sim.products import SB
-from app.store import prompts
+from app.store import control
 from app.store import queries as q
 from app.store.db import Database, open_database
 
@@ -93,7 +93,7 @@ def assert_held_still(db: Database, job_id: str, halt: dict) -> None:
 
 
 def finishes(db: Database, job_id: str, timeout: float = 120.0) -> None:
-    assert prompts.resume_job(db, job_id).status == "queued"
+    assert control.resume_job(db, job_id).status == "queued"
     wait_until(lambda: status(db, job_id) in ("succeeded", "failed", "cancelled", "paused"),
                timeout, "the resumed job to end")
     job, steps = q.job_with_steps(db, job_id)
@@ -116,7 +116,7 @@ def test_a_stop_abandons_a_model_call_in_flight(tmp_path, slow_model):
     with worker(settings):
         wait_until(slow_model.chat_requests, 60, "the perception call")
         time.sleep(0.2)
-        prompts.request_stop(db, job_id)
+        control.request_stop(db, job_id)
         assert q.get_job(db, job_id).stop_requested  # the API lists requests ["stop"]
         halt = parked(db, job_id)
         assert halt["phase"] == "model:perception" and halt["step"] == 0
@@ -140,7 +140,7 @@ def test_a_stop_during_motion_brakes_the_arm_and_resume_carries_on(tmp_path):
         wait_until(lambda: q.job_steps(db, job_id) and q.job_steps(db, job_id)[0].action, 60,
                    "the first action")
         time.sleep(1.5)  # into the pick-and-place, paced at real time
-        prompts.request_stop(db, job_id)
+        control.request_stop(db, job_id)
         halt = parked(db, job_id)
         assert halt["phase"] in ("motion", "planning", "ik"), halt
         assert halt["latency_ms"] < HALT_BOUND_MS and halt["park_s"] < PARK_BOUND_S, halt
@@ -155,11 +155,11 @@ def test_a_queued_job_parks_at_once_and_a_paused_one_stays(tmp_path):
     settings = settings_for(tmp_path / "q.db")
     db = open_database(settings.database_url)
     job_id = submit(db)  # no worker yet: it stays queued
-    job = prompts.request_stop(db, job_id)
+    job = control.request_stop(db, job_id)
     assert (job.status, job.reason) == ("paused", "safety_stop")
     [halt] = events(db, job_id, "job.halted")
     assert (halt.data["phase"], halt.data["latency_ms"]) == ("queued", 0.0)
-    assert prompts.request_stop(db, job_id).status == "paused"  # stays, no 409
+    assert control.request_stop(db, job_id).status == "paused"  # stays, no 409
     assert [e.data["phase"] for e in events(db, job_id, "job.halted")] == ["queued", "paused"]
     with worker(settings):
         time.sleep(0.3)

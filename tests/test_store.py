@@ -7,6 +7,7 @@ import time
 import pytest
 
 from app.errors import Conflict
+from app.store import control, questions
 from app.store import queries as q
 from app.store.db import open_database
 
@@ -89,12 +90,12 @@ def test_a_lost_worker_leaves_fenced_rows_and_no_step_that_looks_alive(db):
 
 def test_cancel_queued_running_and_finished(db):
     queued, running = new_job(db), new_job(db)
-    assert q.request_cancel(db, queued.id).status == "cancelled"
+    assert control.request_cancel(db, queued.id).status == "cancelled"
     q.claim_job(db, "w", lease_seconds=30, max_attempts=2)
-    assert q.request_cancel(db, running.id).cancel_requested
+    assert control.request_cancel(db, running.id).cancel_requested
     assert q.renew_lease(db, running.id, "w", 30).cancel  # the worker learns of it
     with pytest.raises(Conflict):
-        q.request_cancel(db, queued.id)
+        control.request_cancel(db, queued.id)
 
 
 def test_events_are_sequenced_per_job(db):
@@ -113,18 +114,16 @@ def test_blobs_are_content_addressed(db):
 
 @pytest.mark.parametrize("policy", ["skip", "fail"])
 def test_a_job_cancelled_while_asking_stays_cancelled_when_its_prompt_expires(db, policy):
-    from app.store import prompts
-
     job = new_job(db)
     q.claim_job(db, "w1", 60, 2)
-    pid = prompts.ask_human(db, job.id, "w1", step_index=0, kind="missing_part",
-                            question="Where is the cell?", part={"name": "cell"},
-                            frame_sha256=None, timeout_s=0.2)
-    assert q.request_cancel(db, job.id).status == "cancelled"
+    pid = questions.ask_human(db, job.id, "w1", step_index=0, kind="missing_part",
+                              question="Where is the cell?", part={"name": "cell"},
+                              frame_sha256=None, timeout_s=0.2)
+    assert control.request_cancel(db, job.id).status == "cancelled"
     time.sleep(0.3)
-    prompts.expire_prompts(db, policy)
+    questions.expire_prompts(db, policy)
     assert q.get_job(db, job.id).status == "cancelled"
     assert q.claim_job(db, "w2", 60, 2) is None  # nothing to run again
     with pytest.raises(Conflict, match="already"):
-        prompts.answer_prompt(db, job.id, pid, "skip")
-    assert prompts.expire_prompts(db, policy) == 0  # nothing open is left to expire
+        questions.answer_prompt(db, job.id, pid, "skip")
+    assert questions.expire_prompts(db, policy) == 0  # nothing open is left to expire

@@ -18,6 +18,7 @@ from app.api.deps import MAX_ROW_ID, AfterSeq, DbDep, RegistryDep, SettingsDep
 from app.api.schemas import JobCreated, JobPublic, TraceRow, error_responses
 from app.jobs.intake import rerun_job, submit_job
 from app.jobs.otel import otel_trace
+from app.store import control
 from app.store import queries as q
 from app.store.tables import TERMINAL_STATES
 
@@ -69,7 +70,7 @@ def get_job(job_id: str, db: DbDep) -> JobPublic:
              responses=error_responses(404, 409))
 def cancel_job(job_id: str, db: DbDep) -> JobPublic:
     """Cancel a queued or paused job at once; a running one stops at its next step."""
-    return JobPublic.of(q.request_cancel(db, job_id))
+    return JobPublic.of(control.request_cancel(db, job_id))
 
 
 class RerunRequest(BaseModel):

@@ -2,7 +2,7 @@
 
 Per pace (wall seconds per simulated second; 1 is real time, 0 as fast as the machine goes) a
 worker process runs SB jobs from a fresh store while this process stops them, the way
-`POST /api/jobs/{id}/stop` does (`app.store.prompts.request_stop`, which stores the request's
+`POST /api/jobs/{id}/stop` does (`app.store.control.request_stop`, which stores the request's
 time), at a seeded random moment after the job was claimed; once the job has parked it is
 resumed and stopped again, up to `STOPS_PER_JOB` times, after which it runs to its end and the
 next job starts (so resumed jobs are seen to finish). Now and then a second job is submitted
@@ -36,7 +36,7 @@ from app.config import Settings
 from app.errors import Conflict
 from app.sim.cad import render_exploded
 from app.sim.products import PRODUCTS
-from app.store import prompts
+from app.store import control, questions
 from app.store import queries as q
 from app.store.db import Database, open_database
 from app.store.outcome import job_outcome
@@ -146,12 +146,12 @@ class StopRun:
                 self.stop(job_id)
                 state = self.status(job_id)
             if state == "paused" and q.get_job(self.db, job_id).reason == "safety_stop":
-                prompts.resume_job(self.db, job_id)  # parked by the stop: carry on
+                control.resume_job(self.db, job_id)  # parked by the stop: carry on
             elif state in TERMINAL_STATES:
                 self.finished.append(self.ending(job_id))
                 job_id = waiting.pop(0) if waiting else self.submit()
                 if self.status(job_id) == "paused":
-                    prompts.resume_job(self.db, job_id)
+                    control.resume_job(self.db, job_id)
         self.finish([job_id, *waiting], pool)
 
     def finish(self, jobs: list[str], pool: WorkerPool, timeout_s: float = 300.0) -> None:
@@ -159,7 +159,7 @@ class StopRun:
         for job_id in jobs:
             job = q.get_job(self.db, job_id)
             if job.status == "paused" and job.reason == "safety_stop":
-                prompts.resume_job(self.db, job_id)
+                control.resume_job(self.db, job_id)
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline and not all(map(self.ended, jobs)):
             pool.check()
@@ -171,7 +171,7 @@ class StopRun:
         job, steps = q.job_with_steps(self.db, job_id)
         label = job_outcome(job.status, steps)["label"] if job.status in TERMINAL_STATES \
             else f"still {job.status}"
-        kinds = sorted({p.kind for p in prompts.list_prompts(self.db, job_id)})
+        kinds = sorted({p.kind for p in questions.list_prompts(self.db, job_id)})
         return label + (f" after asking ({', '.join(kinds)})" if kinds else "")
 
     def stops_on(self, job_id: str) -> int:
@@ -190,7 +190,7 @@ class StopRun:
         """Submit a job behind the busy worker and stop it before it is claimed."""
         job_id = self.submit()
         before = _last_seq(self.db, job_id)
-        prompts.request_stop(self.db, job_id)
+        control.request_stop(self.db, job_id)
         self.record(job_id, before)
         return job_id
 
@@ -198,7 +198,7 @@ class StopRun:
         """Ask for a safety stop and record what happened once the job parked (or ended)."""
         before = _last_seq(self.db, job_id)
         try:
-            prompts.request_stop(self.db, job_id)
+            control.request_stop(self.db, job_id)
         except Conflict:
             return  # it ended before the stop: no stop made
         _wait(lambda: self.status(job_id) != "running", 30)

@@ -5,15 +5,15 @@ from __future__ import annotations
 from app.errors import PartMissing
 from app.jobs.hooks import StoreHooks
 from app.sim.cell import SimCell
-from app.store import prompts
 from app.store import queries as q
+from app.store import questions
 from app.store.db import Database
 from app.store.tables import Job
 
 
 def missing_question(part: dict, kind: str = "missing_part") -> str:
     """The question a missing (or lost) part raises, in plain words."""
-    what = " ".join(w for w in ("the", part.get("color"), part.get("name")) if w)
+    what = questions.part_words(part)
     problem = (f"I cannot see {what} in the work cell." if kind == "missing_part" else
                f"I tried twice, but {what} did not end up in the deposit.")
     return (f"{problem} Please put it in its place and answer 'placed' so I look again, "
@@ -23,7 +23,7 @@ def missing_question(part: dict, kind: str = "missing_part") -> str:
 def still_missing(db: Database, job_id: str, step: int) -> str:
     """'Still missing' when a person answered 'placed' for this step and the part is not
     there: the same question again would read as if the answer was lost."""
-    placed = sum(1 for p in prompts.list_prompts(db, job_id)
+    placed = sum(1 for p in questions.list_prompts(db, job_id)
                  if p.step_index == step and (p.answer or {}).get("choice") == "placed")
     if not placed:
         return ""
@@ -37,12 +37,16 @@ def waiting_step(db: Database, job_id: str) -> int:
 
 
 def apply_answer(db: Database, job: Job, owner: str, cell: SimCell, hooks: StoreHooks) -> None:
-    """Act on a person's answer that resumed this job: skip the step, or (in the simulated
-    cell, when asked to) put the missing part back as the person would have."""
-    prompt = prompts.take_answer(db, job.id, owner)
+    """Act on the answer that resumed this job (a person's, or the skip an expired prompt's
+    policy gave): skip the step, or (in the simulated cell, when asked to) put the missing part
+    back as the person would have."""
+    prompt = questions.take_answer(db, job.id, owner)
     if prompt is None or prompt.answer is None:
         return
-    if prompt.answer["choice"] == "skip":
+    if prompt.status == "expired":  # nobody answered and the policy is skip: say so
+        hooks.step_finished(prompt.step_index, "skipped", reason="prompt_timeout",
+                            error=questions.timeout_message(prompt, "skip"))
+    elif prompt.answer["choice"] == "skip":
         hooks.step_finished(prompt.step_index, "skipped", reason="skipped_by_human",
                             error=f"skipped on answer to prompt {prompt.id}")
     elif prompt.answer["choice"] == "placed" and prompt.answer.get("simulate"):
@@ -55,7 +59,7 @@ def apply_answer(db: Database, job: Job, owner: str, cell: SimCell, hooks: Store
 def ask_about(db: Database, job_id: str, owner: str, exc: PartMissing, timeout_s: float) -> None:
     """Park the job with a question about the part the loop could not find or deposit."""
     step = waiting_step(db, job_id)
-    prompts.ask_human(db, job_id, owner, step_index=step, kind=exc.kind,
+    questions.ask_human(db, job_id, owner, step_index=step, kind=exc.kind,
                       question=still_missing(db, job_id, step) + missing_question(exc.part,
                                                                                   exc.kind),
                       part=exc.part, frame_sha256=exc.frame_sha256, timeout_s=timeout_s)

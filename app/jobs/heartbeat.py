@@ -7,7 +7,7 @@ import threading
 import time
 
 from app.config import Settings
-from app.store import prompts
+from app.store import control
 from app.store import queries as q
 from app.store.db import Database
 
@@ -49,7 +49,7 @@ class Heartbeat(threading.Thread):
         next_poll = time.monotonic()
         while not self._stop_event.wait(self.STOP_POLL_S):
             try:
-                if not self.halt.is_set() and prompts.stop_requested(self.db, self.job_id):
+                if not self.halt.is_set() and control.stop_requested(self.db, self.job_id):
                     self._halt()
                 now = time.monotonic()
                 if now >= next_renewal:
@@ -75,7 +75,7 @@ class Heartbeat(threading.Thread):
         seen, phase = time.time(), self.phase
         self.halt.set()
         try:
-            latency = prompts.record_halt(self.db, self.job_id, seen, phase, self.step)
+            latency = control.record_halt(self.db, self.job_id, seen, phase, self.step)
             log.info("job %s halted %s ms after the stop request, during %s", self.job_id,
                      latency, phase)
         finally:

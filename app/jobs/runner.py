@@ -27,8 +27,8 @@ from app.pipeline.knowledge import Reference, Retriever
 from app.pipeline.schemas import Plan
 from app.sim.cell import SimCell
 from app.sim.robot import load_template
+from app.store import control
 from app.store import knowledge as kb
-from app.store import prompts
 from app.store import queries as q
 from app.store.db import Database
 from app.store.tables import Job
@@ -89,7 +89,7 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         q.requeue_job(db, job.id, owner)
         return "queued"
     except PauseRequested:
-        prompts.pause_job(db, job.id, owner, "paused_by_user")
+        control.pause_job(db, job.id, owner, "paused_by_user")
         return "paused"
     except SafetyStop:
         return _park_halted(db, job, owner, cell, hooks, heartbeat)
@@ -120,7 +120,7 @@ def _park_halted(db: Database, job: Job, owner: str, cell: SimCell | None,
     if heartbeat.halt.is_set():
         heartbeat.halt_recorded.wait(1.0)  # job.halted before job.paused in the log
     _last_frame(cell, hooks)  # the view shows the arm where it halted, not mid-motion
-    prompts.pause_job(db, job.id, owner, "safety_stop",
+    control.pause_job(db, job.id, owner, "safety_stop",
                       cell_state=cell.snapshot() if cell is not None else None)
     return "paused"
 

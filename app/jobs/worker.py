@@ -22,8 +22,8 @@ from app.jobs.results import LOST
 from app.jobs.runner import run_job
 from app.llm.registry import build_registry
 from app.sim.robot import use_robot_dir
-from app.store import prompts
 from app.store import queries as q
+from app.store import questions
 from app.store.db import Database, open_database
 
 log = logging.getLogger(__name__)
@@ -52,7 +52,7 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
         while not stopping.is_set() and (max_jobs is None or done < max_jobs):
             try:
                 if time.monotonic() >= next_expiry_check:  # unanswered prompts: the policy
-                    prompts.expire_prompts(db, settings.prompt_timeout_policy)
+                    questions.expire_prompts(db, settings.prompt_timeout_policy)
                     next_expiry_check = time.monotonic() + 5.0
                 job = q.claim_job(db, owner, settings.lease_seconds, settings.max_job_attempts)
             except DBAPIError as exc:  # the store is away (a restart): keep polling, gently

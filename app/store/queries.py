@@ -1,4 +1,10 @@
-"""Every read and write of the store. Callers pass a `Database`; nothing else issues SQL."""
+"""The store's queries for jobs, steps, events, the trace, blobs, scene frames, products and
+workers. Callers pass a `Database`; nothing outside `app/store` issues SQL.
+
+The helpers that work inside a caller's transaction (`clock`, `lock_job`, `locked_job`,
+`owned_job`, `add_event`, `end_steps`) are public: `control.py` (pause, stop, resume, cancel)
+and `questions.py` (a person's prompts) build on them.
+"""
 
 from __future__ import annotations
 
@@ -18,7 +24,6 @@ from app.store.db import Database, make_restart_safe
 from app.store.events import EVENT_TYPES
 from app.store.outcome import NOT_RUN, UNFINISHED, job_outcome
 from app.store.tables import (
-    TERMINAL_STATES,
     Blob,
     Event,
     Job,
@@ -39,8 +44,9 @@ def _postgres(s: Session) -> bool:
     return bind.dialect.name == "postgresql"
 
 
-def _clock(s: Session) -> float:
-    """The store's clock inside a transaction: the database server's on PostgreSQL."""
+def clock(s: Session) -> float:
+    """The store's clock inside a transaction: the database server's on PostgreSQL (lease,
+    heartbeat and prompt-expiry times all come from it, so hosts with skewed clocks agree)."""
     if not _postgres(s):
         return time.time()
     return float(s.execute(sql("SELECT extract(epoch FROM clock_timestamp())")).scalar_one())
@@ -54,6 +60,14 @@ def lock_job(s: Session, job_id: str) -> Job | None:
     of one job (its worker, the API, a reclaiming worker) take turns; on SQLite the write
     transaction already holds the whole file."""
     return s.get(Job, job_id, with_for_update=_postgres(s) or None)
+
+
+def locked_job(s: Session, job_id: str) -> Job:
+    """The job row, locked as by `lock_job`; NotFound if there is no such job."""
+    job = lock_job(s, job_id)
+    if job is None:
+        raise NotFound(f"no job {job_id}")
+    return job
 
 
 class LeaseLost(Exception):
@@ -155,7 +169,7 @@ def create_job(db: Database, *, cad_bytes: bytes, media_type: str, task: str, ro
     re-runs) goes into the job.queued event. With `admission`, a full queue raises QueueFull
     (counted in the same write transaction, so concurrent submissions cannot overshoot)."""
     with db.write() as s:
-        now = _clock(s)
+        now = clock(s)
         if admission is not None:
             _admit(s, admission, submitted_by)
         sha = put_blob(s, cad_bytes, media_type)
@@ -226,28 +240,6 @@ def job_with_steps(db: Database, job_id: str) -> tuple[Job, list[Step]]:
     return job, steps
 
 
-def request_cancel(db: Database, job_id: str) -> Job:
-    """Cancel a queued or paused job now; ask the worker to stop a running one."""
-    now = time.time()
-    with db.write() as s:
-        job = lock_job(s, job_id)
-        if job is None:
-            raise NotFound(f"no job {job_id}")
-        if job.status in TERMINAL_STATES:
-            raise Conflict(f"job {job_id} is already {job.status}")
-        if job.status == "running":
-            job.cancel_requested = True
-            add_event(s, job_id, "job.cancel_requested", {})
-        else:
-            job.status, job.reason, job.finished_at = "cancelled", "cancelled", now
-            job.lease_owner = job.lease_expires_at = None
-            not_run = end_steps(s, job_id, "cancelled")
-            add_event(s, job_id, "job.cancelled", {"status": "cancelled", "not_run": not_run})
-        job.updated_at = now
-        s.add(job)
-    return job
-
-
 # ---- jobs: worker side -------------------------------------------------------------------
 
 
@@ -272,7 +264,7 @@ def claim_job(db: Database, owner: str, lease_seconds: float, max_attempts: int)
     with db.write() as s:
         postgres = _postgres(s)
         while True:
-            now = _clock(s)
+            now = clock(s)
             stmt = select(Job).where(claimable(now)).order_by(Job.created_at).limit(1)
             if postgres:
                 stmt = stmt.with_for_update(skip_locked=True)
@@ -308,7 +300,7 @@ def claim_job(db: Database, owner: str, lease_seconds: float, max_attempts: int)
             return job
 
 
-def _owned(s: Session, job_id: str, owner: str) -> Job:
+def owned_job(s: Session, job_id: str, owner: str) -> Job:
     """The job, if `owner` still holds its lease; else LeaseLost."""
     job = lock_job(s, job_id)
     if job is None or job.lease_owner != owner or job.status != "running":
@@ -327,8 +319,8 @@ class Requests(NamedTuple):
 def renew_lease(db: Database, job_id: str, owner: str, lease_seconds: float) -> Requests:
     """Extend the lease and report cancel/pause requests. LeaseLost if not ours."""
     with db.write() as s:
-        job = _owned(s, job_id, owner)
-        job.lease_expires_at = _clock(s) + lease_seconds
+        job = owned_job(s, job_id, owner)
+        job.lease_expires_at = clock(s) + lease_seconds
         s.add(job)
         return Requests(job.cancel_requested, job.pause_requested, job.stop_requested)
 
@@ -345,7 +337,7 @@ def job_requests(db: Database, job_id: str) -> Requests:
 def record_plan(db: Database, job_id: str, owner: str, plan: dict, steps: list[str]) -> None:
     """Store the decoded plan and create one pending step row per step."""
     with db.write() as s:
-        job = _owned(s, job_id, owner)
+        job = owned_job(s, job_id, owner)
         job.plan, job.steps_planned, job.updated_at = plan, len(steps), time.time()
         s.add(job)
         for i, text in enumerate(steps):
@@ -357,7 +349,7 @@ def update_step(db: Database, job_id: str, owner: str, index: int, *,
                 event: tuple[str, dict] | None = None, **fields: Any) -> None:
     """Set fields of one step (and append an event) in one transaction."""
     with db.write() as s:
-        _owned(s, job_id, owner)
+        owned_job(s, job_id, owner)
         step = s.exec(select(Step).where(Step.job_id == job_id, Step.index == index)).one()
         for key, value in fields.items():
             setattr(step, key, value)
@@ -371,7 +363,7 @@ def finish_step(db: Database, job_id: str, owner: str, index: int, *, status: st
     """Close a step, save the cell snapshot resumption needs, and count progress, atomically."""
     now = time.time()
     with db.write() as s:
-        job = _owned(s, job_id, owner)
+        job = owned_job(s, job_id, owner)
         step = s.exec(select(Step).where(Step.job_id == job_id, Step.index == index)).one()
         step.status, step.finished_at = status, now
         for key, value in fields.items():
@@ -394,7 +386,7 @@ def finish_job(db: Database, job_id: str, owner: str, *, status: str, result: di
     """Move the job to a terminal state and release its lease."""
     now = time.time()
     with db.write() as s:
-        job = _owned(s, job_id, owner)
+        job = owned_job(s, job_id, owner)
         job.status, job.result, job.reason, job.error = status, result, reason, error
         job.finished_at = job.updated_at = now
         job.lease_owner = job.lease_expires_at = None
@@ -454,7 +446,7 @@ def add_model_call(db: Database, row: dict[str, Any], owner: str | None = None) 
     with db.write() as s:
         call = ModelCall(created_at=time.time(), **row)
         if owner is not None and call.job_id:
-            call.claim = _owned(s, call.job_id, owner).attempts
+            call.claim = owned_job(s, call.job_id, owner).attempts
             s.exec(update(ModelCall)  # type: ignore[call-overload]
                    .where(ModelCall.job_id == call.job_id,
                           ModelCall.step_index.is_(None) if call.step_index is None  # type: ignore
@@ -500,7 +492,7 @@ def get_model_call(db: Database, call_id: int) -> ModelCall:
 def requeue_job(db: Database, job_id: str, owner: str) -> None:
     """Give a job back to the queue (its worker is shutting down); progress is kept."""
     with db.write() as s:
-        job = _owned(s, job_id, owner)
+        job = owned_job(s, job_id, owner)
         job.status, job.updated_at = "queued", time.time()
         job.attempts -= 1  # a clean hand-back is not a lost worker
         job.lease_owner = job.lease_expires_at = None
@@ -523,7 +515,7 @@ def add_scene_frames(db: Database, job_id: str, owner: str, step_index: int | No
     """Append a batch of the cell's scene frames ({"t", ...}) in one transaction; returns the
     last seq (0 if the job has none)."""
     with db.write() as s:
-        _owned(s, job_id, owner)
+        owned_job(s, job_id, owner)
         last = s.exec(select(func.max(SceneFrame.seq)).where(SceneFrame.job_id == job_id)).one()
         seq = last or 0
         for frame in frames:
@@ -579,7 +571,7 @@ def worker_beat(db: Database, worker: str, *, host: str, pid: int, job_id: str |
     """Record that a worker is alive (upsert), with the job it runs now, at the store's
     clock."""
     with db.write() as s:
-        now = _clock(s)
+        now = clock(s)
         row = s.get(WorkerBeat, worker) or WorkerBeat(id=worker, host=host, pid=pid,
                                                        started_at=now, beat_at=now)
         row.beat_at, row.job_id, row.jobs_done = now, job_id, jobs_done
@@ -598,7 +590,7 @@ def live_workers(db: Database, within_s: float) -> tuple[list[WorkerBeat], float
     """Every worker, on any host, whose last heartbeat is at most `within_s` old by the
     store's clock, and that clock's time (to tell each beat's age)."""
     with db.read() as s:
-        now = _clock(s)
+        now = clock(s)
         rows = list(s.exec(select(WorkerBeat).where(WorkerBeat.beat_at >= now - within_s)
                            .order_by(WorkerBeat.started_at)))
     return rows, now
