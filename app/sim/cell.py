@@ -105,6 +105,7 @@ class SimCell:
             self._built, self._shifted = built, np.zeros(2)  # where the product is (disturb)
             self.clutter = real.clutter(self._clutter_zone(built))
             self.scene.clutter = add_clutter(cid, self.clutter)
+            self.checker.labels.update(self._body_labels())
             self.motion = Motion(self.arm, self.cup, self.checker, self.scene, template,
                                  plan_time=plan_time, seed=seed, pace=pace, planner=planner)
             self.arm.drive(self.arm.home)
@@ -157,6 +158,16 @@ class SimCell:
             corridors=[(a, b, ARM_PATH_HALF_WIDTH) for a, b in paths],
             target_colours=sorted({pt.color for pt in self.product.parts if pt.rests_on}),
             product_colours=sorted(set(colours)))
+
+    def _body_labels(self) -> dict[int, str]:
+        """What collision messages call each body of the scene."""
+        scene = self.scene
+        labels = {scene.tray: "the deposit tray"}
+        if scene.support is not None:
+            labels[scene.support] = "the product's support block"
+        labels.update({body: f"part {pid!r}" for pid, body in scene.parts.items()})
+        labels.update({body: f"clutter item {k}" for k, body in enumerate(scene.clutter)})
+        return labels
 
     def _part_poses(self) -> dict[str, dict[str, list[float]]]:
         out = {}
@@ -365,6 +376,7 @@ class SimCell:
         pose = self.initial_poses[pid]
         self.scene.parts[pid] = add_box(self.cid, tuple(d / 2 for d in spec.size), pose["pos"],
                                         self.part_rgb[pid], mass=spec.mass, quat=pose["quat"])
+        self.checker.labels[self.scene.parts[pid]] = f"part {pid!r}"
         self.withheld.remove(pid)
 
     def place_missing(self, keys: list[str]) -> list[str]:

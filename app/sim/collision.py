@@ -1,9 +1,11 @@
-"""State validity for planning: the arm, its cup and the carried part keep clear of the scene."""
+"""State validity for planning: the arm, its cup and the carried part keep clear of the scene
+and of themselves; a rejected state can say which two things came too close."""
 
 from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
@@ -12,6 +14,83 @@ from app.sim.arm import Arm
 from app.sim.gripper import VacuumCup
 
 CLEARANCE = 0.01  # metres between the robot (with cup and part) and anything else
+# Metres between two links of the arm. Smaller than CLEARANCE: links two apart pass within
+# a centimetre of each other in ordinary poses.
+SELF_CLEARANCE = 0.003
+# Links two apart (one link between them, e.g. the iiwa's links 5 and 7) may overlap this
+# much: their meshes approximate the housing around the joint between them and overlap by
+# millimetres when that joint bends far (0.34 cm at the iiwa's release over the deposit);
+# when the arm really folds onto itself they overlap by far more.
+NEIGHBOUR_OVERLAP = 0.01
+
+
+@dataclass(frozen=True)
+class Contact:
+    """Two things closer than allowed in one configuration, by name."""
+
+    first: str
+    second: str
+    distance_m: float  # negative: overlapping
+
+    def __str__(self) -> str:
+        gap = (f"{-self.distance_m * 100:.1f} cm into" if self.distance_m < 0
+               else f"{self.distance_m * 100:.1f} cm from")
+        return f"{self.first} is {gap} {self.second}"
+
+
+def link_names(arm: Arm) -> dict[int, str]:
+    """Every link of the arm by index (-1: the base link), as the URDF names them."""
+    names = {-1: p.getBodyInfo(arm.body, physicsClientId=arm.cid)[0].decode()}
+    for j in range(arm.num_links):
+        names[j] = p.getJointInfo(arm.body, j, physicsClientId=arm.cid)[12].decode()
+    return names
+
+
+SelfPair = tuple[int, int, float]  # link a, link b, the least distance allowed between them
+
+
+def self_collision_pairs(arm: Arm) -> tuple[list[SelfPair], list[tuple[int, int]]]:
+    """The link pairs to keep apart, and the ones left out because they touch at home.
+
+    Every pair of links with collision shapes that are not adjacent: links joined by fixed
+    joints count as one rigid piece, and a piece is adjacent to its parent piece. Pairs
+    already touching at home (two fingers of a hand) would make every state invalid; they
+    are returned separately so validation can show them."""
+    cid, body = arm.cid, arm.body
+    parent = {j: p.getJointInfo(body, j, physicsClientId=cid)[16] for j in range(arm.num_links)}
+    fixed = {j for j in range(arm.num_links)
+             if p.getJointInfo(body, j, physicsClientId=cid)[2] == p.JOINT_FIXED}
+
+    def piece(link: int) -> int:
+        while link in fixed:
+            link = parent[link]
+        return link
+
+    def up(link: int) -> int | None:  # the piece a piece hangs from (None above the base)
+        return piece(parent[link]) if link >= 0 else None
+
+    solid = [k for k in range(-1, arm.num_links)
+             if p.getCollisionShapeData(body, k, physicsClientId=cid)]
+    keep, touching = [], []
+    with arm.probing():
+        arm.set(arm.home)
+        for i, a in enumerate(solid):
+            for b in solid[i + 1:]:
+                pa, pb = piece(a), piece(b)
+                if pa == pb or up(pa) == pb or up(pb) == pa:
+                    continue
+                ua, ub = up(pa), up(pb)  # one piece between them, or a common parent
+                two_apart = ua == ub or (ua is not None and up(ua) == pb) or \
+                    (ub is not None and up(ub) == pa)
+                least = -NEIGHBOUR_OVERLAP if two_apart else SELF_CLEARANCE
+                near = [pt for pt in p.getClosestPoints(body, body, SELF_CLEARANCE, linkIndexA=a,
+                                                        linkIndexB=b, physicsClientId=cid)
+                        if pt[8] < least]
+                if near:
+                    touching.append((a, b))
+                else:
+                    keep.append((a, b, least))
+    return keep, touching
 
 
 class CollisionChecker:
@@ -21,6 +100,9 @@ class CollisionChecker:
         self.arm, self.cup, self.cid, self.table = arm, cup, arm.cid, table
         self.clearance = clearance
         self.obstacles: list[int] = []  # everything but the table that the robot must avoid
+        # What to call a body in a message ("part 'lid'"); the cell fills it in.
+        self.labels: dict[int, str] = {table: "the table", cup.body: "the vacuum cup"}
+        self.links = link_names(arm)
         self._held_ignore: set[int] = set()
         with arm.probing():
             arm.set(arm.home)
@@ -28,17 +110,8 @@ class CollisionChecker:
             # Public: the penetration monitor skips them too.
             self.table_ok = {pt[3] for pt in p.getClosestPoints(
                 arm.body, table, clearance, physicsClientId=self.cid)}
-            # Distal links (wrist, hand) against proximal ones (base, shoulder): the pairs an RRT
-            # can bring together. Pairs already close at home are neighbours, never checked.
-            j = arm.joints
-            proximal = {-1, *j[:2]}
-            distal = set(range(j[min(4, len(j) - 1)], arm.num_links))
-            solid = {k for k in range(-1, arm.num_links)
-                     if p.getCollisionShapeData(arm.body, k, physicsClientId=self.cid)}
-            self._self_pairs = [
-                (a, b) for a in sorted(distal & solid) for b in sorted(proximal & solid)
-                if not p.getClosestPoints(arm.body, arm.body, clearance, linkIndexA=a,
-                                          linkIndexB=b, physicsClientId=self.cid)]
+        self.self_pairs, self.touching_at_home = self_collision_pairs(arm)
+        self._self_links = sorted({k for a, b, _ in self.self_pairs for k in (a, b)})
 
     def on_attach(self) -> None:
         """Robot links the freshly held part already touches (the hand) are not collisions."""
@@ -67,14 +140,21 @@ class CollisionChecker:
     def _near(self, a: int, b: int) -> list:
         return p.getClosestPoints(a, b, self.clearance, physicsClientId=self.cid)
 
-    def _self_collides(self) -> bool:
-        """Whether a distal and a proximal link of the arm come within clearance."""
-        body, d, cid = self.arm.body, self.clearance, self.cid
-        return any(p.getClosestPoints(body, body, d, linkIndexA=a, linkIndexB=b,
-                                      physicsClientId=cid) for a, b in self._self_pairs)
+    def _label(self, body: int, link: int = -1) -> str:
+        """A body (or one of the arm's links) as a message names it."""
+        if body == self.arm.body:
+            return f"link {self.links.get(link, link)!r}"
+        if body == self.cup.held:
+            return f"the held {self.labels.get(body, 'part')}"
+        return self.labels.get(body, f"body {body}")
 
-    def valid(self, q: np.ndarray) -> bool:
-        """Whether q keeps robot, cup and held part clear of the scene and of themselves."""
+    def _contact(self, points: list) -> Contact:
+        """The deepest of pybullet's closest points as a named contact."""
+        pt = min(points, key=lambda c: c[8])
+        return Contact(self._label(pt[1], pt[3]), self._label(pt[2], pt[4]), float(pt[8]))
+
+    def _pose(self, q: np.ndarray) -> None:
+        """Put arm, cup and held part where configuration q has them."""
         cid, arm, cup, held = self.cid, self.arm, self.cup, self.cup.held
         arm.set(q)
         cup.follow()
@@ -83,18 +163,49 @@ class CollisionChecker:
                                physicsClientId=cid)
             pos, quat = cup.held_pose_at(s[4], s[5])
             p.resetBasePositionAndOrientation(held, pos, quat, physicsClientId=cid)
-        movers = [cup.body] + ([held] if held is not None else [])
-        if any(pt[3] not in self.table_ok for pt in self._near(arm.body, self.table)):
-            return False
+
+    def _self_contact(self) -> Contact | None:
+        """The first pair of the arm's own links that came too close.
+
+        Only pairs whose bounding boxes come within the clearance are queried exactly: a box
+        costs a fraction of a closest-point query, and most pairs are far apart."""
+        body, cid, d = self.arm.body, self.cid, SELF_CLEARANCE
+        boxes = {k: p.getAABB(body, k, physicsClientId=cid) for k in self._self_links}
+        for a, b, least in self.self_pairs:
+            (alo, ahi), (blo, bhi) = boxes[a], boxes[b]
+            if (alo[0] > bhi[0] + d or blo[0] > ahi[0] + d or alo[1] > bhi[1] + d
+                    or blo[1] > ahi[1] + d or alo[2] > bhi[2] + d or blo[2] > ahi[2] + d):
+                continue
+            hits = [pt for pt in p.getClosestPoints(body, body, d, linkIndexA=a, linkIndexB=b,
+                                                    physicsClientId=cid) if pt[8] < least]
+            if hits:
+                return self._contact(hits)
+        return None
+
+    def first_contact(self, q: np.ndarray) -> Contact | None:
+        """The first thing q brings too close (robot, cup and held part against the table, the
+        obstacles and the arm itself), or None when q is clear."""
+        cid, arm, held = self.cid, self.arm, self.cup.held
+        self._pose(q)
+        movers = [self.cup.body] + ([held] if held is not None else [])
+        hits = [pt for pt in self._near(arm.body, self.table) if pt[3] not in self.table_ok]
+        if hits:
+            return self._contact(hits)
         for body in movers:
-            if self._near(body, self.table):
-                return False
+            if hits := self._near(body, self.table):
+                return self._contact(hits)
         for ob in self.obstacles:
-            if self._near(arm.body, ob) or any(self._near(body, ob) for body in movers):
-                return False
-        if self._self_collides():
-            return False
+            for body in [arm.body, *movers]:
+                if hits := self._near(body, ob):
+                    return self._contact(hits)
+        if contact := self._self_contact():
+            return contact
         if held is not None:
-            if any(pt[4] not in self._held_ignore for pt in self._near(held, arm.body)):
-                return False
-        return True
+            hits = [pt for pt in self._near(held, arm.body) if pt[4] not in self._held_ignore]
+            if hits:
+                return self._contact(hits)
+        return None
+
+    def valid(self, q: np.ndarray) -> bool:
+        """Whether q keeps robot, cup and held part clear of the scene and of themselves."""
+        return self.first_contact(q) is None

@@ -100,6 +100,7 @@ class Motion:
         self._flushed_at = time.monotonic()
         self.segments: list[dict[str, Any]] = []
         self.max_penetration = 0.0  # metres, deepest robot/cup contact since the last reset
+        self.release_tilt_deg = 0.0  # the cup's tilt at the last release goal found
         # (body, link) of everything on the robot that can collide: arm links and the cup.
         self._solid_links = [(arm.body, k) for k in range(-1, arm.num_links)
                              if p.getCollisionShapeData(arm.body, k, physicsClientId=self.cid)]
@@ -223,10 +224,14 @@ class Motion:
         self.check_halt()
         self.phase("planning")
         self.checker.obstacles = self._obstacles(*exclude)
+        start = self.arm.q()
         with self.checker.checking():
-            path = plan_joint_path(self.arm.q(), goal, self.arm.lower, self.arm.upper,
-                                   self.checker.valid, time_limit=self.plan_time,
-                                   seed=self.seed, planner=self.planner, halt=self.halt)
+            try:
+                path = plan_joint_path(start, goal, self.arm.lower, self.arm.upper,
+                                       self.checker.valid, time_limit=self.plan_time,
+                                       seed=self.seed, planner=self.planner, halt=self.halt)
+            except MotionFailed as exc:
+                raise self._explained(exc, name, start, goal) from None
         self.phase("motion")
         t0 = self.time
         for q, qd in sample_path(path.waypoints, self.vmax, self.amax, DT):
@@ -241,6 +246,18 @@ class Motion:
                               "waypoints": len(path.waypoints),
                               "trajectory": _rounded(path.waypoints),
                               "duration_s": round(self.time - t0, 4)})
+
+    def _explained(self, exc: MotionFailed, segment: str, start: np.ndarray,
+                   goal: np.ndarray) -> MotionFailed:
+        """A planning failure with the segment, the configuration and what collides in it."""
+        if exc.reason != "no_path":
+            return exc
+        lines = [f"{segment}: {exc}"]
+        for label, q in (("start", start), ("goal", goal)):
+            contact = self.checker.first_contact(q)
+            if contact is not None:
+                lines.append(f"at the {label} {_rounded([q])[0]}: {contact}")
+        return MotionFailed("; ".join(lines), reason="no_path")
 
     def cartesian(self, target: np.ndarray, name: str,
                   stop_on: list[int] | None = None) -> int | None:
@@ -300,7 +317,7 @@ class Motion:
         radial = (place - np.asarray(self.template.base_pose.xyz))[:2]
         radial = np.array([radial[0], radial[1], 0.0])
         self.checker.obstacles = self._obstacles()
-        best_err, reached = math.inf, False
+        best_err, contact = math.inf, None
         self.phase("ik")
         for deg in TILTS:
             orn = _tilted_down(radial, deg)
@@ -309,13 +326,15 @@ class Motion:
                 q, err = self.arm.ik(place, orn, seed=seed)
                 best_err = min(best_err, err)
                 if err <= IK_TOL:
-                    reached = True
                     with self.checker.checking():
-                        if self.checker.valid(q):
-                            return q
+                        contact = self.checker.first_contact(q)
+                    if contact is None:
+                        self.release_tilt_deg = deg
+                        return q
         where = np.round(place, 3).tolist()
-        if reached:
-            raise MotionFailed(f"the arm collides at the release point {where}", reason="no_path")
+        if contact is not None:  # reached, but never clear: say what the last try hit
+            raise MotionFailed(f"the arm collides at the release point {where}: {contact}",
+                               reason="no_path")
         raise MotionFailed(f"cannot reach the release point {where} (IK error "
                            f"{best_err * 100:.1f} cm)", reason="unreachable")
 

@@ -12,7 +12,8 @@ from app.pipeline.schemas import Action
 from app.sim.cell import SimCell
 from app.sim.products import SB, get_product
 from app.sim.robot import list_templates, load_template
-from app.sim.validate import validate_template
+from app.sim.validate import CORNERS, dry_run, failure_summary, validate_template
+from app.sim.world import add_box
 
 BIG_ARMS = ["panda", "kuka_iiwa", "ur10", "xarm6"]
 PLACEMENTS = [{"x": 0.0, "y": 0.0, "z": 0.0}, {"x": 0.1, "y": -0.1, "z": 0.1},
@@ -29,25 +30,101 @@ def ground_truth_pick(cell: SimCell, part_id: str) -> Action:
                   description=f"remove the {part_id}")
 
 
-def test_every_template_passes_validation() -> None:
+def checks(report: dict) -> dict[str, dict]:
+    return {c["name"]: c for c in report["checks"]}
+
+
+def test_every_template_passes_the_dry_run() -> None:
     names = [t.name for t in list_templates()]
     assert set(BIG_ARMS) | {"uarm_swift_pro"} <= set(names) and "_template" not in names
     for name in [*BIG_ARMS, "uarm_swift_pro"]:
-        report = validate_template(load_template(name))
-        assert report["home_collision_free"] and report["deposit_reachable"], name
+        report = dry_run(load_template(name), placements=[CORNERS[0], CORNERS[-1]]
+                         if name != "uarm_swift_pro" else None)
+        assert report["ok"], (name, failure_summary(report))
+        found = checks(report)
+        assert {"urdf_loads", "reach", "home_clear", "marker_in_image", "home_out_of_view",
+                "deposit_reachable"} <= set(found)
+        assert any(n.startswith("pick_") for n in found), name
+        assert report["views"]["camera"].startswith("data:image/png;base64,")
+
+
+def test_the_dry_run_picks_both_products_at_every_corner() -> None:
+    report = dry_run(load_template("ur10"))
+    picks = [c for c in report["checks"] if c["name"].startswith("pick_")]
+    assert len(picks) == 16 and all(c["ok"] for c in picks), failure_summary(report)
+    assert {c["data"]["product"] for c in picks} == {"SB", "FB"}
+    assert all(c["data"]["removed"] for c in picks)
 
 
 def test_validation_names_what_is_wrong() -> None:
     iiwa = load_template("kuka_iiwa")
-    with pytest.raises(BadInput, match="tool_link 9"):
-        validate_template(iiwa.model_copy(update={"tool_link": 9}))
-    with pytest.raises(BadInput, match="deposit"):  # standing 2 m away from the deposit
-        validate_template(iiwa.model_copy(update={"base_pose": iiwa.base_pose.model_copy(
-            update={"xyz": (0.0, -1.5, 0.0)})}))
+    few = [CORNERS[0]]
+    bad = checks(dry_run(iiwa.model_copy(update={"tool_link": 9}), placements=few))
+    assert not bad["urdf_loads"]["ok"] and "tool_link 9" in bad["urdf_loads"]["detail"]
+    assert "movable joints are 0 " in bad["urdf_loads"]["suggestion"]
+    far = iiwa.model_copy(update={"base_pose": iiwa.base_pose.model_copy(
+        update={"xyz": (0.0, -1.5, 0.0)})})  # standing 2 m away from the deposit
+    with pytest.raises(BadInput, match="deposit_reachable"):
+        validate_template(far, placements=few)
     with SimCell(SB, iiwa, {}) as cell:  # a home with the cup inside the case
         inside, _ = cell.arm.ik(np.array([0.0, -0.5, 0.03]))
-    with pytest.raises(BadInput, match="home"):
-        validate_template(iiwa.model_copy(update={"home": inside.tolist()}))
+    home = checks(dry_run(iiwa.model_copy(update={"home": inside.tolist()}), placements=few))
+    assert not home["home_clear"]["ok"]
+    assert "link 'lbr_iiwa_link_7'" in home["home_clear"]["detail"] or \
+        "vacuum cup" in home["home_clear"]["detail"], home["home_clear"]["detail"]
+    assert "part 'case'" in home["home_clear"]["detail"], home["home_clear"]["detail"]
+
+
+def test_validation_says_how_to_fix_marker_reach_and_view() -> None:
+    ur10 = load_template("ur10")
+    found = checks(dry_run(ur10.model_copy(update={"marker_to_base": (-0.4, -1.6, 0.02),
+                                                    "reach": 3.0}), placements=[CORNERS[0]]))
+    marker, reach = found["marker_in_image"], found["reach"]
+    assert not marker["ok"] and "outside the camera image" in marker["detail"]
+    assert marker["suggestion"] == "marker_to_base: [-0.400, -0.900, 0.02] puts it at " \
+        "[-0.4, -0.8] in the world, where the other robots' lies"
+    assert not reach["ok"] and reach["suggestion"].startswith("set reach: 1.")
+    with SimCell(SB, ur10, {}) as cell:  # the flange hovering between camera and product
+        in_view, err = cell.arm.ik(np.array([0.0, -0.75, 0.45]))
+        assert err < 0.01
+    view = checks(dry_run(ur10.model_copy(update={"home": in_view.tolist()}),
+                          placements=[CORNERS[0]]))["home_out_of_view"]
+    assert not view["ok"] and "from the work camera" in view["detail"], view
+    assert view["data"]["hidden"]["product"] > 0.02
+
+
+def test_self_collision_covers_every_pair_that_is_not_adjacent() -> None:
+    """The forearm against the base and upper arm too, not only the wrist (the old pairs)."""
+    with SimCell(SB, load_template("ur10"), {}) as cell:
+        names = cell.checker.links
+        pairs = {(names[a], names[b]) for a, b, _ in cell.checker.self_pairs}
+        assert ("base_link", "forearm_link") in pairs and ("shoulder_link", "wrist_2_link") in pairs
+        assert len(pairs) == 15 and not cell.checker.touching_at_home
+        rng = np.random.default_rng(3)  # somewhere in joint space the forearm hits the base
+        seen = set()
+        with cell.arm.probing():
+            for q in rng.uniform(cell.arm.lower, cell.arm.upper, (400, 6)):
+                cell.arm.set(q)
+                contact = cell.checker._self_contact()
+                if contact is not None:
+                    seen.add((contact.first, contact.second))
+        assert any("forearm_link" in a + b and ("base_link" in a + b or "shoulder" in a + b)
+                   for a, b in seen), seen
+
+
+def test_a_collision_during_a_job_names_the_segment_links_and_obstacle() -> None:
+    with SimCell(SB, load_template("panda"), {}) as cell:
+        lid = cell.product.part("lid")
+        pos, _ = p.getBasePositionAndOrientation(cell.scene.parts["lid"], physicsClientId=cell.cid)
+        over = np.asarray(pos) + [0.0, 0.0, lid.size[2] / 2 + 0.05 + 0.12]
+        box = add_box(cell.cid, (0.15, 0.15, 0.02), tuple(over + [0.0, 0.0, 0.1]), (90, 90, 90))
+        cell.scene.clutter.append(box)  # a shelf right above the approach pose
+        cell.checker.labels[box] = "clutter item 0"
+        res = cell.execute(ground_truth_pick(cell, "lid"))
+        assert not res.ok and res.reason == "no_path", (res.reason, res.message)
+        assert res.message.startswith("approach: the goal configuration is in collision")
+        assert "at the goal [" in res.message and "clutter item 0" in res.message
+        assert "link '" in res.message or "vacuum cup" in res.message
 
 
 @pytest.mark.parametrize("robot", BIG_ARMS)
@@ -96,7 +173,7 @@ def test_uarm_takes_the_device_apart_in_its_small_cell() -> None:
     """The desktop arm's own deposit and product origin come from its template, not code."""
     template = load_template("uarm_swift_pro")
     device = get_product("DEVICE")
-    assert validate_template(template, device)["deposit_reachable"]
+    assert checks(validate_template(template, (device,)))["deposit_reachable"]["ok"]
     for placement in UARM_PLACEMENTS:
         with SimCell(device, template, placement) as cell:
             assert np.allclose(cell.describe().deposit, template.deposit)
