@@ -67,6 +67,7 @@ class Settings(BaseSettings):
     # robot_templates/. Built-in templates are always found in robot_templates/ too.
     robot_dir: str = ""
     max_urdf_bytes: int = 2 * 1024 * 1024
+    max_robot_package_bytes: int = 64 * 1024 * 1024  # an uploaded package, unpacked
 
     # Motion.
     planner: str = "RRTConnect"

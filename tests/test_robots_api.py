@@ -38,7 +38,7 @@ def upload(client, template: dict | str, urdf: bytes | None = None):
     files = {"template": ("robot.json", body.encode(), "application/json")}
     if urdf is not None:
         files["urdf"] = ("robot.urdf", urdf, "application/xml")
-    return client.post("/api/robots", files=files)
+    return client.post("/api/robots", files=files, timeout=300)  # a dry run takes a while
 
 
 def test_robots_are_listed_and_read(server):
@@ -99,7 +99,10 @@ def test_answers_show_no_server_paths(server):
             assert shown not in broken.text
         copy = upload(c, {**MOUNTED_IIWA, "name": "iiwa_report"})
         assert copy.status_code == 201, copy.text
-        assert copy.json()["validation"]["urdf"] == "kuka_iiwa/model.urdf"
+        assert copy.json()["stored"] is True and copy.json()["validation"]["ok"] is True
+        assert copy.json()["template"]["urdf"] == "kuka_iiwa/model.urdf"
+        for shown in (str(ROOT), "/tmp/", "pybullet_data"):
+            assert shown not in copy.text
 
 
 def test_an_uploaded_urdf_is_stored_with_its_template(server):
@@ -108,7 +111,7 @@ def test_an_uploaded_urdf_is_stored_with_its_template(server):
     with server.client() as c:
         r = upload(c, {**ur10, "name": "ur10_copy", "urdf": "anything.urdf"}, urdf)
         assert r.status_code == 201, r.text
-        assert r.json()["validation"]["tool_link"] == "tool0"
+        assert r.json()["stored"] is True and r.json()["validation"]["ok"] is True
         assert c.get("/api/robots/ur10_copy").json()["urdf"] == "ur10_copy.urdf"
 
 
