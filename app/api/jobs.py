@@ -17,7 +17,9 @@ from app.api.access import submitter
 from app.api.deps import MAX_ROW_ID, AfterSeq, DbDep, RegistryDep, SettingsDep
 from app.api.schemas import JobCreated, JobPublic, TraceRow, error_responses
 from app.jobs.intake import rerun_job, submit_job
+from app.jobs.options import ModelChoice, Placement, SceneOptions, form_json_schema
 from app.jobs.otel import otel_trace
+from app.pipeline.schemas import PipelineOptions
 from app.store import control
 from app.store import queries as q
 from app.store.tables import TERMINAL_STATES
@@ -31,14 +33,24 @@ async def create_job(db: DbDep, settings: SettingsDep, registry: RegistryDep,
                      cad_image: UploadFile = File(..., description="PNG or JPEG drawing"),
                      task: str = Form(..., description="e.g. 'Disassemble the battery pack'"),
                      robot: str = Form("panda"), scene: str = Form("SB"),
-                     placement: str | None = Form(None, description='JSON {"x","y","z","yaw"}'),
-                     models: str | None = Form(None, description='JSON {module: "provider:model"}'),
+                     placement: str | None = Form(
+                         None, description='JSON {"x", "y", "z", "yaw"}: where the product '
+                                           'stands (contentSchema: Placement)',
+                         json_schema_extra=form_json_schema(Placement)),
+                     models: str | None = Form(
+                         None, description='JSON {module: "provider:model"} (contentSchema: '
+                                           'ModelChoice)',
+                         json_schema_extra=form_json_schema(ModelChoice)),
                      scene_options: str | None = Form(
-                         None, description='JSON {"disturb": {"after_step", "dx", "dy"}}'),
+                         None, description='JSON {"disturb", "missing", "knock_off", '
+                                           '"realism"}: the simulated world (contentSchema: '
+                                           'SceneOptions)',
+                         json_schema_extra=form_json_schema(SceneOptions)),
                      pipeline: str | None = Form(
                          None, description='JSON {"entities": "per_step"|"plan", '
                                            '"presence": "matching"|"perception"}: fewer model '
-                                           'calls per step'),
+                                           'calls per step (contentSchema: PipelineOptions)',
+                         json_schema_extra=form_json_schema(PipelineOptions)),
                      who: str | None = Depends(submitter),
                      ) -> JobCreated:
     """Queue a disassembly job for an uploaded exploded-view drawing."""

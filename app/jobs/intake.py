@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import io
-import json
-import math
 import re
 import struct
 import warnings
@@ -17,11 +15,17 @@ from pydantic import ValidationError
 
 from app.config import Settings
 from app.errors import BadInput, Conflict, NotFound, TooLarge, UnsupportedMedia
+from app.jobs.options import (
+    ModelChoice,
+    Placement,
+    SceneOptions,
+    as_row,
+    parse_form_json,
+)
 from app.llm.registry import Registry
 from app.pipeline.loop import MODULES
 from app.pipeline.schemas import PipelineOptions
 from app.sim.products import PRODUCTS, ProductSpec, validate_product
-from app.sim.realism import parse_realism
 from app.sim.robot import list_templates, use_template_source
 from app.store import queries as q
 from app.store import robots as stored_robots
@@ -174,25 +178,6 @@ def _check_jpeg_markers(data: bytes) -> None:
             pos = end.start()
 
 
-def parse_placement(raw: str | None) -> dict[str, float]:
-    """`{x, y, z, yaw}` from the form field; missing keys are 0."""
-    if not raw:
-        return {"x": 0.0, "y": 0.0, "z": 0.0, "yaw": 0.0}
-    value = _json_object(raw, "placement")
-    unknown = set(value) - {"x", "y", "z", "yaw"}
-    if unknown:
-        raise BadInput(f"placement has unknown keys {sorted(unknown)}; use x, y, z, yaw")
-    out: dict[str, float] = {}
-    for key in ("x", "y", "z", "yaw"):
-        v = value.get(key, 0.0)
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise BadInput(f"placement.{key} must be a finite number")
-        out[key] = float(v)
-    if not (-0.3 <= out["x"] <= 0.3 and -0.3 <= out["y"] <= 0.3 and 0.0 <= out["z"] <= 0.3):
-        raise BadInput("placement must keep x and y within ±0.3 m and z within 0..0.3 m")
-    return out
-
-
 def use_store_robots(db: Database) -> None:
     """Let this process find the robot templates uploaded to `db` (any host's uploads), as
     well as the files in the robot directories."""
@@ -235,63 +220,14 @@ def add_product(db: Database, raw: dict[str, Any]) -> ProductSpec:
 
 
 def parse_scene_options(raw: str | None) -> dict[str, Any] | None:
-    """Simulated-world options.
-
-    `{"disturb": {"after_step", "dx", "dy"}}`: the product is moved by (dx, dy) m once that step
-    has finished, as a person bumping it would (tests continuous sensing).
-    `{"missing": ["cell"]}`: the product starts without those parts (by part type, name or id),
-    so the robot has to ask a person (tests the human in the loop).
-    `{"knock_off": {"step": 0, "after_s": 0.3}}`: on that step's first try the part comes off
-    the cup this long into the transit (tests step verification).
-    `{"realism": {"level": "realistic", "seed": 1, ...knobs}}`: a randomised, seeded cell
-    (light, sensor, depth, camera pose, table, tints, clutter; app.sim.realism.KNOBS).
-    """
-    if not raw:
-        return None
-    value = _json_object(raw, "scene_options")
-    unknown = set(value) - {"disturb", "missing", "knock_off", "realism"}
-    if unknown:
-        raise BadInput(f"scene_options has unknown keys {sorted(unknown)}; "
-                       "known: disturb, missing, knock_off, realism")
-    if "realism" in value:
-        try:
-            value["realism"] = parse_realism(value["realism"])
-        except ValueError as exc:
-            raise BadInput(str(exc)) from None
-    knock = value.get("knock_off")
-    if knock is not None:
-        step, after = (knock.get("step"), knock.get("after_s", 0.3)) if isinstance(knock, dict) \
-            else (None, None)
-        if (isinstance(step, bool) or not isinstance(step, int) or step < 0
-                or isinstance(after, bool) or not isinstance(after, int | float)
-                or not 0 <= after <= 10):
-            raise BadInput('scene_options.knock_off is {"step": int, "after_s": 0..10}')
-        value["knock_off"] = {"step": step, "after_s": float(after)}
-    missing = value.get("missing")
-    if missing is not None and (not isinstance(missing, list) or len(missing) > 20
-                                or not all(isinstance(m, str) and m.strip() for m in missing)):
-        raise BadInput('scene_options.missing is a list of part types, names or ids, '
-                       'e.g. ["cell"]')
-    disturb = value.get("disturb")
-    if disturb is not None:
-        if not isinstance(disturb, dict) or set(disturb) - {"after_step", "dx", "dy"}:
-            raise BadInput('scene_options.disturb is {"after_step": int, "dx": m, "dy": m}')
-        step = disturb.get("after_step", 0)
-        if isinstance(step, bool) or not isinstance(step, int) or step < 0:
-            raise BadInput("scene_options.disturb.after_step must be a step index >= 0")
-        for key in ("dx", "dy"):
-            v = disturb.get(key, 0.0)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not abs(v) <= 0.2:
-                raise BadInput(f"scene_options.disturb.{key} must be a number within ±0.2 m")
-        value["disturb"] = {"after_step": step, "dx": float(disturb.get("dx", 0.0)),
-                            "dy": float(disturb.get("dy", 0.0))}
-    return value
+    """scene_options (see `app.jobs.options.SceneOptions`) as a job row stores it."""
+    return as_row(parse_form_json(raw, "scene_options", SceneOptions))
 
 
-def check_missing(options: dict[str, Any] | None, product: ProductSpec) -> None:
+def check_missing(options: SceneOptions | None, product: ProductSpec) -> None:
     """Refuse a scene_options.missing name that matches no removable part of the product
     (it would be ignored, and the job would run as if nothing were left out)."""
-    missing = (options or {}).get("missing") or []
+    missing = (options.missing if options else None) or []
     removable = [p for p in product.parts if p.rests_on]
     valid = sorted({k for p in removable for k in (p.id, p.name, p.type)})
     known = {k.lower() for k in valid}
@@ -301,32 +237,13 @@ def check_missing(options: dict[str, Any] | None, product: ProductSpec) -> None:
                        f"{', '.join(unknown)}; valid names: {', '.join(valid)}")
 
 
-def parse_pipeline(raw: str | dict | None) -> dict[str, str] | None:
-    """The `pipeline` job option (fewer model calls per step), validated; None: the default."""
-    if not raw:
-        return None
-    value = _json_object(raw, "pipeline") if isinstance(raw, str) else dict(raw)
-    try:
-        options = PipelineOptions.model_validate(value)
-    except ValidationError as exc:
-        problems = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors())
-        raise BadInput(f"pipeline: {problems}") from None
-    return options.model_dump()
-
-
 def parse_models(raw: str | dict | None, settings: Settings, registry: Registry,
                  base: dict[str, str] | None = None) -> dict[str, str]:
     """The model id per module: given ones checked, the rest from `base` or the server default.
 
     A `"default"` key sets every module the request does not name.
     """
-    given = (_json_object(raw, "models") if isinstance(raw, str) else dict(raw)) if raw else {}
-    unknown = set(given) - set(MODULES) - {"default"}
-    if unknown:
-        raise BadInput(f"models has unknown modules {sorted(unknown)}; modules are "
-                       f"{', '.join(MODULES)} (or default)")
-    if not all(isinstance(v, str) and v.strip() for v in given.values()):
-        raise BadInput('models maps module names to model ids such as "ollama:qwen2.5vl:7b"')
+    given = as_row(parse_form_json(raw, "models", ModelChoice)) or {}
     rest = base or {m: settings.default_models.get(m, settings.default_model) for m in MODULES}
     if "default" in given:
         rest = dict.fromkeys(MODULES, given["default"].strip())
@@ -336,23 +253,7 @@ def parse_models(raw: str | dict | None, settings: Settings, registry: Registry,
     return models
 
 
-MAX_FIELD_CHARS = 100_000  # a JSON form field longer than this is not a real request
 MAX_TASK_CHARS = 2_000
-
-
-def _json_object(raw: str, field: str) -> dict[str, Any]:
-    """A form field's JSON object; BadInput (422) for anything else, however malformed."""
-    if len(raw) > MAX_FIELD_CHARS:
-        raise BadInput(f"{field} is longer than {MAX_FIELD_CHARS} characters")
-    try:
-        value = json.loads(raw)
-    except json.JSONDecodeError as exc:
-        raise BadInput(f"{field} is not valid JSON: {exc.msg}") from exc
-    except RecursionError:  # e.g. 100 000 nested brackets
-        raise BadInput(f"{field} is nested too deeply") from None
-    if not isinstance(value, dict):
-        raise BadInput(f"{field} must be a JSON object")
-    return value
 
 
 def submit_job(db: Database, settings: Settings, registry: Registry, *, data: bytes, task: str,
@@ -375,16 +276,16 @@ def submit_job(db: Database, settings: Settings, registry: Registry, *, data: by
         product = find_product(db, scene)
     except NotFound as exc:
         raise BadInput(str(exc)) from exc
-    where = parse_placement(placement)
-    options = parse_scene_options(scene_options)
+    where = parse_form_json(placement, "placement", Placement) or Placement()
+    options = parse_form_json(scene_options, "scene_options", SceneOptions)
     check_missing(options, product)
     chosen = parse_models(models, settings, registry)
-    layout = parse_pipeline(pipeline)
+    layout = parse_form_json(pipeline, "pipeline", PipelineOptions)
     media_type = check_image(data, settings)
     return q.create_job(db, cad_bytes=data, media_type=media_type, task=task, robot=robot,
-                        scene=scene, placement=where, models=chosen, scene_options=options,
-                        pipeline=layout, submitted_by=submitted_by,
-                        admission=admission(settings))
+                        scene=scene, placement=where.model_dump(), models=chosen,
+                        scene_options=as_row(options), pipeline=as_row(layout),
+                        submitted_by=submitted_by, admission=admission(settings))
 
 
 def admission(settings: Settings) -> q.Admission:

@@ -16,6 +16,7 @@ from app.jobs.answers import apply_answer, ask_about
 from app.jobs.heartbeat import Heartbeat
 from app.jobs.hooks import PauseRequested, StoreHooks, WorkerStopping
 from app.jobs.intake import find_product
+from app.jobs.options import SceneOptions
 from app.jobs.results import LOST, finish_scored
 from app.jobs.resume import resume_at
 from app.jobs.scenario import with_scenario
@@ -51,11 +52,12 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
     cell: SimCell | None = None
     hooks: StoreHooks | None = None
     try:
+        options = SceneOptions.of(job)
         cell = SimCell(find_product(db, job.scene), load_template(job.robot), job.placement or {},
                        plan_time=settings.planning_time_s, pace=settings.sim_pace,
-                       planner=settings.planner, realism=(job.scene_options or {}).get("realism"))
-        if (job.scene_options or {}).get("missing"):
-            cell.withhold(job.scene_options["missing"])
+                       planner=settings.planner, realism=options.realism)
+        if options.missing:
+            cell.withhold(options.missing)
         if job.cell_state:
             cell.restore(job.cell_state)
             cell.drain_scene_frames()  # the pose before restoring would flash in the 3D view
@@ -79,7 +81,7 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         caller.halt, caller.on_phase = heartbeat.halt, heartbeat.set_phase
         hooks.store_frames(None)  # the cell at rest, so the 3D view has something to draw
         heartbeat.set_phase("loop")
-        loop.run(job_input, cell, caller, with_scenario(hooks, job.scene_options, cell))
+        loop.run(job_input, cell, caller, with_scenario(hooks, options, cell))
         hooks.check_halt()  # stopped in the last step's verification: it parks all the same
         return finish_scored(db, job, owner, "succeeded", cell)
     except q.LeaseLost:

@@ -1,8 +1,8 @@
 """Test-only scene faults a job's scene_options ask for, as one object beside the store hooks.
 
-`knock_off` ({"step", "after_s"}) has the cup lose its part that long into the step's action;
-`disturb` ({"after_step", "dx", "dy"}) bumps the product once that step has succeeded. They
-act on the simulated cell only; the store sees what follows from them, as from a real bump.
+`knock_off` (`options.KnockOff`) has the cup lose its part that long into the step's action;
+`disturb` (`options.Disturb`) bumps the product once that step has succeeded. They act on the
+simulated cell only; the store sees what follows from them, as from a real bump.
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from app.jobs.options import Disturb, KnockOff, SceneOptions
 from app.pipeline.loop import JobHooks
 from app.pipeline.schemas import Plan
 from app.sim.cell import SimCell
@@ -19,14 +20,13 @@ from app.sim.cell import SimCell
 class Scenario:
     """The faults of one run; `knock_off` fires at most once per run."""
 
-    knock_off: dict[str, Any] | None = None
-    disturb: dict[str, Any] | None = None
+    knock_off: KnockOff | None = None
+    disturb: Disturb | None = None
     knocked: bool = False
 
     @classmethod
-    def from_options(cls, options: dict[str, Any] | None) -> Scenario:
-        options = options or {}
-        return cls(knock_off=options.get("knock_off"), disturb=options.get("disturb"))
+    def from_options(cls, options: SceneOptions) -> Scenario:
+        return cls(knock_off=options.knock_off, disturb=options.disturb)
 
     def __bool__(self) -> bool:
         return bool(self.knock_off or self.disturb)
@@ -34,15 +34,15 @@ class Scenario:
     def on_progress(self, cell: SimCell, index: int, event: str) -> None:
         """Before the step's action runs: arm the knock-off it asks for."""
         knock = self.knock_off
-        if event == "action" and knock and knock["step"] == index and not self.knocked:
+        if event == "action" and knock and knock.step == index and not self.knocked:
             self.knocked = True
-            cell.knock_off(knock["after_s"])
+            cell.knock_off(knock.after_s)
 
     def after_step(self, cell: SimCell, index: int) -> None:
         """Once the step has succeeded (before its cell state is kept): bump the product."""
         disturb = self.disturb
-        if disturb and int(disturb.get("after_step", -1)) == index:
-            cell.disturb(float(disturb.get("dx", 0.0)), float(disturb.get("dy", 0.0)))
+        if disturb and disturb.after_step == index:
+            cell.disturb(disturb.dx, disturb.dy)
 
 
 class ScenarioHooks:
@@ -76,7 +76,7 @@ class ScenarioHooks:
         self.inner.check_halt()
 
 
-def with_scenario(hooks: JobHooks, options: dict[str, Any] | None, cell: SimCell) -> JobHooks:
+def with_scenario(hooks: JobHooks, options: SceneOptions, cell: SimCell) -> JobHooks:
     """The hooks the loop gets: `hooks` itself, or wrapped to play the options' faults."""
     scenario = Scenario.from_options(options)
     return ScenarioHooks(hooks, scenario, cell) if scenario else hooks

@@ -22,6 +22,7 @@ import viser
 from app import trust
 from app.config import Settings
 from app.jobs.intake import find_product
+from app.jobs.options import SceneOptions
 from app.sim.robot import load_template
 from app.store import keys
 from app.store import queries as q
@@ -97,7 +98,7 @@ class Viewer:
     def layout(self, job: Job) -> Layout:
         """The static cell of a job (robot, product, placement, realism), built once per
         combination."""
-        realism = (job.scene_options or {}).get("realism")
+        realism = SceneOptions.of(job).realism
         key = (job.robot, job.scene, json.dumps(job.placement or {}, sort_keys=True),
                json.dumps(realism, sort_keys=True))
         with self._lock:
