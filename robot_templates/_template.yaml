@@ -1,13 +1,21 @@
-# Copy this file to robot_templates/<name>.yaml (or upload it: POST /api/robots, with the URDF
-# as a second file if pybullet_data has none) to add a robot. Files starting with "_" are not
-# robots. Every per-robot fact lives here: the code has no branch on a robot's name.
-# Validation (app/sim/validate.py) loads the URDF in a scratch pybullet client and checks the
-# tool link exists, the home pose is collision-free, the deposit and a point above the product
-# are reachable by IK.
+# Copy this file to robot_templates/<name>.yaml (or upload it: POST /api/robots, alone, with
+# its URDF and meshes, or with its description package; see `urdf` below) to add a robot.
+# Files starting with "_" are not robots. Every per-robot fact lives here: the code has no
+# branch on a robot's name. Validation is a dry run (app/sim/validate.py; POST
+# /api/robots?dry_run=true shows its report): the URDF loads, the cell builds, and the arm
+# reaches, clears the cell, keeps out of the camera's view and picks the products' parts.
 
 name: my_robot                          # lower case, digits, _; also the file name
-# Relative to robot_templates/urdf/ (or the upload directory's urdf/), else to pybullet_data,
-# or an absolute path. Simple collision geometry (boxes, capsules) plans fastest.
+# The URDF, by the way the robot is added:
+# - a file here or an upload without a URDF: a path in the robot library, relative to
+#   robot_templates/urdf/ (or ACTFLEX_ROBOT_DIR's urdf/), else to pybullet_data, e.g.
+#   kuka_iiwa/model.urdf (a template file in robot_templates/ may also give an absolute path);
+# - an upload with `urdf` (and `meshes`): anything, e.g. my_robot.urdf; it is stored as
+#   <name>.urdf, and meshes are named by the paths the URDF gives them;
+# - an upload with `package` (a zip or tar of ROS-style package folders): the URDF or .xacro
+#   file's path from the archive root, e.g. my_arm_description/urdf/arm.urdf.xacro; kept as
+#   written. Its meshes are package://<pkg>/... or relative paths (README, "Robots").
+# Simple collision geometry (boxes, capsules) plans fastest.
 urdf: kuka_iiwa/model.urdf
 # Where the base frame stands in the world (table-top) frame; rpy in radians, fixed axes.
 base_pose: {xyz: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.0]}

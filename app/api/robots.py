@@ -188,7 +188,7 @@ def _validate_and_store(db: Database, template: RobotTemplate, upload: _Upload,
     if dry:
         return answer
     if not report["ok"]:
-        raise BadInput(_failures(report))
+        raise BadInput(validate.failure_summary(report))  # each failed check and its advice
     stored_robots.save_robot(db, template.name, stored.model_dump(mode="json"), upload.urdf,
                              upload.files)
     return {**answer, "stored": True}
@@ -219,14 +219,6 @@ def _name_check(name: str, taken: bool) -> dict:
             "detail": f"a robot named {name!r} exists already" if taken else
             f"no robot is named {name!r} yet",
             "suggestion": "choose another name" if taken else None, "data": {}}
-
-
-def _failures(report: dict) -> str:
-    """A failed report as one message: each failed check's detail and suggestion."""
-    failed = [f"{c['name']}: {c['detail']}"
-              + (f" (suggestion: {c['suggestion']})" if c.get("suggestion") else "")
-              for c in report["checks"] if not c["ok"]]
-    return f"robot {report['robot']!r} failed validation: " + "; ".join(failed)
 
 
 def _public(value: Any, names: dict[str, str]) -> Any:
