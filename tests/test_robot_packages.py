@@ -57,6 +57,15 @@ def obj(size: tuple[float, float, float]) -> bytes:
     return ("\n".join(lines) + "\n").encode()
 
 
+def png() -> bytes:
+    """A small grey texture."""
+    from PIL import Image
+
+    out = io.BytesIO()
+    Image.new("RGB", (4, 4), (128, 128, 128)).save(out, "PNG")
+    return out.getvalue()
+
+
 def link(name: str, mesh: str, z: float) -> str:
     geometry = f'<geometry><mesh filename="{mesh}"/></geometry>'
     return (f'<link name="{name}"><inertial><mass value="1"/><inertia ixx="0.01" ixy="0" '
@@ -113,7 +122,8 @@ def arm_files(urdf: str | None = None) -> dict[str, bytes]:
         f"{PKG}/urdf/arm.urdf.xacro": ARM_XACRO.encode(),
         f"{PKG}/urdf/parts.xacro": PARTS_XACRO.encode(),
         f"{PKG}/meshes/base.obj": obj((0.2, 0.2, 0.1)),
-        f"{PKG}/meshes/base.mtl": b"newmtl grey\nKd 0.5 0.5 0.5\n",
+        f"{PKG}/meshes/base.mtl": b"newmtl grey\nKd 0.5 0.5 0.5\nmap_Kd -s 1 1 1 grey.png\n",
+        f"{PKG}/meshes/grey.png": png(),
         f"{PKG}/meshes/upper.stl": stl((0.06, 0.06, 0.3)),
         f"{PKG}/meshes/fore.stl": stl((0.05, 0.05, 0.3)),
         f"{PKG}/meshes/unused.stl": stl((0.01, 0.01, 0.01)),  # not referenced: not stored
@@ -145,7 +155,8 @@ def test_a_package_becomes_one_urdf_with_plain_references():
     found = read_package(as_zip(arm_files()), f"{PKG}/urdf/arm.urdf", max_bytes=1 << 20)
     base, upper, fore = (f"meshes/{PKG}/meshes/{n}" for n in ("base.obj", "upper.stl",
                                                                "fore.stl"))
-    assert set(found.files) == {base, upper, fore, f"meshes/{PKG}/meshes/base.mtl"}
+    assert set(found.files) == {base, upper, fore, f"meshes/{PKG}/meshes/base.mtl",
+                                f"meshes/{PKG}/meshes/grey.png"}  # the .obj's material
     assert found.references == {f"package://{PKG}/meshes/base.obj": base,
                                 f"package://{PKG}/meshes/upper.stl": upper,
                                 "../meshes/fore.stl": fore}
@@ -154,7 +165,7 @@ def test_a_package_becomes_one_urdf_with_plain_references():
 
 def test_xacro_expands_with_find_and_macros_without_ros():
     found = read_package(as_tar(arm_files()), f"{PKG}/urdf/arm.urdf.xacro", max_bytes=1 << 20)
-    assert len(found.files) == 4 and b"xacro" not in found.urdf.replace(b"xmlns:xacro", b"")
+    assert len(found.files) == 5 and b"xacro" not in found.urdf.replace(b"xmlns:xacro", b"")
     assert f"meshes/{PKG}/meshes/fore.stl".encode() in found.urdf
     assert b"/tmp" not in found.urdf and b'<mass value="1.0"' in found.urdf
 

@@ -390,21 +390,24 @@ def _check_mesh_format(ref: str, found: str, root: Path) -> None:
 
 
 def _companions(root: Path, found: str) -> list[str]:
-    """Files pybullet reads beside an .obj: its material libraries and their texture images
+    """Files pybullet reads beside an .obj: its material libraries and their diffuse textures
     (those the archive has; pybullet goes on without a missing one)."""
-    if not found.lower().endswith((".obj", ".mtl")):
+    if not found.lower().endswith(".obj"):
         return []
-    keyword = b"mtllib" if found.lower().endswith(".obj") else b"map_Kd"
-    folder = posixpath.dirname(found)
-    out = []
+    libraries = _named_in(root, found, b"mtllib")
+    return [*libraries, *(image for lib in libraries for image in _named_in(root, lib, b"map_Kd"))]
+
+
+def _named_in(root: Path, found: str, keyword: bytes) -> list[str]:
+    """The archive files that the `keyword` lines of the text file `found` name, relative to
+    its folder (the file name ends the line, after any options)."""
+    folder, out = posixpath.dirname(found), []
     for line in (root / found).read_bytes().splitlines():
         words = line.strip().split()
-        if len(words) < 2 or words[0] != keyword:
-            continue
-        name = words[-1].decode("utf-8", "replace")  # the file name ends the line
-        path = posixpath.normpath(posixpath.join(folder, name))
-        if not path.startswith(("../", "/")) and path != ".." and (root / path).is_file():
-            out += [path, *_companions(root, path)]
+        if len(words) >= 2 and words[0] == keyword:
+            path = posixpath.normpath(posixpath.join(folder, words[-1].decode("utf-8", "replace")))
+            if path != ".." and not path.startswith(("../", "/")) and (root / path).is_file():
+                out.append(path)
     return out
 
 
