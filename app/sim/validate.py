@@ -104,6 +104,7 @@ def dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = 
         report.add(Check("cell_builds", False, f"the cell cannot be built: {exc}"))
         return report.to_dict(time.perf_counter() - t0)
     with cell:
+        report.add(_check_tool_axis(cell))
         report.add(_check_reach(cell))
         report.add(_check_home(cell))
         report.add(_check_marker(cell))
@@ -177,6 +178,46 @@ def _joint_hint(movable: list[int], info: list) -> str:
     names = ", ".join(f"{j} {info[j][1].decode()}" for j in movable)
     last = info[-1][12].decode() if info else "?"
     return f"the movable joints are {names or 'none'}; the last link is {len(info) - 1} ({last})"
+
+
+def _check_tool_axis(cell: Any) -> Check:
+    """Whether the tool link's z axis points out of the arm, as a flange's does: the simulated
+    cup is mounted along it, so a wrong axis passes every simulated pick and fails on the
+    real arm. A note, never a failure: some arms hang their cup down from a level link.
+
+    Out of the arm is the direction from the nearest link origin up the chain (at least 2 cm
+    away) to the tool link's origin."""
+    arm = cell.arm
+    with arm.probing():
+        arm.set(arm.home)
+        tool, rot = arm.link_pose()
+        link = arm.tool_link
+        while link >= 0:
+            link = p.getJointInfo(arm.body, link, physicsClientId=arm.cid)[16]
+            origin = (np.asarray(p.getBasePositionAndOrientation(arm.body,
+                                                                 physicsClientId=arm.cid)[0])
+                      if link < 0 else arm.link_pose(link)[0])
+            if np.linalg.norm(tool - origin) >= 0.02:
+                break
+    out = (tool - origin) / max(1e-9, float(np.linalg.norm(tool - origin)))
+    axes = {name: float(rot[:, k] @ out) for k, name in enumerate("xyz")}
+    data = {"cos_z_out": round(axes["z"], 3)}
+    if axes["z"] >= 0.7:
+        return Check("tool_axis", True, "the tool link's z axis points out of the arm", data=data)
+    best = max(axes, key=lambda k: abs(axes[k]))
+    sign = "" if axes[best] > 0 else "-"
+    return Check("tool_axis", True, f"the tool link's z axis does not point out of the arm "
+                 f"(its {sign}{best} axis does); the simulated cup is mounted along z",
+                 "if the real cup is mounted along the flange's axis, add a fixed joint and a "
+                 f"link to the URDF whose z axis is the tool link's {sign}{best} axis (rpy "
+                 f"{_rpy_to_z(best, sign)}) and make that link tool_link", data)
+
+
+def _rpy_to_z(axis: str, sign: str) -> str:
+    """The URDF rpy of a child frame whose z axis is the parent's axis `sign``axis`."""
+    turns = {("x", ""): "0 1.5708 0", ("x", "-"): "0 -1.5708 0", ("y", ""): "-1.5708 0 0",
+             ("y", "-"): "1.5708 0 0", ("z", "-"): "3.1416 0 0", ("z", ""): "0 0 0"}
+    return f'"{turns[(axis, sign)]}"'
 
 
 def _check_reach(cell: Any) -> Check:
