@@ -63,8 +63,8 @@ class Settings(BaseSettings):
     model_probe_timeout_s: float = 2.0  # GET /api/models asks each endpoint this long
     sqlite_busy_timeout_ms: int = 10_000
 
-    # Robots: uploaded templates (POST /api/robots) and their URDFs go here; empty means
-    # robot_templates/. Built-in templates are always found in robot_templates/ too.
+    # Robots: a directory of template files (and their urdf/) read besides robot_templates/;
+    # empty: robot_templates/ only. Uploads (POST /api/robots) are kept in the store.
     robot_dir: str = ""
     max_urdf_bytes: int = 2 * 1024 * 1024
     max_robot_package_bytes: int = 64 * 1024 * 1024  # an uploaded package, unpacked

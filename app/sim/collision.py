@@ -185,7 +185,7 @@ class CollisionChecker:
     def first_contact(self, q: np.ndarray) -> Contact | None:
         """The first thing q brings too close (robot, cup and held part against the table, the
         obstacles and the arm itself), or None when q is clear."""
-        cid, arm, held = self.cid, self.arm, self.cup.held
+        arm, held = self.arm, self.cup.held
         self._pose(q)
         movers = [self.cup.body] + ([held] if held is not None else [])
         hits = [pt for pt in self._near(arm.body, self.table) if pt[3] not in self.table_ok]
