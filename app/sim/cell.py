@@ -225,7 +225,7 @@ class SimCell:
         """Run one primitive; a failure is an ActionResult with a reason, the arm back home."""
         motion = self.motion
         motion.segments = []
-        motion.max_penetration = 0.0
+        motion.max_penetration, motion.deepest_contact = 0.0, None
         t0 = motion.time
         try:
             if action.type not in self.template.primitives:

@@ -148,7 +148,7 @@ class CollisionChecker:
             return f"the held {self.labels.get(body, 'part')}"
         return self.labels.get(body, f"body {body}")
 
-    def _contact(self, points: list) -> Contact:
+    def contact_of(self, points: list) -> Contact:
         """The deepest of pybullet's closest points as a named contact."""
         pt = min(points, key=lambda c: c[8])
         return Contact(self._label(pt[1], pt[3]), self._label(pt[2], pt[4]), float(pt[8]))
@@ -179,7 +179,7 @@ class CollisionChecker:
             hits = [pt for pt in p.getClosestPoints(body, body, d, linkIndexA=a, linkIndexB=b,
                                                     physicsClientId=cid) if pt[8] < least]
             if hits:
-                return self._contact(hits)
+                return self.contact_of(hits)
         return None
 
     def first_contact(self, q: np.ndarray) -> Contact | None:
@@ -190,20 +190,20 @@ class CollisionChecker:
         movers = [self.cup.body] + ([held] if held is not None else [])
         hits = [pt for pt in self._near(arm.body, self.table) if pt[3] not in self.table_ok]
         if hits:
-            return self._contact(hits)
+            return self.contact_of(hits)
         for body in movers:
             if hits := self._near(body, self.table):
-                return self._contact(hits)
+                return self.contact_of(hits)
         for ob in self.obstacles:
             for body in [arm.body, *movers]:
                 if hits := self._near(body, ob):
-                    return self._contact(hits)
+                    return self.contact_of(hits)
         if contact := self._self_contact():
             return contact
         if held is not None:
             hits = [pt for pt in self._near(held, arm.body) if pt[4] not in self._held_ignore]
             if hits:
-                return self._contact(hits)
+                return self.contact_of(hits)
         return None
 
     def valid(self, q: np.ndarray) -> bool:

@@ -19,7 +19,7 @@ import pybullet as p
 from app.errors import MotionFailed
 from app.pipeline.schemas import Action
 from app.sim.arm import DOWN, Arm
-from app.sim.collision import CollisionChecker
+from app.sim.collision import CollisionChecker, Contact
 from app.sim.gripper import VacuumCup
 from app.sim.motion import sample_path, trapezoid_duration, trapezoid_position
 from app.sim.planner import Halt, plan_joint_path, planner_class
@@ -101,6 +101,9 @@ class Motion:
         self.segments: list[dict[str, Any]] = []
         self.max_penetration = 0.0  # metres, deepest robot/cup contact since the last reset
         self.release_tilt_deg = 0.0  # the cup's tilt at the last release goal found
+        self.moving = "idle"  # the segment the arm is in (named in the deepest contact)
+        # The segment and contact of max_penetration: what went into what, where.
+        self.deepest_contact: tuple[str, Contact] | None = None
         # (body, link) of everything on the robot that can collide: arm links and the cup.
         self._solid_links = [(arm.body, k) for k in range(-1, arm.num_links)
                              if p.getCollisionShapeData(arm.body, k, physicsClientId=self.cid)]
@@ -166,7 +169,9 @@ class Motion:
                     continue  # the base standing on the table
                 for pt in p.getClosestPoints(robot, body, 0.0, linkIndexA=link,
                                              physicsClientId=cid):
-                    deepest = max(deepest, -pt[8])
+                    if -pt[8] > deepest:
+                        deepest = -pt[8]
+                        self.deepest_contact = (self.moving, self.checker.contact_of([pt]))
         self.max_penetration = deepest
 
     def _keep_pace(self) -> None:
@@ -233,7 +238,7 @@ class Motion:
             except MotionFailed as exc:
                 raise self._explained(exc, name, start, goal) from None
         self.phase("motion")
-        t0 = self.time
+        t0, self.moving = self.time, name
         for q, qd in sample_path(path.waypoints, self.vmax, self.amax, DT):
             self.tick(q, qd)
             if (name == "transit" and self.knock_off_after_s is not None
@@ -284,7 +289,7 @@ class Motion:
         planning = time.perf_counter() - t_plan
         self.phase("motion")
         total = trapezoid_duration(dist, CART_SPEED, CART_ACC)
-        t0, touched, length = self.time, None, 0.0
+        t0, touched, length, self.moving = self.time, None, 0.0, name
         steps = max(1, math.ceil(total / DT))
         prev, i = qs[0], 0
         for k in range(1, steps + 1):

@@ -399,9 +399,10 @@ def _check_picks(template: RobotTemplate, product: ProductSpec,
                              f"failed ({result.reason}): {result.message}",
                              _pick_advice(cell, point, result.reason), data)
             if result.max_penetration_mm > MAX_PENETRATION_MM:
+                segment, contact = cell.motion.deepest_contact or ("?", "the scene")
                 return Check(name, False, f"{product.name} at {where}: picking the {part_id} "
-                             f"pushed the robot {result.max_penetration_mm:.1f} mm into the "
-                             "scene", "check the collision shapes of the tool links", data)
+                             f"pushed the robot {result.max_penetration_mm:.1f} mm deep during "
+                             f"the {segment} ({contact})", _penetration_advice(segment), data)
             pos, _ = p.getBasePositionAndOrientation(cell.scene.parts[part_id],
                                                      physicsClientId=cell.cid)
             if not in_deposit(pos, cell.deposit_world):
@@ -415,12 +416,27 @@ def _check_picks(template: RobotTemplate, product: ProductSpec,
                                     "removed": done})
 
 
+def _penetration_advice(segment: str) -> str:
+    """What to change when the arm went into the scene on a move nobody plans around."""
+    if segment in ("descend", "lift", "recover_lift"):
+        return ("straight moves follow IK from the posture above the part, unplanned: a home "
+                "above and facing the product gives IK postures that keep the arm clear")
+    return "check the collision shapes of the links named"
+
+
 def _pick_advice(cell: Any, point: np.ndarray, reason: str | None) -> str | None:
     """What to change when a pick fails: a home IK starts well from, or more reach."""
     arm = cell.arm
     if reason == "unreachable":
-        return ("the point is out of the arm's reach from this base_pose: move the base "
-                "closer to the product")
+        base = np.asarray(cell.template.base_pose.xyz, float)
+        towards = (point - base)[:2] / max(1e-9, float(np.linalg.norm((point - base)[:2])))
+        moved = base.copy()
+        moved[:2] += towards * 0.05
+        return (f"the point is {np.linalg.norm((point - base)[:2]):.2f} m out and "
+                f"{point[2] - base[2]:.2f} m up from the base, beyond its reach with the cup "
+                "down: move the base towards the product (5 cm: base_pose xyz "
+                f"{np.round(moved, 3).tolist()}), or if the arm cannot, the product "
+                "(product_origin)")
     if reason != "no_path":
         return None
     above = point + np.array([0.0, 0.0, APPROACH_HEIGHT])
