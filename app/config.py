@@ -68,6 +68,7 @@ class Settings(BaseSettings):
     robot_dir: str = ""
     max_urdf_bytes: int = 2 * 1024 * 1024
     max_robot_package_bytes: int = 64 * 1024 * 1024  # an uploaded package, unpacked
+    robot_dry_run_timeout_s: float = 120.0  # a robot's dry run (own process) stops after this
 
     # Motion.
     planner: str = "RRTConnect"

@@ -2,13 +2,22 @@
 
 An upload is stored in the database (template, URDF and its files as blobs), so the workers of
 every host that share the store can run it; the built-in templates stay files in
-robot_templates/. A description package is unpacked and rewritten by app/sim/robot_package.py."""
+robot_templates/. A description package is unpacked and rewritten by app/sim/robot_package.py.
+
+A dry run (app.sim.validate.dry_run) runs in a child process of its own: pybullet holds the
+GIL for the 10-20 s it takes, and in this process it would stall every other request and
+event stream. `GET /robots/{name}/validation` keeps each report it computed, by template."""
 
 from __future__ import annotations
 
+import asyncio
+import json
+import multiprocessing
 import os
 import re
 import tempfile
+from collections import OrderedDict
+from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
@@ -49,11 +58,34 @@ def list_robots(db: DbDep) -> list[dict]:
 @router.get("/{name}", responses=error_responses(404, 422))
 def get_robot(name: Annotated[str, PathParam(examples=["panda"])], db: DbDep) -> dict:
     """One robot template in full."""
+    return _known_template(db, name).model_dump()
+
+
+@router.get("/{name}/validation", responses=error_responses(404, 422))
+async def robot_validation(name: str, db: DbDep, settings: SettingsDep,
+                           quick: bool = Query(False, description="one placement per product "
+                                               "instead of every corner of the grid: a few "
+                                               "seconds instead of 10-20")) -> dict:
+    """The dry-run report of a robot that exists (built in or uploaded): `{"name",
+    "validation": the report of app.sim.validate.dry_run, "template", "fields": what each
+    template field means}`. Computed in a child process on the first request and kept for
+    the same template afterwards; the answer names files as the template does."""
+    template = await run_in_threadpool(_known_template, db, name)
+    key = (name, json.dumps(template.model_dump(mode="json"), sort_keys=True), quick)
+    placements = _quick_placements(template) if quick else None
+    report = await _cached_report(key, lambda: _existing_report(
+        template, placements, settings.robot_dry_run_timeout_s))
+    return {"name": name, "validation": report, "template": template.model_dump(),
+            "fields": FIELD_HELP}
+
+
+def _known_template(db: Database, name: str) -> RobotTemplate:
+    """The template called `name`; NotFound lists the names there are."""
     use_store_robots(db)
     names = [t.name for t in list_templates()]
     if name not in names:
         raise NotFound(f"unknown robot {name!r}; available: {', '.join(names)}")
-    return load_template(name).model_dump()
+    return load_template(name)
 
 
 @router.post("", status_code=201,
@@ -85,7 +117,9 @@ async def upload_robot(settings: SettingsDep, db: DbDep, response: Response,
     whose report has it as the failed check `name_free`, so that one call shows everything.
     Input that cannot be checked at all (unreadable archive, missing mesh) is a 422 either way.
     Template, URDF and meshes are stored in the database, so the workers of every host that
-    shares it can run the robot."""
+    shares it can run the robot. The answer's `fields` says what each template field means.
+    A dry run longer than ACTFLEX_ROBOT_DRY_RUN_TIMEOUT_S is stopped: 422, reason
+    `dry_run_timeout`."""
     parsed = _parse(await _read(template, settings.max_urdf_bytes))
     if package is not None:
         if urdf is not None or meshes:
@@ -102,7 +136,9 @@ async def upload_robot(settings: SettingsDep, db: DbDep, response: Response,
         files = await _read_meshes(meshes or [], settings.max_urdf_bytes, urdf_bytes)
         stored_as = f"{parsed.name}.urdf" if urdf_bytes is not None else parsed.urdf
         upload = _Upload(urdf_bytes, files, stored_as)
-    result = await run_in_threadpool(_validate_and_store, db, parsed, upload, dry_run)
+    taken = await run_in_threadpool(_check_upload, db, parsed, upload, dry_run)
+    report = await _upload_report(parsed, upload, settings.robot_dry_run_timeout_s)
+    result = await run_in_threadpool(_answer_upload, db, parsed, upload, report, taken, dry_run)
     if dry_run:
         response.status_code = 200
     return result
@@ -167,10 +203,8 @@ async def _read(upload: UploadFile, limit: int) -> bytes:
     return data
 
 
-def _validate_and_store(db: Database, template: RobotTemplate, upload: _Upload,
-                        dry: bool) -> dict:
-    """Dry-run the template with its URDF in a scratch directory; store it unless `dry`, and
-    only if every check passed."""
+def _check_upload(db: Database, template: RobotTemplate, upload: _Upload, dry: bool) -> bool:
+    """Refuse what cannot be dry-run or stored at all; whether the name is taken already."""
     use_store_robots(db)
     taken = template.name in {t.name for t in list_templates()}
     if taken and not dry:
@@ -179,12 +213,18 @@ def _validate_and_store(db: Database, template: RobotTemplate, upload: _Upload,
         require_library_urdf(template)
     if f"{template.name}.urdf" in upload.files:
         raise BadInput(f"a mesh may not be named {template.name}.urdf, the URDF's own name")
-    report = _report(template, upload)
+    return taken
+
+
+def _answer_upload(db: Database, template: RobotTemplate, upload: _Upload, report: dict,
+                   taken: bool, dry: bool) -> dict:
+    """The upload's answer, with the name check in its report; the robot stored unless `dry`,
+    and only if every check passed."""
     report["checks"].insert(0, _name_check(template.name, taken))
     report["ok"] = report["ok"] and not taken
     stored = template.model_copy(update={"urdf": upload.stored_as})
     answer = {"name": template.name, "stored": False, "validation": report,
-              "template": stored.model_dump()}
+              "template": stored.model_dump(), "fields": FIELD_HELP}
     if dry:
         return answer
     if not report["ok"]:
@@ -194,23 +234,145 @@ def _validate_and_store(db: Database, template: RobotTemplate, upload: _Upload,
     return {**answer, "stored": True}
 
 
-def _report(template: RobotTemplate, upload: _Upload) -> dict:
-    """The dry run's report, with server paths shown as the names the uploader gave."""
+def _library_names() -> dict[str, str]:
+    """The robot library's folders, left out of what an answer shows."""
+    return {str(root.resolve()) + os.sep: "" for root in library_roots()}
+
+
+async def _upload_report(template: RobotTemplate, upload: _Upload, timeout_s: float) -> dict:
+    """The dry run of an upload, its URDF and files staged in a scratch directory that lives
+    until the child process is done with it."""
     with tempfile.TemporaryDirectory() as scratch:
-        checked = template
-        names = {str(root.resolve()) + os.sep: "" for root in library_roots()}
+        checked, names = template, _library_names()
         if upload.urdf is not None:
-            staged = Path(scratch) / f"{template.name}.urdf"
-            staged.write_bytes(upload.urdf)
-            for name, data in upload.files.items():  # next to the URDF, as it names them
-                (Path(scratch) / name).parent.mkdir(parents=True, exist_ok=True)
-                (Path(scratch) / name).write_bytes(data)
+            staged = await run_in_threadpool(_stage, upload, Path(scratch), template.name)
             checked = template.model_copy(update={"urdf": str(staged)})
             names = {str(staged): upload.stored_as, scratch: "upload", **names}
-        try:
-            return _public(validate.dry_run(checked), names)
-        except ActFlexError as exc:  # whatever failed, the template is what is wrong
-            raise BadInput(_without(str(exc), names)) from None
+        return await _public_dry_run(checked, names, None, timeout_s)
+
+
+def _stage(upload: _Upload, scratch: Path, name: str) -> Path:
+    """Write the uploaded URDF as <name>.urdf and its files next to it, as it names them."""
+    staged = scratch / f"{name}.urdf"
+    staged.write_bytes(upload.urdf or b"")
+    for file, data in upload.files.items():
+        (scratch / file).parent.mkdir(parents=True, exist_ok=True)
+        (scratch / file).write_bytes(data)
+    return staged
+
+
+async def _existing_report(template: RobotTemplate, placements: list[dict] | None,
+                           timeout_s: float) -> dict:
+    """The dry run of a robot that exists: its URDF by the path this process found it at (the
+    child knows no robot directory or store), named in the answer as the template names it."""
+    names = _library_names()
+    try:
+        path = template.urdf_path()
+    except ActFlexError:  # missing: the dry run's first check says so
+        return await _public_dry_run(template, names, placements, timeout_s)
+    names = {path: template.urdf, str(Path(path).parent) + os.sep: "", **names}
+    checked = template.model_copy(update={"urdf": path})
+    return await _public_dry_run(checked, names, placements, timeout_s)
+
+
+def _quick_placements(template: RobotTemplate) -> list[dict[str, float]]:
+    """One placement per product: the first corner of the grid the full dry run would use (a
+    robot with a small cell of its own has a small grid)."""
+    own_cell = template.product_origin is not None
+    return (validate.SMALL_CORNERS if own_cell else validate.CORNERS)[:1]
+
+
+async def _public_dry_run(template: RobotTemplate, names: dict[str, str],
+                          placements: list[dict] | None, timeout_s: float) -> dict:
+    """The dry run's report, with server paths shown as the names the uploader gave."""
+    try:
+        return _public(await dry_run_elsewhere(template, placements, timeout_s), names)
+    except ActFlexError as exc:  # whatever failed, the template is what is wrong
+        raise BadInput(_without(str(exc), names), reason=exc.reason) from None
+
+
+# --- the dry run's child process ------------------------------------------------------------
+
+CHILD_POLL_S = 0.05  # how often the API looks for the child's answer (never blocking)
+
+
+async def dry_run_elsewhere(template: RobotTemplate, placements: list[dict] | None,
+                            timeout_s: float) -> dict:
+    """`validate.dry_run(template)` in a spawned child process, awaited without blocking the
+    event loop; stopped after `timeout_s` (a BadInput, reason dry_run_timeout)."""
+    spawn = multiprocessing.get_context("spawn")  # a fresh interpreter: no inherited threads
+    receive, send = spawn.Pipe(duplex=False)
+    child = spawn.Process(target=_dry_run_child, name=f"dry-run {template.name}", daemon=True,
+                          args=(send, template.model_dump(), placements))
+    child.start()
+    send.close()  # the child has its own end; ours would keep the pipe open after it died
+    try:
+        kind, value = await _child_answer(child, receive, timeout_s)
+    finally:
+        receive.close()
+        if child.is_alive():
+            child.kill()
+        await asyncio.to_thread(child.join, 10)
+    if kind == "error":
+        raise BadInput(value)
+    if kind == "crash":
+        raise RuntimeError(f"the dry run failed: {value}")  # a bug, not the template: a 500
+    return value
+
+
+async def _child_answer(child: Any, receive: Any, timeout_s: float) -> tuple[str, Any]:
+    """The child's one message, read once it is there."""
+    loop = asyncio.get_running_loop()
+    deadline = loop.time() + timeout_s
+    while not receive.poll():
+        if not child.is_alive() and not receive.poll():
+            raise BadInput(f"the dry run's process ended without a report (exit code "
+                           f"{child.exitcode}): pybullet may have crashed on the URDF",
+                           reason="dry_run_crashed")
+        if loop.time() > deadline:
+            raise BadInput(f"the dry run took longer than {timeout_s:g} s and was stopped "
+                           "(ACTFLEX_ROBOT_DRY_RUN_TIMEOUT_S)", reason="dry_run_timeout")
+        await asyncio.sleep(CHILD_POLL_S)
+    return await asyncio.to_thread(receive.recv)  # a report may be larger than a pipe buffer
+
+
+def _dry_run_child(send: Any, template: dict, placements: list[dict] | None) -> None:
+    """In the child: one dry run, its report (or why there is none) sent back."""
+    try:
+        report = validate.dry_run(RobotTemplate.model_validate(template), placements=placements)
+        send.send(("report", report))
+    except ActFlexError as exc:
+        send.send(("error", str(exc)))
+    except Exception as exc:  # reported to the parent, which answers 500
+        send.send(("crash", f"{type(exc).__name__}: {exc}"))
+    finally:
+        send.close()
+
+
+# --- reports of existing robots, kept by template -------------------------------------------
+
+MAX_REPORTS = 32  # each report carries two PNGs; older ones are computed again when asked
+_reports: OrderedDict[tuple, dict] = OrderedDict()
+_running: dict[tuple, asyncio.Task] = {}
+
+
+async def _cached_report(key: tuple, compute: Callable[[], Awaitable[dict]]) -> dict:
+    """The report kept under `key`, else computed once: requests meanwhile wait for the same
+    run, and one that goes away does not stop it."""
+    if key in _reports:
+        _reports.move_to_end(key)
+        return _reports[key]
+    task = _running.get(key)
+    if task is None or task.get_loop() is not asyncio.get_running_loop():
+        task = asyncio.ensure_future(compute())
+        _running[key] = task
+        task.add_done_callback(lambda done: _running.pop(key, None)
+                               if _running.get(key) is done else None)
+    report = await asyncio.shield(task)
+    _reports[key] = report
+    while len(_reports) > MAX_REPORTS:
+        _reports.popitem(last=False)
+    return report
 
 
 def _name_check(name: str, taken: bool) -> dict:
@@ -242,3 +404,48 @@ def _without(text: str, names: dict[str, str]) -> str:
 def _summary(t: RobotTemplate) -> dict:
     return {"name": t.name, "urdf": t.urdf, "primitives": t.primitives, "reach": t.reach,
             "card": t.card}
+
+
+# What each template field means, from robot_templates/_template.yaml's comments; the monitor
+# shows it beside a robot's template (a test checks that every RobotTemplate field is here).
+FIELD_HELP = {
+    "name": "The robot's name: lower case letters, digits and _; also its template's file name.",
+    "urdf": "The robot's URDF. Without an uploaded URDF: a path in the robot library "
+            "(robot_templates/urdf/, ACTFLEX_ROBOT_DIR's urdf/, else the robots pybullet "
+            "ships), e.g. kuka_iiwa/model.urdf. Uploaded with its meshes: stored as "
+            "<name>.urdf. In a description package: the URDF or .xacro file's path from the "
+            "archive root.",
+    "base_pose": "Where the robot's base frame stands in the world (table-top) frame: xyz in "
+                 "metres, rpy in radians about fixed axes.",
+    "arm_joints": "The pybullet joint indices of the arm, base to tip: the joints the planner "
+                  "moves.",
+    "fixed_joints": "Joints held at a fixed value, e.g. the fingers of a gripper the vacuum cup "
+                    "replaces.",
+    "coupled_joints": "Passive joints moved by a linkage: joint -> {arm joint: coefficient}, "
+                      "its value the sum of coefficient x arm joint.",
+    "tool_link": "The link the vacuum cup is bolted to; its z axis should point out of the arm, "
+                 "as a flange's does.",
+    "tool_offset": "The vacuum cup's length along the tool link's z axis, in metres.",
+    "marker_to_base": "Added to a point in the ArUco marker's frame, gives it in the robot's "
+                      "base frame (paper Table 4). The marker lies on the table there, so it "
+                      "must fall inside the camera image; z is the tool height above the "
+                      "detected surface at which a pick starts.",
+    "home": "The arm's rest pose, in radians, one per arm joint: out of the camera's view, and "
+            "where inverse kinematics starts from.",
+    "max_velocity": "The velocity limit of each arm joint, in rad/s.",
+    "max_acceleration": "The acceleration limit of each arm joint, in rad/s².",
+    "speed_scale": "The fraction of those limits the arm moves at, in (0, 1]: a cobot's speed.",
+    "primitives": "The motion primitives the action module may choose for this robot "
+                  "(pick_and_place, drag).",
+    "reach": "How far from the base origin the tool reaches, in metres; the action module "
+             "refuses points beyond it.",
+    "card": "The morphology card the action module's prompt includes (paper Proposal 8): the "
+            "robot described in plain text.",
+    "deposit": "Optional, for a robot too small for the standard cell: where parts are put, in "
+               "the base frame (default: the world's (0, 0.7, 0.5)).",
+    "tray_size": "The inner size of the tray at the deposit, in metres.",
+    "product_origin": "Optional: where the product frame's origin stands in the world "
+                      "(default (0, -0.5, 0)), for a robot with a small cell of its own.",
+    "sim_visuals": "What the simulated cameras draw of the robot: its visual meshes, or its "
+                   "collision shapes (faster frames for heavy meshes; the 3D view is unchanged).",
+}
