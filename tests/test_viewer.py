@@ -10,6 +10,7 @@ import pytest
 import trimesh
 from support import wait_for_job
 
+from app.config import Settings
 from app.sim.cell import SimCell
 from app.sim.products import SB
 from app.sim.robot import list_templates
@@ -17,7 +18,8 @@ from app.viz.cell import layout
 from app.viz.kinematics import RobotModel
 from app.viz.meshes import mesh_glb
 from app.viz.timeline import Timeline
-from app.viz.urls import viewer_url
+from app.viz.urls import robot_viewer_url, viewer_url
+from app.viz.viewer import Viewer
 
 
 @pytest.mark.parametrize("template", list_templates(), ids=lambda t: t.name)
@@ -76,6 +78,18 @@ def test_viewer_urls_carry_the_job_in_the_websocket_path():
     assert viewer_url("127.0.0.1", 8080) == "http://127.0.0.1:8080/"
     assert viewer_url("127.0.0.1", 8080, "abc") == (
         "http://127.0.0.1:8080/?websocket=ws://127.0.0.1:8080/job/abc")
+    assert robot_viewer_url("127.0.0.1", 8080, "panda") == (
+        "http://127.0.0.1:8080/?websocket=ws://127.0.0.1:8080/robot/panda")
+
+
+def test_a_robot_without_a_job_is_shown_in_the_cell_of_its_dry_run():
+    from app.sim.products import DEVICE
+
+    viewer = Viewer(None, Settings(viser_port=0))  # not started: only its cell drawings
+    assert {b.name for b in viewer.robot_layout("panda").parts} == {"case", "cell", "lid"}
+    small = viewer.robot_layout("uarm_swift_pro")  # a small cell of its own: the device
+    assert {b.name for b in small.parts} == {part.id for part in DEVICE.parts}
+    assert viewer.robot_layout("panda") is viewer.robot_layout("panda")  # built once
 
 
 @pytest.fixture(scope="module")

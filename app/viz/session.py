@@ -3,7 +3,8 @@ playback controls (job selector, time slider, play/pause, speed, layers).
 
 Everything is drawn in the client's own scene (`client.scene`), so two tabs can show two jobs.
 The viewer's loop calls `poll` (new frames and step results from the store) and `tick` (advance
-the playback clock, redraw the robot and parts when the shown frame changes).
+the playback clock, redraw the robot and parts when the shown frame changes). A tab may show a
+robot instead of a job (`show_robot`): its cell, and the arm at its home joints, unmoving.
 """
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ class Session:
         self.viewer = viewer
         self._lock = threading.RLock()
         self.job: Job | None = None
+        self.robot: str | None = None  # a robot shown at home, without a job
         self.steps: list[Step] = []
         self.model: RobotModel | None = None
         self.timeline = Timeline()
@@ -159,33 +161,50 @@ class Session:
         job = q.get_job(self.viewer.db, job_id)
         layout = self.viewer.layout(job)
         with self._lock:
-            if self._root is not None:
-                self._root.remove()  # removes the previous job's whole tree
-            scene = self.client.scene
-            self._root = scene.add_frame(ROOT, show_axes=False)
-            self._layers = {name: scene.add_frame(f"{ROOT}/{name}", show_axes=False,
-                                                  visible=box.value)
-                            for name, box in (("path", self.gui_path),
-                                              ("keypoints", self.gui_keypoints))}
-            self.job, self.steps = job, []
-            self.model = self.viewer.robot_model(job.robot)
-            self.timeline = Timeline()
-            self.cursor, self._shown, self._job_checked = 0.0, -1, 0.0
+            self.job, self.robot = job, None
+            self._new_scene(self.viewer.robot_model(job.robot), layout)
             self.playing = job.status not in TERMINAL_STATES  # follow a live job as it runs
             self.following = self.playing
             self._seek_end = not self.playing
-            self._links, self._parts, self._keypoints = {}, {}, set()
-            self._path_counts, self._frame_sha = {}, None
             self._ids.setdefault(short(job.id), job.id)
-            self._draw_cell(layout)
-            self._draw_robot()
-            self._draw_parts(layout)
             self.gui_title.content = self._title()
             if short(job.id) in self.gui_job.options:
                 self.gui_job.value = short(job.id)
 
+    def show_robot(self, name: str) -> None:
+        """Show the robot called `name` at home in its cell (the product at the nominal
+        placement), with no job: what its dry run checks the home pose in."""
+        layout = self.viewer.robot_layout(name)
+        model = self.viewer.robot_model(name)
+        with self._lock:
+            self.job, self.robot = None, name
+            self._new_scene(model, layout)
+            self.playing = self.following = self._seek_end = False
+            self._pose_robot(model.template.home)
+            self.gui_title.content = self._title()
+
+    def _new_scene(self, model: RobotModel, layout: cell.Layout) -> None:
+        """Replace what the tab draws with this robot in this cell; playback starts over."""
+        if self._root is not None:
+            self._root.remove()  # removes the previous job's (or robot's) whole tree
+        scene = self.client.scene
+        self._root = scene.add_frame(ROOT, show_axes=False)
+        self._layers = {name: scene.add_frame(f"{ROOT}/{name}", show_axes=False,
+                                              visible=box.value)
+                        for name, box in (("path", self.gui_path),
+                                          ("keypoints", self.gui_keypoints))}
+        self.steps, self.model, self.timeline = [], model, Timeline()
+        self.cursor, self._shown, self._job_checked = 0.0, -1, 0.0
+        self._links, self._parts, self._keypoints = {}, {}, set()
+        self._path_counts, self._frame_sha = {}, None
+        self._draw_cell(layout)
+        self._draw_robot()
+        self._draw_parts(layout)
+
     def _title(self) -> str:
         job = self.job
+        if job is None and self.robot is not None:
+            return f"**Robot `{self.robot}`** at home in its cell (no job)"
         if job is None:
             return "**ACT-FLEX** 3D view: no job selected"
         status = job_outcome(job.status, self.steps)["label"]  # "succeeded (partial)"
@@ -327,7 +346,7 @@ class Session:
             self._hide_software_notice()
             tl = self.timeline
             if not tl.frames:
-                self._set_status("waiting for scene frames" if self.job else "no job selected")
+                self._set_status(self._idle_status())
                 return
             status = self.job.status if self.job is not None else ""
             ended = status in TERMINAL_STATES
@@ -366,6 +385,15 @@ class Session:
             self._set_status(f"frame {self._shown + 1} of {len(tl.frames)} · {step} · "
                              f"t = {tl.times[self._shown]:.1f} s of {tl.duration:.1f} s · "
                              f"{self._mode(frame, tl.duration - tl.times[self._shown])}")
+
+    def _idle_status(self) -> str:
+        """The status line before any frame: a job's first frames, a robot at home, or none."""
+        if self.job is not None:
+            return "waiting for scene frames"
+        if self.robot is not None and self.model is not None:
+            home = ", ".join(f"{v:.2f}" for v in self.model.template.home)
+            return f"the arm at its home joints ({home} rad); pick a job to replay one"
+        return "no job selected"
 
     def _mode(self, frame: Frame, behind_s: float) -> str:
         """What the shown frame is: live (and how far behind the worker), held, or a replay."""
@@ -410,12 +438,8 @@ class Session:
             return
         self._shown = index
         frame = self.timeline.frames[index]
-        poses = self.model.link_poses(frame.joints)
         with self.client.atomic():
-            for link, (pos, quat) in poses.items():
-                handle = self._links.get(link)
-                if handle is not None:
-                    handle.position, handle.wxyz = pos, quat
+            self._pose_robot(frame.joints)
             for pid, handle in self._parts.items():
                 pose = frame.parts.get(pid)
                 if handle.visible != (pose is not None):  # a part left out (and later placed)
@@ -423,3 +447,11 @@ class Session:
                 if pose is not None:
                     x, y, z, w = pose["quat"]
                     handle.position, handle.wxyz = tuple(pose["pos"]), (w, x, y, z)
+
+    def _pose_robot(self, joints: list[float]) -> None:
+        """Put every drawn link where these arm joint values put it."""
+        assert self.model is not None
+        for link, (pos, quat) in self.model.link_poses(list(joints)).items():
+            handle = self._links.get(link)
+            if handle is not None:
+                handle.position, handle.wxyz = pos, quat

@@ -3,6 +3,7 @@
 A browser picks its job with the websocket path: the monitor embeds
 `http://HOST:PORT/?websocket=ws://HOST:PORT/job/<job id>` (app.viz.urls.viewer_url); without a
 job in the path a tab opens on the newest job. Each tab can switch jobs with its own selector.
+`/robot/<name>` instead shows that robot at home in its cell, with no job (the robots page).
 One background thread polls the store for every tab (every POLL_S) and advances their playback
 clocks (every TICK_S, and at once when a followed job has a new frame).
 """
@@ -31,7 +32,7 @@ from app.store.tables import Job
 from app.viz.cell import Layout, layout
 from app.viz.kinematics import RobotModel
 from app.viz.session import Session
-from app.viz.urls import JOB_PATH
+from app.viz.urls import JOB_PATH, ROBOT_PATH
 
 TICK_S = 0.1  # playback and redraw period
 # How often each tab looks for new frames: a look at the newest seq (one index lookup), rows
@@ -96,16 +97,25 @@ class Viewer:
             self._models.clear()
 
     def layout(self, job: Job) -> Layout:
-        """The static cell of a job (robot, product, placement, realism), built once per
-        combination."""
-        realism = SceneOptions.of(job).realism
-        key = (job.robot, job.scene, json.dumps(job.placement or {}, sort_keys=True),
+        """The static cell of a job (robot, product, placement, realism)."""
+        return self._layout(job.robot, job.scene, job.placement or {},
+                            SceneOptions.of(job).realism)
+
+    def robot_layout(self, robot: str) -> Layout:
+        """The cell a robot's dry run builds first: its first product at the nominal
+        placement (the small device for a robot with a cell of its own, else SB)."""
+        own_cell = load_template(robot).product_origin is not None
+        return self._layout(robot, "DEVICE" if own_cell else "SB", {}, {})
+
+    def _layout(self, robot: str, scene: str, placement: dict, realism: dict) -> Layout:
+        """A cell's drawing, built once per combination."""
+        key = (robot, scene, json.dumps(placement, sort_keys=True),
                json.dumps(realism, sort_keys=True))
         with self._lock:
             cached = self._layouts.get(key)
         if cached is None:
-            cached = layout(find_product(self.db, job.scene), load_template(job.robot),
-                            job.placement, realism=realism)
+            cached = layout(find_product(self.db, scene), load_template(robot), placement,
+                            realism=realism)
             with self._lock:
                 self._layouts[key] = cached
         return cached
@@ -131,7 +141,11 @@ class Viewer:
             await socket.close(1008, refused[:120])
 
     def _connect(self, client: viser.ClientHandle) -> None:
-        job_id = self._requested_job(client)
+        robot = self._requested(client, ROBOT_PATH)
+        if robot is not None:
+            self._connect_robot(client, robot)
+            return
+        job_id = self._requested(client, JOB_PATH)
         if job_id is None:
             newest = q.list_jobs(self.db, limit=1)
             job_id = newest[0].id if newest else None
@@ -140,6 +154,17 @@ class Viewer:
         except Exception:  # an unknown job id in the path: open with none rather than fail
             self.log.exception("viewer: cannot open job %s", job_id)
             session = Session(client, self, None)
+        session.set_jobs(q.list_jobs(self.db, limit=30))
+        with self._lock:
+            self.sessions[client.client_id] = session
+
+    def _connect_robot(self, client: viser.ClientHandle, robot: str) -> None:
+        """A tab that shows one robot at home; it may still pick a job from its selector."""
+        session = Session(client, self, None)
+        try:
+            session.show_robot(robot)
+        except Exception:  # an unknown robot in the path: an empty view rather than none
+            self.log.exception("viewer: cannot show robot %s", robot)
         session.set_jobs(q.list_jobs(self.db, limit=30))
         with self._lock:
             self.sessions[client.client_id] = session
@@ -171,16 +196,16 @@ class Viewer:
                 return "no valid API key in the session cookie"
         return None
 
-    def _requested_job(self, client: viser.ClientHandle) -> str | None:
-        """The job id in the client's websocket path (`/job/<id>`), if it gave one."""
+    def _requested(self, client: viser.ClientHandle, prefix: str) -> str | None:
+        """What the client's websocket path names after `prefix` (`/job/<id>`,
+        `/robot/<name>`), if it starts so."""
         request = self._handshake(client)
         if request is None:
             return None
         path = request.path.partition("?")[0]
-        if not path.startswith(JOB_PATH):
+        if not path.startswith(prefix):
             return None
-        job_id = path[len(JOB_PATH):].strip("/")
-        return job_id or None
+        return path[len(prefix):].strip("/") or None
 
     # --- the loop ----------------------------------------------------------------------------
 
