@@ -414,12 +414,17 @@ function showViewer(id) {
   $("viewer-link").hidden = !on;
   $("viewer-off").hidden = !!on;
   if (!on) return;
-  // The viewer is another port on the host this page came from; the websocket path picks the job.
-  const host = location.hostname.includes(":") ? `[${location.hostname}]` : location.hostname;
-  const base = `${host}:${viewerInfo.port}`;
+  // The websocket path picks the job.
+  const base = viewerBase();
   const url = `http://${base}/?websocket=ws://${base}${viewerInfo.job_path}${id}`;
   $("viewer").src = url + viewerResolution($("viewer"));
   $("viewer-link").href = url;
+}
+
+/** HOST:PORT of the 3D view: another port on the host this page came from. */
+function viewerBase() {
+  const host = location.hostname.includes(":") ? `[${location.hostname}]` : location.hostname;
+  return `${host}:${viewerInfo.port}`;
 }
 
 function setConn(text, cls) {
