@@ -107,3 +107,20 @@ def test_an_unknown_robot_is_a_404(server):
         missing = c.get("/api/robots/no_such_robot/validation")
     assert missing.status_code == 404
     assert "panda" in missing.json()["detail"]  # it lists the robots there are
+
+
+def test_a_dry_run_process_that_dies_is_a_422_not_a_500():
+    import multiprocessing
+    import os
+
+    from app.api.robots import _child_answer
+
+    spawn = multiprocessing.get_context("spawn")
+    receive, send = spawn.Pipe(duplex=False)
+    child = spawn.Process(target=os._exit, args=(3,))  # dies at once, sends nothing
+    child.start()
+    send.close()
+    with pytest.raises(BadInput) as caught:
+        asyncio.run(_child_answer(child, receive, timeout_s=30))
+    child.join()
+    assert caught.value.reason == "dry_run_crashed" and "exit code 3" in str(caught.value)

@@ -324,16 +324,25 @@ async def _child_answer(child: Any, receive: Any, timeout_s: float) -> tuple[str
     """The child's one message, read once it is there."""
     loop = asyncio.get_running_loop()
     deadline = loop.time() + timeout_s
-    while not receive.poll():
+    while not receive.poll():  # also true once the child has closed the pipe
         if not child.is_alive() and not receive.poll():
-            raise BadInput(f"the dry run's process ended without a report (exit code "
-                           f"{child.exitcode}): pybullet may have crashed on the URDF",
-                           reason="dry_run_crashed")
+            raise _no_report(child)
         if loop.time() > deadline:
             raise BadInput(f"the dry run took longer than {timeout_s:g} s and was stopped "
                            "(ACTFLEX_ROBOT_DRY_RUN_TIMEOUT_S)", reason="dry_run_timeout")
         await asyncio.sleep(CHILD_POLL_S)
-    return await asyncio.to_thread(receive.recv)  # a report may be larger than a pipe buffer
+    try:
+        return await asyncio.to_thread(receive.recv)  # a report may be larger than a pipe buffer
+    except EOFError:  # the pipe closed without a message: the child died
+        raise _no_report(child) from None
+
+
+def _no_report(child: Any) -> BadInput:
+    """What to say of a child that ended without sending its report."""
+    child.join(1)  # its exit code, if it is about to have one
+    return BadInput(f"the dry run's process ended without a report (exit code "
+                    f"{child.exitcode}): pybullet may have crashed on the URDF",
+                    reason="dry_run_crashed")
 
 
 def _dry_run_child(send: Any, template: dict, placements: list[dict] | None) -> None:
