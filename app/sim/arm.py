@@ -14,6 +14,7 @@ from app.sim.robot import RobotTemplate
 # The tool's z axis pointing straight down, x along world +x.
 DOWN = p.getQuaternionFromEuler((np.pi, 0.0, 0.0))
 MOTOR_FORCE = 1e4  # N m: far beyond any load, so commanded motion is exact
+UNREACHED = 0.01  # m of IK residual past which the tool is turned about its axis and tried again
 
 
 class Arm:
@@ -137,7 +138,14 @@ class Arm:
             if err < 2e-3:
                 return q, err
             q2, err2 = self.ik(target, orn, self.facing(target), nullspace=nullspace, iters=iters)
-            return (q, err) if err <= err2 else (q2, err2)
+            best = (q, err) if err <= err2 else (q2, err2)
+            for turned in self._cup_turns(orn):  # only when neither start reached the target
+                for start in (self.home, self.facing(target)):
+                    if best[1] < UNREACHED:
+                        return best
+                    found = self.ik(target, turned, start, nullspace=nullspace, iters=iters)
+                    best = found if found[1] < best[1] else best
+            return best
         rest = np.asarray(seed, float)
         want_z = None
         if orn is not None:
@@ -174,6 +182,16 @@ class Arm:
         q[0] = (q[0] + turn + np.pi) % (2 * np.pi) - np.pi
         return np.clip(q, self.lower, self.upper)
 
+    @staticmethod
+    def _cup_turns(orn: tuple[float, ...] | None) -> list[tuple[float, ...] | None]:
+        """`orn` turned about the tool's own z axis by a quarter, a half and three quarters: a
+        cup is round, so only where z points matters, but pybullet's IK solves for the whole
+        orientation, and a wrist that cannot roll that far may reach with the tool turned."""
+        if orn is None:
+            return [None]
+        turns = [p.getQuaternionFromEuler((0.0, 0.0, a)) for a in (np.pi / 2, np.pi, -np.pi / 2)]
+        return [p.multiplyTransforms((0, 0, 0), orn, (0, 0, 0), t)[1] for t in turns]
+
     def _solve(self, link_target: np.ndarray, orn: tuple[float, ...] | None,
                rest: np.ndarray | None) -> np.ndarray:
         """One pybullet IK solve for the tool link, from the current joints; clipped to limits."""
@@ -185,8 +203,22 @@ class Arm:
             kwargs.update(lowerLimits=list(self._lo), upperLimits=list(self._hi),
                           jointRanges=list(self._hi - self._lo), restPoses=full_rest)
         args = (self.body, self.tool_link, link_target.tolist()) + ((orn,) if orn else ())
-        sol = p.calculateInverseKinematics(*args, **kwargs)
-        return np.clip(np.asarray(sol)[self._arm_idx], self.lower, self.upper)
+        sol = np.asarray(p.calculateInverseKinematics(*args, **kwargs))[self._arm_idx]
+        return np.clip(self._into_limits(sol), self.lower, self.upper)
+
+    def _into_limits(self, q: np.ndarray) -> np.ndarray:
+        """Each angle shifted by whole turns into its joint's range where that is possible:
+        pybullet's IK answers in (-pi, pi], and an arm whose ranges are offset (the Jaco's
+        joint 2 runs 0.82..5.46 rad) would be clipped to a limit instead."""
+        q = q.copy()
+        for k, (lo, hi) in enumerate(zip(self.lower, self.upper, strict=True)):
+            if lo <= 0.0 <= hi:
+                continue  # a range around zero: pybullet's answer is meant as it is
+            turns = np.ceil((lo - q[k]) / (2 * np.pi)) if q[k] < lo else \
+                -np.ceil((q[k] - hi) / (2 * np.pi)) if q[k] > hi else 0.0
+            if lo <= q[k] + turns * 2 * np.pi <= hi:
+                q[k] += turns * 2 * np.pi
+        return q
 
     def _residual(self, target: np.ndarray, want_z: np.ndarray | None) -> float:
         """Position error of the cup tip, plus pointing error (0.1 m per radian)."""

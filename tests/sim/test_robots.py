@@ -243,3 +243,16 @@ def test_the_cup_points_straight_down_over_the_deposit(robot: str) -> None:
             cell.arm.set(q)
             _, rot = cell.arm.link_pose()
         assert rot[:, 2] @ np.array([0.0, 0.0, -1.0]) > np.cos(np.radians(1.0)), robot
+
+
+def test_ik_answers_are_turned_into_offset_joint_ranges() -> None:
+    """pybullet answers in (-pi, pi]; a joint ranging 0.82..5.46 rad (the Jaco's) gets the
+    same angle a whole turn on, instead of being clipped to its limit."""
+    with SimCell(SB, load_template("panda"), {}) as cell:
+        arm = cell.arm
+        arm.lower, arm.upper = arm.lower.copy(), arm.upper.copy()
+        arm.lower[1], arm.upper[1] = 0.82, 5.46
+        q = np.zeros(7)
+        q[1], q[3] = -1.0, -1.0  # joint 3 ranges around zero: left as it is
+        turned = arm._into_limits(q)
+        assert turned[1] == pytest.approx(2 * np.pi - 1.0) and turned[3] == -1.0
