@@ -207,13 +207,15 @@ class Arm:
         return np.clip(self._into_limits(sol), self.lower, self.upper)
 
     def _into_limits(self, q: np.ndarray) -> np.ndarray:
-        """Each angle shifted by whole turns into its joint's range where that is possible:
-        pybullet's IK answers in (-pi, pi], and an arm whose ranges are offset (the Jaco's
-        joint 2 runs 0.82..5.46 rad) would be clipped to a limit instead."""
+        """Angles shifted by whole turns into their joint's range where possible, for a joint
+        whose range is offset from zero (the Jaco's joint 2 runs 0.82..5.46 rad) or whose home
+        lies beyond half a turn (the Jaco's joint 1, at 4.71): pybullet's IK answers around
+        zero or drifts past the limit, and the angle would be clipped to a limit instead.
+        Other joints keep the clip, so the built-in arms solve exactly as before."""
         q = q.copy()
         for k, (lo, hi) in enumerate(zip(self.lower, self.upper, strict=True)):
-            if lo <= 0.0 <= hi:
-                continue  # a range around zero: pybullet's answer is meant as it is
+            if lo <= 0.0 <= hi and abs(self.home[k]) <= np.pi:
+                continue  # a range around zero, used around zero: the limit is meant
             turns = np.ceil((lo - q[k]) / (2 * np.pi)) if q[k] < lo else \
                 -np.ceil((q[k] - hi) / (2 * np.pi)) if q[k] > hi else 0.0
             if lo <= q[k] + turns * 2 * np.pi <= hi:
