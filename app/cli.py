@@ -252,6 +252,10 @@ def main(argv: list[str] | None = None) -> None:
 
     add_bench_parser(sub)
     args = parser.parse_args(argv)
+    from app.config import get_settings
+    from app.sim.robot import use_robot_dir
+
+    use_robot_dir(get_settings().robot_dir)  # the benchmarks load robot templates here too
     args.func(args)
 
 

@@ -139,7 +139,7 @@ function robotViewer(name) {
   viewerSettings().then((info) => {
     if (!info.enabled) { box.append(el("p", { class: "muted" }, "The 3D view is off (ACTFLEX_VISER_PORT=0).")); return; }
     const base = viewerBase();
-    const url = `http://${base}/?websocket=ws://${base}${info.robot_path || "/robot/"}${encodeURIComponent(name)}`;
+    const url = `http://${base}/?websocket=ws://${base}${info.robot_path}${encodeURIComponent(name)}`;
     const frame = el("iframe", { id: "robot-viewer", title: `3D view of ${name} at home in its cell` });
     box.firstChild.append(" ", el("a", { href: url, target: "_blank", rel: "noopener" }, "open in a new tab"),
       el("small", { class: "muted" }, " drag to orbit"));

@@ -100,7 +100,7 @@ def server(server_factory):
 def test_a_job_stores_its_scene_frames_and_serves_them(server, sb_drawing):
     with server.client() as c:
         assert c.get("/api/viewer").json() == {"enabled": False, "port": None,
-                                               "job_path": "/job/"}
+                                               "job_path": "/job/", "robot_path": "/robot/"}
         response = c.post("/api/jobs", data={"task": "Disassemble the battery pack"},
                           files={"cad_image": ("sb.png", sb_drawing, "image/png")})
         job_id = response.json()["id"]

@@ -4,15 +4,16 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request
 
-from app.viz.urls import JOB_PATH
+from app.viz.urls import JOB_PATH, ROBOT_PATH
 
 router = APIRouter(tags=["viewer"])
 
 
 @router.get("/viewer")
 def viewer_info(request: Request) -> dict:
-    """`{"enabled", "port", "job_path"}`: the page for job X is
-    `http://HOST:PORT/?websocket=ws://HOST:PORT{job_path}X` (HOST: the one you reached us on)."""
+    """`{"enabled", "port", "job_path", "robot_path"}`: the page for job X is
+    `http://HOST:PORT/?websocket=ws://HOST:PORT{job_path}X` (HOST: the one you reached us on),
+    and the one that shows robot R at home `...{robot_path}R`."""
     viewer = getattr(request.app.state, "viewer", None)
     return {"enabled": viewer is not None, "port": viewer.port if viewer else None,
-            "job_path": JOB_PATH}
+            "job_path": JOB_PATH, "robot_path": ROBOT_PATH}
