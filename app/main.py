@@ -21,6 +21,7 @@ from app.api import (
     health,
     jobs,
     knowledge,
+    memories,
     models,
     robots,
     scenes,
@@ -84,7 +85,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                                (cad, "operator"),
                                (traces, "operator"), (frames, "operator"), (blobs, "operator"),
                                (models, "operator"), (viewer, "operator"), (robots, "admin"),
-                               (scenes, "admin"), (knowledge, "admin")):
+                               (scenes, "admin"), (knowledge, "admin"), (memories, "admin")):
         app.include_router(module.router, prefix="/api",
                            dependencies=[Depends(access.require(write_role))],
                            responses={**access.REFUSALS,

@@ -43,13 +43,14 @@ async def create_job(db: DbDep, settings: SettingsDep, registry: RegistryDep,
                          json_schema_extra=form_json_schema(ModelChoice)),
                      scene_options: str | None = Form(
                          None, description='JSON {"disturb", "missing", "knock_off", '
-                                           '"realism"}: the simulated world (contentSchema: '
-                                           'SceneOptions)',
+                                           '"no_seal", "realism"}: the simulated world '
+                                           '(contentSchema: SceneOptions)',
                          json_schema_extra=form_json_schema(SceneOptions)),
                      pipeline: str | None = Form(
                          None, description='JSON {"entities": "per_step"|"plan", '
-                                           '"presence": "matching"|"perception"}: fewer model '
-                                           'calls per step (contentSchema: PipelineOptions)',
+                                           '"presence": "matching"|"perception", "memory": '
+                                           'true|false}: fewer model calls per step, episodic '
+                                           'memory on or off (contentSchema: PipelineOptions)',
                          json_schema_extra=form_json_schema(PipelineOptions)),
                      who: str | None = Depends(submitter),
                      ) -> JobCreated:

@@ -1,5 +1,5 @@
-"""The `actflex bench` subcommands: `grid`, `service`, `noisy`, `fake-server`, `stops` and
-`access`."""
+"""The `actflex bench` subcommands: `grid`, `service`, `noisy`, `fake-server`, `stops`,
+`access`, `store` and `memory`."""
 
 from __future__ import annotations
 
@@ -143,6 +143,15 @@ def _store(args: argparse.Namespace) -> None:
         Path(args.json).write_text(json.dumps(results, indent=2))
 
 
+def _memory(args: argparse.Namespace) -> None:
+    from app.bench.episodic import MemorySpec, format_table, run_memory_bench
+
+    spec = MemorySpec(product=args.product, part=args.part, radius=args.radius, jobs=args.jobs,
+                      robot=args.robot, out=Path(args.out))
+    print(format_table(run_memory_bench(spec)))
+    print(f"wrote memory.csv in {spec.out}", file=sys.stderr)
+
+
 def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `bench` subcommands on the top-level subparsers."""
     bench = sub.add_parser("bench", help="benchmarks: the evaluation grid, the service")
@@ -154,6 +163,7 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     _stops_parser(kinds)
     _access_parser(kinds)
     _store_parser(kinds)
+    _memory_parser(kinds)
 
 
 def _grid_parser(kinds: argparse._SubParsersAction) -> None:
@@ -279,3 +289,16 @@ def _store_parser(kinds: argparse._SubParsersAction) -> None:
     store.add_argument("--json", help="also write the results as JSON to this file")
     store.set_defaults(func=_store)
 
+
+
+def _memory_parser(kinds: argparse._SubParsersAction) -> None:
+    """`actflex bench memory`."""
+    memory = kinds.add_parser("memory", help="jobs in a row of one product whose part's top "
+                              "centre will not hold the cup, with episodic memory on and off")
+    memory.add_argument("--product", default="SB")
+    memory.add_argument("--part", default="lid", help="the part without a seal at its centre")
+    memory.add_argument("--radius", type=float, default=0.03, help="m around the top centre")
+    memory.add_argument("--jobs", type=int, default=5, help="jobs per series")
+    memory.add_argument("--robot", default="panda")
+    memory.add_argument("--out", default="bench-memory", help="where memory.csv goes")
+    memory.set_defaults(func=_memory)

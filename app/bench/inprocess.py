@@ -19,10 +19,12 @@ SYMBOLIC = {m: "symbolic" for m in ("goal", "entity", "perception", "matching", 
 
 def run_one(db: Database, settings: Settings, registry: Any, product: str, placement: dict, *,
             robot: str = "panda", scene_options: dict | None = None,
-            models: dict[str, str] | None = None) -> dict:
+            models: dict[str, str] | None = None, pipeline: dict | None = None) -> dict:
     """Queue, claim and run one job in this process (every module symbolic unless `models`
     says otherwise); its status, metrics and step errors."""
-    extra = {"scene_options": scene_options} if scene_options else {}
+    extra: dict[str, Any] = {"scene_options": scene_options} if scene_options else {}
+    if pipeline:
+        extra["pipeline"] = pipeline
     q.create_job(db, cad_bytes=render_exploded(PRODUCTS[product]), media_type="image/png",
                  task=PRODUCTS[product].task, robot=robot, scene=product, placement=placement,
                  models={**SYMBOLIC, **(models or {})}, **extra)
@@ -32,7 +34,7 @@ def run_one(db: Database, settings: Settings, registry: Any, product: str, place
     wall = time.perf_counter() - started
     job, steps = q.job_with_steps(db, job.id)
     errors = [e for e in map(step_error_mm, steps) if e is not None]
-    return {"product": product, "placement": placement, "status": status,
+    return {"id": job.id, "product": product, "placement": placement, "status": status,
             "reason": job.reason, "error": job.error, "wall_s": round(wall, 1),
             "metrics": (job.result or {}).get("metrics"),
             "components": [(s.entity or {}).get("name") for s in steps], "errors_mm": errors}

@@ -9,6 +9,7 @@ from typing import Any
 
 from app.errors import Cancelled, SafetyStop
 from app.jobs.heartbeat import Heartbeat
+from app.jobs.memory import JobMemory
 from app.pipeline.schemas import Plan
 from app.sim.cell import SimCell
 from app.sim.scoring import perception_error
@@ -37,6 +38,7 @@ class StoreHooks:
     stopping: threading.Event
     sim_time: float = 0.0
     task: str = ""
+    memory: JobMemory | None = None  # episodic memory; None when the job runs without it
     step: int | None = None  # the step running now (None before the first)
     _step_fields: dict[str, Any] = field(default_factory=dict)
 
@@ -46,6 +48,8 @@ class StoreHooks:
         # decides the steps), but the plan says so; Plan ignores the extra key on resume.
         record["warnings"] = task_warnings(self.task, _vocabulary(plan, self.cell))
         q.record_plan(self.db, self.job_id, self.owner, record, plan.disassembly_steps)
+        if self.memory is not None:
+            self.memory.use_plan(plan)
         for warning in record["warnings"]:
             q.add_job_event(self.db, self.job_id, "plan.warning", {"warning": warning})
 
@@ -100,6 +104,8 @@ class StoreHooks:
         q.finish_step(self.db, self.job_id, self.owner, index, status=status,
                       cell_state=self.cell.snapshot(), sim_time=self.sim_time,
                       event_data=summary, **fields)
+        if self.memory is not None:
+            self.memory.remember(index)  # after the step's row holds all it did
 
     def save_image(self, png: bytes) -> str:
         return q.save_blob(self.db, png, "image/png")

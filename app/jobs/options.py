@@ -89,6 +89,15 @@ class KnockOff(FormJson):
     after_s: float = Field(0.3, ge=0.0, le=10.0, description="s into the transit")
 
 
+class NoSeal(FormJson):
+    """A part whose top centre cannot hold a suction cup (a hole or a raised label there):
+    the simulated cup leaks when its centre lands within `radius` m of the part's top-face
+    centre, and the pick fails grip_failed. Perception is not told."""
+
+    part: PartName = Field(description='the part, by type, name or id, e.g. "lid"')
+    radius: float = Field(0.03, gt=0.0, le=0.1, description="m around the top-face centre")
+
+
 def _realism_schema() -> dict[str, Any]:
     """scene_options.realism as JSON schema, from app.sim.realism's levels and knobs (which
     validate it; this only documents it)."""
@@ -106,8 +115,8 @@ def _realism_schema() -> dict[str, Any]:
 
 class SceneOptions(FormJson):
     """The simulated world of a job: a bump (`disturb`), parts left out (`missing`), a part
-    lost in transit (`knock_off`) and a randomised camera and cell (`realism`, see
-    app.sim.realism.KNOBS)."""
+    lost in transit (`knock_off`), a part whose top centre will not hold the cup (`no_seal`)
+    and a randomised camera and cell (`realism`, see app.sim.realism.KNOBS)."""
 
     disturb: Disturb | None = None
     missing: list[PartName] | None = Field(
@@ -115,6 +124,7 @@ class SceneOptions(FormJson):
                                          'name or id, e.g. ["cell"]), so the robot has to ask '
                                          'a person (tests the human in the loop)')
     knock_off: KnockOff | None = None
+    no_seal: NoSeal | None = None
     realism: Annotated[dict[str, Any], WithJsonSchema(_realism_schema())] | None = None
 
     @field_validator("realism", mode="before")

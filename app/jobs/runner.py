@@ -16,6 +16,7 @@ from app.jobs.answers import apply_answer, ask_about
 from app.jobs.heartbeat import Heartbeat
 from app.jobs.hooks import PauseRequested, StoreHooks, WorkerStopping
 from app.jobs.intake import find_product
+from app.jobs.memory import JobMemory
 from app.jobs.options import SceneOptions
 from app.jobs.results import LOST, finish_scored
 from app.jobs.resume import resume_at
@@ -58,12 +59,18 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
                        planner=settings.planner, realism=options.realism)
         if options.missing:
             cell.withhold(options.missing)
+        if options.no_seal:
+            cell.spoil_seal([options.no_seal.part], options.no_seal.radius)
         if job.cell_state:
             cell.restore(job.cell_state)
             cell.drain_scene_frames()  # the pose before restoring would flash in the 3D view
             cell.record_frame()
+        layout = dict(job.pipeline or {})
+        memory = JobMemory(db, job.id, job.robot) if layout.pop("memory", True) else None
+        if memory is not None and job.plan:
+            memory.use_plan(Plan(**job.plan))
         hooks = StoreHooks(db, job.id, owner, cell, heartbeat, stopping, sim_time=job.sim_time,
-                           task=job.task)
+                           task=job.task, memory=memory)
         cell.set_halt(heartbeat.halt, heartbeat.set_phase)
         hooks.check_halt()  # stopped while the cell was built: nothing has moved yet
         apply_answer(db, job, owner, cell, hooks)
@@ -74,7 +81,7 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
             task=job.task, cad=ImageInput(png=cad.data, sha256=cad.sha256),
             models=job.models or {}, plan=Plan(**job.plan) if job.plan else None,
             start_step=start, retriever=library(db),
-            on_motion_failure=settings.step_failure_policy, **(job.pipeline or {}))
+            on_motion_failure=settings.step_failure_policy, memory=memory, **layout)
         caller = ModuleCaller(registry=registry, sink=lambda row: q.add_model_call(db, row, owner),
                               retries=settings.model_retries, job_id=job.id,
                               save_image=hooks.save_image)

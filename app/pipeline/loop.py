@@ -9,6 +9,7 @@ The loop knows nothing of databases or simulators: it gets a `Cell`, a `ModuleCa
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
@@ -25,14 +26,15 @@ from app.errors import (
 )
 from app.llm.base import ImageInput
 from app.llm.recorder import ModuleCaller, Prompt
-from app.pipeline import geometry, prompting
+from app.pipeline import geometry, grips, prompting
 from app.pipeline.cell import ActionResult, Cell, CellInfo, Frame
 from app.pipeline.keypoint_check import MIN_REGION_PX, KeypointCheck
 from app.pipeline.knowledge import Reference, Retriever, as_prompt_text, forbidding_rule
+from app.pipeline.memory import Memory, Recollection, remembered_grip, signature, summary
 from app.pipeline.plan_entities import entity_from_plan
 from app.pipeline.rules import action_problem, enforce
 from app.pipeline.schemas import Action, Entity, Keypoint, Matching, Plan
-from app.pipeline.sensing import prepare
+from app.pipeline.sensing import Sensed, prepare
 from app.pipeline.verify import Verdict, verify
 from app.vision.scene import view as scene_view
 
@@ -90,6 +92,9 @@ class JobInput:
     # perception answer (and the image) instead of a separate matching call.
     entities: str = "per_step"
     presence: str = "matching"
+    # Episodic memory (job option pipeline.memory): past steps of this robot on the same part;
+    # None: nothing is recalled (the jobs layer then stores nothing either).
+    memory: Memory | None = None
 
 
 def encode_png(rgb: np.ndarray) -> bytes:
@@ -193,13 +198,14 @@ def run_step(step: Step) -> dict[str, Any]:
     if rule:
         raise StepSkipped(f"skipped: {rule.cite()}")
 
+    recalled = recall(step, entity)
     checks: list[dict[str, Any]] = []
     fields: dict[str, Any] = {}
     previous: str | None = None  # why the last attempt failed, told to perception next time
     for attempt in range(1, VERIFY_ATTEMPTS + 1):
         last = attempt == VERIFY_ATTEMPTS
         try:
-            fields, verdict = act_once(step, entity, references, previous)
+            fields, verdict = act_once(step, entity, references, previous, recalled)
         except (InvalidModelOutput, MotionFailed) as exc:
             # Perception (or the action) never gave an answer the checks accept, or the arm
             # could not reach the perceived point: look again from a new frame once before
@@ -231,8 +237,17 @@ def step_entity(step: Step) -> Entity:
                      context={"step": step.text})
 
 
+def recall(step: Step, entity: Entity) -> list[Recollection] | None:
+    """Past steps of this robot on this part, best first; None when the job runs without
+    memory (or has no plan to sign the product with)."""
+    if step.job.memory is None or step.plan is None:
+        return None
+    return step.job.memory.recall(entity, signature(step.plan))
+
+
 def act_once(step: Step, entity: Entity, references: list[Reference],
-             previous: str | None = None) -> tuple[dict[str, Any], Verdict]:
+             previous: str | None = None, recalled: list[Recollection] | None = None
+             ) -> tuple[dict[str, Any], Verdict]:
     """Sense, find the part, act, and check the result from new images."""
     job, info, cell, hooks = step.job, step.info, step.cell, step.hooks
     hooks.check_halt()  # a render cannot be cut short: none starts after a stop
@@ -262,15 +277,11 @@ def act_once(step: Step, entity: Entity, references: list[Reference],
                                         "refined_2d": list(refined)}, point_3d=list(point))
     hooks.check_halt()
 
-    action = generate_action(step, entity, point, references, previous)
-    step.progress("action", action=action.model_dump(mode="json"))
-
-    hooks.check_halt()
-    hooks.check_cancel()
-    enforce(action, entity, point, info)  # the last gate: nothing else reaches the cell
     deposit_before = cell.sense("deposit") if "deposit" in info.views else None
-    result: ActionResult = cell.execute(action)
-    outcome = result.record()
+    tries = grip_candidates(step, entity, sensed, refined, point, recalled)
+    result, outcome = grip_in_turn(step, entity, references, previous, tries)
+    if recalled is not None:
+        outcome["memory"] = summary(recalled)
     step.progress("outcome", outcome=outcome)
     if result.reason == "safety_stop":
         raise SafetyStop("stopped by request during the motion")
@@ -280,12 +291,60 @@ def act_once(step: Step, entity: Entity, references: list[Reference],
     # A part lost on the way is for verification to judge (and the step to retry); any other
     # motion failure ends the attempt.
     if not result.ok and result.reason != "dropped":
-        raise MotionFailed(result.message or f"{action.type} failed",
+        raise MotionFailed(result.message or "the action failed",
                            reason=result.reason or "motion_failed")
     verdict = verify(refined, entity.color, frame, cell.sense(),
                      deposit_before, cell.sense("deposit") if deposit_before else None,
                      table_rgb=sensed.table_rgb)
     return {"outcome": outcome, "frame_sha256": frame_sha}, verdict
+
+
+def grip_candidates(step: Step, entity: Entity, sensed: Sensed, refined: tuple[float, float],
+                    point: tuple[float, float, float],
+                    recalled: list[Recollection] | None) -> Iterator[grips.Grip]:
+    """The grips to try for this step (grips.candidates): a remembered one, the perceived
+    point, the search. The top face is measured once, and only when a grip needs it."""
+    frame, pose, info = sensed.frame, sensed.pose, step.info
+    scene = scene_view(frame.rgb, sensed.heights)
+    faces: list[grips.TopFace | None] = []
+
+    def locate(offset: tuple[float, float], source: str) -> grips.Grip | None:
+        if not faces:
+            faces.append(grips.measure_face(scene, entity.color, refined, frame, info, pose))
+        face = faces[0]
+        return None if face is None else grips.grip_at(face, offset, source, scene, frame,
+                                                       info, pose)
+
+    perceived = grips.Grip(pixel=refined, point=point, offset=(0.0, 0.0), offset_m=(0.0, 0.0),
+                           source="perceived")
+    best = remembered_grip(recalled or [])
+    remembered = (best.grip_offset[0], best.grip_offset[1]) if best and best.grip_offset else None
+    return grips.candidates(perceived, remembered, locate)
+
+
+def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
+                 previous: str | None, tries: Iterator[grips.Grip]
+                 ) -> tuple[ActionResult, dict[str, Any]]:
+    """Run the step's action at each grip in turn until the cup seals; the last result and
+    the outcome, which lists every grip tried (point, offset, why it was tried, how it went)."""
+    hooks, tried = step.hooks, []
+    result, outcome = None, {}
+    for grip in tries:
+        if result is not None:
+            step.progress("outcome", outcome=outcome)  # the failed seal, before the next try
+        action = generate_action(step, entity, grip.point, references, previous)
+        step.progress("action", action=action.model_dump(mode="json"))
+        hooks.check_halt()
+        hooks.check_cancel()
+        enforce(action, entity, grip.point, step.info)  # the last gate: nothing else moves
+        result = step.cell.execute(action)
+        tried.append({**grip.record(), "reason": result.reason, "message": result.message})
+        outcome = result.record(grips=tried)
+        # Only a seal that failed is the grip's fault; any other outcome ends the turn.
+        if result.reason != "grip_failed":
+            break
+    assert result is not None  # the perceived point is always tried
+    return result, outcome
 
 
 def check_presence(step: Step, entity: Entity, image: ImageInput, frame_sha: str) -> None:

@@ -54,12 +54,16 @@ class PipelineOptions(BaseModel):
     decoded plan (its components carry name and colour) and asks only when a step names none.
     presence: "matching" asks the matching module whether the part is in view; "perception"
     lets the perception answer (and the image) say so, saving that call.
+    memory: true (the default) recalls past steps of the robot on the same part (a grip that
+    worked is tried first) and keeps each finished step as an experience; false reads and
+    writes nothing, for comparisons.
     """
 
     model_config = ConfigDict(extra="forbid")
 
     entities: Literal["per_step", "plan"] = "per_step"
     presence: Literal["matching", "perception"] = "matching"
+    memory: bool = True
 
 
 class Matching(BaseModel):

@@ -85,6 +85,8 @@ class SimCell:
             tray = add_tray(cid, self.deposit_world[:2], template.tray_size)
             self.scene = Scene(table=table, tray=tray, support=add_support(cid, product, built))
             self.scene.parts = add_parts(cid, product, built, self.part_rgb)
+            self.scene.no_seal = {pt.id: pt.no_seal_radius for pt in product.parts
+                                  if pt.no_seal_radius > 0}
             self.table_top = dress_table(cid, table, self.realism.table_look())
             self.marker = add_marker(cid, self._marker_xy(), template.base_pose.rpy[2])
             self.arm = Arm(cid, template)
@@ -358,6 +360,13 @@ class SimCell:
     def knock_off(self, after_s: float = 0.3) -> None:
         """Test hook: the next transit loses its part this many seconds in, as after a bump."""
         self.motion.knock_off_after_s = after_s
+
+    def spoil_seal(self, keys: list[str], radius: float) -> list[str]:
+        """Make the named parts' top centres unable to hold the cup within `radius` m (a hole
+        or a raised label there); returns their ids."""
+        ids = self._matching_parts(keys)
+        self.scene.no_seal.update({pid: radius for pid in ids})
+        return ids
 
     def withhold(self, keys: list[str]) -> list[str]:
         """Leave parts out of the product, as if never delivered; what rested on them settles."""

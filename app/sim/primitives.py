@@ -368,6 +368,7 @@ class Motion:
                                  stop_on=list(self.scene.parts.values()) + self.scene.fixtures)
         if touched is None or touched not in self.scene.parts.values():
             raise MotionFailed("the cup found no part to seal on", reason="grip_failed")
+        self._check_seal(touched)
         self.cup.attach(touched)
         self.checker.on_attach()
         self.cartesian(np.array([pick[0], pick[1], above[2]]), "lift")
@@ -382,6 +383,25 @@ class Motion:
                               "trajectory": _rounded([self.arm.q()]),
                               "duration_s": round(self.time - t0, 4)})
         self.move_joint(self.arm.home, "retreat", released)
+
+    def _check_seal(self, body: int) -> None:
+        """MotionFailed(grip_failed) when the cup touched the part inside its no-seal zone.
+
+        Only the cup judges this, from where it touched the part relative to the part's own
+        top-face centre (a box's centre seen from above), as a real cup leaks on a hole."""
+        pid = next(k for k, b in self.scene.parts.items() if b == body)
+        radius = self.scene.no_seal.get(pid, 0.0)
+        if radius <= 0:
+            return
+        pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=self.cid)
+        inv_pos, inv_quat = p.invertTransform(pos, quat)
+        local, _ = p.multiplyTransforms(inv_pos, inv_quat, tuple(self.arm.tool_point()),
+                                        (0, 0, 0, 1))
+        off = math.hypot(local[0], local[1])
+        if off < radius:
+            raise MotionFailed(f"the cup leaked on part {pid!r}: it touched {off * 100:.1f} cm "
+                               f"from the top centre, where it cannot seal (within "
+                               f"{radius * 100:.1f} cm)", reason="grip_failed")
 
     def finish_held(self, place: np.ndarray) -> None:
         """Carry what the cup still holds to `place` and release it (resuming a safety stop)."""

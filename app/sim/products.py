@@ -17,6 +17,9 @@ class PartSpec(BaseModel):
     position: tuple[float, float, float]  # centre in the product frame (z up from the table)
     mass: float = 0.3
     rests_on: list[str] = Field(default_factory=list)  # ids of parts below; empty for the base
+    # Metres around the top face's centre where a suction cup cannot seal (a hole, a raised
+    # label): a cup whose centre lands there leaks. 0: the whole top face holds a cup.
+    no_seal_radius: float = Field(0.0, ge=0.0)
 
 
 class ProductSpec(BaseModel):

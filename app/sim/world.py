@@ -93,6 +93,9 @@ class Scene:
     support: int | None
     parts: dict[str, int] = field(default_factory=dict)  # part id -> body id
     clutter: list[int] = field(default_factory=list)  # distractors: obstacles, never parts
+    # part id -> metres around its top-face centre where the cup cannot seal (PartSpec's
+    # no_seal_radius, or scene_options.no_seal)
+    no_seal: dict[str, float] = field(default_factory=dict)
 
     @property
     def fixtures(self) -> list[int]:

@@ -42,5 +42,6 @@ EVENT_TYPES: dict[str, str] = {
     "prompt.answered": "a person answered",
     "prompt.expired": "nobody answered in time",
     "scene.part_placed": "the simulated cell put a missing part back, as a person would",
+    "memory.stored": "a finished step was kept as an experience for later jobs (episodic memory)",
     "arm.returned_home": "a resumed job's arm went home before its step started over",
 }

@@ -98,7 +98,7 @@ def save_blob(db: Database, data: bytes, media_type: str) -> str:
         return put_blob(s, data, media_type)
 
 
-def _get(db: Database, table: type[T], key: object, what: str) -> T:
+def get_row(db: Database, table: type[T], key: object, what: str) -> T:
     """One row by primary key, or NotFound naming it."""
     with db.read() as s:
         row = s.get(table, key)
@@ -109,7 +109,7 @@ def _get(db: Database, table: type[T], key: object, what: str) -> T:
 
 def get_blob(db: Database, sha: str) -> Blob:
     """The blob with this hash, or NotFound."""
-    return _get(db, Blob, sha, "blob")
+    return get_row(db, Blob, sha, "blob")
 
 
 def count_rows(db: Database) -> dict[str, int]:
@@ -212,7 +212,7 @@ def _retry_after(s: Session) -> int:
 
 def get_job(db: Database, job_id: str) -> Job:
     """The job, or NotFound."""
-    return _get(db, Job, job_id, "job")
+    return get_row(db, Job, job_id, "job")
 
 
 def list_jobs(db: Database, *, limit: int = 50, status: str | None = None) -> list[Job]:
@@ -486,7 +486,7 @@ def recorded_calls(db: Database, job_id: str) -> list[dict[str, Any]]:
 
 def get_model_call(db: Database, call_id: int) -> ModelCall:
     """One trace row, or NotFound."""
-    return _get(db, ModelCall, call_id, "model call")
+    return get_row(db, ModelCall, call_id, "model call")
 
 
 def requeue_job(db: Database, job_id: str, owner: str) -> None:

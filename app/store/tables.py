@@ -237,3 +237,30 @@ class RobotTemplate(SQLModel, table=True):
     urdf_sha256: str | None = Field(default=None, foreign_key="blob.sha256")
     files: dict | None = _json()  # path relative to the URDF -> blob sha256 (meshes)
     created_at: float
+
+
+class Experience(SQLModel, table=True):
+    """One experience of episodic memory: what happened at one finished step of a job, kept
+    for later jobs of the same robot on the same part (app/store/memory.py)."""
+
+    id: int | None = Field(default=None, primary_key=True)
+    job_id: str = Field(index=True)  # the job it came from (kept when that job is gone)
+    step_index: int
+    robot: str = Field(index=True)
+    # The product's signature: the decoded plan's distinct "colour name" components, sorted
+    # (app/pipeline/memory.py), and the same words joined, for text search.
+    signature: list = Field(sa_column=Column(JSON, nullable=False))
+    product: str
+    part_name: str = Field(index=True)
+    part_color: str | None = None
+    part_type: str | None = None
+    step_text: str
+    status: str  # how the step ended: succeeded, failed, skipped
+    reason: str | None = None
+    # The grip that sealed, relative to the top face's centre: [along its longer axis,
+    # across it] as fractions of its half-sizes, and the same in metres. None: none sealed.
+    grip_offset: list | None = _json()
+    grip_offset_m: list | None = _json()
+    failed_grips: list | None = _json()  # each grip that did not seal: point, offset, reason
+    answer: str | None = None  # what a person answered about the step (skip, placed, ...)
+    created_at: float = Field(index=True)
