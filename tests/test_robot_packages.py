@@ -221,7 +221,8 @@ def assert_loads(db, name: str, cache: Path, joints: int) -> Path:
 
 @pytest.fixture(scope="module")
 def server(server_factory):
-    return server_factory(ACTFLEX_WORKERS="0", ACTFLEX_MAX_ROBOT_PACKAGE_BYTES="4000000")
+    return server_factory(ACTFLEX_WORKERS="0", ACTFLEX_MAX_ROBOT_PACKAGE_BYTES="4000000",
+                          ACTFLEX_ROBOT_DRY_RUN="quick")
 
 
 def upload(client, template: dict, package: bytes | None = None, name: str = "arm.zip",

@@ -30,7 +30,9 @@ MOUNTED_IIWA = {
 @pytest.fixture(scope="module")
 def server(server_factory, tmp_path_factory):
     robot_dir = tmp_path_factory.mktemp("robots")
-    return server_factory(ACTFLEX_WORKERS="1", ACTFLEX_ROBOT_DIR=str(robot_dir))
+    # Quick dry runs: the full one (every corner) is tested in tests/sim/test_robots.py.
+    return server_factory(ACTFLEX_WORKERS="1", ACTFLEX_ROBOT_DIR=str(robot_dir),
+                          ACTFLEX_ROBOT_DRY_RUN="quick")
 
 
 def upload(client, template: dict | str, urdf: bytes | None = None):

@@ -137,7 +137,8 @@ async def upload_robot(settings: SettingsDep, db: DbDep, response: Response,
         stored_as = f"{parsed.name}.urdf" if urdf_bytes is not None else parsed.urdf
         upload = _Upload(urdf_bytes, files, stored_as)
     taken = await run_in_threadpool(_check_upload, db, parsed, upload, dry_run)
-    report = await _upload_report(parsed, upload, settings.robot_dry_run_timeout_s)
+    placements = _quick_placements(parsed) if settings.robot_dry_run == "quick" else None
+    report = await _upload_report(parsed, upload, placements, settings.robot_dry_run_timeout_s)
     result = await run_in_threadpool(_answer_upload, db, parsed, upload, report, taken, dry_run)
     if dry_run:
         response.status_code = 200
@@ -239,7 +240,8 @@ def _library_names() -> dict[str, str]:
     return {str(root.resolve()) + os.sep: "" for root in library_roots()}
 
 
-async def _upload_report(template: RobotTemplate, upload: _Upload, timeout_s: float) -> dict:
+async def _upload_report(template: RobotTemplate, upload: _Upload,
+                         placements: list[dict] | None, timeout_s: float) -> dict:
     """The dry run of an upload, its URDF and files staged in a scratch directory that lives
     until the child process is done with it."""
     with tempfile.TemporaryDirectory() as scratch:
@@ -248,7 +250,7 @@ async def _upload_report(template: RobotTemplate, upload: _Upload, timeout_s: fl
             staged = await run_in_threadpool(_stage, upload, Path(scratch), template.name)
             checked = template.model_copy(update={"urdf": str(staged)})
             names = {str(staged): upload.stored_as, scratch: "upload", **names}
-        return await _public_dry_run(checked, names, None, timeout_s)
+        return await _public_dry_run(checked, names, placements, timeout_s)
 
 
 def _stage(upload: _Upload, scratch: Path, name: str) -> Path:
