@@ -7,8 +7,10 @@ from __future__ import annotations
 import json
 
 import pytest
+from conftest import BACKENDS
 from support import wait_for_job
 
+from app.errors import NotFound
 from app.pipeline import grips
 from app.pipeline.memory import Recollection, always_skipped, remembered_grip, signature
 from app.pipeline.schemas import Plan
@@ -88,6 +90,23 @@ def test_memory_off_reads_and_writes_nothing(server, sb_drawing):
         assert len(c.get("/api/memories").json()) == before
 
 
+def test_a_step_a_person_skipped_is_remembered_with_the_answer(server, sb_drawing):
+    with server.client() as c:
+        response = c.post("/api/jobs", data={
+            "task": TASK, "scene": "SB", "scene_options": json.dumps({"missing": ["cell"]})},
+            files={"cad_image": ("sb.png", sb_drawing, "image/png")})
+        job_id = response.json()["id"]
+        wait_for_job(c, job_id, states=("paused",))
+        [prompt] = c.get(f"/api/jobs/{job_id}/prompts").json()
+        c.post(f"/api/jobs/{job_id}/prompts/{prompt['id']}", json={"choice": "skip"})
+        assert wait_for_job(c, job_id)["status"] == "succeeded"
+        mine = {m["part_name"]: m for m in c.get("/api/memories").json()
+                if m["job_id"] == job_id}
+        assert (mine["cell"]["status"], mine["cell"]["reason"], mine["cell"]["answer"]) == (
+            "skipped", "skipped_by_human", "skip")
+        assert mine["lid"]["answer"] is None and mine["lid"]["status"] == "succeeded"
+
+
 def test_scene_options_no_seal_is_validated(server, sb_drawing):
     with server.client() as c:
         response = c.post("/api/jobs", data={
@@ -150,8 +169,9 @@ def test_an_existing_store_gets_the_memory_table(tmp_path):
         db.dispose()
 
 
-def test_recall_ranks_by_signature_then_recency(tmp_path):
-    db = open_database(f"sqlite:///{tmp_path / 'm.db'}")
+@pytest.mark.parametrize("store_url", BACKENDS, indirect=True)
+def test_recall_ranks_by_signature_then_recency_and_search_finds_words(store_url):
+    db = open_database(store_url)
     job = q.create_job(db, cad_bytes=b"x", media_type="image/png", task="t", robot="panda",
                        scene="SB", placement={}, models={})
     common = {"job_id": job.id, "step_index": 0, "robot": "panda", "part_name": "lid",
@@ -164,6 +184,12 @@ def test_recall_ranks_by_signature_then_recency(tmp_path):
                              **{**common, "robot": "ur5"})
         ranked = [r.id for r, _ in store.recall(db, "panda", "lid", "blue", ["a", "b"])]
         assert ranked == [newest.id, same.id, newer.id]
+        assert [r.id for r in store.list_experiences(db, "A, C")] == [newer.id]
+        assert store.list_experiences(db, "100%") == []  # % is a character, not a wildcard
+        assert len(store.list_experiences(db, "LID", robot="panda")) == 3
+        store.delete_experience(db, newest.id)
+        with pytest.raises(NotFound):
+            store.get_experience(db, newest.id)
     finally:
         db.dispose()
 
