@@ -360,14 +360,14 @@ def _pick_point(product: ProductSpec, part_id: str, placement: dict[str, float],
                 template: RobotTemplate, origin: tuple[float, float, float]) -> np.ndarray:
     """Where a perfect perception would put the pick: above the part's top centre (world)."""
     part = product.part(part_id)
-    (x, y, z), yaw = product_frame_at(placement, origin)
+    (x, y, z), yaw = _product_frame_at(placement, origin)
     c, s = math.cos(yaw), math.sin(yaw)
     px, py, pz = part.position
     top = z + pz + part.size[2] / 2
     return np.array([x + c * px - s * py, y + s * px + c * py, top + template.marker_to_base[2]])
 
 
-def product_frame_at(placement: dict[str, float], origin: tuple[float, float, float]
+def _product_frame_at(placement: dict[str, float], origin: tuple[float, float, float]
                      ) -> tuple[tuple[float, float, float], float]:
     """The product frame of a placement in a cell whose product origin is `origin`."""
     built = Placement.from_dict(placement)
