@@ -1,5 +1,5 @@
 """The `actflex bench` subcommands: `grid`, `service`, `noisy`, `fake-server`, `stops`,
-`access`, `store` and `memory`."""
+`access`, `store`, `memory` and `rehearsal`."""
 
 from __future__ import annotations
 
@@ -152,6 +152,17 @@ def _memory(args: argparse.Namespace) -> None:
     print(f"wrote memory.csv in {spec.out}", file=sys.stderr)
 
 
+def _rehearsal(args: argparse.Namespace) -> None:
+    from app.bench.grid import parse_placements
+    from app.bench.rehearsal import RehearsalSpec, format_table, run_rehearsal_bench
+
+    spec = RehearsalSpec(products=args.products.split(","),
+                         placements=parse_placements(args.placements), robot=args.robot,
+                         order=args.order, out=Path(args.out))
+    print(format_table(run_rehearsal_bench(spec)))
+    print(f"wrote rehearsal.csv in {spec.out}", file=sys.stderr)
+
+
 def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `bench` subcommands on the top-level subparsers."""
     bench = sub.add_parser("bench", help="benchmarks: the evaluation grid, the service")
@@ -164,6 +175,7 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     _access_parser(kinds)
     _store_parser(kinds)
     _memory_parser(kinds)
+    _rehearsal_parser(kinds)
 
 
 def _grid_parser(kinds: argparse._SubParsersAction) -> None:
@@ -302,3 +314,16 @@ def _memory_parser(kinds: argparse._SubParsersAction) -> None:
     memory.add_argument("--robot", default="panda")
     memory.add_argument("--out", default="bench-memory", help="where memory.csv goes")
     memory.set_defaults(func=_memory)
+
+
+def _rehearsal_parser(kinds: argparse._SubParsersAction) -> None:
+    """`actflex bench rehearsal`."""
+    rehearsal = kinds.add_parser("rehearsal", help="plans in the wrong order (a cell before "
+                                 "the lid on it), with rehearsal before each pick on and off")
+    rehearsal.add_argument("--products", default="SB,DB,FB")
+    rehearsal.add_argument("--placements", default="paper", help="paper, random:N or JSON")
+    rehearsal.add_argument("--robot", default="panda")
+    rehearsal.add_argument("--order", choices=["wrong", "right"], default="wrong",
+                           help="right: the plans as decoded (rehearsal's cost alone)")
+    rehearsal.add_argument("--out", default="bench-rehearsal", help="where rehearsal.csv goes")
+    rehearsal.set_defaults(func=_rehearsal)

@@ -53,6 +53,11 @@ class StoreHooks:
         for warning in record["warnings"]:
             q.add_job_event(self.db, self.job_id, "plan.warning", {"warning": warning})
 
+    def plan_reordered(self, plan: Plan, index: int) -> None:
+        """A rehearsal moved a step ahead: the job's plan and the texts of its steps from
+        `index` on follow the new order (a resumed job reads them)."""
+        q.reorder_steps(self.db, self.job_id, self.owner, plan.disassembly_steps, index)
+
     def store_frames(self, step_index: int | None) -> None:
         """Move the cell's recorded scene frames into the store (one batch, for the 3D view)."""
         frames = self.cell.drain_scene_frames()
@@ -79,6 +84,10 @@ class StoreHooks:
         self.store_frames(index)
         if event == "entity":
             self._step_fields["entity"] = fields.get("entity") or {}
+        if event == "rehearsal":  # the trace's record of it: an event, no column of its own
+            q.update_step(self.db, self.job_id, self.owner, index,
+                          event=("step.rehearsal", fields))
+            return
         if event == "keypoint" and fields.get("point_3d") is not None:
             fields["keypoint"] = {**(fields.get("keypoint") or {}),
                                   **self._perception_record(fields["point_3d"])}

@@ -75,6 +75,9 @@ class ScenarioHooks:
     def check_halt(self) -> None:
         self.inner.check_halt()
 
+    def plan_reordered(self, plan: Plan, index: int) -> None:
+        self.inner.plan_reordered(plan, index)
+
 
 def with_scenario(hooks: JobHooks, options: SceneOptions, cell: SimCell) -> JobHooks:
     """The hooks the loop gets: `hooks` itself, or wrapped to play the options' faults."""

@@ -98,7 +98,7 @@ def measure_face(scene: SceneView, color: str | None, refined: tuple[float, floa
         return None
     pick = np.linspace(0, len(us) - 1, min(SAMPLE_PX, len(us))).astype(int)
     pixels = np.stack([us[pick], vs[pick]], axis=1).astype(float)
-    points = _base_xy(pixels, frame, info, pose)
+    points = base_xy(pixels, frame, info, pose)
     good = np.isfinite(points).all(axis=1)
     pixels, points = pixels[good], points[good]
     if len(points) < 20:
@@ -106,7 +106,7 @@ def measure_face(scene: SceneView, color: str | None, refined: tuple[float, floa
     return _fit(pixels, points)
 
 
-def _base_xy(pixels: np.ndarray, frame: Frame, info: CellInfo, pose: Pose) -> np.ndarray:
+def base_xy(pixels: np.ndarray, frame: Frame, info: CellInfo, pose: Pose) -> np.ndarray:
     """Base-frame xy of many pixels at once (geometry.pixel_to_base without its median)."""
     R, t = pose
     K = frame.K

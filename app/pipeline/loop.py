@@ -26,6 +26,7 @@ from app.errors import (
 )
 from app.llm.base import ImageInput
 from app.llm.recorder import ModuleCaller, Prompt
+from app.pipeline import belief as beliefs
 from app.pipeline import geometry, grips, prompting
 from app.pipeline.cell import ActionResult, Cell, CellInfo, Frame
 from app.pipeline.keypoint_check import MIN_REGION_PX, KeypointCheck
@@ -66,11 +67,22 @@ class JobHooks(Protocol):
     def check_halt(self) -> None:
         """SafetyStop once a safety stop has been asked for (called at every phase boundary)."""
 
+    def plan_reordered(self, plan: Plan, index: int) -> None:
+        """The steps from `index` on run in the plan's new order (rehearsal moved one ahead)."""
+
 
 class StepSkipped(ActFlexError):
     """A rule from the knowledge library forbids the step's part; the step is skipped."""
 
     reason = "rule"
+
+
+class Reorder(Exception):
+    """The rehearsal predicted the step's pick fails: step `ahead` must run first."""
+
+    def __init__(self, ahead: int):
+        super().__init__(f"step {ahead} first")
+        self.ahead = ahead
 
 
 @dataclass
@@ -95,6 +107,9 @@ class JobInput:
     # Episodic memory (job option pipeline.memory): past steps of this robot on the same part;
     # None: nothing is recalled (the jobs layer then stores nothing either).
     memory: Memory | None = None
+    # Rehearsal (job option pipeline.rehearse, app/pipeline/belief.py): each pick is checked
+    # against a belief of what rests on what, built from the camera, before the arm moves.
+    rehearse: bool = False
 
 
 def encode_png(rgb: np.ndarray) -> bytes:
@@ -139,6 +154,8 @@ class Step:
     caller: ModuleCaller
     hooks: JobHooks
     plan: Plan | None = None
+    belief: beliefs.Belief | None = None  # None: the job does not rehearse
+    reorders: int = 0  # how often a rehearsal moved another step ahead of this one
 
     def progress(self, event: str, **fields: Any) -> None:
         """Record a progress point of this step."""
@@ -156,13 +173,15 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
     if job.plan is None:
         hooks.plan_decoded(plan)
     info = cell.describe()
+    belief = beliefs.Belief(beliefs.plan_colours(plan)) if job.rehearse else None
     for index in range(job.start_step, len(plan.disassembly_steps)):
         hooks.check_halt()
         hooks.check_cancel()
         text = plan.disassembly_steps[index]
         hooks.step_started(index, text)
         try:
-            fields = run_step(Step(index, text, job, info, cell, caller, hooks, plan))
+            fields = run_in_order(Step(index, text, job, info, cell, caller, hooks, plan,
+                                       belief))
         except StepSkipped as exc:
             hooks.step_finished(index, "skipped", reason=exc.reason, error=str(exc))
             continue
@@ -180,6 +199,23 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
             raise
         hooks.step_finished(index, "succeeded", **fields)
     return plan
+
+
+def run_in_order(step: Step) -> dict[str, Any]:
+    """`run_step`, again each time its rehearsal moves another step ahead of it: the plan's
+    remaining steps are reordered in place (so the loop reads the new order) and the step
+    at this index starts over as the one moved ahead."""
+    while True:
+        try:
+            return run_step(step)
+        except Reorder as move:
+            plan = step.plan
+            assert plan is not None  # only a plan's step can be moved
+            plan.disassembly_steps[:] = beliefs.move_ahead(plan.disassembly_steps, step.index,
+                                                           move.ahead)
+            step.hooks.plan_reordered(plan, step.index)
+            step.text, step.reorders = plan.disassembly_steps[step.index], step.reorders + 1
+            step.hooks.step_started(step.index, step.text)
 
 
 def run_step(step: Step) -> dict[str, Any]:
@@ -260,16 +296,22 @@ def act_once(step: Step, entity: Entity, references: list[Reference],
     step.progress("frame", frame_sha256=frame_sha)
     hooks.check_halt()
 
-    check_presence(step, entity, image, frame_sha)
+    try:
+        check_presence(step, entity, image, frame_sha)
+    except PartMissing:
+        rehearse_unseen(step, entity, sensed)  # Reorder when a later step may uncover it
+        raise
     hooks.check_halt()
     try:
         keypoint, refined = locate(step, entity, frame, image, sensed.marker, previous)
     except PartNotFound as exc:
         if job.presence != "perception":
             raise
+        rehearse_unseen(step, entity, sensed)
         raise PartMissing(f"{describe_part(entity)} is not in the camera image: {exc}",
                           part=entity.model_dump(), frame_sha256=frame_sha) from exc
     if keypoint.visible is False and job.presence == "perception":
+        rehearse_unseen(step, entity, sensed)
         raise PartMissing(f"{describe_part(entity)} is not in the camera image (perception)",
                           part=entity.model_dump(), frame_sha256=frame_sha)
     point = geometry.pixel_to_base(refined[0], refined[1], frame, info, pose)
@@ -277,11 +319,14 @@ def act_once(step: Step, entity: Entity, references: list[Reference],
                                         "refined_2d": list(refined)}, point_3d=list(point))
     hooks.check_halt()
 
+    rehearsal = rehearse_pick(step, entity, sensed, point)
     deposit_before = cell.sense("deposit") if "deposit" in info.views else None
     tries = grip_candidates(step, entity, sensed, refined, point, recalled)
     result, outcome = grip_in_turn(step, entity, references, previous, tries)
     if recalled is not None:
         outcome["memory"] = summary(recalled)
+    if rehearsal is not None:
+        outcome["rehearsal"] = rehearsal
     step.progress("outcome", outcome=outcome)
     if result.reason == "safety_stop":
         raise SafetyStop("stopped by request during the motion")
@@ -296,7 +341,55 @@ def act_once(step: Step, entity: Entity, references: list[Reference],
     verdict = verify(refined, entity.color, frame, cell.sense(),
                      deposit_before, cell.sense("deposit") if deposit_before else None,
                      table_rgb=sensed.table_rgb)
+    if step.belief is not None:
+        step.belief.remove(entity, point, verdict.as_dict())
     return {"outcome": outcome, "frame_sha256": frame_sha}, verdict
+
+
+def rehearse_pick(step: Step, entity: Entity, sensed: Sensed,
+                  point: tuple[float, float, float]) -> dict[str, Any] | None:
+    """Check the pick against the belief from this frame (app/pipeline/belief.py) before the
+    arm moves; Reorder when something believed rests on the part and a later step removes
+    it. The rehearsal's record (believed, predicted, decided), or None without rehearsal."""
+    belief, plan = step.belief, step.plan
+    if belief is None or plan is None:
+        return None
+    belief.observe(sensed, step.info)
+    return decide(step, beliefs.rehearse(belief, entity, point))
+
+
+def rehearse_unseen(step: Step, entity: Entity, sensed: Sensed) -> None:
+    """The step's part is not in view: Reorder when the part on top of the believed stack
+    may hide it and a later step removes that one; otherwise return (a person is asked)."""
+    belief = step.belief
+    if belief is None or step.plan is None:
+        return
+    belief.observe(sensed, step.info)
+    above = beliefs.hiding(belief, entity)
+    decide(step, beliefs.Rehearsal(believed=[b.record() for b in belief.parts], target=None,
+                                   on_top=[above] if above else [],
+                                   unseen=describe_part(entity)), unseen=True)
+
+
+def decide(step: Step, rehearsal: beliefs.Rehearsal, unseen: bool = False
+           ) -> dict[str, Any]:
+    """What to do about a rehearsal: go, or move the step removing the part on top ahead
+    (Reorder). The decision is recorded as the step's `rehearsal` event."""
+    belief, plan = step.belief, step.plan
+    assert belief is not None and plan is not None
+    if not rehearsal.ok:
+        ahead = beliefs.step_removing(plan, rehearsal.on_top[0], step.index)
+        if ahead is not None and step.reorders < len(plan.disassembly_steps):
+            rehearsal.decided, rehearsal.moved_step = "reorder", ahead
+        else:  # today's behaviour: the pick runs, or a person is asked about the part
+            rehearsal.decided = "ask a person" if unseen else "go: no later step removes it"
+    elif unseen:
+        rehearsal.decided = "ask a person"
+    record = {**rehearsal.record(), "removed_so_far": list(belief.removed)}
+    step.progress("rehearsal", rehearsal=record)
+    if rehearsal.moved_step is not None:
+        raise Reorder(rehearsal.moved_step)
+    return record
 
 
 def grip_candidates(step: Step, entity: Entity, sensed: Sensed, refined: tuple[float, float],

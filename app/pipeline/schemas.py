@@ -57,6 +57,9 @@ class PipelineOptions(BaseModel):
     memory: true (the default) recalls past steps of the robot on the same part (a grip that
     worked is tried first) and keeps each finished step as an experience; false reads and
     writes nothing, for comparisons.
+    rehearse: true checks each pick against a belief of what rests on what, built from the
+    camera (app/pipeline/belief.py), before the arm moves; a part with another resting on it
+    waits until the step that removes that one has run. False (the default): as before.
     """
 
     model_config = ConfigDict(extra="forbid")
@@ -64,6 +67,7 @@ class PipelineOptions(BaseModel):
     entities: Literal["per_step", "plan"] = "per_step"
     presence: Literal["matching", "perception"] = "matching"
     memory: bool = True
+    rehearse: bool = False
 
 
 class Matching(BaseModel):

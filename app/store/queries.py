@@ -345,6 +345,21 @@ def record_plan(db: Database, job_id: str, owner: str, plan: dict, steps: list[s
         add_event(s, job_id, "plan.decoded", {"steps": steps, "components": plan["components"]})
 
 
+def reorder_steps(db: Database, job_id: str, owner: str, steps: list[str], start: int) -> None:
+    """The plan's steps in a new order from `start` on (a rehearsal moved one ahead): the
+    job's plan and those step rows take the new texts, with a `plan.reordered` event."""
+    with db.write() as s:
+        job = owned_job(s, job_id, owner)
+        job.plan = {**(job.plan or {}), "disassembly_steps": list(steps)}
+        job.updated_at = time.time()
+        s.add(job)
+        rows = s.exec(select(Step).where(Step.job_id == job_id, Step.index >= start)).all()
+        for row in rows:
+            row.text = steps[row.index]
+            s.add(row)
+        add_event(s, job_id, "plan.reordered", {"from_step": start, "steps": list(steps)})
+
+
 def update_step(db: Database, job_id: str, owner: str, index: int, *,
                 event: tuple[str, dict] | None = None, **fields: Any) -> None:
     """Set fields of one step (and append an event) in one transaction."""

@@ -72,8 +72,19 @@ SOLVERS: dict[str, Callable[[ModuleRequest], dict[str, Any]]] = {
 }
 
 
+# A goal model that lists the removable parts bottom-first ("symbolic:bottom-first"): the
+# wrong-order plan of issue 19 (a cell before the lid resting on it), for tests and benches.
+BOTTOM_FIRST = "bottom-first"
+
+
+def bottom_first(plan: dict[str, Any]) -> dict[str, Any]:
+    """The plan with its disassembly steps in reverse order (the base stays out of them)."""
+    return {**plan, "disassembly_steps": list(reversed(plan["disassembly_steps"]))}
+
+
 class SymbolicProvider(BaseProvider):
-    """Answers every module with its deterministic algorithm; the model name is ignored."""
+    """Answers every module with its deterministic algorithm; the model name is ignored but
+    for the goal module's "bottom-first", which reverses the plan's steps."""
 
     name = "symbolic"
 
@@ -84,6 +95,8 @@ class SymbolicProvider(BaseProvider):
             raise BadInput(f"the symbolic provider has no solver for module {request.module!r}")
         start = time.perf_counter()
         answer = solver(request)
+        if request.module == "goal" and model == BOTTOM_FIRST:
+            answer = bottom_first(answer)
         return ModuleResponse(text=json.dumps(answer),
                               latency_ms=(time.perf_counter() - start) * 1000)
 

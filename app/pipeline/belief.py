@@ -1,0 +1,250 @@
+"""What the job believes rests on what, from the camera alone, and the rehearsal of a pick.
+
+The belief is rebuilt from every prepared frame (`app/pipeline/sensing.py`): each region of a
+plan colour standing on the product (`SceneView.part_mask`) becomes a box, known by its
+colour, its footprint in the robot base frame (an axis-aligned rectangle over the region's
+pixels, 2nd to 98th percentile, so stray edge pixels do not stretch it) and its top height
+above the table (the 90th percentile of the region's cleaned heights). No simulator state and
+no product data are read: a part hidden whole from the camera is not believed.
+
+The rule: **X rests on Y** when X's footprint covers at least `OVERLAP_SHARE` of the smaller
+of the two footprints and X's top stands at least `ABOVE_M` higher than Y's. A part carried by
+another is on top of it and wider or as wide, and a lid seen from above shows its top while
+the cell under it shows only its sides, whose pixels still lie inside the cell's footprint.
+Neighbours at one height never rest on each other, and the case under everything is lower.
+
+The rehearsal runs before a pick: the target is the box of the step's colour under the grip
+point; if a believed box rests on it, the pick is predicted to fail (it would lift what rests
+on it too, or not come free), and the loop moves the step that removes that part ahead. A
+step's part that the camera cannot see at all may lie under the part on top of the stack:
+when a later step removes that part, it too is moved ahead instead of asking a person
+(`hiding`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from app.pipeline.cell import CellInfo
+from app.pipeline.grips import base_xy
+from app.pipeline.keypoint_check import MIN_REGION_PX
+from app.pipeline.plan_entities import entity_from_plan
+from app.pipeline.schemas import Entity, Plan
+from app.pipeline.sensing import Sensed
+from app.vision.colors import canonical
+from app.vision.scene import view as scene_view
+from app.vision.segment import blobs
+
+OVERLAP_SHARE = 0.3  # of the smaller footprint
+ABOVE_M = 0.005  # a top this much higher (a lid is 15 mm thick; depth noise is ~1 mm)
+SAMPLE_PX = 600  # region pixels mapped to the base frame per box
+NEAR_M = 0.02  # the grip point may lie this far outside the target's footprint
+# A region that shows only a side face (a cell under its lid) maps to a footprint a few
+# millimetres deep: every footprint is at least this wide and deep, about its centre.
+MIN_SIDE_M = 0.01
+
+
+@dataclass
+class Box:
+    """One believed part: its colour, what the plan calls parts of that colour, where it
+    stands (base-frame footprint, metres) and how high its top is above the table."""
+
+    color: str
+    names: list[str]
+    lo: tuple[float, float]  # footprint's min x, y
+    hi: tuple[float, float]  # footprint's max x, y
+    top_m: float
+    pixels: int
+
+    def label(self) -> str:
+        """The part in words: 'the blue lid'."""
+        return f"the {self.color} {'/'.join(self.names) or 'part'}"
+
+    def area(self) -> float:
+        return max(self.hi[0] - self.lo[0], 0.0) * max(self.hi[1] - self.lo[1], 0.0)
+
+    def overlap(self, other: Box) -> float:
+        """The shared area of the two footprints (m^2)."""
+        w = min(self.hi[0], other.hi[0]) - max(self.lo[0], other.lo[0])
+        h = min(self.hi[1], other.hi[1]) - max(self.lo[1], other.lo[1])
+        return max(w, 0.0) * max(h, 0.0)
+
+    def rests_on(self, other: Box) -> bool:
+        """The rule of the module's docstring."""
+        smaller = min(self.area(), other.area())
+        return (smaller > 0 and self.overlap(other) >= OVERLAP_SHARE * smaller
+                and self.top_m >= other.top_m + ABOVE_M)
+
+    def holds(self, xy: tuple[float, ...], margin: float = 0.0) -> bool:
+        """Whether a base-frame point lies on the footprint (grown by `margin`)."""
+        return (self.lo[0] - margin <= xy[0] <= self.hi[0] + margin
+                and self.lo[1] - margin <= xy[1] <= self.hi[1] + margin)
+
+    def distance(self, xy: tuple[float, ...]) -> float:
+        """How far a base-frame point lies outside the footprint (0 inside)."""
+        dx = max(self.lo[0] - xy[0], 0.0, xy[0] - self.hi[0])
+        dy = max(self.lo[1] - xy[1], 0.0, xy[1] - self.hi[1])
+        return float(np.hypot(dx, dy))
+
+    def record(self) -> dict[str, Any]:
+        """The box as the trace shows it."""
+        return {"part": self.label(), "color": self.color,
+                "footprint": [[round(c, 3) for c in self.lo], [round(c, 3) for c in self.hi]],
+                "top_m": round(self.top_m, 4), "pixels": self.pixels}
+
+
+def plan_colours(plan: Plan) -> dict[str, list[str]]:
+    """Each colour of the plan's components and the names of the components of that colour."""
+    out: dict[str, list[str]] = {}
+    for index, name in enumerate(plan.components):
+        colour = plan.colors[index] if index < len(plan.colors) else ""
+        if colour:
+            names = out.setdefault(canonical(colour), [])
+            if name not in names:
+                names.append(name)
+    return out
+
+
+def boxes_in(sensed: Sensed, info: CellInfo, colours: dict[str, list[str]]) -> list[Box]:
+    """The believed parts of one prepared frame (see the module's docstring)."""
+    scene = scene_view(sensed.frame.rgb, sensed.heights)
+    if scene.heights is None:
+        return []
+    out = []
+    for colour, names in colours.items():
+        for blob in blobs(scene.part_mask(colour), MIN_REGION_PX):
+            box = _box(blob.mask, colour, names, scene.heights.h, sensed, info)
+            if box is not None:
+                out.append(box)
+    return out
+
+
+def _box(region: np.ndarray, colour: str, names: list[str], heights: np.ndarray,
+         sensed: Sensed, info: CellInfo) -> Box | None:
+    """One region as a box; None when too few of its pixels have depth."""
+    vs, us = np.nonzero(region)
+    pick = np.linspace(0, len(us) - 1, min(SAMPLE_PX, len(us))).astype(int)
+    pixels = np.stack([us[pick], vs[pick]], axis=1).astype(float)
+    points = base_xy(pixels, sensed.frame, info, sensed.pose)
+    points = points[np.isfinite(points).all(axis=1)]
+    if len(points) < 20:
+        return None
+    lo = np.percentile(points, 2, axis=0)
+    hi = np.percentile(points, 98, axis=0)
+    mid, half = (lo + hi) / 2, np.maximum((hi - lo) / 2, MIN_SIDE_M / 2)
+    lo, hi = mid - half, mid + half
+    top = float(np.percentile(heights[region], 90))
+    return Box(color=colour, names=list(names), lo=(float(lo[0]), float(lo[1])),
+               hi=(float(hi[0]), float(hi[1])), top_m=top, pixels=int(len(us)))
+
+
+@dataclass
+class Belief:
+    """The job's belief: the parts the last frame showed, and what was removed so far (as
+    verification saw it: did it leave its place, did it reach the deposit)."""
+
+    colours: dict[str, list[str]]
+    parts: list[Box] = field(default_factory=list)
+    removed: list[dict[str, Any]] = field(default_factory=list)
+
+    def observe(self, sensed: Sensed, info: CellInfo) -> None:
+        """Believe what this frame shows (the previous frame's boxes are forgotten)."""
+        self.parts = boxes_in(sensed, info, self.colours)
+
+    def remove(self, entity: Entity, point: tuple[float, ...], verdict: dict[str, Any]) -> None:
+        """Note a finished pick: which part, from where, and what verification saw."""
+        words = ("the", entity.color, entity.name)
+        self.removed.append({"part": " ".join(w for w in words if w),
+                             "from": [round(c, 3) for c in point[:2]],
+                             "left_place": verdict.get("left_place"),
+                             "in_deposit": verdict.get("ok")})
+
+    def target(self, entity: Entity, point: tuple[float, ...]) -> Box | None:
+        """The believed box of the step's colour under (or nearest to) the grip point."""
+        colour = canonical(entity.color) if entity.color else None
+        mine = [b for b in self.parts if b.color == colour]
+        near = [b for b in mine if b.holds(point, NEAR_M)]
+        return min(near or [], key=lambda b: b.distance(point), default=None)
+
+    def on_top_of(self, box: Box) -> list[Box]:
+        """The believed parts that rest on `box`, highest first."""
+        return sorted((b for b in self.parts if b is not box and b.rests_on(box)),
+                      key=lambda b: -b.top_m)
+
+
+@dataclass
+class Rehearsal:
+    """One rehearsed pick: what was believed, what was predicted, what was decided."""
+
+    believed: list[dict[str, Any]]
+    target: dict[str, Any] | None
+    on_top: list[Box]
+    decided: str = "go"
+    moved_step: int | None = None  # the step moved ahead, when the decision was to reorder
+    unseen: str | None = None  # the target in words when the camera did not see it at all
+
+    @property
+    def ok(self) -> bool:
+        return not self.on_top
+
+    def predicted(self) -> str:
+        """The prediction in words."""
+        if self.unseen is not None:
+            return (f"fails: {self.unseen} is not in view; it may lie under "
+                    f"{self.on_top[0].label()}" if self.on_top else
+                    f"{self.unseen} is not in view and nothing believed may hide it")
+        if self.target is None:
+            return "no believed part under the grip point: nothing to predict"
+        if self.ok:
+            return f"{self.target['part']} comes free: nothing rests on it"
+        return "fails: " + "; ".join(f"{b.label()} rests on {self.target['part']}"
+                                     for b in self.on_top)
+
+    def record(self) -> dict[str, Any]:
+        """The rehearsal as the trace keeps it."""
+        return {"believed": self.believed, "target": self.target,
+                "on_top": [b.record() for b in self.on_top], "predicted": self.predicted(),
+                "ok": self.ok, "decided": self.decided, "moved_step": self.moved_step}
+
+
+def rehearse(belief: Belief, entity: Entity, point: tuple[float, ...]) -> Rehearsal:
+    """The geometric rehearsal of picking `entity` at `point` against the belief."""
+    box = belief.target(entity, point)
+    return Rehearsal(believed=[b.record() for b in belief.parts],
+                     target=None if box is None else box.record(),
+                     on_top=[] if box is None else belief.on_top_of(box))
+
+
+def hiding(belief: Belief, entity: Entity) -> Box | None:
+    """What may hide a part the camera cannot see: the believed part on top of the stack
+    (the highest top with nothing resting on it), unless it is of the unseen part's kind."""
+    free = [b for b in belief.parts if not belief.on_top_of(b)]
+    top = max(free, key=lambda b: b.top_m, default=None)
+    colour = canonical(entity.color) if entity.color else None
+    if top is None or (top.color == colour and entity.name in top.names):
+        return None
+    return top
+
+
+def step_removing(plan: Plan, part: Box, after: int) -> int | None:
+    """The first step after `after` whose part has the blocking box's colour (and one of its
+    names when the step names one); None when no remaining step removes it."""
+    for index in range(after + 1, len(plan.disassembly_steps)):
+        text = plan.disassembly_steps[index]
+        entity = entity_from_plan(plan, text)
+        if entity is not None and entity.color:
+            if canonical(entity.color) == part.color and entity.name in part.names:
+                return index
+        elif part.color in text.lower():
+            return index
+    return None
+
+
+def move_ahead(steps: list[str], index: int, ahead: int) -> list[str]:
+    """The steps with step `ahead` moved to `index` (those between shift back by one)."""
+    out = list(steps)
+    out.insert(index, out.pop(ahead))
+    return out

@@ -1,0 +1,121 @@
+"""Rehearsal before a pick (issue 19, item 1, its first slice): the belief of what rests on
+what from a real frame, the rule on boxes, the wrong-order plan (the goal model
+"symbolic:bottom-first"), and a wrong-order SB job with rehearsal on and off."""
+
+from __future__ import annotations
+
+import pytest
+
+from app.bench.inprocess import run_one
+from app.bench.rehearsal import WRONG_ORDER, failed_motions
+from app.config import Settings
+from app.llm.registry import build_registry
+from app.llm.symbolic.provider import bottom_first
+from app.pipeline.belief import Belief, Box, move_ahead, plan_colours
+from app.pipeline.schemas import PipelineOptions, Plan
+from app.pipeline.sensing import prepare
+from app.sim.cell import SimCell
+from app.sim.products import SB
+from app.sim.robot import load_template
+from app.store import queries as q
+from app.store.db import open_database
+from app.store.questions import list_prompts
+
+SB_PLAN = Plan(title="SB", components=["lid", "cell", "case"], colors=["blue", "green", "gray"],
+               disassembly_steps=["Remove the blue lid", "Remove the green cell"])
+
+
+def box(color: str, lo: tuple[float, float], hi: tuple[float, float], top: float) -> Box:
+    return Box(color=color, names=[color], lo=lo, hi=hi, top_m=top, pixels=1000)
+
+
+def test_the_rule_needs_overlap_and_a_higher_top():
+    lid = box("blue", (0.0, 0.0), (0.3, 0.2), 0.125)
+    cell = box("green", (0.05, 0.05), (0.25, 0.15), 0.11)
+    beside = box("green", (0.4, 0.0), (0.6, 0.2), 0.125)
+    assert lid.rests_on(cell) and not cell.rests_on(lid)
+    assert not beside.rests_on(cell)  # higher, but elsewhere
+    level = box("green", (0.1, 0.05), (0.3, 0.15), 0.112)
+    assert not level.rests_on(cell) and not cell.rests_on(level)  # neighbours at one height
+
+
+def test_a_later_step_moves_ahead():
+    assert move_ahead(["a", "b", "c", "d"], 1, 3) == ["a", "d", "b", "c"]
+
+
+def test_the_bottom_first_goal_model_reverses_the_steps():
+    plan = SB_PLAN.model_dump()
+    assert bottom_first(plan)["disassembly_steps"] == ["Remove the green cell",
+                                                       "Remove the blue lid"]
+    assert plan["disassembly_steps"][0] == "Remove the blue lid"  # the original is untouched
+
+
+def test_rehearsal_is_off_by_default():
+    assert PipelineOptions().rehearse is False
+
+
+def test_the_belief_from_a_real_frame_of_sb_has_the_lid_on_the_cell():
+    cell = SimCell(SB, load_template("panda"))
+    try:
+        info = cell.describe()
+        belief = Belief(plan_colours(SB_PLAN))
+        belief.observe(prepare(cell.sense(), info), info)
+    finally:
+        cell.close()
+    by_colour = {b.color: b for b in belief.parts}
+    assert set(by_colour) == {"blue", "green", "gray"}
+    lid, green = by_colour["blue"], by_colour["green"]
+    assert lid.rests_on(green)
+    assert [b.label() for b in belief.on_top_of(green)] == ["the blue lid"]
+    assert belief.on_top_of(lid) == []
+    assert lid.top_m == pytest.approx(0.125, abs=0.005)  # case 60 + cell 50 + lid 15 mm
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    url = f"sqlite:///{tmp_path_factory.mktemp('rehearsal') / 'store.db'}"
+    settings = Settings(database_url=url, workers=0, viser_port=0)
+    db = open_database(url)
+    yield db, settings, build_registry(settings)
+    db.dispose()
+
+
+def wrong_order_job(store, rehearse: bool) -> tuple[dict, list]:
+    db, settings, registry = store
+    run = run_one(db, settings, registry, "SB", {}, models=WRONG_ORDER,
+                  pipeline={"rehearse": rehearse, "memory": False})
+    return run, q.events_after(db, run["id"], 0, 10_000)
+
+
+def test_a_wrong_order_job_with_rehearsal_does_the_lid_first(store):
+    db = store[0]
+    run, events = wrong_order_job(store, rehearse=True)
+    assert run["status"] == "succeeded", (run["reason"], run["error"])
+    assert list_prompts(db, run["id"]) == []
+    assert failed_motions(db, run["id"]) == 0
+    rehearsals = [e.data["rehearsal"] for e in events if e.type == "step.rehearsal"]
+    first = rehearsals[0]
+    assert first["predicted"] == "fails: the blue lid rests on the green cell"
+    assert first["decided"] == "reorder" and first["moved_step"] == 1
+    assert {b["part"] for b in first["believed"]} >= {"the blue lid", "the green cell"}
+    assert [r["decided"] for r in rehearsals[1:]] == ["go", "go"]
+    assert rehearsals[2]["removed_so_far"][0]["part"] == "the blue lid"
+    reordered = [e.data for e in events if e.type == "plan.reordered"]
+    assert reordered == [{"from_step": 0, "steps": ["Remove the blue lid",
+                                                    "Remove the green cell"]}]
+    job, steps = q.job_with_steps(db, run["id"])
+    assert job.plan["disassembly_steps"] == ["Remove the blue lid", "Remove the green cell"]
+    assert [s.text for s in steps] == job.plan["disassembly_steps"]
+    assert steps[0].outcome["rehearsal"]["target"]["part"] == "the blue lid"
+
+
+def test_without_rehearsal_a_wrong_order_job_behaves_as_today(store):
+    db = store[0]
+    run, events = wrong_order_job(store, rehearse=False)
+    # The cell comes off with the lid on it; the lid's step then finds no lid and asks.
+    assert run["status"] == "paused" and run["reason"] == "missing_part"
+    assert len(list_prompts(db, run["id"])) == 1
+    assert not [e for e in events if e.type in ("step.rehearsal", "plan.reordered")]
+    _, steps = q.job_with_steps(db, run["id"])
+    assert [s.text for s in steps] == ["Remove the green cell", "Remove the blue lid"]
+    assert "rehearsal" not in (steps[0].outcome or {})
