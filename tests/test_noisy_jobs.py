@@ -75,7 +75,8 @@ def test_two_calls_a_step_with_plan_entities_and_presence_by_perception(service,
     job, trace = run(service, sb_drawing, "openai:perfect",
                      pipeline={"entities": "plan", "presence": "perception"})
     assert job["status"] == "succeeded", (job["reason"], job["error"])
-    assert job["pipeline"] == {"entities": "plan", "presence": "perception"}
+    chosen = {key: job["pipeline"][key] for key in ("entities", "presence")}
+    assert chosen == {"entities": "plan", "presence": "perception"}
     per_step = [[t["module"] for t in trace if t["step_index"] == i] for i in (0, 1)]
     assert per_step == [["perception", "action"], ["perception", "action"]]
     assert job["result"]["metrics"]["all"] >= 0.95

@@ -97,7 +97,7 @@ def test_intake_accepts_realism_and_says_what_is_wrong():
            '{"realism": {"level": "mild", "read_noise": 99}}': "from 0 to 30",
            '{"realism": {"level": "mild", "read_noise": true}}': "must be a number",
            '{"realism": {"level": "mild", "shadows": 1}}': "shadows must be true or false",
-           '{"realsim": {"level": "mild"}}': "known: disturb, missing, knock_off, realism"}
+           '{"realsim": {"level": "mild"}}': "unknown keys ['realsim']; known: disturb, missing"}
     for raw, message in bad.items():
         with pytest.raises(BadInput, match=message.replace("[", r"\[").replace("]", r"\]")):
             parse_scene_options(raw)
