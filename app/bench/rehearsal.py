@@ -105,7 +105,7 @@ def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             mine = [r for r in rows if r["product"] == product and r["rehearse"] == setting]
             if not mine:
                 continue
-            medians[setting] = statistics.median(r["wall_s"] for r in mine)
+            medians[setting] = round(statistics.median(r["wall_s"] for r in mine), 2)
             out.append({"product": product, "rehearse": setting, "jobs": len(mine),
                         "succeeded": sum(r["status"] == "succeeded" for r in mine),
                         "prompts": sum(r["prompts"] for r in mine),
