@@ -119,3 +119,13 @@ def test_without_rehearsal_a_wrong_order_job_behaves_as_today(store):
     _, steps = q.job_with_steps(db, run["id"])
     assert [s.text for s in steps] == ["Remove the green cell", "Remove the blue lid"]
     assert "rehearsal" not in (steps[0].outcome or {})
+
+
+def test_a_right_order_job_with_rehearsal_reorders_nothing(store):
+    db, settings, registry = store
+    run = run_one(db, settings, registry, "SB", {}, pipeline={"rehearse": True, "memory": False})
+    assert run["status"] == "succeeded", (run["reason"], run["error"])
+    events = q.events_after(db, run["id"], 0, 10_000)
+    assert [e.data["rehearsal"]["decided"] for e in events if e.type == "step.rehearsal"] == [
+        "go", "go"]
+    assert not [e for e in events if e.type == "plan.reordered"]
