@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 import pybullet as p
 
-from app.errors import ActFlexError, BadInput, MotionFailed
+from app.errors import ActFlexError, MotionFailed
 from app.pipeline.schemas import Action
 from app.sim.arm import DOWN
 from app.sim.marker import BORDER_LENGTH
@@ -115,15 +115,6 @@ def dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = 
         for placement in placements:
             report.add(_check_picks(template, product, placement))
     return report.to_dict(time.perf_counter() - t0)
-
-
-def validate_template(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = None,
-                      placements: list[dict[str, float]] | None = None) -> dict[str, Any]:
-    """The dry run's report when every check passed; BadInput naming each failure if not."""
-    report = dry_run(template, products, placements)
-    if not report["ok"]:
-        raise BadInput(failure_summary(report))
-    return report
 
 
 def failure_summary(report: dict[str, Any]) -> str:

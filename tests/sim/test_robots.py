@@ -7,12 +7,11 @@ import numpy as np
 import pybullet as p
 import pytest
 
-from app.errors import BadInput
 from app.pipeline.schemas import Action
 from app.sim.cell import SimCell
 from app.sim.products import SB, get_product
 from app.sim.robot import list_templates, load_template
-from app.sim.validate import CORNERS, dry_run, failure_summary, validate_template
+from app.sim.validate import CORNERS, dry_run, failure_summary
 from app.sim.world import add_box
 
 BIG_ARMS = ["panda", "kuka_iiwa", "ur10", "xarm6"]
@@ -64,8 +63,8 @@ def test_validation_names_what_is_wrong() -> None:
     assert "movable joints are 0 " in bad["urdf_loads"]["suggestion"]
     far = iiwa.model_copy(update={"base_pose": iiwa.base_pose.model_copy(
         update={"xyz": (0.0, -1.5, 0.0)})})  # standing 2 m away from the deposit
-    with pytest.raises(BadInput, match="deposit_reachable"):
-        validate_template(far, placements=few)
+    far_report = dry_run(far, placements=few)
+    assert not far_report["ok"] and "deposit_reachable: " in failure_summary(far_report)
     with SimCell(SB, iiwa, {}) as cell:  # a home with the cup inside the case
         inside, _ = cell.arm.ik(np.array([0.0, -0.5, 0.03]))
     home = checks(dry_run(iiwa.model_copy(update={"home": inside.tolist()}), placements=few))
@@ -173,7 +172,7 @@ def test_uarm_takes_the_device_apart_in_its_small_cell() -> None:
     """The desktop arm's own deposit and product origin come from its template, not code."""
     template = load_template("uarm_swift_pro")
     device = get_product("DEVICE")
-    assert checks(validate_template(template, (device,)))["deposit_reachable"]["ok"]
+    assert checks(dry_run(template, (device,)))["deposit_reachable"]["ok"]
     for placement in UARM_PLACEMENTS:
         with SimCell(device, template, placement) as cell:
             assert np.allclose(cell.describe().deposit, template.deposit)
