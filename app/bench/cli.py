@@ -302,7 +302,6 @@ def _store_parser(kinds: argparse._SubParsersAction) -> None:
     store.set_defaults(func=_store)
 
 
-
 def _memory_parser(kinds: argparse._SubParsersAction) -> None:
     """`actflex bench memory`."""
     memory = kinds.add_parser("memory", help="jobs in a row of one product whose part's top "

@@ -137,10 +137,11 @@ class Arm:
             q, err = self.ik(target, orn, self.home, nullspace=nullspace, iters=iters)
             if err < 2e-3:
                 return q, err
-            q2, err2 = self.ik(target, orn, self.facing(target), nullspace=nullspace, iters=iters)
+            facing = self.facing(target)
+            q2, err2 = self.ik(target, orn, facing, nullspace=nullspace, iters=iters)
             best = (q, err) if err <= err2 else (q2, err2)
             for turned in self._cup_turns(orn):  # only when neither start reached the target
-                for start in (self.home, self.facing(target)):
+                for start in (self.home, facing):
                     if best[1] < UNREACHED:
                         return best
                     found = self.ik(target, turned, start, nullspace=nullspace, iters=iters)
