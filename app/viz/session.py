@@ -24,7 +24,7 @@ from app.sim.gripper import CUP_RADIUS
 from app.store import queries as q
 from app.store.outcome import job_outcome, step_labels
 from app.store.tables import TERMINAL_STATES, Job, Step
-from app.viz import cell
+from app.viz import belief, cell
 from app.viz.kinematics import RobotModel, Visual
 from app.viz.meshes import mesh_glb
 from app.viz.timeline import Frame, Timeline
@@ -84,7 +84,9 @@ class Session:
         self._frame_sha: str | None = None
         self._frustum: Any = None
         self._root: Any = None
-        self._layers: dict[str, Any] = {}  # "path", "keypoints": frames that group them
+        self._layers: dict[str, Any] = {}  # "path", "keypoints", "belief": frames that group them
+        self._believed: list[Any] = []  # the boxes of the newest rehearsal drawn
+        self._event_seq = 0  # the job's events read so far (for its rehearsals)
         self._ids: dict[str, str] = {}  # dropdown option -> job id
         self._build_gui()
         # From the front right, so the product (y -0.5), the robot (0, 0) and the deposit (y 0.7)
@@ -108,6 +110,9 @@ class Session:
             self.gui_speed = gui.add_dropdown("Speed", tuple(SPEEDS), initial_value="1x")
             self.gui_path = gui.add_checkbox("Tool path", True)
             self.gui_keypoints = gui.add_checkbox("Keypoints", True)
+            self.gui_belief = gui.add_checkbox(
+                "Show believed parts", True,
+                hint="the parts the job's newest rehearsal believed, from the camera alone")
 
         @self.gui_job.on_update
         def _(event: viser.GuiEvent) -> None:
@@ -134,8 +139,13 @@ class Session:
                 if self.playing and self.cursor >= self.timeline.duration - 1e-6 and not live:
                     self.cursor = 0.0
 
-        for layer, box in (("path", self.gui_path), ("keypoints", self.gui_keypoints)):
+        for layer, box in self._layer_boxes():
             box.on_update(lambda _event, layer=layer, box=box: self._toggle(layer, box.value))
+
+    def _layer_boxes(self) -> tuple[tuple[str, Any], ...]:
+        """Each layer of the scene and the checkbox that shows it."""
+        return (("path", self.gui_path), ("keypoints", self.gui_keypoints),
+                ("belief", self.gui_belief))
 
     def _toggle(self, layer: str, visible: bool) -> None:
         with self._lock:
@@ -191,12 +201,12 @@ class Session:
         self._root = scene.add_frame(ROOT, show_axes=False)
         self._layers = {name: scene.add_frame(f"{ROOT}/{name}", show_axes=False,
                                               visible=box.value)
-                        for name, box in (("path", self.gui_path),
-                                          ("keypoints", self.gui_keypoints))}
+                        for name, box in self._layer_boxes()}
         self.steps, self.model, self.timeline = [], model, Timeline()
         self.cursor, self._shown, self._job_checked = 0.0, -1, 0.0
         self._links, self._parts, self._keypoints = {}, {}, set()
         self._path_counts, self._frame_sha = {}, None
+        self._believed, self._event_seq = [], 0
         self._draw_cell(layout)
         self._draw_robot()
         self._draw_parts(layout)
@@ -296,6 +306,7 @@ class Session:
                 self.job, self.steps = q.job_with_steps(self.viewer.db, self.job.id)
                 self.gui_title.content = self._title()
                 self._draw_keypoints()
+                self._draw_belief()
                 self._update_frustum()
             return added
 
@@ -316,6 +327,25 @@ class Session:
             # neighbouring steps' labels do not print over each other.
             self.client.scene.add_label(f"{name}/label", f"{step.index + 1}. {label}",
                                         position=(0.0, 0.0, 0.03 + 0.045 * (step.index % 4)))
+
+    def _draw_belief(self) -> None:
+        """Draw the believed parts of the job's newest rehearsal, replacing older ones."""
+        if self.job is None or self.model is None:
+            return
+        self._event_seq, believed = belief.newest_believed(self.viewer.db, self.job.id,
+                                                           self._event_seq)
+        if believed is None:
+            return
+        for handle in self._believed:
+            handle.remove()
+        scene = self.client.scene
+        self._believed = []
+        for k, box in enumerate(belief.world_boxes(believed, self.model.template)):
+            name = f"{ROOT}/belief/b{k}"
+            self._believed.append(scene.add_box(
+                name, color=box.rgb, dimensions=box.size, position=box.position,
+                wxyz=box.wxyz, opacity=belief.OPACITY, cast_shadow=False))
+            scene.add_label(f"{name}/label", box.name, position=(0.0, 0.0, box.size[2] / 2 + 0.02))
 
     def _draw_path(self) -> None:
         scene = self.client.scene
