@@ -93,7 +93,8 @@ def test_a_wrong_order_job_with_rehearsal_does_the_lid_first(store):
     assert run["status"] == "succeeded", (run["reason"], run["error"])
     assert list_prompts(db, run["id"]) == []
     assert failed_motions(db, run["id"]) == 0
-    rehearsals = [e.data["rehearsal"] for e in events if e.type == "step.rehearsal"]
+    rehearsals = [e.data["rehearsal"] for e in events if e.type == "step.rehearsal"
+                  and e.data["rehearsal"]["kind"] == "rule"]
     first = rehearsals[0]
     assert first["predicted"] == "fails: the blue lid rests on the green cell"
     assert first["decided"] == "reorder" and first["moved_step"] == 1
@@ -126,6 +127,8 @@ def test_a_right_order_job_with_rehearsal_reorders_nothing(store):
     run = run_one(db, settings, registry, "SB", {}, pipeline={"rehearse": True, "memory": False})
     assert run["status"] == "succeeded", (run["reason"], run["error"])
     events = q.events_after(db, run["id"], 0, 10_000)
-    assert [e.data["rehearsal"]["decided"] for e in events if e.type == "step.rehearsal"] == [
-        "go", "go"]
+    rehearsals = [e.data["rehearsal"] for e in events if e.type == "step.rehearsal"]
+    assert [(r["kind"], r["decided"]) for r in rehearsals] == [
+        ("rule", "go"), ("simulated", "go")] * 2
+    assert all(r["simulated"]["ok"] for r in rehearsals if r["kind"] == "simulated")
     assert not [e for e in events if e.type == "plan.reordered"]

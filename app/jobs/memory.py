@@ -49,7 +49,7 @@ class JobMemory:
     def _experience(self, step: Step) -> dict[str, Any]:
         """The experience's fields from the stored step."""
         entity, grips = step.entity or {}, (step.outcome or {}).get("grips") or []
-        sealed = [g for g in grips if g.get("reason") != "grip_failed"]
+        sealed = [g for g in grips if g.get("reason") not in ("grip_failed", "rehearsal_failed")]
         grip = sealed[-1] if sealed and step.status == "succeeded" else None
         return {"job_id": self.job_id, "step_index": step.index, "robot": self.robot,
                 "signature": self.signature, "product": ", ".join(self.signature),

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from app.pipeline.cell import CellInfo
+from app.pipeline.cell import BelievedSolid, CellInfo
 from app.pipeline.grips import base_xy
 from app.pipeline.keypoint_check import MIN_REGION_PX
 from app.pipeline.plan_entities import entity_from_plan
@@ -58,6 +58,10 @@ class Box:
     hi: tuple[float, float]  # footprint's max x, y
     top_m: float
     pixels: int
+    # The footprint as an oriented rectangle (the region's own axes): centre, half-sizes and
+    # the turn of its first axis about z. A part turned on the table overlaps its neighbours
+    # as an axis-aligned box; rehearsal's solids use this one. None: the lo/hi rectangle.
+    turned: tuple[tuple[float, float], tuple[float, float], float] | None = None
 
     def label(self) -> str:
         """The part in words: 'the blue lid'."""
@@ -94,6 +98,20 @@ class Box:
         return {"part": self.label(), "color": self.color,
                 "footprint": [[round(c, 3) for c in self.lo], [round(c, 3) for c in self.hi]],
                 "top_m": round(self.top_m, 4), "pixels": self.pixels}
+
+
+def solids(parts: list[Box]) -> list[BelievedSolid]:
+    """The believed parts as rehearsal builds them: each box from the top of the highest box
+    it rests on (the table when none) up to its own top."""
+    out = []
+    for box in parts:
+        centre, half, yaw = box.turned or (
+            ((box.lo[0] + box.hi[0]) / 2, (box.lo[1] + box.hi[1]) / 2),
+            ((box.hi[0] - box.lo[0]) / 2, (box.hi[1] - box.lo[1]) / 2), 0.0)
+        bottom = max((b.top_m for b in parts if b is not box and box.rests_on(b)), default=0.0)
+        out.append(BelievedSolid(name=box.label(), centre=centre, half=half, yaw=yaw,
+                                 bottom_m=bottom, top_m=box.top_m))
+    return out
 
 
 def plan_colours(plan: Plan) -> dict[str, list[str]]:
@@ -138,7 +156,22 @@ def _box(region: np.ndarray, colour: str, names: list[str], heights: np.ndarray,
     lo, hi = mid - half, mid + half
     top = float(np.percentile(heights[region], 90))
     return Box(color=colour, names=list(names), lo=(float(lo[0]), float(lo[1])),
-               hi=(float(hi[0]), float(hi[1])), top_m=top, pixels=int(len(us)))
+               hi=(float(hi[0]), float(hi[1])), top_m=top, pixels=int(len(us)),
+               turned=_turned(points))
+
+
+def _turned(points: np.ndarray) -> tuple[tuple[float, float], tuple[float, float], float]:
+    """The points' footprint along their own principal axes (2nd to 98th percentile on each):
+    centre, half-sizes and the first axis's angle."""
+    mean = points.mean(axis=0)
+    _, vectors = np.linalg.eigh(np.cov((points - mean).T))
+    axes = vectors[:, ::-1]  # the longer axis first
+    local = (points - mean) @ axes
+    lo, hi = np.percentile(local, 2, axis=0), np.percentile(local, 98, axis=0)
+    half = np.maximum((hi - lo) / 2, MIN_SIDE_M / 2)
+    centre = mean + axes @ ((lo + hi) / 2)
+    yaw = float(np.arctan2(axes[1, 0], axes[0, 0]))
+    return (float(centre[0]), float(centre[1])), (float(half[0]), float(half[1])), yaw
 
 
 @dataclass
@@ -205,7 +238,7 @@ class Rehearsal:
 
     def record(self) -> dict[str, Any]:
         """The rehearsal as the trace keeps it."""
-        return {"believed": self.believed, "target": self.target,
+        return {"kind": "rule", "believed": self.believed, "target": self.target,
                 "on_top": [b.record() for b in self.on_top], "predicted": self.predicted(),
                 "ok": self.ok, "decided": self.decided, "moved_step": self.moved_step}
 

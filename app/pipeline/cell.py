@@ -66,6 +66,44 @@ class ActionResult:
                 "max_penetration_mm": self.max_penetration_mm, **extra}
 
 
+@dataclass
+class BelievedSolid:
+    """A believed part as rehearsal builds it: a box over a base-frame footprint (a rectangle
+    turned by `yaw` about z), from its bottom to its top (heights above the table, metres)."""
+
+    name: str  # the part in words, for messages: "the blue lid"
+    centre: tuple[float, float]
+    half: tuple[float, float]
+    yaw: float
+    bottom_m: float
+    top_m: float
+
+
+@dataclass
+class Prediction:
+    """What a rehearsed action would do; `reason` is a short code when `ok` is False:
+    unreachable, collision, lifts_another or off_deposit."""
+
+    ok: bool
+    reason: str | None = None
+    message: str = ""
+    segment: str | None = None  # the part of the motion the problem is in
+    seconds: float = 0.0  # wall time the rehearsal took
+
+    def record(self) -> dict[str, Any]:
+        """The prediction as the trace keeps it."""
+        return {"ok": self.ok, "reason": self.reason, "message": self.message,
+                "segment": self.segment, "seconds": round(self.seconds, 4)}
+
+
+class Rehearser(Protocol):
+    """A private world of the cell's robot where an action is tried on believed parts."""
+
+    def rehearse(self, action: Action, parts: list[BelievedSolid], held: int | None
+                 ) -> Prediction:
+        """Try `action` with `parts` as obstacles, part `held` (an index) on the cup."""
+
+
 class Cell(Protocol):
     """A work cell: sense, act, describe, and save/restore its state for resumed jobs."""
 

@@ -28,7 +28,7 @@ from app.llm.base import ImageInput
 from app.llm.recorder import ModuleCaller, Prompt
 from app.pipeline import belief as beliefs
 from app.pipeline import geometry, grips, prompting
-from app.pipeline.cell import ActionResult, Cell, CellInfo, Frame
+from app.pipeline.cell import ActionResult, Cell, CellInfo, Frame, Prediction, Rehearser
 from app.pipeline.keypoint_check import MIN_REGION_PX, KeypointCheck
 from app.pipeline.knowledge import Reference, Retriever, as_prompt_text, forbidding_rule
 from app.pipeline.memory import Memory, Recollection, remembered_grip, signature, summary
@@ -110,6 +110,9 @@ class JobInput:
     # Rehearsal (job option pipeline.rehearse, app/pipeline/belief.py): each pick is checked
     # against a belief of what rests on what, built from the camera, before the arm moves.
     rehearse: bool = False
+    # The private world rehearsed actions run in (the cell makes it); None: only the
+    # belief's rule is checked.
+    rehearser: Rehearser | None = None
 
 
 def encode_png(rgb: np.ndarray) -> bytes:
@@ -419,25 +422,77 @@ def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
                  previous: str | None, tries: Iterator[grips.Grip]
                  ) -> tuple[ActionResult, dict[str, Any]]:
     """Run the step's action at each grip in turn until the cup seals; the last result and
-    the outcome, which lists every grip tried (point, offset, why it was tried, how it went)."""
+    the outcome, which lists every grip tried (point, offset, why it was tried, how it went).
+
+    With a rehearser, each action is first tried in the private world (`rehearse_action`); a
+    grip whose rehearsal fails is passed over without moving the arm. When every grip fails
+    there, the result is the last prediction's failure (no motion ran), and the step looks
+    again from a new frame like after any failure of the perceived point."""
     hooks, tried = step.hooks, []
     result, outcome = None, {}
     for grip in tries:
-        if result is not None:
+        if result is not None and result.reason == "grip_failed":
             step.progress("outcome", outcome=outcome)  # the failed seal, before the next try
         action = generate_action(step, entity, grip.point, references, previous)
         step.progress("action", action=action.model_dump(mode="json"))
         hooks.check_halt()
         hooks.check_cancel()
         enforce(action, entity, grip.point, step.info)  # the last gate: nothing else moves
+        action, prediction = rehearse_action(step, entity, grip, action, references)
+        if prediction is not None and not prediction.ok:
+            result = ActionResult(ok=False, reason=PREDICTED_FAILURE[prediction.reason or ""],
+                                  message=f"rehearsal: {prediction.message}")
+            tried.append({**grip.record(), "reason": "rehearsal_failed",
+                          "message": prediction.message, "rehearsed": prediction.record()})
+            outcome = result.record(grips=tried, rehearsed_only=True)
+            continue
         result = step.cell.execute(action)
-        tried.append({**grip.record(), "reason": result.reason, "message": result.message})
+        tried.append({**grip.record(), "reason": result.reason, "message": result.message,
+                      **({"rehearsed": prediction.record()} if prediction else {})})
         outcome = result.record(grips=tried)
         # Only a seal that failed is the grip's fault; any other outcome ends the turn.
         if result.reason != "grip_failed":
             break
     assert result is not None  # the perceived point is always tried
     return result, outcome
+
+
+# What a failed rehearsal counts as when no grip passes it: the reason a real motion would
+# have failed with, so the step's retry (a new frame, a second look) follows as it would.
+PREDICTED_FAILURE = {"unreachable": "unreachable", "collision": "no_path",
+                     "lifts_another": "no_path", "off_deposit": "no_path", "": "no_path"}
+
+
+def rehearse_action(step: Step, entity: Entity, grip: grips.Grip, action: Action,
+                    references: list[Reference]
+                    ) -> tuple[Action, Prediction | None]:
+    """Try the action in the rehearser's private world on the believed parts; an action whose
+    release would land off the deposit is asked for once more, told why. The action to run
+    and the last prediction (None without a rehearser). Each try is a `rehearsal` event."""
+    rehearser, belief = step.job.rehearser, step.belief
+    if rehearser is None or belief is None:
+        return action, None
+    target = belief.target(entity, grip.point)
+    held = None if target is None else belief.parts.index(target)
+    solids = beliefs.solids(belief.parts)
+    prediction = rehearser.rehearse(action, solids, held)
+    decided = "go" if prediction.ok else "try the next grip"
+    if prediction.reason == "off_deposit":
+        decided = "ask the action module again"
+    step.progress("rehearsal", rehearsal={
+        "kind": "simulated", "simulated": prediction.record(), "grip": grip.record(),
+        "decided": decided,
+        "held": None if target is None else target.record(),
+        "believed": [{**b.record(), "bottom_m": round(s.bottom_m, 4)}
+                     for b, s in zip(belief.parts, solids, strict=True)]})
+    if prediction.reason == "off_deposit":
+        action = generate_action(step, entity, grip.point, references, prediction.message)
+        enforce(action, entity, grip.point, step.info)
+        prediction = rehearser.rehearse(action, solids, held)
+        step.progress("rehearsal", rehearsal={
+            "kind": "simulated", "simulated": prediction.record(), "grip": grip.record(),
+            "decided": "go" if prediction.ok else "try the next grip"})
+    return action, prediction
 
 
 def check_presence(step: Step, entity: Entity, image: ImageInput, frame_sha: str) -> None:

@@ -21,6 +21,7 @@ from app.sim.marker import BORDER_LENGTH, MARKER_DICTIONARY, MARKER_ID, MARKER_L
 from app.sim.primitives import DT, Motion
 from app.sim.products import ProductSpec
 from app.sim.realism import ClutterItem, ClutterZone, Realism, footprint_distance
+from app.sim.rehearsal import RehearsalWorld
 from app.sim.robot import RobotTemplate
 from app.sim.world import (
     DEPOSIT_WORLD,
@@ -68,6 +69,7 @@ class SimCell:
         self.part_rgb = {part.id: self.realism.part_rgb(i, part.color)
                          for i, part in enumerate(product.parts)}
         self.clutter: list[ClutterItem] = []
+        self._rehearsal: RehearsalWorld | None = None
         # A template may bring its own deposit (base frame) and product origin (small robots).
         self.deposit_world: tuple[float, float, float] = DEPOSIT_WORLD
         if template.deposit is not None:
@@ -290,8 +292,18 @@ class SimCell:
         if "initial" in state:
             self.initial_poses = state["initial"]
 
+    def rehearser(self) -> RehearsalWorld:
+        """The cell's private rehearsal world: its robot, table and tray, no parts (made on
+        first use, closed with the cell)."""
+        if self._rehearsal is None:
+            self._rehearsal = RehearsalWorld(self.template, self.deposit_world)
+        return self._rehearsal
+
     def close(self) -> None:
         """Disconnect the physics client; the cell is unusable afterwards."""
+        if self._rehearsal is not None:
+            self._rehearsal.close()
+            self._rehearsal = None
         if self.cid >= 0:
             p.disconnect(physicsClientId=self.cid)
             self.cid = -1
