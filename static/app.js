@@ -874,6 +874,13 @@ function promptBanner(job, prompt, data) {
 
 // ---- start ---------------------------------------------------------------------------------
 
+// A #job=<id> link (the memories page has them) opens that job; on the next turn, once the
+// later hashchange listeners have shown the jobs page, so the job can be scrolled to.
+window.addEventListener("hashchange", () => {
+  const match = location.hash.match(/^#job=([0-9a-f]+)/);
+  if (match) setTimeout(() => openJob(match[1], true));
+});
+
 // A safety net for event types this page does not know yet: re-read a job still going.
 setInterval(() => { if (current && !current.ended) refreshJob(); }, 5000);
 
