@@ -93,11 +93,23 @@ class Box:
         dy = max(self.lo[1] - xy[1], 0.0, xy[1] - self.hi[1])
         return float(np.hypot(dx, dy))
 
+    def covers(self, xy: tuple[float, ...]) -> bool:
+        """Whether a base-frame point lies on the turned footprint (the lo/hi one without)."""
+        if self.turned is None:
+            return self.holds(xy)
+        (cx, cy), (hx, hy), yaw = self.turned
+        c, s = np.cos(yaw), np.sin(yaw)
+        dx, dy = xy[0] - cx, xy[1] - cy
+        return abs(c * dx + s * dy) <= hx and abs(-s * dx + c * dy) <= hy
+
     def record(self) -> dict[str, Any]:
         """The box as the trace shows it."""
+        turned = None if self.turned is None else {
+            "centre": [round(c, 4) for c in self.turned[0]],
+            "half": [round(c, 4) for c in self.turned[1]], "yaw": round(self.turned[2], 4)}
         return {"part": self.label(), "color": self.color,
                 "footprint": [[round(c, 3) for c in self.lo], [round(c, 3) for c in self.hi]],
-                "top_m": round(self.top_m, 4), "pixels": self.pixels}
+                "turned": turned, "top_m": round(self.top_m, 4), "pixels": self.pixels}
 
 
 def solids(parts: list[Box]) -> list[BelievedSolid]:
@@ -201,6 +213,11 @@ class Belief:
         mine = [b for b in self.parts if b.color == colour]
         near = [b for b in mine if b.holds(point, NEAR_M)]
         return min(near or [], key=lambda b: b.distance(point), default=None)
+
+    def under(self, xy: tuple[float, ...]) -> Box | None:
+        """The believed part a cup coming straight down at `xy` meets first (the highest
+        whose footprint holds the point)."""
+        return max((b for b in self.parts if b.covers(xy)), key=lambda b: b.top_m, default=None)
 
     def on_top_of(self, box: Box) -> list[Box]:
         """The believed parts that rest on `box`, highest first."""

@@ -82,7 +82,7 @@ class BelievedSolid:
 @dataclass
 class Prediction:
     """What a rehearsed action would do; `reason` is a short code when `ok` is False:
-    unreachable, collision, lifts_another or off_deposit."""
+    unreachable, collision, lifts_another, off_deposit or wrong_part."""
 
     ok: bool
     reason: str | None = None

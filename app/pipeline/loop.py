@@ -460,39 +460,59 @@ def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
 # What a failed rehearsal counts as when no grip passes it: the reason a real motion would
 # have failed with, so the step's retry (a new frame, a second look) follows as it would.
 PREDICTED_FAILURE = {"unreachable": "unreachable", "collision": "no_path",
-                     "lifts_another": "no_path", "off_deposit": "no_path", "": "no_path"}
+                     "lifts_another": "no_path", "off_deposit": "no_path",
+                     "wrong_part": "no_path", "": "no_path"}
 
 
 def rehearse_action(step: Step, entity: Entity, grip: grips.Grip, action: Action,
                     references: list[Reference]
                     ) -> tuple[Action, Prediction | None]:
-    """Try the action in the rehearser's private world on the believed parts; an action whose
-    release would land off the deposit is asked for once more, told why. The action to run
-    and the last prediction (None without a rehearser). Each try is a `rehearsal` event."""
-    rehearser, belief = step.job.rehearser, step.belief
-    if rehearser is None or belief is None:
+    """Try the action on the believed parts before it runs (`predict`). An action that would
+    come down on another part or release off the deposit is asked for once more, told why.
+    The action to run and the last prediction (None without a rehearser); each try is a
+    `rehearsal` event with what was believed, predicted and decided."""
+    if step.job.rehearser is None or step.belief is None:
         return action, None
+    prediction = predict(step, entity, grip, action)
+    if prediction.reason in ASK_AGAIN:
+        action = generate_action(step, entity, grip.point, references, prediction.message)
+        enforce(action, entity, grip.point, step.info)
+        prediction = predict(step, entity, grip, action, again=True)
+    return action, prediction
+
+
+# Predictions that the action module's answer causes (move_from or move_to): asked once more.
+ASK_AGAIN = ("wrong_part", "off_deposit")
+
+
+def predict(step: Step, entity: Entity, grip: grips.Grip, action: Action,
+            again: bool = False) -> Prediction:
+    """One rehearsal of the action: the part under move_from must be the step's target (a
+    cup coming down elsewhere would lift a neighbour), then the private world's verdict."""
+    belief, rehearser = step.belief, step.job.rehearser
+    assert belief is not None and rehearser is not None
     target = belief.target(entity, grip.point)
-    held = None if target is None else belief.parts.index(target)
+    under = belief.under(action.move_from)
     solids = beliefs.solids(belief.parts)
-    prediction = rehearser.rehearse(action, solids, held)
+    if target is not None and under is not target:
+        met = under.label() if under is not None else "no believed part"
+        prediction = Prediction(ok=False, reason="wrong_part", segment="descend",
+                                message=f"the cup would come down on {met} at move_from "
+                                        f"{[round(c, 3) for c in action.move_from]}, not on "
+                                        f"{target.label()}")
+    else:
+        held = None if target is None else belief.parts.index(target)
+        prediction = rehearser.rehearse(action, solids, held)
     decided = "go" if prediction.ok else "try the next grip"
-    if prediction.reason == "off_deposit":
+    if prediction.reason in ASK_AGAIN and not again:
         decided = "ask the action module again"
     step.progress("rehearsal", rehearsal={
         "kind": "simulated", "simulated": prediction.record(), "grip": grip.record(),
-        "decided": decided,
+        "action": action.model_dump(mode="json"), "decided": decided,
         "held": None if target is None else target.record(),
         "believed": [{**b.record(), "bottom_m": round(s.bottom_m, 4)}
                      for b, s in zip(belief.parts, solids, strict=True)]})
-    if prediction.reason == "off_deposit":
-        action = generate_action(step, entity, grip.point, references, prediction.message)
-        enforce(action, entity, grip.point, step.info)
-        prediction = rehearser.rehearse(action, solids, held)
-        step.progress("rehearsal", rehearsal={
-            "kind": "simulated", "simulated": prediction.record(), "grip": grip.record(),
-            "decided": "go" if prediction.ok else "try the next grip"})
-    return action, prediction
+    return prediction
 
 
 def check_presence(step: Step, entity: Entity, image: ImageInput, frame_sha: str) -> None:

@@ -1,0 +1,94 @@
+"""The private rehearsal world (app/sim/rehearsal.py): believed boxes and the panda's reach,
+with each way a rehearsed pick-and-place can fail, on boxes made up for the test."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from app.pipeline.belief import Box
+from app.pipeline.cell import BelievedSolid
+from app.pipeline.schemas import Action
+from app.sim.rehearsal import RehearsalWorld
+from app.sim.robot import load_template
+from app.sim.world import DEPOSIT_WORLD
+
+CASE_TOP, CELL_TOP = 0.06, 0.11
+
+
+@pytest.fixture(scope="module")
+def world():
+    template = load_template("panda")
+    made = RehearsalWorld(template, DEPOSIT_WORLD)
+    yield made, tuple(float(v) for v in template.to_base(DEPOSIT_WORLD))
+    made.close()
+
+
+def solid(name: str, centre: tuple[float, float], half: tuple[float, float], bottom: float,
+          top: float, yaw: float = 0.0) -> BelievedSolid:
+    return BelievedSolid(name=name, centre=centre, half=half, yaw=yaw, bottom_m=bottom,
+                         top_m=top)
+
+
+def pick(at: tuple[float, float], top: float, to: tuple[float, float, float]) -> Action:
+    return Action(type="pick_and_place", object_id="cell", move_from=(*at, top + 0.1),
+                  move_to=to, description="test")
+
+
+CASE = solid("the gray case", (0.0, -0.5), (0.15, 0.12), 0.0, CASE_TOP)
+CELL = solid("the green cell", (0.0, -0.5), (0.05, 0.04), CASE_TOP, CELL_TOP)
+
+
+def test_a_clear_pick_comes_free_and_falls_into_the_tray(world):
+    rehearser, deposit = world
+    prediction = rehearser.rehearse(pick((0.0, -0.5), CELL_TOP, deposit), [CASE, CELL], 1)
+    assert prediction.ok, prediction.message
+    assert "falls into the tray" in prediction.message
+    assert prediction.seconds < 2.0
+
+
+def test_a_part_resting_on_one_end_is_lifted_with_it(world):
+    rehearser, deposit = world
+    over = solid("the blue lid", (0.05, -0.5), (0.04, 0.06), CELL_TOP, CELL_TOP + 0.015)
+    prediction = rehearser.rehearse(pick((-0.03, -0.5), CELL_TOP, deposit),
+                                    [CASE, CELL, over], 1)
+    assert (prediction.ok, prediction.reason, prediction.segment) == (
+        False, "lifts_another", "lift")
+    assert "the believed blue lid" in prediction.message
+
+
+def test_a_tall_neighbour_beside_the_grip_is_hit_on_the_way_down(world):
+    rehearser, deposit = world
+    # Its edge 1 cm from the grip point: the cup (1.5 cm radius) comes down into it.
+    tall = solid("the green cell", (0.005, -0.5), (0.015, 0.04), CASE_TOP, 0.3)
+    cell = solid("the green cell", (0.06, -0.5), (0.04, 0.04), CASE_TOP, CELL_TOP)
+    prediction = rehearser.rehearse(pick((0.03, -0.5), CELL_TOP, deposit),
+                                    [CASE, tall, cell], 2)
+    assert (prediction.ok, prediction.reason, prediction.segment) == (
+        False, "collision", "descend")
+    assert "vacuum cup" in prediction.message or "link" in prediction.message
+
+
+def test_a_part_out_of_reach_is_unreachable(world):
+    rehearser, deposit = world
+    far = solid("the green cell", (1.6, 0.0), (0.05, 0.04), 0.0, 0.05)
+    prediction = rehearser.rehearse(pick((1.6, 0.0), 0.05, deposit), [far], 0)
+    assert (prediction.ok, prediction.reason) == (False, "unreachable")
+    assert "reach" in prediction.message
+
+
+def test_a_release_beside_the_tray_lands_off_the_deposit(world):
+    rehearser, deposit = world
+    beside = (deposit[0] + 0.3, deposit[1], deposit[2])
+    prediction = rehearser.rehearse(pick((0.0, -0.5), CELL_TOP, beside), [CASE, CELL], 1)
+    assert (prediction.ok, prediction.reason, prediction.segment) == (
+        False, "off_deposit", "release")
+    assert "outside the tray" in prediction.message
+
+
+def test_a_turned_footprint_is_met_only_where_it_lies():
+    turned = Box(color="green", names=["cell"], lo=(-0.1, -0.1), hi=(0.1, 0.1), top_m=0.1,
+                 pixels=100, turned=((0.0, 0.0), (0.1, 0.02), math.pi / 4))
+    assert turned.covers((0.05, 0.05)) and not turned.covers((0.05, -0.05))
+    assert turned.holds((0.05, -0.05))  # the axis-aligned rectangle holds both
