@@ -158,8 +158,12 @@ def _rehearsal(args: argparse.Namespace) -> None:
 
     spec = RehearsalSpec(products=args.products.split(","),
                          placements=parse_placements(args.placements), robot=args.robot,
-                         order=args.order, out=Path(args.out))
-    print(format_table(run_rehearsal_bench(spec)))
+                         order=args.order, out=Path(args.out), cover=args.cover)
+    rows = run_rehearsal_bench(spec)
+    if spec.cover:
+        print(f"every job with scene_options.cover on {spec.cover!r} (what lies under it is "
+              "hidden from the camera)")
+    print(format_table(rows))
     print(f"wrote rehearsal.csv in {spec.out}", file=sys.stderr)
 
 
@@ -324,5 +328,8 @@ def _rehearsal_parser(kinds: argparse._SubParsersAction) -> None:
     rehearsal.add_argument("--robot", default="panda")
     rehearsal.add_argument("--order", choices=["wrong", "right"], default="wrong",
                            help="right: the plans as decoded (rehearsal's cost alone)")
+    rehearsal.add_argument("--cover", metavar="PART",
+                           help='scene_options.cover of every job: PART (e.g. "lid") hides what '
+                           "lies under it from the camera until it is lifted")
     rehearsal.add_argument("--out", default="bench-rehearsal", help="where rehearsal.csv goes")
     rehearsal.set_defaults(func=_rehearsal)

@@ -7,7 +7,9 @@ status, the prompts it asked a person, its failed motions (outcomes that did not
 each failed seal included) and its wall time. Jobs run in this process one after another with
 the symbolic models, so the wall times compare; a job that parks at a prompt stops there,
 so its wall time is short of a whole job's. `order="right"` runs the plans as decoded, which
-measures what rehearsing costs when nothing is wrong.
+measures what rehearsing costs when nothing is wrong. `cover` gives every job
+scene_options.cover on that part (a skirt hides what lies under it from the camera), so the
+rows measure rehearsal on parts it cannot see; the CSV's `cover` column names it.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ from app.store import queries as q
 from app.store.db import open_database
 from app.store.questions import list_prompts
 
-COLUMNS = ["rehearse", "product", "x", "y", "z", "status", "prompts", "failed_motions",
+COLUMNS = ["rehearse", "cover", "product", "x", "y", "z", "status", "prompts", "failed_motions",
            "reorders", "wall_s"]
 WRONG_ORDER = {"goal": "symbolic:bottom-first"}
 
@@ -42,6 +44,7 @@ class RehearsalSpec:
         default_factory=lambda: [dict(p) for p in PAPER_PLACEMENTS])
     robot: str = "panda"
     order: str = "wrong"  # "right": the plans as decoded, for rehearsal's cost alone
+    cover: str | None = None  # a part hiding what lies under it (scene_options.cover)
     out: Path = Path("bench-rehearsal")
 
 
@@ -64,14 +67,17 @@ def run_jobs(spec: RehearsalSpec, base: Path) -> list[dict[str, Any]]:
     db = open_database(url)
     registry = build_registry(settings)
     rows = []
+    scene = {"cover": {"part": spec.cover}} if spec.cover else None
     try:
         for product in spec.products:
             for placement in spec.placements:
                 for rehearse in (True, False):
                     run = run_one(db, settings, registry, product, placement, robot=spec.robot,
+                                  scene_options=scene,
                                   models=WRONG_ORDER if spec.order == "wrong" else {},
                                   pipeline={"rehearse": rehearse, "memory": False})
-                    rows.append({"rehearse": "on" if rehearse else "off", "product": product,
+                    rows.append({"rehearse": "on" if rehearse else "off",
+                                 "cover": spec.cover or "", "product": product,
                                  **{k: placement.get(k, 0.0) for k in ("x", "y", "z")},
                                  "status": run["status"],
                                  "prompts": len(list_prompts(db, run["id"])),

@@ -98,6 +98,14 @@ class NoSeal(FormJson):
     radius: float = Field(0.03, gt=0.0, le=0.1, description="m around the top-face centre")
 
 
+class Cover(FormJson):
+    """A part that hides what lies under it: it gets side walls (a skirt, one rigid body with
+    it, its colour) down to what its supports stand on, so the work camera sees nothing under
+    it until it is lifted (tests acting on unseen parts). Perception is not told."""
+
+    part: PartName = Field(description='the part, by type, name or id, e.g. "lid"')
+
+
 def _realism_schema() -> dict[str, Any]:
     """scene_options.realism as JSON schema, from app.sim.realism's levels and knobs (which
     validate it; this only documents it)."""
@@ -115,8 +123,9 @@ def _realism_schema() -> dict[str, Any]:
 
 class SceneOptions(FormJson):
     """The simulated world of a job: a bump (`disturb`), parts left out (`missing`), a part
-    lost in transit (`knock_off`), a part whose top centre will not hold the cup (`no_seal`)
-    and a randomised camera and cell (`realism`, see app.sim.realism.KNOBS)."""
+    lost in transit (`knock_off`), a part whose top centre will not hold the cup (`no_seal`),
+    a part that hides what lies under it (`cover`) and a randomised camera and cell
+    (`realism`, see app.sim.realism.KNOBS)."""
 
     disturb: Disturb | None = None
     missing: list[PartName] | None = Field(
@@ -125,6 +134,7 @@ class SceneOptions(FormJson):
                                          'a person (tests the human in the loop)')
     knock_off: KnockOff | None = None
     no_seal: NoSeal | None = None
+    cover: Cover | None = None
     realism: Annotated[dict[str, Any], WithJsonSchema(_realism_schema())] | None = None
 
     @field_validator("realism", mode="before")

@@ -61,6 +61,8 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
             cell.withhold(options.missing)
         if options.no_seal:
             cell.spoil_seal([options.no_seal.part], options.no_seal.radius)
+        if options.cover:
+            cell.cover([options.cover.part])
         if job.cell_state:
             cell.restore(job.cell_state)
             cell.drain_scene_frames()  # the pose before restoring would flash in the 3D view

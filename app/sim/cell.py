@@ -29,9 +29,11 @@ from app.sim.world import (
     TRAY_WALL,
     Placement,
     Scene,
+    Wall,
     add_box,
     add_clutter,
     add_parts,
+    add_skirted_box,
     add_support,
     add_table,
     add_tray,
@@ -39,6 +41,7 @@ from app.sim.world import (
     footprint,
     in_deposit,
     product_frame,
+    skirt_walls,
     table_corners,
     wake,
 )
@@ -117,6 +120,7 @@ class SimCell:
                 p.stepSimulation(physicsClientId=cid)
             self.initial_poses = self._part_poses()
             self.withheld: list[str] = []  # parts left out of the scene (scene_options.missing)
+            self.skirts: dict[str, list[Wall]] = {}  # part id -> its walls (scene_options.cover)
             self._last_frames: dict[str, tuple[tuple, Frame]] = {}  # view -> (scene, frame)
             self.motion.record_frame()
         except BaseException:
@@ -393,12 +397,46 @@ class SimCell:
 
     def _spawn_withheld(self, pid: str) -> None:
         """Create a withheld part's body at its assembled pose."""
-        spec = self.product.part(pid)
         pose = self.initial_poses[pid]
-        self.scene.parts[pid] = add_box(self.cid, tuple(d / 2 for d in spec.size), pose["pos"],
-                                        self.part_rgb[pid], mass=spec.mass, quat=pose["quat"])
-        self.checker.labels[self.scene.parts[pid]] = f"part {pid!r}"
+        self._build_part(pid, pose["pos"], pose["quat"])
         self.withheld.remove(pid)
+
+    def _build_part(self, pid: str, pos: Sequence[float], quat: Sequence[float]) -> None:
+        """Create a part's body at a pose (with its skirt, when it has one) and name it."""
+        spec = self.product.part(pid)
+        half = tuple(d / 2 for d in spec.size)
+        walls = self.skirts.get(pid)
+        body = add_skirted_box(self.cid, half, walls, pos, self.part_rgb[pid], mass=spec.mass,
+                               quat=quat) if walls else \
+            add_box(self.cid, half, pos, self.part_rgb[pid], mass=spec.mass, quat=quat)
+        self.scene.parts[pid] = body
+        self.checker.labels[body] = f"part {pid!r}"
+
+    def cover(self, keys: list[str]) -> list[str]:
+        """Rebuild the named parts with a skirt down to what their supports stand on (see
+        app.sim.world.skirt_walls), so no camera sees what lies under them until they are
+        lifted; same id, pose, mass and colour. Returns the ids that got a skirt (a part with
+        nothing under it gets none)."""
+        ids = []
+        for pid in self._matching_parts(keys):
+            try:
+                walls = skirt_walls(self.product, pid)
+            except ValueError as exc:
+                raise BadInput(f"scene_options.cover: {exc}") from exc
+            if not walls:
+                continue
+            self.skirts[pid] = walls
+            ids.append(pid)
+            old = self.scene.parts.get(pid)
+            if old is None:
+                continue  # withheld: built with its skirt when a person places it
+            pos, quat = p.getBasePositionAndOrientation(old, physicsClientId=self.cid)
+            p.removeBody(old, physicsClientId=self.cid)
+            self.checker.labels.pop(old, None)
+            self._build_part(pid, pos, quat)
+        if ids:
+            self._last_frames.clear()  # a reused body id at the same pose would look unchanged
+        return ids
 
     def place_missing(self, keys: list[str]) -> list[str]:
         """Do what a person asked to fetch a part would: put it where it belongs, and put back

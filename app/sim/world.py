@@ -13,7 +13,7 @@ import numpy as np
 import pybullet as p
 
 from app.sim.marker import CACHE_DIR, _write_atomic
-from app.sim.products import ProductSpec
+from app.sim.products import TOUCH_TOL, PartSpec, ProductSpec
 from app.sim.realism import ClutterItem, TableLook
 from app.vision.colors import COLOR_RGB
 
@@ -58,6 +58,91 @@ def add_box(cid: int, half: tuple[float, float, float], pos: tuple[float, float,
         # anything moving (the arm, a falling part) wakes it; teleports call wake().
         p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING,
                          physicsClientId=cid)
+    return body
+
+
+SKIRT_WALL = 0.004  # m: the thinnest skirt wall
+SKIRT_CLEAR = 0.003  # m sideways between a skirt and the parts it hides
+SKIRT_GAP = 0.002  # m under a skirt: the part rests on its supports alone, never on the skirt
+
+Wall = tuple[tuple[float, float, float], tuple[float, float, float]]  # half extents, offset
+
+
+def skirt_walls(product: ProductSpec, part_id: str) -> list[Wall]:
+    """Four walls hanging from a part, in its own frame, that hide what lies under it.
+
+    What it hides: every other non-base part under its footprint. Each wall's inner face
+    stands SKIRT_CLEAR outside those parts' outline; its outer face is flush with the part's
+    edge where the overhang leaves room for SKIRT_WALL, else SKIRT_WALL further out (beyond the
+    edge; its top then at the part's top). The walls reach down to SKIRT_GAP above the top of
+    what the hidden parts stand on (the case's top), so a lid as wide as the case hangs its
+    skirt over the case's rim, never into it. Empty when nothing lies under the part.
+    ValueError when a wall would cut into another part.
+    """
+    extent = {q.id: _extent(q) for q in product.parts}
+    plo, phi = extent[part_id]
+    hidden = [extent[q.id] for q in product.parts if q.id != part_id and q.rests_on
+              and extent[q.id][1][2] <= plo[2] + TOUCH_TOL
+              and all(min(phi[k], extent[q.id][1][k]) > max(plo[k], extent[q.id][0][k])
+                      for k in (0, 1))]
+    if not hidden:
+        return []
+    lo = np.min([e[0] for e in hidden], axis=0)[:2] - SKIRT_CLEAR
+    hi = np.max([e[1] for e in hidden], axis=0)[:2] + SKIRT_CLEAR
+    bottom = min(e[0][2] for e in hidden) + SKIRT_GAP  # the hidden parts' floor, plus a gap
+    outer_lo = np.minimum(plo[:2], lo - SKIRT_WALL)  # flush with the edge, or out if it must
+    outer_hi = np.maximum(phi[:2], hi + SKIRT_WALL)
+    boxes = []
+    for k in (0, 1):
+        for inner, outer in ((lo[k], outer_lo[k]), (hi[k], outer_hi[k])):
+            beyond = outer < plo[k] - 1e-9 or outer > phi[k] + 1e-9
+            top = phi[2] if beyond else plo[2]
+            box_lo, box_hi = outer_lo.copy(), outer_hi.copy()  # spans the whole other side
+            box_lo[k], box_hi[k] = min(inner, outer), max(inner, outer)
+            boxes.append(((*box_lo, bottom), (*box_hi, top)))
+    for other in product.parts:
+        if other.id == part_id:
+            continue
+        olo, ohi = extent[other.id]
+        for blo, bhi in boxes:
+            if all(min(bhi[k], ohi[k]) - max(blo[k], olo[k]) > 1e-6 for k in range(3)):
+                raise ValueError(f"a skirt on {part_id} would cut into {other.id}")
+    centre = np.asarray(product.part(part_id).position)
+    return [(tuple(float(v) for v in (np.subtract(bhi, blo) / 2)),
+             tuple(float(v) for v in (np.add(bhi, blo) / 2 - centre))) for blo, bhi in boxes]
+
+
+def _extent(part: PartSpec) -> tuple[np.ndarray, np.ndarray]:
+    """A part's corners (lowest, highest) in the product frame."""
+    half = np.divide(part.size, 2)
+    return np.subtract(part.position, half), np.add(part.position, half)
+
+
+def add_skirted_box(cid: int, half: tuple[float, float, float], walls: list[Wall],
+                    pos: Sequence[float], rgb: tuple[int, int, int], *, mass: float,
+                    quat: Sequence[float] = (0, 0, 0, 1)) -> int:
+    """A box and its skirt walls (skirt_walls) as one rigid body of one colour, its frame and
+    centre of mass at the box's centre, as add_box's part would have."""
+    body = _boxes_body(cid, [half, *(h for h, _ in walls)],
+                       [(0.0, 0.0, 0.0), *(o for _, o in walls)], rgb, pos, mass=mass, quat=quat)
+    p.changeDynamics(body, -1, activationState=p.ACTIVATION_STATE_ENABLE_SLEEPING,
+                     physicsClientId=cid)  # sleeps at rest, as add_box's parts do
+    return body
+
+
+def _boxes_body(cid: int, halves: list, offsets: list, rgb: tuple[int, int, int],
+                pos: Sequence[float], *, mass: float = 0.0,
+                quat: Sequence[float] = (0, 0, 0, 1)) -> int:
+    """Boxes at offsets from one frame as one rigid body of one colour."""
+    n = len(halves)
+    col = p.createCollisionShapeArray([p.GEOM_BOX] * n, halfExtents=halves,
+                                      collisionFramePositions=offsets, physicsClientId=cid)
+    vis = p.createVisualShapeArray([p.GEOM_BOX] * n, halfExtents=halves,
+                                   visualFramePositions=offsets, rgbaColors=[rgba(rgb)] * n,
+                                   physicsClientId=cid)
+    body = p.createMultiBody(mass, col, vis, basePosition=pos, baseOrientation=quat,
+                             physicsClientId=cid)
+    p.changeDynamics(body, -1, lateralFriction=FRICTION, restitution=0.0, physicsClientId=cid)
     return body
 
 
@@ -127,15 +212,7 @@ def add_tray(cid: int, xy: tuple[float, float], inner: float = TRAY_INNER) -> in
     off = inner / 2 + t / 2
     halves = [(t / 2, half_len, h / 2)] * 2 + [(half_len, t / 2, h / 2)] * 2
     offsets = [(-off, 0.0, h / 2), (off, 0.0, h / 2), (0.0, -off, h / 2), (0.0, off, h / 2)]
-    n = len(halves)
-    col = p.createCollisionShapeArray([p.GEOM_BOX] * n, halfExtents=halves,
-                                      collisionFramePositions=offsets, physicsClientId=cid)
-    vis = p.createVisualShapeArray([p.GEOM_BOX] * n, halfExtents=halves,
-                                   visualFramePositions=offsets, rgbaColors=[rgba(WOOD_RGB)] * n,
-                                   physicsClientId=cid)
-    body = p.createMultiBody(0.0, col, vis, basePosition=(xy[0], xy[1], 0.0), physicsClientId=cid)
-    p.changeDynamics(body, -1, lateralFriction=FRICTION, restitution=0.0, physicsClientId=cid)
-    return body
+    return _boxes_body(cid, halves, offsets, WOOD_RGB, (xy[0], xy[1], 0.0))
 
 
 def product_frame(placement: Placement) -> tuple[tuple[float, float, float], float]:
