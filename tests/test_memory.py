@@ -107,6 +107,29 @@ def test_a_step_a_person_skipped_is_remembered_with_the_answer(server, sb_drawin
         assert mine["lid"]["answer"] is None and mine["lid"]["status"] == "succeeded"
 
 
+def test_a_missing_part_a_person_always_skips_is_skipped_without_asking(server, sb_drawing):
+    form = {"task": TASK, "scene": "SB", "scene_options": json.dumps({"missing": ["cell"]})}
+    with server.client() as c:
+        def skips() -> int:
+            return sum(m["answer"] == "skip" for m in c.get("/api/memories").json()
+                       if m["part_name"] == "cell")
+
+        while skips() < 2:  # a person skips the missing cell in two jobs (one may be done)
+            job_id = c.post("/api/jobs", data=form, files={
+                "cad_image": ("sb.png", sb_drawing, "image/png")}).json()["id"]
+            wait_for_job(c, job_id, states=("paused",))
+            [prompt] = c.get(f"/api/jobs/{job_id}/prompts").json()
+            c.post(f"/api/jobs/{job_id}/prompts/{prompt['id']}", json={"choice": "skip"})
+            assert wait_for_job(c, job_id)["status"] == "succeeded"
+        job_id = c.post("/api/jobs", data=form, files={
+            "cad_image": ("sb.png", sb_drawing, "image/png")}).json()["id"]
+        job = wait_for_job(c, job_id)
+        assert job["status"] == "succeeded" and c.get(f"/api/jobs/{job_id}/prompts").json() == []
+        cell = next(s for s in job["steps"] if "cell" in s["text"])
+        assert (cell["status"], cell["reason"]) == ("skipped", "remembered_skip")
+        assert "a person skipped it every time before" in cell["error"]
+
+
 def test_scene_options_no_seal_is_validated(server, sb_drawing):
     with server.client() as c:
         response = c.post("/api/jobs", data={

@@ -102,7 +102,7 @@ def test_a_wrong_order_job_with_rehearsal_does_the_lid_first(store):
     assert [r["decided"] for r in rehearsals[1:]] == ["go", "go"]
     assert rehearsals[2]["removed_so_far"][0]["part"] == "the blue lid"
     reordered = [e.data for e in events if e.type == "plan.reordered"]
-    assert reordered == [{"from_step": 0, "steps": ["Remove the blue lid",
+    assert reordered == [{"from_step": 0, "why": "rehearsal", "steps": ["Remove the blue lid",
                                                     "Remove the green cell"]}]
     job, steps = q.job_with_steps(db, run["id"])
     assert job.plan["disassembly_steps"] == ["Remove the blue lid", "Remove the green cell"]
@@ -132,3 +132,22 @@ def test_a_right_order_job_with_rehearsal_reorders_nothing(store):
         ("rule", "go"), ("simulated", "go")] * 2
     assert all(r["simulated"]["ok"] for r in rehearsals if r["kind"] == "simulated")
     assert not [e for e in events if e.type == "plan.reordered"]
+
+
+def test_memory_keeps_the_order_a_rehearsal_found_for_the_next_job(store):
+    db = store[0]
+    db, settings, registry = store
+    first = run_one(db, settings, registry, "SB", {}, models=WRONG_ORDER,
+                    pipeline={"rehearse": True, "memory": True})
+    assert first["status"] == "succeeded", (first["reason"], first["error"])
+    # The next wrong-order job, without rehearsal: memory sets the order before any step.
+    second = run_one(db, settings, registry, "SB", {}, models=WRONG_ORDER,
+                     pipeline={"rehearse": False, "memory": True})
+    assert second["status"] == "succeeded", (second["reason"], second["error"])
+    events = q.events_after(db, second["id"], 0, 10_000)
+    [reordered] = [e.data for e in events if e.type == "plan.reordered"]
+    assert reordered["why"] == f"memory: the order of job {first['id']}"
+    assert reordered["steps"] == ["Remove the blue lid", "Remove the green cell"]
+    first_step = next(e.seq for e in events if e.type == "step.started")
+    assert next(e.seq for e in events if e.type == "plan.reordered") < first_step
+    assert list_prompts(db, second["id"]) == [] and failed_motions(db, second["id"]) == 0

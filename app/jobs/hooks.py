@@ -53,10 +53,11 @@ class StoreHooks:
         for warning in record["warnings"]:
             q.add_job_event(self.db, self.job_id, "plan.warning", {"warning": warning})
 
-    def plan_reordered(self, plan: Plan, index: int) -> None:
-        """A rehearsal moved a step ahead: the job's plan and the texts of its steps from
-        `index` on follow the new order (a resumed job reads them)."""
-        q.reorder_steps(self.db, self.job_id, self.owner, plan.disassembly_steps, index)
+    def plan_reordered(self, plan: Plan, index: int, why: str = "rehearsal") -> None:
+        """A rehearsal moved a step ahead, or memory gave an order that worked: the job's
+        plan and the texts of its steps from `index` on follow the new order (a resumed job
+        reads them)."""
+        q.reorder_steps(self.db, self.job_id, self.owner, plan.disassembly_steps, index, why)
 
     def store_frames(self, step_index: int | None) -> None:
         """Move the cell's recorded scene frames into the store (one batch, for the 3D view)."""

@@ -39,6 +39,11 @@ class JobMemory:
         return [_recollection(row, similarity) for row, similarity in
                 store.recall(self.db, self.robot, part.name, part.color, signature)]
 
+    def recall_order(self, signature: list[str], steps: list[str]
+                     ) -> tuple[str, list[str]] | None:
+        """The loop's Memory: an order of these steps that worked on this product before."""
+        return store.order_that_worked(self.db, self.robot, signature, steps)
+
     def remember(self, index: int) -> Experience | None:
         """Keep the finished step `index` as an experience; None for a step without a part."""
         step = next((s for s in q.job_steps(self.db, self.job_id) if s.index == index), None)

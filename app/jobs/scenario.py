@@ -75,8 +75,8 @@ class ScenarioHooks:
     def check_halt(self) -> None:
         self.inner.check_halt()
 
-    def plan_reordered(self, plan: Plan, index: int) -> None:
-        self.inner.plan_reordered(plan, index)
+    def plan_reordered(self, plan: Plan, index: int, why: str = "rehearsal") -> None:
+        self.inner.plan_reordered(plan, index, why)
 
 
 def with_scenario(hooks: JobHooks, options: SceneOptions, cell: SimCell) -> JobHooks:

@@ -31,7 +31,14 @@ from app.pipeline import geometry, grips, prompting
 from app.pipeline.cell import ActionResult, Cell, CellInfo, Frame, Prediction, Rehearser
 from app.pipeline.keypoint_check import MIN_REGION_PX, KeypointCheck
 from app.pipeline.knowledge import Reference, Retriever, as_prompt_text, forbidding_rule
-from app.pipeline.memory import Memory, Recollection, remembered_grip, signature, summary
+from app.pipeline.memory import (
+    Memory,
+    Recollection,
+    always_skipped,
+    remembered_grip,
+    signature,
+    summary,
+)
 from app.pipeline.plan_entities import entity_from_plan
 from app.pipeline.rules import action_problem, enforce
 from app.pipeline.schemas import Action, Entity, Keypoint, Matching, Plan
@@ -67,8 +74,9 @@ class JobHooks(Protocol):
     def check_halt(self) -> None:
         """SafetyStop once a safety stop has been asked for (called at every phase boundary)."""
 
-    def plan_reordered(self, plan: Plan, index: int) -> None:
-        """The steps from `index` on run in the plan's new order (rehearsal moved one ahead)."""
+    def plan_reordered(self, plan: Plan, index: int, why: str = "rehearsal") -> None:
+        """The steps from `index` on run in the plan's new order: a rehearsal moved one ahead,
+        or memory gave an order that worked (`why` says which)."""
 
 
 class StepSkipped(ActFlexError):
@@ -176,6 +184,8 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
     if job.plan is None:
         hooks.plan_decoded(plan)
     info = cell.describe()
+    if job.start_step == 0:
+        remembered_order(job, plan, hooks)
     belief = beliefs.Belief(beliefs.plan_colours(plan)) if job.rehearse else None
     for index in range(job.start_step, len(plan.disassembly_steps)):
         hooks.check_halt()
@@ -192,6 +202,11 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
             hooks.step_progress(index, "stopped", status="stopped", reason="safety_stop")
             raise
         except PartMissing as exc:
+            if skipped_by_habit(job, plan, exc):
+                hooks.step_finished(index, "skipped", reason="remembered_skip",
+                                    error=f"{exc}; a person skipped it every time before "
+                                          "(episodic memory), so nobody is asked")
+                continue
             hooks.step_progress(index, "waiting", status="waiting", reason=exc.reason,
                                 error=str(exc))
             raise
@@ -202,6 +217,25 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
             raise
         hooks.step_finished(index, "succeeded", **fields)
     return plan
+
+
+def remembered_order(job: JobInput, plan: Plan, hooks: JobHooks) -> None:
+    """Run the steps in the order that worked on this product before (episodic memory), so
+    a plan in the wrong order is set right before anything is sensed."""
+    if job.memory is None:
+        return
+    found = job.memory.recall_order(signature(plan), plan.disassembly_steps)
+    if found is not None and found[1] != plan.disassembly_steps:
+        plan.disassembly_steps[:] = found[1]
+        hooks.plan_reordered(plan, 0, why=f"memory: the order of job {found[0]}")
+
+
+def skipped_by_habit(job: JobInput, plan: Plan, missing: PartMissing) -> bool:
+    """Whether memory says a person skips this missing part every time (pipeline/memory.py);
+    a part that failed verification is asked about all the same."""
+    if job.memory is None or missing.kind != "missing_part" or not missing.part:
+        return False
+    return always_skipped(job.memory.recall(Entity(**missing.part), signature(plan)))
 
 
 def run_in_order(step: Step) -> dict[str, Any]:

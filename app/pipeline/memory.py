@@ -34,6 +34,11 @@ class Memory(Protocol):
 
     def recall(self, part: Entity, signature: list[str]) -> list[Recollection]: ...
 
+    def recall_order(self, signature: list[str], steps: list[str]
+                     ) -> tuple[str, list[str]] | None:
+        """The job id and the order of the newest job on this product that ran these steps
+        and succeeded in every one; None when none did."""
+
 
 def signature(plan: Plan) -> list[str]:
     """The product's signature from its decoded plan (see the module's docstring)."""
@@ -49,9 +54,16 @@ def remembered_grip(recalled: list[Recollection]) -> Recollection | None:
     return next((r for r in recalled if r.status == "succeeded" and r.grip_offset), None)
 
 
+# A person must have skipped a missing part this often, and never answered otherwise, before
+# a job skips it without asking: once could be chance.
+MIN_SKIPS = 2
+
+
 def always_skipped(recalled: list[Recollection]) -> bool:
-    """Whether a person skipped this part every time it came up."""
-    return bool(recalled) and all(r.answer == "skip" for r in recalled)
+    """Whether a person, each time they were asked about this part, said skip, and did so
+    at least MIN_SKIPS times (steps nobody was asked about do not count)."""
+    asked = [r.answer for r in recalled if r.answer]
+    return len(asked) >= MIN_SKIPS and all(answer == "skip" for answer in asked)
 
 
 def summary(recalled: list[Recollection]) -> dict:

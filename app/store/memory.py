@@ -58,6 +58,27 @@ def recall(db: Database, robot: str, part_name: str, part_color: str | None,
     return ranked[:limit]
 
 
+def order_that_worked(db: Database, robot: str, signature: list[str], steps: list[str]
+                      ) -> tuple[str, list[str]] | None:
+    """The newest job of this robot on a product of this signature whose every step
+    succeeded and whose steps are `steps` in some order: its id and its order."""
+    with db.read() as s:
+        rows = list(s.exec(
+            select(Experience).where(Experience.robot == robot)
+            .order_by(col(Experience.created_at).desc(), col(Experience.id).desc())
+            .limit(RECALL_CANDIDATES)))
+    by_job: dict[str, list[Experience]] = {}  # newest job first (dicts keep order)
+    for row in rows:
+        if sorted(row.signature or []) == sorted(signature):
+            by_job.setdefault(row.job_id, []).append(row)
+    for job_id, done in by_job.items():
+        done.sort(key=lambda r: r.step_index)
+        texts = [r.step_text for r in done]
+        if all(r.status == "succeeded" for r in done) and sorted(texts) == sorted(steps):
+            return job_id, texts
+    return None
+
+
 def _like(text: str) -> str:
     """A LIKE pattern that matches `text` anywhere, its own % and _ taken literally."""
     escaped = text.replace("\\", "\\\\").replace("%", "\\%").replace("_", "\\_")

@@ -345,9 +345,11 @@ def record_plan(db: Database, job_id: str, owner: str, plan: dict, steps: list[s
         add_event(s, job_id, "plan.decoded", {"steps": steps, "components": plan["components"]})
 
 
-def reorder_steps(db: Database, job_id: str, owner: str, steps: list[str], start: int) -> None:
-    """The plan's steps in a new order from `start` on (a rehearsal moved one ahead): the
-    job's plan and those step rows take the new texts, with a `plan.reordered` event."""
+def reorder_steps(db: Database, job_id: str, owner: str, steps: list[str], start: int,
+                  why: str = "rehearsal") -> None:
+    """The plan's steps in a new order from `start` on (a rehearsal moved one ahead, or
+    memory's order): the plan and those step rows take the new texts, with a
+    `plan.reordered` event saying why."""
     with db.write() as s:
         job = owned_job(s, job_id, owner)
         job.plan = {**(job.plan or {}), "disassembly_steps": list(steps)}
@@ -357,7 +359,8 @@ def reorder_steps(db: Database, job_id: str, owner: str, steps: list[str], start
         for row in rows:
             row.text = steps[row.index]
             s.add(row)
-        add_event(s, job_id, "plan.reordered", {"from_step": start, "steps": list(steps)})
+        add_event(s, job_id, "plan.reordered", {"from_step": start, "steps": list(steps),
+                                                "why": why})
 
 
 def update_step(db: Database, job_id: str, owner: str, index: int, *,
