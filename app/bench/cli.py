@@ -1,5 +1,5 @@
 """The `actflex bench` subcommands: `grid`, `service`, `noisy`, `fake-server`, `stops`,
-`access`, `store`, `memory` and `rehearsal`."""
+`access`, `store`, `memory`, `rehearsal` and `features`."""
 
 from __future__ import annotations
 
@@ -167,6 +167,18 @@ def _rehearsal(args: argparse.Namespace) -> None:
     print(f"wrote rehearsal.csv in {spec.out}", file=sys.stderr)
 
 
+def _features(args: argparse.Namespace) -> None:
+    from app.bench.features import FeaturesSpec, format_table, run_features_bench
+    from app.bench.grid import parse_placements
+
+    spec = FeaturesSpec(products=args.products.split(","),
+                        placements=parse_placements(args.placements), robot=args.robot,
+                        orders=["right", "wrong"] if args.order == "both" else [args.order],
+                        out=Path(args.out))
+    print(format_table(run_features_bench(spec)))
+    print(f"wrote features.csv in {spec.out}", file=sys.stderr)
+
+
 def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     """Register the `bench` subcommands on the top-level subparsers."""
     bench = sub.add_parser("bench", help="benchmarks: the evaluation grid, the service")
@@ -180,6 +192,7 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     _store_parser(kinds)
     _memory_parser(kinds)
     _rehearsal_parser(kinds)
+    _features_parser(kinds)
 
 
 def _grid_parser(kinds: argparse._SubParsersAction) -> None:
@@ -333,3 +346,16 @@ def _rehearsal_parser(kinds: argparse._SubParsersAction) -> None:
                            "lies under it from the camera until it is lifted")
     rehearsal.add_argument("--out", default="bench-rehearsal", help="where rehearsal.csv goes")
     rehearsal.set_defaults(func=_rehearsal)
+
+
+def _features_parser(kinds: argparse._SubParsersAction) -> None:
+    """`actflex bench features`."""
+    features = kinds.add_parser("features", help="rehearsal and memory both on against both "
+                                "off: wall time, model calls and outcomes per job")
+    features.add_argument("--products", default="SB,DB,FB")
+    features.add_argument("--placements", default="paper", help="paper, random:N or JSON")
+    features.add_argument("--robot", default="panda")
+    features.add_argument("--order", choices=["right", "wrong", "both"], default="both",
+                          help="right: plans as decoded; wrong: bottom-first plans")
+    features.add_argument("--out", default="bench-features", help="where features.csv goes")
+    features.set_defaults(func=_features)

@@ -89,11 +89,13 @@ class Prediction:
     message: str = ""
     segment: str | None = None  # the part of the motion the problem is in
     seconds: float = 0.0  # wall time the rehearsal took
+    left_out: list[str] = field(default_factory=list)  # believed parts not taken as solid
 
     def record(self) -> dict[str, Any]:
         """The prediction as the trace keeps it."""
         return {"ok": self.ok, "reason": self.reason, "message": self.message,
-                "segment": self.segment, "seconds": round(self.seconds, 4)}
+                "segment": self.segment, "seconds": round(self.seconds, 4),
+                "left_out": self.left_out}
 
 
 class Rehearser(Protocol):

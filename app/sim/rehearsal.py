@@ -4,7 +4,8 @@ moves (the loop's `Rehearser`, app/pipeline/cell.py).
 The world holds what the cell's data sheet and the robot's template say (the table, the
 deposit tray, the robot with its cup) and, for each rehearsal, the parts the job believes
 in: static boxes over their base-frame footprints, from their believed bottoms to their tops.
-Nothing of the real cell's state is read. The arm is only posed, never simulated: IK and
+Nothing of the real cell's state is read. A believed part the arm at home stands in is the camera's view of the robot itself and is
+left out (the prediction names it). The arm is only posed, never simulated: IK and
 the planner's collision checks answer four questions in the order the motion meets them:
 
 - reach: the cup reaches above the part and down onto its top (`unreachable`);
@@ -81,13 +82,15 @@ class RehearsalWorld:
         if action.type != "pick_and_place":
             return Prediction(ok=True, message=f"a {action.type} is not rehearsed")
         self._build(parts, held)
+        left_out = self._robot_itself(parts, held)
         try:
-            prediction = self._pick_and_place(action, parts, held)
+            prediction = self._pick_and_place(action, parts, held, left_out)
         except MotionFailed as exc:
             prediction = Prediction(ok=False, reason=exc.reason, message=str(exc))
         finally:
             self.cup.release()
         prediction.seconds = time.perf_counter() - t0
+        prediction.left_out = [parts[k].name for k in left_out]
         return prediction
 
     # --- the world ---------------------------------------------------------------------------
@@ -101,6 +104,18 @@ class RehearsalWorld:
             shrink = SHRINK_M if index == held else 0.0
             self.bodies.append(self._box(part, shrink))
             self.checker.labels[self.bodies[-1]] = f"the believed {part.name.removeprefix('the ')}"
+
+    def _robot_itself(self, parts: list[BelievedSolid], held: int | None) -> set[int]:
+        """The believed parts the arm at home stands in: the camera saw a piece of the robot
+        (its base is gray like a case), not a part, so they are left out as obstacles."""
+        inside = set()
+        with self.arm.probing():
+            self.arm.set(self.arm.home)
+            for index, body in enumerate(self.bodies):
+                points = p.getClosestPoints(self.arm.body, body, 0.0, physicsClientId=self.cid)
+                if index != held and any(pt[8] < -CLEARANCE for pt in points):
+                    inside.add(index)
+        return inside
 
     def _box(self, part: BelievedSolid, shrink: float) -> int:
         """A static box over the part's footprint (world frame), `shrink` in from its sides
@@ -119,8 +134,8 @@ class RehearsalWorld:
 
     # --- the motion --------------------------------------------------------------------------
 
-    def _pick_and_place(self, action: Action, parts: list[BelievedSolid], held: int | None
-                        ) -> Prediction:
+    def _pick_and_place(self, action: Action, parts: list[BelievedSolid], held: int | None,
+                        left_out: set[int]) -> Prediction:
         """The four questions of the module's docstring, in order."""
         pick = self.template.to_world(action.move_from)
         place = self.template.to_world(action.move_to)
@@ -129,7 +144,7 @@ class RehearsalWorld:
         above = pick + np.array([0.0, 0.0, APPROACH_HEIGHT])
         q_above = self._ik(above, None, "the point above the part")
         q_grip = self._ik(pick, q_above, "the part's top")
-        others = [b for k, b in enumerate(self.bodies) if k != held]
+        others = [b for k, b in enumerate(self.bodies) if k != held and k not in left_out]
         self.checker.obstacles = [*others, self.tray]
         if (problem := self._line(q_above, pick, "descend")) is not None:
             return problem

@@ -92,3 +92,11 @@ def test_a_turned_footprint_is_met_only_where_it_lies():
                  pixels=100, turned=((0.0, 0.0), (0.1, 0.02), math.pi / 4))
     assert turned.covers((0.05, 0.05)) and not turned.covers((0.05, -0.05))
     assert turned.holds((0.05, -0.05))  # the axis-aligned rectangle holds both
+
+
+def test_a_believed_part_the_arm_at_home_stands_in_is_the_robot_itself(world):
+    rehearser, deposit = world
+    base = solid("the gray case", (0.0, 0.0), (0.06, 0.06), 0.0, 0.2)  # the camera saw link 0
+    prediction = rehearser.rehearse(pick((0.0, -0.5), CELL_TOP, deposit), [CASE, CELL, base], 1)
+    assert prediction.ok, prediction.message
+    assert prediction.left_out == ["the gray case"]
