@@ -138,6 +138,14 @@ def test_scene_options_no_seal_is_validated(server, sb_drawing):
             files={"cad_image": ("sb.png", sb_drawing, "image/png")})
     assert response.status_code == 422
     assert "scene_options.no_seal.radius" in response.json()["detail"]
+    for option in ({"no_seal": {"part": "handle", "radius": 0.03}}, {"cover": {"part": "hood"}}):
+        with server.client() as c:
+            response = c.post("/api/jobs", data={
+                "task": TASK, "scene": "SB", "scene_options": json.dumps(option)},
+                files={"cad_image": ("sb.png", sb_drawing, "image/png")})
+        assert response.status_code == 422, option
+        detail = response.json()["detail"]
+        assert "names no removable part of SB" in detail and "valid names: cell, lid" in detail
 
 
 def test_memories_are_listed_searched_read_and_deleted(server):

@@ -225,16 +225,22 @@ def parse_scene_options(raw: str | None) -> dict[str, Any] | None:
 
 
 def check_missing(options: SceneOptions | None, product: ProductSpec) -> None:
-    """Refuse a scene_options.missing name that matches no removable part of the product
-    (it would be ignored, and the job would run as if nothing were left out)."""
-    missing = (options.missing if options else None) or []
+    """Refuse a part name in scene_options (missing, cover, no_seal) that matches no removable
+    part of the product: it would be ignored, and the job would run as if it were not set."""
+    if options is None:
+        return
     removable = [p for p in product.parts if p.rests_on]
     valid = sorted({k for p in removable for k in (p.id, p.name, p.type)})
     known = {k.lower() for k in valid}
-    unknown = [m for m in missing if m.strip().lower() not in known]
-    if unknown:
-        raise BadInput(f"scene_options.missing names no removable part of {product.name}: "
-                       f"{', '.join(unknown)}; valid names: {', '.join(valid)}")
+    named = {"missing": options.missing or [],
+             "cover.part": [options.cover.part] if options.cover else [],
+             "no_seal.part": [options.no_seal.part] if options.no_seal else []}
+    for field_name, names in named.items():
+        unknown = [m for m in names if m.strip().lower() not in known]
+        if unknown:
+            raise BadInput(f"scene_options.{field_name} names no removable part of "
+                           f"{product.name}: {', '.join(unknown)}; valid names: "
+                           f"{', '.join(valid)}")
 
 
 def parse_models(raw: str | dict | None, settings: Settings, registry: Registry,
