@@ -11,8 +11,8 @@ from app.bench.rehearsal import WRONG_ORDER, failed_motions
 from app.config import Settings
 from app.llm.registry import build_registry
 from app.llm.symbolic.provider import bottom_first
-from app.pipeline.belief import Belief, Box, move_ahead, plan_colours
-from app.pipeline.schemas import PipelineOptions, Plan
+from app.pipeline.belief import Belief, Box, Rehearsal, move_ahead, plan_colours
+from app.pipeline.schemas import Entity, PipelineOptions, Plan
 from app.pipeline.sensing import prepare
 from app.sim.cell import SimCell
 from app.sim.products import SB
@@ -151,3 +151,28 @@ def test_memory_keeps_the_order_a_rehearsal_found_for_the_next_job(store):
     first_step = next(e.seq for e in events if e.type == "step.started")
     assert next(e.seq for e in events if e.type == "plan.reordered") < first_step
     assert list_prompts(db, second["id"]) == [] and failed_motions(db, second["id"]) == 0
+
+
+def test_the_belief_remembers_where_a_part_out_of_sight_was_and_what_covers_it():
+    belief = Belief(plan_colours(SB_PLAN))
+    cell = box("green", (0.15, -0.05), (0.25, 0.05), 0.11)
+    belief.update([cell], step=0)
+    assert belief.out_of_sight == []
+    # The next frame shows a lid where the cell was, and no cell.
+    lid_over = Box(color="blue", names=["lid"], lo=(0.1, -0.1), hi=(0.3, 0.1), top_m=0.125,
+                   pixels=1000)
+    belief.update([lid_over], step=1)
+    [(when, seen)] = belief.out_of_sight
+    assert (when, seen) == (0, cell)
+    entity = Entity(name="green", color="green", type="cell")
+    assert belief.last_seen(entity) == (0, cell)
+    assert belief.covering(cell) is lid_over
+    rehearsal = Rehearsal(believed=[], target=None, on_top=[lid_over], unseen="the green cell",
+                          last_seen=(0, cell))
+    assert rehearsal.predicted() == (
+        "the green cell is out of sight; the camera last saw it in step 1 at x=0.200, y=0.000 m "
+        "(robot base frame), top 11.0 cm; it lies under the blue lid")
+    # A part the job removed from there is gone, not out of sight.
+    belief.remove(entity, (0.2, 0.0, 0.11), {"left_place": True, "ok": True})
+    belief.update([lid_over], step=2)
+    assert belief.out_of_sight == [] and belief.last_seen(entity) is None

@@ -76,11 +76,14 @@ class Box:
         h = min(self.hi[1], other.hi[1]) - max(self.lo[1], other.lo[1])
         return max(w, 0.0) * max(h, 0.0)
 
+    def overlaps(self, other: Box) -> bool:
+        """Whether the footprints share at least OVERLAP_SHARE of the smaller one."""
+        smaller = min(self.area(), other.area())
+        return smaller > 0 and self.overlap(other) >= OVERLAP_SHARE * smaller
+
     def rests_on(self, other: Box) -> bool:
         """The rule of the module's docstring."""
-        smaller = min(self.area(), other.area())
-        return (smaller > 0 and self.overlap(other) >= OVERLAP_SHARE * smaller
-                and self.top_m >= other.top_m + ABOVE_M)
+        return self.overlaps(other) and self.top_m >= other.top_m + ABOVE_M
 
     def holds(self, xy: tuple[float, ...], margin: float = 0.0) -> bool:
         """Whether a base-frame point lies on the footprint (grown by `margin`)."""
@@ -188,16 +191,42 @@ def _turned(points: np.ndarray) -> tuple[tuple[float, float], tuple[float, float
 
 @dataclass
 class Belief:
-    """The job's belief: the parts the last frame showed, and what was removed so far (as
-    verification saw it: did it leave its place, did it reach the deposit)."""
+    """The job's belief: the parts the last frame showed, the parts earlier frames showed
+    that this one does not (out of sight: hidden, not removed), and what was removed so far
+    (as verification saw it: did it leave its place, did it reach the deposit)."""
 
     colours: dict[str, list[str]]
     parts: list[Box] = field(default_factory=list)
     removed: list[dict[str, Any]] = field(default_factory=list)
+    out_of_sight: list[tuple[int, Box]] = field(default_factory=list)  # (step last seen, box)
+    _seen: list[tuple[int, Box]] = field(default_factory=list)
 
-    def observe(self, sensed: Sensed, info: CellInfo) -> None:
-        """Believe what this frame shows (the previous frame's boxes are forgotten)."""
-        self.parts = boxes_in(sensed, info, self.colours)
+    def observe(self, sensed: Sensed, info: CellInfo, step: int = 0) -> None:
+        """Believe what this frame (of step `step`) shows."""
+        self.update(boxes_in(sensed, info, self.colours), step)
+
+    def update(self, boxes: list[Box], step: int) -> None:
+        """Take `boxes` as what is in view now. A box seen before that no box of its colour
+        now overlaps, and that no removal took away, is out of sight: something covers it."""
+        gone = [tuple(r["from"]) for r in self.removed]
+        kept = [(when, old) for when, old in self._seen
+                if not any(b.color == old.color and b.overlaps(old) for b in boxes)
+                and not any(old.holds(xy, NEAR_M) for xy in gone)]
+        self.parts, self.out_of_sight = boxes, kept
+        self._seen = [(step, b) for b in boxes] + kept
+
+    def last_seen(self, entity: Entity) -> tuple[int, Box] | None:
+        """Where a part of the entity's colour (and name) out of sight now was last seen."""
+        colour = canonical(entity.color) if entity.color else None
+        mine = [(when, b) for when, b in self.out_of_sight
+                if b.color == colour and (not b.names or entity.name in b.names)]
+        return max(mine, key=lambda pair: pair[0], default=None)
+
+    def covering(self, box: Box) -> Box | None:
+        """The highest part in view over a box out of sight (a footprint that overlaps it
+        and a higher top): what hides it."""
+        over = [b for b in self.parts if b.overlaps(box) and b.top_m >= box.top_m + ABOVE_M]
+        return max(over, key=lambda b: b.top_m, default=None)
 
     def remove(self, entity: Entity, point: tuple[float, ...], verdict: dict[str, Any]) -> None:
         """Note a finished pick: which part, from where, and what verification saw."""
@@ -235,6 +264,7 @@ class Rehearsal:
     decided: str = "go"
     moved_step: int | None = None  # the step moved ahead, when the decision was to reorder
     unseen: str | None = None  # the target in words when the camera did not see it at all
+    last_seen: tuple[int, Box] | None = None  # the unseen target as an earlier frame showed it
 
     @property
     def ok(self) -> bool:
@@ -242,6 +272,9 @@ class Rehearsal:
 
     def predicted(self) -> str:
         """The prediction in words."""
+        if self.unseen is not None and self.last_seen is not None:
+            return self.where() + (f"; it lies under {self.on_top[0].label()}" if self.on_top
+                                   else "; nothing in view covers that place")
         if self.unseen is not None:
             return (f"fails: {self.unseen} is not in view; it may lie under "
                     f"{self.on_top[0].label()}" if self.on_top else
@@ -253,9 +286,19 @@ class Rehearsal:
         return "fails: " + "; ".join(f"{b.label()} rests on {self.target['part']}"
                                      for b in self.on_top)
 
+    def where(self) -> str:
+        """Where the unseen target was last seen, in words ('' when it never was)."""
+        if self.last_seen is None:
+            return ""
+        when, box = self.last_seen
+        (x, y) = ((box.lo[0] + box.hi[0]) / 2, (box.lo[1] + box.hi[1]) / 2)
+        return (f"{self.unseen} is out of sight; the camera last saw it in step {when + 1} at "
+                f"x={x:.3f}, y={y:.3f} m (robot base frame), top {box.top_m * 100:.1f} cm")
+
     def record(self) -> dict[str, Any]:
         """The rehearsal as the trace keeps it."""
-        return {"kind": "rule", "believed": self.believed, "target": self.target,
+        return {"kind": "rule", "last_seen": None if self.last_seen is None else {
+                    "step": self.last_seen[0], **self.last_seen[1].record()}, "believed": self.believed, "target": self.target,
                 "on_top": [b.record() for b in self.on_top], "predicted": self.predicted(),
                 "ok": self.ok, "decided": self.decided, "moved_step": self.moved_step}
 

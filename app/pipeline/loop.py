@@ -335,22 +335,19 @@ def act_once(step: Step, entity: Entity, references: list[Reference],
 
     try:
         check_presence(step, entity, image, frame_sha)
-    except PartMissing:
-        rehearse_unseen(step, entity, sensed)  # Reorder when a later step may uncover it
-        raise
+    except PartMissing as exc:
+        raise unseen(step, entity, sensed, str(exc), frame_sha) from None
     hooks.check_halt()
     try:
         keypoint, refined = locate(step, entity, frame, image, sensed.marker, previous)
     except PartNotFound as exc:
         if job.presence != "perception":
             raise
-        rehearse_unseen(step, entity, sensed)
-        raise PartMissing(f"{describe_part(entity)} is not in the camera image: {exc}",
-                          part=entity.model_dump(), frame_sha256=frame_sha) from exc
+        raise unseen(step, entity, sensed, f"{describe_part(entity)} is not in the camera "
+                     f"image: {exc}", frame_sha) from exc
     if keypoint.visible is False and job.presence == "perception":
-        rehearse_unseen(step, entity, sensed)
-        raise PartMissing(f"{describe_part(entity)} is not in the camera image (perception)",
-                          part=entity.model_dump(), frame_sha256=frame_sha)
+        raise unseen(step, entity, sensed, f"{describe_part(entity)} is not in the camera "
+                     "image (perception)", frame_sha)
     point = geometry.pixel_to_base(refined[0], refined[1], frame, info, pose)
     step.progress("keypoint", keypoint={**keypoint.model_dump(mode="json"),
                                         "refined_2d": list(refined)}, point_3d=list(point))
@@ -391,21 +388,35 @@ def rehearse_pick(step: Step, entity: Entity, sensed: Sensed,
     belief, plan = step.belief, step.plan
     if belief is None or plan is None:
         return None
-    belief.observe(sensed, step.info)
+    belief.observe(sensed, step.info, step.index)
     return decide(step, beliefs.rehearse(belief, entity, point))
 
 
-def rehearse_unseen(step: Step, entity: Entity, sensed: Sensed) -> None:
-    """The step's part is not in view: Reorder when the part on top of the believed stack
-    may hide it and a later step removes that one; otherwise return (a person is asked)."""
+def unseen(step: Step, entity: Entity, sensed: Sensed, message: str,
+           frame_sha: str) -> PartMissing:
+    """The step's part is not in view: Reorder when something believed hides it and a later
+    step removes that (`rehearse_unseen`); otherwise the PartMissing to ask a person with,
+    saying where the belief last saw the part when it did."""
+    where = rehearse_unseen(step, entity, sensed)
+    return PartMissing(f"{message}; {where}" if where else message, part=entity.model_dump(),
+                       frame_sha256=frame_sha)
+
+
+def rehearse_unseen(step: Step, entity: Entity, sensed: Sensed) -> str:
+    """What hides the unseen part: the part now over the place an earlier frame showed it
+    (`Belief.last_seen`), else the part on top of the believed stack. Reorder when a later
+    step removes that; otherwise where the part was last seen, in words ('' if never)."""
     belief = step.belief
     if belief is None or step.plan is None:
-        return
-    belief.observe(sensed, step.info)
-    above = beliefs.hiding(belief, entity)
-    decide(step, beliefs.Rehearsal(believed=[b.record() for b in belief.parts], target=None,
-                                   on_top=[above] if above else [],
-                                   unseen=describe_part(entity)), unseen=True)
+        return ""
+    belief.observe(sensed, step.info, step.index)
+    last = belief.last_seen(entity)
+    above = belief.covering(last[1]) if last else beliefs.hiding(belief, entity)
+    rehearsal = beliefs.Rehearsal(believed=[b.record() for b in belief.parts], target=None,
+                                  on_top=[above] if above else [],
+                                  unseen=describe_part(entity), last_seen=last)
+    decide(step, rehearsal, unseen=True)
+    return rehearsal.where()
 
 
 def decide(step: Step, rehearsal: beliefs.Rehearsal, unseen: bool = False
