@@ -4,6 +4,8 @@ what from a real frame, the rule on boxes, the wrong-order plan (the goal model
 
 from __future__ import annotations
 
+import math
+
 import pytest
 
 from app.bench.inprocess import run_one
@@ -15,7 +17,7 @@ from app.pipeline.belief import Belief, Box, Rehearsal, move_ahead, plan_colours
 from app.pipeline.schemas import Entity, PipelineOptions, Plan
 from app.pipeline.sensing import prepare
 from app.sim.cell import SimCell
-from app.sim.products import SB
+from app.sim.products import PRODUCTS, SB, PartSpec, ProductSpec, validate_product
 from app.sim.robot import load_template
 from app.store import queries as q
 from app.store.db import open_database
@@ -176,3 +178,54 @@ def test_the_belief_remembers_where_a_part_out_of_sight_was_and_what_covers_it()
     belief.remove(entity, (0.2, 0.0, 0.11), {"left_place": True, "ok": True})
     belief.update([lid_over], step=2)
     assert belief.out_of_sight == [] and belief.last_seen(entity) is None
+
+
+# Two small cells 5 cm square with a 3 cm gap: an action 4.5 cm off the perceived centre
+# (the rules allow 5 cm) comes down in the gap, on the case.
+SMALL = ProductSpec(name="SMALL", title="Two small cells", task="Remove the cells", parts=[
+    PartSpec(id="case", name="case", type="case", color="gray", size=(0.2, 0.12, 0.06),
+             position=(0.0, 0.0, 0.03), mass=2.0),
+    PartSpec(id="cell_1", name="cell", type="cell", color="green", size=(0.05, 0.05, 0.05),
+             position=(-0.04, 0.0, 0.085), mass=0.3, rests_on=["case"]),
+    PartSpec(id="cell_2", name="cell", type="cell", color="green", size=(0.05, 0.05, 0.05),
+             position=(0.04, 0.0, 0.085), mass=0.3, rests_on=["case"])])
+
+
+def test_a_move_from_off_the_perceived_part_is_asked_for_again(store, monkeypatch):
+    from app.pipeline import loop
+
+    asked = []
+    real = loop.generate_action
+
+    def sloppy(step, entity, point, references, previous=None):
+        """The action module, 4.5 cm off towards the product's middle on a first ask."""
+        action = real(step, entity, point, references, previous)
+        asked.append(previous)
+        if previous is None:
+            x, y, z = action.move_from
+            return action.model_copy(update={"move_from": (x - math.copysign(0.045, x), y, z)})
+        return action
+
+    validate_product(SMALL)
+    monkeypatch.setitem(PRODUCTS, "SMALL", SMALL)
+    monkeypatch.setattr(loop, "generate_action", sloppy)
+    db, settings, registry = store
+    run = run_one(db, settings, registry, "SMALL", {}, pipeline={"rehearse": True,
+                                                                 "memory": False})
+    assert run["status"] == "succeeded", (run["reason"], run["error"])
+    events = q.events_after(db, run["id"], 0, 10_000)
+    simulated = [e.data["rehearsal"] for e in events if e.type == "step.rehearsal"
+                 and e.data["rehearsal"]["kind"] == "simulated"]
+    wrong = [r for r in simulated if r["simulated"]["reason"] == "wrong_part"]
+    assert len(wrong) == 2 and all(r["decided"] == "ask the action module again" for r in wrong)
+    assert "on the gray case" in wrong[0]["simulated"]["message"]
+    assert "not on the green cell" in wrong[0]["simulated"]["message"]
+    assert sum(1 for p in asked if p and "would come down on" in p) == 2
+    assert failed_motions(db, run["id"]) == 0
+    # Without rehearsal the first cup comes down on the other cell's edge and takes it away:
+    # the first step's verification fails, and the second step finds no cell and asks.
+    off = run_one(db, settings, registry, "SMALL", {}, pipeline={"rehearse": False,
+                                                                 "memory": False})
+    assert (off["status"], off["reason"]) == ("paused", "missing_part")
+    _, steps = q.job_with_steps(db, off["id"])
+    assert [v["ok"] for v in steps[0].verification] == [False, True]

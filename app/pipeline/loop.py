@@ -532,14 +532,15 @@ ASK_AGAIN = ("wrong_part", "off_deposit")
 
 def predict(step: Step, entity: Entity, grip: grips.Grip, action: Action,
             again: bool = False) -> Prediction:
-    """One rehearsal of the action: the part under move_from must be the step's target (a
-    cup coming down elsewhere would lift a neighbour), then the private world's verdict."""
+    """One rehearsal of the action: the cup must come down at move_from on the part it meets
+    at the grip point (a cup coming down elsewhere would lift a neighbour), then the private
+    world's verdict."""
     belief, rehearser = step.belief, step.job.rehearser
     assert belief is not None and rehearser is not None
     target = belief.target(entity, grip.point)
     under = belief.under(action.move_from)
     solids = beliefs.solids(belief.parts)
-    if target is not None and under is not target:
+    if target is not None and under is not belief.under(grip.point):
         met = under.label() if under is not None else "no believed part"
         prediction = Prediction(ok=False, reason="wrong_part", segment="descend",
                                 message=f"the cup would come down on {met} at move_from "
