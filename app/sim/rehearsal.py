@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 import pybullet as p
@@ -42,6 +43,12 @@ from app.sim.world import add_table, add_tray
 # top so that the part it stands on, or a neighbour it touches, is no collision.
 CLEARANCE = 0.002
 SHRINK_M = 0.004
+# How deep a held part is taken to be at most. Its believed bottom is the top of what it rests
+# on, or the table when the camera saw nothing under it (a lid over a hidden stack, a raised
+# product's support): a column that deep would drag along everything beside it. Deeper parts
+# are modelled short; the cell's own planner still checks the real motion.
+HELD_DEPTH_M = 0.06
+ABOVE_M = 0.005  # a top this much higher may rest on the held part (as the belief's rule)
 PLAN_TIME_S = 0.3  # for a transit that is not clear in a straight line
 RGB = (0.6, 0.6, 0.9, 0.4)
 
@@ -101,7 +108,10 @@ class RehearsalWorld:
             p.removeBody(body, physicsClientId=self.cid)
         self.bodies = []
         for index, part in enumerate(parts):
-            shrink = SHRINK_M if index == held else 0.0
+            shrink = 0.0
+            if index == held:
+                shrink = SHRINK_M
+                part = replace(part, bottom_m=max(part.bottom_m, part.top_m - HELD_DEPTH_M))
             self.bodies.append(self._box(part, shrink))
             self.checker.labels[self.bodies[-1]] = f"the believed {part.name.removeprefix('the ')}"
 
@@ -155,13 +165,31 @@ class RehearsalWorld:
         self.cup.follow()
         self.cup.attach(self.bodies[held])
         self.checker.on_attach()
+        self.checker.obstacles = self._lift_obstacles(parts, held, left_out)
         if (problem := self._line(q_grip, above, "lift", parts[held])) is not None:
             return problem
+        self.checker.obstacles = [*others, self.tray]
         q_lifted = self.arm.q()
         q_release = self._release(place)
         if (problem := self._transit(q_lifted, q_release)) is not None:
             return problem
         return self._over_tray(q_release, parts[held])
+
+    def _lift_obstacles(self, parts: list[BelievedSolid], held: int,
+                        left_out: set[int]) -> list[int]:
+        """What the lift must keep clear of: every part but those the held part already
+        touches at rest whose tops are no higher than its own (what it stands on or beside:
+        believed edges overlap by a centimetre or two where the camera sees sides), which the
+        part moves away from. A part over it stays in: that one would be lifted with it."""
+        held_body, top = self.bodies[held], parts[held].top_m
+        keep = []
+        for index, body in enumerate(self.bodies):
+            if index == held or index in left_out:
+                continue
+            touching = p.getClosestPoints(held_body, body, CLEARANCE, physicsClientId=self.cid)
+            if not touching or parts[index].top_m >= top + ABOVE_M:
+                keep.append(body)
+        return [*keep, self.tray]
 
     def _ik(self, target: np.ndarray, seed: np.ndarray | None, what: str) -> np.ndarray:
         """The configuration with the cup tip at `target`, pointing down; unreachable if none."""
@@ -226,8 +254,10 @@ class RehearsalWorld:
                 plan_joint_path(start, goal, self.arm.lower, self.arm.upper, self.checker.valid,
                                 time_limit=PLAN_TIME_S)
             except MotionFailed as exc:
-                where = self.checker.first_contact(goal)
-                detail = f" (at the release: {where})" if where is not None else ""
+                where = [f"at the {name}: {contact}" for name, q in (("start", start),
+                                                                     ("release", goal))
+                         if (contact := self.checker.first_contact(q)) is not None]
+                detail = f" ({'; '.join(where)})" if where else ""
                 return Prediction(ok=False, reason="collision", segment="transit",
                                   message=f"transit: {exc}{detail}")
         return None

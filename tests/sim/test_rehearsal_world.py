@@ -100,3 +100,14 @@ def test_a_believed_part_the_arm_at_home_stands_in_is_the_robot_itself(world):
     prediction = rehearser.rehearse(pick((0.0, -0.5), CELL_TOP, deposit), [CASE, CELL, base], 1)
     assert prediction.ok, prediction.message
     assert prediction.left_out == ["the gray case"]
+
+
+def test_a_lid_over_a_hidden_stack_lifts_clear_of_the_case_rim_beside_it(world):
+    """FB with its lid skirted, raised 20 cm: the camera sees no cell, so the lid is believed
+    to stand on the table, and the case only as its front rim, whose believed strip overlaps
+    the lid's footprint by 1.6 cm. Neither the rim nor the lid's column is a collision."""
+    rehearser, deposit = world
+    lid = solid("the blue lid", (0.0, -0.607), (0.149, 0.124), 0.0, 0.325)
+    rim = solid("the gray case", (0.0, -0.7295), (0.165, 0.011), 0.0, 0.26)
+    prediction = rehearser.rehearse(pick((0.0, -0.601), 0.325, deposit), [lid, rim], 0)
+    assert prediction.ok, prediction.message
