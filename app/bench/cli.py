@@ -174,7 +174,7 @@ def _features(args: argparse.Namespace) -> None:
     spec = FeaturesSpec(products=args.products.split(","),
                         placements=parse_placements(args.placements), robot=args.robot,
                         orders=["right", "wrong"] if args.order == "both" else [args.order],
-                        out=Path(args.out))
+                        realism=args.realism, out=Path(args.out))
     print(format_table(run_features_bench(spec)))
     print(f"wrote features.csv in {spec.out}", file=sys.stderr)
 
@@ -358,5 +358,6 @@ def _features_parser(kinds: argparse._SubParsersAction) -> None:
     features.add_argument("--robot", default="panda")
     features.add_argument("--order", choices=["right", "wrong", "both"], default="both",
                           help="right: plans as decoded; wrong: bottom-first plans")
+    features.add_argument("--realism", help="a realism level for every cell (app/sim/realism.py)")
     features.add_argument("--out", default="bench-features", help="where features.csv goes")
     features.set_defaults(func=_features)

@@ -15,6 +15,7 @@ import csv
 import statistics
 import sys
 import tempfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,7 +29,7 @@ from app.store import queries as q
 from app.store.db import Database, open_database
 from app.store.questions import list_prompts
 
-COLUMNS = ["features", "order", "product", "x", "y", "z", "status", "prompts",
+COLUMNS = ["features", "order", "product", "x", "y", "z", "yaw", "status", "prompts",
            "failed_motions", "reorders", "model_calls", "wall_s"]
 SETTINGS = {"on": {"rehearse": True, "memory": True}, "off": {"rehearse": False, "memory": False}}
 
@@ -42,7 +43,15 @@ class FeaturesSpec:
         default_factory=lambda: [dict(p) for p in PAPER_PLACEMENTS])
     robot: str = "panda"
     orders: list[str] = field(default_factory=lambda: ["right", "wrong"])
+    realism: str | None = None  # a realism level for every job's cell (its seed per job)
     out: Path = Path("bench-features")
+
+    def scene_options(self, product: str, index: int) -> dict[str, Any] | None:
+        """The job's scene_options: a randomised cell, seeded by product and placement."""
+        if self.realism is None:
+            return None
+        return {"realism": {"level": self.realism,
+                            "seed": zlib.crc32(f"{product}:{index}".encode())}}
 
 
 def _store(base: Path, name: str) -> tuple[Database, Settings, Any]:
@@ -58,15 +67,16 @@ def run_jobs(spec: FeaturesSpec, base: Path) -> list[dict[str, Any]]:
     try:
         for order in spec.orders:
             for product in spec.products:
-                for placement in spec.placements:
+                for index, placement in enumerate(spec.placements):
                     for name, pipeline in SETTINGS.items():
                         db, settings, registry = stores[name]
                         run = run_one(db, settings, registry, product, placement,
                                       robot=spec.robot, pipeline=pipeline,
+                                      scene_options=spec.scene_options(product, index),
                                       models=WRONG_ORDER if order == "wrong" else {})
                         rows.append({
                             "features": name, "order": order, "product": product,
-                            **{k: placement.get(k, 0.0) for k in ("x", "y", "z")},
+                            **{k: placement.get(k, 0.0) for k in ("x", "y", "z", "yaw")},
                             "status": run["status"],
                             "prompts": len(list_prompts(db, run["id"])),
                             "failed_motions": failed_motions(db, run["id"]),

@@ -57,8 +57,9 @@ def parse_placements(spec: str, seed: int = 0) -> list[dict[str, float]]:
         # Rounded to the millimetre so a re-run with the same seed finds its jobs again.
         return [{"x": round(rng.uniform(-0.1, 0.1), 3), "y": round(rng.uniform(-0.1, 0.0), 3),
                  "z": round(rng.uniform(0.0, 0.2), 3)} for _ in range(n)]
-    if spec.startswith("["):
-        return [{k: float(p.get(k, 0.0)) for k in ("x", "y", "z")} for p in json.loads(spec)]
+    if spec.startswith("["):  # a yaw given is kept (the grid itself runs x, y, z only)
+        return [{k: float(p.get(k, 0.0)) for k in ("x", "y", "z")}
+                | ({"yaw": float(p["yaw"])} if "yaw" in p else {}) for p in json.loads(spec)]
     raise ValueError(f"placements must be paper, random:N or a JSON list, not {spec!r}")
 
 
