@@ -297,8 +297,10 @@ class Rehearsal:
 
     def record(self) -> dict[str, Any]:
         """The rehearsal as the trace keeps it."""
-        return {"kind": "rule", "last_seen": None if self.last_seen is None else {
-                    "step": self.last_seen[0], **self.last_seen[1].record()}, "believed": self.believed, "target": self.target,
+        last_seen = None if self.last_seen is None else {"step": self.last_seen[0],
+                                                         **self.last_seen[1].record()}
+        return {"kind": "rule", "last_seen": last_seen, "believed": self.believed,
+                "target": self.target,
                 "on_top": [b.record() for b in self.on_top], "predicted": self.predicted(),
                 "ok": self.ok, "decided": self.decided, "moved_step": self.moved_step}
 

@@ -4,9 +4,10 @@ moves (the loop's `Rehearser`, app/pipeline/cell.py).
 The world holds what the cell's data sheet and the robot's template say (the table, the
 deposit tray, the robot with its cup) and, for each rehearsal, the parts the job believes
 in: static boxes over their base-frame footprints, from their believed bottoms to their tops.
-Nothing of the real cell's state is read. A believed part the arm at home stands in is the camera's view of the robot itself and is
-left out (the prediction names it). The arm is only posed, never simulated: IK and
-the planner's collision checks answer four questions in the order the motion meets them:
+Nothing of the real cell's state is read. A believed part the arm at home stands in is the
+camera's view of the robot itself and is left out (the prediction names it). The arm is only
+posed, never simulated: IK and the planner's collision checks answer four questions in the
+order the motion meets them:
 
 - reach: the cup reaches above the part and down onto its top (`unreachable`);
 - descend: the straight way down stays clear of the other parts (`collision`);

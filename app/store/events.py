@@ -23,7 +23,8 @@ EVENT_TYPES: dict[str, str] = {
     "job.paused": "parked: paused by a person, a safety stop, or a question to a person",
     "job.resumed": "back in the queue after a pause or an answer",
     "plan.decoded": "the drawing was decoded into steps",
-    "plan.reordered": "a rehearsal moved a step ahead, or memory gave an order that worked (why): the remaining steps' new order",
+    "plan.reordered": "a rehearsal moved a step ahead, or memory gave an order that worked "
+                      "(why): the remaining steps' new order",
     "plan.warning": "the task names nothing the drawing or the product shows",
     "step.started": "a step began",
     "step.entity": "the step's part was named",
