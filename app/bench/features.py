@@ -11,7 +11,6 @@ jobs' wall times are compared with the right-order jobs of a `--order both` run)
 
 from __future__ import annotations
 
-import csv
 import statistics
 import sys
 import tempfile
@@ -23,6 +22,7 @@ from typing import Any
 from app.bench.grid import PAPER_PLACEMENTS
 from app.bench.inprocess import run_one
 from app.bench.rehearsal import WRONG_ORDER, failed_motions, reorders
+from app.bench.rows import write_rows
 from app.config import Settings
 from app.llm.registry import build_registry
 from app.store import queries as q
@@ -95,10 +95,7 @@ def run_features_bench(spec: FeaturesSpec) -> list[dict[str, Any]]:
     spec.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         rows = run_jobs(spec, Path(tmp))
-    with open(spec.out / "features.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(rows, COLUMNS, spec.out / "features.csv")
     return rows
 
 

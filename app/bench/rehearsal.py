@@ -14,7 +14,6 @@ rows measure rehearsal on parts it cannot see; the CSV's `cover` column names it
 
 from __future__ import annotations
 
-import csv
 import statistics
 import sys
 import tempfile
@@ -24,6 +23,7 @@ from typing import Any
 
 from app.bench.grid import PAPER_PLACEMENTS
 from app.bench.inprocess import run_one
+from app.bench.rows import write_rows
 from app.config import Settings
 from app.llm.registry import build_registry
 from app.store import queries as q
@@ -94,10 +94,7 @@ def run_rehearsal_bench(spec: RehearsalSpec) -> list[dict[str, Any]]:
     spec.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         rows = run_jobs(spec, Path(tmp))
-    with open(spec.out / "rehearsal.csv", "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
+    write_rows(rows, COLUMNS, spec.out / "rehearsal.csv")
     return rows
 
 

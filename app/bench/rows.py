@@ -102,6 +102,14 @@ def models_label(models: dict[str, str]) -> str:
     return " ".join(f"{module}={model}" for module, model in sorted(models.items()))
 
 
+def write_rows(rows: list[dict[str, Any]], columns: list[str], path: Path) -> None:
+    """A bench's rows as CSV with these columns, in that order."""
+    with path.open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=columns)
+        writer.writeheader()
+        writer.writerows(rows)
+
+
 def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
     """runs.csv: the base columns, then one d_<part> column per part seen in any run."""
     parts = sorted({k for r in rows for k in r if k.startswith("d_")})
