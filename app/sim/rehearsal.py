@@ -171,7 +171,7 @@ class RehearsalWorld:
             return problem
         self.checker.obstacles = [*others, self.tray]
         q_lifted = self.arm.q()
-        q_release = self._release(place)
+        q_release = self._release(place, q_lifted)
         if (problem := self._transit(q_lifted, q_release)) is not None:
             return problem
         return self._over_tray(q_release, parts[held])
@@ -234,19 +234,29 @@ class RehearsalWorld:
         return Prediction(ok=False, reason="collision", segment=segment,
                           message=f"{segment}: {contact}")
 
-    def _release(self, place: np.ndarray) -> np.ndarray:
-        """The release configuration (down, else tilted, as the cell's motion chooses it)."""
+    def _release(self, place: np.ndarray, lifted: np.ndarray) -> np.ndarray:
+        """The release configuration as the cell's motion finds one: the cup down, else
+        tilted, IK from home and from the lifted arm, and clear with the part on the cup (a
+        wide lid can hit the arm's own links there)."""
         radial = place - np.asarray(self.template.base_pose.xyz)
         radial[2] = 0.0
-        best = math.inf
-        for deg in TILTS:
-            q, err = self.arm.ik(place, _tilted_down(radial, deg))
-            best = min(best, err)
-            if err <= IK_TOL:
-                return q
-        raise MotionFailed(f"release: the cup cannot reach the release point "
-                           f"{np.round(self.template.to_base(place), 3).tolist()} (IK error "
-                           f"{best * 100:.1f} cm)", reason="unreachable")
+        best, contact = math.inf, None
+        where = np.round(self.template.to_base(place), 3).tolist()
+        with self.checker.checking():
+            for deg in TILTS:
+                for seed in (None, lifted):
+                    q, err = self.arm.ik(place, _tilted_down(radial, deg), seed=seed)
+                    best = min(best, err)
+                    if err <= IK_TOL:
+                        contact = self.checker.first_contact(q)
+                        if contact is None:
+                            return q
+        if contact is not None:
+            raise MotionFailed(f"release: every release pose found for {where} collides (the "
+                               f"last: {contact})",
+                               reason="collision")
+        raise MotionFailed(f"release: the cup cannot reach the release point {where} (IK "
+                           f"error {best * 100:.1f} cm)", reason="unreachable")
 
     def _transit(self, start: np.ndarray, goal: np.ndarray) -> Prediction | None:
         """A collision-free way with the part from above the product to the release."""

@@ -111,3 +111,21 @@ def test_a_lid_over_a_hidden_stack_lifts_clear_of_the_case_rim_beside_it(world):
     rim = solid("the gray case", (0.0, -0.7295), (0.165, 0.011), 0.0, 0.26)
     prediction = rehearser.rehearse(pick((0.0, -0.601), 0.325, deposit), [lid, rim], 0)
     assert prediction.ok, prediction.message
+
+
+def test_a_wide_lid_finds_a_release_pose_clear_of_the_arms_own_links():
+    """The KUKA iiwa's first release pose for a 30 x 24 cm lid puts the lid 1.1 cm into its
+    link 5 (a held-out randomised cell); the rehearsal, like the cell, tries the next pose."""
+    template = load_template("kuka_iiwa")
+    rehearser = RehearsalWorld(template, DEPOSIT_WORLD)
+    try:
+        deposit = tuple(float(v) for v in template.to_base(DEPOSIT_WORLD))
+        lid = solid("the blue lid", (0.0315, -0.4908), (0.1473, 0.1208), 0.2012, 0.2401,
+                    yaw=2.9696)
+        case = solid("the gray case", (0.0265, -0.5643), (0.175, 0.0785), 0.1153, 0.1751,
+                     yaw=3.0806)
+        prediction = rehearser.rehearse(pick((0.0308, -0.4854), 0.2401, deposit), [lid, case],
+                                        0)
+    finally:
+        rehearser.close()
+    assert prediction.ok, prediction.message
