@@ -46,7 +46,7 @@ RELEASE_TIME = 0.25  # s the arm waits after releasing, for the part to fall cle
 TILTS = (0.0, 20.0, 40.0, 60.0)  # degrees from vertical allowed at the release point
 
 
-def _tilted_down(radial: np.ndarray, deg: float) -> tuple[float, ...]:
+def tilted_down(radial: np.ndarray, deg: float) -> tuple[float, ...]:
     """The DOWN orientation tipped by deg towards the horizontal direction radial."""
     if deg == 0.0 or np.linalg.norm(radial) < 1e-9:
         return DOWN
@@ -325,7 +325,7 @@ class Motion:
         best_err, contact = math.inf, None
         self.phase("ik")
         for deg in TILTS:
-            orn = _tilted_down(radial, deg)
+            orn = tilted_down(radial, deg)
             for seed in (None, *seeds):
                 self.check_halt()
                 q, err = self.arm.ik(place, orn, seed=seed)

@@ -35,13 +35,13 @@ from app.sim.arm import DOWN, Arm
 from app.sim.collision import CollisionChecker, Contact
 from app.sim.gripper import VacuumCup
 from app.sim.planner import plan_joint_path
-from app.sim.primitives import APPROACH_HEIGHT, CART_STEP, IK_TOL, TILTS, _tilted_down
+from app.sim.primitives import APPROACH_HEIGHT, CART_STEP, IK_TOL, TILTS, tilted_down
 from app.sim.robot import RobotTemplate
 from app.sim.world import add_table, add_tray
 
 # Believed boxes are estimates (a few millimetres off at their edges): only things closer
-# than this count as touching, and the held box is shrunk by as much on every side below its
-# top so that the part it stands on, or a neighbour it touches, is no collision.
+# than CLEARANCE count as touching, and the held box is SHRINK_M smaller on every side below
+# its top, so that the part it stands on, or a neighbour it touches, is no collision.
 CLEARANCE = 0.002
 SHRINK_M = 0.004
 # How deep a held part is taken to be at most. Its believed bottom is the top of what it rests
@@ -245,7 +245,7 @@ class RehearsalWorld:
         with self.checker.checking():
             for deg in TILTS:
                 for seed in (None, lifted):
-                    q, err = self.arm.ik(place, _tilted_down(radial, deg), seed=seed)
+                    q, err = self.arm.ik(place, tilted_down(radial, deg), seed=seed)
                     best = min(best, err)
                     if err <= IK_TOL:
                         contact = self.checker.first_contact(q)
