@@ -265,6 +265,7 @@ class Rehearsal:
     moved_step: int | None = None  # the step moved ahead, when the decision was to reorder
     unseen: str | None = None  # the target in words when the camera did not see it at all
     last_seen: tuple[int, Box] | None = None  # the unseen target as an earlier frame showed it
+    covered: bool = False  # no box of the target's: the grip point lies under on_top[0]
 
     @property
     def ok(self) -> bool:
@@ -279,6 +280,10 @@ class Rehearsal:
             return (f"fails: {self.unseen} is not in view; it may lie under "
                     f"{self.on_top[0].label()}" if self.on_top else
                     f"{self.unseen} is not in view and nothing believed may hide it")
+        if self.covered:
+            return ("fails: no believed part of the target's colour lies under the grip point "
+                    "(the camera sees only an edge of it); "
+                    + " or ".join(b.label() for b in self.on_top) + " may lie over it")
         if self.target is None:
             return "no believed part under the grip point: nothing to predict"
         if self.ok:
@@ -305,12 +310,27 @@ class Rehearsal:
                 "ok": self.ok, "decided": self.decided, "moved_step": self.moved_step}
 
 
-def rehearse(belief: Belief, entity: Entity, point: tuple[float, ...]) -> Rehearsal:
-    """The geometric rehearsal of picking `entity` at `point` against the belief."""
+def rehearse(belief: Belief, entity: Entity, point: tuple[float, ...],
+             surface_m: float) -> Rehearsal:
+    """The geometric rehearsal of picking `entity` at `point` (whose surface stands
+    `surface_m` above the table) against the belief.
+
+    With no believed part of the step's colour there, the camera saw only an edge of the
+    target (a side below a part over it): what may cover it is the part a cup coming down at
+    the point meets first, when its top stands higher than the perceived surface, and the
+    part on top of the stack (`hiding`), in that order."""
     box = belief.target(entity, point)
-    return Rehearsal(believed=[b.record() for b in belief.parts],
-                     target=None if box is None else box.record(),
-                     on_top=[] if box is None else belief.on_top_of(box))
+    believed = [b.record() for b in belief.parts]
+    if box is not None:
+        return Rehearsal(believed=believed, target=box.record(), on_top=belief.on_top_of(box))
+    over = belief.under(point)
+    colour = canonical(entity.color) if entity.color else None
+    covering = [over] if (over is not None and over.color != colour
+                          and over.top_m >= surface_m + ABOVE_M) else []
+    top = hiding(belief, entity)
+    if top is not None and top not in covering:
+        covering.append(top)
+    return Rehearsal(believed=believed, target=None, on_top=covering, covered=bool(covering))
 
 
 def hiding(belief: Belief, entity: Entity) -> Box | None:

@@ -44,6 +44,7 @@ from app.pipeline.rules import action_problem, enforce
 from app.pipeline.schemas import Action, Entity, Keypoint, Matching, Plan
 from app.pipeline.sensing import Sensed, prepare
 from app.pipeline.verify import Verdict, verify
+from app.vision.colors import canonical
 from app.vision.scene import view as scene_view
 
 MODULES = ("goal", "entity", "perception", "matching", "action")
@@ -389,7 +390,8 @@ def rehearse_pick(step: Step, entity: Entity, sensed: Sensed,
     if belief is None or plan is None:
         return None
     belief.observe(sensed, step.info, step.index)
-    return decide(step, beliefs.rehearse(belief, entity, point))
+    surface = point[2] - (step.info.table_z or 0.0)  # the perceived surface above the table
+    return decide(step, beliefs.rehearse(belief, entity, point, surface))
 
 
 def unseen(step: Step, entity: Entity, sensed: Sensed, message: str,
@@ -425,8 +427,9 @@ def decide(step: Step, rehearsal: beliefs.Rehearsal, unseen: bool = False
     (Reorder). The decision is recorded as the step's `rehearsal` event."""
     belief, plan = step.belief, step.plan
     assert belief is not None and plan is not None
-    if not rehearsal.ok:
-        ahead = beliefs.step_removing(plan, rehearsal.on_top[0], step.index)
+    if not rehearsal.ok:  # the first part over the target that a later step removes
+        ahead = next((found for over in rehearsal.on_top if (found := beliefs.step_removing(
+            plan, over, step.index)) is not None), None)
         if ahead is not None and step.reorders < len(plan.disassembly_steps):
             rehearsal.decided, rehearsal.moved_step = "reorder", ahead
         else:  # today's behaviour: the pick runs, or a person is asked about the part
@@ -540,12 +543,14 @@ def predict(step: Step, entity: Entity, grip: grips.Grip, action: Action,
     target = belief.target(entity, grip.point)
     under = belief.under(action.move_from)
     solids = beliefs.solids(belief.parts)
-    if target is not None and under is not belief.under(grip.point):
+    colour = canonical(entity.color) if entity.color else None
+    if (target is not None and under is not belief.under(grip.point)) or (
+            target is None and under is not None and under.color != colour):
         met = under.label() if under is not None else "no believed part"
         prediction = Prediction(ok=False, reason="wrong_part", segment="descend",
                                 message=f"the cup would come down on {met} at move_from "
                                         f"{[round(c, 3) for c in action.move_from]}, not on "
-                                        f"{target.label()}")
+                                        f"{describe_part(entity)}")
     else:
         held = None if target is None else belief.parts.index(target)
         prediction = rehearser.rehearse(action, solids, held)
