@@ -229,3 +229,24 @@ def test_a_move_from_off_the_perceived_part_is_asked_for_again(store, monkeypatc
     assert (off["status"], off["reason"]) == ("paused", "missing_part")
     _, steps = q.job_with_steps(db, off["id"])
     assert [v["ok"] for v in steps[0].verification] == [False, True]
+
+
+def test_a_grip_point_on_no_believed_part_of_its_colour_takes_the_part_over_it():
+    """The camera sees a cell only by an edge below the lid: no green box lies at the grip
+    point, and the lid there stands above the perceived surface."""
+    from app.pipeline.belief import rehearse
+
+    belief = Belief(plan_colours(SB_PLAN))
+    lid = Box(color="blue", names=["lid"], lo=(0.0, 0.0), hi=(0.3, 0.2), top_m=0.125,
+              pixels=9000)
+    case = Box(color="gray", names=["case"], lo=(-0.02, -0.02), hi=(0.32, 0.22), top_m=0.06,
+               pixels=3000)
+    belief.update([lid, case], step=0)
+    cell = Entity(name="cell", color="green", type="cell")
+    covered = rehearse(belief, cell, (0.15, 0.19, 0.09), surface_m=0.09)
+    assert covered.covered and covered.on_top == [lid] and not covered.ok
+    assert "the blue lid may lie over it" in covered.predicted()
+    # The same point on a bare case, at the case's own height: nothing covers it.
+    bare = Belief(plan_colours(SB_PLAN))
+    bare.update([case], step=0)
+    assert rehearse(bare, cell, (0.15, 0.19, 0.06), surface_m=0.06).ok

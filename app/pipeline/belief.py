@@ -318,18 +318,19 @@ def rehearse(belief: Belief, entity: Entity, point: tuple[float, ...],
     With no believed part of the step's colour there, the camera saw only an edge of the
     target (a side below a part over it): what may cover it is the part a cup coming down at
     the point meets first, when its top stands higher than the perceived surface, and the
-    part on top of the stack (`hiding`), in that order."""
+    part on top of the stack (`hiding`) when it rests on another (not the base), in that
+    order."""
     box = belief.target(entity, point)
     believed = [b.record() for b in belief.parts]
     if box is not None:
         return Rehearsal(believed=believed, target=box.record(), on_top=belief.on_top_of(box))
-    over = belief.under(point)
     colour = canonical(entity.color) if entity.color else None
-    covering = [over] if (over is not None and over.color != colour
-                          and over.top_m >= surface_m + ABOVE_M) else []
-    top = hiding(belief, entity)
-    if top is not None and top not in covering:
-        covering.append(top)
+    covering = []
+    over, top = belief.under(point), hiding(belief, entity)
+    if over is not None and over.color != colour and over.top_m >= surface_m + ABOVE_M:
+        covering.append(over)
+    if top is not None and top not in covering and any(top.rests_on(b) for b in belief.parts):
+        covering.append(top)  # the top of a stack: a part resting on nothing is the base
     return Rehearsal(believed=believed, target=None, on_top=covering, covered=bool(covering))
 
 
