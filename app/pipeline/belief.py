@@ -18,7 +18,13 @@ point; if a believed box rests on it, the pick is predicted to fail (it would li
 on it too, or not come free), and the loop moves the step that removes that part ahead. A
 step's part that the camera cannot see at all may lie under the part on top of the stack:
 when a later step removes that part, it too is moved ahead instead of asking a person
-(`hiding`).
+(`hiding`). A grip point on no believed part of its colour (only the target's edge is seen,
+below a lid) is treated alike (`rehearse`). The belief keeps the boxes earlier frames showed
+that the newest does not and no removal took (`Belief.out_of_sight`), so a part out of sight
+is placed where it was last seen, under what now covers it.
+
+The box footprints also come along the region's own axes (`Box.turned`); `solids` turns the
+boxes into the solids the private rehearsal world (app/sim/rehearsal.py) tries actions on.
 """
 
 from __future__ import annotations
@@ -265,7 +271,7 @@ class Rehearsal:
     moved_step: int | None = None  # the step moved ahead, when the decision was to reorder
     unseen: str | None = None  # the target in words when the camera did not see it at all
     last_seen: tuple[int, Box] | None = None  # the unseen target as an earlier frame showed it
-    covered: bool = False  # no box of the target's: the grip point lies under on_top[0]
+    covered: bool = False  # no box of the target's at the grip point: on_top may cover it
 
     @property
     def ok(self) -> bool:
@@ -296,7 +302,7 @@ class Rehearsal:
         if self.last_seen is None:
             return ""
         when, box = self.last_seen
-        (x, y) = ((box.lo[0] + box.hi[0]) / 2, (box.lo[1] + box.hi[1]) / 2)
+        x, y = (box.lo[0] + box.hi[0]) / 2, (box.lo[1] + box.hi[1]) / 2
         return (f"{self.unseen} is out of sight; the camera last saw it in step {when + 1} at "
                 f"x={x:.3f}, y={y:.3f} m (robot base frame), top {box.top_m * 100:.1f} cm")
 
