@@ -90,6 +90,21 @@ def server_factory(tmp_path_factory) -> Iterator[Callable[..., Server]]:
         server.stop()
 
 
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    """A SQLite store of its own for the module's in-process jobs (app.bench.inprocess.run_one),
+    with its settings and the model registry: (db, settings, registry)."""
+    from app.config import Settings
+    from app.llm.registry import build_registry
+    from app.store.db import open_database
+
+    url = f"sqlite:///{tmp_path_factory.mktemp('jobs') / 'store.db'}"
+    settings = Settings(database_url=url, workers=0, viser_port=0)
+    db = open_database(url)
+    yield db, settings, build_registry(settings)
+    db.dispose()
+
+
 @pytest.fixture(scope="session")
 def sb_drawing() -> bytes:
     """The SB product's exploded-view drawing, as the API serves it."""

@@ -8,16 +8,13 @@ import pytest
 
 from app.bench.inprocess import run_one
 from app.bench.rehearsal import WRONG_ORDER
-from app.config import Settings
 from app.errors import BadInput
 from app.jobs.options import SceneOptions, parse_form_json
-from app.llm.registry import build_registry
 from app.sim.cell import SimCell
 from app.sim.products import PRODUCTS, SB, validate_product
 from app.sim.robot import load_template
 from app.sim.world import skirt_walls
 from app.store import queries as q
-from app.store.db import open_database
 from app.store.questions import list_prompts
 from app.vision.segment import color_mask
 
@@ -73,15 +70,6 @@ def test_the_skirt_survives_a_restore_and_a_withheld_lid_comes_back_with_it():
         assert color_mask(cell.sense().rgb, "green").astype(bool).sum() == 0
     finally:
         cell.close()
-
-
-@pytest.fixture(scope="module")
-def store(tmp_path_factory):
-    url = f"sqlite:///{tmp_path_factory.mktemp('cover') / 'store.db'}"
-    settings = Settings(database_url=url, workers=0, viser_port=0)
-    db = open_database(url)
-    yield db, settings, build_registry(settings)
-    db.dispose()
 
 
 COVER = {"cover": {"part": "lid"}}

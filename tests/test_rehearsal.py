@@ -10,8 +10,6 @@ import pytest
 
 from app.bench.inprocess import run_one
 from app.bench.rehearsal import WRONG_ORDER, failed_motions
-from app.config import Settings
-from app.llm.registry import build_registry
 from app.llm.symbolic.provider import bottom_first
 from app.pipeline.belief import Belief, Box, Rehearsal, move_ahead, plan_colours
 from app.pipeline.schemas import Entity, PipelineOptions, Plan
@@ -20,7 +18,6 @@ from app.sim.cell import SimCell
 from app.sim.products import PRODUCTS, SB, PartSpec, ProductSpec, validate_product
 from app.sim.robot import load_template
 from app.store import queries as q
-from app.store.db import open_database
 from app.store.questions import list_prompts
 
 SB_PLAN = Plan(title="SB", components=["lid", "cell", "case"], colors=["blue", "green", "gray"],
@@ -71,15 +68,6 @@ def test_the_belief_from_a_real_frame_of_sb_has_the_lid_on_the_cell():
     assert [b.label() for b in belief.on_top_of(green)] == ["the blue lid"]
     assert belief.on_top_of(lid) == []
     assert lid.top_m == pytest.approx(0.125, abs=0.005)  # case 60 + cell 50 + lid 15 mm
-
-
-@pytest.fixture(scope="module")
-def store(tmp_path_factory):
-    url = f"sqlite:///{tmp_path_factory.mktemp('rehearsal') / 'store.db'}"
-    settings = Settings(database_url=url, workers=0, viser_port=0)
-    db = open_database(url)
-    yield db, settings, build_registry(settings)
-    db.dispose()
 
 
 def wrong_order_job(store, rehearse: bool) -> tuple[dict, list]:

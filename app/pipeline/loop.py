@@ -488,7 +488,8 @@ def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
         enforce(action, entity, grip.point, step.info)  # the last gate: nothing else moves
         action, prediction = rehearse_action(step, entity, grip, action, references)
         if prediction is not None and not prediction.ok:
-            result = ActionResult(ok=False, reason=PREDICTED_FAILURE[prediction.reason or ""],
+            result = ActionResult(ok=False,
+                                  reason=PREDICTED_FAILURE.get(prediction.reason, "no_path"),
                                   message=f"rehearsal: {prediction.message}")
             tried.append({**grip.record(), "reason": "rehearsal_failed",
                           "message": prediction.message, "rehearsed": prediction.record()})
@@ -507,9 +508,8 @@ def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
 
 # What a failed rehearsal counts as when no grip passes it: the reason a real motion would
 # have failed with, so the step's retry (a new frame, a second look) follows as it would.
-PREDICTED_FAILURE = {"unreachable": "unreachable", "collision": "no_path",
-                     "lifts_another": "no_path", "off_deposit": "no_path",
-                     "wrong_part": "no_path", "": "no_path"}
+# Only an unreachable grip is the point's reach; every other prediction is a blocked path.
+PREDICTED_FAILURE = {"unreachable": "unreachable"}
 
 
 def rehearse_action(step: Step, entity: Entity, grip: grips.Grip, action: Action,

@@ -107,6 +107,7 @@ class RehearsalWorld:
         """Replace the believed boxes of the last rehearsal with these."""
         for body in self.bodies:
             p.removeBody(body, physicsClientId=self.cid)
+            self.checker.labels.pop(body, None)
         self.bodies = []
         for index, part in enumerate(parts):
             shrink = 0.0
