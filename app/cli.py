@@ -75,18 +75,18 @@ def _db(args: argparse.Namespace) -> None:
 def _check_bind(settings) -> None:  # type: ignore[no-untyped-def]
     """Exit with the reason before serving an open API on a non-loopback address."""
     from app.store.db import open_database
-    from app.store.keys import any_live_key
+    from app.store.keys import closed
     from app.trust import check_bind
 
     db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
     try:
-        check_bind(settings, has_keys=any_live_key(db))
+        check_bind(settings, has_keys=closed(db))
     finally:
         db.dispose()
 
 
 def _keys(args: argparse.Namespace) -> None:
-    """Create, list and revoke API keys in the configured store."""
+    """Create, list, revoke API keys in the configured store, or open it again."""
     import time
 
     from app.config import Settings
@@ -105,6 +105,13 @@ def _keys(args: argparse.Namespace) -> None:
         elif args.keys_command == "revoke":
             keys.revoke_key(db, args.name)
             print(f"revoked {args.name}")
+            if not any(row.revoked_at is None for row in keys.list_keys(db)):
+                print("# no live key is left: the service stays closed to everyone until "
+                      "`actflex keys create` or `actflex keys open`", file=sys.stderr)
+        elif args.keys_command == "open":
+            forgotten = keys.reopen(db)
+            print(f"open: no key is needed now ({forgotten} revoked keys forgotten); a "
+                  "server bound beyond loopback refuses every request until a key exists")
         else:
             for row in keys.list_keys(db):
                 made = time.strftime("%Y-%m-%d %H:%M", time.localtime(row.created_at))
@@ -215,7 +222,7 @@ def main(argv: list[str] | None = None) -> None:
     down.add_argument("revision")
     db_sub.add_parser("current", help="the store's revision and this release's")
     db.set_defaults(func=_db)
-    keys = sub.add_parser("keys", help="API keys: create (printed once), list, revoke")
+    keys = sub.add_parser("keys", help="API keys: create (printed once), list, revoke, open")
     keys_sub = keys.add_subparsers(dest="keys_command", required=True)
     create = keys_sub.add_parser("create", help="print a new key; only its hash is stored")
     create.add_argument("name", help="who or what uses it, e.g. alice or sweep-runner")
@@ -223,7 +230,10 @@ def main(argv: list[str] | None = None) -> None:
                         help="operator: submit and steer jobs, answer prompts; admin: also "
                              "add robots, products and knowledge")
     keys_sub.add_parser("list", help="every key: name, role, prefix, created, state")
-    revoke = keys_sub.add_parser("revoke", help="revoke a key at once")
+    revoke = keys_sub.add_parser("revoke", help="revoke a key at once (revoking the last "
+                                 "one leaves the service closed)")
+    keys_sub.add_parser("open", help="open the service again once no live key is left "
+                        "(forgets the revoked ones)")
     revoke.add_argument("name")
     keys.set_defaults(func=_keys)
     render = sub.add_parser("render-cad", help="write a product's exploded-view drawing")

@@ -41,6 +41,11 @@ class Settings(BaseSettings):
     heartbeat_seconds: float = 3.0
     poll_seconds: float = 0.05  # how often an idle worker looks for a queued job (a read)
     max_job_attempts: int = 2  # after this many lost workers the job fails with worker_lost
+    # The safety stop's flags for local workers (app/store/stop_line.py); empty: a folder of
+    # this store's in /dev/shm (or the temporary folder where there is no /dev/shm).
+    stop_dir: str = ""
+    # Event streams (SSE) one API process holds at once; more answer 503 with Retry-After.
+    max_event_streams: int = 1000
 
     # Modules.
     default_model: str = "symbolic"

@@ -87,6 +87,20 @@ class QueueFull(ActFlexError):
         return {"Retry-After": str(self.retry_after_s)}
 
 
+class Busy(ActFlexError):
+    """The server holds as much of something as it will (event streams, decodes): 503."""
+
+    reason = "busy"
+    http_status = 503
+
+    def __init__(self, message: str, *, retry_after_s: int = 5):
+        super().__init__(message)
+        self.retry_after_s = retry_after_s
+
+    def http_headers(self) -> dict[str, str]:
+        return {"Retry-After": str(self.retry_after_s)}
+
+
 class PartNotFound(ActFlexError):
     """Perception or matching could not find the part in the camera image."""
 

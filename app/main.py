@@ -31,6 +31,7 @@ from app.api import (
 from app.api.docs import add_docs
 from app.api.limits import BodySizeLimit
 from app.api.problems import add_error_handlers
+from app.api.stopping import StopDesk
 from app.config import Settings, get_settings
 from app.jobs.executor import LocalExecutor
 from app.jobs.intake import use_store_robots
@@ -38,7 +39,8 @@ from app.llm.registry import build_registry
 from app.sim.robot import use_robot_dir
 from app.store import queries as q
 from app.store.db import Database, open_database
-from app.store.keys import any_live_key
+from app.store.keys import closed
+from app.store.stop_line import line_for
 from app.trust import check_bind
 
 STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
@@ -51,7 +53,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         app.state.db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
-        check_bind(settings, has_keys=any_live_key(app.state.db))
+        check_bind(settings, has_keys=closed(app.state.db))
         use_store_robots(app.state.db)  # uploaded robots (the 3D view draws their jobs too)
         use_robot_dir(settings.robot_dir)  # template files besides robot_templates/
         app.state.executor = None
@@ -59,9 +61,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             app.state.executor = LocalExecutor(settings)
             app.state.executor.start()
         app.state.viewer = _start_viewer(app.state.db, settings)
+        app.state.stop_desk = StopDesk(app.state.db,
+                                       line_for(settings.database_url, settings.stop_dir))
         try:
             yield
         finally:
+            app.state.stop_desk.close()
             if app.state.viewer:
                 app.state.viewer.stop()
             if app.state.executor:

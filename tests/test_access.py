@@ -14,6 +14,7 @@ import websockets
 from conftest import ROOT, free_port
 
 from app.store import keys
+from app.store import queries as q
 from app.store.db import open_database
 
 
@@ -90,6 +91,71 @@ def test_revoking_a_key_takes_effect_at_once(keyed):
         keys.revoke_key(db, "dave")
         assert c.get("/api/jobs").status_code == 401
     db.dispose()
+
+
+def test_revoking_every_key_leaves_the_service_closed_until_opened(server_factory):
+    server = server_factory(ACTFLEX_WORKERS="0", ACTFLEX_VISER_PORT="0")
+    db = _db(server)
+    keys.create_key(db, "only", "admin")
+    keys.revoke_key(db, "only")  # the last key: the service stays closed, it does not open
+    with server.client() as c:
+        assert c.get("/api/jobs").status_code == 401
+        assert c.post("/api/jobs/x/cancel").status_code == 401
+        assert c.get("/api/health").json()["auth"] == "keys"
+        env = {**os.environ, "ACTFLEX_DATABASE_URL": f"sqlite:///{server.db_path}"}
+        opened = subprocess.run([sys.executable, "-m", "app.cli", "keys", "open"], cwd=ROOT,
+                                env=env, capture_output=True, text=True, timeout=60)
+        assert opened.returncode == 0, opened.stderr
+        assert c.get("/api/jobs").status_code == 200  # opened by hand, on loopback
+    keys.create_key(db, "again", "admin")
+    with pytest.raises(Exception, match="live keys"):
+        keys.reopen(db)  # never while a live key exists
+    db.dispose()
+
+
+def test_a_stopped_job_is_resumed_or_cancelled_by_its_owner_or_an_admin(keyed, sb_drawing):
+    server, made = keyed
+    db = _db(server)
+    owner = {"Authorization": f"Bearer {keys.create_key(db, 'fay', 'operator')}"}
+    other = {"Authorization": f"Bearer {keys.create_key(db, 'gus', 'operator')}"}
+    admin = {"Authorization": f"Bearer {made['admin']}"}
+    db.dispose()
+    with server.client() as c:
+        job_id = _submit(c, sb_drawing, **owner).json()["id"]
+        stopped = c.post(f"/api/jobs/{job_id}/stop", headers=other)  # anyone may stop
+        assert stopped.status_code == 200 and stopped.json()["reason"] == "safety_stop"
+        for verb in ("resume", "cancel"):
+            refused = c.post(f"/api/jobs/{job_id}/{verb}", headers=other)
+            assert refused.status_code == 403, refused.text
+            assert "fay" in refused.json()["detail"]
+        assert c.post(f"/api/jobs/{job_id}/resume", headers=admin).status_code == 200
+        c.post(f"/api/jobs/{job_id}/stop", headers=other)
+        assert c.post(f"/api/jobs/{job_id}/cancel", headers=owner).status_code == 200
+    db = _db(server)
+    said = {e.type: e.data for e in q.events_after(db, job_id)}
+    db.dispose()
+    assert said["job.resumed"]["by"] == "alice" and said["job.cancelled"]["by"] == "fay"
+
+
+def test_pausing_and_resuming_does_not_get_past_the_queue_limit(keyed, sb_drawing):
+    server, _ = keyed
+    db = _db(server)
+    key = {"Authorization": f"Bearer {keys.create_key(db, 'hal', 'operator')}"}
+    db.dispose()
+    with server.client(headers=key) as c:
+        first = [_submit(c, sb_drawing).json()["id"] for _ in range(2)]
+        for job_id in first:
+            assert c.post(f"/api/jobs/{job_id}/pause").status_code == 200
+        again = [_submit(c, sb_drawing) for _ in range(2)]  # paused jobs hold no slot
+        assert [r.status_code for r in again] == [202, 202]
+        for job_id in first:
+            refused = c.post(f"/api/jobs/{job_id}/resume")
+            assert refused.status_code == 429 and refused.json()["reason"] == "queue_full"
+            assert c.get(f"/api/jobs/{job_id}").json()["status"] == "paused"
+    db = _db(server)
+    queued = [j for j in q.list_jobs(db, status="queued") if j.submitted_by == "hal"]
+    db.dispose()
+    assert len(queued) == 2
 
 
 def test_the_monitor_signs_in_with_a_session_cookie(keyed):

@@ -160,7 +160,12 @@ def test_a_queued_job_parks_at_once_and_a_paused_one_stays(tmp_path):
     [halt] = events(db, job_id, "job.halted")
     assert (halt.data["phase"], halt.data["latency_ms"]) == ("queued", 0.0)
     assert control.request_stop(db, job_id).status == "paused"  # stays, no 409
-    assert [e.data["phase"] for e in events(db, job_id, "job.halted")] == ["queued", "paused"]
+    assert len(events(db, job_id, "job.halted")) == 1  # halted once; the press is noted
+    assert events(db, job_id, "job.stop_requested")[-1].data == {"already_halted": True}
+    paused = submit(db)  # paused by its user, then stopped: nothing moves, halted at once
+    control.request_pause(db, paused)
+    control.request_stop(db, paused)
+    assert [e.data["phase"] for e in events(db, paused, "job.halted")] == ["paused"]
     with worker(settings):
         time.sleep(0.3)
         assert status(db, job_id) == "paused"  # a stopped job is not claimed

@@ -3,13 +3,17 @@ monitor's session cookie, and the answers for refused and throttled requests.
 
 A request carries its key as `Authorization: Bearer <key>` or, from the browser monitor, in
 the `actflex_key` cookie set by `POST /api/session` (EventSource, <img> and the 3D view's
-websocket cannot send headers). With no live key in the store the service is open, and then
-it only listens on loopback (app.trust.check_bind).
+websocket cannot send headers). Until the first key is made the service is open, and then it
+answers only on loopback (app.trust.check_bind at start, `open_beyond_loopback` on every
+request). Once a key was made it stays closed, even after the last one is revoked, until
+`actflex keys open` (fail closed).
 """
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, FastAPI, Request, Response
@@ -18,14 +22,15 @@ from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 from pydantic import BaseModel, Field
 from starlette.types import ASGIApp, Receive, Scope, Send
 
-from app.api.deps import DbDep
+from app.api.deps import DbDep, SettingsDep
 from app.api.schemas import ErrorBody
 from app.config import Settings
 from app.errors import Forbidden, Unauthorized
 from app.store import keys
+from app.store.control import Actor
 from app.store.db import Database
 from app.store.tables import ApiKey
-from app.trust import KEY_COOKIE, SAFE_METHODS, host_allowed, may, origin_allowed
+from app.trust import KEY_COOKIE, SAFE_METHODS, host_allowed, is_loopback, may, origin_allowed
 
 REFUSALS: dict[int | str, dict[str, Any]] = {
     401: {"model": ErrorBody, "description": "no key, or an unknown or revoked one"},
@@ -55,17 +60,33 @@ def caller(db: Database, key: str) -> ApiKey | None:
         row = keys.find_key(db, key)
         if row is not None:
             return row
-    if not keys.any_live_key(db):
+    if not keys.closed(db):
         return None
     raise Unauthorized("this service needs an API key: send 'Authorization: Bearer <key>'"
                        if not key else "unknown or revoked API key")
 
 
+# Key lookups run on threads of their own, not on the pool that routes and event streams
+# share: a safety stop's check never queues behind hundreds of stream reads.
+_LOOKUPS = ThreadPoolExecutor(8, thread_name_prefix="key-lookup")
+
+
+def open_beyond_loopback(settings: Settings) -> Forbidden:
+    """The refusal of an open service bound beyond this machine (the last key was reopened
+    while it ran): checked on every request, not only at start-up."""
+    return Forbidden(f"this service listens on {settings.host} and has no API key: it answers "
+                     "no one until a key exists (actflex keys create NAME --role admin)")
+
+
 def require(write_role: str) -> Callable[..., Any]:
     """A dependency: reads need any key, other methods need `write_role` (operator/admin)."""
 
-    def check(request: Request, db: DbDep, credentials: BearerDep) -> ApiKey | None:
-        row = caller(db, presented_key(request, credentials))
+    async def check(request: Request, db: DbDep, settings: SettingsDep,
+                    credentials: BearerDep) -> ApiKey | None:
+        key = presented_key(request, credentials)
+        row = await asyncio.get_running_loop().run_in_executor(_LOOKUPS, caller, db, key)
+        if row is None and not is_loopback(settings.host):
+            raise open_beyond_loopback(settings)
         needed = "read" if request.method in SAFE_METHODS else write_role
         if row is not None and not may(row.role, needed):
             raise Forbidden(f"key {row.name!r} is {row.role}; this needs {needed}")
@@ -79,6 +100,12 @@ def submitter(request: Request) -> str | None:
     """The name of the key that made this request (None when the service is open)."""
     row = getattr(request.state, "key", None)
     return row.name if row is not None else None
+
+
+def actor(request: Request) -> Actor | None:
+    """Who made this request, for the rules on steering someone else's job (None: open)."""
+    row = getattr(request.state, "key", None)
+    return Actor(row.name, may(row.role, "admin")) if row is not None else None
 
 
 class HostOriginCheck:
@@ -127,7 +154,7 @@ session_router = APIRouter(prefix="/session", tags=["session"], responses=REFUSA
 @session_router.get("", response_model=SessionPublic)
 def who_am_i(request: Request, db: DbDep, credentials: BearerDep) -> SessionPublic:
     """Whether the service needs a key, and whose key this request carries."""
-    if not keys.any_live_key(db):
+    if not keys.closed(db):
         return SessionPublic(mode="open")
     row = caller(db, presented_key(request, credentials))
     assert row is not None
@@ -150,7 +177,7 @@ def log_in(body: SessionLogin, response: Response, db: DbDep) -> SessionPublic:
 def log_out(response: Response, db: DbDep) -> SessionPublic:
     """Forget the session cookie."""
     response.delete_cookie(KEY_COOKIE, path="/")
-    return SessionPublic(mode="keys" if keys.any_live_key(db) else "open")
+    return SessionPublic(mode="keys" if keys.closed(db) else "open")
 
 
 def install(app: FastAPI, settings: Settings) -> None:

@@ -19,7 +19,7 @@ def health(request: Request, db: DbDep, settings: SettingsDep, credentials: Bear
     service is open) also every live worker of this store on any host (by heartbeat), the
     API's own worker processes, job counts and upload limits (so the monitor checks a drawing
     before sending it)."""
-    auth = "keys" if keys.any_live_key(db) else "open"
+    auth = "keys" if keys.closed(db) else "open"
     try:
         caller(db, presented_key(request, credentials))
     except Unauthorized:

@@ -6,16 +6,18 @@ import asyncio
 import json
 import time
 from collections.abc import AsyncIterator
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Literal
 
-from fastapi import APIRouter, Depends, File, Form, Header, Query, UploadFile
+from fastapi import APIRouter, Depends, File, Form, Header, Query, Request, UploadFile
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
-from app.api.access import submitter
+from app.api.access import actor, submitter
 from app.api.deps import MAX_ROW_ID, AfterSeq, DbDep, RegistryDep, SettingsDep
-from app.api.schemas import JobCreated, JobPublic, TraceRow, error_responses
+from app.api.schemas import ErrorBody, JobCreated, JobPublic, TraceRow, error_responses
+from app.errors import Busy
 from app.jobs.intake import rerun_job, submit_job
 from app.jobs.options import ModelChoice, Placement, SceneOptions, form_json_schema
 from app.jobs.otel import otel_trace
@@ -25,10 +27,11 @@ from app.store import queries as q
 from app.store.tables import TERMINAL_STATES
 
 router = APIRouter(prefix="/jobs", tags=["jobs"], responses=error_responses(422))
+KEEP_ALIVE_S = 15.0  # an idle stream sends a comment line this often
 
 
 @router.post("", status_code=202, response_model=JobCreated,
-             responses=error_responses(415))
+             responses=error_responses(415, 503, 507))
 async def create_job(db: DbDep, settings: SettingsDep, registry: RegistryDep,
                      cad_image: UploadFile = File(..., description="PNG or JPEG drawing"),
                      task: str = Form(..., description="e.g. 'Disassemble the battery pack'"),
@@ -80,10 +83,11 @@ def get_job(job_id: str, db: DbDep) -> JobPublic:
 
 
 @router.post("/{job_id}/cancel", response_model=JobPublic,
-             responses=error_responses(404, 409))
-def cancel_job(job_id: str, db: DbDep) -> JobPublic:
-    """Cancel a queued or paused job at once; a running one stops at its next step."""
-    return JobPublic.of(control.request_cancel(db, job_id))
+             responses=error_responses(403, 404, 409))
+def cancel_job(job_id: str, request: Request, db: DbDep) -> JobPublic:
+    """Cancel a queued or paused job at once; a running one stops at its next step. A
+    safety-stopped job is cancelled by its owner or an admin (403 for others)."""
+    return JobPublic.of(control.request_cancel(db, job_id, actor(request)))
 
 
 class RerunRequest(BaseModel):
@@ -120,37 +124,51 @@ def job_trace(job_id: str, db: DbDep,
 
 @router.get("/{job_id}/events", response_class=StreamingResponse, responses={
     200: {"description": "server-sent events, one per line group; `event: end` closes it",
-          "content": {"text/event-stream": {"schema": {"type": "string"}}}},
+          "content": {"text/event-stream": {"schema": {"type": "string",
+                                                       "contentMediaType": "text/event-stream"}}}},
+    503: {"model": ErrorBody, "description": "this server holds its most event streams; "
+                                             "see Retry-After"},
     **error_responses(404)})
-async def job_events(job_id: str, db: DbDep, after: AfterSeq = 0,
+async def job_events(job_id: str, db: DbDep, settings: SettingsDep, after: AfterSeq = 0,
                      last_event_id: str | None = Header(None)) -> StreamingResponse:
     """Server-sent events from seq `after` (or Last-Event-ID); ends once the job has ended."""
-    await run_in_threadpool(q.get_job, db, job_id)
+    wake = db.event_wake()
+    if wake.streams >= settings.max_event_streams:
+        raise Busy(f"this server holds {wake.streams} event streams, its most "
+                   "(ACTFLEX_MAX_EVENT_STREAMS); try again later", retry_after_s=5)
+    await _read(q.get_job, db, job_id)
     if last_event_id and last_event_id.isdigit() and int(last_event_id) <= MAX_ROW_ID:
         after = max(after, int(last_event_id))
     return StreamingResponse(_event_stream(db, job_id, after), media_type="text/event-stream",
                              headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
 
 
+# Event streams read on threads of their own: however many are open, they never queue ahead
+# of other routes (a safety stop, health) on the shared thread pool.
+_STREAM_READS = ThreadPoolExecutor(4, thread_name_prefix="event-read")
+
+
+async def _read(fn: Any, *args: Any) -> Any:
+    return await asyncio.get_running_loop().run_in_executor(_STREAM_READS, fn, *args)
+
+
 async def _event_stream(db: DbDep, job_id: str, after: int) -> AsyncIterator[str]:
-    # On PostgreSQL a NOTIFY wakes the stream when the job's events change; it still re-reads
-    # every second in case one was lost. SQLite has no such signal: the stream polls.
+    # A stream waits, without reading, until the store's wake says the job has new events
+    # (NOTIFY on PostgreSQL, one shared poll on SQLite), or the wake's re-read time passed.
     wake = db.event_wake()
-    sub = wake.subscribe(job_id) if wake is not None else None
+    sub = wake.subscribe(job_id)
     try:
         async for chunk in _events(db, job_id, after, sub):
             yield chunk
     finally:
-        if sub is not None:
-            sub.close()
+        sub.close()
 
 
 async def _events(db: DbDep, job_id: str, after: int, sub) -> AsyncIterator[str]:  # type: ignore[no-untyped-def]
     idle = 0.0
     while True:
-        if sub is not None:
-            sub.clear()  # before the read: an event committed after it wakes the wait below
-        events = await run_in_threadpool(q.events_after, db, job_id, after)
+        sub.clear()  # before the read: an event committed after it wakes the wait below
+        events = await _read(q.events_after, db, job_id, after)
         for e in events:
             after = e.seq
             payload = json.dumps({"seq": e.seq, "type": e.type, "data": e.data,
@@ -159,19 +177,16 @@ async def _events(db: DbDep, job_id: str, after: int, sub) -> AsyncIterator[str]
         if events:
             idle = 0.0
             continue
-        job = await run_in_threadpool(q.get_job, db, job_id)
+        job = await _read(q.get_job, db, job_id)
         if job.status in TERMINAL_STATES:
             # Re-read once: the terminal event is written in the same transaction as the status.
-            if not await run_in_threadpool(q.events_after, db, job_id, after):
+            if not await _read(q.events_after, db, job_id, after):
                 yield "event: end\ndata: {}\n\n"
                 return
             continue
         started = time.monotonic()
-        if sub is not None:
-            await sub.wait(1.0)
-        else:
-            await asyncio.sleep(0.25)
+        await sub.wait(min(sub.wake.REREAD_S, KEEP_ALIVE_S))
         idle += time.monotonic() - started
-        if idle >= 15:
+        if idle >= KEEP_ALIVE_S:
             idle = 0.0
             yield ": keep-alive\n\n"

@@ -15,6 +15,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.api.schemas import ERROR_DESCRIPTIONS, ErrorBody
 from app.errors import ActFlexError
+from app.store.db import DISK_FULL, LOCKED, sqlite_says
 
 MAX_LISTED = 10  # field problems spelled out in `detail`; `errors` has them all
 
@@ -75,8 +76,25 @@ def add_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(Exception)
     async def _unexpected(_request: Request, exc: Exception) -> JSONResponse:
+        store = store_trouble(exc)
+        if store is not None:
+            return store
         # The server still logs the traceback; the caller learns nothing of the internals.
         return error_response(500, "internal server error", "internal_error")
+
+
+def store_trouble(exc: BaseException) -> JSONResponse | None:
+    """A full disk (507) or a store locked past every retry (503), said as such; None for
+    anything else."""
+    orig = getattr(exc, "orig", exc)
+    if sqlite_says(exc, *DISK_FULL) or type(orig).__name__ == "DiskFull":
+        return error_response(507, "the store's disk is full: nothing was saved; free space "
+                              "and try again", "insufficient_storage")
+    if sqlite_says(exc, *LOCKED):
+        return error_response(503, "the store is locked by another process: nothing was "
+                              "saved; try again shortly", "store_busy",
+                              headers={"Retry-After": "5"})
+    return None
 
 
 REF = "#/components/schemas/"

@@ -154,12 +154,17 @@ class ErrorBody(BaseModel):
 ERROR_DESCRIPTIONS = {
     400: "the body could not be parsed (malformed multipart form or JSON encoding)",
     404: "no such job, trace, prompt, document, blob, scene or robot",
+    403: "the key's role may not do this, or the job was safety-stopped by someone else's "
+         "hand: its owner or an admin resumes or cancels it",
     409: "the resource is in the wrong state for this request, or the name is taken",
     413: "the body, an upload or the image's pixel count is over the server's limit",
     415: "the upload is not a PNG or JPEG by its content, or it is truncated or corrupt",
     422: "a field is missing or invalid (reason invalid_request, with errors), or the "
          "request cannot be carried out as given (reason says why)",
+    429: "the queue, or this key's share of it, is full; see Retry-After",
     502: "the model server did not deliver an answer",
+    503: "the store is locked by another process past every retry: nothing was saved",
+    507: "the store's disk is full: nothing was saved",
 }
 
 

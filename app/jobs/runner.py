@@ -134,6 +134,7 @@ def _park_halted(db: Database, job: Job, owner: str, cell: SimCell | None,
     _last_frame(cell, hooks)  # the view shows the arm where it halted, not mid-motion
     control.pause_job(db, job.id, owner, "safety_stop",
                       cell_state=cell.snapshot() if cell is not None else None)
+    heartbeat.line.clear(job.id)  # parked: the flag has done its work
     return "paused"
 
 

@@ -24,7 +24,8 @@ from app.llm.registry import build_registry
 from app.sim.robot import use_robot_dir
 from app.store import queries as q
 from app.store import questions
-from app.store.db import Database, open_database
+from app.store.db import Database, libpq_dsn, open_database
+from app.store.stop_line import StopRelay, line_for
 
 log = logging.getLogger(__name__)
 
@@ -47,6 +48,12 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
     log.info("worker %s polling %s", owner, settings.database_url)
     beat = WorkerHeartbeat(db, owner, settings.heartbeat_seconds)
     beat.start()
+    # A PostgreSQL store's stops may come from an API on another host: relay them to this
+    # machine's stop line, which the job's heartbeat watches.
+    relay = StopRelay(libpq_dsn(db.url), line_for(settings.database_url, settings.stop_dir)) \
+        if db.is_postgres else None
+    if relay is not None:
+        relay.start()
     try:
         next_expiry_check = 0.0
         while not stopping.is_set() and (max_jobs is None or done < max_jobs):
@@ -77,6 +84,8 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
             beat.job_id, beat.jobs_done = None, done
     finally:
         beat.stop()
+        if relay is not None:
+            relay.stop()
         db.dispose()
     return done
 

@@ -76,6 +76,7 @@ def perception_error(cell: SimCell, point_world: tuple[float, float, float],
     want = canonical(color) if color else None
     candidates = [part.id for part in cell.product.parts
                   if (want is None or part.color == want)
+                  and part.id in cell.scene.parts  # a withheld part has no body to measure
                   and not in_deposit(top_centre(cell, part.id), cell.deposit_world)]
     if not candidates:
         return {"error_mm": None, "truth_part": None}

@@ -33,7 +33,7 @@ from sqlmodel import Session, create_engine
 from app.store import tables  # noqa: F401  (registers the tables on SQLModel.metadata)
 
 if TYPE_CHECKING:
-    from app.store.notify import EventWake
+    from app.store.notify import Wake
 
 T = TypeVar("T")
 log = logging.getLogger(__name__)
@@ -79,6 +79,14 @@ def psycopg_url(url: str) -> str:
         if url.startswith("postgresql://") else url
 
 
+def libpq_dsn(url: str) -> str:
+    """The store's URL as psycopg.connect takes it (for listeners on connections of their own)."""
+    from sqlalchemy.engine import make_url
+
+    return make_url(psycopg_url(url)).set(drivername="postgresql") \
+        .render_as_string(hide_password=False)
+
+
 # How long a new connection waits for a PostgreSQL server that does not answer (restarting,
 # failing over) before the error reaches the caller.
 OUTAGE_WAIT_S = 30.0
@@ -119,9 +127,8 @@ class Database:
     writer: Engine
     reader: Engine
     backend: str = SQLITE
-    # Wakes event-stream readers when a job's events change (PostgreSQL LISTEN/NOTIFY); None
-    # means they poll. Started on demand by `event_wake()`.
-    _wake: EventWake | None = field(default=None, repr=False)
+    # Wakes event-stream readers when a job's events change. Started by `event_wake()`.
+    _wake: Wake | None = field(default=None, repr=False)
 
     @property
     def is_postgres(self) -> bool:
@@ -154,15 +161,13 @@ class Database:
         with self.reader.connect() as conn:
             return float(conn.execute(query).scalar_one())
 
-    def event_wake(self) -> EventWake | None:
-        """The LISTEN/NOTIFY listener of this store (started on first use), or None on
-        SQLite, whose readers poll."""
-        if not self.is_postgres:
-            return None
+    def event_wake(self) -> Wake:
+        """What wakes this store's event streams (started on first use): the LISTEN/NOTIFY
+        listener on PostgreSQL, one shared poll on SQLite."""
         if self._wake is None:
-            from app.store.notify import EventWake
+            from app.store.notify import EventWake, PollingWake
 
-            self._wake = EventWake(self.url)
+            self._wake = EventWake(self.url) if self.is_postgres else PollingWake(self.reader)
             self._wake.start()
         return self._wake
 
@@ -194,11 +199,31 @@ def _server_gone(exc: BaseException) -> bool:
         orig, psycopg.errors.LockNotAvailable | psycopg.errors.QueryCanceled)
 
 
+def sqlite_says(exc: BaseException, *phrases: str) -> bool:
+    """Whether `exc` is SQLite's OperationalError with one of `phrases` in its message."""
+    import sqlite3
+
+    from sqlalchemy.exc import OperationalError
+
+    orig = exc.orig if isinstance(exc, OperationalError) else exc
+    return isinstance(orig, sqlite3.OperationalError) and any(p in str(orig) for p in phrases)
+
+
+LOCKED = ("database is locked",)  # another process held SQLite's write lock past busy_timeout
+DISK_FULL = ("database or disk is full", "disk I/O error")
+
+
+def _transient(db: Database, exc: BaseException) -> bool:
+    """Whether trying the transaction again may succeed: the PostgreSQL server came back, or
+    another process let go of SQLite's write lock."""
+    return _server_gone(exc) if db.is_postgres else sqlite_says(exc, *LOCKED)
+
+
 def survive_restarts(fn: Callable[..., T]) -> Callable[..., T]:
     """Run a store function (first argument a `Database`, one transaction per call) again
-    when a PostgreSQL server restart broke its transaction: the transaction was rolled back,
-    so trying again is safe, and the engine waits for the server to come back
-    (OUTAGE_WAIT_S). SQLite calls run once, as before."""
+    when a PostgreSQL server restart broke its transaction, or SQLite's write lock stayed
+    taken past the busy timeout: the transaction was rolled back, so trying again is safe;
+    for up to OUTAGE_WAIT_S (a job must not fail for good on a lock held 14 s)."""
 
     @functools.wraps(fn)
     def call(db: Database, *args: Any, **kwargs: Any) -> T:
@@ -207,9 +232,9 @@ def survive_restarts(fn: Callable[..., T]) -> Callable[..., T]:
             try:
                 return fn(db, *args, **kwargs)
             except Exception as exc:
-                if not (db.is_postgres and _server_gone(exc)) or time.monotonic() > deadline:
+                if not _transient(db, exc) or time.monotonic() > deadline:
                     raise
-                log.warning("%s: the database went away (%s); trying again", fn.__name__,
+                log.warning("%s: the database is away or locked (%s); trying again", fn.__name__,
                             str(exc).splitlines()[0][:120])
                 time.sleep(0.5)
 

@@ -51,11 +51,24 @@ def find_key(db: Database, key: str) -> ApiKey | None:
     return row if row is not None and row.revoked_at is None else None
 
 
-def any_live_key(db: Database) -> bool:
-    """Whether the service is closed: once a live key exists, every request needs one."""
+def closed(db: Database) -> bool:
+    """Whether every request needs a key: once any key was made, until `reopen`. Revoking
+    the last key leaves the service closed (fail closed), not open to anyone."""
     with db.read() as s:
-        return s.exec(select(ApiKey.name).where(ApiKey.revoked_at.is_(None))  # type: ignore
-                      .limit(1)).first() is not None
+        return s.exec(select(ApiKey.name).limit(1)).first() is not None
+
+
+def reopen(db: Database) -> int:
+    """Open the service again (no key needed) by forgetting the revoked keys; Conflict while
+    a live key exists. Returns how many revoked keys were forgotten."""
+    with db.write() as s:
+        rows = list(s.exec(select(ApiKey)))
+        live = [r.name for r in rows if r.revoked_at is None]
+        if live:
+            raise Conflict(f"live keys remain ({', '.join(live)}): revoke them first")
+        for row in rows:
+            s.delete(row)
+    return len(rows)
 
 
 def list_keys(db: Database) -> list[ApiKey]:
@@ -65,7 +78,7 @@ def list_keys(db: Database) -> list[ApiKey]:
 
 
 def revoke_key(db: Database, name: str) -> ApiKey:
-    """Revoke a key at once; its next request gets a 401."""
+    """Revoke a key at once; its next request gets a 401 (and the service stays closed)."""
     with db.write() as s:
         row = s.get(ApiKey, name)
         if row is None:

@@ -1,10 +1,12 @@
-"""Waking event-stream readers with PostgreSQL's LISTEN/NOTIFY instead of polling.
+"""Waking event-stream readers: PostgreSQL's LISTEN/NOTIFY, or one shared poll on SQLite.
 
 Every transaction that appends a job event also notifies `actflex_events` with the job id
 (`queries.add_event`; delivered when it commits). One thread per API process listens on its
 own connection and wakes the streams of that job. A stream still reads the events from the
 table, and still re-reads after a short timeout, so a notification lost while the listener
-reconnects (a database restart) costs a second, never an event.
+reconnects (a database restart) costs a second, never an event. On SQLite one thread per API
+process reads which jobs have new event rows five times a second and wakes their streams, so
+hundreds of idle streams cost one small read, not hundreds.
 """
 
 from __future__ import annotations
@@ -14,7 +16,9 @@ import logging
 import threading
 from collections import defaultdict
 
-from app.store.db import psycopg_url
+from sqlalchemy import Engine, text
+
+from app.store.db import libpq_dsn
 
 log = logging.getLogger(__name__)
 
@@ -22,7 +26,7 @@ log = logging.getLogger(__name__)
 class Subscription:
     """One stream's wake-up: `clear()` before reading the table, then `wait()`."""
 
-    def __init__(self, wake: EventWake, job_id: str, loop: asyncio.AbstractEventLoop):
+    def __init__(self, wake: Wake, job_id: str, loop: asyncio.AbstractEventLoop):
         self.wake, self.job_id, self.loop = wake, job_id, loop
         self.event = asyncio.Event()
 
@@ -41,12 +45,13 @@ class Subscription:
         self.wake._drop(self)
 
 
-class EventWake(threading.Thread):
-    """The listener thread of one store."""
+class Wake(threading.Thread):
+    """One thread per store that wakes the streams whose job has new events."""
 
-    def __init__(self, url: str, channel: str = "actflex_events"):
-        super().__init__(name="event-wake", daemon=True)
-        self.url, self.channel = url, channel
+    REREAD_S = 1.0  # how long a stream waits before it reads the table anyway
+
+    def __init__(self, name: str):
+        super().__init__(name=name, daemon=True)
         self._subs: dict[str, set[Subscription]] = defaultdict(set)
         self._lock = threading.Lock()
         self._stopping = threading.Event()
@@ -79,12 +84,28 @@ class EventWake(threading.Thread):
         for job_id in job_ids:
             self._wake(job_id)
 
+    @property
+    def streams(self) -> int:
+        """How many streams wait on this store now."""
+        with self._lock:
+            return sum(len(subs) for subs in self._subs.values())
+
+    def stop(self) -> None:
+        self._stopping.set()
+        self.join(3)
+
+
+class EventWake(Wake):
+    """PostgreSQL: a listener on its own connection, woken by the commits' notifications."""
+
+    def __init__(self, url: str, channel: str = "actflex_events"):
+        super().__init__("event-wake")
+        self.url, self.channel = url, channel
+
     def run(self) -> None:
         import psycopg
-        from sqlalchemy.engine import make_url
 
-        dsn = make_url(psycopg_url(self.url)).set(drivername="postgresql") \
-            .render_as_string(hide_password=False)
+        dsn = libpq_dsn(self.url)
         while not self._stopping.is_set():
             try:
                 with psycopg.connect(dsn, autocommit=True, connect_timeout=5) as conn:
@@ -101,6 +122,32 @@ class EventWake(threading.Thread):
                     log.warning("event listener lost its connection (%s); reconnecting", exc)
                     self._stopping.wait(1.0)
 
-    def stop(self) -> None:
-        self._stopping.set()
-        self.join(3)
+
+class PollingWake(Wake):
+    """SQLite (no notifications): one read of the newest event rows for every stream of the
+    process, every POLL_S, instead of two reads per stream; idle streams cost nothing else."""
+
+    POLL_S = 0.2
+    REREAD_S = 10.0  # a poll cannot miss a commit; the re-read only keeps streams honest
+
+    def __init__(self, engine: Engine):
+        super().__init__("event-poll")
+        self.engine = engine
+
+    def run(self) -> None:
+        last: int | None = None
+        while not self._stopping.wait(self.POLL_S):
+            try:
+                with self.engine.connect() as conn:
+                    if last is None:
+                        last = conn.execute(text("SELECT coalesce(max(id), 0) FROM event")
+                                            ).scalar_one()
+                        continue
+                    rows = conn.execute(text("SELECT job_id, max(id) FROM event WHERE id > :a "
+                                             "GROUP BY job_id"), {"a": last}).all()
+                for job_id, newest in rows:
+                    last = max(last, newest)
+                    self.notified += 1
+                    self._wake(job_id)
+            except Exception as exc:  # a busy or missing file: the streams re-read anyway
+                log.warning("event poll failed (%s); trying again", exc)

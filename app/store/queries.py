@@ -171,7 +171,7 @@ def create_job(db: Database, *, cad_bytes: bytes, media_type: str, task: str, ro
     with db.write() as s:
         now = clock(s)
         if admission is not None:
-            _admit(s, admission, submitted_by)
+            admit(s, admission, submitted_by)
         sha = put_blob(s, cad_bytes, media_type)
         job = Job(id=uuid.uuid4().hex, task=task, robot=robot, scene=scene, placement=placement,
                   scene_options=scene_options, models=models, pipeline=pipeline,
@@ -182,7 +182,7 @@ def create_job(db: Database, *, cad_bytes: bytes, media_type: str, task: str, ro
     return job
 
 
-def _admit(s: Session, admission: Admission, submitted_by: str | None) -> None:
+def admit(s: Session, admission: Admission, submitted_by: str | None) -> None:
     """Raise QueueFull when the queue or this key's share of it is full."""
     queued = s.exec(select(func.count()).select_from(Job)
                     .where(Job.status == "queued")).one()

@@ -13,7 +13,7 @@ from sqlmodel import Session, select
 from app.errors import BadInput, Conflict, NotFound
 from app.store.control import park
 from app.store.db import Database, make_restart_safe
-from app.store.queries import add_event, clock, end_steps, locked_job, owned_job
+from app.store.queries import Admission, add_event, admit, clock, end_steps, locked_job, owned_job
 from app.store.tables import TERMINAL_STATES, HumanPrompt, Job
 
 CHOICES = ["placed", "skip", "abort"]
@@ -68,8 +68,9 @@ def _settle(s: Session, prompt: HumanPrompt, job: Job, answer: dict, now: float,
 
 
 def answer_prompt(db: Database, job_id: str, prompt_id: int, choice: str,
-                  simulate: bool = False) -> HumanPrompt:
-    """The first valid answer wins (409 after that); an unknown choice is 422."""
+                  simulate: bool = False, admission: Admission | None = None) -> HumanPrompt:
+    """The first valid answer wins (409 after that); an unknown choice is 422; an answer
+    that queues the job again passes `admission` first (429 when the queue is full)."""
     now = time.time()
     with db.write() as s:
         job = locked_job(s, job_id)
@@ -82,6 +83,8 @@ def answer_prompt(db: Database, job_id: str, prompt_id: int, choice: str,
             raise Conflict(f"prompt {prompt_id} is already {prompt.status}")
         if job.status in TERMINAL_STATES:
             raise Conflict(f"job {job_id} has already ended ({job.status})")
+        if admission is not None and choice != "abort":
+            admit(s, admission, job.submitted_by)
         _settle(s, prompt, job, {"choice": choice, "simulate": simulate}, now)
     return prompt
 

@@ -189,7 +189,7 @@ class Viewer:
             return f"Host {headers.get('Host')!r} is not this service"
         if not trust.viewer_origin_allowed(headers.get("Origin"), self.settings):
             return f"Origin {headers.get('Origin')!r} is not this service"
-        if keys.any_live_key(self.db):
+        if keys.closed(self.db):
             cookie = SimpleCookie(headers.get("Cookie") or "")
             morsel = cookie.get(trust.KEY_COOKIE)
             if morsel is None or keys.find_key(self.db, morsel.value) is None:
