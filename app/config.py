@@ -5,7 +5,7 @@ from __future__ import annotations
 from functools import lru_cache
 from typing import Any, Literal
 
-from pydantic import SecretStr, field_serializer
+from pydantic import Field, SecretStr, field_serializer
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
@@ -46,6 +46,11 @@ class Settings(BaseSettings):
     stop_dir: str = ""
     # Event streams (SSE) one API process holds at once; more answer 503 with Retry-After.
     max_event_streams: int = 1000
+    # POST /api/cad/decode: child processes that decode, how many more may wait, and the
+    # address space each child may take (a decompression bomb hits it, not the API).
+    decode_workers: int = Field(1, ge=1)
+    decode_queue: int = Field(3, ge=0)
+    decode_memory_mb: int = Field(2048, ge=256)
 
     # Modules.
     default_model: str = "symbolic"

@@ -28,6 +28,7 @@ from app.api import (
     traces,
     viewer,
 )
+from app.api.decoding import DecodePool
 from app.api.docs import add_docs
 from app.api.limits import BodySizeLimit
 from app.api.problems import add_error_handlers
@@ -63,9 +64,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.viewer = _start_viewer(app.state.db, settings)
         app.state.stop_desk = StopDesk(app.state.db,
                                        line_for(settings.database_url, settings.stop_dir))
+        app.state.decodes = DecodePool(settings)
         try:
             yield
         finally:
+            app.state.decodes.close()
             app.state.stop_desk.close()
             if app.state.viewer:
                 app.state.viewer.stop()

@@ -163,7 +163,8 @@ ERROR_DESCRIPTIONS = {
          "request cannot be carried out as given (reason says why)",
     429: "the queue, or this key's share of it, is full; see Retry-After",
     502: "the model server did not deliver an answer",
-    503: "the store is locked by another process past every retry: nothing was saved",
+    503: "busy: the store locked by another process past every retry (nothing was saved), "
+         "or every place for this kind of request taken; see Retry-After",
     507: "the store's disk is full: nothing was saved",
 }
 

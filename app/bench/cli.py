@@ -1,5 +1,5 @@
 """The `actflex bench` subcommands: `grid`, `service`, `noisy`, `fake-server`, `stops`,
-`access`, `store`, `memory`, `rehearsal` and `features`."""
+`stop-trouble`, `decode-bombs`, `access`, `store`, `memory`, `rehearsal` and `features`."""
 
 from __future__ import annotations
 
@@ -107,6 +107,28 @@ def _stops(args: argparse.Namespace) -> None:
     print(f"wrote {spec.out / 'stops.csv'} and {spec.out / 'summary.md'}")
 
 
+def _stop_trouble(args: argparse.Namespace) -> None:
+    from app.bench.stop_trouble import TroubleSpec, run_trouble
+
+    spec = TroubleSpec(conditions=tuple(_names(args.conditions)), stops=args.stops,
+                       lock_s=args.lock_s, streams=args.streams, out=Path(args.out))
+    _, summary = run_trouble(spec)
+    print("\n".join(summary))
+    print(f"wrote {spec.out / 'stop-trouble.csv'} and {spec.out / 'summary.md'}")
+
+
+def _decode_bombs(args: argparse.Namespace) -> None:
+    from app.bench.decode_bombs import run_bombs
+
+    env = {"ACTFLEX_DECODE_MEMORY_MB": str(args.memory_mb)} if args.memory_mb else {}
+    report = run_bombs(args.count, env)
+    for answer in report["answers"]:
+        print(f"{answer['status']} after {answer['seconds']} s ({answer['reason']})")
+    print(f"bomb {report['bomb_mib']} MiB; API {report['api_idle_mib']} MiB idle, "
+          f"{report['api_peak_mib']} MiB at most; decode children {report['decoders_peak_mib']} "
+          "MiB at most")
+
+
 def _access(args: argparse.Namespace) -> None:
     from app.bench.access import AccessSpec, run_access_bench, write_report
 
@@ -188,6 +210,12 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     _fake_server_parser(kinds)
     _service_parser(kinds)
     _stops_parser(kinds)
+    _stop_trouble_parser(kinds)
+    bombs = kinds.add_parser("decode-bombs", help="40 MP 16-bit PNGs sent to /api/cad/decode "
+                             "at once: the answers and the memory of the API and its decoders")
+    bombs.add_argument("--count", type=int, default=4, help="bombs sent together")
+    bombs.add_argument("--memory-mb", type=int, help="ACTFLEX_DECODE_MEMORY_MB for the service")
+    bombs.set_defaults(func=_decode_bombs)
     _access_parser(kinds)
     _store_parser(kinds)
     _memory_parser(kinds)
@@ -279,6 +307,21 @@ def _stops_parser(kinds: argparse._SubParsersAction) -> None:
     stops.add_argument("--store", help="keep the stores (one SQLite file per pace) here "
                        "instead of a temporary folder")
     stops.set_defaults(func=_stops)
+
+
+def _stop_trouble_parser(kinds: argparse._SubParsersAction) -> None:
+    """`actflex bench stop-trouble`."""
+    trouble = kinds.add_parser("stop-trouble", help="safety stops while the store is locked, "
+                               "its disk full, or hundreds of event streams are open")
+    trouble.add_argument("--conditions", default="calm,locked,disk_full,streams",
+                         help="comma-separated: calm, locked, disk_full (needs root), streams")
+    trouble.add_argument("--stops", type=int, default=3, help="stops per condition")
+    trouble.add_argument("--lock-s", type=float, default=10.0,
+                         help="how long the lock or the full disk lasts")
+    trouble.add_argument("--streams", type=int, default=400, help="idle event streams")
+    trouble.add_argument("--out", default="docs/results/stop-trouble",
+                         help="where stop-trouble.csv and summary.md go")
+    trouble.set_defaults(func=_stop_trouble)
 
 
 def _access_parser(kinds: argparse._SubParsersAction) -> None:

@@ -214,15 +214,16 @@ DISK_FULL = ("database or disk is full", "disk I/O error")
 
 
 def _transient(db: Database, exc: BaseException) -> bool:
-    """Whether trying the transaction again may succeed: the PostgreSQL server came back, or
-    another process let go of SQLite's write lock."""
-    return _server_gone(exc) if db.is_postgres else sqlite_says(exc, *LOCKED)
+    """Whether trying the transaction again may succeed: the PostgreSQL server came back,
+    another process let go of SQLite's write lock, or someone freed space on a full disk."""
+    return _server_gone(exc) if db.is_postgres else sqlite_says(exc, *LOCKED, DISK_FULL[0])
 
 
 def survive_restarts(fn: Callable[..., T]) -> Callable[..., T]:
     """Run a store function (first argument a `Database`, one transaction per call) again
     when a PostgreSQL server restart broke its transaction, or SQLite's write lock stayed
-    taken past the busy timeout: the transaction was rolled back, so trying again is safe;
+    taken past the busy timeout, or its disk was full: the transaction was rolled back, so
+    trying again is safe;
     for up to OUTAGE_WAIT_S (a job must not fail for good on a lock held 14 s)."""
 
     @functools.wraps(fn)
