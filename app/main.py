@@ -30,7 +30,7 @@ from app.api import (
 )
 from app.api.decoding import DecodePool
 from app.api.docs import add_docs
-from app.api.limits import BodySizeLimit
+from app.api.limits import BodySizeLimit, refuse_invalid_utf8
 from app.api.problems import add_error_handlers
 from app.api.stopping import StopDesk
 from app.config import Settings, get_settings
@@ -85,6 +85,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         settings, recorded=lambda job_id: q.recorded_calls(app.state.db, job_id))
 
     add_error_handlers(app)  # every error answers with an ErrorBody
+    refuse_invalid_utf8()
 
     # Reads need any key (once keys exist); writes need the role each router names. Health
     # answers everyone, with its details for callers with a key only.

@@ -7,6 +7,8 @@ import asyncio
 import os
 import subprocess
 import sys
+import threading
+import time
 
 import httpx
 import pytest
@@ -59,6 +61,9 @@ def test_reads_and_writes_need_a_key_of_the_right_role(keyed, sb_drawing):
         assert _submit(c, sb_drawing).status_code == 401
         # Health still answers, without what only a key holder may see.
         assert c.get("/api/health").json() == {"status": "ok", "auth": "keys"}
+        paths = c.get("/openapi.json").json()["paths"]  # closed: a key, optional on health
+        assert paths["/api/jobs"]["get"]["security"] == [{"HTTPBearer": []}]
+        assert paths["/api/health"]["get"]["security"] == [{}, {"HTTPBearer": []}]
 
         bad = {"Authorization": f"Bearer {made['revoked']}"}
         assert c.get("/api/jobs", headers=bad).status_code == 401
@@ -156,6 +161,28 @@ def test_pausing_and_resuming_does_not_get_past_the_queue_limit(keyed, sb_drawin
     queued = [j for j in q.list_jobs(db, status="queued") if j.submitted_by == "hal"]
     db.dispose()
     assert len(queued) == 2
+
+
+def test_a_dry_run_takes_an_admin_and_a_robot_has_one_at_a_time(keyed):
+    server, made = keyed
+    operator = {"Authorization": f"Bearer {made['operator']}"}
+    admin = {"Authorization": f"Bearer {made['admin']}"}
+    url = "/api/robots/uarm_swift_pro/validation"
+    with server.client() as c, server.client() as c2:
+        refused = c.get(url, params={"quick": "true"}, headers=operator)
+        assert refused.status_code == 403 and "admin" in refused.json()["detail"]
+        first: dict = {}
+        runner = threading.Thread(target=lambda: first.update(
+            answer=c2.get(url, params={"quick": "true"}, headers=admin)))
+        runner.start()
+        time.sleep(1.0)  # the quick run is under way in its child
+        other = c.get(url, headers=admin)  # the full run of the same robot must wait its turn
+        runner.join(60)
+        assert other.status_code == 503 and other.headers["retry-after"], other.text
+        assert first["answer"].status_code == 200
+        kept = c.get(url, params={"quick": "true"}, headers=operator)  # kept: any key reads it
+        assert kept.status_code == 200 and kept.json()["validation"] == first["answer"].json()[
+            "validation"]
 
 
 def test_the_monitor_signs_in_with_a_session_cookie(keyed):

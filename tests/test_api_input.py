@@ -131,6 +131,26 @@ def test_bad_input_is_refused_and_leaves_nothing(server, name, kwargs, status, n
     assert list(server.tmp_dir.iterdir()) == []  # no spooled upload left on disk
 
 
+def test_a_form_field_that_is_not_utf8_is_refused(server):
+    before = counts(server)
+    with server.client() as c:
+        response = c.post("/api/jobs", files={
+            "cad_image": ("a.png", image_bytes("PNG"), "image/png"),
+            # no file name: a form field, its last two bytes not UTF-8
+            "task": (None, b"Disassemble the pack\xff\xfe")})
+    assert response.status_code == 400, response.text
+    assert counts(server) == before
+
+
+def test_the_openapi_document_says_what_a_request_needs_now(server):
+    with server.client() as c:
+        spec = c.get("/openapi.json").json()
+    operations = [op for ops in spec["paths"].values() for op in ops.values()]
+    assert not any("security" in op for op in operations)  # open: no key asked for
+    stream = spec["paths"]["/api/jobs/{job_id}/events"]["get"]["responses"]["200"]["content"]
+    assert stream["text/event-stream"]["schema"]["contentMediaType"] == "text/event-stream"
+
+
 def test_chunked_oversized_body_is_cut_off(server):
     def body():  # a well-formed multipart upload that just keeps going, without Content-Length
         yield (b'--x\r\nContent-Disposition: form-data; name="cad_image"; filename="a.png"\r\n'

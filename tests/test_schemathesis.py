@@ -6,11 +6,14 @@ Reproducible: generation is derandomized (Hypothesis derives every example from 
 from a clock), so CI sends the same requests every run. The number of examples per operation
 bounds the run (about a minute on the 2-core machine, two while other work loads it);
 tests/artifacts/schemathesis.json records the operations, cases and statuses of the last run.
+`actflex bench fuzz` runs this module with a fresh seed and more examples (ACTFLEX_FUZZ_SEED,
+ACTFLEX_FUZZ_EXAMPLES, ACTFLEX_FUZZ_OUT), so each run tries requests no earlier run sent.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import sys
 import tempfile
 import time
@@ -29,11 +32,14 @@ from schemathesis.checks import (
 )
 
 ROOT = Path(__file__).resolve().parent.parent
-ARTIFACT = ROOT / "tests" / "artifacts" / "schemathesis.json"
-EXAMPLES = 25  # per operation and generation mode (positive, negative) in the fuzzing phase
+SEED = os.environ.get("ACTFLEX_FUZZ_SEED")  # the bench's fresh seed; unset: derandomized
+ARTIFACT = Path(os.environ.get("ACTFLEX_FUZZ_OUT") or
+                ROOT / "tests" / "artifacts" / "schemathesis.json")
+# per operation and generation mode (positive, negative) in the fuzzing phase
+EXAMPLES = int(os.environ.get("ACTFLEX_FUZZ_EXAMPLES", "25"))
 CONFIG = {
-    "seed": 15,  # used only if `deterministic` is ever turned off
-    "generation": {"deterministic": True, "max-examples": EXAMPLES},
+    "seed": int(SEED) if SEED else 15,
+    "generation": {"deterministic": SEED is None, "max-examples": EXAMPLES},
     # Stateful runs follow OpenAPI links, which this schema does not declare.
     "phases": {"stateful": {"enabled": False}},
     "request-timeout": 30,
@@ -58,11 +64,20 @@ def service(server_factory, tmp_path_factory, sb_drawing):
 
 
 def app_schema() -> dict:
-    """The app's OpenAPI schema, built in this process (the server's is checked to match)."""
+    """The app's OpenAPI schema, built in this process for an open store like the server's
+    (the server's is checked to match)."""
     from app.config import Settings
     from app.main import create_app
+    from app.store.db import open_database
 
-    return create_app(Settings(workers=0, viser_port=0)).openapi()
+    with tempfile.TemporaryDirectory() as scratch:
+        url = f"sqlite:///{Path(scratch) / 'schema.db'}"
+        app = create_app(Settings(workers=0, viser_port=0, database_url=url))
+        app.state.db = open_database(url)  # what the lifespan opens: no keys, an open service
+        try:
+            return app.openapi()
+        finally:
+            app.state.db.dispose()
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -72,6 +87,7 @@ def record_run():
     yield
     ARTIFACT.parent.mkdir(parents=True, exist_ok=True)
     ARTIFACT.write_text(json.dumps({
+        "seed": int(SEED) if SEED else None, "examples": EXAMPLES,
         "operations": len(RUN["cases"]), "cases": sum(RUN["cases"].values()),
         "seconds": round(time.monotonic() - RUN["started"], 1),
         "statuses": dict(sorted(RUN["statuses"].items())),

@@ -12,6 +12,7 @@ request). Once a key was made it stays closed, even after the last one is revoke
 from __future__ import annotations
 
 import asyncio
+import copy
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from typing import Annotated, Any
@@ -180,7 +181,33 @@ def log_out(response: Response, db: DbDep) -> SessionPublic:
     return SessionPublic(mode="keys" if keys.closed(db) else "open")
 
 
+KEY_OPTIONAL = ("/api/health", "/api/session")  # answer without a key, say more with one
+
+
+def _document_security(app: FastAPI) -> None:
+    """Make /openapi.json say what a request needs now: no key while the service is open, a
+    bearer key once it is closed (optional on health and the session routes)."""
+    generate = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        schema = copy.deepcopy(generate())
+        db = getattr(app.state, "db", None)
+        is_open = db is not None and not keys.closed(db)
+        for path, operations in schema.get("paths", {}).items():
+            for operation in operations.values():
+                if "security" not in operation:
+                    continue
+                if is_open:
+                    del operation["security"]
+                elif path in KEY_OPTIONAL:
+                    operation["security"] = [{}, *operation["security"]]
+        return schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
+
+
 def install(app: FastAPI, settings: Settings) -> None:
-    """Add the session routes and the Host/Origin check."""
+    """Add the session routes, the Host/Origin check and the documented security."""
     app.include_router(session_router, prefix="/api")
     app.add_middleware(HostOriginCheck, settings=settings)
+    _document_security(app)

@@ -1,4 +1,5 @@
-"""An ASGI middleware that refuses request bodies over the upload limit with 413.
+"""Request limits: a middleware that refuses bodies over the upload limit with 413, and strict
+UTF-8 in form fields.
 
 Starlette reads any body size by default. This checks Content-Length up front and also counts
 the bytes of chunked bodies as they stream, so an oversized upload is cut off before it is
@@ -68,3 +69,15 @@ class BodySizeLimit:
                     "headers": [(b"content-type", b"application/json"),
                                 (b"content-length", str(len(body)).encode())]})
         await send({"type": "http.response.body", "body": body})
+
+
+def refuse_invalid_utf8() -> None:
+    """Form fields must be valid UTF-8 (or the charset the form declares): Starlette reads
+    undecodable bytes as latin-1, which turns a wrong byte into a silently different task.
+    Raising here makes the form unparseable, which FastAPI answers with a 400."""
+    from starlette import formparsers
+
+    def strict(src: bytes | bytearray, codec: str) -> str:
+        return bytes(src).decode(codec)
+
+    formparsers._user_safe_decode = strict  # type: ignore[attr-defined]

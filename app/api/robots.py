@@ -22,13 +22,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
-from fastapi import APIRouter, File, Query, Response, UploadFile
+from fastapi import APIRouter, File, Query, Request, Response, UploadFile
 from fastapi import Path as PathParam
 from starlette.concurrency import run_in_threadpool
 
+from app.api.access import actor
 from app.api.deps import DbDep, SettingsDep
 from app.api.schemas import error_responses
-from app.errors import ActFlexError, BadInput, Conflict, NotFound, TooLarge
+from app.errors import ActFlexError, BadInput, Busy, Conflict, Forbidden, NotFound, TooLarge
 from app.jobs.intake import use_store_robots
 from app.sim import validate
 from app.sim.robot import (
@@ -61,17 +62,28 @@ def get_robot(name: Annotated[str, PathParam(examples=["panda"])], db: DbDep) ->
     return _known_template(db, name).model_dump()
 
 
-@router.get("/{name}/validation", responses=error_responses(404, 422))
-async def robot_validation(name: str, db: DbDep, settings: SettingsDep,
+@router.get("/{name}/validation", responses=error_responses(403, 404, 422, 503))
+async def robot_validation(name: str, request: Request, db: DbDep, settings: SettingsDep,
                            quick: bool = Query(False, description="one placement per product "
                                                "instead of every corner of the grid: a few "
                                                "seconds instead of 10-20")) -> dict:
     """The dry-run report of a robot that exists (built in or uploaded): `{"name",
     "validation": the report of app.sim.validate.dry_run, "template", "fields": what each
     template field means}`. Computed in a child process on the first request and kept for
-    the same template afterwards; the answer names files as the template does."""
+    the same template afterwards; the answer names files as the template does. A report
+    not computed yet needs an admin's key (a dry run takes a core for up to a minute), and a
+    robot has one dry run at a time (503 with Retry-After while another of it runs)."""
     template = await run_in_threadpool(_known_template, db, name)
     key = (name, json.dumps(template.model_dump(mode="json"), sort_keys=True), quick)
+    if key not in _reports and key not in _running:
+        caller = actor(request)
+        if caller is not None and not caller.admin:
+            raise Forbidden(f"the dry run of {name!r} is not computed yet and starting one "
+                            "takes an admin's key (a kept report is open to every key)")
+        others = [k for k in _running if k[0] == name]
+        if others or len(_running) >= MAX_DRY_RUNS:
+            raise Busy(f"{'a dry run of ' + repr(name) if others else 'the most dry runs'} "
+                       "is running; try again when it is done", retry_after_s=15)
     placements = _quick_placements(template) if quick else None
     report = await _cached_report(key, lambda: _existing_report(
         template, placements, settings.robot_dry_run_timeout_s))
@@ -363,6 +375,7 @@ def _dry_run_child(send: Any, template: dict, placements: list[dict] | None) -> 
 # --- reports of existing robots, kept by template -------------------------------------------
 
 MAX_REPORTS = 32  # each report carries two PNGs; older ones are computed again when asked
+MAX_DRY_RUNS = 2  # at once, of different robots: each takes a core
 _reports: OrderedDict[tuple, dict] = OrderedDict()
 _running: dict[tuple, asyncio.Task] = {}
 

@@ -1,10 +1,11 @@
 """The `actflex bench` subcommands: `grid`, `service`, `noisy`, `fake-server`, `stops`,
-`stop-trouble`, `decode-bombs`, `access`, `store`, `memory`, `rehearsal` and `features`."""
+`stop-trouble`, `decode-bombs`, `fuzz`, `access`, `store`, `memory`, `rehearsal` and `features`."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -129,6 +130,25 @@ def _decode_bombs(args: argparse.Namespace) -> None:
           "MiB at most")
 
 
+def _fuzz(args: argparse.Namespace) -> None:
+    import random
+    import subprocess
+
+    seed = args.seed if args.seed is not None else random.SystemRandom().randrange(1, 2**31)
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    env = {**os.environ, "ACTFLEX_FUZZ_SEED": str(seed), "ACTFLEX_FUZZ_OUT": str(out.resolve()),
+           "ACTFLEX_FUZZ_EXAMPLES": str(args.examples)}
+    print(f"schemathesis, seed {seed}, {args.examples} examples per operation and mode")
+    done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                           "tests/test_schemathesis.py"], env=env)
+    if out.exists():
+        run = json.loads(out.read_text())
+        print(f"{run['cases']} cases over {run['operations']} operations in {run['seconds']} s; "
+              f"statuses {run['statuses']}; wrote {out}")
+    raise SystemExit(done.returncode)
+
+
 def _access(args: argparse.Namespace) -> None:
     from app.bench.access import AccessSpec, run_access_bench, write_report
 
@@ -211,6 +231,13 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     _service_parser(kinds)
     _stops_parser(kinds)
     _stop_trouble_parser(kinds)
+    fuzz = kinds.add_parser("fuzz", help="schemathesis over the whole API with a fresh seed "
+                            "(the suite's run is derandomized): no 5xx, every answer as documented")
+    fuzz.add_argument("--seed", type=int, help="default: a new random seed, printed")
+    fuzz.add_argument("--examples", type=int, default=100,
+                      help="examples per operation and generation mode")
+    fuzz.add_argument("--out", default="docs/results/fuzz/schemathesis.json")
+    fuzz.set_defaults(func=_fuzz)
     bombs = kinds.add_parser("decode-bombs", help="40 MP 16-bit PNGs sent to /api/cad/decode "
                              "at once: the answers and the memory of the API and its decoders")
     bombs.add_argument("--count", type=int, default=4, help="bombs sent together")
