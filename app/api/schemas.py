@@ -69,6 +69,9 @@ class JobPublic(BaseModel):
     # Requests made but not yet acted on: "pause", "stop", "cancel".
     requests: list[str]
     attempts: int
+    # The API key (its name) that submitted the job: it, or an admin, resumes or cancels the
+    # job once a safety stop parked it. None on an open service.
+    submitted_by: str | None = None
     sim_time: float
     created_at: float
     started_at: float | None

@@ -16,7 +16,7 @@ import threading
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
 
-from app.errors import Conflict
+from app.errors import Conflict, NotFound
 from app.store import control
 from app.store import queries as q
 from app.store.db import Database, libpq_dsn
@@ -43,8 +43,14 @@ class StopDesk:
         """Stop the job: (the job as recorded, or as read when the record still waits;
         whether the store has the request)."""
         requested_at = time.time()
-        job = await asyncio.get_running_loop().run_in_executor(self._reads, q.get_job, self.db,
-                                                                job_id)
+        try:
+            job = await asyncio.get_running_loop().run_in_executor(self._reads, q.get_job,
+                                                                    self.db, job_id)
+        except NotFound:
+            raise
+        except Exception:  # the store cannot even be read: halt whatever runs under that id
+            self.line.send(job_id, requested_at)
+            raise
         if job.status in TERMINAL_STATES:
             raise Conflict(f"job {job_id} is {job.status}; it has ended and holds no arm")
         if job.status in FLAGGED:

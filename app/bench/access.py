@@ -72,6 +72,20 @@ def _read_ms(url: str, job_id: str, n: int, key: str | None) -> float:
     return statistics.median(times)
 
 
+def _pause_and_resume(url: str, drawing: bytes, spec: AccessSpec, key: str) -> tuple[int, int]:
+    """Pause the key's queued jobs, submit as many again, resume the paused ones: how many
+    submissions, then how many resumes, were accepted (the limit must hold on resume)."""
+    with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {key}"},
+                      timeout=60) as c:
+        mine = [j["id"] for j in c.get("/api/jobs", params={"status": "queued", "limit": 500}
+                                       ).json() if j.get("submitted_by") == "bench-a"]
+        for job_id in mine:
+            c.post(f"/api/jobs/{job_id}/pause")
+        again = _burst(url, drawing, len(mine), spec.concurrency, key)
+        resumed = [c.post(f"/api/jobs/{job_id}/resume").status_code for job_id in mine]
+    return again.count(202), resumed.count(200)
+
+
 def run_access_bench(spec: AccessSpec) -> list[dict[str, object]]:
     """Every figure as one row: what was measured, its value, and its unit."""
     drawing = render_exploded(SB)
@@ -90,9 +104,15 @@ def run_access_bench(spec: AccessSpec) -> list[dict[str, object]]:
             with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {first}"}) as c:
                 for job in c.get("/api/jobs", params={"limit": 500}).json():
                     c.post(f"/api/jobs/{job['id']}/cancel")
-            db.dispose()
             mine = _burst(url, drawing, spec.per_key + 10, spec.concurrency, first)
             other = _burst(url, drawing, 10, spec.concurrency, second)
+            bypass = _pause_and_resume(url, drawing, spec, first)
+            for name in ("bench-a", "bench-b"):  # every key revoked: the service stays closed
+                keys.revoke_key(db, name)
+            db.dispose()
+            closed = (httpx.get(f"{url}/api/jobs").status_code,
+                      _burst(url, drawing, 1, 1, None)[0],
+                      httpx.get(f"{url}/api/health").json().get("auth"))
         finally:
             proc.terminate()
             proc.wait(30)
@@ -107,6 +127,12 @@ def run_access_bench(spec: AccessSpec) -> list[dict[str, object]]:
          "unit": f"of {len(mine)}"},
         {"figure": "a second key's submissions accepted meanwhile", "value": other.count(202),
          "unit": f"of {len(other)}"},
+        {"figure": "paused its queued jobs, submitted as many again: accepted",
+         "value": bypass[0], "unit": f"of {spec.per_key}"},
+        {"figure": "then resumed the paused ones: accepted", "value": bypass[1],
+         "unit": f"of {spec.per_key}"},
+        {"figure": "every key revoked, no key: GET /api/jobs, POST /api/jobs, health auth",
+         "value": " / ".join(map(str, closed)), "unit": "status / status / mode"},
         {"figure": "GET /api/jobs/{id} median, open", "value": round(open_ms, 2), "unit": "ms"},
         {"figure": "GET /api/jobs/{id} median, with a key", "value": round(keyed_ms, 2),
          "unit": "ms"},
