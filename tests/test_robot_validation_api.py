@@ -5,6 +5,7 @@ explanation of every template field the monitor shows beside it."""
 from __future__ import annotations
 
 import asyncio
+import errno
 import threading
 import time
 
@@ -109,18 +110,28 @@ def test_an_unknown_robot_is_a_404(server):
     assert "panda" in missing.json()["detail"]  # it lists the robots there are
 
 
-def test_a_dry_run_process_that_dies_is_a_422_not_a_500():
-    import multiprocessing
-    import os
+def test_a_dry_run_process_that_dies_is_a_422_not_a_500(monkeypatch):
+    import app.api.robots as robots
 
-    from app.api.robots import _child_answer
-
-    spawn = multiprocessing.get_context("spawn")
-    receive, send = spawn.Pipe(duplex=False)
-    child = spawn.Process(target=os._exit, args=(3,))  # dies at once, sends nothing
-    child.start()
-    send.close()
+    monkeypatch.setattr(robots, "DRY_RUN_CODE", "import os; os._exit(3)")  # dies, says nothing
     with pytest.raises(BadInput) as caught:
-        asyncio.run(_child_answer(child, receive, timeout_s=30))
-    child.join()
+        asyncio.run(dry_run_elsewhere(load_template("panda"), None, timeout_s=30))
     assert caught.value.reason == "dry_run_crashed" and "exit code 3" in str(caught.value)
+
+
+def test_the_dry_run_child_has_no_environment_and_no_network(monkeypatch):
+    import app.api.robots as robots
+
+    monkeypatch.setenv("PLANTED_SECRET", "sk-planted")
+    probe = ("import os, json, socket\n"
+             "s = socket.socket(); s.settimeout(1)\n"
+             "reach = s.connect_ex(('127.0.0.1', 9))\n"
+             "print(json.dumps(['report', {'env': dict(os.environ), 'cwd': os.listdir('.'), "
+             "'reach': reach}]))")
+    monkeypatch.setattr(robots, "DRY_RUN_CODE", probe)
+    seen = asyncio.run(dry_run_elsewhere(load_template("panda"), None, timeout_s=30))
+    assert "PLANTED_SECRET" not in seen["env"] and "ACTFLEX_DATABASE_URL" not in seen["env"]
+    assert seen["cwd"] == []  # an empty working directory
+    if robots.no_network_prefix():  # the machine can make a network namespace
+        # not even this machine's own loopback (with a network: ECONNREFUSED, port 9 is shut)
+        assert seen["reach"] == errno.ENETUNREACH

@@ -59,6 +59,7 @@ XACRO_SECONDS = 30.0
 XACRO_MEMORY = 1024 * 1024 * 1024  # the xacro child's address space, bytes
 MAX_EXPANDED = 16 * 1024 * 1024  # bytes of URDF an expansion may give
 NOBODY = 65534  # the user the xacro child becomes when the service runs as root
+CHILD_ENV = {"PYTHONUTF8": "1", "LANG": "C.UTF-8"}  # all the environment a child gets
 MESH_FORMATS = (".obj", ".stl", ".dae")  # what pybullet loads
 STORED_PREFIX = "meshes"
 ARCHIVE_SUFFIXES = (".zip", ".tar.gz", ".tgz", ".tar.xz", ".txz", ".tar.bz2", ".tar")
@@ -302,13 +303,12 @@ def _open_folder() -> str:
 
 def _run_without_network(command: list[str], cwd: str) -> subprocess.CompletedProcess:
     """Run the xacro child, in a network namespace of its own when this machine allows one."""
-    return subprocess.run([*_no_network_prefix(), *command], capture_output=True, cwd=cwd,
-                          timeout=XACRO_SECONDS, env={"PYTHONUTF8": "1", "LANG": "C.UTF-8"},
-                          check=False)
+    return subprocess.run([*no_network_prefix(), *command], capture_output=True, cwd=cwd,
+                          timeout=XACRO_SECONDS, env=CHILD_ENV, check=False)
 
 
 @functools.cache
-def _no_network_prefix() -> tuple[str, ...]:
+def no_network_prefix() -> tuple[str, ...]:
     """`unshare --net --` (root) or `unshare --user --net --` (anyone else) if it works here,
     else nothing (a container without the right to make namespaces; logged once)."""
     unshare = shutil.which("unshare")
@@ -317,8 +317,8 @@ def _no_network_prefix() -> tuple[str, ...]:
         tried = subprocess.run([*prefix, "true"], capture_output=True, timeout=10, check=False)
         if tried.returncode == 0:
             return prefix
-    log.warning("xacro expansions run with the network: this machine cannot make a network "
-                "namespace (unshare)")
+    log.warning("xacro expansions and dry runs run with the network: this machine cannot make "
+                "a network namespace (unshare)")
     return ()
 
 
