@@ -4,7 +4,10 @@ small, and an ordinary drawing decodes afterwards. A real service on 127.0.0.1."
 
 from __future__ import annotations
 
-from app.bench.decode_bombs import MIB, MemoryPeaks, bomb_png, rss, send_at_once
+import time
+from pathlib import Path
+
+from app.bench.decode_bombs import MIB, MemoryPeaks, bomb_png, descendants, rss, send_at_once
 
 
 def test_bombs_at_once_hit_the_decoders_cap_not_the_api(server_factory, sb_drawing):
@@ -23,3 +26,11 @@ def test_bombs_at_once_hit_the_decoders_cap_not_the_api(server_factory, sb_drawi
         decoded = c.post("/api/cad/decode", files={"image": ("sb.png", sb_drawing, "image/png")})
         assert decoded.status_code == 200, decoded.text
         assert "cell" in decoded.json()["components"]
+    children = descendants(server.proc.pid)
+    assert children, "the decode child runs beside the API"
+    server.proc.kill()  # however the API dies, its decode children go with it
+    server.proc.wait(10)
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(Path(f"/proc/{pid}").exists() for pid in children):
+        time.sleep(0.1)
+    assert not any(Path(f"/proc/{pid}").exists() for pid in children)

@@ -20,6 +20,19 @@ CANARY = Path("/tmp") / f"actflex-pwned-{uuid.uuid4().hex}"  # what an escape wo
 XACRO = f"{PKG}/urdf/bad.urdf.xacro"
 
 
+ARTIFACT = Path(__file__).resolve().parent / "artifacts" / "hostile_uploads.md"
+ANSWERS: list[str] = []
+
+
+@pytest.fixture(scope="module", autouse=True)
+def record_answers():
+    """Write each case's answer to tests/artifacts/hostile_uploads.md (for the record)."""
+    yield
+    ARTIFACT.parent.mkdir(parents=True, exist_ok=True)
+    ARTIFACT.write_text("| case | answer | says | wrote outside | secret seen |\n"
+                        "|---|---|---|---|---|\n" + "\n".join(ANSWERS) + "\n")
+
+
 @pytest.fixture(scope="module")
 def hostile(server_factory, tmp_path_factory):
     robots = tmp_path_factory.mktemp("robots")
@@ -106,6 +119,11 @@ def test_a_hostile_upload_is_refused_and_reads_nothing(hostile, case):
         assert SECRET not in r.text
         assert "/root" not in r.text and "actflex-package" not in r.text
         assert "toy_arm" not in [robot["name"] for robot in c.get("/api/robots").json()]
+    wrote = CANARY.exists() or list(robots.iterdir()) != []
+    detail = str(r.json().get("detail", "")).replace(f"xacro cannot expand {XACRO}: ", "")
+    detail = detail.replace(f"{XACRO} ", "")[:120].replace("|", "/").replace("\n", " ")
+    ANSWERS.append(f"| {case} | {r.status_code} | {detail} | {'yes' if wrote else 'no'} "
+                   f"| {'yes' if SECRET in r.text else 'no'} |")
     assert not CANARY.exists()
     assert list(robots.iterdir()) == []
 

@@ -28,12 +28,22 @@ from app.pipeline.schemas import Plan
 
 log = logging.getLogger(__name__)
 _child: dict[str, Any] = {}  # in a child: its settings and model registry
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
-def _start_child(settings: Settings) -> None:
-    """A child's set-up: the memory cap first, then the registry it decodes with."""
+def _start_child(settings: Settings, api_pid: int) -> None:
+    """A child's set-up: die with the API, the memory cap, then the registry it decodes with."""
+    import ctypes
+    import signal
+
     from app.llm.registry import build_registry
 
+    try:  # the kernel kills a child whose API died, however it died (Linux)
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):
+        pass
+    if os.getppid() != api_pid:  # it died before the line above
+        os._exit(1)
     cap = settings.decode_memory_mb * 1024 * 1024
     resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
     _child.update(settings=settings, registry=build_registry(settings))
@@ -85,7 +95,7 @@ class DecodePool:
             self._pool = ProcessPoolExecutor(self.settings.decode_workers,
                                              mp_context=multiprocessing.get_context("spawn"),
                                              initializer=_start_child,
-                                             initargs=(self.settings,))
+                                             initargs=(self.settings, os.getpid()))
         return self._pool
 
     async def decode(self, data: bytes, task: str, model_id: str) -> Plan:
@@ -121,9 +131,3 @@ class DecodePool:
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
 
-
-def child_pids(pool: DecodePool) -> list[int]:
-    """The decode children's process ids (for tests and the bench)."""
-    executor = pool._pool
-    processes = getattr(executor, "_processes", None) or {}
-    return [pid for pid in processes if pid != os.getpid()]

@@ -1,5 +1,6 @@
 """The `actflex bench` subcommands: `grid`, `service`, `noisy`, `fake-server`, `stops`,
-`stop-trouble`, `decode-bombs`, `fuzz`, `access`, `store`, `memory`, `rehearsal` and `features`."""
+`stop-trouble`, `decode-bombs`, `fuzz`, `example-arms`, `access`, `store`, `memory`,
+`rehearsal` and `features`."""
 
 from __future__ import annotations
 
@@ -149,6 +150,16 @@ def _fuzz(args: argparse.Namespace) -> None:
     raise SystemExit(done.returncode)
 
 
+def _example_arms(args: argparse.Namespace) -> None:
+    from app.bench.example_arms import ARMS, run_example_arms
+
+    rows = run_example_arms(Path(args.share), _names(args.arms) or list(ARMS))
+    for row in rows:
+        print(f"{row['arm']}: {row['status']}, every check passed: {row['ok']}, "
+              f"{row['seconds']} s; failed: {row['failed'] or 'none'}")
+    raise SystemExit(0 if all(row["ok"] for row in rows) else 1)
+
+
 def _access(args: argparse.Namespace) -> None:
     from app.bench.access import AccessSpec, run_access_bench, write_report
 
@@ -231,6 +242,12 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     _service_parser(kinds)
     _stops_parser(kinds)
     _stop_trouble_parser(kinds)
+    arms = kinds.add_parser("example-arms", help="dry-run docs/examples/robots/ (ur5, xarm7, "
+                            "jaco) as packages from example-robot-data 6.0.0's share folder")
+    arms.add_argument("--share", required=True,
+                      help="the wheel's cmeel.prefix/share folder")
+    arms.add_argument("--arms", default="", help="comma-separated (default: all three)")
+    arms.set_defaults(func=_example_arms)
     fuzz = kinds.add_parser("fuzz", help="schemathesis over the whole API with a fresh seed "
                             "(the suite's run is derandomized): no 5xx, every answer as documented")
     fuzz.add_argument("--seed", type=int, help="default: a new random seed, printed")
