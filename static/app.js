@@ -648,6 +648,10 @@ function renderOutcome(job) {
         x.reason ? el("span", { class: "muted" }, ` · ${x.reason.replaceAll("_", " ")}${x.error ? ` — ${x.error}` : ""}`) : null));
     }
   }
+  // The final look after the last step: what the camera still sees on the product.
+  for (const x of Array.isArray(o.left_in_place) ? o.left_in_place : []) {
+    items.push(el("li", {}, `left in place: ${x.words}`));
+  }
   const show = (o.partial || (TERMINAL.includes(job.status) && job.status !== "succeeded")) && items.length;
   $("outcome").hidden = !show;
   if (show) {
@@ -675,7 +679,9 @@ function renderPlan(plan, labels) {
     el("h4", {}, "Disassembly steps"),
     el("ol", {}, (plan.disassembly_steps || []).map((s, i) => {
       const label = labels.get(i);
-      return el("li", {}, s, label && label !== s && /\d$/.test(label) ? el("span", { class: "muted" }, ` · ${label}`) : null);
+      const added = (plan.added_from_camera || []).includes(i);
+      return el("li", {}, s, label && label !== s && /\d$/.test(label) ? el("span", { class: "muted" }, ` · ${label}`) : null,
+        added ? el("span", { class: "chip added" }, "added from the camera") : null);
     })),
     ...list("Safety notes", plan.safety_notes));
 }

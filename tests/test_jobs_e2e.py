@@ -60,12 +60,19 @@ def test_sb_job_succeeds_with_parts_at_the_deposit(server, sb_drawing, placement
 
         trace = c.get(f"/api/jobs/{job_id}/trace").json()
         order = [(t["step_index"], t["module"]) for t in trace]
-        assert order == [(None, "goal"),
+        # The camera's check of the plan before the first step and after each one
+        # (module reconcile) sits between the model calls.
+        assert order == [(None, "goal"), (None, "reconcile"),
                          (0, "entity"), (0, "matching"), (0, "perception"), (0, "action"),
-                         (1, "entity"), (1, "matching"), (1, "perception"), (1, "action")]
+                         (0, "reconcile"),
+                         (1, "entity"), (1, "matching"), (1, "perception"), (1, "action"),
+                         (1, "reconcile")]
         for row in trace:
             assert row["prompt"] and row["raw_response"] and row["ok"]
-            assert row["provider"] == "symbolic" and row["template_version"]
+            assert row["provider"] == ("camera" if row["module"] == "reconcile"
+                                       else "symbolic") and row["template_version"]
+        assert [t["parsed"]["decision"] for t in trace if t["module"] == "reconcile"] == [
+            "kept"] * 3
         one = c.get(f"/api/traces/{trace[0]['id']}").json()
         assert one["image_hashes"] == [job["cad_sha256"]]
         assert one["parsed"]["disassembly_steps"] == ["Remove the blue lid",

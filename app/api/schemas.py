@@ -86,13 +86,14 @@ class JobPublic(BaseModel):
                                        "pause_requested", "stop_requested",
                                        "cancel_requested", "updated_at"})
         progress = job.steps_done / job.steps_planned if job.steps_planned else 0.0
+        left = (job.result or {}).get("left_in_place")
         if steps is not None:
-            outcome = job_outcome(job.status, steps)
+            outcome = job_outcome(job.status, steps, left)
             labels = step_labels(steps)
             public = [StepPublic.of(s, label, job.status)
                       for s, label in zip(steps, labels, strict=True)]
         else:
-            outcome, public = outcome_from_counts(job.status, counts or {}), None
+            outcome, public = outcome_from_counts(job.status, counts or {}, left), None
         requests = [] if job.status in TERMINAL_STATES else [
             name for name, asked in (("pause", job.pause_requested), ("stop", job.stop_requested),
                                      ("cancel", job.cancel_requested)) if asked]

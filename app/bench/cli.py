@@ -1,6 +1,6 @@
 """The `actflex bench` subcommands: `grid`, `service`, `noisy`, `fake-server`, `stops`,
-`stop-trouble`, `decode-bombs`, `fuzz`, `example-arms`, `access`, `store`, `memory`,
-`rehearsal` and `features`."""
+`stop-trouble`, `decode-bombs`, `fuzz`, `example-arms`, `reconcile`, `access`, `store`,
+`memory`, `rehearsal` and `features`."""
 
 from __future__ import annotations
 
@@ -160,6 +160,18 @@ def _example_arms(args: argparse.Namespace) -> None:
     raise SystemExit(0 if all(row["ok"] for row in rows) else 1)
 
 
+def _reconcile(args: argparse.Namespace) -> None:
+    from app.bench.reconcile_bench import ReconcileSpec, run_reconcile_bench, summarise
+
+    spec = ReconcileSpec(robots=_names(args.robots), products=_names(args.products),
+                         placements=[int(i) for i in _names(args.placements)],
+                         plans=_names(args.plans), out=Path(args.out))
+    lines = summarise(run_reconcile_bench(spec))
+    (spec.out / "summary.md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+    print(f"wrote {spec.out / 'reconcile.csv'} and {spec.out / 'summary.md'}")
+
+
 def _access(args: argparse.Namespace) -> None:
     from app.bench.access import AccessSpec, run_access_bench, write_report
 
@@ -242,6 +254,15 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     _service_parser(kinds)
     _stops_parser(kinds)
     _stop_trouble_parser(kinds)
+    rec = kinds.add_parser("reconcile", help="plans that under-count (a fake goal model) and "
+                           "the right plan, with pipeline.reconcile amend and off")
+    rec.add_argument("--robots", default="panda,ur10")
+    rec.add_argument("--products", default="FB,DB,SBDS,DBDS")
+    rec.add_argument("--placements", default=",".join(map(str, range(18))),
+                     help="indices into the paper's 18 placements")
+    rec.add_argument("--plans", default="right,one,no-lid")
+    rec.add_argument("--out", default="bench-reconcile")
+    rec.set_defaults(func=_reconcile)
     arms = kinds.add_parser("example-arms", help="dry-run docs/examples/robots/ (ur5, xarm7, "
                             "jaco) as packages from example-robot-data 6.0.0's share folder")
     arms.add_argument("--share", required=True,

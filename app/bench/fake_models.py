@@ -141,6 +141,11 @@ class Faults:
     wrong_coords: float = 0.0  # pixels where a normalised convention was asked, or back
     bad_action: float = 0.0  # move_to somewhere other than the deposit, or a long drag
     slow_s: float = 0.0  # seconds to wait before each answer
+    # The drawing misread: at most this many copies of a part that repeats (0: as drawn),
+    # and parts left out altogether (by name, e.g. ("lid",)), in the plan's components,
+    # colours and steps alike.
+    plan_copies: int = 0
+    plan_forgets: tuple[str, ...] = ()
 
     def rng(self, prompt: str, images: list[bytes]) -> random.Random:
         """The draw for one request: the seed and the request's own content."""
@@ -148,6 +153,21 @@ class Faults:
         for image in images:
             digest.update(hashlib.sha256(image).digest())
         return random.Random(digest.hexdigest())
+
+
+def misread_plan(plan: dict[str, Any], copies: int, forgets: tuple[str, ...]) -> dict[str, Any]:
+    """The plan a model that under-counts gives: repeats cut to `copies`, `forgets` dropped."""
+    def keep(name: str, seen: dict[str, int]) -> bool:
+        seen[name] = seen.get(name, 0) + 1
+        return name not in forgets and (not copies or seen[name] <= copies)
+
+    parts: dict[str, int] = {}
+    kept = [i for i, name in enumerate(plan["components"]) if keep(name, parts)]
+    steps: dict[str, int] = {}
+    return {**plan, "components": [plan["components"][i] for i in kept],
+            "colors": [plan["colors"][i] for i in kept],
+            "disassembly_steps": [t for t in plan["disassembly_steps"]
+                                  if keep(t.split()[-1], steps)]}
 
 
 def _other_objects(rgb: np.ndarray, color: str | None) -> list[tuple[list[float], list[float]]]:
@@ -384,6 +404,8 @@ class FakeModelServer:
                                  *from_original_point(box[2], box[3], coords, size, size)]
         elif module == "action" and rng.random() < faults.bad_action:
             answer = perturb_action(answer, rng)
+        elif module == "goal" and (faults.plan_copies or faults.plan_forgets):
+            answer = misread_plan(answer, faults.plan_copies, faults.plan_forgets)
         return wrap_text(module, garble(module, answer, faults, rng), self.style)
 
     def _unpack(self, body: dict[str, Any]) -> tuple[str, list[bytes], dict | None]:

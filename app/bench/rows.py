@@ -76,7 +76,8 @@ def run_row(db: Database, job_id: str) -> dict[str, Any]:
         "realism": ((job.scene_options or {}).get("realism") or {}).get("level", "none"),
         "job_id": job.id,
         # "succeeded (partial)" when a rule, a person or the step policy skipped a step.
-        "status": job.status, "outcome": job_outcome(job.status, steps)["label"],
+        "status": job.status, "outcome": job_outcome(
+            job.status, steps, (job.result or {}).get("left_in_place"))["label"],
         "success": int(job.status == "succeeded" and not reason),
         "failure_reason": reason, "failure_step": step, "error": (job.error or "")[:200],
         **{m: metrics.get(m) for m in METRICS},

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 from dataclasses import dataclass, field
@@ -40,6 +41,7 @@ class StoreHooks:
     task: str = ""
     memory: JobMemory | None = None  # episodic memory; None when the job runs without it
     step: int | None = None  # the step running now (None before the first)
+    left_in_place: list[dict[str, Any]] = field(default_factory=list)  # the final look's
     _step_fields: dict[str, Any] = field(default_factory=dict)
 
     def plan_decoded(self, plan: Plan) -> None:
@@ -58,6 +60,34 @@ class StoreHooks:
         plan and the texts of its steps from `index` on follow the new order (a resumed job
         reads them)."""
         q.reorder_steps(self.db, self.job_id, self.owner, plan.disassembly_steps, index, why)
+
+    def plan_amended(self, plan: Plan, start: int, record: dict[str, Any]) -> None:
+        """The camera saw more parts than the plan removes: the added steps are stored (rows,
+        the plan, event `plan.amended`) with a trace row of the check (module reconcile)."""
+        q.amend_steps(self.db, self.job_id, self.owner, plan.disassembly_steps, start, record)
+        self._trace_check(start, record, "amended")
+
+    def plan_checked(self, start: int, record: dict[str, Any]) -> None:
+        self._trace_check(start, record, "kept")
+
+    def final_look(self, left: list[dict[str, Any]]) -> None:
+        """What the last look still saw: kept for the result (a partial success) and told."""
+        self.left_in_place = left
+        q.add_job_event(self.db, self.job_id, "job.final_look", {"left_in_place": left})
+
+    def _trace_check(self, start: int, record: dict[str, Any], decision: str) -> None:
+        """One trace row per look (module reconcile): what was counted and what was done."""
+        seen = "; ".join(f"{c['seen']} {c['colour']} region(s), {c['planned']} step(s) planned"
+                         for c in record.get("seen", []))
+        q.add_model_call(self.db, {
+            "job_id": self.job_id, "step_index": start - 1 if start > 0 else None,
+            "module": "reconcile", "provider": "camera", "model": "regions", "template":
+            "reconcile", "template_version": "1",
+            "prompt": f"the product in the camera frame against the plan's steps from step "
+                      f"{start} on: {seen or 'no colour the plan removes is in view'}",
+            "parsed": {"decision": decision, "from_step": start, **record},
+            "raw_response": json.dumps({"decision": decision, **record}), "ok": True,
+            "latency_ms": record.get("look_ms", 0.0)}, self.owner)
 
     def store_frames(self, step_index: int | None) -> None:
         """Move the cell's recorded scene frames into the store (one batch, for the 3D view)."""

@@ -25,14 +25,16 @@ def not_applicable(cell: SimCell, scores: dict[str, Any]) -> dict[str, str]:
 
 
 def finish_scored(db: Database, job: Job, owner: str, status: str, cell: SimCell | None,
-                  reason: str | None = None, error: str | None = None) -> str:
-    """Score the cell (ground truth, for the result only) and close the job."""
+                  reason: str | None = None, error: str | None = None,
+                  left_in_place: list[dict[str, Any]] | None = None) -> str:
+    """Score the cell (ground truth, for the result only) and close the job; `left_in_place`
+    is what the camera's final look still saw (app/pipeline/reconcile.py)."""
     result = None
     if cell is not None:
         scores = cell.score()
         metrics = {k: round(scores.pop(k), 4) for k in ("cells", "cells_and_case", "all")}
         result = {"metrics": metrics, **scores, "not_applicable": not_applicable(cell, scores),
-                  "left_out": sorted(cell.withheld)}
+                  "left_out": sorted(cell.withheld), "left_in_place": left_in_place or []}
     try:
         q.finish_job(db, job.id, owner, status=status, result=result, reason=reason, error=error)
     except q.LeaseLost:

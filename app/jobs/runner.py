@@ -93,7 +93,8 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         heartbeat.set_phase("loop")
         loop.run(job_input, cell, caller, with_scenario(hooks, options, cell))
         hooks.check_halt()  # stopped in the last step's verification: it parks all the same
-        return finish_scored(db, job, owner, "succeeded", cell)
+        return finish_scored(db, job, owner, "succeeded", cell,
+                             left_in_place=hooks.left_in_place)
     except q.LeaseLost:
         log.warning("job %s: lease lost, another worker owns it now", job.id)
         return LOST

@@ -78,6 +78,15 @@ class ScenarioHooks:
     def plan_reordered(self, plan: Plan, index: int, why: str = "rehearsal") -> None:
         self.inner.plan_reordered(plan, index, why)
 
+    def plan_amended(self, plan: Plan, start: int, record: dict[str, Any]) -> None:
+        self.inner.plan_amended(plan, start, record)
+
+    def plan_checked(self, start: int, record: dict[str, Any]) -> None:
+        self.inner.plan_checked(start, record)
+
+    def final_look(self, left: list[dict[str, Any]]) -> None:
+        self.inner.final_look(left)
+
 
 def with_scenario(hooks: JobHooks, options: SceneOptions, cell: SimCell) -> JobHooks:
     """The hooks the loop gets: `hooks` itself, or wrapped to play the options' faults."""

@@ -9,6 +9,7 @@ The loop knows nothing of databases or simulators: it gets a `Cell`, a `ModuleCa
 from __future__ import annotations
 
 import hashlib
+import time
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
@@ -40,6 +41,7 @@ from app.pipeline.memory import (
     summary,
 )
 from app.pipeline.plan_entities import entity_from_plan
+from app.pipeline.reconcile import Reconciler
 from app.pipeline.rules import action_problem, enforce
 from app.pipeline.schemas import Action, Entity, Keypoint, Matching, Plan
 from app.pipeline.sensing import Sensed, prepare
@@ -74,6 +76,15 @@ class JobHooks(Protocol):
 
     def check_halt(self) -> None:
         """SafetyStop once a safety stop has been asked for (called at every phase boundary)."""
+
+    def plan_amended(self, plan: Plan, start: int, record: dict[str, Any]) -> None:
+        """The camera saw parts the plan did not remove: steps were added (reconcile.py)."""
+
+    def plan_checked(self, start: int, record: dict[str, Any]) -> None:
+        """The camera agreed with the plan's steps from `start` on (or nothing was added)."""
+
+    def final_look(self, left: list[dict[str, Any]]) -> None:
+        """After the last step: what the camera still sees of the parts the plan removed."""
 
     def plan_reordered(self, plan: Plan, index: int, why: str = "rehearsal") -> None:
         """The steps from `index` on run in the plan's new order: a rehearsal moved one ahead,
@@ -122,6 +133,9 @@ class JobInput:
     # The private world rehearsed actions run in (the cell makes it); None: only the
     # belief's rule is checked.
     rehearser: Rehearser | None = None
+    # The plan against the camera (job option pipeline.reconcile, app/pipeline/reconcile.py):
+    # "amend" adds steps for parts the plan missed, "off" runs the plan as decoded.
+    reconcile: str = "amend"
 
 
 def encode_png(rgb: np.ndarray) -> bytes:
@@ -168,6 +182,7 @@ class Step:
     plan: Plan | None = None
     belief: beliefs.Belief | None = None  # None: the job does not rehearse
     reorders: int = 0  # how often a rehearsal moved another step ahead of this one
+    after: Frame | None = None  # the frame verification took after the action
 
     def progress(self, event: str, **fields: Any) -> None:
         """Record a progress point of this step."""
@@ -188,36 +203,75 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
     if job.start_step == 0:
         remembered_order(job, plan, hooks)
     belief = beliefs.Belief(beliefs.plan_colours(plan)) if job.rehearse else None
-    for index in range(job.start_step, len(plan.disassembly_steps)):
+    checker = Reconciler(job.reconcile, plan) if job.reconcile != "off" else None
+    if checker is not None and job.start_step == 0:
+        hooks.check_halt()
+        reconcile_with(checker, plan, 0, cell.sense(), info, hooks)
+    index = job.start_step
+    while index < len(plan.disassembly_steps):
         hooks.check_halt()
         hooks.check_cancel()
-        text = plan.disassembly_steps[index]
-        hooks.step_started(index, text)
-        try:
-            fields = run_in_order(Step(index, text, job, info, cell, caller, hooks, plan,
-                                       belief))
-        except StepSkipped as exc:
-            hooks.step_finished(index, "skipped", reason=exc.reason, error=str(exc))
-            continue
-        except SafetyStop:
-            hooks.step_progress(index, "stopped", status="stopped", reason="safety_stop")
-            raise
-        except PartMissing as exc:
-            if skipped_by_habit(job, plan, exc):
-                hooks.step_finished(index, "skipped", reason="remembered_skip",
-                                    error=f"{exc}; a person skipped it every time before "
-                                          "(episodic memory), so nobody is asked")
-                continue
-            hooks.step_progress(index, "waiting", status="waiting", reason=exc.reason,
-                                error=str(exc))
-            raise
-        except ActFlexError as exc:
-            hooks.step_finished(index, "failed", reason=exc.reason, error=str(exc))
-            if isinstance(exc, MotionFailed) and job.on_motion_failure == "continue":
-                continue
-            raise
-        hooks.step_finished(index, "succeeded", **fields)
+        step = Step(index, plan.disassembly_steps[index], job, info, cell, caller, hooks, plan,
+                    belief)
+        hooks.step_started(index, step.text)
+        if run_one(step, job, plan) and checker is not None and step.after is not None:
+            reconcile_with(checker, plan, index + 1, step.after, info, hooks)
+        elif checker is not None:
+            checker.give_up(plan, step.text)
+        index += 1
+    if checker is not None:
+        if checker.looked_at != len(plan.disassembly_steps):  # the last step left no frame
+            hooks.check_halt()
+            reconcile_with(checker, plan, len(plan.disassembly_steps), cell.sense(), info,
+                           hooks)
+        hooks.final_look(checker.left())
     return plan
+
+
+def run_one(step: Step, job: JobInput, plan: Plan) -> bool:
+    """One step to its end: True when it succeeded, False when it was skipped or failed and
+    the job goes on; raises what ends or parks the job."""
+    hooks, index = step.hooks, step.index
+    try:
+        fields = run_in_order(step)
+    except StepSkipped as exc:
+        hooks.step_finished(index, "skipped", reason=exc.reason, error=str(exc))
+        return False
+    except SafetyStop:
+        hooks.step_progress(index, "stopped", status="stopped", reason="safety_stop")
+        raise
+    except PartMissing as exc:
+        if skipped_by_habit(job, plan, exc):
+            hooks.step_finished(index, "skipped", reason="remembered_skip",
+                                error=f"{exc}; a person skipped it every time before "
+                                      "(episodic memory), so nobody is asked")
+            return False
+        hooks.step_progress(index, "waiting", status="waiting", reason=exc.reason,
+                            error=str(exc))
+        raise
+    except ActFlexError as exc:
+        hooks.step_finished(index, "failed", reason=exc.reason, error=str(exc))
+        if isinstance(exc, MotionFailed) and job.on_motion_failure == "continue":
+            return False
+        raise
+    hooks.step_finished(index, "succeeded", **fields)
+    return True
+
+
+def reconcile_with(checker: Reconciler, plan: Plan, start: int, frame: Frame, info: CellInfo,
+                   hooks: JobHooks) -> None:
+    """Look at the product in `frame` against the steps from `start` on; record an amendment
+    (app/pipeline/reconcile.py)."""
+    started = time.perf_counter()
+    sensed = prepare(frame, info)
+    amended = checker.look(plan, start, sensed.frame.rgb, sensed.heights)
+    look_ms = round((time.perf_counter() - started) * 1000.0, 1)
+    if amended is not None:
+        why = "; ".join(c.words() for c in amended.counts)
+        hooks.plan_amended(plan, start, {**amended.record(why), "look_ms": look_ms})
+    else:
+        hooks.plan_checked(start, {"seen": [c.record() for c in checker.counts],
+                                   "look_ms": look_ms})
 
 
 def remembered_order(job: JobInput, plan: Plan, hooks: JobHooks) -> None:
@@ -373,7 +427,8 @@ def act_once(step: Step, entity: Entity, references: list[Reference],
     if not result.ok and result.reason != "dropped":
         raise MotionFailed(result.message or "the action failed",
                            reason=result.reason or "motion_failed")
-    verdict = verify(refined, entity.color, frame, cell.sense(),
+    step.after = cell.sense()  # verification's frame; reconciliation reads it too
+    verdict = verify(refined, entity.color, frame, step.after,
                      deposit_before, cell.sense("deposit") if deposit_before else None,
                      table_rgb=sensed.table_rgb)
     if step.belief is not None:

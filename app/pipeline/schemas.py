@@ -60,6 +60,10 @@ class PipelineOptions(BaseModel):
     rehearse: true checks each pick against a belief of what rests on what, built from the
     camera (app/pipeline/belief.py), before the arm moves; a part with another resting on it
     waits until the step that removes that one has run. False (the default): as before.
+    reconcile: "amend" (the default) compares the plan with the camera before the first step
+    and after each one (app/pipeline/reconcile.py) and adds a step for each extra part of a
+    planned colour it sees, and after the last step looks once more: what is left makes
+    more steps or a partial success; "off" runs the plan as decoded (the paper's loop).
     """
 
     model_config = ConfigDict(extra="forbid")
@@ -68,6 +72,7 @@ class PipelineOptions(BaseModel):
     presence: Literal["matching", "perception"] = "matching"
     memory: bool = True
     rehearse: bool = False
+    reconcile: Literal["amend", "off"] = "amend"
 
 
 class Matching(BaseModel):

@@ -22,7 +22,11 @@ EVENT_TYPES: dict[str, str] = {
     "job.halted": "the safety stop took effect, with its latency and what the job was doing",
     "job.paused": "parked: paused by a person, a safety stop, or a question to a person",
     "job.resumed": "back in the queue after a pause or an answer",
+    "job.final_look": "after the last step, what the camera still sees of the parts the "
+                      "plan removed (left_in_place; empty: the task is done)",
     "plan.decoded": "the drawing was decoded into steps",
+    "plan.amended": "the camera saw more parts of a planned colour than steps for them: "
+                    "steps were added (what was seen, why, added_steps)",
     "plan.reordered": "a rehearsal moved a step ahead, or memory gave an order that worked "
                       "(why): the remaining steps' new order",
     "plan.warning": "the task names nothing the drawing or the product shows",

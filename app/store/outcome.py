@@ -65,9 +65,12 @@ def step_labels(steps: Sequence[StepLike]) -> list[str]:
     return labels
 
 
-def job_outcome(status: str, steps: Sequence[StepLike]) -> dict[str, Any]:
-    """What the job achieved: `partial` when it succeeded with steps skipped or failed, and
-    per shortfall the step, its label and its reason."""
+def job_outcome(status: str, steps: Sequence[StepLike],
+                left_in_place: list[dict[str, Any]] | None = None) -> dict[str, Any]:
+    """What the job achieved: `partial` when it succeeded with steps skipped or failed, or
+    with parts the camera still sees on the product after the last step (`left_in_place`,
+    the final look of app/pipeline/reconcile.py), and per shortfall the step, its label and
+    its reason."""
     labels = step_labels(steps)
     shown = [shown_status(status, s.status) for s in steps]
     shortfalls = {kind: [{"step": s.index, "label": labels[i], "reason": s.reason,
@@ -75,23 +78,28 @@ def job_outcome(status: str, steps: Sequence[StepLike]) -> dict[str, Any]:
                          for i, s in enumerate(steps) if shown[i] == kind]
                   for kind in SHORTFALLS}
     done = sum(s.status == "succeeded" for s in steps)
-    partial = status == "succeeded" and any(shortfalls.values())
+    left = list(left_in_place or [])
+    partial = status == "succeeded" and (any(shortfalls.values()) or bool(left))
     return {"partial": partial, "label": "succeeded (partial)" if partial else status,
-            "steps_succeeded": done, "steps_total": len(steps), **shortfalls}
+            "steps_succeeded": done, "steps_total": len(steps), **shortfalls,
+            "left_in_place": left}
 
 
-def outcome_from_counts(status: str, counts: dict[str, int]) -> dict[str, Any]:
+def outcome_from_counts(status: str, counts: dict[str, int],
+                        left_in_place: list[dict[str, Any]] | None = None) -> dict[str, Any]:
     """The outcome from step status counts alone (the job list reads no step rows)."""
     shown: dict[str, int] = {}
     for step_status, n in counts.items():
         key = shown_status(status, step_status)
         shown[key] = shown.get(key, 0) + n
     counts = shown
-    partial = status == "succeeded" and any(counts.get(k, 0) for k in SHORTFALLS)
+    left = list(left_in_place or [])
+    partial = status == "succeeded" and (any(counts.get(k, 0) for k in SHORTFALLS)
+                                         or bool(left))
     return {"partial": partial, "label": "succeeded (partial)" if partial else status,
             "steps_succeeded": counts.get("succeeded", 0),
             "steps_total": sum(counts.values()),
-            **{kind: counts.get(kind, 0) for kind in SHORTFALLS}}
+            **{kind: counts.get(kind, 0) for kind in SHORTFALLS}, "left_in_place": len(left)}
 
 
 # Words of a task that name no object: verbs of taking apart, articles, politeness.

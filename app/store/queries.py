@@ -363,6 +363,27 @@ def reorder_steps(db: Database, job_id: str, owner: str, steps: list[str], start
                                                 "why": why})
 
 
+def amend_steps(db: Database, job_id: str, owner: str, steps: list[str], start: int,
+                record: dict[str, Any]) -> None:
+    """Steps added from the camera (app/pipeline/reconcile.py): the plan and the step rows
+    from `start` on take the amended texts, new rows are made for the added length, and a
+    `plan.amended` event says what was seen and why; the plan keeps `added_from_camera`."""
+    with db.write() as s:
+        job = owned_job(s, job_id, owner)
+        job.plan = {**(job.plan or {}), "disassembly_steps": list(steps),
+                    "added_from_camera": record.get("added_from_camera", [])}
+        job.steps_planned, job.updated_at = len(steps), time.time()
+        s.add(job)
+        rows = {r.index: r for r in s.exec(select(Step).where(Step.job_id == job_id,
+                                                               Step.index >= start))}
+        for index in range(start, len(steps)):
+            row = rows.get(index) or Step(job_id=job_id, index=index, text=steps[index])
+            row.text = steps[index]
+            s.add(row)
+        add_event(s, job_id, "plan.amended", {"from_step": start, "steps": list(steps),
+                                              **record})
+
+
 def update_step(db: Database, job_id: str, owner: str, index: int, *,
                 event: tuple[str, dict] | None = None, **fields: Any) -> None:
     """Set fields of one step (and append an event) in one transaction."""
@@ -410,7 +431,7 @@ def finish_job(db: Database, job_id: str, owner: str, *, status: str, result: di
         job.lease_owner = job.lease_expires_at = None
         s.add(job)
         not_run = end_steps(s, job_id, reason)
-        outcome = job_outcome(status, _steps(s, job_id))
+        outcome = job_outcome(status, _steps(s, job_id), (result or {}).get("left_in_place"))
         add_event(s, job_id, f"job.{status}", {"status": status, "reason": reason,
                                                 "error": error, "result": result,
                                                 "outcome": outcome, "not_run": not_run})

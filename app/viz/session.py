@@ -217,7 +217,8 @@ class Session:
             return f"**Robot `{self.robot}`** at home in its cell (no job)"
         if job is None:
             return "**ACT-FLEX** 3D view: no job selected"
-        status = job_outcome(job.status, self.steps)["label"]  # "succeeded (partial)"
+        status = job_outcome(job.status, self.steps,
+                             (job.result or {}).get("left_in_place"))["label"]
         return (f"**Job `{short(job.id)}`**: {job.scene} on {job.robot}, "
                 f"**{status}**{f' ({job.reason})' if job.reason else ''}")
 
