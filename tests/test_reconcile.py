@@ -1,10 +1,13 @@
 """The plan meets the cell (app/pipeline/reconcile.py): a plan that under-counts is amended
 from the camera, the trace and the monitor say so, a final look that still sees parts turns
-a success into a partial one, and `pipeline.reconcile` "off" runs the plan as decoded. Real
+a success into a partial one, a region no component explains is asked about before anything
+under it moves, and `pipeline.reconcile` "off" runs the plan as decoded. Real
 jobs in-process (SQLite file, pybullet DIRECT), the goal module a fake model server on
 127.0.0.1 that misreads the drawing on purpose."""
 
 from __future__ import annotations
+
+import threading
 
 import pytest
 
@@ -12,10 +15,14 @@ from app.api.schemas import JobPublic
 from app.bench.fake_models import FakeModelServer, Faults
 from app.bench.inprocess import run_one
 from app.config import Settings
+from app.jobs.runner import run_job
 from app.llm.registry import build_registry
 from app.pipeline import reconcile
 from app.pipeline.schemas import Plan
+from app.sim.cad import render_exploded
+from app.sim.products import DB
 from app.store import queries as q
+from app.store import questions
 
 ONE_CELL = Plan(title="t", components=["lid", "cell", "case"], colors=["blue", "green", "gray"],
                 disassembly_steps=["Remove the blue lid", "Remove the green cell"])
@@ -97,3 +104,51 @@ def test_a_right_plan_is_left_alone(store):
     assert run["status"] == "succeeded" and len(steps) == 3
     assert "added_from_camera" not in job.plan
     assert JobPublic.of(job, steps).outcome["left_in_place"] == []
+
+
+@pytest.fixture(scope="module")
+def lidless(store):
+    """(db, settings, registry) whose model `openai:fake` decodes the drawing without its lid."""
+    db, settings, _ = store
+    server = FakeModelServer("openai", faults=Faults(plan_forgets=("lid",))).start()
+    settings = Settings(**{**settings.model_dump(), "openai_base_url": server.url})
+    yield db, settings, build_registry(settings)
+    server.stop()
+
+
+def run_until_asked(lidless) -> str:
+    db, settings, registry = lidless
+    models = {**dict.fromkeys(("entity", "perception", "matching", "action"), "symbolic"),
+              "goal": "openai:fake"}
+    job = q.create_job(db, cad_bytes=render_exploded(DB), media_type="image/png", task=DB.task,
+                       robot="panda", scene="DB", placement={}, models=models)
+    assert claim_and_run(lidless) == "paused"
+    return job.id
+
+
+def claim_and_run(lidless) -> str:
+    db, settings, registry = lidless
+    claimed = q.claim_job(db, "test", 600, 3)
+    return run_job(db, settings, registry, claimed, "test", threading.Event())
+
+
+@pytest.mark.parametrize("choice", ["remove", "ignore"])
+def test_a_part_the_plan_does_not_name_is_asked_about_first(lidless, choice):
+    db = lidless[0]
+    job_id = run_until_asked(lidless)
+    [prompt] = questions.list_prompts(db, job_id)
+    assert prompt.kind == "unplanned_part" and prompt.choices == ["remove", "ignore", "abort"]
+    assert prompt.part["color"] == "blue" and "blue" in prompt.question
+    assert prompt.step_index == 0 and prompt.frame_sha256  # asked before anything moved
+    assert q.get_blob(db, prompt.frame_sha256).media_type == "image/png"  # the marked frame
+    questions.answer_prompt(db, job_id, prompt.id, choice)
+    assert claim_and_run(lidless) == "succeeded"
+    job, steps = q.job_with_steps(db, job_id)
+    if choice == "remove":  # the lid first, as its own step, then both cells
+        assert [s.text for s in steps] == ["Remove the blue part", "Remove the green cell",
+                                           "Remove the green cell"]
+        assert all(s.status == "succeeded" for s in steps)
+        assert job.result["metrics"]["all"] >= 0.95 and 0 in job.plan["added_from_camera"]
+    else:  # left as the person said, and not asked again
+        assert job.plan["ignored_colours"] == ["blue"]
+        assert len(questions.list_prompts(db, job_id)) == 1

@@ -84,7 +84,8 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
             models=job.models or {}, plan=Plan(**job.plan) if job.plan else None,
             start_step=start, retriever=library(db),
             on_motion_failure=settings.step_failure_policy, memory=memory,
-            rehearser=cell.rehearser() if layout.get("rehearse") else None, **layout)
+            rehearser=cell.rehearser() if layout.get("rehearse") else None,
+            ignored_colours=(job.plan or {}).get("ignored_colours"), **layout)
         caller = ModuleCaller(registry=registry, sink=lambda row: q.add_model_call(db, row, owner),
                               retries=settings.model_retries, job_id=job.id,
                               save_image=hooks.save_image)

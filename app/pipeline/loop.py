@@ -136,6 +136,7 @@ class JobInput:
     # The plan against the camera (job option pipeline.reconcile, app/pipeline/reconcile.py):
     # "amend" adds steps for parts the plan missed, "off" runs the plan as decoded.
     reconcile: str = "amend"
+    ignored_colours: list[str] | None = None  # unplanned colours a person said to leave
 
 
 def encode_png(rgb: np.ndarray) -> bytes:
@@ -203,7 +204,8 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
     if job.start_step == 0:
         remembered_order(job, plan, hooks)
     belief = beliefs.Belief(beliefs.plan_colours(plan)) if job.rehearse else None
-    checker = Reconciler(job.reconcile, plan) if job.reconcile != "off" else None
+    checker = (Reconciler(job.reconcile, plan, job.ignored_colours) if job.reconcile != "off"
+               else None)
     if checker is not None and job.start_step == 0:
         hooks.check_halt()
         reconcile_with(checker, plan, 0, cell.sense(), info, hooks)
@@ -272,6 +274,28 @@ def reconcile_with(checker: Reconciler, plan: Plan, start: int, frame: Frame, in
     else:
         hooks.plan_checked(start, {"seen": [c.record() for c in checker.counts],
                                    "look_ms": look_ms})
+    unknown = checker.unplanned() if checker.mode == "amend" else []
+    if unknown and start < len(plan.disassembly_steps):
+        ask_about_unplanned(unknown[0], plan, start, sensed.frame.rgb, hooks)
+
+
+def ask_about_unplanned(found: Any, plan: Plan, start: int, rgb: np.ndarray,
+                        hooks: JobHooks) -> None:
+    """A region no component explains stands on the product: park the next step and ask a
+    person what it is before anything under it is touched (PartMissing, kind unplanned_part)."""
+    marked = np.ascontiguousarray(rgb).copy()
+    for region in found.regions:  # the person sees which region is meant
+        u0, v0, u1, v1 = region["bbox_px"]
+        cv2.rectangle(marked, (u0, v0), (u1 - 1, v1 - 1), (255, 0, 255), 2)
+    sha = hooks.save_image(encode_png(marked))
+    message = (f"the camera sees {found.shown()} on the product; the plan has no part of that "
+               "colour, and the next steps may lie under it")
+    hooks.step_started(start, plan.disassembly_steps[start])
+    hooks.step_progress(start, "waiting", status="waiting", reason="unplanned_part",
+                        error=message)
+    raise PartMissing(message, part={"name": "part", "color": found.colour,
+                                     "regions": found.regions}, frame_sha256=sha,
+                      kind="unplanned_part")
 
 
 def remembered_order(job: JobInput, plan: Plan, hooks: JobHooks) -> None:

@@ -17,6 +17,10 @@ shows of the product, before the first step and after each one, on frames it has
   that part there), or next when none is left. `ask` asks a person instead (added steps
   only on their word); `off` leaves the plan alone (the paper's behaviour).
 - **Fewer regions than steps** stays as it was: the step that finds no part asks a person.
+- **A region of a colour no component has** on the product (a part the drawing left out,
+  the lid of a plan that forgot it) makes the job ask a person before the next step acts
+  under it (prompt kind `unplanned_part`): `remove` adds a step for it first, `ignore`
+  goes on and does not ask about that colour again, `abort` stops the job.
 - **The final look.** After the last step, any region left of a colour the plan removed is
   more steps (`amend`), or the job ends `succeeded (partial)` with `left_in_place` naming
   each colour and count ("3 green cell-sized regions still on the product").
@@ -37,10 +41,11 @@ from app.pipeline.plan_entities import entity_from_plan
 from app.pipeline.schemas import Plan
 from app.vision.colors import ACHROMATIC_V, HSV_RANGES, canonical
 from app.vision.scene import view as scene_view
-from app.vision.segment import blobs
+from app.vision.segment import blobs, hsv_image
 
 SIZE_SHARE = 0.35  # of the largest region of the colour: smaller regions are not a part
 UNPLANNED = "unplanned part"  # what a region of a colour no component has is called
+CHROMA_S, CHROMA_V = 70, 40  # a pixel this saturated and bright has a colour (vision's floor)
 MAX_ADDED = 8  # steps one job may gain from the camera
 MODES = ("amend", "ask", "off")
 
@@ -89,11 +94,15 @@ def removed_parts(plan: Plan) -> dict[str, tuple[str, str]]:
     return out
 
 
-def regions(rgb: np.ndarray, heights: np.ndarray | None, colours: list[str]
-            ) -> dict[str, list[dict[str, Any]]]:
-    """Per colour, the part-sized regions of that colour on the product (see the docstring)."""
+def regions(rgb: np.ndarray, heights: np.ndarray | None, colours: list[str],
+            unplanned: list[str] | None = None) -> dict[str, list[dict[str, Any]]]:
+    """Per colour, the part-sized regions of that colour on the product (see the docstring);
+    the `unplanned` colours only when the product shows coloured pixels none of `colours`
+    explains (one cheap test instead of a mask per colour on every look)."""
     scene = scene_view(rgb, heights)
     out: dict[str, list[dict[str, Any]]] = {}
+    if unplanned and _unexplained(scene, colours):
+        colours = [*colours, *unplanned]
     for colour in colours:
         found = blobs(scene.part_mask(colour), MIN_REGION_PX)
         largest = max((b.pixels for b in found), default=0)
@@ -101,6 +110,18 @@ def regions(rgb: np.ndarray, heights: np.ndarray | None, colours: list[str]
                         "bbox_px": list(b.bbox), "pixels": b.pixels}
                        for b in found if b.pixels >= SIZE_SHARE * largest]
     return out
+
+
+def _unexplained(scene: Any, colours: list[str]) -> bool:
+    """Whether a part-sized patch of saturated pixels stands on the product outside every
+    mask of `colours`."""
+    if scene.product is None:
+        return False
+    hsv = hsv_image(scene.rgb)
+    patch = (hsv[..., 1] >= CHROMA_S) & (hsv[..., 2] >= CHROMA_V) & scene.product
+    for colour in colours:
+        patch &= ~scene.part_mask(colour)
+    return int(patch.sum()) >= MIN_REGION_PX
 
 
 def tally(plan: Plan, start: int, seen: dict[str, list[dict[str, Any]]],
@@ -165,12 +186,13 @@ def left_in_place(counts: list[Count]) -> list[dict[str, Any]]:
 class Reconciler:
     """One job's reconciliation: the mode, what the plan removes, what it added so far."""
 
-    def __init__(self, mode: str, plan: Plan):
+    def __init__(self, mode: str, plan: Plan, ignored: list[str] | None = None):
         self.mode = mode
+        self.ignored = set(ignored or [])  # colours a person said to leave (answer 'ignore')
         # Greys, black and white are not counted: the case, the table, shading and highlights
         # all give regions of them (a silver battery would be counted three times).
         self.parts = {c: p for c, p in removed_parts(plan).items() if c not in ACHROMATIC_V}
-        self.watched = [*self.parts, *unplanned_colours(plan)]
+        self.unknown_colours = unplanned_colours(plan)
         self.added: list[int] = []  # steps the camera added, as the plan now stands
         self.gave_up: set[str] = set()  # colours of steps skipped or failed: not re-added
         self.looked_at: int | None = None  # the `start` of the last look
@@ -180,7 +202,7 @@ class Reconciler:
              ) -> Amendment | None:
         """Compare the steps from `start` on with the frame; amend the plan in place when the
         mode says so (the caller records it)."""
-        seen = regions(rgb, heights, self.watched)
+        seen = regions(rgb, heights, list(self.parts), self.unknown_colours)
         self.counts = tally(plan, start, seen, self.parts)
         self.looked_at = start
         if self.mode != "amend":
@@ -196,6 +218,11 @@ class Reconciler:
         colour = colour_of(plan, text)
         if colour is not None:
             self.gave_up.add(colour)
+
+    def unplanned(self) -> list[Count]:
+        """Regions of a colour no component has, seen by the last look and not ignored."""
+        return [c for c in self.counts
+                if c.part == UNPLANNED and c.seen and c.colour not in self.ignored]
 
     def left(self) -> list[dict[str, Any]]:
         """What the last look (after the last step) saw left of the removed colours."""

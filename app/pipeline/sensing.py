@@ -50,7 +50,22 @@ def _table_pixels(heights: np.ndarray, marker: np.ndarray) -> np.ndarray:
 
 
 def prepare(frame: Frame, info: CellInfo, pose: geometry.Pose | None = None) -> Sensed:
-    """The frame's pose, heights and colour-corrected pixels (read-only arrays)."""
+    """The frame's pose, heights and colour-corrected pixels (read-only arrays). The same
+    frame prepared twice (the verification frame the plan check reads is the next step's
+    frame: a camera whose scene did not move returns it again) is prepared once."""
+    global _last
+    if pose is None and _last is not None and _last[0] is frame and _last[1] is info:
+        return _last[2]
+    sensed = _prepare(frame, info, pose)
+    if pose is None:
+        _last = (frame, info, sensed)
+    return sensed
+
+
+_last: tuple[Frame, CellInfo, Sensed] | None = None  # the last frame prepared, and its result
+
+
+def _prepare(frame: Frame, info: CellInfo, pose: geometry.Pose | None) -> Sensed:
     pose = pose or geometry.frame_pose(frame, info)
     marker = marker_quad(pose, frame.K, frame.dist, info.marker_length)
     heights = geometry.surface_heights(frame, info, pose)

@@ -384,6 +384,14 @@ def amend_steps(db: Database, job_id: str, owner: str, steps: list[str], start: 
                                               **record})
 
 
+def update_plan(db: Database, job_id: str, owner: str, fields: dict[str, Any]) -> None:
+    """Merge `fields` into the job's stored plan (a person's answer about a region)."""
+    with db.write() as s:
+        job = owned_job(s, job_id, owner)
+        job.plan, job.updated_at = {**(job.plan or {}), **fields}, time.time()
+        s.add(job)
+
+
 def update_step(db: Database, job_id: str, owner: str, index: int, *,
                 event: tuple[str, dict] | None = None, **fields: Any) -> None:
     """Set fields of one step (and append an event) in one transaction."""

@@ -17,6 +17,14 @@ from app.store.queries import Admission, add_event, admit, clock, end_steps, loc
 from app.store.tables import TERMINAL_STATES, HumanPrompt, Job
 
 CHOICES = ["placed", "skip", "abort"]
+# A region of a colour the plan does not know (app/pipeline/reconcile.py): remove it first,
+# leave it, or stop.
+UNPLANNED_CHOICES = ["remove", "ignore", "abort"]
+
+
+def choices_for(kind: str) -> list[str]:
+    """The answers a prompt of this kind takes."""
+    return UNPLANNED_CHOICES if kind == "unplanned_part" else CHOICES
 # The settings an expired prompt follows, named in the error so a reader knows what to change.
 TIMEOUT_SETTING = "ACTFLEX_PROMPT_TIMEOUT_S"
 POLICY_SETTING = "ACTFLEX_PROMPT_TIMEOUT_POLICY"
@@ -29,7 +37,7 @@ def ask_human(db: Database, job_id: str, owner: str, *, step_index: int, kind: s
         job = owned_job(s, job_id, owner)
         now = clock(s)
         prompt = HumanPrompt(job_id=job_id, step_index=step_index, kind=kind, question=question,
-                             part=part, frame_sha256=frame_sha256, choices=CHOICES,
+                             part=part, frame_sha256=frame_sha256, choices=choices_for(kind),
                              created_at=now, expires_at=now + timeout_s)
         s.add(prompt)
         s.flush()
@@ -144,7 +152,8 @@ def expire_prompts(db: Database, policy: str) -> int:
                 prompt.status = "expired"
                 s.add(prompt)
             elif policy == "skip":  # the resumed worker skips the step (`take_answer`)
-                _settle(s, prompt, job, {"choice": "skip", "simulate": False}, now, "expired")
+                choice = "ignore" if prompt.kind == "unplanned_part" else "skip"
+                _settle(s, prompt, job, {"choice": choice, "simulate": False}, now, "expired")
             else:
                 _fail_job(s, prompt, job, now)
         return len(stale)
