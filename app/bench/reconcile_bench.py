@@ -4,9 +4,11 @@ Each product at each placement runs as in-process jobs (SQLite, pybullet DIRECT,
 modules) with three plans: `right` (the symbolic decoder's own), `one` (a fake goal model on
 127.0.0.1 that gives one copy of each repeated part: one cell where FB has four) and `no-lid`
 (one that leaves the lid out), each with `pipeline.reconcile` "amend" and "off", one after
-the other so that a busy moment of the machine falls on both. A row per job: its status and
-outcome label, whether the camera added steps, what the final look left, metrics.all and
-wall time; the summary per plan, product and mode.
+the other so that a busy moment of the machine falls on both. A job that asks about a region
+the plan does not name gets the answer 'remove' (what a person would say of a lid) and runs
+on. A row per job: its status, the questions it asked, its outcome label, the steps the camera
+added, what the final look left, metrics.all and wall time (of its first run); the summary per
+plan, product and mode.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import statistics
 import sys
 import tempfile
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -23,12 +26,15 @@ from app.bench.grid import PAPER_PLACEMENTS
 from app.bench.inprocess import run_one
 from app.bench.rows import write_rows
 from app.config import Settings
+from app.jobs.runner import run_job
 from app.llm.registry import build_registry
 from app.store import queries as q
 from app.store.db import open_database
 from app.store.outcome import job_outcome
+from app.store.questions import answer_prompt, list_prompts
 
-COLUMNS = ["plan", "mode", "robot", "product", "x", "y", "z", "status", "outcome", "steps",
+COLUMNS = ["plan", "mode", "robot", "product", "x", "y", "z", "status", "asked", "outcome",
+           "steps",
            "added", "left_in_place", "all", "wall_s"]
 PLANS = {"right": None, "one": Faults(plan_copies=1), "no-lid": Faults(plan_forgets=("lid",))}
 
@@ -78,16 +84,35 @@ def _one(db: Any, settings: Settings, registry: Any, plan: str, mode: str, robot
          product: str, placement: dict[str, float], models: dict[str, str]) -> dict[str, Any]:
     run = run_one(db, settings, registry, product, placement, robot=robot, models=models,
                   pipeline={"reconcile": mode})
+    asked = _answer_remove(db, settings, registry, run)
     job, steps = q.job_with_steps(db, run["id"])
     left = (job.result or {}).get("left_in_place") or []
     row = {"plan": plan, "mode": mode, "robot": robot, "product": product,
-           **{k: placement.get(k, 0.0) for k in ("x", "y", "z")}, "status": run["status"],
+           **{k: placement.get(k, 0.0) for k in ("x", "y", "z")}, "status": job.status,
+           "asked": asked,
            "outcome": job_outcome(job.status, steps, left)["label"], "steps": len(steps),
            "added": len((job.plan or {}).get("added_from_camera") or []),
            "left_in_place": "; ".join(x["words"] for x in left),
-           "all": (run["metrics"] or {}).get("all"), "wall_s": run["wall_s"]}
+           "all": ((job.result or {}).get("metrics") or {}).get("all"),
+           "wall_s": run["wall_s"]}
     print("  ".join(f"{k}={row[k]}" for k in COLUMNS), file=sys.stderr)
     return row
+
+
+def _answer_remove(db: Any, settings: Settings, registry: Any, run: dict[str, Any]) -> int:
+    """A person's answer to each region the plan does not name: 'remove' (what they would say
+    of a lid), then the job runs on; how many such questions the job asked."""
+    asked = 0
+    while asked < 3 and q.get_job(db, run["id"]).status == "paused":
+        open_prompts = [p for p in list_prompts(db, run["id"])
+                        if p.status == "open" and p.kind == "unplanned_part"]
+        if not open_prompts:
+            break
+        answer_prompt(db, run["id"], open_prompts[0].id, "remove")
+        asked += 1
+        claimed = q.claim_job(db, "bench", 600, 3)
+        run_job(db, settings, registry, claimed, "bench", threading.Event())
+    return asked
 
 
 def summarise(rows: list[dict[str, Any]]) -> list[str]:
