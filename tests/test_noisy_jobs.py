@@ -49,7 +49,8 @@ def run(service, drawing: bytes, model: str, scene: str = "SB",
                           files={"cad_image": ("d.png", drawing, "image/png")})
         assert response.status_code == 202, response.text
         job = wait_for_job(c, response.json()["id"], 180)
-        return job, c.get(f"/api/jobs/{job['id']}/trace").json()
+        trace = c.get(f"/api/jobs/{job['id']}/trace").json()
+        return job, [t for t in trace if t["module"] != "reconcile"]  # the model calls
 
 
 def test_a_harshly_noisy_model_still_finishes_the_job(service, sb_drawing):

@@ -62,7 +62,12 @@ def submit(client: httpx.Client, drawing: bytes, models: dict[str, str]) -> str:
 def run_on(server, drawing: bytes, model_id: str) -> tuple[dict, list[dict]]:
     with server.client() as c:
         job = wait_for_job(c, submit(c, drawing, dict.fromkeys(MODULES, model_id)), 90)
-        return job, c.get(f"/api/jobs/{job['id']}/trace").json()
+        return job, model_calls(c.get(f"/api/jobs/{job['id']}/trace").json())
+
+
+def model_calls(trace: list[dict]) -> list[dict]:
+    """The trace's model calls, without the camera's checks of the plan (module reconcile)."""
+    return [t for t in trace if t["module"] != "reconcile"]
 
 
 def assert_good_sb_run(job: dict, trace: dict, provider: str) -> None:
@@ -138,7 +143,7 @@ def test_a_rerun_replays_the_recorded_answers_to_the_same_actions(server, models
         created = c.post(f"/api/jobs/{job['id']}/rerun")
         assert created.status_code == 202, created.text
         rerun = wait_for_job(c, created.json()["id"], 90)
-        trace = c.get(f"/api/jobs/{rerun['id']}/trace").json()
+        trace = model_calls(c.get(f"/api/jobs/{rerun['id']}/trace").json())
         events = c.get(f"/api/jobs/{rerun['id']}/events").text
     assert rerun["status"] == "succeeded", (rerun["reason"], rerun["error"])
     assert rerun["models"] == dict.fromkeys(MODULES, f"replay:{job['id']}")
@@ -155,7 +160,7 @@ def test_a_rerun_can_swap_one_module(server, openai_job):
                          json={"models": {"perception": "symbolic"}})
         assert created.status_code == 202, created.text
         rerun = wait_for_job(c, created.json()["id"], 90)
-        trace = c.get(f"/api/jobs/{rerun['id']}/trace").json()
+        trace = model_calls(c.get(f"/api/jobs/{rerun['id']}/trace").json())
     assert rerun["status"] == "succeeded", (rerun["reason"], rerun["error"])
     assert rerun["models"]["perception"] == "symbolic"
     assert {t["provider"] for t in trace if t["module"] == "perception"} == {"symbolic"}

@@ -49,7 +49,8 @@ def otel_trace(job: Job, steps: list[Step], calls: list[ModelCall]) -> dict[str,
                                    step.status in ("succeeded", "failed"))))
     for call in calls:
         parent = step_spans.get(call.step_index, root) if call.step_index is not None else root
-        spans.append(_call_span(trace_id, job.id, parent, call))
+        spans.append(_check_span(trace_id, job.id, parent, call) if call.module == "reconcile"
+                     else _call_span(trace_id, job.id, parent, call))
     return {"resourceSpans": [{
         "resource": {"attributes": _attributes({"service.name": "actflex"})},
         "scopeSpans": [{"scope": {"name": "actflex.trace", "version": "1"}, "spans": spans}],
@@ -91,6 +92,19 @@ def _call_span(trace_id: str, job_id: str, parent: str, call: ModelCall) -> dict
     return _span(trace_id, _span_id(job_id, f"call/{call.id}"), parent,
                  f"chat {call.model}", start, call.created_at, CLIENT, attrs,
                  _status(call.ok, "; ".join(errors)[:500], True))
+
+
+def _check_span(trace_id: str, job_id: str, parent: str, call: ModelCall) -> dict[str, Any]:
+    """The camera's check of the plan (app/pipeline/reconcile.py): no model, no chat."""
+    parsed = call.parsed or {}
+    attrs = {"actflex.call.id": call.id, "actflex.module": call.module,
+             "actflex.step_index": call.step_index, "actflex.check.input": call.prompt,
+             "actflex.check.decision": parsed.get("decision"),
+             "actflex.check.result": json.dumps(parsed, sort_keys=True)}
+    start = call.created_at - call.latency_ms / 1000
+    return _span(trace_id, _span_id(job_id, f"call/{call.id}"), parent,
+                 f"reconcile: {parsed.get('decision', 'checked')}", start, call.created_at,
+                 INTERNAL, attrs, _status(True, None, True))
 
 
 def _span(trace_id: str, span_id: str, parent: str | None, name: str, start: float,

@@ -266,7 +266,7 @@ def reconcile_with(checker: Reconciler, plan: Plan, start: int, frame: Frame, in
     (app/pipeline/reconcile.py)."""
     started = time.perf_counter()
     sensed = prepare(frame, info)
-    amended = checker.look(plan, start, sensed.frame.rgb, sensed.heights)
+    amended = checker.look(plan, start, sensed, info)
     look_ms = round((time.perf_counter() - started) * 1000.0, 1)
     if amended is not None:
         why = "; ".join(c.words() for c in amended.counts)

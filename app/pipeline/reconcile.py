@@ -9,8 +9,9 @@ shows of the product, before the first step and after each one, on frames it has
   are the case, the table, shading and highlights too, so they are not counted), the
   regions of that colour on the product (`SceneView.part_mask`: the colour's pixels
   standing on the product's footprint, no ground truth) of a part's size (at least
-  SIZE_SHARE of the largest such region, so a sliver beside a bigger part does not count),
-  against the steps still to come that remove a part of that colour.
+  SIZE_SHARE of the largest region of that colour this job has seen, so a sliver beside a
+  bigger part, or left where a part was, does not count), against the steps still to come
+  that remove a part of that colour.
 - **More regions than steps** (four green cell-sized regions, one step for a cell left):
   `amend` adds a step per extra region, copying the step that names that part, right after
   the last step still to come of that colour (its place in a removable order: the plan put
@@ -36,15 +37,19 @@ from typing import Any
 
 import numpy as np
 
+from app.pipeline.cell import CellInfo
+from app.pipeline.grips import base_xy
 from app.pipeline.keypoint_check import MIN_REGION_PX
 from app.pipeline.plan_entities import entity_from_plan
 from app.pipeline.schemas import Plan
+from app.pipeline.sensing import Sensed
 from app.vision.colors import ACHROMATIC_V, HSV_RANGES, canonical
 from app.vision.scene import view as scene_view
 from app.vision.segment import blobs, hsv_image
 
 SIZE_SHARE = 0.35  # of the largest region of the colour: smaller regions are not a part
 UNPLANNED = "unplanned part"  # what a region of a colour no component has is called
+DEPOSIT_NEAR_M = 0.12  # a region centred this near the deposit point lies in the tray
 CHROMA_S, CHROMA_V = 70, 40  # a pixel this saturated and bright has a colour (vision's floor)
 MAX_ADDED = 8  # steps one job may gain from the camera
 MODES = ("amend", "ask", "off")
@@ -94,22 +99,43 @@ def removed_parts(plan: Plan) -> dict[str, tuple[str, str]]:
     return out
 
 
-def regions(rgb: np.ndarray, heights: np.ndarray | None, colours: list[str],
-            unplanned: list[str] | None = None) -> dict[str, list[dict[str, Any]]]:
+def regions(sensed: Sensed, info: CellInfo, colours: list[str],
+            unplanned: list[str] | None = None, sizes: dict[str, int] | None = None
+            ) -> dict[str, list[dict[str, Any]]]:
     """Per colour, the part-sized regions of that colour on the product (see the docstring);
     the `unplanned` colours only when the product shows coloured pixels none of `colours`
-    explains (one cheap test instead of a mask per colour on every look)."""
-    scene = scene_view(rgb, heights)
+    explains (one cheap test instead of a mask per colour on every look). `sizes`: the
+    largest region of each colour earlier looks saw, kept up to date here: a part's size is
+    judged against it too, so a sliver left after the part went (an arm's link, an edge)
+    does not count as another part. A region in the deposit tray (within DEPOSIT_NEAR_M of
+    the cell's deposit point) is a part already removed, wherever the product's footprint
+    reaches."""
+    sizes = sizes if sizes is not None else {}
+    scene = scene_view(sensed.frame.rgb, sensed.heights)
     out: dict[str, list[dict[str, Any]]] = {}
     if unplanned and _unexplained(scene, colours):
         colours = [*colours, *unplanned]
     for colour in colours:
-        found = blobs(scene.part_mask(colour), MIN_REGION_PX)
-        largest = max((b.pixels for b in found), default=0)
+        found = [b for b in blobs(scene.part_mask(colour), MIN_REGION_PX)
+                 if not _in_deposit(b, sensed, info)]
+        largest = sizes[colour] = max([sizes.get(colour, 0), *(b.pixels for b in found)])
         out[colour] = [{"centroid_px": [round(b.centroid[0], 1), round(b.centroid[1], 1)],
                         "bbox_px": list(b.bbox), "pixels": b.pixels}
                        for b in found if b.pixels >= SIZE_SHARE * largest]
     return out
+
+
+def _in_deposit(blob: Any, sensed: Sensed, info: CellInfo) -> bool:
+    """Whether the region's pixels lie, in the base frame, about the deposit point."""
+    vs, us = np.nonzero(blob.mask)
+    pick = np.linspace(0, len(us) - 1, min(200, len(us))).astype(int)
+    points = base_xy(np.stack([us[pick], vs[pick]], axis=1).astype(float), sensed.frame, info,
+                     sensed.pose)
+    points = points[np.isfinite(points).all(axis=1)]
+    if not len(points):
+        return False
+    centre = np.median(points, axis=0)
+    return float(np.hypot(*(centre - np.asarray(info.deposit[:2])))) < DEPOSIT_NEAR_M
 
 
 def _unexplained(scene: Any, colours: list[str]) -> bool:
@@ -193,16 +219,16 @@ class Reconciler:
         # all give regions of them (a silver battery would be counted three times).
         self.parts = {c: p for c, p in removed_parts(plan).items() if c not in ACHROMATIC_V}
         self.unknown_colours = unplanned_colours(plan)
+        self.sizes: dict[str, int] = {}  # the largest region of each colour seen so far
         self.added: list[int] = []  # steps the camera added, as the plan now stands
         self.gave_up: set[str] = set()  # colours of steps skipped or failed: not re-added
         self.looked_at: int | None = None  # the `start` of the last look
         self.counts: list[Count] = []
 
-    def look(self, plan: Plan, start: int, rgb: np.ndarray, heights: np.ndarray | None
-             ) -> Amendment | None:
+    def look(self, plan: Plan, start: int, sensed: Sensed, info: CellInfo) -> Amendment | None:
         """Compare the steps from `start` on with the frame; amend the plan in place when the
         mode says so (the caller records it)."""
-        seen = regions(rgb, heights, list(self.parts), self.unknown_colours)
+        seen = regions(sensed, info, list(self.parts), self.unknown_colours, self.sizes)
         self.counts = tally(plan, start, seen, self.parts)
         self.looked_at = start
         if self.mode != "amend":
