@@ -553,3 +553,30 @@ def test_the_robot_form_dry_runs_a_template_and_says_what_is_wrong(server, page,
     with server.client() as c:
         assert "form_probe" not in [r["name"] for r in c.get("/api/robots").json()]
     assert page.errors == []
+
+
+def test_steps_the_camera_added_are_marked_in_the_plan(server_factory, browser):
+    """A goal model that decodes one cell where DB has two: the plan shows the step the camera
+    added, and the job reads as a plain success because the final look saw the task done."""
+    from app.bench.fake_models import FakeModelServer, Faults
+
+    fake = FakeModelServer("openai", faults=Faults(plan_copies=1)).start()
+    server = server_factory(ACTFLEX_WORKERS="1", ACTFLEX_OPENAI_BASE_URL=fake.url)
+    page = browser.new_page(viewport=WIDE)
+    page.set_default_timeout(60_000)
+    try:
+        with server.client() as c:
+            job_id = submit_api(c, c.get("/api/scenes/DB/cad").content, scene="DB",
+                                models=json.dumps({"goal": "openai:fake"}))
+            open_job(page, server, job_id)
+            wait_badge(page, "^succeeded$", timeout=120_000)
+            added = page.locator("#plan li:has(.chip.added)")
+            assert added.count() == 1
+            assert "added from the camera" in added.first.text_content()
+            assert page.locator("#outcome").is_hidden()  # a plain success: nothing left
+            job = c.get(f"/api/jobs/{job_id}").json()
+            assert job["plan"]["added_from_camera"] == [2] and len(job["steps"]) == 3
+        snap(page, "added-from-camera")
+    finally:
+        page.close()
+        fake.stop()
