@@ -12,7 +12,8 @@ import time
 import httpx
 import pytest
 
-from app.api.robots import FIELD_HELP, dry_run_elsewhere
+from app.api.dry_runs import dry_run_elsewhere
+from app.api.robots import FIELD_HELP
 from app.errors import BadInput
 from app.sim.robot import RobotTemplate, load_template
 
@@ -111,7 +112,7 @@ def test_an_unknown_robot_is_a_404(server):
 
 
 def test_a_dry_run_process_that_dies_is_a_422_not_a_500(monkeypatch):
-    import app.api.robots as robots
+    import app.api.dry_runs as robots
 
     monkeypatch.setattr(robots, "DRY_RUN_CODE", "import os; os._exit(3)")  # dies, says nothing
     with pytest.raises(BadInput) as caught:
@@ -120,7 +121,7 @@ def test_a_dry_run_process_that_dies_is_a_422_not_a_500(monkeypatch):
 
 
 def test_the_dry_run_child_has_no_environment_and_no_network(monkeypatch):
-    import app.api.robots as robots
+    import app.api.dry_runs as robots
 
     monkeypatch.setenv("PLANTED_SECRET", "sk-planted")
     probe = ("import os, json, socket\n"

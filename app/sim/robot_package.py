@@ -12,7 +12,7 @@ What an upload may hold (README, "Adding a robot"; POST /api/robots):
   strings, properties, arithmetic, comparisons, math and a few listed functions); `$(find
   pkg)` is the package's folder in the archive, `$(env ...)` and `$(eval ...)` are refused and
   `$(optenv ...)` gives its default, and includes and `xacro.load_yaml` read only the
-  archive's files. The expansion runs in a child process (`expand_xacro`) with no
+  archive's files. The expansion runs in a child process (app/sim/xacro_expand.py) with no
   environment, no network, limits, and as nobody when the service runs as root.
 - The references: `filename` of every <mesh> and <texture> (outside <gazebo> blocks, whose
   plugins name libraries): `package://<pkg>/<path>` (see `package_folders`), a path relative
@@ -28,18 +28,12 @@ rewritten to say so; the store writes both into one folder (app/store/robots.py)
 
 from __future__ import annotations
 
-import functools
 import gzip
 import io
-import json
-import logging
 import lzma
 import os
 import posixpath
-import shutil
 import stat
-import subprocess
-import sys
 import tarfile
 import tempfile
 import xml.etree.ElementTree as ET
@@ -51,22 +45,16 @@ from pathlib import Path, PurePosixPath
 from typing import IO, Literal
 
 from app.errors import BadInput, TooLarge
-
-log = logging.getLogger(__name__)
+from app.sim.sandbox import inside, public
+from app.sim.xacro_expand import expand_xacro
 
 MAX_MEMBERS = 10_000  # files and folders in one archive
-XACRO_SECONDS = 30.0
-XACRO_MEMORY = 1024 * 1024 * 1024  # the xacro child's address space, bytes
-MAX_EXPANDED = 16 * 1024 * 1024  # bytes of URDF an expansion may give
-NOBODY = 65534  # the user the xacro child becomes when the service runs as root
-CHILD_ENV = {"PYTHONUTF8": "1", "LANG": "C.UTF-8"}  # all the environment a child gets
 MESH_FORMATS = (".obj", ".stl", ".dae")  # what pybullet loads
 STORED_PREFIX = "meshes"
 ARCHIVE_SUFFIXES = (".zip", ".tar.gz", ".tgz", ".tar.xz", ".txz", ".tar.bz2", ".tar")
 # What a damaged or unsupported archive raises while it is read.
 DAMAGED = (zipfile.BadZipFile, tarfile.TarError, EOFError, zlib.error, lzma.LZMAError,
            gzip.BadGzipFile, NotImplementedError)
-APP_PARENT = Path(__file__).resolve().parents[2]  # what the xacro child imports `app` from
 
 
 @dataclass
@@ -256,178 +244,6 @@ def _declared_name(manifest: Path) -> str:
         return ""
 
 
-# ---- xacro ---------------------------------------------------------------------------------
-
-def expand_xacro(root: Path, source: Path, packages: dict[str, str]) -> bytes:
-    """`source` expanded by xacro in a child process. Expressions cannot run code (app/sim/
-    xacro_eval.py); the child is the second line of defence: no environment, an empty working
-    directory, no network (its own network namespace, by `unshare`), limits on memory, CPU
-    time, open files and file writes, and, when the service runs as root, the user nobody."""
-    shown = source.relative_to(root).as_posix()
-    code = (f"import sys; sys.path.insert(0, {str(APP_PARENT)!r}); "
-            "from app.sim.robot_package import _xacro_child; _xacro_child()")
-    with tempfile.TemporaryDirectory(prefix="actflex-xacro-", dir=_open_folder()) as scratch:
-        os.chmod(scratch, 0o755)
-        empty, staged = Path(scratch) / "cwd", Path(scratch) / "package"
-        empty.mkdir(mode=0o755)
-        if os.getuid() == 0:  # the child reads a copy as nobody, where nobody may look
-            shutil.copytree(root, staged, symlinks=True)
-            _readable_by_others(staged)
-        else:
-            staged = root
-        command = [sys.executable, "-I", "-B", "-c", code, str(staged),
-                   str(staged / source.relative_to(root)), json.dumps(packages)]
-        try:
-            done = _run_without_network(command, str(empty))
-        except subprocess.TimeoutExpired:
-            raise BadInput(f"xacro did not expand {shown} within {XACRO_SECONDS:.0f} s") from None
-    if done.returncode != 0:
-        lines = done.stderr.decode("utf-8", "replace").strip().splitlines() or ["it failed"]
-        reason = "out of memory" if "MemoryError" in lines[-1] else lines[-1]
-        if done.returncode < 0:  # killed by a limit (CPU time, memory)
-            reason = f"the expansion was stopped by a limit (signal {-done.returncode})"
-        raise BadInput(f"xacro cannot expand {shown}: "
-                       f"{public(public(reason[:400], staged), root)}")
-    # $(find pkg) gave the copy's folders: the references are checked against the original
-    return done.stdout.replace(str(staged).encode(), str(root).encode())
-
-
-def _open_folder() -> str:
-    """A folder every user may pass through (the service's own temporary folder may not be)."""
-    for folder in (tempfile.gettempdir(), "/tmp", "/dev/shm"):
-        path = Path(folder).resolve()
-        if path.is_dir() and all(os.stat(p).st_mode & 0o001 for p in (path, *path.parents)):
-            return str(path)
-    return tempfile.gettempdir()
-
-
-def _run_without_network(command: list[str], cwd: str) -> subprocess.CompletedProcess:
-    """Run the xacro child, in a network namespace of its own when this machine allows one."""
-    return subprocess.run([*no_network_prefix(), *command], capture_output=True, cwd=cwd,
-                          timeout=XACRO_SECONDS, env=CHILD_ENV, check=False)
-
-
-@functools.cache
-def no_network_prefix() -> tuple[str, ...]:
-    """`unshare --net --` (root) or `unshare --user --net --` (anyone else) if it works here,
-    else nothing (a container without the right to make namespaces; logged once)."""
-    unshare = shutil.which("unshare")
-    if unshare is not None:
-        prefix = (unshare, *(("--net",) if os.getuid() == 0 else ("--user", "--net")), "--")
-        tried = subprocess.run([*prefix, "true"], capture_output=True, timeout=10, check=False)
-        if tried.returncode == 0:
-            return prefix
-    log.warning("xacro expansions and dry runs run with the network: this machine cannot make "
-                "a network namespace (unshare)")
-    return ()
-
-
-def _readable_by_others(root: Path) -> None:
-    """Let the unprivileged child read (never write) the copied package."""
-    for folder, _dirs, files in os.walk(root):
-        os.chmod(folder, 0o755)
-        for name in files:
-            path = Path(folder) / name
-            if not path.is_symlink():
-                os.chmod(path, 0o644)
-
-
-def _xacro_child() -> None:
-    """The child's side: limits first, then xacro, then (as root) the user nobody; expand argv's
-    description to stdout, or print the reason and exit 1."""
-    import resource
-    import signal
-
-    root, source, packages = Path(sys.argv[1]), Path(sys.argv[2]), json.loads(sys.argv[3])
-    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past the limit fails, not kills
-    for limit, value in ((resource.RLIMIT_AS, XACRO_MEMORY),
-                         (resource.RLIMIT_CPU, int(XACRO_SECONDS)),
-                         (resource.RLIMIT_FSIZE, 0), (resource.RLIMIT_NOFILE, 64)):
-        resource.setrlimit(limit, (value, value))
-    # Everything an expansion imports, loaded before the user changes (nobody may not read
-    # the interpreter's folders).
-    import xml.dom.expatbuilder  # noqa: F401
-    import xml.dom.minidom  # noqa: F401
-
-    import xacro  # noqa: F401
-    import yaml  # noqa: F401
-    from xacro import substitution_args  # noqa: F401
-
-    from app.sim import xacro_eval  # noqa: F401
-    if os.getuid() == 0:
-        os.setgroups([])
-        os.setgid(NOBODY)
-        os.setuid(NOBODY)
-        resource.setrlimit(resource.RLIMIT_NPROC, (0, 0))
-    try:
-        urdf = _expand_here(root, source, packages)
-    except Exception as exc:  # whatever xacro raises, its text is the reason
-        print(_located(str(exc).replace("\n", " "), root), file=sys.stderr)
-        sys.exit(1)
-    if len(urdf) > MAX_EXPANDED:
-        print(f"the expanded URDF is over {MAX_EXPANDED} bytes", file=sys.stderr)
-        sys.exit(1)
-    sys.stdout.buffer.write(urdf)
-
-
-def _located(message: str, root: Path) -> str:
-    """The message with the file and line of the expression it names, when one is named."""
-    import re
-
-    named = re.search(r"when evaluating expression '(.+)'", message)
-    if named is None:
-        return message
-    needle = "${" + named.group(1) + "}"
-    for path in sorted(root.rglob("*.xacro")):
-        for number, line in enumerate(path.read_text(errors="replace").splitlines(), 1):
-            if needle in line:
-                return f"{path.relative_to(root).as_posix()} line {number}: {message}"
-    return message
-
-
-def _expand_here(root: Path, source: Path, packages: dict[str, str]) -> bytes:
-    """Expand `source` with xacro's substitutions held to the archive (see the module doc)."""
-    import xacro
-    from xacro import substitution_args as subst
-
-    from app.sim import xacro_eval
-
-    def find(pkg: str) -> str:
-        if pkg not in packages:
-            raise subst.SubstitutionException(f"$(find {pkg}): the archive has no package "
-                                              f"{pkg!r}")
-        return str(root / packages[pkg])
-
-    def no_env(name: str) -> str:
-        raise subst.SubstitutionException(f"$(env {name}) is not supported: packages are "
-                                          "expanded without an environment")
-
-    def no_eval(_expression: str, _context: dict) -> str:
-        raise subst.SubstitutionException("$(eval ...) is not supported: write the "
-                                          "expression as ${...}")
-
-    def held_to_archive(spec: str) -> str:
-        path = plain_abs_filename(spec)
-        if not inside(Path(os.path.realpath(path)), root):
-            raise xacro.XacroException(f"{spec!r} is outside the archive; xacro may read only "
-                                       "the archive's files")
-        return path
-
-    plain_abs_filename = xacro.abs_filename_spec
-    subst._eval_find = find  # xacro 2.2.0 looks these up at call time
-    subst._eval_env = no_env
-    subst._eval_optenv = lambda name, default="": default
-    subst._eval = no_eval
-    xacro.abs_filename_spec = held_to_archive  # includes and load_yaml go through it
-    xacro.root_dir = str(root)  # what $(cwd) gives
-    xacro_eval.install(xacro)  # ${...} without Python's eval
-    # process_file without its banner, which would name the scratch folder
-    xacro.init_stacks(str(source))
-    doc = xacro.parse(None, str(source))
-    xacro.process_doc(doc)
-    return doc.toprettyxml(indent="  ", encoding="utf-8")
-
-
 # ---- references ----------------------------------------------------------------------------
 
 def rewrite_references(urdf: bytes, root: Path, base: str, packages: dict[str, str], *,
@@ -545,11 +361,3 @@ def _named_in(root: Path, found: str, keyword: bytes) -> list[str]:
     return out
 
 
-def inside(path: Path, root: Path) -> bool:
-    """Whether `path`, taken literally ('..' folded), lies in `root`."""
-    return Path(os.path.normpath(path)).is_relative_to(root)
-
-
-def public(text: str, root: Path) -> str:
-    """`text` with the scratch folder's path left out: files as named from the archive root."""
-    return text.replace(str(root) + os.sep, "").replace(str(root), ".")
