@@ -9,12 +9,10 @@ The loop knows nothing of databases or simulators: it gets a `Cell`, a `ModuleCa
 from __future__ import annotations
 
 import hashlib
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from typing import Any, Protocol
 
-import cv2
 import numpy as np
 
 from app.errors import (
@@ -41,10 +39,10 @@ from app.pipeline.memory import (
     summary,
 )
 from app.pipeline.plan_entities import entity_from_plan
-from app.pipeline.reconcile import Reconciler
+from app.pipeline.reconcile import Reconciler, reconcile_with
 from app.pipeline.rules import action_problem, enforce
 from app.pipeline.schemas import Action, Entity, Keypoint, Matching, Plan
-from app.pipeline.sensing import Sensed, prepare
+from app.pipeline.sensing import Sensed, encode_png, prepare
 from app.pipeline.verify import Verdict, verify
 from app.vision.colors import canonical
 from app.vision.scene import view as scene_view
@@ -137,14 +135,6 @@ class JobInput:
     # "amend" adds steps for parts the plan missed, "off" runs the plan as decoded.
     reconcile: str = "amend"
     ignored_colours: list[str] | None = None  # unplanned colours a person said to leave
-
-
-def encode_png(rgb: np.ndarray) -> bytes:
-    """PNG bytes of an RGB image."""
-    ok, buf = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
-    if not ok:
-        raise ValueError("could not encode frame")
-    return buf.tobytes()
 
 
 def image_input(rgb: np.ndarray) -> ImageInput:
@@ -258,44 +248,6 @@ def run_one(step: Step, job: JobInput, plan: Plan) -> bool:
         raise
     hooks.step_finished(index, "succeeded", **fields)
     return True
-
-
-def reconcile_with(checker: Reconciler, plan: Plan, start: int, frame: Frame, info: CellInfo,
-                   hooks: JobHooks) -> None:
-    """Look at the product in `frame` against the steps from `start` on; record an amendment
-    (app/pipeline/reconcile.py)."""
-    started = time.perf_counter()
-    sensed = prepare(frame, info)
-    amended = checker.look(plan, start, sensed, info)
-    look_ms = round((time.perf_counter() - started) * 1000.0, 1)
-    if amended is not None:
-        why = "; ".join(c.words() for c in amended.counts)
-        hooks.plan_amended(plan, start, {**amended.record(why), "look_ms": look_ms})
-    else:
-        hooks.plan_checked(start, {"seen": [c.record() for c in checker.counts],
-                                   "look_ms": look_ms})
-    unknown = checker.unplanned() if checker.mode == "amend" else []
-    if unknown and start < len(plan.disassembly_steps):
-        ask_about_unplanned(unknown[0], plan, start, sensed.frame.rgb, hooks)
-
-
-def ask_about_unplanned(found: Any, plan: Plan, start: int, rgb: np.ndarray,
-                        hooks: JobHooks) -> None:
-    """A region no component explains stands on the product: park the next step and ask a
-    person what it is before anything under it is touched (PartMissing, kind unplanned_part)."""
-    marked = np.ascontiguousarray(rgb).copy()
-    for region in found.regions:  # the person sees which region is meant
-        u0, v0, u1, v1 = region["bbox_px"]
-        cv2.rectangle(marked, (u0, v0), (u1 - 1, v1 - 1), (255, 0, 255), 2)
-    sha = hooks.save_image(encode_png(marked))
-    message = (f"the camera sees {found.shown()} on the product; the plan has no part of that "
-               "colour, and the next steps may lie under it")
-    hooks.step_started(start, plan.disassembly_steps[start])
-    hooks.step_progress(start, "waiting", status="waiting", reason="unplanned_part",
-                        error=message)
-    raise PartMissing(message, part={"name": "part", "color": found.colour,
-                                     "regions": found.regions}, frame_sha256=sha,
-                      kind="unplanned_part")
 
 
 def remembered_order(job: JobInput, plan: Plan, hooks: JobHooks) -> None:

@@ -32,27 +32,32 @@ so a region nothing can remove cannot keep the job going.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+import cv2
 import numpy as np
 
-from app.pipeline.cell import CellInfo
+from app.errors import PartMissing
+from app.pipeline.cell import CellInfo, Frame
 from app.pipeline.grips import base_xy
 from app.pipeline.keypoint_check import MIN_REGION_PX
 from app.pipeline.plan_entities import entity_from_plan
 from app.pipeline.schemas import Plan
-from app.pipeline.sensing import Sensed
+from app.pipeline.sensing import Sensed, encode_png, prepare
 from app.vision.colors import ACHROMATIC_V, HSV_RANGES, canonical
 from app.vision.scene import view as scene_view
 from app.vision.segment import blobs, hsv_image
 
-SIZE_SHARE = 0.35  # of the largest region of the colour: smaller regions are not a part
+SIZE_SHARE = 0.35  # of the largest region of its colour seen: smaller ones are not a part
 UNPLANNED = "unplanned part"  # what a region of a colour no component has is called
 DEPOSIT_NEAR_M = 0.12  # a region centred this near the deposit point lies in the tray
 CHROMA_S, CHROMA_V = 70, 40  # a pixel this saturated and bright has a colour (vision's floor)
 MAX_ADDED = 8  # steps one job may gain from the camera
-MODES = ("amend", "ask", "off")
+
+if TYPE_CHECKING:
+    from app.pipeline.loop import JobHooks
 
 
 @dataclass
@@ -253,3 +258,41 @@ class Reconciler:
     def left(self) -> list[dict[str, Any]]:
         """What the last look (after the last step) saw left of the removed colours."""
         return left_in_place(self.counts)
+
+
+def reconcile_with(checker: Reconciler, plan: Plan, start: int, frame: Frame, info: CellInfo,
+                   hooks: JobHooks) -> None:
+    """Look at the product in `frame` against the steps from `start` on; record an amendment
+    (app/pipeline/reconcile.py)."""
+    started = time.perf_counter()
+    sensed = prepare(frame, info)
+    amended = checker.look(plan, start, sensed, info)
+    look_ms = round((time.perf_counter() - started) * 1000.0, 1)
+    if amended is not None:
+        why = "; ".join(c.words() for c in amended.counts)
+        hooks.plan_amended(plan, start, {**amended.record(why), "look_ms": look_ms})
+    else:
+        hooks.plan_checked(start, {"seen": [c.record() for c in checker.counts],
+                                   "look_ms": look_ms})
+    unknown = checker.unplanned() if checker.mode == "amend" else []
+    if unknown and start < len(plan.disassembly_steps):
+        ask_about_unplanned(unknown[0], plan, start, sensed.frame.rgb, hooks)
+
+
+def ask_about_unplanned(found: Any, plan: Plan, start: int, rgb: np.ndarray,
+                        hooks: JobHooks) -> None:
+    """A region no component explains stands on the product: park the next step and ask a
+    person what it is before anything under it is touched (PartMissing, kind unplanned_part)."""
+    marked = np.ascontiguousarray(rgb).copy()
+    for region in found.regions:  # the person sees which region is meant
+        u0, v0, u1, v1 = region["bbox_px"]
+        cv2.rectangle(marked, (u0, v0), (u1 - 1, v1 - 1), (255, 0, 255), 2)
+    sha = hooks.save_image(encode_png(marked))
+    message = (f"the camera sees {found.shown()} on the product; the plan has no part of that "
+               "colour, and the next steps may lie under it")
+    hooks.step_started(start, plan.disassembly_steps[start])
+    hooks.step_progress(start, "waiting", status="waiting", reason="unplanned_part",
+                        error=message)
+    raise PartMissing(message, part={"name": "part", "color": found.colour,
+                                     "regions": found.regions}, frame_sha256=sha,
+                      kind="unplanned_part")

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+import cv2
 import numpy as np
 
 from app.pipeline import geometry
@@ -82,3 +83,11 @@ def _prepare(frame: Frame, info: CellInfo, pose: geometry.Pose | None) -> Sensed
     corrected = frame if rgb is frame.rgb else replace(frame, rgb=rgb)
     return Sensed(frame=corrected, raw=frame, pose=pose, heights=heights, marker=marker,
                   balance=balance, table_rgb=table_rgb)  # type: ignore[arg-type]
+
+
+def encode_png(rgb: np.ndarray) -> bytes:
+    """PNG bytes of an RGB image."""
+    ok, buf = cv2.imencode(".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
+    if not ok:
+        raise ValueError("could not encode frame")
+    return buf.tobytes()
