@@ -9,6 +9,8 @@ import json
 import os
 import sys
 import tempfile
+from collections import OrderedDict
+from collections.abc import Awaitable, Callable
 
 from app.errors import ActFlexError, BadInput
 from app.sim import validate
@@ -80,3 +82,30 @@ def dry_run_child(answer_fd: int) -> None:
         answer = ["crash", f"{type(exc).__name__}: {exc}"]
     with os.fdopen(answer_fd, "w") as out:
         out.write(json.dumps(answer))
+
+
+# --- reports of existing robots, kept by template -------------------------------------------
+
+MAX_REPORTS = 32  # each report carries two PNGs; older ones are computed again when asked
+MAX_DRY_RUNS = 2  # at once, of different robots: each takes a core
+kept: OrderedDict[tuple, dict] = OrderedDict()
+running: dict[tuple, asyncio.Task] = {}
+
+
+async def cached_report(key: tuple, compute: Callable[[], Awaitable[dict]]) -> dict:
+    """The report kept under `key`, else computed once: requests meanwhile wait for the same
+    run, and one that goes away does not stop it."""
+    if key in kept:
+        kept.move_to_end(key)
+        return kept[key]
+    task = running.get(key)
+    if task is None or task.get_loop() is not asyncio.getrunning_loop():
+        task = asyncio.ensure_future(compute())
+        running[key] = task
+        task.add_done_callback(lambda done: running.pop(key, None)
+                               if running.get(key) is done else None)
+    report = await asyncio.shield(task)
+    kept[key] = report
+    while len(kept) > MAX_REPORTS:
+        kept.popitem(last=False)
+    return report

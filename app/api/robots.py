@@ -10,13 +10,10 @@ event stream. `GET /robots/{name}/validation` keeps each report it computed, by 
 
 from __future__ import annotations
 
-import asyncio
 import json
 import os
 import re
 import tempfile
-from collections import OrderedDict
-from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
@@ -27,7 +24,7 @@ from starlette.concurrency import run_in_threadpool
 
 from app.api.access import actor
 from app.api.deps import DbDep, SettingsDep
-from app.api.dry_runs import dry_run_elsewhere
+from app.api.dry_runs import MAX_DRY_RUNS, cached_report, dry_run_elsewhere, kept, running
 from app.api.schemas import error_responses
 from app.errors import ActFlexError, BadInput, Busy, Conflict, Forbidden, NotFound, TooLarge
 from app.jobs.intake import use_store_robots
@@ -75,17 +72,17 @@ async def robot_validation(name: str, request: Request, db: DbDep, settings: Set
     robot has one dry run at a time (503 with Retry-After while another of it runs)."""
     template = await run_in_threadpool(_known_template, db, name)
     key = (name, json.dumps(template.model_dump(mode="json"), sort_keys=True), quick)
-    if key not in _reports and key not in _running:
+    if key not in kept and key not in running:
         caller = actor(request)
         if caller is not None and not caller.admin:
             raise Forbidden(f"the dry run of {name!r} is not computed yet and starting one "
                             "takes an admin's key (a kept report is open to every key)")
-        others = [k for k in _running if k[0] == name]
-        if others or len(_running) >= MAX_DRY_RUNS:
+        others = [k for k in running if k[0] == name]
+        if others or len(running) >= MAX_DRY_RUNS:
             raise Busy(f"{'a dry run of ' + repr(name) if others else 'the most dry runs'} "
                        "is running; try again when it is done", retry_after_s=15)
     placements = _quick_placements(template) if quick else None
-    report = await _cached_report(key, lambda: _existing_report(
+    report = await cached_report(key, lambda: _existing_report(
         template, placements, settings.robot_dry_run_timeout_s))
     return {"name": name, "validation": report, "template": template.model_dump(),
             "fields": FIELD_HELP}
@@ -306,33 +303,6 @@ async def _public_dry_run(template: RobotTemplate, names: dict[str, str],
 
 
 # --- the dry run's child process ------------------------------------------------------------
-
-# --- reports of existing robots, kept by template -------------------------------------------
-
-MAX_REPORTS = 32  # each report carries two PNGs; older ones are computed again when asked
-MAX_DRY_RUNS = 2  # at once, of different robots: each takes a core
-_reports: OrderedDict[tuple, dict] = OrderedDict()
-_running: dict[tuple, asyncio.Task] = {}
-
-
-async def _cached_report(key: tuple, compute: Callable[[], Awaitable[dict]]) -> dict:
-    """The report kept under `key`, else computed once: requests meanwhile wait for the same
-    run, and one that goes away does not stop it."""
-    if key in _reports:
-        _reports.move_to_end(key)
-        return _reports[key]
-    task = _running.get(key)
-    if task is None or task.get_loop() is not asyncio.get_running_loop():
-        task = asyncio.ensure_future(compute())
-        _running[key] = task
-        task.add_done_callback(lambda done: _running.pop(key, None)
-                               if _running.get(key) is done else None)
-    report = await asyncio.shield(task)
-    _reports[key] = report
-    while len(_reports) > MAX_REPORTS:
-        _reports.popitem(last=False)
-    return report
-
 
 def _name_check(name: str, taken: bool) -> dict:
     """The check a dry run adds: is the name still free?"""

@@ -137,11 +137,15 @@ class PollingWake(Wake):
     def run(self) -> None:
         last: int | None = None
         while not self._stopping.wait(self.POLL_S):
+            if not self.streams:  # nobody waits: no read (the next stream starts afresh)
+                last = None
+                continue
             try:
                 with self.engine.connect() as conn:
-                    if last is None:
+                    if last is None:  # streams again: a baseline, and each reads once
                         last = conn.execute(text("SELECT coalesce(max(id), 0) FROM event")
                                             ).scalar_one()
+                        self._wake_all()
                         continue
                     rows = conn.execute(text("SELECT job_id, max(id) FROM event WHERE id > :a "
                                              "GROUP BY job_id"), {"a": last}).all()
