@@ -9,7 +9,7 @@ import json
 import sys
 from pathlib import Path
 
-from app.bench.cli_trust import split_names, add_trust_parsers
+from app.bench.cli_trust import add_trust_parsers, split_names
 
 
 def _grid(args: argparse.Namespace) -> None:
