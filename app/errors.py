@@ -1,107 +1,110 @@
-"""The one exception hierarchy: modules raise these, the worker turns them into failed steps with
-their `reason`, and the API answers them with their `http_status` (app/api/problems.py)."""
+"""The one exception hierarchy, in families (the way httpx groups its errors).
+
+- `RequestError`: a request the caller can mend (bad input, unknown id, wrong state, no access,
+  too much at once). The API's edge (app/api/problems.py) maps each class to an HTTP status.
+- `StageError`: a stage of the loop could not do its work; the step fails with its `reason`.
+- `Interrupted`: somebody or something stopped the work on purpose (a safety stop, a pause, a
+  cancel, a worker shutting down). Not a failure: the job parks, pauses or ends as asked.
+- `StoreError`: the store refused (a lease lost to another worker, a schema from another version).
+
+Every class has `reason`, the short machine-readable code stored on a step or job.
+"""
 
 from __future__ import annotations
 
+from typing import Protocol
+
 
 class ActFlexError(Exception):
-    """Base class; `reason` is the short machine-readable code stored on a step or job, and
-    `http_status` the status the API answers with when a request raises it."""
+    """Base class; `reason` is the short code stored on a step or job."""
 
     reason = "error"
-    http_status = 500
 
     def __init__(self, message: str = "", *, reason: str | None = None):
         super().__init__(message or self.reason)
         if reason:
             self.reason = reason
 
-    def http_headers(self) -> dict[str, str]:
-        """Headers the API's answer carries besides the ErrorBody (none by default)."""
-        return {}
+
+# ---- requests the caller can mend ---------------------------------------------------------
 
 
-class BadInput(ActFlexError):
-    """A request the user can fix (422)."""
+class RequestError(ActFlexError):
+    """A request that cannot be served as sent."""
+
+
+class BadInput(RequestError):
+    """A request the user can fix."""
 
     reason = "bad_input"
-    http_status = 422
 
 
-class NotFound(ActFlexError):
-    """An unknown id or name (404)."""
+class NotFound(RequestError):
+    """An unknown id or name."""
 
     reason = "not_found"
-    http_status = 404
 
 
-class Conflict(ActFlexError):
-    """The resource is in the wrong state for this request (409)."""
+class Conflict(RequestError):
+    """The resource is in the wrong state for this request."""
 
     reason = "conflict"
-    http_status = 409
 
 
-class TooLarge(ActFlexError):
-    """An upload over the size or pixel limits (413)."""
+class TooLarge(RequestError):
+    """An upload over the size or pixel limits."""
 
     reason = "too_large"
-    http_status = 413
 
 
-class UnsupportedMedia(ActFlexError):
-    """An upload that is not a PNG or JPEG by content (415)."""
+class UnsupportedMedia(RequestError):
+    """An upload that is not a PNG or JPEG by content."""
 
     reason = "unsupported_media_type"
-    http_status = 415
 
 
-class Unauthorized(ActFlexError):
-    """No key, or a key that is unknown or revoked, while the service has keys (401)."""
+class Unauthorized(RequestError):
+    """No key, or a key that is unknown or revoked, while the service has keys."""
 
     reason = "unauthorized"
-    http_status = 401
-
-    def http_headers(self) -> dict[str, str]:
-        return {"WWW-Authenticate": "Bearer"}
 
 
-class Forbidden(ActFlexError):
-    """A key whose role may not do this, or a request from a foreign origin or host (403)."""
+class Forbidden(RequestError):
+    """A key whose role may not do this, or a request from a foreign origin or host."""
 
     reason = "forbidden"
-    http_status = 403
 
 
-class QueueFull(ActFlexError):
-    """Admission control: the queue, or this key's share of it, is full (429)."""
+class Overloaded(RequestError):
+    """The server holds as much as it will; `retry_after_s` says when to try again."""
 
-    reason = "queue_full"
-    http_status = 429
-
-    def __init__(self, message: str, *, retry_after_s: int):
-        super().__init__(message)
-        self.retry_after_s = retry_after_s
-
-    def http_headers(self) -> dict[str, str]:
-        return {"Retry-After": str(self.retry_after_s)}
-
-
-class Busy(ActFlexError):
-    """The server holds as much of something as it will (event streams, decodes): 503."""
-
-    reason = "busy"
-    http_status = 503
+    reason = "overloaded"
 
     def __init__(self, message: str, *, retry_after_s: int = 5):
         super().__init__(message)
         self.retry_after_s = retry_after_s
 
-    def http_headers(self) -> dict[str, str]:
-        return {"Retry-After": str(self.retry_after_s)}
+
+class QueueFull(Overloaded):
+    """Admission control: the queue, or this key's share of it, is full."""
+
+    reason = "queue_full"
 
 
-class PartNotFound(ActFlexError):
+class Busy(Overloaded):
+    """The server holds as much of something as it will (event streams, decodes)."""
+
+    reason = "busy"
+
+
+# ---- a stage could not do its work --------------------------------------------------------
+
+
+class StageError(ActFlexError):
+    """A stage of the loop failed; the step or job fails with `reason`."""
+
+
+class PartNotFound(StageError):
     """Perception or matching could not find the part in the camera image."""
 
     reason = "part_not_found"
@@ -118,51 +121,43 @@ class PartMissing(PartNotFound):
         self.part, self.frame_sha256, self.kind = part, frame_sha256, kind
 
 
-class MarkerNotFound(ActFlexError):
+class MarkerNotFound(StageError):
     """The ArUco marker is not visible, so pixels cannot be turned into robot coordinates."""
 
     reason = "marker_not_found"
 
 
-class InvalidModelOutput(ActFlexError):
+class InvalidModelOutput(StageError):
     """A module's answer failed validation on every attempt."""
 
     reason = "invalid_model_output"
-    http_status = 422
 
 
-class DecodeFailed(ActFlexError):
+class DecodeFailed(StageError):
     """The drawing decoder found no parts to remove."""
 
     reason = "decode_failed"
-    http_status = 422
 
 
-class MotionFailed(ActFlexError):
-    """Execution failed; reason is one of unreachable, no_path, grip_failed, dropped."""
+class MotionFailed(StageError):
+    """Execution failed; reason is one of unreachable, no_path, grip_failed, dropped, ..."""
 
     reason = "motion_failed"
 
 
-class RuleViolation(ActFlexError):
+class RuleViolation(StageError):
     """An action broke the cell's rules (app/pipeline/rules.py) and was not executed."""
 
     reason = "rule_violation"
 
 
-class SafetyStop(ActFlexError):
-    """A person pressed stop: motion halted mid-action; the job parks until resumed."""
+class StepSkipped(StageError):
+    """A rule from the knowledge library forbids the step's part; the step is skipped."""
 
-    reason = "safety_stop"
-
-
-class Cancelled(ActFlexError):
-    """The job was cancelled while running."""
-
-    reason = "cancelled"
+    reason = "rule"
 
 
-class ModelUnavailable(ActFlexError):
+class ModelUnavailable(StageError):
     """A model server could not deliver an answer: down, hung past the deadline, refusing the
     request, rate limiting beyond the deadline, or sending an oversized or malformed reply.
 
@@ -171,9 +166,70 @@ class ModelUnavailable(ActFlexError):
     """
 
     reason = "model_unavailable"
-    http_status = 502
 
     def __init__(self, message: str = "", *, reason: str | None = None,
                  attempts: list[dict] | None = None):
         super().__init__(message, reason=reason)
         self.attempts = attempts or []
+
+
+# ---- the work was interrupted on purpose --------------------------------------------------
+
+
+class Interrupted(ActFlexError):
+    """Work stopped because somebody asked; the job's state says what happens next."""
+
+
+class Halt(Protocol):
+    """The signal a safety stop sets (a threading.Event, or anything that says it is set)."""
+
+    def is_set(self) -> bool: ...
+
+
+class SafetyStop(Interrupted):
+    """A person pressed stop: motion halted mid-action; the job parks until resumed."""
+
+    reason = "safety_stop"
+
+
+class PauseRequested(Interrupted):
+    """A user asked to pause the job; it parks at the next step boundary."""
+
+    reason = "paused"
+
+
+class Cancelled(Interrupted):
+    """The job was cancelled while running."""
+
+    reason = "cancelled"
+
+
+class WorkerStopping(Interrupted):
+    """The worker was asked to shut down; the job goes back to the queue at a step boundary."""
+
+    reason = "worker_stopping"
+
+
+# ---- the store refused --------------------------------------------------------------------
+
+
+class StoreError(ActFlexError):
+    """The store cannot do what was asked."""
+
+
+class LeaseLost(StoreError):
+    """The worker no longer owns the job (its lease expired and another worker took it)."""
+
+    reason = "lease_lost"
+
+
+class SchemaMismatch(StoreError):
+    """The database's revision is not the one this code was written for."""
+
+    reason = "schema_mismatch"
+
+
+def by_name(name: str) -> type[ActFlexError]:
+    """The class of that name in this module (ActFlexError for an unknown one)."""
+    found = globals().get(name)
+    return found if isinstance(found, type) and issubclass(found, ActFlexError) else ActFlexError

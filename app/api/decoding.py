@@ -23,7 +23,7 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from app.config import Settings
-from app.errors import ActFlexError, Busy, TooLarge
+from app.errors import ActFlexError, Busy, TooLarge, by_name
 from app.pipeline.schemas import Plan
 
 log = logging.getLogger(__name__)
@@ -64,19 +64,21 @@ def _decode_here(data: bytes, task: str, model_id: str) -> tuple[str, Any]:
     try:
         return "plan", decode_plan(job, caller).model_dump(mode="json")
     except MemoryError:
-        return "error", {"status": 413, "reason": TooLarge.reason,
+        return "error", {"kind": "TooLarge", "reason": TooLarge.reason,
                          "message": "decoding this drawing needs more memory than a decode may "
                                     f"take ({settings.decode_memory_mb} MB, "
                                     "ACTFLEX_DECODE_MEMORY_MB); send a smaller image"}
     except ActFlexError as exc:
-        return "error", {"status": exc.http_status, "reason": exc.reason, "message": str(exc)}
+        return "error", {"kind": type(exc).__name__, "reason": exc.reason, "message": str(exc)}
 
 
 def _raised(error: dict[str, Any]) -> ActFlexError:
     """The child's error as the API's exception (same status, reason and message)."""
-    exc = ActFlexError(error["message"], reason=error["reason"])
-    exc.http_status = error["status"]
-    return exc
+    kind = by_name(error["kind"])
+    try:
+        return kind(error["message"], reason=error["reason"])
+    except TypeError:  # a class that wants more than a message: its family's base will do
+        return ActFlexError(error["message"], reason=error["reason"])
 
 
 class DecodePool:

@@ -14,10 +14,34 @@ from fastapi.responses import JSONResponse, Response
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from app.api.schemas import ERROR_DESCRIPTIONS, ErrorBody
+from app import errors
 from app.errors import ActFlexError
 from app.store.db import DISK_FULL, LOCKED, sqlite_says
 
 MAX_LISTED = 10  # field problems spelled out in `detail`; `errors` has them all
+
+# The HTTP status of each error family member; the nearest class in an error's MRO decides,
+# and anything unlisted (a stage failing inside a request) is a 500.
+STATUS: dict[type[ActFlexError], int] = {
+    errors.BadInput: 422, errors.NotFound: 404, errors.Conflict: 409, errors.TooLarge: 413,
+    errors.UnsupportedMedia: 415, errors.Unauthorized: 401, errors.Forbidden: 403,
+    errors.QueueFull: 429, errors.Busy: 503, errors.InvalidModelOutput: 422,
+    errors.DecodeFailed: 422, errors.ModelUnavailable: 502,
+}
+
+
+def http_status(exc: ActFlexError) -> int:
+    """The status the API answers `exc` with."""
+    return next((STATUS[k] for k in type(exc).__mro__ if k in STATUS), 500)
+
+
+def http_headers(exc: ActFlexError) -> dict[str, str]:
+    """Headers the answer to `exc` carries besides the ErrorBody."""
+    if isinstance(exc, errors.Unauthorized):
+        return {"WWW-Authenticate": "Bearer"}
+    if isinstance(exc, errors.Overloaded):
+        return {"Retry-After": str(exc.retry_after_s)}
+    return {}
 
 
 def error_response(status: int, detail: str, reason: str, *, errors: list | None = None,
@@ -46,7 +70,7 @@ def validation_detail(errors: list[dict[str, Any]]) -> str:
 
 
 def add_error_handlers(app: FastAPI) -> None:
-    """Answer every error with an ErrorBody; an ActFlexError with its class's http_status.
+    """Answer every error with an ErrorBody; an ActFlexError with its class's status (STATUS).
 
     Some errors come from the framework, not a route: FastAPI's validation 422 (documented as
     HTTPValidationError, answered as an ErrorBody now), the 400 for a body that cannot be
@@ -56,7 +80,7 @@ def add_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(ActFlexError)
     async def _actflex_error(_request: Request, exc: ActFlexError) -> JSONResponse:
-        return error_response(exc.http_status, str(exc), exc.reason, headers=exc.http_headers())
+        return error_response(http_status(exc), str(exc), exc.reason, headers=http_headers(exc))
 
     @app.exception_handler(RequestValidationError)
     async def _invalid_request(_request: Request, exc: RequestValidationError) -> JSONResponse:

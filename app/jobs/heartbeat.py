@@ -7,6 +7,7 @@ import threading
 import time
 
 from app.config import Settings
+from app.errors import LeaseLost
 from app.store import control
 from app.store import queries as q
 from app.store.db import Database
@@ -84,7 +85,7 @@ class Heartbeat(threading.Thread):
                 self.cancel_requested, self.pause_requested = requests.cancel, requests.pause
                 if requests.stop and not self.halt.is_set():
                     self._halt()
-            except q.LeaseLost:
+            except LeaseLost:
                 self.lease_lost = True
                 return
             except Exception:  # a busy database must not kill the heartbeat; retry next beat

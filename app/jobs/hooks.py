@@ -8,7 +8,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-from app.errors import Cancelled, SafetyStop
+from app.errors import Cancelled, LeaseLost, PauseRequested, SafetyStop, WorkerStopping
 from app.jobs.heartbeat import Heartbeat
 from app.jobs.memory import JobMemory
 from app.pipeline.schemas import Plan
@@ -17,14 +17,6 @@ from app.sim.scoring import perception_error
 from app.store import queries as q
 from app.store.db import Database
 from app.store.outcome import task_warnings
-
-
-class PauseRequested(Exception):
-    """A user asked to pause the job; it parks at the next step boundary."""
-
-
-class WorkerStopping(Exception):
-    """The worker was asked to shut down; the job goes back to the queue at a step boundary."""
 
 
 @dataclass
@@ -99,7 +91,7 @@ class StoreHooks:
         """Store the frames recorded so far mid-motion (the cell calls this every ~0.25 s)."""
         try:
             self.store_frames(self.step)
-        except q.LeaseLost:
+        except LeaseLost:
             pass  # the heartbeat has seen it too; check_cancel ends the job at the next step
 
     def step_started(self, index: int, text: str) -> None:
@@ -157,7 +149,7 @@ class StoreHooks:
     def check_cancel(self) -> None:
         self.check_halt()  # a safety stop comes before any other request
         if self.heartbeat.lease_lost:
-            raise q.LeaseLost(self.job_id)
+            raise LeaseLost(self.job_id)
         if self.heartbeat.cancel_requested:
             raise Cancelled("cancelled by request")
         if self.heartbeat.pause_requested:

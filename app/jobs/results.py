@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from app.errors import LeaseLost
 from app.sim.cell import SimCell
 from app.store import queries as q
 from app.store.db import Database
@@ -37,6 +38,6 @@ def finish_scored(db: Database, job: Job, owner: str, status: str, cell: SimCell
                   "left_out": sorted(cell.withheld), "left_in_place": left_in_place or []}
     try:
         q.finish_job(db, job.id, owner, status=status, result=result, reason=reason, error=error)
-    except q.LeaseLost:
+    except LeaseLost:
         return LOST
     return status

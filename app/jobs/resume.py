@@ -19,7 +19,7 @@ def finish_stopped_step(cell: SimCell, hooks: StoreHooks, index: int, policy: st
 
     Stopped again, the job parks again; a failed hand-off follows the step failure policy."""
     result = cell.finish_held()
-    if result.reason == "safety_stop":
+    if result.stopped:
         raise SafetyStop("stopped by request while carrying the part on")
     outcome = result.record(resumed=True)
     if not result.ok:

@@ -11,10 +11,18 @@ import logging
 import threading
 
 from app.config import Settings
-from app.errors import ActFlexError, Cancelled, PartMissing, SafetyStop
+from app.errors import (
+    ActFlexError,
+    Cancelled,
+    LeaseLost,
+    PartMissing,
+    PauseRequested,
+    SafetyStop,
+    WorkerStopping,
+)
 from app.jobs.answers import apply_answer, ask_about
 from app.jobs.heartbeat import Heartbeat
-from app.jobs.hooks import PauseRequested, StoreHooks, WorkerStopping
+from app.jobs.hooks import StoreHooks
 from app.jobs.intake import find_product
 from app.jobs.memory import JobMemory
 from app.jobs.options import SceneOptions
@@ -96,7 +104,7 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         hooks.check_halt()  # stopped in the last step's verification: it parks all the same
         return finish_scored(db, job, owner, "succeeded", cell,
                              left_in_place=hooks.left_in_place)
-    except q.LeaseLost:
+    except LeaseLost:
         log.warning("job %s: lease lost, another worker owns it now", job.id)
         return LOST
     except WorkerStopping:
@@ -114,8 +122,6 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         _last_frame(cell, hooks)
         return finish_scored(db, job, owner, "cancelled", cell, reason="cancelled")
     except ActFlexError as exc:
-        if exc.reason == "safety_stop":  # a halted tick outside the loop (setup, going home)
-            return _park_halted(db, job, owner, cell, hooks, heartbeat)
         return finish_scored(db, job, owner, "failed", cell, reason=exc.reason, error=str(exc))
     except Exception as exc:  # a bug must still end the job, with the error kept
         log.exception("job %s crashed", job.id)

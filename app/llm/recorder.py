@@ -12,11 +12,11 @@ import time
 from collections.abc import Callable
 from concurrent.futures import Future, wait
 from dataclasses import dataclass, field
-from typing import Any, Protocol, TypeVar
+from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
-from app.errors import ActFlexError, InvalidModelOutput, ModelUnavailable, SafetyStop
+from app.errors import ActFlexError, Halt, InvalidModelOutput, ModelUnavailable, SafetyStop
 from app.llm.answers import parse_answer
 from app.llm.base import ImageInput, ModuleRequest, ModuleResponse, Provider
 from app.llm.images import POINT_FIELDS, Prepared, marked, prepare
@@ -27,12 +27,6 @@ TraceSink = Callable[[dict[str, Any]], int]
 ImageSink = Callable[[bytes], str]  # stores an image, returns its sha256
 # How often a call waiting for its provider looks at the safety-stop signal.
 HALT_POLL_S = 0.01
-
-
-class Halt(Protocol):
-    """A safety-stop signal (a threading.Event, or anything that says whether it is set)."""
-
-    def is_set(self) -> bool: ...
 
 
 @dataclass

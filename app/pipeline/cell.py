@@ -12,6 +12,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from app.errors import SafetyStop
 from app.pipeline.schemas import Action
 
 
@@ -58,6 +59,11 @@ class ActionResult:
     sim_time: float = 0.0  # simulated seconds the motion took
     segments: list[dict[str, Any]] = field(default_factory=list)  # per motion segment figures
     max_penetration_mm: float = 0.0  # deepest robot/cup contact with the scene while executing
+
+    @property
+    def stopped(self) -> bool:
+        """Whether a safety stop halted the motion (the arm braked where it was)."""
+        return self.reason == SafetyStop.reason
 
     def record(self, **extra: Any) -> dict[str, Any]:
         """The step's stored `outcome`: these fields and any `extra` ones."""

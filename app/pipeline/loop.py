@@ -21,7 +21,11 @@ from app.errors import (
     MotionFailed,
     PartMissing,
     PartNotFound,
+    PauseRequested,
     SafetyStop,
+    StepSkipped,
+    StoreError,
+    WorkerStopping,
 )
 from app.llm.base import ImageInput
 from app.llm.recorder import ModuleCaller, Prompt
@@ -87,12 +91,6 @@ class JobHooks(Protocol):
     def plan_reordered(self, plan: Plan, index: int, why: str = "rehearsal") -> None:
         """The steps from `index` on run in the plan's new order: a rehearsal moved one ahead,
         or memory gave an order that worked (`why` says which)."""
-
-
-class StepSkipped(ActFlexError):
-    """A rule from the knowledge library forbids the step's part; the step is skipped."""
-
-    reason = "rule"
 
 
 class Reorder(Exception):
@@ -241,6 +239,8 @@ def run_one(step: Step, job: JobInput, plan: Plan) -> bool:
         hooks.step_progress(index, "waiting", status="waiting", reason=exc.reason,
                             error=str(exc))
         raise
+    except (PauseRequested, WorkerStopping, StoreError):
+        raise  # the job parks, goes back to the queue or belongs to another worker now
     except ActFlexError as exc:
         hooks.step_finished(index, "failed", reason=exc.reason, error=str(exc))
         if isinstance(exc, MotionFailed) and job.on_motion_failure == "continue":
@@ -393,7 +393,7 @@ def act_once(step: Step, entity: Entity, references: list[Reference],
     if rehearsal is not None:
         outcome["rehearsal"] = rehearsal
     step.progress("outcome", outcome=outcome)
-    if result.reason == "safety_stop":
+    if result.stopped:
         raise SafetyStop("stopped by request during the motion")
     # A stop from here on waits for the verification renders (the arm is home and is not
     # commanded again): a step stopped after its motion would run again on resume and look

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 import pybullet as p
 
-from app.errors import BadInput, MotionFailed
+from app.errors import BadInput, MotionFailed, SafetyStop
 from app.pipeline.cell import ActionResult, CellInfo, Frame
 from app.pipeline.schemas import Action
 from app.sim.arm import Arm
@@ -244,7 +244,7 @@ class SimCell:
             else:
                 motion.drag(action)
             ok, reason, message = True, None, action.description
-        except MotionFailed as exc:
+        except (MotionFailed, SafetyStop) as exc:
             failure = self._after_failure(exc)
             ok, reason, message = False, failure.reason, str(failure)
         motion.phase("loop")
@@ -252,14 +252,14 @@ class SimCell:
                             segments=list(motion.segments),
                             max_penetration_mm=round(motion.max_penetration * 1000.0, 2))
 
-    def _after_failure(self, exc: MotionFailed) -> MotionFailed:
+    def _after_failure(self, exc: MotionFailed | SafetyStop) -> MotionFailed | SafetyStop:
         """Back home with the cup empty after a failed motion, unless the arm was stopped: a
         stopped arm stays put, holding what it holds. Returns the failure to report."""
-        if exc.reason == "safety_stop":
+        if isinstance(exc, SafetyStop):
             return exc
         try:
             self.motion.recover()
-        except MotionFailed as stopped:  # stopped on the way home: it stays there
+        except SafetyStop as stopped:  # stopped on the way home: it stays there
             return stopped
         return exc
 
@@ -359,7 +359,7 @@ class SimCell:
         motion.segments, t0 = [], motion.time
         try:
             motion.finish_held(np.asarray(self.deposit_world, float))
-        except MotionFailed as exc:
+        except (MotionFailed, SafetyStop) as exc:
             failure = self._after_failure(exc)
             return ActionResult(ok=False, reason=failure.reason, message=str(failure),
                                 sim_time=motion.time - t0, segments=list(motion.segments))

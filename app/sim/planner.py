@@ -6,14 +6,13 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol
 
 import numpy as np
 from ompl import base as ob
 from ompl import geometric as og
 from ompl import util as ou
 
-from app.errors import BadInput, MotionFailed
+from app.errors import BadInput, Halt, MotionFailed, SafetyStop
 
 ou.setLogLevel(ou.LOG_ERROR)  # OMPL is chatty at INFO; failures are reported as MotionFailed
 
@@ -65,12 +64,6 @@ def planner_class(name: str) -> type:
     return found
 
 
-class Halt(Protocol):
-    """A safety-stop signal (a threading.Event, or anything that says whether it is set)."""
-
-    def is_set(self) -> bool: ...
-
-
 def plan_joint_path(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                     is_valid: Callable[[np.ndarray], bool], *, time_limit: float = 1.0,
                     seed: int = 0, planner: str = "RRTConnect",
@@ -107,7 +100,7 @@ def plan_joint_path(start: np.ndarray, goal: np.ndarray, lower: np.ndarray, uppe
     remaining = max(0.01, time_limit - (time.perf_counter() - t0))
     solved = setup.solve(_termination(remaining, halt))
     if halt is not None and halt.is_set():
-        raise MotionFailed("safety stop while planning", reason="safety_stop")
+        raise SafetyStop("safety stop while planning")
     if not (solved and setup.haveExactSolutionPath()):
         raise MotionFailed(f"no collision-free path found in {time_limit:.2f} s", reason="no_path")
     # Shortcutting only: SimpleSetup.simplifySolution adds B-spline smoothing, which costs

@@ -16,13 +16,13 @@ from typing import Any
 import numpy as np
 import pybullet as p
 
-from app.errors import MotionFailed
+from app.errors import Halt, MotionFailed, SafetyStop
 from app.pipeline.schemas import Action
 from app.sim.arm import DOWN, Arm
 from app.sim.collision import CollisionChecker, Contact
 from app.sim.gripper import VacuumCup
 from app.sim.motion import sample_path, trapezoid_duration, trapezoid_position
-from app.sim.planner import Halt, plan_joint_path, planner_class
+from app.sim.planner import plan_joint_path, planner_class
 from app.sim.robot import RobotTemplate
 from app.sim.world import Scene
 
@@ -119,9 +119,9 @@ class Motion:
         return self.halt is not None and self.halt.is_set()
 
     def check_halt(self) -> None:
-        """MotionFailed('safety_stop') once a stop is asked for: nothing commands the arm after."""
+        """SafetyStop once a stop is asked for: nothing commands the arm after."""
         if self.halted():
-            raise MotionFailed("safety stop", reason="safety_stop")
+            raise SafetyStop("safety stop")
 
     def phase(self, name: str) -> None:
         """Say what the motion is doing now (for the record of a halt)."""
@@ -133,7 +133,7 @@ class Motion:
         if self.halted():
             # Safety stop: the arm brakes where the last tick left it; the cup keeps its seal.
             self.arm.brake()
-            raise MotionFailed("safety stop", reason="safety_stop")
+            raise SafetyStop("safety stop")
         if q is not None:
             self.arm.drive(q, qd)
         self.cup.follow()
@@ -280,8 +280,8 @@ class Motion:
             try:
                 qs.append(self._ik(start + (target - start) * k / n, seed=qs[-1],
                                    nullspace=False))
-            except MotionFailed as exc:
-                if exc.reason == "safety_stop" or stop_on is None or k == 1:
+            except MotionFailed:
+                if stop_on is None or k == 1:
                     raise
                 # A search for contact may end where the arm runs out of reach.
                 dist, n = dist * (k - 1) / n, k - 1
@@ -437,9 +437,7 @@ class Motion:
         try:
             self.cartesian(self.arm.tool_point() + np.array([0.0, 0.0, 0.05]), "recover_lift")
             self.move_joint(self.arm.home, "recover_home", released)
-        except MotionFailed as exc:
-            if exc.reason == "safety_stop":
-                raise  # a stopped arm stays where it braked, even half-way home
+        except MotionFailed:  # a SafetyStop passes: a stopped arm stays where it braked
             # A real cell would need an operator here; the simulator puts the arm back home.
             self.arm.drive(self.arm.home)
             self.cup.follow()

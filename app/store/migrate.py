@@ -19,15 +19,12 @@ from alembic.runtime.migration import MigrationContext
 from alembic.script import ScriptDirectory
 from sqlalchemy import Connection, inspect, text
 
+from app.errors import SchemaMismatch
 from app.store.db import Database
 
 MIGRATIONS = Path(__file__).resolve().parent / "migrations"
 # Any constant: the key of the advisory lock PostgreSQL upgraders take.
 ADVISORY_KEY = 7_140_718
-
-
-class SchemaMismatch(RuntimeError):
-    """The database's revision is not the one this code was written for."""
 
 
 def _config(conn: Connection | None = None) -> Config:

@@ -19,7 +19,7 @@ from sqlalchemy import text as sql
 from sqlalchemy.dialects.postgresql import insert as pg_insert
 from sqlmodel import Session, select
 
-from app.errors import Conflict, NotFound, QueueFull
+from app.errors import Conflict, LeaseLost, NotFound, QueueFull
 from app.store.db import Database, make_restart_safe
 from app.store.events import EVENT_TYPES
 from app.store.outcome import NOT_RUN, UNFINISHED, job_outcome
@@ -68,10 +68,6 @@ def locked_job(s: Session, job_id: str) -> Job:
     if job is None:
         raise NotFound(f"no job {job_id}")
     return job
-
-
-class LeaseLost(Exception):
-    """The worker no longer owns the job (its lease expired and another worker took it)."""
 
 
 # ---- blobs -------------------------------------------------------------------------------
