@@ -13,8 +13,8 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from app.api.schemas import ERROR_DESCRIPTIONS, ErrorBody
 from app import errors
+from app.api.schemas import ERROR_DESCRIPTIONS, ErrorBody
 from app.errors import ActFlexError
 from app.store.db import DISK_FULL, LOCKED, sqlite_says
 
