@@ -66,7 +66,7 @@ def test_no_usable_primitive_is_bad_input() -> None:
 
 def test_a_missing_part_is_recognised_however_the_model_names_it():
     """The matching prompt describes the part ('the blue lid'); a model may echo that."""
-    from app.pipeline.loop import _names_part
+    from app.pipeline.modules import _names_part
     from app.pipeline.schemas import Entity
 
     lid = Entity(name="lid", color="blue", type="lid")

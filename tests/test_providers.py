@@ -25,7 +25,7 @@ from app.llm.recorder import ModuleCaller
 from app.llm.registry import Registry, build_registry
 from app.llm.replay import ReplayProvider
 from app.pipeline import prompting
-from app.pipeline.loop import image_input
+from app.pipeline.job import image_input
 from app.pipeline.schemas import Entity, Keypoint
 
 KEY = "sk-test-do-not-leak-4711"

@@ -180,10 +180,10 @@ SMALL = ProductSpec(name="SMALL", title="Two small cells", task="Remove the cell
 
 
 def test_a_move_from_off_the_perceived_part_is_asked_for_again(store, monkeypatch):
-    from app.pipeline import loop
+    from app.pipeline import grip_choice, modules, rehearse
 
     asked = []
-    real = loop.generate_action
+    real = modules.generate_action
 
     def sloppy(step, entity, point, references, previous=None):
         """The action module, 4.5 cm off towards the product's middle on a first ask."""
@@ -196,7 +196,8 @@ def test_a_move_from_off_the_perceived_part_is_asked_for_again(store, monkeypatc
 
     validate_product(SMALL)
     monkeypatch.setitem(PRODUCTS, "SMALL", SMALL)
-    monkeypatch.setattr(loop, "generate_action", sloppy)
+    for module in (grip_choice, rehearse):  # the two places that ask the action module
+        monkeypatch.setattr(module, "generate_action", sloppy)
     db, settings, registry = store
     run = run_one(db, settings, registry, "SMALL", {}, pipeline={"rehearse": True,
                                                                  "memory": False})

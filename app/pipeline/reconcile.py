@@ -57,7 +57,7 @@ CHROMA_S, CHROMA_V = 70, 40  # a pixel this saturated and bright has a colour (v
 MAX_ADDED = 8  # steps one job may gain from the camera
 
 if TYPE_CHECKING:
-    from app.pipeline.loop import JobHooks
+    from app.pipeline.job import JobHooks
 
 
 @dataclass

@@ -1,0 +1,83 @@
+"""The grip choice of a step: which grips to try (remembered, perceived, searched) and the
+action at each in turn, rehearsed first when the job rehearses, until the cup seals."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Any
+
+from app.pipeline import grips
+from app.pipeline.cell import ActionResult
+from app.pipeline.job import Step
+from app.pipeline.knowledge import Reference
+from app.pipeline.memory import Recollection, remembered_grip
+from app.pipeline.modules import generate_action
+from app.pipeline.rehearse import PREDICTED_FAILURE, rehearse_action
+from app.pipeline.rules import enforce
+from app.pipeline.schemas import Entity
+from app.pipeline.sensing import Sensed
+from app.vision.scene import view as scene_view
+
+
+def grip_candidates(step: Step, entity: Entity, sensed: Sensed, refined: tuple[float, float],
+                    point: tuple[float, float, float],
+                    recalled: list[Recollection] | None) -> Iterator[grips.Grip]:
+    """The grips to try for this step (grips.candidates): a remembered one, the perceived
+    point, the search. The top face is measured once, and only when a grip needs it."""
+    frame, pose, info = sensed.frame, sensed.pose, step.info
+    scene = scene_view(frame.rgb, sensed.heights)
+    faces: list[grips.TopFace | None] = []
+
+    def locate(offset: tuple[float, float], source: str) -> grips.Grip | None:
+        if not faces:
+            faces.append(grips.measure_face(scene, entity.color, refined, frame, info, pose))
+        face = faces[0]
+        return None if face is None else grips.grip_at(face, offset, source, scene, frame,
+                                                       info, pose)
+
+    perceived = grips.Grip(pixel=refined, point=point, offset=(0.0, 0.0), offset_m=(0.0, 0.0),
+                           source="perceived")
+    best = remembered_grip(recalled or [])
+    remembered = (best.grip_offset[0], best.grip_offset[1]) if best and best.grip_offset else None
+    return grips.candidates(perceived, remembered, locate)
+
+
+def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
+                 previous: str | None, tries: Iterator[grips.Grip]
+                 ) -> tuple[ActionResult, dict[str, Any]]:
+    """Run the step's action at each grip in turn until the cup seals; the last result and
+    the outcome, which lists every grip tried (point, offset, why it was tried, how it went).
+
+    With a rehearser, each action is first tried in the private world (`rehearse_action`); a
+    grip whose rehearsal fails is passed over without moving the arm. When every grip fails
+    there, the result is the last prediction's failure (no motion ran), and the step looks
+    again from a new frame like after any failure of the perceived point."""
+    hooks, tried = step.hooks, []
+    result, outcome = None, {}
+    for grip in tries:
+        if result is not None and result.reason == "grip_failed":
+            step.progress("outcome", outcome=outcome)  # the failed seal, before the next try
+        action = generate_action(step, entity, grip.point, references, previous)
+        step.progress("action", action=action.model_dump(mode="json"))
+        hooks.check_halt()
+        hooks.check_cancel()
+        enforce(action, entity, grip.point, step.info)  # the last gate: nothing else moves
+        action, prediction = rehearse_action(step, entity, grip, action, references)
+        if prediction is not None and not prediction.ok:
+            result = ActionResult(ok=False,
+                                  reason=PREDICTED_FAILURE.get(prediction.reason, "no_path"),
+                                  message=f"rehearsal: {prediction.message}")
+            tried.append({**grip.record(), "reason": "rehearsal_failed",
+                          "message": prediction.message, "rehearsed": prediction.record()})
+            outcome = result.record(grips=tried, rehearsed_only=True)
+            continue
+        result = step.cell.execute(action)
+        tried.append({**grip.record(), "reason": result.reason, "message": result.message,
+                      **({"rehearsed": prediction.record()} if prediction else {})})
+        outcome = result.record(grips=tried)
+        # Only a seal that failed is the grip's fault; any other outcome ends the turn.
+        if result.reason != "grip_failed":
+            break
+    assert result is not None  # the perceived point is always tried
+    return result, outcome
+
