@@ -1,24 +1,38 @@
 # The two commands: `make run` serves on http://127.0.0.1:8000, `make test` runs the suite.
-# Both create .venv on first use and install the project (pinned in pyproject.toml) into it.
+# Both create .venv on first use and install the project into it: pyproject.toml says what
+# it needs (in ranges), requirements.lock the exact versions installed here and in CI.
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
-STAMP := $(VENV)/.installed
+LOCK := requirements.lock
+PIP := $(BIN)/python -m pip install --quiet -c $(LOCK)
+RUN_STAMP := $(VENV)/.installed-run
+STAMP := $(VENV)/.installed-dev
 
-.PHONY: run test install lint clean browser ocr postgres
+.PHONY: run test install lint clean browser ocr postgres lock
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
 
-$(STAMP): $(BIN)/python pyproject.toml
+# `make run`: the service and its PostgreSQL driver, no development tools.
+$(RUN_STAMP): $(BIN)/python pyproject.toml $(LOCK)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	$(PIP) -e ".[postgres]"
+	touch $(RUN_STAMP)
+
+# `make test`: everything, with the test, lint, benchmark and docs tools.
+$(STAMP): $(RUN_STAMP)
+	$(PIP) -e ".[dev]"
 	touch $(STAMP)
 
 install: $(STAMP) ocr
 
-run: $(STAMP)
+run: $(RUN_STAMP)
 	$(BIN)/actflex serve
+
+# Write requirements.lock anew from what .venv holds (after changing pyproject.toml).
+lock: $(STAMP)
+	$(BIN)/python -m pip freeze --exclude-editable | grep -iv '^actflex' > $(LOCK)
 
 # The browser tests drive Debian's chromium through Playwright (which must not download a
 # browser of its own); install it when it is missing, as root or through sudo.
@@ -52,4 +66,4 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 
 clean:
-	rm -rf $(VENV) *.egg-info actflex.db actflex.db-wal actflex.db-shm
+	rm -rf $(VENV) *.egg-info build dist actflex.db actflex.db-wal actflex.db-shm

@@ -200,8 +200,32 @@ def _demo(args: argparse.Namespace) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     """Parse the command line and run the chosen subcommand."""
+    args = build_parser().parse_args(argv)
+    from app.config import get_settings
+    from app.sim.robot import use_robot_dir
+
+    use_robot_dir(get_settings().robot_dir)  # the benchmarks load robot templates here too
+    args.func(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Every subcommand, the benchmarks' included."""
+    from app.paths import release
+
     parser = argparse.ArgumentParser(prog="actflex", description=__doc__)
+    parser.add_argument("--version", action="version", version=f"actflex {release()}")
     sub = parser.add_subparsers(dest="command", required=True)
+    _add_service_commands(sub)
+    _add_store_commands(sub)
+    _add_drawing_commands(sub)
+    from app.bench.cli import add_bench_parser  # light: its handlers import lazily
+
+    add_bench_parser(sub)
+    return parser
+
+
+def _add_service_commands(sub: argparse._SubParsersAction) -> None:
+    """serve, worker and demo."""
     serve = sub.add_parser("serve", help="run the API (and its workers)")
     serve.add_argument("--host", help="bind address (default ACTFLEX_HOST or 127.0.0.1)")
     serve.add_argument("--port", type=int, help="port (default ACTFLEX_PORT or 8000)")
@@ -212,6 +236,20 @@ def main(argv: list[str] | None = None) -> None:
     worker.add_argument("--concurrency", type=int, default=1, metavar="N",
                         help="worker processes (each runs one job at a time; default 1)")
     worker.set_defaults(func=_worker)
+    demo = sub.add_parser("demo", help="run the demo job against a running server")
+    demo.add_argument("--url", default="http://127.0.0.1:8000")
+    demo.add_argument("--key", help="API key of a server that has keys (default "
+                      "ACTFLEX_API_KEY)")
+    demo.add_argument("--runs", type=int, default=1)
+    demo.add_argument("--robot", default="panda")
+    demo.add_argument("--scene", default="SB")
+    demo.add_argument("--task", default="Disassemble the battery pack")
+    demo.add_argument("--placement", default='{"x": 0, "y": 0, "z": 0}')
+    demo.set_defaults(func=_demo)
+
+
+def _add_store_commands(sub: argparse._SubParsersAction) -> None:
+    """db (migrations) and keys."""
     db = sub.add_parser("db", help="schema migrations of the store (ACTFLEX_DATABASE_URL)")
     db_sub = db.add_subparsers(dest="db_command", required=True)
     up = db_sub.add_parser("upgrade", help="bring the schema to this release (serve does it "
@@ -236,6 +274,10 @@ def main(argv: list[str] | None = None) -> None:
                         "(forgets the revoked ones)")
     revoke.add_argument("name")
     keys.set_defaults(func=_keys)
+
+
+def _add_drawing_commands(sub: argparse._SubParsersAction) -> None:
+    """render-cad and eval-cad."""
     render = sub.add_parser("render-cad", help="write a product's exploded-view drawing")
     render.add_argument("product", help="product name, or 'all'")
     render.add_argument("--out", default=".", help="output directory")
@@ -248,25 +290,6 @@ def main(argv: list[str] | None = None) -> None:
     evaluate.add_argument("--model", action="append", help="model id for the goal module "
                           "(repeat to compare models side by side; default symbolic)")
     evaluate.set_defaults(func=_eval_cad)
-    demo = sub.add_parser("demo", help="run the demo job against a running server")
-    demo.add_argument("--url", default="http://127.0.0.1:8000")
-    demo.add_argument("--key", help="API key of a server that has keys (default "
-                      "ACTFLEX_API_KEY)")
-    demo.add_argument("--runs", type=int, default=1)
-    demo.add_argument("--robot", default="panda")
-    demo.add_argument("--scene", default="SB")
-    demo.add_argument("--task", default="Disassemble the battery pack")
-    demo.add_argument("--placement", default='{"x": 0, "y": 0, "z": 0}')
-    demo.set_defaults(func=_demo)
-    from app.bench.cli import add_bench_parser  # light: its handlers import lazily
-
-    add_bench_parser(sub)
-    args = parser.parse_args(argv)
-    from app.config import get_settings
-    from app.sim.robot import use_robot_dir
-
-    use_robot_dir(get_settings().robot_dir)  # the benchmarks load robot templates here too
-    args.func(args)
 
 
 if __name__ == "__main__":

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from pathlib import Path
 from typing import Any
 
 from fastapi import Depends, FastAPI
@@ -37,14 +36,13 @@ from app.config import Settings, get_settings
 from app.jobs.executor import LocalExecutor
 from app.jobs.intake import use_store_robots
 from app.llm.registry import build_registry
+from app.paths import STATIC_DIR, release
 from app.sim.robot import use_robot_dir
 from app.store import queries as q
 from app.store.db import Database, open_database
 from app.store.keys import closed
 from app.store.stop_line import line_for
 from app.trust import check_bind
-
-STATIC_DIR = Path(__file__).resolve().parent.parent / "static"
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -77,7 +75,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             app.state.db.dispose()
 
     # The docs pages are added by add_docs, with their assets served locally (no CDN).
-    app = FastAPI(title="ACT-FLEX", version="0.1.0", lifespan=lifespan, docs_url=None,
+    app = FastAPI(title="ACT-FLEX", version=release(), lifespan=lifespan, docs_url=None,
                   redoc_url=None)
     app.state.settings = settings
     # The store opens in the lifespan, so replay looks it up on app.state at call time.

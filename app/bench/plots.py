@@ -5,7 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+try:
+    import matplotlib
+except ModuleNotFoundError as missing:  # the benchmarks' extra is not installed
+    raise SystemExit("actflex bench needs matplotlib for its plots: "
+                     "pip install 'actflex[bench]'") from missing
 
 matplotlib.use("Agg")  # files only; never a display
 

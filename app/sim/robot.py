@@ -15,8 +15,8 @@ import yaml
 from pydantic import BaseModel, Field, PrivateAttr, ValidationError, model_validator
 
 from app.errors import BadInput, NotFound
+from app.paths import TEMPLATES_DIR
 
-TEMPLATES_DIR = Path(__file__).resolve().parents[2] / "robot_templates"
 NAME_PATTERN = r"^[a-z][a-z0-9_]{0,39}$"  # a template name is also its file name
 log = logging.getLogger(__name__)
 
