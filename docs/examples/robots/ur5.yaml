@@ -1,7 +1,7 @@
 # Universal Robots UR5 with a vacuum cup on tool0, uploaded as a description package: the UR5
 # of example-robot-data 6.0.0 (its ur_description: .dae visuals, .stl collisions). Its URDF
 # refers to package://example-robot-data/robots/ur_description/..., so the archive holds a
-# folder example-robot-data/ with the package.xml and robots/ur_description/ (README, Robots):
+# folder example-robot-data/ with the package.xml and robots/ur_description/ (docs/robots.md):
 #   cd <site-packages>/cmeel.prefix/share && zip -r erd.zip example-robot-data/package.xml \
 #       example-robot-data/robots/ur_description
 #   curl -F template=@ur5.yaml -F package=@erd.zip "$URL/api/robots?dry_run=true"
