@@ -9,7 +9,7 @@ PIP := $(BIN)/python -m pip install --quiet -c $(LOCK)
 RUN_STAMP := $(VENV)/.installed-run
 STAMP := $(VENV)/.installed-dev
 
-.PHONY: run test install lint clean browser ocr postgres lock
+.PHONY: run test install lint clean browser ocr postgres lock docs
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV) || python3 -m venv $(VENV)
@@ -64,6 +64,10 @@ test: $(STAMP) browser ocr postgres
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+
+# The documentation site (mkdocs.yml, docs/) into site/; --strict fails on a broken link.
+docs: $(STAMP)
+	$(BIN)/mkdocs build --strict --site-dir site
 
 clean:
 	rm -rf $(VENV) *.egg-info build dist actflex.db actflex.db-wal actflex.db-shm

@@ -8,7 +8,7 @@
 #
 # On real machines run only `db` (or your own PostgreSQL) and `api` here, and on every other
 # host: ACTFLEX_DATABASE_URL=postgresql+psycopg://... actflex worker --concurrency N
-# (see the README, "Running on several machines").
+# (see docs/deployment.md, "Running on several machines").
 
 x-store: &store
   ACTFLEX_DATABASE_URL: postgresql+psycopg://actflex:${ACTFLEX_DB_PASSWORD:-actflex}@db:5432/actflex

@@ -14,7 +14,7 @@ name: my_robot                          # lower case, digits, _; also the file n
 #   <name>.urdf, and meshes are named by the paths the URDF gives them;
 # - an upload with `package` (a zip or tar of ROS-style package folders): the URDF or .xacro
 #   file's path from the archive root, e.g. my_arm_description/urdf/arm.urdf.xacro; kept as
-#   written. Its meshes are package://<pkg>/... or relative paths (README, "Robots").
+#   written. Its meshes are package://<pkg>/... or relative paths (docs/robots.md).
 # Simple collision geometry (boxes, capsules) plans fastest.
 urdf: kuka_iiwa/model.urdf
 # Where the base frame stands in the world (table-top) frame; rpy in radians, fixed axes.

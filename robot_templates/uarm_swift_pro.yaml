@@ -2,7 +2,7 @@
 # A desktop arm of 0.32 m reach cannot span the standard cell (product 0.5 m in front of the
 # base, deposit 0.7 m behind it), so it brings a scaled-down cell: it stands 0.22 m from the
 # product, its deposit tray (0.2 m inside) is beside it, and the placements it is tested at
-# are a few centimetres rather than the paper's 0.1 m (see README, Robots).
+# are a few centimetres rather than the paper's 0.1 m (see docs/robots.md).
 name: uarm_swift_pro
 urdf: uarm_swift_pro.urdf               # robot_templates/urdf/uarm_swift_pro.urdf
 # Facing the product: base x points along world -y.
