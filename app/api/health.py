@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 from fastapi import APIRouter, Request
 
 from app.api.access import BearerDep, caller, presented_key
+from app.api.answers import Health
 from app.api.deps import DbDep, SettingsDep
 from app.errors import Unauthorized
 from app.store import keys
@@ -13,8 +16,9 @@ from app.store import queries as q
 router = APIRouter(tags=["health"])
 
 
-@router.get("/health")
-def health(request: Request, db: DbDep, settings: SettingsDep, credentials: BearerDep) -> dict:
+@router.get("/health", response_model=Health, response_model_exclude_unset=True)
+def health(request: Request, db: DbDep, settings: SettingsDep,
+           credentials: BearerDep) -> dict[str, Any]:
     """`{"status": "ok"}` and whether a key is needed, for everyone; with a key (or while the
     service is open) also every live worker of this store on any host (by heartbeat), the
     API's own worker processes, job counts and upload limits (so the monitor checks a drawing

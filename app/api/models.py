@@ -6,13 +6,14 @@ from typing import Any
 
 from fastapi import APIRouter
 
+from app.api.answers import ModelsPublic
 from app.api.deps import RegistryDep, SettingsDep
 from app.pipeline.loop import MODULES
 
 router = APIRouter(tags=["models"])
 
 
-@router.get("/models")
+@router.get("/models", response_model=ModelsPublic, response_model_exclude_unset=True)
 def list_models(settings: SettingsDep, registry: RegistryDep) -> dict[str, Any]:
     """Defaults per module, configured model ids with their options, and each endpoint's
     reachability and served models (probed with ACTFLEX_MODEL_PROBE_TIMEOUT_S)."""

@@ -23,6 +23,7 @@ from fastapi import Path as PathParam
 from starlette.concurrency import run_in_threadpool
 
 from app.api.access import actor
+from app.api.answers import RobotReport, RobotSummary, RobotUploaded
 from app.api.deps import DbDep, SettingsDep
 from app.api.dry_runs import MAX_DRY_RUNS, cached_report, dry_run_elsewhere, kept, running
 from app.api.schemas import error_responses
@@ -46,24 +47,27 @@ from app.store.db import Database
 router = APIRouter(prefix="/robots", tags=["robots"])
 
 
-@router.get("")
-def list_robots(db: DbDep) -> list[dict]:
+@router.get("", response_model=list[RobotSummary])
+def list_robots(db: DbDep) -> list[dict[str, Any]]:
     """Every robot template, summarised."""
     use_store_robots(db)
     return [_summary(t) for t in list_templates()]
 
 
-@router.get("/{name}", responses=error_responses(404, 422))
-def get_robot(name: Annotated[str, PathParam(examples=["panda"])], db: DbDep) -> dict:
+@router.get("/{name}", response_model=RobotTemplate, responses=error_responses(404, 422))
+def get_robot(name: Annotated[str, PathParam(examples=["panda"])],
+              db: DbDep) -> dict[str, Any]:
     """One robot template in full."""
     return _known_template(db, name).model_dump()
 
 
-@router.get("/{name}/validation", responses=error_responses(403, 404, 422, 503))
+@router.get("/{name}/validation", response_model=RobotReport,
+            responses=error_responses(403, 404, 422, 503))
 async def robot_validation(name: str, request: Request, db: DbDep, settings: SettingsDep,
                            quick: bool = Query(False, description="one placement per product "
                                                "instead of every corner of the grid: a few "
-                                               "seconds instead of 10-20")) -> dict:
+                                               "seconds instead of 10-20"),
+                           ) -> dict[str, Any]:
     """The dry-run report of a robot that exists (built in or uploaded): `{"name",
     "validation": the report of app.sim.validate.dry_run, "template", "fields": what each
     template field means}`. Computed in a child process on the first request and kept for
@@ -97,7 +101,7 @@ def _known_template(db: Database, name: str) -> RobotTemplate:
     return load_template(name)
 
 
-@router.post("", status_code=201,
+@router.post("", status_code=201, response_model=RobotUploaded,
              responses={200: {"description": "dry run: the report; nothing was stored"},
                         **error_responses(409, 413, 422)})
 async def upload_robot(settings: SettingsDep, db: DbDep, response: Response,
@@ -113,7 +117,7 @@ async def upload_robot(settings: SettingsDep, db: DbDep, response: Response,
                            "archive root, e.g. ur_description/urdf/ur5.urdf"),
                        dry_run: bool = Query(False, description="validate and report, store "
                                              "nothing (200)"),
-                       ) -> dict:
+                       ) -> dict[str, Any]:
     """Add a robot once its dry run passes (201), or only report the dry run (`dry_run=true`,
     200): `{"name", "stored", "validation": the report of app.sim.validate.dry_run,
     "template"}`. A failed check stores nothing: 422 listing each one's detail and suggestion.
