@@ -31,6 +31,18 @@ def paused_with_prompt(c, job_id: str) -> dict:
     return prompt
 
 
+def _next_prompt(c, job_id: str, after_id: int, timeout: float = 60) -> dict:
+    """The open prompt of the job newer than `after_id`, once there is one."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        found = [p for p in c.get(f"/api/jobs/{job_id}/prompts").json()
+                 if p["status"] == "open" and p["id"] != after_id]
+        if found:
+            return found[0]
+        time.sleep(0.1)
+    raise AssertionError(f"job {job_id} asked nothing new in {timeout:.0f} s")
+
+
 def test_missing_cell_pauses_and_placed_lets_it_finish(server, sb_drawing):
     with server.client() as c:
         job_id = submit(c, sb_drawing, scene_options=json.dumps({"missing": ["cell"]}))
@@ -110,9 +122,11 @@ def test_placed_while_still_missing_asks_again_saying_so(server, sb_drawing):
         first = paused_with_prompt(c, job_id)
         assert not first["question"].startswith("Still missing")
         # "placed" without putting it back: the part is still not there.
-        c.post(f"/api/jobs/{job_id}/prompts/{first['id']}", json={"choice": "placed"})
-        wait_for_job(c, job_id, states=("running",), timeout=30)
-        second = paused_with_prompt(c, job_id)
+        answered = c.post(f"/api/jobs/{job_id}/prompts/{first['id']}", json={"choice": "placed"})
+        assert answered.status_code == 200, answered.text
+        # The job runs again and pauses at once (the part is still missing): wait for the new
+        # question itself, since polling may never catch the short "running" between the two.
+        second = _next_prompt(c, job_id, first["id"])
         assert second["id"] != first["id"] and second["step_index"] == first["step_index"]
         assert second["question"].startswith("Still missing: you answered 'placed' once")
         c.post(f"/api/jobs/{job_id}/prompts/{second['id']}", json={"choice": "abort"})

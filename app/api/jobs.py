@@ -16,7 +16,7 @@ from starlette.concurrency import run_in_threadpool
 
 from app.api.access import actor, submitter
 from app.api.deps import MAX_ROW_ID, AfterSeq, DbDep, RegistryDep, SettingsDep
-from app.api.schemas import ErrorBody, JobCreated, JobPublic, TraceRow, error_responses
+from app.api.schemas import ErrorBody, JobCreated, JobPublic, TraceRecord, error_responses
 from app.errors import Busy
 from app.jobs.intake import rerun_job, submit_job
 from app.jobs.options import ModelChoice, Placement, SceneOptions, form_json_schema
@@ -107,13 +107,13 @@ def rerun(job_id: str, db: DbDep, settings: SettingsDep, registry: RegistryDep,
     return JobCreated(id=job.id, status=job.status)
 
 
-@router.get("/{job_id}/trace", response_model=list[TraceRow] | dict[str, Any],
+@router.get("/{job_id}/trace", response_model=list[TraceRecord] | dict[str, Any],
             responses=error_responses(404))
 def job_trace(job_id: str, db: DbDep,
               fmt: Literal["json", "otel"] = Query(
                   "json", alias="format",
                   description="otel: OpenTelemetry GenAI spans as OTLP/JSON"),
-              ) -> list[TraceRow] | dict[str, Any]:
+              ) -> list[TraceRecord] | dict[str, Any]:
     """Every model call of the job, in order (or as one OpenTelemetry trace)."""
     if fmt == "otel":
         job, steps = q.job_with_steps(db, job_id)

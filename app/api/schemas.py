@@ -11,80 +11,49 @@ from app.store.tables import (
     TERMINAL_STATES,
     HumanPrompt,
     Job,
+    JobBase,
     JobStatus,
-    ModelCall,
+    ModelCallBase,
     PromptStatus,
     Step,
+    StepBase,
     StepStatus,
 )
 
 
-class StepPublic(BaseModel):
-    index: int
-    text: str
-    label: str = ""  # the part, numbered when steps share a name: "green cell 2"
+class StepPublic(StepBase):
+    """A step as the API shows it: the row's public fields, its label and its part."""
+
     status: StepStatus
+    label: str = ""  # the part, numbered when steps share a name: "green cell 2"
     component: str | None = None
-    entity: dict | None = None
-    keypoint: dict | None = None
-    point_3d: list | None = None
-    action: dict | None = None
-    outcome: dict | None = None
-    reason: str | None = None
-    error: str | None = None
-    frame_sha256: str | None = None
-    knowledge: list | None = None
-    verification: list | None = None
-    started_at: float | None = None
-    finished_at: float | None = None
 
     @classmethod
     def of(cls, step: Step, label: str = "", job_status: str = "") -> StepPublic:
-        data = step.model_dump(exclude={"id", "job_id"})
+        data = step.model_dump(include=set(StepBase.model_fields))
         data["status"] = shown_status(job_status, step.status)  # not_run once the job ended
         return cls(**data, label=label or step.text, component=(step.entity or {}).get("name"))
 
 
-class JobPublic(BaseModel):
-    id: str
+class JobPublic(JobBase):
+    """A job as the API shows it: the row's public fields (JobBase) and what follows from
+    them. `submitted_by` is the API key that submitted it: it, or an admin, resumes or cancels
+    the job once a safety stop parked it (None on an open service)."""
+
     status: JobStatus
-    task: str
-    robot: str
-    scene: str
-    placement: dict | None
-    scene_options: dict | None = None
-    models: dict | None
-    pipeline: dict | None = None  # fewer-calls options, None for the paper's layout
-    cad_sha256: str
-    plan: dict | None
-    steps_planned: int
-    steps_done: int
     progress: float
-    reason: str | None
-    error: str | None
-    result: dict | None
     # What the job achieved beyond its status: partial (succeeded with steps skipped or
     # failed), and the skipped, failed and not_run steps with their reasons.
     outcome: dict
     # Requests made but not yet acted on: "pause", "stop", "cancel".
     requests: list[str]
-    attempts: int
-    # The API key (its name) that submitted the job: it, or an admin, resumes or cancels the
-    # job once a safety stop parked it. None on an open service.
-    submitted_by: str | None = None
-    sim_time: float
-    created_at: float
-    started_at: float | None
-    finished_at: float | None
     steps: list[StepPublic] | None = None
 
     @classmethod
     def of(cls, job: Job, steps: list[Step] | None = None,
            counts: dict[str, int] | None = None) -> JobPublic:
         """The job; its outcome from `steps` (in full) or from step status `counts`."""
-        data = job.model_dump(exclude={"lease_owner", "lease_expires_at", "cell_state",
-                                       "pause_requested", "stop_requested",
-                                       "cancel_requested", "updated_at"})
+        data = job.model_dump(include=set(JobBase.model_fields))
         progress = job.steps_done / job.steps_planned if job.steps_planned else 0.0
         left = (job.result or {}).get("left_in_place")
         if steps is not None:
@@ -106,8 +75,10 @@ class JobCreated(BaseModel):
     status: JobStatus
 
 
-# Every field of a trace row is public (API keys never reach it), so the row is its own view.
-TraceRow = ModelCall
+class TraceRecord(ModelCallBase):
+    """One recorded module call attempt (the trace row, every field public)."""
+
+    id: int
 
 
 class PromptPublic(BaseModel):

@@ -24,8 +24,8 @@ def _json(**kw: Any) -> Any:
     return Field(default=None, sa_column=Column(JSON, **kw))
 
 
-class Job(SQLModel, table=True):
-    """One disassembly job: its inputs, state, lease and outcome."""
+class JobBase(SQLModel):
+    """A job's inputs, state and outcome: what the API shows of it (app/api/schemas.py)."""
 
     id: str = Field(primary_key=True)
     status: str = Field(default="queued", index=True)  # a JobStatus
@@ -46,26 +46,28 @@ class Job(SQLModel, table=True):
     created_at: float
     started_at: float | None = None
     finished_at: float | None = None
+    attempts: int = 0  # how many times a worker has claimed it
+    sim_time: float = 0.0
+    submitted_by: str | None = Field(default=None, index=True)  # API key name; None when open
+
+
+class Job(JobBase, table=True):
+    """One disassembly job, with what only the store and its workers read: the lease, the
+    requests not acted on yet and the cell's snapshot."""
+
     updated_at: float
     lease_owner: str | None = None
     lease_expires_at: float | None = None
-    attempts: int = 0  # how many times a worker has claimed it
     cancel_requested: bool = False
     pause_requested: bool = False
     stop_requested: bool = False  # safety stop: halt motion at the next control tick
     stop_requested_at: float | None = None  # when the last safety stop was asked for
     cell_state: dict | None = _json()  # cell snapshot after the last finished step
-    sim_time: float = 0.0
-    submitted_by: str | None = Field(default=None, index=True)  # API key name; None when open
 
 
-class Step(SQLModel, table=True):
-    """One step of a job's plan and what the loop did for it."""
+class StepBase(SQLModel):
+    """One step of a job's plan and what the loop did for it, as the API shows it."""
 
-    __table_args__ = (UniqueConstraint("job_id", "index"),)
-
-    id: int | None = Field(default=None, primary_key=True)
-    job_id: str = Field(foreign_key="job.id", index=True)
     index: int
     text: str
     status: str = "pending"  # a StepStatus
@@ -83,10 +85,19 @@ class Step(SQLModel, table=True):
     finished_at: float | None = None
 
 
-class ModelCall(SQLModel, table=True):
-    """One attempt of one module call, symbolic or neural: the trace row."""
+class Step(StepBase, table=True):
+    """A step's row: the step and the job it belongs to."""
+
+    __table_args__ = (UniqueConstraint("job_id", "index"),)
 
     id: int | None = Field(default=None, primary_key=True)
+    job_id: str = Field(foreign_key="job.id", index=True)
+
+
+class ModelCallBase(SQLModel):
+    """One attempt of one module call, symbolic or neural: every field of a trace record is
+    public (API keys never reach it)."""
+
     job_id: str | None = Field(default=None, foreign_key="job.id", index=True)
     step_index: int | None = None  # None for job-level calls (goal)
     module: str
@@ -115,6 +126,12 @@ class ModelCall(SQLModel, table=True):
     claim: int | None = None
     superseded: bool = False
     created_at: float
+
+
+class ModelCall(ModelCallBase, table=True):
+    """The trace row."""
+
+    id: int | None = Field(default=None, primary_key=True)
 
 
 class Event(SQLModel, table=True):
