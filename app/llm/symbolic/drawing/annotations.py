@@ -1,0 +1,119 @@
+"""What in a drawing is not a part: callout balloons, parts-list cells, text blocks, bold words and
+ruled tables (parts lists)."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from app.llm.symbolic.drawing.parts import Blob
+
+
+def is_annotation(blob: Blob, gray: np.ndarray) -> bool:
+    """Callout balloons (round, a number inside), parts-list cells (upright rectangles with text
+    inside) and text blocks (many glyphs) are not parts."""
+    m = blob.mask.astype(np.uint8)
+    x0, y0, x1, y1 = blob.bbox
+    # Bold lettering survives the opening as a row of letter-sized pieces.
+    n, _, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    letters = [a for x, y, w, h, a in stats[1:] if h <= 48 and w <= 1.6 * h + 4 and a >= 30]
+    if len(letters) >= 4 and sum(letters) >= 0.6 * blob.area:
+        return True
+    if y1 - y0 <= 48 and blob.color in ("black", "gray") and _a_word(gray[y0:y1, x0:x1], m):
+        return True
+    if blob.color not in ("white", "silver"):  # balloons and list cells are white inside
+        return False
+    contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    filled = cv2.drawContours(np.zeros_like(m), contours, -1, 1, cv2.FILLED)
+    dark = (gray[y0:y1, x0:x1] < 110) & (filled > 0)
+    n, _, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), connectivity=8)
+    glyphs = sum(1 for x, y, w, h, a in stats[1:] if 5 <= h <= 40 and w <= 1.6 * h + 4
+                 and a >= 8 and x > 0 and y > 0 and x + w < m.shape[1] and y + h < m.shape[0])
+    c = max(contours, key=cv2.contourArea)
+    _, radius = cv2.minEnclosingCircle(c)
+    round_ = cv2.contourArea(c) >= 0.86 * np.pi * radius ** 2
+    if glyphs >= 3 or (round_ and blob.area < 0.01 * gray.size):  # a small white disc: a balloon
+        return True
+    if glyphs == 0:
+        return False
+    upright = blob.area >= 0.95 * (x1 - x0) * (y1 - y0)
+    return round_ or upright
+
+
+def _a_word(gray: np.ndarray, mask: np.ndarray) -> bool:
+    """Whether a short dark region is a bold word whose letters the opening merged (a title
+    set tight, "TRAY" in a wide bold face): in the unopened ink it is still three or more
+    letter-high pieces side by side, none of them most of the region; a part is one piece."""
+    ink = ((gray < 110) & (cv2.dilate(mask, np.ones((3, 3), np.uint8)) > 0)).astype(np.uint8)
+    n, _, stats, _ = cv2.connectedComponentsWithStats(ink, connectivity=8)
+    h = mask.shape[0]
+    pieces = [a for _, _, _, ph, a in stats[1:] if ph >= 0.6 * h and a >= 8]
+    return len(pieces) >= 3 and max(pieces) <= 0.7 * sum(pieces)
+
+
+def ruled_tables(rgb: np.ndarray) -> list[tuple[int, int, int, int]]:
+    """Boxes of ruled tables (parts lists): at least four horizontal rules with the same ends,
+    crossed by at least two vertical rules from the first to the last. Part outlines never rule
+    a grid like that."""
+    # Rules thinner than a pixel after downscaling are grey, not black: a generous threshold,
+    # and only thin strokes count (a dark face is not a stack of rules).
+    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    dark = (gray < 160).astype(np.uint8)
+    long_ = max(40, dark.shape[1] // 25)
+    horiz = cv2.morphologyEx(dark, cv2.MORPH_OPEN, np.ones((1, long_), np.uint8))
+    horiz &= 1 - cv2.morphologyEx(horiz, cv2.MORPH_OPEN, np.ones((6, 1), np.uint8))
+    vert = cv2.morphologyEx(dark, cv2.MORPH_OPEN, np.ones((max(12, long_ // 3), 1), np.uint8))
+    vert &= 1 - cv2.morphologyEx(vert, cv2.MORPH_OPEN, np.ones((1, 6), np.uint8))
+    n, _, stats, _ = cv2.connectedComponentsWithStats(horiz, connectivity=8)
+    rules = sorted((int(x), int(y), int(x + w), int(y + h)) for x, y, w, h, _ in stats[1:])
+    out, used = [], set()
+    for i, (x0, _, x1, _) in enumerate(rules):
+        if i in used:
+            continue
+        same = [j for j, r in enumerate(rules) if abs(r[0] - x0) <= 4 and abs(r[2] - x1) <= 4]
+        if len(same) < 4:
+            continue
+        used.update(same)
+        y0, y1 = min(rules[j][1] for j in same), max(rules[j][3] for j in same)
+        cols = vert[y0:y1, x0:x1].sum(axis=0) >= 0.9 * (y1 - y0)
+        if _runs(cols) >= 2 and _paper_inside(gray, (x0, y0, x1, y1)):
+            out.append((x0, y0, x1, y1))
+    # A table whose rules run into a part's outline: the whole joined grid, checked the same way.
+    rules_mask = cv2.dilate(horiz | vert, np.ones((3, 3), np.uint8))
+    n, _, stats, _ = cv2.connectedComponentsWithStats(rules_mask, connectivity=8)
+    for x, y, w, h, _ in stats[1:]:
+        if w < long_ or h < 12:
+            continue
+        rows = horiz[y:y + h, x:x + w].sum(axis=1) >= 0.95 * w
+        cols = vert[y:y + h, x:x + w].sum(axis=0) >= 0.95 * h
+        box = (int(x), int(y), int(x + w), int(y + h))
+        if _runs(rows) >= 4 and _runs(cols) >= 2 and _paper_inside(gray, box):
+            out.append(box)
+    return out
+
+
+def _paper_inside(gray: np.ndarray, box: tuple[int, int, int, int]) -> bool:
+    """Whether a box is mostly light: a table's cells are paper with a little text in them."""
+    x0, y0, x1, y1 = box
+    return float((gray[y0:y1, x0:x1] > 190).mean()) >= 0.6
+
+
+def _runs(flags: np.ndarray) -> int:
+    """How many separate runs of True a 1-D array holds (one rule may be several px thick)."""
+    f = flags.astype(np.int8)
+    return int(((f[1:] - f[:-1]) == 1).sum() + f[0])
+
+
+def drop_tables(blobs: list[Blob]) -> list[Blob]:
+    """Drop the cells of a ruled table: light upright rectangles, three or more in a row or a
+    column with the same edges (a parts list). Parts in an exploded view are not laid out so."""
+    cells = [b for b in blobs if b.color in ("white", "silver")
+             and b.area >= 0.93 * (b.bbox[2] - b.bbox[0]) * (b.bbox[3] - b.bbox[1])]
+
+    def lined_up(a: Blob, b: Blob) -> bool:
+        same_row = abs(a.bbox[1] - b.bbox[1]) <= 3 and abs(a.bbox[3] - b.bbox[3]) <= 3
+        same_col = abs(a.bbox[0] - b.bbox[0]) <= 3 and abs(a.bbox[2] - b.bbox[2]) <= 3
+        return same_row or same_col
+
+    table = {id(a) for a in cells if sum(lined_up(a, b) for b in cells if b is not a) >= 2}
+    return [b for b in blobs if id(b) not in table]

@@ -1,0 +1,137 @@
+"""Naming the parts (drawing/vocab.py and vocabulary.yaml): a part's role from its shape and place
+(a thin plate on top is the cover, one below something a plate, boxy parts boxes, tall thin ones
+slender); the base is the part the others rest on: the widest part at the bottom, unless the
+bottom holds several equal parts (legs), in which case there is none. The task's product word
+picks the family vocabulary that names roles, and text in the drawing (drawing/text.py)
+overrides it. Parts are ordered top first, the base last."""
+
+from __future__ import annotations
+
+from app.llm.symbolic.drawing.parts import Blob
+from app.llm.symbolic.drawing.text import PartsText
+from app.llm.symbolic.drawing.vocab import Family, family_for
+
+PLATE_RATIO = 0.09  # side-face thickness / width below which a part is a plate
+METAL = ("silver", "gray", "white", "black")
+
+
+def choose_base(blobs: list[Blob]) -> Blob | None:
+    """The part the others rest on: the widest part of the bottom level, unless that level holds
+    several equal parts (a stool's legs) or something wider stands on it (then there is none)."""
+    lowest = max(blobs, key=lambda b: b.bbox[3])
+    bottom = [b for b in blobs if _same_level(b, lowest)]
+    cand = max(bottom, key=lambda b: b.area)
+    if any(o is not cand and _alike(o, cand) for o in bottom):
+        return None
+    others = [b for b in blobs if b is not cand]
+    widest = max((b.bbox[2] - b.bbox[0] for b in others), default=0)
+    return cand if cand.bbox[2] - cand.bbox[0] >= 0.6 * widest else None
+
+
+def _same_level(a: Blob, b: Blob) -> bool:
+    """Whether two parts share most of their rows (one layer of the explosion)."""
+    overlap = min(a.bbox[3], b.bbox[3]) - max(a.bbox[1], b.bbox[1])
+    return overlap >= 0.5 * min(a.bbox[3] - a.bbox[1], b.bbox[3] - b.bbox[1])
+
+
+def _alike(a: Blob, b: Blob) -> bool:
+    """Copies of one part: same colour, similar size, side by side (a back row of copies sits a
+    little higher than the front row)."""
+    rows = min(a.bbox[3], b.bbox[3]) - max(a.bbox[1], b.bbox[1])
+    return (a.color == b.color and 0.4 <= a.area / max(b.area, 1) <= 2.5
+            and rows >= 0.25 * min(a.bbox[3] - a.bbox[1], b.bbox[3] - b.bbox[1]))
+
+
+def _copies(blobs: list[Blob]) -> list[list[Blob]]:
+    """Groups of copies of one part: chains of alike neighbours (a staggered row of cells)."""
+    groups: list[list[Blob]] = []
+    left = list(blobs)
+    while left:
+        group = [left.pop(0)]
+        frontier = list(group)
+        while frontier:
+            b = frontier.pop()
+            near = [o for o in left if _alike(o, b)]
+            for o in near:
+                left.remove(o)
+            group += near
+            frontier += near
+        groups.append(group)
+    return groups
+
+
+def role_of(b: Blob, others: list[Blob], family: Family) -> str:
+    """A part's role from its shape and place (see vocabulary.yaml)."""
+    bw, bh = b.bbox[2] - b.bbox[0], b.bbox[3] - b.bbox[1]
+    if b.thickness < PLATE_RATIO:
+        above = any(o.cy < b.cy and _overlap_x(o, b) for o in others if o is not b)
+        widest = max(o.bbox[2] - o.bbox[0] for o in others)
+        # A small metal slab inside a device is its battery or shield, not a board.
+        if above and family.has("metal") and b.color in METAL and bw < 0.7 * widest:
+            return "metal"
+        return "plate" if above else "cover"
+    if bh > 2.5 * bw:
+        return "slender"  # a tall, slender part: a leg, post or column
+    return "metal" if b.color in METAL else "box"
+
+
+def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
+               ) -> tuple[list[tuple[str, str]], bool, Family]:
+    """(name, colour) per part, top first with the base (if any) last; whether there is a base;
+    the family whose vocabulary named them."""
+    text = text or PartsText()
+    family = family_for(task, text.words)
+    base = choose_base(blobs)
+    index = {id(b): i for i, b in enumerate(blobs)}
+    others = sorted((b for b in blobs if b is not base), key=lambda b: b.cy)
+    roles = {id(b): role_of(b, others, family) for b in others}
+    for group in _copies(others):  # copies share a role: a back-row copy shows its top only
+        kin = [roles[id(o)] for o in group]
+        for boxy in ("box", "metal", "slender"):
+            if boxy in kin:
+                for o in group:
+                    if roles[id(o)] in ("cover", "plate"):
+                        roles[id(o)] = boxy
+                break
+    names = {id(b): family.word(roles[id(b)]) for b in others}
+    if base is not None:
+        names[id(base)] = family.word("base")
+    # Text evidence: a leader from a callout or label names its part and that part's copies.
+    told = {id(b): text.names[index[id(b)]] for b in blobs if index[id(b)] in text.names}
+    for b in blobs:
+        for o in blobs:
+            if id(o) in told and id(b) not in told and _alike(b, o):
+                told[id(b)] = told[id(o)]
+    names.update(told)
+    _names_from_list(blobs, names, told, text, base)
+    order = others + ([base] if base is not None else [])
+    return [(names[id(b)], b.color) for b in order], base is not None, family
+
+
+def _names_from_list(blobs: list[Blob], names: dict[int, str], told: dict[int, str],
+                     text: PartsText, base: Blob | None) -> None:
+    """Parts no leader named and whose vocabulary word the parts list does not use take the
+    list's unused words, top first, one word per group of copies."""
+    listed = [n for n, _ in text.listed]
+    if not listed:
+        return
+    used = {names[id(b)] for b in blobs if names[id(b)] in listed}
+    spare = [n for n in dict.fromkeys(listed) if n not in used]
+    groups: list[list[Blob]] = []
+    for b in sorted(blobs, key=lambda b: (b is base, b.cy)):
+        if id(b) in told or names[id(b)] in listed:
+            continue
+        for g in groups:
+            if _alike(g[0], b):
+                g.append(b)
+                break
+        else:
+            groups.append([b])
+    for g, word in zip(groups, spare, strict=False):
+        for b in g:
+            names[id(b)] = word
+
+
+def _overlap_x(a: Blob, b: Blob) -> bool:
+    """Whether two parts share some columns of the drawing."""
+    return min(a.bbox[2], b.bbox[2]) > max(a.bbox[0], b.bbox[0])

@@ -1,0 +1,188 @@
+"""Part regions: the pixels that differ from the paper, split into colour families (a hue band for
+chromatic pixels, one family for grey/black/white). The shaded faces of one box share a hue
+(shading scales RGB, which keeps hue and saturation), so they fall into one family; within a
+family, regions closer than a few pixels (the faces, split only by a thin outline) are joined,
+while parts separated by the explosion gap stay apart. Outlines, guide lines and text are thin
+and vanish under a morphological opening, so they neither count as parts nor glue parts
+together. Identical parts drawn touching join into one region; drawing/instances.py splits it
+again by face structure (one bright top face per box). Balloons and text tables
+(drawing/annotations.py) are not parts."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from app.llm.symbolic.drawing.annotations import drop_tables, is_annotation, ruled_tables
+from app.llm.symbolic.drawing.instances import split_instances
+from app.llm.symbolic.drawing.page import estimate_background
+from app.llm.symbolic.drawing.parts import Found, brightest_face, describe, max_channel
+
+LINE_KERNEL = 5  # px: the opening that removes outlines, guide lines and text strokes
+# Hue band edges in degrees, the same as name_of_rgb's: red wraps around 0.
+HUE_EDGES = np.array([15, 40, 70, 170, 200, 258, 310, 340], np.float32)
+ACHROMATIC = 10  # family id for grey, black, white and silver pixels
+# OpenCV hue (0-179, 2 degrees a step) -> family 1-8; band 8 (340 degrees and up) is red again.
+_HUE_FAMILY = (np.digitize(np.arange(180) * 2.0, HUE_EDGES) % 8 + 1).astype(np.uint8)
+MIN_SOLIDITY = 0.5  # parts are convex-ish; outline rings and text clusters are not
+MIN_HALF_THICKNESS = 4.0  # px: a part holds an 8-px disc somewhere; strokes of text do not
+# Foreground: difference from the background above this (grey levels). High enough to ignore
+# compression halos around text; faint faces (white on white) come back by hole filling.
+FG_THRESHOLD = 24.0
+
+
+def _fill_large_holes(fg: np.ndarray, diff: np.ndarray, min_area: int,
+                      kernel: int) -> np.ndarray:
+    """Foreground plus the large regions it encloses: a white face is found by its closed outline
+    even when it barely differs from a light background (letter counters are too small).
+
+    Only holes next to solid foreground are faces: a white top face borders its own shaded side
+    faces, while the inside of a drawing frame, a title-block cell or a callout balloon is
+    bounded by thin lines alone (which an opening removes), or is most of the sheet. Paper seen
+    through a gap that parts close all around has exactly the background's colour, a white face
+    is a few grey levels off it."""
+    holes = (~fg).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(holes, connectivity=4)
+    h, w = fg.shape
+    x, y, bw, bh, area = (stats[:, i] for i in range(5))
+    touches = (x == 0) | (y == 0) | (x + bw == w) | (y + bh == h)
+    fill = ~touches & (area >= min_area) & (area <= 0.25 * h * w)
+    fill[0] = False  # label 0 is the foreground itself
+    if not fill.any():
+        return fg
+    solid = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN,
+                             np.ones((kernel, kernel), np.uint8)) > 0
+    ring_k = np.ones((2 * kernel + 1, 2 * kernel + 1), np.uint8)
+    accepted = np.zeros_like(fill)
+    pending = list(np.nonzero(fill)[0])
+    # A white face may border only other white faces (a grid of white keys): a face accepted in
+    # one pass is solid for its neighbours in the next.
+    for _ in range(4):
+        later = []
+        for i in pending:
+            x0, y0 = max(0, x[i] - 2 * kernel), max(0, y[i] - 2 * kernel)
+            x1, y1 = min(w, x[i] + bw[i] + 2 * kernel), min(h, y[i] + bh[i] + 2 * kernel)
+            hole = (labels[y0:y1, x0:x1] == i).astype(np.uint8)
+            if np.median(diff[y0:y1, x0:x1][hole > 0]) < 3.0:
+                continue  # paper seen through a gap
+            ring = (cv2.dilate(hole, ring_k) > 0) & (hole == 0)
+            near = solid[y0:y1, x0:x1] | accepted[labels[y0:y1, x0:x1]]
+            if near[ring].mean() >= 0.2:
+                accepted[i] = True
+            else:
+                later.append(i)
+        if len(later) == len(pending):
+            break
+        pending = later
+    return fg | accepted[labels]
+
+
+def colour_families(rgb: np.ndarray) -> np.ndarray:
+    """Per-pixel colour family: 1-8 for hue bands, ACHROMATIC for low saturation or value."""
+    hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)  # uint8: H in 2-degree steps, S and V 0-255
+    hue, sat, val = hsv[..., 0], hsv[..., 1], hsv[..., 2]
+    family = _HUE_FAMILY[hue]
+    # Chroma (max - min) rather than saturation alone: saturation is unstable for dark pixels.
+    chroma = sat.astype(np.uint16) * val // 255
+    family[(sat < 46) | (chroma < 18) | (val < 51)] = ACHROMATIC
+    return family
+
+
+def find_parts(rgb: np.ndarray) -> Found:
+    """Every part-sized region of uniform colour family, separated by background gaps, with
+    touching copies of one part split apart."""
+    h, w = rgb.shape[:2]
+    rgb = cv2.medianBlur(np.ascontiguousarray(rgb), 3)  # pixel noise would fragment the masks
+    bg, noise = estimate_background(rgb)
+    d = cv2.absdiff(rgb.astype(np.float32), bg)
+    diff = np.maximum(np.maximum(d[..., 0], d[..., 1]), d[..., 2])  # 10x faster than max(axis)
+    min_area = max(80, int(0.0008 * h * w))
+    # Faint parts (white on white) need a low threshold; noisy images a higher one.
+    k = LINE_KERNEL if min(h, w) >= 500 else 3  # small drawings: thinner faces, same lines
+    ink = diff > max(FG_THRESHOLD, 4.0 * noise)
+    fg = _fill_large_holes(ink, diff, min_area, k)
+    for x0, y0, x1, y1 in ruled_tables(rgb):  # a parts list drawn against a part
+        fg[y0:y1, x0:x1] = False
+    family = colour_families(rgb)
+    val_all = max_channel(rgb)
+    open_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    join_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k + 2, k + 2))
+    present = np.bincount(family[fg].ravel(), minlength=ACHROMATIC + 1)
+    found: list[tuple[int, int, int, np.ndarray]] = []  # (family, x, y, mask crop)
+    solid_px = 0
+    for fam in np.nonzero(present >= min_area)[0]:
+        full = ((family == fam) & fg).astype(np.uint8)
+        fx, fy, fw, fh = cv2.boundingRect(full)  # work on the family's extent only (speed)
+        fx0, fy0 = max(0, fx - k), max(0, fy - k)
+        raw = full[fy0:fy + fh + k, fx0:fx + fw + k]
+        mask = cv2.morphologyEx(raw, cv2.MORPH_OPEN, open_k)
+        solid_px += int(mask.sum())
+        # Join faces split by an outline: dilate for connectivity, keep the undilated pixels.
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(cv2.dilate(mask, join_k), 8)
+        for i in range(1, n):
+            x, y, bw, bh, _ = stats[i]
+            region = labels[y:y + bh, x:x + bw] == i
+            sub = region & (mask[y:y + bh, x:x + bw] > 0)
+            if sub.sum() >= min_area and _is_solid(sub):
+                # Describe the unopened pixels of the part: thin side faces count too.
+                part = region & (raw[y:y + bh, x:x + bw] > 0)
+                ox, oy = int(x) + fx0, int(y) + fy0
+                for piece in _instances(val_all[oy:oy + bh, ox:ox + bw], part, min_area):
+                    found.append((int(fam), ox, oy, piece))
+    found = _drop_outline_remnants(found, (h, w), k + 2)
+    blobs = [describe(rgb[y:y + m.shape[0], x:x + m.shape[1]], m, (x, y)) for _, x, y, m in found]
+    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    blobs = drop_tables([b for b in blobs if not is_annotation(b, gray)])
+    inked = int(ink.sum())
+    return Found(blobs, noise, inked / float(h * w), solid_px / max(1.0, float(inked)))
+
+
+def _instances(val: np.ndarray, part: np.ndarray, min_area: int) -> list[np.ndarray]:
+    """The part's region split into its boxes (each cropped to itself is not needed: same crop)."""
+    inner = cv2.erode(part.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    if inner.sum() < 2 * min_area:
+        return [part]
+    top, _ = brightest_face(val.astype(np.int32), inner)
+    pieces = split_instances(val, part, top)
+    sizes = [int(p.sum()) for p in pieces]
+    # Copies of one part are alike in size; a tiny "copy" is a face of the part itself.
+    if len(pieces) < 2 or min(sizes) < max(0.5 * min_area, 0.25 * max(sizes)):
+        return [part]
+    return pieces
+
+
+def _drop_outline_remnants(found: list[tuple[int, int, int, np.ndarray]], shape: tuple[int, int],
+                           reach: int) -> list[tuple[int, int, int, np.ndarray]]:
+    """Drop grey strips touching a larger part: where a plate is thinner than its outlines, the
+    outlines merge into a dark (or, round a black part, light) strip that belongs to the part,
+    not a part of its own. Real parts in an exploded view are separated from their neighbours
+    by a gap; touching copies are alike in size."""
+    owner = np.zeros(shape, np.int32)
+    for idx, (_, x, y, m) in enumerate(found):
+        owner[y:y + m.shape[0], x:x + m.shape[1]][m] = idx + 1
+    kept = []
+    for fam, x, y, m in found:
+        # Merged outlines are strips a few line widths thick; a grey leg or block is thicker.
+        strip = cv2.distanceTransform(np.pad(m.astype(np.uint8), 1), cv2.DIST_L2, 3).max()
+        if fam == ACHROMATIC and strip <= 2.0 * reach:
+            y0, x0 = max(0, y - reach), max(0, x - reach)
+            y1, x1 = min(shape[0], y + m.shape[0] + reach), min(shape[1], x + m.shape[1] + reach)
+            grown = np.zeros((y1 - y0, x1 - x0), np.uint8)
+            grown[y - y0:y - y0 + m.shape[0], x - x0:x - x0 + m.shape[1]] = m
+            grown = cv2.dilate(grown, np.ones((2 * reach + 1, 2 * reach + 1), np.uint8)) > 0
+            neighbours = np.unique(owner[y0:y1, x0:x1][grown])
+            # A larger neighbour of another family (a black plate's light outline is grey).
+            if any(found[j - 1][3].sum() > m.sum() and found[j - 1][0] != fam
+                   or found[j - 1][3].sum() > 4 * m.sum() for j in neighbours if j):
+                continue
+        kept.append((fam, x, y, m))
+    return kept
+
+
+def _is_solid(mask: np.ndarray) -> bool:
+    """Parts are convex-ish and somewhere thick; outline rings, guide lines and text are not."""
+    pts = cv2.findNonZero(mask.astype(np.uint8))
+    solidity = float(mask.sum()) / max(cv2.contourArea(cv2.convexHull(pts)), 1.0)
+    padded = np.pad(mask.astype(np.uint8), 1)
+    thickest = float(cv2.distanceTransform(padded, cv2.DIST_L2, 3).max())
+    return solidity >= MIN_SOLIDITY and thickest >= MIN_HALF_THICKNESS
