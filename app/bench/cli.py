@@ -333,15 +333,22 @@ def _memory_parser(kinds: argparse._SubParsersAction) -> None:
     memory.set_defaults(func=_memory)
 
 
+def _order_arguments(parser: argparse.ArgumentParser, orders: list[str], default: str,
+                     order_help: str) -> None:
+    """The options `bench rehearsal` and `bench features` share: products, placements, robot
+    and the plans' order."""
+    parser.add_argument("--products", default="SB,DB,FB")
+    parser.add_argument("--placements", default="paper", help="paper, random:N or JSON")
+    parser.add_argument("--robot", default="panda")
+    parser.add_argument("--order", choices=orders, default=default, help=order_help)
+
+
 def _rehearsal_parser(kinds: argparse._SubParsersAction) -> None:
     """`actflex bench rehearsal`."""
     rehearsal = kinds.add_parser("rehearsal", help="plans in the wrong order (a cell before "
                                  "the lid on it), with rehearsal before each pick on and off")
-    rehearsal.add_argument("--products", default="SB,DB,FB")
-    rehearsal.add_argument("--placements", default="paper", help="paper, random:N or JSON")
-    rehearsal.add_argument("--robot", default="panda")
-    rehearsal.add_argument("--order", choices=["wrong", "right"], default="wrong",
-                           help="right: the plans as decoded (rehearsal's cost alone)")
+    _order_arguments(rehearsal, ["wrong", "right"], "wrong",
+                     "right: the plans as decoded (rehearsal's cost alone)")
     rehearsal.add_argument("--cover", metavar="PART",
                            help='scene_options.cover of every job: PART (e.g. "lid") hides what '
                            "lies under it from the camera until it is lifted")
@@ -353,11 +360,8 @@ def _features_parser(kinds: argparse._SubParsersAction) -> None:
     """`actflex bench features`."""
     features = kinds.add_parser("features", help="rehearsal and memory both on against both "
                                 "off: wall time, model calls and outcomes per job")
-    features.add_argument("--products", default="SB,DB,FB")
-    features.add_argument("--placements", default="paper", help="paper, random:N or JSON")
-    features.add_argument("--robot", default="panda")
-    features.add_argument("--order", choices=["right", "wrong", "both"], default="both",
-                          help="right: plans as decoded; wrong: bottom-first plans")
+    _order_arguments(features, ["right", "wrong", "both"], "both",
+                     "right: plans as decoded; wrong: bottom-first plans")
     features.add_argument("--realism", help="a realism level for every cell (app/sim/realism.py)")
     features.add_argument("--out", default="bench-features", help="where features.csv goes")
     features.set_defaults(func=_features)

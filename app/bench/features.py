@@ -12,8 +12,6 @@ jobs' wall times are compared with the right-order jobs of a `--order both` run)
 from __future__ import annotations
 
 import statistics
-import sys
-import tempfile
 import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,13 +19,12 @@ from typing import Any
 
 from app.bench.grid import PAPER_PLACEMENTS
 from app.bench.inprocess import run_one
-from app.bench.rehearsal import WRONG_ORDER, failed_motions, reorders
-from app.bench.rows import write_rows
+from app.bench.rehearsal import WRONG_ORDER, outcome_columns
+from app.bench.rows import print_row, run_into_csv
 from app.config import Settings
 from app.llm.registry import build_registry
 from app.store import queries as q
 from app.store.db import Database, open_database
-from app.store.questions import list_prompts
 
 COLUMNS = ["features", "order", "product", "x", "y", "z", "yaw", "status", "prompts",
            "failed_motions", "reorders", "model_calls", "wall_s"]
@@ -77,13 +74,10 @@ def run_jobs(spec: FeaturesSpec, base: Path) -> list[dict[str, Any]]:
                         rows.append({
                             "features": name, "order": order, "product": product,
                             **{k: placement.get(k, 0.0) for k in ("x", "y", "z", "yaw")},
-                            "status": run["status"],
-                            "prompts": len(list_prompts(db, run["id"])),
-                            "failed_motions": failed_motions(db, run["id"]),
-                            "reorders": reorders(db, run["id"]),
+                            **outcome_columns(db, run),
                             "model_calls": len(q.job_trace(db, run["id"])),
                             "wall_s": run["wall_s"]})
-                        print("  ".join(f"{k}={rows[-1][k]}" for k in COLUMNS), file=sys.stderr)
+                        print_row(rows[-1], COLUMNS)
     finally:
         for db, _, _ in stores.values():
             db.dispose()
@@ -92,11 +86,7 @@ def run_jobs(spec: FeaturesSpec, base: Path) -> list[dict[str, Any]]:
 
 def run_features_bench(spec: FeaturesSpec) -> list[dict[str, Any]]:
     """All the jobs, their CSV in `spec.out`; the rows."""
-    spec.out.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp:
-        rows = run_jobs(spec, Path(tmp))
-    write_rows(rows, COLUMNS, spec.out / "features.csv")
-    return rows
+    return run_into_csv(run_jobs, spec, COLUMNS, "features.csv")
 
 
 def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

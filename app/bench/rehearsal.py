@@ -15,15 +15,13 @@ rows measure rehearsal on parts it cannot see; the CSV's `cover` column names it
 from __future__ import annotations
 
 import statistics
-import sys
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from app.bench.grid import PAPER_PLACEMENTS
 from app.bench.inprocess import run_one
-from app.bench.rows import write_rows
+from app.bench.rows import print_row, run_into_csv
 from app.config import Settings
 from app.llm.registry import build_registry
 from app.store import queries as q
@@ -60,6 +58,12 @@ def reorders(db: Any, job_id: str) -> int:
     return sum(1 for e in q.events_after(db, job_id, 0, 10_000) if e.type == "plan.reordered")
 
 
+def outcome_columns(db: Any, run: dict[str, Any]) -> dict[str, Any]:
+    """A finished job's status, operator prompts, failed motions and reorders (bench columns)."""
+    return {"status": run["status"], "prompts": len(list_prompts(db, run["id"])),
+            "failed_motions": failed_motions(db, run["id"]), "reorders": reorders(db, run["id"])}
+
+
 def run_jobs(spec: RehearsalSpec, base: Path) -> list[dict[str, Any]]:
     """Every product and placement, rehearsal on then off; one row per job."""
     url = f"sqlite:///{base / 'rehearsal.db'}"
@@ -79,11 +83,8 @@ def run_jobs(spec: RehearsalSpec, base: Path) -> list[dict[str, Any]]:
                     rows.append({"rehearse": "on" if rehearse else "off",
                                  "cover": spec.cover or "", "product": product,
                                  **{k: placement.get(k, 0.0) for k in ("x", "y", "z")},
-                                 "status": run["status"],
-                                 "prompts": len(list_prompts(db, run["id"])),
-                                 "failed_motions": failed_motions(db, run["id"]),
-                                 "reorders": reorders(db, run["id"]), "wall_s": run["wall_s"]})
-                    print("  ".join(f"{k}={rows[-1][k]}" for k in COLUMNS), file=sys.stderr)
+                                 **outcome_columns(db, run), "wall_s": run["wall_s"]})
+                    print_row(rows[-1], COLUMNS)
     finally:
         db.dispose()
     return rows
@@ -91,11 +92,7 @@ def run_jobs(spec: RehearsalSpec, base: Path) -> list[dict[str, Any]]:
 
 def run_rehearsal_bench(spec: RehearsalSpec) -> list[dict[str, Any]]:
     """All the jobs, their CSV in `spec.out`; the rows."""
-    spec.out.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory() as tmp:
-        rows = run_jobs(spec, Path(tmp))
-    write_rows(rows, COLUMNS, spec.out / "rehearsal.csv")
-    return rows
+    return run_into_csv(run_jobs, spec, COLUMNS, "rehearsal.csv")
 
 
 def summarise(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -5,6 +5,9 @@ from __future__ import annotations
 import csv
 import math
 import statistics
+import sys
+import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -109,6 +112,22 @@ def write_rows(rows: list[dict[str, Any]], columns: list[str], path: Path) -> No
         writer = csv.DictWriter(f, fieldnames=columns)
         writer.writeheader()
         writer.writerows(rows)
+
+
+def print_row(row: dict[str, Any], columns: list[str]) -> None:
+    """A bench's row as `column=value` pairs on stderr, as the run goes."""
+    print("  ".join(f"{k}={row[k]}" for k in columns), file=sys.stderr)
+
+
+def run_into_csv(run_jobs: Callable[[Any, Path], list[dict[str, Any]]], spec: Any,
+                 columns: list[str], name: str) -> list[dict[str, Any]]:
+    """`run_jobs(spec, folder)` with a throw-away folder, its rows written as CSV `name` in
+    `spec.out`; the rows."""
+    spec.out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = run_jobs(spec, Path(tmp))
+    write_rows(rows, columns, spec.out / name)
+    return rows
 
 
 def write_csv(rows: list[dict[str, Any]], path: Path) -> None:
