@@ -10,34 +10,26 @@ robot instead of a job (`show_robot`): its cell, and the arm at its home joints,
 from __future__ import annotations
 
 import io
+import logging
 import threading
 import time
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
-import pybullet as p
 import viser
 from PIL import Image
 from viser._messages import RemoveNotificationMessage
 
-from app.sim.gripper import CUP_RADIUS
 from app.store import queries as q
-from app.store.outcome import job_outcome, step_labels
+from app.store.db import Database
 from app.store.tables import TERMINAL_STATES, Job, Step
-from app.viz import belief, cell
-from app.viz.kinematics import RobotModel, Visual
-from app.viz.meshes import mesh_glb
+from app.viz import belief, cell, draw, status
+from app.viz.draw import ROOT
+from app.viz.kinematics import RobotModel
+from app.viz.status import short
 from app.viz.timeline import Frame, Timeline
 
-if TYPE_CHECKING:
-    from app.viz.viewer import Viewer
-
-ROOT = "/job"
 SPEEDS = {"0.5x": 0.5, "1x": 1.0, "2x": 2.0, "4x": 4.0}
-KEYPOINT_RGB = (230, 0, 230)
-# One colour per step for the tool path (step None: before the first step).
-PATH_RGB = [(20, 110, 230), (230, 120, 20), (30, 160, 80), (200, 40, 160), (120, 80, 200),
-            (20, 170, 180), (180, 150, 20)]
 JOB_REFRESH_S = 0.5  # how often the job row and its steps are re-read (pause, stop, cancel)
 # While playing, the robot moves every tick but the panel (status, slider) only this often:
 # re-rendering the panel costs a software-WebGL browser more than moving the meshes.
@@ -47,18 +39,26 @@ GUI_S = 0.5
 SOFTWARE_NOTICE = "webgl-software-rendering"
 NOTICE_HIDES_S = (0.5, 1.5, 3.0, 6.0)
 LIVE_STATES = ("queued", "running")
-STILL_S = 1.0  # a newest frame older than this: the worker is not moving anything
 
 
-def short(job_id: str) -> str:
-    """The first 8 characters of a job id: what the monitor shows too."""
-    return job_id[:8]
+class Cells(Protocol):
+    """What a Session needs of the viewer that owns it (app/viz/viewer.py's Viewer): the store,
+    a log, and the cells and robot models it builds once for all tabs."""
+
+    db: Database
+    log: logging.Logger
+
+    def layout(self, job: Job) -> cell.Layout: ...
+
+    def robot_layout(self, robot: str) -> cell.Layout: ...
+
+    def robot_model(self, robot: str) -> RobotModel: ...
 
 
 class Session:
     """The 3D view of one job for one connected client."""
 
-    def __init__(self, client: viser.ClientHandle, viewer: Viewer, job_id: str | None):
+    def __init__(self, client: viser.ClientHandle, viewer: Cells, job_id: str | None):
         self.client = client
         self.viewer = viewer
         self._lock = threading.RLock()
@@ -207,80 +207,13 @@ class Session:
         self._links, self._parts, self._keypoints = {}, {}, set()
         self._path_counts, self._frame_sha = {}, None
         self._believed, self._event_seq = [], 0
-        self._draw_cell(layout)
-        self._draw_robot()
-        self._draw_parts(layout)
+        scene = self.client.scene
+        self._frustum = draw.draw_cell(scene, layout)
+        self._links = draw.draw_robot(scene, model, self.viewer.log)
+        self._parts = draw.draw_parts(scene, layout)
 
     def _title(self) -> str:
-        job = self.job
-        if job is None and self.robot is not None:
-            return f"**Robot `{self.robot}`** at home in its cell (no job)"
-        if job is None:
-            return "**ACT-FLEX** 3D view: no job selected"
-        status = job_outcome(job.status, self.steps,
-                             (job.result or {}).get("left_in_place"))["label"]
-        return (f"**Job `{short(job.id)}`**: {job.scene} on {job.robot}, "
-                f"**{status}**{f' ({job.reason})' if job.reason else ''}")
-
-    def _draw_cell(self, layout: cell.Layout) -> None:
-        scene = self.client.scene
-        for box in layout.fixtures:
-            scene.add_box(f"{ROOT}/cell/{box.name}", color=box.rgb, dimensions=box.size,
-                          position=box.position, wxyz=box.wxyz, cast_shadow=False)
-        pos, quat = layout.marker
-        scene.add_image(f"{ROOT}/cell/marker", cell.marker_image(), cell.MARKER_SIDE,
-                        cell.MARKER_SIDE, position=pos, wxyz=quat, cast_shadow=False)
-        eye, quat = layout.camera
-        self._frustum = scene.add_camera_frustum(
-            f"{ROOT}/cell/camera", fov=layout.camera_fov, aspect=layout.camera_aspect,
-            scale=0.12, thickness=0.006, color=(40, 40, 40), position=eye, wxyz=quat)
-        scene.add_label(f"{ROOT}/cell/camera/label", "camera", position=(0.0, -0.05, 0.0))
-        dx, dy, _ = layout.deposit
-        scene.add_label(f"{ROOT}/cell/deposit", "deposit", position=(dx, dy + 0.15, 0.06))
-
-    def _draw_robot(self) -> None:
-        assert self.model is not None
-        scene = self.client.scene
-        template = self.model.template
-        for link in self.model.links:
-            self._links[link] = scene.add_frame(f"{ROOT}/robot/link{link}", show_axes=False)
-        for k, visual in enumerate(self.model.visuals):
-            self._add_visual(f"{ROOT}/robot/link{visual.link}/v{k}", visual)
-        # The vacuum cup: a cylinder from the tool link to the tool point, as the gripper has it.
-        scene.add_cylinder(f"{ROOT}/robot/link{template.tool_link}/cup", radius=CUP_RADIUS,
-                           height=template.tool_offset, color=(50, 50, 56),
-                           position=(0.0, 0.0, template.tool_offset / 2))
-
-    def _add_visual(self, name: str, v: Visual) -> None:
-        scene = self.client.scene
-        rgb = tuple(int(255 * c) for c in v.rgba[:3])
-        kw: dict[str, Any] = {"position": v.position, "wxyz": v.wxyz}
-        if v.mesh_file:
-            try:
-                scene.add_glb(name, mesh_glb(v.mesh_file, v.mesh_scale), **kw)
-                return
-            except Exception:  # a mesh trimesh cannot read still gets a stand-in below
-                self.viewer.log.exception("cannot load mesh %s", v.mesh_file)
-            scene.add_icosphere(name, radius=0.03, color=rgb, **kw)
-        elif v.geometry == p.GEOM_BOX:
-            scene.add_box(name, color=rgb, dimensions=v.dimensions[:3], **kw)
-        elif v.geometry == p.GEOM_SPHERE:
-            scene.add_icosphere(name, radius=v.dimensions[0], color=rgb, **kw)
-        elif v.geometry in (p.GEOM_CYLINDER, p.GEOM_CAPSULE):  # along z, as URDF and viser
-            length, radius = v.dimensions[0], v.dimensions[1]
-            scene.add_frame(name, show_axes=False, **kw)
-            scene.add_cylinder(f"{name}/body", radius=radius, height=length, color=rgb)
-            if v.geometry == p.GEOM_CAPSULE:
-                for end in (-1, 1):
-                    scene.add_icosphere(f"{name}/end{end}", radius=radius, color=rgb,
-                                        position=(0.0, 0.0, end * length / 2))
-
-    def _draw_parts(self, layout: cell.Layout) -> None:
-        # Until the first frame arrives, parts rest where the cell put them.
-        for box in layout.parts:
-            self._parts[box.name] = self.client.scene.add_box(
-                f"{ROOT}/parts/{box.name}", color=box.rgb, dimensions=box.size,
-                position=box.position, wxyz=box.wxyz)
+        return status.title(self.job, self.robot, self.steps)
 
     # --- from the store ----------------------------------------------------------------------
 
@@ -298,7 +231,7 @@ class Session:
             step = tl.frames[-1].step_index if tl.frames else None
             added = bool(rows) and tl.extend(rows, self.model.tool_point) > 0
             if added:
-                self._draw_path()
+                draw.draw_path(self.client.scene, tl, self._path_counts)
                 if self._seek_end or self.following:
                     self.cursor = tl.duration
             if now - self._job_checked >= JOB_REFRESH_S or (
@@ -314,20 +247,7 @@ class Session:
     def _draw_keypoints(self) -> None:
         if self.model is None:
             return
-        template = self.model.template
-        labels = step_labels(self.steps)  # "green cell 2": the monitor's names
-        for step, label in zip(self.steps, labels, strict=True):
-            if step.point_3d is None or step.index in self._keypoints:
-                continue
-            self._keypoints.add(step.index)
-            world = template.to_world(step.point_3d)
-            name = f"{ROOT}/keypoints/k{step.index}"
-            self.client.scene.add_icosphere(name, radius=0.012, color=KEYPOINT_RGB,
-                                            position=tuple(world.tolist()))
-            # Stacked parts have keypoints a few cm apart: stagger the labels in height so
-            # neighbouring steps' labels do not print over each other.
-            self.client.scene.add_label(f"{name}/label", f"{step.index + 1}. {label}",
-                                        position=(0.0, 0.0, 0.03 + 0.045 * (step.index % 4)))
+        draw.draw_keypoints(self.client.scene, self.model, self.steps, self._keypoints)
 
     def _draw_belief(self) -> None:
         """Draw the believed parts of the job's newest rehearsal, replacing older ones."""
@@ -348,16 +268,6 @@ class Session:
                 wxyz=box.wxyz, opacity=belief.OPACITY, cast_shadow=False))
             scene.add_label(f"{name}/label", box.name, position=(0.0, 0.0, box.size[2] / 2 + 0.02))
 
-    def _draw_path(self) -> None:
-        scene = self.client.scene
-        for step, segments in self.timeline.path_segments().items():
-            if self._path_counts.get(step) == len(segments):
-                continue
-            self._path_counts[step] = len(segments)
-            rgb = PATH_RGB[(step + 1 if step is not None else 0) % len(PATH_RGB)]
-            scene.add_line_segments(f"{ROOT}/path/s{step}", points=segments.astype(np.float32),
-                                    colors=rgb, thickness=0.004)
-
     def _update_frustum(self) -> None:
         """Put the newest camera frame the pipeline saw into the camera frustum."""
         shas = [s.frame_sha256 for s in self.steps if s.frame_sha256]
@@ -377,10 +287,9 @@ class Session:
             self._hide_software_notice()
             tl = self.timeline
             if not tl.frames:
-                self._set_status(self._idle_status())
+                self._set_status(status.idle_status(self.job, self.robot, self.model))
                 return
-            status = self.job.status if self.job is not None else ""
-            ended = status in TERMINAL_STATES
+            ended = self.job is not None and self.job.status in TERMINAL_STATES
             if self.following:
                 self.cursor = tl.duration
                 if ended:  # the job ended while we followed it: stay on its last frame
@@ -417,36 +326,8 @@ class Session:
                              f"t = {tl.times[self._shown]:.1f} s of {tl.duration:.1f} s · "
                              f"{self._mode(frame, tl.duration - tl.times[self._shown])}")
 
-    def _idle_status(self) -> str:
-        """The status line before any frame: a job's first frames, a robot at home, or none."""
-        if self.job is not None:
-            return "waiting for scene frames"
-        if self.robot is not None and self.model is not None:
-            home = ", ".join(f"{v:.2f}" for v in self.model.template.home)
-            return f"the arm at its home joints ({home} rad); pick a job to replay one"
-        return "no job selected"
-
     def _mode(self, frame: Frame, behind_s: float) -> str:
-        """What the shown frame is: live (and how far behind the worker), held, or a replay."""
-        job = self.job
-        status = job.status if job is not None else ""
-        if status in TERMINAL_STATES:
-            return f"replay ({status})" if self.playing else f"job {status}"
-        if status == "paused":
-            why = f", {job.reason}" if job is not None and job.reason else ""
-            return f"job paused{why}: the arm holds still"
-        if self.following:
-            if status == "queued":
-                return "live · queued"
-            if not frame.wall:
-                return "live"
-            age = max(0.0, time.time() - frame.wall)
-            # The worker records frames only while something moves: an old newest frame
-            # means the arm is still (perceiving, planning), not that the view fell behind.
-            if age > STILL_S:
-                return f"live · no motion for {age:.0f} s"
-            return f"live · {age:.1f} s behind the worker"
-        return f"{behind_s:.1f} s behind live · Play catches up"
+        return status.mode(self.job, self.playing, self.following, frame, behind_s)
 
     def _hide_software_notice(self) -> None:
         """Hide viser's software-WebGL notice (sent a few times, as it shows on mount)."""
