@@ -125,7 +125,8 @@ def _keys(args: argparse.Namespace) -> None:
 
 def _worker(args: argparse.Namespace) -> None:
     from app.config import Settings
-    from app.jobs.worker import serve_forever, serve_processes
+    from app.jobs.executor import serve_processes
+    from app.jobs.worker import serve_forever
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s worker %(message)s")
     stopping = threading.Event()

@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import multiprocessing as mp
 import os
+import socket
 import threading
 from collections.abc import Callable
 from multiprocessing.process import BaseProcess
@@ -92,3 +93,16 @@ class LocalExecutor:
             if proc.is_alive():
                 proc.kill()
                 proc.join(2)
+
+
+def serve_processes(settings: Settings, concurrency: int, stopping: threading.Event) -> None:
+    """`actflex worker --concurrency N`: N worker processes on this host, each claiming one
+    job at a time, restarted if one dies, until `stopping` is set (then each hands its job
+    back at its next step boundary)."""
+    executor = LocalExecutor(settings, workers=concurrency)
+    executor.start()
+    log.info("%d workers on %s: pids %s", concurrency, socket.gethostname(), executor.pids())
+    try:
+        stopping.wait()
+    finally:
+        executor.stop(timeout=settings.lease_seconds)

@@ -65,45 +65,13 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         cell = SimCell(find_product(db, job.scene), load_template(job.robot), job.placement or {},
                        plan_time=settings.planning_time_s, pace=settings.sim_pace,
                        planner=settings.planner, realism=options.realism)
-        if options.missing:
-            cell.withhold(options.missing)
-        if options.no_seal:
-            cell.spoil_seal([options.no_seal.part], options.no_seal.radius)
-        if options.cover:
-            cell.cover([options.cover.part])
-        if job.cell_state:
-            cell.restore(job.cell_state)
-            cell.drain_scene_frames()  # the pose before restoring would flash in the 3D view
-            cell.record_frame()
+        _set_scene(cell, job, options)
         layout = dict(job.pipeline or {})
-        memory = JobMemory(db, job.id, job.robot) if layout.pop("memory", True) else None
-        if memory is not None and job.plan:
-            memory.use_plan(Plan(**job.plan))
+        memory = _job_memory(db, job, layout)
         hooks = StoreHooks(db, job.id, owner, cell, heartbeat, stopping, sim_time=job.sim_time,
                            task=job.task, memory=memory)
-        cell.set_halt(heartbeat.halt, heartbeat.set_phase)
-        hooks.check_halt()  # stopped while the cell was built: nothing has moved yet
-        apply_answer(db, job, owner, cell, hooks)
-        cell.stream_frames(hooks.flush_frames)  # the live 3D view: frames during motion
-        start = resume_at(db, job, cell, hooks, settings.step_failure_policy)
-        cad = q.get_blob(db, job.cad_sha256)
-        job_input = loop.JobInput(
-            task=job.task, cad=ImageInput(png=cad.data, sha256=cad.sha256),
-            models=job.models or {}, plan=Plan(**job.plan) if job.plan else None,
-            start_step=start, retriever=library(db),
-            on_motion_failure=settings.step_failure_policy, memory=memory,
-            rehearser=cell.rehearser() if layout.get("rehearse") else None,
-            ignored_colours=(job.plan or {}).get("ignored_colours"), **layout)
-        caller = ModuleCaller(registry=registry, sink=lambda row: q.add_model_call(db, row, owner),
-                              retries=settings.model_retries, job_id=job.id,
-                              save_image=hooks.save_image)
-        caller.halt, caller.on_phase = heartbeat.halt, heartbeat.set_phase
-        hooks.store_frames(None)  # the cell at rest, so the 3D view has something to draw
-        heartbeat.set_phase("loop")
-        loop.run(job_input, cell, caller, with_scenario(hooks, options, cell))
-        hooks.check_halt()  # stopped in the last step's verification: it parks all the same
-        return finish_scored(db, job, owner, "succeeded", cell,
-                             left_in_place=hooks.left_in_place)
+        return _run_loop(db, settings, registry, job, owner, cell, hooks, heartbeat, options,
+                         layout, memory)
     except LeaseLost:
         log.warning("job %s: lease lost, another worker owns it now", job.id)
         return LOST
@@ -131,6 +99,63 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         heartbeat.stop()
         if cell is not None:
             cell.close()
+
+
+def _set_scene(cell: SimCell, job: Job, options: SceneOptions) -> None:
+    """The job's scene options on a new cell, and the cell as a parked job left it."""
+    if options.missing:
+        cell.withhold(options.missing)
+    if options.no_seal:
+        cell.spoil_seal([options.no_seal.part], options.no_seal.radius)
+    if options.cover:
+        cell.cover([options.cover.part])
+    if job.cell_state:
+        cell.restore(job.cell_state)
+        cell.drain_scene_frames()  # the pose before restoring would flash in the 3D view
+        cell.record_frame()
+
+
+def _job_memory(db: Database, job: Job, layout: dict) -> JobMemory | None:
+    """The job's episodic memory unless its pipeline layout turns it off (the "memory" key is
+    taken out of `layout`), told the job's plan if it has one."""
+    memory = JobMemory(db, job.id, job.robot) if layout.pop("memory", True) else None
+    if memory is not None and job.plan:
+        memory.use_plan(Plan(**job.plan))
+    return memory
+
+
+def _run_loop(db: Database, settings: Settings, registry: Registry, job: Job, owner: str,
+              cell: SimCell, hooks: StoreHooks, heartbeat: Heartbeat, options: SceneOptions,
+              layout: dict, memory: JobMemory | None) -> str:
+    """Wire the cell to the store, resume where the job stopped, run the loop and score it."""
+    cell.set_halt(heartbeat.halt, heartbeat.set_phase)
+    hooks.check_halt()  # stopped while the cell was built: nothing has moved yet
+    apply_answer(db, job, owner, cell, hooks)
+    cell.stream_frames(hooks.flush_frames)  # the live 3D view: frames during motion
+    start = resume_at(db, job, cell, hooks, settings.step_failure_policy)
+    job_input = _job_input(db, settings, job, cell, start, layout, memory)
+    caller = ModuleCaller(registry=registry, sink=lambda row: q.add_model_call(db, row, owner),
+                          retries=settings.model_retries, job_id=job.id,
+                          save_image=hooks.save_image)
+    caller.halt, caller.on_phase = heartbeat.halt, heartbeat.set_phase
+    hooks.store_frames(None)  # the cell at rest, so the 3D view has something to draw
+    heartbeat.set_phase("loop")
+    loop.run(job_input, cell, caller, with_scenario(hooks, options, cell))
+    hooks.check_halt()  # stopped in the last step's verification: it parks all the same
+    return finish_scored(db, job, owner, "succeeded", cell, left_in_place=hooks.left_in_place)
+
+
+def _job_input(db: Database, settings: Settings, job: Job, cell: SimCell, start: int,
+               layout: dict, memory: JobMemory | None) -> loop.JobInput:
+    """What the loop runs: the task, the drawing, the models and plan, where to start."""
+    cad = q.get_blob(db, job.cad_sha256)
+    return loop.JobInput(
+        task=job.task, cad=ImageInput(png=cad.data, sha256=cad.sha256),
+        models=job.models or {}, plan=Plan(**job.plan) if job.plan else None,
+        start_step=start, retriever=library(db),
+        on_motion_failure=settings.step_failure_policy, memory=memory,
+        rehearser=cell.rehearser() if layout.get("rehearse") else None,
+        ignored_colours=(job.plan or {}).get("ignored_colours"), **layout)
 
 
 def _park_halted(db: Database, job: Job, owner: str, cell: SimCell | None,

@@ -121,21 +121,6 @@ class WorkerHeartbeat(threading.Thread):
             log.exception("could not remove the worker row")
 
 
-def serve_processes(settings: Settings, concurrency: int, stopping: threading.Event) -> None:
-    """`actflex worker --concurrency N`: N worker processes on this host, each claiming one
-    job at a time, restarted if one dies, until `stopping` is set (then each hands its job
-    back at its next step boundary)."""
-    from app.jobs.executor import LocalExecutor  # it imports this module
-
-    executor = LocalExecutor(settings, workers=concurrency)
-    executor.start()
-    log.info("%d workers on %s: pids %s", concurrency, socket.gethostname(), executor.pids())
-    try:
-        stopping.wait()
-    finally:
-        executor.stop(timeout=settings.lease_seconds)
-
-
 def process_main(settings_json: str) -> None:
     """Entry point of a worker process started by the API (settings passed as JSON)."""
     logging.basicConfig(level=logging.INFO, format="%(asctime)s worker %(message)s")
