@@ -18,7 +18,7 @@ from pydantic import BaseModel, ValidationError
 
 from app.errors import ActFlexError, Halt, InvalidModelOutput, ModelUnavailable, SafetyStop
 from app.llm.answers import parse_answer
-from app.llm.base import ImageInput, ModuleRequest, ModuleResponse, Provider
+from app.llm.base import ImageInput, ModelOptions, ModuleRequest, ModuleResponse, Provider
 from app.llm.images import POINT_FIELDS, Prepared, marked, prepare
 from app.llm.registry import Registry
 
@@ -60,6 +60,24 @@ class Prompt:
 
 
 @dataclass
+class _Call:
+    """One module call's fixed parts, shared by its attempts."""
+
+    module: str
+    provider: Provider
+    model: str
+    prompt: Prompt
+    schema: type[BaseModel]
+    json_schema: dict[str, Any]
+    options: ModelOptions
+    images: list[ImageInput]  # as the caller gave them (their hashes go into the trace)
+    sent: Prepared  # as the model is sent them
+    step_index: int | None
+    occurrence: int
+    check: WorldCheck | None
+
+
+@dataclass
 class ModuleCaller:
     """Calls modules for one job and records each attempt through `sink`.
 
@@ -81,69 +99,22 @@ class ModuleCaller:
              images: list[ImageInput] | None = None, context: dict[str, Any] | None = None,
              step_index: int | None = None, check: WorldCheck | None = None) -> T:
         """Ask `model_id` for module `module`'s answer and return it validated as `schema`."""
-        provider, model = self.registry.resolve(model_id)
-        options = self.registry.options(model_id)
-        images = images or []
-        occurrence = self._occurrences.get((module, step_index), 0)
-        self._occurrences[(module, step_index)] = occurrence + 1
-        json_schema = schema.model_json_schema()
-        sent = prepare(images, options, wants_points=bool(
-            POINT_FIELDS.keys() & json_schema.get("properties", {}).keys()))
-        base_text = prompt.text + sent.note
+        c = self._begin(module, model_id, prompt, schema, images or [], context, step_index,
+                        check)
+        base_text = prompt.text + c.sent.note
         text, attempt, problem = base_text, 0, None
-        to_send = sent.images
+        to_send = c.sent.images
         rejections: list[str] = []
         for _ask in range(self.retries + 1):
             if self.halt is not None and self.halt.is_set():
                 raise SafetyStop(f"stopped by request before the {module} call")
             request = ModuleRequest(module=module, prompt=text, images=to_send,
-                                    schema=json_schema, context=context or {}, options=options,
-                                    step_index=step_index, occurrence=occurrence)
-            # Image hashes are the originals' (the blobs the trace can serve), or the marked
-            # copy's when a re-ask sent one (stored through `save_image`).
-            hashes = [i.sha256 for i in images]
-            if to_send is not sent.images and to_send:
-                hashes[0] = to_send[0].sha256
-            row: dict[str, Any] = {
-                "job_id": self.job_id, "step_index": step_index, "module": module,
-                "provider": provider.name, "model": model, "template": prompt.template,
-                "template_version": prompt.version, "prompt": text,
-                "image_hashes": hashes,
-                "options": options.model_dump(mode="json", exclude_defaults=True)}
-            start = time.perf_counter()
-            try:
-                response: ModuleResponse = self._execute(provider, request, model)
-            except SafetyStop as exc:
-                self.sink({**row, "attempt": attempt + 1, "ok": False,
-                           "validation_errors": [f"{exc.reason}: {exc}"],
-                           "latency_ms": _ms(start)})
-                raise
-            except ModelUnavailable as exc:
-                failures = exc.attempts or [{"error": str(exc), "latency_ms": _ms(start)}]
-                self._record_failures(row, failures, attempt, exc.reason)
-                raise
-            except ActFlexError as exc:
-                # A deterministic refusal (e.g. the part is not in the image): asking again
-                # would give the same answer, so record it and let the loop fail the step.
-                self.sink({**row, "attempt": attempt + 1, "ok": False,
-                           "validation_errors": [f"{exc.reason}: {exc}"],
-                           "latency_ms": _ms(start)})
-                raise
-            attempt = self._record_failures(row, response.failed_attempts, attempt,
-                                            ModelUnavailable.reason)
-            attempt += 1
-            row.update(attempt=attempt, raw_response=response.text,
-                       latency_ms=response.latency_ms, tokens_in=response.tokens_in,
-                       tokens_out=response.tokens_out)
-            repairs: list[str] = []
-            try:
-                value, repairs = parse_answer(response.text, json_schema)
-                parsed = schema.model_validate(sent.to_original(value))
-                problem = check(parsed, sent) if check else None
-            except (ValueError, ValidationError, RecursionError) as exc:  # deep nesting
-                parsed, problem = None, _short(exc)
-            if repairs:
-                row["repairs"] = repairs
+                                    schema=c.json_schema, context=context or {},
+                                    options=c.options, step_index=step_index,
+                                    occurrence=c.occurrence)
+            row = self._row(c, text, to_send)
+            response, attempt = self._exchange(c, request, row, attempt)
+            parsed, problem = self._judge(c, response, row)
             if problem is None:
                 self.sink({**row, "ok": True, "parsed": parsed.model_dump(mode="json")})
                 return parsed
@@ -151,11 +122,86 @@ class ModuleCaller:
             self.sink({**row, "ok": False, "validation_errors": [reason],
                        "parsed": parsed.model_dump(mode="json") if parsed else None})
             rejections.append(reason)
-            to_send, note = self._marked_images(sent, problem)
+            to_send, note = self._marked_images(c.sent, problem)
             text = f"{base_text}\n\n{_rejected(rejections)}{note}" \
                 "Answer again with JSON only, matching the schema."
         raise InvalidModelOutput(f"{module}: no valid answer after {self.retries + 1} attempts; "
                                  f"last error: {problem}")
+
+    def _begin(self, module: str, model_id: str, prompt: Prompt, schema: type[BaseModel],
+               images: list[ImageInput], context: dict[str, Any] | None,
+               step_index: int | None, check: WorldCheck | None) -> _Call:
+        """What stays the same over one module call's attempts: the model, its options, the
+        call's occurrence in its step and the images as the model is sent them."""
+        provider, model = self.registry.resolve(model_id)
+        options = self.registry.options(model_id)
+        occurrence = self._occurrences.get((module, step_index), 0)
+        self._occurrences[(module, step_index)] = occurrence + 1
+        json_schema = schema.model_json_schema()
+        sent = prepare(images, options, wants_points=bool(
+            POINT_FIELDS.keys() & json_schema.get("properties", {}).keys()))
+        return _Call(module, provider, model, prompt, schema, json_schema, options, images, sent,
+                     step_index, occurrence, check)
+
+    def _row(self, c: _Call, text: str, to_send: list[ImageInput]) -> dict[str, Any]:
+        """The trace row of one attempt, before its outcome."""
+        # Image hashes are the originals' (the blobs the trace can serve), or the marked
+        # copy's when a re-ask sent one (stored through `save_image`).
+        hashes = [i.sha256 for i in c.images]
+        if to_send is not c.sent.images and to_send:
+            hashes[0] = to_send[0].sha256
+        return {
+            "job_id": self.job_id, "step_index": c.step_index, "module": c.module,
+            "provider": c.provider.name, "model": c.model, "template": c.prompt.template,
+            "template_version": c.prompt.version, "prompt": text,
+            "image_hashes": hashes,
+            "options": c.options.model_dump(mode="json", exclude_defaults=True)}
+
+    def _exchange(self, c: _Call, request: ModuleRequest, row: dict[str, Any],
+                  attempt: int) -> tuple[ModuleResponse, int]:
+        """The provider's response and the attempt number it is; failed HTTP attempts and
+        calls that end in an error are recorded (and the error raised)."""
+        start = time.perf_counter()
+        try:
+            response: ModuleResponse = self._execute(c.provider, request, c.model)
+        except SafetyStop as exc:
+            self.sink({**row, "attempt": attempt + 1, "ok": False,
+                       "validation_errors": [f"{exc.reason}: {exc}"],
+                       "latency_ms": _ms(start)})
+            raise
+        except ModelUnavailable as exc:
+            failures = exc.attempts or [{"error": str(exc), "latency_ms": _ms(start)}]
+            self._record_failures(row, failures, attempt, exc.reason)
+            raise
+        except ActFlexError as exc:
+            # A deterministic refusal (e.g. the part is not in the image): asking again
+            # would give the same answer, so record it and let the loop fail the step.
+            self.sink({**row, "attempt": attempt + 1, "ok": False,
+                       "validation_errors": [f"{exc.reason}: {exc}"],
+                       "latency_ms": _ms(start)})
+            raise
+        attempt = self._record_failures(row, response.failed_attempts, attempt,
+                                        ModelUnavailable.reason)
+        attempt += 1
+        row.update(attempt=attempt, raw_response=response.text,
+                   latency_ms=response.latency_ms, tokens_in=response.tokens_in,
+                   tokens_out=response.tokens_out)
+        return response, attempt
+
+    def _judge(self, c: _Call, response: ModuleResponse,
+               row: dict[str, Any]) -> tuple[Any, str | Rejection | None]:
+        """The answer read, mapped to original pixels and validated, and why it is refused
+        (None: accepted); the JSON repairs it needed go into the row."""
+        repairs: list[str] = []
+        try:
+            value, repairs = parse_answer(response.text, c.json_schema)
+            parsed = c.schema.model_validate(c.sent.to_original(value))
+            problem = c.check(parsed, c.sent) if c.check else None
+        except (ValueError, ValidationError, RecursionError) as exc:  # deep nesting
+            parsed, problem = None, _short(exc)
+        if repairs:
+            row["repairs"] = repairs
+        return parsed, problem
 
     def _execute(self, provider: Provider, request: ModuleRequest, model: str) -> ModuleResponse:
         """The provider's answer. With a halt signal the provider runs on a side thread, so a
