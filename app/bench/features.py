@@ -17,9 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from app.bench.grid import PAPER_PLACEMENTS
 from app.bench.inprocess import run_one
-from app.bench.rehearsal import WRONG_ORDER, outcome_columns
+from app.bench.rehearsal import WRONG_ORDER, ProductRuns, outcome_columns
 from app.bench.rows import print_row, run_into_csv
 from app.config import Settings
 from app.llm.registry import build_registry
@@ -32,13 +31,9 @@ SETTINGS = {"on": {"rehearse": True, "memory": True}, "off": {"rehearse": False,
 
 
 @dataclass
-class FeaturesSpec:
+class FeaturesSpec(ProductRuns):
     """What `actflex bench features` runs."""
 
-    products: list[str] = field(default_factory=lambda: ["SB", "DB", "FB"])
-    placements: list[dict[str, float]] = field(
-        default_factory=lambda: [dict(p) for p in PAPER_PLACEMENTS])
-    robot: str = "panda"
     orders: list[str] = field(default_factory=lambda: ["right", "wrong"])
     realism: str | None = None  # a realism level for every job's cell (its seed per job)
     out: Path = Path("bench-features")

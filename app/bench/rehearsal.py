@@ -34,13 +34,20 @@ WRONG_ORDER = {"goal": "symbolic:bottom-first"}
 
 
 @dataclass
-class RehearsalSpec:
-    """What `actflex bench rehearsal` runs."""
+class ProductRuns:
+    """The jobs of `bench rehearsal` and `bench features`: each product at each placement, on
+    one robot (the fields both specs start with)."""
 
     products: list[str] = field(default_factory=lambda: ["SB", "DB", "FB"])
     placements: list[dict[str, float]] = field(
         default_factory=lambda: [dict(p) for p in PAPER_PLACEMENTS])
     robot: str = "panda"
+
+
+@dataclass
+class RehearsalSpec(ProductRuns):
+    """What `actflex bench rehearsal` runs."""
+
     order: str = "wrong"  # "right": the plans as decoded, for rehearsal's cost alone
     cover: str | None = None  # a part hiding what lies under it (scene_options.cover)
     out: Path = Path("bench-rehearsal")
