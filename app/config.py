@@ -1,4 +1,5 @@
-"""Settings, read from the environment with the prefix ACTFLEX_ (e.g. ACTFLEX_PORT=9000)."""
+"""Settings, read from the environment with the prefix ACTFLEX_ (e.g. ACTFLEX_PORT=9000), and
+from a `.env` file in the working folder (the environment wins over the file)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 class Settings(BaseSettings):
     """Every limit and location the service uses; the defaults run offline on one machine."""
 
-    model_config = SettingsConfigDict(env_prefix="ACTFLEX_", extra="ignore")
+    model_config = SettingsConfigDict(env_prefix="ACTFLEX_", extra="ignore", env_file=".env",
+                                      env_file_encoding="utf-8")
 
     database_url: str = "sqlite:///./actflex.db"
     host: str = "127.0.0.1"
@@ -53,6 +55,9 @@ class Settings(BaseSettings):
     decode_memory_mb: int = Field(2048, ge=256)
 
     # Modules.
+    # Reading a drawing's text with tesseract: on ("1"), off ("0"), or "cli" to run the
+    # program per drawing instead of loading its library in the process.
+    ocr: Literal["1", "0", "true", "false", "on", "off", "yes", "no", "cli"] = "1"
     default_model: str = "symbolic"
     default_models: dict[str, str] = {}  # per-module defaults, e.g. {"perception": "ollama:..."}
     model_retries: int = 2  # re-asks after an invalid answer
@@ -76,6 +81,9 @@ class Settings(BaseSettings):
     # Robots: a directory of template files (and their urdf/) read besides robot_templates/;
     # empty: robot_templates/ only. Uploads (POST /api/robots) are kept in the store.
     robot_dir: str = ""
+    # Where a process writes uploaded robots' files when it loads them; empty: a folder of
+    # this user's in the temporary folder (actflex-robots-<uid>).
+    robot_cache: str = ""
     max_urdf_bytes: int = 2 * 1024 * 1024
     max_robot_package_bytes: int = 64 * 1024 * 1024  # an uploaded package, unpacked
     robot_dry_run_timeout_s: float = 120.0  # a robot's dry run (own process) stops after this

@@ -100,3 +100,21 @@ def test_readme_relative_links_exist() -> None:
         if path and not (README.parent / path).exists():
             missing.append(target)
     assert not missing, f"README.md links to files that do not exist: {missing}"
+
+
+def test_every_setting_is_documented():
+    from app.config import Settings
+
+    text = (ROOT / "docs" / "settings.md").read_text()
+    assert [f for f in Settings.model_fields if f"`ACTFLEX_{f.upper()}`" not in text] == []
+
+
+def test_a_dotenv_file_sets_settings_and_the_environment_wins(tmp_path, monkeypatch):
+    from app.config import Settings
+
+    (tmp_path / ".env").write_text("ACTFLEX_PORT=9123\nACTFLEX_OCR=cli\n")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("ACTFLEX_PORT", raising=False)
+    monkeypatch.setenv("ACTFLEX_OCR", "0")
+    settings = Settings()
+    assert (settings.port, settings.ocr) == (9123, "0")

@@ -13,12 +13,14 @@ import json
 import os
 import tempfile
 import time
+from functools import lru_cache
 from pathlib import Path, PurePosixPath
 from typing import Any
 
 import yaml
 from sqlmodel import select
 
+from app.config import Settings
 from app.errors import Conflict
 from app.store import queries as q
 from app.store.db import Database, make_restart_safe
@@ -45,10 +47,10 @@ def robot_names(db: Database) -> list[str]:
         return list(s.exec(select(RobotTemplate.name)))
 
 
+@lru_cache(maxsize=1)
 def cache_dir() -> Path:
-    """Where this process writes stored URDFs (per user; ACTFLEX_ROBOT_CACHE overrides)."""
-    base = os.environ.get("ACTFLEX_ROBOT_CACHE") or \
-        Path(tempfile.gettempdir()) / f"actflex-robots-{os.getuid()}"
+    """Where this process writes stored URDFs (the setting robot_cache, else one per user)."""
+    base = Settings().robot_cache or Path(tempfile.gettempdir()) / f"actflex-robots-{os.getuid()}"
     return Path(base)
 
 

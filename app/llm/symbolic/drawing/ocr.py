@@ -27,6 +27,8 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
+from app.config import Settings
+
 TIMEOUT_S = 10.0
 LINE_GAP = 14  # px of white between crops in the column
 TARGET_HEIGHT = 30  # px: crops are scaled so text is about this tall (Tesseract's sweet spot)
@@ -44,7 +46,8 @@ class TextLine:
 
 
 def _setting() -> str:
-    return os.environ.get("ACTFLEX_OCR", "1").strip().lower()
+    """The OCR setting (ACTFLEX_OCR), read afresh: tests and tools switch it per process."""
+    return Settings().ocr
 
 
 @lru_cache(maxsize=1)
