@@ -202,10 +202,6 @@ def _demo(args: argparse.Namespace) -> None:
 def main(argv: list[str] | None = None) -> None:
     """Parse the command line and run the chosen subcommand."""
     args = build_parser().parse_args(argv)
-    from app.config import get_settings
-    from app.sim.robot import use_robot_dir
-
-    use_robot_dir(get_settings().robot_dir)  # the benchmarks load robot templates here too
     args.func(args)
 
 

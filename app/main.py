@@ -34,10 +34,8 @@ from app.api.problems import add_error_handlers
 from app.api.stopping import StopDesk
 from app.config import Settings, get_settings
 from app.jobs.executor import LocalExecutor
-from app.jobs.intake import use_store_robots
 from app.llm.registry import build_registry
 from app.paths import STATIC_DIR, release
-from app.sim.robot import use_robot_dir
 from app.store import queries as q
 from app.store.db import Database, open_database
 from app.store.keys import closed
@@ -53,8 +51,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         app.state.db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
         check_bind(settings, has_keys=closed(app.state.db))
-        use_store_robots(app.state.db)  # uploaded robots (the 3D view draws their jobs too)
-        use_robot_dir(settings.robot_dir)  # template files besides robot_templates/
         app.state.executor = None
         if settings.workers > 0:
             app.state.executor = LocalExecutor(settings)

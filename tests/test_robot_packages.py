@@ -419,16 +419,12 @@ def test_settings_name_the_robot_directory(tmp_path):
 
     from app.config import Settings
     from app.main import create_app
-    from app.sim.robot import use_robot_dir
 
     panda = (ROOT / "robot_templates" / "panda.yaml").read_text()
     (tmp_path / "panda_elsewhere.yaml").write_text(panda.replace("name: panda",
                                                                  "name: panda_elsewhere"))
     settings = Settings(robot_dir=str(tmp_path), workers=0, viser_port=0,
                         database_url=f"sqlite:///{tmp_path / 'store.db'}")
-    try:
-        with TestClient(create_app(settings), base_url="http://127.0.0.1") as c:
-            names = [r["name"] for r in c.get("/api/robots").json()]
-        assert "panda_elsewhere" in names and "panda" in names
-    finally:
-        use_robot_dir(None)
+    with TestClient(create_app(settings), base_url="http://127.0.0.1") as c:
+        names = [r["name"] for r in c.get("/api/robots").json()]
+    assert "panda_elsewhere" in names and "panda" in names

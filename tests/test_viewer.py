@@ -13,7 +13,7 @@ from support import wait_for_job
 from app.config import Settings
 from app.sim.cell import SimCell
 from app.sim.products import SB
-from app.sim.robot import list_templates
+from app.sim.robot import BUILT_IN
 from app.viz.cell import layout
 from app.viz.kinematics import RobotModel
 from app.viz.meshes import mesh_glb
@@ -22,7 +22,7 @@ from app.viz.urls import robot_viewer_url, viewer_url
 from app.viz.viewer import Viewer
 
 
-@pytest.mark.parametrize("template", list_templates(), ids=lambda t: t.name)
+@pytest.mark.parametrize("template", BUILT_IN.templates(), ids=lambda t: t.name)
 def test_forward_kinematics_agrees_with_the_simulated_arm(template):
     model = RobotModel(template)
     cell = SimCell(SB, template, {})
@@ -58,7 +58,7 @@ def test_the_timeline_clock_never_runs_backwards():
 
 
 def test_robot_meshes_are_simplified_but_keep_their_colours():
-    template = next(t for t in list_templates() if t.name == "panda")
+    template = next(t for t in BUILT_IN.templates() if t.name == "panda")
     model = RobotModel(template)
     try:
         visual = next(v for v in model.visuals if v.mesh_file and "link6" in v.mesh_file)
@@ -127,7 +127,7 @@ def test_a_job_stores_its_scene_frames_and_serves_them(server, sb_drawing):
 
 
 
-@pytest.mark.parametrize("template", list_templates(), ids=lambda t: t.name)
+@pytest.mark.parametrize("template", BUILT_IN.templates(), ids=lambda t: t.name)
 def test_the_drawn_cell_is_the_simulated_cell(template):
     drawn = layout(SB, template, {"z": 0.05})
     names = [b.name.rsplit("_", 1)[0] for b in drawn.fixtures]

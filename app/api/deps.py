@@ -1,4 +1,5 @@
-"""Dependencies shared by the routes: the store, settings and the provider registry."""
+"""Dependencies shared by the routes: the store, settings, the provider registry and the
+robot library."""
 
 from __future__ import annotations
 
@@ -7,7 +8,9 @@ from typing import Annotated
 from fastapi import Depends, Path, Query, Request
 
 from app.config import Settings
+from app.jobs.intake import robot_library
 from app.llm.registry import Registry
+from app.sim.robot import RobotLibrary
 from app.store.db import Database
 
 
@@ -23,7 +26,13 @@ def get_registry(request: Request) -> Registry:
     return request.app.state.registry
 
 
+def get_robots(request: Request) -> RobotLibrary:
+    """The robots this service runs: uploads in its store, its robot directory, the built-in."""
+    return robot_library(request.app.state.settings, request.app.state.db)
+
+
 DbDep = Annotated[Database, Depends(get_db)]
+RobotsDep = Annotated[RobotLibrary, Depends(get_robots)]
 SettingsDep = Annotated[Settings, Depends(get_settings)]
 RegistryDep = Annotated[Registry, Depends(get_registry)]
 

@@ -24,21 +24,17 @@ from starlette.concurrency import run_in_threadpool
 
 from app.api.access import actor
 from app.api.answers import RobotReport, RobotSummary, RobotUploaded
-from app.api.deps import DbDep, SettingsDep
+from app.api.deps import DbDep, RobotsDep, SettingsDep
 from app.api.dry_runs import MAX_DRY_RUNS, cached_report, dry_run_elsewhere, kept, running
 from app.api.schemas import error_responses
 from app.errors import ActFlexError, BadInput, Busy, Conflict, Forbidden, NotFound, TooLarge
-from app.jobs.intake import use_store_robots
 from app.sim import validate
 from app.sim.robot import (
     FILENAME_ATTR,
+    RobotLibrary,
     RobotTemplate,
     check_uploaded_urdf,
-    library_roots,
-    list_templates,
-    load_template,
     parse_template,
-    require_library_urdf,
 )
 from app.sim.robot_package import read_package
 from app.store import robots as stored_robots
@@ -48,22 +44,22 @@ router = APIRouter(prefix="/robots", tags=["robots"])
 
 
 @router.get("", response_model=list[RobotSummary])
-def list_robots(db: DbDep) -> list[dict[str, Any]]:
+def list_robots(robots: RobotsDep) -> list[dict[str, Any]]:
     """Every robot template, summarised."""
-    use_store_robots(db)
-    return [_summary(t) for t in list_templates()]
+    return [_summary(t) for t in robots.templates()]
 
 
 @router.get("/{name}", response_model=RobotTemplate, responses=error_responses(404, 422))
 def get_robot(name: Annotated[str, PathParam(examples=["panda"])],
-              db: DbDep) -> dict[str, Any]:
+              robots: RobotsDep) -> dict[str, Any]:
     """One robot template in full."""
-    return _known_template(db, name).model_dump()
+    return _known_template(robots, name).model_dump()
 
 
 @router.get("/{name}/validation", response_model=RobotReport,
             responses=error_responses(403, 404, 422, 503))
-async def robot_validation(name: str, request: Request, db: DbDep, settings: SettingsDep,
+async def robot_validation(name: str, request: Request, robots: RobotsDep,
+                           settings: SettingsDep,
                            quick: bool = Query(False, description="one placement per product "
                                                "instead of every corner of the grid: a few "
                                                "seconds instead of 10-20"),
@@ -74,7 +70,7 @@ async def robot_validation(name: str, request: Request, db: DbDep, settings: Set
     the same template afterwards; the answer names files as the template does. A report
     not computed yet needs an admin's key (a dry run takes a core for up to a minute), and a
     robot has one dry run at a time (503 with Retry-After while another of it runs)."""
-    template = await run_in_threadpool(_known_template, db, name)
+    template = await run_in_threadpool(_known_template, robots, name)
     key = (name, json.dumps(template.model_dump(mode="json"), sort_keys=True), quick)
     if key not in kept and key not in running:
         caller = actor(request)
@@ -92,19 +88,18 @@ async def robot_validation(name: str, request: Request, db: DbDep, settings: Set
             "fields": FIELD_HELP}
 
 
-def _known_template(db: Database, name: str) -> RobotTemplate:
+def _known_template(robots: RobotLibrary, name: str) -> RobotTemplate:
     """The template called `name`; NotFound lists the names there are."""
-    use_store_robots(db)
-    names = [t.name for t in list_templates()]
+    names = [t.name for t in robots.templates()]
     if name not in names:
         raise NotFound(f"unknown robot {name!r}; available: {', '.join(names)}")
-    return load_template(name)
+    return robots.load(name)
 
 
 @router.post("", status_code=201, response_model=RobotUploaded,
              responses={200: {"description": "dry run: the report; nothing was stored"},
                         **error_responses(409, 413, 422)})
-async def upload_robot(settings: SettingsDep, db: DbDep, response: Response,
+async def upload_robot(settings: SettingsDep, db: DbDep, robots: RobotsDep, response: Response,
                        template: UploadFile = File(..., description="template, YAML or JSON"),
                        urdf: UploadFile | None = File(None, description="the robot's URDF"),
                        meshes: list[UploadFile] | None = File(
@@ -149,7 +144,7 @@ async def upload_robot(settings: SettingsDep, db: DbDep, response: Response,
         files = await _read_meshes(meshes or [], settings.max_urdf_bytes, urdf_bytes)
         stored_as = f"{parsed.name}.urdf" if urdf_bytes is not None else parsed.urdf
         upload = _Upload(urdf_bytes, files, stored_as)
-    taken = await run_in_threadpool(_check_upload, db, parsed, upload, dry_run)
+    taken = await run_in_threadpool(_check_upload, robots, parsed, upload, dry_run)
     placements = _quick_placements(parsed) if settings.robot_dry_run == "quick" else None
     report = await _upload_report(parsed, upload, placements, settings.robot_dry_run_timeout_s)
     result = await run_in_threadpool(_answer_upload, db, parsed, upload, report, taken, dry_run)
@@ -217,14 +212,14 @@ async def _read(upload: UploadFile, limit: int) -> bytes:
     return data
 
 
-def _check_upload(db: Database, template: RobotTemplate, upload: _Upload, dry: bool) -> bool:
+def _check_upload(robots: RobotLibrary, template: RobotTemplate, upload: _Upload,
+                  dry: bool) -> bool:
     """Refuse what cannot be dry-run or stored at all; whether the name is taken already."""
-    use_store_robots(db)
-    taken = template.name in {t.name for t in list_templates()}
+    taken = template.name in {t.name for t in robots.templates()}
     if taken and not dry:
         raise Conflict(f"a robot named {template.name!r} exists already")
     if upload.urdf is None:
-        require_library_urdf(template)
+        robots.require_urdf(template)
     if f"{template.name}.urdf" in upload.files:
         raise BadInput(f"a mesh may not be named {template.name}.urdf, the URDF's own name")
     return taken
@@ -248,9 +243,9 @@ def _answer_upload(db: Database, template: RobotTemplate, upload: _Upload, repor
     return {**answer, "stored": True}
 
 
-def _library_names() -> dict[str, str]:
+def _library_names(template: RobotTemplate) -> dict[str, str]:
     """The robot library's folders, left out of what an answer shows."""
-    return {str(root.resolve()) + os.sep: "" for root in library_roots()}
+    return {str(root.resolve()) + os.sep: "" for root in template.library_roots()}
 
 
 async def _upload_report(template: RobotTemplate, upload: _Upload,
@@ -258,7 +253,7 @@ async def _upload_report(template: RobotTemplate, upload: _Upload,
     """The dry run of an upload, its URDF and files staged in a scratch directory that lives
     until the child process is done with it."""
     with tempfile.TemporaryDirectory() as scratch:
-        checked, names = template, _library_names()
+        checked, names = template, _library_names(template)
         if upload.urdf is not None:
             staged = await run_in_threadpool(_stage, upload, Path(scratch), template.name)
             checked = template.model_copy(update={"urdf": str(staged)})
@@ -280,7 +275,7 @@ async def _existing_report(template: RobotTemplate, placements: list[dict] | Non
                            timeout_s: float) -> dict:
     """The dry run of a robot that exists: its URDF by the path this process found it at (the
     child knows no robot directory or store), named in the answer as the template names it."""
-    names = _library_names()
+    names = _library_names(template)
     try:
         path = template.urdf_path()
     except ActFlexError:  # missing: the dry run's first check says so

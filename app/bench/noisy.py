@@ -27,12 +27,12 @@ from typing import Any
 from app.bench.fake_models import FakeModelServer, Faults
 from app.bench.grid import PAPER_PLACEMENTS
 from app.config import Settings
+from app.jobs.intake import robot_library
 from app.jobs.runner import run_job
 from app.llm.registry import build_registry
 from app.pipeline.loop import MODULES
 from app.sim.cad import render_exploded
 from app.sim.products import PRODUCTS
-from app.sim.robot import load_template
 from app.sim.world import DEPOSIT_WORLD
 from app.store import queries as q
 from app.store.db import open_database
@@ -89,7 +89,7 @@ def _run_config(spec: NoisySpec, settings: Settings, layout: str,
                 server: str) -> list[dict[str, Any]]:
     db = open_database(settings.database_url)
     registry = build_registry(settings)
-    template = load_template(spec.robot)
+    template = robot_library(settings, db).load(spec.robot)
     deposit = tuple(template.deposit) if template.deposit else \
         tuple(template.to_base(DEPOSIT_WORLD))
     rows = []

@@ -8,6 +8,7 @@ import struct
 import warnings
 import zlib
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 from PIL import Image, UnidentifiedImageError
@@ -26,7 +27,7 @@ from app.llm.registry import Registry
 from app.pipeline.loop import MODULES
 from app.pipeline.schemas import PipelineOptions
 from app.sim.products import PRODUCTS, ProductSpec, validate_product
-from app.sim.robot import list_templates, use_template_source
+from app.sim.robot import RobotLibrary
 from app.store import queries as q
 from app.store import robots as stored_robots
 from app.store.db import Database
@@ -178,10 +179,12 @@ def _check_jpeg_markers(data: bytes) -> None:
             pos = end.start()
 
 
-def use_store_robots(db: Database) -> None:
-    """Let this process find the robot templates uploaded to `db` (any host's uploads), as
-    well as the files in the robot directories."""
-    use_template_source(lambda name: stored_robots.stored_templates(db, name=name))
+def robot_library(settings: Settings, db: Database | None) -> RobotLibrary:
+    """The robots a process of these settings may run: the uploads in `db` (any host's), the
+    template files of the robot directory, then robot_templates/."""
+    source = None if db is None else (
+        lambda name: stored_robots.stored_templates(db, name=name))
+    return RobotLibrary(Path(settings.robot_dir) if settings.robot_dir else None, source)
 
 
 def scene_names(db: Database) -> list[str]:
@@ -274,8 +277,7 @@ def submit_job(db: Database, settings: Settings, registry: Registry, *, data: by
     if len(task) > MAX_TASK_CHARS:
         raise BadInput(f"task is {len(task)} characters; a task is one sentence of at most "
                        f"{MAX_TASK_CHARS}")
-    use_store_robots(db)
-    robots = [t.name for t in list_templates()]
+    robots = [t.name for t in robot_library(settings, db).templates()]
     if robot not in robots:
         raise BadInput(f"unknown robot {robot!r}; available: {', '.join(robots)}")
     try:

@@ -23,7 +23,7 @@ from app.errors import (
 from app.jobs.answers import apply_answer, ask_about
 from app.jobs.heartbeat import Heartbeat
 from app.jobs.hooks import StoreHooks
-from app.jobs.intake import find_product
+from app.jobs.intake import find_product, robot_library
 from app.jobs.memory import JobMemory
 from app.jobs.options import SceneOptions
 from app.jobs.results import LOST, finish_scored
@@ -36,7 +36,6 @@ from app.pipeline import loop
 from app.pipeline.knowledge import Reference, Retriever
 from app.pipeline.schemas import Plan
 from app.sim.cell import SimCell
-from app.sim.robot import load_template
 from app.store import control
 from app.store import knowledge as kb
 from app.store import queries as q
@@ -62,7 +61,8 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
     hooks: StoreHooks | None = None
     try:
         options = SceneOptions.of(job)
-        cell = SimCell(find_product(db, job.scene), load_template(job.robot), job.placement or {},
+        robot = robot_library(settings, db).load(job.robot)
+        cell = SimCell(find_product(db, job.scene), robot, job.placement or {},
                        plan_time=settings.planning_time_s, pace=settings.sim_pace,
                        planner=settings.planner, realism=options.realism)
         _set_scene(cell, job, options)

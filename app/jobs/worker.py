@@ -17,11 +17,9 @@ import uuid
 from sqlalchemy.exc import DBAPIError
 
 from app.config import Settings
-from app.jobs.intake import use_store_robots
 from app.jobs.results import LOST
 from app.jobs.runner import run_job
 from app.llm.registry import build_registry
-from app.sim.robot import use_robot_dir
 from app.store import queries as q
 from app.store import questions
 from app.store.db import Database, libpq_dsn, open_database
@@ -40,8 +38,6 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
     """Claim and run jobs until `stopping` is set (or `max_jobs` ran); returns jobs run."""
     stopping = stopping or threading.Event()
     db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
-    use_store_robots(db)  # uploaded robots come from the store, whichever host took them
-    use_robot_dir(settings.robot_dir)
     registry = build_registry(settings, recorded=lambda job_id: q.recorded_calls(db, job_id))
     owner = worker_id()
     done = 0

@@ -6,6 +6,7 @@ import logging
 import math
 import re
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import Literal
 
@@ -23,66 +24,96 @@ log = logging.getLogger(__name__)
 # Templates kept outside the robot directories: the uploads in the store, which a worker on
 # any host reads (app/store/robots.py). A function giving, per name (all of them, or only the
 # one asked for), the template's fields and the local path of its URDF (None: the template
-# names a URDF of the library). Set by
-# whoever holds the store (`use_template_source`); this package never imports the store.
+# names a URDF of the library). The jobs layer makes one (app/jobs/intake.py); this package
+# never imports the store.
 TemplateSource = Callable[[str | None], dict[str, tuple[dict, str | None]]]
-_source: TemplateSource | None = None
 
 
-def use_template_source(source: TemplateSource | None) -> None:
-    """Where uploaded templates come from, besides the robot directories (None: nowhere)."""
-    global _source
-    _source = source
+@dataclass(frozen=True)
+class RobotLibrary:
+    """Where robot templates come from: the uploads (`source`), a folder of template files
+    (the setting robot_dir) and robot_templates/, in that order of precedence. Whoever holds
+    the settings and the store makes one and passes it on; nothing here is process-wide."""
+
+    robot_dir: Path | None = None
+    source: TemplateSource | None = None
+
+    def dirs(self) -> list[Path]:
+        """Where template files live: the robot directory, then robot_templates/."""
+        dirs = [self.robot_dir.resolve()] if self.robot_dir is not None else []
+        return dirs + [TEMPLATES_DIR] if TEMPLATES_DIR not in dirs else dirs
+
+    def roots(self) -> list[Path]:
+        """Where a relative `urdf` is looked up: each robot directory's urdf/, then
+        pybullet_data."""
+        return [*(d / "urdf" for d in self.dirs()), Path(pybullet_data.getDataPath())]
+
+    def urdf(self, name: str) -> Path | None:
+        """The library file a relative `urdf` names (`library_urdf`), or None."""
+        return library_urdf(name, self.roots())
+
+    def stored(self, only: str | None = None) -> dict[str, RobotTemplate]:
+        """The uploaded templates (or only the one called `only`), by name; an invalid one is
+        left out, logged."""
+        if self.source is None:
+            return {}
+        out = {}
+        for name, (data, urdf_file) in self.source(only).items():
+            try:
+                template = RobotTemplate.model_validate(data)
+            except ValidationError as exc:
+                log.warning("stored robot template %r is invalid: %s", name, exc)
+                continue
+            template._urdf_file, template._roots = urdf_file, self.roots()
+            out[name] = template
+        return out
+
+    def load(self, name_or_path: str | Path) -> RobotTemplate:
+        """A template by name (uploads first, then <robot dir>/<name>.yaml) or by path to a
+        YAML file; NotFound names the robot, not where it was looked for."""
+        path = Path(name_or_path)
+        if path.suffix not in (".yaml", ".yml"):
+            # One row, not every upload: a job loads its robot this way.
+            stored = self.stored(str(name_or_path)).get(str(name_or_path))
+            if stored is not None:
+                return stored
+            found = [d / f"{name_or_path}.yaml" for d in self.dirs()
+                     if (d / f"{name_or_path}.yaml").is_file()]
+            path = found[0] if found else TEMPLATES_DIR / f"{name_or_path}.yaml"
+        if not path.is_file():
+            raise NotFound(f"robot template {path.stem!r} not found")
+        template = parse_template(path.read_text())
+        template._roots = self.roots()
+        return template
+
+    def templates(self) -> list[RobotTemplate]:
+        """Every template, sorted by name; _*.yaml are not robots, uploads win over files."""
+        paths: dict[str, Path] = {}
+        for d in reversed(self.dirs()):  # the robot directory last, so that it wins
+            paths.update({p.stem: p for p in d.glob("*.yaml") if not p.name.startswith("_")})
+        found = {name: self.load(p) for name, p in paths.items()}
+        found.update(self.stored())
+        return sorted(found.values(), key=lambda t: t.name)
+
+    def require_urdf(self, template: RobotTemplate) -> None:
+        """Refuse an uploaded template (sent without its URDF) whose urdf is not here."""
+        if self.urdf(template.urdf) is None:
+            raise BadInput(NOT_IN_LIBRARY.format(name=template.urdf))
 
 
-def stored_templates(only: str | None = None) -> dict[str, RobotTemplate]:
-    """The templates of the template source (or only the one called `only`), by name; an
-    invalid one is left out, logged."""
-    if _source is None:
-        return {}
-    out = {}
-    for name, (data, urdf_file) in _source(only).items():
-        try:
-            template = RobotTemplate.model_validate(data)
-        except ValidationError as exc:
-            log.warning("stored robot template %r is invalid: %s", name, exc)
-            continue
-        template._urdf_file = urdf_file
-        out[name] = template
-    return out
+def built_in_roots() -> list[Path]:
+    """The library of robot_templates/ alone: its urdf/, then pybullet_data."""
+    return [TEMPLATES_DIR / "urdf", Path(pybullet_data.getDataPath())]
 
 
-# A directory of template files besides robot_templates/ (the setting robot_dir). Set by
-# whoever holds the settings (`use_robot_dir`: the app factory, a worker); this package never
-# reads the settings itself (issue 17).
-_robot_dir: Path | None = None
-
-
-def use_robot_dir(robot_dir: str | Path | None) -> None:
-    """Where template files live besides robot_templates/ (empty or None: nowhere else)."""
-    global _robot_dir
-    _robot_dir = Path(robot_dir).resolve() if robot_dir else None
-
-
-def robot_dirs() -> list[Path]:
-    """Where templates live: the robot directory (`use_robot_dir`), then robot_templates/."""
-    dirs = [_robot_dir] if _robot_dir is not None else []
-    return dirs + [TEMPLATES_DIR] if TEMPLATES_DIR not in dirs else dirs
-
-
-def library_roots() -> list[Path]:
-    """The robot library, where a relative `urdf` is looked up: each robot directory's urdf/,
-    then pybullet_data."""
-    return [*(d / "urdf" for d in robot_dirs()), Path(pybullet_data.getDataPath())]
-
-
-def library_urdf(name: str) -> Path | None:
-    """The library file a relative `urdf` names, or None: absolute, climbing out with '..',
-    resolving outside the library (a symlink) or missing all look the same."""
+def library_urdf(name: str, roots: list[Path]) -> Path | None:
+    """The file under one of `roots` that a relative `urdf` names, or None: absolute,
+    climbing out with '..', resolving outside the library (a symlink) or missing all look
+    the same."""
     rel = PurePosixPath(name)
     if not name or "\\" in name or "\0" in name or rel.is_absolute() or ".." in rel.parts:
         return None
-    for root in library_roots():
+    for root in roots:
         try:
             base = root.resolve()
             path = (base / rel).resolve()
@@ -100,12 +131,6 @@ NOT_IN_LIBRARY = ("urdf {name!r} is not a URDF of the robot library: upload the 
                   "(e.g. kuka_iiwa/model.urdf)")
 # A file an uploaded URDF refers to (a mesh): quoted filename="..." attributes.
 FILENAME_ATTR = re.compile(rb"""filename\s*=\s*(["'])(.*?)\1""", re.DOTALL)
-
-
-def require_library_urdf(template: RobotTemplate) -> None:
-    """Refuse an uploaded template (sent without its URDF) whose urdf is not in the library."""
-    if library_urdf(template.urdf) is None:
-        raise BadInput(NOT_IN_LIBRARY.format(name=template.urdf))
 
 
 def check_uploaded_urdf(data: bytes) -> None:
@@ -171,6 +196,8 @@ class RobotTemplate(BaseModel):
     # Where this process keeps the URDF of a template uploaded to the store (not shown: the
     # public `urdf` stays the name it was stored under).
     _urdf_file: str | None = PrivateAttr(default=None)
+    # The library it was loaded from, where a relative `urdf` is found (None: built in only).
+    _roots: list[Path] | None = PrivateAttr(default=None)
 
     @model_validator(mode="after")
     def _per_joint_lists(self) -> RobotTemplate:
@@ -185,6 +212,10 @@ class RobotTemplate(BaseModel):
                 raise ValueError(f"coupled joint {joint} must be driven by arm joints only")
         return self
 
+    def library_roots(self) -> list[Path]:
+        """Where its relative `urdf` is looked up: the library it was loaded from."""
+        return self._roots if self._roots is not None else built_in_roots()
+
     def urdf_path(self) -> str:
         """The URDF file: absolute (a template written on the server), else in the library
         (robot_templates/urdf/, the robot directory's urdf/, pybullet_data)."""
@@ -193,7 +224,8 @@ class RobotTemplate(BaseModel):
                 raise NotFound(f"URDF {self.urdf!r} of robot {self.name!r} not found")
             return self._urdf_file
         given = Path(self.urdf)
-        path = library_urdf(self.urdf) if not given.is_absolute() else given
+        path = library_urdf(self.urdf, self.library_roots()) if not given.is_absolute() \
+            else given
         if path is None or not path.is_file():
             raise NotFound(f"URDF {self.urdf!r} of robot {self.name!r} not found")
         return str(path)
@@ -220,27 +252,9 @@ def parse_template(text: str) -> RobotTemplate:
         raise BadInput(f"robot template is invalid: {exc}") from exc
 
 
+BUILT_IN = RobotLibrary()  # robot_templates/ only: for benchmarks, tools and tests
+
+
 def load_template(name_or_path: str | Path) -> RobotTemplate:
-    """A template by name (<robot dir>/<name>.yaml, uploads first) or by path to a YAML file."""
-    path = Path(name_or_path)
-    if path.suffix not in (".yaml", ".yml"):
-        # One row, not every upload: a job loads its robot this way.
-        stored = stored_templates(str(name_or_path)).get(str(name_or_path))
-        if stored is not None:
-            return stored
-        found = [d / f"{name_or_path}.yaml" for d in robot_dirs()
-                 if (d / f"{name_or_path}.yaml").is_file()]
-        path = found[0] if found else TEMPLATES_DIR / f"{name_or_path}.yaml"
-    if not path.is_file():
-        raise NotFound(f"robot template {path.stem!r} not found")  # the name, not where
-    return parse_template(path.read_text())
-
-
-def list_templates() -> list[RobotTemplate]:
-    """Every template in the robot directories, sorted by name; _*.yaml are not robots."""
-    paths: dict[str, Path] = {}
-    for d in reversed(robot_dirs()):  # uploads last, so that they win
-        paths.update({p.stem: p for p in d.glob("*.yaml") if not p.name.startswith("_")})
-    found = {name: load_template(p) for name, p in paths.items()}
-    found.update(stored_templates())  # uploads in the store win too
-    return sorted(found.values(), key=lambda t: t.name)
+    """A built-in template by name, or a template file by path (BUILT_IN.load)."""
+    return BUILT_IN.load(name_or_path)

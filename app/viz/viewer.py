@@ -22,9 +22,8 @@ import viser
 
 from app import trust
 from app.config import Settings
-from app.jobs.intake import find_product
+from app.jobs.intake import find_product, robot_library
 from app.jobs.options import SceneOptions
-from app.sim.robot import load_template
 from app.store import keys
 from app.store import queries as q
 from app.store.db import Database
@@ -46,6 +45,7 @@ class Viewer:
 
     def __init__(self, db: Database, settings: Settings):
         self.db = db
+        self.robots = robot_library(settings, db)  # the 3D view draws uploaded robots too
         self.settings = settings
         self.log = logging.getLogger(__name__)
         self.server: viser.ViserServer | None = None
@@ -104,7 +104,7 @@ class Viewer:
     def robot_layout(self, robot: str) -> Layout:
         """The cell a robot's dry run builds first: its first product at the nominal
         placement (the small device for a robot with a cell of its own, else SB)."""
-        own_cell = load_template(robot).product_origin is not None
+        own_cell = self.robots.load(robot).product_origin is not None
         return self._layout(robot, "DEVICE" if own_cell else "SB", {}, {})
 
     def _layout(self, robot: str, scene: str, placement: dict, realism: dict) -> Layout:
@@ -114,7 +114,7 @@ class Viewer:
         with self._lock:
             cached = self._layouts.get(key)
         if cached is None:
-            cached = layout(find_product(self.db, scene), load_template(robot), placement,
+            cached = layout(find_product(self.db, scene), self.robots.load(robot), placement,
                             realism=realism)
             with self._lock:
                 self._layouts[key] = cached
@@ -124,7 +124,7 @@ class Viewer:
         """The forward-kinematics model of a robot template, built once."""
         with self._lock:
             if robot not in self._models:
-                self._models[robot] = RobotModel(load_template(robot))
+                self._models[robot] = RobotModel(self.robots.load(robot))
             return self._models[robot]
 
     # --- clients -----------------------------------------------------------------------------

@@ -10,7 +10,7 @@ import pytest
 from app.pipeline.schemas import Action
 from app.sim.cell import SimCell
 from app.sim.products import SB, get_product
-from app.sim.robot import list_templates, load_template
+from app.sim.robot import BUILT_IN, load_template
 from app.sim.validate import CORNERS, dry_run, failure_summary
 from app.sim.world import add_box
 
@@ -34,7 +34,7 @@ def checks(report: dict) -> dict[str, dict]:
 
 
 def test_every_template_passes_the_dry_run() -> None:
-    names = [t.name for t in list_templates()]
+    names = [t.name for t in BUILT_IN.templates()]
     assert set(BIG_ARMS) | {"uarm_swift_pro"} <= set(names) and "_template" not in names
     for name in [*BIG_ARMS, "uarm_swift_pro"]:
         report = dry_run(load_template(name), placements=[CORNERS[0], CORNERS[-1]]

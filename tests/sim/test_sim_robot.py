@@ -10,7 +10,7 @@ import pytest
 
 from app.errors import BadInput, NotFound
 from app.sim.light_urdf import light_urdf
-from app.sim.robot import Pose, list_templates, load_template, parse_template
+from app.sim.robot import BUILT_IN, Pose, load_template, parse_template
 
 
 def test_panda_template_loads_with_its_urdf() -> None:
@@ -18,7 +18,7 @@ def test_panda_template_loads_with_its_urdf() -> None:
     assert t.name == "panda" and len(t.arm_joints) == len(t.home) == 7
     assert Path(t.urdf_path()).is_file()
     assert t.marker_to_base == (-0.4, -0.8, 0.05)
-    assert "panda" in [x.name for x in list_templates()]
+    assert "panda" in [x.name for x in BUILT_IN.templates()]
     assert load_template(Path(__file__).parents[2] / "robot_templates" / "panda.yaml") == t
 
 
