@@ -157,6 +157,17 @@ class StepSkipped(StageError):
     reason = "rule"
 
 
+class Reorder(StageError):
+    """Not a failure: the rehearsal predicted the step's pick fails while something a later
+    step removes rests on the part, so step `ahead` runs first (app/pipeline/step.py)."""
+
+    reason = "reorder"
+
+    def __init__(self, ahead: int):
+        super().__init__(f"step {ahead} first")
+        self.ahead = ahead
+
+
 class ModelUnavailable(StageError):
     """A model server could not deliver an answer: down, hung past the deadline, refusing the
     request, rate limiting beyond the deadline, or sending an oversized or malformed reply.

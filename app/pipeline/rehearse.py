@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from app.errors import PartMissing
+from app.errors import PartMissing, Reorder
 from app.pipeline import belief as beliefs
 from app.pipeline import grips
 from app.pipeline.cell import Prediction
@@ -17,14 +17,6 @@ from app.pipeline.rules import enforce
 from app.pipeline.schemas import Action, Entity
 from app.pipeline.sensing import Sensed
 from app.vision.colors import canonical
-
-
-class Reorder(Exception):
-    """The rehearsal predicted the step's pick fails: step `ahead` must run first."""
-
-    def __init__(self, ahead: int):
-        super().__init__(f"step {ahead} first")
-        self.ahead = ahead
 
 
 def rehearse_pick(step: Step, entity: Entity, sensed: Sensed,

@@ -14,6 +14,7 @@ from app.errors import (
     PartMissing,
     PartNotFound,
     PauseRequested,
+    Reorder,
     SafetyStop,
     StepSkipped,
     StoreError,
@@ -26,7 +27,7 @@ from app.pipeline.job import JobInput, Step, describe_part, image_input
 from app.pipeline.knowledge import Reference, forbidding_rule
 from app.pipeline.memory import Recollection, summary
 from app.pipeline.modules import check_presence, locate, retrieve, step_entity
-from app.pipeline.rehearse import Reorder, rehearse_pick, unseen
+from app.pipeline.rehearse import rehearse_pick, unseen
 from app.pipeline.remembering import recall, skipped_by_habit
 from app.pipeline.schemas import Entity, Keypoint, Plan
 from app.pipeline.sensing import Sensed, prepare
