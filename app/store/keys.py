@@ -14,7 +14,8 @@ import time
 from sqlmodel import select
 
 from app.errors import BadInput, Conflict, NotFound
-from app.store.db import Database, make_restart_safe
+from app.store.engines import Database
+from app.store.retry import make_restart_safe
 from app.store.tables import ApiKey
 
 ROLES = ("operator", "admin")

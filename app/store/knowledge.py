@@ -14,7 +14,8 @@ from sqlalchemy import text as sql
 from sqlmodel import select
 
 from app.errors import NotFound
-from app.store.db import Database, make_restart_safe
+from app.store.engines import Database
+from app.store.retry import make_restart_safe
 from app.store.tables import KnowledgeChunk, KnowledgeDoc
 
 CHUNK_CHARS = 600

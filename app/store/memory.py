@@ -14,8 +14,10 @@ from sqlalchemy import func, or_
 from sqlmodel import col, select
 
 from app.errors import NotFound
-from app.store.db import Database, make_restart_safe
-from app.store.queries import add_event, clock, get_row
+from app.store.engines import Database
+from app.store.event_log import add_event
+from app.store.retry import make_restart_safe
+from app.store.shared import clock, get_row
 from app.store.tables import Experience
 
 RECALL_CANDIDATES = 200  # the newest experiences of a part that recall ranks

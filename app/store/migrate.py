@@ -20,7 +20,7 @@ from alembic.script import ScriptDirectory
 from sqlalchemy import Connection, inspect, text
 
 from app.errors import SchemaMismatch
-from app.store.db import Database
+from app.store.engines import Database
 
 MIGRATIONS = Path(__file__).resolve().parent / "migrations"
 # Any constant: the key of the advisory lock PostgreSQL upgraders take.

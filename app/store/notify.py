@@ -1,7 +1,7 @@
 """Waking event-stream readers: PostgreSQL's LISTEN/NOTIFY, or one shared poll on SQLite.
 
 Every transaction that appends a job event also notifies `actflex_events` with the job id
-(`queries.add_event`; delivered when it commits). One thread per API process listens on its
+(`event_log.add_event`; delivered when it commits). One thread per API process listens on its
 own connection and wakes the streams of that job. A stream still reads the events from the
 table, and still re-reads after a short timeout, so a notification lost while the listener
 reconnects (a database restart) costs a second, never an event. On SQLite one thread per API
@@ -18,7 +18,7 @@ from collections import defaultdict
 
 from sqlalchemy import Engine, text
 
-from app.store.db import libpq_dsn
+from app.store.urls import libpq_dsn
 
 log = logging.getLogger(__name__)
 

@@ -12,8 +12,12 @@ from sqlmodel import Session, select
 
 from app.errors import BadInput, Conflict, NotFound
 from app.store.control import park
-from app.store.db import Database, make_restart_safe
-from app.store.queries import Admission, add_event, admit, clock, end_steps, locked_job, owned_job
+from app.store.engines import Database
+from app.store.event_log import add_event
+from app.store.jobs import Admission, admit
+from app.store.leases import end_steps, locked_job, owned_job
+from app.store.retry import make_restart_safe
+from app.store.shared import clock
 from app.store.tables import TERMINAL_STATES, HumanPrompt, Job
 
 CHOICES = ["placed", "skip", "abort"]

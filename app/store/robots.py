@@ -21,7 +21,8 @@ from sqlmodel import select
 
 from app.errors import Conflict
 from app.store import queries as q
-from app.store.db import Database, make_restart_safe
+from app.store.engines import Database
+from app.store.retry import make_restart_safe
 from app.store.tables import Blob, RobotTemplate
 
 

@@ -1,0 +1,74 @@
+"""The trace: one row per model call (prompt, raw response, what was parsed), fenced by the
+worker's claim, and read back for the API and for replay."""
+
+from __future__ import annotations
+
+import time
+from typing import Any
+
+from sqlalchemy import update
+from sqlmodel import select
+
+from app.errors import NotFound
+from app.store.engines import Database
+from app.store.event_log import add_event
+from app.store.leases import owned_job
+from app.store.retry import make_restart_safe
+from app.store.shared import get_row
+from app.store.tables import Job, ModelCall
+
+
+def add_model_call(db: Database, row: dict[str, Any], owner: str | None = None) -> int:
+    """Store one trace row (and a `model_call` event when it belongs to a job).
+
+    With `owner` the row is fenced: written only while that worker holds the job's lease
+    (else LeaseLost), stamped with the claim it belongs to, and the first row of a claim for
+    a step marks the rows earlier claims left for that step as superseded.
+    """
+    with db.write() as s:
+        call = ModelCall(created_at=time.time(), **row)
+        if owner is not None and call.job_id:
+            call.claim = owned_job(s, call.job_id, owner).attempts
+            s.exec(update(ModelCall)  # type: ignore[call-overload]
+                   .where(ModelCall.job_id == call.job_id,
+                          ModelCall.step_index.is_(None) if call.step_index is None  # type: ignore
+                          else ModelCall.step_index == call.step_index,
+                          ModelCall.claim < call.claim,  # type: ignore[operator]
+                          ModelCall.superseded.is_(False))  # type: ignore[attr-defined]
+                   .values(superseded=True))
+        s.add(call)
+        s.flush()
+        if call.job_id:
+            add_event(s, call.job_id, "model_call", {
+                "call_id": call.id, "step": call.step_index, "module": call.module,
+                "provider": call.provider, "model": call.model, "ok": call.ok,
+                "attempt": call.attempt, "claim": call.claim, "latency_ms": call.latency_ms})
+        assert call.id is not None
+        return call.id
+
+
+def job_trace(db: Database, job_id: str) -> list[ModelCall]:
+    """Every model call of a job, in the order they were made."""
+    with db.read() as s:
+        return list(s.exec(select(ModelCall).where(ModelCall.job_id == job_id)
+                           .order_by(ModelCall.id)))
+
+
+def recorded_calls(db: Database, job_id: str) -> list[dict[str, Any]]:
+    """A job's live trace rows as dicts, in order (what replay answers from: rows a later
+    claim superseded are left out); NotFound if no job."""
+    with db.read() as s:
+        if s.get(Job, job_id) is None:
+            raise NotFound(f"no job {job_id}")
+        calls = s.exec(select(ModelCall).where(ModelCall.job_id == job_id,
+                                               ModelCall.superseded.is_(False))  # type: ignore
+                       .order_by(ModelCall.id))
+        return [c.model_dump() for c in calls]
+
+
+def get_model_call(db: Database, call_id: int) -> ModelCall:
+    """One trace row, or NotFound."""
+    return get_row(db, ModelCall, call_id, "model call")
+
+
+make_restart_safe(globals())  # a PostgreSQL restart costs a retry, not an error
