@@ -1,6 +1,6 @@
 """Opening the store: the entry point callers use (`connect`, `open_database`, `Database`).
 
-The layers below, each importing only the ones under it:
+The modules below it, from the bottom up, each importing only ones listed before it:
 
 - `urls.py`: which backend a URL names, and the forms the drivers take (`libpq_dsn`).
 - `notify.py`: what wakes event streams (LISTEN/NOTIFY on PostgreSQL, one poll on SQLite).

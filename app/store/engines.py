@@ -30,7 +30,7 @@ from sqlmodel import Session, create_engine
 from app.store import tables  # noqa: F401  (registers the tables on SQLModel.metadata)
 from app.store.urls import POSTGRESQL, SQLITE, backend_of, psycopg_url
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # the type only: notify imports nothing of the store but urls.py
     from app.store.notify import Wake
 
 # How long a new connection waits for a PostgreSQL server that does not answer (restarting,
