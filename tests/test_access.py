@@ -172,15 +172,17 @@ def test_a_dry_run_takes_an_admin_and_a_robot_has_one_at_a_time(keyed):
         refused = c.get(url, params={"quick": "true"}, headers=operator)
         assert refused.status_code == 403 and "admin" in refused.json()["detail"]
         first: dict = {}
+        # The full run (every corner: seconds) first, so that it is surely still running when
+        # the quick one asks; a quick run can be over in less than a second.
         runner = threading.Thread(target=lambda: first.update(
-            answer=c2.get(url, params={"quick": "true"}, headers=admin)))
+            answer=c2.get(url, headers=admin)))
         runner.start()
-        time.sleep(1.0)  # the quick run is under way in its child
-        other = c.get(url, headers=admin)  # the full run of the same robot must wait its turn
+        time.sleep(1.0)  # the full run is under way in its child
+        other = c.get(url, params={"quick": "true"}, headers=admin)  # must wait its turn
         runner.join(60)
         assert other.status_code == 503 and other.headers["retry-after"], other.text
         assert first["answer"].status_code == 200
-        kept = c.get(url, params={"quick": "true"}, headers=operator)  # kept: any key reads it
+        kept = c.get(url, headers=operator)  # kept: any key reads it
         assert kept.status_code == 200 and kept.json()["validation"] == first["answer"].json()[
             "validation"]
 

@@ -24,6 +24,7 @@ from pydantic import BaseModel, Field
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 from app.api.deps import DbDep, SettingsDep
+from app.api.limits import HttpMiddleware
 from app.api.schemas import ErrorBody
 from app.config import Settings
 from app.errors import Forbidden, Unauthorized
@@ -109,17 +110,15 @@ def actor(request: Request) -> Actor | None:
     return Actor(row.name, may(row.role, "admin")) if row is not None else None
 
 
-class HostOriginCheck:
+class HostOriginCheck(HttpMiddleware):
     """Refuse requests whose Host names another site (DNS rebinding) and state-changing
     requests from pages of other origins (cross-site forms and fetches)."""
 
     def __init__(self, app: ASGIApp, settings: Settings):
-        self.app, self.settings = app, settings
+        super().__init__(app)
+        self.settings = settings
 
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
+    async def http(self, scope: Scope, receive: Receive, send: Send) -> None:
         headers = {k.decode("latin-1"): v.decode("latin-1") for k, v in scope["headers"]}
         host = headers.get("host")
         local = (scope.get("server") or (None,))[0]

@@ -25,7 +25,7 @@ import httpx
 
 from app.config import Settings
 from app.errors import ModelUnavailable
-from app.llm.base import ModelOptions
+from app.llm.base import BaseProvider, ModelOptions
 
 RETRY_STATUSES = {408, 429}
 BODY_IN_TRACE = 2000  # characters of an error body kept with the failed attempt
@@ -210,6 +210,17 @@ class JsonHttp:
     def close(self) -> None:
         """Close pooled connections."""
         self._client.close()
+
+
+class HttpProvider(BaseProvider):
+    """A provider that answers over HTTP: the settings it was made with and one JsonHttp
+    (its transport replaceable, for tests)."""
+
+    abilities = frozenset({"validate", "probe"})
+
+    def __init__(self, settings: Settings, transport: httpx.BaseTransport | None = None):
+        self.settings = settings
+        self.http = JsonHttp(transport)
 
 
 def bad_reply(label: str, problem: str, result: HttpResult) -> ModelUnavailable:

@@ -5,24 +5,16 @@ from __future__ import annotations
 
 from typing import Any
 
-import httpx
-
-from app.config import Settings
 from app.errors import BadInput
 from app.llm import images as img
-from app.llm.base import BaseProvider, ModelOptions, ModuleRequest, ModuleResponse, ProviderContext
-from app.llm.http import HttpPolicy, JsonHttp, bad_reply
+from app.llm.base import ModelOptions, ModuleRequest, ModuleResponse, ProviderContext
+from app.llm.http import HttpPolicy, HttpProvider, bad_reply
 
 
-class OllamaProvider(BaseProvider):
+class OllamaProvider(HttpProvider):
     """Answers module requests with a model served by Ollama (or anything speaking its API)."""
 
     name = "ollama"
-    abilities = frozenset({"validate", "probe"})
-
-    def __init__(self, settings: Settings, transport: httpx.BaseTransport | None = None):
-        self.settings = settings
-        self.http = JsonHttp(transport)
 
     def base_url(self, options: ModelOptions) -> str:
         """Where this model is served."""

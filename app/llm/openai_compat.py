@@ -20,28 +20,25 @@ from app.config import Settings
 from app.errors import BadInput, ModelUnavailable
 from app.llm import images as img
 from app.llm.base import (
-    BaseProvider,
     JsonMode,
     ModelOptions,
     ModuleRequest,
     ModuleResponse,
     ProviderContext,
 )
-from app.llm.http import HttpPolicy, HttpResult, JsonHttp, bad_reply
+from app.llm.http import HttpPolicy, HttpProvider, HttpResult, bad_reply
 
 FALLBACK: dict[JsonMode, JsonMode] = {"schema": "json_object", "json_object": "text"}
 _REFUSED_FORMAT = re.compile(r"response_format|json_schema|json_object|structured", re.I)
 
 
-class OpenAICompatProvider(BaseProvider):
+class OpenAICompatProvider(HttpProvider):
     """Answers module requests with a model behind an OpenAI-compatible endpoint."""
 
     name = "openai"
-    abilities = frozenset({"validate", "probe"})
 
     def __init__(self, settings: Settings, transport: httpx.BaseTransport | None = None):
-        self.settings = settings
-        self.http = JsonHttp(transport)
+        super().__init__(settings, transport)
         self._mode: dict[tuple[str, str], JsonMode] = {}  # learnt fallbacks per endpoint+model
 
     def base_url(self, options: ModelOptions) -> str | None:

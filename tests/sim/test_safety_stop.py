@@ -14,14 +14,19 @@ from app.sim.products import SB
 from app.sim.robot import load_template
 
 
+def _lid_pick(cell: SimCell) -> tuple[tuple[float, float, float], Action]:
+    """Where the lid is (world) and the pick-and-place that takes it to the deposit."""
+    lid = p.getBasePositionAndOrientation(cell.scene.parts["lid"], physicsClientId=cell.cid)[0]
+    base = cell.template.to_base(lid)
+    return lid, Action(type="pick_and_place", object_id="lid",
+                       move_from=(base[0], base[1], base[2] + 0.0075 + 0.05),
+                       move_to=cell.describe().deposit, description="lid to the deposit")
+
+
 def test_stop_during_transit_freezes_the_arm_and_keeps_the_part_then_resumes():
     cell = SimCell(SB, load_template("panda"), pace=0.5)
     try:
-        lid = p.getBasePositionAndOrientation(cell.scene.parts["lid"], physicsClientId=cell.cid)[0]
-        base = cell.template.to_base(lid)
-        action = Action(type="pick_and_place", object_id="lid",
-                        move_from=(base[0], base[1], base[2] + 0.0075 + 0.05),
-                        move_to=cell.describe().deposit, description="lid to the deposit")
+        lid, action = _lid_pick(cell)
         halt = threading.Event()
         cell.set_halt(halt)
         results = []
@@ -85,11 +90,7 @@ def test_stop_before_the_grip_then_home_and_the_step_runs_again():
     """Stopped in the descent with nothing on the cup, the arm hides the lid from the camera
     the step would sense with again; the resumed job goes home first, and the pick succeeds."""
     with SimCell(SB, load_template("panda")) as cell:
-        lid = p.getBasePositionAndOrientation(cell.scene.parts["lid"], physicsClientId=cell.cid)[0]
-        base = cell.template.to_base(lid)
-        action = Action(type="pick_and_place", object_id="lid",
-                        move_from=(base[0], base[1], base[2] + 0.0075 + 0.05),
-                        move_to=cell.describe().deposit, description="lid to the deposit")
+        lid, action = _lid_pick(cell)
         body = cell.scene.parts["lid"]
         in_view = _visible_px(cell, body)
         cell.motion.halt = _StopWhen(cell.motion, lambda m: m.arm.tool_point()[2] < lid[2] + 0.02)
@@ -108,11 +109,7 @@ def test_stop_right_after_the_grip_then_the_resume_lifts_clear_first():
     """Stopped with the lid just sealed (still within the planner's clearance of the case):
     carrying it on starts with the rest of the lift, not a plan from inside the clearance."""
     with SimCell(SB, load_template("panda")) as cell:
-        lid = p.getBasePositionAndOrientation(cell.scene.parts["lid"], physicsClientId=cell.cid)[0]
-        base = cell.template.to_base(lid)
-        action = Action(type="pick_and_place", object_id="lid",
-                        move_from=(base[0], base[1], base[2] + 0.0075 + 0.05),
-                        move_to=cell.describe().deposit, description="lid to the deposit")
+        lid, action = _lid_pick(cell)
         lifted = lambda m: m.cup.held is not None and m.arm.tool_point()[2] > lid[2] + 0.012  # noqa: E731
         cell.motion.halt = _StopWhen(cell.motion, lifted)
         stopped = cell.execute(action)
