@@ -1,5 +1,5 @@
 """The RGB-D camera: a fixed pinhole view rendered by TinyRenderer, depth made metric, and
-optionally a sensor model (app.sim.realism) between the render and the frame."""
+optionally a sensor model (app.sim.sensor) between the render and the frame."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import numpy as np
 import pybullet as p
 
 from app.pipeline.cell import Frame
-from app.sim.realism import Sensor
+from app.sim.sensor import Sensor
 
 
 @dataclass(frozen=True)

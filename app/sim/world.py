@@ -1,5 +1,6 @@
 """The static work cell: table, deposit tray, product support, the product's parts as boxes,
-and a randomised cell's table texture and distractors (drawn in app.sim.realism)."""
+and a randomised cell's table texture and distractors (drawn in app.sim.appearance and
+app.sim.clutter)."""
 
 from __future__ import annotations
 
@@ -12,9 +13,10 @@ import cv2
 import numpy as np
 import pybullet as p
 
+from app.sim.appearance import TableLook
+from app.sim.clutter import ClutterItem
 from app.sim.marker import CACHE_DIR, _write_atomic
 from app.sim.products import TOUCH_TOL, PartSpec, ProductSpec
-from app.sim.realism import ClutterItem, TableLook
 from app.vision.colors import COLOR_RGB
 
 # World frame: table top at z = 0, z up, metres.
