@@ -1,4 +1,5 @@
-"""Time parameterisation: rest-to-rest trapezoidal velocity profiles along joint-space waypoints."""
+"""Time parameterisation: rest-to-rest trapezoidal velocity profiles along joint-space waypoints,
+and the waypoints as a segment records them."""
 
 from __future__ import annotations
 
@@ -60,3 +61,8 @@ def sample_path(waypoints: list[np.ndarray], vmax: np.ndarray, amax: np.ndarray,
             samples.append((q0 + s * (q1 - q0), sd * (q1 - q0)))
     return samples
 
+
+
+def rounded_waypoints(qs: list[np.ndarray]) -> list[list[float]]:
+    """Joint waypoints as JSON-able lists (0.1 mrad is far below any tolerance here)."""
+    return [[round(float(v), 4) for v in q] for q in qs]

@@ -32,10 +32,12 @@ from app.errors import MotionFailed
 from app.pipeline.cell import BelievedSolid, Prediction
 from app.pipeline.schemas import Action
 from app.sim.arm import DOWN, Arm
+from app.sim.cartesian import CART_STEP
 from app.sim.collision import CollisionChecker, Contact
 from app.sim.gripper import VacuumCup
+from app.sim.ik_goals import IK_TOL, TILTS, tilted_down
 from app.sim.planner import plan_joint_path
-from app.sim.primitives import APPROACH_HEIGHT, CART_STEP, IK_TOL, TILTS, tilted_down
+from app.sim.primitives import APPROACH_HEIGHT
 from app.sim.robot import RobotTemplate
 from app.sim.world import add_table, add_tray
 

@@ -25,8 +25,9 @@ import pybullet as p
 from app.errors import ActFlexError, MotionFailed
 from app.pipeline.schemas import Action
 from app.sim.arm import DOWN
+from app.sim.ik_goals import IK_TOL
 from app.sim.marker import BORDER_LENGTH
-from app.sim.primitives import APPROACH_HEIGHT, IK_TOL
+from app.sim.primitives import APPROACH_HEIGHT
 from app.sim.products import DEVICE, FB, SB, ProductSpec
 from app.sim.robot import RobotTemplate
 from app.sim.world import PRODUCT_ORIGIN, Placement, in_deposit, product_frame

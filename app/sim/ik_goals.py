@@ -1,0 +1,85 @@
+"""Joint goals of a cell's motion from IK: a point with the tool down, and the release
+configuration at the deposit (straight down if it can be, else tilted), clear of the scene."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as p
+
+from app.errors import MotionFailed
+from app.sim.arm import DOWN
+from app.sim.motion_clock import MotionClock
+
+IK_TOL = 0.01  # metres: worse than this is unreachable
+TILTS = (0.0, 20.0, 40.0, 60.0)  # degrees from vertical allowed at the release point
+
+
+def tilted_down(radial: np.ndarray, deg: float) -> tuple[float, ...]:
+    """The DOWN orientation tipped by deg towards the horizontal direction radial."""
+    if deg == 0.0 or np.linalg.norm(radial) < 1e-9:
+        return DOWN
+    axis = np.cross([0.0, 0.0, -1.0], radial / np.linalg.norm(radial))
+    tip = p.getQuaternionFromAxisAngle(axis.tolist(), math.radians(deg))
+    return p.multiplyTransforms((0, 0, 0), tip, (0, 0, 0), DOWN)[1]
+
+
+class IkGoals(MotionClock):
+    """The obstacles a move must clear and the joint goals IK finds for it."""
+
+    release_tilt_deg: float
+
+    def _obstacles(self, *exclude: int | None) -> list[int]:
+        skip = {b for b in exclude if b is not None} | {self.cup.held, self.scene.table}
+        bodies = self.scene.fixtures + list(self.scene.parts.values())
+        return [b for b in bodies if b not in skip]
+
+    def _ik(self, target: np.ndarray, seed: np.ndarray | None = None, *,
+            nullspace: bool = True) -> np.ndarray:
+        self.check_halt()
+        self.phase("ik")
+        q, err = self.arm.ik(target, DOWN, seed=seed, nullspace=nullspace)
+        if err > IK_TOL:
+            raise MotionFailed(f"cannot reach {np.round(target, 3).tolist()} (IK error "
+                               f"{err * 100:.1f} cm)", reason="unreachable")
+        return q
+
+    def release_config(self, place: np.ndarray, *seeds: np.ndarray) -> np.ndarray:
+        """A collision-free joint goal with the cup tip at place: down if possible, else tilted.
+
+        IK starts from home (and home turned towards place), then from each of seeds. Whatever
+        the cup holds is part of the check.
+        """
+        radial = (place - np.asarray(self.template.base_pose.xyz))[:2]
+        radial = np.array([radial[0], radial[1], 0.0])
+        self.checker.obstacles = self._obstacles()
+        best_err, contact = math.inf, None
+        self.phase("ik")
+        for deg in TILTS:
+            orn = tilted_down(radial, deg)
+            for seed in (None, *seeds):
+                self.check_halt()
+                q, err = self.arm.ik(place, orn, seed=seed)
+                best_err = min(best_err, err)
+                if err <= IK_TOL:
+                    with self.checker.checking():
+                        contact = self.checker.first_contact(q)
+                    if contact is None:
+                        self.release_tilt_deg = deg
+                        return q
+        where = np.round(place, 3).tolist()
+        if contact is not None:  # reached, but never clear: say what the last try hit
+            raise MotionFailed(f"the arm collides at the release point {where}: {contact}",
+                               reason="no_path")
+        raise MotionFailed(f"cannot reach the release point {where} (IK error "
+                           f"{best_err * 100:.1f} cm)", reason="unreachable")
+
+    def _release_config_holding(self, place: np.ndarray, planned: np.ndarray) -> np.ndarray:
+        """The release goal found before the pick, unless the part now on the cup hits something
+        there (a wide lid against the arm or the tray): then solved again, also from here."""
+        self.checker.obstacles = self._obstacles()
+        with self.checker.checking():
+            if self.checker.valid(planned):
+                return planned
+        return self.release_config(place, self.arm.q())
