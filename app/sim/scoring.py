@@ -7,21 +7,31 @@ the deposit for parts to be removed and the initial position for the base (the c
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 import pybullet as p
 
-from app.sim.world import in_deposit
-
-if TYPE_CHECKING:
-    from app.sim.cell import SimCell
+from app.sim.products import ProductSpec
+from app.sim.world import Scene, in_deposit
+from app.vision.colors import canonical
 
 LAMBDA = 1.0
 ALPHA0 = 1.0
 
 
-def part_distances(cell: SimCell) -> dict[str, float]:
+class GroundTruth(Protocol):
+    """What scoring reads of a cell (a SimCell): the product, its bodies in the physics
+    client, where the parts started and where the deposit is."""
+
+    product: ProductSpec
+    scene: Scene
+    cid: int
+    initial_poses: dict[str, dict[str, list[float]]]
+    deposit_world: tuple[float, float, float]
+
+
+def part_distances(cell: GroundTruth) -> dict[str, float]:
     """Per part in the cell: xy distance (m) from where it should be (withheld parts, never
     delivered, are not scored)."""
     base_id = cell.product.base.id
@@ -40,7 +50,7 @@ def _mean(values: list[float]) -> float:
     return float(sum(values) / len(values)) if values else 0.0
 
 
-def score(cell: SimCell) -> dict[str, Any]:
+def score(cell: GroundTruth) -> dict[str, Any]:
     """Scores 'cells', 'cells_and_case', 'all' (means of r) plus per-part 'distances' and 'r'."""
     dist = part_distances(cell)
     r = {pid: LAMBDA * math.exp(-ALPHA0 * d) for pid, d in dist.items()}
@@ -55,7 +65,7 @@ def score(cell: SimCell) -> dict[str, Any]:
     }
 
 
-def top_centre(cell: SimCell, part_id: str) -> np.ndarray:
+def top_centre(cell: GroundTruth, part_id: str) -> np.ndarray:
     """World position of the centre of a part's top face (where a grip point should be)."""
     pos, quat = p.getBasePositionAndOrientation(cell.scene.parts[part_id],
                                                 physicsClientId=cell.cid)
@@ -67,12 +77,10 @@ def top_centre(cell: SimCell, part_id: str) -> np.ndarray:
     return np.asarray(pos) + offset
 
 
-def perception_error(cell: SimCell, point_world: tuple[float, float, float],
+def perception_error(cell: GroundTruth, point_world: tuple[float, float, float],
                      color: str | None) -> dict[str, Any]:
     """Distance (mm) from a perceived 3D point to the nearest top-face centre of a part of the
     target's colour still on the product (ground truth, for the step's record only)."""
-    from app.vision.colors import canonical
-
     want = canonical(color) if color else None
     candidates = [part.id for part in cell.product.parts
                   if (want is None or part.color == want)

@@ -1,0 +1,141 @@
+"""Dry-run checks of a robot template on its own: the URDF loads with the joints and tool link
+the template names, the tool's axis, the reach it claims, and a home clear of the cell."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as p
+
+from app.errors import ActFlexError
+from app.sim.cell import SimCell
+from app.sim.robot import RobotTemplate
+from app.sim.validate_report import Check
+
+REACH_SAMPLES = 3000  # random configurations that measure how far the tool point gets
+
+
+def check_urdf(template: RobotTemplate) -> Check:
+    """The URDF loads, the arm joints are movable joints and the tool link exists."""
+    try:
+        path = template.urdf_path()
+    except ActFlexError as exc:
+        return Check("urdf_loads", False, str(exc))
+    cid = p.connect(p.DIRECT)
+    try:
+        try:
+            body = p.loadURDF(path, useFixedBase=True, physicsClientId=cid)
+        except p.error as exc:
+            return Check("urdf_loads", False, f"URDF {template.urdf!r} does not load in "
+                         f"pybullet: {exc}", "check that every mesh it names is in the upload")
+        n = p.getNumJoints(body, physicsClientId=cid)
+        info = [p.getJointInfo(body, j, physicsClientId=cid) for j in range(n)]
+        movable = [i[0] for i in info if i[2] in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC)]
+        joints = [{"index": i[0], "name": i[1].decode(), "link": i[12].decode(),
+                   "movable": i[2] in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC)} for i in info]
+        data = {"links": n, "joints": joints}
+        if not 0 <= template.tool_link < n:
+            return Check("urdf_loads", False, f"tool_link {template.tool_link} does not exist: "
+                         f"the URDF has links 0..{n - 1}", _joint_hint(movable, info), data)
+        for j in [*template.arm_joints, *template.fixed_joints]:
+            if not 0 <= j < n:
+                return Check("urdf_loads", False, f"joint {j} does not exist: the URDF has "
+                             f"joints 0..{n - 1}", _joint_hint(movable, info), data)
+            if j not in movable:
+                return Check("urdf_loads", False, f"joint {j} ({info[j][1].decode()}) is not a "
+                             "movable joint", _joint_hint(movable, info), data)
+        data["tool_link"] = info[template.tool_link][12].decode()
+        return Check("urdf_loads", True, f"{n} joints, {len(movable)} movable; the tool link is "
+                     f"{data['tool_link']!r}", data=data)
+    finally:
+        p.disconnect(physicsClientId=cid)
+
+
+def _joint_hint(movable: list[int], info: list) -> str:
+    names = ", ".join(f"{j} {info[j][1].decode()}" for j in movable)
+    last = info[-1][12].decode() if info else "?"
+    return f"the movable joints are {names or 'none'}; the last link is {len(info) - 1} ({last})"
+
+
+def check_tool_axis(cell: SimCell) -> Check:
+    """Whether the tool link's z axis points out of the arm, as a flange's does: the simulated
+    cup is mounted along it, so a wrong axis passes every simulated pick and fails on the
+    real arm. A note, never a failure: some arms hang their cup down from a level link.
+
+    Out of the arm is the direction from the nearest link origin up the chain (at least 2 cm
+    away) to the tool link's origin."""
+    arm = cell.arm
+    with arm.probing():
+        arm.set(arm.home)
+        tool, rot = arm.link_pose()
+        link = arm.tool_link
+        while link >= 0:
+            link = p.getJointInfo(arm.body, link, physicsClientId=arm.cid)[16]
+            origin = (np.asarray(p.getBasePositionAndOrientation(arm.body,
+                                                                 physicsClientId=arm.cid)[0])
+                      if link < 0 else arm.link_pose(link)[0])
+            if np.linalg.norm(tool - origin) >= 0.02:
+                break
+    out = (tool - origin) / max(1e-9, float(np.linalg.norm(tool - origin)))
+    axes = {name: float(rot[:, k] @ out) for k, name in enumerate("xyz")}
+    data = {"cos_z_out": round(axes["z"], 3)}
+    if axes["z"] >= 0.7:
+        return Check("tool_axis", True, "the tool link's z axis points out of the arm", data=data)
+    best = max(axes, key=lambda k: abs(axes[k]))
+    sign = "" if axes[best] > 0 else "-"
+    return Check("tool_axis", True, f"the tool link's z axis does not point out of the arm "
+                 f"(its {sign}{best} axis does); the simulated cup is mounted along z",
+                 "if the real cup is mounted along the flange's axis, add a fixed joint and a "
+                 f"link to the URDF whose z axis is the tool link's {sign}{best} axis (rpy "
+                 f"{_rpy_to_z(best, sign)}) and make that link tool_link", data)
+
+
+def _rpy_to_z(axis: str, sign: str) -> str:
+    """The URDF rpy of a child frame whose z axis is the parent's axis `sign``axis`."""
+    turns = {("x", ""): "0 1.5708 0", ("x", "-"): "0 -1.5708 0", ("y", ""): "-1.5708 0 0",
+             ("y", "-"): "1.5708 0 0", ("z", "-"): "3.1416 0 0", ("z", ""): "0 0 0"}
+    return f'"{turns[(axis, sign)]}"'
+
+
+def check_reach(cell: SimCell) -> Check:
+    """`reach` is no more than the URDF's tool point gets from the base (the action module
+    accepts points within reach; a larger value lets it send the arm where it cannot go)."""
+    arm, template = cell.arm, cell.template
+    base = np.asarray(template.base_pose.xyz)
+    rng = np.random.default_rng(0)
+    far = 0.0
+    with arm.probing():
+        for q in rng.uniform(arm.lower, arm.upper, (REACH_SAMPLES, len(arm.joints))):
+            arm.set(q)
+            far = max(far, float(np.linalg.norm(arm.tool_point() - base)))
+    data = {"reach": template.reach, "urdf_reach": round(far, 3)}
+    if template.reach > far * 1.05:
+        return Check("reach", False, f"reach is {template.reach} m but the tool point gets at "
+                     f"most {far:.2f} m from the base", f"set reach: {math.floor(far * 100) / 100}",
+                     data)
+    return Check("reach", True, f"reach {template.reach} m; the tool point gets {far:.2f} m "
+                 "from the base", data=data)
+
+
+def check_home(cell: SimCell) -> Check:
+    """Home is clear of the table, the cell and the arm itself (every non-adjacent pair)."""
+    template, checker, arm = cell.template, cell.checker, cell.arm
+    names = checker.links
+    ignored = [f"{names[a]} / {names[b]}" for a, b in checker.touching_at_home]
+    data = {"self_pairs": len(checker.self_pairs), "touching_at_home": ignored,
+            "home": list(template.home)}
+    # Only the base (links up to the first arm joint's) may stand on the table at home.
+    grounded = sorted(k for k in checker.table_ok if k > template.arm_joints[0])
+    if grounded:
+        return Check("home_clear", False, "links " + ", ".join(repr(names[k]) for k in grounded)
+                     + " touch the table at home", "raise the home pose", data)
+    checker.obstacles = cell.motion._obstacles()
+    with checker.checking():
+        contact = checker.first_contact(arm.home)
+    if contact is not None:
+        return Check("home_clear", False, f"at home {contact}",
+                     "choose a home with the arm raised above the product and clear of it", data)
+    note = f"; pairs touching at home, not checked: {', '.join(ignored)}" if ignored else ""
+    return Check("home_clear", True, f"home is clear of the cell; {len(checker.self_pairs)} "
+                 f"link pairs checked for self-collision{note}", data=data)
