@@ -202,6 +202,79 @@ def _font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
     return ImageFont.load_default(size=size)
 
 
+@dataclass(frozen=True)
+class _Screen:
+    """Where the drawing's points land on the canvas: the projection (orthographic, or in
+    perspective from `eye`) to screen units, then the fit of [lo, hi] at `scale` from
+    `origin` (pixels, v down)."""
+
+    cam: _Camera
+    eye: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    scale: float
+    origin: np.ndarray
+
+    def to_px(self, pts: np.ndarray) -> np.ndarray:
+        """Pixel coordinates of world points."""
+        q = _project(self.cam, self.eye, pts)
+        return np.stack([self.origin[0] + (q[..., 0] - self.lo[0]) * self.scale,
+                         self.origin[1] + (self.hi[1] - q[..., 1]) * self.scale], axis=-1)
+
+    def depth(self, centre: np.ndarray) -> float:
+        """How far a point is from the viewer (the painter's order: farthest first)."""
+        if self.cam.perspective:
+            return float(np.linalg.norm(centre - self.eye))
+        return float(centre @ self.cam.forward)
+
+
+def _project(cam: _Camera, eye: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Screen units (v up); perspective uses a camera at `eye` on the same view direction."""
+    if not cam.perspective:
+        return _ortho(cam, pts)
+    rel = pts - eye
+    depth = (rel @ cam.forward)[..., None]
+    return np.stack([rel @ cam.right, rel @ cam.up], axis=-1) / depth
+
+
+def _fit(cam: _Camera, everything: np.ndarray, width: int, height: int, title_h: int,
+         label_w: int) -> _Screen:
+    """The screen that fits every point into the canvas below the title, leaving label_w
+    pixels on the right for labels."""
+    target = (everything.min(0) + everything.max(0)) / 2
+    eye = target + cam.toward * _PERSPECTIVE_DISTANCE * np.linalg.norm(np.ptp(everything, 0))
+    pad = max(16, min(width, height) // 24)
+    uv = _project(cam, eye, everything)
+    lo, hi = uv.min(0), uv.max(0)
+    span = np.maximum(hi - lo, 1e-9)
+    avail = np.array([width - 2 * pad - label_w, height - title_h - 2 * pad], float)
+    scale = float(min(avail / span))
+    origin = np.array([pad + (avail[0] - span[0] * scale) / 2,
+                       title_h + pad + (avail[1] - span[1] * scale) / 2])
+    return _Screen(cam, eye, lo, hi, scale, origin)
+
+
+def _draw_guides(img: np.ndarray, product: ProductSpec, centres: dict[str, np.ndarray],
+                 to_px) -> None:
+    """Dashed lines from each part down to its first support (drawn first, so the parts hide
+    them and they show only in the gaps)."""
+    for p in product.parts:
+        for sid in p.rests_on[:1]:
+            s = product.part(sid)
+            a = centres[p.id] - [0, 0, p.size[2] / 2]
+            b = centres[sid] + [0, 0, s.size[2] / 2]
+            _dashed(img, to_px(a), to_px(b))
+
+
+def _png(img: np.ndarray) -> bytes:
+    """An RGB image as PNG bytes."""
+    out = cv2.cvtColor(img, cv2.COLOR_RGB2BGR)
+    ok, png = cv2.imencode(".png", out, [cv2.IMWRITE_PNG_COMPRESSION, 3])
+    if not ok:
+        raise RuntimeError("PNG encoding failed")
+    return png.tobytes()
+
+
 def render_exploded(product: ProductSpec, *, width: int = 1024, height: int = 768,
                     view: str = "isometric", background: str = "white",
                     labels: bool = True) -> bytes:
@@ -210,65 +283,20 @@ def render_exploded(product: ProductSpec, *, width: int = 1024, height: int = 76
     centres = _explode(product, cam)
     parts = list(product.parts)
     corners = {p.id: _corners(centres[p.id], np.array(p.size, float)) for p in parts}
-    everything = np.concatenate(list(corners.values()))
-
-    # Projection to screen units (v up); perspective uses a camera on the same view direction.
-    target = (everything.min(0) + everything.max(0)) / 2
-    eye = target + cam.toward * _PERSPECTIVE_DISTANCE * np.linalg.norm(np.ptp(everything, 0))
-
-    def project(pts: np.ndarray) -> np.ndarray:
-        if not cam.perspective:
-            return _ortho(cam, pts)
-        rel = pts - eye
-        depth = (rel @ cam.forward)[..., None]
-        return np.stack([rel @ cam.right, rel @ cam.up], axis=-1) / depth
-
-    # Fit into the canvas below the title, leaving room on the right for labels.
     title_h = max(40, height // 12)
-    label_w = int(width * 0.14) if labels else 0
-    pad = max(16, min(width, height) // 24)
-    uv = project(everything)
-    lo, hi = uv.min(0), uv.max(0)
-    span = np.maximum(hi - lo, 1e-9)
-    avail = np.array([width - 2 * pad - label_w, height - title_h - 2 * pad], float)
-    scale = float(min(avail / span))
-    origin = np.array([pad + (avail[0] - span[0] * scale) / 2,
-                       title_h + pad + (avail[1] - span[1] * scale) / 2])
-
-    def to_px(pts: np.ndarray) -> np.ndarray:
-        q = project(pts)
-        return np.stack([origin[0] + (q[..., 0] - lo[0]) * scale,
-                         origin[1] + (hi[1] - q[..., 1]) * scale], axis=-1)
-
+    screen = _fit(cam, np.concatenate(list(corners.values())), width, height, title_h,
+                  int(width * 0.14) if labels else 0)
     img = np.ascontiguousarray(_background(background, width, height))
-    levels = _levels(product)
-
-    # Guide lines first, so parts hide them and they show only in the gaps.
-    for p in parts:
-        for sid in p.rests_on[:1]:
-            s = product.part(sid)
-            a = centres[p.id] - [0, 0, p.size[2] / 2]
-            b = centres[sid] + [0, 0, s.size[2] / 2]
-            _dashed(img, to_px(a), to_px(b))
-
-    def depth(p: PartSpec) -> float:
-        c = centres[p.id]
-        return float(np.linalg.norm(c - eye)) if cam.perspective else float(c @ cam.forward)
-
-    for p in sorted(parts, key=depth, reverse=True):
-        _draw_box(img, p, centres[p.id], corners[p.id], cam, eye, to_px)
-
+    _draw_guides(img, product, centres, screen.to_px)
+    for p in sorted(parts, key=lambda p: screen.depth(centres[p.id]), reverse=True):
+        _draw_box(img, p, centres[p.id], corners[p.id], cam, screen.eye, screen.to_px)
     pil = Image.fromarray(img)
     draw = ImageDraw.Draw(pil)
     if labels:
-        _draw_labels(draw, product, levels, corners, to_px, width, height)
+        _draw_labels(draw, product, _levels(product), corners, screen.to_px, width, height)
     font = _font(max(14, height // 28))
     draw.text((width / 2, title_h / 2 + 4), product.title, fill=TEXT, font=font, anchor="mm")
-    out = cv2.cvtColor(np.asarray(pil), cv2.COLOR_RGB2BGR)
-    ok, png = cv2.imencode(".png", out, [cv2.IMWRITE_PNG_COMPRESSION, 3])
-    if not ok:
-        raise RuntimeError("PNG encoding failed")
-    return png.tobytes()
+    return _png(np.asarray(pil))
 
 
 def _draw_box(img: np.ndarray, part: PartSpec, centre: np.ndarray, corners: np.ndarray,
