@@ -20,7 +20,7 @@ from app.sim.camera import Camera, CameraSpec
 from app.sim.cell_actions import CellActions
 from app.sim.cell_changes import SceneChanges
 from app.sim.cell_state import SETTLE_TIME
-from app.sim.clutter import ClutterItem, ClutterZone
+from app.sim.clutter import ClutterZone
 from app.sim.collision import CollisionChecker
 from app.sim.gripper import VacuumCup
 from app.sim.marker import BORDER_LENGTH, MARKER_DICTIONARY, MARKER_ID, MARKER_LENGTH, add_marker
@@ -72,10 +72,10 @@ class SimCell(CellActions, SceneChanges):
         self.realism = Realism.from_options(realism)
         self.part_rgb = {part.id: self.realism.part_rgb(i, part.color)
                          for i, part in enumerate(product.parts)}
-        self.clutter: list[ClutterItem] = []
-        self._rehearsal: RehearsalWorld | None = None
+        self.clutter = []
+        self._rehearsal = None
         # A template may bring its own deposit (base frame) and product origin (small robots).
-        self.deposit_world: tuple[float, float, float] = DEPOSIT_WORLD
+        self.deposit_world = DEPOSIT_WORLD
         if template.deposit is not None:
             self.deposit_world = tuple(float(v) for v in template.to_world(template.deposit))
         built = self._built_placement()

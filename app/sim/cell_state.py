@@ -62,6 +62,7 @@ class CellState:
             p.stepSimulation(physicsClientId=self.cid)
 
     def _part_poses(self) -> dict[str, dict[str, list[float]]]:
+        """Every part's world pose, JSON-able."""
         out = {}
         for pid, body in self.scene.parts.items():
             pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=self.cid)
