@@ -48,7 +48,7 @@ def _fuzz(args: argparse.Namespace) -> None:
            "ACTFLEX_FUZZ_EXAMPLES": str(args.examples)}
     print(f"schemathesis, seed {seed}, {args.examples} examples per operation and mode")
     done = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                           "tests/test_schemathesis.py"], env=env)
+                           "tests/api/test_schemathesis.py"], env=env)
     if out.exists():
         run = json.loads(out.read_text())
         print(f"{run['cases']} cases over {run['operations']} operations in {run['seconds']} s; "

@@ -13,7 +13,7 @@ from app.store import queries as q
 from app.store.db import open_database
 from app.store.events import EVENT_TYPES
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 TYPE = re.compile(r"^(job|step|plan|prompt|scene|arm)\.[a-z_]+$|^model_call$")
 
 

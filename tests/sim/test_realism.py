@@ -30,7 +30,7 @@ from app.sim.world import footprint
 from app.vision.colors import COLOR_RGB, HSV_RANGES
 from app.viz.cell import layout
 
-ARTIFACTS = Path(__file__).parent / "artifacts"
+ARTIFACTS = Path(__file__).resolve().parents[1] / "artifacts"
 # Image patches of bare table in the nominal SB frame of the Panda's cell (rows, columns).
 NEAR_TABLE = (slice(400, 470), slice(430, 600))  # bottom right: nearest the camera
 FAR_TABLE = (slice(95, 150), slice(440, 600))  # top right: furthest

@@ -1,4 +1,4 @@
-"""Intake's tests (tests/test_api_input.py) again with the server on PostgreSQL: every bad
+"""Intake's tests (tests/api/test_api_input.py) again with the server on PostgreSQL: every bad
 upload gets its status and leaves no job, blob or file behind."""
 
 from __future__ import annotations

@@ -25,7 +25,7 @@ CHROMIUM = Path("/usr/bin/chromium")
 CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
                  "--no-first-run", "--disable-background-networking",
                  "--disable-component-update", "--disable-sync"]
-ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
+ARTIFACTS = Path(__file__).resolve().parents[1] / "artifacts"
 FRAME_STATUS = re.compile(r"frame (\d+) of (\d+)")
 LOCAL_HOSTS = {"127.0.0.1", "localhost", "[::1]", "::1"}
 WIDE, NARROW = {"width": 1920, "height": 1080}, {"width": 400, "height": 900}
@@ -532,7 +532,7 @@ def test_the_robots_page_shows_a_robots_dry_run_report(server, browser):
 def test_the_robot_form_dry_runs_a_template_and_says_what_is_wrong(server, page, tmp_path):
     import yaml
 
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
     panda = yaml.safe_load((root / "robot_templates" / "panda.yaml").read_text())
     broken = tmp_path / "broken.yaml"
     broken.write_text(yaml.safe_dump({**panda, "name": "form_probe", "tool_link": 40}))

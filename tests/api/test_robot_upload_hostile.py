@@ -20,7 +20,7 @@ CANARY = Path("/tmp") / f"actflex-pwned-{uuid.uuid4().hex}"  # what an escape wo
 XACRO = f"{PKG}/urdf/bad.urdf.xacro"
 
 
-ARTIFACT = Path(__file__).resolve().parent / "artifacts" / "hostile_uploads.md"
+ARTIFACT = Path(__file__).resolve().parents[1] / "artifacts" / "hostile_uploads.md"
 ANSWERS: list[str] = []
 
 

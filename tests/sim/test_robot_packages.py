@@ -18,7 +18,7 @@ import yaml
 
 from app.sim.robot_package import package_folders, read_package
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PKG = "my_arm_description"
 
 # A template for the toy arm below; its numbers are not meant to pass the cell's checks.

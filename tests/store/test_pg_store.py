@@ -1,4 +1,4 @@
-"""The store's tests (tests/test_store.py) again on PostgreSQL, and what only PostgreSQL has:
+"""The store's tests (tests/store/test_store.py) again on PostgreSQL, and what only PostgreSQL has:
 claims that skip locked rows, leases by the database's clock, LISTEN/NOTIFY."""
 
 from __future__ import annotations

@@ -10,7 +10,7 @@ import pytest
 import yaml
 from support import wait_for_job
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 # The KUKA iiwa moved 5 cm and turned 0.4 rad on the table; the marker offset is in its base
 # frame, chosen so the marker stays where the camera sees it.
@@ -159,7 +159,7 @@ def run_in_process(tmp_path: Path, robot: str, scene: str, placement: dict,
     return status, q.get_job(db, job.id).result or {}, q.job_steps(db, job.id)
 
 
-# Each robot once through the whole loop (the Panda has tests/test_jobs_e2e.py); the other
+# Each robot once through the whole loop (the Panda has tests/jobs/test_jobs_e2e.py); the other
 # placements of the list run at the cell level in tests/sim/test_robots.py.
 @pytest.mark.parametrize("robot, scene, placement", [
     ("kuka_iiwa", "SB", {"x": -0.1, "y": 0.0, "z": 0.2}),

@@ -9,7 +9,7 @@ from pathlib import Path
 from app.api.schemas import JobPublic, PromptPublic, StepPublic
 from app.store.tables import JOB_STATES, PROMPT_STATES, STEP_STATES
 
-APP = Path(__file__).resolve().parent.parent / "app"
+APP = Path(__file__).resolve().parents[2] / "app"
 KNOWN = set(JOB_STATES) | set(STEP_STATES) | set(PROMPT_STATES)
 
 

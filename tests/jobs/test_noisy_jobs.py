@@ -119,7 +119,7 @@ def test_eval_cad_compares_models_side_by_side(servers, tmp_path):
     from app.config import Settings
     from app.jobs.cad_eval import evaluate_dir, format_comparison
 
-    folder = Path(__file__).parent / "cad_style2"
+    folder = Path(__file__).resolve().parents[1] / "cad_style2"
     noisy = Faults(seed=5, broken_json=0.5, list_wrapped=0.5, quoted_numbers=0.5)
     server = FakeModelServer("openai", faults=noisy).start()
     try:

@@ -22,8 +22,8 @@ from app.llm.symbolic.drawing import ocr
 from app.llm.symbolic.drawing.vocab import family_for
 from app.llm.symbolic.goal import decode_drawing
 
-STYLE2 = Path(__file__).parent / "cad_style2"
-STYLE3 = Path(__file__).parent / "cad_style3"
+STYLE2 = Path(__file__).resolve().parents[1] / "cad_style2"
+STYLE3 = Path(__file__).resolve().parents[1] / "cad_style3"
 
 
 def _generator():

@@ -15,7 +15,7 @@ from app.jobs.cad_eval import evaluate_dir
 from app.sim.cad import write_drawing
 from app.sim.products import PRODUCTS
 
-STYLE2 = Path(__file__).parent / "cad_style2"
+STYLE2 = Path(__file__).resolve().parents[1] / "cad_style2"
 
 
 def test_the_six_products_decode_in_every_view_and_background(tmp_path):

@@ -31,7 +31,7 @@ from schemathesis.checks import (
     status_code_conformance,
 )
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 SEED = os.environ.get("ACTFLEX_FUZZ_SEED")  # the bench's fresh seed; unset: derandomized
 ARTIFACT = Path(os.environ.get("ACTFLEX_FUZZ_OUT") or
                 ROOT / "tests" / "artifacts" / "schemathesis.json")

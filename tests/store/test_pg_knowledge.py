@@ -1,4 +1,4 @@
-"""The knowledge library's server tests (tests/test_knowledge.py) again on PostgreSQL, whose
+"""The knowledge library's server tests (tests/api/test_knowledge.py) again on PostgreSQL, whose
 full-text search stands in for FTS5; and event streams woken by LISTEN/NOTIFY."""
 
 from __future__ import annotations
