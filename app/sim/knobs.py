@@ -145,7 +145,7 @@ def parse_realism(value: object) -> dict[str, Any]:
 
 
 def table_markdown() -> str:
-    """KNOBS as a markdown table (for the README)."""
+    """KNOBS as a markdown table (for docs/products.md)."""
     rows = ["| knob | what | " + " | ".join(LEVELS) + " |", "|---|---|" + "---|" * len(LEVELS)]
     for name, k in KNOBS.items():
         cells = ["off" if v is False else "on" if v is True else f"{v:g}" for v in k.levels]

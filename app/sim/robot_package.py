@@ -1,7 +1,7 @@
 """Robot description packages: an uploaded archive of one or more ROS-style package folders,
 turned into one URDF that refers to its files by plain relative paths, plus exactly those files.
 
-What an upload may hold (README, "Adding a robot"; POST /api/robots):
+What an upload may hold (docs/robots.md; POST /api/robots):
 
 - The archive: zip, tar, tar.gz/tgz, tar.bz2 or tar.xz, recognised by content. Only regular
   files and folders; absolute names, '..', links and devices are refused, and so are more than

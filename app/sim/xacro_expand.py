@@ -1,7 +1,7 @@
 """A package's .xacro description expanded to URDF in a child process that runs no code of the
 package's: its `${...}` through app/sim/xacro_eval.py, its substitutions held to the archive,
 the child without environment or network, limited, and as nobody when the service is root
-(README, "what a package may use")."""
+(docs/ROBOT_PACKAGES.md, what a package may use)."""
 
 from __future__ import annotations
 
