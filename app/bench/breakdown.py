@@ -23,8 +23,8 @@ from app.config import Settings
 from app.jobs import hooks
 from app.llm import recorder
 from app.llm.registry import build_registry
-from app.pipeline import loop
-from app.sim import arm, cell, gripper, primitives
+from app.pipeline import geometry, keypoint_check
+from app.sim import arm, cell, gripper, motion_clock, primitives
 from app.store.db import open_database
 
 SPENT: collections.Counter[str] = collections.Counter()
@@ -49,29 +49,42 @@ def _timed(owner: Any, name: str, label: str) -> None:
 TIMED = [
     (p, "stepSimulation", "physics steps (stepSimulation)"),
     (p, "getCameraImage", "camera renders (getCameraImage)"),
-    (primitives.Motion, "_track_penetration", "penetration monitor"),
+    (motion_clock.MotionClock, "_track_penetration", "penetration monitor"),
     (recorder.ModuleCaller, "call", "model calls (with the trace recorder)"),
     (arm.Arm, "drive", "arm drive"),
     (hooks.StoreHooks, "step_progress", "store writes of step progress"),
     (cell.SimCell, "__init__", "building the cell"),
     (p, "calculateInverseKinematics", "IK (calculateInverseKinematics)"),
     (gripper.VacuumCup, "follow", "cup placement"),
-    (loop, "refine_keypoint", "keypoint refinement"),
+    (keypoint_check, "refine_keypoint", "keypoint refinement"),
     (primitives, "plan_joint_path", "joint-space planning"),
-    (loop.geometry, "surface_heights", "surface heights from depth"),
-    (loop.geometry, "frame_pose", "marker pose"),
+    (geometry, "surface_heights", "surface heights from depth"),
+    (geometry, "frame_pose", "marker pose"),
 ]
+# Each entry names the function where its callers look it up (a module attribute or a class),
+# so the wrapper is the one that runs; tests/bench/test_breakdown.py checks each is called.
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Time `jobs` jobs of one product on one robot and print the breakdown."""
+def main(argv: list[str] | None = None) -> dict[str, tuple[float, int]]:
+    """Time `jobs` jobs of one product on one robot, print the breakdown and return it
+    (label -> milliseconds per job, calls per job)."""
     ap = argparse.ArgumentParser(prog="python -m app.bench.breakdown")
     ap.add_argument("product", nargs="?", default="SB")
     ap.add_argument("robot", nargs="?", default="panda")
     ap.add_argument("jobs", nargs="?", type=int, default=5)
     args = ap.parse_args(argv)
+    originals = [(owner, name, getattr(owner, name)) for owner, name, _label in TIMED]
     for owner, name, label in TIMED:
         _timed(owner, name, label)
+    try:
+        return _run(args)
+    finally:  # the process goes on as it was (a test runs this among others)
+        for owner, name, original in originals:
+            setattr(owner, name, original)
+
+
+def _run(args: argparse.Namespace) -> dict[str, tuple[float, int]]:
+    """The warm-up job, then the timed ones."""
     placement = {"x": 0.0, "y": 0.0, "z": 0.0}
     with tempfile.TemporaryDirectory() as tmp:
         settings = Settings(database_url=f"sqlite:///{Path(tmp) / 'bench.db'}", workers=0)
@@ -86,8 +99,11 @@ def main(argv: list[str] | None = None) -> None:
         per_job = (time.perf_counter() - start) / args.jobs
         db.dispose()
     print(f"{args.product} on {args.robot}, mean of {args.jobs} jobs: {per_job:.3f} s per job")
-    for label, spent in SPENT.most_common():
-        print(f"  {label:42s} {spent / args.jobs * 1000:8.1f} ms  x{CALLS[label] // args.jobs}")
+    rows = {label: (spent / args.jobs * 1000, CALLS[label] // args.jobs)
+            for label, spent in SPENT.most_common()}
+    for label, (ms, calls) in rows.items():
+        print(f"  {label:42s} {ms:8.1f} ms  x{calls}")
+    return rows
 
 
 if __name__ == "__main__":
