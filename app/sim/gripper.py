@@ -85,6 +85,17 @@ class VacuumCup:
         self.held, self._constraint, self._held_rel = None, None, None
         return body
 
+    def carry(self) -> None:
+        """Put the held part where the seal keeps it on the tool link, at rest: a move without
+        dynamics (app.sim.motion_clock) carries it so instead of through the constraint."""
+        if self.held is None:
+            return
+        s = p.getLinkState(self.arm.body, self.arm.tool_link, computeForwardKinematics=True,
+                           physicsClientId=self.cid)
+        pos, quat = self.held_pose_at(s[4], s[5])
+        p.resetBasePositionAndOrientation(self.held, pos, quat, physicsClientId=self.cid)
+        p.resetBaseVelocity(self.held, (0, 0, 0), (0, 0, 0), physicsClientId=self.cid)
+
     def held_pose_at(self, link_pos: tuple, link_quat: tuple) -> tuple[tuple, tuple]:
         """Where the held part would be for a given tool link pose (for collision checks)."""
         assert self._held_rel is not None, "nothing held"

@@ -4,7 +4,7 @@ record scene frames and the segments moved.
 
 The arm is driven kinematically (joint positions and velocities set every tick) while physics
 steps, so carried parts hang on the suction constraint and released parts fall and pile up
-physically.
+physically. A planned move through a still cell skips the dynamics (`scene_still`).
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ import pybullet as p
 from app.errors import Halt, SafetyStop
 from app.sim.arm import Arm
 from app.sim.collision import CollisionChecker, Contact
-from app.sim.gripper import VacuumCup
+from app.sim.gripper import SUCTION_FORCE, VacuumCup
 from app.sim.motion import rounded_waypoints
 from app.sim.robot import RobotTemplate
 from app.sim.world import Scene
@@ -35,6 +35,19 @@ PACE_EVERY = 6
 # it is recorded: with 0.25 s batches a frame waited 0.12 s on average before anyone could see
 # it, the largest term of the live view's lag. Faster than real time it still batches.
 FLUSH_S = 0.075
+# A part counts as still below these speeds (m/s, rad/s): resting parts only jitter in the
+# solver's last digits. While every part but the held one is still and the robot is clear of
+# what its planner was told to ignore, a planned joint move needs no dynamics (its path is
+# collision-checked, the held part with it): the arm moves kinematically, carries the held part
+# rigidly, and physics is not stepped, which is most of a job's ticks' cost. Contact (the
+# descent, the grip, the lift, the release) always steps physics.
+STILL_M_S = 1e-3
+STILL_RAD_S = 1e-2
+STILL_CHECK_EVERY = 12  # ticks between looks while something still moves
+CLEAR_M = 0.02  # how far the robot must be from an ignored body to move without dynamics
+# A held part is carried rigidly only when the seal holds it with this margin over its weight
+# (the arm's accelerations included); a heavier one rides on the constraint and may slip.
+HOLD_MARGIN = 3.0
 
 
 class SceneFrame(dict):
@@ -87,8 +100,10 @@ class MotionClock:
         if self.on_phase is not None:
             self.on_phase(name)
 
-    def tick(self, q: np.ndarray | None = None, qd: np.ndarray | None = None) -> None:
-        """One 240 Hz control tick: set the arm (if q is given), step physics, maybe record."""
+    def tick(self, q: np.ndarray | None = None, qd: np.ndarray | None = None,
+             dynamics: bool = True) -> None:
+        """One 240 Hz control tick: set the arm (if q is given), step physics (unless the
+        move needs no dynamics: `scene_still`), maybe record."""
         if self.halted():
             # Safety stop: the arm brakes where the last tick left it; the cup keeps its seal.
             self.arm.brake()
@@ -96,14 +111,36 @@ class MotionClock:
         if q is not None:
             self.arm.drive(q, qd)
         self.cup.follow()
-        p.stepSimulation(physicsClientId=self.cid)
-        self._track_penetration()
+        if dynamics:
+            p.stepSimulation(physicsClientId=self.cid)
+            self._track_penetration()
+        else:
+            self.cup.carry()
         self.time += DT
         self._ticks += 1
         if self._ticks % FRAME_EVERY == 0:
             self.record_frame()
         if self.pace > 0 and self._ticks % PACE_EVERY == 0:
             self._keep_pace()
+
+    def scene_still(self, ignored: tuple[int, ...] = ()) -> bool:
+        """Whether a planned move may go without dynamics now: no part but the held one moves,
+        and the robot (cup and held part included) is clear of the `ignored` bodies."""
+        cid = self.cid
+        held = self.cup.held
+        if held is not None and (p.getDynamicsInfo(held, -1, physicsClientId=cid)[0] * 9.81
+                                 * HOLD_MARGIN > SUCTION_FORCE):
+            return False
+        for body in self.scene.parts.values():
+            if body == held:
+                continue
+            lin, ang = p.getBaseVelocity(body, physicsClientId=cid)
+            if max(map(abs, lin)) > STILL_M_S or max(map(abs, ang)) > STILL_RAD_S:
+                return False
+        robot = [*self._solid_links, *([(held, -1)] if held is not None else [])]
+        return not any(p.getClosestPoints(body, other, CLEAR_M, linkIndexA=link,
+                                          physicsClientId=cid)
+                       for body, link in robot for other in ignored)
 
     def _track_penetration(self) -> None:
         """Deepest overlap of a robot link or the cup with the scene (the held part excluded).

@@ -1,8 +1,8 @@
 """TAMP primitives: pick-and-place and drag, as planned joint moves and straight Cartesian moves.
 
 The arm is driven kinematically (joint positions and velocities set every 240 Hz tick) while physics
-steps, so carried parts hang on the suction constraint and released parts fall and pile up
-physically. Positions in actions are in the robot base frame; everything here is world frame.
+steps where contact can happen (the descent, the grip, the lift, the release, anything still
+moving); a planned move through a still cell goes without dynamics (app.sim.motion_clock). Positions in actions are in the robot base frame; everything here is world frame.
 `Motion` builds on the clock (app.sim.motion_clock), the IK goals (app.sim.ik_goals) and the
 straight moves (app.sim.cartesian); the planned joint moves and the sequences of the primitives
 are here.
@@ -25,7 +25,7 @@ from app.sim.collision import CollisionChecker
 from app.sim.gripper import VacuumCup
 from app.sim.ik_goals import IK_TOL, TILTS, tilted_down
 from app.sim.motion import rounded_waypoints, sample_path
-from app.sim.motion_clock import DT, SceneFrame
+from app.sim.motion_clock import DT, STILL_CHECK_EVERY, SceneFrame
 from app.sim.planner import plan_joint_path, planner_class
 from app.sim.robot import RobotTemplate
 from app.sim.world import Scene
@@ -99,8 +99,14 @@ class Motion(CartesianMoves):
                 raise self._explained(exc, name, start, goal) from None
         self.phase("motion")
         t0, self.moving = self.time, name
-        for q, qd in sample_path(path.waypoints, self.vmax, self.amax, DT):
-            self.tick(q, qd)
+        # With the scene still the planned path needs no dynamics (motion_clock.scene_still);
+        # looked at again every few ticks, since a moving robot may come near what it ignores.
+        ignored = tuple(b for b in exclude if b is not None)
+        still = False
+        for k, (q, qd) in enumerate(sample_path(path.waypoints, self.vmax, self.amax, DT)):
+            if k % STILL_CHECK_EVERY == 0 and self.knock_off_after_s is None:
+                still = self.scene_still(ignored)
+            self.tick(q, qd, dynamics=not still)
             if (name == "transit" and self.knock_off_after_s is not None
                     and self.time - t0 >= self.knock_off_after_s):
                 self.knock_off_after_s = None

@@ -66,3 +66,37 @@ def test_an_unknown_planner_fails_when_the_cell_is_built():
 
     with pytest.raises(BadInput, match="unknown OMPL planner 'Nope'"):
         SimCell(SB, load_template("panda"), planner="Nope")
+
+
+def test_a_free_move_in_a_still_cell_steps_no_physics_and_a_pick_still_does(monkeypatch):
+    """Planned moves while every part rests skip the dynamics (the path is collision-checked);
+    the descent, the grip, the lift and the release step physics as before."""
+    import pybullet as p
+
+    from app.pipeline.schemas import Action
+    from app.sim import motion_clock
+    from app.sim.cell import SimCell
+    from app.sim.products import PRODUCTS
+    from app.sim.robot import load_template
+
+    steps = []
+    real = p.stepSimulation
+    monkeypatch.setattr(motion_clock.p, "stepSimulation",
+                        lambda **kw: (steps.append(1), real(**kw))[1])
+    with SimCell(PRODUCTS["SB"], load_template("panda"), {}) as cell:
+        motion = cell.motion
+        for _ in range(480):  # two simulated seconds: whatever the build left moving settles
+            motion.tick(motion.arm.q())
+        steps.clear()
+        t0 = motion.time
+        motion.move_joint(motion.arm.home + 0.3, "approach")
+        assert steps == [] and motion.time > t0  # the clock ran, physics did not
+        motion.move_joint(motion.arm.home, "retreat")
+        lid = cell.scene.parts["lid"]
+        pos, _ = p.getBasePositionAndOrientation(lid, physicsClientId=cell.cid)
+        base = cell.template.to_base(pos)
+        result = cell.execute(Action(type="pick_and_place", object_id="lid",
+                                     move_from=(base[0], base[1], base[2] + 0.0075 + 0.05),
+                                     move_to=cell.describe().deposit, description="lid"))
+        assert result.ok, result.message
+        assert len(steps) > 100  # the descent, the lift and the release
