@@ -2,7 +2,8 @@
 
 The arm is driven kinematically (joint positions and velocities set every 240 Hz tick) while physics
 steps where contact can happen (the descent, the grip, the lift, the release, anything still
-moving); a planned move through a still cell goes without dynamics (app.sim.motion_clock). Positions in actions are in the robot base frame; everything here is world frame.
+moving); a planned move through a still cell goes without dynamics (app.sim.motion_clock).
+Positions in actions are in the robot base frame; everything here is world frame.
 `Motion` builds on the clock (app.sim.motion_clock), the IK goals (app.sim.ik_goals) and the
 straight moves (app.sim.cartesian); the planned joint moves and the sequences of the primitives
 are here.
