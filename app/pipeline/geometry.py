@@ -9,6 +9,8 @@ the marker frame shifted by the template's `marker_to_base` offset (axes paralle
 from __future__ import annotations
 
 import functools
+import hashlib
+import threading
 
 import cv2
 import numpy as np
@@ -161,8 +163,39 @@ def _dominant_plane(pts: np.ndarray) -> np.ndarray:
     return best
 
 
+# The plane poses of the last few markers seen, by everything they were computed from: while
+# the camera and the table around the marker do not move, every frame of a job finds the same
+# corners and the same depth there, and the fit (a seeded sampling) would give the same pose.
+_PLANES: dict[bytes, tuple[np.ndarray, np.ndarray] | None] = {}
+_PLANES_LOCK = threading.Lock()
+PLANES_KEPT = 8
+
+
 def _plane_pose(corners: np.ndarray, depth: np.ndarray, K: np.ndarray, dist: np.ndarray,
                 length: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """`_fit_plane_pose`, looked up first among the last poses found from the same inputs."""
+    reach = np.round(corners.mean(axis=0) + PLANE_REACH * (corners - corners.mean(axis=0)))
+    (u0, v0), (u1, v1) = reach.min(axis=0).astype(int), reach.max(axis=0).astype(int)
+    patch = depth[max(v0, 0):max(v1 + 1, 0), max(u0, 0):max(u1 + 1, 0)]
+    key = hashlib.blake2b(b"".join((
+        np.ascontiguousarray(corners, np.float64).tobytes(), np.ascontiguousarray(patch).tobytes(),
+        str(patch.dtype).encode(), np.asarray(K, np.float64).tobytes(),
+        np.asarray(dist, np.float64).tobytes(), np.float64(length).tobytes(),
+        np.asarray(depth.shape).tobytes())), digest_size=16).digest()
+    with _PLANES_LOCK:
+        known = key in _PLANES
+        pose = _PLANES.get(key)
+    if not known:
+        pose = _fit_plane_pose(corners, depth, K, dist, length)
+        with _PLANES_LOCK:
+            if len(_PLANES) >= PLANES_KEPT:
+                _PLANES.pop(next(iter(_PLANES)))
+            _PLANES[key] = pose
+    return None if pose is None else (pose[0].copy(), pose[1].copy())
+
+
+def _fit_plane_pose(corners: np.ndarray, depth: np.ndarray, K: np.ndarray, dist: np.ndarray,
+                    length: float) -> tuple[np.ndarray, np.ndarray] | None:
     """Pose from the depth of the marker's plane (its pixels and the table's around it) and
     its corners' rays.
 

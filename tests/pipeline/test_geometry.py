@@ -147,3 +147,26 @@ def test_missing_or_other_marker_raises() -> None:
         marker_pose(frame.rgb, K, None, "DICT_4X4_50", 7, L)
     with pytest.raises(MarkerNotFound):
         marker_pose(np.full((H, W, 3), 190, np.uint8), K, None, "DICT_4X4_50", 7, L)
+
+
+def test_the_marker_plane_is_fitted_once_for_the_same_frame_region(monkeypatch):
+    """A job's frames show the marker where it was: its plane pose is looked up, not fitted
+    again, and a changed depth around it is fitted anew."""
+    from app.pipeline import geometry
+
+    fits = []
+    real = geometry._fit_plane_pose
+    monkeypatch.setattr(geometry, "_fit_plane_pose",
+                        lambda *a: (fits.append(1), real(*a))[1])
+    monkeypatch.setattr(geometry, "_PLANES", {})
+    K = np.array([[500.0, 0, 320], [0, 500.0, 240], [0, 0, 1]])
+    corners = np.array([[300.0, 220], [340, 220], [340, 260], [300, 260]])
+    depth = np.full((480, 640), 0.8, np.float32)
+    first = geometry._plane_pose(corners, depth, K, np.zeros(5), 0.04)
+    again = geometry._plane_pose(corners, depth.copy(), K, np.zeros(5), 0.04)
+    assert len(fits) == 1 and np.allclose(first[0], again[0]) and np.allclose(first[1], again[1])
+    again[0][0, 0] = 99.0  # a caller's change does not reach the kept pose
+    assert geometry._plane_pose(corners, depth, K, np.zeros(5), 0.04)[0][0, 0] != 99.0
+    depth[200:280, 280:360] = 0.79  # the table around the marker moved
+    geometry._plane_pose(corners, depth, K, np.zeros(5), 0.04)
+    assert len(fits) == 2
