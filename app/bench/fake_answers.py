@@ -129,6 +129,9 @@ class Faults:
     broken_json: float = 0.0  # a trailing comma, or the closing brackets cut off
     quoted_numbers: float = 0.0  # numbers written as strings
     list_wrapped: float = 0.0  # the object inside a one-element list
+    # A keypoint in a grounding model's own shape: a box and no point, `point`/`center`/
+    # `points`/x and y instead of point_2d, named box corners (app/llm/grounding.py)
+    other_shape: float = 0.0
     wrong_coords: float = 0.0  # pixels where a normalised convention was asked, or back
     bad_action: float = 0.0  # move_to somewhere other than the deposit, or a long drag
     slow_s: float = 0.0  # seconds to wait before each answer
@@ -215,6 +218,21 @@ def perturb_action(answer: dict, rng: random.Random) -> dict:
     return {**answer, "type": "drag", "move_to": [fx + 0.5, fy, fz]}
 
 
+def reshaped(answer: dict, rng: random.Random) -> dict:
+    """The keypoint as one of the shapes grounding models answer in (same point and box)."""
+    (u, v), (u0, v0, u1, v1), label = answer["point_2d"], answer["bbox_2d"], answer["label"]
+    shapes = [
+        {"bbox": [u0, v0, u1, v1], "label": label},  # a box and no point
+        {"point": [u, v], "name": label, "box_2d": [u0, v0, u1, v1]},
+        {"x": u, "y": v, "label": label},
+        {"points": [[u, v]], "label": label},
+        {"center": {"x": u, "y": v},
+         "bounding_box": {"xmin": u0, "ymin": v0, "xmax": u1, "ymax": v1}, "object": label},
+    ]
+    return {**rng.choice(shapes), **({"visible": answer["visible"]}
+                                     if "visible" in answer else {})}
+
+
 def garble(module: str, answer: dict, faults: Faults, rng: random.Random) -> str:
     """The answer's text with the formatting faults a small model makes."""
     value: Any = answer
@@ -253,6 +271,8 @@ def answer_text(module: str, prompt: str, images: list[bytes], coords: str, styl
         box = answer["bbox_2d"]
         answer["bbox_2d"] = [*from_original_point(box[0], box[1], coords, size, size),
                              *from_original_point(box[2], box[3], coords, size, size)]
+        if rng.random() < faults.other_shape:
+            answer = reshaped(answer, rng)
     elif module == "action" and rng.random() < faults.bad_action:
         answer = perturb_action(answer, rng)
     elif module == "goal" and (faults.plan_copies or faults.plan_forgets):

@@ -20,6 +20,9 @@ class ModelOptions(BaseModel):
     # How the model reports image coordinates: pixels of the image it was sent, or normalised
     # to 0-1000 or 0-1 of its width and height. Answers are mapped back to original pixels.
     coords: Coords = "pixels"
+    # The order of a point's and a box's numbers in the model's answers: x first (most
+    # models), or y first (some grounding models write [y, x] and [y1, x1, y2, x2]).
+    point_order: Literal["xy", "yx"] = "xy"
     max_side: int | None = Field(default=None, ge=32)  # resize larger images before sending
     temperature: float | None = None
     seed: int | None = None

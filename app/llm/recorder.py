@@ -19,6 +19,7 @@ from pydantic import BaseModel, ValidationError
 from app.errors import ActFlexError, Halt, InvalidModelOutput, ModelUnavailable, SafetyStop
 from app.llm.answers import parse_answer
 from app.llm.base import ImageInput, ModelOptions, ModuleRequest, ModuleResponse, Provider
+from app.llm.grounding import understood, wants_point
 from app.llm.images import POINT_FIELDS, Prepared, marked, prepare
 from app.llm.registry import Registry
 
@@ -195,6 +196,9 @@ class ModuleCaller:
         repairs: list[str] = []
         try:
             value, repairs = parse_answer(response.text, c.json_schema)
+            if wants_point(c.json_schema):  # a grounding model's own shape of a point
+                value, shaped = understood(value, c.options.point_order)
+                repairs += shaped
             parsed = c.schema.model_validate(c.sent.to_original(value))
             problem = c.check(parsed, c.sent) if c.check else None
         except (ValueError, ValidationError, RecursionError) as exc:  # deep nesting
