@@ -18,9 +18,21 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    return free_ports(1)[0]
+
+
+def free_ports(n: int) -> list[int]:
+    """`n` distinct loopback ports nothing listens on now. Held open together while they are
+    picked: one at a time, the system may hand the same port out twice (the API and its 3D
+    view then collide)."""
+    sockets = [socket.socket() for _ in range(n)]
+    try:
+        for s in sockets:
+            s.bind(("127.0.0.1", 0))
+        return [s.getsockname()[1] for s in sockets]
+    finally:
+        for s in sockets:
+            s.close()
 
 
 @dataclass
@@ -51,12 +63,12 @@ def start_server(base: Path, **env: str) -> Server:
     tmp_dir = base / "tmp"
     tmp_dir.mkdir(exist_ok=True)
     db_path = base / "actflex.db"
-    port = free_port()
+    port, viser_port = free_ports(2)
     full_env = {**os.environ, "ACTFLEX_DATABASE_URL": f"sqlite:///{db_path}",
                 "ACTFLEX_PORT": str(port), "ACTFLEX_HOST": "127.0.0.1", "TMPDIR": str(tmp_dir),
                 "ACTFLEX_LEASE_SECONDS": "4", "ACTFLEX_HEARTBEAT_SECONDS": "1",
                 # Each server's 3D view on its own port, so parallel servers never share 8080.
-                "ACTFLEX_VISER_PORT": str(free_port()), **env}
+                "ACTFLEX_VISER_PORT": str(viser_port), **env}
     log = open(base / "server.log", "wb")
     proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve"], cwd=ROOT, env=full_env,
                             stdout=log, stderr=subprocess.STDOUT)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import httpx
 import pytest
-from conftest import free_port
+from conftest import free_ports
 
 ROOT = Path(__file__).resolve().parents[1]
 ROBOTS = {"panda", "kuka_iiwa", "ur10", "xarm6", "uarm_swift_pro"}
@@ -64,15 +64,15 @@ def test_an_installed_wheel_serves_from_an_empty_folder(wheel: Path, tmp_path: P
     empty = tmp_path / "elsewhere"
     empty.mkdir()
     env = {k: v for k, v in os.environ.items() if not k.startswith("ACTFLEX_")}
+    port, viser_port = free_ports(2)
     env.update(PYTHONPATH="", ACTFLEX_DATABASE_URL=f"sqlite:///{tmp_path / 'store.db'}",
-               ACTFLEX_VISER_PORT=str(free_port()))
+               ACTFLEX_VISER_PORT=str(viser_port))
     where = subprocess.run([str(python), "-c", "import app; print(app.__file__)"], cwd=empty,
                            env=env, capture_output=True, text=True, check=True).stdout
     assert where.startswith(str(site)), where
     version = subprocess.run([str(venv / "bin" / "actflex"), "--version"], cwd=empty, env=env,
                              capture_output=True, text=True, check=True).stdout.split()[-1]
     assert version == tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["version"]
-    port = free_port()
     server = subprocess.Popen([str(venv / "bin" / "actflex"), "serve", "--port", str(port),
                                "--workers", "1"], cwd=empty, env=env,
                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
