@@ -137,9 +137,11 @@ def test_killed_worker_job_is_reclaimed_and_resumed(server_factory, sb_drawing):
                 break
             time.sleep(0.05)
         assert job["status"] == "running" and job["steps_done"] == 1, job
-        trace_before = c.get(f"/api/jobs/{job_id}/trace").json()
         [pid] = c.get("/api/health").json()["local_worker_pids"]
         os.kill(pid, signal.SIGKILL)
+        # Read after the kill: the dead worker may still have been writing step 0's plan check
+        # when steps_done turned 1, and the next claim waits out the 3 s lease.
+        trace_before = c.get(f"/api/jobs/{job_id}/trace").json()
 
         job = wait_for_job(c, job_id, timeout=120)
         assert job["status"] == "succeeded", (job["reason"], job["error"])
