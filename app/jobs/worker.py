@@ -6,6 +6,7 @@ SIGTERM asks it to stop: the running job is handed back to the queue at the next
 
 from __future__ import annotations
 
+import gc
 import logging
 import os
 import signal
@@ -44,6 +45,7 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
     log.info("worker %s polling %s", owner, settings.database_url)
     beat = WorkerHeartbeat(db, owner, settings.heartbeat_seconds)
     beat.start()
+    gc.freeze()  # what start-up made lives as long as the worker: the per-job collection skips it
     # A PostgreSQL store's stops may come from an API on another host: relay them to this
     # machine's stop line, which the job's heartbeat watches.
     relay = StopRelay(libpq_dsn(db.url), line_for(settings.database_url, settings.stop_dir)) \
@@ -76,6 +78,10 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
                             "reclaimed", job.id, str(exc).splitlines()[0])
                 status = LOST
             log.info("job %s -> %s", job.id, status)
+            # A job leaves reference cycles that hold large native buffers (frames, depth
+            # maps); the collector's oldest generation runs too seldom to free them, so a
+            # worker grew by hundreds of MiB over tens of jobs. Collect once per job.
+            gc.collect()
             done += 1
             beat.job_id, beat.jobs_done = None, done
     finally:

@@ -1,0 +1,41 @@
+"""A worker's memory stays flat over its jobs: each job's cyclic garbage (frames, depth maps
+held in reference cycles) is collected when the job ends, not whenever the collector's oldest
+generation next runs (before, realistic-camera jobs grew a worker by about 7 MiB each)."""
+
+from __future__ import annotations
+
+from app.config import Settings
+from app.jobs.worker import serve_forever
+from app.sim.cad import render_exploded
+from app.sim.products import PRODUCTS
+from app.store import queries as q
+from app.store.db import open_database
+
+SYMBOLIC = {m: "symbolic" for m in ("goal", "entity", "perception", "matching", "action")}
+
+
+def _rss_mib() -> float:
+    with open("/proc/self/status") as status:
+        return next(int(line.split()[1]) for line in status if line.startswith("VmRSS")) / 1024
+
+
+def _queue(db, seeds: range) -> None:
+    drawing = render_exploded(PRODUCTS["SB"])
+    for seed in seeds:
+        q.create_job(db, cad_bytes=drawing, media_type="image/png", task=PRODUCTS["SB"].task,
+                     robot="panda", scene="SB", placement={}, models=SYMBOLIC,
+                     scene_options={"realism": {"level": "realistic", "seed": seed}})
+
+
+def test_realistic_jobs_do_not_grow_a_worker(tmp_path):
+    settings = Settings(database_url=f"sqlite:///{tmp_path / 'store.db'}", workers=0,
+                        heartbeat_seconds=0.5)
+    db = open_database(settings.database_url)
+    _queue(db, range(6))
+    assert serve_forever(settings, max_jobs=6) == 6  # warm: caches, renderer, OCR engine
+    settled = _rss_mib()
+    _queue(db, range(6, 16))
+    assert serve_forever(settings, max_jobs=10) == 10
+    grown = _rss_mib() - settled
+    assert grown < 30, f"the worker grew {grown:.0f} MiB over 10 jobs"
+    db.dispose()
