@@ -108,8 +108,10 @@ class MotionClock:
             # Safety stop: the arm brakes where the last tick left it; the cup keeps its seal.
             self.arm.brake()
             raise SafetyStop("safety stop")
-        if q is not None:  # without dynamics no motor acts: the joints are only placed
-            self.arm.drive(q, qd) if dynamics else self.arm.set(q)
+        if q is not None and dynamics:
+            self.arm.drive(q, qd)
+        elif q is not None:  # without dynamics no motor acts: the joints are only placed
+            self.arm.set(q)
         self.cup.follow()
         if dynamics:
             p.stepSimulation(physicsClientId=self.cid)
