@@ -162,7 +162,7 @@ def test_a_blank_page_is_decode_failed():
     assert "blank" in _decode_failure(_png(np.full((900, 1200, 3), (246, 240, 222), np.uint8)))
 
 
-def test_a_photo_is_decode_failed():
+def test_noise_everywhere_is_decode_failed():
     rng = np.random.default_rng(7)
     # Photo-like: texture and lighting everywhere, no plain paper at the border.
     noise = rng.normal(0, 1, (90, 120, 3))
@@ -171,10 +171,10 @@ def test_a_photo_is_decode_failed():
     yy, xx = np.mgrid[0:900, 0:1200]
     light = (120 + 60 * np.sin(xx / 90.0) * np.cos(yy / 70.0))[..., None]
     photo = np.clip(0.6 * texture + light - 40, 0, 255).astype(np.uint8)
-    assert "photo" in _decode_failure(_png(photo))
+    assert "noise" in _decode_failure(_png(photo))
 
 
-def test_line_art_without_fills_is_decode_failed():
+def test_line_art_without_fills_is_a_drawing_of_outlined_parts():
     img = Image.new("RGB", (1200, 900), "white")
     from PIL import ImageDraw
 
@@ -186,7 +186,9 @@ def test_line_art_without_fills_is_decode_failed():
         draw.line([(x, y + 60), (x, y + 140), (x + 200, y + 200), (x + 400, y + 140),
                    (x + 400, y + 60)], fill=(0, 0, 0), width=3)
         draw.line([(x + 200, y + 120), (x + 200, y + 200)], fill=(0, 0, 0), width=3)
-    assert "line art" in _decode_failure(_png(img))
+    plan = decode_drawing(_png(img), "Disassemble the product")
+    assert len(plan["components"]) == 3  # three closed outlines, each a white part
+    assert set(plan["colors"]) == {"white"}
 
 
 @pytest.fixture(scope="module")

@@ -43,6 +43,7 @@ from app.llm.symbolic.drawing.page import (
 )
 from app.llm.symbolic.drawing.parts import Blob, Found
 from app.llm.symbolic.drawing.regions import colour_families, find_parts
+from app.llm.symbolic.drawing.sheet import find_sheet
 from app.llm.symbolic.drawing.text import read_parts_text
 from app.llm.symbolic.drawing.vocab import Family
 
@@ -73,15 +74,15 @@ def decode_drawing(image_png: bytes, task: str) -> dict:
     if min(h, w) < MIN_SIDE:
         raise DecodeFailed(f"the image is {w}x{h} px; a drawing needs at least {MIN_SIDE} px "
                            "on each side")
-    work = working_size(load_rgb(image_png, at_least=WORK_SIZE))
-    found = find_parts(work)
-    reason = unreadable(work, found)
+    sheet = find_sheet(working_size(load_rgb(image_png, at_least=WORK_SIZE)))
+    figure = sheet.figure_rgb()
+    found = find_parts(figure)
+    reason = unreadable(figure, found)
     if reason:
         raise DecodeFailed(f"cannot read the drawing: {reason}")
     blobs = found.blobs
-    text = read_parts_text(work, [b.full_mask(work.shape[:2]) for b in blobs])
-    if len(blobs) < 2:
-        raise DecodeFailed(f"found {len(blobs)} part(s) in the drawing; nothing to remove")
+    text = read_parts_text(sheet.page, [sheet.on_page(b.full_mask(figure.shape[:2]))
+                                        for b in blobs])
     named, has_base, family = name_parts(blobs, task, text)
     steps = named[:-1] if has_base else named
     task_text = task.strip().rstrip(".")

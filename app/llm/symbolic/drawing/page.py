@@ -100,15 +100,17 @@ def working_size(rgb: np.ndarray) -> np.ndarray:
 
 
 def unreadable(rgb: np.ndarray, found: Found) -> str | None:
-    """Why a picture is not a drawing the decoder can read, or None if it is one."""
+    """Why a picture is not a drawing the decoder can read, or None if it is one.
+
+    Only what truly cannot be read is refused: a blank page, and a picture with no part
+    shapes in it (noise or texture everywhere). A photographed page, a dark or graded
+    background and line art are drawings; their parts decide."""
     h, w = rgb.shape[:2]
+    if len(found.blobs) >= 2:
+        return None
     if found.noise > 14.0 or found.ink > 0.7:
-        return ("the image has no plain paper around the drawing (a photo or a textured "
-                "background?); upload a drawing on white or tinted paper")
+        return ("the picture is texture or noise everywhere: no part with an outline or a "
+                "filled face stands out from it")
     if found.ink < 0.002:
         return "the page is blank: nothing differs from the paper"
-    if not found.blobs and found.solid < 0.25:
-        return "line art without colour fills: no filled part faces to tell parts apart"
-    if not found.blobs:
-        return f"no part-sized filled shapes in the {w}x{h} image"
-    return None
+    return f"found {len(found.blobs)} part-sized shape(s) in the {w}x{h} image; nothing to remove"

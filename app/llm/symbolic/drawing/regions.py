@@ -29,10 +29,11 @@ MIN_HALF_THICKNESS = 4.0  # px: a part holds an 8-px disc somewhere; strokes of 
 # Foreground: difference from the background above this (grey levels). High enough to ignore
 # compression halos around text; faint faces (white on white) come back by hole filling.
 FG_THRESHOLD = 24.0
+LINE_ART_SOLID = 0.25  # ink that keeps less than this under the opening is outlines only
 
 
 def _fill_large_holes(fg: np.ndarray, diff: np.ndarray, min_area: int,
-                      kernel: int) -> np.ndarray:
+                      kernel: int, line_art: bool = False) -> np.ndarray:
     """Foreground plus the large regions it encloses: a white face is found by its closed outline
     even when it barely differs from a light background (letter counters are too small).
 
@@ -40,7 +41,8 @@ def _fill_large_holes(fg: np.ndarray, diff: np.ndarray, min_area: int,
     faces, while the inside of a drawing frame, a title-block cell or a callout balloon is
     bounded by thin lines alone (which an opening removes), or is most of the sheet. Paper seen
     through a gap that parts close all around has exactly the background's colour, a white face
-    is a few grey levels off it."""
+    is a few grey levels off it. In line art (outlines and no fills anywhere) every closed
+    outline is a face: there is no solid foreground to border, and faces are paper-white."""
     holes = (~fg).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(holes, connectivity=4)
     h, w = fg.shape
@@ -50,6 +52,8 @@ def _fill_large_holes(fg: np.ndarray, diff: np.ndarray, min_area: int,
     fill[0] = False  # label 0 is the foreground itself
     if not fill.any():
         return fg
+    if line_art:
+        return fg | fill[labels]
     solid = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN,
                              np.ones((kernel, kernel), np.uint8)) > 0
     ring_k = np.ones((2 * kernel + 1, 2 * kernel + 1), np.uint8)
@@ -92,6 +96,7 @@ def find_parts(rgb: np.ndarray) -> Found:
     """Every part-sized region of uniform colour family, separated by background gaps, with
     touching copies of one part split apart."""
     h, w = rgb.shape[:2]
+    source = rgb
     rgb = cv2.medianBlur(np.ascontiguousarray(rgb), 3)  # pixel noise would fragment the masks
     bg, noise = estimate_background(rgb)
     d = cv2.absdiff(rgb.astype(np.float32), bg)
@@ -100,12 +105,19 @@ def find_parts(rgb: np.ndarray) -> Found:
     # Faint parts (white on white) need a low threshold; noisy images a higher one.
     k = LINE_KERNEL if min(h, w) >= 500 else 3  # small drawings: thinner faces, same lines
     ink = diff > max(FG_THRESHOLD, 4.0 * noise)
-    fg = _fill_large_holes(ink, diff, min_area, k)
+    open_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
+    filled_ink = cv2.morphologyEx(ink.astype(np.uint8), cv2.MORPH_OPEN, open_k)
+    line_art = filled_ink.sum() < LINE_ART_SOLID * max(1, int(ink.sum()))
+    if line_art:  # close the outlines' small breaks (antialiasing, JPEG) before filling
+        ink_closed = cv2.morphologyEx(ink.astype(np.uint8), cv2.MORPH_CLOSE,
+                                      np.ones((3, 3), np.uint8)) > 0
+        fg = _fill_large_holes(ink_closed, diff, min_area, k, line_art=True)
+    else:
+        fg = _fill_large_holes(ink, diff, min_area, k)
     for x0, y0, x1, y1 in ruled_tables(rgb):  # a parts list drawn against a part
         fg[y0:y1, x0:x1] = False
     family = colour_families(rgb)
     val_all = max_channel(rgb)
-    open_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
     join_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k + 2, k + 2))
     present = np.bincount(family[fg].ravel(), minlength=ACHROMATIC + 1)
     found: list[tuple[int, int, int, np.ndarray]] = []  # (family, x, y, mask crop)
@@ -127,11 +139,15 @@ def find_parts(rgb: np.ndarray) -> Found:
                 # Describe the unopened pixels of the part: thin side faces count too.
                 part = region & (raw[y:y + bh, x:x + bw] > 0)
                 ox, oy = int(x) + fx0, int(y) + fy0
-                for piece in _instances(val_all[oy:oy + bh, ox:ox + bw], part, min_area):
+                # Line art draws every face paper-white: no bright top tells copies apart.
+                pieces = [part] if line_art else _instances(val_all[oy:oy + bh, ox:ox + bw],
+                                                            part, min_area)
+                for piece in pieces:
                     found.append((int(fam), ox, oy, piece))
     found = _drop_outline_remnants(found, (h, w), k + 2)
     blobs = [describe(rgb[y:y + m.shape[0], x:x + m.shape[1]], m, (x, y)) for _, x, y, m in found]
-    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    # Outlines are all line art has: the median filter would break its thin ones into dashes.
+    gray = cv2.cvtColor(np.ascontiguousarray(source if line_art else rgb), cv2.COLOR_RGB2GRAY)
     blobs = drop_tables([b for b in blobs if not is_annotation(b, gray)])
     inked = int(ink.sum())
     return Found(blobs, noise, inked / float(h * w), solid_px / max(1.0, float(inked)))

@@ -1,0 +1,146 @@
+"""Where on a picture the drawing is: a photographed page is found and flattened to a rectangle,
+and a screenshot of a CAD program is cut down to its 3D viewport (toolbars, the model tree and
+the status bar are chrome, not parts). A plain drawing is its own sheet.
+
+Both are geometry of the picture, not of any drawing style: a page is the one large bright
+four-sided region that the darker surroundings (a desk) enclose; a program's panels are flat
+bands split from the viewport by straight edges that run across most of the picture.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+PROBE_SIDE = 512  # px: the long side the page and panel searches work at (speed)
+MIN_PAGE = 0.2  # of the picture: a smaller bright quadrilateral is a part, not a page
+MIN_VIEWPORT = 0.3  # of the picture: the viewport is the largest panel, at least this big
+EDGE_RUN = 0.92  # a panel edge runs across this much of its band (a few px of icons aside)
+
+
+@dataclass
+class Sheet:
+    """The page (rectified when photographed) and, inside it, the figure region parts are
+    searched in; text is read on the whole page."""
+
+    page: np.ndarray
+    figure: tuple[int, int, int, int]  # x0, y0, x1, y1 in the page
+    how: str = "drawing"  # drawing, photo (a page rectified) or screenshot (a viewport cut)
+
+    def figure_rgb(self) -> np.ndarray:
+        """The pixels of the figure region."""
+        x0, y0, x1, y1 = self.figure
+        return self.page[y0:y1, x0:x1]
+
+    def on_page(self, mask: np.ndarray) -> np.ndarray:
+        """A mask of the figure region placed on the whole page."""
+        x0, y0, x1, y1 = self.figure
+        out = np.zeros(self.page.shape[:2], bool)
+        out[y0:y1, x0:x1] = mask
+        return out
+
+
+def find_sheet(rgb: np.ndarray) -> Sheet:
+    """The drawing in a picture: a photographed page rectified, a screenshot's viewport."""
+    page = rectified_page(rgb)
+    how = "drawing" if page is rgb else "photo"
+    box = viewport(page)
+    h, w = page.shape[:2]
+    if box != (0, 0, w, h):
+        how = "screenshot"
+    return Sheet(page, box, how)
+
+
+def _probe(rgb: np.ndarray) -> tuple[np.ndarray, float]:
+    """A small grey copy of the picture and the factor back to full size."""
+    h, w = rgb.shape[:2]
+    f = min(1.0, PROBE_SIDE / max(h, w))
+    small = cv2.resize(rgb, (max(1, round(w * f)), max(1, round(h * f))),
+                       interpolation=cv2.INTER_AREA) if f < 1.0 else rgb
+    return cv2.cvtColor(np.ascontiguousarray(small), cv2.COLOR_RGB2GRAY), 1.0 / f
+
+
+def rectified_page(rgb: np.ndarray) -> np.ndarray:
+    """A page photographed on a darker surface, warped flat; the picture itself otherwise."""
+    gray, back = _probe(rgb)
+    h, w = gray.shape
+    blur = cv2.GaussianBlur(gray, (5, 5), 0)
+    level, bright = cv2.threshold(blur, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    # The page must be clearly lighter than what surrounds it, not a tone split of one sheet.
+    light = bright > 0
+    if light.all() or not light.any() or blur[light].mean() - blur[~light].mean() < 40:
+        return rgb
+    bright = cv2.morphologyEx(bright, cv2.MORPH_CLOSE, np.ones((9, 9), np.uint8))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(bright, connectivity=4)
+    if n < 2:
+        return rgb
+    k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    region = (labels == k).astype(np.uint8)
+    border = np.concatenate([region[0], region[-1], region[:, 0], region[:, -1]])
+    # A drawing's own paper reaches the picture's edges; a photographed page mostly does not.
+    if border.mean() > 0.5 or region.sum() < MIN_PAGE * h * w:
+        return rgb
+    contours, _ = cv2.findContours(region, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    hull = cv2.convexHull(max(contours, key=cv2.contourArea))
+    quad = cv2.approxPolyDP(hull, 0.02 * cv2.arcLength(hull, True), True).reshape(-1, 2)
+    if len(quad) != 4:
+        quad = cv2.boxPoints(cv2.minAreaRect(hull)).reshape(-1, 2)
+    if cv2.contourArea(quad.astype(np.float32)) < 0.85 * cv2.contourArea(hull):
+        return rgb  # not four-sided: a large light part on a dark sheet, not a page
+    corners = _clockwise(quad.astype(np.float32) * back)
+    top, right = np.linalg.norm(corners[1] - corners[0]), np.linalg.norm(corners[2] - corners[1])
+    bottom, left = np.linalg.norm(corners[2] - corners[3]), np.linalg.norm(corners[3] - corners[0])
+    out_w, out_h = int(max(top, bottom)), int(max(left, right))
+    target = np.float32([[0, 0], [out_w, 0], [out_w, out_h], [0, out_h]])
+    warp = cv2.getPerspectiveTransform(corners, target)
+    page = cv2.warpPerspective(np.ascontiguousarray(rgb), warp, (out_w, out_h),
+                               flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REPLICATE)
+    inset = max(2, int(0.01 * min(out_w, out_h)))  # the page's edge and the desk's last pixels
+    return page[inset:out_h - inset, inset:out_w - inset]
+
+
+def _clockwise(pts: np.ndarray) -> np.ndarray:
+    """Four corners ordered top-left, top-right, bottom-right, bottom-left."""
+    s, d = pts.sum(axis=1), pts[:, 0] - pts[:, 1]
+    return np.float32([pts[np.argmin(s)], pts[np.argmax(d)], pts[np.argmax(s)],
+                       pts[np.argmin(d)]])
+
+
+def viewport(rgb: np.ndarray) -> tuple[int, int, int, int]:
+    """The largest panel between straight edges that run all the way across (a CAD program's
+    3D view between its toolbar, model tree and status bar); the whole picture when none do.
+
+    Edges are sought across the picture's full width first, then across the full height of
+    the band they leave, then across that band's width again: a tree panel's edge runs from
+    the toolbar to the status bar, not across the whole screenshot. A part's outline never
+    runs the whole way across."""
+    gray, back = _probe(rgb)
+    h, w = gray.shape
+    g = gray.astype(np.int16)
+    # A step in tone between rows y - 1 and y + 2 (a panel's edge), which a thin line with the
+    # same tone on both sides (grid paper, a frame) is not.
+    step_y = np.zeros((h - 1, w), bool)
+    step_y[1:-1] = np.abs(g[3:] - g[:-3]) >= 12
+    step_x = np.zeros((h, w - 1), bool)
+    step_x[:, 1:-1] = np.abs(g[:, 3:] - g[:, :-3]) >= 12
+    x0, y0, x1, y1 = 0, 0, w, h
+    for _ in range(2):
+        y0, y1 = _widest_gap(step_y[y0:y1 - 1, x0:x1].mean(axis=1), y0, y1)
+        x0, x1 = _widest_gap(step_x[y0:y1, x0:x1 - 1].mean(axis=0), x0, x1)
+    area = (x1 - x0) * (y1 - y0)
+    if area >= 0.97 * h * w or area < MIN_VIEWPORT * h * w:
+        return 0, 0, rgb.shape[1], rgb.shape[0]
+    pad = 2  # leave the edge line itself out
+    full_h, full_w = rgb.shape[:2]
+    return (min(full_w, int((x0 + pad) * back)), min(full_h, int((y0 + pad) * back)),
+            min(full_w, int((x1 - pad) * back)), min(full_h, int((y1 - pad) * back)))
+
+
+def _widest_gap(coverage: np.ndarray, lo: int, hi: int) -> tuple[int, int]:
+    """The widest span between lines whose edge covers the whole band (or the band's ends)."""
+    cuts = [lo, *(lo + int(p) + 1 for p in np.nonzero(coverage >= EDGE_RUN)[0]), hi]
+    spans = [(b - a, a, b) for a, b in zip(cuts, cuts[1:], strict=False)]
+    _, a, b = max(spans)
+    return a, b
