@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 
 from app.llm.symbolic.drawing import ocr
+from app.llm.symbolic.drawing.listing import Entry, entries, tokens
 from app.llm.symbolic.drawing.vocab import part_words
 
 MAX_LINES = 48  # more text than this is not a drawing's labels (a page of prose): read none
@@ -28,8 +29,9 @@ _ONE = {"l": "1", "i": "1", "o": "0"}
 class PartsText:
     """What the drawing's text says: list rows, callouts, labels, all words; per-part names."""
 
-    rows: dict[int, tuple[str, int]] = field(default_factory=dict)  # item -> (name, qty)
+    rows: dict[str, tuple[str, int]] = field(default_factory=dict)  # item -> (name, qty)
     listed: list[tuple[str, int]] = field(default_factory=list)  # parts-list names in order
+    entries: list[Entry] = field(default_factory=list)  # the list's lines: name, qty, colour
     names: dict[int, str] = field(default_factory=dict)  # part index -> name from its leader
     words: str = ""
     note: str | None = None
@@ -41,7 +43,8 @@ class _Text:
     text: str
     kind: str = "other"  # row, callout, label, other
     name: str = ""
-    number: int = 0
+    number: str = ""  # a callout's or row's item: "1", "2", ... or a letter
+    entries: list[Entry] = field(default_factory=list)  # a row's list entries
 
 
 def text_lines(gray: np.ndarray, occupied: np.ndarray) -> tuple[list[ocr.TextLine], np.ndarray]:
@@ -97,14 +100,16 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
     texts = _classify(_rows(lines))
     result.words = " ".join(t.text for t in texts)
     rows = sorted((t for t in texts if t.kind == "row"), key=lambda t: t.box[1])
-    if len({t.number for t in rows}) < len(rows):
+    result.entries = [e for t in rows for e in t.entries]
+    numbers = [e.item for e in result.entries]
+    if len(set(numbers)) < len(numbers) and all(n.isdigit() for n in numbers):
         # A misread item number: a parts list counts down its rows 1, 2, 3, ...
-        for k, t in enumerate(rows, start=1):
-            t.number = k
-    for t in rows:
-        result.rows[t.number] = (t.name, max(1, _qty(t.text)))
+        for k, e in enumerate(result.entries, start=1):
+            e.item = str(k)
+    for e in result.entries:
+        result.rows[e.item] = (e.name, e.qty)
     # Only a parts list says which names the drawing uses; a lone word may be a title ("TRAY").
-    result.listed = [result.rows[k] for k in sorted(result.rows)]
+    result.listed = [(e.name, e.qty) for e in result.entries]
     if any(t.kind in ("callout", "label") for t in texts):
         dark = (gray < 160).astype(np.uint8)  # leaders are thin: grey once antialiased
         heights = [t.box[3] - t.box[1] for t in texts if t.kind in ("callout", "label")]
@@ -163,9 +168,17 @@ def _rows(lines: list[ocr.TextLine]) -> list[_Text]:
 
 
 def _tokens(text: str) -> list[str]:
-    """Lower-case tokens; a lone l, I or | is the digit one (balloons read that way)."""
-    raw = re.findall(r"\(\d{1,2}\)|[x×]\d{1,2}|\d{1,2}[x×]|[A-Za-z]+|\d+", text)
-    return [_ONE.get(t.lower(), t.lower()) if len(t) == 1 else t.lower() for t in raw]
+    """Lower-case tokens (listing.tokens); a lone l, I or | is the digit one (balloons read
+    that way), and an item number glued to its word comes apart ('ikey' -> '1', 'key')."""
+    out: list[str] = []
+    for t in tokens(text):
+        if t in _ONE:
+            out.append(_ONE[t])
+        elif len(t) > 3 and t[0] in "il" and t[1:] in part_words() and t not in part_words():
+            out += ["1", t[1:]]
+        else:
+            out.append(t)
+    return out
 
 
 @lru_cache(maxsize=4096)
@@ -182,6 +195,10 @@ def _singular(word: str) -> str:
         close = [k for k in known if abs(len(k) - len(word)) <= 1 and _one_edit(k, word)]
         if len(close) == 1:
             return close[0]
+    if len(word) >= 4 and word.isalpha():  # the rest of the word lost in noise: 'scre'
+        longer = [k for k in known if k.startswith(word) and len(k) <= len(word) + 3]
+        if len(longer) == 1:
+            return longer[0]
     return ""
 
 
@@ -207,36 +224,35 @@ def _merged(tokens: list[str]) -> list[str]:
 
 
 def _classify(texts: list[_Text]) -> list[_Text]:
-    """Decide per row of text whether it is a parts-list row, a callout, a label or other."""
+    """Decide per row of text whether it is a parts-list row (or legend), a callout, a label
+    or other. A row whose part word the vocabulary does not know counts once the drawing has
+    two such rows (a list), so that a stray "3 screws" in a note is not a parts list."""
+    known = part_words()
     for t in texts:
         tokens = _merged(_tokens(t.text))
-        names = [w for w in (_singular(tok) for tok in tokens) if w]
         if not tokens:
             continue
+        found = entries(tokens, known)
+        for e in found:
+            e.name = _singular(e.name) or e.name
+        names = [w for w in (_singular(tok) for tok in tokens) if w]
         others = [tok for tok in tokens if not _singular(tok) and not tok.isdigit()
                   and not _QTY.match(tok)]
-        if names and tokens[0].isdigit() and len(tokens) >= 2 and len(others) <= 2:
-            t.kind, t.name, t.number = "row", names[0], int(tokens[0])
+        if found:
+            t.kind, t.entries, t.name, t.number = "row", found, found[0].name, found[0].item
         elif names and len(others) == 0 and len(names) == 1:
             t.kind, t.name = "label", names[0]
         elif len(tokens) == 1 and tokens[0].strip("()").isdigit() and \
                 int(tokens[0].strip("()")) < 100:
-            t.kind, t.number = "callout", int(tokens[0].strip("()"))
+            t.kind, t.number = "callout", str(int(tokens[0].strip("()")))
+        elif re.fullmatch(r"\s*\(?[A-HJK]\)?\s*", t.text):
+            t.kind, t.number = "callout", t.text.strip(" ()").lower()
+    rows = [t for t in texts if t.kind == "row"]
+    if len(rows) < 2:
+        for t in rows:
+            if not any(e.name in known for e in t.entries):
+                t.kind, t.entries = "other", []
     return texts
-
-
-def _qty(text: str) -> int:
-    """The quantity in a row or label: 'x4', '(4)', '4x', or a number after the part word."""
-    tokens = _tokens(text)
-    for tok in tokens:
-        m = _QTY.match(tok)
-        if m:
-            return int(next(g for g in m.groups() if g))
-    named = [i for i, tok in enumerate(tokens) if _singular(tok)]
-    after = [tok for tok in tokens[named[0] + 1:] if tok.isdigit()] if named else []
-    return int(after[-1]) if after else 1
-
-
 def _leader_target(dark: np.ndarray, segs: np.ndarray, box: tuple[int, int, int, int],
                    parts: list[np.ndarray]) -> int | None:
     """Index of the part the leader line from a text box ends on, or None."""
