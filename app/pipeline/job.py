@@ -24,7 +24,9 @@ MODULES = ("goal", "entity", "perception", "matching", "action")
 class JobHooks(Protocol):
     """How the loop reports to (and is stopped by) whoever runs it."""
 
-    def plan_decoded(self, plan: Plan) -> None: ...
+    def plan_decoded(self, plan: Plan, check: dict[str, Any] | None = None) -> None:
+        """The plan to run, and the record of its check against the drawing (plan_check.py;
+        None when none ran): its warnings go with the plan, the record into the trace."""
 
     def step_started(self, index: int, text: str) -> None: ...
 
@@ -85,6 +87,9 @@ class JobInput:
     # "amend" adds steps for parts the plan missed, "off" runs the plan as decoded.
     reconcile: str = "amend"
     ignored_colours: list[str] | None = None  # unplanned colours a person said to leave
+    # A model's plan against the symbolic decoder's reading of the drawing (setting
+    # goal_check, app/pipeline/plan_check.py); False: the model's plan is taken as it is.
+    goal_check: bool = True
 
 
 def image_input(rgb: np.ndarray) -> ImageInput:

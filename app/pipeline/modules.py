@@ -23,9 +23,10 @@ from app.pipeline.schemas import Action, Entity, Keypoint, Matching, Plan
 from app.vision.scene import view as scene_view
 
 
-def decode_plan(job: JobInput, caller: ModuleCaller) -> Plan:
-    """Module 2: the drawing and the task become a plan."""
-    prompt = prompting.render("goal", task=job.task)
+def decode_plan(job: JobInput, caller: ModuleCaller, prompt: Prompt | None = None) -> Plan:
+    """Module 2: the drawing and the task become a plan (asked with `prompt` instead of the
+    goal prompt when given: the re-ask with the drawing's evidence, app/pipeline/plan_check.py)."""
+    prompt = prompt or prompting.render("goal", task=job.task)
 
     def check(plan: Plan, _view: Any) -> str | None:
         if not plan.disassembly_steps:
