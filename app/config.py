@@ -61,6 +61,9 @@ class Settings(BaseSettings):
     default_model: str = "symbolic"
     default_models: dict[str, str] = {}  # per-module defaults, e.g. {"perception": "ollama:..."}
     model_retries: int = 2  # re-asks after an invalid answer
+    # A goal model's plan against the symbolic decoder's counts of the same drawing
+    # (app/pipeline/plan_check.py): one re-ask with the evidence, then a warning.
+    goal_check: bool = True
 
     # Model servers. Keys come from the environment only and never enter the trace.
     ollama_base_url: str = "http://127.0.0.1:11434"

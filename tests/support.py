@@ -6,6 +6,8 @@ import time
 
 import httpx
 
+from app.jobs.otel import CHECKS
+
 
 def wait_for_job(client: httpx.Client, job_id: str, timeout: float = 120,
                  states: tuple[str, ...] = ("succeeded", "failed", "cancelled")) -> dict:
@@ -17,3 +19,9 @@ def wait_for_job(client: httpx.Client, job_id: str, timeout: float = 120,
             return job
         time.sleep(0.2)
     raise AssertionError(f"job {job_id} still {job['status']} after {timeout} s")
+
+
+def model_calls(trace: list[dict]) -> list[dict]:
+    """A trace's model calls, without the rows of checks that ask no model (the plan against
+    the camera, module reconcile, and against the drawing, module goal_check)."""
+    return [t for t in trace if t["module"] not in CHECKS]

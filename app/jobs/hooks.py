@@ -36,11 +36,17 @@ class StoreHooks:
     left_in_place: list[dict[str, Any]] = field(default_factory=list)  # the final look's
     _step_fields: dict[str, Any] = field(default_factory=dict)
 
-    def plan_decoded(self, plan: Plan) -> None:
+    def plan_decoded(self, plan: Plan, check: dict[str, Any] | None = None) -> None:
+        """The plan stored with its warnings (one `plan.warning` event each), and the check of
+        a model's plan against the drawing as a trace row (module goal_check)."""
         record = plan.model_dump(mode="json")
         # A task that names nothing the plan or the product shows still runs (the drawing
         # decides the steps), but the plan says so; Plan ignores the extra key on resume.
-        record["warnings"] = task_warnings(self.task, _vocabulary(plan, self.cell))
+        # So does a model's plan the drawing's evidence disagrees with (plan_check.py).
+        record["warnings"] = [*task_warnings(self.task, _vocabulary(plan, self.cell)),
+                              *(check or {}).get("warnings", [])]
+        if check is not None:
+            self._trace_goal_check(check)
         q.record_plan(self.db, self.job_id, self.owner, record, plan.disassembly_steps)
         if self.memory is not None:
             self.memory.use_plan(plan)
@@ -71,15 +77,30 @@ class StoreHooks:
         """One trace row per look (module reconcile): what was counted and what was done."""
         seen = "; ".join(f"{c['seen']} {c['colour']} region(s), {c['planned']} step(s) planned"
                          for c in record.get("seen", []))
+        self._trace_row(
+            ("reconcile", "camera", "regions"), start - 1 if start > 0 else None,
+            f"the product in the camera frame against the plan's steps from step {start} on: "
+            f"{seen or 'no colour the plan removes is in view'}",
+            {"decision": decision, "from_step": start, **record})
+
+    def _trace_goal_check(self, check: dict[str, Any]) -> None:
+        """The trace row of a model's plan against the drawing (module goal_check): the
+        symbolic decoder's evidence, the comparison and the decision."""
+        evidence = check.get("evidence")
+        said = evidence["words"] if evidence else check.get("why", "no evidence")
+        self._trace_row(("goal_check", "drawing", "symbolic"), None,
+                        f"the goal model's plan against the symbolic decoder's reading of the "
+                        f"drawing: {said}", check)
+
+    def _trace_row(self, source: tuple[str, str, str], step_index: int | None, prompt: str,
+                   parsed: dict[str, Any]) -> None:
+        """A trace row of a check that asks no model: `source` is (module, provider, model)."""
+        module, provider, model = source
         q.add_model_call(self.db, {
-            "job_id": self.job_id, "step_index": start - 1 if start > 0 else None,
-            "module": "reconcile", "provider": "camera", "model": "regions", "template":
-            "reconcile", "template_version": "1",
-            "prompt": f"the product in the camera frame against the plan's steps from step "
-                      f"{start} on: {seen or 'no colour the plan removes is in view'}",
-            "parsed": {"decision": decision, "from_step": start, **record},
-            "raw_response": json.dumps({"decision": decision, **record}), "ok": True,
-            "latency_ms": record.get("look_ms", 0.0)}, self.owner)
+            "job_id": self.job_id, "step_index": step_index, "module": module,
+            "provider": provider, "model": model, "template": module, "template_version": "1",
+            "prompt": prompt, "parsed": parsed, "raw_response": json.dumps(parsed), "ok": True,
+            "latency_ms": parsed.get("look_ms", 0.0)}, self.owner)
 
     def store_frames(self, step_index: int | None) -> None:
         """Move the cell's recorded scene frames into the store (one batch, for the 3D view)."""

@@ -21,6 +21,9 @@ OK, ERROR = 1, 2  # StatusCode
 PROVIDER_NAMES = {"openai": "openai", "ollama": "ollama", "symbolic": "actflex.symbolic",
                   "replay": "actflex.replay"}
 _REASON = re.compile(r"^([a-z_]+): ")
+# Trace rows of checks that ask no model: the plan against the camera (app/pipeline/
+# reconcile.py) and a model's plan against the drawing (app/pipeline/plan_check.py).
+CHECKS = ("reconcile", "goal_check")
 
 
 def otel_trace(job: Job, steps: list[Step], calls: list[ModelCall]) -> dict[str, Any]:
@@ -49,7 +52,7 @@ def otel_trace(job: Job, steps: list[Step], calls: list[ModelCall]) -> dict[str,
                                    step.status in ("succeeded", "failed"))))
     for call in calls:
         parent = step_spans.get(call.step_index, root) if call.step_index is not None else root
-        spans.append(_check_span(trace_id, job.id, parent, call) if call.module == "reconcile"
+        spans.append(_check_span(trace_id, job.id, parent, call) if call.module in CHECKS
                      else _call_span(trace_id, job.id, parent, call))
     return {"resourceSpans": [{
         "resource": {"attributes": _attributes({"service.name": "actflex"})},
@@ -95,7 +98,7 @@ def _call_span(trace_id: str, job_id: str, parent: str, call: ModelCall) -> dict
 
 
 def _check_span(trace_id: str, job_id: str, parent: str, call: ModelCall) -> dict[str, Any]:
-    """The camera's check of the plan (app/pipeline/reconcile.py): no model, no chat."""
+    """A check of the plan (the camera's or the drawing's, `CHECKS`): no model, no chat."""
     parsed = call.parsed or {}
     attrs = {"actflex.call.id": call.id, "actflex.module": call.module,
              "actflex.step_index": call.step_index, "actflex.check.input": call.prompt,
@@ -103,7 +106,7 @@ def _check_span(trace_id: str, job_id: str, parent: str, call: ModelCall) -> dic
              "actflex.check.result": json.dumps(parsed, sort_keys=True)}
     start = call.created_at - call.latency_ms / 1000
     return _span(trace_id, _span_id(job_id, f"call/{call.id}"), parent,
-                 f"reconcile: {parsed.get('decision', 'checked')}", start, call.created_at,
+                 f"{call.module}: {parsed.get('decision', 'checked')}", start, call.created_at,
                  INTERNAL, attrs, _status(True, None, True))
 
 

@@ -155,6 +155,7 @@ def _job_input(db: Database, settings: Settings, job: Job, cell: SimCell, start:
         start_step=start, retriever=library(db),
         on_motion_failure=settings.step_failure_policy, memory=memory,
         rehearser=cell.rehearser() if layout.get("rehearse") else None,
+        goal_check=settings.goal_check,
         ignored_colours=(job.plan or {}).get("ignored_colours"), **layout)
 
 

@@ -51,8 +51,8 @@ class ScenarioHooks:
     def __init__(self, inner: JobHooks, scenario: Scenario, cell: SimCell):
         self.inner, self.scenario, self.cell = inner, scenario, cell
 
-    def plan_decoded(self, plan: Plan) -> None:
-        self.inner.plan_decoded(plan)
+    def plan_decoded(self, plan: Plan, check: dict[str, Any] | None = None) -> None:
+        self.inner.plan_decoded(plan, check)
 
     def step_started(self, index: int, text: str) -> None:
         self.inner.step_started(index, text)

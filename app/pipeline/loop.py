@@ -1,4 +1,5 @@
-"""The ACT-FLEX loop (docs/ARCHITECTURE.md): decode the drawing once, then run each step of the
+"""The ACT-FLEX loop (docs/ARCHITECTURE.md): decode the drawing once (a model's plan checked
+against the symbolic decoder's counts, app/pipeline/plan_check.py), then run each step of the
 plan (app/pipeline/step.py), checking the plan against what the camera sees between steps
 (app/pipeline/reconcile.py).
 
@@ -15,6 +16,7 @@ from app.pipeline import belief as beliefs
 from app.pipeline.cell import Cell
 from app.pipeline.job import MODULES, JobHooks, JobInput, Step
 from app.pipeline.modules import decode_plan
+from app.pipeline.plan_check import decode_checked
 from app.pipeline.reconcile import Reconciler, reconcile_with
 from app.pipeline.remembering import remembered_order
 from app.pipeline.schemas import Plan
@@ -25,9 +27,10 @@ __all__ = ["MODULES", "JobHooks", "JobInput", "decode_plan", "run"]
 
 def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Plan:
     """Run the loop from `job.start_step`; raises an ActFlexError when a step fails."""
-    plan = job.plan or decode_plan(job, caller)
-    if job.plan is None:
-        hooks.plan_decoded(plan)
+    plan = job.plan
+    if plan is None:
+        plan, check = decode_checked(job, caller)
+        hooks.plan_decoded(plan, check)
     info = cell.describe()
     if job.start_step == 0:
         remembered_order(job, plan, hooks)

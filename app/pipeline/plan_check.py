@@ -75,7 +75,7 @@ class Evidence:
 
     def record(self) -> dict[str, Any]:
         return {"parts": self.parts, "colours": dict(self.colours), "names": self.names,
-                "notes": self.notes}
+                "notes": self.notes, "words": self.words()}
 
     def words(self) -> str:
         """'4 parts: blue lid, green cell (2), gray case' and the decoder's note, if any."""

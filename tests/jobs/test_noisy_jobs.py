@@ -9,7 +9,7 @@ import math
 
 import pytest
 from fake_model_servers import FakeModelServer, Faults
-from support import wait_for_job
+from support import model_calls, wait_for_job
 
 from app.pipeline.loop import MODULES
 
@@ -50,7 +50,7 @@ def run(service, drawing: bytes, model: str, scene: str = "SB",
         assert response.status_code == 202, response.text
         job = wait_for_job(c, response.json()["id"], 180)
         trace = c.get(f"/api/jobs/{job['id']}/trace").json()
-        return job, [t for t in trace if t["module"] != "reconcile"]  # the model calls
+        return job, model_calls(trace)
 
 
 def test_a_harshly_noisy_model_still_finishes_the_job(service, sb_drawing):

@@ -14,7 +14,7 @@ import pytest
 from conftest import free_port
 from fake_model_servers import FakeModelServer
 from PIL import Image
-from support import wait_for_job
+from support import model_calls, wait_for_job
 
 from app.pipeline.loop import MODULES
 
@@ -63,11 +63,6 @@ def run_on(server, drawing: bytes, model_id: str) -> tuple[dict, list[dict]]:
     with server.client() as c:
         job = wait_for_job(c, submit(c, drawing, dict.fromkeys(MODULES, model_id)), 90)
         return job, model_calls(c.get(f"/api/jobs/{job['id']}/trace").json())
-
-
-def model_calls(trace: list[dict]) -> list[dict]:
-    """The trace's model calls, without the camera's checks of the plan (module reconcile)."""
-    return [t for t in trace if t["module"] != "reconcile"]
 
 
 def assert_good_sb_run(job: dict, trace: dict, provider: str) -> None:
