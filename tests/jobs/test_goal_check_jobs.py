@@ -14,7 +14,11 @@ from fake_model_servers import FakeModelServer
 from PIL import Image
 from support import wait_for_job
 
+from app.bench.inprocess import run_one
+from app.config import Settings
+from app.llm.registry import build_registry
 from app.pipeline.schemas import Plan
+from app.store import queries as q
 
 GOAL = {"goal": "openai:fake"}
 ONE_CELL = Plan(title="Battery pack", components=["lid", "cell", "case"],
@@ -106,3 +110,16 @@ def test_a_drawing_the_decoder_cannot_read_leaves_the_model_plan_standing(server
     asked, [check] = goal_rows(rows)
     assert len(asked) == 1 and check["parsed"]["decision"] == "no_evidence"
     assert "cannot read the drawing" in check["prompt"]
+
+
+def test_the_setting_off_runs_the_model_plan_unchecked(store, fake):
+    db, settings, _ = store
+    settings = Settings(**{**settings.model_dump(), "openai_base_url": fake.url,
+                           "goal_check": False})
+    fake.script = [{"text": ONE_CELL.model_dump_json()}]
+    run = run_one(db, settings, build_registry(settings), "DB", {}, models=GOAL,
+                  pipeline={"reconcile": "off"})
+    job, steps = q.job_with_steps(db, run["id"])
+    assert job.plan["components"] == ONE_CELL.components and job.plan["warnings"] == []
+    assert [c.module for c in q.job_trace(db, job.id) if c.step_index is None] == ["goal"]
+    assert len(steps) == 2  # the plan as the model gave it
