@@ -89,7 +89,9 @@ def entries(toks: list[str], known: frozenset[str]) -> list[Entry]:
     for i, tok in enumerate(toks):
         nxt = toks[i + 1] if i + 1 < len(toks) else ""
         is_name = nxt.isalpha() and nxt not in _COLOURS and nxt not in _NOT_NAMES
-        if _item(tok) and is_name and (current is None or words):
+        # An entry starts the line or follows another (a legend); a letter mid-line ("SCALE
+        # 1:1 D SHEET") is not an item.
+        if _item(tok) and is_name and (current is None and i == 0 or words):
             close()
             current, words, named = Entry(tok.lstrip("#")), [], False
         elif current is None:
@@ -104,3 +106,65 @@ def entries(toks: list[str], known: frozenset[str]) -> list[Entry]:
             words.append(tok)
     close()
     return [e for e in out if 1 <= e.qty <= 24]
+
+
+def follow_list(parts: list[tuple[str, str]], listed: list[Entry],
+                base_last: bool = False) -> list[tuple[str, str]]:
+    """The figure's (name, colour) parts, top first, reconciled with the list's entries.
+
+    A part takes its entry by name, else by colour; the entry's colour wins when it gives one
+    (in line art it is the only colour there is). An entry the figure shows fewer times than
+    its quantity gets copies beside the ones found (touching copies drawn as one region); an
+    entry the figure does not show at all is added where the list puts it. Nothing is taken
+    away: a row read wrong (one balloon's row missed, a quantity in the next cell) must not
+    delete parts the figure shows, and a list may leave out what the figure shows. With `base_last`, the
+    last part (the base) stays last."""
+    listed = _one_per_name(listed)
+    if not listed:
+        return parts
+    by_name = {e.name: e for e in listed}
+    out: list[tuple[str, str, Entry | None]] = []
+    for name, colour in parts:
+        entry = by_name.get(name)
+        if entry is None:
+            entry = next((e for e in listed if e.colour == colour and e.name not in
+                          {n for n, _, _ in out}), None)
+            name = entry.name if entry else name
+        if entry is not None and entry.colour:
+            colour = entry.colour
+        out.append((name, colour, entry))
+    for k, entry in enumerate(listed):
+        mine = [i for i, (_, _, e) in enumerate(out) if e is entry]
+        missing = _quantity(entry.qty, len(mine)) - len(mine)
+        if missing <= 0:
+            continue
+        if mine:
+            at, colour = mine[-1] + (0 if base_last and mine[-1] == len(out) - 1 else 1), \
+                out[mine[-1]][1]
+        else:  # where the list puts it: before the next listed entry the figure shows
+            later = [i for i, (_, _, e) in enumerate(out) if e in listed[k + 1:]]
+            at = later[0] if later else len(out) - (1 if base_last else 0)
+            colour = entry.colour or "gray"
+        out[at:at] = [(entry.name, colour, entry)] * missing
+    return [(n, c) for n, c, _ in out]
+
+
+def _one_per_name(listed: list[Entry]) -> list[Entry]:
+    """Entries that share a part word as one (balloons 2 and 3 both "BLOCK"), quantities
+    summed, in the order of their first line."""
+    merged: dict[str, Entry] = {}
+    for e in listed:
+        if e.name in merged:
+            merged[e.name].qty += e.qty
+            merged[e.name].colour = merged[e.name].colour or e.colour
+        else:
+            merged[e.name] = Entry(e.item, e.name, e.qty, e.colour)
+    return list(merged.values())
+
+
+def _quantity(qty: int, shown: int) -> int:
+    """A list's quantity, with a table rule read as a leading one undone ('|3' read as 13)
+    when the figure shows no more than the shorter reading."""
+    if qty >= 11 and abs(qty - 10 - shown) < abs(qty - shown):
+        return qty - 10
+    return qty

@@ -7,6 +7,7 @@ overrides it. Parts are ordered top first, the base last."""
 
 from __future__ import annotations
 
+from app.llm.symbolic.drawing.listing import follow_list
 from app.llm.symbolic.drawing.parts import Blob
 from app.llm.symbolic.drawing.text import PartsText
 from app.llm.symbolic.drawing.vocab import Family, family_for
@@ -105,7 +106,9 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
     names.update(told)
     _names_from_list(blobs, names, told, text, base)
     order = others + ([base] if base is not None else [])
-    return [(names[id(b)], b.color) for b in order], base is not None, family
+    named = follow_list([(names[id(b)], b.color) for b in order], text.entries,
+                        base_last=base is not None)
+    return named, base is not None, family
 
 
 def _names_from_list(blobs: list[Blob], names: dict[int, str], told: dict[int, str],
