@@ -31,7 +31,7 @@ def is_annotation(blob: Blob, gray: np.ndarray) -> bool:
                  and a >= 8 and x > 0 and y > 0 and x + w < m.shape[1] and y + h < m.shape[0])
     c = max(contours, key=cv2.contourArea)
     _, radius = cv2.minEnclosingCircle(c)
-    round_ = cv2.contourArea(c) >= 0.86 * np.pi * radius ** 2
+    round_ = cv2.contourArea(c) >= 0.8 * np.pi * radius ** 2  # a leader or digit nicks it
     if glyphs >= 3 or (round_ and blob.area < 0.01 * gray.size):  # a small white disc: a balloon
         return True
     if glyphs == 0:

@@ -33,16 +33,16 @@ LINE_ART_SOLID = 0.25  # ink that keeps less than this under the opening is outl
 
 
 def _fill_large_holes(fg: np.ndarray, diff: np.ndarray, min_area: int,
-                      kernel: int, line_art: bool = False) -> np.ndarray:
-    """Foreground plus the large regions it encloses: a white face is found by its closed outline
-    even when it barely differs from a light background (letter counters are too small).
+                      kernel: int) -> np.ndarray:
+    """Foreground plus the large regions it encloses: a face is found by its closed outline
+    even when it barely differs from the paper (letter counters are too small to count).
 
-    Only holes next to solid foreground are faces: a white top face borders its own shaded side
-    faces, while the inside of a drawing frame, a title-block cell or a callout balloon is
-    bounded by thin lines alone (which an opening removes), or is most of the sheet. Paper seen
-    through a gap that parts close all around has exactly the background's colour, a white face
-    is a few grey levels off it. In line art (outlines and no fills anywhere) every closed
-    outline is a face: there is no solid foreground to border, and faces are paper-white."""
+    A hole that differs from the paper is a face when solid foreground borders it (a white top
+    face borders its own shaded side faces; a face accepted in one pass is solid for its
+    neighbours in the next, for a grid of white keys). A hole of paper's own colour is a face
+    of line art when thin lines alone close it; paper that parts close all around (a gap seen
+    between filled parts) is bordered by their solid faces instead. Balloons, table cells and
+    title-block cells filled this way are told apart later by the text inside them."""
     holes = (~fg).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(holes, connectivity=4)
     h, w = fg.shape
@@ -52,24 +52,21 @@ def _fill_large_holes(fg: np.ndarray, diff: np.ndarray, min_area: int,
     fill[0] = False  # label 0 is the foreground itself
     if not fill.any():
         return fg
-    if line_art:
-        return fg | fill[labels]
     solid = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN,
                              np.ones((kernel, kernel), np.uint8)) > 0
     ring_k = np.ones((2 * kernel + 1, 2 * kernel + 1), np.uint8)
     accepted = np.zeros_like(fill)
     pending = list(np.nonzero(fill)[0])
-    # A white face may border only other white faces (a grid of white keys): a face accepted in
-    # one pass is solid for its neighbours in the next.
     for _ in range(4):
         later = []
         for i in pending:
             x0, y0 = max(0, x[i] - 2 * kernel), max(0, y[i] - 2 * kernel)
             x1, y1 = min(w, x[i] + bw[i] + 2 * kernel), min(h, y[i] + bh[i] + 2 * kernel)
             hole = (labels[y0:y1, x0:x1] == i).astype(np.uint8)
-            if np.median(diff[y0:y1, x0:x1][hole > 0]) < 3.0:
-                continue  # paper seen through a gap
             ring = (cv2.dilate(hole, ring_k) > 0) & (hole == 0)
+            if np.median(diff[y0:y1, x0:x1][hole > 0]) < 3.0:
+                accepted[i] = solid[y0:y1, x0:x1][ring].mean() < 0.2  # line art's face
+                continue
             near = solid[y0:y1, x0:x1] | accepted[labels[y0:y1, x0:x1]]
             if near[ring].mean() >= 0.2:
                 accepted[i] = True
@@ -108,12 +105,7 @@ def find_parts(rgb: np.ndarray) -> Found:
     open_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
     filled_ink = cv2.morphologyEx(ink.astype(np.uint8), cv2.MORPH_OPEN, open_k)
     line_art = filled_ink.sum() < LINE_ART_SOLID * max(1, int(ink.sum()))
-    if line_art:  # close the outlines' small breaks (antialiasing, JPEG) before filling
-        ink_closed = cv2.morphologyEx(ink.astype(np.uint8), cv2.MORPH_CLOSE,
-                                      np.ones((3, 3), np.uint8)) > 0
-        fg = _fill_large_holes(ink_closed, diff, min_area, k, line_art=True)
-    else:
-        fg = _fill_large_holes(ink, diff, min_area, k)
+    fg = _fill_large_holes(ink, diff, min_area, k)
     for x0, y0, x1, y1 in ruled_tables(rgb):  # a parts list drawn against a part
         fg[y0:y1, x0:x1] = False
     family = colour_families(rgb)
