@@ -310,7 +310,7 @@ class Look:
 
 
 SHADE_RANGE = {"white": (0.9, 1.04), "silver": (0.84, 1.12), "gray": (0.72, 1.25),
-               "yellow": (0.84, 1.08), "brown": (0.8, 1.14)}
+               "yellow": (0.9, 1.08), "brown": (0.8, 1.14)}
 
 
 def shade(name: str, rgb: np.ndarray, normal: np.ndarray, look: Look) -> tuple:
@@ -838,7 +838,8 @@ def visible_enough(items, order, cam, n_parts: int) -> bool:
         own = [k for k, it in enumerate(items) if it.part == pid]
         draw_items(None, solo, items, own, to_px, cam, None, [], [])
         area = int(np.count_nonzero(solo))
-        if area < 40 or seen[pid + 1] < max(30, 0.33 * area):
+        ys, xs = np.nonzero(solo)
+        if area < 40 or seen[pid + 1] < max(30, 0.33 * area) or min(np.ptp(xs), np.ptp(ys)) < 6:
             return False
     return True
 
@@ -1164,6 +1165,11 @@ class Sheet:
         sc = self.scene
         to_px = fit_transform(sc.items, self.draw_rect, self.rng.uniform(0.86, 0.97))
         self.to_px = to_px
+        sizes = []
+        for p in range(len(self.parts)):
+            px = to_px(np.concatenate([it.uv for it in sc.items if it.part == p]))
+            sizes.append(float(np.sqrt(np.prod(np.ptp(px, axis=0) + 1))))
+        self.look.lw = min(self.look.lw, 0.035 * float(np.median(sizes)))
         if self.style == "blueprint":
             step = long / self.rng.randint(18, 40)
             gc = tuple(int(v) for v in np.array(self.bg[0, 0], float) * 1.25 + 8)
@@ -1552,7 +1558,8 @@ def make_sheet(rng: random.Random) -> tuple[Image.Image, dict, str]:
     w, h = sheet_size(rng, style)
     if style == "photo":
         inner = rng.choice(("manual", "manual", "paper", "lineart", "toy", "blueprint"))
-        pw = max(1100, int(max(w, h) * rng.uniform(0.75, 1.0)))
+        pw = max(1100 if inner != "lineart" else 1700, int(max(w, h) * rng.uniform(0.75, 1.0)))
+        w, h = max(w, h, pw), min(w, h)
         landscape = rng.random() < 0.5
         page_wh = (pw, int(pw / 1.414)) if landscape else (int(pw / 1.414), pw)
         w, h = max(w, h), int(max(w, h) / 1.333)
