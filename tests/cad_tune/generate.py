@@ -358,6 +358,15 @@ def decor_points(verts: np.ndarray, key: str, poly01: np.ndarray) -> np.ndarray:
     return pts
 
 
+def decor_colour(col: tuple, k: float, name: str) -> tuple:
+    """A face's colour shaded by k, pulled back toward the face until it keeps its name."""
+    for kk in (k, (k + 1) / 2, (3 + k) / 4, 1.0):
+        out = tuple(int(min(255, c * kk)) for c in col)
+        if name_of_rgb(out) == name:
+            return out
+    return col
+
+
 class Canvas:
     """A supersampled BGR-free RGB drawing surface with an id buffer (part index + 1)."""
 
@@ -422,7 +431,7 @@ def draw_items(cv: Canvas | None, ids: np.ndarray | None, items: list[Item], ord
                 for poly, k in it.prim.decor[key]:
                     dp = to_px(cam.project(decor_points(it.verts[f[0]], key, poly))[0])
                     if look.fills:
-                        cv.fill(dp, tuple(int(min(255, c * k)) for c in col), None)
+                        cv.fill(dp, decor_colour(col, k, names[it.part]), None)
                     if look.lw > 0 or not look.fills:
                         cv.line(dp, line, max(0.6, look.lw * 0.45))
         if look.lw <= 0:
@@ -557,7 +566,7 @@ def laptop(rng, pal):
     parts = [
         Part("screen", screen_col, [box((0, 0, z + 30), (w, d, 5),
                                         {"+z": [(rect01(0.04, 0.05, 0.96, 0.95),
-                                                 1.7 if screen_col == "black" else 0.55)]})], 0),
+                                                 1.7 if screen_col == "black" else 0.9)]})], 0),
         Part("keyboard", pal.pick(), [box((0, 0, z + 18), (w * 0.96, d * 0.94, 4),
                                           {"+z": keys})], 1),
         Part("board", pal.pick(["green", "blue"]), [
@@ -586,7 +595,7 @@ def phone(rng, pal):
     parts = [
         Part("screen", screen_col, [box((0, 0, z + 14), (w, d, 1.6),
                                         {"+z": [(rect01(0.05, 0.04, 0.95, 0.96),
-                                                 1.7 if screen_col == "black" else 0.6)]})], 0),
+                                                 1.7 if screen_col == "black" else 0.9)]})], 0),
         Part("frame", fcol, frame, 1),
         Part("board", pal.pick(["green", "blue"]), [box((0, d * 0.3, z + 1), (w * 0.85, d * 0.3,
                                                                              1.5),
@@ -774,7 +783,7 @@ PRODUCTS = {
     "table": (table, 2, ["up", "tilted"]),
 }
 PROJECTIONS = {"isometric": 4, "dimetric": 3, "trimetric": 3, "cabinet": 2, "cavalier": 1,
-               "front": 1, "side": 1, "perspective": 3}
+               "front": 2, "side": 2, "perspective": 3}
 
 
 def explode_vector(kind: str, rng: random.Random) -> np.ndarray:
