@@ -27,8 +27,11 @@ def is_annotation(blob: Blob, gray: np.ndarray) -> bool:
     filled = cv2.drawContours(np.zeros_like(m), contours, -1, 1, cv2.FILLED)
     dark = (gray[y0:y1, x0:x1] < 110) & (filled > 0)
     n, _, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), connectivity=8)
-    glyphs = sum(1 for x, y, w, h, a in stats[1:] if 5 <= h <= 40 and w <= 1.6 * h + 4
-                 and a >= 8 and x > 0 and y > 0 and x + w < m.shape[1] and y + h < m.shape[0])
+    boxes = [w * h for x, y, w, h, a in stats[1:] if 5 <= h <= 40 and w <= 1.6 * h + 4
+             and a >= 8 and x > 0 and y > 0 and x + w < m.shape[1] and y + h < m.shape[0]]
+    # Text fills its cell; a few dark bits on a large white part (a hole, a leader's dot, the
+    # pieces of a line-art face's inner lines) are the part's own drawing.
+    glyphs = len(boxes) if sum(boxes) >= 0.04 * blob.area else 0
     c = max(contours, key=cv2.contourArea)
     _, radius = cv2.minEnclosingCircle(c)
     round_ = cv2.contourArea(c) >= 0.8 * np.pi * radius ** 2  # a leader or digit nicks it

@@ -117,8 +117,8 @@ def follow_list(parts: list[tuple[str, str]], listed: list[Entry],
     its quantity gets copies beside the ones found (touching copies drawn as one region); an
     entry the figure does not show at all is added where the list puts it. Nothing is taken
     away: a row read wrong (one balloon's row missed, a quantity in the next cell) must not
-    delete parts the figure shows, and a list may leave out what the figure shows. With `base_last`, the
-    last part (the base) stays last."""
+    delete parts the figure shows, and a list may leave out what the figure shows. With
+    `base_last`, the last part (the base) stays last."""
     listed = _one_per_name(listed)
     if not listed:
         return parts

@@ -56,6 +56,8 @@ def describe(crop: np.ndarray, mask: np.ndarray, offset: tuple[int, int]) -> Blo
         inner = mask
     top, tol = brightest_face(val, inner)
     bright = inner & (np.abs(val - top) <= tol)
+    if not bright.any():  # a face of one tone the median filter moved off its own histogram
+        bright = inner
     colour = _colour_name(np.median(smooth[bright], axis=0))
     # Side faces are darker regions; one-pixel rims left by antialiasing are opened away.
     side = _side_faces(val, mask)
