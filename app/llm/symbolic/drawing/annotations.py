@@ -21,10 +21,10 @@ def is_annotation(blob: Blob, gray: np.ndarray) -> bool:
         return True
     if y1 - y0 <= 48 and blob.color in ("black", "gray") and _a_word(gray[y0:y1, x0:x1], m):
         return True
-    if blob.color not in ("white", "silver"):  # balloons and list cells are white inside
-        return False
     contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     filled = cv2.drawContours(np.zeros_like(m), contours, -1, 1, cv2.FILLED)
+    if blob.color not in ("white", "silver"):  # list cells are white inside, balloons any colour
+        return _a_balloon(gray[y0:y1, x0:x1], filled, contours, blob.area / gray.size)
     dark = (gray[y0:y1, x0:x1] < 110) & (filled > 0)
     n, _, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), connectivity=8)
     boxes = [w * h for x, y, w, h, a in stats[1:] if 5 <= h <= 40 and w <= 1.6 * h + 4
@@ -41,6 +41,20 @@ def is_annotation(blob: Blob, gray: np.ndarray) -> bool:
         return False
     upright = blob.area >= 0.95 * (x1 - x0) * (y1 - y0)
     return round_ or upright
+
+
+def _a_balloon(gray: np.ndarray, filled: np.ndarray, contours: list, share: float) -> bool:
+    """Whether a small round region is a callout balloon: a disc (of any fill: a coloured or
+    dark balloon on a blueprint) with a digit or letter of contrasting tone inside."""
+    c = max(contours, key=cv2.contourArea)
+    _, radius = cv2.minEnclosingCircle(c)
+    if share >= 0.01 or cv2.contourArea(c) < 0.8 * np.pi * radius ** 2:
+        return False
+    inside = cv2.erode(filled, np.ones((3, 3), np.uint8)) > 0
+    tone = float(np.median(gray[inside])) if inside.any() else 128.0
+    mark = (np.abs(gray.astype(np.int16) - tone) > 60) & inside
+    n, _, stats, _ = cv2.connectedComponentsWithStats(mark.astype(np.uint8), connectivity=8)
+    return any(0.2 * radius <= h <= 1.4 * radius and a >= 8 for _, _, _, h, a in stats[1:])
 
 
 def _a_word(gray: np.ndarray, mask: np.ndarray) -> bool:

@@ -82,10 +82,18 @@ def text_lines(gray: np.ndarray, occupied: np.ndarray) -> tuple[list[ocr.TextLin
     return (lines if len(lines) <= MAX_LINES else []), keep
 
 
+def ink_dark(gray: np.ndarray) -> np.ndarray:
+    """The grey image with text dark on light: a dark page (a blueprint, a dark CAD viewport)
+    carries light text, which is inverted so that glyphs, rules and OCR see dark ink."""
+    border = np.concatenate([gray[:4].ravel(), gray[-4:].ravel(), gray[:, :4].ravel(),
+                             gray[:, -4:].ravel()])
+    return 255 - gray if float(np.median(border)) < 110 else gray
+
+
 def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
     """The parts evidence in a drawing's text; `parts` are full-size masks of the found parts."""
     result = PartsText()
-    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    gray = ink_dark(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
     occupied = np.zeros(gray.shape, bool)
     for m in parts:
         occupied |= m
@@ -270,7 +278,7 @@ def _leader_target(dark: np.ndarray, segs: np.ndarray, box: tuple[int, int, int,
                     best, best_len = ((ax, ay), (bx, by)), length
     if best is None:
         return None
-    end = _follow(dark, np.array(best[0], float), np.array(best[1], float))
+    end = _follow(dark, np.array(best[0], float), np.array(best[1], float), parts)
     ex, ey = int(round(end[0])), int(round(end[1]))
     hits = []
     for i, m in enumerate(parts):
@@ -294,8 +302,11 @@ def _beside(box: tuple[int, int, int, int], parts: list[tuple[int, int, int, int
     return best
 
 
-def _follow(dark: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-    """Walk on from a segment's far end along its direction while the line stays dark."""
+def _follow(dark: np.ndarray, start: np.ndarray, end: np.ndarray,
+            parts: list[np.ndarray]) -> np.ndarray:
+    """Walk on from a segment's far end along its direction while the line stays dark, and
+    stop where it enters a part: a leader ends on the first part it reaches (a part's dark
+    colour would otherwise carry the walk on through it into the next one)."""
     d = (end - start) / max(np.linalg.norm(end - start), 1e-6)
     p, miss = end.copy(), 0
     h, w = dark.shape
@@ -305,5 +316,7 @@ def _follow(dark: np.ndarray, start: np.ndarray, end: np.ndarray) -> np.ndarray:
         if not (0 <= x < w and 0 <= y < h):
             break
         p = q
+        if any(m[y, x] for m in parts):
+            return p
         miss = 0 if dark[y, x] else miss + 1
     return p - d * miss
