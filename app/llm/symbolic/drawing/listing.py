@@ -66,7 +66,7 @@ def _singular(word: str) -> str:
     """'cells' -> 'cell', 'batteries' -> 'battery'; 'glass' stays."""
     if word.endswith("ies") and len(word) > 4:
         return word[:-3] + "y"
-    if word.endswith("s") and not word.endswith("ss") and len(word) > 3:
+    if word.endswith("s") and not word.endswith(("ss", "is", "us")) and len(word) > 3:
         return word[:-1]
     return word
 

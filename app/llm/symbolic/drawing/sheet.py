@@ -2,9 +2,10 @@
 and a screenshot of a CAD program is cut down to its 3D viewport (toolbars, the model tree and
 the status bar are chrome, not parts). A plain drawing is its own sheet.
 
-Both are geometry of the picture, not of any drawing style: a page is the one large bright
-four-sided region that the darker surroundings (a desk) enclose; a program's panels are flat
-bands split from the viewport by straight edges that run across most of the picture.
+Both are geometry of the picture, not of any drawing style: a page is the one large four-sided
+region that differs from the surroundings at the picture's edges (a desk) and holds all else
+that does; a program's panels are bands split from the viewport by straight edges that run
+all the way across.
 """
 
 from __future__ import annotations
@@ -53,43 +54,75 @@ def find_sheet(rgb: np.ndarray) -> Sheet:
     return Sheet(page, box, how)
 
 
-def _probe(rgb: np.ndarray) -> tuple[np.ndarray, float]:
-    """A small grey copy of the picture and the factor back to full size."""
+def _probe_rgb(rgb: np.ndarray) -> tuple[np.ndarray, float]:
+    """A small copy of the picture and the factor back to full size."""
     h, w = rgb.shape[:2]
     f = min(1.0, PROBE_SIDE / max(h, w))
     small = cv2.resize(rgb, (max(1, round(w * f)), max(1, round(h * f))),
                        interpolation=cv2.INTER_AREA) if f < 1.0 else rgb
-    return cv2.cvtColor(np.ascontiguousarray(small), cv2.COLOR_RGB2GRAY), 1.0 / f
+    return np.ascontiguousarray(small), 1.0 / f
+
+
+def _probe(rgb: np.ndarray) -> tuple[np.ndarray, float]:
+    """A small grey copy of the picture and the factor back to full size."""
+    small, back = _probe_rgb(rgb)
+    return cv2.cvtColor(small, cv2.COLOR_RGB2GRAY), back
 
 
 def rectified_page(rgb: np.ndarray) -> np.ndarray:
-    """A page photographed on a darker surface, warped flat; the picture itself otherwise."""
-    gray, back = _probe(rgb)
-    h, w = gray.shape
-    blur = cv2.GaussianBlur(gray, (5, 5), 0)
-    level, bright = cv2.threshold(blur, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    # The page must be clearly lighter than what surrounds it, not a tone split of one sheet.
-    light = bright > 0
-    if light.all() or not light.any() or blur[light].mean() - blur[~light].mean() < 40:
-        return rgb
-    bright = cv2.morphologyEx(bright, cv2.MORPH_CLOSE, np.ones((9, 9), np.uint8))
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(bright, connectivity=4)
+    """A page photographed on a surface of another colour (a desk), warped flat; the picture
+    itself otherwise. The page is the one four-sided region that differs from the colour at
+    the picture's edges and holds everything that does: in a drawing, parts stand apart on
+    the paper, so no single four-sided shape holds them all. Either may be the lighter one (a
+    blueprint on a wooden desk)."""
+    small, back = _probe_rgb(rgb)
+    h, w = small.shape[:2]
+    lab = cv2.cvtColor(small, cv2.COLOR_RGB2LAB).astype(np.float32)
+    edge = np.concatenate([lab[:3].reshape(-1, 3), lab[-3:].reshape(-1, 3),
+                           lab[:, :3].reshape(-1, 3), lab[:, -3:].reshape(-1, 3)])
+    dist = np.linalg.norm(lab - np.median(edge, axis=0), axis=2)
+    dist = cv2.GaussianBlur(dist, (5, 5), 0)
+    scaled = np.clip(dist * 2.0, 0, 255).astype(np.uint8)
+    _, far = cv2.threshold(scaled, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    if dist[far > 0].mean() - dist[far == 0].mean() < 20:
+        return rgb  # nothing stands out from the edge colour: a plain drawing or a blank
+    far = cv2.morphologyEx(far, cv2.MORPH_CLOSE, np.ones((9, 9), np.uint8))
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(far, connectivity=4)
     if n < 2:
         return rgb
     k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
     region = (labels == k).astype(np.uint8)
     border = np.concatenate([region[0], region[-1], region[:, 0], region[:, -1]])
-    # A drawing's own paper reaches the picture's edges; a photographed page mostly does not.
     if border.mean() > 0.5 or region.sum() < MIN_PAGE * h * w:
         return rgb
     contours, _ = cv2.findContours(region, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     hull = cv2.convexHull(max(contours, key=cv2.contourArea))
+    inside = cv2.fillConvexPoly(np.zeros((h, w), np.uint8), hull.reshape(-1, 2), 1) > 0
+    if (far[~inside] > 0).sum() > 0.03 * (far > 0).sum():
+        return rgb  # something else differs from the edges too: parts on paper, not a page
+    paper = lab[inside]
+    if (np.linalg.norm(paper - np.median(paper, axis=0), axis=1) < 12).mean() < 0.5:
+        return rgb  # a page is mostly its paper; a figure of touching parts is not
     quad = cv2.approxPolyDP(hull, 0.02 * cv2.arcLength(hull, True), True).reshape(-1, 2)
     if len(quad) != 4:
         quad = cv2.boxPoints(cv2.minAreaRect(hull)).reshape(-1, 2)
     if cv2.contourArea(quad.astype(np.float32)) < 0.85 * cv2.contourArea(hull):
-        return rgb  # not four-sided: a large light part on a dark sheet, not a page
-    corners = _clockwise(quad.astype(np.float32) * back)
+        return rgb  # not four-sided
+    if _upright(quad.astype(np.float32)):
+        return rgb  # a panel on a screen (a CAD viewport), which viewport() cuts; not a photo
+    return _warp_flat(rgb, quad.astype(np.float32) * back)
+
+
+def _upright(quad: np.ndarray) -> bool:
+    """Whether every side of a four-sided shape runs within a degree of the picture's axes."""
+    sides = np.roll(quad, -1, axis=0) - quad
+    angles = np.degrees(np.arctan2(np.abs(sides[:, 1]), np.abs(sides[:, 0])))
+    return bool(np.all(np.minimum(angles, 90 - angles) <= 1.0))
+
+
+def _warp_flat(rgb: np.ndarray, quad: np.ndarray) -> np.ndarray:
+    """The four-sided region of a picture warped to an upright rectangle, edges trimmed."""
+    corners = _clockwise(quad)
     top, right = np.linalg.norm(corners[1] - corners[0]), np.linalg.norm(corners[2] - corners[1])
     bottom, left = np.linalg.norm(corners[2] - corners[3]), np.linalg.norm(corners[3] - corners[0])
     out_w, out_h = int(max(top, bottom)), int(max(left, right))
