@@ -542,10 +542,10 @@ def render(parts: list[Part], cam: Camera, bg: np.ndarray, look: Look, ss: int =
                 lam = 0.18 + 0.82 * max(0.0, float(n @ light))
                 half = unit(light + cam.to_cam)
                 spec = max(0.0, float(n @ half)) ** 24
-                if face.rgb is not None:
-                    rgb = np.asarray(face.rgb, float) * (0.82 + 0.18 * lam)
-                elif look.fill == "white":
+                if look.fill == "white":
                     rgb = np.array([255.0, 255, 255])
+                elif face.rgb is not None:
+                    rgb = np.asarray(face.rgb, float) * (0.82 + 0.18 * lam)
                 else:
                     rgb = shade_rgb(part.rgb, part.color, lam, spec)
                 items.append((float(w.mean()) + (1e-4 if face.decal else 0), xy, w, rgb, k,
@@ -881,7 +881,7 @@ def toy_car(rng) -> Product:
         y = sy * 26.1
         cab.decal(np.array([[-32, y, 46], [14, y, 46], [12, y, 58], [-28, y, 58]]),
                   (0, sy, 0), (70, 92, 112))
-    top_rect(cab, -30, -20, 14, 20, 61, (80, 102, 122))
+    top_rect(cab, -12, -18, 10, 18, 61, (80, 102, 122))
     body = Part("body", body_c, [body_s, cab], level=1)
     chassis = Part("chassis", chassis_c, [box(124, 60, 6, (0, 0, 20))], level=0)
     wheels, axles = [], []
@@ -897,7 +897,7 @@ def toy_car(rng) -> Product:
                           level=0, offset=np.array([0, 0, -6.0])))
     parts = [body] + wheels + axles + [chassis]
     return Product("toy car", choose(rng, ["Disassemble the toy car", "Take the toy car apart"]),
-                   paint(parts, rng), gap=rng.uniform(22, 32))
+                   paint(parts, rng), gap=rng.uniform(40, 52))
 
 
 def drawer_cabinet(rng, n: int = 3, top: bool = False) -> Product:
@@ -915,7 +915,8 @@ def drawer_cabinet(rng, n: int = 3, top: bool = False) -> Product:
         fr.append(box(w, d, t, (0, 0, h - t / 2)))
     parts = []
     if top:
-        parts.append(Part("top", choose(rng, ["brown", "black", "gray"]),
+        parts.append(Part("top", choose(rng, [c for c in ("brown", "black", "gray")
+                                              if c != frame_c]),
                           [box(w + 20, d + 16, 18, (0, -4, h + 9))], level=1))
     drawers = []
     for k in range(n):
@@ -1488,11 +1489,14 @@ def photograph(page_img: Image.Image, W: int, H: int, rng) -> np.ndarray:
     cx, cy = W / 2 + rng.uniform(-0.03, 0.03) * W, H / 2 + rng.uniform(-0.02, 0.02) * H
     hw, hh = pw * s / 2, ph * s / 2
     j = lambda a: rng.uniform(-a, a) * W  # noqa: E731
-    top_in = rng.uniform(0.02, 0.06) * W
+    top_in = rng.uniform(0.03, 0.07) * W
     dst = np.float32([[cx - hw + top_in + j(0.01), cy - hh + j(0.01)],
                       [cx + hw - top_in + j(0.01), cy - hh + j(0.01)],
                       [cx + hw + j(0.008), cy + hh + j(0.01)],
                       [cx - hw + j(0.008), cy + hh + j(0.01)]])
+    turn = math.radians(rng.uniform(-4, 4))
+    rm = np.array([[math.cos(turn), -math.sin(turn)], [math.sin(turn), math.cos(turn)]])
+    dst = ((dst - (cx, cy)) @ rm.T + (cx, cy)).astype(np.float32)
     m = cv2.getPerspectiveTransform(np.float32([[0, 0], [pw, 0], [pw, ph], [0, ph]]), dst)
     warped = cv2.warpPerspective(src, m, (W, H), flags=cv2.INTER_AREA)
     mask = cv2.warpPerspective(np.ones((ph, pw), np.float32), m, (W, H), flags=cv2.INTER_LINEAR)
@@ -1946,9 +1950,10 @@ def sheets() -> list[Sheet]:
               1800, azim=-55, elev=34),
         Sheet("s11_lineart_car", "line_art", toy_car, draw_line_art, 2600, azim=-35, elev=38),
         # 2d. toy instructions with a parts box
-        Sheet("s12_toy_car", "toy_parts_box", toy_car, draw_toy, 1600, azim=-35, elev=40),
-        Sheet("s13_toy_stool", "toy_parts_box", lambda rng: furniture(rng, round_top=True), draw_toy,
-              2000, jpeg=True, azim=30, elev=26),
+        Sheet("s12_toy_car", "toy_parts_box", toy_car, draw_toy, 1600, azim=-35,
+              elev=40),
+        Sheet("s13_toy_stool", "toy_parts_box", lambda rng: furniture(rng, round_top=True),
+              draw_toy, 2000, jpeg=True, azim=30, elev=26),
         # 2e. sideways explodes
         Sheet("s14_side_pack", "side_explode", pack(lambda rng: 8, rows=2), draw_plain, 2000,
               "none", explode="sideways", pre=rot((0, 0, 1), 90), azim=-62, elev=24, gap=2.2),
@@ -2004,7 +2009,8 @@ def make(sh: Sheet, seed: int, index: int, out: Path) -> dict:
     truth = {"title": sh.title, "task": prod.task, "view": view, "style": sh.style,
              "components": [p.name for p in prod.parts], "colors": [p.color for p in prod.parts]}
     assert all(c in PAINT for c in truth["colors"])
-    (out / (sh.stem + ".json")).write_text(json.dumps(truth, indent=1) + "\n")
+    body = ",\n".join(f"  {json.dumps(k)}: {json.dumps(v)}" for k, v in truth.items())
+    (out / (sh.stem + ".json")).write_text("{\n" + body + "\n}\n")
     return truth
 
 
