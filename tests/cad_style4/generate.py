@@ -823,7 +823,7 @@ def laptop(rng) -> Product:
 
 def phone(rng) -> Product:
     """A smartphone: screen, battery, board, mid frame, back cover (lying flat, z up)."""
-    cover_c = choose(rng, ["blue", "purple", "pink", "red", "white", "green"])
+    cover_c = choose(rng, ["blue", "purple", "pink", "red", "white", "orange"])
     w, d = 72.0, 150.0
     scr = box(w, d, 1.6, (0, 0, 8.8), radius=8)
     top_rect(scr, -w * 0.45, -d * 0.46, w * 0.45, d * 0.46, 9.6, (22, 26, 38))
