@@ -1213,7 +1213,7 @@ def _spread(ys: list[float], sep: float, lo: float, hi: float) -> list[float]:
 def callouts(page: Page, fig: Figure, items: list[tuple[int, str]], kind: str = "balloon",
              size: float = 20, ink=(20, 20, 20), paper=(255, 255, 255), gap: float = 40,
              bounds=None, line_w: int = 2, font_kind: str = "sans") -> None:
-    """Labels around the figure with leader lines to their parts; kind balloon|text|box."""
+    """Labels around the figure with haloed leader lines to their parts (balloon|text|box)."""
     bx0, by0, bx1, by1 = fig.page_bbox()
     bounds = bounds or (0, 0, page.w, page.h)
     cx = (bx0 + bx1) / 2
@@ -1237,6 +1237,7 @@ def callouts(page: Page, fig: Figure, items: list[tuple[int, str]], kind: str = 
                 x = bx0 - gap - r if side == "L" else bx1 + gap + r
                 x = min(max(x, bounds[0] + r + 4), bounds[2] - r - 4)
                 end = (x + r, y) if side == "L" else (x - r, y)
+                page.draw.line([end, (ax, ay)], fill=tuple(paper), width=line_w + 4)
                 page.draw.line([end, (ax, ay)], fill=tuple(ink), width=line_w)
                 page.draw.ellipse([ax - line_w * 1.6, ay - line_w * 1.6, ax + line_w * 1.6,
                                    ay + line_w * 1.6], fill=tuple(ink))
@@ -1258,6 +1259,7 @@ def callouts(page: Page, fig: Figure, items: list[tuple[int, str]], kind: str = 
                                         outline=tuple(ink), width=max(1, line_w - 1))
                     end = (end[0] + (5 if side == "L" else -5), y)
                 knee = (end[0] + (gap * 0.4 if side == "L" else -gap * 0.4), y)
+                page.draw.line([end, knee, (ax, ay)], fill=tuple(paper), width=line_w + 4)
                 page.draw.line([end, knee, (ax, ay)], fill=tuple(ink), width=line_w)
                 page.draw.ellipse([ax - line_w * 1.5, ay - line_w * 1.5, ax + line_w * 1.5,
                                    ay + line_w * 1.5], fill=tuple(ink))
@@ -1736,7 +1738,7 @@ def draw_blueprint(prod: Product, rng, sh: Sheet):
                                                                     if len(ks) > 1 else ""))
                  for n, c, ks in groups(parts)]
         callouts(page, fig, items, "text", fs * 0.85, gap=2.5 * fs, bounds=bounds, ink=ink,
-                 font_kind="mono", line_w=max(1, W // 1100))
+                 paper=paper, font_kind="mono", line_w=max(1, W // 1100))
     title_block(page, W - m - 8, H - m - 8, sh.title, rng, fs * 0.7, ink=ink)
     return page.img, f"dark blueprint, translucent fills, {word} explode"
 
