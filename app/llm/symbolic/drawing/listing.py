@@ -12,6 +12,7 @@ word the vocabulary knows.
 from __future__ import annotations
 
 import re
+from collections import Counter
 from dataclasses import dataclass
 
 from app.vision.colors import COLOR_RGB, SYNONYMS, canonical
@@ -112,27 +113,21 @@ def follow_list(parts: list[tuple[str, str]], listed: list[Entry],
                 base_last: bool = False) -> list[tuple[str, str]]:
     """The figure's (name, colour) parts, top first, reconciled with the list's entries.
 
-    A part takes its entry by name, else by colour; the entry's colour wins when it gives one
-    (in line art it is the only colour there is). An entry the figure shows fewer times than
-    its quantity gets copies beside the ones found (touching copies drawn as one region); an
-    entry the figure does not show at all is added where the list puts it. Nothing is taken
-    away: a row read wrong (one balloon's row missed, a quantity in the next cell) must not
-    delete parts the figure shows, and a list may leave out what the figure shows. With
-    `base_last`, the last part (the base) stays last."""
+    A part takes its entry by name, else by colour, else (in order) one no part took. A
+    complete list (items 1..N, none missing) is the plan: each entry as many times as its
+    quantity, in the figure's order, coloured as the list says or as its part is drawn; parts
+    no entry accounts for were faces, shadows or fragments. An incomplete list (a row not
+    read) only adds to the figure: copies the figure merged, entries it does not show; it
+    never deletes a part the figure shows. With `base_last`, the base stays last."""
+    complete = _complete(listed)
     listed = _one_per_name(listed)
     if not listed:
         return parts
-    by_name = {e.name: e for e in listed}
-    out: list[tuple[str, str, Entry | None]] = []
-    for name, colour in parts:
-        entry = by_name.get(name)
-        if entry is None:
-            entry = next((e for e in listed if e.colour == colour and e.name not in
-                          {n for n, _, _ in out}), None)
-            name = entry.name if entry else name
-        if entry is not None and entry.colour:
-            colour = entry.colour
-        out.append((name, colour, entry))
+    matched = _match(parts, listed)
+    if complete:
+        return _from_list(parts, matched, listed, base_last)
+    out = [(e.name if e else n, e.colour if e and e.colour else c, e)
+           for (n, c), e in zip(parts, matched, strict=True)]
     for k, entry in enumerate(listed):
         mine = [i for i, (_, _, e) in enumerate(out) if e is entry]
         missing = _quantity(entry.qty, len(mine)) - len(mine)
@@ -149,16 +144,70 @@ def follow_list(parts: list[tuple[str, str]], listed: list[Entry],
     return [(n, c) for n, c, _ in out]
 
 
+def _match(parts: list[tuple[str, str]], listed: list[Entry]) -> list[Entry | None]:
+    """The entry each figure part stands for, or None: by name (and colour, when entries
+    share a name), else by colour, else the next entry no part took, top first."""
+    matched: list[Entry | None] = []
+    for name, colour in parts:
+        same = [e for e in listed if e.name == name]
+        entry = next((e for e in same if e.colour in (None, colour)), same[0] if same else None)
+        if entry is None:
+            entry = next((e for e in listed if e.colour == colour and e not in matched), None)
+        matched.append(entry)
+    for entry in listed:  # more parts by one name than the entry has: the odd ones go free
+        mine = [i for i, e in enumerate(matched) if e is entry]
+        if len(mine) > entry.qty:
+            count = Counter(parts[i][1] for i in mine)
+            odd = sorted(mine, key=lambda i: (count[parts[i][1]], -i))[:len(mine) - entry.qty]
+            for i in odd:
+                matched[i] = None
+    free = iter([e for e in listed if e not in matched])
+    return [e if e is not None else next(free, None) for e in matched]
+
+
+def _from_list(parts: list[tuple[str, str]], matched: list[Entry | None],
+               listed: list[Entry], base_last: bool) -> list[tuple[str, str]]:
+    """A complete list as the plan, its entries in the figure's order (unshown ones where
+    the list puts them), each entry's quantity of copies."""
+    where: dict[int, float] = {}
+    for k, entry in enumerate(listed):
+        mine = [i for i, e in enumerate(matched) if e is entry]
+        where[k] = float(mine[0]) if mine else (where[k - 1] + 0.5 if k else -0.5)
+    if base_last and matched and matched[-1] is not None:
+        where[listed.index(matched[-1])] = float("inf")
+    out: list[tuple[str, str]] = []
+    for k in sorted(where, key=where.get):
+        entry = listed[k]
+        mine = [parts[i][1] for i, e in enumerate(matched) if e is entry]
+        qty = _quantity(entry.qty, len(mine))
+        if entry.colour or not mine:
+            colours = [entry.colour or "gray"] * qty
+        else:  # as drawn (copies in several colours), the rest in the commonest colour
+            colours = (mine + [Counter(mine).most_common(1)[0][0]] * qty)[:qty]
+        out += [(entry.name, c) for c in colours]
+    return out
+
+
+def _complete(listed: list[Entry]) -> bool:
+    """Whether a list's item numbers run 1..N (or letters a..) with none missing."""
+    items = sorted({e.item for e in listed})
+    if len(items) < 2:
+        return False
+    if all(i.isdigit() for i in items):
+        return sorted(int(i) for i in items) == list(range(1, len(items) + 1))
+    return "".join(items) == "abcdefghjk"[:len(items)]
+
+
 def _one_per_name(listed: list[Entry]) -> list[Entry]:
-    """Entries that share a part word as one (balloons 2 and 3 both "BLOCK"), quantities
-    summed, in the order of their first line."""
-    merged: dict[str, Entry] = {}
+    """Entries that share a part word and colour as one (balloons 2 and 3 both "BLOCK"),
+    quantities summed, in the order of their first line."""
+    merged: dict[tuple[str, str | None], Entry] = {}
     for e in listed:
-        if e.name in merged:
-            merged[e.name].qty += e.qty
-            merged[e.name].colour = merged[e.name].colour or e.colour
+        key = (e.name, e.colour)
+        if key in merged:
+            merged[key].qty += e.qty
         else:
-            merged[e.name] = Entry(e.item, e.name, e.qty, e.colour)
+            merged[key] = Entry(e.item, e.name, e.qty, e.colour)
     return list(merged.values())
 
 
