@@ -126,6 +126,10 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
                                minLineLength=max(20, 3 * h), maxLineGap=3)
         segs = np.zeros((0, 4), np.int32) if segs is None else segs.reshape(-1, 4)
         boxes_of = [cv2.boundingRect(m.astype(np.uint8)) for m in parts]
+        union = np.zeros(gray.shape, np.uint8)
+        for m in parts:
+            union |= m.astype(np.uint8)
+        near = cv2.dilate(union, np.ones((7, 7), np.uint8)) > 0
         for t in texts:  # a number on a parts-list row's baseline is a cell (QTY), not a balloon
             if t.kind == "callout" and any(abs(_mid(t.box) - _mid(r.box)) < 0.5 * (
                     r.box[3] - r.box[1]) for r in rows):
@@ -137,7 +141,7 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
             name = t.name if t.kind == "label" else result.rows.get(t.number, ("", 0))[0]
             if t.kind not in ("callout", "label") or not name:
                 continue
-            target = _leader_target(dark, segs, t.box, parts)
+            target = _leader_target(dark, segs, t.box, parts, near)
             if target is None and t.kind == "label":
                 target = _beside(t.box, boxes_of, gray.shape[1])
             if target is not None:
@@ -261,9 +265,13 @@ def _classify(texts: list[_Text]) -> list[_Text]:
             if not any(e.name in known for e in t.entries):
                 t.kind, t.entries = "other", []
     return texts
+
+
 def _leader_target(dark: np.ndarray, segs: np.ndarray, box: tuple[int, int, int, int],
-                   parts: list[np.ndarray]) -> int | None:
-    """Index of the part the leader line from a text box ends on, or None."""
+                   parts: list[np.ndarray], near: np.ndarray) -> int | None:
+    """Index of the part the leader line from a text box ends on, or None. A leader crosses
+    paper to its part; a segment that runs along parts (`near`: within a few pixels of one)
+    is a part's own edge that happens to start beside the text."""
     x0, y0, x1, y1 = box
     h = max(4, y1 - y0)
     reach = int(3.5 * h)  # a balloon's ring, or the gap between a label and its leader
@@ -274,7 +282,10 @@ def _leader_target(dark: np.ndarray, segs: np.ndarray, box: tuple[int, int, int,
         for (ax, ay), (bx, by) in (((sx, sy), (ex, ey)), ((ex, ey), (sx, sy))):
             if X0 <= ax <= X1 and Y0 <= ay <= Y1 and not (X0 <= bx <= X1 and Y0 <= by <= Y1):
                 length = float(np.hypot(bx - ax, by - ay))
-                if length > best_len:
+                t = np.linspace(0.0, 1.0, 24)
+                on = near[np.round(ay + t * (by - ay)).astype(int),
+                          np.round(ax + t * (bx - ax)).astype(int)]
+                if length > best_len and on.mean() <= 0.6:
                     best, best_len = ((ax, ay), (bx, by)), length
     if best is None:
         return None
