@@ -32,6 +32,7 @@ from io import BytesIO
 from PIL import Image, UnidentifiedImageError
 
 from app.errors import BadInput, DecodeFailed
+from app.llm.symbolic.drawing.listing import complete_list
 from app.llm.symbolic.drawing.naming import choose_base, name_parts, role_of
 from app.llm.symbolic.drawing.page import (
     MIN_SIDE,
@@ -78,11 +79,15 @@ def decode_drawing(image_png: bytes, task: str) -> dict:
     figure = sheet.figure_rgb()
     found = find_parts(figure)
     reason = unreadable(figure, found)
-    if reason:
+    if reason and (found.ink < 0.002 or found.noise > 14.0):
         raise DecodeFailed(f"cannot read the drawing: {reason}")
     blobs = found.blobs
     text = read_parts_text(sheet.page, [sheet.on_page(b.full_mask(figure.shape[:2]))
                                         for b in blobs])
+    # A figure whose parts run together (line art drawn overlapping) is still a drawing when
+    # its complete parts list says what it holds.
+    if reason and not complete_list(text.entries):
+        raise DecodeFailed(f"cannot read the drawing: {reason}")
     named, has_base, family = name_parts(blobs, task, text)
     steps = named[:-1] if has_base else named
     task_text = task.strip().rstrip(".")

@@ -217,3 +217,8 @@ def _quantity(qty: int, shown: int) -> int:
     if qty >= 11 and abs(qty - 10 - shown) < abs(qty - shown):
         return qty - 10
     return qty
+
+
+def complete_list(listed: list[Entry]) -> bool:
+    """Whether the entries make a complete parts list (the plan, even without a figure)."""
+    return _complete(listed)

@@ -29,6 +29,11 @@ def choose_base(blobs: list[Blob]) -> Blob | None:
     return cand if cand.bbox[2] - cand.bbox[0] >= 0.6 * widest else None
 
 
+def _base_words(family: Family) -> set[str]:
+    """Words a parts list uses for the part the others rest in or on."""
+    return {family.word("base"), "base", "case", "housing", "frame", "chassis", "enclosure"}
+
+
 def _same_level(a: Blob, b: Blob) -> bool:
     """Whether two parts share most of their rows (one layer of the explosion)."""
     overlap = min(a.bbox[3], b.bbox[3]) - max(a.bbox[1], b.bbox[1])
@@ -82,6 +87,9 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
     the family whose vocabulary named them."""
     text = text or PartsText()
     family = family_for(task, text.words)
+    if len(blobs) < 2:  # the figure did not come apart: the (complete) list is the plan
+        named = follow_list([], text.entries)
+        return named, bool(named) and named[-1][0] in _base_words(family), family
     base = choose_base(blobs)
     index = {id(b): i for i, b in enumerate(blobs)}
     others = sorted((b for b in blobs if b is not base), key=lambda b: b.cy)
