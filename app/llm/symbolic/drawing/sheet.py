@@ -84,7 +84,7 @@ def rectified_page(rgb: np.ndarray) -> np.ndarray:
     dist = cv2.GaussianBlur(dist, (5, 5), 0)
     scaled = np.clip(dist * 2.0, 0, 255).astype(np.uint8)
     _, far = cv2.threshold(scaled, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
-    if dist[far > 0].mean() - dist[far == 0].mean() < 20:
+    if not far.any() or far.all() or dist[far > 0].mean() - dist[far == 0].mean() < 20:
         return rgb  # nothing stands out from the edge colour: a plain drawing or a blank
     far = cv2.morphologyEx(far, cv2.MORPH_CLOSE, np.ones((9, 9), np.uint8))
     n, labels, stats, _ = cv2.connectedComponentsWithStats(far, connectivity=4)
