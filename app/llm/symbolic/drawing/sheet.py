@@ -152,16 +152,23 @@ def viewport(rgb: np.ndarray) -> tuple[int, int, int, int]:
     gray, back = _probe(rgb)
     h, w = gray.shape
     g = gray.astype(np.int16)
-    # A step in tone between rows y - 1 and y + 2 (a panel's edge), which a thin line with the
-    # same tone on both sides (grid paper, a frame) is not.
-    step_y = np.zeros((h - 1, w), bool)
+    # A step in tone between rows y - 1 and y + 2 (a panel's edge), and a thin separator line
+    # between two panels of about one tone (a dark theme's 1-px rule).
+    step_y, line_y = np.zeros((h - 1, w), bool), np.zeros((h - 1, w), bool)
     step_y[1:-1] = np.abs(g[3:] - g[:-3]) >= 12
-    step_x = np.zeros((h, w - 1), bool)
+    line_y[1:-2] = _thin_line(g[:-4], g[2:-2], g[4:])
+    step_x, line_x = np.zeros((h, w - 1), bool), np.zeros((h, w - 1), bool)
     step_x[:, 1:-1] = np.abs(g[:, 3:] - g[:, :-3]) >= 12
+    line_x[:, 1:-2] = _thin_line(g[:, :-4], g[:, 2:-2], g[:, 4:])
+    # An edge drawn a pixel off in some rows (antialiasing, a gradient) is still one edge.
+    edge_y = cv2.dilate((step_y | line_y).astype(np.uint8), np.ones((3, 1), np.uint8)) > 0
+    edge_x = cv2.dilate((step_x | line_x).astype(np.uint8), np.ones((1, 3), np.uint8)) > 0
     x0, y0, x1, y1 = 0, 0, w, h
     for _ in range(2):
-        y0, y1 = _widest_gap(step_y[y0:y1 - 1, x0:x1].mean(axis=1), y0, y1)
-        x0, x1 = _widest_gap(step_x[y0:y1, x0:x1 - 1].mean(axis=0), x0, x1)
+        y0, y1 = _widest_gap(step_y[y0:y1 - 1, x0:x1].mean(axis=1),
+                             edge_y[y0:y1 - 1, x0:x1].mean(axis=1), y0, y1)
+        x0, x1 = _widest_gap(step_x[y0:y1, x0:x1 - 1].mean(axis=0),
+                             edge_x[y0:y1, x0:x1 - 1].mean(axis=0), x0, x1)
     area = (x1 - x0) * (y1 - y0)
     if area >= 0.97 * h * w or area < MIN_VIEWPORT * h * w:
         return 0, 0, rgb.shape[1], rgb.shape[0]
@@ -171,9 +178,33 @@ def viewport(rgb: np.ndarray) -> tuple[int, int, int, int]:
             min(full_w, int((x1 - pad) * back)), min(full_h, int((y1 - pad) * back)))
 
 
-def _widest_gap(coverage: np.ndarray, lo: int, hi: int) -> tuple[int, int]:
-    """The widest span between lines whose edge covers the whole band (or the band's ends)."""
-    cuts = [lo, *(lo + int(p) + 1 for p in np.nonzero(coverage >= EDGE_RUN)[0]), hi]
+def _thin_line(before: np.ndarray, at: np.ndarray, after: np.ndarray) -> np.ndarray:
+    """Where a pixel differs from both pixels two away in the same sense (a thin line, lighter
+    or darker than what lies either side of it)."""
+    a, b = at - before, at - after
+    return ((a >= 10) & (b >= 10)) | ((a <= -10) & (b <= -10))
+
+
+def _widest_gap(steps: np.ndarray, edges: np.ndarray, lo: int, hi: int) -> tuple[int, int]:
+    """The widest span between edges that cover the whole band (or the band's ends): steps in
+    tone, and edges that are steps or thin lines in places when there are a few of them
+    (grid paper rules dozens)."""
+    hits = set(np.nonzero(steps >= EDGE_RUN)[0])
+    # Grid lines behind parts are cut by them: count every long one to tell a grid.
+    if len(_runs_of(np.nonzero(edges >= 0.5)[0])) <= 6:
+        hits |= {int(p) for p in np.nonzero(edges >= EDGE_RUN)[0]}
+    cuts = [lo, *(lo + int(p) + 1 for p in sorted(hits)), hi]
     spans = [(b - a, a, b) for a, b in zip(cuts, cuts[1:], strict=False)]
     _, a, b = max(spans)
     return a, b
+
+
+def _runs_of(positions: np.ndarray) -> list[list[int]]:
+    """Consecutive positions grouped (one line may be two pixels wide)."""
+    runs: list[list[int]] = []
+    for p in positions:
+        if runs and p - runs[-1][-1] <= 2:
+            runs[-1].append(int(p))
+        else:
+            runs.append([int(p)])
+    return runs
