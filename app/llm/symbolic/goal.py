@@ -44,7 +44,7 @@ from app.llm.symbolic.drawing.page import (
 )
 from app.llm.symbolic.drawing.parts import Blob, Found
 from app.llm.symbolic.drawing.regions import colour_families, find_parts
-from app.llm.symbolic.drawing.sheet import find_sheet
+from app.llm.symbolic.drawing.sheet import find_sheet, without_view_widgets
 from app.llm.symbolic.drawing.text import read_parts_text
 from app.llm.symbolic.drawing.vocab import Family
 
@@ -78,6 +78,8 @@ def decode_drawing(image_png: bytes, task: str) -> dict:
     sheet = find_sheet(working_size(load_rgb(image_png, at_least=WORK_SIZE)))
     figure = sheet.figure_rgb()
     found = find_parts(figure)
+    if sheet.how == "screenshot":
+        found.blobs = without_view_widgets(found.blobs, figure.shape[:2])
     reason = unreadable(figure, found)
     if reason and (found.ink < 0.002 or found.noise > 14.0):
         raise DecodeFailed(f"cannot read the drawing: {reason}")

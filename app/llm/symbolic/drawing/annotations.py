@@ -43,6 +43,32 @@ def is_annotation(blob: Blob, gray: np.ndarray) -> bool:
     return round_ or upright
 
 
+def is_shadow(blob: Blob, gray: np.ndarray) -> bool:
+    """Whether a grey region is a soft shadow on the floor (CAD renders): its rim fades over
+    many pixels, where a part's rim is an outline or a sharp step of its fill."""
+    if blob.color not in ("gray", "silver", "black", "white"):
+        return False
+    x0, y0, x1, y1 = blob.bbox
+    pad = 6
+    X0, Y0 = max(0, x0 - pad), max(0, y0 - pad)
+    crop = gray[Y0:y1 + pad, X0:x1 + pad].astype(np.float32)
+    mask = np.zeros(crop.shape, np.uint8)
+    mask[y0 - Y0:y1 - Y0, x0 - X0:x1 - X0] = blob.mask
+    rim = (cv2.dilate(mask, np.ones((3, 3), np.uint8)) > 0) & (cv2.erode(mask, np.ones(
+        (3, 3), np.uint8)) == 0)
+    if rim.sum() < 20:
+        return False
+    grad = np.hypot(cv2.Sobel(crop, cv2.CV_32F, 1, 0), cv2.Sobel(crop, cv2.CV_32F, 0, 1)) / 8
+    inside = float(np.median(crop[cv2.erode(mask, np.ones((5, 5), np.uint8)) > 0])) \
+        if cv2.erode(mask, np.ones((5, 5), np.uint8)).any() else float(np.median(crop[mask > 0]))
+    outside = float(np.median(crop[cv2.dilate(mask, np.ones((9, 9), np.uint8)) == 0])) \
+        if (cv2.dilate(mask, np.ones((9, 9), np.uint8)) == 0).any() else inside
+    contrast = abs(outside - inside)
+    # A step over one pixel has a gradient of about the contrast; a shadow's fade spreads it
+    # over five or more. A shadow darkens the floor; it is never near black on it.
+    return 8 <= contrast <= 120 and float(np.percentile(grad[rim], 75)) < 0.2 * contrast
+
+
 def _a_balloon(gray: np.ndarray, filled: np.ndarray, contours: list, share: float) -> bool:
     """Whether a small round region is a callout balloon: a disc (of any fill: a coloured or
     dark balloon on a blueprint) with a digit or letter of contrasting tone inside."""

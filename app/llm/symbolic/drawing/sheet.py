@@ -18,6 +18,7 @@ import numpy as np
 PROBE_SIDE = 512  # px: the long side the page and panel searches work at (speed)
 MIN_PAGE = 0.2  # of the picture: a smaller bright quadrilateral is a part, not a page
 MIN_VIEWPORT = 0.3  # of the picture: the viewport is the largest panel, at least this big
+CORNER = 0.2  # of the viewport's width and height: where view widgets sit
 EDGE_RUN = 0.92  # a panel edge runs across this much of its band (a few px of icons aside)
 
 
@@ -41,6 +42,20 @@ class Sheet:
         out = np.zeros(self.page.shape[:2], bool)
         out[y0:y1, x0:x1] = mask
         return out
+
+
+def without_view_widgets(blobs: list, shape: tuple[int, int]) -> list:
+    """A viewport's parts without its widgets: the view cube and the axis triad sit small in
+    a corner of the 3D view, where an exploded figure (centred by the program) never does."""
+    h, w = shape
+    kept = []
+    for b in blobs:
+        x0, y0, x1, y1 = b.bbox
+        corner = (x1 <= CORNER * w or x0 >= (1 - CORNER) * w) and \
+            (y1 <= CORNER * h or y0 >= (1 - CORNER) * h)
+        if not (corner and b.area < 0.03 * h * w):
+            kept.append(b)
+    return kept
 
 
 def find_sheet(rgb: np.ndarray) -> Sheet:
