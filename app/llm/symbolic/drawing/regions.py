@@ -42,12 +42,11 @@ def _fill_large_holes(fg: np.ndarray, diff: np.ndarray, min_area: int,
     """Foreground plus the large regions it encloses: a face is found by its closed outline
     even when it barely differs from the paper (letter counters are too small to count).
 
-    A hole that differs from the paper is a face when solid foreground borders it (a white top
-    face borders its own shaded side faces; a face accepted in one pass is solid for its
-    neighbours in the next, for a grid of white keys). A hole of paper's own colour is a face
-    of line art when thin lines alone close it; paper that parts close all around (a gap seen
-    between filled parts) is bordered by their solid faces instead. Balloons, table cells and
-    title-block cells filled this way are told apart later by the text inside them."""
+    Every closed region is a face except paper seen through a gap between filled parts: it
+    has the paper's own colour and solid part faces all around it, where a line-art face or
+    a light face is closed by thin lines, and a white face next to shaded ones differs from
+    the paper by a few grey levels. Frames, balloons and table cells closed this way are
+    told apart later (annotations.py: the text inside them, the parts they hold)."""
     holes = (~fg).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(holes, connectivity=4)
     h, w = fg.shape
@@ -60,27 +59,14 @@ def _fill_large_holes(fg: np.ndarray, diff: np.ndarray, min_area: int,
     solid = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN,
                              np.ones((kernel, kernel), np.uint8)) > 0
     ring_k = np.ones((2 * kernel + 1, 2 * kernel + 1), np.uint8)
-    accepted = np.zeros_like(fill)
-    pending = list(np.nonzero(fill)[0])
-    for _ in range(4):
-        later = []
-        for i in pending:
-            x0, y0 = max(0, x[i] - 2 * kernel), max(0, y[i] - 2 * kernel)
-            x1, y1 = min(w, x[i] + bw[i] + 2 * kernel), min(h, y[i] + bh[i] + 2 * kernel)
-            hole = (labels[y0:y1, x0:x1] == i).astype(np.uint8)
+    for i in np.nonzero(fill)[0]:
+        x0, y0 = max(0, x[i] - 2 * kernel), max(0, y[i] - 2 * kernel)
+        x1, y1 = min(w, x[i] + bw[i] + 2 * kernel), min(h, y[i] + bh[i] + 2 * kernel)
+        hole = (labels[y0:y1, x0:x1] == i).astype(np.uint8)
+        if np.median(diff[y0:y1, x0:x1][hole > 0]) < 3.0:
             ring = (cv2.dilate(hole, ring_k) > 0) & (hole == 0)
-            if np.median(diff[y0:y1, x0:x1][hole > 0]) < 3.0:
-                accepted[i] = solid[y0:y1, x0:x1][ring].mean() < 0.2  # line art's face
-                continue
-            near = solid[y0:y1, x0:x1] | accepted[labels[y0:y1, x0:x1]]
-            if near[ring].mean() >= 0.2:
-                accepted[i] = True
-            else:
-                later.append(i)
-        if len(later) == len(pending):
-            break
-        pending = later
-    return fg | accepted[labels]
+            fill[i] = solid[y0:y1, x0:x1][ring].mean() < 0.2  # not a gap between parts
+    return fg | fill[labels]
 
 
 def colour_families(rgb: np.ndarray) -> np.ndarray:
