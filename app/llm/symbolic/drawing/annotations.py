@@ -160,3 +160,33 @@ def drop_tables(blobs: list[Blob]) -> list[Blob]:
 
     table = {id(a) for a in cells if sum(lined_up(a, b) for b in cells if b is not a) >= 2}
     return [b for b in blobs if id(b) not in table]
+
+
+def drop_frames(blobs: list[Blob]) -> list[Blob]:
+    """Drop boxes drawn around other parts, and what they hold, when parts stand outside
+    them too: a toy instruction's parts box (thumbnails with "2x" beside them), a detail
+    view's frame. A part never holds two or more whole parts inside its own outline while
+    the figure's other parts stand outside it."""
+    dropped: set[int] = set()
+    for frame in blobs:
+        if frame.color not in ("white", "silver") or id(frame) in dropped:
+            continue
+        x0, y0, x1, y1 = frame.bbox
+        m = frame.mask.astype(np.uint8)
+        contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+        outline = cv2.drawContours(np.zeros_like(m), contours, -1, 1, cv2.FILLED) > 0
+        held = [b for b in blobs if b is not frame and _inside(b, frame.bbox, outline)]
+        outside = [b for b in blobs if b is not frame and b not in held]
+        if len(held) >= 2 and len(outside) >= 2:
+            dropped |= {id(frame), *(id(b) for b in held)}
+    return [b for b in blobs if id(b) not in dropped]
+
+
+def _inside(b: Blob, box: tuple[int, int, int, int], outline: np.ndarray) -> bool:
+    """Whether a part lies wholly within another's filled outline (bbox-cropped)."""
+    x0, y0, x1, y1 = box
+    bx0, by0, bx1, by1 = b.bbox
+    if bx0 < x0 or by0 < y0 or bx1 > x1 or by1 > y1:
+        return False
+    ys, xs = np.nonzero(b.mask)
+    return bool(outline[ys + by0 - y0, xs + bx0 - x0].mean() >= 0.95)

@@ -14,6 +14,7 @@ import cv2
 import numpy as np
 
 from app.llm.symbolic.drawing.annotations import (
+    drop_frames,
     drop_tables,
     is_annotation,
     is_shadow,
@@ -131,8 +132,8 @@ def find_parts(rgb: np.ndarray) -> Found:
     blobs = [describe(rgb[y:y + m.shape[0], x:x + m.shape[1]], m, (x, y)) for _, x, y, m in found]
     # Outlines are all line art has: the median filter would break its thin ones into dashes.
     gray = cv2.cvtColor(np.ascontiguousarray(source if line_art else rgb), cv2.COLOR_RGB2GRAY)
-    blobs = drop_tables([b for b in blobs if not is_annotation(b, gray)
-                         and not is_shadow(b, gray)])
+    blobs = drop_frames(drop_tables([b for b in blobs if not is_annotation(b, gray)
+                                     and not is_shadow(b, gray)]))
     inked = int(ink.sum())
     return Found(blobs, noise, inked / float(h * w), solid_px / max(1.0, float(inked)))
 
