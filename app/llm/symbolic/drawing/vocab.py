@@ -11,7 +11,7 @@ from pathlib import Path
 import yaml
 
 VOCABULARY = Path(__file__).with_name("vocabulary.yaml")
-ROLES = ("cover", "plate", "box", "metal", "slender", "base")
+ROLES = ("cover", "plate", "box", "metal", "slender", "base", "many")
 
 
 @dataclass(frozen=True)
@@ -31,6 +31,10 @@ class Family:
         if role == "metal" and "metal" not in self.roles:
             role = "box"
         return self.roles[role]
+
+    def copies_word(self) -> str | None:
+        """What the family calls a part drawn as several alike copies, if it says."""
+        return self.roles.get("many") if "many" in self.own else None
 
 
 @lru_cache(maxsize=1)

@@ -9,6 +9,8 @@
 #   metal    a boxy part in a metal tone (silver, gray, white, black); `box` when not given
 #   slender  a tall, thin part
 #   base     the part all the others rest on (only when the drawing shows one)
+#   many     a boxy or slender part drawn as two or more alike copies (a car's wheels); the
+#            family's `box` or `slender` word when not given
 # `parts` lists further part words a parts list or a label in the drawing may use; any word of
 # any family counts as a part name when the drawing's text says it.
 default:
@@ -56,5 +58,18 @@ families:
     roles: {cover: lid, plate: plate, box: block, slender: peg, base: base}
   gearbox:
     words: [gearbox, gear box, housing, transmission]
-    roles: {cover: lid, plate: plate, box: block, base: case}
-    parts: [gear, shaft, bearing, seal]
+    roles: {cover: lid, plate: plate, box: block, slender: shaft, base: case, many: gear}
+    parts: [gear, shaft, bearing, seal, cover]
+  fan:
+    words: [fan, cooler, blower, ventilator]
+    roles: {cover: grille, plate: fan, box: motor, base: housing}
+    parts: [blade, rotor, guard, hub, grille]
+  vehicle:
+    words: [car, truck, vehicle, buggy, kart, cart]
+    roles: {cover: body, plate: chassis, box: motor, slender: axle, base: chassis, many: wheel}
+    parts: [wheel, axle, motor, bumper, battery, body, chassis]
+  router:
+    words: [router, modem, access point, network switch]
+    roles: {cover: cover, plate: board, box: block, slender: antenna, base: base,
+            many: antenna}
+    parts: [antenna, board, cover]
