@@ -21,6 +21,8 @@ def is_annotation(blob: Blob, gray: np.ndarray) -> bool:
         return True
     if y1 - y0 <= 48 and blob.color in ("black", "gray") and _a_word(gray[y0:y1, x0:x1], m):
         return True
+    if _a_line_of_text(gray[y0:y1, x0:x1], m):
+        return True
     contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     filled = cv2.drawContours(np.zeros_like(m), contours, -1, 1, cv2.FILLED)
     if blob.color not in ("white", "silver"):  # list cells are white inside, balloons any colour
@@ -63,7 +65,7 @@ def is_shadow(blob: Blob, gray: np.ndarray) -> bool:
         if cv2.erode(mask, np.ones((5, 5), np.uint8)).any() else float(np.median(crop[mask > 0]))
     outside = float(np.median(crop[cv2.dilate(mask, np.ones((9, 9), np.uint8)) == 0])) \
         if (cv2.dilate(mask, np.ones((9, 9), np.uint8)) == 0).any() else inside
-    contrast = abs(outside - inside)
+    contrast = outside - inside  # a shadow is darker than the floor it falls on
     # A step over one pixel has a gradient of about the contrast; a shadow's fade spreads it
     # over five or more. A shadow darkens the floor; it is never near black on it.
     return 8 <= contrast <= 120 and float(np.percentile(grad[rim], 75)) < 0.2 * contrast
@@ -81,6 +83,19 @@ def _a_balloon(gray: np.ndarray, filled: np.ndarray, contours: list, share: floa
     mark = (np.abs(gray.astype(np.int16) - tone) > 60) & inside
     n, _, stats, _ = cv2.connectedComponentsWithStats(mark.astype(np.uint8), connectivity=8)
     return any(0.2 * radius <= h <= 1.4 * radius and a >= 8 for _, _, _, h, a in stats[1:])
+
+
+def _a_line_of_text(gray: np.ndarray, mask: np.ndarray) -> bool:
+    """Whether a low, wide region is a line of lettering blurred into one piece (a title on a
+    photographed page): across its middle rows the ink switches on and off letter by letter,
+    where a part's fill runs from one edge to the other."""
+    h, w = mask.shape
+    if h > 48 or w < 2.5 * h:
+        return False
+    dark = gray < float(np.percentile(gray[mask > 0], 60)) + 25 if mask.any() else gray < 110
+    rows = dark[h // 3:max(h // 3 + 1, 2 * h // 3)].astype(np.int8)
+    switches = np.abs(np.diff(rows, axis=1)).sum(axis=1)
+    return float(np.median(switches)) >= max(8.0, 0.12 * w)
 
 
 def _a_word(gray: np.ndarray, mask: np.ndarray) -> bool:
