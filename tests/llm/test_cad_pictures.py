@@ -129,3 +129,11 @@ def test_noise_and_a_blank_page_are_still_refused():
     for picture, words in ((noise, "noise"), (np.full((600, 800, 3), 236, np.uint8), "blank")):
         with pytest.raises(DecodeFailed, match=words):
             decode_drawing(_png(picture), TASK)
+
+
+@pytest.mark.parametrize("turns", [1, 3])
+def test_a_sideways_explode_comes_off_along_its_axis_base_last(drawing, turns):
+    rgb, flat = drawing
+    sideways = np.ascontiguousarray(np.rot90(rgb, turns))  # the stack now runs across the page
+    plan = decode_drawing(_png(sideways), TASK)
+    assert plan["components"] == flat["components"]  # lid first, the case last, either way

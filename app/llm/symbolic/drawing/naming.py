@@ -7,6 +7,8 @@ overrides it. Parts are ordered top first, the base last."""
 
 from __future__ import annotations
 
+import numpy as np
+
 from app.llm.symbolic.drawing.listing import follow_list
 from app.llm.symbolic.drawing.parts import Blob
 from app.llm.symbolic.drawing.text import PartsText
@@ -27,6 +29,45 @@ def choose_base(blobs: list[Blob]) -> Blob | None:
     others = [b for b in blobs if b is not cand]
     widest = max((b.bbox[2] - b.bbox[0] for b in others), default=0)
     return cand if cand.bbox[2] - cand.bbox[0] >= 0.6 * widest else None
+
+
+def explode_order(blobs: list[Blob]) -> tuple[Blob | None, list[Blob]]:
+    """The base (or None) and the other parts in the order they come off: along the explode
+    axis, the farthest from the base first. An upward explode (parts stacked over the base)
+    is top first; parts pulled out sideways or towards the viewer lie along a line across the
+    page, with the base, the largest part, at one end of it."""
+    axis = _sideways_axis(blobs)
+    if axis is None:
+        base = choose_base(blobs)
+        return base, sorted((b for b in blobs if b is not base), key=lambda b: b.cy)
+    along = {id(b): float(np.dot(_centre(b), axis)) for b in blobs}
+    ends = [min(blobs, key=lambda b: along[id(b)]), max(blobs, key=lambda b: along[id(b)])]
+    base = max(ends, key=lambda b: b.area)
+    rest = [b for b in blobs if b is not base]
+    if base.area < 1.3 * float(np.median([b.area for b in rest])):
+        base = None  # no part stands out as what the others come out of
+        far = ends[0]
+        return None, sorted(blobs, key=lambda b: -abs(along[id(b)] - along[id(far)]))
+    return base, sorted(rest, key=lambda b: -abs(along[id(b)] - along[id(base)]))
+
+
+def _centre(b: Blob) -> np.ndarray:
+    """A part's bounding-box centre (x, y)."""
+    return np.array([(b.bbox[0] + b.bbox[2]) / 2, (b.bbox[1] + b.bbox[3]) / 2])
+
+
+def _sideways_axis(blobs: list[Blob]) -> np.ndarray | None:
+    """The unit direction the parts are spread along, when they lie along a line that runs
+    more across the page than down it (a sideways or forward explode); None otherwise."""
+    if len(blobs) < 3:
+        return None
+    pts = np.array([_centre(b) for b in blobs])
+    pts -= pts.mean(axis=0)
+    values, vectors = np.linalg.eigh(pts.T @ pts)
+    major = vectors[:, 1]
+    if values[1] < 4.0 * max(values[0], 1e-6) or abs(major[0]) < np.cos(np.radians(55)):
+        return None  # not a line, or a line that runs down the page (an upward explode)
+    return major if major[0] > 0 else -major
 
 
 def _base_words(family: Family) -> set[str]:
@@ -90,9 +131,8 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
     if len(blobs) < 2:  # the figure did not come apart: the (complete) list is the plan
         named = follow_list([], text.entries)
         return named, bool(named) and named[-1][0] in _base_words(family), family
-    base = choose_base(blobs)
+    base, others = explode_order(blobs)
     index = {id(b): i for i, b in enumerate(blobs)}
-    others = sorted((b for b in blobs if b is not base), key=lambda b: b.cy)
     roles = {id(b): role_of(b, others, family) for b in others}
     for group in _copies(others):  # copies share a role: a back-row copy shows its top only
         kin = [roles[id(o)] for o in group]
