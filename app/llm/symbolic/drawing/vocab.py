@@ -11,6 +11,8 @@ from pathlib import Path
 import yaml
 
 VOCABULARY = Path(__file__).with_name("vocabulary.yaml")
+GENERIC = {"device", "devices", "unit", "units", "module", "modules", "electronic",
+           "electronics"}  # product words that say nothing of the kind of product
 ROLES = ("cover", "plate", "box", "metal", "slender", "base", "many")
 
 
@@ -57,12 +59,17 @@ def _load() -> tuple[Family, list[tuple[Family, re.Pattern]], frozenset[str]]:
 
 
 def family_for(*texts: str) -> Family:
-    """The family of the first text that names one (task first, then the drawing's own text)."""
+    """The family of the first text that names one (task first, then the drawing's own text);
+    within a text, the family of the word that comes last."""
     default, families, _ = _load()
     for text in texts:
-        for family, pattern in families:
-            if text and pattern.search(text):
-                return family
+        # The product's own noun comes last in its phrase (a toy car is a vehicle, a laptop
+        # battery a battery), unless it is a word for anything ("keypad device").
+        found = [(m.group(0).lower() not in GENERIC, m.end(), -k, family)
+                 for k, (family, pattern) in enumerate(families)
+                 for m in ([*pattern.finditer(text)][-1:] if text else [])]
+        if found:
+            return max(found, key=lambda f: f[:3])[3]
     return default
 
 
