@@ -7,9 +7,10 @@ import cv2
 import numpy as np
 
 from app.llm.symbolic.drawing.parts import Blob
+from app.llm.symbolic.drawing.text import ink_dark
 
 
-def is_annotation(blob: Blob, gray: np.ndarray) -> bool:
+def is_annotation(blob: Blob, gray: np.ndarray, paper: str = "white") -> bool:
     """Callout balloons (round, a number inside), parts-list cells (upright rectangles with text
     inside) and text blocks (many glyphs) are not parts."""
     m = blob.mask.astype(np.uint8)
@@ -25,15 +26,20 @@ def is_annotation(blob: Blob, gray: np.ndarray) -> bool:
         return True
     contours, _ = cv2.findContours(m, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     filled = cv2.drawContours(np.zeros_like(m), contours, -1, 1, cv2.FILLED)
-    if blob.color not in ("white", "silver"):  # list cells are white inside, balloons any colour
-        return _a_balloon(gray[y0:y1, x0:x1], filled, contours, blob.area / gray.size)
+    if _a_balloon(gray[y0:y1, x0:x1], filled, contours, blob.area / gray.size):
+        return True  # a balloon of any fill (a coloured one, a blueprint's)
+    if blob.color not in _paper_colours(paper):  # cells and text boxes are paper inside
+        return False
     dark = (gray[y0:y1, x0:x1] < 110) & (filled > 0)
     n, _, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), connectivity=8)
     boxes = [w * h for x, y, w, h, a in stats[1:] if 5 <= h <= 40 and w <= 1.6 * h + 4
              and a >= 8 and x > 0 and y > 0 and x + w < m.shape[1] and y + h < m.shape[0]]
+    upright = blob.area >= 0.9 * (x1 - x0) * (y1 - y0)
     # Text fills its cell; a few dark bits on a large white part (a hole, a leader's dot, the
-    # pieces of a line-art face's inner lines) are the part's own drawing.
-    glyphs = len(boxes) if sum(boxes) >= 0.04 * blob.area else 0
+    # pieces of a line-art face's inner lines) are the part's own drawing. A ruled block of
+    # many small glyphs is a table, however much paper its cells leave.
+    glyphs = len(boxes) if sum(boxes) >= 0.04 * blob.area or (upright and len(boxes) >= 8) \
+        else 0
     c = max(contours, key=cv2.contourArea)
     _, radius = cv2.minEnclosingCircle(c)
     round_ = cv2.contourArea(c) >= 0.8 * np.pi * radius ** 2  # a leader or digit nicks it
@@ -41,8 +47,7 @@ def is_annotation(blob: Blob, gray: np.ndarray) -> bool:
         return True
     if glyphs == 0:
         return False
-    upright = blob.area >= 0.95 * (x1 - x0) * (y1 - y0)
-    return round_ or upright
+    return round_ or blob.area >= 0.95 * (x1 - x0) * (y1 - y0)
 
 
 def is_shadow(blob: Blob, gray: np.ndarray) -> bool:
@@ -76,8 +81,8 @@ def _a_balloon(gray: np.ndarray, filled: np.ndarray, contours: list, share: floa
     dark balloon on a blueprint) with a digit or letter of contrasting tone inside."""
     c = max(contours, key=cv2.contourArea)
     _, radius = cv2.minEnclosingCircle(c)
-    if share >= 0.01 or cv2.contourArea(c) < 0.8 * np.pi * radius ** 2:
-        return False
+    if share >= 0.01 or cv2.contourArea(c) < 0.7 * np.pi * radius ** 2:
+        return False  # (a leader running into the ring makes the enclosing circle larger)
     inside = cv2.erode(filled, np.ones((3, 3), np.uint8)) > 0
     tone = float(np.median(gray[inside])) if inside.any() else 128.0
     mark = (np.abs(gray.astype(np.int16) - tone) > 60) & inside
@@ -115,7 +120,7 @@ def ruled_tables(rgb: np.ndarray) -> list[tuple[int, int, int, int]]:
     a grid like that."""
     # Rules thinner than a pixel after downscaling are grey, not black: a generous threshold,
     # and only thin strokes count (a dark face is not a stack of rules).
-    gray = cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY)
+    gray = ink_dark(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))  # a blueprint's rules are light
     dark = (gray < 160).astype(np.uint8)
     long_ = max(40, dark.shape[1] // 25)
     horiz = cv2.morphologyEx(dark, cv2.MORPH_OPEN, np.ones((1, long_), np.uint8))
@@ -162,10 +167,10 @@ def _runs(flags: np.ndarray) -> int:
     return int(((f[1:] - f[:-1]) == 1).sum() + f[0])
 
 
-def drop_tables(blobs: list[Blob]) -> list[Blob]:
+def drop_tables(blobs: list[Blob], paper: str = "white") -> list[Blob]:
     """Drop the cells of a ruled table: light upright rectangles, three or more in a row or a
     column with the same edges (a parts list). Parts in an exploded view are not laid out so."""
-    cells = [b for b in blobs if b.color in ("white", "silver")
+    cells = [b for b in blobs if b.color in _paper_colours(paper)
              and b.area >= 0.93 * (b.bbox[2] - b.bbox[0]) * (b.bbox[3] - b.bbox[1])]
 
     def lined_up(a: Blob, b: Blob) -> bool:
@@ -177,14 +182,14 @@ def drop_tables(blobs: list[Blob]) -> list[Blob]:
     return [b for b in blobs if id(b) not in table]
 
 
-def drop_frames(blobs: list[Blob]) -> list[Blob]:
+def drop_frames(blobs: list[Blob], paper: str = "white") -> list[Blob]:
     """Drop boxes drawn around other parts, and what they hold, when parts stand outside
     them too: a toy instruction's parts box (thumbnails with "2x" beside them), a detail
     view's frame. A part never holds two or more whole parts inside its own outline while
     the figure's other parts stand outside it."""
     dropped: set[int] = set()
     for frame in blobs:
-        if frame.color not in ("white", "silver") or id(frame) in dropped:
+        if frame.color not in _paper_colours(paper) or id(frame) in dropped:
             continue
         x0, y0, x1, y1 = frame.bbox
         m = frame.mask.astype(np.uint8)
@@ -205,3 +210,9 @@ def _inside(b: Blob, box: tuple[int, int, int, int], outline: np.ndarray) -> boo
         return False
     ys, xs = np.nonzero(b.mask)
     return bool(outline[ys + by0 - y0, xs + bx0 - x0].mean() >= 0.95)
+
+
+def _paper_colours(paper: str) -> tuple[str, ...]:
+    """Colours of regions closed by lines on this page: white or silver, and the paper's own
+    colour (a blueprint's table cells and balloons are blue inside)."""
+    return ("white", "silver", paper)

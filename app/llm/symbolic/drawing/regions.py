@@ -23,6 +23,8 @@ from app.llm.symbolic.drawing.annotations import (
 from app.llm.symbolic.drawing.instances import split_instances
 from app.llm.symbolic.drawing.page import estimate_background
 from app.llm.symbolic.drawing.parts import Found, brightest_face, describe, max_channel
+from app.llm.symbolic.drawing.text import ink_dark
+from app.vision.colors import name_of_rgb
 
 LINE_KERNEL = 5  # px: the opening that removes outlines, guide lines and text strokes
 # Hue band edges in degrees, the same as name_of_rgb's: red wraps around 0.
@@ -132,8 +134,11 @@ def find_parts(rgb: np.ndarray) -> Found:
     blobs = [describe(rgb[y:y + m.shape[0], x:x + m.shape[1]], m, (x, y)) for _, x, y, m in found]
     # Outlines are all line art has: the median filter would break its thin ones into dashes.
     gray = cv2.cvtColor(np.ascontiguousarray(source if line_art else rgb), cv2.COLOR_RGB2GRAY)
-    blobs = drop_frames(drop_tables([b for b in blobs if not is_annotation(b, gray)
-                                     and not is_shadow(b, gray)]))
+    paper = name_of_rgb(tuple(int(c) for c in np.median(bg.reshape(-1, 3), axis=0)))
+    lettering = ink_dark(gray)  # annotations are found as dark ink on light paper
+    kept = [b for b in blobs if not is_annotation(b, lettering, paper)
+            and not is_shadow(b, gray)]
+    blobs = drop_frames(drop_tables(kept, paper), paper)
     inked = int(ink.sum())
     return Found(blobs, noise, inked / float(h * w), solid_px / max(1.0, float(inked)))
 
