@@ -17,10 +17,10 @@ import cv2
 import numpy as np
 
 from app.llm.symbolic.drawing import ocr
+from app.llm.symbolic.drawing.glyphs import ink_dark, text_lines
 from app.llm.symbolic.drawing.listing import Entry, entries, tokens
 from app.llm.symbolic.drawing.vocab import part_words
 
-MAX_LINES = 48  # more text than this is not a drawing's labels (a page of prose): read none
 _QTY = re.compile(r"^(?:[x×]\s?(\d{1,2})|\((\d{1,2})\)|(\d{1,2})\s?[x×])$", re.I)
 _ONE = {"l": "1", "i": "1", "o": "0"}
 
@@ -45,49 +45,6 @@ class _Text:
     name: str = ""
     number: str = ""  # a callout's or row's item: "1", "2", ... or a letter
     entries: list[Entry] = field(default_factory=list)  # a row's list entries
-
-
-def text_lines(gray: np.ndarray, occupied: np.ndarray) -> tuple[list[ocr.TextLine], np.ndarray]:
-    """Boxes of text lines (glyph-sized dark components outside the parts, joined sideways) and
-    the glyph boxes' mask, so that balloon rings and table rules stay out of the crops."""
-    dark = ((gray < 110) & ~occupied).astype(np.uint8)
-    n, _, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
-    h_img = gray.shape[0]
-    glyphs = []
-    for x, y, w, h, area in stats[1:]:
-        if 5 <= h <= min(60, 0.08 * h_img) and w <= 1.6 * h + 4 and area >= 8:
-            glyphs.append((x, y, w, h))
-    if not glyphs:
-        return [], np.zeros(gray.shape, bool)
-    median_h = float(np.median([g[3] for g in glyphs]))
-    glyphs = [g for g in glyphs if g[3] <= 2.2 * median_h]  # balloon rings hold the digits
-    mask = np.zeros(gray.shape, np.uint8)
-    for x, y, w, h in glyphs:
-        mask[y:y + h, x:x + w] = 1
-    reach = max(3, int(0.9 * median_h))
-    joined = cv2.dilate(mask, np.ones((1, reach), np.uint8))
-    n, _, stats, _ = cv2.connectedComponentsWithStats(joined, connectivity=8)
-    lines = [ocr.TextLine((int(x), int(y), int(x + w), int(y + h)))
-             for x, y, w, h, _ in stats[1:] if h >= 0.6 * median_h]
-    # The crops keep everything inside a line's box except rules and rings (dark components
-    # much taller or much flatter than a letter): faint letter strokes stay whole.
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
-    junk_ids = [i for i in range(1, n) if stats[i, 3] > 2.2 * median_h
-                or (stats[i, 2] > 3 * median_h and stats[i, 3] < 0.5 * median_h)]
-    keep = np.zeros(gray.shape, bool)
-    for ln in lines:
-        x0, y0, x1, y1 = ln.box
-        keep[max(0, y0 - 2):y1 + 2, max(0, x0 - 2):x1 + 2] = True
-    keep &= ~np.isin(labels, junk_ids)
-    return (lines if len(lines) <= MAX_LINES else []), keep
-
-
-def ink_dark(gray: np.ndarray) -> np.ndarray:
-    """The grey image with text dark on light: a dark page (a blueprint, a dark CAD viewport)
-    carries light text, which is inverted so that glyphs, rules and OCR see dark ink."""
-    border = np.concatenate([gray[:4].ravel(), gray[-4:].ravel(), gray[:, :4].ravel(),
-                             gray[:, -4:].ravel()])
-    return 255 - gray if float(np.median(border)) < 110 else gray
 
 
 def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:

@@ -1,0 +1,80 @@
+"""Where a drawing's text is, without OCR: glyph-sized dark components outside the parts,
+joined sideways into lines, and the mask of what OCR should see of them."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from app.llm.symbolic.drawing import ocr
+
+MAX_LINES = 48  # more text than this is not a drawing's labels (a page of prose): read none
+STRONG = 110  # grey below which a pixel is surely ink
+SOFT = 170  # grey below which a pixel touching ink is ink too (antialiased strokes)
+
+
+def _ink(gray: np.ndarray, occupied: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
+    """Components of ink outside the parts: pixels darker than SOFT (or than halfway to the
+    paper) that hold at least one surely dark pixel. Small antialiased letters ('s' of a 9 px
+    word) fall apart at the strong threshold alone and would cut their word in two."""
+    free = ~occupied
+    paper = float(np.median(gray[free])) if free.any() else 255.0
+    soft_level = min(SOFT, (STRONG + paper) / 2)
+    soft = ((gray < soft_level) & free).astype(np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(soft, connectivity=8)
+    strong = np.bincount(labels[(gray < STRONG) & free], minlength=n) > 0
+    strong[0] = False
+    return n, np.where(strong[labels], labels, 0), np.where(strong[:, None], stats, 0)
+
+
+def _glyph_boxes(stats: np.ndarray, h_img: int) -> tuple[list[tuple], float]:
+    """Letter boxes among ink components, and the median letter height."""
+    glyphs = [(x, y, w, h) for x, y, w, h, area in stats[1:]
+              if 5 <= h <= min(60, 0.08 * h_img) and w <= 1.6 * h + 4 and area >= 8]
+    if not glyphs:
+        return [], 0.0
+    median_h = float(np.median([g[3] for g in glyphs]))
+    glyphs = [g for g in glyphs if g[3] <= 2.2 * median_h]  # balloon rings hold the digits
+    # Letters that touch (serifs, tight kerning: 'RA', 'REEN') are one wide component; left
+    # out, they would cut their word in two. A word is letter-high and inked like letters;
+    # a leader or rule of that width is far sparser or far flatter.
+    for x, y, w, h, area in stats[1:]:
+        if w > 1.6 * h + 4 and 0.6 * median_h <= h <= 1.6 * median_h and \
+                w <= 12 * median_h and area >= 0.18 * w * h:
+            glyphs.append((x, y, w, h))
+    return glyphs, median_h
+
+
+def text_lines(gray: np.ndarray, occupied: np.ndarray) -> tuple[list[ocr.TextLine], np.ndarray]:
+    """Boxes of text lines (glyph-sized dark components outside the parts, joined sideways) and
+    the glyph boxes' mask, so that balloon rings and table rules stay out of the crops."""
+    n, labels, stats = _ink(gray, occupied)
+    glyphs, median_h = _glyph_boxes(stats, gray.shape[0])
+    if not glyphs:
+        return [], np.zeros(gray.shape, bool)
+    mask = np.zeros(gray.shape, np.uint8)
+    for x, y, w, h in glyphs:
+        mask[y:y + h, x:x + w] = 1
+    reach = max(3, int(0.9 * median_h))
+    joined = cv2.dilate(mask, np.ones((1, reach), np.uint8))
+    _, _, boxes, _ = cv2.connectedComponentsWithStats(joined, connectivity=8)
+    lines = [ocr.TextLine((int(x), int(y), int(x + w), int(y + h)))
+             for x, y, w, h, _ in boxes[1:] if h >= 0.6 * median_h]
+    # The crops keep everything inside a line's box except rules and rings (dark components
+    # much taller or much flatter than a letter): faint letter strokes stay whole.
+    junk_ids = [i for i in range(1, n) if stats[i, 3] > 2.2 * median_h
+                or (stats[i, 2] > 3 * median_h and stats[i, 3] < 0.5 * median_h)]
+    keep = np.zeros(gray.shape, bool)
+    for ln in lines:
+        x0, y0, x1, y1 = ln.box
+        keep[max(0, y0 - 2):y1 + 2, max(0, x0 - 2):x1 + 2] = True
+    keep &= ~np.isin(labels, junk_ids)
+    return (lines if len(lines) <= MAX_LINES else []), keep
+
+
+def ink_dark(gray: np.ndarray) -> np.ndarray:
+    """The grey image with text dark on light: a dark page (a blueprint, a dark CAD viewport)
+    carries light text, which is inverted so that glyphs, rules and OCR see dark ink."""
+    border = np.concatenate([gray[:4].ravel(), gray[-4:].ravel(), gray[:, :4].ravel(),
+                             gray[:, -4:].ravel()])
+    return 255 - gray if float(np.median(border)) < 110 else gray
