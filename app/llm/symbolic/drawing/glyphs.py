@@ -14,15 +14,18 @@ SOFT = 170  # grey below which a pixel touching ink is ink too (antialiased stro
 
 
 def _ink(gray: np.ndarray, occupied: np.ndarray) -> tuple[int, np.ndarray, np.ndarray]:
-    """Components of ink outside the parts: pixels darker than SOFT (or than halfway to the
-    paper) that hold at least one surely dark pixel. Small antialiased letters ('s' of a 9 px
-    word) fall apart at the strong threshold alone and would cut their word in two."""
-    free = ~occupied
-    paper = float(np.median(gray[free])) if free.any() else 255.0
-    soft_level = min(SOFT, (STRONG + paper) / 2)
-    soft = ((gray < soft_level) & free).astype(np.uint8)
+    """Components of ink outside the parts: pixels darker than the middle between the paper
+    and the darkest ink around them, in components that hold a surely dark pixel. Small
+    antialiased letters ('s' of a 9 px word) fall apart at the strong threshold alone and
+    would cut their word in two; a dark area (an inverted viewport) has no paper near it, and
+    a grey band (a selected row) is lighter than the middle between its letters and paper."""
+    win = np.ones((11, 11), np.uint8)
+    paper = cv2.dilate(gray, win).astype(np.int16)
+    inkiest = cv2.erode(gray, win).astype(np.int16)
+    middle = np.minimum(SOFT, (paper + inkiest) // 2)
+    soft = ((gray < middle) & (paper - inkiest > 60) & ~occupied).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(soft, connectivity=8)
-    strong = np.bincount(labels[(gray < STRONG) & free], minlength=n) > 0
+    strong = np.bincount(labels[(gray < STRONG) & (soft > 0)], minlength=n) > 0
     strong[0] = False
     return n, np.where(strong[labels], labels, 0), np.where(strong[:, None], stats, 0)
 

@@ -18,7 +18,8 @@ import numpy as np
 
 from app.llm.symbolic.drawing import ocr
 from app.llm.symbolic.drawing.glyphs import ink_dark, text_lines
-from app.llm.symbolic.drawing.listing import Entry, entries, tokens
+from app.llm.symbolic.drawing.listing import _NOT_NAMES, Entry, entries, tokens
+from app.llm.symbolic.drawing.tree import model_tree
 from app.llm.symbolic.drawing.vocab import part_words
 
 _QTY = re.compile(r"^(?:[x×]\s?(\d{1,2})|\((\d{1,2})\)|(\d{1,2})\s?[x×])$", re.I)
@@ -64,46 +65,93 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
     lines = [ln for ln in ocr.read_lines(clean, boxes) if ln.text.strip()]
     texts = _classify(_rows(lines))
     result.words = " ".join(t.text for t in texts)
-    rows = sorted((t for t in texts if t.kind == "row"), key=lambda t: t.box[1])
-    result.entries = [e for t in rows for e in t.entries]
-    numbers = [e.item for e in result.entries]
-    if len(set(numbers)) < len(numbers) and all(n.isdigit() for n in numbers):
-        # A misread item number: a parts list counts down its rows 1, 2, 3, ...
-        for k, e in enumerate(result.entries, start=1):
-            e.item = str(k)
+    result.entries = _list_entries(texts)
     for e in result.entries:
         result.rows[e.item] = (e.name, e.qty)
     # Only a parts list says which names the drawing uses; a lone word may be a title ("TRAY").
     result.listed = [(e.name, e.qty) for e in result.entries]
     if any(t.kind in ("callout", "label") for t in texts):
-        dark = (gray < 160).astype(np.uint8)  # leaders are thin: grey once antialiased
-        heights = [t.box[3] - t.box[1] for t in texts if t.kind in ("callout", "label")]
-        h = max(4, int(np.median(heights)))
-        segs = cv2.HoughLinesP(dark, 1, np.pi / 180, threshold=max(20, 2 * h),
-                               minLineLength=max(20, 3 * h), maxLineGap=3)
-        segs = np.zeros((0, 4), np.int32) if segs is None else segs.reshape(-1, 4)
-        boxes_of = [cv2.boundingRect(m.astype(np.uint8)) for m in parts]
-        union = np.zeros(gray.shape, np.uint8)
-        for m in parts:
-            union |= m.astype(np.uint8)
-        near = cv2.dilate(union, np.ones((7, 7), np.uint8)) > 0
-        for t in texts:  # a number on a parts-list row's baseline is a cell (QTY), not a balloon
-            if t.kind == "callout" and any(abs(_mid(t.box) - _mid(r.box)) < 0.5 * (
-                    r.box[3] - r.box[1]) for r in rows):
-                t.kind = "other"
-        seen = [t.number for t in texts if t.kind == "callout"]
-        for t in texts:
-            if t.kind == "callout" and seen.count(t.number) > 1:
-                continue  # two balloons read as one number: at least one is misread
-            name = t.name if t.kind == "label" else result.rows.get(t.number, ("", 0))[0]
-            if t.kind not in ("callout", "label") or not name:
-                continue
-            target = _leader_target(dark, segs, t.box, parts, near)
-            if target is None and t.kind == "label":
-                target = _beside(t.box, boxes_of, gray.shape[1])
-            if target is not None:
-                result.names.setdefault(target, name)
+        _name_by_leaders(result, texts, gray, parts)
     return result
+
+
+def _list_entries(texts: list[_Text]) -> list[Entry]:
+    """The entries of the drawing's parts list: its rows top first, else a model tree's."""
+    tree, items = model_tree(texts, lambda w: _singular(w) or w)
+    for t in items:  # a tree's rows have no leaders: neither labels nor list rows
+        t.kind = "tree"
+    rows = sorted((t for t in texts if t.kind == "row"), key=lambda t: t.box[1])
+    if tree and len(rows) < 2:
+        return tree
+    rows = sorted(rows + _lost_rows(rows, texts), key=lambda t: t.box[1])
+    found = [e for t in rows for e in t.entries]
+    numbers = [e.item for e in found]
+    counted = [str(k) for k in range(1, len(found) + 1)]
+    if all(n.isdigit() or n == "?" for n in numbers) and numbers != counted and \
+            all(len(t.entries) == 1 for t in rows) and \
+            sum(a == b for a, b in zip(numbers, counted, strict=True)) >= len(found) / 2:
+        # A misread or lost item number: a table counts down its rows 1, 2, 3, ...
+        for e, k in zip(found, counted, strict=True):
+            e.item = k
+    return [e for e in found if e.item != "?"]
+
+
+def _lost_rows(rows: list[_Text], texts: list[_Text]) -> list[_Text]:
+    """Rows of a table whose item number OCR dropped or misread ('at SCREEN 1 BLACK'): text
+    that starts where the table's rows start, lies within (or just past) the table, and reads
+    as an entry once its first cell is taken for an item; their item is '?' till counted."""
+    if len(rows) < 2 or any(len(t.entries) != 1 for t in rows):
+        return []
+    h = float(np.median([t.box[3] - t.box[1] for t in rows]))
+    left = float(np.median([t.box[0] for t in rows]))
+    pitch = float(np.median(np.diff([t.box[1] for t in rows]))) if len(rows) > 1 else 2 * h
+    top, bottom = rows[0].box[1] - 1.5 * pitch, rows[-1].box[1] + 1.5 * pitch
+    out = []
+    for t in texts:
+        if t.kind != "other" or abs(t.box[0] - left) > 1.5 * h or not top <= t.box[1] <= bottom:
+            continue
+        toks = _merged(_tokens(t.text))
+        if len(toks) < 2:
+            continue
+        found = entries(["0"] + toks[1:], part_words())
+        if len(found) == 1 and found[0].name not in _NOT_NAMES:
+            found[0].item, found[0].name = "?", _singular(found[0].name) or found[0].name
+            t.kind, t.entries, t.name = "row", found, found[0].name
+            out.append(t)
+    return out
+
+
+def _name_by_leaders(result: PartsText, texts: list[_Text], gray: np.ndarray,
+                     parts: list[np.ndarray]) -> None:
+    """Names per part from callouts and labels whose leader lines end on the part."""
+    rows = [t for t in texts if t.kind == "row"]
+    dark = (gray < 160).astype(np.uint8)  # leaders are thin: grey once antialiased
+    heights = [t.box[3] - t.box[1] for t in texts if t.kind in ("callout", "label")]
+    h = max(4, int(np.median(heights)))
+    segs = cv2.HoughLinesP(dark, 1, np.pi / 180, threshold=max(20, 2 * h),
+                           minLineLength=max(20, 3 * h), maxLineGap=3)
+    segs = np.zeros((0, 4), np.int32) if segs is None else segs.reshape(-1, 4)
+    boxes_of = [cv2.boundingRect(m.astype(np.uint8)) for m in parts]
+    union = np.zeros(gray.shape, np.uint8)
+    for m in parts:
+        union |= m.astype(np.uint8)
+    near = cv2.dilate(union, np.ones((7, 7), np.uint8)) > 0
+    for t in texts:  # a number on a parts-list row's baseline is a cell (QTY), not a balloon
+        if t.kind == "callout" and any(abs(_mid(t.box) - _mid(r.box)) < 0.5 * (
+                r.box[3] - r.box[1]) for r in rows):
+            t.kind = "other"
+    seen = [t.number for t in texts if t.kind == "callout"]
+    for t in texts:
+        if t.kind == "callout" and seen.count(t.number) > 1:
+            continue  # two balloons read as one number: at least one is misread
+        name = t.name if t.kind == "label" else result.rows.get(t.number, ("", 0))[0]
+        if t.kind not in ("callout", "label") or not name:
+            continue
+        target = _leader_target(dark, segs, t.box, parts, near)
+        if target is None and t.kind == "label":
+            target = _beside(t.box, boxes_of, gray.shape[1])
+        if target is not None:
+            result.names.setdefault(target, name)
 
 
 def _mid(box: tuple[int, int, int, int]) -> float:
@@ -112,24 +160,30 @@ def _mid(box: tuple[int, int, int, int]) -> float:
 
 
 def _rows(lines: list[ocr.TextLine]) -> list[_Text]:
-    """Lines on one baseline and near each other (cells of a table row) as one row of text."""
-    lines = sorted(lines, key=lambda ln: (ln.box[1] + ln.box[3]) / 2)
-    rows: list[list[ocr.TextLine]] = []
-    for ln in lines:
-        cy, h = (ln.box[1] + ln.box[3]) / 2, ln.box[3] - ln.box[1]
-        for row in rows:
-            last = max(row, key=lambda r: r.box[2])
-            ry = (row[0].box[1] + row[0].box[3]) / 2
-            near = min(abs(ln.box[0] - r.box[2]) for r in row) < 14 * h or \
-                min(abs(r.box[0] - ln.box[2]) for r in row) < 14 * h
-            if abs(cy - ry) < 0.5 * h and near and last is not None:
-                row.append(ln)
-                break
-        else:
-            rows.append([ln])
+    """Lines on one baseline and near each other (cells of a table row) as one row of text:
+    every pair that is, however far the row's other cells (a wide table's first cell joins
+    its row through the second, not through the last)."""
+    lines = sorted(lines, key=lambda ln: ln.box[0])
+    group = list(range(len(lines)))
+
+    def root(i: int) -> int:
+        while group[i] != i:
+            group[i] = group[group[i]]
+            i = group[i]
+        return i
+
+    for i, a in enumerate(lines):
+        for j in range(i + 1, len(lines)):
+            b = lines[j]
+            h = min(a.box[3] - a.box[1], b.box[3] - b.box[1])
+            gap = max(b.box[0] - a.box[2], a.box[0] - b.box[2])
+            if abs(_mid(a.box) - _mid(b.box)) < 0.5 * h and gap < 14 * h:
+                group[root(j)] = root(i)
+    rows: dict[int, list[ocr.TextLine]] = {}
+    for i, ln in enumerate(lines):
+        rows.setdefault(root(i), []).append(ln)
     out = []
-    for row in rows:
-        row.sort(key=lambda r: r.box[0])
+    for row in sorted(rows.values(), key=lambda r: min(_mid(ln.box) for ln in r)):
         box = (min(r.box[0] for r in row), min(r.box[1] for r in row),
                max(r.box[2] for r in row), max(r.box[3] for r in row))
         out.append(_Text(box, " ".join(r.text for r in row)))
