@@ -18,6 +18,7 @@ import numpy as np
 
 from app.llm.symbolic.drawing import ocr
 from app.llm.symbolic.drawing.glyphs import ink_dark, text_lines
+from app.llm.symbolic.drawing.labels import parse_label
 from app.llm.symbolic.drawing.listing import _NOT_NAMES, Entry, entries, tokens
 from app.llm.symbolic.drawing.tree import model_tree
 from app.llm.symbolic.drawing.vocab import part_words
@@ -46,6 +47,7 @@ class _Text:
     name: str = ""
     number: str = ""  # a callout's or row's item: "1", "2", ... or a letter
     entries: list[Entry] = field(default_factory=list)  # a row's list entries
+    sure: bool = True  # a label's word is a known part word (else only its leader says so)
 
 
 def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
@@ -71,7 +73,10 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
     # Only a parts list says which names the drawing uses; a lone word may be a title ("TRAY").
     result.listed = [(e.name, e.qty) for e in result.entries]
     if any(t.kind in ("callout", "label") for t in texts):
-        _name_by_leaders(result, texts, gray, parts)
+        told = _name_by_leaders(result, texts, gray, parts)
+        if not result.entries:  # no list: the labels say how many and what colour
+            result.entries = [Entry(f"l{k}", e.name, e.qty, e.colour)
+                              for k, e in enumerate(told, start=1)]
     return result
 
 
@@ -122,8 +127,10 @@ def _lost_rows(rows: list[_Text], texts: list[_Text]) -> list[_Text]:
 
 
 def _name_by_leaders(result: PartsText, texts: list[_Text], gray: np.ndarray,
-                     parts: list[np.ndarray]) -> None:
-    """Names per part from callouts and labels whose leader lines end on the part."""
+                     parts: list[np.ndarray]) -> list[Entry]:
+    """Names per part from callouts and labels whose leader lines end on the part; the
+    entries (name, count, colour) of the labels that named one."""
+    told: list[Entry] = []
     rows = [t for t in texts if t.kind == "row"]
     dark = (gray < 160).astype(np.uint8)  # leaders are thin: grey once antialiased
     heights = [t.box[3] - t.box[1] for t in texts if t.kind in ("callout", "label")]
@@ -148,10 +155,13 @@ def _name_by_leaders(result: PartsText, texts: list[_Text], gray: np.ndarray,
         if t.kind not in ("callout", "label") or not name:
             continue
         target = _leader_target(dark, segs, t.box, parts, near)
-        if target is None and t.kind == "label":
+        if target is None and t.kind == "label" and t.sure:
             target = _beside(t.box, boxes_of, gray.shape[1])
         if target is not None:
             result.names.setdefault(target, name)
+            if t.kind == "label":
+                told.append(t.entries[0])
+    return told
 
 
 def _mid(box: tuple[int, int, int, int]) -> float:
@@ -261,10 +271,17 @@ def _classify(texts: list[_Text]) -> list[_Text]:
         names = [w for w in (_singular(tok) for tok in tokens) if w]
         others = [tok for tok in tokens if not _singular(tok) and not tok.isdigit()
                   and not _QTY.match(tok)]
+        label = parse_label(tokens, known, _singular)
         if found:
             t.kind, t.entries, t.name, t.number = "row", found, found[0].name, found[0].item
         elif names and len(others) == 0 and len(names) == 1:
             t.kind, t.name = "label", names[0]
+            t.entries = [label] if label else [Entry("", names[0])]
+        elif label and (len([w for w in tokens if w.isalpha() and len(w) > 2]) == 1
+                        or label.qty > 1 or label.colour):
+            # Any word may be a label's ('chassis'), once a leader ties it to a part; two
+            # words without a count or colour are more likely a title ('Exploded Battery').
+            t.kind, t.name, t.entries, t.sure = "label", label.name, [label], label.name in known
         elif len(tokens) == 1 and tokens[0].strip("()").isdigit() and \
                 int(tokens[0].strip("()")) < 100:
             t.kind, t.number = "callout", str(int(tokens[0].strip("()")))
