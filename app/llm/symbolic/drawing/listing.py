@@ -126,13 +126,16 @@ def follow_list(parts: list[tuple[str, str]], listed: list[Entry],
     matched = _match(parts, listed)
     if complete:
         return _from_list(parts, matched, listed, base_last)
-    out = [(e.name if e else n, e.colour if e and e.colour else c, e)
+    out = [(e.name if e and e.name else n, e.colour if e and e.colour else c, e)
            for (n, c), e in zip(parts, matched, strict=True)]
     for k, entry in enumerate(listed):
         mine = [i for i, (_, _, e) in enumerate(out) if e is entry]
         missing = _quantity(entry.qty, len(mine)) - len(mine)
-        if missing <= 0:
-            continue
+        if missing <= 0 or not (entry.name or mine):
+            continue  # a nameless entry (a parts box's count) copies a part it matched
+        if not entry.name:
+            lent = Counter(out[i][0] for i in mine).most_common(1)[0][0]
+            entry = Entry(entry.item, lent, entry.qty, entry.colour)
         if mine:
             at, colour = mine[-1] + (0 if base_last and mine[-1] == len(out) - 1 else 1), \
                 out[mine[-1]][1]
@@ -151,8 +154,9 @@ def _match(parts: list[tuple[str, str]], listed: list[Entry]) -> list[Entry | No
     for name, colour in parts:
         same = [e for e in listed if e.name == name]
         entry = next((e for e in same if e.colour in (None, colour)), same[0] if same else None)
-        if entry is None:
-            entry = next((e for e in listed if e.colour == colour and e not in matched), None)
+        if entry is None:  # by colour, as many parts as the entry counts
+            entry = next((e for e in listed if e.colour == colour
+                          and sum(m is e for m in matched) < max(1, e.qty)), None)
         matched.append(entry)
     for entry in listed:  # more parts by one name than the entry has: the odd ones go free
         mine = [i for i, e in enumerate(matched) if e is entry]
@@ -179,12 +183,16 @@ def _from_list(parts: list[tuple[str, str]], matched: list[Entry | None],
     for k in sorted(where, key=where.get):
         entry = listed[k]
         mine = [parts[i][1] for i, e in enumerate(matched) if e is entry]
+        lent = Counter(parts[i][0] for i, e in enumerate(matched) if e is entry and parts[i][0])
+        name = entry.name or (lent.most_common(1)[0][0] if lent else "")
+        if not name:
+            continue  # a nameless entry no part matched: nothing to call it
         qty = _quantity(entry.qty, len(mine))
         if entry.colour or not mine:
             colours = [entry.colour or "gray"] * qty
         else:  # as drawn (copies in several colours), the rest in the commonest colour
             colours = (mine + [Counter(mine).most_common(1)[0][0]] * qty)[:qty]
-        out += [(entry.name, c) for c in colours]
+        out += [(name, c) for c in colours]
     return out
 
 

@@ -20,6 +20,7 @@ from app.llm.symbolic.drawing import ocr
 from app.llm.symbolic.drawing.glyphs import ink_dark, text_lines
 from app.llm.symbolic.drawing.labels import parse_label
 from app.llm.symbolic.drawing.listing import _NOT_NAMES, Entry, entries, tokens
+from app.llm.symbolic.drawing.partsbox import parts_box
 from app.llm.symbolic.drawing.tree import model_tree
 from app.llm.symbolic.drawing.vocab import part_words
 
@@ -37,6 +38,7 @@ class PartsText:
     names: dict[int, str] = field(default_factory=dict)  # part index -> name from its leader
     words: str = ""
     note: str | None = None
+    parts_box: list[tuple[int, int, int, int]] = field(default_factory=list)  # x0, y0, x1, y1
 
 
 @dataclass
@@ -68,16 +70,32 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
     texts = _classify(_rows(lines))
     result.words = " ".join(t.text for t in texts)
     result.entries = _list_entries(texts)
-    for e in result.entries:
+    box, boxed = parts_box(rgb, gray, lines, parts)
+    if box is not None:  # a toy's parts box: thumbnails (not parts) with their counts
+        result.parts_box = [box]
+        result.entries = _with_box(result.entries, boxed)
+    named = [e for e in result.entries if e.name]  # a parts box's counts have no names
+    for e in named:
         result.rows[e.item] = (e.name, e.qty)
     # Only a parts list says which names the drawing uses; a lone word may be a title ("TRAY").
-    result.listed = [(e.name, e.qty) for e in result.entries]
+    result.listed = [(e.name, e.qty) for e in named]
     if any(t.kind in ("callout", "label") for t in texts):
         told = _name_by_leaders(result, texts, gray, parts)
         if not result.entries:  # no list: the labels say how many and what colour
             result.entries = [Entry(f"l{k}", e.name, e.qty, e.colour)
                               for k, e in enumerate(told, start=1)]
     return result
+
+
+def _with_box(listed: list[Entry], boxed: list[Entry]) -> list[Entry]:
+    """A parts list and a parts box together: the list's names and the box's colours where
+    they count the same parts, else the list alone; the box alone where there is no list."""
+    if not listed:
+        return boxed
+    if len(listed) == len(boxed):
+        for e, b in zip(listed, boxed, strict=True):
+            e.colour = e.colour or b.colour
+    return listed
 
 
 def _list_entries(texts: list[_Text]) -> list[Entry]:

@@ -1,0 +1,47 @@
+"""Reading a drawing's words: labels with counts and colours, CAD model trees."""
+
+from app.llm.symbolic.drawing.labels import parse_label
+from app.llm.symbolic.drawing.listing import Entry, follow_list, tokens
+from app.llm.symbolic.drawing.text import _singular
+from app.llm.symbolic.drawing.tree import model_tree
+from app.llm.symbolic.drawing.vocab import part_words
+
+
+class _Row:
+    def __init__(self, y: int, text: str):
+        self.box, self.text = (20, y, 120, y + 12), text
+
+
+def _label(text: str):
+    e = parse_label(tokens(text), part_words(), _singular)
+    return e and (e.name, e.qty, e.colour)
+
+
+def test_a_label_gives_name_count_and_colour():
+    assert _label("GEAR - ORANGE x2") == ("gear", 2, "orange")
+    assert _label("2x Cell (green)") == ("cell", 2, "green")
+    assert _label("Lid (blue)") == ("lid", 1, "blue")
+    assert _label("CELL (4 off)") == ("cell", 4, None)
+    assert _label("chassis") == ("chassis", 1, None)
+    assert _label("3 Lid") is None  # an item number: a legend's entry, not a label
+
+
+def test_a_model_tree_counts_its_instances():
+    rows = [_Row(40, "Assembly"), _Row(60, "v router.asm"), _Row(80, "O Antenna (1)"),
+            _Row(104, "| Antenna (2)"), _Row(128, "Antenna<3>"), _Row(152, "[] Cover"),
+            _Row(176, "base-1")]
+    found, taken = model_tree(rows, lambda w: _singular(w) or w)
+    assert [(e.item, e.name, e.qty) for e in found] == [("1", "antenna", 3), ("2", "cover", 1),
+                                                         ("3", "base", 1)]
+    assert len(taken) == 5
+
+
+def test_a_column_of_labels_is_no_tree():
+    rows = [_Row(80, "Cell (4)"), _Row(110, "Screw (2)"), _Row(140, "Lid")]
+    assert model_tree(rows, lambda w: _singular(w) or w) == ([], [])
+
+
+def test_a_parts_box_count_copies_the_part_of_its_colour():
+    boxed = [Entry("1", "", 1, "pink"), Entry("2", "", 4, "black")]
+    plan = follow_list([("body", "pink"), ("wheel", "black"), ("thumb", "white")], boxed)
+    assert sorted(plan) == [("body", "pink")] + [("wheel", "black")] * 4
