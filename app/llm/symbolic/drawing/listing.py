@@ -40,6 +40,8 @@ def tokens(text: str) -> list[str]:
     """Lower-case words, numbers and counts ('4x', 'x4', '(4)') of a text line; a capital letter
     standing alone is a letter callout and comes back as '#a'."""
     raw = re.findall(r"\(\d{1,2}\)|[x×]\d{1,2}\b|\d{1,2}[x×]|[A-Za-z]+|\d+", text)
+    if len(raw) > 1 and raw[0] in ("Cc", "c", "CC") and raw[1][:1].isalpha():
+        raw[0] = "C"  # a key's lone C, whose capital and small shapes OCR both reads
     return [f"#{t.lower()}" if len(t) == 1 and t in "ABCDEFGHJK" else t.lower() for t in raw]
 
 

@@ -292,7 +292,7 @@ def _classify(texts: list[_Text]) -> list[_Text]:
         label = parse_label(tokens, known, _singular)
         if found:
             t.kind, t.entries, t.name, t.number = "row", found, found[0].name, found[0].item
-        elif names and len(others) == 0 and len(names) == 1:
+        elif names and len(others) == 0 and len(names) == 1 and names[0] not in _NOT_NAMES:
             t.kind, t.name = "label", names[0]
             t.entries = [label] if label else [Entry("", names[0])]
         elif label and (len([w for w in tokens if w.isalpha() and len(w) > 2]) == 1
