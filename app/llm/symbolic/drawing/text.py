@@ -17,10 +17,13 @@ import cv2
 import numpy as np
 
 from app.llm.symbolic.drawing import ocr
-from app.llm.symbolic.drawing.listing import Entry, entries, tokens
+from app.llm.symbolic.drawing.glyphs import ink_dark, text_lines
+from app.llm.symbolic.drawing.labels import parse_label
+from app.llm.symbolic.drawing.listing import _NOT_NAMES, Entry, entries, tokens
+from app.llm.symbolic.drawing.partsbox import parts_box
+from app.llm.symbolic.drawing.tree import model_tree
 from app.llm.symbolic.drawing.vocab import part_words
 
-MAX_LINES = 48  # more text than this is not a drawing's labels (a page of prose): read none
 _QTY = re.compile(r"^(?:[x×]\s?(\d{1,2})|\((\d{1,2})\)|(\d{1,2})\s?[x×])$", re.I)
 _ONE = {"l": "1", "i": "1", "o": "0"}
 
@@ -35,6 +38,7 @@ class PartsText:
     names: dict[int, str] = field(default_factory=dict)  # part index -> name from its leader
     words: str = ""
     note: str | None = None
+    parts_box: list[tuple[int, int, int, int]] = field(default_factory=list)  # x0, y0, x1, y1
 
 
 @dataclass
@@ -45,49 +49,7 @@ class _Text:
     name: str = ""
     number: str = ""  # a callout's or row's item: "1", "2", ... or a letter
     entries: list[Entry] = field(default_factory=list)  # a row's list entries
-
-
-def text_lines(gray: np.ndarray, occupied: np.ndarray) -> tuple[list[ocr.TextLine], np.ndarray]:
-    """Boxes of text lines (glyph-sized dark components outside the parts, joined sideways) and
-    the glyph boxes' mask, so that balloon rings and table rules stay out of the crops."""
-    dark = ((gray < 110) & ~occupied).astype(np.uint8)
-    n, _, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
-    h_img = gray.shape[0]
-    glyphs = []
-    for x, y, w, h, area in stats[1:]:
-        if 5 <= h <= min(60, 0.08 * h_img) and w <= 1.6 * h + 4 and area >= 8:
-            glyphs.append((x, y, w, h))
-    if not glyphs:
-        return [], np.zeros(gray.shape, bool)
-    median_h = float(np.median([g[3] for g in glyphs]))
-    glyphs = [g for g in glyphs if g[3] <= 2.2 * median_h]  # balloon rings hold the digits
-    mask = np.zeros(gray.shape, np.uint8)
-    for x, y, w, h in glyphs:
-        mask[y:y + h, x:x + w] = 1
-    reach = max(3, int(0.9 * median_h))
-    joined = cv2.dilate(mask, np.ones((1, reach), np.uint8))
-    n, _, stats, _ = cv2.connectedComponentsWithStats(joined, connectivity=8)
-    lines = [ocr.TextLine((int(x), int(y), int(x + w), int(y + h)))
-             for x, y, w, h, _ in stats[1:] if h >= 0.6 * median_h]
-    # The crops keep everything inside a line's box except rules and rings (dark components
-    # much taller or much flatter than a letter): faint letter strokes stay whole.
-    n, labels, stats, _ = cv2.connectedComponentsWithStats(dark, connectivity=8)
-    junk_ids = [i for i in range(1, n) if stats[i, 3] > 2.2 * median_h
-                or (stats[i, 2] > 3 * median_h and stats[i, 3] < 0.5 * median_h)]
-    keep = np.zeros(gray.shape, bool)
-    for ln in lines:
-        x0, y0, x1, y1 = ln.box
-        keep[max(0, y0 - 2):y1 + 2, max(0, x0 - 2):x1 + 2] = True
-    keep &= ~np.isin(labels, junk_ids)
-    return (lines if len(lines) <= MAX_LINES else []), keep
-
-
-def ink_dark(gray: np.ndarray) -> np.ndarray:
-    """The grey image with text dark on light: a dark page (a blueprint, a dark CAD viewport)
-    carries light text, which is inverted so that glyphs, rules and OCR see dark ink."""
-    border = np.concatenate([gray[:4].ravel(), gray[-4:].ravel(), gray[:, :4].ravel(),
-                             gray[:, -4:].ravel()])
-    return 255 - gray if float(np.median(border)) < 110 else gray
+    sure: bool = True  # a label's word is a known part word (else only its leader says so)
 
 
 def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
@@ -107,46 +69,117 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
     lines = [ln for ln in ocr.read_lines(clean, boxes) if ln.text.strip()]
     texts = _classify(_rows(lines))
     result.words = " ".join(t.text for t in texts)
-    rows = sorted((t for t in texts if t.kind == "row"), key=lambda t: t.box[1])
-    result.entries = [e for t in rows for e in t.entries]
-    numbers = [e.item for e in result.entries]
-    if len(set(numbers)) < len(numbers) and all(n.isdigit() for n in numbers):
-        # A misread item number: a parts list counts down its rows 1, 2, 3, ...
-        for k, e in enumerate(result.entries, start=1):
-            e.item = str(k)
-    for e in result.entries:
+    result.entries = _list_entries(texts)
+    box, boxed = parts_box(rgb, gray, lines, parts)
+    if box is not None:  # a toy's parts box: thumbnails (not parts) with their counts
+        result.parts_box = [box]
+        result.entries = _with_box(result.entries, boxed)
+    named = [e for e in result.entries if e.name]  # a parts box's counts have no names
+    for e in named:
         result.rows[e.item] = (e.name, e.qty)
     # Only a parts list says which names the drawing uses; a lone word may be a title ("TRAY").
-    result.listed = [(e.name, e.qty) for e in result.entries]
+    result.listed = [(e.name, e.qty) for e in named]
     if any(t.kind in ("callout", "label") for t in texts):
-        dark = (gray < 160).astype(np.uint8)  # leaders are thin: grey once antialiased
-        heights = [t.box[3] - t.box[1] for t in texts if t.kind in ("callout", "label")]
-        h = max(4, int(np.median(heights)))
-        segs = cv2.HoughLinesP(dark, 1, np.pi / 180, threshold=max(20, 2 * h),
-                               minLineLength=max(20, 3 * h), maxLineGap=3)
-        segs = np.zeros((0, 4), np.int32) if segs is None else segs.reshape(-1, 4)
-        boxes_of = [cv2.boundingRect(m.astype(np.uint8)) for m in parts]
-        union = np.zeros(gray.shape, np.uint8)
-        for m in parts:
-            union |= m.astype(np.uint8)
-        near = cv2.dilate(union, np.ones((7, 7), np.uint8)) > 0
-        for t in texts:  # a number on a parts-list row's baseline is a cell (QTY), not a balloon
-            if t.kind == "callout" and any(abs(_mid(t.box) - _mid(r.box)) < 0.5 * (
-                    r.box[3] - r.box[1]) for r in rows):
-                t.kind = "other"
-        seen = [t.number for t in texts if t.kind == "callout"]
-        for t in texts:
-            if t.kind == "callout" and seen.count(t.number) > 1:
-                continue  # two balloons read as one number: at least one is misread
-            name = t.name if t.kind == "label" else result.rows.get(t.number, ("", 0))[0]
-            if t.kind not in ("callout", "label") or not name:
-                continue
-            target = _leader_target(dark, segs, t.box, parts, near)
-            if target is None and t.kind == "label":
-                target = _beside(t.box, boxes_of, gray.shape[1])
-            if target is not None:
-                result.names.setdefault(target, name)
+        told = _name_by_leaders(result, texts, gray, parts)
+        if not result.entries:  # no list: the labels say how many and what colour
+            result.entries = [Entry(f"l{k}", e.name, e.qty, e.colour)
+                              for k, e in enumerate(told, start=1)]
     return result
+
+
+def _with_box(listed: list[Entry], boxed: list[Entry]) -> list[Entry]:
+    """A parts list and a parts box together: the list's names and the box's colours where
+    they count the same parts, else the list alone; the box alone where there is no list."""
+    if not listed:
+        return boxed
+    if len(listed) == len(boxed):
+        for e, b in zip(listed, boxed, strict=True):
+            e.colour = e.colour or b.colour
+    return listed
+
+
+def _list_entries(texts: list[_Text]) -> list[Entry]:
+    """The entries of the drawing's parts list: its rows top first, else a model tree's."""
+    tree, items = model_tree(texts, lambda w: _singular(w) or w)
+    for t in items:  # a tree's rows have no leaders: neither labels nor list rows
+        t.kind = "tree"
+    rows = sorted((t for t in texts if t.kind == "row"), key=lambda t: t.box[1])
+    if tree and len(rows) < 2:
+        return tree
+    rows = sorted(rows + _lost_rows(rows, texts), key=lambda t: t.box[1])
+    found = [e for t in rows for e in t.entries]
+    numbers = [e.item for e in found]
+    counted = [str(k) for k in range(1, len(found) + 1)]
+    if all(n.isdigit() or n == "?" for n in numbers) and numbers != counted and \
+            all(len(t.entries) == 1 for t in rows) and \
+            sum(a == b for a, b in zip(numbers, counted, strict=True)) >= len(found) / 2:
+        # A misread or lost item number: a table counts down its rows 1, 2, 3, ...
+        for e, k in zip(found, counted, strict=True):
+            e.item = k
+    return [e for e in found if e.item != "?"]
+
+
+def _lost_rows(rows: list[_Text], texts: list[_Text]) -> list[_Text]:
+    """Rows of a table whose item number OCR dropped or misread ('at SCREEN 1 BLACK'): text
+    that starts where the table's rows start, lies within (or just past) the table, and reads
+    as an entry once its first cell is taken for an item; their item is '?' till counted."""
+    if len(rows) < 2 or any(len(t.entries) != 1 for t in rows):
+        return []
+    h = float(np.median([t.box[3] - t.box[1] for t in rows]))
+    left = float(np.median([t.box[0] for t in rows]))
+    pitch = float(np.median(np.diff([t.box[1] for t in rows]))) if len(rows) > 1 else 2 * h
+    top, bottom = rows[0].box[1] - 1.5 * pitch, rows[-1].box[1] + 1.5 * pitch
+    out = []
+    for t in texts:
+        if t.kind != "other" or abs(t.box[0] - left) > 1.5 * h or not top <= t.box[1] <= bottom:
+            continue
+        toks = _merged(_tokens(t.text))
+        if len(toks) < 2:
+            continue
+        found = entries(["0"] + toks[1:], part_words())
+        if len(found) == 1 and found[0].name not in _NOT_NAMES:
+            found[0].item, found[0].name = "?", _singular(found[0].name) or found[0].name
+            t.kind, t.entries, t.name = "row", found, found[0].name
+            out.append(t)
+    return out
+
+
+def _name_by_leaders(result: PartsText, texts: list[_Text], gray: np.ndarray,
+                     parts: list[np.ndarray]) -> list[Entry]:
+    """Names per part from callouts and labels whose leader lines end on the part; the
+    entries (name, count, colour) of the labels that named one."""
+    told: list[Entry] = []
+    rows = [t for t in texts if t.kind == "row"]
+    dark = (gray < 160).astype(np.uint8)  # leaders are thin: grey once antialiased
+    heights = [t.box[3] - t.box[1] for t in texts if t.kind in ("callout", "label")]
+    h = max(4, int(np.median(heights)))
+    segs = cv2.HoughLinesP(dark, 1, np.pi / 180, threshold=max(20, 2 * h),
+                           minLineLength=max(20, 3 * h), maxLineGap=3)
+    segs = np.zeros((0, 4), np.int32) if segs is None else segs.reshape(-1, 4)
+    boxes_of = [cv2.boundingRect(m.astype(np.uint8)) for m in parts]
+    union = np.zeros(gray.shape, np.uint8)
+    for m in parts:
+        union |= m.astype(np.uint8)
+    near = cv2.dilate(union, np.ones((7, 7), np.uint8)) > 0
+    for t in texts:  # a number on a parts-list row's baseline is a cell (QTY), not a balloon
+        if t.kind == "callout" and any(abs(_mid(t.box) - _mid(r.box)) < 0.5 * (
+                r.box[3] - r.box[1]) for r in rows):
+            t.kind = "other"
+    seen = [t.number for t in texts if t.kind == "callout"]
+    for t in texts:
+        if t.kind == "callout" and seen.count(t.number) > 1:
+            continue  # two balloons read as one number: at least one is misread
+        name = t.name if t.kind == "label" else result.rows.get(t.number, ("", 0))[0]
+        if t.kind not in ("callout", "label") or not name:
+            continue
+        target = _leader_target(dark, segs, t.box, parts, near)
+        if target is None and t.kind == "label" and t.sure:
+            target = _beside(t.box, boxes_of, gray.shape[1])
+        if target is not None:
+            result.names.setdefault(target, name)
+            if t.kind == "label":
+                told.append(t.entries[0])
+    return told
 
 
 def _mid(box: tuple[int, int, int, int]) -> float:
@@ -155,24 +188,30 @@ def _mid(box: tuple[int, int, int, int]) -> float:
 
 
 def _rows(lines: list[ocr.TextLine]) -> list[_Text]:
-    """Lines on one baseline and near each other (cells of a table row) as one row of text."""
-    lines = sorted(lines, key=lambda ln: (ln.box[1] + ln.box[3]) / 2)
-    rows: list[list[ocr.TextLine]] = []
-    for ln in lines:
-        cy, h = (ln.box[1] + ln.box[3]) / 2, ln.box[3] - ln.box[1]
-        for row in rows:
-            last = max(row, key=lambda r: r.box[2])
-            ry = (row[0].box[1] + row[0].box[3]) / 2
-            near = min(abs(ln.box[0] - r.box[2]) for r in row) < 14 * h or \
-                min(abs(r.box[0] - ln.box[2]) for r in row) < 14 * h
-            if abs(cy - ry) < 0.5 * h and near and last is not None:
-                row.append(ln)
-                break
-        else:
-            rows.append([ln])
+    """Lines on one baseline and near each other (cells of a table row) as one row of text:
+    every pair that is, however far the row's other cells (a wide table's first cell joins
+    its row through the second, not through the last)."""
+    lines = sorted(lines, key=lambda ln: ln.box[0])
+    group = list(range(len(lines)))
+
+    def root(i: int) -> int:
+        while group[i] != i:
+            group[i] = group[group[i]]
+            i = group[i]
+        return i
+
+    for i, a in enumerate(lines):
+        for j in range(i + 1, len(lines)):
+            b = lines[j]
+            h = min(a.box[3] - a.box[1], b.box[3] - b.box[1])
+            gap = max(b.box[0] - a.box[2], a.box[0] - b.box[2])
+            if abs(_mid(a.box) - _mid(b.box)) < 0.5 * h and gap < 14 * h:
+                group[root(j)] = root(i)
+    rows: dict[int, list[ocr.TextLine]] = {}
+    for i, ln in enumerate(lines):
+        rows.setdefault(root(i), []).append(ln)
     out = []
-    for row in rows:
-        row.sort(key=lambda r: r.box[0])
+    for row in sorted(rows.values(), key=lambda r: min(_mid(ln.box) for ln in r)):
         box = (min(r.box[0] for r in row), min(r.box[1] for r in row),
                max(r.box[2] for r in row), max(r.box[3] for r in row))
         out.append(_Text(box, " ".join(r.text for r in row)))
@@ -250,10 +289,17 @@ def _classify(texts: list[_Text]) -> list[_Text]:
         names = [w for w in (_singular(tok) for tok in tokens) if w]
         others = [tok for tok in tokens if not _singular(tok) and not tok.isdigit()
                   and not _QTY.match(tok)]
+        label = parse_label(tokens, known, _singular)
         if found:
             t.kind, t.entries, t.name, t.number = "row", found, found[0].name, found[0].item
-        elif names and len(others) == 0 and len(names) == 1:
+        elif names and len(others) == 0 and len(names) == 1 and names[0] not in _NOT_NAMES:
             t.kind, t.name = "label", names[0]
+            t.entries = [label] if label else [Entry("", names[0])]
+        elif label and (len([w for w in tokens if w.isalpha() and len(w) > 2]) == 1
+                        or label.qty > 1 or label.colour):
+            # Any word may be a label's ('chassis'), once a leader ties it to a part; two
+            # words without a count or colour are more likely a title ('Exploded Battery').
+            t.kind, t.name, t.entries, t.sure = "label", label.name, [label], label.name in known
         elif len(tokens) == 1 and tokens[0].strip("()").isdigit() and \
                 int(tokens[0].strip("()")) < 100:
             t.kind, t.number = "callout", str(int(tokens[0].strip("()")))
