@@ -53,6 +53,15 @@ __all__ = ["MIN_SIDE", "WORK_SIZE", "Blob", "Found", "choose_base", "colour_fami
            "role_of", "unreadable"]
 
 
+def _within(inner: tuple[int, int, int, int], outer: tuple[int, int, int, int],
+            share: float) -> bool:
+    """Whether at least `share` of a box's area lies inside another box."""
+    w = min(inner[2], outer[2]) - max(inner[0], outer[0])
+    h = min(inner[3], outer[3]) - max(inner[1], outer[1])
+    area = max(1, (inner[2] - inner[0]) * (inner[3] - inner[1]))
+    return w > 0 and h > 0 and w * h >= share * area
+
+
 def _safety_notes(family: Family, base_name: str | None) -> list[str]:
     """Short safety reminders that fit the product kind."""
     notes = ["Keep people clear of the robot's workspace while it moves."]
@@ -86,6 +95,12 @@ def decode_drawing(image_png: bytes, task: str) -> dict:
     blobs = found.blobs
     text = read_parts_text(sheet.page, [sheet.on_page(b.full_mask(figure.shape[:2]))
                                         for b in blobs])
+    if text.parts_box:  # thumbnails in a parts box (and the box itself) are not the figure
+        keep = [i for i, b in enumerate(blobs) if not any(
+            _within(sheet.page_box(b.bbox), box, 0.8) for box in text.parts_box)]
+        renumber = {old: new for new, old in enumerate(keep)}
+        text.names = {renumber[i]: n for i, n in text.names.items() if i in renumber}
+        blobs = [blobs[i] for i in keep]
     # A figure whose parts run together (line art drawn overlapping) is still a drawing when
     # its complete parts list says what it holds.
     if reason and not complete_list(text.entries):

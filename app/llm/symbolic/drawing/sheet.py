@@ -36,6 +36,11 @@ class Sheet:
         x0, y0, x1, y1 = self.figure
         return self.page[y0:y1, x0:x1]
 
+    def page_box(self, box: tuple[int, int, int, int]) -> tuple[int, int, int, int]:
+        """A box in the figure region as a box on the whole page."""
+        x0, y0 = self.figure[:2]
+        return box[0] + x0, box[1] + y0, box[2] + x0, box[3] + y0
+
     def on_page(self, mask: np.ndarray) -> np.ndarray:
         """A mask of the figure region placed on the whole page."""
         x0, y0, x1, y1 = self.figure
