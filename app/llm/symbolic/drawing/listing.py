@@ -34,6 +34,7 @@ class Entry:
     name: str = ""
     qty: int = 1
     colour: str | None = None
+    drawn: bool = False  # the colour was seen in a thumbnail, not read: the figure's wins
 
 
 def tokens(text: str) -> list[str]:
@@ -128,7 +129,7 @@ def follow_list(parts: list[tuple[str, str]], listed: list[Entry],
     matched = _match(parts, listed)
     if complete:
         return _from_list(parts, matched, listed, base_last)
-    out = [(e.name if e and e.name else n, e.colour if e and e.colour else c, e)
+    out = [(e.name if e and e.name else n, e.colour if e and e.colour and not e.drawn else c, e)
            for (n, c), e in zip(parts, matched, strict=True)]
     for k, entry in enumerate(listed):
         mine = [i for i, (_, _, e) in enumerate(out) if e is entry]
@@ -137,7 +138,7 @@ def follow_list(parts: list[tuple[str, str]], listed: list[Entry],
             continue  # a nameless entry (a parts box's count) copies a part it matched
         if not entry.name:
             lent = Counter(out[i][0] for i in mine).most_common(1)[0][0]
-            entry = Entry(entry.item, lent, entry.qty, entry.colour)
+            entry = Entry(entry.item, lent, entry.qty, entry.colour, entry.drawn)
         if mine:
             at, colour = mine[-1] + (0 if base_last and mine[-1] == len(out) - 1 else 1), \
                 out[mine[-1]][1]
@@ -190,7 +191,7 @@ def _from_list(parts: list[tuple[str, str]], matched: list[Entry | None],
         if not name:
             continue  # a nameless entry no part matched: nothing to call it
         qty = _quantity(entry.qty, len(mine))
-        if entry.colour or not mine:
+        if (entry.colour and not (entry.drawn and mine)) or not mine:
             colours = [entry.colour or "gray"] * qty
         else:  # as drawn (copies in several colours), the rest in the commonest colour
             colours = (mine + [Counter(mine).most_common(1)[0][0]] * qty)[:qty]
@@ -217,7 +218,7 @@ def _one_per_name(listed: list[Entry]) -> list[Entry]:
         if key in merged:
             merged[key].qty += e.qty
         else:
-            merged[key] = Entry(e.item, e.name, e.qty, e.colour)
+            merged[key] = Entry(e.item, e.name, e.qty, e.colour, e.drawn)
     return list(merged.values())
 
 

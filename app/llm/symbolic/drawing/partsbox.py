@@ -82,7 +82,7 @@ def _read(rgb: np.ndarray, row: list[tuple[Box, int]], top: int | None
     found = []
     for (box, n), mid in zip(row, mids, strict=True):
         area = (int(mid - 0.45 * step), top, int(mid + 0.45 * step), box[1] - 1)
-        found.append(Entry("", "", n, _thumb_colour(rgb, area)))
+        found.append(Entry("", "", n, _thumb_colour(rgb, area), drawn=True))
     complete = all(e.colour for e in found)
     for k, e in enumerate(found, start=1):
         e.item = str(k) if complete else f"b{k}"

@@ -94,7 +94,8 @@ def _with_box(listed: list[Entry], boxed: list[Entry]) -> list[Entry]:
         return boxed
     if len(listed) == len(boxed):
         for e, b in zip(listed, boxed, strict=True):
-            e.colour = e.colour or b.colour
+            if e.colour is None:
+                e.colour, e.drawn = b.colour, b.drawn
     return listed
 
 
