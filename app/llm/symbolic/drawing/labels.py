@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from app.llm.symbolic.drawing.listing import _COLOURS, _NOT_NAMES, Entry, _count, _name_word
+from app.llm.symbolic.drawing.listing import COLOUR_WORDS, NOT_NAMES, Entry, count_of, name_word
 from app.vision.colors import COLOR_RGB, canonical
 
 _PER = {"off", "pcs", "pc", "stk", "x", "×"}  # words around a count: '4 off', 'x 4'
@@ -23,7 +23,7 @@ def parse_label(toks: list[str], known: frozenset[str],
     for i, tok in enumerate(toks):
         before = toks[i - 1] if i else ""
         after = toks[i + 1] if i + 1 < len(toks) else ""
-        n = _count(tok)
+        n = count_of(tok)
         if n is None and tok.isdigit() and (after in _PER or before in ("x", "×")):
             n = int(tok)
         if n is not None:
@@ -34,13 +34,13 @@ def parse_label(toks: list[str], known: frozenset[str],
             return None  # an item number, a letter callout or a dimension: not a label
         elif tok in _PER:
             continue
-        elif tok in _COLOURS:
+        elif tok in COLOUR_WORDS:
             if canonical(tok) in COLOR_RGB:
                 colour = canonical(tok)
-        elif tok.isalpha() and len(tok) >= 3 and tok not in _NOT_NAMES:
+        elif tok.isalpha() and len(tok) >= 3 and tok not in NOT_NAMES:
             words.append(fix(tok) or tok)
         else:
             stray += 1
     if not words or len(words) > 2 or stray > 1 or not 1 <= (qty or 1) <= 24:
         return None
-    return Entry("", _name_word(words, known), qty or 1, colour)
+    return Entry("", name_word(words, known), qty or 1, colour)

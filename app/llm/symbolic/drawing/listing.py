@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 from app.vision.colors import COLOR_RGB, SYNONYMS, canonical
 
-_COLOURS = set(COLOR_RGB) | set(SYNONYMS) | {"grey", "colour", "color"}
+COLOUR_WORDS = set(COLOR_RGB) | set(SYNONYMS) | {"grey", "colour", "color"}
 # Column heads and filler of parts lists, never part names.
-_NOT_NAMES = {"item", "items", "part", "parts", "name", "qty", "quantity", "no", "nr", "pcs",
+NOT_NAMES = {"item", "items", "part", "parts", "name", "qty", "quantity", "no", "nr", "pcs",
               "pc", "off", "description", "desc", "ref", "pos", "the", "of", "and", "list",
               "colour", "color", "material", "x", "key", "legend", "assembly", "see", "view",
               "detail", "fig", "figure", "step", "mm", "cm", "kg", "with", "for", "to", "in"}
@@ -51,13 +51,13 @@ def _item(tok: str) -> bool:
     return (tok.isdigit() and int(tok) < 100) or tok.startswith("#")
 
 
-def _count(tok: str) -> int | None:
+def count_of(tok: str) -> int | None:
     """The number in a count token ('4x', 'x4', '(4)'), or None."""
     m = _COUNT.match(tok)
     return int(next(g for g in m.groups() if g)) if m else None
 
 
-def _name_word(words: list[str], known: frozenset[str]) -> str:
+def name_word(words: list[str], known: frozenset[str]) -> str:
     """The part word of a name: its last known part word, else its last word, singular."""
     singular = [_singular(w) for w in words]
     for w in reversed(singular):
@@ -86,13 +86,13 @@ def entries(toks: list[str], known: frozenset[str]) -> list[Entry]:
 
     def close() -> None:
         if current is not None and words:
-            current.name = _name_word(words, known)
+            current.name = name_word(words, known)
             if current.name:
                 out.append(current)
 
     for i, tok in enumerate(toks):
         nxt = toks[i + 1] if i + 1 < len(toks) else ""
-        is_name = nxt.isalpha() and nxt not in _COLOURS and nxt not in _NOT_NAMES
+        is_name = nxt.isalpha() and nxt not in COLOUR_WORDS and nxt not in NOT_NAMES
         # An entry starts the line or follows another (a legend); a letter mid-line ("SCALE
         # 1:1 D SHEET") is not an item.
         if _item(tok) and is_name and (current is None and i == 0 or words):
@@ -100,12 +100,12 @@ def entries(toks: list[str], known: frozenset[str]) -> list[Entry]:
             current, words, named = Entry(tok.lstrip("#")), [], False
         elif current is None:
             continue
-        elif (n := _count(tok)) is not None or (tok.isdigit() and words):
+        elif (n := count_of(tok)) is not None or (tok.isdigit() and words):
             current.qty, named = (n if n is not None else int(tok)), True
-        elif tok in _COLOURS:
+        elif tok in COLOUR_WORDS:
             if canonical(tok) in COLOR_RGB:
                 current.colour = canonical(tok)
-        elif tok.isalpha() and tok not in _NOT_NAMES and len(tok) >= 3 and not named \
+        elif tok.isalpha() and tok not in NOT_NAMES and len(tok) >= 3 and not named \
                 and current.colour is None:
             words.append(tok)
     close()

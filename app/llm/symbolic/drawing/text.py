@@ -19,7 +19,7 @@ import numpy as np
 from app.llm.symbolic.drawing import ocr
 from app.llm.symbolic.drawing.glyphs import ink_dark, text_lines
 from app.llm.symbolic.drawing.labels import parse_label
-from app.llm.symbolic.drawing.listing import _NOT_NAMES, Entry, entries, tokens
+from app.llm.symbolic.drawing.listing import NOT_NAMES, Entry, entries, tokens
 from app.llm.symbolic.drawing.partsbox import parts_box
 from app.llm.symbolic.drawing.tree import model_tree
 from app.llm.symbolic.drawing.vocab import part_words
@@ -138,7 +138,7 @@ def _lost_rows(rows: list[_Text], texts: list[_Text]) -> list[_Text]:
         if len(toks) < 2:
             continue
         found = entries(["0"] + toks[1:], part_words())
-        if len(found) == 1 and found[0].name not in _NOT_NAMES:
+        if len(found) == 1 and found[0].name not in NOT_NAMES:
             found[0].item, found[0].name = "?", _singular(found[0].name) or found[0].name
             t.kind, t.entries, t.name = "row", found, found[0].name
             out.append(t)
@@ -293,7 +293,7 @@ def _classify(texts: list[_Text]) -> list[_Text]:
         label = parse_label(tokens, known, _singular)
         if found:
             t.kind, t.entries, t.name, t.number = "row", found, found[0].name, found[0].item
-        elif names and len(others) == 0 and len(names) == 1 and names[0] not in _NOT_NAMES:
+        elif names and len(others) == 0 and len(names) == 1 and names[0] not in NOT_NAMES:
             t.kind, t.name = "label", names[0]
             t.entries = [label] if label else [Entry("", names[0])]
         elif label and (len([w for w in tokens if w.isalpha() and len(w) > 2]) == 1

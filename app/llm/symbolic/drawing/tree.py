@@ -11,7 +11,7 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from app.llm.symbolic.drawing.listing import _COLOURS, _NOT_NAMES, Entry
+from app.llm.symbolic.drawing.listing import COLOUR_WORDS, NOT_NAMES, Entry
 
 _WORD = re.compile(r"[A-Za-z]{3,}")
 _FILE = re.compile(r"\.\s*(?:asm|iam|ipt|step|stp|f3d|sldasm|prt|dwg|igs|iges)\b", re.I)
@@ -34,8 +34,8 @@ def _parse(text: str, fix: Callable[[str], str]) -> tuple[str, int | None] | Non
     that is no tree row (a file name, a sentence, a list row led by its item number)."""
     if _FILE.search(text) or re.match(r"^\s*[1-9]\d?\s+[A-Za-z]", text):
         return None
-    words = [w for w in _WORD.findall(text) if w.lower() not in _NOT_NAMES
-             and w.lower() not in _COLOURS]
+    words = [w for w in _WORD.findall(text) if w.lower() not in NOT_NAMES
+             and w.lower() not in COLOUR_WORDS]
     if len(words) > 2:
         return None
     if not words:
