@@ -1,0 +1,32 @@
+"""The two drawing sets of issue 28's round, from generators written apart from the decoder and
+from each other: tests/cad_tune (the decoder was tuned on its seeds) and tests/cad_style4
+(held out: measured, never looked at while tuning). The floors guard against regressions and
+sit under today's means (docs/RESULTS.md, "Drawing decoder: drawings in any style"); they are
+not the goal, which is 0.9 on styles the decoder was never tuned on."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from app.jobs.cad_eval import evaluate_dir
+from app.vision.colors import COLOR_RGB
+
+TESTS = Path(__file__).resolve().parents[1]
+FLOORS = {"cad_tune": 0.6, "cad_style4": 0.3}
+
+
+@pytest.mark.parametrize("name", sorted(FLOORS))
+def test_the_set_holds_its_floor_and_its_truth_is_well_formed(name):
+    folder = TESTS / name
+    truths = [json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))]
+    assert len(truths) >= 24
+    for t in truths:
+        assert len(t["components"]) == len(t["colors"]) >= 2 and t["task"]
+        assert set(t["colors"]) <= set(COLOR_RGB)
+    rows = evaluate_dir(folder)
+    assert len(rows) == len(truths)
+    mean = sum(r["score"] for r in rows) / len(rows)
+    assert mean >= FLOORS[name], f"{name}: mean {mean:.3f} under its floor {FLOORS[name]}"
