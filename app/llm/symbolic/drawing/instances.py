@@ -7,12 +7,19 @@ of its own box, and the darker pieces (side faces) belong to the top they share 
 border with. Two bright pieces are one face after all when a side face runs along both of them
 (a leader line cut the top in two) or when the stroke between them is much thinner than the
 outlines of the part (a leader line, not an outline).
+
+Repeated faces come first (drawing/copies.py): when congruent same-tone faces lie side by side,
+they count the copies whatever their tone relative to the others (a row of cells whose fronts are
+as bright as their tops, cylinders side by side, drawers stacked). The bright-top rule is the
+fallback for regions that show no repeated face.
 """
 
 from __future__ import annotations
 
 import cv2
 import numpy as np
+
+from app.llm.symbolic.drawing.copies import copy_groups
 
 TOP_RATIO = 0.87  # a piece this bright relative to the brightest is a top face
 MIN_PIECE = 0.015  # of the region's pixels: smaller pieces are specks between strokes
@@ -25,6 +32,9 @@ def split_instances(val: np.ndarray, region: np.ndarray, top_tone: float) -> lis
 
     `val` is the max-channel tone of the crop, `top_tone` the tone of the region's brightest face.
     """
+    copies = copy_groups(val, region, top_tone)
+    if copies is not None:
+        return copies
     stroke = (val < 0.5 * top_tone) if top_tone >= 90 else (val > top_tone + 45)
     free = (region & ~stroke).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(free, connectivity=4)
