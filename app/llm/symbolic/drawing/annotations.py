@@ -32,8 +32,10 @@ def is_annotation(blob: Blob, gray: np.ndarray, paper: str = "white") -> bool:
         return False
     dark = (gray[y0:y1, x0:x1] < 110) & (filled > 0)
     n, _, stats, _ = cv2.connectedComponentsWithStats(dark.astype(np.uint8), connectivity=8)
+    # A glyph inks a fair share of its box; a piece of a thin slanted outline does not.
     boxes = [w * h for x, y, w, h, a in stats[1:] if 5 <= h <= 40 and w <= 1.6 * h + 4
-             and a >= 8 and x > 0 and y > 0 and x + w < m.shape[1] and y + h < m.shape[0]]
+             and a >= max(8, 0.15 * w * h) and x > 0 and y > 0 and x + w < m.shape[1]
+             and y + h < m.shape[0]]
     upright = blob.area >= 0.9 * (x1 - x0) * (y1 - y0)
     # Text fills its cell; a few dark bits on a large white part (a hole, a leader's dot, the
     # pieces of a line-art face's inner lines) are the part's own drawing. A ruled block of
