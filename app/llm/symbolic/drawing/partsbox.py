@@ -101,6 +101,9 @@ def parts_box(rgb: np.ndarray, gray: np.ndarray, lines: list[ocr.TextLine],
         x, y, w, h = cv2.boundingRect(m.astype(np.uint8))
         if w < 0.2 * gray.shape[1] or h > 0.4 * gray.shape[0]:
             continue
+        held = [o for o in parts if o is not m and o[y:y + h, x:x + w].sum() >= 0.9 * o.sum()]
+        if len(held) < 2:
+            continue  # a panel holds thumbnails; a plain rectangular part is not read again
         inside = np.ones(gray.shape, bool)
         inside[y:y + h, x:x + w] = False
         for o in parts:
