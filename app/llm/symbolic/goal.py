@@ -1,28 +1,28 @@
 """Symbolic goal module (2): decode an exploded-view drawing into a disassembly plan, from pixels.
 
-The decoder never sees the product spec. It models the background from the image border (a
-robust quadratic fit per channel, so white, tinted and gradient backgrounds all work), keeps the
-pixels that differ from it, and splits them into colour families: a hue band for chromatic pixels
-and one family for grey/black/white. The shaded faces of one box share a hue (shading scales RGB,
+The decoder never sees the product spec. It first finds where the drawing is (drawing/sheet.py:
+a photographed page rectified, a CAD screenshot cut to its viewport), models the paper from the
+border (a robust quadratic fit per channel: white, tinted, graded or dark), keeps the pixels
+that differ from it, and splits them into colour families: a hue band for chromatic pixels and
+one family for grey/black/white. The shaded faces of one box share a hue (shading scales RGB,
 which keeps hue and saturation), so they fall into one family; within a family, regions closer
-than a few pixels (the faces, split only by a thin outline) are joined, while parts separated by
-the explosion gap stay apart. Outlines, guide lines and text are thin and vanish under a
-morphological opening, so they neither count as parts nor glue parts together. Identical parts
-drawn touching join into one region; drawing/instances.py splits it again by face structure
-(one bright top face per box). Balloons and text tables are not parts.
+than a few pixels (the faces, split only by a thin outline) are joined, while parts separated
+by the explosion gap stay apart. Every closed outline is a face, so line art has parts too.
+Outlines, guide lines and text are thin and vanish under a morphological opening. Identical
+parts drawn touching join into one region; drawing/copies.py and instances.py split it again
+by face structure. Balloons, tables, text, shadows and frames around parts are not parts.
 
 Each part is then named (drawing/vocab.py and vocabulary.yaml): its colour from its brightest
-large face; its role from its shape and place (a thin plate on top is the cover, one below
-something a plate, boxy parts boxes, tall thin ones slender); the base is the part the others
-rest on: the widest part at the bottom, unless the bottom holds several equal parts (legs), in
-which case there is none. The task's product word picks the family vocabulary that names roles,
-and text in the drawing (drawing/text.py: a parts list, callout balloons and labels, read with
-Tesseract when it is installed) overrides it. Steps go top first. A drawing that cannot be read
-(too small, blank, a photo, line art without fills) is a DecodeFailed that says why.
+large face; its role from its shape and place; the base is the part the others rest on or come
+out of. The task's product noun picks the family vocabulary that names roles. The drawing's
+words (drawing/text.py and listing.py: a parts list or legend, balloons, labels, a model tree,
+a parts box, read with Tesseract when it is installed) override it, and a complete parts list
+is the plan. Steps follow the explode axis, the farthest from the base first. Only what cannot
+be read (too small, blank, noise, no part shapes and no complete list) is a DecodeFailed that
+says why.
 
-The steps live in app/llm/symbolic/drawing/: page.py (reading, scaling, the paper, readability),
-regions.py (part regions), parts.py (a part's colour and shape), annotations.py (what is not a
-part), naming.py (base, roles, names, order); this module puts the plan together.
+The steps live in app/llm/symbolic/drawing/ (docs/ARCHITECTURE.md lists the modules); this
+module puts the plan together.
 """
 
 from __future__ import annotations

@@ -2,11 +2,12 @@
 chromatic pixels, one family for grey/black/white). The shaded faces of one box share a hue
 (shading scales RGB, which keeps hue and saturation), so they fall into one family; within a
 family, regions closer than a few pixels (the faces, split only by a thin outline) are joined,
-while parts separated by the explosion gap stay apart. Outlines, guide lines and text are thin
-and vanish under a morphological opening, so they neither count as parts nor glue parts
-together. Identical parts drawn touching join into one region; drawing/instances.py splits it
-again by face structure (one bright top face per box). Balloons and text tables
-(drawing/annotations.py) are not parts."""
+while parts separated by the explosion gap stay apart. Every closed region is a face, but paper
+seen between filled parts (so line art without fills has parts). Outlines, guide lines and
+text are thin and vanish under a morphological opening, so they neither count as parts nor glue
+parts together. Identical parts drawn touching join into one region; drawing/instances.py
+splits it again by face structure. What is not a part (balloons, tables, text, shadows, frames
+around parts) is told apart in drawing/annotations.py."""
 
 from __future__ import annotations
 
