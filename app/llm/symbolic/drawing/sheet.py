@@ -29,7 +29,8 @@ class Sheet:
 
     page: np.ndarray
     figure: tuple[int, int, int, int]  # x0, y0, x1, y1 in the page
-    how: str = "drawing"  # drawing, photo (a page rectified) or screenshot (a viewport cut)
+    how: str = "drawing"  # drawing, photo (a page rectified), screenshot (a viewport cut from
+    # a program's chrome) or framed (a frame's margin cut off)
 
     def figure_rgb(self) -> np.ndarray:
         """The pixels of the figure region."""
@@ -70,8 +71,33 @@ def find_sheet(rgb: np.ndarray) -> Sheet:
     box = viewport(page)
     h, w = page.shape[:2]
     if box != (0, 0, w, h):
-        how = "screenshot"
+        how = "screenshot" if _chrome_around(page, box) else "framed"
     return Sheet(page, box, how)
+
+
+def _chrome_around(page: np.ndarray, box: tuple[int, int, int, int]) -> bool:
+    """Whether what lies outside a panel is a program's chrome (bars and panels of another
+    fill than the view) rather than the margin of a frame drawn on the paper or a tinted band
+    of the page itself (a parts box): chrome borders the panel on two sides or more."""
+    x0, y0, x1, y1 = box
+    h, w = page.shape[:2]
+    lab = cv2.cvtColor(np.ascontiguousarray(page[::4, ::4]), cv2.COLOR_RGB2LAB).astype(np.float32)
+    inside = lab[y0 // 4:y1 // 4, x0 // 4:x1 // 4]
+    rim = np.concatenate([inside[:2].reshape(-1, 3), inside[-2:].reshape(-1, 3),
+                          inside[:, :2].reshape(-1, 3), inside[:, -2:].reshape(-1, 3)])
+    view = np.median(rim, axis=0)
+    bands = [lab[:y0 // 4], lab[y1 // 4:], lab[:, :x0 // 4], lab[:, x1 // 4:]]
+    sizes = [y0 / h, 1 - y1 / h, x0 / w, 1 - x1 / w]
+    chrome = 0
+    for band, size in zip(bands, sizes, strict=True):
+        if size < 0.02 or not band.size:
+            continue
+        fill = np.median(band.reshape(-1, 3), axis=0)
+        # Another fill than the view's, if only just (a dark theme's panels are nearly the
+        # view's tone); a frame's margin is the paper itself.
+        if np.linalg.norm(fill - view) >= 4:
+            chrome += 1
+    return chrome >= 2
 
 
 def _probe_rgb(rgb: np.ndarray) -> tuple[np.ndarray, float]:
