@@ -145,8 +145,7 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
     names = {id(b): family.word(roles[id(b)]) for b in others}
     many = family.copies_word()
     for group in _copies(others):  # a family's repeated part: a car's wheels, a gearbox's gears
-        if many and len(group) >= 2 and all(roles[id(o)] not in ("cover", "plate")
-                                            for o in group):
+        if many and len(group) >= 2 and all(roles[id(o)] in ("box", "metal") for o in group):
             for o in group:
                 names[id(o)] = many
     if base is not None:

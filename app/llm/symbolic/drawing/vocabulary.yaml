@@ -9,8 +9,8 @@
 #   metal    a boxy part in a metal tone (silver, gray, white, black); `box` when not given
 #   slender  a tall, thin part
 #   base     the part all the others rest on (only when the drawing shows one)
-#   many     a boxy or slender part drawn as two or more alike copies (a car's wheels); the
-#            family's `box` or `slender` word when not given
+#   many     a boxy part drawn as two or more alike copies (a car's wheels); the family's
+#            `box` word when not given
 # `parts` lists further part words a parts list or a label in the drawing may use; any word of
 # any family counts as a part name when the drawing's text says it.
 default:
@@ -58,7 +58,7 @@ families:
     roles: {cover: lid, plate: plate, box: block, slender: peg, base: base}
   gearbox:
     words: [gearbox, gear box, housing, transmission]
-    roles: {cover: lid, plate: plate, box: block, slender: shaft, base: case, many: gear}
+    roles: {cover: lid, plate: gear, box: block, slender: shaft, base: case, many: gear}
     parts: [gear, shaft, bearing, seal, cover]
   fan:
     words: [fan, cooler, blower, ventilator]
