@@ -110,7 +110,9 @@ def _copies(blobs: list[Blob]) -> list[list[Blob]]:
 def role_of(b: Blob, others: list[Blob], family: Family) -> str:
     """A part's role from its shape and place (see vocabulary.yaml)."""
     bw, bh = b.bbox[2] - b.bbox[0], b.bbox[3] - b.bbox[1]
-    if b.thickness < PLATE_RATIO:
+    # A plate lies flat in an exploded view, wider than tall on the page: a part that stands
+    # taller than wide with no side face to measure is a cylinder seen upright.
+    if b.thickness < PLATE_RATIO and bh < 1.3 * bw:
         above = any(o.cy < b.cy and _overlap_x(o, b) for o in others if o is not b)
         widest = max(o.bbox[2] - o.bbox[0] for o in others)
         # A small metal slab inside a device is its battery or shield, not a board.
