@@ -107,12 +107,13 @@ def _copies(blobs: list[Blob]) -> list[list[Blob]]:
     return groups
 
 
-def role_of(b: Blob, others: list[Blob], family: Family) -> str:
-    """A part's role from its shape and place (see vocabulary.yaml)."""
+def role_of(b: Blob, others: list[Blob], family: Family, stacked: bool = True) -> str:
+    """A part's role from its shape and place (see vocabulary.yaml); `stacked` when the parts
+    are exploded up the page rather than across it."""
     bw, bh = b.bbox[2] - b.bbox[0], b.bbox[3] - b.bbox[1]
-    # A plate lies flat in an exploded view, wider than tall on the page: a part that stands
-    # taller than wide with no side face to measure is a cylinder seen upright.
-    if b.thickness < PLATE_RATIO and bh < 1.3 * bw:
+    # A plate stacked in an upward explode lies flat, wider than tall on the page: there a
+    # part that stands taller than wide with no side face to measure is an upright cylinder.
+    if b.thickness < PLATE_RATIO and not (stacked and bh >= 1.3 * bw):
         above = any(o.cy < b.cy and _overlap_x(o, b) for o in others if o is not b)
         widest = max(o.bbox[2] - o.bbox[0] for o in others)
         # A small metal slab inside a device is its battery or shield, not a board.
@@ -134,8 +135,9 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
         named = follow_list([], text.entries)
         return named, bool(named) and named[-1][0] in _base_words(family), family
     base, others = explode_order(blobs)
+    stacked = _sideways_axis(blobs) is None
     index = {id(b): i for i, b in enumerate(blobs)}
-    roles = {id(b): role_of(b, others, family) for b in others}
+    roles = {id(b): role_of(b, others, family, stacked) for b in others}
     for group in _copies(others):  # copies share a role: a back-row copy shows its top only
         kin = [roles[id(o)] for o in group]
         for boxy in ("box", "metal", "slender"):
