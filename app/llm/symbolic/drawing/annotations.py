@@ -6,8 +6,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from app.llm.symbolic.drawing.glyphs import ink_dark
 from app.llm.symbolic.drawing.parts import Blob
-from app.llm.symbolic.drawing.text import ink_dark
 
 
 def is_annotation(blob: Blob, gray: np.ndarray, paper: str = "white") -> bool:

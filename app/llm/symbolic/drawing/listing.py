@@ -122,7 +122,7 @@ def follow_list(parts: list[tuple[str, str]], listed: list[Entry],
     no entry accounts for were faces, shadows or fragments. An incomplete list (a row not
     read) only adds to the figure: copies the figure merged, entries it does not show; it
     never deletes a part the figure shows. With `base_last`, the base stays last."""
-    complete = _complete(listed)
+    complete = complete_list(listed)
     listed = _one_per_name(listed)
     if not listed:
         return parts
@@ -199,8 +199,9 @@ def _from_list(parts: list[tuple[str, str]], matched: list[Entry | None],
     return out
 
 
-def _complete(listed: list[Entry]) -> bool:
-    """Whether a list's item numbers run 1..N (or letters a..) with none missing."""
+def complete_list(listed: list[Entry]) -> bool:
+    """Whether a list's item numbers run 1..N (or letters a..) with none missing: a complete
+    parts list is the plan, even without a figure."""
     items = sorted({e.item for e in listed})
     if len(items) < 2:
         return False
@@ -229,7 +230,3 @@ def _quantity(qty: int, shown: int) -> int:
         return qty - 10
     return qty
 
-
-def complete_list(listed: list[Entry]) -> bool:
-    """Whether the entries make a complete parts list (the plan, even without a figure)."""
-    return _complete(listed)

@@ -21,10 +21,10 @@ from app.llm.symbolic.drawing.annotations import (
     is_shadow,
     ruled_tables,
 )
+from app.llm.symbolic.drawing.glyphs import ink_dark
 from app.llm.symbolic.drawing.instances import split_instances
 from app.llm.symbolic.drawing.page import estimate_background
 from app.llm.symbolic.drawing.parts import Found, brightest_face, describe, max_channel
-from app.llm.symbolic.drawing.text import ink_dark
 from app.vision.colors import name_of_rgb
 
 LINE_KERNEL = 5  # px: the opening that removes outlines, guide lines and text strokes
