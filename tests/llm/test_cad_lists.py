@@ -58,3 +58,13 @@ def test_a_listed_colour_wins_but_a_thumbnails_yields_to_the_figure():
 ])
 def test_the_task_names_the_product_family_by_its_last_noun(task, family):
     assert family_for(task).name == family
+
+
+@pytest.mark.parametrize(("row", "read"), [
+    ("Gear:2", ("gear", 2)), ("Cover (2)", ("cover", 2)), ("(-) Cover<1>", ("cover", 1)),
+    ("Origin", None), ("Front Plane", None), ("Sketch1", None), ("Fan assembly", None),
+])
+def test_a_model_trees_part_rows_are_read_and_the_programs_own_rows_are_not(row, read):
+    from app.llm.symbolic.drawing.tree import _parse
+
+    assert _parse(row, lambda word: "") == read

@@ -18,6 +18,13 @@ _FILE = re.compile(r"\.\s*(?:asm|iam|ipt|step|stp|f3d|sldasm|prt|dwg|igs|iges)\b
 _AS_DIGIT = str.maketrans("lIi|oO", "111100")
 _QTY = re.compile(r"\d\s*(?:off|pcs|pc|stk)\b|[x×]\s*\d|\d\s*[x×]", re.I)
 _MAX_QTY = 24
+# Rows a CAD program's tree holds besides parts (its origin and planes, sketches, features,
+# mates and joints, folders, settings, a sub-assembly's own row).
+_SCAFFOLD = {"origin", "plane", "planes", "sketch", "sketches", "bodies", "components",
+             "joints", "joint", "mates", "mate", "construction", "history", "settings",
+             "views", "features", "feature", "annotations", "sensors", "lights", "cameras",
+             "material", "materials", "subassembly", "sub", "assembly", "assy", "document",
+             "named", "axis", "axes", "pattern", "extrude", "fillet", "chamfer", "revolve"}
 
 
 @dataclass
@@ -34,6 +41,8 @@ def _parse(text: str, fix: Callable[[str], str]) -> tuple[str, int | None] | Non
     that is no tree row (a file name, a sentence, a list row led by its item number)."""
     if _FILE.search(text) or re.match(r"^\s*[1-9]\d?\s+[A-Za-z]", text):
         return None
+    if any(w.lower() in _SCAFFOLD for w in _WORD.findall(text)):
+        return None  # a program's own rows: origin planes, sketches, joints, a sub-assembly
     words = [w for w in _WORD.findall(text) if w.lower() not in NOT_NAMES
              and w.lower() not in COLOUR_WORDS]
     if len(words) > 2:
