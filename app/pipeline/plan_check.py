@@ -143,9 +143,10 @@ def decode_checked(job: JobInput, caller: ModuleCaller) -> tuple[Plan, dict[str,
     if second is not None and not again:
         return second, {"decision": "re-asked", **record, "after_reask": []}
     # Still at odds: the model's answer stands, the second unless it disagrees more.
-    keep_second = second is not None and len(again) <= len(first)
+    kept = second if second is not None and len(again) <= len(first) else plan
+    keep_second = kept is second
     left = again if keep_second else first
-    return (second if keep_second and second is not None else plan), {
+    return kept, {
         "decision": "kept", **record, "after_reask": again if second is not None else None,
         "kept_answer": "second" if keep_second else "first", "reask_error": error,
         "warnings": [WARNING + "; ".join(left)]}

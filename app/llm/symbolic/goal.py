@@ -38,6 +38,7 @@ from app.llm.symbolic.drawing.page import (
     MIN_SIDE,
     WORK_SIZE,
     estimate_background,
+    hopeless,
     load_rgb,
     unreadable,
     working_size,
@@ -90,7 +91,7 @@ def decode_drawing(image_png: bytes, task: str) -> dict:
     if sheet.how == "screenshot":
         found.blobs = without_view_widgets(found.blobs, figure.shape[:2])
     reason = unreadable(figure, found)
-    if reason and (found.ink < 0.002 or found.noise > 14.0):
+    if reason and hopeless(found):
         raise DecodeFailed(f"cannot read the drawing: {reason}")
     blobs = found.blobs
     text = read_parts_text(sheet.page, [sheet.on_page(b.full_mask(figure.shape[:2]))

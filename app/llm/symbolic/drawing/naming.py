@@ -31,12 +31,12 @@ def choose_base(blobs: list[Blob]) -> Blob | None:
     return cand if cand.bbox[2] - cand.bbox[0] >= 0.6 * widest else None
 
 
-def explode_order(blobs: list[Blob]) -> tuple[Blob | None, list[Blob]]:
+def explode_order(blobs: list[Blob], axis: np.ndarray | None
+                  ) -> tuple[Blob | None, list[Blob]]:
     """The base (or None) and the other parts in the order they come off: along the explode
     axis, the farthest from the base first. An upward explode (parts stacked over the base)
     is top first; parts pulled out sideways or towards the viewer lie along a line across the
-    page, with the base, the largest part, at one end of it."""
-    axis = _sideways_axis(blobs)
+    page, with the base, the largest part, at one end of it (`axis`: _sideways_axis)."""
     if axis is None:
         base = choose_base(blobs)
         return base, sorted((b for b in blobs if b is not base), key=lambda b: b.cy)
@@ -134,8 +134,9 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
     if len(blobs) < 2:  # the figure did not come apart: the (complete) list is the plan
         named = follow_list([], text.entries)
         return named, bool(named) and named[-1][0] in _base_words(family), family
-    base, others = explode_order(blobs)
-    stacked = _sideways_axis(blobs) is None
+    axis = _sideways_axis(blobs)
+    base, others = explode_order(blobs, axis)
+    stacked = axis is None
     index = {id(b): i for i, b in enumerate(blobs)}
     roles = {id(b): role_of(b, others, family, stacked) for b in others}
     for group in _copies(others):  # copies share a role: a back-row copy shows its top only

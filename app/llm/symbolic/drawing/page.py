@@ -15,6 +15,8 @@ from app.llm.symbolic.drawing.parts import Found
 
 WORK_SIZE = (1024, 768)  # larger drawings are downscaled to cover this (speed)
 MAX_WORK_PIXELS = 2_400_000  # keeps extreme aspect ratios fast
+NOISY = 14.0  # grey levels of spread around the paper: noise or texture, not paper
+BLANK_INK = 0.002  # of the picture differing from the paper: under this the page is blank
 MIN_SIDE = 64  # px: a smaller image cannot show parts with faces and outlines
 
 
@@ -99,6 +101,12 @@ def working_size(rgb: np.ndarray) -> np.ndarray:
     return cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
 
 
+def hopeless(found: Found) -> bool:
+    """Whether nothing in the picture can be read, words included: a blank page, or noise or
+    texture everywhere."""
+    return found.noise > NOISY or found.ink > 0.7 or found.ink < BLANK_INK
+
+
 def unreadable(rgb: np.ndarray, found: Found) -> str | None:
     """Why a picture is not a drawing the decoder can read, or None if it is one.
 
@@ -108,9 +116,9 @@ def unreadable(rgb: np.ndarray, found: Found) -> str | None:
     h, w = rgb.shape[:2]
     if len(found.blobs) >= 2:
         return None
-    if found.noise > 14.0 or found.ink > 0.7:
+    if found.noise > NOISY or found.ink > 0.7:
         return ("the picture is texture or noise everywhere: no part with an outline or a "
                 "filled face stands out from it")
-    if found.ink < 0.002:
+    if found.ink < BLANK_INK:
         return "the page is blank: nothing differs from the paper"
     return f"found {len(found.blobs)} part-sized shape(s) in the {w}x{h} image; nothing to remove"

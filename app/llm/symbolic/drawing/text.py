@@ -336,7 +336,7 @@ def _leader_target(dark: np.ndarray, segs: np.ndarray, box: tuple[int, int, int,
                     best, best_len = ((ax, ay), (bx, by)), length
     if best is None:
         return None
-    end = _follow(dark, np.array(best[0], float), np.array(best[1], float), parts)
+    end = _follow(dark, np.array(best[0], float), np.array(best[1], float), near)
     ex, ey = int(round(end[0])), int(round(end[1]))
     hits = []
     for i, m in enumerate(parts):
@@ -361,10 +361,11 @@ def _beside(box: tuple[int, int, int, int], parts: list[tuple[int, int, int, int
 
 
 def _follow(dark: np.ndarray, start: np.ndarray, end: np.ndarray,
-            parts: list[np.ndarray]) -> np.ndarray:
+            on_part: np.ndarray) -> np.ndarray:
     """Walk on from a segment's far end along its direction while the line stays dark, and
-    stop where it enters a part: a leader ends on the first part it reaches (a part's dark
-    colour would otherwise carry the walk on through it into the next one)."""
+    stop where it comes within a few pixels of a part (`on_part`): a leader ends on the first
+    part it reaches (a part's dark colour would otherwise carry the walk on through it into
+    the next one)."""
     d = (end - start) / max(np.linalg.norm(end - start), 1e-6)
     p, miss = end.copy(), 0
     h, w = dark.shape
@@ -374,7 +375,7 @@ def _follow(dark: np.ndarray, start: np.ndarray, end: np.ndarray,
         if not (0 <= x < w and 0 <= y < h):
             break
         p = q
-        if any(m[y, x] for m in parts):
+        if on_part[y, x]:
             return p
         miss = 0 if dark[y, x] else miss + 1
     return p - d * miss
