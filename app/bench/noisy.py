@@ -28,6 +28,7 @@ from app.bench.fake_models import FakeModelServer, Faults
 from app.bench.grid import PAPER_PLACEMENTS
 from app.config import Settings
 from app.jobs.intake import robot_library
+from app.jobs.otel import CHECKS
 from app.jobs.runner import run_job
 from app.llm.registry import build_registry
 from app.pipeline.loop import MODULES
@@ -106,8 +107,9 @@ def _run_config(spec: NoisySpec, settings: Settings, layout: str,
             wall = time.perf_counter() - started
             done, steps = q.job_with_steps(db, job.id)
             trace = q.job_trace(db, job.id)
-            calls = [sum(1 for t in trace if t.step_index == s.index) for s in steps
-                     if s.status == "succeeded"]
+            # Model calls only: the checks' rows (the plan against the camera) ask no model.
+            calls = [sum(1 for t in trace if t.step_index == s.index and t.module not in CHECKS)
+                     for s in steps if s.status == "succeeded"]
             rows.append({
                 "layout": layout, "server": server, "product": product,
                 "placement": json.dumps(placement), "status": done.status,

@@ -11,7 +11,7 @@ import numpy as np
 from app.errors import MotionFailed
 from app.sim.ik_goals import IkGoals
 from app.sim.motion import trapezoid_duration, trapezoid_position
-from app.sim.motion_clock import DT
+from app.sim.motion_clock import DT, STILL_CHECK_EVERY
 
 CART_STEP = 0.01  # IK waypoint spacing along straight moves, metres
 CART_SPEED, CART_ACC = 0.20, 1.0  # m/s, m/s^2 for straight tool moves
@@ -48,15 +48,20 @@ class CartesianMoves(IkGoals):
         t0, touched, length, self.moving = self.time, None, 0.0, name
         steps = max(1, math.ceil(total / DT))
         prev, i = qs[0], 0
+        # The line is not collision-checked, so dynamics may be skipped only while the robot
+        # is CLEAR_M from every body (the tip covers at most half that between two looks).
+        others, still = self.everything_else(), False
         for k in range(1, steps + 1):
             s, _ = trapezoid_position(min(k * DT, total), dist, CART_SPEED, CART_ACC)
             x = (s / dist) * n if dist > 0 else n
             i = min(int(x), n - 1)
             q = qs[i] + (qs[i + 1] - qs[i]) * (x - i)
-            self.tick(q, (q - prev) / DT)
+            if (k - 1) % STILL_CHECK_EVERY == 0:
+                still = self.scene_still(others)
+            self.tick(q, (q - prev) / DT, dynamics=not still)
             length += float(np.linalg.norm(q - prev))
             prev = q
-            if stop_on is not None:
+            if stop_on is not None and not still:  # clear of everything, the cup touches none
                 touched = self.cup.touching(stop_on)
                 if touched is not None:
                     break

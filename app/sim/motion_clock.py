@@ -39,8 +39,9 @@ FLUSH_S = 0.075
 # solver's last digits. While every part but the held one is still and the robot is clear of
 # what its planner was told to ignore, a planned joint move needs no dynamics (its path is
 # collision-checked, the held part with it): the arm moves kinematically, carries the held part
-# rigidly, and physics is not stepped, which is most of a job's ticks' cost. Contact (the
-# descent, the grip, the lift, the release) always steps physics.
+# rigidly, and physics is not stepped, which is most of a job's ticks' cost. A straight move
+# (the descent, the lift) does the same while the robot is clear of every body; contact (the
+# grip, the first centimetres of a lift, the release) always steps physics.
 STILL_M_S = 1e-3
 STILL_RAD_S = 1e-2
 STILL_CHECK_EVERY = 12  # ticks between looks while something still moves
@@ -140,9 +141,16 @@ class MotionClock:
             if max(map(abs, lin)) > STILL_M_S or max(map(abs, ang)) > STILL_RAD_S:
                 return False
         robot = [*self._solid_links, *([(held, -1)] if held is not None else [])]
+        table, arm, on_table = self.scene.table, self.arm.body, self.checker.table_ok
         return not any(p.getClosestPoints(body, other, CLEAR_M, linkIndexA=link,
                                           physicsClientId=cid)
-                       for body, link in robot for other in ignored)
+                       for body, link in robot for other in ignored
+                       if not (other == table and body == arm and link in on_table))
+
+    def everything_else(self) -> tuple[int, ...]:
+        """Every body a straight move could touch: the fixtures and the parts not held."""
+        return tuple(b for b in [*self.scene.fixtures, *self.scene.parts.values()]
+                     if b != self.cup.held)
 
     def _track_penetration(self) -> None:
         """Deepest overlap of a robot link or the cup with the scene (the held part excluded).

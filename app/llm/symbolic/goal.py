@@ -27,11 +27,16 @@ module puts the plan together.
 
 from __future__ import annotations
 
+import hashlib
+import json
+from collections import OrderedDict
 from io import BytesIO
+from typing import Any
 
 from PIL import Image, UnidentifiedImageError
 
 from app.errors import BadInput, DecodeFailed
+from app.llm.symbolic.drawing import ocr
 from app.llm.symbolic.drawing.listing import complete_list
 from app.llm.symbolic.drawing.naming import choose_base, name_parts, role_of
 from app.llm.symbolic.drawing.page import (
@@ -75,8 +80,29 @@ def _safety_notes(family: Family, base_name: str | None) -> list[str]:
     return notes
 
 
+# Plans this process decoded, newest last: the drawing's sha256, the task and the text reader
+# in use (the OCR setting and function) -> the plan's JSON. Decoding reads nothing else, and
+# one drawing is often run many times (a bench grid, a product taken apart again, a plan
+# check): its 0.1-0.2 s are spent once per process.
+_DECODED: OrderedDict[tuple[Any, ...], str] = OrderedDict()
+DECODED_KEPT = 32
+
+
 def decode_drawing(image_png: bytes, task: str) -> dict:
     """The plan (module 2 schema) read from a drawing; DecodeFailed says why one cannot be."""
+    key = (hashlib.sha256(image_png).hexdigest(), task, ocr.setting(), ocr.recognise)
+    if key in _DECODED:
+        _DECODED.move_to_end(key)
+        return json.loads(_DECODED[key])  # a copy of its own: callers may change it
+    plan = _decode(image_png, task)
+    _DECODED[key] = json.dumps(plan)
+    if len(_DECODED) > DECODED_KEPT:
+        _DECODED.popitem(last=False)
+    return plan
+
+
+def _decode(image_png: bytes, task: str) -> dict:
+    """decode_drawing's work, uncached."""
     try:
         with Image.open(BytesIO(image_png)) as probe:
             w, h = probe.size

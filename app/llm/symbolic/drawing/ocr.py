@@ -45,7 +45,7 @@ class TextLine:
     conf: float = 0.0
 
 
-def _setting() -> str:
+def setting() -> str:
     """The OCR setting (ACTFLEX_OCR), read afresh: tests and tools switch it per process."""
     return Settings().ocr
 
@@ -53,7 +53,7 @@ def _setting() -> str:
 @lru_cache(maxsize=1)
 def tesseract() -> str | None:
     """Path of the tesseract program, or None when OCR is off or not installed."""
-    if _setting() in ("0", "false", "off", "no"):
+    if setting() in ("0", "false", "off", "no"):
         return None
     return shutil.which("tesseract")
 
@@ -131,7 +131,7 @@ _engines: dict[int, _Engine | None] = {}  # by process id: a forked child makes 
 def engine() -> _Engine | None:
     """The process's in-process engine, or None when OCR is off, ACTFLEX_OCR=cli, or the
     library cannot be loaded (then the program is run per drawing)."""
-    if tesseract() is None or _setting() == "cli":
+    if tesseract() is None or setting() == "cli":
         return None
     pid = os.getpid()
     with _engine_lock:
