@@ -39,9 +39,10 @@ from app.store import queries as q
 from app.store.db import open_database
 
 MODEL = "openai:fake-vlm-7b"
-LAYOUTS = {"paper": None, "plan-entities": {"entities": "plan"},
-           "two-calls": {"entities": "plan", "presence": "perception"},
-           "rehearse": {"rehearse": True}}  # the paper's calls, each action rehearsed first
+PAPER = {"entities": "per_step", "presence": "matching"}  # four calls a step
+LAYOUTS = {"paper": PAPER, "plan-entities": {**PAPER, "entities": "plan"},
+           "two-calls": {"entities": "plan", "presence": "perception"},  # the default
+           "rehearse": {**PAPER, "rehearse": True}}  # the paper's calls, each pick rehearsed
 # The imperfect model: 20 px keypoint noise, a quarter of the keypoints on a wrong
 # object, 15 % broken JSON, 10 % quoted numbers, 10 % one-element lists.
 NOISY = Faults(seed=1, keypoint_noise_px=20, wrong_object=0.25, bad_box=0.1, broken_json=0.15,

@@ -69,11 +69,12 @@ class JobInput:
     # What a failed motion (unreachable, no_path, grip_failed, dropped) does: "fail" ends the
     # job, "continue" records the step as failed and goes on (setting step_failure_policy).
     on_motion_failure: str = "fail"
-    # Fewer model calls (job option `pipeline`): "plan" takes each step's entity from the
+    # Model calls a step (job option `pipeline`): "plan" takes each step's entity from the
     # decoded plan instead of the entity module; "perception" judges presence by the
-    # perception answer (and the image) instead of a separate matching call.
-    entities: str = "per_step"
-    presence: str = "matching"
+    # perception answer (and the image) instead of a separate matching call. The paper's
+    # layout ("per_step", "matching") asks both every step.
+    entities: str = "plan"
+    presence: str = "perception"
     # Episodic memory (job option pipeline.memory): past steps of this robot on the same part;
     # None: nothing is recalled (the jobs layer then stores nothing either).
     memory: Memory | None = None

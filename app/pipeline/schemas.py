@@ -48,12 +48,13 @@ class Action(BaseModel):
 
 
 class PipelineOptions(BaseModel):
-    """How many model calls a step makes (job option `pipeline`); the paper's layout by default.
+    """How many model calls a step makes (job option `pipeline`): two by default (perception
+    and action); the paper's four with {"entities": "per_step", "presence": "matching"}.
 
-    entities: "per_step" asks the entity module each step; "plan" reads the step's part off the
-    decoded plan (its components carry name and colour) and asks only when a step names none.
-    presence: "matching" asks the matching module whether the part is in view; "perception"
-    lets the perception answer (and the image) say so, saving that call.
+    entities: "plan" (the default) reads the step's part off the decoded plan (its components
+    carry name and colour) and asks the entity module only when a step names none; "per_step"
+    asks it every step. presence: "perception" (the default) lets the perception answer (and
+    the image) say whether the part is in view; "matching" asks the matching module first.
     memory: true (the default) recalls past steps of the robot on the same part (a grip that
     worked is tried first) and keeps each finished step as an experience; false reads and
     writes nothing, for comparisons.
@@ -68,8 +69,8 @@ class PipelineOptions(BaseModel):
 
     model_config = ConfigDict(extra="forbid")
 
-    entities: Literal["per_step", "plan"] = "per_step"
-    presence: Literal["matching", "perception"] = "matching"
+    entities: Literal["per_step", "plan"] = "plan"
+    presence: Literal["matching", "perception"] = "perception"
     memory: bool = True
     rehearse: bool = False
     reconcile: Literal["amend", "off"] = "amend"

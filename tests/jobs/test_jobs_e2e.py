@@ -60,13 +60,12 @@ def test_sb_job_succeeds_with_parts_at_the_deposit(server, sb_drawing, placement
 
         trace = c.get(f"/api/jobs/{job_id}/trace").json()
         order = [(t["step_index"], t["module"]) for t in trace]
-        # The camera's check of the plan before the first step and after each one
-        # (module reconcile) sits between the model calls.
+        # Two model calls a step by default (the part from the plan, its presence from
+        # perception); the camera's check of the plan before the first step and after each
+        # one (module reconcile) sits between them.
         assert order == [(None, "goal"), (None, "reconcile"),
-                         (0, "entity"), (0, "matching"), (0, "perception"), (0, "action"),
-                         (0, "reconcile"),
-                         (1, "entity"), (1, "matching"), (1, "perception"), (1, "action"),
-                         (1, "reconcile")]
+                         (0, "perception"), (0, "action"), (0, "reconcile"),
+                         (1, "perception"), (1, "action"), (1, "reconcile")]
         for row in trace:
             assert row["prompt"] and row["raw_response"] and row["ok"]
             assert row["provider"] == ("camera" if row["module"] == "reconcile"

@@ -51,8 +51,13 @@ def server(server_factory, models):
                           ACTFLEX_MODEL_BACKOFF_S="0.1", ACTFLEX_MODEL_PROBE_TIMEOUT_S="1")
 
 
+# The paper's four calls a step, so that every module's request goes over the wire.
+PAPER_LAYOUT = json.dumps({"entities": "per_step", "presence": "matching"})
+
+
 def submit(client: httpx.Client, drawing: bytes, models: dict[str, str]) -> str:
-    form = {"task": TASK, "robot": "panda", "scene": "SB", "models": json.dumps(models)}
+    form = {"task": TASK, "robot": "panda", "scene": "SB", "models": json.dumps(models),
+            "pipeline": PAPER_LAYOUT}
     response = client.post("/api/jobs", data=form,
                            files={"cad_image": ("sb.png", drawing, "image/png")})
     assert response.status_code == 202, response.text

@@ -86,7 +86,8 @@ def test_a_plugin_provider_runs_a_whole_job(plugin, tmp_path, caplog):
     import counting_plugin
     before = counting_plugin.CountingProvider.calls
     result = run_one(db, settings, registry, "SB", {}, models={"entity": "counting:any",
-                                                             "action": "counting:any"})
+                                                             "action": "counting:any"},
+                     pipeline={"entities": "per_step"})  # the entity module asked each step
     assert result["status"] == "succeeded", result
     assert counting_plugin.CountingProvider.calls - before == 4  # entity and action, two steps
     job = q.list_jobs(db, limit=1)[0]
