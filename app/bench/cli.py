@@ -151,6 +151,12 @@ def _memory(args: argparse.Namespace) -> None:
     print(f"wrote memory.csv in {spec.out}", file=sys.stderr)
 
 
+def _worker_memory(args: argparse.Namespace) -> None:
+    from app.bench.worker_memory import run, summary
+
+    print(summary(run(args.jobs, args.realism, args.product, Path(args.out))))
+
+
 def _rehearsal(args: argparse.Namespace) -> None:
     from app.bench.grid import parse_placements
     from app.bench.rehearsal import RehearsalSpec, format_table, run_rehearsal_bench
@@ -191,6 +197,7 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     _access_parser(kinds)
     _store_parser(kinds)
     _memory_parser(kinds)
+    _worker_memory_parser(kinds)
     _rehearsal_parser(kinds)
     _features_parser(kinds)
 
@@ -331,6 +338,18 @@ def _memory_parser(kinds: argparse._SubParsersAction) -> None:
     memory.add_argument("--robot", default="panda")
     memory.add_argument("--out", default="bench-memory", help="where memory.csv goes")
     memory.set_defaults(func=_memory)
+
+
+def _worker_memory_parser(kinds: argparse._SubParsersAction) -> None:
+    """`actflex bench worker-memory`."""
+    parser = kinds.add_parser("worker-memory", help="one worker's resident memory over many "
+                              "jobs in a row (the service's worker loop in this process)")
+    parser.add_argument("--jobs", type=int, default=300)
+    parser.add_argument("--realism", default="realistic", help="none, mild, realistic, harsh")
+    parser.add_argument("--product", default="SB")
+    parser.add_argument("--out", default="bench-worker-memory",
+                        help="where worker_memory.csv goes")
+    parser.set_defaults(func=_worker_memory)
 
 
 def _order_arguments(parser: argparse.ArgumentParser, orders: list[str], default: str,

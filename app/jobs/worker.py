@@ -6,6 +6,8 @@ SIGTERM asks it to stop: the running job is handed back to the queue at the next
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import gc
 import logging
 import os
@@ -27,6 +29,30 @@ from app.store.db import Database, libpq_dsn, open_database
 from app.store.stop_line import StopRelay, line_for
 
 log = logging.getLogger(__name__)
+
+
+def _libc() -> ctypes.CDLL | None:
+    """The C library, where it has glibc's malloc_trim; None elsewhere."""
+    name = ctypes.util.find_library("c")
+    try:
+        libc = ctypes.CDLL(name) if name else None
+    except OSError:
+        return None
+    return libc if libc is not None and hasattr(libc, "malloc_trim") else None
+
+
+_LIBC = _libc()
+
+
+def give_back_freed_memory() -> None:
+    """Return the heap pages a finished job freed to the system (glibc's malloc_trim).
+
+    The allocator keeps freed memory for reuse, in every thread's arena: a worker's resident
+    size after a realistic-camera job was ~285 MiB with ~85 MiB of it free (measured: 201 MiB
+    after the trim), and the next job's peaks reuse it anyway.
+    """
+    if _LIBC is not None:
+        _LIBC.malloc_trim(0)
 
 
 def worker_id() -> str:
@@ -82,6 +108,7 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
             # maps); the collector's oldest generation runs too seldom to free them, so a
             # worker grew by hundreds of MiB over tens of jobs. Collect once per job.
             gc.collect()
+            give_back_freed_memory()
             done += 1
             beat.job_id, beat.jobs_done = None, done
     finally:

@@ -4,8 +4,11 @@ generation next runs (before, realistic-camera jobs grew a worker by about 7 MiB
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+
 from app.config import Settings
-from app.jobs.worker import serve_forever
+from app.jobs.worker import give_back_freed_memory, serve_forever
 from app.sim.cad import render_exploded
 from app.sim.products import PRODUCTS
 from app.store import queries as q
@@ -39,3 +42,19 @@ def test_realistic_jobs_do_not_grow_a_worker(tmp_path):
     grown = _rss_mib() - settled
     assert grown < 30, f"the worker grew {grown:.0f} MiB over 10 jobs"
     db.dispose()
+
+
+def test_freed_heap_goes_back_to_the_system():
+    libc = ctypes.CDLL(ctypes.util.find_library("c"))
+    libc.malloc.restype = ctypes.c_void_p
+    libc.free.argtypes = [ctypes.c_void_p]
+    before = _rss_mib()
+    blocks = [libc.malloc(4096) for _ in range(40_000)]  # 160 MiB in blocks under mmap's
+    for block in blocks:
+        ctypes.memset(block, 1, 4096)  # touched, so resident
+    for block in blocks:
+        libc.free(block)
+    held = _rss_mib()
+    give_back_freed_memory()
+    assert held - before > 100  # freed, but kept by the allocator
+    assert _rss_mib() - before < 40, "malloc_trim gave back too little"
