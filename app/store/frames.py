@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy import func
+from sqlalchemy import func, insert
 from sqlmodel import select
 
 from app.store.engines import Database
@@ -21,14 +21,17 @@ def add_scene_frames(db: Database, job_id: str, owner: str, step_index: int | No
         owned_job(s, job_id, owner)
         last = s.exec(select(func.max(SceneFrame.seq)).where(SceneFrame.job_id == job_id)).one()
         seq = last or 0
+        rows = []
         for frame in frames:
             seq += 1
             data = {k: v for k, v in frame.items() if k != "t"}
             wall = getattr(frame, "wall", None)  # app.sim.primitives.SceneFrame
             if wall is not None:
                 data["wall"] = wall
-            s.add(SceneFrame(job_id=job_id, step_index=step_index, seq=seq,
-                             sim_time=float(frame["t"]), data=data))
+            rows.append({"job_id": job_id, "step_index": step_index, "seq": seq,
+                         "sim_time": float(frame["t"]), "data": data})
+        if rows:  # one multi-row INSERT: the ORM's unit of work per frame cost ~4 ms a batch
+            s.execute(insert(SceneFrame), rows)
         return seq
 
 
