@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -12,6 +13,9 @@ import pybullet as p
 
 from app.pipeline.cell import Frame
 from app.sim.sensor import Sensor
+
+if TYPE_CHECKING:
+    from app.sim.backdrop import Backdrop
 
 
 @dataclass(frozen=True)
@@ -54,6 +58,7 @@ class Camera:
         self.cid = cid
         self.spec = spec or CameraSpec()
         self.sensor = sensor
+        self.backdrop: Backdrop | None = None  # the table, drawn once (app.sim.backdrop)
         self.renders = 0  # frames rendered so far: the sensor's noise stream per frame
         s = self.spec
         self.eye = np.asarray(s.eye, float)
@@ -69,6 +74,21 @@ class Camera:
                                             physicsClientId=cid)
         self.proj = p.computeProjectionMatrixFOV(s.fov_deg, s.width / s.height, s.near, s.far,
                                                  physicsClientId=cid)
+
+    def _light(self) -> dict:
+        """getCameraImage's light arguments: passed only when they differ from the renderer's
+        default, since TinyRenderer keeps the last light a client was given."""
+        return self.sensor.light if self.sensor is not None and self.sensor.light else {}
+
+    def _grab(self, cid: int) -> tuple[np.ndarray, np.ndarray]:
+        """What this camera's view shows in client `cid`: colour (uint8) and z-buffer."""
+        s, n = self.spec, self.spec.supersample
+        w, h = s.width * n, s.height * n
+        _, _, rgba, zbuf, _ = p.getCameraImage(
+            w, h, self.view, self.proj, renderer=p.ER_TINY_RENDERER,
+            flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=cid, **self._light())
+        return (np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3],
+                np.asarray(zbuf, dtype=np.float32).reshape(h, w))
 
     def intrinsics(self) -> np.ndarray:
         """K from the projection matrix; v points down the image."""
@@ -101,15 +121,11 @@ class Camera:
     def render(self) -> Frame:
         """One RGB-D frame: uint8 colour, float32 metric depth along the optical axis."""
         s, n = self.spec, self.spec.supersample
-        w, h = s.width * n, s.height * n
-        # The light is passed only when it differs from the renderer's default: TinyRenderer
-        # keeps the last light a client was given, so a default cell never sets one.
-        light = self.sensor.light if self.sensor is not None and self.sensor.light else {}
-        _, _, rgba, zbuf, _ = p.getCameraImage(
-            w, h, self.view, self.proj, renderer=p.ER_TINY_RENDERER,
-            flags=p.ER_NO_SEGMENTATION_MASK, physicsClientId=self.cid, **light)
-        rgb = np.asarray(rgba, dtype=np.uint8).reshape(h, w, 4)[:, :, :3]
-        zbuf = np.asarray(zbuf, dtype=np.float64).reshape(h, w)
+        if self.backdrop is not None and not self._light().get("shadow"):
+            rgb, zbuf = self.backdrop.under(self, self._grab)
+        else:  # a shadow falls on the table, which then differs from frame to frame
+            rgb, zbuf = self._grab(self.cid)
+        zbuf = zbuf.astype(np.float64)
         # Invert the OpenGL perspective depth mapping to distance along the optical axis.
         depth = s.far * s.near / (s.far - (s.far - s.near) * zbuf)
         depth[zbuf >= 1.0] = math.inf

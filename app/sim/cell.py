@@ -16,6 +16,7 @@ import pybullet as p
 
 from app.pipeline.cell import CellInfo
 from app.sim.arm import Arm
+from app.sim.backdrop import table_backdrop
 from app.sim.camera import Camera, CameraSpec
 from app.sim.cell_actions import CellActions
 from app.sim.cell_changes import SceneChanges
@@ -114,7 +115,8 @@ class SimCell(CellActions, SceneChanges):
         self.scene.parts = add_parts(cid, product, built, self.part_rgb)
         self.scene.no_seal = {pt.id: pt.no_seal_radius for pt in product.parts
                               if pt.no_seal_radius > 0}
-        self.table_top = dress_table(cid, table, self.realism.table_look())
+        self.table_look = self.realism.table_look()
+        self.table_top = dress_table(cid, table, self.table_look)
         self.marker = add_marker(cid, self._marker_xy(), self.template.base_pose.rpy[2])
 
     def _build_robot(self) -> None:
@@ -137,6 +139,8 @@ class SimCell(CellActions, SceneChanges):
             eye=(dx, dy - 0.25, 0.9), target=(dx, dy, 0.0), width=240, height=180,
             fov_deg=45.0), sensor=real.sensor("deposit"),
             pose_error=real.camera_error("deposit"))
+        backdrop = table_backdrop(self.cid, self.scene.table, self.table_top, self.table_look)
+        self.camera.backdrop = self.deposit_camera.backdrop = backdrop
 
     def _build_clutter(self, built: Placement) -> None:
         """The distractors (none without realism), and the names collisions give each body."""

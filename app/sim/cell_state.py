@@ -11,6 +11,7 @@ import pybullet as p
 
 from app.errors import BadInput
 from app.pipeline.cell import Frame
+from app.sim.appearance import TableLook
 from app.sim.arm import Arm
 from app.sim.camera import Camera
 from app.sim.clutter import ClutterItem
@@ -41,6 +42,7 @@ class CellState:
     cid: int
     scene: Scene
     table_top: Any
+    table_look: TableLook | None
     marker: int
     arm: Arm
     cup: VacuumCup
