@@ -15,16 +15,12 @@ import hashlib
 from collections import OrderedDict
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import TYPE_CHECKING
 
 import numpy as np
 import pybullet as p
 
 from app.sim.appearance import TableLook
 from app.sim.world import add_table, dress_table
-
-if TYPE_CHECKING:
-    from app.sim.camera import Camera
 
 Grab = Callable[[int], tuple[np.ndarray, np.ndarray]]  # client id -> (rgb, z-buffer)
 # Drawn tables this process kept, newest last: a cell without realism draws the same table
@@ -42,19 +38,18 @@ class Backdrop:
         # Each body's colour as built: restored after every frame.
         self._rgba = [tuple(p.getVisualShapeData(b, physicsClientId=cid)[0][7]) for b in bodies]
 
-    def under(self, camera: Camera, grab: Grab) -> tuple[np.ndarray, np.ndarray]:
-        """The camera's frame (rgb, z-buffer): the cell without these bodies over them."""
-        table_rgb, table_z = self._drawn(camera, grab)
+    def under(self, view: tuple, grab: Grab) -> tuple[np.ndarray, np.ndarray]:
+        """A camera's frame (rgb, z-buffer): the cell without these bodies over them. `view`
+        is everything that decides what the camera sees of them (pose, optics, light)."""
+        table_rgb, table_z = self._drawn(view, grab)
         with self._hidden():
             rgb, zbuf = grab(self.cid)
         nearer = zbuf < table_z
         return np.where(nearer[..., None], rgb, table_rgb), np.minimum(zbuf, table_z)
 
-    def _drawn(self, camera: Camera, grab: Grab) -> tuple[np.ndarray, np.ndarray]:
+    def _drawn(self, view: tuple, grab: Grab) -> tuple[np.ndarray, np.ndarray]:
         """These bodies alone as the camera sees them, drawn once per camera and look."""
-        key = (self.key, tuple(camera.view), tuple(camera.proj),
-               tuple(sorted((k, str(v)) for k, v in camera._light().items())),
-               camera.spec.width, camera.spec.height, camera.spec.supersample)
+        key = (self.key, *view)
         if key in _DRAWN:
             _DRAWN.move_to_end(key)
             return _DRAWN[key]

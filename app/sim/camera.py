@@ -5,17 +5,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 import pybullet as p
 
 from app.pipeline.cell import Frame
+from app.sim.backdrop import Backdrop
 from app.sim.sensor import Sensor
-
-if TYPE_CHECKING:
-    from app.sim.backdrop import Backdrop
 
 
 @dataclass(frozen=True)
@@ -80,6 +77,12 @@ class Camera:
         default, since TinyRenderer keeps the last light a client was given."""
         return self.sensor.light if self.sensor is not None and self.sensor.light else {}
 
+    def _seen_as(self) -> tuple:
+        """What decides how this camera sees a still body: its pose, optics and light."""
+        s = self.spec
+        return (tuple(self.view), tuple(self.proj), s.width, s.height, s.supersample,
+                tuple(sorted((k, str(v)) for k, v in self._light().items())))
+
     def _grab(self, cid: int) -> tuple[np.ndarray, np.ndarray]:
         """What this camera's view shows in client `cid`: colour (uint8) and z-buffer."""
         s, n = self.spec, self.spec.supersample
@@ -122,7 +125,7 @@ class Camera:
         """One RGB-D frame: uint8 colour, float32 metric depth along the optical axis."""
         s, n = self.spec, self.spec.supersample
         if self.backdrop is not None and not self._light().get("shadow"):
-            rgb, zbuf = self.backdrop.under(self, self._grab)
+            rgb, zbuf = self.backdrop.under(self._seen_as(), self._grab)
         else:  # a shadow falls on the table, which then differs from frame to frame
             rgb, zbuf = self._grab(self.cid)
         zbuf = zbuf.astype(np.float64)
