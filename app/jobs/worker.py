@@ -71,7 +71,10 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
     log.info("worker %s polling %s", owner, settings.database_url)
     beat = WorkerHeartbeat(db, owner, settings.heartbeat_seconds)
     beat.start()
-    gc.freeze()  # what start-up made lives as long as the worker: the per-job collection skips it
+    # What start-up made lives as long as the worker: frozen, the per-job collection skips it.
+    # Garbage first, or whatever start-up (or an earlier call) dropped in cycles stays forever.
+    gc.collect()
+    gc.freeze()
     # A PostgreSQL store's stops may come from an API on another host: relay them to this
     # machine's stop line, which the job's heartbeat watches.
     relay = StopRelay(libpq_dsn(db.url), line_for(settings.database_url, settings.stop_dir)) \
