@@ -26,7 +26,7 @@ Grab = Callable[[int], tuple[np.ndarray, np.ndarray]]  # client id -> (rgb, z-bu
 # Drawn tables this process kept, newest last: a cell without realism draws the same table
 # from the same camera in every job.
 _DRAWN: OrderedDict[tuple, tuple[np.ndarray, np.ndarray]] = OrderedDict()
-DRAWN_KEPT = 8
+DRAWN_KEPT = 4  # two cameras, two looks: with realism a job's camera is its own
 
 
 class Backdrop:
