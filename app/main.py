@@ -21,6 +21,7 @@ from app.api import (
     jobs,
     knowledge,
     memories,
+    metrics,
     models,
     robots,
     scenes,
@@ -93,6 +94,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                            dependencies=[Depends(access.require(write_role))],
                            responses={**access.REFUSALS,
                                       **(access.THROTTLED if module is jobs else {})})
+    # Prometheus scrapes /metrics, outside /api: a read, so any key once keys exist.
+    app.include_router(metrics.router, dependencies=[Depends(access.require("operator"))],
+                       responses=access.REFUSALS)
     access.install(app, settings)
     add_docs(app)
     if STATIC_DIR.is_dir():
