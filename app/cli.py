@@ -4,7 +4,6 @@ benchmark."""
 from __future__ import annotations
 
 import argparse
-import logging
 import os
 import re
 import signal
@@ -16,6 +15,7 @@ from pathlib import Path
 def _serve(args: argparse.Namespace) -> None:
     import uvicorn
 
+    from app import logs
     from app.config import Settings
     from app.main import create_app
 
@@ -24,8 +24,10 @@ def _serve(args: argparse.Namespace) -> None:
     settings = Settings(**overrides)
     _db_upgrade_quietly(settings)
     _check_bind(settings)
+    logs.setup(settings.log_format, settings.log_level)
+    # log_config=None: uvicorn's own loggers (access lines included) go through app/logs.py.
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port,
-                log_level="info")
+                log_level=settings.log_level.lower(), log_config=None)
 
 
 def _db_upgrade_quietly(settings) -> None:  # type: ignore[no-untyped-def]
@@ -124,18 +126,20 @@ def _keys(args: argparse.Namespace) -> None:
 
 
 def _worker(args: argparse.Namespace) -> None:
+    from app import logs
     from app.config import Settings
     from app.jobs.executor import serve_processes
     from app.jobs.worker import serve_forever
 
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s worker %(message)s")
+    settings = Settings()
+    logs.setup(settings.log_format, settings.log_level)
     stopping = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stopping.set())
     signal.signal(signal.SIGINT, lambda *_: stopping.set())
     if args.concurrency > 1:
-        serve_processes(Settings(), args.concurrency, stopping)
+        serve_processes(settings, args.concurrency, stopping)
     else:
-        serve_forever(Settings(), stopping)
+        serve_forever(settings, stopping)
 
 
 def _render_cad(args: argparse.Namespace) -> None:

@@ -22,6 +22,10 @@ class Settings(BaseSettings):
     workers: int = 1  # worker processes the API starts; 0 runs none (use `actflex worker`)
     worker_nice: int = 10  # scheduling niceness added to worker processes
     viser_port: int = 8080  # the 3D view (viser), hosted by the API on `host`; 0 turns it off
+    # Log lines on stderr (app/logs.py): "text", or "json" (one object a line, with the job,
+    # step, worker and request ids); the level by name.
+    log_format: Literal["text", "json"] = "text"
+    log_level: Literal["DEBUG", "INFO", "WARNING", "ERROR"] = "INFO"
 
     # Who may reach the API (see app/trust.py). With no API key in the store the service is
     # open, and then only on a loopback address. Host names (besides the loopback ones, this

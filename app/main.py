@@ -30,7 +30,7 @@ from app.api import (
 )
 from app.api.decoding import DecodePool
 from app.api.docs import add_docs
-from app.api.limits import BodySizeLimit, refuse_invalid_utf8
+from app.api.limits import BodySizeLimit, RequestIds, refuse_invalid_utf8
 from app.api.problems import add_error_handlers
 from app.api.stopping import StopDesk
 from app.config import Settings, get_settings
@@ -103,6 +103,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
     # The limit wraps everything, so an oversized body is refused before any parsing.
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_upload_bytes + 64 * 1024)
+    app.add_middleware(RequestIds)  # outermost: a refused request has its id too
     return app
 
 

@@ -24,10 +24,10 @@ FORBIDDEN = {
               "app.viz", *WEB),
     "vision": ("app.", *WEB, "pybullet"),
 }
-# The modules beside the packages: settings and errors import nothing of the app, the trust
-# rules only those two.
+# The modules beside the packages: settings, errors, paths and log lines import nothing of
+# the app, the trust rules only settings and errors.
 MODULES = {"config.py": ("app.",), "errors.py": ("app.",), "trust.py": ("app.",),
-           "paths.py": ("app.",)}
+           "paths.py": ("app.",), "logs.py": ("app.",)}
 # The sim implements the cell interface and action schema that the pipeline owns.
 ALLOWED = {"sim": ("app.pipeline.cell", "app.pipeline.schemas"), "vision": ("app.vision",),
            "trust.py": ("app.config", "app.errors")}

@@ -1,5 +1,5 @@
 """Request limits: a middleware that refuses bodies over the upload limit with 413, and strict
-UTF-8 in form fields.
+UTF-8 in form fields; and the middleware that gives each request its id for the logs.
 
 Starlette reads any body size by default. This checks Content-Length up front and also counts
 the bytes of chunked bodies as they stream, so an oversized upload is cut off before it is
@@ -9,8 +9,12 @@ parsed or stored.
 from __future__ import annotations
 
 import json
+import re
+import uuid
 
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
+
+from app import logs
 
 
 class BodyTooLarge(Exception):
@@ -95,3 +99,27 @@ def refuse_invalid_utf8() -> None:
         return bytes(src).decode(codec)
 
     formparsers._user_safe_decode = strict  # type: ignore[attr-defined]
+
+
+_REQUEST_ID = re.compile(r"[A-Za-z0-9._-]{1,64}")
+
+
+class RequestIds(HttpMiddleware):
+    """Each request's id: the caller's X-Request-ID when it is a plain token, else a new one;
+    set for the log lines of the request (app/logs.py) and sent back as X-Request-ID."""
+
+    async def http(self, scope: Scope, receive: Receive, send: Send) -> None:
+        given = dict(scope.get("headers") or []).get(b"x-request-id", b"").decode("latin-1")
+        request_id = given if _REQUEST_ID.fullmatch(given) else uuid.uuid4().hex[:16]
+        token = logs.REQUEST.set(request_id)
+
+        async def send_with_id(message: Message) -> None:
+            if message["type"] == "http.response.start":
+                message = {**message, "headers": [*message.get("headers", []),
+                                                  (b"x-request-id", request_id.encode())]}
+            await send(message)
+
+        try:
+            await self.app(scope, receive, send_with_id)
+        finally:
+            logs.REQUEST.reset(token)

@@ -3,8 +3,6 @@ a memory probe."""
 
 from __future__ import annotations
 
-import logging
-
 from app.bench.memory import peak_rss_mb
 from app.config import Settings
 from app.jobs.executor import LocalExecutor
@@ -12,10 +10,10 @@ from app.jobs.worker import process_main
 
 
 def bench_worker_main(settings_json: str) -> None:
-    """The service's worker, logging warnings only so its lines do not break the progress bar
-    (the first logging setup wins)."""
-    logging.basicConfig(level=logging.WARNING, format="%(asctime)s worker %(message)s")
-    process_main(settings_json)
+    """The service's worker, logging warnings only so its lines do not break the progress
+    bar."""
+    settings = Settings.model_validate_json(settings_json)
+    process_main(settings.model_copy(update={"log_level": "WARNING"}).model_dump_json())
 
 
 class WorkerPool(LocalExecutor):

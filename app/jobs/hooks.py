@@ -8,6 +8,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from app import logs
 from app.errors import Cancelled, LeaseLost, PauseRequested, SafetyStop, WorkerStopping
 from app.jobs.heartbeat import Heartbeat
 from app.jobs.memory import JobMemory
@@ -118,6 +119,7 @@ class StoreHooks:
     def step_started(self, index: int, text: str) -> None:
         self.store_frames(index)
         self.step = self.heartbeat.step = index
+        logs.STEP.set(index)
         q.update_step(self.db, self.job_id, self.owner, index, status="running",
                       started_at=time.time(), reason=None, error=None,
                       event=("step.started", {"text": text}))

@@ -19,6 +19,7 @@ import uuid
 
 from sqlalchemy.exc import DBAPIError
 
+from app import logs
 from app.config import Settings
 from app.jobs.results import LOST
 from app.jobs.runner import run_job
@@ -80,6 +81,7 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
     db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
     registry = build_registry(settings, recorded=lambda job_id: q.recorded_calls(db, job_id))
     owner = worker_id()
+    named = logs.WORKER.set(owner)
     done = 0
     log.info("worker %s polling %s", owner, settings.database_url)
     beat = WorkerHeartbeat(db, owner, settings.heartbeat_seconds)
@@ -111,6 +113,7 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
                 stopping.wait(settings.poll_seconds)
                 continue
             beat.job_id = job.id
+            job_context = logs.JOB.set(job.id)
             try:
                 status = run_job(db, settings, registry, job, owner, stopping)
             except DBAPIError as exc:
@@ -119,7 +122,9 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
                 log.warning("job %s: store unavailable while ending it (%s); it will be "
                             "reclaimed", job.id, str(exc).splitlines()[0])
                 status = LOST
-            log.info("job %s -> %s", job.id, status)
+            log.info("job %s -> %s", job.id, status, extra={"status": status})
+            logs.JOB.reset(job_context)
+            logs.STEP.set(None)
             # A job leaves reference cycles that hold large native buffers (frames, depth
             # maps); the collector's oldest generation runs too seldom to free them, so a
             # worker grew by hundreds of MiB over tens of jobs. Collect once per job.
@@ -128,6 +133,7 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
             done += 1
             beat.job_id, beat.jobs_done = None, done
     finally:
+        logs.WORKER.reset(named)
         beat.stop()
         if relay is not None:
             relay.stop()
@@ -168,8 +174,8 @@ class WorkerHeartbeat(threading.Thread):
 
 def process_main(settings_json: str) -> None:
     """Entry point of a worker process started by the API (settings passed as JSON)."""
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s worker %(message)s")
     settings = Settings.model_validate_json(settings_json)
+    logs.setup(settings.log_format, settings.log_level)
     # Workers yield the CPU to the API process, so reads stay fast while jobs run (p99 of job
     # reads with 4 jobs on 2 cores: 62 ms at equal priority, 30 ms niced).
     os.nice(settings.worker_nice)

@@ -3,8 +3,10 @@ and read back in order. The event types themselves are in `events.py`."""
 
 from __future__ import annotations
 
+import logging
 import time
 
+from sqlalchemy import event as sa_event
 from sqlalchemy import func
 from sqlalchemy import text as sql
 from sqlmodel import Session, select
@@ -15,6 +17,7 @@ from app.store.retry import make_restart_safe
 from app.store.shared import on_postgres
 from app.store.tables import Event
 
+log = logging.getLogger(__name__)
 # The channel PostgreSQL notifies (payload: the job id) when a job's events change.
 EVENTS_CHANNEL = "actflex_events"
 
@@ -36,7 +39,23 @@ def add_event(s: Session, job_id: str, type_: str, data: dict | None = None) -> 
         last = s.exec(select(func.max(Event.seq)).where(Event.job_id == job_id)).one()
     seq = (last or 0) + 1
     s.add(Event(job_id=job_id, seq=seq, type=type_, data=data or {}, created_at=time.time()))
+    _log_at_commit(s, job_id, seq, type_)
     return seq
+
+
+def _log_at_commit(s: Session, job_id: str, seq: int, type_: str) -> None:
+    """One log line per event, once its transaction has committed (a rolled-back or retried
+    transaction logs nothing of its own)."""
+    pending = s.info.setdefault("events_to_log", [])
+    if not pending:
+        sa_event.listen(s, "after_commit", _log_committed, once=True)
+    pending.append((job_id, seq, type_))
+
+
+def _log_committed(s: Session) -> None:
+    for job_id, seq, type_ in s.info.pop("events_to_log", []):
+        log.info("event %s of job %s", type_, job_id,
+                 extra={"event": type_, "seq": seq, "job_id": job_id})
 
 
 def add_job_event(db: Database, job_id: str, type_: str, data: dict | None = None) -> int:
