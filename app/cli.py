@@ -219,6 +219,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_service_commands(sub)
     _add_store_commands(sub)
     _add_drawing_commands(sub)
+    from app.client import add_client_commands  # the terminal client of a running server
+
+    add_client_commands(sub)
     from app.bench.cli import add_bench_parser  # light: its handlers import lazily
 
     add_bench_parser(sub)

@@ -27,7 +27,8 @@ FORBIDDEN = {
 # The modules beside the packages: settings, errors, paths and log lines import nothing of
 # the app, the trust rules only settings and errors.
 MODULES = {"config.py": ("app.",), "errors.py": ("app.",), "trust.py": ("app.",),
-           "paths.py": ("app.",), "logs.py": ("app.",)}
+           "paths.py": ("app.",), "logs.py": ("app.",),
+           "client.py": ("app.",)}  # the terminal client knows the service by HTTP alone
 # The sim implements the cell interface and action schema that the pipeline owns.
 ALLOWED = {"sim": ("app.pipeline.cell", "app.pipeline.schemas"), "vision": ("app.vision",),
            "trust.py": ("app.config", "app.errors")}
