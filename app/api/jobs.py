@@ -9,11 +9,12 @@ from collections.abc import AsyncIterator
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, Literal
 
-from fastapi import APIRouter, Depends, File, Form, Header, Query, Request, UploadFile
+from fastapi import APIRouter, Depends, File, Form, Header, Query, Request, Response, UploadFile
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, Field
 from starlette.concurrency import run_in_threadpool
 
+from app.api import pages
 from app.api.access import actor, submitter
 from app.api.deps import MAX_ROW_ID, AfterSeq, DbDep, RegistryDep, SettingsDep
 from app.api.schemas import ErrorBody, JobCreated, JobPublic, TraceRecord, error_responses
@@ -68,11 +69,25 @@ async def create_job(db: DbDep, settings: SettingsDep, registry: RegistryDep,
     return JobCreated(id=job.id, status=job.status)
 
 
-@router.get("", response_model=list[JobPublic])
-def list_jobs(db: DbDep, limit: int = Query(50, ge=1, le=500),
-              status: str | None = None) -> list[JobPublic]:
-    """The newest jobs first, without their steps (their outcome from step counts)."""
-    jobs = q.list_jobs(db, limit=limit, status=status)
+@router.get("", response_model=list[JobPublic], responses=error_responses(422))
+def list_jobs(db: DbDep, response: Response, limit: int = Query(50, ge=1, le=500),
+              status: str | None = None, robot: str | None = None, scene: str | None = None,
+              submitted_by: str | None = None,
+              since: float | None = Query(None, description="created at or after (Unix s)"),
+              cursor: str | None = Query(None, max_length=200,
+                                         description="X-Next-Cursor of the page before")
+              ) -> list[JobPublic]:
+    """The newest jobs first, without their steps (their outcome from step counts); each
+    filter given narrows the list. A page that may have more after it says where they start
+    in `X-Next-Cursor` (and a `Link` with rel="next"); `X-Total-Count` counts them all."""
+    only = q.JobFilter(status=status, robot=robot, scene=scene, submitted_by=submitted_by,
+                       since=since)
+    jobs = q.list_jobs(db, limit=limit, only=only, before=pages.read_cursor(cursor))
+    response.headers["X-Total-Count"] = str(q.count_jobs(db, only))
+    if len(jobs) == limit:
+        nxt = pages.make_cursor(jobs[-1].created_at, jobs[-1].id)
+        response.headers["X-Next-Cursor"] = nxt
+        response.headers["Link"] = f'</api/jobs?{pages.query_with(only, limit, nxt)}>; rel="next"'
     counts = q.step_status_counts(db, [j.id for j in jobs])
     return [JobPublic.of(j, counts=counts.get(j.id, {})) for j in jobs]
 

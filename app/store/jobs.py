@@ -5,9 +5,10 @@ from __future__ import annotations
 
 import math
 import uuid
-from typing import NamedTuple
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
-from sqlalchemy import func
+from sqlalchemy import func, tuple_
 from sqlmodel import Session, select
 
 from app.errors import NotFound, QueueFull
@@ -80,13 +81,43 @@ def get_job(db: Database, job_id: str) -> Job:
     return get_row(db, Job, job_id, "job")
 
 
-def list_jobs(db: Database, *, limit: int = 50, status: str | None = None) -> list[Job]:
-    """The newest jobs first."""
+@dataclass
+class JobFilter:
+    """Which jobs a list holds: each field given narrows it (`since`: created at or after)."""
+
+    status: str | None = None
+    robot: str | None = None
+    scene: str | None = None
+    submitted_by: str | None = None
+    since: float | None = None
+
+    def where(self) -> list[Any]:
+        """The SQL conditions."""
+        out: list[Any] = [getattr(Job, name) == value for name, value in (
+            ("status", self.status), ("robot", self.robot), ("scene", self.scene),
+            ("submitted_by", self.submitted_by)) if value is not None]
+        if self.since is not None:
+            out.append(Job.created_at >= self.since)
+        return out
+
+
+def list_jobs(db: Database, *, limit: int = 50, status: str | None = None,
+              only: JobFilter | None = None, before: tuple[float, str] | None = None
+              ) -> list[Job]:
+    """The newest jobs first (ties by id); `before` (created_at, id): the page after that job."""
+    only = only or JobFilter(status=status)
     with db.read() as s:
-        stmt = select(Job).order_by(Job.created_at.desc()).limit(limit)  # type: ignore[attr-defined]
-        if status:
-            stmt = stmt.where(Job.status == status)
-        return list(s.exec(stmt))
+        stmt = select(Job).where(*only.where())
+        if before is not None:
+            stmt = stmt.where(tuple_(Job.created_at, Job.id) < tuple_(*before))
+        return list(s.exec(stmt.order_by(Job.created_at.desc(), Job.id.desc())  # type: ignore[attr-defined]
+                           .limit(limit)))
+
+
+def count_jobs(db: Database, only: JobFilter) -> int:
+    """How many jobs the filter holds (one indexed count)."""
+    with db.read() as s:
+        return int(s.exec(select(func.count()).select_from(Job).where(*only.where())).one())
 
 
 def steps_of(s: Session, job_id: str) -> list[Step]:

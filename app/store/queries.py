@@ -3,8 +3,8 @@ Callers pass a `Database`; nothing outside `app/store` issues SQL. This module o
 the names; each lives in the module of its aggregate:
 
 - `jobs.py`: submission with admission (`create_job`, `admit`, `Admission`) and reading jobs,
-  their steps and counts (`get_job`, `list_jobs`, `job_steps`, `job_with_steps`,
-  `step_status_counts`, `count_jobs_by_status`, `count_rows`).
+  their steps and counts (`get_job`, `list_jobs`, `JobFilter`, `count_jobs`, `job_steps`,
+  `job_with_steps`, `step_status_counts`, `count_jobs_by_status`, `count_rows`).
 - `leases.py`: a worker's hold on a job: the row lock (`lock_job`, `locked_job`,
   `owned_job`), `claim_job`, `renew_lease`, `job_requests` (`Requests`), `requeue_job`,
   `finish_job` and `end_steps`.
@@ -36,7 +36,9 @@ from app.store.event_log import EVENTS_CHANNEL, add_event, add_job_event, events
 from app.store.frames import add_scene_frames, newest_scene_frame_seq, scene_frames_after
 from app.store.jobs import (
     Admission,
+    JobFilter,
     admit,
+    count_jobs,
     count_jobs_by_status,
     count_rows,
     create_job,
@@ -92,6 +94,8 @@ __all__ = [
     "finish_job",
     "finish_step",
     "get_blob",
+    "JobFilter",
+    "count_jobs",
     "get_job",
     "get_model_call",
     "get_row",

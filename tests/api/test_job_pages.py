@@ -1,0 +1,55 @@
+"""Paging through 1 200 jobs with cursors, and the list's filters."""
+
+from __future__ import annotations
+
+from fastapi.testclient import TestClient
+
+from app.config import Settings
+from app.main import create_app
+from app.store import queries as q
+from app.store.db import open_database
+
+SYMBOLIC = dict.fromkeys(("goal", "entity", "perception", "matching", "action"), "symbolic")
+
+
+def _jobs(db, n: int, **kw) -> list[str]:
+    return [q.create_job(db, cad_bytes=b"\x89PNG drawing", media_type="image/png",
+                         task="Disassemble the battery pack", placement={}, models=SYMBOLIC,
+                         **{"robot": "panda", "scene": "SB", **kw}).id for _ in range(n)]
+
+
+def test_every_job_once_over_pages_newest_first(tmp_path):
+    settings = Settings(database_url=f"sqlite:///{tmp_path / 'store.db'}", workers=0,
+                        viser_port=0, max_queued_jobs=5000)
+    with TestClient(create_app(settings), base_url="http://127.0.0.1") as c:
+        db = open_database(settings.database_url)
+        made = _jobs(db, 1100) + _jobs(db, 100, robot="ur10", scene="DB")
+        seen, cursor, pages = [], None, 0
+        while True:
+            got = c.get("/api/jobs", params={"limit": 500, **({"cursor": cursor} if cursor
+                                                               else {})})
+            assert got.status_code == 200 and got.headers["x-total-count"] == "1200"
+            seen += [job["id"] for job in got.json()]
+            pages += 1
+            cursor = got.headers.get("x-next-cursor")
+            if cursor is None:
+                break
+            assert got.headers["link"].startswith("</api/jobs?") and "rel=\"next\"" in \
+                got.headers["link"]
+        assert pages == 3 and len(seen) == len(set(seen)) == 1200
+        assert set(seen) == set(made)
+        created = {j.id: (j.created_at, j.id) for j in q.list_jobs(db, limit=2000)}
+        assert [created[i] for i in seen] == sorted(created.values(), reverse=True)
+
+        ur10 = c.get("/api/jobs", params={"robot": "ur10", "scene": "DB", "limit": 60})
+        assert ur10.headers["x-total-count"] == "100" and len(ur10.json()) == 60
+        rest = c.get(ur10.headers["link"][1:].split(">")[0])
+        assert len(rest.json()) == 40 and "x-next-cursor" not in rest.headers
+        assert {j["robot"] for j in ur10.json() + rest.json()} == {"ur10"}
+        newest = max(created.values())[0]
+        assert len(c.get("/api/jobs", params={"since": newest}).json()) >= 1
+        assert c.get("/api/jobs", params={"status": "succeeded"}).json() == []
+
+        bad = c.get("/api/jobs", params={"cursor": "not-a-cursor"})
+        assert bad.status_code == 422 and bad.json()["reason"] == "bad_input"
+        db.dispose()
