@@ -107,6 +107,9 @@ def cancel_job(job_id: str, request: Request, db: DbDep) -> JobPublic:
     return JobPublic.of(control.request_cancel(db, job_id, actor(request)))
 
 
+TRACE_PAGE = 1000  # trace rows a page at most: a job's whole trace is usually under 100
+
+
 class RerunRequest(BaseModel):
     models: dict[str, str] | None = Field(
         None, description='modules to swap, e.g. {"perception": "ollama:qwen2.5vl:7b"}; the '
@@ -126,17 +129,26 @@ def rerun(job_id: str, db: DbDep, settings: SettingsDep, registry: RegistryDep,
 
 @router.get("/{job_id}/trace", response_model=list[TraceRecord] | dict[str, Any],
             responses=error_responses(404))
-def job_trace(job_id: str, db: DbDep,
+def job_trace(job_id: str, db: DbDep, response: Response,
               fmt: Literal["json", "otel"] = Query(
                   "json", alias="format",
                   description="otel: OpenTelemetry GenAI spans as OTLP/JSON"),
+              module: str | None = None, ok: bool | None = None,
+              after: int = Query(0, ge=0, le=MAX_ROW_ID, description="X-Next-Cursor of the "
+                                 "page before (a row id)"),
+              limit: int = Query(TRACE_PAGE, ge=1, le=TRACE_PAGE)
               ) -> list[TraceRecord] | dict[str, Any]:
-    """Every model call of the job, in order (or as one OpenTelemetry trace)."""
+    """The job's model calls in order, filtered by `module` and `ok`, at most `limit` a page
+    (a full page names the next in `X-Next-Cursor`); or the whole job as one OpenTelemetry
+    trace."""
     if fmt == "otel":
         job, steps = q.job_with_steps(db, job_id)
         return otel_trace(job, steps, q.job_trace(db, job_id))
     q.get_job(db, job_id)  # 404 for an unknown job
-    return q.job_trace(db, job_id)
+    rows = q.job_trace(db, job_id, module=module, ok=ok, after=after, limit=limit)
+    if len(rows) == limit:
+        response.headers["X-Next-Cursor"] = str(rows[-1].id)
+    return rows
 
 
 @router.get("/{job_id}/events", response_class=StreamingResponse, responses={

@@ -47,11 +47,18 @@ def add_model_call(db: Database, row: dict[str, Any], owner: str | None = None) 
         return call.id
 
 
-def job_trace(db: Database, job_id: str) -> list[ModelCall]:
-    """Every model call of a job, in the order they were made."""
+def job_trace(db: Database, job_id: str, *, module: str | None = None, ok: bool | None = None,
+              after: int = 0, limit: int | None = None) -> list[ModelCall]:
+    """A job's model calls in the order they were made: every one, or those of `module`,
+    accepted or not (`ok`), from after row id `after`, at most `limit`."""
+    where = [ModelCall.job_id == job_id, ModelCall.id > after]  # type: ignore[operator]
+    if module is not None:
+        where.append(ModelCall.module == module)
+    if ok is not None:
+        where.append(ModelCall.ok.is_(ok))  # type: ignore[attr-defined]
     with db.read() as s:
-        return list(s.exec(select(ModelCall).where(ModelCall.job_id == job_id)
-                           .order_by(ModelCall.id)))
+        return list(s.exec(select(ModelCall).where(*where).order_by(ModelCall.id)
+                           .limit(limit)))
 
 
 def recorded_calls(db: Database, job_id: str) -> list[dict[str, Any]]:

@@ -53,3 +53,30 @@ def test_every_job_once_over_pages_newest_first(tmp_path):
         bad = c.get("/api/jobs", params={"cursor": "not-a-cursor"})
         assert bad.status_code == 422 and bad.json()["reason"] == "bad_input"
         db.dispose()
+
+
+def test_a_trace_pages_and_filters(tmp_path):
+    from app.bench.inprocess import run_one
+    from app.llm.registry import build_registry
+
+    settings = Settings(database_url=f"sqlite:///{tmp_path / 'store.db'}", workers=0,
+                        viser_port=0)
+    with TestClient(create_app(settings), base_url="http://127.0.0.1") as c:
+        db = open_database(settings.database_url)
+        job_id = run_one(db, settings, build_registry(settings), "SB", {})["id"]
+        whole = c.get(f"/api/jobs/{job_id}/trace").json()
+        assert len(whole) >= 6 and "x-next-cursor" not in c.get(
+            f"/api/jobs/{job_id}/trace").headers
+        paged, after = [], 0
+        while True:
+            page = c.get(f"/api/jobs/{job_id}/trace", params={"limit": 3, "after": after})
+            paged += page.json()
+            if "x-next-cursor" not in page.headers:
+                break
+            after = int(page.headers["x-next-cursor"])
+        assert [r["id"] for r in paged] == [r["id"] for r in whole]
+        perception = c.get(f"/api/jobs/{job_id}/trace", params={"module": "perception"}).json()
+        assert perception and {r["module"] for r in perception} == {"perception"}
+        assert c.get(f"/api/jobs/{job_id}/trace", params={"ok": "false"}).json() == []
+        assert c.get(f"/api/jobs/{job_id}/trace", params={"limit": 5000}).status_code == 422
+        db.dispose()
