@@ -7,7 +7,7 @@ from typing import Literal
 from fastapi import APIRouter, Query, Response
 from pydantic import BaseModel, Field
 
-from app.api.deps import DbDep, RowId
+from app.api.deps import MAX_ROW_ID, DbDep, RowId
 from app.api.schemas import error_responses
 from app.store import knowledge as kb
 
@@ -41,11 +41,18 @@ def add_document(doc: DocumentIn, db: DbDep) -> DocumentOut:
                        created_at=stored.created_at)
 
 
-@router.get("", response_model=list[DocumentOut])
-def list_documents(db: DbDep) -> list[DocumentOut]:
-    """Every document, newest first."""
+@router.get("", response_model=list[DocumentOut], responses=error_responses(422))
+def list_documents(db: DbDep, response: Response, limit: int = Query(100, ge=1, le=1000),
+                   before: int | None = Query(None, ge=1, le=MAX_ROW_ID,
+                                              description="X-Next-Cursor of the page before")
+                   ) -> list[DocumentOut]:
+    """The documents, newest first, at most `limit` a page; a full page names the next in
+    `X-Next-Cursor` (pass it as `?before=`)."""
+    rows = kb.list_documents(db, limit, before)
+    if len(rows) == limit:
+        response.headers["X-Next-Cursor"] = str(rows[-1][0].id)
     return [DocumentOut(id=d.id, title=d.title, tags=d.tags or [], format=d.format, chunks=n,
-                        created_at=d.created_at) for d, n in kb.list_documents(db)]
+                        created_at=d.created_at) for d, n in rows]
 
 
 @router.get("/search", responses=error_responses(422))

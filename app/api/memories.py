@@ -5,8 +5,10 @@ from __future__ import annotations
 from fastapi import APIRouter, Query, Response
 from pydantic import BaseModel
 
+from app.api import pages
 from app.api.deps import DbDep, RowId
 from app.api.schemas import error_responses
+from app.errors import BadInput
 from app.store import memory as store
 from app.store.tables import Experience
 
@@ -40,14 +42,31 @@ def _out(row: Experience) -> MemoryOut:
 
 
 @router.get("", response_model=list[MemoryOut], responses=error_responses(422))
-def list_memories(db: DbDep,
+def list_memories(db: DbDep, response: Response,
                   q: str | None = Query(None, max_length=200,
                                         description="words of the part, product, robot or "
                                                     "step"),
                   robot: str | None = Query(None, max_length=200),
-                  limit: int = Query(100, ge=1, le=1000)) -> list[MemoryOut]:
-    """Experiences, newest first."""
-    return [_out(row) for row in store.list_experiences(db, q, robot, limit)]
+                  limit: int = Query(100, ge=1, le=1000),
+                  cursor: str | None = Query(None, max_length=200,
+                                             description="X-Next-Cursor of the page before")
+                  ) -> list[MemoryOut]:
+    """Experiences, newest first, at most `limit` a page; a full page names the next in
+    `X-Next-Cursor` (pass it as `?cursor=`)."""
+    after = pages.read_cursor(cursor)
+    before = None if after is None else (after[0], _row_id(after[1], cursor))
+    rows = store.list_experiences(db, q, robot, limit, before)
+    if len(rows) == limit:
+        response.headers["X-Next-Cursor"] = pages.make_cursor(rows[-1].created_at,
+                                                              str(rows[-1].id))
+    return [_out(row) for row in rows]
+
+
+def _row_id(text: str, cursor: str | None) -> int:
+    """The experience id a cursor names."""
+    if not text.isdigit():
+        raise BadInput(f"cursor {str(cursor)[:40]!r} is not one this server gave")
+    return int(text)
 
 
 @router.get("/{memory_id}", response_model=MemoryOut, responses=error_responses(404, 422))

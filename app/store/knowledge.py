@@ -10,6 +10,7 @@ import re
 import time
 from dataclasses import dataclass
 
+from sqlalchemy import func
 from sqlalchemy import text as sql
 from sqlmodel import select
 
@@ -64,13 +65,19 @@ def add_document(db: Database, *, title: str, text: str, tags: list[str],
     return doc
 
 
-def list_documents(db: Database) -> list[tuple[KnowledgeDoc, int]]:
-    """Every document with its chunk count, newest first."""
+def list_documents(db: Database, limit: int = 100,
+                   before: int | None = None) -> list[tuple[KnowledgeDoc, int]]:
+    """Documents with their chunk counts, newest first, at most `limit`, older than row id
+    `before` when given."""
+    query = select(KnowledgeDoc)
+    if before is not None:
+        query = query.where(KnowledgeDoc.id < before)  # type: ignore[operator]
     with db.read() as s:
-        docs = list(s.exec(select(KnowledgeDoc).order_by(KnowledgeDoc.id.desc())))  # type: ignore[union-attr]
-        counts = {d.id: len(list(s.exec(select(KnowledgeChunk.id)
-                                        .where(KnowledgeChunk.doc_id == d.id)))) for d in docs}
-    return [(d, counts[d.id]) for d in docs]
+        docs = list(s.exec(query.order_by(KnowledgeDoc.id.desc()).limit(limit)))  # type: ignore[union-attr]
+        counts = dict(s.exec(select(KnowledgeChunk.doc_id, func.count())
+                             .where(KnowledgeChunk.doc_id.in_([d.id for d in docs]))  # type: ignore[union-attr]
+                             .group_by(KnowledgeChunk.doc_id)).all())
+    return [(d, counts.get(d.id, 0)) for d in docs]
 
 
 def delete_document(db: Database, doc_id: int) -> None:

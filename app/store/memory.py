@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy import func, or_
+from sqlalchemy import func, or_, tuple_
 from sqlmodel import col, select
 
 from app.errors import NotFound
@@ -88,9 +88,13 @@ def _like(text: str) -> str:
 
 
 def list_experiences(db: Database, text: str | None = None, robot: str | None = None,
-                     limit: int = 100) -> list[Experience]:
-    """Experiences newest first; `text` matches part, product, robot or step words."""
+                     limit: int = 100, before: tuple[float, int] | None = None
+                     ) -> list[Experience]:
+    """Experiences newest first; `text` matches part, product, robot or step words; `before`
+    (created_at, id): the page after that experience."""
     query = select(Experience)
+    if before is not None:
+        query = query.where(tuple_(Experience.created_at, Experience.id) < tuple_(*before))
     if robot:
         query = query.where(Experience.robot == robot)
     if text:

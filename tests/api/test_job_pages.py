@@ -80,3 +80,43 @@ def test_a_trace_pages_and_filters(tmp_path):
         assert c.get(f"/api/jobs/{job_id}/trace", params={"ok": "false"}).json() == []
         assert c.get(f"/api/jobs/{job_id}/trace", params={"limit": 5000}).status_code == 422
         db.dispose()
+
+
+def test_knowledge_and_memories_page(tmp_path):
+    from app.store import memory
+
+    settings = Settings(database_url=f"sqlite:///{tmp_path / 'store.db'}", workers=0,
+                        viser_port=0)
+    with TestClient(create_app(settings), base_url="http://127.0.0.1") as c:
+        for n in range(7):
+            made = c.post("/api/knowledge", json={"title": f"note {n}", "text": "Keep the lid."})
+            assert made.status_code == 201, made.text
+        titles, before = [], None
+        while True:
+            page = c.get("/api/knowledge", params={"limit": 3, **({"before": before}
+                                                                   if before else {})})
+            titles += [d["title"] for d in page.json()]
+            before = page.headers.get("x-next-cursor")
+            if before is None:
+                break
+        assert titles == [f"note {n}" for n in reversed(range(7))]
+        assert all(d["chunks"] == 1 for d in c.get("/api/knowledge").json())
+
+        db = open_database(settings.database_url)
+        jobs = _jobs(db, 5)
+        for job_id in jobs:
+            memory.add_experience(db, job_id=job_id, step_index=0, robot="panda",
+                                  signature=["blue lid"], product="SB", part_name="lid",
+                                  part_color="blue", step_text="Remove the blue lid",
+                                  status="succeeded")
+        seen, cursor = [], None
+        while True:
+            page = c.get("/api/memories", params={"limit": 2, **({"cursor": cursor}
+                                                                  if cursor else {})})
+            seen += [m["job_id"] for m in page.json()]
+            cursor = page.headers.get("x-next-cursor")
+            if cursor is None:
+                break
+        assert seen == list(reversed(jobs))
+        assert c.get("/api/memories", params={"cursor": "bad"}).status_code == 422
+        db.dispose()
