@@ -67,19 +67,25 @@ def test_a_trace_pages_and_filters(tmp_path):
         whole = c.get(f"/api/jobs/{job_id}/trace").json()
         assert len(whole) >= 6 and "x-next-cursor" not in c.get(
             f"/api/jobs/{job_id}/trace").headers
-        paged, after = [], 0
-        while True:
-            page = c.get(f"/api/jobs/{job_id}/trace", params={"limit": 3, "after": after})
-            paged += page.json()
-            if "x-next-cursor" not in page.headers:
-                break
-            after = int(page.headers["x-next-cursor"])
+        paged = _every_page(c, f"/api/jobs/{job_id}/trace", 3, "after")
         assert [r["id"] for r in paged] == [r["id"] for r in whole]
         perception = c.get(f"/api/jobs/{job_id}/trace", params={"module": "perception"}).json()
         assert perception and {r["module"] for r in perception} == {"perception"}
         assert c.get(f"/api/jobs/{job_id}/trace", params={"ok": "false"}).json() == []
         assert c.get(f"/api/jobs/{job_id}/trace", params={"limit": 5000}).status_code == 422
         db.dispose()
+
+
+def _every_page(client, path: str, limit: int, cursor_param: str) -> list[dict]:
+    """Every row of a list, page by page, following X-Next-Cursor."""
+    rows, cursor = [], None
+    while True:
+        page = client.get(path, params={"limit": limit,
+                                        **({cursor_param: cursor} if cursor else {})})
+        rows += page.json()
+        cursor = page.headers.get("x-next-cursor")
+        if cursor is None:
+            return rows
 
 
 def test_knowledge_and_memories_page(tmp_path):
@@ -91,14 +97,7 @@ def test_knowledge_and_memories_page(tmp_path):
         for n in range(7):
             made = c.post("/api/knowledge", json={"title": f"note {n}", "text": "Keep the lid."})
             assert made.status_code == 201, made.text
-        titles, before = [], None
-        while True:
-            page = c.get("/api/knowledge", params={"limit": 3, **({"before": before}
-                                                                   if before else {})})
-            titles += [d["title"] for d in page.json()]
-            before = page.headers.get("x-next-cursor")
-            if before is None:
-                break
+        titles = [d["title"] for d in _every_page(c, "/api/knowledge", 3, "before")]
         assert titles == [f"note {n}" for n in reversed(range(7))]
         assert all(d["chunks"] == 1 for d in c.get("/api/knowledge").json())
 
@@ -109,14 +108,7 @@ def test_knowledge_and_memories_page(tmp_path):
                                   signature=["blue lid"], product="SB", part_name="lid",
                                   part_color="blue", step_text="Remove the blue lid",
                                   status="succeeded")
-        seen, cursor = [], None
-        while True:
-            page = c.get("/api/memories", params={"limit": 2, **({"cursor": cursor}
-                                                                  if cursor else {})})
-            seen += [m["job_id"] for m in page.json()]
-            cursor = page.headers.get("x-next-cursor")
-            if cursor is None:
-                break
+        seen = [m["job_id"] for m in _every_page(c, "/api/memories", 2, "cursor")]
         assert seen == list(reversed(jobs))
         assert c.get("/api/memories", params={"cursor": "bad"}).status_code == 422
         db.dispose()
