@@ -1,6 +1,7 @@
 # ACT-FLEX on several machines, rehearsed on one: PostgreSQL as the shared store, the API
 # (no workers of its own) and N worker containers that know only the database URL.
 #
+#   export ACTFLEX_DB_PASSWORD=...   # required: there is no default password
 #   docker compose up -d db
 #   docker compose run --rm api actflex db upgrade
 #   docker compose run --rm api actflex keys create admin --role admin   # printed once
@@ -11,14 +12,15 @@
 # (see docs/deployment.md, "Running on several machines").
 
 x-store: &store
-  ACTFLEX_DATABASE_URL: postgresql+psycopg://actflex:${ACTFLEX_DB_PASSWORD:-actflex}@db:5432/actflex
+  ACTFLEX_DATABASE_URL: postgresql+psycopg://actflex:${ACTFLEX_DB_PASSWORD:?set ACTFLEX_DB_PASSWORD}@db:5432/actflex
 
 services:
   db:
     image: postgres:15
+    restart: unless-stopped
     environment:
       POSTGRES_USER: actflex
-      POSTGRES_PASSWORD: ${ACTFLEX_DB_PASSWORD:-actflex}
+      POSTGRES_PASSWORD: ${ACTFLEX_DB_PASSWORD:?set ACTFLEX_DB_PASSWORD}
       POSTGRES_DB: actflex
     volumes:
       - pgdata:/var/lib/postgresql/data
@@ -39,6 +41,13 @@ services:
     ports:
       - "8000:8000"
       - "8080:8080"
+    restart: unless-stopped
+    healthcheck:  # the image's own: /api/health answers 200
+      test: ["CMD", "python", "-c", "import sys, urllib.request; sys.exit(urllib.request.urlopen('http://127.0.0.1:8000/api/health', timeout=2).status != 200)"]
+      interval: 15s
+      timeout: 3s
+      start_period: 30s
+      retries: 3
     depends_on:
       db:
         condition: service_healthy
@@ -50,6 +59,13 @@ services:
       <<: *store
       # Model servers, when modules run on models: reachable from the workers, e.g.
       # ACTFLEX_OLLAMA_BASE_URL: http://gpu-box:11434
+    restart: unless-stopped
+    healthcheck:  # live while this container's worker beat the store within 30 s
+      test: ["CMD", "python", "-c", "import socket, sys; from app.config import Settings; from app.store.db import open_database; from app.store.queries import live_workers; beats, _ = live_workers(open_database(Settings().database_url), 30); sys.exit(not any(b.host == socket.gethostname() for b in beats))"]
+      interval: 15s
+      timeout: 10s
+      start_period: 30s
+      retries: 3
     depends_on:
       db:
         condition: service_healthy
