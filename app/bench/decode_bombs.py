@@ -18,6 +18,7 @@ import cv2
 import httpx
 import numpy as np
 
+from app.bench.memory import rss_mb
 from app.bench.serve import start_api
 
 MIB = 1024 * 1024
@@ -36,13 +37,7 @@ def bomb_png(side: int = 6324) -> bytes:
 
 def rss(pid: int) -> int:
     """A process's resident memory in bytes (0 once it is gone)."""
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return 0
+    return round((rss_mb(pid) or 0.0) * 1024 * 1024)
 
 
 def descendants(pid: int) -> list[int]:

@@ -9,23 +9,19 @@ and writes worker_memory.csv.
 from __future__ import annotations
 
 import csv
+import os
 import tempfile
 import time
 from pathlib import Path
 
 from app.bench.inprocess import SYMBOLIC
+from app.bench.memory import rss_mb
 from app.config import Settings
 from app.jobs.worker import serve_forever
 from app.sim.cad import render_exploded
 from app.sim.products import PRODUCTS
 from app.store import queries as q
 from app.store.db import open_database
-
-
-def rss_mib() -> float:
-    """This process's resident set size now, in MiB."""
-    with open("/proc/self/status") as status:
-        return next(int(line.split()[1]) for line in status if line.startswith("VmRSS")) / 1024
 
 
 def marks(jobs: int, every: int = 20) -> list[int]:
@@ -50,7 +46,8 @@ def run(jobs: int, realism: str, product: str, out: Path) -> list[tuple[int, flo
                              placement={}, models=SYMBOLIC,
                              scene_options={"realism": {"level": realism, "seed": seed}})
             done += serve_forever(settings, max_jobs=mark - done)
-            rows.append((done, round(rss_mib(), 1), round(time.perf_counter() - started, 1)))
+            resident = rss_mb(os.getpid()) or 0.0
+            rows.append((done, round(resident, 1), round(time.perf_counter() - started, 1)))
             print(f"after job {done:4d}: {rows[-1][1]:6.1f} MiB  ({rows[-1][2]:.0f} s)",
                   flush=True)
         db.dispose()

@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import os
 
+from app.bench.memory import rss_mb
 from app.config import Settings
 from app.jobs.worker import give_back_freed_memory, serve_forever
 from app.sim.cad import render_exploded
@@ -18,8 +20,7 @@ SYMBOLIC = {m: "symbolic" for m in ("goal", "entity", "perception", "matching", 
 
 
 def _rss_mib() -> float:
-    with open("/proc/self/status") as status:
-        return next(int(line.split()[1]) for line in status if line.startswith("VmRSS")) / 1024
+    return rss_mb(os.getpid())
 
 
 def _queue(db, seeds: range) -> None:

@@ -40,15 +40,21 @@ def test_frames_over_the_drawn_table_are_the_frames_drawn_whole(realism):
         cell.close()
 
 
-def test_the_table_is_drawn_once_per_camera_and_look():
+def test_the_table_is_drawn_once_per_camera_and_look(monkeypatch):
     template = load_template("panda")
     cells = [SimCell(PRODUCTS["SB"], template) for _ in range(2)]
+    drawn: list[int] = []
+    for cell in cells:  # count the private clients' tables
+        build = cell.camera.backdrop.build
+        monkeypatch.setattr(cell.camera.backdrop, "build",
+                            lambda cid, build=build: drawn.append(cid) or build(cid))
+    monkeypatch.setattr(backdrop, "_DRAWN", type(backdrop._DRAWN)())
     try:
         cells[0].camera.render()
-        drawn = len(backdrop._DRAWN)
         cells[0].camera.render()
         cells[1].camera.render()  # another job's cell with the same table and camera
-        assert len(backdrop._DRAWN) == drawn
+        cells[1].deposit_camera.render()  # another camera: drawn once more
+        assert len(drawn) == 2
     finally:
         for cell in cells:
             cell.close()
