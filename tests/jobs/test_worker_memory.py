@@ -49,13 +49,14 @@ def test_freed_heap_goes_back_to_the_system():
     libc = ctypes.CDLL(ctypes.util.find_library("c"))
     libc.malloc.restype = ctypes.c_void_p
     libc.free.argtypes = [ctypes.c_void_p]
+    give_back_freed_memory()  # what earlier tests freed goes first
     before = _rss_mib()
     blocks = [libc.malloc(4096) for _ in range(40_000)]  # 160 MiB in blocks under mmap's
     for block in blocks:
         ctypes.memset(block, 1, 4096)  # touched, so resident
+    grown = _rss_mib() - before  # less where the blocks reused free memory already resident
     for block in blocks:
         libc.free(block)
-    held = _rss_mib()
-    give_back_freed_memory()
-    assert held - before > 100  # freed, but kept by the allocator
-    assert _rss_mib() - before < 40, "malloc_trim gave back too little"
+    give_back_freed_memory()  # free() alone keeps some or all of it (measured: 55-100 %)
+    assert grown > 60
+    assert _rss_mib() - before < 0.2 * grown, "malloc_trim left the freed blocks resident"
