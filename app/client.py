@@ -114,13 +114,13 @@ def follow(client: httpx.Client, job_id: str) -> None:
                                 total=max(job["steps_planned"], 1), completed=job["steps_done"])
         for event in events(client, job_id):
             kind, data = event["type"], event.get("data") or {}
-            if kind in STEP_EVENTS or kind.startswith("job.") or kind.startswith("plan."):
-                progress.console.print(_line(event))
-            if kind.startswith(("step.", "plan.", "job.")):
-                job = call(client, "read the job", "GET", f"/api/jobs/{job_id}")
-                progress.update(bar, total=max(job["steps_planned"], 1),
-                                completed=job["steps_done"],
-                                description=f"job {job_id[:8]} {job['status']}")
+            if kind not in STEP_EVENTS and not kind.startswith(("job.", "plan.")):
+                continue  # a step's inner progress (frame, keypoint, action...): no line
+            progress.console.print(_line(event))
+            # The counts the bar shows change only with these events: one read each.
+            job = call(client, "read the job", "GET", f"/api/jobs/{job_id}")
+            progress.update(bar, total=max(job["steps_planned"], 1), completed=job["steps_done"],
+                            description=f"job {job_id[:8]} {job['status']}")
             if kind == "step.waiting":
                 progress.console.print(f"  {data.get('error') or 'waiting for a person'}: "
                                        f"actflex answer {job_id} placed|skip|abort")

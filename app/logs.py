@@ -25,8 +25,8 @@ CONTEXT = {"job_id": JOB, "step": STEP, "worker": WORKER, "request_id": REQUEST}
 _PLAIN = set(vars(logging.makeLogRecord({}))) | {"message", "asctime", "color_message"}
 
 
-def about(record: logging.LogRecord) -> dict[str, Any]:
-    """The job, step, worker and request a record is about, where known."""
+def about() -> dict[str, Any]:
+    """The job, step, worker and request the current line is about, where known."""
     return {key: var.get() for key, var in CONTEXT.items() if var.get() is not None}
 
 
@@ -38,7 +38,7 @@ class JsonLines(logging.Formatter):
             "ts": time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(record.created))
             + f".{int(record.msecs):03d}Z",
             "level": record.levelname.lower(), "logger": record.name,
-            "message": record.getMessage(), **about(record)}
+            "message": record.getMessage(), **about()}
         if record.name == "uvicorn.access" and isinstance(record.args, tuple) \
                 and len(record.args) == 5:
             client, method, path, version, status = record.args
@@ -58,7 +58,7 @@ class ContextText(logging.Formatter):
 
     def format(self, record: logging.LogRecord) -> str:
         text = super().format(record)
-        context = " ".join(f"{k}={v}" for k, v in about(record).items())
+        context = " ".join(f"{k}={v}" for k, v in about().items())
         return f"{text} [{context}]" if context else text
 
 
