@@ -21,6 +21,17 @@ def wait_for_job(client: httpx.Client, job_id: str, timeout: float = 120,
     raise AssertionError(f"job {job_id} still {job['status']} after {timeout} s")
 
 
+def wait_until(condition, timeout: float = 60.0, what: str = "condition"):
+    """Poll `condition` until it returns something true (returned), or fail after `timeout`."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.02)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
 def model_calls(trace: list[dict]) -> list[dict]:
     """A trace's model calls, without the rows of checks that ask no model (the plan against
     the camera, module reconcile, and against the drawing, module goal_check)."""

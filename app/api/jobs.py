@@ -74,6 +74,9 @@ def list_jobs(db: DbDep, response: Response, limit: int = Query(50, ge=1, le=500
               status: str | None = None, robot: str | None = None, scene: str | None = None,
               submitted_by: str | None = None,
               since: float | None = Query(None, description="created at or after (Unix s)"),
+              search: str | None = Query(None, alias="q", max_length=200,
+                                         description="words of the task (all of them), or "
+                                                     "the start of the job's id"),
               cursor: str | None = Query(None, max_length=200,
                                          description="X-Next-Cursor of the page before")
               ) -> list[JobPublic]:
@@ -81,7 +84,7 @@ def list_jobs(db: DbDep, response: Response, limit: int = Query(50, ge=1, le=500
     filter given narrows the list. A page that may have more after it says where they start
     in `X-Next-Cursor` (and a `Link` with rel="next"); `X-Total-Count` counts them all."""
     only = q.JobFilter(status=status, robot=robot, scene=scene, submitted_by=submitted_by,
-                       since=since)
+                       since=since, q=search or None)
     jobs = q.list_jobs(db, limit=limit, only=only, before=pages.read_cursor(cursor))
     response.headers["X-Total-Count"] = str(q.count_jobs(db, only))
     if len(jobs) == limit:

@@ -54,7 +54,8 @@ class JobPublic(JobBase):
            counts: dict[str, int] | None = None) -> JobPublic:
         """The job; its outcome from `steps` (in full) or from step status `counts`."""
         data = job.model_dump(include=set(JobBase.model_fields))
-        progress = job.steps_done / job.steps_planned if job.steps_planned else 0.0
+        done = job.steps_done + (under_way(steps) if steps is not None else 0.0)
+        progress = min(1.0, done / job.steps_planned) if job.steps_planned else 0.0
         left = (job.result or {}).get("left_in_place")
         if steps is not None:
             outcome = job_outcome(job.status, steps, left)
@@ -68,6 +69,19 @@ class JobPublic(JobBase):
                                      ("cancel", job.cancel_requested)) if asked]
         return cls(**data, progress=round(progress, 3), outcome=outcome, requests=requests,
                    steps=public)
+
+
+# What a running step has recorded so far, in the order the loop records it: its share of
+# these is how far the step has come (the last share waits for the step to end).
+STEP_STAGES = ("entity", "keypoint", "action", "outcome", "verification")
+
+
+def under_way(steps: list[Step]) -> float:
+    """How far the running step has come, 0..1 (0 when no step runs)."""
+    running = next((s for s in steps if s.status == "running"), None)
+    if running is None:
+        return 0.0
+    return sum(bool(getattr(running, f)) for f in STEP_STAGES) / (len(STEP_STAGES) + 1)
 
 
 class JobCreated(BaseModel):

@@ -117,8 +117,12 @@ class StoreHooks:
             pass  # the heartbeat has seen it too; check_cancel ends the job at the next step
 
     def step_started(self, index: int, text: str) -> None:
-        self.store_frames(index)
+        self.store_frames(self.step)  # what the previous step left belongs to it
         self.step = self.heartbeat.step = index
+        # A frame of the new step at once, so the 3D view names the step the monitor and a
+        # question name even while nothing moves (a part looked for and not found).
+        self.cell.record_frame()
+        self.store_frames(index)
         logs.STEP.set(index)
         q.update_step(self.db, self.job_id, self.owner, index, status="running",
                       started_at=time.time(), reason=None, error=None,
@@ -151,8 +155,12 @@ class StoreHooks:
 
     def step_finished(self, index: int, status: str, **fields: Any) -> None:
         outcome = fields.get("outcome") or {}
-        self.sim_time += outcome.get("sim_time", 0.0)
-        summary = {k: fields[k] for k in ("reason", "error") if k in fields}
+        # The step's final word: a reason left from before (a safety stop's) does not stay.
+        fields.setdefault("reason", None)
+        fields.setdefault("error", None)
+        self.cell.record_frame()  # the step's last frame carries the clock it ends at
+        self.sim_time = round(self.cell.clock(), 4)
+        summary = {k: fields[k] for k in ("reason", "error") if fields[k] is not None}
         if outcome:
             summary["sim_time"] = outcome.get("sim_time")
         self.store_frames(index)

@@ -45,9 +45,11 @@ class JobMemory:
         return store.order_that_worked(self.db, self.robot, signature, steps)
 
     def remember(self, index: int) -> Experience | None:
-        """Keep the finished step `index` as an experience; None for a step without a part."""
+        """Keep the finished step `index` as an experience; None for a step without a part,
+        or one cancelled under way (a person's choice teaches nothing about the part)."""
         step = next((s for s in q.job_steps(self.db, self.job_id) if s.index == index), None)
-        if step is None or not step.entity or not step.entity.get("name"):
+        if step is None or not step.entity or not step.entity.get("name") \
+                or step.status == "cancelled":
             return None
         return store.add_experience(self.db, **self._experience(step))
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 from app.errors import LeaseLost
@@ -25,6 +26,26 @@ def not_applicable(cell: SimCell, scores: dict[str, Any]) -> dict[str, str]:
     return {}
 
 
+MOVED_M = 0.03  # a part whose frames put it this far from where it was has been moved
+
+
+def moved_by(db: Database, job_id: str) -> dict[str, int]:
+    """Per part, the step during which it moved (from the stored scene frames, the truth the
+    3D view draws): what ties the scores' part ids (cell_1) to the steps that took them."""
+    frames = q.step_boundary_frames(db, job_id)
+    out: dict[str, int] = {}
+    for before, after in zip(frames, frames[1:], strict=False):
+        step = before.step_index if before.step_index is not None else after.step_index
+        if step is None:
+            continue
+        was, now = (before.data or {}).get("parts", {}), (after.data or {}).get("parts", {})
+        for pid, pose in now.items():
+            old = was.get(pid)
+            if pid not in out and old is not None and math.dist(old["pos"], pose["pos"]) > MOVED_M:
+                out[pid] = step
+    return out
+
+
 def finish_scored(db: Database, job: Job, owner: str, status: str, cell: SimCell | None,
                   reason: str | None = None, error: str | None = None,
                   left_in_place: list[dict[str, Any]] | None = None) -> str:
@@ -35,7 +56,8 @@ def finish_scored(db: Database, job: Job, owner: str, status: str, cell: SimCell
         scores = cell.score()
         metrics = {k: round(scores.pop(k), 4) for k in ("cells", "cells_and_case", "all")}
         result = {"metrics": metrics, **scores, "not_applicable": not_applicable(cell, scores),
-                  "left_out": sorted(cell.withheld), "left_in_place": left_in_place or []}
+                  "left_out": sorted(cell.withheld), "left_in_place": left_in_place or [],
+                  "moved_by": moved_by(db, job.id)}
     try:
         q.finish_job(db, job.id, owner, status=status, result=result, reason=reason, error=error)
     except LeaseLost:

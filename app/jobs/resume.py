@@ -13,6 +13,10 @@ from app.store import queries as q
 from app.store.db import Database
 from app.store.tables import Job, Step
 
+# The reason a step finished after a resume carries, so it reads "succeeded: resumed after a
+# safety stop" rather than keeping the stop's own reason.
+RESUMED = "resumed_after_safety_stop"
+
 
 def finish_stopped_step(cell: SimCell, hooks: StoreHooks, index: int, policy: str) -> None:
     """After a safety stop the cup still holds the step's part: carry it on to the deposit.
@@ -28,7 +32,7 @@ def finish_stopped_step(cell: SimCell, hooks: StoreHooks, index: int, policy: st
         if policy == "fail":
             raise MotionFailed(result.message, reason=result.reason or "motion_failed")
         return
-    hooks.step_finished(index, "succeeded", outcome=outcome)
+    hooks.step_finished(index, "succeeded", outcome=outcome, reason=RESUMED)
 
 
 # The motion segment after which a primitive has done its work and only the way home is left:
@@ -48,7 +52,7 @@ def finish_step_stopped_on_the_way_home(cell: SimCell, hooks: StoreHooks, index:
     """Go home and count the step done, as a part carried on after a stop is: started over,
     it would look for a part that is already in the deposit. Stopped again, it parks again."""
     result = cell.go_home("stopped on the way home; went home on resume")
-    hooks.step_finished(index, "succeeded", outcome=result.record(resumed=True))
+    hooks.step_finished(index, "succeeded", outcome=result.record(resumed=True), reason=RESUMED)
 
 
 def resume_at(db: Database, job: Job, cell: SimCell, hooks: StoreHooks, policy: str) -> int:

@@ -61,6 +61,8 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
     hooks: StoreHooks | None = None
     try:
         options = SceneOptions.of(job)
+        _preparing(db, job, f"building the cell: {job.robot} and {job.scene}"
+                            + (", as the job left it" if job.cell_state else ""))
         robot = robot_library(settings, db).load(job.robot)
         cell = SimCell(find_product(db, job.scene), robot, job.placement or {},
                        plan_time=settings.planning_time_s, pace=settings.sim_pace,
@@ -99,6 +101,11 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         heartbeat.stop()
         if cell is not None:
             cell.close()
+
+
+def _preparing(db: Database, job: Job, what: str) -> None:
+    """Say what the worker does before the next motion (the monitor shows it as it waits)."""
+    q.add_job_event(db, job.id, "job.preparing", {"what": what})
 
 
 def _set_scene(cell: SimCell, job: Job, options: SceneOptions) -> None:
@@ -140,6 +147,8 @@ def _run_loop(db: Database, settings: Settings, registry: Registry, job: Job, ow
     caller.halt, caller.on_phase = heartbeat.halt, heartbeat.set_phase
     hooks.store_frames(None)  # the cell at rest, so the 3D view has something to draw
     heartbeat.set_phase("loop")
+    if job_input.plan is None:
+        _preparing(db, job, "decoding the drawing into steps")
     loop.run(job_input, cell, caller, with_scenario(hooks, options, cell))
     hooks.check_halt()  # stopped in the last step's verification: it parks all the same
     return finish_scored(db, job, owner, "succeeded", cell, left_in_place=hooks.left_in_place)

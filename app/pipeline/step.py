@@ -9,6 +9,7 @@ from typing import Any
 
 from app.errors import (
     ActFlexError,
+    Cancelled,
     InvalidModelOutput,
     MotionFailed,
     PartMissing,
@@ -65,6 +66,9 @@ def run_one(step: Step, job: JobInput, plan: Plan) -> bool:
         raise
     except (PauseRequested, WorkerStopping, StoreError):
         raise  # the job parks, goes back to the queue or belongs to another worker now
+    except Cancelled:
+        hooks.step_finished(index, "cancelled", reason="cancelled")  # not a failure
+        raise
     except ActFlexError as exc:
         hooks.step_finished(index, "failed", reason=exc.reason, error=str(exc))
         if isinstance(exc, MotionFailed) and job.on_motion_failure == "continue":

@@ -114,6 +114,11 @@ class CellState:
         return next((pid for pid, body in self.scene.parts.items() if body == self.cup.held),
                     None)
 
+    def clock(self) -> float:
+        """The cell's simulated time: the job's, carried on by `restore` after a resume, and the
+        `t` of every scene frame."""
+        return self.motion.time
+
     def holding(self) -> str | None:
         """The part on the cup (after a safety stop), or None."""
         return self._held_part()

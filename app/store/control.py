@@ -49,7 +49,6 @@ def park(s: Session, job: Job, reason: str, now: float) -> None:
     job.status, job.reason, job.updated_at = "paused", reason, now
     job.lease_owner = job.lease_expires_at = None
     job.pause_requested = job.stop_requested = False
-    job.attempts = max(0, job.attempts - 1)  # a pause is not a lost worker
     s.add(job)
     add_event(s, job.id, "job.paused", {"status": "paused", "reason": reason})
 

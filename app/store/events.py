@@ -22,6 +22,8 @@ EVENT_TYPES: dict[str, str] = {
     "job.halted": "the safety stop took effect, with its latency and what the job was doing",
     "job.paused": "parked: paused by a person, a safety stop, or a question to a person",
     "job.resumed": "back in the queue after a pause or an answer",
+    "job.preparing": "a worker is getting the job ready before its next motion (what: "
+                     "building or restoring the cell, decoding the drawing)",
     "job.final_look": "after the last step, what the camera still sees of the parts the "
                       "plan removed (left_in_place; empty: the task is done)",
     "plan.decoded": "the drawing was decoded into steps",
@@ -44,6 +46,7 @@ EVENT_TYPES: dict[str, str] = {
     "step.succeeded": "the step ended well",
     "step.failed": "the step ended with an error",
     "step.skipped": "the step was skipped (a rule, a person or the step policy)",
+    "step.cancelled": "the job was cancelled while the step was under way",
     "model_call": "a module asked its model (one trace row)",
     "prompt.opened": "a question to a person",
     "prompt.answered": "a person answered",

@@ -16,9 +16,10 @@ from app.store.tables import SceneFrame
 def add_scene_frames(db: Database, job_id: str, owner: str, step_index: int | None,
                      frames: list[dict[str, Any]]) -> int:
     """Append a batch of the cell's scene frames ({"t", ...}) in one transaction; returns the
-    last seq (0 if the job has none)."""
+    last seq (0 if the job has none). The job's `sim_time` follows the newest frame's, so the
+    API, the monitor and the 3D view read one simulated clock while a step runs."""
     with db.write() as s:
-        owned_job(s, job_id, owner)
+        job = owned_job(s, job_id, owner)
         last = s.exec(select(func.max(SceneFrame.seq)).where(SceneFrame.job_id == job_id)).one()
         seq = last or 0
         rows = []
@@ -32,6 +33,8 @@ def add_scene_frames(db: Database, job_id: str, owner: str, step_index: int | No
                          "sim_time": float(frame["t"]), "data": data})
         if rows:  # one multi-row INSERT: the ORM's unit of work per frame cost ~4 ms a batch
             s.execute(insert(SceneFrame), rows)
+            job.sim_time = max(job.sim_time, rows[-1]["sim_time"])
+            s.add(job)
         return seq
 
 
@@ -42,6 +45,21 @@ def scene_frames_after(db: Database, job_id: str, after: int = 0,
         stmt = (select(SceneFrame).where(SceneFrame.job_id == job_id, SceneFrame.seq > after)
                 .order_by(SceneFrame.seq).limit(limit))
         return list(s.exec(stmt))
+
+
+def step_boundary_frames(db: Database, job_id: str) -> list[SceneFrame]:
+    """The job's first frame, each step's first and the newest, in order: what changed
+    between two of them happened in the step of the earlier (a few rows, not every frame)."""
+    with db.read() as s:
+        mine = SceneFrame.job_id == job_id
+        firsts = s.exec(select(func.min(SceneFrame.seq)).where(
+            mine, SceneFrame.step_index.is_not(None))  # type: ignore[union-attr]
+            .group_by(SceneFrame.step_index)).all()
+        ends = s.exec(select(func.min(SceneFrame.seq), func.max(SceneFrame.seq))
+                      .where(mine)).one()
+        seqs = {n for n in (*firsts, *ends) if n is not None}
+        return list(s.exec(select(SceneFrame).where(
+            mine, SceneFrame.seq.in_(seqs)).order_by(SceneFrame.seq)))  # type: ignore[attr-defined]
 
 
 def newest_scene_frame_seq(db: Database, job_id: str) -> int:

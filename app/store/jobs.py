@@ -8,7 +8,7 @@ import uuid
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
-from sqlalchemy import func, tuple_
+from sqlalchemy import func, or_, tuple_
 from sqlmodel import Session, select
 
 from app.errors import NotFound, QueueFull
@@ -90,6 +90,7 @@ class JobFilter:
     scene: str | None = None
     submitted_by: str | None = None
     since: float | None = None
+    q: str | None = None  # words of the task, or the start of the job's id
 
     def where(self) -> list[Any]:
         """The SQL conditions."""
@@ -98,7 +99,15 @@ class JobFilter:
             ("submitted_by", self.submitted_by)) if value is not None]
         if self.since is not None:
             out.append(Job.created_at >= self.since)
+        for word in (self.q or "").split():
+            out.append(or_(Job.task.ilike(f"%{_like(word)}%", escape="\\"),  # type: ignore
+                           Job.id.startswith(word.lower(), autoescape=True)))  # type: ignore
         return out
+
+
+def _like(word: str) -> str:
+    """A word as a LIKE pattern's literal part (its % and _ escaped)."""
+    return word.replace("\\", "\\\\").replace("%", "\\%").replace("_", "\\_")
 
 
 def list_jobs(db: Database, *, limit: int = 50, status: str | None = None,

@@ -7,17 +7,17 @@ from __future__ import annotations
 import time
 from typing import NamedTuple
 
-from sqlalchemy import or_
+from sqlalchemy import func, or_
 from sqlmodel import Session, select
 
 from app.errors import LeaseLost, NotFound
 from app.store.engines import Database
 from app.store.event_log import add_event
 from app.store.jobs import steps_of
-from app.store.outcome import NOT_RUN, UNFINISHED, job_outcome
+from app.store.outcome import NOT_RUN, UNDER_WAY, UNFINISHED, job_outcome
 from app.store.retry import make_restart_safe
 from app.store.shared import DB_EPOCH, clock, on_postgres
-from app.store.tables import Job
+from app.store.tables import Event, Job
 
 
 def lock_job(s: Session, job_id: str) -> Job | None:
@@ -50,8 +50,10 @@ def _claimable(now):  # type: ignore[no-untyped-def]
 def claim_job(db: Database, owner: str, lease_seconds: float, max_attempts: int) -> Job | None:
     """Take the oldest queued job, or a running one whose lease expired; None if there is none.
 
-    A reclaimed job that has already used `max_attempts` claims is failed with `worker_lost`
-    instead, so a job that kills its worker cannot loop forever. Leases are compared with the
+    A reclaimed job whose workers were lost `max_attempts` times (this expiry included) is
+    failed with `worker_lost` instead, so a job that kills its worker cannot loop forever;
+    pauses and clean hand-backs are claims too (`Job.attempts` counts every claim) but lose
+    no worker. Leases are compared with the
     store's clock (the database server's on PostgreSQL). On PostgreSQL the candidate row is
     locked with FOR UPDATE SKIP LOCKED: workers claiming at once each get another job and
     none waits for another's transaction.
@@ -72,7 +74,7 @@ def claim_job(db: Database, owner: str, lease_seconds: float, max_attempts: int)
             if job is None:
                 return None
             reclaimed = job.status == "running"
-            if reclaimed and (job.attempts >= max_attempts or job.cancel_requested):
+            if reclaimed and (_lost_claims(s, job.id) >= max_attempts or job.cancel_requested):
                 _end_unclaimable(s, job, now)
                 continue
             if reclaimed:
@@ -87,6 +89,14 @@ def claim_job(db: Database, owner: str, lease_seconds: float, max_attempts: int)
             add_event(s, job.id, "job.running", {"status": "running", "worker": owner,
                                                  "attempt": job.attempts})
             return job
+
+
+def _lost_claims(s: Session, job_id: str) -> int:
+    """How many of the job's claims ended with a lost worker, counting the one expiring now:
+    one more than the times it was reclaimed before."""
+    reclaims = s.exec(select(func.count()).select_from(Event).where(
+        Event.job_id == job_id, Event.type == "job.reclaimed")).one()
+    return reclaims + 1
 
 
 def _end_unclaimable(s: Session, job: Job, now: float) -> None:
@@ -136,7 +146,6 @@ def requeue_job(db: Database, job_id: str, owner: str) -> None:
     with db.write() as s:
         job = owned_job(s, job_id, owner)
         job.status, job.updated_at = "queued", time.time()
-        job.attempts -= 1  # a clean hand-back is not a lost worker
         job.lease_owner = job.lease_expires_at = None
         s.add(job)
         add_event(s, job_id, "job.requeued", {"status": "queued", "reason": "worker_stopping"})
@@ -160,12 +169,18 @@ def finish_job(db: Database, job_id: str, owner: str, *, status: str, result: di
 
 
 def end_steps(s: Session, job_id: str, reason: str | None) -> list[int]:
-    """Close the steps of a job that is ending: one still `running` (its worker died, or
-    the job was cancelled under it) fails with the job's reason, the ones it never got to
-    become `not_run`. Returns the not_run indices. No ended job keeps a step that looks alive."""
+    """Close the steps of a job that is ending. Cancelled (`reason` "cancelled"), a step under
+    way (running, stopped by a safety stop, waiting for a person) is `cancelled`; otherwise
+    one still `running` (its worker died) fails with the job's reason. The steps it never got
+    to become `not_run`. Returns the not_run indices. No ended job keeps a step that looks
+    alive."""
     not_run = []
     for step in steps_of(s, job_id):
-        if step.status == "running":
+        if reason == "cancelled" and step.status in UNDER_WAY:
+            step.status, step.reason = "cancelled", "cancelled"
+            step.finished_at = step.finished_at or time.time()
+            s.add(step)
+        elif step.status == "running":
             step.status, step.reason = "failed", step.reason or reason
             step.finished_at = step.finished_at or time.time()
             s.add(step)

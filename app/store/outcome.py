@@ -14,10 +14,12 @@ from typing import Any, Protocol
 # Steps still in one of these states when the job ended (cancelled, failed) never ran: they
 # read as not_run.
 UNFINISHED = ("pending", "waiting", "stopped")
+# Steps a worker had begun: cancelled with their job (not failed, not "not run").
+UNDER_WAY = ("running", "stopped", "waiting")
 NOT_RUN = "not_run"
 ENDED_SHORT = ("failed", "cancelled")
 # Step outcomes that make a finished job partial: something the plan asked for was not done.
-SHORTFALLS = ("skipped", "failed", NOT_RUN)
+SHORTFALLS = ("skipped", "failed", "cancelled", NOT_RUN)
 
 
 class StepLike(Protocol):

@@ -10,9 +10,10 @@ from sqlmodel import Field, SQLModel
 # The statuses, defined once: the columns hold these strings, the API's schemas declare them
 # (so the OpenAPI document lists them) and a test checks that the code writes no other.
 JobStatus = Literal["queued", "running", "paused", "succeeded", "failed", "cancelled"]
-# A step is not_run once its job ended without running it (cancelled, failed).
+# A step is not_run once its job ended without running it (cancelled, failed), and cancelled
+# when its job was cancelled while the step was under way (running, stopped, waiting).
 StepStatus = Literal["pending", "running", "waiting", "stopped", "succeeded", "failed",
-                     "skipped", "not_run"]
+                     "skipped", "cancelled", "not_run"]
 PromptStatus = Literal["open", "answered", "expired"]
 JOB_STATES: tuple[str, ...] = get_args(JobStatus)
 STEP_STATES: tuple[str, ...] = get_args(StepStatus)

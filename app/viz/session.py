@@ -322,8 +322,11 @@ class Session:
             frame = tl.frames[self._shown]
             step = "before the first step" if frame.step_index is None \
                 else f"step {frame.step_index + 1}"
+            # t is the job's simulated clock (the frame's), the one the monitor and the API
+            # show; the slider runs on playback time, which skips the clock's jumps.
             self._set_status(f"frame {self._shown + 1} of {len(tl.frames)} · {step} · "
-                             f"t = {tl.times[self._shown]:.1f} s of {tl.duration:.1f} s · "
+                             f"t = {frame.sim_time:.1f} s of {tl.frames[-1].sim_time:.1f} s "
+                             f"simulated · "
                              f"{self._mode(frame, tl.duration - tl.times[self._shown])}")
 
     def _mode(self, frame: Frame, behind_s: float) -> str:

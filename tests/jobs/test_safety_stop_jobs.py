@@ -12,6 +12,7 @@ from contextlib import contextmanager
 import numpy as np
 import pytest
 from fake_model_servers import FakeModelServer, Faults
+from support import wait_until
 
 from app.config import Settings
 from app.jobs.worker import serve_forever
@@ -50,16 +51,6 @@ def submit(db: Database, models: dict[str, str] | None = None) -> str:
                        task=SB.task, robot="panda", scene="SB", placement={},
                        models={**SYMBOLIC, **(models or {})})
     return job.id
-
-
-def wait_until(condition, timeout: float = 60.0, what: str = "condition"):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def events(db: Database, job_id: str, kind: str) -> list:
