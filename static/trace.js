@@ -1,5 +1,6 @@
-// ACT-FLEX monitor: the trace view. Model calls grouped by step, each with a latency bar on
-// one shared time axis (a waterfall), and filters by module, status and model.
+// ACT-FLEX monitor: the trace view. A timeline of the job's spans (the OpenTelemetry export:
+// the job, its steps, model calls, planning and motion) on a time axis with zoom, and below
+// it every model call grouped by step, with filters by module, status and model.
 // Entries are built once and moved, never rebuilt, so an opened entry stays open.
 "use strict";
 
@@ -21,7 +22,6 @@ function renderTrace(trace) {
     if (!groups.has(key)) groups.set(key, []);
     groups.get(key).push(call);
   }
-  const span = timeSpan(trace);
   const sections = [...groups.entries()].map(([key, calls]) => {
     const total = calls.reduce((sum, c) => sum + (c.latency_ms || 0), 0);
     const title = key === "job" ? "Job: reading the drawing" : `Step ${key + 1}: ${labels.get(key) || ""}`;
@@ -32,7 +32,6 @@ function renderTrace(trace) {
     const body = section.querySelector(".trace-group-body");
     for (const call of calls) {
       const node = job.traceNodes.get(call.id);
-      placeBar(node, call, span);
       body.append(node);  // moves it; keeps it open if it was
     }
     return section;
@@ -51,26 +50,6 @@ function traceGroup(job, key) {
 }
 
 const fmtMs = (ms) => (ms >= 1000 ? `${(ms / 1000).toFixed(2)} s` : `${ms.toFixed(ms < 10 ? 1 : 0)} ms`);
-
-/** The trace's time axis: from the first call's start to the last call's end (Unix s). */
-function timeSpan(trace) {
-  let t0 = Infinity;
-  let t1 = -Infinity;
-  for (const c of trace) {
-    t0 = Math.min(t0, c.created_at - (c.latency_ms || 0) / 1000);
-    t1 = Math.max(t1, c.created_at);
-  }
-  return { t0, t1: Math.max(t1, t0 + 1e-3) };
-}
-
-/** Position the call's bar: it started latency before it was stored and lasted latency. */
-function placeBar(node, call, span) {
-  const bar = node.querySelector(".bar > i");
-  const width = span.t1 - span.t0;
-  const start = call.created_at - (call.latency_ms || 0) / 1000;
-  bar.style.left = `${(100 * (start - span.t0)) / width}%`;
-  bar.style.width = `${Math.max(0.4, (100 * (call.latency_ms || 0)) / 1000 / width)}%`;
-}
 
 function updateFilterOptions(trace) {
   const values = {
@@ -106,7 +85,6 @@ for (const name of TRACE_FILTERS) $(`trace-${name}`).addEventListener("change", 
 function traceEntry(call) {
   const model = modelName(call.provider, call.model);
   const summary = el("summary", {},
-    el("span", { class: "bar", title: `${fmtMs(call.latency_ms || 0)}` }, el("i")),
     el("code", {}, `#${call.id}`), " ", el("b", {}, call.module), ` · ${model} · `,
     `${fmtMs(call.latency_ms || 0)}`, call.attempt > 1 ? ` · attempt ${call.attempt}` : "",
     call.tokens_in || call.tokens_out ? ` · tokens ${call.tokens_in ?? "?"}/${call.tokens_out ?? "?"}` : "",
@@ -135,3 +113,127 @@ function traceEntry(call) {
   });
   return d;
 }
+
+// ---- the timeline: spans on a time axis ----------------------------------------------------
+
+// What a span is, by the export's names and attributes: the colour and legend of its bar.
+const SPAN_KINDS = [
+  ["model", "model call", (s) => "gen_ai.operation.name" in s.attrs || "gen_ai.request.model" in s.attrs],
+  ["planning", "planning", (s) => s.name.startsWith("plan ")],
+  ["motion", "motion", (s) => s.name.startsWith("motion ")],
+  ["step", "step", (s) => s.name.startsWith("step ")],
+  ["job", "job", (s) => !s.parent],
+  ["check", "check", () => true],
+];
+
+/** The OTLP/JSON document's spans, flat: name, times (s), parent, attributes, kind. */
+function otelSpans(doc) {
+  const spans = [];
+  for (const rs of doc.resourceSpans || []) {
+    for (const ss of rs.scopeSpans || []) {
+      for (const sp of ss.spans || []) {
+        const attrs = {};
+        for (const a of sp.attributes || []) attrs[a.key] = Object.values(a.value || {})[0];
+        const span = { id: sp.spanId, parent: sp.parentSpanId || null, name: sp.name, attrs,
+          start: Number(sp.startTimeUnixNano) / 1e9, end: Number(sp.endTimeUnixNano) / 1e9,
+          error: sp.status && sp.status.code === 2 };
+        span.kind = SPAN_KINDS.find(([, , test]) => test(span))[0];
+        spans.push(span);
+      }
+    }
+  }
+  return spans;
+}
+
+/** Spans in tree order (each after its parent, siblings by start), with their depth. */
+function treeOrder(spans) {
+  const children = new Map();
+  for (const s of spans) {
+    if (!children.has(s.parent)) children.set(s.parent, []);
+    children.get(s.parent).push(s);
+  }
+  const ids = new Set(spans.map((s) => s.id));
+  const out = [];
+  const visit = (s, depth) => {
+    out.push({ ...s, depth });
+    for (const c of (children.get(s.id) || []).sort((a, b) => a.start - b.start)) visit(c, depth + 1);
+  };
+  for (const root of spans.filter((s) => !s.parent || !ids.has(s.parent)).sort((a, b) => a.start - b.start)) visit(root, 0);
+  return out;
+}
+
+/** A tick step of 1, 2 or 5 times a power of ten giving about `n` ticks over `width` s. */
+function tickStep(width, n = 6) {
+  const raw = width / n;
+  const p = 10 ** Math.floor(Math.log10(raw));
+  return [1, 2, 5, 10].map((m) => m * p).find((v) => v >= raw);
+}
+
+const fmtS = (s) => (Math.abs(s) >= 10 ? `${s.toFixed(0)} s` : Math.abs(s) >= 1 ? `${s.toFixed(1)} s` : `${(s * 1000).toFixed(0)} ms`);
+
+/** Draw the timeline of `doc` (the job's OTel export) in the view window `job.spanView`. */
+function renderSpans(doc) {
+  const job = current;
+  job.spanDoc = doc;
+  const rows = treeOrder(otelSpans(doc));
+  const box = $("span-timeline");
+  if (!rows.length) { fill(box, el("p", { class: "muted" }, "no spans yet")); return; }
+  const t0 = Math.min(...rows.map((r) => r.start));
+  const t1 = Math.max(...rows.map((r) => r.end), t0 + 1e-3);
+  const view = job.spanView || { from: 0, to: t1 - t0 };
+  const width = Math.max(1e-3, view.to - view.from);
+  const pct = (t) => (100 * (t - t0 - view.from)) / width;
+  const step = tickStep(width);
+  const ticks = [];
+  for (let t = Math.ceil(view.from / step) * step; t <= view.to + 1e-9; t += step) {
+    ticks.push(el("span", { class: "tick", style: `left:${pct(t + t0)}%` }, fmtS(t)));
+  }
+  const used = new Set(rows.map((r) => r.kind));
+  fill(box,
+    el("div", { class: "span-legend" }, SPAN_KINDS.filter(([k]) => used.has(k)).map(([k, words]) =>
+      el("span", { class: `span-key span-${k}` }, words)),
+    el("span", { class: "muted" }, ` · ${fmtS(view.from)} – ${fmtS(view.to)} of ${fmtS(t1 - t0)} (wall clock)`)),
+    el("div", { class: "span-row span-axis" }, el("span", { class: "span-name" }, "time from the job's start"),
+      el("span", { class: "span-track" }, ticks)),
+    rows.map((r) => {
+      const left = Math.max(0, pct(r.start));
+      const right = Math.min(100, pct(r.end));
+      const dur = r.end - r.start;
+      const bar = right >= 0 && left <= 100
+        ? el("i", { class: `span-bar span-${r.kind}${r.error ? " span-error" : ""}`,
+          style: `left:${left}%;width:${Math.max(0.3, right - left)}%` }) : null;
+      return el("div", { class: "span-row", title: `${r.name}: ${fmtS(dur)} from ${fmtS(r.start - t0)}`,
+        onclick: () => zoomSpans({ from: r.start - t0, to: Math.max(r.end - t0, r.start - t0 + 1e-3) }) },
+      el("span", { class: "span-name", style: `padding-left:${r.depth * 0.9}em` }, r.name),
+      el("span", { class: "span-track" }, bar, el("small", { class: "span-dur" }, fmtS(dur))));
+    }));
+  job.spanExtent = t1 - t0;
+}
+
+/** Show `view` ({from, to} in seconds from the job's start), or everything when null. */
+function zoomSpans(view) {
+  const job = current;
+  if (!job || !job.spanDoc) return;
+  const full = job.spanExtent || 1;
+  if (view) {
+    const pad = 0.05 * (view.to - view.from);
+    view = { from: Math.max(0, view.from - pad), to: Math.min(full, view.to + pad) };
+  }
+  job.spanView = view;
+  renderSpans(job.spanDoc);
+}
+
+/** Zoom by `factor` about the middle of the window (2: in, 0.5: out). */
+function zoomBy(factor) {
+  const job = current;
+  if (!job || !job.spanDoc) return;
+  const full = job.spanExtent || 1;
+  const v = job.spanView || { from: 0, to: full };
+  const mid = (v.from + v.to) / 2;
+  const half = Math.min(full, (v.to - v.from) / factor) / 2;
+  job.spanView = { from: Math.max(0, mid - half), to: Math.min(full, mid + half) };
+  renderSpans(job.spanDoc);
+}
+$("span-zoom-in").addEventListener("click", () => zoomBy(2));
+$("span-zoom-out").addEventListener("click", () => zoomBy(0.5));
+$("span-zoom-fit").addEventListener("click", () => zoomSpans(null));

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy import func, or_, tuple_
+from sqlalchemy import and_, func, literal, or_, tuple_
 from sqlmodel import col, select
 
 from app.errors import NotFound
@@ -87,21 +87,41 @@ def _like(text: str) -> str:
     return f"%{escaped}%"
 
 
+def _words(column: Any) -> Any:
+    """The column in lower case with its punctuation as spaces (so "cell." is the word cell)."""
+    out = func.lower(col(column))
+    for mark in ".,;:()":
+        out = func.replace(out, mark, " ")
+    return out
+
+
+def _matches(text: str) -> Any:
+    """Every word of `text` a whole word of the part's name, colour or type, the robot or the
+    step's text (so "lid" finds the lids, not every row that merely holds the letters), or
+    `text` the whole product signature ("blue lid, gray case, green cell"): its words alone
+    would match every part of the product."""
+    words = []
+    for word in text.lower().split():
+        pattern = f"% {_like(word).strip('%')} %"
+        words.append(or_(*((literal(" ") + _words(c) + literal(" ")).like(pattern, escape="\\")
+                           for c in (Experience.part_name, Experience.part_color,
+                                     Experience.part_type, Experience.robot,
+                                     Experience.step_text))))
+    return or_(and_(*words), func.lower(col(Experience.product)) == text.strip().lower())
+
+
 def list_experiences(db: Database, text: str | None = None, robot: str | None = None,
                      limit: int = 100, before: tuple[float, int] | None = None
                      ) -> list[Experience]:
-    """Experiences newest first; `text` matches part, product, robot or step words; `before`
+    """Experiences newest first; `text` narrows them (`_matches`); `before`
     (created_at, id): the page after that experience."""
     query = select(Experience)
     if before is not None:
         query = query.where(tuple_(Experience.created_at, Experience.id) < tuple_(*before))
     if robot:
         query = query.where(Experience.robot == robot)
-    if text:
-        pattern = _like(text)
-        query = query.where(or_(*(col(c).ilike(pattern, escape="\\") for c in (
-            Experience.part_name, Experience.part_color, Experience.part_type,
-            Experience.product, Experience.robot, Experience.step_text))))
+    if text and text.split():
+        query = query.where(_matches(text))
     with db.read() as s:
         return list(s.exec(query.order_by(col(Experience.created_at).desc(),
                                           col(Experience.id).desc()).limit(limit)))

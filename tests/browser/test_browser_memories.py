@@ -75,6 +75,11 @@ def test_the_memories_page_lists_searches_deletes_and_links_to_the_job(server, p
     page.fill("#memory-search", "lift")  # debounced: one request once typing stops
     page.wait_for_function("document.querySelectorAll('tr.memory-row').length === 1")
     assert rows.first.get_attribute("data-id") == str(case)
+    # Every row's product signature names the lid too: the search reads the part, not that.
+    page.fill("#memory-search", "lid")
+    page.wait_for_selector(f"tr.memory-row[data-id='{lid}']")
+    page.wait_for_function("document.querySelectorAll('tr.memory-row').length === 1")
+    assert rows.first.get_attribute("data-id") == str(lid)
     page.fill("#memory-search", "no such part")
     page.wait_for_selector("#memory-empty:has-text('No memories match')")
     page.fill("#memory-search", "")

@@ -62,10 +62,11 @@ def test_the_grip_search_finds_a_seal_and_the_next_job_recalls_it(server, sb_dra
         assert tried[1]["reason"] is None and abs(tried[1]["offset"][0]) > 0.3
         assert first["steps"][1]["outcome"]["grips"][0]["source"] == "perceived"  # the cell
 
-        mine = c.get("/api/memories", params={"q": "lid"}).json()  # the product names it
-        assert [(m["job_id"], m["part_name"]) for m in mine] == [(first["id"], "cell"),
-                                                                  (first["id"], "lid")]
-        lid = mine[1]
+        # A part's name finds that part's rows only (the product's signature names every part).
+        mine = c.get("/api/memories", params={"q": "lid"}).json()
+        assert [(m["job_id"], m["part_name"]) for m in mine] == [(first["id"], "lid")]
+        assert c.get("/api/memories", params={"q": "li"}).json() == []  # words, not letters
+        lid = mine[0]
         assert lid["robot"] == "panda" and lid["part_color"] == "blue"
         assert lid["signature"] == ["blue lid", "gray case", "green cell"]
         assert lid["grip_offset"] == tried[1]["offset"]
