@@ -81,8 +81,19 @@ function showViewer(id) {
   // The websocket path picks the job.
   const base = viewerBase();
   const url = `http://${base}/?websocket=ws://${base}${viewerInfo.job_path}${id}`;
-  $("viewer").src = url + viewerResolution($("viewer"));
+  whileLoading($("viewer-holder"), `job=${id}`, () => { $("viewer").src = embedded(url, $("viewer")); });
   $("viewer-link").href = url;
+}
+
+// Below this width the 3D view's panel starts folded (it covered two thirds of the cell).
+const FOLD_PANEL_PX = 700;
+
+/** The 3D view's URL for an embedded frame: the panel folded in a narrow frame, the
+ *  resolution capped where WebGL is drawn in software. */
+function embedded(url, frame) {
+  const folded = frame.clientWidth && frame.clientWidth < FOLD_PANEL_PX;
+  const withPanel = folded ? url.replace(/(\?websocket=[^&]*)/, "$1?panel=folded") : url;
+  return withPanel + viewerResolution(frame);
 }
 
 /** HOST:PORT of the 3D view: another port on the host this page came from. */
@@ -355,4 +366,25 @@ function showDoing(job, type, data) {
   else return;
   $("job-doing").textContent = job.doing;
   $("job-doing").hidden = !job.doing;
+}
+
+/** Open an embedded 3D view with `open()` and say "loading" over it until the view's server
+ *  says one more tab has drawn what `query` names (job=<id> or robot=<name>), for at most
+ *  LOADING_MAX_S. */
+const LOADING_MAX_S = 30;
+async function whileLoading(holder, query, open) {
+  holder.querySelectorAll(".viewer-loading").forEach((n) => n.remove());
+  const note = el("p", { class: "viewer-loading", role: "status" }, "loading the 3D view…");
+  holder.append(note);
+  holder.classList.add("loading");  // the frame stays out of sight until it has drawn
+  const tabs = async () => { try { return (await getJSON(`/viewer/tabs?${query}`)).tabs; } catch (_) { return 0; } };
+  const before = await tabs();
+  open();
+  const deadline = Date.now() + LOADING_MAX_S * 1000;
+  while (note.isConnected && Date.now() < deadline) {
+    await new Promise((r) => setTimeout(r, 300));
+    if ((await tabs()) > before) { note.remove(); holder.classList.remove("loading"); return; }
+  }
+  holder.classList.remove("loading");
+  if (note.isConnected) note.textContent = "the 3D view has not drawn yet; open it in a new tab to see why";
 }

@@ -143,8 +143,9 @@ function robotViewer(name) {
     const frame = el("iframe", { id: "robot-viewer", title: `3D view of ${name} at home in its cell` });
     box.firstChild.append(" ", el("a", { href: url, target: "_blank", rel: "noopener" }, "open in a new tab"),
       el("small", { class: "muted" }, " drag to orbit"));
-    box.append(frame);
-    frame.src = url + viewerResolution(frame);
+    const holder = el("div", { class: "viewer-holder" }, frame);
+    box.append(holder);
+    whileLoading(holder, `robot=${encodeURIComponent(name)}`, () => { frame.src = embedded(url, frame); });
   });
   return box;
 }

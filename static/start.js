@@ -8,8 +8,15 @@ window.addEventListener("hashchange", () => {
   if (match) setTimeout(() => openJob(match[1], true));
 });
 
-// A safety net for event types this page does not know yet: re-read a job still going.
-setInterval(() => { if (current && !current.ended) refreshJob(); }, 5000);
+// A running job's clock and progress move between its events (frames are not events): read
+// it every second while it runs; a job still going otherwise every 5 s, a safety net for
+// event types this page does not know yet.
+let ticks = 0;
+setInterval(() => {
+  ticks += 1;
+  if (!current || current.ended) return;
+  if ((current.data && current.data.status === "running") || ticks % 5 === 0) refreshJob();
+}, 1000);
 
 loadChoices().catch((err) => { $("health").textContent = err.message; }).finally(() => {
   refreshJobs();

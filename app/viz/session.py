@@ -9,6 +9,7 @@ robot instead of a job (`show_robot`): its cell, and the arm at its home joints,
 
 from __future__ import annotations
 
+import contextlib
 import io
 import logging
 import threading
@@ -58,7 +59,8 @@ class Cells(Protocol):
 class Session:
     """The 3D view of one job for one connected client."""
 
-    def __init__(self, client: viser.ClientHandle, viewer: Cells, job_id: str | None):
+    def __init__(self, client: viser.ClientHandle, viewer: Cells, job_id: str | None,
+                 folded: bool = False):
         self.client = client
         self.viewer = viewer
         self._lock = threading.RLock()
@@ -88,7 +90,7 @@ class Session:
         self._believed: list[Any] = []  # the boxes of the newest rehearsal drawn
         self._event_seq = 0  # the job's events read so far (for its rehearsals)
         self._ids: dict[str, str] = {}  # dropdown option -> job id
-        self._build_gui()
+        self._build_gui(folded)
         # From the front right, so the product (y -0.5), the robot (0, 0) and the deposit (y 0.7)
         # all show, left of the control panel.
         client.camera.position = (1.15, -1.0, 0.85)
@@ -98,12 +100,23 @@ class Session:
 
     # --- GUI ---------------------------------------------------------------------------------
 
-    def _build_gui(self) -> None:
+    def _build_gui(self, folded: bool) -> None:
+        """The panel; `folded` (a narrow page): all but the title and status line in a closed
+        folder, so the panel covers little of the cell."""
         gui = self.client.gui
         self.gui_title = gui.add_markdown("**ACT-FLEX** 3D view: no job selected")
+        playback = gui.add_folder("Playback", expand_by_default=False) if folded \
+            else contextlib.nullcontext()
+        if folded:
+            self.gui_status = gui.add_markdown("waiting for scene frames")
+        with playback:
+            self._build_controls(gui, folded)
+
+    def _build_controls(self, gui: Any, folded: bool) -> None:
         self.gui_job = gui.add_dropdown("Job", ("(none)",), initial_value="(none)",
                                         hint="jobs, newest first")
-        self.gui_status = gui.add_markdown("waiting for scene frames")
+        if not folded:
+            self.gui_status = gui.add_markdown("waiting for scene frames")
         self.gui_time = gui.add_slider("Time (s)", min=0.0, max=0.1, step=0.1, initial_value=0.0)
         self.gui_play = gui.add_button("Play", hint="replay from the start when at the end")
         with gui.add_folder("Options", expand_by_default=False):
@@ -331,6 +344,12 @@ class Session:
 
     def _mode(self, frame: Frame, behind_s: float) -> str:
         return status.mode(self.job, self.playing, self.following, frame, behind_s)
+
+    @property
+    def settled(self) -> bool:
+        """Whether the tab's first moment is over: its scene sent and viser's notice hidden
+        once (the monitor keeps the frame out of sight until then)."""
+        return len(self._notice_hides) < len(NOTICE_HIDES_S)
 
     def _hide_software_notice(self) -> None:
         """Hide viser's software-WebGL notice (sent a few times, as it shows on mount)."""

@@ -17,6 +17,7 @@ import threading
 import time
 from http.cookies import SimpleCookie
 from typing import Any
+from urllib.parse import parse_qs
 
 import viser
 
@@ -150,17 +151,24 @@ class Viewer:
             newest = q.list_jobs(self.db, limit=1)
             job_id = newest[0].id if newest else None
         try:
-            session = Session(client, self, job_id)
+            session = Session(client, self, job_id, folded=self._folded(client))
         except Exception:  # an unknown job id in the path: open with none rather than fail
             self.log.exception("viewer: cannot open job %s", job_id)
-            session = Session(client, self, None)
+            session = Session(client, self, None, folded=self._folded(client))
         session.set_jobs(q.list_jobs(self.db, limit=30))
         with self._lock:
             self.sessions[client.client_id] = session
 
+    def _folded(self, client: viser.ClientHandle) -> bool:
+        """Whether the page asked for the panel folded (`?panel=folded` on the websocket path:
+        the monitor does on a narrow screen, where the open panel hid most of the cell)."""
+        request = self._handshake(client)
+        query = parse_qs(request.path.partition("?")[2]) if request is not None else {}
+        return query.get("panel") == ["folded"]
+
     def _connect_robot(self, client: viser.ClientHandle, robot: str) -> None:
         """A tab that shows one robot at home; it may still pick a job from its selector."""
-        session = Session(client, self, None)
+        session = Session(client, self, None, folded=self._folded(client))
         try:
             session.show_robot(robot)
         except Exception:  # an unknown robot in the path: an empty view rather than none
@@ -168,6 +176,15 @@ class Viewer:
         session.set_jobs(q.list_jobs(self.db, limit=30))
         with self._lock:
             self.sessions[client.client_id] = session
+
+    def tabs_showing(self, job_id: str | None, robot: str | None) -> int:
+        """How many tabs have drawn this job, or this robot at home (a tab counts once its
+        scene went out and its first moment is over: `Session.settled`)."""
+        with self._lock:
+            sessions = list(self.sessions.values())
+        return sum(1 for s in sessions if s.settled and (
+            (job_id is not None and s.job is not None and s.job.id == job_id)
+            or (robot is not None and s.robot == robot)))
 
     def _disconnect(self, client: viser.ClientHandle) -> None:
         with self._lock:
