@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 from app.bench.cli_trust import add_trust_parsers, split_names
+from app.bench.waits import add_waits_parser
 
 
 def _grid(args: argparse.Namespace) -> None:
@@ -200,6 +201,7 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     _worker_memory_parser(kinds)
     _rehearsal_parser(kinds)
     _features_parser(kinds)
+    add_waits_parser(kinds)
 
 
 def _grid_parser(kinds: argparse._SubParsersAction) -> None:
