@@ -333,7 +333,7 @@ function renderReason(job) {
 function renderOutcome(job) {
   const o = job.outcome || {};
   const items = [];
-  for (const [kind, verb] of [["skipped", "skipped"], ["failed", "failed"], ["not_run", "not run"]]) {
+  for (const [kind, verb] of [["skipped", "skipped"], ["failed", "failed"], ["cancelled", "cancelled"], ["not_run", "not run"]]) {
     for (const x of Array.isArray(o[kind]) ? o[kind] : []) {
       items.push(el("li", {}, `step ${x.step + 1} (${x.label}) ${verb}`,
         x.reason ? el("span", { class: "muted" }, ` · ${x.reason.replaceAll("_", " ")}${x.error ? ` — ${x.error}` : ""}`) : null));

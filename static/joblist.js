@@ -91,8 +91,8 @@ let jobSearchTimer = null;
 for (const name of ["status", "scene", "robot", "q"]) {
   $(`job-filter-${name}`).addEventListener(name === "q" ? "input" : "change", () => {
     clearTimeout(jobSearchTimer);
-    jobSearchTimer = setTimeout(() => {
-      jobList.filters[name] = $(`job-filter-${name}`).value.trim();
+    jobSearchTimer = setTimeout(() => {  // every filter read again: a pending search too
+      for (const key of Object.keys(jobList.filters)) jobList.filters[key] = $(`job-filter-${key}`).value.trim();
       jobList.pages = 1;
       refreshJobs();
     }, name === "q" ? 250 : 0);

@@ -28,7 +28,13 @@ function renderPlan(plan, labels) {
 }
 
 function renderScores(result, steps) {
-  if (!result || !result.metrics) { $("scores").className = "muted"; $("scores").replaceChildren("when the job has finished"); return; }
+  if (!result || !result.metrics) {
+    const status = current.data && current.data.status;
+    // A job cancelled while parked had no worker to score its cell.
+    $("scores").className = "muted";
+    $("scores").replaceChildren(TERMINAL.includes(status) ? `not scored: the job was ${status} with no worker holding its cell` : "when the job has finished");
+    return;
+  }
   const labels = { cells: "cells only", cells_and_case: "cells + case", all: "all parts" };
   const na = result.not_applicable || {};
   $("scores").className = "";

@@ -61,7 +61,8 @@ def apply_answer(db: Database, job: Job, owner: str, cell: SimCell, hooks: Store
                             error=f"skipped on answer to prompt {prompt.id}")
     elif prompt.answer["choice"] == "placed" and prompt.answer.get("simulate"):
         part = prompt.part or {}
-        placed = cell.place_missing([k for k in (part.get("name"), part.get("type")) if k])
+        with cell.motion.unpaced():  # the person's doing, not the arm's: no wait for it
+            placed = cell.place_missing([k for k in (part.get("name"), part.get("type")) if k])
         q.add_job_event(db, job.id, "scene.part_placed", {"prompt_id": prompt.id,
                                                           "parts": placed})
 

@@ -27,22 +27,21 @@ def not_applicable(cell: SimCell, scores: dict[str, Any]) -> dict[str, str]:
 
 
 MOVED_M = 0.03  # a part whose frames put it this far from where it was has been moved
+MAX_FRAMES = 100_000  # every frame of a job (FB at real-time pace records about 600)
 
 
 def moved_by(db: Database, job_id: str) -> dict[str, int]:
-    """Per part, the step during which it moved (from the stored scene frames, the truth the
-    3D view draws): what ties the scores' part ids (cell_1) to the steps that took them."""
-    frames = q.step_boundary_frames(db, job_id)
+    """Per part, the step during which it first moved MOVED_M from where it first showed (from
+    the stored scene frames, the truth the 3D view draws; a part a person put back shows from
+    then): what ties the scores' part ids (cell_1) to the steps that took them."""
+    first: dict[str, list[float]] = {}
     out: dict[str, int] = {}
-    for before, after in zip(frames, frames[1:], strict=False):
-        step = before.step_index if before.step_index is not None else after.step_index
-        if step is None:
-            continue
-        was, now = (before.data or {}).get("parts", {}), (after.data or {}).get("parts", {})
-        for pid, pose in now.items():
-            old = was.get(pid)
-            if pid not in out and old is not None and math.dist(old["pos"], pose["pos"]) > MOVED_M:
-                out[pid] = step
+    for frame in q.scene_frames_after(db, job_id, 0, MAX_FRAMES):
+        for pid, pose in ((frame.data or {}).get("parts") or {}).items():
+            start = first.setdefault(pid, pose["pos"])
+            if pid not in out and frame.step_index is not None \
+                    and math.dist(start, pose["pos"]) > MOVED_M:
+                out[pid] = frame.step_index
     return out
 
 

@@ -67,7 +67,8 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         cell = SimCell(find_product(db, job.scene), robot, job.placement or {},
                        plan_time=settings.planning_time_s, pace=settings.sim_pace,
                        planner=settings.planner, realism=options.realism)
-        _set_scene(cell, job, options)
+        with cell.motion.unpaced():  # rebuilt as it was: nobody waits for that to replay
+            _set_scene(cell, job, options)
         layout = dict(job.pipeline or {})
         memory = _job_memory(db, job, layout)
         hooks = StoreHooks(db, job.id, owner, cell, heartbeat, stopping, sim_time=job.sim_time,

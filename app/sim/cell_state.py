@@ -139,7 +139,7 @@ class CellState:
         wake(self.cid, list(self.scene.parts.values()))
         self.arm.drive(state.get("joints", self.arm.home))
         self.cup.follow()
-        self.motion.time = float(state.get("time", self.motion.time))
+        self.motion.set_clock(float(state.get("time", self.motion.time)))
         if state.get("held"):
             self.cup.attach(self.scene.parts[state["held"]])  # poses restored together
         if "initial" in state:

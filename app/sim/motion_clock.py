@@ -9,9 +9,10 @@ physically. A planned move through a still cell skips the dynamics (`scene_still
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -179,6 +180,24 @@ class MotionClock:
                         deepest = -pt[8]
                         self.deepest_contact = (self.moving, self.checker.contact_of([pt]))
         self.max_penetration = deepest
+
+    def set_clock(self, t: float) -> None:
+        """Run the clock on from `t` (a resumed job's), pacing from now: measured from the
+        old reference, a resumed cell slept as long as the job had already run (9 s at
+        pace 1 after a question at t = 9 s) before it moved again."""
+        self.time = t
+        self._pace_ref = (time.monotonic(), t)
+
+    @contextlib.contextmanager
+    def unpaced(self) -> Iterator[None]:
+        """Physics as fast as it goes inside the block (a rebuilt cell set up as the job left
+        it, a part a person puts back), paced again from where the clock then stands."""
+        pace, self.pace = self.pace, 0.0
+        try:
+            yield
+        finally:
+            self.pace = pace
+            self._pace_ref = (time.monotonic(), self.time)
 
     def _keep_pace(self) -> None:
         """Sleep so simulated time runs no faster than `pace` allows; never catch up in bursts."""

@@ -47,21 +47,6 @@ def scene_frames_after(db: Database, job_id: str, after: int = 0,
         return list(s.exec(stmt))
 
 
-def step_boundary_frames(db: Database, job_id: str) -> list[SceneFrame]:
-    """The job's first frame, each step's first and the newest, in order: what changed
-    between two of them happened in the step of the earlier (a few rows, not every frame)."""
-    with db.read() as s:
-        mine = SceneFrame.job_id == job_id
-        firsts = s.exec(select(func.min(SceneFrame.seq)).where(
-            mine, SceneFrame.step_index.is_not(None))  # type: ignore[union-attr]
-            .group_by(SceneFrame.step_index)).all()
-        ends = s.exec(select(func.min(SceneFrame.seq), func.max(SceneFrame.seq))
-                      .where(mine)).one()
-        seqs = {n for n in (*firsts, *ends) if n is not None}
-        return list(s.exec(select(SceneFrame).where(
-            mine, SceneFrame.seq.in_(seqs)).order_by(SceneFrame.seq)))  # type: ignore[attr-defined]
-
-
 def newest_scene_frame_seq(db: Database, job_id: str) -> int:
     """The seq of the job's newest scene frame (0 if none): one index lookup, cheap enough
     for the live 3D view to ask many times a second."""

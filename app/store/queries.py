@@ -15,7 +15,7 @@ the names; each lives in the module of its aggregate:
 - `trace.py`: model-call rows (`add_model_call`, `job_trace`, `recorded_calls`,
   `get_model_call`).
 - `frames.py`: scene frames (`add_scene_frames`, `scene_frames_after`,
-  `newest_scene_frame_seq`, `step_boundary_frames`).
+  `newest_scene_frame_seq`).
 - `blobs.py`: content-addressed blobs (`put_blob`, `save_blob`, `get_blob`).
 - `products.py`: uploaded products (`save_product`, `product_specs`, `product_spec`).
 - `workers.py`: workers' heartbeats (`worker_beat`, `worker_gone`, `live_workers`).
@@ -33,12 +33,7 @@ import time  # noqa: F401  (tests patch `app.store.queries.time.time`)
 from app.errors import LeaseLost
 from app.store.blobs import get_blob, put_blob, save_blob
 from app.store.event_log import EVENTS_CHANNEL, add_event, add_job_event, events_after
-from app.store.frames import (
-    add_scene_frames,
-    newest_scene_frame_seq,
-    scene_frames_after,
-    step_boundary_frames,
-)
+from app.store.frames import add_scene_frames, newest_scene_frame_seq, scene_frames_after
 from app.store.jobs import (
     Admission,
     JobFilter,
@@ -125,7 +120,6 @@ __all__ = [
     "save_blob",
     "save_product",
     "scene_frames_after",
-    "step_boundary_frames",
     "step_status_counts",
     "update_plan",
     "update_step",

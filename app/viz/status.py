@@ -25,8 +25,8 @@ def title(job: Job | None, robot: str | None, steps: list[Step]) -> str:
     if job is None:
         return "**ACT-FLEX** 3D view: no job selected"
     status = job_outcome(job.status, steps, (job.result or {}).get("left_in_place"))["label"]
-    return (f"**Job `{short(job.id)}`**: {job.scene} on {job.robot}, "
-            f"**{status}**{f' ({job.reason})' if job.reason else ''}")
+    why = f" ({job.reason})" if job.reason and job.reason != job.status else ""
+    return f"**Job `{short(job.id)}`**: {job.scene} on {job.robot}, **{status}**{why}"
 
 
 def idle_status(job: Job | None, robot: str | None, model: RobotModel | None) -> str:
