@@ -1,6 +1,7 @@
 """`actflex bench waits`: how long a job is still after a person acts on it.
 
-A server of its own (one worker, a temporary SQLite file) runs SB jobs. Each try times, from
+A server of its own (one worker, a temporary SQLite file, the cell at real-time pace unless
+told otherwise) runs SB jobs. Each try times, from
 the moment the API accepted the request, the first scene frame whose arm joints differ from
 the frame before it (the next motion): after an answer "placed" to a missing cell's question,
 and after a resume of a job paused at its first step's end. Prints the median and the worst
@@ -25,11 +26,13 @@ TASK = "Disassemble the battery pack"
 MOVED_RAD = 1e-3  # a joint this far from the frame before: the arm moves
 
 
-def run_waits(tries: int, out: Path) -> list[dict]:
-    """`tries` waits of each kind; one row per wait, also written to `out`/waits.csv."""
+def run_waits(tries: int, out: Path, pace: float = 1.0) -> list[dict]:
+    """`tries` waits of each kind with the cell at `pace` (1: real time, as a person watching
+    has it); one row per wait, also written to `out`/waits.csv."""
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        proc, url = start_api({"ACTFLEX_DATABASE_URL": f"sqlite:///{tmp}/waits.db"}, workers=1)
+        proc, url = start_api({"ACTFLEX_DATABASE_URL": f"sqlite:///{tmp}/waits.db",
+                               "ACTFLEX_SIM_PACE": str(pace)}, workers=1)
         try:
             with httpx.Client(base_url=url, timeout=30) as c:
                 drawing = c.get("/api/scenes/SB/cad").content
@@ -111,5 +114,7 @@ def add_waits_parser(kinds: argparse._SubParsersAction) -> None:
                              "next motion (median and max)")
     waits.add_argument("--tries", type=int, default=10)
     waits.add_argument("--out", default="bench_out/waits")
-    waits.set_defaults(func=lambda args: print(format_waits(run_waits(args.tries,
-                                                                      Path(args.out)))))
+    waits.add_argument("--pace", type=float, default=1.0,
+                       help="wall seconds per simulated second (1: real time)")
+    waits.set_defaults(func=lambda args: print(format_waits(run_waits(
+        args.tries, Path(args.out), args.pace))))
