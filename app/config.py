@@ -75,6 +75,10 @@ class Settings(BaseSettings):
     openai_api_key: SecretStr | None = None
     # Per model id ("ollama:qwen2.5vl:7b") or provider ("ollama"): see app.llm.base.ModelOptions.
     model_options: dict[str, dict[str, Any]] = {}
+    # Per model id or provider, what a million tokens cost: {"openai:gpt-4o-mini": {"input":
+    # 0.15, "output": 0.6, "cached_input": 0.075}} (app.llm.base.ModelPrice); each trace row
+    # then carries its cost, and a job's result the totals.
+    model_prices: dict[str, dict[str, float]] = {}
     model_connect_timeout_s: float = 5.0
     model_read_timeout_s: float = 120.0  # longest silence while waiting for an answer
     model_deadline_s: float = 300.0  # one module call, HTTP retries and backoff included

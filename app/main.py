@@ -34,6 +34,7 @@ from app.api.limits import BodySizeLimit, RequestIds, refuse_invalid_utf8
 from app.api.problems import add_error_handlers
 from app.api.stopping import StopDesk
 from app.config import Settings, get_settings
+from app.jobs import tracing
 from app.jobs.executor import LocalExecutor
 from app.llm.registry import build_registry
 from app.paths import STATIC_DIR, release
@@ -51,6 +52,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         app.state.db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
+        tracing.start()  # only with OTEL_EXPORTER_OTLP_ENDPOINT set
         check_bind(settings, has_keys=closed(app.state.db))
         app.state.executor = None
         if settings.workers > 0:
@@ -63,6 +65,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         try:
             yield
         finally:
+            tracing.shutdown()
             app.state.decodes.close()
             app.state.stop_desk.close()
             if app.state.viewer:

@@ -6,7 +6,7 @@ import time
 
 import httpx
 
-from app.jobs.otel import CHECKS
+from app.jobs.telemetry import CHECKS
 
 
 def wait_for_job(client: httpx.Client, job_id: str, timeout: float = 120,

@@ -19,9 +19,11 @@ from app.api.access import actor, submitter
 from app.api.deps import MAX_ROW_ID, AfterSeq, DbDep, RegistryDep, SettingsDep
 from app.api.schemas import ErrorBody, JobCreated, JobPublic, TraceRecord, error_responses
 from app.errors import Busy
+from app.jobs import tracing
 from app.jobs.intake import rerun_job, submit_job
 from app.jobs.options import ModelChoice, Placement, SceneOptions, form_json_schema
 from app.jobs.otel import otel_trace
+from app.jobs.telemetry import CHECKS
 from app.pipeline.schemas import PipelineOptions
 from app.store import control
 from app.store import queries as q
@@ -66,6 +68,7 @@ async def create_job(db: DbDep, settings: SettingsDep, registry: RegistryDep,
                                   robot=robot, scene=scene, placement=placement, models=models,
                                   scene_options=scene_options, pipeline=pipeline,
                                   submitted_by=who)
+    tracing.submitted(job)
     return JobCreated(id=job.id, status=job.status)
 
 
@@ -104,7 +107,9 @@ def get_job(job_id: str, db: DbDep) -> JobPublic:
 def cancel_job(job_id: str, request: Request, db: DbDep) -> JobPublic:
     """Cancel a queued or paused job at once; a running one stops at its next step. A
     safety-stopped job is cancelled by its owner or an admin (403 for others)."""
-    return JobPublic.of(control.request_cancel(db, job_id, actor(request)))
+    job = control.request_cancel(db, job_id, actor(request))
+    tracing.ended_here(job, lambda: q.call_totals(db, job_id, leave_out=CHECKS))
+    return JobPublic.of(job)
 
 
 TRACE_PAGE = 1000  # trace rows a page at most: a job's whole trace is usually under 100
@@ -143,7 +148,8 @@ def job_trace(job_id: str, db: DbDep, response: Response,
     trace."""
     if fmt == "otel":
         job, steps = q.job_with_steps(db, job_id)
-        return otel_trace(job, steps, q.job_trace(db, job_id))
+        return otel_trace(job, steps, q.job_trace(db, job_id),
+                          q.call_totals(db, job_id, leave_out=CHECKS))
     q.get_job(db, job_id)  # 404 for an unknown job
     rows = q.job_trace(db, job_id, module=module, ok=ok, after=after, limit=limit)
     if len(rows) == limit:

@@ -45,11 +45,14 @@ class FakeModelServer:
     def __init__(self, protocol: str, *, coords: str = "pixels", style: str | None = None,
                  api_key: str | None = None, served: tuple[str, ...] = (),
                  hang: bool = False, refuse_schema: bool = False, faults: Faults | None = None,
-                 port: int = 0):
+                 port: int = 0, reports_model: str | None = None, cached_tokens: int = 0):
         assert protocol in ("ollama", "openai")
         self.protocol, self.coords, self.style, self.api_key = protocol, coords, style, api_key
         self.served, self.hang, self.refuse_schema = served, hang, refuse_schema
         self.faults = faults
+        # What the replies say beyond the answer: the model that ran (None: the one asked
+        # for) and how many prompt tokens came from a cache (OpenAI's usage details only).
+        self.reports_model, self.cached_tokens = reports_model, cached_tokens
         self.script: list[dict[str, Any]] = []
         self.requests: list[dict[str, Any]] = []
         self.problems: list[str] = []
@@ -204,16 +207,26 @@ class FakeModelServer:
         return prompt, images, None
 
     def _reply(self, body: dict[str, Any], text: str) -> dict[str, Any]:
-        """The wire-format reply carrying `text` as the assistant's answer."""
+        """The wire-format reply carrying `text` as the assistant's answer; an answer longer
+        than the request's max_tokens (four characters a token) is cut there, as a model's
+        is, and its finish reason is "length"."""
         tokens_in, tokens_out = len(json.dumps(body)) // 4, max(1, len(text) // 4)
+        limit = (body.get("options") or {}).get("num_predict") if self.protocol == "ollama" \
+            else body.get("max_tokens")
+        finish = "stop"
+        if limit is not None and tokens_out > limit:
+            text, tokens_out, finish = text[:limit * 4], limit, "length"
+        model = self.reports_model or body.get("model")
         if self.protocol == "ollama":
-            return {"model": body.get("model"), "created_at": "2025-01-01T00:00:00Z",
+            return {"model": model, "created_at": "2025-01-01T00:00:00Z",
                     "message": {"role": "assistant", "content": text}, "done": True,
-                    "done_reason": "stop", "prompt_eval_count": tokens_in,
+                    "done_reason": finish, "prompt_eval_count": tokens_in,
                     "eval_count": tokens_out}
         return {"id": "chatcmpl-fake", "object": "chat.completion", "created": int(time.time()),
-                "model": body.get("model"),
-                "choices": [{"index": 0, "finish_reason": "stop",
+                "model": model,
+                "choices": [{"index": 0, "finish_reason": finish,
                              "message": {"role": "assistant", "content": text}}],
                 "usage": {"prompt_tokens": tokens_in, "completion_tokens": tokens_out,
-                          "total_tokens": tokens_in + tokens_out}}
+                          "total_tokens": tokens_in + tokens_out,
+                          "prompt_tokens_details": {"cached_tokens": min(self.cached_tokens,
+                                                                         tokens_in)}}}

@@ -28,8 +28,8 @@ from app.bench.fake_models import FakeModelServer, Faults
 from app.bench.grid import PAPER_PLACEMENTS
 from app.config import Settings
 from app.jobs.intake import robot_library
-from app.jobs.otel import CHECKS
 from app.jobs.runner import run_job
+from app.jobs.telemetry import CHECKS
 from app.llm.registry import build_registry
 from app.pipeline.loop import MODULES
 from app.sim.cad import render_exploded

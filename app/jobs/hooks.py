@@ -12,6 +12,7 @@ from app import logs
 from app.errors import Cancelled, LeaseLost, PauseRequested, SafetyStop, WorkerStopping
 from app.jobs.heartbeat import Heartbeat
 from app.jobs.memory import JobMemory
+from app.jobs.tracing import JobTrace
 from app.pipeline.schemas import Plan
 from app.sim.cell import SimCell
 from app.sim.scoring import perception_error
@@ -35,6 +36,7 @@ class StoreHooks:
     memory: JobMemory | None = None  # episodic memory; None when the job runs without it
     step: int | None = None  # the step running now (None before the first)
     left_in_place: list[dict[str, Any]] = field(default_factory=list)  # the final look's
+    trace: JobTrace = field(default_factory=JobTrace)  # the live push (does nothing when off)
     _step_fields: dict[str, Any] = field(default_factory=dict)
 
     def plan_decoded(self, plan: Plan, check: dict[str, Any] | None = None) -> None:
@@ -97,11 +99,17 @@ class StoreHooks:
                    parsed: dict[str, Any]) -> None:
         """A trace row of a check that asks no model: `source` is (module, provider, model)."""
         module, provider, model = source
-        q.add_model_call(self.db, {
+        self.record_call({
             "job_id": self.job_id, "step_index": step_index, "module": module,
             "provider": provider, "model": model, "template": module, "template_version": "1",
             "prompt": prompt, "parsed": parsed, "raw_response": json.dumps(parsed), "ok": True,
-            "latency_ms": parsed.get("look_ms", 0.0)}, self.owner)
+            "latency_ms": parsed.get("look_ms", 0.0)})
+
+    def record_call(self, row: dict[str, Any]) -> int:
+        """Store a trace row under this worker's lease, and tell the trace."""
+        call_id = q.add_model_call(self.db, row, self.owner)
+        self.trace.model_call(row, call_id)
+        return call_id
 
     def store_frames(self, step_index: int | None) -> None:
         """Move the cell's recorded scene frames into the store (one batch, for the 3D view)."""
@@ -123,11 +131,13 @@ class StoreHooks:
         q.update_step(self.db, self.job_id, self.owner, index, status="running",
                       started_at=time.time(), reason=None, error=None,
                       event=("step.started", {"text": text}))
+        self.trace.step_started(index, text)
 
     def step_progress(self, index: int, event: str, **fields: Any) -> None:
         if event == "stopped" and self.heartbeat.halt.is_set():
             self.heartbeat.halt_recorded.wait(1.0)  # the log reads job.halted first
         self.store_frames(index)
+        self.trace.step_progress(index, event, fields)
         if event == "entity":
             self._step_fields["entity"] = fields.get("entity") or {}
         if event == "rehearsal":  # the trace's record of it: an event, no column of its own
@@ -159,6 +169,7 @@ class StoreHooks:
         q.finish_step(self.db, self.job_id, self.owner, index, status=status,
                       cell_state=self.cell.snapshot(), sim_time=self.sim_time,
                       event_data=summary, **fields)
+        self.trace.step_finished(index, status, fields)
         if self.memory is not None:
             self.memory.remember(index)  # after the step's row holds all it did
 

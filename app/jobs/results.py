@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from app.errors import LeaseLost
+from app.jobs.telemetry import CHECKS
 from app.sim.cell import SimCell
 from app.store import queries as q
 from app.store.db import Database
@@ -35,7 +36,8 @@ def finish_scored(db: Database, job: Job, owner: str, status: str, cell: SimCell
         scores = cell.score()
         metrics = {k: round(scores.pop(k), 4) for k in ("cells", "cells_and_case", "all")}
         result = {"metrics": metrics, **scores, "not_applicable": not_applicable(cell, scores),
-                  "left_out": sorted(cell.withheld), "left_in_place": left_in_place or []}
+                  "left_out": sorted(cell.withheld), "left_in_place": left_in_place or [],
+                  "model_calls": q.call_totals(db, job.id, leave_out=CHECKS)}
     try:
         q.finish_job(db, job.id, owner, status=status, result=result, reason=reason, error=error)
     except LeaseLost:

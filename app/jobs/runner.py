@@ -20,6 +20,7 @@ from app.errors import (
     SafetyStop,
     WorkerStopping,
 )
+from app.jobs import tracing
 from app.jobs.answers import apply_answer, ask_about
 from app.jobs.heartbeat import Heartbeat
 from app.jobs.hooks import StoreHooks
@@ -29,6 +30,7 @@ from app.jobs.options import SceneOptions
 from app.jobs.results import LOST, finish_scored
 from app.jobs.resume import resume_at
 from app.jobs.scenario import with_scenario
+from app.jobs.telemetry import CHECKS
 from app.llm.base import ImageInput
 from app.llm.recorder import ModuleCaller
 from app.llm.registry import Registry
@@ -54,7 +56,30 @@ def library(db: Database) -> Retriever:
 
 def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owner: str,
             stopping: threading.Event) -> str:
-    """Run a job this worker has claimed to a terminal state (or requeue it); returns status."""
+    """Run a job this worker has claimed to a terminal state (or requeue it); returns status.
+    With the trace push on, the run's spans are sent as it goes and flushed when it ends."""
+    trace = tracing.for_job(job.id)
+    status = LOST  # what the trace is told if the store went away while the job ended
+    try:
+        status = _run_traced(db, settings, registry, job, owner, stopping, trace)
+        return status
+    finally:
+        _end_trace(db, trace, job.id, status)
+
+
+def _end_trace(db: Database, trace: tracing.JobTrace, job_id: str, status: str) -> None:
+    """Close the run's spans; a job that ended sends its own span, with the call totals."""
+    def ended() -> tuple[Job, dict]:
+        return q.get_job(db, job_id), q.call_totals(db, job_id, leave_out=CHECKS)
+    try:
+        trace.run_ended(status, ended)
+    except Exception:  # the trace must never be what fails a job
+        log.warning("job %s: its trace could not be ended", job_id, exc_info=True)
+
+
+def _run_traced(db: Database, settings: Settings, registry: Registry, job: Job, owner: str,
+                stopping: threading.Event, trace: tracing.JobTrace) -> str:
+    """The run itself, its hooks telling `trace` what happens."""
     heartbeat = Heartbeat(db, job.id, owner, settings)
     heartbeat.start()
     cell: SimCell | None = None
@@ -69,7 +94,7 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
         layout = dict(job.pipeline or {})
         memory = _job_memory(db, job, layout)
         hooks = StoreHooks(db, job.id, owner, cell, heartbeat, stopping, sim_time=job.sim_time,
-                           task=job.task, memory=memory)
+                           task=job.task, memory=memory, trace=trace)
         return _run_loop(db, settings, registry, job, owner, cell, hooks, heartbeat, options,
                          layout, memory)
     except LeaseLost:
@@ -134,7 +159,7 @@ def _run_loop(db: Database, settings: Settings, registry: Registry, job: Job, ow
     cell.stream_frames(hooks.flush_frames)  # the live 3D view: frames during motion
     start = resume_at(db, job, cell, hooks, settings.step_failure_policy)
     job_input = _job_input(db, settings, job, cell, start, layout, memory)
-    caller = ModuleCaller(registry=registry, sink=lambda row: q.add_model_call(db, row, owner),
+    caller = ModuleCaller(registry=registry, sink=hooks.record_call,
                           retries=settings.model_retries, job_id=job.id,
                           save_image=hooks.save_image)
     caller.halt, caller.on_phase = heartbeat.halt, heartbeat.set_phase

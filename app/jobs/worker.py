@@ -21,6 +21,7 @@ from sqlalchemy.exc import DBAPIError
 
 from app import logs
 from app.config import Settings
+from app.jobs import tracing
 from app.jobs.results import LOST
 from app.jobs.runner import run_job
 from app.llm.registry import build_registry
@@ -78,6 +79,7 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
     """Claim and run jobs until `stopping` is set (or `max_jobs` ran); returns jobs run."""
     stopping = stopping or threading.Event()
     limit_arenas()
+    tracing.start()  # only with OTEL_EXPORTER_OTLP_ENDPOINT set
     db = open_database(settings.database_url, settings.sqlite_busy_timeout_ms)
     registry = build_registry(settings, recorded=lambda job_id: q.recorded_calls(db, job_id))
     owner = worker_id()
@@ -137,6 +139,7 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
         beat.stop()
         if relay is not None:
             relay.stop()
+        tracing.shutdown()  # what the batch still holds is sent before the worker goes
         db.dispose()
     return done
 

@@ -36,6 +36,28 @@ class ModelOptions(BaseModel):
     extra_body: dict[str, Any] = Field(default_factory=dict)  # merged into the request body
 
 
+class ModelPrice(BaseModel):
+    """What a model's tokens cost, per million (ACTFLEX_MODEL_PRICES), in one currency of the
+    operator's choice; cached input tokens cost `input` unless `cached_input` is given."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    input: float = Field(ge=0)
+    output: float = Field(ge=0)
+    cached_input: float | None = Field(default=None, ge=0)
+
+    def cost(self, tokens_in: int | None, tokens_out: int | None,
+             tokens_cached: int | None = None) -> float | None:
+        """The price of one call's tokens; None when the server counted none."""
+        if tokens_in is None and tokens_out is None:
+            return None
+        cached = min(tokens_cached or 0, tokens_in or 0)
+        cached_price = self.input if self.cached_input is None else self.cached_input
+        total = ((tokens_in or 0) - cached) * self.input + cached * cached_price \
+            + (tokens_out or 0) * self.output
+        return round(total / 1e6, 9)
+
+
 @dataclass
 class ImageInput:
     """An image sent with a request: PNG bytes, their hash, and the pixels when at hand."""
@@ -77,6 +99,11 @@ class ModuleResponse:
     latency_ms: float
     tokens_in: int | None = None
     tokens_out: int | None = None
+    # What the server says of its answer: why it stopped ("stop", "length" when max_tokens
+    # cut it), the model it ran, and how many input tokens it served from its prompt cache.
+    finish_reason: str | None = None
+    response_model: str | None = None
+    tokens_cached: int | None = None
     failed_attempts: list[dict[str, Any]] = field(default_factory=list)
 
 

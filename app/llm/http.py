@@ -240,3 +240,13 @@ def _attempt(error: str, t0: float, status: int | None = None,
 def _snippet(content: bytes | None, limit: int) -> str:
     text = (content or b"").decode("utf-8", errors="replace").strip()
     return text if len(text) <= limit else text[:limit] + "…"
+
+
+def reply_int(value: Any) -> int | None:
+    """A count from a server's reply (a token count), or None when it sent none or no int."""
+    return value if isinstance(value, int) and not isinstance(value, bool) else None
+
+
+def reply_str(value: Any) -> str | None:
+    """A name from a server's reply (a finish reason, a model), or None when empty."""
+    return value if isinstance(value, str) and value else None

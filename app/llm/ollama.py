@@ -8,7 +8,7 @@ from typing import Any
 from app.errors import BadInput
 from app.llm import images as img
 from app.llm.base import ModelOptions, ModuleRequest, ModuleResponse, ProviderContext
-from app.llm.http import HttpPolicy, HttpProvider, bad_reply
+from app.llm.http import HttpPolicy, HttpProvider, bad_reply, reply_int, reply_str
 
 
 class OllamaProvider(HttpProvider):
@@ -43,8 +43,10 @@ class OllamaProvider(HttpProvider):
         except (AttributeError, KeyError, TypeError) as exc:
             raise bad_reply(label, f"unexpected reply ({exc!r})", result) from None
         return ModuleResponse(text=text, latency_ms=result.latency_ms,
-                              tokens_in=_int(data.get("prompt_eval_count")),
-                              tokens_out=_int(data.get("eval_count")),
+                              tokens_in=reply_int(data.get("prompt_eval_count")),
+                              tokens_out=reply_int(data.get("eval_count")),
+                              finish_reason=reply_str(data.get("done_reason")),
+                              response_model=reply_str(data.get("model")),
                               failed_attempts=result.failed_attempts)
 
     def body(self, request: ModuleRequest, model: str) -> dict[str, Any]:
@@ -71,10 +73,6 @@ class OllamaProvider(HttpProvider):
         data = self.http.get(f"{self.base_url(options)}/api/tags", headers={},
                              timeout_s=self.settings.model_probe_timeout_s)
         return sorted(str(m.get("name") or m.get("model")) for m in data.get("models", []))
-
-
-def _int(value: Any) -> int | None:
-    return value if isinstance(value, int) and not isinstance(value, bool) else None
 
 
 def create(context: ProviderContext) -> OllamaProvider:

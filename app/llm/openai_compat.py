@@ -26,7 +26,14 @@ from app.llm.base import (
     ModuleResponse,
     ProviderContext,
 )
-from app.llm.http import HttpPolicy, HttpProvider, HttpResult, bad_reply
+from app.llm.http import (
+    HttpPolicy,
+    HttpProvider,
+    HttpResult,
+    bad_reply,
+    reply_int,
+    reply_str,
+)
 
 FALLBACK: dict[JsonMode, JsonMode] = {"schema": "json_object", "json_object": "text"}
 _REFUSED_FORMAT = re.compile(r"response_format|json_schema|json_object|structured", re.I)
@@ -93,9 +100,15 @@ class OpenAICompatProvider(HttpProvider):
                 mode = self._mode[key] = FALLBACK[mode]
         result.failed_attempts = earlier + result.failed_attempts
         text, usage = _answer(result, f"openai:{model}")
+        choice = result.data["choices"][0]
+        details = usage.get("prompt_tokens_details")
         return ModuleResponse(text=text, latency_ms=result.latency_ms,
-                              tokens_in=_int(usage.get("prompt_tokens")),
-                              tokens_out=_int(usage.get("completion_tokens")),
+                              tokens_in=reply_int(usage.get("prompt_tokens")),
+                              tokens_out=reply_int(usage.get("completion_tokens")),
+                              finish_reason=reply_str(choice.get("finish_reason")),
+                              response_model=reply_str(result.data.get("model")),
+                              tokens_cached=reply_int(details.get("cached_tokens"))
+                              if isinstance(details, dict) else None,
                               failed_attempts=result.failed_attempts)
 
     def body(self, request: ModuleRequest, model: str, mode: JsonMode) -> dict[str, Any]:
@@ -146,10 +159,6 @@ def _answer(result: HttpResult, label: str) -> tuple[str, dict]:
     except (AttributeError, IndexError, KeyError, TypeError) as exc:
         raise bad_reply(label, f"unexpected reply ({exc!r})", result) from None
     return content, usage
-
-
-def _int(value: Any) -> int | None:
-    return value if isinstance(value, int) and not isinstance(value, bool) else None
 
 
 def create(context: ProviderContext) -> OpenAICompatProvider:

@@ -184,9 +184,13 @@ class ModuleCaller:
         attempt = self._record_failures(row, response.failed_attempts, attempt,
                                         ModelUnavailable.reason)
         attempt += 1
+        price = self.registry.price(f"{c.provider.name}:{c.model}")
         row.update(attempt=attempt, raw_response=response.text,
                    latency_ms=response.latency_ms, tokens_in=response.tokens_in,
-                   tokens_out=response.tokens_out)
+                   tokens_out=response.tokens_out, tokens_cached=response.tokens_cached,
+                   finish_reason=response.finish_reason, response_model=response.response_model,
+                   cost=price.cost(response.tokens_in, response.tokens_out,
+                                   response.tokens_cached) if price else None)
         return response, attempt
 
     def _judge(self, c: _Call, response: ModuleResponse,

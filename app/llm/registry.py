@@ -14,7 +14,7 @@ from pydantic import ValidationError
 
 from app.config import Settings
 from app.errors import ActFlexError, BadInput
-from app.llm.base import ABILITIES, ModelOptions, Provider, ProviderContext
+from app.llm.base import ABILITIES, ModelOptions, ModelPrice, Provider, ProviderContext
 from app.llm.symbolic.provider import SymbolicProvider
 
 log = logging.getLogger(__name__)
@@ -28,7 +28,8 @@ class Registry:
     """
 
     def __init__(self, providers: list[Provider] | None = None,
-                 options: dict[str, dict[str, Any]] | None = None):
+                 options: dict[str, dict[str, Any]] | None = None,
+                 prices: dict[str, dict[str, Any]] | None = None):
         self._providers: dict[str, Provider] = {}
         for provider in providers if providers is not None else [SymbolicProvider()]:
             self.register(provider)
@@ -42,6 +43,12 @@ class Registry:
                 self._options[key] = ModelOptions.model_validate(merged)
             except ValidationError as exc:
                 raise ValueError(f"model options for {key!r} are invalid: {exc}") from exc
+        self._prices: dict[str, ModelPrice] = {}
+        for key, raw in (prices or {}).items():
+            try:
+                self._prices[key] = ModelPrice.model_validate(raw)
+            except ValidationError as exc:
+                raise ValueError(f"the price of {key!r} is invalid: {exc}") from exc
 
     def register(self, provider: Provider) -> None:
         """Add or replace a provider (tests register fakes this way)."""
@@ -59,6 +66,11 @@ class Registry:
         """The model's options: its own entry, else its provider's, else the defaults."""
         name = model_id.partition(":")[0]
         return self._options.get(model_id) or self._options.get(name) or ModelOptions()
+
+    def price(self, model_id: str) -> ModelPrice | None:
+        """The model's price (ACTFLEX_MODEL_PRICES): its own entry, else its provider's, else
+        None (the call's cost stays unknown)."""
+        return self._prices.get(model_id) or self._prices.get(model_id.partition(":")[0])
 
     def resolve(self, model_id: str) -> tuple[Provider, str]:
         """The provider and model name for `model_id`; BadInput if it cannot be served."""
@@ -161,4 +173,4 @@ def build_registry(settings: Settings, *, recorded: Any = None,
             log.warning("model provider %r declares unknown abilities %s; they are ignored",
                         name, sorted(unknown))
         providers.append(provider)
-    return Registry(providers, options=settings.model_options)
+    return Registry(providers, options=settings.model_options, prices=settings.model_prices)

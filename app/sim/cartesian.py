@@ -26,7 +26,7 @@ class CartesianMoves(IkGoals):
 
         Returns the body touched (None if the line was completed without contact).
         """
-        t_plan = time.perf_counter()
+        t_plan, wall_start = time.perf_counter(), time.time()
         start = self.arm.tool_point()
         dist = float(np.linalg.norm(target - start))
         n = max(1, math.ceil(dist / CART_STEP))
@@ -67,5 +67,6 @@ class CartesianMoves(IkGoals):
                     break
         self.arm.drive(prev)  # come to rest where the line stopped
         # The waypoints passed, and where the line stopped.
-        self.add_segment(name, "cartesian", planning, length, n + 1, [*qs[:i + 1], prev], t0)
+        self.add_segment(name, "cartesian", planning, length, n + 1, [*qs[:i + 1], prev], t0,
+                         wall_start)
         return touched

@@ -215,9 +215,14 @@ class MotionClock:
 
     def add_segment(self, name: str, planner: str, planning_time_s: float,
                     path_length_rad: float, waypoints: int, trajectory: list[np.ndarray],
-                    t0: float) -> None:
-        """Record a segment moved since sim time t0: how it was planned, its path and timing."""
+                    t0: float, wall_start: float) -> None:
+        """Record a segment moved since sim time t0: how it was planned, its path and timing.
+
+        `started_at` (when its planning began) and `ended_at` are wall-clock seconds: the
+        trace's spans of the cell's motions are laid out by them (app/jobs/spans.py)."""
         self.segments.append({"name": name, "planner": planner,
+                              "started_at": round(wall_start, 4),
+                              "ended_at": round(time.time(), 4),
                               "planning_time_s": round(planning_time_s, 4),
                               "path_length_rad": round(path_length_rad, 4),
                               "waypoints": waypoints,

@@ -88,6 +88,7 @@ class Motion(CartesianMoves):
     def move_joint(self, goal: np.ndarray, name: str, *exclude: int | None) -> None:
         """Plan to goal (straight line or OMPL, clear of the scene) and follow the timed path."""
         self.check_halt()
+        wall_start = time.time()
         self.phase("planning")
         self.checker.obstacles = self._obstacles(*exclude)
         start = self.arm.q()
@@ -113,7 +114,7 @@ class Motion(CartesianMoves):
                 self.knock_off_after_s = None
                 self.cup.release()  # the test hook's bump: the seal breaks mid-transit
         self.add_segment(name, path.planner, path.planning_time_s, path.length_rad,
-                         len(path.waypoints), path.waypoints, t0)
+                         len(path.waypoints), path.waypoints, t0, wall_start)
 
     def _explained(self, exc: MotionFailed, segment: str, start: np.ndarray,
                    goal: np.ndarray) -> MotionFailed:
@@ -151,9 +152,9 @@ class Motion(CartesianMoves):
         if self.cup.slip() > DROP_TOL:
             raise MotionFailed("the part came off the cup on the way", reason="dropped")
         released = self.cup.release()
-        t0 = self.time
+        t0, wall_start = self.time, time.time()
         self.idle(RELEASE_TIME)
-        self.add_segment("release", "none", 0.0, 0.0, 1, [self.arm.q()], t0)
+        self.add_segment("release", "none", 0.0, 0.0, 1, [self.arm.q()], t0, wall_start)
         self.move_joint(self.arm.home, "retreat", released)
 
     def _check_seal(self, body: int) -> None:

@@ -13,7 +13,7 @@ the names; each lives in the module of its aggregate:
 - `event_log.py`: a job's events (`add_event`, `add_job_event`, `events_after`,
   `EVENTS_CHANNEL`); the event types are in `events.py`.
 - `trace.py`: model-call rows (`add_model_call`, `job_trace`, `recorded_calls`,
-  `get_model_call`).
+  `get_model_call`, `call_totals`).
 - `frames.py`: scene frames (`add_scene_frames`, `scene_frames_after`,
   `newest_scene_frame_seq`).
 - `blobs.py`: content-addressed blobs (`put_blob`, `save_blob`, `get_blob`).
@@ -70,7 +70,13 @@ from app.store.steps import (
     update_plan,
     update_step,
 )
-from app.store.trace import add_model_call, get_model_call, job_trace, recorded_calls
+from app.store.trace import (
+    add_model_call,
+    call_totals,
+    get_model_call,
+    job_trace,
+    recorded_calls,
+)
 from app.store.workers import live_workers, worker_beat, worker_gone
 
 __all__ = [
@@ -81,6 +87,7 @@ __all__ = [
     "add_event",
     "add_job_event",
     "add_model_call",
+    "call_totals",
     "add_scene_frames",
     "admit",
     "amend_steps",

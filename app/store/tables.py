@@ -120,6 +120,13 @@ class ModelCallBase(SQLModel):
     latency_ms: float = 0.0
     tokens_in: int | None = None
     tokens_out: int | None = None
+    # What the server said of its answer (revision 0004): why it stopped ("stop", "length":
+    # cut at max_tokens), the model it ran (an alias resolved, a version pinned), the input
+    # tokens it had cached, and the price of the tokens (ACTFLEX_MODEL_PRICES) at the time.
+    finish_reason: str | None = None
+    response_model: str | None = None
+    tokens_cached: int | None = None
+    cost: float | None = None
     attempt: int = 1
     # Fencing: the job's claim (Job.attempts) whose worker made the call, and whether a later
     # claim redid its step (a dead worker's rows stay readable; replay skips them).

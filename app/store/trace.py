@@ -6,7 +6,7 @@ from __future__ import annotations
 import time
 from typing import Any
 
-from sqlalchemy import update
+from sqlalchemy import func, update
 from sqlmodel import select
 
 from app.errors import NotFound
@@ -71,6 +71,40 @@ def recorded_calls(db: Database, job_id: str) -> list[dict[str, Any]]:
                                                ModelCall.superseded.is_(False))  # type: ignore
                        .order_by(ModelCall.id))
         return [c.model_dump() for c in calls]
+
+
+USAGE = ("tokens_in", "tokens_out", "tokens_cached", "cost", "latency_ms")
+
+
+def call_totals(db: Database, job_id: str, leave_out: tuple[str, ...] = ()) -> dict[str, Any]:
+    """A job's model calls in sums, overall and `by_module`: attempts (`calls`), tokens in,
+    out and cached, cost and latency (ms); rows of modules in `leave_out` are not counted.
+    A sum is None when no row knew it (no server counted tokens, no price was set)."""
+    sums = [func.sum(getattr(ModelCall, name)) for name in USAGE]
+    where = [ModelCall.job_id == job_id]
+    if leave_out:
+        where.append(ModelCall.module.not_in(leave_out))  # type: ignore[attr-defined]
+    with db.read() as s:
+        rows = s.exec(select(ModelCall.module, func.count(), *sums).where(*where)
+                      .group_by(ModelCall.module).order_by(ModelCall.module)).all()
+    by_module = {module: _usage(count, values) for module, count, *values in rows}
+    overall = {"calls": sum(m["calls"] for m in by_module.values())}
+    for name in USAGE:
+        known = [m[name] for m in by_module.values() if m[name] is not None]
+        overall[name] = _rounded(name, sum(known)) if known else None
+    return {**overall, "by_module": by_module}
+
+
+def _usage(count: int, values: list[Any]) -> dict[str, Any]:
+    return {"calls": int(count), **{name: None if v is None else _rounded(name, v)
+                                    for name, v in zip(USAGE, values, strict=True)}}
+
+
+def _rounded(name: str, value: float) -> float | int:
+    """Counts as ints, the cost to a billionth, latency to a tenth of a millisecond."""
+    if name.startswith("tokens"):
+        return int(value)
+    return round(float(value), 9 if name == "cost" else 1)
 
 
 def get_model_call(db: Database, call_id: int) -> ModelCall:
