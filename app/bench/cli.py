@@ -1,6 +1,6 @@
 """The `actflex bench` subcommands: `grid`, `service`, `noisy`, `fake-server`, `stops`,
 `stop-trouble`, `decode-bombs`, `fuzz`, `example-arms`, `reconcile`, `access`, `store`,
-`memory`, `rehearsal` and `features`."""
+`memory`, `rehearsal`, `features` and `push`."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import json
 import sys
 from pathlib import Path
 
+from app.bench.cli_ops import add_ops_parsers
 from app.bench.cli_trust import add_trust_parsers, split_names
 
 
@@ -200,6 +201,7 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     _worker_memory_parser(kinds)
     _rehearsal_parser(kinds)
     _features_parser(kinds)
+    add_ops_parsers(kinds)
 
 
 def _grid_parser(kinds: argparse._SubParsersAction) -> None:

@@ -60,6 +60,13 @@ def start() -> Pusher | None:
     return _active
 
 
+def use(pusher: Pusher | None) -> None:
+    """Make `pusher` this process's push, or turn it off (None) without shutting it down:
+    for a benchmark that alternates jobs with and without it (app/bench/trace_push.py)."""
+    global _active
+    _active = pusher
+
+
 def shutdown() -> None:
     """Send what is still queued and stop pushing (a worker or the API shutting down)."""
     global _active

@@ -8,7 +8,7 @@ import sqlite3
 
 import pytest
 from conftest import BACKENDS
-from sqlalchemy import inspect
+from sqlalchemy import inspect, text
 
 from app.cli import main
 from app.store import keys, knowledge
@@ -220,5 +220,33 @@ def test_the_revisions_make_exactly_the_tables_the_models_describe(store_url):
     try:
         with db.writer.connect() as conn:
             command.check(_config(conn))  # raises when an operation would be generated
+    finally:
+        db.dispose()
+
+
+@pytest.mark.parametrize("store_url", BACKENDS, indirect=True)
+def test_model_call_usage_columns_come_and_go_with_revision_0004(store_url):
+    """0004 adds finish_reason, response_model, tokens_cached and cost to the trace rows: a
+    row of before keeps everything it had and knows none of them; down again, they go."""
+    usage = {"finish_reason", "response_model", "tokens_cached", "cost"}
+    db = open_database(store_url)
+    try:
+        job = q.create_job(db, cad_bytes=b"x", media_type="image/png", task="t",
+                           robot="panda", scene="SB", placement={}, models={})
+        downgrade_database(db, "0003")
+        columns = {c["name"] for c in inspect(db.reader).get_columns("modelcall")}
+        assert not usage & columns and {"tokens_in", "latency_ms"} <= columns
+        with db.writer.begin() as conn:
+            conn.execute(text(
+                "INSERT INTO modelcall (job_id, module, provider, model, template, "
+                "template_version, prompt, ok, latency_ms, tokens_in, tokens_out, attempt, "
+                "superseded, created_at) VALUES (:job, 'goal', 'openai', 'm', 'goal', '1', "
+                "'p', true, 12.5, 40, 7, 1, false, 1.0)"), {"job": job.id})
+        assert upgrade_database(db) == head()
+        [row] = q.job_trace(db, job.id)
+        assert (row.tokens_in, row.tokens_out, row.latency_ms) == (40, 7, 12.5)
+        assert all(getattr(row, name) is None for name in usage)
+        totals = q.call_totals(db, job.id)
+        assert totals["calls"] == 1 and totals["tokens_in"] == 40 and totals["cost"] is None
     finally:
         db.dispose()
