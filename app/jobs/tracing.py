@@ -25,17 +25,8 @@ from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from typing import Any
 
-from app.jobs.telemetry import (
-    SpanSpec,
-    call_span,
-    ended_status,
-    job_span,
-    motion_spans,
-    span_id,
-    step_attributes,
-    step_name,
-    trace_id,
-)
+from app.jobs import telemetry
+from app.jobs.telemetry import SpanSpec
 
 log = logging.getLogger(__name__)
 ENDPOINTS = ("OTEL_EXPORTER_OTLP_ENDPOINT", "OTEL_EXPORTER_OTLP_TRACES_ENDPOINT")
@@ -169,7 +160,8 @@ class PushedTrace(JobTrace):
         from opentelemetry.trace import NonRecordingSpan, SpanContext, TraceFlags
 
         self.pusher, self.job_id = pusher, job_id
-        self.trace_id, self.root_id = int(trace_id(job_id), 16), int(span_id(job_id, "job"), 16)
+        self.trace_id = int(telemetry.trace_id(job_id), 16)
+        self.root_id = int(telemetry.span_id(job_id, "job"), 16)
         root = SpanContext(self.trace_id, self.root_id, is_remote=True,
                            trace_flags=TraceFlags(TraceFlags.SAMPLED))
         self._set = trace.set_span_in_context
@@ -180,8 +172,8 @@ class PushedTrace(JobTrace):
 
     def step_started(self, index: int, text: str) -> None:
         self._end_step(index, None)  # started over (a reorder): the earlier pass ends here
-        span = self.pusher.begin(step_name(index, text), _now(), self.root,
-                                 attributes=step_attributes(index, text))
+        span = self.pusher.begin(telemetry.step_name(index, text), _now(), self.root,
+                                 attributes=telemetry.step_attributes(index, text))
         self.open[index], self.contexts[index] = span, self._set(span)
 
     def step_progress(self, index: int, event: str, fields: Mapping[str, Any]) -> None:
@@ -193,8 +185,9 @@ class PushedTrace(JobTrace):
 
     def step_finished(self, index: int, status: str, fields: Mapping[str, Any]) -> None:
         self._send_motions(index, fields.get("outcome"))
-        self._end_step(index, ended_status(status, fields.get("error") or fields.get("reason")),
-                       {"actflex.step.status": status, "actflex.step.reason": fields.get("reason")})
+        reason = fields.get("reason")
+        self._end_step(index, telemetry.ended_status(status, fields.get("error") or reason),
+                       {"actflex.step.status": status, "actflex.step.reason": reason})
 
     def submitted(self, job: Any) -> None:
         attrs = {"actflex.job.id": job.id, "actflex.job.scene": job.scene,
@@ -206,20 +199,20 @@ class PushedTrace(JobTrace):
     def model_call(self, row: Mapping[str, Any], call_id: int) -> None:
         step = row.get("step_index")
         parent = self.contexts.get(step, self.root) if step is not None else self.root
-        self.pusher.emit(call_span({**row, "id": call_id}, _now()), parent)
+        self.pusher.emit(telemetry.call_span({**row, "id": call_id}, _now()), parent)
 
     def run_ended(self, status: str, ended: Callable[[], tuple[Any, Any]]) -> None:
         for index in list(self.open):
             self._end_step(index, None)  # the job parked, went back to the queue or was lost
         if status in TERMINAL:
             job, totals = ended()
-            spec = job_span(job, totals, job.finished_at or _now())
+            spec = telemetry.job_span(job, totals, job.finished_at or _now())
             self.pusher.emit(spec, None, fixed=(self.trace_id, self.root_id))
         self.pusher.provider.force_flush()
 
     def _send_motions(self, index: int, outcome: Mapping[str, Any] | None) -> None:
         parent = self.contexts.get(index, self.root)
-        for motion, plan in motion_spans(outcome):
+        for motion, plan in telemetry.motion_spans(outcome):
             key = (motion.start, motion.name)
             if key in self._motions:
                 continue

@@ -18,6 +18,7 @@ import pytest
 from conftest import free_ports
 from fake_model_servers import FakeModelServer
 from support import model_calls, wait_for_job
+from test_provider_jobs import submit
 
 from app.jobs.telemetry import span_id
 
@@ -48,11 +49,8 @@ def phoenix(tmp_path_factory):
         _wait_healthy(proc, url, work / "phoenix.log")
         yield url
     finally:
-        proc.terminate()
-        try:
-            proc.wait(20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+        proc.kill()  # its store is a temporary folder: nothing to shut down cleanly
+        proc.wait(10)
         log.close()
 
 
@@ -89,14 +87,9 @@ def server(server_factory, phoenix, model_server):
 
 
 def run(server, drawing: bytes, models: dict[str, str]) -> tuple[dict, list[dict], dict]:
-    """Submit an SB job, wait for its end; the job, its trace rows and its pull export."""
-    form = {"task": "Disassemble the battery pack", "robot": "panda", "scene": "SB",
-            "models": json.dumps({**SYMBOLIC, **models})}
+    """An SB job (four calls a step), waited for; the job, its trace rows and pull export."""
     with server.client() as c:
-        created = c.post("/api/jobs", data=form,
-                         files={"cad_image": ("sb.png", drawing, "image/png")})
-        assert created.status_code == 202, created.text
-        job = wait_for_job(c, created.json()["id"], 60)
+        job = wait_for_job(c, submit(c, drawing, {**SYMBOLIC, **models}), 60)
         trace = c.get(f"/api/jobs/{job['id']}/trace").json()
         pulled = c.get(f"/api/jobs/{job['id']}/trace", params={"format": "otel"}).json()
     return job, trace, pulled
