@@ -70,7 +70,9 @@ def run_job(db: Database, settings: Settings, registry: Registry, job: Job, owne
 def _end_trace(db: Database, trace: tracing.JobTrace, job_id: str, status: str) -> None:
     """Close the run's spans; a job that ended sends its own span, with the call totals."""
     def ended() -> tuple[Job, dict]:
-        return q.get_job(db, job_id), q.call_totals(db, job_id, leave_out=CHECKS)
+        job = q.get_job(db, job_id)  # a scored result holds the totals already
+        totals = (job.result or {}).get("model_calls")
+        return job, totals or q.call_totals(db, job_id, leave_out=CHECKS)
     try:
         trace.run_ended(status, ended)
     except Exception:  # the trace must never be what fails a job
