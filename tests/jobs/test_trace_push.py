@@ -12,6 +12,7 @@ import os
 import subprocess
 import sys
 import time
+from collections import Counter
 
 import httpx
 import pytest
@@ -233,3 +234,27 @@ def test_a_max_tokens_cut_shows_finish_reason_length(server, phoenix, sb_drawing
     [root] = [s for s in spans if s["parent_id"] is None]
     assert root["status_code"] == "ERROR"
     assert root["attributes"]["actflex.job.reason"] == "invalid_model_output"
+
+
+def test_the_push_and_the_pull_export_say_the_same(pushed):
+    """The same spans by name, and each model call with the same attributes, whether the
+    worker pushed them or the API built them from the store afterwards."""
+    _job, _trace, pulled, spans = pushed
+    exported = pulled["resourceSpans"][0]["scopeSpans"][0]["spans"]
+    assert Counter(s["name"] for s in exported) == \
+        Counter(s["name"] for s in spans if s["name"] != "job submitted")
+    by_call = {int(_attrs(s)["actflex.call.id"]): _attrs(s) for s in exported
+               if s["name"].startswith("chat ")}
+    for span in (s for s in spans if s["name"].startswith("chat ")):
+        pushed_attrs = span["attributes"]
+        pulled_attrs = by_call[int(pushed_attrs["actflex.call.id"])]
+        assert {k for k in pushed_attrs if not k.startswith(PHOENIX_OWN)} == set(pulled_attrs)
+        assert pushed_attrs["gen_ai.input.messages"] == pulled_attrs["gen_ai.input.messages"]
+
+
+# What Phoenix adds to a span's attributes, read off the GenAI ones: OpenInference's names.
+PHOENIX_OWN = ("llm.", "input.", "output.", "openinference.")
+
+
+def _attrs(span: dict) -> dict:
+    return {a["key"]: next(iter(a["value"].values())) for a in span["attributes"]}
