@@ -132,7 +132,13 @@ def test_pick_and_place_lid_then_cell_reaches_the_deposit(panda: RobotTemplate) 
         assert names == ["approach", "descend", "lift", "transit", "release", "retreat"]
         for seg in res.segments:
             assert set(seg) == {"name", "planner", "planning_time_s", "path_length_rad",
-                                "waypoints", "trajectory", "duration_s"}
+                                "waypoints", "trajectory", "duration_s", "started_at",
+                                "ended_at"}
+            # wall clock: planning (when a planner ran) fits between the segment's ends
+            assert seg["started_at"] + seg["planning_time_s"] <= seg["ended_at"] + 1e-3
+        segments = res.segments  # one after the other
+        assert all(b["started_at"] >= a["ended_at"] - 1e-3
+                   for a, b in zip(segments, segments[1:], strict=False))
         planners = {s["planner"] for s in res.segments}
         assert "cartesian" in planners and planners & {"direct", "RRTConnect"}
         assert res.sim_time == pytest.approx(sum(s["duration_s"] for s in res.segments), abs=0.02)
