@@ -31,6 +31,11 @@ from app.jobs.telemetry import SpanSpec
 log = logging.getLogger(__name__)
 ENDPOINTS = ("OTEL_EXPORTER_OTLP_ENDPOINT", "OTEL_EXPORTER_OTLP_TRACES_ENDPOINT")
 TERMINAL = ("succeeded", "failed", "cancelled")
+# How long the end of a run waits for its spans to be sent. The SDK's flush ignores its
+# timeout and its exporter retries a collector that is down for OTEL_EXPORTER_OTLP_TIMEOUT
+# (10 s): measured, 7-8 s more per SB job with nothing listening. A healthy flush takes ~5 ms.
+FLUSH_WAIT_S = 0.5
+SHUTDOWN_WAIT_S = 3.0  # the same at a worker's or the API's end: 13.5 s with nothing listening
 _active: Pusher | None = None
 
 
@@ -62,7 +67,10 @@ def shutdown() -> None:
     """Send what is still queued and stop pushing (a worker or the API shutting down)."""
     global _active
     if _active is not None:
-        _active.provider.shutdown()
+        ending = threading.Thread(target=_active.provider.shutdown, name="trace-shutdown",
+                                  daemon=True)
+        ending.start()
+        ending.join(SHUTDOWN_WAIT_S)
         _active = None
 
 
@@ -119,6 +127,17 @@ class Pusher:
         self.provider = TracerProvider(resource=resource, id_generator=self.ids)
         self.provider.add_span_processor(BatchSpanProcessor(OTLPSpanExporter()))
         self.tracer = self.provider.get_tracer("actflex.trace", "1")
+        self._flushing: threading.Thread | None = None
+
+    def flush(self) -> None:
+        """Send what is queued, waiting at most FLUSH_WAIT_S; a slow flush goes on behind the
+        worker, one at a time (the batch processor sends what comes after on its schedule)."""
+        if self._flushing is not None and self._flushing.is_alive():
+            return
+        self._flushing = threading.Thread(target=self.provider.force_flush, name="trace-flush",
+                                          daemon=True)
+        self._flushing.start()
+        self._flushing.join(FLUSH_WAIT_S)
 
     def job(self, job_id: str) -> JobTrace:
         return PushedTrace(self, job_id)
@@ -208,7 +227,7 @@ class PushedTrace(JobTrace):
             job, totals = ended()
             spec = telemetry.job_span(job, totals, job.finished_at or _now())
             self.pusher.emit(spec, None, fixed=(self.trace_id, self.root_id))
-        self.pusher.provider.force_flush()
+        self.pusher.flush()
 
     def _send_motions(self, index: int, outcome: Mapping[str, Any] | None) -> None:
         parent = self.contexts.get(index, self.root)

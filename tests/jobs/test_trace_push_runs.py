@@ -8,8 +8,10 @@ import os
 import subprocess
 import sys
 import threading
+import time
 
 import pytest
+from conftest import free_port
 
 from app.bench.inprocess import SYMBOLIC
 from app.bench.trace_push import Receiver
@@ -84,3 +86,21 @@ def test_a_job_resumed_by_another_worker_continues_one_trace(store, receiver):
     attrs = {a.key: a.value for a in roots[0].attributes}
     assert attrs["actflex.job.status"].string_value == "succeeded"
     assert attrs["actflex.calls.count"].int_value == ended.result["model_calls"]["calls"] > 0
+
+
+def test_a_collector_that_is_down_holds_neither_a_job_nor_the_worker_long(monkeypatch):
+    """Nothing listens at the endpoint: the exporter would retry for 10 s at each job's end
+    (7-8 s more per SB job, measured); the end of a run waits FLUSH_WAIT_S at most, the end
+    of the process SHUTDOWN_WAIT_S, and the spans are dropped, not the job."""
+    monkeypatch.setenv("OTEL_EXPORTER_OTLP_ENDPOINT", f"http://127.0.0.1:{free_port()}")
+    assert tracing.start() is not None
+    try:
+        run = tracing.for_job("0" * 31 + "1")
+        run.step_started(0, "Remove the blue lid")
+        started = time.perf_counter()
+        run.run_ended("paused", lambda: (None, None))
+        assert time.perf_counter() - started < tracing.FLUSH_WAIT_S + 0.3
+    finally:
+        started = time.perf_counter()
+        tracing.shutdown()
+    assert time.perf_counter() - started < tracing.SHUTDOWN_WAIT_S + 0.5
