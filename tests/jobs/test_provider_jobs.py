@@ -55,9 +55,9 @@ def server(server_factory, models):
 PAPER_LAYOUT = json.dumps({"entities": "per_step", "presence": "matching"})
 
 
-def submit(client: httpx.Client, drawing: bytes, models: dict[str, str]) -> str:
+def submit(client: httpx.Client, drawing: bytes, models: dict[str, str], **fields: str) -> str:
     form = {"task": TASK, "robot": "panda", "scene": "SB", "models": json.dumps(models),
-            "pipeline": PAPER_LAYOUT}
+            "pipeline": PAPER_LAYOUT, **fields}
     response = client.post("/api/jobs", data=form,
                            files={"cad_image": ("sb.png", drawing, "image/png")})
     assert response.status_code == 202, response.text

@@ -236,6 +236,20 @@ def test_a_max_tokens_cut_shows_finish_reason_length(server, phoenix, sb_drawing
     assert root["attributes"]["actflex.job.reason"] == "invalid_model_output"
 
 
+def test_a_parked_job_the_api_cancels_gets_its_span_from_the_api(server, phoenix, sb_drawing):
+    with server.client() as c:
+        job_id = submit(c, sb_drawing, SYMBOLIC, scene_options=json.dumps({"missing": ["cell"]}))
+        wait_for_job(c, job_id, 60, states=("paused",))
+        assert c.post(f"/api/jobs/{job_id}/cancel").json()["status"] == "cancelled"
+    spans = phoenix_spans(phoenix, job_id)
+    [root] = [s for s in spans if s["parent_id"] is None]
+    assert root["attributes"]["actflex.job.status"] == "cancelled"
+    assert root["status_code"] == "UNSET"  # cancelled: neither a success nor a failure
+    steps = [s for s in spans if s["name"].startswith("step ")]
+    assert len(steps) == 2 and all(s["parent_id"] == root["context"]["span_id"] for s in steps)
+    assert root["attributes"]["actflex.calls.count"] == \
+        sum(s["name"].startswith("chat ") for s in spans)
+
 def test_the_push_and_the_pull_export_say_the_same(pushed):
     """The same spans by name, and each model call with the same attributes, whether the
     worker pushed them or the API built them from the store afterwards."""
