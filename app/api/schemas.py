@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
 from app.store.outcome import job_outcome, outcome_from_counts, shown_status, step_labels
 from app.store.tables import (
@@ -35,12 +35,39 @@ class StepPublic(StepBase):
         return cls(**data, label=label or step.text, component=(step.entity or {}).get("name"))
 
 
+class CallUsage(BaseModel):
+    """Model calls in sums (attempts, tokens, cost, latency); None where no call knew it."""
+
+    calls: int
+    tokens_in: int | None = None
+    tokens_out: int | None = None
+    tokens_cached: int | None = None
+    cost: float | None = Field(None, description="from ACTFLEX_MODEL_PRICES")
+    latency_ms: float | None = None
+
+
+class CallTotals(CallUsage):
+    """A job's model calls (checks that ask no model left out), overall and per module."""
+
+    by_module: dict[str, CallUsage] = {}
+
+
+class JobResult(BaseModel):
+    """What a finished job achieved (metrics, per-part distances, what was left out or in
+    place: see the API docs) and what its model calls cost."""
+
+    model_config = ConfigDict(extra="allow")
+
+    model_calls: CallTotals | None = None
+
+
 class JobPublic(JobBase):
     """A job as the API shows it: the row's public fields (JobBase) and what follows from
     them. `submitted_by` is the API key that submitted it: it, or an admin, resumes or cancels
     the job once a safety stop parked it (None on an open service)."""
 
     status: JobStatus
+    result: JobResult | None = None
     progress: float
     # What the job achieved beyond its status: partial (succeeded with steps skipped or
     # failed), and the skipped, failed and not_run steps with their reasons.
