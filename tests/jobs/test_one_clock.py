@@ -102,4 +102,4 @@ def test_a_resumed_job_keeps_one_clock_and_names_the_steps_that_moved_each_part(
     times = [f.sim_time for f in q.scene_frames_after(db, job_id, 0, 100_000)]
     assert times == sorted(times), "the clock went back after the resume"
     assert job.sim_time == times[-1]
-    assert job.result["moved_by"] == {"lid": 0, "cell": 1}
+    assert job.result.moved_by == {"lid": 0, "cell": 1}
