@@ -198,7 +198,7 @@ async function refreshJob() {
       job.traceDirty = false;
       const [trace, spans] = await Promise.all([getJSON(`/jobs/${job.id}/trace`),
         getJSON(`/jobs/${job.id}/trace?format=otel`)]);
-      if (current === job) { renderTrace(trace); renderSpans(spans); }
+      if (current === job) { renderTrace(trace); renderSpans(spans); renderCallTotals(data, trace); }
     }
     await refreshPrompts(job, data);
   } catch (err) {

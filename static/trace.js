@@ -88,6 +88,12 @@ function traceEntry(call) {
     el("code", {}, `#${call.id}`), " ", el("b", {}, call.module), ` · ${model} · `,
     `${fmtMs(call.latency_ms || 0)}`, call.attempt > 1 ? ` · attempt ${call.attempt}` : "",
     call.tokens_in || call.tokens_out ? ` · tokens ${call.tokens_in ?? "?"}/${call.tokens_out ?? "?"}` : "",
+    call.tokens_cached ? ` (${call.tokens_cached} cached)` : "",
+    call.cost ? ` · ${fmtCost(call.cost)}` : "",
+    // A max_tokens cut looks like broken JSON: say why the model stopped.
+    call.finish_reason === "length" ? el("span", { class: "error", title: "the server cut the answer at max_tokens" }, " · cut at max_tokens")
+      : call.finish_reason && call.finish_reason !== "stop" ? ` · stopped: ${call.finish_reason}` : "",
+    call.response_model && call.response_model !== call.model ? el("span", { class: "muted", title: "the model the server says it served" }, ` · served ${call.response_model}`) : "",
     call.repairs && call.repairs.length ? ` · ${call.repairs.length} repaired` : "",
     call.ok ? "" : el("span", { class: "error" }, " · REJECTED"),
     // A worker that died left this row; a later claim of the job redid its step.
@@ -237,3 +243,36 @@ function zoomBy(factor) {
 $("span-zoom-in").addEventListener("click", () => zoomBy(2));
 $("span-zoom-out").addEventListener("click", () => zoomBy(0.5));
 $("span-zoom-fit").addEventListener("click", () => zoomSpans(null));
+
+// ---- a job's model calls in sums ----------------------------------------------------------
+
+const fmtCost = (c) => (c >= 0.01 ? `$${c.toFixed(2)}` : `$${c.toPrecision(2)}`);
+
+/** The job's model calls by module: the result's totals once it ended, else summed from the
+ *  trace rows so far (checks that ask no model left out). */
+function renderCallTotals(job, trace) {
+  const totals = (job.result && job.result.model_calls) || sumCalls(trace || []);
+  const rows = Object.entries(totals.by_module || {});
+  if (!rows.length) { fill($("call-totals"), el("p", { class: "muted" }, "no model calls yet")); return; }
+  const cell = (v, f = String) => el("td", { class: "num" }, v === null || v === undefined ? "–" : f(v));
+  const line = (name, u, cls) => el("tr", { class: cls }, el("td", {}, name), cell(u.calls), cell(u.tokens_in),
+    cell(u.tokens_out), cell(u.tokens_cached), cell(u.cost, fmtCost), cell(u.latency_ms, fmtMs));
+  fill($("call-totals"), el("div", { class: "wide" }, el("table", { class: "calls" },
+    el("tr", {}, ["module", "calls", "tokens in", "out", "cached", "cost", "latency"].map((h) => el("th", {}, h))),
+    rows.map(([m, u]) => line(m, u)), line("all", totals, "total"))),
+  job.result && job.result.model_calls ? null : el("p", { class: "muted" }, "so far, from the trace"));
+}
+
+function sumCalls(trace) {
+  const keys = ["tokens_in", "tokens_out", "tokens_cached", "cost", "latency_ms"];
+  const add = (u, c) => {
+    u.calls += 1;
+    for (const k of keys) if (c[k] !== null && c[k] !== undefined) u[k] = (u[k] || 0) + c[k];
+  };
+  const total = { calls: 0, by_module: {} };
+  for (const c of modelCallsOf(trace)) {
+    add(total, c);
+    add(total.by_module[c.module] = total.by_module[c.module] || { calls: 0 }, c);
+  }
+  return total;
+}

@@ -119,6 +119,9 @@ def test_one_story_on_every_surface(server, browser):  # noqa: F811
         page.wait_for_selector("#span-timeline .span-axis .tick")
         assert page.locator("#span-timeline .span-bar.span-model").count() >= 2
         assert page.locator("#span-timeline .span-bar.span-step").count() == 2
+        # The job's model calls in sums by module, from its result.
+        page.wait_for_selector("#call-totals table.calls td:text('perception')")
+        assert page.locator("#call-totals tr.total td").first.text_content() == "all"
         # Planning and motion beside the model calls: where a job's time goes.
         assert page.locator("#span-timeline .span-bar.span-motion").count() >= 4
         assert page.locator("#span-timeline .span-bar.span-planning").count() >= 1
