@@ -3,8 +3,7 @@
 Text is found without OCR (small dark glyphs outside the parts, joined into lines), read with
 Tesseract (ocr.py), and sorted into parts-list rows (item number, part word, quantity), callouts
 (a number alone, usually in a balloon) and labels (a part word alone). A callout or a label names
-the part its leader line ends on: the leader is the straight dark line that starts next to the
-text and ends on a part.
+the part its leader line ends on (drawing/leaders.py).
 """
 
 from __future__ import annotations
@@ -19,6 +18,7 @@ import numpy as np
 from app.llm.symbolic.drawing import ocr
 from app.llm.symbolic.drawing.glyphs import ink_dark, text_lines
 from app.llm.symbolic.drawing.labels import parse_label
+from app.llm.symbolic.drawing.leaders import leader_target, strokes
 from app.llm.symbolic.drawing.listing import NOT_NAMES, Entry, entries, tokens
 from app.llm.symbolic.drawing.partsbox import parts_box
 from app.llm.symbolic.drawing.tree import model_tree
@@ -151,17 +151,9 @@ def _name_by_leaders(result: PartsText, texts: list[_Text], gray: np.ndarray,
     entries (name, count, colour) of the labels that named one."""
     told: list[Entry] = []
     rows = [t for t in texts if t.kind == "row"]
-    dark = (gray < 160).astype(np.uint8)  # leaders are thin: grey once antialiased
     heights = [t.box[3] - t.box[1] for t in texts if t.kind in ("callout", "label")]
-    h = max(4, int(np.median(heights)))
-    segs = cv2.HoughLinesP(dark, 1, np.pi / 180, threshold=max(20, 2 * h),
-                           minLineLength=max(20, 3 * h), maxLineGap=3)
-    segs = np.zeros((0, 4), np.int32) if segs is None else segs.reshape(-1, 4)
+    seen_strokes = strokes(gray, parts, max(4, int(np.median(heights))))
     boxes_of = [cv2.boundingRect(m.astype(np.uint8)) for m in parts]
-    union = np.zeros(gray.shape, np.uint8)
-    for m in parts:
-        union |= m.astype(np.uint8)
-    near = cv2.dilate(union, np.ones((7, 7), np.uint8)) > 0
     for t in texts:  # a number on a parts-list row's baseline is a cell (QTY), not a balloon
         if t.kind == "callout" and any(abs(_mid(t.box) - _mid(r.box)) < 0.5 * (
                 r.box[3] - r.box[1]) for r in rows):
@@ -173,7 +165,7 @@ def _name_by_leaders(result: PartsText, texts: list[_Text], gray: np.ndarray,
         name = t.name if t.kind == "label" else result.rows.get(t.number, ("", 0))[0]
         if t.kind not in ("callout", "label") or not name:
             continue
-        target = _leader_target(dark, segs, t.box, parts, near)
+        target = leader_target(seen_strokes, t.box)
         if target is None and t.kind == "label" and t.sure:
             target = _beside(t.box, boxes_of, gray.shape[1])
         if target is not None:
@@ -314,38 +306,6 @@ def _classify(texts: list[_Text]) -> list[_Text]:
     return texts
 
 
-def _leader_target(dark: np.ndarray, segs: np.ndarray, box: tuple[int, int, int, int],
-                   parts: list[np.ndarray], near: np.ndarray) -> int | None:
-    """Index of the part the leader line from a text box ends on, or None. A leader crosses
-    paper to its part; a segment that runs along parts (`near`: within a few pixels of one)
-    is a part's own edge that happens to start beside the text."""
-    x0, y0, x1, y1 = box
-    h = max(4, y1 - y0)
-    reach = int(3.5 * h)  # a balloon's ring, or the gap between a label and its leader
-    X0, Y0 = max(0, x0 - reach), max(0, y0 - reach)
-    X1, Y1 = min(dark.shape[1], x1 + reach), min(dark.shape[0], y1 + reach)
-    best, best_len = None, 0.0
-    for sx, sy, ex, ey in segs:
-        for (ax, ay), (bx, by) in (((sx, sy), (ex, ey)), ((ex, ey), (sx, sy))):
-            if X0 <= ax <= X1 and Y0 <= ay <= Y1 and not (X0 <= bx <= X1 and Y0 <= by <= Y1):
-                length = float(np.hypot(bx - ax, by - ay))
-                t = np.linspace(0.0, 1.0, 24)
-                on = near[np.round(ay + t * (by - ay)).astype(int),
-                          np.round(ax + t * (bx - ax)).astype(int)]
-                if length > best_len and on.mean() <= 0.6:
-                    best, best_len = ((ax, ay), (bx, by)), length
-    if best is None:
-        return None
-    end = _follow(dark, np.array(best[0], float), np.array(best[1], float), near)
-    ex, ey = int(round(end[0])), int(round(end[1]))
-    hits = []
-    for i, m in enumerate(parts):
-        ys, xs = np.nonzero(m[max(0, ey - 6):ey + 7, max(0, ex - 6):ex + 7])
-        if len(ys):
-            hits.append((i, len(ys)))
-    return max(hits, key=lambda t: t[1])[0] if hits else None
-
-
 def _beside(box: tuple[int, int, int, int], parts: list[tuple[int, int, int, int]],
             width: int) -> int | None:
     """The part level with a label (its rows hold the label's middle), nearest sideways: where
@@ -358,24 +318,3 @@ def _beside(box: tuple[int, int, int, int], parts: list[tuple[int, int, int, int
             if d < best_d:
                 best, best_d = i, d
     return best
-
-
-def _follow(dark: np.ndarray, start: np.ndarray, end: np.ndarray,
-            on_part: np.ndarray) -> np.ndarray:
-    """Walk on from a segment's far end along its direction while the line stays dark, and
-    stop where it comes within a few pixels of a part (`on_part`): a leader ends on the first
-    part it reaches (a part's dark colour would otherwise carry the walk on through it into
-    the next one)."""
-    d = (end - start) / max(np.linalg.norm(end - start), 1e-6)
-    p, miss = end.copy(), 0
-    h, w = dark.shape
-    while miss <= 3:
-        q = p + d
-        x, y = int(round(q[0])), int(round(q[1]))
-        if not (0 <= x < w and 0 <= y < h):
-            break
-        p = q
-        if on_part[y, x]:
-            return p
-        miss = 0 if dark[y, x] else miss + 1
-    return p - d * miss
