@@ -41,8 +41,19 @@ FG_THRESHOLD = 24.0
 LINE_ART_SOLID = 0.25  # ink that keeps less than this under the opening is outlines only
 
 
+def stroke_half_width(ink: np.ndarray) -> int:
+    """The half-width of the drawing's usual stroke: the commonest distance from the middle of
+    a run of ink to its edge. Outlines, leaders and text are long, so their width outnumbers
+    the spread of widths along the middle lines of filled faces."""
+    dist = cv2.distanceTransform(np.pad(ink.astype(np.uint8), 1), cv2.DIST_L2, 3)[1:-1, 1:-1]
+    middle = (dist > 0) & (dist >= cv2.dilate(dist, np.ones((3, 3), np.uint8)))
+    if not middle.any():
+        return 1
+    return int(np.bincount(np.round(dist[middle]).astype(np.int64)).argmax())
+
+
 def _fill_large_holes(fg: np.ndarray, diff: np.ndarray, min_area: int,
-                      kernel: int) -> np.ndarray:
+                      kernel: int, stroke: int = 1) -> np.ndarray:
     """Foreground plus the large regions it encloses: a face is found by its closed outline
     even when it barely differs from the paper (letter counters are too small to count).
 
@@ -50,7 +61,9 @@ def _fill_large_holes(fg: np.ndarray, diff: np.ndarray, min_area: int,
     has the paper's own colour and solid part faces all around it, where a line-art face or
     a light face is closed by thin lines, and a white face next to shaded ones differs from
     the paper by a few grey levels. Frames, balloons and table cells closed this way are
-    told apart later (annotations.py: the text inside them, the parts they hold)."""
+    told apart later (annotations.py: the text inside them, the parts they hold). `stroke` is
+    the drawing's stroke half-width: what a line closing a face is thinner than, however
+    blurred (a photographed page's lines are wider than the opening that removes them)."""
     holes = (~fg).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(holes, connectivity=4)
     h, w = fg.shape
@@ -60,8 +73,9 @@ def _fill_large_holes(fg: np.ndarray, diff: np.ndarray, min_area: int,
     fill[0] = False  # label 0 is the foreground itself
     if not fill.any():
         return fg
+    wide = max(kernel, 2 * stroke + 3)
     solid = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_OPEN,
-                             np.ones((kernel, kernel), np.uint8)) > 0
+                             np.ones((wide, wide), np.uint8)) > 0
     ring_k = np.ones((2 * kernel + 1, 2 * kernel + 1), np.uint8)
     for i in np.nonzero(fill)[0]:
         x0, y0 = max(0, x[i] - 2 * kernel), max(0, y[i] - 2 * kernel)
@@ -100,7 +114,7 @@ def find_parts(rgb: np.ndarray) -> Found:
     open_k = cv2.getStructuringElement(cv2.MORPH_RECT, (k, k))
     filled_ink = cv2.morphologyEx(ink.astype(np.uint8), cv2.MORPH_OPEN, open_k)
     line_art = filled_ink.sum() < LINE_ART_SOLID * max(1, int(ink.sum()))
-    fg = _fill_large_holes(ink, diff, min_area, k)
+    fg = _fill_large_holes(ink, diff, min_area, k, stroke_half_width(ink))
     for x0, y0, x1, y1 in ruled_tables(rgb):  # a parts list drawn against a part
         fg[y0:y1, x0:x1] = False
     family = colour_families(rgb)
