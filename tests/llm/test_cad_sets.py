@@ -1,5 +1,5 @@
-"""The two drawing sets of issue 28's round, from generators written apart from the decoder and
-from each other: tests/cad_tune (the decoder was tuned on its seeds) and tests/cad_style4
+"""Drawing sets from generators written apart from the decoder and from each other:
+tests/cad_tune (the decoder was tuned on its seeds), tests/cad_style4 and tests/cad_style5
 (held out: measured, never looked at while tuning). The floors guard against regressions and
 sit under today's means (docs/RESULTS.md, "Drawing decoder: drawings in any style"); they are
 not the goal, which is 0.9 on styles the decoder was never tuned on."""
@@ -15,14 +15,15 @@ from app.jobs.cad_eval import evaluate_dir
 from app.vision.colors import COLOR_RGB
 
 TESTS = Path(__file__).resolve().parents[1]
-FLOORS = {"cad_tune": 0.6, "cad_style4": 0.3}
+FLOORS = {"cad_tune": 0.6, "cad_style4": 0.3, "cad_style5": 0.35}
+SHEETS = {"cad_tune": 30, "cad_style4": 26, "cad_style5": 12}  # as committed
 
 
 @pytest.mark.parametrize("name", sorted(FLOORS))
 def test_the_set_holds_its_floor_and_its_truth_is_well_formed(name):
     folder = TESTS / name
     truths = [json.loads(p.read_text()) for p in sorted(folder.glob("*.json"))]
-    assert len(truths) >= 24
+    assert len(truths) == SHEETS[name]
     for t in truths:
         assert len(t["components"]) == len(t["colors"]) >= 2 and t["task"]
         assert set(t["colors"]) <= set(COLOR_RGB)
