@@ -1,7 +1,7 @@
 """Drawing sets from generators written apart from the decoder and from each other:
 tests/cad_tune (the decoder was tuned on its seeds), tests/cad_style4 and tests/cad_style5
 (held out: measured, never looked at while tuning). The floors guard against regressions and
-sit under today's means (docs/RESULTS.md, "Drawing decoder: drawings in any style"); they are
+sit under today's means (docs/RESULTS.md, "Drawing decoder: leaders and blurred strokes"); they are
 not the goal, which is 0.9 on styles the decoder was never tuned on."""
 
 from __future__ import annotations
