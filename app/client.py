@@ -84,17 +84,39 @@ def submit(args: argparse.Namespace) -> None:
 def jobs(args: argparse.Namespace) -> None:
     """GET /api/jobs as a table, newest first."""
     params: dict[str, Any] = {"limit": args.limit}
-    if args.status:
-        params["status"] = args.status
+    for name in ("status", "robot", "scene", "q"):
+        if getattr(args, name, None):
+            params[name] = getattr(args, name)
     with connect() as client:
-        rows = call(client, "list jobs", "GET", "/api/jobs", params=params)
-    table = Table("id", "status", "robot", "scene", "steps", "created (UTC)", "reason")
+        rows, total = pages(client, params, every=args.all)
+    table = Table("id", "status", "robot", "scene", "steps", "created (UTC)", "reason",
+                  caption=f"{len(rows)} of {total} jobs")
     for job in rows:
         table.add_row(job["id"], job["status"], job["robot"], job["scene"],
                       f"{job['steps_done']}/{job['steps_planned']}",
                       time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime(job["created_at"])),
                       job.get("reason") or "")
     console.print(table)
+
+
+def pages(client: httpx.Client, params: dict[str, Any], every: bool
+          ) -> tuple[list[dict[str, Any]], int]:
+    """The first page of GET /api/jobs, or with `every` all of them (following X-Next-Cursor),
+    and the total the server counts."""
+    rows: list[dict[str, Any]] = []
+    cursor = None
+    while True:
+        try:
+            response = client.get("/api/jobs", params={**params, **(
+                {"cursor": cursor} if cursor else {})})
+        except httpx.HTTPError as exc:
+            raise Refused("list jobs", error=exc) from exc
+        if response.status_code != 200:
+            raise Refused("list jobs", response)
+        rows += response.json()
+        cursor = response.headers.get("X-Next-Cursor")
+        if not (every and cursor):
+            return rows, int(response.headers.get("X-Total-Count", len(rows)))
 
 
 def watch(args: argparse.Namespace) -> None:
@@ -227,7 +249,11 @@ def add_client_commands(sub: argparse._SubParsersAction) -> None:
     s.set_defaults(func=submit)
     j = sub.add_parser("jobs", help="the newest jobs on the server")
     j.add_argument("--status")
-    j.add_argument("--limit", type=int, default=20)
+    j.add_argument("--robot")
+    j.add_argument("--scene")
+    j.add_argument("--q", help="words of the task, or the start of a job id")
+    j.add_argument("--limit", type=int, default=20, help="jobs a page")
+    j.add_argument("--all", action="store_true", help="every page, not only the first")
     j.set_defaults(func=jobs)
     for name, fn, text in (("watch", watch, "follow a job's events until it ends"),
                            ("trace", trace, "a job's model calls as a table"),

@@ -36,6 +36,14 @@ def test_submit_watch_list_and_trace(server_factory, sb_drawing, tmp_path):
 
     listed = actflex(server, "jobs", "--status", "succeeded")
     assert listed.returncode == 0 and job_id in listed.stdout and "2/2" in listed.stdout
+    assert "1 of 1 jobs" in listed.stdout
+    # Pages of one job each, followed to the end; a search narrows them.
+    second = actflex(server, "submit", str(drawing), "--task", "Open the pack", "--watch")
+    assert second.returncode == 0, second.stderr
+    paged = actflex(server, "jobs", "--limit", "1", "--all")
+    assert paged.returncode == 0 and "2 of 2 jobs" in paged.stdout and job_id in paged.stdout
+    found = actflex(server, "jobs", "--q", "open pack")
+    assert "1 of 1 jobs" in found.stdout and job_id not in found.stdout
     traced = actflex(server, "trace", job_id)
     assert traced.returncode == 0
     assert all(module in traced.stdout for module in ("goal", "perception", "action"))
