@@ -11,6 +11,7 @@ from pathlib import Path
 
 from app.bench.cli_ops import add_ops_parsers
 from app.bench.cli_trust import add_trust_parsers, split_names
+from app.bench.toolkit import add_toolkit_parser
 from app.bench.waits import add_waits_parser
 
 
@@ -203,6 +204,7 @@ def add_bench_parser(sub: argparse._SubParsersAction) -> None:
     _rehearsal_parser(kinds)
     _features_parser(kinds)
     add_waits_parser(kinds)
+    add_toolkit_parser(kinds)
     add_ops_parsers(kinds)
 
 
