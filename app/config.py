@@ -45,7 +45,10 @@ class Settings(BaseSettings):
     # Jobs: a worker holds a lease it renews every heartbeat; an expired lease means it died.
     lease_seconds: float = 15.0
     heartbeat_seconds: float = 3.0
-    poll_seconds: float = 0.05  # how often an idle worker looks for a queued job (a read)
+    # How often an idle worker looks for a queued job (a read). A job queued on this machine
+    # rings the idle workers' doorbells at once (app/store/doorbell.py): the looks are for
+    # other machines' submissions (PostgreSQL) and expired leases.
+    poll_seconds: float = 0.5
     max_job_attempts: int = 2  # after this many lost workers the job fails with worker_lost
     # The safety stop's flags for local workers (app/store/stop_line.py); empty: a folder of
     # this store's in /dev/shm (or the temporary folder where there is no /dev/shm).

@@ -28,6 +28,7 @@ from app.llm.registry import build_registry
 from app.store import queries as q
 from app.store import questions
 from app.store.db import Database, libpq_dsn, open_database
+from app.store.doorbell import Doorbell
 from app.store.stop_line import StopRelay, line_for
 
 log = logging.getLogger(__name__)
@@ -88,6 +89,7 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
     log.info("worker %s polling %s", owner, settings.database_url)
     beat = WorkerHeartbeat(db, owner, settings.heartbeat_seconds)
     beat.start()
+    bell = Doorbell(db.doorbell)
     # What start-up made lives as long as the worker: frozen, the per-job collection skips it.
     # Garbage first, or whatever start-up (or an earlier call) dropped in cycles stays forever.
     gc.collect()
@@ -112,7 +114,7 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
                 stopping.wait(1.0)
                 continue
             if job is None:
-                stopping.wait(settings.poll_seconds)
+                bell.wait(settings.poll_seconds)  # a job queued here rings it at once
                 continue
             beat.job_id = job.id
             job_context = logs.JOB.set(job.id)
@@ -136,6 +138,7 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
             beat.job_id, beat.jobs_done = None, done
     finally:
         logs.WORKER.reset(named)
+        bell.close()
         beat.stop()
         if relay is not None:
             relay.stop()

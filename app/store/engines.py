@@ -28,6 +28,7 @@ from sqlalchemy import Engine, event, text
 from sqlmodel import Session, create_engine
 
 from app.store import tables  # noqa: F401  (registers the tables on SQLModel.metadata)
+from app.store.doorbell import folder_of
 from app.store.urls import POSTGRESQL, SQLITE, backend_of, psycopg_url
 
 if TYPE_CHECKING:  # the type only: notify imports nothing of the store but urls.py
@@ -103,11 +104,17 @@ class Database:
     def is_postgres(self) -> bool:
         return self.backend == POSTGRESQL
 
+    @property
+    def doorbell(self) -> Path:
+        """The folder of this machine's idle workers' doorbells (app/store/doorbell.py)."""
+        return folder_of(self.url)
+
     @contextmanager
     def write(self) -> Iterator[Session]:
         """A session in a write transaction (BEGIN IMMEDIATE on SQLite), committed on
         success."""
         with Session(self.writer, expire_on_commit=False) as session:
+            session.info["doorbell"] = self.doorbell  # rung when it queued a job (event_log)
             with session.begin():
                 yield session
 

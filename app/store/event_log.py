@@ -11,6 +11,7 @@ from sqlalchemy import func
 from sqlalchemy import text as sql
 from sqlmodel import Session, select
 
+from app.store import doorbell
 from app.store.engines import Database
 from app.store.events import EVENT_TYPES
 from app.store.retry import make_restart_safe
@@ -53,9 +54,13 @@ def _log_at_commit(s: Session, job_id: str, seq: int, type_: str) -> None:
 
 
 def _log_committed(s: Session) -> None:
-    for job_id, seq, type_ in s.info.pop("events_to_log", []):
+    """Log the committed events; one that queued a job wakes this machine's idle workers."""
+    committed = s.info.pop("events_to_log", [])
+    for job_id, seq, type_ in committed:
         log.info("event %s of job %s", type_, job_id,
                  extra={"event": type_, "seq": seq, "job_id": job_id})
+    if any(type_ in doorbell.WAKE_EVENTS for _, _, type_ in committed) and "doorbell" in s.info:
+        doorbell.ring(s.info["doorbell"])
 
 
 def add_job_event(db: Database, job_id: str, type_: str, data: dict | None = None) -> int:

@@ -63,7 +63,9 @@ def stopped_mid_motion(db: Database, job_id: str) -> JobPublic:
     moving = public(db, job_id)
     assert moving.steps[0].status == "running"
     assert moving.sim_time > 0.3, "the clock stood still while the step moved"
-    assert moving.sim_time == newest_frame_time(db, job_id)
+    # The job's clock is a stored frame's (frames may have arrived since it was read).
+    times = [f.sim_time for f in q.scene_frames_after(db, job_id, 0, 100_000)]
+    assert moving.sim_time in times and moving.sim_time <= times[-1]
     assert 0 < moving.progress < 0.5, moving.progress  # the step under way counts, not done
     control.request_stop(db, job_id)
     wait_until(lambda: q.get_job(db, job_id).status == "paused", what="the job to park")
