@@ -34,22 +34,24 @@ def action_problem(action: Action, entity: Entity, point: tuple[float, float, fl
         return (f"object_id {action.object_id!r} is not this step's part; it must be "
                 f"{entity.name!r}")
     if math.dist(action.move_from[:2], point[:2]) > PICK_TOLERANCE_M:
-        return (f"move_from {_r(action.move_from)} is more than {PICK_TOLERANCE_M * 100:g} cm "
-                f"from the perceived part at {_r(point)}")
+        return (f"move_from {_r(action.move_from)} (base frame) is more than "
+                f"{PICK_TOLERANCE_M * 100:g} cm from the perceived part at {_r(point)} (base "
+                "frame)")
     lowest, highest = point[2], point[2] + info.marker_to_base[2] + ABOVE_PICK_M
     if not lowest - 0.005 <= action.move_from[2] <= highest:
         return (f"move_from z {action.move_from[2]:.3f} must lie between the part's top "
                 f"{lowest:.3f} and {highest:.3f} m")
     for name, p in (("move_from", action.move_from), ("move_to", action.move_to)):
         if math.hypot(*p) > info.reach + 0.1:
-            return f"{name} {_r(p)} is outside the robot's reach of {info.reach} m"
+            return (f"{name} {_r(p)} (base frame) is outside the robot's reach of "
+                    f"{info.reach} m")
         if info.table_z is not None and p[2] <= info.table_z:
             return f"{name} z {p[2]:.3f} is not above the table (z {info.table_z:.3f})"
     wants_drag = (entity.action or "").lower() in DRAG_VERBS
     if action.type == "pick_and_place":
         if math.dist(action.move_to, info.deposit) > DEPOSIT_TOLERANCE_M:
-            return (f"move_to {_r(action.move_to)} is not the deposit {_r(info.deposit)}: "
-                    "a removed part goes to the deposit")
+            return (f"move_to {_r(action.move_to)} is not the deposit {_r(info.deposit)} (base "
+                    "frame): a removed part goes to the deposit")
         return None
     if not wants_drag:
         return "this step removes the part: use pick_and_place to the deposit"
@@ -57,7 +59,7 @@ def action_problem(action: Action, entity: Entity, point: tuple[float, float, fl
     if push > MAX_DRAG_M:
         return f"a drag may move at most {MAX_DRAG_M} m; this one moves {push:.3f} m"
     if info.table_xy and not on_table(action.move_to[:2], info.table_xy):
-        return f"move_to {_r(action.move_to)} is off the table"
+        return f"move_to {_r(action.move_to)} (base frame) is off the table"
     return None
 
 

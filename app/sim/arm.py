@@ -10,6 +10,7 @@ import pybullet as p
 
 from app.sim.light_urdf import light_urdf
 from app.sim.robot import RobotTemplate
+from app.sim.robot_urdf import resolve
 
 # The tool's z axis pointing straight down, x along world +x.
 DOWN = p.getQuaternionFromEuler((np.pi, 0.0, 0.0))
@@ -22,6 +23,7 @@ class Arm:
 
     def __init__(self, cid: int, template: RobotTemplate, *, full_visuals: bool = False):
         self.cid = cid
+        template = resolve(template)  # indices only, every field filled (a no-op if it is)
         self.template = template
         base = template.base_pose
         urdf = template.urdf_path()

@@ -7,6 +7,7 @@ app.sim.cell_changes.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -27,11 +28,13 @@ from app.sim.gripper import VacuumCup
 from app.sim.marker import BORDER_LENGTH, MARKER_DICTIONARY, MARKER_ID, MARKER_LENGTH, add_marker
 from app.sim.motion_clock import DT
 from app.sim.primitives import Motion
-from app.sim.products import ProductSpec
+from app.sim.products import PRODUCTS, ProductSpec
 from app.sim.realism import Realism
 from app.sim.rehearsal import RehearsalWorld
 from app.sim.robot import RobotTemplate
+from app.sim.robot_urdf import home_is_provisional, resolve, with_home
 from app.sim.scoring import score
+from app.sim.workspace import suggest_home
 from app.sim.world import (
     DEPOSIT_WORLD,
     PRODUCT_ORIGIN,
@@ -49,7 +52,7 @@ from app.sim.world import (
     table_corners,
 )
 
-__all__ = ["SETTLE_TIME", "SimCell"]
+__all__ = ["SETTLE_TIME", "SimCell", "resolved_with_home"]
 
 ARM_PATH_HALF_WIDTH = 0.12  # m either side of the arm's paths that clutter keeps clear of
 BASE_KEEP_OUT = 0.25  # m around the robot's base
@@ -66,7 +69,13 @@ class SimCell(CellActions, SceneChanges):
     def __init__(self, product: ProductSpec, template: RobotTemplate,
                  placement: dict[str, float] | None = None, *, seed: int = 0,
                  plan_time: float = 1.0, camera: CameraSpec | None = None, pace: float = 0.0,
-                 planner: str = "RRTConnect", realism: dict[str, Any] | Realism | None = None):
+                 planner: str = "RRTConnect", realism: dict[str, Any] | Realism | None = None,
+                 suggest: bool = True):
+        # The template in indices, every field filled (app.sim.robot_urdf); a template with no
+        # home gets the suggested one (app.sim.workspace), computed once in a cell of its own.
+        template = resolve(template)
+        if suggest and home_is_provisional(template):
+            template = resolved_with_home(template)
         self.product = product
         self.template = template
         self.placement = Placement.from_dict(placement)
@@ -251,3 +260,25 @@ class SimCell(CellActions, SceneChanges):
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+_SUGGESTED: dict[str, dict[str, Any]] = {}  # suggested homes by resolved template
+
+
+def resolved_with_home(template: RobotTemplate) -> RobotTemplate:
+    """The template resolved (app.sim.robot_urdf.resolve) and, when it gives no home, with the
+    home suggested in its reference cell: the first product it is offered at the middle of its
+    envelope, raised to the envelope's top (kept per template, per process)."""
+    template = resolve(template)
+    if not home_is_provisional(template):
+        return template
+    key = json.dumps([template.model_dump(mode="json"), template._urdf_file], sort_keys=True)
+    if key not in _SUGGESTED:
+        names = [n for n in template.offered_products() if n in PRODUCTS]
+        product = PRODUCTS[names[0] if names else "SB"]
+        env = template.proved_envelope()
+        placement = {"x": sum(env.x) / 2, "y": sum(env.y) / 2, "z": env.z[1]}
+        with SimCell(product, template, placement, suggest=False) as reference:
+            _SUGGESTED[key] = suggest_home(reference)
+    found = _SUGGESTED[key]
+    return with_home(template, found["home"], detail="suggested: " + found["detail"])

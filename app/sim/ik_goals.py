@@ -41,8 +41,9 @@ class IkGoals(MotionClock):
         self.phase("ik")
         q, err = self.arm.ik(target, DOWN, seed=seed, nullspace=nullspace)
         if err > IK_TOL:
-            raise MotionFailed(f"cannot reach {np.round(target, 3).tolist()} (IK error "
-                               f"{err * 100:.1f} cm)", reason="unreachable")
+            raise MotionFailed(f"cannot reach {np.round(target, 3).tolist()} in the world frame "
+                               f"(base frame {np.round(self.template.to_base(target), 3).tolist()}"
+                               f"; IK error {err * 100:.1f} cm)", reason="unreachable")
         return q
 
     def release_config(self, place: np.ndarray, *seeds: np.ndarray) -> np.ndarray:
@@ -68,7 +69,7 @@ class IkGoals(MotionClock):
                     if contact is None:
                         self.release_tilt_deg = deg
                         return q
-        where = np.round(place, 3).tolist()
+        where = f"{np.round(place, 3).tolist()} (world frame)"
         if contact is not None:  # reached, but never clear: say what the last try hit
             raise MotionFailed(f"the arm collides at the release point {where}: {contact}",
                                reason="no_path")

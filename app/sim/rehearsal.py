@@ -39,6 +39,7 @@ from app.sim.ik_goals import IK_TOL, TILTS, tilted_down
 from app.sim.planner import plan_joint_path
 from app.sim.primitives import APPROACH_HEIGHT
 from app.sim.robot import RobotTemplate
+from app.sim.robot_urdf import resolve
 from app.sim.world import add_table, add_tray
 
 # Believed boxes are estimates (a few millimetres off at their edges): only things closer
@@ -60,6 +61,7 @@ class RehearsalWorld:
     """The cell's robot, table and tray in a pybullet client of their own."""
 
     def __init__(self, template: RobotTemplate, deposit_world: Sequence[float]):
+        template = resolve(template)  # the cell passes its own, resolved already
         self.template = template
         self.deposit = np.asarray(deposit_world, float)
         self.cid = p.connect(p.DIRECT)
@@ -200,8 +202,8 @@ class RehearsalWorld:
         q, err = self.arm.ik(target, DOWN, seed=seed)
         if err > IK_TOL:
             raise MotionFailed(f"reach: the cup cannot reach {what} at "
-                               f"{np.round(self.template.to_base(target), 3).tolist()} (IK "
-                               f"error {err * 100:.1f} cm)", reason="unreachable")
+                               f"{np.round(self.template.to_base(target), 3).tolist()} (base "
+                               f"frame; IK error {err * 100:.1f} cm)", reason="unreachable")
         return q
 
     def _line(self, start_q: np.ndarray, target: np.ndarray, segment: str,
@@ -244,7 +246,7 @@ class RehearsalWorld:
         radial = place - np.asarray(self.template.base_pose.xyz)
         radial[2] = 0.0
         best, contact = math.inf, None
-        where = np.round(self.template.to_base(place), 3).tolist()
+        where = f"{np.round(self.template.to_base(place), 3).tolist()} (base frame)"
         with self.checker.checking():
             for deg in TILTS:
                 for seed in (None, lifted):

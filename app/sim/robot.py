@@ -13,12 +13,21 @@ from typing import Literal
 import numpy as np
 import pybullet_data
 import yaml
-from pydantic import BaseModel, Field, PrivateAttr, ValidationError, model_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from app.errors import BadInput, NotFound
 from app.paths import TEMPLATES_DIR
 
 NAME_PATTERN = r"^[a-z][a-z0-9_]{0,39}$"  # a template name is also its file name
+DEFAULT_CUP_LENGTH = 0.05  # m: a vacuum cup's length when the template gives none
 log = logging.getLogger(__name__)
 
 # Templates kept outside the robot directories: the uploads in the store, which a worker on
@@ -163,23 +172,122 @@ class Pose(BaseModel):
         ])
 
 
+# A joint or link of the URDF: its name (what the URDF says) or, in older templates, its
+# pybullet index. A string of digits (a JSON object's key) is an index.
+JointRef = int | str
+
+
+def _ref(value: object) -> object:
+    if isinstance(value, str) and value.strip().lstrip("-").isdigit():
+        return int(value)
+    return value
+
+
+class ToolFrame(BaseModel):
+    """The vacuum cup on the arm, without editing the URDF: the link it is mounted on, where
+    its frame stands in that link's frame (its z axis is the cup's axis, pointing out), its
+    length, and the links of the arm's own end effector whose geometry goes (a gripper the cup
+    replaces) or stays."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    mount: JointRef | None = None  # default: tool_link
+    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)  # metres, in the mount link's frame
+    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)  # radians, fixed axes
+    length: float | None = Field(None, gt=0.0)  # the cup's length; default tool_offset or 0.05
+    # Links whose visual and collision geometry is removed (their joints become fixed):
+    # names or indices, or "below_mount" for every link under the mount link.
+    drop: list[JointRef] | Literal["below_mount"] = Field(default_factory=list)
+    keep: list[JointRef] = Field(default_factory=list)  # exceptions to drop
+
+    @field_validator("mount", mode="before")
+    @classmethod
+    def _mount_ref(cls, value: object) -> object:
+        return _ref(value)
+
+    @field_validator("drop", "keep", mode="before")
+    @classmethod
+    def _link_refs(cls, value: object) -> object:
+        return [_ref(v) for v in value] if isinstance(value, list) else value
+
+    def moves_the_frame(self) -> bool:
+        """Whether the tool frame differs from the mount link's, or geometry is dropped."""
+        return any(self.xyz) or any(self.rpy) or bool(self.drop)
+
+
+class Envelope(BaseModel):
+    """The placements a robot is proved for: ranges of the job's placement (x, y, z in metres,
+    yaw in radians) whose corners the dry run picks at; a job outside them is refused."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    x: tuple[float, float] = (-0.1, 0.1)
+    y: tuple[float, float] = (-0.1, 0.0)
+    z: tuple[float, float] = (0.0, 0.2)
+    yaw: tuple[float, float] = (0.0, 0.0)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Envelope:
+        for axis in ("x", "y", "z", "yaw"):
+            lo, hi = getattr(self, axis)
+            if lo > hi:
+                raise ValueError(f"envelope {axis}: {lo} is above {hi}")
+        return self
+
+    def corners(self) -> list[dict[str, float]]:
+        """Every corner (a range of zero width counts once); yaw only when it varies."""
+        out = []
+        yaws = sorted(set(self.yaw))
+        for x in sorted(set(self.x)):
+            for y in sorted(set(self.y)):
+                for z in sorted(set(self.z)):
+                    for yaw in yaws:
+                        corner = {"x": x, "y": y, "z": z}
+                        if yaw != 0.0 or len(yaws) > 1:
+                            corner["yaw"] = yaw
+                        out.append(corner)
+        return out
+
+    def outside(self, placement: dict[str, float]) -> list[str]:
+        """What of `placement` lies outside, in words; empty when it is inside."""
+        out = []
+        for axis in ("x", "y", "z", "yaw"):
+            value, (lo, hi) = float(placement.get(axis, 0.0)), getattr(self, axis)
+            if not lo - 1e-9 <= value <= hi + 1e-9:
+                out.append(f"{axis} = {value:g} is outside {lo:g}..{hi:g}")
+        return out
+
+
+# The envelopes a template that declares none is proved for: the corners of the paper's
+# placement grid, or for a robot with a small cell of its own a 10 x 3 x 3 cm box.
+STANDARD_ENVELOPE = Envelope()
+SMALL_ENVELOPE = Envelope(x=(-0.05, 0.05), y=(-0.03, 0.0), z=(0.0, 0.03))
+
+
 class RobotTemplate(BaseModel):
-    """One robot: its URDF, where it stands, its arm joints, tool and limits, and its card."""
+    """One robot: its URDF, where it stands, its arm joints, tool and limits, and its card.
+
+    Joints and links are named as the URDF names them (pybullet indices are still read). What
+    a template leaves out is derived when it is resolved (app.sim.robot_urdf.resolve): the
+    velocity and effort limits from the URDF, a default acceleration, marker_to_base from the
+    base pose and the cell, and a suggested home; the resolved template has indices only."""
 
     name: str = Field(pattern=NAME_PATTERN)
     urdf: str  # relative to <robot dir>/urdf/ or pybullet_data, or absolute
     base_pose: Pose = Field(default_factory=Pose)  # base frame in the world (table-top) frame
-    arm_joints: list[int]
-    fixed_joints: dict[int, float] = Field(default_factory=dict)
+    arm_joints: list[JointRef]
+    fixed_joints: dict[JointRef, float] = Field(default_factory=dict)
     # Passive joints driven by a linkage: joint -> {arm joint: coefficient}, q = sum(c * q_arm).
     # The uArm's parallel linkage keeps its head level: wrist_pitch = -(shoulder + elbow).
-    coupled_joints: dict[int, dict[int, float]] = Field(default_factory=dict)
-    tool_link: int
-    tool_offset: float  # vacuum cup length along the tool link's z axis
-    marker_to_base: tuple[float, float, float]
-    home: list[float]
-    max_velocity: list[float]  # rad/s per arm joint
-    max_acceleration: list[float]  # rad/s^2 per arm joint
+    coupled_joints: dict[JointRef, dict[JointRef, float]] = Field(default_factory=dict)
+    tool_link: JointRef | None = None  # the link the cup is bolted to (or tool.mount)
+    tool_offset: float | None = None  # vacuum cup length along the tool link's z axis
+    tool: ToolFrame | None = None  # the cup's frame on a mount link, and links dropped
+    marker_to_base: tuple[float, float, float] | None = None  # default: from base_pose
+    home: list[float] | None = None  # default: the suggested home
+    max_velocity: list[float] | None = None  # rad/s per arm joint; default: the URDF's
+    max_acceleration: list[float] | None = None  # rad/s^2 per arm joint; default: see below
+    max_effort: list[float] | None = None  # N m (or N) per arm joint; default: the URDF's
     speed_scale: float = Field(1.0, gt=0.0, le=1.0)
     primitives: list[str]
     reach: float = Field(gt=0.0)
@@ -190,6 +298,12 @@ class RobotTemplate(BaseModel):
     deposit: tuple[float, float, float] | None = None
     tray_size: float = Field(0.40, gt=0.0)
     product_origin: tuple[float, float, float] | None = None
+    # The placements and products the robot will be offered: the dry run picks every product
+    # at every corner of the envelope, and a job outside them is refused (422) for a robot
+    # that proved them. Default: the standard grid (or a small box in a cell of its own), and
+    # SB and FB (the DEVICE in a cell of its own).
+    envelope: Envelope | None = None
+    products: list[str] | None = None
     # What the simulated cameras see of the robot: its visual meshes, or its collision shapes
     # (same silhouette, far fewer triangles: each frame renders faster).
     sim_visuals: Literal["visual", "collision"] = "visual"
@@ -198,19 +312,86 @@ class RobotTemplate(BaseModel):
     _urdf_file: str | None = PrivateAttr(default=None)
     # The library it was loaded from, where a relative `urdf` is found (None: built in only).
     _roots: list[Path] | None = PrivateAttr(default=None)
+    # Set on a resolved template (app.sim.robot_urdf.resolve): indices only, nothing left out;
+    # `_derived` says where each value came from.
+    _resolved: bool = PrivateAttr(default=False)
+    _derived: dict | None = PrivateAttr(default=None)
+
+    @field_validator("arm_joints", mode="before")
+    @classmethod
+    def _joint_list(cls, value: object) -> object:
+        return [_ref(v) for v in value] if isinstance(value, list) else value
+
+    @field_validator("fixed_joints", mode="before")
+    @classmethod
+    def _joint_map(cls, value: object) -> object:
+        return {_ref(k): v for k, v in value.items()} if isinstance(value, dict) else value
+
+    @field_validator("coupled_joints", mode="before")
+    @classmethod
+    def _coupling_map(cls, value: object) -> object:
+        if not isinstance(value, dict):
+            return value
+        return {_ref(k): ({_ref(a): c for a, c in v.items()} if isinstance(v, dict) else v)
+                for k, v in value.items()}
+
+    @field_validator("tool_link", mode="before")
+    @classmethod
+    def _tool_ref(cls, value: object) -> object:
+        return _ref(value)
 
     @model_validator(mode="after")
     def _per_joint_lists(self) -> RobotTemplate:
         n = len(self.arm_joints)
-        for field in ("home", "max_velocity", "max_acceleration"):
-            if len(getattr(self, field)) != n:
+        for field in ("home", "max_velocity", "max_acceleration", "max_effort"):
+            if getattr(self, field) is not None and len(getattr(self, field)) != n:
                 raise ValueError(f"{field} needs {n} values, one per arm joint")
-        if any(v <= 0 for v in self.max_velocity + self.max_acceleration):
+        if any(v <= 0 for v in (self.max_velocity or []) + (self.max_acceleration or [])):
             raise ValueError("velocity and acceleration limits must be positive")
         for joint, terms in self.coupled_joints.items():
             if joint in self.arm_joints or not set(terms) <= set(self.arm_joints):
                 raise ValueError(f"coupled joint {joint} must be driven by arm joints only")
+        if self.tool_link is None and (self.tool is None or self.tool.mount is None):
+            raise ValueError("name the link the cup is mounted on: tool_link, or tool.mount")
+        if (self.tool is not None and self.tool.mount is not None
+                and self.tool_link is not None and self.tool.mount != self.tool_link):
+            raise ValueError("tool_link and tool.mount name different links; give one")
         return self
+
+    def mount_link(self) -> JointRef:
+        """The link the cup is mounted on, as the template names it."""
+        if self.tool is not None and self.tool.mount is not None:
+            return self.tool.mount
+        assert self.tool_link is not None
+        return self.tool_link
+
+    def cup_length(self) -> float:
+        """The cup's length along the tool frame's z axis."""
+        if self.tool is not None and self.tool.length is not None:
+            return self.tool.length
+        return self.tool_offset if self.tool_offset is not None else DEFAULT_CUP_LENGTH
+
+    def own_cell(self) -> bool:
+        """Whether the robot brings a small cell of its own (a product origin)."""
+        return self.product_origin is not None
+
+    def proved_envelope(self) -> Envelope:
+        """The envelope the dry run picks at: the declared one, else the default."""
+        if self.envelope is not None:
+            return self.envelope
+        return SMALL_ENVELOPE if self.own_cell() else STANDARD_ENVELOPE
+
+    def offered_products(self) -> list[str]:
+        """The products the dry run picks: the declared ones, else the default."""
+        if self.products is not None:
+            return list(self.products)
+        return ["DEVICE"] if self.own_cell() else ["SB", "FB"]
+
+    def proved(self) -> RobotTemplate:
+        """The template as stored after a passing dry run: the envelope and products it was
+        proved for written in, so a job is held to them."""
+        return self.model_copy(update={"envelope": self.proved_envelope(),
+                                       "products": self.offered_products()})
 
     def library_roots(self) -> list[Path]:
         """Where its relative `urdf` is looked up: the library it was loaded from."""

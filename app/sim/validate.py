@@ -20,53 +20,95 @@ import time
 from typing import Any
 
 from app.sim.cell import SimCell
-from app.sim.products import DEVICE, FB, SB, ProductSpec
-from app.sim.robot import RobotTemplate
-from app.sim.validate_picks import MAX_PENETRATION_MM, check_deposit, check_picks
+from app.sim.products import PRODUCTS, ProductSpec
+from app.sim.robot import SMALL_ENVELOPE, STANDARD_ENVELOPE, RobotTemplate
+from app.sim.robot_urdf import derived
+from app.sim.validate_picks import (
+    MAX_PENETRATION_MM,
+    check_deposit,
+    check_picks,
+    check_workspace,
+)
 from app.sim.validate_report import Check, Report
 from app.sim.validate_robot import check_home, check_reach, check_tool_axis, check_urdf
 from app.sim.validate_view import check_marker, check_view, views
+from app.sim.workspace import suggest_home, tool_down_workspace
 
 __all__ = ["CORNERS", "MAX_PENETRATION_MM", "SMALL_CORNERS", "Check", "Report", "dry_run",
            "failure_summary"]
 
 # The corners of the paper's placement grid (x -0.1..0.1, y -0.1..0, z 0..0.2 m): a template
 # that works there works inside. A robot with a product origin of its own (a desktop arm in
-# a small cell) is tried at the corners of a 10 x 3 x 3 cm box instead.
-CORNERS = [{"x": x, "y": y, "z": z} for x in (-0.1, 0.1) for y in (-0.1, 0.0) for z in (0.0, 0.2)]
-SMALL_CORNERS = [{"x": x, "y": y, "z": z}
-                 for x in (-0.05, 0.05) for y in (-0.03, 0.0) for z in (0.0, 0.03)]
+# a small cell) is tried at the corners of a 10 x 3 x 3 cm box instead. A template may declare
+# an envelope of its own (RobotTemplate.envelope), and the products it will be offered.
+CORNERS = STANDARD_ENVELOPE.corners()
+SMALL_CORNERS = SMALL_ENVELOPE.corners()
 
 
 def dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = None,
             placements: list[dict[str, float]] | None = None) -> dict[str, Any]:
     """The validation report of `template`, never raising for what the template gets wrong:
     {"ok", "robot", "checks": [{"name", "ok", "detail", "suggestion", "data"}], "views":
-    {"camera", "overview": PNG data URIs}, "seconds"}."""
+    {"camera", "overview": PNG data URIs}, "derived": what the template left out and what the
+    dry run computed (the values resolved from the URDF, the tool-down workspace, a suggested
+    home, the envelope and products proved), "advice": each suggestion once, "seconds"}."""
     t0 = time.perf_counter()
     report = Report(template.name)
-    if not report.add(check_urdf(template)).ok:
+    urdf_check, resolved = check_urdf(template)
+    if not report.add(urdf_check).ok or resolved is None:
         return report.to_dict(time.perf_counter() - t0)
-    own_cell = template.product_origin is not None
-    products = products or ((DEVICE,) if own_cell else (SB, FB))
-    placements = placements or (SMALL_CORNERS if own_cell else CORNERS)
+    unknown = [n for n in template.offered_products() if n not in PRODUCTS]
+    if products is None and unknown:
+        report.add(Check("products_known", False, f"products {', '.join(unknown)} are not "
+                         "built-in products", f"products: a list of {', '.join(PRODUCTS)}"))
+        return report.to_dict(time.perf_counter() - t0)
+    products = products or tuple(PRODUCTS[n] for n in template.offered_products())
+    placements = placements or template.proved_envelope().corners()
     try:
-        cell = SimCell(products[0], template, {})
+        cell = SimCell(products[0], resolved, {})
     except Exception as exc:  # an ActFlexError, or pybullet's plain errors for a bad template
         report.add(Check("cell_builds", False, f"the cell cannot be built: {exc}"))
         return report.to_dict(time.perf_counter() - t0)
     with cell:
+        resolved = cell.template  # with the suggested home when the template gave none
         report.add(check_tool_axis(cell))
         report.add(check_reach(cell))
-        report.add(check_home(cell))
+        workspace = tool_down_workspace(cell)
+        home = suggest_home(cell) if template.home is not None else \
+            {"home": list(resolved.home), "ok": True,
+             "detail": derived(resolved).get("home", {}).get("from", "")}
+        report.add(check_home(cell, home))
         report.add(check_marker(cell))
-        report.add(check_view(cell))
+        report.add(check_view(cell, home))
         report.add(check_deposit(cell))
+        report.add(check_workspace(cell, workspace, placements, products))
         report.views = views(cell)
+    picks = []
     for product in products:
         for placement in placements:
-            report.add(check_picks(template, product, placement))
+            picks.append(report.add(check_picks(resolved, product, placement, workspace)))
+    report.derived = {"resolved": resolved_view(template, resolved), "workspace": workspace,
+                      "home_suggested": home,
+                      "envelope": template.proved_envelope().model_dump(),
+                      "products": [p.name for p in products],
+                      "placements": placements}
     return report.to_dict(time.perf_counter() - t0)
+
+
+def resolved_view(template: RobotTemplate, resolved: RobotTemplate) -> dict[str, Any]:
+    """The template's values as the dry run used them, by URDF name, and where each value the
+    template left out came from."""
+    info = derived(resolved)
+    out = {"arm_joints": info.get("arm_joints"), "tool_link": info.get("tool_link"),
+           "mount_link": info.get("mount_link"), "tool_offset": resolved.tool_offset,
+           "home": resolved.home, "max_velocity": resolved.max_velocity,
+           "max_acceleration": resolved.max_acceleration, "max_effort": resolved.max_effort,
+           "marker_to_base": list(resolved.marker_to_base or ()),
+           "dropped_links": info.get("dropped_links", []), "derived": {}}
+    for field in ("max_velocity", "max_acceleration", "max_effort", "marker_to_base", "home"):
+        if field in info and getattr(template, field) is None:
+            out["derived"][field] = info[field]["from"]
+    return out
 
 
 def failure_summary(report: dict[str, Any]) -> str:

@@ -5,6 +5,7 @@ what to change in the template when one fails."""
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 import pybullet as p
@@ -17,7 +18,9 @@ from app.sim.ik_goals import IK_TOL
 from app.sim.primitives import APPROACH_HEIGHT
 from app.sim.products import ProductSpec
 from app.sim.robot import RobotTemplate
+from app.sim.validate_advice import advise
 from app.sim.validate_report import Check
+from app.sim.workspace import fmt, locate, suggest_home, tool_down_workspace
 from app.sim.world import PRODUCT_ORIGIN, Placement, in_deposit, product_frame
 
 MAX_PENETRATION_MM = 5.0  # deeper than this into the scene and a pick is not clean
@@ -40,10 +43,11 @@ def check_deposit(cell: SimCell) -> Check:
     tilt = cell.motion.release_tilt_deg
     data.update(tilt_deg=tilt, release_q=[round(float(v), 3) for v in q])
     if tilt > 0:
-        return Check("deposit_reachable", True, f"the deposit {where} is reached only with the "
-                     f"cup tilted {tilt:.0f} degrees", "a tilted release throws the part: set "
+        return Check("deposit_reachable", True, f"the deposit {where} (world frame) is reached "
+                     f"only with the cup tilted {tilt:.0f} degrees", "a tilted release throws the part: set "
                      "deposit: (base frame) where the cup reaches straight down", data)
-    return Check("deposit_reachable", True, f"the deposit {where} is reached straight down",
+    return Check("deposit_reachable", True, f"the deposit {where} (world frame) is reached "
+                 "straight down",
                  data=data)
 
 
@@ -67,8 +71,73 @@ def _product_frame_at(placement: dict[str, float], origin: tuple[float, float, f
     return (x + shift[0], y + shift[1], z + shift[2]), yaw
 
 
+def work_points(template: RobotTemplate, products: tuple[ProductSpec, ...],
+                placements: list[dict[str, float]]) -> list[dict[str, Any]]:
+    """Every pick point of the work and the approach point above it (world frame), per product,
+    placement and part: where a perfect perception would send the cup."""
+    origin = template.product_origin or PRODUCT_ORIGIN
+    out = []
+    for product in products:
+        for placement in placements:
+            for part_id in product.removal_order():
+                pick = _pick_point(product, part_id, placement, template, origin)
+                out.append({"product": product.name, "placement": placement, "part": part_id,
+                            "pick": pick, "above": pick + np.array([0.0, 0.0, APPROACH_HEIGHT])})
+    return out
+
+
+def check_workspace(cell: SimCell, workspace: dict[str, Any],
+                    placements: list[dict[str, float]],
+                    products: tuple[ProductSpec, ...]) -> Check:
+    """Every pick and approach point of the work (each product at each corner of the
+    envelope) lies in the tool-down workspace; when some do not, whether height or radius is
+    the cause, and one change that reaches them all, checked by the solver."""
+    template = cell.template
+    points = work_points(template, products, placements)
+    outside = []
+    for point in points:
+        for which in ("above", "pick"):
+            found = locate(workspace, template.to_base(point[which]))
+            if found["cause"]:
+                outside.append((point, which, found))
+    data: dict[str, Any] = {"points": 2 * len(points), "outside": len(outside),
+                            "height_band": workspace.get("height_band"),
+                            "radius_band": workspace.get("radius_band")}
+    band, radii = workspace.get("height_band"), workspace.get("radius_band")
+    if not outside:
+        return Check("workspace", True, f"all {2 * len(points)} pick and approach points lie in "
+                     "the tool-down workspace (heights "
+                     f"{_band(band)} m, radii {_band(radii)} m, base frame)", data=data)
+    # The same failure twice is one: by product, the placement, part and point that is worst.
+    keep = [pt["above"] for pt in points] + [pt["pick"] for pt in points]
+    failing = [pt[which] for pt, which, _ in outside]
+    advice = advise(cell, workspace, failing, _extremes(keep))
+    point, which, found = max(outside, key=lambda x: x[2].get("by") or 0.0)
+    data.update(cause=advice["cause"], verified=advice["verified"], worst=advice["worst"])
+    what = "approach point" if which == "above" else "pick point"
+    where = ", ".join(f"{k}={v:+.2f}" for k, v in point["placement"].items())
+    return Check("workspace", False, f"{len(outside)} of {2 * len(points)} pick and approach "
+                 f"points lie outside the tool-down workspace; the worst, the {what} of the "
+                 f"{point['part']} of {point['product']} at {where}: {advice['detail']}",
+                 advice["suggestion"], data)
+
+
+def _band(band: list[float] | None) -> str:
+    return "none" if not band else f"{band[0]:.2f}..{band[1]:.2f}"
+
+
+def _extremes(points: list[np.ndarray]) -> list[np.ndarray]:
+    """The points a change must keep reached, thinned to the extremes of each axis."""
+    if len(points) <= 12:
+        return points
+    arr = np.asarray(points)
+    picks = {int(np.argmin(arr[:, k])) for k in range(3)} | \
+        {int(np.argmax(arr[:, k])) for k in range(3)}
+    return [points[k] for k in sorted(picks)]
+
+
 def check_picks(template: RobotTemplate, product: ProductSpec,
-                 placement: dict[str, float]) -> Check:
+                placement: dict[str, float], workspace: dict[str, Any] | None = None) -> Check:
     """Every removal of `product` at `placement` as a real pick-and-place, in order."""
     where = ", ".join(f"{k}={v:+.2f}" for k, v in placement.items())
     name = f"pick_{product.name}_{where.replace(' ', '')}"
@@ -76,17 +145,21 @@ def check_picks(template: RobotTemplate, product: ProductSpec,
     with SimCell(product, template, placement) as cell:
         deposit = cell.describe().deposit
         for part_id in product.removal_order():
-            point = _pick_point(product, part_id, placement, template, cell.product_origin())
+            point = _pick_point(product, part_id, placement, cell.template,
+                                cell.product_origin())
             action = Action(type="pick_and_place", object_id=part_id,
-                            move_from=tuple(template.to_base(point)), move_to=deposit,
+                            move_from=tuple(cell.template.to_base(point)), move_to=deposit,
                             description=f"remove the {part_id}")
             result = cell.execute(action)
             data = {"product": product.name, "placement": placement, "part": part_id,
-                    "removed": list(done)}
+                    "removed": list(done), "pick_world": np.round(point, 3).tolist(),
+                    "pick_base": np.round(cell.template.to_base(point), 3).tolist()}
             if not result.ok:
+                advice, cause = _pick_advice(cell, point, result.reason, workspace)
+                data["cause"] = cause
                 return Check(name, False, f"{product.name} at {where}: picking the {part_id} "
-                             f"failed ({result.reason}): {result.message}",
-                             _pick_advice(cell, point, result.reason), data)
+                             f"(pick point {_world_base(cell, point)}) failed ({result.reason}): "
+                             f"{result.message}", advice, data)
             if result.max_penetration_mm > MAX_PENETRATION_MM:
                 segment, contact = cell.motion.deepest_contact or ("?", "the scene")
                 return Check(name, False, f"{product.name} at {where}: picking the {part_id} "
@@ -96,13 +169,18 @@ def check_picks(template: RobotTemplate, product: ProductSpec,
                                                      physicsClientId=cell.cid)
             if not in_deposit(pos, cell.deposit_world):
                 return Check(name, False, f"{product.name} at {where}: the {part_id} was "
-                             f"released but landed at {np.round(pos, 3).tolist()}, off the "
-                             "deposit", "set deposit: where the cup reaches straight down",
-                             data)
+                             f"released but landed at {np.round(pos, 3).tolist()} (world "
+                             "frame), off the deposit", "set deposit: where the cup reaches "
+                             "straight down (base frame)", data)
             done.append(part_id)
     return Check(name, True, f"{product.name} at {where}: {len(done)} parts picked and "
                  "deposited", data={"product": product.name, "placement": placement,
                                     "removed": done})
+
+
+def _world_base(cell: SimCell, point: np.ndarray) -> str:
+    return (f"{fmt(point)} in the world frame, {fmt(cell.template.to_base(point))} in the base "
+            "frame")
 
 
 def _penetration_advice(segment: str) -> str:
@@ -113,21 +191,26 @@ def _penetration_advice(segment: str) -> str:
     return "check the collision shapes of the links named"
 
 
-def _pick_advice(cell: SimCell, point: np.ndarray, reason: str | None) -> str | None:
-    """What to change when a pick fails: a home IK starts well from, or more reach."""
+def _pick_advice(cell: SimCell, point: np.ndarray, reason: str | None,
+                 workspace: dict[str, Any] | None) -> tuple[str | None, str | None]:
+    """What to change when a pick fails, and the cause: for an unreachable point, height or
+    radius against the tool-down workspace (the change checked by the solver); for a path
+    that collides, a home IK starts well from."""
     arm = cell.arm
     if reason == "unreachable":
-        base = np.asarray(cell.template.base_pose.xyz, float)
-        towards = (point - base)[:2] / max(1e-9, float(np.linalg.norm((point - base)[:2])))
-        moved = base.copy()
-        moved[:2] += towards * 0.05
-        return (f"the point is {np.linalg.norm((point - base)[:2]):.2f} m out and "
-                f"{point[2] - base[2]:.2f} m up from the base, beyond its reach with the cup "
-                "down: move the base towards the product (5 cm: base_pose xyz "
-                f"{np.round(moved, 3).tolist()}), or if the arm cannot, the product "
-                "(product_origin)")
+        above = point + np.array([0.0, 0.0, APPROACH_HEIGHT])
+        if workspace is None:
+            workspace = tool_down_workspace(cell)
+        with arm.probing():
+            failing = [pt for pt in (above, point) if arm.ik(pt, DOWN)[1] > IK_TOL]
+        advice = advise(cell, workspace, failing or [above], [above, point])
+        if advice["suggestion"] is None:
+            home = suggest_home(cell)
+            return (f"{advice['detail']}; a home IK starts well from: home: {home['home']}"
+                    if home["ok"] else advice["detail"]), None
+        return advice["suggestion"], advice["cause"]
     if reason != "no_path":
-        return None
+        return None, None
     above = point + np.array([0.0, 0.0, APPROACH_HEIGHT])
     cell.checker.obstacles = cell.motion._obstacles()
     facing = arm.facing(above)
@@ -140,5 +223,6 @@ def _pick_advice(cell: SimCell, point: np.ndarray, reason: str | None) -> str | 
     if home_bad and face_ok and facing_clear:
         return ("IK starts from home, and from this home it finds a posture that collides; "
                 "from a home turned to face the product it finds a clear one: try home: "
-                f"{[round(float(v), 3) for v in facing]}")
-    return "a home above and facing the product gives IK and the planner a better start"
+                f"{[round(float(v), 3) for v in facing]}"), "collision"
+    return "a home above and facing the product gives IK and the planner a better start", \
+        "collision"

@@ -11,45 +11,62 @@ import pybullet as p
 from app.errors import ActFlexError
 from app.sim.cell import SimCell
 from app.sim.robot import RobotTemplate
+from app.sim.robot_urdf import derived, resolve
 from app.sim.validate_report import Check
 
 REACH_SAMPLES = 3000  # random configurations that measure how far the tool point gets
 
 
-def check_urdf(template: RobotTemplate) -> Check:
-    """The URDF loads, the arm joints are movable joints and the tool link exists."""
+def check_urdf(template: RobotTemplate) -> tuple[Check, RobotTemplate | None]:
+    """The URDF loads, the arm joints are movable joints and the tool link exists, by name or
+    index; and the template resolved (app.sim.robot_urdf): None when it cannot be."""
     try:
         path = template.urdf_path()
     except ActFlexError as exc:
-        return Check("urdf_loads", False, str(exc))
+        return Check("urdf_loads", False, str(exc)), None
     cid = p.connect(p.DIRECT)
     try:
         try:
             body = p.loadURDF(path, useFixedBase=True, physicsClientId=cid)
         except p.error as exc:
             return Check("urdf_loads", False, f"URDF {template.urdf!r} does not load in "
-                         f"pybullet: {exc}", "check that every mesh it names is in the upload")
+                         f"pybullet: {exc}", "check that every mesh it names is in the upload"
+                         ), None
         n = p.getNumJoints(body, physicsClientId=cid)
         info = [p.getJointInfo(body, j, physicsClientId=cid) for j in range(n)]
         movable = [i[0] for i in info if i[2] in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC)]
         joints = [{"index": i[0], "name": i[1].decode(), "link": i[12].decode(),
-                   "movable": i[2] in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC)} for i in info]
-        data = {"links": n, "joints": joints}
-        if not 0 <= template.tool_link < n:
-            return Check("urdf_loads", False, f"tool_link {template.tool_link} does not exist: "
-                         f"the URDF has links 0..{n - 1}", _joint_hint(movable, info), data)
+                   "movable": i[2] in (p.JOINT_REVOLUTE, p.JOINT_PRISMATIC),
+                   "velocity": round(i[11], 4), "effort": round(i[10], 4)} for i in info]
+        data = {"links": n, "joints": joints,
+                "base_link": p.getBodyInfo(body, physicsClientId=cid)[0].decode()}
+        mount = template.mount_link()
+        if isinstance(mount, int) and not 0 <= mount < n:
+            return Check("urdf_loads", False, f"tool_link {mount} does not exist: "
+                         f"the URDF has links 0..{n - 1}", _joint_hint(movable, info), data), None
         for j in [*template.arm_joints, *template.fixed_joints]:
+            if not isinstance(j, int):
+                continue
             if not 0 <= j < n:
                 return Check("urdf_loads", False, f"joint {j} does not exist: the URDF has "
-                             f"joints 0..{n - 1}", _joint_hint(movable, info), data)
+                             f"joints 0..{n - 1}", _joint_hint(movable, info), data), None
             if j not in movable:
                 return Check("urdf_loads", False, f"joint {j} ({info[j][1].decode()}) is not a "
-                             "movable joint", _joint_hint(movable, info), data)
-        data["tool_link"] = info[template.tool_link][12].decode()
-        return Check("urdf_loads", True, f"{n} joints, {len(movable)} movable; the tool link is "
-                     f"{data['tool_link']!r}", data=data)
+                             "movable joint", _joint_hint(movable, info), data), None
     finally:
         p.disconnect(physicsClientId=cid)
+    try:
+        resolved = resolve(template)
+    except ActFlexError as exc:
+        return Check("urdf_loads", False, str(exc), _joint_hint(movable, info), data), None
+    found = derived(resolved)
+    data.update(tool_link=found["tool_link"], arm_joints=found["arm_joints"],
+                mount_link=found["mount_link"], dropped_links=found.get("dropped_links", []))
+    dropped = (f"; the geometry of {', '.join(data['dropped_links'])} is dropped"
+               if data["dropped_links"] else "")
+    return Check("urdf_loads", True, f"{n} joints, {len(movable)} movable; the arm joints are "
+                 f"{', '.join(found['arm_joints'])}; the tool link is {found['tool_link']!r}"
+                 f"{dropped}", data=data), resolved
 
 
 def _joint_hint(movable: list[int], info: list) -> str:
@@ -84,18 +101,19 @@ def check_tool_axis(cell: SimCell) -> Check:
         return Check("tool_axis", True, "the tool link's z axis points out of the arm", data=data)
     best = max(axes, key=lambda k: abs(axes[k]))
     sign = "" if axes[best] > 0 else "-"
+    mount = derived(cell.template).get("tool_link", arm.tool_link)
     return Check("tool_axis", True, f"the tool link's z axis does not point out of the arm "
                  f"(its {sign}{best} axis does); the simulated cup is mounted along z",
-                 "if the real cup is mounted along the flange's axis, add a fixed joint and a "
-                 f"link to the URDF whose z axis is the tool link's {sign}{best} axis (rpy "
-                 f"{_rpy_to_z(best, sign)}) and make that link tool_link", data)
+                 "if the real cup is mounted along the flange's axis, give the template a tool "
+                 f"frame turned so: tool: {{mount: {mount}, rpy: {_rpy_to_z(best, sign)}}} "
+                 "(no change to the URDF)", data)
 
 
 def _rpy_to_z(axis: str, sign: str) -> str:
-    """The URDF rpy of a child frame whose z axis is the parent's axis `sign``axis`."""
-    turns = {("x", ""): "0 1.5708 0", ("x", "-"): "0 -1.5708 0", ("y", ""): "-1.5708 0 0",
-             ("y", "-"): "1.5708 0 0", ("z", "-"): "3.1416 0 0", ("z", ""): "0 0 0"}
-    return f'"{turns[(axis, sign)]}"'
+    """The rpy of a child frame whose z axis is the parent's axis `sign``axis`."""
+    turns = {("x", ""): "0, 1.5708, 0", ("x", "-"): "0, -1.5708, 0", ("y", ""): "-1.5708, 0, 0",
+             ("y", "-"): "1.5708, 0, 0", ("z", "-"): "3.1416, 0, 0", ("z", ""): "0, 0, 0"}
+    return f"[{turns[(axis, sign)]}]"
 
 
 def check_reach(cell: SimCell) -> Check:
@@ -118,23 +136,26 @@ def check_reach(cell: SimCell) -> Check:
                  "from the base", data=data)
 
 
-def check_home(cell: SimCell) -> Check:
-    """Home is clear of the table, the cell and the arm itself (every non-adjacent pair)."""
+def check_home(cell: SimCell, suggested: dict | None = None) -> Check:
+    """Home is clear of the table, the cell and the arm itself (every non-adjacent pair); a
+    failure suggests the suggested home (app.sim.workspace.suggest_home) when it is clear."""
     template, checker, arm = cell.template, cell.checker, cell.arm
     names = checker.links
     ignored = [f"{names[a]} / {names[b]}" for a, b in checker.touching_at_home]
     data = {"self_pairs": len(checker.self_pairs), "touching_at_home": ignored,
             "home": list(template.home)}
+    better = (f"home: {suggested['home']} ({suggested['detail']})"
+              if suggested and suggested.get("ok") else None)
     # Only the base (links up to the first arm joint's) may stand on the table at home.
     grounded = sorted(k for k in checker.table_ok if k > template.arm_joints[0])
     if grounded:
         return Check("home_clear", False, "links " + ", ".join(repr(names[k]) for k in grounded)
-                     + " touch the table at home", "raise the home pose", data)
+                     + " touch the table at home", better or "raise the home pose", data)
     checker.obstacles = cell.motion._obstacles()
     with checker.checking():
         contact = checker.first_contact(arm.home)
     if contact is not None:
-        return Check("home_clear", False, f"at home {contact}",
+        return Check("home_clear", False, f"at home {contact}", better or
                      "choose a home with the arm raised above the product and clear of it", data)
     note = f"; pairs touching at home, not checked: {', '.join(ignored)}" if ignored else ""
     return Check("home_clear", True, f"home is clear of the cell; {len(checker.self_pairs)} "

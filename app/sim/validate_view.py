@@ -60,8 +60,9 @@ def _segmentation(cell: SimCell) -> np.ndarray:
     return np.asarray(seg, dtype=np.int64).reshape(s.height, s.width) & ((1 << 24) - 1)
 
 
-def check_view(cell: SimCell) -> Check:
-    """At home the arm hides neither the product nor the marker from the work camera."""
+def check_view(cell: SimCell, suggested: dict | None = None) -> Check:
+    """At home the arm hides neither the product nor the marker from the work camera; a
+    failure suggests the suggested home (app.sim.workspace.suggest_home) when it is clear."""
     cid, arm = cell.cid, cell.arm
     watched = {"product": set(cell.scene.parts.values()), "marker": {cell.marker}}
     with_arm = _segmentation(cell)
@@ -81,10 +82,12 @@ def check_view(cell: SimCell) -> Check:
     data = {"hidden": hidden}
     if max(hidden.values()) > MAX_HIDDEN:
         worst = ", ".join(f"{v:.0%} of the {k}" for k, v in hidden.items() if v > MAX_HIDDEN)
+        better = (f"home: {suggested['home']} ({suggested['detail']})"
+                  if suggested and suggested.get("ok") else None)
         return Check("home_out_of_view", False, f"at home the arm hides {worst} from the "
-                     "work camera", "turn the first joint of home away from the camera (the "
-                     "camera looks from the front, -y, towards the product) or fold the arm "
-                     "behind the product", data)
+                     "work camera", better or "turn the first joint of home away from the "
+                     "camera (the camera looks from the front, -y, towards the product) or fold "
+                     "the arm behind the product", data)
     return Check("home_out_of_view", True, "at home the arm hides "
                  f"{hidden['product']:.0%} of the product and {hidden['marker']:.0%} of the "
                  "marker", data=data)

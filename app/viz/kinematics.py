@@ -14,6 +14,7 @@ import numpy as np
 import pybullet as p
 
 from app.sim.arm import Arm
+from app.sim.cell import resolved_with_home
 from app.sim.robot import RobotTemplate
 
 Pose = tuple[tuple[float, float, float], tuple[float, float, float, float]]  # pos, wxyz
@@ -43,6 +44,8 @@ class RobotModel:
     """A robot template's URDF for forward kinematics only; thread-safe."""
 
     def __init__(self, template: RobotTemplate):
+        # Indices, the tool frame and a home, as the cell has them (app.sim.robot_urdf).
+        template = resolved_with_home(template)
         self.template = template
         self._lock = threading.Lock()
         self.cid = p.connect(p.DIRECT)

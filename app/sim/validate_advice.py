@@ -1,0 +1,116 @@
+"""Advice from the cause: when points of the work are out of the arm's reach with the cup down,
+whether height or radius is the cause (against the tool-down workspace of app.sim.workspace),
+and which change of the template fixes every one of them, checked by running the solver again
+with the change before it is suggested. Points in every sentence name their frame."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from app.sim.robot_urdf import derived
+from app.sim.workspace import fmt, locate, reachable_after
+
+MARGIN = 0.03  # m beyond the workspace's edge a suggested move adds (the grid is 4 cm)
+TRIES = (0.0, 0.03, 0.06, 0.1, 0.15)  # more margin, tried in turn until the solver agrees
+
+
+def _base_change(cell: Any, shift: np.ndarray) -> str:
+    """The template lines that move the base by `shift` (world), the marker kept in place."""
+    t = cell.template
+    moved = np.asarray(t.base_pose.xyz, float) + shift
+    text = f"base_pose xyz {[round(float(v), 3) for v in moved]}"
+    if "marker_to_base" not in derived(t):  # given by hand: it moves with the base
+        moved_t = t.model_copy(update={"base_pose": t.base_pose.model_copy(
+            update={"xyz": tuple(float(v) for v in moved)})})
+        marker = moved_t.to_base(t.to_world((*t.marker_to_base[:2], 0.0)))
+        text += (f" and marker_to_base [{marker[0]:.3f}, {marker[1]:.3f}, "
+                 f"{t.marker_to_base[2]}] (the marker stays where it lies)")
+    return text
+
+
+def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
+           keep: list[np.ndarray] | None = None) -> dict[str, Any]:
+    """What lies beyond the tool-down workspace among `failing` (world points) and one change
+    that reaches all of them and every point of `keep` too: {"cause": "height" | "radius" |
+    "height and radius" | None, "detail", "suggestion", "verified", "worst": the point most
+    out, in both frames}."""
+    t = cell.template
+    keep = keep or []
+    found = [(pt, locate(workspace, t.to_base(pt))) for pt in failing]
+    causes = sorted({f["cause"] for _, f in found if f["cause"]})
+    worst_pt, worst = max(found, key=lambda x: x[1].get("by") or 0.0)
+    where = (f"{fmt(worst_pt)} in the world frame ({fmt(t.to_base(worst_pt))} in the base "
+             "frame)")
+    out: dict[str, Any] = {"cause": " and ".join(causes) or None, "verified": False,
+                           "worst": {"world": [round(float(v), 3) for v in worst_pt],
+                                     "base": [round(float(v), 3) for v in t.to_base(worst_pt)],
+                                     **worst}}
+    if not causes:
+        out["detail"] = (f"the point {where} lies inside the tool-down workspace "
+                         f"({worst['detail']}): IK from home did not find it")
+        out["suggestion"] = None
+        return out
+    up = max((f["by"] for _, f in found if f.get("direction") == "too_high"), default=0.0)
+    down = max((f["by"] for _, f in found if f.get("direction") == "too_low"), default=0.0)
+    far = max((f["by"] for _, f in found if f.get("direction") == "too_far"), default=0.0)
+    near = max((f["by"] for _, f in found if f.get("direction") == "too_near"), default=0.0)
+    base = np.asarray(t.base_pose.xyz, float)
+    mean = np.mean([pt for pt, f in found if f["cause"]], axis=0)
+    towards = (mean - base)[:2]
+    towards = towards / max(1e-9, float(np.linalg.norm(towards)))
+    out["detail"] = (f"the point {where} is {worst['detail']} (base frame): the cause is "
+                     f"{out['cause']}, with the cup pointing down")
+    for extra in TRIES:
+        dz = (up + MARGIN + extra if up else 0.0) - (down + MARGIN + extra if down else 0.0)
+        dr = (far + MARGIN + extra if far else 0.0) - (near + MARGIN + extra if near else 0.0)
+        shift = np.array([towards[0] * dr, towards[1] * dr, dz])
+        if base[2] + dz < -1e-9:  # the base cannot go below the table
+            continue
+        if reachable_after(cell, failing + keep, shift):
+            out["verified"] = True
+            out["suggestion"] = _suggestion(cell, shift, up, down, dz, dr)
+            return out
+    out["suggestion"] = (f"no move of the base up to {TRIES[-1] + MARGIN:.2f} m past the "
+                         "workspace's edge reaches every point with the cup down: "
+                         + _product_side(cell, up, down, far, near))
+    return out
+
+
+def _suggestion(cell: Any, shift: np.ndarray, up: float, down: float, dz: float,
+                dr: float) -> str:
+    """The change in words: the base move, and the same change on the product's side."""
+    parts = []
+    if dr > 0:
+        parts.append(f"{dr:.2f} m towards the product")
+    elif dr < 0:
+        parts.append(f"{-dr:.2f} m away from the product")
+    if dz > 0:
+        parts.append(f"{dz:.2f} m up (a pedestal)")
+    elif dz < 0:
+        parts.append(f"{-dz:.2f} m down")
+    text = (f"move the base {' and '.join(parts)}: {_base_change(cell, shift)}; checked: "
+            "with it the solver reaches every pick point with the cup down")
+    env = cell.template.proved_envelope()
+    if up:
+        text += (f"; or offer the product no higher: envelope z up to "
+                 f"{max(0.0, env.z[1] - dz):.2f} m (placement z, world frame)")
+    elif down:
+        text += (f"; or raise the product: envelope z from {env.z[0] - dz:.2f} m "
+                 "(placement z, world frame)")
+    return text
+
+
+def _product_side(cell: Any, up: float, down: float, far: float, near: float) -> str:
+    env = cell.template.proved_envelope()
+    out = []
+    if up:
+        out.append(f"offer the product {up + MARGIN:.2f} m lower (envelope z up to "
+                   f"{max(0.0, env.z[1] - up - MARGIN):.2f} m, world frame)")
+    if down:
+        out.append(f"raise the product {down + MARGIN:.2f} m (envelope z, world frame)")
+    if far or near:
+        out.append("narrow the envelope's x and y (placement offsets, world frame), or bring "
+                   "the product nearer (product_origin, world frame)")
+    return "; ".join(out) or "choose an arm whose cup reaches there pointing down"

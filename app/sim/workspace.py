@@ -1,0 +1,267 @@
+"""Derived, not guessed: the tool-down workspace of an arm in its cell, a suggested home, and
+what an unreachable point lies beyond.
+
+The tool-down workspace is where inverse kinematics puts the cup tip with the cup pointing
+straight down, on a grid of heights and radii in the robot's base frame along the direction
+from the base to the product: per height, the nearest and farthest radius reached. It is what
+limits a pick, whatever the reach of the tool point with the cup at any angle. Every function
+takes a built cell (app.sim.cell.SimCell), whose arm, checker, camera and product it uses.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pybullet as p
+
+from app.sim.arm import DOWN
+from app.sim.ik_goals import IK_TOL
+
+STEP = 0.04  # m between the heights and the radii of the workspace's grid
+MAX_HIDDEN = 0.02  # fraction of the product (or marker) the arm may hide at home
+# A suggested home: the cup this far above the product's top (m) and this fraction of the way
+# from the base to the product's centre, tried in turn until one is reached, clear and out of
+# the camera's view.
+HOME_CLEARANCES = (0.25, 0.2, 0.3, 0.15, 0.35, 0.4, 0.1)
+HOME_FRACTIONS = (0.5, 0.4, 0.6, 0.3, 0.7, 0.2)
+
+
+def fmt(point: Any) -> str:
+    """A point as messages write it: (x, y, z) in metres, three decimals."""
+    return "(" + ", ".join(f"{float(v):.3f}" for v in point) + ")"
+
+
+def product_centre(cell: Any) -> tuple[np.ndarray, float]:
+    """The product's footprint centre on the table (world) and its top's height (world z)."""
+    poses = [p.getBasePositionAndOrientation(b, physicsClientId=cell.cid)[0]
+             for b in cell.scene.parts.values()]
+    tops = []
+    for body in cell.scene.parts.values():
+        lo, hi = p.getAABB(body, physicsClientId=cell.cid)
+        tops.append(hi[2])
+    xy = np.mean([pt[:2] for pt in poses], axis=0)
+    return np.array([xy[0], xy[1], 0.0]), float(max(tops))
+
+
+def _azimuth(cell: Any) -> float:
+    """The direction from the base to the product, in the base frame (radians)."""
+    centre, _ = product_centre(cell)
+    d = cell.template.to_base(centre)
+    return math.atan2(float(d[1]), float(d[0]))
+
+
+def _reached(arm: Any, world: np.ndarray, seed: np.ndarray | None) -> np.ndarray | None:
+    """The joints that put the cup tip at `world` pointing down, or None."""
+    if seed is not None:
+        q, err = arm.ik(world, DOWN, seed=seed)
+        if err <= IK_TOL:
+            return q
+    q, err = arm.ik(world, DOWN)
+    return q if err <= IK_TOL else None
+
+
+def tool_down_workspace(cell: Any, step: float = STEP) -> dict[str, Any]:
+    """Where the cup reaches pointing straight down, along the direction of the product:
+    {"frame": "base", "azimuth_deg", "step_m", "profile": [{"z", "r_min", "r_max"}] (one row
+    per height reached), "height_band": [lowest, highest z], "radius_band": [nearest, farthest
+    r], "table_z", "product": {"r", "top_z"}} in metres, in the robot's base frame."""
+    arm, t = cell.arm, cell.template
+    azimuth = _azimuth(cell)
+    c, s = math.cos(azimuth), math.sin(azimuth)
+    table_z = float(t.to_base(np.append(np.asarray(t.base_pose.xyz[:2]), 0.0))[2])
+    top = table_z + t.reach + step
+    heights = np.round(np.arange(table_z, top, step), 4)
+    radii = np.round(np.arange(step, t.reach + step, step), 4)
+    below: dict[float, np.ndarray] = {}  # the row below's solutions by radius, as seeds
+    profile = []
+    with arm.probing():
+        for z in heights:  # from the table up; the band is taken as one piece, as is a row
+            row: dict[float, np.ndarray] = {}
+            seed, misses = None, 0
+            for r in radii:
+                world = t.to_world((r * c, r * s, z))
+                start = seed if seed is not None else below.get(float(r))
+                q = _reached(arm, world, start)
+                if q is not None:
+                    row[float(r)] = q
+                    misses = 0
+                elif row:
+                    misses += 1
+                    if misses == 2:  # past the row's far edge
+                        break
+                seed = q
+            if row:
+                profile.append({"z": float(z), "r_min": min(row), "r_max": max(row)})
+            elif profile:  # above the band's top
+                break
+            below = row
+    centre, top_world = product_centre(cell)
+    pc = t.to_base(centre)
+    out: dict[str, Any] = {
+        "frame": "base", "tool": "down", "azimuth_deg": round(math.degrees(azimuth), 1),
+        "step_m": step, "profile": profile, "table_z": round(table_z, 4),
+        "product": {"r": round(math.hypot(pc[0], pc[1]), 3),
+                    "top_z": round(float(t.to_base((*centre[:2], top_world))[2]), 3)}}
+    if profile:
+        out["height_band"] = [profile[0]["z"], profile[-1]["z"]]
+        out["radius_band"] = [min(x["r_min"] for x in profile),
+                              max(x["r_max"] for x in profile)]
+    else:
+        out["height_band"] = out["radius_band"] = None
+    return out
+
+
+def radius_at(workspace: dict[str, Any], z: float) -> tuple[float, float] | None:
+    """The radii reached at height z (base frame): the rows either side, the narrower of the
+    two; None outside the height band."""
+    rows = workspace["profile"]
+    if not rows:
+        return None
+    step = workspace["step_m"]
+    near = [x for x in rows if abs(x["z"] - z) <= step + 1e-9]
+    if not near:
+        return None
+    return max(x["r_min"] for x in near), min(x["r_max"] for x in near)
+
+
+def locate(workspace: dict[str, Any], point_base: Any) -> dict[str, Any]:
+    """Where a point (base frame) lies against the tool-down workspace: {"cause": "height" |
+    "radius" | None, "r", "z", "detail", and for a cause "by" (metres past the edge),
+    "direction"}."""
+    r = math.hypot(float(point_base[0]), float(point_base[1]))
+    z = float(point_base[2])
+    out: dict[str, Any] = {"r": round(r, 3), "z": round(z, 3), "cause": None}
+    band = workspace.get("height_band")
+    step = workspace["step_m"]
+    if band is None:
+        return {**out, "cause": "height", "by": None, "direction": "none",
+                "detail": "the cup reaches no point pointing straight down"}
+    lo, hi = band
+    if z > hi + step / 2:
+        return {**out, "cause": "height", "by": round(z - hi, 3), "direction": "too_high",
+                "detail": f"{z:.2f} m up, above the {hi:.2f} m the cup reaches pointing down "
+                          f"at any radius (its tool-down heights are {lo:.2f}..{hi:.2f} m)"}
+    if z < lo - step / 2:
+        return {**out, "cause": "height", "by": round(lo - z, 3), "direction": "too_low",
+                "detail": f"{z:.2f} m up, below the {lo:.2f} m the cup reaches pointing down "
+                          f"(its tool-down heights are {lo:.2f}..{hi:.2f} m)"}
+    radii = radius_at(workspace, z)
+    if radii is None:
+        return out
+    r_min, r_max = radii
+    if r > r_max + step / 2:
+        return {**out, "cause": "radius", "by": round(r - r_max, 3), "direction": "too_far",
+                "detail": f"{r:.2f} m out, beyond the {r_max:.2f} m the cup reaches pointing "
+                          f"down at {z:.2f} m up"}
+    if r < r_min - step / 2:
+        return {**out, "cause": "radius", "by": round(r_min - r, 3), "direction": "too_near",
+                "detail": f"{r:.2f} m out, nearer the base than the {r_min:.2f} m the cup "
+                          f"reaches pointing down at {z:.2f} m up"}
+    return {**out, "detail": f"{r:.2f} m out and {z:.2f} m up, inside the tool-down "
+                             f"workspace ({r_min:.2f}..{r_max:.2f} m out at that height)"}
+
+
+def reachable_after(cell: Any, points_world: list[np.ndarray], base_shift: np.ndarray) -> bool:
+    """Whether every point is reached with the cup down once the base moves by `base_shift`
+    (world): the solver run again, on the points moved the other way."""
+    arm = cell.arm
+    with arm.probing():
+        return all(_reached(arm, np.asarray(pt, float) - base_shift, None) is not None
+                   for pt in points_world)
+
+
+def _segmentation(cell: Any) -> np.ndarray:
+    s = cell.camera.spec
+    _, _, _, _, seg = p.getCameraImage(s.width, s.height, cell.camera.view, cell.camera.proj,
+                                       renderer=p.ER_TINY_RENDERER, physicsClientId=cell.cid)
+    return np.asarray(seg, dtype=np.int64).reshape(s.height, s.width) & ((1 << 24) - 1)
+
+
+def hidden_at(cell: Any, q: np.ndarray, bare: np.ndarray | None = None) -> dict[str, float]:
+    """The fraction of the product and of the marker the arm at q hides from the work camera
+    (`bare`: the segmentation without the arm, when known)."""
+    arm = cell.arm
+    watched = {"product": list(cell.scene.parts.values()), "marker": [cell.marker]}
+    if bare is None:
+        bare = without_arm(cell)
+    with arm.probing():
+        arm.set(q)
+        cell.cup.follow()
+        seen_now = _segmentation(cell)
+    cell.cup.follow()
+    out = {}
+    for what, bodies in watched.items():
+        seen = np.isin(bare, bodies)
+        still = np.isin(seen_now, bodies) & seen
+        out[what] = round(1.0 - still.sum() / max(1, seen.sum()), 3)
+    return out
+
+
+def without_arm(cell: Any) -> np.ndarray:
+    """What the work camera sees with the arm out of the cell."""
+    cid, arm = cell.cid, cell.arm
+    pos, quat = p.getBasePositionAndOrientation(arm.body, physicsClientId=cid)
+    p.resetBasePositionAndOrientation(arm.body, (50.0, 50.0, 0.0), quat, physicsClientId=cid)
+    cell.cup.follow()
+    try:
+        return _segmentation(cell)
+    finally:
+        p.resetBasePositionAndOrientation(arm.body, pos, quat, physicsClientId=cid)
+        cell.cup.follow()
+
+
+def suggest_home(cell: Any) -> dict[str, Any]:
+    """A home with the cup straight down, on the way from the base to the product and above
+    it, clear of the cell and of the arm, hiding neither product nor marker from the camera:
+    {"home", "ok", "tool_point_world", "detail"}. The first candidate that passes every check
+    wins; without one, the best is returned with what it fails."""
+    arm, t, checker = cell.arm, cell.template, cell.checker
+    base = np.asarray(t.base_pose.xyz, float)
+    centre, top = product_centre(cell)
+    to = centre[:2] - base[:2]
+    distance = float(np.linalg.norm(to))
+    checker.obstacles = cell.motion._obstacles()
+    bare = without_arm(cell)
+    fallback = None
+    with arm.probing():
+        for clearance in HOME_CLEARANCES:
+            for fraction in HOME_FRACTIONS:
+                xy = base[:2] + to * fraction
+                point = np.array([xy[0], xy[1], top + clearance])
+                q = _reached(arm, point, None)
+                if q is None:
+                    continue
+                with checker.checking():
+                    contact = checker.first_contact(q)
+                if contact is not None:
+                    fallback = fallback or (q, point, f"at {fmt(point)} (world) {contact}")
+                    continue
+                hidden = hidden_at(cell, q, bare)
+                if max(hidden.values()) > MAX_HIDDEN:
+                    fallback = fallback or (q, point, f"at {fmt(point)} (world) the arm hides "
+                                            f"{hidden['product']:.0%} of the product and "
+                                            f"{hidden['marker']:.0%} of the marker")
+                    continue
+                return {"home": [round(float(v), 3) for v in q], "ok": True,
+                        "tool_point_world": [round(float(v), 3) for v in point],
+                        "detail": f"the cup straight down {clearance:.2f} m above the "
+                                  f"product's top, {fraction:.0%} of the {distance:.2f} m "
+                                  f"from the base to the product: at {fmt(point)} (world); "
+                                  "clear of the cell and of the arm, hiding "
+                                  f"{hidden['product']:.0%} of the product and "
+                                  f"{hidden['marker']:.0%} of the marker"}
+    if fallback is None:
+        return {"home": [round(float(v), 3) for v in arm.home], "ok": False,
+                "tool_point_world": None,
+                "detail": "no point above the product between it and the base is reached "
+                          "with the cup pointing down"}
+    q, point, why = fallback
+    return {"home": [round(float(v), 3) for v in q], "ok": False,
+            "tool_point_world": [round(float(v), 3) for v in point],
+            "detail": f"no candidate passed every check; the first reached: {why}"}
+
+
+__all__ = ["HOME_CLEARANCES", "STEP", "fmt", "hidden_at", "locate",
+           "reachable_after", "suggest_home", "tool_down_workspace"]
