@@ -110,6 +110,10 @@ class RobotSummary(BaseModel):
     primitives: list[str]
     reach: float
     card: str
+    # The placements and products a job with this robot must keep to (an uploaded robot's
+    # are those its dry run proved); None: not held to any.
+    envelope: dict[str, Any] | None = None
+    products: list[str] | None = None
 
 
 class RobotReport(BaseModel):

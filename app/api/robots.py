@@ -231,7 +231,8 @@ def _answer_upload(db: Database, template: RobotTemplate, upload: _Upload, repor
     and only if every check passed."""
     report["checks"].insert(0, _name_check(template.name, taken))
     report["ok"] = report["ok"] and not taken
-    stored = template.model_copy(update={"urdf": upload.stored_as})
+    # Stored with the envelope and products it proved written in: jobs are held to them.
+    stored = template.proved().model_copy(update={"urdf": upload.stored_as})
     answer = {"name": template.name, "stored": False, "validation": report,
               "template": stored.model_dump(), "fields": FIELD_HELP}
     if dry:
@@ -288,8 +289,7 @@ async def _existing_report(template: RobotTemplate, placements: list[dict] | Non
 def _quick_placements(template: RobotTemplate) -> list[dict[str, float]]:
     """One placement per product: the first corner of the grid the full dry run would use (a
     robot with a small cell of its own has a small grid)."""
-    own_cell = template.product_origin is not None
-    return (validate.SMALL_CORNERS if own_cell else validate.CORNERS)[:1]
+    return template.proved_envelope().corners()[:1]
 
 
 async def _public_dry_run(template: RobotTemplate, names: dict[str, str],
@@ -331,7 +331,8 @@ def _without(text: str, names: dict[str, str]) -> str:
 
 def _summary(t: RobotTemplate) -> dict:
     return {"name": t.name, "urdf": t.urdf, "primitives": t.primitives, "reach": t.reach,
-            "card": t.card}
+            "card": t.card, "envelope": t.envelope.model_dump() if t.envelope else None,
+            "products": t.products}
 
 
 # What each template field means, from robot_templates/_template.yaml's comments; the monitor
@@ -345,23 +346,39 @@ FIELD_HELP = {
             "archive root.",
     "base_pose": "Where the robot's base frame stands in the world (table-top) frame: xyz in "
                  "metres, rpy in radians about fixed axes.",
-    "arm_joints": "The pybullet joint indices of the arm, base to tip: the joints the planner "
-                  "moves.",
-    "fixed_joints": "Joints held at a fixed value, e.g. the fingers of a gripper the vacuum cup "
-                    "replaces.",
+    "arm_joints": "The joints of the arm, base to tip, by their URDF names (pybullet indices "
+                  "are read too): the joints the planner moves.",
+    "fixed_joints": "Joints (by name) held at a fixed value, e.g. the fingers of a gripper the "
+                    "vacuum cup replaces.",
     "coupled_joints": "Passive joints moved by a linkage: joint -> {arm joint: coefficient}, "
                       "its value the sum of coefficient x arm joint.",
-    "tool_link": "The link the vacuum cup is bolted to; its z axis should point out of the arm, "
-                 "as a flange's does.",
-    "tool_offset": "The vacuum cup's length along the tool link's z axis, in metres.",
+    "tool_link": "The link (by name) the vacuum cup is bolted to; its z axis should point out "
+                 "of the arm, as a flange's does. Or give tool.mount.",
+    "tool_offset": "The vacuum cup's length along the tool link's z axis, in metres (or "
+                   "tool.length; default 0.05).",
+    "tool": "Optional, the cup's frame without editing the URDF: mount (the link it is "
+            "mounted on), xyz and rpy (the cup's frame in that link's frame; its z axis is the "
+            "cup's axis, out of the arm), length, drop (links of the arm's own end effector "
+            "whose geometry goes, or below_mount for all under the mount) and keep.",
+    "max_effort": "The effort limit of each arm joint (N m, or N); default: the URDF's "
+                  "<limit effort>.",
+    "envelope": "The placements the robot is offered: x, y, z (m) and yaw (rad) ranges. The "
+                "dry run picks every product at each corner; a job outside them is refused "
+                "(422). Default: the standard grid, or a small box in a cell of its own.",
+    "products": "The products the robot is offered; the dry run picks each one at every "
+                "corner of the envelope. Default: SB and FB (DEVICE in a cell of its own).",
     "marker_to_base": "Added to a point in the ArUco marker's frame, gives it in the robot's "
                       "base frame (paper Table 4). The marker lies on the table there, so it "
                       "must fall inside the camera image; z is the tool height above the "
-                      "detected surface at which a pick starts.",
+                      "detected surface at which a pick starts. Default: derived from "
+                      "base_pose, the marker at (-0.4, -0.8) in the world, z 0.05.",
     "home": "The arm's rest pose, in radians, one per arm joint: out of the camera's view, and "
-            "where inverse kinematics starts from.",
-    "max_velocity": "The velocity limit of each arm joint, in rad/s.",
-    "max_acceleration": "The acceleration limit of each arm joint, in rad/s².",
+            "where inverse kinematics starts from. Default: the suggested home (the cup down "
+            "above the product, clear of it, out of the camera's view).",
+    "max_velocity": "The velocity limit of each arm joint, in rad/s; default: the URDF's "
+                    "<limit velocity>.",
+    "max_acceleration": "The acceleration limit of each arm joint, in rad/s²; default: 4 x "
+                        "the velocity limit (full speed in 0.25 s).",
     "speed_scale": "The fraction of those limits the arm moves at, in (0, 1]: a cobot's speed.",
     "primitives": "The motion primitives the action module may choose for this robot "
                   "(pick_and_place, drag).",

@@ -27,7 +27,7 @@ from app.llm.registry import Registry
 from app.pipeline.loop import MODULES
 from app.pipeline.schemas import PipelineOptions
 from app.sim.products import PRODUCTS, ProductSpec, validate_product
-from app.sim.robot import RobotLibrary
+from app.sim.robot import RobotLibrary, RobotTemplate
 from app.store import queries as q
 from app.store import robots as stored_robots
 from app.store.db import Database
@@ -277,7 +277,8 @@ def submit_job(db: Database, settings: Settings, registry: Registry, *, data: by
     if len(task) > MAX_TASK_CHARS:
         raise BadInput(f"task is {len(task)} characters; a task is one sentence of at most "
                        f"{MAX_TASK_CHARS}")
-    robots = [t.name for t in robot_library(settings, db).templates()]
+    library = robot_library(settings, db)
+    robots = [t.name for t in library.templates()]
     if robot not in robots:
         raise BadInput(f"unknown robot {robot!r}; available: {', '.join(robots)}")
     try:
@@ -285,6 +286,7 @@ def submit_job(db: Database, settings: Settings, registry: Registry, *, data: by
     except NotFound as exc:
         raise BadInput(str(exc)) from exc
     where = parse_form_json(placement, "placement", Placement) or Placement()
+    check_envelope(library.load(robot), scene, where.model_dump())
     options = parse_form_json(scene_options, "scene_options", SceneOptions)
     check_missing(options, product)
     chosen = parse_models(models, settings, registry)
@@ -294,6 +296,27 @@ def submit_job(db: Database, settings: Settings, registry: Registry, *, data: by
                         scene=scene, placement=where.model_dump(), models=chosen,
                         scene_options=as_row(options), pipeline=as_row(layout),
                         submitted_by=submitted_by, admission=admission(settings))
+
+
+def check_envelope(template: RobotTemplate, scene: str, placement: dict[str, float]) -> None:
+    """Refuse a job the robot did not prove: a product it is not offered or a placement
+    outside its envelope (an uploaded robot's are those of its dry run; a template file's
+    those it declares; a template that declares neither is held to none)."""
+    if template.products is not None and scene not in template.products:
+        raise BadInput(f"robot {template.name!r} proved its dry run on "
+                       f"{', '.join(template.products)}, not on {scene}: choose one of those, "
+                       "or upload the robot again with products that include it")
+    if template.envelope is None:
+        return
+    outside = template.envelope.outside(placement)
+    if outside:
+        env = template.envelope
+        raise BadInput(f"the placement is outside the envelope robot {template.name!r} proved "
+                       f"at its dry run: {'; '.join(outside)} (placement offsets in the world "
+                       f"frame, m and rad; the envelope is x {env.x[0]:g}..{env.x[1]:g}, y "
+                       f"{env.y[0]:g}..{env.y[1]:g}, z {env.z[0]:g}..{env.z[1]:g}, yaw "
+                       f"{env.yaw[0]:g}..{env.yaw[1]:g}): choose a placement inside it, or "
+                       "upload the robot again with a wider envelope its dry run passes")
 
 
 def admission(settings: Settings) -> q.Admission:

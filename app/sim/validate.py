@@ -81,12 +81,13 @@ def dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = 
         report.add(check_marker(cell))
         report.add(check_view(cell, home))
         report.add(check_deposit(cell))
-        report.add(check_workspace(cell, workspace, placements, products))
+        reach_check = report.add(check_workspace(cell, workspace, placements, products))
         report.views = views(cell)
     picks = []
     for product in products:
         for placement in placements:
-            picks.append(report.add(check_picks(resolved, product, placement, workspace)))
+            picks.append(report.add(check_picks(resolved, product, placement, workspace,
+                                                reach_check)))
     report.derived = {"resolved": resolved_view(template, resolved), "workspace": workspace,
                       "home_suggested": home,
                       "envelope": template.proved_envelope().model_dump(),

@@ -60,18 +60,34 @@ def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
     mean = np.mean([pt for pt, f in found if f["cause"]], axis=0)
     towards = (mean - base)[:2]
     towards = towards / max(1e-9, float(np.linalg.norm(towards)))
-    out["detail"] = (f"the point {where} is {worst['detail']} (base frame): the cause is "
-                     f"{out['cause']}, with the cup pointing down")
-    for extra in TRIES:
-        dz = (up + MARGIN + extra if up else 0.0) - (down + MARGIN + extra if down else 0.0)
-        dr = (far + MARGIN + extra if far else 0.0) - (near + MARGIN + extra if near else 0.0)
-        shift = np.array([towards[0] * dr, towards[1] * dr, dz])
-        if base[2] + dz < -1e-9:  # the base cannot go below the table
-            continue
-        if reachable_after(cell, failing + keep, shift):
-            out["verified"] = True
-            out["suggestion"] = _suggestion(cell, shift, up, down, dz, dr)
-            return out
+    # One cause at a time, the worst point's first (a point too far only up high is reached
+    # once the base rises), then both together; the first change the solver agrees with wins.
+    first = worst["cause"]
+    tries = [[first], [c for c in causes if c != first]] if len(causes) > 1 else [causes]
+    if len(causes) > 1:
+        tries.append(causes)
+    for chosen in tries:
+        for extra in TRIES:
+            dz = dr = 0.0
+            if "height" in chosen:
+                dz = (up + MARGIN + extra if up else 0.0) - (down + MARGIN + extra if down else 0.0)
+            if "radius" in chosen:
+                dr = (far + MARGIN + extra if far else 0.0) - (near + MARGIN + extra if near
+                                                              else 0.0)
+            shift = np.array([towards[0] * dr, towards[1] * dr, dz])
+            if base[2] + dz < -1e-9:  # the base cannot go below the table
+                continue
+            if reachable_after(cell, failing + keep, shift):
+                out.update(cause=" and ".join(chosen), verified=True,
+                           suggestion=_suggestion(cell, shift, up if dz else 0.0,
+                                                  down if dz else 0.0, dz, dr))
+                out["detail"] = (f"the point {where} is {worst['detail']}: the cause is "
+                                 f"{out['cause']}, with the cup pointing down")
+                return out
+    out["cause"] = first  # nothing verified: the worst point's cause leads
+    out["causes"] = causes
+    out["detail"] = (f"the point {where} is {worst['detail']}: the cause is {first}, with "
+                     "the cup pointing down")
     out["suggestion"] = (f"no move of the base up to {TRIES[-1] + MARGIN:.2f} m past the "
                          "workspace's edge reaches every point with the cup down: "
                          + _product_side(cell, up, down, far, near))

@@ -44,8 +44,8 @@ def check_deposit(cell: SimCell) -> Check:
     data.update(tilt_deg=tilt, release_q=[round(float(v), 3) for v in q])
     if tilt > 0:
         return Check("deposit_reachable", True, f"the deposit {where} (world frame) is reached "
-                     f"only with the cup tilted {tilt:.0f} degrees", "a tilted release throws the part: set "
-                     "deposit: (base frame) where the cup reaches straight down", data)
+                     f"only with the cup tilted {tilt:.0f} degrees", "a tilted release throws the "
+                     "part: set deposit: (base frame) where the cup reaches straight down", data)
     return Check("deposit_reachable", True, f"the deposit {where} (world frame) is reached "
                  "straight down",
                  data=data)
@@ -95,11 +95,13 @@ def check_workspace(cell: SimCell, workspace: dict[str, Any],
     template = cell.template
     points = work_points(template, products, placements)
     outside = []
-    for point in points:
-        for which in ("above", "pick"):
-            found = locate(workspace, template.to_base(point[which]))
-            if found["cause"]:
-                outside.append((point, which, found))
+    with cell.arm.probing():
+        for point in points:
+            for which in ("above", "pick"):
+                found = locate(workspace, template.to_base(point[which]))
+                # The grid is 4 cm: a point near its edge is asked of the solver itself.
+                if found["cause"] and cell.arm.ik(point[which], DOWN)[1] > IK_TOL:
+                    outside.append((point, which, found))
     data: dict[str, Any] = {"points": 2 * len(points), "outside": len(outside),
                             "height_band": workspace.get("height_band"),
                             "radius_band": workspace.get("radius_band")}
@@ -112,6 +114,9 @@ def check_workspace(cell: SimCell, workspace: dict[str, Any],
     keep = [pt["above"] for pt in points] + [pt["pick"] for pt in points]
     failing = [pt[which] for pt, which, _ in outside]
     advice = advise(cell, workspace, failing, _extremes(keep))
+    if not advice["verified"] and advice["cause"] == "height" \
+            and advice["worst"].get("direction") == "too_high":
+        advice = _lower_envelope(cell, products, placements, advice)
     point, which, found = max(outside, key=lambda x: x[2].get("by") or 0.0)
     data.update(cause=advice["cause"], verified=advice["verified"], worst=advice["worst"])
     what = "approach point" if which == "above" else "pick point"
@@ -120,6 +125,31 @@ def check_workspace(cell: SimCell, workspace: dict[str, Any],
                  f"points lie outside the tool-down workspace; the worst, the {what} of the "
                  f"{point['part']} of {point['product']} at {where}: {advice['detail']}",
                  advice["suggestion"], data)
+
+
+def _lower_envelope(cell: SimCell, products: tuple[ProductSpec, ...],
+                    placements: list[dict[str, float]], advice: dict[str, Any]) -> dict[str, Any]:
+    """When no base move reaches the work, the highest placement the cup does reach pointing
+    down: the envelope's top lowered until the solver reaches every point of the work."""
+    template = cell.template
+    top = max(pl.get("z", 0.0) for pl in placements)
+    low = min(pl.get("z", 0.0) for pl in placements)
+    by = float(advice["worst"].get("by") or 0.0)
+    for extra in (0.0, 0.02, 0.04, 0.06, 0.1):
+        new_top = round(top - by - 0.02 - extra, 3)
+        if new_top < low:
+            break
+        lowered = [{**pl, "z": min(pl.get("z", 0.0), new_top)} for pl in placements]
+        points = work_points(template, products, lowered)
+        with cell.arm.probing():
+            if all(cell.arm.ik(pt[w], DOWN)[1] <= IK_TOL for pt in points
+                   for w in ("above", "pick")):
+                return {**advice, "verified": True, "suggestion": (
+                    f"offer the product no higher: envelope z: [{low:g}, {new_top:g}] "
+                    "(placement z, world frame); checked: there the solver reaches every "
+                    "pick and approach point with the cup down. No move of the base does: the "
+                    "work spans more height than the cup reaches pointing down")}
+    return advice
 
 
 def _band(band: list[float] | None) -> str:
@@ -137,8 +167,11 @@ def _extremes(points: list[np.ndarray]) -> list[np.ndarray]:
 
 
 def check_picks(template: RobotTemplate, product: ProductSpec,
-                placement: dict[str, float], workspace: dict[str, Any] | None = None) -> Check:
-    """Every removal of `product` at `placement` as a real pick-and-place, in order."""
+                placement: dict[str, float], workspace: dict[str, Any] | None = None,
+                known: Check | None = None) -> Check:
+    """Every removal of `product` at `placement` as a real pick-and-place, in order. A pick
+    out of reach takes the advice of the failed workspace check `known`, when there is one:
+    the change that reaches the whole work, said once, not a change for this pick alone."""
     where = ", ".join(f"{k}={v:+.2f}" for k, v in placement.items())
     name = f"pick_{product.name}_{where.replace(' ', '')}"
     done: list[str] = []
@@ -155,7 +188,10 @@ def check_picks(template: RobotTemplate, product: ProductSpec,
                     "removed": list(done), "pick_world": np.round(point, 3).tolist(),
                     "pick_base": np.round(cell.template.to_base(point), 3).tolist()}
             if not result.ok:
-                advice, cause = _pick_advice(cell, point, result.reason, workspace)
+                if result.reason == "unreachable" and known is not None and not known.ok:
+                    advice, cause = known.suggestion, known.data.get("cause")
+                else:
+                    advice, cause = _pick_advice(cell, point, result.reason, workspace)
                 data["cause"] = cause
                 return Check(name, False, f"{product.name} at {where}: picking the {part_id} "
                              f"(pick point {_world_base(cell, point)}) failed ({result.reason}): "

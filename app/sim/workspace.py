@@ -20,6 +20,7 @@ from app.sim.arm import DOWN
 from app.sim.ik_goals import IK_TOL
 
 STEP = 0.04  # m between the heights and the radii of the workspace's grid
+REACH_PAST = 0.1  # m past the template's reach the grid goes
 MAX_HIDDEN = 0.02  # fraction of the product (or marker) the arm may hide at home
 # A suggested home: the cup this far above the product's top (m) and this fraction of the way
 # from the base to the product's centre, tried in turn until one is reached, clear and out of
@@ -73,7 +74,8 @@ def tool_down_workspace(cell: Any, step: float = STEP) -> dict[str, Any]:
     table_z = float(t.to_base(np.append(np.asarray(t.base_pose.xyz[:2]), 0.0))[2])
     top = table_z + t.reach + step
     heights = np.round(np.arange(table_z, top, step), 4)
-    radii = np.round(np.arange(step, t.reach + step, step), 4)
+    # Out to 10 cm past the template's reach, as far as the action module's rules accept.
+    radii = np.round(np.arange(step, t.reach + REACH_PAST + step / 2, step), 4)
     below: dict[float, np.ndarray] = {}  # the row below's solutions by radius, as seeds
     profile = []
     with arm.probing():
