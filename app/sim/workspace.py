@@ -27,6 +27,7 @@ MAX_HIDDEN = 0.02  # fraction of the product (or marker) the arm may hide at hom
 # the camera's view.
 HOME_CLEARANCES = (0.25, 0.2, 0.3, 0.15, 0.35, 0.4, 0.1)
 HOME_FRACTIONS = (0.5, 0.4, 0.6, 0.3, 0.7, 0.2)
+HOME_RANDOM_STARTS = 12  # seeded random postures IK starts from, after home and home facing
 
 
 def fmt(point: Any) -> str:
@@ -214,11 +215,49 @@ def without_arm(cell: Any) -> np.ndarray:
         cell.cup.follow()
 
 
+def _part_tops(cell: Any) -> list[np.ndarray]:
+    """Above each part's top centre (world), where a pick's descent ends: 2 cm above whatever
+    is highest there (a part under the lid is reached once the lid is gone)."""
+    boxes = [p.getAABB(b, physicsClientId=cell.cid) for b in cell.scene.parts.values()]
+    out = []
+    for lo, hi in boxes:
+        x, y = (lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2
+        top = max(b[1][2] for b in boxes
+                  if b[0][0] <= x <= b[1][0] and b[0][1] <= y <= b[1][1])
+        point = np.array([x, y, top + 0.02])
+        if not any(np.allclose(point, o) for o in out):
+            out.append(point)
+    return out
+
+
+def _works_from(cell: Any, q: np.ndarray, tops: list[np.ndarray]) -> str | None:
+    """Whether IK started from q finds clear postures above each part and at the end of its
+    descent, as a pick from this home would; what collides, or None."""
+    arm, checker = cell.arm, cell.checker
+    for top in tops:
+        above = top + np.array([0.0, 0.0, 0.1])
+        q_above, err = arm.ik(above, DOWN, seed=q)
+        if err > IK_TOL:
+            return f"IK from it does not reach {fmt(above)} (world)"
+        q_low, err = arm.ik(top, DOWN, seed=q_above, nullspace=False)
+        if err > IK_TOL:
+            return f"IK from it does not reach {fmt(top)} (world)"
+        for config, where in ((q_above, above), (q_low, top)):
+            with checker.checking():
+                contact = checker.first_contact(config)
+            if contact is not None:
+                return f"the posture IK finds from it for {fmt(where)} (world): {contact}"
+    return None
+
+
 def suggest_home(cell: Any) -> dict[str, Any]:
     """A home with the cup straight down, on the way from the base to the product and above
-    it, clear of the cell and of the arm, hiding neither product nor marker from the camera:
-    {"home", "ok", "tool_point_world", "detail"}. The first candidate that passes every check
-    wins; without one, the best is returned with what it fails."""
+    it, clear of the cell and of the arm, hiding neither product nor marker from the camera,
+    and from which IK finds clear postures above every part and down to it (a straight
+    descent follows IK from the posture above, unplanned): {"home", "ok",
+    "tool_point_world", "detail"}. Candidates are tried in turn from a few starting postures
+    (home, home facing the product, and seeded random ones); the first that passes every
+    check wins; without one, the first reached and clear is returned with what it fails."""
     arm, t, checker = cell.arm, cell.template, cell.checker
     base = np.asarray(t.base_pose.xyz, float)
     centre, top = product_centre(cell)
@@ -226,43 +265,53 @@ def suggest_home(cell: Any) -> dict[str, Any]:
     distance = float(np.linalg.norm(to))
     checker.obstacles = cell.motion._obstacles()
     bare = without_arm(cell)
+    tops = _part_tops(cell)
+    rng = np.random.default_rng(0)
+    starts = [arm.home, arm.facing(centre),
+              *rng.uniform(arm.lower, arm.upper, (HOME_RANDOM_STARTS, len(arm.joints)))]
     fallback = None
     with arm.probing():
         for clearance in HOME_CLEARANCES:
             for fraction in HOME_FRACTIONS:
                 xy = base[:2] + to * fraction
                 point = np.array([xy[0], xy[1], top + clearance])
-                q = _reached(arm, point, None)
-                if q is None:
-                    continue
-                with checker.checking():
-                    contact = checker.first_contact(q)
-                if contact is not None:
-                    fallback = fallback or (q, point, f"at {fmt(point)} (world) {contact}")
-                    continue
-                hidden = hidden_at(cell, q, bare)
-                if max(hidden.values()) > MAX_HIDDEN:
-                    fallback = fallback or (q, point, f"at {fmt(point)} (world) the arm hides "
-                                            f"{hidden['product']:.0%} of the product and "
-                                            f"{hidden['marker']:.0%} of the marker")
-                    continue
-                return {"home": [round(float(v), 3) for v in q], "ok": True,
-                        "tool_point_world": [round(float(v), 3) for v in point],
-                        "detail": f"the cup straight down {clearance:.2f} m above the "
-                                  f"product's top, {fraction:.0%} of the {distance:.2f} m "
-                                  f"from the base to the product: at {fmt(point)} (world); "
-                                  "clear of the cell and of the arm, hiding "
-                                  f"{hidden['product']:.0%} of the product and "
-                                  f"{hidden['marker']:.0%} of the marker"}
+                for start in starts:
+                    q, err = arm.ik(point, DOWN, seed=start)
+                    if err > IK_TOL:
+                        continue
+                    with checker.checking():
+                        contact = checker.first_contact(q)
+                    if contact is not None:
+                        continue
+                    why = _works_from(cell, q, tops)
+                    if why is None:
+                        hidden = hidden_at(cell, q, bare)
+                        if max(hidden.values()) <= MAX_HIDDEN:
+                            return {"home": [round(float(v), 3) for v in q], "ok": True,
+                                    "tool_point_world": [round(float(v), 3) for v in point],
+                                    "detail": _home_text(clearance, fraction, distance, point,
+                                                         hidden)}
+                        why = (f"the arm hides {hidden['product']:.0%} of the product and "
+                               f"{hidden['marker']:.0%} of the marker")
+                    fallback = fallback or (q, point, f"at {fmt(point)} (world) {why}")
     if fallback is None:
         return {"home": [round(float(v), 3) for v in arm.home], "ok": False,
                 "tool_point_world": None,
                 "detail": "no point above the product between it and the base is reached "
-                          "with the cup pointing down"}
+                          "clear of the cell with the cup pointing down"}
     q, point, why = fallback
     return {"home": [round(float(v), 3) for v in q], "ok": False,
             "tool_point_world": [round(float(v), 3) for v in point],
-            "detail": f"no candidate passed every check; the first reached: {why}"}
+            "detail": f"no candidate passed every check; the first reached and clear: {why}"}
+
+
+def _home_text(clearance: float, fraction: float, distance: float, point: np.ndarray,
+               hidden: dict[str, float]) -> str:
+    return (f"the cup straight down {clearance:.2f} m above the product's top, {fraction:.0%} "
+            f"of the {distance:.2f} m from the base to the product: at {fmt(point)} (world); "
+            "clear of the cell and of the arm, IK from it finds clear postures above every "
+            f"part and down to it, and it hides {hidden['product']:.0%} of the product and "
+            f"{hidden['marker']:.0%} of the marker")
 
 
 __all__ = ["HOME_CLEARANCES", "STEP", "fmt", "hidden_at", "locate",

@@ -185,3 +185,35 @@ def test_a_failed_motion_fails_the_job_or_goes_on_as_the_policy_says(tmp_path):
     assert status == "succeeded"
     assert [s.status for s in steps] == ["failed", "failed"]
     assert all(s.reason in ("unreachable", "no_path") for s in steps)
+
+
+def test_a_job_outside_the_envelope_its_robot_proved_is_refused(server):
+    """An upload is stored with the envelope and products its dry run picked at; a job
+    outside them gets a 422 that says so, one inside is queued."""
+    narrow = {**MOUNTED_IIWA, "name": "iiwa_narrow", "products": ["SB"],
+              "envelope": {"x": [-0.05, 0.05], "y": [-0.05, 0.0], "z": [0.0, 0.03]}}
+    with server.client() as c:
+        r = upload(c, narrow)
+        assert r.status_code == 201, r.text
+        assert r.json()["template"]["envelope"]["z"] == [0.0, 0.03]
+        listed = {x["name"]: x for x in c.get("/api/robots").json()}
+        assert listed["iiwa_narrow"]["products"] == ["SB"]
+        assert listed["panda"]["envelope"] is None  # a built-in template is held to none
+        cad = c.get("/api/scenes/SB/cad").content
+
+        def submit(scene: str, placement: dict) -> object:
+            return c.post("/api/jobs", data={"task": "Disassemble the battery pack",
+                                             "robot": "iiwa_narrow", "scene": scene,
+                                             "placement": json.dumps(placement)},
+                          files={"cad_image": ("sb.png", cad, "image/png")})
+
+        high = submit("SB", {"x": 0.0, "y": 0.0, "z": 0.1})
+        assert high.status_code == 422, high.text
+        detail = high.json()["detail"]
+        assert "outside the envelope robot 'iiwa_narrow' proved" in detail
+        assert "z = 0.1 is outside 0..0.03" in detail and "world frame" in detail
+        other = submit("FB", {"x": 0.0, "y": 0.0, "z": 0.0})
+        assert other.status_code == 422 and "not on FB" in other.json()["detail"]
+        inside = submit("SB", {"x": 0.05, "y": -0.05, "z": 0.03})
+        assert inside.status_code == 202, inside.text
+        c.post(f"/api/jobs/{inside.json()['id']}/cancel")
