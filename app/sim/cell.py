@@ -34,7 +34,7 @@ from app.sim.rehearsal import RehearsalWorld
 from app.sim.robot import RobotTemplate
 from app.sim.robot_urdf import home_is_provisional, resolve, with_home
 from app.sim.scoring import score
-from app.sim.workspace import suggest_home
+from app.sim.workspace import largest_part, suggest_deposit, suggest_home, tool_down_workspace
 from app.sim.world import (
     DEPOSIT_WORLD,
     PRODUCT_ORIGIN,
@@ -74,8 +74,10 @@ class SimCell(CellActions, SceneChanges):
         # The template in indices, every field filled (app.sim.robot_urdf); a template with no
         # home gets the suggested one (app.sim.workspace), computed once in a cell of its own.
         template = resolve(template)
-        if suggest and home_is_provisional(template):
+        if suggest and (home_is_provisional(template) or template.deposit == "suggested"):
             template = resolved_with_home(template)
+        if template.deposit == "suggested":  # a reference cell: the default, for now
+            template = _with_deposit(template, None)
         self.product = product
         self.template = template
         self.placement = Placement.from_dict(placement)
@@ -262,23 +264,54 @@ class SimCell(CellActions, SceneChanges):
         self.close()
 
 
-_SUGGESTED: dict[str, dict[str, Any]] = {}  # suggested homes by resolved template
+_SUGGESTED: dict[str, dict[str, Any]] = {}  # suggested homes and deposits by template
 
 
 def resolved_with_home(template: RobotTemplate) -> RobotTemplate:
-    """The template resolved (app.sim.robot_urdf.resolve) and, when it gives no home, with the
-    home suggested in its reference cell: the first product it is offered at the middle of its
-    envelope, raised to the envelope's top (kept per template, per process)."""
+    """The template resolved (app.sim.robot_urdf.resolve) and, when it gives no home or asks
+    for a suggested deposit, with those its reference cell suggests: the first product it is
+    offered at the middle of its envelope, raised to the envelope's top (kept per template,
+    per process, so every process derives the same)."""
     template = resolve(template)
-    if not home_is_provisional(template):
+    wants_deposit = template.deposit == "suggested"
+    if not home_is_provisional(template) and not wants_deposit:
         return template
     key = json.dumps([template.model_dump(mode="json"), template._urdf_file], sort_keys=True)
     if key not in _SUGGESTED:
         names = [n for n in template.offered_products() if n in PRODUCTS]
-        product = PRODUCTS[names[0] if names else "SB"]
+        products = [PRODUCTS[n] for n in names] or [PRODUCTS["SB"]]
         env = template.proved_envelope()
         placement = {"x": sum(env.x) / 2, "y": sum(env.y) / 2, "z": env.z[1]}
-        with SimCell(product, template, placement, suggest=False) as reference:
-            _SUGGESTED[key] = suggest_home(reference)
+        found: dict[str, Any] = {}
+        reference = _with_deposit(template, None) if wants_deposit else template
+        if home_is_provisional(template):  # the home first: IK starts from it
+            with SimCell(products[0], reference, placement, suggest=False) as cell:
+                found["home"] = suggest_home(cell)
+            reference = with_home(reference, found["home"]["home"])
+        if wants_deposit:
+            with SimCell(products[0], reference, placement, suggest=False) as cell:
+                found["deposit"] = suggest_deposit(cell, tool_down_workspace(cell),
+                                                   largest_part(products))
+        _SUGGESTED[key] = found
     found = _SUGGESTED[key]
-    return with_home(template, found["home"], detail="suggested: " + found["detail"])
+    out = template
+    if wants_deposit:
+        out = _with_deposit(out, found["deposit"]["deposit"] if found["deposit"] else None,
+                            found["deposit"])
+    if "home" in found:
+        out = with_home(out, found["home"]["home"], detail="suggested: "
+                        + found["home"]["detail"])
+    return out
+
+
+def _with_deposit(template: RobotTemplate, deposit: list[float] | None,
+                  found: dict[str, Any] | None = None) -> RobotTemplate:
+    """The resolved template with a deposit (None: the cell's default), private attributes
+    kept, and where it came from."""
+    out = template.model_copy(update={"deposit": tuple(deposit) if deposit else None})
+    out._urdf_file, out._roots, out._resolved = (template._urdf_file, template._roots,
+                                                 template._resolved)
+    out._derived = {**(template._derived or {}), "deposit": {
+        "value": deposit, "from": "suggested: " + found["detail"] if found else
+        "the cell's deposit: no suggestion was reached"}}
+    return out

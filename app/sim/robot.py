@@ -295,7 +295,9 @@ class RobotTemplate(BaseModel):
     # A robot too small for the standard cell brings its own: the deposit in its base frame
     # (default: the world deposit (0, 0.7, 0.5)), the tray's inner size and where the product
     # frame stands in the world (default (0, -0.5, 0)); placements offset it as usual.
-    deposit: tuple[float, float, float] | None = None
+    # "suggested": the dry run's suggestion (app.sim.workspace.suggest_deposit), derived in
+    # the cell of every process alike.
+    deposit: tuple[float, float, float] | Literal["suggested"] | None = None
     tray_size: float = Field(0.40, gt=0.0)
     product_origin: tuple[float, float, float] | None = None
     # The placements and products the robot will be offered: the dry run picks every product

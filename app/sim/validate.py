@@ -80,14 +80,14 @@ def dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = 
         report.add(check_home(cell, home))
         report.add(check_marker(cell))
         report.add(check_view(cell, home))
-        report.add(check_deposit(cell))
+        deposit_check = report.add(check_deposit(cell, workspace, products))
         reach_check = report.add(check_workspace(cell, workspace, placements, products))
         report.views = views(cell)
     picks = []
     for product in products:
         for placement in placements:
             picks.append(report.add(check_picks(resolved, product, placement, workspace,
-                                                reach_check)))
+                                                reach_check, deposit_check)))
     report.derived = {"resolved": resolved_view(template, resolved), "workspace": workspace,
                       "home_suggested": home,
                       "envelope": template.proved_envelope().model_dump(),
@@ -105,9 +105,11 @@ def resolved_view(template: RobotTemplate, resolved: RobotTemplate) -> dict[str,
            "home": resolved.home, "max_velocity": resolved.max_velocity,
            "max_acceleration": resolved.max_acceleration, "max_effort": resolved.max_effort,
            "marker_to_base": list(resolved.marker_to_base or ()),
+           "deposit": list(resolved.deposit) if resolved.deposit else None,
            "dropped_links": info.get("dropped_links", []), "derived": {}}
-    for field in ("max_velocity", "max_acceleration", "max_effort", "marker_to_base", "home"):
-        if field in info and getattr(template, field) is None:
+    for field in ("max_velocity", "max_acceleration", "max_effort", "marker_to_base", "home",
+                  "deposit"):
+        if field in info and getattr(template, field) in (None, "suggested"):
             out["derived"][field] = info[field]["from"]
     return out
 

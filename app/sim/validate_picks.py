@@ -20,35 +20,56 @@ from app.sim.products import ProductSpec
 from app.sim.robot import RobotTemplate
 from app.sim.validate_advice import advise
 from app.sim.validate_report import Check
-from app.sim.workspace import fmt, locate, suggest_home, tool_down_workspace
+from app.sim.workspace import (
+    fmt,
+    held_clear,
+    largest_part,
+    locate,
+    suggest_deposit,
+    suggest_home,
+    tool_down_workspace,
+)
 from app.sim.world import PRODUCT_ORIGIN, Placement, in_deposit, product_frame
 
 MAX_PENETRATION_MM = 5.0  # deeper than this into the scene and a pick is not clean
 
 
-def check_deposit(cell: SimCell) -> Check:
-    """The deposit can be reached with the cup down (or tilted, which throws parts)."""
+def check_deposit(cell: SimCell, workspace: dict[str, Any] | None = None,
+                  products: tuple[ProductSpec, ...] = ()) -> Check:
+    """The deposit can be reached with the cup down (or tilted, which throws parts), and held
+    there the largest part keeps clear of the arm; when not, a deposit that is (checked)."""
     deposit = np.asarray(cell.deposit_world, float)
     where = np.round(deposit, 3).tolist()
     distance = float(np.linalg.norm(deposit - np.asarray(cell.template.base_pose.xyz)))
     data = {"deposit_world": where, "distance_m": round(distance, 3)}
+    largest = largest_part(products or (cell.product,))
+    better = suggest_deposit(cell, workspace, largest) if workspace is not None else None
+    if better is not None:
+        data["deposit_suggested"] = better
+    hint = f"set deposit: {better['deposit']} ({better['detail']})" if better else None
     try:
         q = cell.motion.release_config(deposit)
     except MotionFailed as exc:
-        hint = ("set deposit: to a point within reach in the base frame, or move base_pose "
-                "closer to the deposit") if exc.reason == "unreachable" else \
-            "a home turned towards the deposit gives IK a better start"
+        hint = hint or (("set deposit: to a point within reach in the base frame, or move "
+                         "base_pose closer to the deposit") if exc.reason == "unreachable" else
+                        "a home turned towards the deposit gives IK a better start")
         return Check("deposit_reachable", False, f"{exc} ({distance:.2f} m from the base)",
                      hint, data)
     tilt = cell.motion.release_tilt_deg
     data.update(tilt_deg=tilt, release_q=[round(float(v), 3) for v in q])
     if tilt > 0:
         return Check("deposit_reachable", True, f"the deposit {where} (world frame) is reached "
-                     f"only with the cup tilted {tilt:.0f} degrees", "a tilted release throws the "
-                     "part: set deposit: (base frame) where the cup reaches straight down", data)
+                     f"only with the cup tilted {tilt:.0f} degrees", hint or "a tilted release "
+                     "throws the part: set deposit: (base frame) where the cup reaches straight "
+                     "down", data)
+    held = held_clear(cell, q, largest)
+    if held is not None:
+        return Check("deposit_reachable", False, f"the deposit {where} (world frame) is reached "
+                     f"straight down, but there {held} (a {largest[0]:.2f} x {largest[1]:.2f} m "
+                     "part, the largest the robot is offered)", hint or "set deposit: farther "
+                     "from the base (base frame)", data)
     return Check("deposit_reachable", True, f"the deposit {where} (world frame) is reached "
-                 "straight down",
-                 data=data)
+                 "straight down, the largest part held clear of the arm", data=data)
 
 
 def _pick_point(product: ProductSpec, part_id: str, placement: dict[str, float],
@@ -168,10 +189,11 @@ def _extremes(points: list[np.ndarray]) -> list[np.ndarray]:
 
 def check_picks(template: RobotTemplate, product: ProductSpec,
                 placement: dict[str, float], workspace: dict[str, Any] | None = None,
-                known: Check | None = None) -> Check:
+                known: Check | None = None, deposit_check: Check | None = None) -> Check:
     """Every removal of `product` at `placement` as a real pick-and-place, in order. A pick
     out of reach takes the advice of the failed workspace check `known`, when there is one:
-    the change that reaches the whole work, said once, not a change for this pick alone."""
+    the change that reaches the whole work, said once, not a change for this pick alone; a
+    release that collides takes the failed deposit check's."""
     where = ", ".join(f"{k}={v:+.2f}" for k, v in placement.items())
     name = f"pick_{product.name}_{where.replace(' ', '')}"
     done: list[str] = []
@@ -190,6 +212,9 @@ def check_picks(template: RobotTemplate, product: ProductSpec,
             if not result.ok:
                 if result.reason == "unreachable" and known is not None and not known.ok:
                     advice, cause = known.suggestion, known.data.get("cause")
+                elif ("release point" in (result.message or "") and deposit_check is not None
+                      and deposit_check.suggestion):
+                    advice, cause = deposit_check.suggestion, "deposit"
                 else:
                     advice, cause = _pick_advice(cell, point, result.reason, workspace)
                 data["cause"] = cause

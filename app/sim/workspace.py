@@ -27,6 +27,10 @@ MAX_HIDDEN = 0.02  # fraction of the product (or marker) the arm may hide at hom
 # the camera's view.
 HOME_CLEARANCES = (0.25, 0.2, 0.3, 0.15, 0.35, 0.4, 0.1)
 HOME_FRACTIONS = (0.5, 0.4, 0.6, 0.3, 0.7, 0.2)
+# A suggested deposit: heights above the table (base frame) tried in turn, and the room kept
+# under the largest part held there for the parts released before it.
+DEPOSIT_HEIGHTS = (0.3, 0.35, 0.25, 0.4, 0.2, 0.45)
+DEPOSIT_DROP = 0.15
 HOME_RANDOM_STARTS = 12  # seeded random postures IK starts from, after home and home facing
 
 
@@ -314,5 +318,83 @@ def _home_text(clearance: float, fraction: float, distance: float, point: np.nda
             f"{hidden['marker']:.0%} of the marker")
 
 
-__all__ = ["HOME_CLEARANCES", "STEP", "fmt", "hidden_at", "locate",
-           "reachable_after", "suggest_home", "tool_down_workspace"]
+def held_clear(cell: Any, q: np.ndarray, size: tuple[float, float, float]) -> str | None:
+    """Whether a part of `size` held under the cup at q keeps clear of the arm and the table;
+    what it touches, or None."""
+    arm, cid = cell.arm, cell.cid
+    half = [v / 2 for v in size]
+    shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
+    box = p.createMultiBody(0.0, shape, physicsClientId=cid)
+    try:
+        with arm.probing():
+            arm.set(q)
+            tip = arm.tool_point()
+            p.resetBasePositionAndOrientation(box, (tip[0], tip[1], tip[2] - half[2] - 0.002),
+                                              (0, 0, 0, 1), physicsClientId=cid)
+            for body, what in ((arm.body, "the arm"), (cell.scene.table, "the table")):
+                near = p.getClosestPoints(box, body, 0.01, physicsClientId=cid)
+                if body == arm.body:
+                    near = [pt for pt in near if pt[4] != arm.tool_link]
+                if near:
+                    name = (cell.checker.links.get(near[0][4], near[0][4])
+                            if body == arm.body else "")
+                    return f"the held part touches {what}{f' (link {name!r})' if name else ''}"
+    finally:
+        p.removeBody(box, physicsClientId=cid)
+    return None
+
+
+def largest_part(products: Any) -> tuple[float, float, float]:
+    """The largest removable part's size among `products` (by footprint)."""
+    parts = [pt for product in products for pt in product.parts if pt.rests_on]
+    if not parts:
+        return (0.05, 0.05, 0.02)
+    best = max(parts, key=lambda pt: pt.size[0] * pt.size[1])
+    return tuple(float(v) for v in best.size)  # type: ignore[return-value]
+
+
+def suggest_deposit(cell: Any, workspace: dict[str, Any],
+                    largest: tuple[float, float, float]) -> dict[str, Any] | None:
+    """A deposit (base frame) the cup reaches straight down holding the largest part clear of
+    the arm and the table, behind or beside the base, far enough from the product that a part
+    there counts as removed, and with its tray clear of the base: {"deposit", "world",
+    "detail"}, or None."""
+    arm, t, checker = cell.arm, cell.template, cell.checker
+    base = np.asarray(t.base_pose.xyz, float)
+    centre, _ = product_centre(cell)
+    azimuth = math.radians(workspace["azimuth_deg"])
+    tray = t.tray_size / 2 * math.sqrt(2)
+    checker.obstacles = [b for b in cell.motion._obstacles() if b != cell.scene.tray]
+    with arm.probing():
+        for turn in (math.pi, math.pi / 2, -math.pi / 2, 3 * math.pi / 4, -3 * math.pi / 4):
+            a = azimuth + turn
+            for z in DEPOSIT_HEIGHTS:
+                if z - largest[2] < DEPOSIT_DROP:  # room under the held part for a pile
+                    continue
+                radii = radius_at(workspace, z)
+                if radii is None:
+                    continue
+                for r in np.arange(radii[1] - 0.04, max(radii[0], tray + 0.1), -0.04):
+                    point_base = (r * math.cos(a), r * math.sin(a), z)
+                    world = t.to_world(point_base)
+                    if (math.dist(world[:2], centre[:2]) < 0.45 + tray
+                            or math.dist(world[:2], base[:2]) < tray + 0.1):
+                        continue
+                    q = _reached(arm, world, None)
+                    if q is None:
+                        continue
+                    with checker.checking():
+                        contact = checker.first_contact(q)
+                    if contact is not None or held_clear(cell, q, largest) is not None:
+                        continue
+                    deposit = [round(float(v), 3) for v in point_base]
+                    return {"deposit": deposit, "world": [round(float(v), 3) for v in world],
+                            "detail": f"reached straight down at {deposit} (base frame), "
+                                      f"{fmt(world)} in the world frame, holding a "
+                                      f"{largest[0]:.2f} x {largest[1]:.2f} m part clear of the "
+                                      "arm"}
+    return None
+
+
+__all__ = ["HOME_CLEARANCES", "STEP", "fmt", "hidden_at", "largest_part", "locate",
+           "reachable_after", "suggest_deposit", "suggest_home", "tool_down_workspace"]
