@@ -192,7 +192,11 @@ class Arm:
         orientation, and a wrist that cannot roll that far may reach with the tool turned."""
         if orn is None:
             return [None]
-        turns = [p.getQuaternionFromEuler((0.0, 0.0, a)) for a in (np.pi / 2, np.pi, -np.pi / 2)]
+        # Quarter turns first; the eighths after them only when those failed too (a wrist that
+        # rolls less than a quarter turn), so what reached before is reached as before.
+        angles = (np.pi / 2, np.pi, -np.pi / 2, np.pi / 4, -np.pi / 4, 3 * np.pi / 4,
+                  -3 * np.pi / 4)
+        turns = [p.getQuaternionFromEuler((0.0, 0.0, a)) for a in angles]
         return [p.multiplyTransforms((0, 0, 0), orn, (0, 0, 0), t)[1] for t in turns]
 
     def _solve(self, link_target: np.ndarray, orn: tuple[float, ...] | None,

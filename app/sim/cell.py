@@ -300,7 +300,7 @@ def resolved_with_home(template: RobotTemplate) -> RobotTemplate:
                             found["deposit"])
     if "home" in found:
         out = with_home(out, found["home"]["home"], detail="suggested: "
-                        + found["home"]["detail"])
+                        + found["home"]["detail"], ok=found["home"]["ok"])
     return out
 
 

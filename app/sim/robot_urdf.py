@@ -289,6 +289,7 @@ def _resolve_now(template: RobotTemplate, path: str) -> RobotTemplate:
                    for c, terms in coupled.items()}
         tool_index = tooled.link(TOOL_LINK, "tool link")
         derived["dropped_links"] = [info.link_name(d) for d in drop_idx]
+        derived["tool_frame"] = {"xyz": list(tool.xyz), "rpy": list(tool.rpy)}
         info = tooled
     limits = _limits(template, [info.joints[j] for j in arm], derived)
     marker = template.marker_to_base
@@ -314,14 +315,14 @@ def _resolve_now(template: RobotTemplate, path: str) -> RobotTemplate:
 
 
 def with_home(template: RobotTemplate, home: list[float], *, provisional: bool = False,
-              detail: str | None = None) -> RobotTemplate:
+              detail: str | None = None, ok: bool = True) -> RobotTemplate:
     """A resolved template with `home` (private attributes kept); `provisional` marks a home
     only to build the cell that suggests the real one."""
     out = template.model_copy(update={"home": [float(v) for v in home]})
     out._urdf_file, out._roots, out._resolved = (template._urdf_file, template._roots,
                                                  template._resolved)
     out._derived = copy.deepcopy(template._derived or {})
-    out._derived["home"] = {"value": out.home, "provisional": provisional,
+    out._derived["home"] = {"value": out.home, "provisional": provisional, "ok": ok,
                             "from": detail or "a posture to start from"}
     return out
 

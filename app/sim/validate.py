@@ -75,7 +75,7 @@ def dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = 
         report.add(check_reach(cell))
         workspace = tool_down_workspace(cell)
         home = suggest_home(cell) if template.home is not None else \
-            {"home": list(resolved.home), "ok": True,
+            {"home": list(resolved.home), "ok": derived(resolved).get("home", {}).get("ok", True),
              "detail": derived(resolved).get("home", {}).get("from", "")}
         report.add(check_home(cell, home))
         report.add(check_marker(cell))

@@ -5,15 +5,17 @@ with the change before it is suggested. Points in every sentence name their fram
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
 from app.sim.robot_urdf import derived
-from app.sim.workspace import fmt, locate, reachable_after
+from app.sim.workspace import fmt, locate, reachable_after, tool_down_workspace
 
 MARGIN = 0.03  # m beyond the workspace's edge a suggested move adds (the grid is 4 cm)
 TRIES = (0.0, 0.03, 0.06, 0.1, 0.15)  # more margin, tried in turn until the solver agrees
+TURNS = (180.0, 90.0, -90.0)  # degrees the base may turn about its vertical axis
 
 
 def _base_change(cell: Any, shift: np.ndarray) -> str:
@@ -30,10 +32,24 @@ def _base_change(cell: Any, shift: np.ndarray) -> str:
     return text
 
 
+def _marker_after(cell: Any, rpy: list[float]) -> str:
+    """The marker_to_base that keeps a hand-given marker where it lies once the base turns."""
+    t = cell.template
+    if "marker_to_base" in derived(t):
+        return ""
+    turned = t.model_copy(update={"base_pose": t.base_pose.model_copy(
+        update={"rpy": tuple(rpy)})})
+    marker = turned.to_base(t.to_world((*t.marker_to_base[:2], 0.0)))
+    return (f" and marker_to_base [{marker[0]:.3f}, {marker[1]:.3f}, {t.marker_to_base[2]}] "
+            "(the marker stays where it lies)")
+
+
 def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
-           keep: list[np.ndarray] | None = None) -> dict[str, Any]:
+           keep: list[np.ndarray] | None = None,
+           clear: list[np.ndarray] | None = None, turn: float = 0.0) -> dict[str, Any]:
     """What lies beyond the tool-down workspace among `failing` (world points) and one change
-    that reaches all of them and every point of `keep` too: {"cause": "height" | "radius" |
+    that reaches all of them and every point of `keep` too, and each of `clear` (approach
+    points) in a posture clear of the cell: {"cause": "height" | "radius" |
     "height and radius" | None, "detail", "suggestion", "verified", "worst": the point most
     out, in both frames}."""
     t = cell.template
@@ -47,6 +63,13 @@ def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
                            "worst": {"world": [round(float(v), 3) for v in worst_pt],
                                      "base": [round(float(v), 3) for v in t.to_base(worst_pt)],
                                      **worst}}
+    if not causes and turn:
+        if reachable_after(cell, failing + keep, np.zeros(3), clear or [], turn):
+            out.update(cause=None, verified=True, detail="",
+                       suggestion=_suggestion(cell, np.zeros(3), 0.0, 0.0, 0.0, 0.0, turn))
+        else:
+            out.update(suggestion=None, detail="")
+        return out
     if not causes:
         out["detail"] = (f"the point {where} lies inside the tool-down workspace "
                          f"({worst['detail']}): IK from home did not find it")
@@ -77,13 +100,41 @@ def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
             shift = np.array([towards[0] * dr, towards[1] * dr, dz])
             if base[2] + dz < -1e-9:  # the base cannot go below the table
                 continue
-            if reachable_after(cell, failing + keep, shift):
+            if reachable_after(cell, failing + keep, shift, clear or [], turn):
                 out.update(cause=" and ".join(chosen), verified=True,
                            suggestion=_suggestion(cell, shift, up if dz else 0.0,
-                                                  down if dz else 0.0, dz, dr))
+                                                  down if dz else 0.0, dz, dr, turn))
                 out["detail"] = (f"the point {where} is {worst['detail']}: the cause is "
                                  f"{out['cause']}, with the cup pointing down")
                 return out
+    # Both at once: the smallest move of the base, out or in and up or down, that puts every
+    # point inside the workspace, checked by the solver.
+    searched = _search(cell, workspace, failing + keep, clear or [], turn, towards)
+    if searched is not None:
+        dr, dz, shift = searched
+        chosen = [c for c, d in (("height", dz), ("radius", dr)) if d]
+        out.update(cause=" and ".join(chosen) or None, verified=True,
+                   suggestion=_suggestion(cell, shift, up if dz > 0 else 0.0,
+                                          down if dz < 0 else 0.0, dz, dr, turn))
+        out["detail"] = (f"the point {where} is {worst['detail']}: the cause is "
+                         f"{out['cause']}, with the cup pointing down")
+        return out
+    # The arm may reach down on another side of its base (a shoulder offset to one side, a
+    # joint that turns one way only): the base turned about its vertical axis, and then moved
+    # as that side's workspace says.
+    if not turn:
+        for degrees in TURNS:
+            turned_ws = tool_down_workspace(cell, turn=math.radians(degrees))
+            if not turned_ws["profile"]:
+                continue
+            found = advise(cell, turned_ws, failing, keep, clear, turn=math.radians(degrees))
+            if found["verified"]:
+                found["cause"] = "direction" + (f" and {found['cause']}" if found["cause"]
+                                                else "")
+                found["detail"] = (f"the point {where} is {worst['detail']}: the cup reaches "
+                                   "down on another side of the base; the cause is the "
+                                   "direction the base faces")
+                return found
     out["cause"] = first  # nothing verified: the worst point's cause leads
     out["causes"] = causes
     out["detail"] = (f"the point {where} is {worst['detail']}: the cause is {first}, with "
@@ -94,10 +145,41 @@ def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
     return out
 
 
+SEARCH_STEPS = np.round(np.arange(-0.2, 0.2001, 0.05), 3)  # m of base move searched
+MAX_VERIFIED = 6  # candidate moves the solver checks, smallest first
+
+
+def _search(cell: Any, workspace: dict[str, Any], points: list[np.ndarray],
+            clear: list[np.ndarray], turn: float, towards: np.ndarray
+            ) -> tuple[float, float, np.ndarray] | None:
+    """The smallest move of the base (along `towards` by dr, up by dz) that puts every point
+    inside the tool-down workspace and that the solver and collision checker agree with."""
+    t = cell.template
+    base = np.asarray(t.base_pose.xyz, float)
+    found = []
+    for dr in SEARCH_STEPS:
+        for dz in SEARCH_STEPS:
+            if (dr == 0 and dz == 0) or base[2] + dz < -1e-9:
+                continue
+            shift = np.array([towards[0] * dr, towards[1] * dr, dz])
+            moved = t.model_copy(update={"base_pose": t.base_pose.model_copy(
+                update={"xyz": tuple(float(v) for v in base + shift)})})
+            if all(locate(workspace, moved.to_base(pt))["cause"] is None for pt in points):
+                found.append((abs(dr) + abs(dz), float(dr), float(dz), shift))
+    for _, dr, dz, shift in sorted(found, key=lambda x: x[0])[:MAX_VERIFIED]:
+        if reachable_after(cell, points, shift, clear, turn):
+            return dr, dz, shift
+    return None
+
+
 def _suggestion(cell: Any, shift: np.ndarray, up: float, down: float, dz: float,
-                dr: float) -> str:
-    """The change in words: the base move, and the same change on the product's side."""
+                dr: float, turn: float = 0.0) -> str:
+    """The change in words: the base move (and turn), and the same change on the product's
+    side."""
+    t = cell.template
     parts = []
+    if turn:
+        parts.append(f"turned {math.degrees(turn):+.0f} degrees about its vertical axis")
     if dr > 0:
         parts.append(f"{dr:.2f} m towards the product")
     elif dr < 0:
@@ -106,13 +188,20 @@ def _suggestion(cell: Any, shift: np.ndarray, up: float, down: float, dz: float,
         parts.append(f"{dz:.2f} m up (a pedestal)")
     elif dz < 0:
         parts.append(f"{-dz:.2f} m down")
-    text = (f"move the base {' and '.join(parts)}: {_base_change(cell, shift)}; checked: "
-            "with it the solver reaches every pick point with the cup down")
-    env = cell.template.proved_envelope()
-    if up:
+    change = _base_change(cell, shift) if shift.any() else ""
+    if turn:
+        r, pitch, yaw = t.base_pose.rpy
+        rpy = [round(r, 4), round(pitch, 4), round(yaw + turn, 4)]
+        change = (f"{change} and " if change else "") + f"base_pose rpy {rpy}" + \
+            _marker_after(cell, rpy)
+    text = (f"move the base {', '.join(parts)}: {change}; checked: with it the solver "
+            "reaches every pick point with the cup down, and the approach points in postures "
+            "clear of the cell")
+    env = t.proved_envelope()
+    if up and not turn:
         text += (f"; or offer the product no higher: envelope z up to "
                  f"{max(0.0, env.z[1] - dz):.2f} m (placement z, world frame)")
-    elif down:
+    elif down and not turn:
         text += (f"; or raise the product: envelope z from {env.z[0] - dz:.2f} m "
                  "(placement z, world frame)")
     return text

@@ -134,7 +134,8 @@ def check_workspace(cell: SimCell, workspace: dict[str, Any],
     # The same failure twice is one: by product, the placement, part and point that is worst.
     keep = [pt["above"] for pt in points] + [pt["pick"] for pt in points]
     failing = [pt[which] for pt, which, _ in outside]
-    advice = advise(cell, workspace, failing, _extremes(keep))
+    advice = advise(cell, workspace, failing, _extremes(keep),
+                    _extremes([pt["above"] for pt in points]))
     if not advice["verified"] and advice["cause"] == "height" \
             and advice["worst"].get("direction") == "too_high":
         advice = _lower_envelope(cell, products, placements, advice)
@@ -264,7 +265,7 @@ def _pick_advice(cell: SimCell, point: np.ndarray, reason: str | None,
             workspace = tool_down_workspace(cell)
         with arm.probing():
             failing = [pt for pt in (above, point) if arm.ik(pt, DOWN)[1] > IK_TOL]
-        advice = advise(cell, workspace, failing or [above], [above, point])
+        advice = advise(cell, workspace, failing or [above], [above, point], [above])
         if advice["suggestion"] is None:
             home = suggest_home(cell)
             return (f"{advice['detail']}; a home IK starts well from: home: {home['home']}"

@@ -101,19 +101,33 @@ def check_tool_axis(cell: SimCell) -> Check:
         return Check("tool_axis", True, "the tool link's z axis points out of the arm", data=data)
     best = max(axes, key=lambda k: abs(axes[k]))
     sign = "" if axes[best] > 0 else "-"
-    mount = derived(cell.template).get("tool_link", arm.tool_link)
+    found = derived(cell.template)
+    mount = found.get("mount_link", arm.tool_link)
+    rpy = _rpy_to_z(best, sign, found.get("tool_frame", {}).get("rpy"))
+    data["tool_rpy_suggested"] = rpy
     return Check("tool_axis", True, f"the tool link's z axis does not point out of the arm "
                  f"(its {sign}{best} axis does); the simulated cup is mounted along z",
                  "if the real cup is mounted along the flange's axis, give the template a tool "
-                 f"frame turned so: tool: {{mount: {mount}, rpy: {_rpy_to_z(best, sign)}}} "
+                 f"frame turned so: tool: {{mount: {mount}, rpy: {_rpy_text(rpy)}}} "
                  "(no change to the URDF)", data)
 
 
-def _rpy_to_z(axis: str, sign: str) -> str:
-    """The rpy of a child frame whose z axis is the parent's axis `sign``axis`."""
-    turns = {("x", ""): "0, 1.5708, 0", ("x", "-"): "0, -1.5708, 0", ("y", ""): "-1.5708, 0, 0",
-             ("y", "-"): "1.5708, 0, 0", ("z", "-"): "3.1416, 0, 0", ("z", ""): "0, 0, 0"}
-    return f"[{turns[(axis, sign)]}]"
+def _rpy_to_z(axis: str, sign: str, current: list[float] | None = None) -> list[float]:
+    """The rpy of a tool frame whose z axis is the present tool frame's axis `sign``axis`,
+    composed with the tool frame's present rpy (in the mount link's frame)."""
+    turns = {("x", ""): (0.0, 1.5708, 0.0), ("x", "-"): (0.0, -1.5708, 0.0),
+             ("y", ""): (-1.5708, 0.0, 0.0), ("y", "-"): (1.5708, 0.0, 0.0),
+             ("z", "-"): (3.1416, 0.0, 0.0), ("z", ""): (0.0, 0.0, 0.0)}
+    turn = turns[(axis, sign)]
+    if not current or not any(current):
+        return list(turn)
+    q = p.multiplyTransforms((0, 0, 0), p.getQuaternionFromEuler(current), (0, 0, 0),
+                             p.getQuaternionFromEuler(turn))[1]
+    return [round(float(v), 4) for v in p.getEulerFromQuaternion(q)]
+
+
+def _rpy_text(rpy: list[float]) -> str:
+    return "[" + ", ".join(f"{v:g}" for v in rpy) + "]"
 
 
 def check_reach(cell: SimCell) -> Check:

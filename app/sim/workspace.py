@@ -11,6 +11,8 @@ takes a built cell (app.sim.cell.SimCell), whose arm, checker, camera and produc
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -18,6 +20,7 @@ import pybullet as p
 
 from app.sim.arm import DOWN
 from app.sim.ik_goals import IK_TOL
+from app.sim.world import DEPOSIT_RADIUS_M
 
 STEP = 0.04  # m between the heights and the radii of the workspace's grid
 REACH_PAST = 0.1  # m past the template's reach the grid goes
@@ -68,14 +71,29 @@ def _reached(arm: Any, world: np.ndarray, seed: np.ndarray | None) -> np.ndarray
     return q if err <= IK_TOL else None
 
 
-def tool_down_workspace(cell: Any, step: float = STEP) -> dict[str, Any]:
+def tool_down_workspace(cell: Any, step: float = STEP, turn: float = 0.0) -> dict[str, Any]:
     """Where the cup reaches pointing straight down, along the direction of the product:
     {"frame": "base", "azimuth_deg", "step_m", "profile": [{"z", "r_min", "r_max"}] (one row
     per height reached), "height_band": [lowest, highest z], "radius_band": [nearest, farthest
-    r], "table_z", "product": {"r", "top_z"}} in metres, in the robot's base frame."""
+    r], "table_z", "product": {"r", "top_z"}} in metres, in the robot's base frame; with
+    `turn`, of the base turned so much (rad) about its vertical axis."""
+    if turn:
+        with moved_base(cell, None, turn):
+            out = _workspace(cell, step, turn)
+        out["turn_deg"] = round(math.degrees(turn), 1)
+        return out
+    return _workspace(cell, step, 0.0)
+
+
+def _workspace(cell: Any, step: float, turn: float) -> dict[str, Any]:
     arm, t = cell.arm, cell.template
-    azimuth = _azimuth(cell)
+    azimuth = _azimuth(cell) - turn
     c, s = math.cos(azimuth), math.sin(azimuth)
+    turned = t
+    if turn:
+        r, pitch, yaw = t.base_pose.rpy
+        turned = t.model_copy(update={"base_pose": t.base_pose.model_copy(
+            update={"rpy": (r, pitch, yaw + turn)})})
     table_z = float(t.to_base(np.append(np.asarray(t.base_pose.xyz[:2]), 0.0))[2])
     top = table_z + t.reach + step
     heights = np.round(np.arange(table_z, top, step), 4)
@@ -88,7 +106,7 @@ def tool_down_workspace(cell: Any, step: float = STEP) -> dict[str, Any]:
             row: dict[float, np.ndarray] = {}
             seed, misses = None, 0
             for r in radii:
-                world = t.to_world((r * c, r * s, z))
+                world = turned.to_world((r * c, r * s, z))
                 start = seed if seed is not None else below.get(float(r))
                 q = _reached(arm, world, start)
                 if q is not None:
@@ -170,13 +188,48 @@ def locate(workspace: dict[str, Any], point_base: Any) -> dict[str, Any]:
                              f"workspace ({r_min:.2f}..{r_max:.2f} m out at that height)"}
 
 
-def reachable_after(cell: Any, points_world: list[np.ndarray], base_shift: np.ndarray) -> bool:
-    """Whether every point is reached with the cup down once the base moves by `base_shift`
-    (world): the solver run again, on the points moved the other way."""
-    arm = cell.arm
-    with arm.probing():
-        return all(_reached(arm, np.asarray(pt, float) - base_shift, None) is not None
-                   for pt in points_world)
+@contextmanager
+def moved_base(cell: Any, shift: np.ndarray | None = None, turn: float = 0.0) -> Iterator[None]:
+    """The arm's base moved by `shift` (world) and turned by `turn` (rad) about its vertical
+    axis inside the block, as a template with that base_pose would stand; put back after."""
+    arm, cid = cell.arm, cell.cid
+    pos, quat = p.getBasePositionAndOrientation(arm.body, physicsClientId=cid)
+    turned = p.multiplyTransforms((0, 0, 0), p.getQuaternionFromEuler((0, 0, turn)),
+                                  (0, 0, 0), quat)[1]
+    # The base link's inertial frame may sit off its origin: turn that offset with it.
+    origin = np.asarray(cell.template.base_pose.xyz, float)
+    offset = np.asarray(pos) - origin
+    c, s = math.cos(turn), math.sin(turn)
+    offset = np.array([c * offset[0] - s * offset[1], s * offset[0] + c * offset[1], offset[2]])
+    moved = origin + offset + (np.zeros(3) if shift is None else shift)
+    p.resetBasePositionAndOrientation(arm.body, tuple(moved), turned, physicsClientId=cid)
+    try:
+        yield
+    finally:
+        p.resetBasePositionAndOrientation(arm.body, pos, quat, physicsClientId=cid)
+        cell.cup.follow()
+
+
+def reachable_after(cell: Any, points_world: list[np.ndarray], base_shift: np.ndarray,
+                    clear_points: list[np.ndarray] = (), turn: float = 0.0) -> bool:
+    """Whether, with the arm's base moved by `base_shift` (world) and turned by `turn` (rad)
+    about its vertical axis, the cup reaches every point pointing down, and reaches each of
+    `clear_points` in a posture clear of the cell and of the arm itself: the solver and the
+    collision checker run again on the moved arm."""
+    arm, checker = cell.arm, cell.checker
+    checker.obstacles = cell.motion._obstacles()
+    with moved_base(cell, base_shift, turn), arm.probing():
+        for pt in points_world:
+            if _reached(arm, np.asarray(pt, float), None) is None:
+                return False
+        for pt in clear_points:
+            q = _reached(arm, np.asarray(pt, float), None)
+            if q is None:
+                return False
+            with checker.checking():
+                if checker.first_contact(q) is not None:
+                    return False
+    return True
 
 
 def _segmentation(cell: Any) -> np.ndarray:
@@ -353,6 +406,11 @@ def largest_part(products: Any) -> tuple[float, float, float]:
     return tuple(float(v) for v in best.size)  # type: ignore[return-value]
 
 
+def _corners_xy(cell: Any, body: int) -> list[tuple[float, float]]:
+    lo, hi = p.getAABB(body, physicsClientId=cell.cid)
+    return [(lo[0], lo[1]), (lo[0], hi[1]), (hi[0], lo[1]), (hi[0], hi[1])]
+
+
 def suggest_deposit(cell: Any, workspace: dict[str, Any],
                     largest: tuple[float, float, float]) -> dict[str, Any] | None:
     """A deposit (base frame) the cup reaches straight down holding the largest part clear of
@@ -364,6 +422,10 @@ def suggest_deposit(cell: Any, workspace: dict[str, Any],
     centre, _ = product_centre(cell)
     azimuth = math.radians(workspace["azimuth_deg"])
     tray = t.tray_size / 2 * math.sqrt(2)
+    # A part within DEPOSIT_RADIUS_M of the deposit counts as removed: the product's farthest
+    # corner must lie beyond it.
+    reach_out = max(math.dist(centre[:2], (x, y)) for b in cell.scene.parts.values()
+                    for x, y in _corners_xy(cell, b))
     checker.obstacles = [b for b in cell.motion._obstacles() if b != cell.scene.tray]
     with arm.probing():
         for turn in (math.pi, math.pi / 2, -math.pi / 2, 3 * math.pi / 4, -3 * math.pi / 4):
@@ -377,7 +439,8 @@ def suggest_deposit(cell: Any, workspace: dict[str, Any],
                 for r in np.arange(radii[1] - 0.04, max(radii[0], tray + 0.1), -0.04):
                     point_base = (r * math.cos(a), r * math.sin(a), z)
                     world = t.to_world(point_base)
-                    if (math.dist(world[:2], centre[:2]) < 0.45 + tray
+                    if (math.dist(world[:2], centre[:2]) < DEPOSIT_RADIUS_M + reach_out
+                            + 0.02
                             or math.dist(world[:2], base[:2]) < tray + 0.1):
                         continue
                     q = _reached(arm, world, None)
