@@ -272,10 +272,14 @@ def _resolve_now(template: RobotTemplate, path: str) -> RobotTemplate:
             [info.link(d, "tool.drop link") for d in tool.drop]
         keep_idx = {info.link(k, "tool.keep link") for k in tool.keep}
         drop_idx = [d for d in drop_idx if d not in keep_idx and d >= 0]
-        above_mount = _chain(info, info.joints[mount].parent)
-        if set(drop_idx) & {*arm, *coupled, *above_mount}:
-            raise BadInput("tool.drop names a link of the arm itself (between the base and "
-                           "the mount link); drop only links of the end effector")
+        # The arm's own links, up to the link its last joint moves, keep their geometry; the
+        # end effector from there on (a gripper's housing and fingers) may go.
+        arm_links = set(_chain(info, info.joints[arm[-1]].parent)) | set(coupled)
+        if set(drop_idx) & arm_links:
+            named = ", ".join(info.link_name(d) for d in sorted(set(drop_idx) & arm_links))
+            raise BadInput(f"tool.drop names links of the arm itself ({named}); drop only "
+                           "links of the end effector, from the link the last arm joint "
+                           "moves on")
         names = {j.index: j.name for j in info.joints}
         urdf_file = tool_urdf(path, info.link_name(mount), tool.xyz, tool.rpy,
                               [info.link_name(d) for d in drop_idx])

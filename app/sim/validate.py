@@ -30,7 +30,13 @@ from app.sim.validate_picks import (
     check_workspace,
 )
 from app.sim.validate_report import Check, Report
-from app.sim.validate_robot import check_home, check_reach, check_tool_axis, check_urdf
+from app.sim.validate_robot import (
+    check_home,
+    check_reach,
+    check_tool_axis,
+    check_tool_clear,
+    check_urdf,
+)
 from app.sim.validate_view import check_marker, check_view, views
 from app.sim.workspace import suggest_home, tool_down_workspace
 
@@ -72,6 +78,7 @@ def dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = 
     with cell:
         resolved = cell.template  # with the suggested home when the template gave none
         report.add(check_tool_axis(cell))
+        report.add(check_tool_clear(cell))
         report.add(check_reach(cell))
         workspace = tool_down_workspace(cell)
         home = suggest_home(cell) if template.home is not None else \

@@ -124,7 +124,7 @@ def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
     # as that side's workspace says.
     if not turn:
         for degrees in TURNS:
-            turned_ws = tool_down_workspace(cell, turn=math.radians(degrees))
+            turned_ws = _turned_workspace(cell, degrees)
             if not turned_ws["profile"]:
                 continue
             found = advise(cell, turned_ws, failing, keep, clear, turn=math.radians(degrees))
@@ -143,6 +143,14 @@ def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
                          "workspace's edge reaches every point with the cup down: "
                          + _product_side(cell, up, down, far, near))
     return out
+
+
+def _turned_workspace(cell: Any, degrees: float) -> dict[str, Any]:
+    """The tool-down workspace of the base turned so far, kept on the cell (one per turn)."""
+    kept = cell.__dict__.setdefault("_turned_workspaces", {})
+    if degrees not in kept:
+        kept[degrees] = tool_down_workspace(cell, turn=math.radians(degrees))
+    return kept[degrees]
 
 
 SEARCH_STEPS = np.round(np.arange(-0.2, 0.2001, 0.05), 3)  # m of base move searched

@@ -17,7 +17,7 @@ from app.sim.cell import SimCell
 from app.sim.ik_goals import IK_TOL
 from app.sim.primitives import APPROACH_HEIGHT
 from app.sim.products import ProductSpec
-from app.sim.robot import RobotTemplate
+from app.sim.robot import Envelope, RobotTemplate
 from app.sim.validate_advice import advise
 from app.sim.validate_report import Check
 from app.sim.workspace import (
@@ -25,6 +25,7 @@ from app.sim.workspace import (
     held_clear,
     largest_part,
     locate,
+    reachable_after,
     suggest_deposit,
     suggest_home,
     tool_down_workspace,
@@ -139,6 +140,8 @@ def check_workspace(cell: SimCell, workspace: dict[str, Any],
     if not advice["verified"] and advice["cause"] == "height" \
             and advice["worst"].get("direction") == "too_high":
         advice = _lower_envelope(cell, products, placements, advice)
+    if not advice["verified"]:
+        advice = _narrow_envelope(cell, workspace, products, placements, advice)
     point, which, found = max(outside, key=lambda x: x[2].get("by") or 0.0)
     data.update(cause=advice["cause"], verified=advice["verified"], worst=advice["worst"])
     what = "approach point" if which == "above" else "pick point"
@@ -171,6 +174,41 @@ def _lower_envelope(cell: SimCell, products: tuple[ProductSpec, ...],
                     "(placement z, world frame); checked: there the solver reaches every "
                     "pick and approach point with the cup down. No move of the base does: the "
                     "work spans more height than the cup reaches pointing down")}
+    return advice
+
+
+def _narrow_envelope(cell: SimCell, workspace: dict[str, Any], products: tuple[ProductSpec, ...],
+                     placements: list[dict[str, float]], advice: dict[str, Any]
+                     ) -> dict[str, Any]:
+    """When no change reaches the whole envelope, the largest part of it (shrunk about its
+    middle, z from its bottom) that is reached as the template stands or after one checked
+    change of the base."""
+    template = cell.template
+    axes = ("x", "y", "z", "yaw")
+    lo = {a: min(pl.get(a, 0.0) for pl in placements) for a in axes}
+    hi = {a: max(pl.get(a, 0.0) for pl in placements) for a in axes}
+    for factor in (0.5, 0.25, 0.0):
+        box = {}
+        for a in axes:
+            mid = lo[a] if a == "z" else (lo[a] + hi[a]) / 2
+            box[a] = (round(mid - (mid - lo[a]) * factor, 3),
+                      round(mid + (hi[a] - mid) * factor, 3))
+        corners = Envelope(**box).corners()
+        points = work_points(template, products, corners)
+        above = [pt["above"] for pt in points]
+        every = above + [pt["pick"] for pt in points]
+        text = ", ".join(f"{a} [{box[a][0]:g}, {box[a][1]:g}]" for a in axes if a != "yaw")
+        if reachable_after(cell, every, np.zeros(3), _extremes(above)):
+            return {**advice, "verified": True, "suggestion": (
+                f"no change of the base reaches the whole envelope: narrow it to {text} "
+                "(placement offsets, world frame); checked: there the solver reaches every pick "
+                "and approach point with the cup down as the template stands")}
+        found = advise(cell, workspace, every, [], _extremes(above))
+        if found["verified"]:
+            return {**advice, "verified": True, "cause": found["cause"] or advice["cause"],
+                    "suggestion": f"no change of the base reaches the whole envelope: narrow "
+                                  f"it to {text} (placement offsets, world frame), and "
+                                  f"{found['suggestion']}"}
     return advice
 
 

@@ -174,3 +174,59 @@ def check_home(cell: SimCell, suggested: dict | None = None) -> Check:
     note = f"; pairs touching at home, not checked: {', '.join(ignored)}" if ignored else ""
     return Check("home_clear", True, f"home is clear of the cell; {len(checker.self_pairs)} "
                  f"link pairs checked for self-collision{note}", data=data)
+
+
+SLAB_HALF = (0.1, 0.1, 0.05)  # m: the probe beyond the cup's tip, across and along its axis
+
+
+def _past_tip(cell: SimCell, beyond: float) -> list:
+    """The robot's links reaching into a slab that starts `beyond` m past the cup's tip,
+    across its axis (closest points, as pybullet gives them)."""
+    arm, cid = cell.arm, cell.cid
+    shape = p.createCollisionShape(p.GEOM_BOX, halfExtents=SLAB_HALF, physicsClientId=cid)
+    slab = p.createMultiBody(0.0, shape, physicsClientId=cid)
+    try:
+        tool, rot = arm.link_pose()
+        tip = arm.tool_point()
+        centre = tip + rot[:, 2] * (beyond + SLAB_HALF[2])
+        quat = p.getLinkState(arm.body, arm.tool_link, computeForwardKinematics=True,
+                              physicsClientId=cid)[5]
+        p.resetBasePositionAndOrientation(slab, tuple(centre), quat, physicsClientId=cid)
+        return [pt for pt in p.getClosestPoints(arm.body, slab, 0.0, physicsClientId=cid)
+                if pt[8] < 0]
+    finally:
+        p.removeBody(slab, physicsClientId=cid)
+
+
+def check_tool_clear(cell: SimCell) -> Check:
+    """Nothing of the robot reaches past the cup's tip along its axis (within 10 cm of it): a
+    hand or fingers longer than the cup would press into the part before the cup seals."""
+    arm = cell.arm
+    with arm.probing():
+        arm.set(arm.home)
+        hits = _past_tip(cell, 0.001)
+        if not hits:
+            return Check("tool_clear", True, "nothing of the robot reaches past the cup's tip")
+        names = sorted({cell.checker.links.get(pt[3], str(pt[3])) for pt in hits})
+        lo, hi = 0.0, 2 * SLAB_HALF[2] * 2
+        for _ in range(12):  # how far past the tip the robot reaches
+            mid = (lo + hi) / 2
+            lo, hi = (mid, hi) if _past_tip(cell, mid) else (lo, mid)
+    past = round(hi + 0.005, 3)
+    found = derived(cell.template)
+    mount = found.get("mount_link", found.get("tool_link"))
+    frame = found.get("tool_frame")
+    if frame:
+        xyz = np.asarray(frame["xyz"], float) + np.asarray(
+            p.getMatrixFromQuaternion(p.getQuaternionFromEuler(frame["rpy"]))).reshape(3, 3)[
+                :, 2] * past
+        fix = (f"tool: {{mount: {mount}, xyz: {[round(float(v), 3) for v in xyz]}, rpy: "
+               f"{frame['rpy']}, ...}} (the cup's frame {past:.3f} m further out along its axis)")
+    else:
+        fix = (f"tool: {{mount: {mount}, xyz: [0, 0, {past:.3f}]}} (the cup mounted "
+               f"{past:.3f} m further out along the tool axis)")
+    return Check("tool_clear", False, f"link{'s' if len(names) > 1 else ''} "
+                 f"{', '.join(repr(n) for n in names)} reach{'' if len(names) > 1 else 'es'} "
+                 f"{hi:.3f} m past the cup's tip along its axis: it would be pressed into a part "
+                 "before the cup seals", f"{fix}, or tool.drop for links the cup replaces",
+                 {"links": names, "past_tip_m": round(hi, 4)})

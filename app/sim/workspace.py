@@ -371,6 +371,18 @@ def _home_text(clearance: float, fraction: float, distance: float, point: np.nda
             f"{hidden['marker']:.0%} of the marker")
 
 
+def _end_effector(arm: Any) -> set[int]:
+    """The links the last arm joint moves rigidly with the cup (the hand): the planner ignores
+    what the held part touches of them at the grip, and so does the deposit's check."""
+    last = arm.joints[-1]
+    out = {last}
+    for j in range(last + 1, arm.num_links):
+        info = p.getJointInfo(arm.body, j, physicsClientId=arm.cid)
+        if info[16] in out:
+            out.add(j)
+    return out
+
+
 def held_clear(cell: Any, q: np.ndarray, size: tuple[float, float, float]) -> str | None:
     """Whether a part of `size` held under the cup at q keeps clear of the arm and the table;
     what it touches, or None."""
@@ -384,10 +396,11 @@ def held_clear(cell: Any, q: np.ndarray, size: tuple[float, float, float]) -> st
             tip = arm.tool_point()
             p.resetBasePositionAndOrientation(box, (tip[0], tip[1], tip[2] - half[2] - 0.002),
                                               (0, 0, 0, 1), physicsClientId=cid)
+            hand = _end_effector(arm)
             for body, what in ((arm.body, "the arm"), (cell.scene.table, "the table")):
                 near = p.getClosestPoints(box, body, 0.01, physicsClientId=cid)
-                if body == arm.body:
-                    near = [pt for pt in near if pt[4] != arm.tool_link]
+                if body == arm.body:  # the hand holds the part as at the grip: not a contact
+                    near = [pt for pt in near if pt[4] not in hand]
                 if near:
                     name = (cell.checker.links.get(near[0][4], near[0][4])
                             if body == arm.body else "")
