@@ -66,6 +66,22 @@ def _example_arms(args: argparse.Namespace) -> None:
     raise SystemExit(0 if all(row["ok"] for row in rows) else 1)
 
 
+def _onboard(args: argparse.Namespace) -> None:
+    from app.bench.onboard_arms import ARMS, default_share, run_onboard_bench
+
+    share = Path(args.share) if args.share else default_share()
+    if share is None:
+        raise SystemExit("example-robot-data is not installed: pip install "
+                         "example-robot-data==6.0.0, or give --share")
+    result = run_onboard_bench(share, split_names(args.arms) or list(ARMS), Path(args.out),
+                               jobs=not args.no_jobs)
+    print((Path(args.out) / "summary.md").read_text())
+    good = all(row["accepted_on_try"] and row.get("succeeded", 0) == len(row.get("jobs", []))
+               and row.get("outside", {}).get("status", 422) == 422 for row in result["arms"])
+    good = good and all(row["ok"] for row in result["old_templates"])
+    raise SystemExit(0 if good else 1)
+
+
 def _reconcile(args: argparse.Namespace) -> None:
     from app.bench.reconcile_bench import ReconcileSpec, run_reconcile_bench, summarise
 
@@ -111,6 +127,16 @@ def add_trust_parsers(kinds: argparse._SubParsersAction) -> None:
                       help="the wheel's cmeel.prefix/share folder")
     arms.add_argument("--arms", default="", help="comma-separated (default: all three)")
     arms.set_defaults(func=_example_arms)
+    board = kinds.add_parser("onboard", help="three arms of example-robot-data onboarded from "
+                             "the package as shipped (docs/examples/robots/onboard/): tries to "
+                             "acceptance, the advice, SB/DB/FB jobs at the envelope's corners, "
+                             "and the built-in templates")
+    board.add_argument("--share", default="", help="the wheel's cmeel.prefix/share folder "
+                       "(default: the installed example-robot-data)")
+    board.add_argument("--arms", default="", help="comma-separated (default: all three)")
+    board.add_argument("--out", default="docs/results/onboard")
+    board.add_argument("--no-jobs", action="store_true", help="only the dry runs and uploads")
+    board.set_defaults(func=_onboard)
     fuzz = kinds.add_parser("fuzz", help="schemathesis over the whole API with a fresh seed "
                             "(the suite's run is derandomized): no 5xx, every answer as documented")
     fuzz.add_argument("--seed", type=int, help="default: a new random seed, printed")

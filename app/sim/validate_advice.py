@@ -46,7 +46,8 @@ def _marker_after(cell: Any, rpy: list[float]) -> str:
 
 def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
            keep: list[np.ndarray] | None = None,
-           clear: list[np.ndarray] | None = None, turn: float = 0.0) -> dict[str, Any]:
+           clear: list[np.ndarray] | None = None, turn: float = 0.0,
+           footprints: list | None = None, held: tuple | None = None) -> dict[str, Any]:
     """What lies beyond the tool-down workspace among `failing` (world points) and one change
     that reaches all of them and every point of `keep` too, and each of `clear` (approach
     points) in a posture clear of the cell: {"cause": "height" | "radius" |
@@ -64,7 +65,8 @@ def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
                                      "base": [round(float(v), 3) for v in t.to_base(worst_pt)],
                                      **worst}}
     if not causes and turn:
-        if reachable_after(cell, failing + keep, np.zeros(3), clear or [], turn):
+        if reachable_after(cell, failing + keep, np.zeros(3), clear or [], turn,
+                           footprints or [], held):
             out.update(cause=None, verified=True, detail="",
                        suggestion=_suggestion(cell, np.zeros(3), 0.0, 0.0, 0.0, 0.0, turn))
         else:
@@ -100,7 +102,8 @@ def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
             shift = np.array([towards[0] * dr, towards[1] * dr, dz])
             if base[2] + dz < -1e-9:  # the base cannot go below the table
                 continue
-            if reachable_after(cell, failing + keep, shift, clear or [], turn):
+            if reachable_after(cell, failing + keep, shift, clear or [], turn,
+                               footprints or [], held):
                 out.update(cause=" and ".join(chosen), verified=True,
                            suggestion=_suggestion(cell, shift, up if dz else 0.0,
                                                   down if dz else 0.0, dz, dr, turn))
@@ -109,7 +112,8 @@ def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
                 return out
     # Both at once: the smallest move of the base, out or in and up or down, that puts every
     # point inside the workspace, checked by the solver.
-    searched = _search(cell, workspace, failing + keep, clear or [], turn, towards)
+    searched = _search(cell, workspace, failing + keep, clear or [], turn, towards,
+                       footprints or [], held)
     if searched is not None:
         dr, dz, shift = searched
         chosen = [c for c, d in (("height", dz), ("radius", dr)) if d]
@@ -127,7 +131,8 @@ def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
             turned_ws = _turned_workspace(cell, degrees)
             if not turned_ws["profile"]:
                 continue
-            found = advise(cell, turned_ws, failing, keep, clear, turn=math.radians(degrees))
+            found = advise(cell, turned_ws, failing, keep, clear, turn=math.radians(degrees),
+                           footprints=footprints, held=held)
             if found["verified"]:
                 found["cause"] = "direction" + (f" and {found['cause']}" if found["cause"]
                                                 else "")
@@ -158,8 +163,8 @@ MAX_VERIFIED = 6  # candidate moves the solver checks, smallest first
 
 
 def _search(cell: Any, workspace: dict[str, Any], points: list[np.ndarray],
-            clear: list[np.ndarray], turn: float, towards: np.ndarray
-            ) -> tuple[float, float, np.ndarray] | None:
+            clear: list[np.ndarray], turn: float, towards: np.ndarray,
+            footprints: list, held: tuple | None) -> tuple[float, float, np.ndarray] | None:
     """The smallest move of the base (along `towards` by dr, up by dz) that puts every point
     inside the tool-down workspace and that the solver and collision checker agree with."""
     t = cell.template
@@ -175,7 +180,7 @@ def _search(cell: Any, workspace: dict[str, Any], points: list[np.ndarray],
             if all(locate(workspace, moved.to_base(pt))["cause"] is None for pt in points):
                 found.append((abs(dr) + abs(dz), float(dr), float(dz), shift))
     for _, dr, dz, shift in sorted(found, key=lambda x: x[0])[:MAX_VERIFIED]:
-        if reachable_after(cell, points, shift, clear, turn):
+        if reachable_after(cell, points, shift, clear, turn, footprints, held):
             return dr, dz, shift
     return None
 

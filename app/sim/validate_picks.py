@@ -5,6 +5,7 @@ what to change in the template when one fails."""
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -30,7 +31,7 @@ from app.sim.workspace import (
     suggest_home,
     tool_down_workspace,
 )
-from app.sim.world import PRODUCT_ORIGIN, Placement, in_deposit, product_frame
+from app.sim.world import PRODUCT_ORIGIN, Placement, footprint, in_deposit, product_frame
 
 MAX_PENETRATION_MM = 5.0  # deeper than this into the scene and a pick is not clean
 
@@ -64,11 +65,12 @@ def check_deposit(cell: SimCell, workspace: dict[str, Any] | None = None,
                      "throws the part: set deposit: (base frame) where the cup reaches straight "
                      "down", data)
     held = held_clear(cell, q, largest)
-    if held is not None:
-        return Check("deposit_reachable", False, f"the deposit {where} (world frame) is reached "
-                     f"straight down, but there {held} (a {largest[0]:.2f} x {largest[1]:.2f} m "
-                     "part, the largest the robot is offered)", hint or "set deposit: farther "
-                     "from the base (base frame)", data)
+    if held is not None:  # a note: the motion looks for another release posture then
+        return Check("deposit_reachable", True, f"the deposit {where} (world frame) is reached "
+                     f"straight down, but in the first release posture IK finds there {held} (a "
+                     f"{largest[0]:.2f} x {largest[1]:.2f} m part, the largest the robot is "
+                     "offered; the motion then looks for another)", hint or "set deposit: "
+                     "farther from the base (base frame)", data)
     return Check("deposit_reachable", True, f"the deposit {where} (world frame) is reached "
                  "straight down, the largest part held clear of the arm", data=data)
 
@@ -108,6 +110,23 @@ def work_points(template: RobotTemplate, products: tuple[ProductSpec, ...],
     return out
 
 
+def footprints_of(template: RobotTemplate, products: tuple[ProductSpec, ...],
+                  placements: list[dict[str, float]]) -> list:
+    """Each product's footprint at each placement (world frame): what a moved base must keep
+    clear of (app.sim.workspace.base_clear_of)."""
+    origin = np.asarray(template.product_origin or PRODUCT_ORIGIN) - np.asarray(PRODUCT_ORIGIN)
+    out = []
+    for product in products:
+        top = max(pt.position[2] + pt.size[2] / 2 for pt in product.parts)
+        for placement in placements:
+            built = Placement.from_dict(placement)
+            centre, half = footprint(product, built)
+            out.append(((float(centre[0] + origin[0]), float(centre[1] + origin[1])),
+                        (float(half[0]), float(half[1])), built.yaw,
+                        float(built.z + origin[2] + top)))
+    return out
+
+
 def check_workspace(cell: SimCell, workspace: dict[str, Any],
                     placements: list[dict[str, float]],
                     products: tuple[ProductSpec, ...]) -> Check:
@@ -136,7 +155,9 @@ def check_workspace(cell: SimCell, workspace: dict[str, Any],
     keep = [pt["above"] for pt in points] + [pt["pick"] for pt in points]
     failing = [pt[which] for pt, which, _ in outside]
     advice = advise(cell, workspace, failing, _extremes(keep),
-                    _extremes([pt["above"] for pt in points]))
+                    _extremes([pt["above"] for pt in points]),
+                    footprints=footprints_of(template, products, placements),
+                    held=largest_part(products))
     if not advice["verified"] and advice["cause"] == "height" \
             and advice["worst"].get("direction") == "too_high":
         advice = _lower_envelope(cell, products, placements, advice)
@@ -203,7 +224,9 @@ def _narrow_envelope(cell: SimCell, workspace: dict[str, Any], products: tuple[P
                 f"no change of the base reaches the whole envelope: narrow it to {text} "
                 "(placement offsets, world frame); checked: there the solver reaches every pick "
                 "and approach point with the cup down as the template stands")}
-        found = advise(cell, workspace, every, [], _extremes(above))
+        found = advise(cell, workspace, every, [], _extremes(above),
+                       footprints=footprints_of(template, products, corners),
+                       held=largest_part(products))
         if found["verified"]:
             return {**advice, "verified": True, "cause": found["cause"] or advice["cause"],
                     "suggestion": f"no change of the base reaches the whole envelope: narrow "
@@ -255,7 +278,8 @@ def check_picks(template: RobotTemplate, product: ProductSpec,
                       and deposit_check.suggestion):
                     advice, cause = deposit_check.suggestion, "deposit"
                 else:
-                    advice, cause = _pick_advice(cell, point, result.reason, workspace)
+                    advice, cause = _pick_advice(cell, point, result.reason, workspace,
+                                                 result.message)
                 data["cause"] = cause
                 return Check(name, False, f"{product.name} at {where}: picking the {part_id} "
                              f"(pick point {_world_base(cell, point)}) failed ({result.reason}): "
@@ -291,8 +315,44 @@ def _penetration_advice(segment: str) -> str:
     return "check the collision shapes of the links named"
 
 
+CROWDED = re.compile(r"(the held part '[^']+'|link '[^']+') is [0-9.]+ cm (?:into|from) "
+                     r"(link '[^']+'|the product's support block|part '[^']+')")
+
+
+def _crowded(cell: SimCell, point: np.ndarray, above: np.ndarray,
+             message: str | None) -> str | None:
+    """When the part held up over the product meets the arm, or the arm's base meets the
+    product: the base too near the product. The smallest move away the solver and the
+    collision checker agree with (holding the part), or None."""
+    found = CROWDED.search(message or "")
+    if found is None:
+        return None
+    first, second = found.group(1), found.group(2)
+    base_links = {cell.checker.links[k] for k in [-1, *range(0, cell.arm.joints[0])]}
+    held = first.startswith("the held part") and second.startswith("link")
+    base_hit = first.startswith("link") and first[6:-1] in base_links
+    if not held and not base_hit:
+        return None
+    t = cell.template
+    base = np.asarray(t.base_pose.xyz, float)
+    away = (base - point)[:2] / max(1e-9, float(np.linalg.norm((base - point)[:2])))
+    size = largest_part((cell.product,))
+    prints = footprints_of(t, (cell.product,), [cell.placement.__dict__])
+    for d in (0.05, 0.1, 0.15, 0.2):
+        shift = np.array([away[0] * d, away[1] * d, 0.0])
+        if reachable_after(cell, [point], shift, [above], 0.0, prints, size):
+            moved = [round(float(v), 3) for v in base + shift]
+            return (f"{first} meets {second}: the base stands too near the product for the "
+                    f"work: move it {d:.2f} m away from the product: base_pose xyz {moved} "
+                    "(world frame); checked: there the solver reaches the pick point with the "
+                    f"cup down, and holding a {size[0]:.2f} x {size[1]:.2f} m part over it the "
+                    "arm and the part keep clear, the base clear of the product")
+    return None
+
+
 def _pick_advice(cell: SimCell, point: np.ndarray, reason: str | None,
-                 workspace: dict[str, Any] | None) -> tuple[str | None, str | None]:
+                 workspace: dict[str, Any] | None,
+                 message: str | None = None) -> tuple[str | None, str | None]:
     """What to change when a pick fails, and the cause: for an unreachable point, height or
     radius against the tool-down workspace (the change checked by the solver); for a path
     that collides, a home IK starts well from."""
@@ -312,6 +372,9 @@ def _pick_advice(cell: SimCell, point: np.ndarray, reason: str | None,
     if reason != "no_path":
         return None, None
     above = point + np.array([0.0, 0.0, APPROACH_HEIGHT])
+    crowded = _crowded(cell, point, above, message)
+    if crowded is not None:
+        return crowded, "collision"
     cell.checker.obstacles = cell.motion._obstacles()
     facing = arm.facing(above)
     with cell.checker.checking():

@@ -13,6 +13,7 @@ from app.sim.cell import SimCell
 from app.sim.robot import RobotTemplate
 from app.sim.robot_urdf import derived, resolve
 from app.sim.validate_report import Check
+from app.sim.workspace import end_effector
 
 REACH_SAMPLES = 3000  # random configurations that measure how far the tool point gets
 
@@ -192,15 +193,17 @@ def _past_tip(cell: SimCell, beyond: float) -> list:
         quat = p.getLinkState(arm.body, arm.tool_link, computeForwardKinematics=True,
                               physicsClientId=cid)[5]
         p.resetBasePositionAndOrientation(slab, tuple(centre), quat, physicsClientId=cid)
+        hand = end_effector(arm)  # what moves with the cup; the rest of the arm gets out of
         return [pt for pt in p.getClosestPoints(arm.body, slab, 0.0, physicsClientId=cid)
-                if pt[8] < 0]
+                if pt[8] < 0 and pt[3] in hand]
     finally:
         p.removeBody(slab, physicsClientId=cid)
 
 
 def check_tool_clear(cell: SimCell) -> Check:
-    """Nothing of the robot reaches past the cup's tip along its axis (within 10 cm of it): a
-    hand or fingers longer than the cup would press into the part before the cup seals."""
+    """Nothing that moves with the cup (the links after the last arm joint) reaches past its
+    tip along its axis, within 10 cm of it: a hand or fingers longer than the cup would press
+    into the part before the cup seals."""
     arm = cell.arm
     with arm.probing():
         arm.set(arm.home)

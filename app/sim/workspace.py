@@ -19,6 +19,7 @@ import numpy as np
 import pybullet as p
 
 from app.sim.arm import DOWN
+from app.sim.collision import CLEARANCE
 from app.sim.ik_goals import IK_TOL
 from app.sim.world import DEPOSIT_RADIUS_M
 
@@ -210,13 +211,47 @@ def moved_base(cell: Any, shift: np.ndarray | None = None, turn: float = 0.0) ->
         cell.cup.follow()
 
 
+# What a moved base must keep clear of: each product's footprint at each placement, as
+# (centre xy, half extents along its axes, yaw, top z) in the world frame.
+Footprint = tuple[tuple[float, float], tuple[float, float], float, float]
+
+
+def base_clear_of(cell: Any, shift: np.ndarray, turn: float,
+                  footprints: list[Footprint]) -> bool:
+    """Whether the robot's standing part (the base and the links before the first arm joint),
+    moved so, keeps CLEARANCE from every product footprint it overlaps in height."""
+    arm, cid = cell.arm, cell.cid
+    standing = [-1, *range(0, arm.joints[0])]
+    with moved_base(cell, shift, turn):
+        boxes = [p.getAABB(arm.body, k, physicsClientId=cid) for k in standing]
+    for lo, hi in boxes:
+        centre = (np.asarray(lo[:2]) + np.asarray(hi[:2])) / 2
+        radius = float(np.linalg.norm(np.asarray(hi[:2]) - np.asarray(lo[:2]))) / 2
+        for (cx, cy), (hx, hy), yaw, top in footprints:
+            if lo[2] > top:
+                continue
+            c, s = math.cos(-yaw), math.sin(-yaw)
+            dx, dy = centre[0] - cx, centre[1] - cy
+            lx, ly = abs(c * dx - s * dy), abs(s * dx + c * dy)
+            gap = math.hypot(max(0.0, lx - hx), max(0.0, ly - hy))
+            if gap < radius + CLEARANCE:
+                return False
+    return True
+
+
 def reachable_after(cell: Any, points_world: list[np.ndarray], base_shift: np.ndarray,
-                    clear_points: list[np.ndarray] = (), turn: float = 0.0) -> bool:
+                    clear_points: list[np.ndarray] = (), turn: float = 0.0,
+                    footprints: list[Footprint] = (),
+                    held: tuple[float, float, float] | None = None) -> bool:
     """Whether, with the arm's base moved by `base_shift` (world) and turned by `turn` (rad)
-    about its vertical axis, the cup reaches every point pointing down, and reaches each of
-    `clear_points` in a posture clear of the cell and of the arm itself: the solver and the
-    collision checker run again on the moved arm."""
+    about its vertical axis, its standing part clear of every product footprint, the cup
+    reaches every point pointing down, and reaches each of `clear_points` in a posture clear
+    of the cell and of the arm itself (holding a part of size `held` clear of the arm, when
+    given): the solver and the collision checker run again on the moved arm."""
     arm, checker = cell.arm, cell.checker
+    if (base_shift.any() or turn) and not base_clear_of(cell, base_shift, turn,
+                                                        list(footprints)):
+        return False
     checker.obstacles = cell.motion._obstacles()
     with moved_base(cell, base_shift, turn), arm.probing():
         for pt in points_world:
@@ -229,6 +264,8 @@ def reachable_after(cell: Any, points_world: list[np.ndarray], base_shift: np.nd
             with checker.checking():
                 if checker.first_contact(q) is not None:
                     return False
+            if held is not None and held_clear(cell, q, held) is not None:
+                return False
     return True
 
 
@@ -371,7 +408,7 @@ def _home_text(clearance: float, fraction: float, distance: float, point: np.nda
             f"{hidden['marker']:.0%} of the marker")
 
 
-def _end_effector(arm: Any) -> set[int]:
+def end_effector(arm: Any) -> set[int]:
     """The links the last arm joint moves rigidly with the cup (the hand): the planner ignores
     what the held part touches of them at the grip, and so does the deposit's check."""
     last = arm.joints[-1]
@@ -396,7 +433,7 @@ def held_clear(cell: Any, q: np.ndarray, size: tuple[float, float, float]) -> st
             tip = arm.tool_point()
             p.resetBasePositionAndOrientation(box, (tip[0], tip[1], tip[2] - half[2] - 0.002),
                                               (0, 0, 0, 1), physicsClientId=cid)
-            hand = _end_effector(arm)
+            hand = end_effector(arm)
             for body, what in ((arm.body, "the arm"), (cell.scene.table, "the table")):
                 near = p.getClosestPoints(box, body, 0.01, physicsClientId=cid)
                 if body == arm.body:  # the hand holds the part as at the grip: not a contact
@@ -472,5 +509,5 @@ def suggest_deposit(cell: Any, workspace: dict[str, Any],
     return None
 
 
-__all__ = ["HOME_CLEARANCES", "STEP", "fmt", "hidden_at", "largest_part", "locate",
+__all__ = ["HOME_CLEARANCES", "STEP", "end_effector", "fmt", "hidden_at", "largest_part", "locate",
            "reachable_after", "suggest_deposit", "suggest_home", "tool_down_workspace"]
