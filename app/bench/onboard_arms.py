@@ -31,7 +31,7 @@ ROOT = Path(__file__).resolve().parents[2]
 TRIES = ROOT / "docs" / "examples" / "robots" / "onboard"
 # Each arm's folder under example-robot-data/robots/, the package its template names.
 ARMS = {"ur3": "ur_description", "panda_erd": "panda_description",
-        "talos_arm": "talos_data"}
+        "ur10_erd": "ur_description", "talos_arm": "talos_data"}
 BUILT_IN = ("panda", "kuka_iiwa", "ur10", "xarm6", "uarm_swift_pro")
 
 

@@ -77,7 +77,9 @@ def dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = 
         return report.to_dict(time.perf_counter() - t0)
     with cell:
         resolved = cell.template  # with the suggested home when the template gave none
-        report.add(check_tool_axis(cell))
+        if not report.add(check_tool_axis(cell)).ok:  # the work along a wrong axis says nothing
+            report.views = views(cell)
+            return report.to_dict(time.perf_counter() - t0)
         report.add(check_tool_clear(cell))
         report.add(check_reach(cell))
         workspace = tool_down_workspace(cell)

@@ -79,7 +79,8 @@ def _joint_hint(movable: list[int], info: list) -> str:
 def check_tool_axis(cell: SimCell) -> Check:
     """Whether the tool link's z axis points out of the arm, as a flange's does: the simulated
     cup is mounted along it, so a wrong axis passes every simulated pick and fails on the
-    real arm. A note, never a failure: some arms hang their cup down from a level link.
+    real arm. A note when z points sideways (some arms hang their cup down from a level link),
+    a failure when it points back into the arm.
 
     Out of the arm is the direction from the nearest link origin up the chain (at least 2 cm
     away) to the tool link's origin."""
@@ -106,8 +107,12 @@ def check_tool_axis(cell: SimCell) -> Check:
     mount = found.get("mount_link", arm.tool_link)
     rpy = _rpy_to_z(best, sign, found.get("tool_frame", {}).get("rpy"))
     data["tool_rpy_suggested"] = rpy
-    return Check("tool_axis", True, f"the tool link's z axis does not point out of the arm "
-                 f"(its {sign}{best} axis does); the simulated cup is mounted along z",
+    # Sideways is a note (some arms hang their cup down from a level link); back into the arm
+    # is a failure: the cup would point at the arm's own wrist.
+    backwards = axes["z"] <= -0.7
+    return Check("tool_axis", not backwards, f"the tool link's z axis "
+                 f"{'points back into' if backwards else 'does not point out of'} the arm "
+                 f"(its {sign}{best} axis points out); the simulated cup is mounted along z",
                  "if the real cup is mounted along the flange's axis, give the template a tool "
                  f"frame turned so: tool: {{mount: {mount}, rpy: {_rpy_text(rpy)}}} "
                  "(no change to the URDF)", data)

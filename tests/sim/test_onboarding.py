@@ -163,7 +163,7 @@ def test_the_tool_frame_replaces_the_gripper_without_editing_the_urdf(library):
         update={"drop": [], "rpy": (0.0, 0.0, 0.0), "xyz": (0.0, 0.0, 0.0)})})
     with SimCell(SB, kept, {}) as cell:
         note = check_tool_axis(cell)
-        assert "its x axis does" in note.detail
+        assert note.ok and "its x axis points out" in note.detail
         assert "tool: {mount: hand, rpy: [0, 1.5708, 0]}" in note.suggestion
 
 
@@ -217,8 +217,8 @@ def test_advice_says_radius_and_how_far_when_the_base_stands_too_far():
         update={"xyz": (0.0, 0.75, 0.0)})})
     report = dry_run(far, placements=[{"x": 0.0, "y": -0.1, "z": 0.0}])
     check = next(c for c in report["checks"] if c["name"] == "workspace")
-    assert not check["ok"] and check["data"]["cause"] == "radius", check
-    assert "m out, beyond the" in check["detail"]
+    assert not check["ok"] and "radius" in check["data"]["cause"], check
+    assert check["data"]["worst"]["cause"] == "radius" and "m out, beyond the" in check["detail"]
     assert check["data"]["verified"] and "towards the product" in check["suggestion"]
     moved = float(check["suggestion"].split("base_pose xyz [")[1].split(",")[1])
     assert moved < 0.75  # the base comes nearer the product (at y = -0.6)
