@@ -19,31 +19,55 @@ name: my_robot                          # lower case, digits, _; also the file n
 urdf: kuka_iiwa/model.urdf
 # Where the base frame stands in the world (table-top) frame; rpy in radians, fixed axes.
 base_pose: {xyz: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.0]}
-# pybullet joint indices of the arm, base to tip: the joints the planner moves.
-arm_joints: [0, 1, 2, 3, 4, 5, 6]
-# Joints held at a fixed value (e.g. fingers of a gripper the vacuum cup replaces).
+# Joints and links are named as the URDF names them (the dry run's report lists them);
+# pybullet indices are read too, as older templates give them.
+# The arm's joints, base to tip: the joints the planner moves.
+arm_joints: [lbr_iiwa_joint_1, lbr_iiwa_joint_2, lbr_iiwa_joint_3, lbr_iiwa_joint_4,
+             lbr_iiwa_joint_5, lbr_iiwa_joint_6, lbr_iiwa_joint_7]
+# Joints held at a fixed value (e.g. a torso or a head; a gripper the cup replaces is better
+# dropped, see tool below).
 fixed_joints: {}
 # Passive joints moved by a linkage: joint -> {arm joint: coefficient}, q = sum(c * q_arm).
 coupled_joints: {}
-tool_link: 6                            # the link the vacuum cup is bolted to (its z axis out)
+tool_link: lbr_iiwa_link_7               # the link the vacuum cup is bolted to (its z axis out)
 tool_offset: 0.05                       # cup length along the tool z axis, metres
+# Or, without editing the URDF, the cup's frame on a mount link: xyz and rpy of the cup's frame
+# in the mount link's frame (its z axis is the cup's axis, out of the arm; the dry run's
+# tool_axis check says which rpy turns z out), its length, and the links of the arm's own end
+# effector to drop (their geometry goes, their joints are fixed: the cup replaces a gripper),
+# as names or below_mount (every link under the mount), with keep for exceptions.
+# tool: {mount: panda_hand, xyz: [0, 0, 0.022], rpy: [0, 0, 0], length: 0.05,
+#        drop: [panda_leftfinger, panda_rightfinger]}
 # Add to a point in the ArUco marker frame to get it in the base frame (paper Table 4). The
-# marker is laid on the table there, so it must fall inside the camera image (around
-# (-0.4, -0.8) in the world works); z is the tool height above the detected surface at which
-# the pick starts.
+# marker is laid on the table there, so it must fall inside the camera image; z is the tool
+# height above the detected surface at which the pick starts. Left out, it is derived from
+# base_pose: the marker at (-0.4, -0.8) in the world, z 0.05.
 marker_to_base: [-0.4, -0.8, 0.05]
-home: [-1.571, 0.5, 0.0, -1.6, 0.0, 1.0, 0.0]   # rad, one per arm joint; out of the camera's view
-max_velocity: [1.71, 1.71, 1.75, 2.27, 2.44, 3.14, 3.14]     # rad/s per arm joint
-max_acceleration: [10.0, 10.0, 10.0, 10.0, 15.0, 15.0, 15.0]  # rad/s^2 per arm joint
+# rad, one per arm joint; out of the camera's view. Left out, the dry run's suggested home:
+# the cup straight down above the product, clear of it, out of the camera's view, and a
+# posture from which IK finds clear postures over every part.
+home: [-1.571, 0.5, 0.0, -1.6, 0.0, 1.0, 0.0]
+# rad/s per arm joint; left out, the URDF's <limit velocity> (max_effort likewise its effort).
+max_velocity: [1.71, 1.71, 1.75, 2.27, 2.44, 3.14, 3.14]
+# rad/s^2 per arm joint; left out, 4 x max_velocity (full speed in a quarter of a second).
+max_acceleration: [10.0, 10.0, 10.0, 10.0, 15.0, 15.0, 15.0]
 speed_scale: 0.5                        # cobot speed: fraction of the limits above, (0, 1]
 primitives: [pick_and_place, drag]
 reach: 0.8                              # metres from the base origin; the action module checks it
 # Optional, for a robot too small for the standard cell: the deposit in the base frame
-# (default: the world's (0, 0.7, 0.5)), the tray's inner size and the product frame's origin
-# in the world (default (0, -0.5, 0)).
+# (default: the world's (0, 0.7, 0.5); `suggested`: the dry run's suggestion, a point the cup
+# reaches straight down holding the largest part clear of the arm), the tray's inner size and
+# the product frame's origin in the world (default (0, -0.5, 0)).
 # deposit: [0.0, 0.2, 0.1]
 # tray_size: 0.2
 # product_origin: [0.0, -0.45, 0.0]
+# Optional: the placements and products the robot will be offered. The dry run picks every
+# product at every corner of the envelope (x, y, z in metres, yaw in radians: the job's
+# placement); an uploaded robot is stored with what it proved, and a job outside it is refused
+# (422). Default: the paper's grid (x -0.1..0.1, y -0.1..0, z 0..0.2) and SB and FB; with a
+# product_origin, a 10 x 3 x 3 cm box and DEVICE.
+# envelope: {x: [-0.1, 0.1], y: [-0.1, 0.0], z: [0.0, 0.2], yaw: [0.0, 0.0]}
+# products: [SB, DB, FB]
 # Optional: `collision` makes the simulated cameras draw the robot's collision shapes instead
 # of its visual meshes (faster frames for robots with heavy meshes; the 3D view is unchanged).
 # sim_visuals: visual

@@ -29,7 +29,7 @@ from app.sim.robot import (
 )
 from app.sim.robot_urdf import TOOL_LINK, derived, resolve, urdf_info
 from app.sim.validate import dry_run, failure_summary
-from app.sim.validate_robot import check_tool_axis
+from app.sim.validate_robot import check_tool_axis, check_tool_clear
 from app.sim.workspace import locate, tool_down_workspace
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -38,19 +38,26 @@ HAND = """
     <parent link="tool0"/><child link="hand"/><origin xyz="0 0 0" rpy="0 -1.5708 0"/>
   </joint>
   <link name="hand">
-    <inertial><mass value="0.5"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><origin xyz="0.015 0 0"/><geometry><box size="0.03 0.08 0.06"/></geometry></visual>
-    <collision><origin xyz="0.015 0 0"/><geometry><box size="0.03 0.08 0.06"/></geometry></collision>
+    <inertial><mass value="0.5"/>
+      <inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><origin xyz="0.015 0 0"/>
+      <geometry><box size="0.03 0.08 0.06"/></geometry></visual>
+    <collision><origin xyz="0.015 0 0"/>
+      <geometry><box size="0.03 0.08 0.06"/></geometry></collision>
   </link>
 """ + "".join(f"""
   <joint name="finger_{side}_joint" type="prismatic">
     <parent link="hand"/><child link="finger_{side}"/><origin xyz="0.03 {y} 0"/>
-    <axis xyz="0 {1 if y > 0 else -1} 0"/><limit lower="0" upper="0.03" effort="20" velocity="0.1"/>
+    <axis xyz="0 {1 if y > 0 else -1} 0"/>
+    <limit lower="0" upper="0.03" effort="20" velocity="0.1"/>
   </joint>
   <link name="finger_{side}">
-    <inertial><mass value="0.05"/><inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><origin xyz="0.035 0 0"/><geometry><box size="0.07 0.01 0.02"/></geometry></visual>
-    <collision><origin xyz="0.035 0 0"/><geometry><box size="0.07 0.01 0.02"/></geometry></collision>
+    <inertial><mass value="0.05"/>
+      <inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
+    <visual><origin xyz="0.035 0 0"/>
+      <geometry><box size="0.07 0.01 0.02"/></geometry></visual>
+    <collision><origin xyz="0.035 0 0"/>
+      <geometry><box size="0.07 0.01 0.02"/></geometry></collision>
   </link>""" for side, y in (("left", 0.02), ("right", -0.02)))
 
 UR10_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
@@ -63,6 +70,7 @@ base_pose: {{xyz: [0.0, 0.1, 0.0], rpy: [0.0, 0.0, 0.0]}}
 arm_joints: [{", ".join(UR10_JOINTS)}]
 tool: {{mount: hand, xyz: [0.03, 0.0, 0.0], rpy: [0.0, 1.5708, 0.0], length: 0.05,
         drop: below_mount}}
+deposit: suggested
 speed_scale: 0.5
 primitives: [pick_and_place, drag]
 reach: 1.3
@@ -158,13 +166,28 @@ def test_the_tool_frame_replaces_the_gripper_without_editing_the_urdf(library):
             arm.set(arm.home)
             flange, rot = arm.link_pose(names["tool0"])
             assert np.allclose(arm.tool_point(), flange + rot[:, 2] * 0.08, atol=1e-6)
-    # Kept, the fingers reach past the cup: the tool axis check says the hand's x points out.
-    kept = template.model_copy(update={"tool": template.tool.model_copy(
+    # The hand as it stands: the tool axis check says the hand's x points out, and how to turn
+    # the cup's frame.
+    plain = template.model_copy(update={"tool": template.tool.model_copy(
         update={"drop": [], "rpy": (0.0, 0.0, 0.0), "xyz": (0.0, 0.0, 0.0)})})
-    with SimCell(SB, kept, {}) as cell:
+    with SimCell(SB, plain, {}) as cell:
         note = check_tool_axis(cell)
         assert note.ok and "its x axis points out" in note.detail
         assert "tool: {mount: hand, rpy: [0, 1.5708, 0]}" in note.suggestion
+    # Turned right but the fingers kept: they reach past the cup, and tool_clear says how far.
+    kept = template.model_copy(update={"tool": template.tool.model_copy(update={"drop": []})})
+    with SimCell(SB, kept, {}) as cell:
+        clear = check_tool_clear(cell)
+        assert not clear.ok and clear.data["links"] == ["finger_left", "finger_right"]
+        assert 0.015 < clear.data["past_tip_m"] < 0.025  # 10 cm of fingers, 8 cm of cup
+        assert "tool: {mount: hand, xyz: [0.05" in clear.suggestion
+    # Turned back into the arm, the cup fails tool_axis and the work is not tried.
+    backwards = template.model_copy(update={"tool": template.tool.model_copy(
+        update={"rpy": (0.0, -1.5708, 0.0)})})
+    report = dry_run(backwards, placements=[Envelope().corners()[0]])
+    names = [c["name"] for c in report["checks"]]
+    assert names[-1] == "tool_axis" and not report["checks"][-1]["ok"]
+    assert "points back into the arm" in report["checks"][-1]["detail"]
 
 
 def test_a_template_in_the_urdfs_words_passes_its_first_dry_run(library):
@@ -176,7 +199,10 @@ def test_a_template_in_the_urdfs_words_passes_its_first_dry_run(library):
     assert report["ok"], failure_summary(report)
     resolved = report["derived"]["resolved"]
     assert set(resolved["derived"]) == {"max_velocity", "max_acceleration", "max_effort",
-                                        "marker_to_base", "home"}
+                                        "marker_to_base", "home", "deposit"}
+    assert resolved["derived"]["deposit"].startswith("suggested: reached straight down")
+    deposit = next(c for c in report["checks"] if c["name"] == "deposit_reachable")
+    assert "straight down, the largest part held clear of the arm" in deposit["detail"]
     assert "suggested" in resolved["derived"]["home"]
     home = report["derived"]["home_suggested"]
     assert home["ok"] and home["home"] == resolved["home"]
@@ -241,3 +267,20 @@ def test_the_workspace_is_the_tool_down_one():
     rows = {row["z"]: row for row in workspace["profile"]}
     assert rows[0.0]["r_max"] > rows[max(rows)]["r_max"]  # it reaches less far up high
     assert math.isclose(workspace["azimuth_deg"], -90.0, abs_tol=1.0)  # towards the product
+
+
+def test_the_envelope_has_corners_and_says_what_lies_outside():
+    env = Envelope(x=(-0.05, 0.05), y=(0.0, 0.0), z=(0.0, 0.03))
+    assert env.corners() == [{"x": x, "y": 0.0, "z": z} for x in (-0.05, 0.05)
+                             for z in (0.0, 0.03)]
+    assert env.outside({"x": 0.05, "z": 0.03}) == []
+    assert env.outside({"x": 0.1, "y": 0.0, "z": 0.1, "yaw": 0.2}) == [
+        "x = 0.1 is outside -0.05..0.05", "z = 0.1 is outside 0..0.03",
+        "yaw = 0.2 is outside 0..0"]
+    with pytest.raises(ValueError, match="envelope x"):
+        Envelope(x=(0.1, -0.1))
+    template = load_template("uarm_swift_pro")
+    assert template.proved_envelope().corners() == Envelope(
+        x=(-0.05, 0.05), y=(-0.03, 0.0), z=(0.0, 0.03)).corners()
+    assert template.offered_products() == ["DEVICE"]
+    assert load_template("ur10").proved().envelope == Envelope()
