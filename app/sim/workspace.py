@@ -21,7 +21,7 @@ import pybullet as p
 from app.sim.arm import DOWN
 from app.sim.collision import CLEARANCE
 from app.sim.ik_goals import IK_TOL
-from app.sim.world import DEPOSIT_RADIUS_M
+from app.sim.world import DEPOSIT_RADIUS_M, TABLE_CENTRE_XY, TABLE_SIZE
 
 STEP = 0.04  # m between the heights and the radii of the workspace's grid
 REACH_PAST = 0.1  # m past the template's reach the grid goes
@@ -461,6 +461,12 @@ def _corners_xy(cell: Any, body: int) -> list[tuple[float, float]]:
     return [(lo[0], lo[1]), (lo[0], hi[1]), (hi[0], lo[1]), (hi[0], hi[1])]
 
 
+def on_table(world: Any, margin: float) -> bool:
+    """Whether a point lies over the table, `margin` m inside its edge."""
+    (cx, cy), hx, hy = TABLE_CENTRE_XY, TABLE_SIZE[0] / 2 - margin, TABLE_SIZE[1] / 2 - margin
+    return abs(world[0] - cx) <= hx and abs(world[1] - cy) <= hy
+
+
 def suggest_deposit(cell: Any, workspace: dict[str, Any],
                     largest: tuple[float, float, float]) -> dict[str, Any] | None:
     """A deposit (base frame) the cup reaches straight down holding the largest part clear of
@@ -486,9 +492,12 @@ def suggest_deposit(cell: Any, workspace: dict[str, Any],
                 radii = radius_at(workspace, z)
                 if radii is None:
                     continue
-                for r in np.arange(radii[1] - 0.04, max(radii[0], tray + 0.1), -0.04):
+                span = np.arange(radii[1] - 0.04, max(radii[0], tray + 0.1), -0.04)
+                for r in sorted(span, key=lambda v: abs(v - 0.7 * radii[1])):  # mid-reach first
                     point_base = (r * math.cos(a), r * math.sin(a), z)
                     world = t.to_world(point_base)
+                    if not on_table(world, t.tray_size / 2 + 0.05):
+                        continue
                     if (math.dist(world[:2], centre[:2]) < DEPOSIT_RADIUS_M + reach_out
                             + 0.02
                             or math.dist(world[:2], base[:2]) < tray + 0.1):
