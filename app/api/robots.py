@@ -14,6 +14,7 @@ import json
 import os
 import re
 import tempfile
+from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
@@ -225,10 +226,34 @@ def _check_upload(robots: RobotLibrary, template: RobotTemplate, upload: _Upload
     return taken
 
 
+# The advice each robot name's last dry run gave (this process), so that advice given again
+# after the template changed says so instead of reading as new.
+_last_advice: OrderedDict[str, tuple[str, set[str]]] = OrderedDict()
+MAX_ADVICE_KEPT = 64
+
+
+def _mark_repeated(template: RobotTemplate, report: dict) -> None:
+    """Mark each piece of advice the last dry run of the same name gave too, for a template
+    that changed since: `repeated` true and a sentence saying so."""
+    key = json.dumps(template.model_dump(mode="json"), sort_keys=True)
+    before = _last_advice.get(template.name)
+    given = {a["suggestion"] for a in report.get("advice", [])}
+    for item in report.get("advice", []):
+        item["repeated"] = bool(before and before[0] != key and item["suggestion"] in before[1])
+        if item["repeated"]:
+            item["note"] = ("the last dry run of this name advised this too, and the template "
+                            "changed since without fixing it")
+    _last_advice[template.name] = (key, given)
+    _last_advice.move_to_end(template.name)
+    while len(_last_advice) > MAX_ADVICE_KEPT:
+        _last_advice.popitem(last=False)
+
+
 def _answer_upload(db: Database, template: RobotTemplate, upload: _Upload, report: dict,
                    taken: bool, dry: bool) -> dict:
     """The upload's answer, with the name check in its report; the robot stored unless `dry`,
     and only if every check passed."""
+    _mark_repeated(template, report)
     report["checks"].insert(0, _name_check(template.name, taken))
     report["ok"] = report["ok"] and not taken
     # Stored with the envelope and products it proved written in: jobs are held to them.

@@ -284,3 +284,22 @@ def test_the_envelope_has_corners_and_says_what_lies_outside():
         x=(-0.05, 0.05), y=(-0.03, 0.0), z=(0.0, 0.03)).corners()
     assert template.offered_products() == ["DEVICE"]
     assert load_template("ur10").proved().envelope == Envelope()
+
+
+def test_advice_given_again_after_a_change_says_so():
+    """The API remembers each name's last advice: the same advice after the template changed
+    is marked repeated, with a sentence; the first time, or for the same template, it is not."""
+    from app.api.robots import _mark_repeated
+
+    ur10 = load_template("ur10").model_copy(update={"name": "advice_probe"})
+    report = {"advice": [{"suggestion": "move the base 0.10 m towards the product"}]}
+    _mark_repeated(ur10, report)
+    assert report["advice"][0]["repeated"] is False
+    again = {"advice": [{"suggestion": "move the base 0.10 m towards the product"}]}
+    _mark_repeated(ur10, again)  # the same template: nothing changed, nothing to say
+    assert again["advice"][0]["repeated"] is False
+    moved = ur10.model_copy(update={"reach": 1.2})
+    third = {"advice": [{"suggestion": "move the base 0.10 m towards the product"}]}
+    _mark_repeated(moved, third)
+    assert third["advice"][0]["repeated"] is True
+    assert "without fixing it" in third["advice"][0]["note"]
