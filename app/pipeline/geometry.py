@@ -304,11 +304,13 @@ def camera_to_marker(p_cam: np.ndarray, R: np.ndarray, t: np.ndarray) -> np.ndar
 
 
 def to_base(
-    p_marker: np.ndarray, marker_to_base: tuple[float, float, float]
+    p_marker: np.ndarray, marker_to_base: tuple[float, float, float], table_z: float = 0.0
 ) -> tuple[float, float, float]:
-    """Marker frame to robot base: shift x, y by the offset; z stays the surface height."""
+    """Marker frame to robot base: shift x, y by the offset; z is the surface height above the
+    table plus the table's height in the base frame (`table_z`: 0 for a base standing on the
+    table, below 0 for one on a pedestal)."""
     return (float(p_marker[0] + marker_to_base[0]), float(p_marker[1] + marker_to_base[1]),
-            float(p_marker[2]))
+            float(p_marker[2] + table_z))
 
 
 Pose = tuple[np.ndarray, np.ndarray]
@@ -325,7 +327,7 @@ def pixel_to_base(u: float, v: float, frame: Frame, info: CellInfo,
     """The robot-base point of the surface seen at pixel (u, v) of a frame."""
     R, t = pose or frame_pose(frame, info)
     p_cam = backproject(u, v, frame.depth, frame.K)
-    return to_base(camera_to_marker(p_cam, R, t), info.marker_to_base)
+    return to_base(camera_to_marker(p_cam, R, t), info.marker_to_base, info.table_z or 0.0)
 
 
 def surface_heights(frame: Frame, info: CellInfo, pose: Pose | None = None) -> np.ndarray:
