@@ -170,3 +170,12 @@ def test_the_marker_plane_is_fitted_once_for_the_same_frame_region(monkeypatch):
     depth[200:280, 280:360] = 0.79  # the table around the marker moved
     geometry._plane_pose(corners, depth, K, np.zeros(5), 0.04)
     assert len(fits) == 2
+
+
+def test_a_base_on_a_pedestal_sees_the_table_below_it():
+    """z in the base frame is the surface's height above the table plus the table's height in
+    the base frame: 0 for a base on the table (every built-in robot), -0.1 on a 10 cm
+    pedestal."""
+    surface = np.array([0.1, 0.2, 0.05])
+    assert to_base(surface, (-0.4, -0.8, 0.05)) == pytest.approx((-0.3, -0.6, 0.05))
+    assert to_base(surface, (-0.4, -0.8, 0.05), -0.1) == pytest.approx((-0.3, -0.6, -0.05))
