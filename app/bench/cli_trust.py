@@ -67,13 +67,13 @@ def _example_arms(args: argparse.Namespace) -> None:
 
 
 def _onboard(args: argparse.Namespace) -> None:
-    from app.bench.onboard_arms import ARMS, default_share, run_onboard_bench
+    from app.bench.onboard_arms import DEFAULT_ARMS, default_share, run_onboard_bench
 
     share = Path(args.share) if args.share else default_share()
     if share is None:
         raise SystemExit("example-robot-data is not installed: pip install "
                          "example-robot-data==6.0.0, or give --share")
-    result = run_onboard_bench(share, split_names(args.arms) or list(ARMS), Path(args.out),
+    result = run_onboard_bench(share, split_names(args.arms) or DEFAULT_ARMS, Path(args.out),
                                jobs=not args.no_jobs)
     print((Path(args.out) / "summary.md").read_text())
     good = all(row["accepted_on_try"] and row.get("succeeded", 0) == len(row.get("jobs", []))
@@ -133,7 +133,8 @@ def add_trust_parsers(kinds: argparse._SubParsersAction) -> None:
                              "and the built-in templates")
     board.add_argument("--share", default="", help="the wheel's cmeel.prefix/share folder "
                        "(default: the installed example-robot-data)")
-    board.add_argument("--arms", default="", help="comma-separated (default: all three)")
+    board.add_argument("--arms", default="", help="comma-separated (default: ur3, panda_erd, "
+                       "ur10_erd; talos_arm is the fourth, not accepted)")
     board.add_argument("--out", default="docs/results/onboard")
     board.add_argument("--no-jobs", action="store_true", help="only the dry runs and uploads")
     board.set_defaults(func=_onboard)

@@ -32,6 +32,9 @@ TRIES = ROOT / "docs" / "examples" / "robots" / "onboard"
 # Each arm's folder under example-robot-data/robots/, the package its template names.
 ARMS = {"ur3": "ur_description", "panda_erd": "panda_description",
         "ur10_erd": "ur_description", "talos_arm": "talos_data"}
+# The three the bench runs by default; the Talos arm (not accepted: it needs a cell of its own)
+# with --arms.
+DEFAULT_ARMS = ["ur3", "panda_erd", "ur10_erd"]
 BUILT_IN = ("panda", "kuka_iiwa", "ur10", "xarm6", "uarm_swift_pro")
 
 
@@ -125,7 +128,7 @@ def run_jobs(client: httpx.Client, arm: str, timeout_s: float) -> dict[str, Any]
             time.sleep(1.0)
         job.setdefault("outcome", "timeout" if job["id"] else "refused")
     outside = {**envelope.corners()[-1]}
-    outside["z"] = envelope.z[1] + 0.05
+    outside["z"] = round(envelope.z[1] + 0.05, 3)
     refused = client.post("/api/jobs", data={
         "task": "Disassemble the battery pack", "robot": arm, "scene": template["products"][0],
         "placement": json.dumps(outside)},
