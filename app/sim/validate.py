@@ -9,9 +9,13 @@ template. Nothing here is a model of the product the pipeline could see: the pic
 come from the product's specification at the nominal placement, as a perfect perception
 would give them; a check that fails with perfect perception fails in every job.
 
-The checks live by what they check: app.sim.validate_robot (the URDF, the tool axis, the reach,
-home), app.sim.validate_view (the marker and the product in the camera's view) and
-app.sim.validate_picks (the deposit and the picks); app.sim.validate_report holds the report.
+The checks live by what they check: app.sim.validate_robot (the URDF and the template's names,
+the tool axis and what reaches past the cup, the reach, home), app.sim.validate_view (the marker
+and the product in the camera's view) and app.sim.validate_picks (the deposit, the work against
+the tool-down workspace, the picks), with app.sim.validate_advice (what to change, from the
+cause, checked by the solver) and app.sim.workspace (the workspace, a suggested home and
+deposit); app.sim.validate_report holds the report. The products picked and the placements are
+those the template is offered (RobotTemplate.envelope and products, or their defaults).
 """
 
 from __future__ import annotations
