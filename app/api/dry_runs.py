@@ -99,7 +99,7 @@ async def cached_report(key: tuple, compute: Callable[[], Awaitable[dict]]) -> d
         kept.move_to_end(key)
         return kept[key]
     task = running.get(key)
-    if task is None or task.get_loop() is not asyncio.getrunning_loop():
+    if task is None or task.get_loop() is not asyncio.get_running_loop():
         task = asyncio.ensure_future(compute())
         running[key] = task
         task.add_done_callback(lambda done: running.pop(key, None)
