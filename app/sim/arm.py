@@ -10,6 +10,7 @@ import pybullet as p
 
 from app.sim.light_urdf import light_urdf
 from app.sim.robot import RobotTemplate
+from app.sim.robot_urdf import resolve
 
 # The tool's z axis pointing straight down, x along world +x.
 DOWN = p.getQuaternionFromEuler((np.pi, 0.0, 0.0))
@@ -22,6 +23,7 @@ class Arm:
 
     def __init__(self, cid: int, template: RobotTemplate, *, full_visuals: bool = False):
         self.cid = cid
+        template = resolve(template)  # indices only, every field filled (a no-op if it is)
         self.template = template
         base = template.base_pose
         urdf = template.urdf_path()
@@ -190,7 +192,11 @@ class Arm:
         orientation, and a wrist that cannot roll that far may reach with the tool turned."""
         if orn is None:
             return [None]
-        turns = [p.getQuaternionFromEuler((0.0, 0.0, a)) for a in (np.pi / 2, np.pi, -np.pi / 2)]
+        # Quarter turns first; the eighths after them only when those failed too (a wrist that
+        # rolls less than a quarter turn), so what reached before is reached as before.
+        angles = (np.pi / 2, np.pi, -np.pi / 2, np.pi / 4, -np.pi / 4, 3 * np.pi / 4,
+                  -3 * np.pi / 4)
+        turns = [p.getQuaternionFromEuler((0.0, 0.0, a)) for a in angles]
         return [p.multiplyTransforms((0, 0, 0), orn, (0, 0, 0), t)[1] for t in turns]
 
     def _solve(self, link_target: np.ndarray, orn: tuple[float, ...] | None,

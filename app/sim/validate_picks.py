@@ -5,6 +5,8 @@ what to change in the template when one fails."""
 from __future__ import annotations
 
 import math
+import re
+from typing import Any
 
 import numpy as np
 import pybullet as p
@@ -16,35 +18,61 @@ from app.sim.cell import SimCell
 from app.sim.ik_goals import IK_TOL
 from app.sim.primitives import APPROACH_HEIGHT
 from app.sim.products import ProductSpec
-from app.sim.robot import RobotTemplate
+from app.sim.robot import Envelope, RobotTemplate
+from app.sim.validate_advice import advise
 from app.sim.validate_report import Check
-from app.sim.world import PRODUCT_ORIGIN, Placement, in_deposit, product_frame
+from app.sim.workspace import (
+    fmt,
+    held_clear,
+    largest_part,
+    locate,
+    reachable_after,
+    suggest_deposit,
+    suggest_home,
+    tool_down_workspace,
+)
+from app.sim.world import PRODUCT_ORIGIN, Placement, footprint, in_deposit, product_frame
 
 MAX_PENETRATION_MM = 5.0  # deeper than this into the scene and a pick is not clean
 
 
-def check_deposit(cell: SimCell) -> Check:
-    """The deposit can be reached with the cup down (or tilted, which throws parts)."""
+def check_deposit(cell: SimCell, workspace: dict[str, Any] | None = None,
+                  products: tuple[ProductSpec, ...] = ()) -> Check:
+    """The deposit can be reached with the cup down (or tilted, which throws parts), and held
+    there the largest part keeps clear of the arm; when not, a deposit that is (checked)."""
     deposit = np.asarray(cell.deposit_world, float)
     where = np.round(deposit, 3).tolist()
     distance = float(np.linalg.norm(deposit - np.asarray(cell.template.base_pose.xyz)))
     data = {"deposit_world": where, "distance_m": round(distance, 3)}
+    largest = largest_part(products or (cell.product,))
+    better = suggest_deposit(cell, workspace, largest) if workspace is not None else None
+    if better is not None:
+        data["deposit_suggested"] = better
+    hint = f"set deposit: {better['deposit']} ({better['detail']})" if better else None
     try:
         q = cell.motion.release_config(deposit)
     except MotionFailed as exc:
-        hint = ("set deposit: to a point within reach in the base frame, or move base_pose "
-                "closer to the deposit") if exc.reason == "unreachable" else \
-            "a home turned towards the deposit gives IK a better start"
+        hint = hint or (("set deposit: to a point within reach in the base frame, or move "
+                         "base_pose closer to the deposit") if exc.reason == "unreachable" else
+                        "a home turned towards the deposit gives IK a better start")
         return Check("deposit_reachable", False, f"{exc} ({distance:.2f} m from the base)",
                      hint, data)
     tilt = cell.motion.release_tilt_deg
     data.update(tilt_deg=tilt, release_q=[round(float(v), 3) for v in q])
     if tilt > 0:
-        return Check("deposit_reachable", True, f"the deposit {where} is reached only with the "
-                     f"cup tilted {tilt:.0f} degrees", "a tilted release throws the part: set "
-                     "deposit: (base frame) where the cup reaches straight down", data)
-    return Check("deposit_reachable", True, f"the deposit {where} is reached straight down",
-                 data=data)
+        return Check("deposit_reachable", True, f"the deposit {where} (world frame) is reached "
+                     f"only with the cup tilted {tilt:.0f} degrees", hint or "a tilted release "
+                     "throws the part: set deposit: (base frame) where the cup reaches straight "
+                     "down", data)
+    held = held_clear(cell, q, largest)
+    if held is not None:  # a note: the motion looks for another release posture then
+        return Check("deposit_reachable", True, f"the deposit {where} (world frame) is reached "
+                     f"straight down, but in the first release posture IK finds there {held} (a "
+                     f"{largest[0]:.2f} x {largest[1]:.2f} m part, the largest the robot is "
+                     "offered; the motion then looks for another)", hint or "set deposit: "
+                     "farther from the base (base frame)", data)
+    return Check("deposit_reachable", True, f"the deposit {where} (world frame) is reached "
+                 "straight down, the largest part held clear of the arm", data=data)
 
 
 def _pick_point(product: ProductSpec, part_id: str, placement: dict[str, float],
@@ -67,26 +95,195 @@ def _product_frame_at(placement: dict[str, float], origin: tuple[float, float, f
     return (x + shift[0], y + shift[1], z + shift[2]), yaw
 
 
+def work_points(template: RobotTemplate, products: tuple[ProductSpec, ...],
+                placements: list[dict[str, float]]) -> list[dict[str, Any]]:
+    """Every pick point of the work and the approach point above it (world frame), per product,
+    placement and part: where a perfect perception would send the cup."""
+    origin = template.product_origin or PRODUCT_ORIGIN
+    out = []
+    for product in products:
+        for placement in placements:
+            for part_id in product.removal_order():
+                pick = _pick_point(product, part_id, placement, template, origin)
+                out.append({"product": product.name, "placement": placement, "part": part_id,
+                            "pick": pick, "above": pick + np.array([0.0, 0.0, APPROACH_HEIGHT])})
+    return out
+
+
+def footprints_of(template: RobotTemplate, products: tuple[ProductSpec, ...],
+                  placements: list[dict[str, float]]) -> list:
+    """Each product's footprint at each placement (world frame): what a moved base must keep
+    clear of (app.sim.workspace.base_clear_of)."""
+    origin = np.asarray(template.product_origin or PRODUCT_ORIGIN) - np.asarray(PRODUCT_ORIGIN)
+    out = []
+    for product in products:
+        top = max(pt.position[2] + pt.size[2] / 2 for pt in product.parts)
+        for placement in placements:
+            built = Placement.from_dict(placement)
+            centre, half = footprint(product, built)
+            out.append(((float(centre[0] + origin[0]), float(centre[1] + origin[1])),
+                        (float(half[0]), float(half[1])), built.yaw,
+                        float(built.z + origin[2] + top)))
+    return out
+
+
+def check_workspace(cell: SimCell, workspace: dict[str, Any],
+                    placements: list[dict[str, float]],
+                    products: tuple[ProductSpec, ...]) -> Check:
+    """Every pick and approach point of the work (each product at each corner of the
+    envelope) lies in the tool-down workspace; when some do not, whether height or radius is
+    the cause, and one change that reaches them all, checked by the solver."""
+    template = cell.template
+    points = work_points(template, products, placements)
+    outside = []
+    with cell.arm.probing():
+        for point in points:
+            for which in ("above", "pick"):
+                found = locate(workspace, template.to_base(point[which]))
+                # The grid is 4 cm: a point near its edge is asked of the solver itself.
+                if found["cause"] and cell.arm.ik(point[which], DOWN)[1] > IK_TOL:
+                    outside.append((point, which, found))
+    data: dict[str, Any] = {"points": 2 * len(points), "outside": len(outside),
+                            "height_band": workspace.get("height_band"),
+                            "radius_band": workspace.get("radius_band")}
+    band, radii = workspace.get("height_band"), workspace.get("radius_band")
+    if not outside:
+        return Check("workspace", True, f"all {2 * len(points)} pick and approach points lie in "
+                     "the tool-down workspace (heights "
+                     f"{_band(band)} m, radii {_band(radii)} m, base frame)", data=data)
+    # The same failure twice is one: by product, the placement, part and point that is worst.
+    keep = [pt["above"] for pt in points] + [pt["pick"] for pt in points]
+    failing = [pt[which] for pt, which, _ in outside]
+    advice = advise(cell, workspace, failing, _extremes(keep),
+                    _extremes([pt["above"] for pt in points]),
+                    footprints=footprints_of(template, products, placements),
+                    held=largest_part(products))
+    if not advice["verified"] and advice["cause"] == "height" \
+            and advice["worst"].get("direction") == "too_high":
+        advice = _lower_envelope(cell, products, placements, advice)
+    if not advice["verified"]:
+        advice = _narrow_envelope(cell, workspace, products, placements, advice)
+    point, which, found = max(outside, key=lambda x: x[2].get("by") or 0.0)
+    data.update(cause=advice["cause"], verified=advice["verified"], worst=advice["worst"])
+    what = "approach point" if which == "above" else "pick point"
+    where = ", ".join(f"{k}={v:+.2f}" for k, v in point["placement"].items())
+    return Check("workspace", False, f"{len(outside)} of {2 * len(points)} pick and approach "
+                 f"points lie outside the tool-down workspace; the worst, the {what} of the "
+                 f"{point['part']} of {point['product']} at {where}: {advice['detail']}",
+                 advice["suggestion"], data)
+
+
+def _lower_envelope(cell: SimCell, products: tuple[ProductSpec, ...],
+                    placements: list[dict[str, float]], advice: dict[str, Any]) -> dict[str, Any]:
+    """When no base move reaches the work, the highest placement the cup does reach pointing
+    down: the envelope's top lowered until the solver reaches every point of the work."""
+    template = cell.template
+    top = max(pl.get("z", 0.0) for pl in placements)
+    low = min(pl.get("z", 0.0) for pl in placements)
+    by = float(advice["worst"].get("by") or 0.0)
+    for extra in (0.0, 0.02, 0.04, 0.06, 0.1):
+        new_top = round(top - by - 0.02 - extra, 3)
+        if new_top < low:
+            break
+        lowered = [{**pl, "z": min(pl.get("z", 0.0), new_top)} for pl in placements]
+        points = work_points(template, products, lowered)
+        with cell.arm.probing():
+            if all(cell.arm.ik(pt[w], DOWN)[1] <= IK_TOL for pt in points
+                   for w in ("above", "pick")):
+                return {**advice, "verified": True, "suggestion": (
+                    f"offer the product no higher: envelope z: [{low:g}, {new_top:g}] "
+                    "(placement z, world frame); checked: there the solver reaches every "
+                    "pick and approach point with the cup down. No move of the base does: the "
+                    "work spans more height than the cup reaches pointing down")}
+    return advice
+
+
+def _narrow_envelope(cell: SimCell, workspace: dict[str, Any], products: tuple[ProductSpec, ...],
+                     placements: list[dict[str, float]], advice: dict[str, Any]
+                     ) -> dict[str, Any]:
+    """When no change reaches the whole envelope, the largest part of it (shrunk about its
+    middle, z from its bottom) that is reached as the template stands or after one checked
+    change of the base."""
+    template = cell.template
+    axes = ("x", "y", "z", "yaw")
+    lo = {a: min(pl.get(a, 0.0) for pl in placements) for a in axes}
+    hi = {a: max(pl.get(a, 0.0) for pl in placements) for a in axes}
+    for factor in (0.5, 0.25, 0.0):
+        box = {}
+        for a in axes:
+            mid = lo[a] if a == "z" else (lo[a] + hi[a]) / 2
+            box[a] = (round(mid - (mid - lo[a]) * factor, 3),
+                      round(mid + (hi[a] - mid) * factor, 3))
+        corners = Envelope(**box).corners()
+        points = work_points(template, products, corners)
+        above = [pt["above"] for pt in points]
+        every = above + [pt["pick"] for pt in points]
+        text = ", ".join(f"{a} [{box[a][0]:g}, {box[a][1]:g}]" for a in axes if a != "yaw")
+        if reachable_after(cell, every, np.zeros(3), _extremes(above)):
+            return {**advice, "verified": True, "suggestion": (
+                f"no change of the base reaches the whole envelope: narrow it to {text} "
+                "(placement offsets, world frame); checked: there the solver reaches every pick "
+                "and approach point with the cup down as the template stands")}
+        found = advise(cell, workspace, every, [], _extremes(above),
+                       footprints=footprints_of(template, products, corners),
+                       held=largest_part(products))
+        if found["verified"]:
+            return {**advice, "verified": True, "cause": found["cause"] or advice["cause"],
+                    "suggestion": f"no change of the base reaches the whole envelope: narrow "
+                                  f"it to {text} (placement offsets, world frame), and "
+                                  f"{found['suggestion']}"}
+    return advice
+
+
+def _band(band: list[float] | None) -> str:
+    return "none" if not band else f"{band[0]:.2f}..{band[1]:.2f}"
+
+
+def _extremes(points: list[np.ndarray]) -> list[np.ndarray]:
+    """The points a change must keep reached, thinned to the extremes of each axis."""
+    if len(points) <= 12:
+        return points
+    arr = np.asarray(points)
+    picks = {int(np.argmin(arr[:, k])) for k in range(3)} | \
+        {int(np.argmax(arr[:, k])) for k in range(3)}
+    return [points[k] for k in sorted(picks)]
+
+
 def check_picks(template: RobotTemplate, product: ProductSpec,
-                 placement: dict[str, float]) -> Check:
-    """Every removal of `product` at `placement` as a real pick-and-place, in order."""
+                placement: dict[str, float], workspace: dict[str, Any] | None = None,
+                known: Check | None = None, deposit_check: Check | None = None) -> Check:
+    """Every removal of `product` at `placement` as a real pick-and-place, in order. A pick
+    out of reach takes the advice of the failed workspace check `known`, when there is one:
+    the change that reaches the whole work, said once, not a change for this pick alone; a
+    release that collides takes the failed deposit check's."""
     where = ", ".join(f"{k}={v:+.2f}" for k, v in placement.items())
     name = f"pick_{product.name}_{where.replace(' ', '')}"
     done: list[str] = []
     with SimCell(product, template, placement) as cell:
         deposit = cell.describe().deposit
         for part_id in product.removal_order():
-            point = _pick_point(product, part_id, placement, template, cell.product_origin())
+            point = _pick_point(product, part_id, placement, cell.template,
+                                cell.product_origin())
             action = Action(type="pick_and_place", object_id=part_id,
-                            move_from=tuple(template.to_base(point)), move_to=deposit,
+                            move_from=tuple(cell.template.to_base(point)), move_to=deposit,
                             description=f"remove the {part_id}")
             result = cell.execute(action)
             data = {"product": product.name, "placement": placement, "part": part_id,
-                    "removed": list(done)}
+                    "removed": list(done), "pick_world": np.round(point, 3).tolist(),
+                    "pick_base": np.round(cell.template.to_base(point), 3).tolist()}
             if not result.ok:
+                if result.reason == "unreachable" and known is not None and not known.ok:
+                    advice, cause = known.suggestion, known.data.get("cause")
+                elif ("release point" in (result.message or "") and deposit_check is not None
+                      and deposit_check.suggestion):
+                    advice, cause = deposit_check.suggestion, "deposit"
+                else:
+                    advice, cause = _pick_advice(cell, point, result.reason, workspace,
+                                                 result.message)
+                data["cause"] = cause
                 return Check(name, False, f"{product.name} at {where}: picking the {part_id} "
-                             f"failed ({result.reason}): {result.message}",
-                             _pick_advice(cell, point, result.reason), data)
+                             f"(pick point {_world_base(cell, point)}) failed ({result.reason}): "
+                             f"{result.message}", advice, data)
             if result.max_penetration_mm > MAX_PENETRATION_MM:
                 segment, contact = cell.motion.deepest_contact or ("?", "the scene")
                 return Check(name, False, f"{product.name} at {where}: picking the {part_id} "
@@ -96,13 +293,18 @@ def check_picks(template: RobotTemplate, product: ProductSpec,
                                                      physicsClientId=cell.cid)
             if not in_deposit(pos, cell.deposit_world):
                 return Check(name, False, f"{product.name} at {where}: the {part_id} was "
-                             f"released but landed at {np.round(pos, 3).tolist()}, off the "
-                             "deposit", "set deposit: where the cup reaches straight down",
-                             data)
+                             f"released but landed at {np.round(pos, 3).tolist()} (world "
+                             "frame), off the deposit", "set deposit: where the cup reaches "
+                             "straight down (base frame)", data)
             done.append(part_id)
     return Check(name, True, f"{product.name} at {where}: {len(done)} parts picked and "
                  "deposited", data={"product": product.name, "placement": placement,
                                     "removed": done})
+
+
+def _world_base(cell: SimCell, point: np.ndarray) -> str:
+    return (f"{fmt(point)} in the world frame, {fmt(cell.template.to_base(point))} in the base "
+            "frame")
 
 
 def _penetration_advice(segment: str) -> str:
@@ -113,22 +315,66 @@ def _penetration_advice(segment: str) -> str:
     return "check the collision shapes of the links named"
 
 
-def _pick_advice(cell: SimCell, point: np.ndarray, reason: str | None) -> str | None:
-    """What to change when a pick fails: a home IK starts well from, or more reach."""
+CROWDED = re.compile(r"(the held part '[^']+'|link '[^']+') is [0-9.]+ cm (?:into|from) "
+                     r"(link '[^']+'|the product's support block|part '[^']+')")
+
+
+def _crowded(cell: SimCell, point: np.ndarray, above: np.ndarray,
+             message: str | None) -> str | None:
+    """When the part held up over the product meets the arm, or the arm's base meets the
+    product: the base too near the product. The smallest move away the solver and the
+    collision checker agree with (holding the part), or None."""
+    found = CROWDED.search(message or "")
+    if found is None:
+        return None
+    first, second = found.group(1), found.group(2)
+    base_links = {cell.checker.links[k] for k in [-1, *range(0, cell.arm.joints[0])]}
+    held = first.startswith("the held part") and second.startswith("link")
+    base_hit = first.startswith("link") and first[6:-1] in base_links
+    if not held and not base_hit:
+        return None
+    t = cell.template
+    base = np.asarray(t.base_pose.xyz, float)
+    away = (base - point)[:2] / max(1e-9, float(np.linalg.norm((base - point)[:2])))
+    size = largest_part((cell.product,))
+    prints = footprints_of(t, (cell.product,), [cell.placement.__dict__])
+    for d in (0.05, 0.1, 0.15, 0.2):
+        shift = np.array([away[0] * d, away[1] * d, 0.0])
+        if reachable_after(cell, [point], shift, [above], 0.0, prints, size):
+            moved = [round(float(v), 3) for v in base + shift]
+            return (f"{first} meets {second}: the base stands too near the product for the "
+                    f"work: move it {d:.2f} m away from the product: base_pose xyz {moved} "
+                    "(world frame); checked: there the solver reaches the pick point with the "
+                    f"cup down, and holding a {size[0]:.2f} x {size[1]:.2f} m part over it the "
+                    "arm and the part keep clear, the base clear of the product")
+    return None
+
+
+def _pick_advice(cell: SimCell, point: np.ndarray, reason: str | None,
+                 workspace: dict[str, Any] | None,
+                 message: str | None = None) -> tuple[str | None, str | None]:
+    """What to change when a pick fails, and the cause: for an unreachable point, height or
+    radius against the tool-down workspace (the change checked by the solver); for a path
+    that collides, a home IK starts well from."""
     arm = cell.arm
     if reason == "unreachable":
-        base = np.asarray(cell.template.base_pose.xyz, float)
-        towards = (point - base)[:2] / max(1e-9, float(np.linalg.norm((point - base)[:2])))
-        moved = base.copy()
-        moved[:2] += towards * 0.05
-        return (f"the point is {np.linalg.norm((point - base)[:2]):.2f} m out and "
-                f"{point[2] - base[2]:.2f} m up from the base, beyond its reach with the cup "
-                "down: move the base towards the product (5 cm: base_pose xyz "
-                f"{np.round(moved, 3).tolist()}), or if the arm cannot, the product "
-                "(product_origin)")
+        above = point + np.array([0.0, 0.0, APPROACH_HEIGHT])
+        if workspace is None:
+            workspace = tool_down_workspace(cell)
+        with arm.probing():
+            failing = [pt for pt in (above, point) if arm.ik(pt, DOWN)[1] > IK_TOL]
+        advice = advise(cell, workspace, failing or [above], [above, point], [above])
+        if advice["suggestion"] is None:
+            home = suggest_home(cell)
+            return (f"{advice['detail']}; a home IK starts well from: home: {home['home']}"
+                    if home["ok"] else advice["detail"]), None
+        return advice["suggestion"], advice["cause"]
     if reason != "no_path":
-        return None
+        return None, None
     above = point + np.array([0.0, 0.0, APPROACH_HEIGHT])
+    crowded = _crowded(cell, point, above, message)
+    if crowded is not None:
+        return crowded, "collision"
     cell.checker.obstacles = cell.motion._obstacles()
     facing = arm.facing(above)
     with cell.checker.checking():
@@ -140,5 +386,6 @@ def _pick_advice(cell: SimCell, point: np.ndarray, reason: str | None) -> str | 
     if home_bad and face_ok and facing_clear:
         return ("IK starts from home, and from this home it finds a posture that collides; "
                 "from a home turned to face the product it finds a clear one: try home: "
-                f"{[round(float(v), 3) for v in facing]}")
-    return "a home above and facing the product gives IK and the planner a better start"
+                f"{[round(float(v), 3) for v in facing]}"), "collision"
+    return "a home above and facing the product gives IK and the planner a better start", \
+        "collision"

@@ -1,0 +1,234 @@
+"""Advice from the cause: when points of the work are out of the arm's reach with the cup down,
+whether height or radius is the cause (against the tool-down workspace of app.sim.workspace),
+and which change of the template fixes every one of them, checked by running the solver again
+with the change before it is suggested. Points in every sentence name their frame."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from app.sim.robot_urdf import derived
+from app.sim.workspace import fmt, locate, reachable_after, tool_down_workspace
+
+MARGIN = 0.03  # m beyond the workspace's edge a suggested move adds (the grid is 4 cm)
+TRIES = (0.0, 0.03, 0.06, 0.1, 0.15)  # more margin, tried in turn until the solver agrees
+TURNS = (180.0, 90.0, -90.0)  # degrees the base may turn about its vertical axis
+
+
+def _base_change(cell: Any, shift: np.ndarray) -> str:
+    """The template lines that move the base by `shift` (world), the marker kept in place."""
+    t = cell.template
+    moved = np.asarray(t.base_pose.xyz, float) + shift
+    text = f"base_pose xyz {[round(float(v), 3) for v in moved]}"
+    if "marker_to_base" not in derived(t):  # given by hand: it moves with the base
+        moved_t = t.model_copy(update={"base_pose": t.base_pose.model_copy(
+            update={"xyz": tuple(float(v) for v in moved)})})
+        marker = moved_t.to_base(t.to_world((*t.marker_to_base[:2], 0.0)))
+        text += (f" and marker_to_base [{marker[0]:.3f}, {marker[1]:.3f}, "
+                 f"{t.marker_to_base[2]}] (the marker stays where it lies)")
+    return text
+
+
+def _marker_after(cell: Any, rpy: list[float]) -> str:
+    """The marker_to_base that keeps a hand-given marker where it lies once the base turns."""
+    t = cell.template
+    if "marker_to_base" in derived(t):
+        return ""
+    turned = t.model_copy(update={"base_pose": t.base_pose.model_copy(
+        update={"rpy": tuple(rpy)})})
+    marker = turned.to_base(t.to_world((*t.marker_to_base[:2], 0.0)))
+    return (f" and marker_to_base [{marker[0]:.3f}, {marker[1]:.3f}, {t.marker_to_base[2]}] "
+            "(the marker stays where it lies)")
+
+
+def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
+           keep: list[np.ndarray] | None = None,
+           clear: list[np.ndarray] | None = None, turn: float = 0.0,
+           footprints: list | None = None, held: tuple | None = None) -> dict[str, Any]:
+    """What lies beyond the tool-down workspace among `failing` (world points) and one change
+    that reaches all of them and every point of `keep` too, and each of `clear` (approach
+    points) in a posture clear of the cell: {"cause": "height" | "radius" |
+    "height and radius" | None, "detail", "suggestion", "verified", "worst": the point most
+    out, in both frames}."""
+    t = cell.template
+    keep = keep or []
+    found = [(pt, locate(workspace, t.to_base(pt))) for pt in failing]
+    causes = sorted({f["cause"] for _, f in found if f["cause"]})
+    worst_pt, worst = max(found, key=lambda x: x[1].get("by") or 0.0)
+    where = (f"{fmt(worst_pt)} in the world frame ({fmt(t.to_base(worst_pt))} in the base "
+             "frame)")
+    out: dict[str, Any] = {"cause": " and ".join(causes) or None, "verified": False,
+                           "worst": {"world": [round(float(v), 3) for v in worst_pt],
+                                     "base": [round(float(v), 3) for v in t.to_base(worst_pt)],
+                                     **worst}}
+    if not causes and turn:
+        if reachable_after(cell, failing + keep, np.zeros(3), clear or [], turn,
+                           footprints or [], held):
+            out.update(cause=None, verified=True, detail="",
+                       suggestion=_suggestion(cell, np.zeros(3), 0.0, 0.0, 0.0, 0.0, turn))
+        else:
+            out.update(suggestion=None, detail="")
+        return out
+    if not causes:
+        out["detail"] = (f"the point {where} lies inside the tool-down workspace "
+                         f"({worst['detail']}): IK from home did not find it")
+        out["suggestion"] = None
+        return out
+    up = max((f["by"] for _, f in found if f.get("direction") == "too_high"), default=0.0)
+    down = max((f["by"] for _, f in found if f.get("direction") == "too_low"), default=0.0)
+    far = max((f["by"] for _, f in found if f.get("direction") == "too_far"), default=0.0)
+    near = max((f["by"] for _, f in found if f.get("direction") == "too_near"), default=0.0)
+    base = np.asarray(t.base_pose.xyz, float)
+    mean = np.mean([pt for pt, f in found if f["cause"]], axis=0)
+    towards = (mean - base)[:2]
+    towards = towards / max(1e-9, float(np.linalg.norm(towards)))
+    # One cause at a time, the worst point's first (a point too far only up high is reached
+    # once the base rises), then both together; the first change the solver agrees with wins.
+    first = worst["cause"]
+    tries = [[first], [c for c in causes if c != first]] if len(causes) > 1 else [causes]
+    if len(causes) > 1:
+        tries.append(causes)
+    for chosen in tries:
+        for extra in TRIES:
+            dz = dr = 0.0
+            if "height" in chosen:
+                dz = (up + MARGIN + extra if up else 0.0) - (down + MARGIN + extra if down else 0.0)
+            if "radius" in chosen:
+                dr = (far + MARGIN + extra if far else 0.0) - (near + MARGIN + extra if near
+                                                              else 0.0)
+            shift = np.array([towards[0] * dr, towards[1] * dr, dz])
+            if base[2] + dz < -1e-9:  # the base cannot go below the table
+                continue
+            if reachable_after(cell, failing + keep, shift, clear or [], turn,
+                               footprints or [], held):
+                out.update(cause=" and ".join(chosen), verified=True,
+                           suggestion=_suggestion(cell, shift, up if dz else 0.0,
+                                                  down if dz else 0.0, dz, dr, turn))
+                out["detail"] = (f"the point {where} is {worst['detail']}: the cause is "
+                                 f"{out['cause']}, with the cup pointing down")
+                return out
+    # Both at once: the smallest move of the base, out or in and up or down, that puts every
+    # point inside the workspace, checked by the solver.
+    searched = _search(cell, workspace, failing + keep, clear or [], turn, towards,
+                       footprints or [], held)
+    if searched is not None:
+        dr, dz, shift = searched
+        chosen = [c for c, d in (("height", dz), ("radius", dr)) if d]
+        out.update(cause=" and ".join(chosen) or None, verified=True,
+                   suggestion=_suggestion(cell, shift, up if dz > 0 else 0.0,
+                                          down if dz < 0 else 0.0, dz, dr, turn))
+        out["detail"] = (f"the point {where} is {worst['detail']}: the cause is "
+                         f"{out['cause']}, with the cup pointing down")
+        return out
+    # The arm may reach down on another side of its base (a shoulder offset to one side, a
+    # joint that turns one way only): the base turned about its vertical axis, and then moved
+    # as that side's workspace says.
+    if not turn:
+        for degrees in TURNS:
+            turned_ws = _turned_workspace(cell, degrees)
+            if not turned_ws["profile"]:
+                continue
+            found = advise(cell, turned_ws, failing, keep, clear, turn=math.radians(degrees),
+                           footprints=footprints, held=held)
+            if found["verified"]:
+                found["cause"] = "direction" + (f" and {found['cause']}" if found["cause"]
+                                                else "")
+                found["detail"] = (f"the point {where} is {worst['detail']}: the cup reaches "
+                                   "down on another side of the base; the cause is the "
+                                   "direction the base faces")
+                return found
+    out["cause"] = first  # nothing verified: the worst point's cause leads
+    out["causes"] = causes
+    out["detail"] = (f"the point {where} is {worst['detail']}: the cause is {first}, with "
+                     "the cup pointing down")
+    out["suggestion"] = (f"no move of the base up to {TRIES[-1] + MARGIN:.2f} m past the "
+                         "workspace's edge reaches every point with the cup down: "
+                         + _product_side(cell, up, down, far, near))
+    return out
+
+
+def _turned_workspace(cell: Any, degrees: float) -> dict[str, Any]:
+    """The tool-down workspace of the base turned so far, kept on the cell (one per turn)."""
+    kept = cell.__dict__.setdefault("_turned_workspaces", {})
+    if degrees not in kept:
+        kept[degrees] = tool_down_workspace(cell, turn=math.radians(degrees))
+    return kept[degrees]
+
+
+SEARCH_STEPS = np.round(np.arange(-0.2, 0.2001, 0.05), 3)  # m of base move searched
+MAX_VERIFIED = 6  # candidate moves the solver checks, smallest first
+
+
+def _search(cell: Any, workspace: dict[str, Any], points: list[np.ndarray],
+            clear: list[np.ndarray], turn: float, towards: np.ndarray,
+            footprints: list, held: tuple | None) -> tuple[float, float, np.ndarray] | None:
+    """The smallest move of the base (along `towards` by dr, up by dz) that puts every point
+    inside the tool-down workspace and that the solver and collision checker agree with."""
+    t = cell.template
+    base = np.asarray(t.base_pose.xyz, float)
+    found = []
+    for dr in SEARCH_STEPS:
+        for dz in SEARCH_STEPS:
+            if (dr == 0 and dz == 0) or base[2] + dz < -1e-9:
+                continue
+            shift = np.array([towards[0] * dr, towards[1] * dr, dz])
+            moved = t.model_copy(update={"base_pose": t.base_pose.model_copy(
+                update={"xyz": tuple(float(v) for v in base + shift)})})
+            if all(locate(workspace, moved.to_base(pt))["cause"] is None for pt in points):
+                found.append((abs(dr) + abs(dz), float(dr), float(dz), shift))
+    for _, dr, dz, shift in sorted(found, key=lambda x: x[0])[:MAX_VERIFIED]:
+        if reachable_after(cell, points, shift, clear, turn, footprints, held):
+            return dr, dz, shift
+    return None
+
+
+def _suggestion(cell: Any, shift: np.ndarray, up: float, down: float, dz: float,
+                dr: float, turn: float = 0.0) -> str:
+    """The change in words: the base move (and turn), and the same change on the product's
+    side."""
+    t = cell.template
+    parts = []
+    if turn:
+        parts.append(f"turned {math.degrees(turn):+.0f} degrees about its vertical axis")
+    if dr > 0:
+        parts.append(f"{dr:.2f} m towards the product")
+    elif dr < 0:
+        parts.append(f"{-dr:.2f} m away from the product")
+    if dz > 0:
+        parts.append(f"{dz:.2f} m up (a pedestal)")
+    elif dz < 0:
+        parts.append(f"{-dz:.2f} m down")
+    change = _base_change(cell, shift) if shift.any() else ""
+    if turn:
+        r, pitch, yaw = t.base_pose.rpy
+        rpy = [round(r, 4), round(pitch, 4), round(yaw + turn, 4)]
+        change = (f"{change} and " if change else "") + f"base_pose rpy {rpy}" + \
+            _marker_after(cell, rpy)
+    text = (f"move the base {', '.join(parts)}: {change}; checked: with it the solver "
+            "reaches every pick point with the cup down, and the approach points in postures "
+            "clear of the cell")
+    env = t.proved_envelope()
+    if up and not turn:
+        text += (f"; or offer the product no higher: envelope z up to "
+                 f"{max(0.0, env.z[1] - dz):.2f} m (placement z, world frame)")
+    elif down and not turn:
+        text += (f"; or raise the product: envelope z from {env.z[0] - dz:.2f} m "
+                 "(placement z, world frame)")
+    return text
+
+
+def _product_side(cell: Any, up: float, down: float, far: float, near: float) -> str:
+    env = cell.template.proved_envelope()
+    out = []
+    if up:
+        out.append(f"offer the product {up + MARGIN:.2f} m lower (envelope z up to "
+                   f"{max(0.0, env.z[1] - up - MARGIN):.2f} m, world frame)")
+    if down:
+        out.append(f"raise the product {down + MARGIN:.2f} m (envelope z, world frame)")
+    if far or near:
+        out.append("narrow the envelope's x and y (placement offsets, world frame), or bring "
+                   "the product nearer (product_origin, world frame)")
+    return "; ".join(out) or "choose an arm whose cup reaches there pointing down"
