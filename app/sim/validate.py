@@ -81,8 +81,9 @@ def dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = 
         return report.to_dict(time.perf_counter() - t0)
     with cell:
         resolved = cell.template  # with the suggested home when the template gave none
+        # Rendered first, before any check adds probe bodies to the cell's world.
+        report.views = views(cell)
         if not report.add(check_tool_axis(cell)).ok:  # the work along a wrong axis says nothing
-            report.views = views(cell)
             return report.to_dict(time.perf_counter() - t0)
         report.add(check_tool_clear(cell))
         report.add(check_reach(cell))
@@ -95,7 +96,6 @@ def dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = 
         report.add(check_view(cell, home))
         deposit_check = report.add(check_deposit(cell, workspace, products))
         reach_check = report.add(check_workspace(cell, workspace, placements, products))
-        report.views = views(cell)
     picks = []
     for product in products:
         for placement in placements:

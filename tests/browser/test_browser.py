@@ -506,6 +506,9 @@ def test_the_robots_page_shows_a_robots_dry_run_report(server, browser):
         assert "as the work camera sees it" in page.text_content("#robot-report")
         fields = page.text_content("#template-fields")
         assert "marker_to_base" in fields and "inside the camera image" in fields
+        # The view sits below the report, which grows with its checks: a browser holds back an
+        # iframe out of sight, so it is scrolled to as a person would.
+        page.locator("#robot-viewer").scroll_into_view_if_needed()
         viewer = page.frame_locator("#robot-viewer")
         viewer.get_by_text("Robot panda").first.wait_for(timeout=60_000)
         viewer.get_by_text("at its home joints").first.wait_for(timeout=30_000)
