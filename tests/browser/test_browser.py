@@ -346,9 +346,10 @@ def test_running_stopped_paused_cancelled_and_a_live_view_that_keeps_up(live_ser
             wait_badge(page, "^cancelled")
             job = c.get(f"/api/jobs/{job_id}").json()
             # Steps the cancelled job never ran say so; none is left pending or running (a
-            # step that ran may have ended either way: on a loaded machine a plan can time out).
+            # step that ran may have ended either way: on a loaded machine a plan can time out;
+            # one the pause caught before it finished, e.g. still resuming, is `cancelled`).
             unrun = [s for s in job["steps"] if s["status"] == "not_run"]
-            ended = ("succeeded", "failed", "skipped", "not_run")
+            ended = ("succeeded", "failed", "skipped", "not_run", "cancelled")
             assert unrun and all(s["status"] in ended for s in job["steps"]), \
                 [(s["index"], s["status"], s.get("reason")) for s in job["steps"]]
             page.wait_for_selector("#timeline li.status-not_run")
