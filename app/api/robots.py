@@ -12,10 +12,8 @@ from __future__ import annotations
 
 import json
 import os
-import re
 import tempfile
 from collections import OrderedDict
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -27,17 +25,23 @@ from app.api.access import actor
 from app.api.answers import RobotReport, RobotSummary, RobotUploaded
 from app.api.deps import DbDep, RobotsDep, SettingsDep
 from app.api.dry_runs import MAX_DRY_RUNS, cached_report, dry_run_elsewhere, kept, running
+from app.api.robot_help import FIELD_HELP
+from app.api.robot_uploads import (
+    Upload,
+    from_package,
+    parse_upload,
+    read_limited,
+    read_meshes,
+    stage,
+)
 from app.api.schemas import error_responses
-from app.errors import ActFlexError, BadInput, Busy, Conflict, Forbidden, NotFound, TooLarge
+from app.errors import ActFlexError, BadInput, Busy, Conflict, Forbidden, NotFound
 from app.sim import validate
 from app.sim.robot import (
-    FILENAME_ATTR,
     RobotLibrary,
     RobotTemplate,
     check_uploaded_urdf,
-    parse_template,
 )
-from app.sim.robot_package import read_package
 from app.store import robots as stored_robots
 from app.store.db import Database
 
@@ -129,22 +133,22 @@ async def upload_robot(settings: SettingsDep, db: DbDep, robots: RobotsDep, resp
     shares it can run the robot. The answer's `fields` says what each template field means.
     A dry run longer than ACTFLEX_ROBOT_DRY_RUN_TIMEOUT_S is stopped: 422, reason
     `dry_run_timeout`."""
-    parsed = _parse(await _read(template, settings.max_urdf_bytes))
+    parsed = parse_upload(await read_limited(template, settings.max_urdf_bytes))
     if package is not None:
         if urdf is not None or meshes:
             raise BadInput("upload either a package or a urdf with its meshes, not both: with "
                            "a package the template's urdf names the file inside it")
-        archive = await _read(package, min(settings.max_upload_bytes,
+        archive = await read_limited(package, min(settings.max_upload_bytes,
                                            settings.max_robot_package_bytes))
-        upload = await run_in_threadpool(_from_package, parsed, archive, package.filename or "",
+        upload = await run_in_threadpool(from_package, parsed, archive, package.filename or "",
                                          settings.max_robot_package_bytes)
     else:
-        urdf_bytes = await _read(urdf, settings.max_urdf_bytes) if urdf is not None else None
+        urdf_bytes = await read_limited(urdf, settings.max_urdf_bytes) if urdf is not None else None
         if urdf_bytes is not None:
             check_uploaded_urdf(urdf_bytes)
-        files = await _read_meshes(meshes or [], settings.max_urdf_bytes, urdf_bytes)
+        files = await read_meshes(meshes or [], settings.max_urdf_bytes, urdf_bytes)
         stored_as = f"{parsed.name}.urdf" if urdf_bytes is not None else parsed.urdf
-        upload = _Upload(urdf_bytes, files, stored_as)
+        upload = Upload(urdf_bytes, files, stored_as)
     taken = await run_in_threadpool(_check_upload, robots, parsed, upload, dry_run)
     placements = _quick_placements(parsed) if settings.robot_dry_run == "quick" else None
     report = await _upload_report(parsed, upload, placements, settings.robot_dry_run_timeout_s)
@@ -154,66 +158,7 @@ async def upload_robot(settings: SettingsDep, db: DbDep, robots: RobotsDep, resp
     return result
 
 
-@dataclass
-class _Upload:
-    """Where a template's URDF comes from: uploaded bytes and the files they refer to, or
-    (urdf None) the robot library; `stored_as` is the template's urdf as stored."""
-
-    urdf: bytes | None
-    files: dict[str, bytes]
-    stored_as: str
-
-
-def _parse(text: bytes) -> RobotTemplate:
-    try:
-        return parse_template(text.decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise BadInput("the template is not UTF-8 text") from exc
-
-
-def _from_package(template: RobotTemplate, archive: bytes, filename: str,
-                  max_bytes: int) -> _Upload:
-    """The URDF the template names in the archive, rewritten, and exactly the files it uses."""
-    found = read_package(archive, template.urdf, max_bytes=max_bytes, archive_name=filename)
-    return _Upload(found.urdf, found.files, template.urdf)
-
-
-MESH_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*(/[A-Za-z0-9_][A-Za-z0-9_.-]*){0,3}$")
-
-
-async def _read_meshes(uploads: list[UploadFile], limit: int,
-                       urdf: bytes | None) -> dict[str, bytes]:
-    """The mesh files by their path relative to the URDF: only with an uploaded URDF, only
-    files it names, plain relative paths, `limit` bytes in all."""
-    files: dict[str, bytes] = {}
-    if not uploads:
-        return files
-    if urdf is None:
-        raise BadInput("meshes come with the URDF that refers to them; upload the urdf too")
-    named = {m.group(2).decode("utf-8", "replace").strip()
-             for m in FILENAME_ATTR.finditer(urdf)}
-    total = 0
-    for upload in uploads:
-        name = upload.filename or ""
-        if not MESH_NAME.match(name) or ".." in name.split("/"):
-            raise BadInput(f"a mesh is named by a relative path such as meshes/link0.obj, "
-                           f"got {name[:80]!r}")
-        if name not in named:
-            raise BadInput(f"the URDF does not refer to {name!r}")
-        data = await _read(upload, limit - total)
-        total += len(data)
-        files[name] = data
-    return files
-
-
-async def _read(upload: UploadFile, limit: int) -> bytes:
-    data = await upload.read(limit + 1)
-    if len(data) > limit:
-        raise TooLarge(f"{upload.filename or 'upload'} is larger than {limit} bytes")
-    return data
-
-
-def _check_upload(robots: RobotLibrary, template: RobotTemplate, upload: _Upload,
+def _check_upload(robots: RobotLibrary, template: RobotTemplate, upload: Upload,
                   dry: bool) -> bool:
     """Refuse what cannot be dry-run or stored at all; whether the name is taken already."""
     taken = template.name in {t.name for t in robots.templates()}
@@ -249,7 +194,7 @@ def _mark_repeated(template: RobotTemplate, report: dict) -> None:
         _last_advice.popitem(last=False)
 
 
-def _answer_upload(db: Database, template: RobotTemplate, upload: _Upload, report: dict,
+def _answer_upload(db: Database, template: RobotTemplate, upload: Upload, report: dict,
                    taken: bool, dry: bool) -> dict:
     """The upload's answer, with the name check in its report; the robot stored unless `dry`,
     and only if every check passed."""
@@ -274,27 +219,17 @@ def _library_names(template: RobotTemplate) -> dict[str, str]:
     return {str(root.resolve()) + os.sep: "" for root in template.library_roots()}
 
 
-async def _upload_report(template: RobotTemplate, upload: _Upload,
+async def _upload_report(template: RobotTemplate, upload: Upload,
                          placements: list[dict] | None, timeout_s: float) -> dict:
     """The dry run of an upload, its URDF and files staged in a scratch directory that lives
     until the child process is done with it."""
     with tempfile.TemporaryDirectory() as scratch:
         checked, names = template, _library_names(template)
         if upload.urdf is not None:
-            staged = await run_in_threadpool(_stage, upload, Path(scratch), template.name)
+            staged = await run_in_threadpool(stage, upload, Path(scratch), template.name)
             checked = template.model_copy(update={"urdf": str(staged)})
             names = {str(staged): upload.stored_as, scratch: "upload", **names}
         return await _public_dry_run(checked, names, placements, timeout_s)
-
-
-def _stage(upload: _Upload, scratch: Path, name: str) -> Path:
-    """Write the uploaded URDF as <name>.urdf and its files next to it, as it names them."""
-    staged = scratch / f"{name}.urdf"
-    staged.write_bytes(upload.urdf or b"")
-    for file, data in upload.files.items():
-        (scratch / file).parent.mkdir(parents=True, exist_ok=True)
-        (scratch / file).write_bytes(data)
-    return staged
 
 
 async def _existing_report(template: RobotTemplate, placements: list[dict] | None,
@@ -358,64 +293,3 @@ def _summary(t: RobotTemplate) -> dict:
     return {"name": t.name, "urdf": t.urdf, "primitives": t.primitives, "reach": t.reach,
             "card": t.card, "envelope": t.envelope.model_dump() if t.envelope else None,
             "products": t.products}
-
-
-# What each template field means, from robot_templates/_template.yaml's comments; the monitor
-# shows it beside a robot's template (a test checks that every RobotTemplate field is here).
-FIELD_HELP = {
-    "name": "The robot's name: lower case letters, digits and _; also its template's file name.",
-    "urdf": "The robot's URDF. Without an uploaded URDF: a path in the robot library "
-            "(robot_templates/urdf/, ACTFLEX_ROBOT_DIR's urdf/, else the robots pybullet "
-            "ships), e.g. kuka_iiwa/model.urdf. Uploaded with its meshes: stored as "
-            "<name>.urdf. In a description package: the URDF or .xacro file's path from the "
-            "archive root.",
-    "base_pose": "Where the robot's base frame stands in the world (table-top) frame: xyz in "
-                 "metres, rpy in radians about fixed axes.",
-    "arm_joints": "The joints of the arm, base to tip, by their URDF names (pybullet indices "
-                  "are read too): the joints the planner moves.",
-    "fixed_joints": "Joints (by name) held at a fixed value, e.g. the fingers of a gripper the "
-                    "vacuum cup replaces.",
-    "coupled_joints": "Passive joints moved by a linkage: joint -> {arm joint: coefficient}, "
-                      "its value the sum of coefficient x arm joint.",
-    "tool_link": "The link (by name) the vacuum cup is bolted to; its z axis should point out "
-                 "of the arm, as a flange's does. Or give tool.mount.",
-    "tool_offset": "The vacuum cup's length along the tool link's z axis, in metres (or "
-                   "tool.length; default 0.05).",
-    "tool": "Optional, the cup's frame without editing the URDF: mount (the link it is "
-            "mounted on), xyz and rpy (the cup's frame in that link's frame; its z axis is the "
-            "cup's axis, out of the arm), length, drop (links of the arm's own end effector "
-            "whose geometry goes, or below_mount for all under the mount) and keep.",
-    "max_effort": "The effort limit of each arm joint (N m, or N); default: the URDF's "
-                  "<limit effort>.",
-    "envelope": "The placements the robot is offered: x, y, z (m) and yaw (rad) ranges. The "
-                "dry run picks every product at each corner; a job outside them is refused "
-                "(422). Default: the standard grid, or a small box in a cell of its own.",
-    "products": "The products the robot is offered; the dry run picks each one at every "
-                "corner of the envelope. Default: SB and FB (DEVICE in a cell of its own).",
-    "marker_to_base": "Added to a point in the ArUco marker's frame, gives it in the robot's "
-                      "base frame (paper Table 4). The marker lies on the table there, so it "
-                      "must fall inside the camera image; z is the tool height above the "
-                      "detected surface at which a pick starts. Default: derived from "
-                      "base_pose, the marker at (-0.4, -0.8) in the world, z 0.05.",
-    "home": "The arm's rest pose, in radians, one per arm joint: out of the camera's view, and "
-            "where inverse kinematics starts from. Default: the suggested home (the cup down "
-            "above the product, clear of it, out of the camera's view).",
-    "max_velocity": "The velocity limit of each arm joint, in rad/s; default: the URDF's "
-                    "<limit velocity>.",
-    "max_acceleration": "The acceleration limit of each arm joint, in rad/s²; default: 4 x "
-                        "the velocity limit (full speed in 0.25 s).",
-    "speed_scale": "The fraction of those limits the arm moves at, in (0, 1]: a cobot's speed.",
-    "primitives": "The motion primitives the action module may choose for this robot "
-                  "(pick_and_place, drag).",
-    "reach": "How far from the base origin the tool reaches, in metres; the action module "
-             "refuses points beyond it.",
-    "card": "The morphology card the action module's prompt includes (paper Proposal 8): the "
-            "robot described in plain text.",
-    "deposit": "Optional, for a robot too small for the standard cell: where parts are put, in "
-               "the base frame (default: the world's (0, 0.7, 0.5)).",
-    "tray_size": "The inner size of the tray at the deposit, in metres.",
-    "product_origin": "Optional: where the product frame's origin stands in the world "
-                      "(default (0, -0.5, 0)), for a robot with a small cell of its own.",
-    "sim_visuals": "What the simulated cameras draw of the robot: its visual meshes, or its "
-                   "collision shapes (faster frames for heavy meshes; the 3D view is unchanged).",
-}

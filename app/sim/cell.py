@@ -22,6 +22,7 @@ from app.sim.camera import Camera, CameraSpec
 from app.sim.cell_actions import CellActions
 from app.sim.cell_changes import SceneChanges
 from app.sim.cell_state import SETTLE_TIME
+from app.sim.cell_suggestions import suggest_deposit, suggest_home
 from app.sim.clutter import ClutterZone
 from app.sim.collision import CollisionChecker
 from app.sim.gripper import VacuumCup
@@ -29,12 +30,13 @@ from app.sim.marker import BORDER_LENGTH, MARKER_DICTIONARY, MARKER_ID, MARKER_L
 from app.sim.motion_clock import DT
 from app.sim.primitives import Motion
 from app.sim.products import PRODUCTS, ProductSpec
+from app.sim.reach_checks import largest_part
 from app.sim.realism import Realism
 from app.sim.rehearsal import RehearsalWorld
 from app.sim.robot import RobotTemplate
 from app.sim.robot_urdf import home_is_provisional, resolve, with_home
 from app.sim.scoring import score
-from app.sim.workspace import largest_part, suggest_deposit, suggest_home, tool_down_workspace
+from app.sim.workspace import tool_down_workspace
 from app.sim.world import (
     DEPOSIT_WORLD,
     PRODUCT_ORIGIN,

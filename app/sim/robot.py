@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-import math
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -15,7 +14,6 @@ import pybullet_data
 import yaml
 from pydantic import (
     BaseModel,
-    ConfigDict,
     Field,
     PrivateAttr,
     ValidationError,
@@ -25,6 +23,15 @@ from pydantic import (
 
 from app.errors import BadInput, NotFound
 from app.paths import TEMPLATES_DIR
+from app.sim.robot_fields import (
+    SMALL_ENVELOPE,
+    STANDARD_ENVELOPE,
+    Envelope,
+    JointRef,
+    Pose,
+    ToolFrame,
+    joint_ref,
+)
 
 NAME_PATTERN = r"^[a-z][a-z0-9_]{0,39}$"  # a template name is also its file name
 DEFAULT_CUP_LENGTH = 0.05  # m: a vacuum cup's length when the template gives none
@@ -154,116 +161,6 @@ def check_uploaded_urdf(data: bytes) -> None:
                            "files by a relative path without '..'")
 
 
-class Pose(BaseModel):
-    """A pose as translation (metres) and roll-pitch-yaw (radians, fixed axes x, y, z)."""
-
-    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
-
-    def rotation(self) -> np.ndarray:
-        """The 3x3 rotation matrix R = Rz(yaw) Ry(pitch) Rx(roll), as pybullet uses."""
-        r, p, y = self.rpy
-        cr, sr, cp, sp, cy, sy = (math.cos(r), math.sin(r), math.cos(p), math.sin(p),
-                                  math.cos(y), math.sin(y))
-        return np.array([
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ])
-
-
-# A joint or link of the URDF: its name (what the URDF says) or, in older templates, its
-# pybullet index. A string of digits (a JSON object's key) is an index.
-JointRef = int | str
-
-
-def _ref(value: object) -> object:
-    if isinstance(value, str) and value.strip().lstrip("-").isdigit():
-        return int(value)
-    return value
-
-
-class ToolFrame(BaseModel):
-    """The vacuum cup on the arm, without editing the URDF: the link it is mounted on, where
-    its frame stands in that link's frame (its z axis is the cup's axis, pointing out), its
-    length, and the links of the arm's own end effector whose geometry goes (a gripper the cup
-    replaces) or stays."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    mount: JointRef | None = None  # default: tool_link
-    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)  # metres, in the mount link's frame
-    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)  # radians, fixed axes
-    length: float | None = Field(None, gt=0.0)  # the cup's length; default tool_offset or 0.05
-    # Links whose visual and collision geometry is removed (their joints become fixed):
-    # names or indices, or "below_mount" for every link under the mount link.
-    drop: list[JointRef] | Literal["below_mount"] = Field(default_factory=list)
-    keep: list[JointRef] = Field(default_factory=list)  # exceptions to drop
-
-    @field_validator("mount", mode="before")
-    @classmethod
-    def _mount_ref(cls, value: object) -> object:
-        return _ref(value)
-
-    @field_validator("drop", "keep", mode="before")
-    @classmethod
-    def _link_refs(cls, value: object) -> object:
-        return [_ref(v) for v in value] if isinstance(value, list) else value
-
-    def moves_the_frame(self) -> bool:
-        """Whether the tool frame differs from the mount link's, or geometry is dropped."""
-        return any(self.xyz) or any(self.rpy) or bool(self.drop)
-
-
-class Envelope(BaseModel):
-    """The placements a robot is proved for: ranges of the job's placement (x, y, z in metres,
-    yaw in radians) whose corners the dry run picks at; a job outside them is refused."""
-
-    model_config = ConfigDict(extra="forbid")
-
-    x: tuple[float, float] = (-0.1, 0.1)
-    y: tuple[float, float] = (-0.1, 0.0)
-    z: tuple[float, float] = (0.0, 0.2)
-    yaw: tuple[float, float] = (0.0, 0.0)
-
-    @model_validator(mode="after")
-    def _ordered(self) -> Envelope:
-        for axis in ("x", "y", "z", "yaw"):
-            lo, hi = getattr(self, axis)
-            if lo > hi:
-                raise ValueError(f"envelope {axis}: {lo} is above {hi}")
-        return self
-
-    def corners(self) -> list[dict[str, float]]:
-        """Every corner (a range of zero width counts once); yaw only when it varies."""
-        out = []
-        yaws = sorted(set(self.yaw))
-        for x in sorted(set(self.x)):
-            for y in sorted(set(self.y)):
-                for z in sorted(set(self.z)):
-                    for yaw in yaws:
-                        corner = {"x": x, "y": y, "z": z}
-                        if yaw != 0.0 or len(yaws) > 1:
-                            corner["yaw"] = yaw
-                        out.append(corner)
-        return out
-
-    def outside(self, placement: dict[str, float]) -> list[str]:
-        """What of `placement` lies outside, in words; empty when it is inside."""
-        out = []
-        for axis in ("x", "y", "z", "yaw"):
-            value, (lo, hi) = float(placement.get(axis, 0.0)), getattr(self, axis)
-            if not lo - 1e-9 <= value <= hi + 1e-9:
-                out.append(f"{axis} = {value:g} is outside {lo:g}..{hi:g}")
-        return out
-
-
-# The envelopes a template that declares none is proved for: the corners of the paper's
-# placement grid, or for a robot with a small cell of its own a 10 x 3 x 3 cm box.
-STANDARD_ENVELOPE = Envelope()
-SMALL_ENVELOPE = Envelope(x=(-0.05, 0.05), y=(-0.03, 0.0), z=(0.0, 0.03))
-
-
 class RobotTemplate(BaseModel):
     """One robot: its URDF, where it stands, its arm joints, tool and limits, and its card.
 
@@ -295,7 +192,7 @@ class RobotTemplate(BaseModel):
     # A robot too small for the standard cell brings its own: the deposit in its base frame
     # (default: the world deposit (0, 0.7, 0.5)), the tray's inner size and where the product
     # frame stands in the world (default (0, -0.5, 0)); placements offset it as usual.
-    # "suggested": the dry run's suggestion (app.sim.workspace.suggest_deposit), derived in
+    # "suggested": the dry run's suggestion (app.sim.cell_suggestions.suggest_deposit), derived in
     # the cell of every process alike.
     deposit: tuple[float, float, float] | Literal["suggested"] | None = None
     tray_size: float = Field(0.40, gt=0.0)
@@ -322,25 +219,26 @@ class RobotTemplate(BaseModel):
     @field_validator("arm_joints", mode="before")
     @classmethod
     def _joint_list(cls, value: object) -> object:
-        return [_ref(v) for v in value] if isinstance(value, list) else value
+        return [joint_ref(v) for v in value] if isinstance(value, list) else value
 
     @field_validator("fixed_joints", mode="before")
     @classmethod
     def _joint_map(cls, value: object) -> object:
-        return {_ref(k): v for k, v in value.items()} if isinstance(value, dict) else value
+        return {joint_ref(k): v for k, v in value.items()} if isinstance(value, dict) else value
 
     @field_validator("coupled_joints", mode="before")
     @classmethod
     def _coupling_map(cls, value: object) -> object:
         if not isinstance(value, dict):
             return value
-        return {_ref(k): ({_ref(a): c for a, c in v.items()} if isinstance(v, dict) else v)
+        return {joint_ref(k): ({joint_ref(a): c for a, c in v.items()}
+                               if isinstance(v, dict) else v)
                 for k, v in value.items()}
 
     @field_validator("tool_link", mode="before")
     @classmethod
     def _tool_ref(cls, value: object) -> object:
-        return _ref(value)
+        return joint_ref(value)
 
     @model_validator(mode="after")
     def _per_joint_lists(self) -> RobotTemplate:

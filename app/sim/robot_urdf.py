@@ -27,7 +27,8 @@ import pybullet as p
 
 from app.errors import BadInput
 from app.sim.light_urdf import _absolute
-from app.sim.robot import JointRef, RobotTemplate
+from app.sim.robot import RobotTemplate
+from app.sim.robot_fields import JointRef
 
 TOOL_LINK = "actflex_tool"  # the link a tool frame adds to the derived URDF
 TOOL_JOINT = "actflex_tool_joint"

@@ -24,8 +24,10 @@ import time
 from typing import Any
 
 from app.sim.cell import SimCell
+from app.sim.cell_suggestions import suggest_home
 from app.sim.products import PRODUCTS, ProductSpec
-from app.sim.robot import SMALL_ENVELOPE, STANDARD_ENVELOPE, RobotTemplate
+from app.sim.robot import RobotTemplate
+from app.sim.robot_fields import SMALL_ENVELOPE, STANDARD_ENVELOPE
 from app.sim.robot_urdf import derived
 from app.sim.validate_picks import (
     MAX_PENETRATION_MM,
@@ -42,7 +44,7 @@ from app.sim.validate_robot import (
     check_urdf,
 )
 from app.sim.validate_view import check_marker, check_view, views
-from app.sim.workspace import suggest_home, tool_down_workspace
+from app.sim.workspace import tool_down_workspace
 
 __all__ = ["CORNERS", "MAX_PENETRATION_MM", "SMALL_CORNERS", "Check", "Report", "dry_run",
            "failure_summary"]

@@ -10,8 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from app.sim.reach_checks import reachable_after
 from app.sim.robot_urdf import derived
-from app.sim.workspace import fmt, locate, reachable_after, tool_down_workspace
+from app.sim.workspace import fmt, locate, tool_down_workspace
 
 MARGIN = 0.03  # m beyond the workspace's edge a suggested move adds (the grid is 4 cm)
 TRIES = (0.0, 0.03, 0.06, 0.1, 0.15)  # more margin, tried in turn until the solver agrees

@@ -15,22 +15,16 @@ from app.errors import MotionFailed
 from app.pipeline.schemas import Action
 from app.sim.arm import DOWN
 from app.sim.cell import SimCell
+from app.sim.cell_suggestions import suggest_deposit, suggest_home
 from app.sim.ik_goals import IK_TOL
 from app.sim.primitives import APPROACH_HEIGHT
 from app.sim.products import ProductSpec
-from app.sim.robot import Envelope, RobotTemplate
+from app.sim.reach_checks import held_clear, largest_part, reachable_after
+from app.sim.robot import RobotTemplate
+from app.sim.robot_fields import Envelope
 from app.sim.validate_advice import advise
 from app.sim.validate_report import Check
-from app.sim.workspace import (
-    fmt,
-    held_clear,
-    largest_part,
-    locate,
-    reachable_after,
-    suggest_deposit,
-    suggest_home,
-    tool_down_workspace,
-)
+from app.sim.workspace import fmt, locate, tool_down_workspace
 from app.sim.world import PRODUCT_ORIGIN, Placement, footprint, in_deposit, product_frame
 
 MAX_PENETRATION_MM = 5.0  # deeper than this into the scene and a pick is not clean

@@ -10,10 +10,10 @@ import pybullet as p
 
 from app.errors import ActFlexError
 from app.sim.cell import SimCell
+from app.sim.reach_checks import end_effector
 from app.sim.robot import RobotTemplate
 from app.sim.robot_urdf import derived, resolve
 from app.sim.validate_report import Check
-from app.sim.workspace import end_effector
 
 REACH_SAMPLES = 3000  # random configurations that measure how far the tool point gets
 
@@ -158,7 +158,7 @@ def check_reach(cell: SimCell) -> Check:
 
 def check_home(cell: SimCell, suggested: dict | None = None) -> Check:
     """Home is clear of the table, the cell and the arm itself (every non-adjacent pair); a
-    failure suggests the suggested home (app.sim.workspace.suggest_home) when it is clear."""
+    failure suggests the suggested home (app.sim.cell_suggestions.suggest_home) when it is clear."""
     template, checker, arm = cell.template, cell.checker, cell.arm
     names = checker.links
     ignored = [f"{names[a]} / {names[b]}" for a, b in checker.touching_at_home]

@@ -62,7 +62,7 @@ def _segmentation(cell: SimCell) -> np.ndarray:
 
 def check_view(cell: SimCell, suggested: dict | None = None) -> Check:
     """At home the arm hides neither the product nor the marker from the work camera; a
-    failure suggests the suggested home (app.sim.workspace.suggest_home) when it is clear."""
+    failure suggests the suggested home (app.sim.cell_suggestions.suggest_home) when it is clear."""
     cid, arm = cell.cid, cell.arm
     watched = {"product": set(cell.scene.parts.values()), "marker": {cell.marker}}
     with_arm = _segmentation(cell)

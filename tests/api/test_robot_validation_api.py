@@ -13,7 +13,7 @@ import httpx
 import pytest
 
 from app.api.dry_runs import dry_run_elsewhere
-from app.api.robots import FIELD_HELP
+from app.api.robot_help import FIELD_HELP
 from app.errors import BadInput
 from app.sim.robot import RobotTemplate, load_template
 
