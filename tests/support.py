@@ -6,6 +6,7 @@ import time
 
 import httpx
 
+from app.bench.serve import poll_until
 from app.jobs.telemetry import CHECKS
 
 
@@ -23,13 +24,10 @@ def wait_for_job(client: httpx.Client, job_id: str, timeout: float = 120,
 
 def wait_until(condition, timeout: float = 60.0, what: str = "condition"):
     """Poll `condition` until it returns something true (returned), or fail after `timeout`."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise AssertionError(f"timed out waiting for {what}")
+    try:
+        return poll_until(condition, timeout, what)
+    except TimeoutError as exc:
+        raise AssertionError(str(exc)) from None
 
 
 def model_calls(trace: list[dict]) -> list[dict]:

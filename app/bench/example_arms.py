@@ -8,15 +8,14 @@ describes (a fixed joint turning the end effector's x axis into the cup's z).
 
 from __future__ import annotations
 
-import io
 import tempfile
 import time
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import httpx
 
+from app.bench.onboard_arms import package_zip
 from app.bench.serve import start_api
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -27,20 +26,10 @@ CUP_MOUNT = ('<joint name="cup_mount_joint" type="fixed"><origin rpy="0 1.5708 0
              '<link name="cup_mount"/>')
 
 
-def package_zip(share: Path, folder: str) -> bytes:
-    """example-robot-data/package.xml and robots/<folder>/ as a zip."""
-    out = io.BytesIO()
-    with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
-        erd = share / "example-robot-data"
-        zf.write(erd / "package.xml", "example-robot-data/package.xml")
-        for path in sorted((erd / "robots" / folder).rglob("*")):
-            if path.is_file():
-                name = path.relative_to(share).as_posix()
-                data = path.read_bytes()
-                if name == JACO_URDF:
-                    data = data.replace(b"</robot>", CUP_MOUNT.encode() + b"</robot>")
-                zf.writestr(name, data)
-    return out.getvalue()
+def _mount_the_cup(name: str, data: bytes) -> bytes:
+    """The Jaco's URDF with a cup mount added at its end effector; every other file as is."""
+    return data.replace(b"</robot>", CUP_MOUNT.encode() + b"</robot>") if name == JACO_URDF \
+        else data
 
 
 def run_example_arms(share: Path, arms: list[str]) -> list[dict[str, Any]]:
@@ -57,7 +46,8 @@ def run_example_arms(share: Path, arms: list[str]) -> list[dict[str, Any]]:
                                     timeout=600, files={
                                         "template": (f"{arm}.yaml", template, "text/yaml"),
                                         "package": (f"{arm}.zip", package_zip(
-                                            share, ARMS[arm]), "application/zip")})
+                                            share, ARMS[arm], _mount_the_cup),
+                                            "application/zip")})
                 report = answer.json().get("validation") or {}
                 rows.append({"arm": arm, "status": answer.status_code,
                              "ok": report.get("ok"), "seconds": round(

@@ -18,6 +18,7 @@ import json
 import tempfile
 import time
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -49,15 +50,19 @@ def default_share() -> Path | None:
     return share if (share / "example-robot-data").is_dir() else None
 
 
-def package_zip(share: Path, folder: str) -> bytes:
-    """example-robot-data/package.xml and robots/<folder>/ as a zip, the files as shipped."""
+def package_zip(share: Path, folder: str,
+                edit: Callable[[str, bytes], bytes] | None = None) -> bytes:
+    """example-robot-data/package.xml and robots/<folder>/ as a zip, the files as shipped or
+    as `edit` (archive name, bytes) rewrites them."""
     out = io.BytesIO()
     with zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as zf:
         erd = share / "example-robot-data"
         zf.write(erd / "package.xml", "example-robot-data/package.xml")
         for path in sorted((erd / "robots" / folder).rglob("*")):
             if path.is_file():
-                zf.write(path, path.relative_to(share).as_posix())
+                name = path.relative_to(share).as_posix()
+                data = path.read_bytes()
+                zf.writestr(name, edit(name, data) if edit is not None else data)
     return out.getvalue()
 
 

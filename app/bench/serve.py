@@ -12,6 +12,18 @@ from typing import IO
 import httpx
 
 
+def poll_until(condition, timeout: float = 120.0, what: str = "condition"):
+    """Call `condition` every 20 ms until it returns something true (returned); TimeoutError
+    after `timeout` seconds."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        value = condition()
+        if value:
+            return value
+        time.sleep(0.02)
+    raise TimeoutError(f"timed out waiting for {what}")
+
+
 def free_port() -> int:
     """A TCP port on 127.0.0.1 that nothing listens on now."""
     with socket.socket() as s:

@@ -20,7 +20,7 @@ from pathlib import Path
 import httpx
 
 from app.bench.rows import write_rows
-from app.bench.serve import start_api
+from app.bench.serve import poll_until, start_api
 
 TASK = "Disassemble the battery pack"
 MOVED_RAD = 1e-3  # a joint this far from the frame before: the arm moves
@@ -54,19 +54,9 @@ def _submit(c: httpx.Client, drawing: bytes, **form: str) -> str:
     return response.json()["id"]
 
 
-def _poll(condition, timeout: float = 120.0):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        value = condition()
-        if value:
-            return value
-        time.sleep(0.02)
-    raise RuntimeError("timed out")
-
-
 def _after_answer(c: httpx.Client, drawing: bytes) -> dict:
     job = _submit(c, drawing, scene_options=json.dumps({"missing": ["cell"]}))
-    prompt = _poll(lambda: next((p for p in c.get(f"/api/jobs/{job}/prompts").json()
+    prompt = poll_until(lambda: next((p for p in c.get(f"/api/jobs/{job}/prompts").json()
                                  if p["status"] == "open"), None))
     frames = c.get(f"/api/jobs/{job}/frames").json()
     t0 = time.time()
@@ -77,9 +67,9 @@ def _after_answer(c: httpx.Client, drawing: bytes) -> dict:
 
 def _after_resume(c: httpx.Client, drawing: bytes) -> dict:
     job = _submit(c, drawing)
-    _poll(lambda: c.get(f"/api/jobs/{job}").json()["status"] == "running")
+    poll_until(lambda: c.get(f"/api/jobs/{job}").json()["status"] == "running")
     c.post(f"/api/jobs/{job}/pause").raise_for_status()
-    _poll(lambda: c.get(f"/api/jobs/{job}").json()["status"] in ("paused", "succeeded"))
+    poll_until(lambda: c.get(f"/api/jobs/{job}").json()["status"] in ("paused", "succeeded"))
     frames = c.get(f"/api/jobs/{job}/frames").json()
     t0 = time.time()
     c.post(f"/api/jobs/{job}/resume").raise_for_status()

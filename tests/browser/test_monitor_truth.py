@@ -55,15 +55,21 @@ def shoot(page, state: str) -> None:
     page.set_viewport_size({"width": 1280, "height": 1000})
 
 
+def _watched_page(chromium):
+    """A 1280 px page with a long default timeout, and the list its script errors go to."""
+    page = chromium.new_page(viewport={"width": 1280, "height": 1000})
+    page.set_default_timeout(60_000)
+    errors: list[str] = []
+    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    return page, errors
+
+
 def page_sim_time(page) -> float:
     return float(re.match(r"([\d.]+)", page.text_content("#job-sim-time")).group(1))
 
 
 def test_one_story_on_every_surface(server, browser):  # noqa: F811
-    page = browser.new_page(viewport={"width": 1280, "height": 1000})
-    page.set_default_timeout(60_000)
-    errors: list[str] = []
-    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page, errors = _watched_page(browser)
     with server.client() as c:
         drawing = c.get("/api/scenes/SB/cad").content
         job_id = submit_api(c, drawing, scene="SB", robot="panda",
@@ -171,10 +177,7 @@ def wait_for_motion(c, job_id: str, last: dict, timeout: float = 30.0) -> float:
 
 
 def test_a_stop_then_a_cancel_read_as_what_they_are(server, browser):  # noqa: F811
-    page = browser.new_page(viewport={"width": 1280, "height": 1000})
-    page.set_default_timeout(60_000)
-    errors: list[str] = []
-    page.on("pageerror", lambda exc: errors.append(str(exc)))
+    page, errors = _watched_page(browser)
     with server.client() as c:
         job_id = submit_api(c, c.get("/api/scenes/SB/cad").content, scene="SB", robot="panda")
         page.goto(f"{server.url}/#job={job_id}")

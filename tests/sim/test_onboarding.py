@@ -33,32 +33,32 @@ from app.sim.validate_robot import check_tool_axis, check_tool_clear
 from app.sim.workspace import locate, tool_down_workspace
 
 ROOT = Path(__file__).resolve().parents[2]
+
+
+def _box_link(name: str, mass: float, inertia: float, centre_x: float, size: str) -> str:
+    """A URDF link: one box, the same for what is seen and what collides."""
+    shape = f'<origin xyz="{centre_x} 0 0"/><geometry><box size="{size}"/></geometry>'
+    return f"""
+  <link name="{name}">
+    <inertial><mass value="{mass}"/>
+      <inertia ixx="{inertia}" iyy="{inertia}" izz="{inertia}" ixy="0" ixz="0" iyz="0"/>
+    </inertial>
+    <visual>{shape}</visual>
+    <collision>{shape}</collision>
+  </link>"""
+
+
+# A two-finger hand on the flange, turned so its fingers point along the flange's x axis.
 HAND = """
   <joint name="hand_joint" type="fixed">
     <parent link="tool0"/><child link="hand"/><origin xyz="0 0 0" rpy="0 -1.5708 0"/>
-  </joint>
-  <link name="hand">
-    <inertial><mass value="0.5"/>
-      <inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><origin xyz="0.015 0 0"/>
-      <geometry><box size="0.03 0.08 0.06"/></geometry></visual>
-    <collision><origin xyz="0.015 0 0"/>
-      <geometry><box size="0.03 0.08 0.06"/></geometry></collision>
-  </link>
-""" + "".join(f"""
+  </joint>""" + _box_link("hand", 0.5, 1e-4, 0.015, "0.03 0.08 0.06") + "".join(f"""
   <joint name="finger_{side}_joint" type="prismatic">
     <parent link="hand"/><child link="finger_{side}"/><origin xyz="0.03 {y} 0"/>
     <axis xyz="0 {1 if y > 0 else -1} 0"/>
     <limit lower="0" upper="0.03" effort="20" velocity="0.1"/>
-  </joint>
-  <link name="finger_{side}">
-    <inertial><mass value="0.05"/>
-      <inertia ixx="1e-5" iyy="1e-5" izz="1e-5" ixy="0" ixz="0" iyz="0"/></inertial>
-    <visual><origin xyz="0.035 0 0"/>
-      <geometry><box size="0.07 0.01 0.02"/></geometry></visual>
-    <collision><origin xyz="0.035 0 0"/>
-      <geometry><box size="0.07 0.01 0.02"/></geometry></collision>
-  </link>""" for side, y in (("left", 0.02), ("right", -0.02)))
+  </joint>""" + _box_link(f"finger_{side}", 0.05, 1e-5, 0.035, "0.07 0.01 0.02")
+    for side, y in (("left", 0.02), ("right", -0.02))) + "\n"
 
 UR10_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
                "wrist_2_joint", "wrist_3_joint"]
