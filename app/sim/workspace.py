@@ -11,7 +11,7 @@ takes a built cell (app.sim.cell.SimCell), whose arm, checker, camera and produc
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
@@ -49,12 +49,14 @@ def _azimuth(cell: Any) -> float:
     return math.atan2(float(d[1]), float(d[0]))
 
 
-def reached(arm: Any, world: np.ndarray, seed: np.ndarray | None) -> np.ndarray | None:
-    """The joints that put the cup tip at `world` pointing down, or None."""
+def reached(arm: Any, world: np.ndarray, seed: np.ndarray | None,
+            search: bool = True) -> np.ndarray | None:
+    """The joints that put the cup tip at `world` pointing down, or None: from `seed` first,
+    then (with `search`) from every start IK knows."""
     if seed is not None:
         q, err = arm.ik(world, DOWN, seed=seed)
-        if err <= IK_TOL:
-            return q
+        if err <= IK_TOL or not search:
+            return q if err <= IK_TOL else None
     q, err = arm.ik(world, DOWN)
     return q if err <= IK_TOL else None
 
@@ -87,26 +89,18 @@ def _workspace(cell: Any, step: float, turn: float) -> dict[str, Any]:
     heights = np.round(np.arange(table_z, top, step), 4)
     # Out to 10 cm past the template's reach, as far as the action module's rules accept.
     radii = np.round(np.arange(step, t.reach + REACH_PAST + step / 2, step), 4)
-    below: dict[float, np.ndarray] = {}  # the row below's solutions by radius, as seeds
     profile = []
+    below: dict[int, np.ndarray] = {}  # the row below's solutions by radius index
     with arm.probing():
         for z in heights:  # from the table up; the band is taken as one piece, as is a row
-            row: dict[float, np.ndarray] = {}
-            seed, misses = None, 0
-            for r in radii:
-                world = turned.to_world((r * c, r * s, z))
-                start = seed if seed is not None else below.get(float(r))
-                q = reached(arm, world, start)
-                if q is not None:
-                    row[float(r)] = q
-                    misses = 0
-                elif row:
-                    misses += 1
-                    if misses == 2:  # past the row's far edge
-                        break
-                seed = q
+            def probe(i: int, seed: np.ndarray | None, search: bool, z: float = z):
+                return reached(arm, turned.to_world((radii[i] * c, radii[i] * s, z)), seed,
+                               search)
+            row = _grown_row(probe, len(radii), below) if below else _scanned_row(
+                probe, len(radii))
             if row:
-                profile.append({"z": float(z), "r_min": min(row), "r_max": max(row)})
+                profile.append({"z": float(z), "r_min": float(radii[min(row)]),
+                                "r_max": float(radii[max(row)])})
             elif profile:  # above the band's top
                 break
             below = row
@@ -124,6 +118,54 @@ def _workspace(cell: Any, step: float, turn: float) -> dict[str, Any]:
     else:
         out["height_band"] = out["radius_band"] = None
     return out
+
+
+# A probe of the grid: the joints reaching radius index i of the row, from a seed and (with
+# search) from every start IK knows; None when not reached.
+Probe = Callable[[int, np.ndarray | None, bool], np.ndarray | None]
+
+
+def _scanned_row(probe: Probe, n: int) -> dict[int, np.ndarray]:
+    """A row with nothing below it, scanned outwards from the base with a full search at each
+    radius (each seeded by the last reached), until two misses past its far edge."""
+    row: dict[int, np.ndarray] = {}
+    seed, misses = None, 0
+    for i in range(n):
+        q = probe(i, seed, True)
+        if q is not None:
+            row[i], misses = q, 0
+        elif row:
+            misses += 1
+            if misses == 2:
+                break
+        seed = q
+    return row
+
+
+def _grown_row(probe: Probe, n: int, below: dict[int, np.ndarray]) -> dict[int, np.ndarray]:
+    """A row grown from the row below: each of its radii seeded by the posture found there,
+    one full search in its middle before the row is given up, then outwards both ways to two
+    misses. A full search at every miss cost 15 times as much (0.13 s a miss: 16 starts) and
+    widened 4 of the 101 rows of the five built-in arms by one step."""
+    row = {i: q for i, q in ((i, probe(i, seed, False)) for i, seed in below.items())
+           if q is not None}
+    if not row:
+        middle = sorted(below)[len(below) // 2]
+        q = probe(middle, None, True)
+        if q is None:
+            return row
+        row[middle] = q
+    for direction in (-1, 1):
+        i, misses = (min(row) if direction < 0 else max(row)), 0
+        seed = row[i]
+        while 0 <= i + direction < n and misses < 2:
+            i += direction
+            q = probe(i, seed, False)
+            if q is not None:
+                row[i], seed, misses = q, q, 0
+            else:
+                misses += 1
+    return row
 
 
 def radius_at(workspace: dict[str, Any], z: float) -> tuple[float, float] | None:
