@@ -27,18 +27,23 @@ HOME_FRACTIONS = (0.5, 0.4, 0.6, 0.3, 0.7, 0.2)
 DEPOSIT_HEIGHTS = (0.3, 0.35, 0.25, 0.4, 0.2, 0.45)
 DEPOSIT_DROP = 0.15
 HOME_RANDOM_STARTS = 12  # seeded random postures IK starts from, after home and home facing
+SEGMENTATION_SHRINK = 2  # the camera's width and height over the segmentation's
 
 
-def _segmentation(cell: Any) -> np.ndarray:
+def segmentation(cell: Any) -> np.ndarray:
+    """Which body each pixel of the work camera shows (-1: none), at half its resolution: what
+    the arm hides is a fraction of a region, and a home search renders it a hundred times."""
     s = cell.camera.spec
-    _, _, _, _, seg = p.getCameraImage(s.width, s.height, cell.camera.view, cell.camera.proj,
+    w, h = s.width // SEGMENTATION_SHRINK, s.height // SEGMENTATION_SHRINK
+    _, _, _, _, seg = p.getCameraImage(w, h, cell.camera.view, cell.camera.proj,
                                        renderer=p.ER_TINY_RENDERER, physicsClientId=cell.cid)
-    return np.asarray(seg, dtype=np.int64).reshape(s.height, s.width) & ((1 << 24) - 1)
+    return np.asarray(seg, dtype=np.int64).reshape(h, w) & ((1 << 24) - 1)
 
 
 def hidden_at(cell: Any, q: np.ndarray, bare: np.ndarray | None = None) -> dict[str, float]:
     """The fraction of the product and of the marker the arm at q hides from the work camera
-    (`bare`: the segmentation without the arm, when known)."""
+    (`bare`: the segmentation without the arm, when known); what the camera does not see
+    without the arm either cannot be hidden (a marker outside the image is its own check)."""
     arm = cell.arm
     watched = {"product": list(cell.scene.parts.values()), "marker": [cell.marker]}
     if bare is None:
@@ -46,13 +51,13 @@ def hidden_at(cell: Any, q: np.ndarray, bare: np.ndarray | None = None) -> dict[
     with arm.probing():
         arm.set(q)
         cell.cup.follow()
-        seen_now = _segmentation(cell)
+        seen_now = segmentation(cell)
     cell.cup.follow()
     out = {}
     for what, bodies in watched.items():
         seen = np.isin(bare, bodies)
         still = np.isin(seen_now, bodies) & seen
-        out[what] = round(1.0 - still.sum() / max(1, seen.sum()), 3)
+        out[what] = round(1.0 - still.sum() / seen.sum(), 3) if seen.any() else 0.0
     return out
 
 
@@ -63,7 +68,7 @@ def without_arm(cell: Any) -> np.ndarray:
     p.resetBasePositionAndOrientation(arm.body, (50.0, 50.0, 0.0), quat, physicsClientId=cid)
     cell.cup.follow()
     try:
-        return _segmentation(cell)
+        return segmentation(cell)
     finally:
         p.resetBasePositionAndOrientation(arm.body, pos, quat, physicsClientId=cid)
         cell.cup.follow()

@@ -11,11 +11,11 @@ import numpy as np
 import pybullet as p
 
 from app.sim.cell import SimCell
+from app.sim.cell_suggestions import MAX_HIDDEN, hidden_at
 from app.sim.marker import BORDER_LENGTH
 from app.sim.validate_report import Check
 
 IMAGE_MARGIN_PX = 10  # the marker's white border must lie this far inside the image
-MAX_HIDDEN = 0.02  # fraction of the product (or marker) the arm may hide at home
 # The world spot the standard templates put their marker at (inside the camera image).
 MARKER_SPOT = (-0.4, -0.8)
 OVERVIEW = {"eye": (1.5, -1.6, 1.3), "target": (0.0, -0.1, 0.3), "size": (480, 360)}
@@ -52,33 +52,10 @@ def check_marker(cell: SimCell) -> Check:
                  f"{list(MARKER_SPOT)} in the world, where the other robots' lies", data)
 
 
-def _segmentation(cell: SimCell) -> np.ndarray:
-    """Which body each pixel of the work camera shows (-1: none)."""
-    s = cell.camera.spec
-    _, _, _, _, seg = p.getCameraImage(s.width, s.height, cell.camera.view, cell.camera.proj,
-                                       renderer=p.ER_TINY_RENDERER, physicsClientId=cell.cid)
-    return np.asarray(seg, dtype=np.int64).reshape(s.height, s.width) & ((1 << 24) - 1)
-
-
 def check_view(cell: SimCell, suggested: dict | None = None) -> Check:
     """At home the arm hides neither the product nor the marker from the work camera; a
     failure suggests the suggested home (app.sim.cell_suggestions.suggest_home) when it is clear."""
-    cid, arm = cell.cid, cell.arm
-    watched = {"product": set(cell.scene.parts.values()), "marker": {cell.marker}}
-    with_arm = _segmentation(cell)
-    pos, quat = p.getBasePositionAndOrientation(arm.body, physicsClientId=cid)
-    p.resetBasePositionAndOrientation(arm.body, (50.0, 50.0, 0.0), quat, physicsClientId=cid)
-    cell.cup.follow()
-    try:
-        without = _segmentation(cell)
-    finally:
-        p.resetBasePositionAndOrientation(arm.body, pos, quat, physicsClientId=cid)
-        cell.cup.follow()
-    hidden = {}
-    for what, bodies in watched.items():
-        seen = np.isin(without, list(bodies))
-        still = np.isin(with_arm, list(bodies)) & seen
-        hidden[what] = round(1.0 - still.sum() / max(1, seen.sum()), 3)
+    hidden = hidden_at(cell, cell.arm.home)
     data = {"hidden": hidden}
     if max(hidden.values()) > MAX_HIDDEN:
         worst = ", ".join(f"{v:.0%} of the {k}" for k, v in hidden.items() if v > MAX_HIDDEN)
