@@ -63,7 +63,8 @@ def dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = 
     {"ok", "robot", "checks": [{"name", "ok", "detail", "suggestion", "data"}], "views":
     {"camera", "overview": PNG data URIs}, "derived": what the template left out and what the
     dry run computed (the values resolved from the URDF, the tool-down workspace, a suggested
-    home, the envelope and products proved), "advice": each suggestion once, "seconds"}."""
+    home, the envelope and products proved, per product the placements it served), "advice":
+    each suggestion once, "seconds"}."""
     t0 = time.perf_counter()
     report = Report(template.name)
     urdf_check, resolved = check_urdf(template)
@@ -107,8 +108,22 @@ def dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = 
                       "home_suggested": home,
                       "envelope": template.proved_envelope().model_dump(),
                       "products": [p.name for p in products],
-                      "placements": placements}
+                      "placements": placements, "placements_served": served(picks)}
     return report.to_dict(time.perf_counter() - t0)
+
+
+def served(picks: list[Check]) -> dict[str, list[dict[str, Any]]]:
+    """Per product, each placement the dry run picked it at and whether every part came off
+    there: {product: [{"placement", "ok", "cause", "check", "detail"}]}, from the pick checks
+    (no pick of its own). A failure's cause is the pick's (height, radius, collision,
+    penetration, off_deposit, or the motion's reason); its detail is the check's."""
+    out: dict[str, list[dict[str, Any]]] = {}
+    for check in picks:
+        out.setdefault(check.data["product"], []).append({
+            "placement": check.data["placement"], "ok": check.ok,
+            "cause": None if check.ok else check.data.get("cause"), "check": check.name,
+            "detail": None if check.ok else check.detail})
+    return out
 
 
 def resolved_view(template: RobotTemplate, resolved: RobotTemplate) -> dict[str, Any]:

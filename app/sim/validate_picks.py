@@ -274,18 +274,20 @@ def check_picks(template: RobotTemplate, product: ProductSpec,
                 else:
                     advice, cause = _pick_advice(cell, point, result.reason, workspace,
                                                  result.message)
-                data["cause"] = cause
+                data["cause"] = cause or result.reason
                 return Check(name, False, f"{product.name} at {where}: picking the {part_id} "
                              f"(pick point {_world_base(cell, point)}) failed ({result.reason}): "
                              f"{result.message}", advice, data)
             if result.max_penetration_mm > MAX_PENETRATION_MM:
                 segment, contact = cell.motion.deepest_contact or ("?", "the scene")
+                data["cause"] = "penetration"
                 return Check(name, False, f"{product.name} at {where}: picking the {part_id} "
                              f"pushed the robot {result.max_penetration_mm:.1f} mm deep during "
                              f"the {segment} ({contact})", _penetration_advice(segment), data)
             pos, _ = p.getBasePositionAndOrientation(cell.scene.parts[part_id],
                                                      physicsClientId=cell.cid)
             if not in_deposit(pos, cell.deposit_world):
+                data["cause"] = "off_deposit"
                 return Check(name, False, f"{product.name} at {where}: the {part_id} was "
                              f"released but landed at {np.round(pos, 3).tolist()} (world "
                              "frame), off the deposit", "set deposit: where the cup reaches "

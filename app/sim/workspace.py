@@ -65,8 +65,9 @@ def tool_down_workspace(cell: Any, step: float = STEP, turn: float = 0.0) -> dic
     """Where the cup reaches pointing straight down, along the direction of the product:
     {"frame": "base", "azimuth_deg", "step_m", "profile": [{"z", "r_min", "r_max"}] (one row
     per height reached), "height_band": [lowest, highest z], "radius_band": [nearest, farthest
-    r], "table_z", "product": {"r", "top_z"}} in metres, in the robot's base frame; with
-    `turn`, of the base turned so much (rad) about its vertical axis."""
+    r], "table_z", "product": {"r", "top_z"}, "deposit": {"r", "z", "azimuth_deg"}} in metres,
+    in the robot's base frame; with `turn`, of the base turned so much (rad) about its
+    vertical axis."""
     if turn:
         with moved_base(cell, None, turn):
             out = _workspace(cell, step, turn)
@@ -106,11 +107,17 @@ def _workspace(cell: Any, step: float, turn: float) -> dict[str, Any]:
             below = row
     centre, top_world = product_centre(cell)
     pc = t.to_base(centre)
+    deposit = t.to_base(cell.deposit_world)
     out: dict[str, Any] = {
         "frame": "base", "tool": "down", "azimuth_deg": round(math.degrees(azimuth), 1),
         "step_m": step, "profile": profile, "table_z": round(table_z, 4),
         "product": {"r": round(math.hypot(pc[0], pc[1]), 3),
-                    "top_z": round(float(t.to_base((*centre[:2], top_world))[2]), 3)}}
+                    "top_z": round(float(t.to_base((*centre[:2], top_world))[2]), 3)},
+        # The deposit as the side view draws it: its radius and height, and its own azimuth
+        # (the profile is measured towards the product, not towards the deposit).
+        "deposit": {"r": round(math.hypot(deposit[0], deposit[1]), 3),
+                    "z": round(float(deposit[2]), 3),
+                    "azimuth_deg": round(math.degrees(math.atan2(deposit[1], deposit[0])), 1)}}
     if profile:
         out["height_band"] = [profile[0]["z"], profile[-1]["z"]]
         out["radius_band"] = [min(x["r_min"] for x in profile),

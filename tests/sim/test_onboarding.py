@@ -227,6 +227,13 @@ def test_advice_says_height_when_the_cup_cannot_rise_to_the_work():
     assert check["data"]["verified"] and "envelope z: [0, " in check["suggestion"]
     top = float(check["suggestion"].split("envelope z: [0, ")[1].split("]")[0])
     assert 0.0 < top < 0.15
+    # Per product, the placements it served: the low one, not the high one, for height.
+    served = {e["placement"]["z"]: e for e in report["derived"]["placements_served"]["DEVICE"]}
+    assert served[0.0]["ok"] and served[0.0]["cause"] is None
+    assert not served[0.25]["ok"] and served[0.25]["cause"] == "height"
+    assert "z=+0.25" in served[0.25]["detail"] and served[0.25]["check"].startswith("pick_")
+    # The deposit as the side view draws it: uArm's (0, 0.2, 0.1) in its base frame.
+    assert report["derived"]["workspace"]["deposit"] == {"r": 0.2, "z": 0.1, "azimuth_deg": 90.0}
     lower = uarm.model_copy(update={"envelope": Envelope(x=(0.0, 0.0), y=(0.0, 0.0),
                                                          z=(0.0, top))})
     again = dry_run(lower)
