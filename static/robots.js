@@ -1,6 +1,7 @@
 // ACT-FLEX monitor, the robots page (#robots, #robot=<name>): every robot, its dry-run report
 // (GET /api/robots/{name}/validation), and a form that dry-runs or uploads a new one
-// (POST /api/robots). Uses app.js's helpers: $, el, fill, api, getJSON, viewerInfo.
+// (POST /api/robots). Uses app.js's helpers: $, el, fill, api, getJSON, viewerInfo, and
+// robot_workspace.js's workspaceFigure and servedTable.
 "use strict";
 
 // The report being waited for: an answer for an older request is dropped.
@@ -106,6 +107,7 @@ function renderReport(body, { quick = false, exists = false, stored = null } = {
     el("p", { class: "muted" }, about),
     el("h3", {}, "Checks"),
     el("div", { class: "wide" }, checksTable(report.checks)),
+    derivedViews(report.derived || {}),
     el("h3", {}, "At home"),
     renders(report.views || {}),
     exists ? robotViewer(body.name) : null,
@@ -123,6 +125,15 @@ function checksTable(checks) {
         el("td", { class: "result" }, kind), el("td", {}, c.detail),
         el("td", {}, c.suggestion ? el("span", { class: "suggestion" }, c.suggestion) : ""));
     })));
+}
+
+/** What the dry run derived, drawn (robot_workspace.js): the workspace, the placements served. */
+function derivedViews(derived) {
+  const figure = workspaceFigure(derived.workspace);
+  const table = servedTable(derived.placements_served);
+  return el("div", {}, figure ? el("h3", {}, "Tool-down workspace") : null, figure,
+    table ? el("h3", {}, "Placements served ", el("small", { class: "muted" }, "each product at each placement picked")) : null,
+    table ? el("div", { class: "wide" }, table) : null);
 }
 
 function renders(views) {

@@ -502,6 +502,20 @@ def test_the_robots_page_shows_a_robots_dry_run_report(server, browser):
         assert rows.count() >= 9
         assert page.locator("#checks tr.check.failed").count() == 0
         assert "urdf_loads" in page.text_content("#checks")
+        # The tool-down workspace drawn from the report: one band line per height, the
+        # product and the deposit marked, the frame said; each placement picked, served.
+        with server.client() as c:
+            derived = c.get("/api/robots/panda/validation", params={"quick": "true"}).json()[
+                "validation"]["derived"]
+        profile = derived["workspace"]["profile"]
+        assert page.locator("#workspace-side line.ws-row").count() == len(profile) > 5
+        assert page.locator("#workspace-band").count() == 1
+        assert page.locator("#ws-product line").count() == 1
+        assert page.locator("#ws-deposit rect").count() == 1
+        assert "Base frame, metres" in page.text_content("#workspace-figure figcaption")
+        served = [e for entries in derived["placements_served"].values() for e in entries]
+        assert page.locator("#placements tbody tr").count() == len(served) == 2  # SB, FB
+        assert page.locator("#placements tr.failed").count() == 0
         for image in ("#view-camera", "#view-overview"):  # both renders drawn
             assert page.evaluate(f"document.querySelector('{image}').naturalWidth") > 100
         assert "as the work camera sees it" in page.text_content("#robot-report")
