@@ -15,6 +15,7 @@ from app.api import (
     blobs,
     cad,
     control,
+    dry_runs,
     events,
     frames,
     health,
@@ -116,6 +117,6 @@ def _start_viewer(db: Database, settings: Settings) -> Any:
         return None
     from app.viz.viewer import Viewer  # viser and trimesh load only when the view is on
 
-    viewer = Viewer(db, settings)
+    viewer = Viewer(db, settings, workspaces=dry_runs.workspace_of)
     viewer.start()
     return viewer

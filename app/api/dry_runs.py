@@ -109,3 +109,25 @@ async def cached_report(key: tuple, compute: Callable[[], Awaitable[dict]]) -> d
     while len(kept) > MAX_REPORTS:
         kept.popitem(last=False)
     return report
+
+
+# The tool-down workspace of each robot's newest report here, by name: the 3D view draws it
+# around the robot (app/viz/viewer.py), without a dry run of its own.
+MAX_WORKSPACES = 64
+workspaces: OrderedDict[str, dict] = OrderedDict()
+
+
+def remember_workspace(name: str, report: dict) -> None:
+    """Keep the tool-down workspace of `report` (a dry run of robot `name`) for the 3D view."""
+    found = (report.get("derived") or {}).get("workspace")
+    if found is None:
+        return
+    workspaces[name] = found
+    workspaces.move_to_end(name)
+    while len(workspaces) > MAX_WORKSPACES:
+        workspaces.popitem(last=False)
+
+
+def workspace_of(name: str) -> dict | None:
+    """The tool-down workspace of robot `name`'s newest dry run here, or None."""
+    return workspaces.get(name)

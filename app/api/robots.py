@@ -24,7 +24,14 @@ from starlette.concurrency import run_in_threadpool
 from app.api.access import actor
 from app.api.answers import RobotReport, RobotSummary, RobotUploaded
 from app.api.deps import DbDep, RobotsDep, SettingsDep
-from app.api.dry_runs import MAX_DRY_RUNS, cached_report, dry_run_elsewhere, kept, running
+from app.api.dry_runs import (
+    MAX_DRY_RUNS,
+    cached_report,
+    dry_run_elsewhere,
+    kept,
+    remember_workspace,
+    running,
+)
 from app.api.robot_help import FIELD_HELP
 from app.api.robot_uploads import (
     Upload,
@@ -89,6 +96,7 @@ async def robot_validation(name: str, request: Request, robots: RobotsDep,
     placements = _quick_placements(template) if quick else None
     report = await cached_report(key, lambda: _existing_report(
         template, placements, settings.robot_dry_run_timeout_s))
+    remember_workspace(name, report)
     return {"name": name, "validation": report, "template": template.model_dump(),
             "fields": FIELD_HELP}
 
@@ -211,6 +219,7 @@ def _answer_upload(db: Database, template: RobotTemplate, upload: Upload, report
         raise BadInput(validate.failure_summary(report))  # each failed check and its advice
     stored_robots.save_robot(db, template.name, stored.model_dump(mode="json"), upload.urdf,
                              upload.files)
+    remember_workspace(template.name, report)
     return {**answer, "stored": True}
 
 

@@ -17,11 +17,14 @@ from app.store.tables import Step
 from app.viz import cell
 from app.viz.kinematics import RobotModel, Visual
 from app.viz.meshes import mesh_glb
+from app.viz.reach_shell import shell
 from app.viz.timeline import Timeline
 
 ROOT = "/job"
 KEYPOINT_RGB = (230, 0, 230)
 # One colour per step for the tool path (step None: before the first step).
+WORKSPACE_RGB = (20, 110, 230)
+WORKSPACE_OPACITY = 0.2
 PATH_RGB = [(20, 110, 230), (230, 120, 20), (30, 160, 80), (200, 40, 160), (120, 80, 200),
             (20, 170, 180), (180, 150, 20)]
 
@@ -57,6 +60,24 @@ def draw_robot(scene: viser.SceneApi, model: RobotModel, log: logging.Logger) ->
                        height=template.tool_offset, color=(50, 50, 56),
                        position=(0.0, 0.0, template.tool_offset / 2))
     return links
+
+
+def draw_workspace(scene: viser.SceneApi, template: Any, workspace: dict[str, Any] | None
+                   ) -> bool:
+    """The tool-down workspace of the robot's dry run around its base (app/viz/reach_shell.py):
+    a translucent sail and arcs, labelled; whether there was one to draw."""
+    drawn = shell(template, workspace) if workspace else None
+    if drawn is None:
+        return False
+    name = f"{ROOT}/workspace"
+    scene.add_mesh_simple(f"{name}/sail", drawn.vertices.astype(np.float32), drawn.faces,
+                          color=WORKSPACE_RGB, opacity=WORKSPACE_OPACITY, side="double",
+                          cast_shadow=False, receive_shadow=False)
+    scene.add_line_segments(f"{name}/arcs", points=drawn.arcs, colors=WORKSPACE_RGB,
+                            thickness=0.002)
+    scene.add_label(f"{name}/label", "tool-down workspace (the dry run's, cup pointing down)",
+                    position=drawn.label_at)
+    return True
 
 
 def add_visual(scene: viser.SceneApi, name: str, v: Visual, log: logging.Logger) -> None:

@@ -55,6 +55,8 @@ class Cells(Protocol):
 
     def robot_model(self, robot: str) -> RobotModel: ...
 
+    def robot_workspace(self, robot: str) -> dict | None: ...
+
 
 class Session:
     """The 3D view of one job for one connected client."""
@@ -196,12 +198,15 @@ class Session:
 
     def show_robot(self, name: str) -> None:
         """Show the robot called `name` at home in its cell (the product at the nominal
-        placement), with no job: what its dry run checks the home pose in."""
+        placement), with no job: what its dry run checks the home pose in, and the tool-down
+        workspace of its dry run when this process has one."""
         layout = self.viewer.robot_layout(name)
         model = self.viewer.robot_model(name)
         with self._lock:
             self.job, self.robot = None, name
             self._new_scene(model, layout)
+            draw.draw_workspace(self.client.scene, model.template,
+                                self.viewer.robot_workspace(name))
             self.playing = self.following = self._seek_end = False
             self._pose_robot(model.template.home)
             self.gui_title.content = self._title()

@@ -3,7 +3,8 @@
 A browser picks its job with the websocket path: the monitor embeds
 `http://HOST:PORT/?websocket=ws://HOST:PORT/job/<job id>` (app.viz.urls.viewer_url); without a
 job in the path a tab opens on the newest job. Each tab can switch jobs with its own selector.
-`/robot/<name>` instead shows that robot at home in its cell, with no job (the robots page).
+`/robot/<name>` instead shows that robot at home in its cell, with no job (the robots page), and
+the tool-down workspace of its newest dry run in this process.
 One background thread polls the store for every tab (every POLL_S) and advances their playback
 clocks (every TICK_S, and at once when a followed job has a new frame).
 """
@@ -15,6 +16,7 @@ import json
 import logging
 import threading
 import time
+from collections.abc import Callable
 from http.cookies import SimpleCookie
 from typing import Any
 from urllib.parse import parse_qs
@@ -44,8 +46,12 @@ JOBS_S = 2.0  # how often the job selectors are refreshed
 class Viewer:
     """Owns the viser server, one Session per connected tab, and the loop that feeds them."""
 
-    def __init__(self, db: Database, settings: Settings):
+    def __init__(self, db: Database, settings: Settings,
+                 workspaces: Callable[[str], dict | None] | None = None):
         self.db = db
+        # The tool-down workspace of a robot's newest dry run in this process, by name (the
+        # API's reports, app/api/dry_runs.py): a robot's tab draws it. None: never drawn.
+        self.workspaces = workspaces
         self.robots = robot_library(settings, db)  # the 3D view draws uploaded robots too
         self.settings = settings
         self.log = logging.getLogger(__name__)
@@ -127,6 +133,10 @@ class Viewer:
             if robot not in self._models:
                 self._models[robot] = RobotModel(self.robots.load(robot))
             return self._models[robot]
+
+    def robot_workspace(self, robot: str) -> dict | None:
+        """The tool-down workspace of the robot's newest dry run here, or None."""
+        return self.workspaces(robot) if self.workspaces is not None else None
 
     # --- clients -----------------------------------------------------------------------------
 

@@ -92,6 +92,45 @@ def test_a_robot_without_a_job_is_shown_in_the_cell_of_its_dry_run():
     assert viewer.robot_layout("panda") is viewer.robot_layout("panda")  # built once
 
 
+def test_a_robot_tab_draws_the_tool_down_workspace_of_its_dry_run():
+    import viser
+
+    from app.sim.products import DEVICE
+    from app.sim.workspace import tool_down_workspace
+    from app.viz.draw import WORKSPACE_OPACITY, draw_workspace
+    from app.viz.reach_shell import shell
+
+    uarm = next(t for t in BUILT_IN.templates() if t.name == "uarm_swift_pro")  # base turned
+    with SimCell(DEVICE, uarm, {}) as cell:
+        workspace = tool_down_workspace(cell)
+    drawn = shell(uarm, workspace)
+    rows = workspace["profile"]
+    assert drawn is not None and len(drawn.vertices) == 2 * len(rows) > 4
+    # Back in the base frame the sail lies at each row's radii and height, towards the product.
+    base = np.array([uarm.to_base(v) for v in drawn.vertices])
+    assert np.allclose(np.hypot(base[:, 0], base[:, 1]),
+                       [row[edge] for row in rows for edge in ("r_min", "r_max")], atol=1e-6)
+    assert np.allclose(base[:, 2], [row["z"] for row in rows for _ in (0, 1)], atol=1e-6)
+    assert np.allclose(np.degrees(np.arctan2(base[:, 1], base[:, 0])),
+                       workspace["azimuth_deg"], atol=1e-6)
+    arc = np.array([uarm.to_base(pt) for pt in drawn.arcs.reshape(-1, 3)])
+    radii = {round(row[edge], 3) for row in rows for edge in ("r_min", "r_max")}
+    assert {round(float(r), 3) for r in np.hypot(arc[:, 0], arc[:, 1])} <= radii
+    # The viewer asks the API's newest reports; a robot with none gets nothing drawn.
+    viewer = Viewer(None, Settings(viser_port=0), workspaces={uarm.name: workspace}.get)
+    assert viewer.robot_workspace(uarm.name) is workspace
+    assert viewer.robot_workspace("panda") is None
+    server = viser.ViserServer(host="127.0.0.1", port=0)
+    try:
+        assert draw_workspace(server.scene, uarm, viewer.robot_workspace(uarm.name))
+        nodes = server.scene._handle_from_node_name
+        assert nodes["/job/workspace/sail"].opacity == pytest.approx(WORKSPACE_OPACITY)
+        assert "tool-down workspace" in nodes["/job/workspace/label"].text
+        assert not draw_workspace(server.scene, uarm, viewer.robot_workspace("panda"))
+    finally:
+        server.stop()
+
+
 @pytest.fixture(scope="module")
 def server(server_factory):
     return server_factory(ACTFLEX_WORKERS="1", ACTFLEX_VISER_PORT="0")
