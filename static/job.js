@@ -302,6 +302,10 @@ function renderJob(job) {
     node.className = `prompt-job-status status-${statusClass(job)}`;
   }
   renderReason(job);
+  // What the job was accepted despite (a placement outside its robot's proved envelope).
+  const warnings = job.warnings || [];
+  $("job-warnings").hidden = !warnings.length;
+  fill($("job-warnings"), warnings.map((w) => el("p", { class: "warning" }, `Warning: ${w}`)));
   renderOutcome(job);
   // The API's progress counts the stages of the step under way; an ended job's bar counts the
   // steps it did, not the ones it went past (skipped, failed).

@@ -60,6 +60,12 @@ async def create_job(db: DbDep, settings: SettingsDep, registry: RegistryDep,
                                            'episodic memory on or off (contentSchema: '
                                            'PipelineOptions)',
                          json_schema_extra=form_json_schema(PipelineOptions)),
+                     outside_envelope: Literal["refuse", "accept"] = Form(
+                         "refuse", description='a placement outside the envelope the robot '
+                                               'proved at its dry run: "refuse" (422) or '
+                                               '"accept" (queued, the job carries a warning '
+                                               'in its warnings that names the values and '
+                                               'the envelope)'),
                      who: str | None = Depends(submitter),
                      ) -> JobCreated:
     """Queue a disassembly job for an uploaded exploded-view drawing."""
@@ -67,7 +73,7 @@ async def create_job(db: DbDep, settings: SettingsDep, registry: RegistryDep,
     job = await run_in_threadpool(submit_job, db, settings, registry, data=data, task=task,
                                   robot=robot, scene=scene, placement=placement, models=models,
                                   scene_options=scene_options, pipeline=pipeline,
-                                  submitted_by=who)
+                                  submitted_by=who, outside_envelope=outside_envelope)
     tracing.submitted(job)
     return JobCreated(id=job.id, status=job.status)
 

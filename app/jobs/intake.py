@@ -268,9 +268,10 @@ MAX_TASK_CHARS = 2_000
 def submit_job(db: Database, settings: Settings, registry: Registry, *, data: bytes, task: str,
                robot: str, scene: str, placement: str | None, models: str | None,
                scene_options: str | None = None, pipeline: str | None = None,
-               submitted_by: str | None = None) -> Job:
+               submitted_by: str | None = None, outside_envelope: str = "refuse") -> Job:
     """Validate everything, then store the drawing and the queued job in one transaction
-    (unless the queue is full: QueueFull)."""
+    (unless the queue is full: QueueFull). A placement outside the envelope the robot proved
+    is refused, or with `outside_envelope` "accept" queued with a warning that says so."""
     task = task.strip()
     if not task:
         raise BadInput("task must not be empty")
@@ -286,7 +287,8 @@ def submit_job(db: Database, settings: Settings, registry: Registry, *, data: by
     except NotFound as exc:
         raise BadInput(str(exc)) from exc
     where = parse_form_json(placement, "placement", Placement) or Placement()
-    check_envelope(library.load(robot), scene, where.model_dump())
+    warnings = check_envelope(library.load(robot), scene, where.model_dump(),
+                              accept_outside=outside_envelope == "accept")
     options = parse_form_json(scene_options, "scene_options", SceneOptions)
     check_missing(options, product)
     chosen = parse_models(models, settings, registry)
@@ -295,28 +297,38 @@ def submit_job(db: Database, settings: Settings, registry: Registry, *, data: by
     return q.create_job(db, cad_bytes=data, media_type=media_type, task=task, robot=robot,
                         scene=scene, placement=where.model_dump(), models=chosen,
                         scene_options=as_row(options), pipeline=as_row(layout),
-                        submitted_by=submitted_by, admission=admission(settings))
+                        submitted_by=submitted_by, admission=admission(settings),
+                        warnings=warnings)
 
 
-def check_envelope(template: RobotTemplate, scene: str, placement: dict[str, float]) -> None:
+
+def check_envelope(template: RobotTemplate, scene: str, placement: dict[str, float], *,
+                   accept_outside: bool = False) -> list[str]:
     """Refuse a job the robot did not prove: a product it is not offered or a placement
     outside its envelope (an uploaded robot's are those of its dry run; a template file's
-    those it declares; a template that declares neither is held to none)."""
+    those it declares; a template that declares neither is held to none). With
+    `accept_outside`, a placement outside is not refused: the warning the job then carries."""
     if template.products is not None and scene not in template.products:
         raise BadInput(f"robot {template.name!r} proved its dry run on "
                        f"{', '.join(template.products)}, not on {scene}: choose one of those, "
                        "or upload the robot again with products that include it")
     if template.envelope is None:
-        return
+        return []
     outside = template.envelope.outside(placement)
-    if outside:
-        env = template.envelope
-        raise BadInput(f"the placement is outside the envelope robot {template.name!r} proved "
-                       f"at its dry run: {'; '.join(outside)} (placement offsets in the world "
-                       f"frame, m and rad; the envelope is x {env.x[0]:g}..{env.x[1]:g}, y "
-                       f"{env.y[0]:g}..{env.y[1]:g}, z {env.z[0]:g}..{env.z[1]:g}, yaw "
-                       f"{env.yaw[0]:g}..{env.yaw[1]:g}): choose a placement inside it, or "
-                       "upload the robot again with a wider envelope its dry run passes")
+    if not outside:
+        return []
+    env = template.envelope
+    what = (f"{'; '.join(outside)} (placement offsets in the world frame, m and rad; the "
+            f"envelope is x {env.x[0]:g}..{env.x[1]:g}, y {env.y[0]:g}..{env.y[1]:g}, z "
+            f"{env.z[0]:g}..{env.z[1]:g}, yaw {env.yaw[0]:g}..{env.yaw[1]:g})")
+    if accept_outside:
+        return [f"the placement is outside the envelope robot {template.name!r} proved at its "
+                f"dry run, accepted as asked (outside_envelope=accept): {what}; its dry run "
+                "never picked there, so a step may fail"]
+    raise BadInput(f"the placement is outside the envelope robot {template.name!r} proved at "
+                   f"its dry run: {what}: choose a placement inside it, send "
+                   "outside_envelope=accept to run it anyway with a warning, or upload the "
+                   "robot again with a wider envelope its dry run passes")
 
 
 def admission(settings: Settings) -> q.Admission:
@@ -340,4 +352,4 @@ def rerun_job(db: Database, settings: Settings, registry: Registry, job_id: str,
                         placement=source.placement or {}, models=chosen,
                         scene_options=source.scene_options, pipeline=source.pipeline,
                         origin={"rerun_of": job_id}, submitted_by=submitted_by,
-                        admission=admission(settings))
+                        admission=admission(settings), warnings=source.warnings)

@@ -30,10 +30,12 @@ class Admission(NamedTuple):
 def create_job(db: Database, *, cad_bytes: bytes, media_type: str, task: str, robot: str,
                scene: str, placement: dict, models: dict, origin: dict | None = None,
                scene_options: dict | None = None, pipeline: dict | None = None,
-               submitted_by: str | None = None, admission: Admission | None = None) -> Job:
+               submitted_by: str | None = None, admission: Admission | None = None,
+               warnings: list[str] | None = None) -> Job:
     """Store the drawing and a queued job in one transaction; `origin` (e.g. the job it
-    re-runs) goes into the job.queued event. With `admission`, a full queue raises QueueFull
-    (counted in the same write transaction, so concurrent submissions cannot overshoot)."""
+    re-runs) goes into the job.queued event, `warnings` (what it was accepted despite) into
+    the job and that event. With `admission`, a full queue raises QueueFull (counted in the
+    same write transaction, so concurrent submissions cannot overshoot)."""
     with db.write() as s:
         now = clock(s)
         if admission is not None:
@@ -41,10 +43,12 @@ def create_job(db: Database, *, cad_bytes: bytes, media_type: str, task: str, ro
         sha = put_blob(s, cad_bytes, media_type)
         job = Job(id=uuid.uuid4().hex, task=task, robot=robot, scene=scene, placement=placement,
                   scene_options=scene_options, models=models, pipeline=pipeline,
-                  cad_sha256=sha, created_at=now, updated_at=now, submitted_by=submitted_by)
+                  cad_sha256=sha, created_at=now, updated_at=now, submitted_by=submitted_by,
+                  warnings=warnings or None)
         s.add(job)
         s.flush()
-        add_event(s, job.id, "job.queued", {"status": "queued", **(origin or {})})
+        add_event(s, job.id, "job.queued", {"status": "queued", **(origin or {}),
+                                            **({"warnings": warnings} if warnings else {})})
     return job
 
 

@@ -50,6 +50,9 @@ class JobBase(SQLModel):
     attempts: int = 0  # how many times a worker has claimed it
     sim_time: float = 0.0
     submitted_by: str | None = Field(default=None, index=True)  # API key name; None when open
+    # What the job was accepted despite, in words: a placement outside the envelope its robot
+    # proved, submitted with outside_envelope=accept. None: nothing.
+    warnings: list | None = _json()
 
 
 class Job(JobBase, table=True):

@@ -201,10 +201,10 @@ def test_a_job_outside_the_envelope_its_robot_proved_is_refused(server):
         assert listed["panda"]["envelope"] is None  # a built-in template is held to none
         cad = c.get("/api/scenes/SB/cad").content
 
-        def submit(scene: str, placement: dict) -> object:
+        def submit(scene: str, placement: dict, **insist: str) -> object:
             return c.post("/api/jobs", data={"task": "Disassemble the battery pack",
                                              "robot": "iiwa_narrow", "scene": scene,
-                                             "placement": json.dumps(placement)},
+                                             "placement": json.dumps(placement), **insist},
                           files={"cad_image": ("sb.png", cad, "image/png")})
 
         high = submit("SB", {"x": 0.0, "y": 0.0, "z": 0.1})
@@ -217,3 +217,16 @@ def test_a_job_outside_the_envelope_its_robot_proved_is_refused(server):
         inside = submit("SB", {"x": 0.05, "y": -0.05, "z": 0.03})
         assert inside.status_code == 202, inside.text
         c.post(f"/api/jobs/{inside.json()['id']}/cancel")
+        # A request that insists is queued, and the job carries a warning saying what and
+        # where; a product the robot never proved stays refused, insisting or not.
+        insisted = submit("SB", {"x": 0.0, "y": 0.0, "z": 0.1}, outside_envelope="accept")
+        assert insisted.status_code == 202, insisted.text
+        job_id = insisted.json()["id"]
+        c.post(f"/api/jobs/{job_id}/cancel")
+        [warning] = c.get(f"/api/jobs/{job_id}").json()["warnings"]
+        assert "outside the envelope robot 'iiwa_narrow' proved" in warning
+        assert "z = 0.1 is outside 0..0.03" in warning and "z 0..0.03, yaw 0..0" in warning
+        assert "outside_envelope=accept" in warning and "world frame" in warning
+        assert c.get(f"/api/jobs/{inside.json()['id']}").json()["warnings"] is None
+        assert submit("FB", {}, outside_envelope="accept").status_code == 422
+        assert submit("SB", {"z": 0.1}, outside_envelope="maybe").status_code == 422
