@@ -70,7 +70,7 @@ def submit(args: argparse.Namespace) -> None:
     if not drawing.is_file():
         raise SystemExit(f"actflex: no drawing at {drawing}")
     form = {"task": args.task, "robot": args.robot, "scene": args.scene}
-    for field in ("placement", "models", "pipeline", "scene_options"):
+    for field in ("placement", "models", "pipeline", "scene_options", "outside_envelope"):
         if getattr(args, field):
             form[field] = getattr(args, field)
     with connect() as client:
@@ -245,6 +245,9 @@ def add_client_commands(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--models", help='JSON {module: model id}')
     s.add_argument("--pipeline", help="JSON job layout")
     s.add_argument("--scene-options", dest="scene_options", help="JSON scene options")
+    s.add_argument("--outside-envelope", dest="outside_envelope", choices=("refuse", "accept"),
+                   help="a placement outside the robot's proved envelope: refused (the "
+                        "server's default) or accepted with a warning")
     s.add_argument("--watch", action="store_true", help="follow the job until it ends")
     s.set_defaults(func=submit)
     j = sub.add_parser("jobs", help="the newest jobs on the server")

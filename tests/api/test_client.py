@@ -1,5 +1,5 @@
 """The terminal client against a real server: submit and watch a job, list it, read its
-trace, answer a question, stop a job, and a refusal said in words."""
+trace, answer a question, stop a job, and a refusal said in words; and the form it sends."""
 
 from __future__ import annotations
 
@@ -100,3 +100,32 @@ def test_watch_resumes_a_broken_stream_from_the_last_event():
     with httpx.Client(transport=httpx.MockTransport(stream), base_url="http://test") as c:
         got = [e["seq"] for e in terminal.events(c, "j1")]
     assert got == [1, 2, 3] and seen_from == ["0", "2"]
+
+
+def test_submit_passes_outside_envelope_on(monkeypatch, tmp_path, capsys):
+    """`--outside-envelope accept` goes into the job's form as the field the API reads."""
+    import argparse
+
+    import httpx
+
+    from app import client
+
+    sent: list[bytes] = []
+
+    def answer(request: httpx.Request) -> httpx.Response:
+        sent.append(request.read())
+        return httpx.Response(202, json={"id": "j1", "status": "queued"})
+
+    monkeypatch.setattr(client, "connect", lambda: httpx.Client(
+        base_url="http://actflex.test", transport=httpx.MockTransport(answer)))
+    parser = argparse.ArgumentParser()
+    client.add_client_commands(parser.add_subparsers())
+    drawing = tmp_path / "sb.png"
+    drawing.write_bytes(b"png")
+    for extra in ([], ["--outside-envelope", "accept"]):
+        args = parser.parse_args(["submit", str(drawing), "--task", TASK, *extra])
+        args.func(args)
+    plain, insisting = sent
+    assert b'name="outside_envelope"' not in plain
+    assert b'name="outside_envelope"\r\n\r\naccept' in insisting
+    assert capsys.readouterr().out.split() == ["j1", "j1"]
