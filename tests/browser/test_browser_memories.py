@@ -6,8 +6,7 @@ from __future__ import annotations
 import re
 
 import pytest
-import test_browser
-from test_browser import ARTIFACTS, NARROW, WIDE, WIDEST
+from browser_kit import ARTIFACTS, NARROW, WIDE, WIDEST
 
 from app.store import keys
 from app.store import memory as store
@@ -16,7 +15,6 @@ from app.store.db import open_database
 
 SB = ["blue lid", "gray case", "green cell"]
 # The browser and its pages as the monitor's own tests have them (Debian's chromium).
-browser, page, pytestmark = test_browser.browser, test_browser.page, test_browser.pytestmark
 
 
 @pytest.fixture(scope="module")

@@ -12,8 +12,8 @@ import re
 import time
 
 import pytest
+from browser_kit import ARTIFACTS, WIDEST, submit_api
 from support import wait_for_job
-from test_browser import ARTIFACTS, CHROMIUM_ARGS, WIDEST, browser, submit_api  # noqa: F401
 
 WIDTHS = (420, 1280, 1920)
 SHOTS = ARTIFACTS / "monitor"
@@ -68,7 +68,7 @@ def page_sim_time(page) -> float:
     return float(re.match(r"([\d.]+)", page.text_content("#job-sim-time")).group(1))
 
 
-def test_one_story_on_every_surface(server, browser):  # noqa: F811
+def test_one_story_on_every_surface(server, browser):
     page, errors = _watched_page(browser)
     with server.client() as c:
         drawing = c.get("/api/scenes/SB/cad").content
@@ -176,7 +176,7 @@ def wait_for_motion(c, job_id: str, last: dict, timeout: float = 30.0) -> float:
     raise AssertionError(f"the arm did not move in {timeout} s after the answer")
 
 
-def test_a_stop_then_a_cancel_read_as_what_they_are(server, browser):  # noqa: F811
+def test_a_stop_then_a_cancel_read_as_what_they_are(server, browser):
     page, errors = _watched_page(browser)
     with server.client() as c:
         job_id = submit_api(c, c.get("/api/scenes/SB/cad").content, scene="SB", robot="panda")
