@@ -24,7 +24,9 @@ async function refreshPrompts(job, data) {
   job.promptSig = sig;
   $("prompts").hidden = open.length === 0;
   if (open.length) $("prompt-note").hidden = true;  // a new question replaces the old answer
-  $("prompts").replaceChildren(...open.map((p) => promptBanner(job, p, data)));
+  // The job as last drawn, not as it was when this fetch began: the badge may have moved on
+  // (paused by the question) while the prompts were on their way.
+  $("prompts").replaceChildren(...open.map((p) => promptBanner(job, p, job.data || data)));
 }
 
 // What happens after each answer, said at once (the banner goes when the job moves on).

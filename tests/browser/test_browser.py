@@ -56,7 +56,9 @@ def test_a_job_submitted_from_the_form_succeeds_on_the_page(server, page):
     trace_row = page.request.get(f"{server.url}/api/traces/{call_id}").json()
     assert trace_row["module"] == "goal" and trace_row["prompt"] in body.text_content()
 
-    # The 3D view is embedded for this job; wait until it has drawn the job's frames.
+    # The 3D view is embedded for this job; wait until it has drawn the job's frames (in
+    # sight: the opened trace pushes it down, and the browser holds an unseen iframe back).
+    page.locator("#viewer").scroll_into_view_if_needed()
     viewer = page.frame_locator("#viewer")
     viewer.get_by_text(f"Job {job_id[:8]}").first.wait_for(timeout=60_000)
     viewer.get_by_text(FRAME_STATUS).first.wait_for(timeout=60_000)
