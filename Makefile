@@ -58,9 +58,13 @@ postgres:
 		$(SUDO) apt-get update -qq && \
 		DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq postgresql >/dev/null; }
 
+# Two processes (pytest-xdist), each test file kept on one: most tests wait on servers and
+# jobs, so two cores run the suite in about half the time. TEST_WORKERS=0 runs it in one.
+TEST_WORKERS ?= 2
+
 test: $(STAMP) browser ocr postgres
 	ACTFLEX_REQUIRE_BROWSER=1 ACTFLEX_REQUIRE_OCR=1 ACTFLEX_REQUIRE_POSTGRES=1 \
-		$(BIN)/python -m pytest
+		$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
