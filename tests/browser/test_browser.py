@@ -13,7 +13,11 @@ from browser_kit import (
     LOCAL_HOSTS,
     NARROW,
     WIDE,
+    browser,
     open_job,
+    page,
+    pytestmark,
+    server,
     submit_api,
 )
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import re
 
 import pytest
-from browser_kit import ARTIFACTS, NARROW, WIDE, WIDEST
+from browser_kit import ARTIFACTS, NARROW, WIDE, WIDEST, browser, page, pytestmark
 
 from app.store import keys
 from app.store import memory as store

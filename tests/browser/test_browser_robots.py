@@ -13,6 +13,10 @@ from browser_kit import (
     NARROW,
     WIDE,
     WIDEST,
+    browser,
+    page,
+    pytestmark,
+    server,
 )
 
 

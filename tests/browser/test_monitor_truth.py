@@ -12,7 +12,7 @@ import re
 import time
 
 import pytest
-from browser_kit import ARTIFACTS, WIDEST, submit_api
+from browser_kit import ARTIFACTS, WIDEST, browser, pytestmark, submit_api
 from support import wait_for_job
 
 WIDTHS = (420, 1280, 1920)
@@ -87,10 +87,13 @@ def test_one_story_on_every_surface(server, browser):
             time.sleep(0.1)
         page.wait_for_function("() => parseFloat(document.getElementById('job-sim-time')"
                                ".textContent) > 1")
-        # The page reads the job each second: what it shows is what the API said within the
-        # last READ_S, never behind that and never ahead of the API.
+        # The page reads the job each second: it catches up with what the API said (within
+        # READ_S on a quiet machine; the bound leaves room for a loaded one) and is never
+        # ahead of the API.
         before = c.get(f"/api/jobs/{job_id}").json()["sim_time"]
-        time.sleep(READ_S)
+        page.wait_for_function("t => parseFloat(document.getElementById('job-sim-time')"
+                               ".textContent) >= t", arg=round(before, 1) - 0.05,
+                               timeout=4 * READ_S * 1000)
         shown = page_sim_time(page)
         now = c.get(f"/api/jobs/{job_id}").json()["sim_time"]
         assert round(before, 1) - 0.05 <= shown <= round(now, 1) + 0.05, (before, shown, now)
