@@ -212,6 +212,7 @@ def draw_solids(img, solid_list, project, view, look, style) -> dict[int, list]:
     order = sorted(range(len(solid_list)),
                    key=lambda i: -project((solid_list[i]["lo"] + solid_list[i]["hi"]) / 2)[0, 2])
     where = {}
+    style["ids"] = np.zeros(img.shape[:2], np.int32)  # which solid each pixel shows (1-based)
     for i in order:
         s = solid_list[i]
         rgb = COLOR_RGB[s["colour"]]
@@ -226,6 +227,7 @@ def draw_solids(img, solid_list, project, view, look, style) -> dict[int, list]:
             pts_all.append(pts)
             fill = shade(rgb, normal, light, look)
             cv2.fillPoly(img, [pts], fill, cv2.LINE_AA)
+            cv2.fillPoly(style["ids"], [pts], i + 1)
             if s["kind"] == "box" or face[2]:
                 cv2.polylines(img, [pts], True, style["line"], style["weight"], cv2.LINE_AA)
         if s["kind"] == "cyl" and pts_all:
@@ -265,7 +267,15 @@ def items(layers: list[dict]) -> list[tuple[int, dict]]:
     return list(enumerate(reversed(layers), start=1))
 
 
-def annotate(rng, img, layers, solid_list, where, mode, ink, look) -> np.ndarray:
+def visible_point(ids: np.ndarray, members: list[int]) -> np.ndarray:
+    """The pixel deepest inside what can be seen of one of the parts (a leader ends there)."""
+    seen = np.isin(ids, [m + 1 for m in members]).astype(np.uint8)
+    dist = cv2.distanceTransform(np.pad(seen, 1), cv2.DIST_L2, 3)[1:-1, 1:-1]
+    y, x = np.unravel_index(int(np.argmax(dist)), dist.shape)
+    return np.array([x, y])
+
+
+def annotate(rng, img, layers, solid_list, where, mode, ink, look, ids) -> np.ndarray:
     """Balloons with a parts list, or name labels, with leaders to each part."""
     if mode == "none":
         return img
@@ -279,8 +289,7 @@ def annotate(rng, img, layers, solid_list, where, mode, ink, look) -> np.ndarray
     for number, layer in items(layers):
         index = len(layers) - number
         members = [i for i, s in enumerate(solid_list) if s["layer"] == index]
-        target = where[max(members, key=lambda i: where[i][:, 1].mean())]
-        tip = target.mean(axis=0).astype(int)
+        tip = visible_point(ids, members)
         on_left = tip[0] < (left + right) / 2 if rng.random() < 0.8 else rng.random() < 0.5
         x = max(size * 2, left - size * 5) if on_left else min(right + size * 3, w - size * 9)
         y = int(np.clip(tip[1] + rng.randint(-size, size), size * 2, h - size * 2))
@@ -378,7 +387,7 @@ def sheet(rng: random.Random) -> tuple[np.ndarray, dict]:
              "line": line, "weight": rng.choice([1, 2, 2, 3]) if look != "flat" else 3,
              "light": light / np.linalg.norm(light)}
     where = draw_solids(img, solid_list, project, view, look, style)
-    img = annotate(rng, img, layers, solid_list, where, mode, ink, look)
+    img = annotate(rng, img, layers, solid_list, where, mode, ink, look, style["ids"])
     pil = Image.fromarray(img)
     ImageDraw.Draw(pil).text((w // 2, h // 25 + 10), f"{title} - EXPLODED VIEW", fill=ink,
                              font=font(rng, max(18, h // 30)), anchor="mm")
