@@ -304,6 +304,8 @@ def annotate(rng, img, layers, solid_list, where, mode, ink, look, ids) -> np.nd
             if layer["copies"] > 1 and rng.random() < 0.5:
                 text += f" ({layer['copies']}x)"
             box = pen.textbbox((x, y), text, font=face, anchor="rm" if on_left else "lm")
+            shift = max(0, 6 - box[0]) - max(0, box[2] - (w - 6))  # the whole label on the page
+            x, box = x + shift, (box[0] + shift, box[1], box[2] + shift, box[3])
             pen.line([(box[2] + 3 if on_left else box[0] - 3, y), tuple(tip)], fill=ink, width=1)
             pen.text((x, y), text, fill=ink, font=face, anchor="rm" if on_left else "lm")
         pen.ellipse([tip[0] - 3, tip[1] - 3, tip[0] + 3, tip[1] + 3], fill=ink)
@@ -343,9 +345,8 @@ def photographed(rng: random.Random, img: np.ndarray) -> np.ndarray:
     desk = np.array([rng.randint(60, 140), rng.randint(45, 110), rng.randint(30, 90)], np.uint8)
     canvas_w, canvas_h = w + 2 * pad, h + 2 * pad
     src = np.float32([[0, 0], [w, 0], [w, h], [0, h]])
-    jitter = lambda: rng.uniform(-0.6, 0.6) * pad  # noqa: E731
-    dst = np.float32([[pad + jitter(), pad + jitter()], [w + pad + jitter(), pad + jitter()],
-                      [w + pad + jitter(), h + pad + jitter()], [pad + jitter(), h + pad + jitter()]])
+    dst = np.float32([[x + rng.uniform(-0.6, 0.6) * pad, y + rng.uniform(-0.6, 0.6) * pad]
+                      for x, y in src + pad])
     warp = cv2.getPerspectiveTransform(src, dst)
     out = cv2.warpPerspective(img, warp, (canvas_w, canvas_h), borderMode=cv2.BORDER_CONSTANT,
                               borderValue=tuple(int(c) for c in desk))
