@@ -136,10 +136,12 @@ def find_parts(rgb: np.ndarray) -> Found:
             x, y, bw, bh, _ = stats[i]
             region = labels[y:y + bh, x:x + bw] == i
             sub = region & (mask[y:y + bh, x:x + bw] > 0)
-            if sub.sum() >= min_area and _is_solid(sub):
+            if sub.sum() < min_area:
+                continue
+            ox, oy = int(x) + fx0, int(y) + fy0
+            for kept in _solid_pieces(sub, region, min_area):
                 # Describe the unopened pixels of the part: thin side faces count too.
-                part = region & (raw[y:y + bh, x:x + bw] > 0)
-                ox, oy = int(x) + fx0, int(y) + fy0
+                part = kept & (raw[y:y + bh, x:x + bw] > 0)
                 # Line art draws every face paper-white: no bright top tells copies apart.
                 pieces = [part] if line_art else _instances(val_all[oy:oy + bh, ox:ox + bw],
                                                             part, min_area)
@@ -198,6 +200,37 @@ def _drop_outline_remnants(found: list[tuple[int, int, int, np.ndarray]], shape:
                 continue
         kept.append((fam, x, y, m))
     return kept
+
+
+def _solid_pieces(sub: np.ndarray, region: np.ndarray, min_area: int) -> list[np.ndarray]:
+    """The part-shaped pieces of one joined region: the region itself when it is solid, else
+    what is thick in it. A part half hidden behind a nearer one shows an L or a sliver (not
+    convex, but thick along its arms), and a thick part may touch outlines that merged into
+    a strip (a black antenna against a black-outlined cover): opening the region with a
+    part-thick disc peels those off and leaves the parts."""
+    if _is_solid(sub):
+        return [region]
+    size = 2 * int(MIN_HALF_THICKNESS) + 1
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+    thick = cv2.morphologyEx(sub.astype(np.uint8), cv2.MORPH_OPEN, disc)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(thick, connectivity=8)
+    kept = np.zeros(sub.shape, bool)
+    for i in np.nonzero(stats[1:, cv2.CC_STAT_AREA] >= min_area)[0] + 1:
+        piece = labels == i
+        if _is_solid(piece) or _thick_throughout(piece):
+            kept |= piece
+    if not kept.any():
+        return []
+    # The disc cuts an occluded part's L at its corner: its arms are still one part.
+    return [(cv2.dilate(kept.astype(np.uint8), disc) > 0) & region]
+
+
+def _thick_throughout(mask: np.ndarray) -> bool:
+    """Whether a region is part-thick all along its middle line (an occluded part's arms),
+    where strokes, rings of outline and text are thin somewhere along most of theirs."""
+    dist = cv2.distanceTransform(np.pad(mask.astype(np.uint8), 1), cv2.DIST_L2, 3)
+    ridge = (dist > 0) & (dist >= cv2.dilate(dist, np.ones((3, 3), np.uint8)))
+    return bool(ridge.any()) and float(np.median(dist[ridge])) >= MIN_HALF_THICKNESS + 1
 
 
 def _is_solid(mask: np.ndarray) -> bool:
