@@ -6,6 +6,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from app.llm.symbolic.drawing import ocr
 from app.llm.symbolic.drawing.glyphs import ink_dark
 from app.llm.symbolic.drawing.parts import Blob
 
@@ -50,6 +51,19 @@ def is_annotation(blob: Blob, gray: np.ndarray, paper: str = "white") -> bool:
     if glyphs == 0:
         return False
     return round_ or blob.area >= 0.95 * (x1 - x0) * (y1 - y0)
+
+
+def reads_as_words(blob: Blob, gray: np.ndarray) -> bool:
+    """Whether a low, wide region is a word that blur thickened into one solid piece (a label
+    on a photographed page): Tesseract reads a word of three letters or more in it, where a
+    plate seen edge-on gives no letters. Only line-high regions are read (speed)."""
+    x0, y0, x1, y1 = blob.bbox
+    h, w = y1 - y0, x1 - x0
+    if h > min(48, 0.06 * gray.shape[0]) or w < 2 * h or blob.area > 0.01 * gray.size:
+        return False
+    line = ocr.read_lines(gray, [ocr.TextLine((x0, y0, x1, y1))])[0]
+    words = [t for t in line.text.split() if sum(c.isalpha() for c in t) >= 3]
+    return bool(words) and line.conf >= 50
 
 
 def is_shadow(blob: Blob, gray: np.ndarray) -> bool:

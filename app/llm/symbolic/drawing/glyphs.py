@@ -10,6 +10,7 @@ from app.llm.symbolic.drawing import ocr
 
 MAX_LINES = 48  # more text than this is not a drawing's labels (a page of prose): read none
 STRONG = 110  # grey below which a pixel is surely ink
+SURE_STEP = 90  # grey levels below the paper around it at which a pixel is surely ink
 SOFT = 170  # grey below which a pixel touching ink is ink too (antialiased strokes)
 
 
@@ -25,7 +26,10 @@ def _ink(gray: np.ndarray, occupied: np.ndarray) -> tuple[int, np.ndarray, np.nd
     middle = np.minimum(SOFT, (paper + inkiest) // 2)
     soft = ((gray < middle) & (paper - inkiest > 60) & ~occupied).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(soft, connectivity=8)
-    strong = np.bincount(labels[(gray < STRONG) & (soft > 0)], minlength=n) > 0
+    # Surely ink: dark, or far darker than the paper next to it (a photographed page's small
+    # letters, blurred to mid grey, are still a hundred levels below their paper).
+    sure = (gray < STRONG) | (paper - gray.astype(np.int16) >= SURE_STEP)
+    strong = np.bincount(labels[sure & (soft > 0)], minlength=n) > 0
     strong[0] = False
     return n, np.where(strong[labels], labels, 0), np.where(strong[:, None], stats, 0)
 

@@ -19,6 +19,7 @@ from app.llm.symbolic.drawing.annotations import (
     drop_tables,
     is_annotation,
     is_shadow,
+    reads_as_words,
     ruled_tables,
 )
 from app.llm.symbolic.drawing.glyphs import ink_dark
@@ -155,6 +156,9 @@ def find_parts(rgb: np.ndarray) -> Found:
     lettering = ink_dark(gray)  # annotations are found as dark ink on light paper
     kept = [b for b in blobs if not is_annotation(b, lettering, paper)
             and not is_shadow(b, gray)]
+    # OCR reads the unfiltered pixels: the median filter rounds small letters away.
+    unfiltered = ink_dark(cv2.cvtColor(np.ascontiguousarray(source), cv2.COLOR_RGB2GRAY))
+    kept = [b for b in kept if not reads_as_words(b, unfiltered)]
     blobs = drop_frames(drop_tables(kept, paper), paper)
     inked = int(ink.sum())
     return Found(blobs, noise, inked / float(h * w), solid_px / max(1.0, float(inked)))
