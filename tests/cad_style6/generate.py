@@ -286,6 +286,7 @@ def annotate(rng, img, layers, solid_list, where, mode, ink, look, ids) -> np.nd
     face = font(rng, size)
     xs = np.concatenate(list(where.values()))[:, 0]
     left, right = int(xs.min()), int(xs.max())
+    taken: dict[bool, list[int]] = {True: [], False: []}  # label rows used, left and right
     for number, layer in items(layers):
         index = len(layers) - number
         members = [i for i, s in enumerate(solid_list) if s["layer"] == index]
@@ -293,6 +294,9 @@ def annotate(rng, img, layers, solid_list, where, mode, ink, look, ids) -> np.nd
         on_left = tip[0] < (left + right) / 2 if rng.random() < 0.8 else rng.random() < 0.5
         x = max(size * 2, left - size * 5) if on_left else min(right + size * 3, w - size * 9)
         y = int(np.clip(tip[1] + rng.randint(-size, size), size * 2, h - size * 2))
+        while any(abs(y - other) < 2.2 * size for other in taken[on_left]):  # no overprint
+            y += int(2.2 * size) if y < h - 4 * size else -int(6 * size)
+        taken[on_left].append(y)
         if mode == "list":
             r = int(size * 0.9)
             pen.line([(x, y), tuple(tip)], fill=ink, width=1)
