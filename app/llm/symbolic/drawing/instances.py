@@ -47,7 +47,9 @@ def split_instances(val: np.ndarray, region: np.ndarray, top_tone: float) -> lis
     bright = max(tones.values())
     tops = [i for i in keep if tones[i] >= TOP_RATIO * bright]
     sides = [i for i in keep if i not in tops and tones[i] >= 0.35 * bright]
-    if len(tops) < 2:
+    if len(tops) < 2 or not sides:
+        # Without a darker face the drawing is not shaded (flat fills): a bright piece is any
+        # face of a box, not the top of one. Flat copies are told by their congruent faces.
         return [region]
     # Distance from every piece, to measure gaps (stroke widths) and shared borders.
     dist = {i: cv2.distanceTransform((labels != i).astype(np.uint8), cv2.DIST_L2, 3)
