@@ -243,6 +243,10 @@ def _singular(word: str) -> str:
         longer = [k for k in known if k.startswith(word) and len(k) <= len(word) + 3]
         if len(longer) == 1:
             return longer[0]
+    if len(word) == 3 and word.isalpha():  # a short word's last letter lost: 'cas'
+        longer = [k for k in known if k.startswith(word) and len(k) == 4]
+        if len(longer) == 1:
+            return longer[0]
     return ""
 
 
