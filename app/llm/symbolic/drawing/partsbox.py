@@ -64,12 +64,21 @@ def _thumb_colour(rgb: np.ndarray, area: Box) -> str | None:
     contours, _ = cv2.findContours(closed, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     if not contours:
         return None
+    # A thumbnail lies inside its area; what runs into the area's edge is the box's frame or
+    # the page beyond it (the area's top is a guess from the counts' spacing).
+    inner = [c for c in contours if _clear_of_edges(cv2.boundingRect(c), differs.shape)]
     shape = np.zeros(differs.shape, np.uint8)
-    cv2.drawContours(shape, [max(contours, key=cv2.contourArea)], -1, 1, cv2.FILLED)
+    cv2.drawContours(shape, [max(inner or contours, key=cv2.contourArea)], -1, 1, cv2.FILLED)
     shape &= differs  # the box's fill seen through a frame or between blades is not the part
     if shape.sum() < 30:
         return None
     return describe(crop, shape > 0, (0, 0)).color
+
+
+def _clear_of_edges(rect: tuple[int, int, int, int], shape: tuple[int, ...]) -> bool:
+    """Whether a bounding rectangle (x, y, w, h) touches no edge of an image of `shape`."""
+    x, y, w, h = rect
+    return x > 0 and y > 0 and x + w < shape[1] and y + h < shape[0]
 
 
 def _read(rgb: np.ndarray, row: list[tuple[Box, int]], top: int | None
