@@ -22,6 +22,7 @@ import numpy as np
 from app.llm.symbolic.drawing.copies import copy_groups
 
 TOP_RATIO = 0.87  # a piece this bright relative to the brightest is a top face
+TOP_SPREAD = 8.0  # grey levels: and within this of the brightest (copies' tops are alike)
 MIN_PIECE = 0.015  # of the region's pixels: smaller pieces are specks between strokes
 THIN_STROKE = 0.55  # a separating stroke under this fraction of the outline width is a leader
 MAX_GAP = 7.0  # px: pieces farther apart than this do not touch across a stroke
@@ -45,7 +46,9 @@ def split_instances(val: np.ndarray, region: np.ndarray, top_tone: float) -> lis
     where = {i: np.nonzero(labels == i) for i in keep}  # each piece's pixels, found once
     tones = {i: float(np.median(val[where[i]])) for i in keep}
     bright = max(tones.values())
-    tops = [i for i in keep if tones[i] >= TOP_RATIO * bright]
+    # Copies stand in the same light: their tops share one tone, where a box's own faces
+    # (a top and a front lit almost alike) differ by more than a few grey levels.
+    tops = [i for i in keep if tones[i] >= max(TOP_RATIO * bright, bright - TOP_SPREAD)]
     sides = [i for i in keep if i not in tops and tones[i] >= 0.35 * bright]
     if len(tops) < 2 or not sides:
         # Without a darker face the drawing is not shaded (flat fills): a bright piece is any

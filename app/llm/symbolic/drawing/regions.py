@@ -26,6 +26,7 @@ from app.llm.symbolic.drawing.glyphs import ink_dark
 from app.llm.symbolic.drawing.instances import split_instances
 from app.llm.symbolic.drawing.page import estimate_background
 from app.llm.symbolic.drawing.parts import Found, brightest_face, describe, max_channel
+from app.llm.symbolic.drawing.tints import split_by_tint
 from app.vision.colors import name_of_rgb
 
 LINE_KERNEL = 5  # px: the opening that removes outlines, guide lines and text strokes
@@ -140,14 +141,15 @@ def find_parts(rgb: np.ndarray) -> Found:
             if sub.sum() < min_area:
                 continue
             ox, oy = int(x) + fx0, int(y) + fy0
+            crop = (slice(oy, oy + bh), slice(ox, ox + bw))
             for kept in _solid_pieces(sub, region, min_area):
                 # Describe the unopened pixels of the part: thin side faces count too.
                 part = kept & (raw[y:y + bh, x:x + bw] > 0)
-                # Line art draws every face paper-white: no bright top tells copies apart.
-                pieces = [part] if line_art else _instances(val_all[oy:oy + bh, ox:ox + bw],
-                                                            part, min_area)
-                for piece in pieces:
-                    found.append((int(fam), ox, oy, piece))
+                tinted = split_by_tint(rgb[crop], part, min_area) or [part]
+                for one in tinted:
+                    # Line art draws every face paper-white: no bright top tells copies apart.
+                    pieces = [one] if line_art else _instances(val_all[crop], one, min_area)
+                    found.extend((int(fam), ox, oy, piece) for piece in pieces)
     found = _drop_outline_remnants(found, (h, w), k + 2)
     blobs = [describe(rgb[y:y + m.shape[0], x:x + m.shape[1]], m, (x, y)) for _, x, y, m in found]
     # Outlines are all line art has: the median filter would break its thin ones into dashes.
