@@ -40,6 +40,7 @@ MIN_HALF_THICKNESS = 4.0  # px: a part holds an 8-px disc somewhere; strokes of 
 # Foreground: difference from the background above this (grey levels). High enough to ignore
 # compression halos around text; faint faces (white on white) come back by hole filling.
 FG_THRESHOLD = 24.0
+CLEAN_PAPER = 1.5  # grey levels of paper noise under which a page is a render, not a photo
 LINE_ART_SOLID = 0.25  # ink that keeps less than this under the opening is outlines only
 
 
@@ -117,7 +118,9 @@ def find_parts(rgb: np.ndarray) -> Found:
     filled_ink = cv2.morphologyEx(ink.astype(np.uint8), cv2.MORPH_OPEN, open_k)
     line_art = filled_ink.sum() < LINE_ART_SOLID * max(1, int(ink.sum()))
     fg = _fill_large_holes(ink, diff, min_area, k, stroke_half_width(ink))
-    for x0, y0, x1, y1 in ruled_tables(rgb):  # a parts list drawn against a part
+    # A parts list drawn against a part. A clean page is searched as drawn (the median filter
+    # wipes out one-pixel rules), a noisy one (a photo) filtered, which keeps its rules whole.
+    for x0, y0, x1, y1 in ruled_tables(source if noise < CLEAN_PAPER else rgb):
         fg[y0:y1, x0:x1] = False
     family = colour_families(rgb)
     val_all = max_channel(rgb)
