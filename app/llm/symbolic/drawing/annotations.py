@@ -10,6 +10,8 @@ from app.llm.symbolic.drawing import ocr
 from app.llm.symbolic.drawing.glyphs import ink_dark
 from app.llm.symbolic.drawing.parts import Blob
 
+MAX_TABLE = 0.3  # of the sheet: a larger ruled grid is grid paper, not a parts list
+
 
 def is_annotation(blob: Blob, gray: np.ndarray, paper: str = "white") -> bool:
     """Callout balloons (round, a number inside), parts-list cells (upright rectangles with text
@@ -168,7 +170,8 @@ def ruled_tables(rgb: np.ndarray) -> list[tuple[int, int, int, int]]:
         box = (int(x), int(y), int(x + w), int(y + h))
         if _runs(rows) >= 4 and _runs(cols) >= 2 and _paper_inside(gray, box):
             out.append(box)
-    return out
+    # Grid paper rules the whole sheet: a parts list is a block beside the figure.
+    return [b for b in out if (b[2] - b[0]) * (b[3] - b[1]) <= MAX_TABLE * gray.size]
 
 
 def _paper_inside(gray: np.ndarray, box: tuple[int, int, int, int]) -> bool:

@@ -75,8 +75,18 @@ def text_lines(gray: np.ndarray, occupied: np.ndarray) -> tuple[list[ocr.TextLin
     for ln in lines:
         x0, y0, x1, y1 = ln.box
         keep[max(0, y0 - 2):y1 + 2, max(0, x0 - 2):x1 + 2] = True
-    keep &= ~np.isin(labels, junk_ids)
+    keep &= ~np.isin(labels, junk_ids) & ~_rules(labels > 0, median_h)
     return (lines if len(lines) <= MAX_LINES else []), keep
+
+
+def _rules(ink: np.ndarray, median_h: float) -> np.ndarray:
+    """Straight runs of ink longer than any letter (a table's rules), wherever they break into
+    pieces the size of a glyph: beside a quantity, a cell's rule reads as a '1' ('14')."""
+    dark = ink.astype(np.uint8)
+    tall, wide = int(2.2 * median_h) + 1, int(4 * median_h) + 1
+    runs = cv2.morphologyEx(dark, cv2.MORPH_OPEN, np.ones((tall, 1), np.uint8)) | \
+        cv2.morphologyEx(dark, cv2.MORPH_OPEN, np.ones((1, wide), np.uint8))
+    return cv2.dilate(runs, np.ones((3, 3), np.uint8)) > 0
 
 
 def ink_dark(gray: np.ndarray) -> np.ndarray:

@@ -193,12 +193,14 @@ def _rows(lines: list[ocr.TextLine]) -> list[_Text]:
             i = group[i]
         return i
 
+    level = [[j for j, b in enumerate(lines) if j != i and _level(a.box, b.box)]
+             for i, a in enumerate(lines)]
     for i, a in enumerate(lines):
-        for j in range(i + 1, len(lines)):
+        for j in level[i]:
             b = lines[j]
             h = min(a.box[3] - a.box[1], b.box[3] - b.box[1])
             gap = max(b.box[0] - a.box[2], a.box[0] - b.box[2])
-            if abs(_mid(a.box) - _mid(b.box)) < 0.5 * h and gap < 14 * h:
+            if j > i and (gap < 14 * h or _columns(lines, level, i, j)):
                 group[root(j)] = root(i)
     rows: dict[int, list[ocr.TextLine]] = {}
     for i, ln in enumerate(lines):
@@ -209,6 +211,26 @@ def _rows(lines: list[ocr.TextLine]) -> list[_Text]:
                max(r.box[2] for r in row), max(r.box[3] for r in row))
         out.append(_Text(box, " ".join(r.text for r in row)))
     return out
+
+
+def _level(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
+    """Whether two text boxes stand on one baseline."""
+    h = min(a[3] - a[1], b[3] - b[1])
+    return abs(_mid(a) - _mid(b)) < 0.5 * h
+
+
+def _columns(lines: list[ocr.TextLine], level: list[list[int]], i: int, j: int) -> bool:
+    """Whether two lines on one baseline start two columns that another row also starts (a
+    table's wide row: a quantity far right of its name is still that row's cell)."""
+    h = lines[i].box[3] - lines[i].box[1]
+
+    def below(k: int, m: int) -> bool:  # line m starts where line k starts, in another row
+        return abs(lines[m].box[0] - lines[k].box[0]) <= h and not _level(lines[m].box,
+                                                                         lines[k].box)
+    for c in range(len(lines)):
+        if below(i, c) and any(below(j, d) for d in level[c]):
+            return True
+    return False
 
 
 def _tokens(text: str) -> list[str]:
