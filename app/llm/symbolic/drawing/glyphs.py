@@ -8,6 +8,7 @@ import numpy as np
 
 from app.llm.symbolic.drawing import ocr
 
+SMALL_TEXT = 8  # px: a line this tall is text however large the rest (labels under a title)
 MAX_LINES = 48  # more text than this is not a drawing's labels (a page of prose): read none
 STRONG = 110  # grey below which a pixel is surely ink
 SURE_STEP = 90  # grey levels below the paper around it at which a pixel is surely ink
@@ -66,7 +67,7 @@ def text_lines(gray: np.ndarray, occupied: np.ndarray) -> tuple[list[ocr.TextLin
     joined = cv2.dilate(mask, np.ones((1, reach), np.uint8))
     _, _, boxes, _ = cv2.connectedComponentsWithStats(joined, connectivity=8)
     lines = [ocr.TextLine((int(x), int(y), int(x + w), int(y + h)))
-             for x, y, w, h, _ in boxes[1:] if h >= 0.6 * median_h]
+             for x, y, w, h, _ in boxes[1:] if h >= min(0.6 * median_h, SMALL_TEXT)]
     # The crops keep everything inside a line's box except rules and rings (dark components
     # much taller or much flatter than a letter): faint letter strokes stay whole.
     junk_ids = [i for i in range(1, n) if stats[i, 3] > 2.2 * median_h
