@@ -35,7 +35,7 @@ def copy_groups(val: np.ndarray, region: np.ndarray, top_tone: float) -> list[np
     `val` is the max-channel tone of the crop, `top_tone` the tone of the region's brightest face.
     """
     total = int(region.sum())
-    filled = _filled(region)
+    filled = filled_region(region)
     stroke = _strokes(val, top_tone)
     if _ruled(stroke | ~filled, filled):
         return None
@@ -83,7 +83,7 @@ def copy_groups(val: np.ndarray, region: np.ndarray, top_tone: float) -> list[np
     return [region & (cell == g + 1) for g in range(len(groups))]
 
 
-def _filled(region: np.ndarray) -> np.ndarray:
+def filled_region(region: np.ndarray) -> np.ndarray:
     """The region closed across thin gaps and with its holes filled: outlines of another colour
     family (or thinner than the opening that made the region) leave gaps and holes in it."""
     closed = cv2.morphologyEx(np.pad(region.astype(np.uint8), RIDGE_K), cv2.MORPH_CLOSE,
@@ -352,7 +352,7 @@ def _lettered(seeds: list[int], near: np.ndarray, ink: np.ndarray) -> bool:
         owners = np.unique(box)
         if len(owners) != 1 or owners[0] not in seeds:
             continue
-        holes = _filled(lab[y:y + h, x:x + w] == j).sum()
+        holes = filled_region(lab[y:y + h, x:x + w] == j).sum()
         if a >= 0.5 * holes:  # a solid glyph, not a detail's outline ring
             seen.add(int(owners[0]))
     return len(seen) >= max(2, (len(seeds) + 1) // 2)

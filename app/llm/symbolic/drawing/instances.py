@@ -19,7 +19,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from app.llm.symbolic.drawing.copies import copy_groups
+from app.llm.symbolic.drawing.copies import copy_groups, filled_region
+from app.llm.symbolic.drawing.period import split_by_repeat
 
 TOP_RATIO = 0.87  # a piece this bright relative to the brightest is a top face
 TOP_SPREAD = 8.0  # grey levels: and within this of the brightest (copies' tops are alike)
@@ -36,6 +37,14 @@ def split_instances(val: np.ndarray, region: np.ndarray, top_tone: float) -> lis
     copies = copy_groups(val, region, top_tone)
     if copies is not None:
         return copies
+    tops = _by_tops(val, region, top_tone)
+    if len(tops) >= 2:
+        return tops
+    return split_by_repeat(val, region, filled_region(region), top_tone) or tops
+
+
+def _by_tops(val: np.ndarray, region: np.ndarray, top_tone: float) -> list[np.ndarray]:
+    """The bright-top rule: every bright piece the top of its own box, [region] if one."""
     stroke = (val < 0.5 * top_tone) if top_tone >= 90 else (val > top_tone + 45)
     free = (region & ~stroke).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(free, connectivity=4)

@@ -83,10 +83,12 @@ def _same_level(a: Blob, b: Blob) -> bool:
 
 def _alike(a: Blob, b: Blob) -> bool:
     """Copies of one part: same colour, similar size, side by side (a back row of copies sits a
-    little higher than the front row)."""
+    little higher than the front row), or touching one above the other (a stack of gears)."""
     rows = min(a.bbox[3], b.bbox[3]) - max(a.bbox[1], b.bbox[1])
+    cols = min(a.bbox[2], b.bbox[2]) - max(a.bbox[0], b.bbox[0])
+    stacked = cols >= 0.5 * min(a.bbox[2] - a.bbox[0], b.bbox[2] - b.bbox[0]) and rows >= -2
     return (a.color == b.color and 0.4 <= a.area / max(b.area, 1) <= 2.5
-            and rows >= 0.25 * min(a.bbox[3] - a.bbox[1], b.bbox[3] - b.bbox[1]))
+            and (rows >= 0.25 * min(a.bbox[3] - a.bbox[1], b.bbox[3] - b.bbox[1]) or stacked))
 
 
 def _copies(blobs: list[Blob]) -> list[list[Blob]]:
