@@ -33,8 +33,8 @@ families:
     roles: {cover: lid, plate: board, box: key, metal: key, base: case}
     parts: [keycap, button, membrane]
   electronics:
-    words: [electronic, device, circuit, pcb, router, remote, console, speaker,
-            power supply, controller, raspberry, modem, charger]
+    words: [electronic, device, circuit, pcb, remote, console, speaker,
+            power supply, controller, raspberry, charger]
     roles: {cover: lid, plate: board, box: block, metal: battery, base: case}
     parts: [key, keycap, button, fan, heatsink, transformer, capacitor, shield, cover]
   seating:
