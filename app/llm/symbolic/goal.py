@@ -41,6 +41,7 @@ from app.llm.symbolic.drawing.listing import complete_list
 from app.llm.symbolic.drawing.naming import choose_base, name_parts, role_of
 from app.llm.symbolic.drawing.page import (
     MIN_SIDE,
+    PHOTO_SIZE,
     WORK_SIZE,
     estimate_background,
     hopeless,
@@ -111,7 +112,8 @@ def _decode(image_png: bytes, task: str) -> dict:
     if min(h, w) < MIN_SIDE:
         raise DecodeFailed(f"the image is {w}x{h} px; a drawing needs at least {MIN_SIDE} px "
                            "on each side")
-    sheet = find_sheet(working_size(load_rgb(image_png, at_least=WORK_SIZE)))
+    sheet = find_sheet(working_size(load_rgb(image_png, at_least=WORK_SIZE)),
+                       lambda: load_rgb(image_png, at_least=PHOTO_SIZE))
     figure = sheet.figure_rgb()
     found = find_parts(figure)
     if sheet.how == "screenshot":

@@ -14,6 +14,7 @@ from app.errors import BadInput, TooLarge
 from app.llm.symbolic.drawing.parts import Found
 
 WORK_SIZE = (1024, 768)  # larger drawings are downscaled to cover this (speed)
+PHOTO_SIZE = (2048, 1536)  # a photographed page is flattened from the picture read this large
 MAX_WORK_PIXELS = 2_400_000  # keeps extreme aspect ratios fast
 NOISY = 14.0  # grey levels of spread around the paper: noise or texture, not paper
 BLANK_INK = 0.002  # of the picture differing from the paper: under this the page is blank

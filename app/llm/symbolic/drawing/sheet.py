@@ -10,10 +10,13 @@ all the way across.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
 import numpy as np
+
+from app.llm.symbolic.drawing.page import working_size
 
 PROBE_SIDE = 512  # px: the long side the page and panel searches work at (speed)
 MIN_PAGE = 0.2  # of the picture: a smaller bright quadrilateral is a part, not a page
@@ -64,9 +67,13 @@ def without_view_widgets(blobs: list, shape: tuple[int, int]) -> list:
     return kept
 
 
-def find_sheet(rgb: np.ndarray) -> Sheet:
-    """The drawing in a picture: a photographed page rectified, a screenshot's viewport."""
-    page = rectified_page(rgb)
+def find_sheet(rgb: np.ndarray, larger: Callable[[], np.ndarray] | None = None) -> Sheet:
+    """The drawing in a picture: a photographed page rectified, a screenshot's viewport.
+
+    `larger` gives the picture at a higher resolution: a photographed page fills only part
+    of the picture, so it is warped from that one, to the working size of a drawing of its
+    own (its small letters, blurred, stay readable)."""
+    page = rectified_page(rgb, larger)
     how = "drawing" if page is rgb else "photo"
     box = viewport(page)
     h, w = page.shape[:2]
@@ -115,7 +122,8 @@ def _probe(rgb: np.ndarray) -> tuple[np.ndarray, float]:
     return cv2.cvtColor(small, cv2.COLOR_RGB2GRAY), back
 
 
-def rectified_page(rgb: np.ndarray) -> np.ndarray:
+def rectified_page(rgb: np.ndarray, larger: Callable[[], np.ndarray] | None = None
+                   ) -> np.ndarray:
     """A page photographed on a surface of another colour (a desk), warped flat; the picture
     itself otherwise. The page is the one four-sided region that differs from the colour at
     the picture's edges and holds everything that does: in a drawing, parts stand apart on
@@ -156,7 +164,11 @@ def rectified_page(rgb: np.ndarray) -> np.ndarray:
         return rgb  # not four-sided
     if _upright(quad.astype(np.float32)):
         return rgb  # a panel on a screen (a CAD viewport), which viewport() cuts; not a photo
-    return _warp_flat(rgb, quad.astype(np.float32) * back)
+    if larger is None:
+        return _warp_flat(rgb, quad.astype(np.float32) * back)
+    source = larger()
+    page = _warp_flat(source, quad.astype(np.float32) * back * (source.shape[1] / rgb.shape[1]))
+    return working_size(page)
 
 
 def _upright(quad: np.ndarray) -> bool:
