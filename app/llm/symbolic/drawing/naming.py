@@ -16,6 +16,7 @@ from app.llm.symbolic.drawing.vocab import Family, family_for
 
 PLATE_RATIO = 0.09  # side-face thickness / width below which a part is a plate
 METAL = ("silver", "gray", "white", "black")
+CARRIED = 0.4  # of a plate's width: a narrower part above it is carried by it (a lid's handle)
 
 
 def choose_base(blobs: list[Blob]) -> Blob | None:
@@ -116,7 +117,9 @@ def role_of(b: Blob, others: list[Blob], family: Family, stacked: bool = True) -
     # A plate stacked in an upward explode lies flat, wider than tall on the page: there a
     # part that stands taller than wide with no side face to measure is an upright cylinder.
     if b.thickness < PLATE_RATIO and not (stacked and bh >= 1.3 * bw):
-        above = any(o.cy < b.cy and _overlap_x(o, b) for o in others if o is not b)
+        # What a lid carries (a handle, a knob, antennas: far narrower) leaves it the cover.
+        above = any(o.cy < b.cy and _overlap_x(o, b) and o.bbox[2] - o.bbox[0] >= CARRIED * bw
+                    for o in others if o is not b)
         widest = max(o.bbox[2] - o.bbox[0] for o in others)
         # A small metal slab inside a device is its battery or shield, not a board.
         if above and family.has("metal") and b.color in METAL and bw < 0.7 * widest:
