@@ -7,6 +7,7 @@ overrides it. Parts are ordered top first, the base last."""
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from app.llm.symbolic.drawing.listing import follow_list
@@ -16,6 +17,8 @@ from app.llm.symbolic.drawing.vocab import Family, family_for
 
 PLATE_RATIO = 0.09  # side-face thickness / width below which a part is a plate
 METAL = ("silver", "gray", "white", "black")
+SLENDER = 4.0  # long side / short side of a part's outline at which it is slender
+SHORT_OF = 0.6  # of the widest part: a longer thin part is a plate seen edge-on, not a rod
 CARRIED = 0.4  # of a plate's width: a narrower part above it is carried by it (a lid's handle)
 
 
@@ -114,13 +117,19 @@ def role_of(b: Blob, others: list[Blob], family: Family, stacked: bool = True) -
     """A part's role from its shape and place (see vocabulary.yaml); `stacked` when the parts
     are exploded up the page rather than across it."""
     bw, bh = b.bbox[2] - b.bbox[0], b.bbox[3] - b.bbox[1]
+    widest = max(o.bbox[2] - o.bbox[0] for o in others)
+    long_side, short_side = _extent(b)
+    # Long and thin whichever way it lies: a handle, shaft, antenna, where the family has
+    # such a part (a fan seen edge-on is thin too).
+    if family.has("slender") and long_side >= SLENDER * short_side and \
+            long_side <= SHORT_OF * widest:
+        return "slender"
     # A plate stacked in an upward explode lies flat, wider than tall on the page: there a
     # part that stands taller than wide with no side face to measure is an upright cylinder.
     if b.thickness < PLATE_RATIO and not (stacked and bh >= 1.3 * bw):
         # What a lid carries (a handle, a knob, antennas: far narrower) leaves it the cover.
         above = any(o.cy < b.cy and _overlap_x(o, b) and o.bbox[2] - o.bbox[0] >= CARRIED * bw
                     for o in others if o is not b)
-        widest = max(o.bbox[2] - o.bbox[0] for o in others)
         # A small metal slab inside a device is its battery or shield, not a board.
         if above and family.has("metal") and b.color in METAL and bw < 0.7 * widest:
             return "metal"
@@ -196,6 +205,12 @@ def _names_from_list(blobs: list[Blob], names: dict[int, str], told: dict[int, s
     for g, word in zip(groups, spare, strict=False):
         for b in g:
             names[id(b)] = word
+
+
+def _extent(b: Blob) -> tuple[float, float]:
+    """The long and short sides of the smallest rectangle, at any angle, round a part."""
+    (_, _), (w, h), _ = cv2.minAreaRect(cv2.findNonZero(b.mask.astype(np.uint8)))
+    return max(w, h), max(1.0, min(w, h))
 
 
 def _overlap_x(a: Blob, b: Blob) -> bool:
