@@ -1,0 +1,127 @@
+"""General mechanisms of the drawing decoder (issue 28), each on a small synthetic page: parts
+told apart by tint and by repeat, parts half hidden, small grey letters, grid paper, wide table
+rows, a lid's handle, a router's words. Each test fails on the decoder before them."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+from app.llm.symbolic.drawing import ocr
+from app.llm.symbolic.drawing.annotations import ruled_tables
+from app.llm.symbolic.drawing.copies import filled_region
+from app.llm.symbolic.drawing.glyphs import text_lines
+from app.llm.symbolic.drawing.period import split_by_repeat
+from app.llm.symbolic.drawing.regions import find_parts
+from app.llm.symbolic.drawing.text import _rows
+from app.llm.symbolic.drawing.vocab import family_for
+from app.llm.symbolic.goal import decode_drawing
+
+INK = (25, 25, 25)
+
+
+def _box(img: np.ndarray, x: int, y: int, w: int, h: int, d: int,
+         rgb: tuple[int, int, int]) -> None:
+    """An outlined box in cabinet view: a front, a lighter top and a darker side."""
+    front = np.array([[x, y], [x + w, y], [x + w, y + h], [x, y + h]], np.int32)
+    top = np.array([[x, y], [x + w, y], [x + w + d, y - d], [x + d, y - d]], np.int32)
+    side = np.array([[x + w, y], [x + w, y + h], [x + w + d, y + h - d], [x + w + d, y - d]],
+                    np.int32)
+    cv2.fillPoly(img, [front], tuple(int(c * 0.85) for c in rgb))
+    cv2.fillPoly(img, [top], rgb)
+    cv2.fillPoly(img, [side], tuple(int(c * 0.6) for c in rgb))
+    cv2.polylines(img, [top, side, front], True, INK, 2)
+
+
+def _page() -> np.ndarray:
+    return np.full((768, 1024, 3), 250, np.uint8)
+
+
+def _png(img: np.ndarray) -> bytes:
+    ok, data = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+    assert ok
+    return data.tobytes()
+
+
+def test_an_orange_part_standing_on_a_brown_one_comes_apart_by_tint():
+    img = _page()
+    _box(img, 300, 420, 420, 160, 80, (120, 75, 40))  # a brown housing
+    _box(img, 430, 290, 120, 90, 40, (235, 130, 30))  # an orange motor standing on it
+    colours = sorted(b.color for b in find_parts(img).blobs)
+    assert colours == ["brown", "orange"]
+
+
+def _row_of_copies(count: int, slots: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """One grey region: `count` boxes side by side with dark seams, or one box with `slots`."""
+    val = np.full((120, 80 * count + 20), 0, np.uint8)
+    cv2.rectangle(val, (10, 10), (10 + 80 * count, 110), 200, -1)
+    for k in range(count + 1):
+        cv2.line(val, (10 + 80 * k, 10), (10 + 80 * k, 110), 20, 3)
+    cv2.rectangle(val, (10, 10), (10 + 80 * count, 110), 20, 3)
+    for k in range(slots):  # vent slots on one face: a detail, not copies
+        cv2.rectangle(val, (30 + 12 * k, 40), (34 + 12 * k, 80), 20, -1)
+    return val, val > 100
+
+
+def test_touching_copies_are_cut_where_the_row_repeats():
+    val, region = _row_of_copies(4)
+    pieces = split_by_repeat(val, region, filled_region(region), 200.0)
+    assert pieces is not None and len(pieces) == 4
+    sizes = [int(p.sum()) for p in pieces]
+    assert max(sizes) < 1.3 * min(sizes)
+
+
+def test_one_part_with_slots_on_its_face_is_not_cut():
+    val, region = _row_of_copies(1, slots=5)
+    assert split_by_repeat(val, region, filled_region(region), 200.0) is None
+
+
+def test_a_part_half_hidden_behind_a_nearer_one_is_still_a_part():
+    img = _page()
+    _box(img, 200, 300, 280, 260, 0, (40, 80, 200))  # a nearer blue plate hides
+    cv2.rectangle(img, (300, 200), (600, 230), (40, 170, 60), -1)  # all but an L of a green one
+    cv2.rectangle(img, (570, 230), (600, 500), (40, 170, 60), -1)
+    assert sorted(b.color for b in find_parts(img).blobs) == ["blue", "green"]
+
+
+def test_small_letters_blurred_to_mid_grey_are_text():
+    gray = np.full((300, 600), 238, np.uint8)
+    cv2.putText(gray, "Housing", (40, 150), cv2.FONT_HERSHEY_SIMPLEX, 0.8, 85, 1, cv2.LINE_AA)
+    gray = cv2.GaussianBlur(gray, (0, 0), 1.1)
+    assert gray[125:160, 30:160].min() > 110  # no pixel as dark as ink used to have to be
+    lines, _ = text_lines(gray, np.zeros(gray.shape, bool))
+    assert [ln.box[0] // 10 for ln in lines] == [3]  # one line, the whole word
+
+
+def test_grid_paper_is_not_a_parts_list():
+    img = _page()
+    for k in range(0, 1024, 40):
+        cv2.line(img, (k, 0), (k, 767), (150, 150, 150), 1)
+        cv2.line(img, (0, k), (1023, k), (150, 150, 150), 1)
+    assert ruled_tables(img) == []
+
+
+def test_a_wide_table_row_keeps_its_far_quantity():
+    def line(x0: int, y0: int, text: str) -> ocr.TextLine:
+        return ocr.TextLine((x0, y0, x0 + 12 * len(text), y0 + 13), text)
+
+    # The second row's quantity lies over 14 letter heights from its name; the column of
+    # quantities that the first row starts says it is that row's cell.
+    cells = [line(30, 946, "1"), line(120, 946, "SEAT"), line(354, 946, "1"),
+             line(30, 980, "2"), line(120, 980, "LEG"), line(354, 980, "4")]
+    assert [t.text for t in _rows(cells)] == ["1 SEAT 1", "2 LEG 4"]
+
+
+def test_a_lid_with_a_handle_on_it_is_the_cover_and_the_handle_is_slender():
+    img = _page()
+    _box(img, 440, 130, 120, 14, 24, (230, 210, 40))  # a handle lying on the lid
+    _box(img, 300, 250, 420, 18, 80, (200, 40, 40))  # the lid
+    _box(img, 320, 380, 380, 80, 70, (40, 80, 200))  # a tray
+    _box(img, 300, 560, 420, 150, 80, (120, 75, 40))  # the case
+    plan = decode_drawing(_png(img), "Disassemble the toolbox")
+    assert plan["components"] == ["handle", "lid", "tray", "case"]
+
+
+def test_a_router_is_named_in_a_routers_words():
+    assert family_for("Disassemble the router").name == "router"
+    assert family_for("Disassemble the remote control").name != "router"
