@@ -11,6 +11,7 @@ from app.llm.symbolic.drawing.glyphs import ink_dark
 from app.llm.symbolic.drawing.parts import Blob
 
 MAX_TABLE = 0.3  # of the sheet: a larger ruled grid is grid paper, not a parts list
+WORD_CONF = 30  # Tesseract confidence at which a line-high region reads as a word
 
 
 def is_annotation(blob: Blob, gray: np.ndarray, paper: str = "white") -> bool:
@@ -65,7 +66,7 @@ def reads_as_words(blob: Blob, gray: np.ndarray) -> bool:
         return False
     line = ocr.read_lines(gray, [ocr.TextLine((x0, y0, x1, y1))])[0]
     words = [t for t in line.text.split() if sum(c.isalpha() for c in t) >= 3]
-    return bool(words) and line.conf >= 50
+    return bool(words) and line.conf >= WORD_CONF
 
 
 def is_shadow(blob: Blob, gray: np.ndarray) -> bool:
