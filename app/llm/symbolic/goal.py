@@ -8,9 +8,11 @@ one family for grey/black/white. The shaded faces of one box share a hue (shadin
 which keeps hue and saturation), so they fall into one family; within a family, regions closer
 than a few pixels (the faces, split only by a thin outline) are joined, while parts separated
 by the explosion gap stay apart. Every closed outline is a face, so line art has parts too.
-Outlines, guide lines and text are thin and vanish under a morphological opening. Identical
-parts drawn touching join into one region; drawing/copies.py and instances.py split it again
-by face structure. Balloons, tables, text, shadows and frames around parts are not parts.
+Outlines, guide lines and text are thin and vanish under a morphological opening. Touching
+parts of neighbouring colours are cut apart by tint (drawing/tints.py); identical parts drawn
+touching join into one region, which drawing/copies.py and instances.py split again by face
+structure and period.py by its repeat. Balloons, tables, text, shadows and frames around parts
+are not parts.
 
 Each part is then named (drawing/vocab.py and vocabulary.yaml): its colour from its brightest
 large face; its role from its shape and place; the base is the part the others rest on or come

@@ -5,9 +5,10 @@ family, regions closer than a few pixels (the faces, split only by a thin outlin
 while parts separated by the explosion gap stay apart. Every closed region is a face, but paper
 seen between filled parts (so line art without fills has parts). Outlines, guide lines and
 text are thin and vanish under a morphological opening, so they neither count as parts nor glue
-parts together. Identical parts drawn touching join into one region; drawing/instances.py
-splits it again by face structure. What is not a part (balloons, tables, text, shadows, frames
-around parts) is told apart in drawing/annotations.py."""
+parts together. Touching parts of one hue band are cut apart by tint (drawing/tints.py);
+identical parts drawn touching join into one region, which drawing/instances.py splits again.
+What is not a part (balloons, tables, text, shadows, frames around parts) is told apart in
+drawing/annotations.py."""
 
 from __future__ import annotations
 
@@ -155,18 +156,24 @@ def find_parts(rgb: np.ndarray) -> Found:
                     found.extend((int(fam), ox, oy, piece) for piece in pieces)
     found = _drop_outline_remnants(found, (h, w), k + 2)
     blobs = [describe(rgb[y:y + m.shape[0], x:x + m.shape[1]], m, (x, y)) for _, x, y, m in found]
-    # Outlines are all line art has: the median filter would break its thin ones into dashes.
-    gray = cv2.cvtColor(np.ascontiguousarray(source if line_art else rgb), cv2.COLOR_RGB2GRAY)
     paper = name_of_rgb(tuple(int(c) for c in np.median(bg.reshape(-1, 3), axis=0)))
+    blobs = _parts_only(blobs, source, rgb if not line_art else source, paper)
+    inked = int(ink.sum())
+    return Found(blobs, noise, inked / float(h * w), solid_px / max(1.0, float(inked)))
+
+
+def _parts_only(blobs: list, source: np.ndarray, seen: np.ndarray, paper: str) -> list:
+    """The blobs that are parts: not balloons, text, tables, shadows or frames. `seen` is the
+    image annotations are judged on (line art's own pixels: the median filter would break its
+    thin outlines into dashes), `source` the unfiltered one OCR reads (the filter rounds small
+    letters away)."""
+    gray = cv2.cvtColor(np.ascontiguousarray(seen), cv2.COLOR_RGB2GRAY)
     lettering = ink_dark(gray)  # annotations are found as dark ink on light paper
     kept = [b for b in blobs if not is_annotation(b, lettering, paper)
             and not is_shadow(b, gray)]
-    # OCR reads the unfiltered pixels: the median filter rounds small letters away.
     unfiltered = ink_dark(cv2.cvtColor(np.ascontiguousarray(source), cv2.COLOR_RGB2GRAY))
     kept = [b for b in kept if not reads_as_words(b, unfiltered)]
-    blobs = drop_frames(drop_tables(kept, paper), paper)
-    inked = int(ink.sum())
-    return Found(blobs, noise, inked / float(h * w), solid_px / max(1.0, float(inked)))
+    return drop_frames(drop_tables(kept, paper), paper)
 
 
 def _instances(val: np.ndarray, part: np.ndarray, min_area: int) -> list[np.ndarray]:
