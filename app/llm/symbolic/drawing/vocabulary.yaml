@@ -58,7 +58,7 @@ families:
     roles: {cover: lid, plate: plate, box: block, slender: peg, base: base}
   gearbox:
     words: [gearbox, gear box, housing, transmission]
-    roles: {cover: cover, plate: gear, box: block, slender: shaft, base: housing, many: gear}
+    roles: {cover: cover, plate: gear, box: gear, slender: shaft, base: housing, many: gear}
     parts: [gear, shaft, bearing, seal, cover]
   fan:
     words: [fan, cooler, blower, ventilator]
