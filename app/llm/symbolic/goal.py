@@ -8,9 +8,11 @@ one family for grey/black/white. The shaded faces of one box share a hue (shadin
 which keeps hue and saturation), so they fall into one family; within a family, regions closer
 than a few pixels (the faces, split only by a thin outline) are joined, while parts separated
 by the explosion gap stay apart. Every closed outline is a face, so line art has parts too.
-Outlines, guide lines and text are thin and vanish under a morphological opening. Identical
-parts drawn touching join into one region; drawing/copies.py and instances.py split it again
-by face structure. Balloons, tables, text, shadows and frames around parts are not parts.
+Outlines, guide lines and text are thin and vanish under a morphological opening. Touching
+parts of neighbouring colours are cut apart by tint (drawing/tints.py); identical parts drawn
+touching join into one region, which drawing/copies.py and instances.py split again by face
+structure and period.py by its repeat. Balloons, tables, text, shadows and frames around parts
+are not parts.
 
 Each part is then named (drawing/vocab.py and vocabulary.yaml): its colour from its brightest
 large face; its role from its shape and place; the base is the part the others rest on or come
@@ -41,6 +43,7 @@ from app.llm.symbolic.drawing.listing import complete_list
 from app.llm.symbolic.drawing.naming import choose_base, name_parts, role_of
 from app.llm.symbolic.drawing.page import (
     MIN_SIDE,
+    PHOTO_SIZE,
     WORK_SIZE,
     estimate_background,
     hopeless,
@@ -111,7 +114,8 @@ def _decode(image_png: bytes, task: str) -> dict:
     if min(h, w) < MIN_SIDE:
         raise DecodeFailed(f"the image is {w}x{h} px; a drawing needs at least {MIN_SIDE} px "
                            "on each side")
-    sheet = find_sheet(working_size(load_rgb(image_png, at_least=WORK_SIZE)))
+    sheet = find_sheet(working_size(load_rgb(image_png, at_least=WORK_SIZE)),
+                       lambda: load_rgb(image_png, at_least=PHOTO_SIZE))
     figure = sheet.figure_rgb()
     found = find_parts(figure)
     if sheet.how == "screenshot":

@@ -6,8 +6,12 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from app.llm.symbolic.drawing import ocr
 from app.llm.symbolic.drawing.glyphs import ink_dark
 from app.llm.symbolic.drawing.parts import Blob
+
+MAX_TABLE = 0.3  # of the sheet: a larger ruled grid is grid paper, not a parts list
+WORD_CONF = 30  # Tesseract confidence at which a line-high region reads as a word
 
 
 def is_annotation(blob: Blob, gray: np.ndarray, paper: str = "white") -> bool:
@@ -50,6 +54,19 @@ def is_annotation(blob: Blob, gray: np.ndarray, paper: str = "white") -> bool:
     if glyphs == 0:
         return False
     return round_ or blob.area >= 0.95 * (x1 - x0) * (y1 - y0)
+
+
+def reads_as_words(blob: Blob, gray: np.ndarray) -> bool:
+    """Whether a low, wide region is a word that blur thickened into one solid piece (a label
+    on a photographed page): Tesseract reads a word of three letters or more in it, where a
+    plate seen edge-on gives no letters. Only line-high regions are read (speed)."""
+    x0, y0, x1, y1 = blob.bbox
+    h, w = y1 - y0, x1 - x0
+    if h > min(48, 0.06 * gray.shape[0]) or w < 2 * h or blob.area > 0.01 * gray.size:
+        return False
+    line = ocr.read_lines(gray, [ocr.TextLine((x0, y0, x1, y1))])[0]
+    words = [t for t in line.text.split() if sum(c.isalpha() for c in t) >= 3]
+    return bool(words) and line.conf >= WORD_CONF
 
 
 def is_shadow(blob: Blob, gray: np.ndarray) -> bool:
@@ -154,7 +171,8 @@ def ruled_tables(rgb: np.ndarray) -> list[tuple[int, int, int, int]]:
         box = (int(x), int(y), int(x + w), int(y + h))
         if _runs(rows) >= 4 and _runs(cols) >= 2 and _paper_inside(gray, box):
             out.append(box)
-    return out
+    # Grid paper rules the whole sheet: a parts list is a block beside the figure.
+    return [b for b in out if (b[2] - b[0]) * (b[3] - b[1]) <= MAX_TABLE * gray.size]
 
 
 def _paper_inside(gray: np.ndarray, box: tuple[int, int, int, int]) -> bool:

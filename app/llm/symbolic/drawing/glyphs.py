@@ -8,8 +8,10 @@ import numpy as np
 
 from app.llm.symbolic.drawing import ocr
 
+SMALL_TEXT = 8  # px: a line this tall is text however large the rest (labels under a title)
 MAX_LINES = 48  # more text than this is not a drawing's labels (a page of prose): read none
 STRONG = 110  # grey below which a pixel is surely ink
+SURE_STEP = 90  # grey levels below the paper around it at which a pixel is surely ink
 SOFT = 170  # grey below which a pixel touching ink is ink too (antialiased strokes)
 
 
@@ -25,7 +27,10 @@ def _ink(gray: np.ndarray, occupied: np.ndarray) -> tuple[int, np.ndarray, np.nd
     middle = np.minimum(SOFT, (paper + inkiest) // 2)
     soft = ((gray < middle) & (paper - inkiest > 60) & ~occupied).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(soft, connectivity=8)
-    strong = np.bincount(labels[(gray < STRONG) & (soft > 0)], minlength=n) > 0
+    # Surely ink: dark, or far darker than the paper next to it (a photographed page's small
+    # letters, blurred to mid grey, are still a hundred levels below their paper).
+    sure = (gray < STRONG) | (paper - gray.astype(np.int16) >= SURE_STEP)
+    strong = np.bincount(labels[sure & (soft > 0)], minlength=n) > 0
     strong[0] = False
     return n, np.where(strong[labels], labels, 0), np.where(strong[:, None], stats, 0)
 
@@ -62,7 +67,7 @@ def text_lines(gray: np.ndarray, occupied: np.ndarray) -> tuple[list[ocr.TextLin
     joined = cv2.dilate(mask, np.ones((1, reach), np.uint8))
     _, _, boxes, _ = cv2.connectedComponentsWithStats(joined, connectivity=8)
     lines = [ocr.TextLine((int(x), int(y), int(x + w), int(y + h)))
-             for x, y, w, h, _ in boxes[1:] if h >= 0.6 * median_h]
+             for x, y, w, h, _ in boxes[1:] if h >= min(0.6 * median_h, SMALL_TEXT)]
     # The crops keep everything inside a line's box except rules and rings (dark components
     # much taller or much flatter than a letter): faint letter strokes stay whole.
     junk_ids = [i for i in range(1, n) if stats[i, 3] > 2.2 * median_h
@@ -71,8 +76,18 @@ def text_lines(gray: np.ndarray, occupied: np.ndarray) -> tuple[list[ocr.TextLin
     for ln in lines:
         x0, y0, x1, y1 = ln.box
         keep[max(0, y0 - 2):y1 + 2, max(0, x0 - 2):x1 + 2] = True
-    keep &= ~np.isin(labels, junk_ids)
+    keep &= ~np.isin(labels, junk_ids) & ~_rules(labels > 0, median_h)
     return (lines if len(lines) <= MAX_LINES else []), keep
+
+
+def _rules(ink: np.ndarray, median_h: float) -> np.ndarray:
+    """Straight runs of ink longer than any letter (a table's rules), wherever they break into
+    pieces the size of a glyph: beside a quantity, a cell's rule reads as a '1' ('14')."""
+    dark = ink.astype(np.uint8)
+    tall, wide = int(2.2 * median_h) + 1, int(4 * median_h) + 1
+    runs = cv2.morphologyEx(dark, cv2.MORPH_OPEN, np.ones((tall, 1), np.uint8)) | \
+        cv2.morphologyEx(dark, cv2.MORPH_OPEN, np.ones((1, wide), np.uint8))
+    return cv2.dilate(runs, np.ones((3, 3), np.uint8)) > 0
 
 
 def ink_dark(gray: np.ndarray) -> np.ndarray:

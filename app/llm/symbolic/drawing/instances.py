@@ -19,9 +19,11 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from app.llm.symbolic.drawing.copies import copy_groups
+from app.llm.symbolic.drawing.copies import copy_groups, filled_region
+from app.llm.symbolic.drawing.period import split_by_repeat
 
 TOP_RATIO = 0.87  # a piece this bright relative to the brightest is a top face
+TOP_SPREAD = 8.0  # grey levels: and within this of the brightest (copies' tops are alike)
 MIN_PIECE = 0.015  # of the region's pixels: smaller pieces are specks between strokes
 THIN_STROKE = 0.55  # a separating stroke under this fraction of the outline width is a leader
 MAX_GAP = 7.0  # px: pieces farther apart than this do not touch across a stroke
@@ -35,6 +37,14 @@ def split_instances(val: np.ndarray, region: np.ndarray, top_tone: float) -> lis
     copies = copy_groups(val, region, top_tone)
     if copies is not None:
         return copies
+    tops = _by_tops(val, region, top_tone)
+    if len(tops) >= 2:
+        return tops
+    return split_by_repeat(val, region, filled_region(region), top_tone) or tops
+
+
+def _by_tops(val: np.ndarray, region: np.ndarray, top_tone: float) -> list[np.ndarray]:
+    """The bright-top rule: every bright piece the top of its own box, [region] if one."""
     stroke = (val < 0.5 * top_tone) if top_tone >= 90 else (val > top_tone + 45)
     free = (region & ~stroke).astype(np.uint8)
     n, labels, stats, _ = cv2.connectedComponentsWithStats(free, connectivity=4)
@@ -45,9 +55,13 @@ def split_instances(val: np.ndarray, region: np.ndarray, top_tone: float) -> lis
     where = {i: np.nonzero(labels == i) for i in keep}  # each piece's pixels, found once
     tones = {i: float(np.median(val[where[i]])) for i in keep}
     bright = max(tones.values())
-    tops = [i for i in keep if tones[i] >= TOP_RATIO * bright]
+    # Copies stand in the same light: their tops share one tone, where a box's own faces
+    # (a top and a front lit almost alike) differ by more than a few grey levels.
+    tops = [i for i in keep if tones[i] >= max(TOP_RATIO * bright, bright - TOP_SPREAD)]
     sides = [i for i in keep if i not in tops and tones[i] >= 0.35 * bright]
-    if len(tops) < 2:
+    if len(tops) < 2 or not sides:
+        # Without a darker face the drawing is not shaded (flat fills): a bright piece is any
+        # face of a box, not the top of one. Flat copies are told by their congruent faces.
         return [region]
     # Distance from every piece, to measure gaps (stroke widths) and shared borders.
     dist = {i: cv2.distanceTransform((labels != i).astype(np.uint8), cv2.DIST_L2, 3)

@@ -5,9 +5,10 @@ family, regions closer than a few pixels (the faces, split only by a thin outlin
 while parts separated by the explosion gap stay apart. Every closed region is a face, but paper
 seen between filled parts (so line art without fills has parts). Outlines, guide lines and
 text are thin and vanish under a morphological opening, so they neither count as parts nor glue
-parts together. Identical parts drawn touching join into one region; drawing/instances.py
-splits it again by face structure. What is not a part (balloons, tables, text, shadows, frames
-around parts) is told apart in drawing/annotations.py."""
+parts together. Touching parts of one hue band are cut apart by tint (drawing/tints.py);
+identical parts drawn touching join into one region, which drawing/instances.py splits again.
+What is not a part (balloons, tables, text, shadows, frames around parts) is told apart in
+drawing/annotations.py."""
 
 from __future__ import annotations
 
@@ -19,12 +20,14 @@ from app.llm.symbolic.drawing.annotations import (
     drop_tables,
     is_annotation,
     is_shadow,
+    reads_as_words,
     ruled_tables,
 )
 from app.llm.symbolic.drawing.glyphs import ink_dark
 from app.llm.symbolic.drawing.instances import split_instances
 from app.llm.symbolic.drawing.page import estimate_background
 from app.llm.symbolic.drawing.parts import Found, brightest_face, describe, max_channel
+from app.llm.symbolic.drawing.tints import split_by_tint
 from app.vision.colors import name_of_rgb
 
 LINE_KERNEL = 5  # px: the opening that removes outlines, guide lines and text strokes
@@ -38,6 +41,7 @@ MIN_HALF_THICKNESS = 4.0  # px: a part holds an 8-px disc somewhere; strokes of 
 # Foreground: difference from the background above this (grey levels). High enough to ignore
 # compression halos around text; faint faces (white on white) come back by hole filling.
 FG_THRESHOLD = 24.0
+CLEAN_PAPER = 1.5  # grey levels of paper noise under which a page is a render, not a photo
 LINE_ART_SOLID = 0.25  # ink that keeps less than this under the opening is outlines only
 
 
@@ -115,7 +119,9 @@ def find_parts(rgb: np.ndarray) -> Found:
     filled_ink = cv2.morphologyEx(ink.astype(np.uint8), cv2.MORPH_OPEN, open_k)
     line_art = filled_ink.sum() < LINE_ART_SOLID * max(1, int(ink.sum()))
     fg = _fill_large_holes(ink, diff, min_area, k, stroke_half_width(ink))
-    for x0, y0, x1, y1 in ruled_tables(rgb):  # a parts list drawn against a part
+    # A parts list drawn against a part. A clean page is searched as drawn (the median filter
+    # wipes out one-pixel rules), a noisy one (a photo) filtered, which keeps its rules whole.
+    for x0, y0, x1, y1 in ruled_tables(source if noise < CLEAN_PAPER else rgb):
         fg[y0:y1, x0:x1] = False
     family = colour_families(rgb)
     val_all = max_channel(rgb)
@@ -136,26 +142,38 @@ def find_parts(rgb: np.ndarray) -> Found:
             x, y, bw, bh, _ = stats[i]
             region = labels[y:y + bh, x:x + bw] == i
             sub = region & (mask[y:y + bh, x:x + bw] > 0)
-            if sub.sum() >= min_area and _is_solid(sub):
+            if sub.sum() < min_area:
+                continue
+            ox, oy = int(x) + fx0, int(y) + fy0
+            crop = (slice(oy, oy + bh), slice(ox, ox + bw))
+            for kept in _solid_pieces(sub, region, min_area):
                 # Describe the unopened pixels of the part: thin side faces count too.
-                part = region & (raw[y:y + bh, x:x + bw] > 0)
-                ox, oy = int(x) + fx0, int(y) + fy0
-                # Line art draws every face paper-white: no bright top tells copies apart.
-                pieces = [part] if line_art else _instances(val_all[oy:oy + bh, ox:ox + bw],
-                                                            part, min_area)
-                for piece in pieces:
-                    found.append((int(fam), ox, oy, piece))
+                part = kept & (raw[y:y + bh, x:x + bw] > 0)
+                tinted = split_by_tint(rgb[crop], part, min_area) or [part]
+                for one in tinted:
+                    # Line art draws every face paper-white: no bright top tells copies apart.
+                    pieces = [one] if line_art else _instances(val_all[crop], one, min_area)
+                    found.extend((int(fam), ox, oy, piece) for piece in pieces)
     found = _drop_outline_remnants(found, (h, w), k + 2)
     blobs = [describe(rgb[y:y + m.shape[0], x:x + m.shape[1]], m, (x, y)) for _, x, y, m in found]
-    # Outlines are all line art has: the median filter would break its thin ones into dashes.
-    gray = cv2.cvtColor(np.ascontiguousarray(source if line_art else rgb), cv2.COLOR_RGB2GRAY)
     paper = name_of_rgb(tuple(int(c) for c in np.median(bg.reshape(-1, 3), axis=0)))
+    blobs = _parts_only(blobs, source, rgb if not line_art else source, paper)
+    inked = int(ink.sum())
+    return Found(blobs, noise, inked / float(h * w), solid_px / max(1.0, float(inked)))
+
+
+def _parts_only(blobs: list, source: np.ndarray, seen: np.ndarray, paper: str) -> list:
+    """The blobs that are parts: not balloons, text, tables, shadows or frames. `seen` is the
+    image annotations are judged on (line art's own pixels: the median filter would break its
+    thin outlines into dashes), `source` the unfiltered one OCR reads (the filter rounds small
+    letters away)."""
+    gray = cv2.cvtColor(np.ascontiguousarray(seen), cv2.COLOR_RGB2GRAY)
     lettering = ink_dark(gray)  # annotations are found as dark ink on light paper
     kept = [b for b in blobs if not is_annotation(b, lettering, paper)
             and not is_shadow(b, gray)]
-    blobs = drop_frames(drop_tables(kept, paper), paper)
-    inked = int(ink.sum())
-    return Found(blobs, noise, inked / float(h * w), solid_px / max(1.0, float(inked)))
+    unfiltered = ink_dark(cv2.cvtColor(np.ascontiguousarray(source), cv2.COLOR_RGB2GRAY))
+    kept = [b for b in kept if not reads_as_words(b, unfiltered)]
+    return drop_frames(drop_tables(kept, paper), paper)
 
 
 def _instances(val: np.ndarray, part: np.ndarray, min_area: int) -> list[np.ndarray]:
@@ -198,6 +216,37 @@ def _drop_outline_remnants(found: list[tuple[int, int, int, np.ndarray]], shape:
                 continue
         kept.append((fam, x, y, m))
     return kept
+
+
+def _solid_pieces(sub: np.ndarray, region: np.ndarray, min_area: int) -> list[np.ndarray]:
+    """The part-shaped pieces of one joined region: the region itself when it is solid, else
+    what is thick in it. A part half hidden behind a nearer one shows an L or a sliver (not
+    convex, but thick along its arms), and a thick part may touch outlines that merged into
+    a strip (a black antenna against a black-outlined cover): opening the region with a
+    part-thick disc peels those off and leaves the parts."""
+    if _is_solid(sub):
+        return [region]
+    size = 2 * int(MIN_HALF_THICKNESS) + 1
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+    thick = cv2.morphologyEx(sub.astype(np.uint8), cv2.MORPH_OPEN, disc)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(thick, connectivity=8)
+    kept = np.zeros(sub.shape, bool)
+    for i in np.nonzero(stats[1:, cv2.CC_STAT_AREA] >= min_area)[0] + 1:
+        piece = labels == i
+        if _is_solid(piece) or _thick_throughout(piece):
+            kept |= piece
+    if not kept.any():
+        return []
+    # The disc cuts an occluded part's L at its corner: its arms are still one part.
+    return [(cv2.dilate(kept.astype(np.uint8), disc) > 0) & region]
+
+
+def _thick_throughout(mask: np.ndarray) -> bool:
+    """Whether a region is part-thick all along its middle line (an occluded part's arms),
+    where strokes, rings of outline and text are thin somewhere along most of theirs."""
+    dist = cv2.distanceTransform(np.pad(mask.astype(np.uint8), 1), cv2.DIST_L2, 3)
+    ridge = (dist > 0) & (dist >= cv2.dilate(dist, np.ones((3, 3), np.uint8)))
+    return bool(ridge.any()) and float(np.median(dist[ridge])) >= MIN_HALF_THICKNESS + 1
 
 
 def _is_solid(mask: np.ndarray) -> bool:
