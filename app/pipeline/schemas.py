@@ -37,14 +37,27 @@ class Keypoint(BaseModel):
     visible: bool | None = None
 
 
+class Grasp(BaseModel):
+    """Where parallel jaws take a part: the line they close along (its angle about the base
+    frame's z axis, radians), the part's width across them and the fingertips' height (base
+    frame, metres); the centre is the action's move_from (x, y)."""
+
+    yaw: float
+    width: float = Field(gt=0.0)
+    z: float
+
+
 class Action(BaseModel):
-    """Module 7 (action): one primitive, with positions in the robot base frame (metres)."""
+    """Module 7 (action): one primitive, with positions in the robot base frame (metres), and
+    the tool it uses: the cup (the default, as before tools existed) or the jaws at `grasp`."""
 
     type: Literal["pick_and_place", "drag"]
     object_id: str
     move_from: tuple[float, float, float]
     move_to: tuple[float, float, float]
     description: str
+    tool: Literal["suction", "parallel_jaw"] = "suction"
+    grasp: Grasp | None = None
 
 
 class PipelineOptions(BaseModel):

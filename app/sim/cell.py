@@ -25,7 +25,7 @@ from app.sim.cell_state import SETTLE_TIME
 from app.sim.cell_suggestions import suggest_deposit, suggest_home
 from app.sim.clutter import ClutterZone
 from app.sim.collision import CollisionChecker
-from app.sim.gripper import VacuumCup
+from app.sim.jaws import make_gripper
 from app.sim.marker import BORDER_LENGTH, MARKER_DICTIONARY, MARKER_ID, MARKER_LENGTH, add_marker
 from app.sim.motion_clock import DT
 from app.sim.primitives import Motion
@@ -135,10 +135,7 @@ class SimCell(CellActions, SceneChanges):
     def _build_robot(self) -> None:
         """The arm, the cup bolted to its hand, and the collision checker."""
         self.arm = Arm(self.cid, self.template)
-        self.cup = VacuumCup(self.cid, self.arm)
-        for link in range(-1, self.arm.num_links):  # the cup is bolted to the hand
-            p.setCollisionFilterPair(self.cup.body, self.arm.body, -1, link, 0,
-                                     physicsClientId=self.cid)
+        self.cup = make_gripper(self.cid, self.arm, self.template)  # the cup or the jaws
         self.checker = CollisionChecker(self.arm, self.cup, self.scene.table)
 
     def _build_cameras(self, camera: CameraSpec | None) -> None:

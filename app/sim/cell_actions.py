@@ -27,7 +27,12 @@ class CellActions(CellState):
             if action.type not in self.template.primitives:
                 raise MotionFailed(f"{self.template.name} has no {action.type} primitive",
                                    reason="unsupported")
-            if action.type == "pick_and_place":
+            if action.tool != self.template.tool_kind():
+                raise MotionFailed(f"{self.template.name} wears no {action.tool} (its tool is "
+                                   f"{self.template.tool_kind()})", reason="unsupported")
+            if action.type == "pick_and_place" and action.tool == "parallel_jaw":
+                motion.jaw_pick_and_place(action)
+            elif action.type == "pick_and_place":
                 motion.pick_and_place(action)
             else:
                 motion.drag(action)

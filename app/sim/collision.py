@@ -101,7 +101,9 @@ class CollisionChecker:
         self.clearance = clearance
         self.obstacles: list[int] = []  # everything but the table that the robot must avoid
         # What to call a body in a message ("part 'lid'"); the cell fills it in.
-        self.labels: dict[int, str] = {table: "the table", cup.body: "the vacuum cup"}
+        self.labels: dict[int, str] = {table: "the table"}
+        if cup.body is not None:  # the jaws have no body of their own: fingers are links
+            self.labels[cup.body] = "the vacuum cup"
         self.links = link_names(arm)
         self._held_ignore: set[int] = set()
         with arm.probing():
@@ -187,7 +189,7 @@ class CollisionChecker:
         obstacles and the arm itself), or None when q is clear."""
         arm, held = self.arm, self.cup.held
         self._pose(q)
-        movers = [self.cup.body] + ([held] if held is not None else [])
+        movers = [b for b in (self.cup.body, held) if b is not None]
         hits = [pt for pt in self._near(arm.body, self.table) if pt[3] not in self.table_ok]
         if hits:
             return self.contact_of(hits)

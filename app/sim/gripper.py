@@ -6,15 +6,16 @@ import numpy as np
 import pybullet as p
 
 from app.sim.arm import Arm
+from app.sim.robot_tools import CUP_RADIUS, SUCTION_FORCE
 from app.sim.world import wake
 
-CUP_RADIUS = 0.015
+__all__ = ["CUP_RADIUS", "SUCTION_FORCE", "VacuumCup", "relative"]
+
 CONTACT_DIST = 0.003  # suction seals only if the cup is this close to the part
-SUCTION_FORCE = 200.0  # N; holds every part of the products with margin
 CUP_RGB = (0.2, 0.2, 0.22, 1.0)
 
 
-def _relative(pa: np.ndarray, qa: tuple, pb: np.ndarray, qb: tuple) -> tuple[tuple, tuple]:
+def relative(pa: np.ndarray, qa: tuple, pb: np.ndarray, qb: tuple) -> tuple[tuple, tuple]:
     """Pose of frame b expressed in frame a."""
     inv_p, inv_q = p.invertTransform(tuple(pa), qa)
     return p.multiplyTransforms(inv_p, inv_q, tuple(pb), qb)
@@ -23,13 +24,17 @@ def _relative(pa: np.ndarray, qa: tuple, pb: np.ndarray, qb: tuple) -> tuple[tup
 class VacuumCup:
     """A cylinder from the tool link to the tool point, moved with the arm; holds one part."""
 
-    def __init__(self, cid: int, arm: Arm):
+    rigid = True  # the seal holds the part: a move without dynamics may carry it
+
+    def __init__(self, cid: int, arm: Arm, radius: float = CUP_RADIUS,
+                 force: float = SUCTION_FORCE):
         self.cid = cid
         self.arm = arm
+        self.force = force
         length = arm.tool_offset
-        col = p.createCollisionShape(p.GEOM_CYLINDER, radius=CUP_RADIUS, height=length,
+        col = p.createCollisionShape(p.GEOM_CYLINDER, radius=radius, height=length,
                                      physicsClientId=cid)
-        vis = p.createVisualShape(p.GEOM_CYLINDER, radius=CUP_RADIUS, length=length,
+        vis = p.createVisualShape(p.GEOM_CYLINDER, radius=radius, length=length,
                                   rgbaColor=CUP_RGB, physicsClientId=cid)
         # Static (mass 0) and placed every tick: it pushes parts but is never pushed itself.
         self.body = p.createMultiBody(0.0, col, vis, physicsClientId=cid)
@@ -61,16 +66,16 @@ class VacuumCup:
         s = p.getLinkState(self.arm.body, self.arm.tool_link, computeForwardKinematics=True,
                            physicsClientId=self.cid)
         pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=self.cid)
-        rel_p, rel_q = _relative(np.asarray(s[4]), s[5], np.asarray(pos), quat)
+        rel_p, rel_q = relative(np.asarray(s[4]), s[5], np.asarray(pos), quat)
         # Constraint frames are relative to the link's centre of mass, not its URDF frame; the
         # two differ on most URDFs (the iiwa's flange, for one).
-        com_p, com_q = _relative(np.asarray(s[0]), s[1], np.asarray(pos), quat)
+        com_p, com_q = relative(np.asarray(s[0]), s[1], np.asarray(pos), quat)
         self._constraint = p.createConstraint(
             self.arm.body, self.arm.tool_link, body, -1, p.JOINT_FIXED, (0, 0, 0),
             parentFramePosition=com_p, childFramePosition=(0, 0, 0),
             parentFrameOrientation=com_q, childFrameOrientation=(0, 0, 0, 1),
             physicsClientId=self.cid)
-        p.changeConstraint(self._constraint, maxForce=SUCTION_FORCE, physicsClientId=self.cid)
+        p.changeConstraint(self._constraint, maxForce=self.force, physicsClientId=self.cid)
         # The held part touches the cup by construction; that contact would fight the constraint.
         p.setCollisionFilterPair(self.body, body, -1, -1, 0, physicsClientId=self.cid)
         self.held, self._held_rel = body, (rel_p, rel_q)

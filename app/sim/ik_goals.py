@@ -29,6 +29,9 @@ class IkGoals(MotionClock):
     """The obstacles a move must clear and the joint goals IK finds for it."""
 
     release_tilt_deg: float
+    # How the tool points in the straight and IK moves: down, or down turned about z so that
+    # the jaws close along a grasp's line (app.sim.grasping sets it for a jaw pick).
+    tool_orn: tuple[float, ...] = DOWN
 
     def _obstacles(self, *exclude: int | None) -> list[int]:
         skip = {b for b in exclude if b is not None} | {self.cup.held, self.scene.table}
@@ -39,7 +42,7 @@ class IkGoals(MotionClock):
             nullspace: bool = True) -> np.ndarray:
         self.check_halt()
         self.phase("ik")
-        q, err = self.arm.ik(target, DOWN, seed=seed, nullspace=nullspace)
+        q, err = self.arm.ik(target, self.tool_orn, seed=seed, nullspace=nullspace)
         if err > IK_TOL:
             raise MotionFailed(f"cannot reach {np.round(target, 3).tolist()} in the world frame "
                                f"(base frame {np.round(self.template.to_base(target), 3).tolist()}"

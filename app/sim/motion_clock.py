@@ -21,7 +21,7 @@ import pybullet as p
 from app.errors import Halt, SafetyStop
 from app.sim.arm import Arm
 from app.sim.collision import CollisionChecker, Contact
-from app.sim.gripper import SUCTION_FORCE, VacuumCup
+from app.sim.gripper import VacuumCup
 from app.sim.motion import rounded_waypoints
 from app.sim.robot import RobotTemplate
 from app.sim.world import Scene
@@ -132,8 +132,9 @@ class MotionClock:
         and the robot (cup and held part included) is clear of the `ignored` bodies."""
         cid = self.cid
         held = self.cup.held
-        if held is not None and (p.getDynamicsInfo(held, -1, physicsClientId=cid)[0] * 9.81
-                                 * HOLD_MARGIN > SUCTION_FORCE):
+        # A part the jaws hold by friction moves with them only while physics steps.
+        if held is not None and (not self.cup.rigid or p.getDynamicsInfo(
+                held, -1, physicsClientId=cid)[0] * 9.81 * HOLD_MARGIN > self.cup.force):
             return False
         for body in self.scene.parts.values():
             if body == held:

@@ -1,4 +1,5 @@
-"""TAMP primitives: pick-and-place and drag, as planned joint moves and straight Cartesian moves.
+"""TAMP primitives: pick-and-place and drag, as planned joint moves and straight Cartesian moves
+(the jaws' pick-and-place is app.sim.grasping).
 
 The arm is driven kinematically (joint positions and velocities set every 240 Hz tick) while physics
 steps where contact can happen (the descent, the grip, the lift, the release, anything still
@@ -21,8 +22,9 @@ import pybullet as p
 from app.errors import MotionFailed
 from app.pipeline.schemas import Action
 from app.sim.arm import Arm
-from app.sim.cartesian import CART_STEP, CartesianMoves
+from app.sim.cartesian import CART_STEP
 from app.sim.collision import CollisionChecker
+from app.sim.grasping import APPROACH_HEIGHT, DROP_TOL, RELEASE_TIME, JawMoves
 from app.sim.gripper import VacuumCup
 from app.sim.ik_goals import IK_TOL, TILTS, tilted_down
 from app.sim.motion import rounded_waypoints, sample_path
@@ -36,13 +38,10 @@ from app.sim.world import Scene
 __all__ = ["APPROACH_HEIGHT", "CART_STEP", "DT", "IK_TOL", "TILTS", "Motion", "SceneFrame",
            "tilted_down"]
 
-APPROACH_HEIGHT = 0.12  # above move_from, where the straight descent starts
 MAX_DESCENT = 0.10  # below move_from before giving up on contact
-DROP_TOL = 0.02  # metres the held part may slip before it counts as dropped
-RELEASE_TIME = 0.25  # s the arm waits after releasing, for the part to fall clear
 
 
-class Motion(CartesianMoves):
+class Motion(JawMoves):
     """Executes actions on one cell: owns the simulated clock and the recorded scene frames."""
 
     def __init__(self, arm: Arm, cup: VacuumCup, checker: CollisionChecker, scene: Scene,
@@ -78,7 +77,8 @@ class Motion(CartesianMoves):
         # (body, link) of everything on the robot that can collide: arm links and the cup.
         self._solid_links = [(arm.body, k) for k in range(-1, arm.num_links)
                              if p.getCollisionShapeData(arm.body, k, physicsClientId=self.cid)]
-        self._solid_links.append((cup.body, -1))
+        if cup.body is not None:  # the jaws' fingers are links of the arm, listed above
+            self._solid_links.append((cup.body, -1))
         scale = template.speed_scale
         self.vmax = np.asarray(template.max_velocity) * scale
         self.amax = np.asarray(template.max_acceleration) * scale

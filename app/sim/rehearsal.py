@@ -34,8 +34,8 @@ from app.pipeline.schemas import Action
 from app.sim.arm import DOWN, Arm
 from app.sim.cartesian import CART_STEP
 from app.sim.collision import CollisionChecker, Contact
-from app.sim.gripper import VacuumCup
 from app.sim.ik_goals import IK_TOL, TILTS, tilted_down
+from app.sim.jaws import make_gripper
 from app.sim.planner import plan_joint_path
 from app.sim.primitives import APPROACH_HEIGHT
 from app.sim.robot import RobotTemplate
@@ -70,10 +70,7 @@ class RehearsalWorld:
             self.tray = add_tray(self.cid, (self.deposit[0], self.deposit[1]),
                                  template.tray_size)
             self.arm = Arm(self.cid, template)
-            self.cup = VacuumCup(self.cid, self.arm)
-            for link in range(-1, self.arm.num_links):  # the cup is bolted to the hand
-                p.setCollisionFilterPair(self.cup.body, self.arm.body, -1, link, 0,
-                                         physicsClientId=self.cid)
+            self.cup = make_gripper(self.cid, self.arm, template)
             self.checker = CollisionChecker(self.arm, self.cup, table, clearance=CLEARANCE)
             self.checker.labels[self.tray] = "the deposit tray"
         except BaseException:

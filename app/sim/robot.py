@@ -32,6 +32,7 @@ from app.sim.robot_fields import (
     ToolFrame,
     joint_ref,
 )
+from app.sim.robot_tools import ToolKind, Tools, check_fingers
 
 NAME_PATTERN = r"^[a-z][a-z0-9_]{0,39}$"  # a template name is also its file name
 DEFAULT_CUP_LENGTH = 0.05  # m: a vacuum cup's length when the template gives none
@@ -180,6 +181,8 @@ class RobotTemplate(BaseModel):
     tool_link: JointRef | None = None  # the link the cup is bolted to (or tool.mount)
     tool_offset: float | None = None  # vacuum cup length along the tool link's z axis
     tool: ToolFrame | None = None  # the cup's frame on a mount link, and links dropped
+    # The end effector (app.sim.robot_tools): None is the cup alone, as before tools existed.
+    tools: Tools | None = None
     marker_to_base: tuple[float, float, float] | None = None  # default: from base_pose
     home: list[float] | None = None  # default: the suggested home
     max_velocity: list[float] | None = None  # rad/s per arm joint; default: the URDF's
@@ -256,7 +259,12 @@ class RobotTemplate(BaseModel):
         if (self.tool is not None and self.tool.mount is not None
                 and self.tool_link is not None and self.tool.mount != self.tool_link):
             raise ValueError("tool_link and tool.mount name different links; give one")
+        check_fingers(self.tools, self.arm_joints, list(self.fixed_joints))
         return self
+
+    def tool_kind(self) -> ToolKind:
+        """The tool the robot wears: the cup unless its tools say otherwise."""
+        return "suction" if self.tools is None else self.tools.kind()
 
     def mount_link(self) -> JointRef:
         """The link the cup is mounted on, as the template names it."""
@@ -266,7 +274,11 @@ class RobotTemplate(BaseModel):
         return self.tool_link
 
     def cup_length(self) -> float:
-        """The cup's length along the tool frame's z axis."""
+        """The cup's length along the tool frame's z axis (for jaws: from the tool link to
+        the point between the fingertips)."""
+        suction = self.tools.suction if self.tools is not None else None
+        if suction is not None and suction.length is not None:
+            return suction.length
         if self.tool is not None and self.tool.length is not None:
             return self.tool.length
         return self.tool_offset if self.tool_offset is not None else DEFAULT_CUP_LENGTH

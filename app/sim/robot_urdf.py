@@ -29,6 +29,7 @@ from app.errors import BadInput
 from app.sim.light_urdf import _absolute
 from app.sim.robot import RobotTemplate
 from app.sim.robot_fields import JointRef
+from app.sim.robot_tools import resolved_tools
 
 TOOL_LINK = "actflex_tool"  # the link a tool frame adds to the derived URDF
 TOOL_JOINT = "actflex_tool_joint"
@@ -267,7 +268,7 @@ def _resolve_now(template: RobotTemplate, path: str) -> RobotTemplate:
     if mount < 0:
         raise BadInput("the cup cannot be mounted on the base link")
     tool = template.tool
-    urdf_file, tool_index = path, mount
+    urdf_file, tool_index, written = path, mount, info
     if tool is not None and tool.moves_the_frame():
         drop_idx = info.below(mount) if tool.drop == "below_mount" else \
             [info.link(d, "tool.drop link") for d in tool.drop]
@@ -297,6 +298,10 @@ def _resolve_now(template: RobotTemplate, path: str) -> RobotTemplate:
         derived["tool_frame"] = {"xyz": list(tool.xyz), "rpy": list(tool.rpy)}
         info = tooled
     limits = _limits(template, [info.joints[j] for j in arm], derived)
+    loaded = info  # finger joints by their names as written, as indices of the URDF loaded
+    tools = resolved_tools(template.tools, lambda f: written.joints[written.joint(
+        f, "finger joint")].name, lambda n: loaded.joint(n, "finger joint"),
+        lambda j: loaded.joints[j].kind == p.JOINT_PRISMATIC)
     marker = template.marker_to_base
     if marker is None:
         marker = _marker_to_base(template)
@@ -305,7 +310,7 @@ def _resolve_now(template: RobotTemplate, path: str) -> RobotTemplate:
     resolved = template.model_copy(update={
         "arm_joints": arm, "fixed_joints": fixed, "coupled_joints": coupled,
         "tool_link": tool_index, "tool_offset": template.cup_length(), "tool": None,
-        "marker_to_base": marker, **limits})
+        "tools": tools, "marker_to_base": marker, **limits})
     resolved._urdf_file, resolved._roots = urdf_file, template._roots
     derived["arm_joints"] = [info.joints[j].name for j in arm]
     derived["tool_link"] = info.link_name(tool_index)
