@@ -27,6 +27,23 @@ class Frame:
 
 
 @dataclass
+class JawInfo:
+    """What a parallel-jaw gripper can hold, from its data sheet (metres): the widest part
+    the open jaws take, and the fingers' length (how far they reach down past a part's top),
+    width (along the jaws) and thickness (across them, beside the part)."""
+
+    stroke: float
+    finger_length: float
+    finger_width: float
+    finger_thickness: float
+
+    def record(self) -> dict[str, float]:
+        """The gripper as a prompt or the trace states it."""
+        return {"stroke": self.stroke, "finger_length": self.finger_length,
+                "finger_width": self.finger_width, "finger_thickness": self.finger_thickness}
+
+
+@dataclass
 class CellInfo:
     """Static facts about the cell that the pipeline may use."""
 
@@ -47,6 +64,9 @@ class CellInfo:
     # (nothing below the table, no drag off it). None/empty: not known, not checked.
     table_z: float | None = None
     table_xy: list[tuple[float, float]] = field(default_factory=list)
+    # The tools the robot wears ("suction", "parallel_jaw"); the jaws' sizes when it has them.
+    tools: list[str] = field(default_factory=lambda: ["suction"])
+    jaw: JawInfo | None = None
 
 
 @dataclass

@@ -1,5 +1,6 @@
-"""The grip choice of a step: which grips to try (remembered, perceived, searched) and the
-action at each in turn, rehearsed first when the job rehearses, until the cup seals."""
+"""The grip choice of a step: which grips to try (the cup's: remembered, perceived, searched;
+the jaws': the feasible grasps, app/pipeline/tool_choice.py) and the action at each in turn,
+rehearsed first when the job rehearses, until the cup seals or the jaws hold."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from typing import Any
 
 from app.pipeline import grips
 from app.pipeline.cell import ActionResult
-from app.pipeline.job import Step
+from app.pipeline.job import Step, describe_part
 from app.pipeline.knowledge import Reference
 from app.pipeline.memory import Recollection, remembered_grip
 from app.pipeline.modules import generate_action
@@ -16,15 +17,24 @@ from app.pipeline.rehearse import PREDICTED_FAILURE, rehearse_action
 from app.pipeline.rules import enforce
 from app.pipeline.schemas import Entity
 from app.pipeline.sensing import Sensed
+from app.pipeline.tool_choice import GraspPlan, grasp_grips, plan_grasps
 from app.vision.scene import view as scene_view
+
+# Failures after which the next grip is tried: the cup's seal that failed; for the jaws also a
+# grasp the arm cannot reach along its line (found before the arm moves).
+NEXT_GRIP = {"suction": {"grip_failed"}, "parallel_jaw": {"grip_failed", "unreachable"}}
 
 
 def grip_candidates(step: Step, entity: Entity, sensed: Sensed, refined: tuple[float, float],
-                    point: tuple[float, float, float],
-                    recalled: list[Recollection] | None) -> Iterator[grips.Grip]:
-    """The grips to try for this step (grips.candidates): a remembered one, the perceived
-    point, the search. The top face is measured once, and only when a grip needs it."""
+                    point: tuple[float, float, float], recalled: list[Recollection] | None
+                    ) -> tuple[Iterator[grips.Grip], GraspPlan | None]:
+    """The grips to try for this step and, for a robot with jaws, its grasp plan. The jaws'
+    feasible grasps; else (none, and the robot has the cup too) the cup's: a remembered grip,
+    the perceived point, the search, the top face measured once, when a grip needs it."""
     frame, pose, info = sensed.frame, sensed.pose, step.info
+    plan = plan_grasps(step, entity, sensed, point)
+    if plan is not None and (plan.feasible() or "suction" not in info.tools):
+        return grasp_grips(plan, step, refined, point), plan
     scene = scene_view(frame.rgb, sensed.heights)
     faces: list[grips.TopFace | None] = []
 
@@ -39,12 +49,12 @@ def grip_candidates(step: Step, entity: Entity, sensed: Sensed, refined: tuple[f
                            source="perceived")
     best = remembered_grip(recalled or [])
     remembered = (best.grip_offset[0], best.grip_offset[1]) if best and best.grip_offset else None
-    return grips.candidates(perceived, remembered, locate)
+    return grips.candidates(perceived, remembered, locate), plan
 
 
 def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
-                 previous: str | None, tries: Iterator[grips.Grip]
-                 ) -> tuple[ActionResult, dict[str, Any]]:
+                 previous: str | None, tries: Iterator[grips.Grip],
+                 plan: GraspPlan | None = None) -> tuple[ActionResult, dict[str, Any]]:
     """Run the step's action at each grip in turn until the cup seals; the last result and
     the outcome, which lists every grip tried (point, offset, why it was tried, how it went).
 
@@ -54,10 +64,12 @@ def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
     again from a new frame like after any failure of the perceived point."""
     hooks, tried = step.hooks, []
     result, outcome = None, {}
+    extra = {} if plan is None else {"grasps": plan.record()}
     for grip in tries:
         if result is not None and result.reason == "grip_failed":
             step.progress("outcome", outcome=outcome)  # the failed seal, before the next try
-        action = generate_action(step, entity, grip.point, references, previous)
+        action = generate_action(step, entity, grip.point, references, previous, grip.grasp,
+                                 None if plan is None or grip.grasp else plan.reason())
         step.progress("action", action=action.model_dump(mode="json"))
         hooks.check_halt()
         hooks.check_cancel()
@@ -69,15 +81,20 @@ def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
                                   message=f"rehearsal: {prediction.message}")
             tried.append({**grip.record(), "reason": "rehearsal_failed",
                           "message": prediction.message, "rehearsed": prediction.record()})
-            outcome = result.record(grips=tried, rehearsed_only=True)
+            outcome = result.record(grips=tried, rehearsed_only=True, tool=action.tool,
+                                    **extra)
             continue
         result = step.cell.execute(action)
         tried.append({**grip.record(), "reason": result.reason, "message": result.message,
                       **({"rehearsed": prediction.record()} if prediction else {})})
-        outcome = result.record(grips=tried)
-        # Only a seal that failed is the grip's fault; any other outcome ends the turn.
-        if result.reason != "grip_failed":
+        outcome = result.record(grips=tried, tool=action.tool, **extra)
+        # Only a failed hold is the grip's fault; any other outcome ends the turn.
+        if result.reason not in NEXT_GRIP[action.tool]:
             break
-    assert result is not None  # the perceived point is always tried
+    if result is None:  # only the jaws may have nothing to try: no feasible grasp
+        assert plan is not None  # the cup's perceived point is always tried
+        result = ActionResult(ok=False, reason="no_grasp", message=(
+            f"the parallel jaws cannot take {describe_part(entity)}: {plan.reason()}"))
+        outcome = result.record(grips=[], tool=None, **extra)
     return result, outcome
 

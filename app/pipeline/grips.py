@@ -27,6 +27,7 @@ from app.errors import PartNotFound
 from app.pipeline.cell import CellInfo, Frame
 from app.pipeline.geometry import Pose, pixel_to_base
 from app.pipeline.keypoint_check import ABOVE_PARTS_M, ON_TABLE_M
+from app.pipeline.schemas import Grasp
 from app.vision.scene import SceneView
 
 SEARCH_FRACTION = 0.38  # of the half-length, from the centre towards a corner
@@ -44,14 +45,19 @@ class Grip:
     point: tuple[float, float, float]
     offset: tuple[float, float]  # [along, across] the face, fractions of its half-sizes
     offset_m: tuple[float, float]
-    source: str  # "memory", "perceived" or "search"
+    source: str  # "memory", "perceived", "search" or "grasp" (the jaws')
+    grasp: Grasp | None = None  # the jaws' grasp (app/pipeline/tool_choice.py); None: the cup
+    candidate: dict[str, Any] | None = None  # the scored candidate it came from
 
     def record(self) -> dict[str, Any]:
         """The grip as the step's outcome lists it."""
-        return {"source": self.source, "point": [round(c, 4) for c in self.point],
-                "pixel": [round(c, 1) for c in self.pixel],
-                "offset": [round(c, 3) for c in self.offset],
-                "offset_m": [round(c, 4) for c in self.offset_m]}
+        out = {"source": self.source, "point": [round(c, 4) for c in self.point],
+               "pixel": [round(c, 1) for c in self.pixel],
+               "offset": [round(c, 3) for c in self.offset],
+               "offset_m": [round(c, 4) for c in self.offset_m]}
+        if self.grasp is not None:
+            out["grasp"] = {**self.grasp.model_dump(), "candidate": self.candidate}
+        return out
 
 
 @dataclass

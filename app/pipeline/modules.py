@@ -13,13 +13,13 @@ from app.errors import PartMissing
 from app.llm.base import ImageInput
 from app.llm.recorder import ModuleCaller, Prompt
 from app.pipeline import prompting
-from app.pipeline.cell import Frame
+from app.pipeline.cell import CellInfo, Frame
 from app.pipeline.job import JobInput, Step, describe_part
 from app.pipeline.keypoint_check import MIN_REGION_PX, KeypointCheck
 from app.pipeline.knowledge import Reference, as_prompt_text
 from app.pipeline.plan_entities import entity_from_plan
 from app.pipeline.rules import action_problem
-from app.pipeline.schemas import Action, Entity, Keypoint, Matching, Plan
+from app.pipeline.schemas import Action, Entity, Grasp, Keypoint, Matching, Plan
 from app.vision.scene import view as scene_view
 
 
@@ -108,22 +108,48 @@ def second_look(prompt: Prompt, previous: str | None) -> Prompt:
 
 
 def generate_action(step: Step, entity: Entity, point: tuple[float, float, float],
-                    references: list[Reference], previous: str | None = None) -> Action:
-    """Module 7: the primitive to run, checked against the cell's rules (`app.pipeline.rules`)."""
+                    references: list[Reference], previous: str | None = None,
+                    grasp: Grasp | None = None, jaw_problem: str | None = None) -> Action:
+    """Module 7: the primitive to run, checked against the cell's rules (`app.pipeline.rules`).
+    `grasp` is the jaws' scored grasp at this grip (or `jaw_problem` why there is none)."""
     info = step.info
     tool_height = info.marker_to_base[2]
     x, y, z = (round(c, 4) for c in point)
     dx, dy, dz = info.deposit
     prompt = prompting.render(
         "action", robot_card=info.robot_card, primitives=", ".join(info.primitives),
-        step=step.text,
+        step=step.text, tools=tools_text(info), grasp=grasp_text(info, grasp, jaw_problem),
         entity=entity.model_dump_json(), x=x, y=y, z=z, tool_height=tool_height, dx=dx, dy=dy,
         dz=dz, knowledge=as_prompt_text(references) or "(none)")
     prompt = second_look(prompt, previous)
     context = {"entity": entity.model_dump(), "point_base": [x, y, z], "deposit": info.deposit,
-               "tool_height": tool_height, "primitives": info.primitives}
+               "tool_height": tool_height, "primitives": info.primitives,
+               "tools": info.tools, "grasp": None if grasp is None else grasp.model_dump()}
     return step.call("action", prompt=prompt, schema=Action, context=context,
                      check=lambda action, _view: action_problem(action, entity, point, info))
+
+
+def tools_text(info: CellInfo) -> str:
+    """The robot's tools and what each needs, for the action prompt."""
+    words = {"suction": "suction (a vacuum cup on the part's top face; it seals on a flat top)"}
+    if info.jaw is not None:
+        jaw = info.jaw
+        words["parallel_jaw"] = (f"parallel_jaw (two fingers that open {jaw.stroke * 100:g} cm "
+                                 f"and reach {jaw.finger_length * 100:g} cm down beside the "
+                                 "part; they need a part narrower than that across them, "
+                                 "thick enough to hold, and room beside it for the fingers)")
+    return "; ".join(words.get(t, t) for t in info.tools)
+
+
+def grasp_text(info: CellInfo, grasp: Grasp | None, jaw_problem: str | None) -> str:
+    """The jaws' grasp the camera's belief allows (or why there is none), for the prompt."""
+    if info.jaw is None:
+        return "The robot has no jaws: use the tool above."
+    if grasp is None:
+        return f"No grasp for the jaws fits this part: {jaw_problem or 'none was scored'}."
+    return (f"A grasp for the jaws, checked against the believed neighbours: close along yaw "
+            f"{grasp.yaw:.4f} rad (base frame), the part {grasp.width:.4f} m across them, "
+            f"fingertips at z {grasp.z:.4f}; give it as grasp with tool parallel_jaw.")
 
 
 def _names_part(names: list[str], entity: Entity) -> bool:

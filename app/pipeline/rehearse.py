@@ -94,7 +94,9 @@ def rehearse_action(step: Step, entity: Entity, grip: grips.Grip, action: Action
     come down on another part or release off the deposit is asked for once more, told why.
     The action to run and the last prediction (None without a rehearser); each try is a
     `rehearsal` event with what was believed, predicted and decided."""
-    if step.job.rehearser is None or step.belief is None:
+    # The private world rehearses the cup's picks only; the jaws' grasps were scored against
+    # the belief already (app/pipeline/grasps.py).
+    if step.job.rehearser is None or step.belief is None or action.tool != "suction":
         return action, None
     prediction = predict(step, entity, grip, action)
     if prediction.reason in ASK_AGAIN:

@@ -1,7 +1,8 @@
 """The cell's rules for an action: what may reach the robot, whatever a model or a document says.
 
 A step removes one part: a `pick_and_place` from the perceived part to the robot's deposit, or,
-where the step asks to push, a short `drag` that stays on the table. `action_problem` is the
+where the step asks to push, a short `drag` that stays on the table, with a tool the robot
+wears (the jaws' grasp within their stroke). `action_problem` is the
 action call's world check (a refusal is re-asked with the reason) and `enforce` runs again just
 before the cell executes, so no other target can reach the cell by any path.
 """
@@ -16,6 +17,7 @@ import numpy as np
 from app.errors import RuleViolation
 from app.llm.symbolic.action import DRAG_VERBS  # the verbs that ask for a push
 from app.pipeline.cell import CellInfo
+from app.pipeline.grasps import MIN_SIDE_M
 from app.pipeline.schemas import Action, Entity
 
 PICK_TOLERANCE_M = 0.05  # move_from's distance (xy) from the perceived part
@@ -30,6 +32,9 @@ def action_problem(action: Action, entity: Entity, point: tuple[float, float, fl
     """Why `action` may not run for this step's part seen at `point` (base frame), or None."""
     if action.type not in info.primitives:
         return f"{info.robot} does not support {action.type}"
+    problem = tool_problem(action, info)
+    if problem:
+        return problem
     if not _names(action.object_id, entity):
         return (f"object_id {action.object_id!r} is not this step's part; it must be "
                 f"{entity.name!r}")
@@ -60,6 +65,28 @@ def action_problem(action: Action, entity: Entity, point: tuple[float, float, fl
         return f"a drag may move at most {MAX_DRAG_M} m; this one moves {push:.3f} m"
     if info.table_xy and not on_table(action.move_to[:2], info.table_xy):
         return f"move_to {_r(action.move_to)} (base frame) is off the table"
+    return None
+
+
+def tool_problem(action: Action, info: CellInfo) -> str | None:
+    """Why the action's tool may not be used: the robot does not wear it, or the jaws' grasp
+    is missing, wider than their stroke, or not between the table and move_from."""
+    if action.tool not in info.tools:
+        return (f"{info.robot} wears no {action.tool}; its tools: {', '.join(info.tools)}")
+    if action.tool != "parallel_jaw":
+        return None
+    grasp, jaw = action.grasp, info.jaw
+    if action.type != "pick_and_place":
+        return "the parallel jaws only pick and place"
+    if grasp is None or jaw is None:
+        return "a parallel_jaw pick needs its grasp: yaw, width and z"
+    if grasp.width + 2 * MIN_SIDE_M > jaw.stroke:
+        return (f"too_wide: the grasp is {grasp.width * 100:.1f} cm across; the jaws open "
+                f"{jaw.stroke * 100:.1f} cm")
+    if info.table_z is not None and grasp.z <= info.table_z:
+        return f"the grasp's fingertips z {grasp.z:.3f} are not above the table"
+    if grasp.z > action.move_from[2]:
+        return f"the grasp's fingertips z {grasp.z:.3f} are above move_from"
     return None
 
 

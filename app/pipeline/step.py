@@ -160,8 +160,8 @@ def act_once(step: Step, entity: Entity, references: list[Reference],
     sensed, refined, point = found.sensed, found.refined, found.point
     rehearsal = rehearse_pick(step, entity, sensed, point)
     deposit_before = cell.sense("deposit") if "deposit" in step.info.views else None
-    tries = grip_candidates(step, entity, sensed, refined, point, recalled)
-    result, outcome = grip_in_turn(step, entity, references, previous, tries)
+    tries, grasp_plan = grip_candidates(step, entity, sensed, refined, point, recalled)
+    result, outcome = grip_in_turn(step, entity, references, previous, tries, grasp_plan)
     if recalled is not None:
         outcome["memory"] = summary(recalled)
     if rehearsal is not None:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pybullet as p
 
-from app.pipeline.cell import CellInfo
+from app.pipeline.cell import CellInfo, JawInfo
 from app.sim.arm import Arm
 from app.sim.backdrop import table_backdrop
 from app.sim.camera import Camera, CameraSpec
@@ -226,11 +226,16 @@ class SimCell(CellActions, SceneChanges):
         t = self.template
         deposit = tuple(float(v) for v in t.to_base(self.deposit_world))
         corners = [tuple(float(c) for c in t.to_base(xyz)[:2]) for xyz in table_corners()]
+        jaw = t.tools.parallel_jaw if t.tools is not None else None
         return CellInfo(robot=t.name, robot_card=t.card, primitives=list(t.primitives),
                         marker_dictionary=MARKER_DICTIONARY, marker_id=MARKER_ID,
                         marker_length=MARKER_LENGTH, marker_to_base=tuple(t.marker_to_base),
                         deposit=deposit, reach=t.reach, views=["work", "deposit"],
-                        table_z=float(t.to_base((0.0, 0.0, 0.0))[2]), table_xy=corners)
+                        table_z=float(t.to_base((0.0, 0.0, 0.0))[2]), table_xy=corners,
+                        tools=[t.tool_kind()], jaw=None if jaw is None else JawInfo(
+                            stroke=jaw.stroke, finger_length=jaw.finger_length,
+                            finger_width=jaw.finger_width,
+                            finger_thickness=jaw.finger_thickness))
 
     def rehearser(self) -> RehearsalWorld:
         """The cell's private rehearsal world: its robot, table and tray, no parts (made on

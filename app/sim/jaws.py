@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pybullet as p
 
+from app.pipeline.grasps import OPEN_SIDE_M
 from app.sim.arm import Arm
 from app.sim.gripper import VacuumCup, relative
 from app.sim.robot import RobotTemplate
@@ -20,7 +21,9 @@ from app.sim.robot_tools import ParallelJaw
 from app.sim.world import wake
 
 CLOSE_TIME = 0.6  # s the fingers get to close on a part
-OPEN_MARGIN = 0.012  # m the jaws open beyond the part's believed width, each side together
+# The jaws open this much wider than the grasp's width, both sides together (the margin the
+# grasp scoring gave the fingers, app/pipeline/grasps.py).
+OPEN_MARGIN = 2 * OPEN_SIDE_M
 STILL_FINGER_M_S = 2e-3  # a finger slower than this has stopped (on the part or closed)
 
 

@@ -18,6 +18,17 @@ def _choose(action: str | None, primitives: list[str]) -> str:
     raise BadInput(f"robot offers none of the primitives pick_and_place, drag: {primitives}")
 
 
+def choose_tool(tools: list[str], grasp: dict | None, kind: str) -> str:
+    """The jaws when the robot has them and a scored grasp fits the part (it fits the stroke
+    and the fingers have room), else the cup; BadInput when neither is possible."""
+    if "parallel_jaw" in tools and grasp is not None and kind == "pick_and_place":
+        return "parallel_jaw"
+    if "suction" in tools:
+        return "suction"
+    raise BadInput(f"no tool of the robot ({', '.join(tools)}) can take this part: the jaws "
+                   "have no grasp that fits it")
+
+
 def _fmt(p: tuple[float, float, float]) -> str:
     return "(" + ", ".join(f"{c:.3f}" for c in p) + ")"
 
@@ -28,9 +39,13 @@ def generate_action(
     deposit: tuple[float, float, float],
     tool_height: float,
     primitives: list[str],
+    tools: list[str] | None = None,
+    grasp: dict | None = None,
 ) -> dict:
-    """{type, object_id, move_from, move_to, description}: from above the part to the deposit."""
+    """{type, object_id, move_from, move_to, description, tool, grasp}: from above the part
+    to the deposit, with the tool `choose_tool` picks (the cup when `tools` is not given)."""
     kind = _choose(entity.get("action"), primitives)
+    tool = choose_tool(tools or ["suction"], grasp, kind)
     x, y, z = (float(c) for c in point_base)
     move_from = (x, y, z + float(tool_height))
     move_to = tuple(float(c) for c in deposit)
@@ -38,8 +53,13 @@ def generate_action(
     what = f"{entity['color']} {name}" if entity.get("color") else name
     if kind == "drag":
         text = f"Drag the {what} from {_fmt(move_from)} to {_fmt(move_to)} m."
+    elif tool == "parallel_jaw":
+        text = (f"Grasp the {what} with the jaws at {_fmt(move_from)} m, "
+                f"{grasp['width'] * 100:.1f} cm across them, and put it down at the deposit "
+                f"{_fmt(move_to)} m.")
     else:
         text = (f"Pick up the {what} with the suction cup at {_fmt(move_from)} m "
                 f"and put it down at the deposit {_fmt(move_to)} m.")
     return {"type": kind, "object_id": name, "move_from": move_from, "move_to": move_to,
-            "description": text}
+            "description": text, "tool": tool,
+            "grasp": grasp if tool == "parallel_jaw" else None}

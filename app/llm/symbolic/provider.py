@@ -63,7 +63,7 @@ def _action(request: ModuleRequest) -> dict[str, Any]:
 
     c = request.context
     return generate_action(c["entity"], tuple(c["point_base"]), tuple(c["deposit"]),
-                           c["tool_height"], c["primitives"])
+                           c["tool_height"], c["primitives"], c.get("tools"), c.get("grasp"))
 
 
 SOLVERS: dict[str, Callable[[ModuleRequest], dict[str, Any]]] = {
