@@ -38,6 +38,15 @@ tool_offset: 0.05                       # cup length along the tool z axis, metr
 # as names or below_mount (every link under the mount), with keep for exceptions.
 # tool: {mount: panda_hand, xyz: [0, 0, 0.022], rpy: [0, 0, 0], length: 0.05,
 #        drop: [panda_leftfinger, panda_rightfinger]}
+# Optional, the end effector (left out: the vacuum cup). One of
+#   tools: {suction: {radius: 0.015, length: 0.05, force: 200}}
+#   tools: {parallel_jaw: {fingers: [finger_joint_1, finger_joint_2], stroke: 0.08,
+#           finger_length: 0.045, finger_width: 0.021, finger_thickness: 0.026,
+#           grip_force: 20, pad_friction: 1.0}}
+# The jaws' fingers are prismatic joints of the URDF, closed at their lower limit and open at
+# their upper; tool_link and tool_offset then give the point between the fingertips, and the
+# fingers close across the tool frame's y axis (robot_templates/panda_hand.yaml). A robot
+# wears one tool: the cell has no tool changer.
 # Add to a point in the ArUco marker frame to get it in the base frame (paper Table 4). The
 # marker is laid on the table there, so it must fall inside the camera image; z is the tool
 # height above the detected surface at which the pick starts. Left out, it is derived from

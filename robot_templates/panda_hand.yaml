@@ -3,15 +3,14 @@
 name: panda_hand
 urdf: franka_panda/panda.urdf
 base_pose: {xyz: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, 0.0]}
-arm_joints: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5,
-             panda_joint6, panda_joint7]
-tool_link: panda_grasptarget
+arm_joints: [0, 1, 2, 3, 4, 5, 6]         # panda_joint1 .. panda_joint7
+tool_link: 11                             # panda_grasptarget
 # panda_grasptarget lies 7 mm above the fingertips (hand z 0.105; the fingers start at 0.0584
 # and their collision mesh is 0.0538 long): the tool point is between the tips.
 tool_offset: 0.007
 tools:
   parallel_jaw:
-    fingers: [panda_finger_joint1, panda_finger_joint2]
+    fingers: [9, 10]                    # panda_finger_joint1, panda_finger_joint2
     stroke: 0.08                        # both fingers at 0.04
     finger_length: 0.045                # tips to the hand's underside (its collision mesh)
     finger_width: 0.021                 # the finger mesh along the jaws

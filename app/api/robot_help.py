@@ -25,6 +25,11 @@ FIELD_HELP = {
             "mounted on), xyz and rpy (the cup's frame in that link's frame; its z axis is the "
             "cup's axis, out of the arm), length, drop (links of the arm's own end effector "
             "whose geometry goes, or below_mount for all under the mount) and keep.",
+    "tools": "Optional, the end effector: suction (radius, length, force: the vacuum cup, "
+             "the default) or parallel_jaw (fingers: the URDF's prismatic finger joints, "
+             "lower limit closed, upper open; stroke, finger_length, finger_width, "
+             "finger_thickness in metres, grip_force in N per finger, pad_friction). One "
+             "tool: there is no tool changer.",
     "max_effort": "The effort limit of each arm joint (N m, or N); default: the URDF's "
                   "<limit effort>.",
     "envelope": "The placements the robot is offered: x, y, z (m) and yaw (rad) ranges. The "

@@ -55,6 +55,8 @@ def draw_robot(scene: viser.SceneApi, model: RobotModel, log: logging.Logger) ->
         links[link] = scene.add_frame(f"{ROOT}/robot/link{link}", show_axes=False)
     for k, visual in enumerate(model.visuals):
         add_visual(scene, f"{ROOT}/robot/link{visual.link}/v{k}", visual, log)
+    if template.tool_kind() != "suction":
+        return links  # the jaws' fingers are links of the URDF, drawn above
     # The vacuum cup: a cylinder from the tool link to the tool point, as the gripper has it.
     scene.add_cylinder(f"{ROOT}/robot/link{template.tool_link}/cup", radius=CUP_RADIUS,
                        height=template.tool_offset, color=(50, 50, 56),

@@ -1,0 +1,101 @@
+"""The parallel-jaw gripper: the template's tools, and physical grasps in the cell (the
+Panda's own fingers on the device's battery, held by friction or slipping out)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as p
+import pytest
+
+from app.errors import BadInput
+from app.pipeline.schemas import Action, Grasp
+from app.sim.cell import SimCell
+from app.sim.jaws import JawGripper
+from app.sim.products import DEVICE
+from app.sim.robot import load_template, parse_template
+from app.sim.robot_urdf import resolve
+
+JAW = ("tools: {parallel_jaw: {fingers: [panda_finger_joint1, panda_finger_joint2], "
+       "stroke: 0.08, finger_length: 0.045, finger_width: 0.021, finger_thickness: 0.026, "
+       "grip_force: 20}}")
+BASE = """name: jaw_test
+urdf: franka_panda/panda.urdf
+arm_joints: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5,
+             panda_joint6, panda_joint7]
+tool_link: panda_grasptarget
+primitives: [pick_and_place]
+reach: 0.855
+card: a test arm
+"""
+
+
+def test_a_template_declares_one_tool_and_fingers_of_its_own():
+    assert load_template("panda").tool_kind() == "suction"  # no tools: the cup, as before
+    hand = resolve(load_template("panda_hand"))
+    assert hand.tool_kind() == "parallel_jaw" and hand.tools.parallel_jaw.fingers == [9, 10]
+    assert parse_template(BASE + JAW).tools.parallel_jaw.stroke == 0.08
+    with pytest.raises(BadInput, match="one tool"):
+        parse_template(BASE + JAW.replace("tools: {", "tools: {suction: {radius: 0.02}, "))
+    with pytest.raises(BadInput, match="declares no tool"):
+        parse_template(BASE + "tools: {}")
+    with pytest.raises(BadInput, match="also an arm joint or a fixed joint"):
+        parse_template(BASE + JAW + "\nfixed_joints: {panda_finger_joint1: 0.0}")
+    with pytest.raises(BadInput, match="stroke"):
+        parse_template(BASE + JAW.replace("stroke: 0.08", "stroke: -0.08"))
+    with pytest.raises(BadInput, match="not a prismatic joint"):
+        resolve(parse_template(BASE + JAW.replace("panda_finger_joint2", "panda_hand_joint")))
+
+
+def jaw_pick(grip_force: float | None = None) -> tuple:
+    """The hand's pick of the battery (the lid left out) across its 7 cm side, placed from
+    the product's data, as a test harness may: the result, what the jaws held and how many
+    constraints the world had at every tick, where the battery ended, the deposit, its body."""
+    template = load_template("panda_hand")
+    if grip_force is not None:
+        jaw = template.tools.parallel_jaw.model_copy(update={"grip_force": grip_force})
+        template = template.model_copy(update={"tools": template.tools.model_copy(
+            update={"parallel_jaw": jaw})})
+    with SimCell(DEVICE, template, {}) as cell:
+        cell.withhold(["lid"])
+        assert isinstance(cell.cup, JawGripper)
+        body = cell.scene.parts["battery"]
+        pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=cell.cid)
+        x, y, z = cell.template.to_base(pos)
+        top = z + DEVICE.parts[2].size[2] / 2
+        yaw = p.getEulerFromQuaternion(quat)[2] + math.pi / 2  # across the narrow side
+        action = Action(type="pick_and_place", object_id="battery",
+                        move_from=(x, y, top + 0.05), move_to=cell.describe().deposit,
+                        description="jaws", tool="parallel_jaw",
+                        grasp=Grasp(yaw=yaw, width=0.07, z=top - 0.018))
+        seen: list[tuple[int | None, int]] = []
+        tick = cell.motion.tick
+
+        def watched(*args, **kwargs) -> None:
+            tick(*args, **kwargs)
+            seen.append((cell.cup.held, p.getNumConstraints(physicsClientId=cell.cid)))
+
+        cell.motion.tick = watched
+        result = cell.execute(action)
+        after = np.asarray(p.getBasePositionAndOrientation(body, physicsClientId=cell.cid)[0])
+        return result, seen, after, np.asarray(cell.deposit_world), body
+
+
+def test_the_jaws_hold_the_battery_by_friction_alone():
+    result, seen, after, deposit, body = jaw_pick()
+    assert result.ok, (result.reason, result.message)
+    assert [s["name"] for s in result.segments][:5] == ["open", "approach", "descend",
+                                                         "close", "lift"]
+    assert sum(held == body for held, _ in seen) > 1000  # held for seconds on the way ...
+    assert all(n == 0 for _, n in seen)  # ... and never by a constraint
+    assert np.hypot(*(after - deposit)[:2]) < 0.05 and after[2] < 0.05  # in the tray
+
+
+def test_a_grip_too_weak_for_the_weight_lets_the_part_slip():
+    # 1 N per finger at friction 1 holds 2 N: the 0.2 kg battery weighs 1.96 N.
+    result, _, after, _, _ = jaw_pick(grip_force=1.0)
+    assert not result.ok and result.reason == "dropped", result.message
+    assert "slipped out of the jaws" in result.message
+    assert after[2] > 0.05 and after[1] < 0.0  # back on the board, not in the tray
+
