@@ -68,8 +68,11 @@ def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
     for grip in tries:
         if result is not None and result.reason == "grip_failed":
             step.progress("outcome", outcome=outcome)  # the failed seal, before the next try
-        action = generate_action(step, entity, grip.point, references, previous, grip.grasp,
-                                 None if plan is None or grip.grasp else plan.reason())
+        # The jaws' grasp (or why there is none) only where there are jaws: a cup robot's
+        # action module is asked as it always was.
+        jaws = {} if plan is None else {"grasp": grip.grasp, "jaw_problem": None if grip.grasp
+                                        else plan.reason()}
+        action = generate_action(step, entity, grip.point, references, previous, **jaws)
         step.progress("action", action=action.model_dump(mode="json"))
         hooks.check_halt()
         hooks.check_cancel()
