@@ -1,5 +1,6 @@
 """The `actflex bench` subcommands of the operator's toolkit: `push`, the live trace push's
-cost per job (registered by app/bench/cli.py; handlers import their bench lazily)."""
+cost per job, and `jaws`, the device by the Panda's own hand and by its cup (registered by
+app/bench/cli.py; handlers import their bench lazily)."""
 
 from __future__ import annotations
 
@@ -16,11 +17,21 @@ def _push(args: argparse.Namespace) -> None:
     print(f"wrote push.csv in {spec.out}", file=sys.stderr)
 
 
+def _jaws(args: argparse.Namespace) -> None:
+    from app.bench.jaws import format_table, run_jaws_bench
+
+    print(format_table(run_jaws_bench(args.product)))
+
+
 def add_ops_parsers(kinds: argparse._SubParsersAction) -> None:
-    """`actflex bench push`."""
+    """`actflex bench push` and `actflex bench jaws`."""
     push = kinds.add_parser("push", help="the live trace push on (to a receiver of its own) "
                             "against off: wall time per job, side by side")
     push.add_argument("--pairs", type=int, default=20, help="jobs with and without the push")
     push.add_argument("--product", default="SB")
     push.add_argument("--out", default="bench-push", help="where push.csv goes")
     push.set_defaults(func=_push)
+    jaws = kinds.add_parser("jaws", help="the device taken apart by the Panda's own hand and "
+                            "by its cup: the tool each part got, the parts refused and why")
+    jaws.add_argument("--product", default="DEVICE")
+    jaws.set_defaults(func=_jaws)

@@ -1,0 +1,88 @@
+"""`actflex bench jaws`: the device taken apart by the Panda with its own hand and with the cup,
+side by side: which tool each part got, which parts the jaws refused and why.
+
+Each run is one in-process job on a store of its own (app/bench/inprocess.py), every module
+symbolic. A part the camera cannot see asks a person, and the bench answers `skip` (the lid a
+person took off: scene_options.missing), as an operator would.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import threading
+from dataclasses import dataclass
+from typing import Any
+
+from app.bench.inprocess import run_one
+from app.config import Settings
+from app.jobs.runner import run_job
+from app.llm.registry import build_registry
+from app.store import queries as q
+from app.store.db import open_database
+from app.store.questions import answer_prompt, list_prompts
+
+# (robot, parts left out of the scene): the hand with the lid on and off, and the cup.
+RUNS = [("panda_hand", []), ("panda_hand", ["lid"]), ("panda", [])]
+MAX_ANSWERS = 3  # prompts answered per job before the bench gives up on it
+
+
+@dataclass
+class JawRow:
+    """One step of one run: what the part was, the tool that took it or why none could."""
+
+    robot: str
+    missing: str
+    part: str
+    status: str
+    tool: str
+    why: str
+    wall_s: float
+
+
+def run_jaws_bench(product: str = "DEVICE") -> list[JawRow]:
+    """Every run of RUNS on `product`, a row per step."""
+    rows: list[JawRow] = []
+    with tempfile.TemporaryDirectory() as folder:
+        url = f"sqlite:///{folder}/store.db"
+        settings = Settings(database_url=url, workers=0, viser_port=0)
+        db, registry = open_database(url), build_registry(settings)
+        for robot, missing in RUNS:
+            run = run_one(db, settings, registry, product, {}, robot=robot,
+                          scene_options={"missing": missing} if missing else None,
+                          pipeline={"memory": False})
+            wall = float(run["wall_s"])
+            for _ in range(MAX_ANSWERS):
+                open_prompts = [p for p in list_prompts(db, run["id"]) if p.answer is None]
+                if not open_prompts:
+                    break
+                answer_prompt(db, run["id"], open_prompts[0].id, "skip")
+                run_job(db, settings, registry, q.claim_job(db, "bench", 600, 3), "bench",
+                        threading.Event())
+            _, steps = q.job_with_steps(db, run["id"])
+            rows += [_row(robot, missing, step, wall) for step in steps]
+    return rows
+
+
+def _row(robot: str, missing: list[str], step: Any, wall: float) -> JawRow:
+    """A step as the table shows it."""
+    outcome = step.outcome or {}
+    grasps = outcome.get("grasps") or {}
+    refused = sorted({f"{c['axis']} {c['reason']}" for c in grasps.get("refused") or []})
+    why = step.reason or ""
+    if outcome.get("tool") == "parallel_jaw" and grasps.get("feasible"):
+        best = grasps["feasible"][0]
+        why = f"{best['axis']} side, {best['width_m'] * 100:.1f} cm across"
+    if refused:
+        why += ("; refused: " if why else "refused: ") + ", ".join(refused)
+    return JawRow(robot=robot, missing=",".join(missing) or "-",
+                  part=(step.entity or {}).get("name") or "?", status=step.status,
+                  tool=outcome.get("tool") or "-", why=why, wall_s=wall)
+
+
+def format_table(rows: list[JawRow]) -> str:
+    """The rows as a fixed-width table."""
+    head = f"{'robot':<11} {'missing':<8} {'part':<8} {'status':<10} {'tool':<13} why"
+    lines = [head, "-" * len(head)]
+    lines += [f"{r.robot:<11} {r.missing:<8} {r.part:<8} {r.status:<10} {r.tool:<13} {r.why}"
+              for r in rows]
+    return "\n".join(lines)
