@@ -107,7 +107,9 @@ class CellState:
         """JSON-able state: part poses, arm joints, clock, and the initial poses for scoring."""
         return {"time": self.motion.time, "joints": self.arm.q().tolist(),
                 "parts": self._part_poses(), "initial": self.initial_poses,
-                "withheld": list(self.withheld), "held": self._held_part()}
+                "withheld": list(self.withheld), "held": self._held_part(),
+                # The jaws' gap on a held part: a rebuilt cell closes them on it again.
+                "jaw_width": None if self.cup.rigid else round(self.cup.width(), 5)}
 
     def _held_part(self) -> str | None:
         """The id of the part on the cup, if any."""
@@ -141,6 +143,8 @@ class CellState:
         self.cup.follow()
         self.motion.set_clock(float(state.get("time", self.motion.time)))
         if state.get("held"):
+            if not self.cup.rigid and state.get("jaw_width") is not None:
+                self.cup.squeeze_at(float(state["jaw_width"]))
             self.cup.attach(self.scene.parts[state["held"]])  # poses restored together
         if "initial" in state:
             self.initial_poses = state["initial"]

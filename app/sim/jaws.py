@@ -64,6 +64,12 @@ class JawGripper:
                                     force=force, maxVelocity=self.jaw.speed,
                                     physicsClientId=self.cid)
 
+    def squeeze_at(self, width: float) -> None:
+        """The fingers put at `width` (a restored cell's held part between them) and closing
+        on it under the grip force."""
+        self.set_width(width)
+        self.command(0.0, self.jaw.grip_force)
+
     def width(self) -> float:
         """The gap between the fingers now."""
         return sum(p.getJointState(self.arm.body, f, physicsClientId=self.cid)[0] - lo

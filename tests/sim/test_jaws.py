@@ -99,3 +99,30 @@ def test_a_grip_too_weak_for_the_weight_lets_the_part_slip():
     assert "slipped out of the jaws" in result.message
     assert after[2] > 0.05 and after[1] < 0.0  # back on the board, not in the tray
 
+
+
+def test_a_rebuilt_cell_closes_the_jaws_on_the_part_it_held_again():
+    """A job resumed in a new cell (after a safety stop mid-carry) must not drop its part."""
+    template = load_template("panda_hand")
+    with SimCell(DEVICE, template, {}) as cell:
+        cell.withhold(["lid"])
+        motion, body = cell.motion, cell.scene.parts["battery"]
+        pos, quat = p.getBasePositionAndOrientation(body, physicsClientId=cell.cid)
+        yaw = p.getEulerFromQuaternion(quat)[2]
+        top = pos[2] + DEVICE.parts[2].size[2] / 2
+        above = np.array([pos[0], pos[1], top + 0.17])
+        motion.move_joint(motion._aligned_ik(above, np.array([-math.sin(yaw), math.cos(yaw),
+                                                              0.0])), "approach")
+        motion._open(0.078)
+        motion.cartesian(np.array([pos[0], pos[1], top - 0.018]), "descend")
+        assert motion._close() == body
+        motion.cartesian(above, "lift")
+        state = cell.snapshot()
+    assert state["held"] == "battery" and 0.07 < state["jaw_width"] < 0.078
+    with SimCell(DEVICE, template, {}) as rebuilt:
+        rebuilt.withhold(["lid"])
+        rebuilt.restore(state)
+        for _ in range(240):  # a second of physics with the arm still
+            rebuilt.motion.tick(rebuilt.arm.q())
+        assert rebuilt.cup.slip() < 0.005 and rebuilt.cup.gripping(
+            [rebuilt.scene.parts["battery"]]) is not None
