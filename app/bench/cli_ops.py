@@ -18,9 +18,11 @@ def _push(args: argparse.Namespace) -> None:
 
 
 def _jaws(args: argparse.Namespace) -> None:
-    from app.bench.jaws import format_table, run_jaws_bench
+    from app.bench.jaws import format_summary, format_table, run_jaws_bench
+    from app.sim.bench import GRID
 
-    print(format_table(run_jaws_bench(args.product)))
+    rows = run_jaws_bench(args.product, GRID if args.grid else None)
+    print(format_summary(rows) if args.grid else format_table(rows))
 
 
 def add_ops_parsers(kinds: argparse._SubParsersAction) -> None:
@@ -34,4 +36,6 @@ def add_ops_parsers(kinds: argparse._SubParsersAction) -> None:
     jaws = kinds.add_parser("jaws", help="the device taken apart by the Panda's own hand and "
                             "by its cup: the tool each part got, the parts refused and why")
     jaws.add_argument("--product", default="DEVICE")
+    jaws.add_argument("--grid", action="store_true", help="at each of the paper grid's 18 "
+                      "placements, counted")
     jaws.set_defaults(func=_jaws)

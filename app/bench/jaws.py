@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import tempfile
 import threading
+from collections import Counter
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,6 +33,7 @@ class JawRow:
 
     robot: str
     missing: str
+    placement: str
     part: str
     status: str
     tool: str
@@ -39,15 +41,25 @@ class JawRow:
     wall_s: float
 
 
-def run_jaws_bench(product: str = "DEVICE") -> list[JawRow]:
-    """Every run of RUNS on `product`, a row per step."""
+def run_jaws_bench(product: str = "DEVICE",
+                   placements: list[dict[str, float]] | None = None) -> list[JawRow]:
+    """Every run of RUNS on `product` at each placement (the nominal one by default), a row
+    per step."""
+    rows: list[JawRow] = []
+    for placement in placements or [{}]:
+        rows += _runs_at(product, placement)
+    return rows
+
+
+def _runs_at(product: str, placement: dict[str, float]) -> list[JawRow]:
+    """The runs of RUNS at one placement, each on a store of its own."""
     rows: list[JawRow] = []
     with tempfile.TemporaryDirectory() as folder:
         url = f"sqlite:///{folder}/store.db"
         settings = Settings(database_url=url, workers=0, viser_port=0)
         db, registry = open_database(url), build_registry(settings)
         for robot, missing in RUNS:
-            run = run_one(db, settings, registry, product, {}, robot=robot,
+            run = run_one(db, settings, registry, product, placement, robot=robot,
                           scene_options={"missing": missing} if missing else None,
                           pipeline={"memory": False})
             wall = float(run["wall_s"])
@@ -59,11 +71,12 @@ def run_jaws_bench(product: str = "DEVICE") -> list[JawRow]:
                 run_job(db, settings, registry, q.claim_job(db, "bench", 600, 3), "bench",
                         threading.Event())
             _, steps = q.job_with_steps(db, run["id"])
-            rows += [_row(robot, missing, step, wall) for step in steps]
+            where = ",".join(f"{k}={v:g}" for k, v in placement.items()) or "nominal"
+            rows += [_row(robot, missing, where, step, wall) for step in steps]
     return rows
 
 
-def _row(robot: str, missing: list[str], step: Any, wall: float) -> JawRow:
+def _row(robot: str, missing: list[str], where: str, step: Any, wall: float) -> JawRow:
     """A step as the table shows it."""
     outcome = step.outcome or {}
     grasps = outcome.get("grasps") or {}
@@ -74,7 +87,7 @@ def _row(robot: str, missing: list[str], step: Any, wall: float) -> JawRow:
         why = f"{best['axis']} side, {best['width_m'] * 100:.1f} cm across"
     if refused:
         why += ("; refused: " if why else "refused: ") + ", ".join(refused)
-    return JawRow(robot=robot, missing=",".join(missing) or "-",
+    return JawRow(robot=robot, missing=",".join(missing) or "-", placement=where,
                   part=(step.entity or {}).get("name") or "?", status=step.status,
                   tool=outcome.get("tool") or "-", why=why, wall_s=wall)
 
@@ -85,4 +98,18 @@ def format_table(rows: list[JawRow]) -> str:
     lines = [head, "-" * len(head)]
     lines += [f"{r.robot:<11} {r.missing:<8} {r.part:<8} {r.status:<10} {r.tool:<13} {r.why}"
               for r in rows]
+    return "\n".join(lines)
+
+
+def format_summary(rows: list[JawRow]) -> str:
+    """How often each robot's part ended how, with which tool, over the placements run (the
+    steps a failed one left unrun are not counted)."""
+    placements = len({r.placement for r in rows})
+    counts = Counter((r.robot, r.missing, r.part, r.status, r.tool, r.why.split(";")[0]
+                      if r.status == "failed" else "") for r in rows if r.status != "not_run")
+    head = f"{'robot':<11} {'missing':<8} {'part':<8} {'status':<10} {'tool':<13} {'n':>5}  why"
+    lines = [head, "-" * len(head)]
+    lines += [f"{robot:<11} {missing:<8} {part:<8} {status:<10} {tool:<13} "
+              f"{n:>2}/{placements:<2}  {why}"
+              for (robot, missing, part, status, tool, why), n in sorted(counts.items())]
     return "\n".join(lines)
