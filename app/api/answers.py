@@ -114,6 +114,8 @@ class RobotSummary(BaseModel):
     # are those its dry run proved); None: not held to any.
     envelope: dict[str, Any] | None = None
     products: list[str] | None = None
+    # The tool it wears and what that can hold (app/sim/robot_tools.py).
+    tool: dict[str, Any] | None = None
 
 
 class RobotReport(BaseModel):

@@ -49,6 +49,7 @@ from app.sim.robot import (
     RobotTemplate,
     check_uploaded_urdf,
 )
+from app.sim.robot_tools import what_it_holds
 from app.store import robots as stored_robots
 from app.store.db import Database
 
@@ -301,4 +302,4 @@ def _without(text: str, names: dict[str, str]) -> str:
 def _summary(t: RobotTemplate) -> dict:
     return {"name": t.name, "urdf": t.urdf, "primitives": t.primitives, "reach": t.reach,
             "card": t.card, "envelope": t.envelope.model_dump() if t.envelope else None,
-            "products": t.products}
+            "products": t.products, "tool": what_it_holds(t.tools)}

@@ -75,6 +75,25 @@ class Tools(BaseModel):
         return "parallel_jaw" if self.parallel_jaw is not None else "suction"
 
 
+G = 9.81  # m/s^2
+
+
+def what_it_holds(tools: Tools | None) -> dict[str, object]:
+    """The tool and what it can hold, from its data (a static load: no margin for the arm's
+    accelerations), for the robot list and the robots page."""
+    if tools is None or tools.parallel_jaw is None:
+        cup = (tools.suction if tools is not None else None) or Suction()
+        return {"kind": "suction", "holds": (
+            f"parts with a flat top at least {2 * cup.radius * 100:g} cm across, up to "
+            f"{cup.force / G:.1f} kg")}
+    jaw = tools.parallel_jaw
+    kg = 2 * jaw.grip_force * jaw.pad_friction / G  # two pads, each pressing grip_force
+    return {"kind": "parallel_jaw", "holds": (
+        f"parts up to {jaw.stroke * 100:g} cm across the jaws with room for "
+        f"{jaw.finger_thickness * 100:g} cm fingers beside them, up to {kg:.1f} kg; not a "
+        "flat part")}
+
+
 def check_fingers(tools: Tools | None, arm: list[JointRef], fixed: list[JointRef]) -> None:
     """ValueError when a finger joint is also an arm joint or a fixed joint."""
     if tools is None or tools.parallel_jaw is None:

@@ -15,6 +15,7 @@ from app.sim.cell import SimCell
 from app.sim.jaws import JawGripper
 from app.sim.products import DEVICE
 from app.sim.robot import load_template, parse_template
+from app.sim.robot_tools import what_it_holds
 from app.sim.robot_urdf import resolve
 
 JAW = ("tools: {parallel_jaw: {fingers: [panda_finger_joint1, panda_finger_joint2], "
@@ -36,6 +37,12 @@ def test_a_template_declares_one_tool_and_fingers_of_its_own():
     hand = resolve(load_template("panda_hand"))
     assert hand.tool_kind() == "parallel_jaw" and hand.tools.parallel_jaw.fingers == [9, 10]
     assert parse_template(BASE + JAW).tools.parallel_jaw.stroke == 0.08
+    # What each holds, for the robot list: 2 pads x 20 N x friction 1 = 40 N, 4.1 kg.
+    assert what_it_holds(hand.tools) == {"kind": "parallel_jaw", "holds": (
+        "parts up to 8 cm across the jaws with room for 2.6 cm fingers beside them, up to "
+        "4.1 kg; not a flat part")}
+    assert what_it_holds(None)["holds"] == ("parts with a flat top at least 3 cm across, up "
+                                            "to 20.4 kg")
     with pytest.raises(BadInput, match="one tool"):
         parse_template(BASE + JAW.replace("tools: {", "tools: {suction: {radius: 0.02}, "))
     with pytest.raises(BadInput, match="declares no tool"):
