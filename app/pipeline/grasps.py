@@ -8,9 +8,10 @@ them), at the centre and at offsets along the jaws, a candidate is scored:
   stroke;
 - `too_flat`: the part is too thin for the fingers to take hold beside it without touching
   what it rests on (a lid lying flat);
-- `no_finger_clearance`: a finger's footprint beside the part, where the open fingers come
-  down to their grasp height, holds a believed neighbour or depth-image points standing
-  higher than the fingertips (a neighbour packed wall to wall, a case wall);
+- `no_finger_clearance`: under a finger's footprint beside the part, where the open fingers
+  come down, a believed neighbour or depth-image points stand so high that the fingertips,
+  kept above them, would hold too little of the part's side (a neighbour packed wall to
+  wall, a case wall); lower things only keep the fingertips higher;
 - `out_of_reach`: the grasp lies beyond the robot's reach.
 
 Feasible candidates are ordered centred first, then the narrower grip (more stroke to spare);

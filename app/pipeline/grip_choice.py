@@ -55,8 +55,10 @@ def grip_candidates(step: Step, entity: Entity, sensed: Sensed, refined: tuple[f
 def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
                  previous: str | None, tries: Iterator[grips.Grip],
                  plan: GraspPlan | None = None) -> tuple[ActionResult, dict[str, Any]]:
-    """Run the step's action at each grip in turn until the cup seals; the last result and
-    the outcome, which lists every grip tried (point, offset, why it was tried, how it went).
+    """Run the step's action at each grip in turn until the cup seals or the jaws hold; the
+    last result and the outcome, which lists every grip tried (point, offset, why it was
+    tried, how it went), the tool and, for the jaws, the grasp plan. With no grasp to try
+    the result is `no_grasp`, saying why, and nothing moved.
 
     With a rehearser, each action is first tried in the private world (`rehearse_action`); a
     grip whose rehearsal fails is passed over without moving the arm. When every grip fails

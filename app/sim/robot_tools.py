@@ -7,9 +7,9 @@ tool: with no tool changer in the cell, a template declaring both is refused.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Literal
+from typing import Any, Literal
 
+import pybullet as p
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from app.errors import BadInput
@@ -107,18 +107,18 @@ def check_fingers(tools: Tools | None, arm: list[JointRef], fixed: list[JointRef
                              "the gripper drives its fingers itself")
 
 
-def resolved_tools(tools: Tools | None, joint_name: Callable[[JointRef], str],
-                   joint_index: Callable[[str], int], prismatic: Callable[[int], bool]
-                   ) -> Tools | None:
-    """The tools with finger joints as indices of the URDF pybullet loads (names looked up
-    with `joint_name` in the URDF as written, indices with `joint_index` in the one loaded);
-    BadInput when a finger is not a prismatic joint."""
+def resolved_tools(tools: Tools | None, written: Any, loaded: Any) -> Tools | None:
+    """The tools with finger joints as indices of the URDF pybullet loads: each finger looked
+    up in the URDF as written (`written`, an app.sim.robot_urdf.UrdfInfo), by the name found
+    there in the one loaded (`loaded`: the derived copy's, with a tool frame); BadInput when
+    a finger is not a prismatic joint."""
     if tools is None or tools.parallel_jaw is None:
         return tools
     jaw = tools.parallel_jaw
-    indices = [joint_index(joint_name(f)) for f in jaw.fingers]
+    indices = [loaded.joint(written.joints[written.joint(f, "finger joint")].name,
+                            "finger joint") for f in jaw.fingers]
     for ref, index in zip(jaw.fingers, indices, strict=True):
-        if not prismatic(index):
+        if loaded.joints[index].kind != p.JOINT_PRISMATIC:
             raise BadInput(f"finger joint {ref!r} is not a prismatic joint")
     return tools.model_copy(update={"parallel_jaw": jaw.model_copy(update={
         "fingers": indices})})

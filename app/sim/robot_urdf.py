@@ -298,10 +298,7 @@ def _resolve_now(template: RobotTemplate, path: str) -> RobotTemplate:
         derived["tool_frame"] = {"xyz": list(tool.xyz), "rpy": list(tool.rpy)}
         info = tooled
     limits = _limits(template, [info.joints[j] for j in arm], derived)
-    loaded = info  # finger joints by their names as written, as indices of the URDF loaded
-    tools = resolved_tools(template.tools, lambda f: written.joints[written.joint(
-        f, "finger joint")].name, lambda n: loaded.joint(n, "finger joint"),
-        lambda j: loaded.joints[j].kind == p.JOINT_PRISMATIC)
+    tools = resolved_tools(template.tools, written, info)  # fingers as indices
     marker = template.marker_to_base
     if marker is None:
         marker = _marker_to_base(template)
