@@ -70,6 +70,11 @@ class JawGripper:
         self.set_width(width)
         self.command(0.0, self.jaw.grip_force)
 
+    def finger_q(self) -> list[float]:
+        """The finger joints' positions now."""
+        return [float(p.getJointState(self.arm.body, f, physicsClientId=self.cid)[0])
+                for f in self.fingers]
+
     def width(self) -> float:
         """The gap between the fingers now."""
         return sum(p.getJointState(self.arm.body, f, physicsClientId=self.cid)[0] - lo

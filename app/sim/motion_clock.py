@@ -227,6 +227,8 @@ class MotionClock:
             parts[pid] = {"pos": [round(v, 5) for v in pos], "quat": [round(v, 5) for v in quat]}
         frame = SceneFrame(t=round(self.time, 4), joints=[round(v, 5) for v in self.arm.q()],
                            parts=parts)
+        if not self.cup.rigid:  # the jaws: where the fingers are, for the 3D view
+            frame["fingers"] = [round(v, 5) for v in self.cup.finger_q()]
         frame.wall = round(time.time(), 3)
         self.frames.append(frame)
         if self.on_frames is not None and time.monotonic() - self._flushed_at >= FLUSH_S:

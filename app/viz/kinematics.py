@@ -67,10 +67,13 @@ class RobotModel:
                       mesh_scale=tuple(row[3]) if mesh else (1.0, 1.0, 1.0),
                       position=tuple(row[5]), wxyz=wxyz(row[6]), rgba=tuple(row[7]))
 
-    def link_poses(self, joints: list[float]) -> dict[int, Pose]:
-        """World pose of every link frame that carries a visual, for these arm joint values."""
+    def link_poses(self, joints: list[float], fingers: list[float] | None = None
+                   ) -> dict[int, Pose]:
+        """World pose of every link frame that carries a visual, for these arm joint values
+        (and the jaws' finger joints, when the frame has them)."""
         with self._lock:
             self._set(joints)
+            self._set_fingers(fingers or [])
             out: dict[int, Pose] = {}
             for link in self.links:
                 if link == -1:
@@ -92,6 +95,12 @@ class RobotModel:
     def _set(self, joints: list[float]) -> None:
         if len(joints) == len(self.template.arm_joints):  # a malformed frame leaves the pose
             self.arm.set(np.asarray(joints, dtype=float))
+
+    def _set_fingers(self, fingers: list[float]) -> None:
+        jaw = self.template.tools.parallel_jaw if self.template.tools is not None else None
+        if jaw is not None and len(fingers) == len(jaw.fingers):
+            for joint, q in zip(jaw.fingers, fingers, strict=True):
+                p.resetJointState(self.body, int(joint), q, physicsClientId=self.cid)
 
     def close(self) -> None:
         """Disconnect the pybullet client."""

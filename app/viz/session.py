@@ -378,7 +378,7 @@ class Session:
         self._shown = index
         frame = self.timeline.frames[index]
         with self.client.atomic():
-            self._pose_robot(frame.joints)
+            self._pose_robot(frame.joints, frame.fingers)
             for pid, handle in self._parts.items():
                 pose = frame.parts.get(pid)
                 if handle.visible != (pose is not None):  # a part left out (and later placed)
@@ -387,10 +387,10 @@ class Session:
                     x, y, z, w = pose["quat"]
                     handle.position, handle.wxyz = tuple(pose["pos"]), (w, x, y, z)
 
-    def _pose_robot(self, joints: list[float]) -> None:
-        """Put every drawn link where these arm joint values put it."""
+    def _pose_robot(self, joints: list[float], fingers: list[float] | None = None) -> None:
+        """Put every drawn link where these arm joint values (and the jaws' fingers) put it."""
         assert self.model is not None
-        for link, (pos, quat) in self.model.link_poses(list(joints)).items():
+        for link, (pos, quat) in self.model.link_poses(list(joints), fingers).items():
             handle = self._links.get(link)
             if handle is not None:
                 handle.position, handle.wxyz = pos, quat

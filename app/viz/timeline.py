@@ -28,6 +28,7 @@ class Frame:
     parts: dict[str, dict[str, list[float]]]
     tool: np.ndarray  # cup tip in the world, from forward kinematics
     wall: float | None = None  # Unix time the worker recorded it (None in older jobs)
+    fingers: list[float] = field(default_factory=list)  # the jaws' finger joints (none: cup)
 
 
 @dataclass
@@ -56,7 +57,8 @@ class Timeline:
             data = row.data or {}
             joints = list(data.get("joints", []))
             frame = Frame(row.seq, row.step_index, row.sim_time, joints,
-                          dict(data.get("parts", {})), tool_point(joints), data.get("wall"))
+                          dict(data.get("parts", {})), tool_point(joints), data.get("wall"),
+                          list(data.get("fingers", [])))
             if self.frames:
                 step = row.sim_time - self.frames[-1].sim_time
                 self.times.append(self.times[-1] + (step if step > 0 else FRAME_DT))

@@ -17,6 +17,7 @@ from app.sim.products import DEVICE
 from app.sim.robot import load_template, parse_template
 from app.sim.robot_tools import what_it_holds
 from app.sim.robot_urdf import resolve
+from app.viz.kinematics import RobotModel
 
 JAW = ("tools: {parallel_jaw: {fingers: [panda_finger_joint1, panda_finger_joint2], "
        "stroke: 0.08, finger_length: 0.045, finger_width: 0.021, finger_thickness: 0.026, "
@@ -86,22 +87,35 @@ def jaw_pick(grip_force: float | None = None) -> tuple:
         cell.motion.tick = watched
         result = cell.execute(action)
         after = np.asarray(p.getBasePositionAndOrientation(body, physicsClientId=cell.cid)[0])
-        return result, seen, after, np.asarray(cell.deposit_world), body
+        gaps = [sum(f["fingers"]) for f in cell.drain_scene_frames()]
+        return result, seen, after, np.asarray(cell.deposit_world), body, gaps
 
 
 def test_the_jaws_hold_the_battery_by_friction_alone():
-    result, seen, after, deposit, body = jaw_pick()
+    result, seen, after, deposit, body, gaps = jaw_pick()
     assert result.ok, (result.reason, result.message)
     assert [s["name"] for s in result.segments][:5] == ["open", "approach", "descend",
                                                          "close", "lift"]
     assert sum(held == body for held, _ in seen) > 1000  # held for seconds on the way ...
     assert all(n == 0 for _, n in seen)  # ... and never by a constraint
     assert np.hypot(*(after - deposit)[:2]) < 0.05 and after[2] < 0.05  # in the tray
+    # The scene frames carry the fingers for the 3D view: open 7.8 cm for the approach,
+    # closed on the 7 cm battery (its collision margins hold them a few millimetres apart),
+    # wide open again after the release.
+    assert any(abs(g - 0.078) < 1e-3 for g in gaps) and any(0.07 < g < 0.076 for g in gaps)
+    assert gaps[-1] == pytest.approx(0.08, abs=1e-3)
+    model = RobotModel(load_template("panda_hand"))
+    try:
+        home = list(model.template.home)
+        shut, wide = model.link_poses(home, [0.0, 0.0]), model.link_poses(home, [0.04, 0.04])
+        assert np.linalg.norm(np.subtract(wide[9][0], shut[9][0])) == pytest.approx(0.04)
+    finally:
+        model.close()
 
 
 def test_a_grip_too_weak_for_the_weight_lets_the_part_slip():
     # 1 N per finger at friction 1 holds 2 N: the 0.2 kg battery weighs 1.96 N.
-    result, _, after, _, _ = jaw_pick(grip_force=1.0)
+    result, _, after, _, _, _ = jaw_pick(grip_force=1.0)
     assert not result.ok and result.reason == "dropped", result.message
     assert "slipped out of the jaws" in result.message
     assert after[2] > 0.05 and after[1] < 0.0  # back on the board, not in the tray
