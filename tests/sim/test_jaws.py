@@ -56,7 +56,7 @@ def test_a_template_declares_one_tool_and_fingers_of_its_own():
         resolve(parse_template(BASE + JAW.replace("panda_finger_joint2", "panda_hand_joint")))
 
 
-def jaw_pick(grip_force: float | None = None) -> tuple:
+def jaw_pick(grip_force: float | None = None, tips_below_top: float = 0.018) -> tuple:
     """The hand's pick of the battery (the lid left out) across its 7 cm side, placed from
     the product's data, as a test harness may: the result, what the jaws held and how many
     constraints the world had at every tick, where the battery ended, the deposit, its body."""
@@ -76,7 +76,7 @@ def jaw_pick(grip_force: float | None = None) -> tuple:
         action = Action(type="pick_and_place", object_id="battery",
                         move_from=(x, y, top + 0.05), move_to=cell.describe().deposit,
                         description="jaws", tool="parallel_jaw",
-                        grasp=Grasp(yaw=yaw, width=0.07, z=top - 0.018))
+                        grasp=Grasp(yaw=yaw, width=0.07, z=top - tips_below_top))
         seen: list[tuple[int | None, int]] = []
         tick = cell.motion.tick
 
@@ -120,6 +120,12 @@ def test_a_grip_too_weak_for_the_weight_lets_the_part_slip():
     assert "slipped out of the jaws" in result.message
     assert after[2] > 0.05 and after[1] < 0.0  # back on the board, not in the tray
 
+
+
+def test_jaws_closing_above_the_part_miss_it():
+    result, _, after, _, _, _ = jaw_pick(tips_below_top=-0.02)  # fingertips 2 cm above its top
+    assert not result.ok and result.reason == "grip_failed", result.message
+    assert "closed on nothing" in result.message and after[1] < 0.0
 
 
 def test_a_rebuilt_cell_closes_the_jaws_on_the_part_it_held_again():
