@@ -78,7 +78,8 @@ def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
         step.progress("action", action=action.model_dump(mode="json"))
         hooks.check_halt()
         hooks.check_cancel()
-        enforce(action, entity, grip.point, step.info)  # the last gate: nothing else moves
+        # The last gate: nothing else moves (the jaws: only at the grasp scored).
+        enforce(action, entity, grip.point, step.info, grip.grasp)
         action, prediction = rehearse_action(step, entity, grip, action, references)
         if prediction is not None and not prediction.ok:
             result = ActionResult(ok=False,

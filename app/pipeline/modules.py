@@ -18,7 +18,7 @@ from app.pipeline.job import JobInput, Step, describe_part
 from app.pipeline.keypoint_check import MIN_REGION_PX, KeypointCheck
 from app.pipeline.knowledge import Reference, as_prompt_text
 from app.pipeline.plan_entities import entity_from_plan
-from app.pipeline.rules import action_problem
+from app.pipeline.rules import action_problem, grasp_problem
 from app.pipeline.schemas import Action, Entity, Grasp, Keypoint, Matching, Plan
 from app.vision.scene import view as scene_view
 
@@ -126,7 +126,8 @@ def generate_action(step: Step, entity: Entity, point: tuple[float, float, float
                "tool_height": tool_height, "primitives": info.primitives,
                "tools": info.tools, "grasp": None if grasp is None else grasp.model_dump()}
     return step.call("action", prompt=prompt, schema=Action, context=context,
-                     check=lambda action, _view: action_problem(action, entity, point, info))
+                     check=lambda action, _view: action_problem(action, entity, point, info)
+                     or grasp_problem(action, grasp))
 
 
 def tools_text(info: CellInfo) -> str:

@@ -18,7 +18,7 @@ from app.errors import RuleViolation
 from app.llm.symbolic.action import DRAG_VERBS  # the verbs that ask for a push
 from app.pipeline.cell import CellInfo
 from app.pipeline.grasps import MIN_SIDE_M
-from app.pipeline.schemas import Action, Entity
+from app.pipeline.schemas import Action, Entity, Grasp
 
 PICK_TOLERANCE_M = 0.05  # move_from's distance (xy) from the perceived part
 DEPOSIT_TOLERANCE_M = 0.05  # move_to's distance from the robot's deposit, for pick_and_place
@@ -90,10 +90,34 @@ def tool_problem(action: Action, info: CellInfo) -> str | None:
     return None
 
 
+GRASP_YAW_TOL = math.radians(5.0)  # the jaws' line may differ this much from the scored one
+GRASP_Z_TOL_M = 0.01  # and the fingertips' height this much
+GRASP_WIDTH_TOL_M = 0.005  # a width narrower than the scored one by more would hit the part
+
+
+def grasp_problem(action: Action, offered: Grasp | None) -> str | None:
+    """Why a jaw action's grasp is not the scored grasp it was given (its line, its height,
+    a width that would open the jaws too narrow), or None; nothing to check without one."""
+    if action.tool != "parallel_jaw" or offered is None or action.grasp is None:
+        return None
+    grasp = action.grasp
+    turn = abs((grasp.yaw - offered.yaw + math.pi / 2) % math.pi - math.pi / 2)
+    if turn > GRASP_YAW_TOL:
+        return (f"the grasp's yaw {grasp.yaw:.3f} rad is not the scored grasp's "
+                f"{offered.yaw:.3f} (the jaws are symmetric: either sense)")
+    if abs(grasp.z - offered.z) > GRASP_Z_TOL_M:
+        return f"the grasp's z {grasp.z:.3f} is not the scored grasp's {offered.z:.3f}"
+    if grasp.width < offered.width - GRASP_WIDTH_TOL_M:
+        return (f"the grasp's width {grasp.width:.3f} m is narrower than the part's believed "
+                f"{offered.width:.3f} m: the fingers would come down on it")
+    return None
+
+
 def enforce(action: Action, entity: Entity, point: tuple[float, float, float],
-            info: CellInfo) -> None:
-    """Raise RuleViolation unless `action` keeps the cell's rules (the last gate before motion)."""
-    problem = action_problem(action, entity, point, info)
+            info: CellInfo, offered: Grasp | None = None) -> None:
+    """Raise RuleViolation unless `action` keeps the cell's rules (the last gate before motion)
+    and, for the jaws, the grasp it was `offered`."""
+    problem = action_problem(action, entity, point, info) or grasp_problem(action, offered)
     if problem:
         raise RuleViolation(f"refused to execute {action.type}: {problem}")
 

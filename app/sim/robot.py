@@ -259,7 +259,7 @@ class RobotTemplate(BaseModel):
         if (self.tool is not None and self.tool.mount is not None
                 and self.tool_link is not None and self.tool.mount != self.tool_link):
             raise ValueError("tool_link and tool.mount name different links; give one")
-        check_fingers(self.tools, self.arm_joints, list(self.fixed_joints))
+        check_fingers(self.tools, self.arm_joints, list(self.fixed_joints), self.primitives)
         return self
 
     def tool_kind(self) -> ToolKind:

@@ -94,10 +94,15 @@ def what_it_holds(tools: Tools | None) -> dict[str, object]:
         "flat part")}
 
 
-def check_fingers(tools: Tools | None, arm: list[JointRef], fixed: list[JointRef]) -> None:
-    """ValueError when a finger joint is also an arm joint or a fixed joint."""
+def check_fingers(tools: Tools | None, arm: list[JointRef], fixed: list[JointRef],
+                  primitives: list[str]) -> None:
+    """ValueError when a finger joint is also an arm joint or a fixed joint, or the jaws are
+    given a primitive other than pick_and_place."""
     if tools is None or tools.parallel_jaw is None:
         return
+    if set(primitives) - {"pick_and_place"}:
+        raise ValueError("a robot with parallel jaws has one primitive, pick_and_place: the "
+                         "jaws do not drag")
     fingers = tools.parallel_jaw.fingers
     if len(set(fingers)) != len(fingers):
         raise ValueError("parallel_jaw.fingers names a joint twice")

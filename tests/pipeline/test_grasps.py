@@ -12,7 +12,7 @@ from app.errors import BadInput
 from app.llm.symbolic.action import generate_action
 from app.pipeline import grasps
 from app.pipeline.cell import BelievedSolid, CellInfo, JawInfo
-from app.pipeline.rules import action_problem
+from app.pipeline.rules import action_problem, grasp_problem
 from app.pipeline.schemas import Action, Entity, Grasp
 
 PANDA_HAND = JawInfo(stroke=0.08, finger_length=0.045, finger_width=0.021,
@@ -124,3 +124,17 @@ def test_the_rules_refuse_a_tool_the_robot_lacks_and_a_grasp_past_the_stroke():
     assert action_problem(wide, entity, point, INFO).startswith("too_wide")
     bare = action.model_copy(update={"grasp": None})
     assert "needs its grasp" in action_problem(bare, entity, point, INFO)
+
+
+def test_a_jaw_action_keeps_to_the_grasp_it_was_given():
+    action = Action(type="pick_and_place", object_id="battery", move_from=(0.0, -0.5, 0.132),
+                    move_to=(0.0, 0.6, 0.4), description="", tool="parallel_jaw",
+                    grasp=Grasp(yaw=1.87, width=0.07, z=0.064))
+    offered = Grasp(yaw=1.87 - math.pi, width=0.07, z=0.064)  # the other sense: the same
+    assert grasp_problem(action, offered) is None
+    turned = action.model_copy(update={"grasp": Grasp(yaw=0.3, width=0.07, z=0.064)})
+    assert "not the scored grasp's" in grasp_problem(turned, offered)
+    narrow = action.model_copy(update={"grasp": Grasp(yaw=1.87, width=0.05, z=0.064)})
+    assert "narrower than the part's believed" in grasp_problem(narrow, offered)
+    low = action.model_copy(update={"grasp": Grasp(yaw=1.87, width=0.07, z=0.03)})
+    assert "not the scored grasp's 0.064" in grasp_problem(low, offered)

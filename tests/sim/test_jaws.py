@@ -50,6 +50,8 @@ def test_a_template_declares_one_tool_and_fingers_of_its_own():
         parse_template(BASE + "tools: {}")
     with pytest.raises(BadInput, match="also an arm joint or a fixed joint"):
         parse_template(BASE + JAW + "\nfixed_joints: {panda_finger_joint1: 0.0}")
+    with pytest.raises(BadInput, match="the jaws do not drag"):
+        parse_template(BASE.replace("[pick_and_place]", "[pick_and_place, drag]") + JAW)
     with pytest.raises(BadInput, match="stroke"):
         parse_template(BASE + JAW.replace("stroke: 0.08", "stroke: -0.08"))
     with pytest.raises(BadInput, match="not a prismatic joint"):
