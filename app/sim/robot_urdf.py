@@ -298,7 +298,6 @@ def _resolve_now(template: RobotTemplate, path: str) -> RobotTemplate:
         derived["tool_frame"] = {"xyz": list(tool.xyz), "rpy": list(tool.rpy)}
         info = tooled
     limits = _limits(template, [info.joints[j] for j in arm], derived)
-    tools = resolved_tools(template.tools, written, info)  # fingers as indices
     marker = template.marker_to_base
     if marker is None:
         marker = _marker_to_base(template)
@@ -307,7 +306,7 @@ def _resolve_now(template: RobotTemplate, path: str) -> RobotTemplate:
     resolved = template.model_copy(update={
         "arm_joints": arm, "fixed_joints": fixed, "coupled_joints": coupled,
         "tool_link": tool_index, "tool_offset": template.cup_length(), "tool": None,
-        "tools": tools, "marker_to_base": marker, **limits})
+        "tools": resolved_tools(template.tools, written, info), "marker_to_base": marker, **limits})
     resolved._urdf_file, resolved._roots = urdf_file, template._roots
     derived["arm_joints"] = [info.joints[j].name for j in arm]
     derived["tool_link"] = info.link_name(tool_index)
