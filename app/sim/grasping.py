@@ -2,8 +2,9 @@
 close under force control, lift and carry the part by friction to the deposit, and open.
 
 Nothing holds the part but the fingers' contact (app.sim.jaws): the fingers closing on
-nothing is `grip_failed`, the part slipping out on the way is `dropped`, and a grasp the
-fingers do not fit knocks the part (the verification's frames show where it went).
+nothing is `grip_failed`, the part slipping out on the way is `dropped`, a part turned in the
+jaws on the way so that it stays wedged when they open is `stuck`, and a grasp the fingers do
+not fit knocks the part (the verification's frames show where it went).
 """
 
 from __future__ import annotations
@@ -70,6 +71,9 @@ class JawMoves(CartesianMoves):
         t0, wall_start = self.time, time.time()
         self.idle(RELEASE_TIME)
         self.add_segment("release", "none", 0.0, 0.0, 1, [self.arm.q()], t0, wall_start)
+        if jaws.gripping([held]) is not None:  # turned in the jaws on the way, wider now
+            raise MotionFailed("the part stayed wedged between the open jaws over the deposit "
+                               "(it turned in them on the way)", reason="stuck")
         self.move_joint(self.arm.home, "retreat", released)
 
     def _aligned_ik(self, target: np.ndarray, line: np.ndarray) -> np.ndarray:

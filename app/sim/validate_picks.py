@@ -23,6 +23,7 @@ from app.sim.reach_checks import held_clear, largest_part, reachable_after
 from app.sim.robot import RobotTemplate
 from app.sim.robot_fields import Envelope
 from app.sim.validate_advice import advise
+from app.sim.validate_grasps import jaw_action, jaw_plan
 from app.sim.validate_report import Check
 from app.sim.workspace import fmt, locate, tool_down_workspace
 from app.sim.world import PRODUCT_ORIGIN, Placement, footprint, in_deposit, product_frame
@@ -253,12 +254,18 @@ def check_picks(template: RobotTemplate, product: ProductSpec,
     where = ", ".join(f"{k}={v:+.2f}" for k, v in placement.items())
     name = f"pick_{product.name}_{where.replace(' ', '')}"
     done: list[str] = []
+    jaws = template.tool_kind() == "parallel_jaw"  # the parts they hold (app.sim.validate_grasps)
+    order, left_out, refused = jaw_plan(product, template) if jaws else (
+        product.removal_order(), [], {})
     with SimCell(product, template, placement) as cell:
-        deposit = cell.describe().deposit
-        for part_id in product.removal_order():
+        cell.withhold(left_out)
+        deposit, yaw = cell.describe().deposit, _product_frame_at(placement,
+                                                                 cell.product_origin())[1]
+        for part_id in order:
             point = _pick_point(product, part_id, placement, cell.template,
                                 cell.product_origin())
-            action = Action(type="pick_and_place", object_id=part_id,
+            action = jaw_action(product, part_id, point, yaw, cell.template, deposit) if jaws \
+                else Action(type="pick_and_place", object_id=part_id,
                             move_from=tuple(cell.template.to_base(point)), move_to=deposit,
                             description=f"remove the {part_id}")
             result = cell.execute(action)
@@ -293,9 +300,11 @@ def check_picks(template: RobotTemplate, product: ProductSpec,
                              "frame), off the deposit", "set deposit: where the cup reaches "
                              "straight down (base frame)", data)
             done.append(part_id)
+    cannot = "".join(f"; the jaws cannot hold the {pid} ({why})" for pid, why in refused.items())
     return Check(name, True, f"{product.name} at {where}: {len(done)} parts picked and "
-                 "deposited", data={"product": product.name, "placement": placement,
-                                    "removed": done})
+                 f"deposited{cannot}", data={"product": product.name, "placement": placement,
+                                             "removed": done, "refused": refused,
+                                             "left_out": left_out})
 
 
 def _world_base(cell: SimCell, point: np.ndarray) -> str:

@@ -208,7 +208,11 @@ def _past_tip(cell: SimCell, beyond: float) -> list:
 def check_tool_clear(cell: SimCell) -> Check:
     """Nothing that moves with the cup (the links after the last arm joint) reaches past its
     tip along its axis, within 10 cm of it: a hand or fingers longer than the cup would press
-    into the part before the cup seals."""
+    into the part before the cup seals. The jaws' fingers are the tool itself: nothing to
+    check."""
+    if cell.template.tool_kind() == "parallel_jaw":
+        return Check("tool_clear", True, "the tool is the jaws: their fingers reach to the "
+                     "tool point by design")
     arm = cell.arm
     with arm.probing():
         arm.set(arm.home)

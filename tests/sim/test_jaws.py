@@ -17,6 +17,7 @@ from app.sim.products import DEVICE
 from app.sim.robot import load_template, parse_template
 from app.sim.robot_tools import what_it_holds
 from app.sim.robot_urdf import resolve
+from app.sim.validate_picks import check_picks
 from app.viz.kinematics import RobotModel
 
 JAW = ("tools: {parallel_jaw: {fingers: [panda_finger_joint1, panda_finger_joint2], "
@@ -155,3 +156,12 @@ def test_a_rebuilt_cell_closes_the_jaws_on_the_part_it_held_again():
             rebuilt.motion.tick(rebuilt.arm.q())
         assert rebuilt.cup.slip() < 0.005 and rebuilt.cup.gripping(
             [rebuilt.scene.parts["battery"]]) is not None
+
+
+def test_the_dry_run_picks_what_the_jaws_hold_and_names_what_they_cannot():
+    check = check_picks(resolve(load_template("panda_hand")), DEVICE,
+                        {"x": -0.1, "y": -0.1, "z": 0.0})
+    assert check.ok, check.detail
+    assert check.data["removed"] == ["battery"] and check.data["left_out"] == ["lid"]
+    assert set(check.data["refused"]) == {"lid", "board"}
+    assert "the jaws cannot hold the lid (too_wide: 12.0 cm across" in check.detail
