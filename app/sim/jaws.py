@@ -25,6 +25,13 @@ CLOSE_TIME = 0.6  # s the fingers get to close on a part
 # grasp scoring gave the fingers, app/pipeline/grasps.py).
 OPEN_MARGIN = 2 * OPEN_SIDE_M
 STILL_FINGER_M_S = 2e-3  # a finger slower than this has stopped (on the part or closed)
+# The pads' contact (20 N presses them 0.2 mm in), without the URDF's friction anchors. With
+# the Panda URDF's own (anchors, stiffness 3e4, damping 1e3) a released battery sometimes hung
+# on the open fingers: of the dry run's 8 corners and 18 battery picks at the paper grid's
+# placements, 23 of 26 were deposited; anchors off, 25; anchors off and these, 26 (anchors on
+# and these: 22).
+PAD_STIFFNESS = 1e5  # N/m
+PAD_DAMPING = 1e3  # N s/m
 
 
 class JawGripper:
@@ -41,7 +48,8 @@ class JawGripper:
         self.travel = [float(i[9] - i[8]) for i in info]
         for f in self.fingers:
             p.changeDynamics(arm.body, f, lateralFriction=jaw.pad_friction,
-                             physicsClientId=cid)
+                             contactStiffness=PAD_STIFFNESS, contactDamping=PAD_DAMPING,
+                             frictionAnchor=0, physicsClientId=cid)
         self.held: int | None = None
         self._held_rel: tuple[tuple, tuple] | None = None
         self.set_width(jaw.stroke)
