@@ -34,9 +34,11 @@ async function loadRobots() {
       class: `robot-row${r.name === selected ? " selected" : ""}`, "data-name": r.name,
       onclick: () => { location.hash = `robot=${r.name}`; } },
     el("td", {}, el("a", { href: `#robot=${r.name}` }, r.name)),
-    el("td", { class: "num" }, `${r.reach} m`), el("td", {}, el("code", {}, r.urdf)))));
+    el("td", { class: "num" }, `${r.reach} m`),
+    el("td", {}, r.tool ? `${r.tool.kind}: ${r.tool.holds}` : ""),
+    el("td", {}, el("code", {}, r.urdf)))));
   } catch (err) {
-    fill($("robot-rows"), el("tr", {}, el("td", { colspan: 3, class: "error" }, `robots unavailable: ${err.message}`)));
+    fill($("robot-rows"), el("tr", {}, el("td", { colspan: 4, class: "error" }, `robots unavailable: ${err.message}`)));
   }
 }
 
