@@ -21,7 +21,8 @@ def _jaws(args: argparse.Namespace) -> None:
     from app.bench.jaws import format_summary, format_table, run_jaws_bench
     from app.sim.bench import GRID
 
-    rows = run_jaws_bench(args.product, GRID if args.grid else None)
+    realism = {"level": args.realism, "seed": args.seed} if args.realism else None
+    rows = run_jaws_bench(args.product, GRID if args.grid else None, realism)
     print(format_summary(rows) if args.grid else format_table(rows))
 
 
@@ -38,4 +39,7 @@ def add_ops_parsers(kinds: argparse._SubParsersAction) -> None:
     jaws.add_argument("--product", default="DEVICE")
     jaws.add_argument("--grid", action="store_true", help="at each of the paper grid's 18 "
                       "placements, counted")
+    jaws.add_argument("--realism", default=None, help="scene_options.realism level "
+                      "(mild, realistic, harsh); default: a perfect camera")
+    jaws.add_argument("--seed", type=int, default=0, help="the realism's seed")
     jaws.set_defaults(func=_jaws)

@@ -3,7 +3,8 @@ side by side: which tool each part got, which parts the jaws refused and why.
 
 Each run is one in-process job on a store of its own (app/bench/inprocess.py), every module
 symbolic. A part the camera cannot see asks a person, and the bench answers `skip` (the lid a
-person took off: scene_options.missing), as an operator would.
+person took off: scene_options.missing), as an operator would; a part the plan does not have
+(a distractor of the realistic camera's) it answers `ignore`.
 """
 
 from __future__ import annotations
@@ -41,17 +42,18 @@ class JawRow:
     wall_s: float
 
 
-def run_jaws_bench(product: str = "DEVICE",
-                   placements: list[dict[str, float]] | None = None) -> list[JawRow]:
-    """Every run of RUNS on `product` at each placement (the nominal one by default), a row
-    per step."""
+def run_jaws_bench(product: str = "DEVICE", placements: list[dict[str, float]] | None = None,
+                   realism: dict[str, Any] | None = None) -> list[JawRow]:
+    """Every run of RUNS on `product` at each placement (the nominal one by default), with
+    the camera and cell `realism` (scene_options.realism; None: perfect), a row per step."""
     rows: list[JawRow] = []
     for placement in placements or [{}]:
-        rows += _runs_at(product, placement)
+        rows += _runs_at(product, placement, realism)
     return rows
 
 
-def _runs_at(product: str, placement: dict[str, float]) -> list[JawRow]:
+def _runs_at(product: str, placement: dict[str, float],
+             realism: dict[str, Any] | None) -> list[JawRow]:
     """The runs of RUNS at one placement, each on a store of its own."""
     rows: list[JawRow] = []
     with tempfile.TemporaryDirectory() as folder:
@@ -59,15 +61,18 @@ def _runs_at(product: str, placement: dict[str, float]) -> list[JawRow]:
         settings = Settings(database_url=url, workers=0, viser_port=0)
         db, registry = open_database(url), build_registry(settings)
         for robot, missing in RUNS:
+            scene = {**({"missing": missing} if missing else {}),
+                     **({"realism": realism} if realism else {})}
             run = run_one(db, settings, registry, product, placement, robot=robot,
-                          scene_options={"missing": missing} if missing else None,
-                          pipeline={"memory": False})
+                          scene_options=scene or None, pipeline={"memory": False})
             wall = float(run["wall_s"])
             for _ in range(MAX_ANSWERS):
                 open_prompts = [p for p in list_prompts(db, run["id"]) if p.answer is None]
                 if not open_prompts:
                     break
-                answer_prompt(db, run["id"], open_prompts[0].id, "skip")
+                asked = open_prompts[0]  # a missing part is skipped, an unplanned one ignored
+                answer_prompt(db, run["id"], asked.id,
+                              "skip" if "skip" in (asked.choices or []) else "ignore")
                 run_job(db, settings, registry, q.claim_job(db, "bench", 600, 3), "bench",
                         threading.Event())
             _, steps = q.job_with_steps(db, run["id"])
