@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import pybullet as p
 
-from app.pipeline.cell import CellInfo
+from app.pipeline.cell import CellInfo, JawInfo
 from app.sim.arm import Arm
 from app.sim.backdrop import table_backdrop
 from app.sim.camera import Camera, CameraSpec
@@ -25,7 +25,7 @@ from app.sim.cell_state import SETTLE_TIME
 from app.sim.cell_suggestions import suggest_deposit, suggest_home
 from app.sim.clutter import ClutterZone
 from app.sim.collision import CollisionChecker
-from app.sim.gripper import VacuumCup
+from app.sim.jaws import make_gripper
 from app.sim.marker import BORDER_LENGTH, MARKER_DICTIONARY, MARKER_ID, MARKER_LENGTH, add_marker
 from app.sim.motion_clock import DT
 from app.sim.primitives import Motion
@@ -135,10 +135,7 @@ class SimCell(CellActions, SceneChanges):
     def _build_robot(self) -> None:
         """The arm, the cup bolted to its hand, and the collision checker."""
         self.arm = Arm(self.cid, self.template)
-        self.cup = VacuumCup(self.cid, self.arm)
-        for link in range(-1, self.arm.num_links):  # the cup is bolted to the hand
-            p.setCollisionFilterPair(self.cup.body, self.arm.body, -1, link, 0,
-                                     physicsClientId=self.cid)
+        self.cup = make_gripper(self.cid, self.arm, self.template)  # the cup or the jaws
         self.checker = CollisionChecker(self.arm, self.cup, self.scene.table)
 
     def _build_cameras(self, camera: CameraSpec | None) -> None:
@@ -229,11 +226,16 @@ class SimCell(CellActions, SceneChanges):
         t = self.template
         deposit = tuple(float(v) for v in t.to_base(self.deposit_world))
         corners = [tuple(float(c) for c in t.to_base(xyz)[:2]) for xyz in table_corners()]
+        jaw = t.tools.parallel_jaw if t.tools is not None else None
         return CellInfo(robot=t.name, robot_card=t.card, primitives=list(t.primitives),
                         marker_dictionary=MARKER_DICTIONARY, marker_id=MARKER_ID,
                         marker_length=MARKER_LENGTH, marker_to_base=tuple(t.marker_to_base),
                         deposit=deposit, reach=t.reach, views=["work", "deposit"],
-                        table_z=float(t.to_base((0.0, 0.0, 0.0))[2]), table_xy=corners)
+                        table_z=float(t.to_base((0.0, 0.0, 0.0))[2]), table_xy=corners,
+                        tools=[t.tool_kind()], jaw=None if jaw is None else JawInfo(
+                            stroke=jaw.stroke, finger_length=jaw.finger_length,
+                            finger_width=jaw.finger_width,
+                            finger_thickness=jaw.finger_thickness))
 
     def rehearser(self) -> RehearsalWorld:
         """The cell's private rehearsal world: its robot, table and tray, no parts (made on

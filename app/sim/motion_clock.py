@@ -21,7 +21,7 @@ import pybullet as p
 from app.errors import Halt, SafetyStop
 from app.sim.arm import Arm
 from app.sim.collision import CollisionChecker, Contact
-from app.sim.gripper import SUCTION_FORCE, VacuumCup
+from app.sim.gripper import VacuumCup
 from app.sim.motion import rounded_waypoints
 from app.sim.robot import RobotTemplate
 from app.sim.world import Scene
@@ -132,8 +132,9 @@ class MotionClock:
         and the robot (cup and held part included) is clear of the `ignored` bodies."""
         cid = self.cid
         held = self.cup.held
-        if held is not None and (p.getDynamicsInfo(held, -1, physicsClientId=cid)[0] * 9.81
-                                 * HOLD_MARGIN > SUCTION_FORCE):
+        # A part the jaws hold by friction moves with them only while physics steps.
+        if held is not None and (not self.cup.rigid or p.getDynamicsInfo(
+                held, -1, physicsClientId=cid)[0] * 9.81 * HOLD_MARGIN > self.cup.force):
             return False
         for body in self.scene.parts.values():
             if body == held:
@@ -226,6 +227,8 @@ class MotionClock:
             parts[pid] = {"pos": [round(v, 5) for v in pos], "quat": [round(v, 5) for v in quat]}
         frame = SceneFrame(t=round(self.time, 4), joints=[round(v, 5) for v in self.arm.q()],
                            parts=parts)
+        if not self.cup.rigid:  # the jaws: where the fingers are, for the 3D view
+            frame["fingers"] = [round(v, 5) for v in self.cup.finger_q()]
         frame.wall = round(time.time(), 3)
         self.frames.append(frame)
         if self.on_frames is not None and time.monotonic() - self._flushed_at >= FLUSH_S:
