@@ -86,6 +86,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     add_error_handlers(app)  # every error answers with an ErrorBody
     refuse_invalid_utf8()
 
+    _include_routers(app)
+    access.install(app, settings)
+    add_docs(app)
+    if STATIC_DIR.is_dir():
+        app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
+    # The limit wraps everything, so an oversized body is refused before any parsing.
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_upload_bytes + 64 * 1024)
+    app.add_middleware(RequestIds)  # outermost: a refused request has its id too
+    return app
+
+
+def _include_routers(app: FastAPI) -> None:
+    """Every router, each guarded by the role its writes need."""
     # Reads need any key (once keys exist); writes need the role each router names. Health
     # answers everyone, with its details for callers with a key only.
     app.include_router(health.router, prefix="/api")
@@ -101,14 +114,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # Prometheus scrapes /metrics, outside /api: a read, so any key once keys exist.
     app.include_router(metrics.router, dependencies=[Depends(access.require("operator"))],
                        responses=access.REFUSALS)
-    access.install(app, settings)
-    add_docs(app)
-    if STATIC_DIR.is_dir():
-        app.mount("/", StaticFiles(directory=STATIC_DIR, html=True), name="static")
-    # The limit wraps everything, so an oversized body is refused before any parsing.
-    app.add_middleware(BodySizeLimit, max_bytes=settings.max_upload_bytes + 64 * 1024)
-    app.add_middleware(RequestIds)  # outermost: a refused request has its id too
-    return app
 
 
 def _start_viewer(db: Database, settings: Settings) -> Any:

@@ -16,6 +16,7 @@ import socket
 import threading
 import time
 import uuid
+from typing import Any
 
 from sqlalchemy.exc import DBAPIError
 
@@ -117,23 +118,7 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
                 bell.wait(settings.poll_seconds)  # a job queued here rings it at once
                 continue
             beat.job_id = job.id
-            job_context = logs.JOB.set(job.id)
-            try:
-                status = run_job(db, settings, registry, job, owner, stopping)
-            except DBAPIError as exc:
-                # The store went away while the job ended: its lease runs out and a worker
-                # (maybe this one) claims it again and resumes from its last finished step.
-                log.warning("job %s: store unavailable while ending it (%s); it will be "
-                            "reclaimed", job.id, str(exc).splitlines()[0])
-                status = LOST
-            log.info("job %s -> %s", job.id, status, extra={"status": status})
-            logs.JOB.reset(job_context)
-            logs.STEP.set(None)
-            # A job leaves reference cycles that hold large native buffers (frames, depth
-            # maps); the collector's oldest generation runs too seldom to free them, so a
-            # worker grew by hundreds of MiB over tens of jobs. Collect once per job.
-            gc.collect()
-            give_back_freed_memory()
+            _run_claimed(db, settings, registry, job, owner, stopping)
             done += 1
             beat.job_id, beat.jobs_done = None, done
     finally:
@@ -145,6 +130,29 @@ def serve_forever(settings: Settings, stopping: threading.Event | None = None,
         tracing.shutdown()  # what the batch still holds is sent before the worker goes
         db.dispose()
     return done
+
+
+def _run_claimed(db: Database, settings: Settings, registry: Any, job: Any, owner: str,
+                 stopping: threading.Event) -> str:
+    """Run one claimed job with its id in every log line, then free what it left behind."""
+    job_context = logs.JOB.set(job.id)
+    try:
+        status = run_job(db, settings, registry, job, owner, stopping)
+    except DBAPIError as exc:
+        # The store went away while the job ended: its lease runs out and a worker (maybe
+        # this one) claims it again and resumes from its last finished step.
+        log.warning("job %s: store unavailable while ending it (%s); it will be reclaimed",
+                    job.id, str(exc).splitlines()[0])
+        status = LOST
+    log.info("job %s -> %s", job.id, status, extra={"status": status})
+    logs.JOB.reset(job_context)
+    logs.STEP.set(None)
+    # A job leaves reference cycles that hold large native buffers (frames, depth maps); the
+    # collector's oldest generation runs too seldom to free them, so a worker grew by
+    # hundreds of MiB over tens of jobs. Collect once per job.
+    gc.collect()
+    give_back_freed_memory()
+    return status
 
 
 class WorkerHeartbeat(threading.Thread):
