@@ -21,6 +21,7 @@ from app.sim.backdrop import table_backdrop
 from app.sim.camera import Camera, CameraSpec
 from app.sim.cell_actions import CellActions
 from app.sim.cell_changes import SceneChanges
+from app.sim.cell_origin import suggest_product_origin
 from app.sim.cell_state import SETTLE_TIME
 from app.sim.cell_suggestions import suggest_deposit, suggest_home
 from app.sim.clutter import ClutterZone
@@ -76,10 +77,12 @@ class SimCell(CellActions, SceneChanges):
         # The template in indices, every field filled (app.sim.robot_urdf); a template with no
         # home gets the suggested one (app.sim.workspace), computed once in a cell of its own.
         template = resolve(template)
-        if suggest and (home_is_provisional(template) or template.deposit == "suggested"):
+        if suggest and (home_is_provisional(template) or "suggested" in (
+                template.deposit, template.product_origin)):
             template = resolved_with_home(template)
-        if template.deposit == "suggested":  # a reference cell: the default, for now
-            template = _with_deposit(template, None)
+        for field in ("deposit", "product_origin"):  # a reference cell: the default, for now
+            if getattr(template, field) == "suggested":
+                template = _with_derived(template, field, None)
         self.product = product
         self.template = template
         self.placement = Placement.from_dict(placement)
@@ -266,54 +269,76 @@ class SimCell(CellActions, SceneChanges):
         self.close()
 
 
-_SUGGESTED: dict[str, dict[str, Any]] = {}  # suggested homes and deposits by template
+_SUGGESTED: dict[str, dict[str, Any]] = {}  # suggested origins, homes, deposits by template
 
 
 def resolved_with_home(template: RobotTemplate) -> RobotTemplate:
     """The template resolved (app.sim.robot_urdf.resolve) and, when it gives no home or asks
-    for a suggested deposit, with those its reference cell suggests: the first product it is
-    offered at the middle of its envelope, raised to the envelope's top (kept per template,
-    per process, so every process derives the same)."""
+    for a suggested product origin or deposit, with those its reference cell suggests: the
+    first product it is offered at the middle of its envelope, raised to the envelope's top
+    (kept per template, per process, so every process derives the same). The origin comes
+    first (the home faces the product), then the home (IK starts from it), then the deposit."""
     template = resolve(template)
     wants_deposit = template.deposit == "suggested"
-    if not home_is_provisional(template) and not wants_deposit:
+    wants_origin = template.product_origin == "suggested"
+    if not home_is_provisional(template) and not wants_deposit and not wants_origin:
         return template
     key = json.dumps([template.model_dump(mode="json"), template._urdf_file], sort_keys=True)
     if key not in _SUGGESTED:
-        names = [n for n in template.offered_products() if n in PRODUCTS]
-        products = [PRODUCTS[n] for n in names] or [PRODUCTS["SB"]]
-        env = template.proved_envelope()
-        placement = {"x": sum(env.x) / 2, "y": sum(env.y) / 2, "z": env.z[1]}
-        found: dict[str, Any] = {}
-        reference = _with_deposit(template, None) if wants_deposit else template
-        if home_is_provisional(template):  # the home first: IK starts from it
-            with SimCell(products[0], reference, placement, suggest=False) as cell:
-                found["home"] = suggest_home(cell)
-            reference = with_home(reference, found["home"]["home"])
-        if wants_deposit:
-            with SimCell(products[0], reference, placement, suggest=False) as cell:
-                found["deposit"] = suggest_deposit(cell, tool_down_workspace(cell),
-                                                   largest_part(products))
-        _SUGGESTED[key] = found
+        _SUGGESTED[key] = _suggestions(template, wants_origin, wants_deposit)
     found = _SUGGESTED[key]
     out = template
+    if wants_origin:
+        origin = found["origin"]
+        out = _with_derived(out, "product_origin", origin and origin["product_origin"],
+                            "suggested: " + origin["detail"] if origin else "the standard "
+                            "cell's product origin: no suggestion was reached")
     if wants_deposit:
-        out = _with_deposit(out, found["deposit"]["deposit"] if found["deposit"] else None,
-                            found["deposit"])
+        deposit = found["deposit"]
+        out = _with_derived(out, "deposit", deposit and deposit["deposit"],
+                            "suggested: " + deposit["detail"] if deposit else
+                            "the cell's deposit: no suggestion was reached")
     if "home" in found:
         out = with_home(out, found["home"]["home"], detail="suggested: "
                         + found["home"]["detail"], ok=found["home"]["ok"])
     return out
 
 
-def _with_deposit(template: RobotTemplate, deposit: list[float] | None,
-                  found: dict[str, Any] | None = None) -> RobotTemplate:
-    """The resolved template with a deposit (None: the cell's default), private attributes
-    kept, and where it came from."""
-    out = template.model_copy(update={"deposit": tuple(deposit) if deposit else None})
+def _suggestions(template: RobotTemplate, wants_origin: bool,
+                 wants_deposit: bool) -> dict[str, Any]:
+    """What the reference cells suggest: {"origin", "home", "deposit"} as asked for."""
+    names = [n for n in template.offered_products() if n in PRODUCTS]
+    products = [PRODUCTS[n] for n in names] or [PRODUCTS["SB"]]
+    env = template.proved_envelope()
+    placement = {"x": sum(env.x) / 2, "y": sum(env.y) / 2, "z": env.z[1]}
+    found: dict[str, Any] = {}
+    reference = _with_derived(template, "deposit", None) if wants_deposit else template
+    if wants_origin:
+        reference = _with_derived(reference, "product_origin", None)
+        with SimCell(products[0], reference, placement, suggest=False) as cell:
+            found["origin"] = suggest_product_origin(cell, tool_down_workspace(cell),
+                                                     tuple(products), env.corners())
+        reference = _with_derived(reference, "product_origin", found["origin"] and
+                                  found["origin"]["product_origin"])
+    if home_is_provisional(template):
+        with SimCell(products[0], reference, placement, suggest=False) as cell:
+            found["home"] = suggest_home(cell)
+        reference = with_home(reference, found["home"]["home"])
+    if wants_deposit:
+        with SimCell(products[0], reference, placement, suggest=False) as cell:
+            found["deposit"] = suggest_deposit(cell, tool_down_workspace(cell),
+                                               largest_part(products))
+    return found
+
+
+def _with_derived(template: RobotTemplate, field: str, value: list[float] | None,
+                  source: str | None = None) -> RobotTemplate:
+    """The resolved template with `field` (deposit or product_origin; None: the cell's
+    default) set, private attributes kept, and where it came from when `source` says."""
+    out = template.model_copy(update={field: tuple(value) if value else None})
     out._urdf_file, out._roots, out._resolved = (template._urdf_file, template._roots,
                                                  template._resolved)
-    out._derived = {**(template._derived or {}), "deposit": {
-        "value": deposit, "from": "suggested: " + found["detail"] if found else
-        "the cell's deposit: no suggestion was reached"}}
+    out._derived = dict(template._derived or {})
+    if source is not None:
+        out._derived[field] = {"value": value, "from": source}
     return out

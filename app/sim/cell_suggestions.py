@@ -200,11 +200,15 @@ def suggest_deposit(cell: Any, workspace: dict[str, Any],
     reach_out = max(math.dist(centre[:2], (x, y)) for b in cell.scene.parts.values()
                     for x, y in _corners_xy(cell, b))
     checker.obstacles = [b for b in cell.motion._obstacles() if b != cell.scene.tray]
+    # Then the workspace's own rows, top down: a small arm, or one hung above the table,
+    # reaches none of the fixed heights.
+    heights = [*DEPOSIT_HEIGHTS, *sorted({row["z"] for row in workspace["profile"]},
+                                         reverse=True)]
     with arm.probing():
         for turn in (math.pi, math.pi / 2, -math.pi / 2, 3 * math.pi / 4, -3 * math.pi / 4):
             a = azimuth + turn
-            for z in DEPOSIT_HEIGHTS:
-                if z - largest[2] < DEPOSIT_DROP:  # room under the held part for a pile
+            for z in heights:
+                if z - workspace["table_z"] - largest[2] < DEPOSIT_DROP:  # room for a pile
                     continue
                 radii = radius_at(workspace, z)
                 if radii is None:

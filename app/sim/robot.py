@@ -196,7 +196,9 @@ class RobotTemplate(BaseModel):
     # the cell of every process alike.
     deposit: tuple[float, float, float] | Literal["suggested"] | None = None
     tray_size: float = Field(0.40, gt=0.0)
-    product_origin: tuple[float, float, float] | None = None
+    # "suggested": derived like the deposit (app.sim.cell_origin), for an arm whose tool-down
+    # workspace does not hold the standard cell's product.
+    product_origin: tuple[float, float, float] | Literal["suggested"] | None = None
     # The placements and products the robot will be offered: the dry run picks every product
     # at every corner of the envelope, and a job outside them is refused (422) for a robot
     # that proved them. Default: the standard grid (or a small box in a cell of its own), and

@@ -136,9 +136,10 @@ def resolved_view(template: RobotTemplate, resolved: RobotTemplate) -> dict[str,
            "max_acceleration": resolved.max_acceleration, "max_effort": resolved.max_effort,
            "marker_to_base": list(resolved.marker_to_base or ()),
            "deposit": list(resolved.deposit) if resolved.deposit else None,
+           "product_origin": list(resolved.product_origin) if resolved.product_origin else None,
            "dropped_links": info.get("dropped_links", []), "derived": {}}
     for field in ("max_velocity", "max_acceleration", "max_effort", "marker_to_base", "home",
-                  "deposit"):
+                  "deposit", "product_origin"):
         if field in info and getattr(template, field) in (None, "suggested"):
             out["derived"][field] = info[field]["from"]
     return out
