@@ -2,11 +2,12 @@
 does not hold the standard cell's product (`product_origin: suggested`).
 
 The candidates lie on the table in front of the base, along the direction from the base to
-the standard product, at radii of the tool-down workspace (app.sim.workspace); one is kept
-when every pick point of every product offered at every corner of the envelope lies inside
-the workspace, the footprints lie on the table with a margin, inside the work
-camera's image and clear of the robot's standing part, and the solver, run again, reaches
-every pick point with the cup down and every approach point in a posture clear of the cell.
+the standard product (or, when none serves there, another side of the base), at radii of the
+tool-down workspace (app.sim.workspace); one is kept when every pick point of every product
+offered at every corner of the envelope lies inside the workspace, the footprints lie on the
+table with a margin, inside the work camera's image and clear of the robot's standing part,
+and the solver, run again, reaches every pick point with the cup down and every approach
+point in a posture clear of the cell.
 """
 
 from __future__ import annotations
@@ -21,13 +22,14 @@ from app.sim.collision import CLEARANCE
 from app.sim.products import ProductSpec
 from app.sim.reach_checks import reachable_after
 from app.sim.work_points import footprints_of, work_points
-from app.sim.workspace import fmt, locate
+from app.sim.workspace import fmt, locate, turned_workspace
 from app.sim.world import PRODUCT_ORIGIN, TABLE_CENTRE_XY, TABLE_SIZE
 
 ORIGIN_STEP = 0.02  # m between the radii tried
 TABLE_MARGIN = 0.05  # m a footprint keeps inside the table's edge
 IMAGE_MARGIN = 15  # px a footprint's corner keeps inside the work camera's image
 MAX_VERIFIED = 6  # candidates the solver checks, the best radius first
+TURNS = (180.0, 90.0, -90.0)  # degrees about the base's vertical axis, tried in turn
 
 
 def _corners(footprint: tuple) -> list[tuple[float, float]]:
@@ -106,11 +108,18 @@ def suggest_product_origin(cell: Any, workspace: dict[str, Any],
     """A product origin (world frame) on the table in front of the base at which the arm does
     all the work of `products` at `placements`, checked by the solver: {"product_origin",
     "radius_m", "detail"}, or None when no radius of the workspace serves."""
-    if not workspace.get("profile"):
-        return None
     t = cell.template.model_copy(update={"product_origin": None})
     points = work_points(t, products, placements)
-    for r, shift, moved in _candidates(cell, workspace, products, placements)[:MAX_VERIFIED]:
+    # Towards the standard product first; then the other sides of the base, for an arm that
+    # reaches down on one side only (a shoulder offset, a joint that turns one way).
+    candidates = []
+    for degrees in (0.0, *TURNS):
+        ws = workspace if not degrees else turned_workspace(cell, degrees)
+        if ws.get("profile"):
+            candidates = _candidates(cell, ws, products, placements)
+        if candidates:
+            break
+    for r, shift, moved in candidates[:MAX_VERIFIED]:
         if not _clear_of_base(cell, moved):
             continue
         if not reachable_after(cell, [w["pick"] + shift for w in points], np.zeros(3),

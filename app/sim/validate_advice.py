@@ -12,7 +12,7 @@ import numpy as np
 
 from app.sim.reach_checks import reachable_after
 from app.sim.robot_urdf import derived
-from app.sim.workspace import fmt, locate, tool_down_workspace
+from app.sim.workspace import fmt, locate, turned_workspace
 
 MARGIN = 0.03  # m beyond the workspace's edge a suggested move adds (the grid is 4 cm)
 TRIES = (0.0, 0.03, 0.06, 0.1, 0.15)  # more margin, tried in turn until the solver agrees
@@ -129,7 +129,7 @@ def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
     # as that side's workspace says.
     if not turn:
         for degrees in TURNS:
-            turned_ws = _turned_workspace(cell, degrees)
+            turned_ws = turned_workspace(cell, degrees)
             if not turned_ws["profile"]:
                 continue
             found = advise(cell, turned_ws, failing, keep, clear, turn=math.radians(degrees),
@@ -149,14 +149,6 @@ def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
                          "workspace's edge reaches every point with the cup down: "
                          + _product_side(cell, up, down, far, near))
     return out
-
-
-def _turned_workspace(cell: Any, degrees: float) -> dict[str, Any]:
-    """The tool-down workspace of the base turned so far, kept on the cell (one per turn)."""
-    kept = cell.__dict__.setdefault("_turned_workspaces", {})
-    if degrees not in kept:
-        kept[degrees] = tool_down_workspace(cell, turn=math.radians(degrees))
-    return kept[degrees]
 
 
 SEARCH_STEPS = np.round(np.arange(-0.2, 0.2001, 0.05), 3)  # m of base move searched

@@ -14,6 +14,7 @@ from app.errors import MotionFailed
 from app.pipeline.schemas import Action
 from app.sim.arm import DOWN
 from app.sim.cell import SimCell
+from app.sim.cell_origin import suggest_product_origin
 from app.sim.cell_suggestions import suggest_deposit, suggest_home
 from app.sim.ik_goals import IK_TOL
 from app.sim.primitives import APPROACH_HEIGHT
@@ -100,6 +101,8 @@ def check_workspace(cell: SimCell, workspace: dict[str, Any],
                     _extremes([pt["above"] for pt in points]),
                     footprints=footprints_of(template, products, placements),
                     held=largest_part(products))
+    if not advice["verified"] and template.product_origin is None:
+        advice = _own_cell(cell, workspace, products, placements, advice)
     if not advice["verified"] and advice["cause"] == "height" \
             and advice["worst"].get("direction") == "too_high":
         advice = _lower_envelope(cell, products, placements, advice)
@@ -113,6 +116,19 @@ def check_workspace(cell: SimCell, workspace: dict[str, Any],
                  f"points lie outside the tool-down workspace; the worst, the {what} of the "
                  f"{point['part']} of {point['product']} at {where}: {advice['detail']}",
                  advice["suggestion"], data)
+
+
+def _own_cell(cell: SimCell, workspace: dict[str, Any], products: tuple[ProductSpec, ...],
+              placements: list[dict[str, float]], advice: dict[str, Any]) -> dict[str, Any]:
+    """When no base move reaches the standard cell's product, a cell of its own: the product
+    origin app.sim.cell_origin derives (checked by the solver there), and the deposit."""
+    found = suggest_product_origin(cell, workspace, products, placements)
+    if found is None:
+        return advice
+    deposit = "" if cell.template.deposit is not None else ", and deposit: suggested"
+    return {**advice, "verified": True, "suggestion": (
+        "no move of the base reaches the standard cell's product: give the robot a cell of its "
+        f"own, product_origin: suggested{deposit} (the dry run derives {found['detail']})")}
 
 
 def _lower_envelope(cell: SimCell, products: tuple[ProductSpec, ...],

@@ -76,6 +76,14 @@ def tool_down_workspace(cell: Any, step: float = STEP, turn: float = 0.0) -> dic
     return _workspace(cell, step, 0.0)
 
 
+def turned_workspace(cell: Any, degrees: float) -> dict[str, Any]:
+    """The tool-down workspace of the base turned so far, kept on the cell (one per turn)."""
+    kept = cell.__dict__.setdefault("_turned_workspaces", {})
+    if degrees not in kept:
+        kept[degrees] = tool_down_workspace(cell, turn=math.radians(degrees))
+    return kept[degrees]
+
+
 def _workspace(cell: Any, step: float, turn: float) -> dict[str, Any]:
     arm, t = cell.arm, cell.template
     azimuth = _azimuth(cell) - turn
@@ -255,4 +263,4 @@ def moved_base(cell: Any, shift: np.ndarray | None = None, turn: float = 0.0) ->
 
 
 __all__ = ["STEP", "fmt", "locate", "moved_base", "product_centre", "radius_at", "reached",
-           "tool_down_workspace"]
+           "tool_down_workspace", "turned_workspace"]
