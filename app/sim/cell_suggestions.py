@@ -213,7 +213,10 @@ def suggest_deposit(cell: Any, workspace: dict[str, Any],
                 radii = radius_at(workspace, z)
                 if radii is None:
                     continue
-                span = np.arange(radii[1] - 0.04, max(radii[0], tray + 0.1), -0.04)
+                # And half a grid step inside the far edge, tried last: a small arm's deposit
+                # far enough from the product lies near the edge of its reach.
+                span = [*np.arange(radii[1] - 0.04, max(radii[0], tray + 0.1), -0.04),
+                        radii[1] - 0.02]
                 for r in sorted(span, key=lambda v: abs(v - 0.7 * radii[1])):  # mid-reach first
                     point_base = (r * math.cos(a), r * math.sin(a), z)
                     world = t.to_world(point_base)

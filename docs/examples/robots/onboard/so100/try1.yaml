@@ -1,0 +1,23 @@
+# The SO-100 desktop arm of example-robot-data 6.0.0 (so_arm_description, urdf/so100.urdf: five
+# arm joints and a jaw), with a vacuum cup on its gripper link in place of the jaw; the package
+# as shipped. First try: written from robot_templates/_template.yaml in the URDF's own words,
+# the jaw held closed; a small arm, so the cell is its own and derived (product origin and
+# deposit suggested), no home, limits or marker offset (derived).
+name: so100
+urdf: example-robot-data/robots/so_arm_description/urdf/so100.urdf
+base_pose: {xyz: [0.0, -0.3, 0.0], rpy: [0.0, 0.0, 0.0]}
+arm_joints: [shoulder_pan, shoulder_lift, elbow_flex, wrist_flex, wrist_roll]
+fixed_joints: {gripper: 0.0}
+tool_link: gripper
+tool_offset: 0.03
+product_origin: suggested
+deposit: suggested
+tray_size: 0.15
+speed_scale: 0.5
+primitives: [pick_and_place, drag]
+reach: 0.35
+card: >-
+  SO-100: a 5-joint desktop arm on a fixed base at the origin of its base frame, 0.35 m reach,
+  with a 3 cm vacuum cup on its gripper pointing down. It picks a part by touching the centre
+  of its top face and lifting it straight up; it cannot pick a part that something else rests
+  on.
