@@ -32,10 +32,12 @@ ROOT = Path(__file__).resolve().parents[2]
 TRIES = ROOT / "docs" / "examples" / "robots" / "onboard"
 # Each arm's folder under example-robot-data/robots/, the package its template names.
 ARMS = {"ur3": "ur_description", "panda_erd": "panda_description",
-        "ur10_erd": "ur_description", "talos_arm": "talos_data"}
-# The three the bench runs by default; the Talos arm (not accepted: it needs a cell of its own)
-# with --arms.
-DEFAULT_ARMS = ["ur3", "panda_erd", "ur10_erd"]
+        "ur10_erd": "ur_description", "talos_arm": "talos_data",
+        "so100": "so_arm_description", "tiago_arm": "tiago_description"}
+# The arms new to the project the bench runs by default (the UR3, and the SO-100 in a cell of
+# its own); the Panda and the UR10 (modelled here before), the Talos arm and the TIAGo arm (not
+# accepted) with --arms.
+DEFAULT_ARMS = ["ur3", "so100"]
 BUILT_IN = ("panda", "kuka_iiwa", "ur10", "xarm6", "uarm_swift_pro")
 
 
@@ -98,6 +100,8 @@ def onboard(client: httpx.Client, arm: str, share: Path) -> dict[str, Any]:
                       "advice": _advice(report) if report else [body.get("detail")],
                       "derived": {k2: (report.get("derived") or {}).get(k2)
                                   for k2 in ("home_suggested", "envelope", "products")},
+                      "cell": {k2: ((report.get("derived") or {}).get("resolved") or {})
+                               .get(k2) for k2 in ("product_origin", "deposit")},
                       "workspace": {k2: ((report.get("derived") or {}).get("workspace") or {})
                                     .get(k2) for k2 in ("height_band", "radius_band")}})
     accepted = next((t["try"] for t in tries if t["status"] == 201), None)
@@ -206,6 +210,10 @@ def summarise(result: dict[str, Any]) -> list[str]:
                 lines.append(f"  - advice: \"{advice}\"")
             for note in t["notes"]:
                 lines.append(f"  - note: \"{note}\"")
+            cell = t.get("cell") or {}
+            if cell.get("product_origin"):
+                lines.append(f"  - its cell: product_origin {cell['product_origin']} (world "
+                             f"frame), deposit {cell['deposit']} (base frame)")
         failed = [j for j in row.get("jobs", []) if j["outcome"] != "succeeded"]
         for j in failed:
             lines.append(f"- job {j['product']} at {j['placement']}: {j['outcome']} "
