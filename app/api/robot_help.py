@@ -55,7 +55,9 @@ FIELD_HELP = {
                "the base frame (default: the world's (0, 0.7, 0.5)).",
     "tray_size": "The inner size of the tray at the deposit, in metres.",
     "product_origin": "Optional: where the product frame's origin stands in the world "
-                      "(default (0, -0.5, 0)), for a robot with a small cell of its own.",
+                      "(default (0, -0.5, 0)), for a robot with a small cell of its own; "
+                      "'suggested': derived from the arm's tool-down workspace, in front of "
+                      "its base.",
     "sim_visuals": "What the simulated cameras draw of the robot: its visual meshes, or its "
                    "collision shapes (faster frames for heavy meshes; the 3D view is unchanged).",
 }
