@@ -1,9 +1,10 @@
 # The arm of PAL's TIAGo from example-robot-data 6.0.0 (tiago_description,
 # robots/tiago_no_hand.urdf: a mobile base, a lifting torso, a head and a 7-joint arm ending in
 # arm_tool_link), its base standing on the table behind the product and facing it, a vacuum cup
-# on the arm's tool link; the package as shipped. Second try: the tool frame turned as the first
-# dry run said (the tool link's x axis points out of the arm, not its z); the rest as the first: the wheels,
-# torso (lowest) and head held still, no home, limits or marker offset, the deposit suggested.
+# on the arm's tool link; the package as shipped. Second try: the tool frame turned as the
+# first dry run said (the tool link's x axis points out of the arm, not its z); the rest as the
+# first: the wheels, torso (lowest) and head held still, no home, limits or marker offset, the
+# deposit suggested. Not accepted: its cup reaches down only at the table's height.
 name: tiago_arm
 urdf: example-robot-data/robots/tiago_description/robots/tiago_no_hand.urdf
 base_pose: {xyz: [0.0, 0.0, 0.0], rpy: [0.0, 0.0, -1.5708]}   # facing the product (-y)
