@@ -145,11 +145,26 @@ def resolved_view(template: RobotTemplate, resolved: RobotTemplate) -> dict[str,
     return out
 
 
+MAX_PICKS_SAID = 3  # failed picks written out in full; the others by name
+
+
 def failure_summary(report: dict[str, Any]) -> str:
-    """The failed checks of a report as one message: what failed, and what to change."""
-    lines = []
-    for c in report["checks"]:
-        if not c["ok"]:
-            advice = f" Suggestion: {c['suggestion']}" if c.get("suggestion") else ""
-            lines.append(f"{c['name']}: {c['detail']}.{advice}")
+    """The failed checks of a report as one message: what failed, and what to change; a
+    suggestion given once, and past the first few failed picks only their names (the report
+    has every one)."""
+    lines, said, picks_left = [], {}, []
+    failed = [c for c in report["checks"] if not c["ok"]]
+    picks = [c for c in failed if c["name"].startswith("pick_")]
+    for c in failed:
+        if c in picks[MAX_PICKS_SAID:]:
+            picks_left.append(c["name"])
+            continue
+        advice = ""
+        if c.get("suggestion"):
+            first = said.setdefault(c["suggestion"], c["name"])
+            advice = f" Suggestion: {c['suggestion']}" if first == c["name"] else \
+                f" Suggestion: as for {first}."
+        lines.append(f"{c['name']}: {c['detail']}.{advice}")
+    if picks_left:
+        lines.append(f"and {len(picks_left)} more picks failed: {', '.join(picks_left)}")
     return f"robot {report['robot']!r} failed validation: " + " | ".join(lines)

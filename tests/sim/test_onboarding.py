@@ -310,3 +310,14 @@ def test_advice_given_again_after_a_change_says_so():
     _mark_repeated(moved, third)
     assert third["advice"][0]["repeated"] is True
     assert "without fixing it" in third["advice"][0]["note"]
+
+
+def test_a_failure_summary_gives_each_suggestion_once_and_names_the_rest_of_the_picks():
+    failed = [{"name": "reach", "ok": False, "detail": "too far", "suggestion": "move it"}]
+    failed += [{"name": f"pick_SB_{i}", "ok": False, "detail": "unreachable",
+                "suggestion": "offer it lower"} for i in range(6)]
+    message = failure_summary({"robot": "arm", "checks": [
+        *failed, {"name": "urdf_loads", "ok": True, "detail": "", "suggestion": None}]})
+    assert message.count("offer it lower") == 1 and "Suggestion: as for pick_SB_0." in message
+    assert message.endswith("and 3 more picks failed: pick_SB_3, pick_SB_4, pick_SB_5")
+    assert "urdf_loads" not in message and "reach: too far. Suggestion: move it" in message
