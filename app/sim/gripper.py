@@ -21,7 +21,33 @@ def relative(pa: np.ndarray, qa: tuple, pb: np.ndarray, qb: tuple) -> tuple[tupl
     return p.multiplyTransforms(inv_p, inv_q, tuple(pb), qb)
 
 
-class VacuumCup:
+class HeldPart:
+    """What every tool shares about the part it holds: where the part should be for a pose of
+    the tool link, and how far it has slipped from there. A tool sets `held` (the body) and
+    `_held_rel` (its pose in the tool link's frame) when it takes a part."""
+
+    cid: int
+    arm: Arm
+    held: int | None
+    _held_rel: tuple | None
+
+    def held_pose_at(self, link_pos: tuple, link_quat: tuple) -> tuple[tuple, tuple]:
+        """Where the held part would be for a given tool link pose (for collision checks)."""
+        assert self._held_rel is not None, "nothing held"
+        return p.multiplyTransforms(link_pos, link_quat, *self._held_rel)
+
+    def slip(self) -> float:
+        """How far (m) the held part is from where the tool took it, on the tool link."""
+        if self.held is None:
+            return float("inf")
+        s = p.getLinkState(self.arm.body, self.arm.tool_link, computeForwardKinematics=True,
+                           physicsClientId=self.cid)
+        want, _ = self.held_pose_at(s[4], s[5])
+        pos, _ = p.getBasePositionAndOrientation(self.held, physicsClientId=self.cid)
+        return float(np.linalg.norm(np.subtract(pos, want)))
+
+
+class VacuumCup(HeldPart):
     """A cylinder from the tool link to the tool point, moved with the arm; holds one part."""
 
     rigid = True  # the seal holds the part: a move without dynamics may carry it
@@ -100,18 +126,3 @@ class VacuumCup:
         pos, quat = self.held_pose_at(s[4], s[5])
         p.resetBasePositionAndOrientation(self.held, pos, quat, physicsClientId=self.cid)
         p.resetBaseVelocity(self.held, (0, 0, 0), (0, 0, 0), physicsClientId=self.cid)
-
-    def held_pose_at(self, link_pos: tuple, link_quat: tuple) -> tuple[tuple, tuple]:
-        """Where the held part would be for a given tool link pose (for collision checks)."""
-        assert self._held_rel is not None, "nothing held"
-        return p.multiplyTransforms(link_pos, link_quat, *self._held_rel)
-
-    def slip(self) -> float:
-        """How far (m) the held part is from where the seal put it relative to the tool link."""
-        if self.held is None:
-            return float("inf")
-        s = p.getLinkState(self.arm.body, self.arm.tool_link, computeForwardKinematics=True,
-                           physicsClientId=self.cid)
-        want, _ = self.held_pose_at(s[4], s[5])
-        pos, _ = p.getBasePositionAndOrientation(self.held, physicsClientId=self.cid)
-        return float(np.linalg.norm(np.subtract(pos, want)))

@@ -15,7 +15,7 @@ import pybullet as p
 
 from app.pipeline.grasps import OPEN_SIDE_M
 from app.sim.arm import Arm
-from app.sim.gripper import VacuumCup, relative
+from app.sim.gripper import HeldPart, VacuumCup, relative
 from app.sim.robot import RobotTemplate
 from app.sim.robot_tools import ParallelJaw
 from app.sim.world import wake
@@ -34,7 +34,7 @@ PAD_STIFFNESS = 1e5  # N/m
 PAD_DAMPING = 1e3  # N s/m
 
 
-class JawGripper:
+class JawGripper(HeldPart):
     """The fingers of the arm's hand; holds one part between them by friction."""
 
     rigid = False  # a held part moves with the fingers only while physics steps
@@ -128,21 +128,6 @@ class JawGripper:
 
     def carry(self) -> None:
         """Nothing: a part held by friction is never carried without physics."""
-
-    def held_pose_at(self, link_pos: tuple, link_quat: tuple) -> tuple[tuple, tuple]:
-        """Where the held part would be for a given tool link pose (for collision checks)."""
-        assert self._held_rel is not None, "nothing held"
-        return p.multiplyTransforms(link_pos, link_quat, *self._held_rel)
-
-    def slip(self) -> float:
-        """How far (m) the held part moved from where the grasp took it, on the tool link."""
-        if self.held is None:
-            return float("inf")
-        s = p.getLinkState(self.arm.body, self.arm.tool_link, computeForwardKinematics=True,
-                           physicsClientId=self.cid)
-        want, _ = self.held_pose_at(s[4], s[5])
-        pos, _ = p.getBasePositionAndOrientation(self.held, physicsClientId=self.cid)
-        return float(np.linalg.norm(np.subtract(pos, want)))
 
 
 Gripper = VacuumCup | JawGripper
