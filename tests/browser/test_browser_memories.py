@@ -62,7 +62,8 @@ def test_the_memories_page_lists_searches_deletes_and_links_to_the_job(server, p
     rows.first.wait_for()
     # Newest first, each with the job it came from.
     assert [int(rows.nth(i).get_attribute("data-id")) for i in range(3)] == [case, cell, lid]
-    assert page.locator(f"a.job-link[href='#job={job_id}']").count() == 3
+    # (The hidden job list links the same job once it has refreshed: only the rows count.)
+    assert page.locator(f"tr.memory-row a.job-link[href='#job={job_id}']").count() == 3
     lid_row = page.locator(f"tr.memory-row[data-id='{lid}']").text_content()
     assert "Remove the blue lid" in lid_row and "grip failed" in lid_row
     assert "(0.38, 0.00)" in lid_row
