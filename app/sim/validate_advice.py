@@ -54,8 +54,67 @@ def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
     points) in a posture clear of the cell: {"cause": "height" | "radius" |
     "height and radius" | None, "detail", "suggestion", "verified", "worst": the point most
     out, in both frames}."""
-    t = cell.template
     keep = keep or []
+    found, causes, worst, where, out = _located(cell, workspace, failing)
+    reach = (failing + keep, clear or [], turn, footprints or [], held)
+    if not causes:
+        return _inside(cell, out, where, worst, reach)
+    up, down, far, near = (max((f["by"] for _, f in found if f.get("direction") == d),
+                               default=0.0)
+                           for d in ("too_high", "too_low", "too_far", "too_near"))
+    base = np.asarray(cell.template.base_pose.xyz, float)
+    mean = np.mean([pt for pt, f in found if f["cause"]], axis=0)
+    towards = (mean - base)[:2]
+    towards = towards / max(1e-9, float(np.linalg.norm(towards)))
+    # One cause at a time, the worst point's first (a point too far only up high is reached
+    # once the base rises), then both together; the first change the solver agrees with wins.
+    first = worst["cause"]
+    tries = [[first], [c for c in causes if c != first], causes] if len(causes) > 1 \
+        else [causes]
+    for chosen in tries:
+        moved = _first_move(cell, chosen, (up, down, far, near), towards, base, reach)
+        if moved is not None:
+            dz = moved[1]
+            return _verified(cell, out, chosen, moved, (up if dz else 0.0, down if dz else 0.0),
+                             turn, f"the point {where} is {worst['detail']}")
+    # Both at once: the smallest move of the base, out or in and up or down, that puts every
+    # point inside the workspace, checked by the solver.
+    searched = _search(cell, workspace, failing + keep, clear or [], turn, towards,
+                       footprints or [], held)
+    if searched is not None:
+        dr, dz, shift = searched
+        chosen = [c for c, d in (("height", dz), ("radius", dr)) if d]
+        return _verified(cell, out, chosen, (shift, dz, dr),
+                         (up if dz > 0 else 0.0, down if dz < 0 else 0.0), turn,
+                         f"the point {where} is {worst['detail']}")
+    # The arm may reach down on another side of its base (a shoulder offset to one side, a
+    # joint that turns one way only): the base turned about its vertical axis, and then moved
+    # as that side's workspace says.
+    if not turn:
+        found = _turned_advice(cell, failing, keep, clear, footprints, held)
+        if found is not None:
+            found["detail"] = (f"the point {where} is {worst['detail']}: the cup reaches down "
+                               "on another side of the base; the cause is the direction the "
+                               "base faces")
+            return found
+    # Nothing verified: the worst point's cause leads, and the product's side is advised.
+    out.update(cause=first, causes=causes,
+               detail=f"the point {where} is {worst['detail']}: the cause is {first}, with "
+                      "the cup pointing down",
+               suggestion=f"no move of the base up to {TRIES[-1] + MARGIN:.2f} m past the "
+                          "workspace's edge reaches every point with the cup down: "
+                          + _product_side(cell, up, down, far, near))
+    return out
+
+
+SEARCH_STEPS = np.round(np.arange(-0.2, 0.2001, 0.05), 3)  # m of base move searched
+MAX_VERIFIED = 6  # candidate moves the solver checks, smallest first
+
+
+def _located(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray]) -> tuple:
+    """Each failing point against the workspace, the causes, the worst point's place (in words,
+    both frames) and the advice's first fields: (found, causes, worst, where, out)."""
+    t = cell.template
     found = [(pt, locate(workspace, t.to_base(pt))) for pt in failing]
     causes = sorted({f["cause"] for _, f in found if f["cause"]})
     worst_pt, worst = max(found, key=lambda x: x[1].get("by") or 0.0)
@@ -65,94 +124,76 @@ def advise(cell: Any, workspace: dict[str, Any], failing: list[np.ndarray],
                            "worst": {"world": [round(float(v), 3) for v in worst_pt],
                                      "base": [round(float(v), 3) for v in t.to_base(worst_pt)],
                                      **worst}}
-    if not causes and turn:
-        if reachable_after(cell, failing + keep, np.zeros(3), clear or [], turn,
-                           footprints or [], held):
+    return found, causes, worst, where, out
+
+
+def _verified(cell: Any, out: dict[str, Any], chosen: list[str], moved: tuple,
+              up_down: tuple[float, float], turn: float, what: str) -> dict[str, Any]:
+    """The advice for a move of the base the solver agreed with: (shift, dz, dr) for the
+    `chosen` causes; `what` says where the worst point lies."""
+    shift, dz, dr = moved
+    out.update(cause=" and ".join(chosen) or None, verified=True,
+               suggestion=_suggestion(cell, shift, *up_down, dz, dr, turn))
+    out["detail"] = f"{what}: the cause is {out['cause']}, with the cup pointing down"
+    return out
+
+
+def _inside(cell: Any, out: dict[str, Any], where: str, worst: dict[str, Any],
+            reach: tuple) -> dict[str, Any]:
+    """Advice when every failing point lies inside the workspace: with the base turned, the
+    turn itself if the solver agrees; else that IK from home missed a point it could reach."""
+    points, clear, turn, footprints, held = reach
+    if turn:
+        if reachable_after(cell, points, np.zeros(3), clear, turn, footprints, held):
             out.update(cause=None, verified=True, detail="",
                        suggestion=_suggestion(cell, np.zeros(3), 0.0, 0.0, 0.0, 0.0, turn))
         else:
             out.update(suggestion=None, detail="")
         return out
-    if not causes:
-        out["detail"] = (f"the point {where} lies inside the tool-down workspace "
-                         f"({worst['detail']}): IK from home did not find it")
-        out["suggestion"] = None
-        return out
-    up = max((f["by"] for _, f in found if f.get("direction") == "too_high"), default=0.0)
-    down = max((f["by"] for _, f in found if f.get("direction") == "too_low"), default=0.0)
-    far = max((f["by"] for _, f in found if f.get("direction") == "too_far"), default=0.0)
-    near = max((f["by"] for _, f in found if f.get("direction") == "too_near"), default=0.0)
-    base = np.asarray(t.base_pose.xyz, float)
-    mean = np.mean([pt for pt, f in found if f["cause"]], axis=0)
-    towards = (mean - base)[:2]
-    towards = towards / max(1e-9, float(np.linalg.norm(towards)))
-    # One cause at a time, the worst point's first (a point too far only up high is reached
-    # once the base rises), then both together; the first change the solver agrees with wins.
-    first = worst["cause"]
-    tries = [[first], [c for c in causes if c != first]] if len(causes) > 1 else [causes]
-    if len(causes) > 1:
-        tries.append(causes)
-    for chosen in tries:
-        for extra in TRIES:
-            dz = dr = 0.0
-            if "height" in chosen:
-                dz = (up + MARGIN + extra if up else 0.0) - (down + MARGIN + extra if down else 0.0)
-            if "radius" in chosen:
-                dr = (far + MARGIN + extra if far else 0.0) - (near + MARGIN + extra if near
-                                                              else 0.0)
-            shift = np.array([towards[0] * dr, towards[1] * dr, dz])
-            if base[2] + dz < -1e-9:  # the base cannot go below the table
-                continue
-            if reachable_after(cell, failing + keep, shift, clear or [], turn,
-                               footprints or [], held):
-                out.update(cause=" and ".join(chosen), verified=True,
-                           suggestion=_suggestion(cell, shift, up if dz else 0.0,
-                                                  down if dz else 0.0, dz, dr, turn))
-                out["detail"] = (f"the point {where} is {worst['detail']}: the cause is "
-                                 f"{out['cause']}, with the cup pointing down")
-                return out
-    # Both at once: the smallest move of the base, out or in and up or down, that puts every
-    # point inside the workspace, checked by the solver.
-    searched = _search(cell, workspace, failing + keep, clear or [], turn, towards,
-                       footprints or [], held)
-    if searched is not None:
-        dr, dz, shift = searched
-        chosen = [c for c, d in (("height", dz), ("radius", dr)) if d]
-        out.update(cause=" and ".join(chosen) or None, verified=True,
-                   suggestion=_suggestion(cell, shift, up if dz > 0 else 0.0,
-                                          down if dz < 0 else 0.0, dz, dr, turn))
-        out["detail"] = (f"the point {where} is {worst['detail']}: the cause is "
-                         f"{out['cause']}, with the cup pointing down")
-        return out
-    # The arm may reach down on another side of its base (a shoulder offset to one side, a
-    # joint that turns one way only): the base turned about its vertical axis, and then moved
-    # as that side's workspace says.
-    if not turn:
-        for degrees in TURNS:
-            turned_ws = turned_workspace(cell, degrees)
-            if not turned_ws["profile"]:
-                continue
-            found = advise(cell, turned_ws, failing, keep, clear, turn=math.radians(degrees),
-                           footprints=footprints, held=held)
-            if found["verified"]:
-                found["cause"] = "direction" + (f" and {found['cause']}" if found["cause"]
-                                                else "")
-                found["detail"] = (f"the point {where} is {worst['detail']}: the cup reaches "
-                                   "down on another side of the base; the cause is the "
-                                   "direction the base faces")
-                return found
-    out["cause"] = first  # nothing verified: the worst point's cause leads
-    out["causes"] = causes
-    out["detail"] = (f"the point {where} is {worst['detail']}: the cause is {first}, with "
-                     "the cup pointing down")
-    out["suggestion"] = (f"no move of the base up to {TRIES[-1] + MARGIN:.2f} m past the "
-                         "workspace's edge reaches every point with the cup down: "
-                         + _product_side(cell, up, down, far, near))
+    out["detail"] = (f"the point {where} lies inside the tool-down workspace "
+                     f"({worst['detail']}): IK from home did not find it")
+    out["suggestion"] = None
     return out
 
 
-SEARCH_STEPS = np.round(np.arange(-0.2, 0.2001, 0.05), 3)  # m of base move searched
-MAX_VERIFIED = 6  # candidate moves the solver checks, smallest first
+def _first_move(cell: Any, chosen: list[str], edges: tuple[float, float, float, float],
+                towards: np.ndarray, base: np.ndarray,
+                reach: tuple) -> tuple[np.ndarray, float, float] | None:
+    """The smallest move of the base for the `chosen` causes, MARGIN plus each of TRIES past
+    the edges (up, down, far, near: metres past them), that the solver agrees with: (shift,
+    dz, dr) or None. `reach`: the points, clear points, turn, footprints and held part."""
+    up, down, far, near = edges
+    points, clear, turn, footprints, held = reach
+    for extra in TRIES:
+        dz = dr = 0.0
+        if "height" in chosen:
+            dz = (up + MARGIN + extra if up else 0.0) - (down + MARGIN + extra if down else 0.0)
+        if "radius" in chosen:
+            dr = (far + MARGIN + extra if far else 0.0) - (near + MARGIN + extra if near
+                                                          else 0.0)
+        shift = np.array([towards[0] * dr, towards[1] * dr, dz])
+        if base[2] + dz < -1e-9:  # the base cannot go below the table
+            continue
+        if reachable_after(cell, points, shift, clear, turn, footprints, held):
+            return shift, dz, dr
+    return None
+
+
+def _turned_advice(cell: Any, failing: list[np.ndarray], keep: list[np.ndarray],
+                   clear: list[np.ndarray] | None, footprints: list | None,
+                   held: tuple | None) -> dict[str, Any] | None:
+    """Advice for the base turned about its vertical axis (an arm that reaches down on one
+    side only), the first turn of TURNS the solver agrees with; None when none does."""
+    for degrees in TURNS:
+        turned_ws = turned_workspace(cell, degrees)
+        if not turned_ws["profile"]:
+            continue
+        found = advise(cell, turned_ws, failing, keep, clear, turn=math.radians(degrees),
+                       footprints=footprints, held=held)
+        if found["verified"]:
+            found["cause"] = "direction" + (f" and {found['cause']}" if found["cause"] else "")
+            return found
+    return None
 
 
 def _search(cell: Any, workspace: dict[str, Any], points: list[np.ndarray],

@@ -237,14 +237,8 @@ def check_picks(template: RobotTemplate, product: ProductSpec,
                     "removed": list(done), "pick_world": np.round(point, 3).tolist(),
                     "pick_base": np.round(cell.template.to_base(point), 3).tolist()}
             if not result.ok:
-                if result.reason == "unreachable" and known is not None and not known.ok:
-                    advice, cause = known.suggestion, known.data.get("cause")
-                elif ("release point" in (result.message or "") and deposit_check is not None
-                      and deposit_check.suggestion):
-                    advice, cause = deposit_check.suggestion, "deposit"
-                else:
-                    advice, cause = _pick_advice(cell, point, result.reason, workspace,
-                                                 result.message)
+                advice, cause = _failed_pick_advice(cell, point, result, workspace, known,
+                                                    deposit_check)
                 data["cause"] = cause or result.reason
                 return Check(name, False, f"{product.name} at {where}: picking the {part_id} "
                              f"(pick point {_world_base(cell, point)}) failed ({result.reason}): "
@@ -269,6 +263,19 @@ def check_picks(template: RobotTemplate, product: ProductSpec,
                  f"deposited{cannot}", data={"product": product.name, "placement": placement,
                                              "removed": done, "refused": refused,
                                              "left_out": left_out})
+
+
+def _failed_pick_advice(cell: SimCell, point: np.ndarray, result: Any,
+                        workspace: dict[str, Any] | None, known: Check | None,
+                        deposit_check: Check | None) -> tuple[str | None, str | None]:
+    """What to change for a failed pick, and its cause: the failed workspace check's advice for
+    a point out of reach, the deposit check's for a release that collides, else this pick's."""
+    if result.reason == "unreachable" and known is not None and not known.ok:
+        return known.suggestion, known.data.get("cause")
+    if ("release point" in (result.message or "") and deposit_check is not None
+            and deposit_check.suggestion):
+        return deposit_check.suggestion, "deposit"
+    return _pick_advice(cell, point, result.reason, workspace, result.message)
 
 
 def _world_base(cell: SimCell, point: np.ndarray) -> str:
