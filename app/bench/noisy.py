@@ -42,6 +42,8 @@ MODEL = "openai:fake-vlm-7b"
 PAPER = {"entities": "per_step", "presence": "matching"}  # four calls a step
 LAYOUTS = {"paper": PAPER, "plan-entities": {**PAPER, "entities": "plan"},
            "two-calls": {"entities": "plan", "presence": "perception"},  # the default
+           # the default without the action asked while perception is (one call at a time)
+           "no-lookahead": {"entities": "plan", "presence": "perception", "lookahead": "off"},
            "rehearse": {**PAPER, "rehearse": True}}  # the paper's calls, each pick rehearsed
 # The imperfect model: 20 px keypoint noise, a quarter of the keypoints on a wrong
 # object, 15 % broken JSON, 10 % quoted numbers, 10 % one-element lists.

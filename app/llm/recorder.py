@@ -7,7 +7,6 @@ names one), and hands one trace row per attempt to a sink (the jobs layer stores
 
 from __future__ import annotations
 
-import threading
 import time
 from collections.abc import Callable
 from concurrent.futures import Future, wait
@@ -17,6 +16,7 @@ from typing import Any, TypeVar
 from pydantic import BaseModel, ValidationError
 
 from app.errors import ActFlexError, Halt, InvalidModelOutput, ModelUnavailable, SafetyStop
+from app.llm.ahead import SentAhead, asked
 from app.llm.answers import parse_answer
 from app.llm.base import ImageInput, ModelOptions, ModuleRequest, ModuleResponse, Provider
 from app.llm.grounding import understood, wants_point
@@ -95,6 +95,7 @@ class ModuleCaller:
     halt: Halt | None = None
     on_phase: Callable[[str], None] | None = None  # told "model:<module>", then "loop"
     _occurrences: dict[tuple[str, int | None], int] = field(default_factory=dict)
+    _ahead: SentAhead = field(default_factory=SentAhead)  # requests sent before their call
 
     def call(self, *, module: str, model_id: str, prompt: Prompt, schema: type[T],
              images: list[ImageInput] | None = None, context: dict[str, Any] | None = None,
@@ -106,15 +107,13 @@ class ModuleCaller:
         text, attempt, problem = base_text, 0, None
         to_send = c.sent.images
         rejections: list[str] = []
-        for _ask in range(self.retries + 1):
+        for ask in range(self.retries + 1):
             if self.halt is not None and self.halt.is_set():
                 raise SafetyStop(f"stopped by request before the {module} call")
-            request = ModuleRequest(module=module, prompt=text, images=to_send,
-                                    schema=c.json_schema, context=context or {},
-                                    options=c.options, step_index=step_index,
-                                    occurrence=c.occurrence)
+            request = self._request(c, text, to_send, context)
             row = self._row(c, text, to_send)
-            response, attempt = self._exchange(c, request, row, attempt)
+            sent = self._ahead.take(request) if ask == 0 else None
+            response, attempt = self._exchange(c, request, row, attempt, sent)
             parsed, problem = self._judge(c, response, row)
             if problem is None:
                 self.sink({**row, "ok": True, "parsed": parsed.model_dump(mode="json")})
@@ -129,20 +128,45 @@ class ModuleCaller:
         raise InvalidModelOutput(f"{module}: no valid answer after {self.retries + 1} attempts; "
                                  f"last error: {problem}")
 
+    def ask_ahead(self, *, module: str, model_id: str, prompt: Prompt, schema: type[T],
+                  images: list[ImageInput] | None = None, context: dict[str, Any] | None = None,
+                  step_index: int | None = None, **_check: Any) -> None:
+        """Send the first request of a call expected next without waiting for it; the `call`
+        that makes the same request takes its answer (app/llm/ahead.py)."""
+        c = self._begin(module, model_id, prompt, schema, images or [], context, step_index,
+                        None, count=False)
+        text = prompt.text + c.sent.note
+        self._ahead.send(c.provider, self._request(c, text, c.sent.images, context), c.model,
+                         self._row(c, text, c.sent.images))
+
+    def settle_ahead(self) -> None:
+        """Record every request sent ahead that no call took (not used), and forget them."""
+        for row in self._ahead.settle():
+            self.sink(row)
+
     def _begin(self, module: str, model_id: str, prompt: Prompt, schema: type[BaseModel],
                images: list[ImageInput], context: dict[str, Any] | None,
-               step_index: int | None, check: WorldCheck | None) -> _Call:
+               step_index: int | None, check: WorldCheck | None, count: bool = True) -> _Call:
         """What stays the same over one module call's attempts: the model, its options, the
-        call's occurrence in its step and the images as the model is sent them."""
+        call's occurrence in its step and the images as the model is sent them (`count`
+        False: the occurrence is the next call's, not counted)."""
         provider, model = self.registry.resolve(model_id)
         options = self.registry.options(model_id)
         occurrence = self._occurrences.get((module, step_index), 0)
-        self._occurrences[(module, step_index)] = occurrence + 1
+        if count:
+            self._occurrences[(module, step_index)] = occurrence + 1
         json_schema = schema.model_json_schema()
         sent = prepare(images, options, wants_points=bool(
             POINT_FIELDS.keys() & json_schema.get("properties", {}).keys()))
         return _Call(module, provider, model, prompt, schema, json_schema, options, images, sent,
                      step_index, occurrence, check)
+
+    def _request(self, c: _Call, text: str, to_send: list[ImageInput],
+                 context: dict[str, Any] | None) -> ModuleRequest:
+        """The request of one attempt."""
+        return ModuleRequest(module=c.module, prompt=text, images=to_send, schema=c.json_schema,
+                             context=context or {}, options=c.options, step_index=c.step_index,
+                             occurrence=c.occurrence)
 
     def _row(self, c: _Call, text: str, to_send: list[ImageInput]) -> dict[str, Any]:
         """The trace row of one attempt, before its outcome."""
@@ -158,13 +182,14 @@ class ModuleCaller:
             "image_hashes": hashes,
             "options": c.options.model_dump(mode="json", exclude_defaults=True)}
 
-    def _exchange(self, c: _Call, request: ModuleRequest, row: dict[str, Any],
-                  attempt: int) -> tuple[ModuleResponse, int]:
-        """The provider's response and the attempt number it is; failed HTTP attempts and
-        calls that end in an error are recorded (and the error raised)."""
+    def _exchange(self, c: _Call, request: ModuleRequest, row: dict[str, Any], attempt: int,
+                  sent: Future[ModuleResponse] | None = None) -> tuple[ModuleResponse, int]:
+        """The provider's response (`sent`: the answer to the same request sent ahead) and
+        the attempt number it is; failed HTTP attempts and calls that end in an error are
+        recorded (and the error raised)."""
         start = time.perf_counter()
         try:
-            response: ModuleResponse = self._execute(c.provider, request, c.model)
+            response: ModuleResponse = self._execute(c.provider, request, c.model, sent)
         except SafetyStop as exc:
             self.sink({**row, "attempt": attempt + 1, "ok": False,
                        "validation_errors": [f"{exc.reason}: {exc}"],
@@ -211,25 +236,18 @@ class ModuleCaller:
             row["repairs"] = repairs
         return parsed, problem
 
-    def _execute(self, provider: Provider, request: ModuleRequest, model: str) -> ModuleResponse:
-        """The provider's answer. With a halt signal the provider runs on a side thread, so a
-        safety stop abandons the call at once (SafetyStop); its answer, if it ever comes, is
-        dropped with the thread and never acted on."""
+    def _execute(self, provider: Provider, request: ModuleRequest, model: str,
+                 sent: Future[ModuleResponse] | None = None) -> ModuleResponse:
+        """The provider's answer (`sent`: already asked for). With a halt signal the provider
+        runs on a side thread, so a safety stop abandons the call at once (SafetyStop); its
+        answer, if it ever comes, is dropped with the thread and never acted on."""
         self._phase(f"model:{request.module}")
         try:
-            if self.halt is None:
+            if sent is None and self.halt is None:
                 return provider.execute(request, model)
-            answer: Future[ModuleResponse] = Future()
-
-            def ask() -> None:
-                try:
-                    answer.set_result(provider.execute(request, model))
-                except BaseException as exc:  # handed to the caller, re-raised there
-                    answer.set_exception(exc)
-
-            threading.Thread(target=ask, name=f"model-{request.module}", daemon=True).start()
+            answer = sent or asked(provider, request, model)
             while not wait([answer], timeout=HALT_POLL_S).done:
-                if self.halt.is_set():
+                if self.halt is not None and self.halt.is_set():
                     raise SafetyStop(f"stopped by request during the {request.module} call; "
                                      "its answer is ignored")
             return answer.result()

@@ -52,6 +52,14 @@ def grip_candidates(step: Step, entity: Entity, sensed: Sensed, refined: tuple[f
     return grips.candidates(perceived, remembered, locate), plan
 
 
+def jaw_words(plan: GraspPlan | None, grip: grips.Grip) -> dict[str, Any]:
+    """The jaws' grasp at `grip` (or why there is none) for the action module; nothing for a
+    robot without jaws, whose action module is asked as it always was."""
+    if plan is None:
+        return {}
+    return {"grasp": grip.grasp, "jaw_problem": None if grip.grasp else plan.reason()}
+
+
 def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
                  previous: str | None, tries: Iterator[grips.Grip],
                  plan: GraspPlan | None = None) -> tuple[ActionResult, dict[str, Any]]:
@@ -70,11 +78,8 @@ def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
     for grip in tries:
         if result is not None and result.reason == "grip_failed":
             step.progress("outcome", outcome=outcome)  # the failed seal, before the next try
-        # The jaws' grasp (or why there is none) only where there are jaws: a cup robot's
-        # action module is asked as it always was.
-        jaws = {} if plan is None else {"grasp": grip.grasp, "jaw_problem": None if grip.grasp
-                                        else plan.reason()}
-        action = generate_action(step, entity, grip.point, references, previous, **jaws)
+        action = generate_action(step, entity, grip.point, references, previous,
+                                 **jaw_words(plan, grip))
         step.progress("action", action=action.model_dump(mode="json"))
         hooks.check_halt()
         hooks.check_cancel()

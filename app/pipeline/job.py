@@ -75,6 +75,9 @@ class JobInput:
     # layout ("per_step", "matching") asks both every step.
     entities: str = "plan"
     presence: str = "perception"
+    # The action asked while perception is (job option pipeline.lookahead,
+    # app/pipeline/lookahead.py): "auto" when the action model is remote, "on", "off".
+    lookahead: str = "auto"
     # Episodic memory (job option pipeline.memory): past steps of this robot on the same part;
     # None: nothing is recalled (the jobs layer then stores nothing either).
     memory: Memory | None = None

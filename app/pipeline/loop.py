@@ -47,7 +47,11 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
         step = Step(index, plan.disassembly_steps[index], job, info, cell, caller, hooks, plan,
                     belief)
         hooks.step_started(index, step.text)
-        if run_one(step, job, plan) and checker is not None and step.after is not None:
+        try:
+            done = run_one(step, job, plan)
+        finally:
+            caller.settle_ahead()  # a request sent ahead and not taken is recorded as such
+        if done and checker is not None and step.after is not None:
             reconcile_with(checker, plan, index + 1, step.after, info, hooks)
         elif checker is not None:
             checker.give_up(plan, step.text)

@@ -112,6 +112,15 @@ def generate_action(step: Step, entity: Entity, point: tuple[float, float, float
                     grasp: Grasp | None = None, jaw_problem: str | None = None) -> Action:
     """Module 7: the primitive to run, checked against the cell's rules (`app.pipeline.rules`).
     `grasp` is the jaws' scored grasp at this grip (or `jaw_problem` why there is none)."""
+    return step.call("action", **action_request(step, entity, point, references, previous,
+                                                grasp, jaw_problem))
+
+
+def action_request(step: Step, entity: Entity, point: tuple[float, float, float],
+                   references: list[Reference], previous: str | None = None,
+                   grasp: Grasp | None = None, jaw_problem: str | None = None
+                   ) -> dict[str, Any]:
+    """The action module's call at `point`: prompt, schema, inputs and the rules' check."""
     info = step.info
     tool_height = info.marker_to_base[2]
     x, y, z = (round(c, 4) for c in point)
@@ -125,9 +134,9 @@ def generate_action(step: Step, entity: Entity, point: tuple[float, float, float
     context = {"entity": entity.model_dump(), "point_base": [x, y, z], "deposit": info.deposit,
                "tool_height": tool_height, "primitives": info.primitives,
                "tools": info.tools, "grasp": None if grasp is None else grasp.model_dump()}
-    return step.call("action", prompt=prompt, schema=Action, context=context,
-                     check=lambda action, _view: action_problem(action, entity, point, info)
-                     or grasp_problem(action, grasp))
+    return {"prompt": prompt, "schema": Action, "context": context,
+            "check": lambda action, _view: action_problem(action, entity, point, info)
+            or grasp_problem(action, grasp)}
 
 
 def tools_text(info: CellInfo) -> str:

@@ -78,6 +78,10 @@ class PipelineOptions(BaseModel):
     and after each one (app/pipeline/reconcile.py) and adds a step for each extra part of a
     planned colour it sees, and after the last step looks once more: what is left makes
     more steps or a partial success; "off" runs the plan as decoded (the paper's loop).
+    lookahead: "auto" (the default) asks the action module for the point the offline locator
+    predicts while a remote perception model is asked, and uses that answer when perception's
+    checked point is the same (app/pipeline/lookahead.py); "on" also with symbolic models,
+    "off" never.
     """
 
     model_config = ConfigDict(extra="forbid")
@@ -87,6 +91,7 @@ class PipelineOptions(BaseModel):
     memory: bool = True
     rehearse: bool = False
     reconcile: Literal["amend", "off"] = "amend"
+    lookahead: Literal["auto", "on", "off"] = "auto"
 
 
 class Matching(BaseModel):

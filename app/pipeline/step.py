@@ -4,6 +4,7 @@ failed, stopped, waiting for a person)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -26,6 +27,7 @@ from app.pipeline import geometry
 from app.pipeline.grip_choice import grip_candidates, grip_in_turn
 from app.pipeline.job import JobInput, Step, describe_part, image_input
 from app.pipeline.knowledge import Reference, forbidding_rule
+from app.pipeline.lookahead import ask_action_ahead
 from app.pipeline.memory import Recollection, summary
 from app.pipeline.modules import check_presence, locate, retrieve, step_entity
 from app.pipeline.rehearse import rehearse_pick, unseen
@@ -156,7 +158,8 @@ def act_once(step: Step, entity: Entity, references: list[Reference],
              ) -> tuple[dict[str, Any], Verdict]:
     """Sense, find the part, act, and check the result from new images."""
     cell = step.cell
-    found = sense_and_locate(step, entity, previous)
+    found = sense_and_locate(step, entity, previous, ahead=lambda sensed: ask_action_ahead(
+        step, entity, sensed, references, previous, recalled))
     sensed, refined, point = found.sensed, found.refined, found.point
     rehearsal = rehearse_pick(step, entity, sensed, point)
     deposit_before = cell.sense("deposit") if "deposit" in step.info.views else None
@@ -186,9 +189,11 @@ def act_once(step: Step, entity: Entity, references: list[Reference],
     return {"outcome": outcome, "frame_sha256": found.frame_sha}, verdict
 
 
-def sense_and_locate(step: Step, entity: Entity, previous: str | None) -> Located:
+def sense_and_locate(step: Step, entity: Entity, previous: str | None,
+                     ahead: Callable[[Sensed], None] | None = None) -> Located:
     """A new frame, the part's presence in it, and its point in the base frame (modules 5-6);
-    PartMissing (or a Reorder) when the part is not in view."""
+    PartMissing (or a Reorder) when the part is not in view. `ahead` is given the frame just
+    before perception is asked (the action asked ahead, app/pipeline/lookahead.py)."""
     job, info, cell, hooks = step.job, step.info, step.cell, step.hooks
     hooks.check_halt()  # a render cannot be cut short: none starts after a stop
     sensed = prepare(cell.sense(), info)  # colour constancy and heights: see sensing.py
@@ -205,6 +210,8 @@ def sense_and_locate(step: Step, entity: Entity, previous: str | None) -> Locate
     except PartMissing as exc:
         raise unseen(step, entity, sensed, str(exc), frame_sha) from None
     hooks.check_halt()
+    if ahead is not None:
+        ahead(sensed)
     try:
         keypoint, refined = locate(step, entity, frame, image, sensed.marker, previous)
     except PartNotFound as exc:

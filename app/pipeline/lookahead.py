@@ -1,0 +1,70 @@
+"""The action asked ahead (job option `pipeline.lookahead`): while a remote perception model is
+asked where the step's part is, the action module is asked for the point the symbolic locator
+predicts, so a step's two model calls take the time of one.
+
+The prediction is the offline perception's answer checked and refined like a model's
+(`KeypointCheck`): a model pointing anywhere on the same top face refines to the same pixel,
+so the action request comes out identical and its answer is taken (app/llm/ahead.py). Any
+other answer changes the request, and the action is asked again at perception's point; the
+early answer is recorded as not used. Early answers pass the same checks as any other.
+"""
+
+from __future__ import annotations
+
+from app.errors import PartNotFound
+from app.llm.images import Prepared
+from app.llm.symbolic.perception import locate as symbolic_locate
+from app.pipeline import geometry
+from app.pipeline.grip_choice import grip_candidates, jaw_words
+from app.pipeline.job import Step
+from app.pipeline.keypoint_check import KeypointCheck
+from app.pipeline.knowledge import Reference
+from app.pipeline.memory import Recollection
+from app.pipeline.modules import action_request
+from app.pipeline.schemas import Entity, Keypoint
+from app.pipeline.sensing import Sensed
+
+
+def wanted(step: Step) -> bool:
+    """Whether this job asks ahead: "on", "off", or "auto" (the default): when the action
+    module's model is served over the network (a symbolic answer takes no time to wait for)."""
+    if step.job.lookahead != "auto":
+        return step.job.lookahead == "on"
+    provider, _ = step.caller.registry.resolve(step.job.models["action"])
+    return "probe" in provider.abilities
+
+
+def predicted_pixel(entity: Entity, sensed: Sensed) -> tuple[float, float] | None:
+    """Where the offline locator finds the part, refined as a model's answer would be; None
+    when it finds nothing acceptable."""
+    frame, heights = sensed.frame, sensed.heights
+    target = {"name": entity.name, "color": entity.color, "type": entity.type}
+    try:
+        keypoint = Keypoint(**symbolic_locate(frame.rgb, target, heights=heights))
+    except PartNotFound:
+        return None
+    h, w = frame.rgb.shape[:2]
+    check = KeypointCheck(rgb=frame.rgb, heights=heights, color=entity.color, name=entity.name,
+                          marker=sensed.marker)
+    if check(keypoint, Prepared(images=[], sent_size=(w, h), original_size=(w, h))):
+        return None
+    return check.refined
+
+
+def ask_action_ahead(step: Step, entity: Entity, sensed: Sensed, references: list[Reference],
+                     previous: str | None, recalled: list[Recollection] | None) -> None:
+    """Send the action request of the step's first grip at the predicted point, if wanted."""
+    if not wanted(step):
+        return
+    refined = predicted_pixel(entity, sensed)
+    if refined is None:
+        return
+    point = geometry.pixel_to_base(refined[0], refined[1], sensed.frame, step.info, sensed.pose)
+    tries, plan = grip_candidates(step, entity, sensed, refined, point, recalled)
+    grip = next(tries, None)
+    if grip is None:
+        return
+    step.caller.ask_ahead(module="action", model_id=step.job.models["action"],
+                          step_index=step.index,
+                          **action_request(step, entity, grip.point, references, previous,
+                                           **jaw_words(plan, grip)))
