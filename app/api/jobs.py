@@ -55,8 +55,10 @@ async def create_job(db: DbDep, settings: SettingsDep, registry: RegistryDep,
                      pipeline: str | None = Form(
                          None, description='JSON {"entities": "per_step"|"plan", '
                                            '"presence": "matching"|"perception", "memory": '
-                                           'true|false}: model calls per step (two by default, '
-                                           'the paper\'s four with per_step and matching), '
+                                           'true|false, "lookahead": "auto"|"on"|"off"}: '
+                                           'model calls per step (two by default, '
+                                           'the paper\'s four with per_step and matching; '
+                                           'the action asked while perception is), '
                                            'episodic memory on or off (contentSchema: '
                                            'PipelineOptions)',
                          json_schema_extra=form_json_schema(PipelineOptions)),

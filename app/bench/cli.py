@@ -235,7 +235,8 @@ def _noisy_parser(kinds: argparse._SubParsersAction) -> None:
     noisy.add_argument("--robot", default="panda")
     _add_scene_arguments(noisy, "SB,DB")
     noisy.add_argument("--layouts", default="paper,plan-entities,two-calls",
-                       help="paper (4 calls a step), plan-entities, two-calls, rehearse "
+                       help="paper (4 calls a step), plan-entities, two-calls (the default "
+                       "layout), no-lookahead (two-calls, one call after the other), rehearse "
                        "(the paper's calls, each action rehearsed first)")
     noisy.add_argument("--faults", help='JSON overrides of the noisy server\'s faults, e.g. '
                        '{"seed": 2, "keypoint_noise_px": 30}')

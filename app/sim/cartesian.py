@@ -58,13 +58,14 @@ class CartesianMoves(IkGoals):
             q = qs[i] + (qs[i + 1] - qs[i]) * (x - i)
             if (k - 1) % STILL_CHECK_EVERY == 0:
                 still = self.scene_still(others)
-            self.tick(q, (q - prev) / DT, dynamics=not still)
+            self.tick(q, (q - prev) / DT, dynamics=not still, place=k % STILL_CHECK_EVERY == 0)
             length += float(np.linalg.norm(q - prev))
             prev = q
             if stop_on is not None and not still:  # clear of everything, the cup touches none
                 touched = self.cup.touching(stop_on)
                 if touched is not None:
                     break
+        self.catch_up()
         self.arm.drive(prev)  # come to rest where the line stopped
         # The waypoints passed, and where the line stopped.
         self.add_segment(name, "cartesian", planning, length, n + 1, [*qs[:i + 1], prev], t0,

@@ -75,6 +75,7 @@ class MotionClock:
     cid: int
     time: float
     _ticks: int
+    _unplaced: np.ndarray | None  # the pose a tick left unplaced (tick's `place`)
     pace: float
     halt: Halt | None
     on_phase: Callable[[str], None] | None
@@ -103,22 +104,27 @@ class MotionClock:
             self.on_phase(name)
 
     def tick(self, q: np.ndarray | None = None, qd: np.ndarray | None = None,
-             dynamics: bool = True) -> None:
+             dynamics: bool = True, place: bool = True) -> None:
         """One 240 Hz control tick: set the arm (if q is given), step physics (unless the
-        move needs no dynamics: `scene_still`), maybe record."""
+        move needs no dynamics: `scene_still`), maybe record. A tick without dynamics and with
+        `place` False leaves the arm where it is unless a frame is due: nothing reads the pose
+        in between (the caller places it before it looks again, and `catch_up` at the end)."""
         if self.halted():
             # Safety stop: the arm brakes where the last tick left it; the cup keeps its seal.
             self.arm.brake()
             raise SafetyStop("safety stop")
-        if q is not None and dynamics:
-            self.arm.drive(q, qd)
-        elif q is not None:  # without dynamics no motor acts: the joints are only placed
-            self.arm.set(q)
-        self.cup.follow()
+        later = not dynamics and not place and (self._ticks + 1) % FRAME_EVERY != 0
+        self._unplaced = q if later else None
+        if not later:
+            if q is not None and dynamics:
+                self.arm.drive(q, qd)
+            elif q is not None:  # without dynamics no motor acts: the joints are only placed
+                self.arm.set(q)
+            self.cup.follow()
         if dynamics:
             p.stepSimulation(physicsClientId=self.cid)
             self._track_penetration()
-        else:
+        elif not later:
             self.cup.carry()
         self.time += DT
         self._ticks += 1
@@ -126,6 +132,14 @@ class MotionClock:
             self.record_frame()
         if self.pace > 0 and self._ticks % PACE_EVERY == 0:
             self._keep_pace()
+
+    def catch_up(self) -> None:
+        """Place the arm (and what it carries) at the last tick's pose if that tick left it."""
+        if self._unplaced is not None:
+            self.arm.set(self._unplaced)
+            self.cup.follow()
+            self.cup.carry()
+            self._unplaced = None
 
     def scene_still(self, ignored: tuple[int, ...] = ()) -> bool:
         """Whether a planned move may go without dynamics now: no part but the held one moves,

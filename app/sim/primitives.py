@@ -55,7 +55,7 @@ class Motion(JawMoves):
         self.planner = planner
         self.seed = seed
         self.time = 0.0
-        self._ticks = 0
+        self._ticks, self._unplaced = 0, None
         # Wall seconds per simulated second (0: as fast as possible). Pacing lets a person
         # watch the robot live and gives tests time to act between steps.
         self.pace = pace
@@ -108,11 +108,13 @@ class Motion(JawMoves):
         for k, (q, qd) in enumerate(sample_path(path.waypoints, self.vmax, self.amax, DT)):
             if k % STILL_CHECK_EVERY == 0 and self.knock_off_after_s is None:
                 still = self.scene_still(ignored)
-            self.tick(q, qd, dynamics=not still)
+            # A free move places the arm only for the next look (and the frames).
+            self.tick(q, qd, dynamics=not still, place=(k + 1) % STILL_CHECK_EVERY == 0)
             if (name == "transit" and self.knock_off_after_s is not None
                     and self.time - t0 >= self.knock_off_after_s):
                 self.knock_off_after_s = None
                 self.cup.release()  # the test hook's bump: the seal breaks mid-transit
+        self.catch_up()
         self.add_segment(name, path.planner, path.planning_time_s, path.length_rad,
                          len(path.waypoints), path.waypoints, t0, wall_start)
 
