@@ -23,7 +23,8 @@ FIELD_HELP = {
                    "tool.length; default 0.05).",
     "tool": "Optional, the cup's frame without editing the URDF: mount (the link it is "
             "mounted on), xyz and rpy (the cup's frame in that link's frame; its z axis is the "
-            "cup's axis, out of the arm), length, drop (links of the arm's own end effector "
+            "cup's axis, out of the arm; either may be \"suggested\": derived from the URDF), "
+            "length, drop (links of the arm's own end effector "
             "whose geometry goes, or below_mount for all under the mount) and keep.",
     "tools": "Optional, the end effector: suction (radius, length, force: the vacuum cup, "
              "the default) or parallel_jaw (fingers: the URDF's prismatic finger joints, "

@@ -49,8 +49,10 @@ class ToolFrame(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     mount: JointRef | None = None  # default: tool_link
-    xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)  # metres, in the mount link's frame
-    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)  # radians, fixed axes
+    # "suggested": derived from the URDF (app/sim/tool_suggest.py): the rpy that turns the cup
+    # out of the arm, the xyz that mounts it just past the hand.
+    xyz: tuple[float, float, float] | Literal["suggested"] = (0.0, 0.0, 0.0)  # m, mount frame
+    rpy: tuple[float, float, float] | Literal["suggested"] = (0.0, 0.0, 0.0)  # rad, fixed axes
     length: float | None = Field(None, gt=0.0)  # the cup's length; default tool_offset or 0.05
     # Links whose visual and collision geometry is removed (their joints become fixed):
     # names or indices, or "below_mount" for every link under the mount link.
@@ -68,8 +70,13 @@ class ToolFrame(BaseModel):
         return [joint_ref(v) for v in value] if isinstance(value, list) else value
 
     def moves_the_frame(self) -> bool:
-        """Whether the tool frame differs from the mount link's, or geometry is dropped."""
-        return any(self.xyz) or any(self.rpy) or bool(self.drop)
+        """Whether the tool frame differs from the mount link's (or may, once derived), or
+        geometry is dropped."""
+        return self.derives() or any(self.xyz) or any(self.rpy) or bool(self.drop)
+
+    def derives(self) -> bool:
+        """Whether part of the frame is to be derived from the URDF."""
+        return "suggested" in (self.xyz, self.rpy)
 
 
 class Envelope(BaseModel):

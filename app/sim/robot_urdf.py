@@ -19,6 +19,7 @@ from typing import Any
 from app.errors import BadInput
 from app.sim.robot import RobotTemplate
 from app.sim.robot_tools import resolved_tools
+from app.sim.tool_suggest import suggest_frame
 from app.sim.urdf_model import TOOL_LINK, UrdfInfo, tool_urdf, urdf_info
 
 # The acceleration a template that gives none gets: full speed in a quarter of a second.
@@ -71,11 +72,16 @@ def _resolve_now(template: RobotTemplate, path: str) -> RobotTemplate:
                       template.tool.mount is None else "tool.mount")
     if mount < 0:
         raise BadInput("the cup cannot be mounted on the base link")
-    tool = template.tool
+    tool, how = template.tool, ""
+    if tool is not None and tool.derives():
+        template, how = _derived_frame(template, path, info, mount, arm)
+        tool = template.tool
     urdf_file, tool_index, written = path, mount, info
     if tool is not None and tool.moves_the_frame():
         urdf_file, arm, fixed, coupled, tool_index, info = _with_tool_frame(
             template, path, info, mount, arm, fixed, coupled, derived)
+        if how:
+            derived["tool_frame"]["from"] = how
     limits = _limits(template, [info.joints[j] for j in arm], derived)
     marker = template.marker_to_base
     if marker is None:
@@ -126,10 +132,7 @@ def _with_tool_frame(template: RobotTemplate, path: str, info: Any, mount: int,
     its info)."""
     tool = template.tool
     assert tool is not None
-    drop_idx = info.below(mount) if tool.drop == "below_mount" else \
-        [info.link(d, "tool.drop link") for d in tool.drop]
-    keep_idx = {info.link(k, "tool.keep link") for k in tool.keep}
-    drop_idx = [d for d in drop_idx if d not in keep_idx and d >= 0]
+    drop_idx = _dropped(template, info, mount)
     # The arm's own links, up to the link its last joint moves, keep their geometry; the end
     # effector from there on (a gripper's housing and fingers) may go.
     arm_links = set(_chain(info, info.joints[arm[-1]].parent)) | set(coupled)
@@ -151,6 +154,29 @@ def _with_tool_frame(template: RobotTemplate, path: str, info: Any, mount: int,
     derived["dropped_links"] = [info.link_name(d) for d in drop_idx]
     derived["tool_frame"] = {"xyz": list(tool.xyz), "rpy": list(tool.rpy)}
     return urdf_file, arm, fixed, coupled, tooled.link(TOOL_LINK, "tool link"), tooled
+
+
+def _dropped(template: RobotTemplate, info: UrdfInfo, mount: int) -> list[int]:
+    """The links whose geometry the tool frame removes (`tool.drop` less `tool.keep`)."""
+    tool = template.tool
+    assert tool is not None
+    drop_idx = info.below(mount) if tool.drop == "below_mount" else \
+        [info.link(d, "tool.drop link") for d in tool.drop]
+    keep_idx = {info.link(k, "tool.keep link") for k in tool.keep}
+    return [d for d in drop_idx if d not in keep_idx and d >= 0]
+
+
+def _derived_frame(template: RobotTemplate, path: str, info: UrdfInfo, mount: int,
+                   arm: list[int]) -> tuple[RobotTemplate, str]:
+    """The template with its "suggested" tool frame values derived from the URDF, at its
+    home (or the middle of the joint ranges), and how they were found."""
+    tool = template.tool
+    assert tool is not None
+    posture = dict(zip(arm, template.home or _middle(info, arm), strict=False))
+    xyz, rpy, how = suggest_frame(path, info, mount, arm[-1], posture, tool.xyz, tool.rpy,
+                                  [info.link_name(d) for d in _dropped(template, info, mount)])
+    return template.model_copy(update={"tool": tool.model_copy(update={
+        "xyz": xyz, "rpy": rpy})}), how
 
 
 def with_home(template: RobotTemplate, home: list[float], *, provisional: bool = False,

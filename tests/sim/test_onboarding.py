@@ -321,3 +321,21 @@ def test_a_failure_summary_gives_each_suggestion_once_and_names_the_rest_of_the_
     assert message.count("offer it lower") == 1 and "Suggestion: as for pick_SB_0." in message
     assert message.endswith("and 3 more picks failed: pick_SB_3, pick_SB_4, pick_SB_5")
     assert "urdf_loads" not in message and "reach: too far. Suggestion: move it" in message
+
+
+@pytest.mark.parametrize(("drop", "out"), [("below_mount", 0.03), ([], 0.10)])
+def test_a_suggested_tool_frame_turns_the_cup_out_and_mounts_it_past_the_hand(library, drop,
+                                                                              out):
+    """The hand's x axis points out of the arm; its box reaches 3 cm out, its fingers 10 cm:
+    the derived frame turns z onto x and mounts the cup just past what is left of the hand,
+    and the checks that would have advised it pass."""
+    template = library.load("gripper_ur10")
+    suggested = template.model_copy(update={"tool": template.tool.model_copy(update={
+        "xyz": "suggested", "rpy": "suggested", "drop": drop})})
+    frame = derived(resolve(suggested))["tool_frame"]
+    assert frame["rpy"] == [0.0, 1.5708, 0.0]
+    assert frame["xyz"][1:] == [0.0, 0.0] and out < frame["xyz"][0] <= out + 0.007
+    assert "the one pointing out of the arm" in frame["from"]
+    with SimCell(SB, suggested, {}) as cell:
+        assert check_tool_axis(cell).detail == "the tool link's z axis points out of the arm"
+        assert check_tool_clear(cell).ok
