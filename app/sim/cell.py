@@ -306,6 +306,18 @@ def resolved_with_home(template: RobotTemplate) -> RobotTemplate:
     return out
 
 
+def suggested_origin(template: RobotTemplate) -> dict[str, Any] | None:
+    """What `product_origin: suggested` would derive for `template`, from the same reference
+    cell a job's cell gets it from: {"product_origin", "radius_m", "detail"}, or None. A cell
+    of its own changes what the robot is offered unless the template says (`own_cell`)."""
+    template = resolve(template).model_copy(update={"product_origin": "suggested"})
+    key = json.dumps(["origin", template.model_dump(mode="json"), template._urdf_file],
+                     sort_keys=True)
+    if key not in _SUGGESTED:
+        _SUGGESTED[key] = _suggestions(template, True, False)
+    return _SUGGESTED[key]["origin"]
+
+
 def _suggestions(template: RobotTemplate, wants_origin: bool,
                  wants_deposit: bool) -> dict[str, Any]:
     """What the reference cells suggest: {"origin", "home", "deposit"} as asked for."""

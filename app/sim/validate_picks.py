@@ -13,8 +13,7 @@ import pybullet as p
 from app.errors import MotionFailed
 from app.pipeline.schemas import Action
 from app.sim.arm import DOWN
-from app.sim.cell import SimCell
-from app.sim.cell_origin import suggest_product_origin
+from app.sim.cell import SimCell, suggested_origin
 from app.sim.cell_suggestions import suggest_deposit, suggest_home
 from app.sim.ik_goals import IK_TOL
 from app.sim.primitives import APPROACH_HEIGHT
@@ -122,14 +121,20 @@ def check_workspace(cell: SimCell, workspace: dict[str, Any],
 def _own_cell(cell: SimCell, workspace: dict[str, Any], products: tuple[ProductSpec, ...],
               placements: list[dict[str, float]], advice: dict[str, Any]) -> dict[str, Any]:
     """When no base move reaches the standard cell's product, a cell of its own: the product
-    origin app.sim.cell_origin derives (checked by the solver there), and the deposit."""
-    found = suggest_product_origin(cell, workspace, products, placements)
+    origin `product_origin: suggested` would derive (app.sim.cell_origin, in the reference
+    cell a job's cell gets it from, checked by the solver there), and the deposit."""
+    found = suggested_origin(cell.template)
     if found is None:
         return advice
     deposit = "" if cell.template.deposit is not None else ", and deposit: suggested"
+    own = cell.template.model_copy(update={"product_origin": "suggested"})
+    offered = (f"; it is then offered {', '.join(own.offered_products())} at x "
+               f"{list(own.proved_envelope().x)}, y {list(own.proved_envelope().y)}, z "
+               f"{list(own.proved_envelope().z)} unless products and envelope say otherwise")
     return {**advice, "verified": True, "suggestion": (
         "no move of the base reaches the standard cell's product: give the robot a cell of its "
-        f"own, product_origin: suggested{deposit} (the dry run derives {found['detail']})")}
+        f"own, product_origin: suggested{deposit} (the dry run derives {found['detail']}"
+        f"{offered})")}
 
 
 def _lower_envelope(cell: SimCell, products: tuple[ProductSpec, ...],

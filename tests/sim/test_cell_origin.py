@@ -29,9 +29,15 @@ def test_a_far_arm_gets_a_product_origin_it_reaches_and_passes_there():
     standard = dry_run(far.model_copy(update={"product_origin": None}),
                        products=(PRODUCTS["DEVICE"],))
     assert not standard["ok"]
-    assert not next(c for c in standard["checks"] if c["name"] == "workspace")["ok"]
+    workspace = next(c for c in standard["checks"] if c["name"] == "workspace")
+    assert not workspace["ok"]
     resolved = resolved_with_home(far)
     origin = resolved.product_origin
+    # No base move reaches it: the advice is the cell of its own, at the origin it would get.
+    assert "give the robot a cell of its own, product_origin: suggested" in \
+        workspace["suggestion"], workspace["suggestion"]
+    assert f"({origin[0]:.3f}, {origin[1]:.3f}, {origin[2]:.3f})".replace("-0.000", "0.000") \
+        in workspace["suggestion"].replace("-0.000", "0.000")
     assert origin != "suggested" and origin != PRODUCT_ORIGIN
     base = far.base_pose.xyz
     # In front of the base, within the reach, on the table.
