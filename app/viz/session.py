@@ -26,6 +26,7 @@ from app.store.db import Database
 from app.store.tables import TERMINAL_STATES, Job, Step
 from app.viz import belief, cell, draw, status
 from app.viz.draw import ROOT
+from app.viz.grasp_marks import draw_grasps
 from app.viz.kinematics import RobotModel
 from app.viz.status import short
 from app.viz.timeline import Frame, Timeline
@@ -84,6 +85,7 @@ class Session:
         self._links: dict[int, Any] = {}
         self._parts: dict[str, Any] = {}
         self._keypoints: set[int] = set()
+        self._grasps: set[int] = set()  # steps whose grasp marks are drawn
         self._path_counts: dict[int | None, int] = {}
         self._frame_sha: str | None = None
         self._frustum: Any = None
@@ -222,7 +224,7 @@ class Session:
                         for name, box in self._layer_boxes()}
         self.steps, self.model, self.timeline = [], model, Timeline()
         self.cursor, self._shown, self._job_checked = 0.0, -1, 0.0
-        self._links, self._parts, self._keypoints = {}, {}, set()
+        self._links, self._parts, self._keypoints, self._grasps = {}, {}, set(), set()
         self._path_counts, self._frame_sha = {}, None
         self._believed, self._event_seq = [], 0
         scene = self.client.scene
@@ -266,6 +268,7 @@ class Session:
         if self.model is None:
             return
         draw.draw_keypoints(self.client.scene, self.model, self.steps, self._keypoints)
+        draw_grasps(self.client.scene, self.model.template, self.steps, self._grasps)
 
     def _draw_belief(self) -> None:
         """Draw the believed parts of the job's newest rehearsal, replacing older ones."""
