@@ -38,6 +38,10 @@ FIELD_HELP = {
                 "(422). Default: the standard grid, or a small box in a cell of its own.",
     "products": "The products the robot is offered; the dry run picks each one at every "
                 "corner of the envelope. Default: SB and FB (DEVICE in a cell of its own).",
+    "adjust": "Optional, fields the dry run may set to its own checked advice and run again "
+              "(up to 3 times): base_pose, envelope, product_origin, deposit. The report says "
+              "what it changed (check 'adjusted'), and the template stored is the one that "
+              "passed.",
     "marker_to_base": "Added to a point in the ArUco marker's frame, gives it in the robot's "
                       "base frame (paper Table 4). The marker lies on the table there, so it "
                       "must fall inside the camera image; z is the tool height above the "

@@ -50,6 +50,7 @@ from app.sim.robot import (
     check_uploaded_urdf,
 )
 from app.sim.robot_tools import what_it_holds
+from app.sim.validate_adjust import with_change
 from app.store import robots as stored_robots
 from app.store.db import Database
 
@@ -210,6 +211,9 @@ def _answer_upload(db: Database, template: RobotTemplate, upload: Upload, report
     _mark_repeated(template, report)
     report["checks"].insert(0, _name_check(template.name, taken))
     report["ok"] = report["ok"] and not taken
+    adjusted = (report.get("derived") or {}).get("adjusted")
+    if adjusted:  # the dry run took its own advice: the template as it passed is stored
+        template = with_change(template, adjusted["fields"])
     # Stored with the envelope and products it proved written in: jobs are held to them.
     stored = template.proved().model_copy(update={"urdf": upload.stored_as})
     answer = {"name": template.name, "stored": False, "validation": report,

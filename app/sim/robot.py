@@ -208,6 +208,12 @@ class RobotTemplate(BaseModel):
     # SB and FB (the DEVICE in a cell of its own).
     envelope: Envelope | None = None
     products: list[str] | None = None
+    # Fields the dry run may set to its own verified advice and run again (app/sim/
+    # validate_adjust.py): the base pose (moved, raised or turned; a hand-given marker offset
+    # follows), the envelope (lowered or narrowed), the product origin (a cell of its own),
+    # the deposit (suggested, when the one given is out of reach).
+    adjust: list[Literal["base_pose", "envelope", "product_origin", "deposit"]] = Field(
+        default_factory=list)
     # What the simulated cameras see of the robot: its visual meshes, or its collision shapes
     # (same silhouette, far fewer triangles: each frame renders faster).
     sim_visuals: Literal["visual", "collision"] = "visual"

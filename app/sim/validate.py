@@ -21,6 +21,7 @@ those the template is offered (RobotTemplate.envelope and products, or their def
 from __future__ import annotations
 
 import time
+from dataclasses import asdict
 from typing import Any
 
 from app.sim.cell import SimCell
@@ -29,6 +30,7 @@ from app.sim.products import PRODUCTS, ProductSpec
 from app.sim.robot import RobotTemplate
 from app.sim.robot_fields import SMALL_ENVELOPE, STANDARD_ENVELOPE
 from app.sim.robot_urdf import derived
+from app.sim.validate_adjust import MAX_ROUNDS, adjusted_check, advised_change, with_change
 from app.sim.validate_picks import (
     MAX_PENETRATION_MM,
     check_deposit,
@@ -59,6 +61,27 @@ SMALL_CORNERS = SMALL_ENVELOPE.corners()
 
 def dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = None,
             placements: list[dict[str, float]] | None = None) -> dict[str, Any]:
+    """`one_dry_run`, again with its own checked advice applied to the fields the template
+    lets it adjust (app/sim/validate_adjust.py); what it changed in `derived.adjusted`."""
+    report, rounds, fields = one_dry_run(template, products, placements), [], {}
+    while not report["ok"] and len(rounds) < MAX_ROUNDS:
+        found = advised_change(report, template)
+        if found is None:
+            break
+        change, advice = found
+        template = with_change(template, change)
+        rounds.append({"change": change, "advice": advice})
+        fields.update(change)
+        placements = None if "envelope" in change else placements
+        report = one_dry_run(template, products, placements)
+    if rounds:
+        report["checks"].insert(0, asdict(adjusted_check(rounds)))
+        report.setdefault("derived", {})["adjusted"] = {"rounds": rounds, "fields": fields}
+    return report
+
+
+def one_dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = None,
+                placements: list[dict[str, float]] | None = None) -> dict[str, Any]:
     """The validation report of `template`, never raising for what the template gets wrong:
     {"ok", "robot", "checks": [{"name", "ok", "detail", "suggestion", "data"}], "views":
     {"camera", "overview": PNG data URIs}, "derived": what the template left out and what the

@@ -33,6 +33,23 @@ def _base_change(cell: Any, shift: np.ndarray) -> str:
     return text
 
 
+def base_change(t: Any, shift: np.ndarray, turn: float = 0.0) -> dict[str, Any]:
+    """The advised move of the base as template fields (the adjust loop applies it,
+    app/sim/validate.py): base_pose, and marker_to_base when it was given by hand (it keeps the
+    marker where it lies; a derived one follows the base by itself)."""
+    r, pitch, yaw = t.base_pose.rpy
+    pose = {"xyz": [round(float(v), 4) for v in np.asarray(t.base_pose.xyz, float) + shift],
+            "rpy": [round(r, 4), round(pitch, 4), round(yaw + turn, 4)]}
+    change: dict[str, Any] = {"base_pose": pose}
+    if "marker_to_base" not in derived(t):
+        moved = t.model_copy(update={"base_pose": t.base_pose.model_copy(update={
+            "xyz": tuple(pose["xyz"]), "rpy": tuple(pose["rpy"])})})
+        x, y, _ = moved.to_base(t.to_world((*t.marker_to_base[:2], 0.0)))
+        change["marker_to_base"] = [round(float(x), 4), round(float(y), 4),
+                                    t.marker_to_base[2]]
+    return change
+
+
 def _marker_after(cell: Any, rpy: list[float]) -> str:
     """The marker_to_base that keeps a hand-given marker where it lies once the base turns."""
     t = cell.template
@@ -133,7 +150,8 @@ def _verified(cell: Any, out: dict[str, Any], chosen: list[str], moved: tuple,
     `chosen` causes; `what` says where the worst point lies."""
     shift, dz, dr = moved
     out.update(cause=" and ".join(chosen) or None, verified=True,
-               suggestion=_suggestion(cell, shift, *up_down, dz, dr, turn))
+               suggestion=_suggestion(cell, shift, *up_down, dz, dr, turn),
+               change=base_change(cell.template, shift, turn))
     out["detail"] = f"{what}: the cause is {out['cause']}, with the cup pointing down"
     return out
 

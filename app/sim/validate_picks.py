@@ -109,7 +109,8 @@ def check_workspace(cell: SimCell, workspace: dict[str, Any],
     if not advice["verified"]:
         advice = _narrow_envelope(cell, workspace, products, placements, advice)
     point, which, found = max(outside, key=lambda x: x[2].get("by") or 0.0)
-    data.update(cause=advice["cause"], verified=advice["verified"], worst=advice["worst"])
+    data.update(cause=advice["cause"], verified=advice["verified"], worst=advice["worst"],
+                change=advice.get("change") if advice["verified"] else None)
     what = "approach point" if which == "above" else "pick point"
     where = ", ".join(f"{k}={v:+.2f}" for k, v in point["placement"].items())
     return Check("workspace", False, f"{len(outside)} of {2 * len(points)} pick and approach "
@@ -131,7 +132,9 @@ def _own_cell(cell: SimCell, workspace: dict[str, Any], products: tuple[ProductS
     offered = (f"; it is then offered {', '.join(own.offered_products())} at x "
                f"{list(own.proved_envelope().x)}, y {list(own.proved_envelope().y)}, z "
                f"{list(own.proved_envelope().z)} unless products and envelope say otherwise")
-    return {**advice, "verified": True, "suggestion": (
+    change = {"product_origin": "suggested",
+              **({} if cell.template.deposit is not None else {"deposit": "suggested"})}
+    return {**advice, "verified": True, "change": change, "suggestion": (
         "no move of the base reaches the standard cell's product: give the robot a cell of its "
         f"own, product_origin: suggested{deposit} (the dry run derives {found['detail']}"
         f"{offered})")}
@@ -154,7 +157,11 @@ def _lower_envelope(cell: SimCell, products: tuple[ProductSpec, ...],
         with cell.arm.probing():
             if all(cell.arm.ik(pt[w], DOWN)[1] <= IK_TOL for pt in points
                    for w in ("above", "pick")):
-                return {**advice, "verified": True, "suggestion": (
+                env = template.proved_envelope()
+                box = {"x": list(env.x), "y": list(env.y), "z": [low, new_top],
+                       "yaw": list(env.yaw)}
+                return {**advice, "verified": True, "change": {"envelope": box},
+                        "suggestion": (
                     f"offer the product no higher: envelope z: [{low:g}, {new_top:g}] "
                     "(placement z, world frame); checked: there the solver reaches every "
                     "pick and approach point with the cup down. No move of the base does: the "
@@ -183,8 +190,9 @@ def _narrow_envelope(cell: SimCell, workspace: dict[str, Any], products: tuple[P
         above = [pt["above"] for pt in points]
         every = above + [pt["pick"] for pt in points]
         text = ", ".join(f"{a} [{box[a][0]:g}, {box[a][1]:g}]" for a in axes if a != "yaw")
+        change = {"envelope": {a: list(box[a]) for a in axes}}
         if reachable_after(cell, every, np.zeros(3), _extremes(above)):
-            return {**advice, "verified": True, "suggestion": (
+            return {**advice, "verified": True, "change": change, "suggestion": (
                 f"no change of the base reaches the whole envelope: narrow it to {text} "
                 "(placement offsets, world frame); checked: there the solver reaches every pick "
                 "and approach point with the cup down as the template stands")}
@@ -193,6 +201,7 @@ def _narrow_envelope(cell: SimCell, workspace: dict[str, Any], products: tuple[P
                        held=largest_part(products))
         if found["verified"]:
             return {**advice, "verified": True, "cause": found["cause"] or advice["cause"],
+                    "change": {**change, **(found.get("change") or {})},
                     "suggestion": f"no change of the base reaches the whole envelope: narrow "
                                   f"it to {text} (placement offsets, world frame), and "
                                   f"{found['suggestion']}"}

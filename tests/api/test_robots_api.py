@@ -230,3 +230,26 @@ def test_a_job_outside_the_envelope_its_robot_proved_is_refused(server):
         assert c.get(f"/api/jobs/{inside.json()['id']}").json()["warnings"] is None
         assert submit("FB", {}, outside_envelope="accept").status_code == 422
         assert submit("SB", {"z": 0.1}, outside_envelope="maybe").status_code == 422
+
+
+def test_an_upload_that_lets_the_dry_run_adjust_is_stored_as_it_passed(server):
+    """The UR10 standing 0.75 m from the product: its first dry run advises a checked move of
+    the base and a deposit it reaches; with `adjust` the dry run takes that advice, passes,
+    and the template stored is the one that passed, with what changed in the report."""
+    ur10 = yaml.safe_load((ROOT / "robot_templates" / "ur10.yaml").read_text())
+    urdf = (ROOT / "robot_templates" / "urdf" / "ur10.urdf").read_bytes()
+    far = {**ur10, "name": "ur10_far", "urdf": "ur10_far.urdf",
+           "base_pose": {"xyz": [0.0, 0.75, 0.0], "rpy": [0.0, 0.0, 0.0]}}
+    with server.client() as c:
+        refused = upload(c, far, urdf)
+        assert refused.status_code == 422 and "move the base" in refused.json()["detail"]
+        r = upload(c, {**far, "adjust": ["base_pose", "deposit"]}, urdf)
+        assert r.status_code == 201, r.text
+        report = r.json()["validation"]
+        [adjusted] = [c for c in report["checks"] if c["name"] == "adjusted"]
+        assert adjusted["ok"] and "move the base" in adjusted["detail"]
+        fields = report["derived"]["adjusted"]["fields"]
+        assert fields["deposit"] == "suggested" and fields["base_pose"]["xyz"][1] < 0.75
+        stored = c.get("/api/robots/ur10_far").json()
+        assert stored["base_pose"]["xyz"] == fields["base_pose"]["xyz"]
+        assert stored["deposit"] == "suggested"

@@ -339,3 +339,15 @@ def test_a_suggested_tool_frame_turns_the_cup_out_and_mounts_it_past_the_hand(li
     with SimCell(SB, suggested, {}) as cell:
         assert check_tool_axis(cell).detail == "the tool link's z axis points out of the arm"
         assert check_tool_clear(cell).ok
+
+
+def test_the_dry_run_makes_only_the_changes_the_template_lets_it():
+    """The far UR10's advice moves the base and sets a deposit: a template that lets the dry
+    run adjust the envelope only gets the advice and no change."""
+    ur10 = load_template("ur10")
+    far = ur10.model_copy(update={"base_pose": ur10.base_pose.model_copy(
+        update={"xyz": (0.0, 0.75, 0.0)}), "adjust": ["envelope"]})
+    report = dry_run(far, placements=[{"x": 0.0, "y": -0.1, "z": 0.0}])
+    assert not report["ok"] and "adjusted" not in report["derived"]
+    workspace = next(c for c in report["checks"] if c["name"] == "workspace")
+    assert set(workspace["data"]["change"]) == {"base_pose", "marker_to_base"}
