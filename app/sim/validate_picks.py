@@ -101,7 +101,10 @@ def check_workspace(cell: SimCell, workspace: dict[str, Any],
                     _extremes([pt["above"] for pt in points]),
                     footprints=footprints_of(template, products, placements),
                     held=largest_part(products))
-    if not advice["verified"] and template.product_origin is None:
+    # A template that lists what the dry run may adjust gets a cell of its own advised only
+    # when it lists that: a narrower envelope it lists comes first then.
+    if not advice["verified"] and template.product_origin is None and (
+            not template.adjust or "product_origin" in template.adjust):
         advice = _own_cell(cell, workspace, products, placements, advice)
     if not advice["verified"] and advice["cause"] == "height" \
             and advice["worst"].get("direction") == "too_high":
