@@ -142,7 +142,8 @@ def _with_tool_frame(template: RobotTemplate, path: str, info: Any, mount: int,
                        "of the end effector, from the link the last arm joint moves on")
     names = {j.index: j.name for j in info.joints}
     urdf_file = tool_urdf(path, info.link_name(mount), tool.xyz, tool.rpy,
-                          [info.link_name(d) for d in drop_idx])
+                          [info.link_name(d) for d in drop_idx],
+                          tuple(info.joints[j].name for j in arm))
     tooled = urdf_info(urdf_file)
     by_name = {j.name: j.index for j in tooled.joints}
     arm = [by_name[names[j]] for j in arm]
@@ -173,7 +174,7 @@ def _derived_frame(template: RobotTemplate, path: str, info: UrdfInfo, mount: in
     tool = template.tool
     assert tool is not None
     posture = dict(zip(arm, template.home or _middle(info, arm), strict=False))
-    xyz, rpy, how = suggest_frame(path, info, mount, arm[-1], posture, tool.xyz, tool.rpy,
+    xyz, rpy, how = suggest_frame(path, info, mount, arm, posture, tool.xyz, tool.rpy,
                                   [info.link_name(d) for d in _dropped(template, info, mount)])
     return template.model_copy(update={"tool": tool.model_copy(update={
         "xyz": xyz, "rpy": rpy})}), how

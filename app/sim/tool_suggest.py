@@ -25,7 +25,7 @@ _TURNS = {("x", 1): (0.0, 1.5708, 0.0), ("x", -1): (0.0, -1.5708, 0.0),
           ("z", 1): (0.0, 0.0, 0.0), ("z", -1): (3.1416, 0.0, 0.0)}
 
 
-def suggest_frame(path: str, info: UrdfInfo, mount: int, last_arm_joint: int,
+def suggest_frame(path: str, info: UrdfInfo, mount: int, arm: list[int],
                   posture: dict[int, float], xyz: object, rpy: object,
                   drop: list[str]) -> tuple[tuple, tuple, str]:
     """The tool frame's (xyz, rpy) in the mount link's frame, each the given value or the
@@ -33,8 +33,9 @@ def suggest_frame(path: str, info: UrdfInfo, mount: int, last_arm_joint: int,
     turn = (0.0, 0.0, 0.0) if rpy == SUGGESTED else tuple(rpy)  # type: ignore[arg-type]
     cid = p.connect(p.DIRECT)
     try:
-        body = p.loadURDF(tool_urdf(path, info.link_name(mount), (0.0, 0.0, 0.0), turn, drop),
-                          useFixedBase=True, physicsClientId=cid)
+        urdf = tool_urdf(path, info.link_name(mount), (0.0, 0.0, 0.0), turn, drop,
+                         tuple(info.joints[j].name for j in arm))
+        body = p.loadURDF(urdf, useFixedBase=True, physicsClientId=cid)
         for j, q in posture.items():
             p.resetJointState(body, j, q, physicsClientId=cid)
         tool = _link_index(body, cid, TOOL_LINK)
@@ -50,7 +51,7 @@ def suggest_frame(path: str, info: UrdfInfo, mount: int, last_arm_joint: int,
         axis_local = np.asarray(p.getMatrixFromQuaternion(p.getQuaternionFromEuler(turn)),
                                 float).reshape(3, 3)[:, 2]
         if xyz == SUGGESTED:
-            hand = _hand(body, cid, last_arm_joint)
+            hand = _hand(body, cid, arm[-1])
             past = _reach_past(body, cid, hand, origin, rot @ axis_local)
             offset = past + CLEAR_M if past > 0 else 0.0
             xyz = tuple(round(float(v), 4) + 0.0 for v in axis_local * offset)  # no -0.0

@@ -151,14 +151,16 @@ def _urdf_info(path: str, _mtime: int, _size: int) -> UrdfInfo:
 
 
 def tool_urdf(path: str, mount: str, xyz: tuple[float, float, float],
-              rpy: tuple[float, float, float], drop: list[str]) -> str:
+              rpy: tuple[float, float, float], drop: list[str],
+              moving: tuple[str, ...] = ()) -> str:
     """A copy of the URDF with the tool frame as a link of its own (TOOL_LINK, fixed to
-    `mount` at xyz, rpy) and the geometry of the `drop` links removed (their joints fixed),
+    `mount` at xyz, rpy) and the geometry of the `drop` links removed (their joints fixed,
+    but for the joints in `moving`: an arm joint whose link carries the cup keeps turning),
     written once into the temporary folder; its path."""
     source = Path(path)
     text = source.read_bytes()
     key = hashlib.sha256(b"\0".join([str(source.resolve()).encode(), text, json.dumps(
-        [mount, list(xyz), list(rpy), sorted(drop)]).encode()])).hexdigest()[:12]
+        [mount, list(xyz), list(rpy), sorted(drop), sorted(moving)]).encode()])).hexdigest()[:12]
     out = Path(tempfile.gettempdir()) / f"actflex-tool-{source.stem}-{key}.urdf"
     if out.is_file():
         return str(out)
@@ -171,7 +173,8 @@ def tool_urdf(path: str, mount: str, xyz: tuple[float, float, float],
                     link.remove(element)
     for joint in root.iter("joint"):
         child = joint.find("child")
-        if child is not None and child.get("link") in dropped:
+        if child is not None and child.get("link") in dropped \
+                and joint.get("name") not in moving:
             joint.set("type", "fixed")
     for mesh in root.iter("mesh"):
         mesh.set("filename", _absolute(mesh.get("filename", ""), source.parent))

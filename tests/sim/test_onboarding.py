@@ -351,3 +351,18 @@ def test_the_dry_run_makes_only_the_changes_the_template_lets_it():
     assert not report["ok"] and "adjusted" not in report["derived"]
     workspace = next(c for c in report["checks"] if c["name"] == "workspace")
     assert set(workspace["data"]["change"]) == {"base_pose", "marker_to_base"}
+
+
+def test_dropping_the_link_the_last_arm_joint_turns_keeps_that_joint(library):
+    """The cup replacing the whole wrist-and-gripper: the last arm joint's own link loses its
+    geometry, and the joint still turns (it was fixed with it, and the arm lost a joint)."""
+    template = library.load("gripper_ur10")
+    bare = template.model_copy(update={"tool": template.tool.model_copy(update={
+        "mount": "tool0", "xyz": "suggested", "rpy": "suggested",
+        "drop": ["wrist_3_link", "hand", "finger_left", "finger_right"]})})
+    resolved = resolve(bare)
+    assert derived(resolved)["arm_joints"] == UR10_JOINTS
+    tooled = urdf_info(resolved.urdf_path())
+    last = tooled.joints[resolved.arm_joints[-1]]
+    assert last.name == "wrist_3_joint" and last.movable
+    assert "wrist_3_link" in derived(resolved)["dropped_links"]
