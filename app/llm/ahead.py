@@ -46,6 +46,7 @@ def request_key(request: ModuleRequest) -> str:
 @dataclass
 class _Sent:
     key: str
+    step_index: int | None
     answer: Future[ModuleResponse]
     row: dict[str, Any]  # the trace row the call would have written, before its outcome
 
@@ -59,7 +60,8 @@ class SentAhead:
     def send(self, provider: Provider, request: ModuleRequest, model: str,
              row: dict[str, Any]) -> None:
         """Send `request` now; `row` is its trace row should nobody take the answer."""
-        self._sent.append(_Sent(request_key(request), asked(provider, request, model), row))
+        self._sent.append(_Sent(request_key(request), request.step_index,
+                                asked(provider, request, model), row))
 
     def take(self, request: ModuleRequest) -> Future[ModuleResponse] | None:
         """The answer sent ahead for `request`, or None when none was; the others wait for
@@ -71,10 +73,12 @@ class SentAhead:
         self._sent.remove(taken)
         return taken.answer
 
-    def settle(self) -> list[dict[str, Any]]:
-        """The trace rows of every request still waiting to be taken; forgets them."""
-        rows, self._sent = [unused_row(s) for s in self._sent], []
-        return rows
+    def settle(self, step_index: int | None = None) -> list[dict[str, Any]]:
+        """The trace rows of the requests of step `step_index` (None: of every step) still
+        waiting to be taken; forgets them."""
+        done = [s for s in self._sent if step_index is None or s.step_index == step_index]
+        self._sent = [s for s in self._sent if s not in done]
+        return [unused_row(s) for s in done]
 
 
 def unused_row(sent: _Sent) -> dict[str, Any]:

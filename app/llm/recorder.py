@@ -139,9 +139,10 @@ class ModuleCaller:
         self._ahead.send(c.provider, self._request(c, text, c.sent.images, context), c.model,
                          self._row(c, text, c.sent.images))
 
-    def settle_ahead(self) -> None:
-        """Record every request sent ahead that no call took (not used), and forget them."""
-        for row in self._ahead.settle():
+    def settle_ahead(self, step_index: int | None = None) -> None:
+        """Record every request sent ahead for step `step_index` (None: any) that no call
+        took (not used), and forget them."""
+        for row in self._ahead.settle(step_index):
             self.sink(row)
 
     def _begin(self, module: str, model_id: str, prompt: Prompt, schema: type[BaseModel],

@@ -13,25 +13,37 @@ from __future__ import annotations
 
 from app.errors import PartNotFound
 from app.llm.images import Prepared
+from app.llm.recorder import ModuleCaller
 from app.llm.symbolic.perception import locate as symbolic_locate
 from app.pipeline import geometry
 from app.pipeline.grip_choice import grip_candidates, jaw_words
-from app.pipeline.job import Step
+from app.pipeline.job import JobInput, Step
 from app.pipeline.keypoint_check import KeypointCheck
 from app.pipeline.knowledge import Reference
 from app.pipeline.memory import Recollection
-from app.pipeline.modules import action_request
-from app.pipeline.schemas import Entity, Keypoint
+from app.pipeline.modules import action_request, entity_request
+from app.pipeline.schemas import Entity, Keypoint, Plan
 from app.pipeline.sensing import Sensed
 
 
-def wanted(step: Step) -> bool:
-    """Whether this job asks ahead: "on", "off", or "auto" (the default): when the action
-    module's model is served over the network (a symbolic answer takes no time to wait for)."""
-    if step.job.lookahead != "auto":
-        return step.job.lookahead == "on"
-    provider, _ = step.caller.registry.resolve(step.job.models["action"])
+def wanted(job: JobInput, caller: ModuleCaller, module: str = "action") -> bool:
+    """Whether this job asks `module` ahead: "on", "off", or "auto" (the default): when its
+    model is served over the network (a symbolic answer takes no time to wait for)."""
+    if job.lookahead != "auto":
+        return job.lookahead == "on"
+    provider, _ = caller.registry.resolve(job.models[module])
     return "probe" in provider.abilities
+
+
+def ask_entity_ahead(job: JobInput, caller: ModuleCaller, plan: Plan, index: int) -> None:
+    """In the paper's layout (an entity call every step), step `index`'s entity call sent
+    while the step before runs: it reads the step's text alone. A plan reordered or amended
+    since gives that step another text, and the early answer is not used."""
+    if job.entities != "per_step" or index >= len(plan.disassembly_steps) \
+            or not wanted(job, caller, "entity"):
+        return
+    caller.ask_ahead(module="entity", model_id=job.models["entity"], step_index=index,
+                     **entity_request(plan.disassembly_steps[index]))
 
 
 def predicted_pixel(entity: Entity, sensed: Sensed) -> tuple[float, float] | None:
@@ -54,7 +66,7 @@ def predicted_pixel(entity: Entity, sensed: Sensed) -> tuple[float, float] | Non
 def ask_action_ahead(step: Step, entity: Entity, sensed: Sensed, references: list[Reference],
                      previous: str | None, recalled: list[Recollection] | None) -> None:
     """Send the action request of the step's first grip at the predicted point, if wanted."""
-    if not wanted(step):
+    if not wanted(step.job, step.caller):
         return
     refined = predicted_pixel(entity, sensed)
     if refined is None:

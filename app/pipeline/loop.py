@@ -15,6 +15,7 @@ from app.llm.recorder import ModuleCaller
 from app.pipeline import belief as beliefs
 from app.pipeline.cell import Cell
 from app.pipeline.job import MODULES, JobHooks, JobInput, Step
+from app.pipeline.lookahead import ask_entity_ahead
 from app.pipeline.modules import decode_plan
 from app.pipeline.plan_check import decode_checked
 from app.pipeline.reconcile import Reconciler, reconcile_with
@@ -47,10 +48,15 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
         step = Step(index, plan.disassembly_steps[index], job, info, cell, caller, hooks, plan,
                     belief)
         hooks.step_started(index, step.text)
+        ask_entity_ahead(job, caller, plan, index + 1)
+        # A request sent ahead and never taken is recorded as not used: this step's when it
+        # ends, every one when the job ends or parks here.
         try:
             done = run_one(step, job, plan)
-        finally:
-            caller.settle_ahead()  # a request sent ahead and not taken is recorded as such
+        except BaseException:
+            caller.settle_ahead()
+            raise
+        caller.settle_ahead(index)
         if done and checker is not None and step.after is not None:
             reconcile_with(checker, plan, index + 1, step.after, info, hooks)
         elif checker is not None:
@@ -62,4 +68,5 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
             reconcile_with(checker, plan, len(plan.disassembly_steps), cell.sense(), info,
                            hooks)
         hooks.final_look(checker.left())
+    caller.settle_ahead()
     return plan

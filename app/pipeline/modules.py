@@ -45,8 +45,14 @@ def step_entity(step: Step) -> Entity:
         entity = entity_from_plan(step.plan, step.text)
         if entity is not None:
             return entity
-    return step.call("entity", prompt=prompting.render("entity", step=step.text), schema=Entity,
-                     context={"step": step.text})
+    return step.call("entity", **entity_request(step.text))
+
+
+def entity_request(text: str) -> dict[str, Any]:
+    """The entity module's call for a step's text: it reads nothing else, so the next step's
+    call can be sent while this one runs (app/pipeline/lookahead.py)."""
+    return {"prompt": prompting.render("entity", step=text), "schema": Entity,
+            "context": {"step": text}}
 
 
 def retrieve(job: JobInput, text: str, entity: Entity) -> list[Reference]:
