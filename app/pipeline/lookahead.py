@@ -1,6 +1,7 @@
-"""The action asked ahead (job option `pipeline.lookahead`): while a remote perception model is
-asked where the step's part is, the action module is asked for the point the symbolic locator
-predicts, so a step's two model calls take the time of one.
+"""Calls asked ahead (job option `pipeline.lookahead`). While a remote perception model is asked
+where the step's part is, the action module is asked for the point the symbolic locator
+predicts, so a step's two model calls take the time of one; in the paper's layout the next
+step's entity call goes out while a step runs.
 
 The prediction is the offline perception's answer checked and refined like a model's
 (`KeypointCheck`): a model pointing anywhere on the same top face refines to the same pixel,
@@ -29,8 +30,8 @@ from app.pipeline.sensing import Sensed
 def wanted(job: JobInput, caller: ModuleCaller, module: str = "action") -> bool:
     """Whether this job asks `module` ahead: "on", "off", or "auto" (the default): when its
     model is served over the network (a symbolic answer takes no time to wait for)."""
-    if job.lookahead != "auto":
-        return job.lookahead == "on"
+    if job.lookahead != "auto" or module not in job.models:
+        return job.lookahead == "on" and module in job.models
     provider, _ = caller.registry.resolve(job.models[module])
     return "probe" in provider.abilities
 
