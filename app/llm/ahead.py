@@ -18,8 +18,9 @@ from typing import Any
 
 from app.llm.base import ModuleRequest, ModuleResponse, Provider
 
-NOT_USED = ("asked ahead (with the point the symbolic locator predicted) while perception was "
-            "asked; not used: the loop's request came out different, so it was asked again")
+NOT_USED = ("asked ahead of its call (the action at the point the symbolic locator predicted, "
+            "or the next step's entity); not used: the loop's request came out different (another "
+            "point, or the step's text changed), so it was asked again or not at all")
 
 
 def asked(provider: Provider, request: ModuleRequest, model: str) -> Future[ModuleResponse]:
