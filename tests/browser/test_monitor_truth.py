@@ -13,7 +13,7 @@ import time
 
 import pytest
 from browser_kit import ARTIFACTS, WIDEST, browser, pytestmark, submit_api
-from support import wait_for_job
+from support import wait_for_job, wait_until
 
 WIDTHS = (420, 1280, 1920)
 SHOTS = ARTIFACTS / "monitor"
@@ -97,7 +97,10 @@ def test_one_story_on_every_surface(server, browser):
         shown = page_sim_time(page)
         now = c.get(f"/api/jobs/{job_id}").json()["sim_time"]
         assert round(before, 1) - 0.05 <= shown <= round(now, 1) + 0.05, (before, shown, now)
-        assert now > before, "the API's clock stood still while the step moved"
+        # The clock moves on with the step: each stored batch of frames (about every 0.25 s
+        # of wall time while the arm moves; none while it plans) advances it.
+        wait_until(lambda: c.get(f"/api/jobs/{job_id}").json()["sim_time"] > before, 10.0,
+                   "the API's clock to move on with the step")
         assert page.evaluate("document.getElementById('job-progress').value") > 0
         shoot(page, "running")
 

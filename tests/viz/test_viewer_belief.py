@@ -92,13 +92,16 @@ def open_tab(viewer: Viewer, job_id: str, closing: threading.Event) -> threading
     return thread
 
 
-def belief_boxes(session, want: int, timeout: float = 15.0) -> dict:
-    """The session's believed-box nodes, once there are `want` of them."""
+def belief_boxes(session, want: int, timeout: float = 15.0, colors: list | None = None) -> dict:
+    """The session's believed-box nodes, once there are `want` of them (in `colors`, when
+    given: boxes are replaced one by one, so the count alone can catch an old one)."""
     deadline = time.monotonic() + timeout
     while True:
         nodes = {name: h for name, h in session.client.scene._handle_from_node_name.items()
                  if BOX_NODE.match(name)}
-        if len(nodes) == want or time.monotonic() > deadline:
+        shown = [tuple(h.color) for _, h in sorted(nodes.items())]
+        if (len(nodes) == want and (colors is None or shown == colors)) \
+                or time.monotonic() > deadline:
             return nodes
         time.sleep(0.1)
 
@@ -144,7 +147,7 @@ def test_a_rehearsed_job_shows_its_believed_parts_in_its_3d_view(store):
         lone = {**newest[0], "part": "the red part", "color": "red"}
         q.add_job_event(db, run["id"], "step.rehearsal",
                         {"step": 1, "rehearsal": {"believed": [lone]}})
-        nodes = belief_boxes(session, 1)
+        nodes = belief_boxes(session, 1, colors=[COLOR_RGB["red"]])
         assert [tuple(h.color) for h in nodes.values()] == [COLOR_RGB["red"]]
 
         # A job without rehearsal shows nothing of the kind.
