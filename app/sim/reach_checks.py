@@ -10,6 +10,7 @@ import numpy as np
 import pybullet as p
 
 from app.sim.collision import CLEARANCE
+from app.sim.tool_suggest import hand_links
 from app.sim.workspace import moved_base, reached
 
 # What a moved base must keep clear of: each product's footprint at each placement, as
@@ -72,13 +73,7 @@ def reachable_after(cell: Any, points_world: list[np.ndarray], base_shift: np.nd
 def end_effector(arm: Any) -> set[int]:
     """The links the last arm joint moves rigidly with the cup (the hand): the planner ignores
     what the held part touches of them at the grip, and so does the deposit's check."""
-    last = arm.joints[-1]
-    out = {last}
-    for j in range(last + 1, arm.num_links):
-        info = p.getJointInfo(arm.body, j, physicsClientId=arm.cid)
-        if info[16] in out:
-            out.add(j)
-    return out
+    return hand_links(arm.body, arm.cid, arm.joints[-1])
 
 
 def held_clear(cell: Any, q: np.ndarray, size: tuple[float, float, float]) -> str | None:

@@ -20,9 +20,10 @@ CLEAR_M = 0.005  # the cup's base this far past the last of the hand
 MAX_PAST_M = 0.3  # the longest hand looked for
 SCAN_M = 0.005  # the slab's steps out along the axis before the last one is halved
 OUT_MIN_M = 0.02  # the link origin the out direction is taken from is at least this far
-_TURNS = {("x", 1): (0.0, 1.5708, 0.0), ("x", -1): (0.0, -1.5708, 0.0),
-          ("y", 1): (-1.5708, 0.0, 0.0), ("y", -1): (1.5708, 0.0, 0.0),
-          ("z", 1): (0.0, 0.0, 0.0), ("z", -1): (3.1416, 0.0, 0.0)}
+# The rpy that turns a frame's z axis onto its own axis ("x", "y" or "z", +1 or -1).
+TURNS_TO = {("x", 1): (0.0, 1.5708, 0.0), ("x", -1): (0.0, -1.5708, 0.0),
+            ("y", 1): (-1.5708, 0.0, 0.0), ("y", -1): (1.5708, 0.0, 0.0),
+            ("z", 1): (0.0, 0.0, 0.0), ("z", -1): (3.1416, 0.0, 0.0)}
 
 
 def suggest_frame(path: str, info: UrdfInfo, mount: int, arm: list[int],
@@ -45,13 +46,13 @@ def suggest_frame(path: str, info: UrdfInfo, mount: int, arm: list[int],
             out = origin - _origin_up_the_chain(body, cid, mount, origin)
             cosines = rot.T @ (out / max(1e-9, float(np.linalg.norm(out))))
             k = int(np.argmax(np.abs(cosines)))
-            turn = _TURNS[("xyz"[k], 1 if cosines[k] > 0 else -1)]
+            turn = TURNS_TO[("xyz"[k], 1 if cosines[k] > 0 else -1)]
             words.append(f"the cup's axis along the mount link's {'' if cosines[k] > 0 else '-'}"
                          f"{'xyz'[k]} axis, the one pointing out of the arm")
         axis_local = np.asarray(p.getMatrixFromQuaternion(p.getQuaternionFromEuler(turn)),
                                 float).reshape(3, 3)[:, 2]
         if xyz == SUGGESTED:
-            hand = _hand(body, cid, arm[-1])
+            hand = hand_links(body, cid, arm[-1])
             past = _reach_past(body, cid, hand, origin, rot @ axis_local)
             offset = past + CLEAR_M if past > 0 else 0.0
             xyz = tuple(round(float(v), 4) + 0.0 for v in axis_local * offset)  # no -0.0
@@ -91,16 +92,16 @@ def _origin_up_the_chain(body: int, cid: int, mount: int, origin: np.ndarray) ->
     return _pose(body, cid, -1)[0]
 
 
-def _hand(body: int, cid: int, last_arm_joint: int) -> list[int]:
-    """The links the last arm joint moves (its own and every link below it)."""
+def hand_links(body: int, cid: int, last_arm_joint: int) -> set[int]:
+    """The links the last arm joint moves (its own and every link below it): the hand."""
     out = {last_arm_joint}
     for j in range(last_arm_joint + 1, p.getNumJoints(body, physicsClientId=cid)):
         if p.getJointInfo(body, j, physicsClientId=cid)[16] in out:
             out.add(j)
-    return sorted(out)
+    return out
 
 
-def _reach_past(body: int, cid: int, hand: list[int], origin: np.ndarray,
+def _reach_past(body: int, cid: int, hand: set[int], origin: np.ndarray,
                 axis: np.ndarray) -> float:
     """How far past `origin` along `axis` the hand's geometry reaches (0: not at all), found
     by moving a wide thin slab out along the axis (bisection, 1 mm)."""

@@ -13,6 +13,7 @@ from app.sim.cell import SimCell
 from app.sim.reach_checks import end_effector
 from app.sim.robot import RobotTemplate
 from app.sim.robot_urdf import derived, resolve
+from app.sim.tool_suggest import TURNS_TO
 from app.sim.validate_report import Check
 
 REACH_SAMPLES = 3000  # random configurations that measure how far the tool point gets
@@ -121,10 +122,7 @@ def check_tool_axis(cell: SimCell) -> Check:
 def _rpy_to_z(axis: str, sign: str, current: list[float] | None = None) -> list[float]:
     """The rpy of a tool frame whose z axis is the present tool frame's axis `sign``axis`,
     composed with the tool frame's present rpy (in the mount link's frame)."""
-    turns = {("x", ""): (0.0, 1.5708, 0.0), ("x", "-"): (0.0, -1.5708, 0.0),
-             ("y", ""): (-1.5708, 0.0, 0.0), ("y", "-"): (1.5708, 0.0, 0.0),
-             ("z", "-"): (3.1416, 0.0, 0.0), ("z", ""): (0.0, 0.0, 0.0)}
-    turn = turns[(axis, sign)]
+    turn = TURNS_TO[(axis, -1 if sign == "-" else 1)]
     if not current or not any(current):
         return list(turn)
     q = p.multiplyTransforms((0, 0, 0), p.getQuaternionFromEuler(current), (0, 0, 0),
