@@ -76,7 +76,7 @@ def dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = 
         report = one_dry_run(template, products, placements)
     if rounds:
         report["checks"].insert(0, asdict(adjusted_check(rounds)))
-        report.setdefault("derived", {})["adjusted"] = {"rounds": rounds, "fields": fields}
+        report["derived"]["adjusted"] = {"rounds": rounds, "fields": fields}
     return report
 
 

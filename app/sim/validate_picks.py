@@ -105,7 +105,7 @@ def check_workspace(cell: SimCell, workspace: dict[str, Any],
     # when it lists that: a narrower envelope it lists comes first then.
     if not advice["verified"] and template.product_origin is None and (
             not template.adjust or "product_origin" in template.adjust):
-        advice = _own_cell(cell, workspace, products, placements, advice)
+        advice = _own_cell(cell, advice)
     if not advice["verified"] and advice["cause"] == "height" \
             and advice["worst"].get("direction") == "too_high":
         advice = _lower_envelope(cell, products, placements, advice)
@@ -122,25 +122,23 @@ def check_workspace(cell: SimCell, workspace: dict[str, Any],
                  advice["suggestion"], data)
 
 
-def _own_cell(cell: SimCell, workspace: dict[str, Any], products: tuple[ProductSpec, ...],
-              placements: list[dict[str, float]], advice: dict[str, Any]) -> dict[str, Any]:
+def _own_cell(cell: SimCell, advice: dict[str, Any]) -> dict[str, Any]:
     """When no base move reaches the standard cell's product, a cell of its own: the product
     origin `product_origin: suggested` would derive (app.sim.cell_origin, in the reference
     cell a job's cell gets it from, checked by the solver there), and the deposit."""
     found = suggested_origin(cell.template)
     if found is None:
         return advice
-    deposit = "" if cell.template.deposit is not None else ", and deposit: suggested"
-    own = cell.template.model_copy(update={"product_origin": "suggested"})
-    offered = (f"; it is then offered {', '.join(own.offered_products())} at x "
-               f"{list(own.proved_envelope().x)}, y {list(own.proved_envelope().y)}, z "
-               f"{list(own.proved_envelope().z)} unless products and envelope say otherwise")
     change = {"product_origin": "suggested",
               **({} if cell.template.deposit is not None else {"deposit": "suggested"})}
+    own = cell.template.model_copy(update={"product_origin": "suggested"})
+    env = own.proved_envelope()
+    offered = (f"; it is then offered {', '.join(own.offered_products())} at x {list(env.x)}, "
+               f"y {list(env.y)}, z {list(env.z)} unless products and envelope say otherwise")
     return {**advice, "verified": True, "change": change, "suggestion": (
         "no move of the base reaches the standard cell's product: give the robot a cell of its "
-        f"own, product_origin: suggested{deposit} (the dry run derives {found['detail']}"
-        f"{offered})")}
+        f"own, {', '.join(f'{k}: suggested' for k in change)} (the dry run derives "
+        f"{found['detail']}{offered})")}
 
 
 def _lower_envelope(cell: SimCell, products: tuple[ProductSpec, ...],
