@@ -170,6 +170,17 @@ def _eval_cad(args: argparse.Namespace) -> None:
     print(format_comparison(results))
 
 
+def _train_decoder(args: argparse.Namespace) -> None:
+    """Train the segmenter the symbolic decoder finds parts with."""
+    from app.llm.symbolic.drawing.learn.train import train
+
+    figures = train(Path(args.out), sheets=args.sheets, steps=args.steps, batch=args.batch,
+                    seed=args.seed)
+    print(f"wrote {args.out}: {figures['bytes'] / 1e6:.1f} MB, {figures['sheets']} sheets, "
+          f"{figures['steps']} steps, final loss {figures['loss']:.4f}, "
+          f"{figures['seconds']:.0f} s")
+
+
 def _demo(args: argparse.Namespace) -> None:
     """Submit the SB demo job to a running server `runs` times and print what happened."""
     import json
@@ -294,6 +305,15 @@ def _add_drawing_commands(sub: argparse._SubParsersAction) -> None:
     evaluate.add_argument("--model", action="append", help="model id for the goal module "
                           "(repeat to compare models side by side; default symbolic)")
     evaluate.set_defaults(func=_eval_cad)
+    train = sub.add_parser("train-decoder", help="train the decoder's part segmenter on "
+                           "generated sheets and write it as ONNX (needs the train extra)")
+    train.add_argument("--out", default=str(Path(__file__).parent / "llm" / "symbolic" /
+                                             "drawing" / "segmenter.onnx"))
+    train.add_argument("--sheets", type=int, default=2400, help="generated training sheets")
+    train.add_argument("--steps", type=int, default=2200, help="optimiser steps")
+    train.add_argument("--batch", type=int, default=12, help="crops per step")
+    train.add_argument("--seed", type=int, default=0, help="seed of sheets, weights, batches")
+    train.set_defaults(func=_train_decoder)
 
 
 if __name__ == "__main__":

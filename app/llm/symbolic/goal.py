@@ -35,10 +35,12 @@ from collections import OrderedDict
 from io import BytesIO
 from typing import Any
 
+import cv2
 from PIL import Image, UnidentifiedImageError
 
 from app.errors import BadInput, DecodeFailed
-from app.llm.symbolic.drawing import ocr
+from app.llm.symbolic.drawing import ocr, segmenter
+from app.llm.symbolic.drawing.combine import combine
 from app.llm.symbolic.drawing.listing import complete_list
 from app.llm.symbolic.drawing.naming import choose_base, name_parts, role_of
 from app.llm.symbolic.drawing.page import (
@@ -93,7 +95,8 @@ DECODED_KEPT = 32
 
 def decode_drawing(image_png: bytes, task: str) -> dict:
     """The plan (module 2 schema) read from a drawing; DecodeFailed says why one cannot be."""
-    key = (hashlib.sha256(image_png).hexdigest(), task, ocr.setting(), ocr.recognise)
+    key = (hashlib.sha256(image_png).hexdigest(), task, ocr.setting(), ocr.recognise,
+           segmenter.setting())
     if key in _DECODED:
         _DECODED.move_to_end(key)
         return json.loads(_DECODED[key])  # a copy of its own: callers may change it
@@ -102,6 +105,16 @@ def decode_drawing(image_png: bytes, task: str) -> dict:
     if len(_DECODED) > DECODED_KEPT:
         _DECODED.popitem(last=False)
     return plan
+
+
+def _find_parts(figure, how: str) -> Found:
+    """The figure's parts by the network, the rules, or both checked against each other."""
+    if how == "learned":
+        return segmenter.find_parts(figure)
+    found = find_parts(figure)
+    if how == "both":
+        found = combine(cv2.medianBlur(figure, 3), found, segmenter.part_ids(figure))
+    return found
 
 
 def _decode(image_png: bytes, task: str) -> dict:
@@ -117,7 +130,7 @@ def _decode(image_png: bytes, task: str) -> dict:
     sheet = find_sheet(working_size(load_rgb(image_png, at_least=WORK_SIZE)),
                        lambda: load_rgb(image_png, at_least=PHOTO_SIZE))
     figure = sheet.figure_rgb()
-    found = find_parts(figure)
+    found = _find_parts(figure, segmenter.setting())
     if sheet.how == "screenshot":
         found.blobs = without_view_widgets(found.blobs, figure.shape[:2])
     reason = unreadable(figure, found)
