@@ -67,7 +67,7 @@ class Settings(BaseSettings):
     ocr: Literal["1", "0", "true", "false", "on", "off", "yes", "no", "cli"] = "1"
     # How the symbolic decoder finds a drawing's parts: the trained segmenter (learned), the
     # colour-region rules (rules), or the rules checked and completed by the segmenter (both).
-    decoder: Literal["learned", "rules", "both"] = "rules"
+    decoder: Literal["learned", "rules", "both"] = "both"
     default_model: str = "symbolic"
     default_models: dict[str, str] = {}  # per-module defaults, e.g. {"perception": "ollama:..."}
     model_retries: int = 2  # re-asks after an invalid answer

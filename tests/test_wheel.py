@@ -48,6 +48,7 @@ def test_the_wheel_carries_the_monitor_and_the_robots(wheel: Path):
     assert "app/_data/static/index.html" in names
     assert {f"app/_data/robot_templates/{r}.yaml" for r in ROBOTS} <= names
     assert "app/pipeline/prompts/goal.md" in names
+    assert "app/llm/symbolic/drawing/segmenter.onnx" in names  # the decoder's network
     assert not any(n.startswith(("tests/", "static/", "robot_templates/")) for n in names)
 
 

@@ -54,7 +54,7 @@ from app.llm.symbolic.drawing.page import (
     working_size,
 )
 from app.llm.symbolic.drawing.parts import Blob, Found
-from app.llm.symbolic.drawing.regions import colour_families, find_parts
+from app.llm.symbolic.drawing.regions import colour_families, find_parts, vetted
 from app.llm.symbolic.drawing.sheet import find_sheet, without_view_widgets
 from app.llm.symbolic.drawing.text import read_parts_text
 from app.llm.symbolic.drawing.vocab import Family
@@ -113,7 +113,8 @@ def _find_parts(figure, how: str) -> Found:
         return segmenter.find_parts(figure)
     found = find_parts(figure)
     if how == "both":
-        found = combine(cv2.medianBlur(figure, 3), found, segmenter.part_ids(figure))
+        found = combine(cv2.medianBlur(figure, 3), found, segmenter.part_ids(figure),
+                        lambda blobs: vetted(blobs, figure))
     return found
 
 

@@ -1,11 +1,13 @@
 """Both part finders on one drawing: the colour-region rules (regions.py) and the trained
 segmenter (segmenter.py) are evidence against each other.
 
-The network knows what is a part and what is not (text, tables, parts boxes, toolbars,
-shadows), the rules split touching copies by their repeated faces. So a rule part lying
-mostly on what the network calls paper is dropped, a network part the rules left out is
-added, and a rule part that the network sees as two or more sizeable parts is split the
-network's way.
+The network knows what is a part and what is not (a parts box's thumbnails, toolbar icons,
+text), the rules split touching copies by their repeated faces and see paper-white faces
+inside outlines more surely. So a rule part of solid ink lying mostly on what the network
+calls paper is dropped, and a filled network part the rules left out is added when the rules'
+own checks (balloons, text, tables, shadows, frames) do not take it for an annotation.
+Letting the network split the rules' parts was tried and dropped: its borders inside thin
+dark parts cut legs in two.
 """
 
 from __future__ import annotations
@@ -13,11 +15,12 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
+from app.llm.symbolic.drawing.page import estimate_background
 from app.llm.symbolic.drawing.parts import Blob, Found, describe
 
 ON_PARTS = 0.3  # share of a rule part on the network's parts for it to be a part
 LEFT_OUT = 0.3  # share of a network part the rules cover, under which it is added
-SPLIT_SHARE = 0.2  # share of a rule part each network part in it needs to split it
+FILLED = 0.5  # share of an added part's pixels that must be filled (not paper, not strokes)
 
 
 def _piece(rgb: np.ndarray, mask: np.ndarray) -> Blob | None:
@@ -28,31 +31,41 @@ def _piece(rgb: np.ndarray, mask: np.ndarray) -> Blob | None:
     return describe(rgb[y:y + h, x:x + w], mask[y:y + h, x:x + w], (x, y))
 
 
-def combine(rgb: np.ndarray, rules: Found, ids: np.ndarray) -> Found:
-    """The rules' parts checked against and completed by the network's (ids at full size)."""
+def _filled(rgb: np.ndarray) -> np.ndarray:
+    """Pixels that differ from the paper and are not thin strokes (an opening removes those)."""
+    bg, noise = estimate_background(rgb)
+    diff = cv2.absdiff(rgb.astype(np.float32), bg).max(axis=2)
+    ink = (diff > max(24.0, 4.0 * noise)).astype(np.uint8)
+    return cv2.morphologyEx(ink, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8)) > 0
+
+
+def combine(rgb: np.ndarray, rules: Found, ids: np.ndarray, vet=lambda blobs: blobs) -> Found:
+    """The rules' parts checked against and completed by the network's (ids at full size);
+    `vet` keeps those of the added parts that are parts by the rules' own checks."""
     shape = ids.shape
     parts = ids > 0
     blobs: list[Blob] = []
     covered = np.zeros(shape, bool)
+    filled = _filled(rgb)
     for blob in rules.blobs:
         mask = blob.full_mask(shape)
         area = max(1, int(mask.sum()))
-        if (mask & parts).sum() < ON_PARTS * area:
+        # Solid ink the network calls paper is a picture that is not a part (a thumbnail, a
+        # toolbar icon); paper-white inside outlines is left to the rules (line-art faces,
+        # a white lid on white paper), which the network sees less surely.
+        if (mask & parts).sum() < ON_PARTS * area and (mask & filled).sum() >= FILLED * area:
             continue
-        inside = ids[mask]
-        counts = np.bincount(inside[inside > 0])
-        big = [i for i in np.nonzero(counts)[0] if counts[i] >= SPLIT_SHARE * area]
-        if len(big) >= 2:
-            pieces = [_piece(rgb, mask & (ids == i)) for i in big]
-            blobs.extend(p for p in pieces if p is not None)
-        else:
-            blobs.append(blob)
+        blobs.append(blob)
         covered |= mask
+    added = []
     for i in range(1, int(ids.max()) + 1):
         mine = ids == i
         area = int(mine.sum())
-        if area and (mine & covered).sum() < LEFT_OUT * area:
+        # A part the rules left out must be filled: a table, a text block or a frame the
+        # network took for a part is mostly paper between thin strokes.
+        if area and (mine & covered).sum() < LEFT_OUT * area and \
+                (mine & filled).sum() >= FILLED * area:
             piece = _piece(rgb, mine)
             if piece is not None:
-                blobs.append(piece)
-    return Found(blobs, rules.noise, rules.ink, rules.solid)
+                added.append(piece)
+    return Found(blobs + vet(added), rules.noise, rules.ink, rules.solid)

@@ -162,6 +162,24 @@ def find_parts(rgb: np.ndarray) -> Found:
     return Found(blobs, noise, inked / float(h * w), solid_px / max(1.0, float(inked)))
 
 
+def vetted(blobs: list, rgb: np.ndarray) -> list:
+    """Of parts found another way (the segmenter's), those these rules do not take for
+    balloons, text, tables, shadows or frames."""
+    smooth = cv2.medianBlur(np.ascontiguousarray(rgb), 3)
+    bg, noise = estimate_background(smooth)
+    paper = name_of_rgb(tuple(int(c) for c in np.median(bg.reshape(-1, 3), axis=0)))
+    tables = ruled_tables(rgb if noise < CLEAN_PAPER else smooth)
+    blobs = [b for b in blobs if not any(_half_inside(b.bbox, t) for t in tables)]
+    return _parts_only(blobs, rgb, smooth, paper)
+
+
+def _half_inside(box: tuple[int, int, int, int], outer: tuple[int, int, int, int]) -> bool:
+    """Whether at least half of a box lies inside another."""
+    w = min(box[2], outer[2]) - max(box[0], outer[0])
+    h = min(box[3], outer[3]) - max(box[1], outer[1])
+    return w > 0 and h > 0 and 2 * w * h >= (box[2] - box[0]) * (box[3] - box[1])
+
+
 def _parts_only(blobs: list, source: np.ndarray, seen: np.ndarray, paper: str) -> list:
     """The blobs that are parts: not balloons, text, tables, shadows or frames. `seen` is the
     image annotations are judged on (line art's own pixels: the median filter would break its

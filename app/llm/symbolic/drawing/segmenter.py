@@ -22,6 +22,7 @@ from app.llm.symbolic.drawing.parts import Found, describe
 MODEL = Path(__file__).with_name("segmenter.onnx")
 SIDE = 320  # px: the long side the network was trained at
 MIN_AREA = 0.0006  # share of the 320-px sheet: smaller insides are specks, not parts
+MIRROR = True  # average with the mirror image's answer: borders come out more whole
 FG_THRESHOLD = 24.0  # grey levels from the paper that count as ink (for refusals)
 
 _lock = threading.Lock()
@@ -48,8 +49,9 @@ def _model():
         return _session
 
 
-def classes(rgb: np.ndarray) -> np.ndarray:
-    """Per-pixel class (0 paper, 1 inside, 2 border) of the drawing seen at SIDE px."""
+def probabilities(rgb: np.ndarray) -> np.ndarray:
+    """Per-pixel probabilities (3 x h x w: paper, inside, border) of the drawing seen at SIDE
+    px, averaged over the drawing and its mirror image."""
     h, w = rgb.shape[:2]
     scale = SIDE / max(h, w)
     size = (max(16, round(w * scale)), max(16, round(h * scale)))
@@ -57,8 +59,18 @@ def classes(rgb: np.ndarray) -> np.ndarray:
     ph, pw = (-small.shape[0]) % 16, (-small.shape[1]) % 16
     padded = np.pad(small, ((0, ph), (0, pw), (0, 0)), mode="edge")
     x = (padded.astype(np.float32) / 255.0 - 0.5).transpose(2, 0, 1)[None]
-    logits = _model().run(None, {"sheet": np.ascontiguousarray(x)})[0][0]
-    return logits.argmax(0)[: small.shape[0], : small.shape[1]].astype(np.uint8)
+    run = _model().run
+    logits = run(None, {"sheet": x})[0][0]
+    if MIRROR:
+        mirrored = run(None, {"sheet": np.ascontiguousarray(x[..., ::-1])})[0][0]
+        logits = (logits + mirrored[..., ::-1]) / 2
+    e = np.exp(logits - logits.max(0))
+    return (e / e.sum(0))[:, : small.shape[0], : small.shape[1]]
+
+
+def classes(rgb: np.ndarray) -> np.ndarray:
+    """Per-pixel class (0 paper, 1 inside, 2 border) of the drawing seen at SIDE px."""
+    return probabilities(rgb).argmax(0).astype(np.uint8)
 
 
 def instance_map(cls: np.ndarray) -> np.ndarray:
