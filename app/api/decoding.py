@@ -44,6 +44,10 @@ def _start_child(settings: Settings, api_pid: int) -> None:
         pass
     if os.getppid() != api_pid:  # it died before the line above
         os._exit(1)
+    if settings.decoder != "rules":  # the network is a fixed cost, loaded under no cap
+        from app.llm.symbolic.drawing.segmenter import load
+
+        load()
     cap = settings.decode_memory_mb * 1024 * 1024
     resource.setrlimit(resource.RLIMIT_AS, (cap, cap))
     _child.update(settings=settings, registry=build_registry(settings))

@@ -12,7 +12,8 @@ Outlines, guide lines and text are thin and vanish under a morphological opening
 parts of neighbouring colours are cut apart by tint (drawing/tints.py); identical parts drawn
 touching join into one region, which drawing/copies.py and instances.py split again by face
 structure and period.py by its repeat. Balloons, tables, text, shadows and frames around parts
-are not parts.
+are not parts. A trained segmenter checks and completes these parts (drawing/segmenter.py,
+drawing/combine.py; ACTFLEX_DECODER chooses the rules, the network or both).
 
 Each part is then named (drawing/vocab.py and vocabulary.yaml): its colour from its brightest
 large face; its role from its shape and place; the base is the part the others rest on or come

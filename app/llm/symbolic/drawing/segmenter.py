@@ -4,7 +4,8 @@ inside or a border between two parts. The insides, cut apart at the borders, are
 their colours and shapes are then read from the drawing's own pixels (parts.describe), as
 the rule-based finder (regions.py) does.
 
-It runs with onnxruntime on one thread. ACTFLEX_DECODER=rules selects the rule-based finder.
+It runs with onnxruntime on one thread; combine.py sets its parts against the rules' (the
+default, ACTFLEX_DECODER=both), ACTFLEX_DECODER=learned uses it alone.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ def setting() -> str:
     return Settings().decoder
 
 
-def _model():
+def load():
     """The ONNX session, loaded once per process."""
     global _session
     with _lock:
@@ -44,6 +45,7 @@ def _model():
             options = ort.SessionOptions()
             options.intra_op_num_threads = 1
             options.inter_op_num_threads = 1
+            options.enable_cpu_mem_arena = False  # a decode's memory cap counts what it holds
             _session = ort.InferenceSession(str(MODEL), options,
                                             providers=["CPUExecutionProvider"])
         return _session
@@ -59,7 +61,7 @@ def probabilities(rgb: np.ndarray) -> np.ndarray:
     ph, pw = (-small.shape[0]) % 16, (-small.shape[1]) % 16
     padded = np.pad(small, ((0, ph), (0, pw), (0, 0)), mode="edge")
     x = (padded.astype(np.float32) / 255.0 - 0.5).transpose(2, 0, 1)[None]
-    run = _model().run
+    run = load().run
     logits = run(None, {"sheet": x})[0][0]
     if MIRROR:
         mirrored = run(None, {"sheet": np.ascontiguousarray(x[..., ::-1])})[0][0]

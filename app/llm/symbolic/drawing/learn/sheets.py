@@ -77,8 +77,6 @@ def _look(rng: np.random.Generator, paper: np.ndarray, dark: bool) -> Look:
         line = tuple(int(v) for v in rng.uniform(170, 255, 3))
     elif rng.random() < 0.6:
         line = tuple(int(v) for v in rng.uniform(0, 60, 3))
-    elif rng.random() < 0.3:  # light edges, as renderers draw dark parts
-        line = tuple(int(v) for v in rng.uniform(150, 230, 3))
     light = rng.normal(0, 1, 3)
     light[2] = abs(light[2]) + 0.5
     paper_rgb = tuple(int(v) for v in paper[paper.shape[0] // 2, paper.shape[1] // 2])
@@ -148,27 +146,18 @@ def _callouts(page, ids, dark, rng) -> None:
             ids[max(0, box[1]):box[3], max(0, box[0]):box[2]] = 0
 
 
-def widths_of(size: int, name: int = 7) -> list[int]:
-    """Column widths of a parts list: item, name, quantity."""
-    return [size * 2, size * name, size * 2]
-
-
 def _table(page, ids, dark, rng, region) -> None:
     """A parts list in the region's corner: numbered rows of names and counts, of any text
     size, unruled, ruled under each row or a full grid, sometimes with colour swatches."""
     x0, y0, x1, y1 = region
     rows = int(rng.integers(2, 9))
-    size = int(rng.uniform(7, 24))
+    size = int(rng.uniform(8, 24))
     pitch = int(size * rng.uniform(1.3, 1.8))
     ink = _ink(dark, rng)
     rules, swatch = rng.choice(["none", "rows", "grid"]), rng.random() < 0.3
-    rule_ink = ink if rng.random() < 0.5 else tuple(int(v) for v in rng.uniform(130, 215, 3))
-    widths = widths_of(size, int(rng.integers(5, 9)))
+    widths = [size * 2, size * int(rng.integers(5, 9)), size * 2]
     x1 = min(x1, x0 + sum(widths) + (size + 6 if swatch else 0))
     y1 = min(y1, y0 + pitch * (rows + 1) + 4)
-    if rng.random() < 0.4:  # a filled header row, as CAD title blocks draw them
-        header = tuple(int(v) for v in rng.uniform(60, 235, 3))
-        cv2.rectangle(page, (x0, y0), (x1, y0 + pitch), header, -1)
     for r in range(rows + 1):
         y = y0 + r * pitch
         if y + pitch > y1:
@@ -182,13 +171,13 @@ def _table(page, ids, dark, rng, region) -> None:
             colour = PALETTE[int(rng.integers(len(PALETTE)))]
             cv2.rectangle(page, (x + 2, y + 3), (x + size, y + pitch - 3), colour, -1)
         if rules != "none":
-            cv2.line(page, (x0, y + pitch), (x1, y + pitch), rule_ink, 1)
+            cv2.line(page, (x0, y + pitch), (x1, y + pitch), ink, 1)
     if rules == "grid":
         x = x0
         for width in [0, *widths]:
             x += width
-            cv2.line(page, (min(x, x1), y0), (min(x, x1), y1), rule_ink, 1)
-        cv2.rectangle(page, (x0, y0), (x1, y1), rule_ink, 1)
+            cv2.line(page, (min(x, x1), y0), (min(x, x1), y1), ink, 1)
+        cv2.rectangle(page, (x0, y0), (x1, y1), ink, 1)
     ids[y0:y1 + 1, x0:x1 + 1] = 0
 
 
