@@ -83,6 +83,7 @@ def test_one_story_on_every_surface(server, browser):
             job = c.get(f"/api/jobs/{job_id}").json()
             step = (job.get("steps") or [{}])[0]
             if step.get("status") == "running" and step.get("action") and job["sim_time"] > 1:
+                first_seen = job["sim_time"]
                 break
             time.sleep(0.1)
         page.wait_for_function("() => parseFloat(document.getElementById('job-sim-time')"
@@ -98,15 +99,17 @@ def test_one_story_on_every_surface(server, browser):
         now = c.get(f"/api/jobs/{job_id}").json()["sim_time"]
         assert round(before, 1) - 0.05 <= shown <= round(now, 1) + 0.05, (before, shown, now)
         # The clock moves on with the step: each stored batch of frames (about every 0.25 s
-        # of wall time while the arm moves; none while it plans) advances it.
-        wait_until(lambda: c.get(f"/api/jobs/{job_id}").json()["sim_time"] > before, 10.0,
-                   "the API's clock to move on with the step")
+        # of wall time while the arm moves; none while it plans) advances it, until the job
+        # parks on its question (on a quiet machine it may get there first).
+        wait_until(lambda: (j := c.get(f"/api/jobs/{job_id}").json())["sim_time"] > before
+                   or j["status"] == "paused", 10.0, "the API's clock to move on with the step")
         assert page.evaluate("document.getElementById('job-progress').value") > 0
         shoot(page, "running")
 
         # The question: the banner says what the badge says.
         page.wait_for_selector("#prompts .prompt button:text('placed')")
         page.wait_for_function("document.getElementById('job-status').textContent === 'paused'")
+        assert c.get(f"/api/jobs/{job_id}").json()["sim_time"] > first_seen  # step 1 moved it
         assert page.text_content("#prompts .prompt-job-status") == page.text_content("#job-status")
         page.click("#steps .step canvas")  # the frame enlarges, at its own size
         page.wait_for_function("document.getElementById('frame-dialog').open")
