@@ -73,9 +73,9 @@ def test_the_model_file_is_small():
 
 
 def _blob(rgb: np.ndarray, mask: np.ndarray):
-    from app.llm.symbolic.drawing.combine import _piece
+    from app.llm.symbolic.drawing.parts import describe_mask
 
-    return _piece(rgb, mask)
+    return describe_mask(rgb, mask)
 
 
 def test_the_network_drops_solid_non_parts_and_adds_what_the_rules_missed():

@@ -15,28 +15,18 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from app.llm.symbolic.drawing.page import estimate_background
-from app.llm.symbolic.drawing.parts import Blob, Found, describe
+from app.llm.symbolic.drawing.page import ink
+from app.llm.symbolic.drawing.parts import Blob, Found, describe_mask
 
 ON_PARTS = 0.3  # share of a rule part on the network's parts for it to be a part
 LEFT_OUT = 0.3  # share of a network part the rules cover, under which it is added
 FILLED = 0.5  # share of an added part's pixels that must be filled (not paper, not strokes)
 
 
-def _piece(rgb: np.ndarray, mask: np.ndarray) -> Blob | None:
-    """A Blob described from the drawing's pixels under a full-size mask."""
-    if not mask.any():
-        return None
-    x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))
-    return describe(rgb[y:y + h, x:x + w], mask[y:y + h, x:x + w], (x, y))
-
-
 def _filled(rgb: np.ndarray) -> np.ndarray:
     """Pixels that differ from the paper and are not thin strokes (an opening removes those)."""
-    bg, noise = estimate_background(rgb)
-    diff = cv2.absdiff(rgb.astype(np.float32), bg).max(axis=2)
-    ink = (diff > max(24.0, 4.0 * noise)).astype(np.uint8)
-    return cv2.morphologyEx(ink, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8)) > 0
+    inked = ink(rgb)[0].astype(np.uint8)
+    return cv2.morphologyEx(inked, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8)) > 0
 
 
 def combine(rgb: np.ndarray, rules: Found, ids: np.ndarray, vet=lambda blobs: blobs) -> Found:
@@ -65,7 +55,7 @@ def combine(rgb: np.ndarray, rules: Found, ids: np.ndarray, vet=lambda blobs: bl
         # network took for a part is mostly paper between thin strokes.
         if area and (mine & covered).sum() < LEFT_OUT * area and \
                 (mine & filled).sum() >= FILLED * area:
-            piece = _piece(rgb, mine)
+            piece = describe_mask(rgb, mine)
             if piece is not None:
                 added.append(piece)
     return Found(blobs + vet(added), rules.noise, rules.ink, rules.solid)

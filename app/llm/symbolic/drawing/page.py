@@ -84,6 +84,14 @@ def estimate_background(rgb: np.ndarray, border: int = 6) -> tuple[np.ndarray, f
     return cv2.resize(grid, (w, h), interpolation=cv2.INTER_LINEAR), float(spread)
 
 
+def ink(rgb: np.ndarray, threshold: float = 24.0) -> tuple[np.ndarray, float]:
+    """Pixels that differ from the fitted paper by more than `threshold` grey levels (or four
+    times the paper's noise), and that noise."""
+    bg, noise = estimate_background(rgb)
+    diff = cv2.absdiff(rgb.astype(np.float32), bg).max(axis=2)
+    return diff > max(threshold, 4.0 * noise), noise
+
+
 def working_size(rgb: np.ndarray) -> np.ndarray:
     """Downscale large drawings to cover WORK_SIZE (long x short side), for speed.
 

@@ -79,6 +79,14 @@ def describe(crop: np.ndarray, mask: np.ndarray, offset: tuple[int, int]) -> Blo
     return Blob(bbox, area, float(ys.mean() + offset[1]), colour, float(thickness), crop_mask)
 
 
+def describe_mask(rgb: np.ndarray, mask: np.ndarray) -> Blob | None:
+    """describe() of the part under a mask of the whole image; None for an empty mask."""
+    if not mask.any():
+        return None
+    x, y, w, h = cv2.boundingRect(mask.astype(np.uint8))
+    return describe(rgb[y:y + h, x:x + w], mask[y:y + h, x:x + w], (x, y))
+
+
 def max_channel(rgb: np.ndarray) -> np.ndarray:
     """The brightest channel per pixel (a face's tone); numpy's max over the last axis of an
     interleaved image is ten times slower than two elementwise maxima."""

@@ -17,8 +17,8 @@ import cv2
 import numpy as np
 
 from app.config import Settings
-from app.llm.symbolic.drawing.page import estimate_background
-from app.llm.symbolic.drawing.parts import Found, describe
+from app.llm.symbolic.drawing.page import ink
+from app.llm.symbolic.drawing.parts import Found, describe_mask
 
 MODEL = Path(__file__).with_name("segmenter.onnx")
 SIDE = 320  # px: the long side the network was trained at
@@ -51,9 +51,9 @@ def load():
         return _session
 
 
-def probabilities(rgb: np.ndarray) -> np.ndarray:
-    """Per-pixel probabilities (3 x h x w: paper, inside, border) of the drawing seen at SIDE
-    px, averaged over the drawing and its mirror image."""
+def classes(rgb: np.ndarray) -> np.ndarray:
+    """Per-pixel class (0 paper, 1 inside, 2 border) of the drawing seen at SIDE px, from the
+    network's scores averaged over the drawing and its mirror image."""
     h, w = rgb.shape[:2]
     scale = SIDE / max(h, w)
     size = (max(16, round(w * scale)), max(16, round(h * scale)))
@@ -65,14 +65,8 @@ def probabilities(rgb: np.ndarray) -> np.ndarray:
     logits = run(None, {"sheet": x})[0][0]
     if MIRROR:
         mirrored = run(None, {"sheet": np.ascontiguousarray(x[..., ::-1])})[0][0]
-        logits = (logits + mirrored[..., ::-1]) / 2
-    e = np.exp(logits - logits.max(0))
-    return (e / e.sum(0))[:, : small.shape[0], : small.shape[1]]
-
-
-def classes(rgb: np.ndarray) -> np.ndarray:
-    """Per-pixel class (0 paper, 1 inside, 2 border) of the drawing seen at SIDE px."""
-    return probabilities(rgb).argmax(0).astype(np.uint8)
+        logits = logits + mirrored[..., ::-1]
+    return logits.argmax(0)[: small.shape[0], : small.shape[1]].astype(np.uint8)
 
 
 def instance_map(cls: np.ndarray) -> np.ndarray:
@@ -110,15 +104,7 @@ def find_parts(rgb: np.ndarray) -> Found:
     drawing's own pixels; the paper's noise and ink as regions.find_parts gives them."""
     full = part_ids(rgb)
     smooth = cv2.medianBlur(np.ascontiguousarray(rgb), 3)
-    blobs = []
-    for part in range(1, int(full.max()) + 1):
-        mask = full == part
-        if not mask.any():
-            continue
-        x, y, bw, bh = cv2.boundingRect(mask.astype(np.uint8))
-        blobs.append(describe(smooth[y:y + bh, x:x + bw], mask[y:y + bh, x:x + bw], (x, y)))
-    bg, noise = estimate_background(smooth)
-    d = cv2.absdiff(smooth.astype(np.float32), bg).max(axis=2)
-    ink = d > max(FG_THRESHOLD, 4.0 * noise)
-    solid = float((full > 0).sum()) / max(1.0, float(ink.sum()))
-    return Found(blobs, noise, float(ink.mean()), min(1.0, solid))
+    blobs = [describe_mask(smooth, full == part) for part in range(1, int(full.max()) + 1)]
+    inked, noise = ink(smooth, FG_THRESHOLD)
+    solid = float((full > 0).sum()) / max(1.0, float(inked.sum()))
+    return Found([b for b in blobs if b is not None], noise, float(inked.mean()), min(1.0, solid))
