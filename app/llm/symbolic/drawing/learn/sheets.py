@@ -312,7 +312,8 @@ def make_sheet(rng: np.random.Generator, side: int = SIDE) -> tuple[np.ndarray, 
     solids = random_product(rng, outlined=look.line_width > 0)
     draw_solids(page, ids, solids, random_view(rng), look,
                 (int(x0), int(y0), int(x0 + fw), int(y0 + fh)), rng)
-    _shadow_and_floor(page, ids, rng) if rng.random() < 0.35 else None
+    if rng.random() < 0.35:
+        _shadow_and_floor(page, ids, rng)
     _guides(page, ids, dark, rng)
     if rng.random() < 0.6:
         _callouts(page, ids, dark, rng)

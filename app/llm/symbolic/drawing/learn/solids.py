@@ -209,8 +209,7 @@ def _faces(solid: Solid) -> list[tuple[np.ndarray, np.ndarray, str]]:
     return faces
 
 
-def _tone(look: Look, rgb: tuple[int, int, int], normal: np.ndarray, kind: str,
-          rng: np.random.Generator) -> np.ndarray:
+def _tone(look: Look, rgb: tuple[int, int, int], normal: np.ndarray, kind: str) -> np.ndarray:
     """The colour a face is filled with."""
     base = np.array(rgb, np.float32)
     if look.fill == "white":
@@ -252,7 +251,7 @@ def draw_solids(page: np.ndarray, ids: np.ndarray, solids: list[Solid], view: Vi
         outlines = []
         for poly, normal, kind in seen:
             px = np.round(to_px(poly) * 4).astype(np.int32)
-            colour = _tone(look, solid.rgb, normal, kind, rng)
+            colour = _tone(look, solid.rgb, normal, kind)
             if look.fill == "gradient":
                 _fill_gradient(page, px, colour, rng)
             else:
