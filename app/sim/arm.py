@@ -16,6 +16,11 @@ from app.sim.robot_urdf import resolve
 DOWN = p.getQuaternionFromEuler((np.pi, 0.0, 0.0))
 MOTOR_FORCE = 1e4  # N m: far beyond any load, so commanded motion is exact
 UNREACHED = 0.01  # m of IK residual past which the tool is turned about its axis and tried again
+# IK's damping per joint when a held joint lies between the base and the tool: pybullet's own
+# for the arm's joints, and so much for the held one that IK leaves it where it is.
+IK_DAMPING = 0.1
+HELD_DAMPING = 1e4
+SPAN_MARGIN = 0.01  # m past the sampled span still tried: the samples miss the very farthest
 
 
 class Arm:
@@ -48,6 +53,16 @@ class Arm:
         self.lower = self._lo[self._arm_idx]
         self.upper = self._hi[self._arm_idx]
         self.home = np.asarray(template.home, float)
+        # Movable joints between the base and the tool that are not the arm's (a torso lift
+        # held still): IK must not move them, since only the arm's joints are set from it.
+        chain, link = set(), self.tool_link
+        while link >= 0:
+            chain.add(link)
+            link = info[link][16]
+        free = set(self.joints) | set(template.coupled_joints)  # a linkage's joint follows
+        self._damping = [HELD_DAMPING if j in chain and j not in free else IK_DAMPING
+                         for j in self._movable]
+        self._held_in_chain = any(d == HELD_DAMPING for d in self._damping)
         # Linkage-driven joints as a matrix: q_coupled = C @ q_arm.
         self._coupled = list(template.coupled_joints)
         self._coupling = np.array([[template.coupled_joints[c].get(j, 0.0) for j in self.joints]
@@ -60,6 +75,17 @@ class Arm:
                                     force=MOTOR_FORCE, physicsClientId=cid)
         self.set(self.home)
         self.drive(self.home)
+        # The cup's tip never gets farther than `span` from the first arm joint (None: unknown).
+        self.span = ((template._derived or {}).get("span") or {}).get("value")
+
+    def beyond_span(self, target: np.ndarray) -> bool:
+        """Whether `target` (world) lies out of reach whatever the posture (the first arm
+        joint's place read each time: advice moves the base)."""
+        if self.span is None:
+            return False
+        shoulder = p.getLinkState(self.body, self.joints[0], computeForwardKinematics=True,
+                                  physicsClientId=self.cid)[4]
+        return float(np.linalg.norm(np.asarray(target) - shoulder)) > self.span + SPAN_MARGIN
 
     def set(self, q: np.ndarray) -> None:
         """Put the arm joints at q (kinematics only: IK, collision checks, restoring)."""
@@ -209,6 +235,8 @@ class Arm:
                 full_rest[idx] = float(rest[k])
             kwargs.update(lowerLimits=list(self._lo), upperLimits=list(self._hi),
                           jointRanges=list(self._hi - self._lo), restPoses=full_rest)
+        if self._held_in_chain:
+            kwargs["jointDamping"] = self._damping
         args = (self.body, self.tool_link, link_target.tolist()) + ((orn,) if orn else ())
         sol = np.asarray(p.calculateInverseKinematics(*args, **kwargs))[self._arm_idx]
         return np.clip(self._into_limits(sol), self.lower, self.upper)

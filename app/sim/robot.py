@@ -36,6 +36,7 @@ from app.sim.robot_tools import ToolKind, Tools, check_fingers
 
 NAME_PATTERN = r"^[a-z][a-z0-9_]{0,39}$"  # a template name is also its file name
 DEFAULT_CUP_LENGTH = 0.05  # m: a vacuum cup's length when the template gives none
+DEFAULT_PRIMITIVES = ("pick_and_place", "drag")  # what a template that lists none can do
 log = logging.getLogger(__name__)
 
 # Templates kept outside the robot directories: the uploads in the store, which a worker on
@@ -173,7 +174,9 @@ class RobotTemplate(BaseModel):
     name: str = Field(pattern=NAME_PATTERN)
     urdf: str  # relative to <robot dir>/urdf/ or pybullet_data, or absolute
     base_pose: Pose = Field(default_factory=Pose)  # base frame in the world (table-top) frame
-    arm_joints: list[JointRef]
+    # Default: the movable joints from the base to the tool's mount link, less the fixed and
+    # coupled ones (app.sim.robot_defaults).
+    arm_joints: list[JointRef] | None = None
     fixed_joints: dict[JointRef, float] = Field(default_factory=dict)
     # Passive joints driven by a linkage: joint -> {arm joint: coefficient}, q = sum(c * q_arm).
     # The uArm's parallel linkage keeps its head level: wrist_pitch = -(shoulder + elbow).
@@ -189,9 +192,9 @@ class RobotTemplate(BaseModel):
     max_acceleration: list[float] | None = None  # rad/s^2 per arm joint; default: see below
     max_effort: list[float] | None = None  # N m (or N) per arm joint; default: the URDF's
     speed_scale: float = Field(1.0, gt=0.0, le=1.0)
-    primitives: list[str]
-    reach: float = Field(gt=0.0)
-    card: str
+    primitives: list[str] = Field(default_factory=lambda: list(DEFAULT_PRIMITIVES))
+    reach: float | None = Field(None, gt=0.0)  # default: how far the URDF's cup tip gets
+    card: str | None = None  # default: a card written from what the template resolves to
     # A robot too small for the standard cell brings its own: the deposit in its base frame
     # (default: the world deposit (0, 0.7, 0.5)), the tray's inner size and where the product
     # frame stands in the world (default (0, -0.5, 0)); placements offset it as usual.
@@ -253,21 +256,22 @@ class RobotTemplate(BaseModel):
 
     @model_validator(mode="after")
     def _per_joint_lists(self) -> RobotTemplate:
-        n = len(self.arm_joints)
+        arm = self.arm_joints or []
         for field in ("home", "max_velocity", "max_acceleration", "max_effort"):
-            if getattr(self, field) is not None and len(getattr(self, field)) != n:
-                raise ValueError(f"{field} needs {n} values, one per arm joint")
+            if self.arm_joints is not None and getattr(self, field) is not None \
+                    and len(getattr(self, field)) != len(arm):
+                raise ValueError(f"{field} needs {len(arm)} values, one per arm joint")
         if any(v <= 0 for v in (self.max_velocity or []) + (self.max_acceleration or [])):
             raise ValueError("velocity and acceleration limits must be positive")
         for joint, terms in self.coupled_joints.items():
-            if joint in self.arm_joints or not set(terms) <= set(self.arm_joints):
+            if self.arm_joints is not None and (joint in arm or not set(terms) <= set(arm)):
                 raise ValueError(f"coupled joint {joint} must be driven by arm joints only")
         if self.tool_link is None and (self.tool is None or self.tool.mount is None):
             raise ValueError("name the link the cup is mounted on: tool_link, or tool.mount")
         if (self.tool is not None and self.tool.mount is not None
                 and self.tool_link is not None and self.tool.mount != self.tool_link):
             raise ValueError("tool_link and tool.mount name different links; give one")
-        check_fingers(self.tools, self.arm_joints, list(self.fixed_joints), self.primitives)
+        check_fingers(self.tools, arm, list(self.fixed_joints), self.primitives)
         return self
 
     def tool_kind(self) -> ToolKind:

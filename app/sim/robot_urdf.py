@@ -18,6 +18,7 @@ from typing import Any
 
 from app.errors import BadInput
 from app.sim.robot import RobotTemplate
+from app.sim.robot_defaults import REACH_SAMPLES, chain_joints, sampled_reach, written_card
 from app.sim.robot_tools import resolved_tools
 from app.sim.tool_suggest import suggest_frame
 from app.sim.urdf_model import TOOL_LINK, UrdfInfo, tool_urdf, urdf_info
@@ -67,11 +68,13 @@ def _resolve(key: str, path: str, template: RobotTemplate) -> RobotTemplate:
 def _resolve_now(template: RobotTemplate, path: str) -> RobotTemplate:
     info = urdf_info(path)
     derived: dict[str, Any] = {}
-    arm, fixed, coupled = _joint_indices(template, info)
     mount = info.link(template.mount_link(), "tool link" if template.tool is None or
                       template.tool.mount is None else "tool.mount")
     if mount < 0:
         raise BadInput("the cup cannot be mounted on the base link")
+    if template.arm_joints is None:
+        template = _with_chain(template, info, mount, derived)
+    arm, fixed, coupled = _joint_indices(template, info)
     tool, how = template.tool, ""
     if tool is not None and tool.derives():
         template, how = _derived_frame(template, path, info, mount, arm)
@@ -88,10 +91,12 @@ def _resolve_now(template: RobotTemplate, path: str) -> RobotTemplate:
         marker = _marker_to_base(template)
         derived["marker_to_base"] = {"value": list(marker), "from": "base_pose and the cell: "
                                      f"the marker at {list(MARKER_SPOT)} in the world"}
+    written_out = _written_out(template, urdf_file, arm, fixed, tool_index, derived)
     resolved = template.model_copy(update={
         "arm_joints": arm, "fixed_joints": fixed, "coupled_joints": coupled,
         "tool_link": tool_index, "tool_offset": template.cup_length(), "tool": None,
-        "tools": resolved_tools(template.tools, written, info), "marker_to_base": marker, **limits})
+        "tools": resolved_tools(template.tools, written, info), "marker_to_base": marker,
+        **limits, **written_out})
     resolved._urdf_file, resolved._roots = urdf_file, template._roots
     derived["arm_joints"] = [info.joints[j].name for j in arm]
     derived["tool_link"] = info.link_name(tool_index)
@@ -103,6 +108,39 @@ def _resolve_now(template: RobotTemplate, path: str) -> RobotTemplate:
     if template.home is None:  # the cell suggests one (app.sim.cell, app.sim.workspace)
         resolved = with_home(resolved, _middle(info, arm), provisional=True)
     return resolved
+
+
+def _with_chain(template: RobotTemplate, info: UrdfInfo, mount: int,
+                derived: dict) -> RobotTemplate:
+    """The template with the arm joints of the chain to its mount link, by name."""
+    names = [info.joints[j].name for j in chain_joints(template, info, mount)]
+    if template.home is not None and len(template.home) != len(names):
+        raise BadInput(f"home has {len(template.home)} values but the arm found from the base "
+                       f"to {info.link_name(mount)!r} has {len(names)} joints: "
+                       f"{', '.join(names)}")
+    derived["arm_joints_from"] = (f"the movable joints from the base to "
+                                  f"{info.link_name(mount)!r}")
+    return template.model_copy(update={"arm_joints": names})
+
+
+def _written_out(template: RobotTemplate, urdf_file: str, arm: list[int], fixed: dict,
+                 tool_link: int, derived: dict) -> dict[str, Any]:
+    """The reach and the card of a template that gives none (app.sim.robot_defaults)."""
+    out: dict[str, Any] = {}
+    sampled, span = sampled_reach(urdf_file, arm, fixed, tool_link, template.cup_length())
+    # The span spares IK every point beyond it (app.sim.workspace.reached).
+    derived["span"] = {"value": span, "from": "the farthest the cup's tip gets from the first "
+                       f"arm joint over {REACH_SAMPLES} random postures"}
+    reach = template.reach
+    if reach is None:
+        reach = sampled
+        derived["reach"] = {"value": reach, "from": "the farthest the cup's tip gets from the "
+                            f"base over {REACH_SAMPLES} random postures"}
+        out["reach"] = reach
+    if template.card is None:
+        out["card"] = written_card(template, len(arm), reach)
+        derived["card"] = {"value": out["card"], "from": "written from the template"}
+    return out
 
 
 def _joint_indices(template: RobotTemplate, info: Any) -> tuple[list[int], dict, dict]:

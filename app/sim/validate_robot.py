@@ -9,6 +9,7 @@ import numpy as np
 import pybullet as p
 
 from app.errors import ActFlexError
+from app.sim.arm import Arm
 from app.sim.cell import SimCell
 from app.sim.reach_checks import end_effector
 from app.sim.robot import RobotTemplate
@@ -46,7 +47,7 @@ def check_urdf(template: RobotTemplate) -> tuple[Check, RobotTemplate | None]:
         if isinstance(mount, int) and not 0 <= mount < n:
             return Check("urdf_loads", False, f"tool_link {mount} does not exist: "
                          f"the URDF has links 0..{n - 1}", _joint_hint(movable, info), data), None
-        for j in [*template.arm_joints, *template.fixed_joints]:
+        for j in [*(template.arm_joints or []), *template.fixed_joints]:
             if not isinstance(j, int):
                 continue
             if not 0 <= j < n:
@@ -164,8 +165,9 @@ def check_home(cell: SimCell, suggested: dict | None = None) -> Check:
             "home": list(template.home)}
     better = (f"home: {suggested['home']} ({suggested['detail']})"
               if suggested and suggested.get("ok") else None)
-    # Only the base (links up to the first arm joint's) may stand on the table at home.
-    grounded = sorted(k for k in checker.table_ok if k > template.arm_joints[0])
+    # Only the standing part (links no arm joint moves: a base, a pedestal, a torso) may
+    # stand on the table at home.
+    grounded = sorted(set(checker.table_ok) & moved_links(arm))
     if grounded:
         return Check("home_clear", False, "links " + ", ".join(repr(names[k]) for k in grounded)
                      + " touch the table at home", better or "raise the home pose", data)
@@ -240,3 +242,14 @@ def check_tool_clear(cell: SimCell) -> Check:
                  f"{hi:.3f} m past the cup's tip along its axis: it would be pressed into a part "
                  "before the cup seals", f"{fix}, or tool.drop for links the cup replaces",
                  {"links": names, "past_tip_m": round(hi, 4)})
+
+
+def moved_links(arm: Arm) -> set[int]:
+    """The links some arm joint moves: each arm joint's link and every link under it."""
+    cid, body = arm.cid, arm.body
+    parent = {j: p.getJointInfo(body, j, physicsClientId=cid)[16] for j in range(arm.num_links)}
+    moved = set(arm.joints)
+    for j in range(arm.num_links):  # pybullet numbers a child after its parent
+        if parent[j] in moved:
+            moved.add(j)
+    return moved

@@ -52,7 +52,9 @@ def _azimuth(cell: Any) -> float:
 def reached(arm: Any, world: np.ndarray, seed: np.ndarray | None,
             search: bool = True) -> np.ndarray | None:
     """The joints that put the cup tip at `world` pointing down, or None: from `seed` first,
-    then (with `search`) from every start IK knows."""
+    then (with `search`) from every start IK knows; a point beyond the arm's span is not tried."""
+    if arm.beyond_span(world):
+        return None
     if seed is not None:
         q, err = arm.ik(world, DOWN, seed=seed)
         if err <= IK_TOL or not search:

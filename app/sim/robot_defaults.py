@@ -1,0 +1,82 @@
+"""Defaults for what a template may leave out and only the URDF can tell: the arm joints (the
+movable joints on the chain from the base to the tool's mount link), the reach (how far the
+cup's tip gets from the base) and the robot's card (what the action module is told)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+
+from app.errors import BadInput
+from app.sim.robot import RobotTemplate
+from app.sim.urdf_model import UrdfInfo
+
+REACH_SAMPLES = 3000  # random configurations that measure how far the cup's tip gets
+REACH_SEED = 0
+
+
+def chain_joints(template: RobotTemplate, info: UrdfInfo, mount: int) -> list[int]:
+    """The movable joints from the base to `mount`, base first, less the fixed and coupled
+    ones the template names (a torso lift held still, a linkage's passive joint)."""
+    held = {info.joint(j, "fixed joint") for j in template.fixed_joints}
+    held |= {info.joint(j, "coupled joint") for j in template.coupled_joints}
+    chain, link = [], mount
+    while link >= 0:
+        joint = info.joints[link]
+        if joint.movable and link not in held:
+            chain.append(link)
+        link = joint.parent
+    if not chain:
+        raise BadInput(f"no movable joint lies between the base and {info.link_name(mount)!r}:"
+                       f" name the arm's joints (arm_joints); {info.movable_names()}")
+    return chain[::-1]
+
+
+def sampled_reach(urdf_file: str, arm: list[int], fixed: dict[int, float], tool_link: int,
+                  cup_length: float) -> tuple[float, float | None]:
+    """How far the cup's tip gets over random postures within the joint limits: from the base
+    link's origin (the `reach` check's measure, rounded down to the centimetre) and from the
+    first arm joint's (its span: a point farther from the shoulder is out of reach whatever
+    the posture; None when that joint slides and so has no fixed place)."""
+    cid = p.connect(p.DIRECT)
+    try:
+        body = p.loadURDF(urdf_file, useFixedBase=True, physicsClientId=cid,
+                          flags=p.URDF_IGNORE_VISUAL_SHAPES | p.URDF_IGNORE_COLLISION_SHAPES)
+        for j, q in fixed.items():
+            p.resetJointState(body, j, q, physicsClientId=cid)
+        infos = [p.getJointInfo(body, j, physicsClientId=cid) for j in arm]
+        lower = np.array([i[8] if i[8] < i[9] else -math.pi for i in infos])
+        upper = np.array([i[9] if i[8] < i[9] else math.pi for i in infos])
+        far = span = 0.0
+        for q in np.random.default_rng(REACH_SEED).uniform(lower, upper, (REACH_SAMPLES,
+                                                                           len(arm))):
+            for j, v in zip(arm, q, strict=True):
+                p.resetJointState(body, j, float(v), physicsClientId=cid)
+            s = p.getLinkState(body, tool_link, computeForwardKinematics=True,
+                               physicsClientId=cid)
+            rot = np.asarray(p.getMatrixFromQuaternion(s[5])).reshape(3, 3)
+            tip = np.asarray(s[4]) + rot[:, 2] * cup_length
+            shoulder = p.getLinkState(body, arm[0], computeForwardKinematics=True,
+                                      physicsClientId=cid)[4]
+            far = max(far, float(np.linalg.norm(tip)))
+            span = max(span, float(np.linalg.norm(tip - np.asarray(shoulder))))
+    finally:
+        p.disconnect(physicsClientId=cid)
+    slides = infos[0][2] == p.JOINT_PRISMATIC
+    return math.floor(far * 100) / 100, None if slides else round(span, 4)
+
+
+def written_card(template: RobotTemplate, joints: int, reach: float) -> str:
+    """A card for a template that gives none, in the words the built-in cards use."""
+    if template.tool_kind() == "suction":
+        tool = (f"a {template.cup_length() * 100:.0f} cm vacuum cup pointing down. It picks a "
+                "part by touching the centre of its top face and lifting it straight up; it "
+                "cannot pick a part that something else rests on.")
+    else:
+        tool = ("parallel jaws pointing down. It picks a part by closing its fingers on two "
+                "opposite sides of it and lifting it straight up.")
+    return (f"{template.name}: a {joints}-joint arm ({Path(template.urdf).name}) on a fixed "
+            f"base at the origin of its base frame, {reach:g} m reach, with {tool}")
