@@ -103,7 +103,7 @@ class Settings(BaseSettings):
     robot_cache: str = ""
     max_urdf_bytes: int = 2 * 1024 * 1024
     max_robot_package_bytes: int = 64 * 1024 * 1024  # an uploaded package, unpacked
-    robot_dry_run_timeout_s: float = 120.0  # a robot's dry run (own process) stops after this
+    robot_dry_run_timeout_s: float = 300.0  # a robot's dry run (own process) stops after this
     # Where an upload's dry run picks: every corner of the placement grid, or (quick) the
     # first corner only, a few seconds instead of 10-20 per upload.
     robot_dry_run: Literal["corners", "quick"] = "corners"

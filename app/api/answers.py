@@ -108,8 +108,8 @@ class RobotSummary(BaseModel):
     name: str
     urdf: str
     primitives: list[str]
-    reach: float
-    card: str
+    reach: float | None  # None: left to the URDF, and the URDF cannot be read now
+    card: str | None
     # The placements and products a job with this robot must keep to (an uploaded robot's
     # are those its dry run proved); None: not held to any.
     envelope: dict[str, Any] | None = None

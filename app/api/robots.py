@@ -50,6 +50,7 @@ from app.sim.robot import (
     check_uploaded_urdf,
 )
 from app.sim.robot_tools import what_it_holds
+from app.sim.robot_urdf import resolve
 from app.sim.validate_adjust import with_change
 from app.store import robots as stored_robots
 from app.store.db import Database
@@ -304,6 +305,13 @@ def _without(text: str, names: dict[str, str]) -> str:
 
 
 def _summary(t: RobotTemplate) -> dict:
-    return {"name": t.name, "urdf": t.urdf, "primitives": t.primitives, "reach": t.reach,
-            "card": t.card, "envelope": t.envelope.model_dump() if t.envelope else None,
+    reach, card = t.reach, t.card
+    if reach is None or card is None:  # left to the URDF: as the template resolves
+        try:
+            resolved = resolve(t)
+            reach, card = resolved.reach, resolved.card
+        except ActFlexError:
+            pass
+    return {"name": t.name, "urdf": t.urdf, "primitives": t.primitives, "reach": reach,
+            "card": card, "envelope": t.envelope.model_dump() if t.envelope else None,
             "products": t.products, "tool": what_it_holds(t.tools)}

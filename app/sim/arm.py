@@ -83,9 +83,13 @@ class Arm:
         joint's place read each time: advice moves the base)."""
         if self.span is None:
             return False
-        shoulder = p.getLinkState(self.body, self.joints[0], computeForwardKinematics=True,
-                                  physicsClientId=self.cid)[4]
-        return float(np.linalg.norm(np.asarray(target) - shoulder)) > self.span + SPAN_MARGIN
+        return float(np.linalg.norm(np.asarray(target) - self.shoulder())) > \
+            self.span + SPAN_MARGIN
+
+    def shoulder(self) -> np.ndarray:
+        """Where the first arm joint sits in the world (beside the base on a torso)."""
+        return np.asarray(p.getLinkState(self.body, self.joints[0], computeForwardKinematics=True,
+                                         physicsClientId=self.cid)[4])
 
     def set(self, q: np.ndarray) -> None:
         """Put the arm joints at q (kinematics only: IK, collision checks, restoring)."""
@@ -168,6 +172,9 @@ class Arm:
             facing = self.facing(target)
             q2, err2 = self.ik(target, orn, facing, nullspace=nullspace, iters=iters)
             best = (q, err) if err <= err2 else (q2, err2)
+            if best[1] >= UNREACHED and orn is not None and self.ik(
+                    target, None, facing, nullspace=nullspace, iters=iters)[1] >= UNREACHED:
+                return best  # not even the tip alone gets there: no turn of the cup will
             for turned in self._cup_turns(orn):  # only when neither start reached the target
                 for start in (self.home, facing):
                     if best[1] < UNREACHED:
@@ -201,9 +208,9 @@ class Arm:
         Every arm here has a vertical base joint first; for one that has not, this is merely
         another starting posture for IK.
         """
-        base = np.asarray(self.template.base_pose.xyz)
         with self.probing():
             self.set(self.home)
+            base = self.shoulder()  # the first joint turns about its own axis, not the base's
             at_home = self.tool_point() - base
         to = np.asarray(target, float) - base
         turn = np.arctan2(to[1], to[0]) - np.arctan2(at_home[1], at_home[0])

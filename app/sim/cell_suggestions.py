@@ -110,15 +110,17 @@ def _works_from(cell: Any, q: np.ndarray, tops: list[np.ndarray]) -> str | None:
 
 
 def suggest_home(cell: Any) -> dict[str, Any]:
-    """A home with the cup straight down, on the way from the base to the product and above
+    """A home with the cup straight down, on the way from the shoulder to the product and above
     it, clear of the cell and of the arm, hiding neither product nor marker from the camera,
     and from which IK finds clear postures above every part and down to it (a straight
     descent follows IK from the posture above, unplanned): {"home", "ok",
     "tool_point_world", "detail"}. Candidates are tried in turn from a few starting postures
     (home, home facing the product, and seeded random ones); the first that passes every
     check wins; without one, the first reached and clear is returned with what it fails."""
-    arm, t, checker = cell.arm, cell.template, cell.checker
-    base = np.asarray(t.base_pose.xyz, float)
+    arm, checker = cell.arm, cell.checker
+    with arm.probing():  # the line to the product starts at the shoulder (beside a torso)
+        arm.set(arm.home)
+        base = arm.shoulder()
     centre, top = product_centre(cell)
     to = centre[:2] - base[:2]
     distance = float(np.linalg.norm(to))
@@ -167,7 +169,7 @@ def suggest_home(cell: Any) -> dict[str, Any]:
 def _home_text(clearance: float, fraction: float, distance: float, point: np.ndarray,
                hidden: dict[str, float]) -> str:
     return (f"the cup straight down {clearance:.2f} m above the product's top, {fraction:.0%} "
-            f"of the {distance:.2f} m from the base to the product: at {fmt(point)} (world); "
+            f"of the {distance:.2f} m from the shoulder to the product: at {fmt(point)} (world); "
             "clear of the cell and of the arm, IK from it finds clear postures above every "
             f"part and down to it, and it hides {hidden['product']:.0%} of the product and "
             f"{hidden['marker']:.0%} of the marker")

@@ -14,6 +14,7 @@ from app.sim.motion_clock import MotionClock
 
 IK_TOL = 0.01  # metres: worse than this is unreachable
 TILTS = (0.0, 20.0, 40.0, 60.0)  # degrees from vertical allowed at the release point
+CLEAR_STARTS = 8  # random postures IK starts from when its first goal is not clear
 
 
 def tilted_down(radial: np.ndarray, deg: float) -> tuple[float, ...]:
@@ -47,6 +48,26 @@ class IkGoals(MotionClock):
             raise MotionFailed(f"cannot reach {np.round(target, 3).tolist()} in the world frame "
                                f"(base frame {np.round(self.template.to_base(target), 3).tolist()}"
                                f"; IK error {err * 100:.1f} cm)", reason="unreachable")
+        return q
+
+    def clear_ik(self, target: np.ndarray) -> np.ndarray:
+        """A joint goal with the tool at `target` (as `_ik`), clear of the scene and of the arm:
+        when IK's first answer is not (an elbow folded into a torso beside the arm), IK again
+        from seeded random postures; the first answer when none is clear."""
+        q = self._ik(target)
+        self.checker.obstacles = self._obstacles()
+        with self.checker.checking():
+            if self.checker.first_contact(q) is None:
+                return q
+        arm = self.arm
+        for start in np.random.default_rng(0).uniform(arm.lower, arm.upper,
+                                                      (CLEAR_STARTS, len(arm.joints))):
+            self.check_halt()
+            other, err = arm.ik(target, self.tool_orn, seed=start)
+            if err <= IK_TOL:
+                with self.checker.checking():
+                    if self.checker.first_contact(other) is None:
+                        return other
         return q
 
     def release_config(self, place: np.ndarray, *seeds: np.ndarray) -> np.ndarray:

@@ -138,7 +138,7 @@ class Motion(JawMoves):
         place = self.template.to_world(action.move_to)
         above = pick + np.array([0.0, 0.0, APPROACH_HEIGHT])
         bottom = pick - np.array([0.0, 0.0, MAX_DESCENT])
-        q_above = self._ik(above)
+        q_above = self.clear_ik(above)
         self._ik(pick, seed=q_above)  # fail early, before moving, if the part is out of reach
         q_place = self.release_config(place)
         self.move_joint(q_above, "approach")
@@ -198,7 +198,7 @@ class Motion(JawMoves):
         end = self.template.to_world(action.move_to)
         end[2] = start[2]  # a push stays at one height
         above = start + np.array([0.0, 0.0, APPROACH_HEIGHT])
-        self.move_joint(self._ik(above), "approach")
+        self.move_joint(self.clear_ik(above), "approach")
         self.cartesian(start, "descend", stop_on=self.scene.fixtures)
         self.cartesian(end, "push", stop_on=[self.scene.table])
         self.cartesian(self.arm.tool_point() + np.array([0.0, 0.0, APPROACH_HEIGHT]), "lift")
