@@ -12,7 +12,8 @@ FIELD_HELP = {
     "base_pose": "Where the robot's base frame stands in the world (table-top) frame: xyz in "
                  "metres, rpy in radians about fixed axes.",
     "arm_joints": "The joints of the arm, base to tip, by their URDF names (pybullet indices "
-                  "are read too): the joints the planner moves.",
+                  "are read too): the joints the planner moves. Default: the movable joints from "
+                  "the base to the tool's mount link, less fixed_joints and coupled_joints.",
     "fixed_joints": "Joints (by name) held at a fixed value, e.g. the fingers of a gripper the "
                     "vacuum cup replaces.",
     "coupled_joints": "Passive joints moved by a linkage: joint -> {arm joint: coefficient}, "
@@ -56,11 +57,12 @@ FIELD_HELP = {
                         "the velocity limit (full speed in 0.25 s).",
     "speed_scale": "The fraction of those limits the arm moves at, in (0, 1]: a cobot's speed.",
     "primitives": "The motion primitives the action module may choose for this robot "
-                  "(pick_and_place, drag).",
+                  "(pick_and_place, drag). Default: both.",
     "reach": "How far from the base origin the tool reaches, in metres; the action module "
-             "refuses points beyond it.",
+             "refuses points beyond it. Default: how far the cup's tip gets from the base "
+             "over random postures of the URDF.",
     "card": "The morphology card the action module's prompt includes (paper Proposal 8): the "
-            "robot described in plain text.",
+            "robot described in plain text. Default: written from the joints, reach and tool.",
     "deposit": "Optional, for a robot too small for the standard cell: where parts are put, in "
                "the base frame (default: the world's (0, 0.7, 0.5)).",
     "tray_size": "The inner size of the tray at the deposit, in metres.",
