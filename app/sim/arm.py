@@ -10,6 +10,7 @@ import pybullet as p
 
 from app.sim.light_urdf import light_urdf
 from app.sim.robot import RobotTemplate
+from app.sim.robot_defaults import chain_span
 from app.sim.robot_urdf import resolve
 
 # The tool's z axis pointing straight down, x along world +x.
@@ -20,7 +21,7 @@ UNREACHED = 0.01  # m of IK residual past which the tool is turned about its axi
 # for the arm's joints, and so much for the held one that IK leaves it where it is.
 IK_DAMPING = 0.1
 HELD_DAMPING = 1e4
-SPAN_MARGIN = 0.01  # m past the sampled span still tried: the samples miss the very farthest
+SPAN_MARGIN = 0.01  # m past the span still tried: a point on the bound is not refused by rounding
 
 
 class Arm:
@@ -76,7 +77,7 @@ class Arm:
         self.set(self.home)
         self.drive(self.home)
         # The cup's tip never gets farther than `span` from the first arm joint (None: unknown).
-        self.span = ((template._derived or {}).get("span") or {}).get("value")
+        self.span = chain_span(self.body, cid, self.joints[0], self.tool_link, self.tool_offset)
 
     def beyond_span(self, target: np.ndarray) -> bool:
         """Whether `target` (world) lies out of reach whatever the posture (the first arm

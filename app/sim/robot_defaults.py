@@ -1,6 +1,7 @@
 """Defaults for what a template may leave out and only the URDF can tell: the arm joints (the
 movable joints on the chain from the base to the tool's mount link), the reach (how far the
-cup's tip gets from the base) and the robot's card (what the action module is told)."""
+cup's tip gets from the base) and the robot's card (what the action module is told); and the
+arm's span, how far its tip can be from its first joint at most."""
 
 from __future__ import annotations
 
@@ -36,11 +37,9 @@ def chain_joints(template: RobotTemplate, info: UrdfInfo, mount: int) -> list[in
 
 
 def sampled_reach(urdf_file: str, arm: list[int], fixed: dict[int, float], tool_link: int,
-                  cup_length: float) -> tuple[float, float | None]:
-    """How far the cup's tip gets over random postures within the joint limits: from the base
-    link's origin (the `reach` check's measure, rounded down to the centimetre) and from the
-    first arm joint's (its span: a point farther from the shoulder is out of reach whatever
-    the posture; None when that joint slides and so has no fixed place)."""
+                  cup_length: float) -> float:
+    """The farthest the cup's tip gets from the base link's origin over random postures
+    within the joint limits, rounded down to the centimetre (the `reach` check's measure)."""
     cid = p.connect(p.DIRECT)
     try:
         body = p.loadURDF(urdf_file, useFixedBase=True, physicsClientId=cid,
@@ -50,7 +49,7 @@ def sampled_reach(urdf_file: str, arm: list[int], fixed: dict[int, float], tool_
         infos = [p.getJointInfo(body, j, physicsClientId=cid) for j in arm]
         lower = np.array([i[8] if i[8] < i[9] else -math.pi for i in infos])
         upper = np.array([i[9] if i[8] < i[9] else math.pi for i in infos])
-        far = span = 0.0
+        far = 0.0
         for q in np.random.default_rng(REACH_SEED).uniform(lower, upper, (REACH_SAMPLES,
                                                                            len(arm))):
             for j, v in zip(arm, q, strict=True):
@@ -58,15 +57,10 @@ def sampled_reach(urdf_file: str, arm: list[int], fixed: dict[int, float], tool_
             s = p.getLinkState(body, tool_link, computeForwardKinematics=True,
                                physicsClientId=cid)
             rot = np.asarray(p.getMatrixFromQuaternion(s[5])).reshape(3, 3)
-            tip = np.asarray(s[4]) + rot[:, 2] * cup_length
-            shoulder = p.getLinkState(body, arm[0], computeForwardKinematics=True,
-                                      physicsClientId=cid)[4]
-            far = max(far, float(np.linalg.norm(tip)))
-            span = max(span, float(np.linalg.norm(tip - np.asarray(shoulder))))
+            far = max(far, float(np.linalg.norm(np.asarray(s[4]) + rot[:, 2] * cup_length)))
     finally:
         p.disconnect(physicsClientId=cid)
-    slides = infos[0][2] == p.JOINT_PRISMATIC
-    return math.floor(far * 100) / 100, None if slides else round(span, 4)
+    return math.floor(far * 100) / 100
 
 
 def written_card(template: RobotTemplate, joints: int, reach: float) -> str:
@@ -80,3 +74,25 @@ def written_card(template: RobotTemplate, joints: int, reach: float) -> str:
                 "opposite sides of it and lifting it straight up.")
     return (f"{template.name}: a {joints}-joint arm ({Path(template.urdf).name}) on a fixed "
             f"base at the origin of its base frame, {reach:g} m reach, with {tool}")
+
+
+def chain_span(body: int, cid: int, first: int, tool_link: int, cup_length: float) -> float | None:
+    """An upper bound on how far the cup's tip gets from joint `first`'s origin: the lengths
+    between the joint origins down the chain (each fixed in its link, whatever the posture),
+    the tool's, and a sliding joint's travel; None when `first` itself slides."""
+    def origin(link: int) -> np.ndarray:
+        return np.asarray(p.getLinkState(body, link, computeForwardKinematics=True,
+                                         physicsClientId=cid)[4])
+
+    total, link = cup_length, tool_link
+    while link != first:
+        info = p.getJointInfo(body, link, physicsClientId=cid)
+        if info[16] < 0:  # `first` is not up the chain
+            return None
+        total += float(np.linalg.norm(origin(link) - origin(info[16])))
+        if info[2] == p.JOINT_PRISMATIC:
+            total += max(0.0, info[9] - info[8])
+        link = info[16]
+    if p.getJointInfo(body, first, physicsClientId=cid)[2] == p.JOINT_PRISMATIC:
+        return None
+    return total

@@ -127,13 +127,9 @@ def _written_out(template: RobotTemplate, urdf_file: str, arm: list[int], fixed:
                  tool_link: int, derived: dict) -> dict[str, Any]:
     """The reach and the card of a template that gives none (app.sim.robot_defaults)."""
     out: dict[str, Any] = {}
-    sampled, span = sampled_reach(urdf_file, arm, fixed, tool_link, template.cup_length())
-    # The span spares IK every point beyond it (app.sim.workspace.reached).
-    derived["span"] = {"value": span, "from": "the farthest the cup's tip gets from the first "
-                       f"arm joint over {REACH_SAMPLES} random postures"}
     reach = template.reach
     if reach is None:
-        reach = sampled
+        reach = sampled_reach(urdf_file, arm, fixed, tool_link, template.cup_length())
         derived["reach"] = {"value": reach, "from": "the farthest the cup's tip gets from the "
                             f"base over {REACH_SAMPLES} random postures"}
         out["reach"] = reach

@@ -32,7 +32,9 @@ STAND = f"""
   <joint name="lift" type="prismatic">
     <parent link="stand"/><child link="base_link"/><origin xyz="0 0 0"/><axis xyz="0 0 1"/>
     <limit lower="0" upper="0.3" effort="500" velocity="0.1"/>
-  </joint>
+  </joint>"""
+# Written after the arm, so pybullet numbers the pedestal after the arm's links.
+PEDESTAL = f"""
   <joint name="pedestal_joint" type="fixed">
     <parent link="stand"/><child link="pedestal"/><origin xyz="0 0 -0.25"/>
   </joint>
@@ -57,7 +59,8 @@ def stand(tmp_path_factory):
     (folder / "urdf").mkdir()
     ur10 = (ROOT / "robot_templates" / "urdf" / "ur10.urdf").read_text()
     (folder / "urdf" / "ur10_stand.urdf").write_text(
-        ur10.replace("<robot name=\"ur10\">", "<robot name=\"ur10_stand\">" + STAND))
+        ur10.replace("<robot name=\"ur10\">", "<robot name=\"ur10_stand\">" + STAND)
+        .replace("</robot>", PEDESTAL + "</robot>"))
     (folder / "ur10_stand.yaml").write_text(TEMPLATE)
     return RobotLibrary(robot_dir=folder).load("ur10_stand")
 
@@ -71,7 +74,7 @@ def test_the_arm_joints_reach_and_card_come_from_the_urdf(stand):
     assert "tool0" in found["arm_joints_from"]
     # The UR10 reaches about 1.3 m; its base sits 0.13 m below the shoulder.
     assert 1.2 < resolved.reach < 1.6 and found["reach"]["value"] == resolved.reach
-    assert 1.2 < found["span"]["value"] < 1.5
+
     assert "6-joint arm" in resolved.card and f"{resolved.reach:g} m reach" in resolved.card
     assert resolved.primitives == ["pick_and_place", "drag"]
     with SimCell(SB, stand, {}) as cell:
@@ -92,7 +95,9 @@ def test_ik_leaves_a_held_joint_between_base_and_tool_where_it_is(stand):
         # The arm's joints alone put the tip there: IK did not count on the lift moving.
         assert np.linalg.norm(arm.tool_point() - target) < 0.005
         assert p.getJointState(arm.body, lift, physicsClientId=cid)[0] == pytest.approx(0.0)
-        # The span: a point 2 m off is out of reach whatever the posture, and not tried.
+        # The span: the UR10's links add up to 1.8 m from its shoulder (its tip samples
+        # reach 1.2 m or more); a point 2 m off is out of reach whatever the posture, not tried.
+        assert resolve(stand).reach - 0.2 < arm.span < 1.9
         far = np.asarray(stand.base_pose.xyz) + np.array([0.0, -2.0, 0.0])
         assert arm.beyond_span(far) and not arm.beyond_span(target)
         assert reached(arm, far, None) is None
@@ -106,5 +111,7 @@ def test_a_pedestal_no_arm_joint_moves_may_stand_in_the_table(stand):
         pedestal = next(k for k, n in names.items() if n == "pedestal")
         assert pedestal in cell.checker.table_ok  # it reaches down through the table top
         assert pedestal not in moved_links(cell.arm)
+        # Numbered after the arm's first joint: counting links by index would call it the arm.
+        assert pedestal > cell.arm.joints[0]
         check = check_home(cell)
     assert check.ok, check.detail
