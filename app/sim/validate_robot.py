@@ -13,11 +13,11 @@ from app.sim.arm import Arm
 from app.sim.cell import SimCell
 from app.sim.reach_checks import end_effector
 from app.sim.robot import RobotTemplate
+from app.sim.robot_defaults import REACH_SAMPLES, REACH_SEED
 from app.sim.robot_urdf import derived, resolve
 from app.sim.tool_suggest import TURNS_TO
 from app.sim.validate_report import Check
 
-REACH_SAMPLES = 3000  # random configurations that measure how far the tool point gets
 
 
 def check_urdf(template: RobotTemplate) -> tuple[Check, RobotTemplate | None]:
@@ -140,7 +140,7 @@ def check_reach(cell: SimCell) -> Check:
     accepts points within reach; a larger value lets it send the arm where it cannot go)."""
     arm, template = cell.arm, cell.template
     base = np.asarray(template.base_pose.xyz)
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(REACH_SEED)  # the samples the derived reach is taken from
     far = 0.0
     with arm.probing():
         for q in rng.uniform(arm.lower, arm.upper, (REACH_SAMPLES, len(arm.joints))):
