@@ -19,7 +19,6 @@ from app.sim.tool_suggest import TURNS_TO
 from app.sim.validate_report import Check
 
 
-
 def check_urdf(template: RobotTemplate) -> tuple[Check, RobotTemplate | None]:
     """The URDF loads, the arm joints are movable joints and the tool link exists, by name or
     index; and the template resolved (app.sim.robot_urdf): None when it cannot be."""
