@@ -191,6 +191,11 @@ def test_a_stop_then_a_cancel_read_as_what_they_are(server, browser):
         job_id = submit_api(c, c.get("/api/scenes/SB/cad").content, scene="SB", robot="panda")
         page.goto(f"{server.url}/#job={job_id}")
         page.wait_for_selector("#steps .step .facts td b:text('pick_and_place')")
+        # Stop while the arm moves, so that a step is under way when the stop lands (a stop
+        # between two steps pauses the job with no step caught, which is right but not this test).
+        frames = c.get(f"/api/jobs/{job_id}/frames").json()
+        if frames:
+            wait_for_motion(c, job_id, frames[-1])
         page.click("#controls button[data-action=stop]")
         page.wait_for_function("document.getElementById('job-status').textContent === 'paused'")
         page.wait_for_selector("#job-error.note:has-text('safety stop')")
