@@ -20,7 +20,7 @@ import pybullet as p
 
 from app.sim.collision import CLEARANCE
 from app.sim.products import ProductSpec
-from app.sim.reach_checks import reachable_after
+from app.sim.reach_checks import beside_product, reachable_after
 from app.sim.work_points import footprints_of, work_points
 from app.sim.workspace import fmt, locate, turned_workspace
 from app.sim.world import PRODUCT_ORIGIN, TABLE_CENTRE_XY, TABLE_SIZE
@@ -59,7 +59,7 @@ def _fits(cell: Any, footprints: list[tuple]) -> bool:
 def _clear_of_base(cell: Any, footprints: list[tuple]) -> bool:
     """Whether each footprint's bounding box keeps CLEARANCE from the bounding box of every
     link of the robot's standing part (the base and the links before the first arm joint)
-    that reaches below the product's top: boxes, not the disc a moved base is checked with
+    that spans some of the product's height: boxes, not the disc a moved base is checked with
     (app.sim.reach_checks.base_clear_of), since the product here comes to a base that stays."""
     arm = cell.arm
     boxes = [p.getAABB(arm.body, k, physicsClientId=cell.cid)
@@ -67,9 +67,9 @@ def _clear_of_base(cell: Any, footprints: list[tuple]) -> bool:
     for fp in footprints:
         xs, ys = zip(*_corners(fp), strict=True)
         for lo, hi in boxes:
-            if lo[2] <= fp[3] and (min(xs) - CLEARANCE < hi[0] and lo[0] < max(xs) + CLEARANCE
-                                   and min(ys) - CLEARANCE < hi[1]
-                                   and lo[1] < max(ys) + CLEARANCE):
+            if beside_product(lo, hi, fp[3]) and (
+                    min(xs) - CLEARANCE < hi[0] and lo[0] < max(xs) + CLEARANCE
+                    and min(ys) - CLEARANCE < hi[1] and lo[1] < max(ys) + CLEARANCE):
                 return False
     return True
 

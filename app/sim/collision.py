@@ -12,16 +12,9 @@ import pybullet as p
 
 from app.sim.arm import Arm
 from app.sim.gripper import VacuumCup
+from app.sim.link_pairs import SELF_CLEARANCE, SelfPair, link_pairs, pair_near
 
 CLEARANCE = 0.01  # metres between the robot (with cup and part) and anything else
-# Metres between two links of the arm. Smaller than CLEARANCE: links two apart pass within
-# a centimetre of each other in ordinary poses.
-SELF_CLEARANCE = 0.003
-# Links two apart (one link between them, e.g. the iiwa's links 5 and 7) may overlap this
-# much: their meshes approximate the housing around the joint between them and overlap by
-# millimetres when that joint bends far (0.34 cm at the iiwa's release over the deposit);
-# when the arm really folds onto itself they overlap by far more.
-NEIGHBOUR_OVERLAP = 0.01
 
 
 @dataclass(frozen=True)
@@ -46,51 +39,25 @@ def link_names(arm: Arm) -> dict[int, str]:
     return names
 
 
-SelfPair = tuple[int, int, float]  # link a, link b, the least distance allowed between them
 
 
 def self_collision_pairs(arm: Arm) -> tuple[list[SelfPair], list[tuple[int, int]]]:
     """The link pairs to keep apart, and the ones left out because they touch at home.
 
-    Every pair of links with collision shapes that are not adjacent: links joined by fixed
-    joints count as one rigid piece, and a piece is adjacent to its parent piece. Pairs
-    already touching at home (two fingers of a hand) would make every state invalid; they
-    are returned separately so validation can show them."""
+    Every pair of links that `link_pairs` gives. Pairs already touching at home (two fingers
+    of a hand) would make every state invalid; they are returned separately so validation can
+    show them."""
     cid, body = arm.cid, arm.body
-    parent = {j: p.getJointInfo(body, j, physicsClientId=cid)[16] for j in range(arm.num_links)}
-    fixed = {j for j in range(arm.num_links)
-             if p.getJointInfo(body, j, physicsClientId=cid)[2] == p.JOINT_FIXED}
-
-    def piece(link: int) -> int:
-        while link in fixed:
-            link = parent[link]
-        return link
-
-    def up(link: int) -> int | None:  # the piece a piece hangs from (None above the base)
-        return piece(parent[link]) if link >= 0 else None
-
-    solid = [k for k in range(-1, arm.num_links)
-             if p.getCollisionShapeData(body, k, physicsClientId=cid)]
     keep, touching = [], []
     with arm.probing():
         arm.set(arm.home)
-        for i, a in enumerate(solid):
-            for b in solid[i + 1:]:
-                pa, pb = piece(a), piece(b)
-                if pa == pb or up(pa) == pb or up(pb) == pa:
-                    continue
-                ua, ub = up(pa), up(pb)  # one piece between them, or a common parent
-                two_apart = ua == ub or (ua is not None and up(ua) == pb) or \
-                    (ub is not None and up(ub) == pa)
-                least = -NEIGHBOUR_OVERLAP if two_apart else SELF_CLEARANCE
-                near = [pt for pt in p.getClosestPoints(body, body, SELF_CLEARANCE, linkIndexA=a,
-                                                        linkIndexB=b, physicsClientId=cid)
-                        if pt[8] < least]
-                if near:
-                    touching.append((a, b))
-                else:
-                    keep.append((a, b, least))
+        for a, b, least in link_pairs(body, cid):
+            if pair_near(body, cid, a, b, least):
+                touching.append((a, b))
+            else:
+                keep.append((a, b, least))
     return keep, touching
+
 
 
 class CollisionChecker:

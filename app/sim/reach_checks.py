@@ -18,6 +18,12 @@ from app.sim.workspace import moved_base, reached
 Footprint = tuple[tuple[float, float], tuple[float, float], float, float]
 
 
+def beside_product(lo: Any, hi: Any, top: float) -> bool:
+    """Whether a link's box spans some of a product's height: from the table top (z = 0; a
+    base standing on the floor under the table's edge is below it) to the product's top."""
+    return lo[2] <= top and hi[2] >= 0.0
+
+
 def base_clear_of(cell: Any, shift: np.ndarray, turn: float,
                   footprints: list[Footprint]) -> bool:
     """Whether the robot's standing part (the base and the links before the first arm joint),
@@ -30,7 +36,7 @@ def base_clear_of(cell: Any, shift: np.ndarray, turn: float,
         centre = (np.asarray(lo[:2]) + np.asarray(hi[:2])) / 2
         radius = float(np.linalg.norm(np.asarray(hi[:2]) - np.asarray(lo[:2]))) / 2
         for (cx, cy), (hx, hy), yaw, top in footprints:
-            if lo[2] > top:
+            if not beside_product(lo, hi, top):
                 continue
             c, s = math.cos(-yaw), math.sin(-yaw)
             dx, dy = centre[0] - cx, centre[1] - cy

@@ -17,6 +17,7 @@ import os
 from typing import Any
 
 from app.errors import BadInput
+from app.sim.idle_limbs import tucked_postures
 from app.sim.robot import RobotTemplate
 from app.sim.robot_defaults import REACH_SAMPLES, chain_joints, sampled_reach, written_card
 from app.sim.robot_tools import resolved_tools
@@ -85,6 +86,8 @@ def _resolve_now(template: RobotTemplate, path: str) -> RobotTemplate:
             template, path, info, mount, arm, fixed, coupled, derived)
         if how:
             derived["tool_frame"]["from"] = how
+    fixed = _with_tucked_limbs(template, urdf_file, info, arm, fixed, coupled, tool_index,
+                               derived)
     limits = _limits(template, [info.joints[j] for j in arm], derived)
     marker = template.marker_to_base
     if marker is None:
@@ -121,6 +124,19 @@ def _with_chain(template: RobotTemplate, info: UrdfInfo, mount: int,
     derived["arm_joints_from"] = (f"the movable joints from the base to "
                                   f"{info.link_name(mount)!r}")
     return template.model_copy(update={"arm_joints": names})
+
+
+def _with_tucked_limbs(template: RobotTemplate, urdf_file: str, info: UrdfInfo, arm: list[int],
+                       fixed: dict, coupled: dict, tool_link: int, derived: dict) -> dict:
+    """The held joints and, held with them, the tucked postures of the limbs the job does not
+    use (app.sim.idle_limbs)."""
+    mount = tool_link if info.link_name(tool_link) != TOOL_LINK else info.joints[tool_link].parent
+    tucked = tucked_postures(template, urdf_file, info, arm, fixed, coupled, mount)
+    if tucked["limbs"]:
+        derived["idle_limbs"] = {"value": {info.joints[j].name: q
+                                           for j, q in tucked["joints"].items()},
+                                 "from": "; ".join(tucked["limbs"])}
+    return {**fixed, **tucked["joints"]}
 
 
 def _written_out(template: RobotTemplate, urdf_file: str, arm: list[int], fixed: dict,

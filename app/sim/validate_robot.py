@@ -244,11 +244,25 @@ def check_tool_clear(cell: SimCell) -> Check:
 
 
 def moved_links(arm: Arm) -> set[int]:
-    """The links some arm joint moves: each arm joint's link and every link under it."""
+    """The links some arm joint can lower or raise: each arm joint's link and every link under
+    it, less those that only turn about a vertical axis (a shoulder housing on its pan joint
+    keeps its height, so where it rests by the table at home it rests at every posture)."""
     cid, body = arm.cid, arm.body
     parent = {j: p.getJointInfo(body, j, physicsClientId=cid)[16] for j in range(arm.num_links)}
-    moved = set(arm.joints)
-    for j in range(arm.num_links):  # pybullet numbers a child after its parent
-        if parent[j] in moved:
-            moved.add(j)
+    moved: set[int] = set()
+    with arm.probing():
+        arm.set(arm.home)
+        for j in range(arm.num_links):  # pybullet numbers a child after its parent
+            if parent[j] in moved or (j in arm.joints and not _turns_level(body, cid, j)):
+                moved.add(j)
     return moved
+
+
+def _turns_level(body: int, cid: int, joint: int) -> bool:
+    """Whether the joint is revolute about the world's vertical axis (at the present posture)."""
+    info = p.getJointInfo(body, joint, physicsClientId=cid)
+    if info[2] != p.JOINT_REVOLUTE:
+        return False
+    rot = np.asarray(p.getMatrixFromQuaternion(
+        p.getLinkState(body, joint, physicsClientId=cid)[5])).reshape(3, 3)
+    return abs(float((rot @ np.asarray(info[13]))[2])) > 0.999
