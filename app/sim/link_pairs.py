@@ -4,6 +4,9 @@ out of the way (app.sim.idle_limbs)."""
 
 from __future__ import annotations
 
+import math
+
+import numpy as np
 import pybullet as p
 
 # Metres between two links of the arm. Smaller than the checker's CLEARANCE: links two apart pass
@@ -21,7 +24,8 @@ SelfPair = tuple[int, int, float]  # link a, link b, the least distance allowed 
 def link_pairs(body: int, cid: int) -> list[SelfPair]:
     """Every pair of links with collision shapes that are not adjacent, with the least
     distance allowed between them: links joined by fixed joints count as one rigid piece, and
-    a piece is adjacent to its parent piece; two pieces one piece apart may just overlap."""
+    a piece is adjacent to its parent piece; two pieces one piece apart may just overlap, and
+    overlap as deep as their meshes nest at the median posture of the joints between them."""
     count = p.getNumJoints(body, physicsClientId=cid)
     parent = {j: p.getJointInfo(body, j, physicsClientId=cid)[16] for j in range(count)}
     fixed = {j for j in range(count)
@@ -44,10 +48,40 @@ def link_pairs(body: int, cid: int) -> list[SelfPair]:
             if pa == pb or up(pa) == pb or up(pb) == pa:
                 continue
             ua, ub = up(pa), up(pb)  # one piece between them, or a common parent
-            two_apart = ua == ub or (ua is not None and up(ua) == pb) or \
-                (ub is not None and up(ub) == pa)
-            out.append((a, b, -NEIGHBOUR_OVERLAP if two_apart else SELF_CLEARANCE))
+            between = [pa, pb] if ua == ub else [ua, pa] if ua is not None and up(ua) == pb \
+                else [ub, pb] if ub is not None and up(ub) == pa else None
+            if between is None:
+                out.append((a, b, SELF_CLEARANCE))
+            else:
+                out.append((a, b, -NEIGHBOUR_OVERLAP - _nested(body, cid, a, b, between)))
     return out
+
+
+NESTED_SAMPLES = 16  # postures of the two joints between two links one piece apart
+NESTED_SEED = 0
+
+
+def _nested(body: int, cid: int, a: int, b: int, joints: list[int]) -> float:
+    """How deep two links one piece apart overlap at the median posture of the two joints
+    between them, others held (0 when they mostly keep apart): some URDFs nest one housing in
+    the next (the PR2's shoulder), and that overlap is the mesh's, not a collision."""
+    joints = [j for j in joints if j >= 0]
+    if not joints:
+        return 0.0
+    saved = [p.getJointState(body, j, physicsClientId=cid)[0] for j in joints]
+    limits = [p.getJointInfo(body, j, physicsClientId=cid)[8:10] for j in joints]
+    lows = np.array([lo if lo < hi else -math.pi for lo, hi in limits])
+    highs = np.array([hi if lo < hi else math.pi for lo, hi in limits])
+    depths = []
+    for q in np.random.default_rng(NESTED_SEED).uniform(lows, highs, (NESTED_SAMPLES,
+                                                                      len(joints))):
+        for j, v in zip(joints, q, strict=True):
+            p.resetJointState(body, j, float(v), physicsClientId=cid)
+        gap = pair_gap(body, cid, a, b, 0.0)
+        depths.append(0.0 if gap is None else max(0.0, -gap))
+    for j, v in zip(joints, saved, strict=True):
+        p.resetJointState(body, j, v, physicsClientId=cid)
+    return float(np.median(depths))
 
 
 def pair_near(body: int, cid: int, a: int, b: int, least: float) -> bool:
