@@ -32,6 +32,12 @@ FIELD_HELP = {
              "lower limit closed, upper open; stroke, finger_length, finger_width, "
              "finger_thickness in metres, grip_force in N per finger, pad_friction). One "
              "tool: there is no tool changer.",
+    "srdf": "Optional, with a package: the path of its SRDF in the archive (as urdf names the "
+            "URDF). Its disable_collisions pairs become allowed_contacts when the package is "
+            "read; the stored template keeps the pairs, not the path.",
+    "allowed_contacts": "Optional, link pairs by URDF name ([[link_a, link_b], ...]) that the "
+                        "self-collision check skips: pairs the robot's makers found never to "
+                        "collide, whose convex hulls overlap in pybullet.",
     "max_effort": "The effort limit of each arm joint (N m, or N); default: the URDF's "
                   "<limit effort>.",
     "envelope": "The placements the robot is offered: x, y, z (m) and yaw (rad) ranges. The "

@@ -13,6 +13,7 @@ from fastapi import UploadFile
 from app.errors import BadInput, TooLarge
 from app.sim.robot import FILENAME_ATTR, RobotTemplate, parse_template
 from app.sim.robot_package import read_package
+from app.sim.srdf import disabled_pairs
 
 
 @dataclass
@@ -23,6 +24,7 @@ class Upload:
     urdf: bytes | None
     files: dict[str, bytes]
     stored_as: str
+    contacts: list[tuple[str, str]] | None = None  # the SRDF's disabled pairs, when it has one
 
 
 def parse_upload(text: bytes) -> RobotTemplate:
@@ -35,9 +37,22 @@ def parse_upload(text: bytes) -> RobotTemplate:
 
 def from_package(template: RobotTemplate, archive: bytes, filename: str,
                   max_bytes: int) -> Upload:
-    """The URDF the template names in the archive, rewritten, and exactly the files it uses."""
-    found = read_package(archive, template.urdf, max_bytes=max_bytes, archive_name=filename)
-    return Upload(found.urdf, found.files, template.urdf)
+    """The URDF the template names in the archive, rewritten, exactly the files it uses, and
+    the disabled pairs of the SRDF it names."""
+    found = read_package(archive, template.urdf, max_bytes=max_bytes, archive_name=filename,
+                         srdf=template.srdf)
+    contacts = disabled_pairs(found.srdf) if found.srdf is not None else None
+    return Upload(found.urdf, found.files, template.urdf, contacts)
+
+
+def with_contacts(template: RobotTemplate, upload: Upload) -> RobotTemplate:
+    """The template as stored: the SRDF's pairs added to its allowed_contacts, `srdf` read."""
+    if template.srdf is None:
+        return template
+    if upload.contacts is None:
+        raise BadInput("srdf names a file of an uploaded package: upload the package with it")
+    pairs = list(dict.fromkeys([*template.allowed_contacts, *upload.contacts]))
+    return template.model_copy(update={"srdf": None, "allowed_contacts": pairs})
 
 
 MESH_NAME = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]*(/[A-Za-z0-9_][A-Za-z0-9_.-]*){0,3}$")

@@ -40,6 +40,7 @@ from app.api.robot_uploads import (
     read_limited,
     read_meshes,
     stage,
+    with_contacts,
 )
 from app.api.schemas import error_responses
 from app.errors import ActFlexError, BadInput, Busy, Conflict, Forbidden, NotFound
@@ -160,6 +161,7 @@ async def upload_robot(settings: SettingsDep, db: DbDep, robots: RobotsDep, resp
         files = await read_meshes(meshes or [], settings.max_urdf_bytes, urdf_bytes)
         stored_as = f"{parsed.name}.urdf" if urdf_bytes is not None else parsed.urdf
         upload = Upload(urdf_bytes, files, stored_as)
+    parsed = with_contacts(parsed, upload)
     taken = await run_in_threadpool(_check_upload, robots, parsed, upload, dry_run)
     placements = _quick_placements(parsed) if settings.robot_dry_run == "quick" else None
     report = await _upload_report(parsed, upload, placements, settings.robot_dry_run_timeout_s)

@@ -51,7 +51,7 @@ def self_collision_pairs(arm: Arm) -> tuple[list[SelfPair], list[tuple[int, int]
     keep, touching = [], []
     with arm.probing():
         arm.set(arm.home)
-        for a, b, least in link_pairs(body, cid):
+        for a, b, least in link_pairs(body, cid, arm.template.allowed_contacts):
             if pair_near(body, cid, a, b, least):
                 touching.append((a, b))
             else:

@@ -77,7 +77,7 @@ def tucked_postures(template: RobotTemplate, urdf_file: str, info: UrdfInfo, arm
             name = info.joints[limb[0]].name
             if reach <= standing + STANDING_MARGIN:
                 continue
-            found = _tuck(world, info, limb, links, swept)
+            found = _tuck(world, info, limb, links, swept, template.allowed_contacts)
             if found is None:
                 words.append(f"the limb from {name!r} reaches {reach:.2f} m from the base's "
                              f"axis, past the standing part's {standing:.2f} m, and no posture "
@@ -119,7 +119,7 @@ class _Posed:
 
 
 def _tuck(world: _Posed, info: UrdfInfo, limb: list[int], links: list[int],
-          swept: set[int]) -> tuple[dict[int, float], float] | None:
+          swept: set[int], allowed: list[tuple[str, str]]) -> tuple[dict[int, float], float] | None:
     """The most compact clear posture of the limb: (joint -> q, its radius), or None. Clear:
     each limb link keeps TUCK_GAP more than the self-collision check asks from the rest of
     the robot, or, where it is nearer at zero (an upper arm beside its torso), comes no nearer
@@ -132,7 +132,7 @@ def _tuck(world: _Posed, info: UrdfInfo, limb: list[int], links: list[int],
                       else math.pi for j in limb])
     inside = set(links)
     pairs = []
-    for a, b, least in link_pairs(body, cid):
+    for a, b, least in link_pairs(body, cid, allowed):
         if len(inside & {a, b}) == 1 and not swept & {a, b}:
             at_zero = pair_gap(body, cid, a, b, least + TUCK_GAP)
             pairs.append((a, b, least + TUCK_GAP if at_zero is None else at_zero - 0.002))

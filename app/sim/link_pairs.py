@@ -5,6 +5,7 @@ out of the way (app.sim.idle_limbs)."""
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 
 import numpy as np
 import pybullet as p
@@ -21,12 +22,19 @@ NEIGHBOUR_OVERLAP = 0.01
 SelfPair = tuple[int, int, float]  # link a, link b, the least distance allowed between them
 
 
-def link_pairs(body: int, cid: int) -> list[SelfPair]:
+def link_pairs(body: int, cid: int,
+               allowed: Collection[tuple[str, str]] = ()) -> list[SelfPair]:
     """Every pair of links with collision shapes that are not adjacent, with the least
     distance allowed between them: links joined by fixed joints count as one rigid piece, and
     a piece is adjacent to its parent piece; two pieces one piece apart may just overlap, and
-    overlap as deep as their meshes nest at the median posture of the joints between them."""
+    overlap as deep as their meshes nest at the median posture of the joints between them.
+    Pairs the template allows to touch (`allowed`, link names, from the package's SRDF) are
+    left out."""
     count = p.getNumJoints(body, physicsClientId=cid)
+    names = {-1: p.getBodyInfo(body, physicsClientId=cid)[0].decode()}
+    names.update({j: p.getJointInfo(body, j, physicsClientId=cid)[12].decode()
+                  for j in range(count)})
+    skip = {frozenset(pair) for pair in allowed}
     parent = {j: p.getJointInfo(body, j, physicsClientId=cid)[16] for j in range(count)}
     fixed = {j for j in range(count)
              if p.getJointInfo(body, j, physicsClientId=cid)[2] == p.JOINT_FIXED}
@@ -45,7 +53,8 @@ def link_pairs(body: int, cid: int) -> list[SelfPair]:
     for i, a in enumerate(solid):
         for b in solid[i + 1:]:
             pa, pb = piece(a), piece(b)
-            if pa == pb or up(pa) == pb or up(pb) == pa:
+            if pa == pb or up(pa) == pb or up(pb) == pa or \
+                    frozenset((names[a], names[b])) in skip:
                 continue
             ua, ub = up(pa), up(pb)  # one piece between them, or a common parent
             between = [pa, pb] if ua == ub else [ua, pa] if ua is not None and up(ua) == pb \

@@ -186,6 +186,10 @@ class RobotTemplate(BaseModel):
     tool: ToolFrame | None = None  # the cup's frame on a mount link, and links dropped
     # The end effector (app.sim.robot_tools): None is the cup alone, as before tools existed.
     tools: Tools | None = None
+    # The package's SRDF (a path in the uploaded archive, read at upload): its
+    # disable_collisions pairs become allowed_contacts (app.sim.srdf).
+    srdf: str | None = None
+    allowed_contacts: list[tuple[str, str]] = Field(default_factory=list)  # link names
     marker_to_base: tuple[float, float, float] | None = None  # default: from base_pose
     home: list[float] | None = None  # default: the suggested home
     max_velocity: list[float] | None = None  # rad/s per arm joint; default: the URDF's

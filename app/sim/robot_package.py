@@ -64,12 +64,14 @@ class Description:
     urdf: bytes
     files: dict[str, bytes]  # path relative to the URDF -> content
     references: dict[str, str]  # each reference as the URDF wrote it -> its stored path
+    srdf: bytes | None = None  # the SRDF the template names, as it is in the archive
 
 
 def read_package(archive: bytes, description: str, *, max_bytes: int,
-                 archive_name: str = "") -> Description:
-    """The robot `description` (a path from the archive root) of the package `archive`; BadInput
-    or TooLarge say what is wrong, naming files as the archive does."""
+                 archive_name: str = "", srdf: str | None = None) -> Description:
+    """The robot `description` (a path from the archive root) of the package `archive`, and the
+    `srdf` file when named; BadInput or TooLarge say what is wrong, naming files as the
+    archive does."""
     with tempfile.TemporaryDirectory(prefix="actflex-package-") as scratch:
         root = Path(scratch).resolve() / "package"  # resolved: messages drop this prefix
         root.mkdir()
@@ -82,7 +84,8 @@ def read_package(archive: bytes, description: str, *, max_bytes: int,
         urdf, stored, references = rewrite_references(urdf, root, base, packages,
                                                       expanded=expanded)
         files = {name: (root / path).read_bytes() for name, path in stored.items()}
-    return Description(urdf, files, references)
+        semantic = _description_file(root, srdf, "srdf").read_bytes() if srdf else None
+    return Description(urdf, files, references, semantic)
 
 
 def archive_stem(filename: str) -> str:
@@ -199,18 +202,21 @@ def _copy(src: IO[bytes], dst: IO[bytes], total: int, max_bytes: int) -> int:
 
 # ---- the description and its packages ----------------------------------------------------
 
-def _description_file(root: Path, description: str) -> Path:
-    """The file the template's `urdf` names in the archive; BadInput lists the candidates."""
+def _description_file(root: Path, description: str, field: str = "urdf") -> Path:
+    """The file the template's `urdf` (or `srdf`) names in the archive; BadInput lists the
+    candidates."""
     rel = PurePosixPath(description.strip())
     if rel.parts and not rel.is_absolute() and ".." not in rel.parts:
         path = root.joinpath(*rel.parts)
         if path.is_file():
             return path
+    ends = (".urdf", ".xacro") if field == "urdf" else (".srdf",)
     found = sorted(p.relative_to(root).as_posix() for p in root.rglob("*")
-                   if p.is_file() and p.name.endswith((".urdf", ".xacro")))
+                   if p.is_file() and p.name.endswith(ends))
     listed = ", ".join(found[:12]) + (", ..." if len(found) > 12 else "") or "none"
-    raise BadInput(f"urdf {description!r} is not a file of the package; name the description "
-                   f"by its path from the archive root. Its URDF and xacro files: {listed}")
+    what = "URDF and xacro" if field == "urdf" else "SRDF"
+    raise BadInput(f"{field} {description!r} is not a file of the package; name it by its "
+                   f"path from the archive root. Its {what} files: {listed}")
 
 
 def package_folders(root: Path, archive_stem: str = "") -> dict[str, str]:
