@@ -3,8 +3,8 @@ its URDF's zero posture, often stretches out over the product (the PR2's left ar
 0.8 m forward). A limb is a subtree of movable joints that are neither arm, held (fixed) nor
 coupled joints and not below the tool's mount; a limb that reaches farther from the base's
 vertical axis than the robot's standing part is tucked: held, like a fixed joint, at the
-most compact of a seeded set of random postures in which it touches no other link of the
-robot and stays above the table top."""
+most compact (about its own first joint) of a seeded set of random postures in which it keeps
+clear of the rest of the robot and above the table top, folded in further by small steps."""
 
 from __future__ import annotations
 
@@ -87,7 +87,8 @@ def tucked_postures(template: RobotTemplate, urdf_file: str, info: UrdfInfo, arm
             joints.update(q)
             words.append(f"the limb from {name!r} ({len(limb)} joints) reached {reach:.2f} m "
                          f"from the base's axis at zero, past the standing part's "
-                         f"{standing:.2f} m; held tucked within {tucked:.2f} m")
+                         f"{standing:.2f} m; held tucked, {world.radius(links):.2f} m from the "
+                         f"base's axis, within {tucked:.2f} m of its first joint")
     finally:
         p.disconnect(physicsClientId=cid)
     return {"joints": joints, "limbs": words}
@@ -117,10 +118,20 @@ class _Posed:
                     far = max(far, math.hypot(x - self.base[0], y - self.base[1]))
         return far
 
+    def spread(self, links: list[int], centre: np.ndarray) -> float:
+        """The farthest corner of the links' boxes from `centre` (world)."""
+        far = 0.0
+        for lo, hi in self.boxes(links):
+            corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
+                                for z in (lo[2], hi[2])])
+            far = max(far, float(np.max(np.linalg.norm(corners - centre, axis=1))))
+        return far
+
 
 def _tuck(world: _Posed, info: UrdfInfo, limb: list[int], links: list[int],
           swept: set[int], allowed: list[tuple[str, str]]) -> tuple[dict[int, float], float] | None:
-    """The most compact clear posture of the limb: (joint -> q, its radius), or None. Clear:
+    """The most compact clear posture of the limb: (joint -> q, how far its links reach from
+    its first joint), or None. Clear:
     each limb link keeps TUCK_GAP more than the self-collision check asks from the rest of
     the robot, or, where it is nearer at zero (an upper arm beside its torso), comes no nearer
     than there. The links the arm moves (`swept`) are left to the collision checker, which
@@ -140,19 +151,22 @@ def _tuck(world: _Posed, info: UrdfInfo, limb: list[int], links: list[int],
     # housing that hangs down beside the torso whatever the limb does).
     floor = {k: min(CLEAR, lo[2]) for k in links for lo, _ in world.boxes([k])}
     rng = np.random.default_rng(TUCK_SEED)
+    # Folded about its own first joint, the limb stays on its side of the robot (folded about
+    # the base's axis, a second arm crosses in front of the torso into the first arm's way).
+    root = np.asarray(p.getLinkState(body, limb[0], physicsClientId=cid)[4])
 
     def fits(q: np.ndarray) -> float | None:  # the radius of a clear posture, or None
         _set(body, cid, limb, q)
         if not all(lo[2] >= floor[k] - 0.001 for k in floor for lo, _ in world.boxes([k])):
             return None
-        radius = world.radius(links)
+        radius = world.spread(links, root)
         return None if _touches(world, pairs) else radius
 
     scored = []
     for q in rng.uniform(lower, upper, (TUCK_SAMPLES, len(limb))):
         _set(body, cid, limb, q)
         if all(lo[2] >= floor[k] - 0.001 for k in floor for lo, _ in world.boxes([k])):
-            scored.append((world.radius(links), q))
+            scored.append((world.spread(links, root), q))
     best = next(((r, q) for r, q in sorted(scored, key=lambda s: s[0])
                  if fits(q) is not None), None)
     if best is None:

@@ -99,9 +99,9 @@ def test_a_stretched_out_limb_is_held_tucked_and_a_small_one_left(spare):
     # The spare arm's three joints are held where the tuck put them; the sensor is not held.
     assert set(found["value"]) == {"spare_pan", "spare_lift", "spare_wrist"}
     assert held == found["value"]
-    assert "reached 1.00 m" in found["from"] and "held tucked within" in found["from"]
-    tucked = float(found["from"].rsplit("within ", 1)[1].split(" m")[0])
-    assert tucked < 0.5
+    assert "reached 1.00 m" in found["from"] and "held tucked, " in found["from"]
+    tucked = float(found["from"].split("held tucked, ", 1)[1].split(" m")[0])
+    assert tucked < 0.6
     with SimCell(SB, spare, {}) as cell:
         # The arm holds the tuck: the spare arm's links stand within that radius of the base.
         body, cid = cell.arm.body, cell.cid
