@@ -329,9 +329,15 @@ def _suggestions(template: RobotTemplate, wants_origin: bool,
     reference = _with_derived(template, "deposit", None) if wants_deposit else template
     if wants_origin:
         reference = _with_derived(reference, "product_origin", None)
-        with SimCell(products[0], reference, placement, suggest=False) as cell:
-            found["origin"] = suggest_product_origin(cell, tool_down_workspace(cell),
-                                                     tuple(products), env.corners())
+        found["origin"] = _origin_from(reference, products, placement, env)
+        if found["origin"] is None and home_is_provisional(template):
+            # IK may not start well from the provisional home (the middle of the joint
+            # ranges: the PR2's arm folded up): a home for the standard cell, then again.
+            with SimCell(products[0], reference, placement, suggest=False) as cell:
+                first = suggest_home(cell)
+            if first["ok"]:
+                found["origin"] = _origin_from(with_home(reference, first["home"]), products,
+                                               placement, env)
         reference = _with_derived(reference, "product_origin", found["origin"] and
                                   found["origin"]["product_origin"])
     if home_is_provisional(template):
@@ -343,6 +349,14 @@ def _suggestions(template: RobotTemplate, wants_origin: bool,
             found["deposit"] = suggest_deposit(cell, tool_down_workspace(cell),
                                                largest_part(products))
     return found
+
+
+def _origin_from(reference: RobotTemplate, products: list[ProductSpec],
+                 placement: dict[str, float], env: Any) -> dict[str, Any] | None:
+    """The product origin a reference cell of `reference` suggests (app.sim.cell_origin)."""
+    with SimCell(products[0], reference, placement, suggest=False) as cell:
+        return suggest_product_origin(cell, tool_down_workspace(cell), tuple(products),
+                                      env.corners())
 
 
 def _with_derived(template: RobotTemplate, field: str, value: list[float] | None,

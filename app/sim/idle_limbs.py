@@ -3,8 +3,8 @@ its URDF's zero posture, often stretches out over the product (the PR2's left ar
 0.8 m forward). A limb is a subtree of movable joints that are neither arm, held (fixed) nor
 coupled joints and not below the tool's mount; a limb that reaches farther from the base's
 vertical axis than the robot's standing part is tucked: held, like a fixed joint, at the
-most compact (about its own first joint) of a seeded set of random postures in which it keeps
-clear of the rest of the robot and above the table top, folded in further by small steps."""
+posture, of a seeded set of random ones and small steps from the best, that keeps clear of the
+rest of the robot and above the table top and reaches least far toward the product."""
 
 from __future__ import annotations
 
@@ -17,11 +17,13 @@ import pybullet as p
 from app.sim.link_pairs import SelfPair, link_pairs, pair_gap
 from app.sim.robot import RobotTemplate
 from app.sim.urdf_model import UrdfInfo
+from app.sim.world import PRODUCT_ORIGIN
 
 TUCK_SAMPLES = 600  # random postures of a limb tried
 TUCK_SEED = 0
 REFINE_STEPS = 300  # random steps from the best sample, each kept when it folds the limb in
 REFINE_STEP = 0.15  # rad (or m): each step's spread per joint
+SPREAD_WEIGHT = 0.25  # of the limb's spread about its first joint, added to how far ahead
 STANDING_MARGIN = 0.05  # m a limb may reach past the standing part before it is tucked
 CLEAR = 0.01  # m a tucked limb keeps above the table top
 TUCK_GAP = 0.01  # m a tucked limb keeps from other links beyond what the checker asks
@@ -69,6 +71,7 @@ def tucked_postures(template: RobotTemplate, urdf_file: str, info: UrdfInfo, arm
         world = _Posed(body, cid, np.asarray(pose.xyz, float))
         moved = {k for j in info.joints if j.movable for k in [j.index, *info.below(j.index)]}
         swept = {k for j in arm for k in [j, *info.below(j)]}
+        toward = _toward_product(template)
         standing = world.radius([k for k in range(-1, len(info.joints)) if k not in moved])
         joints, words = {}, []
         for limb in limbs:
@@ -77,21 +80,29 @@ def tucked_postures(template: RobotTemplate, urdf_file: str, info: UrdfInfo, arm
             name = info.joints[limb[0]].name
             if reach <= standing + STANDING_MARGIN:
                 continue
-            found = _tuck(world, info, limb, links, swept, template.allowed_contacts)
+            found = _tuck(world, info, limb, links, swept, template.allowed_contacts, toward)
             if found is None:
                 words.append(f"the limb from {name!r} reaches {reach:.2f} m from the base's "
                              f"axis, past the standing part's {standing:.2f} m, and no posture "
                              f"of {TUCK_SAMPLES} tried tucks it clear; it stays at zero")
                 continue
-            q, tucked = found
-            joints.update(q)
+            joints.update(found[0])
             words.append(f"the limb from {name!r} ({len(limb)} joints) reached {reach:.2f} m "
                          f"from the base's axis at zero, past the standing part's "
                          f"{standing:.2f} m; held tucked, {world.radius(links):.2f} m from the "
-                         f"base's axis, within {tucked:.2f} m of its first joint")
+                         f"base's axis, {world.ahead(links, toward):.2f} m toward the product")
     finally:
         p.disconnect(physicsClientId=cid)
     return {"joints": joints, "limbs": words}
+
+
+def _toward_product(template: RobotTemplate) -> np.ndarray:
+    """The horizontal unit vector from the base to the product origin (the template's own, or
+    the standard cell's; a suggested one lies in the same direction)."""
+    origin = template.product_origin if isinstance(template.product_origin, tuple) \
+        else PRODUCT_ORIGIN
+    d = np.asarray(origin[:2], float) - np.asarray(template.base_pose.xyz[:2], float)
+    return d / max(float(np.linalg.norm(d)), 1e-9)
 
 
 class _Posed:
@@ -118,6 +129,15 @@ class _Posed:
                     far = max(far, math.hypot(x - self.base[0], y - self.base[1]))
         return far
 
+    def ahead(self, links: list[int], toward: np.ndarray) -> float:
+        """How far the links' boxes reach from the base along the horizontal `toward`."""
+        far = -math.inf
+        for lo, hi in self.boxes(links):
+            for x in (lo[0], hi[0]):
+                for y in (lo[1], hi[1]):
+                    far = max(far, (x - self.base[0]) * toward[0] + (y - self.base[1]) * toward[1])
+        return far
+
     def spread(self, links: list[int], centre: np.ndarray) -> float:
         """The farthest corner of the links' boxes from `centre` (world)."""
         far = 0.0
@@ -129,9 +149,12 @@ class _Posed:
 
 
 def _tuck(world: _Posed, info: UrdfInfo, limb: list[int], links: list[int],
-          swept: set[int], allowed: list[tuple[str, str]]) -> tuple[dict[int, float], float] | None:
-    """The most compact clear posture of the limb: (joint -> q, how far its links reach from
-    its first joint), or None. Clear:
+          swept: set[int], allowed: list[tuple[str, str]],
+          toward: np.ndarray) -> tuple[dict[int, float], float] | None:
+    """The clear posture of the limb that reaches least far toward the product (`toward`, a
+    horizontal unit vector from the base), a quarter of how far it spreads from its own first
+    joint added (so that it folds up rather than just turns away): (joint -> q, that cost), or
+    None. Clear:
     each limb link keeps TUCK_GAP more than the self-collision check asks from the rest of
     the robot, or, where it is nearer at zero (an upper arm beside its torso), comes no nearer
     than there. The links the arm moves (`swept`) are left to the collision checker, which
@@ -151,22 +174,24 @@ def _tuck(world: _Posed, info: UrdfInfo, limb: list[int], links: list[int],
     # housing that hangs down beside the torso whatever the limb does).
     floor = {k: min(CLEAR, lo[2]) for k in links for lo, _ in world.boxes([k])}
     rng = np.random.default_rng(TUCK_SEED)
-    # Folded about its own first joint, the limb stays on its side of the robot (folded about
-    # the base's axis, a second arm crosses in front of the torso into the first arm's way).
+    # Kept back from the product, a second arm stays out of the first arm's way; the most
+    # compact posture about the base's axis crosses in front of the torso into it.
     root = np.asarray(p.getLinkState(body, limb[0], physicsClientId=cid)[4])
 
-    def fits(q: np.ndarray) -> float | None:  # the radius of a clear posture, or None
+    def cost() -> float:
+        return world.ahead(links, toward) + SPREAD_WEIGHT * world.spread(links, root)
+
+    def fits(q: np.ndarray) -> float | None:  # the cost of a clear posture, or None
         _set(body, cid, limb, q)
         if not all(lo[2] >= floor[k] - 0.001 for k in floor for lo, _ in world.boxes([k])):
             return None
-        radius = world.spread(links, root)
-        return None if _touches(world, pairs) else radius
+        return None if _touches(world, pairs) else cost()
 
     scored = []
     for q in rng.uniform(lower, upper, (TUCK_SAMPLES, len(limb))):
         _set(body, cid, limb, q)
         if all(lo[2] >= floor[k] - 0.001 for k in floor for lo, _ in world.boxes([k])):
-            scored.append((world.spread(links, root), q))
+            scored.append((cost(), q))
     best = next(((r, q) for r, q in sorted(scored, key=lambda s: s[0])
                  if fits(q) is not None), None)
     if best is None:

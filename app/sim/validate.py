@@ -69,7 +69,10 @@ def dry_run(template: RobotTemplate, products: tuple[ProductSpec, ...] | None = 
         if found is None:
             break
         change, advice = found
-        template = with_change(template, change)
+        changed = with_change(template, change)
+        if changed == template:  # advice already taken that did not fix it: not again
+            break
+        template = changed
         rounds.append({"change": change, "advice": advice})
         fields.update(change)
         placements = None if "envelope" in change else placements

@@ -366,3 +366,20 @@ def test_dropping_the_link_the_last_arm_joint_turns_keeps_that_joint(library):
     last = tooled.joints[resolved.arm_joints[-1]]
     assert last.name == "wrist_3_joint" and last.movable
     assert "wrist_3_link" in derived(resolved)["dropped_links"]
+
+
+def test_the_dry_run_does_not_take_the_same_advice_twice(monkeypatch):
+    """Advice the template already follows and still fails with is not applied again: one
+    round, then the report as it stands (a loop of the same change taught nothing)."""
+    import app.sim.validate as validate
+
+    runs = []
+    failing = {"ok": False, "derived": {}, "checks": [{
+        "name": "workspace", "ok": False, "detail": "still out", "suggestion": "own cell",
+        "data": {"change": {"product_origin": "suggested"}}}]}
+    monkeypatch.setattr(validate, "one_dry_run", lambda t, *a: runs.append(t) or failing)
+    ur10 = load_template("ur10").model_copy(update={"adjust": ["product_origin"]})
+    report = validate.dry_run(ur10)
+    assert len(runs) == 2 and runs[1].product_origin == "suggested"
+    assert [r["change"] for r in report["derived"]["adjusted"]["rounds"]] == [
+        {"product_origin": "suggested"}]
