@@ -187,11 +187,12 @@ def on_table(world: Any, margin: float) -> bool:
 
 
 def suggest_deposit(cell: Any, workspace: dict[str, Any],
-                    largest: tuple[float, float, float]) -> dict[str, Any] | None:
+                    largest: tuple[float, float, float],
+                    refused: list[str] | None = None) -> dict[str, Any] | None:
     """A deposit (base frame) the cup reaches straight down holding the largest part clear of
     the arm and the table, behind or beside the base, far enough from the product that a part
     there counts as removed, and with its tray clear of the base: {"deposit", "world",
-    "detail"}, or None."""
+    "detail"}, or None. What ruled out each point the cup reached goes to `refused`."""
     arm, t, checker = cell.arm, cell.template, cell.checker
     base = np.asarray(t.base_pose.xyz, float)
     centre, _ = product_centre(cell)
@@ -233,7 +234,10 @@ def suggest_deposit(cell: Any, workspace: dict[str, Any],
                         continue
                     with checker.checking():
                         contact = checker.first_contact(q)
-                    if contact is not None or held_clear(cell, q, largest) is not None:
+                    held = held_clear(cell, q, largest) if contact is None else None
+                    if contact is not None or held is not None:
+                        if refused is not None:
+                            refused.append(held or f"the arm: {contact}")
                         continue
                     deposit = [round(float(v), 3) for v in point_base]
                     return {"deposit": deposit, "world": [round(float(v), 3) for v in world],

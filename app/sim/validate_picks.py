@@ -40,10 +40,13 @@ def check_deposit(cell: SimCell, workspace: dict[str, Any] | None = None,
     distance = float(np.linalg.norm(deposit - np.asarray(cell.template.base_pose.xyz)))
     data = {"deposit_world": where, "distance_m": round(distance, 3)}
     largest = largest_part(products or (cell.product,))
-    better = suggest_deposit(cell, workspace, largest) if workspace is not None else None
+    refused: list[str] = []
+    better = suggest_deposit(cell, workspace, largest, refused) if workspace is not None \
+        else None
     if better is not None:
         data["deposit_suggested"] = better
-    hint = f"set deposit: {better['deposit']} ({better['detail']})" if better else None
+    hint = f"set deposit: {better['deposit']} ({better['detail']})" if better else \
+        _held_hint(refused, largest)
     try:
         q = cell.motion.release_config(deposit)
     except MotionFailed as exc:
@@ -68,6 +71,18 @@ def check_deposit(cell: SimCell, workspace: dict[str, Any] | None = None,
                      "farther from the base (base frame)", data)
     return Check("deposit_reachable", True, f"the deposit {where} (world frame) is reached "
                  "straight down, the largest part held clear of the arm", data=data)
+
+
+def _held_hint(refused: list[str], largest: tuple[float, float, float]) -> str | None:
+    """When the held part ruled out most deposits the cup reaches, that cause, named."""
+    held = [r for r in refused if r.startswith("the held part")]
+    if not held or len(held) * 2 < len(refused):
+        return None
+    worst = max(set(held), key=held.count)
+    return (f"no deposit was found: at {len(held)} of the {len(refused)} points the cup "
+            f"reached straight down, {worst} (a {largest[0]:.2f} x {largest[1]:.2f} m part, the "
+            "largest offered): a longer cup (tool.length) or a mount farther out along the "
+            "tool axis holds it clear (not checked: the tool frame changes the URDF)")
 
 
 def check_workspace(cell: SimCell, workspace: dict[str, Any],
