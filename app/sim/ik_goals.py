@@ -4,6 +4,7 @@ configuration at the deposit (straight down if it can be, else tilted), clear of
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import numpy as np
 import pybullet as p
@@ -14,7 +15,7 @@ from app.sim.motion_clock import MotionClock
 
 IK_TOL = 0.01  # metres: worse than this is unreachable
 TILTS = (0.0, 20.0, 40.0, 60.0)  # degrees from vertical allowed at the release point
-CLEAR_STARTS = 8  # random postures IK starts from when its first goal is not clear
+CLEAR_STARTS = 8  # random postures IK starts from when its first goal is not clear or not reached
 
 
 def tilted_down(radial: np.ndarray, deg: float) -> tuple[float, ...]:
@@ -44,6 +45,16 @@ class IkGoals(MotionClock):
         self.check_halt()
         self.phase("ik")
         q, err = self.arm.ik(target, self.tool_orn, seed=seed, nullspace=nullspace)
+        if err > IK_TOL and seed is None and not self.arm.beyond_span(target):
+            # From home and facing the point IK may settle off it (a 7-joint arm on a torso):
+            # again from seeded random postures, the closest answer kept.
+            for start in self._random_starts():
+                other, other_err = self.arm.ik(target, self.tool_orn, seed=start,
+                                               nullspace=nullspace)
+                if other_err < err:
+                    q, err = other, other_err
+                if err <= IK_TOL:
+                    break
         if err > IK_TOL:
             raise MotionFailed(f"cannot reach {np.round(target, 3).tolist()} in the world frame "
                                f"(base frame {np.round(self.template.to_base(target), 3).tolist()}"
@@ -60,15 +71,21 @@ class IkGoals(MotionClock):
             if self.checker.first_contact(q) is None:
                 return q
         arm = self.arm
-        for start in np.random.default_rng(0).uniform(arm.lower, arm.upper,
-                                                      (CLEAR_STARTS, len(arm.joints))):
-            self.check_halt()
+        for start in self._random_starts():
             other, err = arm.ik(target, self.tool_orn, seed=start)
             if err <= IK_TOL:
                 with self.checker.checking():
                     if self.checker.first_contact(other) is None:
                         return other
         return q
+
+    def _random_starts(self) -> Iterator[np.ndarray]:
+        """CLEAR_STARTS seeded random postures within the joint limits, the halt checked."""
+        arm = self.arm
+        for start in np.random.default_rng(0).uniform(arm.lower, arm.upper,
+                                                      (CLEAR_STARTS, len(arm.joints))):
+            self.check_halt()
+            yield start
 
     def release_config(self, place: np.ndarray, *seeds: np.ndarray) -> np.ndarray:
         """A collision-free joint goal with the cup tip at place: down if possible, else tilted.

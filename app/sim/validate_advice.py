@@ -6,6 +6,7 @@ with the change before it is suggested. Points in every sentence name their fram
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -284,3 +285,30 @@ def _product_side(cell: Any, up: float, down: float, far: float, near: float) ->
         out.append("narrow the envelope's x and y (placement offsets, world frame), or bring "
                    "the product nearer (product_origin, world frame)")
     return "; ".join(out) or "choose an arm whose cup reaches there pointing down"
+
+
+SELF_CONTACT = re.compile(r"link '([^']+)' is [\d.]+ cm (?:into|from) link '([^']+)'")
+
+
+def deposit_hint(refused: list[str],
+                 largest: tuple[float, float, float]) -> str | None:
+    """When no deposit was found, the cause that ruled out most points the cup reached, named:
+    the held part touching the arm, or two of the robot's own links."""
+    if not refused:
+        return None
+    held = [r for r in refused if r.startswith("the held part")]
+    pairs = [m.groups() for r in refused if (m := SELF_CONTACT.search(r))]
+    if len(held) * 2 >= len(refused):
+        worst = max(set(held), key=held.count)
+        return (f"no deposit was found: at {len(held)} of the {len(refused)} points the cup "
+                f"reached straight down, {worst} (a {largest[0]:.2f} x {largest[1]:.2f} m part, "
+                "the largest offered): a longer cup (tool.length) or a mount farther out along "
+                "the tool axis holds it clear (not checked: the tool frame changes the URDF)")
+    if len(pairs) * 2 >= len(refused):
+        a, b = max(set(pairs), key=pairs.count)
+        return (f"no deposit was found: at {len(pairs)} of the {len(refused)} points the cup "
+                f"reached straight down, two of the robot's own links overlap (most often "
+                f"{a!r} and {b!r}). If they never collide on the real robot (pybullet collides "
+                "the convex hull of each mesh), name the package's SRDF (srdf:) or add the "
+                f"pair to allowed_contacts: [[{a}, {b}]]")
+    return None

@@ -21,7 +21,7 @@ from app.sim.products import ProductSpec
 from app.sim.reach_checks import held_clear, largest_part, reachable_after
 from app.sim.robot import RobotTemplate
 from app.sim.robot_fields import Envelope
-from app.sim.validate_advice import advise
+from app.sim.validate_advice import advise, deposit_hint
 from app.sim.validate_grasps import jaw_action, jaw_plan
 from app.sim.validate_report import Check
 from app.sim.work_points import footprints_of, pick_point, product_frame_at, work_points
@@ -46,7 +46,7 @@ def check_deposit(cell: SimCell, workspace: dict[str, Any] | None = None,
     if better is not None:
         data["deposit_suggested"] = better
     hint = f"set deposit: {better['deposit']} ({better['detail']})" if better else \
-        _held_hint(refused, largest)
+        deposit_hint(refused, largest)
     try:
         q = cell.motion.release_config(deposit)
     except MotionFailed as exc:
@@ -71,18 +71,6 @@ def check_deposit(cell: SimCell, workspace: dict[str, Any] | None = None,
                      "farther from the base (base frame)", data)
     return Check("deposit_reachable", True, f"the deposit {where} (world frame) is reached "
                  "straight down, the largest part held clear of the arm", data=data)
-
-
-def _held_hint(refused: list[str], largest: tuple[float, float, float]) -> str | None:
-    """When the held part ruled out most deposits the cup reaches, that cause, named."""
-    held = [r for r in refused if r.startswith("the held part")]
-    if not held or len(held) * 2 < len(refused):
-        return None
-    worst = max(set(held), key=held.count)
-    return (f"no deposit was found: at {len(held)} of the {len(refused)} points the cup "
-            f"reached straight down, {worst} (a {largest[0]:.2f} x {largest[1]:.2f} m part, the "
-            "largest offered): a longer cup (tool.length) or a mount farther out along the "
-            "tool axis holds it clear (not checked: the tool frame changes the URDF)")
 
 
 def check_workspace(cell: SimCell, workspace: dict[str, Any],
