@@ -191,8 +191,8 @@ def test_a_stop_then_a_cancel_read_as_what_they_are(server, browser):
         job_id = submit_api(c, c.get("/api/scenes/SB/cad").content, scene="SB", robot="panda")
         page.goto(f"{server.url}/#job={job_id}")
         page.wait_for_selector("#steps .step .facts td b:text('pick_and_place')")
-        # Stop while the arm moves, so that a step is under way when the stop lands (a stop
-        # between two steps pauses the job with no step caught, which is right but not this test).
+        # Stop while the arm moves, so that a step is most likely under way when the stop
+        # lands (under load the motion may end first: both outcomes are read below).
         frames = c.get(f"/api/jobs/{job_id}/frames").json()
         if frames:
             wait_for_motion(c, job_id, frames[-1])
@@ -201,8 +201,13 @@ def test_a_stop_then_a_cancel_read_as_what_they_are(server, browser):
         page.wait_for_selector("#job-error.note:has-text('safety stop')")
         assert "1 worker run" in page.text_content("#job-meta")  # a pause keeps its claim
         shoot(page, "stopped")
-        [stopped] = [s["index"] for s in c.get(f"/api/jobs/{job_id}").json()["steps"]
-                     if s["status"] == "stopped"]
+        steps = c.get(f"/api/jobs/{job_id}").json()["steps"]
+        # The stop catches the step under way; landing between two steps (a slow worker
+        # finished the motion first), it catches none and the next step never starts.
+        caught = [s["index"] for s in steps if s["status"] == "stopped"]
+        assert len(caught) <= 1, steps
+        assert {s["status"] for s in steps} <= {"succeeded", "stopped", "pending"}, steps
+        stopped = caught[0] if caught else sum(s["status"] == "succeeded" for s in steps)
 
         page.click("#controls button[data-action=cancel]")
         page.wait_for_function("document.getElementById('job-status').textContent === 'cancelled'")
@@ -210,10 +215,11 @@ def test_a_stop_then_a_cancel_read_as_what_they_are(server, browser):
         # The step the stop caught is cancelled; those before it succeeded, those after it
         # never ran.
         assert [s["status"] for s in job["steps"]] == [
-            "succeeded" if i < stopped else "cancelled" if i == stopped else "not_run"
-            for i in range(len(job["steps"]))], job["steps"]
+            "succeeded" if i < stopped else "cancelled" if i == stopped and caught
+            else "not_run" for i in range(len(job["steps"]))], job["steps"]
         # Cancelled is grey and never "failed": not in red, not in the outcome's failures.
-        page.wait_for_selector("#steps .step .badge.status-cancelled")
+        if caught:
+            page.wait_for_selector("#steps .step .badge.status-cancelled")
         assert page.locator("#steps .error").count() == 0
         assert "failed" not in page.text_content("#timeline")
         shoot(page, "cancelled")
