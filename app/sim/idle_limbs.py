@@ -21,7 +21,7 @@ from app.sim.world import PRODUCT_ORIGIN
 
 TUCK_SAMPLES = 600  # random postures of a limb tried
 TUCK_SEED = 0
-REFINE_STEPS = 300  # random steps from the best sample, each kept when it folds the limb in
+REFINE_STEPS = 300  # random steps from the best sample, each kept when it lowers the cost
 REFINE_STEP = 0.15  # rad (or m): each step's spread per joint
 SPREAD_WEIGHT = 0.25  # of the limb's spread about its first joint, added to how far ahead
 STANDING_MARGIN = 0.05  # m a limb may reach past the standing part before it is tucked
