@@ -3,6 +3,8 @@ and of themselves; a rejected state can say which two things came too close."""
 
 from __future__ import annotations
 
+import json
+import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -46,7 +48,25 @@ def self_collision_pairs(arm: Arm) -> tuple[list[SelfPair], list[tuple[int, int]
 
     Every pair of links that `link_pairs` gives. Pairs already touching at home (two fingers
     of a hand) would make every state invalid; they are returned separately so validation can
-    show them."""
+    show them. Kept per URDF file, held joints, home and allowed contacts: every cell of a job
+    (the rehearsal's too) asks the same."""
+    t = arm.template
+    path = t.urdf_path()
+    stat = os.stat(path)
+    key = json.dumps([path, stat.st_mtime_ns, stat.st_size, sorted(t.fixed_joints.items()),
+                      [round(float(v), 6) for v in arm.home], t.allowed_contacts])
+    if key not in _PAIRS:
+        if len(_PAIRS) > 64:
+            _PAIRS.clear()
+        _PAIRS[key] = _self_collision_pairs(arm)
+    keep, touching = _PAIRS[key]
+    return list(keep), list(touching)
+
+
+_PAIRS: dict[str, tuple[list[SelfPair], list[tuple[int, int]]]] = {}
+
+
+def _self_collision_pairs(arm: Arm) -> tuple[list[SelfPair], list[tuple[int, int]]]:
     cid, body = arm.cid, arm.body
     keep, touching = [], []
     with arm.probing():
