@@ -120,32 +120,27 @@ class _Posed:
                 out.append((lo, hi))
         return out
 
+    def corners(self, links: list[int]) -> np.ndarray:
+        """The eight corners of each link's box, one row each (world)."""
+        out = [[x, y, z] for lo, hi in self.boxes(links) for x in (lo[0], hi[0])
+               for y in (lo[1], hi[1]) for z in (lo[2], hi[2])]
+        return np.asarray(out, float).reshape(-1, 3)
+
     def radius(self, links: list[int]) -> float:
         """The farthest corner of the links' boxes from the base's vertical axis."""
-        far = 0.0
-        for lo, hi in self.boxes(links):
-            for x in (lo[0], hi[0]):
-                for y in (lo[1], hi[1]):
-                    far = max(far, math.hypot(x - self.base[0], y - self.base[1]))
-        return far
+        c = self.corners(links)
+        return float(np.max(np.hypot(c[:, 0] - self.base[0], c[:, 1] - self.base[1]),
+                            initial=0.0))
 
     def ahead(self, links: list[int], toward: np.ndarray) -> float:
         """How far the links' boxes reach from the base along the horizontal `toward`."""
-        far = -math.inf
-        for lo, hi in self.boxes(links):
-            for x in (lo[0], hi[0]):
-                for y in (lo[1], hi[1]):
-                    far = max(far, (x - self.base[0]) * toward[0] + (y - self.base[1]) * toward[1])
-        return far
+        c = self.corners(links)
+        return float(np.max((c[:, :2] - self.base[:2]) @ toward[:2], initial=-math.inf))
 
     def spread(self, links: list[int], centre: np.ndarray) -> float:
         """The farthest corner of the links' boxes from `centre` (world)."""
-        far = 0.0
-        for lo, hi in self.boxes(links):
-            corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1])
-                                for z in (lo[2], hi[2])])
-            far = max(far, float(np.max(np.linalg.norm(corners - centre, axis=1))))
-        return far
+        return float(np.max(np.linalg.norm(self.corners(links) - centre, axis=1),
+                            initial=0.0))
 
 
 def _tuck(world: _Posed, info: UrdfInfo, limb: list[int], links: list[int],
@@ -160,10 +155,10 @@ def _tuck(world: _Posed, info: UrdfInfo, limb: list[int], links: list[int],
     than there. The links the arm moves (`swept`) are left to the collision checker, which
     keeps the moving arm off the tucked limb; the limb's own links are held rigid together."""
     body, cid = world.body, world.cid
-    lower = np.array([info.joints[j].lower if info.joints[j].lower < info.joints[j].upper
-                      else -math.pi for j in limb])
-    upper = np.array([info.joints[j].upper if info.joints[j].lower < info.joints[j].upper
-                      else math.pi for j in limb])
+    # A continuous joint (no limits in the URDF) turns all the way round.
+    ranges = [(info.joints[j].lower, info.joints[j].upper) for j in limb]
+    lower = np.array([lo if lo < hi else -math.pi for lo, hi in ranges])
+    upper = np.array([hi if lo < hi else math.pi for lo, hi in ranges])
     inside = set(links)
     pairs = []
     for a, b, least in link_pairs(body, cid, allowed):
@@ -181,16 +176,17 @@ def _tuck(world: _Posed, info: UrdfInfo, limb: list[int], links: list[int],
     def cost() -> float:
         return world.ahead(links, toward) + SPREAD_WEIGHT * world.spread(links, root)
 
+    def above() -> bool:
+        return all(lo[2] >= floor[k] - 0.001 for k in floor for lo, _ in world.boxes([k]))
+
     def fits(q: np.ndarray) -> float | None:  # the cost of a clear posture, or None
         _set(body, cid, limb, q)
-        if not all(lo[2] >= floor[k] - 0.001 for k in floor for lo, _ in world.boxes([k])):
-            return None
-        return None if _touches(world, pairs) else cost()
+        return cost() if above() and not _touches(world, pairs) else None
 
     scored = []
     for q in rng.uniform(lower, upper, (TUCK_SAMPLES, len(limb))):
         _set(body, cid, limb, q)
-        if all(lo[2] >= floor[k] - 0.001 for k in floor for lo, _ in world.boxes([k])):
+        if above():
             scored.append((cost(), q))
     best = next(((r, q) for r, q in sorted(scored, key=lambda s: s[0])
                  if fits(q) is not None), None)

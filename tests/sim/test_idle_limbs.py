@@ -10,22 +10,20 @@ the base's axis)."""
 from __future__ import annotations
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pybullet as p
 import pytest
+from ur10_variant import ur10_variant
 
 from app.sim.cell import SimCell
 from app.sim.idle_limbs import idle_limbs
 from app.sim.products import SB
 from app.sim.reach_checks import beside_product
-from app.sim.robot import RobotLibrary
 from app.sim.robot_urdf import derived, resolve
 from app.sim.urdf_model import urdf_info
 from app.sim.validate_robot import check_home, moved_links
 
-ROOT = Path(__file__).resolve().parents[2]
 INERTIA = '<inertial><mass value="1"/><inertia ixx="0.01" iyy="0.01" izz="0.01" ixy="0" ' \
           'ixz="0" iyz="0"/></inertial>'
 
@@ -69,14 +67,7 @@ home: [0.0, -1.571, 1.571, -1.571, -1.571, 0.0]
 @pytest.fixture(scope="module")
 def spare(tmp_path_factory):
     """The UR10 with its spare arm, from a library of its own."""
-    folder = tmp_path_factory.mktemp("robots")
-    (folder / "urdf").mkdir()
-    ur10 = (ROOT / "robot_templates" / "urdf" / "ur10.urdf").read_text()
-    (folder / "urdf" / "ur10_spare.urdf").write_text(
-        ur10.replace("<robot name=\"ur10\">", "<robot name=\"ur10_spare\">")
-        .replace("</robot>", SPARE + "</robot>"))
-    (folder / "ur10_spare.yaml").write_text(TEMPLATE)
-    return RobotLibrary(robot_dir=folder).load("ur10_spare")
+    return ur10_variant(tmp_path_factory.mktemp("robots"), "ur10_spare", TEMPLATE, tail=SPARE)
 
 
 def _joint_names(resolved) -> dict[int, str]:

@@ -8,21 +8,18 @@ base, held still) with a pedestal reaching down through the table top, written b
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pybullet as p
 import pytest
+from ur10_variant import ur10_variant
 
 from app.sim.arm import DOWN, Arm
 from app.sim.cell import SimCell
 from app.sim.products import SB
-from app.sim.robot import RobotLibrary
 from app.sim.robot_urdf import derived, resolve
 from app.sim.validate_robot import check_home, check_reach, moved_links
 from app.sim.workspace import reached
 
-ROOT = Path(__file__).resolve().parents[2]
 UR_JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
              "wrist_2_joint", "wrist_3_joint"]
 BOX_INERTIA = '<inertial><mass value="5"/><inertia ixx="0.1" iyy="0.1" izz="0.1" ixy="0" ' \
@@ -55,14 +52,8 @@ home: [0.0, -1.571, 1.571, -1.571, -1.571, 0.0]
 @pytest.fixture(scope="module")
 def stand(tmp_path_factory):
     """The UR10 on its stand, from a library of its own; arm joints, reach, card left out."""
-    folder = tmp_path_factory.mktemp("robots")
-    (folder / "urdf").mkdir()
-    ur10 = (ROOT / "robot_templates" / "urdf" / "ur10.urdf").read_text()
-    (folder / "urdf" / "ur10_stand.urdf").write_text(
-        ur10.replace("<robot name=\"ur10\">", "<robot name=\"ur10_stand\">" + STAND)
-        .replace("</robot>", PEDESTAL + "</robot>"))
-    (folder / "ur10_stand.yaml").write_text(TEMPLATE)
-    return RobotLibrary(robot_dir=folder).load("ur10_stand")
+    return ur10_variant(tmp_path_factory.mktemp("robots"), "ur10_stand", TEMPLATE, head=STAND,
+                        tail=PEDESTAL)
 
 
 def test_the_arm_joints_reach_and_card_come_from_the_urdf(stand):
