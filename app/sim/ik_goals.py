@@ -4,7 +4,8 @@ configuration at the deposit (straight down if it can be, else tilted), clear of
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
+from typing import Any
 
 import numpy as np
 import pybullet as p
@@ -16,6 +17,11 @@ from app.sim.motion_clock import MotionClock
 IK_TOL = 0.01  # metres: worse than this is unreachable
 TILTS = (0.0, 20.0, 40.0, 60.0)  # degrees from vertical allowed at the release point
 CLEAR_STARTS = 8  # random postures IK starts from when its first goal is not clear or not reached
+DESCENT_STEP = 0.02  # m between the points that test a straight descent before the arm moves
+# Random postures tried for a descent that the first goal's cannot make: IK from a random
+# posture converges for about one in five (measured on a 7-joint arm on a torso), so enough
+# that all failing is rare; tried only where the descent would fail.
+DESCENT_STARTS = 32
 
 
 def tilted_down(radial: np.ndarray, deg: float) -> tuple[float, ...]:
@@ -25,6 +31,45 @@ def tilted_down(radial: np.ndarray, deg: float) -> tuple[float, ...]:
     axis = np.cross([0.0, 0.0, -1.0], radial / np.linalg.norm(radial))
     tip = p.getQuaternionFromAxisAngle(axis.tolist(), math.radians(deg))
     return p.multiplyTransforms((0, 0, 0), tip, (0, 0, 0), DOWN)[1]
+
+
+def follow_line(arm: Any, q0: np.ndarray, start: np.ndarray, end: np.ndarray,
+                orn: tuple[float, ...]) -> np.ndarray | None:
+    """The joints at `end` when IK follows the straight line from `start` (where q0 puts the
+    tool) with the tool at `orn`, each point seeded from the last as a straight move solves
+    it; None where it leaves the arm's reach."""
+    n = max(1, math.ceil(float(np.linalg.norm(end - start)) / DESCENT_STEP))
+    q = q0
+    for k in range(1, n + 1):
+        q, err = arm.ik(start + (end - start) * k / n, orn, seed=q, nullspace=False)
+        if err > IK_TOL:
+            return None
+    return q
+
+
+def descent_posture(arm: Any, first: np.ndarray, above: np.ndarray, deep: np.ndarray,
+                    orn: tuple[float, ...], starts: Iterator[np.ndarray],
+                    clear: Callable[[np.ndarray], bool]) -> np.ndarray:
+    """A posture with the tool at `above` from which the straight descent reaches `deep`:
+    `first` when it does; else one IK finds from `starts`, at `above` or at `deep` and then
+    followed up the line, that is `clear`; `first` when none does. A 7-joint arm may reach
+    `above` with its elbow where a joint limit ends the way down."""
+    if follow_line(arm, first, above, deep, orn) is not None:
+        return first
+    for start in starts:
+        q, err = arm.ik(above, orn, seed=start)
+        if err <= IK_TOL and clear(q) and follow_line(arm, q, above, deep, orn) is not None:
+            return q
+        q, err = arm.ik(deep, orn, seed=start)
+        if err <= IK_TOL and (up := follow_line(arm, q, deep, above, orn)) is not None:
+            if clear(up) and follow_line(arm, up, above, deep, orn) is not None:
+                return up
+    return first
+
+
+def random_postures(arm: Any, count: int) -> np.ndarray:
+    """`count` random postures within the arm's joint limits, the same on every run."""
+    return np.random.default_rng(0).uniform(arm.lower, arm.upper, (count, len(arm.joints)))
 
 
 class IkGoals(MotionClock):
@@ -79,11 +124,21 @@ class IkGoals(MotionClock):
                         return other
         return q
 
-    def _random_starts(self) -> Iterator[np.ndarray]:
-        """CLEAR_STARTS seeded random postures within the joint limits, the halt checked."""
-        arm = self.arm
-        for start in np.random.default_rng(0).uniform(arm.lower, arm.upper,
-                                                      (CLEAR_STARTS, len(arm.joints))):
+    def descent_ik(self, above: np.ndarray, deep: np.ndarray) -> np.ndarray:
+        """A clear joint goal at `above` (as `clear_ik`) from which the straight descent
+        reaches `deep` where one is found (`descent_posture`)."""
+        q = self.clear_ik(above)
+        self.checker.obstacles = self._obstacles()
+
+        def clear(q: np.ndarray) -> bool:
+            with self.checker.checking():
+                return self.checker.first_contact(q) is None
+        return descent_posture(self.arm, q, above, deep, self.tool_orn,
+                               self._random_starts(DESCENT_STARTS), clear)
+
+    def _random_starts(self, count: int = CLEAR_STARTS) -> Iterator[np.ndarray]:
+        """`count` seeded random postures within the joint limits, the halt checked."""
+        for start in random_postures(self.arm, count):
             self.check_halt()
             yield start
 

@@ -39,6 +39,7 @@ __all__ = ["APPROACH_HEIGHT", "CART_STEP", "DT", "IK_TOL", "TILTS", "Motion", "S
            "tilted_down"]
 
 MAX_DESCENT = 0.10  # below move_from before giving up on contact
+CONTACT_DEPTH = 0.01  # below the part's top the descent must reach, checked before moving
 
 
 class Motion(JawMoves):
@@ -138,7 +139,9 @@ class Motion(JawMoves):
         place = self.template.to_world(action.move_to)
         above = pick + np.array([0.0, 0.0, APPROACH_HEIGHT])
         bottom = pick - np.array([0.0, 0.0, MAX_DESCENT])
-        q_above = self.clear_ik(above)
+        # The cup meets the part's top tool height below move_from: the descent must get there.
+        deep = pick - np.array([0.0, 0.0, self.template.marker_to_base[2] + CONTACT_DEPTH])
+        q_above = self.descent_ik(above, deep)
         self._ik(pick, seed=q_above)  # fail early, before moving, if the part is out of reach
         q_place = self.release_config(place)
         self.move_joint(q_above, "approach")

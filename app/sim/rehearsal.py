@@ -34,7 +34,14 @@ from app.pipeline.schemas import Action
 from app.sim.arm import DOWN, Arm
 from app.sim.cartesian import CART_STEP
 from app.sim.collision import CollisionChecker, Contact
-from app.sim.ik_goals import IK_TOL, TILTS, tilted_down
+from app.sim.ik_goals import (
+    DESCENT_STARTS,
+    IK_TOL,
+    TILTS,
+    descent_posture,
+    random_postures,
+    tilted_down,
+)
 from app.sim.jaws import make_gripper
 from app.sim.planner import plan_joint_path
 from app.sim.primitives import APPROACH_HEIGHT
@@ -155,10 +162,12 @@ class RehearsalWorld:
         if held is not None:  # the descent stops where the cup meets the part's top
             pick[2] = parts[held].top_m
         above = pick + np.array([0.0, 0.0, APPROACH_HEIGHT])
-        q_above = self._ik(above, None, "the point above the part")
-        q_grip = self._ik(pick, q_above, "the part's top")
         others = [b for k, b in enumerate(self.bodies) if k != held and k not in left_out]
         self.checker.obstacles = [*others, self.tray]
+        q_above = descent_posture(self.arm, self._ik(above, None, "the point above the part"),
+                                  above, pick, DOWN,
+                                  iter(random_postures(self.arm, DESCENT_STARTS)), self._clear)
+        q_grip = self._ik(pick, q_above, "the part's top")
         if (problem := self._line(q_above, pick, "descend")) is not None:
             return problem
         if held is None:
@@ -202,6 +211,11 @@ class RehearsalWorld:
                                f"{np.round(self.template.to_base(target), 3).tolist()} (base "
                                f"frame; IK error {err * 100:.1f} cm)", reason="unreachable")
         return q
+
+    def _clear(self, q: np.ndarray) -> bool:
+        """Whether the arm at `q` touches none of the checker's obstacles."""
+        with self.checker.checking():
+            return self.checker.first_contact(q) is None
 
     def _line(self, start_q: np.ndarray, target: np.ndarray, segment: str,
               held: BelievedSolid | None = None) -> Prediction | None:

@@ -100,3 +100,33 @@ def test_a_free_move_in_a_still_cell_steps_no_physics_and_a_pick_still_does(monk
                                      move_to=cell.describe().deposit, description="lid"))
         assert result.ok, result.message
         assert len(steps) > 100  # the descent, the lift and the release
+
+
+def test_a_descent_starts_from_a_posture_that_can_make_it(monkeypatch):
+    """IK may reach the point above a part with the elbow where a joint limit ends the straight
+    way down (some of the Panda's postures 0.6 m out do): another posture is found before the
+    arm moves, and a posture that can make it is kept as it is."""
+    from app.sim.arm import DOWN
+    from app.sim.cell import SimCell
+    from app.sim.ik_goals import IK_TOL, follow_line, random_postures
+    from app.sim.products import PRODUCTS
+    from app.sim.robot import load_template
+
+    with SimCell(PRODUCTS["SB"], load_template("panda"), {}) as cell:
+        motion, arm = cell.motion, cell.arm
+        above = np.asarray(cell.template.base_pose.xyz) + [0.6, 0.0, 0.42]
+        deep = above - [0.0, 0.0, 0.18]
+        postures = [q for q, err in (arm.ik(above, DOWN, seed=s)
+                                     for s in random_postures(arm, 40)) if err <= IK_TOL]
+        stuck = [q for q in postures if follow_line(arm, q, above, deep, DOWN) is None]
+        able = [q for q in postures if follow_line(arm, q, above, deep, DOWN) is not None]
+        assert stuck and able  # both kinds exist at this point
+        monkeypatch.setattr(type(motion), "clear_ik", lambda self, target: stuck[0])
+        chosen = motion.descent_ik(above, deep)
+        assert not np.allclose(chosen, stuck[0])
+        assert follow_line(arm, chosen, above, deep, DOWN) is not None
+        with arm.probing():
+            arm.set(chosen)
+            assert np.linalg.norm(arm.tool_point() - above) <= IK_TOL
+        monkeypatch.setattr(type(motion), "clear_ik", lambda self, target: able[0])
+        assert np.array_equal(motion.descent_ik(above, deep), able[0])
