@@ -135,7 +135,7 @@ def add_trust_parsers(kinds: argparse._SubParsersAction) -> None:
                        "(default: the installed example-robot-data)")
     board.add_argument("--arms", default="", help="comma-separated (default: ur3, so100; "
                        "also panda_erd, panda_derived, panda_hand_erd, ur3_adjust, ur10_erd, "
-                       "talos_arm, tiago_arm, tiago_floor, pr2_floor)")
+                       "talos_arm, tiago_arm, tiago_floor, pr2_floor, tiago_pro)")
     board.add_argument("--out", default="docs/results/onboard")
     board.add_argument("--no-jobs", action="store_true", help="only the dry runs and uploads")
     board.set_defaults(func=_onboard)

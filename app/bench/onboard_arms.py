@@ -38,7 +38,8 @@ ARMS = {"ur3": "ur_description", "panda_erd": "panda_description",
         "panda_hand_erd": "panda_description",  # its own hand as parallel jaws
         "ur3_adjust": "ur_description",  # ur3's first try, the dry run taking its advice
         "tiago_floor": "tiago_description",  # the TIAGo on the floor, everything derived
-        "pr2_floor": "pr2_description"}  # the PR2 on the floor, its left arm tucked
+        "pr2_floor": "pr2_description",  # the PR2 on the floor, its left arm tucked
+        "tiago_pro": "tiago_pro_description"}  # the TIAGo Pro on the floor, a first try
 # The arms new to the project the bench runs by default (the UR3, and the SO-100 in a cell of
 # its own); the Panda and the UR10 (modelled here before), the Talos arm and the TIAGo arm (not
 # accepted) with --arms.
