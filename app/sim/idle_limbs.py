@@ -16,7 +16,7 @@ import pybullet as p
 
 from app.sim.link_pairs import SelfPair, link_pairs, pair_gap
 from app.sim.robot import RobotTemplate
-from app.sim.urdf_model import UrdfInfo
+from app.sim.urdf_model import UrdfInfo, sampling_ranges
 from app.sim.world import PRODUCT_ORIGIN
 
 TUCK_SAMPLES = 600  # random postures of a limb tried
@@ -155,10 +155,8 @@ def _tuck(world: _Posed, info: UrdfInfo, limb: list[int], links: list[int],
     than there. The links the arm moves (`swept`) are left to the collision checker, which
     keeps the moving arm off the tucked limb; the limb's own links are held rigid together."""
     body, cid = world.body, world.cid
-    # A continuous joint (no limits in the URDF) turns all the way round.
-    ranges = [(info.joints[j].lower, info.joints[j].upper) for j in limb]
-    lower = np.array([lo if lo < hi else -math.pi for lo, hi in ranges])
-    upper = np.array([hi if lo < hi else math.pi for lo, hi in ranges])
+    lower, upper = sampling_ranges([(info.joints[j].lower, info.joints[j].upper)
+                                    for j in limb])
     inside = set(links)
     pairs = []
     for a, b, least in link_pairs(body, cid, allowed):

@@ -4,11 +4,12 @@ out of the way (app.sim.idle_limbs)."""
 
 from __future__ import annotations
 
-import math
 from collections.abc import Collection
 
 import numpy as np
 import pybullet as p
+
+from app.sim.urdf_model import sampling_ranges
 
 # Metres between two links of the arm. Smaller than the checker's CLEARANCE: links two apart pass
 # within a centimetre of each other in ordinary poses.
@@ -79,8 +80,7 @@ def _nested(body: int, cid: int, a: int, b: int, joints: list[int]) -> float:
         return 0.0
     saved = [p.getJointState(body, j, physicsClientId=cid)[0] for j in joints]
     limits = [p.getJointInfo(body, j, physicsClientId=cid)[8:10] for j in joints]
-    lows = np.array([lo if lo < hi else -math.pi for lo, hi in limits])
-    highs = np.array([hi if lo < hi else math.pi for lo, hi in limits])
+    lows, highs = sampling_ranges(limits)
     depths = []
     for q in np.random.default_rng(NESTED_SEED).uniform(lows, highs, (NESTED_SAMPLES,
                                                                       len(joints))):

@@ -13,7 +13,7 @@ import pybullet as p
 
 from app.errors import BadInput
 from app.sim.robot import RobotTemplate
-from app.sim.urdf_model import UrdfInfo
+from app.sim.urdf_model import UrdfInfo, sampling_ranges
 
 REACH_SAMPLES = 3000  # random configurations that measure how far the cup's tip gets
 REACH_SEED = 0
@@ -47,8 +47,7 @@ def sampled_reach(urdf_file: str, arm: list[int], fixed: dict[int, float], tool_
         for j, q in fixed.items():
             p.resetJointState(body, j, q, physicsClientId=cid)
         infos = [p.getJointInfo(body, j, physicsClientId=cid) for j in arm]
-        lower = np.array([i[8] if i[8] < i[9] else -math.pi for i in infos])
-        upper = np.array([i[9] if i[8] < i[9] else math.pi for i in infos])
+        lower, upper = sampling_ranges([(i[8], i[9]) for i in infos])
         far = 0.0
         for q in np.random.default_rng(REACH_SEED).uniform(lower, upper, (REACH_SAMPLES,
                                                                            len(arm))):

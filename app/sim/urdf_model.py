@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import tempfile
 import threading
@@ -15,6 +16,7 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pybullet as p
 
 from app.errors import BadInput
@@ -110,6 +112,15 @@ class UrdfInfo:
 
 
 _lock = threading.Lock()
+
+
+def sampling_ranges(limits: list[tuple[float, float]]) -> tuple[np.ndarray, np.ndarray]:
+    """The (lower, upper) arrays random postures are drawn from, one row per joint's (lower,
+    upper) limit: a continuous joint (no limits in the URDF, lower >= upper) turns all the way
+    round, from -pi to pi."""
+    lower = np.array([lo if lo < hi else -math.pi for lo, hi in limits], float)
+    upper = np.array([hi if lo < hi else math.pi for lo, hi in limits], float)
+    return lower, upper
 
 
 def urdf_info(path: str) -> UrdfInfo:
