@@ -201,7 +201,7 @@ class Motion(JawMoves):
         end = self.template.to_world(action.move_to)
         end[2] = start[2]  # a push stays at one height
         above = start + np.array([0.0, 0.0, APPROACH_HEIGHT])
-        self.move_joint(self.clear_ik(above), "approach")
+        self.move_joint(self.descent_ik(above, start), "approach")
         self.cartesian(start, "descend", stop_on=self.scene.fixtures)
         self.cartesian(end, "push", stop_on=[self.scene.table])
         self.cartesian(self.arm.tool_point() + np.array([0.0, 0.0, APPROACH_HEIGHT]), "lift")
