@@ -5,6 +5,7 @@ the largest part held)."""
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -26,6 +27,13 @@ HOME_FRACTIONS = (0.5, 0.4, 0.6, 0.3, 0.7, 0.2)
 # under the largest part held there for the parts released before it.
 DEPOSIT_HEIGHTS = (0.3, 0.35, 0.25, 0.4, 0.2, 0.45)
 DEPOSIT_DROP = 0.15
+# Points in a row the cup does not reach down to before a direction is given up: an arm beside
+# its base's axis (on a torso) reaches nothing behind it, and each miss costs a full IK search
+# (the PR2 and the TIAGo Pro missed 217 and 161 in a row there, every other run under 3).
+DEPOSIT_MISSES = 24
+# The directions a deposit is sought in, from the product's (radians about the base's axis):
+# behind the base first, then beside it.
+DEPOSIT_TURNS = (math.pi, math.pi / 2, -math.pi / 2, 3 * math.pi / 4, -3 * math.pi / 4)
 HOME_RANDOM_STARTS = 12  # seeded random postures IK starts from, after home and home facing
 SEGMENTATION_SHRINK = 2  # the camera's width and height over the segmentation's
 
@@ -193,60 +201,72 @@ def suggest_deposit(cell: Any, workspace: dict[str, Any],
     the arm and the table, behind or beside the base, far enough from the product that a part
     there counts as removed, and with its tray clear of the base: {"deposit", "world",
     "detail"}, or None. What ruled out each point the cup reached goes to `refused`."""
-    arm, t, checker = cell.arm, cell.template, cell.checker
+    arm, checker = cell.arm, cell.checker
+    checker.obstacles = [b for b in cell.motion._obstacles() if b != cell.scene.tray]
+    azimuth = math.radians(workspace["azimuth_deg"])
+    with arm.probing():
+        for turn in DEPOSIT_TURNS:
+            misses = 0
+            for point_base, world in _deposit_points(cell, workspace, largest, azimuth + turn):
+                q = reached(arm, world, None)
+                if q is None:
+                    misses += 1
+                    if misses >= DEPOSIT_MISSES:  # a direction the cup does not reach down
+                        break
+                    continue
+                misses = 0
+                with checker.checking():
+                    contact = checker.first_contact(q)
+                held = held_clear(cell, q, largest) if contact is None else None
+                if contact is not None or held is not None:
+                    if refused is not None:
+                        refused.append(held or f"the arm: {contact}")
+                    continue
+                deposit = [round(float(v), 3) for v in point_base]
+                return {"deposit": deposit, "world": [round(float(v), 3) for v in world],
+                        "detail": f"reached straight down at {deposit} (base frame), "
+                                  f"{fmt(world)} in the world frame, holding a "
+                                  f"{largest[0]:.2f} x {largest[1]:.2f} m part clear of the "
+                                  "arm"}
+    return None
+
+
+def _deposit_points(cell: Any, workspace: dict[str, Any], largest: tuple[float, float, float],
+                    a: float) -> Iterator[tuple[tuple[float, float, float], np.ndarray]]:
+    """The deposit candidates in the direction `a` (base frame, radians), in the order they
+    are tried: (base-frame point, world point), each over the table, clear of the base and
+    far enough from the product."""
+    t = cell.template
     base = np.asarray(t.base_pose.xyz, float)
     centre, _ = product_centre(cell)
-    azimuth = math.radians(workspace["azimuth_deg"])
     tray = t.tray_size / 2 * math.sqrt(2)
     # A part within DEPOSIT_RADIUS_M of the deposit counts as removed: the product's farthest
     # corner must lie beyond it.
     reach_out = max(math.dist(centre[:2], (x, y)) for b in cell.scene.parts.values()
                     for x, y in _corners_xy(cell, b))
-    checker.obstacles = [b for b in cell.motion._obstacles() if b != cell.scene.tray]
     # Then the workspace's own rows, top down: a small arm, or one hung above the table,
     # reaches none of the fixed heights.
     heights = [*DEPOSIT_HEIGHTS, *sorted({row["z"] for row in workspace["profile"]},
                                          reverse=True)]
-    with arm.probing():
-        for turn in (math.pi, math.pi / 2, -math.pi / 2, 3 * math.pi / 4, -3 * math.pi / 4):
-            a = azimuth + turn
-            for z in heights:
-                if z - workspace["table_z"] - largest[2] < DEPOSIT_DROP:  # room for a pile
-                    continue
-                radii = radius_at(workspace, z)
-                if radii is None:
-                    continue
-                # And half a grid step inside the far edge, tried last: a small arm's deposit
-                # far enough from the product lies near the edge of its reach.
-                span = [*np.arange(radii[1] - 0.04, max(radii[0], tray + 0.1), -0.04),
-                        radii[1] - 0.02]
-                for r in sorted(span, key=lambda v: abs(v - 0.7 * radii[1])):  # mid-reach first
-                    point_base = (r * math.cos(a), r * math.sin(a), z)
-                    world = t.to_world(point_base)
-                    if not on_table(world, t.tray_size / 2 + 0.05):
-                        continue
-                    if (math.dist(world[:2], centre[:2]) < DEPOSIT_RADIUS_M + reach_out
-                            + 0.02
-                            or math.dist(world[:2], base[:2]) < tray + 0.1):
-                        continue
-                    q = reached(arm, world, None)
-                    if q is None:
-                        continue
-                    with checker.checking():
-                        contact = checker.first_contact(q)
-                    held = held_clear(cell, q, largest) if contact is None else None
-                    if contact is not None or held is not None:
-                        if refused is not None:
-                            refused.append(held or f"the arm: {contact}")
-                        continue
-                    deposit = [round(float(v), 3) for v in point_base]
-                    return {"deposit": deposit, "world": [round(float(v), 3) for v in world],
-                            "detail": f"reached straight down at {deposit} (base frame), "
-                                      f"{fmt(world)} in the world frame, holding a "
-                                      f"{largest[0]:.2f} x {largest[1]:.2f} m part clear of the "
-                                      "arm"}
-    return None
-
+    for z in heights:
+        if z - workspace["table_z"] - largest[2] < DEPOSIT_DROP:  # room for a pile
+            continue
+        radii = radius_at(workspace, z)
+        if radii is None:
+            continue
+        # And half a grid step inside the far edge, tried last: a small arm's deposit far
+        # enough from the product lies near the edge of its reach.
+        span = [*np.arange(radii[1] - 0.04, max(radii[0], tray + 0.1), -0.04),
+                radii[1] - 0.02]
+        for r in sorted(span, key=lambda v: abs(v - 0.7 * radii[1])):  # mid-reach first
+            point_base = (r * math.cos(a), r * math.sin(a), z)
+            world = t.to_world(point_base)
+            if not on_table(world, t.tray_size / 2 + 0.05):
+                continue
+            if (math.dist(world[:2], centre[:2]) < DEPOSIT_RADIUS_M + reach_out + 0.02
+                    or math.dist(world[:2], base[:2]) < tray + 0.1):
+                continue
+            yield point_base, world
 
 
 __all__ = ["HOME_CLEARANCES", "hidden_at", "suggest_deposit", "suggest_home"]

@@ -33,3 +33,32 @@ def test_no_hint_when_no_one_cause_ruled_out_most_points():
         "the held part touches the arm (link 'forearm')"]
     assert deposit_hint(refused, PART) is None
     assert deposit_hint([], PART) is None
+
+
+def test_a_direction_the_cup_does_not_reach_is_given_up(monkeypatch):
+    """Each point the cup misses costs a full IK search: after DEPOSIT_MISSES in a row the
+    search turns to the next direction, so an arm that reaches nowhere is told so in at most
+    five runs of misses, not after every candidate; a point reached is found as before."""
+    import math
+
+    from app.sim import cell_suggestions
+    from app.sim.cell import SimCell
+    from app.sim.products import SB
+    from app.sim.robot import load_template
+    from app.sim.workspace import tool_down_workspace
+
+    with SimCell(SB, load_template("ur10"), {}) as cell:
+        workspace = tool_down_workspace(cell)
+        largest = (0.2, 0.12, 0.06)
+        tried = []
+        monkeypatch.setattr(cell_suggestions, "reached",
+                            lambda arm, world, seed: tried.append(world) or None)
+        assert cell_suggestions.suggest_deposit(cell, workspace, largest) is None
+        azimuth = math.radians(workspace["azimuth_deg"])
+        every = sum(len(list(cell_suggestions._deposit_points(cell, workspace, largest,
+                                                              azimuth + turn)))
+                    for turn in cell_suggestions.DEPOSIT_TURNS)  # what the search tried before
+        assert len(tried) <= 5 * cell_suggestions.DEPOSIT_MISSES < every
+        monkeypatch.undo()
+        found = cell_suggestions.suggest_deposit(cell, workspace, largest)
+        assert found is not None and len(found["deposit"]) == 3
