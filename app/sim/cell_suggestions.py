@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
@@ -202,9 +203,9 @@ def suggest_deposit(cell: Any, workspace: dict[str, Any],
     there counts as removed, and with its tray clear of the base: {"deposit", "world",
     "detail"}, or None. What ruled out each point the cup reached goes to `refused`."""
     arm, checker = cell.arm, cell.checker
-    checker.obstacles = [b for b in cell.motion._obstacles() if b != cell.scene.tray]
+    checker.obstacles = [*cell.motion._obstacles(), cell.scene.tray]
     azimuth = math.radians(workspace["azimuth_deg"])
-    with arm.probing():
+    with arm.probing(), _tray_kept(cell):
         for turn in DEPOSIT_TURNS:
             misses = 0
             for point_base, world in _deposit_points(cell, workspace, largest, azimuth + turn):
@@ -215,6 +216,7 @@ def suggest_deposit(cell: Any, workspace: dict[str, Any],
                         break
                     continue
                 misses = 0
+                _move_tray(cell, world)  # its walls clear of the robot too (a pedestal's feet)
                 with checker.checking():
                     contact = checker.first_contact(q)
                 held = held_clear(cell, q, largest) if contact is None else None
@@ -229,6 +231,23 @@ def suggest_deposit(cell: Any, workspace: dict[str, Any],
                                   f"{largest[0]:.2f} x {largest[1]:.2f} m part clear of the "
                                   "arm"}
     return None
+
+
+@contextmanager
+def _tray_kept(cell: Any) -> Iterator[None]:
+    """Put the cell's tray back where it was after the deposit search moved it."""
+    pos, orn = p.getBasePositionAndOrientation(cell.scene.tray, physicsClientId=cell.cid)
+    try:
+        yield
+    finally:
+        p.resetBasePositionAndOrientation(cell.scene.tray, pos, orn, physicsClientId=cell.cid)
+
+
+def _move_tray(cell: Any, world: np.ndarray) -> None:
+    """The tray around a deposit candidate (world frame), on the table as the cell lays it."""
+    pos, orn = p.getBasePositionAndOrientation(cell.scene.tray, physicsClientId=cell.cid)
+    p.resetBasePositionAndOrientation(cell.scene.tray, (float(world[0]), float(world[1]),
+                                                        pos[2]), orn, physicsClientId=cell.cid)
 
 
 def _deposit_points(cell: Any, workspace: dict[str, Any], largest: tuple[float, float, float],

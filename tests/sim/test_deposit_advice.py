@@ -62,3 +62,35 @@ def test_a_direction_the_cup_does_not_reach_is_given_up(monkeypatch):
         monkeypatch.undo()
         found = cell_suggestions.suggest_deposit(cell, workspace, largest)
         assert found is not None and len(found["deposit"]) == 3
+
+
+def test_each_deposit_is_checked_with_the_tray_around_it():
+    """The arm at a deposit candidate is checked against the tray's walls laid around that
+    candidate (a pedestal's foot under the table's edge can touch them), and the tray is
+    back where the cell laid it after the search."""
+    import numpy as np
+    import pybullet as p
+
+    from app.sim import cell_suggestions
+    from app.sim.cell import SimCell
+    from app.sim.products import SB
+    from app.sim.robot import load_template
+    from app.sim.workspace import tool_down_workspace
+
+    with SimCell(SB, load_template("ur10"), {}) as cell:
+        tray = cell.scene.tray
+        laid = p.getBasePositionAndOrientation(tray, physicsClientId=cell.cid)[0]
+        seen = []
+        real = cell.checker.first_contact
+
+        def looking(q):
+            seen.append((tray in cell.checker.obstacles,
+                         p.getBasePositionAndOrientation(tray, physicsClientId=cell.cid)[0]))
+            return real(q)
+        cell.checker.first_contact = looking
+        found = cell_suggestions.suggest_deposit(cell, tool_down_workspace(cell),
+                                                 (0.2, 0.12, 0.06))
+        assert found is not None and seen and all(inside for inside, _ in seen)
+        assert np.allclose(seen[-1][1][:2], found["world"][:2], atol=1e-3)
+        back = p.getBasePositionAndOrientation(tray, physicsClientId=cell.cid)[0]
+        assert np.allclose(back, laid)
