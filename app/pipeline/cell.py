@@ -79,6 +79,8 @@ class ActionResult:
     sim_time: float = 0.0  # simulated seconds the motion took
     segments: list[dict[str, Any]] = field(default_factory=list)  # per motion segment figures
     max_penetration_mm: float = 0.0  # deepest robot/cup contact with the scene while executing
+    # A tool change made before the action (from, to, seconds), on a robot with a changer.
+    tool_change: dict[str, Any] | None = None
 
     @property
     def stopped(self) -> bool:
@@ -87,9 +89,10 @@ class ActionResult:
 
     def record(self, **extra: Any) -> dict[str, Any]:
         """The step's stored `outcome`: these fields and any `extra` ones."""
+        changed = {} if self.tool_change is None else {"tool_change": self.tool_change}
         return {"ok": self.ok, "reason": self.reason, "message": self.message,
                 "sim_time": self.sim_time, "segments": self.segments,
-                "max_penetration_mm": self.max_penetration_mm, **extra}
+                "max_penetration_mm": self.max_penetration_mm, **changed, **extra}
 
 
 @dataclass

@@ -26,7 +26,7 @@ from app.sim.cell_state import SETTLE_TIME
 from app.sim.cell_suggestions import suggest_deposit, suggest_home
 from app.sim.clutter import ClutterZone
 from app.sim.collision import CollisionChecker
-from app.sim.jaws import make_gripper
+from app.sim.jaws import Gripper, make_gripper
 from app.sim.marker import BORDER_LENGTH, MARKER_DICTIONARY, MARKER_ID, MARKER_LENGTH, add_marker
 from app.sim.motion_clock import DT
 from app.sim.primitives import Motion
@@ -37,6 +37,7 @@ from app.sim.rehearsal import RehearsalWorld
 from app.sim.robot import RobotTemplate
 from app.sim.robot_urdf import home_is_provisional, resolve, with_home
 from app.sim.scoring import score
+from app.sim.tool_changer import STAND_SIZE, ToolRack
 from app.sim.workspace import tool_down_workspace
 from app.sim.world import (
     DEPOSIT_WORLD,
@@ -138,7 +139,12 @@ class SimCell(CellActions, SceneChanges):
     def _build_robot(self) -> None:
         """The arm, the cup bolted to its hand, and the collision checker."""
         self.arm = Arm(self.cid, self.template)
-        self.cup = make_gripper(self.cid, self.arm, self.template)  # the cup or the jaws
+        tools = self.template.tools
+        if tools is not None and tools.changer is not None:  # both, and a stand to swap them
+            self.cup: Gripper | ToolRack = ToolRack(self.cid, self.arm, self.template,
+                                                    self.scene)
+        else:
+            self.cup = make_gripper(self.cid, self.arm, self.template)  # the cup or the jaws
         self.checker = CollisionChecker(self.arm, self.cup, self.scene.table)
 
     def _build_cameras(self, camera: CameraSpec | None) -> None:
@@ -206,11 +212,19 @@ class SimCell(CellActions, SceneChanges):
             product_yaw=yaw, product_top=float(top), camera_xy=(float(cam.eye[0]),
                                                                  float(cam.eye[1])),
             visible=visible,
-            keep_out=[(base, BASE_KEEP_OUT), (deposit, tray),
+            keep_out=[(base, BASE_KEEP_OUT), (deposit, tray), *self._stand_keep_out(),
                       (self._marker_xy(), BORDER_LENGTH / math.sqrt(2) + 0.05)],
             corridors=[(a, b, ARM_PATH_HALF_WIDTH) for a, b in paths],
             target_colours=sorted({pt.color for pt in self.product.parts if pt.rests_on}),
             product_colours=sorted(set(colours)))
+
+    def _stand_keep_out(self) -> list[tuple[tuple[float, float], float]]:
+        """Where a tool stand is, distractors are not (none without a changer)."""
+        tools = self.template.tools
+        if tools is None or tools.changer is None:
+            return []
+        x, y, _ = self.template.to_world((*tools.changer.stand, 0.0))
+        return [((float(x), float(y)), math.hypot(*STAND_SIZE[:2]) / 2 + 0.1)]
 
     def _body_labels(self) -> dict[int, str]:
         """What collision messages call each body of the scene."""
@@ -220,6 +234,8 @@ class SimCell(CellActions, SceneChanges):
             labels[scene.support] = "the product's support block"
         labels.update({body: f"part {pid!r}" for pid, body in scene.parts.items()})
         labels.update({body: f"clutter item {k}" for k, body in enumerate(scene.clutter)})
+        if isinstance(self.cup, ToolRack):
+            labels.update(self.cup.bodies())
         return labels
 
     # --- the Cell interface ----------------------------------------------------------------
@@ -235,7 +251,7 @@ class SimCell(CellActions, SceneChanges):
                         marker_length=MARKER_LENGTH, marker_to_base=tuple(t.marker_to_base),
                         deposit=deposit, reach=t.reach, views=["work", "deposit"],
                         table_z=float(t.to_base((0.0, 0.0, 0.0))[2]), table_xy=corners,
-                        tools=[t.tool_kind()], jaw=None if jaw is None else JawInfo(
+                        tools=t.tool_kinds(), jaw=None if jaw is None else JawInfo(
                             stroke=jaw.stroke, finger_length=jaw.finger_length,
                             finger_width=jaw.finger_width,
                             finger_thickness=jaw.finger_thickness))

@@ -12,6 +12,7 @@ from app.errors import MotionFailed, SafetyStop
 from app.pipeline.cell import ActionResult
 from app.pipeline.schemas import Action
 from app.sim.cell_state import CellState
+from app.sim.tool_changer import ToolRack, change_tool
 
 
 class CellActions(CellState):
@@ -22,14 +23,17 @@ class CellActions(CellState):
         motion = self.motion
         motion.segments = []
         motion.max_penetration, motion.deepest_contact = 0.0, None
-        t0 = motion.time
+        t0, changed = motion.time, None
         try:
             if action.type not in self.template.primitives:
                 raise MotionFailed(f"{self.template.name} has no {action.type} primitive",
                                    reason="unsupported")
-            if action.tool != self.template.tool_kind():
-                raise MotionFailed(f"{self.template.name} wears no {action.tool} (its tool is "
-                                   f"{self.template.tool_kind()})", reason="unsupported")
+            if action.tool not in self.template.tool_kinds():
+                raise MotionFailed(f"{self.template.name} wears no {action.tool} (its tools: "
+                                   f"{', '.join(self.template.tool_kinds())})",
+                                   reason="unsupported")
+            if isinstance(self.cup, ToolRack) and self.cup.worn_kind != action.tool:
+                changed = change_tool(motion, self.cup, action.tool)
             if action.type == "pick_and_place" and action.tool == "parallel_jaw":
                 motion.jaw_pick_and_place(action)
             elif action.type == "pick_and_place":
@@ -43,7 +47,8 @@ class CellActions(CellState):
         motion.phase("loop")
         return ActionResult(ok=ok, reason=reason, message=message, sim_time=motion.time - t0,
                             segments=list(motion.segments),
-                            max_penetration_mm=round(motion.max_penetration * 1000.0, 2))
+                            max_penetration_mm=round(motion.max_penetration * 1000.0, 2),
+                            tool_change=changed)
 
     def _after_failure(self, exc: MotionFailed | SafetyStop) -> MotionFailed | SafetyStop:
         """Back home with the cup empty after a failed motion, unless the arm was stopped: a

@@ -109,7 +109,9 @@ class CellState:
                 "parts": self._part_poses(), "initial": self.initial_poses,
                 "withheld": list(self.withheld), "held": self._held_part(),
                 # The jaws' gap on a held part: a rebuilt cell closes them on it again.
-                "jaw_width": None if self.cup.rigid else round(self.cup.width(), 5)}
+                "jaw_width": None if self.cup.rigid else round(self.cup.width(), 5),
+                # On a tool changer, the tool on the flange.
+                "tool": getattr(self.cup, "worn_kind", None)}
 
     def _held_part(self) -> str | None:
         """The id of the part on the cup, if any."""
@@ -128,6 +130,8 @@ class CellState:
     def restore(self, state: dict[str, Any]) -> None:
         """Put parts and arm back as a snapshot had them (a resumed job after a worker crash)."""
         self.cup.release()
+        if state.get("tool") is not None and hasattr(self.cup, "wear_now"):
+            self.cup.wear_now(state["tool"])
         for pid in [w for w in self.withheld if w not in state.get("withheld", [])]:
             self._spawn_withheld(pid)  # placed by a person after this cell's snapshot
         unknown = set(state["parts"]) - set(self.scene.parts)

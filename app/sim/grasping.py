@@ -19,7 +19,7 @@ from app.errors import MotionFailed
 from app.pipeline.schemas import Action
 from app.sim.arm import DOWN
 from app.sim.cartesian import CartesianMoves
-from app.sim.jaws import CLOSE_TIME, OPEN_MARGIN, JawGripper
+from app.sim.jaws import CLOSE_TIME, OPEN_MARGIN
 from app.sim.motion_clock import DT
 
 # Shared with the cup's pick (app.sim.primitives).
@@ -44,7 +44,7 @@ class JawMoves(CartesianMoves):
         """Open, approach above move_from, descend to the grasp height, close, lift, carry to
         move_to, open there, go home."""
         jaws, grasp = self.cup, action.grasp
-        if not isinstance(jaws, JawGripper) or grasp is None:
+        if getattr(jaws, "kind", None) != "parallel_jaw" or grasp is None:
             raise MotionFailed("a parallel_jaw pick needs the jaws and a grasp",
                                reason="unsupported")
         x, y, z = action.move_from

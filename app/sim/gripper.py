@@ -51,6 +51,7 @@ class VacuumCup(HeldPart):
     """A cylinder from the tool link to the tool point, moved with the arm; holds one part."""
 
     rigid = True  # the seal holds the part: a move without dynamics may carry it
+    kind = "suction"
 
     def __init__(self, cid: int, arm: Arm, radius: float = CUP_RADIUS,
                  force: float = SUCTION_FORCE):

@@ -75,14 +75,22 @@ class Motion(JawMoves):
         self.moving = "idle"  # the segment the arm is in (named in the deepest contact)
         # The segment and contact of max_penetration: what went into what, where.
         self.deepest_contact = None
-        # (body, link) of everything on the robot that can collide: arm links and the cup.
-        self._solid_links = [(arm.body, k) for k in range(-1, arm.num_links)
-                             if p.getCollisionShapeData(arm.body, k, physicsClientId=self.cid)]
-        if cup.body is not None:  # the jaws' fingers are links of the arm, listed above
-            self._solid_links.append((cup.body, -1))
+        # (body, link) of the arm's links that can collide; the tool's are added per call.
+        self._arm_links = [(arm.body, k) for k in range(-1, arm.num_links)
+                           if p.getCollisionShapeData(arm.body, k, physicsClientId=self.cid)]
         scale = template.speed_scale
         self.vmax = np.asarray(template.max_velocity) * scale
         self.amax = np.asarray(template.max_acceleration) * scale
+
+    @property
+    def _solid_links(self) -> list[tuple[int, int]]:
+        """(body, link) of everything on the robot that can collide: the arm's links and the
+        worn tool's body (the cup; a gripper of its own; none for the arm's own fingers)."""
+        body = self.cup.body
+        if body is None:
+            return self._arm_links
+        return [*self._arm_links, *((body, k) for k in
+                                    range(-1, p.getNumJoints(body, physicsClientId=self.cid)))]
 
     # --- planned joint moves --------------------------------------------------------------
 

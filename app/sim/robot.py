@@ -279,8 +279,13 @@ class RobotTemplate(BaseModel):
         return self
 
     def tool_kind(self) -> ToolKind:
-        """The tool the robot wears: the cup unless its tools say otherwise."""
+        """The tool the robot wears (at the start, on a tool changer): the cup unless its
+        tools say otherwise."""
         return "suction" if self.tools is None else self.tools.kind()
+
+    def tool_kinds(self) -> list[ToolKind]:
+        """Every tool the robot can wear (two on a tool changer)."""
+        return ["suction"] if self.tools is None else self.tools.kinds()
 
     def mount_link(self) -> JointRef:
         """The link the cup is mounted on, as the template names it."""

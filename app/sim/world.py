@@ -183,12 +183,14 @@ class Scene:
     # part id -> metres around its top-face centre where the cup cannot seal (PartSpec's
     # no_seal_radius, or scene_options.no_seal)
     no_seal: dict[str, float] = field(default_factory=dict)
+    # A tool changer's stand and the tools parked in it (app.sim.tool_changer), if any.
+    tooling: list[int] = field(default_factory=list)
 
     @property
     def fixtures(self) -> list[int]:
-        """Static obstacles: table, tray walls, support, clutter."""
+        """Static obstacles: table, tray walls, support, clutter, a tool stand and its tools."""
         return ([self.table, self.tray] + ([self.support] if self.support is not None else [])
-                + self.clutter)
+                + self.clutter + self.tooling)
 
 
 TABLE_CENTRE_XY = (0.0, -0.2)
