@@ -51,6 +51,9 @@ NEAR_M = 0.02  # the grip point may lie this far outside the target's footprint
 # A region that shows only a side face (a cell under its lid) maps to a footprint a few
 # millimetres deep: every footprint is at least this wide and deep, about its centre.
 MIN_SIDE_M = 0.01
+# A top face's pixels lie this close below the region's top (depth noise is ~1 mm; the front
+# face between two parts 1 cm apart dips 1 cm at the camera's 45 degrees).
+TOP_BAND_M = 0.008
 
 
 @dataclass
@@ -155,10 +158,26 @@ def boxes_in(sensed: Sensed, info: CellInfo, colours: dict[str, list[str]]) -> l
     out = []
     for colour, names in colours.items():
         for blob in blobs(scene.part_mask(colour), MIN_REGION_PX):
-            box = _box(blob.mask, colour, names, scene.heights.h, sensed, info)
-            if box is not None:
-                out.append(box)
+            for face in top_faces(blob.mask, scene.heights.h):
+                box = _box(face, colour, names, scene.heights.h, sensed, info)
+                if box is not None:
+                    out.append(box)
     return out
+
+
+def top_faces(region: np.ndarray, heights: np.ndarray) -> list[np.ndarray]:
+    """A colour region split into the top faces it holds: parts of one colour side by side
+    across the camera's view join in the image (the far one's front face fills the gap
+    between them), but between their tops lies that face, lower than both. The pixels within
+    TOP_BAND_M of the region's top, when they fall apart into more than one sizeable piece,
+    are those pieces; else the region is one part (a tilted part stays whole)."""
+    h = np.where(region, heights, np.nan)
+    if not np.isfinite(h).any():
+        return [region]
+    top = float(np.nanpercentile(h, 90))
+    band = region & (np.nan_to_num(h, nan=-1.0) >= top - TOP_BAND_M)
+    pieces = blobs(band, MIN_REGION_PX)
+    return [b.mask for b in pieces] if len(pieces) > 1 else [region]
 
 
 def _box(region: np.ndarray, colour: str, names: list[str], heights: np.ndarray,

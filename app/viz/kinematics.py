@@ -98,7 +98,8 @@ class RobotModel:
 
     def _set_fingers(self, fingers: list[float]) -> None:
         jaw = self.template.tools.parallel_jaw if self.template.tools is not None else None
-        if jaw is not None and len(fingers) == len(jaw.fingers):
+        # A gripper of its own (a tool changer's) is not a part of this URDF: not drawn here.
+        if jaw is not None and jaw.urdf is None and len(fingers) == len(jaw.fingers):
             for joint, q in zip(jaw.fingers, fingers, strict=True):
                 p.resetJointState(self.body, int(joint), q, physicsClientId=self.cid)
 

@@ -34,7 +34,7 @@ card: a test arm
 """
 
 
-def test_a_template_declares_one_tool_and_fingers_of_its_own():
+def test_a_template_declares_its_tools_and_fingers_of_its_own():
     assert load_template("panda").tool_kind() == "suction"  # no tools: the cup, as before
     hand = resolve(load_template("panda_hand"))
     assert hand.tool_kind() == "parallel_jaw" and hand.tools.parallel_jaw.fingers == [9, 10]
@@ -45,8 +45,15 @@ def test_a_template_declares_one_tool_and_fingers_of_its_own():
         "4.1 kg; not a flat part")}
     assert what_it_holds(None)["holds"] == ("parts with a flat top at least 3 cm across, up "
                                             "to 20.4 kg")
-    with pytest.raises(BadInput, match="one tool"):
+    with pytest.raises(BadInput, match="needs a tool changer"):
         parse_template(BASE + JAW.replace("tools: {", "tools: {suction: {radius: 0.02}, "))
+    with pytest.raises(BadInput, match="gripper of their own"):  # the arm's fingers stay on
+        parse_template(BASE + JAW.replace("tools: {", "tools: {suction: {radius: 0.02}, "
+                                          "changer: {stand: [0.5, 0.3]}, "))
+    with pytest.raises(BadInput, match="needs two tools"):
+        parse_template(BASE + JAW.replace("tools: {", "tools: {changer: {stand: [0.5, 0.3]}, "))
+    with pytest.raises(BadInput, match="file of the robot library"):
+        parse_template(BASE + JAW.replace("parallel_jaw: {", "parallel_jaw: {urdf: /etc/x, "))
     with pytest.raises(BadInput, match="declares no tool"):
         parse_template(BASE + "tools: {}")
     with pytest.raises(BadInput, match="also an arm joint or a fixed joint"):
