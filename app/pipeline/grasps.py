@@ -35,6 +35,10 @@ OPEN_SIDE_M = 0.004  # and open this much wider than the part on each side (with
 FINGER_CLEARANCE_M = 0.005  # a finger keeps this far from anything else
 TARGET_SKIN_M = 0.008  # depth points this close to the part's footprint are the part itself
 GRIP_SHARE = 0.6  # of the part's height, how far the fingertips go below its top
+# ... and at most this far: parts of one colour stacked wall on wall look like one tall part
+# from above (SBDS's two cells: 10 cm believed), and fingers going 60% of that down squeeze
+# the lower one too and lift both. 2.5 cm is twice the least the fingers must hold.
+GRIP_DEPTH_M = 0.025
 MIN_PAD_M = 0.012  # the fingers hold at least this much of the part's height
 BELOW_TIP_M = 0.006  # the fingertips stay this far above what the part rests on
 OFFSETS = (0.0, 0.3, -0.3)  # along the jaws, as shares of the part's half-length there
@@ -104,7 +108,8 @@ def candidates(target: BelievedSolid, around: Obstacles, jaw: JawInfo,
     """Every candidate for the target, scored (see the module's docstring), feasible first
     in their order of preference."""
     height = target.top_m - target.bottom_m
-    depth = min(GRIP_SHARE * height, jaw.finger_length - 0.005, height - BELOW_TIP_M)
+    depth = min(GRIP_SHARE * height, GRIP_DEPTH_M, jaw.finger_length - 0.005,
+                height - BELOW_TIP_M)
     out = []
     for k in (1, 0):
         across = _unit(target.yaw + (math.pi / 2 if k == 1 else 0.0))

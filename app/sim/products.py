@@ -202,7 +202,19 @@ DEVICE = ProductSpec(name="DEVICE", title="Small electronic device",
              rests_on=["battery"]),
 ])
 
-PRODUCTS: dict[str, ProductSpec] = {p.name: p for p in (SB, DB, SBDS, DBDS, FB, DEVICE)}
+# DB's cells packed 5 mm apart, beyond the 2 cm rule above on purpose: no room for a finger
+# between them (the jaws cannot take them; the cup can), and the camera must still tell them
+# apart.
+_DBP_X = 0.0625
+
+DBP = ProductSpec(name="DBP", title="Double-battery EV pack, cells packed", parts=[
+    _case((0.30, 0.22)),
+    _cell("cell_1", (-_DBP_X, 0.0), _DB_CELL, 0, ["case"]),
+    _cell("cell_2", (_DBP_X, 0.0), _DB_CELL, 0, ["case"]),
+    _lid((0.27, 0.19), 1, ["cell_1", "cell_2"]),
+])
+
+PRODUCTS: dict[str, ProductSpec] = {p.name: p for p in (SB, DB, SBDS, DBDS, FB, DEVICE, DBP)}
 
 
 def get_product(name: str) -> ProductSpec:

@@ -25,10 +25,12 @@ def bench(tmp_path_factory):
     return open_database(settings.database_url), settings, build_registry(settings)
 
 
-def test_the_six_products_are_valid_and_their_cells_stand_apart():
-    assert set(PRODUCTS) == {"SB", "DB", "SBDS", "DBDS", "FB", "DEVICE"}
+def test_the_products_are_valid_and_their_cells_stand_apart():
+    assert set(PRODUCTS) == {"SB", "DB", "SBDS", "DBDS", "FB", "DEVICE", "DBP"}
     for product in PRODUCTS.values():
         validate_product(product)
+        if product.name == "DBP":
+            continue  # packed 5 mm apart on purpose: no room for a finger between its cells
         cells = [p for p in product.parts if p.type == "cell"]
         for a, b in itertools.combinations(cells, 2):
             if abs(a.position[2] - b.position[2]) > 1e-6:

@@ -3,6 +3,7 @@ the tool the symbolic action module takes, and the rules on a tool the robot lac
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -53,6 +54,16 @@ def test_the_battery_is_taken_across_its_narrow_side_and_never_its_long_one():
     assert longs and all(c.reason == "too_wide" for c in longs)
     assert "11.0 cm across the jaws; they open 8.0 cm" in longs[0].detail
     assert chosen.grasp(0.0) == Grasp(yaw=round(chosen.yaw, 4), width=0.07, z=0.064)
+
+
+def test_a_tall_believed_part_is_held_near_its_top():
+    # Two cells of one colour stacked wall on wall look like one 10 cm part from above: the
+    # fingertips go 2.5 cm down, not 6, so they hold the upper cell and not the lower too.
+    wide = JawInfo(stroke=0.14, finger_length=0.10, finger_width=0.04, finger_thickness=0.015)
+    stack = solid("the green cell", (0.0, -0.5), (0.20, 0.12), 0.06, 0.16)
+    chosen = grasps.best(grasps.candidates(stack, grasps.obstacles([], None, stack), wide,
+                                           dataclasses.replace(INFO, jaw=wide)))
+    assert chosen is not None and chosen.tips_m == pytest.approx(0.16 - grasps.GRIP_DEPTH_M)
 
 
 def test_a_lid_too_wide_or_too_flat_is_refused_with_why():
