@@ -21,7 +21,8 @@ PERCEPTION_COLUMNS = ("perception_error_median_mm", "perception_error_max_mm",
 BASE_COLUMNS = ("robot", "product", "x", "y", "z", "realism", "job_id", "status", "outcome",
                 "success", "failure_reason", "failure_step", "error", *METRICS, "wall_s", "queue_s",
                 "sim_time_s", "sim_speedup", "models", "model_calls", "steps_planned", "steps_done",
-                "planning_time_s", *PERCEPTION_COLUMNS)
+                "planning_time_s", *PERCEPTION_COLUMNS, "parts_by_cup", "parts_by_jaws",
+                "tool_changes", "tool_change_s")
 
 
 def _failure(job: Any, steps: list[Any]) -> tuple[str, str]:
@@ -54,6 +55,16 @@ def perception_columns(steps: list[Any]) -> dict[str, Any]:
     return {"perception_error_median_mm": round(statistics.median(errors), 2) if errors else None,
             "perception_error_max_mm": max(errors, default=None),
             "perception_errors_mm": ";".join("" if e is None else f"{e:g}" for e in per_step)}
+
+
+def tool_columns(steps: list[Any]) -> dict[str, Any]:
+    """The tool each step that ran took its part with, and the tool changes made before."""
+    outcomes = [s.outcome or {} for s in steps if s.status == "succeeded"]
+    changes = [o["tool_change"] for s in steps if (o := s.outcome or {}).get("tool_change")]
+    return {"parts_by_cup": sum(o.get("tool") == "suction" for o in outcomes),
+            "parts_by_jaws": sum(o.get("tool") == "parallel_jaw" for o in outcomes),
+            "tool_changes": len(changes),
+            "tool_change_s": round(sum(c["seconds"] for c in changes), 3)}
 
 
 def parse_errors(row: dict[str, Any]) -> list[float]:
@@ -91,7 +102,7 @@ def run_row(db: Database, job_id: str) -> dict[str, Any]:
         "models": models_label(job.models or {}), "model_calls": len(calls),
         "steps_planned": job.steps_planned,
         "steps_done": job.steps_done, "planning_time_s": round(planning, 3),
-        **perception_columns(steps),
+        **perception_columns(steps), **tool_columns(steps),
     }
     for part, dist in sorted((result.get("distances") or {}).items()):
         row[f"d_{part}"] = dist

@@ -213,7 +213,29 @@ def _grid_blocks(rows: list[dict[str, Any]]) -> list[str]:
     for metric in METRICS:
         blocks += [metric_table(rows, metric), ""]
     return blocks + [shortfall_table(rows), "", perception_table(rows), "",
-                     failure_table(rows), ""]
+                     *tools_block(rows), failure_table(rows), ""]
+
+
+def tools_block(rows: list[dict[str, Any]]) -> list[str]:
+    """Which tool took the parts, per robot and product, and what the tool changes cost
+    (nothing when no robot took a part with the jaws or changed a tool)."""
+    def total(group: list[dict[str, Any]], key: str) -> float:
+        return sum(float(r.get(key) or 0) for r in group)
+
+    if not any(total([r], "parts_by_jaws") or total([r], "tool_changes") for r in rows):
+        return []
+    lines = ["### Tools", "", "Parts taken by each tool over the runs, and the tool changes "
+             "made (their time on the cell's clock, per run).", "",
+             "| robot | product | parts by the cup | by the jaws | changes per run | change "
+             "time per run (s) |", "|---|---|---:|---:|---:|---:|"]
+    for robot in _order([r["robot"] for r in rows]):
+        for product in _order([r["product"] for r in rows if r["robot"] == robot]):
+            group = [r for r in rows if r["robot"] == robot and r["product"] == product]
+            lines.append(f"| {robot} | {product} | {total(group, 'parts_by_cup'):g} | "
+                         f"{total(group, 'parts_by_jaws'):g} | "
+                         f"{total(group, 'tool_changes') / len(group):.2f} | "
+                         f"{total(group, 'tool_change_s') / len(group):.1f} |")
+    return [*lines, ""]
 
 
 def render_tables(rows: list[dict[str, Any]], *, wall_s: float | None = None,

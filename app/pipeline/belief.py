@@ -54,6 +54,7 @@ MIN_SIDE_M = 0.01
 # A top face's pixels lie this close below the region's top (depth noise is ~1 mm; the front
 # face between two parts 1 cm apart dips 1 cm at the camera's 45 degrees).
 TOP_BAND_M = 0.008
+TOP_SHARE = 0.4  # of a region's pixels its top face holds when the part lies flat
 
 
 @dataclass
@@ -158,31 +159,39 @@ def boxes_in(sensed: Sensed, info: CellInfo, colours: dict[str, list[str]]) -> l
     out = []
     for colour, names in colours.items():
         for blob in blobs(scene.part_mask(colour), MIN_REGION_PX):
-            for face in top_faces(blob.mask, scene.heights.h):
-                box = _box(face, colour, names, scene.heights.h, sensed, info)
+            for face, pixels in top_faces(blob.mask, scene.heights.h):
+                box = _box(face, colour, names, scene.heights.h, sensed, info, pixels)
                 if box is not None:
                     out.append(box)
     return out
 
 
-def top_faces(region: np.ndarray, heights: np.ndarray) -> list[np.ndarray]:
-    """A colour region split into the top faces it holds: parts of one colour side by side
-    across the camera's view join in the image (the far one's front face fills the gap
-    between them), but between their tops lies that face, lower than both. The pixels within
-    TOP_BAND_M of the region's top, when they fall apart into more than one sizeable piece,
-    are those pieces; else the region is one part (a tilted part stays whole)."""
+def top_faces(region: np.ndarray, heights: np.ndarray) -> list[tuple[np.ndarray, int]]:
+    """A colour region as the top faces it holds, each with the pixels it counts for. Parts
+    of one colour side by side across the camera's view join in the image (the far one's
+    front face fills the gap between them), but between their tops lies that face, lower
+    than both: the pixels within TOP_BAND_M of the region's top, when they fall apart into
+    more than one sizeable piece, are those pieces. One piece is the region's footprint when
+    it holds TOP_SHARE of the region (the side faces the camera sees on one side only would
+    turn and widen it); else the region is (a tilted part, mostly below its highest edge)."""
+    whole = [(region, int(region.sum()))]
     h = np.where(region, heights, np.nan)
     if not np.isfinite(h).any():
-        return [region]
+        return whole
     top = float(np.nanpercentile(h, 90))
     band = region & (np.nan_to_num(h, nan=-1.0) >= top - TOP_BAND_M)
     pieces = blobs(band, MIN_REGION_PX)
-    return [b.mask for b in pieces] if len(pieces) > 1 else [region]
+    if len(pieces) > 1:
+        return [(b.mask, int(b.mask.sum())) for b in pieces]
+    if pieces and pieces[0].mask.sum() >= TOP_SHARE * region.sum():
+        return [(pieces[0].mask, whole[0][1])]
+    return whole
 
 
 def _box(region: np.ndarray, colour: str, names: list[str], heights: np.ndarray,
-         sensed: Sensed, info: CellInfo) -> Box | None:
-    """One region as a box; None when too few of its pixels have depth."""
+         sensed: Sensed, info: CellInfo, seen_px: int) -> Box | None:
+    """One region (a footprint's pixels) as a box seen on `seen_px` pixels; None when too few
+    of its pixels have depth."""
     vs, us = np.nonzero(region)
     pick = np.linspace(0, len(us) - 1, min(SAMPLE_PX, len(us))).astype(int)
     pixels = np.stack([us[pick], vs[pick]], axis=1).astype(float)
@@ -196,7 +205,7 @@ def _box(region: np.ndarray, colour: str, names: list[str], heights: np.ndarray,
     lo, hi = mid - half, mid + half
     top = float(np.percentile(heights[region], 90))
     return Box(color=colour, names=list(names), lo=(float(lo[0]), float(lo[1])),
-               hi=(float(hi[0]), float(hi[1])), top_m=top, pixels=int(len(us)),
+               hi=(float(hi[0]), float(hi[1])), top_m=top, pixels=seen_px,
                turned=_turned(points))
 
 

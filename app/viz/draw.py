@@ -48,20 +48,46 @@ def draw_cell(scene: viser.SceneApi, layout: cell.Layout) -> Any:
 
 
 def draw_robot(scene: viser.SceneApi, model: RobotModel, log: logging.Logger) -> dict[int, Any]:
-    """The robot's links, their visuals and the vacuum cup; returns the link frames."""
-    template = model.template
+    """The robot's links and their visuals; returns the link frames."""
     links = {}
     for link in model.links:
         links[link] = scene.add_frame(f"{ROOT}/robot/link{link}", show_axes=False)
     for k, visual in enumerate(model.visuals):
         add_visual(scene, f"{ROOT}/robot/link{visual.link}/v{k}", visual, log)
-    if template.tool_kind() != "suction":
-        return links  # the jaws' fingers are links of the URDF, drawn above
-    # The vacuum cup: a cylinder from the tool link to the tool point, as the gripper has it.
-    scene.add_cylinder(f"{ROOT}/robot/link{template.tool_link}/cup", radius=CUP_RADIUS,
-                       height=template.tool_offset, color=(50, 50, 56),
-                       position=(0.0, 0.0, template.tool_offset / 2))
     return links
+
+
+class ToolMarks:
+    """The tools drawn on the tool link: the vacuum cup and a gripper of its own (the arm's own
+    fingers are links of its URDF, drawn with it). On a tool changer the scene frames say which
+    is on: a frame with finger values has the jaws on, one without the cup."""
+
+    def __init__(self, scene: viser.SceneApi, model: RobotModel, log: logging.Logger):
+        template, self.model = model.template, model
+        tool = f"{ROOT}/robot/link{template.tool_link}"
+        kinds = template.tool_kinds()
+        self.cup = None if "suction" not in kinds else scene.add_cylinder(
+            f"{tool}/cup", radius=CUP_RADIUS, height=template.tool_offset, color=(50, 50, 56),
+            position=(0.0, 0.0, template.tool_offset / 2))
+        self.jaws, self.links = None, {}
+        if model.gripper is not None:
+            self.jaws = scene.add_frame(f"{tool}/jaws", show_axes=False)
+            for link in model.gripper_poses(None):
+                self.links[link] = scene.add_frame(f"{tool}/jaws/link{link}", show_axes=False)
+            for k, visual in enumerate(model.gripper_visuals):
+                add_visual(scene, f"{tool}/jaws/link{visual.link}/v{k}", visual, log)
+        self.pose(None)
+
+    def pose(self, fingers: list[float] | None) -> None:
+        """Show the tool on and put a gripper's fingers where the frame has them."""
+        jaws_on = fingers is not None or self.cup is None
+        if self.cup is not None:
+            self.cup.visible = not jaws_on or self.jaws is None
+        if self.jaws is None:
+            return
+        self.jaws.visible = jaws_on
+        for link, (pos, quat) in self.model.gripper_poses(fingers).items():
+            self.links[link].position, self.links[link].wxyz = pos, quat
 
 
 def draw_workspace(scene: viser.SceneApi, template: Any, workspace: dict[str, Any] | None

@@ -15,7 +15,8 @@ import pybullet as p
 
 from app.sim.arm import Arm
 from app.sim.cell import resolved_with_home
-from app.sim.robot import RobotTemplate
+from app.sim.jaws import finger_joints
+from app.sim.robot import RobotTemplate, library_urdf
 
 Pose = tuple[tuple[float, float, float], tuple[float, float, float, float]]  # pos, wxyz
 
@@ -60,6 +61,17 @@ class RobotModel:
                         p.getVisualShapeData(self.body, physicsClientId=self.cid)]
         # The tool link carries the vacuum cup even when the URDF gives it no visual.
         self.links = sorted({v.link for v in self.visuals} | {template.tool_link})
+        # A gripper of its own (parallel_jaw.urdf): a body of its own here too, its URDF frame
+        # at the origin, so its link frames read as poses on the tool link.
+        jaw = template.tools.parallel_jaw if template.tools is not None else None
+        self.gripper: int | None = None
+        self.gripper_visuals: list[Visual] = []
+        if jaw is not None and jaw.urdf is not None:
+            path = library_urdf(jaw.urdf, template.library_roots())
+            self.gripper = p.loadURDF(str(path), physicsClientId=self.cid)
+            self.gripper_visuals = [self._visual(v) for v in p.getVisualShapeData(
+                self.gripper, physicsClientId=self.cid)]
+            self._gripper_fingers = finger_joints(self.cid, self.gripper, jaw)
 
     def _visual(self, row: tuple) -> Visual:
         mesh = row[4].decode() if row[2] == p.GEOM_MESH and row[4] else None
@@ -102,6 +114,20 @@ class RobotModel:
         if jaw is not None and jaw.urdf is None and len(fingers) == len(jaw.fingers):
             for joint, q in zip(jaw.fingers, fingers, strict=True):
                 p.resetJointState(self.body, int(joint), q, physicsClientId=self.cid)
+
+    def gripper_poses(self, fingers: list[float] | None) -> dict[int, Pose]:
+        """Each link frame of a gripper of its own on the tool link, its fingers at these
+        values (open when not given)."""
+        assert self.gripper is not None
+        with self._lock:
+            for joint, q in zip(self._gripper_fingers, fingers or [], strict=False):
+                p.resetJointState(self.gripper, joint, q, physicsClientId=self.cid)
+            out: dict[int, Pose] = {-1: ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0))}
+            for link in range(p.getNumJoints(self.gripper, physicsClientId=self.cid)):
+                s = p.getLinkState(self.gripper, link, computeForwardKinematics=True,
+                                   physicsClientId=self.cid)
+                out[link] = (tuple(s[4]), wxyz(s[5]))
+            return out
 
     def close(self) -> None:
         """Disconnect the pybullet client."""

@@ -76,13 +76,12 @@ class Session:
         self.playing = False
         # Following: a job still going shows its newest frame as soon as it is stored.
         self.following = False
-        self._opened = time.monotonic()
-        self._notice_hides = list(NOTICE_HIDES_S)
+        self._opened, self._notice_hides = time.monotonic(), list(NOTICE_HIDES_S)
         self._shown = -1  # index of the frame drawn
         self._gui_at = 0.0  # when the panel was last updated (monotonic s)
-        self._job_checked = 0.0
-        self._seek_end = False  # a finished job opens on its last frame
+        self._job_checked, self._seek_end = 0.0, False  # a finished job opens on its last frame
         self._links: dict[int, Any] = {}
+        self._tools: draw.ToolMarks | None = None
         self._parts: dict[str, Any] = {}
         self._keypoints: set[int] = set()
         self._grasps: set[int] = set()  # steps whose grasp marks are drawn
@@ -95,8 +94,7 @@ class Session:
         self._event_seq = 0  # the job's events read so far (for its rehearsals)
         self._ids: dict[str, str] = {}  # dropdown option -> job id
         self._build_gui(folded)
-        # From the front right, so the product (y -0.5), the robot (0, 0) and the deposit (y 0.7)
-        # all show, left of the control panel.
+        # From the front right: product (y -0.5), robot and deposit (y 0.7) left of the panel.
         client.camera.position = (1.15, -1.0, 0.85)
         client.camera.look_at = (0.25, 0.15, 0.2)
         if job_id:
@@ -230,6 +228,7 @@ class Session:
         scene = self.client.scene
         self._frustum = draw.draw_cell(scene, layout)
         self._links = draw.draw_robot(scene, model, self.viewer.log)
+        self._tools = draw.ToolMarks(scene, model, self.viewer.log)
         self._parts = draw.draw_parts(scene, layout)
 
     def _title(self) -> str:
@@ -397,3 +396,5 @@ class Session:
             handle = self._links.get(link)
             if handle is not None:
                 handle.position, handle.wxyz = pos, quat
+        if self._tools is not None:  # which tool is on, and the gripper's fingers
+            self._tools.pose(fingers)

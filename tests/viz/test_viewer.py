@@ -178,3 +178,29 @@ def test_the_drawn_cell_is_the_simulated_cell(template):
     lid = next(b for b in drawn.parts if b.name == "lid")
     assert lid.position[2] > 0.05 + 0.1  # on the raised product, not on the table
     assert abs(drawn.marker[0][2]) < 0.01  # the marker lies on the table
+
+
+def test_a_changer_robot_shows_the_tool_its_frames_have_on():
+    import logging
+
+    import viser
+
+    from app.viz.draw import ToolMarks
+    from app.viz.kinematics import RobotModel
+
+    model = RobotModel(next(t for t in BUILT_IN.templates() if t.name == "ur10_changer"))
+    server = viser.ViserServer(host="127.0.0.1", port=0)
+    try:
+        tools = ToolMarks(server.scene, model, logging.getLogger("test"))
+        assert tools.cup is not None and tools.jaws is not None
+        assert tools.cup.visible and not tools.jaws.visible  # frames without fingers: the cup
+        tools.pose([0.05, 0.05])  # a frame with the jaws on, each finger 5 cm out
+        assert tools.jaws.visible and not tools.cup.visible
+        fingers = [tools.links[k].position for k in (0, 1)]
+        # The two fingers 10 cm apart across the jaws (the tool frame's y), on the flange.
+        assert abs(fingers[0][1] - fingers[1][1]) == pytest.approx(0.10, abs=1e-6)
+        tools.pose(None)
+        assert tools.cup.visible and not tools.jaws.visible
+    finally:
+        server.stop()
+        model.close()
