@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 import httpx
+import pybullet as p
 
 from app.bench.serve import poll_until
 from app.jobs.telemetry import CHECKS
@@ -34,3 +35,11 @@ def model_calls(trace: list[dict]) -> list[dict]:
     """A trace's model calls, without the rows of checks that ask no model (the plan against
     the camera, module reconcile, and against the drawing, module goal_check)."""
     return [t for t in trace if t["module"] not in CHECKS]
+
+
+def on_part(cid: int, body: int) -> int:
+    """How many constraints hold `body` (the gear between the fingers holds none)."""
+    infos = [p.getConstraintInfo(p.getConstraintUniqueId(k, physicsClientId=cid),
+                                 physicsClientId=cid) for k in range(p.getNumConstraints(
+                                     physicsClientId=cid))]
+    return sum(body in (info[0], info[2]) for info in infos)

@@ -4,8 +4,11 @@ The belief is rebuilt from every prepared frame (`app/pipeline/sensing.py`): eac
 plan colour standing on the product (`SceneView.part_mask`) becomes a box, known by its
 colour, its footprint in the robot base frame (an axis-aligned rectangle over the region's
 pixels, 2nd to 98th percentile, so stray edge pixels do not stretch it) and its top height
-above the table (the 90th percentile of the region's cleaned heights). No simulator state and
-no product data are read: a part hidden whole from the camera is not believed.
+above the table (the 90th percentile of the region's cleaned heights). A region whose top
+face falls apart into pieces (parts of one colour side by side, joined in the image by the
+far one's front face) is a box per piece, and a part lying flat takes its footprint from its
+top face alone (`top_faces`). No simulator state and no product data are read: a part hidden
+whole from the camera is not believed.
 
 The rule: **X rests on Y** when X's footprint covers at least `OVERLAP_SHARE` of the smaller
 of the two footprints and X's top stands at least `ABOVE_M` higher than Y's. A part carried by

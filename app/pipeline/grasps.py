@@ -103,13 +103,18 @@ def obstacles(others: list[BelievedSolid], cloud: np.ndarray | None,
     return Obstacles(np.concatenate(xy), np.concatenate(height), what)
 
 
+def grip_depth(height: float, finger_length: float) -> float:
+    """How far below a part's top the fingertips go: GRIP_SHARE of its height, at most
+    GRIP_DEPTH_M and 5 mm short of the fingers' length."""
+    return min(GRIP_SHARE * height, GRIP_DEPTH_M, finger_length - 0.005)
+
+
 def candidates(target: BelievedSolid, around: Obstacles, jaw: JawInfo,
                info: CellInfo) -> list[GraspCandidate]:
     """Every candidate for the target, scored (see the module's docstring), feasible first
     in their order of preference."""
     height = target.top_m - target.bottom_m
-    depth = min(GRIP_SHARE * height, GRIP_DEPTH_M, jaw.finger_length - 0.005,
-                height - BELOW_TIP_M)
+    depth = min(grip_depth(height, jaw.finger_length), height - BELOW_TIP_M)
     out = []
     for k in (1, 0):
         across = _unit(target.yaw + (math.pi / 2 if k == 1 else 0.0))

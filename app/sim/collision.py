@@ -198,3 +198,8 @@ class CollisionChecker:
     def valid(self, q: np.ndarray) -> bool:
         """Whether q keeps robot, cup and held part clear of the scene and of themselves."""
         return self.first_contact(q) is None
+
+    def clear_at(self, q: np.ndarray) -> bool:
+        """`valid` asked from outside a check: the arm and held part put back afterwards."""
+        with self.checking():
+            return self.first_contact(q) is None

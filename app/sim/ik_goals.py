@@ -112,16 +112,13 @@ class IkGoals(MotionClock):
         from seeded random postures; the first answer when none is clear."""
         q = self._ik(target)
         self.checker.obstacles = self._obstacles()
-        with self.checker.checking():
-            if self.checker.first_contact(q) is None:
-                return q
+        if self.checker.clear_at(q):
+            return q
         arm = self.arm
         for start in self._random_starts():
             other, err = arm.ik(target, self.tool_orn, seed=start)
-            if err <= IK_TOL:
-                with self.checker.checking():
-                    if self.checker.first_contact(other) is None:
-                        return other
+            if err <= IK_TOL and self.checker.clear_at(other):
+                return other
         return q
 
     def descent_ik(self, above: np.ndarray, deep: np.ndarray) -> np.ndarray:
@@ -129,12 +126,8 @@ class IkGoals(MotionClock):
         reaches `deep` where one is found (`descent_posture`)."""
         q = self.clear_ik(above)
         self.checker.obstacles = self._obstacles()
-
-        def clear(q: np.ndarray) -> bool:
-            with self.checker.checking():
-                return self.checker.first_contact(q) is None
         return descent_posture(self.arm, q, above, deep, self.tool_orn,
-                               self._random_starts(DESCENT_STARTS), clear)
+                               self._random_starts(DESCENT_STARTS), self.checker.clear_at)
 
     def _random_starts(self, count: int = CLEAR_STARTS) -> Iterator[np.ndarray]:
         """`count` seeded random postures within the joint limits, the halt checked."""

@@ -43,6 +43,7 @@ STILL_FINGER_M_S = 2e-3  # a finger slower than this has stopped (on the part or
 PAD_STIFFNESS = 1e5  # N/m
 PAD_DAMPING = 1e3  # N s/m
 BOLT_FORCE = 5000.0  # N: a gripper of its own on the tool link holds against any grip or load
+COUPLING_FORCE = 500.0  # N the gear between two fingers holds them symmetric with
 OFF_LINK_M = 0.002  # a bolted gripper farther than this from the link was placed, not carried
 
 
@@ -71,7 +72,22 @@ class JawGripper(HeldPart):
         self._held_rel: tuple[tuple, tuple] | None = None
         self._bolt: int | None = None
         self.mount()
+        self._couple()
         self.set_width(jaw.stroke)
+
+    def _couple(self) -> None:
+        """Two fingers move as one: a gear between their joints keeps them symmetric, as the
+        one drive of a real parallel gripper does. Each finger's motor alone pushes at its
+        force limit whatever the other does, so a part squeezed between uncoupled fingers
+        drifted with both along the jaws under the arm's accelerations (measured: 1 cm in a
+        UR10 transit, the cell then flung off the deposit)."""
+        if len(self.fingers) != 2:
+            return
+        gear = p.createConstraint(self.hand, self.fingers[0], self.hand, self.fingers[1],
+                                  p.JOINT_GEAR, (0, 1, 0), (0, 0, 0), (0, 0, 0),
+                                  physicsClientId=self.cid)
+        p.changeConstraint(gear, gearRatio=-1, erp=0.1, maxForce=COUPLING_FORCE,
+                           physicsClientId=self.cid)
 
     def mount(self) -> None:
         """Bolt a gripper of its own to the tool link, where the link is now."""

@@ -164,9 +164,9 @@ class RehearsalWorld:
         above = pick + np.array([0.0, 0.0, APPROACH_HEIGHT])
         others = [b for k, b in enumerate(self.bodies) if k != held and k not in left_out]
         self.checker.obstacles = [*others, self.tray]
+        starts = iter(random_postures(self.arm, DESCENT_STARTS))
         q_above = descent_posture(self.arm, self._ik(above, None, "the point above the part"),
-                                  above, pick, DOWN,
-                                  iter(random_postures(self.arm, DESCENT_STARTS)), self._clear)
+                                  above, pick, DOWN, starts, self.checker.clear_at)
         q_grip = self._ik(pick, q_above, "the part's top")
         if (problem := self._line(q_above, pick, "descend")) is not None:
             return problem
@@ -211,11 +211,6 @@ class RehearsalWorld:
                                f"{np.round(self.template.to_base(target), 3).tolist()} (base "
                                f"frame; IK error {err * 100:.1f} cm)", reason="unreachable")
         return q
-
-    def _clear(self, q: np.ndarray) -> bool:
-        """Whether the arm at `q` touches none of the checker's obstacles."""
-        with self.checker.checking():
-            return self.checker.first_contact(q) is None
 
     def _line(self, start_q: np.ndarray, target: np.ndarray, segment: str,
               held: BelievedSolid | None = None) -> Prediction | None:

@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from app.pipeline.grasps import BELOW_TIP_M, GRIP_SHARE, MIN_PAD_M, MIN_SIDE_M
+from app.pipeline.grasps import BELOW_TIP_M, MIN_PAD_M, MIN_SIDE_M, grip_depth
 from app.pipeline.schemas import Action, Grasp
 from app.sim.products import ProductSpec
 from app.sim.robot import RobotTemplate
@@ -46,14 +46,14 @@ def jaw_plan(product: ProductSpec, template: RobotTemplate
 def jaw_action(product: ProductSpec, part_id: str, pick_world: np.ndarray, yaw_world: float,
                template: RobotTemplate, deposit: tuple[float, float, float]) -> Action:
     """The jaws' pick of a part whose pick point (`pick_world`, above its top centre) and
-    turn in the world are known: across its narrower side, down GRIP_SHARE of its height."""
+    turn in the world are known: across its narrower side, as deep as the grasp scoring's."""
     part = product.part(part_id)
     jaw = template.tools.parallel_jaw if template.tools is not None else None
     assert jaw is not None, "a robot with jaws"
     narrow_y = part.size[1] <= part.size[0]  # close along the part's y axis when it is narrower
     yaw = yaw_world + (math.pi / 2 if narrow_y else 0.0) - template.base_pose.rpy[2]
     top = pick_world[2] - template.marker_to_base[2]
-    depth = min(GRIP_SHARE * part.size[2], jaw.finger_length - 0.005)
+    depth = grip_depth(part.size[2], jaw.finger_length)
     pick = template.to_base(pick_world)
     tips_z = float(template.to_base((pick_world[0], pick_world[1], top - depth))[2])
     return Action(type="pick_and_place", object_id=part_id, move_from=tuple(pick),

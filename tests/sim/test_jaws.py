@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pybullet as p
 import pytest
+from support import on_part
 
 from app.errors import BadInput
 from app.pipeline.schemas import Action, Grasp
@@ -92,7 +93,7 @@ def jaw_pick(grip_force: float | None = None, tips_below_top: float = 0.018) -> 
 
         def watched(*args, **kwargs) -> None:
             tick(*args, **kwargs)
-            seen.append((cell.cup.held, p.getNumConstraints(physicsClientId=cell.cid)))
+            seen.append((cell.cup.held, on_part(cell.cid, body)))
 
         cell.motion.tick = watched
         result = cell.execute(action)

@@ -9,11 +9,13 @@ import tempfile
 
 import numpy as np
 import pybullet as p
+from support import on_part
 
 from app.bench.inprocess import run_one
 from app.config import Settings
 from app.llm.registry import build_registry
 from app.pipeline.belief import boxes_in
+from app.pipeline.grasps import GRIP_DEPTH_M
 from app.pipeline.schemas import Action, Grasp
 from app.pipeline.sensing import prepare
 from app.sim.cell import SimCell
@@ -45,15 +47,15 @@ def test_the_changer_swaps_the_tools_at_the_stand_and_the_jaws_hold_by_friction(
         part = cell.scene.parts["cell"]
         centre = np.asarray(p.getBasePositionAndOrientation(part, physicsClientId=cell.cid)[0])
         top = cell.template.to_base(centre + [0.0, 0.0, 0.025])
-        constraints = p.getNumConstraints(physicsClientId=cell.cid)
         result = cell.execute(Action(
             type="pick_and_place", object_id="cell", move_from=(top[0], top[1], top[2] + 0.13),
             move_to=cell.describe().deposit, description="the cell by the jaws",
-            tool="parallel_jaw", grasp=Grasp(yaw=math.pi / 2, width=0.12, z=top[2] - 0.035)))
+            tool="parallel_jaw", grasp=Grasp(yaw=math.pi / 2, width=0.12,
+                                              z=top[2] - GRIP_DEPTH_M)))
         assert result.ok, result.message
         assert result.tool_change is None  # the jaws were on already
-        # Nothing but the fingers held the cell: no constraint was added for it.
-        assert p.getNumConstraints(physicsClientId=cell.cid) == constraints
+        # Nothing but the fingers held the cell: no constraint holds it.
+        assert on_part(cell.cid, part) == 0
         assert cell.score()["r"]["cell"] > 0.95
 
 
