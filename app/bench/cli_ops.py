@@ -1,5 +1,6 @@
 """The `actflex bench` subcommands of the operator's toolkit: `push`, the live trace push's
-cost per job, and `jaws`, the device by the Panda's own hand and by its cup (registered by
+cost per job, `jaws`, the device by the Panda's own hand and by its cup, and `tools`, the cup,
+the jaws and both on a changer where one tool cannot do a part (registered by
 app/bench/cli.py; handlers import their bench lazily)."""
 
 from __future__ import annotations
@@ -26,8 +27,14 @@ def _jaws(args: argparse.Namespace) -> None:
     print(format_summary(rows) if args.grid else format_table(rows))
 
 
+def _tools(args: argparse.Namespace) -> None:
+    from app.bench.tools import format_table, run_tools_bench
+
+    print(format_table(run_tools_bench(tuple(args.robots.split(",")))))
+
+
 def add_ops_parsers(kinds: argparse._SubParsersAction) -> None:
-    """`actflex bench push` and `actflex bench jaws`."""
+    """`actflex bench push`, `jaws` and `tools`."""
     push = kinds.add_parser("push", help="the live trace push on (to a receiver of its own) "
                             "against off: wall time per job, side by side")
     push.add_argument("--pairs", type=int, default=20, help="jobs with and without the push")
@@ -43,3 +50,7 @@ def add_ops_parsers(kinds: argparse._SubParsersAction) -> None:
                       "(mild, realistic, harsh); default: a perfect camera")
     jaws.add_argument("--seed", type=int, default=0, help="the realism's seed")
     jaws.set_defaults(func=_jaws)
+    tools = kinds.add_parser("tools", help="the cup, the jaws and both on a tool changer on "
+                             "a cell that will not seal and cells packed 5 mm apart")
+    tools.add_argument("--robots", default="ur10,ur10_jaws,ur10_changer")
+    tools.set_defaults(func=_tools)

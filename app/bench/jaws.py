@@ -66,19 +66,25 @@ def _runs_at(product: str, placement: dict[str, float],
             run = run_one(db, settings, registry, product, placement, robot=robot,
                           scene_options=scene or None, pipeline={"memory": False})
             wall = float(run["wall_s"])
-            for _ in range(MAX_ANSWERS):
-                open_prompts = [p for p in list_prompts(db, run["id"]) if p.answer is None]
-                if not open_prompts:
-                    break
-                asked = open_prompts[0]  # a missing part is skipped, an unplanned one ignored
-                answer_prompt(db, run["id"], asked.id,
-                              "skip" if "skip" in (asked.choices or []) else "ignore")
-                run_job(db, settings, registry, q.claim_job(db, "bench", 600, 3), "bench",
-                        threading.Event())
-            _, steps = q.job_with_steps(db, run["id"])
+            steps = answered(db, settings, registry, run["id"])
             where = ",".join(f"{k}={v:g}" for k, v in placement.items()) or "nominal"
             rows += [_row(robot, missing, where, step, wall) for step in steps]
     return rows
+
+
+def answered(db: Any, settings: Settings, registry: Any, job_id: str) -> list[Any]:
+    """The job's steps after its questions are answered as an operator would (a missing part
+    skipped, an unplanned one ignored) and the job run on, MAX_ANSWERS at most."""
+    for _ in range(MAX_ANSWERS):
+        open_prompts = [p for p in list_prompts(db, job_id) if p.answer is None]
+        if not open_prompts:
+            break
+        asked = open_prompts[0]
+        answer_prompt(db, job_id, asked.id,
+                      "skip" if "skip" in (asked.choices or []) else "ignore")
+        run_job(db, settings, registry, q.claim_job(db, "bench", 600, 3), "bench",
+                threading.Event())
+    return q.job_with_steps(db, job_id)[1]
 
 
 def _row(robot: str, missing: list[str], where: str, step: Any, wall: float) -> JawRow:

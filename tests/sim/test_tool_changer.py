@@ -64,19 +64,25 @@ def test_a_job_takes_each_part_with_the_tool_that_can_and_says_where_it_changed(
         url = f"sqlite:///{folder}/store.db"
         settings = Settings(database_url=url, workers=0, viser_port=0)
         db = open_database(url)
-        run = run_one(db, settings, build_registry(settings), "SB", {}, robot="ur10_changer",
+        run = run_one(db, settings, build_registry(settings), "DBP", {}, robot="ur10_changer",
                       pipeline={"memory": False})
         job, steps = q.job_with_steps(db, run["id"])
     assert job.status == "succeeded"
-    lid, battery_cell = (s.outcome for s in steps)
-    # The lid is flat (the jaws cannot hold it): the cup, worn at the start; the cell by the
-    # jaws, after a change at the stand that the step's outcome times.
-    assert lid["tool"] == "suction" and "tool_change" not in lid
-    assert {c["reason"] for c in lid["grasps"]["refused"]} <= {"too_wide", "too_flat"}
-    assert battery_cell["tool"] == "parallel_jaw"
-    change = battery_cell["tool_change"]
+    lid, first, second = (s.outcome for s in steps)
+
+    def refused(outcome: dict) -> set[str]:
+        return {c["reason"] for c in outcome["grasps"]["refused"]}
+
+    # The lid is wider than the jaws open: the cup, worn at the start, takes it.
+    assert lid["tool"] == "suction" and "tool_change" not in lid and "too_wide" in refused(lid)
+    # The first cell stands 5 mm from the second: no room for a finger, the cup again.
+    assert first["tool"] == "suction" and "no_finger_clearance" in refused(first)
+    assert not first["grasps"]["feasible"] and "tool_change" not in first
+    # The second has room now: the jaws, after a change at the stand that its outcome times.
+    assert second["tool"] == "parallel_jaw" and second["grasps"]["feasible"]
+    change = second["tool_change"]
     assert change["from"] == "suction" and change["to"] == "parallel_jaw" and change["seconds"] > 3
-    assert any(s["name"] == "change_tool: dock" for s in battery_cell["segments"])
+    assert any(s["name"] == "change_tool: dock" for s in second["segments"])
 
 
 def test_parts_of_one_colour_joined_in_the_image_are_believed_apart():
