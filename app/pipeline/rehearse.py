@@ -94,14 +94,13 @@ def rehearse_action(step: Step, entity: Entity, grip: grips.Grip, action: Action
     come down on another part or release off the deposit is asked for once more, told why.
     The action to run and the last prediction (None without a rehearser); each try is a
     `rehearsal` event with what was believed, predicted and decided."""
-    # The private world rehearses the cup's picks only; the jaws' grasps were scored against
-    # the belief already (app/pipeline/grasps.py).
-    if step.job.rehearser is None or step.belief is None or action.tool != "suction":
+    if step.job.rehearser is None or step.belief is None:
         return action, None
     prediction = predict(step, entity, grip, action)
-    if prediction.reason in ASK_AGAIN:
-        action = generate_action(step, entity, grip.point, references, prediction.message)
-        enforce(action, entity, grip.point, step.info)
+    if prediction.reason in ASK_AGAIN:  # asked as before, with the same grasp for the jaws
+        action = generate_action(step, entity, grip.point, references, prediction.message,
+                                 grasp=grip.grasp)
+        enforce(action, entity, grip.point, step.info, grip.grasp)
         prediction = predict(step, entity, grip, action, again=True)
     return action, prediction
 
@@ -124,8 +123,9 @@ def predict(step: Step, entity: Entity, grip: grips.Grip, action: Action,
     if (target is not None and under is not belief.under(grip.point)) or (
             target is None and under is not None and under.color != colour):
         met = under.label() if under is not None else "no believed part"
+        tool = "jaws" if action.tool == "parallel_jaw" else "cup"
         prediction = Prediction(ok=False, reason="wrong_part", segment="descend",
-                                message=f"the cup would come down on {met} at move_from "
+                                message=f"the {tool} would come down on {met} at move_from "
                                         f"{[round(c, 3) for c in action.move_from]}, not on "
                                         f"{describe_part(entity)}")
     else:

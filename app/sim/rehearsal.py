@@ -1,5 +1,6 @@
 """A private pybullet world where a pick-and-place is tried on believed parts before the arm
-moves (the loop's `Rehearser`, app/pipeline/cell.py).
+moves (the loop's `Rehearser`, app/pipeline/cell.py). The jaws' pick asks the same questions
+of the open fingers (app/sim/rehearsal_jaws.py).
 
 The world holds what the cell's data sheet and the robot's template say (the table, the
 deposit tray, the robot with its cup) and, for each rehearsal, the parts the job believes
@@ -42,9 +43,10 @@ from app.sim.ik_goals import (
     random_postures,
     tilted_down,
 )
-from app.sim.jaws import make_gripper
+from app.sim.jaws import Gripper, JawGripper, make_gripper
 from app.sim.planner import plan_joint_path
 from app.sim.primitives import APPROACH_HEIGHT
+from app.sim.rehearsal_jaws import rehearse_jaw_pick
 from app.sim.robot import RobotTemplate
 from app.sim.robot_urdf import resolve
 from app.sim.world import add_table, add_tray
@@ -78,6 +80,11 @@ class RehearsalWorld:
                                  template.tray_size)
             self.arm = Arm(self.cid, template)
             self.cup = make_gripper(self.cid, self.arm, template)
+            self.tools: dict[str, Gripper] = {self.cup.kind: self.cup}
+            jaw = template.tools.parallel_jaw if template.tools is not None else None
+            if jaw is not None and self.cup.kind != "parallel_jaw":  # a tool changer's
+                self.tools["parallel_jaw"] = JawGripper(self.cid, self.arm, jaw,
+                                                        template.library_roots())
             self.checker = CollisionChecker(self.arm, self.cup, table, clearance=CLEARANCE)
             self.checker.labels[self.tray] = "the deposit tray"
         except BaseException:
@@ -97,10 +104,17 @@ class RehearsalWorld:
         t0 = time.perf_counter()
         if action.type != "pick_and_place":
             return Prediction(ok=True, message=f"a {action.type} is not rehearsed")
+        if action.tool not in self.tools:
+            return Prediction(ok=False, reason="unreachable",
+                              message=f"the robot wears no {action.tool}")
+        self.cup = self.checker.cup = self.tools[action.tool]  # the tool the action uses
         self._build(parts, held)
         left_out = self._robot_itself(parts, held)
         try:
-            prediction = self._pick_and_place(action, parts, held, left_out)
+            if isinstance(self.cup, JawGripper):
+                prediction = rehearse_jaw_pick(self, self.cup, action, parts, held, left_out)
+            else:
+                prediction = self._pick_and_place(action, parts, held, left_out)
         except MotionFailed as exc:
             prediction = Prediction(ok=False, reason=exc.reason, message=str(exc))
         finally:
@@ -213,8 +227,10 @@ class RehearsalWorld:
         return q
 
     def _line(self, start_q: np.ndarray, target: np.ndarray, segment: str,
-              held: BelievedSolid | None = None) -> Prediction | None:
-        """The straight cup move from where `start_q` puts it to `target`; None when clear."""
+              held: BelievedSolid | None = None, orn: Sequence[float] = DOWN
+              ) -> Prediction | None:
+        """The straight tool move (the tool at `orn`) from where `start_q` puts it to
+        `target`; None when clear."""
         with self.arm.probing():
             self.arm.set(start_q)
             start = self.arm.tool_point()
@@ -222,7 +238,7 @@ class RehearsalWorld:
         q = start_q
         with self.checker.checking():
             for k in range(1, n + 1):
-                q, err = self.arm.ik(start + (target - start) * k / n, DOWN, seed=q,
+                q, err = self.arm.ik(start + (target - start) * k / n, orn, seed=q,
                                      nullspace=False)
                 if err > IK_TOL:
                     return Prediction(ok=False, reason="unreachable", segment=segment,

@@ -129,3 +129,37 @@ def test_a_wide_lid_finds_a_release_pose_clear_of_the_arms_own_links():
     finally:
         rehearser.close()
     assert prediction.ok, prediction.message
+
+
+def test_the_jaws_are_rehearsed_along_their_grasp_with_the_cup_beside_them():
+    from app.pipeline.schemas import Grasp
+
+    template = load_template("ur10_changer")  # the cup and the jaws: both rehearsed
+    made = RehearsalWorld(template, DEPOSIT_WORLD)
+    try:
+        deposit = tuple(float(v) for v in template.to_base(DEPOSIT_WORLD))
+        case = solid("the gray case", (0.0, -0.6), (0.15, 0.11), 0.0, CASE_TOP)
+        cell = solid("the green cell", (0.0, -0.6), (0.06, 0.08), CASE_TOP, CELL_TOP)
+
+        def jaws(at_x: float) -> Action:  # across the cell's 12 cm side, 2.5 cm down
+            return Action(type="pick_and_place", object_id="cell",
+                          move_from=(at_x, -0.6, CELL_TOP + 0.02), move_to=deposit,
+                          description="test", tool="parallel_jaw",
+                          grasp=Grasp(yaw=0.0, width=0.12, z=CELL_TOP - 0.025))
+
+        clear = made.rehearse(jaws(0.0), [case, cell], 1)
+        assert clear.ok, clear.message
+        # A neighbour 5 mm from the cell's side, where a finger comes down.
+        packed = solid("the green cell", (0.125, -0.6), (0.06, 0.08), CASE_TOP, CELL_TOP)
+        blocked = made.rehearse(jaws(0.0), [case, cell, packed], 1)
+        assert (blocked.ok, blocked.reason, blocked.segment) == (False, "collision", "descend")
+        assert "the believed green cell" in blocked.message
+        # Something resting on the cell comes up with it.
+        lid = solid("the blue lid", (0.0, -0.6), (0.03, 0.03), CELL_TOP, CELL_TOP + 0.015)
+        lifted = made.rehearse(jaws(0.0), [case, cell, lid], 1)
+        assert (lifted.ok, lifted.reason) == (False, "lifts_another")
+        # The cup's rehearsal is the cup's, in the same world.
+        cup = made.rehearse(pick((0.0, -0.6), CELL_TOP, deposit), [case, cell], 1)
+        assert cup.ok, cup.message
+    finally:
+        made.close()
