@@ -44,7 +44,7 @@ class Box:
 class Layout:
     """The static cell of one job and where its parts start."""
 
-    fixtures: list[Box] = field(default_factory=list)  # table, tray walls, support, clutter
+    fixtures: list[Box] = field(default_factory=list)  # table, tray, support, clutter, stand
     parts: list[Box] = field(default_factory=list)  # at rest, before the first frame
     marker: tuple[Vec3, Wxyz] = ((0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0))
     camera: tuple[Vec3, Wxyz] = ((0.0, 0.0, 1.0), (1.0, 0.0, 0.0, 0.0))
@@ -79,6 +79,8 @@ def layout(product: ProductSpec, template: RobotTemplate,
             out.fixtures += _boxes(cid, scene.support, "support")
         for item, body in zip(cell.clutter, scene.clutter, strict=True):
             out.fixtures += _boxes(cid, body, f"clutter_{item.name}")
+        if scene.tooling:  # a tool changer's stand (its parked tool changes during a job)
+            out.fixtures += _boxes(cid, scene.tooling[0], "tool_stand")
         for part in product.parts:
             body = scene.parts.get(part.id)
             if body is None:

@@ -178,6 +178,7 @@ def test_the_drawn_cell_is_the_simulated_cell(template):
     lid = next(b for b in drawn.parts if b.name == "lid")
     assert lid.position[2] > 0.05 + 0.1  # on the raised product, not on the table
     assert abs(drawn.marker[0][2]) < 0.01  # the marker lies on the table
+    assert ("tool_stand" in names) == (template.name == "ur10_changer")  # a changer's stand
 
 
 def test_a_changer_robot_shows_the_tool_its_frames_have_on():
