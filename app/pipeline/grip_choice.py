@@ -52,6 +52,15 @@ def grip_candidates(step: Step, entity: Entity, sensed: Sensed, refined: tuple[f
     return grips.candidates(perceived, remembered, locate), plan
 
 
+def change_why(tool: str, grip: grips.Grip, plan: GraspPlan | None) -> str:
+    """Why a step took the tool it changed to, in words for its outcome."""
+    if tool == "parallel_jaw" and grip.grasp is not None:
+        return f"the jaws can take it: {grip.grasp.width * 100:.1f} cm across them"
+    if plan is not None and not plan.feasible():
+        return f"the jaws cannot take it: {plan.reason()}"
+    return f"the action module chose the {tool}"
+
+
 def jaw_words(plan: GraspPlan | None, grip: grips.Grip) -> dict[str, Any]:
     """The jaws' grasp at `grip` (or why there is none) for the action module; nothing for a
     robot without jaws, whose action module is asked as it always was."""
@@ -96,6 +105,8 @@ def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
                                     **extra)
             continue
         result = step.cell.execute(action)
+        if result.tool_change is not None:  # say why the tool had to change for this part
+            result.tool_change["why"] = change_why(action.tool, grip, plan)
         tried.append({**grip.record(), "reason": result.reason, "message": result.message,
                       **({"rehearsed": prediction.record()} if prediction else {})})
         outcome = result.record(grips=tried, tool=action.tool, **extra)

@@ -82,6 +82,7 @@ def test_a_job_takes_each_part_with_the_tool_that_can_and_says_where_it_changed(
     assert second["tool"] == "parallel_jaw" and second["grasps"]["feasible"]
     change = second["tool_change"]
     assert change["from"] == "suction" and change["to"] == "parallel_jaw" and change["seconds"] > 3
+    assert change["why"].startswith("the jaws can take it")
     assert any(s["name"] == "change_tool: dock" for s in second["segments"])
 
 
