@@ -147,6 +147,10 @@ function stepFacts(step) {
   }
   const o = step.outcome;
   if (o) row("outcome", o.ok ? "ok" : `failed: ${o.reason || ""}`, o.message && !o.ok ? ` — ${o.message}` : "");
+  const change = o && o.tool_change;  // a tool changer's swap before this step's action
+  if (o && o.tool) row("tool", o.tool === "parallel_jaw" ? "the jaws" : "the cup", change
+    ? el("small", { class: "muted" }, ` · changed from the ${change.from === "parallel_jaw" ? "jaws" : "cup"} first (${num(change.seconds, 1)} s): ${change.why || ""}`)
+    : null);
   const table = el("table", { class: "facts" }, rows);
   const segments = (o && o.segments) || [];
   if (!segments.length) return el("div", {}, table);
