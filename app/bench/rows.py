@@ -60,7 +60,7 @@ def perception_columns(steps: list[Any]) -> dict[str, Any]:
 def tool_columns(steps: list[Any]) -> dict[str, Any]:
     """The tool each step that ran took its part with, and the tool changes made before."""
     outcomes = [s.outcome or {} for s in steps if s.status == "succeeded"]
-    changes = [o["tool_change"] for s in steps if (o := s.outcome or {}).get("tool_change")]
+    changes = [c for s in steps for c in (s.outcome or {}).get("tool_changes") or []]
     return {"parts_by_cup": sum(o.get("tool") == "suction" for o in outcomes),
             "parts_by_jaws": sum(o.get("tool") == "parallel_jaw" for o in outcomes),
             "tool_changes": len(changes),

@@ -107,9 +107,11 @@ def grip_in_turn(step: Step, entity: Entity, references: list[Reference],
         result = step.cell.execute(action)
         if result.tool_change is not None:  # say why the tool had to change for this part
             result.tool_change["why"] = change_why(action.tool, grip, plan)
+            step.tool_changes.append(result.tool_change)
         tried.append({**grip.record(), "reason": result.reason, "message": result.message,
                       **({"rehearsed": prediction.record()} if prediction else {})})
-        outcome = result.record(grips=tried, tool=action.tool, **extra)
+        changes = {"tool_changes": step.tool_changes} if step.tool_changes else {}
+        outcome = result.record(grips=tried, tool=action.tool, **changes, **extra)
         # Only a failed hold is the grip's fault; any other outcome ends the turn.
         if result.reason not in NEXT_GRIP[action.tool]:
             break

@@ -4,7 +4,7 @@ reports and is stopped (`JobHooks`), and the `Step` every stage of a step reache
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -118,6 +118,8 @@ class Step:
     belief: beliefs.Belief | None = None  # None: the job does not rehearse
     reorders: int = 0  # how often a rehearsal moved another step ahead of this one
     after: Frame | None = None  # the frame verification took after the action
+    # Every tool change this step's attempts made (the outcome is the last attempt's).
+    tool_changes: list[dict[str, Any]] = field(default_factory=list)
 
     def progress(self, event: str, **fields: Any) -> None:
         """Record a progress point of this step."""

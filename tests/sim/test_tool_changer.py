@@ -83,6 +83,7 @@ def test_a_job_takes_each_part_with_the_tool_that_can_and_says_where_it_changed(
     change = second["tool_change"]
     assert change["from"] == "suction" and change["to"] == "parallel_jaw" and change["seconds"] > 3
     assert change["why"].startswith("the jaws can take it")
+    assert second["tool_changes"] == [change]  # every attempt's change, kept with the step
     assert any(s["name"] == "change_tool: dock" for s in second["segments"])
 
 
