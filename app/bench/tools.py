@@ -62,7 +62,8 @@ def _row(robot: str, case: str, step: Any) -> ToolRow:
     change = outcome.get("tool_change")
     refused = sorted({f"{c['axis']} {c['reason']}"
                       for c in (outcome.get("grasps") or {}).get("refused") or []})
-    why = "" if step.status == "succeeded" else f"{step.reason}: {(step.error or '')[:110]}"
+    why = {"succeeded": "", "not_run": "the job ended before it"}.get(
+        step.status, f"{step.reason}: {(step.error or '')[:200]}")
     if refused:
         why += ("; " if why else "") + "jaws refused: " + ", ".join(refused)
     return ToolRow(robot=robot, case=case, part=(step.entity or {}).get("name") or "-",
