@@ -54,9 +54,7 @@ NEAR_M = 0.02  # the grip point may lie this far outside the target's footprint
 # A region that shows only a side face (a cell under its lid) maps to a footprint a few
 # millimetres deep: every footprint is at least this wide and deep, about its centre.
 MIN_SIDE_M = 0.01
-# A top face's pixels lie this close below the region's top (depth noise is ~1 mm; the front
-# face between two parts 1 cm apart dips 1 cm at the camera's 45 degrees).
-TOP_BAND_M = 0.008
+TOP_BAND_M = 0.008  # a top face below its region's top (noise ~1 mm; a 1 cm gap dips 1 cm)
 TOP_SHARE = 0.4  # of a region's pixels its top face holds when the part lies flat
 
 
@@ -170,13 +168,11 @@ def boxes_in(sensed: Sensed, info: CellInfo, colours: dict[str, list[str]]) -> l
 
 
 def top_faces(region: np.ndarray, heights: np.ndarray) -> list[tuple[np.ndarray, int]]:
-    """A colour region as the top faces it holds, each with the pixels it counts for. Parts
-    of one colour side by side across the camera's view join in the image (the far one's
-    front face fills the gap between them), but between their tops lies that face, lower
-    than both: the pixels within TOP_BAND_M of the region's top, when they fall apart into
-    more than one sizeable piece, are those pieces. One piece is the region's footprint when
-    it holds TOP_SHARE of the region (the side faces the camera sees on one side only would
-    turn and widen it); else the region is (a tilted part, mostly below its highest edge)."""
+    """A colour region as the top faces it holds, each with the pixels it counts for: the
+    pixels within TOP_BAND_M of its top, when they fall apart into sizeable pieces (parts side
+    by side, the far one's lower front face between them), else that one piece when it holds
+    TOP_SHARE of the region (the side faces seen on one side only would turn the footprint),
+    else the region (a tilted part)."""
     whole = [(region, int(region.sum()))]
     h = np.where(region, heights, np.nan)
     if not np.isfinite(h).any():

@@ -90,8 +90,7 @@ class ToolRack:
     def _park_at_slot(self, kind: ToolKind) -> None:
         """Put a tool in its slot as the flange would leave it there (building the cell)."""
         flange = self.docks[kind] + np.array([0.0, 0.0, self.arm.tool_offset])
-        tool = self.tools[kind]
-        body = tool.body
+        body = self.tools[kind].body
         if kind == "suction":
             pos, quat = p.multiplyTransforms(tuple(flange), self.dock_orn,
                                              (0, 0, self.arm.tool_offset / 2), (0, 0, 0, 1))
