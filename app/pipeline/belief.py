@@ -56,6 +56,7 @@ NEAR_M = 0.02  # the grip point may lie this far outside the target's footprint
 MIN_SIDE_M = 0.01
 TOP_BAND_M = 0.008  # a top face below its region's top (noise ~1 mm; a 1 cm gap dips 1 cm)
 TOP_SHARE = 0.4  # of a region's pixels its top face holds when the part lies flat
+SPAN_SHARE = 0.96  # of an even spread lies between its 2nd and 98th percentiles
 
 
 @dataclass
@@ -198,8 +199,7 @@ def _box(region: np.ndarray, colour: str, names: list[str], heights: np.ndarray,
     points = points[np.isfinite(points).all(axis=1)]
     if len(points) < 20:
         return None
-    lo = np.percentile(points, 2, axis=0)
-    hi = np.percentile(points, 98, axis=0)
+    lo, hi = np.percentile(points, 2, axis=0), np.percentile(points, 98, axis=0)
     mid, half = (lo + hi) / 2, np.maximum((hi - lo) / 2, MIN_SIDE_M / 2)
     lo, hi = mid - half, mid + half
     top = float(np.percentile(heights[region], 90))
@@ -209,14 +209,15 @@ def _box(region: np.ndarray, colour: str, names: list[str], heights: np.ndarray,
 
 
 def _turned(points: np.ndarray) -> tuple[tuple[float, float], tuple[float, float], float]:
-    """The points' footprint along their own principal axes (2nd to 98th percentile on each):
-    centre, half-sizes and the first axis's angle."""
+    """The points' footprint along their own principal axes (centre, half-sizes, the first
+    axis's angle): on each, the 2nd to 98th percentile widened back by SPAN_SHARE, as a
+    rectangle's points spread evenly (unwidened, a 12 cm cell was believed 11.5 cm)."""
     mean = points.mean(axis=0)
     _, vectors = np.linalg.eigh(np.cov((points - mean).T))
     axes = vectors[:, ::-1]  # the longer axis first
     local = (points - mean) @ axes
     lo, hi = np.percentile(local, 2, axis=0), np.percentile(local, 98, axis=0)
-    half = np.maximum((hi - lo) / 2, MIN_SIDE_M / 2)
+    half = np.maximum((hi - lo) / 2 / SPAN_SHARE, MIN_SIDE_M / 2)
     centre = mean + axes @ ((lo + hi) / 2)
     yaw = float(np.arctan2(axes[1, 0], axes[0, 0]))
     return (float(centre[0]), float(centre[1])), (float(half[0]), float(half[1])), yaw

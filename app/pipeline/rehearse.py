@@ -98,8 +98,9 @@ def rehearse_action(step: Step, entity: Entity, grip: grips.Grip, action: Action
         return action, None
     prediction = predict(step, entity, grip, action)
     if prediction.reason in ASK_AGAIN:  # asked as before, with the same grasp for the jaws
+        jaws = {} if grip.grasp is None else {"grasp": grip.grasp}
         action = generate_action(step, entity, grip.point, references, prediction.message,
-                                 grasp=grip.grasp)
+                                 **jaws)
         enforce(action, entity, grip.point, step.info, grip.grasp)
         prediction = predict(step, entity, grip, action, again=True)
     return action, prediction
