@@ -193,7 +193,8 @@ def _job_input(db: Database, settings: Settings, job: Job, cell: SimCell, start:
         on_motion_failure=settings.step_failure_policy, memory=memory,
         rehearser=cell.rehearser() if layout.get("rehearse") else None,
         goal_check=settings.goal_check,
-        ignored_colours=(job.plan or {}).get("ignored_colours"), **layout)
+        ignored_colours=(job.plan or {}).get("ignored_colours"),
+        camera_added=(job.plan or {}).get("added_from_camera"), **layout)
 
 
 def _park_halted(db: Database, job: Job, owner: str, cell: SimCell | None,

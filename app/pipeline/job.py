@@ -91,6 +91,7 @@ class JobInput:
     # "amend" adds steps for parts the plan missed, "off" runs the plan as decoded.
     reconcile: str = "amend"
     ignored_colours: list[str] | None = None  # unplanned colours a person said to leave
+    camera_added: list[int] | None = None  # the steps the camera added before a resume
     # A model's plan against the symbolic decoder's reading of the drawing (setting
     # goal_check, app/pipeline/plan_check.py); False: the model's plan is taken as it is.
     goal_check: bool = True

@@ -36,8 +36,8 @@ def run(job: JobInput, cell: Cell, caller: ModuleCaller, hooks: JobHooks) -> Pla
     if job.start_step == 0:
         remembered_order(job, plan, hooks)
     belief = beliefs.Belief(beliefs.plan_colours(plan)) if job.rehearse else None
-    checker = (Reconciler(job.reconcile, plan, job.ignored_colours) if job.reconcile != "off"
-               else None)
+    checker = (Reconciler(job.reconcile, plan, job.ignored_colours, job.camera_added)
+               if job.reconcile != "off" else None)
     if checker is not None and job.start_step == 0:
         hooks.check_halt()
         reconcile_with(checker, plan, 0, cell.sense(), info, hooks)

@@ -217,7 +217,8 @@ def left_in_place(counts: list[Count]) -> list[dict[str, Any]]:
 class Reconciler:
     """One job's reconciliation: the mode, what the plan removes, what it added so far."""
 
-    def __init__(self, mode: str, plan: Plan, ignored: list[str] | None = None):
+    def __init__(self, mode: str, plan: Plan, ignored: list[str] | None = None,
+                 added: list[int] | None = None):
         self.mode = mode
         self.ignored = set(ignored or [])  # colours a person said to leave (answer 'ignore')
         # Greys, black and white are not counted: the case, the table, shading and highlights
@@ -225,7 +226,9 @@ class Reconciler:
         self.parts = {c: p for c, p in removed_parts(plan).items() if c not in ACHROMATIC_V}
         self.unknown_colours = unplanned_colours(plan)
         self.sizes: dict[str, int] = {}  # the largest region of each colour seen so far
-        self.added: list[int] = []  # steps the camera added, as the plan now stands
+        # Steps the camera added, as the plan now stands: a resumed job's stored ones count
+        # against MAX_ADDED too (each resume after a question would otherwise add 8 more).
+        self.added: list[int] = list(added or [])
         self.gave_up: set[str] = set()  # colours of steps skipped or failed: not re-added
         self.looked_at: int | None = None  # the `start` of the last look
         self.counts: list[Count] = []

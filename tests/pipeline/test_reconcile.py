@@ -60,6 +60,18 @@ def test_extra_copies_are_added_after_the_last_step_of_their_colour():
     assert room is not None and len(room.at) == 2  # bounded
 
 
+def test_a_resumed_job_keeps_counting_the_steps_the_camera_added(monkeypatch):
+    # Four green regions for one cell step: a job that has had MAX_ADDED steps added before it
+    # parked on a question gets none more when it resumes (it kept adding, 63 steps at most).
+    seen = {"green": [{}] * 4, "blue": [{}]}
+    monkeypatch.setattr(reconcile, "regions", lambda *args: seen)
+    fresh = reconcile.Reconciler("amend", ONE_CELL)
+    assert fresh.look(ONE_CELL.model_copy(deep=True), 0, None, None) is not None
+    stored = list(range(2, 2 + reconcile.MAX_ADDED))  # the plan's added_from_camera
+    resumed = reconcile.Reconciler("amend", ONE_CELL, added=stored)
+    assert resumed.look(ONE_CELL.model_copy(deep=True), 0, None, None) is None
+
+
 def test_a_plan_that_misses_three_cells_is_amended_from_the_camera(undercounting):
     run, job, steps = misread_job(undercounting, "FB", "amend")
     assert run["status"] == "succeeded" and run["metrics"]["all"] >= 0.95, run
