@@ -43,12 +43,13 @@ STILL_FINGER_M_S = 2e-3  # a finger slower than this has stopped (on the part or
 PAD_STIFFNESS = 1e5  # N/m
 PAD_DAMPING = 1e3  # N s/m
 BOLT_FORCE = 5000.0  # N: a gripper of its own on the tool link holds against any grip or load
-COUPLING_FORCE = 500.0  # N the gear between two fingers holds them symmetric with
+COUPLING_FORCE = 500.0  # N: the gear between two fingers keeps them symmetric up to this
 OFF_LINK_M = 0.002  # a bolted gripper farther than this from the link was placed, not carried
 
 
 class JawGripper(HeldPart):
-    """The fingers of the arm's hand; holds one part between them by friction."""
+    """Two fingers (the arm's own, or a gripper body of its own); holds one part between
+    them by friction."""
 
     rigid = False  # a held part moves with the fingers only while physics steps
     kind = "parallel_jaw"

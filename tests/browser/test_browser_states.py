@@ -96,7 +96,9 @@ def test_running_stopped_paused_cancelled_and_a_live_view_that_keeps_up(live_ser
 
             # Safety stop: acknowledged at once, saying what it waits for.
             page.click("#controls button[data-action=stop]")
-            assert "safety stop requested" in page.text_content("#control-status")
+            # Said at once; a stop that lands before the next poll may already say so.
+            status = page.text_content("#control-status") or ""
+            assert "safety stop requested" in status or status.strip() == "stopped", status
             wait_badge(page, "^paused")
             page.wait_for_selector("#job-error.note:has-text('safety stop')")
             assert page.locator("#job-error.error").count() == 0  # a pause is not an error

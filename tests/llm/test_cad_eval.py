@@ -1,4 +1,4 @@
-"""Drawing decoding evaluated with the paper's rubric: our renderer's drawings of all six
+"""Drawing decoding evaluated with the paper's rubric: our renderer's drawings of all seven
 products, and a second set from a separate generator in another style (tests/cad_style2)."""
 
 from __future__ import annotations
@@ -18,13 +18,13 @@ from app.sim.products import PRODUCTS
 STYLE2 = Path(__file__).resolve().parents[1] / "cad_style2"
 
 
-def test_the_six_products_decode_in_every_view_and_background(tmp_path):
+def test_the_products_decode_in_every_view_and_background(tmp_path):
     for name, product in PRODUCTS.items():
         for view, bg in (("isometric", "white"), ("front", "gradient"),
                          ("perspective", "#eef3e8")):
             write_drawing(product, tmp_path, stem=f"{name}_{view}", view=view, background=bg)
     rows = evaluate_dir(tmp_path)
-    assert len(rows) == 18
+    assert len(rows) == 3 * len(PRODUCTS) == 21
     assert all(r["score"] == 1.0 for r in rows), [(r["image"], r["score"], r["components"])
                                                    for r in rows if r["score"] < 1.0]
 
