@@ -182,15 +182,14 @@ class JawGripper(HeldPart):
 
 
 def load_gripper(cid: int, arm: Arm, jaw: ParallelJaw, roots: list[Path]) -> int:
-    """A gripper URDF of the robot library as a body of its own, on the tool link; it never
-    collides with the arm it is bolted to."""
+    """A gripper URDF of the robot library as a body of its own; it never collides with the
+    arm it is bolted to."""
     path = library_urdf(jaw.urdf or "", roots)
     if path is None:
         raise NotFound(f"gripper URDF {jaw.urdf!r} not found in the robot library")
     body = p.loadURDF(str(path), flags=p.URDF_USE_INERTIA_FROM_FILE, physicsClientId=cid)
     unbolt(cid, arm, body, collide=False)
-    place_on_link(cid, arm, body)
-    return body
+    return body  # JawGripper.mount puts it on the link and bolts it there
 
 
 def finger_joints(cid: int, body: int, jaw: ParallelJaw) -> list[int]:

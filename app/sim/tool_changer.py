@@ -181,11 +181,6 @@ class ToolRack:
         return getattr(self.__dict__["tools"][worn], name)
 
 
-def worn_tool(gripper: Any) -> Any:
-    """The tool a gripper stands for: the rack's worn one, or the gripper itself."""
-    return gripper.worn if isinstance(gripper, ToolRack) else gripper
-
-
 def change_tool(motion: Any, rack: ToolRack, kind: ToolKind) -> dict[str, Any]:
     """Leave the worn tool in its slot and take `kind` from its own, then go home: planned,
     straight and timed like any motion. What the change did, for the step's outcome."""
