@@ -46,7 +46,10 @@ def test_a_stop_while_the_disk_is_full(tmp_path):
 
 def test_a_stop_with_400_idle_event_streams_open(tmp_path):
     row = stopped_once("streams", tmp_path / "streams")
-    assert row["answer_status"] == 200 and row["parked_s"] < 5.0, row
+    # The record usually lands within the answer's 150 ms wait (200); on a loaded two-core
+    # machine it once took 191 ms (202). Either way the streams must not hold the record up
+    # the way a lock does: the job parks well before the locked test's LOCK_S.
+    assert row["answer_status"] in (200, 202) and row["parked_s"] < LOCK_S - 1.0, row
     assert row["health_median_ms"] < 200.0, row
 
 
