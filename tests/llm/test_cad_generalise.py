@@ -125,3 +125,29 @@ def test_a_lid_with_a_handle_on_it_is_the_cover_and_the_handle_is_slender():
 def test_a_router_is_named_in_a_routers_words():
     assert family_for("Disassemble the router").name == "router"
     assert family_for("Disassemble the remote control").name != "router"
+
+
+def _parts_list(gray: np.ndarray, rows: int, x0: int = 600) -> None:
+    """A four-column parts list (item, name, qty, colour), 30 px a row."""
+    for k in range(rows):
+        y = 60 + 30 * k
+        for dx, word in zip((0, 40, 170, 220), (str(k + 1), f"PART{k}", "1", "RED"),
+                            strict=True):
+            cv2.putText(gray, word, (x0 + dx, y), cv2.FONT_HERSHEY_SIMPLEX, 0.5, 20, 1,
+                        cv2.LINE_AA)
+
+
+def test_a_dashed_guide_line_beside_a_parts_list_is_not_text():
+    gray = np.full((400, 900), 245, np.uint8)
+    _parts_list(gray, 5)
+    for y in range(30, 380, 20):  # a guide line's dashes, 11 px long, 9 px apart
+        cv2.line(gray, (560, y), (560, y + 10), 30, 2)
+    lines, _ = text_lines(gray, np.zeros(gray.shape, bool))
+    assert lines and min(ln.box[0] for ln in lines) >= 590  # no dash read as a '|'
+
+
+def test_a_long_parts_list_of_many_columns_is_still_read():
+    gray = np.full((520, 900), 245, np.uint8)
+    _parts_list(gray, 14)  # 56 boxes of text in 14 rows: no page of prose
+    lines, _ = text_lines(gray, np.zeros(gray.shape, bool))
+    assert len(lines) == 56

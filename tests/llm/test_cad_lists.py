@@ -68,3 +68,24 @@ def test_a_model_trees_part_rows_are_read_and_the_programs_own_rows_are_not(row,
     from app.llm.symbolic.drawing.tree import _parse
 
     assert _parse(row, lambda word: "") == read
+
+
+def test_a_lists_count_outweighs_a_shapes_guess():
+    # Four yellow cylinders the shape called plates, a cyan box it called a cell: the one
+    # entry of four is the four copies, whatever their shapes suggested.
+    figure = [("cell", "cyan"), *[("plate", "yellow")] * 4, ("plate", "black"),
+              ("case", "purple")]
+    listed = [Entry("1", "cover", 1), Entry("2", "board", 1), Entry("3", "cell", 4),
+              Entry("4", "case", 1)]
+    plan = follow_list(figure, listed, base_last=True, guessed=frozenset(range(7)))
+    assert plan.count(("cell", "yellow")) == 4 and ("cell", "cyan") not in plan
+    # Names the drawing's words gave (a leader) are not overruled by a count.
+    told = follow_list(figure, listed, base_last=True, guessed=frozenset())
+    assert ("cell", "cyan") in told
+
+
+def test_rows_of_one_name_numbered_one_two_three_are_instances_not_counts():
+    listed = [Entry("1", "lid", 1), Entry("2", "cell", 1), Entry("3", "cell", 2),
+              Entry("4", "cell", 3), Entry("5", "case", 1)]
+    plan = follow_list([("lid", "blue"), ("cell", "red"), ("case", "gray")], listed)
+    assert [n for n, _ in plan] == ["lid", "cell", "cell", "cell", "case"]

@@ -45,3 +45,7 @@ def test_a_parts_box_count_copies_the_part_of_its_colour():
     boxed = [Entry("1", "", 1, "pink"), Entry("2", "", 4, "black")]
     plan = follow_list([("body", "pink"), ("wheel", "black"), ("thumb", "white")], boxed)
     assert sorted(plan) == [("body", "pink")] + [("wheel", "black")] * 4
+
+
+def test_an_icon_glued_before_a_part_word_is_dropped():
+    assert _singular("ocel") == "cell" and _singular("ocase") == "case"

@@ -9,7 +9,9 @@ import numpy as np
 from app.llm.symbolic.drawing import ocr
 
 SMALL_TEXT = 8  # px: a line this tall is text however large the rest (labels under a title)
-MAX_LINES = 48  # more text than this is not a drawing's labels (a page of prose): read none
+MAX_LINES = 160  # more text boxes than this is not a drawing's labels: read none
+MAX_ROWS = 40  # nor more rows of text than this (a page of prose); a 4-column parts
+# list of 8 rows is 32 boxes in 8 rows
 STRONG = 110  # grey below which a pixel is surely ink
 SURE_STEP = 90  # grey levels below the paper around it at which a pixel is surely ink
 SOFT = 170  # grey below which a pixel touching ink is ink too (antialiased strokes)
@@ -43,6 +45,7 @@ def _glyph_boxes(stats: np.ndarray, h_img: int) -> tuple[list[tuple], float]:
         return [], 0.0
     median_h = float(np.median([g[3] for g in glyphs]))
     glyphs = [g for g in glyphs if g[3] <= 2.2 * median_h]  # balloon rings hold the digits
+    glyphs = _without_dashes(glyphs)
     # Letters that touch (serifs, tight kerning: 'RA', 'REEN') are one wide component; left
     # out, they would cut their word in two. A word is letter-high and inked like letters;
     # a leader or rule of that width is far sparser or far flatter.
@@ -51,6 +54,28 @@ def _glyph_boxes(stats: np.ndarray, h_img: int) -> tuple[list[tuple], float]:
                 w <= 12 * median_h and area >= 0.18 * w * h:
             glyphs.append((x, y, w, h))
     return glyphs, median_h
+
+
+def _without_dashes(glyphs: list[tuple]) -> list[tuple]:
+    """Glyph boxes less the dashes of dashed lines: thin bars in a chain of three or more
+    that follow each other along their length with gaps shorter than a dash. Read as text,
+    a guide line's dashes become '|' and 'I' that join a parts list's rows."""
+    bars = [g for g in glyphs if min(g[2], g[3]) <= 0.3 * max(g[2], g[3])]
+
+    def next_to(a: tuple, b: tuple) -> bool:
+        (ax, ay, aw, ah), (bx, by, bw, bh) = a, b
+        if ah >= aw and bh >= bw:  # upright dashes, one under the other
+            return abs((ax + aw / 2) - (bx + bw / 2)) <= max(aw, bw) + 1 and \
+                0 < abs(ay - by) - max(ah, bh) < 1.2 * max(ah, bh) and 0.6 <= ah / bh <= 1.6
+        if aw > ah and bw > bh:  # level dashes, one after the other
+            return abs((ay + ah / 2) - (by + bh / 2)) <= max(ah, bh) + 1 and \
+                0 < abs(ax - bx) - max(aw, bw) < 1.2 * max(aw, bw) and 0.6 <= aw / bw <= 1.6
+        return False
+
+    links = {g: [o for o in bars if o is not g and next_to(g, o)] for g in bars}
+    dashes = {g for g in bars if len(links[g]) >= 2 or any(len(links[o]) >= 2
+                                                           for o in links[g])}
+    return [g for g in glyphs if g not in dashes]
 
 
 def text_lines(gray: np.ndarray, occupied: np.ndarray) -> tuple[list[ocr.TextLine], np.ndarray]:
@@ -77,7 +102,14 @@ def text_lines(gray: np.ndarray, occupied: np.ndarray) -> tuple[list[ocr.TextLin
         x0, y0, x1, y1 = ln.box
         keep[max(0, y0 - 2):y1 + 2, max(0, x0 - 2):x1 + 2] = True
     keep &= ~np.isin(labels, junk_ids) & ~_rules(labels > 0, median_h)
-    return (lines if len(lines) <= MAX_LINES else []), keep
+    readable = len(lines) <= MAX_LINES and _rows_of(lines, median_h) <= MAX_ROWS
+    return (lines if readable else []), keep
+
+
+def _rows_of(lines: list[ocr.TextLine], median_h: float) -> int:
+    """How many rows the text lines stand in (lines whose middles lie within half a letter)."""
+    mids = sorted((y0 + y1) / 2 for _, y0, _, y1 in (ln.box for ln in lines))
+    return sum(1 for a, b in zip([-1e9] + mids, mids, strict=False) if b - a > 0.5 * median_h)
 
 
 def _rules(ink: np.ndarray, median_h: float) -> np.ndarray:

@@ -112,8 +112,8 @@ def entries(toks: list[str], known: frozenset[str]) -> list[Entry]:
     return [e for e in out if 1 <= e.qty <= 24]
 
 
-def follow_list(parts: list[tuple[str, str]], listed: list[Entry],
-                base_last: bool = False) -> list[tuple[str, str]]:
+def follow_list(parts: list[tuple[str, str]], listed: list[Entry], base_last: bool = False,
+                guessed: frozenset[int] = frozenset()) -> list[tuple[str, str]]:
     """The figure's (name, colour) parts, top first, reconciled with the list's entries.
 
     A part takes its entry by name, else by colour, else (in order) one no part took. A
@@ -121,12 +121,14 @@ def follow_list(parts: list[tuple[str, str]], listed: list[Entry],
     quantity, in the figure's order, coloured as the list says or as its part is drawn; parts
     no entry accounts for were faces, shadows or fragments. An incomplete list (a row not
     read) only adds to the figure: copies the figure merged, entries it does not show; it
-    never deletes a part the figure shows. With `base_last`, the base stays last."""
+    never deletes a part the figure shows. With `base_last`, the base stays last. `guessed`
+    holds the parts whose names are the shape's guess rather than the drawing's words: a list's
+    count outweighs such a name."""
     complete = complete_list(listed)
     listed = _one_per_name(listed)
     if not listed:
         return parts
-    matched = _match(parts, listed)
+    matched = _match(parts, listed, guessed)
     if complete:
         return _from_list(parts, matched, listed, base_last)
     out = [(e.name if e and e.name else n, e.colour if e and e.colour and not e.drawn else c, e)
@@ -150,12 +152,19 @@ def follow_list(parts: list[tuple[str, str]], listed: list[Entry],
     return [(n, c) for n, c, _ in out]
 
 
-def _match(parts: list[tuple[str, str]], listed: list[Entry]) -> list[Entry | None]:
-    """The entry each figure part stands for, or None: by name (and colour, when entries
-    share a name), else by colour, else the next entry no part took, top first."""
+def _match(parts: list[tuple[str, str]], listed: list[Entry],
+           guessed: frozenset[int] = frozenset()) -> list[Entry | None]:
+    """The entry each figure part stands for, or None: by count (copies whose names are
+    guesses), by name (and colour, when entries share a name), else by colour, else the next
+    entry no part took, top first."""
+    counted = _by_count(parts, listed, guessed)
+    taken = set(map(id, counted.values()))
     matched: list[Entry | None] = []
-    for name, colour in parts:
-        same = [e for e in listed if e.name == name]
+    for i, (name, colour) in enumerate(parts):
+        if i in counted:
+            matched.append(counted[i])
+            continue
+        same = [e for e in listed if e.name == name and id(e) not in taken]
         entry = next((e for e in same if e.colour in (None, colour)), same[0] if same else None)
         if entry is None:  # by colour, as many parts as the entry counts
             entry = next((e for e in listed if e.colour == colour
@@ -170,6 +179,23 @@ def _match(parts: list[tuple[str, str]], listed: list[Entry]) -> list[Entry | No
                 matched[i] = None
     free = iter([e for e in listed if e not in matched])
     return [e if e is not None else next(free, None) for e in matched]
+
+
+def _by_count(parts: list[tuple[str, str]], listed: list[Entry],
+              guessed: frozenset[int]) -> dict[int, Entry]:
+    """Copies bound to their entry by count: when the figure shows exactly k parts of one
+    colour, all named by guess, and one entry alone lists k of a part, they are that entry
+    (four yellow cylinders and "Cell x4"), whatever their shape suggested."""
+    shown = Counter(c for _, c in parts)
+    bound: dict[int, Entry] = {}
+    for entry in listed:
+        if entry.qty < 2 or sum(e.qty == entry.qty for e in listed) > 1:
+            continue
+        fits = [c for c, n in shown.items() if n == entry.qty and entry.colour in (None, c)
+                and all(i in guessed for i, (_, pc) in enumerate(parts) if pc == c)]
+        if len(fits) == 1:
+            bound.update({i: entry for i, (_, c) in enumerate(parts) if c == fits[0]})
+    return bound
 
 
 def _from_list(parts: list[tuple[str, str]], matched: list[Entry | None],
@@ -212,14 +238,20 @@ def complete_list(listed: list[Entry]) -> bool:
 
 def _one_per_name(listed: list[Entry]) -> list[Entry]:
     """Entries that share a part word and colour as one (balloons 2 and 3 both "BLOCK"),
-    quantities summed, in the order of their first line."""
+    quantities summed, in the order of their first line. Counts that run 1, 2, 3 down rows of
+    one name are a model tree's instance numbers ("Cell (1)", "Cell (2)"): one each."""
     merged: dict[tuple[str, str | None], Entry] = {}
+    counts: dict[tuple[str, str | None], list[int]] = {}
     for e in listed:
         key = (e.name, e.colour)
+        counts.setdefault(key, []).append(e.qty)
         if key in merged:
             merged[key].qty += e.qty
         else:
             merged[key] = Entry(e.item, e.name, e.qty, e.colour, e.drawn)
+    for key, qtys in counts.items():
+        if len(qtys) >= 2 and qtys == list(range(1, len(qtys) + 1)):
+            merged[key].qty = len(qtys)
     return list(merged.values())
 
 

@@ -179,7 +179,8 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
     _names_from_list(blobs, names, told, text, base)
     order = others + ([base] if base is not None else [])
     named = follow_list([(names[id(b)], b.color) for b in order], text.entries,
-                        base_last=base is not None)
+                        base_last=base is not None,
+                        guessed=frozenset(i for i, b in enumerate(order) if id(b) not in told))
     return named, base is not None, family
 
 

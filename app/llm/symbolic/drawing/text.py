@@ -269,6 +269,8 @@ def _singular(word: str) -> str:
         longer = [k for k in known if k.startswith(word) and len(k) == 4]
         if len(longer) == 1:
             return longer[0]
+    if len(word) >= 4 and word.isalpha():  # an icon or bullet glued in front: 'ocel'
+        return _singular(word[1:])
     return ""
 
 
