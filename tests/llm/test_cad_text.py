@@ -49,3 +49,24 @@ def test_a_parts_box_count_copies_the_part_of_its_colour():
 
 def test_an_icon_glued_before_a_part_word_is_dropped():
     assert _singular("ocel") == "cell" and _singular("ocase") == "case"
+
+
+def test_a_model_tree_and_a_properties_panel_beside_the_viewport_stay_apart():
+    import numpy as np
+
+    from app.llm.symbolic.drawing.ocr import TextLine
+    from app.llm.symbolic.drawing.text import _classify, _rows
+
+    lines = []
+    for k, (part, field) in enumerate([("Cover_01", "Mass: 0.25 kg"), ("Cell_01", "Volume"),
+                                       ("Cell_02", "Density: 2.7"), ("Case_01", "Fixed: No")]):
+        y = 100 + 24 * k
+        lines += [TextLine((20, y, 100, y + 12), part), TextLine((900, y, 1000, y + 12), field)]
+    walls = np.zeros((400, 1100), bool)
+    walls[40:380, 200:860] = True  # the program's 3D viewport between the two panels
+    joined = _rows(lines)  # without the wall, each tree row takes the panel's row beside it
+    assert len(joined) == 4
+    rows = _classify(_rows(lines, walls))
+    assert len(rows) == 8
+    fields = [t for t in rows if t.box[0] == 900]
+    assert all(t.kind == "other" for t in fields if ":" in t.text)  # 'Fixed: No' is no part

@@ -140,7 +140,8 @@ def _decode(image_png: bytes, task: str) -> dict:
         raise DecodeFailed(f"cannot read the drawing: {reason}")
     blobs = found.blobs
     text = read_parts_text(sheet.page, [sheet.on_page(b.full_mask(figure.shape[:2]))
-                                        for b in blobs])
+                                        for b in blobs],
+                           sheet.figure if sheet.how == "screenshot" else None)
     if text.parts_box:  # thumbnails in a parts box (and the box itself) are not the figure
         keep = [i for i, b in enumerate(blobs) if not any(
             _within(sheet.page_box(b.bbox), box, 0.8) for box in text.parts_box)]

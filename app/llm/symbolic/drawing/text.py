@@ -52,8 +52,10 @@ class _Text:
     sure: bool = True  # a label's word is a known part word (else only its leader says so)
 
 
-def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
-    """The parts evidence in a drawing's text; `parts` are full-size masks of the found parts."""
+def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray],
+                    view: tuple[int, int, int, int] | None = None) -> PartsText:
+    """The parts evidence in a drawing's text; `parts` are full-size masks of the found parts,
+    `view` a program's 3D viewport (text on either side of it are two panels, not one row)."""
     result = PartsText()
     gray = ink_dark(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
     occupied = np.zeros(gray.shape, bool)
@@ -67,7 +69,10 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray]) -> PartsText:
         return result
     clean = np.where(glyphs, gray, 255).astype(np.uint8)
     lines = [ln for ln in ocr.read_lines(clean, boxes) if ln.text.strip()]
-    texts = _classify(_rows(lines))
+    walls = occupied.copy()
+    if view is not None:
+        walls[view[1]:view[3], view[0]:view[2]] = True
+    texts = _classify(_rows(lines, walls))
     result.words = " ".join(t.text for t in texts)
     result.entries = _list_entries(texts)
     box, boxed = parts_box(rgb, gray, lines, parts)
@@ -180,10 +185,11 @@ def _mid(box: tuple[int, int, int, int]) -> float:
     return (box[1] + box[3]) / 2
 
 
-def _rows(lines: list[ocr.TextLine]) -> list[_Text]:
+def _rows(lines: list[ocr.TextLine], walls: np.ndarray | None = None) -> list[_Text]:
     """Lines on one baseline and near each other (cells of a table row) as one row of text:
     every pair that is, however far the row's other cells (a wide table's first cell joins
-    its row through the second, not through the last)."""
+    its row through the second, not through the last). Never across `walls` (the parts, a
+    program's viewport): a model tree and a properties panel share baselines, not rows."""
     lines = sorted(lines, key=lambda ln: ln.box[0])
     group = list(range(len(lines)))
 
@@ -200,7 +206,8 @@ def _rows(lines: list[ocr.TextLine]) -> list[_Text]:
             b = lines[j]
             h = min(a.box[3] - a.box[1], b.box[3] - b.box[1])
             gap = max(b.box[0] - a.box[2], a.box[0] - b.box[2])
-            if j > i and (gap < 14 * h or _columns(lines, level, i, j)):
+            if j > i and (gap < 14 * h or _columns(lines, level, i, j)) and \
+                    not _walled(a.box, b.box, walls):
                 group[root(j)] = root(i)
     rows: dict[int, list[ocr.TextLine]] = {}
     for i, ln in enumerate(lines):
@@ -211,6 +218,16 @@ def _rows(lines: list[ocr.TextLine]) -> list[_Text]:
                max(r.box[2] for r in row), max(r.box[3] for r in row))
         out.append(_Text(box, " ".join(r.text for r in row)))
     return out
+
+
+def _walled(a: tuple[int, int, int, int], b: tuple[int, int, int, int],
+            walls: np.ndarray | None) -> bool:
+    """Whether a wall (a part, the viewport) stands on the baseline between two text boxes."""
+    if walls is None:
+        return False
+    x0, x1 = min(a[2], b[2]), max(a[0], b[0])
+    y = int(round((_mid(a) + _mid(b)) / 2))
+    return x1 > x0 and bool(walls[min(max(y, 0), walls.shape[0] - 1), x0:x1].any())
 
 
 def _level(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
@@ -302,7 +319,7 @@ def _classify(texts: list[_Text]) -> list[_Text]:
     known = part_words()
     for t in texts:
         tokens = _merged(_tokens(t.text))
-        if not tokens:
+        if not tokens or _field(t.text):
             continue
         found = entries(tokens, known)
         for e in found:
@@ -332,6 +349,17 @@ def _classify(texts: list[_Text]) -> list[_Text]:
             if not any(e.name in known for e in t.entries):
                 t.kind, t.entries = "other", []
     return texts
+
+
+_FIELD = re.compile(r"\s*([A-Za-z][A-Za-z ]{1,24}):\s*\S")
+
+
+def _field(text: str) -> bool:
+    """Whether a row is a property and its value ('Mass: 0.25 kg', 'Name: Cover_01'), as
+    a program's properties panel shows them: the field's word is not a part."""
+    m = _FIELD.match(text)
+    return bool(m) and len(m.group(1).strip()) > 1 and \
+        not any(_singular(w) for w in m.group(1).lower().split())
 
 
 def _beside(box: tuple[int, int, int, int], parts: list[tuple[int, int, int, int]],
