@@ -151,3 +151,30 @@ def test_a_long_parts_list_of_many_columns_is_still_read():
     _parts_list(gray, 14)  # 56 boxes of text in 14 rows: no page of prose
     lines, _ = text_lines(gray, np.zeros(gray.shape, bool))
     assert len(lines) == 56
+
+
+def test_small_black_shafts_beside_a_housing_are_parts():
+    img = _page()
+    _box(img, 120, 300, 260, 160, 60, (40, 80, 200))  # the housing
+    for x in (520, 580, 640):  # three shafts, 10 x 52 px: under a part's usual area
+        cv2.rectangle(img, (x, 320), (x + 9, 371), (30, 30, 30), -1)
+    found = [b for b in find_parts(img).blobs if b.color == "black"]
+    assert len(found) == 3
+    # Both finders together keep them too: the network misses thin black parts.
+    plan = decode_drawing(_png(img), "Disassemble the gearbox")
+    assert plan["colors"].count("black") == 3
+
+
+def test_a_sideways_explode_comes_out_of_the_box_not_the_larger_plate():
+    from app.llm.symbolic.drawing.naming import explode_order
+    from app.llm.symbolic.drawing.parts import Blob
+
+    def part(x: int, y: int, w: int, h: int, colour: str, thickness: float) -> Blob:
+        return Blob((x, y, x + w, y + h), w * h, y + h / 2, colour, thickness,
+                    np.ones((h, w), bool))
+
+    box = part(40, 100, 160, 120, "blue", 0.4)
+    gears = [part(260 + 90 * k, 150 + 40 * k, 60, 50, "orange", 0.2) for k in range(3)]
+    plate = part(560, 250, 240, 140, "green", 0.03)  # drawn larger than the box
+    base, order = explode_order([box, *gears, plate], np.array([0.9, 0.44]))
+    assert base is box and order[0] is plate

@@ -17,6 +17,7 @@ import numpy as np
 
 from app.llm.symbolic.drawing.page import ink
 from app.llm.symbolic.drawing.parts import Blob, Found, describe_mask
+from app.llm.symbolic.drawing.regions import is_rod
 
 ON_PARTS = 0.3  # share of a rule part on the network's parts for it to be a part
 LEFT_OUT = 0.3  # share of a network part the rules cover, under which it is added
@@ -43,7 +44,10 @@ def combine(rgb: np.ndarray, rules: Found, ids: np.ndarray, vet=lambda blobs: bl
         # Solid ink the network calls paper is a picture that is not a part (a thumbnail, a
         # toolbar icon); paper-white inside outlines is left to the rules (line-art faces,
         # a white lid on white paper), which the network sees less surely.
-        if (mask & parts).sum() < ON_PARTS * area and (mask & filled).sum() >= FILLED * area:
+        # A black rod is solid ink too, and the network misses thin black parts (shafts,
+        # antennas): such a rod stays.
+        if (mask & parts).sum() < ON_PARTS * area and (mask & filled).sum() >= FILLED * area \
+                and not (blob.color == "black" and is_rod(blob.mask)):
             continue
         blobs.append(blob)
         covered |= mask

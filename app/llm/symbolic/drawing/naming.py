@@ -46,7 +46,9 @@ def explode_order(blobs: list[Blob], axis: np.ndarray | None
         return base, sorted((b for b in blobs if b is not base), key=lambda b: b.cy)
     along = {id(b): float(np.dot(_centre(b), axis)) for b in blobs}
     ends = [min(blobs, key=lambda b: along[id(b)]), max(blobs, key=lambda b: along[id(b)])]
-    base = max(ends, key=lambda b: b.area)
+    # What the others come out of is a box: a thin plate at one end is the cover, however
+    # large it is drawn, when a box stands at the other.
+    base = max(ends, key=lambda b: (b.thickness >= PLATE_RATIO, b.area))
     rest = [b for b in blobs if b is not base]
     if base.area < 1.3 * float(np.median([b.area for b in rest])):
         base = None  # no part stands out as what the others come out of

@@ -38,6 +38,7 @@ ACHROMATIC = 10  # family id for grey, black, white and silver pixels
 _HUE_FAMILY = (np.digitize(np.arange(180) * 2.0, HUE_EDGES) % 8 + 1).astype(np.uint8)
 MIN_SOLIDITY = 0.5  # parts are convex-ish; outline rings and text clusters are not
 MIN_HALF_THICKNESS = 4.0  # px: a part holds an 8-px disc somewhere; strokes of text do not
+ROD_HALF_THICKNESS = 3.5  # px: a small rod is 7 px thick along its length; outlines, 4 at most
 # Foreground: difference from the background above this (grey levels). High enough to ignore
 # compression halos around text; faint faces (white on white) come back by hole filling.
 FG_THRESHOLD = 24.0
@@ -142,11 +143,11 @@ def find_parts(rgb: np.ndarray) -> Found:
             x, y, bw, bh, _ = stats[i]
             region = labels[y:y + bh, x:x + bw] == i
             sub = region & (mask[y:y + bh, x:x + bw] > 0)
-            if sub.sum() < min_area:
+            if sub.sum() < min_area and not (3 * sub.sum() >= min_area and is_rod(sub)):
                 continue
             ox, oy = int(x) + fx0, int(y) + fy0
             crop = (slice(oy, oy + bh), slice(ox, ox + bw))
-            for kept in _solid_pieces(sub, region, min_area):
+            for kept in _solid_pieces(sub, region, min(min_area, int(sub.sum()))):
                 # Describe the unopened pixels of the part: thin side faces count too.
                 part = kept & (raw[y:y + bh, x:x + bw] > 0)
                 tinted = split_by_tint(rgb[crop], part, min_area) or [part]
@@ -259,12 +260,22 @@ def _solid_pieces(sub: np.ndarray, region: np.ndarray, min_area: int) -> list[np
     return [(cv2.dilate(kept.astype(np.uint8), disc) > 0) & region]
 
 
-def _thick_throughout(mask: np.ndarray) -> bool:
-    """Whether a region is part-thick all along its middle line (an occluded part's arms),
-    where strokes, rings of outline and text are thin somewhere along most of theirs."""
+def is_rod(mask: np.ndarray) -> bool:
+    """Whether a region is a rod (a shaft, an antenna, a pin): at least three times as long
+    as wide and 7 px thick all along. Letters, leaders and arrowheads are thinner or stubbier;
+    a rod a third of a part's area is a part (a smaller region is not)."""
+    (_, _), (w, h), _ = cv2.minAreaRect(cv2.findNonZero(mask.astype(np.uint8)))
+    return max(w, h) >= 3 * max(1.0, min(w, h)) and \
+        _thick_throughout(mask, ROD_HALF_THICKNESS)
+
+
+def _thick_throughout(mask: np.ndarray, half: float = MIN_HALF_THICKNESS + 1) -> bool:
+    """Whether a region is part-thick (`half` px from its middle line to its edge) all along
+    its middle line (an occluded part's arms), where strokes, rings of outline and text are
+    thin somewhere along most of theirs."""
     dist = cv2.distanceTransform(np.pad(mask.astype(np.uint8), 1), cv2.DIST_L2, 3)
     ridge = (dist > 0) & (dist >= cv2.dilate(dist, np.ones((3, 3), np.uint8)))
-    return bool(ridge.any()) and float(np.median(dist[ridge])) >= MIN_HALF_THICKNESS + 1
+    return bool(ridge.any()) and float(np.median(dist[ridge])) >= half
 
 
 def _is_solid(mask: np.ndarray) -> bool:
