@@ -62,11 +62,32 @@ def test_a_model_tree_and_a_properties_panel_beside_the_viewport_stay_apart():
                                        ("Cell_02", "Density: 2.7"), ("Case_01", "Fixed: No")]):
         y = 100 + 24 * k
         lines += [TextLine((20, y, 100, y + 12), part), TextLine((900, y, 1000, y + 12), field)]
-    walls = np.zeros((400, 1100), bool)
-    walls[40:380, 200:860] = True  # the program's 3D viewport between the two panels
+    view = (200, 40, 860, 380)  # the program's 3D viewport between the two panels
     joined = _rows(lines)  # without the wall, each tree row takes the panel's row beside it
     assert len(joined) == 4
-    rows = _classify(_rows(lines, walls))
+    assert len(_rows(lines, None, (0, 40, 1100, 380))) == 4  # a viewport found too wide
+    rows = _classify(_rows(lines, np.zeros((400, 1100), bool), view))
     assert len(rows) == 8
     fields = [t for t in rows if t.box[0] == 900]
     assert all(t.kind == "other" for t in fields if ":" in t.text)  # 'Fixed: No' is no part
+
+
+def test_a_model_tree_too_small_at_the_working_size_is_read_at_full_size():
+    import cv2
+    import numpy as np
+    from PIL import Image, ImageDraw, ImageFont
+
+    from app.llm.symbolic.drawing.text import read_parts_text
+
+    big = Image.new("RGB", (1920, 1152), (246, 246, 248))
+    draw = ImageDraw.Draw(big)
+    font = ImageFont.truetype("/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", 15)
+    rows = ["Cover<1>", "Gear<1>", "Gear<2>", "Gear<3>", "Shaft<1>", "Shaft<2>", "Housing<1>"]
+    for k, row in enumerate(rows):
+        draw.rectangle((36, 160 + 26 * k, 48, 172 + 26 * k), outline=(110, 110, 120))
+        draw.text((60, 157 + 26 * k), row, fill=(30, 30, 30), font=font)
+    full = np.array(big)
+    small = cv2.resize(full, (1280, 768), interpolation=cv2.INTER_AREA)  # letters 7 px tall
+    read = read_parts_text(small, [], None, lambda: full)
+    assert [(e.name, e.qty) for e in read.entries] == [("cover", 1), ("gear", 3), ("shaft", 2),
+                                                       ("housing", 1)]

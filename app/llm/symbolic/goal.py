@@ -141,7 +141,8 @@ def _decode(image_png: bytes, task: str) -> dict:
     blobs = found.blobs
     text = read_parts_text(sheet.page, [sheet.on_page(b.full_mask(figure.shape[:2]))
                                         for b in blobs],
-                           sheet.figure if sheet.how == "screenshot" else None)
+                           sheet.figure if sheet.how == "screenshot" else None,
+                           None if sheet.how == "photo" else lambda: load_rgb(image_png))
     if text.parts_box:  # thumbnails in a parts box (and the box itself) are not the figure
         keep = [i for i, b in enumerate(blobs) if not any(
             _within(sheet.page_box(b.bbox), box, 0.8) for box in text.parts_box)]

@@ -3,12 +3,16 @@ joined sideways into lines, and the mask of what OCR should see of them."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import cv2
 import numpy as np
 
 from app.llm.symbolic.drawing import ocr
 
 SMALL_TEXT = 8  # px: a line this tall is text however large the rest (labels under a title)
+FINE_TEXT = 10  # px: text lines shorter than this are read from the picture at full size
+FINER = 1.25  # how much larger the full-size picture must be to be worth decoding
 MAX_LINES = 160  # more text boxes than this is not a drawing's labels: read none
 MAX_ROWS = 40  # nor more rows of text than this (a page of prose); a 4-column parts
 # list of 8 rows is 32 boxes in 8 rows
@@ -128,3 +132,25 @@ def ink_dark(gray: np.ndarray) -> np.ndarray:
     border = np.concatenate([gray[:4].ravel(), gray[-4:].ravel(), gray[:, :4].ravel(),
                              gray[:, -4:].ravel()])
     return 255 - gray if float(np.median(border)) < 110 else gray
+
+
+def read_text(gray: np.ndarray, occupied: np.ndarray, lines: list[ocr.TextLine],
+              keep: np.ndarray, finer: Callable[[], np.ndarray] | None = None
+              ) -> list[ocr.TextLine]:
+    """The text of `lines` (text_lines' boxes and mask `keep` on `gray`). Small letters in a
+    large picture lose their shapes when it is shrunk to the working size (a CAD program's
+    model tree at 7 px), so when the lines are small and `finer` gives the picture at full
+    size, the lines are found and read there, and come back in working-size boxes."""
+    heights = [ln.box[3] - ln.box[1] for ln in lines]
+    if finer is not None and lines and float(np.median(heights)) < FINE_TEXT:
+        big = finer()
+        f = big.shape[1] / gray.shape[1]
+        if f >= FINER:
+            fine = ink_dark(cv2.cvtColor(big, cv2.COLOR_RGB2GRAY))
+            taken = cv2.resize(occupied.astype(np.uint8), (fine.shape[1], fine.shape[0]),
+                               interpolation=cv2.INTER_NEAREST) > 0
+            found, fine_keep = text_lines(fine, taken)
+            read = ocr.read_lines(np.where(fine_keep, fine, 255).astype(np.uint8), found)
+            return [ocr.TextLine(tuple(int(round(v / f)) for v in ln.box), ln.text, ln.conf)
+                    for ln in read]
+    return ocr.read_lines(np.where(keep, gray, 255).astype(np.uint8), lines)

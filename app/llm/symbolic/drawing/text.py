@@ -9,6 +9,7 @@ the part its leader line ends on (drawing/leaders.py).
 from __future__ import annotations
 
 import re
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 
@@ -16,7 +17,7 @@ import cv2
 import numpy as np
 
 from app.llm.symbolic.drawing import ocr
-from app.llm.symbolic.drawing.glyphs import ink_dark, text_lines
+from app.llm.symbolic.drawing.glyphs import ink_dark, read_text, text_lines
 from app.llm.symbolic.drawing.labels import parse_label
 from app.llm.symbolic.drawing.leaders import leader_target, strokes
 from app.llm.symbolic.drawing.listing import NOT_NAMES, Entry, entries, tokens
@@ -53,9 +54,11 @@ class _Text:
 
 
 def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray],
-                    view: tuple[int, int, int, int] | None = None) -> PartsText:
+                    view: tuple[int, int, int, int] | None = None,
+                    finer: Callable[[], np.ndarray] | None = None) -> PartsText:
     """The parts evidence in a drawing's text; `parts` are full-size masks of the found parts,
-    `view` a program's 3D viewport (text on either side of it are two panels, not one row)."""
+    `view` a program's 3D viewport (text on either side of it are two panels, not one row),
+    `finer` the page at a higher resolution (small letters are read there)."""
     result = PartsText()
     gray = ink_dark(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
     occupied = np.zeros(gray.shape, bool)
@@ -67,12 +70,8 @@ def read_parts_text(rgb: np.ndarray, parts: list[np.ndarray],
         result.note = ("The drawing has text, but no OCR engine (tesseract) is installed: "
                        "parts are named from shape, place and the task alone.")
         return result
-    clean = np.where(glyphs, gray, 255).astype(np.uint8)
-    lines = [ln for ln in ocr.read_lines(clean, boxes) if ln.text.strip()]
-    walls = occupied.copy()
-    if view is not None:
-        walls[view[1]:view[3], view[0]:view[2]] = True
-    texts = _classify(_rows(lines, walls))
+    lines = [ln for ln in read_text(gray, occupied, boxes, glyphs, finer) if ln.text.strip()]
+    texts = _classify(_rows(lines, occupied, view))
     result.words = " ".join(t.text for t in texts)
     result.entries = _list_entries(texts)
     box, boxed = parts_box(rgb, gray, lines, parts)
@@ -185,11 +184,13 @@ def _mid(box: tuple[int, int, int, int]) -> float:
     return (box[1] + box[3]) / 2
 
 
-def _rows(lines: list[ocr.TextLine], walls: np.ndarray | None = None) -> list[_Text]:
+def _rows(lines: list[ocr.TextLine], walls: np.ndarray | None = None,
+          view: tuple[int, int, int, int] | None = None) -> list[_Text]:
     """Lines on one baseline and near each other (cells of a table row) as one row of text:
     every pair that is, however far the row's other cells (a wide table's first cell joins
-    its row through the second, not through the last). Never across `walls` (the parts, a
-    program's viewport): a model tree and a properties panel share baselines, not rows."""
+    its row through the second, not through the last). Never across `walls` (the parts) or
+    across a program's `view` between panels outside it: a model tree and a properties panel
+    share baselines, not rows."""
     lines = sorted(lines, key=lambda ln: ln.box[0])
     group = list(range(len(lines)))
 
@@ -207,7 +208,7 @@ def _rows(lines: list[ocr.TextLine], walls: np.ndarray | None = None) -> list[_T
             h = min(a.box[3] - a.box[1], b.box[3] - b.box[1])
             gap = max(b.box[0] - a.box[2], a.box[0] - b.box[2])
             if j > i and (gap < 14 * h or _columns(lines, level, i, j)) and \
-                    not _walled(a.box, b.box, walls):
+                    not _walled(a.box, b.box, walls, view):
                 group[root(j)] = root(i)
     rows: dict[int, list[ocr.TextLine]] = {}
     for i, ln in enumerate(lines):
@@ -221,13 +222,22 @@ def _rows(lines: list[ocr.TextLine], walls: np.ndarray | None = None) -> list[_T
 
 
 def _walled(a: tuple[int, int, int, int], b: tuple[int, int, int, int],
-            walls: np.ndarray | None) -> bool:
-    """Whether a wall (a part, the viewport) stands on the baseline between two text boxes."""
-    if walls is None:
-        return False
+            walls: np.ndarray | None, view: tuple[int, int, int, int] | None) -> bool:
+    """Whether a wall stands on the baseline between two text boxes: a part, or the viewport
+    between two boxes outside it (where the viewport found holds a panel, its rows join)."""
     x0, x1 = min(a[2], b[2]), max(a[0], b[0])
     y = int(round((_mid(a) + _mid(b)) / 2))
-    return x1 > x0 and bool(walls[min(max(y, 0), walls.shape[0] - 1), x0:x1].any())
+    if x1 <= x0:
+        return False
+    if view is not None and not (_overlaps(a, view) or _overlaps(b, view)) and \
+            view[1] <= y < view[3] and x0 < view[2] and view[0] < x1:
+        return True
+    return walls is not None and bool(walls[min(max(y, 0), walls.shape[0] - 1), x0:x1].any())
+
+
+def _overlaps(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
+    """Whether two boxes share some area."""
+    return min(a[2], b[2]) > max(a[0], b[0]) and min(a[3], b[3]) > max(a[1], b[1])
 
 
 def _level(a: tuple[int, int, int, int], b: tuple[int, int, int, int]) -> bool:
@@ -267,15 +277,17 @@ def _tokens(text: str) -> list[str]:
 @lru_cache(maxsize=4096)
 def _singular(word: str) -> str:
     """The vocabulary's part word a token stands for, or '': 'cells' -> 'cell', and one letter
-    misread in a long word is forgiven ('baitery' -> 'battery')."""
+    misread in a word of four letters or more is forgiven ('baitery' -> 'battery', 'luid' ->
+    'lid') when it leaves one word to choose."""
     known = part_words()
     if word in known:
         return word
     for cut in (1, 2):
         if word[:-cut] in known and word.endswith("s"):
             return word[:-cut]
-    if len(word) >= 5 and word.isalpha():
-        close = [k for k in known if abs(len(k) - len(word)) <= 1 and _one_edit(k, word)]
+    if len(word) >= 4 and word.isalpha():
+        close = [k for k in known if abs(len(k) - len(word)) <= 1 and len(k) >= 3
+                 and _one_edit(k, word)]
         if len(close) == 1:
             return close[0]
     if len(word) >= 4 and word.isalpha():  # the rest of the word lost in noise: 'scre'
