@@ -178,3 +178,21 @@ def test_a_sideways_explode_comes_out_of_the_box_not_the_larger_plate():
     plate = part(560, 250, 240, 140, "green", 0.03)  # drawn larger than the box
     base, order = explode_order([box, *gears, plate], np.array([0.9, 0.44]))
     assert base is box and order[0] is plate
+
+
+def test_a_lid_standing_across_a_sideways_explode_is_its_cover():
+    from app.llm.symbolic.drawing.naming import name_parts
+    from app.llm.symbolic.drawing.parts import Blob
+
+    def part(x: int, y: int, w: int, h: int, colour: str, thickness: float) -> Blob:
+        return Blob((x, y, x + w, y + h), w * h * 4 // 5, y + h / 2, colour, thickness,
+                    np.ones((h, w), bool))
+
+    # The case, the cells (one region) and the lid pulled out to the right, the lid standing
+    # on edge: its side face is wide on the page, so only its extent along the explode says
+    # it is thin. No part is much larger than the others.
+    case = part(165, 76, 212, 457, "black", 1.4)
+    cells = part(569, 172, 298, 441, "blue", 1.0)
+    lid = part(1060, 255, 137, 437, "white", 0.12)
+    named, has_base, _ = name_parts([case, cells, lid], "Disassemble the battery pack")
+    assert has_base and named == [("lid", "white"), ("cell", "blue"), ("case", "black")]

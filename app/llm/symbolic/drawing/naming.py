@@ -20,6 +20,7 @@ METAL = ("silver", "gray", "white", "black")
 SLENDER = 4.0  # long side / short side of a part's outline at which it is slender
 SHORT_OF = 0.6  # of the widest part: a longer thin part is a plate seen edge-on, not a rod
 CARRIED = 0.4  # of a plate's width: a narrower part above it is carried by it (a lid's handle)
+FLAT_ALONG = 0.35  # extent along a sideways explode / across it, under which a part is a plate
 
 
 def choose_base(blobs: list[Blob]) -> Blob | None:
@@ -48,13 +49,30 @@ def explode_order(blobs: list[Blob], axis: np.ndarray | None
     ends = [min(blobs, key=lambda b: along[id(b)]), max(blobs, key=lambda b: along[id(b)])]
     # What the others come out of is a box: a thin plate at one end is the cover, however
     # large it is drawn, when a box stands at the other.
-    base = max(ends, key=lambda b: (b.thickness >= PLATE_RATIO, b.area))
+    plates = [b.thickness < PLATE_RATIO or flat_along(b, axis) for b in ends]
+    base = max(ends, key=lambda b: (not plates[ends.index(b)], b.area))
     rest = [b for b in blobs if b is not base]
-    if base.area < 1.3 * float(np.median([b.area for b in rest])):
+    if plates[0] == plates[1] and base.area < 1.3 * float(np.median([b.area for b in rest])):
         base = None  # no part stands out as what the others come out of
         far = ends[0]
         return None, sorted(blobs, key=lambda b: -abs(along[id(b)] - along[id(far)]))
     return base, sorted(rest, key=lambda b: -abs(along[id(b)] - along[id(base)]))
+
+
+def flat_along(b: Blob, axis: np.ndarray) -> bool:
+    """Whether a part is thin along a sideways explode's axis (a lid or a board standing
+    across it): where parts are pulled out sideways, that is their thickness. Measured along
+    the page's side nearer the axis: the line through the parts' centres leans with the view,
+    and a plate's outline is a parallelogram."""
+    w, h = b.bbox[2] - b.bbox[0], b.bbox[3] - b.bbox[1]
+    along = w if abs(axis[0]) >= abs(axis[1]) else h
+    return along < FLAT_ALONG * max(_across(b, axis), 1)
+
+
+def _across(b: Blob, axis: np.ndarray) -> int:
+    """A part's extent across a sideways explode, along the page's side nearer that."""
+    w, h = b.bbox[2] - b.bbox[0], b.bbox[3] - b.bbox[1]
+    return h if abs(axis[0]) >= abs(axis[1]) else w
 
 
 def _centre(b: Blob) -> np.ndarray:
@@ -155,6 +173,14 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
     stacked = axis is None
     index = {id(b): i for i, b in enumerate(blobs)}
     roles = {id(b): role_of(b, others, family, stacked) for b in others}
+    if axis is not None:  # a sideways explode: what is thin along it and about as large
+        # across it as the others is a lid or a board (not a small rod, not a leg)
+        spans = {id(b): _across(b, axis) for b in blobs}
+        for k, b in enumerate(others):
+            long_side, short_side = _extent(b)
+            if roles[id(b)] != "cover" and flat_along(b, axis) and long_side < SLENDER * \
+                    short_side and spans[id(b)] >= 0.5 * max(spans.values()):
+                roles[id(b)] = "cover" if k == 0 else "plate"
     for group in _copies(others):  # copies share a role: a back-row copy shows its top only
         kin = [roles[id(o)] for o in group]
         for boxy in ("box", "metal", "slender"):
