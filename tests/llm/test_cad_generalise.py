@@ -196,3 +196,14 @@ def test_a_lid_standing_across_a_sideways_explode_is_its_cover():
     lid = part(1060, 255, 137, 437, "white", 0.12)
     named, has_base, _ = name_parts([case, cells, lid], "Disassemble the battery pack")
     assert has_base and named == [("lid", "white"), ("cell", "blue"), ("case", "black")]
+
+
+def test_a_lid_with_long_vent_slots_across_it_is_not_cut():
+    # A router's lid from a service-manual sheet (the working-size crop the decoder saw):
+    # eight slots spread over the lid repeat at a step a sixth of it; the lid's outline does
+    # not repeat with them, so it stays one part.
+    from pathlib import Path
+
+    saved = np.load(Path(__file__).parent / "data" / "vent_lid.npz")
+    val, region = saved["val"], saved["region"]
+    assert split_by_repeat(val, region, filled_region(region), float(saved["top"])) is None

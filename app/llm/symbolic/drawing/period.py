@@ -20,6 +20,7 @@ MIN_STEP_PX = 8  # px: and never shorter than this
 MAX_COPIES = 8
 SNAP = 0.12  # how far (in copies) the overlap may sit from a whole number of copies
 MIN_SIDE = 24  # px: smaller regions are not searched
+MIN_OUTLINE = 0.15  # of the outline that must land on lines again after the shift
 
 
 def _autocorrelation(a: np.ndarray) -> np.ndarray:
@@ -68,6 +69,18 @@ def repeat_step(strokes: np.ndarray, region: np.ndarray) -> tuple[int, int] | No
     return int(dy[best[0], 0]), int(dx[0, best[1]])
 
 
+def _outline_repeats(filled: np.ndarray, strokes: np.ndarray, step: tuple[int, int]) -> float:
+    """How much of the region's outline lands on its strokes or outline when shifted by the
+    step, the better way round: copies' outlines land on the next copy's (about (N-1)/N of
+    it), while a lid's vent slots repeat inside an outline that does not."""
+    border = cv2.morphologyEx(filled.astype(np.uint8), cv2.MORPH_GRADIENT,
+                              np.ones((3, 3), np.uint8)) > 0
+    lines = strokes | border
+    total = max(1, int(border.sum()))
+    return max(float((border & _shifted(lines, -step[0], -step[1])).sum()),
+               float((border & _shifted(lines, step[0], step[1])).sum())) / total
+
+
 def split_by_repeat(val: np.ndarray, region: np.ndarray, filled: np.ndarray,
                     top_tone: float) -> list[np.ndarray] | None:
     """The region cut into its translated copies, or None when it is not a row of copies."""
@@ -76,7 +89,7 @@ def split_by_repeat(val: np.ndarray, region: np.ndarray, filled: np.ndarray,
     strokes = filled & (~region | (val < 0.5 * top_tone)) if top_tone >= 90 else filled & ~region
     strokes = cv2.dilate(strokes.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
     step = repeat_step(strokes & filled, filled)
-    if step is None:
+    if step is None or _outline_repeats(filled, strokes, step) < MIN_OUTLINE:
         return None
     area = float(filled.sum())
     overlap = float((filled & _shifted(filled, *step)).sum()) / area
