@@ -23,6 +23,8 @@ def _read(line: str) -> list[tuple[str, str, int, str | None]]:
     ("3 battery cells x4 red", [("3", "cell", 4, "red")]),
     ("ITEM  PART  QTY  COLOUR", []),  # the head row names nothing
     ("DWG A-4905 SCALE 1:1 D SHEET 1/1", []),  # a title block's letters are not items
+    ("2. Pull out the cells (2).", []),  # an instruction step names a part; it lists none
+    ("8 Disassembly", []),  # a heading
 ])
 def test_list_lines_are_read_into_entries(line, read):
     assert _read(line) == read

@@ -22,7 +22,14 @@ COLOUR_WORDS = set(COLOR_RGB) | set(SYNONYMS) | {"grey", "colour", "color"}
 NOT_NAMES = {"item", "items", "part", "parts", "name", "qty", "quantity", "no", "nr", "pcs",
               "pc", "off", "description", "desc", "ref", "pos", "the", "of", "and", "list",
               "colour", "color", "material", "x", "key", "legend", "assembly", "see", "view",
-              "detail", "fig", "figure", "step", "mm", "cm", "kg", "with", "for", "to", "in"}
+              "detail", "fig", "figure", "step", "mm", "cm", "kg", "with", "for", "to", "in",
+              "disassembly", "instructions", "instruction", "procedure", "steps"}
+# Words an instruction step starts with ("2. Pull out the cells"): a step names a part, but
+# it is no line of a parts list.
+STEP_VERBS = {"lift", "pull", "remove", "take", "unscrew", "undo", "disconnect", "slide",
+              "open", "push", "loosen", "detach", "release", "unclip", "unplug", "separate",
+              "withdraw", "extract", "turn", "rotate", "press", "insert", "install", "fit",
+              "place", "put", "attach", "mount", "replace", "disassemble", "dismantle"}
 _COUNT = re.compile(r"^(?:[x×](\d{1,2})|(\d{1,2})[x×]|\((\d{1,2})\))$", re.I)
 
 
@@ -98,6 +105,8 @@ def entries(toks: list[str], known: frozenset[str]) -> list[Entry]:
         if _item(tok) and is_name and (current is None and i == 0 or words):
             close()
             current, words, named = Entry(tok.lstrip("#")), [], False
+            if nxt in STEP_VERBS:  # an instruction step, not a list line
+                current = None
         elif current is None:
             continue
         elif (n := count_of(tok)) is not None or (tok.isdigit() and words):
