@@ -1,5 +1,8 @@
 """Reading a drawing's words: labels with counts and colours, CAD model trees."""
 
+import pytest
+from ocr_support import require_ocr  # noqa: F401  (a fixture, used by name)
+
 from app.llm.symbolic.drawing.labels import parse_label
 from app.llm.symbolic.drawing.listing import Entry, follow_list, tokens
 from app.llm.symbolic.drawing.text import _singular
@@ -91,3 +94,32 @@ def test_a_model_tree_too_small_at_the_working_size_is_read_at_full_size():
     read = read_parts_text(small, [], None, lambda: full)
     assert [(e.name, e.qty) for e in read.entries] == [("cover", 1), ("gear", 3), ("shaft", 2),
                                                        ("housing", 1)]
+
+
+@pytest.mark.usefixtures("require_ocr")
+def test_a_parts_box_drawn_as_a_column_is_read_and_its_thumbnails_are_not_parts():
+    import cv2
+    import numpy as np
+    from PIL import Image, ImageDraw, ImageFont
+
+    from app.llm.symbolic.drawing.glyphs import ink_dark, read_text, text_lines
+    from app.llm.symbolic.drawing.partsbox import parts_box
+
+    page = Image.new("RGB", (1100, 760), (236, 244, 252))
+    draw = ImageDraw.Draw(page)
+    font = ImageFont.truetype("/usr/share/fonts/truetype/dejavu/DejaVuSans-Bold.ttf", 28)
+    draw.rounded_rectangle((780, 120, 1060, 720), 14, fill=(255, 255, 255), outline=(40, 40, 40))
+    thumbs = [((235, 125, 35), 1), ((35, 35, 35), 4), ((190, 190, 195), 2), ((50, 90, 210), 1)]
+    for k, (rgb, n) in enumerate(thumbs):
+        y = 160 + 140 * k
+        draw.text((800, y + 20), f"{n}x", fill=(30, 30, 30), font=font)
+        draw.rectangle((900, y, 1030, y + 80), fill=rgb, outline=(20, 20, 20), width=2)
+    rgb = np.array(page)
+    gray = ink_dark(cv2.cvtColor(rgb, cv2.COLOR_RGB2GRAY))
+    nothing = np.zeros(gray.shape, bool)
+    boxes, keep = text_lines(gray, nothing)
+    lines = [ln for ln in read_text(gray, nothing, boxes, keep) if ln.text.strip()]
+    box, found = parts_box(rgb, gray, lines, [])
+    assert box is not None and box[0] <= 800 and box[2] >= 1000  # the thumbnails within it
+    assert [(e.qty, e.colour) for e in found] == [(1, "orange"), (4, "black"), (2, "silver"),
+                                                  (1, "blue")]

@@ -195,6 +195,11 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
         if many and len(group) >= 2 and all(roles[id(o)] in ("box", "metal") for o in group):
             for o in group:
                 names[id(o)] = many
+    for entry in text.entries:  # a parts box's "4x": the family's repeated part
+        if many and not entry.name and entry.qty >= 2 and entry.colour:
+            for o in others:
+                if o.color == entry.colour and roles[id(o)] in ("box", "metal"):
+                    names[id(o)] = many
     if base is not None:
         names[id(base)] = family.word("base")
     # Text evidence: a leader from a callout or label names its part and that part's copies.

@@ -99,13 +99,47 @@ def _read(rgb: np.ndarray, row: list[tuple[Box, int]], top: int | None
     return bounds, found
 
 
+def _in_words(box: Box, lines: list[ocr.TextLine]) -> bool:
+    """Whether a count ends or starts a line of words ('GEAR GREEN x2'): other text stands
+    on its baseline within three letters of it."""
+    h = box[3] - box[1]
+    mid = (box[1] + box[3]) / 2
+    return any(ln.box != box and abs((ln.box[1] + ln.box[3]) / 2 - mid) < 0.5 * h
+               and max(ln.box[0] - box[2], box[0] - ln.box[2]) < 3 * h
+               and not all(_COUNT.match(w) for w in ln.text.replace("×", "x").split())
+               for ln in lines)
+
+
+def _column(rgb: np.ndarray, counts: list[tuple[Box, int]]) -> tuple[Box | None, list[Entry]]:
+    """A parts box drawn as a column: counts one under another, each thumbnail beside its
+    count. Read as a row in the picture turned a quarter, the thumbnails' side up (right of
+    the counts, else left), and its bounds turned back."""
+    w = rgb.shape[1]
+    turned = np.ascontiguousarray(rgb.transpose(1, 0, 2))  # row = the picture's column
+    for right in (True, False):
+        page = np.ascontiguousarray(turned[::-1]) if right else turned
+        row = _row([((b[1], w - b[2], b[3], w - b[0]) if right else (b[1], b[0], b[3], b[2]), n)
+                    for b, n in counts])
+        if not row:
+            return None, []
+        (c0, r0, c1, r1), found = _read(page, row, None)
+        if sum(e.colour is not None for e in found) >= len(found) / 2:
+            box = (w - r1, c0, w - r0, c1) if right else (r0, c0, r1, c1)
+            return tuple(int(v) for v in box), found
+    return None, []
+
+
 def parts_box(rgb: np.ndarray, gray: np.ndarray, lines: list[ocr.TextLine],
               parts: list[np.ndarray]) -> tuple[Box | None, list[Entry]]:
     """The parts box's bounds and entries: from a count row in the page's text, else from a
     rectangular part whose own text has one; (None, []) where there is none."""
-    row = _row(_counts(lines))
+    counts = _counts(lines)
+    row = _row(counts)
     if row:
         return _read(rgb, row, None)
+    box, found = _column(rgb, [c for c in counts if not _in_words(c[0], lines)])
+    if box is not None:
+        return box, found
     for m in parts:
         x, y, w, h = cv2.boundingRect(m.astype(np.uint8))
         if w < 0.2 * gray.shape[1] or h > 0.4 * gray.shape[0]:
