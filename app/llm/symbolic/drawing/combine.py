@@ -22,12 +22,20 @@ from app.llm.symbolic.drawing.regions import is_rod
 ON_PARTS = 0.3  # share of a rule part on the network's parts for it to be a part
 LEFT_OUT = 0.3  # share of a network part the rules cover, under which it is added
 FILLED = 0.5  # share of an added part's pixels that must be filled (not paper, not strokes)
+THIN_ROD = 0.03  # of the picture's short side: a black rod this thin is a shaft, not chrome
 
 
 def _filled(rgb: np.ndarray) -> np.ndarray:
     """Pixels that differ from the paper and are not thin strokes (an opening removes those)."""
     inked = ink(rgb)[0].astype(np.uint8)
     return cv2.morphologyEx(inked, cv2.MORPH_OPEN, np.ones((5, 5), np.uint8)) > 0
+
+
+def _thin_black_rod(blob: Blob, side: int) -> bool:
+    """Whether a part is a black rod at most THIN_ROD of the picture's short side across."""
+    x0, y0, x1, y1 = blob.bbox
+    return blob.color == "black" and min(x1 - x0, y1 - y0) <= THIN_ROD * side and \
+        is_rod(blob.mask)
 
 
 def combine(rgb: np.ndarray, rules: Found, ids: np.ndarray, vet=lambda blobs: blobs) -> Found:
@@ -44,10 +52,10 @@ def combine(rgb: np.ndarray, rules: Found, ids: np.ndarray, vet=lambda blobs: bl
         # Solid ink the network calls paper is a picture that is not a part (a thumbnail, a
         # toolbar icon); paper-white inside outlines is left to the rules (line-art faces,
         # a white lid on white paper), which the network sees less surely.
-        # A black rod is solid ink too, and the network misses thin black parts (shafts,
-        # antennas): such a rod stays.
+        # A thin black rod is solid ink too, and the network misses thin black parts
+        # (shafts, antennas): such a rod stays. A wider black bar is chrome (a toolbar).
         if (mask & parts).sum() < ON_PARTS * area and (mask & filled).sum() >= FILLED * area \
-                and not (blob.color == "black" and is_rod(blob.mask)):
+                and not _thin_black_rod(blob, min(shape)):
             continue
         blobs.append(blob)
         covered |= mask
