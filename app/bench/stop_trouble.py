@@ -229,7 +229,7 @@ class TroubleRun:
         time.sleep(INTO_MOTION_S)
         submission: dict[str, Any] = {}
         with self.trouble():
-            started = time.perf_counter()
+            started, sent_at = time.perf_counter(), time.time()
             answer = client.post(f"/api/jobs/{job_id}/stop")
             answer_ms = (time.perf_counter() - started) * 1000.0
             # What a user submitting now sees (it waits for the store, on a thread of its own).
@@ -245,7 +245,9 @@ class TroubleRun:
         if stopped and job.status == "paused":
             parked = [e for e in q.events_after(db, job_id, 0, 100_000)
                       if e.type == "job.paused"]
-            parked_s = round(parked[-1].created_at - (job.stop_requested_at or 0.0), 2)
+            # From the stored request, or from the press when the job parked before the
+            # store took the request's record (a 202 answer).
+            parked_s = round(parked[-1].created_at - (job.stop_requested_at or sent_at), 2)
         still = _held_still(db, job_id, halt["halted_at"]) if halt and job.status == "paused" \
             else None
         client.post(f"/api/jobs/{job_id}/cancel")
