@@ -64,15 +64,14 @@ def flat_along(b: Blob, axis: np.ndarray) -> bool:
     across it): where parts are pulled out sideways, that is their thickness. Measured along
     the page's side nearer the axis: the line through the parts' centres leans with the view,
     and a plate's outline is a parallelogram."""
-    w, h = b.bbox[2] - b.bbox[0], b.bbox[3] - b.bbox[1]
-    along = w if abs(axis[0]) >= abs(axis[1]) else h
-    return along < FLAT_ALONG * max(_across(b, axis), 1)
+    along, across = _spans(b, axis)
+    return along < FLAT_ALONG * max(across, 1)
 
 
-def _across(b: Blob, axis: np.ndarray) -> int:
-    """A part's extent across a sideways explode, along the page's side nearer that."""
+def _spans(b: Blob, axis: np.ndarray) -> tuple[int, int]:
+    """A part's extents along and across a sideways explode, on the page's sides nearer those."""
     w, h = b.bbox[2] - b.bbox[0], b.bbox[3] - b.bbox[1]
-    return h if abs(axis[0]) >= abs(axis[1]) else w
+    return (w, h) if abs(axis[0]) >= abs(axis[1]) else (h, w)
 
 
 def _centre(b: Blob) -> np.ndarray:
@@ -175,7 +174,7 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
     roles = {id(b): role_of(b, others, family, stacked) for b in others}
     if axis is not None:  # a sideways explode: what is thin along it and about as large
         # across it as the others is a lid or a board (not a small rod, not a leg)
-        spans = {id(b): _across(b, axis) for b in blobs}
+        spans = {id(b): _spans(b, axis)[1] for b in blobs}
         for k, b in enumerate(others):
             long_side, short_side = _extent(b)
             if roles[id(b)] != "cover" and flat_along(b, axis) and long_side < SLENDER * \
