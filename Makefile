@@ -60,11 +60,12 @@ postgres:
 
 # Two processes (pytest-xdist), each test file kept on one: most tests wait on servers and
 # jobs, so two cores run the suite in about half the time. TEST_WORKERS=0 runs it in one.
+# The 25 slowest tests are listed at the end, to show where the suite's time goes.
 TEST_WORKERS ?= 2
 
 test: $(STAMP) browser ocr postgres
 	ACTFLEX_REQUIRE_BROWSER=1 ACTFLEX_REQUIRE_OCR=1 ACTFLEX_REQUIRE_POSTGRES=1 \
-		$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile
+		$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist loadfile --durations=25
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

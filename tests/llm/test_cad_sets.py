@@ -1,9 +1,10 @@
 """Drawing sets from generators written apart from the decoder and from each other:
-tests/cad_tune (the decoder was tuned on its seeds), tests/cad_style4, tests/cad_style5 and
-tests/cad_style6 (held out: measured, never looked at while tuning; the decoder was tuned on
-other seeds of the sixth generator). The floors guard against regressions and sit under today's
-means (docs/RESULTS.md, "Drawing decoder: general mechanisms"); they are not the goal, which is
-0.9 on styles the decoder was never tuned on."""
+tests/cad_tune (the decoder was tuned on its seeds), tests/cad_style4, tests/cad_style5,
+tests/cad_style6 and tests/cad_style7 (held out: measured, never looked at while tuning; the
+decoder was tuned on other seeds of the fourth and sixth generators). The floors guard against
+regressions and sit under today's means (docs/RESULTS.md, "Drawing decoder: general mechanisms"
+and the rounds after it); they are not the goal, which is 0.9 on styles the decoder was never
+tuned on."""
 
 from __future__ import annotations
 
@@ -16,8 +17,10 @@ from app.jobs.cad_eval import evaluate_dir
 from app.vision.colors import COLOR_RGB
 
 TESTS = Path(__file__).resolve().parents[1]
-FLOORS = {"cad_tune": 0.8, "cad_style4": 0.45, "cad_style5": 0.7, "cad_style6": 0.55}
-SHEETS = {"cad_tune": 30, "cad_style4": 26, "cad_style5": 12, "cad_style6": 16}  # as committed
+FLOORS = {"cad_tune": 0.8, "cad_style4": 0.45, "cad_style5": 0.7, "cad_style6": 0.55,
+          "cad_style7": 0.45}
+SHEETS = {"cad_tune": 30, "cad_style4": 26, "cad_style5": 12, "cad_style6": 16,
+          "cad_style7": 16}  # as committed
 
 
 @pytest.mark.parametrize("name", sorted(FLOORS))

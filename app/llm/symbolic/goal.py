@@ -56,6 +56,7 @@ from app.llm.symbolic.drawing.page import (
 )
 from app.llm.symbolic.drawing.parts import Blob, Found
 from app.llm.symbolic.drawing.regions import colour_families, find_parts, vetted
+from app.llm.symbolic.drawing.rows import continue_rows
 from app.llm.symbolic.drawing.sheet import find_sheet, without_view_widgets
 from app.llm.symbolic.drawing.text import read_parts_text
 from app.llm.symbolic.drawing.vocab import Family
@@ -111,11 +112,13 @@ def decode_drawing(image_png: bytes, task: str) -> dict:
 def _find_parts(figure, how: str) -> Found:
     """The figure's parts by the network, the rules, or both checked against each other."""
     if how == "learned":
-        return segmenter.find_parts(figure)
-    found = find_parts(figure)
+        found = segmenter.find_parts(figure)
+    else:
+        found = find_parts(figure)
     if how == "both":
         found = combine(cv2.medianBlur(figure, 3), found, segmenter.part_ids(figure),
                         lambda blobs: vetted(blobs, figure))
+    found.blobs = continue_rows(figure, found.blobs)
     return found
 
 

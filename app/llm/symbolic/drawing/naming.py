@@ -12,6 +12,7 @@ import numpy as np
 
 from app.llm.symbolic.drawing.listing import follow_list
 from app.llm.symbolic.drawing.parts import Blob
+from app.llm.symbolic.drawing.stacks import stack_words
 from app.llm.symbolic.drawing.text import PartsText
 from app.llm.symbolic.drawing.vocab import Family, family_for
 
@@ -199,6 +200,8 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
             for o in others:
                 if o.color == entry.colour and roles[id(o)] in ("box", "metal"):
                     names[id(o)] = many
+    if family.stack and not (text.names or text.listed or text.entries):
+        _names_from_stack(others, names, family)
     if base is not None:
         names[id(base)] = family.word("base")
     # Text evidence: a leader from a callout or label names its part and that part's copies.
@@ -214,6 +217,32 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
                         base_last=base is not None,
                         guessed=frozenset(i for i, b in enumerate(order) if id(b) not in told))
     return named, base is not None, family
+
+
+def _names_from_stack(others: list[Blob], names: dict[int, str], family: Family) -> None:
+    """Parts of a drawing without words named after the family's usual build (stacks.py).
+    Copies are parts alike in colour and size wherever they lie (a motor's two brushes sit on
+    either side of its shaft), or of one colour and one shape guess."""
+    groups: list[list[Blob]] = []
+    for b in others:
+        for g in groups:
+            if _look_alike(g[0], b) or (g[0].color == b.color and names[id(g[0])] == names[id(b)]):
+                g.append(b)
+                break
+        else:
+            groups.append([b])
+    words = stack_words([names[id(g[0])] for g in groups], [len(g) for g in groups],
+                        family.stack)
+    for group, word in zip(groups, words or [], strict=False):
+        for b in group:
+            names[id(b)] = word
+
+
+def _look_alike(a: Blob, b: Blob) -> bool:
+    """Same colour, and sides within a quarter of each other's."""
+    (la, sa), (lb, sb) = _extent(a), _extent(b)
+    return a.color == b.color and abs(la - lb) <= 0.25 * max(la, lb) and \
+        abs(sa - sb) <= 0.25 * max(sa, sb)
 
 
 def _names_from_list(blobs: list[Blob], names: dict[int, str], told: dict[int, str],

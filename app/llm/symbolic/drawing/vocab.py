@@ -23,6 +23,7 @@ class Family:
     name: str
     roles: dict[str, str]
     own: frozenset[str] = frozenset()  # the roles the family's own entry names
+    stack: tuple[str, ...] = ()  # its parts top first, base left out ("cell+": in copies)
 
     def has(self, role: str) -> bool:
         """Whether the family names this role itself (rather than falling back)."""
@@ -53,8 +54,11 @@ def _load() -> tuple[Family, list[tuple[Family, re.Pattern]], frozenset[str]]:
             raise ValueError(f"{VOCABULARY.name}: family {name} has unknown roles {unknown}")
         alternatives = "|".join(re.escape(w).replace(r"\ ", r"\s+") for w in spec["words"])
         own = frozenset(spec.get("roles", {}))
-        families.append((Family(name, roles, own), re.compile(rf"\b(?:{alternatives})s?\b", re.I)))
+        stack = tuple(spec.get("stack", ()))
+        pattern = re.compile(rf"\b(?:{alternatives})s?\b", re.I)
+        families.append((Family(name, roles, own, stack), pattern))
         words |= set(roles.values()) | set(spec.get("parts", []))
+        words |= {w.rstrip("+") for w in stack}
     return default, families, frozenset(w.lower() for w in words)
 
 
