@@ -80,7 +80,11 @@ def request_stop(db: Database, job_id: str, requested_at: float | None = None) -
         if job.status in TERMINAL_STATES:
             raise Conflict(f"job {job_id} is {job.status}; it has ended and holds no arm")
         if job.status == "paused" and job.reason == "safety_stop":
-            # The stop line got there first: the worker halted and parked it already.
+            # The stop line got there first: the worker halted and parked it already. The
+            # press's time is still the job's record of when it was stopped.
+            if job.stop_requested_at is None:
+                job.stop_requested_at = now
+                s.add(job)
             add_event(s, job_id, "job.stop_requested", {"already_halted": True})
             return job
         if not job.stop_requested:  # a second press while halting keeps the first's time

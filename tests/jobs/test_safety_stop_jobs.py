@@ -21,6 +21,7 @@ from app.sim.products import SB
 from app.store import control
 from app.store import queries as q
 from app.store.db import Database, open_database
+from app.store.leases import locked_job
 
 SYMBOLIC = dict.fromkeys(("goal", "entity", "perception", "matching", "action"), "symbolic")
 # What the loaded test machine can hold; the bench measures the 200 ms target.
@@ -140,6 +141,19 @@ def test_a_stop_during_motion_brakes_the_arm_and_resume_carries_on(tmp_path):
         time.sleep(0.5)  # parked: nothing more is recorded until the resume
         assert_held_still(db, job_id, halt)
         finishes(db, job_id)
+
+
+def test_a_job_the_stop_line_parked_first_still_records_when_the_stop_was_pressed(tmp_path):
+    db = open_database(settings_for(tmp_path / "l.db").database_url)
+    job_id = submit(db)
+    with db.write() as s:  # the worker heard the stop line and parked it before the record
+        job = locked_job(s, job_id)
+        job.status, job.reason = "paused", "safety_stop"
+        s.add(job)
+    pressed = time.time() - 0.3
+    job = control.request_stop(db, job_id, pressed)
+    assert job.stop_requested_at == pressed
+    assert q.get_job(db, job_id).stop_requested_at == pressed
 
 
 def test_a_queued_job_parks_at_once_and_a_paused_one_stays(tmp_path):
