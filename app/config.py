@@ -3,6 +3,7 @@ from a `.env` file in the working folder (the environment wins over the file).""
 
 from __future__ import annotations
 
+import os
 from functools import lru_cache
 from typing import Any, Literal
 
@@ -128,4 +129,21 @@ class Settings(BaseSettings):
 @lru_cache
 def get_settings() -> Settings:
     """The process-wide settings (cached; tests build their own `Settings`)."""
+    return Settings()
+
+
+def fresh_settings() -> Settings:
+    """The settings as the environment and `.env` say now, rebuilt only when either changed:
+    a decode asks several times, and building them takes ~20 ms."""
+    env = tuple(sorted((k, v) for k, v in os.environ.items() if k.upper().startswith("ACTFLEX_")))
+    try:
+        dotenv = os.stat(".env").st_mtime_ns
+    except OSError:
+        dotenv = None
+    return _settings_for(env, dotenv)
+
+
+@lru_cache(maxsize=4)
+def _settings_for(env: tuple[tuple[str, str], ...], dotenv: int | None) -> Settings:
+    """Settings for one state of the environment and `.env` (the key; read by Settings)."""
     return Settings()

@@ -27,7 +27,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from app.config import Settings
+from app.config import fresh_settings
 
 TIMEOUT_S = 10.0
 LINE_GAP = 14  # px of white between crops in the column
@@ -47,7 +47,7 @@ class TextLine:
 
 def setting() -> str:
     """The OCR setting (ACTFLEX_OCR), read afresh: tests and tools switch it per process."""
-    return Settings().ocr
+    return fresh_settings().ocr
 
 
 @lru_cache(maxsize=1)

@@ -16,14 +16,16 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from app.config import Settings
+from app.config import fresh_settings
 from app.llm.symbolic.drawing.page import ink
 from app.llm.symbolic.drawing.parts import Found, describe_mask
 
 MODEL = Path(__file__).with_name("segmenter.onnx")
 SIDE = 320  # px: the long side the network was trained at
 MIN_AREA = 0.0006  # share of the 320-px sheet: smaller insides are specks, not parts
-MIRROR = True  # average with the mirror image's answer: borders come out more whole
+# Averaging with the mirror image's answer made borders a little more whole, at a second pass
+# (0.15-0.2 s of a 4000 px decode); the tuning sets scored the same without it (-0.004).
+MIRROR = False
 FG_THRESHOLD = 24.0  # grey levels from the paper that count as ink (for refusals)
 
 _lock = threading.Lock()
@@ -32,7 +34,7 @@ _session = None
 
 def setting() -> str:
     """Which part finder the decoder uses (ACTFLEX_DECODER), read afresh."""
-    return Settings().decoder
+    return fresh_settings().decoder
 
 
 def load():
@@ -53,7 +55,7 @@ def load():
 
 def classes(rgb: np.ndarray) -> np.ndarray:
     """Per-pixel class (0 paper, 1 inside, 2 border) of the drawing seen at SIDE px, from the
-    network's scores averaged over the drawing and its mirror image."""
+    network's scores (with MIRROR, averaged with those of its mirror image)."""
     h, w = rgb.shape[:2]
     scale = SIDE / max(h, w)
     size = (max(16, round(w * scale)), max(16, round(h * scale)))
