@@ -11,18 +11,19 @@ by the explosion gap stay apart. Every closed outline is a face, so line art has
 Outlines, guide lines and text are thin and vanish under a morphological opening. Touching
 parts of neighbouring colours are cut apart by tint (drawing/tints.py); identical parts drawn
 touching join into one region, which drawing/copies.py and instances.py split again by face
-structure and period.py by its repeat. Balloons, tables, text, shadows and frames around parts
-are not parts. A trained segmenter checks and completes these parts (drawing/segmenter.py,
-drawing/combine.py; ACTFLEX_DECODER chooses the rules, the network or both).
+structure, period.py by its repeat and rows.py by the step of the copies that came apart.
+Balloons, tables, text, shadows and frames around parts are not parts. A trained segmenter
+checks and completes these parts (drawing/segmenter.py, drawing/combine.py; ACTFLEX_DECODER
+chooses the rules, the network or both).
 
 Each part is then named (drawing/vocab.py and vocabulary.yaml): its colour from its brightest
 large face; its role from its shape and place; the base is the part the others rest on or come
 out of. The task's product noun picks the family vocabulary that names roles. The drawing's
 words (drawing/text.py and listing.py: a parts list or legend, balloons, labels, a model tree,
 a parts box, read with Tesseract when it is installed) override it, and a complete parts list
-is the plan. Steps follow the explode axis, the farthest from the base first. Only what cannot
-be read (too small, blank, noise, no part shapes and no complete list) is a DecodeFailed that
-says why.
+is the plan; a drawing without words takes the product's usual build (drawing/stacks.py).
+Steps follow the explode axis, the farthest from the base first. Only what cannot be read
+(too small, blank, noise, no part shapes and no complete list) is a DecodeFailed that says why.
 
 The steps live in app/llm/symbolic/drawing/ (docs/ARCHITECTURE.md lists the modules); this
 module puts the plan together.
@@ -110,7 +111,8 @@ def decode_drawing(image_png: bytes, task: str) -> dict:
 
 
 def _find_parts(figure, how: str) -> Found:
-    """The figure's parts by the network, the rules, or both checked against each other."""
+    """The figure's parts by the network, the rules, or both checked against each other; then
+    runs of copies left joined beside copies that came apart cut at their row's step."""
     if how == "learned":
         found = segmenter.find_parts(figure)
     else:

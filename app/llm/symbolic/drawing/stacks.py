@@ -14,9 +14,9 @@ as far as it can.
 from __future__ import annotations
 
 AGREE = 2.0  # a word that is the shape rules' own guess
-COPIES_FIT = 1.0  # a group of copies on a word that comes in copies, a single part on one that
-# does not
-COPIES_MISFIT = -1.0
+COPIES_FIT = 1.0  # copies on a word that comes in copies, a single part on one that does not
+COPIES_MISFIT = -1.0  # copies on a word for one part (one part on a copies word costs nothing:
+# its other copies may be hidden)
 UPSIDE_DOWN = 2 * AGREE  # how much better the reversed match must be to be taken
 
 
@@ -29,7 +29,7 @@ def stack_words(guesses: list[str], counts: list[int], stack: tuple[str, ...]) -
     ahead, score = _match(guesses, counts, stack)
     back, back_score = _match(guesses[::-1], counts[::-1], stack)
     # The guesses are weak evidence (a fan's grille guessed its motor): it takes more than two
-    # of them to turn the product's order round.
+    # agreements' worth to turn the product's order round.
     return back[::-1] if back_score > score + UPSIDE_DOWN else ahead
 
 
@@ -47,9 +47,8 @@ def _match(guesses: list[str], counts: list[int], stack: tuple[str, ...]
     for i in range(1, n + 1):
         for j in range(i, m + 1):
             skip = best[i][j - 1]
-            fit = COPIES_FIT if (counts[i - 1] > 1) == many[j - 1] else (
-                COPIES_MISFIT if counts[i - 1] > 1 else 0.0)
-            take = best[i - 1][j - 1] + (AGREE if guesses[i - 1] == words[j - 1] else 0.0) + fit
+            agree = AGREE if guesses[i - 1] == words[j - 1] else 0.0
+            take = best[i - 1][j - 1] + agree + _copies_fit(counts[i - 1], many[j - 1])
             best[i][j], took[i][j] = (take, True) if take >= skip else (skip, False)
     out, i, j = [], n, m
     while i > 0:
@@ -58,3 +57,11 @@ def _match(guesses: list[str], counts: list[int], stack: tuple[str, ...]
             i -= 1
         j -= 1
     return out[::-1], best[n][m]
+
+
+def _copies_fit(count: int, many: bool) -> float:
+    """How well a group of `count` parts suits a word that does (`many`) or does not come in
+    copies."""
+    if (count > 1) == many:
+        return COPIES_FIT
+    return COPIES_MISFIT if count > 1 else 0.0
