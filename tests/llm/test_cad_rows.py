@@ -6,10 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 
+from app.llm.symbolic.drawing.listing import Entry
 from app.llm.symbolic.drawing.naming import name_parts
 from app.llm.symbolic.drawing.parts import describe_mask
 from app.llm.symbolic.drawing.rows import continue_rows
 from app.llm.symbolic.drawing.stacks import stack_words
+from app.llm.symbolic.drawing.text import PartsText
 
 PINK = (220, 110, 160)
 
@@ -67,8 +69,8 @@ def test_parts_of_a_drawing_without_words_take_different_words_in_the_products_o
     assert stack_words(["a", "b", "c", "d"], [1] * 4, ("grille", "fan", "motor")) is None
 
 
-def test_a_fan_drawn_without_words_is_named_after_its_usual_build():
-    figure = np.full((700, 500, 3), 250, np.uint8)
+def _fan(figure: np.ndarray) -> list[np.ndarray]:
+    """A fan's grille, fan, motor and housing as flat bands, top to bottom; their masks."""
     masks = []
     for y, h, rgb in ((60, 20, (40, 190, 200)), (160, 30, (130, 60, 180)),
                       (270, 60, (235, 130, 30)), (420, 160, (120, 75, 40))):
@@ -76,5 +78,15 @@ def test_a_fan_drawn_without_words_is_named_after_its_usual_build():
         mask[y:y + h, 100:400] = True
         figure[mask] = rgb
         masks.append(mask)
-    named, has_base, _ = name_parts(_blobs(figure, masks), "Disassemble the fan unit")
+    return masks
+
+
+def test_a_fan_drawn_without_words_is_named_after_its_usual_build():
+    figure = np.full((700, 500, 3), 250, np.uint8)
+    named, has_base, _ = name_parts(_blobs(figure, _fan(figure)), "Disassemble the fan unit")
     assert has_base and [n for n, _ in named] == ["grille", "fan", "motor", "housing"]
+    # A parts box's counts ("1x") name no part: the usual build still names them.
+    box = PartsText(entries=[Entry(str(k), "", 1, c) for k, c in
+                             enumerate(["cyan", "purple", "orange", "brown"], 1)])
+    named, _, _ = name_parts(_blobs(figure, _fan(figure)), "Disassemble the fan unit", box)
+    assert [n for n, _ in named] == ["grille", "fan", "motor", "housing"]

@@ -195,13 +195,17 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
         if many and len(group) >= 2 and all(roles[id(o)] in ("box", "metal") for o in group):
             for o in group:
                 names[id(o)] = many
+    boxed = set()  # parts a parts box's "4x" named
     for entry in text.entries:  # a parts box's "4x": the family's repeated part
         if many and not entry.name and entry.qty >= 2 and entry.colour:
             for o in others:
                 if o.color == entry.colour and roles[id(o)] in ("box", "metal"):
                     names[id(o)] = many
-    if family.stack and not (text.names or text.listed or text.entries):
-        _names_from_stack(others, names, family)
+                    boxed.add(id(o))
+    # A drawing whose words name no part (a parts box says only "1x", "4x") takes the
+    # product's usual build.
+    if family.stack and not (text.names or text.listed or any(e.name for e in text.entries)):
+        _names_from_stack(others, names, family, boxed)
     if base is not None:
         names[id(base)] = family.word("base")
     # Text evidence: a leader from a callout or label names its part and that part's copies.
@@ -219,10 +223,12 @@ def name_parts(blobs: list[Blob], task: str, text: PartsText | None = None,
     return named, base is not None, family
 
 
-def _names_from_stack(others: list[Blob], names: dict[int, str], family: Family) -> None:
-    """Parts of a drawing without words named after the family's usual build (stacks.py).
-    Copies are parts alike in colour and size wherever they lie (a motor's two brushes sit on
-    either side of its shaft), or of one colour and one shape guess."""
+def _names_from_stack(others: list[Blob], names: dict[int, str], family: Family,
+                      boxed: set[int]) -> None:
+    """Parts of a drawing without words named after the family's usual build (stacks.py),
+    unless that would rename a part a parts box named. Copies are parts alike in colour and
+    size wherever they lie (a motor's two brushes sit on either side of its shaft), or of one
+    colour and one shape guess."""
     groups: list[list[Blob]] = []
     for b in others:
         for g in groups:
@@ -233,7 +239,10 @@ def _names_from_stack(others: list[Blob], names: dict[int, str], family: Family)
             groups.append([b])
     words = stack_words([names[id(g[0])] for g in groups], [len(g) for g in groups],
                         family.stack)
-    for group, word in zip(groups, words or [], strict=False):
+    if words is None or any(id(b) in boxed and names[id(b)] != word
+                            for g, word in zip(groups, words, strict=True) for b in g):
+        return
+    for group, word in zip(groups, words, strict=True):
         for b in group:
             names[id(b)] = word
 
