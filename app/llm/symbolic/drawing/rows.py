@@ -25,6 +25,7 @@ ON_LINE = 0.25  # its centre lies this close to the row's line, in copy widths
 ON_STEP = 0.3  # and each of its copies this close to a place of the row, in steps
 MAX_RUN = 8
 FRAGMENT = 0.75  # a piece of the row's colour smaller than this share of a copy is part of one
+AT_PLACE = 0.5  # when its centre lies within this many steps of that copy's place
 SEAM_ALONG = 0.7  # a copy's long axis this close to the row's direction (cos) is not a seam
 
 
@@ -53,26 +54,24 @@ def _join_fragments(figure: np.ndarray, blobs: list[Blob], copies: list[Blob],
                     origin: np.ndarray, step: np.ndarray) -> list[Blob]:
     """The blobs, with each piece of the row's colour smaller than a copy and lying at a copy's
     place (a side face the outlines cut off) joined to that copy."""
-    size = float(np.hypot(*step))
-    unit = step / size
     area = float(np.median([c.area for c in copies]))
-    place = {id(c): float((_centre(c) - origin) @ unit / size) for c in copies}
     out = list(blobs)
-    for piece in [b for b in blobs if b.color == copies[0].color and id(b) not in place]:
-        if piece.area > FRAGMENT * area:
-            continue
-        at = float((_centre(piece) - origin) @ unit / size)
-        host = min(copies, key=lambda c: abs(place[id(c)] - at))
-        if abs(place[id(host)] - at) > 0.5:
+    for piece in [b for b in blobs if b.color == copies[0].color
+                  and not any(b is c for c in copies) and b.area <= FRAGMENT * area]:
+        at = _place(piece, origin, step)
+        host = min(copies, key=lambda c: abs(_place(c, origin, step) - at))
+        if abs(_place(host, origin, step) - at) > AT_PLACE:
             continue
         joined = describe_mask(figure, host.full_mask(figure.shape[:2])
                                | piece.full_mask(figure.shape[:2]))
-        i = next(k for k, b in enumerate(out) if b is host)
-        out[i] = joined
         copies = [joined if c is host else c for c in copies]
-        place[id(joined)] = place[id(host)]
-        out.remove(piece)
+        out = [joined if b is host else b for b in out if b is not piece]
     return out
+
+
+def _place(blob: Blob, origin: np.ndarray, step: np.ndarray) -> float:
+    """Where the blob's centre lies along the row, in steps from the origin."""
+    return float((_centre(blob) - origin) @ step) / float(step @ step)
 
 
 def _extents(blob: Blob, unit: np.ndarray) -> tuple[float, float, np.ndarray]:
@@ -151,7 +150,8 @@ def _cut(figure: np.ndarray, blob: Blob, members: list[Blob], origin: np.ndarray
     if np.any(np.abs(places - np.round(places)) > ON_STEP):
         return None
     # Each pixel goes to the copy whose centre is nearest across the seams, which run along a
-    # copy's long axis (a tall cell's side) unless that axis is the row's own.
+    # copy's long axis (a tall cell's side) unless that axis is the row's own. (Centring the
+    # copies on the row's places instead cost a battery pack a cell on the tuning sets.)
     seam = _principal(np.argwhere(members[0].mask)[:, ::-1].astype(float))
     if abs(seam @ unit) > SEAM_ALONG:
         seam = np.array([-unit[1], unit[0]])
